@@ -1,0 +1,1 @@
+"""Missions, launcher, MCAP recorder, replay, figures and benchmarks."""

@@ -1,0 +1,1 @@
+"""Sliding-mode tracking controller (paper eqs. 19-32) and its node."""

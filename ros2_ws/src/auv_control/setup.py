@@ -1,0 +1,39 @@
+from pathlib import Path
+
+from setuptools import find_packages, setup
+
+package_name = 'auv_control'
+here = Path(__file__).parent
+
+
+def package_files(folder):
+    """Install every file under `folder` to share/<package>/<folder>, keeping the tree."""
+    out = []
+    for path in sorted((here / folder).rglob('*')):
+        if path.is_file():
+            rel = path.relative_to(here)
+            out.append((f'share/{package_name}/{rel.parent}', [str(rel)]))
+    return out
+
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    package_data={package_name: ['data/*']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='AUV GWO maintainers',
+    maintainer_email='maintainers@auv-gwo.invalid',
+    description='Sliding-mode tracking controller (paper eqs. 19-32) and its node.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'auv-controller = auv_control.controller_node:main',
+        ],
+    },
+)

@@ -1,0 +1,254 @@
+"""The scenario file contract (DESIGN.md, "Scenario files"): bounds, spheres, start, goal.
+
+A scenario is read once, validated once and then held as a frozen :class:`Scenario` whose arrays
+are read-only. Every violation raises :class:`ScenarioError` naming the key and the value.
+All lengths are metres in the ``map_ned`` frame (x, y horizontal, z depth positive down).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from auv_planner.errors import ScenarioError
+
+MAX_FILE_BYTES = 1 << 20
+SCENARIO_KEYS = {'name', 'bounds', 'safety_distance', 'obstacles', 'start', 'goal'}
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated planning environment.
+
+    Attributes:
+        name: scenario name.
+        lower, upper: (3,) corners of the bounding box, metres (eq. 39).
+        safety_distance: l_min of eq. 35, metres.
+        centers: (K, 3) obstacle centres, metres; K may be 0.
+        radii: (K,) obstacle radii, metres.
+        start, goal: (3,) or None (mission files give per-vehicle starts instead).
+    """
+
+    name: str
+    lower: np.ndarray
+    upper: np.ndarray
+    safety_distance: float
+    centers: np.ndarray
+    radii: np.ndarray
+    start: np.ndarray | None = None
+    goal: np.ndarray | None = None
+
+    @property
+    def n_obstacles(self) -> int:
+        return len(self.radii)
+
+    def clearance(self, points: np.ndarray) -> np.ndarray:
+        """Distance from each of (..., 3) points to the nearest obstacle surface, metres.
+
+        +inf where there are no obstacles; negative inside an obstacle.
+        """
+        points = np.asarray(points, dtype=float)
+        if self.n_obstacles == 0:
+            return np.full(points.shape[:-1], np.inf)
+        d = np.linalg.norm(points[..., None, :] - self.centers, axis=-1) - self.radii
+        return d.min(axis=-1)
+
+    def with_endpoints(self, start, goal, name: str | None = None) -> Scenario:
+        """The same environment with another start and goal, validated like a file would be."""
+        s = _vector(start, 'start', 3)
+        g = _vector(goal, 'goal', 3)
+        sc = Scenario(name or self.name, self.lower, self.upper, self.safety_distance,
+                      self.centers, self.radii, _frozen(s), _frozen(g))
+        check_point(sc, s, 'start')
+        check_point(sc, g, 'goal')
+        return sc
+
+
+# --------------------------------------------------------------------------- reading YAML
+
+
+def read_yaml(path: str | Path) -> object:
+    """Read a YAML file safely: size-limited, aliases refused (no alias bombs), one document."""
+    path = Path(path)
+    src = str(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise ScenarioError('file', 'no such file', src) from None
+    except OSError as exc:
+        raise ScenarioError('file', f'cannot read ({exc.strerror})', src) from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ScenarioError('file', f'larger than {MAX_FILE_BYTES} bytes', len(raw), source=src)
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError:
+        raise ScenarioError('file', 'not UTF-8 text', source=src) from None
+    try:
+        for event in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(event, yaml.AliasEvent):
+                raise ScenarioError('file', 'YAML aliases (*name) are not allowed',
+                                    event.anchor, source=src)
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        at = f' at line {mark.line + 1}' if mark is not None else ''
+        problem = getattr(exc, 'problem', None) or 'invalid'
+        raise ScenarioError('file', f'not valid YAML{at}: {problem}', source=src) from None
+    if data is None:
+        raise ScenarioError('file', 'empty', source=src)
+    return data
+
+
+# --------------------------------------------------------------------------- validators
+
+
+def _number(value: object, key: str, *, minimum: float | None = None,
+            positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioError(key, 'must be a number', value)
+    x = float(value)
+    if not math.isfinite(x):
+        raise ScenarioError(key, 'must be finite', value)
+    if positive and x <= 0:
+        raise ScenarioError(key, 'must be positive', value)
+    if minimum is not None and x < minimum:
+        raise ScenarioError(key, f'must be >= {minimum:g}', value)
+    return x
+
+
+def _vector(value: object, key: str, n: int) -> np.ndarray:
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if not isinstance(value, list | tuple) or len(value) != n:
+        raise ScenarioError(key, f'must be a list of {n} numbers', value)
+    return np.array([_number(v, f'{key}[{i}]') for i, v in enumerate(value)])
+
+
+def _mapping(value: object, key: str, allowed: set[str], required: set[str]) -> Mapping:
+    if not isinstance(value, Mapping):
+        raise ScenarioError(key or 'file', 'must be a mapping', value)
+    prefix = f'{key}.' if key else ''
+    for k in value:
+        if not isinstance(k, str) or k not in allowed:
+            allowed_list = ', '.join(sorted(allowed))
+            raise ScenarioError(f'{prefix}{k}', f'unknown key (allowed: {allowed_list})')
+    for k in sorted(required):
+        if k not in value:
+            raise ScenarioError(f'{prefix}{k}', 'missing')
+    return value
+
+
+def _name(value: object, key: str) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise ScenarioError(key, 'must be a non-empty string', value)
+    return value
+
+
+def check_point(sc: Scenario, p: np.ndarray, key: str) -> None:
+    """Refuse a point outside the bounds or within the safety distance of an obstacle."""
+    if np.any(p < sc.lower) or np.any(p > sc.upper):
+        raise ScenarioError(key, f'outside the bounds {sc.lower.tolist()}..{sc.upper.tolist()}',
+                            p.tolist())
+    if sc.n_obstacles:
+        gaps = np.linalg.norm(sc.centers - p, axis=1) - sc.radii
+        i = int(np.argmin(gaps))
+        if gaps[i] < sc.safety_distance:
+            raise ScenarioError(
+                key, f'within the safety distance {sc.safety_distance:g} m of obstacles[{i}] '
+                f'(clearance {gaps[i]:.2f} m)', p.tolist())
+
+
+def parse_environment(data: Mapping, *, allowed: set[str], required: set[str],
+                      source: str = '') -> tuple[Scenario, Mapping]:
+    """Validate the keys a scenario and a mission share; return the scenario and the mapping."""
+    try:
+        data = _mapping(data, '', allowed, required)
+        name = _name(data.get('name', Path(source).stem or 'scenario'), 'name')
+        b = _mapping(data['bounds'], 'bounds', {'min', 'max'}, {'min', 'max'})
+        lower, upper = _vector(b['min'], 'bounds.min', 3), _vector(b['max'], 'bounds.max', 3)
+        for i in range(3):
+            if not lower[i] < upper[i]:
+                raise ScenarioError(f'bounds.max[{i}]',
+                                    f'must exceed bounds.min[{i}]={lower[i]:g}', float(upper[i]))
+        safety = _number(data['safety_distance'], 'safety_distance', minimum=0.0)
+        obstacles = data.get('obstacles') or []
+        if not isinstance(obstacles, list):
+            raise ScenarioError('obstacles', 'must be a list', obstacles)
+        centers, radii = [], []
+        for i, ob in enumerate(obstacles):
+            key = f'obstacles[{i}]'
+            ob = _mapping(ob, key, {'center', 'radius'}, {'center', 'radius'})
+            centers.append(_vector(ob['center'], f'{key}.center', 3))
+            radii.append(_number(ob['radius'], f'{key}.radius', positive=True))
+        sc = Scenario(name, _frozen(lower), _frozen(upper), safety,
+                      _frozen(np.reshape(centers, (-1, 3))), _frozen(radii))
+    except ScenarioError as exc:
+        exc.source = source
+        raise ScenarioError(exc.key, exc.problem, exc.value, source=source) from None
+    return sc, data
+
+
+def parse_scenario(data: object, *, source: str = '') -> Scenario:
+    """Validate a scenario mapping (as read from YAML) against the contract."""
+    sc, data = parse_environment(data, allowed=SCENARIO_KEYS,
+                                 required={'bounds', 'safety_distance', 'start', 'goal'},
+                                 source=source)
+    try:
+        return sc.with_endpoints(data['start'], data['goal'])
+    except ScenarioError as exc:
+        raise ScenarioError(exc.key, exc.problem, exc.value, source=source) from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file; a bare name finds a scenario shipped with the package."""
+    path = find_data_file(path, 'scenarios', package='auv_planner')
+    return parse_scenario(read_yaml(path), source=str(path))
+
+
+# --------------------------------------------------------------------------- shipped files
+
+
+def find_data_file(name: str | Path, folder: str, *, package: str) -> Path:
+    """Resolve a file name: an existing path first, then ``share/<package>/<folder>/`` of the
+    install prefix, then the package's source tree (editable installs). ``.yaml`` is optional.
+    """
+    p = Path(name)
+    if p.exists():
+        return p
+    if p.parent != Path('.'):
+        return p  # an explicit path that does not exist: let the reader say so
+    candidates = [Path(sys.prefix) / 'share' / package / folder]
+    spec = importlib.util.find_spec(package)
+    if spec is not None and spec.origin:
+        candidates.append(Path(spec.origin).parent.parent / folder)
+    for base in candidates:
+        for fname in (p.name, p.name + '.yaml'):
+            if (base / fname).is_file():
+                return base / fname
+    return p
+
+
+def shipped_files(folder: str, *, package: str) -> list[Path]:
+    """Every YAML file shipped in ``<package>/<folder>``, sorted by name."""
+    bases = [Path(sys.prefix) / 'share' / package / folder]
+    spec = importlib.util.find_spec(package)
+    if spec is not None and spec.origin:
+        bases.append(Path(spec.origin).parent.parent / folder)
+    for base in bases:
+        files = sorted(base.glob('*.yaml'))
+        if files:
+            return files
+    return []
