@@ -1,0 +1,44 @@
+"""``auv-bench SUITE [options]``: benchmarks that print figures of merit.
+
+Each suite is a module of this package with a ``main(argv) -> int``; ``auv-bench SUITE --help``
+shows its options.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+SUITES = {
+    'planners': 'Table 1 again: GWO vs GA on the paper environments (issue: planner)',
+    'tracking': 'one vehicle, clock + sim + controller over DDS: tracking error, steps/s',
+    'formation': 'formation missions under message dropout',
+    'mission': 'full-graph real-time factor with recording, for 1, 3, 6, 10 vehicles',
+    'peers': 'MEALPY, PyGAD and OMPL side by side, and how plan time grows',
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in {'-h', '--help'}:
+        print('usage: auv-bench SUITE [options]\n\nsuites:')
+        for name, text in SUITES.items():
+            print(f'  {name:10s} {text}')
+        return 0 if argv else 2
+    suite, rest = argv[0], argv[1:]
+    if suite not in SUITES:
+        print(f'auv-bench: unknown suite {suite!r} (choose from {", ".join(SUITES)})',
+              file=sys.stderr)
+        return 2
+    try:
+        module = importlib.import_module(f'auv_bringup.bench.{suite}')
+    except ModuleNotFoundError as exc:
+        if exc.name == f'auv_bringup.bench.{suite}':
+            print(f'auv-bench: suite {suite!r} is not built yet', file=sys.stderr)
+            return 2
+        raise
+    return int(module.main(rest) or 0)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
