@@ -1,0 +1,198 @@
+"""Paths for a whole fleet: the leader's optimised path, and each follower's path to its slot.
+
+The paper plans "for multiple AUVs in formation" without saying how followers get their paths.
+We build them so that, once formed, the fleet flies the leader's path rigidly translated:
+
+- the leader's path is planned from its start to the goal;
+- a follower whose start is its slot at the leader's start (same source) flies the leader's path
+  translated by its offset, when that translate keeps the safety distance; otherwise it gets a
+  path of its own to its goal slot;
+- a follower with its own source flies an *approach leg*, planned by the same optimiser, from
+  its start to a rendezvous point R on the translated leader path, then the translate from R on.
+  R is chosen to make the follower's whole path shortest, subject to the follower reaching R by
+  the time the leader passes the matching point at no more than ``max_speed_ratio`` times the
+  nominal speed.
+
+Every path carries a timing law: the *nominal time* at each waypoint, seconds from the mission
+start. The leader's is its arc length over the nominal speed; a translated stretch shares the
+leader's times; an approach leg is timed in proportion to its arc length so it ends at R when
+the leader passes the matching point. The formation layer synchronises the vehicles on this
+nominal time (θ of eq. 40).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from auv_planner.errors import PlannerError, ScenarioError
+from auv_planner.mission import Mission
+from auv_planner.scenario import Scenario
+
+#: ``plan_leg(scenario_with_start_and_goal, rng) -> result`` with ``.waypoints (M, 3)`` and
+#: ``.feasible``: the single-vehicle planner, injected so this module stays optimiser-agnostic.
+PlanLeg = Callable[[Scenario, np.random.Generator], object]
+
+
+class FleetPlanError(PlannerError):
+    """No collision-free path could be found for one of the vehicles."""
+
+
+@dataclass(frozen=True, eq=False)
+class VehiclePath:
+    """One vehicle's planned path with its timing law.
+
+    Attributes:
+        name: vehicle (namespace) name.
+        points: (M, 3) waypoints in map_ned, metres, from the start to the goal slot.
+        times: (M,) nominal time at each waypoint, seconds, non-decreasing, times[0] = 0.
+        join_index: index of the first waypoint of the translated leader path (0 for the leader
+            and same-source followers), or -1 when the vehicle flies a path of its own.
+    """
+
+    name: str
+    points: np.ndarray
+    times: np.ndarray
+    join_index: int
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(np.diff(self.points, axis=0), axis=1).sum())
+
+    @property
+    def join_time(self) -> float:
+        """Nominal time from which the vehicle is in formation (inf if it never joins)."""
+        return float(self.times[self.join_index]) if self.join_index >= 0 else float('inf')
+
+
+@dataclass(frozen=True, eq=False)
+class FleetPlan:
+    paths: tuple[VehiclePath, ...]
+    time_s: float
+
+    def by_name(self, name: str) -> VehiclePath:
+        return next(p for p in self.paths if p.name == name)
+
+
+def arc_lengths(points: np.ndarray) -> np.ndarray:
+    """(M,) cumulative arc length of a (M, 3) polyline, metres, starting at 0."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+
+
+def polyline_clearance(points: np.ndarray, scenario: Scenario) -> float:
+    """Smallest distance from any segment of a (M, 3) polyline to any obstacle surface, metres."""
+    if scenario.n_obstacles == 0:
+        return float('inf')
+    a, b = points[:-1, None, :], points[1:, None, :]          # (M-1, 1, 3)
+    ab = b - a
+    t = np.einsum('mkd,mkd->mk', scenario.centers - a, ab) / np.maximum(
+        np.einsum('mkd,mkd->mk', ab, ab), 1e-12)
+    closest = a + np.clip(t, 0.0, 1.0)[..., None] * ab      # (M-1, K, 3)
+    d = np.linalg.norm(closest - scenario.centers, axis=-1) - scenario.radii
+    return float(d.min())
+
+
+def _in_bounds(points: np.ndarray, scenario: Scenario) -> bool:
+    return bool(np.all(points >= scenario.lower) and np.all(points <= scenario.upper))
+
+
+def _usable(points: np.ndarray, scenario: Scenario) -> bool:
+    return (_in_bounds(points, scenario)
+            and polyline_clearance(points, scenario) >= scenario.safety_distance)
+
+
+def _leg(plan_leg: PlanLeg, scenario: Scenario, start, goal, rng, what: str) -> np.ndarray:
+    try:
+        sc = scenario.with_endpoints(start, goal)
+    except ScenarioError as exc:
+        raise FleetPlanError(f'{what}: {exc}') from None
+    result = plan_leg(sc, rng)
+    if not result.feasible:
+        raise FleetPlanError(f'{what}: no collision-free path found')
+    return np.asarray(result.waypoints, dtype=float)
+
+
+def _point_at(points: np.ndarray, s: np.ndarray, u: float) -> tuple[np.ndarray, int]:
+    """Point at arc length u of a polyline with arc lengths s, and the segment index it is on."""
+    i = int(np.clip(np.searchsorted(s, u, side='right') - 1, 0, len(s) - 2))
+    f = (u - s[i]) / max(s[i + 1] - s[i], 1e-12)
+    return points[i] + f * (points[i + 1] - points[i]), i
+
+
+def plan_fleet(mission: Mission, plan_leg: PlanLeg, rng: np.random.Generator, *,
+               max_speed_ratio: float = 1.2, candidate_step: float = 10.0,
+               max_legs: int = 8) -> FleetPlan:
+    """Plan every vehicle's path of ``mission`` (module docstring); raise FleetPlanError if stuck.
+
+    Args:
+        plan_leg: the single-vehicle planner (see :data:`PlanLeg`).
+        rng: the one generator every leg draws from, in fleet order (reproducible for a seed).
+        max_speed_ratio: how much faster than nominal a follower may fly its approach leg.
+        candidate_step: spacing of candidate rendezvous points along the leader path, metres.
+        max_legs: how many rendezvous candidates to try per follower before giving up on one.
+    """
+    t0 = time.perf_counter()
+    sc = mission.scenario
+    speed = mission.formation.speed
+    leader = mission.vehicles[0]
+    lpts = _leg(plan_leg, sc, leader.start, mission.goal, rng, f'{leader.name} (leader)')
+    ls = arc_lengths(lpts)
+    ltimes = ls / speed
+    paths = [VehiclePath(leader.name, lpts, ltimes, 0)]
+
+    for k, veh in enumerate(mission.vehicles[1:], start=1):
+        offset = np.array(veh.offset)
+        start = np.array(veh.start)
+        shifted = lpts + offset
+        translate_ok = _usable(shifted, sc)
+        if np.linalg.norm(start - shifted[0]) < 1.0 and translate_ok:
+            pts = shifted.copy()
+            pts[0] = start
+            paths.append(VehiclePath(veh.name, pts, ltimes.copy(), 0))
+            continue
+        joined = _join(veh.name, start, shifted, ls, ltimes, sc, plan_leg, rng, speed,
+                       max_speed_ratio, candidate_step, max_legs) if translate_ok else None
+        if joined is None:
+            # No usable rendezvous: a path of its own, timed to arrive with the leader.
+            own = _leg(plan_leg, sc, start, mission.goal_of(k), rng, f'{veh.name} (own path)')
+            s = arc_lengths(own)
+            duration = max(ltimes[-1], s[-1] / (max_speed_ratio * speed))
+            joined = VehiclePath(veh.name, own, s / max(s[-1], 1e-9) * duration, -1)
+        paths.append(joined)
+    return FleetPlan(tuple(paths), time.perf_counter() - t0)
+
+
+def _join(name, start, shifted, ls, ltimes, sc, plan_leg, rng, speed, max_speed_ratio,
+          candidate_step, max_legs) -> VehiclePath | None:
+    """Approach leg to the translated leader path, then the translate (module docstring)."""
+    # Candidates along the translate; never the very end, so the fleet flies some of it formed.
+    us = np.arange(candidate_step, ls[-1] - candidate_step, candidate_step)
+    pts_u = np.array([_point_at(shifted, ls, u)[0] for u in us]).reshape(-1, 3)
+    direct = np.linalg.norm(pts_u - start, axis=1)
+    reachable = direct <= max_speed_ratio * speed * (us / speed)
+    clear = sc.clearance(pts_u) >= sc.safety_distance if sc.n_obstacles else np.ones_like(us, bool)
+    # Whole-path length estimate: straight approach + the rest of the translate.
+    order = [i for i in np.argsort(direct - us) if reachable[i] and clear[i]]
+    for i in order[:max_legs]:
+        u = us[i]
+        R, seg = _point_at(shifted, ls, u)
+        try:
+            approach = _leg(plan_leg, sc, start, R, rng, f'{name} (approach)')
+        except FleetPlanError:
+            continue
+        sa = arc_lengths(approach)
+        t_join = u / speed
+        if sa[-1] > max_speed_ratio * speed * t_join:
+            continue
+        tail = seg + 1
+        if np.linalg.norm(shifted[tail] - R) < 1e-6:
+            tail += 1  # R is a vertex already
+        rest = np.vstack([R, shifted[tail:]])
+        rest_times = np.concatenate([[t_join], ltimes[tail:]])
+        pts = np.vstack([approach[:-1], rest])
+        times = np.concatenate([sa[:-1] / max(sa[-1], 1e-9) * t_join, rest_times])
+        return VehiclePath(name, pts, times, len(approach) - 1)
+    return None
