@@ -1,0 +1,67 @@
+"""``make demo``: the paper's four formation missions, recorded, plotted and summarised.
+
+Each mission flies through the full graph with the default seed, records to ``bags/<mission>/``
+(a previous recording of the same mission is replaced), draws its figures into
+``bags/<mission>-figures/`` and adds a row to one table, printed at the end and written to
+``bags/demo-summary.md`` (and ``.json``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from auv_bringup.mission import RunOptions, format_summary, format_table, run_mission
+from auv_bringup.supervisor import find_executable
+
+PAPER_MISSIONS = [
+    'paper-moderate-same-source',
+    'paper-moderate-different-sources',
+    'paper-rich-same-source',
+    'paper-rich-different-sources',
+]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog='auv-demo', description=__doc__.split('\n\n')[0])
+    ap.add_argument('--out', type=Path, default=Path('bags'), help='where bags and figures go')
+    ap.add_argument('--seed', type=int, default=1)
+    ap.add_argument('missions', nargs='*', default=PAPER_MISSIONS)
+    args = ap.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    summaries = []
+    t0 = time.monotonic()
+    for i, name in enumerate(args.missions, 1):
+        bag = args.out / name
+        figures = args.out / f'{name}-figures'
+        for old in (bag, figures):
+            if old.exists():
+                shutil.rmtree(old)
+        print(f'[{i}/{len(args.missions)}] {name}', file=sys.stderr)
+        summary = run_mission(name, RunOptions(seed=args.seed, bag=bag))
+        summaries.append(summary)
+        print(format_summary(summary), file=sys.stderr)
+        if bag.exists():
+            plot = subprocess.run([find_executable('auv-plot'), str(bag), '--out', str(figures)],
+                                  capture_output=True, text=True)
+            if plot.returncode != 0:
+                print(f'  auv-plot failed: {plot.stderr.strip()[-500:]}', file=sys.stderr)
+            else:
+                print(f'  figures: {figures}', file=sys.stderr)
+    table = format_table(summaries)
+    (args.out / 'demo-summary.md').write_text(table + '\n')
+    (args.out / 'demo-summary.json').write_text(
+        json.dumps([s.as_dict() for s in summaries], indent=2) + '\n')
+    print(f'\n{len(summaries)} missions in {time.monotonic() - t0:.0f} s '
+          f'(seed {args.seed}); bags and figures in {args.out}/\n')
+    print(table)
+    return 0 if all(s.completed for s in summaries) else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
