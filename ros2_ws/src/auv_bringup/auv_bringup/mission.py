@@ -437,6 +437,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--realtime', action='store_true', help='pace the clock with the wall clock')
     ap.add_argument('--timeout', type=float, default=900.0, help='wall-clock limit, seconds')
     ap.add_argument('--algorithm', choices=['gwo', 'ga'], default='gwo')
+    ap.add_argument('--domain', type=int, help='ROS domain id (default: a random one in 1-100)')
     ap.add_argument('--compose', action=argparse.BooleanOptionalAction, default=None,
                     help=f'one process per vehicle (default: above {COMPOSE_ABOVE} vehicles)')
     ap.add_argument('--json', action='store_true', help='print the summary as one JSON object')
@@ -444,13 +445,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.dropout is not None and not 0.0 <= args.dropout < 1.0:
         print(f'auv-mission: --dropout must be in [0, 1) (got {args.dropout})', file=sys.stderr)
         return 2
+    if args.domain is not None and not (0 <= args.domain <= 101 or 215 <= args.domain <= 232):
+        print(f'auv-mission: --domain must be in 0-101 or 215-232 (got {args.domain})',
+              file=sys.stderr)
+        return 2
     if args.bag is not None and args.bag.exists():
         print(f'auv-mission: --bag {args.bag} exists already; choose a new directory',
               file=sys.stderr)
         return 2
     opts = RunOptions(seed=args.seed, dropout=args.dropout, bag=args.bag,
                       realtime=args.realtime, timeout=args.timeout, algorithm=args.algorithm,
-                      compose=args.compose, record=args.bag is not None)
+                      compose=args.compose, record=args.bag is not None, domain=args.domain)
     try:
         summary = run_mission(args.mission, opts)
     except PlannerError as exc:
