@@ -1,0 +1,55 @@
+"""What the optimisers share: the objective's contract, the result object, input checks.
+
+An objective maps an (S, N) population to (S,) costs in one call; it is minimised over the box
+``lower <= x <= upper`` (each (N,)).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+Objective = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True, eq=False)
+class SearchResult:
+    """The outcome of one optimiser run.
+
+    Attributes:
+        x: (N,) best decision vector found.
+        fun: its cost.
+        nfev: objective evaluations (rows evaluated), = population x iterations.
+        nit: iterations (generations), counting the initial population as the first.
+        history: (nit,) best cost found up to and including each iteration.
+    """
+
+    x: np.ndarray
+    fun: float
+    nfev: int
+    nit: int
+    history: np.ndarray
+
+
+def check_problem(lower, upper) -> tuple[np.ndarray, np.ndarray]:
+    lower = np.asarray(lower, dtype=float).reshape(-1)
+    upper = np.asarray(upper, dtype=float).reshape(-1)
+    if lower.shape != upper.shape or not np.all(np.isfinite(lower)) \
+            or not np.all(np.isfinite(upper)) or np.any(lower > upper):
+        raise ValueError('bounds: lower and upper must be finite (N,) arrays with lower <= upper')
+    return lower, upper
+
+
+def evaluate(fun: Objective, X: np.ndarray) -> np.ndarray:
+    f = np.asarray(fun(X), dtype=float).reshape(-1)
+    if f.shape != (len(X),):
+        raise ValueError(f'objective returned shape {f.shape} for a population of {len(X)}')
+    # NaN would poison every comparison; treat it as the worst possible cost.
+    return np.where(np.isnan(f), np.inf, f)
+
+
+def positive_int(name: str, value, minimum: int = 1) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise ValueError(f'{name}: must be an integer >= {minimum} (got {value!r})')
