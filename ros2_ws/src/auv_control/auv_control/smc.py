@@ -1,0 +1,188 @@
+"""Nonlinear sliding-mode tracking control after the paper's eqs. 19-32, in 4 DOF [x, y, z, psi].
+
+Errors and the sliding surface live in map_ned (eqs. 19-21):
+
+    e = eta - eta_d                 (yaw error wrapped to (-pi, pi])
+    eta_r_dot = eta_d_dot - Lambda e                       (eq. 21, Lambda = the paper's G_m)
+    s = eta_dot - eta_r_dot = e_dot + Lambda e             (eq. 19)
+
+The control law (eqs. 24, 25, 27, 28) makes every component of s obey eq. 30 exactly (while the
+model matches and no actuator saturates), with the paper's sgn replaced by a boundary layer:
+
+    s_dot = -c s - K sat(s / phi)
+    tau = M nu_dot* + C(nu) nu + D(nu) nu + g(eta)                 (equivalent control, eq. 24)
+    nu_dot* = J^T (eta_r_ddot + s_dot* - J_dot nu),  eta_r_ddot = eta_d_ddot - Lambda e_dot
+
+i.e. tau_eq = M J^T (eta_r_ddot - J_dot nu) + C nu + D nu + g and tau_sc = -M J^T (c s + K sat)
+(eq. 27). Writing C(nu) nu = C(nu) nu_r + C(nu) S and likewise for D gives the paper's eq. 24
+term by term; the J^T and J_dot terms are its "inverse velocity transformation" made explicit,
+so that s, defined in map_ned, obeys eq. 30 even while the vehicle turns.
+
+Outside the layer, |s| decays as eq. 31, reaching s = 0 no later than eq. 32:
+    t_r = ln(1 + c |s(t0)| / K) / c   (the paper prints the 1/c inside the logarithm: a typo)
+and reaching the layer |s| = phi at ln((|s0| + K/c) / (phi + K/c)) / c, which is never later.
+
+The model is `auv_sim`'s (`VehicleParams`, `hydro_forces`): the equivalent control inverts the
+same equations the simulator integrates. The ocean current is unknown to the controller: it is
+the disturbance the switching term (and the boundary-layer gain c + K/phi) has to reject.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from auv_sim.dynamics import hydro_forces
+from auv_sim.kinematics import wrap_angle
+from auv_sim.params import VehicleParams
+
+from .errors import GainError, InputError
+
+AXES = ('x', 'y', 'z', 'yaw')
+
+
+class Switching(enum.Enum):
+    """Switching function of the reaching law: the boundary layer (default) or the paper's sgn."""
+
+    BOUNDARY_LAYER = 'sat'
+    SIGN = 'sgn'
+
+
+def _vector4(name: str, value, *, positive: bool = True) -> tuple[float, float, float, float]:
+    try:
+        out = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        raise GainError(name, 'must be 4 numbers [x, y, z, yaw]', value) from None
+    if len(out) != 4:
+        raise GainError(name, 'must be 4 numbers [x, y, z, yaw]', value)
+    if not all(math.isfinite(v) for v in out) or (positive and not all(v > 0 for v in out)):
+        raise GainError(name, 'every entry must be finite and > 0', value)
+    return out
+
+
+@dataclass(frozen=True)
+class SmcGains:
+    """Gains per axis [x, y, z, yaw], all > 0.
+
+    lam: Lambda of eq. 19 [1/s]; c: reaching rate of eq. 26/30 [1/s]; k: switching gain K
+    [m/s^2, m/s^2, m/s^2, rad/s^2]; phi: boundary-layer half width [m/s, m/s, m/s, rad/s].
+    """
+
+    lam: tuple[float, float, float, float] = (0.5, 0.5, 0.5, 1.5)
+    c: tuple[float, float, float, float] = (0.2, 0.2, 0.2, 1.0)
+    k: tuple[float, float, float, float] = (0.02, 0.02, 0.02, 0.05)
+    phi: tuple[float, float, float, float] = (0.02, 0.02, 0.02, 0.02)
+    switching: Switching = Switching.BOUNDARY_LAYER
+
+    def __post_init__(self):
+        for name in ('lam', 'c', 'k', 'phi'):
+            object.__setattr__(self, name, _vector4(name, getattr(self, name)))
+        if not isinstance(self.switching, Switching):
+            try:
+                object.__setattr__(self, 'switching', Switching(self.switching))
+            except ValueError:
+                raise GainError('switching', "must be 'sat' or 'sgn'", self.switching) from None
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Desired motion in map_ned: pose [x, y, z, psi], its rate and its second derivative.
+
+    Units [m, m, m, rad], [m/s, .., rad/s], [m/s^2, .., rad/s^2]; each a 4-sequence of floats.
+    """
+
+    pose: tuple[float, float, float, float]
+    velocity: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    acceleration: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+    def is_finite(self) -> bool:
+        return all(math.isfinite(v) for v in (*self.pose, *self.velocity, *self.acceleration))
+
+    @classmethod
+    def hold(cls, eta) -> Reference:
+        """Station-keeping at pose eta (zero velocity and acceleration)."""
+        return cls(pose=tuple(float(v) for v in eta))
+
+
+@dataclass(frozen=True)
+class SmcOutput:
+    """One evaluation of the control law; arrays are (4,) over [x, y, z, yaw] / [X, Y, Z, N].
+
+    tau: the command after clipping to the actuator limits [N, N, N, N m]; tau_unclipped: before;
+    error e [m, rad]; error_rate e_dot [m/s, rad/s]; surface s [m/s, rad/s];
+    saturated: whether any component was clipped.
+    """
+
+    tau: np.ndarray
+    tau_unclipped: np.ndarray
+    error: np.ndarray
+    error_rate: np.ndarray
+    surface: np.ndarray
+    saturated: bool
+
+
+class SlidingModeController:
+    """The control law of eq. 28 for one vehicle model and one set of gains (stateless)."""
+
+    def __init__(self, params: VehicleParams, gains: SmcGains):
+        self.params = params
+        self.gains = gains
+        self._m = (params.m11, params.m22, params.m33, params.m44)
+        self._limit = np.array(params.max_thrust)
+
+    def compute(self, eta, nu, ref: Reference) -> SmcOutput:
+        """tau for state (eta [x,y,z,psi] map_ned, nu [u,v,w,r] body) tracking ``ref``.
+
+        Raises `InputError` for a non-finite state or reference (nothing is computed).
+        """
+        eta = [float(v) for v in eta]
+        nu = [float(v) for v in nu]
+        if len(eta) != 4 or len(nu) != 4 or not all(map(math.isfinite, (*eta, *nu))):
+            raise InputError(f'state is not 4+4 finite numbers: eta={eta}, nu={nu}')
+        if not ref.is_finite():
+            raise InputError(f'reference is not finite: {ref}')
+        g = self.gains
+        psi = eta[3]
+        cs, sn = math.cos(psi), math.sin(psi)
+        u, v, w, r = nu
+        rate = (cs * u - sn * v, sn * u + cs * v, w, r)          # eta_dot = J nu (eq. 12)
+        e = [eta[i] - ref.pose[i] for i in range(4)]
+        e[3] = wrap_angle(e[3])
+        e_dot = [rate[i] - ref.velocity[i] for i in range(4)]
+        s = [e_dot[i] + g.lam[i] * e[i] for i in range(4)]
+        sign_mode = g.switching is Switching.SIGN
+        acc = []                                                # eta_ddot* in map_ned
+        for i in range(4):
+            sw = math.copysign(1.0, s[i]) if sign_mode else max(-1.0, min(1.0, s[i] / g.phi[i]))
+            if sign_mode and s[i] == 0.0:
+                sw = 0.0
+            acc.append(ref.acceleration[i] - g.lam[i] * e_dot[i] - g.c[i] * s[i] - g.k[i] * sw)
+        # eta_ddot = J_dot nu + J nu_dot with J_dot nu = [-r y_dot, r x_dot, 0, 0].
+        ax = acc[0] + r * rate[1]
+        ay = acc[1] - r * rate[0]
+        body = (cs * ax + sn * ay, -sn * ax + cs * ay, acc[2], acc[3])
+        f = hydro_forces(self.params, u, v, w, r)
+        raw = np.array([self._m[i] * body[i] + f[i] for i in range(4)])
+        tau = np.clip(raw, -self._limit, self._limit)
+        tau[~np.asarray(self.params.actuated)] = 0.0
+        return SmcOutput(tau=tau, tau_unclipped=raw, error=np.array(e),
+                         error_rate=np.array(e_dot), surface=np.array(s),
+                         saturated=bool(np.any(tau != raw)))
+
+
+def reaching_time_bound(gains: SmcGains, s0) -> np.ndarray:
+    """Eq. 32: time [s] by which each |s_i| reaches 0 from |s0_i| under eq. 30 (sgn), (4,)."""
+    s0 = np.abs(np.asarray(s0, dtype=float))
+    c, k = np.asarray(gains.c), np.asarray(gains.k)
+    return np.log1p(c * s0 / k) / c
+
+
+def layer_entry_time(gains: SmcGains, s0) -> np.ndarray:
+    """Time [s] for |s_i| to shrink from |s0_i| to phi_i under eq. 30 (0 when already inside)."""
+    s0 = np.abs(np.asarray(s0, dtype=float))
+    c, k, phi = np.asarray(gains.c), np.asarray(gains.k), np.asarray(gains.phi)
+    t = np.log((s0 + k / c) / (phi + k / c)) / c
+    return np.where(s0 > phi, t, 0.0)

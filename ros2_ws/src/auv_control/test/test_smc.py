@@ -1,0 +1,139 @@
+"""Properties of the sliding-mode law (no rclpy): closed loop on the auv_sim model."""
+
+import math
+
+import numpy as np
+import pytest
+
+from auv_control.errors import GainError, InputError
+from auv_control.smc import (
+    Reference,
+    SlidingModeController,
+    SmcGains,
+    Switching,
+    layer_entry_time,
+    reaching_time_bound,
+)
+from auv_sim.dynamics import saturate
+from auv_sim.integrator import vehicle_step
+from auv_sim.params import load_vehicle_params
+
+P = load_vehicle_params()
+DT = 0.1
+
+
+def closed_loop(gains, eta0, ref_fn, seconds, current=(0.0, 0.0, 0.0)):
+    ctl = SlidingModeController(P, gains)
+    eta, nu = np.asarray(eta0, float), np.zeros(4)
+    outs = []
+    for k in range(int(round(seconds / DT))):
+        out = ctl.compute(eta, nu, ref_fn(k * DT))
+        outs.append(out)
+        s = vehicle_step(P, eta, nu, saturate(P, out.tau), DT, current)
+        eta, nu = s.eta, s.nu
+    return outs, eta, nu
+
+
+def straight(t):
+    """Along x at depth 5, heading 0: 0.02 m/s^2 from rest for 50 s, then 1 m/s (35 N drag)."""
+    if t < 50.0:
+        return Reference(pose=(0.01 * t * t, 0.0, 5.0, 0.0), velocity=(0.02 * t, 0.0, 0.0, 0.0),
+                         acceleration=(0.02, 0.0, 0.0, 0.0))
+    return Reference(pose=(25.0 + (t - 50.0), 0.0, 5.0, 0.0), velocity=(1.0, 0.0, 0.0, 0.0))
+
+
+def test_gains_must_be_positive_and_finite():
+    with pytest.raises(GainError, match='lam'):
+        SmcGains(lam=(1, 1, 0, 1))
+    with pytest.raises(GainError, match='k'):
+        SmcGains(k=(1, 1, float('nan'), 1))
+    with pytest.raises(GainError, match='phi'):
+        SmcGains(phi=(1, 1, 1))
+    with pytest.raises(GainError, match='switching'):
+        SmcGains(switching='bang')
+    assert SmcGains(switching='sgn').switching is Switching.SIGN
+
+
+def test_non_finite_input_is_refused():
+    ctl = SlidingModeController(P, SmcGains())
+    ref = Reference.hold((0, 0, 5, 0))
+    with pytest.raises(InputError):
+        ctl.compute([0, 0, float('nan'), 0], [0, 0, 0, 0], ref)
+    with pytest.raises(InputError):
+        ctl.compute([0, 0, 5, 0], [0, float('inf'), 0, 0], ref)
+    with pytest.raises(InputError):
+        ctl.compute([0, 0, 5, 0], [0, 0, 0, 0], Reference(pose=(0, 0, 5, 0),
+                                                         velocity=(float('nan'), 0, 0, 0)))
+
+
+def test_output_stays_within_the_actuator_limits():
+    ctl = SlidingModeController(P, SmcGains())
+    rng = np.random.default_rng(3)
+    limit = np.array(P.max_thrust)
+    clipped = 0
+    for _ in range(500):
+        eta = rng.normal(size=4) * [100, 100, 50, 3]
+        nu = rng.normal(size=4) * [2, 1, 1, 0.5]
+        out = ctl.compute(eta, nu, Reference.hold(rng.normal(size=4) * 50))
+        assert np.all(np.abs(out.tau) <= limit)
+        clipped += out.saturated
+    assert clipped > 0      # the sample really exercised the clipping
+
+
+def test_yaw_error_wraps():
+    ctl = SlidingModeController(P, SmcGains())
+    out = ctl.compute([0, 0, 5, math.pi - 0.01], [0, 0, 0, 0],
+                      Reference.hold((0, 0, 5, -math.pi + 0.01)))
+    assert out.error[3] == pytest.approx(-0.02)
+
+
+def test_reaching_bound_is_where_eq31_crosses_zero():
+    g = SmcGains()
+    s0 = np.array([0.3, -0.2, 0.1, 0.05])
+    t = reaching_time_bound(g, s0)
+    c, k = np.array(g.c), np.array(g.k)
+    s_t = (np.abs(s0) + k / c) * np.exp(-c * t) - k / c          # eq. 31
+    np.testing.assert_allclose(s_t, 0.0, atol=1e-12)
+    assert np.all(layer_entry_time(g, s0) <= t)
+    assert np.all(layer_entry_time(g, np.array(g.phi) * 0.5) == 0.0)
+
+
+def test_surface_decays_and_enters_the_layer_within_the_bound():
+    g = SmcGains()
+    eta0 = (-0.4, 0.3, 5.2, 0.05)           # small enough that no actuator saturates
+    outs, _, _ = closed_loop(g, eta0, straight, 90.0)
+    assert not any(o.saturated for o in outs)
+    s = np.array([o.surface for o in outs])
+    phi = np.array(g.phi)
+    bound = reaching_time_bound(g, s[0])
+    for i in range(4):
+        assert abs(s[0, i]) > phi[i]
+        inside = np.flatnonzero(np.abs(s[:, i]) <= phi[i])
+        entry = inside[0] * DT
+        assert entry <= bound[i] + DT, (i, entry, bound[i])
+        # Outside the layer |s| only shrinks; once inside it stays there.
+        assert np.all(np.diff(np.abs(s[: inside[0] + 1, i])) < 0)
+        assert np.all(np.abs(s[inside[0]:, i]) <= phi[i])
+    assert np.all(np.abs(s[-100:]) < 1e-3)
+    e = np.array([o.error for o in outs])
+    assert np.all(np.abs(e[-100:]) < 1e-3)                  # on the reference
+
+
+def test_boundary_layer_does_not_chatter_where_sgn_does():
+    def dtau_rms(switching):
+        outs, _, _ = closed_loop(SmcGains(switching=switching), (0.2, 0, 5, 0), straight, 90.0,
+                                 current=(0.05, 0.05, 0.0))
+        tau = np.array([o.tau for o in outs])[100:]        # after reaching
+        return np.sqrt(np.mean(np.diff(tau, axis=0) ** 2, axis=0))
+
+    smooth, sign = dtau_rms(Switching.BOUNDARY_LAYER), dtau_rms(Switching.SIGN)
+    assert np.all(smooth < 2.0)                             # N per step, every axis
+    horizontal = [0, 1, 3]      # heave sees no disturbance here: s_z is exactly 0 in both
+    assert np.all(sign[horizontal] > 10 * smooth[horizontal])
+
+
+def test_holds_against_a_current_with_bounded_error():
+    outs, eta, _ = closed_loop(SmcGains(), (0, 0, 5, 0), lambda t: Reference.hold((0, 0, 5, 0)),
+                               200.0, current=(0.1, -0.1, 0.0))
+    e = np.array([o.error for o in outs])[-500:]
+    assert np.all(np.abs(e[:, :3]) < 0.3) and np.all(np.abs(e[:, 3]) < 0.05)
