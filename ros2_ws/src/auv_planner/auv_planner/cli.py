@@ -1,0 +1,80 @@
+"""``auv-plan SCENARIO``: plan one path with GWO or GA and print it (or one JSON object).
+
+Exit codes: 0 a feasible path, 1 none found (message on stderr), 2 bad input (one line on
+stderr naming the key and the value; nothing on stdout).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from auv_planner.cost import CostMode
+from auv_planner.encoding import Encoding
+from auv_planner.errors import PlannerError
+from auv_planner.planner import Algorithm, PlannerConfig, plan
+from auv_planner.scenario import load_scenario
+
+DEFAULTS = PlannerConfig()
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog='auv-plan', description='Plan a path through a scenario file (paper eqs. 33-52).')
+    p.add_argument('scenario', help='scenario file, or the name of a shipped one (paper-rich)')
+    p.add_argument('--algorithm', choices=[a.value for a in Algorithm], default='gwo')
+    p.add_argument('--seed', type=int, default=0, help='random seed (default 0)')
+    p.add_argument('--json', action='store_true', help='print one JSON object')
+    p.add_argument('--plot', metavar='FILE.png', help='draw the path and obstacles (PNG)')
+    p.add_argument('--population', type=int, default=DEFAULTS.population)
+    p.add_argument('--iterations', type=int, default=DEFAULTS.iterations)
+    p.add_argument('--waypoints', type=int, default=DEFAULTS.n_waypoints,
+                   help='interior waypoints I (default %(default)s)')
+    p.add_argument('--cost-mode', choices=[m.value for m in CostMode],
+                   default=DEFAULTS.cost_mode.value)
+    p.add_argument('--encoding', choices=[e.value for e in Encoding],
+                   default=DEFAULTS.encoding.value)
+    return p
+
+
+def _fail(message: str, code: int) -> int:
+    print('auv-plan: ' + ' '.join(str(message).split()), file=sys.stderr)
+    return code
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        scenario = load_scenario(args.scenario)
+        config = PlannerConfig(algorithm=args.algorithm, population=args.population,
+                               iterations=args.iterations, n_waypoints=args.waypoints,
+                               cost_mode=args.cost_mode, encoding=args.encoding)
+    except PlannerError as exc:
+        return _fail(exc, 2)
+    result = plan(scenario, config, seed=args.seed)
+    if args.plot:
+        from auv_planner.plot import plot_paths
+        try:
+            plot_paths(scenario, [(config.algorithm.value.upper(), result.waypoints)], args.plot,
+                       title=f'{scenario.name}: {config.algorithm.value.upper()}, '
+                             f'L = {result.length:.1f} m')
+        except OSError as exc:
+            return _fail(f'--plot: cannot write {args.plot!r} ({exc.strerror or exc})', 2)
+    if args.json:
+        print(json.dumps(result.to_json()))
+    else:
+        print(f'{scenario.name}: {config.algorithm.value} seed {args.seed}: '
+              f'{"feasible" if result.feasible else "INFEASIBLE"}, length {result.length:.3f} m, '
+              f'cost {result.cost:.3f}, clearance {result.clearance:.3f} m, '
+              f'{result.evaluations} evaluations in {result.time_s:.3f} s')
+        for p in result.waypoints:
+            print(f'  [{p[0]:9.3f}, {p[1]:9.3f}, {p[2]:9.3f}]')
+    if not result.feasible:
+        return _fail(f'no feasible path found: clearance {result.clearance:.3f} m is below the '
+                     f'safety distance {scenario.safety_distance:g} m', 1)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
