@@ -1,0 +1,452 @@
+"""``auv-bench peers``: our planner side by side with MEALPY, PyGAD and OMPL, and how it scales.
+
+* **mealpy**: MEALPY's OriginalGWO against our GWO on the same objective
+  (:func:`auv_planner.planner.make_objective`, wrapped per agent), the same population and
+  iterations, the same seeds: ``mealpy_speedup`` = its median time / ours, ``mealpy_cost_ratio``
+  = our median best cost / its.
+* **pygad**: ``pygad.GA`` against our GA, likewise (``pygad_speedup``, ``pygad_cost_ratio``);
+  PyGAD gets a whole population per fitness call (its fastest setting) and, for reference, one
+  solution per call.
+* **ompl**: the shortest path BIT* (or RRT*) finds in a few seconds, shortcut and simplified, on
+  the paper scenarios and on seeded random fields of 5, 15 and 40 spheres:
+  ``ompl_gap[scenario]`` = our median GWO length / OMPL's best.
+* **scaling**: our plan time against the number of obstacles and of waypoints, a PNG and the
+  log-log slope (growth exponent).
+
+Ratios over the paper scenarios are geometric means (per-scenario values are in the JSON).
+Ours and the peer run interleaved seed by seed, so load from other processes hits both alike.
+Progress goes to stderr; the table (or with ``--json`` one JSON object) to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from auv_bringup.bench import peers_libs
+from auv_bringup.bench.peers_harness import (
+    compare,
+    geomean,
+    length_gap,
+    loglog_slope,
+    random_scenario,
+)
+
+PAPER_SCENARIOS = ('paper-free', 'paper-moderate', 'paper-rich')
+RANDOM_SIZES = (5, 15, 40)
+SCALING_OBSTACLES = (0, 5, 10, 20, 50, 100, 200)
+SCALING_WAYPOINTS = (3, 5, 10, 15, 20, 30)
+QUICK_OBSTACLES = (0, 10, 50, 200)
+QUICK_WAYPOINTS = (3, 10, 30)
+ONE_PER_CALL_SEEDS = 3
+SUITES = ('mealpy', 'pygad', 'ompl', 'scaling')
+TARGETS = {'mealpy_speedup': ('>=', 10.0), 'mealpy_cost_ratio': ('<=', 1.0),
+           'pygad_speedup': ('>=', 1.0), 'pygad_cost_ratio': ('<=', 1.0),
+           'ompl_gap': ('<=', 1.02), 'obstacle_growth': ('<=', 1.0),
+           'waypoint_growth': ('<=', 1.0)}
+EXTRA_HINT = ("pip install -e 'ros2_ws/src/auv_bringup[bench]' "
+              '(in a separate venv: see BENCH-PEERS.md)')
+
+
+def _log(msg: str) -> None:
+    print(f'[peers] {msg}', file=sys.stderr, flush=True)
+
+
+def _timed_plan(scenario, config, seed):
+    from auv_planner.planner import plan
+
+    t0 = time.perf_counter()
+    res = plan(scenario, config, seed)
+    return time.perf_counter() - t0, res
+
+
+# --------------------------------------------------------------------------- suites
+
+
+def bench_optimiser(peer: str, scenarios: dict, config, seeds: list[int]) -> dict:
+    """Ours (GWO for mealpy, GA for pygad) against the peer on each scenario, seed by seed."""
+    from auv_planner.planner import Algorithm, make_objective
+
+    algorithm = Algorithm.GWO if peer == 'mealpy' else Algorithm.GA
+    cfg = dataclasses.replace(config, algorithm=algorithm)
+    per_scenario, runs = {}, {}
+    for name, sc in scenarios.items():
+        objective = make_objective(sc, cfg)
+        rows = {'our_time': [], 'our_cost': [], 'our_length': [], 'our_feasible': [],
+                'our_nfev': [], 'peer_time': [], 'peer_cost': [], 'peer_nfev': [],
+                'peer1_time': []}
+        for seed in seeds:
+            t, res = _timed_plan(sc, cfg, seed)
+            rows['our_time'].append(t)
+            rows['our_cost'].append(res.cost)
+            rows['our_length'].append(res.length)
+            rows['our_feasible'].append(bool(res.feasible))
+            rows['our_nfev'].append(res.evaluations)
+            if peer == 'mealpy':
+                p = peers_libs.run_mealpy_gwo(objective, cfg.population, cfg.iterations, seed)
+            else:
+                p = peers_libs.run_pygad(objective, cfg.population, cfg.iterations, seed,
+                                         batch=True)
+                if seed in seeds[:ONE_PER_CALL_SEEDS]:
+                    p1 = peers_libs.run_pygad(objective, cfg.population, cfg.iterations, seed,
+                                              batch=False)
+                    rows['peer1_time'].append(p1.time_s)
+            rows['peer_time'].append(p.time_s)
+            rows['peer_cost'].append(p.cost)
+            rows['peer_nfev'].append(p.nfev)
+            _log(f'{peer} {name} seed {seed}: ours {t:.3f} s cost {res.cost:.2f} | '
+                 f'{peer} {p.time_s:.3f} s cost {p.cost:.2f}')
+        c = compare(rows['our_time'], rows['our_cost'], rows['peer_time'], rows['peer_cost'])
+        entry = c.to_json()
+        entry['our_nfev'] = int(np.median(rows['our_nfev']))
+        entry['peer_nfev'] = int(np.median(rows['peer_nfev']))
+        if rows['peer1_time']:
+            # PyGAD one solution per call: its default, timed on the first few seeds only
+            one = float(np.median(rows['peer1_time']))
+            entry['peer_time_one_per_call'] = one
+            entry['speedup_vs_one_per_call'] = one / c.our_time
+        per_scenario[name] = entry
+        runs[name] = rows
+    return {'speedup': geomean(e['speedup'] for e in per_scenario.values()),
+            'cost_ratio': geomean(e['cost_ratio'] for e in per_scenario.values()),
+            'by_scenario': per_scenario, 'runs': runs, 'algorithm': algorithm.value}
+
+
+def bench_ompl(scenarios: dict, config, seeds: list[int], *, ompl_seeds: int, seconds: float,
+               planner: str, resolution_m: float, ours: dict | None = None) -> dict:
+    """OMPL's best length per scenario, our median GWO length, and the gap."""
+    from auv_planner.cost import clearance
+    from auv_planner.planner import Algorithm
+
+    cfg = dataclasses.replace(config, algorithm=Algorithm.GWO)
+    out = {}
+    for name, sc in scenarios.items():
+        if ours and name in ours:
+            lengths, feasible = ours[name]['our_length'], ours[name]['our_feasible']
+        else:
+            lengths, feasible = [], []
+            for seed in seeds:
+                _, res = _timed_plan(sc, cfg, seed)
+                lengths.append(res.length)
+                feasible.append(bool(res.feasible))
+        refs, raw, clear, best_path = [], [], [], None
+        for k in range(ompl_seeds):
+            r = peers_libs.ompl_reference(sc, seconds=seconds, seed=k, planner=planner,
+                                          resolution_m=resolution_m)
+            refs.append(r.length)
+            raw.append(r.raw_length)
+            if r.solved:
+                cl = float(clearance(r.waypoints[None], sc.centers, sc.radii)[0])
+                clear.append(cl if math.isfinite(cl) else None)
+                if best_path is None or r.length <= min(x for x in refs if math.isfinite(x)):
+                    best_path = r.waypoints
+            _log(f'ompl {name} run {k + 1}/{ompl_seeds}: '
+                 f'{"solved" if r.solved else "NOT solved"} length {r.length:.2f} m '
+                 f'(raw {r.raw_length:.2f}) in {r.time_s:.2f} s')
+        entry = length_gap(lengths, feasible, refs)
+        entry.update({
+            'ompl_lengths': [float(x) if math.isfinite(x) else None for x in refs],
+            'ompl_raw_lengths': [float(x) if math.isfinite(x) else None for x in raw],
+            'ompl_min_clearance': min((c for c in clear if c is not None), default=None),
+            'our_best': float(np.min(np.asarray(lengths)[np.asarray(feasible, bool)]))
+            if any(feasible) else None,
+            'obstacles': sc.n_obstacles,
+            'ompl_path': best_path.tolist() if best_path is not None else None,
+        })
+        out[name] = entry
+        _log(f'ompl {name}: ours median {entry["our_median"]} m, OMPL best '
+             f'{entry["reference_best"]} m, gap {entry["gap"]}')
+    return out
+
+
+def bench_scaling(config, seeds: list[int], obstacles, waypoints) -> dict:
+    """Median plan time against obstacles (n_waypoints fixed) and waypoints (15 obstacles)."""
+    from auv_planner.planner import Algorithm
+
+    cfg = dataclasses.replace(config, algorithm=Algorithm.GWO)
+    result = {}
+    series = (('obstacles', obstacles, lambda n: (random_scenario(n, 1000 + n, radius=(5, 20)),
+                                                 cfg)),
+              ('waypoints', waypoints, lambda n: (random_scenario(15, 1015),
+                                                 dataclasses.replace(cfg, n_waypoints=n))))
+    for key, values, build in series:
+        times = []
+        for n in values:
+            sc, c = build(n)
+            ts = [_timed_plan(sc, c, s)[0] for s in seeds]
+            times.append(float(np.median(ts)))
+            _log(f'scaling {key}={n}: median {times[-1] * 1e3:.1f} ms')
+        x = np.asarray(values, dtype=float)
+        y = np.asarray(times)
+        upper = x >= np.median(x[x > 0])
+        result[key] = {'n': [int(v) for v in values], 'time_s': times,
+                       'slope': loglog_slope(x, y), 'tail_slope': loglog_slope(x[upper], y[upper]),
+                       'time_per_evaluation_us': [t / cfg.budget * 1e6 for t in times]}
+    return result
+
+
+# --------------------------------------------------------------------------- report
+
+
+def _check(value, op: str, bound: float) -> bool | None:
+    if value is None or not math.isfinite(value):
+        return None
+    return value >= bound if op == '>=' else value <= bound
+
+
+def targets(report: dict) -> dict:
+    """{key: {value, target, met}} for every headline number present."""
+    out = {}
+    for key, (op, bound) in TARGETS.items():
+        if key not in report:
+            continue
+        if key == 'ompl_gap':
+            gaps = [g for g in report[key].values() if g is not None]
+            worst = max(gaps) if gaps else None
+            met = (None if worst is None else
+                   bool(worst <= bound and len(gaps) == len(report[key])))
+            out[key] = {'value': worst, 'target': f'{op} {bound:g} (every scenario)',
+                        'met': met}
+        else:
+            out[key] = {'value': report[key], 'target': f'{op} {bound:g}',
+                        'met': _check(report[key], op, bound)}
+    return out
+
+
+def run(args) -> dict:
+    from auv_planner.planner import PlannerConfig
+    from auv_planner.scenario import load_scenario
+
+    base = PlannerConfig()
+    overrides = {k: getattr(args, k) for k in ('population', 'iterations', 'n_waypoints')
+                 if getattr(args, k) is not None}
+    config = dataclasses.replace(base, **overrides)
+    seeds = list(range(args.seeds))
+    paper = {n: load_scenario(n) for n in PAPER_SCENARIOS}
+    _timed_plan(paper['paper-rich'], config, 0)                       # warm-up, untimed
+    report: dict = {
+        'config': {'population': config.population, 'iterations': config.iterations,
+                   'n_waypoints': config.n_waypoints, 'encoding': config.encoding.value,
+                   'cost_mode': config.cost_mode.value, 'budget': config.budget,
+                   'seeds': args.seeds, 'quick': bool(args.quick)},
+        'versions': {'numpy': np.__version__, **peers_libs.available()},
+    }
+    ours_gwo = None
+    if 'mealpy' in args.only:
+        r = bench_optimiser('mealpy', paper, config, seeds)
+        report.update(mealpy_speedup=r['speedup'], mealpy_cost_ratio=r['cost_ratio'],
+                      mealpy=r['by_scenario'])
+        ours_gwo = r['runs']
+    if 'pygad' in args.only:
+        r = bench_optimiser('pygad', paper, config, seeds)
+        report.update(pygad_speedup=r['speedup'], pygad_cost_ratio=r['cost_ratio'],
+                      pygad=r['by_scenario'])
+    if 'ompl' in args.only:
+        scen = dict(paper)
+        for k in RANDOM_SIZES:
+            sc = random_scenario(k, args.random_seed + k)
+            scen[sc.name] = sc
+        r = bench_ompl(scen, config, seeds, ompl_seeds=args.ompl_seeds,
+                       seconds=args.ompl_time, planner=args.ompl_planner,
+                       resolution_m=args.ompl_resolution, ours=ours_gwo)
+        report['ompl_gap'] = {k: v['gap'] for k, v in r.items()}
+        report['ompl'] = r
+        report['ompl_settings'] = {'planner': args.ompl_planner, 'seconds': args.ompl_time,
+                                   'runs': args.ompl_seeds, 'resolution_m': args.ompl_resolution,
+                                   'random_seed': args.random_seed}
+    if 'scaling' in args.only:
+        obstacles = QUICK_OBSTACLES if args.quick else SCALING_OBSTACLES
+        waypoints = QUICK_WAYPOINTS if args.quick else SCALING_WAYPOINTS
+        r = bench_scaling(config, seeds[:max(1, min(len(seeds), 5))], obstacles, waypoints)
+        report['scaling'] = r
+        report['obstacle_growth'] = r['obstacles']['slope']
+        report['waypoint_growth'] = r['waypoints']['slope']
+        report['scaling_plot'] = str(plot_scaling(r, Path(args.out)))
+    report['targets'] = targets(report)
+    return report
+
+
+def _f(v, fmt='.3f') -> str:
+    return '—' if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, fmt)
+
+
+def format_table(report: dict) -> str:
+    """The markdown tables of a report."""
+    c = report['config']
+    lines = [f'Budget: population {c["population"]} x iterations {c["iterations"]} = '
+             f'{c["budget"]} cost evaluations, {c["n_waypoints"]} interior waypoints, '
+             f'{c["encoding"]} encoding, {c["cost_mode"]} cost, {c["seeds"]} seeds.', '']
+    for peer, ours in (('mealpy', 'GWO'), ('pygad', 'GA')):
+        if peer not in report:
+            continue
+        lines += [f'| scenario | our {ours} time (s) | {peer} time (s) | speed-up | '
+                  f'our median cost | {peer} median cost | cost ratio |',
+                  '| --- | ---: | ---: | ---: | ---: | ---: | ---: |']
+        for name, e in report[peer].items():
+            extra = ''
+            if 'speedup_vs_one_per_call' in e:
+                extra = f' ({_f(e["speedup_vs_one_per_call"], ".1f")} one per call)'
+            lines.append(f'| {name} | {_f(e["our_time"], ".4f")} | {_f(e["peer_time"], ".4f")} '
+                         f'| {_f(e["speedup"], ".1f")}{extra} | {_f(e["our_cost"], ".2f")} | '
+                         f'{_f(e["peer_cost"], ".2f")} | {_f(e["cost_ratio"], ".4f")} |')
+        lines += [f'| **geometric mean** | | | **{_f(report[peer + "_speedup"], ".1f")}** | | | '
+                  f'**{_f(report[peer + "_cost_ratio"], ".4f")}** |', '']
+    if 'ompl' in report:
+        s = report['ompl_settings']
+        lines += [f'OMPL {s["planner"]}, {s["seconds"]:g} s x {s["runs"]} runs per scenario, '
+                  f'simplified; motion checked every {s["resolution_m"]:g} m.', '',
+                  '| scenario | obstacles | our median (m) | our best (m) | feasible | '
+                  'OMPL best (m) | OMPL clearance (m) | gap |',
+                  '| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |']
+        for name, e in report['ompl'].items():
+            lines.append(f'| {name} | {e["obstacles"]} | {_f(e["our_median"], ".2f")} | '
+                         f'{_f(e["our_best"], ".2f")} | {e["feasible_fraction"]:.0%} | '
+                         f'{_f(e["reference_best"], ".2f")} | '
+                         f'{_f(e["ompl_min_clearance"], ".2f")} | {_f(e["gap"], ".4f")} |')
+        lines.append('')
+    if 'scaling' in report:
+        for key in ('obstacles', 'waypoints'):
+            e = report['scaling'][key]
+            lines += [f'| {key} | ' + ' | '.join(str(n) for n in e['n']) + ' |',
+                      '| --- |' + ' ---: |' * len(e['n']),
+                      '| plan time (ms) | ' + ' | '.join(f'{t * 1e3:.1f}' for t in e['time_s'])
+                      + ' |', '',
+                      f'{key}: log-log slope {_f(e["slope"], ".2f")} over the whole range, '
+                      f'{_f(e["tail_slope"], ".2f")} over the upper half.', '']
+        lines += [f'Plot: {report["scaling_plot"]}', '']
+    lines += ['| target | value | wanted | met |', '| --- | ---: | --- | --- |']
+    for key, t in report['targets'].items():
+        met = {True: 'yes', False: '**no**', None: 'n/a'}[t['met']]
+        lines.append(f'| {key} | {_f(t["value"], ".4f")} | {t["target"]} | {met} |')
+    return '\n'.join(lines) + '\n'
+
+
+def plot_scaling(scaling: dict, out_dir: Path) -> Path:
+    """Two panels: plan time against obstacles and against waypoints; returns the PNG path."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    for ax, key, label in zip(axes, ('obstacles', 'waypoints'),
+                              ('obstacles K (interior waypoints fixed)',
+                               'interior waypoints I (15 obstacles)'), strict=True):
+        e = scaling[key]
+        x, y = np.asarray(e['n'], float), np.asarray(e['time_s']) * 1e3
+        ax.plot(x, y, 'o-', label='median plan time')
+        a, b = np.polyfit(x, y, 1)[::-1]
+        ax.plot(x, a + b * x, '--', color='grey', label=f'linear fit {b:.3f} ms per unit')
+        ax.set_xlabel(label)
+        ax.set_ylabel('plan time (ms)')
+        ax.set_title(f'log-log slope {e["slope"]:.2f} (upper half {e["tail_slope"]:.2f})')
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+        ax.legend()
+    path = out_dir / 'scaling.png'
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+# --------------------------------------------------------------------------- CLI
+
+
+def _positive_int(text: str) -> int:
+    v = int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f'must be >= 1, got {v}')
+    return v
+
+
+def _positive_float(text: str) -> float:
+    v = float(text)
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f'must be a positive number, got {text}')
+    return v
+
+
+def _suites(text: str) -> tuple[str, ...]:
+    names = tuple(s.strip() for s in text.split(',') if s.strip())
+    bad = [s for s in names if s not in SUITES]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f'choose from {",".join(SUITES)}, got {text!r}')
+    return names
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog='auv-bench peers', description=__doc__.split('\n')[0])
+    p.add_argument('--json', action='store_true', help='print one JSON object')
+    p.add_argument('--out', default='out/bench-peers', help='folder for plots')
+    p.add_argument('--seeds', type=_positive_int, default=None,
+                   help='seeds per optimiser and scenario (default 10, --quick 2)')
+    p.add_argument('--quick', action='store_true', help='a small run (minutes -> seconds)')
+    p.add_argument('--only', type=_suites, default=SUITES,
+                   help=f'comma-separated subset of {",".join(SUITES)}')
+    p.add_argument('--population', type=_positive_int, default=None)
+    p.add_argument('--iterations', type=_positive_int, default=None)
+    p.add_argument('--n-waypoints', dest='n_waypoints', type=_positive_int, default=None)
+    p.add_argument('--ompl-time', type=_positive_float, default=None,
+                   help='seconds per OMPL run (default 3, --quick 0.5)')
+    p.add_argument('--ompl-seeds', type=_positive_int, default=None,
+                   help='OMPL runs per scenario (default 3, --quick 1)')
+    p.add_argument('--ompl-planner', choices=sorted(peers_libs.OMPL_PLANNERS), default='bitstar')
+    p.add_argument('--ompl-resolution', type=_positive_float, default=0.5,
+                   help='motion checking step, metres')
+    p.add_argument('--random-seed', type=int, default=0, help='seed of the random scenarios')
+    args = p.parse_args(argv)
+    if args.seeds is None:
+        args.seeds = 2 if args.quick else 10
+    if args.ompl_time is None:
+        args.ompl_time = 0.5 if args.quick else 3.0
+    if args.ompl_seeds is None:
+        args.ompl_seeds = 1 if args.quick else 3
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(list(sys.argv[1:] if argv is None else argv))
+    have = peers_libs.available()
+    missing = [s for s in args.only if s in have and have[s] is None]
+    if missing:
+        print(f'auv-bench peers: {", ".join(missing)} not installed; {EXTRA_HINT}, '
+              f'or leave it out with --only', file=sys.stderr)
+        return 2
+    from auv_planner.errors import PlannerError
+
+    try:
+        report = run(args)
+    except PlannerError as exc:
+        print(f'auv-bench peers: {exc}', file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(_plain(report), allow_nan=False))
+    else:
+        print(format_table(report), end='')
+    if 'ompl' in sys.modules:
+        # OMPL's nanobind bindings report leaked objects at interpreter exit; skip it.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
+    return 0
+
+
+def _plain(obj):
+    """JSON-able copy: numpy scalars to Python, NaN and infinities to None."""
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
