@@ -9,9 +9,15 @@ We build them so that, once formed, the fleet flies the leader's path rigidly tr
   path of its own to its goal slot;
 - a follower with its own source flies an *approach leg*, planned by the same optimiser, from
   its start to a rendezvous point R on the translated leader path, then the translate from R on.
-  R is chosen to make the follower's whole path shortest, subject to the follower reaching R by
-  the time the leader passes the matching point at no more than ``max_speed_ratio`` times the
-  nominal speed.
+  R is the point of the translate nearest to the follower's start (with a small preference for
+  meeting earlier), among those the follower can reach by the time the leader passes the
+  matching point at no more than ``max_speed_ratio`` times the nominal speed. A follower ahead
+  of the leader thus idles towards the leader's path and waits; one behind it catches up.
+
+Every leg is planned with ``margin`` metres added to l_min, room for the formation layer's corner
+smoothing and for tracking error, and the leader's with the largest offset added as well, so that
+every translate of its path keeps l_min + margin too. Where a start or goal sits closer to an
+obstacle than that, the inflation shrinks to what it allows.
 
 Every path carries a timing law: the *nominal time* at each waypoint, seconds from the mission
 start. The leader's is its arc length over the nominal speed; a translated stretch shares the
@@ -24,7 +30,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -95,6 +101,15 @@ def polyline_clearance(points: np.ndarray, scenario: Scenario) -> float:
     return float(d.min())
 
 
+def inflated(scenario: Scenario, extra: float, *points) -> Scenario:
+    """``scenario`` with l_min raised by up to ``extra`` m, as far as ``points`` stay clear."""
+    if scenario.n_obstacles == 0 or extra <= 0:
+        return scenario
+    room = min(float(scenario.clearance(np.asarray(p, dtype=float))) for p in points)
+    extra = min(extra, room - scenario.safety_distance - 1e-6)
+    return replace(scenario, safety_distance=scenario.safety_distance + max(extra, 0.0))
+
+
 def _in_bounds(points: np.ndarray, scenario: Scenario) -> bool:
     return bool(np.all(points >= scenario.lower) and np.all(points <= scenario.upper))
 
@@ -123,22 +138,35 @@ def _point_at(points: np.ndarray, s: np.ndarray, u: float) -> tuple[np.ndarray, 
 
 
 def plan_fleet(mission: Mission, plan_leg: PlanLeg, rng: np.random.Generator, *,
-               max_speed_ratio: float = 1.2, candidate_step: float = 10.0,
+               margin: float = 3.0, max_speed_ratio: float = 1.2, candidate_step: float = 10.0,
                max_legs: int = 8) -> FleetPlan:
     """Plan every vehicle's path of ``mission`` (module docstring); raise FleetPlanError if stuck.
 
     Args:
         plan_leg: the single-vehicle planner (see :data:`PlanLeg`).
         rng: the one generator every leg draws from, in fleet order (reproducible for a seed).
+        margin: metres added to l_min for every leg (module docstring).
         max_speed_ratio: how much faster than nominal a follower may fly its approach leg.
         candidate_step: spacing of candidate rendezvous points along the leader path, metres.
         max_legs: how many rendezvous candidates to try per follower before giving up on one.
     """
     t0 = time.perf_counter()
-    sc = mission.scenario
+    l_min = mission.scenario.safety_distance
     speed = mission.formation.speed
     leader = mission.vehicles[0]
-    lpts = _leg(plan_leg, sc, leader.start, mission.goal, rng, f'{leader.name} (leader)')
+    spread = max(float(np.linalg.norm(v.offset)) for v in mission.vehicles)
+    # Try the full inflation first; a field too tight for it gets less rather than no path.
+    lpts = None
+    for extra in (margin + spread, margin, 0.0):
+        lsc = inflated(mission.scenario, extra, leader.start, mission.goal)
+        try:
+            lpts = _leg(plan_leg, lsc, leader.start, mission.goal, rng, f'{leader.name} (leader)')
+            break
+        except FleetPlanError:
+            if extra == 0.0:
+                raise
+    sc = inflated(mission.scenario, margin, *[v.start for v in mission.vehicles],
+                  *[mission.goal_of(k) for k in range(len(mission.vehicles))])
     ls = arc_lengths(lpts)
     ltimes = ls / speed
     paths = [VehiclePath(leader.name, lpts, ltimes, 0)]
@@ -157,7 +185,8 @@ def plan_fleet(mission: Mission, plan_leg: PlanLeg, rng: np.random.Generator, *,
                        max_speed_ratio, candidate_step, max_legs) if translate_ok else None
         if joined is None:
             # No usable rendezvous: a path of its own, timed to arrive with the leader.
-            own = _leg(plan_leg, sc, start, mission.goal_of(k), rng, f'{veh.name} (own path)')
+            own_sc = sc if sc.safety_distance > l_min else mission.scenario
+            own = _leg(plan_leg, own_sc, start, mission.goal_of(k), rng, f'{veh.name} (own path)')
             s = arc_lengths(own)
             duration = max(ltimes[-1], s[-1] / (max_speed_ratio * speed))
             joined = VehiclePath(veh.name, own, s / max(s[-1], 1e-9) * duration, -1)
@@ -174,8 +203,8 @@ def _join(name, start, shifted, ls, ltimes, sc, plan_leg, rng, speed, max_speed_
     direct = np.linalg.norm(pts_u - start, axis=1)
     reachable = direct <= max_speed_ratio * speed * (us / speed)
     clear = sc.clearance(pts_u) >= sc.safety_distance if sc.n_obstacles else np.ones_like(us, bool)
-    # Whole-path length estimate: straight approach + the rest of the translate.
-    order = [i for i in np.argsort(direct - us) if reachable[i] and clear[i]]
+    # Nearest reachable point of the translate, meeting a little earlier where it costs little.
+    order = [i for i in np.argsort(direct + 0.25 * us) if reachable[i] and clear[i]]
     for i in order[:max_legs]:
         u = us[i]
         R, seg = _point_at(shifted, ls, u)

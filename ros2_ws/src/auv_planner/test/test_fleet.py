@@ -72,3 +72,22 @@ def test_blocked_leader_is_an_error():
                 obstacles=[{'center': [205, 205, 205], 'radius': 50}])
     with pytest.raises(FleetPlanError, match='a \\(leader\\)'):
         plan_fleet(m, straight, np.random.default_rng(0))
+
+
+def test_leader_is_planned_wide_enough_for_every_translate():
+    """With an obstacle beside the line, the leader's path is planned with l_min + margin + the
+    largest offset, so each follower's translate still keeps l_min + margin."""
+    seen = []
+
+    def recording(sc, rng):
+        seen.append(sc.safety_distance)
+        return straight(sc, rng)
+
+    m = mission([{'name': 'a', 'start': [10, 10, 10]},
+                 {'name': 'b', 'start': [10, 25, 10], 'offset': [0, 15, 0]}],
+                obstacles=[{'center': [200, 240, 200], 'radius': 10}])
+    plan = plan_fleet(m, recording, np.random.default_rng(0), margin=3.0)
+    assert seen[0] == pytest.approx(5.0 + 3.0 + 15.0)
+    for p in plan.paths:
+        assert polyline_clearance(p.points, m.scenario) >= 5.0 + 3.0
+    assert plan.by_name('b').join_index == 0
