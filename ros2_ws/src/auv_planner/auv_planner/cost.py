@@ -143,26 +143,30 @@ def segment_sphere_distances(w: np.ndarray, centers: np.ndarray,
         point is the projection of the centre clamped to the segment, so it is an endpoint when
         the projection falls outside it; a zero-length segment is its point.
     """
-    # Expanded form |c - p - t d|^2 = |c-p|^2 - 2 t (c-p).d + t^2 |d|^2 with every c-dependent
-    # product as one (n, 3) @ (3, K) matmul: no (S, M-1, K, 3) temporary (3x faster).
     return _segment_sphere(w, np.diff(w, axis=-2), centers, radii)
 
 
 def _segment_sphere(w, diffs, centers, radii):
-    lead = w.shape[:-2]
-    p = w[..., :-1, :].reshape(-1, 3)                      # (n, 3), n = S (M-1)
-    d = diffs.reshape(-1, 3)
-    dd = np.einsum('ij,ij->i', d, d)[:, None]              # (n, 1)
-    pd = np.einsum('ij,ij->i', p, d)[:, None]
-    pp = np.einsum('ij,ij->i', p, p)[:, None]
-    ct = centers.T                                         # (3, K)
-    cd = d @ ct - pd                                       # (c - p).d, (n, K)
-    cp2 = (centers * centers).sum(axis=1) - 2.0 * (p @ ct) + pp  # |c - p|^2
+    M = w.shape[-2]
+    w = w.reshape(-1, M, 3)
+    d = diffs.reshape(-1, M - 1, 3)
+    # |c - p - t d|^2 = |c - p|^2 - 2 t (c - p).d + t^2 |d|^2, with every centre-dependent
+    # product from one (S M, 3) @ (3, K) matmul over the waypoints: no (S, M-1, K, 3)
+    # temporary and few numpy calls (the cost is call-overhead bound at these sizes).
+    wc = (w.reshape(-1, 3) @ centers.T).reshape(len(w), M, -1)   # w.c, (S, M, K)
+    pc = wc[:, :-1]
+    p = w[:, :-1]
+    pp = np.einsum('...i,...i->...', p, p)[..., None]           # |p|^2, (S, M-1, 1)
+    pd = np.einsum('...i,...i->...', p, d)[..., None]           # p.d
+    dd = np.einsum('...i,...i->...', d, d)[..., None]           # |d|^2
+    cd = wc[:, 1:] - pc - pd                                     # (c - p).d
+    cp2 = ((centers * centers).sum(axis=1) + pp) - 2.0 * pc     # |c - p|^2
     t = cd / np.where(dd > 0, dd, 1.0)
-    np.clip(t, 0.0, 1.0, out=t)
+    np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
     gap2 = cp2 - t * (2.0 * cd - t * dd)
     np.maximum(gap2, 0.0, out=gap2)                        # rounding can dip below zero
-    return (np.sqrt(gap2) - radii).reshape(*lead, w.shape[-2] - 1, len(radii))
+    r = np.sqrt(gap2, out=gap2) - radii
+    return r.reshape(*diffs.shape[:-1], len(radii))
 
 
 def clearance(w: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:

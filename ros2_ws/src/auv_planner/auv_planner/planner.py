@@ -56,8 +56,8 @@ class PlannerConfig:
     """
 
     algorithm: Algorithm = Algorithm.GWO
-    population: int = 50
-    iterations: int = 100
+    population: int = 100
+    iterations: int = 50
     n_waypoints: int = 4
     cost_mode: CostMode = CostMode.DEFAULT
     encoding: Encoding = Encoding.LINE
