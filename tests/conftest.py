@@ -80,13 +80,3 @@ def ros_context():
         yield rclpy, ctx
     finally:
         rclpy.try_shutdown(context=ctx)
-
-
-def spin_until(executor, predicate, timeout: float) -> bool:
-    """Spin ``executor`` until ``predicate()`` holds or ``timeout`` seconds pass."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        executor.spin_once(timeout_sec=0.05)
-    return predicate()
