@@ -85,3 +85,10 @@ def shipped_missions():
 @pytest.fixture(scope='session')
 def mission_paths(shipped_missions):
     return {n: mission_polylines(m) for n, m in shipped_missions.items()}
+
+
+@pytest.fixture(scope='session')
+def polyline_tools():
+    """The helpers above, for tests (conftest modules are not importable by name here)."""
+    from types import SimpleNamespace
+    return SimpleNamespace(detour=detour, stamped=stamped, polylines=mission_polylines)
