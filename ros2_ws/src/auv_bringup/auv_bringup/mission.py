@@ -111,28 +111,43 @@ def _finite(obj):
 # --------------------------------------------------------------------------- the graph
 
 
+def effective_mission_file(source: Path, opts: RunOptions, run_dir: Path) -> Path:
+    """The mission file every node reads: ``source`` with the run's overrides applied.
+
+    The nodes take the mission as a file, so an override (``--dropout``) is written into a copy
+    in the run directory rather than passed as a parameter that some nodes would not see.
+    """
+    if opts.dropout is None:
+        return source
+    from auv_planner.scenario import read_yaml
+    data = read_yaml(source)
+    data.setdefault('comms', {})['dropout'] = float(opts.dropout)
+    out = run_dir / source.name
+    run_dir.mkdir(parents=True, exist_ok=True)
+    out.write_text(yaml.safe_dump(data, sort_keys=False))
+    load_mission(out)  # the override must pass the same validation as the file
+    return out
+
+
 def node_parameters(mission: Mission, mission_file: Path, opts: RunOptions) -> dict:
     """ROS parameters of every node of the graph, keyed by fully qualified node name."""
     m = mission
     dt = m.timing.dt
     names = m.names
-    dropout = m.comms.dropout if opts.dropout is None else opts.dropout
     sim_time = {'use_sim_time': True}
     params: dict[str, dict] = {
         '/planner': {'mission': str(mission_file), 'seed': opts.seed,
                      'algorithm': opts.algorithm},
         '/clock': {'vehicles': names, 'dt': dt, 'realtime': opts.realtime,
                    'max_time': m.timing.max_time},
-        '/comms': {**sim_time, 'mission': str(mission_file), 'seed': opts.seed,
-                   'dropout': dropout},
+        '/comms': {**sim_time, 'mission_file': str(mission_file), 'seed': opts.seed},
     }
-    for v in m.vehicles:
+    for k, v in enumerate(m.vehicles):
         ns = f'/{v.name}'
-        params[f'{ns}/sim'] = {**sim_time, 'dt': dt, 'seed': opts.seed + names.index(v.name),
+        params[f'{ns}/sim'] = {**sim_time, 'dt': dt, 'seed': opts.seed * 1000 + k,
                                'initial_pose': [*v.start, _initial_yaw(m, v)]}
         params[f'{ns}/controller'] = {**sim_time}
-        params[f'{ns}/formation'] = {**sim_time, 'mission': str(mission_file),
-                                     'vehicle': v.name, 'seed': opts.seed}
+        params[f'{ns}/formation'] = {**sim_time, 'mission_file': str(mission_file)}
     return params
 
 
@@ -193,12 +208,13 @@ def run_mission(mission_file: str | Path, opts: RunOptions, *,
     from auv_bringup.monitor_node import MonitorNode
 
     mission = load_mission(mission_file)
-    mission_path = Path(_resolve(mission_file))
+    run_dir = (opts.bag.parent / f'.{opts.bag.name}.logs' if opts.bag
+               else Path('bags') / f'.{mission.name}.logs')
+    mission_path = effective_mission_file(Path(_resolve(mission_file)), opts, run_dir)
+    mission = load_mission(mission_path)
     names = mission.names
     compose = opts.compose if opts.compose is not None else len(names) > COMPOSE_ABOVE
     domain = opts.domain if opts.domain is not None else random.randint(1, 100)
-    run_dir = (opts.bag.parent / f'.{opts.bag.name}.logs' if opts.bag
-               else Path('bags') / f'.{mission.name}.logs')
     params_file = write_params_file(node_parameters(mission, mission_path, opts),
                                     run_dir / 'params.yaml')
     env = {'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
