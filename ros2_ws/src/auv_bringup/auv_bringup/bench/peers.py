@@ -29,10 +29,15 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
+# Every matrix here is small (a population of paths against tens of spheres): a multi-threaded
+# BLAS only adds thread hand-offs, and on a loaded 2-core machine they made plan times jump 2x
+# at random (measured). One thread, unless the caller says otherwise; numpy reads this at import.
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
-from auv_bringup.bench import peers_libs
-from auv_bringup.bench.peers_harness import (
+import numpy as np  # noqa: E402
+
+from auv_bringup.bench import peers_libs  # noqa: E402
+from auv_bringup.bench.peers_harness import (  # noqa: E402
     compare,
     geomean,
     length_gap,
@@ -42,8 +47,8 @@ from auv_bringup.bench.peers_harness import (
 
 PAPER_SCENARIOS = ('paper-free', 'paper-moderate', 'paper-rich')
 RANDOM_SIZES = (5, 15, 40)
-SCALING_OBSTACLES = (0, 5, 10, 20, 50, 100, 200)
-SCALING_WAYPOINTS = (3, 5, 10, 15, 20, 30)
+SCALING_OBSTACLES = (0, 5, 10, 20, 50, 100, 150, 200)
+SCALING_WAYPOINTS = (3, 5, 10, 15, 20, 25, 30)
 QUICK_OBSTACLES = (0, 10, 50, 200)
 QUICK_WAYPOINTS = (3, 10, 30)
 ONE_PER_CALL_SEEDS = 3
@@ -82,8 +87,14 @@ def bench_optimiser(peer: str, scenarios: dict, config, seeds: list[int]) -> dic
         objective = make_objective(sc, cfg)
         rows = {'our_time': [], 'our_cost': [], 'our_length': [], 'our_feasible': [],
                 'our_nfev': [], 'peer_time': [], 'peer_cost': [], 'peer_nfev': [],
-                'peer1_time': []}
+                'peer1_time': [], 'greedy_time': [], 'greedy_cost': []}
         for seed in seeds:
+            if peer == 'mealpy':
+                # MEALPY's OriginalGWO keeps a wolf's old position when the new one is worse:
+                # our gwo_greedy departure does the same, so this is the like-for-like run.
+                tg, rg = _timed_plan(sc, dataclasses.replace(cfg, gwo_greedy=True), seed)
+                rows['greedy_time'].append(tg)
+                rows['greedy_cost'].append(rg.cost)
             t, res = _timed_plan(sc, cfg, seed)
             rows['our_time'].append(t)
             rows['our_cost'].append(res.cost)
@@ -108,6 +119,11 @@ def bench_optimiser(peer: str, scenarios: dict, config, seeds: list[int]) -> dic
         entry = c.to_json()
         entry['our_nfev'] = int(np.median(rows['our_nfev']))
         entry['peer_nfev'] = int(np.median(rows['peer_nfev']))
+        if rows['greedy_time']:
+            g = compare(rows['greedy_time'], rows['greedy_cost'], rows['peer_time'],
+                        rows['peer_cost'])
+            entry.update(greedy_time=g.our_time, greedy_cost=g.our_cost,
+                         greedy_speedup=g.speedup, greedy_cost_ratio=g.cost_ratio)
         if rows['peer1_time']:
             # PyGAD one solution per call: its default, timed on the first few seeds only
             one = float(np.median(rows['peer1_time']))
@@ -115,9 +131,14 @@ def bench_optimiser(peer: str, scenarios: dict, config, seeds: list[int]) -> dic
             entry['speedup_vs_one_per_call'] = one / c.our_time
         per_scenario[name] = entry
         runs[name] = rows
-    return {'speedup': geomean(e['speedup'] for e in per_scenario.values()),
-            'cost_ratio': geomean(e['cost_ratio'] for e in per_scenario.values()),
-            'by_scenario': per_scenario, 'runs': runs, 'algorithm': algorithm.value}
+    out = {'speedup': geomean(e['speedup'] for e in per_scenario.values()),
+           'cost_ratio': geomean(e['cost_ratio'] for e in per_scenario.values()),
+           'by_scenario': per_scenario, 'runs': runs, 'algorithm': algorithm.value}
+    if peer == 'mealpy':
+        out['greedy_speedup'] = geomean(e['greedy_speedup'] for e in per_scenario.values())
+        out['greedy_cost_ratio'] = geomean(e['greedy_cost_ratio']
+                                           for e in per_scenario.values())
+    return out
 
 
 def bench_ompl(scenarios: dict, config, seeds: list[int], *, ompl_seeds: int, seconds: float,
@@ -178,17 +199,22 @@ def bench_scaling(config, seeds: list[int], obstacles, waypoints) -> dict:
               ('waypoints', waypoints, lambda n: (random_scenario(15, 1015),
                                                  dataclasses.replace(cfg, n_waypoints=n))))
     for key, values, build in series:
-        times = []
+        times, medians = [], []
         for n in values:
             sc, c = build(n)
             ts = [_timed_plan(sc, c, s)[0] for s in seeds]
-            times.append(float(np.median(ts)))
-            _log(f'scaling {key}={n}: median {times[-1] * 1e3:.1f} ms')
+            # Every seed does the same work (same array shapes, same number of evaluations), so
+            # the spread between seeds is load from other processes: the fastest is the cost.
+            times.append(float(np.min(ts)))
+            medians.append(float(np.median(ts)))
+            _log(f'scaling {key}={n}: fastest {times[-1] * 1e3:.1f} ms, '
+                 f'median {medians[-1] * 1e3:.1f} ms of {len(ts)}')
         x = np.asarray(values, dtype=float)
         y = np.asarray(times)
         upper = x >= np.median(x[x > 0])
-        result[key] = {'n': [int(v) for v in values], 'time_s': times,
+        result[key] = {'n': [int(v) for v in values], 'time_s': times, 'median_time_s': medians,
                        'slope': loglog_slope(x, y), 'tail_slope': loglog_slope(x[upper], y[upper]),
+                       'tail_from': float(x[upper].min()),
                        'time_per_evaluation_us': [t / cfg.budget * 1e6 for t in times]}
     return result
 
@@ -238,12 +264,14 @@ def run(args) -> dict:
                    'cost_mode': config.cost_mode.value, 'budget': config.budget,
                    'seeds': args.seeds, 'quick': bool(args.quick)},
         'versions': {'numpy': np.__version__, **peers_libs.available()},
+        'openblas_threads': os.environ.get('OPENBLAS_NUM_THREADS'),
     }
     ours_gwo = None
     if 'mealpy' in args.only:
         r = bench_optimiser('mealpy', paper, config, seeds)
         report.update(mealpy_speedup=r['speedup'], mealpy_cost_ratio=r['cost_ratio'],
-                      mealpy=r['by_scenario'])
+                      mealpy_speedup_greedy=r['greedy_speedup'],
+                      mealpy_cost_ratio_greedy=r['greedy_cost_ratio'], mealpy=r['by_scenario'])
         ours_gwo = r['runs']
     if 'pygad' in args.only:
         r = bench_optimiser('pygad', paper, config, seeds)
@@ -267,8 +295,10 @@ def run(args) -> dict:
         waypoints = QUICK_WAYPOINTS if args.quick else SCALING_WAYPOINTS
         r = bench_scaling(config, seeds[:max(1, min(len(seeds), 5))], obstacles, waypoints)
         report['scaling'] = r
-        report['obstacle_growth'] = r['obstacles']['slope']
-        report['waypoint_growth'] = r['waypoints']['slope']
+        # the upper half of each range: the fixed cost of a plan (the optimiser's own
+        # arithmetic, Python overhead) flattens the curve at the small end
+        report['obstacle_growth'] = r['obstacles']['tail_slope']
+        report['waypoint_growth'] = r['waypoints']['tail_slope']
         report['scaling_plot'] = str(plot_scaling(r, Path(args.out)))
     report['targets'] = targets(report)
     return report
@@ -298,7 +328,18 @@ def format_table(report: dict) -> str:
                          f'| {_f(e["speedup"], ".1f")}{extra} | {_f(e["our_cost"], ".2f")} | '
                          f'{_f(e["peer_cost"], ".2f")} | {_f(e["cost_ratio"], ".4f")} |')
         lines += [f'| **geometric mean** | | | **{_f(report[peer + "_speedup"], ".1f")}** | | | '
-                  f'**{_f(report[peer + "_cost_ratio"], ".4f")}** |', '']
+                  f'**{_f(report[peer + "_cost_ratio"], ".4f")}** |']
+        if peer == 'mealpy':
+            lines += ['', 'Like for like (our GWO with greedy selection, as MEALPY\'s):', '',
+                      '| scenario | our greedy GWO time (s) | speed-up | our median cost | '
+                      'cost ratio |', '| --- | ---: | ---: | ---: | ---: |']
+            for name, e in report[peer].items():
+                lines.append(f'| {name} | {_f(e["greedy_time"], ".4f")} | '
+                             f'{_f(e["greedy_speedup"], ".1f")} | {_f(e["greedy_cost"], ".2f")} '
+                             f'| {_f(e["greedy_cost_ratio"], ".4f")} |')
+            lines.append(f'| **geometric mean** | | **{_f(report["mealpy_speedup_greedy"], ".1f")}'
+                         f'** | | **{_f(report["mealpy_cost_ratio_greedy"], ".4f")}** |')
+        lines.append('')
     if 'ompl' in report:
         s = report['ompl_settings']
         lines += [f'OMPL {s["planner"]}, {s["seconds"]:g} s x {s["runs"]} runs per scenario, '
@@ -317,10 +358,13 @@ def format_table(report: dict) -> str:
             e = report['scaling'][key]
             lines += [f'| {key} | ' + ' | '.join(str(n) for n in e['n']) + ' |',
                       '| --- |' + ' ---: |' * len(e['n']),
-                      '| plan time (ms) | ' + ' | '.join(f'{t * 1e3:.1f}' for t in e['time_s'])
-                      + ' |', '',
-                      f'{key}: log-log slope {_f(e["slope"], ".2f")} over the whole range, '
-                      f'{_f(e["tail_slope"], ".2f")} over the upper half.', '']
+                      '| plan time (ms), fastest | '
+                      + ' | '.join(f'{t * 1e3:.1f}' for t in e['time_s']) + ' |',
+                      '| plan time (ms), median | '
+                      + ' | '.join(f'{t * 1e3:.1f}' for t in e['median_time_s']) + ' |', '',
+                      f'{key}: log-log slope {_f(e["tail_slope"], ".2f")} from '
+                      f'{e["tail_from"]:g} up (the growth rate), {_f(e["slope"], ".2f")} over '
+                      'the whole range.', '']
         lines += [f'Plot: {report["scaling_plot"]}', '']
     lines += ['| target | value | wanted | met |', '| --- | ---: | --- | --- |']
     for key, t in report['targets'].items():
@@ -342,12 +386,13 @@ def plot_scaling(scaling: dict, out_dir: Path) -> Path:
                                'interior waypoints I (15 obstacles)'), strict=True):
         e = scaling[key]
         x, y = np.asarray(e['n'], float), np.asarray(e['time_s']) * 1e3
-        ax.plot(x, y, 'o-', label='median plan time')
+        ax.plot(x, y, 'o-', label='plan time (fastest of the seeds)')
         a, b = np.polyfit(x, y, 1)[::-1]
         ax.plot(x, a + b * x, '--', color='grey', label=f'linear fit {b:.3f} ms per unit')
         ax.set_xlabel(label)
         ax.set_ylabel('plan time (ms)')
-        ax.set_title(f'log-log slope {e["slope"]:.2f} (upper half {e["tail_slope"]:.2f})')
+        ax.set_title(f'log-log slope {e["tail_slope"]:.2f} from {e["tail_from"]:g} up '
+                     f'({e["slope"]:.2f} overall)')
         ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
         ax.legend()
