@@ -1,0 +1,161 @@
+"""``auv-clock``: lockstep simulated time on ``/clock`` (README "Lockstep time", step 6).
+
+Publishes ``/clock = t_0`` at start, then ``t_{k+1}`` as soon as every vehicle's
+``odom(t_{k+1})`` has arrived (and, with ``realtime``, the wall clock has caught up with
+``t_{k+1} / rate``). A vehicle that does not deliver within ``timeout`` wall seconds
+(``start_timeout`` for the first step, when planning is still going on) is named in an error
+line and the process exits with status 1; ``max_time`` > 0 ends the run with status 0.
+
+The clock runs on wall time (never use_sim_time: it is the source of sim time). It reads only
+the header stamp of each odometry message, straight from the serialized bytes.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from .errors import ParameterError, SimError
+from .messages import CLOCK_QOS, LOCKSTEP_QOS, NS_PER_S, clock_message, stamp_from_cdr, step_ns
+from .sim_node import declare, positive, run
+
+
+class StepTimeout(SimError):
+    """A vehicle did not finish a step within the timeout (the message names it)."""
+
+    logged = True
+
+
+class ClockFinished(SimError):
+    """``max_time`` was reached: the run is over (not an error; exit status 0)."""
+
+
+class ClockNode(Node):
+    """Lockstep clock (default name ``clock``); one instance for the whole fleet."""
+
+    def __init__(self, **kwargs):
+        overrides = [p for p in kwargs.get('parameter_overrides') or []
+                     if p.name != 'use_sim_time']
+        super().__init__('clock', **{**kwargs, 'parameter_overrides': [
+            *overrides, Parameter('use_sim_time', Parameter.Type.BOOL, False)]})
+        vehicles = declare(self, 'vehicles', ['auv0'],
+                           'namespaces of the vehicles whose odom gates each step')
+        if not isinstance(vehicles, list) or not vehicles or not all(
+                isinstance(v, str) and v.strip('/') for v in vehicles):
+            raise ParameterError('vehicles', 'must be a non-empty list of namespaces', vehicles)
+        names = ['/' + v.strip('/') for v in vehicles]
+        if len(set(names)) != len(names):
+            raise ParameterError('vehicles', 'has duplicates', vehicles)
+        self.dt = positive('dt', declare(self, 'dt', 0.1, 'lockstep period [s]'))
+        realtime = declare(self, 'realtime', False, 'pace sim time with the wall clock')
+        if not isinstance(realtime, bool):
+            raise ParameterError('realtime', 'must be true or false', realtime)
+        self.rate = positive('rate', declare(self, 'rate', 1.0,
+                                             'sim seconds per wall second when realtime'))
+        self.timeout = positive('timeout', declare(
+            self, 'timeout', 10.0, 'wall seconds a vehicle may take for one step'))
+        self.start_timeout = positive('start_timeout', declare(
+            self, 'start_timeout', 120.0, 'wall seconds allowed for the first step (planning)'))
+        max_time = declare(self, 'max_time', 0.0, 'stop after this sim time [s]; 0: never')
+        if not isinstance(max_time, (int, float)) or not math.isfinite(max_time) \
+                or max_time < 0:
+            raise ParameterError('max_time', 'must be a number >= 0', max_time)
+        report = positive('report_period', declare(
+            self, 'report_period', 10.0, 'wall seconds between steps/s log lines'))
+
+        self.vehicles = names
+        self.realtime = realtime
+        self.dt_ns = step_ns(self.dt)
+        self.max_ns = int(round(max_time * NS_PER_S))
+        self.k = 0
+        self._last = [-1] * len(names)                 # newest odom stamp per vehicle [ns]
+        self._waiting = len(names)                     # vehicles yet to deliver odom(t_{k+1})
+        self._pub = self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
+        for i, ns in enumerate(names):
+            self.create_subscription(Odometry, f'{ns}/odom', self._make_callback(i),
+                                     LOCKSTEP_QOS, raw=True)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._wall0 = time.monotonic()
+        self._step_wall = self._wall0
+        self._report_wall, self._report_k = self._wall0, 0
+        self._report_period = report
+        self._pace_timer = None
+        self.create_timer(min(0.1, self.timeout / 4), self._watchdog, clock=self._steady)
+        self._pub.publish(clock_message(0))
+        self.get_logger().info(
+            f'lockstep clock for {", ".join(names)}: dt={self.dt} s'
+            + (f', realtime x{self.rate}' if realtime else ', as fast as the graph runs')
+            + (f', until {max_time} s' if self.max_ns else ''))
+
+    @property
+    def t_ns(self) -> int:
+        """The sim time published last [ns]."""
+        return self.k * self.dt_ns
+
+    def _make_callback(self, index: int):
+        def on_odom(data: bytes) -> None:
+            stamp = stamp_from_cdr(data)
+            target = self.t_ns + self.dt_ns
+            if self._last[index] < target <= stamp:
+                self._waiting -= 1
+            if stamp > self._last[index]:
+                self._last[index] = stamp
+            if self._waiting == 0:
+                self._advance()
+        return on_odom
+
+    def _advance(self) -> None:
+        if self.realtime:
+            due = self._wall0 + (self.k + 1) * self.dt / self.rate
+            ahead = due - time.monotonic()
+            if ahead > 0:
+                if self._pace_timer is None:
+                    self._pace_timer = self.create_timer(ahead, self._paced, clock=self._steady)
+                return
+        self.k += 1
+        self._pub.publish(clock_message(self.t_ns))
+        self._step_wall = time.monotonic()
+        target = self.t_ns + self.dt_ns
+        self._waiting = sum(1 for last in self._last if last < target)
+        if self.max_ns and self.t_ns >= self.max_ns:
+            raise ClockFinished(f'reached max_time at step {self.k} (t={self.t_ns / 1e9:.3f} s)')
+        if self._step_wall - self._report_wall >= self._report_period:
+            rate = (self.k - self._report_k) / (self._step_wall - self._report_wall)
+            self.get_logger().info(f't={self.t_ns / 1e9:.1f} s, {rate:.0f} steps/s')
+            self._report_wall, self._report_k = self._step_wall, self.k
+        if self._waiting == 0:        # every vehicle is already ahead (cannot happen in lockstep)
+            self._advance()
+
+    def _paced(self) -> None:
+        self.destroy_timer(self._pace_timer)
+        self._pace_timer = None
+        if self._waiting == 0:
+            self._advance()
+
+    def _watchdog(self) -> None:
+        limit = self.start_timeout if self.k == 0 else self.timeout
+        waited = time.monotonic() - self._step_wall
+        if self._waiting == 0 or waited <= limit:
+            return
+        target = self.t_ns + self.dt_ns
+        late = [f'{ns} (last odom: ' + ('never' if last < 0 else f't={last / 1e9:.3f} s') + ')'
+                for ns, last in zip(self.vehicles, self._last, strict=True) if last < target]
+        message = (f'step {self.k + 1} (t={target / 1e9:.3f} s): no odometry within '
+                   f'{limit:g} s from {", ".join(late)}')
+        self.get_logger().error(message)
+        raise StepTimeout(message)
+
+
+def main(args=None) -> int:
+    return run(ClockNode, 'auv-clock', args, finished=ClockFinished)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
