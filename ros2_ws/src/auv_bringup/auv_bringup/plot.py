@@ -1,0 +1,396 @@
+"""``auv-plot``: the paper's figures from a recording alone (matplotlib, Agg, PNG).
+
+    auv-plot BAG [--out DIR] [--format png|pdf|svg]
+
+Figures (file names in ``DIR``, default ``<BAG>-figures``):
+
+- ``paths_3d.png``, ``paths_top.png`` (paper Figs 12-13): planned paths (``/<ns>/path``, dashed)
+  and flown tracks (``/<ns>/odom``, solid) with the obstacle spheres of ``/obstacles``; the z axis
+  (depth, positive down in ``map_ned``) is inverted so down is down.
+- ``tracking_error.png`` (Figs 14-15): x, y, z tracking errors against time per vehicle, from
+  ``/<ns>/control/error`` (JointState names x, y, z, yaw; position = error).
+- ``yaw.png`` (Fig 16): yaw from odometry with the reference yaw (``/<ns>/reference``), and the
+  yaw error from ``control/error``.
+- ``formation_error.png``: for each follower i, ``|(p_i(t) - p_L(t)) - d_i|`` with ``d_i`` the
+  desired offset to the leader, taken as the difference of the planned paths' final points
+  (``path_i[-1] - path_L[-1]``: the goal slots). The leader is the first vehicle namespace in
+  natural order (``auv0``), as in the mission contract (K = 0 leads). Positions are joined on
+  their header stamps (lockstep: the same step k for every vehicle).
+- ``link_stats.png``: per directed link of ``/comms/stats`` (one status ``comms: a -> b`` per
+  link, cumulative values delivered/dropped/out_of_range): delivery ratio over each stats period
+  and cumulative losses.
+
+A figure whose topics are missing is skipped with a note. Messages are deserialised with rosbags'
+Jazzy typestore; times are header stamps (simulated seconds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from auv_bringup.bag import BagError, bag_info
+
+ODOM = re.compile(r'^/(?P<ns>[^/]+)/odom$')
+NS_TOPICS = ('odom', 'path', 'control/error', 'reference')
+
+
+def natural_key(name: str):
+    return [int(p) if p.isdigit() else p for p in re.split(r'(\d+)', name)]
+
+
+def yaw_of(qx: float, qy: float, qz: float, qw: float) -> float:
+    """Heading (rad) of a unit quaternion (z-y-x Euler angles)."""
+    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+
+
+@dataclass
+class Vehicle:
+    """Time series of one vehicle; times in s (header stamps), positions in m, angles in rad."""
+
+    name: str
+    path: np.ndarray | None = None  # (P, 3)
+    odom_t: np.ndarray | None = None  # (N,)
+    odom_stamp_ns: np.ndarray | None = None  # (N,) int
+    odom_p: np.ndarray | None = None  # (N, 3)
+    odom_yaw: np.ndarray | None = None  # (N,)
+    err_t: np.ndarray | None = None
+    err: np.ndarray | None = None  # (M, 4): x, y, z, yaw
+    ref_t: np.ndarray | None = None
+    ref_yaw: np.ndarray | None = None
+
+
+@dataclass
+class MissionSeries:
+    """Everything the figures need, from one bag."""
+
+    vehicles: dict[str, Vehicle]
+    obstacles: np.ndarray | None = None  # (O, 4): x, y, z, radius
+    links: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)  # name -> t, values
+
+    @property
+    def leader(self) -> str | None:
+        return min(self.vehicles, key=natural_key) if self.vehicles else None
+
+
+def _stamp(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def load_series(path: Path | str) -> MissionSeries:
+    """Deserialise the topics the figures use (rosbags typestore); BagError if unreadable."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    info = bag_info(path)  # fails with a clear message on a cut bag
+    names = sorted({m['ns'] for t in info.topics if (m := ODOM.match(t.name))} |
+                   {t.name.split('/')[1] for t in info.topics
+                    if t.name.endswith('/path') and t.name.count('/') == 2}, key=natural_key)
+    vehicles = {n: Vehicle(n) for n in names}
+    wanted = {f'/{n}/{s}': (n, s) for n in names for s in NS_TOPICS}
+    store = get_typestore(Stores.ROS2_JAZZY)
+    raw: dict[tuple[str, str], list] = defaultdict(list)
+    obstacles = None
+    links: dict[str, dict[str, list]] = {}
+    with Reader(info.path) as reader:
+        conns = [c for c in reader.connections
+                 if c.topic in wanted or c.topic in ('/obstacles', '/comms/stats')]
+        for conn, _, data in reader.messages(connections=conns):
+            msg = store.deserialize_cdr(data, conn.msgtype)
+            if conn.topic == '/obstacles':
+                obstacles = _spheres(msg)  # latched: the last one holds
+            elif conn.topic == '/comms/stats':
+                _add_stats(links, msg)
+            else:
+                raw[wanted[conn.topic]].append(msg)
+    for (name, kind), msgs in raw.items():
+        v = vehicles[name]
+        if kind == 'path' and msgs:
+            poses = msgs[-1].poses
+            v.path = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
+                               for p in poses]).reshape(-1, 3)
+        elif kind == 'odom':
+            v.odom_stamp_ns = np.array([_stamp(m) for m in msgs], dtype=np.int64)
+            v.odom_t = v.odom_stamp_ns * 1e-9
+            v.odom_p = np.array([[m.pose.pose.position.x, m.pose.pose.position.y,
+                                  m.pose.pose.position.z] for m in msgs]).reshape(-1, 3)
+            v.odom_yaw = np.array([yaw_of(q.x, q.y, q.z, q.w)
+                                   for q in (m.pose.pose.orientation for m in msgs)])
+        elif kind == 'control/error':
+            v.err_t = np.array([_stamp(m) for m in msgs]) * 1e-9
+            v.err = np.array([_joint_values(m) for m in msgs]).reshape(-1, 4)
+        elif kind == 'reference':
+            pts = [(m, m.points[0].transforms[0].rotation) for m in msgs
+                   if m.points and m.points[0].transforms]
+            v.ref_t = np.array([_stamp(m) for m, _ in pts]) * 1e-9
+            v.ref_yaw = np.array([yaw_of(q.x, q.y, q.z, q.w) for _, q in pts])
+    return MissionSeries(vehicles=vehicles, obstacles=obstacles,
+                         links={k: {f: np.asarray(a) for f, a in d.items()}
+                                for k, d in links.items()})
+
+
+def _joint_values(msg) -> list[float]:
+    pos = dict(zip(msg.name, msg.position, strict=False))
+    return [float(pos.get(k, np.nan)) for k in ('x', 'y', 'z', 'yaw')]
+
+
+def _spheres(msg) -> np.ndarray:
+    SPHERE, ADD = 2, 0
+    rows = [[m.pose.position.x, m.pose.position.y, m.pose.position.z, 0.5 * m.scale.x]
+            for m in msg.markers if m.type == SPHERE and m.action == ADD]
+    return np.array(rows).reshape(-1, 4)
+
+
+def _add_stats(links: dict, msg) -> None:
+    t = _stamp(msg) * 1e-9
+    for st in msg.status:
+        if '->' not in st.name:
+            continue  # 'comms: unknown senders' and the like
+        vals = {kv.key: kv.value for kv in st.values}
+        d = links.setdefault(st.name.removeprefix('comms: '), defaultdict(list))
+        d['t'].append(t)
+        for key in ('delivered', 'dropped', 'out_of_range'):
+            try:
+                d[key].append(float(vals.get(key, 'nan')))
+            except ValueError:
+                d[key].append(float('nan'))
+
+
+def formation_error(series: MissionSeries) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Follower -> (t [s], |(p_i - p_L) - d_i| [m]) on the stamps both have (see docstring)."""
+    lead = series.vehicles.get(series.leader) if series.leader else None
+    if lead is None or lead.path is None or lead.odom_p is None or not len(lead.path):
+        return {}
+    index = {int(s): k for k, s in enumerate(lead.odom_stamp_ns)}
+    out = {}
+    for name, v in series.vehicles.items():
+        if name == lead.name or v.path is None or v.odom_p is None or not len(v.path):
+            continue
+        d = v.path[-1] - lead.path[-1]
+        pairs = [(k, index[int(s)]) for k, s in enumerate(v.odom_stamp_ns) if int(s) in index]
+        if not pairs:
+            continue
+        i, j = np.array(pairs).T
+        e = np.linalg.norm(v.odom_p[i] - lead.odom_p[j] - d, axis=1)
+        out[name] = (v.odom_t[i], e)
+    return out
+
+
+@dataclass
+class FigureReport:
+    written: list[Path] = field(default_factory=list)
+    skipped: dict[str, str] = field(default_factory=dict)
+
+
+def _sphere_mesh(x, y, z, r, n=12):
+    u, w = np.meshgrid(np.linspace(0, 2 * np.pi, n), np.linspace(0, np.pi, n))
+    return (x + r * np.cos(u) * np.sin(w), y + r * np.sin(u) * np.sin(w), z + r * np.cos(w))
+
+
+def fig_paths_3d(series: MissionSeries):
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(8, 6.5))
+    ax = fig.add_subplot(projection='3d')
+    for k, (name, v) in enumerate(series.vehicles.items()):
+        color = f'C{k % 10}'
+        if v.path is not None and len(v.path):
+            ax.plot(*v.path.T, '--', color=color, lw=1, label=f'{name} path')
+            ax.scatter(*v.path[0], color=color, marker='o', s=20)
+            ax.scatter(*v.path[-1], color=color, marker='*', s=60)
+        if v.odom_p is not None and len(v.odom_p):
+            ax.plot(*v.odom_p.T, '-', color=color, lw=1.5, label=f'{name} flown')
+    if series.obstacles is not None:
+        for x, y, z, r in series.obstacles:
+            ax.plot_surface(*_sphere_mesh(x, y, z, r), color='0.5', alpha=0.25, linewidth=0)
+    ax.set_xlabel('x [m]')
+    ax.set_ylabel('y [m]')
+    ax.set_zlabel('z (depth) [m]')
+    ax.invert_zaxis()  # NED: depth grows downwards
+    ax.set_title('Planned paths (dashed) and flown tracks (solid)')
+    ax.legend(fontsize=7, loc='upper left', ncol=2)
+    return fig
+
+
+def fig_paths_top(series: MissionSeries):
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
+
+    fig, ax = plt.subplots(figsize=(7, 6))
+    for k, (name, v) in enumerate(series.vehicles.items()):
+        color = f'C{k % 10}'
+        if v.path is not None and len(v.path):
+            ax.plot(v.path[:, 0], v.path[:, 1], '--', color=color, lw=1, label=f'{name} path')
+        if v.odom_p is not None and len(v.odom_p):
+            ax.plot(v.odom_p[:, 0], v.odom_p[:, 1], '-', color=color, lw=1.5,
+                    label=f'{name} flown')
+    if series.obstacles is not None:
+        for x, y, _, r in series.obstacles:
+            ax.add_patch(Circle((x, y), r, color='0.5', alpha=0.3))
+    ax.set_xlabel('x [m]')
+    ax.set_ylabel('y [m]')
+    ax.set_aspect('equal', adjustable='datalim')
+    ax.set_title('Top view (x-y)')
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(True, alpha=0.3)
+    return fig
+
+
+def fig_tracking_error(series: MissionSeries):
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
+    for k, (name, v) in enumerate(series.vehicles.items()):
+        if v.err is None:
+            continue
+        for row in range(3):
+            axes[row].plot(v.err_t, v.err[:, row], color=f'C{k % 10}', lw=1, label=name)
+    for row, axis in enumerate('xyz'):
+        axes[row].set_ylabel(f'e_{axis} [m]')
+        axes[row].grid(True, alpha=0.3)
+    axes[-1].set_xlabel('time [s]')
+    axes[0].legend(fontsize=7, ncol=4)
+    axes[0].set_title('Tracking errors')
+    return fig
+
+
+def fig_yaw(series: MissionSeries):
+    import matplotlib.pyplot as plt
+
+    fig, (a0, a1) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    for k, (name, v) in enumerate(series.vehicles.items()):
+        color = f'C{k % 10}'
+        if v.odom_yaw is not None:
+            a0.plot(v.odom_t, np.degrees(np.unwrap(v.odom_yaw)), color=color, lw=1.2,
+                    label=f'{name} yaw')
+        if v.ref_yaw is not None and len(v.ref_yaw):
+            a0.plot(v.ref_t, np.degrees(np.unwrap(v.ref_yaw)), '--', color=color, lw=1,
+                    label=f'{name} reference')
+        if v.err is not None:
+            a1.plot(v.err_t, np.degrees(v.err[:, 3]), color=color, lw=1, label=name)
+    a0.set_ylabel('yaw psi [deg]')
+    a1.set_ylabel('yaw error e_psi [deg]')
+    a1.set_xlabel('time [s]')
+    for a in (a0, a1):
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=7, ncol=3)
+    a0.set_title('Yaw and yaw error')
+    return fig
+
+
+def fig_formation(errors: dict[str, tuple[np.ndarray, np.ndarray]], leader: str):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for k, (name, (t, e)) in enumerate(errors.items()):
+        ax.plot(t, e, color=f'C{(k + 1) % 10}', lw=1.2, label=name)
+    ax.set_xlabel('time [s]')
+    ax.set_ylabel('formation error [m]')
+    ax.set_title(f'|(p_i - p_{leader}) - d_i|, d_i = final path points difference')
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=4)
+    return fig
+
+
+def fig_links(links: dict[str, dict[str, np.ndarray]], max_legend: int = 12):
+    import matplotlib.pyplot as plt
+
+    fig, (a0, a1) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    for k, (name, d) in enumerate(sorted(links.items(), key=lambda kv: natural_key(kv[0]))):
+        t = d['t']
+        lost = d['dropped'] + np.nan_to_num(d['out_of_range'])
+        sent = d['delivered'] + lost
+        d_sent = np.diff(sent, prepend=0.0)
+        d_ok = np.diff(d['delivered'], prepend=0.0)
+        with np.errstate(invalid='ignore', divide='ignore'):
+            ratio = np.where(d_sent > 0, d_ok / d_sent, np.nan)
+        label = name if k < max_legend else None
+        a0.step(t, ratio, where='post', lw=1, label=label)
+        a1.plot(t, lost, lw=1, label=label)
+    a0.set_ylabel('delivery ratio per period [-]')
+    a0.set_ylim(-0.05, 1.05)
+    a1.set_ylabel('lost packets (cumulative) [-]')
+    a1.set_xlabel('time [s]')
+    for a in (a0, a1):
+        a.grid(True, alpha=0.3)
+    a0.legend(fontsize=7, ncol=4)
+    a0.set_title('Communication links (/comms/stats)')
+    return fig
+
+
+def make_figures(bag: Path | str, out: Path | str, *, fmt: str = 'png') -> FigureReport:
+    """Draw every figure the recording has data for into ``out``; see the module docstring."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    series = load_series(bag)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    report = FigureReport()
+    vs = list(series.vehicles.values())
+
+    def save(name, fig):
+        path = out / f'{name}.{fmt}'
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        report.written.append(path)
+
+    if any(v.path is not None or v.odom_p is not None for v in vs):
+        save('paths_3d', fig_paths_3d(series))
+        save('paths_top', fig_paths_top(series))
+        if series.obstacles is None:
+            report.skipped['obstacles'] = 'no /obstacles topic: paths drawn without obstacles'
+    else:
+        report.skipped['paths_3d'] = 'no /<ns>/path or /<ns>/odom topics'
+    if any(v.err is not None for v in vs):
+        save('tracking_error', fig_tracking_error(series))
+    else:
+        report.skipped['tracking_error'] = 'no /<ns>/control/error topics'
+    if any(v.odom_yaw is not None or v.err is not None for v in vs):
+        save('yaw', fig_yaw(series))
+    else:
+        report.skipped['yaw'] = 'no /<ns>/odom or /<ns>/control/error topics'
+    errors = formation_error(series)
+    if errors:
+        save('formation_error', fig_formation(errors, series.leader))
+    else:
+        report.skipped['formation_error'] = ('needs /<ns>/path and /<ns>/odom of the leader '
+                                             'and at least one follower')
+    if series.links:
+        save('link_stats', fig_links(series.links))
+    else:
+        report.skipped['link_stats'] = 'no /comms/stats topic (or no link statuses)'
+    return report
+
+
+def main(args=None) -> int:
+    ap = argparse.ArgumentParser(prog='auv-plot', description=__doc__.split('\n')[0])
+    ap.add_argument('bag', type=Path, help='rosbag2 folder (MCAP)')
+    ap.add_argument('--out', type=Path, help='figure folder (default <BAG>-figures)')
+    ap.add_argument('--format', default='png', choices=['png', 'pdf', 'svg'])
+    opts = ap.parse_args(args)
+    out = opts.out or opts.bag.with_name(opts.bag.name.rstrip('/') + '-figures')
+    try:
+        report = make_figures(opts.bag, out, fmt=opts.format)
+    except BagError as exc:
+        print(f'auv-plot: {exc}', file=sys.stderr)
+        return 1
+    for path in report.written:
+        print(path)
+    for name, why in report.skipped.items():
+        print(f'auv-plot: skipped {name}: {why}', file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
