@@ -8,13 +8,13 @@ convergence plots (the paper's Figs 7, 9, 11) and path plots (Figs 6, 8, 10) as 
 
 Best known path per environment, found independently of the benchmarked runs and at a far larger
 cost: ``--reference-runs`` long GWO runs (population 100 x 1000 iterations = 100 000 evaluations
-each, half with 4 and half with 8 interior waypoints, seeds 1000+), then every distinct result
-polished by scipy SLSQP on a 30-interior-waypoint resampling of it (minimise the length subject to
-every segment keeping l_min from every sphere, inside the box); the shortest polished path whose
-clearance, re-measured, is at least l_min - 1 mm is the reference. With 30 waypoints it is a
-tighter bound than any path of the planner's 4 interior waypoints can reach, so "GWO median
-within X % of the best known" is measured against a harder target than the planner's own
-optimum.
+each, half with 4 and half with 8 interior waypoints, seeds 1000+), then the four best distinct
+results polished by scipy SLSQP (analytic gradients) on a 10-interior-waypoint resampling
+(minimise the length subject to every segment keeping l_min from every sphere, inside the box),
+the best of those polished again on 20 interior waypoints; the shortest polished path whose
+clearance, re-measured, is at least l_min - 1 mm is the reference. With 20 waypoints it is
+shorter than any path of the planner's 4 interior waypoints can be, so "GWO median within X % of
+the best known" is measured against a harder target than the planner's own optimum.
 
 Also, for contrast, the paper's formulation (eq. 38 as printed, free-point encoding) with GWO
 and GA at the same budget.
@@ -43,7 +43,7 @@ PAPER_TABLE1 = {
     ('paper-rich', 'ga'): (7.386708, 855.6970, -1168.429),
     ('paper-rich', 'gwo'): (7.174185, 801.7171, -3585.289),
 }
-REF_POPULATION, REF_ITERATIONS, REF_POLISH_POINTS = 100, 1000, 30
+REF_POPULATION, REF_ITERATIONS, REF_POLISH_POINTS, REF_POLISHED = 100, 1000, (10, 20), 4
 
 
 def _progress(msg: str) -> None:
@@ -60,7 +60,7 @@ def _stats(values) -> dict:
 # --------------------------------------------------------------------------- best known path
 
 
-def _polish(sc, w: np.ndarray, n_inner: int = REF_POLISH_POINTS):
+def _polish(sc, w: np.ndarray, n_inner: int):
     """SLSQP: shortest path near ``w`` with n_inner interior points keeping l_min clearance."""
     from scipy.optimize import minimize
 
@@ -77,46 +77,77 @@ def _polish(sc, w: np.ndarray, n_inner: int = REF_POLISH_POINTS):
     def length(x):
         return path_length(full(x)[None])[0]
 
+    def length_grad(x):
+        d = np.diff(full(x), axis=0)
+        u = d / np.maximum(np.linalg.norm(d, axis=1), 1e-12)[:, None]
+        return (u[:-1] - u[1:]).ravel()              # dL/dP_i = u_{i-1} - u_i
+
     constraints = []
     if sc.n_obstacles:
+        K = sc.n_obstacles
+
         def margin(x):
             r = segment_sphere_distances(full(x)[None], sc.centers, sc.radii)
-            return r.ravel() - sc.safety_distance
-        constraints.append({'type': 'ineq', 'fun': margin})
+            return r.ravel() - sc.safety_distance    # (segments x K,), >= 0 when clear
+
+        def margin_jac(x):
+            # r = |p + t d - c| - R at the optimal t: dr/dp = (1 - t) n, dr/dq = t n, with n
+            # the unit vector from the centre to the closest point (envelope theorem).
+            w = full(x)
+            p, d = w[:-1], np.diff(w, axis=0)
+            dd = np.maximum((d * d).sum(axis=1), 1e-12)[:, None]
+            t = np.clip(((sc.centers[None] - p[:, None]) * d[:, None]).sum(-1) / dd, 0, 1)
+            gap = p[:, None] + t[..., None] * d[:, None] - sc.centers[None]   # (n, K, 3)
+            nrm = gap / np.maximum(np.linalg.norm(gap, axis=-1, keepdims=True), 1e-12)
+            J = np.zeros((len(d), K, n_inner + 2, 3))
+            idx = np.arange(len(d))
+            J[idx, :, idx] = (1 - t)[..., None] * nrm
+            J[idx, :, idx + 1] = t[..., None] * nrm
+            return J[:, :, 1:-1].reshape(len(d) * K, -1)
+        constraints.append({'type': 'ineq', 'fun': margin, 'jac': margin_jac})
     bounds = [(lo, hi) for _ in range(n_inner) for lo, hi in zip(sc.lower, sc.upper, strict=True)]
-    res = minimize(length, W[1:-1].ravel(), method='SLSQP', bounds=bounds,
+    res = minimize(length, W[1:-1].ravel(), jac=length_grad, method='SLSQP', bounds=bounds,
                    constraints=constraints, options={'maxiter': 1000, 'ftol': 1e-10})
     wf = full(res.x)
     return wf, float(path_length(wf[None])[0]), float(clearance(wf[None], sc.centers,
                                                                  sc.radii)[0])
 
 
-def best_known(sc, runs: int) -> dict:
+def best_known(sc, runs: int, iterations: int = REF_ITERATIONS) -> dict:
     """The reference path of an environment (method in the module docstring)."""
     from auv_planner.planner import PlannerConfig, plan
     t0 = time.perf_counter()
     candidates = []
     for k in range(runs):
-        cfg = PlannerConfig(population=REF_POPULATION, iterations=REF_ITERATIONS,
+        cfg = PlannerConfig(population=REF_POPULATION, iterations=iterations,
                             n_waypoints=4 if k % 2 == 0 else 8)
         r = plan(sc, cfg, 1000 + k)
         if r.feasible:
             candidates.append(r)
     best_raw = min((r.length for r in candidates), default=math.inf)
+    # polish the REF_POLISHED best distinct local optima coarsely, then the best of them finely
     polished = []
     seen: list[float] = []
+    coarse, fine = REF_POLISH_POINTS
     for r in sorted(candidates, key=lambda r: r.length):
+        if len(seen) == REF_POLISHED:
+            break
         if any(abs(r.length - s) < 1e-3 for s in seen):
             continue                                   # the same local optimum again
         seen.append(r.length)
-        w, length, clear = _polish(sc, r.waypoints)
+        w, length, clear = _polish(sc, r.waypoints, coarse)
+        if clear >= sc.safety_distance - 1e-3:
+            polished.append((length, clear, w))
+    if polished:
+        w, length, clear = _polish(sc, min(polished, key=lambda p: p[0])[2], fine)
         if clear >= sc.safety_distance - 1e-3:
             polished.append((length, clear, w))
     best = min(polished, key=lambda p: p[0], default=None)
     return {
-        'method': f'{runs} GWO runs of {REF_POPULATION}x{REF_ITERATIONS} evaluations '
-                  f'(4 and 8 interior waypoints), each polished by SLSQP on '
-                  f'{REF_POLISH_POINTS} interior waypoints with clearance constraints',
+        'method': f'{runs} GWO runs of {REF_POPULATION}x{iterations} evaluations '
+                  f'(4 and 8 interior waypoints); the {REF_POLISHED} best distinct results '
+                  f'polished by SLSQP (minimum length, clearance >= l_min on every segment) on '
+                  f'{coarse} interior waypoints, the best of them again on {fine}',
         'length': best[0] if best else best_raw,
         'clearance': best[1] if best else None,
         'best_long_run_length': best_raw,
@@ -283,11 +314,14 @@ def main(argv: list[str] | None = None) -> int:
                    help='folder for the table, JSON and PNGs (default %(default)s)')
     p.add_argument('--reference-runs', type=int, default=8,
                    help='long GWO runs per environment for the best known path (default 8)')
+    p.add_argument('--reference-iterations', type=int, default=REF_ITERATIONS,
+                   help='iterations of each long run (default %(default)s)')
     p.add_argument('--no-paper-formulation', action='store_true',
                    help='skip the runs with eq. 38 as printed and the free encoding')
     args = p.parse_args(argv)
-    if args.seeds < 1 or args.reference_runs < 1:
-        print('auv-bench planners: --seeds and --reference-runs must be >= 1', file=sys.stderr)
+    if min(args.seeds, args.reference_runs, args.reference_iterations - 1) < 1:
+        print('auv-bench planners: --seeds and --reference-runs must be >= 1, '
+              '--reference-iterations >= 2', file=sys.stderr)
         return 2
 
     from auv_planner.cost import CostMode
@@ -311,7 +345,8 @@ def main(argv: list[str] | None = None) -> int:
         _progress(f'{name}: {args.seeds} seeds x GWO, GA')
         env = run_env(scenarios[name], args.seeds, config)
         _progress(f'{name}: best known path ({args.reference_runs} long runs + SLSQP)')
-        env['best_known'] = best_known(scenarios[name], args.reference_runs)
+        env['best_known'] = best_known(scenarios[name], args.reference_runs,
+                                       args.reference_iterations)
         report['environments'][name] = env
     if not args.no_paper_formulation:
         paper_cfg = replace(config, cost_mode=CostMode.PAPER, encoding=Encoding.FREE)
