@@ -199,16 +199,20 @@ def bench_scaling(config, seeds: list[int], obstacles, waypoints) -> dict:
               ('waypoints', waypoints, lambda n: (random_scenario(15, 1015),
                                                  dataclasses.replace(cfg, n_waypoints=n))))
     for key, values, build in series:
-        times, medians = [], []
-        for n in values:
-            sc, c = build(n)
-            ts = [_timed_plan(sc, c, s)[0] for s in seeds]
-            # Every seed does the same work (same array shapes, same number of evaluations), so
-            # the spread between seeds is load from other processes: the fastest is the cost.
-            times.append(float(np.min(ts)))
-            medians.append(float(np.median(ts)))
-            _log(f'scaling {key}={n}: fastest {times[-1] * 1e3:.1f} ms, '
-                 f'median {medians[-1] * 1e3:.1f} ms of {len(ts)}')
+        problems = [build(n) for n in values]
+        ts = np.empty((len(seeds), len(values)))
+        # Round robin over the sizes, so a burst of load from other processes hits every size
+        # alike instead of one point of the curve.
+        for i, seed in enumerate(seeds):
+            for j, (sc, c) in enumerate(problems):
+                ts[i, j] = _timed_plan(sc, c, seed)[0]
+        # Every seed does the same work (same array shapes, same number of evaluations), so the
+        # spread between seeds is load from other processes: the fastest run is the cost.
+        times = ts.min(axis=0).tolist()
+        medians = np.median(ts, axis=0).tolist()
+        for n, t, m in zip(values, times, medians, strict=True):
+            _log(f'scaling {key}={n}: fastest {t * 1e3:.1f} ms, median {m * 1e3:.1f} ms '
+                 f'of {len(seeds)}')
         x = np.asarray(values, dtype=float)
         y = np.asarray(times)
         upper = x >= np.median(x[x > 0])
@@ -293,7 +297,7 @@ def run(args) -> dict:
     if 'scaling' in args.only:
         obstacles = QUICK_OBSTACLES if args.quick else SCALING_OBSTACLES
         waypoints = QUICK_WAYPOINTS if args.quick else SCALING_WAYPOINTS
-        r = bench_scaling(config, seeds[:max(1, min(len(seeds), 5))], obstacles, waypoints)
+        r = bench_scaling(config, seeds[:max(1, min(len(seeds), 7))], obstacles, waypoints)
         report['scaling'] = r
         # the upper half of each range: the fixed cost of a plan (the optimiser's own
         # arithmetic, Python overhead) flattens the curve at the small end
