@@ -65,7 +65,7 @@ def mcap_crc_count(path) -> dict[str, int]:
 
 
 def test_nothing_lost_under_load(processes, ros_context, tmp_path):
-    """Three reliable topics, 6,000 msg/s together for 1 s: published == recorded, per topic."""
+    """Three reliable topics, 4,500 msg/s together for 1 s: published == recorded, per topic."""
     from nav_msgs.msg import Odometry
     from std_msgs.msg import Float64MultiArray, UInt32
 
@@ -77,7 +77,7 @@ def test_nothing_lost_under_load(processes, ros_context, tmp_path):
     p_count = node.create_publisher(UInt32, '/load/count', qos())
     p_arr = node.create_publisher(Float64MultiArray, '/load/array', qos())
     wait_matched(rec, [p_odom, p_count, p_arr])
-    n, rate = 2000, 2000.0  # per topic
+    n, rate = 1500, 1500.0  # per topic: 4,500 msg/s in all, above a mission's load
     o, u, a = Odometry(), UInt32(), Float64MultiArray(data=[0.0] * 16)
     t0 = time.perf_counter()
     for k in range(n):

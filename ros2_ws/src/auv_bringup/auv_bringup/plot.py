@@ -1,6 +1,6 @@
 """``auv-plot``: the paper's figures from a recording alone (matplotlib, Agg, PNG).
 
-    auv-plot BAG [--out DIR] [--format png|pdf|svg]
+    auv-plot BAG [--out DIR] [--format png|pdf|svg] [--dpi N]
 
 Figures (file names in ``DIR``, default ``<BAG>-figures``):
 
@@ -325,7 +325,8 @@ def fig_links(links: dict[str, dict[str, np.ndarray]], max_legend: int = 12):
     return fig
 
 
-def make_figures(bag: Path | str, out: Path | str, *, fmt: str = 'png') -> FigureReport:
+def make_figures(bag: Path | str, out: Path | str, *, fmt: str = 'png',
+                 dpi: int = 120) -> FigureReport:
     """Draw every figure the recording has data for into ``out``; see the module docstring."""
     import matplotlib
 
@@ -341,7 +342,7 @@ def make_figures(bag: Path | str, out: Path | str, *, fmt: str = 'png') -> Figur
     def save(name, fig):
         path = out / f'{name}.{fmt}'
         fig.tight_layout()
-        fig.savefig(path, dpi=120)
+        fig.savefig(path, dpi=dpi)
         plt.close(fig)
         report.written.append(path)
 
@@ -378,10 +379,11 @@ def main(args=None) -> int:
     ap.add_argument('bag', type=Path, help='rosbag2 folder (MCAP)')
     ap.add_argument('--out', type=Path, help='figure folder (default <BAG>-figures)')
     ap.add_argument('--format', default='png', choices=['png', 'pdf', 'svg'])
+    ap.add_argument('--dpi', type=int, default=120, help='raster resolution (default 120)')
     opts = ap.parse_args(args)
     out = opts.out or opts.bag.with_name(opts.bag.name.rstrip('/') + '-figures')
     try:
-        report = make_figures(opts.bag, out, fmt=opts.format)
+        report = make_figures(opts.bag, out, fmt=opts.format, dpi=opts.dpi)
     except BagError as exc:
         print(f'auv-plot: {exc}', file=sys.stderr)
         return 1

@@ -136,13 +136,13 @@ def test_figures_written_with_units_and_depth_down(tmp_path):
 
     matplotlib.use('Agg')
     write_mission(tmp_path / 'm')
-    report = plot.make_figures(tmp_path / 'm', tmp_path / 'fig')
+    report = plot.make_figures(tmp_path / 'm', tmp_path / 'fig', dpi=50)
     names = {p.stem for p in report.written}
     assert names == {'paths_3d', 'paths_top', 'tracking_error', 'yaw', 'formation_error',
                      'link_stats'}
     assert not report.skipped
     for p in report.written:
-        assert p.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and p.stat().st_size > 10_000
+        assert p.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and p.stat().st_size > 5_000
     s = plot.load_series(tmp_path / 'm')
     fig = plot.fig_paths_3d(s)
     ax = fig.axes[0]
@@ -157,14 +157,14 @@ def test_figures_written_with_units_and_depth_down(tmp_path):
 
 def test_missing_topics_skip_figures_with_a_note(tmp_path):
     write_mission(tmp_path / 'm', with_stats=False, with_obstacles=False, vehicles=('auv0',))
-    report = plot.make_figures(tmp_path / 'm', tmp_path / 'fig')
+    report = plot.make_figures(tmp_path / 'm', tmp_path / 'fig', dpi=30)
     assert {p.stem for p in report.written} == {'paths_3d', 'paths_top', 'tracking_error', 'yaw'}
     assert set(report.skipped) == {'obstacles', 'formation_error', 'link_stats'}
 
 
 def test_cli_exit_codes(tmp_path, capsys):
-    write_mission(tmp_path / 'm')
-    assert plot.main([str(tmp_path / 'm'), '--out', str(tmp_path / 'f')]) == 0
+    write_mission(tmp_path / 'm', with_stats=False, with_obstacles=False, vehicles=('auv0',))
+    assert plot.main([str(tmp_path / 'm'), '--out', str(tmp_path / 'f'), '--dpi', '30']) == 0
     assert (tmp_path / 'f' / 'yaw.png').exists()
     assert plot.main([str(tmp_path / 'nothing')]) == 1
     assert 'auv-plot:' in capsys.readouterr().err
