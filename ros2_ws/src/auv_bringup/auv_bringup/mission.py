@@ -238,8 +238,13 @@ def run_mission(mission_file: str | Path, opts: RunOptions, *,
             f'ROS domain {domain}, logs in {run_dir}')
         _wait_for_nodes(executor, monitor, sup, expected_nodes(mission, compose), timeout=60.0)
         last_progress = 0.0
+        checked = 0  # monitor.complete[:checked] has been checked for collisions
         while True:
-            executor.spin_once(timeout_sec=0.05)
+            # Spin a tenth of a second between checks: the checks are vectorised over every
+            # step that arrived meanwhile, so the monitor costs the graph little CPU.
+            until = time.monotonic() + 0.1
+            while time.monotonic() < until:
+                executor.spin_once(timeout_sec=0.02)
             dead = sup.dead()
             if dead:
                 c = dead[0]
@@ -247,13 +252,14 @@ def run_mission(mission_file: str | Path, opts: RunOptions, *,
                                     f'{c.tail(3) or "no output"}')
             if first_tick is None and monitor.clock_ns > 0:
                 first_tick = time.monotonic()
-            positions = {n: monitor.last[n][1][:3] for n in names if n in monitor.last}
-            _check_collisions(positions, centers, radii)
-            if len(positions) == len(names) and all(
-                    np.linalg.norm(np.subtract(positions[n], goals[k])) <= opts.goal_tolerance
-                    for k, n in enumerate(names)):
-                completed, reason = True, 'every vehicle reached its goal slot'
-                break
+            steps = monitor.complete[checked:]
+            checked += len(steps)
+            if steps:
+                batch = monitor.positions_at(steps)  # (V, n, 3)
+                _check_collisions(names, batch, steps, centers, radii)
+                if np.all(np.linalg.norm(batch[:, -1] - goals, axis=1) <= opts.goal_tolerance):
+                    completed, reason = True, 'every vehicle reached its goal slot'
+                    break
             sim_t = monitor.clock_ns * 1e-9
             if sim_t > mission.timing.max_time:
                 raise MissionFailed(f'timeout: simulated time passed timing.max_time = '
@@ -311,20 +317,21 @@ def _wait_for_nodes(executor, monitor, sup, expected: set[str], timeout: float) 
             raise MissionFailed(f'nodes not up after {timeout:g} s: {", ".join(sorted(missing))}')
 
 
-def _check_collisions(positions: dict, centers, radii) -> None:
-    names = list(positions)
-    for n in names:
-        p = np.asarray(positions[n])
-        if len(radii):
-            gaps = np.linalg.norm(centers - p, axis=1) - radii
-            i = int(np.argmin(gaps))
-            if gaps[i] < 0:
-                raise MissionFailed(f'collision: {n} inside obstacles[{i}] at {p.round(1)}')
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
-            d = float(np.linalg.norm(np.subtract(positions[a], positions[b])))
-            if d < HULL_LENGTH_M:
-                raise MissionFailed(f'collision: {a} and {b} {d:.2f} m apart')
+def _check_collisions(names, batch: np.ndarray, steps: list[int], centers, radii) -> None:
+    """Raise MissionFailed at the first step of ``batch`` (V, n, 3) with a collision."""
+    if len(radii):
+        gaps = np.linalg.norm(batch[:, :, None, :] - centers, axis=-1) - radii  # (V, n, K)
+        v, i, k = np.unravel_index(np.argmin(gaps), gaps.shape)
+        if gaps[v, i, k] < 0:
+            raise MissionFailed(f'collision: {names[v]} inside obstacles[{k}] at t = '
+                                f'{steps[i] * 1e-9:.1f} s, {batch[v, i].round(1).tolist()}')
+    for a in range(len(names)):
+        for b in range(a + 1, len(names)):
+            d = np.linalg.norm(batch[a] - batch[b], axis=1)
+            i = int(np.argmin(d))
+            if d[i] < HULL_LENGTH_M:
+                raise MissionFailed(f'collision: {names[a]} and {names[b]} {d[i]:.2f} m apart '
+                                    f'at t = {steps[i] * 1e-9:.1f} s')
 
 
 def _progress(log, monitor, mission, goals, sim_t, wall) -> None:
@@ -363,7 +370,7 @@ def _summarise(mission, monitor, opts, completed, reason, wall, flying, goals) -
     pos = tracks[..., :3]
     offsets = np.array([v.offset for v in mission.vehicles])
     joins = [_join_time(monitor.paths, names[0], n, offsets[k]) for k, n in enumerate(names)]
-    formed_at = max(joins) + SETTLE_S if joins else 0.0
+    formed_at = max(joins) + SETTLE_S if joins else 0.0  # inf: the fleet never formed
     has = len(t) > 0
     arrivals = metrics.arrival_times(pos, goals, t, opts.goal_tolerance) if has else np.full(
         len(names), np.nan)
@@ -398,17 +405,18 @@ def _summarise(mission, monitor, opts, completed, reason, wall, flying, goals) -
 
 
 def _join_time(paths: dict, leader: str, name: str, offset: np.ndarray) -> float:
-    """Nominal time from which ``name``'s path is the leader's path translated by ``offset``."""
+    """Nominal time from which ``name``'s path is the leader's path translated by ``offset``:
+    the earliest waypoint from which every waypoint lies on the translate at its own stamp."""
     if name == leader or leader not in paths or name not in paths:
         return 0.0
     lp, lt = paths[leader]
     fp, ft = paths[name]
-    for i in range(len(fp)):
-        j = np.nonzero(np.abs(lt - ft[i]) < 1e-6)[0]
-        if j.size and np.allclose(fp[i:], lp[j[0]:] + offset, atol=1e-6) and (
-                len(fp) - i == len(lp) - j[0]):
-            return float(ft[i])
-    return float(ft[-1])
+    on_leader = np.stack([np.interp(ft, lt, lp[:, d]) for d in range(3)], axis=1) + offset
+    ok = np.linalg.norm(fp - on_leader, axis=1) < 1e-6
+    if not ok[-1]:
+        return float('inf')
+    first = len(ok) - int(np.argmin(ok[::-1])) if not ok.all() else 0
+    return float(ft[first])
 
 
 # --------------------------------------------------------------------------- command line

@@ -37,6 +37,7 @@ class MonitorNode(Node):
         self.theta: dict[str, dict[int, float]] = {n: {} for n in names}
         self.paths: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.last: dict[str, tuple] = {}
+        self.complete: list[int] = []  # stamps (ns) every vehicle has reported, in order
         self.clock_ns = 0
         self.theta_field = theta_field
         self.create_subscription(Clock, '/clock', self._on_clock, CLOCK)
@@ -61,6 +62,8 @@ class MonitorNode(Node):
         t = _ns(msg.header.stamp)
         self.odom[name][t] = row
         self.last[name] = (t, row)
+        if all(t in self.odom[n] for n in self.names):
+            self.complete.append(t)
 
     def _on_path(self, name: str, msg: Path) -> None:
         pts = np.array([[s.pose.position.x, s.pose.position.y, s.pose.position.z]
@@ -85,6 +88,11 @@ class MonitorNode(Node):
         sets = [set(d) for d in self.odom.values()]
         common = set.intersection(*sets) if sets else set()
         return np.array(sorted(common), dtype=np.int64)
+
+    def positions_at(self, steps: list[int]) -> np.ndarray:
+        """(V, n, 3) positions of every vehicle at the given complete steps."""
+        return np.array([[self.odom[n][s][:3] for s in steps] for n in self.names]).reshape(
+            len(self.names), len(steps), 3)
 
     def tracks(self) -> tuple[np.ndarray, np.ndarray]:
         """((T,) seconds, (V, T, 4) [x, y, z, yaw]) on the steps every vehicle reported."""
