@@ -80,6 +80,23 @@ class Scenario:
 # --------------------------------------------------------------------------- reading YAML
 
 
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader that refuses duplicate keys (PyYAML would silently keep the last one)."""
+
+
+def _unique_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False):
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        if key in seen:
+            raise ScenarioError(str(key), f'duplicate key (line {key_node.start_mark.line + 1})')
+        seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
+
+
 def read_yaml(path: str | Path) -> object:
     """Read a YAML file safely: size-limited, aliases refused (no alias bombs), one document."""
     path = Path(path)
@@ -101,7 +118,9 @@ def read_yaml(path: str | Path) -> object:
             if isinstance(event, yaml.AliasEvent):
                 raise ScenarioError('file', 'YAML aliases (*name) are not allowed',
                                     event.anchor, source=src)
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 (a SafeLoader subclass)
+    except ScenarioError as exc:
+        raise ScenarioError(exc.key, exc.problem, exc.value, source=src) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         at = f' at line {mark.line + 1}' if mark is not None else ''
@@ -184,7 +203,8 @@ def parse_environment(data: Mapping, *, allowed: set[str], required: set[str],
                 raise ScenarioError(f'bounds.max[{i}]',
                                     f'must exceed bounds.min[{i}]={lower[i]:g}', float(upper[i]))
         safety = _number(data['safety_distance'], 'safety_distance', minimum=0.0)
-        obstacles = data.get('obstacles') or []
+        obstacles = data.get('obstacles')
+        obstacles = [] if obstacles is None else obstacles  # `obstacles:` with nothing after it
         if not isinstance(obstacles, list):
             raise ScenarioError('obstacles', 'must be a list', obstacles)
         centers, radii = [], []

@@ -52,6 +52,9 @@ BAD = [
     ('not YAML', 'bounds: {min: [0, 0\n  - : ]]\n', 'file', None),
     ('not a mapping', '- 1\n- 2\n', 'file', None),
     ('empty', '', 'file', None),
+    ('duplicate key', GOOD + 'start: [20, 20, 20]\n', 'start', None),
+    ('obstacles not a list', variant('obstacles:\n  - {center: [50, 50, 50], radius: 10}\n',
+                                     'obstacles: false\n'), 'obstacles', 'False'),
     ('alias bomb', 'a: &a [x, x, x, x, x, x, x, x, x]\nb: &b [*a, *a, *a, *a, *a, *a, *a]\n'
      'c: &c [*b, *b, *b, *b, *b, *b, *b]\nd: [*c, *c, *c, *c, *c, *c, *c]\n', 'file', None),
 ]
