@@ -27,9 +27,11 @@ LOCKSTEP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
 LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          history=HistoryPolicy.KEEP_LAST, depth=1)
+# Transient-local with a long history, so a recorder that subscribes a moment late still gets
+# the statistics published before it joined.
 STATS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE,
-                       history=HistoryPolicy.KEEP_LAST, depth=10)
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                       history=HistoryPolicy.KEEP_LAST, depth=100)
 
 
 class MessageError(ValueError):
