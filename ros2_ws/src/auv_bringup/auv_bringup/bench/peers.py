@@ -266,7 +266,8 @@ def run(args) -> dict:
         'config': {'population': config.population, 'iterations': config.iterations,
                    'n_waypoints': config.n_waypoints, 'encoding': config.encoding.value,
                    'cost_mode': config.cost_mode.value, 'budget': config.budget,
-                   'seeds': args.seeds, 'quick': bool(args.quick)},
+                   'seeds': args.seeds, 'scaling_repeats': args.scaling_repeats,
+                   'quick': bool(args.quick)},
         'versions': {'numpy': np.__version__, **peers_libs.available()},
         'openblas_threads': os.environ.get('OPENBLAS_NUM_THREADS'),
     }
@@ -297,7 +298,7 @@ def run(args) -> dict:
     if 'scaling' in args.only:
         obstacles = QUICK_OBSTACLES if args.quick else SCALING_OBSTACLES
         waypoints = QUICK_WAYPOINTS if args.quick else SCALING_WAYPOINTS
-        r = bench_scaling(config, seeds[:max(1, min(len(seeds), 7))], obstacles, waypoints)
+        r = bench_scaling(config, list(range(args.scaling_repeats)), obstacles, waypoints)
         report['scaling'] = r
         # the upper half of each range: the fixed cost of a plan (the optimiser's own
         # arithmetic, Python overhead) flattens the curve at the small end
@@ -451,6 +452,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument('--ompl-resolution', type=_positive_float, default=0.5,
                    help='motion checking step, metres')
     p.add_argument('--random-seed', type=int, default=0, help='seed of the random scenarios')
+    p.add_argument('--scaling-repeats', type=_positive_int, default=None,
+                   help='plans per point of the scaling curves, the fastest counts '
+                        '(default 15, --quick 3)')
     args = p.parse_args(argv)
     if args.seeds is None:
         args.seeds = 2 if args.quick else 10
@@ -458,6 +462,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         args.ompl_time = 0.5 if args.quick else 3.0
     if args.ompl_seeds is None:
         args.ompl_seeds = 1 if args.quick else 3
+    if args.scaling_repeats is None:
+        args.scaling_repeats = min(args.seeds, 3) if args.quick else 15
     return args
 
 
