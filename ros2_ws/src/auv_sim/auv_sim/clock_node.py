@@ -20,25 +20,21 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from .errors import ParameterError, SimError
+from .errors import ParameterError
 from .messages import CLOCK_QOS, LOCKSTEP_QOS, NS_PER_S, clock_message, stamp_from_cdr, step_ns
 from .sim_node import declare, positive, run
 
 
-class StepTimeout(SimError):
-    """A vehicle did not finish a step within the timeout (the message names it)."""
-
-    logged = True
-
-
-class ClockFinished(SimError):
-    """``max_time`` was reached: the run is over (not an error; exit status 0)."""
-
-
 class ClockNode(Node):
-    """Lockstep clock (default name ``clock``); one instance for the whole fleet."""
+    """Lockstep clock (default name ``clock``); one instance for the whole fleet.
+
+    ``done`` (a Future) completes when the run is over: its result and ``exit_code`` are 0 at
+    ``max_time`` and 1 after a step timeout (the error line names the late vehicles). A host
+    process spins until ``done``; the clock stops advancing either way.
+    """
 
     def __init__(self, **kwargs):
         overrides = [p for p in kwargs.get('parameter_overrides') or []
@@ -75,6 +71,8 @@ class ClockNode(Node):
         self.dt_ns = step_ns(self.dt)
         self.max_ns = int(round(max_time * NS_PER_S))
         self.k = 0
+        self.done = Future()
+        self.exit_code = 0
         self._last = [-1] * len(names)                 # newest odom stamp per vehicle [ns]
         self._waiting = len(names)                     # vehicles yet to deliver odom(t_{k+1})
         self._pub = self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
@@ -111,7 +109,14 @@ class ClockNode(Node):
                 self._advance()
         return on_odom
 
+    def _finish(self, code: int) -> None:
+        self.exit_code = code
+        if not self.done.done():
+            self.done.set_result(code)
+
     def _advance(self) -> None:
+        if self.done.done():
+            return
         if self.realtime:
             due = self._wall0 + (self.k + 1) * self.dt / self.rate
             ahead = due - time.monotonic()
@@ -125,7 +130,10 @@ class ClockNode(Node):
         target = self.t_ns + self.dt_ns
         self._waiting = sum(1 for last in self._last if last < target)
         if self.max_ns and self.t_ns >= self.max_ns:
-            raise ClockFinished(f'reached max_time at step {self.k} (t={self.t_ns / 1e9:.3f} s)')
+            self.get_logger().info(f'max_time reached at step {self.k} '
+                                   f'(t={self.t_ns / 1e9:.3f} s): stopping')
+            self._finish(0)
+            return
         if self._step_wall - self._report_wall >= self._report_period:
             rate = (self.k - self._report_k) / (self._step_wall - self._report_wall)
             self.get_logger().info(f't={self.t_ns / 1e9:.1f} s, {rate:.0f} steps/s')
@@ -142,7 +150,7 @@ class ClockNode(Node):
     def _watchdog(self) -> None:
         limit = self.start_timeout if self.k == 0 else self.timeout
         waited = time.monotonic() - self._step_wall
-        if self._waiting == 0 or waited <= limit:
+        if self._waiting == 0 or waited <= limit or self.done.done():
             return
         target = self.t_ns + self.dt_ns
         late = [f'{ns} (last odom: ' + ('never' if last < 0 else f't={last / 1e9:.3f} s') + ')'
@@ -150,11 +158,11 @@ class ClockNode(Node):
         message = (f'step {self.k + 1} (t={target / 1e9:.3f} s): no odometry within '
                    f'{limit:g} s from {", ".join(late)}')
         self.get_logger().error(message)
-        raise StepTimeout(message)
+        self._finish(1)
 
 
 def main(args=None) -> int:
-    return run(ClockNode, 'auv-clock', args, finished=ClockFinished)
+    return run(ClockNode, 'auv-clock', args)
 
 
 if __name__ == '__main__':

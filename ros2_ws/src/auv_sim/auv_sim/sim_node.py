@@ -20,11 +20,12 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
 from .current import CurrentParams, OceanCurrent
 from .dynamics import saturate
-from .errors import ParameterError, SimError
+from .errors import ParameterError
 from .integrator import vehicle_step
 from .kinematics import wrap_angle
 from .messages import (
@@ -159,21 +160,35 @@ def localhost_only() -> None:
 
 
 def make_executor(context=None):
-    """The executor every vehicle entry point spins.
+    """rclpy's EventsExecutor (about twice the message rate of the single-threaded one here).
 
-    SingleThreadedExecutor: rclpy 7.1.6's EventsExecutor is faster on messages but never fires
-    a timer created before `add_node` (checked here), and these nodes create their timers in
-    __init__; the multi-threaded executor is much slower (ROS2-NOTES).
+    Its ``spin()`` and ``spin_until_future_complete()`` without a timeout never run a callback
+    in rclpy 7.1.6 (checked here), so `spin_node` spins it in bounded slices. The
+    multi-threaded executor is much slower (ROS2-NOTES). ``AUV_EXECUTOR=single`` selects
+    rclpy's SingleThreadedExecutor instead (for comparison).
     """
+    if os.environ.get('AUV_EXECUTOR', 'events') != 'single':
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor(context=context)
+        except ImportError:     # pragma: no cover - an rclpy without it
+            pass
     from rclpy.executors import SingleThreadedExecutor
     return SingleThreadedExecutor(context=context)
 
 
-def run(node_factory, prog: str, args=None, *, finished: type | None = None) -> int:
+def spin_node(executor, node: Node) -> None:
+    """Spin until ``node.done`` (a Future, when the node has one) completes or rclpy shuts down."""
+    done = getattr(node, 'done', None) or Future()
+    while not done.done():
+        executor.spin_until_future_complete(done, timeout_sec=1.0)
+
+
+def run(node_factory, prog: str, args=None) -> int:
     """The shared main(): LOCALHOST, init, build, spin.
 
-    Exit status 2 with one line on a bad parameter, 1 on a `SimError` raised from a callback
-    (e.g. a step timeout, already logged by the node), 0 on ``finished`` or Ctrl-C.
+    Exit status 2 with one line on a bad parameter; otherwise the node's ``exit_code`` when it
+    finished by itself (e.g. the clock after a step timeout), 0 on Ctrl-C / SIGTERM.
     """
     localhost_only()
     rclpy.init(args=args)
@@ -183,15 +198,11 @@ def run(node_factory, prog: str, args=None, *, finished: type | None = None) -> 
         node = node_factory()
         executor = make_executor()
         executor.add_node(node)
-        executor.spin()
+        spin_node(executor, node)
+        code = int(getattr(node, 'exit_code', 0))
     except ParameterError as exc:
         print(f'{prog}: bad parameter {exc}', file=sys.stderr)
         code = 2
-    except SimError as exc:
-        if finished is None or not isinstance(exc, finished):
-            if not getattr(exc, 'logged', False):
-                print(f'{prog}: {exc}', file=sys.stderr)
-            code = 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

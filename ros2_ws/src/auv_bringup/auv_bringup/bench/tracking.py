@@ -119,7 +119,8 @@ def core_run(switching: str, ref, initial):
 def _start(name: str, args: list[str], env: dict, logdir: Path) -> subprocess.Popen:
     exe = Path(sys.executable).parent / name
     out = open(logdir / f'{name}.log', 'wb')  # noqa: SIM115 (closed when the child exits)
-    return subprocess.Popen([str(exe) if exe.exists() else name, '--ros-args', *args],
+    extra = os.environ.get('AUV_BENCH_EXTRA', '').split()
+    return subprocess.Popen([str(exe) if exe.exists() else name, '--ros-args', *args, *extra],
                             stdout=out, stderr=subprocess.STDOUT, env=env,
                             start_new_session=True)
 
@@ -137,6 +138,21 @@ def _stop(procs: list[subprocess.Popen]) -> None:
             proc.wait()
 
 
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time [s] of a process so far (Linux /proc)."""
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    except OSError:
+        return math.nan
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def _cpu_snapshot(procs) -> dict:
+    snap = {os.path.basename(p.args[0]): _cpu_seconds(p.pid) for p in procs}
+    snap['auv-bench'] = time.process_time()
+    return snap
+
+
 def dds_run(domain: int, ref, initial, logdir: Path, *, timeout: float = 120.0) -> dict:
     """Fly the manoeuvre over DDS; returns the recorded arrays and the wall timing."""
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -146,13 +162,13 @@ def dds_run(domain: int, ref, initial, logdir: Path, *, timeout: float = 120.0) 
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
     from auv_control.messages import reference_to_msg
     from auv_control.smc import Reference
     from auv_sim.messages import LOCKSTEP_QOS, stamp_ns, step_ns
+    from auv_sim.sim_node import make_executor
 
     t, pose, vel, acc = ref
     steps = len(t) - 1
@@ -198,7 +214,7 @@ def dds_run(domain: int, ref, initial, logdir: Path, *, timeout: float = 120.0) 
     node.create_subscription(Odometry, 'odom', on_odom, LOCKSTEP_QOS)
     node.create_subscription(WrenchStamped, 'thrust', on_thrust, LOCKSTEP_QOS)
     node.create_subscription(JointState, 'control/surface', on_surface, LOCKSTEP_QOS)
-    executor = SingleThreadedExecutor(context=ctx)
+    executor = make_executor(context=ctx)
     executor.add_node(node)
 
     ns_arg = ['-r', f'__ns:={ns}']
@@ -214,13 +230,17 @@ def dds_run(domain: int, ref, initial, logdir: Path, *, timeout: float = 120.0) 
         _start('auv-controller', ns_arg, env, logdir),
     ]
     deadline = time.monotonic() + timeout
+    cpu0 = cpu1 = None
     try:
         while np.isnan(wall[steps]) and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.1)
+            if cpu0 is None and not np.isnan(wall[1]):
+                cpu0, k0 = _cpu_snapshot(procs), int(np.sum(~np.isnan(wall)))
             dead = [p.args[0] for p in procs if p.poll() is not None]
             if dead:
                 raise RuntimeError(f'{", ".join(map(os.path.basename, dead))} exited early '
                                    f'(logs in {logdir})')
+        cpu1, k1 = _cpu_snapshot(procs), int(np.sum(~np.isnan(wall)))
         # The thrust and surface of the last steps may still be in flight.
         end = time.monotonic() + 1.0
         while np.isnan(surface[steps - 1]).any() and time.monotonic() < end:
@@ -234,7 +254,8 @@ def dds_run(domain: int, ref, initial, logdir: Path, *, timeout: float = 120.0) 
         done = int(np.sum(~np.isnan(wall)))
         raise RuntimeError(f'timed out after {timeout:g} s with {done} of {steps + 1} steps '
                            f'(logs in {logdir})')
-    return {'odom': odom, 'thrust': thrust, 'surface': surface, 'wall': wall}
+    cpu = {name: 1e3 * (cpu1[name] - cpu0[name]) / max(1, k1 - k0) for name in cpu0}
+    return {'odom': odom, 'thrust': thrust, 'surface': surface, 'wall': wall, 'cpu': cpu}
 
 
 # ---- metrics ------------------------------------------------------------------------------
@@ -281,6 +302,7 @@ def metrics(ref, run: dict, initial) -> dict:
         'thrust_step_rms_sgn': np.sqrt(np.mean(sgn_dtau ** 2, axis=0)).tolist(),
         'thrust_reversals_per_s': reversals.tolist(),
         'core_max_pose_diff_m': float(np.max(np.abs(core_sat_pose[:, :3] - odom[:, :3]))),
+        'cpu_ms_per_step': {k: round(v, 3) for k, v in run['cpu'].items()},
         'steps': len(t) - 1,
         'sim_time_s': float(t[-1]),
         'wall_time_s': float(wall[-1] - wall[first]),
@@ -337,6 +359,8 @@ def main(argv: list[str] | None = None) -> int:
             f'{a}={v:.2f}' for a, v in zip(axes, m['thrust_step_rms'], strict=True)), ''),
         ('thrust step RMS, sgn (in-process)', ' '.join(
             f'{a}={v:.1f}' for a, v in zip(axes, m['thrust_step_rms_sgn'], strict=True)), ''),
+        ('CPU per step [ms]', ' '.join(f'{k.removeprefix("auv-")}={v:.2f}'
+                                       for k, v in m['cpu_ms_per_step'].items()), ''),
         ('DDS run vs in-process twin', f'{m["core_max_pose_diff_m"]:.2e} m', ''),
     ]
     print(f'tracking benchmark: {m["steps"]} steps of {DT} s ({m["sim_time_s"]:.0f} s sim, '
