@@ -1,0 +1,62 @@
+"""The three vehicle nodes composed in one process (as a large fleet runs them): lockstep,
+max_time and the real-time pace of the clock."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+DT_NS = 100_000_000
+
+
+@pytest.mark.parametrize('realtime', [False, True])
+def test_composed_vehicle_runs_to_max_time(ros_context, realtime):
+    from nav_msgs.msg import Odometry
+    from rclpy.parameter import Parameter
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from auv_control.controller_node import ControllerNode
+    from auv_control.messages import reference_to_msg
+    from auv_control.smc import Reference
+    from auv_sim.clock_node import ClockNode
+    from auv_sim.messages import LOCKSTEP_QOS
+    from auv_sim.sim_node import SimNode, make_executor
+
+    rclpy, ctx = ros_context
+    clock = ClockNode(context=ctx, parameter_overrides=[
+        Parameter('vehicles', value=['c1']), Parameter('max_time', value=2.0),
+        Parameter('realtime', value=realtime), Parameter('rate', value=4.0)])
+    sim = SimNode(context=ctx, namespace='/c1',
+                  parameter_overrides=[Parameter('initial_pose', value=[0.0, 0.0, 3.0, 0.0])])
+    controller = ControllerNode(context=ctx, namespace='/c1')
+    formation = rclpy.create_node('formation', namespace='/c1', context=ctx)
+    pub = formation.create_publisher(MultiDOFJointTrajectory, 'reference', LOCKSTEP_QOS)
+    stamps = []
+
+    def on_odom(msg):
+        t = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamps.append(t)
+        pub.publish(reference_to_msg(t, Reference.hold((0.5, 0.0, 3.0, 0.0))))
+
+    formation.create_subscription(Odometry, 'odom', on_odom, LOCKSTEP_QOS)
+    executor = make_executor(context=ctx)
+    for node in (clock, sim, controller, formation):
+        executor.add_node(node)
+    start = time.monotonic()
+    try:
+        while not clock.done.done() and time.monotonic() - start < 30.0:
+            executor.spin_until_future_complete(clock.done, timeout_sec=0.5)
+        wall = time.monotonic() - start
+        assert clock.done.done() and clock.exit_code == 0
+        assert clock.k == 20 and sim.k in (20, 21)
+        assert stamps[:20] == [k * DT_NS for k in range(20)]   # every step, in order
+        assert sim.eta[0] > 0.0                          # the controller pushed it forward
+        if realtime:
+            assert wall >= 2.0 / 4.0 - 0.05              # 2 s of sim time at 4x real time
+    finally:
+        executor.shutdown()
+        for node in (clock, sim, controller, formation):
+            node.destroy_node()
