@@ -119,8 +119,7 @@ def core_run(switching: str, ref, initial):
 def _start(name: str, args: list[str], env: dict, logdir: Path) -> subprocess.Popen:
     exe = Path(sys.executable).parent / name
     out = open(logdir / f'{name}.log', 'wb')  # noqa: SIM115 (closed when the child exits)
-    extra = os.environ.get('AUV_BENCH_EXTRA', '').split()
-    return subprocess.Popen([str(exe) if exe.exists() else name, '--ros-args', *args, *extra],
+    return subprocess.Popen([str(exe) if exe.exists() else name, '--ros-args', *args],
                             stdout=out, stderr=subprocess.STDOUT, env=env,
                             start_new_session=True)
 
