@@ -1,9 +1,10 @@
 """Ocean current: a constant mean plus a first-order Gauss-Markov process, in map_ned.
 
-V_c(t) = mean + b(t),  b_dot = -b / T + w(t)  (Fossen 2011, sec. 8.3, first-order Gauss-Markov
-current speed), sampled exactly at the step: b_{k+1} = a b_k + sigma sqrt(1 - a^2) n_k with
-a = exp(-dt / T) and n_k ~ N(0, I), so sigma is the stationary standard deviation of b whatever
-the step. The current acts on the vehicle through the relative velocity (`dynamics.nu_dot`).
+V_c(t) = mean + b(t),  b_dot = -b / T + w(t)  (a first-order Gauss-Markov current, as among
+Fossen 2011's ocean-current models), sampled exactly at the step:
+b_{k+1} = a b_k + sigma sqrt(1 - a^2) n_k with a = exp(-dt / T) and n_k ~ N(0, I), so sigma is
+the stationary standard deviation of b whatever the step. The current acts on the vehicle
+through the relative velocity (`dynamics.nu_dot`).
 """
 
 from __future__ import annotations

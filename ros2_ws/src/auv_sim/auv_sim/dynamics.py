@@ -5,9 +5,9 @@ Degrees of freedom surge, sway, heave, yaw: nu = [u, v, w, r] (body), eta = [x, 
 gravity and buoyancy aligned, horizontal stability; body origin at the centre of gravity, r_g = 0).
 
 * M (eq. 4) = M_RB + M_A = diag(m - X_udot, m - Y_vdot, m - Z_wdot, I_z - N_rdot).
-* C(nu) (eq. 5) = C_RB(nu) + C_A(nu), both skew-symmetric (Fossen 2011, eqs. 6.43 and 7.x). The
-  added-mass part is written with Table 2's X_vr, which equals -Y_vdot: it yields X_vr v r in
-  surge, X_udot u r in sway and the Munk moment -(X_vr + X_udot) u v in yaw.
+* C(nu) (eq. 5) = C_RB(nu) + C_A(nu), both skew-symmetric (Fossen 2011's rigid-body and
+  added-mass forms). The added-mass part is written with Table 2's X_vr, which equals -Y_vdot:
+  it yields X_vr v r in surge, X_udot u r in sway and the Munk moment -(X_vr + X_udot) u v in yaw.
 * D(nu) (eq. 6): every damping and cross term of Table 2 (quadratic, no linear terms are given):
   X = X_uu |u| u,   Y = Y_vv |v| v + Y_uv |u| v + Y_ur |u| r,   Z = Z_ww |w| w,
   N = N_rr |r| r + N_vv |v| v + N_ur |u| r + N_vr |v| r     (the forces are -D(nu) nu).
@@ -16,7 +16,7 @@ gravity and buoyancy aligned, horizontal stability; body origin at the centre of
   reverse), and N_vr multiplies |v| r (Fossen's cross-flow form N_|v|r): a plain v r term would
   break port-starboard symmetry and inject energy when v and r are both negative.
 * g(eta) (eq. 7) in 4 DOF: only heave remains, -(W - B); zero for the paper's neutral vehicle.
-* Ocean current (Fossen 2011, ch. 10, irrotational current constant in map_ned): the
+* Ocean current (Fossen 2011, relative-velocity form; current irrotational, constant in map_ned):
   hydrodynamic terms act on the relative velocity nu_r = nu - nu_c with
   nu_c = [R_z(psi)^T V_c, 0], and nu_dot = nu_r_dot + nu_c_dot, nu_c_dot = [r v_c, -r u_c, 0, 0].
 

@@ -19,7 +19,7 @@ Y_vv:   {value: -667.5,  unit: kg/m}
 N_rr:   {value: -310.0,  unit: kg m^2/rad^2}    # Table 2 prints no unit
 N_vv:   {value: 433.8,   unit: kg}
 # X_vr equals -Y_vdot to the digit: it is the added-mass Coriolis term of the surge row
-# (Fossen 2011, eq. 6.43). The model uses it there, inside C_A(nu), exactly once.
+# (Fossen 2011, added-mass Coriolis matrix C_A). The model uses it there, exactly once.
 X_vr:   {value: 1715.4,  unit: kg/rad}
 Y_ur:   {value: 103.4,   unit: kg/rad}
 N_ur:   {value: -1427.0, unit: kg m/rad}
