@@ -10,6 +10,6 @@ vehicles:
   - {name: auv1, start: [10, 25, 10], offset: [0, 15, 0]}
 formation:
   range: 400.0
-  speed: 2.0
+  speed: 1.5
 comms: {dropout: 0.0, delay: 0.2}
 timing: {dt: 0.1, max_time: 300.0}

@@ -24,7 +24,14 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from .errors import ParameterError
-from .messages import CLOCK_QOS, LOCKSTEP_QOS, NS_PER_S, clock_message, stamp_from_cdr, step_ns
+from .messages import (
+    CLOCK_PUBLISHER_QOS,
+    LOCKSTEP_QOS,
+    NS_PER_S,
+    clock_message,
+    stamp_from_cdr,
+    step_ns,
+)
 from .sim_node import declare, positive, run
 
 
@@ -75,7 +82,7 @@ class ClockNode(Node):
         self.exit_code = 0
         self._last = [-1] * len(names)                 # newest odom stamp per vehicle [ns]
         self._waiting = len(names)                     # vehicles yet to deliver odom(t_{k+1})
-        self._pub = self.create_publisher(ClockMsg, '/clock', CLOCK_QOS)
+        self._pub = self.create_publisher(ClockMsg, '/clock', CLOCK_PUBLISHER_QOS)
         for i, ns in enumerate(names):
             self.create_subscription(Odometry, f'{ns}/odom', self._make_callback(i),
                                      LOCKSTEP_QOS, raw=True)

@@ -76,7 +76,7 @@ class VehicleParams:
     N_vr: float
     gravity: float = 9.81
     buoyancy_ratio: float = 1.0
-    max_thrust: tuple[float, float, float, float] = (200.0, 400.0, 400.0, 1000.0)
+    max_thrust: tuple[float, float, float, float] = (200.0, 400.0, 800.0, 1000.0)
     actuated: tuple[bool, bool, bool, bool] = (True, True, True, True)
 
     def __post_init__(self):

@@ -52,10 +52,14 @@ buoyancy_ratio: {value: 1.0,  unit: '1'}
 # 1.5 m/s mission (80 N of drag) keeps 120 N (0.05 m/s^2) for acceleration and disturbances.
 # Sway: the centripetal force m u^2 / R of a 1.5 m/s turn of radius 15 m is about 340 N;
 # 400 N also gives a pure-sway top speed of sqrt(400 / 667.5) = 0.77 m/s.
-# Heave: the same 400 N by the hull's symmetry: 0.77 m/s top dive rate.
+# Heave: this 4-DOF model has no pitch, so depth authority that a real torpedo AUV gets by
+# pitching its hull at speed must come from the heave force. The paper's missions descend
+# 480 m over 680 m of horizontal run (35 degrees): at 1.5 m/s that is 0.87 m/s of heave, which
+# costs 500 N of drag. 800 N gives a top dive rate of sqrt(800 / 667.5) = 1.09 m/s, with 300 N
+# left to accelerate and to hold a reference through a corner.
 # Yaw: the Munk moment (Y_vdot - X_udot) u v of 1.5 m/s with a 0.2 m/s cross-current is about
 # 470 N m; 1000 N m overcomes it with margin and allows r up to about 0.45 rad/s at 1.5 m/s.
-max_thrust: {value: [200.0, 400.0, 400.0, 1000.0], unit: '[N, N, N, N m]'}
+max_thrust: {value: [200.0, 400.0, 800.0, 1000.0], unit: '[N, N, N, N m]'}
 # Which of tau = [X, Y, Z, N] an actuator can produce. The paper's control law assumes all four
 # (true here); a real torpedo AUV has no sway thruster (set the second entry to false: the
 # simulator then zeroes Y, and the controller's sway demand goes unmet).
