@@ -10,7 +10,7 @@ PACKAGES := $(wildcard ros2_ws/src/auv_*)
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export MPLBACKEND := Agg
 
-.PHONY: setup lint test demo bench clean
+.PHONY: setup lint test demo bench bench-peers clean
 
 setup: $(STAMP)
 
@@ -31,7 +31,24 @@ demo: setup
 	$(BIN)/python -m auv_bringup.demo
 
 bench: setup
-	$(BIN)/auv-bench all
+	$(BIN)/auv-bench planners --out out/bench-planners
+	$(BIN)/auv-bench tracking
+	$(BIN)/auv-bench formation --out out/bench-formation
+	$(BIN)/auv-bench mission --out out/bench-mission
+
+# MEALPY, PyGAD and OMPL side by side: their own venv, since mealpy pins numpy <= 1.26.
+PEERS_VENV := .venv-peers
+PEERS_STAMP := $(PEERS_VENV)/.installed
+
+$(PEERS_STAMP): ros2_ws/src/auv_bringup/setup.py ros2_ws/src/auv_planner/setup.py
+	test -x $(PEERS_VENV)/bin/python || $(PYTHON) -m venv $(PEERS_VENV)
+	$(PEERS_VENV)/bin/python -m pip install -q --upgrade pip
+	$(PEERS_VENV)/bin/python -m pip install -q -e ros2_ws/src/auv_planner \
+		-e 'ros2_ws/src/auv_bringup[bench]'
+	touch $@
+
+bench-peers: $(PEERS_STAMP)
+	$(PEERS_VENV)/bin/auv-bench peers --out out/bench-peers
 
 clean:
-	rm -rf $(VENV) build install log .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(PEERS_VENV) build install log .pytest_cache .ruff_cache
