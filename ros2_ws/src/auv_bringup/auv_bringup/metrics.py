@@ -65,3 +65,12 @@ def arrival_times(positions: np.ndarray, goals: np.ndarray, t: np.ndarray,
 def rms(x: np.ndarray) -> float:
     x = np.asarray(x, dtype=float)
     return float(np.sqrt(np.mean(x ** 2))) if x.size else float('nan')
+
+
+def sync_error_rms(theta: np.ndarray) -> float:
+    """RMS over steps of the pairwise spread of the path parameters theta (V, T), seconds."""
+    v = theta.shape[0]
+    if v < 2 or theta.shape[1] == 0:
+        return 0.0
+    d = [(theta[i] - theta[j]) ** 2 for i in range(v) for j in range(i + 1, v)]
+    return float(np.sqrt(np.mean(d)))

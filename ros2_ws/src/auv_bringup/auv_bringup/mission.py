@@ -61,6 +61,7 @@ class RunOptions:
     compose: bool | None = None
     record: bool = True
     progress: bool = True
+    until: float | None = None  # stop after this many simulated seconds (a partial run)
 
 
 @dataclass
@@ -86,6 +87,7 @@ class MissionSummary:
     steps: int
     formation_error_rms_m: float
     formed_at_s: float
+    sync_error_rms_s: float
     arrival_spread_s: float
     min_separation_m: float
     min_clearance_m: float
@@ -238,6 +240,7 @@ def run_mission(mission_file: str | Path, opts: RunOptions, *,
             f'ROS domain {domain}, logs in {run_dir}')
         _wait_for_nodes(executor, monitor, sup, expected_nodes(mission, compose), timeout=60.0)
         last_progress = 0.0
+        period = 0.5 if sys.stderr.isatty() else 5.0  # one updating line, or a line per 5 s
         checked = 0  # monitor.complete[:checked] has been checked for collisions
         while True:
             # Spin a tenth of a second between checks: the checks are vectorised over every
@@ -261,6 +264,9 @@ def run_mission(mission_file: str | Path, opts: RunOptions, *,
                     completed, reason = True, 'every vehicle reached its goal slot'
                     break
             sim_t = monitor.clock_ns * 1e-9
+            if opts.until is not None and sim_t >= opts.until:
+                reason = f'stopped at t = {opts.until:g} s as asked (--until)'
+                break
             if sim_t > mission.timing.max_time:
                 raise MissionFailed(f'timeout: simulated time passed timing.max_time = '
                                     f'{mission.timing.max_time:g} s')
@@ -268,7 +274,7 @@ def run_mission(mission_file: str | Path, opts: RunOptions, *,
                 raise MissionFailed(f'timeout: {opts.timeout:g} s of wall time passed '
                                     f'(simulated t = {sim_t:.1f} s)')
             now = time.monotonic()
-            if opts.progress and now - last_progress > 0.5:
+            if opts.progress and now - last_progress > period:
                 last_progress = now
                 _progress(log, monitor, mission, goals, sim_t, now - (first_tick or now))
     except MissionFailed as exc:
@@ -394,6 +400,7 @@ def _summarise(mission, monitor, opts, completed, reason, wall, flying, goals) -
         formation_error_rms_m=metrics.formation_error_rms(pos, offsets, t, formed_at)
         if has else float('nan'),
         formed_at_s=formed_at,
+        sync_error_rms_s=metrics.sync_error_rms(monitor.theta_array()[1]),
         arrival_spread_s=float(np.nanmax(arrivals) - np.nanmin(arrivals))
         if np.all(np.isfinite(arrivals)) else float('nan'),
         min_separation_m=metrics.min_separation(pos) if has else float('nan'),
@@ -440,7 +447,8 @@ def format_summary(s: MissionSummary) -> str:
              f'  simulated {s.sim_time_s:.1f} s in {s.wall_time_s:.1f} s wall '
              f'({s.real_time_factor:.1f}x real time, {s.steps} steps)',
              f'  formation error RMS {s.formation_error_rms_m:.2f} m (from t = '
-             f'{s.formed_at_s:.0f} s), min separation {s.min_separation_m:.1f} m, '
+             f'{s.formed_at_s:.0f} s), sync error RMS {s.sync_error_rms_s:.2f} s, '
+             f'min separation {s.min_separation_m:.1f} m, '
              f'min clearance {s.min_clearance_m:.1f} m (l_min {s.safety_distance_m:g} m)']
     for v in s.vehicles:
         lines.append(f'  {v.name}: planned {v.path_length_planned_m:.1f} m, flown '
@@ -460,6 +468,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--bag', type=Path, help='record to this rosbag2 directory (must not exist)')
     ap.add_argument('--realtime', action='store_true', help='pace the clock with the wall clock')
     ap.add_argument('--timeout', type=float, default=900.0, help='wall-clock limit, seconds')
+    ap.add_argument('--until', type=float, help='stop after this many simulated seconds '
+                    '(a partial run: exit 0 if nothing failed before)')
     ap.add_argument('--algorithm', choices=['gwo', 'ga'], default='gwo')
     ap.add_argument('--domain', type=int, help='ROS domain id (default: a random one in 1-100)')
     ap.add_argument('--compose', action=argparse.BooleanOptionalAction, default=None,
@@ -479,7 +489,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     opts = RunOptions(seed=args.seed, dropout=args.dropout, bag=args.bag,
                       realtime=args.realtime, timeout=args.timeout, algorithm=args.algorithm,
-                      compose=args.compose, record=args.bag is not None, domain=args.domain)
+                      compose=args.compose, record=args.bag is not None, domain=args.domain,
+                      until=args.until)
     try:
         summary = run_mission(args.mission, opts)
     except PlannerError as exc:
@@ -494,7 +505,8 @@ def main(argv: list[str] | None = None) -> int:
         print(format_summary(summary))
     if summary.reason == 'interrupted':
         return 130
-    return 0 if summary.completed else 1
+    partial = args.until is not None and summary.reason.startswith('stopped at')
+    return 0 if summary.completed or partial else 1
 
 
 if __name__ == '__main__':

@@ -16,6 +16,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from auv_formation import packets
+
 LOCKSTEP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -29,17 +31,16 @@ def _ns(stamp) -> int:
 
 
 class MonitorNode(Node):
-    def __init__(self, names: list[str], *, theta_field: int | None = None, **kwargs):
+    def __init__(self, names: list[str], **kwargs):
         super().__init__('mission_monitor', **kwargs)
         self.names = names
         self.odom: dict[str, dict[int, tuple]] = {n: {} for n in names}
         self.errors: dict[str, list[tuple]] = {n: [] for n in names}
-        self.theta: dict[str, dict[int, float]] = {n: {} for n in names}
+        self.theta: dict[str, dict[int, float]] = {n: {} for n in names}  # sent stamp -> theta
         self.paths: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.last: dict[str, tuple] = {}
         self.complete: list[int] = []  # stamps (ns) every vehicle has reported, in order
         self.clock_ns = 0
-        self.theta_field = theta_field
         self.create_subscription(Clock, '/clock', self._on_clock, CLOCK)
         for n in names:
             self.create_subscription(Odometry, f'/{n}/odom',
@@ -48,9 +49,8 @@ class MonitorNode(Node):
                                      LATCHED)
             self.create_subscription(JointState, f'/{n}/control/error',
                                      lambda m, n=n: self._on_error(n, m), LOCKSTEP)
-            if theta_field is not None:
-                self.create_subscription(Float64MultiArray, f'/{n}/comms/tx',
-                                         lambda m, n=n: self._on_tx(n, m), LOCKSTEP)
+            self.create_subscription(Float64MultiArray, f'/{n}/comms/tx',
+                                     lambda m, n=n: self._on_tx(n, m), LOCKSTEP)
 
     def _on_clock(self, msg: Clock) -> None:
         self.clock_ns = max(self.clock_ns, _ns(msg.clock))
@@ -75,11 +75,18 @@ class MonitorNode(Node):
         self.errors[name].append((_ns(msg.header.stamp), *msg.position[:4]))
 
     def _on_tx(self, name: str, msg: Float64MultiArray) -> None:
-        data = msg.data
-        off = msg.layout.data_offset
-        if len(data) > off + self.theta_field:
-            # tx carries one packet; its send time is a field too, but the step is what we need
-            self.theta[name][len(self.theta[name])] = float(data[off + self.theta_field])
+        d = msg.data
+        if len(d) >= packets.F:  # one packet (auv_formation.packets): sent time and theta
+            self.theta[name][packets.seconds_to_ns(d[packets.SENT_TIME])] = float(
+                d[packets.THETA])
+
+    def theta_array(self) -> tuple[np.ndarray, np.ndarray]:
+        """((T,) seconds, (V, T) theta) on the steps every vehicle reported theta."""
+        sets = [set(d) for d in self.theta.values()]
+        steps = sorted(set.intersection(*sets)) if sets else []
+        th = np.array([[self.theta[n][s] for s in steps] for n in self.names]).reshape(
+            len(self.names), len(steps))
+        return np.array(steps) * 1e-9, th
 
     # ------------------------------------------------------------------ results
 
