@@ -1,0 +1,147 @@
+"""``auv-bench mission``: how fast the full graph flies, recording included, and how that scales.
+
+1. The rich different-sources mission, start to finish, recorded: its real-time factor (simulated
+   seconds per wall second, counted from the first clock step), worst RMS tracking error, and a
+   check that the recorder lost nothing: every lockstep topic in the bag holds one message per
+   step, stamps 0, dt, 2 dt, ... with no gap.
+2. Fleets of 1, 3, 6 and 10 vehicles on the same obstacle field (leader plus followers on a
+   13 m grid of slots, same source), each flown for ``--until`` simulated seconds with
+   recording: the real-time factor against fleet size. Above six vehicles each vehicle's three
+   nodes share one process (``auv-vehicle``), since discovery on localhost reaches about 32
+   processes.
+
+Target (issue 5): the rich different-sources mission >= 10x real time with recording, worst
+RMS tracking error <= 1 m, no message lost by the recorder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from auv_bringup.mission import RunOptions, run_mission
+from auv_planner.mission import load_mission
+from auv_planner.scenario import find_data_file, read_yaml
+
+LOCKSTEP = ('odom', 'reference', 'thrust', 'control/error', 'comms/tx')
+
+
+def grid_offsets(n: int, spacing: float = 13.0) -> list[list[float]]:
+    """n slot offsets (the leader's [0, 0, 0] first) on a square grid, nearest first."""
+    r = int(math.ceil(math.sqrt(n))) + 1
+    cells = [(i, j) for i in range(-r, r + 1) for j in range(-r, r + 1)]
+    cells.sort(key=lambda c: (c[0] ** 2 + c[1] ** 2, c))
+    return [[i * spacing, j * spacing, 0.0] for i, j in cells[:n]]
+
+
+def fleet_mission(base: str, n: int, folder: Path) -> Path:
+    """A copy of mission ``base`` with a same-source fleet of n vehicles on a slot grid."""
+    data = read_yaml(find_data_file(base, 'missions', package='auv_bringup'))
+    start = np.array([40.0, 40.0, 30.0])
+    data['name'] = f'scaling-{n}'
+    data['goal'] = [470.0, 470.0, 485.0]
+    data['vehicles'] = [{'name': f'auv{k}', 'start': (start + off).tolist(), 'offset': off}
+                        for k, off in enumerate(grid_offsets(n))]
+    data.setdefault('formation', {}).pop('edges', None)  # complete graph
+    path = folder / f'scaling-{n}.yaml'
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    load_mission(path)  # the same validation as a shipped mission
+    return path
+
+
+def lockstep_gaps(bag: Path, names: list[str]) -> dict[str, int]:
+    """Per lockstep topic: steps missing between the first and the last recorded stamp."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    topics = {f'/{n}/{t}' for n in names for t in LOCKSTEP if t != 'comms/tx'}
+    stamps: dict[str, list[int]] = {t: [] for t in topics}
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic in topics]
+        for c, _, raw in reader.messages(connections=conns):
+            h = store.deserialize_cdr(raw, c.msgtype).header.stamp
+            stamps[c.topic].append(h.sec * 10**9 + h.nanosec)
+    gaps = {}
+    for t, s in stamps.items():
+        s = sorted(set(s))
+        if len(s) < 2:
+            gaps[t] = -1  # nothing recorded: as bad as a gap
+            continue
+        dt = min(b - a for a, b in zip(s, s[1:], strict=False))
+        gaps[t] = (s[-1] - s[0]) // dt + 1 - len(s)
+    return gaps
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog='auv-bench mission', description=__doc__.split('\n\n')[0])
+    ap.add_argument('--mission', default='paper-rich-different-sources')
+    ap.add_argument('--fleets', default='1,3,6,10', help='fleet sizes for the scaling runs')
+    ap.add_argument('--until', type=float, default=120.0,
+                    help='simulated seconds each scaling run flies')
+    ap.add_argument('--seed', type=int, default=1)
+    ap.add_argument('--json', action='store_true')
+    ap.add_argument('--out', type=Path, default=Path('out/bench-mission'))
+    args = ap.parse_args(argv)
+    fleets = [int(x) for x in args.fleets.split(',') if x.strip()]
+    args.out.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix='bench-mission-', dir=args.out))
+
+    print(f'[full] {args.mission}', file=sys.stderr)
+    s = run_mission(args.mission, RunOptions(seed=args.seed, bag=work / 'full'))
+    gaps = lockstep_gaps(work / 'full', [v.name for v in s.vehicles])
+    full = {'mission': s.mission, 'completed': s.completed, 'reason': s.reason,
+            'real_time_factor': s.real_time_factor, 'sim_time_s': s.sim_time_s,
+            'wall_time_s': s.wall_time_s,
+            'worst_tracking_rms_m': max(v.rms_tracking_error_m for v in s.vehicles),
+            'formation_error_rms_m': s.formation_error_rms_m,
+            'recorder_missing_steps': sum(max(g, 0) for g in gaps.values()),
+            'recorder_empty_topics': sorted(t for t, g in gaps.items() if g < 0)}
+    scaling = []
+    for n in fleets:
+        print(f'[scaling] {n} vehicle(s), {args.until:g} s simulated', file=sys.stderr)
+        path = fleet_mission(args.mission, n, work)
+        r = run_mission(path, RunOptions(seed=args.seed, bag=work / f'scaling-{n}',
+                                         until=args.until))
+        ok = r.completed or r.reason.startswith('stopped at')
+        scaling.append({'vehicles': n, 'ok': ok, 'reason': r.reason,
+                        'composed': n > 6, 'real_time_factor': r.real_time_factor,
+                        'steps': r.steps, 'wall_time_s': r.wall_time_s})
+    result = {'full': full, 'scaling': scaling}
+    text = markdown(result)
+    (args.out / 'mission.json').write_text(json.dumps(result, indent=2) + '\n')
+    (args.out / 'mission.md').write_text(text + '\n')
+    print(json.dumps(result) if args.json else text)
+    good = (full['completed'] and full['real_time_factor'] >= 10
+            and full['worst_tracking_rms_m'] <= 1.0 and full['recorder_missing_steps'] == 0
+            and not full['recorder_empty_topics'])
+    return 0 if good and all(x['ok'] for x in scaling) else 1
+
+
+def markdown(result: dict) -> str:
+    f = result['full']
+    rows = [f'`auv-bench mission`: {f["mission"]} with recording: '
+            f'{"completed" if f["completed"] else "FAILED (" + f["reason"] + ")"}, '
+            f'{f["real_time_factor"]:.1f}x real time ({f["sim_time_s"]:.0f} s simulated in '
+            f'{f["wall_time_s"]:.0f} s wall), worst tracking RMS '
+            f'{f["worst_tracking_rms_m"]:.2f} m, formation RMS '
+            f'{f["formation_error_rms_m"]:.2f} m, '
+            f'recorder: {f["recorder_missing_steps"]} missing steps', '',
+            '| vehicles | processes per vehicle | real-time factor | steps | ok |',
+            '|---|---|---|---|---|']
+    for x in result['scaling']:
+        rows.append(f'| {x["vehicles"]} | {1 if x["composed"] else 3} | '
+                    f'{x["real_time_factor"]:.1f} | {x["steps"]} | '
+                    f'{"yes" if x["ok"] else x["reason"]} |')
+    return '\n'.join(rows)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
