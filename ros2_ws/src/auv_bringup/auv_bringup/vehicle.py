@@ -13,17 +13,17 @@ import os
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 
 
 def main(args=None) -> int:
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     from auv_control.controller_node import ControllerNode
     from auv_formation.formation_node import FormationNode
-    from auv_sim.sim_node import SimNode
+    from auv_sim.sim_node import SimNode, make_executor, spin_node
 
     rclpy.init(args=args)
-    executor = SingleThreadedExecutor()
+    executor = make_executor()
     nodes = []
     code = 0
     try:
@@ -31,7 +31,7 @@ def main(args=None) -> int:
             node = cls()
             nodes.append(node)
             executor.add_node(node)
-        executor.spin()
+        spin_node(executor, nodes[0])
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as exc:  # a bad parameter: the node's message names it

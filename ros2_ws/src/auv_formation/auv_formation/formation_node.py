@@ -188,6 +188,24 @@ def _load_mission(path: str) -> dict[str, object]:
     return {k: values[k] for k in MISSION_KEYS if k in values}
 
 
+def spin(node) -> None:
+    """Spin on rclpy's EventsExecutor: about twice the message rate of the single-threaded one
+    here, which is what a lockstep step costs. Its ``spin()`` never runs a callback in rclpy
+    7.1.6, so it is spun in bounded slices; ``AUV_EXECUTOR=single`` falls back."""
+    import rclpy
+    if os.environ.get('AUV_EXECUTOR', 'events') == 'single':
+        rclpy.spin(node)
+        return
+    from rclpy.experimental import EventsExecutor
+    executor = EventsExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=1.0)
+    finally:
+        executor.shutdown()
+
+
 def run(node_class, prog: str, args=None) -> None:
     """Shared ``main`` body: LOCALHOST discovery, spin, one-line exit on a bad parameter."""
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -198,7 +216,7 @@ def run(node_class, prog: str, args=None) -> None:
     code = 0
     try:
         node = node_class()
-        rclpy.spin(node)
+        spin(node)
     except ConfigError as exc:
         print(f'{prog}: bad parameter {exc}', file=sys.stderr)
         code = 2
