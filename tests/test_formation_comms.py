@@ -10,23 +10,15 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
+from rostools import spin_until
 
 pytestmark = pytest.mark.ros
 
 DT_NS = 100_000_000
 
 
-def spin_until(executor, predicate, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        executor.spin_once(timeout_sec=0.01)
-    return predicate()
 
 
 def qos(depth, latched=True, reliable=True):

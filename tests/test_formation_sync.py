@@ -8,10 +8,10 @@ reference (position + velocity * dt), except one vehicle held at its start for a
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
+from rostools import spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -26,13 +26,6 @@ MAX_LEAD = 4.0
 STALL = 150                      # steps auv2 is held at its start
 
 
-def spin_until(executor, predicate, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        executor.spin_once(timeout_sec=0.01)
-    return predicate()
 
 
 def leader_stamps():
