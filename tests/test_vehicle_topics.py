@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
+from rostools import spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -36,13 +36,6 @@ def graph(ros_context):
     node.destroy_node()
 
 
-def spin_until(executor, predicate, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        executor.spin_once(timeout_sec=0.05)
-    return predicate()
 
 
 def stamp(msg) -> int:
