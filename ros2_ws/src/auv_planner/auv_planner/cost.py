@@ -143,30 +143,88 @@ def segment_sphere_distances(w: np.ndarray, centers: np.ndarray,
         point is the projection of the centre clamped to the segment, so it is an endpoint when
         the projection falls outside it; a zero-length segment is its point.
     """
-    return _segment_sphere(w, np.diff(w, axis=-2), centers, radii)
+    w = np.asarray(w, dtype=float)
+    centers = np.asarray(centers, dtype=float).reshape(-1, 3)
+    shape = w.shape
+    w = w.reshape(-1, shape[-2], 3)
+    geo = _SphereGeometry(centers, centers.mean(axis=0) if len(centers) else np.zeros(3))
+    gap = np.sqrt(geo.gap2(w, np.diff(w, axis=1)))
+    return (gap - np.asarray(radii, dtype=float)).reshape(*shape[:-2], shape[-2] - 1, -1)
 
 
-def _segment_sphere(w, diffs, centers, radii):
-    M = w.shape[-2]
-    w = w.reshape(-1, M, 3)
-    d = diffs.reshape(-1, M - 1, 3)
-    # |c - p - t d|^2 = |c - p|^2 - 2 t (c - p).d + t^2 |d|^2, with every centre-dependent
-    # product from one (S M, 3) @ (3, K) matmul over the waypoints: no (S, M-1, K, 3)
-    # temporary and few numpy calls (the cost is call-overhead bound at these sizes).
-    wc = (w.reshape(-1, 3) @ centers.T).reshape(len(w), M, -1)   # w.c, (S, M, K)
-    pc = wc[:, :-1]
-    p = w[:, :-1]
-    pp = np.einsum('...i,...i->...', p, p)[..., None]           # |p|^2, (S, M-1, 1)
-    pd = np.einsum('...i,...i->...', p, d)[..., None]           # p.d
-    dd = np.einsum('...i,...i->...', d, d)[..., None]           # |d|^2
-    cd = wc[:, 1:] - pc - pd                                     # (c - p).d
-    cp2 = ((centers * centers).sum(axis=1) + pp) - 2.0 * pc     # |c - p|^2
-    t = cd / np.where(dd > 0, dd, 1.0)
-    np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
-    gap2 = cp2 - t * (2.0 * cd - t * dd)
-    np.maximum(gap2, 0.0, out=gap2)                        # rounding can dip below zero
-    r = np.sqrt(gap2, out=gap2) - radii
-    return r.reshape(*diffs.shape[:-1], len(radii))
+# Rows of the population per chunk are chosen so that one (rows, M-1, K) float64 temporary
+# holds at most this many numbers (256 kB): a few of them stay in a core's L2 cache, so the cost
+# per obstacle does not step up with K (it did, by ~40 %, above ~150 spheres without chunks).
+CHUNK_ELEMENTS = 32_768
+
+
+class _SphereGeometry:
+    """The obstacle side of the segment-sphere distance, precomputed once per scenario.
+
+    For a segment from p with direction d (q = p + d) and a centre c, the squared distance
+    from c to the closed segment is ``min(|p - c|^2 - t' (c - p).d, |q - c|^2)`` with
+    ``t' = clip((c - p).d / |d|^2, 0, 1)`` restricted to ``(c - p).d >= 0``: the perpendicular
+    distance when the projection falls inside, the distance to p when it falls before p, and
+    the distance to q when it falls beyond q (there the first term overestimates, and the min
+    picks q). Both ``|w - c|^2`` (every waypoint, every centre) and ``(c - p).d`` come from one
+    matrix product each, on coordinates shifted to ``origin`` (the box centre) to keep the
+    expansions' rounding small.
+    """
+
+    def __init__(self, centers: np.ndarray, origin: np.ndarray):
+        self.origin = np.asarray(origin, dtype=float)
+        c = np.asarray(centers, dtype=float).reshape(-1, 3) - self.origin
+        K = len(c)
+        # [w, |w|^2, 1] @ B2 = |w - c|^2 and [d, -p.d] @ B1 = c.d - p.d = (c - p).d
+        self.b_dist = np.vstack([-2.0 * c.T, np.ones((1, K)), (c * c).sum(axis=1)[None]])
+        self.b_proj = np.vstack([c.T, np.ones((1, K))])
+        self.K = K
+
+    def gap2(self, w: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """(S, M, 3) waypoints and their (S, M-1, 3) segments -> (S, M-1, K) squared distances
+        from each centre to each closed segment, m^2.
+        """
+        S, M = w.shape[:2]
+        p = w - self.origin
+        a = np.empty((S, M, 5))
+        a[..., :3] = p
+        a[..., 3] = np.einsum('...i,...i->...', p, p)
+        a[..., 4] = 1.0
+        dist2 = (a.reshape(-1, 5) @ self.b_dist).reshape(S, M, self.K)     # |w - c|^2
+        b = np.empty((S, M - 1, 4))
+        b[..., :3] = d
+        b[..., 3] = -np.einsum('...i,...i->...', p[:, :-1], d)
+        cd = (b.reshape(-1, 4) @ self.b_proj).reshape(S, M - 1, self.K)   # (c - p).d
+        dd = np.einsum('...i,...i->...', d, d)[..., None]
+        inv = np.divide(1.0, dd, out=np.zeros_like(dd), where=dd > 0)
+        np.maximum(cd, 0.0, out=cd)
+        t = cd * inv
+        np.minimum(t, 1.0, out=t)
+        t *= cd                                                   # t' (c - p).d
+        gap2 = np.subtract(dist2[:, :-1], t, out=t)
+        np.minimum(gap2, dist2[:, 1:], out=gap2)
+        return np.maximum(gap2, 0.0, out=gap2)                    # rounding can dip below 0
+
+    def clearance_terms(self, w: np.ndarray, d: np.ndarray, radii: np.ndarray,
+                        l_min: float) -> tuple[np.ndarray, np.ndarray]:
+        """(S,) r_min (eq. 36) and (S,) violation V = sum_ik max(0, l_min - r_ik), in chunks of
+        rows so the temporaries stay in cache.
+        """
+        S, M = w.shape[:2]
+        reach = radii + l_min
+        r_min, violation = np.empty(S), np.empty(S)
+        rows = max(1, CHUNK_ELEMENTS // max((M - 1) * self.K, 1))
+        for s0 in range(0, S, rows):
+            s1 = min(S, s0 + rows)
+            g = self.gap2(w[s0:s1], d[s0:s1])
+            np.sqrt(g, out=g)
+            g -= reach                                           # r - l_min
+            r_min[s0:s1] = g.min(axis=(1, 2))
+            np.minimum(g, 0.0, out=g)
+            violation[s0:s1] = g.sum(axis=(1, 2))
+        r_min += l_min
+        np.negative(violation, out=violation)
+        return r_min, violation
 
 
 def clearance(w: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
@@ -195,6 +253,8 @@ class PathCost:
         self.radii = np.asarray(scenario.radii, dtype=float).reshape(-1)
         self.l_min = float(scenario.safety_distance)
         self.diagonal = float(np.linalg.norm(np.subtract(scenario.upper, scenario.lower)))
+        centre = 0.5 * (np.asarray(scenario.lower, float) + np.asarray(scenario.upper, float))
+        self._geometry = _SphereGeometry(self.centers, centre)
 
     def feasible_bound(self, n_points: int) -> float:
         """B: no path of ``n_points`` waypoints inside the box costs more than this when feasible.
@@ -216,11 +276,9 @@ class PathCost:
         length = np.sqrt(np.einsum('...i,...i->...', d, d)).sum(axis=1)
         dive = np.arctan2(np.abs(d[..., 2]), np.hypot(d[..., 0], d[..., 1])).max(axis=1)
         if len(self.radii):
-            r = _segment_sphere(w, d, self.centers, self.radii)        # (S, M-1, K)
-            r_min = r.min(axis=(1, 2))
+            r_min, violation = self._geometry.clearance_terms(w, d, self.radii, self.l_min)
         else:
-            r = None
-            r_min = np.full(S, np.inf)
+            r_min, violation = np.full(S, np.inf), np.zeros(S)
         feasible = r_min >= self.l_min
         if cfg.mode is CostMode.PAPER:
             clear = r_min > self.l_min                                  # mu = 1, eq. 38
@@ -231,10 +289,6 @@ class PathCost:
             cost = mu * length + (1 - mu) * np.where(clear, 0.0, collision) + dive
             violation = np.where(clear, 0.0, np.maximum(self.l_min - r_min, 0.0))
         else:
-            if r is None:
-                violation = np.zeros(S)
-            else:
-                violation = np.maximum(self.l_min - r, 0.0).sum(axis=(1, 2))
             collision = np.where(feasible, 0.0,
                                  self.feasible_bound(M) + cfg.violation_weight * violation)
             cost = length + cfg.dive_weight * dive + collision

@@ -21,6 +21,13 @@ from auv_planner.encoding import Encoder, Encoding, make_encoder
 from auv_planner.errors import PlannerError
 from auv_planner.ga import GAConfig, ga
 from auv_planner.gwo import GWOConfig, gwo
+from auv_planner.polish import polish_path
+from auv_planner.roadmap import planned_checks, resample, roadmap_path
+
+# The roadmap of the seeding step (see auv_planner.roadmap): nodes per sphere (fewer above
+# max_surface_nodes / K spheres), free nodes in the tube, neighbours per node, edges checked.
+SEED_ROADMAPS = 2                    # independent roadmaps, each polished and seeded
+ROADMAP = {'per_sphere': 8, 'max_surface_nodes': 240, 'n_free': 40, 'k': 10, 'max_edges': 1200}
 
 
 class PlannerConfigError(PlannerError, ValueError):
@@ -53,6 +60,19 @@ class PlannerConfig:
         dive_weight: w_G, metres per radian of the largest diving angle (eq. 37).
         violation_weight: kappa, default mode, cost per metre of safety violation.
         gwo_greedy: GWO departure: per-wolf greedy selection (see :mod:`auv_planner.gwo`).
+        seeding: before the search, propose a way round the spheres with a cheap random
+            roadmap (:mod:`auv_planner.roadmap`), resample it to the I waypoints, polish it, and
+            put it (and the straight line) into the initial population.
+        polish: after the search, polish the best path with SLSQP (:mod:`auv_planner.polish`);
+            kept only when its full cost is lower and it is feasible.
+        polish_evaluations: the cap on the final polish's path evaluations (values and
+            gradients).
+        seed_polish_evaluations: the cap on the seed's polish (seeding), likewise.
+
+    The budget stays population x iterations evaluations *in all*: the roadmap's segment
+    checks (divided by the M - 1 segments of a path), the seed's polish and the final polish
+    (its cap, reserved beforehand) are taken out of it, and the optimiser runs as many
+    iterations as the rest pays for (at least 2).
     """
 
     algorithm: Algorithm = Algorithm.GWO
@@ -66,6 +86,10 @@ class PlannerConfig:
     dive_weight: float = 1.0
     violation_weight: float = 10.0
     gwo_greedy: bool = False
+    seeding: bool = True
+    polish: bool = True
+    polish_evaluations: int = 20
+    seed_polish_evaluations: int = 60
 
     def __post_init__(self):
         for name, enum in (('algorithm', Algorithm), ('cost_mode', CostMode),
@@ -78,7 +102,8 @@ class PlannerConfig:
                     raise PlannerConfigError(name, f'must be one of {[e.value for e in enum]}',
                                              value) from None
         for name, lo, hi in (('population', 4, 100_000), ('iterations', 2, 1_000_000),
-                             ('n_waypoints', 1, 1000)):
+                             ('n_waypoints', 1, 1000), ('polish_evaluations', 1, 100_000),
+                             ('seed_polish_evaluations', 1, 100_000)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | np.integer) \
                     or not lo <= value <= hi:
@@ -92,8 +117,9 @@ class PlannerConfig:
                     or not math.isfinite(value) or value < 0 or (positive and value == 0):
                 raise PlannerConfigError(
                     name, f'must be a finite number {">" if positive else ">="} 0', value)
-        if not isinstance(self.gwo_greedy, bool):
-            raise PlannerConfigError('gwo_greedy', 'must be true or false', self.gwo_greedy)
+        for name in ('gwo_greedy', 'seeding', 'polish'):
+            if not isinstance(getattr(self, name), bool):
+                raise PlannerConfigError(name, 'must be true or false', getattr(self, name))
 
     @property
     def budget(self) -> int:
@@ -224,17 +250,80 @@ def plan(scenario, config: PlannerConfig | None = None,
     def fun(x: np.ndarray) -> np.ndarray:
         return cost(encoder.decode(x))
 
+    M = encoder.n_points
+    spent = 0                                   # evaluations outside the optimiser
+    candidates: list[np.ndarray] = []           # exact paths to compare at the end
+    x0 = []
+    if config.seeding:
+        line = encoder.encode(_straight(encoder))
+        x0.append(line)
+        for _ in range(SEED_ROADMAPS if len(cost.radii) else 0):
+            rm = roadmap_path(scenario, encoder.frame, config.spread * _chord(encoder), rng,
+                              **ROADMAP)
+            spent += math.ceil(rm.segment_checks / (M - 1))
+            if rm.path is not None:
+                p = polish_path(resample(rm.path, encoder.n_interior), cost.centers, cost.radii,
+                                cost.l_min, encoder.box_lower, encoder.box_upper,
+                                max_evaluations=config.seed_polish_evaluations)
+                spent += p.evaluations
+                if p.improved:
+                    candidates.append(p.waypoints)
+                    x0.append(encoder.encode(p.waypoints))
+    iterations = optimiser_iterations(config, len(cost.radii))
+    x0 = np.stack(x0) if x0 else None
     if config.algorithm is Algorithm.GWO:
         res = gwo(fun, encoder.lower, encoder.upper,
-                  GWOConfig(config.population, config.iterations, config.gwo_greedy), rng=rng)
+                  GWOConfig(config.population, iterations, config.gwo_greedy), rng=rng, x0=x0)
     else:
         res = ga(fun, encoder.lower, encoder.upper,
-                 GAConfig(config.population, config.iterations), rng=rng)
+                 GAConfig(config.population, iterations), rng=rng, x0=x0)
+    spent += res.nfev
     w = encoder.decode(res.x)
-    terms = cost.terms(w[None])
+    candidates.insert(0, w)
+    if config.polish and len(cost.radii):
+        p = polish_path(w, cost.centers, cost.radii, cost.l_min, encoder.box_lower,
+                        encoder.box_upper, max_evaluations=config.polish_evaluations)
+        spent += p.evaluations
+        if p.improved:
+            candidates.append(p.waypoints)
+    terms = cost.terms(np.stack(candidates))
+    best = int(np.argmin(terms.cost))           # the optimiser's own path on ties
+    w = candidates[best]
     elapsed = time.perf_counter() - t0
     return PlanResult(
-        waypoints=w, feasible=bool(terms.feasible[0]), length=float(terms.length[0]),
-        cost=float(terms.cost[0]), clearance=float(terms.r_min[0]), dive=float(terms.dive[0]),
-        evaluations=res.nfev, iterations=res.nit, history=res.history, time_s=elapsed,
-        algorithm=config.algorithm, seed=seed)
+        waypoints=w, feasible=bool(terms.feasible[best]), length=float(terms.length[best]),
+        cost=float(terms.cost[best]), clearance=float(terms.r_min[best]),
+        dive=float(terms.dive[best]), evaluations=spent, iterations=res.nit,
+        history=res.history, time_s=elapsed, algorithm=config.algorithm, seed=seed)
+
+
+def reserved_evaluations(config: PlannerConfig, n_obstacles: int) -> int:
+    """Evaluations set aside for seeding and polishing (upper bounds, fixed by the config and
+    the number of spheres, so the optimiser's iteration count does not vary with the seed)."""
+    out = 0
+    if n_obstacles and config.seeding:
+        checks = planned_checks(n_obstacles, per_sphere=ROADMAP['per_sphere'],
+                                max_surface_nodes=ROADMAP['max_surface_nodes'],
+                                n_free=ROADMAP['n_free'], k=ROADMAP['k'],
+                                max_edges=ROADMAP['max_edges'])
+        out += SEED_ROADMAPS * (math.ceil(checks / (config.n_waypoints + 1))
+                                + config.seed_polish_evaluations)
+    if n_obstacles and config.polish:
+        out += config.polish_evaluations
+    return out
+
+
+def optimiser_iterations(config: PlannerConfig, n_obstacles: int) -> int:
+    """Iterations the optimiser runs: what the budget pays for after the reserve (>= 2)."""
+    reserve = reserved_evaluations(config, n_obstacles)
+    return max(2, config.iterations - math.ceil(reserve / config.population))
+
+
+def _chord(encoder: Encoder) -> float:
+    return float(np.linalg.norm(encoder.goal - encoder.start))
+
+
+def _straight(encoder: Encoder) -> np.ndarray:
+    """(M, 3) the straight start-goal line with the encoder's I equally spaced waypoints."""
+    s = np.linspace(0.0, 1.0, encoder.n_points)[:, None]
+    return encoder.start + s * (encoder.goal - encoder.start)

@@ -20,7 +20,7 @@ def test_bench_writes_table_json_and_figures(tmp_path, capsys, monkeypatch):
         env = report['environments'][name]
         for alg in ('gwo', 'ga'):
             assert env[alg]['runs'] == 2
-            assert env[alg]['evaluations'] == 5000
+            assert 4000 < env[alg]['evaluations'] <= 5000     # the budget is a cap, all in
             s = env[alg]['length']
             assert s['min'] <= s['q1'] <= s['median'] <= s['q3'] <= s['max']
             assert s['min'] >= 353.55

@@ -14,6 +14,7 @@ from auv_planner.planner import (
     PlannerConfig,
     PlannerConfigError,
     make_objective,
+    optimiser_iterations,
     plan,
 )
 from auv_planner.scenario import load_scenario
@@ -122,8 +123,11 @@ def test_plans_start_end_stay_in_bounds_and_clear(scenarios, name, alg):
         assert dense_clearance(sc, w) >= sc.safety_distance - 1e-6
         assert r.length == pytest.approx(np.linalg.norm(np.diff(w, axis=0), axis=1).sum())
         assert r.length >= STRAIGHT
-        assert r.evaluations == cfg.budget and r.iterations == cfg.iterations
-        assert r.history.shape == (cfg.iterations,) and r.history[-1] == pytest.approx(r.cost)
+        # seeding and polishing are paid out of the budget: the optimiser runs fewer iterations
+        its = optimiser_iterations(cfg, sc.n_obstacles)
+        assert its * cfg.population <= r.evaluations <= cfg.budget
+        assert r.iterations == its and r.history.shape == (its,)
+        assert r.cost <= r.history[-1] + 1e-9            # the polish never makes it worse
         assert r.algorithm is alg and r.seed == seed
 
 
@@ -147,7 +151,8 @@ def test_a_seed_reproduces_the_path(scenarios, alg):
 
 def test_make_objective_is_the_cost_plan_optimises(scenarios):
     sc = scenarios['paper-moderate']
-    cfg = PlannerConfig(population=20, iterations=20)
+    # without seeding and polish the plan is the optimiser's own decision vector
+    cfg = PlannerConfig(population=20, iterations=20, seeding=False, polish=False)
     fun, lower, upper, decode = make_objective(sc, cfg)
     r = plan(sc, cfg, 5)
     enc = make_encoder(sc, cfg.n_waypoints, cfg.encoding, spread=cfg.spread)
@@ -169,7 +174,8 @@ def test_paper_mode_prefers_grazing_paths(scenarios):
 @pytest.mark.parametrize(('key', 'value'), [
     ('population', 2), ('iterations', 1), ('n_waypoints', 0), ('algorithm', 'pso'),
     ('cost_mode', 'fancy'), ('encoding', 'polar'), ('spread', 0.0), ('rho', -1.0),
-    ('dive_weight', float('inf')), ('population', 2.5), ('gwo_greedy', 'yes')])
+    ('dive_weight', float('inf')), ('population', 2.5), ('gwo_greedy', 'yes'),
+    ('seeding', 1), ('polish', 'no'), ('polish_evaluations', 0), ('seed_polish_evaluations', -5)])
 def test_config_refuses_bad_values_naming_them(key, value):
     with pytest.raises(PlannerConfigError, match=key) as info:
         PlannerConfig(**{key: value})
