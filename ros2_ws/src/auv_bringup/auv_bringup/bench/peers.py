@@ -87,7 +87,8 @@ def bench_optimiser(peer: str, scenarios: dict, config, seeds: list[int]) -> dic
         objective = make_objective(sc, cfg)
         rows = {'our_time': [], 'our_cost': [], 'our_length': [], 'our_feasible': [],
                 'our_nfev': [], 'peer_time': [], 'peer_cost': [], 'peer_nfev': [],
-                'peer1_time': [], 'greedy_time': [], 'greedy_cost': []}
+                'peer1_time': [], 'greedy_time': [], 'greedy_cost': [], 'plain_time': [],
+                'plain_cost': []}
         for seed in seeds:
             if peer == 'mealpy':
                 # MEALPY's OriginalGWO keeps a wolf's old position when the new one is worse:
@@ -95,6 +96,10 @@ def bench_optimiser(peer: str, scenarios: dict, config, seeds: list[int]) -> dic
                 tg, rg = _timed_plan(sc, dataclasses.replace(cfg, gwo_greedy=True), seed)
                 rows['greedy_time'].append(tg)
                 rows['greedy_cost'].append(rg.cost)
+            # the optimiser alone (no roadmap seed, no polish): the pure algorithm comparison
+            tp, rp = _timed_plan(sc, dataclasses.replace(cfg, seeding=False, polish=False), seed)
+            rows['plain_time'].append(tp)
+            rows['plain_cost'].append(rp.cost)
             t, res = _timed_plan(sc, cfg, seed)
             rows['our_time'].append(t)
             rows['our_cost'].append(res.cost)
@@ -124,6 +129,9 @@ def bench_optimiser(peer: str, scenarios: dict, config, seeds: list[int]) -> dic
                         rows['peer_cost'])
             entry.update(greedy_time=g.our_time, greedy_cost=g.our_cost,
                          greedy_speedup=g.speedup, greedy_cost_ratio=g.cost_ratio)
+        pl = compare(rows['plain_time'], rows['plain_cost'], rows['peer_time'], rows['peer_cost'])
+        entry.update(plain_time=pl.our_time, plain_cost=pl.our_cost, plain_speedup=pl.speedup,
+                     plain_cost_ratio=pl.cost_ratio)
         if rows['peer1_time']:
             # PyGAD one solution per call: its default, timed on the first few seeds only
             one = float(np.median(rows['peer1_time']))
@@ -134,6 +142,8 @@ def bench_optimiser(peer: str, scenarios: dict, config, seeds: list[int]) -> dic
     out = {'speedup': geomean(e['speedup'] for e in per_scenario.values()),
            'cost_ratio': geomean(e['cost_ratio'] for e in per_scenario.values()),
            'by_scenario': per_scenario, 'runs': runs, 'algorithm': algorithm.value}
+    out['plain_speedup'] = geomean(e['plain_speedup'] for e in per_scenario.values())
+    out['plain_cost_ratio'] = geomean(e['plain_cost_ratio'] for e in per_scenario.values())
     if peer == 'mealpy':
         out['greedy_speedup'] = geomean(e['greedy_speedup'] for e in per_scenario.values())
         out['greedy_cost_ratio'] = geomean(e['greedy_cost_ratio']
@@ -276,12 +286,15 @@ def run(args) -> dict:
         r = bench_optimiser('mealpy', paper, config, seeds)
         report.update(mealpy_speedup=r['speedup'], mealpy_cost_ratio=r['cost_ratio'],
                       mealpy_speedup_greedy=r['greedy_speedup'],
-                      mealpy_cost_ratio_greedy=r['greedy_cost_ratio'], mealpy=r['by_scenario'])
+                      mealpy_cost_ratio_greedy=r['greedy_cost_ratio'],
+                      mealpy_speedup_plain=r['plain_speedup'],
+                      mealpy_cost_ratio_plain=r['plain_cost_ratio'], mealpy=r['by_scenario'])
         ours_gwo = r['runs']
     if 'pygad' in args.only:
         r = bench_optimiser('pygad', paper, config, seeds)
         report.update(pygad_speedup=r['speedup'], pygad_cost_ratio=r['cost_ratio'],
-                      pygad=r['by_scenario'])
+                      pygad_speedup_plain=r['plain_speedup'],
+                      pygad_cost_ratio_plain=r['plain_cost_ratio'], pygad=r['by_scenario'])
     if 'ompl' in args.only:
         scen = dict(paper)
         for k in RANDOM_SIZES:
@@ -334,6 +347,16 @@ def format_table(report: dict) -> str:
                          f'{_f(e["peer_cost"], ".2f")} | {_f(e["cost_ratio"], ".4f")} |')
         lines += [f'| **geometric mean** | | | **{_f(report[peer + "_speedup"], ".1f")}** | | | '
                   f'**{_f(report[peer + "_cost_ratio"], ".4f")}** |']
+        if 'plain_cost' in next(iter(report[peer].values())):
+            lines += ['', f'The optimiser alone (our {ours} with `seeding=False, polish=False`):',
+                      '', f'| scenario | our plain {ours} time (s) | speed-up | our median cost '
+                      '| cost ratio |', '| --- | ---: | ---: | ---: | ---: |']
+            for name, e in report[peer].items():
+                lines.append(f'| {name} | {_f(e["plain_time"], ".4f")} | '
+                             f'{_f(e["plain_speedup"], ".1f")} | {_f(e["plain_cost"], ".2f")} '
+                             f'| {_f(e["plain_cost_ratio"], ".4f")} |')
+            lines.append(f'| **geometric mean** | | **{_f(report[peer + "_speedup_plain"], ".1f")}'
+                         f'** | | **{_f(report[peer + "_cost_ratio_plain"], ".4f")}** |')
         if peer == 'mealpy':
             lines += ['', 'Like for like (our GWO with greedy selection, as MEALPY\'s):', '',
                       '| scenario | our greedy GWO time (s) | speed-up | our median cost | '
