@@ -134,13 +134,24 @@ def start(mission: str, bag: Path) -> subprocess.Popen:
                             stderr=subprocess.PIPE, text=True)
 
 
-def wait_for_progress(proc: subprocess.Popen, bag: Path, timeout: float = 60) -> None:
+def recorded(bag: Path, topic: str) -> int:
+    """Messages on ``topic`` so far, from the metadata.yaml the recorder refreshes as it goes."""
+    try:
+        meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    except (OSError, TypeError, KeyError, yaml.YAMLError):
+        return 0
+    return sum(t['message_count'] for t in meta.get('topics_with_message_count') or []
+               if t['topic_metadata']['name'] == topic)
+
+
+def wait_for_progress(proc: subprocess.Popen, bag: Path, steps: int = 150,
+                      timeout: float = 90) -> None:
+    """Wait until the recording holds ``steps`` odometry messages of the leader."""
     deadline = time.monotonic() + timeout
-    while not list(bag.glob('*.mcap')) or (bag.parent / f'.{bag.name}.logs').stat().st_size == 0:
+    while recorded(bag, '/auv0/odom') < steps:
         assert proc.poll() is None, proc.communicate()
-        assert time.monotonic() < deadline
+        assert time.monotonic() < deadline, 'the mission made no progress'
         time.sleep(0.2)
-    time.sleep(6.0)  # a few hundred steps in flight
 
 
 def test_sigint_stops_everything_and_leaves_a_finalised_bag(tmp_path):

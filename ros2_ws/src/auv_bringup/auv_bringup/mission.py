@@ -173,7 +173,6 @@ def start_graph(sup: Supervisor, mission: Mission, params_file: Path, opts: RunO
     if opts.record and opts.bag is not None:
         sup.start('recorder', 'auv-record', ['--output', str(opts.bag), '--use-sim-time'],
                   stop_order=2)
-        time.sleep(0.5)  # let it subscribe before the first messages (transient-local backs it)
     sup.start('comms', 'auv-comms', [*ros, '-r', '__node:=comms'], stop_order=1)
     for v in mission.vehicles:
         ns = ['-r', f'__ns:=/{v.name}']
@@ -185,12 +184,17 @@ def start_graph(sup: Supervisor, mission: Mission, params_file: Path, opts: RunO
                   [*ros, *ns, '-r', '__node:=controller'], stop_order=1)
         sup.start(f'{v.name}/formation', 'auv-formation',
                   [*ros, *ns, '-r', '__node:=formation'], stop_order=1)
-    sup.start('clock', 'auv-clock', [*ros, '-r', '__node:=clock'], stop_order=0)
     sup.start('planner', 'auv-planner', [*ros, '-r', '__node:=planner'], stop_order=1)
 
 
+def start_clock(sup: Supervisor, params_file: Path) -> None:
+    """The clock last: until it ticks, nothing advances, so nobody can miss a step."""
+    sup.start('clock', 'auv-clock', ['--ros-args', '--params-file', str(params_file), '-r',
+                                     '__node:=clock'], stop_order=0)
+
+
 def expected_nodes(mission: Mission, compose: bool) -> set[str]:
-    nodes = {'/planner', '/clock', '/comms'}
+    nodes = {'/planner', '/comms'}
     for v in mission.vehicles:
         nodes |= {f'/{v.name}/sim', f'/{v.name}/controller', f'/{v.name}/formation'}
     return nodes
@@ -232,13 +236,16 @@ def run_mission(mission_file: str | Path, opts: RunOptions, *,
     centers, radii = mission.scenario.centers, mission.scenario.radii
     reason, completed = '', False
     wall0 = time.monotonic()
-    first_tick = None  # wall time of the first clock step: the real-time factor counts from it
     previous = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGTERM, signal.SIGINT)}
     try:
         start_graph(sup, mission, params_file, opts, compose)
         log(f'{mission.name}: {len(names)} vehicles, {len(sup.children)} processes, '
             f'ROS domain {domain}, logs in {run_dir}')
         _wait_for_nodes(executor, monitor, sup, expected_nodes(mission, compose), timeout=60.0)
+        listeners = ['mission_monitor'] + (['recorder'] if opts.record and opts.bag else [])
+        _wait_for_listeners(executor, monitor, sup, names, listeners, timeout=30.0)
+        start_clock(sup, params_file)
+        _wait_for_nodes(executor, monitor, sup, {'/clock'}, timeout=30.0)
         last_progress = 0.0
         period = 0.5 if sys.stderr.isatty() else 5.0  # one updating line, or a line per 5 s
         checked = 0  # monitor.complete[:checked] has been checked for collisions
@@ -253,8 +260,6 @@ def run_mission(mission_file: str | Path, opts: RunOptions, *,
                 c = dead[0]
                 raise MissionFailed(f'{c.label} died (exit code {c.returncode}): '
                                     f'{c.tail(3) or "no output"}')
-            if first_tick is None and monitor.clock_ns > 0:
-                first_tick = time.monotonic()
             steps = monitor.complete[checked:]
             checked += len(steps)
             if steps:
@@ -276,7 +281,7 @@ def run_mission(mission_file: str | Path, opts: RunOptions, *,
             now = time.monotonic()
             if opts.progress and now - last_progress > period:
                 last_progress = now
-                _progress(log, monitor, mission, goals, sim_t, now - (first_tick or now))
+                _progress(log, monitor, mission, goals, sim_t)
     except MissionFailed as exc:
         reason = str(exc)
     except Interrupted:
@@ -288,8 +293,7 @@ def run_mission(mission_file: str | Path, opts: RunOptions, *,
             log('')
         sup.stop()
         end = time.monotonic()
-        summary = _summarise(mission, monitor, opts, completed, reason, end - wall0,
-                             end - (first_tick or end), goals)
+        summary = _summarise(mission, monitor, opts, completed, reason, end - wall0, goals)
         executor.shutdown()
         monitor.destroy_node()
         rclpy.try_shutdown(context=ctx)
@@ -323,6 +327,29 @@ def _wait_for_nodes(executor, monitor, sup, expected: set[str], timeout: float) 
             raise MissionFailed(f'nodes not up after {timeout:g} s: {", ".join(sorted(missing))}')
 
 
+def _wait_for_listeners(executor, monitor, sup, names, listeners, timeout: float) -> None:
+    """Wait until the monitor (and recorder) subscribe to every vehicle's lockstep topics."""
+    watched = {'mission_monitor': ('odom', 'control/error', 'comms/tx'),
+               'recorder': ('odom', 'thrust', 'reference', 'control/error', 'comms/tx',
+                            'comms/rx')}
+    wanted = [(f'/{n}/{t}', who) for who in listeners for n in names for t in watched[who]]
+    deadline = time.monotonic() + timeout
+    while True:
+        executor.spin_once(timeout_sec=0.1)
+        missing = [(t, who) for t, who in wanted
+                   if who not in {i.node_name for i in monitor.get_subscriptions_info_by_topic(t)}]
+        if not missing:
+            return
+        dead = sup.dead()
+        if dead:
+            c = dead[0]
+            raise MissionFailed(f'{c.label} died at start-up (exit code {c.returncode}): '
+                                f'{c.tail(3) or "no output"}')
+        if time.monotonic() > deadline:
+            t, who = missing[0]
+            raise MissionFailed(f'{who} did not subscribe to {t} within {timeout:g} s')
+
+
 def _check_collisions(names, batch: np.ndarray, steps: list[int], centers, radii) -> None:
     """Raise MissionFailed at the first step of ``batch`` (V, n, 3) with a collision."""
     if len(radii):
@@ -340,8 +367,8 @@ def _check_collisions(names, batch: np.ndarray, steps: list[int], centers, radii
                                     f'at t = {steps[i] * 1e-9:.1f} s')
 
 
-def _progress(log, monitor, mission, goals, sim_t, wall) -> None:
-    parts = [f't={sim_t:7.1f} s', f'{sim_t / max(wall, 1e-9):5.1f}x']
+def _progress(log, monitor, mission, goals, sim_t) -> None:
+    parts = [f't={sim_t:7.1f} s', f'{monitor.real_time_factor():5.1f}x']
     for k, n in enumerate(mission.names):
         if n not in monitor.last:
             parts.append(f'{n}: waiting')
@@ -370,7 +397,7 @@ def _progress_along(path, p) -> float:
     return float((lengths[:i].sum() + t[i] * lengths[i]) / max(lengths.sum(), 1e-9))
 
 
-def _summarise(mission, monitor, opts, completed, reason, wall, flying, goals) -> MissionSummary:
+def _summarise(mission, monitor, opts, completed, reason, wall, goals) -> MissionSummary:
     names = mission.names
     t, tracks = monitor.tracks()
     pos = tracks[..., :3]
@@ -396,7 +423,7 @@ def _summarise(mission, monitor, opts, completed, reason, wall, flying, goals) -
     return MissionSummary(
         mission=mission.name, seed=opts.seed, dropout=dropout, completed=completed,
         reason=reason, sim_time_s=sim_t, wall_time_s=wall,
-        real_time_factor=sim_t / flying if flying > 0 else float('nan'), steps=len(t),
+        real_time_factor=monitor.real_time_factor(), steps=len(t),
         formation_error_rms_m=metrics.formation_error_rms(pos, offsets, t, formed_at)
         if has else float('nan'),
         formed_at_s=formed_at,

@@ -7,6 +7,7 @@ It only listens; everything it keeps is plain Python lists, turned into arrays b
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from nav_msgs.msg import Odometry, Path
@@ -18,7 +19,8 @@ from std_msgs.msg import Float64MultiArray
 
 from auv_formation import packets
 
-LOCKSTEP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+# Deeper than the publishers' 100: the monitor reads in bursts and must not drop a step.
+LOCKSTEP = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -41,6 +43,7 @@ class MonitorNode(Node):
         self.last: dict[str, tuple] = {}
         self.complete: list[int] = []  # stamps (ns) every vehicle has reported, in order
         self.clock_ns = 0
+        self.clock_seen: tuple[tuple[float, int], tuple[float, int]] | None = None  # first, last
         self.create_subscription(Clock, '/clock', self._on_clock, CLOCK)
         for n in names:
             self.create_subscription(Odometry, f'/{n}/odom',
@@ -53,7 +56,19 @@ class MonitorNode(Node):
                                      lambda m, n=n: self._on_tx(n, m), LOCKSTEP)
 
     def _on_clock(self, msg: Clock) -> None:
-        self.clock_ns = max(self.clock_ns, _ns(msg.clock))
+        t = _ns(msg.clock)
+        if t <= self.clock_ns:
+            return
+        self.clock_ns = t
+        now = (time.monotonic(), t)
+        self.clock_seen = (now, now) if self.clock_seen is None else (self.clock_seen[0], now)
+
+    def real_time_factor(self) -> float:
+        """Simulated over wall time between the first and the last clock tick heard."""
+        if self.clock_seen is None:
+            return float('nan')
+        (w0, t0), (w1, t1) = self.clock_seen
+        return (t1 - t0) * 1e-9 / (w1 - w0) if w1 > w0 else float('nan')
 
     def _on_odom(self, name: str, msg: Odometry) -> None:
         p, q = msg.pose.pose.position, msg.pose.pose.orientation

@@ -4,9 +4,12 @@
    seconds per wall second, counted from the first clock step), worst RMS tracking error, and a
    check that the recorder lost nothing: every lockstep topic in the bag holds one message per
    step, stamps 0, dt, 2 dt, ... with no gap.
-2. Fleets of 1, 3, 6 and 10 vehicles on the same obstacle field (leader plus followers on a
-   13 m grid of slots, same source), each flown for ``--until`` simulated seconds with
-   recording: the real-time factor against fleet size. Above six vehicles each vehicle's three
+2. Fleets of 1, 3, 6 and 10 vehicles (leader plus followers on a 13 m grid of slots, same
+   source) in the same box without obstacles, each flown for ``--until`` simulated seconds with
+   recording: the real-time factor against fleet size. The open field keeps every follower on
+   the translated leader path: among obstacles a wide grid cannot translate the leader's path,
+   followers get paths of their own that cross, and the formation layer (which can only slow
+   a vehicle along its path) lets them wait on each other. Above six vehicles each vehicle's three
    nodes share one process (``auv-vehicle``), since discovery on localhost reaches about 32
    processes.
 
@@ -50,6 +53,7 @@ def fleet_mission(base: str, n: int, folder: Path) -> Path:
     data['vehicles'] = [{'name': f'auv{k}', 'start': (start + off).tolist(), 'offset': off}
                         for k, off in enumerate(grid_offsets(n))]
     data.setdefault('formation', {}).pop('edges', None)  # complete graph
+    data['obstacles'] = []
     path = folder / f'scaling-{n}.yaml'
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     load_mission(path)  # the same validation as a shipped mission
