@@ -10,7 +10,7 @@ PACKAGES := $(wildcard ros2_ws/src/auv_*)
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export MPLBACKEND := Agg
 
-.PHONY: setup lint test demo bench bench-peers clean
+.PHONY: setup lint test demo bench bench-peers test-peers clean
 
 setup: $(STAMP)
 
@@ -44,11 +44,16 @@ $(PEERS_STAMP): ros2_ws/src/auv_bringup/setup.py ros2_ws/src/auv_planner/setup.p
 	test -x $(PEERS_VENV)/bin/python || $(PYTHON) -m venv $(PEERS_VENV)
 	$(PEERS_VENV)/bin/python -m pip install -q --upgrade pip
 	$(PEERS_VENV)/bin/python -m pip install -q -e ros2_ws/src/auv_planner \
-		-e 'ros2_ws/src/auv_bringup[bench]'
+		-e 'ros2_ws/src/auv_bringup[bench]' pytest==9.2.0
 	touch $@
 
 bench-peers: $(PEERS_STAMP)
 	$(PEERS_VENV)/bin/auv-bench peers --out out/bench-peers
+
+# The adapters against the real MEALPY, PyGAD and OMPL (not part of `make test`, which has none).
+test-peers: $(PEERS_STAMP)
+	$(PEERS_VENV)/bin/python -m pytest -q -p no:cacheprovider \
+		ros2_ws/src/auv_bringup/test/peers_libs_check.py
 
 clean:
 	rm -rf $(VENV) $(PEERS_VENV) build install log .pytest_cache .ruff_cache
