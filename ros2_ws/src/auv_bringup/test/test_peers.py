@@ -1,7 +1,7 @@
 """The harness of ``auv-bench peers``, without MEALPY, PyGAD or OMPL installed.
 
 The peers themselves are replaced by stand-ins where the orchestration is tested, so these
-checks run in the project venv; test_peers_libs.py runs the real libraries where they exist.
+checks run in the project venv; peers_libs_check.py (make test-peers) runs the real libraries.
 """
 
 from __future__ import annotations
