@@ -20,10 +20,12 @@ every translate of its path keeps l_min + margin too. Where a start or goal sits
 obstacle than that, the inflation shrinks to what it allows.
 
 Every path carries a timing law: the *nominal time* at each waypoint, seconds from the mission
-start. The leader's is its arc length over the nominal speed; a translated stretch shares the
-leader's times; an approach leg is timed in proportion to its arc length so it ends at R when
-the leader passes the matching point. The formation layer synchronises the vehicles on this
-nominal time (θ of eq. 40).
+start. A segment takes its length over the nominal speed, or its depth change over
+``max_vertical_speed`` when that is longer: the vehicle dives and climbs with its heave force
+only (no pitch in this model), so a steep segment is flown slower rather than behind its
+reference. A translated stretch shares the leader's times; an approach leg is timed the same
+way, stretched so that it ends at R when the leader passes the matching point. The formation
+layer synchronises the vehicles on this nominal time (θ of eq. 40).
 """
 
 from __future__ import annotations
@@ -88,6 +90,14 @@ def arc_lengths(points: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
 
 
+def timing(points: np.ndarray, speed: float, max_vertical_speed: float) -> np.ndarray:
+    """(M,) nominal times of a (M, 3) polyline: each segment at ``speed`` m/s, slower where
+    its depth rate would pass ``max_vertical_speed`` m/s; times[0] = 0."""
+    d = np.diff(points, axis=0)
+    dt = np.maximum(np.linalg.norm(d, axis=1) / speed, np.abs(d[:, 2]) / max_vertical_speed)
+    return np.concatenate([[0.0], np.cumsum(dt)])
+
+
 def polyline_clearance(points: np.ndarray, scenario: Scenario) -> float:
     """Smallest distance from any segment of a (M, 3) polyline to any obstacle surface, metres."""
     if scenario.n_obstacles == 0:
@@ -138,7 +148,8 @@ def _point_at(points: np.ndarray, s: np.ndarray, u: float) -> tuple[np.ndarray, 
 
 
 def plan_fleet(mission: Mission, plan_leg: PlanLeg, rng: np.random.Generator, *,
-               margin: float = 3.0, max_speed_ratio: float = 1.2, candidate_step: float = 10.0,
+               margin: float = 3.0, max_speed_ratio: float = 1.2,
+               max_vertical_speed: float = 0.8, candidate_step: float = 10.0,
                max_legs: int = 8) -> FleetPlan:
     """Plan every vehicle's path of ``mission`` (module docstring); raise FleetPlanError if stuck.
 
@@ -148,6 +159,8 @@ def plan_fleet(mission: Mission, plan_leg: PlanLeg, rng: np.random.Generator, *,
         margin: metres added to l_min for every leg (module docstring).
         max_speed_ratio: how much faster than nominal a follower may fly its approach leg.
         candidate_step: spacing of candidate rendezvous points along the leader path, metres.
+        max_vertical_speed: fastest nominal dive or climb, m/s (below the 1.09 m/s the vehicle's
+            800 N of heave thrust reach, leaving room to correct errors).
         max_legs: how many rendezvous candidates to try per follower before giving up on one.
     """
     t0 = time.perf_counter()
@@ -168,7 +181,7 @@ def plan_fleet(mission: Mission, plan_leg: PlanLeg, rng: np.random.Generator, *,
     sc = inflated(mission.scenario, margin, *[v.start for v in mission.vehicles],
                   *[mission.goal_of(k) for k in range(len(mission.vehicles))])
     ls = arc_lengths(lpts)
-    ltimes = ls / speed
+    ltimes = timing(lpts, speed, max_vertical_speed)
     paths = [VehiclePath(leader.name, lpts, ltimes, 0)]
 
     for k, veh in enumerate(mission.vehicles[1:], start=1):
@@ -182,26 +195,30 @@ def plan_fleet(mission: Mission, plan_leg: PlanLeg, rng: np.random.Generator, *,
             paths.append(VehiclePath(veh.name, pts, ltimes.copy(), 0))
             continue
         joined = _join(veh.name, start, shifted, ls, ltimes, sc, plan_leg, rng, speed,
-                       max_speed_ratio, candidate_step, max_legs) if translate_ok else None
+                       max_speed_ratio, max_vertical_speed, candidate_step,
+                       max_legs) if translate_ok else None
         if joined is None:
             # No usable rendezvous: a path of its own, timed to arrive with the leader.
             own_sc = sc if sc.safety_distance > l_min else mission.scenario
             own = _leg(plan_leg, own_sc, start, mission.goal_of(k), rng, f'{veh.name} (own path)')
-            s = arc_lengths(own)
-            duration = max(ltimes[-1], s[-1] / (max_speed_ratio * speed))
+            s = timing(own, speed, max_vertical_speed)
+            fastest = timing(own, max_speed_ratio * speed, max_vertical_speed)[-1]
+            duration = max(ltimes[-1], fastest)
             joined = VehiclePath(veh.name, own, s / max(s[-1], 1e-9) * duration, -1)
         paths.append(joined)
     return FleetPlan(tuple(paths), time.perf_counter() - t0)
 
 
 def _join(name, start, shifted, ls, ltimes, sc, plan_leg, rng, speed, max_speed_ratio,
-          candidate_step, max_legs) -> VehiclePath | None:
+          max_vertical_speed, candidate_step, max_legs) -> VehiclePath | None:
     """Approach leg to the translated leader path, then the translate (module docstring)."""
     # Candidates along the translate; never the very end, so the fleet flies some of it formed.
     us = np.arange(candidate_step, ls[-1] - candidate_step, candidate_step)
     pts_u = np.array([_point_at(shifted, ls, u)[0] for u in us]).reshape(-1, 3)
     direct = np.linalg.norm(pts_u - start, axis=1)
-    reachable = direct <= max_speed_ratio * speed * (us / speed)
+    t_u = np.interp(us, ls, ltimes)  # when the leader passes each candidate's matching point
+    reachable = ((direct <= max_speed_ratio * speed * t_u)
+                 & (np.abs(pts_u[:, 2] - start[2]) <= max_vertical_speed * t_u))
     clear = sc.clearance(pts_u) >= sc.safety_distance if sc.n_obstacles else np.ones_like(us, bool)
     # Nearest reachable point of the translate, meeting a little earlier where it costs little.
     order = [i for i in np.argsort(direct + 0.25 * us) if reachable[i] and clear[i]]
@@ -212,10 +229,10 @@ def _join(name, start, shifted, ls, ltimes, sc, plan_leg, rng, speed, max_speed_
             approach = _leg(plan_leg, sc, start, R, rng, f'{name} (approach)')
         except FleetPlanError:
             continue
-        sa = arc_lengths(approach)
-        t_join = u / speed
-        if sa[-1] > max_speed_ratio * speed * t_join:
-            continue
+        t_join = float(t_u[i])
+        if timing(approach, max_speed_ratio * speed, max_vertical_speed)[-1] > t_join:
+            continue  # not reachable in time even at the fastest allowed pace
+        sa = timing(approach, speed, max_vertical_speed)
         tail = seg + 1
         if np.linalg.norm(shifted[tail] - R) < 1e-6:
             tail += 1  # R is a vertex already

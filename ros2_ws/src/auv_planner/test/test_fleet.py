@@ -5,7 +5,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from auv_planner.fleet import FleetPlanError, arc_lengths, plan_fleet, polyline_clearance
+from auv_planner.fleet import (
+    FleetPlanError,
+    arc_lengths,
+    plan_fleet,
+    polyline_clearance,
+    timing,
+)
 from auv_planner.mission import parse_mission
 
 
@@ -40,7 +46,7 @@ def test_same_source_followers_fly_the_translated_leader_path():
     a, b = plan.by_name('a'), plan.by_name('b')
     np.testing.assert_allclose(b.points, a.points + [10, 0, 0])
     np.testing.assert_allclose(b.times, a.times)
-    np.testing.assert_allclose(a.times, arc_lengths(a.points) / 2.0)
+    np.testing.assert_allclose(a.times, timing(a.points, 2.0, 0.8))
     assert a.join_index == b.join_index == 0
 
 
@@ -91,3 +97,16 @@ def test_leader_is_planned_wide_enough_for_every_translate():
     for p in plan.paths:
         assert polyline_clearance(p.points, m.scenario) >= 5.0 + 3.0
     assert plan.by_name('b').join_index == 0
+
+
+def test_timing_law_respects_speed_and_dive_rate():
+    pts = np.array([[0, 0, 0], [30, 40, 0], [30, 40, 40], [60, 80, 45.0]])
+    t = timing(pts, 2.0, 0.8)
+    np.testing.assert_allclose(t, [0, 25, 75, 75 + np.sqrt(50 ** 2 + 25) / 2.0])
+    m = mission([{'name': 'a', 'start': [10, 10, 10]},
+                 {'name': 'b', 'start': [150, 60, 120], 'offset': [-10, 10, 0]}])
+    for p in plan_fleet(m, straight, np.random.default_rng(0)).paths:
+        d, dt = np.diff(p.points, axis=0), np.diff(p.times)
+        ok = dt > 0
+        assert np.all(np.abs(d[ok, 2]) / dt[ok] <= 0.8 + 1e-9), p.name
+        assert np.all(np.linalg.norm(d[ok], axis=1) / dt[ok] <= 1.2 * 2.0 + 1e-9), p.name
