@@ -147,7 +147,10 @@ def node_parameters(mission: Mission, mission_file: Path, opts: RunOptions) -> d
     for k, v in enumerate(m.vehicles):
         ns = f'/{v.name}'
         params[f'{ns}/sim'] = {**sim_time, 'dt': dt, 'seed': opts.seed * 1000 + k,
-                               'initial_pose': [*v.start, _initial_yaw(m, v)]}
+                               'initial_pose': [*v.start, _initial_yaw(m, v)],
+                               'current_mean': list(m.current.mean),
+                               'current_sigma': list(m.current.sigma),
+                               'current_time_constant': m.current.time_constant}
         params[f'{ns}/controller'] = {**sim_time}
         params[f'{ns}/formation'] = {**sim_time, 'mission_file': str(mission_file)}
     return params
@@ -193,7 +196,8 @@ def start_clock(sup: Supervisor, params_file: Path) -> None:
                                      '__node:=clock'], stop_order=0)
 
 
-def expected_nodes(mission: Mission, compose: bool) -> set[str]:
+def expected_nodes(mission: Mission) -> set[str]:
+    """Every node but the clock (composed vehicles keep their three node names)."""
     nodes = {'/planner', '/comms'}
     for v in mission.vehicles:
         nodes |= {f'/{v.name}/sim', f'/{v.name}/controller', f'/{v.name}/formation'}
@@ -225,7 +229,7 @@ def run_mission(mission_file: str | Path, opts: RunOptions, *,
                                     run_dir / 'params.yaml')
     env = {'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
            'PYTHONUNBUFFERED': '1'}
-    os.environ.update(env)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'  # our own node too
     sup = Supervisor(run_dir, env)
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
@@ -241,7 +245,7 @@ def run_mission(mission_file: str | Path, opts: RunOptions, *,
         start_graph(sup, mission, params_file, opts, compose)
         log(f'{mission.name}: {len(names)} vehicles, {len(sup.children)} processes, '
             f'ROS domain {domain}, logs in {run_dir}')
-        _wait_for_nodes(executor, monitor, sup, expected_nodes(mission, compose), timeout=60.0)
+        _wait_for_nodes(executor, monitor, sup, expected_nodes(mission), timeout=60.0)
         listeners = ['mission_monitor'] + (['recorder'] if opts.record and opts.bag else [])
         _wait_for_listeners(executor, monitor, sup, names, listeners, timeout=30.0)
         start_clock(sup, params_file)

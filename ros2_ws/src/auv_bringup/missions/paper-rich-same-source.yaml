@@ -34,3 +34,7 @@ comms:
 timing:
   dt: 0.1                    # seconds
   max_time: 1500.0           # simulated seconds
+current:                     # map_ned, m/s: a steady set plus a Gauss-Markov wander per vehicle
+  mean: [0.1, -0.05, 0.0]
+  sigma: [0.03, 0.03, 0.01]
+  time_constant: 60.0        # seconds

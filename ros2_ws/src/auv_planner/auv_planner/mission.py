@@ -22,6 +22,11 @@ Schema (every key below; unknown keys are errors, like scenario files)::
     timing:                          # optional
       dt: 0.1                        # control and integration step, seconds
       max_time: 1500.0               # simulated seconds before the mission is declared failed
+    current:                         # optional ocean current, map_ned, m/s (default: none)
+      mean: [0.1, -0.05, 0.0]        # constant part
+      sigma: [0.03, 0.03, 0.01]      # stationary std of the first-order Gauss-Markov part
+      time_constant: 60.0            # of the Gauss-Markov part, seconds; each vehicle draws
+                                     # its own realisation (seeded per vehicle)
 
 Offsets are in ``map_ned`` (world) axes, so formation slots do not rotate with the leader's
 heading; every start and every goal slot is checked like a scenario's start and goal.
@@ -50,7 +55,7 @@ from auv_planner.scenario import (
 )
 
 MISSION_KEYS = {'name', 'bounds', 'safety_distance', 'obstacles', 'goal', 'vehicles',
-                'formation', 'comms', 'timing'}
+                'formation', 'comms', 'timing', 'current'}
 
 
 class LossModel(Enum):
@@ -86,6 +91,13 @@ class TimingConfig:
     max_time: float = 1500.0
 
 
+@dataclass(frozen=True)
+class CurrentConfig:
+    mean: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    sigma: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    time_constant: float = 60.0
+
+
 @dataclass(frozen=True, eq=False)
 class Mission:
     """A validated mission. ``scenario`` holds the environment (start/goal are the leader's)."""
@@ -97,6 +109,7 @@ class Mission:
     formation: FormationConfig
     comms: CommsConfig
     timing: TimingConfig
+    current: CurrentConfig = CurrentConfig()
 
     @property
     def names(self) -> list[str]:
@@ -209,9 +222,18 @@ def _parse_fleet(sc: Scenario, data: Mapping) -> Mission:
     timing = TimingConfig(dt, _number(t.get('max_time', 1500.0), 'timing.max_time',
                                       positive=True))
 
+    w = _mapping(data.get('current') or {}, 'current', {'mean', 'sigma', 'time_constant'}, set())
+    sigma = _vector(w.get('sigma', [0, 0, 0]), 'current.sigma', 3)
+    if np.any(sigma < 0):
+        raise ScenarioError('current.sigma', 'must not be negative', sigma.tolist())
+    current = CurrentConfig(tuple(_vector(w.get('mean', [0, 0, 0]), 'current.mean', 3).tolist()),
+                            tuple(sigma.tolist()),
+                            _number(w.get('time_constant', 60.0), 'current.time_constant',
+                                    positive=True))
+
     leader = sc.with_endpoints(vehicles[0].start, goal)
     return Mission(leader.name, leader, tuple(goal.tolist()), tuple(vehicles), formation, comms,
-                   timing)
+                   timing, current)
 
 
 def load_mission(path: str | Path) -> Mission:
