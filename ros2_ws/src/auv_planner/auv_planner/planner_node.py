@@ -26,7 +26,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from auv_planner.errors import PlannerError
-from auv_planner.fleet import FleetPlan, VehiclePath, arc_lengths, plan_fleet
+from auv_planner.fleet import FleetPlan, VehiclePath, plan_fleet, timing
 from auv_planner.messages import localhost_only, obstacles_to_msg, path_to_msg
 from auv_planner.mission import Mission, load_mission
 from auv_planner.planner import Algorithm, PlannerConfig, plan
@@ -125,7 +125,7 @@ class PlannerNode(Node):
                 raise PlannerError(f'{scenario.name}: no collision-free path found '
                                    f'(clearance {result.clearance:.2f} m)')
             pts = np.asarray(result.waypoints, dtype=float)
-            times = arc_lengths(pts) / 1.5
+            times = timing(pts, 1.5, 0.8)  # the fleet planner's defaults, m/s
             fleet = FleetPlan((VehiclePath(self.get_parameter('vehicle').value, pts, times, 0),),
                               result.time_s)
         self._obstacles_pub.publish(obstacles_to_msg(scenario))
