@@ -191,3 +191,17 @@ def test_a_killed_node_is_reported_by_name(tmp_path):
     assert 'auv1/controller died' in summary['reason'] and '-9' in summary['reason']
     mcap_messages(bag)  # the recording is finalised all the same
     assert_no_children_left(bag)
+
+
+def test_composed_vehicles_fly_the_same_mission(tmp_path):
+    """--compose runs each vehicle's three nodes in one auv-vehicle process, same messages."""
+    code, summary = run_mission('tiny-mission.yaml', tmp_path / 'composed', '--seed', '7',
+                                '--compose')
+    assert code == 0 and summary['completed'], summary
+    composed = mcap_messages(tmp_path / 'composed')
+    code, _ = run_mission('tiny-mission.yaml', tmp_path / 'separate', '--seed', '7')
+    assert code == 0
+    separate = mcap_messages(tmp_path / 'separate')
+    a, b = composed['/auv1/odom'], separate['/auv1/odom']
+    n = min(len(a), len(b))
+    assert n > 100 and a[:n] == b[:n]
