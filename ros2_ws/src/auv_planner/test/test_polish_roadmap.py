@@ -61,6 +61,28 @@ def test_polish_respects_its_cap_and_the_box(rich):
             assert p.length <= np.linalg.norm(np.diff(w, axis=0), axis=1).sum()
 
 
+@pytest.mark.parametrize('near', [0.0, 3.0, 60.0])
+def test_polish_of_many_waypoints_checks_every_pair_and_face_whatever_it_constrains(rich, near):
+    # 30 interior waypoints; with near = 0 nothing is constrained up front, so every sphere and
+    # box face the result comes too close to is found by the exact re-check, not by SLSQP
+    frame = perpendicular_frame(rich.start, rich.goal)
+    rm = roadmap_path(rich, frame, 0.5 * np.linalg.norm(rich.goal - rich.start),
+                      np.random.default_rng(1))
+    w = resample(rm.path, 30)
+    L0 = np.linalg.norm(np.diff(w, axis=0), axis=1).sum()
+    p = polish_path(w, rich.centers, rich.radii, rich.safety_distance, rich.lower, rich.upper,
+                    max_evaluations=400, near=near)
+    assert p.evaluations <= 400
+    assert np.all(p.waypoints >= rich.lower) and np.all(p.waypoints <= rich.upper)
+    if p.improved:
+        assert p.length < L0
+        assert dense_clearance(rich, p.waypoints) >= rich.safety_distance - 1e-6
+    else:
+        assert np.array_equal(p.waypoints, w)
+    if near > 0:                      # found by SLSQP, or after the re-check added the pairs
+        assert p.improved
+
+
 def test_roadmap_path_joins_start_and_goal_clear_of_every_sphere_and_is_seeded(rich):
     frame = perpendicular_frame(rich.start, rich.goal)
     half = 0.5 * np.linalg.norm(rich.goal - rich.start)
