@@ -155,11 +155,12 @@ def wait_for_progress(proc: subprocess.Popen, bag: Path, steps: int = 150,
         time.sleep(0.2)
 
 
-def test_sigint_stops_everything_and_leaves_a_finalised_bag(tmp_path):
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_a_signal_stops_everything_and_leaves_a_finalised_bag(tmp_path, sig):
     bag = tmp_path / 'interrupted'
     proc = start('short-mission.yaml', bag)
     wait_for_progress(proc, bag)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err[-2000:]
     summary = json.loads(out)

@@ -48,6 +48,23 @@ class Interrupted(Exception):
     pass
 
 
+class _StopFlag:
+    """Set by SIGINT/SIGTERM. The handler only sets it: an exception raised inside a signal
+    handler can surface in the middle of rclpy's C++ code, which mangles it; the loops below
+    check the flag between spins and raise :class:`Interrupted` themselves."""
+
+    requested = False
+
+    @classmethod
+    def handler(cls, signum, frame) -> None:
+        cls.requested = True
+
+    @classmethod
+    def check(cls) -> None:
+        if cls.requested:
+            raise Interrupted()
+
+
 @dataclass
 class RunOptions:
     seed: int = 1
@@ -240,7 +257,8 @@ def run_mission(mission_file: str | Path, opts: RunOptions, *,
     centers, radii = mission.scenario.centers, mission.scenario.radii
     reason, completed = '', False
     wall0 = time.monotonic()
-    previous = {s: signal.signal(s, _raise_interrupted) for s in (signal.SIGTERM, signal.SIGINT)}
+    _StopFlag.requested = False
+    previous = {s: signal.signal(s, _StopFlag.handler) for s in (signal.SIGTERM, signal.SIGINT)}
     try:
         start_graph(sup, mission, params_file, opts, compose)
         log(f'{mission.name}: {len(names)} vehicles, {len(sup.children)} processes, '
@@ -259,6 +277,7 @@ def run_mission(mission_file: str | Path, opts: RunOptions, *,
             until = time.monotonic() + 0.1
             while time.monotonic() < until:
                 executor.spin_once(timeout_sec=0.02)
+                _StopFlag.check()
             dead = sup.dead()
             if dead:
                 c = dead[0]
@@ -304,10 +323,6 @@ def run_mission(mission_file: str | Path, opts: RunOptions, *,
     return summary
 
 
-def _raise_interrupted(signum, frame):
-    raise Interrupted()
-
-
 def _resolve(path: str | Path) -> str:
     from auv_planner.scenario import find_data_file
     return str(find_data_file(path, 'missions', package='auv_bringup').resolve())
@@ -317,6 +332,7 @@ def _wait_for_nodes(executor, monitor, sup, expected: set[str], timeout: float) 
     deadline = time.monotonic() + timeout
     while True:
         executor.spin_once(timeout_sec=0.1)
+        _StopFlag.check()
         dead = sup.dead()
         if dead:
             c = dead[0]
@@ -340,6 +356,7 @@ def _wait_for_listeners(executor, monitor, sup, names, listeners, timeout: float
     deadline = time.monotonic() + timeout
     while True:
         executor.spin_once(timeout_sec=0.1)
+        _StopFlag.check()
         missing = [(t, who) for t, who in wanted
                    if who not in {i.node_name for i in monitor.get_subscriptions_info_by_topic(t)}]
         if not missing:
