@@ -278,11 +278,7 @@ def run_mission(mission_file: str | Path, opts: RunOptions, *,
             while time.monotonic() < until:
                 executor.spin_once(timeout_sec=0.02)
                 _StopFlag.check()
-            dead = sup.dead()
-            if dead:
-                c = dead[0]
-                raise MissionFailed(f'{c.label} died (exit code {c.returncode}): '
-                                    f'{c.tail(3) or "no output"}')
+            _raise_if_dead(sup)
             steps = monitor.complete[checked:]
             checked += len(steps)
             if steps:
@@ -328,16 +324,21 @@ def _resolve(path: str | Path) -> str:
     return str(find_data_file(path, 'missions', package='auv_bringup').resolve())
 
 
+def _raise_if_dead(sup: Supervisor, when: str = '') -> None:
+    """MissionFailed naming the first child that exited unasked, with its last log lines."""
+    dead = sup.dead()
+    if dead:
+        c = dead[0]
+        raise MissionFailed(f'{c.label} died{when} (exit code {c.returncode}): '
+                            f'{c.tail(3) or "no output"}')
+
+
 def _wait_for_nodes(executor, monitor, sup, expected: set[str], timeout: float) -> None:
     deadline = time.monotonic() + timeout
     while True:
         executor.spin_once(timeout_sec=0.1)
         _StopFlag.check()
-        dead = sup.dead()
-        if dead:
-            c = dead[0]
-            raise MissionFailed(f'{c.label} died at start-up (exit code {c.returncode}): '
-                                f'{c.tail(3) or "no output"}')
+        _raise_if_dead(sup, ' at start-up')
         up = {('/' + n if ns == '/' else f'{ns}/{n}')
               for n, ns in monitor.get_node_names_and_namespaces()}
         missing = expected - up
@@ -361,11 +362,7 @@ def _wait_for_listeners(executor, monitor, sup, names, listeners, timeout: float
                    if who not in {i.node_name for i in monitor.get_subscriptions_info_by_topic(t)}]
         if not missing:
             return
-        dead = sup.dead()
-        if dead:
-            c = dead[0]
-            raise MissionFailed(f'{c.label} died at start-up (exit code {c.returncode}): '
-                                f'{c.tail(3) or "no output"}')
+        _raise_if_dead(sup, ' at start-up')
         if time.monotonic() > deadline:
             t, who = missing[0]
             raise MissionFailed(f'{who} did not subscribe to {t} within {timeout:g} s')
