@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from auv_bringup import metrics
 from auv_bringup.bag import BagError, bag_info
 
 ODOM = re.compile(r'^/(?P<ns>[^/]+)/odom$')
@@ -178,7 +179,9 @@ def formation_error(series: MissionSeries) -> dict[str, tuple[np.ndarray, np.nda
         if not pairs:
             continue
         i, j = np.array(pairs).T
-        e = np.linalg.norm(v.odom_p[i] - lead.odom_p[j] - d, axis=1)
+        # the launcher's summary uses the same definition (metrics.formation_errors)
+        e = metrics.formation_errors(np.stack([lead.odom_p[j], v.odom_p[i]]),
+                                     np.stack([np.zeros(3), d]))[0]
         out[name] = (v.odom_t[i], e)
     return out
 
