@@ -39,9 +39,6 @@ setup(
     entry_points={
         'console_scripts': [
             'auv-mission = auv_bringup.mission:main',
-            'auv-record = auv_bringup.record:main',
-            'auv-replay = auv_bringup.replay:main',
-            'auv-bag = auv_bringup.bag_cli:main',
             'auv-plot = auv_bringup.plot:main',
             'auv-bench = auv_bringup.bench:main',
             'auv-vehicle = auv_bringup.vehicle:main',

@@ -24,15 +24,40 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from auv_sim.errors import ParameterError
-from auv_sim.messages import LOCKSTEP_QOS, NS_PER_S
+from auv_common import convert, qos
+from auv_common.errors import InputError
+from auv_common.frames import body_frame
+from auv_common.node import run
+from auv_common.params import (
+    Param,
+    choice,
+    declare_parameters,
+    positive,
+    vector,
+    with_sim_time,
+)
+from auv_common.reference import Reference
+from auv_common.stamps import NS_PER_S
+from auv_control.smc import AXES, SlidingModeController, SmcGains, Switching
 from auv_sim.params import load_vehicle_params
-from auv_sim.sim_node import declare, positive, run, with_sim_time
 
-from .errors import GainError, InputError
-from .messages import ControlMessages, odom_to_state, reference_from_msg
-from .smc import Reference, SlidingModeController, SmcGains
-
+_GAINS = SmcGains()
+PARAMETERS = {
+    'params_file': Param('', "vehicle YAML of the model (empty: auv_sim's shipped file)"),
+    'lam': Param(list(_GAINS.lam), 'SMC Lambda per axis [x, y, z, yaw] [1/s], > 0', vector(4)),
+    'c': Param(list(_GAINS.c), 'SMC reaching rate c per axis [1/s], > 0', vector(4)),
+    'k': Param(list(_GAINS.k), 'SMC switching gain K per axis [m/s^2 | rad/s^2], > 0',
+               vector(4)),
+    'phi': Param(list(_GAINS.phi), 'boundary layer per axis [m/s | rad/s], > 0', vector(4)),
+    'switching': Param('sat', "'sat' (boundary layer, default) or 'sgn' (the paper's sign)",
+                       choice(Switching)),
+    'reference_grace': Param(1.0, 'wall seconds to wait for reference(t_k) after odom(t_k) '
+                             'before falling back', positive),
+    'start_grace': Param(10.0, 'wall seconds to wait for the very first reference '
+                         '(discovery, planning)', positive),
+    'reference_timeout': Param(1.0, 'sim seconds a fallback reference may be old before '
+                               'holding position', positive),
+}
 _ZERO = (0.0, 0.0, 0.0, 0.0)
 _KEEP_REFERENCES = 200          # exact-stamp references kept for odometry still to come
 
@@ -42,30 +67,13 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('controller', **with_sim_time(kwargs))
-        defaults = SmcGains()
-        params_file = declare(self, 'params_file', '',
-                              'vehicle YAML of the model (empty: auv_sim\'s shipped file)')
-        gains = {}
-        for name, unit in (('lam', '1/s'), ('c', '1/s'), ('k', 'm/s^2 | rad/s^2'),
-                           ('phi', 'm/s | rad/s')):
-            gains[name] = declare(self, name, list(getattr(defaults, name)),
-                                  f'SMC gain {name} per axis [x, y, z, yaw] [{unit}], > 0')
-        switching = declare(self, 'switching', 'sat',
-                            "'sat' (boundary layer, default) or 'sgn' (the paper's sign)")
-        self.grace = positive('reference_grace', declare(
-            self, 'reference_grace', 1.0,
-            'wall seconds to wait for reference(t_k) after odom(t_k) before falling back'))
-        self.start_grace = positive('start_grace', declare(
-            self, 'start_grace', 10.0,
-            'wall seconds to wait for the very first reference (discovery, planning)'))
-        self.timeout_ns = int(round(positive('reference_timeout', declare(
-            self, 'reference_timeout', 1.0,
-            'sim seconds a fallback reference may be old before holding position')) * NS_PER_S))
-        try:
-            self.gains = SmcGains(**gains, switching=switching)
-        except GainError as exc:
-            raise ParameterError(exc.key, str(exc).split(': ', 1)[1]) from None
-        self.params = load_vehicle_params(params_file or None)
+        v = declare_parameters(self, PARAMETERS)
+        self.grace = v['reference_grace']
+        self.start_grace = v['start_grace']
+        self.timeout_ns = int(round(v['reference_timeout'] * NS_PER_S))
+        self.gains = SmcGains(lam=v['lam'], c=v['c'], k=v['k'], phi=v['phi'],
+                              switching=v['switching'])
+        self.params = load_vehicle_params(v['params_file'] or None)
         self.law = SlidingModeController(self.params, self.gains)
 
         self._refs: dict[int, Reference] = {}
@@ -74,13 +82,15 @@ class ControllerNode(Node):
         self._pending: tuple[int, tuple, tuple, float] | None = None
         self._last_odom_ns = -1
 
-        self._out = ControlMessages(self.get_namespace())
-        self._thrust_pub = self.create_publisher(WrenchStamped, 'thrust', LOCKSTEP_QOS)
-        self._error_pub = self.create_publisher(JointState, 'control/error', LOCKSTEP_QOS)
-        self._surface_pub = self.create_publisher(JointState, 'control/surface', LOCKSTEP_QOS)
+        self._thrust = convert.new_wrench(body_frame(self.get_namespace()))
+        self._error = convert.new_joint_state(AXES)
+        self._surface = convert.new_joint_state(AXES)
+        self._thrust_pub = self.create_publisher(WrenchStamped, 'thrust', qos.LOCKSTEP)
+        self._error_pub = self.create_publisher(JointState, 'control/error', qos.LOCKSTEP)
+        self._surface_pub = self.create_publisher(JointState, 'control/surface', qos.LOCKSTEP)
         self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference,
-                                 LOCKSTEP_QOS)
-        self.create_subscription(Odometry, 'odom', self._on_odom, LOCKSTEP_QOS)
+                                 qos.LOCKSTEP)
+        self.create_subscription(Odometry, 'odom', self._on_odom, qos.LOCKSTEP)
         self.create_timer(min(0.05, self.grace / 4), self._check_grace,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'SMC gains {self.gains}; reference grace {self.grace} s, '
@@ -89,7 +99,7 @@ class ControllerNode(Node):
     # ---- inputs -------------------------------------------------------------------------
     def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
         try:
-            stamp, ref = reference_from_msg(msg)
+            stamp, ref = convert.reference_of(msg)
         except InputError as exc:
             self.get_logger().warn(f'ignoring reference: {exc}', throttle_duration_sec=2.0)
             return
@@ -107,7 +117,7 @@ class ControllerNode(Node):
             self._control(t_ns, eta, nu, self._refs.pop(stamp))
 
     def _on_odom(self, msg: Odometry) -> None:
-        t_ns, eta, nu = odom_to_state(msg)
+        t_ns, eta, nu = convert.odometry_of(msg)
         if t_ns <= self._last_odom_ns:
             return                                          # duplicate (transient-local replay)
         if self._pending is not None:                       # a newer step overtakes: settle it
@@ -118,7 +128,7 @@ class ControllerNode(Node):
         if not all(map(math.isfinite, (*eta, *nu))):
             self.get_logger().error(f'non-finite odometry at t={t_ns / 1e9:.3f} s: zero thrust',
                                     throttle_duration_sec=2.0)
-            self._thrust_pub.publish(self._out.fill_thrust(t_ns, _ZERO))
+            self._publish_thrust(t_ns, _ZERO)
             return
         ref = self._refs.pop(t_ns, None)
         if ref is not None:
@@ -153,20 +163,24 @@ class ControllerNode(Node):
         else:
             log.warn(f'{at}: {why}; never had a reference: zero thrust',
                      throttle_duration_sec=2.0)
-            self._thrust_pub.publish(self._out.fill_thrust(t_ns, _ZERO))
+            self._publish_thrust(t_ns, _ZERO)
 
     def _control(self, t_ns: int, eta, nu, ref: Reference, *, resume: bool = True) -> None:
         if resume and self._hold is not None:
             self.get_logger().info(f't={t_ns / 1e9:.3f} s: reference back, tracking again')
             self._hold = None
         out = self.law.compute(eta, nu, ref)      # inputs were checked finite: cannot raise
-        self._thrust_pub.publish(self._out.fill_thrust(t_ns, out.tau))
-        self._error_pub.publish(self._out.fill_error(t_ns, out.error, out.error_rate))
-        self._surface_pub.publish(self._out.fill_surface(t_ns, out.surface))
+        self._publish_thrust(t_ns, out.tau)
+        self._error_pub.publish(convert.fill_joint_state(self._error, t_ns, out.error,
+                                                         out.error_rate))
+        self._surface_pub.publish(convert.fill_joint_state(self._surface, t_ns, out.surface))
+
+    def _publish_thrust(self, t_ns: int, tau) -> None:
+        self._thrust_pub.publish(convert.fill_wrench(self._thrust, t_ns, tau))
 
 
 def main(args=None) -> int:
-    return run(ControllerNode, 'auv-controller', args)
+    return run(ControllerNode, prog='auv-controller', args=args)
 
 
 if __name__ == '__main__':

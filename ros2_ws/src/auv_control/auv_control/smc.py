@@ -35,11 +35,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from auv_common.reference import Reference
+from auv_control.errors import GainError, InputError
 from auv_sim.dynamics import hydro_forces
 from auv_sim.kinematics import wrap_angle
 from auv_sim.params import VehicleParams
-
-from .errors import GainError, InputError
 
 AXES = ('x', 'y', 'z', 'yaw')
 
@@ -85,26 +85,6 @@ class SmcGains:
                 object.__setattr__(self, 'switching', Switching(self.switching))
             except ValueError:
                 raise GainError('switching', "must be 'sat' or 'sgn'", self.switching) from None
-
-
-@dataclass(frozen=True)
-class Reference:
-    """Desired motion in map_ned: pose [x, y, z, psi], its rate and its second derivative.
-
-    Units [m, m, m, rad], [m/s, .., rad/s], [m/s^2, .., rad/s^2]; each a 4-sequence of floats.
-    """
-
-    pose: tuple[float, float, float, float]
-    velocity: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
-    acceleration: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
-
-    def is_finite(self) -> bool:
-        return all(math.isfinite(v) for v in (*self.pose, *self.velocity, *self.acceleration))
-
-    @classmethod
-    def hold(cls, eta) -> Reference:
-        """Station-keeping at pose eta (zero velocity and acceleration)."""
-        return cls(pose=tuple(float(v) for v in eta))
 
 
 @dataclass(frozen=True)

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
+from auv_common.reference import Reference
 from auv_control.errors import GainError, InputError
 from auv_control.smc import (
-    Reference,
     SlidingModeController,
     SmcGains,
     Switching,

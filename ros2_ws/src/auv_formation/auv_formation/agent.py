@@ -22,6 +22,8 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+from auv_common.reference import Reference
+from auv_common.stamps import ns_to_seconds, seconds_to_ns
 from auv_formation import packets as pk
 from auv_formation.consensus import ConsensusParams, Report, StepResult, step
 from auv_formation.errors import ConfigError
@@ -46,18 +48,6 @@ class AgentConfig:
                               list(self.neighbours))
         if len(set(self.neighbours)) != len(self.neighbours):
             raise ConfigError('neighbours', 'repeated neighbour', list(self.neighbours))
-
-
-@dataclass(frozen=True)
-class Reference:
-    """The reference at one step: world frame, SI units."""
-
-    position: tuple[float, float, float]
-    velocity: tuple[float, float, float]
-    acceleration: tuple[float, float, float]
-    yaw: float
-    yaw_rate: float
-    yaw_acceleration: float
 
 
 @dataclass(frozen=True)
@@ -101,7 +91,7 @@ class FormationAgent:
             if sender != s or sender not in self.config.neighbours:
                 ignored += 1
                 continue
-            t = pk.ns_to_seconds(pk.seconds_to_ns(p[pk.SENT_TIME]))
+            t = ns_to_seconds(seconds_to_ns(p[pk.SENT_TIME]))
             old = self.reports.get(sender)
             if old is not None and old.sent_time >= t:
                 continue
@@ -112,7 +102,7 @@ class FormationAgent:
 
     def step(self, stamp_ns: int, dt: float, position: Sequence[float]) -> AgentOutput:
         """One lockstep step at ``stamp_ns`` with odometry ``position`` (m); ``dt`` in s."""
-        t = pk.ns_to_seconds(stamp_ns)
+        t = ns_to_seconds(stamp_ns)
         if self._t_prev is None:
             # What every vehicle knows before hearing anything: all start together.
             for n in self.config.neighbours:
@@ -132,7 +122,7 @@ class FormationAgent:
         vel = (d1[0] * w, d1[1] * w, d1[2] * w)
         acc = tuple(d2[a] * w * w + d1[a] * wd for a in range(3))
         yaw, yaw_rate, yaw_acc = self._heading(d1, d2, d3, w, wd)
-        ref = Reference(r, vel, acc, yaw, yaw_rate, yaw_acc)
+        ref = Reference((r[0], r[1], r[2], yaw), (*vel, yaw_rate), (*acc, yaw_acc))
         packet = pk.pack(cfg.index, stamp_ns, self.theta, w, position, r, vel)
         out = AgentOutput(stamp_ns, self.theta, ref, packet, res, lag,
                           self.theta >= self.path.theta_end - 1e-9)

@@ -27,16 +27,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from enum import Enum
 
 import numpy as np
 
+from auv_common.loss import LossModel
 from auv_formation.errors import ConfigError
-
-
-class LossModel(Enum):
-    BERNOULLI = 'bernoulli'
-    GILBERT_ELLIOTT = 'gilbert-elliott'
 
 
 @dataclass(frozen=True)

@@ -10,51 +10,63 @@ logged once).
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
-from auv_formation import messages as msgs
+from auv_common import convert, qos
+from auv_common.errors import InputError
+from auv_common.node import run
+from auv_common.params import Param, declare_parameters, natural, positive, with_sim_time
+from auv_common.stamps import seconds_to_ns
 from auv_formation import packets as pk
-from auv_formation.channel import Channel
+from auv_formation.channel import Channel, LinkStats
 from auv_formation.config import channel_settings
-from auv_formation.errors import ConfigError
-from auv_formation.formation_node import _load_mission, run
 
-PARAMETERS: dict[str, tuple[object, str]] = {
-    'mission_file': ('', 'mission file (path or shipped name); when set it supplies vehicles, '
-                         'edges, range, dt, dropout, delay, model and burst_length'),
-    'vehicles': (['auv0'], 'fleet names (ROS namespaces), leader first'),
-    'edges': ([], "undirected communication graph as 'a-b' strings; empty: complete graph"),
-    'range': (250.0, 'communication range H, m'),
-    'dropout': (0.0, 'loss probability p (stationary rate for gilbert-elliott)'),
-    'delay': (0.2, 'one-way delay, s (rounded up to whole steps, at least one)'),
-    'model': ('bernoulli', "loss model: 'bernoulli' or 'gilbert-elliott'"),
-    'burst_length': (5.0, 'gilbert-elliott: mean loss burst length, packets'),
-    'seed': (0, 'seed of the loss draws'),
-    'dt': (0.1, 'lockstep step, s'),
-    'stats_period': (1.0, 'simulated seconds between /comms/stats messages'),
+PARAMETERS: dict[str, Param] = {
+    'vehicles': Param(['auv0'], 'fleet names (ROS namespaces), leader first'),
+    'edges': Param([], "undirected communication graph as 'a-b' strings; empty: complete "
+                   'graph'),
+    'range': Param(250.0, 'communication range H, m'),
+    'dropout': Param(0.0, 'loss probability p (stationary rate for gilbert-elliott)'),
+    'delay': Param(0.2, 'one-way delay, s (rounded up to whole steps, at least one)'),
+    'model': Param('bernoulli', "loss model: 'bernoulli' or 'gilbert-elliott'"),
+    'burst_length': Param(5.0, 'gilbert-elliott: mean loss burst length, packets'),
+    'seed': Param(0, 'seed of the loss draws', natural),
+    'dt': Param(0.1, 'lockstep step, s'),
+    'stats_period': Param(1.0, 'simulated seconds between /comms/stats messages', positive),
 }
+
+
+def stats_msg(t_ns: int, names, stats: dict[tuple[int, int], LinkStats],
+              unknown: int) -> DiagnosticArray:
+    """One status per directed link ('comms: a -> b') with the counts since start-up, plus
+    'comms: unknown senders'."""
+    statuses = [(f'comms: {names[s]} -> {names[r]}', 0,
+                 f'delivered {st.delivered}, dropped {st.dropped}, out of range '
+                 f'{st.out_of_range}',
+                 {'delivered': st.delivered, 'dropped': st.dropped,
+                  'out_of_range': st.out_of_range}) for (s, r), st in stats.items()]
+    level = DiagnosticStatus.WARN if unknown else DiagnosticStatus.OK
+    statuses.append(('comms: unknown senders', level[0], f'{unknown} ignored',
+                     {'ignored': unknown}))
+    return convert.diagnostics_msg(t_ns, statuses, hardware_id='comms')
 
 
 class CommsNode(Node):
     """The channel between the fleet's formation nodes (composable: kwargs go to ``Node``)."""
 
     def __init__(self, **kwargs):
-        super().__init__('comms', **kwargs)
-        values = msgs.declare_parameters(self, PARAMETERS)
-        if values['mission_file']:
-            values.update(_load_mission(values['mission_file']))
+        super().__init__('comms', **with_sim_time(kwargs))
+        values = declare_parameters(self, PARAMETERS)
         self.names, self.config = channel_settings(values)
-        if values['seed'] < 0:
-            raise ConfigError('seed', 'must be non-negative', values['seed'])
-        if not values['stats_period'] > 0:
-            raise ConfigError('stats_period', 'must be positive', values['stats_period'])
         self.channel = Channel(self.config, np.random.default_rng(values['seed']))
         n = len(self.names)
-        self._dt_ns = pk.seconds_to_ns(self.config.dt)
-        self._stats_ns = pk.seconds_to_ns(values['stats_period'])
+        self._dt_ns = seconds_to_ns(self.config.dt)
+        self._stats_ns = seconds_to_ns(values['stats_period'])
         self._next_ns = 0
         self._step = 0
         self._tx: dict[int, list] = {}
@@ -62,13 +74,13 @@ class CommsNode(Node):
         self.unknown = 0
         self._warned = False
         self._pub_rx = [self.create_publisher(Float64MultiArray, f'/{name}/comms/rx',
-                                              msgs.LOCKSTEP_QOS) for name in self.names]
-        self._pub_stats = self.create_publisher(DiagnosticArray, '/comms/stats', msgs.STATS_QOS)
+                                              qos.LOCKSTEP) for name in self.names]
+        self._pub_stats = self.create_publisher(DiagnosticArray, '/comms/stats', qos.HISTORY)
         for i, name in enumerate(self.names):
             self.create_subscription(Float64MultiArray, f'/{name}/comms/tx',
-                                     lambda m, i=i: self._on_tx(i, m), msgs.LOCKSTEP_QOS)
+                                     lambda m, i=i: self._on_tx(i, m), qos.LOCKSTEP)
         for pub in self._pub_rx:
-            pub.publish(msgs.rx_msg(0, []))
+            pub.publish(convert.float_array_msg(*pk.rx_payload(0, [])))
         cfg = self.config
         self.get_logger().info(
             f'channel for {list(self.names)}: {len(cfg.edges)} edges, H={cfg.comm_range:g} m, '
@@ -84,15 +96,15 @@ class CommsNode(Node):
 
     def _on_tx(self, i: int, msg: Float64MultiArray) -> None:
         try:
-            packet = msgs.parse_tx(msg)
-        except msgs.MessageError as exc:
+            packet = pk.parse_tx(*convert.float_array_of(msg))
+        except InputError as exc:
             self._ignore(f'on {self.names[i]}: {exc}')
             return
         if packet[pk.SENDER] != i:
             self._ignore(f'sender_index {packet[pk.SENDER]!r} on /{self.names[i]}/comms/tx '
                          f'(expected {i})')
             return
-        t_ns = pk.seconds_to_ns(packet[pk.SENT_TIME])
+        t_ns = seconds_to_ns(packet[pk.SENT_TIME])
         if t_ns < self._next_ns or t_ns % self._dt_ns:
             self.get_logger().warning(f'tx from {self.names[i]} at t={t_ns * 1e-9:.9g} s is '
                                       f'old or off the step grid: ignored', once=True)
@@ -114,16 +126,16 @@ class CommsNode(Node):
             self._step += 1
             t_next = self._next_ns + self._dt_ns
             for pub, batch in zip(self._pub_rx, self.channel.deliver(self._step), strict=True):
-                pub.publish(msgs.rx_msg(t_next, batch))
+                pub.publish(convert.float_array_msg(*pk.rx_payload(t_next, batch)))
             if t_next // self._stats_ns > self._next_ns // self._stats_ns:
-                self._pub_stats.publish(msgs.stats_msg(t_next, self.names, self.channel.stats,
+                self._pub_stats.publish(stats_msg(t_next, self.names, self.channel.stats,
                                                        self.unknown))
             self._next_ns = t_next
 
 
-def main(args=None) -> None:
-    run(CommsNode, 'auv-comms', args)
+def main(args=None) -> int:
+    return run(CommsNode, prog='auv-comms', args=args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -1,6 +1,7 @@
 """Validated configuration of the two nodes, built from a flat mapping of parameter values.
 
-The keys are the ROS parameter names (see the package README); every bad value raises
+The keys are the ROS parameter names (see the package README); the launcher writes them from
+the mission (auv_bringup.graph). Every bad value raises
 :class:`~auv_formation.errors.ConfigError` naming the parameter and the value.
 """
 
@@ -10,15 +11,12 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from auv_formation.channel import ChannelConfig, LossModel
+from auv_common.loss import LossModel
+from auv_formation.channel import ChannelConfig
 from auv_formation.consensus import ConsensusParams
 from auv_formation.errors import ConfigError
 from auv_formation.graph import check_names, neighbours_of, parse_edges
 from auv_formation.potential import PotentialParams
-
-# Values a mission file supplies (auv_planner.mission); the rest are per-node tuning.
-MISSION_KEYS = ('vehicles', 'edges', 'range', 'safety_distance', 'dt', 'dropout', 'delay',
-                'model', 'burst_length')
 
 
 @dataclass(frozen=True)
@@ -108,18 +106,3 @@ def channel_settings(values: Mapping[str, object]) -> tuple[tuple[str, ...], Cha
     if cfg.dt > 1.0:
         raise ConfigError('dt', 'must be at most 1 s', cfg.dt)
     return names, cfg
-
-
-def mission_values(mission) -> dict[str, object]:
-    """The MISSION_KEYS values of an ``auv_planner.mission.Mission`` (duck-typed)."""
-    return {
-        'vehicles': list(mission.names),
-        'edges': [f'{a}-{b}' for a, b in mission.formation.edges],
-        'range': float(mission.formation.range),
-        'safety_distance': float(mission.scenario.safety_distance),
-        'dt': float(mission.timing.dt),
-        'dropout': float(mission.comms.dropout),
-        'delay': float(mission.comms.delay),
-        'model': mission.comms.model.value,
-        'burst_length': float(mission.comms.burst_length),
-    }

@@ -8,7 +8,6 @@ Lockstep: waits for ``odom(t_k)`` and the channel's ``comms/rx(t_k)`` batch, the
 
 from __future__ import annotations
 
-import os
 import sys
 
 from nav_msgs.msg import Odometry, Path
@@ -17,39 +16,44 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from auv_formation import messages as msgs
+from auv_common import convert, qos
+from auv_common.errors import InputError
+from auv_common.node import run
+from auv_common.params import Param, declare_parameters, with_sim_time
+from auv_common.stamps import seconds_to_ns
+from auv_formation import packets as pk
 from auv_formation.agent import AgentConfig, FormationAgent
-from auv_formation.config import MISSION_KEYS, formation_settings, mission_values
-from auv_formation.errors import ConfigError, FormationError
+from auv_formation.config import formation_settings
+from auv_formation.errors import FormationError
 from auv_formation.smoothing import smooth_fleet
 
-PARAMETERS: dict[str, tuple[object, str]] = {
-    'mission_file': ('', 'mission file (path or shipped name); when set it supplies vehicles, '
-                         'edges, range, safety_distance and dt'),
-    'vehicles': (['auv0'], 'fleet names (ROS namespaces), leader first'),
-    'name': ('', 'own vehicle name; empty: the last token of the node namespace'),
-    'edges': ([], "undirected communication graph as 'a-b' strings; empty: complete graph"),
-    'range': (250.0, 'communication range H, m (condition iii)'),
-    'safety_distance': (5.0, 'l_min: clearance kept from obstacles by the smoothed path, m'),
-    'dt': (0.1, 'lockstep step, s (must equal the simulator step)'),
-    'blend_time': (8.0, 'corner blend half-width (max; also start and end), s'),
-    'min_blend': (0.01, 'smallest corner blend half-width, s'),
-    'sync_weight': (1.0, 'w: weight of the synchronisation term of alpha_kl'),
-    'collision_distance': (-1.0, 'rho_c: repulsion singularity, m (negative: 2 l_min)'),
-    'separation_margin': (2.0, 'repulsion acts below rho_c + this, m'),
-    'separation_gain': (1.0, 'k_s: repulsion gain'),
-    'range_margin': (20.0, 'range term acts above H - this, m'),
-    'range_gain': (1.0, 'k_H: range-keeping gain'),
-    'beta': (0.1, 'beta of eq. 40: gain on the potential gradient, 1/s'),
-    'delta_c': (0.1, 'delta_c of eq. 40: gain of the sgn term'),
-    'epsilon': (0.5, 'boundary layer of the sgn term, s'),
-    'theta_dot_max': (1.5, 'upper bound of d theta / dt'),
-    'max_lead': (5.0, 'largest lead of theta over any neighbour estimate, s'),
-    'age_limit': (5.0, 'a neighbour report older than this stops steering, s'),
-    'tau': (0.5, 'time constant of the theta_dot lag, s (0: none)'),
-    'lag_tolerance': (3.0, 'along-path lag behind the reference before theta slows, m'),
-    'lag_stop': (10.0, 'along-path lag at which theta stops, m'),
-    'frame_id': ('map_ned', 'frame of paths, odometry and the reference'),
+PARAMETERS: dict[str, Param] = {
+    'vehicles': Param(['auv0'], 'fleet names (ROS namespaces), leader first'),
+    'name': Param('', 'own vehicle name; empty: the last token of the node namespace'),
+    'edges': Param([], "undirected communication graph as 'a-b' strings; empty: complete "
+                   'graph'),
+    'range': Param(250.0, 'communication range H, m (condition iii)'),
+    'safety_distance': Param(5.0, 'l_min: clearance kept from obstacles by the smoothed '
+                             'path, m'),
+    'dt': Param(0.1, 'lockstep step, s (must equal the simulator step)'),
+    'blend_time': Param(8.0, 'corner blend half-width (max; also start and end), s'),
+    'min_blend': Param(0.01, 'smallest corner blend half-width, s'),
+    'sync_weight': Param(1.0, 'w: weight of the synchronisation term of alpha_kl'),
+    'collision_distance': Param(-1.0, 'rho_c: repulsion singularity, m (negative: 2 l_min)'),
+    'separation_margin': Param(2.0, 'repulsion acts below rho_c + this, m'),
+    'separation_gain': Param(1.0, 'k_s: repulsion gain'),
+    'range_margin': Param(20.0, 'range term acts above H - this, m'),
+    'range_gain': Param(1.0, 'k_H: range-keeping gain'),
+    'beta': Param(0.1, 'beta of eq. 40: gain on the potential gradient, 1/s'),
+    'delta_c': Param(0.1, 'delta_c of eq. 40: gain of the sgn term'),
+    'epsilon': Param(0.5, 'boundary layer of the sgn term, s'),
+    'theta_dot_max': Param(1.5, 'upper bound of d theta / dt'),
+    'max_lead': Param(5.0, 'largest lead of theta over any neighbour estimate, s'),
+    'age_limit': Param(5.0, 'a neighbour report older than this stops steering, s'),
+    'tau': Param(0.5, 'time constant of the theta_dot lag, s (0: none)'),
+    'lag_tolerance': Param(3.0, 'along-path lag behind the reference before theta slows, m'),
+    'lag_stop': Param(10.0, 'along-path lag at which theta stops, m'),
+    'frame_id': Param('map_ned', 'frame of paths, odometry and the reference'),
 }
 
 
@@ -57,10 +61,8 @@ class FormationNode(Node):
     """Formation node of one vehicle (composable: kwargs go to ``Node``)."""
 
     def __init__(self, **kwargs):
-        super().__init__('formation', **kwargs)
-        values = msgs.declare_parameters(self, PARAMETERS)
-        if values['mission_file']:
-            values.update(_load_mission(values['mission_file']))
+        super().__init__('formation', **with_sim_time(kwargs))
+        values = declare_parameters(self, PARAMETERS)
         name = values['name'] or self.get_namespace().rstrip('/').split('/')[-1]
         self.settings = s = formation_settings(values, name)
         self.name = name
@@ -73,17 +75,19 @@ class FormationNode(Node):
         self._warned_unknown = False
         self.steps = 0
 
+        self._ref = convert.new_reference()
+        self._ref.header.frame_id = s.frame_id
         self._pub_ref = self.create_publisher(MultiDOFJointTrajectory, 'reference',
-                                              msgs.LOCKSTEP_QOS)
-        self._pub_tx = self.create_publisher(Float64MultiArray, 'comms/tx', msgs.LOCKSTEP_QOS)
+                                              qos.LOCKSTEP)
+        self._pub_tx = self.create_publisher(Float64MultiArray, 'comms/tx', qos.LOCKSTEP)
         for i, n in enumerate(s.names):
             topic = 'path' if i == s.index else f'/{n}/path'
             self.create_subscription(Path, topic, lambda m, i=i: self._on_path(i, m),
-                                     msgs.LATCHED_QOS)
+                                     qos.LATCHED)
         self.create_subscription(MarkerArray, '/obstacles', self._on_obstacles,
-                                 msgs.LATCHED_QOS)
-        self.create_subscription(Odometry, 'odom', self._on_odom, msgs.LOCKSTEP_QOS)
-        self.create_subscription(Float64MultiArray, 'comms/rx', self._on_rx, msgs.LOCKSTEP_QOS)
+                                 qos.LATCHED)
+        self.create_subscription(Odometry, 'odom', self._on_odom, qos.LOCKSTEP)
+        self.create_subscription(Float64MultiArray, 'comms/rx', self._on_rx, qos.LOCKSTEP)
         self.get_logger().info(
             f'{name}: vehicle {s.index} of {list(s.names)}, neighbours '
             f'{[s.names[n] for n in s.neighbours]}; waiting for paths and /obstacles')
@@ -91,7 +95,7 @@ class FormationNode(Node):
     # ----------------------------------------------------------------- inputs
 
     def _on_path(self, i: int, msg: Path) -> None:
-        pts, times = msgs.path_from_msg(msg)
+        pts, times = convert.path_of(msg)
         if len(pts) == 0:
             self.get_logger().warning(f'empty path for {self.settings.names[i]}: ignored')
             return
@@ -99,7 +103,7 @@ class FormationNode(Node):
         self._rebuild()
 
     def _on_obstacles(self, msg: MarkerArray) -> None:
-        self._obstacles = msgs.obstacles_from_msg(msg)
+        self._obstacles = convert.spheres_of(msg)
         self._rebuild()
 
     def _rebuild(self) -> None:
@@ -132,15 +136,16 @@ class FormationNode(Node):
         self._try_step()
 
     def _on_odom(self, msg: Odometry) -> None:
-        t_ns, pos = msgs.odom_position(msg)
+        t_ns, eta, _ = convert.odometry_of(msg)
+        pos = eta[:3]
         if t_ns > self._last_ns:
             self._odom[t_ns] = pos
             self._try_step()
 
     def _on_rx(self, msg: Float64MultiArray) -> None:
         try:
-            t_ns, batch = msgs.parse_rx(msg)
-        except msgs.MessageError as exc:
+            t_ns, batch = pk.parse_rx(*convert.float_array_of(msg))
+        except InputError as exc:
             self.get_logger().warning(f'comms/rx ignored: {exc}', once=True)
             return
         if t_ns > self._last_ns:
@@ -170,69 +175,16 @@ class FormationNode(Node):
                     f't={t_ns * 1e-9:.3f} s (logged once; neighbours are '
                     f'{[self.settings.names[n] for n in self.settings.neighbours]})')
             out = agent.step(t_ns, self.settings.dt, pos)
-            self._pub_ref.publish(msgs.reference_msg(t_ns, out.reference,
-                                                     self.settings.frame_id))
-            self._pub_tx.publish(msgs.tx_msg(out.packet))
+            self._pub_ref.publish(convert.fill_reference(self._ref, t_ns, out.reference,
+                                                         seconds_to_ns(out.theta)))
+            self._pub_tx.publish(convert.float_array_msg(*pk.tx_payload(out.packet)))
             self._last_ns = t_ns
             self.steps += 1
 
 
-def _load_mission(path: str) -> dict[str, object]:
-    from auv_planner.errors import ScenarioError
-    from auv_planner.mission import load_mission
-    try:
-        mission = load_mission(path)
-    except ScenarioError as exc:
-        raise ConfigError('mission_file', str(exc), path) from None
-    values = mission_values(mission)
-    return {k: values[k] for k in MISSION_KEYS if k in values}
-
-
-def spin(node) -> None:
-    """Spin on rclpy's EventsExecutor: about twice the message rate of the single-threaded one
-    here, which is what a lockstep step costs. Its ``spin()`` never runs a callback in rclpy
-    7.1.6, so it is spun in bounded slices; ``AUV_EXECUTOR=single`` falls back."""
-    import rclpy
-    if os.environ.get('AUV_EXECUTOR', 'events') == 'single':
-        rclpy.spin(node)
-        return
-    from rclpy.experimental import EventsExecutor
-    executor = EventsExecutor()
-    executor.add_node(node)
-    try:
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=1.0)
-    finally:
-        executor.shutdown()
-
-
-def run(node_class, prog: str, args=None) -> None:
-    """Shared ``main`` body: LOCALHOST discovery, spin, one-line exit on a bad parameter."""
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = node_class()
-        spin(node)
-    except ConfigError as exc:
-        print(f'{prog}: bad parameter {exc}', file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    if code:
-        sys.exit(code)
-
-
-def main(args=None) -> None:
-    run(FormationNode, 'auv-formation', args)
+def main(args=None) -> int:
+    return run(FormationNode, prog='auv-formation', args=args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

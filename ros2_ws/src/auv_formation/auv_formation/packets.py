@@ -23,6 +23,11 @@ Times are carried as float seconds and matched after rounding to integer nanosec
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
+
+from auv_common.errors import InputError
+from auv_common.stamps import ns_to_seconds, seconds_to_ns
+
 FIELDS = ('sender_index', 'sent_time_s', 'theta', 'theta_dot', 'x', 'y', 'z',
           'ref_x', 'ref_y', 'ref_z', 'ref_vx', 'ref_vy', 'ref_vz')
 F = len(FIELDS)
@@ -31,15 +36,6 @@ POS = slice(4, 7)
 REF_POS = slice(7, 10)
 REF_VEL = slice(10, 13)
 FIELD_LABEL = ','.join(FIELDS)
-
-
-def seconds_to_ns(t: float) -> int:
-    """A time in float seconds as integer nanoseconds (exact for lockstep stamps)."""
-    return int(round(t * 1e9))
-
-
-def ns_to_seconds(t_ns: int) -> float:
-    return t_ns * 1e-9
 
 
 def pack(sender: int, sent_time_ns: int, theta: float, theta_dot: float, position,
@@ -56,3 +52,39 @@ def split_batch(data, n_fields: int = F) -> list[list[float]]:
     if len(data) % n_fields:
         raise ValueError(f'batch of {len(data)} values is not a multiple of {n_fields} fields')
     return [list(data[i:i + n_fields]) for i in range(0, len(data), n_fields)]
+
+
+Dims = list[tuple[str, int, int]]
+
+
+def _dims(n: int) -> Dims:
+    return [('packet', n, n * F), (FIELD_LABEL, F, F)]
+
+
+def tx_payload(packet: Sequence[float]) -> tuple[list[float], Dims, int]:
+    """(data, layout dims, data_offset) of a ``comms/tx`` message: one packet at offset 0."""
+    return [float(x) for x in packet], _dims(1), 0
+
+
+def parse_tx(offset: int, data: Sequence[float]) -> list[float]:
+    if offset != 0 or len(data) != F:
+        raise InputError(f'a tx message holds one packet of {F} fields at offset 0 '
+                         f'(got {len(data)} values at offset {offset})')
+    return list(data)
+
+
+def rx_payload(t_ns: int, batch: Iterable[Sequence[float]]) -> tuple[list[float], Dims, int]:
+    """(data, dims, data_offset) of a ``comms/rx`` batch: delivery time [s], then packets."""
+    packets = list(batch)
+    data = [ns_to_seconds(t_ns)]
+    for p in packets:
+        data.extend(float(x) for x in p)
+    return data, _dims(len(packets)), 1
+
+
+def parse_rx(offset: int, data: Sequence[float]) -> tuple[int, list[list[float]]]:
+    """(delivery stamp [ns], packets) of a ``comms/rx`` batch."""
+    if offset != 1 or not data or (len(data) - 1) % F:
+        raise InputError(f'an rx message holds data[0] = delivery time then packets of {F} '
+                         f'fields (got {len(data)} values at offset {offset})')
+    return seconds_to_ns(data[0]), split_batch(data[1:])

@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from auv_formation.channel import Channel, ChannelConfig, LossModel
+from auv_common.loss import LossModel
+from auv_formation.channel import Channel, ChannelConfig
 from auv_formation.errors import ConfigError
 
 N = 4

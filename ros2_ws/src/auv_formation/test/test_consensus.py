@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
+from auv_common.loss import LossModel
 from auv_formation.agent import AgentConfig, FormationAgent
-from auv_formation.channel import Channel, ChannelConfig, LossModel
+from auv_formation.channel import Channel, ChannelConfig
 from auv_formation.consensus import ConsensusParams, Report, step
 from auv_formation.graph import neighbours_of
 from auv_formation.potential import PotentialParams
@@ -40,7 +41,7 @@ def run(theta0, *, p=0.0, model=LossModel.BERNOULLI, edges=LINE, T=60.0, seed=1,
             outs.append(a.step(k * 100_000_000, DT, pos[i]))
         sent = [None if i == cut else o.packet for i, o in enumerate(outs)]
         ch.transmit(k, sent, np.array([o.packet[4:7] for o in outs]))
-        pos = [tuple(np.add(o.reference.position, np.multiply(o.reference.velocity, DT)))
+        pos = [tuple(np.add(o.reference.pose[:3], np.multiply(o.reference.velocity[:3], DT)))
                for o in outs]
         th.append([o.theta for o in outs])
         rates.append([o.consensus.theta_dot for o in outs])

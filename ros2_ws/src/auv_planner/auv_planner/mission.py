@@ -36,11 +36,11 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from enum import Enum
 from pathlib import Path
 
 import numpy as np
 
+from auv_common.loss import LossModel
 from auv_planner.errors import ScenarioError
 from auv_planner.scenario import (
     Scenario,
@@ -49,18 +49,12 @@ from auv_planner.scenario import (
     _number,
     _vector,
     check_point,
-    find_data_file,
     parse_environment,
     read_yaml,
 )
 
 MISSION_KEYS = {'name', 'bounds', 'safety_distance', 'obstacles', 'goal', 'vehicles',
                 'formation', 'comms', 'timing', 'current'}
-
-
-class LossModel(Enum):
-    BERNOULLI = 'bernoulli'
-    GILBERT_ELLIOTT = 'gilbert-elliott'
 
 
 @dataclass(frozen=True)
@@ -237,6 +231,5 @@ def _parse_fleet(sc: Scenario, data: Mapping) -> Mission:
 
 
 def load_mission(path: str | Path) -> Mission:
-    """Read and validate a mission file; a bare name finds one shipped with auv_bringup."""
-    path = find_data_file(path, 'missions', package='auv_bringup')
+    """Read and validate a mission file (a path: shipped missions are the launcher's to find)."""
     return parse_mission(read_yaml(path), source=str(path))

@@ -5,7 +5,7 @@ poses stamped with nominal times) for every vehicle, reliable + transient-local 
 start later still get them. ``~/replan`` (std_srvs/Trigger) plans again with the current
 parameters and republishes.
 
-Parameters: ``mission`` (file or shipped name) or ``scenario`` (single vehicle, published for
+Parameters: ``mission`` (a mission file's path) or ``scenario`` (single vehicle, published for
 ``vehicle``), ``algorithm`` (gwo | ga), ``seed``, and budget overrides ``population``,
 ``iterations``, ``waypoints`` (0 keeps the planner's default). With ``exit_on_failure`` (default
 true) a failed start-up plan ends the process with exit code 1, so a launcher sees it.
@@ -17,91 +17,82 @@ import dataclasses
 import sys
 
 import numpy as np
-import rclpy
 from nav_msgs.msg import Path
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
+from auv_common import convert, qos
+from auv_common.errors import ParameterError
+from auv_common.node import run
+from auv_common.params import Param, choice, declare_parameters, natural, read_parameters
 from auv_planner.errors import PlannerError
 from auv_planner.fleet import FleetPlan, VehiclePath, plan_fleet, timing
-from auv_planner.messages import localhost_only, obstacles_to_msg, path_to_msg
 from auv_planner.mission import Mission, load_mission
-from auv_planner.planner import Algorithm, PlannerConfig, plan
+from auv_planner.planner import Algorithm, PlannerConfig, PlannerConfigError, plan
 from auv_planner.scenario import Scenario, load_scenario
 
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-class StartupError(Exception):
-    """A parameter is unusable; the message names it and its value."""
+PARAMETERS = {
+    'mission': Param('', 'mission file (a path)'),
+    'scenario': Param('', 'scenario file or shipped scenario name (single vehicle)'),
+    'vehicle': Param('auv0', "namespace for a scenario's path"),
+    'algorithm': Param('gwo', 'gwo or ga', choice(Algorithm)),
+    'seed': Param(1, 'random seed; the same seed gives the same paths', natural),
+    'population': Param(0, 'population size (0: planner default)', natural),
+    'iterations': Param(0, 'iterations (0: planner default)', natural),
+    'waypoints': Param(0, 'interior waypoints (0: planner default)', natural),
+    'exit_on_failure': Param(True, 'exit 1 if start-up planning fails'),
+}
 
 
 class PlannerNode(Node):
+    """Plans at start-up and on ``~/replan``; ``done`` completes (exit 1) if the start-up plan
+    fails and ``exit_on_failure`` is set, so a launcher sees it."""
+
     def __init__(self, **kwargs):
         super().__init__('planner', **kwargs)
-        self.declare_parameter('mission', '', _desc('mission file or shipped mission name'))
-        self.declare_parameter('scenario', '', _desc('scenario file (single vehicle)'))
-        self.declare_parameter('vehicle', 'auv0', _desc('namespace for a scenario\'s path'))
-        self.declare_parameter('algorithm', 'gwo', _desc('gwo or ga'))
-        self.declare_parameter('seed', 1, _desc('random seed; the same seed gives the same paths'))
-        self.declare_parameter('population', 0, _desc('population size (0: planner default)'))
-        self.declare_parameter('iterations', 0, _desc('iterations (0: planner default)'))
-        self.declare_parameter('waypoints', 0, _desc('interior waypoints (0: planner default)'))
-        self.declare_parameter('exit_on_failure', True, _desc('exit 1 if start-up planning fails'))
-        self._obstacles_pub = self.create_publisher(MarkerArray, '/obstacles', LATCHED)
+        declare_parameters(self, PARAMETERS)
+        self._obstacles_pub = self.create_publisher(MarkerArray, '/obstacles', qos.LATCHED)
         self._path_pubs: dict[str, object] = {}
         self.create_service(Trigger, '~/replan', self._on_replan)
+        self.done = Future()
+        self.exit_code = 0
         try:
             self.plan_and_publish()
         except PlannerError as exc:
-            if self.get_parameter('exit_on_failure').value:
-                raise
-            self.get_logger().error(f'planning failed: {exc}; call ~/replan to try again')
+            self.get_logger().error(f'planning failed: {exc}')
+            if read_parameters(self, PARAMETERS)['exit_on_failure']:
+                self.exit_code = 1
+                self.done.set_result(1)
+            else:
+                self.get_logger().info('call ~/replan to try again')
 
     # ------------------------------------------------------------------ configuration
 
     def _config(self) -> tuple[PlannerConfig, int]:
-        p = self.get_parameter
-        name = p('algorithm').value
-        try:
-            algorithm = Algorithm(str(name).lower())
-        except ValueError:
-            raise StartupError(f'parameter algorithm: must be gwo or ga (got {name!r})') from None
-        changes = {'algorithm': algorithm}
+        v = read_parameters(self, PARAMETERS)
+        changes: dict[str, object] = {'algorithm': v['algorithm']}
         for param, field in (('population', 'population'), ('iterations', 'iterations'),
                              ('waypoints', 'n_waypoints')):
-            value = p(param).value
-            if not isinstance(value, int) or value < 0:
-                raise StartupError(f'parameter {param}: must be a whole number >= 0 '
-                                   f'(got {value!r})')
-            if value:
-                changes[field] = value
+            if v[param]:
+                changes[field] = v[param]
         try:
             config = dataclasses.replace(PlannerConfig(), **changes)
-        except (ValueError, TypeError) as exc:
-            raise StartupError(f'planner configuration: {exc}') from None
-        seed = p('seed').value
-        if not isinstance(seed, int) or seed < 0:
-            raise StartupError(f'parameter seed: must be a whole number >= 0 (got {seed!r})')
-        return config, seed
+        except PlannerConfigError as exc:
+            raise ParameterError(exc.key, exc.problem, exc.value) from None
+        return config, v['seed']
 
     def _problem(self) -> tuple[Scenario, Mission | None]:
-        mission, scenario = self.get_parameter('mission').value, self.get_parameter(
-            'scenario').value
+        v = read_parameters(self, PARAMETERS)
+        mission, scenario = v['mission'], v['scenario']
         if bool(mission) == bool(scenario):
-            raise StartupError('set exactly one of the parameters mission and scenario '
-                               f'(got mission={mission!r}, scenario={scenario!r})')
-        try:
-            if mission:
-                m = load_mission(mission)
-                return m.scenario, m
-            return load_scenario(scenario), None
-        except PlannerError as exc:
-            raise StartupError(str(exc)) from None
+            raise ParameterError('mission', 'set exactly one of mission and scenario '
+                                 f'(scenario={scenario!r})', mission)
+        if mission:
+            m = load_mission(mission)
+            return m.scenario, m
+        return load_scenario(scenario), None
 
     # ------------------------------------------------------------------ planning
 
@@ -126,11 +117,11 @@ class PlannerNode(Node):
                                    f'(clearance {result.clearance:.2f} m)')
             pts = np.asarray(result.waypoints, dtype=float)
             times = timing(pts, 1.5, 0.8)  # the fleet planner's defaults, m/s
-            fleet = FleetPlan((VehiclePath(self.get_parameter('vehicle').value, pts, times, 0),),
-                              result.time_s)
-        self._obstacles_pub.publish(obstacles_to_msg(scenario))
+            name = read_parameters(self, PARAMETERS)['vehicle']
+            fleet = FleetPlan((VehiclePath(name, pts, times, 0),), result.time_s)
+        self._obstacles_pub.publish(convert.spheres_msg(scenario.centers, scenario.radii))
         for vp in fleet.paths:
-            self._publisher_for(vp.name).publish(path_to_msg(vp.points, vp.times))
+            self._publisher_for(vp.name).publish(convert.path_msg(vp.points, vp.times))
             if vp.join_index == 0:
                 join = ''
             elif vp.join_index < 0:
@@ -145,13 +136,13 @@ class PlannerNode(Node):
 
     def _publisher_for(self, name: str):
         if name not in self._path_pubs:
-            self._path_pubs[name] = self.create_publisher(Path, f'/{name}/path', LATCHED)
+            self._path_pubs[name] = self.create_publisher(Path, f'/{name}/path', qos.LATCHED)
         return self._path_pubs[name]
 
     def _on_replan(self, request, response):
         try:
             fleet = self.plan_and_publish()
-        except (PlannerError, StartupError) as exc:
+        except (PlannerError, ParameterError) as exc:
             self.get_logger().error(f'replan failed: {exc}')
             response.success, response.message = False, str(exc)
             return response
@@ -160,32 +151,8 @@ class PlannerNode(Node):
         return response
 
 
-def _desc(text: str):
-    from rcl_interfaces.msg import ParameterDescriptor
-    return ParameterDescriptor(description=text)
-
-
 def main(args=None) -> int:
-    localhost_only()
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = PlannerNode()
-        rclpy.spin(node)
-    except StartupError as exc:
-        print(f'auv-planner: {exc}', file=sys.stderr)
-        code = 2
-    except PlannerError as exc:
-        print(f'auv-planner: planning failed: {exc}', file=sys.stderr)
-        code = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run(PlannerNode, prog='auv-planner', args=args)
 
 
 if __name__ == '__main__':

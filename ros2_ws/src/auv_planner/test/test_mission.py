@@ -1,4 +1,4 @@
-"""Mission files: the shipped ones load, and every broken variant is refused naming its key."""
+"""Mission files: a good one loads, and every broken variant is refused naming its key."""
 
 import copy
 import subprocess
@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import yaml
 
+from auv_common.loss import LossModel
 from auv_planner.errors import ScenarioError
-from auv_planner.mission import LossModel, load_mission, parse_mission
-from auv_planner.scenario import shipped_files
+from auv_planner.mission import parse_mission
 
 GOOD = {
     'name': 'm', 'bounds': {'min': [0, 0, 0], 'max': [200, 200, 200]},
@@ -33,20 +33,6 @@ def variant(path: str, value):
     else:
         node[int(last) if last.isdigit() else last] = value
     return data
-
-
-def test_shipped_missions_load_with_the_papers_fleet():
-    files = shipped_files('missions', package='auv_bringup')
-    assert len(files) == 4
-    for f in files:
-        m = load_mission(f)
-        assert m.names == ['auv0', 'auv1', 'auv2']
-        assert m.goal == (490.0, 490.0, 490.0)
-        assert m.vehicles[0].start == (10.0, 10.0, 10.0)
-        assert m.current.mean != (0.0, 0.0, 0.0)
-        if 'different' in f.name:
-            assert [v.start for v in m.vehicles[1:]] == [(130.0, 260.0, 200.0),
-                                                         (300.0, 100.0, 320.0)]
 
 
 def test_defaults_and_derived_values():

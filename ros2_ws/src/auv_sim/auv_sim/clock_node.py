@@ -12,27 +12,37 @@ the header stamp of each odometry message, straight from the serialized bytes.
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from .errors import ParameterError
-from .messages import (
-    CLOCK_PUBLISHER_QOS,
-    LOCKSTEP_QOS,
-    NS_PER_S,
-    clock_message,
-    stamp_from_cdr,
-    step_ns,
+from auv_common import convert, qos
+from auv_common.node import run
+from auv_common.params import (
+    Param,
+    declare_parameters,
+    name_list,
+    non_negative,
+    positive,
+    with_sim_time,
 )
-from .sim_node import declare, positive, run
+from auv_common.stamps import NS_PER_S, stamp_from_cdr, step_ns
+
+PARAMETERS = {
+    'vehicles': Param(['auv0'], 'vehicle namespaces whose odom gates each step', name_list),
+    'dt': Param(0.1, 'lockstep period [s]', positive),
+    'realtime': Param(False, 'pace sim time with the wall clock'),
+    'rate': Param(1.0, 'sim seconds per wall second when realtime', positive),
+    'timeout': Param(10.0, 'wall seconds a vehicle may take for one step', positive),
+    'start_timeout': Param(120.0, 'wall seconds allowed for the first step (planning)', positive),
+    'max_time': Param(0.0, 'stop after this sim time [s]; 0: never', non_negative),
+    'report_period': Param(10.0, 'wall seconds between steps/s log lines', positive),
+}
 
 
 class ClockNode(Node):
@@ -44,34 +54,15 @@ class ClockNode(Node):
     """
 
     def __init__(self, **kwargs):
-        overrides = [p for p in kwargs.get('parameter_overrides') or []
-                     if p.name != 'use_sim_time']
-        super().__init__('clock', **{**kwargs, 'parameter_overrides': [
-            *overrides, Parameter('use_sim_time', Parameter.Type.BOOL, False)]})
-        vehicles = declare(self, 'vehicles', ['auv0'],
-                           'namespaces of the vehicles whose odom gates each step')
-        if not isinstance(vehicles, list) or not vehicles or not all(
-                isinstance(v, str) and v.strip('/') for v in vehicles):
-            raise ParameterError('vehicles', 'must be a non-empty list of namespaces', vehicles)
-        names = ['/' + v.strip('/') for v in vehicles]
-        if len(set(names)) != len(names):
-            raise ParameterError('vehicles', 'has duplicates', vehicles)
-        self.dt = positive('dt', declare(self, 'dt', 0.1, 'lockstep period [s]'))
-        realtime = declare(self, 'realtime', False, 'pace sim time with the wall clock')
-        if not isinstance(realtime, bool):
-            raise ParameterError('realtime', 'must be true or false', realtime)
-        self.rate = positive('rate', declare(self, 'rate', 1.0,
-                                             'sim seconds per wall second when realtime'))
-        self.timeout = positive('timeout', declare(
-            self, 'timeout', 10.0, 'wall seconds a vehicle may take for one step'))
-        self.start_timeout = positive('start_timeout', declare(
-            self, 'start_timeout', 120.0, 'wall seconds allowed for the first step (planning)'))
-        max_time = declare(self, 'max_time', 0.0, 'stop after this sim time [s]; 0: never')
-        if not isinstance(max_time, (int, float)) or not math.isfinite(max_time) \
-                or max_time < 0:
-            raise ParameterError('max_time', 'must be a number >= 0', max_time)
-        report = positive('report_period', declare(
-            self, 'report_period', 10.0, 'wall seconds between steps/s log lines'))
+        # the clock is the source of sim time: it never runs on it
+        super().__init__('clock', **with_sim_time(kwargs, value=False, force=True))
+        v = declare_parameters(self, PARAMETERS)
+        names = ['/' + n for n in v['vehicles']]
+        self.dt = v['dt']
+        self.rate = v['rate']
+        self.timeout = v['timeout']
+        self.start_timeout = v['start_timeout']
+        realtime, max_time, report = v['realtime'], v['max_time'], v['report_period']
 
         self.vehicles = names
         self.realtime = realtime
@@ -82,10 +73,10 @@ class ClockNode(Node):
         self.exit_code = 0
         self._last = [-1] * len(names)                 # newest odom stamp per vehicle [ns]
         self._waiting = len(names)                     # vehicles yet to deliver odom(t_{k+1})
-        self._pub = self.create_publisher(ClockMsg, '/clock', CLOCK_PUBLISHER_QOS)
+        self._pub = self.create_publisher(ClockMsg, '/clock', qos.CLOCK_PUBLISHER)
         for i, ns in enumerate(names):
             self.create_subscription(Odometry, f'{ns}/odom', self._make_callback(i),
-                                     LOCKSTEP_QOS, raw=True)
+                                     qos.LOCKSTEP, raw=True)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._wall0 = time.monotonic()
         self._step_wall = self._wall0
@@ -93,7 +84,7 @@ class ClockNode(Node):
         self._report_period = report
         self._pace_timer = None
         self.create_timer(min(0.1, self.timeout / 4), self._watchdog, clock=self._steady)
-        self._pub.publish(clock_message(0))
+        self._pub.publish(convert.clock_msg(0))
         self.get_logger().info(
             f'lockstep clock for {", ".join(names)}: dt={self.dt} s'
             + (f', realtime x{self.rate}' if realtime else ', as fast as the graph runs')
@@ -132,7 +123,7 @@ class ClockNode(Node):
                     self._pace_timer = self.create_timer(ahead, self._paced, clock=self._steady)
                 return
         self.k += 1
-        self._pub.publish(clock_message(self.t_ns))
+        self._pub.publish(convert.clock_msg(self.t_ns))
         self._step_wall = time.monotonic()
         target = self.t_ns + self.dt_ns
         self._waiting = sum(1 for last in self._last if last < target)
@@ -169,7 +160,7 @@ class ClockNode(Node):
 
 
 def main(args=None) -> int:
-    return run(ClockNode, 'auv-clock', args)
+    return run(ClockNode, prog='auv-clock', args=args)
 
 
 if __name__ == '__main__':

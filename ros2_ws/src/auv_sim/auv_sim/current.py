@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError
+from auv_common.errors import ParameterError
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import yaml
 
-from .errors import ParameterError
+from auv_common.errors import ParameterError
 
 #: The shipped parameter file (package data; the source tree in an editable install).
 DEFAULT_PARAMS_FILE = Path(str(resources.files('auv_sim') / 'config' / 'vehicle.yaml'))

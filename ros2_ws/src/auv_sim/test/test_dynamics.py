@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from auv_common.errors import ParameterError
 from auv_sim.current import CurrentParams, OceanCurrent
 from auv_sim.dynamics import (
     coriolis,
@@ -17,7 +18,6 @@ from auv_sim.dynamics import (
     saturate,
     state_derivative,
 )
-from auv_sim.errors import ParameterError
 from auv_sim.integrator import rk4_step, vehicle_step
 from auv_sim.kinematics import eta_dot, rotation, wrap_angle
 from auv_sim.params import DEFAULT_PARAMS_FILE, load_vehicle_params

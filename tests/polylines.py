@@ -1,9 +1,8 @@
-"""Fixtures of the formation core tests: obstacle-avoiding test polylines for the missions."""
+"""Obstacle-avoiding test polylines for the shipped missions, in the planner's convention."""
 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 
 def segment_clearance(a, b, centers, radii, spacing=0.2):
@@ -72,23 +71,3 @@ def mission_polylines(mission):
         else:
             raise AssertionError(f'no rendezvous for {v.name}')
     return out
-
-
-@pytest.fixture(scope='session')
-def shipped_missions():
-    from auv_planner.mission import load_mission
-    names = ['paper-moderate-same-source', 'paper-moderate-different-sources',
-             'paper-rich-same-source', 'paper-rich-different-sources']
-    return {n: load_mission(n) for n in names}
-
-
-@pytest.fixture(scope='session')
-def mission_paths(shipped_missions):
-    return {n: mission_polylines(m) for n, m in shipped_missions.items()}
-
-
-@pytest.fixture(scope='session')
-def polyline_tools():
-    """The helpers above, for tests (conftest modules are not importable by name here)."""
-    from types import SimpleNamespace
-    return SimpleNamespace(detour=detour, stamped=stamped, polylines=mission_polylines)

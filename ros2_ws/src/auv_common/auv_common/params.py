@@ -1,0 +1,175 @@
+"""Node parameters declared from one table, typed by their defaults and validated once.
+
+    SPEC = {'dt': Param(0.1, 'lockstep period [s]', positive), ...}
+    values = declare_parameters(node, SPEC)
+
+A value of the wrong type, or one its check refuses, raises :class:`ParameterError` naming the
+parameter and the value; :func:`auv_common.node.run` prints it as one line and exits with 2.
+Every parameter is declared with ``dynamic_typing`` so ``[0, 0, 5, 0]`` and ``[0.0, 0.0, 5.0,
+0.0]`` both reach the check, which then decides.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+from rcl_interfaces.msg import ParameterDescriptor
+
+from auv_common.errors import ParameterError
+
+Check = Callable[[str, Any], Any]
+
+
+@dataclass(frozen=True)
+class Param:
+    """A parameter's default (which fixes its type), what it means, and an optional check."""
+
+    default: object
+    description: str
+    check: Check | None = None
+
+
+def declare_parameters(node, spec: Mapping[str, Param]) -> dict[str, Any]:
+    """Declare every parameter of ``spec`` on ``node``; return the checked values by name."""
+    out = {}
+    for name, p in spec.items():
+        descriptor = ParameterDescriptor(description=p.description, dynamic_typing=True)
+        value = node.declare_parameter(name, p.default, descriptor).value
+        value = coerce(name, value, p.default)
+        out[name] = p.check(name, value) if p.check else value
+    return out
+
+
+def read_parameters(node, spec: Mapping[str, Param]) -> dict[str, Any]:
+    """The current values of parameters declared from ``spec`` (after a set_parameters),
+    coerced and checked like :func:`declare_parameters` does."""
+    out = {}
+    for name, p in spec.items():
+        value = coerce(name, node.get_parameter(name).value, p.default)
+        out[name] = p.check(name, value) if p.check else value
+    return out
+
+
+def coerce(name: str, value: object, default: object) -> object:
+    """``value`` as the type of ``default`` (an int is a float; '-p x:=[]' arrives as None)."""
+    if value is None:
+        value = [] if isinstance(default, list | tuple) else default
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    if isinstance(default, bool):
+        ok = isinstance(value, bool)
+    elif isinstance(default, float):
+        ok = number
+        value = float(value) if ok else value  # type: ignore[arg-type]
+    elif isinstance(default, int):
+        ok = number and isinstance(value, int)
+    elif isinstance(default, str):
+        ok = isinstance(value, str)
+    else:  # a list: of numbers or of strings, like the default's first item (if any)
+        ok = isinstance(value, list | tuple)
+        if ok:
+            value = list(value)  # type: ignore[arg-type]
+    if not ok:
+        raise ParameterError(name, f'must be of type {type(default).__name__}', value)
+    return value
+
+
+# --------------------------------------------------------------------------- checks
+
+
+def positive(name: str, value) -> float:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        raise ParameterError(name, 'must be a positive number', value)
+    return float(value)
+
+
+def non_negative(name: str, value) -> float:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+        raise ParameterError(name, 'must be a number >= 0', value)
+    return float(value)
+
+
+def finite(name: str, value) -> float:
+    if not (isinstance(value, int | float) and math.isfinite(value)):
+        raise ParameterError(name, 'must be a finite number', value)
+    return float(value)
+
+
+def natural(name: str, value) -> int:
+    """An integer >= 0 (seeds, counts)."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ParameterError(name, 'must be an integer >= 0', value)
+    return value
+
+
+def vector(n: int) -> Check:
+    """A check for a list of ``n`` finite numbers, returned as a tuple of floats."""
+    def check(name: str, value) -> tuple[float, ...]:
+        try:
+            out = tuple(float(v) for v in value)
+        except (TypeError, ValueError):
+            raise ParameterError(name, f'must be {n} numbers', value) from None
+        if len(out) != n or not all(math.isfinite(v) for v in out):
+            raise ParameterError(name, f'must be {n} finite numbers', list(value))
+        return out
+    return check
+
+
+def name_list(name: str, value) -> tuple[str, ...]:
+    """A non-empty list of unique ROS name tokens (vehicle names = namespaces)."""
+    if not isinstance(value, list | tuple) or not value:
+        raise ParameterError(name, 'must list at least one name', value)
+    for v in value:
+        if not isinstance(v, str) or not v.strip('/').isidentifier():
+            raise ParameterError(name, 'names must be valid ROS names (letters, digits, _)', v)
+    out = tuple(v.strip('/') for v in value)
+    if len(set(out)) != len(out):
+        raise ParameterError(name, 'has a repeated name', list(value))
+    return out
+
+
+def choice(enum: type[Enum]) -> Check:
+    """A check that turns a string into a member of ``enum`` (by value)."""
+    def check(name: str, value) -> Enum:
+        try:
+            return enum(value)
+        except ValueError:
+            raise ParameterError(name, f'must be one of {[m.value for m in enum]}',
+                                 value) from None
+    return check
+
+
+def strings(name: str, value) -> tuple[str, ...]:
+    if not all(isinstance(v, str) for v in value):
+        raise ParameterError(name, 'must be a list of strings', value)
+    return tuple(value)
+
+
+def all_of(*checks: Check) -> Check:
+    def check(name: str, value):
+        for c in checks:
+            value = c(name, value)
+        return value
+    return check
+
+
+def as_list(values: Sequence) -> list:
+    """Parameters as the plain list a params file holds (tuples and enums unwrapped)."""
+    return [v.value if isinstance(v, Enum) else v for v in values]
+
+
+def with_sim_time(kwargs: dict, *, value: bool = True, force: bool = False) -> dict:
+    """Node kwargs with ``use_sim_time`` = ``value`` unless the caller set it (or ``force``).
+
+    Vehicle nodes run on /clock by default; the clock itself never does (``force``).
+    """
+    from rclpy.parameter import Parameter
+
+    overrides = [p for p in kwargs.get('parameter_overrides') or []
+                 if not (force and p.name == 'use_sim_time')]
+    if not any(p.name == 'use_sim_time' for p in overrides):
+        overrides.append(Parameter('use_sim_time', Parameter.Type.BOOL, value))
+    return {**kwargs, 'parameter_overrides': overrides}

@@ -1,0 +1,128 @@
+"""Start, watch and stop child processes: the role ``ros2 launch`` plays elsewhere.
+
+The one process launcher of the workspace: the mission launcher, the benchmarks and the
+topic-level tests all start entry points through :class:`Supervisor`. Each child runs in its
+own process group (so a signal reaches everything it spawned) and asks the kernel to send it
+SIGTERM if the supervisor dies (``PR_SET_PDEATHSIG``), so no child outlives us, whether we
+exit, crash or are killed with SIGKILL. Output goes to one log file per child.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+_PR_SET_PDEATHSIG = 1
+
+
+class SupervisorError(RuntimeError):
+    """An entry point cannot be found or started."""
+
+
+def _die_with_parent() -> None:
+    os.setsid()
+    try:
+        libc = ctypes.CDLL('libc.so.6', use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:
+        pass  # not Linux: the process group still lets stop() reach every child
+
+
+def find_executable(name: str) -> str:
+    """An entry point next to this interpreter (the venv) first, then on PATH."""
+    here = Path(sys.executable).parent / name
+    if here.exists():
+        return str(here)
+    found = shutil.which(name)
+    if not found:
+        raise SupervisorError(f'executable {name!r} not found (is the workspace installed?)')
+    return found
+
+
+@dataclass
+class Child:
+    label: str
+    argv: list[str]
+    log_path: Path
+    proc: subprocess.Popen
+    stop_order: int = 0  # lower stops first; a recorder stops last, so it hears everything
+    expected_exit: bool = False
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    @property
+    def returncode(self) -> int | None:
+        return self.proc.poll()
+
+    def tail(self, lines: int = 5) -> str:
+        try:
+            text = self.log_path.read_text(errors='replace').strip().splitlines()
+        except OSError:
+            return ''
+        return '\n'.join(text[-lines:])
+
+    def log(self) -> str:
+        return self.log_path.read_text(errors='replace')
+
+
+@dataclass
+class Supervisor:
+    """Children started from entry points, with logs in ``log_dir`` and ``env`` added to ours."""
+
+    log_dir: Path
+    env: Mapping[str, str] = field(default_factory=dict)
+    children: list[Child] = field(default_factory=list)
+
+    def start(self, label: str, executable: str, args: Sequence[str] = (), *,
+              stop_order: int = 0, env: Mapping[str, str] | None = None) -> Child:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        argv = [find_executable(executable), *args]
+        log_path = self.log_dir / f'{label.strip("/").replace("/", "_")}.log'
+        with open(log_path, 'wb') as log:
+            proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log,
+                                    stderr=subprocess.STDOUT,
+                                    env={**os.environ, **self.env, **(env or {})},
+                                    preexec_fn=_die_with_parent)
+        child = Child(label, argv, log_path, proc, stop_order)
+        self.children.append(child)
+        return child
+
+    def child(self, label: str) -> Child:
+        return next(c for c in self.children if c.label == label)
+
+    def dead(self) -> list[Child]:
+        """Children that exited although nobody asked them to."""
+        return [c for c in self.children if c.returncode is not None and not c.expected_exit]
+
+    def stop(self, *, grace: float = 10.0) -> None:
+        """SIGINT to each group in stop order, waiting for each tier; SIGKILL what is left."""
+        for tier in sorted({c.stop_order for c in self.children}):
+            group = [c for c in self.children if c.stop_order == tier]
+            for c in group:
+                c.expected_exit = True
+                _signal(c, signal.SIGINT)
+            deadline = time.monotonic() + grace
+            for c in group:
+                try:
+                    c.proc.wait(max(0.05, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    _signal(c, signal.SIGKILL)
+                    c.proc.wait()
+        for c in self.children:  # anything the children left behind in their groups
+            _signal(c, signal.SIGKILL)
+
+
+def _signal(child: Child, sig: int) -> None:
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        os.killpg(child.proc.pid, sig)
