@@ -23,6 +23,7 @@ $(STAMP): requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/package.xm
 
 lint: setup
 	$(BIN)/ruff check .
+	$(BIN)/mypy
 
 test: setup lint
 	$(BIN)/python -m pytest
@@ -40,11 +41,11 @@ bench: setup
 PEERS_VENV := .venv-peers
 PEERS_STAMP := $(PEERS_VENV)/.installed
 
-$(PEERS_STAMP): ros2_ws/src/auv_bringup/setup.py ros2_ws/src/auv_planner/setup.py
+$(PEERS_STAMP): ros2_ws/src/auv_bench/setup.py ros2_ws/src/auv_planner/setup.py
 	test -x $(PEERS_VENV)/bin/python || $(PYTHON) -m venv $(PEERS_VENV)
 	$(PEERS_VENV)/bin/python -m pip install -q --upgrade pip
-	$(PEERS_VENV)/bin/python -m pip install -q -e ros2_ws/src/auv_planner \
-		-e 'ros2_ws/src/auv_bringup[bench]' pytest==9.2.0
+	$(PEERS_VENV)/bin/python -m pip install -q -e ros2_ws/src/auv_common \
+		-e ros2_ws/src/auv_planner -e 'ros2_ws/src/auv_bench[peers]' pytest==9.2.0
 	touch $@
 
 bench-peers: $(PEERS_STAMP)
@@ -53,7 +54,7 @@ bench-peers: $(PEERS_STAMP)
 # The adapters against the real MEALPY, PyGAD and OMPL (not part of `make test`, which has none).
 test-peers: $(PEERS_STAMP)
 	$(PEERS_VENV)/bin/python -m pytest -q -p no:cacheprovider \
-		ros2_ws/src/auv_bringup/test/peers_libs_check.py
+		ros2_ws/src/auv_bench/test/peers_libs_check.py
 
 clean:
 	rm -rf $(VENV) $(PEERS_VENV) build install log .pytest_cache .ruff_cache

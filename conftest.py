@@ -9,6 +9,10 @@ import os
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('MPLBACKEND', 'Agg')
 if 'AUV_TEST_DOMAIN_ID' not in os.environ:
-    # Domains 1-100 are safe for Fast DDS port arithmetic; spread runs by pid.
-    os.environ['AUV_TEST_DOMAIN_ID'] = str(1 + os.getpid() % 100)
+    # A domain of our own, held for the session (auv_common.domain: missions and campaigns on
+    # this host allocate from the same lock files, so none of them can land in ours).
+    from auv_common.domain import allocate
+
+    _DOMAIN = allocate()
+    os.environ['AUV_TEST_DOMAIN_ID'] = str(_DOMAIN.id)
 os.environ['ROS_DOMAIN_ID'] = os.environ['AUV_TEST_DOMAIN_ID']

@@ -11,3 +11,10 @@ def spin_until(executor, predicate, timeout: float) -> bool:
             return True
         executor.spin_once(timeout_sec=0.05)
     return predicate()
+
+
+def reference_msg(t_ns: int, ref):
+    """A fresh reference message for ``ref`` (an auv_common.reference.Reference) at t_ns."""
+    from auv_common import convert
+
+    return convert.fill_reference(convert.new_reference(), t_ns, ref)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from rostools import spin_until
 
+from auv_bringup.catalog import find_mission
 from auv_planner.mission import load_mission
 
 pytestmark = pytest.mark.ros
@@ -23,9 +24,10 @@ def test_late_subscriber_gets_latched_paths_and_obstacles(processes, ros_context
     from visualization_msgs.msg import Marker, MarkerArray
 
     rclpy, ctx = ros_context
-    mission = load_mission('paper-rich-different-sources')
-    planner = processes.start('auv-planner', '--ros-args', '-p',
-                              'mission:=paper-rich-different-sources', '-p', 'seed:=3')
+    path = find_mission('paper-rich-different-sources')
+    mission = load_mission(path)
+    planner = processes.start('auv-planner', '--ros-args', '-p', f'mission:={path}',
+                              '-p', 'seed:=3')
     # Subscribe only after the planner has published: transient-local must carry it over.
     deadline = time.monotonic() + 20
     while 'planned 3 path(s)' not in processes.log('auv-planner'):

@@ -10,7 +10,8 @@ import pytest
 from polylines import detour, mission_polylines, stamped
 
 from auv_bringup.catalog import PAPER_MISSIONS, find_mission, shipped_missions
-from auv_formation.smoothing import SmoothPath, clearance, smooth_fleet
+from auv_common.geometry import sphere_clearance as clearance
+from auv_formation.smoothing import SmoothPath, smooth_fleet
 from auv_planner.mission import load_mission
 
 BLEND = 8.0

@@ -16,14 +16,15 @@ DT_NS = 100_000_000
 def test_composed_vehicle_runs_to_max_time(ros_context, realtime):
     from nav_msgs.msg import Odometry
     from rclpy.parameter import Parameter
+    from rostools import reference_msg as reference_to_msg
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+    from auv_common.node import make_executor
+    from auv_common.qos import LOCKSTEP as LOCKSTEP_QOS
+    from auv_common.reference import Reference
     from auv_control.controller_node import ControllerNode
-    from auv_control.messages import reference_to_msg
-    from auv_control.smc import Reference
     from auv_sim.clock_node import ClockNode
-    from auv_sim.messages import LOCKSTEP_QOS
-    from auv_sim.sim_node import SimNode, make_executor
+    from auv_sim.sim_node import SimNode
 
     rclpy, ctx = ros_context
     clock = ClockNode(context=ctx, parameter_overrides=[
@@ -54,8 +55,8 @@ def test_composed_vehicle_runs_to_max_time(ros_context, realtime):
         assert clock.k == 20 and sim.k in (20, 21)
         assert stamps[:20] == [k * DT_NS for k in range(20)]   # every step, in order
         assert sim.eta[0] > 0.0                          # the controller pushed it forward
-        if realtime:
-            assert wall >= 2.0 / 4.0 - 0.05              # 2 s of sim time at 4x real time
+        # realtime: 2 s of sim time at 4x real time take at least half a second of wall time
+        assert wall >= (2.0 / 4.0 - 0.05 if realtime else 0.0)
     finally:
         executor.shutdown()
         for node in (clock, sim, controller, formation):

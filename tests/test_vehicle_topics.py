@@ -18,7 +18,8 @@ def graph(ros_context):
     """A test node in /v1 with the lockstep QoS helpers; yields a small namespace object."""
     from rclpy.executors import SingleThreadedExecutor
 
-    from auv_sim.messages import CLOCK_QOS, LOCKSTEP_QOS
+    from auv_common.qos import CLOCK as CLOCK_QOS
+    from auv_common.qos import LOCKSTEP as LOCKSTEP_QOS
 
     rclpy, ctx = ros_context
     node = rclpy.create_node('vehicle_test', namespace='/v1', context=ctx)
@@ -45,7 +46,7 @@ def stamp(msg) -> int:
 def wrench(t_ns: int, x: float = 0.0):
     from geometry_msgs.msg import WrenchStamped
 
-    from auv_sim.messages import set_stamp
+    from auv_common.convert import set_time as set_stamp
 
     msg = WrenchStamped()
     set_stamp(msg.header.stamp, t_ns)
@@ -58,7 +59,7 @@ def test_sim_answers_a_thrust_with_odometry_of_the_next_step(processes, graph):
     from nav_msgs.msg import Odometry
     from rosgraph_msgs.msg import Clock
 
-    from auv_sim.messages import clock_message
+    from auv_common.convert import clock_msg as clock_message
 
     odom = {}
     graph.node.create_subscription(Odometry, 'odom', lambda m: odom.setdefault(stamp(m), m),
@@ -94,11 +95,11 @@ def test_sim_answers_a_thrust_with_odometry_of_the_next_step(processes, graph):
 
 def test_controller_drives_the_vehicle_onto_a_reference(processes, graph):
     from nav_msgs.msg import Odometry
+    from rostools import reference_msg as reference_to_msg
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-    from auv_control.messages import reference_to_msg
-    from auv_control.smc import Reference
+    from auv_common.reference import Reference
 
     target = Reference.hold((1.0, -0.5, 5.5, 0.2))
     pub = graph.node.create_publisher(MultiDOFJointTrajectory, 'reference', graph.lockstep)
@@ -136,11 +137,11 @@ def test_controller_drives_the_vehicle_onto_a_reference(processes, graph):
 def test_controller_falls_back_and_resumes(processes, graph):
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
+    from rostools import reference_msg as reference_to_msg
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-    from auv_control.messages import reference_to_msg
-    from auv_control.smc import Reference
-    from auv_sim.messages import fill_odometry, new_odometry
+    from auv_common.convert import fill_odometry, new_odometry
+    from auv_common.reference import Reference
 
     thrust = {}
     graph.node.create_subscription(WrenchStamped, 'thrust',

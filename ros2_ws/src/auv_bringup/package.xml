@@ -7,10 +7,12 @@
   <maintainer email="maintainers@auv-gwo.invalid">AUV GWO maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>auv_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>auv_planner</exec_depend>
   <exec_depend>auv_sim</exec_depend>
   <exec_depend>auv_control</exec_depend>
+  <exec_depend>auv_bag</exec_depend>
   <exec_depend>auv_formation</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

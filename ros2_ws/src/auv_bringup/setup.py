@@ -27,21 +27,16 @@ setup(
         *package_files('missions'),
     ],
     install_requires=['setuptools'],
-    # `auv-bench peers` only; mealpy pins numpy <= 1.26, so `make bench-peers` installs these
-    # into a venv of their own (.venv-peers) rather than the project's.
-    extras_require={'bench': ['mealpy==3.0.3', 'pygad==3.9.2', 'ompl==2.0.1', 'numpy==1.26.0',
-                              'scipy==1.16.3', 'matplotlib==3.10.9', 'pyyaml==6.0.3']},
     zip_safe=True,
     maintainer='AUV GWO maintainers',
     maintainer_email='maintainers@auv-gwo.invalid',
-    description='Missions, launcher, MCAP recorder, replay, figures and benchmarks.',
+    description='Missions, the mission launcher with its monitor, the demo and the figures.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'auv-mission = auv_bringup.mission:main',
             'auv-plot = auv_bringup.plot:main',
-            'auv-bench = auv_bringup.bench:main',
-            'auv-vehicle = auv_bringup.vehicle:main',
+            'auv-vehicle = auv_bringup.vehicle_node:main',
         ],
     },
 )

@@ -7,6 +7,7 @@
   <maintainer email="maintainers@auv-gwo.invalid">AUV GWO maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>auv_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>auv_sim</exec_depend>
   <exec_depend>nav_msgs</exec_depend>

@@ -16,22 +16,17 @@ import sys
 import time
 from pathlib import Path
 
-from auv_bringup.mission import RunOptions, format_summary, format_table, run_mission
-from auv_bringup.supervisor import find_executable
-
-PAPER_MISSIONS = [
-    'paper-moderate-same-source',
-    'paper-moderate-different-sources',
-    'paper-rich-same-source',
-    'paper-rich-different-sources',
-]
+from auv_bringup.catalog import PAPER_MISSIONS
+from auv_bringup.launcher import RunOptions, run_mission
+from auv_bringup.summary import format_summary, format_table
+from auv_common.process import find_executable
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='auv-demo', description=__doc__.split('\n\n')[0])
     ap.add_argument('--out', type=Path, default=Path('bags'), help='where bags and figures go')
     ap.add_argument('--seed', type=int, default=1)
-    ap.add_argument('missions', nargs='*', default=PAPER_MISSIONS)
+    ap.add_argument('missions', nargs='*', default=list(PAPER_MISSIONS))
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     summaries = []

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from auv_common.geometry import sphere_clearance
+
 
 def path_length(p: np.ndarray) -> float:
     """Length flown along a (T, 3) track, metres."""
@@ -42,13 +44,7 @@ def min_separation(positions: np.ndarray) -> float:
 
 def min_clearance(positions: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> float:
     """Smallest distance from any flown position to any obstacle surface, metres."""
-    if len(radii) == 0:
-        return float('inf')
-    pts = positions.reshape(-1, 3)
-    best = np.inf
-    for c, r in zip(centers, radii, strict=True):  # K small, T large: loop over obstacles
-        best = min(best, float(np.linalg.norm(pts - c, axis=1).min() - r))
-    return best
+    return float(np.min(sphere_clearance(positions, centers, radii), initial=np.inf))
 
 
 def arrival_times(positions: np.ndarray, goals: np.ndarray, t: np.ndarray,

@@ -27,7 +27,6 @@ Jazzy typestore; times are header stamps (simulated seconds).
 from __future__ import annotations
 
 import argparse
-import math
 import re
 import sys
 from collections import defaultdict
@@ -36,8 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
+from auv_bag import BagError, bag_info
 from auv_bringup import metrics
-from auv_bringup.bag import BagError, bag_info
+from auv_common.geometry import yaw_from_quaternion
 
 ODOM = re.compile(r'^/(?P<ns>[^/]+)/odom$')
 NS_TOPICS = ('odom', 'path', 'control/error', 'reference')
@@ -45,11 +45,6 @@ NS_TOPICS = ('odom', 'path', 'control/error', 'reference')
 
 def natural_key(name: str):
     return [int(p) if p.isdigit() else p for p in re.split(r'(\d+)', name)]
-
-
-def yaw_of(qx: float, qy: float, qz: float, qw: float) -> float:
-    """Heading (rad) of a unit quaternion (z-y-x Euler angles)."""
-    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
 
 
 @dataclass
@@ -122,7 +117,7 @@ def load_series(path: Path | str) -> MissionSeries:
             v.odom_t = v.odom_stamp_ns * 1e-9
             v.odom_p = np.array([[m.pose.pose.position.x, m.pose.pose.position.y,
                                   m.pose.pose.position.z] for m in msgs]).reshape(-1, 3)
-            v.odom_yaw = np.array([yaw_of(q.x, q.y, q.z, q.w)
+            v.odom_yaw = np.array([yaw_from_quaternion(q.x, q.y, q.z, q.w)
                                    for q in (m.pose.pose.orientation for m in msgs)])
         elif kind == 'control/error':
             v.err_t = np.array([_stamp(m) for m in msgs]) * 1e-9
@@ -131,7 +126,7 @@ def load_series(path: Path | str) -> MissionSeries:
             pts = [(m, m.points[0].transforms[0].rotation) for m in msgs
                    if m.points and m.points[0].transforms]
             v.ref_t = np.array([_stamp(m) for m, _ in pts]) * 1e-9
-            v.ref_yaw = np.array([yaw_of(q.x, q.y, q.z, q.w) for _, q in pts])
+            v.ref_yaw = np.array([yaw_from_quaternion(q.x, q.y, q.z, q.w) for _, q in pts])
     return MissionSeries(vehicles=vehicles, obstacles=obstacles,
                          links={k: {f: np.asarray(a) for f, a in d.items()}
                                 for k, d in links.items()})

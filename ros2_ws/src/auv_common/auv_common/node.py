@@ -17,11 +17,11 @@ nodes into one process, on one executor, as composable nodes share a container.
 from __future__ import annotations
 
 import os
-import signal
 import sys
 from collections.abc import Callable, Sequence
 
 from auv_common.errors import ParameterError
+from auv_common.stop import StopFlag
 
 #: Wall seconds the executor spins between looks at the stop flag and the nodes' ``done``.
 SLICE_S = 0.2
@@ -30,27 +30,6 @@ SLICE_S = 0.2
 def localhost_only() -> None:
     """The project's network rule: DDS discovery stays on loopback, before rclpy starts."""
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-
-
-class StopFlag:
-    """Set by SIGINT/SIGTERM once :meth:`install` ran; the spin loop checks it."""
-
-    def __init__(self) -> None:
-        self.requested = False
-        self.signal: int | None = None
-
-    def _handler(self, signum, frame) -> None:
-        self.requested = True
-        self.signal = signum
-
-    def install(self) -> dict:
-        """Route SIGINT and SIGTERM here; returns the previous handlers (for restore)."""
-        return {s: signal.signal(s, self._handler) for s in (signal.SIGINT, signal.SIGTERM)}
-
-    @staticmethod
-    def restore(previous: dict) -> None:
-        for s, h in previous.items():
-            signal.signal(s, h)
 
 
 def make_executor(context=None):

@@ -110,7 +110,8 @@ class Supervisor:
         for tier in sorted({c.stop_order for c in self.children}):
             group = [c for c in self.children if c.stop_order == tier]
             for c in group:
-                c.expected_exit = True
+                if c.returncode is None:  # one that died before stays a death
+                    c.expected_exit = True
                 _signal(c, signal.SIGINT)
             deadline = time.monotonic() + grace
             for c in group:

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from auv_common.geometry import sphere_clearance
 from auv_formation.errors import PathError
 
 SHRINK = 0.7
@@ -208,15 +209,6 @@ class SmoothReport:
     rounds: int
 
 
-def clearance(points: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
-    """Distance from (k, 3) points to the nearest sphere surface, (k,); inf with no spheres."""
-    points = np.asarray(points, dtype=float).reshape(-1, 3)
-    if len(radii) == 0:
-        return np.full(len(points), np.inf)
-    d = np.linalg.norm(points[:, None, :] - np.asarray(centers)[None], axis=-1) - radii
-    return d.min(axis=1)
-
-
 def smooth_fleet(paths: Sequence[tuple[np.ndarray, np.ndarray]], centers, radii, *,
                  safety_distance: float, blend_time: float, min_blend: float = 0.01,
                  spacing: float = 0.25, max_rounds: int = 40
@@ -251,15 +243,16 @@ def smooth_fleet(paths: Sequence[tuple[np.ndarray, np.ndarray]], centers, radii,
         n = 2 + int(np.ceil((ts[-1] - ts[0] + 2 * blend_time) * max(speed, 1e-9) / spacing))
         n = min(n, 200_000)
         grids.append(np.linspace(ts[0] - blend_time, ts[-1] + blend_time, n))
-    lin_clear = [clearance(np.stack([np.interp(g, ts, pts[:, a]) for a in range(3)], axis=1),
-                           centers, radii) for g, (pts, ts) in zip(grids, cleaned, strict=True)]
+    lin_clear = [sphere_clearance(np.stack([np.interp(g, ts, pts[:, a]) for a in range(3)],
+                                           axis=1), centers, radii)
+                 for g, (pts, ts) in zip(grids, cleaned, strict=True)]
 
     rounds = 0
     while True:
         curves = [SmoothPath(pts, ts, h) for (pts, ts), h in zip(cleaned, widths, strict=True)]
         shrink: set[tuple[int, int]] = set()
         for k, (curve, g) in enumerate(zip(curves, grids, strict=True)):
-            c = clearance(curve.sample(g)[0], centers, radii)
+            c = sphere_clearance(curve.sample(g)[0], centers, radii)
             bad = g[(c < safety_distance) & (c < lin_clear[k] - 1e-9)]
             if len(bad) == 0:
                 continue
@@ -275,7 +268,7 @@ def smooth_fleet(paths: Sequence[tuple[np.ndarray, np.ndarray]], centers, radii,
         _share(widths, groups)
 
     report = SmoothReport(
-        tuple(float(clearance(c.sample(g)[0], centers, radii).min())
+        tuple(float(sphere_clearance(c.sample(g)[0], centers, radii).min())
               for c, g in zip(curves, grids, strict=True)),
         tuple(float(lc.min()) for lc in lin_clear),
         tuple(float(h[1:-1].min()) if len(h) > 2 else float(blend_time) for h in widths),

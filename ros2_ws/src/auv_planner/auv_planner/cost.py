@@ -147,7 +147,7 @@ def segment_sphere_distances(w: np.ndarray, centers: np.ndarray,
     centers = np.asarray(centers, dtype=float).reshape(-1, 3)
     shape = w.shape
     w = w.reshape(-1, shape[-2], 3)
-    geo = _SphereGeometry(centers, centers.mean(axis=0) if len(centers) else np.zeros(3))
+    geo = SphereGeometry(centers, centers.mean(axis=0) if len(centers) else np.zeros(3))
     gap = np.sqrt(geo.gap2(w, np.diff(w, axis=1)))
     return (gap - np.asarray(radii, dtype=float)).reshape(*shape[:-2], shape[-2] - 1, -1)
 
@@ -158,7 +158,7 @@ def segment_sphere_distances(w: np.ndarray, centers: np.ndarray,
 CHUNK_ELEMENTS = 32_768
 
 
-class _SphereGeometry:
+class SphereGeometry:
     """The obstacle side of the segment-sphere distance, precomputed once per scenario.
 
     For a segment from p with direction d (q = p + d) and a centre c, the squared distance
@@ -254,7 +254,7 @@ class PathCost:
         self.l_min = float(scenario.safety_distance)
         self.diagonal = float(np.linalg.norm(np.subtract(scenario.upper, scenario.lower)))
         centre = 0.5 * (np.asarray(scenario.lower, float) + np.asarray(scenario.upper, float))
-        self._geometry = _SphereGeometry(self.centers, centre)
+        self._geometry = SphereGeometry(self.centers, centre)
 
     def feasible_bound(self, n_points: int) -> float:
         """B: no path of ``n_points`` waypoints inside the box costs more than this when feasible.

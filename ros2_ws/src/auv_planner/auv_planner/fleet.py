@@ -36,6 +36,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from auv_planner.cost import clearance
 from auv_planner.errors import PlannerError, ScenarioError
 from auv_planner.mission import Mission
 from auv_planner.scenario import Scenario
@@ -100,15 +101,7 @@ def timing(points: np.ndarray, speed: float, max_vertical_speed: float) -> np.nd
 
 def polyline_clearance(points: np.ndarray, scenario: Scenario) -> float:
     """Smallest distance from any segment of a (M, 3) polyline to any obstacle surface, metres."""
-    if scenario.n_obstacles == 0:
-        return float('inf')
-    a, b = points[:-1, None, :], points[1:, None, :]          # (M-1, 1, 3)
-    ab = b - a
-    t = np.einsum('mkd,mkd->mk', scenario.centers - a, ab) / np.maximum(
-        np.einsum('mkd,mkd->mk', ab, ab), 1e-12)
-    closest = a + np.clip(t, 0.0, 1.0)[..., None] * ab      # (M-1, K, 3)
-    d = np.linalg.norm(closest - scenario.centers, axis=-1) - scenario.radii
-    return float(d.min())
+    return float(clearance(np.asarray(points)[None], scenario.centers, scenario.radii)[0])
 
 
 def inflated(scenario: Scenario, extra: float, *points) -> Scenario:

@@ -42,16 +42,8 @@ import numpy as np
 
 from auv_common.loss import LossModel
 from auv_planner.errors import ScenarioError
-from auv_planner.scenario import (
-    Scenario,
-    _mapping,
-    _name,
-    _number,
-    _vector,
-    check_point,
-    parse_environment,
-    read_yaml,
-)
+from auv_planner.scenario import Scenario, check_point, parse_environment
+from auv_planner.validate import mapping, number, read_yaml, text, vector
 
 MISSION_KEYS = {'name', 'bounds', 'safety_distance', 'obstacles', 'goal', 'vehicles',
                 'formation', 'comms', 'timing', 'current'}
@@ -136,22 +128,22 @@ def parse_mission(data: object, *, source: str = '') -> Mission:
 
 
 def _parse_fleet(sc: Scenario, data: Mapping) -> Mission:
-    goal = _vector(data['goal'], 'goal', 3)
+    goal = vector(data['goal'], 'goal', 3)
     raw = data['vehicles']
     if not isinstance(raw, list) or not raw:
         raise ScenarioError('vehicles', 'must be a non-empty list', raw)
     vehicles: list[Vehicle] = []
     for i, v in enumerate(raw):
         key = f'vehicles[{i}]'
-        v = _mapping(v, key, {'name', 'start', 'offset'}, {'name', 'start'})
-        name = _name(v['name'], f'{key}.name')
+        v = mapping(v, key, {'name', 'start', 'offset'}, {'name', 'start'})
+        name = text(v['name'], f'{key}.name')
         if not name.isidentifier():
             raise ScenarioError(f'{key}.name', 'must be a valid ROS name (letters, digits, _)',
                                 name)
         if name in {x.name for x in vehicles}:
             raise ScenarioError(f'{key}.name', 'duplicate vehicle name', name)
-        start = _vector(v['start'], f'{key}.start', 3)
-        offset = _vector(v.get('offset', [0, 0, 0]), f'{key}.offset', 3)
+        start = vector(v['start'], f'{key}.start', 3)
+        offset = vector(v.get('offset', [0, 0, 0]), f'{key}.offset', 3)
         if i == 0 and np.any(offset != 0):
             raise ScenarioError(f'{key}.offset', 'the leader (first vehicle) has offset [0, 0, 0]',
                                 offset.tolist())
@@ -170,7 +162,7 @@ def _parse_fleet(sc: Scenario, data: Mapping) -> Mission:
                 raise ScenarioError(f'vehicles[{i}].offset', f'slot closer than 2 x '
                                     f'safety_distance to {vehicles[j].name}\'s', oi.tolist())
 
-    f = _mapping(data.get('formation') or {}, 'formation', {'edges', 'range', 'speed'}, set())
+    f = mapping(data.get('formation') or {}, 'formation', {'edges', 'range', 'speed'}, set())
     if 'edges' in f:
         edges = f['edges']
         if not isinstance(edges, list):
@@ -186,8 +178,8 @@ def _parse_fleet(sc: Scenario, data: Mapping) -> Mission:
         pairs = [(a, b) for i, a in enumerate(names) for b in names[i + 1:]]
     formation = FormationConfig(
         tuple(pairs),
-        range=_number(f.get('range', FormationConfig.range), 'formation.range', positive=True),
-        speed=_number(f.get('speed', FormationConfig.speed), 'formation.speed', positive=True),
+        range=number(f.get('range', FormationConfig.range), 'formation.range', positive=True),
+        speed=number(f.get('speed', FormationConfig.speed), 'formation.speed', positive=True),
     )
     spread = max((np.linalg.norm(np.subtract(a.offset, b.offset))
                   for a in vehicles for b in vehicles), default=0.0)
@@ -195,9 +187,9 @@ def _parse_fleet(sc: Scenario, data: Mapping) -> Mission:
         raise ScenarioError('formation.range', f'must exceed the largest slot spacing '
                             f'{spread:.1f} m (condition iii: H > max d_kl)', formation.range)
 
-    c = _mapping(data.get('comms') or {}, 'comms',
+    c = mapping(data.get('comms') or {}, 'comms',
                  {'dropout', 'delay', 'model', 'burst_length'}, set())
-    dropout = _number(c.get('dropout', 0.0), 'comms.dropout', minimum=0.0)
+    dropout = number(c.get('dropout', 0.0), 'comms.dropout', minimum=0.0)
     if dropout >= 1.0:
         raise ScenarioError('comms.dropout', 'must be below 1', dropout)
     try:
@@ -205,24 +197,24 @@ def _parse_fleet(sc: Scenario, data: Mapping) -> Mission:
     except ValueError:
         raise ScenarioError('comms.model', f'must be one of {[m.value for m in LossModel]}',
                             c.get('model')) from None
-    burst = _number(c.get('burst_length', 5.0), 'comms.burst_length', minimum=1.0)
-    comms = CommsConfig(dropout, _number(c.get('delay', 0.2), 'comms.delay', minimum=0.0),
+    burst = number(c.get('burst_length', 5.0), 'comms.burst_length', minimum=1.0)
+    comms = CommsConfig(dropout, number(c.get('delay', 0.2), 'comms.delay', minimum=0.0),
                         model, burst)
 
-    t = _mapping(data.get('timing') or {}, 'timing', {'dt', 'max_time'}, set())
-    dt = _number(t.get('dt', 0.1), 'timing.dt', positive=True)
+    t = mapping(data.get('timing') or {}, 'timing', {'dt', 'max_time'}, set())
+    dt = number(t.get('dt', 0.1), 'timing.dt', positive=True)
     if dt > 1.0:
         raise ScenarioError('timing.dt', 'must be at most 1 s', dt)
-    timing = TimingConfig(dt, _number(t.get('max_time', 1500.0), 'timing.max_time',
+    timing = TimingConfig(dt, number(t.get('max_time', 1500.0), 'timing.max_time',
                                       positive=True))
 
-    w = _mapping(data.get('current') or {}, 'current', {'mean', 'sigma', 'time_constant'}, set())
-    sigma = _vector(w.get('sigma', [0, 0, 0]), 'current.sigma', 3)
+    w = mapping(data.get('current') or {}, 'current', {'mean', 'sigma', 'time_constant'}, set())
+    sigma = vector(w.get('sigma', [0, 0, 0]), 'current.sigma', 3)
     if np.any(sigma < 0):
         raise ScenarioError('current.sigma', 'must not be negative', sigma.tolist())
-    current = CurrentConfig(tuple(_vector(w.get('mean', [0, 0, 0]), 'current.mean', 3).tolist()),
+    current = CurrentConfig(tuple(vector(w.get('mean', [0, 0, 0]), 'current.mean', 3).tolist()),
                             tuple(sigma.tolist()),
-                            _number(w.get('time_constant', 60.0), 'current.time_constant',
+                            number(w.get('time_constant', 60.0), 'current.time_constant',
                                     positive=True))
 
     leader = sc.with_endpoints(vehicles[0].start, goal)

@@ -58,6 +58,7 @@ class PlannerNode(Node):
         self.create_service(Trigger, '~/replan', self._on_replan)
         self.done = Future()
         self.exit_code = 0
+        self._config(), self._problem()         # bad input stops start-up (exit 2) here
         try:
             self.plan_and_publish()
         except PlannerError as exc:
@@ -89,10 +90,13 @@ class PlannerNode(Node):
         if bool(mission) == bool(scenario):
             raise ParameterError('mission', 'set exactly one of mission and scenario '
                                  f'(scenario={scenario!r})', mission)
-        if mission:
-            m = load_mission(mission)
-            return m.scenario, m
-        return load_scenario(scenario), None
+        try:
+            if mission:
+                m = load_mission(mission)
+                return m.scenario, m
+            return load_scenario(scenario), None
+        except PlannerError as exc:
+            raise ParameterError('mission' if mission else 'scenario', str(exc)) from None
 
     # ------------------------------------------------------------------ planning
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auv_planner.cost import CHUNK_ELEMENTS, _SphereGeometry
+from auv_planner.cost import CHUNK_ELEMENTS, SphereGeometry
 
 SHORTCUT_CHECKS = 128
 
@@ -58,7 +58,7 @@ def planned_checks(n_obstacles: int, *, per_sphere: int, max_surface_nodes: int,
     return min(n * k, max_edges) + 1 + SHORTCUT_CHECKS
 
 
-def _clear(geo: _SphereGeometry, a: np.ndarray, b: np.ndarray, reach: np.ndarray) -> np.ndarray:
+def _clear(geo: SphereGeometry, a: np.ndarray, b: np.ndarray, reach: np.ndarray) -> np.ndarray:
     """(E, 3), (E, 3) segment ends -> (E,) every sphere cleared by l_min (reach = R + l_min)."""
     w = np.stack([a, b], axis=1)
     out = np.empty(len(a), dtype=bool)
@@ -99,7 +99,7 @@ def roadmap_path(scenario, frame: np.ndarray, half_width: float, rng: np.random.
     K = len(radii)
     if K == 0:
         return RoadmapResult(np.stack([start, goal]), 0)
-    geo = _SphereGeometry(centers, 0.5 * (lo + hi))
+    geo = SphereGeometry(centers, 0.5 * (lo + hi))
     reach = radii + l_min
     # nodes on the inflated spheres
     m = nodes_per_sphere(K, per_sphere, max_surface_nodes)

@@ -8,18 +8,17 @@ All lengths are metres in the ``map_ned`` frame (x, y horizontal, z depth positi
 from __future__ import annotations
 
 import importlib.util
-import math
 import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from auv_common.geometry import sphere_clearance
 from auv_planner.errors import ScenarioError
+from auv_planner.validate import mapping, number, read_yaml, text, vector
 
-MAX_FILE_BYTES = 1 << 20
 SCENARIO_KEYS = {'name', 'bounds', 'safety_distance', 'obstacles', 'start', 'goal'}
 
 
@@ -60,120 +59,17 @@ class Scenario:
 
         +inf where there are no obstacles; negative inside an obstacle.
         """
-        points = np.asarray(points, dtype=float)
-        if self.n_obstacles == 0:
-            return np.full(points.shape[:-1], np.inf)
-        d = np.linalg.norm(points[..., None, :] - self.centers, axis=-1) - self.radii
-        return d.min(axis=-1)
+        return sphere_clearance(points, self.centers, self.radii)
 
     def with_endpoints(self, start, goal, name: str | None = None) -> Scenario:
         """The same environment with another start and goal, validated like a file would be."""
-        s = _vector(start, 'start', 3)
-        g = _vector(goal, 'goal', 3)
+        s = vector(start, 'start', 3)
+        g = vector(goal, 'goal', 3)
         sc = Scenario(name or self.name, self.lower, self.upper, self.safety_distance,
                       self.centers, self.radii, _frozen(s), _frozen(g))
         check_point(sc, s, 'start')
         check_point(sc, g, 'goal')
         return sc
-
-
-# --------------------------------------------------------------------------- reading YAML
-
-
-class _StrictLoader(yaml.SafeLoader):
-    """SafeLoader that refuses duplicate keys (PyYAML would silently keep the last one)."""
-
-
-def _unique_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False):
-    seen = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=True)
-        if key in seen:
-            raise ScenarioError(str(key), f'duplicate key (line {key_node.start_mark.line + 1})')
-        seen.add(key)
-    return loader.construct_mapping(node, deep=deep)
-
-
-_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
-
-
-def read_yaml(path: str | Path) -> object:
-    """Read a YAML file safely: size-limited, aliases refused (no alias bombs), one document."""
-    path = Path(path)
-    src = str(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise ScenarioError('file', 'no such file', src) from None
-    except OSError as exc:
-        raise ScenarioError('file', f'cannot read ({exc.strerror})', src) from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise ScenarioError('file', f'larger than {MAX_FILE_BYTES} bytes', len(raw), source=src)
-    try:
-        text = raw.decode('utf-8')
-    except UnicodeDecodeError:
-        raise ScenarioError('file', 'not UTF-8 text', source=src) from None
-    try:
-        for event in yaml.parse(text, Loader=yaml.SafeLoader):
-            if isinstance(event, yaml.AliasEvent):
-                raise ScenarioError('file', 'YAML aliases (*name) are not allowed',
-                                    event.anchor, source=src)
-        data = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 (a SafeLoader subclass)
-    except ScenarioError as exc:
-        raise ScenarioError(exc.key, exc.problem, exc.value, source=src) from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        at = f' at line {mark.line + 1}' if mark is not None else ''
-        problem = getattr(exc, 'problem', None) or 'invalid'
-        raise ScenarioError('file', f'not valid YAML{at}: {problem}', source=src) from None
-    if data is None:
-        raise ScenarioError('file', 'empty', source=src)
-    return data
-
-
-# --------------------------------------------------------------------------- validators
-
-
-def _number(value: object, key: str, *, minimum: float | None = None,
-            positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ScenarioError(key, 'must be a number', value)
-    x = float(value)
-    if not math.isfinite(x):
-        raise ScenarioError(key, 'must be finite', value)
-    if positive and x <= 0:
-        raise ScenarioError(key, 'must be positive', value)
-    if minimum is not None and x < minimum:
-        raise ScenarioError(key, f'must be >= {minimum:g}', value)
-    return x
-
-
-def _vector(value: object, key: str, n: int) -> np.ndarray:
-    if isinstance(value, np.ndarray):
-        value = value.tolist()
-    if not isinstance(value, list | tuple) or len(value) != n:
-        raise ScenarioError(key, f'must be a list of {n} numbers', value)
-    return np.array([_number(v, f'{key}[{i}]') for i, v in enumerate(value)])
-
-
-def _mapping(value: object, key: str, allowed: set[str], required: set[str]) -> Mapping:
-    if not isinstance(value, Mapping):
-        raise ScenarioError(key or 'file', 'must be a mapping', value)
-    prefix = f'{key}.' if key else ''
-    for k in value:
-        if not isinstance(k, str) or k not in allowed:
-            allowed_list = ', '.join(sorted(allowed))
-            raise ScenarioError(f'{prefix}{k}', f'unknown key (allowed: {allowed_list})')
-    for k in sorted(required):
-        if k not in value:
-            raise ScenarioError(f'{prefix}{k}', 'missing')
-    return value
-
-
-def _name(value: object, key: str) -> str:
-    if not isinstance(value, str) or not value.strip():
-        raise ScenarioError(key, 'must be a non-empty string', value)
-    return value
 
 
 def check_point(sc: Scenario, p: np.ndarray, key: str) -> None:
@@ -194,15 +90,15 @@ def parse_environment(data: Mapping, *, allowed: set[str], required: set[str],
                       source: str = '') -> tuple[Scenario, Mapping]:
     """Validate the keys a scenario and a mission share; return the scenario and the mapping."""
     try:
-        data = _mapping(data, '', allowed, required)
-        name = _name(data.get('name', Path(source).stem or 'scenario'), 'name')
-        b = _mapping(data['bounds'], 'bounds', {'min', 'max'}, {'min', 'max'})
-        lower, upper = _vector(b['min'], 'bounds.min', 3), _vector(b['max'], 'bounds.max', 3)
+        data = mapping(data, '', allowed, required)
+        name = text(data.get('name', Path(source).stem or 'scenario'), 'name')
+        b = mapping(data['bounds'], 'bounds', {'min', 'max'}, {'min', 'max'})
+        lower, upper = vector(b['min'], 'bounds.min', 3), vector(b['max'], 'bounds.max', 3)
         for i in range(3):
             if not lower[i] < upper[i]:
                 raise ScenarioError(f'bounds.max[{i}]',
                                     f'must exceed bounds.min[{i}]={lower[i]:g}', float(upper[i]))
-        safety = _number(data['safety_distance'], 'safety_distance', minimum=0.0)
+        safety = number(data['safety_distance'], 'safety_distance', minimum=0.0)
         obstacles = data.get('obstacles')
         obstacles = [] if obstacles is None else obstacles  # `obstacles:` with nothing after it
         if not isinstance(obstacles, list):
@@ -210,9 +106,9 @@ def parse_environment(data: Mapping, *, allowed: set[str], required: set[str],
         centers, radii = [], []
         for i, ob in enumerate(obstacles):
             key = f'obstacles[{i}]'
-            ob = _mapping(ob, key, {'center', 'radius'}, {'center', 'radius'})
-            centers.append(_vector(ob['center'], f'{key}.center', 3))
-            radii.append(_number(ob['radius'], f'{key}.radius', positive=True))
+            ob = mapping(ob, key, {'center', 'radius'}, {'center', 'radius'})
+            centers.append(vector(ob['center'], f'{key}.center', 3))
+            radii.append(number(ob['radius'], f'{key}.radius', positive=True))
         sc = Scenario(name, _frozen(lower), _frozen(upper), safety,
                       _frozen(np.reshape(centers, (-1, 3))), _frozen(radii))
     except ScenarioError as exc:

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-planners = pytest.importorskip('auv_bringup.bench.planners')
+planners = pytest.importorskip('auv_bench.planners')
 
 
 def test_bench_writes_table_json_and_figures(tmp_path, capsys, monkeypatch):

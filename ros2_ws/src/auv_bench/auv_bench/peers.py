@@ -36,8 +36,8 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
 import numpy as np  # noqa: E402
 
-from auv_bringup.bench import peers_libs  # noqa: E402
-from auv_bringup.bench.peers_harness import (  # noqa: E402
+from auv_bench import peers_libs  # noqa: E402
+from auv_bench.peers_harness import (  # noqa: E402
     compare,
     geomean,
     length_gap,
@@ -57,7 +57,7 @@ TARGETS = {'mealpy_speedup': ('>=', 10.0), 'mealpy_cost_ratio': ('<=', 1.0),
            'pygad_speedup': ('>=', 1.0), 'pygad_cost_ratio': ('<=', 1.0),
            'ompl_gap': ('<=', 1.02), 'obstacle_growth': ('<=', 1.0),
            'waypoint_growth': ('<=', 1.0)}
-EXTRA_HINT = ("pip install -e 'ros2_ws/src/auv_bringup[bench]' "
+EXTRA_HINT = ("pip install -e 'ros2_ws/src/auv_bench[peers]' "
               '(in a separate venv: see BENCH-PEERS.md)')
 
 

@@ -31,9 +31,9 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     try:
-        module = importlib.import_module(f'auv_bringup.bench.{suite}')
+        module = importlib.import_module(f'auv_bench.{suite}')
     except ModuleNotFoundError as exc:
-        if exc.name == f'auv_bringup.bench.{suite}':
+        if exc.name == f'auv_bench.{suite}':
             print(f'auv-bench: suite {suite!r} is not built yet', file=sys.stderr)
             return 2
         raise

@@ -14,8 +14,8 @@ import sys
 import numpy as np
 import pytest
 
-from auv_bringup.bench import peers, peers_libs
-from auv_bringup.bench.peers_harness import (
+from auv_bench import peers, peers_libs
+from auv_bench.peers_harness import (
     PAPER_GOAL,
     PAPER_SAFETY,
     PAPER_START,
@@ -246,7 +246,7 @@ def test_odd_population_for_the_ga_is_a_clean_error(monkeypatch, capsys):
 
 
 def test_importing_the_suite_loads_no_ros_and_no_peer():
-    code = ('import sys, auv_bringup.bench.peers; '
+    code = ('import sys, auv_bench.peers; '
             'print(sorted(m for m in ("rclpy", "mealpy", "pygad", "ompl") if m in sys.modules))')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          check=True, timeout=60)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from auv_bringup.bench import peers_libs
+from auv_bench import peers_libs
 from auv_planner.cost import clearance
 from auv_planner.planner import PlannerConfig, make_objective
 from auv_planner.scenario import load_scenario

@@ -25,15 +25,16 @@ import argparse
 import json
 import math
 import os
-import random
-import signal
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+
+from auv_common import domain as domains
+from auv_common.process import Supervisor
+from auv_common.stamps import step_ns
 
 DT = 0.1
 SPEED = 1.5                                   # nominal speed [m/s]
@@ -93,7 +94,8 @@ def manoeuvre(dt: float = DT, *, duration: float = 260.0, oversample: int = 8):
 
 # ---- the in-process twin (same model, same seed) -------------------------------------------
 def core_run(switching: str, ref, initial):
-    from auv_control.smc import Reference, SlidingModeController, SmcGains
+    from auv_common.reference import Reference
+    from auv_control.smc import SlidingModeController, SmcGains
     from auv_sim.current import CurrentParams, OceanCurrent
     from auv_sim.dynamics import saturate
     from auv_sim.integrator import vehicle_step
@@ -116,27 +118,6 @@ def core_run(switching: str, ref, initial):
 
 
 # ---- the DDS run --------------------------------------------------------------------------
-def _start(name: str, args: list[str], env: dict, logdir: Path) -> subprocess.Popen:
-    exe = Path(sys.executable).parent / name
-    out = open(logdir / f'{name}.log', 'wb')  # noqa: SIM115 (closed when the child exits)
-    return subprocess.Popen([str(exe) if exe.exists() else name, '--ros-args', *args],
-                            stdout=out, stderr=subprocess.STDOUT, env=env,
-                            start_new_session=True)
-
-
-def _stop(procs: list[subprocess.Popen]) -> None:
-    for proc in procs:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGINT)
-    deadline = time.monotonic() + 5.0
-    for proc in procs:
-        try:
-            proc.wait(max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-
-
 def _cpu_seconds(pid: int) -> float:
     """User + system CPU time [s] of a process so far (Linux /proc)."""
     try:
@@ -146,115 +127,59 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def _cpu_snapshot(procs) -> dict:
-    snap = {os.path.basename(p.args[0]): _cpu_seconds(p.pid) for p in procs}
+def _cpu_snapshot(sup: Supervisor) -> dict:
+    snap = {c.label: _cpu_seconds(c.pid) for c in sup.children}
     snap['auv-bench'] = time.process_time()
     return snap
 
 
+def start_vehicle(sup: Supervisor, ns: str, initial) -> None:
+    """auv-clock, auv-sim and auv-controller for one vehicle, as separate processes."""
+    c = CURRENT
+    sup.start('auv-clock', 'auv-clock', ['--ros-args', '-p', f"vehicles:=['{ns.strip('/')}']",
+                                         '-p', f'dt:={DT}', '-p', 'start_timeout:=60.0'])
+    sup.start('auv-sim', 'auv-sim', [
+        '--ros-args', '-r', f'__ns:={ns}', '-p', f'dt:={DT}',
+        '-p', f'initial_pose:={list(map(float, initial))}',
+        '-p', f'current_mean:={list(c["mean"])}', '-p', f'current_sigma:={list(c["sigma"])}',
+        '-p', f'current_time_constant:={c["time_constant"]}', '-p', f'seed:={SEED}'])
+    sup.start('auv-controller', 'auv-controller', ['--ros-args', '-r', f'__ns:={ns}'])
+
+
 def dds_run(domain: int, ref, initial, logdir: Path, *, timeout: float = 120.0) -> dict:
-    """Fly the manoeuvre over DDS; returns the recorded arrays and the wall timing."""
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain),
-           'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
-    import rclpy
-    from geometry_msgs.msg import WrenchStamped
-    from nav_msgs.msg import Odometry
-    from rclpy.context import Context
-    from sensor_msgs.msg import JointState
-    from trajectory_msgs.msg import MultiDOFJointTrajectory
+    """Fly the manoeuvre over DDS; returns the recorded arrays, wall times and CPU per step."""
+    from auv_bench.tracking_node import Harness
 
-    from auv_control.messages import reference_to_msg
-    from auv_control.smc import Reference
-    from auv_sim.messages import LOCKSTEP_QOS, stamp_ns, step_ns
-    from auv_sim.sim_node import make_executor
-
-    t, pose, vel, acc = ref
-    steps = len(t) - 1
-    dt_ns = step_ns(DT)
-    ns = '/auv1'
-    n = len(t)
-    odom = np.full((n, 8), np.nan)
-    thrust = np.full((n, 4), np.nan)
-    surface = np.full((n, 4), np.nan)
-    wall = np.full(n, np.nan)
-
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=domain)
-    node = rclpy.create_node('tracking_bench', namespace=ns, context=ctx)
-    ref_pub = node.create_publisher(MultiDOFJointTrajectory, 'reference', LOCKSTEP_QOS)
-    ref_msg = None
-
-    def on_odom(msg: Odometry) -> None:
-        nonlocal ref_msg
-        k = stamp_ns(msg.header.stamp) // dt_ns
-        if k > steps or not np.isnan(wall[k]):
-            return
-        wall[k] = time.monotonic()
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        tw = msg.twist.twist
-        odom[k] = (p.x, p.y, p.z, math.atan2(2 * q.w * q.z, 1 - 2 * q.z * q.z),
-                   tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.z)
-        ref_msg = reference_to_msg(k * dt_ns, Reference(tuple(pose[k]), tuple(vel[k]),
-                                                        tuple(acc[k])), ref_msg)
-        ref_pub.publish(ref_msg)
-
-    def on_thrust(msg: WrenchStamped) -> None:
-        k = stamp_ns(msg.header.stamp) // dt_ns
-        if k <= steps:
-            f, m = msg.wrench.force, msg.wrench.torque
-            thrust[k] = (f.x, f.y, f.z, m.z)
-
-    def on_surface(msg: JointState) -> None:
-        k = stamp_ns(msg.header.stamp) // dt_ns
-        if k <= steps:
-            surface[k] = msg.position
-
-    node.create_subscription(Odometry, 'odom', on_odom, LOCKSTEP_QOS)
-    node.create_subscription(WrenchStamped, 'thrust', on_thrust, LOCKSTEP_QOS)
-    node.create_subscription(JointState, 'control/surface', on_surface, LOCKSTEP_QOS)
-    executor = make_executor(context=ctx)
-    executor.add_node(node)
-
-    ns_arg = ['-r', f'__ns:={ns}']
-    procs = [
-        _start('auv-clock', ['-p', "vehicles:=['auv1']", '-p', f'dt:={DT}',
-                             '-p', 'start_timeout:=60.0'], env, logdir),
-        _start('auv-sim', [*ns_arg, '-p', f'dt:={DT}',
-                           '-p', f'initial_pose:={list(map(float, initial))}',
-                           '-p', f'current_mean:={list(CURRENT["mean"])}',
-                           '-p', f'current_sigma:={list(CURRENT["sigma"])}',
-                           '-p', f'current_time_constant:={CURRENT["time_constant"]}',
-                           '-p', f'seed:={SEED}'], env, logdir),
-        _start('auv-controller', ns_arg, env, logdir),
-    ]
+    sup = Supervisor(logdir, {'ROS_DOMAIN_ID': str(domain),
+                              'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
+    bench = Harness(domain, '/auv1', ref, step_ns(DT))
+    node = bench.node
+    start_vehicle(sup, '/auv1', initial)
     deadline = time.monotonic() + timeout
     cpu0 = cpu1 = None
+    k0 = k1 = 0
     try:
-        while np.isnan(wall[steps]) and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.1)
-            if cpu0 is None and not np.isnan(wall[1]):
-                cpu0, k0 = _cpu_snapshot(procs), int(np.sum(~np.isnan(wall)))
-            dead = [p.args[0] for p in procs if p.poll() is not None]
+        while not node.finished and time.monotonic() < deadline:
+            bench.spin(0.1)
+            if cpu0 is None and node.reached > 1:
+                cpu0, k0 = _cpu_snapshot(sup), node.reached
+            dead = sup.dead()
             if dead:
-                raise RuntimeError(f'{", ".join(map(os.path.basename, dead))} exited early '
+                raise RuntimeError(f'{", ".join(c.label for c in dead)} exited early '
                                    f'(logs in {logdir})')
-        cpu1, k1 = _cpu_snapshot(procs), int(np.sum(~np.isnan(wall)))
-        # The thrust and surface of the last steps may still be in flight.
-        end = time.monotonic() + 1.0
-        while np.isnan(surface[steps - 1]).any() and time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
+        cpu1, k1 = _cpu_snapshot(sup), node.reached
+        end = time.monotonic() + 1.0   # the thrust and surface of the last steps may still fly
+        while np.isnan(node.surface[node.steps - 1]).any() and time.monotonic() < end:
+            bench.spin(0.05)
     finally:
-        _stop(procs)
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-    if np.isnan(wall[steps]):
-        done = int(np.sum(~np.isnan(wall)))
-        raise RuntimeError(f'timed out after {timeout:g} s with {done} of {steps + 1} steps '
-                           f'(logs in {logdir})')
+        sup.stop(grace=5.0)
+        bench.close()
+    if not node.finished or cpu0 is None:
+        raise RuntimeError(f'timed out after {timeout:g} s with {node.reached} of '
+                           f'{node.steps + 1} steps (logs in {logdir})')
     cpu = {name: 1e3 * (cpu1[name] - cpu0[name]) / max(1, k1 - k0) for name in cpu0}
-    return {'odom': odom, 'thrust': thrust, 'surface': surface, 'wall': wall, 'cpu': cpu}
+    return {'odom': node.odom, 'thrust': node.thrust, 'surface': node.surface,
+            'wall': node.wall, 'cpu': cpu}
 
 
 # ---- metrics ------------------------------------------------------------------------------
@@ -324,10 +249,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='auv-bench tracking', description=__doc__.split('\n')[0])
     ap.add_argument('--json', action='store_true', help='print one JSON object')
     ap.add_argument('--domain', type=int, default=None,
-                    help='ROS domain of the run (default: random in 1..100)')
+                    help='ROS domain of the run (default: a free one)')
     ap.add_argument('--timeout', type=float, default=180.0, help='wall seconds for the run')
     args = ap.parse_args(argv)
-    domain = args.domain if args.domain is not None else random.randint(1, 100)
+    lease = domains.allocate() if args.domain is None else domains.Domain(args.domain)
+    domain = lease.id
     ref = manoeuvre()
     initial = np.array(START) + np.array(OFFSET)
     with tempfile.TemporaryDirectory(prefix='auv-bench-tracking-') as tmp:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auv_bringup.bench.peers_harness import AgentCost, BatchFitness
+from auv_bench.peers_harness import AgentCost, BatchFitness
 
 PEERS = {'mealpy': 'mealpy', 'pygad': 'pygad', 'ompl': 'ompl'}
 

@@ -19,7 +19,7 @@ import math
 import sys
 from pathlib import Path
 
-from auv_bringup.mission import RunOptions, run_mission
+from auv_bringup.launcher import RunOptions, run_mission
 from auv_planner.mission import load_mission
 
 TARGETS = {0.0: 1.0, 0.3: 2.0}

@@ -61,54 +61,21 @@ def _stats(values) -> dict:
 
 
 def _polish(sc, w: np.ndarray, n_inner: int):
-    """SLSQP: shortest path near ``w`` with n_inner interior points keeping l_min clearance."""
-    from scipy.optimize import minimize
+    """Shortest path near ``w`` with ``n_inner`` interior points keeping l_min clearance.
 
-    from auv_planner.cost import clearance, path_length, segment_sphere_distances
-    seg = np.linalg.norm(np.diff(w, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    q = np.linspace(0.0, s[-1], n_inner + 2)
-    W = np.stack([np.interp(q, s, w[:, i]) for i in range(3)], axis=1)
-    start, goal = W[0], W[-1]
+    The planner's own SLSQP polish (:func:`auv_planner.polish.polish_path`), but resampled
+    finer, with every (segment, sphere) pair constrained (``near`` = inf) and a budget a
+    thousand times the planner's: the reference differs from the benchmarked plans in effort
+    and resolution, not in the method of measuring a path, which it shares with them.
+    """
+    from auv_planner.cost import clearance, path_length
+    from auv_planner.polish import polish_path
+    from auv_planner.roadmap import resample
 
-    def full(x):
-        return np.vstack([start, x.reshape(-1, 3), goal])
-
-    def length(x):
-        return path_length(full(x)[None])[0]
-
-    def length_grad(x):
-        d = np.diff(full(x), axis=0)
-        u = d / np.maximum(np.linalg.norm(d, axis=1), 1e-12)[:, None]
-        return (u[:-1] - u[1:]).ravel()              # dL/dP_i = u_{i-1} - u_i
-
-    constraints = []
-    if sc.n_obstacles:
-        K = sc.n_obstacles
-
-        def margin(x):
-            r = segment_sphere_distances(full(x)[None], sc.centers, sc.radii)
-            return r.ravel() - sc.safety_distance    # (segments x K,), >= 0 when clear
-
-        def margin_jac(x):
-            # r = |p + t d - c| - R at the optimal t: dr/dp = (1 - t) n, dr/dq = t n, with n
-            # the unit vector from the centre to the closest point (envelope theorem).
-            w = full(x)
-            p, d = w[:-1], np.diff(w, axis=0)
-            dd = np.maximum((d * d).sum(axis=1), 1e-12)[:, None]
-            t = np.clip(((sc.centers[None] - p[:, None]) * d[:, None]).sum(-1) / dd, 0, 1)
-            gap = p[:, None] + t[..., None] * d[:, None] - sc.centers[None]   # (n, K, 3)
-            nrm = gap / np.maximum(np.linalg.norm(gap, axis=-1, keepdims=True), 1e-12)
-            J = np.zeros((len(d), K, n_inner + 2, 3))
-            idx = np.arange(len(d))
-            J[idx, :, idx] = (1 - t)[..., None] * nrm
-            J[idx, :, idx + 1] = t[..., None] * nrm
-            return J[:, :, 1:-1].reshape(len(d) * K, -1)
-        constraints.append({'type': 'ineq', 'fun': margin, 'jac': margin_jac})
-    bounds = [(lo, hi) for _ in range(n_inner) for lo, hi in zip(sc.lower, sc.upper, strict=True)]
-    res = minimize(length, W[1:-1].ravel(), jac=length_grad, method='SLSQP', bounds=bounds,
-                   constraints=constraints, options={'maxiter': 1000, 'ftol': 1e-10})
-    wf = full(res.x)
+    p = polish_path(resample(np.asarray(w, dtype=float), n_inner), sc.centers, sc.radii,
+                    sc.safety_distance, sc.lower, sc.upper, max_evaluations=20_000,
+                    near=math.inf)
+    wf = p.waypoints
     return wf, float(path_length(wf[None])[0]), float(clearance(wf[None], sc.centers,
                                                                  sc.radii)[0])
 

@@ -29,9 +29,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from auv_bringup.mission import RunOptions, run_mission
+from auv_bringup.catalog import find_mission
+from auv_bringup.launcher import RunOptions, run_mission
 from auv_planner.mission import load_mission
-from auv_planner.scenario import find_data_file, read_yaml
+from auv_planner.validate import read_yaml
 
 LOCKSTEP = ('odom', 'reference', 'thrust', 'control/error', 'comms/tx')
 
@@ -46,7 +47,7 @@ def grid_offsets(n: int, spacing: float = 13.0) -> list[list[float]]:
 
 def fleet_mission(base: str, n: int, folder: Path) -> Path:
     """A copy of mission ``base`` with a same-source fleet of n vehicles on a slot grid."""
-    data = read_yaml(find_data_file(base, 'missions', package='auv_bringup'))
+    data = read_yaml(find_mission(base))
     start = np.array([40.0, 40.0, 30.0])
     data['name'] = f'scaling-{n}'
     data['goal'] = [470.0, 470.0, 485.0]

@@ -1,0 +1,24 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>auv_bench</name>
+  <version>0.2.0</version>
+  <description>Benchmarks that print the figures of merit (planner, tracking, formation, mission, soak) and the peers harness.</description>
+  <maintainer email="maintainers@auv-gwo.invalid">AUV GWO maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>auv_common</exec_depend>
+  <exec_depend>auv_planner</exec_depend>
+  <exec_depend>auv_sim</exec_depend>
+  <exec_depend>auv_control</exec_depend>
+  <exec_depend>auv_formation</exec_depend>
+  <exec_depend>auv_bringup</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,32 @@
+"""The missions this package ships, found by name (``paper-rich-different-sources``).
+
+Mission files live in ``share/auv_bringup/missions`` of the install (the package's source tree in
+an editable install). The launcher, the benchmarks and the campaign tool resolve names here and
+hand every node a path; nodes never look names up themselves.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from auv_planner.scenario import find_data_file, shipped_files
+
+PAPER_MISSIONS = (
+    'paper-moderate-same-source',
+    'paper-moderate-different-sources',
+    'paper-rich-same-source',
+    'paper-rich-different-sources',
+)
+
+
+def find_mission(name: str | Path) -> Path:
+    """An existing path as it is; else the shipped mission of that name (``.yaml`` optional).
+
+    A name that matches nothing comes back unchanged, so the mission reader says "no such file".
+    """
+    return find_data_file(name, 'missions', package='auv_bringup')
+
+
+def shipped_missions() -> list[Path]:
+    """Every mission file shipped with the package, sorted by name."""
+    return shipped_files('missions', package='auv_bringup')

@@ -1,0 +1,137 @@
+"""The node graph of a mission: every process to start and every node's typed parameters.
+
+The data path (ARCHITECTURE.md): the launcher parses the mission file once
+(:func:`auv_planner.mission.load_mission`), applies the run's overrides, and hands each node its
+values as ROS parameters in one params file; formation and channel nodes read parameters,
+never mission files. Only the planner reads the mission file, by path, through the same schema
+module (as a map server reads its map).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from auv_planner.mission import Mission
+from auv_planner.planner import Algorithm
+
+#: Vehicles composed into one process each above this fleet size (discovery reaches ~32
+#: participants per host with LOCALHOST; three processes per vehicle would exceed it).
+COMPOSE_ABOVE = 6
+#: Topics of each vehicle the launcher's monitor and the recorder must hear before the clock
+#: starts (their history is 100 steps deep, but nothing should be missed on purpose).
+MONITORED = ('odom', 'control/error', 'comms/tx')
+RECORDED = ('odom', 'thrust', 'reference', 'control/error', 'comms/tx', 'comms/rx')
+
+
+@dataclass(frozen=True)
+class Process:
+    """One child process: a label for logs and messages, its entry point and arguments."""
+
+    label: str
+    executable: str
+    args: tuple[str, ...]
+    stop_order: int = 1     # lower stops first: the clock (0), nodes (1), the recorder (2)
+
+
+@dataclass(frozen=True)
+class GraphOptions:
+    """What a run adds to a mission: seeds, planner, pacing, recording."""
+
+    seed: int = 1
+    algorithm: Algorithm = Algorithm.GWO
+    realtime: bool = False
+    bag: Path | None = None
+    compose: bool | None = None           # None: above COMPOSE_ABOVE vehicles
+
+    def composed(self, mission: Mission) -> bool:
+        return self.compose if self.compose is not None else len(mission.names) > COMPOSE_ABOVE
+
+
+@dataclass(frozen=True)
+class Graph:
+    """Processes in start order (the clock separately: it starts last) and the parameters."""
+
+    processes: tuple[Process, ...]
+    clock: Process
+    parameters: dict[str, dict] = field(default_factory=dict)
+
+    @property
+    def expected_nodes(self) -> set[str]:
+        """Fully qualified names of every node but the clock (composed vehicles keep theirs)."""
+        return {name for name in self.parameters if name != '/clock'}
+
+
+def initial_yaw(mission: Mission, k: int) -> float:
+    """Start facing the goal slot, so the first metres need no turn on the spot."""
+    d = mission.goal_of(k) - np.array(mission.vehicles[k].start)
+    return float(math.atan2(d[1], d[0]))
+
+
+def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) -> dict[str, dict]:
+    """ROS parameters of every node, keyed by fully qualified node name."""
+    m = mission
+    dt = m.timing.dt
+    fleet = {'vehicles': m.names, 'edges': [f'{a}-{b}' for a, b in m.formation.edges],
+             'range': m.formation.range, 'dt': dt}
+    params: dict[str, dict] = {
+        '/planner': {'mission': str(mission_file), 'seed': opts.seed,
+                     'algorithm': opts.algorithm.value},
+        '/clock': {'vehicles': m.names, 'dt': dt, 'realtime': opts.realtime,
+                   'max_time': m.timing.max_time},
+        '/comms': {**fleet, 'dropout': m.comms.dropout, 'delay': m.comms.delay,
+                   'model': m.comms.model.value, 'burst_length': m.comms.burst_length,
+                   'seed': opts.seed},
+    }
+    for k, v in enumerate(m.vehicles):
+        ns = f'/{v.name}'
+        params[f'{ns}/sim'] = {'dt': dt, 'seed': opts.seed * 1000 + k,
+                               'initial_pose': [*v.start, initial_yaw(m, k)],
+                               'current_mean': list(m.current.mean),
+                               'current_sigma': list(m.current.sigma),
+                               'current_time_constant': m.current.time_constant}
+        params[f'{ns}/controller'] = {}
+        params[f'{ns}/formation'] = {**fleet, 'safety_distance': m.scenario.safety_distance}
+    return params
+
+
+class _NoAliases(yaml.SafeDumper):
+    """rcl's params-file parser refuses YAML aliases, which PyYAML writes for shared lists."""
+
+    def ignore_aliases(self, data) -> bool:
+        return True
+
+
+def write_params_file(params: dict[str, dict], path: Path) -> Path:
+    """The ``--params-file`` of every node: fully qualified names (ROS2-NOTES)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    doc = {name: {'ros__parameters': p} for name, p in params.items() if p}
+    path.write_text(yaml.dump(doc, Dumper=_NoAliases, sort_keys=False))
+    return path
+
+
+def build_graph(mission: Mission, mission_file: Path, params_file: Path,
+                opts: GraphOptions) -> Graph:
+    """The processes of a mission: recorder, channel, the vehicles, the planner; the clock."""
+    params = node_parameters(mission, mission_file, opts)
+    ros = ('--ros-args', '--params-file', str(params_file))
+    procs: list[Process] = []
+    if opts.bag is not None:
+        procs.append(Process('recorder', 'auv-record',
+                             ('--output', str(opts.bag), '--use-sim-time'), stop_order=2))
+    procs.append(Process('comms', 'auv-comms', (*ros, '-r', '__node:=comms')))
+    for v in mission.vehicles:
+        ns = ('-r', f'__ns:=/{v.name}')
+        if opts.composed(mission):
+            procs.append(Process(f'{v.name}/vehicle', 'auv-vehicle', (*ros, *ns)))
+            continue
+        for node, exe in (('sim', 'auv-sim'), ('controller', 'auv-controller'),
+                          ('formation', 'auv-formation')):
+            procs.append(Process(f'{v.name}/{node}', exe, (*ros, *ns, '-r', f'__node:={node}')))
+    procs.append(Process('planner', 'auv-planner', (*ros, '-r', '__node:=planner')))
+    clock = Process('clock', 'auv-clock', (*ros, '-r', '__node:=clock'), stop_order=0)
+    return Graph(tuple(procs), clock, params)

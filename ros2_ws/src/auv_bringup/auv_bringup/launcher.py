@@ -1,0 +1,285 @@
+"""Fly a mission through the whole node graph: :func:`run_mission` returns its summary.
+
+Starts the recorder, channel, vehicles and planner as separate processes from their entry
+points, in a ROS domain of its own with DDS kept on localhost; waits until every node is up and
+the monitor and recorder hear every vehicle; starts the clock last (until it ticks nothing
+advances, so nobody misses a step); then watches: a dead child, a collision or a timeout fails
+the mission, every vehicle at its goal slot completes it. SIGINT or SIGTERM stop every child and
+leave a finalised recording.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from auv_bringup.catalog import find_mission
+from auv_bringup.graph import (
+    MONITORED,
+    RECORDED,
+    Graph,
+    GraphOptions,
+    build_graph,
+    write_params_file,
+)
+from auv_bringup.summary import MissionSummary, Outcome, Series, summarise
+from auv_common import domain as domains
+from auv_common.geometry import sphere_clearance
+from auv_common.process import Supervisor
+from auv_common.stop import StopFlag
+from auv_planner.mission import Mission, load_mission
+from auv_planner.planner import Algorithm
+
+#: Two vehicles closer than this have collided (the paper's AUV is 4.215 m long).
+HULL_LENGTH_M = 4.215
+
+
+class MissionFailed(Exception):
+    """The mission ended without every vehicle at its goal; the message says why."""
+
+
+class Interrupted(Exception):
+    pass
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    seed: int = 1
+    dropout: float | None = None           # overrides the mission's comms.dropout
+    bag: Path | None = None                # record to this folder (None: no recording)
+    realtime: bool = False
+    timeout: float = 900.0                 # wall seconds
+    goal_tolerance: float = 2.0            # m
+    algorithm: Algorithm = Algorithm.GWO
+    domain: int | None = None              # None: allocate a free one on this host
+    compose: bool | None = None
+    progress: bool = True
+    until: float | None = None             # stop after this many simulated seconds
+
+    def graph_options(self) -> GraphOptions:
+        return GraphOptions(seed=self.seed, algorithm=self.algorithm, realtime=self.realtime,
+                            bag=self.bag, compose=self.compose)
+
+
+def prepare(mission_file: str | Path, opts: RunOptions) -> tuple[Path, Mission]:
+    """The mission file's path and the mission with the run's overrides applied."""
+    path = find_mission(mission_file).resolve()
+    mission = load_mission(path)
+    if opts.dropout is not None:
+        mission = mission.with_comms(dropout=float(opts.dropout))
+    return path, mission
+
+
+def run_mission(mission_file: str | Path, opts: RunOptions, *,
+                log: Callable[[str], None] = lambda text: print(text, file=sys.stderr)
+                ) -> MissionSummary:
+    """Fly ``mission_file`` (a path or a shipped name) through the real graph; return the
+    summary, also when it fails. Raises PlannerError for a bad mission file."""
+    path, mission = prepare(mission_file, opts)
+    return MissionRun(path, mission, opts, log).run()
+
+
+class MissionRun:
+    """One run's state; :meth:`run` walks through the steps of the module docstring."""
+
+    def __init__(self, path: Path, mission: Mission, opts: RunOptions, log):
+        self.mission, self.opts, self.log = mission, opts, log
+        bag = opts.bag
+        self.run_dir = (bag.parent / f'.{bag.name}.logs' if bag
+                        else Path('bags') / f'.{mission.name}.logs')
+        params_file = self.run_dir / 'params.yaml'
+        self.graph: Graph = build_graph(mission, path, params_file, opts.graph_options())
+        write_params_file(self.graph.parameters, params_file)
+        self.goals = np.array([mission.goal_of(k) for k in range(len(mission.names))])
+        self.stop = StopFlag()
+        self.wall0 = time.monotonic()
+        self.checked = 0  # monitor.complete[:checked] has been checked
+
+    def run(self) -> MissionSummary:
+        from auv_bringup.monitor_node import Monitor
+
+        lease = (domains.allocate() if self.opts.domain is None
+                 else domains.Domain(self.opts.domain))
+        env = {'ROS_DOMAIN_ID': str(lease.id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+               'PYTHONUNBUFFERED': '1'}
+        self.sup = Supervisor(self.run_dir, env)
+        self.monitor = Monitor(self.mission.names, lease.id)
+        previous = self.stop.install()
+        outcome, reason = Outcome.FAILED, ''
+        try:
+            self.start(lease.id)
+            outcome, reason = self.watch()
+        except MissionFailed as exc:
+            reason = str(exc)
+        except Interrupted:
+            outcome, reason = Outcome.INTERRUPTED, 'interrupted'
+        finally:
+            StopFlag.restore(previous)
+            if self.opts.progress:
+                self.log('')
+            self.sup.stop()
+            summary = self.summary(outcome, reason)
+            self.monitor.close()
+            lease.release()
+        return summary
+
+    # ------------------------------------------------------------------ steps
+
+    def start(self, domain_id: int) -> None:
+        for p in self.graph.processes:
+            self.sup.start(p.label, p.executable, p.args, stop_order=p.stop_order)
+        self.log(f'{self.mission.name}: {len(self.mission.names)} vehicles, '
+                 f'{len(self.sup.children)} processes, ROS domain {domain_id}, '
+                 f'logs in {self.run_dir}')
+        self.wait_for_nodes(self.graph.expected_nodes, timeout=60.0)
+        self.wait_for_listeners(timeout=30.0)
+        clock = self.graph.clock
+        self.sup.start(clock.label, clock.executable, clock.args, stop_order=clock.stop_order)
+        self.wait_for_nodes({'/clock'}, timeout=30.0)
+
+    def watch(self) -> tuple[Outcome, str]:
+        m, opts = self.mission, self.opts
+        last_progress = 0.0
+        period = 0.5 if sys.stderr.isatty() else 5.0  # one updating line, or a line per 5 s
+        while True:
+            # a tenth of a second between checks: the checks are vectorised over every step
+            # that arrived meanwhile, so watching costs the graph little CPU
+            self.spin(0.1)
+            self.raise_if_dead()
+            if self.check_new_steps():
+                return Outcome.COMPLETED, 'every vehicle reached its goal slot'
+            sim_t = self.monitor.clock_ns * 1e-9
+            if opts.until is not None and sim_t >= opts.until:
+                return Outcome.PARTIAL, f'stopped at t = {opts.until:g} s as asked (--until)'
+            if sim_t > m.timing.max_time:
+                raise MissionFailed(f'timeout: simulated time passed timing.max_time = '
+                                    f'{m.timing.max_time:g} s')
+            if time.monotonic() - self.wall0 > opts.timeout:
+                raise MissionFailed(f'timeout: {opts.timeout:g} s of wall time passed '
+                                    f'(simulated t = {sim_t:.1f} s)')
+            now = time.monotonic()
+            if opts.progress and now - last_progress > period:
+                last_progress = now
+                self.show_progress(sim_t)
+
+    def summary(self, outcome: Outcome, reason: str) -> MissionSummary:
+        mon = self.monitor
+        t, tracks = mon.tracks()
+        series = Series(t, tracks, {n: mon.error_array(n) for n in self.mission.names},
+                        mon.theta_array()[1], dict(mon.paths), mon.real_time_factor())
+        return summarise(self.mission, series, seed=self.opts.seed, outcome=outcome,
+                         reason=reason, wall_s=time.monotonic() - self.wall0,
+                         goal_tolerance=self.opts.goal_tolerance,
+                         bag=str(self.opts.bag) if self.opts.bag else '')
+
+    # ------------------------------------------------------------------ helpers
+
+    def spin(self, seconds: float) -> None:
+        self.monitor.spin(seconds)
+        if self.stop.requested:
+            raise Interrupted()
+
+    def raise_if_dead(self, when: str = '') -> None:
+        """MissionFailed naming the first child that exited unasked, with its last log lines."""
+        dead = self.sup.dead()
+        if dead:
+            c = dead[0]
+            raise MissionFailed(f'{c.label} died{when} (exit code {c.returncode}): '
+                                f'{c.tail(3) or "no output"}')
+
+    def wait_for_nodes(self, expected: set[str], timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while True:
+            self.spin(0.1)
+            self.raise_if_dead(' at start-up')
+            missing = expected - self.monitor.nodes_up()
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                raise MissionFailed(f'nodes not up after {timeout:g} s: '
+                                    f'{", ".join(sorted(missing))}')
+
+    def wait_for_listeners(self, timeout: float) -> None:
+        """Until the monitor (and recorder) subscribe to every vehicle's lockstep topics."""
+        from auv_bringup.monitor_node import NAME
+
+        names = self.mission.names
+        wanted = [(f'/{n}/{t}', NAME) for n in names for t in MONITORED]
+        if self.opts.bag is not None:
+            wanted += [(f'/{n}/{t}', 'recorder') for n in names for t in RECORDED]
+        deadline = time.monotonic() + timeout
+        while True:
+            self.spin(0.1)
+            missing = [(t, who) for t, who in wanted if who not in self.monitor.subscribers(t)]
+            if not missing:
+                return
+            self.raise_if_dead(' at start-up')
+            if time.monotonic() > deadline:
+                t, who = missing[0]
+                raise MissionFailed(f'{who} did not subscribe to {t} within {timeout:g} s')
+
+    def check_new_steps(self) -> bool:
+        """Collisions on the steps that arrived since the last call; True when every vehicle
+        is within the goal tolerance of its slot at the newest of them."""
+        steps = self.monitor.complete[self.checked:]
+        self.checked += len(steps)
+        if not steps:
+            return False
+        batch = self.monitor.positions_at(steps)  # (V, n, 3)
+        check_collisions(self.mission, batch, steps)
+        return bool(np.all(np.linalg.norm(batch[:, -1] - self.goals, axis=1)
+                           <= self.opts.goal_tolerance))
+
+    def show_progress(self, sim_t: float) -> None:
+        mon = self.monitor
+        parts = [f't={sim_t:7.1f} s', f'{mon.real_time_factor():5.1f}x']
+        for k, n in enumerate(self.mission.names):
+            if n not in mon.last:
+                parts.append(f'{n}: waiting')
+                continue
+            p = np.asarray(mon.last[n][1][:3])
+            togo = float(np.linalg.norm(p - self.goals[k]))
+            parts.append(f'{n} {progress_along(mon.paths.get(n), p):4.0%} {togo:6.1f} m to go')
+        line = '  '.join(parts)
+        if sys.stderr.isatty():
+            sys.stderr.write('\r' + line[:200].ljust(120))
+            sys.stderr.flush()
+        else:
+            self.log(line)
+
+
+def check_collisions(mission: Mission, batch: np.ndarray, steps: list[int]) -> None:
+    """Raise MissionFailed at the first step of ``batch`` (V, n, 3) with a collision."""
+    names, sc = mission.names, mission.scenario
+    if sc.n_obstacles:
+        gaps = sphere_clearance(batch, sc.centers, sc.radii)  # (V, n)
+        v, i = np.unravel_index(np.argmin(gaps), gaps.shape)
+        if gaps[v, i] < 0:
+            k = int(np.argmin(np.linalg.norm(sc.centers - batch[v, i], axis=1) - sc.radii))
+            raise MissionFailed(f'collision: {names[v]} inside obstacles[{k}] at t = '
+                                f'{steps[i] * 1e-9:.1f} s, {batch[v, i].round(1).tolist()}')
+    for a in range(len(names)):
+        for b in range(a + 1, len(names)):
+            d = np.linalg.norm(batch[a] - batch[b], axis=1)
+            i = int(np.argmin(d))
+            if d[i] < HULL_LENGTH_M:
+                raise MissionFailed(f'collision: {names[a]} and {names[b]} {d[i]:.2f} m apart '
+                                    f'at t = {steps[i] * 1e-9:.1f} s')
+
+
+def progress_along(path, p) -> float:
+    """Fraction of a planned path's length behind the point of it nearest to ``p``."""
+    if path is None or len(path[0]) < 2:
+        return 0.0
+    pts = path[0]
+    seg = np.diff(pts, axis=0)
+    lengths = np.linalg.norm(seg, axis=1)
+    t = np.clip(np.einsum('ij,ij->i', p - pts[:-1], seg) / np.maximum(lengths ** 2, 1e-12), 0, 1)
+    d = np.linalg.norm(pts[:-1] + t[:, None] * seg - p, axis=1)
+    i = int(np.argmin(d))
+    return float((lengths[:i].sum() + t[i] * lengths[i]) / max(lengths.sum(), 1e-9))

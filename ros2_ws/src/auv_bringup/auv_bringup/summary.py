@@ -1,0 +1,187 @@
+"""What a flown mission amounts to: the summary ``auv-mission`` prints (text or JSON).
+
+Built from the monitor's time series with :mod:`auv_bringup.metrics`, so the launcher, the
+benchmarks and the plots report the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from auv_bringup import metrics
+from auv_planner.mission import Mission
+
+#: How long after the last follower joins its formation slot the formation error starts to
+#: count: the SMC needs a few seconds to settle on the junction of approach leg and formation.
+SETTLE_S = 20.0
+
+
+class Outcome(Enum):
+    COMPLETED = 'completed'          # every vehicle at its goal slot
+    PARTIAL = 'partial'              # stopped at --until, nothing failed before
+    FAILED = 'failed'
+    INTERRUPTED = 'interrupted'      # SIGINT or SIGTERM
+
+    @property
+    def exit_code(self) -> int:
+        return {Outcome.COMPLETED: 0, Outcome.PARTIAL: 0, Outcome.FAILED: 1,
+                Outcome.INTERRUPTED: 130}[self]
+
+
+@dataclass
+class VehicleSummary:
+    name: str
+    path_length_planned_m: float
+    path_length_flown_m: float
+    rms_tracking_error_m: float
+    final_error_m: float
+    arrival_time_s: float
+
+
+@dataclass
+class MissionSummary:
+    mission: str
+    seed: int
+    dropout: float
+    outcome: Outcome
+    reason: str
+    sim_time_s: float
+    wall_time_s: float
+    real_time_factor: float
+    steps: int
+    formation_error_rms_m: float
+    formed_at_s: float
+    sync_error_rms_s: float
+    arrival_spread_s: float
+    min_separation_m: float
+    min_clearance_m: float
+    safety_distance_m: float
+    bag: str
+    vehicles: list[VehicleSummary] = field(default_factory=list)
+
+    @property
+    def completed(self) -> bool:
+        return self.outcome is Outcome.COMPLETED
+
+    @property
+    def worst_tracking_rms_m(self) -> float:
+        return max((v.rms_tracking_error_m for v in self.vehicles), default=math.nan)
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d['outcome'] = self.outcome.value
+        d['completed'] = self.completed
+        return _finite(d)
+
+
+def _finite(obj):
+    """JSON has no inf/nan: write them as null."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+@dataclass(frozen=True)
+class Series:
+    """The monitor's record of a run: (T,) step times [s], (V, T, 4) [x, y, z, yaw] tracks,
+    each vehicle's (n, 5) controller errors, (V, S) theta, the planned paths."""
+
+    t: np.ndarray
+    tracks: np.ndarray
+    errors: dict[str, np.ndarray]
+    theta: np.ndarray
+    paths: dict[str, tuple[np.ndarray, np.ndarray]]
+    real_time_factor: float
+
+
+def join_time(paths: dict, leader: str, name: str, offset: np.ndarray) -> float:
+    """Nominal time from which ``name``'s path is the leader's path translated by ``offset``:
+    the earliest waypoint from which every waypoint lies on the translate at its own stamp."""
+    if name == leader or leader not in paths or name not in paths:
+        return 0.0
+    lp, lt = paths[leader]
+    fp, ft = paths[name]
+    on_leader = np.stack([np.interp(ft, lt, lp[:, d]) for d in range(3)], axis=1) + offset
+    ok = np.linalg.norm(fp - on_leader, axis=1) < 1e-6
+    if not ok[-1]:
+        return float('inf')
+    first = len(ok) - int(np.argmin(ok[::-1])) if not ok.all() else 0
+    return float(ft[first])
+
+
+def summarise(mission: Mission, series: Series, *, seed: int, outcome: Outcome, reason: str,
+              wall_s: float, goal_tolerance: float, bag: str = '') -> MissionSummary:
+    names = mission.names
+    t, pos = series.t, series.tracks[..., :3]
+    goals = np.array([mission.goal_of(k) for k in range(len(names))])
+    offsets = np.array([v.offset for v in mission.vehicles])
+    joins = [join_time(series.paths, names[0], n, offsets[k]) for k, n in enumerate(names)]
+    formed_at = max(joins) + SETTLE_S if joins else 0.0  # inf: the fleet never formed
+    has = len(t) > 0
+    nan = float('nan')
+    arrivals = (metrics.arrival_times(pos, goals, t, goal_tolerance) if has
+                else np.full(len(names), np.nan))
+    sc = mission.scenario
+    vehicles = []
+    for k, n in enumerate(names):
+        err = series.errors[n]
+        planned = series.paths.get(n)
+        vehicles.append(VehicleSummary(
+            name=n,
+            path_length_planned_m=metrics.path_length(planned[0]) if planned else nan,
+            path_length_flown_m=metrics.path_length(pos[k]) if has else 0.0,
+            rms_tracking_error_m=metrics.rms(np.linalg.norm(err[:, 1:4], axis=1)),
+            final_error_m=float(np.linalg.norm(pos[k, -1] - goals[k])) if has else nan,
+            arrival_time_s=float(arrivals[k])))
+    return MissionSummary(
+        mission=mission.name, seed=seed, dropout=mission.comms.dropout, outcome=outcome,
+        reason=reason, sim_time_s=float(t[-1]) if has else 0.0, wall_time_s=wall_s,
+        real_time_factor=series.real_time_factor, steps=len(t),
+        formation_error_rms_m=(metrics.formation_error_rms(pos, offsets, t, formed_at)
+                               if has else nan),
+        formed_at_s=formed_at,
+        sync_error_rms_s=metrics.sync_error_rms(series.theta),
+        arrival_spread_s=(float(np.nanmax(arrivals) - np.nanmin(arrivals))
+                          if np.all(np.isfinite(arrivals)) else nan),
+        min_separation_m=metrics.min_separation(pos) if has else nan,
+        min_clearance_m=metrics.min_clearance(pos, sc.centers, sc.radii) if has else nan,
+        safety_distance_m=sc.safety_distance, bag=bag, vehicles=vehicles)
+
+
+def format_table(summaries: list[MissionSummary]) -> str:
+    head = ('| mission | done | sim s | wall s | RTF | formation RMS m | min sep m | '
+            'min clear m | worst track RMS m | arrival spread s |')
+    rows = [head, '|' + '---|' * 10]
+    for s in summaries:
+        rows.append(f'| {s.mission} | {"yes" if s.completed else "NO"} | {s.sim_time_s:.0f} | '
+                    f'{s.wall_time_s:.0f} | {s.real_time_factor:.1f} | '
+                    f'{s.formation_error_rms_m:.2f} | {s.min_separation_m:.1f} | '
+                    f'{s.min_clearance_m:.1f} | {s.worst_tracking_rms_m:.2f} | '
+                    f'{s.arrival_spread_s:.1f} |')
+    return '\n'.join(rows)
+
+
+def format_summary(s: MissionSummary) -> str:
+    lines = [f'{s.mission}: {s.outcome.value.upper()} ({s.reason})',
+             f'  simulated {s.sim_time_s:.1f} s in {s.wall_time_s:.1f} s wall '
+             f'({s.real_time_factor:.1f}x real time, {s.steps} steps)',
+             f'  formation error RMS {s.formation_error_rms_m:.2f} m (from t = '
+             f'{s.formed_at_s:.0f} s), sync error RMS {s.sync_error_rms_s:.2f} s, '
+             f'min separation {s.min_separation_m:.1f} m, '
+             f'min clearance {s.min_clearance_m:.1f} m (l_min {s.safety_distance_m:g} m)']
+    for v in s.vehicles:
+        lines.append(f'  {v.name}: planned {v.path_length_planned_m:.1f} m, flown '
+                     f'{v.path_length_flown_m:.1f} m, tracking RMS {v.rms_tracking_error_m:.2f} '
+                     f'm, final error {v.final_error_m:.2f} m, arrived t = '
+                     f'{v.arrival_time_s:.1f} s')
+    if s.bag:
+        lines.append(f'  recording: {s.bag}')
+    return '\n'.join(lines)

@@ -1,0 +1,74 @@
+"""The supervisor stops children tier by tier and leaves no orphans, not even when killed."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+from auv_common.process import Supervisor
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie is dead for our purposes
+    with open(f'/proc/{pid}/stat') as f:
+        return f.read().split()[2] != 'Z'
+
+
+def wait_for(predicate, timeout: float = 5.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.02)
+    return predicate()
+
+
+def test_a_child_that_exits_unasked_is_reported_with_its_output(tmp_path):
+    sup = Supervisor(tmp_path)
+    a = sup.start('a', 'sleep', ['60'])
+    b = sup.start('b', 'sh', ['-c', 'echo hello; exit 3'])
+    b.proc.wait(5)
+    assert sup.dead() == [b] and b.returncode == 3 and 'hello' in b.tail()
+    sup.stop(grace=2.0)
+    assert a.returncode is not None and not alive(a.proc.pid)
+    assert sup.dead() == [b]          # a was asked to stop: not a death
+
+
+def test_stop_signals_each_tier_only_after_the_previous_one_has_exited(tmp_path):
+    """Each child appends its label to one file when SIGINT reaches it, lingers 0.3 s, exits:
+    with tiers stopped in order, the file lists the labels by tier."""
+    log = tmp_path / 'order.txt'
+    script = (f'trap \'echo $0 >> {log}; sleep 0.3; exit 0\' INT; touch {tmp_path}/$0.ready; '
+              'while :; do sleep 0.05; done')
+    sup = Supervisor(tmp_path)
+    labels = (('late', 2), ('first', 0), ('middle', 1))
+    for label, tier in labels:
+        sup.start(label, 'sh', ['-c', script, label], stop_order=tier)
+    assert wait_for(lambda: all((tmp_path / f'{n}.ready').exists() for n, _ in labels))
+    sup.stop(grace=5.0)
+    assert log.read_text().split() == ['first', 'middle', 'late']
+    assert all(c.returncode == 0 for c in sup.children)
+
+
+def test_children_die_with_a_killed_supervisor(tmp_path):
+    script = textwrap.dedent(f'''
+        import sys, time
+        from pathlib import Path
+        from auv_common.process import Supervisor
+        sup = Supervisor(Path({str(tmp_path)!r}))
+        c = sup.start('sleeper', 'sleep', ['300'])
+        print(c.proc.pid, flush=True)
+        time.sleep(300)
+    ''')
+    parent = subprocess.Popen([sys.executable, '-c', script], stdout=subprocess.PIPE, text=True)
+    child_pid = int(parent.stdout.readline())
+    assert alive(child_pid)
+    parent.send_signal(signal.SIGKILL)
+    parent.wait(5)
+    assert wait_for(lambda: not alive(child_pid)), 'the child outlived its supervisor'
