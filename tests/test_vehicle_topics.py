@@ -7,6 +7,8 @@ import math
 import pytest
 from rostools import spin_until
 
+from auv_sim.params import load_vehicle_params
+
 pytestmark = pytest.mark.ros
 
 NS = 1_000_000_000
@@ -83,7 +85,8 @@ def test_sim_answers_a_thrust_with_odometry_of_the_next_step(processes, graph):
     clock.publish(clock_message(0))
     assert graph.spin_until(lambda: DT_NS in odom, 5.0), processes.log('sim')
     u = odom[DT_NS].twist.twist.linear.x
-    assert u == pytest.approx(150.0 / 2376.4 * 0.1, rel=0.02)       # (m - X_udot) u_dot = X
+    m11 = load_vehicle_params().m11                                  # m - X_udot
+    assert u == pytest.approx(150.0 / m11 * 0.1, rel=0.02)          # m11 u_dot = X from rest
     assert 'ignoring thrust stamped 0.700 s' in processes.log('sim')
     # Exactly one step per thrust: nothing beyond t_1 until thrust(t_1) and /clock(t_1).
     assert not graph.spin_until(lambda: 2 * DT_NS in odom, 0.5)

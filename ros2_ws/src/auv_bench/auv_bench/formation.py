@@ -19,6 +19,7 @@ import math
 import sys
 from pathlib import Path
 
+from auv_bringup.catalog import find_mission
 from auv_bringup.launcher import RunOptions, run_mission
 from auv_planner.mission import load_mission
 
@@ -26,13 +27,13 @@ TARGETS = {0.0: 1.0, 0.3: 2.0}
 
 
 def run(mission: str, dropouts: list[float], seed: int, bag_dir: Path | None = None) -> dict:
-    m = load_mission(mission)
+    m = load_mission(find_mission(mission))
     l_min = m.scenario.safety_distance
     runs = []
     for i, p in enumerate(dropouts, 1):
         print(f'[{i}/{len(dropouts)}] {m.name}, dropout {p:g}', file=sys.stderr)
         bag = None if bag_dir is None else bag_dir / f'{m.name}-p{p:g}'
-        s = run_mission(mission, RunOptions(seed=seed, dropout=p, bag=bag, record=bag is not None))
+        s = run_mission(mission, RunOptions(seed=seed, dropout=p, bag=bag))
         worst = max((v.rms_tracking_error_m for v in s.vehicles), default=math.nan)
         runs.append({
             'dropout': p, 'completed': s.completed, 'reason': s.reason,

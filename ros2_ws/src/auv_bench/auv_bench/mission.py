@@ -25,12 +25,14 @@ import math
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
 
 from auv_bringup.catalog import find_mission
 from auv_bringup.launcher import RunOptions, run_mission
+from auv_bringup.summary import Outcome
 from auv_planner.mission import load_mission
 from auv_planner.validate import read_yaml
 
@@ -47,7 +49,7 @@ def grid_offsets(n: int, spacing: float = 13.0) -> list[list[float]]:
 
 def fleet_mission(base: str, n: int, folder: Path) -> Path:
     """A copy of mission ``base`` with a same-source fleet of n vehicles on a slot grid."""
-    data = read_yaml(find_mission(base))
+    data: dict[str, Any] = read_yaml(find_mission(base))  # type: ignore[assignment]
     start = np.array([40.0, 40.0, 30.0])
     data['name'] = f'scaling-{n}'
     data['goal'] = [470.0, 470.0, 485.0]
@@ -72,7 +74,8 @@ def lockstep_gaps(bag: Path, names: list[str]) -> dict[str, int]:
     with Reader(bag) as reader:
         conns = [c for c in reader.connections if c.topic in topics]
         for c, _, raw in reader.messages(connections=conns):
-            h = store.deserialize_cdr(raw, c.msgtype).header.stamp
+            msg: Any = store.deserialize_cdr(raw, c.msgtype)
+            h = msg.header.stamp
             stamps[c.topic].append(h.sec * 10**9 + h.nanosec)
     gaps = {}
     for t, s in stamps.items():
@@ -102,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f'[full] {args.mission}', file=sys.stderr)
     s = run_mission(args.mission, RunOptions(seed=args.seed, bag=work / 'full'))
     gaps = lockstep_gaps(work / 'full', [v.name for v in s.vehicles])
-    full = {'mission': s.mission, 'completed': s.completed, 'reason': s.reason,
+    full: dict[str, Any] = {'mission': s.mission, 'completed': s.completed, 'reason': s.reason,
             'real_time_factor': s.real_time_factor, 'sim_time_s': s.sim_time_s,
             'wall_time_s': s.wall_time_s,
             'worst_tracking_rms_m': max(v.rms_tracking_error_m for v in s.vehicles),
@@ -115,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
         path = fleet_mission(args.mission, n, work)
         r = run_mission(path, RunOptions(seed=args.seed, bag=work / f'scaling-{n}',
                                          until=args.until))
-        ok = r.completed or r.reason.startswith('stopped at')
+        ok = r.outcome in (Outcome.COMPLETED, Outcome.PARTIAL)
         scaling.append({'vehicles': n, 'ok': ok, 'reason': r.reason,
                         'composed': n > 6, 'real_time_factor': r.real_time_factor,
                         'steps': r.steps, 'wall_time_s': r.wall_time_s})

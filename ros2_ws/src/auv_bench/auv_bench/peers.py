@@ -27,6 +27,7 @@ import math
 import os
 import sys
 import time
+from enum import Enum
 from pathlib import Path
 
 # Every matrix here is small (a population of paths against tens of spheres): a multi-threaded
@@ -76,78 +77,99 @@ def _timed_plan(scenario, config, seed):
 # --------------------------------------------------------------------------- suites
 
 
-def bench_optimiser(peer: str, scenarios: dict, config, seeds: list[int]) -> dict:
-    """Ours (GWO for mealpy, GA for pygad) against the peer on each scenario, seed by seed."""
-    from auv_planner.planner import Algorithm, make_objective
+class Peer(Enum):
+    """The optimiser libraries ours is timed against, each beside the algorithm it runs."""
 
-    algorithm = Algorithm.GWO if peer == 'mealpy' else Algorithm.GA
-    cfg = dataclasses.replace(config, algorithm=algorithm)
+    MEALPY = 'mealpy'   # MEALPY's OriginalGWO, against our GWO
+    PYGAD = 'pygad'     # PyGAD's GA, against our GA
+
+    @property
+    def algorithm(self):
+        from auv_planner.planner import Algorithm
+
+        return Algorithm.GWO if self is Peer.MEALPY else Algorithm.GA
+
+
+ROWS = ('our_time', 'our_cost', 'our_length', 'our_feasible', 'our_nfev', 'peer_time',
+        'peer_cost', 'peer_nfev', 'peer1_time', 'greedy_time', 'greedy_cost', 'plain_time',
+        'plain_cost')
+
+
+def _one_seed(peer: Peer, sc, cfg, objective, seed: int, first_seeds: bool,
+              rows: dict[str, list]) -> None:
+    """Every run of one seed on one scenario, ours interleaved with the peer's."""
+    if peer is Peer.MEALPY:
+        # MEALPY's OriginalGWO keeps a wolf's old position when the new one is worse: our
+        # gwo_greedy departure does the same, so this is the like-for-like run.
+        tg, rg = _timed_plan(sc, dataclasses.replace(cfg, gwo_greedy=True), seed)
+        rows['greedy_time'].append(tg)
+        rows['greedy_cost'].append(rg.cost)
+    # the optimiser alone (no roadmap seed, no polish): the pure algorithm comparison
+    tp, rp = _timed_plan(sc, dataclasses.replace(cfg, seeding=False, polish=False), seed)
+    rows['plain_time'].append(tp)
+    rows['plain_cost'].append(rp.cost)
+    t, res = _timed_plan(sc, cfg, seed)
+    rows['our_time'].append(t)
+    rows['our_cost'].append(res.cost)
+    rows['our_length'].append(res.length)
+    rows['our_feasible'].append(bool(res.feasible))
+    rows['our_nfev'].append(res.evaluations)
+    if peer is Peer.MEALPY:
+        p = peers_libs.run_mealpy_gwo(objective, cfg.population, cfg.iterations, seed)
+    else:
+        p = peers_libs.run_pygad(objective, cfg.population, cfg.iterations, seed, batch=True)
+        if first_seeds:
+            p1 = peers_libs.run_pygad(objective, cfg.population, cfg.iterations, seed,
+                                      batch=False)
+            rows['peer1_time'].append(p1.time_s)
+    rows['peer_time'].append(p.time_s)
+    rows['peer_cost'].append(p.cost)
+    rows['peer_nfev'].append(p.nfev)
+    _log(f'{peer.value} seed {seed}: ours {t:.3f} s cost {res.cost:.2f} | '
+         f'{peer.value} {p.time_s:.3f} s cost {p.cost:.2f}')
+
+
+def _entry(rows: dict[str, list]) -> dict:
+    """The comparisons of one scenario from its runs."""
+    c = compare(rows['our_time'], rows['our_cost'], rows['peer_time'], rows['peer_cost'])
+    entry = c.to_json()
+    entry['our_nfev'] = int(np.median(rows['our_nfev']))
+    entry['peer_nfev'] = int(np.median(rows['peer_nfev']))
+    if rows['greedy_time']:
+        g = compare(rows['greedy_time'], rows['greedy_cost'], rows['peer_time'],
+                    rows['peer_cost'])
+        entry.update(greedy_time=g.our_time, greedy_cost=g.our_cost,
+                     greedy_speedup=g.speedup, greedy_cost_ratio=g.cost_ratio)
+    pl = compare(rows['plain_time'], rows['plain_cost'], rows['peer_time'], rows['peer_cost'])
+    entry.update(plain_time=pl.our_time, plain_cost=pl.our_cost, plain_speedup=pl.speedup,
+                 plain_cost_ratio=pl.cost_ratio)
+    if rows['peer1_time']:
+        # PyGAD one solution per call: its default, timed on the first few seeds only
+        one = float(np.median(rows['peer1_time']))
+        entry['peer_time_one_per_call'] = one
+        entry['speedup_vs_one_per_call'] = one / c.our_time
+    return entry
+
+
+def bench_optimiser(peer: Peer, scenarios: dict, config, seeds: list[int]) -> dict:
+    """Ours (GWO for mealpy, GA for pygad) against the peer on each scenario, seed by seed."""
+    from auv_planner.planner import make_objective
+
+    cfg = dataclasses.replace(config, algorithm=peer.algorithm)
     per_scenario, runs = {}, {}
     for name, sc in scenarios.items():
         objective = make_objective(sc, cfg)
-        rows = {'our_time': [], 'our_cost': [], 'our_length': [], 'our_feasible': [],
-                'our_nfev': [], 'peer_time': [], 'peer_cost': [], 'peer_nfev': [],
-                'peer1_time': [], 'greedy_time': [], 'greedy_cost': [], 'plain_time': [],
-                'plain_cost': []}
+        rows: dict[str, list] = {k: [] for k in ROWS}
         for seed in seeds:
-            if peer == 'mealpy':
-                # MEALPY's OriginalGWO keeps a wolf's old position when the new one is worse:
-                # our gwo_greedy departure does the same, so this is the like-for-like run.
-                tg, rg = _timed_plan(sc, dataclasses.replace(cfg, gwo_greedy=True), seed)
-                rows['greedy_time'].append(tg)
-                rows['greedy_cost'].append(rg.cost)
-            # the optimiser alone (no roadmap seed, no polish): the pure algorithm comparison
-            tp, rp = _timed_plan(sc, dataclasses.replace(cfg, seeding=False, polish=False), seed)
-            rows['plain_time'].append(tp)
-            rows['plain_cost'].append(rp.cost)
-            t, res = _timed_plan(sc, cfg, seed)
-            rows['our_time'].append(t)
-            rows['our_cost'].append(res.cost)
-            rows['our_length'].append(res.length)
-            rows['our_feasible'].append(bool(res.feasible))
-            rows['our_nfev'].append(res.evaluations)
-            if peer == 'mealpy':
-                p = peers_libs.run_mealpy_gwo(objective, cfg.population, cfg.iterations, seed)
-            else:
-                p = peers_libs.run_pygad(objective, cfg.population, cfg.iterations, seed,
-                                         batch=True)
-                if seed in seeds[:ONE_PER_CALL_SEEDS]:
-                    p1 = peers_libs.run_pygad(objective, cfg.population, cfg.iterations, seed,
-                                              batch=False)
-                    rows['peer1_time'].append(p1.time_s)
-            rows['peer_time'].append(p.time_s)
-            rows['peer_cost'].append(p.cost)
-            rows['peer_nfev'].append(p.nfev)
-            _log(f'{peer} {name} seed {seed}: ours {t:.3f} s cost {res.cost:.2f} | '
-                 f'{peer} {p.time_s:.3f} s cost {p.cost:.2f}')
-        c = compare(rows['our_time'], rows['our_cost'], rows['peer_time'], rows['peer_cost'])
-        entry = c.to_json()
-        entry['our_nfev'] = int(np.median(rows['our_nfev']))
-        entry['peer_nfev'] = int(np.median(rows['peer_nfev']))
-        if rows['greedy_time']:
-            g = compare(rows['greedy_time'], rows['greedy_cost'], rows['peer_time'],
-                        rows['peer_cost'])
-            entry.update(greedy_time=g.our_time, greedy_cost=g.our_cost,
-                         greedy_speedup=g.speedup, greedy_cost_ratio=g.cost_ratio)
-        pl = compare(rows['plain_time'], rows['plain_cost'], rows['peer_time'], rows['peer_cost'])
-        entry.update(plain_time=pl.our_time, plain_cost=pl.our_cost, plain_speedup=pl.speedup,
-                     plain_cost_ratio=pl.cost_ratio)
-        if rows['peer1_time']:
-            # PyGAD one solution per call: its default, timed on the first few seeds only
-            one = float(np.median(rows['peer1_time']))
-            entry['peer_time_one_per_call'] = one
-            entry['speedup_vs_one_per_call'] = one / c.our_time
-        per_scenario[name] = entry
+            _one_seed(peer, sc, cfg, objective, seed, seed in seeds[:ONE_PER_CALL_SEEDS], rows)
+        per_scenario[name] = _entry(rows)
         runs[name] = rows
-    out = {'speedup': geomean(e['speedup'] for e in per_scenario.values()),
-           'cost_ratio': geomean(e['cost_ratio'] for e in per_scenario.values()),
-           'by_scenario': per_scenario, 'runs': runs, 'algorithm': algorithm.value}
-    out['plain_speedup'] = geomean(e['plain_speedup'] for e in per_scenario.values())
-    out['plain_cost_ratio'] = geomean(e['plain_cost_ratio'] for e in per_scenario.values())
-    if peer == 'mealpy':
-        out['greedy_speedup'] = geomean(e['greedy_speedup'] for e in per_scenario.values())
-        out['greedy_cost_ratio'] = geomean(e['greedy_cost_ratio']
-                                           for e in per_scenario.values())
+    out = {'by_scenario': per_scenario, 'runs': runs, 'algorithm': peer.algorithm.value}
+    keys = ['speedup', 'cost_ratio', 'plain_speedup', 'plain_cost_ratio']
+    if peer is Peer.MEALPY:
+        keys += ['greedy_speedup', 'greedy_cost_ratio']
+    for key in keys:
+        out[key] = geomean(e[key] for e in per_scenario.values())
     return out
 
 
@@ -283,7 +305,7 @@ def run(args) -> dict:
     }
     ours_gwo = None
     if 'mealpy' in args.only:
-        r = bench_optimiser('mealpy', paper, config, seeds)
+        r = bench_optimiser(Peer.MEALPY, paper, config, seeds)
         report.update(mealpy_speedup=r['speedup'], mealpy_cost_ratio=r['cost_ratio'],
                       mealpy_speedup_greedy=r['greedy_speedup'],
                       mealpy_cost_ratio_greedy=r['greedy_cost_ratio'],
@@ -291,7 +313,7 @@ def run(args) -> dict:
                       mealpy_cost_ratio_plain=r['plain_cost_ratio'], mealpy=r['by_scenario'])
         ours_gwo = r['runs']
     if 'pygad' in args.only:
-        r = bench_optimiser('pygad', paper, config, seeds)
+        r = bench_optimiser(Peer.PYGAD, paper, config, seeds)
         report.update(pygad_speedup=r['speedup'], pygad_cost_ratio=r['cost_ratio'],
                       pygad_speedup_plain=r['plain_speedup'],
                       pygad_cost_ratio_plain=r['plain_cost_ratio'], pygad=r['by_scenario'])

@@ -13,7 +13,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,7 +74,7 @@ class BatchFitness:
 # --------------------------------------------------------------------------- ratios
 
 
-def geomean(values: Sequence[float]) -> float:
+def geomean(values: Iterable[float]) -> float:
     """Geometric mean of positive numbers (the mean of ratios that does not favour either side);
     NaN for an empty sequence or when any value is not a positive finite number.
     """

@@ -23,7 +23,7 @@ PEERS = {'mealpy': 'mealpy', 'pygad': 'pygad', 'ompl': 'ompl'}
 
 def available() -> dict[str, str | None]:
     """{library: installed version or None}."""
-    out = {}
+    out: dict[str, str | None] = {}
     for name, dist in PEERS.items():
         try:
             out[name] = importlib.metadata.version(dist)

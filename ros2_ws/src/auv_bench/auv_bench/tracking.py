@@ -29,6 +29,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -40,7 +41,8 @@ DT = 0.1
 SPEED = 1.5                                   # nominal speed [m/s]
 START = (0.0, 0.0, 10.0, 0.0)                 # reference start [x, y, z, psi]
 OFFSET = (1.0, -1.0, 0.5, 0.1)                # vehicle start minus reference start
-CURRENT = {'mean': (0.1, 0.1, 0.0), 'sigma': (0.03, 0.03, 0.0), 'time_constant': 60.0}
+CURRENT: dict[str, Any] = {'mean': (0.1, 0.1, 0.0), 'sigma': (0.03, 0.03, 0.0),
+                           'time_constant': 60.0}
 SEED = 7
 TRANSIENT_S = 30.0
 
@@ -95,14 +97,14 @@ def manoeuvre(dt: float = DT, *, duration: float = 260.0, oversample: int = 8):
 # ---- the in-process twin (same model, same seed) -------------------------------------------
 def core_run(switching: str, ref, initial):
     from auv_common.reference import Reference
-    from auv_control.smc import SlidingModeController, SmcGains
+    from auv_control.smc import SlidingModeController, SmcGains, Switching
     from auv_sim.current import CurrentParams, OceanCurrent
     from auv_sim.dynamics import saturate
     from auv_sim.integrator import vehicle_step
     from auv_sim.params import load_vehicle_params
 
     p = load_vehicle_params()
-    law = SlidingModeController(p, SmcGains(switching=switching))
+    law = SlidingModeController(p, SmcGains(switching=Switching(switching)))
     current = OceanCurrent(CurrentParams(**CURRENT), np.random.default_rng(SEED))
     _, pose, vel, acc = ref
     eta, nu = np.array(initial, float), np.zeros(4)

@@ -160,7 +160,7 @@ def _fake_peer_run(time_s, cost_offset):
 def test_bench_optimiser_wires_times_and_costs(paper, monkeypatch):
     monkeypatch.setattr(peers_libs, 'run_mealpy_gwo', _fake_peer_run(5.0, 1000.0))
     scen = {'paper-free': paper['paper-free']}
-    r = peers.bench_optimiser('mealpy', scen, SMALL, [0, 1, 2])
+    r = peers.bench_optimiser(peers.Peer.MEALPY, scen, SMALL, [0, 1, 2])
     e = r['by_scenario']['paper-free']
     ours = r['runs']['paper-free']
     assert e['peer_time'] == 5.0
@@ -182,10 +182,11 @@ def test_bench_ompl_gap_against_a_stand_in_reference(paper, monkeypatch):
     r = peers.bench_ompl({'paper-free': paper['paper-free']}, SMALL, [0, 1], ompl_seeds=2,
                          seconds=0.1, planner='bitstar', resolution_m=0.5)
     e = r['paper-free']
-    assert e['reference_best'] == pytest.approx(353.5533905932738)
+    straight = math.dist(paper['paper-free'].start, paper['paper-free'].goal)
+    assert e['reference_best'] == pytest.approx(straight)
     assert e['gap'] == pytest.approx(e['our_median'] / e['reference_best'])
     assert e['gap'] >= 1.0 - 1e-12            # nothing beats the straight line
-    assert e['ompl_lengths'] == [pytest.approx(353.5533905932738)] * 2
+    assert e['ompl_lengths'] == [pytest.approx(straight)] * 2
 
 
 def test_targets_flags():

@@ -266,10 +266,10 @@ def check_collisions(mission: Mission, batch: np.ndarray, steps: list[int]) -> N
     for a in range(len(names)):
         for b in range(a + 1, len(names)):
             d = np.linalg.norm(batch[a] - batch[b], axis=1)
-            i = int(np.argmin(d))
-            if d[i] < HULL_LENGTH_M:
-                raise MissionFailed(f'collision: {names[a]} and {names[b]} {d[i]:.2f} m apart '
-                                    f'at t = {steps[i] * 1e-9:.1f} s')
+            j = int(np.argmin(d))
+            if d[j] < HULL_LENGTH_M:
+                raise MissionFailed(f'collision: {names[a]} and {names[b]} {d[j]:.2f} m apart '
+                                    f'at t = {steps[j] * 1e-9:.1f} s')
 
 
 def progress_along(path, p) -> float:

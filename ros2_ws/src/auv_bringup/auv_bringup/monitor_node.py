@@ -8,6 +8,7 @@ itself never touches rclpy: it spins the monitor in slices and asks it questions
 from __future__ import annotations
 
 import time
+from functools import partial
 
 import numpy as np
 from nav_msgs.msg import Odometry, Path
@@ -40,13 +41,13 @@ def _node_class():
             self.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
             for n in names:
                 self.create_subscription(Odometry, f'/{n}/odom',
-                                         lambda m, n=n: self._on_odom(n, m), qos.DEEP)
+                                         partial(self._on_odom, n), qos.DEEP)
                 self.create_subscription(Path, f'/{n}/path',
-                                         lambda m, n=n: self._on_path(n, m), qos.LATCHED)
+                                         partial(self._on_path, n), qos.LATCHED)
                 self.create_subscription(JointState, f'/{n}/control/error',
-                                         lambda m, n=n: self._on_error(n, m), qos.DEEP)
+                                         partial(self._on_error, n), qos.DEEP)
                 self.create_subscription(Float64MultiArray, f'/{n}/comms/tx',
-                                         lambda m, n=n: self._on_tx(n, m), qos.DEEP)
+                                         partial(self._on_tx, n), qos.DEEP)
 
         def _on_clock(self, msg: Clock) -> None:
             t = convert.ns_of(msg.clock)

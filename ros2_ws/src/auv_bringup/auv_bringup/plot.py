@@ -164,10 +164,12 @@ def formation_error(series: MissionSeries) -> dict[str, tuple[np.ndarray, np.nda
     lead = series.vehicles.get(series.leader) if series.leader else None
     if lead is None or lead.path is None or lead.odom_p is None or not len(lead.path):
         return {}
+    assert lead.odom_stamp_ns is not None and lead.odom_t is not None
     index = {int(s): k for k, s in enumerate(lead.odom_stamp_ns)}
     out = {}
     for name, v in series.vehicles.items():
-        if name == lead.name or v.path is None or v.odom_p is None or not len(v.path):
+        if (name == lead.name or v.path is None or v.odom_p is None or v.odom_t is None
+                or v.odom_stamp_ns is None or not len(v.path)):
             continue
         d = v.path[-1] - lead.path[-1]
         pairs = [(k, index[int(s)]) for k, s in enumerate(v.odom_stamp_ns) if int(s) in index]
@@ -361,7 +363,7 @@ def make_figures(bag: Path | str, out: Path | str, *, fmt: str = 'png',
         report.skipped['yaw'] = 'no /<ns>/odom or /<ns>/control/error topics'
     errors = formation_error(series)
     if errors:
-        save('formation_error', fig_formation(errors, series.leader))
+        save('formation_error', fig_formation(errors, series.leader or ''))
     else:
         report.skipped['formation_error'] = ('needs /<ns>/path and /<ns>/odom of the leader '
                                              'and at least one follower')

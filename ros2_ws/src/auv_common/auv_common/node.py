@@ -88,7 +88,8 @@ def run(*factories: Callable[[], object], prog: str, args: Sequence[str] | None 
     localhost_only()
     stop = StopFlag()
     previous = stop.install()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=None if args is None else list(args),
+               signal_handler_options=SignalHandlerOptions.NO)
     nodes: list = []
     try:
         for factory in factories:

@@ -54,7 +54,7 @@ def read_parameters(node, spec: Mapping[str, Param]) -> dict[str, Any]:
     return out
 
 
-def coerce(name: str, value: object, default: object) -> object:
+def coerce(name: str, value: Any, default: object) -> Any:
     """``value`` as the type of ``default`` (an int is a float; '-p x:=[]' arrives as None)."""
     if value is None:
         value = [] if isinstance(default, list | tuple) else default
@@ -63,7 +63,7 @@ def coerce(name: str, value: object, default: object) -> object:
         ok = isinstance(value, bool)
     elif isinstance(default, float):
         ok = number
-        value = float(value) if ok else value  # type: ignore[arg-type]
+        value = float(value) if ok else value
     elif isinstance(default, int):
         ok = number and isinstance(value, int)
     elif isinstance(default, str):
@@ -71,7 +71,7 @@ def coerce(name: str, value: object, default: object) -> object:
     else:  # a list: of numbers or of strings, like the default's first item (if any)
         ok = isinstance(value, list | tuple)
         if ok:
-            value = list(value)  # type: ignore[arg-type]
+            value = list(value)
     if not ok:
         raise ParameterError(name, f'must be of type {type(default).__name__}', value)
     return value

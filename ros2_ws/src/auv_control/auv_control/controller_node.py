@@ -145,6 +145,7 @@ class ControllerNode(Node):
 
     # ---- decisions ----------------------------------------------------------------------
     def _fallback(self, why: str) -> None:
+        assert self._pending is not None
         t_ns, eta, nu, _ = self._pending
         self._pending = None
         log = self.get_logger()

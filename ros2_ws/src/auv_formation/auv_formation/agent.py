@@ -95,8 +95,9 @@ class FormationAgent:
             old = self.reports.get(sender)
             if old is not None and old.sent_time >= t:
                 continue
-            self.reports[sender] = Report(p[pk.THETA], t, tuple(p[pk.REF_POS]),
-                                          tuple(p[pk.REF_VEL]))
+            rp, rv = p[pk.REF_POS], p[pk.REF_VEL]
+            self.reports[sender] = Report(p[pk.THETA], t, (rp[0], rp[1], rp[2]),
+                                          (rv[0], rv[1], rv[2]))
         self.ignored += ignored
         return ignored
 
@@ -120,9 +121,11 @@ class FormationAgent:
                    theta_end=self.path.theta_end)
         w, wd = res.theta_dot, res.theta_ddot
         vel = (d1[0] * w, d1[1] * w, d1[2] * w)
-        acc = tuple(d2[a] * w * w + d1[a] * wd for a in range(3))
+        acc = (d2[0] * w * w + d1[0] * wd, d2[1] * w * w + d1[1] * wd,
+               d2[2] * w * w + d1[2] * wd)
         yaw, yaw_rate, yaw_acc = self._heading(d1, d2, d3, w, wd)
-        ref = Reference((r[0], r[1], r[2], yaw), (*vel, yaw_rate), (*acc, yaw_acc))
+        ref = Reference((r[0], r[1], r[2], yaw), (vel[0], vel[1], vel[2], yaw_rate),
+                        (acc[0], acc[1], acc[2], yaw_acc))
         packet = pk.pack(cfg.index, stamp_ns, self.theta, w, position, r, vel)
         out = AgentOutput(stamp_ns, self.theta, ref, packet, res, lag,
                           self.theta >= self.path.theta_end - 1e-9)

@@ -11,6 +11,7 @@ logged once).
 from __future__ import annotations
 
 import sys
+from functools import partial
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -78,7 +79,7 @@ class CommsNode(Node):
         self._pub_stats = self.create_publisher(DiagnosticArray, '/comms/stats', qos.HISTORY)
         for i, name in enumerate(self.names):
             self.create_subscription(Float64MultiArray, f'/{name}/comms/tx',
-                                     lambda m, i=i: self._on_tx(i, m), qos.LOCKSTEP)
+                                     partial(self._on_tx, i), qos.LOCKSTEP)
         for pub in self._pub_rx:
             pub.publish(convert.float_array_msg(*pk.rx_payload(0, [])))
         cfg = self.config
@@ -126,7 +127,7 @@ class CommsNode(Node):
             self._step += 1
             t_next = self._next_ns + self._dt_ns
             for pub, batch in zip(self._pub_rx, self.channel.deliver(self._step), strict=True):
-                pub.publish(convert.float_array_msg(*pk.rx_payload(t_next, batch)))
+                pub.publish(convert.float_array_msg(*pk.rx_payload(t_next, batch)))  # type: ignore[arg-type]
             if t_next // self._stats_ns > self._next_ns // self._stats_ns:
                 self._pub_stats.publish(stats_msg(t_next, self.names, self.channel.stats,
                                                        self.unknown))

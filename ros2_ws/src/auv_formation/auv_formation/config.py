@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 from auv_common.loss import LossModel
 from auv_formation.channel import ChannelConfig
@@ -49,7 +50,7 @@ def _pos(values, key, *, zero_ok=False) -> float:
     return float(v)
 
 
-def formation_settings(values: Mapping[str, object], name: str) -> FormationSettings:
+def formation_settings(values: Mapping[str, Any], name: str) -> FormationSettings:
     """Settings of the formation node of vehicle ``name`` (one of ``values['vehicles']``)."""
     names = check_names(values['vehicles'])
     if name not in names:
@@ -91,7 +92,7 @@ def formation_settings(values: Mapping[str, object], name: str) -> FormationSett
                              cons, frame)
 
 
-def channel_settings(values: Mapping[str, object]) -> tuple[tuple[str, ...], ChannelConfig]:
+def channel_settings(values: Mapping[str, Any]) -> tuple[tuple[str, ...], ChannelConfig]:
     """Fleet names and the channel configuration."""
     names = check_names(values['vehicles'])
     try:

@@ -9,6 +9,7 @@ Lockstep: waits for ``odom(t_k)`` and the channel's ``comms/rx(t_k)`` batch, the
 from __future__ import annotations
 
 import sys
+from functools import partial
 
 from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
@@ -82,7 +83,7 @@ class FormationNode(Node):
         self._pub_tx = self.create_publisher(Float64MultiArray, 'comms/tx', qos.LOCKSTEP)
         for i, n in enumerate(s.names):
             topic = 'path' if i == s.index else f'/{n}/path'
-            self.create_subscription(Path, topic, lambda m, i=i: self._on_path(i, m),
+            self.create_subscription(Path, topic, partial(self._on_path, i),
                                      qos.LATCHED)
         self.create_subscription(MarkerArray, '/obstacles', self._on_obstacles,
                                  qos.LATCHED)

@@ -130,7 +130,8 @@ class SmoothPath:
                 d1[a] += dv[a] * c1
                 d2[a] += dv[a] * c2
                 d3[a] += dv[a] * c3
-        return PathSample(tuple(p), tuple(d1), tuple(d2), tuple(d3))
+        return PathSample((p[0], p[1], p[2]), (d1[0], d1[1], d1[2]), (d2[0], d2[1], d2[2]),
+                          (d3[0], d3[1], d3[2]))
 
     def sample(self, thetas) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Vectorised: position, d1, d2 at (k,) thetas, each (k, 3)."""

@@ -38,7 +38,7 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _fail(message: str, code: int) -> int:
+def _fail(message: object, code: int) -> int:
     print('auv-plan: ' + ' '.join(str(message).split()), file=sys.stderr)
     return code
 

@@ -39,11 +39,12 @@ import numpy as np
 from auv_planner.cost import clearance
 from auv_planner.errors import PlannerError, ScenarioError
 from auv_planner.mission import Mission
+from auv_planner.planner import PlanResult
 from auv_planner.scenario import Scenario
 
 #: ``plan_leg(scenario_with_start_and_goal, rng) -> result`` with ``.waypoints (M, 3)`` and
 #: ``.feasible``: the single-vehicle planner, injected so this module stays optimiser-agnostic.
-PlanLeg = Callable[[Scenario, np.random.Generator], object]
+PlanLeg = Callable[[Scenario, np.random.Generator], 'PlanResult']
 
 
 class FleetPlanError(PlannerError):
@@ -173,6 +174,7 @@ def plan_fleet(mission: Mission, plan_leg: PlanLeg, rng: np.random.Generator, *,
                 raise
     sc = inflated(mission.scenario, margin, *[v.start for v in mission.vehicles],
                   *[mission.goal_of(k) for k in range(len(mission.vehicles))])
+    assert lpts is not None                   # the last attempt raises when it fails
     ls = arc_lengths(lpts)
     ltimes = timing(lpts, speed, max_vertical_speed)
     paths = [VehiclePath(leader.name, lpts, ltimes, 0)]

@@ -129,7 +129,16 @@ def parse_mission(data: object, *, source: str = '') -> Mission:
 
 def _parse_fleet(sc: Scenario, data: Mapping) -> Mission:
     goal = vector(data['goal'], 'goal', 3)
-    raw = data['vehicles']
+    vehicles = _vehicles(sc, goal, data['vehicles'])
+    formation = _formation(vehicles, data.get('formation') or {})
+    leader = sc.with_endpoints(vehicles[0].start, goal)
+    return Mission(leader.name, leader, tuple(goal.tolist()), vehicles, formation,
+                   _comms(data.get('comms') or {}), _timing(data.get('timing') or {}),
+                   _current(data.get('current') or {}))
+
+
+def _vehicles(sc: Scenario, goal: np.ndarray, raw: object) -> tuple[Vehicle, ...]:
+    """The fleet, leader first: names, starts and goal slots checked like a scenario's."""
     if not isinstance(raw, list) or not raw:
         raise ScenarioError('vehicles', 'must be a non-empty list', raw)
     vehicles: list[Vehicle] = []
@@ -150,19 +159,27 @@ def _parse_fleet(sc: Scenario, data: Mapping) -> Mission:
         check_point(sc, start, f'{key}.start')
         check_point(sc, goal + offset, f'{key}.offset (goal slot {(goal + offset).tolist()})')
         vehicles.append(Vehicle(name, tuple(start.tolist()), tuple(offset.tolist())))
-    names = [v.name for v in vehicles]
+    _check_spacing(vehicles, sc.safety_distance)
+    return tuple(vehicles)
+
+
+def _check_spacing(vehicles: list[Vehicle], l_min: float) -> None:
+    """Starts and goal slots at least 2 l_min apart (two safety shells)."""
     for i in range(len(vehicles)):
         for j in range(i):
             a, b = np.array(vehicles[i].start), np.array(vehicles[j].start)
-            if np.linalg.norm(a - b) < 2 * sc.safety_distance:
+            if np.linalg.norm(a - b) < 2 * l_min:
                 raise ScenarioError(f'vehicles[{i}].start', f'closer than 2 x safety_distance to '
                                     f'{vehicles[j].name}', a.tolist())
             oi, oj = np.array(vehicles[i].offset), np.array(vehicles[j].offset)
-            if np.linalg.norm(oi - oj) < 2 * sc.safety_distance:
+            if np.linalg.norm(oi - oj) < 2 * l_min:
                 raise ScenarioError(f'vehicles[{i}].offset', f'slot closer than 2 x '
                                     f'safety_distance to {vehicles[j].name}\'s', oi.tolist())
 
-    f = mapping(data.get('formation') or {}, 'formation', {'edges', 'range', 'speed'}, set())
+
+def _formation(vehicles: tuple[Vehicle, ...], raw: object) -> FormationConfig:
+    names = [v.name for v in vehicles]
+    f = mapping(raw, 'formation', {'edges', 'range', 'speed'}, set())
     if 'edges' in f:
         edges = f['edges']
         if not isinstance(edges, list):
@@ -186,40 +203,41 @@ def _parse_fleet(sc: Scenario, data: Mapping) -> Mission:
     if formation.range <= spread:
         raise ScenarioError('formation.range', f'must exceed the largest slot spacing '
                             f'{spread:.1f} m (condition iii: H > max d_kl)', formation.range)
+    return formation
 
-    c = mapping(data.get('comms') or {}, 'comms',
-                 {'dropout', 'delay', 'model', 'burst_length'}, set())
+
+def _comms(raw: object) -> CommsConfig:
+    c = mapping(raw, 'comms', {'dropout', 'delay', 'model', 'burst_length'}, set())
     dropout = number(c.get('dropout', 0.0), 'comms.dropout', minimum=0.0)
     if dropout >= 1.0:
         raise ScenarioError('comms.dropout', 'must be below 1', dropout)
     try:
         model = LossModel(c.get('model', 'bernoulli'))
     except ValueError:
-        raise ScenarioError('comms.model', f'must be one of {[m.value for m in LossModel]}',
+        raise ScenarioError('comms.model', f'must be one of {LossModel.names()}',
                             c.get('model')) from None
     burst = number(c.get('burst_length', 5.0), 'comms.burst_length', minimum=1.0)
-    comms = CommsConfig(dropout, number(c.get('delay', 0.2), 'comms.delay', minimum=0.0),
-                        model, burst)
+    return CommsConfig(dropout, number(c.get('delay', 0.2), 'comms.delay', minimum=0.0),
+                       model, burst)
 
-    t = mapping(data.get('timing') or {}, 'timing', {'dt', 'max_time'}, set())
+
+def _timing(raw: object) -> TimingConfig:
+    t = mapping(raw, 'timing', {'dt', 'max_time'}, set())
     dt = number(t.get('dt', 0.1), 'timing.dt', positive=True)
     if dt > 1.0:
         raise ScenarioError('timing.dt', 'must be at most 1 s', dt)
-    timing = TimingConfig(dt, number(t.get('max_time', 1500.0), 'timing.max_time',
-                                      positive=True))
+    return TimingConfig(dt, number(t.get('max_time', 1500.0), 'timing.max_time', positive=True))
 
-    w = mapping(data.get('current') or {}, 'current', {'mean', 'sigma', 'time_constant'}, set())
+
+def _current(raw: object) -> CurrentConfig:
+    w = mapping(raw, 'current', {'mean', 'sigma', 'time_constant'}, set())
     sigma = vector(w.get('sigma', [0, 0, 0]), 'current.sigma', 3)
     if np.any(sigma < 0):
         raise ScenarioError('current.sigma', 'must not be negative', sigma.tolist())
-    current = CurrentConfig(tuple(vector(w.get('mean', [0, 0, 0]), 'current.mean', 3).tolist()),
-                            tuple(sigma.tolist()),
-                            number(w.get('time_constant', 60.0), 'current.time_constant',
-                                    positive=True))
-
-    leader = sc.with_endpoints(vehicles[0].start, goal)
-    return Mission(leader.name, leader, tuple(goal.tolist()), tuple(vehicles), formation, comms,
-                   timing, current)
+    return CurrentConfig(tuple(vector(w.get('mean', [0, 0, 0]), 'current.mean', 3).tolist()),
+                         tuple(sigma.tolist()),
+                         number(w.get('time_constant', 60.0), 'current.time_constant',
+                                positive=True))
 
 
 def load_mission(path: str | Path) -> Mission:

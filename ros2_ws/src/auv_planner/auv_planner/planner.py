@@ -253,10 +253,10 @@ def plan(scenario, config: PlannerConfig | None = None,
     M = encoder.n_points
     spent = 0                                   # evaluations outside the optimiser
     candidates: list[np.ndarray] = []           # exact paths to compare at the end
-    x0 = []
+    seeds: list[np.ndarray] = []               # decision vectors put into the population
     if config.seeding:
         line = encoder.encode(_straight(encoder))
-        x0.append(line)
+        seeds.append(line)
         for _ in range(SEED_ROADMAPS if len(cost.radii) else 0):
             rm = roadmap_path(scenario, encoder.frame, config.spread * _chord(encoder), rng,
                               **ROADMAP)
@@ -268,9 +268,9 @@ def plan(scenario, config: PlannerConfig | None = None,
                 spent += p.evaluations
                 if p.improved:
                     candidates.append(p.waypoints)
-                    x0.append(encoder.encode(p.waypoints))
+                    seeds.append(encoder.encode(p.waypoints))
     iterations = optimiser_iterations(config, len(cost.radii))
-    x0 = np.stack(x0) if x0 else None
+    x0 = np.stack(seeds) if seeds else None
     if config.algorithm is Algorithm.GWO:
         res = gwo(fun, encoder.lower, encoder.upper,
                   GWOConfig(config.population, iterations, config.gwo_greedy), rng=rng, x0=x0)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import sys
+from typing import Any
 
 import numpy as np
 from nav_msgs.msg import Path
@@ -73,7 +74,7 @@ class PlannerNode(Node):
 
     def _config(self) -> tuple[PlannerConfig, int]:
         v = read_parameters(self, PARAMETERS)
-        changes: dict[str, object] = {'algorithm': v['algorithm']}
+        changes: dict[str, Any] = {'algorithm': v['algorithm']}
         for param, field in (('population', 'population'), ('iterations', 'iterations'),
                              ('waypoints', 'n_waypoints')):
             if v[param]:

@@ -58,6 +58,128 @@ class _Budget(Exception):
     pass
 
 
+class _Pairs:
+    """The constrained (segment, sphere) pairs: SLSQP's inequality g(x) >= 0 and its Jacobian.
+
+    ``g`` = distance from each pair's segment to the sphere's surface minus ``need``; the
+    Jacobian has six non-zeros a row (the segment's two end points; the fixed start and goal
+    fall away), so it costs O(pairs x variables) to fill.
+    """
+
+    def __init__(self, problem: _Problem, mask: np.ndarray, centers, radii, need: float):
+        self.problem = problem
+        self.seg, sph = np.nonzero(mask)
+        self.c, self.R = centers[sph], radii[sph]
+        self.need = need
+        self.rows = np.arange(len(self.seg))
+        self._key: bytes | None = None
+        self._value: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self.seg)
+
+    def closest(self, x):
+        """Per pair: t, the vector centre -> closest point of the segment, its length."""
+        p = self.problem.full(x)
+        a, d = p[self.seg], p[self.seg + 1] - p[self.seg]
+        dd = np.maximum((d * d).sum(axis=1), 1e-12)
+        t = np.clip(((self.c - a) * d).sum(axis=1) / dd, 0.0, 1.0)
+        gap = a + t[:, None] * d - self.c
+        return t, gap, np.sqrt((gap * gap).sum(axis=1))
+
+    def values(self, x) -> np.ndarray:
+        key = x.tobytes()
+        if self._key != key:                         # SLSQP asks f and g at the same x
+            _, _, r = self.closest(x)
+            self._key, self._value = key, r - self.R - self.need
+        assert self._value is not None
+        return self._value
+
+    def jacobian(self, x) -> np.ndarray:
+        t, gap, r = self.closest(x)
+        n = gap / np.maximum(r, 1e-12)[:, None]
+        M = self.problem.M
+        J = np.zeros((len(t), M, 3))
+        J[self.rows, self.seg] = (1 - t)[:, None] * n
+        J[self.rows, self.seg + 1] = t[:, None] * n
+        return self.problem.scale * J[:, 1:-1].reshape(len(t), -1)
+
+
+class _Problem:
+    """The path's interior waypoints as SLSQP's variables, scaled, and what it minimises.
+
+    SLSQP starts from an identity Hessian; the length's Hessian is ~1/segment length per
+    metre^2, so the variables are offsets from the input path in units of sqrt(mean segment
+    length) metres: a well scaled problem takes a few dozen steps instead of crawling. Every
+    call of the objective or the constraints is one path evaluation, and so is every gradient;
+    past ``max_evaluations`` the next call raises :class:`_Budget`.
+    """
+
+    def __init__(self, w: np.ndarray, lower, upper, max_evaluations: int, margin: float):
+        self.M = len(w)
+        self.start, self.goal = w[0].copy(), w[-1].copy()
+        self.lower, self.upper = lower, upper
+        self.x_ref = np.clip(w[1:-1], lower, upper).ravel()
+        self.scale = math.sqrt(max(float(np.linalg.norm(np.diff(w, axis=0), axis=1).mean()),
+                                   1e-6))
+        self.max_evaluations = max_evaluations
+        self.margin = margin
+        self.count = 0
+        self.pairs: _Pairs | None = None
+        self.best_x: np.ndarray | None = None
+        self.best_L = np.inf
+
+    def full(self, x) -> np.ndarray:
+        out = np.empty((self.M, 3))
+        out[0], out[-1] = self.start, self.goal
+        out[1:-1] = (self.x_ref + self.scale * x).reshape(-1, 3)
+        return out
+
+    def spend(self) -> None:
+        self.count += 1
+        if self.count > self.max_evaluations:
+            raise _Budget
+
+    def length(self, x) -> float:
+        """L of the path at x; the shortest feasible point seen is kept as the best."""
+        self.spend()
+        d = np.diff(self.full(x), axis=0)
+        L = float(np.sqrt((d * d).sum(axis=1)).sum())
+        pairs = self.pairs
+        if self.best_L > L and (pairs is None or len(pairs) == 0
+                                or pairs.values(x).min() >= -self.margin):
+            self.best_x, self.best_L = x.copy(), L
+        return L
+
+    def length_grad(self, x) -> np.ndarray:
+        self.spend()
+        d = np.diff(self.full(x), axis=0)
+        u = d / np.maximum(np.sqrt((d * d).sum(axis=1)), 1e-12)[:, None]
+        return self.scale * (u[:-1] - u[1:]).ravel()
+
+    def bounds(self, faces_lo: np.ndarray, faces_hi: np.ndarray) -> list[tuple[float, float]]:
+        """Only the faces the path comes near are handed to SLSQP (each finite bound is a row
+        of its least-squares subproblem); the others are left open."""
+        n = self.M - 2
+        lo = np.where(faces_lo, np.tile(self.lower, (n, 1)), -np.inf).ravel()
+        hi = np.where(faces_hi, np.tile(self.upper, (n, 1)), np.inf).ravel()
+        return list(zip((lo - self.x_ref) / self.scale, (hi - self.x_ref) / self.scale,
+                        strict=True))
+
+    def minimise(self, bounds, pairs: _Pairs) -> None:
+        """One SLSQP run from the input path; the budget cap keeps the best point seen."""
+        from scipy.optimize import minimize
+
+        self.pairs = pairs
+        constraints = []
+        if len(pairs):
+            constraints.append({'type': 'ineq', 'fun': pairs.values, 'jac': pairs.jacobian})
+        with contextlib.suppress(_Budget):
+            minimize(self.length, np.zeros_like(self.x_ref), jac=self.length_grad,
+                     method='SLSQP', bounds=bounds, constraints=constraints,
+                     options={'maxiter': max(1, self.max_evaluations // 2), 'ftol': 1e-7})
+
+
 def polish_path(w: np.ndarray, centers: np.ndarray, radii: np.ndarray, l_min: float,
                 lower: np.ndarray, upper: np.ndarray, *, max_evaluations: int = 100,
                 margin: float = 1e-3, near: float = 60.0) -> PolishResult:
@@ -75,118 +197,27 @@ def polish_path(w: np.ndarray, centers: np.ndarray, radii: np.ndarray, l_min: fl
         near: a (segment, sphere) pair is constrained when the input segment is within this
             of the sphere's safety surface, a box bound when the waypoint is within this of it.
     """
-    from scipy.optimize import minimize
-
     w = np.asarray(w, dtype=float)
     M = len(w)
-    start, goal = w[0].copy(), w[-1].copy()
     centers = np.asarray(centers, dtype=float).reshape(-1, 3)
     radii = np.asarray(radii, dtype=float).reshape(-1)
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-    # the (segment, sphere) pairs and the box faces that are constrained: those near the input
-    # path (a local polish moves it less than ``near``); the exact re-check below adds any
-    # other that the result comes too close to, and starts again
+    problem = _Problem(w, lower, upper, max_evaluations, margin)
+    # the pairs and faces near the input path (a local polish moves it less than ``near``);
+    # the exact re-check below adds any other that the result comes too close to
     if len(radii):
-        pairs = segment_sphere_distances(w[None], centers, radii)[0] < l_min + near
+        mask = segment_sphere_distances(w[None], centers, radii)[0] < l_min + near
     else:
-        pairs = np.zeros((M - 1, 0), dtype=bool)
+        mask = np.zeros((M - 1, 0), dtype=bool)
     inner = w[1:-1]
-    faces_lo = inner - lower < near                                      # (M-2, 3)
-    faces_hi = upper - inner < near
-    need = l_min + margin
-    count = [0]
-    best = {'x': None, 'L': np.inf}
-    con = {}
-
-    x_ref = np.clip(inner, lower, upper).ravel()
-    # SLSQP starts from an identity Hessian; the length's Hessian is ~1/segment length per
-    # metre^2, so search in units of sqrt(mean segment length) metres: a well scaled problem
-    # takes a few dozen steps instead of crawling.
-    scale = math.sqrt(max(float(np.linalg.norm(np.diff(w, axis=0), axis=1).mean()), 1e-6))
-
-    def set_pairs():
-        seg, sph = np.nonzero(pairs)
-        con['seg'], con['c'], con['R'] = seg, centers[sph], radii[sph]
-        con['rows'] = np.arange(len(seg))
-        con['key'], con['value'] = None, None
-
-    def full(z):
-        out = np.empty((M, 3))
-        out[0], out[-1] = start, goal
-        out[1:-1] = (x_ref + scale * z).reshape(-1, 3)
-        return out
-
-    def spend():
-        count[0] += 1
-        if count[0] > max_evaluations:
-            raise _Budget
-
-    def length(x):
-        spend()
-        d = np.diff(full(x), axis=0)
-        L = float(np.sqrt((d * d).sum(axis=1)).sum())
-        if best['L'] > L and (len(con['seg']) == 0 or margin_values(x).min() >= -margin):
-            best['x'], best['L'] = x.copy(), L
-        return L
-
-    def length_grad(x):
-        spend()
-        d = np.diff(full(x), axis=0)
-        u = d / np.maximum(np.sqrt((d * d).sum(axis=1)), 1e-12)[:, None]
-        return scale * (u[:-1] - u[1:]).ravel()
-
-    def closest(x):
-        """Per constrained pair: t, the vector centre -> closest point, its length."""
-        p = full(x)
-        seg = con['seg']
-        a, d = p[seg], p[seg + 1] - p[seg]
-        c = con['c']
-        dd = np.maximum((d * d).sum(axis=1), 1e-12)
-        t = np.clip(((c - a) * d).sum(axis=1) / dd, 0.0, 1.0)
-        gap = a + t[:, None] * d - c
-        return t, gap, np.sqrt((gap * gap).sum(axis=1))
-
-    def margin_values(x):
-        key = x.tobytes()
-        if con['key'] != key:                         # SLSQP asks f and g at the same x
-            _, _, r = closest(x)
-            con['key'], con['value'] = key, r - con['R'] - need
-        return con['value']
-
-    def margin_jac(x):
-        # one row per pair, six non-zeros: the segment's two end points (the start and the
-        # goal are fixed, so their columns fall away); O(pairs x variables) to fill
-        t, gap, r = closest(x)
-        n = gap / np.maximum(r, 1e-12)[:, None]
-        J = np.zeros((len(t), M, 3))
-        rows, seg = con['rows'], con['seg']
-        J[rows, seg] = (1 - t)[:, None] * n
-        J[rows, seg + 1] = t[:, None] * n
-        return scale * J[:, 1:-1].reshape(len(t), -1)
-
-    def bounds():
-        # only the faces the path comes near are handed to SLSQP (each finite bound is a row
-        # of its least-squares subproblem); the others are left open
-        lo = np.where(faces_lo, np.tile(lower, (M - 2, 1)), -np.inf).ravel()
-        hi = np.where(faces_hi, np.tile(upper, (M - 2, 1)), np.inf).ravel()
-        return list(zip((lo - x_ref) / scale, (hi - x_ref) / scale, strict=True))
-
-    set_pairs()
+    faces_lo, faces_hi = inner - lower < near, upper - inner < near   # (M-2, 3)
     result = None
     for _ in range(3):
-        constraints = []
-        if len(con['seg']):
-            constraints.append({'type': 'ineq', 'fun': margin_values, 'jac': margin_jac})
-        with contextlib.suppress(_Budget):            # the cap: keep the best point seen
-            minimize(length, np.zeros_like(x_ref), jac=length_grad, method='SLSQP',
-                     bounds=bounds(), constraints=constraints,
-                     options={'maxiter': max(1, max_evaluations // 2), 'ftol': 1e-7})
-        if best['x'] is None:
+        problem.minimise(problem.bounds(faces_lo, faces_hi),
+                         _Pairs(problem, mask, centers, radii, l_min + margin))
+        if problem.best_x is None:
             break
-        wb = full(best['x'])
-        # the unconstrained pairs and faces may have come into play: check them all, and if
-        # any is now too close (or crossed), constrain it too and start again with what is
-        # left of the budget
+        wb = problem.full(problem.best_x)
         inner = wb[1:-1]
         out_lo, out_hi = inner < lower, inner > upper
         if len(radii):
@@ -197,16 +228,17 @@ def polish_path(w: np.ndarray, centers: np.ndarray, radii: np.ndarray, l_min: fl
         if not (too_close.any() or out_lo.any() or out_hi.any()):
             result = wb
             break
+        # an unconstrained pair or face came into play: constrain it too, start again with
+        # what is left of the budget
         if r_all is not None:
-            pairs |= r_all < l_min + near
+            mask |= r_all < l_min + near
         faces_lo |= inner - lower < near
         faces_hi |= upper - inner < near
-        set_pairs()
-        best['x'], best['L'] = None, np.inf
-        if count[0] >= max_evaluations:
+        problem.best_x, problem.best_L = None, np.inf
+        if problem.count >= max_evaluations:
             break
-    spent = min(count[0], max_evaluations)
+    spent = min(problem.count, max_evaluations)
     if result is None:
         return PolishResult(w, float(np.linalg.norm(np.diff(w, axis=0), axis=1).sum()), False,
                             spent)
-    return PolishResult(result, float(best['L']), True, spent)
+    return PolishResult(result, float(problem.best_L), True, spent)

@@ -22,7 +22,7 @@ from auv_planner.validate import mapping, number, read_yaml, text, vector
 SCENARIO_KEYS = {'name', 'bounds', 'safety_distance', 'obstacles', 'start', 'goal'}
 
 
-def _frozen(a: np.ndarray) -> np.ndarray:
+def _frozen(a: np.typing.ArrayLike) -> np.ndarray:
     a = np.array(a, dtype=float)
     a.setflags(write=False)
     return a
@@ -86,7 +86,7 @@ def check_point(sc: Scenario, p: np.ndarray, key: str) -> None:
                 f'(clearance {gaps[i]:.2f} m)', p.tolist())
 
 
-def parse_environment(data: Mapping, *, allowed: set[str], required: set[str],
+def parse_environment(data: object, *, allowed: set[str], required: set[str],
                       source: str = '') -> tuple[Scenario, Mapping]:
     """Validate the keys a scenario and a mission share; return the scenario and the mapping."""
     try:

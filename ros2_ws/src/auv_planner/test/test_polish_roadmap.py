@@ -49,38 +49,49 @@ def test_polish_of_a_detour_round_one_sphere_is_shorter_feasible_and_near_optima
     assert p.length >= 2 * tangent + arc - 1e-6
 
 
-def test_polish_respects_its_cap_and_the_box(rich):
+@pytest.mark.parametrize('cap', [1, 7, 30])
+def test_polish_respects_its_cap_and_the_box_and_never_lengthens(rich, cap):
+    # a feasible input: the best point seen is at worst the input itself
     w = plan(rich, PlannerConfig(seeding=False, polish=False), 3).waypoints
-    for cap in (1, 7, 30):
-        p = polish_path(w, rich.centers, rich.radii, rich.safety_distance, rich.lower,
-                        rich.upper, max_evaluations=cap)
-        assert p.evaluations <= cap
-        assert np.all(p.waypoints >= rich.lower) and np.all(p.waypoints <= rich.upper)
-        if p.improved:
-            assert dense_clearance(rich, p.waypoints) >= rich.safety_distance - 1e-6
-            assert p.length <= np.linalg.norm(np.diff(w, axis=0), axis=1).sum()
+    p = polish_path(w, rich.centers, rich.radii, rich.safety_distance, rich.lower,
+                    rich.upper, max_evaluations=cap)
+    assert p.improved and p.evaluations <= cap
+    assert np.all(p.waypoints >= rich.lower) and np.all(p.waypoints <= rich.upper)
+    assert dense_clearance(rich, p.waypoints) >= rich.safety_distance - 1e-6
+    assert p.length <= np.linalg.norm(np.diff(w, axis=0), axis=1).sum()
 
 
-@pytest.mark.parametrize('near', [0.0, 3.0, 60.0])
-def test_polish_of_many_waypoints_checks_every_pair_and_face_whatever_it_constrains(rich, near):
-    # 30 interior waypoints; with near = 0 nothing is constrained up front, so every sphere and
-    # box face the result comes too close to is found by the exact re-check, not by SLSQP
+@pytest.fixture(scope='module')
+def long_path(rich):
+    """30 interior waypoints round the spheres (a roadmap path, resampled)."""
     frame = perpendicular_frame(rich.start, rich.goal)
     rm = roadmap_path(rich, frame, 0.5 * np.linalg.norm(rich.goal - rich.start),
                       np.random.default_rng(1))
-    w = resample(rm.path, 30)
-    L0 = np.linalg.norm(np.diff(w, axis=0), axis=1).sum()
+    return resample(rm.path, 30)
+
+
+@pytest.mark.parametrize('near', [3.0, 60.0])
+def test_polish_of_many_waypoints_finds_a_shorter_path_clear_of_every_sphere(rich, long_path,
+                                                                            near):
+    # only the pairs within `near` are constrained up front; any other the result comes too
+    # close to is found by the exact re-check, constrained, and SLSQP runs again
+    w = long_path
     p = polish_path(w, rich.centers, rich.radii, rich.safety_distance, rich.lower, rich.upper,
                     max_evaluations=400, near=near)
-    assert p.evaluations <= 400
+    assert p.improved and p.evaluations <= 400
+    assert p.length < np.linalg.norm(np.diff(w, axis=0), axis=1).sum()
     assert np.all(p.waypoints >= rich.lower) and np.all(p.waypoints <= rich.upper)
-    if p.improved:
-        assert p.length < L0
-        assert dense_clearance(rich, p.waypoints) >= rich.safety_distance - 1e-6
-    else:
-        assert np.array_equal(p.waypoints, w)
-    if near > 0:                      # found by SLSQP, or after the re-check added the pairs
-        assert p.improved
+    assert dense_clearance(rich, p.waypoints) >= rich.safety_distance - 1e-6
+
+
+def test_polish_with_nothing_constrained_up_front_never_returns_an_infeasible_path(
+        rich, long_path):
+    # near = 0: every pair must be found by the re-check; within 400 evaluations it is not
+    # done, and the input comes back unchanged rather than a path that cuts a sphere
+    p = polish_path(long_path, rich.centers, rich.radii, rich.safety_distance, rich.lower,
+                    rich.upper, max_evaluations=400, near=0.0)
+    assert not p.improved and p.evaluations == 400
+    assert np.array_equal(p.waypoints, long_path)
 
 
 def test_roadmap_path_joins_start_and_goal_clear_of_every_sphere_and_is_seeded(rich):
@@ -94,20 +105,24 @@ def test_roadmap_path_joins_start_and_goal_clear_of_every_sphere_and_is_seeded(r
     assert 0 < a.segment_checks <= 1200 + 1 + 128
     w = resample(a.path, 4)
     assert w.shape == (6, 3) and np.allclose(w[[0, -1]], a.path[[0, -1]])
+    # equally spaced along the arc: its chords are no longer than the roadmap path
     seg = np.linalg.norm(np.diff(w, axis=0), axis=1)
-    assert np.allclose(seg, seg[0]) or seg.sum() <= np.linalg.norm(
-        np.diff(a.path, axis=0), axis=1).sum() + 1e-9
+    assert seg.sum() <= np.linalg.norm(np.diff(a.path, axis=0), axis=1).sum() + 1e-9
 
 
-@pytest.mark.parametrize('options', [dict(), dict(seeding=False), dict(polish=False),
-                                     dict(seeding=False, polish=False)])
+@pytest.mark.parametrize('options', [dict(), dict(seeding=False), dict(polish=False)])
 def test_every_option_keeps_the_evaluation_budget(rich, options):
     cfg = PlannerConfig(population=40, iterations=30, **options)
     r = plan(rich, cfg, 1)
     assert r.evaluations <= cfg.budget
-    assert r.iterations == optimiser_iterations(cfg, rich.n_obstacles)
-    if not options.get('seeding', True) and not options.get('polish', True):
-        assert r.evaluations == cfg.budget and r.iterations == cfg.iterations
+    assert r.iterations == optimiser_iterations(cfg, rich.n_obstacles) < cfg.iterations
+    assert r.feasible and dense_clearance(rich, r.waypoints) >= rich.safety_distance - 1e-6
+
+
+def test_the_bare_optimiser_spends_exactly_the_budget(rich):
+    cfg = PlannerConfig(population=40, iterations=30, seeding=False, polish=False)
+    r = plan(rich, cfg, 1)
+    assert r.evaluations == cfg.budget and r.iterations == cfg.iterations
     assert r.feasible and dense_clearance(rich, r.waypoints) >= rich.safety_distance - 1e-6
 
 

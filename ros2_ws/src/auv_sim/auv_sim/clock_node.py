@@ -140,7 +140,8 @@ class ClockNode(Node):
             self._advance()
 
     def _paced(self) -> None:
-        self.destroy_timer(self._pace_timer)
+        if self._pace_timer is not None:
+            self.destroy_timer(self._pace_timer)
         self._pace_timer = None
         if self._waiting == 0:
             self._advance()

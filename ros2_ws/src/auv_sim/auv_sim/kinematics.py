@@ -32,8 +32,8 @@ def eta_dot(eta, nu) -> np.ndarray:
 def wrap_angle(angle):
     """Angle(s) in radians wrapped to (-pi, pi]; a float for a float, an array for an array."""
     if isinstance(angle, (float, int)):
-        w = math.remainder(float(angle), TWO_PI)
-        return math.pi if w <= -math.pi else w
+        r = math.remainder(float(angle), TWO_PI)
+        return math.pi if r <= -math.pi else r
     a = np.asarray(angle, dtype=float)
     w = np.remainder(a + math.pi, TWO_PI) - math.pi
     return np.where(w <= -math.pi, math.pi, w)
