@@ -1,4 +1,9 @@
-"""Helpers for topic-level tests (importable: pytest.ini puts tests/ on sys.path)."""
+"""Helpers for topic-level tests (importable: pytest.ini puts tests/ on sys.path).
+
+The message builders fill messages field by field, independently of auv_common.convert, so a
+test that feeds them to a node checks the node against the documented layout, not against the
+node's own encoder.
+"""
 
 import time
 
@@ -18,3 +23,42 @@ def reference_msg(t_ns: int, ref):
     from auv_common import convert
 
     return convert.fill_reference(convert.new_reference(), t_ns, ref)
+
+
+def path_msg(points, stamps):
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path
+
+    msg = Path()
+    msg.header.frame_id = 'map_ned'
+    for p, t in zip(points, stamps, strict=True):
+        ps = PoseStamped()
+        ps.header.frame_id = 'map_ned'
+        ns = int(round(t * 1e9))
+        ps.header.stamp.sec, ps.header.stamp.nanosec = ns // 10**9, ns % 10**9
+        ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = map(float, p)
+        ps.pose.orientation.w = 1.0
+        msg.poses.append(ps)
+    return msg
+
+
+def obstacles_msg():
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    m = Marker(type=Marker.SPHERE, action=Marker.ADD, id=0, ns='obstacles')
+    m.header.frame_id = 'map_ned'
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = 300.0, 300.0, 300.0
+    m.pose.orientation.w = 1.0
+    m.scale.x = m.scale.y = m.scale.z = 40.0
+    return MarkerArray(markers=[m])
+
+
+def odom_msg(t_ns, p):
+    from nav_msgs.msg import Odometry
+
+    msg = Odometry()
+    msg.header.frame_id = 'map_ned'
+    msg.header.stamp.sec, msg.header.stamp.nanosec = t_ns // 10**9, t_ns % 10**9
+    msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = map(float, p)
+    msg.pose.pose.orientation.w = 1.0
+    return msg

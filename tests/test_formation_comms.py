@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from rostools import spin_until
+from rostools import obstacles_msg, odom_msg, path_msg, spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -40,40 +40,6 @@ def multiarray(data, offset, n):
     msg.layout.dim = [MultiArrayDimension(label='packet', size=n, stride=13 * n),
                       MultiArrayDimension(label='fields', size=13, stride=13)]
     msg.data = [float(x) for x in data]
-    return msg
-
-
-def path_msg(points, stamps):
-    from geometry_msgs.msg import PoseStamped
-    from nav_msgs.msg import Path
-
-    msg = Path()
-    msg.header.frame_id = 'map_ned'
-    for p, t in zip(points, stamps, strict=True):
-        ps = PoseStamped()
-        ns = int(round(t * 1e9))
-        ps.header.stamp.sec, ps.header.stamp.nanosec = ns // 10**9, ns % 10**9
-        ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = map(float, p)
-        msg.poses.append(ps)
-    return msg
-
-
-def obstacles_msg():
-    from visualization_msgs.msg import Marker, MarkerArray
-
-    m = Marker(type=Marker.SPHERE, action=Marker.ADD, id=0, ns='obstacles')
-    m.pose.position.x, m.pose.position.y, m.pose.position.z = 300.0, 300.0, 300.0
-    m.scale.x = m.scale.y = m.scale.z = 40.0
-    return MarkerArray(markers=[m])
-
-
-def odom_msg(t_ns, p):
-    from nav_msgs.msg import Odometry
-
-    msg = Odometry()
-    msg.header.frame_id = 'map_ned'
-    msg.header.stamp.sec, msg.header.stamp.nanosec = t_ns // 10**9, t_ns % 10**9
-    msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = map(float, p)
     return msg
 
 

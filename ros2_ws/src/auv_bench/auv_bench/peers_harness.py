@@ -30,8 +30,8 @@ PAPER_SAFETY = 5.0
 # --------------------------------------------------------------------------- objective adapters
 
 
-class AgentCost:
-    """One candidate at a time: ``cost(x)`` for an (N,) vector -> float, as MEALPY calls it.
+class _Counted:
+    """An adapter around the vectorised objective that counts the candidates it evaluates.
 
     Attributes:
         fun: the vectorised objective, (S, N) -> (S,).
@@ -41,26 +41,22 @@ class AgentCost:
     def __init__(self, fun: Callable[[np.ndarray], np.ndarray]):
         self.fun = fun
         self.nfev = 0
+
+
+class AgentCost(_Counted):
+    """One candidate at a time: ``cost(x)`` for an (N,) vector -> float, as MEALPY calls it."""
 
     def __call__(self, x) -> float:
         self.nfev += 1
         return float(self.fun(np.asarray(x, dtype=float).reshape(1, -1))[0])
 
 
-class BatchFitness:
+class BatchFitness(_Counted):
     """PyGAD's fitness: the negated cost (PyGAD maximises), of one candidate or of a batch.
 
     Called as ``fitness(ga_instance, solution, index)``; ``solution`` is (N,) (returns a float)
     or (B, N) with PyGAD's ``fitness_batch_size`` (returns a (B,) array).
-
-    Attributes:
-        fun: the vectorised objective, (S, N) -> (S,).
-        nfev: candidates evaluated so far.
     """
-
-    def __init__(self, fun: Callable[[np.ndarray], np.ndarray]):
-        self.fun = fun
-        self.nfev = 0
 
     def __call__(self, _ga, solution, _index):
         x = np.asarray(solution, dtype=float)

@@ -11,17 +11,26 @@ Every parameter is declared with ``dynamic_typing`` so ``[0, 0, 5, 0]`` and ``[0
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from enum import Enum
 from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor
 
+from auv_common.checks import (  # noqa: F401 - the checks a parameter table names
+    Check,
+    all_of,
+    choice,
+    finite,
+    name_list,
+    natural,
+    non_negative,
+    positive,
+    strings,
+    vector,
+)
 from auv_common.errors import ParameterError
-
-Check = Callable[[str, Any], Any]
 
 
 @dataclass(frozen=True)
@@ -75,85 +84,6 @@ def coerce(name: str, value: Any, default: object) -> Any:
     if not ok:
         raise ParameterError(name, f'must be of type {type(default).__name__}', value)
     return value
-
-
-# --------------------------------------------------------------------------- checks
-
-
-def positive(name: str, value) -> float:
-    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-        raise ParameterError(name, 'must be a positive number', value)
-    return float(value)
-
-
-def non_negative(name: str, value) -> float:
-    if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-        raise ParameterError(name, 'must be a number >= 0', value)
-    return float(value)
-
-
-def finite(name: str, value) -> float:
-    if not (isinstance(value, int | float) and math.isfinite(value)):
-        raise ParameterError(name, 'must be a finite number', value)
-    return float(value)
-
-
-def natural(name: str, value) -> int:
-    """An integer >= 0 (seeds, counts)."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise ParameterError(name, 'must be an integer >= 0', value)
-    return value
-
-
-def vector(n: int) -> Check:
-    """A check for a list of ``n`` finite numbers, returned as a tuple of floats."""
-    def check(name: str, value) -> tuple[float, ...]:
-        try:
-            out = tuple(float(v) for v in value)
-        except (TypeError, ValueError):
-            raise ParameterError(name, f'must be {n} numbers', value) from None
-        if len(out) != n or not all(math.isfinite(v) for v in out):
-            raise ParameterError(name, f'must be {n} finite numbers', list(value))
-        return out
-    return check
-
-
-def name_list(name: str, value) -> tuple[str, ...]:
-    """A non-empty list of unique ROS name tokens (vehicle names = namespaces)."""
-    if not isinstance(value, list | tuple) or not value:
-        raise ParameterError(name, 'must list at least one name', value)
-    for v in value:
-        if not isinstance(v, str) or not v.strip('/').isidentifier():
-            raise ParameterError(name, 'names must be valid ROS names (letters, digits, _)', v)
-    out = tuple(v.strip('/') for v in value)
-    if len(set(out)) != len(out):
-        raise ParameterError(name, 'has a repeated name', list(value))
-    return out
-
-
-def choice(enum: type[Enum]) -> Check:
-    """A check that turns a string into a member of ``enum`` (by value)."""
-    def check(name: str, value) -> Enum:
-        try:
-            return enum(value)
-        except ValueError:
-            raise ParameterError(name, f'must be one of {[m.value for m in enum]}',
-                                 value) from None
-    return check
-
-
-def strings(name: str, value) -> tuple[str, ...]:
-    if not all(isinstance(v, str) for v in value):
-        raise ParameterError(name, 'must be a list of strings', value)
-    return tuple(value)
-
-
-def all_of(*checks: Check) -> Check:
-    def check(name: str, value):
-        for c in checks:
-            value = c(name, value)
-        return value
-    return check
 
 
 def as_list(values: Sequence) -> list:

@@ -33,6 +33,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from auv_common.checks import require
 from auv_formation.errors import ConfigError
 from auv_formation.potential import PotentialParams, gradient
 
@@ -63,14 +64,9 @@ class ConsensusParams:
     potential: PotentialParams = field(default_factory=PotentialParams)
 
     def __post_init__(self):
-        for key in ('beta', 'delta_c', 'tau'):
-            v = getattr(self, key)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise ConfigError(key, 'must be a non-negative number', v)
-        for key in ('epsilon', 'theta_dot_max', 'max_lead', 'age_limit', 'lag_tolerance'):
-            v = getattr(self, key)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigError(key, 'must be a positive number', v)
+        require(self, non_negative=('beta', 'delta_c', 'tau'),
+                positive=('epsilon', 'theta_dot_max', 'max_lead', 'age_limit', 'lag_tolerance'),
+                error=ConfigError)
         if self.theta_dot_max < 1.0:
             raise ConfigError('theta_dot_max', 'must be at least 1 (the virtual leader rate)',
                               self.theta_dot_max)

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from auv_common.checks import require
 from auv_formation.errors import ConfigError
 
 
@@ -63,11 +64,10 @@ class PotentialParams:
     clip: float = 0.05
 
     def __post_init__(self):
-        for key in ('sync_weight', 'separation_margin', 'comm_range', 'range_margin',
-                    'self_value', 'clip'):
-            _positive(key, getattr(self, key))
-        for key in ('collision_distance', 'separation_gain', 'range_gain'):
-            _nonnegative(key, getattr(self, key))
+        require(self, positive=('sync_weight', 'separation_margin', 'comm_range',
+                                'range_margin', 'self_value', 'clip'),
+                non_negative=('collision_distance', 'separation_gain', 'range_gain'),
+                error=ConfigError)
         if self.clip >= min(self.separation_margin, self.range_margin):
             raise ConfigError('clip', 'must be below separation_margin and range_margin',
                               self.clip)
@@ -85,16 +85,6 @@ class PotentialParams:
     def range_active(self) -> float:
         """rho_b: the range term acts above this distance, m."""
         return self.comm_range - self.range_margin
-
-
-def _positive(key, value):
-    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-        raise ConfigError(key, 'must be a positive number', value)
-
-
-def _nonnegative(key, value):
-    if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-        raise ConfigError(key, 'must be a non-negative number', value)
 
 
 def separation_term(p: PotentialParams, rho: float) -> tuple[float, float]:

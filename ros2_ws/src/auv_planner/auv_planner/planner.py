@@ -16,6 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from auv_common.errors import ParameterError
 from auv_planner.cost import CostConfig, CostMode, PathCost
 from auv_planner.encoding import Encoder, Encoding, make_encoder
 from auv_planner.errors import PlannerError
@@ -30,12 +31,8 @@ SEED_ROADMAPS = 2                    # independent roadmaps, each polished and s
 ROADMAP = {'per_sphere': 8, 'max_surface_nodes': 240, 'n_free': 40, 'k': 10, 'max_edges': 1200}
 
 
-class PlannerConfigError(PlannerError, ValueError):
+class PlannerConfigError(PlannerError, ParameterError):
     """A planner setting is out of range; the message names the setting and the value."""
-
-    def __init__(self, key: str, problem: str, value: object):
-        self.key, self.problem, self.value = key, problem, value
-        super().__init__(f'{key}: {problem} (got {value!r})')
 
 
 class Algorithm(Enum):
