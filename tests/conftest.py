@@ -6,59 +6,31 @@ Processes inherit the root conftest's environment (LOCALHOST discovery, a test R
 from __future__ import annotations
 
 import os
-import shutil
-import signal
 import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
 
-BIN = Path(sys.executable).parent
-
-
-def entry_point(name: str) -> str:
-    """Absolute path of an installed console script (in the venv that runs the tests)."""
-    path = BIN / name
-    if path.exists():
-        return str(path)
-    found = shutil.which(name)
-    if not found:
-        pytest.fail(f'entry point {name!r} is not installed (make setup)')
-    return found
+from auv_common.process import Supervisor
 
 
 class Processes:
-    """Starts entry points as child processes; stops them (and their groups) at teardown."""
+    """Entry points as child processes, through the workspace's one launcher
+    (:class:`auv_common.process.Supervisor`: a process group each, logs per label, SIGTERM if
+    the test dies); stops them all at teardown."""
 
     def __init__(self, logdir: Path):
-        self.logdir = logdir
-        self.children: list[tuple[str, subprocess.Popen]] = []
+        self.supervisor = Supervisor(logdir)
 
     def start(self, name: str, *args: str, label: str | None = None,
               env: dict | None = None) -> subprocess.Popen:
-        label = label or name
-        out = open(self.logdir / f'{label}.log', 'wb')  # noqa: SIM115 (closed by the OS at exit)
-        proc = subprocess.Popen([entry_point(name), *args], stdout=out, stderr=subprocess.STDOUT,
-                                env={**os.environ, **(env or {})}, start_new_session=True)
-        self.children.append((label, proc))
-        return proc
+        return self.supervisor.start(label or name, name, args, env=env).proc
 
     def log(self, label: str) -> str:
-        return (self.logdir / f'{label}.log').read_text(errors='replace')
+        return self.supervisor.child(label).log()
 
     def stop_all(self, timeout: float = 5.0) -> None:
-        for _, proc in self.children:
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGINT)
-        deadline = time.monotonic() + timeout
-        for _, proc in self.children:
-            try:
-                proc.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
+        self.supervisor.stop(grace=timeout)
 
 
 @pytest.fixture

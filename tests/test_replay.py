@@ -1,6 +1,8 @@
 """auv-replay as a real process: a recording replayed into auv-record gives the same bytes per
 topic; QoS (transient-local) is kept so late subscribers get latched messages; /clock follows the
-recording's timeline and a recorded /clock is not republished; SIGINT stops it with exit 0."""
+recording's timeline and a recorded /clock is not republished; a split bag plays file after
+file, from --start-offset for --playback-duration, with --remap renaming; SIGINT stops it with
+exit 0. What the recorder wrote is read with rosbags' and mcap's readers."""
 
 from __future__ import annotations
 
@@ -8,19 +10,26 @@ import signal
 import time
 
 import pytest
+from mcap.reader import make_reader
+from rosbags.rosbag2 import Reader
 
-from auv_bringup import bag
+from auv_bag import BagWriter, QosDurability, Split, TopicInfo, make_qos
+from auv_bag.metadata import metadata_counts as recorded
 
 pytestmark = pytest.mark.ros
 DT = 100_000_000  # 0.1 s steps
 STEPS = 60
-LOCKSTEP = bag.Qos('reliable', 'transient_local', 'keep_last', 100)
-LATCHED = bag.Qos('reliable', 'transient_local', 'keep_last', 1)
-VOLATILE = bag.Qos('reliable', 'volatile', 'keep_last', 10)
+T_START = 10 * DT  # the recording's first log time
+LOCKSTEP = make_qos(durability=QosDurability.TRANSIENT_LOCAL, depth=100)
+LATCHED = make_qos(durability=QosDurability.TRANSIENT_LOCAL, depth=1)
+VOLATILE = make_qos(depth=10)
+EXCLUDE = ('--exclude', '^/(rosout|parameter_events)$')
+FAST = ('--flush-period', '0.05', '--ros-args', '-p', 'metadata_period:=0.05')
 
 
-def write_recording(path) -> dict[str, list[bytes]]:
-    """A lockstep-like recording on the sim timeline (log times t_k = k * DT, from 1 s)."""
+def write_recording(path, split: Split | None = None) -> dict[str, list[bytes]]:
+    """A lockstep-like recording (log times T_START + k DT; odometry x = k); returns the bytes
+    written per topic (/clock aside)."""
     from builtin_interfaces.msg import Time
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from nav_msgs.msg import Odometry
@@ -29,28 +38,21 @@ def write_recording(path) -> dict[str, list[bytes]]:
     from std_msgs.msg import String
 
     sent: dict[str, list[bytes]] = {'/r/odom': [], '/r/latched': [], '/r/stats': []}
-    with bag.BagWriter(path) as w:
-        ch = {
-            '/clock': w.add_topic(bag.TopicInfo('/clock', 'rosgraph_msgs/msg/Clock', (LATCHED,))),
-            '/r/odom': w.add_topic(bag.TopicInfo('/r/odom', 'nav_msgs/msg/Odometry',
-                                                 (LOCKSTEP,))),
-            '/r/latched': w.add_topic(bag.TopicInfo('/r/latched', 'std_msgs/msg/String',
-                                                    (LATCHED,))),
-            '/r/stats': w.add_topic(bag.TopicInfo('/r/stats',
-                                                  'diagnostic_msgs/msg/DiagnosticArray',
-                                                  (VOLATILE,))),
-        }
+    with BagWriter(path, split=split or Split()) as w:
+        types = {'/clock': ('rosgraph_msgs/msg/Clock', LATCHED),
+                 '/r/odom': ('nav_msgs/msg/Odometry', LOCKSTEP),
+                 '/r/latched': ('std_msgs/msg/String', LATCHED),
+                 '/r/stats': ('diagnostic_msgs/msg/DiagnosticArray', VOLATILE)}
+        ch = {name: w.add_topic(TopicInfo(name, typ, (q,))) for name, (typ, q) in types.items()}
 
         def put(topic, t, msg):
             data = serialize_message(msg)
             w.write(ch[topic], t, data)
-            if topic in sent:
-                sent[topic].append(data)
+            sent.get(topic, []).append(data)
 
-        t_start = 10 * DT
-        put('/r/latched', t_start, String(data='the plan'))
+        put('/r/latched', T_START, String(data='the plan'))
         for k in range(STEPS):
-            t = t_start + k * DT
+            t = T_START + k * DT
             stamp = Time(sec=t // 10**9, nanosec=t % 10**9)
             put('/clock', t, Clock(clock=stamp))
             odom = Odometry()
@@ -63,23 +65,49 @@ def write_recording(path) -> dict[str, list[bytes]]:
     return sent
 
 
-def replay_into_record(processes, src, dst, label):
-    """Play ``src`` at 4x into a fresh sim-time auv-record writing ``dst``; return its messages."""
-    rec = processes.start('auv-record', '-o', str(dst), '--use-sim-time', '--exclude',
-                          '^/(rosout|parameter_events)$', label=f'record-{label}')
-    time.sleep(1.0)
+def wait_until(predicate, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < deadline, f'timed out waiting for {what}'
+        time.sleep(0.02)
+
+
+def rosbags_read(path) -> tuple[dict[str, list[bytes]], dict[str, list[int]]]:
+    """Bytes and log times per topic, by rosbags' reader."""
+    data: dict[str, list[bytes]] = {}
+    times: dict[str, list[int]] = {}
+    with Reader(path) as reader:
+        for c, t, raw in reader.messages():
+            data.setdefault(c.topic, []).append(raw)
+            times.setdefault(c.topic, []).append(t)
+    return data, times
+
+
+def mcap_read(path) -> dict[str, list[bytes]]:
+    out: dict[str, list[bytes]] = {}
+    for f in sorted(path.glob('*.mcap')):
+        with open(f, 'rb') as stream:
+            for _, ch, m in make_reader(stream, validate_crcs=True).iter_messages():
+                out.setdefault(ch.topic, []).append(m.data)
+    return out
+
+
+def replay_into_record(processes, src, dst, label, expected: dict[str, int], *play_args):
+    """Play ``src`` at 4x into a fresh sim-time auv-record writing ``dst``, until it holds
+    ``expected`` messages per topic; return what it wrote (rosbags' view)."""
+    rec = processes.start('auv-record', '-o', str(dst), '--use-sim-time', *EXCLUDE, *FAST,
+                          label=f'record-{label}')
     play = processes.start('auv-replay', str(src), '--rate', '4', '--wait-for-subscribers',
-                           label=f'replay-{label}')
+                           *play_args, label=f'replay-{label}')
     assert play.wait(60) == 0, processes.log(f'replay-{label}')
-    time.sleep(0.5)
+    wait_until(lambda: all(recorded(dst).get(t) == n for t, n in expected.items()), 10,
+               f'{expected} in {dst}')
     rec.send_signal(signal.SIGINT)
     assert rec.wait(10) == 0, processes.log(f'record-{label}')
-    got: dict[str, list[bytes]] = {}
-    log_times: dict[str, list[int]] = {}
-    for m in bag.read_messages(dst):
-        got.setdefault(m.topic, []).append(m.data)
-        log_times.setdefault(m.topic, []).append(m.log_time)
-    return got, log_times
+    got, times = rosbags_read(dst)
+    assert {t: got[t] for t in expected} == {t: v for t, v in mcap_read(dst).items()
+                                             if t in expected}
+    return got, times
 
 
 def wire(data: bytes) -> bytes:
@@ -87,36 +115,56 @@ def wire(data: bytes) -> bytes:
     return data + bytes(-len(data) % 4)
 
 
+def clock_ns(data: bytes) -> int:
+    from rclpy.serialization import deserialize_message
+    from rosgraph_msgs.msg import Clock
+
+    c = deserialize_message(data, Clock).clock
+    return c.sec * 10**9 + c.nanosec
+
+
 def test_replay_into_record_gives_the_same_bytes(processes, tmp_path):
     """Synthetic bag -> replay -> record B -> replay -> record C: C holds B's bytes exactly
     (and B holds the synthetic bytes as DDS carries them, padded to 4 bytes)."""
     src, b_dir, c_dir = tmp_path / 'a', tmp_path / 'b', tmp_path / 'c'
     sent = write_recording(src)
-    got_b, times_b = replay_into_record(processes, src, b_dir, 'b')
-    for topic, data in sent.items():
-        assert got_b.get(topic) == [wire(d) for d in data], topic
-    got_c, _ = replay_into_record(processes, b_dir, c_dir, 'c')
-    for topic in sent:
-        assert got_c[topic] == got_b[topic], topic
-    info = bag.bag_info(c_dir)
-    assert info.topic('/r/odom').qos_profiles[0].durability == 'transient_local'
-    assert info.topic('/r/latched').qos_profiles[0].durability == 'transient_local'
-    assert info.topic('/r/stats').qos_profiles[0].durability == 'volatile'
+    counts = {t: len(v) for t, v in sent.items()}
+    got_b, times_b = replay_into_record(processes, src, b_dir, 'b', counts)
+    assert {t: got_b[t] for t in sent} == {t: [wire(d) for d in v] for t, v in sent.items()}
+    got_c, _ = replay_into_record(processes, b_dir, c_dir, 'c', counts)
+    assert {t: got_c[t] for t in sent} == {t: got_b[t] for t in sent}
+    with Reader(c_dir) as reader:
+        durability = {c.topic: c.ext.offered_qos_profiles[0].durability
+                      for c in reader.connections}
+    assert durability['/r/odom'] == durability['/r/latched'] == QosDurability.TRANSIENT_LOCAL
+    assert durability['/r/stats'] == QosDurability.VOLATILE
     # /clock came from the player (the recorded one was skipped): the recording's timeline,
-    # monotonic, from the first message time to the last
-    from rclpy.serialization import deserialize_message
-    from rosgraph_msgs.msg import Clock
-
-    clocks = [(c := deserialize_message(d, Clock).clock).sec * 10**9 + c.nanosec
-              for d in got_b['/clock']]
+    # monotonic, a tick before each step's messages, from the first log time to the last
+    clocks = [clock_ns(d) for d in got_b['/clock']]
     assert clocks == sorted(clocks)
-    assert clocks[0] >= 10 * DT and clocks[-1] == (10 + STEPS - 1) * DT
-    ticks = {10 * DT + k * DT for k in range(STEPS)}
-    assert ticks <= set(clocks)  # one tick before each step's messages, at least
-    # the recorder ran on the replayed sim time: odom log times track the originals
-    expected = [10 * DT + k * DT for k in range(STEPS)]
-    lag = [b - a for a, b in zip(expected, times_b['/r/odom'], strict=True)]
+    assert clocks[0] >= T_START and clocks[-1] == T_START + (STEPS - 1) * DT
+    assert {T_START + k * DT for k in range(STEPS)} <= set(clocks)
+    # the recorder ran on the replayed sim time: odometry log times track the originals
+    lag = [b - (T_START + k * DT) for k, b in enumerate(times_b['/r/odom'])]
     assert max(abs(x) for x in lag) <= 2 * DT, lag
+
+
+def test_split_bag_plays_its_window_renamed(processes, tmp_path):
+    """--start-offset 2 --playback-duration 1.5 on a bag split every second, /r/odom remapped:
+    exactly the odometry of steps 20 to 34, on /renamed/odom, and the clock from 2 s in."""
+    src, dst = tmp_path / 'split', tmp_path / 'window'
+    sent = write_recording(src, Split(max_duration_ns=10 * DT))
+    assert len(list(src.glob('*.mcap'))) == STEPS // 10
+    first, last = 20, 35  # the window [T_START + 2 s, T_START + 3.5 s) in steps
+    got, times = replay_into_record(
+        processes, src, dst, 'window', {'/renamed/odom': last - first},
+        '--start-offset', '2', '--playback-duration', '1.5', '--remap', '/r/odom:=/renamed/odom')
+    assert '/r/odom' not in got
+    assert got['/renamed/odom'] == [wire(d) for d in sent['/r/odom'][first:last]]
+    assert got['/r/stats'] == [wire(d) for d in sent['/r/stats'][first // 5:last // 5]]
+    clocks = [clock_ns(d) for d in got['/clock']]
+    assert min(clocks) >= T_START + first * DT and max(clocks) == T_START + (last - 1) * DT
+    assert '/r/latched' not in got  # logged at the start, before the window
 
 
 def test_late_subscriber_gets_latched_and_clock_follows(processes, ros_context, tmp_path):
@@ -131,25 +179,26 @@ def test_late_subscriber_gets_latched_and_clock_follows(processes, ros_context, 
     write_recording(src)
     play = processes.start('auv-replay', str(src), '--rate', '1', '--delay', '0',
                            label='replay')
-    time.sleep(2.5)  # the latched message (first in the recording) has been published
     node = rclpy.create_node('late_listener', context=ctx)
-    latched, clocks = [], []
-    latched_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    node.create_subscription(String, '/r/latched', lambda m: latched.append(m.data), latched_qos)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    clocks: list[int] = []
     node.create_subscription(Clock, '/clock',
                              lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec),
                              QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
-    executor = SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
-    assert spin_until(executor, lambda: latched and len(clocks) >= 10, 15.0), (latched, clocks)
+    # the latched message is logged at T_START: once the clock is past it, it has been sent
+    assert spin_until(executor, lambda: clocks and clocks[-1] > T_START + 2 * DT, 15.0)
+    latched: list[str] = []
+    node.create_subscription(String, '/r/latched', lambda m: latched.append(m.data),
+                             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    assert spin_until(executor, lambda: latched, 10.0)
     assert latched == ['the plan']
-    assert clocks == sorted(clocks)
-    assert clocks[0] >= 10 * DT and clocks[-1] <= (10 + STEPS) * DT
     t_wall0, t_sim0 = time.monotonic(), clocks[-1]
-    spin_until(executor, lambda: False, 1.0)
+    spin_until(executor, lambda: clocks[-1] - t_sim0 >= 10**9, 5.0)
     rate = (clocks[-1] - t_sim0) / 1e9 / (time.monotonic() - t_wall0)
-    assert 0.6 < rate < 1.4, rate  # the timeline advances at about --rate 1
+    assert 0.7 < rate < 1.3, rate  # the timeline advances at about --rate 1
+    assert clocks == sorted(clocks) and clocks[-1] <= T_START + STEPS * DT
     play.send_signal(signal.SIGINT)
     assert play.wait(10) == 0
     executor.shutdown()

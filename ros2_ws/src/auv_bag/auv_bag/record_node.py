@@ -1,0 +1,318 @@
+"""``auv-record``: records every topic of a ROS 2 graph, as serialized bytes, to a rosbag2 bag.
+
+    auv-record [-o DIR] [--topics T ...] [--exclude REGEX] [--use-sim-time] [--overwrite]
+               [--static-tf FILE.yaml] [--tf-from-odometry]
+               [--max-bag-duration S] [--max-bag-size BYTES] [--ros-args ...]
+
+The graph is polled (``poll_period``, wall time), so topics that appear later are recorded too.
+A topic is subscribed once it has a publisher, raw (no deserialising), with QoS adapted to its
+publishers as rosbag2 does: reliable only if every publisher is, transient-local only if every
+one is, keep-last ``depth``. A message's log time is its receive time on the node's clock:
+simulated time with ``use_sim_time`` (so the bag replays on the sim timeline).
+
+Every ``flush_period`` of wall time the chunk in progress is written and the file flushed, so a
+``kill -9`` loses at most that much; ``metadata.yaml`` is refreshed every ``metadata_period``.
+SIGINT/SIGTERM finish the bag (summary, statistics, metadata.yaml) and exit 0. A bag that
+cannot be written (a folder that cannot be made, a full disk, a file-size limit) stops the
+recorder with one line naming the file and the problem, and exit status 1; the bag up to the
+last flush stays readable (``auv-bag recover DIR``). A bad parameter exits with 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import importlib
+import os
+import re
+import signal
+import sys
+import time
+from enum import Enum
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from rclpy.utilities import remove_ros_args
+
+from auv_bag.errors import BagError, MsgDefError
+from auv_bag.metadata import TopicInfo
+from auv_bag.qos import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    all_latched,
+    all_reliable,
+    qos_time,
+)
+from auv_bag.recording import Recording, TopicFilter
+from auv_bag.tf import load_static_transforms
+from auv_bag.writer import BagWriter, Compression, Split
+from auv_common.checks import choice, natural, non_negative, positive, strings
+from auv_common.errors import ParameterError
+from auv_common.node import run
+from auv_common.params import Param, declare_parameters
+
+PROG = 'auv-record'
+
+
+class Executor(Enum):
+    """The executor auv_common's runner spins (its ``AUV_EXECUTOR`` setting)."""
+
+    EVENTS = 'events'
+    SINGLE = 'single'
+
+
+def at_least(low: int):
+    def check(name: str, value):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ParameterError(name, f'must be an integer >= {low}', value)
+        return value
+    return check
+
+
+def regex(name: str, value: str) -> str:
+    try:
+        re.compile(value)
+    except re.error as exc:
+        raise ParameterError(name, f'not a regular expression ({exc})', value) from None
+    return value
+
+
+def non_empty(name: str, value: str) -> str:
+    if not value:
+        raise ParameterError(name, 'must name the bag folder', value)
+    return value
+
+
+PARAMETERS = {
+    'output': Param('', 'bag folder to write (rosbag2, MCAP storage)', non_empty),
+    'topics': Param([], 'topics to record (exact names); empty: every topic', strings),
+    'exclude': Param('', 'regular expression; matching topics are not recorded', regex),
+    'include_hidden': Param(False, 'also record hidden topics (a name part starting with _)'),
+    'depth': Param(1000, 'keep-last depth of each subscription [messages]', at_least(1)),
+    'poll_period': Param(0.5, 'wall seconds between looks at the graph', positive),
+    'flush_period': Param(0.5, 'wall seconds between chunk flushes (kill -9 loses that)',
+                          positive),
+    'metadata_period': Param(2.0, 'wall seconds between metadata.yaml refreshes', positive),
+    'compression': Param('zstd', 'MCAP chunk compression: none, lz4 or zstd', choice(Compression)),
+    'chunk_size': Param(1 << 20, 'bytes after which a chunk is closed anyway', at_least(1024)),
+    'overwrite': Param(False, 'replace a recording already in the output folder'),
+    'max_bag_duration': Param(0.0, 'split after this log-time span per file [s]; 0: never',
+                              non_negative),
+    'max_bag_size': Param(0, 'split after this many bytes per file; 0: never', natural),
+    'static_tf': Param('', 'YAML file of static transforms for /tf_static (see auv_bag.tf)'),
+    'tf_from_odometry': Param(False, 'write /tf from every nav_msgs/Odometry topic'),
+}
+
+
+def message_class(msgtype: str):
+    """``pkg/msg/Type`` -> the generated Python class (no rosidl_runtime_py on PyPI)."""
+    pkg, kind, name = msgtype.split('/')
+    if kind != 'msg':
+        raise ImportError(f'{msgtype}: only messages can be recorded')
+    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+
+
+def ros_qos(reliable: bool, latched: bool, depth: int) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def offered_qos(q: QoSProfile) -> Qos:
+    """A publisher's QoS (rclpy) as the bag stores it (rosbags)."""
+    def member(enum, policy):
+        return enum.__members__.get(policy.name, enum.UNKNOWN)
+    return Qos(member(QosHistory, q.history), int(q.depth),
+               member(QosReliability, q.reliability), member(QosDurability, q.durability),
+               qos_time(q.deadline.nanoseconds), qos_time(q.lifespan.nanoseconds),
+               member(QosLiveliness, q.liveliness),
+               qos_time(q.liveliness_lease_duration.nanoseconds),
+               bool(q.avoid_ros_namespace_conventions))
+
+
+def open_recording(p: dict) -> Recording:
+    """The bag of the parameters ``p`` (static transforms read first: a bad file leaves no
+    empty bag behind)."""
+    transforms = load_static_transforms(p['static_tf']) if p['static_tf'] else []
+    split = Split(int(round(p['max_bag_duration'] * 1e9)), p['max_bag_size'])
+    writer = BagWriter(p['output'], compression=p['compression'], chunk_size=p['chunk_size'],
+                       overwrite=p['overwrite'], split=split)
+    return Recording(writer, static_tf=transforms, tf_from_odometry=p['tf_from_odometry'])
+
+
+class Recorder(Node):
+    """Subscribes to every wanted topic raw and writes its bytes to a :class:`Recording`.
+
+    ``done`` completes (``exit_code`` 1) when the bag cannot be written; a signal ends the
+    recording through ``destroy_node``, which finishes the bag.
+    """
+
+    def __init__(self, **kwargs):
+        super().__init__('recorder', **kwargs)
+        p = declare_parameters(self, PARAMETERS)
+        self.filter = TopicFilter(p['topics'], p['exclude'], include_hidden=p['include_hidden'])
+        self.depth, self.metadata_period = p['depth'], p['metadata_period']
+        self.done, self.exit_code = Future(), 0
+        try:
+            self.recording = open_recording(p)
+        except BaseException:
+            super().destroy_node()
+            raise
+        self._subs: dict[str, object] = {}
+        self._skipped: set[str] = set()
+        self._last_meta = time.monotonic()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)  # timers run on wall time
+        self.create_timer(p['poll_period'], self.poll_graph, clock=steady)
+        self.create_timer(p['flush_period'], self.flush, clock=steady)
+        sim = self.get_parameter('use_sim_time').value
+        self.get_logger().info(f'recording to {self.recording.writer.path} '
+                               f'({"sim" if sim else "system"} time)')
+        self.poll_graph()
+
+    def poll_graph(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic not in self._subs and topic not in self._skipped \
+                    and self.filter.wanted(topic):
+                self.subscribe(topic, types)
+
+    def subscribe(self, topic: str, types: list[str]) -> None:
+        if len(types) != 1:
+            return self._skip(topic, f'has {len(types)} types {types}')
+        infos = [i for i in self.get_publishers_info_by_topic(topic) if i.topic_type == types[0]]
+        if not infos:
+            return None  # no publisher yet: its QoS decides ours, so wait
+        try:
+            cls = message_class(types[0])
+        except (ImportError, AttributeError, ValueError) as exc:
+            return self._skip(topic, f'type {types[0]} cannot be imported ({exc})')
+        profiles = tuple(offered_qos(i.qos_profile) for i in infos)
+        try:
+            sink = self.recording.sink(TopicInfo(topic, types[0], profiles,
+                                                 str(infos[0].topic_type_hash)))
+        except MsgDefError as exc:
+            return self._skip(topic, str(exc))
+        except BagError as exc:
+            return self.fail(exc)
+        now, fail = self.get_clock().now, self.fail
+
+        def on_message(data: bytes) -> None:
+            try:
+                sink(now().nanoseconds, data)
+            except BagError as exc:
+                fail(exc)
+
+        qos = ros_qos(all_reliable(profiles, default=False), all_latched(profiles), self.depth)
+        self._subs[topic] = self.create_subscription(cls, topic, on_message, qos, raw=True)
+        self.get_logger().info(f'recording {topic} [{types[0]}]')
+        return None
+
+    def _skip(self, topic: str, why: str) -> None:
+        self._skipped.add(topic)
+        self.get_logger().warning(f'not recording {topic}: {why}')
+
+    def flush(self) -> None:
+        refresh = time.monotonic() - self._last_meta >= self.metadata_period
+        try:
+            self.recording.flush(metadata=refresh)
+        except BagError as exc:
+            return self.fail(exc)
+        if refresh:
+            self._last_meta = time.monotonic()
+        return None
+
+    def fail(self, exc: BagError) -> None:
+        """The bag cannot be written: say so once, and finish with status 1."""
+        if self.done.done():
+            return
+        writer = self.recording.writer
+        print(f'{PROG}: {exc}; recording stopped after {writer.message_count} messages '
+              f'(`auv-bag recover {writer.path}` keeps what was flushed)',
+              file=sys.stderr, flush=True)
+        self.exit_code = 1
+        self.done.set_result(1)
+
+    def destroy_node(self) -> None:
+        writer = self.recording.writer
+        if not writer.closed:
+            try:
+                meta = self.recording.close()
+            except BagError as exc:
+                self.fail(exc)
+            else:
+                if writer.error is None:
+                    files = len(meta['files'])
+                    print(f'{PROG}: {meta["message_count"]} messages on {len(writer.topics)} '
+                          f'topics written to {writer.path}'
+                          + (f' ({files} files)' if files > 1 else ''), file=sys.stderr)
+        super().destroy_node()
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
+    ap.add_argument('-o', '--output', help='bag folder (default bags/rec-<date>-<time>)')
+    ap.add_argument('--topics', nargs='+', default=[], metavar='T', help='record only these')
+    ap.add_argument('--exclude', metavar='REGEX', help='do not record matching topics')
+    ap.add_argument('--use-sim-time', action='store_true', help='log times from /clock')
+    ap.add_argument('--overwrite', action='store_true', help='replace a recording in --output')
+    ap.add_argument('--include-hidden', action='store_true', help='also hidden topics')
+    ap.add_argument('--compression', choices=[c.value for c in Compression], help='default zstd')
+    ap.add_argument('--flush-period', type=float, metavar='S',
+                    help='wall seconds between chunk flushes (default 0.5)')
+    ap.add_argument('--static-tf', metavar='FILE', help='static transforms for /tf_static')
+    ap.add_argument('--tf-from-odometry', action='store_true',
+                    help='also write /tf from every nav_msgs/Odometry topic')
+    ap.add_argument('--max-bag-duration', type=float, metavar='S',
+                    help='split the bag into files of S seconds of log time')
+    ap.add_argument('--max-bag-size', type=int, metavar='BYTES',
+                    help='split the bag into files of at most about BYTES bytes')
+    ap.add_argument('--executor', choices=[e.value for e in Executor], help='default events')
+    return ap.parse_args(remove_ros_args(argv)[1:])
+
+
+def overrides(opts: argparse.Namespace, argv: list[str]) -> list[Parameter]:
+    """Parameters for what the command line gave (so ``--ros-args -p name:=value`` still
+    works for the rest)."""
+    given = {'exclude': opts.exclude, 'compression': opts.compression,
+             'flush_period': opts.flush_period, 'topics': list(opts.topics) or None,
+             'overwrite': opts.overwrite or None, 'include_hidden': opts.include_hidden or None,
+             'use_sim_time': opts.use_sim_time or None, 'static_tf': opts.static_tf,
+             'tf_from_odometry': opts.tf_from_odometry or None,
+             'max_bag_duration': opts.max_bag_duration, 'max_bag_size': opts.max_bag_size}
+    out = [Parameter(k, value=v) for k, v in given.items() if v is not None]
+    if opts.output or '--ros-args' not in argv:
+        default = os.path.join('bags', datetime.datetime.now().strftime('rec-%Y%m%d-%H%M%S'))
+        out.append(Parameter('output', value=opts.output or default))
+    return out
+
+
+def main(args=None) -> int:
+    argv = list(sys.argv if args is None else [PROG, *args])
+    opts = parse_args(argv)
+    # a file-size limit (ulimit -f) must fail the write (EFBIG), not kill the recorder
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    if opts.executor:
+        os.environ['AUV_EXECUTOR'] = Executor(opts.executor).value
+    params = overrides(opts, argv)
+    nodes: list[Recorder] = []
+
+    def recorder() -> Recorder:
+        nodes.append(Recorder(parameter_overrides=params))
+        return nodes[-1]
+
+    try:
+        code = run(recorder, prog=PROG, args=argv)
+    except BagError as exc:
+        print(f'{PROG}: {exc}', file=sys.stderr)
+        return 1
+    return code or max((n.exit_code for n in nodes), default=0)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,129 @@
+"""Bad bags through every bag tool, as subprocesses: a truncated file, a corrupted chunk, a
+broken or missing metadata.yaml, a folder that is not a bag. Each tool answers with exit status
+2 and one line naming the file and the problem (no traceback), and ``auv-bag recover`` saves
+what is sound and says how much; a closed stdout pipe ends ``auv-bag info`` quietly."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from rosbags.rosbag2 import Reader
+
+from auv_bag import BagWriter, Compression, TopicInfo
+
+BIN = Path(sys.executable).parent
+N, CHUNK = 60, 10  # messages, and messages per chunk
+
+
+def write_bag(path: Path) -> Path:
+    """N std_msgs/UInt32 messages (data = k) in chunks of CHUNK, uncompressed."""
+    with BagWriter(path, compression=Compression.NONE) as w:
+        ch = w.add_topic(TopicInfo('/n', 'std_msgs/msg/UInt32'))
+        for k in range(N):
+            w.write(ch, 10**9 + k * 10**7, b'\x00\x01\x00\x00' + k.to_bytes(4, 'little'))
+            if k % CHUNK == CHUNK - 1:
+                w.flush()
+    return path / f'{path.name}_0.mcap'
+
+
+def damage(kind: str, path: Path) -> tuple[Path, str]:
+    """A bag damaged as ``kind``; returns the file the tools must name, and a problem word."""
+    if kind == 'not-a-bag':
+        path.mkdir()
+        (path / 'notes.txt').write_text('no bag here')
+        return path, 'not a rosbag2 bag'
+    mcap = write_bag(path)
+    data = bytearray(mcap.read_bytes())
+    if kind == 'truncated':
+        mcap.write_bytes(bytes(data[:len(data) * 6 // 10]))
+        return mcap, 'cut short'
+    if kind == 'chunk':
+        at = data.find((3 * CHUNK + 5).to_bytes(4, 'little'), 200)  # a message of chunk 4
+        data[at] ^= 0xFF
+        mcap.write_bytes(bytes(data))
+        return mcap, 'checksum'
+    meta = path / 'metadata.yaml'
+    if kind == 'metadata-broken':
+        meta.write_text('rosbag2_bagfile_information: {version: 9, files: [')
+        return meta, 'not rosbag2 metadata'
+    meta.unlink()
+    return meta, 'missing'
+
+
+KINDS = ['truncated', 'chunk', 'metadata-broken', 'metadata-missing', 'not-a-bag']
+TOOLS = {
+    'info': lambda bag, out: ['auv-bag', 'info', bag],
+    'convert': lambda bag, out: ['auv-bag', 'convert', bag, '-o', out],
+    'replay': lambda bag, out: ['auv-replay', bag, '--rate', '100', '--delay', '0'],
+}
+
+
+def run(*argv) -> subprocess.CompletedProcess:
+    return subprocess.run([str(BIN / argv[0]), *map(str, argv[1:])], capture_output=True,
+                          text=True, timeout=60)
+
+
+@pytest.mark.parametrize('tool', list(TOOLS))
+@pytest.mark.parametrize('kind', KINDS)
+def test_a_bad_bag_gets_exit_2_and_one_line_naming_the_file(tmp_path, kind, tool):
+    bag = tmp_path / 'bag'
+    where, problem = damage(kind, bag)
+    cp = run(*TOOLS[tool](bag, tmp_path / 'out'))
+    lines = (cp.stdout + cp.stderr).strip().splitlines()
+    prog = 'auv-replay' if tool == 'replay' else 'auv-bag'
+    assert (cp.returncode, len(lines)) == (2, 1), cp.stdout + cp.stderr
+    assert lines[0].startswith(f'{prog}: {where}: ')
+    assert problem in lines[0].lower()
+    assert not (tmp_path / 'out').exists()
+
+
+@pytest.mark.parametrize('kind, kept', [
+    ('truncated', None),  # the chunks before the cut: a multiple of CHUNK
+    ('chunk', N - CHUNK),
+    ('metadata-broken', N),
+    ('metadata-missing', N),
+])
+def test_recover_saves_what_is_sound_and_says_how_much(tmp_path, kind, kept):
+    bag = tmp_path / 'bag'
+    mcap, _ = damage(kind, bag)
+    size = mcap.stat().st_size if mcap.exists() else 0
+    cp = run('auv-bag', 'recover', bag)
+    assert cp.returncode == 0, cp.stderr
+    with Reader(bag) as reader:
+        values = [int.from_bytes(raw[4:], 'little') for _, _, raw in reader.messages()]
+    if kind == 'chunk':
+        assert values == [*range(3 * CHUNK), *range(4 * CHUNK, N)]
+    else:
+        assert values == list(range(len(values))) and len(values) % CHUNK == 0
+    assert len(values) == (kept or len(values)) > 0
+    (line,) = cp.stdout.strip().splitlines()
+    if kind.startswith('metadata'):
+        assert line == f'{bag}: nothing to recover ({N} messages in 1 file); metadata.yaml rebuilt'
+    else:
+        assert line.startswith(f'{bag}: recovered: kept {len(values)} messages, dropped ')
+        dropped = int(line.split('dropped ')[1].split()[0])
+        assert 0 < dropped < size
+    assert run('auv-bag', 'info', bag).returncode == 0
+
+
+@pytest.mark.parametrize('target', ['not-a-bag', 'missing'])
+def test_recover_refuses_what_is_not_a_bag(tmp_path, target):
+    bag = tmp_path / 'bag'
+    if target == 'not-a-bag':
+        damage('not-a-bag', bag)
+    cp = run('auv-bag', 'recover', bag)
+    (line,) = cp.stderr.strip().splitlines()
+    assert cp.returncode == 2 and line.startswith(f'auv-bag: {bag}: ')
+
+
+def test_info_into_a_closed_pipe_ends_quietly(tmp_path):
+    bag = tmp_path / 'bag'
+    write_bag(bag)
+    proc = subprocess.Popen([str(BIN / 'auv-bag'), 'info', str(bag)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()  # the reader is gone before the first write (``| head -c 0``)
+    assert proc.wait(60) == 0
+    assert proc.stderr.read() == b''
