@@ -1,0 +1,413 @@
+"""Campaign files: which missions to fly, how often, under which channels and faults.
+
+Schema (unknown keys are errors; every bad value is one line naming the key, as in mission
+files)::
+
+    name: dropout-sweep              # optional title (default: the file's stem)
+    missions: [paper-rich-different-sources, ../tests/data/tiny-mission.yaml]
+    seeds: [1, 2, 3]                 # or {count: 8}: seeds 1..8 (default [1])
+    dropout: [0.0, 0.2, 0.4]         # comms.dropout values, each in [0, 1]
+                                     # (draws only: also {min: 0.0, max: 0.6})
+    model: [bernoulli, gilbert-elliott]   # comms.model values; the mission schema decides
+                                          # which names exist
+    faults:                          # named fault sets, each the generated mission's faults:
+      none: []
+      slow-follower: [{vehicle: auv1, at: 60.0, kind: thrust, scale: 0.25}]
+    until: 60                        # optional: simulated seconds per run (auv-mission --until)
+    timeout: 900                     # wall seconds per run (auv-mission --timeout)
+    draws: 20                        # optional: 20 random runs instead of the full grid
+    seed: 1                          # seeds the draws and the bootstrap intervals
+
+``dropout``, ``model`` and ``faults`` are optional: left out, each mission keeps its own value
+(the faults set is then called ``mission``). Relative mission paths are read from the campaign
+file's folder first, then from the current directory, then as shipped mission names.
+
+Every run's mission is the base mission with ``comms.dropout``, ``comms.model`` and ``faults``
+replaced (an empty fault set removes the key), validated by the mission schema
+(:func:`auv_planner.mission.parse_mission`) before anything flies: a comms model or a fault
+the schema does not know is refused here, naming the campaign key.
+
+Grid mode runs every combination of missions x seeds x dropout x model x faults. Draws mode
+runs ``draws`` distinct combinations, each value drawn uniformly from its list (dropout from
+its range when one is given, rounded to 1e-4 so the file and the id say what flew), with
+``numpy.random.default_rng(seed)``. A run's id is made from its parameters
+(``tiny_bernoulli_p0.4_none_s3``), so a resumed campaign recognises what is done.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from enum import Enum
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from auv_bringup.catalog import find_mission
+from auv_planner.errors import ScenarioError
+from auv_planner.mission import Mission, parse_mission
+from auv_planner.validate import mapping, number, read_yaml, text
+
+CAMPAIGN_KEYS = {'name', 'missions', 'seeds', 'dropout', 'model', 'faults', 'until', 'timeout',
+                 'draws', 'seed'}
+#: Name of the fault set of a campaign without ``faults:`` (each mission's own faults).
+MISSION_FAULTS = 'mission'
+DEFAULT_TIMEOUT_S = 900.0
+DRAW_DECIMALS = 4
+_LABEL = re.compile(r'[A-Za-z0-9][A-Za-z0-9_.+-]*')
+
+
+class Mode(Enum):
+    GRID = 'grid'      # every combination
+    DRAWS = 'draws'    # N distinct random combinations
+
+
+@dataclass(frozen=True)
+class DropoutRange:
+    """A uniform range of dropout probabilities (draws mode only)."""
+
+    low: float
+    high: float
+
+
+@dataclass(frozen=True)
+class BaseMission:
+    """A campaign's mission: its name, its file and its raw mapping (as read from YAML)."""
+
+    name: str
+    path: Path
+    data: Mapping = field(repr=False, compare=False)
+    mission: Mission = field(repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class FaultSet:
+    name: str
+    faults: tuple[Mapping, ...] | None  # None: the mission's own faults, untouched
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run: its parameters, the generated mission's YAML and the auv-mission arguments."""
+
+    id: str
+    mission: str
+    mission_file: str
+    seed: int
+    dropout: float
+    model: str
+    faults: str
+    until: float | None
+    timeout: float
+    mission_yaml: str = field(repr=False)
+
+    @property
+    def params(self) -> dict:
+        return {'mission': self.mission, 'mission_file': self.mission_file, 'seed': self.seed,
+                'dropout': self.dropout, 'model': self.model, 'faults': self.faults,
+                'until': self.until}
+
+    @property
+    def mission_sha256(self) -> str:
+        return hashlib.sha256(self.mission_yaml.encode()).hexdigest()
+
+    def mission_args(self, mission_file: str | Path) -> list[str]:
+        """``auv-mission`` arguments that fly this run from ``mission_file``."""
+        args = [str(mission_file), '--seed', str(self.seed), '--json',
+                '--timeout', f'{self.timeout:g}']
+        if self.until is not None:
+            args += ['--until', f'{self.until:g}']
+        return args
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A validated campaign; :meth:`runs` lists its runs in a stable order."""
+
+    name: str
+    missions: tuple[BaseMission, ...]
+    seeds: tuple[int, ...]
+    dropout: tuple[float | None, ...] | DropoutRange
+    model: tuple[str | None, ...]
+    faults: tuple[FaultSet, ...]
+    until: float | None = None
+    timeout: float = DEFAULT_TIMEOUT_S
+    mode: Mode = Mode.GRID
+    draws: int = 0
+    seed: int = 1
+    source: str = ''
+
+    @cached_property
+    def run_specs(self) -> tuple[RunSpec, ...]:
+        """The runs, computed once (cached on the frozen instance)."""
+        return tuple(self.runs())
+
+    def runs(self) -> list[RunSpec]:
+        if self.mode is Mode.GRID:
+            assert not isinstance(self.dropout, DropoutRange)  # refused by the parser
+            combos = itertools.product(self.missions, self.model, self.dropout, self.faults,
+                                       self.seeds)
+            return [self.make_run(*c) for c in combos]
+        return self.draw_runs()
+
+    def draw_runs(self) -> list[RunSpec]:
+        rng = np.random.default_rng(self.seed)
+        runs: dict[str, RunSpec] = {}
+        attempts = 0
+        while len(runs) < self.draws:
+            attempts += 1
+            if attempts > 1000 * self.draws:
+                raise ScenarioError('draws', f'only {len(runs)} distinct runs could be drawn',
+                                    self.draws)
+            if isinstance(self.dropout, DropoutRange):
+                p: float | None = round(float(rng.uniform(self.dropout.low, self.dropout.high)),
+                                        DRAW_DECIMALS)
+            else:
+                p = self.dropout[int(rng.integers(len(self.dropout)))]
+            run = self.make_run(self.missions[int(rng.integers(len(self.missions)))],
+                                self.model[int(rng.integers(len(self.model)))], p,
+                                self.faults[int(rng.integers(len(self.faults)))],
+                                self.seeds[int(rng.integers(len(self.seeds)))])
+            runs.setdefault(run.id, run)  # a repeated combination would fly the same bytes
+        return list(runs.values())
+
+    def make_run(self, base: BaseMission, model: str | None, dropout: float | None,
+                 faults: FaultSet, seed: int) -> RunSpec:
+        data = generated_mission(base.data, dropout=dropout, model=model, faults=faults.faults)
+        try:
+            m = parse_mission(data, source=str(base.path))
+        except ScenarioError as exc:
+            raise ScenarioError(f'runs ({base.name}, model {model}, dropout {dropout}, faults '
+                                f'{faults.name})', str(exc)) from None
+        p, name = m.comms.dropout, m.comms.model.value
+        return RunSpec(id=run_id(base.name, name, p, faults.name, seed), mission=base.name,
+                       mission_file=str(base.path), seed=seed, dropout=p, model=name,
+                       faults=faults.name, until=self.until, timeout=self.timeout,
+                       mission_yaml=mission_yaml(data, base.path))
+
+    def fingerprint(self) -> list[list]:
+        """What identifies the campaign's runs: id, mission digest, until and timeout."""
+        return [[r.id, r.mission_sha256, r.until, r.timeout] for r in self.run_specs]
+
+
+def run_id(mission: str, model: str, dropout: float, faults: str, seed: int) -> str:
+    return f'{mission}_{model}_p{dropout:g}_{faults}_s{seed}'
+
+
+def generated_mission(base: Mapping, *, dropout: float | None, model: str | None,
+                      faults: Sequence[Mapping] | None) -> dict:
+    """A deep copy of ``base`` with comms.dropout, comms.model and faults replaced (None keeps
+    the mission's own; an empty fault list removes the key, which means no faults)."""
+    data = copy.deepcopy(dict(base))
+    comms = dict(data.get('comms') or {})
+    if dropout is not None:
+        comms['dropout'] = float(dropout)
+    if model is not None:
+        comms['model'] = model
+    if comms:
+        data['comms'] = comms
+    if faults is not None:
+        if faults:
+            data['faults'] = copy.deepcopy([dict(f) for f in faults])
+        else:
+            data.pop('faults', None)
+    return data
+
+
+class _NoAliasDumper(yaml.SafeDumper):
+    """The workspace's YAML reader refuses aliases, so never write one."""
+
+    def ignore_aliases(self, data) -> bool:
+        return True
+
+
+def mission_yaml(data: Mapping, base: Path) -> str:
+    head = (f'# Generated by auv-campaign from {base}\n'
+            '# (comms.dropout, comms.model and faults set by the campaign).\n')
+    return head + yaml.dump(dict(data), Dumper=_NoAliasDumper, sort_keys=False,
+                            default_flow_style=None, width=99)
+
+
+# ---------------------------------------------------------------------------------- parsing
+
+
+def load_campaign(source: str | Path | Mapping) -> Campaign:
+    """Read and validate a campaign file (or an already loaded mapping, whose relative
+    mission paths are then read from the current directory). Raises ScenarioError."""
+    if isinstance(source, Mapping):
+        return parse_campaign(source, base_dir=Path.cwd(), name='campaign')
+    path = Path(source)
+    return parse_campaign(read_yaml(path), base_dir=path.resolve().parent, name=path.stem,
+                          source=str(path))
+
+
+def parse_campaign(data: object, *, base_dir: Path, name: str = 'campaign',
+                   source: str = '') -> Campaign:
+    try:
+        return _parse(data, base_dir, name, source)
+    except ScenarioError as exc:
+        raise ScenarioError(exc.key, exc.problem, exc.value, source=source) from None
+
+
+def _parse(data: object, base_dir: Path, name: str, source: str) -> Campaign:
+    c = mapping(data, '', CAMPAIGN_KEYS, {'missions'})
+    mode = Mode.DRAWS if 'draws' in c else Mode.GRID
+    draws = _integer(c['draws'], 'draws', minimum=1) if mode is Mode.DRAWS else 0
+    missions = _missions(c['missions'], base_dir)
+    dropout = _dropout(c.get('dropout'), mode)
+    model = _models(c.get('model'))
+    faults = _faults(c.get('faults'))
+    campaign = Campaign(
+        name=text(c['name'], 'name') if 'name' in c else name,
+        missions=missions, seeds=_seeds(c.get('seeds', [1])), dropout=dropout, model=model,
+        faults=faults,
+        until=number(c['until'], 'until', positive=True) if 'until' in c else None,
+        timeout=number(c.get('timeout', DEFAULT_TIMEOUT_S), 'timeout', positive=True),
+        mode=mode, draws=draws, seed=_integer(c.get('seed', 1), 'seed', minimum=0),
+        source=source)
+    _check_against_schema(campaign)
+    if mode is Mode.DRAWS and not isinstance(dropout, DropoutRange):
+        combos = (len(missions) * len(campaign.seeds) * len(dropout) * len(model)
+                  * len(faults))
+        if draws > combos:
+            raise ScenarioError('draws', f'more than the {combos} distinct combinations of '
+                                'the listed values (use the grid, or a dropout range)', draws)
+    campaign.run_specs  # noqa: B018 (every combination through the schema, once)
+    return campaign
+
+
+def _integer(value: object, key: str, *, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ScenarioError(key, 'must be an integer', value)
+    if value < minimum:
+        raise ScenarioError(key, f'must be >= {minimum}', value)
+    return value
+
+
+def _list(value: object, key: str) -> list:
+    if not isinstance(value, list) or not value:
+        raise ScenarioError(key, 'must be a non-empty list', value)
+    return value
+
+
+def _unique(values: Sequence, key: str) -> None:
+    for i, v in enumerate(values):
+        if v in values[:i]:
+            raise ScenarioError(f'{key}[{i}]', 'duplicate value', v)
+
+
+def _missions(raw: object, base_dir: Path) -> tuple[BaseMission, ...]:
+    out: list[BaseMission] = []
+    for i, entry in enumerate(_list(raw, 'missions')):
+        key = f'missions[{i}]'
+        entry = text(entry, key)
+        local = base_dir / entry
+        path = local if local.is_file() else find_mission(entry)
+        if not Path(path).is_file():
+            raise ScenarioError(key, 'no such mission file or shipped mission', entry)
+        try:
+            data = read_yaml(path)
+            mission = parse_mission(data, source=str(path))
+        except ScenarioError as exc:
+            raise ScenarioError(key, str(exc)) from None
+        assert isinstance(data, Mapping)  # parse_mission refuses anything else
+        label = re.sub(r'[^A-Za-z0-9_.+-]', '-', mission.name)
+        if label in {m.name for m in out}:
+            raise ScenarioError(key, f'another mission is also named {label!r}', entry)
+        out.append(BaseMission(label, Path(path).resolve(), data, mission))
+    return tuple(out)
+
+
+def _seeds(raw: object) -> tuple[int, ...]:
+    if isinstance(raw, Mapping):
+        c = mapping(raw, 'seeds', {'count'}, {'count'})
+        return tuple(range(1, _integer(c['count'], 'seeds.count', minimum=1) + 1))
+    seeds = [_integer(s, f'seeds[{i}]', minimum=0) for i, s in enumerate(_list(raw, 'seeds'))]
+    _unique(seeds, 'seeds')
+    return tuple(seeds)
+
+
+def _probability(value: object, key: str) -> float:
+    p = number(value, key, minimum=0.0)
+    if p > 1.0:
+        raise ScenarioError(key, 'must be in [0, 1]', value)
+    return p
+
+
+def _dropout(raw: object, mode: Mode) -> tuple[float | None, ...] | DropoutRange:
+    if raw is None:
+        return (None,)
+    if isinstance(raw, Mapping):
+        if mode is not Mode.DRAWS:
+            raise ScenarioError('dropout', 'a {min, max} range needs draws: (the grid takes '
+                                'a list)', dict(raw))
+        r = mapping(raw, 'dropout', {'min', 'max'}, {'min', 'max'})
+        low, high = _probability(r['min'], 'dropout.min'), _probability(r['max'], 'dropout.max')
+        if high < low:
+            raise ScenarioError('dropout.max', f'must be >= dropout.min ({low:g})', high)
+        return DropoutRange(low, high)
+    values = [_probability(p, f'dropout[{i}]') for i, p in enumerate(_list(raw, 'dropout'))]
+    _unique(values, 'dropout')
+    return tuple(values)
+
+
+def _models(raw: object) -> tuple[str | None, ...]:
+    if raw is None:
+        return (None,)
+    models = [text(m, f'model[{i}]') for i, m in enumerate(_list(raw, 'model'))]
+    _unique(models, 'model')
+    return tuple(models)
+
+
+def _faults(raw: object) -> tuple[FaultSet, ...]:
+    if raw is None:
+        return (FaultSet(MISSION_FAULTS, None),)
+    if not isinstance(raw, Mapping) or not raw:
+        raise ScenarioError('faults', 'must be a mapping of named fault sets '
+                            '(name: [fault, ...])', raw)
+    sets = []
+    for name, entries in raw.items():
+        if not isinstance(name, str) or not _LABEL.fullmatch(name):
+            raise ScenarioError(f'faults.{name}', 'a fault set name is letters, digits, '
+                                "'_', '.', '+', '-'", name)
+        key = f'faults.{name}'
+        if not isinstance(entries, list):
+            raise ScenarioError(key, 'must be a list of faults (may be empty)', entries)
+        for j, entry in enumerate(entries):
+            if not isinstance(entry, Mapping):
+                raise ScenarioError(f'{key}[{j}]', 'must be a mapping', entry)
+        sets.append(FaultSet(name, tuple(entries)))
+    return tuple(sets)
+
+
+def _check_against_schema(c: Campaign) -> None:
+    """Each listed value, on each mission, through the mission schema: a model, dropout or
+    fault the schema refuses is reported under the campaign key that asked for it."""
+    dropout = (None,) if isinstance(c.dropout, DropoutRange) else c.dropout
+    checks: list[tuple[str, dict]] = []
+    for i, p in enumerate(dropout):
+        if p is not None:
+            checks.append((f'dropout[{i}]', {'dropout': p}))
+    for i, m in enumerate(c.model):
+        if m is not None:
+            checks.append((f'model[{i}]', {'model': m}))
+    if isinstance(c.dropout, DropoutRange):
+        checks += [('dropout.min', {'dropout': c.dropout.low}),
+                   ('dropout.max', {'dropout': c.dropout.high})]
+    for f in c.faults:
+        if f.faults is not None:
+            checks.append((f'faults.{f.name}', {'faults': f.faults}))
+    for base in c.missions:
+        for key, change in checks:
+            data = generated_mission(base.data, dropout=change.get('dropout'),
+                                     model=change.get('model'), faults=change.get('faults'))
+            try:
+                parse_mission(data)
+            except ScenarioError as exc:
+                raise ScenarioError(key, f'{base.name}: {exc}') from None

@@ -1,0 +1,162 @@
+"""A campaign's result per cell: mission x comms model x dropout x fault set, over seeds.
+
+For each cell, from the result of each of its runs (the last row of each id in runs.jsonl):
+the number of runs, how many went as asked (``ok``: auv-mission exit 0 or 3) and how many
+completed the mission (every vehicle at its goal slot; a ``--until`` run stops before that),
+the completion rate (completed / runs), and for formation error RMS and arrival spread the
+median, the quartiles and a seeded bootstrap 95 % interval of the median (:mod:`stats`) over
+the ok runs that have the value (arrival spread needs every vehicle to arrive; formation error
+needs the fleet to have formed, 20 s after the last follower joined). The smallest separation
+and clearance over the cell's runs are kept as safety figures.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from auv_campaign import stats
+from auv_campaign.journal import attempts, final_rows, is_settled
+
+METRICS = {'formation_error_rms_m': 'formation error RMS m',
+           'arrival_spread_s': 'arrival spread s'}
+
+
+@dataclass(frozen=True)
+class Cell:
+    mission: str
+    model: str
+    dropout: float
+    faults: str
+    runs: int
+    ok: int
+    completed: int
+    seeds: tuple[int, ...]
+    metrics: dict[str, stats.Spread] = field(default_factory=dict)
+    min_separation_m: float | None = None
+    min_clearance_m: float | None = None
+
+    @property
+    def completion_rate(self) -> float:
+        return self.completed / self.runs if self.runs else math.nan
+
+    @property
+    def line(self) -> str:
+        """The cell's curve in the figure: everything but the dropout."""
+        return f'{self.mission} / {self.model} / {self.faults}'
+
+    def as_dict(self) -> dict:
+        return {'mission': self.mission, 'model': self.model, 'dropout': self.dropout,
+                'faults': self.faults, 'runs': self.runs, 'ok': self.ok,
+                'completed': self.completed, 'completion_rate': self.completion_rate,
+                'seeds': list(self.seeds),
+                **{k: s.as_dict() for k, s in self.metrics.items()},
+                'min_separation_m': self.min_separation_m,
+                'min_clearance_m': self.min_clearance_m}
+
+
+@dataclass(frozen=True)
+class CampaignSummary:
+    name: str
+    planned: int                  # runs in the campaign
+    settled: int                  # runs with a result (ok, or failed twice)
+    ok: int
+    retried: int                  # runs that needed a second attempt
+    cells: tuple[Cell, ...]
+    failed: tuple[dict, ...]      # {id, attempts, reason} of every run whose result failed
+    seed: int
+    resamples: int
+
+    def as_dict(self) -> dict:
+        return {'name': self.name, 'runs': self.planned, 'settled': self.settled, 'ok': self.ok,
+                'failed': len(self.failed), 'retried': self.retried,
+                'bootstrap': {'resamples': self.resamples, 'seed': self.seed, 'level': 0.95,
+                              'statistic': 'median'},
+                'cells': [c.as_dict() for c in self.cells], 'failed_runs': list(self.failed)}
+
+
+def summarise(rows: Iterable[dict], *, ids: Sequence[str] | None = None, name: str = 'campaign',
+              seed: int = 1, resamples: int = stats.RESAMPLES) -> CampaignSummary:
+    """Cells from runs.jsonl rows; with ``ids``, only those runs (and ``planned`` counts them).
+    The bootstrap of each cell is seeded from ``seed`` and the cell, so adding a cell leaves
+    the others' intervals as they were."""
+    rows = list(rows)
+    history = attempts(rows)
+    results = final_rows(rows, ids)
+    groups: dict[tuple, list[dict]] = {}
+    for r in results:
+        groups.setdefault((r['mission'], r['model'], r['faults'], r['dropout']), []).append(r)
+    first: dict[tuple, int] = {}
+    for mission, model, faults, _ in groups:
+        first.setdefault((mission, model, faults), len(first))
+    order = sorted(groups, key=lambda k: (first[k[:3]], k[3]))
+    cells = tuple(cell(groups[k], seed=seed, resamples=resamples) for k in order)
+    failed = tuple({'id': r['id'], 'attempts': len(history[r['id']]), 'reason': r['reason']}
+                   for r in results if not r['ok'])
+    return CampaignSummary(
+        name=name, planned=len(ids) if ids is not None else len(results),
+        settled=sum(1 for r in results if is_settled(history[r['id']])),
+        ok=sum(1 for r in results if r['ok']),
+        retried=sum(1 for r in results if len(history[r['id']]) > 1),
+        cells=cells, failed=failed, seed=seed, resamples=resamples)
+
+
+def cell(rows: Sequence[dict], *, seed: int, resamples: int) -> Cell:
+    r0 = rows[0]
+    key = f'{r0["mission"]}|{r0["model"]}|{r0["faults"]}|{r0["dropout"]!r}'
+    rng = np.random.default_rng([seed, zlib.crc32(key.encode())])
+    good = [r['summary'] for r in rows if r['ok'] and r.get('summary')]
+    sep = [s['min_separation_m'] for s in good if s.get('min_separation_m') is not None]
+    clear = [s['min_clearance_m'] for s in good if s.get('min_clearance_m') is not None]
+    return Cell(
+        mission=r0['mission'], model=r0['model'], dropout=r0['dropout'], faults=r0['faults'],
+        runs=len(rows), ok=sum(1 for r in rows if r['ok']),
+        completed=sum(1 for r in rows if (r.get('summary') or {}).get('outcome') == 'completed'),
+        seeds=tuple(sorted(r['seed'] for r in rows)),
+        metrics={k: stats.spread([s.get(k) for s in good], rng, resamples=resamples)
+                 for k in METRICS},
+        min_separation_m=min(sep, default=None), min_clearance_m=min(clear, default=None))
+
+
+def _num(x: float | None) -> str:
+    return '-' if x is None else f'{x:.3g}'
+
+
+def _spread(s: stats.Spread) -> str:
+    if s.n == 0:
+        return '-'
+    return (f'{_num(s.median)} [{_num(s.q25)}, {_num(s.q75)}] '
+            f'({_num(s.ci_low)}-{_num(s.ci_high)})')
+
+
+def markdown(summary: CampaignSummary, *, figure: str = '', session: dict | None = None) -> str:
+    s = summary
+    lines = [f'# Campaign {s.name}', '',
+             f'{s.planned} runs: {s.ok} ok, {len(s.failed)} failed, '
+             f'{s.planned - s.settled} not flown yet; {s.retried} needed a retry.', '']
+    if session and session.get('runs'):
+        lines += [f'This session: {session["runs"]} attempts in {session["wall_s"]:.0f} s '
+                  f'on {session["workers"]} workers ({session["runs_per_hour"]:.0f} runs/h; '
+                  f'the runs took {session["run_wall_s"]:.0f} s of wall time together).', '']
+    lines += ['Per cell over seeds: median [inter-quartile range] (bootstrap 95 % interval of '
+              f'the median, {s.resamples} resamples, seed {s.seed}); "ok" = ran as asked, '
+              '"done" = completed the mission.', '',
+              '| mission | model | faults | dropout | runs | ok | done | completion | '
+              + ' | '.join(METRICS.values()) + ' | min sep m | min clear m |',
+              '|' + '---|' * (10 + len(METRICS))]
+    for c in s.cells:
+        lines.append(f'| {c.mission} | {c.model} | {c.faults} | {c.dropout:g} | {c.runs} | '
+                     f'{c.ok} | {c.completed} | {c.completion_rate:.0%} | '
+                     + ' | '.join(_spread(c.metrics[k]) for k in METRICS)
+                     + f' | {_num(c.min_separation_m)} | {_num(c.min_clearance_m)} |')
+    if s.failed:
+        lines += ['', '## Failed runs', '']
+        lines += [f'- `{f["id"]}` ({f["attempts"]} attempts): {" ".join(f["reason"].split())}'
+                  for f in s.failed]
+    if figure:
+        lines += ['', f'![formation error against dropout]({figure})']
+    return '\n'.join(lines) + '\n'

@@ -1,0 +1,157 @@
+"""Campaign files: the grid and the draws they expand to, the missions they generate, and the
+one-line refusals of bad files (through the real ``auv-campaign`` entry point)."""
+
+from __future__ import annotations
+
+import itertools
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from auv_campaign import Mode, load_campaign
+from auv_campaign.campaign import MISSION_FAULTS, generated_mission, run_id
+from auv_planner.errors import ScenarioError
+from auv_planner.mission import load_mission, parse_mission
+from auv_planner.validate import read_yaml
+
+DATA = Path(__file__).resolve().parents[4] / 'tests' / 'data'
+TINY = DATA / 'tiny-mission.yaml'
+SHORT = DATA / 'short-mission.yaml'
+CLI = str(Path(sys.executable).parent / 'auv-campaign')
+
+
+def write(path: Path, data: dict) -> Path:
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def test_the_grid_is_every_combination_once_with_ids_made_of_the_parameters():
+    spec = {'missions': [str(TINY), str(SHORT)], 'seeds': [1, 2, 3], 'dropout': [0.0, 0.4],
+            'model': ['bernoulli', 'gilbert-elliott'], 'until': 30}
+    c = load_campaign(spec)
+    runs = c.runs()
+    names = [load_mission(TINY).name, load_mission(SHORT).name]
+    expected = set(itertools.product(names, spec['model'], spec['dropout'], spec['seeds']))
+    assert c.mode is Mode.GRID
+    assert len(runs) == len(expected)
+    assert {(r.mission, r.model, r.dropout, r.seed) for r in runs} == expected
+    assert [r.id for r in runs] == [run_id(r.mission, r.model, r.dropout, r.faults, r.seed)
+                                    for r in runs]
+    assert len({r.id for r in runs}) == len(runs)
+    assert {r.until for r in runs} == {30.0}
+    assert load_campaign(spec).fingerprint() == c.fingerprint()  # stable across loads
+
+
+def test_each_generated_mission_is_the_base_with_comms_and_faults_replaced():
+    slow = [{'vehicle': 'auv1', 'at': 10.0, 'kind': 'thrust', 'scale': 0.5}]
+    c = load_campaign({'missions': [str(TINY)], 'dropout': [0.6], 'model': ['bernoulli'],
+                       'faults': {'none': [], 'slow': slow}})
+    base = read_yaml(TINY)
+    by_faults = {r.faults: r for r in c.runs()}
+    assert set(by_faults) == {'none', 'slow'}
+    for name, run in by_faults.items():
+        data = yaml.safe_load(run.mission_yaml)
+        m = parse_mission(data)
+        assert (m.comms.dropout, m.comms.model.value) == (0.6, 'bernoulli')
+        assert data.get('faults', []) == ([] if name == 'none' else slow)
+        # everything else as in the base mission
+        rest = {k: v for k, v in data.items() if k not in {'comms', 'faults'}}
+        assert rest == {k: v for k, v in base.items() if k not in {'comms', 'faults'}}
+        assert data['comms']['delay'] == base['comms']['delay']
+    assert read_yaml(TINY) == base  # the base mapping was copied, not changed
+
+
+def test_an_empty_fault_set_removes_the_missions_own_faults():
+    base = {**read_yaml(TINY), 'faults': [{'vehicle': 'auv1', 'at': 5.0, 'kind': 'lost'}]}
+    assert 'faults' not in generated_mission(base, dropout=None, model=None, faults=[])
+    assert generated_mission(base, dropout=None, model=None, faults=None)['faults'] == \
+        base['faults']
+
+
+def test_left_out_axes_keep_each_missions_own_values(tmp_path):
+    c = load_campaign(write(tmp_path / 'c.yaml', {'missions': [str(TINY)], 'seeds': {'count': 3}}))
+    m = load_mission(TINY)
+    runs = c.runs()
+    assert [r.seed for r in runs] == [1, 2, 3]
+    assert {(r.dropout, r.model, r.faults) for r in runs} == \
+        {(m.comms.dropout, m.comms.model.value, MISSION_FAULTS)}
+    assert c.name == 'c'
+
+
+def test_relative_mission_paths_are_read_from_the_campaign_files_folder(tmp_path):
+    (tmp_path / 'm').mkdir()
+    (tmp_path / 'm' / 'tiny.yaml').write_text(TINY.read_text())
+    c = load_campaign(write(tmp_path / 'c.yaml', {'missions': ['m/tiny.yaml']}))
+    assert c.missions[0].path == (tmp_path / 'm' / 'tiny.yaml').resolve()
+
+
+def test_draws_are_distinct_seeded_and_drawn_from_the_listed_values():
+    spec = {'missions': [str(TINY)], 'seeds': {'count': 50}, 'dropout': [0.0, 0.2, 0.4],
+            'model': ['bernoulli', 'gilbert-elliott'], 'draws': 12, 'seed': 7}
+    a, b = load_campaign(spec).runs(), load_campaign(spec).runs()
+    other = load_campaign({**spec, 'seed': 8}).runs()
+    assert [r.id for r in a] == [r.id for r in b]
+    assert [r.id for r in a] != [r.id for r in other]
+    assert len({r.id for r in a}) == spec['draws']
+    assert {r.dropout for r in a} <= set(spec['dropout'])
+    assert {r.model for r in a} <= set(spec['model'])
+    assert {r.seed for r in a} <= set(range(1, 51))
+
+
+def test_a_dropout_range_is_drawn_uniformly_within_it_and_rounded():
+    c = load_campaign({'missions': [str(TINY)], 'seeds': [1], 'draws': 40, 'seed': 3,
+                       'dropout': {'min': 0.1, 'max': 0.5}})
+    p = [r.dropout for r in c.runs()]
+    assert len(p) == 40 and min(p) >= 0.1 and max(p) <= 0.5
+    assert all(round(x, 4) == x for x in p)
+    assert max(p) - min(p) > 0.2  # spread over the range, not stuck at one end
+
+
+def test_more_draws_than_distinct_combinations_are_refused():
+    with pytest.raises(ScenarioError, match='draws: more than the 4 distinct'):
+        load_campaign({'missions': [str(TINY)], 'seeds': [1, 2], 'dropout': [0.0, 0.1],
+                       'draws': 5})
+
+
+BAD = [
+    ({'missions': [str(TINY)], 'sedes': [1]}, 'sedes', 'unknown key'),
+    ({'missions': [str(TINY)], 'dropout': [0.0, 1.5]}, 'dropout[1]', '1.5'),
+    ({'missions': [str(TINY)], 'dropout': ['lots']}, 'dropout[0]', 'lots'),
+    ({'missions': [str(TINY)], 'dropout': {'min': 0.0, 'max': 0.5}}, 'dropout', 'draws'),
+    ({'missions': ['no-such-mission']}, 'missions[0]', 'no-such-mission'),
+    ({'missions': [str(TINY)], 'model': ['morse']}, 'model[0]', 'morse'),
+    ({'missions': [str(TINY)], 'seeds': [1, 1]}, 'seeds[1]', 'duplicate'),
+    ({'missions': [str(TINY)], 'seeds': {'count': 0}}, 'seeds.count', '0'),
+    ({'missions': [str(TINY)], 'until': -5}, 'until', '-5'),
+    ({'missions': [str(TINY)], 'faults': {'slow': 'auv1'}}, 'faults.slow', 'auv1'),
+    ({'missions': [str(TINY)], 'faults': {'slow': [{'vehicle': 'auv9', 'at': 1.0,
+                                                     'kind': 'lost'}]}}, 'faults.slow', 'auv9'),
+    ({'missions': [str(TINY)], 'draws': 0}, 'draws', '0'),
+    ({'seeds': [1]}, 'missions', 'missing'),
+]
+
+
+@pytest.mark.parametrize(('spec', 'key', 'shown'), BAD, ids=[b[1] for b in BAD])
+def test_a_bad_campaign_file_exits_2_with_one_line_naming_the_key(tmp_path, spec, key, shown):
+    path = write(tmp_path / 'bad.yaml', spec)
+    p = subprocess.run([CLI, str(path), '--out', str(tmp_path / 'out')], capture_output=True,
+                       text=True, timeout=60)
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2
+    assert len(lines) == 1 and 'Traceback' not in p.stderr
+    assert lines[0].startswith(f'auv-campaign: {path}: {key}')
+    assert shown in lines[0]
+    assert not (tmp_path / 'out').exists()  # refused before anything was written
+
+
+def test_dry_run_lists_every_run_and_survives_a_closed_pipe(tmp_path):
+    path = write(tmp_path / 'c.yaml', {'missions': [str(TINY)], 'seeds': {'count': 200}})
+    listed = subprocess.run([CLI, str(path), '--dry-run'], capture_output=True, text=True,
+                            timeout=60)
+    assert listed.returncode == 0 and len(listed.stdout.splitlines()) == 200
+    cut = subprocess.run(f'{CLI} {path} --dry-run | head -c 100', shell=True,
+                         capture_output=True, text=True, timeout=60)
+    assert cut.returncode == 0 and cut.stderr == '' and len(cut.stdout) == 100
