@@ -1,0 +1,222 @@
+"""Campaigns that fly: real ``auv-mission`` subprocesses through the node graph, on a
+LocalCluster, on a scheduler and workers started as separate processes, killed and resumed, and
+with runs that fail. The tiny test mission: whole (about 60 simulated s, 8-12 s wall a run) or
+stopped at 30 simulated seconds."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from matplotlib.image import imread
+
+from auv_campaign import load_campaign, run_campaign
+from auv_campaign.journal import Journal
+from auv_common.process import Supervisor
+
+pytestmark = pytest.mark.ros
+
+DATA = Path(__file__).resolve().parents[4] / 'tests' / 'data'
+TINY = DATA / 'tiny-mission.yaml'
+CLI = str(Path(sys.executable).parent / 'auv-campaign')
+UNTIL = 30.0
+GRID = {'name': 'grid', 'missions': [str(TINY)], 'seeds': [1, 2], 'dropout': [0.0, 0.4],
+        'model': ['bernoulli'], 'until': UNTIL}
+
+
+def wait_for(predicate, timeout: float, period: float = 0.1):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(period)
+    return predicate()
+
+
+def write(path: Path, data: dict) -> Path:
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def rows_of(out: Path) -> list[dict]:
+    return Journal(out / 'runs.jsonl').read()
+
+
+def check_grid_outputs(out: Path, rows: list[dict], spec: dict) -> None:
+    """One ok row per combination, with the parameters it was asked for; summary files with
+    one cell per dropout over every seed, whose figures are those of the rows; a PNG."""
+    expected = set(itertools.product(spec['seeds'], spec['dropout']))
+    until = spec.get('until')
+    assert len(rows) == len(expected)
+    assert {(r['seed'], r['dropout']) for r in rows} == expected
+    for r in rows:
+        s = r['summary']
+        assert r['ok'] and r['attempt'] == 1 and r['exit_code'] == 0
+        assert (r['mission'], r['model'], r['faults']) == ('tiny', 'bernoulli', 'mission')
+        assert (s['seed'], s['dropout']) == (r['seed'], r['dropout'])
+        assert s['outcome'] == ('partial' if until else 'completed')
+        assert s['reason'] == (f'stopped at t = {until:g} s as asked (--until)' if until
+                               else 'every vehicle reached its goal slot')
+        flown = yaml.safe_load((out / r['mission_yaml']).read_text())
+        assert (flown['comms']['dropout'], flown['comms']['model']) == (r['dropout'], 'bernoulli')
+        assert (out / r['log']).read_text().strip()
+    summary = json.loads((out / 'summary.json').read_text())
+    cells = {c['dropout']: c for c in summary['cells']}
+    assert sorted(cells) == sorted(spec['dropout'])
+    for p, c in cells.items():
+        mine = [r['summary'] for r in rows if r['dropout'] == p]
+        assert (c['runs'], c['ok'], c['seeds']) == (len(mine), len(mine), spec['seeds'])
+        assert c['completed'] == sum(s['outcome'] == 'completed' for s in mine)
+        for metric in ('formation_error_rms_m', 'arrival_spread_s'):
+            values = [s[metric] for s in mine if s[metric] is not None]
+            assert c[metric]['n'] == len(values)
+            assert c[metric]['median'] == (float(np.median(values)) if values else None)
+    table = [line for line in (out / 'summary.md').read_text().splitlines()
+             if line.startswith('| tiny |')]
+    assert len(table) == len(cells)
+    assert imread(out / 'formation-error.png').shape[0] > 100
+
+
+def test_a_grid_campaign_on_the_default_local_cluster(tmp_path):
+    campaign = write(tmp_path / 'grid.yaml', GRID)
+    out = tmp_path / 'out'
+    p = subprocess.run([CLI, str(campaign), '--out', str(out)], capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    check_grid_outputs(out, rows_of(out), GRID)
+    progress = [line for line in p.stderr.splitlines() if line.startswith('[')]
+    assert len(progress) == 4 and progress[-1].startswith('[4/4] 4 ok, 0 failed')
+    assert '| tiny | bernoulli | mission |' in p.stdout      # the table, on stdout
+    again = subprocess.run([CLI, str(campaign), '--out', str(out)], capture_output=True,
+                           text=True, timeout=60)
+    assert again.returncode == 2 and '--resume' in again.stderr   # never overwrites a journal
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """A scheduler and two one-thread workers as separate processes on 127.0.0.1, as a user
+    of a cluster starts them; yields the scheduler's address."""
+    sup = Supervisor(tmp_path / 'dask-logs')
+    scheduler_file = tmp_path / 'scheduler.json'
+    sup.start('scheduler', 'dask', ['scheduler', '--host', '127.0.0.1', '--port', '0',
+                                    '--no-dashboard', '--dashboard-address', '127.0.0.1:0',
+                                    '--scheduler-file', str(scheduler_file)])
+    try:
+        assert wait_for(lambda: scheduler_file.exists() and scheduler_file.stat().st_size, 60)
+        address = json.loads(scheduler_file.read_text())['address']
+        assert address.startswith('tcp://127.0.0.1:')
+        for k in (1, 2):
+            sup.start(f'worker{k}', 'dask', ['worker', address, '--host', '127.0.0.1',
+                                             '--nthreads', '1', '--no-dashboard',
+                                             '--name', f'w{k}'])
+        from distributed import Client
+
+        with Client(address, timeout=30) as client:
+            assert wait_for(lambda: len(client.scheduler_info()['workers']) == 2, 60)
+        yield address
+    finally:
+        sup.stop(grace=10.0)
+    assert not [c.label for c in sup.dead()]  # nobody died before we stopped them
+
+
+def test_a_campaign_on_a_separate_scheduler_and_failing_runs_retried_once(tmp_path,
+                                                                          dask_cluster):
+    full = {k: v for k, v in GRID.items() if k != 'until'}  # whole missions, to the goal
+    out = tmp_path / 'grid'
+    rows = run_campaign(load_campaign(full), out, scheduler=dask_cluster, progress=False)
+    check_grid_outputs(out, rows, full)
+    assert rows == rows_of(out)
+    cells = json.loads((out / 'summary.json').read_text())['cells']
+    assert [c['completion_rate'] for c in cells] == [1.0] * len(cells)
+    assert all(c['formation_error_rms_m']['n'] == c['arrival_spread_s']['n'] == c['runs']
+               and c['formation_error_rms_m']['ci95'][0] <= c['formation_error_rms_m']['median']
+               <= c['formation_error_rms_m']['ci95'][1] for c in cells)
+
+    # one wall second per run: auv-mission gives up (exit 1, its summary says why)
+    failing = {'name': 'failing', 'missions': [str(TINY)], 'seeds': [1], 'timeout': 1}
+    out = tmp_path / 'failing'
+    rows = run_campaign(load_campaign(failing), out, scheduler=dask_cluster, progress=False)
+    assert [(r['attempt'], r['ok'], r['exit_code']) for r in rows] == [(1, False, 1),
+                                                                        (2, False, 1)]
+    assert len({r['id'] for r in rows}) == 1
+    assert all('timeout: 1 s of wall time passed' in r['reason'] for r in rows)
+    summary = json.loads((out / 'summary.json').read_text())
+    assert (summary['runs'], summary['ok'], summary['failed']) == (1, 0, 1)
+    assert summary['failed_runs'][0]['attempts'] == 2
+    assert summary['cells'][0]['completion_rate'] == 0.0
+    assert 'timeout' in (out / 'summary.md').read_text()
+    # settled after its retry: resuming flies it no more
+    again = run_campaign(load_campaign(failing), out, scheduler=dask_cluster, resume=True,
+                         progress=False)
+    assert again == rows == rows_of(out)
+
+
+def descendants(pid: int) -> set[int]:
+    """Every live process below ``pid`` (from /proc)."""
+    parent: dict[int, int] = {}
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                parent[int(entry.name)] = int((entry / 'stat').read_text().rsplit(')', 1)[1]
+                                              .split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+    out, frontier = set(), {pid}
+    while frontier:
+        frontier = {p for p, pp in parent.items() if pp in frontier} - out
+        out |= frontier
+    return out
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != 'Z'
+
+
+def test_a_killed_campaign_resumes_with_only_the_missing_runs(tmp_path):
+    spec = {'name': 'resume', 'missions': [str(TINY)], 'seeds': [1, 2, 3, 4], 'until': UNTIL}
+    campaign = write(tmp_path / 'resume.yaml', spec)
+    out = tmp_path / 'out'
+    proc = subprocess.Popen([CLI, str(campaign), '--out', str(out), '--workers', '1',
+                             '--no-progress'], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        assert wait_for(lambda: rows_of(out), 120, period=0.05)
+        below = descendants(proc.pid)  # the worker and the next run's auv-mission
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    # nothing the campaign started outlives it (workers watch their parent, runs their worker)
+    assert wait_for(lambda: not [p for p in below if alive(p)], 60), [
+        Path(f'/proc/{p}/cmdline').read_text().replace('\0', ' ') for p in below if alive(p)]
+    before = rows_of(out)
+    assert 1 <= len(before) < len(spec['seeds'])
+
+    resumed_at = time.time()
+    p = subprocess.run([CLI, str(campaign), '--out', str(out), '--resume', '--no-progress'],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    rows = rows_of(out)
+    new = rows[len(before):]
+    assert rows[:len(before)] == before
+    assert sorted(r['seed'] for r in rows) == spec['seeds']
+    assert {r['id'] for r in new} == {r['id'] for r in rows} - {r['id'] for r in before}
+    assert all(r['ok'] and r['attempt'] == 1 and r['started_at'] >= resumed_at for r in new)
+    # one auv-mission invocation per run: a log each, none for the run the kill cut short
+    assert len(list((out / 'logs').iterdir())) == len(spec['seeds'])
+    assert f'{len(new)} of {len(spec["seeds"])} runs to fly' in p.stderr
