@@ -350,10 +350,11 @@ def test_a_full_disk_mid_run_exits_1_and_the_flushed_bag_recovers(processes, ros
     node = rclpy.create_node('big_publisher', context=ctx)
     pub = node.create_publisher(Float64MultiArray, '/big', qos())
     out = tmp_path / 'full'
+    # chunks of 64 kB (8 messages): the first ones reach the disk well before the limit
     rec = processes.start('auv-record', '-o', str(out), '--topics', '/big', '--compression',
-                          'none', '--flush-period', '0.1', label='rec')
+                          'none', '--ros-args', '-p', 'chunk_size:=65536', label='rec')
     wait_matched(rec, [pub])
-    limit = 256 * 1024
+    limit = 512 * 1024
     resource.prlimit(rec.pid, resource.RLIMIT_FSIZE, (limit, limit))
     sent = 0
     while rec.poll() is None and sent < 2000:

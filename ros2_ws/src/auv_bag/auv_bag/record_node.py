@@ -254,24 +254,26 @@ class Recorder(Node):
         super().destroy_node()
 
 
+#: Parameters that are also options (``--flush-period`` sets ``flush_period``), with metavars.
+OPTIONS = {'topics': 'T', 'exclude': 'REGEX', 'overwrite': None, 'include_hidden': None,
+           'compression': None, 'flush_period': 'S', 'static_tf': 'FILE',
+           'tf_from_odometry': None, 'max_bag_duration': 'S', 'max_bag_size': 'BYTES'}
+
+
 def parse_args(argv: list[str]) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
     ap.add_argument('-o', '--output', help='bag folder (default bags/rec-<date>-<time>)')
-    ap.add_argument('--topics', nargs='+', default=[], metavar='T', help='record only these')
-    ap.add_argument('--exclude', metavar='REGEX', help='do not record matching topics')
     ap.add_argument('--use-sim-time', action='store_true', help='log times from /clock')
-    ap.add_argument('--overwrite', action='store_true', help='replace a recording in --output')
-    ap.add_argument('--include-hidden', action='store_true', help='also hidden topics')
-    ap.add_argument('--compression', choices=[c.value for c in Compression], help='default zstd')
-    ap.add_argument('--flush-period', type=float, metavar='S',
-                    help='wall seconds between chunk flushes (default 0.5)')
-    ap.add_argument('--static-tf', metavar='FILE', help='static transforms for /tf_static')
-    ap.add_argument('--tf-from-odometry', action='store_true',
-                    help='also write /tf from every nav_msgs/Odometry topic')
-    ap.add_argument('--max-bag-duration', type=float, metavar='S',
-                    help='split the bag into files of S seconds of log time')
-    ap.add_argument('--max-bag-size', type=int, metavar='BYTES',
-                    help='split the bag into files of at most about BYTES bytes')
+    for name, metavar in OPTIONS.items():
+        p, flag = PARAMETERS[name], '--' + name.replace('_', '-')
+        if isinstance(p.default, bool):
+            ap.add_argument(flag, action='store_true', default=None, help=p.description)
+        elif isinstance(p.default, list):
+            ap.add_argument(flag, nargs='+', metavar=metavar, help=p.description)
+        elif name == 'compression':
+            ap.add_argument(flag, choices=[c.value for c in Compression], help=p.description)
+        else:
+            ap.add_argument(flag, type=type(p.default), metavar=metavar, help=p.description)
     ap.add_argument('--executor', choices=[e.value for e in Executor], help='default events')
     return ap.parse_args(remove_ros_args(argv)[1:])
 
@@ -279,12 +281,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 def overrides(opts: argparse.Namespace, argv: list[str]) -> list[Parameter]:
     """Parameters for what the command line gave (so ``--ros-args -p name:=value`` still
     works for the rest)."""
-    given = {'exclude': opts.exclude, 'compression': opts.compression,
-             'flush_period': opts.flush_period, 'topics': list(opts.topics) or None,
-             'overwrite': opts.overwrite or None, 'include_hidden': opts.include_hidden or None,
-             'use_sim_time': opts.use_sim_time or None, 'static_tf': opts.static_tf,
-             'tf_from_odometry': opts.tf_from_odometry or None,
-             'max_bag_duration': opts.max_bag_duration, 'max_bag_size': opts.max_bag_size}
+    given = {name: getattr(opts, name) for name in OPTIONS}
+    given['use_sim_time'] = opts.use_sim_time or None
     out = [Parameter(k, value=v) for k, v in given.items() if v is not None]
     if opts.output or '--ros-args' not in argv:
         default = os.path.join('bags', datetime.datetime.now().strftime('rec-%Y%m%d-%H%M%S'))

@@ -2,8 +2,9 @@
 the bag it writes them to, frames included (``/tf_static`` from a file, ``/tf`` from odometry).
 
 ``Recording.sink(topic)`` hands the recorder one write function per topic, called with the log
-time [ns] and the serialized bytes. The static transforms are written once, stamped with the
-log time of the first message, just before it; with ``tf_from_odometry`` every
+time [ns] and the serialized bytes. The static transforms are written at the start of every
+file (so each file of a split bag opens on its own in a viewer), right after its first message
+and with that message's log time as stamp and log time; with ``tf_from_odometry`` every
 nav_msgs/Odometry message is followed by a ``/tf`` TFMessage of its pose, at the same log time.
 A graph that publishes ``/tf`` or ``/tf_static`` itself shares the channel.
 """
@@ -65,6 +66,7 @@ class Recording:
         self.tf_from_odometry = tf_from_odometry
         self._static = list(static_tf)
         self._static_channel = self._channel(TF_STATIC) if static_tf else 0
+        self._static_files = 0  # files that have the static transforms
 
     def _channel(self, topic: TopicInfo, msgdef: str | None = None) -> int:
         return self.writer.channel(topic.name) or self.writer.add_topic(topic, msgdef)
@@ -83,10 +85,10 @@ class Recording:
         return write_with_tf
 
     def _write(self, channel: int, log_time: int, data: bytes) -> None:
-        if self._static:
-            transforms, self._static = self._static, []
-            self.writer.write(self._static_channel, log_time, tf_message(transforms, log_time))
         self.writer.write(channel, log_time, data)
+        if self._static and self._static_files != len(self.writer.files):
+            self._static_files = len(self.writer.files)
+            self.writer.write(self._static_channel, log_time, tf_message(self._static, log_time))
 
     def flush(self, *, metadata: bool = True) -> None:
         self.writer.flush(metadata=metadata)

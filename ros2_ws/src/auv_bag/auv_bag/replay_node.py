@@ -127,7 +127,8 @@ class Player(Node):
         except BagError as exc:
             print(f'{PROG}: {exc}', file=sys.stderr, flush=True)
             self.exit_code = 2
-        self._finished.set()
+        finally:  # whatever happened, the node finishes (a bug's traceback is printed)
+            self._finished.set()
 
     def _check_finished(self) -> None:
         if self._finished.is_set() and not self.done.done():

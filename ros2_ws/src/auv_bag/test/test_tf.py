@@ -111,3 +111,28 @@ def test_odometry_becomes_the_transform_of_its_pose():
     assert (t.header.stamp.sec, t.header.stamp.nanosec) == (42, 500)
     p, r = t.transform.translation, t.transform.rotation
     assert (p.x, p.y, p.z, r.x, r.y, r.z, r.w) == (1.0, 2.0, 3.0, 0.0, 0.0, S, S)
+
+
+def test_every_file_of_a_split_recording_opens_with_the_static_transforms(tmp_path, odom):
+    from mcap.reader import make_reader
+
+    from auv_bag import BagWriter, Split, TopicInfo
+    from auv_bag.recording import Recording
+
+    path = tmp_path / 'split'
+    rec = Recording(BagWriter(path, split=Split(max_duration_ns=10**9)),
+                    static_tf=[Transform('map', 'map_ned', rotation=ENU_TO_NED)])
+    write = rec.sink(TopicInfo('/auv0/odom', 'nav_msgs/msg/Odometry'))
+    for k in range(25):  # 2.5 s at 10 Hz: three files
+        write(k * 10**8, odom(k))
+    rec.close()
+    files = sorted(path.glob('*.mcap'))
+    assert len(files) == 3
+    for f in files:
+        with open(f, 'rb') as stream:
+            msgs = [(ch.topic, m.log_time, m.data) for _, ch, m in
+                    make_reader(stream).iter_messages(log_time_order=False)]
+        statics = [(t, data) for topic, t, data in msgs if topic == '/tf_static']
+        assert statics == [(msgs[0][1], tf_message(
+            [Transform('map', 'map_ned', rotation=ENU_TO_NED)], msgs[0][1]))]
+        assert msgs[1][0] == '/tf_static'  # right after the file's first message
