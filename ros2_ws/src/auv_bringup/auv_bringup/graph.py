@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from auv_planner.mission import Mission
+from auv_planner.mission import FaultKind, Mission
 from auv_planner.planner import Algorithm
 
 #: Vehicles composed into one process each above this fleet size (discovery reaches ~32
@@ -24,7 +24,7 @@ from auv_planner.planner import Algorithm
 COMPOSE_ABOVE = 6
 #: Topics of each vehicle the launcher's monitor and the recorder must hear before the clock
 #: starts (their history is 100 steps deep, but nothing should be missed on purpose).
-MONITORED = ('odom', 'control/error', 'comms/tx')
+MONITORED = ('odom', 'control/error', 'reference')
 RECORDED = ('odom', 'thrust', 'reference', 'control/error', 'comms/tx', 'comms/rx')
 
 
@@ -47,6 +47,8 @@ class GraphOptions:
     realtime: bool = False
     bag: Path | None = None
     compose: bool | None = None           # None: above COMPOSE_ABOVE vehicles
+    until: float | None = None            # simulated seconds, then the clock stops the run
+    goal_tolerance: float = 2.0           # m: the clock ends the run when all are this close
 
     def composed(self, mission: Mission) -> bool:
         return self.compose if self.compose is not None else len(mission.names) > COMPOSE_ABOVE
@@ -72,30 +74,81 @@ def initial_yaw(mission: Mission, k: int) -> float:
     return float(math.atan2(d[1], d[0]))
 
 
+def plant_factors(mission: Mission, seed: int) -> list[tuple[float, float, float]]:
+    """Each vehicle's [mass, added mass, damping] factors: its own ``plant``, else drawn
+    uniformly within +-plant_mismatch % from the run's seed (vehicle k from [seed, k])."""
+    p = mission.plant_mismatch / 100.0
+    out = []
+    for k, v in enumerate(mission.vehicles):
+        if v.plant is not None:
+            out.append((v.plant.mass, v.plant.added_mass, v.plant.damping))
+        elif p > 0:
+            f = np.random.default_rng([seed, k]).uniform(1.0 - p, 1.0 + p, 3)
+            out.append((float(f[0]), float(f[1]), float(f[2])))
+        else:
+            out.append((1.0, 1.0, 1.0))
+    return out
+
+
+def consensus_gains(mission: Mission) -> dict[str, float]:
+    """The consensus settings that follow the channel (auv_formation README, "Tuning").
+
+    tau_info = cycle / 2 + latency is the mean age of the freshest report a vehicle holds.
+    A consensus loop with a delay tau_info stays well damped for beta tau_info <= 0.5 (pi / 2
+    is the stability limit), so beta = min(1, 0.5 / tau_info): 1 when every vehicle reports
+    every step, about 0.3 over an acoustic TDMA cycle of 3 s. A vehicle may run max_lead =
+    max(2, 3 tau_info) s ahead of any neighbour, and a report counts for age_limit = max(5,
+    6 cycles) s, so a burst of lost packets does not make a slow vehicle look gone.
+    """
+    n, dt = len(mission.vehicles), mission.timing.dt
+    schedule = mission.comms.schedule(n, dt)
+    cycle = schedule.cycle_steps * dt
+    tau_info = cycle / 2.0 + schedule.latency_steps * dt
+    return {'beta': min(1.0, 0.5 / tau_info), 'max_lead': max(2.0, 3.0 * tau_info),
+            'age_limit': max(5.0, 6.0 * cycle)}
+
+
 def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) -> dict[str, dict]:
     """ROS parameters of every node, keyed by fully qualified node name."""
     m = mission
-    dt = m.timing.dt
+    dt, c = m.timing.dt, m.comms
+    lost = [m.lost_at(n) for n in m.names]
+    lost_at = [-1.0 if t is None else t for t in lost]
+    schedule = {'model': c.model.value, 'delay': c.delay, 'bitrate': c.bitrate,
+                'slot': c.slot}
     fleet = {'vehicles': m.names, 'edges': [f'{a}-{b}' for a, b in m.formation.edges],
              'range': m.formation.range, 'dt': dt}
+    end = m.timing.max_time if opts.until is None else min(opts.until, m.timing.max_time)
     params: dict[str, dict] = {
         '/planner': {'mission': str(mission_file), 'seed': opts.seed,
                      'algorithm': opts.algorithm.value},
-        '/clock': {'vehicles': m.names, 'dt': dt, 'realtime': opts.realtime,
-                   'max_time': m.timing.max_time},
-        '/comms': {**fleet, 'dropout': m.comms.dropout, 'delay': m.comms.delay,
-                   'model': m.comms.model.value, 'burst_length': m.comms.burst_length,
-                   'seed': opts.seed},
+        '/clock': {'vehicles': m.names, 'dt': dt, 'realtime': opts.realtime, 'max_time': end,
+                   'goals': [float(x) for k in range(len(m.names)) for x in m.goal_of(k)],
+                   'goal_tolerance': opts.goal_tolerance, 'lost_at': lost_at},
+        '/comms': {**fleet, **schedule, 'dropout': c.dropout, 'burst_length': c.burst_length,
+                   'loss': c.loss.value, 'sound_speed': c.sound_speed,
+                   'critical_range': c.critical_range, 'max_range': c.max_range,
+                   'initial_positions': [float(x) for v in m.vehicles for x in v.start],
+                   'lost_at': lost_at, 'seed': opts.seed},
     }
+    plants = plant_factors(m, opts.seed)
     for k, v in enumerate(m.vehicles):
         ns = f'/{v.name}'
-        params[f'{ns}/sim'] = {'dt': dt, 'seed': opts.seed * 1000 + k,
-                               'initial_pose': [*v.start, initial_yaw(m, k)],
-                               'current_mean': list(m.current.mean),
-                               'current_sigma': list(m.current.sigma),
-                               'current_time_constant': m.current.time_constant}
-        params[f'{ns}/controller'] = {}
-        params[f'{ns}/formation'] = {**fleet, 'safety_distance': m.scenario.safety_distance}
+        thrust = m.faults_of(v.name, FaultKind.THRUST)
+        holds = m.faults_of(v.name, FaultKind.HOLD)
+        params[f'{ns}/sim'] = {
+            'dt': dt, 'seed': opts.seed * 1000 + k,
+            'initial_pose': [*v.start, initial_yaw(m, k)],
+            'current_mean': list(m.current.mean), 'current_sigma': list(m.current.sigma),
+            'current_time_constant': m.current.time_constant, 'plant': list(plants[k]),
+            'thrust_fault_at': thrust[0].at if thrust else -1.0,
+            'thrust_fault_scale': thrust[0].scale if thrust else 1.0,
+            'lost_at': lost_at[k]}
+        params[f'{ns}/controller'] = {'lost_at': lost_at[k]}
+        params[f'{ns}/formation'] = {
+            **fleet, **schedule, **consensus_gains(m),
+            'safety_distance': m.scenario.safety_distance, 'lost_at': lost_at[k],
+            'holds': [x for h in holds for x in (h.at, h.duration)] or [0.0]}
     return params
 
 

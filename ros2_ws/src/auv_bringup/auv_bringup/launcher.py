@@ -3,8 +3,14 @@
 Starts the recorder, channel, vehicles and planner as separate processes from their entry
 points, in a ROS domain of its own with DDS kept on localhost; waits until every node is up and
 the monitor and recorder hear every vehicle; starts the clock last (until it ticks nothing
-advances, so nobody misses a step); then watches: a dead child, a collision or a timeout fails
-the mission, every vehicle at its goal slot completes it. SIGINT or SIGTERM stop every child and
+advances, so nobody misses a step); then watches until the clock says the run is over (every
+surviving vehicle at its goal slot, ``--until``, ``timing.max_time``: decided from the lockstep
+data, so the same seed ends at the same step).
+
+A vehicle whose process dies is declared lost (``/lockstep/lost``) and its other processes
+are stopped; the survivors fly on and the mission ends degraded. A dead channel is declared
+too: the formation nodes go on with what they last heard. A collision, a dead clock or
+recorder, or the wall-clock timeout fail the mission. SIGINT or SIGTERM stop every child and
 leave a finalised recording.
 """
 
@@ -30,6 +36,7 @@ from auv_bringup.graph import (
 from auv_bringup.summary import MissionSummary, Outcome, Series, summarise
 from auv_common import domain as domains
 from auv_common.geometry import sphere_clearance
+from auv_common.lockstep import CHANNEL
 from auv_common.process import Supervisor
 from auv_common.stop import StopFlag
 from auv_planner.mission import Mission, load_mission
@@ -63,7 +70,8 @@ class RunOptions:
 
     def graph_options(self) -> GraphOptions:
         return GraphOptions(seed=self.seed, algorithm=self.algorithm, realtime=self.realtime,
-                            bag=self.bag, compose=self.compose)
+                            bag=self.bag, compose=self.compose, until=self.until,
+                            goal_tolerance=self.goal_tolerance)
 
 
 def prepare(mission_file: str | Path, opts: RunOptions) -> tuple[Path, Mission]:
@@ -98,7 +106,10 @@ class MissionRun:
         self.goals = np.array([mission.goal_of(k) for k in range(len(mission.names))])
         self.stop = StopFlag()
         self.wall0 = time.monotonic()
-        self.checked = 0  # monitor.complete[:checked] has been checked
+        self.checked = 0             # steps before this one have been checked for collisions
+        self.end_step = 0            # the last step of the run, once known
+        self.planned_lost = {n for n in mission.names if mission.lost_at(n) is not None}
+        self.declared: set[str] = set()
 
     def run(self) -> MissionSummary:
         from auv_bringup.monitor_node import Monitor
@@ -108,7 +119,7 @@ class MissionRun:
         env = {'ROS_DOMAIN_ID': str(lease.id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
                'PYTHONUNBUFFERED': '1'}
         self.sup = Supervisor(self.run_dir, env)
-        self.monitor = Monitor(self.mission.names, lease.id)
+        self.monitor = Monitor(self.mission.names, lease.id, self.mission.timing.dt)
         previous = self.stop.install()
         outcome, reason = Outcome.FAILED, ''
         try:
@@ -143,35 +154,92 @@ class MissionRun:
         self.wait_for_nodes({'/clock'}, timeout=30.0)
 
     def watch(self) -> tuple[Outcome, str]:
-        m, opts = self.mission, self.opts
+        opts = self.opts
         last_progress = 0.0
         period = 0.5 if sys.stderr.isatty() else 5.0  # one updating line, or a line per 5 s
         while True:
             # a tenth of a second between checks: the checks are vectorised over every step
             # that arrived meanwhile, so watching costs the graph little CPU
             self.spin(0.1)
-            self.raise_if_dead()
-            if self.check_new_steps():
-                return Outcome.COMPLETED, 'every vehicle reached its goal slot'
-            sim_t = self.monitor.clock_ns * 1e-9
-            if opts.until is not None and sim_t >= opts.until:
-                return Outcome.PARTIAL, f'stopped at t = {opts.until:g} s as asked (--until)'
-            if sim_t > m.timing.max_time:
-                raise MissionFailed(f'timeout: simulated time passed timing.max_time = '
-                                    f'{m.timing.max_time:g} s')
+            self.handle_deaths()
+            self.check_new_steps()
+            if self.monitor.end is not None:
+                return self.finish(*self.monitor.end)
             if time.monotonic() - self.wall0 > opts.timeout:
                 raise MissionFailed(f'timeout: {opts.timeout:g} s of wall time passed '
-                                    f'(simulated t = {sim_t:.1f} s)')
+                                    f'(simulated t = {self.monitor.clock_ns * 1e-9:.1f} s)')
             now = time.monotonic()
             if opts.progress and now - last_progress > period:
                 last_progress = now
-                self.show_progress(sim_t)
+                self.show_progress(self.monitor.clock_ns * 1e-9)
+
+    def finish(self, why: str, step: int) -> tuple[Outcome, str]:
+        """The clock said the run is over at ``step``: let the graph settle, then judge."""
+        self.end_step = step
+        flying = [n for n in self.mission.names if n not in self.monitor.lost]
+        deadline = time.monotonic() + 10.0
+        while any(self.monitor.newest_step(n) < step for n in flying):
+            if time.monotonic() > deadline:
+                break
+            self.spin(0.05)
+        self.check_new_steps()
+        # the recorder hears what the monitor heard; its queues drain in well under a second
+        self.spin(1.0)
+        lost = [n for n in self.mission.names if n in self.monitor.lost]
+        t = step * self.mission.timing.dt
+        if why == 'arrived' and lost:
+            return Outcome.DEGRADED, (f'{", ".join(lost)} lost; the survivors reached their '
+                                      f'goal slots at t = {t:.1f} s')
+        if why == 'arrived':
+            return Outcome.COMPLETED, f'every vehicle reached its goal slot at t = {t:.1f} s'
+        until = self.opts.until
+        if why == 'max_time' and until is not None and until <= self.mission.timing.max_time:
+            return Outcome.PARTIAL, f'stopped at t = {until:g} s as asked (--until)'
+        if why == 'max_time':
+            raise MissionFailed(f'timeout: simulated time reached timing.max_time = '
+                                f'{self.mission.timing.max_time:g} s')
+        raise MissionFailed(f'{why} (t = {t:.1f} s)')
+
+    def handle_deaths(self) -> None:
+        """A vehicle's or the channel's process died: declare it lost and go on; the
+        planner after planning may go; anyone else dying fails the mission."""
+        for c in self.sup.dead():
+            c.expected_exit = True
+            owner = c.label.split('/')[0]
+            if owner in self.mission.names:
+                if owner in self.planned_lost and c.returncode == 0:
+                    continue                       # it ended at its planned loss, as told to
+                self.lose(owner, f'{c.label} died (exit code {c.returncode})')
+            elif c.label == 'comms':
+                self.log(f'the channel died (exit code {c.returncode}); the vehicles go on')
+                self.monitor.declare(CHANNEL, f'comms died (exit code {c.returncode})')
+            elif c.label == 'planner' and len(self.monitor.paths) == len(self.mission.names):
+                continue                           # its paths are latched; replan is gone
+            elif c.label == 'clock' and self.monitor.end is not None:
+                continue
+            else:
+                raise MissionFailed(f'{c.label} died (exit code {c.returncode}): '
+                                    f'{c.tail(3) or "no output"}')
+
+    def lose(self, name: str, why: str) -> None:
+        if name in self.declared:
+            return
+        self.declared.add(name)
+        self.log(f'{name} lost: {why}; the others go on')
+        self.monitor.declare(name, why)
+        for c in self.sup.children:
+            if c.label.split('/')[0] == name and c.returncode is None:
+                self.sup.stop_child(c)
 
     def summary(self, outcome: Outcome, reason: str) -> MissionSummary:
         mon = self.monitor
-        t, tracks = mon.tracks()
-        series = Series(t, tracks, {n: mon.error_array(n) for n in self.mission.names},
-                        mon.theta_array()[1], dict(mon.paths), mon.real_time_factor())
+        last = self.end_step or max((mon.newest_step(n) for n in self.mission.names),
+                                    default=0)
+        last = max(last, 0)
+        t, tracks = mon.tracks(last)
+        series = Series(t, tracks, {n: mon.error_array(n, last) for n in self.mission.names},
+                        mon.theta_array(last), dict(mon.paths), mon.real_time_factor(),
+                        tuple(mon.lost.values()))
         return summarise(self.mission, series, seed=self.opts.seed, outcome=outcome,
                          reason=reason, wall_s=time.monotonic() - self.wall0,
                          goal_tolerance=self.opts.goal_tolerance,
@@ -185,7 +253,7 @@ class MissionRun:
             raise Interrupted()
 
     def raise_if_dead(self, when: str = '') -> None:
-        """MissionFailed naming the first child that exited unasked, with its last log lines."""
+        """At start-up any death fails: MissionFailed naming the child, with its last lines."""
         dead = self.sup.dead()
         if dead:
             c = dead[0]
@@ -223,17 +291,15 @@ class MissionRun:
                 t, who = missing[0]
                 raise MissionFailed(f'{who} did not subscribe to {t} within {timeout:g} s')
 
-    def check_new_steps(self) -> bool:
-        """Collisions on the steps that arrived since the last call; True when every vehicle
-        is within the goal tolerance of its slot at the newest of them."""
-        steps = self.monitor.complete[self.checked:]
-        self.checked += len(steps)
-        if not steps:
-            return False
-        batch = self.monitor.positions_at(steps)  # (V, n, 3)
-        check_collisions(self.mission, batch, steps)
-        return bool(np.all(np.linalg.norm(batch[:, -1] - self.goals, axis=1)
-                           <= self.opts.goal_tolerance))
+    def check_new_steps(self) -> None:
+        """Collisions on the steps every flying vehicle has reported since the last call."""
+        flying = [n for n in self.mission.names if n not in self.monitor.lost]
+        newest = min((self.monitor.newest_step(n) for n in flying), default=-1)
+        if newest < self.checked:
+            return
+        batch = self.monitor.positions(self.checked, newest)  # (V, n, 3), NaN if lost
+        check_collisions(self.mission, batch, self.checked)
+        self.checked = newest + 1
 
     def show_progress(self, sim_t: float) -> None:
         mon = self.monitor
@@ -253,23 +319,24 @@ class MissionRun:
             self.log(line)
 
 
-def check_collisions(mission: Mission, batch: np.ndarray, steps: list[int]) -> None:
-    """Raise MissionFailed at the first step of ``batch`` (V, n, 3) with a collision."""
-    names, sc = mission.names, mission.scenario
+def check_collisions(mission: Mission, batch: np.ndarray, first: int) -> None:
+    """Raise MissionFailed at the first step of ``batch`` (V, n, 3; steps from ``first``) with
+    a collision: a vehicle inside an obstacle, or two closer than a hull's length."""
+    names, sc, dt = mission.names, mission.scenario, mission.timing.dt
     if sc.n_obstacles:
         gaps = sphere_clearance(batch, sc.centers, sc.radii)  # (V, n)
-        v, i = np.unravel_index(np.argmin(gaps), gaps.shape)
-        if gaps[v, i] < 0:
+        if np.nanmin(gaps, initial=np.inf) < 0:
+            v, i = np.unravel_index(np.nanargmin(gaps), gaps.shape)
             k = int(np.argmin(np.linalg.norm(sc.centers - batch[v, i], axis=1) - sc.radii))
             raise MissionFailed(f'collision: {names[v]} inside obstacles[{k}] at t = '
-                                f'{steps[i] * 1e-9:.1f} s, {batch[v, i].round(1).tolist()}')
+                                f'{(first + i) * dt:.1f} s, {batch[v, i].round(1).tolist()}')
     for a in range(len(names)):
         for b in range(a + 1, len(names)):
             d = np.linalg.norm(batch[a] - batch[b], axis=1)
-            j = int(np.argmin(d))
-            if d[j] < HULL_LENGTH_M:
+            if np.nanmin(d, initial=np.inf) < HULL_LENGTH_M:
+                j = int(np.nanargmin(d))
                 raise MissionFailed(f'collision: {names[a]} and {names[b]} {d[j]:.2f} m apart '
-                                    f'at t = {steps[j] * 1e-9:.1f} s')
+                                    f'at t = {(first + j) * dt:.1f} s')
 
 
 def progress_along(path, p) -> float:

@@ -1,8 +1,9 @@
-"""Figures of merit of a flown mission, from time series alone (no ROS): used by the launcher's
-summary, the benchmarks and the plots, so all three report the same numbers.
+"""Figures of merit of a flown mission, from time series alone (no ROS): the launcher's summary,
+the benchmarks and the plots use these, so all report the same numbers.
 
-Every function takes positions sampled on one common step grid: ``positions`` is (V, T, 3) in
-map_ned metres, vehicle 0 the leader, ``t`` is (T,) seconds.
+Every function takes positions sampled on one step grid: ``positions`` is (V, T, 3) in map_ned
+metres, vehicle 0 the leader, NaN where a vehicle has no state (it was lost); ``t`` is (T,)
+seconds.
 """
 
 from __future__ import annotations
@@ -13,23 +14,48 @@ from auv_common.geometry import sphere_clearance
 
 
 def path_length(p: np.ndarray) -> float:
-    """Length flown along a (T, 3) track, metres."""
+    """Length flown along a (T, 3) track, metres (steps with NaN left out)."""
+    p = p[np.all(np.isfinite(p), axis=1)]
     return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0
 
 
 def formation_errors(positions: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    """(V-1, T) deviation of each follower's position relative to the leader from its offset, m."""
-    rel = positions[1:] - positions[:1]
-    return np.linalg.norm(rel - offsets[1:, None, :], axis=-1)
+    """(V, T) deviation of each vehicle from its slot relative to the formation's reference, m.
+
+    The reference is the leader while it flies; once it is lost, the first surviving vehicle in
+    fleet order: the formation re-forms on the survivors' slots, which the followers' paths
+    (translates of the leader's) keep flying anyway. NaN for the reference itself and for
+    vehicles without a state.
+    """
+    V, T = positions.shape[:2]
+    present = np.all(np.isfinite(positions), axis=-1)                    # (V, T)
+    ref = np.where(present.any(axis=0), np.argmax(present, axis=0), 0)   # (T,)
+    cols = np.arange(T)
+    rel = positions - positions[ref, cols][None]
+    e = np.linalg.norm(rel - (offsets[:, None, :] - offsets[ref][None]), axis=-1)
+    e[ref, cols] = np.nan
+    return e
 
 
-def formation_error_rms(positions: np.ndarray, offsets: np.ndarray, t: np.ndarray,
-                        formed_at: float) -> float:
-    """RMS formation error over followers and over steps at or after ``formed_at`` seconds."""
+def _window(e: np.ndarray, t: np.ndarray, start: float, end: float) -> np.ndarray:
+    sel = (t >= start) & (t <= end)
+    w = e[:, sel]
+    return w[np.isfinite(w)]
+
+
+def formation_error_rms(positions, offsets, t, start: float, end: float = np.inf) -> float:
+    """RMS formation error over vehicles and steps in [start, end] seconds."""
     if positions.shape[0] < 2:
         return 0.0
-    e = formation_errors(positions, offsets)[:, t >= formed_at]
+    e = _window(formation_errors(positions, offsets), t, start, end)
     return float(np.sqrt(np.mean(e ** 2))) if e.size else float('nan')
+
+
+def formation_error_max(positions, offsets, t, start: float, end: float = np.inf) -> float:
+    if positions.shape[0] < 2:
+        return 0.0
+    e = _window(formation_errors(positions, offsets), t, start, end)
+    return float(e.max()) if e.size else float('nan')
 
 
 def min_separation(positions: np.ndarray) -> float:
@@ -38,13 +64,16 @@ def min_separation(positions: np.ndarray) -> float:
     best = np.inf
     for i in range(v):
         for j in range(i + 1, v):
-            best = min(best, float(np.linalg.norm(positions[i] - positions[j], axis=-1).min()))
+            d = np.linalg.norm(positions[i] - positions[j], axis=-1)
+            if np.isfinite(d).any():
+                best = min(best, float(np.nanmin(d)))
     return best
 
 
 def min_clearance(positions: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> float:
     """Smallest distance from any flown position to any obstacle surface, metres."""
-    return float(np.min(sphere_clearance(positions, centers, radii), initial=np.inf))
+    c = sphere_clearance(positions, centers, radii)
+    return float(np.nanmin(c, initial=np.inf))
 
 
 def arrival_times(positions: np.ndarray, goals: np.ndarray, t: np.ndarray,
@@ -52,7 +81,8 @@ def arrival_times(positions: np.ndarray, goals: np.ndarray, t: np.ndarray,
     """(V,) first time each vehicle is within ``tolerance`` m of its goal (nan if never)."""
     out = np.full(positions.shape[0], np.nan)
     for k in range(positions.shape[0]):
-        hit = np.nonzero(np.linalg.norm(positions[k] - goals[k], axis=1) <= tolerance)[0]
+        with np.errstate(invalid='ignore'):
+            hit = np.nonzero(np.linalg.norm(positions[k] - goals[k], axis=1) <= tolerance)[0]
         if hit.size:
             out[k] = t[hit[0]]
     return out
@@ -60,13 +90,16 @@ def arrival_times(positions: np.ndarray, goals: np.ndarray, t: np.ndarray,
 
 def rms(x: np.ndarray) -> float:
     x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
     return float(np.sqrt(np.mean(x ** 2))) if x.size else float('nan')
 
 
 def sync_error_rms(theta: np.ndarray) -> float:
-    """RMS over steps of the pairwise spread of the path parameters theta (V, T), seconds."""
+    """RMS over steps of the pairwise spread of the path parameters theta (V, T), seconds;
+    pairs where one of the two has no theta (lost) are left out."""
     v = theta.shape[0]
     if v < 2 or theta.shape[1] == 0:
         return 0.0
-    d = [(theta[i] - theta[j]) ** 2 for i in range(v) for j in range(i + 1, v)]
-    return float(np.sqrt(np.mean(d)))
+    d = np.concatenate([(theta[i] - theta[j]) ** 2 for i in range(v) for j in range(i + 1, v)])
+    d = d[np.isfinite(d)]
+    return float(np.sqrt(np.mean(d))) if d.size else 0.0

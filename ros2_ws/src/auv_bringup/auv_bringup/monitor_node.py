@@ -1,8 +1,13 @@
-"""The launcher's eyes on the graph: odometry, paths, tracking errors, theta and the clock.
+"""The launcher's eyes on the graph: odometry, references (theta), tracking errors, the
+lockstep's verdicts (who is lost, how the run ended) and the clock.
 
-:class:`MonitorNode` only listens and keeps plain Python lists, turned into arrays when the
-mission ends. :class:`Monitor` owns the node's rclpy context and executor, so the launcher
-itself never touches rclpy: it spins the monitor in slices and asks it questions.
+:class:`Monitor` owns the node's rclpy context and executor, so the launcher itself never
+touches rclpy: it spins the monitor in slices, asks it questions, and through it declares a
+vehicle or the channel lost when a process dies (``/lockstep/lost``).
+
+What it keeps by design, per step and vehicle: the pose (4 floats) and theta (1 float) in dicts
+keyed by step, and the tracking error (5 floats) in a list: about 0.5 kB per step for three
+vehicles in CPython objects (``auv-bench soak`` measures it).
 """
 
 from __future__ import annotations
@@ -11,14 +16,14 @@ import time
 from functools import partial
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from auv_common import convert, qos
-from auv_common.stamps import seconds_to_ns
-from auv_formation import packets
+from auv_common.lockstep import END_TOPIC, LOST_TOPIC, Lost
 
 NAME = 'mission_monitor'
 
@@ -27,27 +32,32 @@ def _node_class():
     from rclpy.node import Node
 
     class MonitorNode(Node):
-        def __init__(self, names: list[str], **kwargs):
+        def __init__(self, names: list[str], dt_ns: int, **kwargs):
             super().__init__(NAME, **kwargs)
             self.names = names
+            self.dt_ns = dt_ns
             self.odom: dict[str, dict[int, tuple]] = {n: {} for n in names}
             self.errors: dict[str, list[tuple]] = {n: [] for n in names}
             self.theta: dict[str, dict[int, float]] = {n: {} for n in names}
             self.paths: dict[str, tuple[np.ndarray, np.ndarray]] = {}
             self.last: dict[str, tuple] = {}
-            self.complete: list[int] = []  # stamps (ns) every vehicle has reported, in order
+            self.lost: dict[str, Lost] = {}
+            self.end: tuple[str, int] | None = None
             self.clock_ns = 0
             self.clock_seen: tuple[tuple[float, int], tuple[float, int]] | None = None
             self.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
+            self.create_subscription(DiagnosticArray, LOST_TOPIC, self._on_lost, qos.HISTORY)
+            self.create_subscription(DiagnosticArray, END_TOPIC, self._on_end, qos.HISTORY)
+            self._pub_lost = self.create_publisher(DiagnosticArray, LOST_TOPIC, qos.HISTORY)
             for n in names:
-                self.create_subscription(Odometry, f'/{n}/odom',
-                                         partial(self._on_odom, n), qos.DEEP)
-                self.create_subscription(Path, f'/{n}/path',
-                                         partial(self._on_path, n), qos.LATCHED)
+                self.create_subscription(Odometry, f'/{n}/odom', partial(self._on_odom, n),
+                                         qos.DEEP)
+                self.create_subscription(Path, f'/{n}/path', partial(self._on_path, n),
+                                         qos.LATCHED)
                 self.create_subscription(JointState, f'/{n}/control/error',
                                          partial(self._on_error, n), qos.DEEP)
-                self.create_subscription(Float64MultiArray, f'/{n}/comms/tx',
-                                         partial(self._on_tx, n), qos.DEEP)
+                self.create_subscription(MultiDOFJointTrajectory, f'/{n}/reference',
+                                         partial(self._on_reference, n), qos.DEEP)
 
         def _on_clock(self, msg: Clock) -> None:
             t = convert.ns_of(msg.clock)
@@ -62,8 +72,6 @@ def _node_class():
             t, eta, _ = convert.odometry_of(msg)
             self.odom[name][t] = eta
             self.last[name] = (t, eta)
-            if all(t in self.odom[n] for n in self.names):
-                self.complete.append(t)
 
         def _on_path(self, name: str, msg: Path) -> None:
             self.paths[name] = convert.path_of(msg)
@@ -71,10 +79,26 @@ def _node_class():
         def _on_error(self, name: str, msg: JointState) -> None:
             self.errors[name].append((convert.ns_of(msg.header.stamp), *msg.position[:4]))
 
-        def _on_tx(self, name: str, msg: Float64MultiArray) -> None:
-            d = msg.data
-            if len(d) >= packets.F:  # one packet (auv_formation.packets): sent time and theta
-                self.theta[name][seconds_to_ns(d[packets.SENT_TIME])] = float(d[packets.THETA])
+        def _on_reference(self, name: str, msg: MultiDOFJointTrajectory) -> None:
+            t = convert.ns_of(msg.header.stamp)
+            self.theta[name][t] = convert.reference_theta_of(msg) * 1e-9
+
+        def _on_lost(self, msg: DiagnosticArray) -> None:
+            for e in convert.lost_of(msg):
+                if e.step < 0:   # the launcher's word: gone from the step the clock is at
+                    e = Lost(e.name, self.clock_ns // self.dt_ns + 1, e.reason)
+                    if e.name in self.lost:
+                        continue
+                self.lost[e.name] = e
+
+        def _on_end(self, msg: DiagnosticArray) -> None:
+            _, statuses = convert.diagnostics_of(msg)
+            for s in msg.status:
+                if s.name == 'end':
+                    self.end = (s.message, int(statuses['end'].get('step', '0')))
+
+        def declare(self, entry: Lost) -> None:
+            self._pub_lost.publish(convert.lost_msg(self.clock_ns, [entry]))
 
     return MonitorNode
 
@@ -82,17 +106,19 @@ def _node_class():
 class Monitor:
     """A MonitorNode in an rclpy context of its own, on ``domain``; call :meth:`close`."""
 
-    def __init__(self, names: list[str], domain: int):
+    def __init__(self, names: list[str], domain: int, dt: float):
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
         self._rclpy = rclpy
+        self.names = names
+        self.dt_ns = round(dt * 1e9)
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain,
                    signal_handler_options=SignalHandlerOptions.NO)
-        self.node = _node_class()(names, context=self.context)
+        self.node = _node_class()(names, self.dt_ns, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
@@ -112,6 +138,10 @@ class Monitor:
     def subscribers(self, topic: str) -> set[str]:
         return {i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)}
 
+    def declare(self, name: str, reason: str) -> None:
+        """Tell the graph that ``name`` (a vehicle, or the channel) is gone."""
+        self.node.declare(Lost(name, -1, reason))
+
     def close(self) -> None:
         self.executor.shutdown()
         self.node.destroy_node()
@@ -124,8 +154,13 @@ class Monitor:
         return self.node.clock_ns
 
     @property
-    def complete(self) -> list[int]:
-        return self.node.complete
+    def end(self) -> tuple[str, int] | None:
+        """(reason, step) once the clock has said the run is over."""
+        return self.node.end
+
+    @property
+    def lost(self) -> dict[str, Lost]:
+        return self.node.lost
 
     @property
     def paths(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -143,30 +178,32 @@ class Monitor:
         (w0, t0), (w1, t1) = seen
         return (t1 - t0) * 1e-9 / (w1 - w0) if w1 > w0 else float('nan')
 
-    def positions_at(self, steps: list[int]) -> np.ndarray:
-        """(V, n, 3) positions of every vehicle at the given complete steps."""
-        odom, names = self.node.odom, self.node.names
-        return np.array([[odom[n][s][:3] for s in steps] for n in names]).reshape(
-            len(names), len(steps), 3)
+    def newest_step(self, name: str) -> int:
+        """The step of the newest odometry of ``name`` (-1: none yet)."""
+        last = self.node.last.get(name)
+        return -1 if last is None else last[0] // self.dt_ns
 
-    def tracks(self) -> tuple[np.ndarray, np.ndarray]:
-        """((T,) seconds, (V, T, 4) [x, y, z, yaw]) on the steps every vehicle reported."""
-        odom, names = self.node.odom, self.node.names
-        common = set.intersection(*(set(d) for d in odom.values())) if odom else set()
-        steps = np.array(sorted(common), dtype=np.int64)
-        arr = np.array([[odom[n][s] for s in steps] for n in names]).reshape(
-            len(names), len(steps), 4)
-        return steps * 1e-9, arr
+    def positions(self, first: int, last: int) -> np.ndarray:
+        """(V, n, 3) positions at steps first..last (NaN where a vehicle has none)."""
+        odom, nan = self.node.odom, (np.nan,) * 4
+        steps = range(first, last + 1)
+        return np.array([[odom[n].get(k * self.dt_ns, nan)[:3] for k in steps]
+                         for n in self.names], dtype=float).reshape(len(self.names), -1, 3)
 
-    def error_array(self, name: str) -> np.ndarray:
-        """(T, 5) [stamp_ns, ex, ey, ez, eyaw] of one vehicle's controller."""
-        return np.array(self.node.errors[name], dtype=float).reshape(-1, 5)
+    def tracks(self, last: int) -> tuple[np.ndarray, np.ndarray]:
+        """((T,) seconds, (V, T, 4) [x, y, z, yaw]) for steps 0..last, NaN where missing."""
+        odom, nan = self.node.odom, (np.nan,) * 4
+        arr = np.array([[odom[n].get(k * self.dt_ns, nan) for k in range(last + 1)]
+                        for n in self.names], dtype=float).reshape(len(self.names), -1, 4)
+        return np.arange(last + 1) * self.dt_ns * 1e-9, arr
 
-    def theta_array(self) -> tuple[np.ndarray, np.ndarray]:
-        """((T,) seconds, (V, T) theta) on the steps every vehicle reported theta."""
-        theta, names = self.node.theta, self.node.names
-        sets = [set(d) for d in theta.values()]
-        steps = sorted(set.intersection(*sets)) if sets else []
-        th = np.array([[theta[n][s] for s in steps] for n in names]).reshape(
-            len(names), len(steps))
-        return np.array(steps) * 1e-9, th
+    def error_array(self, name: str, last: int) -> np.ndarray:
+        """(n, 5) [stamp_ns, ex, ey, ez, eyaw] of one vehicle's controller, up to ``last``."""
+        e = np.array(self.node.errors[name], dtype=float).reshape(-1, 5)
+        return e[e[:, 0] <= last * self.dt_ns]
+
+    def theta_array(self, last: int) -> np.ndarray:
+        """(V, T) theta for steps 0..last (NaN where a vehicle has none)."""
+        theta = self.node.theta
+        return np.array([[theta[n].get(k * self.dt_ns, np.nan) for k in range(last + 1)]
+                         for n in self.names], dtype=float).reshape(len(self.names), -1)

@@ -13,6 +13,7 @@ from enum import Enum
 import numpy as np
 
 from auv_bringup import metrics
+from auv_common.lockstep import CHANNEL, Lost
 from auv_planner.mission import Mission
 
 #: How long after the last follower joins its formation slot the formation error starts to
@@ -22,14 +23,15 @@ SETTLE_S = 20.0
 
 class Outcome(Enum):
     COMPLETED = 'completed'          # every vehicle at its goal slot
+    DEGRADED = 'degraded'            # vehicles were lost; the survivors are at their slots
     PARTIAL = 'partial'              # stopped at --until, nothing failed before
     FAILED = 'failed'
     INTERRUPTED = 'interrupted'      # SIGINT or SIGTERM
 
     @property
     def exit_code(self) -> int:
-        return {Outcome.COMPLETED: 0, Outcome.PARTIAL: 0, Outcome.FAILED: 1,
-                Outcome.INTERRUPTED: 130}[self]
+        return {Outcome.COMPLETED: 0, Outcome.DEGRADED: 3, Outcome.PARTIAL: 0,
+                Outcome.FAILED: 1, Outcome.INTERRUPTED: 130}[self]
 
 
 @dataclass
@@ -54,7 +56,9 @@ class MissionSummary:
     real_time_factor: float
     steps: int
     formation_error_rms_m: float
+    formation_error_max_m: float
     formed_at_s: float
+    counted_from_s: float            # the formation error counts from here (formed, or fault)
     sync_error_rms_s: float
     arrival_spread_s: float
     min_separation_m: float
@@ -62,6 +66,8 @@ class MissionSummary:
     safety_distance_m: float
     bag: str
     vehicles: list[VehicleSummary] = field(default_factory=list)
+    lost_vehicles: list[dict] = field(default_factory=list)   # {name, at_s, reason}
+    channel_lost_at_s: float | None = None
 
     @property
     def completed(self) -> bool:
@@ -91,8 +97,9 @@ def _finite(obj):
 
 @dataclass(frozen=True)
 class Series:
-    """The monitor's record of a run: (T,) step times [s], (V, T, 4) [x, y, z, yaw] tracks,
-    each vehicle's (n, 5) controller errors, (V, S) theta, the planned paths."""
+    """The monitor's record of a run, steps 0..end: (T,) step times [s], (V, T, 4) [x, y, z,
+    yaw] tracks and (V, T) theta (NaN where a vehicle has none: lost), each vehicle's (n, 5)
+    controller errors, the planned paths, who was lost."""
 
     t: np.ndarray
     tracks: np.ndarray
@@ -100,6 +107,7 @@ class Series:
     theta: np.ndarray
     paths: dict[str, tuple[np.ndarray, np.ndarray]]
     real_time_factor: float
+    lost: tuple[Lost, ...] = ()
 
 
 def join_time(paths: dict, leader: str, name: str, offset: np.ndarray) -> float:
@@ -129,31 +137,44 @@ def summarise(mission: Mission, series: Series, *, seed: int, outcome: Outcome, 
     nan = float('nan')
     arrivals = (metrics.arrival_times(pos, goals, t, goal_tolerance) if has
                 else np.full(len(names), np.nan))
-    sc = mission.scenario
+    start = min((f.at for f in mission.faults), default=formed_at)
+    end = float(arrivals[0]) if np.isfinite(arrivals[0]) else float(t[-1]) if has else 0.0
     vehicles = []
     for k, n in enumerate(names):
         err = series.errors[n]
         planned = series.paths.get(n)
+        finite = pos[k][np.all(np.isfinite(pos[k]), axis=1)]
         vehicles.append(VehicleSummary(
             name=n,
             path_length_planned_m=metrics.path_length(planned[0]) if planned else nan,
             path_length_flown_m=metrics.path_length(pos[k]) if has else 0.0,
             rms_tracking_error_m=metrics.rms(np.linalg.norm(err[:, 1:4], axis=1)),
-            final_error_m=float(np.linalg.norm(pos[k, -1] - goals[k])) if has else nan,
+            final_error_m=(float(np.linalg.norm(finite[-1] - goals[k])) if len(finite)
+                           else nan),
             arrival_time_s=float(arrivals[k])))
+    alive = [k for k, n in enumerate(names) if n not in {e.name for e in series.lost}]
+    spread = arrivals[alive]
+    sc = mission.scenario
+    lost = [{'name': e.name, 'at_s': round((e.step - 1) * mission.timing.dt, 6),
+             'reason': e.reason} for e in series.lost if e.name in names]
+    channel = [e for e in series.lost if e.name == CHANNEL]
     return MissionSummary(
         mission=mission.name, seed=seed, dropout=mission.comms.dropout, outcome=outcome,
         reason=reason, sim_time_s=float(t[-1]) if has else 0.0, wall_time_s=wall_s,
         real_time_factor=series.real_time_factor, steps=len(t),
-        formation_error_rms_m=(metrics.formation_error_rms(pos, offsets, t, formed_at)
+        formation_error_rms_m=(metrics.formation_error_rms(pos, offsets, t, start, end)
                                if has else nan),
-        formed_at_s=formed_at,
+        formation_error_max_m=(metrics.formation_error_max(pos, offsets, t, start, end)
+                               if has else nan),
+        formed_at_s=formed_at, counted_from_s=start,
         sync_error_rms_s=metrics.sync_error_rms(series.theta),
-        arrival_spread_s=(float(np.nanmax(arrivals) - np.nanmin(arrivals))
-                          if np.all(np.isfinite(arrivals)) else nan),
+        arrival_spread_s=(float(np.max(spread) - np.min(spread))
+                          if spread.size and np.all(np.isfinite(spread)) else nan),
         min_separation_m=metrics.min_separation(pos) if has else nan,
         min_clearance_m=metrics.min_clearance(pos, sc.centers, sc.radii) if has else nan,
-        safety_distance_m=sc.safety_distance, bag=bag, vehicles=vehicles)
+        safety_distance_m=sc.safety_distance, bag=bag, vehicles=vehicles, lost_vehicles=lost,
+        channel_lost_at_s=(channel[0].step * mission.timing.dt if channel and channel[0].step
+                           >= 0 else None))
 
 
 def format_table(summaries: list[MissionSummary]) -> str:
@@ -173,8 +194,9 @@ def format_summary(s: MissionSummary) -> str:
     lines = [f'{s.mission}: {s.outcome.value.upper()} ({s.reason})',
              f'  simulated {s.sim_time_s:.1f} s in {s.wall_time_s:.1f} s wall '
              f'({s.real_time_factor:.1f}x real time, {s.steps} steps)',
-             f'  formation error RMS {s.formation_error_rms_m:.2f} m (from t = '
-             f'{s.formed_at_s:.0f} s), sync error RMS {s.sync_error_rms_s:.2f} s, '
+             f'  formation error RMS {s.formation_error_rms_m:.2f} m, max '
+             f'{s.formation_error_max_m:.2f} m (from t = {s.counted_from_s:.0f} s), sync error '
+             f'RMS {s.sync_error_rms_s:.2f} s, '
              f'min separation {s.min_separation_m:.1f} m, '
              f'min clearance {s.min_clearance_m:.1f} m (l_min {s.safety_distance_m:g} m)']
     for v in s.vehicles:
@@ -182,6 +204,10 @@ def format_summary(s: MissionSummary) -> str:
                      f'{v.path_length_flown_m:.1f} m, tracking RMS {v.rms_tracking_error_m:.2f} '
                      f'm, final error {v.final_error_m:.2f} m, arrived t = '
                      f'{v.arrival_time_s:.1f} s')
+    for e in s.lost_vehicles:
+        lines.append(f'  {e["name"]}: LOST at t = {e["at_s"]:.1f} s ({e["reason"]})')
+    if s.channel_lost_at_s is not None:
+        lines.append(f'  the channel was lost at t = {s.channel_lost_at_s:.1f} s')
     if s.bag:
         lines.append(f'  recording: {s.bag}')
     return '\n'.join(lines)

@@ -17,13 +17,14 @@ from geometry_msgs.msg import PoseStamped, Transform, Twist, WrenchStamped
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, UInt8MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
 from auv_common.errors import InputError
 from auv_common.frames import BODY_FRAME, WORLD_FRAME
 from auv_common.geometry import quaternion_from_yaw, yaw_from_quaternion
+from auv_common.lockstep import Lost
 from auv_common.reference import Reference
 from auv_common.stamps import NS_PER_S, split_ns
 
@@ -314,3 +315,37 @@ def diagnostics_of(msg: DiagnosticArray) -> tuple[int, dict[str, dict[str, str]]
     """(stamp [ns], status name -> {key: value})."""
     return ns_of(msg.header.stamp), {s.name: {kv.key: kv.value for kv in s.values}
                                      for s in msg.status}
+
+
+# --------------------------------------------------------------------------- bytes
+
+
+def bytes_msg(data: bytes) -> UInt8MultiArray:
+    msg = UInt8MultiArray()
+    msg.data = bytes(data)
+    return msg
+
+
+def bytes_of(msg: UInt8MultiArray) -> bytes:
+    return bytes(msg.data)
+
+
+# --------------------------------------------------------------------------- lockstep
+
+
+def lost_msg(t_ns: int, entries: Iterable[Lost]) -> DiagnosticArray:
+    """``/lockstep/lost``: one ERROR status per gone participant, its step and reason."""
+    return diagnostics_msg(t_ns, ((e.name, 2, e.reason, {'step': e.step}) for e in entries),
+                           hardware_id='lockstep')
+
+
+def lost_of(msg: DiagnosticArray) -> list[Lost]:
+    out = []
+    for s in msg.status:
+        values = {kv.key: kv.value for kv in s.values}
+        try:
+            step = int(values.get('step', '-1'))
+        except ValueError:
+            step = -1
+        out.append(Lost(s.name, step, s.message))
+    return out

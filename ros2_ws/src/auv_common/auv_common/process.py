@@ -105,6 +105,12 @@ class Supervisor:
         """Children that exited although nobody asked them to."""
         return [c for c in self.children if c.returncode is not None and not c.expected_exit]
 
+    def stop_child(self, child: Child) -> None:
+        """Ask one child to stop (SIGINT to its group) without waiting; its exit is expected.
+        :meth:`stop` still makes sure it is gone."""
+        child.expected_exit = True
+        _signal(child, signal.SIGINT)
+
     def stop(self, *, grace: float = 10.0) -> None:
         """SIGINT to each group in stop order, waiting for each tier; SIGKILL what is left."""
         for tier in sorted({c.stop_order for c in self.children}):

@@ -21,6 +21,7 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -57,6 +58,7 @@ PARAMETERS = {
                          '(discovery, planning)', positive),
     'reference_timeout': Param(1.0, 'sim seconds a fallback reference may be old before '
                                'holding position', positive),
+    'lost_at': Param(-1.0, 'the vehicle ends at this sim time, s (< 0: never)'),
 }
 _ZERO = (0.0, 0.0, 0.0, 0.0)
 _KEEP_REFERENCES = 200          # exact-stamp references kept for odometry still to come
@@ -75,6 +77,9 @@ class ControllerNode(Node):
                               switching=v['switching'])
         self.params = load_vehicle_params(v['params_file'] or None)
         self.law = SlidingModeController(self.params, self.gains)
+        self.lost_ns = (int(round(v['lost_at'] * NS_PER_S)) if v['lost_at'] >= 0 else None)
+        self.done = Future()
+        self.exit_code = 0
 
         self._refs: dict[int, Reference] = {}
         self._newest: tuple[int, Reference] | None = None
@@ -118,8 +123,12 @@ class ControllerNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         t_ns, eta, nu = convert.odometry_of(msg)
-        if t_ns <= self._last_odom_ns:
+        if t_ns <= self._last_odom_ns or self.done.done():
             return                                          # duplicate (transient-local replay)
+        if self.lost_ns is not None and t_ns >= self.lost_ns:
+            self.get_logger().info(f'lost as planned at t={t_ns / 1e9:.1f} s')
+            self.done.set_result(0)
+            return
         if self._pending is not None:                       # a newer step overtakes: settle it
             self._fallback('odometry of the next step arrived first')
         self._last_odom_ns = t_ns

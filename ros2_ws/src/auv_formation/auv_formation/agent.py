@@ -1,35 +1,47 @@
-"""One vehicle's formation logic: reports in, consensus step, reference and packet out.
+"""One vehicle's formation logic: packets in, consensus step, reference and packet out.
 
 The formation node is a thin ROS shell around :class:`FormationAgent`; the core tests drive the
 same class with the core channel, so what they check is what the node does. (The agent holds
 state, unlike the pure step functions elsewhere, because the per-vehicle bookkeeping -- last
 reports, theta, theta_dot, continuous yaw -- is the behaviour under test.)
 
-Per step at t_k, given the odometry position p(t_k):
+Per step k at t_k, given the odometry position p(t_k):
 
-1. r, r', r'', r''' = the smoothed path at theta_k (:mod:`auv_formation.smoothing`);
+1. r and its first three theta-derivatives = the smoothed path at theta_k
+   (:mod:`auv_formation.smoothing`);
 2. lag = -(p - r) . r'/|r'| (how far the vehicle is behind its reference along the path);
-3. theta_dot_k, theta_{k+1} from :func:`auv_formation.consensus.step`;
-4. reference: position r, velocity r' theta_dot, acceleration r'' theta_dot^2 + r' theta_ddot,
+3. each fresh neighbour's theta extrapolated from its last report, and its reference position
+   on its own path at that theta (:mod:`auv_formation.consensus`);
+4. theta_dot_k, theta_{k+1} from :func:`auv_formation.consensus.step`;
+5. reference: position r, velocity r' theta_dot, acceleration r'' theta_dot^2 + r' theta_ddot,
    yaw psi = atan2(r'_y, r'_x) (unwrapped, held where the horizontal tangent vanishes), yaw rate
    psi' theta_dot and yaw acceleration psi'' theta_dot^2 + psi' theta_ddot;
-5. the packet of :mod:`auv_formation.packets`.
+6. the packet of :mod:`auv_formation.packets` (theta, its rate, the position, flags).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
+from auv_common.comms import ARRIVED, HOLDING
 from auv_common.reference import Reference
-from auv_common.stamps import ns_to_seconds, seconds_to_ns
-from auv_formation import packets as pk
-from auv_formation.consensus import ConsensusParams, Report, StepResult, step
+from auv_formation.consensus import (
+    ConsensusParams,
+    Estimate,
+    Report,
+    StepResult,
+    extrapolate,
+    is_fresh,
+    step,
+)
 from auv_formation.errors import ConfigError
+from auv_formation.packets import Packet
 from auv_formation.smoothing import SmoothPath
 
 MIN_HEADING_SPEED = 1e-3   # m/s of horizontal tangent below which the yaw is held
+MAX_LAG_S = 10.0           # largest correction of the reported theta for the vehicle's lag, s
 
 
 @dataclass(frozen=True)
@@ -52,73 +64,85 @@ class AgentConfig:
 
 @dataclass(frozen=True)
 class AgentOutput:
-    stamp_ns: int
+    step: int
     theta: float
     reference: Reference
-    packet: list[float]
+    packet: Packet
     consensus: StepResult
     lag: float
     done: bool                   # the reference has reached the end of the path
 
 
 class FormationAgent:
-    """Formation state of one vehicle; see the module docstring."""
+    """Formation state of one vehicle; see the module docstring.
 
-    def __init__(self, config: AgentConfig, path: SmoothPath):
+    ``paths`` maps fleet indices to smoothed paths: its own, and its neighbours' (to place a
+    neighbour from its theta alone); a neighbour without one steers by the sync term only.
+    """
+
+    def __init__(self, config: AgentConfig, paths: dict[int, SmoothPath], dt: float):
         self.config = config
-        self.path = path
+        self.paths = paths
+        self.path = paths[config.index]
+        self.dt = dt
         self.theta = config.theta_start
         self.theta_dot = 1.0
-        self.reports: dict[int, Report] = {}
+        # What every vehicle knows before hearing anything: all start together, on the plan.
+        self.reports: dict[int, Report] = {n: Report(config.theta_start, 1.0, 0.0)
+                                           for n in config.neighbours}
         self.ignored = 0
         self._yaw: float | None = None
-        self._t_prev: float | None = None
 
-    def set_path(self, path: SmoothPath) -> None:
-        """Replace the path (a replan); theta carries over."""
-        self.path = path
+    def set_paths(self, paths: dict[int, SmoothPath]) -> None:
+        """Replace the paths (a replan); theta carries over."""
+        self.paths = paths
+        self.path = paths[self.config.index]
 
-    def receive(self, batch: Iterable[Sequence[float]]) -> int:
-        """Take the packets of one rx batch; returns how many were ignored (unknown sender,
-        malformed, or older than what is already known)."""
-        ignored = 0
-        for p in batch:
-            if len(p) != pk.F or not all(math.isfinite(x) for x in p):
-                ignored += 1
-                continue
-            s = p[pk.SENDER]
-            sender = int(s)
-            if sender != s or sender not in self.config.neighbours:
-                ignored += 1
-                continue
-            t = ns_to_seconds(seconds_to_ns(p[pk.SENT_TIME]))
-            old = self.reports.get(sender)
-            if old is not None and old.sent_time >= t:
-                continue
-            rp, rv = p[pk.REF_POS], p[pk.REF_VEL]
-            self.reports[sender] = Report(p[pk.THETA], t, (rp[0], rp[1], rp[2]),
-                                          (rv[0], rv[1], rv[2]))
-        self.ignored += ignored
-        return ignored
+    def receive(self, packet: Packet) -> bool:
+        """Take one delivered packet; False (and counted) if it is not from a neighbour.
+        A report older than the one held is dropped silently."""
+        if packet.sender not in self.config.neighbours:
+            self.ignored += 1
+            return False
+        t = packet.sent_step * self.dt
+        old = self.reports.get(packet.sender)
+        if old is None or old.sent_time < t:
+            self.reports[packet.sender] = Report(packet.theta, packet.theta_dot, t,
+                                                 bool(packet.flags & HOLDING))
+        return True
 
-    def step(self, stamp_ns: int, dt: float, position: Sequence[float]) -> AgentOutput:
-        """One lockstep step at ``stamp_ns`` with odometry ``position`` (m); ``dt`` in s."""
-        t = ns_to_seconds(stamp_ns)
-        if self._t_prev is None:
-            # What every vehicle knows before hearing anything: all start together.
-            for n in self.config.neighbours:
-                self.reports.setdefault(n, Report(self.config.theta_start, t))
-        self._t_prev = t
+    def estimates(self, t: float) -> list[Estimate]:
+        """The fresh neighbours at time t [s]: theta_hat now and one step ahead, position."""
+        out = []
+        for n, rep in sorted(self.reports.items()):
+            if not is_fresh(self.config.consensus, rep, t):
+                continue
+            relax = self.config.consensus.age_limit / 3.0
+            th = extrapolate(rep, t, relax)
+            path = self.paths.get(n)
+            pos = path.evaluate(th).position if path is not None else None
+            out.append(Estimate(th, extrapolate(rep, t + self.dt, relax), pos))
+        return out
+
+    def step(self, k: int, position: Sequence[float], *, holding: bool = False) -> AgentOutput:
+        """One lockstep step k with odometry ``position`` (m); ``holding``: an inspection."""
+        t = k * self.dt
         cfg = self.config
         s = self.path.evaluate(self.theta)
         r, d1, d2, d3 = s.position, s.d1, s.d2, s.d3
         speed = math.sqrt(d1[0] ** 2 + d1[1] ** 2 + d1[2] ** 2)
-        lag = 0.0
+        along = 0.0
         if speed > 1e-9:
-            lag = -sum((position[a] - r[a]) * d1[a] for a in range(3)) / speed
-        res = step(cfg.consensus, theta=self.theta, theta_dot_prev=self.theta_dot, t=t, dt=dt,
-                   ref_position=r, tangent=d1, reports=list(self.reports.values()), lag=lag,
-                   theta_end=self.path.theta_end)
+            along = -sum((position[a] - r[a]) * d1[a] for a in range(3)) / speed
+        # how far the vehicle is from its reference when behind it: along-track lag, and the
+        # cross-track shortfall of a vehicle that cannot follow (weak heave on a dive)
+        lag = math.dist(position, r) if along > 0 else 0.0
+        res = step(cfg.consensus, theta=self.theta, theta_dot_prev=self.theta_dot, dt=self.dt,
+                   ref_position=r, tangent=d1, estimates=self.estimates(t), lag=lag,
+                   theta_end=self.path.theta_end, holding=holding)
+        # what it tells the others is where it is: theta less its along-track lag
+        progress = self.theta - min(max(along, 0.0) / speed, MAX_LAG_S) if speed > 0.1 \
+            else self.theta
         w, wd = res.theta_dot, res.theta_ddot
         vel = (d1[0] * w, d1[1] * w, d1[2] * w)
         acc = (d2[0] * w * w + d1[0] * wd, d2[1] * w * w + d1[1] * wd,
@@ -126,9 +150,11 @@ class FormationAgent:
         yaw, yaw_rate, yaw_acc = self._heading(d1, d2, d3, w, wd)
         ref = Reference((r[0], r[1], r[2], yaw), (vel[0], vel[1], vel[2], yaw_rate),
                         (acc[0], acc[1], acc[2], yaw_acc))
-        packet = pk.pack(cfg.index, stamp_ns, self.theta, w, position, r, vel)
-        out = AgentOutput(stamp_ns, self.theta, ref, packet, res, lag,
-                          self.theta >= self.path.theta_end - 1e-9)
+        done = self.theta >= self.path.theta_end - 1e-9
+        flags = (HOLDING if holding else 0) | (ARRIVED if done else 0)
+        packet = Packet(cfg.index, k, progress, w,
+                        (float(position[0]), float(position[1]), float(position[2])), flags)
+        out = AgentOutput(k, self.theta, ref, packet, res, lag, done)
         self.theta, self.theta_dot = res.theta_next, w
         return out
 

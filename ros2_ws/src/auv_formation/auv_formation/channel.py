@@ -1,52 +1,92 @@
-"""The acoustic channel between vehicles: graph edges, range H, seeded losses, whole-step delay.
+"""The channel between vehicles: graph edges, schedule, propagation, range loss, seeded losses.
 
-At lockstep step k every vehicle hands the channel one packet and its measured position. For each
-directed link s -> r of the undirected mission graph (in a fixed order: edges as given, each as
-a -> b then b -> a) the channel
+At each step j the vehicles that the schedule (:class:`auv_common.comms.Schedule`) lets transmit
+hand the channel their packet and position. For every directed link s -> r of the undirected
+mission graph (a fixed order: edges as given, each as a -> b then b -> a) whose sender is
+scheduled at j, the channel draws two uniform numbers, always (so the random stream does not
+depend on the geometry), and decides:
 
-1. draws one uniform number u (always, so the random stream does not depend on the geometry);
-2. counts the packet ``out_of_range`` if |x_s - x_r| > H (the last reported positions);
-3. otherwise drops it with the loss model, or schedules it for step k + D, where
-   D = max(1, ceil(delay / dt)) (the delay rounded up to whole steps, at least one).
+1. **range**: fixed-delay models lose the packet if |x_s - x_r| > H; the acoustic model loses it
+   with probability p_range(d) = 0 for d <= critical_range, ((d - c) / (m - c))^2 between, 1
+   for d >= max_range (a smooth rise after MOOS-IvP's uFldNodeComms ranges);
+2. **loss**, on top, at every range, with the loss law: Bernoulli, lost iff u < p; or
+   Gilbert-Elliott, a Good/Bad chain per link, every packet lost in Bad, P(B -> G) = 1/L,
+   P(G -> B) = p / (1 - p) / L (stationary loss p; needs p / (1 - p) <= L), started from its
+   stationary law; p = 1 loses everything (the ablation) under either law;
+3. **arrival**: fixed-delay models at step j + D; acoustic at t_j + airtime + d / sound_speed,
+   rounded up to a step.
 
-Loss models (stationary loss rate p = ``dropout`` in both):
+Positions are the last ones each vehicle reported (its packet's own fix; before its first
+packet, its start): a receiver's may be one cycle old, a few metres, which moves an arrival by
+milliseconds.
 
-* Bernoulli: lost iff u < p, independently per link and step.
-* Gilbert-Elliott (two-state Markov chain per link; every packet in the Bad state is lost, none in
-  the Good state): P(Bad -> Good) = 1/L with L = ``burst_length`` the mean burst length, and
-  P(Good -> Bad) = p / (1 - p) / L, so the stationary Bad probability is p. The chain starts
-  from its stationary distribution (one extra draw per link at construction). Needs
-  p / (1 - p) <= L.
-
-Nothing is ever delivered along a pair that is not an edge. Packets delivered at one step come
-in (sent step, sender index) order.
+The channel owes every receiver a *verdict* on each transmission of each neighbour at step
+j + latency (the schedule's): :data:`PACKET` (it arrives now), :data:`PENDING` (it arrives at a
+later step, where it is then delivered as PACKET), or :data:`LOST` with the reason (range, loss,
+burst, or the sender was silent: it did not transmit in its slot). So a receiver knows at which
+steps something is due, and it never waits anywhere else. Nothing is ever delivered along a
+pair that is not an edge.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from enum import Enum
 
 import numpy as np
 
-from auv_common.loss import LossModel
+from auv_common import comms
+from auv_common.comms import ChannelModel, LossModel, Schedule, airtime_s, schedule_for
 from auv_formation.errors import ConfigError
+
+
+class Verdict(Enum):
+    PACKET = 0      # the packet arrives at this step (payload attached)
+    PENDING = 1     # it will arrive at a later step (``due_step``)
+    LOST = 2        # it will not arrive (``reason``)
+
+
+class Reason(Enum):
+    NONE = 0
+    RANGE = 1       # beyond range (fixed: H; acoustic: the range-loss draw)
+    LOSS = 2        # the Bernoulli draw
+    BURST = 3       # the Gilbert-Elliott chain was in its Bad state
+    SILENT = 4      # the sender did not transmit in its slot
+
+
+@dataclass(frozen=True)
+class Record:
+    """What a receiver hears at a step about one transmission."""
+
+    verdict: Verdict
+    sender: int
+    sent_step: int
+    due_step: int                    # PACKET: this step; PENDING: the arrival step
+    reason: Reason = Reason.NONE
+    payload: bytes = b''
 
 
 @dataclass(frozen=True)
 class ChannelConfig:
-    """n_vehicles; edges: undirected (i, j) index pairs; comm_range H (m); dropout p; delay (s);
-    dt (s); model; burst_length L (packets, Gilbert-Elliott)."""
+    """n_vehicles; edges: undirected (i, j) index pairs; dt (s); the model and its settings
+    (auv_planner.mission's ``comms``); comm_range: H, the fixed models' hard range (m)."""
 
     n_vehicles: int
     edges: tuple[tuple[int, int], ...]
-    comm_range: float = 250.0
+    dt: float = 0.1
+    model: ChannelModel = ChannelModel.BERNOULLI
     dropout: float = 0.0
     delay: float = 0.2
-    dt: float = 0.1
-    model: LossModel = LossModel.BERNOULLI
     burst_length: float = 5.0
+    loss: LossModel = LossModel.BERNOULLI
+    comm_range: float = 250.0
+    bitrate: float = comms.BITRATE
+    sound_speed: float = comms.SOUND_SPEED
+    slot: float = comms.SLOT
+    critical_range: float = comms.CRITICAL_RANGE
+    max_range: float = comms.MAX_RANGE
 
     def __post_init__(self):
         if self.n_vehicles < 1:
@@ -54,112 +94,194 @@ class ChannelConfig:
         seen = set()
         for a, b in self.edges:
             if not (0 <= a < self.n_vehicles and 0 <= b < self.n_vehicles) or a == b:
-                raise ConfigError('edges', 'an edge joins two different fleet members',
-                                  (a, b))
-            key = (min(a, b), max(a, b))
-            if key in seen:
+                raise ConfigError('edges', 'an edge joins two different fleet members', (a, b))
+            if (min(a, b), max(a, b)) in seen:
                 raise ConfigError('edges', 'repeated edge', (a, b))
-            seen.add(key)
-        _check('range', self.comm_range, positive=True)
-        _check('dropout', self.dropout)
-        if self.dropout >= 1.0:
-            raise ConfigError('dropout', 'must be below 1', self.dropout)
-        _check('delay', self.delay)
-        _check('dt', self.dt, positive=True)
-        if not isinstance(self.model, LossModel):
-            raise ConfigError('model', f'must be one of {[m.value for m in LossModel]}',
-                              self.model)
-        _check('burst_length', self.burst_length)
-        if self.burst_length < 1.0:
+            seen.add((min(a, b), max(a, b)))
+        _positive('dt', self.dt)
+        _positive('range', self.comm_range)
+        for key in ('bitrate', 'sound_speed', 'slot', 'max_range'):
+            _positive(key, getattr(self, key))
+        if not (isinstance(self.dropout, int | float) and 0.0 <= self.dropout <= 1.0):
+            raise ConfigError('dropout', 'must be in [0, 1]', self.dropout)
+        if not (isinstance(self.delay, int | float) and self.delay >= 0):
+            raise ConfigError('delay', 'must be a number >= 0', self.delay)
+        if not (isinstance(self.burst_length, int | float) and self.burst_length >= 1.0):
             raise ConfigError('burst_length', 'must be at least 1 packet', self.burst_length)
-        if (self.model is LossModel.GILBERT_ELLIOTT
-                and self.dropout / (1.0 - self.dropout) > self.burst_length):
-            raise ConfigError('burst_length', f'too short for dropout={self.dropout:g} '
-                              f'(needs dropout/(1-dropout) <= burst_length)', self.burst_length)
+        if not 0.0 <= self.critical_range <= self.max_range:
+            raise ConfigError('critical_range', f'must be in [0, max_range={self.max_range:g}]',
+                              self.critical_range)
+        p, law = self.dropout, self.loss_law
+        if law is LossModel.GILBERT_ELLIOTT and p < 1.0 and p / (1.0 - p) > self.burst_length:
+            raise ConfigError('burst_length', f'too short for dropout={p:g} (needs '
+                              f'dropout/(1-dropout) <= burst_length)', self.burst_length)
+        if self.model is ChannelModel.ACOUSTIC:
+            guard = self.airtime + self.max_range / self.sound_speed
+            if guard > self.slot + 1e-9:
+                raise ConfigError('slot', f'shorter than airtime + max_range / sound_speed = '
+                                  f'{guard:.3f} s', self.slot)
 
     @property
-    def delay_steps(self) -> int:
-        """D: whole steps between sending and delivery, at least 1."""
-        return max(1, math.ceil(self.delay / self.dt - 1e-9))
+    def acoustic(self) -> bool:
+        return self.model is ChannelModel.ACOUSTIC
+
+    @property
+    def loss_law(self) -> LossModel:
+        return self.loss if self.acoustic else LossModel(self.model.value)
+
+    @property
+    def airtime(self) -> float:
+        return airtime_s(self.bitrate)
+
+    @property
+    def schedule(self) -> Schedule:
+        return schedule_for(self.model, self.n_vehicles, self.dt, delay=self.delay,
+                            bitrate=self.bitrate, slot=self.slot)
 
     @property
     def links(self) -> tuple[tuple[int, int], ...]:
         """Directed links (sender, receiver) in channel order."""
-        out = []
+        out: list[tuple[int, int]] = []
         for a, b in self.edges:
             out += [(a, b), (b, a)]
         return tuple(out)
 
+    def range_loss(self, d: float) -> float:
+        """Probability that range alone loses a packet over ``d`` metres."""
+        if not self.acoustic:
+            return 0.0 if d <= self.comm_range else 1.0
+        if d <= self.critical_range:
+            return 0.0
+        if d >= self.max_range:
+            return 1.0
+        return ((d - self.critical_range) / (self.max_range - self.critical_range)) ** 2
 
-def _check(key, value, positive=False):
-    ok = isinstance(value, int | float) and math.isfinite(value)
-    ok = ok and (value > 0 if positive else value >= 0)
-    if not ok:
-        raise ConfigError(key, 'must be a positive number' if positive
-                          else 'must be a non-negative number', value)
+
+def _positive(key: str, value) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        raise ConfigError(key, 'must be a positive number', value)
 
 
 @dataclass
 class LinkStats:
+    """Counts of one directed link since start-up."""
+
+    sent: int = 0
     delivered: int = 0
-    dropped: int = 0
-    out_of_range: int = 0
+    range: int = 0
+    loss: int = 0
+    burst: int = 0
+    silent: int = 0
+
+    @property
+    def dropped(self) -> int:
+        return self.range + self.loss + self.burst
+
+
+@dataclass
+class _Pending:
+    """Records owed to one receiver, by the step they are due."""
+
+    by_step: dict[int, list[Record]] = field(default_factory=dict)
+
+    def add(self, step: int, record: Record) -> None:
+        self.by_step.setdefault(step, []).append(record)
+
+    def pop(self, step: int) -> list[Record]:
+        return sorted(self.by_step.pop(step, []),
+                      key=lambda r: (r.sent_step, r.sender, r.verdict.value))
 
 
 class Channel:
-    """Stateful channel (per-link loss state, delivery queue, counters); see module docstring."""
+    """Stateful channel (per-link loss state, owed records, counters); see the module doc."""
 
-    def __init__(self, config: ChannelConfig, rng: np.random.Generator):
+    def __init__(self, config: ChannelConfig, rng: np.random.Generator,
+                 positions: np.ndarray | None = None):
         self.config = config
+        self.schedule = config.schedule
         self.rng = rng
         self.links = config.links
         self.stats = {link: LinkStats() for link in self.links}
-        self._queue: dict[int, list[tuple[int, int, int, object]]] = {}
-        n = len(self.links)
+        self.positions = (np.zeros((config.n_vehicles, 3)) if positions is None
+                          else np.array(positions, dtype=float).reshape(config.n_vehicles, 3))
+        self._owed = [_Pending() for _ in range(config.n_vehicles)]
         p, L = config.dropout, config.burst_length
         self._to_good = 1.0 / L
-        self._to_bad = p / (1.0 - p) / L if p > 0 else 0.0
+        self._to_bad = math.inf if p >= 1.0 else p / (1.0 - p) / L
+        n = len(self.links)
         self._bad = np.zeros(n, dtype=bool)
-        if config.model is LossModel.GILBERT_ELLIOTT and n:
+        if config.loss_law is LossModel.GILBERT_ELLIOTT and n:
             self._bad = rng.random(n) < p
 
-    def transmit(self, step: int, payloads: Sequence[object | None],
-                 positions: np.ndarray) -> None:
-        """Offer every vehicle's packet of ``step`` (None: nothing sent) with (n, 3) positions."""
-        cfg = self.config
-        positions = np.asarray(positions, dtype=float).reshape(cfg.n_vehicles, 3)
-        n = len(self.links)
-        if n == 0:
-            return
-        u = self.rng.random(n)
-        if cfg.model is LossModel.GILBERT_ELLIOTT:
-            self._bad = np.where(self._bad, u >= self._to_good, u < self._to_bad)
-            lost = self._bad
-        else:
-            lost = u < cfg.dropout
-        H2 = cfg.comm_range ** 2
-        due = step + cfg.delay_steps
+    def transmit(self, step: int, packets: Mapping[int, bytes],
+                 positions: Mapping[int, Sequence[float]] | None = None,
+                 silent: Sequence[int] = ()) -> None:
+        """The packets sent at ``step`` by the scheduled senders (index -> bytes) with their
+        positions [m]; ``silent`` scheduled senders sent nothing (lost, or gone)."""
+        cfg, sched = self.config, self.schedule
+        for s, pos in (positions or {}).items():
+            self.positions[s] = pos
+        scheduled = set(sched.senders(step))
+        verdict_step = step + sched.latency_steps
         for j, (s, r) in enumerate(self.links):
-            payload = payloads[s]
-            if payload is None:
+            if s not in scheduled:
                 continue
+            u_range, u_loss = self.rng.random(2)
+            bad = self._step_chain(j, u_loss)
             st = self.stats[(s, r)]
-            d = positions[s] - positions[r]
-            if float(d @ d) > H2:
-                st.out_of_range += 1
-            elif lost[j]:
-                st.dropped += 1
+            if s in silent or s not in packets:
+                st.silent += 1
+                self._owed[r].add(verdict_step, Record(Verdict.LOST, s, step, verdict_step,
+                                                       Reason.SILENT))
+                continue
+            st.sent += 1
+            d = float(np.linalg.norm(self.positions[s] - self.positions[r]))
+            reason = self._fate(u_range < cfg.range_loss(d), u_loss, bad)
+            if reason is not Reason.NONE:
+                setattr(st, reason.name.lower(), getattr(st, reason.name.lower()) + 1)
+                self._owed[r].add(verdict_step, Record(Verdict.LOST, s, step, verdict_step,
+                                                       reason))
+                continue
+            arrival = self._arrival_step(step, d)
+            st.delivered += 1
+            if arrival == verdict_step:
+                self._owed[r].add(arrival, Record(Verdict.PACKET, s, step, arrival,
+                                                  payload=packets[s]))
             else:
-                self._queue.setdefault(due, []).append((step, s, r, payload))
+                self._owed[r].add(verdict_step, Record(Verdict.PENDING, s, step, arrival))
+                self._owed[r].add(arrival, Record(Verdict.PACKET, s, step, arrival,
+                                                  payload=packets[s]))
 
-    def deliver(self, step: int) -> list[list[object]]:
-        """Packets arriving at ``step``, per receiver (index = fleet index)."""
-        out: list[list[object]] = [[] for _ in range(self.config.n_vehicles)]
-        for _sent, s, r, payload in sorted(self._queue.pop(step, []), key=lambda e: e[:3]):
-            out[r].append(payload)
-            self.stats[(s, r)].delivered += 1
-        return out
+    def _step_chain(self, j: int, u: float) -> bool:
+        """Advance link j's Gilbert-Elliott chain (if that is the law); True if Bad."""
+        if self.config.loss_law is not LossModel.GILBERT_ELLIOTT:
+            return False
+        self._bad[j] = (u >= self._to_good) if self._bad[j] else (u < self._to_bad)
+        return bool(self._bad[j])
+
+    def _fate(self, out_of_range: bool, u_loss: float, bad: bool) -> Reason:
+        if out_of_range:
+            return Reason.RANGE
+        if self.config.loss_law is LossModel.GILBERT_ELLIOTT:
+            return Reason.BURST if (bad or self.config.dropout >= 1.0) else Reason.NONE
+        return Reason.LOSS if u_loss < self.config.dropout else Reason.NONE
+
+    def _arrival_step(self, step: int, d: float) -> int:
+        cfg = self.config
+        if not cfg.acoustic:
+            return step + self.schedule.latency_steps
+        t = step * cfg.dt + cfg.airtime + d / cfg.sound_speed
+        return max(step + self.schedule.latency_steps, math.ceil(t / cfg.dt - 1e-9))
+
+    def deliver(self, step: int) -> list[list[Record]]:
+        """Records due at ``step``, per receiver (index = fleet index), in (sent step, sender)
+        order."""
+        return [owed.pop(step) for owed in self._owed]
+
+    def due(self, step: int, receiver: int) -> bool:
+        """Is anything owed to ``receiver`` at ``step`` (so an rx message must be sent)?"""
+        return bool(self._owed[receiver].by_step.get(step))
 
     @property
     def pending(self) -> int:
-        return sum(len(v) for v in self._queue.values())
+        return sum(len(v) for owed in self._owed for v in owed.by_step.values())

@@ -1,11 +1,14 @@
-"""``auv-comms``: the channel node (graph, range, seeded losses and delay; stats).
+"""``auv-comms``: the channel node (schedule, propagation, range loss, seeded losses; stats).
 
-At start-up it publishes the empty ``/<ns>/comms/rx(t_0)`` batch of every vehicle. Then, for each
-step k in order, it waits for every vehicle's ``/<ns>/comms/tx(t_k)``, runs the channel
-(:mod:`auv_formation.channel`) and publishes every vehicle's ``comms/rx(t_{k+1})`` batch. Counts
-per directed link go to ``/comms/stats`` once per ``stats_period`` of simulated time. A tx packet
-whose sender_index is not the index of the vehicle whose topic carried it is ignored (counted,
-logged once).
+For each step j in order it waits for the ``/<ns>/comms/tx`` packet of every vehicle the
+schedule lets transmit at j (none between TDMA slots: those steps pass at once), runs the
+channel (:mod:`auv_formation.channel`) and then publishes, to every receiver that is owed
+something at step j + 1, its ``comms/rx(t_{j+1})``: the verdicts and packets due then
+(ARCHITECTURE.md). A vehicle lost as planned (``lost_at``) or declared gone on
+``/lockstep/lost`` is not waited for; its slots count as silent. Counts per directed link go to
+``/comms/stats`` once per ``stats_period`` of simulated time. A tx packet that is malformed,
+from another sender than its topic's vehicle, or off the schedule is ignored (counted, logged
+once).
 """
 
 from __future__ import annotations
@@ -16,28 +19,21 @@ from functools import partial
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import UInt8MultiArray
 
 from auv_common import convert, qos
-from auv_common.errors import InputError
+from auv_common.errors import InputError, ParameterError
+from auv_common.lockstep import LOST_TOPIC
 from auv_common.node import run
 from auv_common.params import Param, declare_parameters, natural, positive, with_sim_time
-from auv_common.stamps import seconds_to_ns
+from auv_common.stamps import step_ns
 from auv_formation import packets as pk
 from auv_formation.channel import Channel, LinkStats
-from auv_formation.config import channel_settings
+from auv_formation.config import CHANNEL_PARAMETERS, channel_settings
 
-PARAMETERS: dict[str, Param] = {
-    'vehicles': Param(['auv0'], 'fleet names (ROS namespaces), leader first'),
-    'edges': Param([], "undirected communication graph as 'a-b' strings; empty: complete "
-                   'graph'),
-    'range': Param(250.0, 'communication range H, m'),
-    'dropout': Param(0.0, 'loss probability p (stationary rate for gilbert-elliott)'),
-    'delay': Param(0.2, 'one-way delay, s (rounded up to whole steps, at least one)'),
-    'model': Param('bernoulli', "loss model: 'bernoulli' or 'gilbert-elliott'"),
-    'burst_length': Param(5.0, 'gilbert-elliott: mean loss burst length, packets'),
+PARAMETERS = {
+    **{name: Param(default, text) for name, (default, text) in CHANNEL_PARAMETERS.items()},
     'seed': Param(0, 'seed of the loss draws', natural),
-    'dt': Param(0.1, 'lockstep step, s'),
     'stats_period': Param(1.0, 'simulated seconds between /comms/stats messages', positive),
 }
 
@@ -47,14 +43,26 @@ def stats_msg(t_ns: int, names, stats: dict[tuple[int, int], LinkStats],
     """One status per directed link ('comms: a -> b') with the counts since start-up, plus
     'comms: unknown senders'."""
     statuses = [(f'comms: {names[s]} -> {names[r]}', 0,
-                 f'delivered {st.delivered}, dropped {st.dropped}, out of range '
-                 f'{st.out_of_range}',
-                 {'delivered': st.delivered, 'dropped': st.dropped,
-                  'out_of_range': st.out_of_range}) for (s, r), st in stats.items()]
+                 f'sent {st.sent}, delivered {st.delivered}, dropped {st.dropped} (range '
+                 f'{st.range}, loss {st.loss}, burst {st.burst}), silent {st.silent}',
+                 {'sent': st.sent, 'delivered': st.delivered, 'dropped': st.dropped,
+                  'range': st.range, 'loss': st.loss, 'burst': st.burst,
+                  'silent': st.silent}) for (s, r), st in stats.items()]
     level = DiagnosticStatus.WARN if unknown else DiagnosticStatus.OK
     statuses.append(('comms: unknown senders', level[0], f'{unknown} ignored',
                      {'ignored': unknown}))
     return convert.diagnostics_msg(t_ns, statuses, hardware_id='comms')
+
+
+def per_vehicle(name: str, values: list[float], n: int, width: int, default: float
+                ) -> list[list[float]]:
+    """A flat list of ``width`` numbers per vehicle ([default] alone: all default)."""
+    if values == [default] or values == []:
+        return [[default] * width for _ in range(n)]
+    if len(values) != n * width:
+        raise ParameterError(name, f'must hold {width} number(s) per vehicle ({n * width})',
+                             values)
+    return [values[i * width:(i + 1) * width] for i in range(n)]
 
 
 class CommsNode(Node):
@@ -64,29 +72,36 @@ class CommsNode(Node):
         super().__init__('comms', **with_sim_time(kwargs))
         values = declare_parameters(self, PARAMETERS)
         self.names, self.config = channel_settings(values)
-        self.channel = Channel(self.config, np.random.default_rng(values['seed']))
         n = len(self.names)
-        self._dt_ns = seconds_to_ns(self.config.dt)
-        self._stats_ns = seconds_to_ns(values['stats_period'])
-        self._next_ns = 0
-        self._step = 0
-        self._tx: dict[int, list] = {}
-        self._positions = np.zeros((n, 3))
+        starts = per_vehicle('initial_positions', values['initial_positions'], n, 3, 0.0)
+        lost_at = [v[0] for v in per_vehicle('lost_at', values['lost_at'], n, 1, -1.0)]
+        self.channel = Channel(self.config, np.random.default_rng(values['seed']),
+                               np.array(starts))
+        self.schedule = self.channel.schedule
+        self._gone_step: dict[int, int] = {i: round(t / self.config.dt)
+                                           for i, t in enumerate(lost_at) if t >= 0}
+        self._dt_ns = step_ns(self.config.dt)
+        self._stats_steps = round(values['stats_period'] / self.config.dt)
+        self._j = 0                                               # the next step to process
+        self._tx: dict[int, dict[int, bytes]] = {}                # step -> sender -> packet
         self.unknown = 0
         self._warned = False
-        self._pub_rx = [self.create_publisher(Float64MultiArray, f'/{name}/comms/rx',
-                                              qos.LOCKSTEP) for name in self.names]
+        self._pub_rx = [self.create_publisher(UInt8MultiArray, f'/{name}/comms/rx', qos.LOCKSTEP)
+                        for name in self.names]
         self._pub_stats = self.create_publisher(DiagnosticArray, '/comms/stats', qos.HISTORY)
         for i, name in enumerate(self.names):
-            self.create_subscription(Float64MultiArray, f'/{name}/comms/tx',
+            self.create_subscription(UInt8MultiArray, f'/{name}/comms/tx',
                                      partial(self._on_tx, i), qos.LOCKSTEP)
-        for pub in self._pub_rx:
-            pub.publish(convert.float_array_msg(*pk.rx_payload(0, [])))
+        self.create_subscription(DiagnosticArray, LOST_TOPIC, self._on_lost, qos.HISTORY)
         cfg = self.config
         self.get_logger().info(
-            f'channel for {list(self.names)}: {len(cfg.edges)} edges, H={cfg.comm_range:g} m, '
-            f'{cfg.model.value} p={cfg.dropout:g}, delay {cfg.delay_steps} step(s), '
-            f'seed {values["seed"]}')
+            f'channel for {list(self.names)}: {len(cfg.edges)} edges, {cfg.model.value}, '
+            f'{cfg.loss_law.value} p={cfg.dropout:g}, a packet every '
+            f'{self.schedule.cycle_steps} step(s), verdicts {self.schedule.latency_steps} '
+            f'step(s) later, seed {values["seed"]}')
+        self._advance()
+
+    # ------------------------------------------------------------------ inputs
 
     def _ignore(self, why: str) -> None:
         self.unknown += 1
@@ -95,43 +110,59 @@ class CommsNode(Node):
             self.get_logger().warning(f'ignored a tx packet: {why} (logged once; counted in '
                                       f'/comms/stats)')
 
-    def _on_tx(self, i: int, msg: Float64MultiArray) -> None:
+    def _on_tx(self, i: int, msg: UInt8MultiArray) -> None:
         try:
-            packet = pk.parse_tx(*convert.float_array_of(msg))
+            packet = pk.decode(convert.bytes_of(msg))
         except InputError as exc:
             self._ignore(f'on {self.names[i]}: {exc}')
             return
-        if packet[pk.SENDER] != i:
-            self._ignore(f'sender_index {packet[pk.SENDER]!r} on /{self.names[i]}/comms/tx '
-                         f'(expected {i})')
-            return
-        t_ns = seconds_to_ns(packet[pk.SENT_TIME])
-        if t_ns < self._next_ns or t_ns % self._dt_ns:
-            self.get_logger().warning(f'tx from {self.names[i]} at t={t_ns * 1e-9:.9g} s is '
-                                      f'old or off the step grid: ignored', once=True)
-            return
-        slot = self._tx.setdefault(t_ns, [None] * len(self.names))
-        if slot[i] is None:
-            slot[i] = packet
+        j = packet.sent_step
+        if packet.sender != i:
+            self._ignore(f'sender {packet.sender} on /{self.names[i]}/comms/tx (expected {i})')
+        elif j < self._j or not self.schedule.sends(i, j):
+            self._ignore(f'{self.names[i]} sent at step {j}, which is not its slot or is past')
+        else:
+            self._tx.setdefault(j, {}).setdefault(i, convert.bytes_of(msg))
+            self._advance()
+
+    def _on_lost(self, msg: DiagnosticArray) -> None:
+        for e in convert.lost_of(msg):
+            if e.name in self.names:
+                i = self.names.index(e.name)
+                step = e.step if e.step >= 0 else self._j
+                self._gone_step[i] = min(self._gone_step.get(i, step), step)
         self._advance()
 
+    # ------------------------------------------------------------------ the channel
+
+    def _silent(self, j: int) -> list[int]:
+        return [i for i, g in self._gone_step.items() if j >= g]
+
     def _advance(self) -> None:
+        """Process every step whose transmissions are all in; publish what falls due."""
         while True:
-            slot = self._tx.get(self._next_ns)
-            if slot is None or any(p is None for p in slot):
+            j = self._j
+            silent = self._silent(j)
+            live = [s for s in self.schedule.senders(j) if s not in silent]
+            if len(silent) == len(self.names):
+                return                                       # nobody left to serve
+            got = self._tx.get(j, {})
+            if any(s not in got for s in live):
                 return
-            del self._tx[self._next_ns]
-            for i, p in enumerate(slot):
-                self._positions[i] = p[pk.POS]
-            self.channel.transmit(self._step, slot, self._positions)
-            self._step += 1
-            t_next = self._next_ns + self._dt_ns
-            for pub, batch in zip(self._pub_rx, self.channel.deliver(self._step), strict=True):
-                pub.publish(convert.float_array_msg(*pk.rx_payload(t_next, batch)))  # type: ignore[arg-type]
-            if t_next // self._stats_ns > self._next_ns // self._stats_ns:
-                self._pub_stats.publish(stats_msg(t_next, self.names, self.channel.stats,
-                                                       self.unknown))
-            self._next_ns = t_next
+            packets = {s: got[s] for s in live}
+            positions = {s: pk.decode(p).position for s, p in packets.items()}
+            self.channel.transmit(j, packets, positions, silent=silent)
+            self._tx.pop(j, None)
+            self._publish_due(j + 1)
+            if (j + 1) % self._stats_steps == 0:
+                self._pub_stats.publish(stats_msg((j + 1) * self._dt_ns, self.names,
+                                                  self.channel.stats, self.unknown))
+            self._j = j + 1
+
+    def _publish_due(self, k: int) -> None:
+        for r, records in enumerate(self.channel.deliver(k)):
+            if records:
+                self._pub_rx[r].publish(convert.bytes_msg(pk.encode_rx(k, records)))
 
 
 def main(args=None) -> int:

@@ -12,12 +12,83 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from auv_common.loss import LossModel
+from auv_common import comms
+from auv_common.checks import non_negative, positive
+from auv_common.comms import ChannelModel, LossModel, Schedule, schedule_for
 from auv_formation.channel import ChannelConfig
 from auv_formation.consensus import ConsensusParams
 from auv_formation.errors import ConfigError
 from auv_formation.graph import check_names, neighbours_of, parse_edges
 from auv_formation.potential import PotentialParams
+
+# The ROS parameters of the two nodes: name -> (default, description). The nodes declare them;
+# the launcher writes them from the mission; an in-process twin of the graph reads the same.
+#: The channel's settings a formation node needs for its schedule (the comms node's names).
+SCHEDULE_PARAMETERS: dict[str, tuple[object, str]] = {
+    'model': ('bernoulli', 'comms model: bernoulli, gilbert-elliott or acoustic'),
+    'delay': (0.2, 'fixed-delay models: one-way delay, s'),
+    'bitrate': (comms.BITRATE, 'acoustic: bit/s (the airtime sets the verdict latency)'),
+    'slot': (comms.SLOT, 'acoustic: TDMA slot per vehicle, s'),
+}
+FORMATION_PARAMETERS: dict[str, tuple[object, str]] = {
+    'vehicles': (['auv0'], 'fleet names (ROS namespaces), leader first'),
+    'name': ('', 'own vehicle name; empty: the last token of the node namespace'),
+    'edges': ([], "undirected communication graph as 'a-b' strings; empty: complete "
+                   'graph'),
+    'range': (250.0, 'communication range H, m (condition iii)'),
+    'safety_distance': (5.0, 'l_min: clearance kept from obstacles by the smoothed '
+                             'path, m'),
+    'dt': (0.1, 'lockstep step, s (must equal the simulator step)'),
+    'blend_time': (8.0, 'corner blend half-width (max; also start and end), s'),
+    'min_blend': (0.01, 'smallest corner blend half-width, s'),
+    'sync_weight': (1.0, 'w: weight of the synchronisation term of alpha_kl'),
+    'collision_distance': (-1.0, 'rho_c: repulsion singularity, m (negative: 2 l_min)'),
+    'separation_margin': (2.0, 'repulsion acts below rho_c + this, m'),
+    'separation_gain': (1.0, 'k_s: repulsion gain'),
+    'range_margin': (20.0, 'range term acts above H - this, m'),
+    'range_gain': (1.0, 'k_H: range-keeping gain'),
+    'beta': (1.0, 'beta of eq. 40: gain on the potential gradient, 1/s'),
+    'delta_c': (0.05, 'delta_c of eq. 40: gain of the sgn term'),
+    'epsilon': (0.5, 'boundary layer of the sgn term, s'),
+    'theta_dot_max': (1.3, 'upper bound of d theta / dt'),
+    'max_lead': (2.0, 'largest lead of theta over any neighbour estimate, s'),
+    'age_limit': (5.0, 'a neighbour report older than this stops steering, s'),
+    'tau': (0.5, 'time constant of the theta_dot lag, s (0: none)'),
+    'lag_tolerance': (1.0, 'along-path lag behind the reference before theta slows, m'),
+    'lag_stop': (4.0, 'along-path lag at which theta stops, m'),
+    'accel_max': (0.05, 'largest acceleration along the path the reference asks, m/s^2'),
+    'frame_id': ('map_ned', 'frame of paths, odometry and the reference'),
+    'holds': ([0.0], 'hold faults as [at, duration, at, duration, ...] s; [] or [0.0]: '
+                   'none'),
+    'lost_at': (-1.0, 'planned loss: the node stops at this sim time, s (< 0: never)'),
+    **SCHEDULE_PARAMETERS,
+}
+
+
+
+
+CHANNEL_PARAMETERS: dict[str, tuple[object, str]] = {
+    'vehicles': (['auv0'], 'fleet names (ROS namespaces), leader first'),
+    'edges': ([], "undirected communication graph as 'a-b' strings; empty: complete "
+                   'graph'),
+    'range': (250.0, 'fixed-delay models: range beyond which nothing arrives (H), m'),
+    'model': ('bernoulli', 'bernoulli, gilbert-elliott (every step, fixed delay) or '
+                   'acoustic (TDMA)'),
+    'dropout': (0.0, 'loss probability p in [0, 1] (stationary rate when bursty)'),
+    'delay': (0.2, 'fixed-delay models: one-way delay, s (whole steps, at least one)'),
+    'burst_length': (5.0, 'bursty loss: mean loss burst length, packets'),
+    'loss': ('bernoulli', 'acoustic: loss law on top of range loss, bernoulli or '
+                  'gilbert-elliott'),
+    'bitrate': (comms.BITRATE, 'acoustic: modem bit rate, bit/s'),
+    'sound_speed': (comms.SOUND_SPEED, 'acoustic: m/s'),
+    'slot': (comms.SLOT, 'acoustic: TDMA slot per vehicle, s'),
+    'critical_range': (comms.CRITICAL_RANGE, 'acoustic: no range loss within, m'),
+    'max_range': (comms.MAX_RANGE, 'acoustic: nothing arrives beyond, m'),
+    'initial_positions': ([0.0], 'every vehicle\'s start, [x, y, z, x, y, z, ...] m '
+                               '(until its first packet says where it is)'),
+    'lost_at': ([-1.0], 'planned loss per vehicle, s (< 0: never)'),
+    'dt': (0.1, 'lockstep step, s'),
+}
 
 
 @dataclass(frozen=True)
@@ -78,7 +149,8 @@ def formation_settings(values: Mapping[str, Any], name: str) -> FormationSetting
         beta=values['beta'], delta_c=values['delta_c'], epsilon=values['epsilon'],
         theta_dot_max=values['theta_dot_max'], max_lead=values['max_lead'],
         age_limit=values['age_limit'], tau=values['tau'],
-        lag_tolerance=values['lag_tolerance'], lag_stop=values['lag_stop'], potential=pot)
+        lag_tolerance=values['lag_tolerance'], lag_stop=values['lag_stop'],
+        accel_max=values['accel_max'], potential=pot)
     dt = _pos(values, 'dt')
     if dt > 1.0:
         raise ConfigError('dt', 'must be at most 1 s', dt)
@@ -96,14 +168,45 @@ def channel_settings(values: Mapping[str, Any]) -> tuple[tuple[str, ...], Channe
     """Fleet names and the channel configuration."""
     names = check_names(values['vehicles'])
     try:
-        model = LossModel(values['model'])
+        model = ChannelModel(values['model'])
     except ValueError:
-        raise ConfigError('model', f'must be one of {[m.value for m in LossModel]}',
+        raise ConfigError('model', f'must be one of {ChannelModel.names()}',
                           values['model']) from None
-    cfg = ChannelConfig(len(names), parse_edges(names, values['edges']),
-                        comm_range=values['range'], dropout=values['dropout'],
-                        delay=values['delay'], dt=values['dt'], model=model,
-                        burst_length=values['burst_length'])
+    try:
+        loss = LossModel(values['loss'])
+    except ValueError:
+        raise ConfigError('loss', f'must be one of {LossModel.names()}', values['loss']) from None
+    cfg = ChannelConfig(len(names), parse_edges(names, values['edges']), dt=values['dt'],
+                        model=model, loss=loss, dropout=values['dropout'],
+                        delay=values['delay'], burst_length=values['burst_length'],
+                        comm_range=values['range'], bitrate=values['bitrate'],
+                        sound_speed=values['sound_speed'], slot=values['slot'],
+                        critical_range=values['critical_range'],
+                        max_range=values['max_range'])
     if cfg.dt > 1.0:
         raise ConfigError('dt', 'must be at most 1 s', cfg.dt)
     return names, cfg
+
+
+def schedule_settings(values: Mapping[str, Any], n: int) -> Schedule:
+    """The transmit schedule of ``n`` vehicles from SCHEDULE_PARAMETERS values (and dt)."""
+    try:
+        model = ChannelModel(values['model'])
+    except ValueError:
+        raise ConfigError('model', f'must be one of {ChannelModel.names()}',
+                          values['model']) from None
+    for key in ('bitrate', 'slot', 'dt'):
+        positive(key, values[key], ConfigError)
+    non_negative('delay', values['delay'], ConfigError)
+    return schedule_for(model, n, values['dt'], delay=values['delay'],
+                        bitrate=values['bitrate'], slot=values['slot'])
+
+
+def hold_windows(name: str, values: list[float], dt: float) -> list[tuple[int, int]]:
+    """[at, duration, ...] seconds -> [(first step, end step)) of each hold."""
+    if values in ([], [0.0]):
+        return []
+    if len(values) % 2 or any(v < 0 for v in values):
+        raise ConfigError(name, 'must be [at, duration, ...] with times >= 0', values)
+    return [(round(values[i] / dt), round((values[i] + values[i + 1]) / dt))
+            for i in range(0, len(values), 2)]

@@ -1,30 +1,39 @@
 """Consensus on the path parameters theta_k (paper eq. 40) with a virtual leader, bounded.
 
 theta_k is vehicle k's nominal time along its own smoothed path (the stamps of ``/<ns>/path``).
-The virtual leader advances at theta_dot = 1; every vehicle knows that rate, so eq. 40 becomes
+The virtual leader advances at theta_dot = 1, the plan's pace, which every vehicle knows; eq. 40
+becomes
 
     u_k = 1 - beta G_k - delta_c sat(G_k / epsilon),   G_k = sum_{l in N_k} d alpha_kl / d theta_k
 
 (sat: the sgn of eq. 40 with a boundary layer of width epsilon). What vehicle k knows of a
-neighbour l is its last report (theta_l, sent time t_l, reference position and velocity),
-extrapolated at the nominal rate (the group is assumed to go on at the virtual leader's pace):
+neighbour l is only what the channel delivered: its last report (theta_l, its rate w_l, the
+step it was sent at t_l), extrapolated at the reported rate,
 
-    theta_hat_l(t) = theta_l + (t - t_l),   r_hat_l(t) = r_l + v_l (t - t_l)
+    theta_hat_l(t) ~ theta_l + w_l (t - t_l),   r_hat_l(t) = r_l(theta_hat_l(t))
 
-A report older than ``age_limit`` seconds is stale: it no longer enters G_k (old news must not
-steer), but its extrapolation still bounds progress (bound 3 below), so a vehicle that hears
-nothing goes on at no more than the nominal pace of what it last heard.
-Progress is bounded three ways, so a vehicle cannot run away from the group:
+(r_l: l's smoothed path, which every vehicle has), the rate relaxing towards the plan's pace
+over a third of ``age_limit`` (:func:`extrapolate`). A report older than ``age_limit`` seconds is
+stale and is dropped altogether: a silent vehicle is not waited for forever, while a slow one
+that still reports is. A vehicle that hears nothing goes on at the plan's pace, bounded by its
+own progress (bound 2).
+
+Progress is bounded three ways, so a vehicle can neither run away from the group nor from
+itself:
 
 1. u_k is clipped to [0, theta_dot_max] (theta never runs backwards);
-2. u_k is scaled by a lag gate g in [0, 1]: g = 1 while the vehicle lags its reference along
-   the path by at most ``lag_tolerance`` metres, falling linearly to 0 at ``lag_stop`` (the
-   feedback from the vehicle's actual progress: the group waits for a slow vehicle, because its
-   theta stops and the consensus holds the others);
-3. theta_k(t + dt) <= min_l theta_hat_l(t + dt) + max_lead, and theta_k <= theta_end.
+2. a lag gate g in [0, 1] scales u_k: g = 1 while the vehicle lags its reference along the path
+   by at most ``lag_tolerance`` metres, falling linearly to 0 at ``lag_stop``: a vehicle that
+   cannot keep the pace (a thrust fault, a head current) slows its own theta, which the others
+   hear in its reports and follow;
+3. while theta_k(t + dt) would pass min over fresh neighbours of theta_hat_l(t + dt) +
+   max_lead, u_k = 0 (the vehicle brakes, as hard as ``accel_max`` lets it); theta_k <=
+   theta_end.
 
-theta_dot follows u_k through a first-order lag of time constant ``tau`` (tau = 0: none), so the
-reference velocity r'(theta) theta_dot is continuous in time.
+During a hold (an inspection) u_k = 0. theta_dot follows u_k through a first-order lag of time
+constant ``tau``, and changes by at most ``accel_max / |r'|`` per second, so the reference
+asks no more acceleration along the path than the vehicle can give (a stop from 1.5 m/s at
+0.05 m/s^2 takes 30 s and 22 m, which is what the hull can do with 200 N of surge thrust).
 """
 
 from __future__ import annotations
@@ -46,26 +55,29 @@ class ConsensusParams:
     delta_c: gain of the sgn term (eq. 40), dimensionless rate.
     epsilon: boundary layer of the sgn term, in units of G (s).
     theta_dot_max: upper bound of theta_dot (vehicle speed / nominal speed).
-    max_lead: how far theta_k may run ahead of any neighbour's estimate, s.
-    age_limit: how long a neighbour's last report steers the consensus, s.
+    max_lead: how far theta_k may run ahead of any fresh neighbour's estimate, s.
+    age_limit: how long a neighbour's last report counts, s (follow the channel's cycle).
     tau: time constant of the theta_dot lag, s (0 disables it).
     lag_tolerance, lag_stop: along-path lag (m) where the lag gate starts / reaches 0.
+    accel_max: largest acceleration along the path the reference may ask, m/s^2.
     """
 
-    beta: float = 0.1
-    delta_c: float = 0.1
+    beta: float = 1.0
+    delta_c: float = 0.05
     epsilon: float = 0.5
-    theta_dot_max: float = 1.5
-    max_lead: float = 5.0
+    theta_dot_max: float = 1.3
+    max_lead: float = 2.0
     age_limit: float = 5.0
     tau: float = 0.5
-    lag_tolerance: float = 3.0
-    lag_stop: float = 10.0
+    lag_tolerance: float = 1.0
+    lag_stop: float = 4.0
+    accel_max: float = 0.05
     potential: PotentialParams = field(default_factory=PotentialParams)
 
     def __post_init__(self):
         require(self, non_negative=('beta', 'delta_c', 'tau'),
-                positive=('epsilon', 'theta_dot_max', 'max_lead', 'age_limit', 'lag_tolerance'),
+                positive=('epsilon', 'theta_dot_max', 'max_lead', 'age_limit', 'lag_tolerance',
+                          'accel_max'),
                 error=ConfigError)
         if self.theta_dot_max < 1.0:
             raise ConfigError('theta_dot_max', 'must be at least 1 (the virtual leader rate)',
@@ -77,29 +89,41 @@ class ConsensusParams:
 
 @dataclass(frozen=True)
 class Report:
-    """The last thing heard from a neighbour. Positions (3-tuples, m) may be None (unknown)."""
+    """The last thing heard from a neighbour: theta [s], its rate, when it was sent [s]."""
 
     theta: float
-    sent_time: float                              # s
-    ref_position: tuple[float, float, float] | None = None
-    ref_velocity: tuple[float, float, float] | None = None
+    theta_dot: float
+    sent_time: float
+    holding: bool = False
 
 
 @dataclass(frozen=True)
 class Estimate:
+    """A fresh neighbour at the step: theta_hat now and one step ahead, its reference position
+    (None when its path is not known)."""
+
     theta: float
+    theta_next: float
     position: tuple[float, float, float] | None
-    fresh: bool                                   # report no older than age_limit
 
 
-def estimate(p: ConsensusParams, report: Report, t: float) -> Estimate:
-    """A neighbour's theta and reference position at time ``t``, extrapolated (see module)."""
+def extrapolate(report: Report, t: float, relax: float) -> float:
+    """theta_hat_l(t): the report carried forward at its own rate, which relaxes towards the
+    plan's pace 1 with time constant ``relax`` (s):
+
+        theta_hat = theta_l + a + (w_l - 1) T (1 - exp(-a / T)),   a = t - t_l
+
+    A vehicle that reported it was holding is expected to stay put (braking at its reported
+    rate for up to ``relax``) until it says otherwise; one that reported the plan's pace goes
+    on at it."""
     a = max(0.0, t - report.sent_time)
-    pos = None
-    if report.ref_position is not None:
-        r, v = report.ref_position, report.ref_velocity or (0.0, 0.0, 0.0)
-        pos = (r[0] + v[0] * a, r[1] + v[1] * a, r[2] + v[2] * a)
-    return Estimate(report.theta + a, pos, a <= p.age_limit + 1e-9)
+    if report.holding:      # it said it is holding: it stays put until it says otherwise
+        return report.theta + report.theta_dot * min(a, relax)
+    return report.theta + a + (report.theta_dot - 1.0) * relax * -math.expm1(-a / relax)
+
+
+def is_fresh(p: ConsensusParams, report: Report, t: float) -> bool:
+    return t - report.sent_time <= p.age_limit + 1e-9
 
 
 def lag_gate(p: ConsensusParams, lag: float) -> float:
@@ -118,44 +142,51 @@ class StepResult:
     theta_next: float
     theta_dot: float
     theta_ddot: float
-    command: float            # u_k after clipping and the lag gate
+    command: float            # u_k after clipping, the lag gate and a hold
     gradient: float           # G_k
     lag_factor: float         # the lag gate g
-    capped: bool              # bound 3 limited the step
+    capped: bool              # bound 3 braked the step
+    neighbours: int           # fresh neighbours that steered
 
 
-def step(p: ConsensusParams, *, theta: float, theta_dot_prev: float, t: float, dt: float,
-         ref_position, tangent, reports: Sequence[Report], lag: float,
-         theta_end: float = math.inf) -> StepResult:
-    """Advance theta_k by one step of ``dt`` seconds from time ``t`` (pure function).
+def step(p: ConsensusParams, *, theta: float, theta_dot_prev: float, dt: float,
+         ref_position, tangent, estimates: Sequence[Estimate], lag: float,
+         theta_end: float = math.inf, holding: bool = False) -> StepResult:
+    """Advance theta_k by one step of ``dt`` seconds (pure function).
 
     ``ref_position`` and ``tangent`` are r_k(theta) and dr_k/dtheta (3-sequences, m and m/s);
-    ``lag`` is how far (m) the vehicle is behind its reference along the tangent.
+    ``estimates`` the fresh neighbours; ``lag`` how far (m) the vehicle is behind its
+    reference along the tangent.
     """
     G = 0.0
     bound = math.inf
     pot = p.potential
-    for rep in reports:
-        est = estimate(p, rep, t)
-        if est.fresh:
-            if est.position is not None:
-                G += gradient(pot, theta, est.theta, ref_position, est.position, tangent)
-            else:
-                G += pot.sync_weight * (theta - est.theta)
-        ahead = estimate(p, rep, t + dt).theta + p.max_lead
-        bound = min(bound, ahead)
+    for est in estimates:
+        if est.position is not None:
+            G += gradient(pot, theta, est.theta, ref_position, est.position, tangent)
+        else:
+            G += pot.sync_weight * (theta - est.theta)
+        bound = min(bound, est.theta_next + p.max_lead)
     s = max(-1.0, min(1.0, G / p.epsilon))
-    u = 1.0 - p.beta * G - p.delta_c * s
-    u = max(0.0, min(p.theta_dot_max, u))
+    correction = p.beta * G + p.delta_c * s
+    speed = math.sqrt(sum(c * c for c in tangent))
+    a = p.accel_max / speed if speed > 1e-6 else math.inf       # theta's acceleration limit
+    # never ask much more of a rate change than could be undone before the gap G closes: twice
+    # the braking curve sqrt(2 a |G|) of a double integrator (module docstring)
+    correction = math.copysign(min(abs(correction), 2.0 * math.sqrt(2.0 * a * abs(G))),
+                               correction)
+    u = max(0.0, min(p.theta_dot_max, 1.0 - correction))
     g = lag_gate(p, lag)
-    u *= g
+    u = 0.0 if holding else u * g
+    capped = theta + u * dt > bound
+    if capped:        # ahead of a neighbour by max_lead: brake (as hard as the hull allows)
+        u = 0.0
     lag_rate = min(1.0, dt / p.tau) if p.tau > 0.0 else 1.0
-    theta_dot = theta_dot_prev + lag_rate * (u - theta_dot_prev)
+    change = max(-a * dt, min(a * dt, lag_rate * (u - theta_dot_prev)))
+    theta_dot = max(0.0, theta_dot_prev + change)
     theta_next = theta + theta_dot * dt
-    limit = min(bound, theta_end)
-    capped = False
-    if theta_next > limit:
-        theta_next = max(theta, limit)
+    if theta_next > theta_end:
+        theta_next = max(theta, theta_end)
         theta_dot = (theta_next - theta) / dt
-        capped = True
-    return StepResult(theta_next, theta_dot, (theta_dot - theta_dot_prev) / dt, u, G, g, capped)
+    return StepResult(theta_next, theta_dot, (theta_dot - theta_dot_prev) / dt, u, G, g, capped,
+                      len(estimates))

@@ -1,9 +1,12 @@
 """``auv-formation``: one vehicle's formation node (consensus on theta, reference out).
 
-Lockstep: waits for ``odom(t_k)`` and the channel's ``comms/rx(t_k)`` batch, then publishes
-``reference(t_k)`` and ``comms/tx(t_k)``. Before the first step it needs every vehicle's
-``/<name>/path`` (the corner blends are shared between vehicles, see
-:mod:`auv_formation.smoothing`) and ``/obstacles``. Parameters and topics: package README.
+Lockstep (ARCHITECTURE.md): step k runs when ``odom(t_k)`` is in and, if the schedule says the
+channel owes this vehicle something at k (a verdict on a neighbour's transmission, or a packet
+it announced), ``comms/rx(t_k)``; then it publishes ``reference(t_k)`` and, in its own slot,
+``comms/tx(t_k)``. Before the first step it needs every vehicle's ``/<name>/path`` (the corner
+blends are shared between vehicles, see :mod:`auv_formation.smoothing`) and ``/obstacles``.
+Faults it applies itself: holds (it stops its own progress) and its planned loss (it stops at
+that step). Parameters and topics: package README.
 """
 
 from __future__ import annotations
@@ -11,51 +14,34 @@ from __future__ import annotations
 import sys
 from functools import partial
 
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
-from std_msgs.msg import Float64MultiArray
+from rclpy.task import Future
+from std_msgs.msg import UInt8MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from auv_common import convert, qos
 from auv_common.errors import InputError
+from auv_common.lockstep import CHANNEL, LOST_TOPIC
 from auv_common.node import run
 from auv_common.params import Param, declare_parameters, with_sim_time
-from auv_common.stamps import seconds_to_ns
+from auv_common.stamps import seconds_to_ns, step_ns
 from auv_formation import packets as pk
 from auv_formation.agent import AgentConfig, FormationAgent
-from auv_formation.config import formation_settings
+from auv_formation.channel import Verdict
+from auv_formation.config import (
+    FORMATION_PARAMETERS,
+    formation_settings,
+    hold_windows,
+    schedule_settings,
+)
 from auv_formation.errors import FormationError
 from auv_formation.smoothing import smooth_fleet
 
-PARAMETERS: dict[str, Param] = {
-    'vehicles': Param(['auv0'], 'fleet names (ROS namespaces), leader first'),
-    'name': Param('', 'own vehicle name; empty: the last token of the node namespace'),
-    'edges': Param([], "undirected communication graph as 'a-b' strings; empty: complete "
-                   'graph'),
-    'range': Param(250.0, 'communication range H, m (condition iii)'),
-    'safety_distance': Param(5.0, 'l_min: clearance kept from obstacles by the smoothed '
-                             'path, m'),
-    'dt': Param(0.1, 'lockstep step, s (must equal the simulator step)'),
-    'blend_time': Param(8.0, 'corner blend half-width (max; also start and end), s'),
-    'min_blend': Param(0.01, 'smallest corner blend half-width, s'),
-    'sync_weight': Param(1.0, 'w: weight of the synchronisation term of alpha_kl'),
-    'collision_distance': Param(-1.0, 'rho_c: repulsion singularity, m (negative: 2 l_min)'),
-    'separation_margin': Param(2.0, 'repulsion acts below rho_c + this, m'),
-    'separation_gain': Param(1.0, 'k_s: repulsion gain'),
-    'range_margin': Param(20.0, 'range term acts above H - this, m'),
-    'range_gain': Param(1.0, 'k_H: range-keeping gain'),
-    'beta': Param(0.1, 'beta of eq. 40: gain on the potential gradient, 1/s'),
-    'delta_c': Param(0.1, 'delta_c of eq. 40: gain of the sgn term'),
-    'epsilon': Param(0.5, 'boundary layer of the sgn term, s'),
-    'theta_dot_max': Param(1.5, 'upper bound of d theta / dt'),
-    'max_lead': Param(5.0, 'largest lead of theta over any neighbour estimate, s'),
-    'age_limit': Param(5.0, 'a neighbour report older than this stops steering, s'),
-    'tau': Param(0.5, 'time constant of the theta_dot lag, s (0: none)'),
-    'lag_tolerance': Param(3.0, 'along-path lag behind the reference before theta slows, m'),
-    'lag_stop': Param(10.0, 'along-path lag at which theta stops, m'),
-    'frame_id': Param('map_ned', 'frame of paths, odometry and the reference'),
-}
+PARAMETERS = {name: Param(default, text)
+              for name, (default, text) in FORMATION_PARAMETERS.items()}
 
 
 class FormationNode(Node):
@@ -66,32 +52,41 @@ class FormationNode(Node):
         values = declare_parameters(self, PARAMETERS)
         name = values['name'] or self.get_namespace().rstrip('/').split('/')[-1]
         self.settings = s = formation_settings(values, name)
+        self.schedule = schedule_settings(values, len(s.names))
         self.name = name
+        self.holds = hold_windows('holds', values['holds'], s.dt)
+        lost_at = values['lost_at']
+        self.lost_step = round(lost_at / s.dt) if lost_at >= 0 else None
+        self._dt_ns = step_ns(s.dt)
         self._paths: dict[int, tuple] = {}
         self._obstacles = None
         self._agent: FormationAgent | None = None
-        self._odom: dict[int, tuple[float, float, float]] = {}
-        self._rx: dict[int, list[list[float]]] = {}
-        self._last_ns = -1
+        self._odom: dict[int, tuple[float, float, float]] = {}  # step -> position
+        self._rx: dict[int, list] = {}                          # step -> records
+        self._announced: set[int] = set()                       # steps a packet will arrive
+        self._channel_gone = False
         self._warned_unknown = False
-        self.steps = 0
+        self.k = 0                                               # the next step to run
+        self.done = Future()
+        self.exit_code = 0
 
         self._ref = convert.new_reference()
         self._ref.header.frame_id = s.frame_id
         self._pub_ref = self.create_publisher(MultiDOFJointTrajectory, 'reference',
                                               qos.LOCKSTEP)
-        self._pub_tx = self.create_publisher(Float64MultiArray, 'comms/tx', qos.LOCKSTEP)
+        self._pub_tx = self.create_publisher(UInt8MultiArray, 'comms/tx', qos.LOCKSTEP)
         for i, n in enumerate(s.names):
             topic = 'path' if i == s.index else f'/{n}/path'
-            self.create_subscription(Path, topic, partial(self._on_path, i),
-                                     qos.LATCHED)
-        self.create_subscription(MarkerArray, '/obstacles', self._on_obstacles,
-                                 qos.LATCHED)
+            self.create_subscription(Path, topic, partial(self._on_path, i), qos.LATCHED)
+        self.create_subscription(MarkerArray, '/obstacles', self._on_obstacles, qos.LATCHED)
         self.create_subscription(Odometry, 'odom', self._on_odom, qos.LOCKSTEP)
-        self.create_subscription(Float64MultiArray, 'comms/rx', self._on_rx, qos.LOCKSTEP)
+        self.create_subscription(UInt8MultiArray, 'comms/rx', self._on_rx, qos.LOCKSTEP)
+        self.create_subscription(DiagnosticArray, LOST_TOPIC, self._on_lost, qos.HISTORY)
         self.get_logger().info(
             f'{name}: vehicle {s.index} of {list(s.names)}, neighbours '
-            f'{[s.names[n] for n in s.neighbours]}; waiting for paths and /obstacles')
+            f'{[s.names[n] for n in s.neighbours]}; {values["model"]} schedule '
+            f'(slot {self.schedule.slot_steps} steps, verdicts {self.schedule.latency_steps} '
+            f'steps after sending); waiting for paths and /obstacles')
 
     # ----------------------------------------------------------------- inputs
 
@@ -129,58 +124,88 @@ class FormationNode(Node):
             self.get_logger().warning(
                 f'smoothed path clearance {report.min_clearance[k]:.3f} m is below '
                 f'safety_distance {s.safety_distance:g} m')
+        paths = {i: curves[i] for i in (k, *s.neighbours)}
         if self._agent is None:
             self._agent = FormationAgent(AgentConfig(k, s.neighbours, s.consensus,
-                                                     s.theta_start), curve)
+                                                     s.theta_start), paths, s.dt)
         else:
-            self._agent.set_path(curve)
+            self._agent.set_paths(paths)
         self._try_step()
 
     def _on_odom(self, msg: Odometry) -> None:
         t_ns, eta, _ = convert.odometry_of(msg)
-        pos = eta[:3]
-        if t_ns > self._last_ns:
-            self._odom[t_ns] = pos
+        k = t_ns // self._dt_ns
+        if k >= self.k and t_ns == k * self._dt_ns:
+            self._odom[k] = (eta[0], eta[1], eta[2])
             self._try_step()
 
-    def _on_rx(self, msg: Float64MultiArray) -> None:
+    def _on_rx(self, msg: UInt8MultiArray) -> None:
         try:
-            t_ns, batch = pk.parse_rx(*convert.float_array_of(msg))
+            k, records = pk.decode_rx(convert.bytes_of(msg))
         except InputError as exc:
             self.get_logger().warning(f'comms/rx ignored: {exc}', once=True)
             return
-        if t_ns > self._last_ns:
-            self._rx.setdefault(t_ns, []).extend(batch)
+        if k >= self.k:
+            self._rx.setdefault(k, []).extend(records)
+            self._try_step()
+
+    def _on_lost(self, msg: DiagnosticArray) -> None:
+        if not self._channel_gone and any(e.name == CHANNEL for e in convert.lost_of(msg)):
+            self._channel_gone = True
+            self.get_logger().warning('the channel is gone: going on with what was heard')
             self._try_step()
 
     # ----------------------------------------------------------------- the step
 
+    def _rx_due(self, k: int) -> bool:
+        """Does the channel owe this vehicle an rx message at step k?"""
+        if self._channel_gone:
+            return False
+        neighbours = self.settings.neighbours
+        return k in self._announced or any(
+            s in neighbours for s in self.schedule.verdict_senders(k))
+
     def _try_step(self) -> None:
         agent = self._agent
-        if agent is None:
-            return
-        while True:
-            ready = [t for t in self._odom if t in self._rx]
-            if not ready:
+        while agent is not None and not self.done.done():
+            k = self.k
+            if self.lost_step is not None and k >= self.lost_step:
+                self.get_logger().info(f'lost as planned at t={k * self.settings.dt:.1f} s')
+                self.done.set_result(0)
                 return
-            t_ns = min(ready)
-            pos = self._odom.pop(t_ns)
-            batch = self._rx.pop(t_ns)
-            for d in (self._odom, self._rx):
-                for old in [t for t in d if t < t_ns]:
-                    del d[old]
-            if agent.receive(batch) and not self._warned_unknown:
-                self._warned_unknown = True
-                self.get_logger().warning(
-                    f'ignored a packet from an unknown sender or a malformed packet at '
-                    f't={t_ns * 1e-9:.3f} s (logged once; neighbours are '
-                    f'{[self.settings.names[n] for n in self.settings.neighbours]})')
-            out = agent.step(t_ns, self.settings.dt, pos)
+            if k not in self._odom or (self._rx_due(k) and k not in self._rx):
+                return
+            pos = self._odom.pop(k)
+            self._take(agent, k, self._rx.pop(k, []))
+            holding = any(a <= k < b for a, b in self.holds)
+            out = agent.step(k, pos, holding=holding)
+            t_ns = k * self._dt_ns
             self._pub_ref.publish(convert.fill_reference(self._ref, t_ns, out.reference,
                                                          seconds_to_ns(out.theta)))
-            self._pub_tx.publish(convert.float_array_msg(*pk.tx_payload(out.packet)))
-            self._last_ns = t_ns
-            self.steps += 1
+            if self.schedule.sends(self.settings.index, k):
+                self._pub_tx.publish(convert.bytes_msg(pk.encode(out.packet)))
+            self._announced.discard(k)
+            self.k = k + 1
+
+    def _take(self, agent: FormationAgent, k: int, records) -> None:
+        for r in records:
+            if r.verdict is Verdict.PENDING:
+                self._announced.add(r.due_step)
+            elif r.verdict is Verdict.PACKET:
+                try:
+                    packet = pk.decode(r.payload)
+                except InputError as exc:
+                    self._warn_unknown(k, str(exc))
+                    continue
+                if not agent.receive(packet):
+                    self._warn_unknown(k, f'sender {packet.sender} is not a neighbour')
+
+    def _warn_unknown(self, k: int, why: str) -> None:
+        if not self._warned_unknown:
+            self._warned_unknown = True
+            self.get_logger().warning(
+                f'ignored a packet at t={k * self.settings.dt:.3f} s: {why} (logged once; '
+                f'neighbours are {[self.settings.names[n] for n in self.settings.neighbours]})')
 
 
 def main(args=None) -> int:

@@ -1,90 +1,80 @@
-"""Field layout of the communication packets carried on ``comms/tx`` and ``comms/rx``.
+"""What travels on ``comms/tx`` and ``comms/rx`` (std_msgs/UInt8MultiArray, raw bytes).
 
-A packet is F = 13 float64 fields (SI units, ``map_ned``):
+``comms/tx`` carries one packet exactly as a vehicle's modem would send it: the 24 bytes of
+:data:`auv_common.comms.PACKET` (sender index, flags, the step it was sent at, theta as float32,
+theta_dot as int16 x 1e-4, position as 3 x float32). That is all a vehicle tells the others:
+its progress (theta, its rate) and where it is; a receiver computes the sender's reference from
+theta on the sender's path, which every formation node has.
 
-====  ==============  =============================================================
- idx  name            meaning
-====  ==============  =============================================================
- 0    sender_index    index of the sender in the fleet list (leader = 0)
- 1    sent_time_s     t_k of the lockstep step the packet was sent at, seconds
- 2    theta           sender's path parameter theta_k (nominal time, s)
- 3    theta_dot       sender's d(theta_k)/dt over [t_k, t_k+1) (dimensionless)
- 4-6  x, y, z         sender's measured position (odometry), metres
- 7-9  ref_x..ref_z    sender's reference position r_k(theta_k), metres
-10-12 ref_vx..ref_vz  sender's reference velocity (world frame), m/s
-====  ==============  =============================================================
-
-``comms/tx`` carries exactly one packet (``layout.data_offset = 0``). ``comms/rx`` carries a
-batch: ``layout.data_offset = 1``, ``data[0]`` is the delivery time t_k in seconds (the lockstep
-stamp the batch answers), then n packets of F fields; ``layout.dim`` is
-``[{label: 'packet', size: n, stride: n*F}, {label: <field names>, size: F, stride: F}]``.
-Times are carried as float seconds and matched after rounding to integer nanoseconds.
+``comms/rx`` is the channel's word to one receiver at one step (ARCHITECTURE.md): a header
+(u32 step) and records, each ``<BBIIBB`` = verdict, sender, sent step, due step, reason,
+payload length, then the payload (a packet, for the verdict PACKET).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+import math
+import struct
+from collections.abc import Iterable
+from dataclasses import dataclass
 
+from auv_common.comms import PACKET, PACKET_BYTES, THETA_DOT_SCALE
 from auv_common.errors import InputError
-from auv_common.stamps import ns_to_seconds, seconds_to_ns
+from auv_formation.channel import Reason, Record, Verdict
 
-FIELDS = ('sender_index', 'sent_time_s', 'theta', 'theta_dot', 'x', 'y', 'z',
-          'ref_x', 'ref_y', 'ref_z', 'ref_vx', 'ref_vy', 'ref_vz')
-F = len(FIELDS)
-SENDER, SENT_TIME, THETA, THETA_DOT = 0, 1, 2, 3
-POS = slice(4, 7)
-REF_POS = slice(7, 10)
-REF_VEL = slice(10, 13)
-FIELD_LABEL = ','.join(FIELDS)
+_HEADER = struct.Struct('<I')
+_RECORD = struct.Struct('<BBIIBB')
 
 
-def pack(sender: int, sent_time_ns: int, theta: float, theta_dot: float, position,
-         ref_position, ref_velocity) -> list[float]:
-    """One packet as a list of F floats (the order of :data:`FIELDS`)."""
-    return [float(sender), ns_to_seconds(sent_time_ns), float(theta), float(theta_dot),
-            float(position[0]), float(position[1]), float(position[2]),
-            float(ref_position[0]), float(ref_position[1]), float(ref_position[2]),
-            float(ref_velocity[0]), float(ref_velocity[1]), float(ref_velocity[2])]
+@dataclass(frozen=True)
+class Packet:
+    """One vehicle's report. theta [s], theta_dot [-], position [m] in map_ned."""
+
+    sender: int
+    sent_step: int
+    theta: float
+    theta_dot: float
+    position: tuple[float, float, float]
+    flags: int = 0
 
 
-def split_batch(data, n_fields: int = F) -> list[list[float]]:
-    """Split a flat list of packets into packets; a trailing partial packet is an error."""
-    if len(data) % n_fields:
-        raise ValueError(f'batch of {len(data)} values is not a multiple of {n_fields} fields')
-    return [list(data[i:i + n_fields]) for i in range(0, len(data), n_fields)]
+def encode(p: Packet) -> bytes:
+    rate = max(-32768, min(32767, round(p.theta_dot * THETA_DOT_SCALE)))
+    return PACKET.pack(p.sender, p.flags, p.sent_step, p.theta, rate, *p.position)
 
 
-Dims = list[tuple[str, int, int]]
+def decode(data: bytes) -> Packet:
+    """A packet from its bytes; InputError if they are not one, or not finite."""
+    if len(data) != PACKET_BYTES:
+        raise InputError(f'a packet is {PACKET_BYTES} bytes (got {len(data)})')
+    sender, flags, step, theta, rate, x, y, z = PACKET.unpack(data)
+    if not all(math.isfinite(v) for v in (theta, x, y, z)):
+        raise InputError(f'packet from {sender} is not finite')
+    return Packet(sender, step, theta, rate / THETA_DOT_SCALE, (x, y, z), flags)
 
 
-def _dims(n: int) -> Dims:
-    return [('packet', n, n * F), (FIELD_LABEL, F, F)]
+def encode_rx(step: int, records: Iterable[Record]) -> bytes:
+    out = [_HEADER.pack(step)]
+    for r in records:
+        out.append(_RECORD.pack(r.verdict.value, r.sender, r.sent_step, r.due_step,
+                                r.reason.value, len(r.payload)))
+        out.append(r.payload)
+    return b''.join(out)
 
 
-def tx_payload(packet: Sequence[float]) -> tuple[list[float], Dims, int]:
-    """(data, layout dims, data_offset) of a ``comms/tx`` message: one packet at offset 0."""
-    return [float(x) for x in packet], _dims(1), 0
-
-
-def parse_tx(offset: int, data: Sequence[float]) -> list[float]:
-    if offset != 0 or len(data) != F:
-        raise InputError(f'a tx message holds one packet of {F} fields at offset 0 '
-                         f'(got {len(data)} values at offset {offset})')
-    return list(data)
-
-
-def rx_payload(t_ns: int, batch: Iterable[Sequence[float]]) -> tuple[list[float], Dims, int]:
-    """(data, dims, data_offset) of a ``comms/rx`` batch: delivery time [s], then packets."""
-    packets = list(batch)
-    data = [ns_to_seconds(t_ns)]
-    for p in packets:
-        data.extend(float(x) for x in p)
-    return data, _dims(len(packets)), 1
-
-
-def parse_rx(offset: int, data: Sequence[float]) -> tuple[int, list[list[float]]]:
-    """(delivery stamp [ns], packets) of a ``comms/rx`` batch."""
-    if offset != 1 or not data or (len(data) - 1) % F:
-        raise InputError(f'an rx message holds data[0] = delivery time then packets of {F} '
-                         f'fields (got {len(data)} values at offset {offset})')
-    return seconds_to_ns(data[0]), split_batch(data[1:])
+def decode_rx(data: bytes) -> tuple[int, list[Record]]:
+    """(step, records) of an rx message; InputError if the framing is broken."""
+    try:
+        (step,) = _HEADER.unpack_from(data, 0)
+        at, records = _HEADER.size, []
+        while at < len(data):
+            verdict, sender, sent, due, reason, n = _RECORD.unpack_from(data, at)
+            at += _RECORD.size
+            payload = bytes(data[at:at + n])
+            if len(payload) != n:
+                raise InputError('rx record cut short')
+            at += n
+            records.append(Record(Verdict(verdict), sender, sent, due, Reason(reason), payload))
+    except (struct.error, ValueError) as exc:
+        raise InputError(f'rx message is not channel framing ({exc})') from None
+    return step, records

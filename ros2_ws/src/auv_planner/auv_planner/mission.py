@@ -9,16 +9,33 @@ Schema (every key below; unknown keys are errors, like scenario files)::
     goal: [490, 490, 490]            # the leader's goal; follower k's goal slot is goal + offset_k
     vehicles:                        # the leader first; names are ROS namespaces
       - {name: auv0, start: [10, 10, 10]}                       # offset defaults to [0, 0, 0]
-      - {name: auv1, start: [130, 260, 200], offset: [-20, 20, 0]}
+      - {name: auv1, start: [130, 260, 200], offset: [-20, 20, 0],
+         plant: {mass: 1.2, added_mass: 0.8, damping: 1.3}}     # optional: see plant below
+    plant_mismatch: 10               # optional, percent: each vehicle without its own `plant`
+                                     # draws mass, added-mass and damping factors uniformly in
+                                     # [1 - p, 1 + p] from the run's seed (the controller keeps
+                                     # the nominal model)
+    faults:                          # optional, at simulated times (s)
+      - {vehicle: auv1, at: 60.0, kind: thrust, scale: 0.25}  # actuators give 25 % from then on
+      - {vehicle: auv0, at: 200.0, kind: hold, duration: 40.0}  # stop and hold 40 s, go on
+      - {vehicle: auv2, at: 300.0, kind: lost}                # the vehicle ends at that step
     formation:                       # optional; every key has a default
       edges: [[auv0, auv1], ...]     # undirected communication graph; default: complete graph
       range: 250.0                   # H, communication range, metres
       speed: 1.5                     # nominal speed of the virtual leader, m/s
-    comms:                           # optional
-      dropout: 0.0                   # probability a message is lost
-      delay: 0.2                     # one-way delay, seconds (rounded up to whole steps)
-      model: bernoulli               # or gilbert-elliott (bursty losses)
-      burst_length: 5.0              # gilbert-elliott: mean length of a loss burst, messages
+    comms:                           # optional (auv_common.comms: the models and the schedule)
+      model: bernoulli               # bernoulli | gilbert-elliott (every step, fixed delay)
+                                     # | acoustic (TDMA, propagation, range loss)
+      dropout: 0.0                   # loss probability in [0, 1] (1: nothing arrives)
+      delay: 0.2                     # bernoulli/gilbert-elliott: one-way delay, s (whole steps)
+      burst_length: 5.0              # bursty loss: mean length of a loss burst, packets
+      loss: bernoulli                # acoustic: the loss law on top of range loss, bernoulli
+                                     # (independent) or gilbert-elliott (bursty)
+      bitrate: 1200.0                # acoustic: modem bit rate, bit/s
+      sound_speed: 1500.0            # acoustic: m/s
+      slot: 1.0                      # acoustic: TDMA slot per vehicle, s (whole steps)
+      critical_range: 500.0          # acoustic: no range loss within, m
+      max_range: 1000.0              # acoustic: nothing arrives beyond, m
     timing:                          # optional
       dt: 0.1                        # control and integration step, seconds
       max_time: 1500.0               # simulated seconds before the mission is declared failed
@@ -29,24 +46,50 @@ Schema (every key below; unknown keys are errors, like scenario files)::
                                      # its own realisation (seeded per vehicle)
 
 Offsets are in ``map_ned`` (world) axes, so formation slots do not rotate with the leader's
-heading; every start and every goal slot is checked like a scenario's start and goal.
+heading; every start and every goal slot is checked like a scenario's start and goal. Every
+vehicle must reach the leader through the communication graph.
+
+A fault hits the fleet when it is formed, or on a different-sources mission possibly before:
+a thrust fault before a follower joins slows its approach leg, and the consensus on theta makes
+the others wait for it just the same (theta is nominal time on every leg); a hold before joining
+stops the vehicle on its approach leg.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from enum import Enum
 from pathlib import Path
 
 import numpy as np
 
-from auv_common.loss import LossModel
+from auv_common import comms
+from auv_common.comms import ChannelModel, LossModel, Schedule, airtime_s, schedule_for
 from auv_planner.errors import ScenarioError
 from auv_planner.scenario import Scenario, check_point, parse_environment
 from auv_planner.validate import mapping, number, read_yaml, text, vector
 
 MISSION_KEYS = {'name', 'bounds', 'safety_distance', 'obstacles', 'goal', 'vehicles',
-                'formation', 'comms', 'timing', 'current'}
+                'formation', 'comms', 'timing', 'current', 'faults', 'plant_mismatch'}
+COMMS_KEYS = {'model', 'dropout', 'delay', 'burst_length', 'loss', 'bitrate', 'sound_speed',
+              'slot', 'critical_range', 'max_range'}
+ACOUSTIC_KEYS = {'loss', 'bitrate', 'sound_speed', 'slot', 'critical_range', 'max_range'}
+
+
+class FaultKind(Enum):
+    THRUST = 'thrust'       # the simulator applies scale x the commanded force and moment
+    HOLD = 'hold'           # the vehicle's formation node stops its progress for duration
+    LOST = 'lost'           # the vehicle ends at that step (its nodes stop, processes end)
+
+
+@dataclass(frozen=True)
+class Plant:
+    """Factors by which a vehicle's real dynamics differ from the model (1: as modelled)."""
+
+    mass: float = 1.0           # rigid-body mass and inertia (weight and buoyancy alike)
+    added_mass: float = 1.0     # added masses and the added-mass Coriolis term
+    damping: float = 1.0        # every damping and lift-like derivative
 
 
 @dataclass(frozen=True)
@@ -54,6 +97,16 @@ class Vehicle:
     name: str
     start: tuple[float, float, float]
     offset: tuple[float, float, float]
+    plant: Plant | None = None  # None: drawn from plant_mismatch (nominal if that is 0)
+
+
+@dataclass(frozen=True)
+class Fault:
+    vehicle: str
+    at: float                   # simulated time, s
+    kind: FaultKind
+    scale: float = 1.0          # thrust: the share of the commanded thrust delivered
+    duration: float = 0.0       # hold: s
 
 
 @dataclass(frozen=True)
@@ -65,10 +118,32 @@ class FormationConfig:
 
 @dataclass(frozen=True)
 class CommsConfig:
+    model: ChannelModel = ChannelModel.BERNOULLI
     dropout: float = 0.0
-    delay: float = 0.2
-    model: LossModel = LossModel.BERNOULLI
-    burst_length: float = 5.0
+    delay: float = 0.2              # fixed-delay models, s
+    burst_length: float = 5.0       # bursty loss, packets
+    loss: LossModel = LossModel.BERNOULLI   # acoustic: the loss law on top of range loss
+    bitrate: float = comms.BITRATE          # acoustic, bit/s
+    sound_speed: float = comms.SOUND_SPEED  # acoustic, m/s
+    slot: float = comms.SLOT                # acoustic, s
+    critical_range: float = comms.CRITICAL_RANGE   # acoustic, m
+    max_range: float = comms.MAX_RANGE      # acoustic, m
+
+    @property
+    def loss_law(self) -> LossModel:
+        """The loss law in force: the model's own, or ``loss`` for the acoustic model."""
+        if self.model is ChannelModel.ACOUSTIC:
+            return self.loss
+        return LossModel(self.model.value)
+
+    def schedule(self, n: int, dt: float) -> Schedule:
+        """When each of ``n`` vehicles sends and when verdicts are due (auv_common.comms)."""
+        return schedule_for(self.model, n, dt, delay=self.delay, bitrate=self.bitrate,
+                            slot=self.slot)
+
+    def cycle_s(self, n: int, dt: float) -> float:
+        """Seconds between two packets of the same vehicle."""
+        return self.schedule(n, dt).cycle_steps * dt
 
 
 @dataclass(frozen=True)
@@ -96,6 +171,16 @@ class Mission:
     comms: CommsConfig
     timing: TimingConfig
     current: CurrentConfig = CurrentConfig()
+    faults: tuple[Fault, ...] = ()
+    plant_mismatch: float = 0.0     # percent
+
+    def faults_of(self, name: str, kind: FaultKind | None = None) -> list[Fault]:
+        return [f for f in self.faults if f.vehicle == name and kind in (None, f.kind)]
+
+    def lost_at(self, name: str) -> float | None:
+        """When a planned loss ends the vehicle, s (None: never)."""
+        lost = self.faults_of(name, FaultKind.LOST)
+        return lost[0].at if lost else None
 
     @property
     def names(self) -> list[str]:
@@ -112,8 +197,15 @@ class Mission:
         return [n for n in self.names if n in linked]
 
     def with_comms(self, **changes) -> Mission:
-        from dataclasses import replace
-        return replace(self, comms=replace(self.comms, **changes))
+        """The mission with comms settings replaced (validated like the file's); ``model`` and
+        ``loss`` may be given by name."""
+        if isinstance(changes.get('model'), str):
+            changes['model'] = ChannelModel(changes['model'])
+        if isinstance(changes.get('loss'), str):
+            changes['loss'] = LossModel(changes['loss'])
+        comms = replace(self.comms, **changes)
+        _check_comms(comms, self.timing.dt, len(self.vehicles), self.formation.range)
+        return replace(self, comms=comms)
 
 
 def parse_mission(data: object, *, source: str = '') -> Mission:
@@ -131,10 +223,16 @@ def _parse_fleet(sc: Scenario, data: Mapping) -> Mission:
     goal = vector(data['goal'], 'goal', 3)
     vehicles = _vehicles(sc, goal, data['vehicles'])
     formation = _formation(vehicles, data.get('formation') or {})
+    _check_connected(vehicles, formation.edges)
+    timing = _timing(data.get('timing') or {})
+    comms = _comms(data.get('comms') or {}, timing.dt, len(vehicles), formation.range)
+    mismatch = number(data.get('plant_mismatch', 0.0), 'plant_mismatch', minimum=0.0)
+    if mismatch > 50:
+        raise ScenarioError('plant_mismatch', 'must be a percentage in [0, 50]', mismatch)
     leader = sc.with_endpoints(vehicles[0].start, goal)
-    return Mission(leader.name, leader, tuple(goal.tolist()), vehicles, formation,
-                   _comms(data.get('comms') or {}), _timing(data.get('timing') or {}),
-                   _current(data.get('current') or {}))
+    return Mission(leader.name, leader, tuple(goal.tolist()), vehicles, formation, comms,
+                   timing, _current(data.get('current') or {}),
+                   _faults(data.get('faults') or [], vehicles, timing), mismatch)
 
 
 def _vehicles(sc: Scenario, goal: np.ndarray, raw: object) -> tuple[Vehicle, ...]:
@@ -144,7 +242,7 @@ def _vehicles(sc: Scenario, goal: np.ndarray, raw: object) -> tuple[Vehicle, ...
     vehicles: list[Vehicle] = []
     for i, v in enumerate(raw):
         key = f'vehicles[{i}]'
-        v = mapping(v, key, {'name', 'start', 'offset'}, {'name', 'start'})
+        v = mapping(v, key, {'name', 'start', 'offset', 'plant'}, {'name', 'start'})
         name = text(v['name'], f'{key}.name')
         if not name.isidentifier():
             raise ScenarioError(f'{key}.name', 'must be a valid ROS name (letters, digits, _)',
@@ -158,7 +256,8 @@ def _vehicles(sc: Scenario, goal: np.ndarray, raw: object) -> tuple[Vehicle, ...
                                 offset.tolist())
         check_point(sc, start, f'{key}.start')
         check_point(sc, goal + offset, f'{key}.offset (goal slot {(goal + offset).tolist()})')
-        vehicles.append(Vehicle(name, tuple(start.tolist()), tuple(offset.tolist())))
+        plant = _plant(v['plant'], f'{key}.plant') if 'plant' in v else None
+        vehicles.append(Vehicle(name, _v3(start), _v3(offset), plant))
     _check_spacing(vehicles, sc.safety_distance)
     return tuple(vehicles)
 
@@ -206,19 +305,63 @@ def _formation(vehicles: tuple[Vehicle, ...], raw: object) -> FormationConfig:
     return formation
 
 
-def _comms(raw: object) -> CommsConfig:
-    c = mapping(raw, 'comms', {'dropout', 'delay', 'model', 'burst_length'}, set())
-    dropout = number(c.get('dropout', 0.0), 'comms.dropout', minimum=0.0)
-    if dropout >= 1.0:
-        raise ScenarioError('comms.dropout', 'must be below 1', dropout)
+def _comms(raw: object, dt: float, n: int, comm_range: float) -> CommsConfig:
+    c = mapping(raw, 'comms', COMMS_KEYS, set())
     try:
-        model = LossModel(c.get('model', 'bernoulli'))
+        model = ChannelModel(c.get('model', 'bernoulli'))
     except ValueError:
-        raise ScenarioError('comms.model', f'must be one of {LossModel.names()}',
+        raise ScenarioError('comms.model', f'must be one of {ChannelModel.names()}',
                             c.get('model')) from None
-    burst = number(c.get('burst_length', 5.0), 'comms.burst_length', minimum=1.0)
-    return CommsConfig(dropout, number(c.get('delay', 0.2), 'comms.delay', minimum=0.0),
-                       model, burst)
+    if model is not ChannelModel.ACOUSTIC and ACOUSTIC_KEYS & set(c):
+        key = sorted(ACOUSTIC_KEYS & set(c))[0]
+        raise ScenarioError(f'comms.{key}', f'only applies to comms.model: acoustic (the model '
+                            f'is {model.value})')
+    try:
+        loss = LossModel(c.get('loss', 'bernoulli'))
+    except ValueError:
+        raise ScenarioError('comms.loss', f'must be one of {LossModel.names()}',
+                            c.get('loss')) from None
+    d = CommsConfig()
+    comms = CommsConfig(
+        model=model, loss=loss,
+        dropout=number(c.get('dropout', d.dropout), 'comms.dropout', minimum=0.0),
+        delay=number(c.get('delay', d.delay), 'comms.delay', minimum=0.0),
+        burst_length=number(c.get('burst_length', d.burst_length), 'comms.burst_length',
+                            minimum=1.0),
+        bitrate=number(c.get('bitrate', d.bitrate), 'comms.bitrate', positive=True),
+        sound_speed=number(c.get('sound_speed', d.sound_speed), 'comms.sound_speed',
+                           positive=True),
+        slot=number(c.get('slot', d.slot), 'comms.slot', positive=True),
+        critical_range=number(c.get('critical_range', d.critical_range),
+                              'comms.critical_range', minimum=0.0),
+        max_range=number(c.get('max_range', d.max_range), 'comms.max_range', positive=True))
+    _check_comms(comms, dt, n, comm_range)
+    return comms
+
+
+def _check_comms(c: CommsConfig, dt: float, n: int, comm_range: float) -> None:
+    """What no single key can say: probabilities, the slot grid, the guard time, H vs range."""
+    if not 0.0 <= c.dropout <= 1.0:
+        raise ScenarioError('comms.dropout', 'must be in [0, 1] (1: nothing arrives)', c.dropout)
+    if c.model is not ChannelModel.ACOUSTIC:
+        return
+    slot_steps = c.slot / dt
+    if abs(slot_steps - round(slot_steps)) > 1e-9:
+        raise ScenarioError('comms.slot', f'must be a whole number of steps of {dt:g} s',
+                            c.slot)
+    airtime = airtime_s(c.bitrate)
+    guard = c.max_range / c.sound_speed
+    if airtime + guard > c.slot + 1e-9:
+        raise ScenarioError('comms.slot', f'too short: a packet takes {airtime:.3f} s on the '
+                            f'air plus up to {guard:.3f} s to travel max_range; slots of less '
+                            f'than {airtime + guard:.3f} s would collide', c.slot)
+    if c.critical_range > c.max_range:
+        raise ScenarioError('comms.critical_range', f'must not exceed max_range={c.max_range:g}',
+                            c.critical_range)
+    if comm_range > c.max_range:
+        raise ScenarioError('formation.range', f'H must not exceed the channel\'s max_range='
+                            f'{c.max_range:g} m (condition iii would keep vehicles at ranges '
+                            f'where nothing arrives)', comm_range)
 
 
 def _timing(raw: object) -> TimingConfig:
@@ -238,6 +381,99 @@ def _current(raw: object) -> CurrentConfig:
                          tuple(sigma.tolist()),
                          number(w.get('time_constant', 60.0), 'current.time_constant',
                                 positive=True))
+
+
+def _v3(a: np.ndarray) -> tuple[float, float, float]:
+    return float(a[0]), float(a[1]), float(a[2])
+
+
+def _plant(raw: object, key: str) -> Plant:
+    p = mapping(raw, key, {'mass', 'added_mass', 'damping'}, set())
+    factors = {}
+    for name in ('mass', 'added_mass', 'damping'):
+        f = number(p.get(name, 1.0), f'{key}.{name}', positive=True)
+        if not 0.25 <= f <= 4.0:
+            raise ScenarioError(f'{key}.{name}', 'must be a factor in [0.25, 4]', f)
+        factors[name] = f
+    return Plant(**factors)
+
+
+def _check_connected(vehicles: tuple[Vehicle, ...], edges) -> None:
+    """Every vehicle reaches the leader over the communication graph."""
+    names = [v.name for v in vehicles]
+    reached, frontier = {names[0]}, [names[0]]
+    while frontier:
+        n = frontier.pop()
+        for a, b in edges:
+            for x, y in ((a, b), (b, a)):
+                if x == n and y not in reached:
+                    reached.add(y)
+                    frontier.append(y)
+    for i, n in enumerate(names):
+        if n not in reached:
+            raise ScenarioError('formation.edges', f'vehicles[{i}] {n} has no path to the leader '
+                                f'{names[0]} in the communication graph', [list(e) for e in edges])
+
+
+def _faults(raw: object, vehicles: tuple[Vehicle, ...], timing: TimingConfig
+            ) -> tuple[Fault, ...]:
+    if not isinstance(raw, list):
+        raise ScenarioError('faults', 'must be a list of {vehicle, at, kind, ...}', raw)
+    names = [v.name for v in vehicles]
+    out: list[Fault] = []
+    for i, f in enumerate(raw):
+        key = f'faults[{i}]'
+        f = mapping(f, key, {'vehicle', 'at', 'kind', 'scale', 'duration'},
+                    {'vehicle', 'at', 'kind'})
+        if f['vehicle'] not in names:
+            raise ScenarioError(f'{key}.vehicle', f'must be one of {names}', f['vehicle'])
+        at = number(f['at'], f'{key}.at', minimum=0.0)
+        if at >= timing.max_time:
+            raise ScenarioError(f'{key}.at', f'must be before timing.max_time='
+                                f'{timing.max_time:g} s', at)
+        try:
+            kind = FaultKind(f['kind'])
+        except ValueError:
+            raise ScenarioError(f'{key}.kind', f'must be one of {[k.value for k in FaultKind]}',
+                                f['kind']) from None
+        extra = {'thrust': {'scale'}, 'hold': {'duration'}, 'lost': set()}[kind.value]
+        for k in sorted(set(f) - {'vehicle', 'at', 'kind'} - extra):
+            raise ScenarioError(f'{key}.{k}', f'does not apply to a {kind.value} fault')
+        fault = Fault(f['vehicle'], at, kind)
+        if kind is FaultKind.THRUST:
+            scale = number(f.get('scale'), f'{key}.scale')
+            if not 0.0 < scale <= 1.0:
+                raise ScenarioError(f'{key}.scale', 'must be in (0, 1]', scale)
+            fault = replace(fault, scale=scale)
+        elif kind is FaultKind.HOLD:
+            fault = replace(fault, duration=number(f.get('duration'), f'{key}.duration',
+                                                   positive=True))
+        _check_fault(fault, out, key)
+        out.append(fault)
+    if all(any(f.vehicle == n and f.kind is FaultKind.LOST for f in out) for n in names):
+        raise ScenarioError('faults', 'every vehicle is lost: nothing would be left to fly')
+    return tuple(out)
+
+
+def _check_fault(fault: Fault, earlier: list[Fault], key: str) -> None:
+    """One thrust fault and one loss per vehicle, holds apart, nothing after the loss."""
+    mine = [f for f in earlier if f.vehicle == fault.vehicle]
+    if any(f.kind is fault.kind for f in mine) and fault.kind is not FaultKind.HOLD:
+        raise ScenarioError(f'{key}.kind', f'a second {fault.kind.value} fault for '
+                            f'{fault.vehicle}', fault.kind.value)
+    lost = [f.at for f in mine if f.kind is FaultKind.LOST]
+    if fault.kind is FaultKind.LOST:
+        if any(f.at >= fault.at for f in mine):
+            raise ScenarioError(f'{key}.at', f'{fault.vehicle} has faults after this loss',
+                                fault.at)
+    elif lost and fault.at >= lost[0]:
+        raise ScenarioError(f'{key}.at', f'{fault.vehicle} is lost at t = {lost[0]:g} s',
+                            fault.at)
+    for h in mine:
+        if fault.kind is h.kind is FaultKind.HOLD and (
+                h.at < fault.at + fault.duration and fault.at < h.at + h.duration):
+            raise ScenarioError(f'{key}.at', f'overlaps the hold of {fault.vehicle} at '
+                                f't = {h.at:g} s', fault.at)
 
 
 def load_mission(path: str | Path) -> Mission:

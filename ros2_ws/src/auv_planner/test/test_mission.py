@@ -1,6 +1,7 @@
 """Mission files: a good one loads, and every broken variant is refused naming its key."""
 
 import copy
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -9,9 +10,9 @@ import numpy as np
 import pytest
 import yaml
 
-from auv_common.loss import LossModel
+from auv_common.comms import PACKET_BYTES, ChannelModel, LossModel, airtime_s
 from auv_planner.errors import ScenarioError
-from auv_planner.mission import parse_mission
+from auv_planner.mission import FaultKind, Plant, parse_mission
 
 GOOD = {
     'name': 'm', 'bounds': {'min': [0, 0, 0], 'max': [200, 200, 200]},
@@ -38,7 +39,9 @@ def variant(path: str, value):
 def test_defaults_and_derived_values():
     m = parse_mission(GOOD)
     assert m.formation.edges == (('auv0', 'auv1'),)  # complete graph by default
-    assert m.comms.model is LossModel.BERNOULLI and m.comms.dropout == 0.0
+    assert m.comms.model is ChannelModel.BERNOULLI and m.comms.dropout == 0.0
+    assert m.comms.loss_law is LossModel.BERNOULLI and m.faults == () and m.plant_mismatch == 0
+    assert m.vehicles[1].plant is None
     assert m.timing.dt == 0.1 and m.current.sigma == (0.0, 0.0, 0.0)
     np.testing.assert_allclose(m.goal_of(1), [150, 170, 150])
     assert m.neighbours('auv1') == ['auv0']
@@ -56,12 +59,80 @@ BAD = [
     ('slots too close', variant('vehicles.1.offset', [0, 5, 0]), 'vehicles[1].offset'),
     ('edge to nobody', variant('formation.edges', [['auv0', 'auv9']]), 'formation.edges[0]'),
     ('range too short', variant('formation.range', 10.0), 'formation.range'),
-    ('dropout 1', variant('comms.dropout', 1.0), 'comms.dropout'),
+    ('dropout above 1', variant('comms.dropout', 1.01), 'comms.dropout'),
+    ('acoustic key, other model', variant('comms.slot', 2.0), 'comms.slot'),
+    ('slot off the step grid', variant('comms', {'model': 'acoustic', 'slot': 1.55}),
+     'comms.slot'),
+    ('slot shorter than airtime', variant('comms', {'model': 'acoustic', 'bitrate': 80.0}),
+     'comms.slot'),
+    ('critical beyond max range', variant('comms', {'model': 'acoustic',
+                                                    'critical_range': 900.0,
+                                                    'max_range': 800.0}), 'comms.critical_range'),
+    ('H beyond max range', variant('comms', {'model': 'acoustic', 'max_range': 150.0,
+                                             'critical_range': 100.0}), 'formation.range'),
+    ('loss law', variant('comms', {'model': 'acoustic', 'loss': 'markov'}), 'comms.loss'),
+    ('no path to the leader', {**variant('vehicles', GOOD['vehicles'] + [
+        {'name': 'auv2', 'start': [60, 20, 20], 'offset': [0, -20, 0]}]),
+        'formation': {'edges': [['auv0', 'auv1']]}}, 'formation.edges'),
+    ('plant factor', variant('vehicles.1.plant', {'mass': 0.0}), 'vehicles[1].plant.mass'),
+    ('plant key', variant('vehicles.1.plant', {'inertia': 1.1}), 'vehicles[1].plant.inertia'),
+    ('mismatch percent', variant('plant_mismatch', 80), 'plant_mismatch'),
+    ('fault vehicle', variant('faults', [{'vehicle': 'auv7', 'at': 1.0, 'kind': 'lost'}]),
+     'faults[0].vehicle'),
+    ('fault time', variant('faults', [{'vehicle': 'auv1', 'at': -1.0, 'kind': 'lost'}]),
+     'faults[0].at'),
+    ('fault kind', variant('faults', [{'vehicle': 'auv1', 'at': 1.0, 'kind': 'fire'}]),
+     'faults[0].kind'),
+    ('thrust scale 0', variant('faults', [{'vehicle': 'auv1', 'at': 1.0, 'kind': 'thrust',
+                                           'scale': 0.0}]), 'faults[0].scale'),
+    ('thrust scale above 1', variant('faults', [{'vehicle': 'auv1', 'at': 1.0,
+                                                 'kind': 'thrust', 'scale': 1.5}]),
+     'faults[0].scale'),
+    ('thrust without scale', variant('faults', [{'vehicle': 'auv1', 'at': 1.0,
+                                                 'kind': 'thrust'}]), 'faults[0].scale'),
+    ('key of another kind', variant('faults', [{'vehicle': 'auv1', 'at': 1.0, 'kind': 'lost',
+                                                'scale': 0.5}]), 'faults[0].scale'),
+    ('hold duration', variant('faults', [{'vehicle': 'auv0', 'at': 1.0, 'kind': 'hold',
+                                          'duration': 0}]), 'faults[0].duration'),
+    ('holds overlap', variant('faults', [
+        {'vehicle': 'auv0', 'at': 10.0, 'kind': 'hold', 'duration': 20.0},
+        {'vehicle': 'auv0', 'at': 25.0, 'kind': 'hold', 'duration': 5.0}]), 'faults[1].at'),
+    ('fault after the loss', variant('faults', [
+        {'vehicle': 'auv1', 'at': 10.0, 'kind': 'lost'},
+        {'vehicle': 'auv1', 'at': 25.0, 'kind': 'thrust', 'scale': 0.5}]), 'faults[1].at'),
+    ('everyone lost', variant('faults', [
+        {'vehicle': 'auv0', 'at': 10.0, 'kind': 'lost'},
+        {'vehicle': 'auv1', 'at': 25.0, 'kind': 'lost'}]), 'faults'),
     ('loss model', variant('comms.model', 'markov'), 'comms.model'),
     ('dt too long', variant('timing.dt', 2.0), 'timing.dt'),
     ('negative current sigma', variant('current.sigma', [0, -1, 0]), 'current.sigma'),
     ('current key', variant('current.speed', 1), 'current.speed'),
 ]
+
+
+def test_faults_plant_and_acoustic_comms_load_as_written():
+    data = {**GOOD, 'plant_mismatch': 10,
+            'faults': [{'vehicle': 'auv1', 'at': 60.0, 'kind': 'thrust', 'scale': 0.25},
+                       {'vehicle': 'auv0', 'at': 100.0, 'kind': 'hold', 'duration': 40.0},
+                       {'vehicle': 'auv1', 'at': 150.0, 'kind': 'lost'}],
+            'comms': {'model': 'acoustic', 'loss': 'gilbert-elliott', 'dropout': 1.0}}
+    data['vehicles'] = [GOOD['vehicles'][0], {**GOOD['vehicles'][1],
+                                               'plant': {'mass': 1.2, 'damping': 0.7}}]
+    m = parse_mission(data)
+    assert [f.kind for f in m.faults] == [FaultKind.THRUST, FaultKind.HOLD, FaultKind.LOST]
+    assert m.faults_of('auv1', FaultKind.THRUST)[0].scale == 0.25
+    assert m.faults_of('auv0')[0].duration == 40.0 and m.lost_at('auv1') == 150.0
+    assert m.lost_at('auv0') is None
+    assert m.vehicles[1].plant == Plant(mass=1.2, added_mass=1.0, damping=0.7)
+    assert m.plant_mismatch == 10.0
+    c = m.comms
+    assert c.model is ChannelModel.ACOUSTIC and c.loss_law is LossModel.GILBERT_ELLIOTT
+    assert c.dropout == 1.0                          # the ablation: nothing arrives
+    sched = c.schedule(2, m.timing.dt)
+    assert sched.slot_steps * m.timing.dt == pytest.approx(c.slot)
+    assert sched.latency_steps == math.ceil(airtime_s(c.bitrate) / m.timing.dt - 1e-9)
+    assert c.cycle_s(2, m.timing.dt) == pytest.approx(2 * c.slot)
+    assert airtime_s(c.bitrate) == pytest.approx(8 * PACKET_BYTES / c.bitrate)
 
 
 @pytest.mark.parametrize(('case', 'data', 'key'), BAD, ids=[b[0] for b in BAD])

@@ -1,27 +1,42 @@
-"""``auv-clock``: lockstep simulated time on ``/clock`` (README "Lockstep time", step 6).
+"""``auv-clock``: lockstep simulated time on ``/clock``, who is still flying, and the end.
 
-Publishes ``/clock = t_0`` at start, then ``t_{k+1}`` as soon as every vehicle's
-``odom(t_{k+1})`` has arrived (and, with ``realtime``, the wall clock has caught up with
-``t_{k+1} / rate``). A vehicle that does not deliver within ``timeout`` wall seconds
-(``start_timeout`` for the first step, when planning is still going on) is named in an error
-line and the process exits with status 1; ``max_time`` > 0 ends the run with status 0.
+Publishes ``/clock = t_0`` at start, then ``t_{k+1}`` as soon as every vehicle still flying has
+delivered ``odom(t_{k+1})`` (and, with ``realtime``, the wall clock has caught up with
+``t_{k+1} / rate``). ARCHITECTURE.md, "Lockstep protocol", has the whole protocol.
 
-The clock runs on wall time (never use_sim_time: it is the source of sim time). It reads only
-the header stamp of each odometry message, straight from the serialized bytes.
+A vehicle stops being waited for from the step at which it is lost: as planned (``lost_at``),
+when the launcher declares it on ``/lockstep/lost`` (its process died), or when it does not
+deliver within ``timeout`` wall seconds (``start_timeout`` for the first step, while planning):
+the clock then declares it lost at that step on ``/lockstep/lost``, names it in one error line,
+and goes on with the survivors.
+
+The run ends, decided from the lockstep data alone so the same seed ends at the same step: at
+the first step m at which every surviving vehicle's odometry is within ``goal_tolerance`` of
+its goal (``/clock`` stays at t_{m-1}, so nothing integrates past m), at ``max_time``, or when
+no vehicle is left. The clock then publishes ``/lockstep/end`` (the reason and the step) and
+finishes: exit 0, or 1 when no vehicle is left.
+
+The clock runs on wall time (never use_sim_time: it is the source of sim time).
 """
 
 from __future__ import annotations
 
+import math
 import sys
 import time
+from functools import partial
 
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from auv_common import convert, qos
+from auv_common.errors import ParameterError
+from auv_common.lockstep import END_TOPIC, LOST_TOPIC, Lost
 from auv_common.node import run
 from auv_common.params import (
     Param,
@@ -41,123 +56,204 @@ PARAMETERS = {
     'timeout': Param(10.0, 'wall seconds a vehicle may take for one step', positive),
     'start_timeout': Param(120.0, 'wall seconds allowed for the first step (planning)', positive),
     'max_time': Param(0.0, 'stop after this sim time [s]; 0: never', non_negative),
+    'goals': Param([0.0], 'goal of every vehicle, [x, y, z, ...] m ([0.0]: no goal check)'),
+    'goal_tolerance': Param(0.0, 'the run ends when every survivor is this close to its goal '
+                            '[m]; 0: never', non_negative),
+    'lost_at': Param([-1.0], 'planned loss per vehicle [s] (< 0: never; [-1.0]: none)'),
     'report_period': Param(10.0, 'wall seconds between steps/s log lines', positive),
 }
+
+
+class End:
+    ARRIVED = 'arrived'          # every survivor within goal_tolerance of its goal
+    MAX_TIME = 'max_time'
+    NO_VEHICLE = 'no vehicle left'
+
+
+def per_vehicle(name: str, values: list[float], n: int, width: int) -> list[list[float]]:
+    if len(values) != n * width:
+        raise ParameterError(name, f'must hold {width} number(s) per vehicle ({n * width})',
+                             values)
+    return [values[i * width:(i + 1) * width] for i in range(n)]
 
 
 class ClockNode(Node):
     """Lockstep clock (default name ``clock``); one instance for the whole fleet.
 
-    ``done`` (a Future) completes when the run is over: its result and ``exit_code`` are 0 at
-    ``max_time`` and 1 after a step timeout (the error line names the late vehicles). A host
-    process spins until ``done``; the clock stops advancing either way.
+    ``done`` (a Future) completes when the run is over (module docstring); ``end`` says why.
     """
 
     def __init__(self, **kwargs):
         # the clock is the source of sim time: it never runs on it
         super().__init__('clock', **with_sim_time(kwargs, value=False, force=True))
         v = declare_parameters(self, PARAMETERS)
-        names = ['/' + n for n in v['vehicles']]
+        self.names = list(v['vehicles'])
+        n = len(self.names)
         self.dt = v['dt']
+        self.dt_ns = step_ns(self.dt)
         self.rate = v['rate']
         self.timeout = v['timeout']
         self.start_timeout = v['start_timeout']
-        realtime, max_time, report = v['realtime'], v['max_time'], v['report_period']
-
-        self.vehicles = names
-        self.realtime = realtime
-        self.dt_ns = step_ns(self.dt)
-        self.max_ns = int(round(max_time * NS_PER_S))
+        self.realtime = v['realtime']
+        self.max_ns = int(round(v['max_time'] * NS_PER_S))
+        self.tolerance = v['goal_tolerance']
+        self.goals = (per_vehicle('goals', v['goals'], n, 3) if self.tolerance > 0 else None)
+        lost_at = [-1.0] * n if v['lost_at'] == [-1.0] else [
+            x[0] for x in per_vehicle('lost_at', v['lost_at'], n, 1)]
+        self._planned = {i: round(t / self.dt) for i, t in enumerate(lost_at) if t >= 0}
+        self.lost: dict[int, Lost] = {}
         self.k = 0
         self.done = Future()
         self.exit_code = 0
-        self._last = [-1] * len(names)                 # newest odom stamp per vehicle [ns]
-        self._waiting = len(names)                     # vehicles yet to deliver odom(t_{k+1})
+        self.end = ''
+        self._got: dict[int, dict[int, bytes]] = {}    # step -> vehicle -> odometry bytes
         self._pub = self.create_publisher(ClockMsg, '/clock', qos.CLOCK_PUBLISHER)
-        for i, ns in enumerate(names):
-            self.create_subscription(Odometry, f'{ns}/odom', self._make_callback(i),
+        self._pub_lost = self.create_publisher(DiagnosticArray, LOST_TOPIC, qos.HISTORY)
+        self._pub_end = self.create_publisher(DiagnosticArray, END_TOPIC, qos.HISTORY)
+        for i, name in enumerate(self.names):
+            self.create_subscription(Odometry, f'/{name}/odom', partial(self._on_odom, i),
                                      qos.LOCKSTEP, raw=True)
+        self.create_subscription(DiagnosticArray, LOST_TOPIC, self._on_lost, qos.HISTORY)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._wall0 = time.monotonic()
         self._step_wall = self._wall0
-        self._report_wall, self._report_k = self._wall0, 0
-        self._report_period = report
+        self._report = (self._wall0, 0, v['report_period'])
         self._pace_timer = None
         self.create_timer(min(0.1, self.timeout / 4), self._watchdog, clock=self._steady)
         self._pub.publish(convert.clock_msg(0))
         self.get_logger().info(
-            f'lockstep clock for {", ".join(names)}: dt={self.dt} s'
-            + (f', realtime x{self.rate}' if realtime else ', as fast as the graph runs')
-            + (f', until {max_time} s' if self.max_ns else ''))
+            f'lockstep clock for {", ".join(self.names)}: dt={self.dt} s'
+            + (f', realtime x{self.rate}' if self.realtime else ', as fast as the graph runs')
+            + (f', until {v["max_time"]:g} s' if self.max_ns else '')
+            + (f', ends at the goals (+-{self.tolerance:g} m)' if self.goals else ''))
 
     @property
     def t_ns(self) -> int:
         """The sim time published last [ns]."""
         return self.k * self.dt_ns
 
-    def _make_callback(self, index: int):
-        def on_odom(data: bytes) -> None:
-            stamp = stamp_from_cdr(data)
-            target = self.t_ns + self.dt_ns
-            if self._last[index] < target <= stamp:
-                self._waiting -= 1
-            if stamp > self._last[index]:
-                self._last[index] = stamp
-            if self._waiting == 0:
-                self._advance()
-        return on_odom
+    # ------------------------------------------------------------------ who is flying
 
-    def _finish(self, code: int) -> None:
-        self.exit_code = code
-        if not self.done.done():
-            self.done.set_result(code)
+    def flying(self, step: int) -> list[int]:
+        """Vehicles that owe odometry at ``step``. A vehicle lost from step m (the first step
+        it no longer delivers; a planned loss at t_L delivers odom(t_L), its last: m = L + 1)
+        is not waited for from m on."""
+        out = []
+        for i in range(len(self.names)):
+            planned = self._planned.get(i)
+            gone = self.lost[i].step if i in self.lost else None
+            if (planned is not None and step > planned) or (gone is not None and step >= gone):
+                continue
+            out.append(i)
+        return out
 
-    def _advance(self) -> None:
-        if self.done.done():
+    def _declare(self, i: int, step: int, reason: str) -> None:
+        if i in self.lost:
             return
-        if self.realtime:
-            due = self._wall0 + (self.k + 1) * self.dt / self.rate
-            ahead = due - time.monotonic()
-            if ahead > 0:
-                if self._pace_timer is None:
-                    self._pace_timer = self.create_timer(ahead, self._paced, clock=self._steady)
+        self.lost[i] = Lost(self.names[i], step, reason)
+        self._pub_lost.publish(convert.lost_msg(self.t_ns, self.lost.values()))
+
+    def _on_lost(self, msg: DiagnosticArray) -> None:
+        for e in convert.lost_of(msg):
+            if e.name in self.names and self.names.index(e.name) not in self.lost:
+                step = e.step if e.step >= 0 else self.k + 1
+                self.get_logger().error(f'{e.name} lost from step {step}: {e.reason}')
+                self._declare(self.names.index(e.name), step, e.reason)
+        self._try_advance()
+
+    def _on_odom(self, i: int, data: bytes) -> None:
+        stamp = stamp_from_cdr(data)
+        step = stamp // self.dt_ns
+        if step > self.k and stamp == step * self.dt_ns:
+            self._got.setdefault(step, {})[i] = data
+            self._try_advance()
+
+    # ------------------------------------------------------------------ stepping
+
+    def _try_advance(self) -> None:
+        while not self.done.done():
+            target = self.k + 1
+            flying = self.flying(target)
+            if not flying:
+                self._finish(End.NO_VEHICLE, target, 1)
                 return
-        self.k += 1
-        self._pub.publish(convert.clock_msg(self.t_ns))
-        self._step_wall = time.monotonic()
-        target = self.t_ns + self.dt_ns
-        self._waiting = sum(1 for last in self._last if last < target)
-        if self.max_ns and self.t_ns >= self.max_ns:
-            self.get_logger().info(f'max_time reached at step {self.k} '
-                                   f'(t={self.t_ns / 1e9:.3f} s): stopping')
-            self._finish(0)
-            return
-        if self._step_wall - self._report_wall >= self._report_period:
-            rate = (self.k - self._report_k) / (self._step_wall - self._report_wall)
-            self.get_logger().info(f't={self.t_ns / 1e9:.1f} s, {rate:.0f} steps/s')
-            self._report_wall, self._report_k = self._step_wall, self.k
-        if self._waiting == 0:        # every vehicle is already ahead (cannot happen in lockstep)
-            self._advance()
+            got = self._got.get(target, {})
+            if any(i not in got for i in flying):
+                return
+            for i, planned in self._planned.items():
+                if planned == target - 1:
+                    self._declare(i, target, 'planned loss')
+            if self.goals is not None and self._arrived(got, flying):
+                self._finish(End.ARRIVED, target, 0)
+                return
+            if self.realtime and not self._wall_caught_up(target):
+                return
+            self._tick(target)
+            if self.max_ns and self.t_ns >= self.max_ns:
+                self._finish(End.MAX_TIME, target, 0)
+                return
+
+    def _arrived(self, got: dict[int, bytes], flying: list[int]) -> bool:
+        assert self.goals is not None
+        for i in flying:
+            p = deserialize_message(got[i], Odometry).pose.pose.position
+            if math.dist((p.x, p.y, p.z), self.goals[i]) > self.tolerance:
+                return False
+        return True
+
+    def _wall_caught_up(self, target: int) -> bool:
+        ahead = self._wall0 + target * self.dt / self.rate - time.monotonic()
+        if ahead <= 0:
+            return True
+        if self._pace_timer is None:
+            self._pace_timer = self.create_timer(ahead, self._paced, clock=self._steady)
+        return False
 
     def _paced(self) -> None:
         if self._pace_timer is not None:
             self.destroy_timer(self._pace_timer)
         self._pace_timer = None
-        if self._waiting == 0:
-            self._advance()
+        self._try_advance()
+
+    def _tick(self, target: int) -> None:
+        self._got.pop(target - 1, None)
+        self.k = target
+        self._pub.publish(convert.clock_msg(self.t_ns))
+        self._step_wall = now = time.monotonic()
+        wall0, k0, period = self._report
+        if now - wall0 >= period:
+            self.get_logger().info(f't={self.t_ns / 1e9:.1f} s, '
+                                   f'{(self.k - k0) / (now - wall0):.0f} steps/s')
+            self._report = (now, self.k, period)
+
+    def _finish(self, reason: str, step: int, code: int) -> None:
+        self.end = reason
+        self.exit_code = code
+        self._pub_end.publish(convert.diagnostics_msg(
+            self.t_ns, [('end', 0 if code == 0 else 2, reason, {'step': step})],
+            hardware_id='lockstep'))
+        self.get_logger().info(f'run over at step {step} (t={step * self.dt:.1f} s): {reason}')
+        self.done.set_result(code)
 
     def _watchdog(self) -> None:
-        limit = self.start_timeout if self.k == 0 else self.timeout
-        waited = time.monotonic() - self._step_wall
-        if self._waiting == 0 or waited <= limit or self.done.done():
+        if self.done.done():
             return
-        target = self.t_ns + self.dt_ns
-        late = [f'{ns} (last odom: ' + ('never' if last < 0 else f't={last / 1e9:.3f} s') + ')'
-                for ns, last in zip(self.vehicles, self._last, strict=True) if last < target]
-        message = (f'step {self.k + 1} (t={target / 1e9:.3f} s): no odometry within '
-                   f'{limit:g} s from {", ".join(late)}')
+        limit = self.start_timeout if self.k == 0 else self.timeout
+        if time.monotonic() - self._step_wall <= limit:
+            return
+        target = self.k + 1
+        got = self._got.get(target, {})
+        late = [i for i in self.flying(target) if i not in got]
+        if not late:
+            return
+        message = (f'step {target} (t={target * self.dt:.3f} s): no odometry within '
+                   f'{limit:g} s from ' + ', '.join(f'/{self.names[i]}' for i in late)
+                   + ': going on without')
         self.get_logger().error(message)
-        self._finish(1)
+        for i in late:
+            self._declare(i, target, f'no odometry within {limit:g} s')
+        self._step_wall = time.monotonic()
+        self._try_advance()
 
 
 def main(args=None) -> int:

@@ -8,9 +8,10 @@ model the simulator integrates unless a caller deliberately passes different fil
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -169,3 +170,23 @@ def load_vehicle_params(path: str | Path | None = None) -> VehicleParams:
 def params_as_dict(p: VehicleParams) -> dict[str, object]:
     """The parameters as plain values (for logs and result files)."""
     return {f.name: getattr(p, f.name) for f in fields(p)}
+
+
+#: The derivatives each factor of :func:`scaled` multiplies (the added-mass Coriolis term X_vr
+#: = -Y_vdot goes with the added masses; the lift-like Y_ur, N_ur with the damping).
+_ADDED_MASS = ('X_udot', 'Y_vdot', 'Z_wdot', 'N_rdot', 'X_vr')
+_DAMPING = ('X_uu', 'Y_vv', 'Z_ww', 'N_rr', 'N_vv', 'Y_ur', 'N_ur', 'Y_uv', 'N_vr')
+
+
+def scaled(p: VehicleParams, *, mass: float = 1.0, added_mass: float = 1.0,
+           damping: float = 1.0) -> VehicleParams:
+    """A vehicle unlike its model: rigid-body mass and yaw inertia times ``mass`` (weight and
+    buoyancy alike, since the buoyancy ratio is kept, so the vehicle stays trimmed), every
+    added mass times ``added_mass``, every damping derivative times ``damping``."""
+    for name, f in (('mass', mass), ('added_mass', added_mass), ('damping', damping)):
+        if not (isinstance(f, int | float) and math.isfinite(f) and f > 0):
+            raise ParameterError(f'plant.{name}', 'must be a positive factor', f)
+    changes: dict[str, Any] = {'mass': p.mass * mass, 'I_z': p.I_z * mass}
+    changes |= {k: getattr(p, k) * added_mass for k in _ADDED_MASS}
+    changes |= {k: getattr(p, k) * damping for k in _DAMPING}
+    return replace(p, **changes)

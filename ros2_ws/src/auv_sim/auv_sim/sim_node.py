@@ -4,6 +4,11 @@ Publishes ``odom(t_0)`` at start-up; then, for each step k, waits for ``thrust``
 for ``/clock >= t_k``, saturates the thrust, integrates one dt with RK4 (with the ocean current)
 and publishes ``odom(t_{k+1})``. A thrust whose stamp is not the awaited one is ignored (with a
 throttled warning). Stamps come from the step counter only.
+
+The vehicle simulated may differ from the model the controller inverts (``plant``: mass,
+added-mass and damping factors), and faults strike at simulated times: from ``thrust_fault_at``
+the actuators deliver ``thrust_fault_scale`` of the (saturated) command; at ``lost_at`` the
+vehicle ends (its last odometry is stamped then, and the node finishes).
 """
 
 from __future__ import annotations
@@ -15,9 +20,11 @@ import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
 from auv_common import convert, qos
+from auv_common.errors import ParameterError
 from auv_common.frames import body_frame
 from auv_common.node import run
 from auv_common.params import (
@@ -33,7 +40,7 @@ from auv_sim.current import CurrentParams, OceanCurrent
 from auv_sim.dynamics import saturate
 from auv_sim.integrator import vehicle_step
 from auv_sim.kinematics import wrap_angle
-from auv_sim.params import load_vehicle_params
+from auv_sim.params import load_vehicle_params, scaled
 
 PARAMETERS = {
     'dt': Param(0.1, 'lockstep period [s]', positive),
@@ -47,6 +54,12 @@ PARAMETERS = {
                            'axis [m/s]', vector(3)),
     'current_time_constant': Param(60.0, 'Gauss-Markov time constant [s]', positive),
     'seed': Param(0, 'seed of the current process (int >= 0)', natural),
+    'plant': Param([1.0, 1.0, 1.0], 'the real vehicle against the model: [mass, added mass, '
+                   'damping] factors', vector(3)),
+    'thrust_fault_at': Param(-1.0, 'from this sim time the actuators are weak, s (< 0: never)'),
+    'thrust_fault_scale': Param(1.0, 'share of the commanded force and moment delivered then',
+                                positive),
+    'lost_at': Param(-1.0, 'the vehicle ends at this sim time, s (< 0: never)'),
 }
 
 
@@ -56,7 +69,9 @@ class SimNode(Node):
     def __init__(self, **kwargs):
         super().__init__('sim', **with_sim_time(kwargs))
         v = declare_parameters(self, PARAMETERS)
-        self.params = load_vehicle_params(v['params_file'] or None)
+        mass, added, damping = v['plant']
+        self.params = scaled(load_vehicle_params(v['params_file'] or None), mass=mass,
+                             added_mass=added, damping=damping)
         self.current = OceanCurrent(CurrentParams(mean=v['current_mean'],
                                                   sigma=v['current_sigma'],
                                                   time_constant=v['current_time_constant']),
@@ -67,6 +82,13 @@ class SimNode(Node):
         self.eta = np.array(v['initial_pose'])
         self.eta[3] = wrap_angle(float(self.eta[3]))
         self.nu = np.array(v['initial_velocity'])
+        self.fault_step = _step_or_none(v['thrust_fault_at'], self.dt)
+        self.fault_scale = v['thrust_fault_scale']
+        if self.fault_scale > 1.0:
+            raise ParameterError('thrust_fault_scale', 'must be in (0, 1]', self.fault_scale)
+        self.lost_step = _step_or_none(v['lost_at'], self.dt)
+        self.done = Future()
+        self.exit_code = 0
         self._clock_ns = -1
         self._tau: tuple[float, float, float, float] | None = None
 
@@ -87,6 +109,9 @@ class SimNode(Node):
 
     def _publish_odom(self) -> None:
         self._odom_pub.publish(convert.fill_odometry(self._odom, self.t_ns, self.eta, self.nu))
+        if self.lost_step is not None and self.k >= self.lost_step:
+            self.get_logger().info(f'lost as planned at t={self.t_ns / 1e9:.1f} s')
+            self.done.set_result(0)
 
     def _on_clock(self, data: bytes) -> None:
         self._clock_ns = stamp_from_cdr(data)  # rosgraph_msgs/Clock: a bare Time
@@ -107,15 +132,22 @@ class SimNode(Node):
         self._try_step()
 
     def _try_step(self) -> None:
-        if self._tau is None or self._clock_ns < self.t_ns:
+        if self._tau is None or self._clock_ns < self.t_ns or self.done.done():
             return
         tau = saturate(self.params, self._tau)
+        if self.fault_step is not None and self.k >= self.fault_step:
+            tau = tau * self.fault_scale
         self._tau = None
         state = vehicle_step(self.params, self.eta, self.nu, tau, self.dt, self.current.velocity)
         self.current.step(self.dt)
         self.eta, self.nu = state.eta, state.nu
         self.k += 1
         self._publish_odom()
+
+
+def _step_or_none(t: float, dt: float) -> int | None:
+    """The step of a fault time (< 0: no fault)."""
+    return round(t / dt) if t >= 0 else None
 
 
 def main(args=None) -> int:

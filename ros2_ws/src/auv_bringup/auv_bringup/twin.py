@@ -1,0 +1,176 @@
+"""The node graph in one process, without ROS: every node's core, wired as the lockstep wires it.
+
+:func:`fly` configures each core from the very parameters the launcher writes for the nodes
+(:func:`auv_bringup.graph.node_parameters`) and steps them in the order of the lockstep
+protocol (ARCHITECTURE.md): the channel's word for step k, each formation agent's step, the
+transmissions of step k, each controller, each simulator to k + 1, the clock's end rule. It
+runs a paper mission in seconds, which is what tuning the consensus and sweeping faults on
+generated missions need; the topic-level tests check that the real graph does the same.
+It leaves out what only a distributed graph has: wall-clock fallbacks and unplanned deaths.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auv_bringup.graph import GraphOptions, node_parameters
+from auv_common.reference import Reference
+from auv_control.smc import SlidingModeController, SmcGains
+from auv_formation.agent import AgentConfig, FormationAgent
+from auv_formation.channel import Channel, Verdict
+from auv_formation.config import (
+    CHANNEL_PARAMETERS,
+    FORMATION_PARAMETERS,
+    channel_settings,
+    formation_settings,
+    hold_windows,
+)
+from auv_formation.packets import decode, encode
+from auv_formation.smoothing import smooth_fleet
+from auv_planner.fleet import plan_fleet
+from auv_planner.mission import Mission
+from auv_planner.planner import PlannerConfig, plan
+from auv_sim.current import CurrentParams, OceanCurrent
+from auv_sim.dynamics import saturate
+from auv_sim.integrator import vehicle_step
+from auv_sim.params import load_vehicle_params, scaled
+
+
+@dataclass(frozen=True)
+class TwinRun:
+    """What a twin flight leaves: (T,) step times [s] and, per vehicle, (V, T, 3) positions,
+    (V, T) theta (NaN once a vehicle is lost), the planned paths, why and where it ended."""
+
+    t: np.ndarray
+    positions: np.ndarray
+    theta: np.ndarray
+    tracking: np.ndarray            # (V, T) |position - reference position| [m]
+    paths: dict[str, tuple[np.ndarray, np.ndarray]]
+    end: str
+    end_step: int
+
+
+def _defaults(table: dict[str, tuple[object, str]]) -> dict[str, Any]:
+    return {k: d for k, (d, _) in table.items()}
+
+
+class _Vehicle:
+    """One vehicle's simulator and controller cores, configured as the nodes would be."""
+
+    def __init__(self, sim: dict[str, Any], dt: float):
+        self.model = load_vehicle_params()
+        mass, added, damping = sim['plant']
+        self.plant = scaled(self.model, mass=mass, added_mass=added, damping=damping)
+        self.law = SlidingModeController(self.model, SmcGains())
+        self.current = OceanCurrent(CurrentParams(mean=tuple(sim['current_mean']),
+                                                  sigma=tuple(sim['current_sigma']),
+                                                  time_constant=sim['current_time_constant']),
+                                    np.random.default_rng(sim['seed']))
+        self.eta = np.array(sim['initial_pose'], dtype=float)
+        self.nu = np.zeros(4)
+        self.dt = dt
+        self.fault_step = (round(sim['thrust_fault_at'] / dt) if sim['thrust_fault_at'] >= 0
+                           else None)
+        self.fault_scale = sim['thrust_fault_scale']
+        self.lost_step = round(sim['lost_at'] / dt) if sim['lost_at'] >= 0 else None
+
+    def step(self, k: int, ref: Reference) -> None:
+        tau = saturate(self.plant, self.law.compute(self.eta, self.nu, ref).tau)
+        if self.fault_step is not None and k >= self.fault_step:
+            tau = tau * self.fault_scale
+        s = vehicle_step(self.plant, self.eta, self.nu, tau, self.dt, self.current.velocity)
+        self.current.step(self.dt)
+        self.eta, self.nu = s.eta, s.nu
+
+
+def fly(mission: Mission, opts: GraphOptions, *, consensus: dict[str, Any] | None = None
+        ) -> TwinRun:
+    """Fly ``mission`` in-process with the launcher's parameters for ``opts``;
+    ``consensus`` overrides formation parameters (e.g. ``{'beta': 0.5}``) for tuning."""
+    params = node_parameters(mission, Path('mission.yaml'), opts)
+    names, dt = mission.names, mission.timing.dt
+    rng = np.random.default_rng(opts.seed)
+    config = PlannerConfig(algorithm=opts.algorithm)
+    fleet = plan_fleet(mission, lambda sc, r: plan(sc, config, r), rng)
+    paths = {p.name: (p.points, p.times) for p in fleet.paths}
+    settings = [formation_settings({**_defaults(FORMATION_PARAMETERS),
+                                    **params[f'/{n}/formation'], **(consensus or {})}, n)
+                for n in names]
+    s0 = settings[0]
+    sc = mission.scenario
+    curves, _ = smooth_fleet([paths[n] for n in names], sc.centers, sc.radii,
+                             safety_distance=s0.safety_distance, blend_time=s0.blend_time,
+                             min_blend=s0.min_blend)
+    agents = [FormationAgent(AgentConfig(k, s.neighbours, s.consensus, s.theta_start),
+                             {i: curves[i] for i in (k, *s.neighbours)}, dt)
+              for k, s in enumerate(settings)]
+    holds = [hold_windows('holds', params[f'/{n}/formation']['holds'], dt) for n in names]
+    _, ccfg = channel_settings({**_defaults(CHANNEL_PARAMETERS), **params['/comms']})
+    channel = Channel(ccfg, np.random.default_rng(opts.seed),
+                      np.array(params['/comms']['initial_positions']).reshape(-1, 3))
+    vehicles = [_Vehicle(params[f'/{n}/sim'], dt) for n in names]
+    clock = params['/clock']
+    goals = np.array(clock['goals']).reshape(-1, 3)
+    end_step = round(clock['max_time'] / dt)
+    return _loop(agents, holds, channel, vehicles, goals, clock['goal_tolerance'], end_step,
+                 paths, names)
+
+
+def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, names
+          ) -> TwinRun:
+    V = len(vehicles)
+    pos, theta, track = [], [], []
+    alive = [True] * V
+    end, k = 'max_time', 0
+    while True:
+        pos.append([v.eta[:3].copy() for v in vehicles])
+        records = channel.deliver(k)
+        th, tr = [math.nan] * V, [math.nan] * V
+        packets = {}
+        for i, (agent, vehicle) in enumerate(zip(agents, vehicles, strict=True)):
+            if not alive[i]:
+                continue
+            if vehicle.lost_step is not None and k >= vehicle.lost_step:
+                alive[i] = False           # odom(t_L) was its last: no step at or after L
+                continue
+            for r in records[i]:
+                if r.verdict is Verdict.PACKET:
+                    agent.receive(decode(r.payload))
+            out = agent.step(k, vehicle.eta[:3], holding=any(a <= k < b for a, b in holds[i]))
+            th[i] = out.theta
+            tr[i] = float(np.linalg.norm(vehicle.eta[:3] - np.array(out.reference.pose[:3])))
+            if channel.schedule.sends(i, k):
+                packets[i] = encode(out.packet)
+            vehicle.step(k, out.reference)
+        theta.append(th)
+        track.append(tr)
+        silent = [i for i in range(V) if not alive[i]]
+        channel.transmit(k, packets, {i: decode(p).position for i, p in packets.items()},
+                         silent=silent)
+        k += 1
+        flying = [i for i in range(V) if alive[i]]
+        if not flying:
+            end = 'no vehicle left'
+            break
+        here = np.array([vehicles[i].eta[:3] for i in flying])
+        if tolerance > 0 and np.all(np.linalg.norm(here - goals[flying], axis=1) <= tolerance):
+            end = 'arrived'
+            break
+        if end_step and k >= end_step:
+            break
+    pos.append([v.eta[:3].copy() for v in vehicles])
+    P = np.array(pos).transpose(1, 0, 2)
+    dt = vehicles[0].dt
+    pad = [[math.nan] * V]
+    return TwinRun(np.arange(len(pos)) * dt, P, np.array(theta + pad).T,
+                   np.array(track + pad).T, paths, end, k)
+
+
+def with_faults(mission: Mission, faults) -> Mission:
+    """The mission with ``faults`` (auv_planner.mission.Fault objects) instead of its own."""
+    return replace(mission, faults=tuple(faults))

@@ -1,0 +1,125 @@
+"""The communication contract every party shares: models, the transmit schedule, the packet.
+
+The mission schema validates against it, the channel node simulates it, and the formation nodes
+send and listen by it, so all three agree on which step a packet leaves and when its fate is
+known without telling each other.
+
+Models (``comms.model`` of a mission):
+
+* ``bernoulli`` / ``gilbert-elliott``: every vehicle sends every step; a packet arrives a fixed
+  ``delay`` later (whole steps, at least one); independent or bursty loss.
+* ``acoustic``: TDMA. Vehicle k sends once per cycle, at the start of its own ``slot`` (cycle =
+  N x slot); the packet arrives after its airtime (8 x bytes / bitrate) plus the propagation
+  time (distance / sound speed); loss grows with range and ``dropout`` applies on top, with
+  the loss law ``loss`` (independent or bursty).
+
+The schedule gives, for every transmission at step j, the step ``j + latency`` at which the
+channel owes each receiver its *verdict* on it: the packet (if it arrives then), the step at
+which it will arrive, or that it was lost. A receiver therefore waits exactly at the steps
+where a verdict or an announced packet is due, and nowhere else (ARCHITECTURE.md).
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+from enum import Enum
+
+
+class LossModel(Enum):
+    """The loss law: independent (Bernoulli) or bursty (a Gilbert-Elliott chain per link)."""
+
+    BERNOULLI = 'bernoulli'
+    GILBERT_ELLIOTT = 'gilbert-elliott'
+
+    @classmethod
+    def names(cls) -> list[str]:
+        return [m.value for m in cls]
+
+
+class ChannelModel(Enum):
+    """How packets travel: every step with a fixed delay, or acoustic TDMA."""
+
+    BERNOULLI = 'bernoulli'
+    GILBERT_ELLIOTT = 'gilbert-elliott'
+    ACOUSTIC = 'acoustic'
+
+    @classmethod
+    def names(cls) -> list[str]:
+        return [m.value for m in cls]
+
+
+#: Acoustic defaults. 1200 bit/s is a mid-range rate of low-power acoustic modems (80-5400
+#: bit/s are common): a 24-byte packet takes 0.16 s on the air, so with 1000 m of range (0.67 s
+#: of propagation) a 1.0 s slot is collision-free, and three vehicles report every 3 s.
+BITRATE = 1200.0          # bit/s
+SLOT = 1.0                # s
+SOUND_SPEED = 1500.0      # m/s
+CRITICAL_RANGE = 500.0    # m: no range loss within
+MAX_RANGE = 1000.0        # m: nothing arrives beyond
+
+#: The packet a vehicle sends, little endian, 24 bytes: sender index (u8), flags (u8), the step
+#: it was sent at (u32), theta [s] (f32), theta_dot x 1e4 (i16), position x, y, z [m] (3 x f32).
+#: float32 keeps theta to 1e-4 s and positions to 1e-4 m within 1000 s and 1000 m.
+PACKET = struct.Struct('<BBIfh3f')
+PACKET_BYTES = PACKET.size
+THETA_DOT_SCALE = 1e4
+#: Flag bits of a packet.
+HOLDING, ARRIVED = 1, 2
+
+
+def airtime_s(bitrate: float, n_bytes: int = PACKET_BYTES) -> float:
+    """Seconds a packet of ``n_bytes`` occupies the medium at ``bitrate`` bit/s."""
+    return 8.0 * n_bytes / bitrate
+
+
+def steps(duration_s: float, dt: float) -> int:
+    """A duration as a whole number of steps, rounded up (1e-9 s tolerance)."""
+    return math.ceil(duration_s / dt - 1e-9)
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """When each of ``n`` vehicles transmits, and when the channel owes a verdict.
+
+    Fixed-delay models: every vehicle every step, verdict and packet ``delay_steps`` later.
+    Acoustic: vehicle k at steps n * cycle + k * slot (``slot_steps`` each), verdict
+    ``latency_steps`` = ceil(airtime / dt) later, the packet itself at
+    ceil((t_send + airtime + distance / sound_speed) / dt).
+    """
+
+    n: int
+    slot_steps: int          # 0: every vehicle every step
+    latency_steps: int       # step of the verdict after the transmission, >= 1
+
+    @property
+    def tdma(self) -> bool:
+        return self.slot_steps > 0
+
+    @property
+    def cycle_steps(self) -> int:
+        return self.n * self.slot_steps if self.tdma else 1
+
+    def sends(self, k: int, j: int) -> bool:
+        """Does vehicle ``k`` transmit at step ``j``?"""
+        return not self.tdma or j % self.cycle_steps == k * self.slot_steps
+
+    def senders(self, j: int) -> list[int]:
+        if not self.tdma:
+            return list(range(self.n))
+        offset = j % self.cycle_steps
+        return [offset // self.slot_steps] if offset % self.slot_steps == 0 else []
+
+    def verdict_senders(self, j: int) -> list[int]:
+        """Vehicles whose transmission's verdict is due at step ``j``."""
+        sent = j - self.latency_steps
+        return self.senders(sent) if sent >= 0 else []
+
+
+def schedule_for(model: ChannelModel, n: int, dt: float, *, delay: float, bitrate: float,
+                 slot: float) -> Schedule:
+    """The schedule of ``n`` vehicles under a model (its other settings are ignored)."""
+    if model is ChannelModel.ACOUSTIC:
+        return Schedule(n, steps(slot, dt), steps(airtime_s(bitrate), dt))
+    return Schedule(n, 0, max(1, steps(delay, dt)))
