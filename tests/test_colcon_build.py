@@ -17,7 +17,8 @@ def console_scripts(pkg: str) -> list[str]:
 
 
 def test_every_package_routes_scripts_to_lib():
-    assert PACKAGES == ['auv_bringup', 'auv_control', 'auv_formation', 'auv_planner', 'auv_sim']
+    assert PACKAGES == ['auv_bag', 'auv_bench', 'auv_bringup', 'auv_campaign', 'auv_common',
+                        'auv_control', 'auv_formation', 'auv_planner', 'auv_sim']
     for pkg in PACKAGES:
         cfg = configparser.ConfigParser()
         cfg.read(SRC / pkg / 'setup.cfg')
@@ -36,10 +37,9 @@ def test_colcon_build_into_a_temporary_folder(tmp_path):
     for pkg in PACKAGES:
         base = tmp_path / 'install' / pkg
         assert (base / 'share' / pkg / 'package.xml').exists()
-        scripts = console_scripts(pkg)
-        assert scripts, pkg
-        for script in scripts:
+        for script in console_scripts(pkg):
             assert (base / 'lib' / pkg / script).exists(), f'{pkg}: {script} not installed'
+    assert sum(len(console_scripts(p)) for p in PACKAGES) >= 14
     assert (tmp_path / 'install' / 'auv_bringup' / 'share' / 'auv_bringup' / 'missions'
             / 'paper-rich-different-sources.yaml').exists()
     assert (tmp_path / 'install' / 'auv_planner' / 'share' / 'auv_planner' / 'scenarios'

@@ -178,7 +178,7 @@ def formation_error(series: MissionSeries) -> dict[str, tuple[np.ndarray, np.nda
         i, j = np.array(pairs).T
         # the launcher's summary uses the same definition (metrics.formation_errors)
         e = metrics.formation_errors(np.stack([lead.odom_p[j], v.odom_p[i]]),
-                                     np.stack([np.zeros(3), d]))[0]
+                                     np.stack([np.zeros(3), d]))[1]
         out[name] = (v.odom_t[i], e)
     return out
 

@@ -10,11 +10,13 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from auv_bringup import bag, plot
+import auv_bag as bag
+from auv_bag import QosDurability, make_qos
+from auv_bringup import plot
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 T = TS.types
-LOCKSTEP = (bag.Qos('reliable', 'transient_local', 'keep_last', 100),)
+LOCKSTEP = (make_qos(durability=QosDurability.TRANSIENT_LOCAL, depth=100),)
 DT = 100_000_000
 N = 50
 OFFSET = np.array([0.0, -10.0, 2.0])  # follower's desired offset from the leader
@@ -93,7 +95,7 @@ def write_mission(path, *, with_stats=True, with_obstacles=True, vehicles=('auv0
                 w.write(ch_e, t, ser(err, 'sensor_msgs/msg/JointState'))
         if with_stats:
             ch = topic('/comms/stats', 'diagnostic_msgs/msg/DiagnosticArray',
-                       (bag.Qos('reliable', 'volatile', 'keep_last', 10),))
+                       (make_qos(depth=10),))
             KV, St = T['diagnostic_msgs/msg/KeyValue'], T['diagnostic_msgs/msg/DiagnosticStatus']
             for s in range(1, 6):
                 t = s * 10 * DT
