@@ -36,9 +36,10 @@ def plot(summary: CampaignSummary, path: Path, metric: str = METRIC) -> Path:
         s = [c.metrics[metric] for c in cells]
         med, low, high, q25, q75 = (np.array([getattr(v, a) for v in s], dtype=float)
                                     for a in ('median', 'ci_low', 'ci_high', 'q25', 'q75'))
+        ns = sorted({v.n for v in s})
+        n = f'{ns[0]}' if len(ns) == 1 else f'{ns[0]}-{ns[-1]}'
         bar = ax.errorbar(x, med, yerr=np.stack([med - low, high - med]), marker='o',
-                          capsize=4,
-                          label=f'{label} (n = {min(v.n for v in s)}-{max(v.n for v in s)})')
+                          capsize=4, label=f'{label} (n = {n} a point)')
         ax.fill_between(x, q25, q75, alpha=0.15,
                         color=bar.lines[0].get_color(), linewidth=0)
     if drawn:

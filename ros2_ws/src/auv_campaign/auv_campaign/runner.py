@@ -31,6 +31,8 @@ MAX_LOG_CHARS = 200_000
 #: Exit codes of auv-mission that mean "the run went as asked" (3: degraded, survivors home).
 OK_EXIT_CODES = (0, 3)
 INTERRUPTED_EXIT = 130
+#: Scratch folders are named after the worker's pid, so a later run can sweep a dead one's.
+SCRATCH_PREFIX = 'auv-campaign-'
 
 
 @dataclass(frozen=True)
@@ -69,7 +71,8 @@ def fly(spec: RunSpec, *, executable: str = 'auv-mission',
     """Fly one run to its end; never raises for a failed run (the result says why)."""
     started = time.time()
     host = socket.gethostname()
-    work = Path(tempfile.mkdtemp(prefix=f'auv-campaign-{os.getpid()}-'))
+    sweep_scratch()
+    work = Path(tempfile.mkdtemp(prefix=f'{SCRATCH_PREFIX}{os.getpid()}-'))
     sup = Supervisor(work / 'logs', {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
                                      'PYTHONUNBUFFERED': '1'})
     try:
@@ -93,6 +96,14 @@ def fly(spec: RunSpec, *, executable: str = 'auv-mission',
     finally:
         sup.stop(grace=10.0)
         shutil.rmtree(work, ignore_errors=True)
+
+
+def sweep_scratch(root: Path | None = None) -> None:
+    """Remove the scratch folders of workers that died without cleaning up (killed)."""
+    for d in Path(root or tempfile.gettempdir()).glob(f'{SCRATCH_PREFIX}*-*'):
+        pid = d.name[len(SCRATCH_PREFIX):].split('-', 1)[0]
+        if pid.isdigit() and not Path(f'/proc/{pid}').exists():
+            shutil.rmtree(d, ignore_errors=True)
 
 
 def parse_summary(log: str) -> dict | None:

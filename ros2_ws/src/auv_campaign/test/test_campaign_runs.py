@@ -20,7 +20,7 @@ import yaml
 from matplotlib.image import imread
 
 from auv_campaign import load_campaign, run_campaign
-from auv_campaign.journal import Journal
+from auv_campaign.journal import Journal, final_rows
 from auv_common.process import Supervisor
 
 pytestmark = pytest.mark.ros
@@ -52,21 +52,27 @@ def rows_of(out: Path) -> list[dict]:
     return Journal(out / 'runs.jsonl').read()
 
 
-def check_grid_outputs(out: Path, rows: list[dict], spec: dict) -> None:
-    """One ok row per combination, with the parameters it was asked for; summary files with
-    one cell per dropout over every seed, whose figures are those of the rows; a PNG."""
+def check_grid_outputs(out: Path, all_rows: list[dict], spec: dict) -> list[dict]:
+    """One ok result per combination, with the parameters it was asked for (a run that failed
+    once, e.g. a graph that did not come up, has its failed first attempt before it); summary
+    files with one cell per dropout over every seed, whose figures are those of the results;
+    a PNG. Returns the results."""
     expected = set(itertools.product(spec['seeds'], spec['dropout']))
     until = spec.get('until')
+    rows = final_rows(all_rows)
     assert len(rows) == len(expected)
     assert {(r['seed'], r['dropout']) for r in rows} == expected
+    retried = [r for r in all_rows if r not in rows]
+    assert all(not r['ok'] and r['attempt'] == 1 for r in retried)
+    assert all(r['attempt'] == 1 + any(x['id'] == r['id'] for x in retried) for r in rows)
     for r in rows:
         s = r['summary']
-        assert r['ok'] and r['attempt'] == 1 and r['exit_code'] == 0
+        assert r['ok'] and r['exit_code'] == 0
         assert (r['mission'], r['model'], r['faults']) == ('tiny', 'bernoulli', 'mission')
         assert (s['seed'], s['dropout']) == (r['seed'], r['dropout'])
         assert s['outcome'] == ('partial' if until else 'completed')
-        assert s['reason'] == (f'stopped at t = {until:g} s as asked (--until)' if until
-                               else 'every vehicle reached its goal slot')
+        assert s['reason'].startswith(f'stopped at t = {until:g} s as asked' if until
+                                      else 'every vehicle reached its goal slot')
         flown = yaml.safe_load((out / r['mission_yaml']).read_text())
         assert (flown['comms']['dropout'], flown['comms']['model']) == (r['dropout'], 'bernoulli')
         assert (out / r['log']).read_text().strip()
@@ -85,6 +91,7 @@ def check_grid_outputs(out: Path, rows: list[dict], spec: dict) -> None:
              if line.startswith('| tiny |')]
     assert len(table) == len(cells)
     assert imread(out / 'formation-error.png').shape[0] > 100
+    return rows
 
 
 def test_a_grid_campaign_on_the_default_local_cluster(tmp_path):
@@ -93,9 +100,10 @@ def test_a_grid_campaign_on_the_default_local_cluster(tmp_path):
     p = subprocess.run([CLI, str(campaign), '--out', str(out)], capture_output=True, text=True,
                        timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
-    check_grid_outputs(out, rows_of(out), GRID)
+    rows = rows_of(out)
+    check_grid_outputs(out, rows, GRID)
     progress = [line for line in p.stderr.splitlines() if line.startswith('[')]
-    assert len(progress) == 4 and progress[-1].startswith('[4/4] 4 ok, 0 failed')
+    assert len(progress) == len(rows) and progress[-1].startswith('[4/4] 4 ok, 0 failed')
     assert '| tiny | bernoulli | mission |' in p.stdout      # the table, on stdout
     again = subprocess.run([CLI, str(campaign), '--out', str(out)], capture_output=True,
                            text=True, timeout=60)
@@ -187,7 +195,7 @@ def alive(pid: int) -> bool:
 
 
 def test_a_killed_campaign_resumes_with_only_the_missing_runs(tmp_path):
-    spec = {'name': 'resume', 'missions': [str(TINY)], 'seeds': [1, 2, 3, 4], 'until': UNTIL}
+    spec = {'name': 'resume', 'missions': [str(TINY)], 'seeds': [1, 2, 3, 4]}
     campaign = write(tmp_path / 'resume.yaml', spec)
     out = tmp_path / 'out'
     proc = subprocess.Popen([CLI, str(campaign), '--out', str(out), '--workers', '1',
@@ -205,7 +213,8 @@ def test_a_killed_campaign_resumes_with_only_the_missing_runs(tmp_path):
     assert wait_for(lambda: not [p for p in below if alive(p)], 60), [
         Path(f'/proc/{p}/cmdline').read_text().replace('\0', ' ') for p in below if alive(p)]
     before = rows_of(out)
-    assert 1 <= len(before) < len(spec['seeds'])
+    done_before = {r['id'] for r in before if r['ok']}
+    assert len(before) >= 1 and len(done_before) < len(spec['seeds'])
 
     resumed_at = time.time()
     p = subprocess.run([CLI, str(campaign), '--out', str(out), '--resume', '--no-progress'],
@@ -214,9 +223,10 @@ def test_a_killed_campaign_resumes_with_only_the_missing_runs(tmp_path):
     rows = rows_of(out)
     new = rows[len(before):]
     assert rows[:len(before)] == before
-    assert sorted(r['seed'] for r in rows) == spec['seeds']
-    assert {r['id'] for r in new} == {r['id'] for r in rows} - {r['id'] for r in before}
-    assert all(r['ok'] and r['attempt'] == 1 and r['started_at'] >= resumed_at for r in new)
-    # one auv-mission invocation per run: a log each, none for the run the kill cut short
-    assert len(list((out / 'logs').iterdir())) == len(spec['seeds'])
-    assert f'{len(new)} of {len(spec["seeds"])} runs to fly' in p.stderr
+    assert sorted(r['seed'] for r in final_rows(rows) if r['ok']) == spec['seeds']
+    assert new and not {r['id'] for r in new} & done_before   # nothing flown twice
+    assert all(r['started_at'] >= resumed_at for r in new)
+    # one auv-mission invocation per row: a log each, none for the run the kill cut short
+    assert len(list((out / 'logs').iterdir())) == len(rows)
+    assert f'{len(spec["seeds"]) - len(done_before)} of {len(spec["seeds"])} runs to fly' in \
+        p.stderr

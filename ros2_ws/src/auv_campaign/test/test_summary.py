@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import io
 import json
+import os
+import subprocess
 
 import numpy as np
 import pytest
@@ -13,7 +15,7 @@ from matplotlib.image import imread
 from auv_campaign import figure, summarise
 from auv_campaign.journal import Journal, final_rows, next_attempt
 from auv_campaign.progress import Progress
-from auv_campaign.runner import RunResult, parse_summary
+from auv_campaign.runner import SCRATCH_PREFIX, RunResult, parse_summary, sweep_scratch
 from auv_campaign.stats import bootstrap_median_ci, spread
 from auv_campaign.summary import markdown
 
@@ -137,3 +139,14 @@ def test_progress_off_a_terminal_is_one_line_per_finished_attempt():
     assert len(lines) == 3
     assert lines[1].startswith('[1/3] 1 ok, 0 failed, 1 retrying') and 'will retry' in lines[1]
     assert lines[2].startswith('[2/3] 1 ok, 1 failed') and 'ETA' in lines[2]
+
+
+def test_scratch_folders_of_dead_workers_are_swept_and_live_ones_kept(tmp_path):
+    dead = subprocess.Popen(['true'])
+    dead.wait()
+    gone = tmp_path / f'{SCRATCH_PREFIX}{dead.pid}-abc'
+    mine = tmp_path / f'{SCRATCH_PREFIX}{os.getpid()}-def'
+    for d in (gone, mine):
+        (d / 'logs').mkdir(parents=True)
+    sweep_scratch(tmp_path)
+    assert not gone.exists() and mine.exists()
