@@ -35,7 +35,7 @@ def make_node(context, namespace: str, ref, dt_ns: int):
                                               qos.LOCKSTEP)
             self.create_subscription(Odometry, 'odom', self._on_odom, qos.LOCKSTEP)
             self.create_subscription(WrenchStamped, 'thrust', self._on_thrust, qos.LOCKSTEP)
-            self.create_subscription(JointState, 'control/surface', self._on_surface,
+            self.create_subscription(JointState, 'control/error', self._on_surface,
                                      qos.LOCKSTEP)
 
         def _on_odom(self, msg: Odometry) -> None:
@@ -56,7 +56,7 @@ def make_node(context, namespace: str, ref, dt_ns: int):
         def _on_surface(self, msg: JointState) -> None:
             t_ns = convert.ns_of(msg.header.stamp)
             if t_ns // dt_ns <= self.steps:
-                self.surface[t_ns // dt_ns] = msg.position
+                self.surface[t_ns // dt_ns] = msg.effort    # s rides in the effort field
 
         @property
         def reached(self) -> int:

@@ -24,7 +24,7 @@ from auv_planner.planner import Algorithm
 COMPOSE_ABOVE = 6
 #: Topics of each vehicle the launcher's monitor and the recorder must hear before the clock
 #: starts (their history is 100 steps deep, but nothing should be missed on purpose).
-MONITORED = ('odom', 'control/error', 'reference')
+MONITORED = ('odom', 'reference')
 RECORDED = ('odom', 'thrust', 'reference', 'control/error', 'comms/tx', 'comms/rx')
 
 
@@ -114,8 +114,8 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
     dt, c = m.timing.dt, m.comms
     lost = [m.lost_at(n) for n in m.names]
     lost_at = [-1.0 if t is None else t for t in lost]
-    schedule = {'model': c.model.value, 'delay': c.delay, 'bitrate': c.bitrate,
-                'slot': c.slot}
+    schedule = {'model': c.model.value, 'delay': c.delay, 'period': c.period,
+                'bitrate': c.bitrate, 'slot': c.slot}
     fleet = {'vehicles': m.names, 'edges': [f'{a}-{b}' for a, b in m.formation.edges],
              'range': m.formation.range, 'dt': dt}
     end = m.timing.max_time if opts.until is None else min(opts.until, m.timing.max_time)

@@ -17,6 +17,7 @@ leave a finalised recording.
 from __future__ import annotations
 
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -98,8 +99,9 @@ class MissionRun:
     def __init__(self, path: Path, mission: Mission, opts: RunOptions, log):
         self.mission, self.opts, self.log = mission, opts, log
         bag = opts.bag
+        # next to the bag; without one, a folder of its own, so concurrent runs never share
         self.run_dir = (bag.parent / f'.{bag.name}.logs' if bag
-                        else Path('bags') / f'.{mission.name}.logs')
+                        else Path(tempfile.mkdtemp(prefix=f'auv-mission-{mission.name}-')))
         params_file = self.run_dir / 'params.yaml'
         self.graph: Graph = build_graph(mission, path, params_file, opts.graph_options())
         write_params_file(self.graph.parameters, params_file)
@@ -215,11 +217,18 @@ class MissionRun:
                 self.monitor.declare(CHANNEL, f'comms died (exit code {c.returncode})')
             elif c.label == 'planner' and len(self.monitor.paths) == len(self.mission.names):
                 continue                           # its paths are latched; replan is gone
-            elif c.label == 'clock' and self.monitor.end is not None:
-                continue
+            elif c.label == 'clock' and c.returncode == 0 and self.await_end():
+                continue                           # it ended the run, as it should
             else:
                 raise MissionFailed(f'{c.label} died (exit code {c.returncode}): '
                                     f'{c.tail(3) or "no output"}')
+
+    def await_end(self, seconds: float = 5.0) -> bool:
+        """The clock exited cleanly: its verdict (/lockstep/end) is on its way, or there."""
+        deadline = time.monotonic() + seconds
+        while self.monitor.end is None and time.monotonic() < deadline:
+            self.spin(0.05)
+        return self.monitor.end is not None
 
     def lose(self, name: str, why: str) -> None:
         if name in self.declared:
@@ -237,9 +246,8 @@ class MissionRun:
                                     default=0)
         last = max(last, 0)
         t, tracks = mon.tracks(last)
-        series = Series(t, tracks, {n: mon.error_array(n, last) for n in self.mission.names},
-                        mon.theta_array(last), dict(mon.paths), mon.real_time_factor(),
-                        tuple(mon.lost.values()))
+        series = Series(t, tracks, mon.tracking_errors(last), mon.theta_array(last),
+                        dict(mon.paths), mon.real_time_factor(), tuple(mon.lost.values()))
         return summarise(self.mission, series, seed=self.opts.seed, outcome=outcome,
                          reason=reason, wall_s=time.monotonic() - self.wall0,
                          goal_tolerance=self.opts.goal_tolerance,

@@ -1,13 +1,13 @@
-"""The launcher's eyes on the graph: odometry, references (theta), tracking errors, the
-lockstep's verdicts (who is lost, how the run ended) and the clock.
+"""The launcher's eyes on the graph: odometry, references (theta, and so the tracking error),
+the lockstep's verdicts (who is lost, how the run ended) and the clock.
 
 :class:`Monitor` owns the node's rclpy context and executor, so the launcher itself never
 touches rclpy: it spins the monitor in slices, asks it questions, and through it declares a
 vehicle or the channel lost when a process dies (``/lockstep/lost``).
 
-What it keeps by design, per step and vehicle: the pose (4 floats) and theta (1 float) in dicts
-keyed by step, and the tracking error (5 floats) in a list: about 0.5 kB per step for three
-vehicles in CPython objects (``auv-bench soak`` measures it).
+What it keeps by design, per step and vehicle: the pose (4 floats) and the reference (theta and
+its position, 4 floats) in dicts keyed by step: about 0.5 kB per step for three vehicles in
+CPython objects (``auv-bench soak`` measures it).
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from auv_common import convert, qos
@@ -37,8 +36,7 @@ def _node_class():
             self.names = names
             self.dt_ns = dt_ns
             self.odom: dict[str, dict[int, tuple]] = {n: {} for n in names}
-            self.errors: dict[str, list[tuple]] = {n: [] for n in names}
-            self.theta: dict[str, dict[int, float]] = {n: {} for n in names}
+            self.refs: dict[str, dict[int, tuple]] = {n: {} for n in names}  # theta, x, y, z
             self.paths: dict[str, tuple[np.ndarray, np.ndarray]] = {}
             self.last: dict[str, tuple] = {}
             self.lost: dict[str, Lost] = {}
@@ -54,8 +52,6 @@ def _node_class():
                                          qos.DEEP)
                 self.create_subscription(Path, f'/{n}/path', partial(self._on_path, n),
                                          qos.LATCHED)
-                self.create_subscription(JointState, f'/{n}/control/error',
-                                         partial(self._on_error, n), qos.DEEP)
                 self.create_subscription(MultiDOFJointTrajectory, f'/{n}/reference',
                                          partial(self._on_reference, n), qos.DEEP)
 
@@ -76,12 +72,11 @@ def _node_class():
         def _on_path(self, name: str, msg: Path) -> None:
             self.paths[name] = convert.path_of(msg)
 
-        def _on_error(self, name: str, msg: JointState) -> None:
-            self.errors[name].append((convert.ns_of(msg.header.stamp), *msg.position[:4]))
-
         def _on_reference(self, name: str, msg: MultiDOFJointTrajectory) -> None:
             t = convert.ns_of(msg.header.stamp)
-            self.theta[name][t] = convert.reference_theta_of(msg) * 1e-9
+            p = msg.points[0].transforms[0].translation if msg.points else None
+            if p is not None:
+                self.refs[name][t] = (convert.reference_theta_of(msg) * 1e-9, p.x, p.y, p.z)
 
         def _on_lost(self, msg: DiagnosticArray) -> None:
             for e in convert.lost_of(msg):
@@ -197,13 +192,17 @@ class Monitor:
                         for n in self.names], dtype=float).reshape(len(self.names), -1, 4)
         return np.arange(last + 1) * self.dt_ns * 1e-9, arr
 
-    def error_array(self, name: str, last: int) -> np.ndarray:
-        """(n, 5) [stamp_ns, ex, ey, ez, eyaw] of one vehicle's controller, up to ``last``."""
-        e = np.array(self.node.errors[name], dtype=float).reshape(-1, 5)
-        return e[e[:, 0] <= last * self.dt_ns]
+    def _refs(self, last: int) -> np.ndarray:
+        """(V, T, 4) [theta, x, y, z] of the references for steps 0..last (NaN: none)."""
+        refs, nan = self.node.refs, (np.nan,) * 4
+        return np.array([[refs[n].get(k * self.dt_ns, nan) for k in range(last + 1)]
+                         for n in self.names], dtype=float).reshape(len(self.names), -1, 4)
+
+    def tracking_errors(self, last: int) -> np.ndarray:
+        """(V, T) |position - reference position| [m] for steps 0..last (NaN: not both)."""
+        _, tracks = self.tracks(last)
+        return np.linalg.norm(tracks[..., :3] - self._refs(last)[..., 1:], axis=-1)
 
     def theta_array(self, last: int) -> np.ndarray:
         """(V, T) theta for steps 0..last (NaN where a vehicle has none)."""
-        theta = self.node.theta
-        return np.array([[theta[n].get(k * self.dt_ns, np.nan) for k in range(last + 1)]
-                         for n in self.names], dtype=float).reshape(len(self.names), -1)
+        return self._refs(last)[..., 0]

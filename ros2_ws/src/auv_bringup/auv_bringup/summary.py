@@ -98,12 +98,13 @@ def _finite(obj):
 @dataclass(frozen=True)
 class Series:
     """The monitor's record of a run, steps 0..end: (T,) step times [s], (V, T, 4) [x, y, z,
-    yaw] tracks and (V, T) theta (NaN where a vehicle has none: lost), each vehicle's (n, 5)
-    controller errors, the planned paths, who was lost."""
+    yaw] tracks, (V, T) tracking errors [m] (position to reference position: the controller's
+    e) and (V, T) theta (NaN where a vehicle has none: lost), the planned paths, who was
+    lost."""
 
     t: np.ndarray
     tracks: np.ndarray
-    errors: dict[str, np.ndarray]
+    tracking: np.ndarray
     theta: np.ndarray
     paths: dict[str, tuple[np.ndarray, np.ndarray]]
     real_time_factor: float
@@ -141,14 +142,13 @@ def summarise(mission: Mission, series: Series, *, seed: int, outcome: Outcome, 
     end = float(arrivals[0]) if np.isfinite(arrivals[0]) else float(t[-1]) if has else 0.0
     vehicles = []
     for k, n in enumerate(names):
-        err = series.errors[n]
         planned = series.paths.get(n)
         finite = pos[k][np.all(np.isfinite(pos[k]), axis=1)]
         vehicles.append(VehicleSummary(
             name=n,
             path_length_planned_m=metrics.path_length(planned[0]) if planned else nan,
             path_length_flown_m=metrics.path_length(pos[k]) if has else 0.0,
-            rms_tracking_error_m=metrics.rms(np.linalg.norm(err[:, 1:4], axis=1)),
+            rms_tracking_error_m=metrics.rms(series.tracking[k]),
             final_error_m=(float(np.linalg.norm(finite[-1] - goals[k])) if len(finite)
                            else nan),
             arrival_time_s=float(arrivals[k])))

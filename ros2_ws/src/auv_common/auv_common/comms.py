@@ -6,8 +6,9 @@ known without telling each other.
 
 Models (``comms.model`` of a mission):
 
-* ``bernoulli`` / ``gilbert-elliott``: every vehicle sends every step; a packet arrives a fixed
-  ``delay`` later (whole steps, at least one); independent or bursty loss.
+* ``bernoulli`` / ``gilbert-elliott``: every vehicle sends once every ``period`` (whole steps,
+  all at the same step); a packet arrives a fixed ``delay`` later (whole steps, at least one);
+  independent or bursty loss.
 * ``acoustic``: TDMA. Vehicle k sends once per cycle, at the start of its own ``slot`` (cycle =
   N x slot); the packet arrives after its airtime (8 x bytes / bitrate) plus the propagation
   time (distance / sound speed); loss grows with range and ``dropout`` applies on top, with
@@ -58,6 +59,9 @@ SLOT = 1.0                # s
 SOUND_SPEED = 1500.0      # m/s
 CRITICAL_RANGE = 500.0    # m: no range loss within
 MAX_RANGE = 1000.0        # m: nothing arrives beyond
+#: Fixed-delay models: a vehicle reports twice a second, a mild rate for an underwater link
+#: and plenty for a consensus whose vehicles change pace over tens of seconds.
+PERIOD = 0.5              # s
 
 #: The packet a vehicle sends, little endian, 24 bytes: sender index (u8), flags (u8), the step
 #: it was sent at (u32), theta [s] (f32), theta_dot x 1e4 (i16), position x, y, z [m] (3 x f32).
@@ -83,15 +87,16 @@ def steps(duration_s: float, dt: float) -> int:
 class Schedule:
     """When each of ``n`` vehicles transmits, and when the channel owes a verdict.
 
-    Fixed-delay models: every vehicle every step, verdict and packet ``delay_steps`` later.
-    Acoustic: vehicle k at steps n * cycle + k * slot (``slot_steps`` each), verdict
-    ``latency_steps`` = ceil(airtime / dt) later, the packet itself at
-    ceil((t_send + airtime + distance / sound_speed) / dt).
+    Fixed-delay models: every vehicle at the steps j with j % period_steps == 0, verdict and
+    packet ``latency_steps`` later. Acoustic: vehicle k at steps n * cycle + k * slot
+    (``slot_steps`` each), verdict ``latency_steps`` = ceil(airtime / dt) later, the packet
+    itself at ceil((t_send + airtime + distance / sound_speed) / dt).
     """
 
     n: int
-    slot_steps: int          # 0: every vehicle every step
+    slot_steps: int          # 0: fixed-delay model, everybody every period_steps
     latency_steps: int       # step of the verdict after the transmission, >= 1
+    period_steps: int = 1    # fixed-delay models
 
     @property
     def tdma(self) -> bool:
@@ -99,15 +104,17 @@ class Schedule:
 
     @property
     def cycle_steps(self) -> int:
-        return self.n * self.slot_steps if self.tdma else 1
+        return self.n * self.slot_steps if self.tdma else self.period_steps
 
     def sends(self, k: int, j: int) -> bool:
         """Does vehicle ``k`` transmit at step ``j``?"""
-        return not self.tdma or j % self.cycle_steps == k * self.slot_steps
+        if not self.tdma:
+            return j % self.period_steps == 0
+        return j % self.cycle_steps == k * self.slot_steps
 
     def senders(self, j: int) -> list[int]:
         if not self.tdma:
-            return list(range(self.n))
+            return list(range(self.n)) if j % self.period_steps == 0 else []
         offset = j % self.cycle_steps
         return [offset // self.slot_steps] if offset % self.slot_steps == 0 else []
 
@@ -118,8 +125,8 @@ class Schedule:
 
 
 def schedule_for(model: ChannelModel, n: int, dt: float, *, delay: float, bitrate: float,
-                 slot: float) -> Schedule:
+                 slot: float, period: float) -> Schedule:
     """The schedule of ``n`` vehicles under a model (its other settings are ignored)."""
     if model is ChannelModel.ACOUSTIC:
         return Schedule(n, steps(slot, dt), steps(airtime_s(bitrate), dt))
-    return Schedule(n, 0, max(1, steps(delay, dt)))
+    return Schedule(n, 0, max(1, steps(delay, dt)), max(1, round(period / dt)))

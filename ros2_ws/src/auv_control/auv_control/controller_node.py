@@ -35,7 +35,6 @@ from auv_common.params import (
     declare_parameters,
     positive,
     vector,
-    with_sim_time,
 )
 from auv_common.reference import Reference
 from auv_common.stamps import NS_PER_S
@@ -68,7 +67,9 @@ class ControllerNode(Node):
     """SMC node (default name ``controller``; run it in the vehicle's namespace)."""
 
     def __init__(self, **kwargs):
-        super().__init__('controller', **with_sim_time(kwargs))
+        # data, not time, paces it (its stamps come from the step counter): no /clock
+        # subscription, which every use_sim_time node would add on every step
+        super().__init__('controller', **kwargs)
         v = declare_parameters(self, PARAMETERS)
         self.grace = v['reference_grace']
         self.start_grace = v['start_grace']
@@ -89,10 +90,8 @@ class ControllerNode(Node):
 
         self._thrust = convert.new_wrench(body_frame(self.get_namespace()))
         self._error = convert.new_joint_state(AXES)
-        self._surface = convert.new_joint_state(AXES)
         self._thrust_pub = self.create_publisher(WrenchStamped, 'thrust', qos.LOCKSTEP)
         self._error_pub = self.create_publisher(JointState, 'control/error', qos.LOCKSTEP)
-        self._surface_pub = self.create_publisher(JointState, 'control/surface', qos.LOCKSTEP)
         self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference,
                                  qos.LOCKSTEP)
         self.create_subscription(Odometry, 'odom', self._on_odom, qos.LOCKSTEP)
@@ -181,9 +180,10 @@ class ControllerNode(Node):
             self._hold = None
         out = self.law.compute(eta, nu, ref)      # inputs were checked finite: cannot raise
         self._publish_thrust(t_ns, out.tau)
+        # one message for the record: error e (position), its rate (velocity), the sliding
+        # surface s (effort), per axis x, y, z, yaw
         self._error_pub.publish(convert.fill_joint_state(self._error, t_ns, out.error,
-                                                         out.error_rate))
-        self._surface_pub.publish(convert.fill_joint_state(self._surface, t_ns, out.surface))
+                                                         out.error_rate, out.surface))
 
     def _publish_thrust(self, t_ns: int, tau) -> None:
         self._thrust_pub.publish(convert.fill_wrench(self._thrust, t_ns, tau))

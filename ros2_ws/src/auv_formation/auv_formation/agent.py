@@ -137,12 +137,13 @@ class FormationAgent:
         # how far the vehicle is from its reference when behind it: along-track lag, and the
         # cross-track shortfall of a vehicle that cannot follow (weak heave on a dive)
         lag = math.dist(position, r) if along > 0 else 0.0
+        # where it is, in theta: what it tells the others, so they wait for the vehicle, not
+        # for its reference
+        progress = (self.theta - min(max(along, 0.0) / speed, MAX_LAG_S) if speed > 0.1
+                    else self.theta)
         res = step(cfg.consensus, theta=self.theta, theta_dot_prev=self.theta_dot, dt=self.dt,
                    ref_position=r, tangent=d1, estimates=self.estimates(t), lag=lag,
                    theta_end=self.path.theta_end, holding=holding)
-        # what it tells the others is where it is: theta less its along-track lag
-        progress = self.theta - min(max(along, 0.0) / speed, MAX_LAG_S) if speed > 0.1 \
-            else self.theta
         w, wd = res.theta_dot, res.theta_ddot
         vel = (d1[0] * w, d1[1] * w, d1[2] * w)
         acc = (d2[0] * w * w + d1[0] * wd, d2[1] * w * w + d1[1] * wd,

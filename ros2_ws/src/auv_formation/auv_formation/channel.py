@@ -6,6 +6,8 @@ mission graph (a fixed order: edges as given, each as a -> b then b -> a) whose 
 scheduled at j, the channel draws two uniform numbers, always (so the random stream does not
 depend on the geometry), and decides:
 
+Fixed-delay models hear from every vehicle every ``period``; acoustic ones in TDMA slots.
+
 1. **range**: fixed-delay models lose the packet if |x_s - x_r| > H; the acoustic model loses it
    with probability p_range(d) = 0 for d <= critical_range, ((d - c) / (m - c))^2 between, 1
    for d >= max_range (a smooth rise after MOOS-IvP's uFldNodeComms ranges);
@@ -79,6 +81,7 @@ class ChannelConfig:
     model: ChannelModel = ChannelModel.BERNOULLI
     dropout: float = 0.0
     delay: float = 0.2
+    period: float = comms.PERIOD
     burst_length: float = 5.0
     loss: LossModel = LossModel.BERNOULLI
     comm_range: float = 250.0
@@ -136,7 +139,7 @@ class ChannelConfig:
     @property
     def schedule(self) -> Schedule:
         return schedule_for(self.model, self.n_vehicles, self.dt, delay=self.delay,
-                            bitrate=self.bitrate, slot=self.slot)
+                            bitrate=self.bitrate, slot=self.slot, period=self.period)
 
     @property
     def links(self) -> tuple[tuple[int, int], ...]:

@@ -25,7 +25,7 @@ from auv_common import convert, qos
 from auv_common.errors import InputError, ParameterError
 from auv_common.lockstep import LOST_TOPIC
 from auv_common.node import run
-from auv_common.params import Param, declare_parameters, natural, positive, with_sim_time
+from auv_common.params import Param, declare_parameters, natural, positive
 from auv_common.stamps import step_ns
 from auv_formation import packets as pk
 from auv_formation.channel import Channel, LinkStats
@@ -69,7 +69,9 @@ class CommsNode(Node):
     """The channel between the fleet's formation nodes (composable: kwargs go to ``Node``)."""
 
     def __init__(self, **kwargs):
-        super().__init__('comms', **with_sim_time(kwargs))
+        # data, not time, paces it (its stamps come from the step counter): no /clock
+        # subscription, which every use_sim_time node would add on every step
+        super().__init__('comms', **kwargs)
         values = declare_parameters(self, PARAMETERS)
         self.names, self.config = channel_settings(values)
         n = len(self.names)

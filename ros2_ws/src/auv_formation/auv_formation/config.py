@@ -27,6 +27,7 @@ from auv_formation.potential import PotentialParams
 SCHEDULE_PARAMETERS: dict[str, tuple[object, str]] = {
     'model': ('bernoulli', 'comms model: bernoulli, gilbert-elliott or acoustic'),
     'delay': (0.2, 'fixed-delay models: one-way delay, s'),
+    'period': (comms.PERIOD, 'fixed-delay models: a packet per vehicle every period, s'),
     'bitrate': (comms.BITRATE, 'acoustic: bit/s (the airtime sets the verdict latency)'),
     'slot': (comms.SLOT, 'acoustic: TDMA slot per vehicle, s'),
 }
@@ -76,6 +77,7 @@ CHANNEL_PARAMETERS: dict[str, tuple[object, str]] = {
                    'acoustic (TDMA)'),
     'dropout': (0.0, 'loss probability p in [0, 1] (stationary rate when bursty)'),
     'delay': (0.2, 'fixed-delay models: one-way delay, s (whole steps, at least one)'),
+    'period': (comms.PERIOD, 'fixed-delay models: a packet per vehicle every period, s'),
     'burst_length': (5.0, 'bursty loss: mean loss burst length, packets'),
     'loss': ('bernoulli', 'acoustic: loss law on top of range loss, bernoulli or '
                   'gilbert-elliott'),
@@ -178,7 +180,8 @@ def channel_settings(values: Mapping[str, Any]) -> tuple[tuple[str, ...], Channe
         raise ConfigError('loss', f'must be one of {LossModel.names()}', values['loss']) from None
     cfg = ChannelConfig(len(names), parse_edges(names, values['edges']), dt=values['dt'],
                         model=model, loss=loss, dropout=values['dropout'],
-                        delay=values['delay'], burst_length=values['burst_length'],
+                        delay=values['delay'], period=values['period'],
+                        burst_length=values['burst_length'],
                         comm_range=values['range'], bitrate=values['bitrate'],
                         sound_speed=values['sound_speed'], slot=values['slot'],
                         critical_range=values['critical_range'],
@@ -198,8 +201,9 @@ def schedule_settings(values: Mapping[str, Any], n: int) -> Schedule:
     for key in ('bitrate', 'slot', 'dt'):
         positive(key, values[key], ConfigError)
     non_negative('delay', values['delay'], ConfigError)
+    positive('period', values['period'], ConfigError)
     return schedule_for(model, n, values['dt'], delay=values['delay'],
-                        bitrate=values['bitrate'], slot=values['slot'])
+                        bitrate=values['bitrate'], slot=values['slot'], period=values['period'])
 
 
 def hold_windows(name: str, values: list[float], dt: float) -> list[tuple[int, int]]:

@@ -151,21 +151,25 @@ class StepResult:
 
 def step(p: ConsensusParams, *, theta: float, theta_dot_prev: float, dt: float,
          ref_position, tangent, estimates: Sequence[Estimate], lag: float,
-         theta_end: float = math.inf, holding: bool = False) -> StepResult:
+         theta_end: float = math.inf, holding: bool = False,
+         progress: float | None = None) -> StepResult:
     """Advance theta_k by one step of ``dt`` seconds (pure function).
 
     ``ref_position`` and ``tangent`` are r_k(theta) and dr_k/dtheta (3-sequences, m and m/s);
     ``estimates`` the fresh neighbours; ``lag`` how far (m) the vehicle is behind its
-    reference along the tangent.
+    reference; ``progress`` the theta of where the vehicle really is (theta less its
+    along-track lag, what it reports), which is what it compares with its neighbours'
+    reports (theta itself when not given).
     """
     G = 0.0
     bound = math.inf
     pot = p.potential
+    mine = theta if progress is None else progress
     for est in estimates:
         if est.position is not None:
-            G += gradient(pot, theta, est.theta, ref_position, est.position, tangent)
+            G += gradient(pot, mine, est.theta, ref_position, est.position, tangent)
         else:
-            G += pot.sync_weight * (theta - est.theta)
+            G += pot.sync_weight * (mine - est.theta)
         bound = min(bound, est.theta_next + p.max_lead)
     s = max(-1.0, min(1.0, G / p.epsilon))
     correction = p.beta * G + p.delta_c * s
@@ -178,7 +182,7 @@ def step(p: ConsensusParams, *, theta: float, theta_dot_prev: float, dt: float,
     u = max(0.0, min(p.theta_dot_max, 1.0 - correction))
     g = lag_gate(p, lag)
     u = 0.0 if holding else u * g
-    capped = theta + u * dt > bound
+    capped = mine + u * dt > bound
     if capped:        # ahead of a neighbour by max_lead: brake (as hard as the hull allows)
         u = 0.0
     lag_rate = min(1.0, dt / p.tau) if p.tau > 0.0 else 1.0

@@ -26,7 +26,7 @@ from auv_common import convert, qos
 from auv_common.errors import InputError
 from auv_common.lockstep import CHANNEL, LOST_TOPIC
 from auv_common.node import run
-from auv_common.params import Param, declare_parameters, with_sim_time
+from auv_common.params import Param, declare_parameters
 from auv_common.stamps import seconds_to_ns, step_ns
 from auv_formation import packets as pk
 from auv_formation.agent import AgentConfig, FormationAgent
@@ -48,7 +48,9 @@ class FormationNode(Node):
     """Formation node of one vehicle (composable: kwargs go to ``Node``)."""
 
     def __init__(self, **kwargs):
-        super().__init__('formation', **with_sim_time(kwargs))
+        # data, not time, paces it (its stamps come from the step counter): no /clock
+        # subscription, which every use_sim_time node would add on every step
+        super().__init__('formation', **kwargs)
         values = declare_parameters(self, PARAMETERS)
         name = values['name'] or self.get_namespace().rstrip('/').split('/')[-1]
         self.settings = s = formation_settings(values, name)

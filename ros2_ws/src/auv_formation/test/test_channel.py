@@ -13,6 +13,7 @@ from auv_formation.errors import ConfigError
 
 N = 4
 EDGES = ((0, 1), (1, 2), (2, 3), (0, 2))
+EVERY_STEP = 0.1                      # the fixed-delay models' period here: one packet a step
 
 
 def drive(cfg: ChannelConfig, steps: int, seed: int, positions=None, silent=()):
@@ -36,7 +37,8 @@ def packets(got):
 @pytest.mark.parametrize('model', list(LossModel))
 @pytest.mark.parametrize('p', [0.1, 0.3, 0.6])
 def test_drop_rate_matches_p(model, p):
-    cfg = ChannelConfig(N, EDGES, dropout=p, model=ChannelModel(model.value), burst_length=5.0)
+    cfg = ChannelConfig(N, EDGES, dropout=p, model=ChannelModel(model.value), burst_length=5.0,
+                        period=EVERY_STEP)
     steps = 5000
     ch, _ = drive(cfg, steps, seed=11)
     n = steps * len(cfg.links)
@@ -60,7 +62,7 @@ def test_dropout_one_delivers_nothing_under_every_model(model, loss):
 
 def test_gilbert_elliott_losses_come_in_bursts():
     cfg = ChannelConfig(2, ((0, 1),), dropout=0.3, model=ChannelModel.GILBERT_ELLIOTT,
-                        burst_length=5.0)
+                        burst_length=5.0, period=EVERY_STEP)
     ch, got = drive(cfg, 20000, seed=3)
     lost = np.array([rec.verdict is Verdict.LOST for _, r, rec in got if r == 1])
     runs = np.diff(np.flatnonzero(np.diff(np.r_[0, lost.astype(int), 0])))[::2]
@@ -70,7 +72,8 @@ def test_gilbert_elliott_losses_come_in_bursts():
 
 def test_fixed_delay_model_never_off_graph_never_out_of_range_delayed_by_whole_steps():
     pos = np.array([[0, 0, 0], [50, 0, 0], [100, 0, 0], [400, 0, 0.0]])   # 3 is out of range
-    cfg = ChannelConfig(N, EDGES, comm_range=120.0, dropout=0.3, delay=0.25, dt=0.1)
+    cfg = ChannelConfig(N, EDGES, comm_range=120.0, dropout=0.3, delay=0.25, dt=0.1,
+                        period=EVERY_STEP)
     assert cfg.schedule.latency_steps == 3
     ch, got = drive(cfg, 400, seed=2, positions=pos)
     allowed = {link for link in cfg.links if np.linalg.norm(pos[link[0]] - pos[link[1]]) <= 120}
@@ -78,6 +81,16 @@ def test_fixed_delay_model_never_off_graph_never_out_of_range_delayed_by_whole_s
     assert all(k - rec.sent_step == 3 for k, _, rec in got)
     assert ch.stats[(2, 3)].range == 400 and ch.stats[(2, 3)].delivered == 0
     assert all(ch.stats[link].delivered == 0 for link in cfg.links if link not in allowed)
+
+
+def test_fixed_delay_models_send_once_a_period_all_together():
+    cfg = ChannelConfig(N, EDGES, period=0.5, dt=0.1)
+    sched = cfg.schedule
+    assert sched.cycle_steps == 5
+    assert [j for j in range(20) if sched.senders(j)] == [0, 5, 10, 15]
+    assert sched.senders(10) == list(range(N)) and not sched.sends(2, 11)
+    _, got = drive(cfg, 100, seed=1)
+    assert {rec.sent_step % 5 for _, _, rec in got} == {0}
 
 
 def test_delay_rounds_up_to_at_least_one_step():

@@ -48,7 +48,8 @@ def run(theta0, *, p=0.0, model=ChannelModel.BERNOULLI, edges=LINE, T=60.0, seed
                            {i: paths[i] for i in (k, *nb)}, DT)
         a.theta = -BLEND + theta0[k]
         agents.append(a)
-    ch = Channel(ChannelConfig(n, edges, comm_range=1e4, dropout=p, model=model, dt=DT),
+    ch = Channel(ChannelConfig(n, edges, comm_range=1e4, dropout=p, model=model, dt=DT,
+                               period=DT),
                  np.random.default_rng(seed))
     pos = [np.array(a.path.evaluate(a.theta).position) for a in agents]
     th, rates = [], []

@@ -27,6 +27,8 @@ Schema (every key below; unknown keys are errors, like scenario files)::
       model: bernoulli               # bernoulli | gilbert-elliott (every step, fixed delay)
                                      # | acoustic (TDMA, propagation, range loss)
       dropout: 0.0                   # loss probability in [0, 1] (1: nothing arrives)
+      period: 0.5                    # bernoulli/gilbert-elliott: a packet per vehicle every
+                                     # period, s (whole steps)
       delay: 0.2                     # bernoulli/gilbert-elliott: one-way delay, s (whole steps)
       burst_length: 5.0              # bursty loss: mean length of a loss burst, packets
       loss: bernoulli                # acoustic: the loss law on top of range loss, bernoulli
@@ -57,6 +59,7 @@ stops the vehicle on its approach leg.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from enum import Enum
@@ -72,8 +75,9 @@ from auv_planner.validate import mapping, number, read_yaml, text, vector
 
 MISSION_KEYS = {'name', 'bounds', 'safety_distance', 'obstacles', 'goal', 'vehicles',
                 'formation', 'comms', 'timing', 'current', 'faults', 'plant_mismatch'}
-COMMS_KEYS = {'model', 'dropout', 'delay', 'burst_length', 'loss', 'bitrate', 'sound_speed',
-              'slot', 'critical_range', 'max_range'}
+COMMS_KEYS = {'model', 'dropout', 'delay', 'period', 'burst_length', 'loss', 'bitrate',
+              'sound_speed', 'slot', 'critical_range', 'max_range'}
+FIXED_KEYS = {'delay', 'period'}
 ACOUSTIC_KEYS = {'loss', 'bitrate', 'sound_speed', 'slot', 'critical_range', 'max_range'}
 
 
@@ -121,6 +125,7 @@ class CommsConfig:
     model: ChannelModel = ChannelModel.BERNOULLI
     dropout: float = 0.0
     delay: float = 0.2              # fixed-delay models, s
+    period: float = comms.PERIOD    # fixed-delay models, s
     burst_length: float = 5.0       # bursty loss, packets
     loss: LossModel = LossModel.BERNOULLI   # acoustic: the loss law on top of range loss
     bitrate: float = comms.BITRATE          # acoustic, bit/s
@@ -139,7 +144,7 @@ class CommsConfig:
     def schedule(self, n: int, dt: float) -> Schedule:
         """When each of ``n`` vehicles sends and when verdicts are due (auv_common.comms)."""
         return schedule_for(self.model, n, dt, delay=self.delay, bitrate=self.bitrate,
-                            slot=self.slot)
+                            slot=self.slot, period=self.period)
 
     def cycle_s(self, n: int, dt: float) -> float:
         """Seconds between two packets of the same vehicle."""
@@ -316,6 +321,10 @@ def _comms(raw: object, dt: float, n: int, comm_range: float) -> CommsConfig:
         key = sorted(ACOUSTIC_KEYS & set(c))[0]
         raise ScenarioError(f'comms.{key}', f'only applies to comms.model: acoustic (the model '
                             f'is {model.value})')
+    if model is ChannelModel.ACOUSTIC and FIXED_KEYS & set(c):
+        key = sorted(FIXED_KEYS & set(c))[0]
+        raise ScenarioError(f'comms.{key}', 'does not apply to comms.model: acoustic (its '
+                            'schedule is the TDMA slot, its delay the propagation)')
     try:
         loss = LossModel(c.get('loss', 'bernoulli'))
     except ValueError:
@@ -326,6 +335,7 @@ def _comms(raw: object, dt: float, n: int, comm_range: float) -> CommsConfig:
         model=model, loss=loss,
         dropout=number(c.get('dropout', d.dropout), 'comms.dropout', minimum=0.0),
         delay=number(c.get('delay', d.delay), 'comms.delay', minimum=0.0),
+        period=number(c.get('period', d.period), 'comms.period', positive=True),
         burst_length=number(c.get('burst_length', d.burst_length), 'comms.burst_length',
                             minimum=1.0),
         bitrate=number(c.get('bitrate', d.bitrate), 'comms.bitrate', positive=True),
@@ -344,9 +354,13 @@ def _check_comms(c: CommsConfig, dt: float, n: int, comm_range: float) -> None:
     if not 0.0 <= c.dropout <= 1.0:
         raise ScenarioError('comms.dropout', 'must be in [0, 1] (1: nothing arrives)', c.dropout)
     if c.model is not ChannelModel.ACOUSTIC:
+        period_steps = c.period / dt
+        if not math.isfinite(period_steps) or abs(period_steps - round(period_steps)) > 1e-9:
+            raise ScenarioError('comms.period', f'must be a whole number of steps of {dt:g} s',
+                                c.period)
         return
     slot_steps = c.slot / dt
-    if abs(slot_steps - round(slot_steps)) > 1e-9:
+    if not math.isfinite(slot_steps) or abs(slot_steps - round(slot_steps)) > 1e-9:
         raise ScenarioError('comms.slot', f'must be a whole number of steps of {dt:g} s',
                             c.slot)
     airtime = airtime_s(c.bitrate)

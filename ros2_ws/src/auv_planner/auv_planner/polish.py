@@ -36,6 +36,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# at module level, not in the call: importing scipy.optimize takes ~0.2 s, which the first plan
+# of a process would otherwise pay inside its timer (issue 12)
+from scipy.optimize import minimize
+
 from auv_planner.cost import segment_sphere_distances
 
 
@@ -168,8 +172,6 @@ class _Problem:
 
     def minimise(self, bounds, pairs: _Pairs) -> None:
         """One SLSQP run from the input path; the budget cap keeps the best point seen."""
-        from scipy.optimize import minimize
-
         self.pairs = pairs
         constraints = []
         if len(pairs):

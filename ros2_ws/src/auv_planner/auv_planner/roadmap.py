@@ -25,6 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# at module level so that the first plan of a process does not import them inside its timer
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
 from auv_planner.cost import CHUNK_ELEMENTS, SphereGeometry
 
 SHORTCUT_CHECKS = 128
@@ -86,9 +90,6 @@ def roadmap_path(scenario, frame: np.ndarray, half_width: float, rng: np.random.
         n_free, k, offset: free nodes, neighbours per node, metres outside the safety surface.
         max_edges: at most this many edges are checked (the shortest ones).
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import dijkstra
-
     start = np.asarray(scenario.start, dtype=float)
     goal = np.asarray(scenario.goal, dtype=float)
     lo = np.asarray(scenario.lower, dtype=float)

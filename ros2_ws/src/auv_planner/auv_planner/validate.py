@@ -8,15 +8,21 @@ the value, so every file format of the workspace refuses bad input the same way.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from auv_common.errors import short_repr
 from auv_planner.errors import ScenarioError
 
 MAX_FILE_BYTES = 1 << 20
+#: Flow collections ([...], {...}) nested deeper than this are refused before PyYAML sees them:
+#: its scanner takes time superlinear in that depth (2 s at 2000 levels), and the files of the
+#: workspace nest four deep.
+MAX_FLOW_DEPTH = 64
 
 
 class _StrictLoader(yaml.SafeLoader):
@@ -27,8 +33,13 @@ def _unique_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool 
     seen = set()
     for key_node, _ in node.value:
         key = loader.construct_object(key_node, deep=True)
-        if key in seen:
-            raise ScenarioError(str(key), f'duplicate key (line {key_node.start_mark.line + 1})')
+        try:
+            duplicate = key in seen
+        except TypeError:       # a list or mapping as a key: construct_mapping refuses it
+            continue
+        if duplicate:
+            raise ScenarioError(key_name(key),
+                                f'duplicate key (line {key_node.start_mark.line + 1})')
         seen.add(key)
     return loader.construct_mapping(node, deep=deep)
 
@@ -52,6 +63,9 @@ def read_yaml(path: str | Path) -> object:
         text = raw.decode('utf-8')
     except UnicodeDecodeError:
         raise ScenarioError('file', 'not UTF-8 text', source=src) from None
+    if flow_depth(text) > MAX_FLOW_DEPTH:
+        raise ScenarioError('file', f'not valid YAML: nested too deeply (more than '
+                            f'{MAX_FLOW_DEPTH} levels of [ and {{)', source=src)
     try:
         for event in yaml.parse(text, Loader=yaml.SafeLoader):
             if isinstance(event, yaml.AliasEvent):
@@ -63,18 +77,38 @@ def read_yaml(path: str | Path) -> object:
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         at = f' at line {mark.line + 1}' if mark is not None else ''
-        problem = getattr(exc, 'problem', None) or 'invalid'
+        problem = ' '.join(str(getattr(exc, 'problem', None) or 'invalid').split())
         raise ScenarioError('file', f'not valid YAML{at}: {problem}', source=src) from None
+    except RecursionError:
+        raise ScenarioError('file', 'not valid YAML: nested too deeply', source=src) from None
+    except (ValueError, TypeError, OverflowError) as exc:
+        # PyYAML's constructors let these through for well-formed scalars they cannot build:
+        # a timestamp like 2020-13-45, `!!int abc`, an integer of more than 4300 digits
+        problem = ' '.join(str(exc).split())
+        raise ScenarioError('file', f'not valid YAML: {problem}', source=src) from None
     if data is None:
         raise ScenarioError('file', 'empty', source=src)
     return data
+
+
+def flow_depth(text: str) -> int:
+    """An upper bound of how deep flow collections nest in ``text``: brackets inside quotes
+    and comments count too (a legitimate file never has dozens unbalanced)."""
+    depth = top = 0
+    for ch in re.sub(r'[^\[\]{}]', '', text):
+        depth = depth + 1 if ch in '[{' else max(0, depth - 1)
+        top = max(top, depth)
+    return top
 
 
 def number(value: object, key: str, *, minimum: float | None = None,
             positive: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ScenarioError(key, 'must be a number', value)
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:                   # an integer beyond the float range
+        raise ScenarioError(key, 'must be finite', value) from None
     if not math.isfinite(x):
         raise ScenarioError(key, 'must be finite', value)
     if positive and x <= 0:
@@ -99,11 +133,19 @@ def mapping(value: object, key: str, allowed: set[str], required: set[str]) -> M
     for k in value:
         if not isinstance(k, str) or k not in allowed:
             allowed_list = ', '.join(sorted(allowed))
-            raise ScenarioError(f'{prefix}{k}', f'unknown key (allowed: {allowed_list})')
+            raise ScenarioError(f'{prefix}{key_name(k)}', f'unknown key (allowed: {allowed_list})')
     for k in sorted(required):
         if k not in value:
             raise ScenarioError(f'{prefix}{k}', 'missing')
     return value
+
+
+def key_name(key: object) -> str:
+    """A mapping key as it may appear in a one-line message: a plain key as is, anything else
+    (line breaks, control characters, very long, not a string) as its short repr."""
+    if isinstance(key, str) and key.isprintable() and 0 < len(key) <= 80:
+        return key
+    return short_repr(key)
 
 
 def text(value: object, key: str) -> str:

@@ -29,6 +29,7 @@ from functools import partial
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rclpy.task import Future
@@ -233,6 +234,8 @@ class ClockNode(Node):
             self.t_ns, [('end', 0 if code == 0 else 2, reason, {'step': step})],
             hardware_id='lockstep'))
         self.get_logger().info(f'run over at step {step} (t={step * self.dt:.1f} s): {reason}')
+        # the node goes when done completes: let every listener have the verdict first
+        self._pub_end.wait_for_all_acked(Duration(seconds=5.0))
         self.done.set_result(code)
 
     def _watchdog(self) -> None:

@@ -33,7 +33,6 @@ from auv_common.params import (
     natural,
     positive,
     vector,
-    with_sim_time,
 )
 from auv_common.stamps import stamp_from_cdr, step_ns
 from auv_sim.current import CurrentParams, OceanCurrent
@@ -67,7 +66,9 @@ class SimNode(Node):
     """Vehicle simulator node (default name ``sim``; run it in the vehicle's namespace)."""
 
     def __init__(self, **kwargs):
-        super().__init__('sim', **with_sim_time(kwargs))
+        # its own raw /clock subscription gates the steps; use_sim_time would add a second
+        # one, on every step, for nothing (its stamps come from the step counter)
+        super().__init__('sim', **kwargs)
         v = declare_parameters(self, PARAMETERS)
         mass, added, damping = v['plant']
         self.params = scaled(load_vehicle_params(v['params_file'] or None), mass=mass,
