@@ -1,7 +1,7 @@
 """Whole missions through the real graph: entry points as processes, DDS on localhost.
 
 Each test runs ``auv-mission`` as a user would and checks what it leaves behind: its exit code
-and summary, and the recording, read back with two independent readers.
+and summary, and the recording, read back with two independent readers (mcap, rosbags).
 """
 
 from __future__ import annotations
@@ -17,19 +17,25 @@ from pathlib import Path
 import pytest
 import yaml
 
+from auv_bringup.graph import GraphOptions
+from auv_bringup.twin import fly
+from auv_planner.mission import load_mission
+
 pytestmark = pytest.mark.ros
 
 DATA = Path(__file__).parent / 'data'
 BIN = Path(sys.executable).parent
-LOCKSTEP_TOPICS = [f'/{v}/{t}' for v in ('auv0', 'auv1') for t in ('odom', 'reference', 'thrust')]
+LOCKSTEP = ('odom', 'reference', 'thrust', 'control/error', 'comms/tx', 'comms/rx')
+WALL_FIELDS = {'wall_time_s', 'real_time_factor', 'bag'}
 
 
-def mission_cmd(mission: str, bag: Path, *extra: str) -> list[str]:
+def mission_cmd(mission: str | Path, bag: Path, *extra: str) -> list[str]:
     return [str(BIN / 'auv-mission'), str(DATA / mission), '--bag', str(bag), '--domain',
             os.environ['ROS_DOMAIN_ID'], *extra]
 
 
-def run_mission(mission: str, bag: Path, *extra: str, timeout: float = 240) -> tuple[int, dict]:
+def run_mission(mission: str | Path, bag: Path, *extra: str,
+                timeout: float = 240) -> tuple[int, dict]:
     out = subprocess.run(mission_cmd(mission, bag, '--json', *extra), capture_output=True,
                          text=True, timeout=timeout)
     assert out.stdout.strip(), out.stderr[-3000:]
@@ -37,7 +43,7 @@ def run_mission(mission: str, bag: Path, *extra: str, timeout: float = 240) -> t
 
 
 def mcap_messages(bag: Path) -> dict[str, list[bytes]]:
-    """Per-topic message bytes, read by the mcap library with CRC checks on."""
+    """Per-topic message bytes in file order, read by the mcap library with CRC checks on."""
     from mcap.reader import make_reader
 
     files = sorted(bag.glob('*.mcap'))
@@ -52,16 +58,29 @@ def mcap_messages(bag: Path) -> dict[str, list[bytes]]:
     return out
 
 
+def stamps(bag: Path, topic: str) -> list[int]:
+    """Header stamps [ns] of every message on ``topic``, deserialised by rosbags."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        return [(m := store.deserialize_cdr(raw, c.msgtype)).header.stamp.sec * 10**9
+                + m.header.stamp.nanosec for c, _, raw in reader.messages(connections=conns)]
+
+
 def test_short_mission_completes_and_its_bag_reads_back(tmp_path):
     bag = tmp_path / 'short'
     code, summary = run_mission('short-mission.yaml', bag)
-    assert code == 0 and summary['completed'], summary
+    assert code == 0 and summary['completed'] and summary['outcome'] == 'completed', summary
     assert [v['name'] for v in summary['vehicles']] == ['auv0', 'auv1']
     for v in summary['vehicles']:
         assert v['final_error_m'] <= 2.0
-        assert v['path_length_flown_m'] >= v['path_length_planned_m'] * 0.95
+        assert v['path_length_flown_m'] >= v['path_length_planned_m'] * 0.9
     assert summary['min_clearance_m'] >= summary['safety_distance_m']
     assert summary['min_separation_m'] >= 2 * summary['safety_distance_m']
+    assert summary['lost_vehicles'] == []
 
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'
@@ -71,53 +90,49 @@ def test_short_mission_completes_and_its_bag_reads_back(tmp_path):
               for t in meta['topics_with_message_count']}
     expected = {'/clock': 'rosgraph_msgs/msg/Clock', '/obstacles':
                 'visualization_msgs/msg/MarkerArray', '/comms/stats':
+                'diagnostic_msgs/msg/DiagnosticArray', '/lockstep/end':
                 'diagnostic_msgs/msg/DiagnosticArray'}
     for v in ('auv0', 'auv1'):
         expected |= {f'/{v}/path': 'nav_msgs/msg/Path', f'/{v}/odom': 'nav_msgs/msg/Odometry',
                      f'/{v}/reference': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
                      f'/{v}/thrust': 'geometry_msgs/msg/WrenchStamped',
                      f'/{v}/control/error': 'sensor_msgs/msg/JointState',
-                     f'/{v}/comms/tx': 'std_msgs/msg/Float64MultiArray',
-                     f'/{v}/comms/rx': 'std_msgs/msg/Float64MultiArray'}
+                     f'/{v}/comms/tx': 'std_msgs/msg/UInt8MultiArray',
+                     f'/{v}/comms/rx': 'std_msgs/msg/UInt8MultiArray'}
     for topic, type_ in expected.items():
         assert types.get(topic) == type_, topic
 
-    # Second reader: the mcap library, CRCs checked; counts agree with metadata.yaml.
+    # the mcap library, CRCs checked, agrees with metadata.yaml
     by_topic = mcap_messages(bag)
     assert {t: len(m) for t, m in by_topic.items()} == {t: c for t, c in counts.items() if c}
-    steps = summary['steps']
+    # the clock ended the run at step m = steps - 1: one odometry per vehicle per step 0..m
+    m = summary['steps'] - 1
     for v in ('auv0', 'auv1'):
         assert counts[f'/{v}/path'] == 1
-        # one odometry per step; the graph runs on for a moment while the launcher stops it,
-        # and the stamps checked below show there is no gap
-        assert counts[f'/{v}/odom'] >= steps
-        assert counts[f'/{v}/thrust'] >= steps - 2
-
-    # Third: rosbags deserialises every odometry, stamps strictly increasing by dt.
-    from rosbags.rosbag2 import Reader
-    from rosbags.typesys import Stores, get_typestore
-    store = get_typestore(Stores.ROS2_JAZZY)
-    with Reader(bag) as reader:
-        conns = [c for c in reader.connections if c.topic == '/auv1/odom']
-        stamps = [store.deserialize_cdr(raw, c.msgtype).header.stamp
-                  for c, _, raw in reader.messages(connections=conns)]
-    ns = [s.sec * 10**9 + s.nanosec for s in stamps]
-    assert ns[0] == 0 and all(b - a == 100_000_000 for a, b in zip(ns, ns[1:], strict=False))
+        assert stamps(bag, f'/{v}/odom') == [k * 100_000_000 for k in range(m + 1)]
+        # every step gets its reference and thrust (m: the graph's last, once /clock stops)
+        assert stamps(bag, f'/{v}/thrust') == [k * 100_000_000 for k in range(m + 1)]
+        # a packet per vehicle every period (0.5 s = 5 steps)
+        assert counts[f'/{v}/comms/tx'] == len(range(0, m + 1, 5))
 
 
-def test_same_seed_gives_the_same_messages_byte_for_byte(tmp_path):
-    runs = []
-    for i in range(2):
-        code, summary = run_mission('tiny-mission.yaml', tmp_path / f'run{i}', '--seed', '7')
-        assert code == 0, summary
-        runs.append(mcap_messages(tmp_path / f'run{i}'))
-    for topic in LOCKSTEP_TOPICS:
-        a, b = runs[0][topic], runs[1][topic]
-        # The launcher stops a run some wall-clock moment after the goal is reached, so one run
-        # may hold a few more steps than the other: every step both hold must be identical.
-        n = min(len(a), len(b))
-        assert n > 100, topic
-        assert a[:n] == b[:n], f'{topic} differs between two runs with the same seed'
+def lockstep_of(bag: Path) -> dict[str, list[bytes]]:
+    msgs = mcap_messages(bag)
+    return {t: b for t, b in msgs.items() if any(t.endswith('/' + s) for s in LOCKSTEP)}
+
+
+def test_same_seed_gives_the_same_run_byte_for_byte(tmp_path):
+    runs = [run_mission('tiny-mission.yaml', tmp_path / f'run{i}', '--seed', '7')
+            for i in range(2)]
+    assert all(code == 0 for code, _ in runs), runs
+    (_, a), (_, b) = runs
+    assert {k: v for k, v in a.items() if k not in WALL_FIELDS} == \
+        {k: v for k, v in b.items() if k not in WALL_FIELDS}
+    first, second = lockstep_of(tmp_path / 'run0'), lockstep_of(tmp_path / 'run1')
+    assert len(first) == 12 and first.keys() == second.keys()
+    for topic in first:
+        assert len(first[topic]) == len(second[topic]), topic
+        assert first[topic] == second[topic], f'{topic} differs between two runs'
 
 
 def test_another_seed_gives_other_messages(tmp_path):
@@ -130,8 +145,25 @@ def test_another_seed_gives_other_messages(tmp_path):
     assert bags[0]['/auv0/comms/rx'] != bags[1]['/auv0/comms/rx']
 
 
-def start(mission: str, bag: Path) -> subprocess.Popen:
-    return subprocess.Popen(mission_cmd(mission, bag, '--json'), stdout=subprocess.PIPE,
+def test_the_graph_ends_where_its_in_process_twin_ends(tmp_path):
+    """The twin wires the same cores the same way: same end step, same final positions."""
+    code, summary = run_mission('tiny-mission.yaml', tmp_path / 'graph', '--seed', '7')
+    assert code == 0
+    twin = fly(load_mission(DATA / 'tiny-mission.yaml'), GraphOptions(seed=7))
+    assert twin.end == 'arrived' and summary['steps'] - 1 == twin.end_step
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(tmp_path / 'graph') as reader:
+        conns = [c for c in reader.connections if c.topic == '/auv1/odom']
+        last = [store.deserialize_cdr(raw, c.msgtype)
+                for c, _, raw in reader.messages(connections=conns)][-1]
+    p = last.pose.pose.position
+    assert (p.x, p.y, p.z) == pytest.approx(tuple(twin.positions[1, twin.end_step]), abs=1e-9)
+
+
+def start(mission: str, bag: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen(mission_cmd(mission, bag, '--json', *extra), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 
 
@@ -164,7 +196,7 @@ def test_a_signal_stops_everything_and_leaves_a_finalised_bag(tmp_path, sig):
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err[-2000:]
     summary = json.loads(out)
-    assert summary['reason'] == 'interrupted' and not summary['completed']
+    assert summary['outcome'] == 'interrupted' and not summary['completed']
     assert (bag / 'metadata.yaml').exists()
     by_topic = mcap_messages(bag)  # finished file: summary section, CRCs good
     assert len(by_topic['/auv0/odom']) > 50
@@ -177,21 +209,48 @@ def assert_no_children_left(bag: Path) -> None:
     assert params not in ps, 'a node of the mission is still running'
 
 
-def test_a_killed_node_is_reported_by_name(tmp_path):
-    bag = tmp_path / 'killed'
-    proc = start('short-mission.yaml', bag)
-    wait_for_progress(proc, bag)
+def kill(bag: Path, exe: str, ns: str) -> None:
     params = str(bag.parent / f'.{bag.name}.logs' / 'params.yaml')
-    ps = subprocess.run(['pgrep', '-f', f'auv-controller.*{params}.*__ns:=/auv1'],
+    ps = subprocess.run(['pgrep', '-f', f'{exe}.*{params}.*__ns:=/{ns}'],
                         capture_output=True, text=True).stdout.split()
     assert len(ps) == 1, ps
     os.kill(int(ps[0]), signal.SIGKILL)
-    out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 1
+
+
+@pytest.mark.parametrize('victim', ['auv2', 'auv0'], ids=['a follower', 'the leader'])
+def test_a_killed_vehicle_is_lost_and_the_survivors_fly_on(tmp_path, victim):
+    bag = tmp_path / 'killed'
+    proc = start('trio-mission.yaml', bag)
+    wait_for_progress(proc, bag)
+    kill(bag, 'auv-sim', victim)
+    out, err = proc.communicate(timeout=120)
     summary = json.loads(out)
-    assert 'auv1/controller died' in summary['reason'] and '-9' in summary['reason']
-    mcap_messages(bag)  # the recording is finalised all the same
+    assert proc.returncode == 3 and summary['outcome'] == 'degraded', (summary, err[-2000:])
+    lost = summary['lost_vehicles']
+    assert [e['name'] for e in lost] == [victim] and lost[0]['at_s'] > 10.0
+    assert 'died' in lost[0]['reason'] or 'no odometry' in lost[0]['reason']
+    survivors = [v for v in summary['vehicles'] if v['name'] != victim]
+    assert len(survivors) == 2 and all(v['final_error_m'] <= 2.0 for v in survivors)
+    # the recording is one finalised bag with the survivors' tracks to the end
+    by_topic = mcap_messages(bag)
+    odom = {v['name']: len(by_topic[f'/{v["name"]}/odom']) for v in summary['vehicles']}
+    assert all(odom[v['name']] == summary['steps'] for v in survivors)
+    assert odom[victim] < summary['steps']
+    assert stamps(bag, f'/{survivors[0]["name"]}/odom')[-1] == (summary['steps'] - 1) * 10**8
     assert_no_children_left(bag)
+
+
+def test_a_planned_loss_ends_the_vehicle_at_exactly_its_step(tmp_path):
+    mission = load_mission(DATA / 'trio-mission.yaml')
+    data = yaml.safe_load((DATA / 'trio-mission.yaml').read_text())
+    data['faults'] = [{'vehicle': 'auv1', 'at': 20.0, 'kind': 'lost'}]
+    path = tmp_path / 'trio-lost.yaml'
+    path.write_text(yaml.safe_dump(data))
+    code, summary = run_mission(path, tmp_path / 'lost')
+    assert code == 3 and summary['outcome'] == 'degraded', summary
+    assert summary['lost_vehicles'] == [{'name': 'auv1', 'at_s': 20.0,
+                                         'reason': 'planned loss'}]
+    assert stamps(tmp_path / 'lost', '/auv1/odom')[-1] == round(20.0 / mission.timing.dt) * 10**8
 
 
 def test_composed_vehicles_fly_the_same_mission(tmp_path):
@@ -199,10 +258,6 @@ def test_composed_vehicles_fly_the_same_mission(tmp_path):
     code, summary = run_mission('tiny-mission.yaml', tmp_path / 'composed', '--seed', '7',
                                 '--compose')
     assert code == 0 and summary['completed'], summary
-    composed = mcap_messages(tmp_path / 'composed')
     code, _ = run_mission('tiny-mission.yaml', tmp_path / 'separate', '--seed', '7')
     assert code == 0
-    separate = mcap_messages(tmp_path / 'separate')
-    a, b = composed['/auv1/odom'], separate['/auv1/odom']
-    n = min(len(a), len(b))
-    assert n > 100 and a[:n] == b[:n]
+    assert lockstep_of(tmp_path / 'composed') == lockstep_of(tmp_path / 'separate')

@@ -16,14 +16,18 @@ vehicles:                  # leader first; the paper's three sources
   - {name: auv0, start: [10, 10, 10]}
   - {name: auv1, start: [130, 260, 200], offset: [9, -9, 0]}
   - {name: auv2, start: [300, 100, 320], offset: [-9, 9, 0]}
+# No two vehicles alike: each one's mass, added mass and damping are drawn within +-10 %
+# of the model from the run's seed; the controllers keep the nominal model.
+plant_mismatch: 10
 formation:
   edges: [[auv0, auv1], [auv0, auv2], [auv1, auv2]]
   range: 600.0               # H, metres: the whole cube, so links are never range-limited here
   speed: 1.5                 # virtual leader, m/s
-comms:
-  dropout: 0.0
-  delay: 0.2                 # seconds
+comms:                       # the paper's mild communication: a packet every half second
   model: bernoulli
+  dropout: 0.0
+  period: 0.5                # seconds between two packets of a vehicle
+  delay: 0.2                 # seconds
 timing:
   dt: 0.1                    # seconds
   max_time: 1500.0           # simulated seconds

@@ -25,6 +25,8 @@ from auv_common.stop import StopFlag
 
 #: Wall seconds the executor spins between looks at the stop flag and the nodes' ``done``.
 SLICE_S = 0.2
+#: Wall seconds a finishing node waits for subscribers to acknowledge what it published.
+FLUSH_S = 2.0
 
 
 def localhost_only() -> None:
@@ -62,6 +64,7 @@ def spin_nodes(executor, nodes: Sequence, stop: StopFlag, *, context=None) -> in
         for n in done:
             code = code or int(getattr(n, 'exit_code', 0) or 0)
             executor.remove_node(n)
+            flush(n)
             n.destroy_node()
             n.destroyed = True
             live.remove(n)
@@ -70,6 +73,18 @@ def spin_nodes(executor, nodes: Sequence, stop: StopFlag, *, context=None) -> in
         pending = next((n.done for n in live if getattr(n, 'done', None) is not None), idle)
         executor.spin_until_future_complete(pending, timeout_sec=SLICE_S)
     return code
+
+
+def flush(node, timeout_s: float = FLUSH_S) -> None:
+    """Wait (bounded) until every reliable subscriber acknowledged the node's last messages.
+
+    A process that exits right after publishing otherwise takes its final messages with it:
+    a planned loss lost the last 0.4 s of odometry from the recording that way.
+    """
+    from rclpy.duration import Duration
+
+    for pub in list(node.publishers):
+        pub.wait_for_all_acked(Duration(nanoseconds=int(timeout_s * 1e9)))
 
 
 def _done(node) -> bool:

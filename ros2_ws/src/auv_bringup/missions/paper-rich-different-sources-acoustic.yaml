@@ -1,0 +1,49 @@
+# The acoustic twin of paper-rich-different-sources (same fleet, same field).
+# Paper section 6.2 (Figs 13b): leader and two followers, different sources.
+# The paper's obstacle positions are not in its text. These spheres are placed on the straight
+# line of every vehicle (leader and followers, to their goal slots), so no straight path is
+# feasible; their placement was checked by sampling each line (clearance < 0).
+name: paper-rich-different-sources-acoustic
+bounds: {min: [0, 0, 0], max: [500, 500, 500]}   # metres, map_ned (z = depth, down)
+safety_distance: 5.0                             # l_min, metres
+obstacles:                 # twelve spheres (rich: more than five) crowding every straight line
+  - {center: [100, 100, 95], radius: 30}
+  - {center: [170, 175, 165], radius: 32}
+  - {center: [250, 245, 255], radius: 35}
+  - {center: [330, 335, 325], radius: 32}
+  - {center: [410, 410, 405], radius: 30}
+  - {center: [210, 300, 250], radius: 30}
+  - {center: [310, 380, 340], radius: 30}
+  - {center: [400, 290, 405], radius: 28}
+  - {center: [250, 170, 300], radius: 28}
+  - {center: [430, 460, 450], radius: 20}
+  - {center: [180, 60, 180], radius: 25}
+  - {center: [360, 214, 371], radius: 25}
+goal: [490, 490, 490]            # leader's goal; follower slots are goal + offset
+vehicles:                  # leader first; the paper's three sources
+  - {name: auv0, start: [10, 10, 10]}
+  - {name: auv1, start: [130, 260, 200], offset: [9, -9, 0]}
+  - {name: auv2, start: [300, 100, 320], offset: [-9, 9, 0]}
+# No two vehicles alike: each one's mass, added mass and damping are drawn within +-10 %
+# of the model from the run's seed; the controllers keep the nominal model.
+plant_mismatch: 10
+formation:
+  edges: [[auv0, auv1], [auv0, auv2], [auv1, auv2]]
+  range: 600.0               # H, metres: the whole cube, so links are never range-limited here
+  speed: 1.5                 # virtual leader, m/s
+comms:                       # an acoustic modem: TDMA slots, propagation, range loss
+  model: acoustic
+  dropout: 0.0               # on top of range loss
+  loss: bernoulli            # independent; gilbert-elliott for bursts
+  bitrate: 1200.0            # bit/s: a 24-byte packet is 0.16 s on the air
+  slot: 1.0                  # s per vehicle: cycle 3 s for three vehicles
+  sound_speed: 1500.0        # m/s
+  critical_range: 500.0      # m: no range loss within
+  max_range: 1000.0          # m: nothing arrives beyond
+timing:
+  dt: 0.1                    # seconds
+  max_time: 1500.0           # simulated seconds
+current:                     # map_ned, m/s: a steady set plus a Gauss-Markov wander per vehicle
+  mean: [0.1, -0.05, 0.0]
+  sigma: [0.03, 0.03, 0.01]
+  time_constant: 60.0        # seconds
