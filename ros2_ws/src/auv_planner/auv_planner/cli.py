@@ -8,13 +8,19 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
-from auv_planner.cost import CostMode
-from auv_planner.encoding import Encoding
-from auv_planner.errors import PlannerError
-from auv_planner.planner import Algorithm, PlannerConfig, plan
-from auv_planner.scenario import load_scenario
+# Before numpy and scipy load (issue 12): each brings its own OpenBLAS, which starts a thread
+# per core when it loads; on 2 cores those threads cost ~0.25 s of CPU and ~0.1 s of wall time
+# at start-up, and a plan's small arrays never use them. A caller's own setting is kept.
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+
+from auv_planner.cost import CostMode  # noqa: E402
+from auv_planner.encoding import Encoding  # noqa: E402
+from auv_planner.errors import PlannerError  # noqa: E402
+from auv_planner.planner import Algorithm, PlannerConfig, plan  # noqa: E402
+from auv_planner.scenario import load_scenario  # noqa: E402
 
 DEFAULTS = PlannerConfig()
 

@@ -1,0 +1,95 @@
+"""Issue 12 item 3: no start-up cost inside a plan's timer.
+
+The first plan of a fresh process must not import anything (every module the planner needs is
+imported when its module loads), so its ``time_s`` measures planning only; ``auv-plan`` loads no
+plotting, ROS or bag library unless asked to. These are checked on what a fresh interpreter
+imports, not on timings (which load on the machine would make flaky): the timings are
+``auv-bench startup``'s.
+"""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+REPO = Path(__file__).resolve().parents[4]
+MISSION = REPO / 'tests' / 'data' / 'tiny-mission.yaml'
+
+# In a fresh interpreter: import what auv-plan and the planner node import, load the problem,
+# then plan (a scenario, or a mission's fleet as the node does) and list what the plan imported.
+PROBE = """
+import json, sys
+import numpy as np
+from auv_planner.fleet import plan_fleet
+from auv_planner.mission import load_mission
+from auv_planner.planner import PlannerConfig, plan
+from auv_planner.scenario import load_scenario
+kind, name = sys.argv[1], sys.argv[2]
+problem = load_mission(name) if kind == 'mission' else load_scenario(name)
+before = set(sys.modules)
+if kind == 'mission':
+    fleet = plan_fleet(problem, lambda sc, rng: plan(sc, PlannerConfig(), rng),
+                       np.random.default_rng(1))
+    ok = len(fleet.paths) == len(problem.vehicles)
+else:
+    ok = bool(plan(problem, PlannerConfig(), seed=0).feasible)
+print(json.dumps({'ok': ok, 'imported': sorted(set(sys.modules) - before)}))
+"""
+
+
+def random_field(path: Path, n: int, seed: int) -> Path:
+    """A scenario file: n spheres in a 500 m cube, a third on the start-goal line."""
+    rng = np.random.default_rng(seed)
+    start, goal = np.array([20.0, 20.0, 20.0]), np.array([480.0, 480.0, 480.0])
+    spheres = []
+    while len(spheres) < n:
+        r = float(rng.uniform(10, 35))
+        c = (start + rng.uniform(0.1, 0.9) * (goal - start) if len(spheres) < n // 3
+             else rng.uniform(0, 500, 3))
+        if min(np.linalg.norm(c - start), np.linalg.norm(c - goal)) > r + 15:
+            spheres.append({'center': c.round(2).tolist(), 'radius': round(r, 2)})
+    path.write_text(yaml.safe_dump({
+        'name': path.stem, 'bounds': {'min': [0, 0, 0], 'max': [500, 500, 500]},
+        'safety_distance': 5.0, 'obstacles': spheres, 'start': start.tolist(),
+        'goal': goal.tolist()}))
+    return path
+
+
+def probe(kind: str, name: str) -> dict:
+    proc = subprocess.run([sys.executable, '-c', PROBE, kind, name], capture_output=True,
+                          text=True, timeout=120, check=False)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return json.loads(proc.stdout)
+
+
+@pytest.mark.parametrize('scenario', ['paper-free', 'paper-rich', 'random'])
+def test_the_first_plan_of_a_process_imports_nothing(tmp_path, scenario):
+    name = str(random_field(tmp_path / 'random-30.yaml', 30, 5)) if scenario == 'random' \
+        else scenario
+    result = probe('scenario', name)
+    assert result['ok']
+    assert result['imported'] == []
+
+
+def test_the_first_fleet_plan_imports_nothing():
+    """What the planner node does on start-up: every leg of a mission's fleet."""
+    result = probe('mission', str(MISSION))
+    assert result['ok']
+    assert result['imported'] == []
+
+
+def test_auv_plan_loads_no_plotting_ros_or_bag_library():
+    code = ('import json, sys\nfrom auv_planner import cli\n'
+            "rc = cli.main(['paper-moderate', '--json'])\n"
+            "print(json.dumps({'rc': rc, 'modules': sorted(sys.modules)}), file=sys.stderr)")
+    proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=120, check=False)
+    result = json.loads(proc.stderr.strip().splitlines()[-1])
+    assert result['rc'] == 0 and json.loads(proc.stdout)['feasible']
+    roots = {m.split('.')[0] for m in result['modules']}
+    assert not roots & {'matplotlib', 'rclpy', 'rosbags', 'mcap', 'dask', 'distributed',
+                        'auv_bringup', 'auv_bag', 'PIL'}
