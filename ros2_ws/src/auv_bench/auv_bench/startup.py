@@ -238,10 +238,11 @@ def targets(report: dict) -> list[dict]:
     """The issue-12 targets, each with the measured value (medians) and whether it holds."""
     out = []
     for label, c in report['cli'].items():
-        out.append({'what': f'{label}: auv-plan first-plan time_s', 'value': c['time_s']['median'],
-                    'limit': TARGET_PLAN_S, 'ok': c['time_s']['median'] <= TARGET_PLAN_S})
-        out.append({'what': f'{label}: auv-plan whole process wall', 'value': c['wall_s']['median'],
-                    'limit': TARGET_PROCESS_S, 'ok': c['wall_s']['median'] <= TARGET_PROCESS_S})
+        plan_s, wall_s = c['time_s']['median'], c['wall_s']['median']
+        out.append({'what': f'{label}: auv-plan first-plan time_s', 'value': plan_s,
+                    'limit': TARGET_PLAN_S, 'ok': plan_s <= TARGET_PLAN_S})
+        out.append({'what': f'{label}: auv-plan whole process wall', 'value': wall_s,
+                    'limit': TARGET_PROCESS_S, 'ok': wall_s <= TARGET_PROCESS_S})
     for label, n in report['node'].items():
         v = n['first_path_s']['median']
         out.append({'what': f'{label}: auv-planner spawn to first /auv0/path', 'value': v,
