@@ -16,6 +16,7 @@ SUITES = {
     'mission': 'full-graph real-time factor with recording, for 1, 3, 6, 10 vehicles',
     'peers': 'MEALPY, PyGAD and OMPL side by side, and how plan time grows',
     'startup': 'cold-process plan time, auv-plan wall time, planner node to first path',
+    'soak': 'a mission three times the paper\'s length: RSS growth per process, messages lost',
 }
 
 

@@ -1,0 +1,136 @@
+"""auv-bench soak in small: the growth arithmetic on synthetic samples, the monitor's budget,
+the derived mission, and one short real run (the tiny mission, about 64 simulated seconds) for
+the table, the JSON and the message check. The real soak is a benchmark, not a test."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from auv_bench import soak
+from auv_planner.mission import load_mission
+from auv_planner.validate import read_yaml
+
+REPO = Path(__file__).resolve().parents[4]
+TINY = REPO / 'tests' / 'data' / 'tiny-mission.yaml'
+
+
+def synthetic(total_s: float = 100.0):
+    """Samples of three processes over a flight from wall 10 s to 20 s (the clock's life),
+    simulated time running at 10x; a start-up sample before and a summary sample after."""
+    rows, progress = [], []
+    for w in np.arange(8.0, 22.01, 0.25):
+        t = (w - 10.0) * 10.0
+        flying = 10.0 <= w <= 20.0
+        if flying:
+            rows.append((w, 'auv-clock', 'auv-clock', 1, 50 << 20))
+        rows.append((w, 'auv1/auv-sim', 'auv-sim', 2, 80 << 20))          # flat
+        # grows 1 MiB per 10 simulated seconds during the flight; huge outside it
+        rss = (100 << 20) + int(max(0.0, min(t, total_s)) / 10 * (1 << 20)) if flying \
+            else 900 << 20
+        rows.append((w, 'auv-mission', 'auv-mission', 3, rss))
+        if flying and int(w * 4) % 20 == 0:
+            progress.append((w, t))
+    return rows, progress
+
+
+def test_growth_compares_the_first_and_last_tenth_of_the_flight():
+    rows, progress = synthetic()
+    g = soak.growth(rows, progress, 100.0)
+    assert set(g) == {'auv-clock', 'auv1/auv-sim', 'auv-mission'}
+    sim = g['auv1/auv-sim']
+    assert sim['growth_pct'] == 0.0 and sim['entry_point'] == 'auv-sim'
+    mon = g['auv-mission']
+    # first tenth: t = 2.5, 5, 7.5, 10 (t = 0 is the clock's start, not in); last: t = 90,
+    # 92.5, ..., 100; RSS = 100 MiB + t / 10 MiB: medians at t = 6.25 and 95
+    assert (mon['samples_first'], mon['samples_last']) == (4, 5)
+    assert mon['t_first'] == pytest.approx(6.25) and mon['t_last'] == pytest.approx(95.0)
+    first, last = (100 + 0.625) * 2**20, (100 + 9.5) * 2**20
+    assert mon['rss_first'] == pytest.approx(first, abs=1024)
+    assert mon['rss_last'] == pytest.approx(last, abs=1024)
+    # and the start-up and summary samples (900 MiB) were left out
+    assert mon['growth_pct'] == pytest.approx(100 * (last - first) / first, rel=1e-3)
+
+
+def test_sim_time_is_nan_outside_the_flight_and_monotonic_inside():
+    walls = np.array([5.0, 10.0, 12.5, 15.0, 20.0, 25.0])
+    t = soak.sim_times(walls, (10.0, 20.0), [(12.0, 30.0), (16.0, 50.0), (18.0, 40.0)], 100.0)
+    assert np.isnan(t[0]) and np.isnan(t[-1])
+    assert t[1] == 0.0 and t[4] == 100.0
+    assert np.all(np.diff(t[1:5]) >= 0)               # a stale progress line cannot go back
+
+
+def test_monitor_budget_grows_with_the_fleet():
+    one = soak.monitor_budget(1, 100_000_000, 100, 3000)
+    three = soak.monitor_budget(3, 100_000_000, 100, 3000)
+    # two dict entries per step and vehicle: a key, a tuple and four floats each, at least
+    per_entry = 2 * (32 + 72 + 4 * 24)
+    assert per_entry <= one['python_bytes_per_step'] < 2 * per_entry
+    assert three['python_bytes_per_step'] == pytest.approx(3 * one['python_bytes_per_step'],
+                                                           rel=0.15)
+    # resident memory holds the objects and more (hash tables; pages, so a little noise)
+    assert three['bytes_per_step'] >= 0.9 * three['python_bytes_per_step']
+
+
+def test_the_soak_mission_is_slower_longer_and_without_faults(tmp_path):
+    base = read_yaml(TINY)
+    base['faults'] = [{'vehicle': 'auv1', 'at': 20.0, 'kind': 'lost'}]
+    src = tmp_path / 'with-faults.yaml'
+    src.write_text(json.dumps(base))
+    path = soak.soak_mission(src, tmp_path, slow=3.0)
+    m, original = load_mission(path), load_mission(TINY)
+    assert m.formation.speed == pytest.approx(original.formation.speed / 3)
+    assert m.timing.max_time == pytest.approx(original.timing.max_time * 3)
+    assert m.faults == () and m.names == original.names
+    assert m.comms == original.comms and m.current == original.current
+
+
+def test_labels_from_command_lines():
+    py = '/venv/bin/python3'
+    assert soak.label_of([py, '/venv/bin/auv-sim', '--ros-args', '--params-file', 'p.yaml',
+                          '-r', '__ns:=/auv1', '-r', '__node:=sim']) == ('auv1/auv-sim',
+                                                                          'auv-sim')
+    assert soak.label_of([py, '/venv/bin/auv-record', '--output', 'bag']) == ('auv-record',
+                                                                              'auv-record')
+
+
+def test_lost_messages_counts_every_kind_of_loss():
+    ok = {'expected': 10, 'recorded': 10, 'stamps': 10, 'missing': 0, 'extra': 0,
+          'duplicates': 0}
+    assert soak.lost_messages({'/a': ok}) == 0
+    assert soak.lost_messages({'/a': {**ok, 'recorded': 9, 'stamps': 9, 'missing': 1}}) == 2
+    assert soak.lost_messages({'/a': {**ok, 'duplicates': 1}}) == 1
+    assert soak.lost_messages({'/rx': {**ok, 'recorded': 3, 'unit': 'verdicts'}}) == 0
+
+
+@pytest.mark.ros
+def test_a_short_soak_prints_the_table_and_json(tmp_path, capsys):
+    out = tmp_path / 'soak'
+    # the whole tiny mission (about 64 simulated s): a run cut short with --until can end
+    # before the launcher has seen the clock's node, which it takes for a death
+    rc = soak.main(['--mission', str(TINY), '--slow', '1', '--interval', '0.25', '--json',
+                    '--out', str(out)])
+    report = json.loads(capsys.readouterr().out)
+    end = report['end_step']
+    assert report['outcome'] == 'completed' and report['last_step'] == end
+    assert end == round(report['sim_time_s'] / load_mission(TINY).timing.dt)
+    labels = set(report['processes'])
+    assert {'auv-mission', 'auv-comms', 'auv-record', 'auv-clock'} <= labels
+    assert {f'{n}/auv-{k}' for n in ('auv0', 'auv1')
+            for k in ('sim', 'controller', 'formation')} <= labels
+    assert report['foreign_children'] == 0
+    msgs = report['messages']
+    for n in ('auv0', 'auv1'):
+        for t in soak.PER_STEP:
+            assert msgs[f'/{n}/{t}']['expected'] == msgs[f'/{n}/{t}']['recorded'] == end + 1
+    assert msgs['/clock']['expected'] == msgs['/clock']['recorded'] == end
+    assert report['messages_lost'] == 0
+    assert 'monitor' in report and report['monitor']['bytes_per_step'] > 0
+    what = {t['what'] for t in report['targets']}
+    assert 'messages lost by the recorder' in what
+    assert any(w.startswith('auv0/auv-sim: RSS growth') for w in what)
+    assert rc == (0 if all(t['ok'] for t in report['targets']) else 1)
+    table = (out / 'soak.md').read_text()
+    assert '| auv0/auv-sim |' in table and 'Messages lost by the recorder: 0.' in table
+    assert json.loads((out / 'soak.json').read_text())['last_step'] == end
