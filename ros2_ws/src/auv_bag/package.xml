@@ -3,7 +3,7 @@
 <package format="3">
   <name>auv_bag</name>
   <version>0.1.0</version>
-  <description>rosbag2 (MCAP) recording for any ROS 2 graph: record, replay, info, recover, convert; a flushing MCAP writer built on rosbags and mcap.</description>
+  <description>rosbag2 (MCAP) recording for any ROS 2 graph: record, replay, info, recover, convert; a flushing MCAP writer built on rosbags and mcap; a live view for the Foxglove app (Foxglove SDK).</description>
   <maintainer email="maintainers@auv-gwo.invalid">AUV GWO maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,7 +11,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- rosbags and mcap have no rosdep keys: requirements.txt pins them (PyPI) -->
+  <!-- rosbags, mcap and foxglove-sdk have no rosdep keys: requirements.txt pins them (PyPI) -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-numpy</test_depend>
 

@@ -21,6 +21,7 @@ setup(
             'auv-record = auv_bag.record_node:main',
             'auv-replay = auv_bag.replay_node:main',
             'auv-bag = auv_bag.cli:main',
+            'auv-foxglove = auv_bag.foxglove_node:main',
         ],
     },
 )

@@ -25,6 +25,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         *package_files('missions'),
+        *package_files('foxglove'),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -37,6 +38,7 @@ setup(
             'auv-mission = auv_bringup.mission:main',
             'auv-plot = auv_bringup.plot:main',
             'auv-vehicle = auv_bringup.vehicle_node:main',
+            'auv-scene = auv_bringup.scene_node:main',
         ],
     },
 )

@@ -25,3 +25,12 @@ class BagWriteError(BagError):
 
 class MsgDefError(BagError):
     """A message type has no definition (in the Jazzy typestore or an installed .msg file)."""
+
+
+class ServeError(Exception):
+    """The live view cannot listen where asked (an address in use or not this machine's)."""
+
+    def __init__(self, where: str, problem: str):
+        self.where = where
+        self.problem = ' '.join(str(problem).split())
+        super().__init__(f'{where}: {self.problem}')

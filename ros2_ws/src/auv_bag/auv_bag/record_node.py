@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import importlib
 import os
 import re
 import signal
@@ -33,22 +32,11 @@ from enum import Enum
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
+from auv_bag.discovery_node import FoundTopic, TopicSkipped, TopicWatcher
 from auv_bag.errors import BagError, MsgDefError
-from auv_bag.metadata import TopicInfo
-from auv_bag.qos import (
-    Qos,
-    QosDurability,
-    QosHistory,
-    QosLiveliness,
-    QosReliability,
-    all_latched,
-    all_reliable,
-    qos_time,
-)
 from auv_bag.recording import Recording, TopicFilter
 from auv_bag.tf import load_static_transforms
 from auv_bag.writer import BagWriter, Compression, Split
@@ -110,33 +98,6 @@ PARAMETERS = {
 }
 
 
-def message_class(msgtype: str):
-    """``pkg/msg/Type`` -> the generated Python class (no rosidl_runtime_py on PyPI)."""
-    pkg, kind, name = msgtype.split('/')
-    if kind != 'msg':
-        raise ImportError(f'{msgtype}: only messages can be recorded')
-    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
-
-
-def ros_qos(reliable: bool, latched: bool, depth: int) -> QoSProfile:
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-
-
-def offered_qos(q: QoSProfile) -> Qos:
-    """A publisher's QoS (rclpy) as the bag stores it (rosbags)."""
-    def member(enum, policy):
-        return enum.__members__.get(policy.name, enum.UNKNOWN)
-    return Qos(member(QosHistory, q.history), int(q.depth),
-               member(QosReliability, q.reliability), member(QosDurability, q.durability),
-               qos_time(q.deadline.nanoseconds), qos_time(q.lifespan.nanoseconds),
-               member(QosLiveliness, q.liveliness),
-               qos_time(q.liveliness_lease_duration.nanoseconds),
-               bool(q.avoid_ros_namespace_conventions))
-
-
 def open_recording(p: dict) -> Recording:
     """The bag of the parameters ``p`` (static transforms read first: a bad file leaves no
     empty bag behind)."""
@@ -157,49 +118,34 @@ class Recorder(Node):
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
         p = declare_parameters(self, PARAMETERS)
-        self.filter = TopicFilter(p['topics'], p['exclude'], include_hidden=p['include_hidden'])
-        self.depth, self.metadata_period = p['depth'], p['metadata_period']
+        topic_filter = TopicFilter(p['topics'], p['exclude'],
+                                   include_hidden=p['include_hidden'])
+        self.metadata_period = p['metadata_period']
         self.done, self.exit_code = Future(), 0
         try:
             self.recording = open_recording(p)
         except BaseException:
             super().destroy_node()
             raise
-        self._subs: dict[str, object] = {}
-        self._skipped: set[str] = set()
         self._last_meta = time.monotonic()
         steady = Clock(clock_type=ClockType.STEADY_TIME)  # timers run on wall time
-        self.create_timer(p['poll_period'], self.poll_graph, clock=steady)
+        self.watcher = TopicWatcher(self, topic_filter, p['depth'], self.sink,
+                                    poll_period=p['poll_period'], verb='recording')
         self.create_timer(p['flush_period'], self.flush, clock=steady)
         sim = self.get_parameter('use_sim_time').value
         self.get_logger().info(f'recording to {self.recording.writer.path} '
                                f'({"sim" if sim else "system"} time)')
-        self.poll_graph()
+        self.watcher.poll()
 
-    def poll_graph(self) -> None:
-        for topic, types in self.get_topic_names_and_types():
-            if topic not in self._subs and topic not in self._skipped \
-                    and self.filter.wanted(topic):
-                self.subscribe(topic, types)
-
-    def subscribe(self, topic: str, types: list[str]) -> None:
-        if len(types) != 1:
-            return self._skip(topic, f'has {len(types)} types {types}')
-        infos = [i for i in self.get_publishers_info_by_topic(topic) if i.topic_type == types[0]]
-        if not infos:
-            return None  # no publisher yet: its QoS decides ours, so wait
+    def sink(self, topic: FoundTopic):
+        """The callback of a found topic's bytes: written at their receive time."""
         try:
-            cls = message_class(types[0])
-        except (ImportError, AttributeError, ValueError) as exc:
-            return self._skip(topic, f'type {types[0]} cannot be imported ({exc})')
-        profiles = tuple(offered_qos(i.qos_profile) for i in infos)
-        try:
-            sink = self.recording.sink(TopicInfo(topic, types[0], profiles,
-                                                 str(infos[0].topic_type_hash)))
+            sink = self.recording.sink(topic.info)
         except MsgDefError as exc:
-            return self._skip(topic, str(exc))
+            raise TopicSkipped(str(exc)) from None
         except BagError as exc:
-            return self.fail(exc)
+            self.fail(exc)
+            raise TopicSkipped('the bag cannot be written') from None
         now, fail = self.get_clock().now, self.fail
 
         def on_message(data: bytes) -> None:
@@ -208,14 +154,7 @@ class Recorder(Node):
             except BagError as exc:
                 fail(exc)
 
-        qos = ros_qos(all_reliable(profiles, default=False), all_latched(profiles), self.depth)
-        self._subs[topic] = self.create_subscription(cls, topic, on_message, qos, raw=True)
-        self.get_logger().info(f'recording {topic} [{types[0]}]')
-        return None
-
-    def _skip(self, topic: str, why: str) -> None:
-        self._skipped.add(topic)
-        self.get_logger().warning(f'not recording {topic}: {why}')
+        return on_message
 
     def flush(self) -> None:
         refresh = time.monotonic() - self._last_meta >= self.metadata_period

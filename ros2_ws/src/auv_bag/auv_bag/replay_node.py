@@ -33,11 +33,11 @@ from rclpy.qos import ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 
+from auv_bag.discovery_node import message_class, ros_qos
 from auv_bag.errors import BagError
 from auv_bag.playback import Playback, Window
 from auv_bag.qos import all_latched, all_reliable, replay_depth
 from auv_bag.reader import bag_info, read_messages
-from auv_bag.record_node import message_class, ros_qos
 from auv_common import convert, qos
 from auv_common.node import run
 

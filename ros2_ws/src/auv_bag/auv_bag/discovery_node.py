@@ -1,0 +1,127 @@
+"""Topic discovery for the generic tools (``auv-record``, ``auv-foxglove``): which topics the
+graph has, with what type, QoS and type hash, and a raw subscription to each, adapted as
+rosbag2 adapts it.
+
+:class:`TopicWatcher` polls a node's graph (``poll_period``, wall time), so topics that appear
+later are found too. A topic is taken once it has a publisher (its QoS decides ours): the
+watcher hands a :class:`FoundTopic` to the tool's ``found`` callback, which returns the
+function the raw bytes go to (or raises :class:`TopicSkipped` to leave the topic alone), and
+subscribes to it raw with QoS adapted to the publishers: reliable only if every publisher is,
+transient-local only if every one is, keep-last ``depth``.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from auv_bag.metadata import TopicInfo
+from auv_bag.qos import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    all_latched,
+    all_reliable,
+    qos_time,
+)
+from auv_bag.recording import TopicFilter
+
+RawCallback = Callable[[bytes], None]
+
+
+class TopicSkipped(Exception):
+    """Raised by a ``found`` callback: the topic is not taken (the message says why)."""
+
+
+def message_class(msgtype: str):
+    """``pkg/msg/Type`` -> the generated Python class (no rosidl_runtime_py on PyPI)."""
+    pkg, kind, name = msgtype.split('/')
+    if kind != 'msg':
+        raise ImportError(f'{msgtype}: only messages can be subscribed')
+    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+
+
+def ros_qos(reliable: bool, latched: bool, depth: int) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def offered_qos(q: QoSProfile) -> Qos:
+    """A publisher's QoS (rclpy) as the bag stores it (rosbags)."""
+    def member(enum, policy):
+        return enum.__members__.get(policy.name, enum.UNKNOWN)
+    return Qos(member(QosHistory, q.history), int(q.depth),
+               member(QosReliability, q.reliability), member(QosDurability, q.durability),
+               qos_time(q.deadline.nanoseconds), qos_time(q.lifespan.nanoseconds),
+               member(QosLiveliness, q.liveliness),
+               qos_time(q.liveliness_lease_duration.nanoseconds),
+               bool(q.avoid_ros_namespace_conventions))
+
+
+@dataclass(frozen=True)
+class FoundTopic:
+    """A topic with a publisher: name, type, offered profiles and type hash (``info``), and
+    whether its publishers are all transient-local (``latched``)."""
+
+    info: TopicInfo
+
+    @property
+    def latched(self) -> bool:
+        return all_latched(self.info.qos)
+
+
+class TopicWatcher:
+    """Finds the wanted topics of ``node``'s graph and subscribes to each raw (module
+    docstring); ``found(topic)`` returns the callback of its bytes."""
+
+    def __init__(self, node: Node, topic_filter: TopicFilter, depth: int,
+                 found: Callable[[FoundTopic], RawCallback], *, poll_period: float,
+                 verb: str = 'subscribing'):
+        self.node, self.filter, self.depth, self.found = node, topic_filter, depth, found
+        self.verb = verb  # for the log: 'recording /x [pkg/msg/T]', 'not recording /y: why'
+        self.subscriptions: dict[str, object] = {}
+        self.skipped: set[str] = set()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)  # polls run on wall time
+        node.create_timer(poll_period, self.poll, clock=steady)
+
+    def poll(self) -> None:
+        for topic, types in self.node.get_topic_names_and_types():
+            if topic not in self.subscriptions and topic not in self.skipped \
+                    and self.filter.wanted(topic):
+                self.take(topic, types)
+
+    def take(self, topic: str, types: list[str]) -> None:
+        if len(types) != 1:
+            return self.skip(topic, f'has {len(types)} types {types}')
+        infos = [i for i in self.node.get_publishers_info_by_topic(topic)
+                 if i.topic_type == types[0]]
+        if not infos:
+            return None  # no publisher yet: its QoS decides ours, so wait
+        try:
+            cls = message_class(types[0])
+        except (ImportError, AttributeError, ValueError) as exc:
+            return self.skip(topic, f'type {types[0]} cannot be imported ({exc})')
+        profiles = tuple(offered_qos(i.qos_profile) for i in infos)
+        try:
+            callback = self.found(FoundTopic(TopicInfo(topic, types[0], profiles,
+                                                       str(infos[0].topic_type_hash))))
+        except TopicSkipped as exc:
+            return self.skip(topic, str(exc))
+        qos = ros_qos(all_reliable(profiles, default=False), all_latched(profiles), self.depth)
+        self.subscriptions[topic] = self.node.create_subscription(cls, topic, callback, qos,
+                                                                  raw=True)
+        self.node.get_logger().info(f'{self.verb} {topic} [{types[0]}]')
+        return None
+
+    def skip(self, topic: str, why: str) -> None:
+        self.skipped.add(topic)
+        self.node.get_logger().warning(f'not {self.verb} {topic}: {why}')

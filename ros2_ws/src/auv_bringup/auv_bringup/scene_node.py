@@ -1,0 +1,245 @@
+"""``auv-scene``: the mission as a viewer sees it, on one MarkerArray topic, plus the numbers a
+plot needs.
+
+Subscribes ``/obstacles``, every ``/<ns>/path``, ``/<ns>/odom`` and ``/<ns>/reference`` (raw,
+best effort, volatile: it never holds a lockstep writer back, needs only recent samples, and
+deserialises only the ones it draws) and ``/comms/stats``. Every ``period`` of simulated time
+(the odometry stamps, so the rate follows the lockstep at any speed and the node needs no
+timer) it publishes, stamped with the newest stamp every live vehicle has reported:
+
+- ``/scene`` (visualization_msgs/MarkerArray): a DELETEALL, then hulls and labels (in each
+  body frame ``<ns>/base_link_frd``, frame-locked: they move with ``/tf`` from odometry at
+  every step), goal slots, current slots, paths, obstacles and safety shells (in ``map_ned``;
+  auv_bringup.scene); also at once when a path or the obstacles arrive;
+- ``/scene/formation_error`` (std_msgs/Float64MultiArray): one value per follower, metres;
+- ``/scene/theta`` (Float64MultiArray): theta of each vehicle (``points[0].time_from_start``
+  of its reference: nominal seconds along the path), from the newest common reference stamp;
+
+and on every ``/comms/stats``, ``/scene/links`` (Float64MultiArray): ``scene.LINK_FIELDS``
+(8 values) per directed link, links sender-major in fleet order (``scene.links``); layout dims
+``link`` (size L, stride 8 L) and ``field`` (size 8, stride 8).
+
+All outputs are reliable, transient-local, depth 100 (a recorder or viewer that is slow to
+acknowledge loses nothing; one that joins late gets the history). A vehicle
+whose odometry is ``stale`` simulated seconds older than the newest is left out (a lost
+vehicle does not freeze the scene). Parameters: see PARAMETERS.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from functools import partial
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Point
+from nav_msgs.msg import Odometry, Path
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+from visualization_msgs.msg import Marker, MarkerArray
+
+from auv_bringup import scene
+from auv_common import convert, qos
+from auv_common.checks import finite, name_list, non_negative, positive
+from auv_common.errors import ParameterError
+from auv_common.frames import WORLD_FRAME
+from auv_common.node import run
+from auv_common.params import Param, declare_parameters, with_sim_time
+from auv_common.stamps import NS_PER_S, seconds_to_ns, stamp_from_cdr
+from auv_sim.params import load_vehicle_params
+
+PROG = 'auv-scene'
+#: Sea water, as vehicle.yaml derives the hull's radius from its displaced volume.
+SEAWATER_DENSITY = 1025.0  # kg/m^3
+#: Recent samples are enough, and a best-effort reader never holds a reliable writer back.
+SAMPLES = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                     reliability=ReliabilityPolicy.BEST_EFFORT,
+                     durability=DurabilityPolicy.VOLATILE)
+
+
+def hull_defaults() -> tuple[float, float]:
+    """(length, diameter) [m] of the simulated vehicle: Table 2's length; the diameter of the
+    cylinder of that length whose volume is the displaced volume m / rho (vehicle.yaml)."""
+    p = load_vehicle_params()
+    radius = math.sqrt(p.mass / SEAWATER_DENSITY / (math.pi * p.length))
+    return p.length, 2.0 * radius
+
+
+def finite_list(name: str, value) -> list[float]:
+    return [finite(name, v) for v in value]
+
+
+_LENGTH, _DIAMETER = hull_defaults()
+PARAMETERS = {
+    'vehicles': Param(['auv0'], 'fleet names (ROS namespaces), leader first', name_list),
+    'offsets': Param([0.0], 'formation offset of every vehicle, [x, y, z, ...] m, leader '
+                     '[0, 0, 0] ([0.0]: all zero)', finite_list),
+    'goal': Param([0.0], "the leader's goal [x, y, z] m ([0.0]: no goal slots)", finite_list),
+    'safety_distance': Param(5.0, 'l_min: obstacle safety shell thickness [m]; 0: no shells',
+                             non_negative),
+    'goal_tolerance': Param(2.0, 'radius of the goal-slot spheres [m]', positive),
+    'hull_length': Param(_LENGTH, 'hull length [m] (Table 2)', positive),
+    'hull_diameter': Param(_DIAMETER, 'hull diameter [m]', positive),
+    'period': Param(0.5, 'simulated seconds between scenes', positive),
+    'stale': Param(2.0, 'simulated seconds after which a silent vehicle is left out', positive),
+    'frame_id': Param(WORLD_FRAME, 'frame of the markers (the graph world frame)'),
+}
+
+
+def settings(v: dict) -> scene.SceneConfig:
+    n = len(v['vehicles'])
+    offsets = [] if v['offsets'] == [0.0] else v['offsets']
+    if offsets and len(offsets) != 3 * n:
+        raise ParameterError('offsets', f'must hold 3 numbers per vehicle ({3 * n})', offsets)
+    goal = None if v['goal'] == [0.0] else v['goal']
+    if goal is not None and len(goal) != 3:
+        raise ParameterError('goal', 'must be [x, y, z] (or [0.0]: none)', goal)
+    return scene.SceneConfig(v['vehicles'], np.reshape(np.asarray(offsets, dtype=float), (-1, 3)),
+                             goal if goal is None else (goal[0], goal[1], goal[2]),
+                             safety_distance=v['safety_distance'],
+                             goal_tolerance=v['goal_tolerance'], hull_length=v['hull_length'],
+                             hull_diameter=v['hull_diameter'])
+
+
+def marker_msg(spec: scene.MarkerSpec, frame_id: str, t_ns: int) -> Marker:
+    """The marker of ``spec`` stamped ``t_ns``, in ``frame_id`` unless the spec names one."""
+    m = Marker()
+    m.header.frame_id = spec.frame or frame_id
+    convert.set_time(m.header.stamp, t_ns)
+    m.ns, m.id, m.type, m.action = spec.ns, spec.id, int(spec.shape), Marker.ADD
+    m.frame_locked = spec.frame_locked
+    p, q = m.pose.position, m.pose.orientation
+    p.x, p.y, p.z = spec.position
+    q.x, q.y, q.z, q.w = spec.orientation
+    m.scale.x, m.scale.y, m.scale.z = spec.scale
+    m.color.r, m.color.g, m.color.b, m.color.a = spec.rgba
+    m.points = [Point(x=x, y=y, z=z) for x, y, z in spec.points]
+    m.text = spec.text
+    return m
+
+
+def markers_msg(specs: list[scene.MarkerSpec], frame_id: str, t_ns: int) -> MarkerArray:
+    clear = Marker(action=Marker.DELETEALL)
+    clear.header.frame_id = frame_id
+    convert.set_time(clear.header.stamp, t_ns)
+    return MarkerArray(markers=[clear, *(marker_msg(s, frame_id, t_ns) for s in specs)])
+
+
+class SceneNode(Node):
+    """The scene of one fleet (module docstring); composable: kwargs go to ``Node``."""
+
+    def __init__(self, **kwargs):
+        super().__init__('scene', **with_sim_time(kwargs))
+        v = declare_parameters(self, PARAMETERS)
+        self.cfg = cfg = settings(v)
+        self.frame_id = v['frame_id']
+        self.period_ns, self.stale_ns = seconds_to_ns(v['period']), seconds_to_ns(v['stale'])
+        n = len(cfg.names)
+        # serialized odometry and references by stamp: only those drawn are deserialized
+        self.odom = [scene.History[bytes]() for _ in range(n)]
+        self.refs = [scene.History[bytes]() for _ in range(n)]
+        self.paths: dict[int, np.ndarray] = {}
+        self.spheres: tuple[np.ndarray, np.ndarray] | None = None
+        self.next_ns = 0
+        self.poses: dict[int, scene.Pose] = {}
+        self.stamp_ns = 0                                      # of the last scene
+        self.pub_scene = self.create_publisher(MarkerArray, '/scene', qos.HISTORY)
+        self.pub_error = self.create_publisher(Float64MultiArray, '/scene/formation_error',
+                                               qos.HISTORY)
+        self.pub_theta = self.create_publisher(Float64MultiArray, '/scene/theta', qos.HISTORY)
+        self.pub_links = self.create_publisher(Float64MultiArray, '/scene/links', qos.HISTORY)
+        self.published = 0
+        for k, name in enumerate(cfg.names):
+            self.create_subscription(Path, f'/{name}/path', partial(self.on_path, k),
+                                     qos.LATCHED)
+            self.create_subscription(Odometry, f'/{name}/odom', partial(self.on_odom, k),
+                                     SAMPLES, raw=True)
+            self.create_subscription(MultiDOFJointTrajectory, f'/{name}/reference',
+                                     partial(self.on_reference, k), SAMPLES, raw=True)
+        self.create_subscription(MarkerArray, '/obstacles', self.on_obstacles, qos.LATCHED)
+        self.create_subscription(DiagnosticArray, '/comms/stats', self.on_stats, qos.HISTORY)
+        self.get_logger().info(f'scene of {list(cfg.names)} every {v["period"]:g} s of sim '
+                               f'time on /scene (frame {self.frame_id})')
+
+    # ----------------------------------------------------------------- inputs
+
+    def on_path(self, k: int, msg: Path) -> None:
+        points, _ = convert.path_of(msg)
+        self.paths[k] = points
+        self.publish_scene(self.stamp_ns)
+
+    def on_obstacles(self, msg: MarkerArray) -> None:
+        self.spheres = convert.spheres_of(msg)
+        self.publish_scene(self.stamp_ns)
+
+    def on_odom(self, k: int, data: bytes) -> None:
+        t_ns = stamp_from_cdr(data)
+        self.odom[k].add(t_ns, data)
+        if t_ns >= self.next_ns:
+            self.next_ns = (t_ns // self.period_ns + 1) * self.period_ns
+            self.publish_numbers()
+
+    def on_reference(self, k: int, data: bytes) -> None:
+        self.refs[k].add(stamp_from_cdr(data), data)
+
+    def pose(self, k: int, t_ns: int) -> scene.Pose:
+        _, eta, _ = convert.odometry_of(deserialize_message(self.odom[k].values[t_ns], Odometry))
+        return scene.Pose((eta[0], eta[1], eta[2]), eta[3])
+
+    def theta(self, k: int, t_ns: int) -> float:
+        msg = deserialize_message(self.refs[k].values[t_ns], MultiDOFJointTrajectory)
+        return convert.reference_theta_of(msg) / NS_PER_S
+
+    def on_stats(self, msg: DiagnosticArray) -> None:
+        _, statuses = convert.diagnostics_of(msg)
+        table = scene.link_table(self.cfg.names, statuses)
+        n_links, width = len(scene.links(self.cfg.names)), len(scene.LINK_FIELDS)
+        self.pub_links.publish(convert.float_array_msg(
+            table, [('link', n_links, n_links * width), ('field', width, width)]))
+
+    # ----------------------------------------------------------------- outputs
+
+    def publish_numbers(self) -> None:
+        """The scene, formation errors and theta at the newest common stamps."""
+        t_ns, live = scene.newest_common(self.odom, self.stale_ns)
+        if t_ns is None:
+            return
+        poses = {k: self.pose(k, t_ns) for k, ok in enumerate(live) if ok}
+        nan = (math.nan,) * 3
+        positions = [poses[k].position if k in poses else nan for k in range(len(live))]
+        errors = scene.formation_errors(positions, self.cfg.offsets)
+        self.pub_error.publish(convert.float_array_msg(
+            errors, [('follower', len(errors), len(errors))]))
+        t_ref, live_ref = scene.newest_common(self.refs, self.stale_ns)
+        if t_ref is not None:
+            theta = [self.theta(k, t_ref) if ok else math.nan for k, ok in enumerate(live_ref)]
+            self.pub_theta.publish(convert.float_array_msg(
+                theta, [('vehicle', len(theta), len(theta))]))
+        self.poses = poses
+        self.publish_scene(t_ns)
+
+    def publish_scene(self, t_ns: int) -> None:
+        """The scene at ``t_ns`` with the poses of the last scene (a path or the obstacles
+        arriving redraw it)."""
+        self.stamp_ns = t_ns
+        self.published += 1
+        poses = self.poses
+        specs = scene.scene_markers(self.cfg, poses, self.paths, self.spheres)
+        self.pub_scene.publish(markers_msg(specs, self.frame_id, t_ns))
+
+    def destroy_node(self) -> None:
+        self.get_logger().info(f'{self.published} scenes published, the last at '
+                               f'{self.stamp_ns / NS_PER_S:.1f} s')
+        super().destroy_node()
+
+
+def main(args=None) -> int:
+    return run(SceneNode, prog=PROG, args=args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

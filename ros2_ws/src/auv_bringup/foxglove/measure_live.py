@@ -1,0 +1,169 @@
+"""Measures the live view beside a mission: what auv-foxglove relays and thins, what a client
+subscribed to every channel receives, the bridge's CPU, and the mission's real-time factor.
+
+    python measure_live.py MISSION [--realtime] [--until S] [--no-bridge] [--max-rate HZ]
+                           [--exclude REGEX]
+
+Starts ``auv-scene`` and ``auv-foxglove --use-sim-time --static-tf frames.yaml
+--tf-from-odometry`` (port 0) in a free ROS domain, connects a Foxglove WebSocket client that
+subscribes to every channel it is offered, flies ``auv-mission MISSION --bag`` in that domain,
+and prints one JSON object. ``--no-bridge`` flies the same mission with the scene only, for the
+real-time factor without the live view.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import struct
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from websockets.exceptions import ConnectionClosed
+from websockets.sync.client import connect
+
+from auv_common.domain import allocate
+from auv_common.process import Supervisor
+from auv_planner.mission import load_mission
+
+HERE = Path(__file__).resolve().parent
+
+
+class Counter(threading.Thread):
+    """A client on the bridge that subscribes to every advertised channel and counts frames."""
+
+    def __init__(self, port: int):
+        super().__init__(daemon=True)
+        self.port, self.frames, self.bytes = port, {}, 0
+        self.stop = threading.Event()
+
+    def run(self) -> None:
+        with connect(f'ws://127.0.0.1:{self.port}', subprotocols=['foxglove.sdk.v1']) as ws:
+            topics: dict[int, str] = {}
+            while not self.stop.is_set():
+                try:
+                    msg = ws.recv(timeout=0.2)
+                except TimeoutError:
+                    continue
+                except ConnectionClosed:
+                    return
+                if isinstance(msg, str):
+                    op = json.loads(msg)
+                    if op['op'] == 'advertise':
+                        subs = []
+                        for c in op['channels']:
+                            topics[c['id']] = c['topic']
+                            subs.append({'id': c['id'], 'channelId': c['id']})
+                        ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subs}))
+                elif msg[0] == 1:
+                    sub = struct.unpack_from('<I', msg, 1)[0]
+                    topic = topics.get(sub, '?')
+                    self.frames[topic] = self.frames.get(topic, 0) + 1
+                    self.bytes += len(msg)
+
+
+def scene_args(mission: Path) -> list[str]:
+    m = load_mission(mission)
+    offsets = [float(x) for v in m.vehicles for x in v.offset]
+    return ['--ros-args', '-p', f'vehicles:={m.names}', '-p', f'offsets:={offsets}',
+            '-p', f'goal:={[float(x) for x in m.goal_of(0)]}',
+            '-p', f'safety_distance:={float(m.scenario.safety_distance)}']
+
+
+def measure(mission: str, *, realtime: bool, until: float | None, bridge: bool,
+            max_rate: float, exclude: str = '') -> dict:
+    from auv_bringup.catalog import find_mission
+
+    path = find_mission(mission)
+    with allocate() as lease:
+        return fly(path, mission, lease.id, realtime=realtime, until=until, bridge=bridge,
+                   max_rate=max_rate, exclude=exclude)
+
+
+def fly(path: Path, mission: str, domain: int, *, realtime: bool, until: float | None,
+        bridge: bool, max_rate: float, exclude: str) -> dict:
+    env = {'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    with tempfile.TemporaryDirectory() as tmp:
+        sup = Supervisor(Path(tmp) / 'logs', env=env)
+        try:
+            sup.start('scene', 'auv-scene', scene_args(path))
+            counter = None
+            if bridge:
+                fox = sup.start('foxglove', 'auv-foxglove', [
+                    '--port', '0', '--use-sim-time', '--static-tf', str(HERE / 'frames.yaml'),
+                    '--tf-from-odometry', '--max-rate', str(max_rate),
+                    *(['--exclude', exclude] if exclude else [])])
+                port = None
+                while port is None:
+                    found = re.search(r'serving ws://127\.0\.0\.1:(\d+)', fox.log())
+                    port = int(found.group(1)) if found else None
+                    if fox.returncode is not None:
+                        raise RuntimeError(fox.log())
+                    time.sleep(0.05)
+                counter = Counter(port)
+                counter.start()
+            args = [str(path), '--domain', str(domain), '--json', '--bag',
+                    str(Path(tmp) / 'bag')]
+            args += ['--realtime'] if realtime else []
+            args += ['--until', str(until)] if until else []
+            t0 = time.monotonic()
+            fly = sup.start('mission', 'auv-mission', args)
+            fly.proc.wait()
+            wall = time.monotonic() - t0
+            summary = json.loads(fly.log().strip().splitlines()[-1])
+            flight = summary['sim_time_s'] / summary['real_time_factor']
+            out = {'mission': mission, 'realtime': realtime, 'bridge': bridge,
+                   'max_rate': max_rate, 'exclude': exclude, 'sim_s': summary['sim_time_s'],
+                   'wall_s': round(wall, 1), 'flight_wall_s': round(flight, 1),
+                   'real_time_factor': round(summary['real_time_factor'], 2),
+                   'completed': summary['completed'], 'outcome': summary['outcome']}
+        finally:
+            sup.stop()
+        if bridge:
+            line = next(ln for ln in sup.child('foxglove').log().splitlines()
+                        if ln.startswith('auv-foxglove:') and 'heard' in ln)
+            n = [int(x) for x in re.findall(r'(\d+) (?:messages heard|relayed|thinned|'
+                                            r'unwatched|replayed)', line)]
+            most = re.search(r'\(most: ([^)]*)\)', line)
+            cpu = float(re.search(r'CPU ([\d.]+) s', line).group(1))
+            bridge_wall = float(re.search(r'channels in ([\d.]+) s', line).group(1))
+            assert counter is not None
+            counter.stop.set()
+            got = sum(counter.frames.values())
+            out |= {'heard': n[0], 'relayed': n[1], 'thinned': n[2], 'unwatched': n[3],
+                    'replayed': n[4], 'client_received': got,
+                    'lost_to_client': n[1] + n[4] - got,
+                    'client_bytes': counter.bytes,
+                    # rates over the flight (sim time / real-time factor), not the start-up
+                    'relayed_per_s': round(n[1] / flight, 1),
+                    'heard_per_s': round(n[0] / flight, 1),
+                    'thinned_per_s': round(n[2] / flight, 1),
+                    'bridge_cpu_s': cpu, 'bridge_wall_s': bridge_wall,
+                    'bridge_cpu_percent_of_flight': round(100 * cpu / flight),
+                    'most_thinned': most.group(1) if most else '',
+                    'busiest': sorted(counter.frames.items(), key=lambda kv: -kv[1])[:4]}
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('mission')
+    ap.add_argument('--realtime', action='store_true')
+    ap.add_argument('--until', type=float)
+    ap.add_argument('--no-bridge', action='store_true')
+    ap.add_argument('--max-rate', type=float, default=30.0)
+    ap.add_argument('--exclude', default='', help="the bridge's --exclude")
+    opts = ap.parse_args(argv)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    print(json.dumps(measure(opts.mission, realtime=opts.realtime, until=opts.until,
+                             bridge=not opts.no_bridge, max_rate=opts.max_rate,
+                             exclude=opts.exclude)))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
