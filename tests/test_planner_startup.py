@@ -2,16 +2,26 @@
 
 A latched subscriber listens before the planner starts; the wall time from spawn to the first
 ``/auv0/path`` is printed (the target is 1 s: ``auv-bench startup`` measures it properly, with
-repetitions) and asserted only against a generous bound, since other jobs share the machine.
+repetitions). Asserted are only bounds that load on the machine cannot break: the CPU the
+planner had used by then (about 0.8 s here; other jobs stretch wall time, not CPU time) and a
+wall time that only a hang would exceed.
 """
 
 import time
+from pathlib import Path
 
 import pytest
 
 pytestmark = pytest.mark.ros
 
-BOUND_S = 3.0        # generous: the target (1 s) is a benchmark figure, not a test
+CPU_BOUND_S = 3.0     # generous: imports, planning, DDS start-up take about 0.8 s of CPU
+WALL_BOUND_S = 30.0   # a hang, not a slow machine
+
+
+def cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a live process (/proc/<pid>/stat, USER_HZ = 100)."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / 100.0
 
 
 def test_first_path_arrives_soon_after_the_planner_starts(processes, ros_context, capsys):
@@ -31,16 +41,17 @@ def test_first_path_arrives_soon_after_the_planner_starts(processes, ros_context
     ex.spin_once(timeout_sec=0.1)
     t0 = time.monotonic()
     planner = processes.start('auv-planner', '--ros-args', '-p', 'scenario:=paper-rich')
-    deadline = t0 + 30
+    deadline = t0 + WALL_BOUND_S
     while not arrivals and time.monotonic() < deadline:
         assert planner.poll() is None, processes.log('auv-planner')
         ex.spin_once(timeout_sec=0.01)
+    cpu = cpu_s(planner.pid)
     ex.shutdown()
     node.destroy_node()
     assert arrivals, processes.log('auv-planner')
     elapsed = arrivals[0][0] - t0
     with capsys.disabled():
         print(f'\n[startup] auv-planner scenario:=paper-rich: first /auv0/path {elapsed:.2f} s '
-              f'after spawn (target 1 s)')
+              f'after spawn (target 1 s), {cpu:.2f} s of CPU by then')
     assert arrivals[0][1] >= 3                 # start, interior waypoints, goal
-    assert elapsed < BOUND_S, processes.log('auv-planner')
+    assert cpu < CPU_BOUND_S, processes.log('auv-planner')

@@ -393,20 +393,21 @@ def message_check(bag: Path, mission: Mission, end_step: int) -> tuple[dict, int
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
 
-    from auv_bag.reader import bag_info
     from auv_formation import packets
 
     dt_ns = round(mission.timing.dt * 1e9)
     names = mission.names
     schedule = mission.comms.schedule(len(names), mission.timing.dt)
-    counts = bag_info(bag).counts
     store = get_typestore(Stores.ROS2_JAZZY)
+    counts: dict[str, int] = {}
     stamped = {f'/{n}/{t}' for n in names for t in PER_STEP} | {'/clock'}
     comms = {f'/{n}/comms/{d}' for n in names for d in ('tx', 'rx')}
     steps: dict[str, list[int]] = {t: [] for t in stamped | {f'/{n}/comms/tx' for n in names}}
     verdicts: dict[str, set[tuple[int, int]]] = {n: set() for n in names}
     rx_steps: dict[str, list[int]] = {n: [] for n in names}
     with Reader(bag) as reader:
+        for c in reader.connections:            # the bag's own counts (its MCAP summary)
+            counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
         conns = [c for c in reader.connections if c.topic in stamped | comms]
         for c, _, raw in reader.messages(connections=conns):
             if c.topic in stamped:
