@@ -7,9 +7,11 @@ planner's convention: the leader keeps l_min + the largest offset) and check wha
 
 import numpy as np
 import pytest
+import yaml
 from polylines import detour, mission_polylines, stamped
 
-from auv_bringup.catalog import PAPER_MISSIONS, find_mission, shipped_missions
+from auv_bringup.catalog import ACOUSTIC_TWINS, PAPER_MISSIONS, find_mission, shipped_missions
+from auv_common.comms import ChannelModel
 from auv_common.geometry import sphere_clearance as clearance
 from auv_formation.smoothing import SmoothPath, smooth_fleet
 from auv_planner.mission import load_mission
@@ -39,13 +41,24 @@ def fine(curve, step=0.02):
 
 def test_shipped_missions_load_with_the_papers_fleet():
     files = shipped_missions()
-    assert sorted(f.stem for f in files) == sorted(PAPER_MISSIONS)
+    assert sorted(f.stem for f in files) == sorted(PAPER_MISSIONS + ACOUSTIC_TWINS)
     for f in files:
         m = load_mission(f)
         assert m.names == ['auv0', 'auv1', 'auv2']
         assert m.goal == (490.0, 490.0, 490.0)
         assert m.vehicles[0].start == (10.0, 10.0, 10.0)
         assert m.current.mean != (0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize('name', PAPER_MISSIONS)
+def test_the_acoustic_twin_differs_only_in_its_channel(name):
+    paper = yaml.safe_load(find_mission(name).read_text())
+    twin = yaml.safe_load(find_mission(f'{name}-acoustic').read_text())
+    assert load_mission(find_mission(name)).comms.model is ChannelModel.BERNOULLI
+    assert load_mission(find_mission(f'{name}-acoustic')).comms.model is ChannelModel.ACOUSTIC
+    assert {k: v for k, v in paper.items() if k not in ('name', 'comms')} == {
+        k: v for k, v in twin.items() if k not in ('name', 'comms')}
+    assert load_mission(find_mission(name)).plant_mismatch == 10.0
 
 
 @pytest.mark.parametrize('name', [n for n in PAPER_MISSIONS if 'different' in n])

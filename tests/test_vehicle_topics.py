@@ -189,12 +189,14 @@ def test_controller_falls_back_and_resumes(processes, graph):
         assert why in log, log
 
 
-def test_clock_names_the_vehicle_that_never_answers(processes, graph):
+def test_clock_declares_the_vehicle_that_never_answers_lost_and_goes_on(processes, graph):
+    from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry
 
     thrust = graph.node.create_publisher(WrenchStamped, 'thrust', graph.lockstep)
     seen = set()
+    lost = []
 
     def on_odom(msg):                          # play a zero-thrust controller for /v1
         t = stamp(msg)
@@ -203,17 +205,24 @@ def test_clock_names_the_vehicle_that_never_answers(processes, graph):
             thrust.publish(wrench(t))
 
     graph.node.create_subscription(Odometry, 'odom', on_odom, graph.lockstep)
+    graph.node.create_subscription(DiagnosticArray, '/lockstep/lost', lost.append,
+                                   graph.lockstep)
     processes.start('auv-sim', '--ros-args', '-r', '__ns:=/v1', label='sim')
     clock = processes.start('auv-clock', '--ros-args', '-p', "vehicles:=['v1', 'ghost']",
-                            '-p', 'start_timeout:=3.0', label='clock')
+                            '-p', 'start_timeout:=3.0', '-p', 'max_time:=2.0', label='clock')
     assert graph.spin_until(lambda: clock.poll() is not None, 25.0), processes.log('clock')
-    assert clock.returncode == 1
-    assert DT_NS in seen                       # /v1 did finish step 1
+    assert clock.returncode == 0, processes.log('clock')   # v1 flew on to max_time
+    assert 20 * DT_NS in seen
     errors = [line for line in processes.log('clock').splitlines() if 'ERROR' in line]
     assert len(errors) == 1, processes.log('clock')
-    assert 'step 1 (t=0.100 s)' in errors[0] and '/ghost (last odom: never)' in errors[0]
+    assert 'step 1 (t=0.100 s)' in errors[0] and '/ghost' in errors[0]
     assert '/v1' not in errors[0]
     assert 'Traceback' not in processes.log('clock')
+    graph.spin_until(lambda: lost, 2.0)
+    statuses = [s for msg in lost for s in msg.status]
+    assert {s.name for s in statuses} == {'ghost'}
+    values = {kv.key: kv.value for kv in statuses[-1].values}
+    assert values['step'] == '1', values
 
 
 @pytest.mark.parametrize('exe, arg, name', [

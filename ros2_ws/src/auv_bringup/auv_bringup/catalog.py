@@ -17,6 +17,8 @@ PAPER_MISSIONS = (
     'paper-rich-same-source',
     'paper-rich-different-sources',
 )
+#: Each paper mission over the acoustic TDMA channel, otherwise the same mission.
+ACOUSTIC_TWINS = tuple(f'{name}-acoustic' for name in PAPER_MISSIONS)
 
 
 def find_mission(name: str | Path) -> Path:

@@ -114,14 +114,19 @@ class FormationAgent:
     def estimates(self, t: float) -> list[Estimate]:
         """The fresh neighbours at time t [s]: theta_hat now and one step ahead, position."""
         out = []
+        cons = self.config.consensus
+        relax = cons.age_limit / 3.0
         for n, rep in sorted(self.reports.items()):
-            if not is_fresh(self.config.consensus, rep, t):
+            if not is_fresh(cons, rep, t):
                 continue
-            relax = self.config.consensus.age_limit / 3.0
-            th = extrapolate(rep, t, relax)
             path = self.paths.get(n)
+            brake = None
+            if path is not None and rep.holding:   # it brakes as its own law brakes it
+                speed = math.hypot(*path.evaluate(rep.theta).d1)
+                brake = cons.accel_max / speed if speed > 1e-6 else None
+            th = extrapolate(rep, t, relax, brake)
             pos = path.evaluate(th).position if path is not None else None
-            out.append(Estimate(th, extrapolate(rep, t + self.dt, relax), pos))
+            out.append(Estimate(th, extrapolate(rep, t + self.dt, relax, brake), pos))
         return out
 
     def step(self, k: int, position: Sequence[float], *, holding: bool = False) -> AgentOutput:

@@ -58,6 +58,11 @@ FORMATION_PARAMETERS: dict[str, tuple[object, str]] = {
     'lag_tolerance': (1.0, 'along-path lag behind the reference before theta slows, m'),
     'lag_stop': (4.0, 'along-path lag at which theta stops, m'),
     'accel_max': (0.05, 'largest acceleration along the path the reference asks, m/s^2'),
+    'rate_gain': (0.8, 'kappa: weight of the neighbours\' mean rate in the pace (0: the plan\'s '
+                       'pace 1 alone)'),
+    'decel_max': (0.08, 'largest deceleration along the path the consensus asks, m/s^2'),
+    'lag_decel': (0.3, 'largest deceleration along the path while the vehicle lags its '
+                       'reference, m/s^2'),
     'frame_id': ('map_ned', 'frame of paths, odometry and the reference'),
     'holds': ([0.0], 'hold faults as [at, duration, at, duration, ...] s; [] or [0.0]: '
                    'none'),
@@ -152,7 +157,9 @@ def formation_settings(values: Mapping[str, Any], name: str) -> FormationSetting
         theta_dot_max=values['theta_dot_max'], max_lead=values['max_lead'],
         age_limit=values['age_limit'], tau=values['tau'],
         lag_tolerance=values['lag_tolerance'], lag_stop=values['lag_stop'],
-        accel_max=values['accel_max'], potential=pot)
+        accel_max=values['accel_max'], decel_max=values['decel_max'],
+        rate_gain=values['rate_gain'], lag_decel=values['lag_decel'],
+        potential=pot)
     dt = _pos(values, 'dt')
     if dt > 1.0:
         raise ConfigError('dt', 'must be at most 1 s', dt)

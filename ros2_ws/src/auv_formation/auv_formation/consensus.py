@@ -4,9 +4,20 @@ theta_k is vehicle k's nominal time along its own smoothed path (the stamps of `
 The virtual leader advances at theta_dot = 1, the plan's pace, which every vehicle knows; eq. 40
 becomes
 
-    u_k = 1 - beta G_k - delta_c sat(G_k / epsilon),   G_k = sum_{l in N_k} d alpha_kl / d theta_k
+    u_k = pace_k - beta G_k - delta_c sat(G_k / epsilon),
+    G_k = sum_{l in N_k} d alpha_kl / d theta_k
 
-(sat: the sgn of eq. 40 with a boundary layer of width epsilon). What vehicle k knows of a
+(sat: the sgn of eq. 40 with a boundary layer of width epsilon). The paper's pace is the
+virtual leader's, 1. Here it leans towards the neighbours' estimated rates,
+
+    pace_k = 1 + kappa (mean_l theta_hat_dot_l - 1),   0 <= kappa < 1  (``rate_gain``, 0.8)
+
+because a first-order consensus follows a neighbour that brakes at a constant rate only with
+a gap growing like (its deceleration) x t / beta: a leader stopping for a hold over 30 s left
+its followers 5 m out of their slots on an acoustic channel (beta 0.29), 1 m with kappa 0.8
+(auv_formation README, "Tuning"). kappa < 1 keeps the plan's pace the only rest point: with
+kappa = 1 a fleet that had slowed together could settle at any common pace. A vehicle that
+hears nothing has pace 1. What vehicle k knows of a
 neighbour l is only what the channel delivered: its last report (theta_l, its rate w_l, the
 step it was sent at t_l), extrapolated at the reported rate,
 
@@ -27,13 +38,20 @@ itself:
    cannot keep the pace (a thrust fault, a head current) slows its own theta, which the others
    hear in its reports and follow;
 3. while theta_k(t + dt) would pass min over fresh neighbours of theta_hat_l(t + dt) +
-   max_lead, u_k = 0 (the vehicle brakes, as hard as ``accel_max`` lets it); theta_k <=
+   max_lead, u_k = 0 (the vehicle brakes, as hard as ``decel_max`` lets it); theta_k <=
    theta_end.
 
 During a hold (an inspection) u_k = 0. theta_dot follows u_k through a first-order lag of time
 constant ``tau``, and changes by at most ``accel_max / |r'|`` per second, so the reference
 asks no more acceleration along the path than the vehicle can give (a stop from 1.5 m/s at
 0.05 m/s^2 takes 30 s and 22 m, which is what the hull can do with 200 N of surge thrust).
+That is how a vehicle stops for its own hold. A slowing the consensus asks may brake at up to
+``decel_max`` (0.08 m/s^2): reversed thrust and drag act together ((200 + 80) N over 2376 kg
+is 0.12 m/s^2 at 1.5 m/s), and the others, who hear of a hold late, must be able to stop as
+quickly as the holding vehicle does. While the lag gate is closing the reference may slow
+by up to ``lag_decel`` (0.3 m/s^2: a stop in 3.75 m): its vehicle is behind it and slower
+already, so the quicker stop asks nothing of the hull, and a vehicle that cannot follow is
+not left 22 m behind.
 """
 
 from __future__ import annotations
@@ -43,8 +61,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from auv_common.checks import require
+from auv_common.comms import THETA_DOT_SCALE
 from auv_formation.errors import ConfigError
 from auv_formation.potential import PotentialParams, gradient
+
+#: The resolution of a reported rate (the packet's fixed point), 1e-4, with a margin.
+RATE_QUANTUM = 1.5 / THETA_DOT_SCALE
 
 
 @dataclass(frozen=True)
@@ -60,6 +82,13 @@ class ConsensusParams:
     tau: time constant of the theta_dot lag, s (0 disables it).
     lag_tolerance, lag_stop: along-path lag (m) where the lag gate starts / reaches 0.
     accel_max: largest acceleration along the path the reference may ask, m/s^2.
+    rate_gain: kappa, the weight of the neighbours' mean estimated rate in the pace (< 1).
+    decel_max: largest deceleration along the path the consensus may ask, m/s^2 (more than
+        accel_max: reversed thrust and drag act together; a planned hold brakes at accel_max,
+        so the others can stop as quickly as a holding vehicle does, though they hear late).
+    lag_decel: largest deceleration along the path while the lag gate is closing (g < 1),
+        m/s^2: the vehicle is behind and slower already, so a quicker stop of its reference
+        asks nothing of it, and keeps the reference near a vehicle that cannot follow.
     """
 
     beta: float = 1.0
@@ -72,16 +101,22 @@ class ConsensusParams:
     lag_tolerance: float = 1.0
     lag_stop: float = 4.0
     accel_max: float = 0.05
+    decel_max: float = 0.08
+    rate_gain: float = 0.8
+    lag_decel: float = 0.3
     potential: PotentialParams = field(default_factory=PotentialParams)
 
     def __post_init__(self):
         require(self, non_negative=('beta', 'delta_c', 'tau'),
                 positive=('epsilon', 'theta_dot_max', 'max_lead', 'age_limit', 'lag_tolerance',
-                          'accel_max'),
+                          'accel_max', 'decel_max', 'lag_decel'),
                 error=ConfigError)
         if self.theta_dot_max < 1.0:
             raise ConfigError('theta_dot_max', 'must be at least 1 (the virtual leader rate)',
                               self.theta_dot_max)
+        if not (isinstance(self.rate_gain, int | float) and 0.0 <= self.rate_gain < 1.0):
+            raise ConfigError('rate_gain', 'must be in [0, 1) (1: the fleet could settle at '
+                              'any pace)', self.rate_gain)
         if not (math.isfinite(self.lag_stop) and self.lag_stop > self.lag_tolerance):
             raise ConfigError('lag_stop', f'must exceed lag_tolerance={self.lag_tolerance:g}',
                               self.lag_stop)
@@ -107,18 +142,22 @@ class Estimate:
     position: tuple[float, float, float] | None
 
 
-def extrapolate(report: Report, t: float, relax: float) -> float:
+def extrapolate(report: Report, t: float, relax: float, brake: float | None = None) -> float:
     """theta_hat_l(t): the report carried forward at its own rate, which relaxes towards the
     plan's pace 1 with time constant ``relax`` (s):
 
         theta_hat = theta_l + a + (w_l - 1) T (1 - exp(-a / T)),   a = t - t_l
 
-    A vehicle that reported it was holding is expected to stay put (braking at its reported
-    rate for up to ``relax``) until it says otherwise; one that reported the plan's pace goes
-    on at it."""
+    A vehicle that reported it was holding is expected to stop as the law stops it, braking
+    from its reported rate at ``brake`` (theta's deceleration, 1/s: accel_max over the speed of
+    its path), and to stay put until it says otherwise (without ``brake``: at its reported rate
+    for up to ``relax``); one that reported the plan's pace goes on at it."""
     a = max(0.0, t - report.sent_time)
-    if report.holding:      # it said it is holding: it stays put until it says otherwise
-        return report.theta + report.theta_dot * min(a, relax)
+    if report.holding:      # it said it is holding: it stops, and stays put
+        if brake is None or brake <= 0.0:
+            return report.theta + report.theta_dot * min(a, relax)
+        a = min(a, report.theta_dot / brake)
+        return report.theta + report.theta_dot * a - 0.5 * brake * a * a
     return report.theta + a + (report.theta_dot - 1.0) * relax * -math.expm1(-a / relax)
 
 
@@ -165,6 +204,14 @@ def step(p: ConsensusParams, *, theta: float, theta_dot_prev: float, dt: float,
     bound = math.inf
     pot = p.potential
     mine = theta if progress is None else progress
+    pace = 1.0
+    if estimates and p.rate_gain > 0.0:
+        rates = [(e.theta_next - e.theta) / dt for e in estimates]
+        off = sum(rates) / len(rates) - 1.0
+        # a packet carries the rate to 1e-4: a neighbour within that of the plan's pace is at
+        # it (else the rounding would be a rest point: 1 + kappa (q(w) - 1) = w near 1)
+        if abs(off) > RATE_QUANTUM:
+            pace = 1.0 + p.rate_gain * off
     for est in estimates:
         if est.position is not None:
             G += gradient(pot, mine, est.theta, ref_position, est.position, tangent)
@@ -179,14 +226,16 @@ def step(p: ConsensusParams, *, theta: float, theta_dot_prev: float, dt: float,
     # the braking curve sqrt(2 a |G|) of a double integrator (module docstring)
     correction = math.copysign(min(abs(correction), 2.0 * math.sqrt(2.0 * a * abs(G))),
                                correction)
-    u = max(0.0, min(p.theta_dot_max, 1.0 - correction))
+    u = max(0.0, min(p.theta_dot_max, pace - correction))
     g = lag_gate(p, lag)
     u = 0.0 if holding else u * g
     capped = mine + u * dt > bound
     if capped:        # ahead of a neighbour by max_lead: brake (as hard as the hull allows)
         u = 0.0
     lag_rate = min(1.0, dt / p.tau) if p.tau > 0.0 else 1.0
-    change = max(-a * dt, min(a * dt, lag_rate * (u - theta_dot_prev)))
+    decel = p.accel_max if holding else p.lag_decel if g < 1.0 else p.decel_max
+    brake = max(a, decel / speed) if speed > 1e-6 else math.inf
+    change = max(-brake * dt, min(a * dt, lag_rate * (u - theta_dot_prev)))
     theta_dot = max(0.0, theta_dot_prev + change)
     theta_next = theta + theta_dot * dt
     if theta_next > theta_end:

@@ -136,7 +136,7 @@ def test_a_cut_off_vehicle_keeps_bounded_progress_and_the_others_drop_it():
     th, rate = run((0.0, 0.0, 0.0, 3.0), cut=3, T=60.0)
     assert th[-1, 3] > th[0, 3] + 50.0                     # it keeps going (no deadlock)
     assert np.all((rate >= 0) & (rate <= PARAMS.theta_dot_max + 1e-12))
-    assert np.ptp(th[-1, :3]) < 1e-6                       # the others stay together
+    assert np.ptp(th[-1, :3]) < 1e-5                       # the others stay together
     # once its last report (the shared start) is older than age_limit, it no longer counts
     assert np.allclose(rate[int((PARAMS.age_limit + 20) / DT):, :3], 1.0, atol=1e-6)
 
