@@ -59,6 +59,7 @@ class Interrupted(Exception):
 class RunOptions:
     seed: int = 1
     dropout: float | None = None           # overrides the mission's comms.dropout
+    model: str | None = None               # overrides the mission's comms.model
     bag: Path | None = None                # record to this folder (None: no recording)
     realtime: bool = False
     timeout: float = 900.0                 # wall seconds
@@ -79,6 +80,8 @@ def prepare(mission_file: str | Path, opts: RunOptions) -> tuple[Path, Mission]:
     """The mission file's path and the mission with the run's overrides applied."""
     path = find_mission(mission_file).resolve()
     mission = load_mission(path)
+    if opts.model is not None:
+        mission = mission.with_comms(model=opts.model)
     if opts.dropout is not None:
         mission = mission.with_comms(dropout=float(opts.dropout))
     return path, mission

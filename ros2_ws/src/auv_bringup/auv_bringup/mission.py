@@ -16,6 +16,7 @@ from auv_bringup.graph import COMPOSE_ABOVE
 from auv_bringup.launcher import RunOptions, run_mission
 from auv_bringup.summary import format_summary
 from auv_common.cli import emit
+from auv_common.comms import ChannelModel
 from auv_common.domain import is_valid
 from auv_common.process import SupervisorError
 from auv_planner.errors import PlannerError
@@ -26,7 +27,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog='auv-mission', description=__doc__.split('\n\n')[0])
     ap.add_argument('mission', help='mission file, or the name of a shipped mission')
     ap.add_argument('--seed', type=int, default=1, help='seed of planner, channel and current')
-    ap.add_argument('--dropout', type=float, help='override comms.dropout (0 <= p < 1)')
+    ap.add_argument('--dropout', type=float,
+                    help='override comms.dropout (0 <= p <= 1; 1 delivers nothing, the ablation)')
+    ap.add_argument('--model', choices=ChannelModel.names(),
+                    help='override comms.model (the channel)')
     ap.add_argument('--bag', type=Path, help='record to this rosbag2 directory (must not exist)')
     ap.add_argument('--realtime', action='store_true', help='pace the clock with the wall clock')
     ap.add_argument('--timeout', type=float, default=900.0, help='wall-clock limit, seconds')
@@ -42,8 +46,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def check_args(args: argparse.Namespace) -> str | None:
     """The first problem with the arguments, as one line, or None."""
-    if args.dropout is not None and not 0.0 <= args.dropout < 1.0:
-        return f'--dropout must be in [0, 1) (got {args.dropout})'
+    if args.dropout is not None and not 0.0 <= args.dropout <= 1.0:
+        return f'--dropout must be in [0, 1] (got {args.dropout})'
     if args.domain is not None and not is_valid(args.domain):
         return f'--domain must be in 0-101 or 215-232 (got {args.domain})'
     if args.bag is not None and args.bag.exists():
@@ -57,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     if problem:
         print(f'auv-mission: {problem}', file=sys.stderr)
         return 2
-    opts = RunOptions(seed=args.seed, dropout=args.dropout, bag=args.bag,
+    opts = RunOptions(seed=args.seed, dropout=args.dropout, model=args.model, bag=args.bag,
                       realtime=args.realtime, timeout=args.timeout,
                       algorithm=Algorithm(args.algorithm), compose=args.compose,
                       domain=args.domain, until=args.until)
