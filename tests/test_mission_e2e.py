@@ -209,10 +209,10 @@ def assert_no_children_left(bag: Path) -> None:
     assert params not in ps, 'a node of the mission is still running'
 
 
-def kill(bag: Path, exe: str, ns: str) -> None:
+def kill(bag: Path, exe: str, ns: str | None) -> None:
     params = str(bag.parent / f'.{bag.name}.logs' / 'params.yaml')
-    ps = subprocess.run(['pgrep', '-f', f'{exe}.*{params}.*__ns:=/{ns}'],
-                        capture_output=True, text=True).stdout.split()
+    pattern = f'{exe}.*{params}' + (f'.*__ns:=/{ns}' if ns else '')
+    ps = subprocess.run(['pgrep', '-f', pattern], capture_output=True, text=True).stdout.split()
     assert len(ps) == 1, ps
     os.kill(int(ps[0]), signal.SIGKILL)
 
@@ -238,6 +238,77 @@ def test_a_killed_vehicle_is_lost_and_the_survivors_fly_on(tmp_path, victim):
     assert odom[victim] < summary['steps']
     assert stamps(bag, f'/{survivors[0]["name"]}/odom')[-1] == (summary['steps'] - 1) * 10**8
     assert_no_children_left(bag)
+
+
+def test_when_the_channel_dies_the_vehicles_fly_on_with_what_they_heard(tmp_path):
+    bag = tmp_path / 'mute'
+    proc = start('trio-mission.yaml', bag)
+    wait_for_progress(proc, bag)
+    kill(bag, 'auv-comms', None)
+    out, err = proc.communicate(timeout=120)
+    summary = json.loads(out)
+    assert proc.returncode == 3 and summary['outcome'] == 'degraded', (summary, err[-2000:])
+    assert summary['channel_lost_at_s'] > 10.0 and summary['lost_vehicles'] == []
+    assert all(v['final_error_m'] <= 2.0 for v in summary['vehicles'])
+    # nothing is said on the channel after it died; the lockstep went on to the end
+    by_topic = mcap_messages(bag)
+    assert all(len(by_topic[f'/{v["name"]}/odom']) == summary['steps']
+               for v in summary['vehicles'])
+    last_rx = max(stamps_rx(bag, f'/{v["name"]}/comms/rx') for v in summary['vehicles'])
+    assert last_rx <= summary['channel_lost_at_s'] + 1.0
+    assert_no_children_left(bag)
+
+
+def stamps_rx(bag: Path, topic: str) -> float:
+    """The last step of an rx message on ``topic`` (its header: u32 step), in seconds."""
+    import struct
+
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        steps = [struct.unpack_from('<I', bytes(store.deserialize_cdr(raw, c.msgtype).data))[0]
+                 for c, _, raw in reader.messages(connections=conns)]
+    return max(steps) * 0.1
+
+
+def test_a_bag_that_cannot_be_made_fails_in_one_line(tmp_path):
+    (tmp_path / 'file').write_text('a regular file')
+    out = subprocess.run(mission_cmd('trio-mission.yaml', tmp_path / 'file' / 'bag'),
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1
+    assert out.stderr.strip().splitlines() == [
+        f'auv-mission: cannot write {tmp_path / "file" / ".bag.logs"}: Not a directory']
+
+
+def test_a_full_disk_stops_the_mission_with_exit_1_and_a_recoverable_bag(tmp_path):
+    """RLIMIT_FSIZE stands in for a disk that fills mid-run (root ignores permissions)."""
+    import resource
+
+    limit = 300_000
+
+    def small_files():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    bag = tmp_path / 'full'
+    out = subprocess.run(mission_cmd('trio-mission.yaml', bag, '--json'), capture_output=True,
+                         text=True, timeout=120, preexec_fn=small_files)
+    assert out.returncode == 1, out.stderr[-2000:]
+    # the limit also refuses Fast DDS its shared-memory segments, which it says on stdout
+    # before falling back to UDP: the summary is the last line
+    summary = json.loads(out.stdout.strip().splitlines()[-1])
+    assert summary['outcome'] == 'failed' and 'recorder died' in summary['reason']
+    assert 'File too large' in summary['reason'] and 'Traceback' not in out.stderr
+    assert [f.stat().st_size for f in bag.glob('*.mcap')] == [limit]
+    assert_no_children_left(bag)
+    saved = subprocess.run([str(BIN / 'auv-bag'), 'recover', str(bag)], capture_output=True,
+                           text=True, timeout=60)
+    assert saved.returncode == 0, saved.stderr
+    odom = stamps(bag, '/auv0/odom')
+    assert len(odom) > 50 and odom == sorted(odom)
+    assert odom == [k * 10**8 for k in range(len(odom))], 'what was saved has no holes'
 
 
 def test_a_planned_loss_ends_the_vehicle_at_exactly_its_step(tmp_path):

@@ -21,9 +21,10 @@ first tenth" is the median of its samples with simulated time in (0, T/10], "at 
 the median in [9T/10, T].
 
 What a process keeps by design: the monitor stores, per step and vehicle, the pose and the
-reference (theta and its position) as 4-float tuples in dicts keyed by the integer-nanosecond
-stamp. Its budget in bytes per step is measured on a synthetic fill of the same structures
-(same fleet size, same keys, same step range as the two windows): the RSS it adds in a fresh
+reference (theta and its position), 4 floats each, in numpy chunks of 4096 steps
+(:class:`auv_bringup.series.StepTable`: 64 B per vehicle and step). Its budget in bytes per
+step is measured on a synthetic fill of the same structures (same fleet size, same step range
+as the two windows): the RSS it adds in a fresh
 interpreter (and, for the record, the Python objects alone, with tracemalloc). The auv-mission
 process's RSS growth between the windows, per simulated step, must not exceed it. Everything
 else must stay flat.
@@ -295,21 +296,23 @@ def growth(samples: list, progress: list[tuple[float, float]], total_s: float) -
 def synthetic_fill(n_vehicles: int, dt_ns: int, step_a: int, step_b: int,
                    measure: Callable[[], int]) -> tuple[int, int]:
     """Fill the monitor's per-step structures for steps 0..step_b as MonitorNode keeps them:
-    per vehicle two dicts keyed by the stamp (int ns), a 4-float tuple each per step (the pose;
-    theta and the reference position), every key and float an object of its own as decoding a
-    message makes them. Returns ``measure()`` at step_a and at step_b, less its value before.
+    per vehicle two :class:`auv_bringup.series.StepTable` of 4 floats (the pose; theta and the
+    reference position). Returns ``measure()`` at step_a and at step_b, less its value before.
+    (``dt_ns`` is kept for the call's shape: the tables are indexed by step.)
     """
-    values = np.random.default_rng(0).uniform(-500, 500, (step_b + 1, 4)).tolist()
-    odom: dict[str, dict[int, tuple]] = {f'auv{k}': {} for k in range(n_vehicles)}
-    refs: dict[str, dict[int, tuple]] = {f'auv{k}': {} for k in range(n_vehicles)}
+    from auv_bringup.series import StepTable
+
+    values = np.random.default_rng(0).uniform(-500, 500, (step_b + 1, 4))
+    odom = {f'auv{k}': StepTable(4) for k in range(n_vehicles)}
+    refs = {f'auv{k}': StepTable(4) for k in range(n_vehicles)}
     base = measure()
     at_a = base
     for step in range(step_b + 1):
         v = values[step]
         for k in range(n_vehicles):
             name = f'auv{k}'
-            odom[name][step * dt_ns] = (v[0] + k, v[1] + k, v[2] + k, v[3] + k)
-            refs[name][step * dt_ns] = (v[3] - k, v[0] - k, v[1] - k, v[2] - k)
+            odom[name].put(step, v + k)
+            refs[name].put(step, v - k)
         if step == step_a:
             at_a = measure()
     return at_a - base, measure() - base
@@ -322,16 +325,18 @@ def rss_fill(n_vehicles: int, dt_ns: int, step_a: int, step_b: int) -> tuple[int
 
 
 def monitor_budget(n_vehicles: int, dt_ns: int, step_a: int, step_b: int) -> dict:
-    """What the monitor's per-step structures cost per step between ``step_a`` and ``step_b``
-    (the soak's two windows: dict tables grow in powers of two, so the figure depends on the
-    range), measured on a synthetic fill of the same structures two ways:
+    """What the monitor's per-step structures may add between ``step_a`` and ``step_b``.
 
-    * ``bytes_per_step``: the resident memory it adds in a fresh interpreter (VmRSS: the
-      Python objects, the dicts' hash tables, the allocators' overhead), the budget the
-      auv-mission process's RSS growth is held to;
-    * ``python_bytes_per_step``: the Python objects alone (tracemalloc), and their average
-      from step 0, ``python_bytes_per_step_average``.
+    * ``bytes_per_step``: the stated cost, 2 tables x 4 float64 per vehicle and step
+      (:class:`auv_bringup.series.StepTable`), 64 B per vehicle;
+    * ``allowance_bytes``: what the process may grow between the two windows: the stated cost
+      of the steps between them plus one chunk per table (a chunk is allocated whole, so one
+      may start just inside the window);
+    * ``fill_rss_bytes`` / ``python_bytes``: the same fill measured in a fresh interpreter
+      (RSS) and as traced allocations (tracemalloc), the check that the statement is true.
     """
+    from auv_bringup.series import CHUNK
+
     code = ('import json, sys\nfrom auv_bench.soak import rss_fill\n'
             'print(json.dumps(rss_fill(*map(int, sys.argv[1:]))))')
     proc = subprocess.run([sys.executable, '-c', code, str(n_vehicles), str(dt_ns),
@@ -344,11 +349,13 @@ def monitor_budget(n_vehicles: int, dt_ns: int, step_a: int, step_b: int) -> dic
                                     lambda: tracemalloc.get_traced_memory()[0])
     finally:
         tracemalloc.stop()
+    per_step = 2 * 4 * 8 * n_vehicles
     steps = max(1, step_b - step_a)
     return {'vehicles': n_vehicles, 'step_a': step_a, 'step_b': step_b,
-            'bytes_per_step': (rss_b - rss_a) / steps,
-            'python_bytes_per_step': (py_b - py_a) / steps,
-            'python_bytes_per_step_average': py_b / max(1, step_b + 1)}
+            'bytes_per_step': per_step,
+            'allowance_bytes': per_step * (steps + CHUNK),
+            'fill_rss_bytes': rss_b - rss_a, 'python_bytes': py_b - py_a,
+            'python_bytes_total': py_b}
 
 
 # --------------------------------------------------------------------------- messages
@@ -518,10 +525,10 @@ def targets(report: dict) -> list[dict]:
         if exe not in seen:                 # a process never sampled cannot pass
             out.append({'what': f'{exe}: sampled', 'ok': False, 'value': None})
     mon: dict = report.get('monitor') or {}
-    out.append({'what': 'auv-mission (monitor): RSS growth per step <= its budget',
-                'ok': bool(mon) and mon['rss_bytes_per_step'] <= mon['bytes_per_step'],
-                'value': mon['rss_bytes_per_step'] if mon else None,
-                'limit': mon['bytes_per_step'] if mon else None})
+    out.append({'what': 'auv-mission (monitor): RSS growth <= its stated per-step storage',
+                'ok': bool(mon) and mon['rss_growth_bytes'] <= mon['allowance_bytes'],
+                'value': mon['rss_growth_bytes'] if mon else None,
+                'limit': mon['allowance_bytes'] if mon else None})
     out.append({'what': 'messages lost by the recorder', 'ok': report.get('messages_lost') == 0,
                 'value': report.get('messages_lost')})
     return out
@@ -548,13 +555,14 @@ def markdown(report: dict) -> str:
                     f'{p["samples_first"]}+{p["samples_last"]} | {target} |')
     mon = r.get('monitor')
     if mon:
-        rows += ['', f'Monitor (in auv-mission): its per-step structures for {mon["vehicles"]} '
-                 f'vehicles, filled from step {mon["step_a"]} to {mon["step_b"]} in a fresh '
-                 f'interpreter, add {mon["bytes_per_step"]:.0f} B of RSS per step (the budget), '
-                 f'{mon["python_bytes_per_step"]:.0f} B of it Python objects (tracemalloc; '
-                 f'{mon["python_bytes_per_step_average"]:.0f} B per step on average from step '
-                 f'0); the auv-mission process grew {mon["rss_growth_bytes"] / 1024:.0f} kB '
-                 f'between the windows, {mon["rss_bytes_per_step"]:.0f} B per step.']
+        rows += ['', f'Monitor (in auv-mission): its per-step storage for {mon["vehicles"]} '
+                 f'vehicles is {mon["bytes_per_step"]} B per step, so between steps '
+                 f'{mon["step_a"]} and {mon["step_b"]} it may grow '
+                 f'{mon["allowance_bytes"] / 1024:.0f} kB (one chunk per table of slack); '
+                 f'the same fill in a fresh interpreter adds {mon["fill_rss_bytes"] / 1024:.0f}'
+                 f' kB of RSS ({mon["python_bytes"] / 1024:.0f} kB traced). The auv-mission '
+                 f'process grew {mon["rss_growth_bytes"] / 1024:.0f} kB between the windows, '
+                 f'{mon["rss_bytes_per_step"]:.0f} B per step.']
     if 'messages' in r:
         rows += ['', '| topic | expected | in the bag | stamps | missing | twice | extra |',
                  '|---|---:|---:|---:|---:|---:|---:|']

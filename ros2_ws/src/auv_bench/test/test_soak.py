@@ -61,16 +61,15 @@ def test_sim_time_is_nan_outside_the_flight_and_monotonic_inside():
     assert np.all(np.diff(t[1:5]) >= 0)               # a stale progress line cannot go back
 
 
-def test_monitor_budget_grows_with_the_fleet():
-    one = soak.monitor_budget(1, 100_000_000, 100, 3000)
-    three = soak.monitor_budget(3, 100_000_000, 100, 3000)
-    # two dict entries per step and vehicle: a key, a tuple and four floats each, at least
-    per_entry = 2 * (32 + 72 + 4 * 24)
-    assert per_entry <= one['python_bytes_per_step'] < 2 * per_entry
-    assert three['python_bytes_per_step'] == pytest.approx(3 * one['python_bytes_per_step'],
-                                                           rel=0.15)
-    # resident memory holds the objects and more (hash tables; pages, so a little noise)
-    assert three['bytes_per_step'] >= 0.9 * three['python_bytes_per_step']
+def test_monitor_budget_is_its_stated_storage_and_the_fill_agrees():
+    one = soak.monitor_budget(1, 100_000_000, 100, 9000)
+    three = soak.monitor_budget(3, 100_000_000, 100, 9000)
+    assert one['bytes_per_step'] == 64 and three['bytes_per_step'] == 192
+    # the fill allocates two 4096-step chunks per table in the window: the statement holds
+    chunk = 4096 * 4 * 8
+    assert three['python_bytes'] == pytest.approx(6 * 2 * chunk, rel=0.05)
+    assert three['python_bytes'] <= three['allowance_bytes']
+    assert three['fill_rss_bytes'] <= 1.1 * three['allowance_bytes']
 
 
 def test_the_soak_mission_is_slower_longer_and_without_faults(tmp_path):

@@ -195,6 +195,9 @@ class MissionRun:
         if why == 'arrived' and lost:
             return Outcome.DEGRADED, (f'{", ".join(lost)} lost; the survivors reached their '
                                       f'goal slots at t = {t:.1f} s')
+        if why == 'arrived' and CHANNEL in self.monitor.lost:
+            return Outcome.DEGRADED, (f'the channel was lost; the vehicles reached their goal '
+                                      f'slots at t = {t:.1f} s on what they had heard')
         if why == 'arrived':
             return Outcome.COMPLETED, f'every vehicle reached its goal slot at t = {t:.1f} s'
         until = self.opts.until
@@ -224,7 +227,7 @@ class MissionRun:
                 continue                           # it ended the run, as it should
             else:
                 raise MissionFailed(f'{c.label} died (exit code {c.returncode}): '
-                                    f'{c.tail(3) or "no output"}')
+                                    f'{last_words(c)}')
 
     def await_end(self, seconds: float = 5.0) -> bool:
         """The clock exited cleanly: its verdict (/lockstep/end) is on its way, or there."""
@@ -269,7 +272,7 @@ class MissionRun:
         if dead:
             c = dead[0]
             raise MissionFailed(f'{c.label} died{when} (exit code {c.returncode}): '
-                                f'{c.tail(3) or "no output"}')
+                                f'{last_words(c)}')
 
     def wait_for_nodes(self, expected: set[str], timeout: float) -> None:
         deadline = time.monotonic() + timeout
@@ -328,6 +331,13 @@ class MissionRun:
             sys.stderr.flush()
         else:
             self.log(line)
+
+
+def last_words(child, lines: int = 3) -> str:
+    """What a dead child said last, without its ROS info and debug logging."""
+    said = [line for line in child.tail(50).splitlines()
+            if line.strip() and not line.lstrip().startswith(('[INFO]', '[DEBUG]'))]
+    return ' | '.join(said[-lines:]) or 'no output'
 
 
 def check_collisions(mission: Mission, batch: np.ndarray, first: int) -> None:

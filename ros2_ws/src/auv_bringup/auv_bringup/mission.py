@@ -70,6 +70,10 @@ def main(argv: list[str] | None = None) -> int:
     except (PlannerError, SupervisorError) as exc:
         print(f'auv-mission: {exc}', file=sys.stderr)
         return 2
+    except OSError as exc:              # the bag's folder (or the run's logs) cannot be made
+        print(f'auv-mission: cannot write {exc.filename or args.bag}: {exc.strerror or exc}',
+              file=sys.stderr)
+        return 1
     emit(json.dumps(summary.as_dict()) if args.json else format_summary(summary))
     return summary.outcome.exit_code
 

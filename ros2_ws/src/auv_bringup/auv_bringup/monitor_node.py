@@ -6,8 +6,9 @@ touches rclpy: it spins the monitor in slices, asks it questions, and through it
 vehicle or the channel lost when a process dies (``/lockstep/lost``).
 
 What it keeps by design, per step and vehicle: the pose (4 floats) and the reference (theta and
-its position, 4 floats) in dicts keyed by step: about 0.5 kB per step for three vehicles in
-CPython objects (``auv-bench soak`` measures it).
+its position, 4 floats) in :class:`auv_bringup.series.StepTable` chunks: 64 B per vehicle and
+step, 192 B per step for three vehicles, allocated 4096 steps at a time (``auv-bench soak``
+holds the process to it).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from auv_bringup.series import StepTable
 from auv_common import convert, qos
 from auv_common.lockstep import END_TOPIC, LOST_TOPIC, Lost
 
@@ -35,8 +37,8 @@ def _node_class():
             super().__init__(NAME, **kwargs)
             self.names = names
             self.dt_ns = dt_ns
-            self.odom: dict[str, dict[int, tuple]] = {n: {} for n in names}
-            self.refs: dict[str, dict[int, tuple]] = {n: {} for n in names}  # theta, x, y, z
+            self.odom = {n: StepTable(4) for n in names}           # x, y, z, yaw
+            self.refs = {n: StepTable(4) for n in names}           # theta, x, y, z
             self.paths: dict[str, tuple[np.ndarray, np.ndarray]] = {}
             self.last: dict[str, tuple] = {}
             self.lost: dict[str, Lost] = {}
@@ -66,7 +68,8 @@ def _node_class():
 
         def _on_odom(self, name: str, msg: Odometry) -> None:
             t, eta, _ = convert.odometry_of(msg)
-            self.odom[name][t] = eta
+            if t >= 0 and t % self.dt_ns == 0:
+                self.odom[name].put(t // self.dt_ns, eta)
             self.last[name] = (t, eta)
 
         def _on_path(self, name: str, msg: Path) -> None:
@@ -75,8 +78,9 @@ def _node_class():
         def _on_reference(self, name: str, msg: MultiDOFJointTrajectory) -> None:
             t = convert.ns_of(msg.header.stamp)
             p = msg.points[0].transforms[0].translation if msg.points else None
-            if p is not None:
-                self.refs[name][t] = (convert.reference_theta_of(msg) * 1e-9, p.x, p.y, p.z)
+            if p is not None and t >= 0 and t % self.dt_ns == 0:
+                self.refs[name].put(t // self.dt_ns,
+                                    (convert.reference_theta_of(msg) * 1e-9, p.x, p.y, p.z))
 
         def _on_lost(self, msg: DiagnosticArray) -> None:
             for e in convert.lost_of(msg):
@@ -180,23 +184,19 @@ class Monitor:
 
     def positions(self, first: int, last: int) -> np.ndarray:
         """(V, n, 3) positions at steps first..last (NaN where a vehicle has none)."""
-        odom, nan = self.node.odom, (np.nan,) * 4
-        steps = range(first, last + 1)
-        return np.array([[odom[n].get(k * self.dt_ns, nan)[:3] for k in steps]
-                         for n in self.names], dtype=float).reshape(len(self.names), -1, 3)
+        odom = self.node.odom
+        return np.stack([odom[n].rows(first, last)[:, :3] for n in self.names])
 
     def tracks(self, last: int) -> tuple[np.ndarray, np.ndarray]:
         """((T,) seconds, (V, T, 4) [x, y, z, yaw]) for steps 0..last, NaN where missing."""
-        odom, nan = self.node.odom, (np.nan,) * 4
-        arr = np.array([[odom[n].get(k * self.dt_ns, nan) for k in range(last + 1)]
-                        for n in self.names], dtype=float).reshape(len(self.names), -1, 4)
+        odom = self.node.odom
+        arr = np.stack([odom[n].rows(0, last) for n in self.names])
         return np.arange(last + 1) * self.dt_ns * 1e-9, arr
 
     def _refs(self, last: int) -> np.ndarray:
         """(V, T, 4) [theta, x, y, z] of the references for steps 0..last (NaN: none)."""
-        refs, nan = self.node.refs, (np.nan,) * 4
-        return np.array([[refs[n].get(k * self.dt_ns, nan) for k in range(last + 1)]
-                         for n in self.names], dtype=float).reshape(len(self.names), -1, 4)
+        refs = self.node.refs
+        return np.stack([refs[n].rows(0, last) for n in self.names])
 
     def tracking_errors(self, last: int) -> np.ndarray:
         """(V, T) |position - reference position| [m] for steps 0..last (NaN: not both)."""
