@@ -91,7 +91,9 @@ def test_short_mission_completes_and_its_bag_reads_back(tmp_path):
     expected = {'/clock': 'rosgraph_msgs/msg/Clock', '/obstacles':
                 'visualization_msgs/msg/MarkerArray', '/comms/stats':
                 'diagnostic_msgs/msg/DiagnosticArray', '/lockstep/end':
-                'diagnostic_msgs/msg/DiagnosticArray'}
+                'diagnostic_msgs/msg/DiagnosticArray', '/tf_static': 'tf2_msgs/msg/TFMessage',
+                '/tf': 'tf2_msgs/msg/TFMessage', '/scene': 'visualization_msgs/msg/MarkerArray',
+                '/scene/formation_error': 'std_msgs/msg/Float64MultiArray'}
     for v in ('auv0', 'auv1'):
         expected |= {f'/{v}/path': 'nav_msgs/msg/Path', f'/{v}/odom': 'nav_msgs/msg/Odometry',
                      f'/{v}/reference': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
@@ -114,11 +116,41 @@ def test_short_mission_completes_and_its_bag_reads_back(tmp_path):
         assert stamps(bag, f'/{v}/thrust') == [k * 100_000_000 for k in range(m + 1)]
         # a packet per vehicle every period (0.5 s = 5 steps)
         assert counts[f'/{v}/comms/tx'] == len(range(0, m + 1, 5))
+    # the frames Foxglove needs: map -> map_ned once, a body frame per odometry
+    assert counts['/tf_static'] == 1 and counts['/tf'] == 2 * (m + 1)
 
 
 def lockstep_of(bag: Path) -> dict[str, list[bytes]]:
     msgs = mcap_messages(bag)
     return {t: b for t, b in msgs.items() if any(t.endswith('/' + s) for s in LOCKSTEP)}
+
+
+def test_a_live_view_serves_the_mission_to_a_foxglove_client(tmp_path):
+    """auv-mission --foxglove: a client speaking the Foxglove protocol subscribes to the
+    leader's odometry while the mission flies (--realtime, so a person could watch) and gets
+    the bytes the simulator published, which the recording holds too."""
+    import re
+
+    from test_foxglove_bridge import SUBPROTOCOL, Client, wait_for
+    from websockets.sync.client import connect
+
+    bag = tmp_path / 'live'
+    proc = start('trio-mission.yaml', bag, '--foxglove', '0', '--realtime', '--until', '12')
+    log = bag.parent / f'.{bag.name}.logs' / 'foxglove.log'
+    found = wait_for(lambda: log.exists() and re.search(r'serving ws://127\.0\.0\.1:(\d+)',
+                                                        log.read_text()), 60.0, 'the live view')
+    with connect(f'ws://127.0.0.1:{found.group(1)}', subprotocols=[SUBPROTOCOL],
+                 open_timeout=10) as ws:
+        client = Client(ws)
+        client.advertised('/auv0/odom', '/tf_static', '/scene')
+        assert '/auv0/thrust' not in client.channels          # what the layout does not show
+        client.subscribe(1, '/auv0/odom')
+        frames = client.received(1, count=10, timeout=30.0)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0 and json.loads(out)['outcome'] == 'partial', err[-2000:]
+    recorded_odom = set(mcap_messages(bag)['/auv0/odom'])
+    assert all(payload in recorded_odom for _, payload in frames)
+    assert_no_children_left(bag)
 
 
 def test_same_seed_gives_the_same_run_byte_for_byte(tmp_path):

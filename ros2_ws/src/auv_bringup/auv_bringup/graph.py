@@ -18,6 +18,7 @@ import yaml
 
 from auv_planner.mission import FaultKind, Mission
 from auv_planner.planner import Algorithm
+from auv_planner.scenario import find_data_file
 
 #: Vehicles composed into one process each above this fleet size (discovery reaches ~32
 #: participants per host with LOCALHOST; three processes per vehicle would exceed it).
@@ -26,6 +27,13 @@ COMPOSE_ABOVE = 6
 #: starts (their history is 100 steps deep, but nothing should be missed on purpose).
 MONITORED = ('odom', 'reference')
 RECORDED = ('odom', 'thrust', 'reference', 'control/error', 'comms/tx', 'comms/rx')
+#: Topics the live view leaves out: the layout shows none of them, and they are half its load.
+LIVE_EXCLUDE = r'/(thrust|comms/tx|comms/rx)$|^/(rosout|parameter_events)$'
+
+
+def frames_file() -> Path:
+    """The static frames of every recording and live view (map ENU -> map_ned)."""
+    return find_data_file('frames.yaml', 'foxglove', package='auv_bringup')
 
 
 @dataclass(frozen=True)
@@ -49,6 +57,7 @@ class GraphOptions:
     compose: bool | None = None           # None: above COMPOSE_ABOVE vehicles
     until: float | None = None            # simulated seconds, then the clock stops the run
     goal_tolerance: float = 2.0           # m: the clock ends the run when all are this close
+    foxglove: int | None = None           # serve the live view on this loopback port
 
     def composed(self, mission: Mission) -> bool:
         return self.compose if self.compose is not None else len(mission.names) > COMPOSE_ABOVE
@@ -66,6 +75,9 @@ class Graph:
     def expected_nodes(self) -> set[str]:
         """Fully qualified names of every node but the clock (composed vehicles keep theirs)."""
         return {name for name in self.parameters if name != '/clock'}
+
+    #: Processes a mission goes on without: what they give is for people to look at.
+    VIEWERS = ('scene', 'foxglove')
 
 
 def initial_yaw(mission: Mission, k: int) -> float:
@@ -131,6 +143,12 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
                    'initial_positions': [float(x) for v in m.vehicles for x in v.start],
                    'lost_at': lost_at, 'seed': opts.seed},
     }
+    if opts.bag is not None or opts.foxglove is not None:
+        params['/scene'] = {'vehicles': m.names,
+                            'offsets': [float(x) for v in m.vehicles for x in v.offset],
+                            'goal': [float(x) for x in m.goal_of(0)],
+                            'safety_distance': m.scenario.safety_distance,
+                            'goal_tolerance': opts.goal_tolerance}
     plants = plant_factors(m, opts.seed)
     for k, v in enumerate(m.vehicles):
         ns = f'/{v.name}'
@@ -173,9 +191,17 @@ def build_graph(mission: Mission, mission_file: Path, params_file: Path,
     params = node_parameters(mission, mission_file, opts)
     ros = ('--ros-args', '--params-file', str(params_file))
     procs: list[Process] = []
+    frames = ('--static-tf', str(frames_file()), '--tf-from-odometry')
     if opts.bag is not None:
         procs.append(Process('recorder', 'auv-record',
-                             ('--output', str(opts.bag), '--use-sim-time'), stop_order=2))
+                             ('--output', str(opts.bag), '--use-sim-time', *frames),
+                             stop_order=2))
+    if '/scene' in params:
+        procs.append(Process('scene', 'auv-scene', (*ros, '-r', '__node:=scene')))
+    if opts.foxglove is not None:
+        procs.append(Process('foxglove', 'auv-foxglove',
+                             ('--use-sim-time', *frames, '--port', str(opts.foxglove),
+                              '--exclude', LIVE_EXCLUDE), stop_order=2))
     procs.append(Process('comms', 'auv-comms', (*ros, '-r', '__node:=comms')))
     for v in mission.vehicles:
         ns = ('-r', f'__ns:=/{v.name}')

@@ -69,11 +69,12 @@ class RunOptions:
     compose: bool | None = None
     progress: bool = True
     until: float | None = None             # stop after this many simulated seconds
+    foxglove: int | None = None            # live view on this loopback port (None: none)
 
     def graph_options(self) -> GraphOptions:
         return GraphOptions(seed=self.seed, algorithm=self.algorithm, realtime=self.realtime,
                             bag=self.bag, compose=self.compose, until=self.until,
-                            goal_tolerance=self.goal_tolerance)
+                            goal_tolerance=self.goal_tolerance, foxglove=self.foxglove)
 
 
 def prepare(mission_file: str | Path, opts: RunOptions) -> tuple[Path, Mission]:
@@ -152,6 +153,10 @@ class MissionRun:
         self.log(f'{self.mission.name}: {len(self.mission.names)} vehicles, '
                  f'{len(self.sup.children)} processes, ROS domain {domain_id}, '
                  f'logs in {self.run_dir}')
+        if self.opts.foxglove is not None:
+            port = self.opts.foxglove or '(a free port: see foxglove.log)'
+            self.log(f'live view on ws://127.0.0.1:{port}: in the Foxglove app, Open '
+                     f'connection, Foxglove WebSocket; layouts in auv_bringup/foxglove/')
         self.wait_for_nodes(self.graph.expected_nodes, timeout=60.0)
         self.wait_for_listeners(timeout=30.0)
         clock = self.graph.clock
@@ -223,6 +228,9 @@ class MissionRun:
                 self.monitor.declare(CHANNEL, f'comms died (exit code {c.returncode})')
             elif c.label == 'planner' and len(self.monitor.paths) == len(self.mission.names):
                 continue                           # its paths are latched; replan is gone
+            elif c.label in Graph.VIEWERS:
+                self.log(f'{c.label} died (exit code {c.returncode}): {last_words(c)}; the '
+                         f'mission goes on without it')
             elif c.label == 'clock' and c.returncode == 0 and self.await_end():
                 continue                           # it ended the run, as it should
             else:

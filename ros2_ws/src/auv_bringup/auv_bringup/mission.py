@@ -40,6 +40,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument('--domain', type=int, help='ROS domain id (default: a free one)')
     ap.add_argument('--compose', action=argparse.BooleanOptionalAction, default=None,
                     help=f'one process per vehicle (default: above {COMPOSE_ABOVE} vehicles)')
+    ap.add_argument('--foxglove', nargs='?', type=int, const=8765, metavar='PORT',
+                    help='serve a live view to the Foxglove app on ws://127.0.0.1:PORT '
+                         '(default 8765; 0: any free port); watch it with --realtime')
     ap.add_argument('--json', action='store_true', help='print the summary as one JSON object')
     return ap.parse_args(argv)
 
@@ -48,6 +51,8 @@ def check_args(args: argparse.Namespace) -> str | None:
     """The first problem with the arguments, as one line, or None."""
     if args.dropout is not None and not 0.0 <= args.dropout <= 1.0:
         return f'--dropout must be in [0, 1] (got {args.dropout})'
+    if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
+        return f'--foxglove port must be in 0-65535 (got {args.foxglove})'
     if args.domain is not None and not is_valid(args.domain):
         return f'--domain must be in 0-101 or 215-232 (got {args.domain})'
     if args.bag is not None and args.bag.exists():
@@ -64,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     opts = RunOptions(seed=args.seed, dropout=args.dropout, model=args.model, bag=args.bag,
                       realtime=args.realtime, timeout=args.timeout,
                       algorithm=Algorithm(args.algorithm), compose=args.compose,
-                      domain=args.domain, until=args.until)
+                      domain=args.domain, until=args.until, foxglove=args.foxglove)
     try:
         summary = run_mission(args.mission, opts)
     except (PlannerError, SupervisorError) as exc:
