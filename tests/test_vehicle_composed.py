@@ -27,6 +27,7 @@ def test_composed_vehicle_runs_to_max_time(ros_context, realtime):
     from auv_sim.sim_node import SimNode
 
     rclpy, ctx = ros_context
+    start = time.monotonic()          # the clock paces from its construction
     clock = ClockNode(context=ctx, parameter_overrides=[
         Parameter('vehicles', value=['c1']), Parameter('max_time', value=2.0),
         Parameter('realtime', value=realtime), Parameter('rate', value=4.0)])
@@ -46,7 +47,6 @@ def test_composed_vehicle_runs_to_max_time(ros_context, realtime):
     executor = make_executor(context=ctx)
     for node in (clock, sim, controller, formation):
         executor.add_node(node)
-    start = time.monotonic()
     try:
         while not clock.done.done() and time.monotonic() - start < 30.0:
             executor.spin_until_future_complete(clock.done, timeout_sec=0.5)
