@@ -9,10 +9,12 @@ from __future__ import annotations
 import importlib
 import sys
 
+from auv_common.cli import pipe_safe
+
 SUITES = {
     'planners': 'Table 1 again: GWO vs GA on the paper environments (issue: planner)',
     'tracking': 'one vehicle, clock + sim + controller over DDS: tracking error, steps/s',
-    'formation': 'formation missions under message dropout',
+    'formation': 'faults x dropout x loss model sweep (twin, --graph): formation error, ablation',
     'mission': 'full-graph real-time factor with recording, for 1, 3, 6, 10 vehicles',
     'peers': 'MEALPY, PyGAD and OMPL side by side, and how plan time grows',
     'startup': 'cold-process plan time, auv-plan wall time, planner node to first path',
@@ -20,6 +22,7 @@ SUITES = {
 }
 
 
+@pipe_safe  # every suite's output too: `auv-bench planners | head` ends quietly
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in {'-h', '--help'}:

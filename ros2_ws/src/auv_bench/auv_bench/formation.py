@@ -1,83 +1,691 @@
-"""``auv-bench formation``: the formation missions through the real graph under message dropout.
+"""``auv-bench formation``: the formation under faults and message loss, a sweep (issue 10/4).
 
-For each dropout probability p (default 0, 0.3, 0.6) the mission (default the rich
-different-sources one) flies through the full node graph, and the figures of merit come from
-the launcher's summary: formation error (RMS deviation of the followers' positions relative to
-the leader from their offsets, once every follower has joined its slot), synchronisation error
-(RMS spread of the path parameters theta, seconds of nominal time), arrival spread, smallest
-separation between two vehicles and smallest clearance to an obstacle surface.
+Cases, each on a rich paper mission:
 
-Targets (issue 4): p = 0: formation error <= 1 m; p = 0.3: <= 2 m; p = 0.6: the mission
-completes; always separation >= 2 l_min and clearance >= l_min.
+* ``nominal``: the same-source mission (formed from the start), no fault: the control showing
+  that without a fault nothing needs communication.
+* ``slow-follower``: the same mission, auv1's thrust at 25 % from 60 s.
+* ``leader-hold``: the same mission, the leader holds 40 s from 60 s.
+* ``slow-follower-different-sources``: the different-sources mission, auv1's thrust at 25 %
+  from 30 s after the last follower joins its slot (the join depends on the seed's plan).
+
+Channels: ``bernoulli`` (independent) and ``gilbert-elliott`` (bursty) loss at every dropout
+(default 0, 0.2, 0.4, 0.6, 0.8 and 1: the ablation, no message delivered), plus the acoustic
+model at its defaults (its own dropout, 0) and with 30 % bursty loss on top. Seeds 1..5.
+
+Every run flies the in-process twin of the node graph (:func:`auv_bringup.twin.fly`: the same
+cores, configured from the launcher's node parameters) in a process pool; ``--graph`` flies
+the same sweep through the real graph (``run_mission`` with a recording, read back for the
+positions). A small twin-vs-graph control runs by default (``--no-graph-check`` skips it): the
+slow follower at dropout 0 and 1, seed 1, flown both ways, end step and formation error side by
+side; the graph's figure is the one ``auv-mission`` prints, so the control says whether the
+twin measures what a user meets.
+
+Figures of merit per run (:mod:`auv_bringup.metrics`): formation error RMS and max over the
+followers from the first fault (``nominal``: from the same 60 s; different sources: from the
+last follower's join) up to the leader's arrival at its goal (2 m); synchronisation error (RMS
+pairwise spread of theta, the whole run, as ``auv-mission`` reports it); arrival spread; the
+smallest separation and obstacle clearance over the whole run; completed (every vehicle at its
+goal slot). Each cell (case x channel x dropout) is reduced to the median and inter-quartile
+range over the seeds.
+
+Targets (the PASS/FAIL lines): for each faulted case, bernoulli at dropout 0: formation error
+RMS <= 2 m and max <= 5 m (medians), separation >= 2 l_min and every vehicle at its goal on
+every seed; at dropout 1 the RMS at least 5x the dropout-0 figure (coordination is what holds
+the fleet); acoustic with 30 % bursty loss: RMS <= 5 m, completed and no collision on every
+seed; dropout 0.8 (both loss laws, every case): completed and no collision on every seed.
+Controls: ``nominal`` at dropout 1 within the 2 m of the faulted cases at dropout 0, and the
+twin-vs-graph agreement. A collision is what the launcher fails a mission for: two vehicles
+closer than a hull length, or one inside an obstacle.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import math
+import os
+import shutil
+import subprocess
 import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field, replace
+from multiprocessing import get_context
 from pathlib import Path
+from typing import Any
 
+import numpy as np
+
+from auv_bringup import metrics
 from auv_bringup.catalog import find_mission
-from auv_bringup.launcher import RunOptions, run_mission
-from auv_planner.mission import load_mission
+from auv_bringup.graph import GraphOptions
+from auv_bringup.launcher import HULL_LENGTH_M
+from auv_bringup.summary import join_time
+from auv_planner.errors import PlannerError
+from auv_planner.fleet import plan_fleet
+from auv_planner.mission import FIXED_KEYS, Mission, parse_mission
+from auv_planner.planner import PlannerConfig, plan
+from auv_planner.validate import read_yaml
 
-TARGETS = {0.0: 1.0, 0.3: 2.0}
+PROG = 'auv-bench formation'
+SAME_SOURCE = 'paper-rich-same-source'
+DIFFERENT_SOURCES = 'paper-rich-different-sources'
+DROPOUTS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+SEEDS = (1, 2, 3, 4, 5)
+FAULT_AT_S = 60.0            # same source: the fleet is formed from the start
+JOIN_LAG_S = 30.0            # different sources: the fault this long after the last join
+GOAL_TOLERANCE_M = GraphOptions().goal_tolerance
+
+# Targets (module docstring)
+RMS_P0_M = 2.0
+MAX_P0_M = 5.0
+ABLATION_RATIO = 5.0
+RMS_ACOUSTIC_M = 5.0
+ROBUST_DROPOUT = 0.8
+ACOUSTIC_BURSTY_DROPOUT = 0.3
 
 
-def run(mission: str, dropouts: list[float], seed: int, bag_dir: Path | None = None) -> dict:
-    m = load_mission(find_mission(mission))
-    l_min = m.scenario.safety_distance
-    runs = []
-    for i, p in enumerate(dropouts, 1):
-        print(f'[{i}/{len(dropouts)}] {m.name}, dropout {p:g}', file=sys.stderr)
-        bag = None if bag_dir is None else bag_dir / f'{m.name}-p{p:g}'
-        s = run_mission(mission, RunOptions(seed=seed, dropout=p, bag=bag))
-        worst = max((v.rms_tracking_error_m for v in s.vehicles), default=math.nan)
-        runs.append({
-            'dropout': p, 'completed': s.completed, 'reason': s.reason,
-            'formation_error_rms_m': s.formation_error_rms_m,
-            'sync_error_rms': s.sync_error_rms_s,
-            'arrival_spread_s': s.arrival_spread_s,
-            'min_separation_m': s.min_separation_m, 'min_clearance_m': s.min_clearance_m,
-            'worst_tracking_rms_m': worst, 'sim_time_s': s.sim_time_s,
-            'wall_time_s': s.wall_time_s, 'real_time_factor': s.real_time_factor})
-    return {'mission': m.name, 'seed': seed, 'safety_distance': l_min, 'runs': runs}
+@dataclass(frozen=True)
+class Case:
+    """A fault scenario: which base mission, which faults (``at`` filled in per run)."""
+
+    name: str
+    different_sources: bool
+    faults: tuple[dict[str, Any], ...] = ()
+    text: str = ''
 
 
-def verdicts(result: dict) -> list[tuple[str, bool]]:
-    l_min = result['safety_distance']
+CASES = {c.name: c for c in (
+    Case('nominal', False, (), 'same source, no fault'),
+    Case('slow-follower', False, ({'vehicle': 'auv1', 'kind': 'thrust', 'scale': 0.25},),
+         'same source, auv1 thrust x 0.25 from 60 s'),
+    Case('leader-hold', False, ({'vehicle': 'auv0', 'kind': 'hold', 'duration': 40.0},),
+         'same source, auv0 holds 40 s from 60 s'),
+    Case('slow-follower-different-sources', True,
+         ({'vehicle': 'auv1', 'kind': 'thrust', 'scale': 0.25},),
+         'different sources, auv1 thrust x 0.25 from 30 s after the last join'),
+)}
+FAULTED = [n for n, c in CASES.items() if c.faults]
+
+
+@dataclass(frozen=True)
+class Channel:
+    """A comms setting: the model, the loss law (acoustic only) and the dropout."""
+
+    model: str
+    dropout: float
+    loss: str = 'bernoulli'
+
+    @property
+    def label(self) -> str:
+        return (f'{self.model}/{self.loss}' if self.model == 'acoustic' and
+                self.loss != 'bernoulli' else self.model)
+
+    def comms(self, base: dict[str, Any]) -> dict[str, Any]:
+        """The mission's ``comms:`` mapping with this setting (acoustic: its own defaults)."""
+        if self.model == 'acoustic':
+            keep = {k: v for k, v in base.items() if k == 'burst_length'}
+            return {**keep, 'model': 'acoustic', 'loss': self.loss, 'dropout': self.dropout}
+        keep = {k: v for k, v in base.items() if k in FIXED_KEYS | {'burst_length'}}
+        return {**keep, 'model': self.model, 'dropout': self.dropout}
+
+
+MODELS = ('bernoulli', 'gilbert-elliott', 'acoustic')
+
+
+def channels(models: Iterable[str], dropouts: Iterable[float]) -> list[Channel]:
+    """Each fixed-delay model at every dropout; acoustic at its defaults and 30 % bursty."""
     out = []
-    for r in result['runs']:
-        p = r['dropout']
-        if p in TARGETS:
-            out.append((f'p={p:g}: formation error {r["formation_error_rms_m"]:.2f} m <= '
-                        f'{TARGETS[p]:g} m', r['completed'] and
-                        r['formation_error_rms_m'] <= TARGETS[p]))
-        out.append((f'p={p:g}: completed', r['completed']))
-        out.append((f'p={p:g}: separation {r["min_separation_m"]:.1f} m >= 2 l_min',
-                    r['min_separation_m'] >= 2 * l_min))
-        out.append((f'p={p:g}: clearance {r["min_clearance_m"]:.1f} m >= l_min',
-                    r['min_clearance_m'] >= l_min))
+    models = list(models)
+    for m in ('bernoulli', 'gilbert-elliott'):
+        if m in models:
+            out += [Channel(m, p) for p in dropouts]
+    if 'acoustic' in models:
+        out += [Channel('acoustic', 0.0),
+                Channel('acoustic', ACOUSTIC_BURSTY_DROPOUT, 'gilbert-elliott')]
     return out
 
 
-def markdown(result: dict) -> str:
-    rows = [f'`auv-bench formation`: {result["mission"]}, seed {result["seed"]}, '
-            f'l_min = {result["safety_distance"]:g} m', '',
-            '| dropout | completed | formation RMS m | sync RMS s | arrival spread s | '
-            'min separation m | min clearance m | worst tracking RMS m | real-time factor |',
-            '|' + '---|' * 9]
-    for r in result['runs']:
-        rows.append(f'| {r["dropout"]:g} | {"yes" if r["completed"] else "no"} | '
-                    f'{r["formation_error_rms_m"]:.2f} | {r["sync_error_rms"]:.3f} | '
-                    f'{r["arrival_spread_s"]:.1f} | {r["min_separation_m"]:.1f} | '
-                    f'{r["min_clearance_m"]:.1f} | {r["worst_tracking_rms_m"]:.2f} | '
-                    f'{r["real_time_factor"]:.1f} |')
-    rows.append('')
-    rows += [f'- [{"x" if ok else " "}] {text}' for text, ok in verdicts(result)]
+@dataclass(frozen=True)
+class Spec:
+    """One run: what to fly and how (picklable: a pool worker builds the mission itself)."""
+
+    case: str
+    channel: Channel
+    seed: int
+    mission_file: str                 # the case's base mission, a path
+    fault_at: float = FAULT_AT_S
+    join_lag: float = JOIN_LAG_S
+    graph: bool = False
+    workdir: str = ''                 # graph: mission files and recordings go here
+
+    @property
+    def id(self) -> str:
+        return (f'{self.case}_{self.channel.label.replace("/", "-")}_p{self.channel.dropout:g}'
+                f'_s{self.seed}')
+
+    @property
+    def title(self) -> str:
+        return f'{self.case} {self.channel.label} p={self.channel.dropout:g} seed {self.seed}'
+
+
+@dataclass
+class Run:
+    """What one run measured; ``row()`` is its JSON record."""
+
+    spec: Spec
+    completed: bool
+    formation_error_rms_m: float
+    formation_error_max_m: float
+    sync_error_rms_s: float
+    arrival_spread_s: float
+    min_separation_m: float
+    min_clearance_m: float
+    safety_distance_m: float
+    counted_from_s: float
+    counted_to_s: float
+    end_step: int
+    wall_s: float
+    how: str = 'twin'
+    max_from_fault_m: float = math.nan     # different sources: the max once the fault struck
+
+    @property
+    def collided(self) -> bool:
+        return not (self.min_separation_m >= HULL_LENGTH_M and self.min_clearance_m >= 0.0)
+
+    def row(self) -> dict[str, Any]:
+        s = self.spec
+        return {'case': s.case, 'model': s.channel.model, 'loss': s.channel.loss,
+                'dropout': s.channel.dropout, 'seed': s.seed, 'completed': self.completed,
+                'formation_error_rms_m': self.formation_error_rms_m,
+                'formation_error_max_m': self.formation_error_max_m,
+                'sync_error_rms_s': self.sync_error_rms_s,
+                'arrival_spread_s': self.arrival_spread_s,
+                'min_separation_m': self.min_separation_m,
+                'min_clearance_m': self.min_clearance_m}
+
+
+# ---------------------------------------------------------------------------------- one run
+
+
+def base_document(mission_file: str) -> dict[str, Any]:
+    data = read_yaml(mission_file)
+    if not isinstance(data, dict):
+        raise PlannerError(f'{mission_file}: not a mission mapping')
+    return copy.deepcopy(data)
+
+
+def planned_paths(mission: Mission, seed: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The fleet's paths as the twin and the planner node plan them for ``seed``."""
+    config = PlannerConfig(algorithm=GraphOptions(seed=seed).algorithm)
+    fleet = plan_fleet(mission, lambda sc, r: plan(sc, config, r), np.random.default_rng(seed))
+    return {p.name: (p.points, p.times) for p in fleet.paths}
+
+
+def last_join(mission: Mission, paths: dict[str, tuple[np.ndarray, np.ndarray]]) -> float:
+    """When the last follower's path becomes the leader's translated (nominal time, s)."""
+    offsets = [np.array(v.offset) for v in mission.vehicles]
+    return max(join_time(paths, mission.names[0], n, offsets[k])
+               for k, n in enumerate(mission.names))
+
+
+def mission_of(spec: Spec) -> tuple[Mission, dict[str, Any], float]:
+    """The mission a run flies, its document (what ``--graph`` writes) and where the formation
+    error starts to count, s."""
+    doc = base_document(spec.mission_file)
+    doc.pop('faults', None)
+    doc['comms'] = spec.channel.comms(doc.get('comms') or {})
+    case = CASES[spec.case]
+    if case.different_sources:
+        joined = last_join(parse_mission(doc, source=spec.mission_file),
+                           planned_paths(parse_mission(doc, source=spec.mission_file),
+                                         spec.seed))
+        if not math.isfinite(joined):
+            raise PlannerError(f'{spec.title}: a follower never joins its slot')
+        at, start = round(joined + spec.join_lag, 1), joined
+    else:
+        at = start = spec.fault_at
+    if case.faults:
+        doc['faults'] = [{**f, 'at': at} for f in case.faults]
+    return parse_mission(doc, source=spec.mission_file), doc, start
+
+
+def measure(spec: Spec, mission: Mission, t: np.ndarray, positions: np.ndarray,
+            theta_sync: float, *, start: float, completed: bool, end_step: int, wall_s: float,
+            how: str) -> Run:
+    """The figures of merit of one flight: (T,) times [s], (V, T, 3) positions [m]."""
+    goals = np.array([mission.goal_of(k) for k in range(len(mission.names))])
+    offsets = np.array([v.offset for v in mission.vehicles])
+    arrivals = metrics.arrival_times(positions, goals, t, GOAL_TOLERANCE_M)
+    end = float(arrivals[0]) if np.isfinite(arrivals[0]) else float(t[-1])
+    sc = mission.scenario
+    fault = min((f.at for f in mission.faults), default=start)
+    return Run(
+        spec, completed,
+        formation_error_rms_m=metrics.formation_error_rms(positions, offsets, t, start, end),
+        formation_error_max_m=metrics.formation_error_max(positions, offsets, t, start, end),
+        sync_error_rms_s=theta_sync,
+        arrival_spread_s=(float(np.max(arrivals) - np.min(arrivals))
+                          if np.all(np.isfinite(arrivals)) else math.nan),
+        min_separation_m=metrics.min_separation(positions),
+        min_clearance_m=metrics.min_clearance(positions, sc.centers, sc.radii),
+        safety_distance_m=sc.safety_distance, counted_from_s=start, counted_to_s=end,
+        end_step=end_step, wall_s=wall_s, how=how,
+        max_from_fault_m=metrics.formation_error_max(positions, offsets, t, fault, end))
+
+
+def fly_twin(spec: Spec) -> Run:
+    from auv_bringup.twin import fly
+
+    wall0 = time.monotonic()
+    mission, _, start = mission_of(spec)
+    run = fly(mission, GraphOptions(seed=spec.seed))
+    if CASES[spec.case].different_sources and last_join(mission, run.paths) != start:
+        # the fault time came from a plan of our own: it must be the plan that flew
+        raise RuntimeError(f'{spec.title}: the twin planned other paths than the benchmark')
+    return measure(spec, mission, run.t, run.positions, metrics.sync_error_rms(run.theta),
+                   start=start, completed=run.end == 'arrived', end_step=run.end_step,
+                   wall_s=time.monotonic() - wall0, how='twin')
+
+
+def fly_graph(spec: Spec) -> Run:
+    """Through the real graph with a recording; positions from the recorded odometry."""
+    import yaml
+
+    from auv_bringup.launcher import RunOptions, run_mission
+    from auv_bringup.plot import load_series
+
+    wall0 = time.monotonic()
+    mission, doc, start = mission_of(spec)
+    own = not spec.workdir
+    folder = Path(spec.workdir or tempfile.mkdtemp(prefix='auv-bench-formation-'))
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f'{spec.id}.yaml'
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    bag = folder / f'{spec.id}.bag'
+    try:
+        s = run_mission(path, RunOptions(seed=spec.seed, bag=bag, progress=False),
+                        log=lambda _text: None)
+        dt = mission.timing.dt
+        end_step = max(s.steps - 1, 0)        # a run that failed at start-up: step 0 only
+        t = np.arange(end_step + 1) * dt
+        positions = np.full((len(mission.names), end_step + 1, 3), np.nan)
+        series = load_series(bag)
+        for k, n in enumerate(mission.names):
+            v = series.vehicles.get(n)
+            if v is None or v.odom_stamp_ns is None or v.odom_p is None:
+                continue
+            steps = np.rint(v.odom_stamp_ns * 1e-9 / dt).astype(int)
+            ok = (steps >= 0) & (steps <= end_step)
+            positions[k, steps[ok]] = v.odom_p[ok]
+    finally:
+        shutil.rmtree(bag, ignore_errors=True)
+        shutil.rmtree(folder / f'.{bag.name}.logs', ignore_errors=True)
+        if own:
+            shutil.rmtree(folder, ignore_errors=True)
+    return measure(spec, mission, t, positions, s.sync_error_rms_s, start=start,
+                   completed=s.completed, end_step=end_step,
+                   wall_s=time.monotonic() - wall0, how='graph')
+
+
+def fly_one(spec: Spec) -> Run:
+    return fly_graph(spec) if spec.graph else fly_twin(spec)
+
+
+def _worker_init() -> None:
+    os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+
+
+def sweep(specs: list[Spec], workers: int, *,
+          log: Callable[[str], None] = lambda s: print(s, file=sys.stderr, flush=True)
+          ) -> list[Run]:
+    """Fly every spec (a pool of ``workers`` processes; 1: in this process), in spec order."""
+    out: dict[int, Run] = {}
+    n = len(specs)
+
+    def done(i: int, r: Run) -> None:
+        out[i] = r
+        log(f'[{len(out)}/{n}] {r.spec.title}: rms {r.formation_error_rms_m:.2f} m, '
+            f'{"completed" if r.completed else "NOT completed"}, {r.wall_s:.0f} s')
+
+    if workers <= 1 or n <= 1:
+        for i, s in enumerate(specs):
+            done(i, fly_one(s))
+    else:
+        # spawn: a worker starts clean (no inherited DDS or thread state), one BLAS thread
+        os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+        with ProcessPoolExecutor(min(workers, n), mp_context=get_context('spawn'),
+                                 initializer=_worker_init) as pool:
+            futures = {pool.submit(fly_one, s): i for i, s in enumerate(specs)}
+            for f in as_completed(futures):
+                done(futures[f], f.result())
+    return [out[i] for i in range(n)]
+
+
+# ------------------------------------------------------------------------------ reduction
+
+
+METRICS = ('formation_error_rms_m', 'formation_error_max_m', 'sync_error_rms_s',
+           'arrival_spread_s', 'min_separation_m', 'min_clearance_m')
+
+
+@dataclass
+class Cell:
+    """A case x channel over its seeds: median and [25 %, 75 %] of each metric."""
+
+    case: str
+    channel: Channel
+    runs: list[Run] = field(default_factory=list)
+
+    def stat(self, name: str) -> tuple[float, float, float]:
+        x = np.array([getattr(r, name) for r in self.runs], dtype=float)
+        x = x[np.isfinite(x)]
+        if not x.size:
+            return math.nan, math.nan, math.nan
+        q25, q50, q75 = np.percentile(x, [25, 50, 75])
+        return float(q50), float(q25), float(q75)
+
+    def median(self, name: str) -> float:
+        return self.stat(name)[0]
+
+    def worst(self, name: str, *, low: bool) -> float:
+        """The worst seed's figure (NaN counts as worst: a run that measured nothing)."""
+        x = np.array([getattr(r, name) for r in self.runs], dtype=float)
+        if not x.size or np.isnan(x).any():
+            return math.nan
+        return float(x.min() if low else x.max())
+
+    @property
+    def completed(self) -> int:
+        return sum(r.completed for r in self.runs)
+
+    @property
+    def collisions(self) -> int:
+        return sum(r.collided for r in self.runs)
+
+    def summary(self) -> dict[str, Any]:
+        d: dict[str, Any] = {'case': self.case, 'model': self.channel.model,
+                             'loss': self.channel.loss, 'dropout': self.channel.dropout,
+                             'seeds': len(self.runs), 'completed': self.completed,
+                             'collisions': self.collisions}
+        for m in METRICS:
+            med, q25, q75 = self.stat(m)
+            d[m] = {'median': med, 'q25': q25, 'q75': q75}
+        return d
+
+
+def cells(runs: list[Run]) -> dict[tuple[str, Channel], Cell]:
+    out: dict[tuple[str, Channel], Cell] = {}
+    for r in runs:
+        key = (r.spec.case, r.spec.channel)
+        out.setdefault(key, Cell(*key)).runs.append(r)
+    return out
+
+
+@dataclass(frozen=True)
+class Target:
+    text: str
+    ok: bool
+    kind: str = 'target'            # or 'control'
+
+
+def targets(table: dict[tuple[str, Channel], Cell], check: list[dict[str, Any]] | None
+            ) -> list[Target]:
+    """Every target and control the sweep has the cells for (module docstring)."""
+    out: list[Target] = []
+
+    def cell(case: str, ch: Channel) -> Cell | None:
+        return table.get((case, ch))
+
+    for case in FAULTED:
+        c0 = cell(case, Channel('bernoulli', 0.0))
+        if c0 is not None:
+            l_min = c0.runs[0].safety_distance_m
+            rms0, mx0 = c0.median('formation_error_rms_m'), c0.median('formation_error_max_m')
+            sep = c0.worst('min_separation_m', low=True)
+            n = len(c0.runs)
+            also = ''
+            if CASES[case].different_sources:
+                # counted from the join, the max is the junction of approach leg and formation
+                # (the same at every dropout); say what it is once the fault strikes
+                also = (f'; counted from the fault instead: '
+                        f'{c0.median("max_from_fault_m"):.2f} m')
+            out += [
+                Target(f'{case}, bernoulli p=0: formation error RMS {rms0:.2f} m <= '
+                       f'{RMS_P0_M:g} m (median; worst seed '
+                       f'{c0.worst("formation_error_rms_m", low=False):.2f} m)',
+                       rms0 <= RMS_P0_M),
+                Target(f'{case}, bernoulli p=0: formation error max {mx0:.2f} m <= '
+                       f'{MAX_P0_M:g} m (median; worst seed '
+                       f'{c0.worst("formation_error_max_m", low=False):.2f} m{also})',
+                       mx0 <= MAX_P0_M),
+                Target(f'{case}, bernoulli p=0: min separation {sep:.1f} m >= 2 l_min = '
+                       f'{2 * l_min:g} m (every seed)', sep >= 2 * l_min),
+                Target(f'{case}, bernoulli p=0: every vehicle at its goal slot, '
+                       f'{c0.completed}/{n} seeds', c0.completed == n)]
+            c1 = cell(case, Channel('bernoulli', 1.0))
+            if c1 is not None:
+                rms1 = c1.median('formation_error_rms_m')
+                ratio = rms1 / rms0 if rms0 > 0 else math.inf
+                out.append(Target(f'{case}, bernoulli p=1 (ablation): formation error RMS '
+                                  f'{rms1:.2f} m = {ratio:.1f}x the p=0 figure >= '
+                                  f'{ABLATION_RATIO:g}x', ratio >= ABLATION_RATIO))
+        ca = cell(case, Channel('acoustic', ACOUSTIC_BURSTY_DROPOUT, 'gilbert-elliott'))
+        if ca is not None:
+            rms, n = ca.median('formation_error_rms_m'), len(ca.runs)
+            out += [
+                Target(f'{case}, acoustic + {ACOUSTIC_BURSTY_DROPOUT:.0%} bursty loss: '
+                       f'formation error RMS {rms:.2f} m <= {RMS_ACOUSTIC_M:g} m (median; worst '
+                       f'seed {ca.worst("formation_error_rms_m", low=False):.2f} m)',
+                       rms <= RMS_ACOUSTIC_M),
+                Target(f'{case}, acoustic + {ACOUSTIC_BURSTY_DROPOUT:.0%} bursty loss: '
+                       f'completed {ca.completed}/{n}, collisions {ca.collisions}/{n}',
+                       ca.completed == n and ca.collisions == 0)]
+    for case in CASES:
+        for model in ('bernoulli', 'gilbert-elliott'):
+            c = cell(case, Channel(model, ROBUST_DROPOUT))
+            if c is not None:
+                n = len(c.runs)
+                out.append(Target(f'{case}, {model} p={ROBUST_DROPOUT:g}: completed '
+                                  f'{c.completed}/{n}, collisions {c.collisions}/{n}',
+                                  c.completed == n and c.collisions == 0))
+    nominal1 = cell('nominal', Channel('bernoulli', 1.0))
+    if nominal1 is not None:
+        rms = nominal1.median('formation_error_rms_m')
+        out.append(Target(f'control: nominal, bernoulli p=1 (no message, no fault): formation '
+                          f'error RMS {rms:.2f} m <= {RMS_P0_M:g} m, so without a fault the '
+                          f'fleet needs no communication', rms <= RMS_P0_M, 'control'))
+    for row in check or []:
+        out.append(Target(
+            f'control: twin = graph, {row["title"]}: end step {row["twin_end_step"]} vs '
+            f'{row["graph_end_step"]}, formation error RMS {row["twin_rms_m"]:.3f} vs '
+            f'{row["graph_rms_m"]:.3f} m (difference {row["rms_difference_m"]:+.2e} m)',
+            row['agrees'], 'control'))
+    return out
+
+
+# ------------------------------------------------------------------------ twin vs graph
+
+
+def graph_check(specs: list[Spec], twins: dict[Spec, Run],
+                log: Callable[[str], None]) -> list[dict[str, Any]]:
+    """Fly each spec through the real graph as ``auv-mission`` does (no recording) and put its
+    summary beside the twin's figures: the same end step and formation error, or the twin does
+    not measure what a user meets. The formation error windows agree by construction (from the
+    first fault to the leader's arrival in both); that is checked too."""
+    import yaml
+
+    from auv_bringup.launcher import RunOptions, run_mission
+
+    rows = []
+    for spec in specs:
+        twin = twins.get(spec) or fly_twin(spec)
+        mission, doc, start = mission_of(spec)
+        folder = Path(tempfile.mkdtemp(prefix='auv-bench-formation-check-'))
+        try:
+            path = folder / f'{spec.id}.yaml'
+            path.write_text(yaml.safe_dump(doc, sort_keys=False))
+            wall0 = time.monotonic()
+            s = run_mission(path, RunOptions(seed=spec.seed, progress=False),
+                            log=lambda _text: None)
+            wall = time.monotonic() - wall0
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
+        diff = s.formation_error_rms_m - twin.formation_error_rms_m
+        same_window = abs(s.counted_from_s - start) < 1e-9
+        row = {'title': spec.title, 'case': spec.case, 'model': spec.channel.model,
+               'dropout': spec.channel.dropout, 'seed': spec.seed,
+               'twin_end_step': twin.end_step, 'graph_end_step': s.steps - 1,
+               'twin_rms_m': twin.formation_error_rms_m, 'graph_rms_m': s.formation_error_rms_m,
+               'rms_difference_m': diff, 'twin_completed': twin.completed,
+               'graph_completed': s.completed, 'graph_reason': s.reason,
+               'graph_counted_from_s': s.counted_from_s, 'twin_counted_from_s': start,
+               'twin_wall_s': twin.wall_s, 'graph_wall_s': wall}
+        row['agrees'] = bool(twin.end_step == s.steps - 1 and abs(diff) <= 1e-3 and
+                             twin.completed == s.completed and same_window)
+        log(f'graph check {spec.title}: end step twin {twin.end_step} / graph {s.steps - 1}, '
+            f'formation RMS twin {twin.formation_error_rms_m:.3f} / graph '
+            f'{s.formation_error_rms_m:.3f} m (difference {diff:+.2e}), '
+            f'{twin.wall_s:.0f} s / {wall:.0f} s wall')
+        rows.append(row)
+    return rows
+
+
+# ------------------------------------------------------------------------------- reports
+
+
+def _f(x: float, digits: int) -> str:
+    return f'{x:.{digits}f}' if math.isfinite(x) else '-'
+
+
+def _stat(c: Cell, name: str, digits: int) -> str:
+    med, q25, q75 = c.stat(name)
+    return f'{_f(med, digits)} [{_f(q25, digits)}, {_f(q75, digits)}]'
+
+
+def markdown(result: dict[str, Any], table: dict[tuple[str, Channel], Cell],
+             checks: list[Target]) -> str:
+    rows = [f'`{PROG}` ({result["mode"]}): seeds {", ".join(map(str, result["seeds"]))}, '
+            f'l_min = {result["safety_distance"]:g} m; median [inter-quartile range] over the '
+            f'seeds', '',
+            '| case | channel | dropout | completed | formation RMS m | formation max m | '
+            'sync RMS s | arrival spread s | min separation m | min clearance m |',
+            '|' + '---|' * 3 + '---:|' * 7]
+    for (case, ch), c in table.items():
+        rows.append(f'| {case} | {ch.label} | {ch.dropout:g} | {c.completed}/{len(c.runs)} | '
+                    f'{_stat(c, "formation_error_rms_m", 2)} | '
+                    f'{_stat(c, "formation_error_max_m", 2)} | '
+                    f'{_stat(c, "sync_error_rms_s", 2)} | {_stat(c, "arrival_spread_s", 1)} | '
+                    f'{_stat(c, "min_separation_m", 1)} | {_stat(c, "min_clearance_m", 1)} |')
+    src = result.get('source') or {}
+    if src:
+        mods = src.get('modified') or []
+        rows += ['', f'Source: commit {src["commit"][:12]}' +
+                 (f', with uncommitted changes in {", ".join(mods)}' if mods else ', clean') +
+                 f'; {len(result["runs"])} runs on {result["workers"]} workers in '
+                 f'{result["wall_s"]:.0f} s wall.']
+    rows += ['', 'Formation error counts from the first fault (nominal: from '
+             f'{result["fault_at_s"]:g} s; different sources: from the last follower\'s join, '
+             f'the fault {result["join_lag_s"]:g} s later) to the leader\'s arrival; dropout 1 '
+             'is the ablation (no message delivered).', '']
+    if result.get('graph_check'):
+        rows += ['Twin against graph (the graph\'s figures are `auv-mission`\'s summary):', '',
+                 '| run | end step twin | end step graph | formation RMS twin m | '
+                 'formation RMS graph m | difference m | completed twin / graph | wall s '
+                 'twin / graph |', '|---|---:|---:|---:|---:|---:|---|---|']
+        for g in result['graph_check']:
+            rows.append(f'| {g["title"]} | {g["twin_end_step"]} | {g["graph_end_step"]} | '
+                        f'{g["twin_rms_m"]:.3f} | {g["graph_rms_m"]:.3f} | '
+                        f'{g["rms_difference_m"]:+.2e} | {"yes" if g["twin_completed"] else "no"}'
+                        f' / {"yes" if g["graph_completed"] else "no"} | '
+                        f'{g["twin_wall_s"]:.0f} / {g["graph_wall_s"]:.0f} |')
+        rows.append('')
+    rows += [f'- {"PASS" if t.ok else "FAIL"} {t.text}' for t in checks]
+    if not checks:
+        rows.append('- (no target applies to the cells of this sweep)')
     return '\n'.join(rows)
+
+
+def figure(table: dict[tuple[str, Channel], Cell], path: Path) -> None:
+    """Formation error RMS (median, IQR band) against dropout, a line per case and loss law;
+    the acoustic settings as points, the dropout-1 ablation marked, the targets dashed."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 5.5))
+    colours = {c: f'C{i}' for i, c in enumerate(CASES)}
+    styles = {'bernoulli': '-', 'gilbert-elliott': '--'}
+    floor = 1e-3                     # log axis: a zero error is drawn at the floor
+    ablation_labelled = False
+    for case in CASES:
+        for model, style in styles.items():
+            cs = sorted((c for (k, ch), c in table.items() if k == case and ch.model == model),
+                        key=lambda c: c.channel.dropout)
+            if not cs:
+                continue
+            p = np.array([c.channel.dropout for c in cs])
+            st = np.array([c.stat('formation_error_rms_m') for c in cs])
+            med, q25, q75 = (np.maximum(st[:, i], floor) for i in range(3))
+            ax.plot(p, med, style, color=colours[case], marker='o', ms=4,
+                    label=f'{case}, {model}')
+            ax.fill_between(p, q25, q75, color=colours[case], alpha=0.15, lw=0)
+            at1 = p == 1.0
+            if at1.any():
+                ax.plot(p[at1], med[at1], 'X', color=colours[case], ms=11, mec='black',
+                        label=None if ablation_labelled else 'ablation: no message delivered')
+                ablation_labelled = True
+        for ch_loss, marker in (('bernoulli', 's'), ('gilbert-elliott', '^')):
+            cs = [c for (k, ch), c in table.items()
+                  if k == case and ch.model == 'acoustic' and ch.loss == ch_loss]
+            for c in cs:
+                med, q25, q75 = (max(v, floor) for v in c.stat('formation_error_rms_m'))
+                ax.errorbar([c.channel.dropout], [med], yerr=[[med - q25], [q75 - med]],
+                            fmt=marker, color=colours[case], mec='black', ms=7, capsize=3,
+                            label=f'{case}, acoustic' + ('' if ch_loss == 'bernoulli'
+                                                           else ', bursty'))
+    if any(ch.dropout == 1.0 for _, ch in table):
+        ax.annotate('ablation\n(dropout 1)', xy=(1.0, 1.0), xycoords=('data', 'axes fraction'),
+                    xytext=(-4, -4), textcoords='offset points', ha='right', va='top',
+                    fontsize=8)
+        ax.axvline(1.0, color='grey', lw=0.6, ls=':')
+    ax.axhline(RMS_P0_M, color='black', ls='--', lw=1)
+    ax.text(0.0, RMS_P0_M, f' target at dropout 0: {RMS_P0_M:g} m', va='bottom', fontsize=8)
+    ax.axhline(RMS_ACOUSTIC_M, color='dimgrey', ls='--', lw=1)
+    ax.text(0.0, RMS_ACOUSTIC_M, f' target acoustic, 30 % bursty: {RMS_ACOUSTIC_M:g} m',
+            va='bottom', fontsize=8, color='dimgrey')
+    ax.set_yscale('log')
+    ax.set_xlabel('dropout (probability a packet is lost)')
+    ax.set_ylabel('formation error RMS, m (median over seeds, IQR band)')
+    ax.set_title('Formation error against message dropout')
+    ax.grid(True, which='both', alpha=0.3)
+    ax.legend(fontsize=7, loc='center left', bbox_to_anchor=(1.01, 0.5))
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def source_state() -> dict[str, Any]:
+    """The commit the sweep ran on and the files that differed from it (others edit the same
+    tree: the numbers belong to this state, not to the commit alone)."""
+    here = Path(__file__).resolve().parent
+
+    def git(*args: str) -> str:
+        return subprocess.run(['git', *args], cwd=here, capture_output=True, text=True,
+                              timeout=10, check=True).stdout
+
+    try:
+        commit = git('rev-parse', 'HEAD').strip()
+        dirty = [line[3:] for line in git('status', '--porcelain', '--untracked-files=no')
+                 .splitlines()]
+    except (OSError, subprocess.SubprocessError):
+        return {}
+    return {'commit': commit, 'modified': dirty}
 
 
 def _clean(obj):
@@ -85,38 +693,157 @@ def _clean(obj):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
         return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list):
+    if isinstance(obj, list | tuple):
         return [_clean(v) for v in obj]
+    if isinstance(obj, np.bool_ | np.floating | np.integer):
+        return _clean(obj.item())
     return obj
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog='auv-bench formation', description=__doc__.split('\n\n')[0])
-    ap.add_argument('--mission', default='paper-rich-different-sources')
-    ap.add_argument('--dropouts', default='0,0.3,0.6', help='comma-separated probabilities')
-    ap.add_argument('--seed', type=int, default=1)
-    ap.add_argument('--json', action='store_true')
-    ap.add_argument('--out', type=Path, help='also write formation.json and formation.md here')
-    ap.add_argument('--bags', type=Path, help='record every run into this folder')
-    args = ap.parse_args(argv)
+# ---------------------------------------------------------------------------------- CLI
+
+
+class BadArgument(Exception):
+    """A bad command line: ``main`` prints it as one line and returns 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):
+        raise BadArgument(message)
+
+
+def _floats(text: str, name: str) -> list[float]:
     try:
-        dropouts = [float(x) for x in args.dropouts.split(',') if x.strip()]
+        out = [float(x) for x in text.split(',') if x.strip()]
     except ValueError:
-        print(f'auv-bench formation: --dropouts: not numbers ({args.dropouts!r})',
-              file=sys.stderr)
+        raise BadArgument(f'--{name}: not comma-separated numbers ({text!r})') from None
+    if not out or any(not 0.0 <= p <= 1.0 for p in out):
+        raise BadArgument(f'--{name}: every value must be in [0, 1] (got {text!r})')
+    return sorted(set(out))
+
+
+def _seeds(text: str) -> list[int]:
+    out: list[int] = []
+    try:
+        for part in (p.strip() for p in text.split(',') if p.strip()):
+            a, _, b = part.partition('-')
+            lo, hi = int(a), int(b or a)
+            if hi < lo:
+                raise ValueError
+            out += range(lo, hi + 1)
+    except ValueError:
+        raise BadArgument(f'--seeds: not a list of seeds like 1,2,3 or 1-5 ({text!r})') from None
+    if not out or min(out) < 0:
+        raise BadArgument(f'--seeds: need seeds >= 0 (got {text!r})')
+    return sorted(set(out))
+
+
+def _names(text: str, allowed: Iterable[str], name: str) -> list[str]:
+    allowed = list(allowed)
+    out = [x.strip() for x in text.split(',') if x.strip()]
+    bad = [x for x in out if x not in allowed]
+    if bad or not out:
+        raise BadArgument(f'--{name}: {bad[0] if bad else text!r} is not one of '
+                          f'{", ".join(allowed)}')
+    return [x for x in allowed if x in out]
+
+
+def _mission_file(name: str, flag: str) -> str:
+    try:
+        path = find_mission(name)
+    except (OSError, PlannerError, ValueError) as exc:
+        raise BadArgument(f'--{flag}: {exc}') from None
+    if not Path(path).is_file():
+        raise BadArgument(f'--{flag}: no such mission ({name!r})')
+    return str(Path(path).resolve())
+
+
+def build_specs(args: argparse.Namespace) -> list[Spec]:
+    cases = _names(args.cases, CASES, 'cases')
+    models = _names(args.models, MODELS, 'models')
+    dropouts = _floats(args.dropouts, 'dropouts')
+    seeds = [1] if args.quick else _seeds(args.seeds)
+    files = {False: _mission_file(args.same_source, 'same-source'),
+             True: _mission_file(args.different_sources, 'different-sources')}
+    if not args.fault_at > 0:
+        raise BadArgument(f'--fault-at: must be positive (got {args.fault_at:g})')
+    if args.workers is not None and args.workers < 1:
+        raise BadArgument(f'--workers: must be at least 1 (got {args.workers})')
+    specs = [Spec(case, ch, seed, files[CASES[case].different_sources], args.fault_at,
+                  JOIN_LAG_S, args.graph)
+             for case in cases for ch in channels(models, dropouts) for seed in seeds]
+    for f in {s.mission_file for s in specs}:   # every bad mission is one line before flying
+        try:
+            mission_of(replace(next(s for s in specs if s.mission_file == f),
+                               case='nominal'))
+        except PlannerError as exc:
+            raise BadArgument(str(exc)) from None
+    return specs
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = _Parser(prog=PROG, description=__doc__.split('\n\n')[0])
+    ap.add_argument('--cases', default=','.join(CASES),
+                    help=f'comma-separated, of {", ".join(CASES)} (default all)')
+    ap.add_argument('--models', default=','.join(MODELS),
+                    help='comma-separated, of bernoulli, gilbert-elliott, acoustic (default all;'
+                         ' acoustic: at its defaults and with 30 %% bursty loss)')
+    ap.add_argument('--dropouts', default=','.join(f'{p:g}' for p in DROPOUTS),
+                    help='comma-separated probabilities in [0, 1] (1: the ablation)')
+    ap.add_argument('--seeds', default=f'{SEEDS[0]}-{SEEDS[-1]}', help='e.g. 1,2,3 or 1-5')
+    ap.add_argument('--quick', action='store_true', help='seed 1 only')
+    ap.add_argument('--workers', type=int, default=None,
+                    help='processes flying at once (default: the CPU count; --graph: 1)')
+    ap.add_argument('--graph', action='store_true',
+                    help='fly the sweep through the real node graph (hours) instead of the twin')
+    ap.add_argument('--no-graph-check', dest='graph_check', action='store_false',
+                    help='skip the twin-vs-graph control (slow follower, dropout 0 and 1)')
+    ap.add_argument('--same-source', default=SAME_SOURCE, metavar='MISSION',
+                    help='base mission of the same-source cases')
+    ap.add_argument('--different-sources', default=DIFFERENT_SOURCES, metavar='MISSION',
+                    help='base mission of the different-sources case')
+    ap.add_argument('--fault-at', type=float, default=FAULT_AT_S, metavar='S',
+                    help='when the same-source faults strike, simulated s (default 60)')
+    ap.add_argument('--json', action='store_true', help='print the JSON instead of the table')
+    ap.add_argument('--out', type=Path,
+                    help='write formation.json, formation.md and formation.png here')
+    try:
+        args = ap.parse_args(argv)
+        specs = build_specs(args)
+    except BadArgument as exc:
+        print(f'{PROG}: {exc}', file=sys.stderr)
         return 2
-    if not dropouts or any(not 0 <= p < 1 for p in dropouts):
-        print(f'auv-bench formation: --dropouts must be in [0, 1) (got {args.dropouts!r})',
-              file=sys.stderr)
-        return 2
-    result = run(args.mission, dropouts, args.seed, args.bags)
-    text = markdown(result)
+    workers = args.workers or (1 if args.graph else (os.cpu_count() or 1))
+    log = lambda text: print(text, file=sys.stderr, flush=True)  # noqa: E731
+    wall0 = time.monotonic()
+    runs = sweep(specs, workers, log=log)
+    check_rows: list[dict[str, Any]] = []
+    if args.graph_check:
+        twins = {r.spec: r for r in runs if not args.graph}
+        base = _mission_file(args.same_source, 'same-source')
+        seed = 1 if args.quick else _seeds(args.seeds)[0]
+        check_specs = [Spec('slow-follower', Channel('bernoulli', p), seed, base, args.fault_at)
+                       for p in (0.0, 1.0)]
+        check_rows = graph_check(check_specs, twins, log)
+    table = cells(runs)
+    checks = targets(table, check_rows)
+    l_min = runs[0].safety_distance_m if runs else math.nan
+    result = {'safety_distance': l_min, 'mode': 'graph' if args.graph else 'twin',
+              'seeds': sorted({s.seed for s in specs}), 'fault_at_s': args.fault_at,
+              'join_lag_s': JOIN_LAG_S, 'wall_s': round(time.monotonic() - wall0, 1),
+              'workers': workers, 'source': source_state(),
+              'runs': [r.row() for r in runs],
+              'cells': [c.summary() for c in table.values()],
+              'graph_check': check_rows,
+              'targets': [{'text': t.text, 'ok': t.ok, 'kind': t.kind} for t in checks]}
+    text = markdown(result, table, checks)
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / 'formation.json').write_text(json.dumps(_clean(result), indent=2) + '\n')
         (args.out / 'formation.md').write_text(text + '\n')
+        figure(table, args.out / 'formation.png')
     print(json.dumps(_clean(result)) if args.json else text)
-    return 0 if all(ok for _, ok in verdicts(result)) else 1
+    return 0 if all(t.ok for t in checks) else 1
 
 
 if __name__ == '__main__':
