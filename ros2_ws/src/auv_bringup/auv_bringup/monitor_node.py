@@ -23,7 +23,7 @@ from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from auv_bringup.series import StepTable
-from auv_common import convert, qos
+from auv_common import cdr, convert, qos
 from auv_common.lockstep import END_TOPIC, LOST_TOPIC, Lost
 
 NAME = 'mission_monitor'
@@ -49,13 +49,15 @@ def _node_class():
             self.create_subscription(DiagnosticArray, LOST_TOPIC, self._on_lost, qos.HISTORY)
             self.create_subscription(DiagnosticArray, END_TOPIC, self._on_end, qos.HISTORY)
             self._pub_lost = self.create_publisher(DiagnosticArray, LOST_TOPIC, qos.HISTORY)
+            # odometry and references every step: read raw, only the fields it keeps (a
+            # deserialised message costs 30x more, auv_common.cdr)
             for n in names:
                 self.create_subscription(Odometry, f'/{n}/odom', partial(self._on_odom, n),
-                                         qos.DEEP)
+                                         qos.DEEP, raw=True)
                 self.create_subscription(Path, f'/{n}/path', partial(self._on_path, n),
                                          qos.LATCHED)
                 self.create_subscription(MultiDOFJointTrajectory, f'/{n}/reference',
-                                         partial(self._on_reference, n), qos.DEEP)
+                                         partial(self._on_reference, n), qos.DEEP, raw=True)
 
         def _on_clock(self, msg: Clock) -> None:
             t = convert.ns_of(msg.clock)
@@ -66,8 +68,11 @@ def _node_class():
             self.clock_seen = (now, now) if self.clock_seen is None else (self.clock_seen[0],
                                                                           now)
 
-        def _on_odom(self, name: str, msg: Odometry) -> None:
-            t, eta, _ = convert.odometry_of(msg)
+        def _on_odom(self, name: str, data: bytes) -> None:
+            try:
+                t, eta = cdr.odometry_pose(data)
+            except cdr.CdrError:
+                return
             if t >= 0 and t % self.dt_ns == 0:
                 self.odom[name].put(t // self.dt_ns, eta)
             self.last[name] = (t, eta)
@@ -75,12 +80,16 @@ def _node_class():
         def _on_path(self, name: str, msg: Path) -> None:
             self.paths[name] = convert.path_of(msg)
 
-        def _on_reference(self, name: str, msg: MultiDOFJointTrajectory) -> None:
-            t = convert.ns_of(msg.header.stamp)
-            p = msg.points[0].transforms[0].translation if msg.points else None
-            if p is not None and t >= 0 and t % self.dt_ns == 0:
-                self.refs[name].put(t // self.dt_ns,
-                                    (convert.reference_theta_of(msg) * 1e-9, p.x, p.y, p.z))
+        def _on_reference(self, name: str, data: bytes) -> None:
+            try:
+                point = cdr.reference_point(data)
+            except cdr.CdrError:
+                return
+            if point is None:
+                return
+            t, theta_ns, p = point
+            if t >= 0 and t % self.dt_ns == 0:
+                self.refs[name].put(t // self.dt_ns, (theta_ns * 1e-9, *p))
 
         def _on_lost(self, msg: DiagnosticArray) -> None:
             for e in convert.lost_of(msg):
@@ -108,8 +117,10 @@ class Monitor:
     def __init__(self, names: list[str], domain: int, dt: float):
         import rclpy
         from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
+        from rclpy.task import Future
+
+        from auv_common.node import make_executor
 
         self._rclpy = rclpy
         self.names = names
@@ -118,17 +129,13 @@ class Monitor:
         rclpy.init(context=self.context, domain_id=domain,
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = _node_class()(names, self.dt_ns, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = make_executor(context=self.context)
         self.executor.add_node(self.node)
+        self._never = Future()            # spun against for a slice of wall time
 
     def spin(self, seconds: float) -> None:
         """Handle what arrived, for about ``seconds`` of wall time."""
-        until = time.monotonic() + seconds
-        while True:
-            left = until - time.monotonic()
-            if left <= 0:
-                return
-            self.executor.spin_once(timeout_sec=min(left, 0.02))
+        self.executor.spin_until_future_complete(self._never, timeout_sec=max(seconds, 0.0))
 
     def nodes_up(self) -> set[str]:
         return {('/' + n if ns == '/' else f'{ns}/{n}')

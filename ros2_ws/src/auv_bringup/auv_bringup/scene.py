@@ -269,8 +269,8 @@ class History(Generic[T]):
 
     def add(self, stamp: int, value: T) -> None:
         self.values[stamp] = value
-        if len(self.values) > self.keep:
-            del self.values[min(self.values)]
+        if len(self.values) > self.keep:      # stamps come in order: the first is the oldest
+            del self.values[next(iter(self.values))]
 
     @property
     def newest(self) -> int | None:

@@ -48,7 +48,7 @@ from auv_common.checks import finite, name_list, non_negative, positive
 from auv_common.errors import ParameterError
 from auv_common.frames import WORLD_FRAME
 from auv_common.node import run
-from auv_common.params import Param, declare_parameters, with_sim_time
+from auv_common.params import Param, declare_parameters
 from auv_common.stamps import NS_PER_S, seconds_to_ns, stamp_from_cdr
 from auv_sim.params import load_vehicle_params
 
@@ -133,7 +133,8 @@ class SceneNode(Node):
     """The scene of one fleet (module docstring); composable: kwargs go to ``Node``."""
 
     def __init__(self, **kwargs):
-        super().__init__('scene', **with_sim_time(kwargs))
+        # data, not time, paces it (stamps come from odometry): no /clock subscription
+        super().__init__('scene', **kwargs)
         v = declare_parameters(self, PARAMETERS)
         self.cfg = cfg = settings(v)
         self.frame_id = v['frame_id']

@@ -1,0 +1,102 @@
+"""A few fields read straight from serialized messages, for nodes that hear every step.
+
+rclpy's deserialisation builds a Python object per field; a listener that needs only the pose
+of an odometry or the first point of a reference reads them from the CDR bytes in a few
+microseconds. CDR (XCDR1, what ROS 2 writes): a 4-byte encapsulation header (byte 1: 1 = little
+endian), then the fields in order, each aligned to its own size counted from the end of the
+header; a string is a uint32 length (with its NUL) and the bytes; a sequence a uint32 count and
+the elements. Layouts checked against rclpy's serializer in the tests.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+
+_HEADER = 4
+_U32 = {True: struct.Struct('<I'), False: struct.Struct('>I')}
+_TIME = {True: struct.Struct('<iI'), False: struct.Struct('>iI')}
+_D3 = {True: struct.Struct('<3d'), False: struct.Struct('>3d')}
+_D7 = {True: struct.Struct('<7d'), False: struct.Struct('>7d')}
+
+
+class CdrError(ValueError):
+    """The bytes are not the message the reader expected (too short, a length past the end)."""
+
+
+class _Reader:
+    __slots__ = ('data', 'at', 'le')
+
+    def __init__(self, data: bytes):
+        if len(data) < _HEADER + 8:
+            raise CdrError(f'{len(data)} bytes is too short for a message')
+        self.data, self.at, self.le = data, _HEADER, data[1] == 1
+
+    def align(self, n: int) -> None:
+        self.at += -(self.at - _HEADER) % n
+
+    def u32(self) -> int:
+        self.align(4)
+        (v,) = _U32[self.le].unpack_from(self.data, self.at)
+        self.at += 4
+        return v
+
+    def time_ns(self) -> int:
+        self.align(4)
+        sec, nsec = _TIME[self.le].unpack_from(self.data, self.at)
+        self.at += 8
+        return sec * 1_000_000_000 + nsec
+
+    def skip_string(self) -> None:
+        n = self.u32()
+        self.at += n
+        if self.at > len(self.data):
+            raise CdrError('a string runs past the end')
+
+    def doubles(self, s: dict[bool, struct.Struct]) -> tuple[float, ...]:
+        self.align(8)
+        try:
+            v = s[self.le].unpack_from(self.data, self.at)
+        except struct.error:
+            raise CdrError('the message ends inside its numbers') from None
+        self.at += s[self.le].size
+        return v
+
+
+def yaw_of(qx: float, qy: float, qz: float, qw: float) -> float:
+    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+
+
+def odometry_pose(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
+    """(stamp [ns], (x, y, z, yaw)) of a serialized nav_msgs/Odometry."""
+    r = _Reader(data)
+    t = r.time_ns()
+    r.skip_string()                      # header.frame_id
+    r.skip_string()                      # child_frame_id
+    x, y, z, qx, qy, qz, qw = r.doubles(_D7)
+    return t, (x, y, z, yaw_of(qx, qy, qz, qw))
+
+
+def reference_point(data: bytes) -> tuple[int, int, tuple[float, float, float]] | None:
+    """(stamp [ns], theta = time_from_start [ns], position) of the first point of a serialized
+    trajectory_msgs/MultiDOFJointTrajectory, or None if it has no point or no transform."""
+    r = _Reader(data)
+    t = r.time_ns()
+    r.skip_string()                      # header.frame_id
+    for _ in range(r.u32()):             # joint_names
+        r.skip_string()
+    if r.u32() == 0:                     # points
+        return None
+    n = r.u32()                          # points[0].transforms
+    if n == 0:
+        return None
+    x, y, z, *_ = r.doubles(_D7)         # translation, rotation
+    for _ in range(n - 1):
+        r.doubles(_D7)
+    for _ in range(2):                   # velocities, accelerations: Twists of 6 doubles
+        for _ in range(r.u32()):
+            r.doubles(_D6)
+    return t, r.time_ns(), (x, y, z)
+
+
+_D6 = {True: struct.Struct('<6d'), False: struct.Struct('>6d')}

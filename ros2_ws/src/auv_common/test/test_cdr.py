@@ -1,0 +1,85 @@
+"""The CDR field readers against rclpy's own serializer, on messages of every shape."""
+
+import math
+
+import numpy as np
+import pytest
+
+from auv_common import cdr
+
+rclpy_serialization = pytest.importorskip('rclpy.serialization')
+
+
+def odometry(rng, frame, child):
+    from nav_msgs.msg import Odometry
+
+    m = Odometry()
+    m.header.stamp.sec, m.header.stamp.nanosec = int(rng.integers(0, 2**31)), int(
+        rng.integers(0, 10**9))
+    m.header.frame_id, m.child_frame_id = frame, child
+    p = m.pose.pose.position
+    p.x, p.y, p.z = rng.normal(0, 100, 3)
+    yaw = rng.uniform(-math.pi, math.pi)
+    m.pose.pose.orientation.z, m.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+    m.twist.twist.linear.x = 1.5
+    return m, yaw
+
+
+@pytest.mark.parametrize('frame, child', [('', ''), ('map_ned', 'auv0/base_link_frd'),
+                                          ('m', 'abc'), ('a' * 13, 'b' * 6)])
+def test_odometry_pose_equals_what_rclpy_wrote(frame, child):
+    rng = np.random.default_rng(len(frame) + 7 * len(child))
+    for _ in range(20):
+        m, yaw = odometry(rng, frame, child)
+        t, (x, y, z, psi) = cdr.odometry_pose(rclpy_serialization.serialize_message(m))
+        assert t == m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+        p = m.pose.pose.position
+        assert (x, y, z) == (p.x, p.y, p.z)
+        assert psi == pytest.approx(yaw, abs=1e-12)
+
+
+def reference(rng, names, transforms, rates):
+    from geometry_msgs.msg import Transform, Twist
+    from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+    m = MultiDOFJointTrajectory()
+    m.header.stamp.sec, m.header.frame_id = 12, 'map_ned'
+    m.joint_names = names
+    pt = MultiDOFJointTrajectoryPoint()
+    for _ in range(transforms):
+        tf = Transform()
+        tf.translation.x, tf.translation.y, tf.translation.z = rng.normal(0, 50, 3)
+        tf.rotation.w = 1.0
+        pt.transforms.append(tf)
+    pt.velocities = [Twist() for _ in range(rates)]
+    pt.accelerations = [Twist() for _ in range(rates)]
+    pt.time_from_start.sec, pt.time_from_start.nanosec = -3, 250_000_000
+    m.points = [pt]
+    return m
+
+
+@pytest.mark.parametrize('names, transforms, rates', [([], 1, 1), (['base'], 1, 1),
+                                                      (['a', 'bcd'], 2, 0), ([], 1, 3)])
+def test_reference_point_equals_what_rclpy_wrote(names, transforms, rates):
+    m = reference(np.random.default_rng(3), names, transforms, rates)
+    t, theta, pos = cdr.reference_point(rclpy_serialization.serialize_message(m))
+    tr = m.points[0].transforms[0].translation
+    assert t == 12 * 10**9 and theta == -3 * 10**9 + 250_000_000
+    assert pos == (tr.x, tr.y, tr.z)
+
+
+def test_a_reference_without_a_point_or_transform_is_none():
+    from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+    m = MultiDOFJointTrajectory()
+    assert cdr.reference_point(rclpy_serialization.serialize_message(m)) is None
+    m.points = [MultiDOFJointTrajectoryPoint()]
+    assert cdr.reference_point(rclpy_serialization.serialize_message(m)) is None
+
+
+def test_short_or_cut_bytes_raise_cdr_error():
+    m, _ = odometry(np.random.default_rng(0), 'map_ned', 'x')
+    data = rclpy_serialization.serialize_message(m)
+    for cut in (3, 20, 60):
+        with pytest.raises(cdr.CdrError):
+            cdr.odometry_pose(data[:cut])
