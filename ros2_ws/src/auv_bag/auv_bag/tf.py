@@ -20,6 +20,7 @@ Foxglove's 3D panel shows depth downward::
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +28,7 @@ from pathlib import Path
 import yaml
 
 from auv_bag.msgdefs import typestore
+from auv_common import cdr
 from auv_common.errors import ParameterError
 
 TF_TYPE = 'tf2_msgs/msg/TFMessage'
@@ -122,7 +124,20 @@ def tf_message(transforms: Sequence[Transform], stamp_ns: int) -> bytes:
 
 def odometry_tf(odometry: bytes) -> bytes:
     """A serialized TFMessage with the pose of a serialized nav_msgs/Odometry:
-    header.frame_id -> child_frame_id, with the odometry's stamp."""
+    header.frame_id -> child_frame_id, with the odometry's stamp. Read and written straight
+    from and to CDR (auv_common.cdr): the recorder does it for every odometry it hears, and
+    through the typestore it cost more than the rest of recording that message."""
+    if odometry[1] != 1:                     # big endian: rare enough for the typestore
+        return odometry_tf_typestore(odometry)
+    try:
+        return cdr.transform_stamped_message(*cdr.odometry_frames_pose(odometry))
+    except (cdr.CdrError, struct.error):
+        return odometry_tf_typestore(odometry)
+
+
+def odometry_tf_typestore(odometry: bytes) -> bytes:
+    """:func:`odometry_tf` through rosbags' typestore (the reference the fast path is tested
+    against)."""
     odom = typestore().deserialize_cdr(odometry, ODOMETRY_TYPE)
     p, q = odom.pose.pose.position, odom.pose.pose.orientation  # type: ignore[attr-defined]
     return _tf_bytes([_stamped(odom.header.frame_id,  # type: ignore[attr-defined]

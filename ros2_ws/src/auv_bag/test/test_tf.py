@@ -113,6 +113,26 @@ def test_odometry_becomes_the_transform_of_its_pose():
     assert (p.x, p.y, p.z, r.x, r.y, r.z, r.w) == (1.0, 2.0, 3.0, 0.0, 0.0, S, S)
 
 
+@pytest.mark.parametrize('frame, child', [('map_ned', 'auv1/base_link_frd'), ('', ''),
+                                          ('m', 'ab'), ('abcd', 'abcdefg'), ('x' * 9, 'y')])
+def test_the_fast_transform_is_the_typestore_s_byte_for_byte(frame, child):
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+
+    from auv_bag.tf import odometry_tf_typestore
+
+    rng = np.random.default_rng(len(frame) * 10 + len(child))
+    for _ in range(10):
+        odom = Odometry()
+        odom.header.frame_id, odom.child_frame_id = frame, child
+        odom.header.stamp.sec = int(rng.integers(0, 2**31))
+        odom.header.stamp.nanosec = int(rng.integers(0, 10**9))
+        p, q = odom.pose.pose.position, odom.pose.pose.orientation
+        p.x, p.y, p.z, q.x, q.y, q.z, q.w = rng.normal(0, 100, 7)
+        data = serialize_message(odom)
+        assert odometry_tf(data) == odometry_tf_typestore(data)
+
+
 def test_every_file_of_a_split_recording_opens_with_the_static_transforms(tmp_path, odom):
     from mcap.reader import make_reader
 

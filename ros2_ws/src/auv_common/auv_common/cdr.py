@@ -77,6 +77,36 @@ def odometry_pose(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
     return t, (x, y, z, yaw_of(qx, qy, qz, qw))
 
 
+def odometry_frames_pose(data: bytes) -> tuple[int, int, bytes, bytes, tuple[float, ...]]:
+    """(sec, nanosec, frame_id, child_frame_id, (x, y, z, qx, qy, qz, qw)) of a serialized
+    nav_msgs/Odometry; the frame names as their bytes (without the NUL)."""
+    r = _Reader(data)
+    r.align(4)
+    sec, nsec = _TIME[r.le].unpack_from(data, r.at)
+    r.at += 8
+    names = []
+    for _ in range(2):
+        n = r.u32()
+        if n == 0 or r.at + n > len(data):
+            raise CdrError('a frame name runs past the end')
+        names.append(bytes(data[r.at:r.at + n - 1]))
+        r.at += n
+    return sec, nsec, names[0], names[1], r.doubles(_D7)
+
+
+def transform_stamped_message(sec: int, nsec: int, parent: bytes, child: bytes,
+                              pose: tuple[float, ...]) -> bytes:
+    """A serialized tf2_msgs/TFMessage holding one TransformStamped (little endian)."""
+    out = bytearray(b'\x00\x01\x00\x00')
+    out += struct.pack('<IiI', 1, sec, nsec)
+    for name in (parent, child):
+        out += b'\x00' * (-(len(out) - _HEADER) % 4)
+        out += struct.pack('<I', len(name) + 1) + name + b'\x00'
+    out += b'\x00' * (-(len(out) - _HEADER) % 8)
+    out += struct.pack('<7d', *pose)
+    return bytes(out)
+
+
 def reference_point(data: bytes) -> tuple[int, int, tuple[float, float, float]] | None:
     """(stamp [ns], theta = time_from_start [ns], position) of the first point of a serialized
     trajectory_msgs/MultiDOFJointTrajectory, or None if it has no point or no transform."""
