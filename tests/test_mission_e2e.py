@@ -249,15 +249,21 @@ def kill(bag: Path, exe: str, ns: str | None) -> None:
     os.kill(int(ps[0]), signal.SIGKILL)
 
 
-@pytest.mark.parametrize('victim', ['auv2', 'auv0'], ids=['a follower', 'the leader'])
-def test_a_killed_vehicle_is_lost_and_the_survivors_fly_on(tmp_path, victim):
-    bag = tmp_path / 'killed'
+def degraded_after_a_kill(bag: Path, exe: str, ns: str | None) -> dict:
+    """Fly the trio mission, SIGKILL one process mid-way; the summary of a degraded run."""
     proc = start('trio-mission.yaml', bag)
     wait_for_progress(proc, bag)
-    kill(bag, 'auv-sim', victim)
+    kill(bag, exe, ns)
     out, err = proc.communicate(timeout=120)
     summary = json.loads(out)
     assert proc.returncode == 3 and summary['outcome'] == 'degraded', (summary, err[-2000:])
+    return summary
+
+
+@pytest.mark.parametrize('victim', ['auv2', 'auv0'], ids=['a follower', 'the leader'])
+def test_a_killed_vehicle_is_lost_and_the_survivors_fly_on(tmp_path, victim):
+    bag = tmp_path / 'killed'
+    summary = degraded_after_a_kill(bag, 'auv-sim', victim)
     lost = summary['lost_vehicles']
     assert [e['name'] for e in lost] == [victim] and lost[0]['at_s'] > 10.0
     assert 'died' in lost[0]['reason'] or 'no odometry' in lost[0]['reason']
@@ -274,12 +280,7 @@ def test_a_killed_vehicle_is_lost_and_the_survivors_fly_on(tmp_path, victim):
 
 def test_when_the_channel_dies_the_vehicles_fly_on_with_what_they_heard(tmp_path):
     bag = tmp_path / 'mute'
-    proc = start('trio-mission.yaml', bag)
-    wait_for_progress(proc, bag)
-    kill(bag, 'auv-comms', None)
-    out, err = proc.communicate(timeout=120)
-    summary = json.loads(out)
-    assert proc.returncode == 3 and summary['outcome'] == 'degraded', (summary, err[-2000:])
+    summary = degraded_after_a_kill(bag, 'auv-comms', None)
     assert summary['channel_lost_at_s'] > 10.0 and summary['lost_vehicles'] == []
     assert all(v['final_error_m'] <= 2.0 for v in summary['vehicles'])
     # nothing is said on the channel after it died; the lockstep went on to the end
