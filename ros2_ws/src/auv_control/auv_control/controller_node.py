@@ -5,10 +5,14 @@ When ``odom(t_k)`` arrives the controller uses ``reference(t_k)``, waiting for i
 cover discovery and planning). If it has not come by then it falls back, and says why
 (throttled): to the newest reference if that is at most ``reference_timeout`` sim seconds old;
 else to station-keeping at the pose the vehicle had when the reference went stale; or to zero
-thrust when there never was a reference. Non-finite odometry gives zero thrust; a malformed or
-non-finite reference counts as missing. A valid ``reference(t_k)`` resumes tracking. Every
+thrust when there never was a reference. A valid ``reference(t_k)`` resumes tracking. Every
 ``odom(t_k)`` is answered by exactly one ``thrust(t_k)`` (stamp = odom stamp), so the simulator
 never stalls because of the controller.
+
+Bad input (logged once per reason until valid input returns, :mod:`auv_common.badinput`):
+non-finite odometry is answered with zero thrust for its step (there is no state to control);
+a reference without a point or not finite is the step's reference gone bad: the step falls
+back at once, as for a missing one, without waiting for the grace.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from auv_common import convert, qos
+from auv_common.badinput import BadInput
 from auv_common.errors import InputError
 from auv_common.frames import body_frame
 from auv_common.node import run
@@ -61,6 +66,9 @@ PARAMETERS = {
 }
 _ZERO = (0.0, 0.0, 0.0, 0.0)
 _KEEP_REFERENCES = 200          # exact-stamp references kept for odometry still to come
+_REFERENCE_RESPONSE = ('the step falls back at once as for a missing reference (the last valid '
+                       'one while at most reference_timeout old, then station keeping; zero '
+                       'thrust before any)')
 
 
 class ControllerNode(Node):
@@ -82,11 +90,12 @@ class ControllerNode(Node):
         self.done = Future()
         self.exit_code = 0
 
-        self._refs: dict[int, Reference] = {}
+        self._refs: dict[int, Reference | None] = {}   # None: that step's reference was bad
         self._newest: tuple[int, Reference] | None = None
         self._hold: Reference | None = None
         self._pending: tuple[int, tuple, tuple, float] | None = None
         self._last_odom_ns = -1
+        self.bad = BadInput(self.get_logger().warning, self.get_logger().info)
 
         self._thrust = convert.new_wrench(body_frame(self.get_namespace()))
         self._error = convert.new_joint_state(AXES)
@@ -105,8 +114,9 @@ class ControllerNode(Node):
         try:
             stamp, ref = convert.reference_of(msg)
         except InputError as exc:
-            self.get_logger().warn(f'ignoring reference: {exc}', throttle_duration_sec=2.0)
+            self._bad_reference(msg, exc)
             return
+        self.bad.valid('reference')
         if stamp < self._last_odom_ns and (self._pending is None or stamp != self._pending[0]):
             return                                          # late: that step is done
         self._refs[stamp] = ref
@@ -118,7 +128,18 @@ class ControllerNode(Node):
         if self._pending is not None and self._pending[0] == stamp:
             t_ns, eta, nu, _ = self._pending
             self._pending = None
-            self._control(t_ns, eta, nu, self._refs.pop(stamp))
+            del self._refs[stamp]
+            self._control(t_ns, eta, nu, ref)
+
+    def _bad_reference(self, msg: MultiDOFJointTrajectory, exc: InputError) -> None:
+        stamp = convert.ns_of(msg.header.stamp)
+        usable = bool(msg.points) and bool(msg.points[0].transforms)
+        self.bad.bad('reference', 'non-finite reference' if usable else 'no point with a '
+                     'transform', _REFERENCE_RESPONSE, f't={stamp / 1e9:.3f} s: {exc}')
+        if self._pending is not None and self._pending[0] == stamp:
+            self._fallback('reference(t_k) is bad', quiet=True)
+        elif stamp > self._last_odom_ns:
+            self._refs[stamp] = None                        # its odometry falls back at once
 
     def _on_odom(self, msg: Odometry) -> None:
         t_ns, eta, nu = convert.odometry_of(msg)
@@ -134,15 +155,21 @@ class ControllerNode(Node):
         for old in [s for s in self._refs if s < t_ns]:
             del self._refs[old]
         if not all(map(math.isfinite, (*eta, *nu))):
-            self.get_logger().error(f'non-finite odometry at t={t_ns / 1e9:.3f} s: zero thrust',
-                                    throttle_duration_sec=2.0)
+            self.bad.bad('odom', 'non-finite odometry', 'zero thrust for the step (no state to '
+                         'control from)', f't={t_ns / 1e9:.3f} s: eta={list(eta)}, '
+                         f'nu={list(nu)}')
             self._publish_thrust(t_ns, _ZERO)
             return
-        ref = self._refs.pop(t_ns, None)
+        self.bad.valid('odom')
+        if t_ns not in self._refs:
+            self._pending = (t_ns, eta, nu, time.monotonic())
+            return
+        ref = self._refs.pop(t_ns)
         if ref is not None:
             self._control(t_ns, eta, nu, ref)
         else:
             self._pending = (t_ns, eta, nu, time.monotonic())
+            self._fallback('reference(t_k) was bad', quiet=True)
 
     def _check_grace(self) -> None:
         if self._pending is None:
@@ -152,26 +179,31 @@ class ControllerNode(Node):
             self._fallback(f'no reference within {grace:g} s')
 
     # ---- decisions ----------------------------------------------------------------------
-    def _fallback(self, why: str) -> None:
+    def _fallback(self, why: str, *, quiet: bool = False) -> None:
+        """Answer the pending step without its reference. ``quiet``: the reason was logged
+        already (a bad reference, :attr:`bad`), so the per-step lines are left out."""
         assert self._pending is not None
         t_ns, eta, nu, _ = self._pending
         self._pending = None
         log = self.get_logger()
         at = f't={t_ns / 1e9:.3f} s'
         if self._newest is not None and t_ns - self._newest[0] <= self.timeout_ns:
-            log.warn(f'{at}: {why}; using the reference of t={self._newest[0] / 1e9:.3f} s',
-                     throttle_duration_sec=2.0)
+            if not quiet:
+                log.warn(f'{at}: {why}; using the reference of t={self._newest[0] / 1e9:.3f} s',
+                         throttle_duration_sec=2.0)
             self._control(t_ns, eta, nu, self._newest[1], resume=False)
         elif self._newest is not None:
             if self._hold is None:
                 self._hold = Reference.hold(eta)
-            log.warn(f'{at}: {why}; reference stale (newest t={self._newest[0] / 1e9:.3f} s): '
-                     f'holding position at {[round(v, 2) for v in self._hold.pose]}',
-                     throttle_duration_sec=2.0)
+            if not quiet:
+                log.warn(f'{at}: {why}; reference stale (newest t={self._newest[0] / 1e9:.3f} '
+                         f's): holding position at {[round(v, 2) for v in self._hold.pose]}',
+                         throttle_duration_sec=2.0)
             self._control(t_ns, eta, nu, self._hold, resume=False)
         else:
-            log.warn(f'{at}: {why}; never had a reference: zero thrust',
-                     throttle_duration_sec=2.0)
+            if not quiet:
+                log.warn(f'{at}: {why}; never had a reference: zero thrust',
+                         throttle_duration_sec=2.0)
             self._publish_thrust(t_ns, _ZERO)
 
     def _control(self, t_ns: int, eta, nu, ref: Reference, *, resume: bool = True) -> None:

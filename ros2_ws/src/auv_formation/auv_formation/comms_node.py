@@ -6,9 +6,13 @@ channel (:mod:`auv_formation.channel`) and then publishes, to every receiver tha
 something at step j + 1, its ``comms/rx(t_{j+1})``: the verdicts and packets due then
 (ARCHITECTURE.md). A vehicle lost as planned (``lost_at``) or declared gone on
 ``/lockstep/lost`` is not waited for; its slots count as silent. Counts per directed link go to
-``/comms/stats`` once per ``stats_period`` of simulated time. A tx packet that is malformed,
-from another sender than its topic's vehicle, or off the schedule is ignored (counted, logged
-once).
+``/comms/stats`` once per ``stats_period`` of simulated time.
+
+Bad input (README "Bad input"): a tx packet that is not its topic's vehicle's (wrong length,
+not finite, another sender index) or is off that vehicle's schedule (not its slot, or a step
+already processed) is ignored and counted in ``/comms/stats``; the step waits for the
+vehicle's real packet. Logged once per (topic, reason) until that topic delivers a valid packet
+again (:mod:`auv_common.badinput`).
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from rclpy.node import Node
 from std_msgs.msg import UInt8MultiArray
 
 from auv_common import convert, qos
+from auv_common.badinput import BadInput
 from auv_common.errors import InputError, ParameterError
 from auv_common.lockstep import LOST_TOPIC
 from auv_common.node import run
@@ -87,7 +92,7 @@ class CommsNode(Node):
         self._j = 0                                               # the next step to process
         self._tx: dict[int, dict[int, bytes]] = {}                # step -> sender -> packet
         self.unknown = 0
-        self._warned = False
+        self.bad = BadInput(self.get_logger().warning, self.get_logger().info)
         self._pub_rx = [self.create_publisher(UInt8MultiArray, f'/{name}/comms/rx', qos.LOCKSTEP)
                         for name in self.names]
         self._pub_stats = self.create_publisher(DiagnosticArray, '/comms/stats', qos.HISTORY)
@@ -105,27 +110,30 @@ class CommsNode(Node):
 
     # ------------------------------------------------------------------ inputs
 
-    def _ignore(self, why: str) -> None:
-        self.unknown += 1
-        if not self._warned:
-            self._warned = True
-            self.get_logger().warning(f'ignored a tx packet: {why} (logged once; counted in '
-                                      f'/comms/stats)')
-
     def _on_tx(self, i: int, msg: UInt8MultiArray) -> None:
+        source = f'/{self.names[i]}/comms/tx'
+        data = convert.bytes_of(msg)
         try:
-            packet = pk.decode(convert.bytes_of(msg))
+            packet = pk.decode(data)
         except InputError as exc:
-            self._ignore(f'on {self.names[i]}: {exc}')
+            self._ignore(source, str(exc))
             return
         j = packet.sent_step
         if packet.sender != i:
-            self._ignore(f'sender {packet.sender} on /{self.names[i]}/comms/tx (expected {i})')
+            self._ignore(source, f'sender {packet.sender}, expected {i}')
         elif j < self._j or not self.schedule.sends(i, j):
-            self._ignore(f'{self.names[i]} sent at step {j}, which is not its slot or is past')
+            self.unknown += 1
+            self.bad.bad(source, 'off its schedule', 'ignored as a stray, counted in '
+                         '/comms/stats', f'sent at step {j}, which is not its slot or is past')
         else:
-            self._tx.setdefault(j, {}).setdefault(i, convert.bytes_of(msg))
+            self.bad.valid(source)
+            self._tx.setdefault(j, {}).setdefault(i, data)
             self._advance()
+
+    def _ignore(self, source: str, why: str) -> None:
+        self.unknown += 1
+        self.bad.bad(source, "not this vehicle's packet", 'ignored a tx packet, counted in '
+                     '/comms/stats', why)
 
     def _on_lost(self, msg: DiagnosticArray) -> None:
         for e in convert.lost_of(msg):

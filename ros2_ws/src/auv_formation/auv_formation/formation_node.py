@@ -7,10 +7,20 @@ it announced), ``comms/rx(t_k)``; then it publishes ``reference(t_k)`` and, in i
 blends are shared between vehicles, see :mod:`auv_formation.smoothing`) and ``/obstacles``.
 Faults it applies itself: holds (it stops its own progress) and its planned loss (it stops at
 that step). Parameters and topics: package README.
+
+Bad input (README "Bad input"; logged once per reason until valid input returns,
+:mod:`auv_common.badinput`): a path with no poses, a non-finite pose, the wrong frame or
+stamps the smoother refuses is ignored and the last valid path kept (before the first one
+the node waits, as for a missing path); bad ``/obstacles`` likewise. Odometry stamped off the
+step grid is ignored; odometry with a non-finite position still runs its step (the lockstep
+owes its reference) on the last valid position. A ``comms/rx`` message with broken framing is
+ignored; a packet in it that is not a neighbour's (malformed, not finite, unknown sender) is
+dropped and the rest of the batch used.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 from functools import partial
 
@@ -23,6 +33,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from auv_common import convert, qos
+from auv_common.badinput import BadInput
 from auv_common.errors import InputError
 from auv_common.lockstep import CHANNEL, LOST_TOPIC
 from auv_common.node import run
@@ -38,10 +49,13 @@ from auv_formation.config import (
     schedule_settings,
 )
 from auv_formation.errors import FormationError
-from auv_formation.smoothing import smooth_fleet
+from auv_formation.smoothing import clean_polyline, smooth_fleet
 
 PARAMETERS = {name: Param(default, text)
               for name, (default, text) in FORMATION_PARAMETERS.items()}
+_KEEP_PATH = 'ignored, the last valid path kept (before the first: waiting for one)'
+_KEEP_OBSTACLES = 'ignored, the last valid obstacles kept (before the first: waiting for them)'
+_OFF_GRID = 'ignored (the step waits for odometry on the grid)'
 
 
 class FormationNode(Node):
@@ -63,11 +77,13 @@ class FormationNode(Node):
         self._paths: dict[int, tuple] = {}
         self._obstacles = None
         self._agent: FormationAgent | None = None
-        self._odom: dict[int, tuple[float, float, float]] = {}  # step -> position
+        # step -> position (None: not finite, the step runs on the last valid one)
+        self._odom: dict[int, tuple[float, float, float] | None] = {}
+        self._last_position: tuple[float, float, float] | None = None
         self._rx: dict[int, list] = {}                          # step -> records
         self._announced: set[int] = set()                       # steps a packet will arrive
         self._channel_gone = False
-        self._warned_unknown = False
+        self.bad = BadInput(self.get_logger().warning, self.get_logger().info)
         self.k = 0                                               # the next step to run
         self.done = Future()
         self.exit_code = 0
@@ -93,28 +109,70 @@ class FormationNode(Node):
     # ----------------------------------------------------------------- inputs
 
     def _on_path(self, i: int, msg: Path) -> None:
+        source = f'/{self.settings.names[i]}/path'
+        frame = self.settings.frame_id
         pts, times = convert.path_of(msg)
+        frames = {msg.header.frame_id} | ({p.header.frame_id for p in msg.poses} - {''})
         if len(pts) == 0:
-            self.get_logger().warning(f'empty path for {self.settings.names[i]}: ignored')
+            self.bad.bad(source, 'no poses', _KEEP_PATH)
             return
+        if frames != {frame}:
+            self.bad.bad(source, 'wrong frame', _KEEP_PATH,
+                         f'{sorted(frames)}, expected {frame!r}')
+            return
+        if not all(math.isfinite(v) for v in pts.flat):
+            self.bad.bad(source, 'non-finite pose', _KEEP_PATH)
+            return
+        try:
+            clean_polyline(pts, times)
+        except FormationError as exc:
+            self.bad.bad(source, 'refused by the smoother', _KEEP_PATH, str(exc))
+            return
+        previous = self._paths.get(i)
         self._paths[i] = (pts, times)
-        self._rebuild()
+        error = self._rebuild()
+        if error is not None:                  # it does not fit with the others: undo
+            if previous is None:
+                del self._paths[i]
+            else:
+                self._paths[i] = previous
+            self.bad.bad(source, 'refused by the smoother', _KEEP_PATH, error)
+            return
+        self.bad.valid(source)
 
     def _on_obstacles(self, msg: MarkerArray) -> None:
-        self._obstacles = convert.spheres_of(msg)
-        self._rebuild()
+        frame = self.settings.frame_id
+        spheres = [m for m in msg.markers if m.type == m.SPHERE and m.action == m.ADD]
+        frames = {m.header.frame_id for m in spheres}
+        centers, radii = convert.spheres_of(msg)
+        if frames - {frame}:
+            self.bad.bad('/obstacles', 'wrong frame', _KEEP_OBSTACLES,
+                         f'{sorted(frames)}, expected {frame!r}')
+            return
+        if not (all(math.isfinite(v) for v in centers.flat)
+                and all(math.isfinite(r) and r >= 0 for r in radii)):
+            self.bad.bad('/obstacles', 'non-finite sphere or negative radius', _KEEP_OBSTACLES)
+            return
+        previous = self._obstacles
+        self._obstacles = (centers, radii)
+        error = self._rebuild()
+        if error is not None:
+            self._obstacles = previous
+            self.bad.bad('/obstacles', 'refused by the smoother', _KEEP_OBSTACLES, error)
+            return
+        self.bad.valid('/obstacles')
 
-    def _rebuild(self) -> None:
+    def _rebuild(self) -> str | None:
+        """Smooth the paths when all are in; the smoother's complaint if it refuses them."""
         s = self.settings
         if self._obstacles is None or len(self._paths) < len(s.names):
-            return
+            return None
         try:
             curves, report = smooth_fleet([self._paths[i] for i in range(len(s.names))],
                                           *self._obstacles, safety_distance=s.safety_distance,
                                           blend_time=s.blend_time, min_blend=s.min_blend)
         except FormationError as exc:
-            self.get_logger().error(f'cannot use the paths: {exc}')
-            return
+            return str(exc)
         curve = curves[s.index]
         k = s.index
         self.get_logger().info(
@@ -133,23 +191,65 @@ class FormationNode(Node):
         else:
             self._agent.set_paths(paths)
         self._try_step()
+        return None
 
     def _on_odom(self, msg: Odometry) -> None:
         t_ns, eta, _ = convert.odometry_of(msg)
         k = t_ns // self._dt_ns
-        if k >= self.k and t_ns == k * self._dt_ns:
-            self._odom[k] = (eta[0], eta[1], eta[2])
-            self._try_step()
+        if t_ns != k * self._dt_ns:
+            self.bad.bad('odom', 'stamp off the step grid', _OFF_GRID,
+                         f'{t_ns} ns, dt {self._dt_ns} ns')
+            return
+        if k < self.k:
+            return                                          # a replay of a step done
+        position = (eta[0], eta[1], eta[2])
+        if all(map(math.isfinite, position)):
+            self.bad.valid('odom')
+            self._odom[k] = position
+        else:
+            self.bad.bad('odom', 'non-finite position', 'the step runs on the last valid '
+                         'position (before any: its reference position)',
+                         f't={t_ns / 1e9:.3f} s: {list(position)}')
+            self._odom[k] = None
+        self._try_step()
 
     def _on_rx(self, msg: UInt8MultiArray) -> None:
         try:
             k, records = pk.decode_rx(convert.bytes_of(msg))
         except InputError as exc:
-            self.get_logger().warning(f'comms/rx ignored: {exc}', once=True)
+            self.bad.bad('comms/rx', 'broken framing', 'comms/rx ignored (the step waits for '
+                         'a well-framed one)', str(exc))
             return
-        if k >= self.k:
-            self._rx.setdefault(k, []).extend(records)
-            self._try_step()
+        if k < self.k:
+            return                                          # a replay of a step done
+        kept, why = [], []
+        for r in records:
+            problem = self._unusable(r)
+            if problem:
+                why.append(problem)
+            else:
+                kept.append(r)
+        if why:
+            names = [self.settings.names[n] for n in self.settings.neighbours]
+            self.bad.bad('comms/rx', "not a neighbour's packet", 'ignored a packet, the rest '
+                         f'of the batch used (neighbours are {names})',
+                         f't={k * self.settings.dt:.3f} s: ' + '; '.join(why))
+        else:
+            self.bad.valid('comms/rx')
+        self._rx.setdefault(k, []).extend(kept)
+        self._try_step()
+
+    def _unusable(self, record) -> str:
+        """Why a record cannot be used ('' if it can): a packet must be a neighbour's."""
+        if record.verdict is not Verdict.PACKET:
+            return ''
+        try:
+            packet = pk.decode(record.payload)
+        except InputError as exc:
+            return str(exc)
+        if packet.sender not in self.settings.neighbours:
+            return f'sender {packet.sender} is not a neighbour'
+        return ''
 
     def _on_lost(self, msg: DiagnosticArray) -> None:
         if not self._channel_gone and any(e.name == CHANNEL for e in convert.lost_of(msg)):
@@ -178,6 +278,9 @@ class FormationNode(Node):
             if k not in self._odom or (self._rx_due(k) and k not in self._rx):
                 return
             pos = self._odom.pop(k)
+            if pos is None:                    # not finite: where it was last seen
+                pos = self._last_position or _point(agent.path.evaluate(agent.theta).position)
+            self._last_position = pos
             self._take(agent, k, self._rx.pop(k, []))
             holding = any(a <= k < b for a, b in self.holds)
             out = agent.step(k, pos, holding=holding)
@@ -190,24 +293,16 @@ class FormationNode(Node):
             self.k = k + 1
 
     def _take(self, agent: FormationAgent, k: int, records) -> None:
+        """Records of rx(t_k), already checked by :meth:`_unusable`."""
         for r in records:
             if r.verdict is Verdict.PENDING:
                 self._announced.add(r.due_step)
             elif r.verdict is Verdict.PACKET:
-                try:
-                    packet = pk.decode(r.payload)
-                except InputError as exc:
-                    self._warn_unknown(k, str(exc))
-                    continue
-                if not agent.receive(packet):
-                    self._warn_unknown(k, f'sender {packet.sender} is not a neighbour')
+                agent.receive(pk.decode(r.payload))
 
-    def _warn_unknown(self, k: int, why: str) -> None:
-        if not self._warned_unknown:
-            self._warned_unknown = True
-            self.get_logger().warning(
-                f'ignored a packet at t={k * self.settings.dt:.3f} s: {why} (logged once; '
-                f'neighbours are {[self.settings.names[n] for n in self.settings.neighbours]})')
+
+def _point(p) -> tuple[float, float, float]:
+    return float(p[0]), float(p[1]), float(p[2])
 
 
 def main(args=None) -> int:

@@ -16,6 +16,11 @@ its goal (``/clock`` stays at t_{m-1}, so nothing integrates past m), at ``max_t
 no vehicle is left. The clock then publishes ``/lockstep/end`` (the reason and the step) and
 finishes: exit 0, or 1 when no vehicle is left.
 
+Bad input (README "Bad input"; logged once per reason until valid input returns,
+:mod:`auv_common.badinput`): odometry stamped off the step grid is ignored (the step waits for
+the vehicle's real one); odometry whose position is not finite still delivers its step (the
+vehicle's simulator did step) but never counts as arrived at the goal.
+
 The clock runs on wall time (never use_sim_time: it is the source of sim time).
 """
 
@@ -36,6 +41,7 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from auv_common import convert, qos
+from auv_common.badinput import BadInput
 from auv_common.errors import ParameterError
 from auv_common.lockstep import END_TOPIC, LOST_TOPIC, Lost
 from auv_common.node import run
@@ -107,7 +113,9 @@ class ClockNode(Node):
         self.done = Future()
         self.exit_code = 0
         self.end = ''
-        self._got: dict[int, dict[int, bytes]] = {}    # step -> vehicle -> odometry bytes
+        # step -> vehicle -> its position (None: not read, no goal check; or not finite)
+        self._got: dict[int, dict[int, tuple[float, float, float] | None]] = {}
+        self.bad = BadInput(self.get_logger().warning, self.get_logger().info)
         self._pub = self.create_publisher(ClockMsg, '/clock', qos.CLOCK_PUBLISHER)
         self._pub_lost = self.create_publisher(DiagnosticArray, LOST_TOPIC, qos.HISTORY)
         self._pub_end = self.create_publisher(DiagnosticArray, END_TOPIC, qos.HISTORY)
@@ -165,9 +173,26 @@ class ClockNode(Node):
     def _on_odom(self, i: int, data: bytes) -> None:
         stamp = stamp_from_cdr(data)
         step = stamp // self.dt_ns
-        if step > self.k and stamp == step * self.dt_ns:
-            self._got.setdefault(step, {})[i] = data
-            self._try_advance()
+        source = f'/{self.names[i]}/odom'
+        if stamp != step * self.dt_ns:
+            self.bad.bad(source, 'stamp off the step grid', 'ignored (the step waits for '
+                         'odometry on the grid)', f'{stamp} ns, dt {self.dt_ns} ns')
+            return
+        if step <= self.k:
+            return                                      # a replay of a step already ticked
+        position = None
+        if self.goals is not None:
+            p = deserialize_message(data, Odometry).pose.pose.position
+            position = (p.x, p.y, p.z)
+            if not all(map(math.isfinite, position)):
+                self.bad.bad(source, 'non-finite position', 'the step counts as delivered, '
+                             'never as arrived at the goal', f't={stamp / 1e9:.3f} s: '
+                             f'{list(position)}')
+                position = None
+        if position is not None or self.goals is None:
+            self.bad.valid(source)
+        self._got.setdefault(step, {})[i] = position
+        self._try_advance()
 
     # ------------------------------------------------------------------ stepping
 
@@ -194,11 +219,12 @@ class ClockNode(Node):
                 self._finish(End.MAX_TIME, target, 0)
                 return
 
-    def _arrived(self, got: dict[int, bytes], flying: list[int]) -> bool:
+    def _arrived(self, got: dict[int, tuple[float, float, float] | None],
+                 flying: list[int]) -> bool:
         assert self.goals is not None
         for i in flying:
-            p = deserialize_message(got[i], Odometry).pose.pose.position
-            if math.dist((p.x, p.y, p.z), self.goals[i]) > self.tolerance:
+            position = got[i]
+            if position is None or math.dist(position, self.goals[i]) > self.tolerance:
                 return False
         return True
 

@@ -5,6 +5,11 @@ for ``/clock >= t_k``, saturates the thrust, integrates one dt with RK4 (with th
 and publishes ``odom(t_{k+1})``. A thrust whose stamp is not the awaited one is ignored (with a
 throttled warning). Stamps come from the step counter only.
 
+Bad input (README "Bad input"; logged once per reason until valid input returns,
+:mod:`auv_common.badinput`): a non-finite thrust is replaced by zero for its step, one beyond
+the actuator limits is saturated (as every thrust is), and a ``/clock`` older than the newest
+one is ignored, so the vehicle never integrates backwards or twice.
+
 The vehicle simulated may differ from the model the controller inverts (``plant``: mass,
 added-mass and damping factors), and faults strike at simulated times: from ``thrust_fault_at``
 the actuators deliver ``thrust_fault_scale`` of the (saturated) command; at ``lost_at`` the
@@ -24,6 +29,7 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
 from auv_common import convert, qos
+from auv_common.badinput import BadInput
 from auv_common.errors import ParameterError
 from auv_common.frames import body_frame
 from auv_common.node import run
@@ -92,6 +98,10 @@ class SimNode(Node):
         self.exit_code = 0
         self._clock_ns = -1
         self._tau: tuple[float, float, float, float] | None = None
+        self._limits = tuple(m if on else 0.0 for m, on in zip(self.params.max_thrust,
+                                                                self.params.actuated,
+                                                                strict=True))
+        self.bad = BadInput(self.get_logger().warning, self.get_logger().info)
 
         self._odom = convert.new_odometry(body_frame(self.get_namespace()))
         self._odom_pub = self.create_publisher(Odometry, 'odom', qos.LOCKSTEP)
@@ -115,7 +125,14 @@ class SimNode(Node):
             self.done.set_result(0)
 
     def _on_clock(self, data: bytes) -> None:
-        self._clock_ns = stamp_from_cdr(data)  # rosgraph_msgs/Clock: a bare Time
+        stamp = stamp_from_cdr(data)  # rosgraph_msgs/Clock: a bare Time
+        if stamp < self._clock_ns:
+            self.bad.bad('/clock', 'went backwards', 'ignored, the newest time kept (the '
+                         'simulator never steps back or twice)',
+                         f'{stamp / 1e9:.3f} s after {self._clock_ns / 1e9:.3f} s')
+            return
+        self.bad.valid('/clock')
+        self._clock_ns = stamp
         self._try_step()
 
     def _on_thrust(self, msg: WrenchStamped) -> None:
@@ -126,9 +143,14 @@ class SimNode(Node):
                                    throttle_duration_sec=2.0)
             return
         if not all(math.isfinite(v) for v in tau):
-            self.get_logger().warn(f'non-finite thrust {tau} at {stamp / 1e9:.3f} s: using zero',
-                                   throttle_duration_sec=2.0)
+            self.bad.bad('thrust', 'non-finite wrench', 'zero thrust for the step',
+                         f'{list(tau)} at t={stamp / 1e9:.3f} s')
             tau = (0.0, 0.0, 0.0, 0.0)
+        elif any(abs(v) > m for v, m in zip(tau, self._limits, strict=True)):
+            self.bad.bad('thrust', 'beyond the actuator limits', 'saturated to the limits',
+                         f'{list(tau)} at t={stamp / 1e9:.3f} s, limits {list(self._limits)}')
+        else:
+            self.bad.valid('thrust')
         self._tau = tau
         self._try_step()
 
