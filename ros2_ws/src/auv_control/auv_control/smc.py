@@ -23,8 +23,11 @@ Outside the layer, |s| decays as eq. 31, reaching s = 0 no later than eq. 32:
 and reaching the layer |s| = phi at ln((|s0| + K/c) / (phi + K/c)) / c, which is never later.
 
 The model is `auv_sim`'s (`VehicleParams`, `hydro_forces`): the equivalent control inverts the
-same equations the simulator integrates. The ocean current is unknown to the controller: it is
-the disturbance the switching term (and the boundary-layer gain c + K/phi) has to reject.
+same equations the simulator integrates, but the vehicle flown may not be that model (a plant
+mismatch) and the ocean current is unknown to the controller. Both reach s as a disturbance d,
+which the switching term has to overcome: the default K is chosen against the bound on d for a
++-20 % plant (`uncertainty.py`, which also gives eq. 32 for such a plant); the current is left
+to the boundary layer's linear gain c + K/phi.
 """
 
 from __future__ import annotations
@@ -51,35 +54,47 @@ class Switching(enum.Enum):
     SIGN = 'sgn'
 
 
-def _vector4(name: str, value, *, positive: bool = True) -> tuple[float, float, float, float]:
+def _vector4(name: str, value, *, zero: bool = False) -> tuple[float, float, float, float]:
     try:
         out = tuple(float(v) for v in value)
     except (TypeError, ValueError):
         raise GainError(name, 'must be 4 numbers [x, y, z, yaw]', value) from None
     if len(out) != 4:
         raise GainError(name, 'must be 4 numbers [x, y, z, yaw]', value)
-    if not all(math.isfinite(v) for v in out) or (positive and not all(v > 0 for v in out)):
+    if zero:
+        if not all(math.isfinite(v) and v >= 0 for v in out):
+            raise GainError(name, 'every entry must be finite and >= 0', value)
+    elif not all(math.isfinite(v) and v > 0 for v in out):
         raise GainError(name, 'every entry must be finite and > 0', value)
-    return out
+    return (out[0], out[1], out[2], out[3])
 
 
 @dataclass(frozen=True)
 class SmcGains:
-    """Gains per axis [x, y, z, yaw], all > 0.
+    """Gains per axis [x, y, z, yaw]: lam, c, phi > 0, k >= 0.
 
     lam: Lambda of eq. 19 [1/s]; c: reaching rate of eq. 26/30 [1/s]; k: switching gain K
-    [m/s^2, m/s^2, m/s^2, rad/s^2]; phi: boundary-layer half width [m/s, m/s, m/s, rad/s].
+    [m/s^2, m/s^2, m/s^2, rad/s^2] (0 switches the term off: the ablation that shows what it
+    buys); phi: boundary-layer half width [m/s, m/s, m/s, rad/s].
+
+    The default K is chosen against the model error of the equivalent control for a plant whose
+    mass, added mass and damping are each within +-20 % of the model, over the cruise envelope
+    (`uncertainty.Envelope`): with that bound D and mu (the least share of a commanded
+    acceleration such a plant delivers), K >= (D + eta) / mu with a margin eta of at least
+    0.005 m/s^2 (yaw 0.01 rad/s^2). `uncertainty.switching_gain` computes the least such K,
+    (0.053, 0.053, 0.062, 0.059); these are it rounded up, and test_uncertainty holds them to it.
     """
 
     lam: tuple[float, float, float, float] = (0.5, 0.5, 0.5, 1.5)
     c: tuple[float, float, float, float] = (0.2, 0.2, 0.2, 1.0)
-    k: tuple[float, float, float, float] = (0.02, 0.02, 0.02, 0.05)
+    k: tuple[float, float, float, float] = (0.055, 0.055, 0.065, 0.06)
     phi: tuple[float, float, float, float] = (0.02, 0.02, 0.02, 0.02)
     switching: Switching = Switching.BOUNDARY_LAYER
 
     def __post_init__(self):
         for name in ('lam', 'c', 'k', 'phi'):
-            object.__setattr__(self, name, _vector4(name, getattr(self, name)))
+            object.__setattr__(self, name, _vector4(name, getattr(self, name),
+                                                    zero=name == 'k'))
         if not isinstance(self.switching, Switching):
             try:
                 object.__setattr__(self, 'switching', Switching(self.switching))
@@ -154,10 +169,12 @@ class SlidingModeController:
 
 
 def reaching_time_bound(gains: SmcGains, s0) -> np.ndarray:
-    """Eq. 32: time [s] by which each |s_i| reaches 0 from |s0_i| under eq. 30 (sgn), (4,)."""
+    """Eq. 32: time [s] by which each |s_i| reaches 0 from |s0_i| under eq. 30 (sgn), (4,);
+    inf where K_i = 0 and s0_i != 0 (the linear part alone never reaches 0)."""
     s0 = np.abs(np.asarray(s0, dtype=float))
     c, k = np.asarray(gains.c), np.asarray(gains.k)
-    return np.log1p(c * s0 / k) / c
+    with np.errstate(divide='ignore', invalid='ignore'):
+        return np.where(s0 > 0, np.log1p(c * s0 / k) / c, 0.0)
 
 
 def layer_entry_time(gains: SmcGains, s0) -> np.ndarray:

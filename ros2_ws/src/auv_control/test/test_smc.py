@@ -100,7 +100,9 @@ def test_reaching_bound_is_where_eq31_crosses_zero():
 
 def test_surface_decays_and_enters_the_layer_within_the_bound():
     g = SmcGains()
-    eta0 = (-0.4, 0.3, 5.2, 0.05)           # small enough that no actuator saturates
+    # small enough that no actuator saturates: surge has 200 N = 0.084 m/s^2, of which K
+    # takes 0.055 and the reference 0.02, leaving c |s0| <= 0.009 (|e0| < 0.09 m)
+    eta0 = (-0.07, 0.3, 5.2, 0.05)
     outs, _, _ = closed_loop(g, eta0, straight, 90.0)
     assert not any(o.saturated for o in outs)
     s = np.array([o.surface for o in outs])
