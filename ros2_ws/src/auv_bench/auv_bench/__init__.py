@@ -11,7 +11,8 @@ import sys
 
 SUITES = {
     'planners': 'Table 1 again: GWO vs GA on the paper environments (issue: planner)',
-    'tracking': 'one vehicle, clock + sim + controller over DDS: tracking error, steps/s',
+    'tracking': 'one vehicle, clock + sim + controller over DDS: tracking error, steps/s, '
+                'and against plants +-0-30 % off the controller\'s model',
     'formation': 'faults x dropout x loss model sweep (twin, --graph): formation error, ablation',
     'mission': 'full-graph real-time factor with recording, for 1, 3, 6, 10 vehicles',
     'peers': 'MEALPY, PyGAD and OMPL side by side, and how plan time grows',
