@@ -52,7 +52,8 @@ def test_composed_vehicle_runs_to_max_time(ros_context, realtime):
             executor.spin_until_future_complete(clock.done, timeout_sec=0.5)
         wall = time.monotonic() - start
         assert clock.done.done() and clock.exit_code == 0
-        assert clock.k == 20 and sim.k in (20, 21)
+        # the run ends at step 20 = max_time / dt, the last state: /clock stays at t_19
+        assert clock.end_step == 20 and clock.k == 19 and sim.k == 20
         assert stamps[:20] == [k * DT_NS for k in range(20)]   # every step, in order
         assert sim.eta[0] > 0.0                          # the controller pushed it forward
         # realtime: 2 s of sim time at 4x real time take at least half a second of wall time

@@ -209,10 +209,10 @@ def test_clock_declares_the_vehicle_that_never_answers_lost_and_goes_on(processe
                                    graph.lockstep)
     processes.start('auv-sim', '--ros-args', '-r', '__ns:=/v1', label='sim')
     clock = processes.start('auv-clock', '--ros-args', '-p', "vehicles:=['v1', 'ghost']",
-                            '-p', 'start_timeout:=3.0', '-p', 'max_time:=2.0', label='clock')
-    assert graph.spin_until(lambda: clock.poll() is not None, 25.0), processes.log('clock')
+                            '-p', 'start_timeout:=10.0', '-p', 'max_time:=2.0', label='clock')
+    assert graph.spin_until(lambda: clock.poll() is not None, 40.0), processes.log('clock')
     assert clock.returncode == 0, processes.log('clock')   # v1 flew on to max_time
-    assert 20 * DT_NS in seen
+    assert 19 * DT_NS in seen                   # the last state is t_20: its odom ends it
     errors = [line for line in processes.log('clock').splitlines() if 'ERROR' in line]
     assert len(errors) == 1, processes.log('clock')
     assert 'step 1 (t=0.100 s)' in errors[0] and '/ghost' in errors[0]

@@ -12,7 +12,8 @@ and goes on with the survivors.
 
 The run ends, decided from the lockstep data alone so the same seed ends at the same step: at
 the first step m at which every surviving vehicle's odometry is within ``goal_tolerance`` of
-its goal (``/clock`` stays at t_{m-1}, so nothing integrates past m), at ``max_time``, or when
+its goal (``/clock`` stays at t_{m-1}, so nothing integrates past m), at ``max_time`` (the same:
+the step m = max_time / dt is the last state), or when
 no vehicle is left. The clock then publishes ``/lockstep/end`` (the reason and the step) and
 finishes: exit 0, or 1 when no vehicle is left.
 
@@ -113,6 +114,7 @@ class ClockNode(Node):
         self.done = Future()
         self.exit_code = 0
         self.end = ''
+        self.end_step = -1
         # step -> vehicle -> its position (None: not read, no goal check; or not finite)
         self._got: dict[int, dict[int, tuple[float, float, float] | None]] = {}
         self.bad = BadInput(self.get_logger().warning, self.get_logger().info)
@@ -214,10 +216,10 @@ class ClockNode(Node):
                 return
             if self.realtime and not self._wall_caught_up(target):
                 return
+            if self.max_ns and target * self.dt_ns >= self.max_ns:
+                self._finish(End.MAX_TIME, target, 0)    # t_target is the last state, as
+                return                                   # for an arrival: nothing passes it
             self._tick(target)
-            if self.max_ns and self.t_ns >= self.max_ns:
-                self._finish(End.MAX_TIME, target, 0)
-                return
 
     def _arrived(self, got: dict[int, tuple[float, float, float] | None],
                  flying: list[int]) -> bool:
@@ -255,6 +257,7 @@ class ClockNode(Node):
 
     def _finish(self, reason: str, step: int, code: int) -> None:
         self.end = reason
+        self.end_step = step
         self.exit_code = code
         self._pub_end.publish(convert.diagnostics_msg(
             self.t_ns, [('end', 0 if code == 0 else 2, reason, {'step': step})],
