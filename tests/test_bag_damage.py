@@ -1,21 +1,28 @@
 """Bad bags through every bag tool, as subprocesses: a truncated file, a corrupted chunk, a
-broken or missing metadata.yaml, a folder that is not a bag. Each tool answers with exit status
-2 and one line naming the file and the problem (no traceback), and ``auv-bag recover`` saves
-what is sound and says how much; a closed stdout pipe ends ``auv-bag info`` quietly."""
+broken or missing metadata.yaml, a folder that is not a bag, a path that does not exist. Each
+tool (``auv-bag info`` and ``convert``, ``auv-replay``, ``auv-plot``) answers with exit status 2
+and one line naming the file and the problem (no traceback) and writes nothing, and
+``auv-bag recover`` saves what is sound and says how much; a closed stdout pipe ends
+``auv-bag info`` quietly."""
 
 from __future__ import annotations
 
+import random
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
 
-from auv_bag import BagWriter, Compression, TopicInfo
+from auv_bag import BagError, BagWriter, Compression, TopicInfo
+from auv_bringup import plot
 
 BIN = Path(sys.executable).parent
 N, CHUNK = 60, 10  # messages, and messages per chunk
+TS = get_typestore(Stores.ROS2_JAZZY)
 
 
 def write_bag(path: Path) -> Path:
@@ -29,8 +36,39 @@ def write_bag(path: Path) -> Path:
     return path / f'{path.name}_0.mcap'
 
 
+def write_odom_bag(path: Path, compression: Compression = Compression.ZSTD) -> Path:
+    """N /auv0/odom messages (x = k m, stamps 0.1 s apart) in chunks of CHUNK: a recording
+    auv-plot draws (paths and yaw)."""
+    T = TS.types
+    zero3 = T['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.0)
+    with BagWriter(path, compression=compression) as w:
+        ch = w.add_topic(TopicInfo('/auv0/odom', 'nav_msgs/msg/Odometry'))
+        for k in range(N):
+            t = 10**9 + k * 10**8
+            msg = T['nav_msgs/msg/Odometry'](
+                header=T['std_msgs/msg/Header'](
+                    stamp=T['builtin_interfaces/msg/Time'](sec=t // 10**9, nanosec=t % 10**9),
+                    frame_id='map_ned'),
+                child_frame_id='auv0/base_link_frd',
+                pose=T['geometry_msgs/msg/PoseWithCovariance'](
+                    pose=T['geometry_msgs/msg/Pose'](
+                        position=T['geometry_msgs/msg/Point'](x=float(k), y=0.0, z=1.0),
+                        orientation=T['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0,
+                                                                      w=1.0)),
+                    covariance=np.zeros(36)),
+                twist=T['geometry_msgs/msg/TwistWithCovariance'](
+                    twist=T['geometry_msgs/msg/Twist'](linear=zero3, angular=zero3),
+                    covariance=np.zeros(36)))
+            w.write(ch, t, bytes(TS.serialize_cdr(msg, 'nav_msgs/msg/Odometry')))
+            if k % CHUNK == CHUNK - 1:
+                w.flush()
+    return path / f'{path.name}_0.mcap'
+
+
 def damage(kind: str, path: Path) -> tuple[Path, str]:
     """A bag damaged as ``kind``; returns the file the tools must name, and a problem word."""
+    if kind == 'absent':
+        return path, 'no such bag'
     if kind == 'not-a-bag':
         path.mkdir()
         (path / 'notes.txt').write_text('no bag here')
@@ -53,11 +91,12 @@ def damage(kind: str, path: Path) -> tuple[Path, str]:
     return meta, 'missing'
 
 
-KINDS = ['truncated', 'chunk', 'metadata-broken', 'metadata-missing', 'not-a-bag']
-TOOLS = {
+KINDS = ['truncated', 'chunk', 'metadata-broken', 'metadata-missing', 'not-a-bag', 'absent']
+TOOLS = {  # tool -> its argv on a bag, writing (if it writes) to out
     'info': lambda bag, out: ['auv-bag', 'info', bag],
     'convert': lambda bag, out: ['auv-bag', 'convert', bag, '-o', out],
     'replay': lambda bag, out: ['auv-replay', bag, '--rate', '100', '--delay', '0'],
+    'plot': lambda bag, out: ['auv-plot', bag, '--out', out],
 }
 
 
@@ -71,9 +110,10 @@ def run(*argv) -> subprocess.CompletedProcess:
 def test_a_bad_bag_gets_exit_2_and_one_line_naming_the_file(tmp_path, kind, tool):
     bag = tmp_path / 'bag'
     where, problem = damage(kind, bag)
-    cp = run(*TOOLS[tool](bag, tmp_path / 'out'))
+    argv = TOOLS[tool](bag, tmp_path / 'out')
+    cp = run(*argv)
     lines = (cp.stdout + cp.stderr).strip().splitlines()
-    prog = 'auv-replay' if tool == 'replay' else 'auv-bag'
+    prog = argv[0]
     assert (cp.returncode, len(lines)) == (2, 1), cp.stdout + cp.stderr
     assert lines[0].startswith(f'{prog}: {where}: ')
     assert problem in lines[0].lower()
@@ -127,3 +167,29 @@ def test_info_into_a_closed_pipe_ends_quietly(tmp_path):
     proc.stdout.close()  # the reader is gone before the first write (``| head -c 0``)
     assert proc.wait(60) == 0
     assert proc.stderr.read() == b''
+
+
+@pytest.mark.parametrize('compression', [Compression.ZSTD, Compression.NONE])
+def test_plot_reads_a_flipped_bit_anywhere_as_sound_or_as_a_bag_error(tmp_path, compression):
+    """A recording auv-plot draws, with one bit flipped at a random place (40 places): the
+    series load, or a BagError names the file and the damage; nothing else escapes (rosbags'
+    ReaderError on a chunk CRC used to end auv-plot in a traceback)."""
+    bag = tmp_path / 'bag'
+    mcap = write_odom_bag(bag, compression)
+    data = mcap.read_bytes()
+    rng = random.Random(11)
+    refused = 0
+    for _ in range(40):
+        flipped = bytearray(data)
+        flipped[rng.randrange(len(data))] ^= 1 << rng.randrange(8)
+        mcap.write_bytes(bytes(flipped))
+        try:
+            series = plot.load_series(bag)
+        except BagError as exc:
+            refused += 1
+            assert exc.where.startswith(str(bag)) and '\n' not in exc.problem
+        else:
+            assert set(series.vehicles) <= {'auv0'}
+    # a flip in a chunk fails its CRC or its decompression; one in the summary, the indexes or
+    # a schema's text may go unnoticed (zstd chunks are small: more of the file is those)
+    assert 5 < refused < 40

@@ -20,14 +20,20 @@ Figures (file names in ``DIR``, default ``<BAG>-figures``):
   link, cumulative values delivered/dropped/out_of_range): delivery ratio over each stats period
   and cumulative losses.
 
-A figure whose topics are missing is skipped with a note. Messages are deserialised with rosbags'
-Jazzy typestore; times are header stamps (simulated seconds).
+A figure whose topics are missing is skipped with a note. Messages are read with auv_bag (every
+chunk's CRC checked) and deserialised with rosbags' Jazzy typestore; times are header stamps
+(simulated seconds).
+
+Exit status: 0 the figures were drawn; 2 a bag that is missing, cut short, damaged or not a bag
+(nothing is drawn), or a figure folder that cannot be written: one line on stderr naming the file
+and the problem. ``auv-bag recover BAG`` keeps what is sound of a damaged bag.
 """
 
 from __future__ import annotations
 
 import argparse
 import re
+import struct
 import sys
 from collections import defaultdict
 from dataclasses import dataclass, field
@@ -35,8 +41,9 @@ from pathlib import Path
 
 import numpy as np
 
-from auv_bag import BagError, bag_info
+from auv_bag import BagError, BagMessage, bag_info, read_messages
 from auv_bringup import metrics
+from auv_common.cli import pipe_safe
 from auv_common.geometry import yaw_from_quaternion
 
 ODOM = re.compile(r'^/(?P<ns>[^/]+)/odom$')
@@ -81,11 +88,11 @@ def _stamp(msg) -> int:
 
 
 def load_series(path: Path | str) -> MissionSeries:
-    """Deserialise the topics the figures use (rosbags typestore); BagError if unreadable."""
-    from rosbags.rosbag2 import Reader
+    """Deserialise the topics the figures use (rosbags typestore); BagError naming the file
+    and the problem if the bag is missing, damaged or not a bag."""
     from rosbags.typesys import Stores, get_typestore
 
-    info = bag_info(path)  # fails with a clear message on a cut bag
+    info = bag_info(path)  # a missing, cut or unlisted bag: BagError before anything is read
     names = sorted({m['ns'] for t in info.topics if (m := ODOM.match(t.name))} |
                    {t.name.split('/')[1] for t in info.topics
                     if t.name.endswith('/path') and t.name.count('/') == 2}, key=natural_key)
@@ -95,17 +102,20 @@ def load_series(path: Path | str) -> MissionSeries:
     raw: dict[tuple[str, str], list] = defaultdict(list)
     obstacles = None
     links: dict[str, dict[str, list]] = {}
-    with Reader(info.path) as reader:
-        conns = [c for c in reader.connections
-                 if c.topic in wanted or c.topic in ('/obstacles', '/comms/stats')]
-        for conn, _, data in reader.messages(connections=conns):
-            msg = store.deserialize_cdr(data, conn.msgtype)
-            if conn.topic == '/obstacles':
-                obstacles = _spheres(msg)  # latched: the last one holds
-            elif conn.topic == '/comms/stats':
-                _add_stats(links, msg)
-            else:
-                raw[wanted[conn.topic]].append(msg)
+    # Every message is read, not only the figures' topics: a chunk that fails its CRC refuses
+    # the bag wherever it is (as in every bag tool), and a recording's chunks hold every topic
+    # anyway. auv_bag's reader says which file and what, where rosbags' raises mid-iteration.
+    for record in read_messages(info.path, info=info):
+        topic = record.topic
+        if topic not in wanted and topic not in ('/obstacles', '/comms/stats'):
+            continue
+        msg = _deserialize(store, record, info.path)
+        if topic == '/obstacles':
+            obstacles = _spheres(msg)  # latched: the last one holds
+        elif topic == '/comms/stats':
+            _add_stats(links, msg)
+        else:
+            raw[wanted[topic]].append(msg)
     for (name, kind), msgs in raw.items():
         v = vehicles[name]
         if kind == 'path' and msgs:
@@ -130,6 +140,16 @@ def load_series(path: Path | str) -> MissionSeries:
     return MissionSeries(vehicles=vehicles, obstacles=obstacles,
                          links={k: {f: np.asarray(a) for f, a in d.items()}
                                 for k, d in links.items()})
+
+
+def _deserialize(store, m: BagMessage, bag: Path):
+    """One message from its CDR bytes; BagError if they are not what its type says (a writer
+    without CRCs, or a type whose definition changed)."""
+    try:
+        return store.deserialize_cdr(m.data, m.type)
+    except (ValueError, TypeError, KeyError, IndexError, AssertionError, struct.error) as exc:
+        raise BagError(bag, f'a {m.type} message on {m.topic} at {m.log_time / 1e9:.9f} s '
+                       f'cannot be decoded ({str(exc).strip() or type(exc).__name__})') from None
 
 
 def _joint_values(msg) -> list[float]:
@@ -280,7 +300,8 @@ def fig_yaw(series: MissionSeries):
     a1.set_xlabel('time [s]')
     for a in (a0, a1):
         a.grid(True, alpha=0.3)
-        a.legend(fontsize=7, ncol=3)
+        if a.get_legend_handles_labels()[0]:  # without control/error a1 has no lines
+            a.legend(fontsize=7, ncol=3)
     a0.set_title('Yaw and yaw error')
     return fig
 
@@ -327,13 +348,15 @@ def fig_links(links: dict[str, dict[str, np.ndarray]], max_legend: int = 12):
 
 def make_figures(bag: Path | str, out: Path | str, *, fmt: str = 'png',
                  dpi: int = 120) -> FigureReport:
-    """Draw every figure the recording has data for into ``out``; see the module docstring."""
+    """Draw every figure the recording has data for into ``out``; see the module docstring.
+    BagError (and nothing written) if the bag cannot be read; OSError if ``out`` cannot be."""
+    series = load_series(bag)  # first: a bad bag is refused before matplotlib loads
+
     import matplotlib
 
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    series = load_series(bag)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     report = FigureReport()
@@ -374,19 +397,31 @@ def make_figures(bag: Path | str, out: Path | str, *, fmt: str = 'png',
     return report
 
 
+def default_out(bag: Path) -> Path:
+    """``<BAG>-figures`` next to the bag (``.`` and ``..`` are resolved to a name first)."""
+    if bag.name in ('', '.', '..'):
+        bag = bag.resolve()
+    return bag.with_name(bag.name + '-figures')
+
+
+@pipe_safe  # `auv-plot BAG | head -1` ends quietly
 def main(args=None) -> int:
     ap = argparse.ArgumentParser(prog='auv-plot', description=__doc__.split('\n')[0])
-    ap.add_argument('bag', type=Path, help='rosbag2 folder (MCAP)')
+    ap.add_argument('bag', type=Path, help='rosbag2 folder (MCAP), or one .mcap file')
     ap.add_argument('--out', type=Path, help='figure folder (default <BAG>-figures)')
     ap.add_argument('--format', default='png', choices=['png', 'pdf', 'svg'])
     ap.add_argument('--dpi', type=int, default=120, help='raster resolution (default 120)')
     opts = ap.parse_args(args)
-    out = opts.out or opts.bag.with_name(opts.bag.name.rstrip('/') + '-figures')
+    out = opts.out or default_out(opts.bag)
     try:
         report = make_figures(opts.bag, out, fmt=opts.format, dpi=opts.dpi)
     except BagError as exc:
         print(f'auv-plot: {exc}', file=sys.stderr)
-        return 1
+        return 2
+    except OSError as exc:  # the figure folder (or a figure in it) cannot be written
+        print(f'auv-plot: {exc.filename or out}: cannot write ({exc.strerror or exc})',
+              file=sys.stderr)
+        return 2
     for path in report.written:
         print(path)
     for name, why in report.skipped.items():

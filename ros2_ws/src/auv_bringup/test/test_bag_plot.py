@@ -168,7 +168,7 @@ def test_cli_exit_codes(tmp_path, capsys):
     write_mission(tmp_path / 'm', with_stats=False, with_obstacles=False, vehicles=('auv0',))
     assert plot.main([str(tmp_path / 'm'), '--out', str(tmp_path / 'f'), '--dpi', '30']) == 0
     assert (tmp_path / 'f' / 'yaw.png').exists()
-    assert plot.main([str(tmp_path / 'nothing')]) == 1
+    assert plot.main([str(tmp_path / 'nothing')]) == 2  # a bad bag: exit 2, as every bag tool
     assert 'auv-plot:' in capsys.readouterr().err
 
 

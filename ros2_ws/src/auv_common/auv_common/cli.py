@@ -1,24 +1,105 @@
-"""What every command-line tool of the workspace does the same way.
+"""What every command-line tool of the workspace does the same way: stdout read by a pipe.
 
-``emit(text)`` writes a result to stdout and survives a reader that went away
-(``auv-mission --json | head -c 300``): the broken pipe ends the output quietly, stdout is
-pointed at /dev/null so Python's flush at exit cannot fail again, and the tool goes on to
-return its usual exit status.
+A tool's output often goes to a reader that stops early (``auv-mission --json | head -c 300``,
+``auv-bag info BAG | head``). Its next write then fails with BrokenPipeError: at a ``print`` in
+the middle of the work, or in the interpreter's own flush of stdout at exit (buffered output,
+argparse's ``--help``), which prints "Exception ignored ... BrokenPipeError" and exits 120.
+
+``@pipe_safe`` on a console script's ``main`` is the one path every tool's stdout goes through.
+While ``main`` runs, ``sys.stdout`` is a :class:`PipeSafeStdout`: at the first broken pipe it
+points file descriptor 1 at /dev/null, so nothing later (the exit-time flush included) can fail
+again, and drops the rest of the output. ``main`` goes on with its work and the process exits
+with its usual status; nothing reaches stderr. ``emit(text)`` prints one result and tells a
+producer whether anyone still reads (False: stop producing); it is safe without the decorator.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
+from collections.abc import Callable, Iterable
+from typing import ParamSpec, TextIO, TypeVar, cast
+
+P = ParamSpec('P')
+R = TypeVar('R')
+
+
+def _point_at_devnull(stream: TextIO) -> None:
+    """Make ``stream``'s file descriptor /dev/null (a stream with none is left as it is)."""
+    try:
+        fd = stream.fileno()
+    except (OSError, ValueError):  # io.UnsupportedOperation is both
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+    finally:
+        os.close(devnull)
+
+
+class PipeSafeStdout:
+    """A text stream over ``stream`` that ends quietly when its reader goes away.
+
+    Writes and flushes that meet a broken pipe point the descriptor at /dev/null and report
+    success; everything else (``encoding``, ``isatty``, ``fileno``, ...) is ``stream``'s.
+    """
+
+    def __init__(self, stream: TextIO):
+        self.stream = stream
+        self.reader_gone = False
+
+    def _gone(self) -> None:
+        self.reader_gone = True
+        _point_at_devnull(self.stream)
+
+    def write(self, text: str) -> int:
+        if not self.reader_gone:
+            try:
+                return self.stream.write(text)
+            except BrokenPipeError:
+                self._gone()
+        return len(text)
+
+    def writelines(self, lines: Iterable[str]) -> None:
+        for line in lines:
+            self.write(line)
+
+    def flush(self) -> None:
+        try:
+            self.stream.flush()  # after a broken pipe, what was left in the buffer: to devnull
+        except BrokenPipeError:
+            self._gone()
+
+    def __getattr__(self, name: str):
+        return getattr(self.stream, name)
+
+
+def pipe_safe(main: Callable[P, R]) -> Callable[P, R]:
+    """``main`` with its stdout broken-pipe safe (see the module docstring); for console
+    scripts. ``sys.stdout`` is restored when ``main`` returns or raises (SystemExit too)."""
+
+    @functools.wraps(main)
+    def run(*args: P.args, **kwargs: P.kwargs) -> R:
+        outer = sys.stdout
+        safe = PipeSafeStdout(outer)
+        sys.stdout = cast(TextIO, safe)
+        try:
+            return main(*args, **kwargs)
+        finally:
+            # argparse's --help and buffered prints are still in the buffer: flush them here,
+            # where a broken pipe is caught, not in the interpreter's exit
+            safe.flush()
+            sys.stdout = outer
+
+    return run
 
 
 def emit(text: str) -> bool:
     """Print ``text`` and flush; False (and nothing on stderr) if stdout's reader is gone."""
     try:
         print(text, flush=True)
-        return True
     except BrokenPipeError:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
+        _point_at_devnull(sys.stdout)
         return False
+    return not getattr(sys.stdout, 'reader_gone', False)
