@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 
 from auv_bag.convert import TimeSpec, convert
@@ -23,6 +22,7 @@ from auv_bag.errors import BagError
 from auv_bag.reader import BagInfo, bag_info, checked_info
 from auv_bag.recover import RecoveryResult, recover
 from auv_bag.writer import Compression
+from auv_common.cli import pipe_safe
 
 PROG = 'auv-bag'
 
@@ -107,17 +107,14 @@ def run(opts: argparse.Namespace) -> str:
     return f'{r.path}: {r.message_count} messages on {len(r.counts)} topics'
 
 
+@pipe_safe  # a reader that goes away (``| head``) ends the output quietly
 def main(args=None) -> int:
     opts = parser().parse_args(args)
     try:
-        print(run(opts), flush=True)
+        print(run(opts))
     except BagError as exc:
         print(f'{PROG}: {exc}', file=sys.stderr)
         return 2
-    except BrokenPipeError:
-        # the reader went away (``| head``): stop quietly, and keep Python's exit-time flush
-        # of stdout from complaining too
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0
 
 

@@ -53,6 +53,7 @@ from auv_bag.tf import (
     tf_message,
 )
 from auv_common.checks import natural, non_negative, positive, strings
+from auv_common.cli import pipe_safe
 from auv_common.errors import ParameterError
 from auv_common.node import run
 from auv_common.params import Param, declare_parameters
@@ -286,6 +287,7 @@ def overrides(opts: argparse.Namespace) -> list[Parameter]:
     return [Parameter(k, value=v) for k, v in given.items() if v is not None]
 
 
+@pipe_safe  # --help into a closed pipe ends quietly
 def main(args=None) -> int:
     argv = list(sys.argv if args is None else [PROG, *args])
     params = overrides(parse_args(argv))

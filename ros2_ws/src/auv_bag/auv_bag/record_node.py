@@ -41,6 +41,7 @@ from auv_bag.recording import Recording, TopicFilter
 from auv_bag.tf import load_static_transforms
 from auv_bag.writer import BagWriter, Compression, Split
 from auv_common.checks import choice, natural, non_negative, positive, strings
+from auv_common.cli import pipe_safe
 from auv_common.errors import ParameterError
 from auv_common.node import run
 from auv_common.params import Param, declare_parameters
@@ -229,6 +230,7 @@ def overrides(opts: argparse.Namespace, argv: list[str]) -> list[Parameter]:
     return out
 
 
+@pipe_safe  # --help into a closed pipe ends quietly
 def main(args=None) -> int:
     argv = list(sys.argv if args is None else [PROG, *args])
     opts = parse_args(argv)

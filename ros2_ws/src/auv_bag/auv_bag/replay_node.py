@@ -39,6 +39,7 @@ from auv_bag.playback import Playback, Window
 from auv_bag.qos import all_latched, all_reliable, replay_depth
 from auv_bag.reader import bag_info, read_messages
 from auv_common import convert, qos
+from auv_common.cli import pipe_safe
 from auv_common.node import run
 
 PROG = 'auv-replay'
@@ -193,6 +194,7 @@ def parse_args(args: list[str]) -> PlayOptions:
                        o.wait_for_subscribers)
 
 
+@pipe_safe  # --help into a closed pipe ends quietly
 def main(args=None) -> int:
     own, ros_args = split_ros_args(list(sys.argv if args is None else [PROG, *args]))
     options = parse_args(own)

@@ -9,6 +9,8 @@ from __future__ import annotations
 import importlib
 import sys
 
+from auv_common.cli import pipe_safe
+
 SUITES = {
     'planners': 'Table 1 again: GWO vs GA on the paper environments (issue: planner)',
     'tracking': 'one vehicle, clock + sim + controller over DDS: tracking error, steps/s, '
@@ -21,6 +23,7 @@ SUITES = {
 }
 
 
+@pipe_safe  # every suite's output too: `auv-bench planners | head` ends quietly
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in {'-h', '--help'}:

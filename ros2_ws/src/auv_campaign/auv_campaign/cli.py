@@ -16,7 +16,7 @@ from auv_campaign.campaign import load_campaign
 from auv_campaign.errors import CampaignError
 from auv_campaign.execute import run_campaign
 from auv_campaign.journal import final_rows
-from auv_common.cli import emit
+from auv_common.cli import emit, pipe_safe
 from auv_planner.errors import ScenarioError
 
 
@@ -39,6 +39,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return ap.parse_args(argv)
 
 
+@pipe_safe  # --help and the summary into a closed pipe end quietly
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.out is None and not args.dry_run:

@@ -16,6 +16,7 @@ import sys
 # at start-up, and a plan's small arrays never use them. A caller's own setting is kept.
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
+from auv_common.cli import pipe_safe  # noqa: E402
 from auv_planner.cost import CostMode  # noqa: E402
 from auv_planner.encoding import Encoding  # noqa: E402
 from auv_planner.errors import PlannerError  # noqa: E402
@@ -49,6 +50,7 @@ def _fail(message: object, code: int) -> int:
     return code
 
 
+@pipe_safe  # `auv-plan ... --json | head -c 300` ends quietly, with the usual status
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
