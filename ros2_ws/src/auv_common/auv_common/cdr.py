@@ -10,8 +10,9 @@ the elements. Layouts checked against rclpy's serializer in the tests.
 
 from __future__ import annotations
 
-import math
 import struct
+
+from auv_common.geometry import yaw_from_quaternion
 
 _HEADER = 4
 _U32 = {True: struct.Struct('<I'), False: struct.Struct('>I')}
@@ -63,10 +64,6 @@ class _Reader:
         return v
 
 
-def yaw_of(qx: float, qy: float, qz: float, qw: float) -> float:
-    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-
-
 def odometry_pose(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
     """(stamp [ns], (x, y, z, yaw)) of a serialized nav_msgs/Odometry."""
     r = _Reader(data)
@@ -74,7 +71,60 @@ def odometry_pose(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
     r.skip_string()                      # header.frame_id
     r.skip_string()                      # child_frame_id
     x, y, z, qx, qy, qz, qw = r.doubles(_D7)
-    return t, (x, y, z, yaw_of(qx, qy, qz, qw))
+    return t, (x, y, z, yaw_from_quaternion(qx, qy, qz, qw))
+
+
+Vec4 = tuple[float, float, float, float]
+
+
+def odometry_state(data: bytes) -> tuple[int, Vec4, Vec4]:
+    """(stamp [ns], eta = [x, y, z, psi], nu = [u, v, w, r]) of a serialized
+    nav_msgs/Odometry: what :func:`auv_common.convert.odometry_of` gives of the message."""
+    r = _Reader(data)
+    t = r.time_ns()
+    r.skip_string()
+    r.skip_string()
+    x, y, z, qx, qy, qz, qw = r.doubles(_D7)
+    r.at += 36 * 8                       # pose covariance
+    u, v, w, _, _, yaw_rate = r.doubles(_D6)
+    return t, (x, y, z, yaw_from_quaternion(qx, qy, qz, qw)), (u, v, w, yaw_rate)
+
+
+def wrench(data: bytes) -> tuple[int, Vec4]:
+    """(stamp [ns], tau = [X, Y, Z, N]) of a serialized geometry_msgs/WrenchStamped."""
+    r = _Reader(data)
+    t = r.time_ns()
+    r.skip_string()
+    fx, fy, fz, _, _, nz = r.doubles(_D6)
+    return t, (fx, fy, fz, nz)
+
+
+def reference_full(data: bytes) -> tuple[int, int, Vec4, Vec4, Vec4] | None:
+    """(stamp, theta [ns], pose [x, y, z, yaw], velocity, acceleration [x, y, z, yaw rate]) of
+    the first point of a serialized MultiDOFJointTrajectory, missing rates zero, as
+    :func:`auv_common.convert.reference_of` reads it; None without a point and transform."""
+    r = _Reader(data)
+    t = r.time_ns()
+    r.skip_string()
+    for _ in range(r.u32()):
+        r.skip_string()
+    if r.u32() == 0:
+        return None
+    n = r.u32()
+    if n == 0:
+        return None
+    x, y, z, qx, qy, qz, qw = r.doubles(_D7)
+    for _ in range(n - 1):
+        r.doubles(_D7)
+    rates = []
+    for _ in range(2):
+        m = r.u32()
+        first = r.doubles(_D6) if m else (0.0,) * 6
+        for _ in range(m - 1):
+            r.doubles(_D6)
+        rates.append((first[0], first[1], first[2], first[5]))
+    return (t, r.time_ns(), (x, y, z, yaw_from_quaternion(qx, qy, qz, qw)), rates[0],
+            rates[1])
 
 
 def odometry_frames_pose(data: bytes) -> tuple[int, int, bytes, bytes, tuple[float, ...]]:

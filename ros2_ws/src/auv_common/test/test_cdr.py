@@ -83,3 +83,44 @@ def test_short_or_cut_bytes_raise_cdr_error():
     for cut in (3, 20, 60):
         with pytest.raises(cdr.CdrError):
             cdr.odometry_pose(data[:cut])
+
+
+def test_full_odometry_reference_and_wrench_equal_the_converters():
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from auv_common import convert
+    from auv_common.reference import Reference
+
+    rng = np.random.default_rng(11)
+    ser, des = rclpy_serialization.serialize_message, rclpy_serialization.deserialize_message
+    for frame in ('', 'map_ned', 'auv12/base_link_frd'):
+        for _ in range(10):
+            eta, nu = tuple(rng.normal(0, 9, 4)), tuple(rng.normal(0, 2, 4))
+            odom = convert.fill_odometry(convert.new_odometry(frame), 123_400_000, eta, nu)
+            odom.pose.covariance = list(rng.normal(size=36))
+            data = ser(odom)
+            assert cdr.odometry_state(data) == convert.odometry_of(des(data, Odometry))
+            ref = Reference(tuple(rng.normal(0, 9, 4)), tuple(rng.normal(0, 1, 4)),
+                            tuple(rng.normal(0, 1, 4)))
+            msg = convert.fill_reference(convert.new_reference(), 5 * 10**8, ref, -7 * 10**8)
+            data = ser(msg)
+            t, theta, pose, vel, acc = cdr.reference_full(data)
+            t0, ref0 = convert.reference_of(des(data, MultiDOFJointTrajectory))
+            assert (t, pose, vel, acc) == (t0, ref0.pose, ref0.velocity, ref0.acceleration)
+            assert theta == -7 * 10**8
+            w = convert.fill_wrench(convert.new_wrench(frame), 42, tuple(rng.normal(0, 99, 4)))
+            data = ser(w)
+            assert cdr.wrench(data) == convert.wrench_of(des(data, WrenchStamped))
+
+
+def test_a_reference_without_rates_reads_them_as_zero():
+    from geometry_msgs.msg import Transform
+    from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+    m = MultiDOFJointTrajectory()
+    m.points = [MultiDOFJointTrajectoryPoint(transforms=[Transform()])]
+    m.points[0].transforms[0].rotation.w = 1.0
+    _, _, pose, vel, acc = cdr.reference_full(rclpy_serialization.serialize_message(m))
+    assert pose == (0.0, 0.0, 0.0, 0.0) and vel == acc == (0.0,) * 4

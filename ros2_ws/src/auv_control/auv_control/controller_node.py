@@ -29,9 +29,8 @@ from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from auv_common import convert, qos
+from auv_common import cdr, convert, qos
 from auv_common.badinput import BadInput
-from auv_common.errors import InputError
 from auv_common.frames import body_frame
 from auv_common.node import run
 from auv_common.params import (
@@ -42,7 +41,7 @@ from auv_common.params import (
     vector,
 )
 from auv_common.reference import Reference
-from auv_common.stamps import NS_PER_S
+from auv_common.stamps import NS_PER_S, stamp_from_cdr
 from auv_control.smc import AXES, SlidingModeController, SmcGains, Switching
 from auv_sim.params import load_vehicle_params
 
@@ -51,8 +50,8 @@ PARAMETERS = {
     'params_file': Param('', "vehicle YAML of the model (empty: auv_sim's shipped file)"),
     'lam': Param(list(_GAINS.lam), 'SMC Lambda per axis [x, y, z, yaw] [1/s], > 0', vector(4)),
     'c': Param(list(_GAINS.c), 'SMC reaching rate c per axis [1/s], > 0', vector(4)),
-    'k': Param(list(_GAINS.k), 'SMC switching gain K per axis [m/s^2 | rad/s^2], > 0',
-               vector(4)),
+    'k': Param(list(_GAINS.k), 'SMC switching gain K per axis [m/s^2 | rad/s^2], >= 0 (0: '
+               'equivalent control alone)', vector(4)),
     'phi': Param(list(_GAINS.phi), 'boundary layer per axis [m/s | rad/s], > 0', vector(4)),
     'switching': Param('sat', "'sat' (boundary layer, default) or 'sgn' (the paper's sign)",
                        choice(Switching)),
@@ -101,20 +100,30 @@ class ControllerNode(Node):
         self._error = convert.new_joint_state(AXES)
         self._thrust_pub = self.create_publisher(WrenchStamped, 'thrust', qos.LOCKSTEP)
         self._error_pub = self.create_publisher(JointState, 'control/error', qos.LOCKSTEP)
+        # both read raw, straight from their bytes (auv_common.cdr: a tenth of the cost of
+        # deserialising the messages, every step)
         self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference,
-                                 qos.LOCKSTEP)
-        self.create_subscription(Odometry, 'odom', self._on_odom, qos.LOCKSTEP)
+                                 qos.LOCKSTEP, raw=True)
+        self.create_subscription(Odometry, 'odom', self._on_odom, qos.LOCKSTEP, raw=True)
         self.create_timer(min(0.05, self.grace / 4), self._check_grace,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'SMC gains {self.gains}; reference grace {self.grace} s, '
                                f'timeout {self.timeout_ns / 1e9} s')
 
     # ---- inputs -------------------------------------------------------------------------
-    def _on_reference(self, msg: MultiDOFJointTrajectory) -> None:
+    def _on_reference(self, data: bytes) -> None:
         try:
-            stamp, ref = convert.reference_of(msg)
-        except InputError as exc:
-            self._bad_reference(msg, exc)
+            point = cdr.reference_full(data)
+        except cdr.CdrError as exc:
+            self._bad_reference(data, 'unreadable reference', str(exc))
+            return
+        if point is None:
+            self._bad_reference(data, 'no point with a transform', '')
+            return
+        stamp, _, pose, velocity, acceleration = point
+        ref = Reference(pose, velocity, acceleration)
+        if not ref.is_finite():
+            self._bad_reference(data, 'non-finite reference', f'reference is not finite: {ref}')
             return
         self.bad.valid('reference')
         if stamp < self._last_odom_ns and (self._pending is None or stamp != self._pending[0]):
@@ -131,18 +140,21 @@ class ControllerNode(Node):
             del self._refs[stamp]
             self._control(t_ns, eta, nu, ref)
 
-    def _bad_reference(self, msg: MultiDOFJointTrajectory, exc: InputError) -> None:
-        stamp = convert.ns_of(msg.header.stamp)
-        usable = bool(msg.points) and bool(msg.points[0].transforms)
-        self.bad.bad('reference', 'non-finite reference' if usable else 'no point with a '
-                     'transform', _REFERENCE_RESPONSE, f't={stamp / 1e9:.3f} s: {exc}')
+    def _bad_reference(self, data: bytes, reason: str, detail: str) -> None:
+        stamp = stamp_from_cdr(data) if len(data) >= 12 else -1
+        self.bad.bad('reference', reason, _REFERENCE_RESPONSE, f't={stamp / 1e9:.3f} s: {detail}')
         if self._pending is not None and self._pending[0] == stamp:
             self._fallback('reference(t_k) is bad', quiet=True)
         elif stamp > self._last_odom_ns:
             self._refs[stamp] = None                        # its odometry falls back at once
 
-    def _on_odom(self, msg: Odometry) -> None:
-        t_ns, eta, nu = convert.odometry_of(msg)
+    def _on_odom(self, data: bytes) -> None:
+        try:
+            t_ns, eta, nu = cdr.odometry_state(data)
+        except cdr.CdrError as exc:
+            self.bad.bad('odom', 'unreadable odometry', 'ignored (the step waits for it)',
+                         str(exc))
+            return
         if t_ns <= self._last_odom_ns or self.done.done():
             return                                          # duplicate (transient-local replay)
         if self.lost_ns is not None and t_ns >= self.lost_ns:

@@ -32,7 +32,7 @@ from std_msgs.msg import UInt8MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from auv_common import convert, qos
+from auv_common import cdr, convert, qos
 from auv_common.badinput import BadInput
 from auv_common.errors import InputError
 from auv_common.lockstep import CHANNEL, LOST_TOPIC
@@ -97,7 +97,8 @@ class FormationNode(Node):
             topic = 'path' if i == s.index else f'/{n}/path'
             self.create_subscription(Path, topic, partial(self._on_path, i), qos.LATCHED)
         self.create_subscription(MarkerArray, '/obstacles', self._on_obstacles, qos.LATCHED)
-        self.create_subscription(Odometry, 'odom', self._on_odom, qos.LOCKSTEP)
+        self.create_subscription(Odometry, 'odom', self._on_odom, qos.LOCKSTEP,
+                                 raw=True)                # the position, read from its bytes
         self.create_subscription(UInt8MultiArray, 'comms/rx', self._on_rx, qos.LOCKSTEP)
         self.create_subscription(DiagnosticArray, LOST_TOPIC, self._on_lost, qos.HISTORY)
         self.get_logger().info(
@@ -193,8 +194,13 @@ class FormationNode(Node):
         self._try_step()
         return None
 
-    def _on_odom(self, msg: Odometry) -> None:
-        t_ns, eta, _ = convert.odometry_of(msg)
+    def _on_odom(self, data: bytes) -> None:
+        try:
+            t_ns, eta = cdr.odometry_pose(data)
+        except cdr.CdrError as exc:
+            self.bad.bad('odom', 'unreadable odometry', 'ignored (the step waits for its '
+                         'odometry)', str(exc))
+            return
         k = t_ns // self._dt_ns
         if t_ns != k * self._dt_ns:
             self.bad.bad('odom', 'stamp off the step grid', _OFF_GRID,

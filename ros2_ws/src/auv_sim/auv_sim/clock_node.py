@@ -37,11 +37,10 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from auv_common import convert, qos
+from auv_common import cdr, convert, qos
 from auv_common.badinput import BadInput
 from auv_common.errors import ParameterError
 from auv_common.lockstep import END_TOPIC, LOST_TOPIC, Lost
@@ -184,8 +183,11 @@ class ClockNode(Node):
             return                                      # a replay of a step already ticked
         position = None
         if self.goals is not None:
-            p = deserialize_message(data, Odometry).pose.pose.position
-            position = (p.x, p.y, p.z)
+            try:
+                _, (x, y, z, _) = cdr.odometry_pose(data)
+            except cdr.CdrError:
+                x = y = z = math.nan
+            position = (x, y, z)
             if not all(map(math.isfinite, position)):
                 self.bad.bad(source, 'non-finite position', 'the step counts as delivered, '
                              'never as arrived at the goal', f't={stamp / 1e9:.3f} s: '

@@ -28,7 +28,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
-from auv_common import convert, qos
+from auv_common import cdr, convert, qos
 from auv_common.badinput import BadInput
 from auv_common.errors import ParameterError
 from auv_common.frames import body_frame
@@ -105,7 +105,8 @@ class SimNode(Node):
 
         self._odom = convert.new_odometry(body_frame(self.get_namespace()))
         self._odom_pub = self.create_publisher(Odometry, 'odom', qos.LOCKSTEP)
-        self.create_subscription(WrenchStamped, 'thrust', self._on_thrust, qos.LOCKSTEP)
+        self.create_subscription(WrenchStamped, 'thrust', self._on_thrust, qos.LOCKSTEP,
+                                 raw=True)                # read from its bytes
         self.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK, raw=True)
         self._publish_odom()
         self.get_logger().info(
@@ -135,8 +136,13 @@ class SimNode(Node):
         self._clock_ns = stamp
         self._try_step()
 
-    def _on_thrust(self, msg: WrenchStamped) -> None:
-        stamp, tau = convert.wrench_of(msg)
+    def _on_thrust(self, data: bytes) -> None:
+        try:
+            stamp, tau = cdr.wrench(data)
+        except cdr.CdrError as exc:
+            self.bad.bad('thrust', 'unreadable wrench', 'ignored (the step waits for its '
+                         'thrust)', str(exc))
+            return
         if stamp != self.t_ns:
             self.get_logger().warn(f'ignoring thrust stamped {stamp / 1e9:.3f} s: '
                                    f'waiting for {self.t_ns / 1e9:.3f} s',
