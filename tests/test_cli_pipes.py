@@ -50,9 +50,6 @@ CASES = {
     'bench-suite-help': (['auv-bench', 'planners', '--help'], 0),
     'mission-help': (['auv-mission', '--help'], 0),
 }
-# auv_bringup/mission.py's main is not wrapped in auv_common.cli.pipe_safe yet: argparse's
-# help waits in the buffer and the interpreter's exit-time flush fails (exit 120)
-MISSION_HELP_GAP = pytest.mark.xfail(strict=True, reason='auv-mission main lacks @pipe_safe')
 
 
 def into_closed_pipe(argv: list[str], *, buffered: bool, timeout: float = 60):
@@ -78,8 +75,7 @@ def cases():
     for case in CASES:
         # unbuffered, a --help proves nothing: argparse drops its own write error
         for buffered in (True,) if case.endswith('help') else (True, False):
-            gap = case == 'mission-help'
-            yield pytest.param(case, buffered, marks=[MISSION_HELP_GAP] if gap else [],
+            yield pytest.param(case, buffered,
                                id=f'{case}-{"buffered" if buffered else "unbuffered"}')
 
 

@@ -19,9 +19,11 @@ from pathlib import Path
 from auv_bringup.catalog import PAPER_MISSIONS
 from auv_bringup.launcher import RunOptions, run_mission
 from auv_bringup.summary import format_summary, format_table
+from auv_common.cli import pipe_safe
 from auv_common.process import find_executable
 
 
+@pipe_safe
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='auv-demo', description=__doc__.split('\n\n')[0])
     ap.add_argument('--out', type=Path, default=Path('bags'), help='where bags and figures go')

@@ -15,7 +15,7 @@ from pathlib import Path
 from auv_bringup.graph import COMPOSE_ABOVE
 from auv_bringup.launcher import RunOptions, run_mission
 from auv_bringup.summary import format_summary
-from auv_common.cli import emit
+from auv_common.cli import emit, pipe_safe
 from auv_common.comms import ChannelModel
 from auv_common.domain import is_valid
 from auv_common.process import SupervisorError
@@ -60,6 +60,7 @@ def check_args(args: argparse.Namespace) -> str | None:
     return None
 
 
+@pipe_safe
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     problem = check_args(args)
