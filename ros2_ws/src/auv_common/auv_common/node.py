@@ -7,6 +7,9 @@ signal handlers, builds the nodes, spins them and returns the exit status:
 * the status a node finished with (``node.exit_code``, e.g. 1 for the clock's step timeout);
 * 2 with one line on stderr when a node refused a parameter (:class:`ParameterError`).
 
+``-h``/``--help`` (before ``--ros-args``) prints each node's parameters, their defaults and
+meaning (its module's ``PARAMETERS`` table), and returns 0 without starting ROS.
+
 Signals only set a flag that the spin loop reads between slices: an exception raised inside a
 signal handler can surface in the middle of rclpy's C++ code, which mangles it. A node that
 can finish by itself has ``done`` (an rclpy Future); the runner removes it from the executor
@@ -92,11 +95,38 @@ def _done(node) -> bool:
     return done is not None and done.done()
 
 
+def usage(prog: str, factories: Sequence[Callable[[], object]]) -> str:
+    """The help text of a node entry point, from its nodes' ``PARAMETERS`` tables."""
+    lines = [f'usage: {prog} [--ros-args -r __ns:=/NS -p NAME:=VALUE ... '
+             f'--params-file FILE]', '',
+             f'ROS 2 node{"s" if len(factories) > 1 else ""}. Parameters (default: meaning):']
+    for factory in factories:
+        table = getattr(sys.modules.get(getattr(factory, '__module__', ''), None),
+                        'PARAMETERS', {})
+        if len(factories) > 1:
+            lines.append(f'  {getattr(factory, "__name__", factory)}:')
+        for name, p in table.items():
+            lines.append(f'  {name} ({p.default!r}): {p.description}')
+    return '\n'.join(lines)
+
+
+def _wants_help(args: Sequence[str]) -> bool:
+    own = list(args)[1:]
+    if '--ros-args' in own:
+        own = own[:own.index('--ros-args')]
+    return any(a in ('-h', '--help') for a in own)
+
+
 def run(*factories: Callable[[], object], prog: str, args: Sequence[str] | None = None) -> int:
     """Build one node per factory (kwargs-free, e.g. the Node subclass), spin, return the status.
 
     ``args`` are the command line (``sys.argv`` when None), ``--ros-args`` included.
     """
+    if _wants_help(sys.argv if args is None else ['', *args]):
+        from auv_common.cli import emit
+
+        emit(usage(prog, factories))
+        return 0
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
