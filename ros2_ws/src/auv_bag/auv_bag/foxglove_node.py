@@ -56,7 +56,7 @@ from auv_common.checks import natural, non_negative, positive, strings
 from auv_common.cli import pipe_safe
 from auv_common.errors import ParameterError
 from auv_common.node import run
-from auv_common.params import Param, declare_parameters
+from auv_common.params import Param, add_options, declare_parameters, option_overrides
 
 PROG = 'auv-foxglove'
 SUBPROTOCOL = 'foxglove.sdk.v1'
@@ -269,22 +269,13 @@ OPTIONS = {'address': 'A', 'port': 'N', 'topics': 'T', 'exclude': 'REGEX', 'max_
 def parse_args(argv: list[str]) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
     ap.add_argument('--use-sim-time', action='store_true', help='log times from /clock')
-    for name, metavar in OPTIONS.items():
-        p, flag = PARAMETERS[name], '--' + name.replace('_', '-')
-        if isinstance(p.default, bool):
-            ap.add_argument(flag, action='store_true', default=None, help=p.description)
-        elif isinstance(p.default, list):
-            ap.add_argument(flag, nargs='+', metavar=metavar, help=p.description)
-        else:
-            ap.add_argument(flag, type=type(p.default), metavar=metavar, help=p.description)
+    add_options(ap, PARAMETERS, OPTIONS)
     return ap.parse_args(remove_ros_args(argv)[1:])
 
 
 def overrides(opts: argparse.Namespace) -> list[Parameter]:
     """Parameters for what the command line gave (``--ros-args -p`` still sets the rest)."""
-    given = {name: getattr(opts, name) for name in OPTIONS}
-    given['use_sim_time'] = opts.use_sim_time or None
-    return [Parameter(k, value=v) for k, v in given.items() if v is not None]
+    return option_overrides(opts, OPTIONS, use_sim_time=opts.use_sim_time)
 
 
 @pipe_safe  # --help into a closed pipe ends quietly

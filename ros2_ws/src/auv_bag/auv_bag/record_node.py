@@ -44,7 +44,7 @@ from auv_common.checks import choice, natural, non_negative, positive, strings
 from auv_common.cli import pipe_safe
 from auv_common.errors import ParameterError
 from auv_common.node import run
-from auv_common.params import Param, declare_parameters
+from auv_common.params import Param, add_options, declare_parameters, option_overrides
 
 PROG = 'auv-record'
 
@@ -204,16 +204,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
     ap.add_argument('-o', '--output', help='bag folder (default bags/rec-<date>-<time>)')
     ap.add_argument('--use-sim-time', action='store_true', help='log times from /clock')
-    for name, metavar in OPTIONS.items():
-        p, flag = PARAMETERS[name], '--' + name.replace('_', '-')
-        if isinstance(p.default, bool):
-            ap.add_argument(flag, action='store_true', default=None, help=p.description)
-        elif isinstance(p.default, list):
-            ap.add_argument(flag, nargs='+', metavar=metavar, help=p.description)
-        elif name == 'compression':
-            ap.add_argument(flag, choices=[c.value for c in Compression], help=p.description)
-        else:
-            ap.add_argument(flag, type=type(p.default), metavar=metavar, help=p.description)
+    add_options(ap, PARAMETERS, OPTIONS,
+                choices={'compression': [c.value for c in Compression]})
     ap.add_argument('--executor', choices=[e.value for e in Executor], help='default events')
     return ap.parse_args(remove_ros_args(argv)[1:])
 
@@ -221,9 +213,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 def overrides(opts: argparse.Namespace, argv: list[str]) -> list[Parameter]:
     """Parameters for what the command line gave (so ``--ros-args -p name:=value`` still
     works for the rest)."""
-    given = {name: getattr(opts, name) for name in OPTIONS}
-    given['use_sim_time'] = opts.use_sim_time or None
-    out = [Parameter(k, value=v) for k, v in given.items() if v is not None]
+    out = option_overrides(opts, OPTIONS, use_sim_time=opts.use_sim_time)
     if opts.output or '--ros-args' not in argv:
         default = os.path.join('bags', datetime.datetime.now().strftime('rec-%Y%m%d-%H%M%S'))
         out.append(Parameter('output', value=opts.output or default))

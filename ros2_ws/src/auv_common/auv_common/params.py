@@ -103,3 +103,31 @@ def with_sim_time(kwargs: dict, *, value: bool = True, force: bool = False) -> d
     if not any(p.name == 'use_sim_time' for p in overrides):
         overrides.append(Parameter('use_sim_time', Parameter.Type.BOOL, value))
     return {**kwargs, 'parameter_overrides': overrides}
+
+
+def add_options(parser, spec: Mapping[str, Param], options: Mapping[str, str | None],
+                choices: Mapping[str, Sequence[str]] | None = None) -> None:
+    """Command-line options for some parameters of ``spec`` (``--max-rate`` sets
+    ``max_rate``): ``options`` maps each name to its metavar (None for a flag); a bool is a
+    flag, a list takes several values, ``choices`` names the allowed strings of some."""
+    for name, metavar in options.items():
+        p, flag = spec[name], '--' + name.replace('_', '-')
+        if isinstance(p.default, bool):
+            parser.add_argument(flag, action='store_true', default=None, help=p.description)
+        elif isinstance(p.default, list):
+            parser.add_argument(flag, nargs='+', metavar=metavar, help=p.description)
+        elif choices and name in choices:
+            parser.add_argument(flag, choices=list(choices[name]), help=p.description)
+        else:
+            parser.add_argument(flag, type=type(p.default), metavar=metavar,
+                                help=p.description)
+
+
+def option_overrides(opts, options: Mapping[str, object], *, use_sim_time: bool = False):
+    """rclpy Parameters for the options the command line gave (so ``--ros-args -p`` still
+    sets the rest); ``use_sim_time`` too when asked."""
+    from rclpy.parameter import Parameter
+
+    given = {name: getattr(opts, name) for name in options}
+    given['use_sim_time'] = use_sim_time or None
+    return [Parameter(k, value=v) for k, v in given.items() if v is not None]
