@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from auv_bench import report as bench_report
+
 ENVIRONMENTS = [('paper-free', 'No obstacle'), ('paper-moderate', 'Moderate obstacle'),
                 ('paper-rich', 'Obstacle rich')]
 # The paper's Table 1: processing time (s), path length, path cost.
@@ -47,14 +49,7 @@ REF_POPULATION, REF_ITERATIONS, REF_POLISH_POINTS, REF_POLISHED = 100, 1000, (10
 
 
 def _progress(msg: str) -> None:
-    print(f'[bench planners] {msg}', file=sys.stderr, flush=True)
-
-
-def _stats(values) -> dict:
-    v = np.asarray(values, dtype=float)
-    q1, med, q3 = np.percentile(v, [25, 50, 75])
-    return {'median': float(med), 'q1': float(q1), 'q3': float(q3), 'min': float(v.min()),
-            'max': float(v.max())}
+    bench_report.progress('planners', msg)
 
 
 # --------------------------------------------------------------------------- best known path
@@ -140,11 +135,11 @@ def run_env(sc, seeds: int, config) -> dict:
         lengths = [r.length for r in results]
         median_run = results[int(np.argsort(lengths)[len(lengths) // 2])]
         out[alg.value] = {
-            'time_s': _stats([r.time_s for r in results]),
-            'cpu_s': _stats(cpu),
-            'length': _stats(lengths),
-            'cost': _stats([r.cost for r in results]),
-            'length_over_straight': _stats(np.array(lengths) / straight),
+            'time_s': bench_report.stats([r.time_s for r in results]),
+            'cpu_s': bench_report.stats(cpu),
+            'length': bench_report.stats(lengths),
+            'cost': bench_report.stats([r.cost for r in results]),
+            'length_over_straight': bench_report.stats(np.array(lengths) / straight),
             'clearance_min': float(min(r.clearance for r in results)),
             'feasible': int(sum(r.feasible for r in results)),
             'runs': seeds,

@@ -71,6 +71,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from auv_bench import report as bench_report
 from auv_bringup.catalog import find_mission
 from auv_common.lockstep import END_TOPIC
 from auv_common.process import find_executable
@@ -618,12 +619,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if not keep:
             shutil.rmtree(work, ignore_errors=True)
-    text = markdown(report)
-    if keep:
-        (args.out / 'soak.json').write_text(json.dumps(report, indent=2) + '\n')
-        (args.out / 'soak.md').write_text(text + '\n')
-    print(json.dumps(report) if args.json else text)
-    return 0 if all(t['ok'] for t in report['targets']) else 1
+    return bench_report.finish(report, markdown(report), name='soak',
+                               out=args.out if keep else None, as_json=args.json)
 
 
 if __name__ == '__main__':

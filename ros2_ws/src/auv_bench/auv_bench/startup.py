@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from auv_bench import report as bench_report
 from auv_common.process import Supervisor, find_executable
 from auv_planner.scenario import load_scenario
 
@@ -64,15 +65,7 @@ print(json.dumps({'first': first.time_s, 'second': second.time_s,
 
 
 def _progress(msg: str) -> None:
-    print(f'[bench startup] {msg}', file=sys.stderr, flush=True)
-
-
-def stats(values) -> dict:
-    """Median, quartiles, min and max of a sample (seconds)."""
-    v = np.asarray(values, dtype=float)
-    q1, med, q3 = np.percentile(v, [25, 50, 75])
-    return {'median': float(med), 'q1': float(q1), 'q3': float(q3), 'min': float(v.min()),
-            'max': float(v.max()), 'n': len(v)}
+    bench_report.progress('startup', msg)
 
 
 # --------------------------------------------------------------------------- scenarios
@@ -204,12 +197,12 @@ def measure(scenarios: dict[str, str], node_scenarios: dict[str, str], runs: int
         cli = [run_cli(arg, seed) for _ in range(runs)]
         control = [run_control(arg, seed) for _ in range(runs)]
         report['cli'][label] = {
-            'time_s': stats([c['time_s'] for c in cli]),
-            'wall_s': stats([c['wall_s'] for c in cli]),
-            'cpu_s': stats([c['cpu_s'] for c in cli]),
+            'time_s': bench_report.stats([c['time_s'] for c in cli]),
+            'wall_s': bench_report.stats([c['wall_s'] for c in cli]),
+            'cpu_s': bench_report.stats([c['cpu_s'] for c in cli]),
             'feasible': all(c['feasible'] for c in cli),
-            'control_first_s': stats([c['first'] for c in control]),
-            'control_second_s': stats([c['second'] for c in control]),
+            'control_first_s': bench_report.stats([c['first'] for c in control]),
+            'control_second_s': bench_report.stats([c['second'] for c in control]),
             'control_same_path': all(c['same_path'] for c in control),
         }
     if node:
@@ -224,9 +217,9 @@ def measure(scenarios: dict[str, str], node_scenarios: dict[str, str], runs: int
                     rows = [run_node(probe, arg, seed, workdir / f'node-{label}-{i}', dom.id)
                             for i in range(runs)]
                     report['node'][label] = {
-                        'first_path_s': stats([r['first_path_s'] for r in rows]),
-                        'cpu_s': stats([r['cpu_s'] for r in rows]),
-                        'plan_s': stats([r['plan_s'] for r in rows]),
+                        'first_path_s': bench_report.stats([r['first_path_s'] for r in rows]),
+                        'cpu_s': bench_report.stats([r['cpu_s'] for r in rows]),
+                        'plan_s': bench_report.stats([r['plan_s'] for r in rows]),
                     }
             finally:
                 probe.close()
@@ -297,13 +290,8 @@ def main(argv: list[str] | None = None) -> int:
             | {p.stem: str(p) for p in fields[:1]}
         report = measure(scenarios, node_scenarios, args.runs, args.seed, work,
                          node=not args.no_node)
-    text = markdown(report)
-    if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / 'startup.json').write_text(json.dumps(report, indent=2) + '\n')
-        (args.out / 'startup.md').write_text(text + '\n')
-    print(json.dumps(report) if args.json else text)
-    return 0 if all(t['ok'] for t in report['targets']) else 1
+    return bench_report.finish(report, markdown(report), name='startup', out=args.out,
+                               as_json=args.json)
 
 
 if __name__ == '__main__':

@@ -1,0 +1,33 @@
+"""What every benchmark does the same way: progress lines, sample statistics, the report."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def progress(suite: str, msg: str) -> None:
+    """One progress line on stderr: ``[bench SUITE] msg``."""
+    print(f'[bench {suite}] {msg}', file=sys.stderr, flush=True)
+
+
+def stats(values) -> dict:
+    """Median, quartiles, min, max and size of a sample."""
+    v = np.asarray(values, dtype=float)
+    q1, med, q3 = np.percentile(v, [25, 50, 75])
+    return {'median': float(med), 'q1': float(q1), 'q3': float(q3), 'min': float(v.min()),
+            'max': float(v.max()), 'n': len(v)}
+
+
+def finish(report: dict, text: str, *, name: str, out: Path | None, as_json: bool) -> int:
+    """Write ``<out>/<name>.json`` and ``.md`` (if ``out``), print the text or the JSON, and
+    return the exit status: 0 when every target of ``report['targets']`` holds."""
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / f'{name}.json').write_text(json.dumps(report, indent=2) + '\n')
+        (out / f'{name}.md').write_text(text + '\n')
+    print(json.dumps(report) if as_json else text)
+    return 0 if all(t['ok'] for t in report.get('targets', [])) else 1
