@@ -7,7 +7,11 @@ Cases, each on a rich paper mission:
 * ``slow-follower``: the same mission, auv1's thrust at 25 % from 60 s.
 * ``leader-hold``: the same mission, the leader holds 40 s from 60 s.
 * ``slow-follower-different-sources``: the different-sources mission, auv1's thrust at 25 %
-  from 30 s after the last follower joins its slot (the join depends on the seed's plan).
+  from 30 s after the last follower has joined its slot. Joined means its reference (theta,
+  nominal time along its own path) has reached the nominal time from which its path is the
+  leader's translated (``summary.join_time``); the fleet's theta runs behind the clock, so
+  that happens after the nominal join, at a time a fault-free probe flight of the same seed
+  finds (the plan, and so the join, depends on the seed).
 
 Channels: ``bernoulli`` (independent) and ``gilbert-elliott`` (bursty) loss at every dropout
 (default 0, 0.2, 0.4, 0.6, 0.8 and 1: the ablation, no message delivered), plus the acoustic
@@ -22,12 +26,12 @@ side; the graph's figure is the one ``auv-mission`` prints, so the control says 
 twin measures what a user meets.
 
 Figures of merit per run (:mod:`auv_bringup.metrics`): formation error RMS and max over the
-followers from the first fault (``nominal``: from the same 60 s; different sources: from the
-last follower's join) up to the leader's arrival at its goal (2 m); synchronisation error (RMS
-pairwise spread of theta, the whole run, as ``auv-mission`` reports it); arrival spread; the
-smallest separation and obstacle clearance over the whole run; completed (every vehicle at its
-goal slot). Each cell (case x channel x dropout) is reduced to the median and inter-quartile
-range over the seeds.
+followers from the first fault (``nominal``: from the same 60 s; different sources: from when
+the last follower has joined) up to the leader's arrival at its goal (2 m); synchronisation
+error (RMS pairwise spread of theta, the whole run, as ``auv-mission`` reports it); arrival
+spread; the smallest separation and obstacle clearance over the whole run; completed (every
+vehicle at its goal slot). Each cell (case x channel x dropout) is reduced to the median and
+inter-quartile range over the seeds.
 
 Targets (the PASS/FAIL lines): for each faulted case, bernoulli at dropout 0: formation error
 RMS <= 2 m and max <= 5 m (medians), separation >= 2 l_min and every vehicle at its goal on
@@ -219,39 +223,67 @@ def base_document(mission_file: str) -> dict[str, Any]:
     return copy.deepcopy(data)
 
 
-def planned_paths(mission: Mission, seed: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """The fleet's paths as the twin and the planner node plan them for ``seed``."""
-    config = PlannerConfig(algorithm=GraphOptions(seed=seed).algorithm)
-    fleet = plan_fleet(mission, lambda sc, r: plan(sc, config, r), np.random.default_rng(seed))
-    return {p.name: (p.points, p.times) for p in fleet.paths}
+def joins(mission: Mission, paths: dict[str, tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """(V,) nominal time at which each vehicle's path becomes the leader's translated, s
+    (0 for the leader and for a follower that starts in its slot)."""
+    return np.array([join_time(paths, mission.names[0], n, np.array(v.offset))
+                     for n, v in zip(mission.names, mission.vehicles, strict=True)])
 
 
-def last_join(mission: Mission, paths: dict[str, tuple[np.ndarray, np.ndarray]]) -> float:
-    """When the last follower's path becomes the leader's translated (nominal time, s)."""
-    offsets = [np.array(v.offset) for v in mission.vehicles]
-    return max(join_time(paths, mission.names[0], n, offsets[k])
-               for k, n in enumerate(mission.names))
+def joined_at(t: np.ndarray, theta: np.ndarray, join: np.ndarray) -> float:
+    """Simulated time at which the last follower has joined: its theta (nominal time along its
+    own path, the formation node's reference) reaches its join time. Not the join time
+    itself: the fleet's theta runs behind the clock (about 12 s by the joins on the rich
+    different-sources mission), so at t = join the follower is still on its approach leg."""
+    out = 0.0
+    for k, j in enumerate(join):
+        if j <= 0.0:
+            continue
+        with np.errstate(invalid='ignore'):
+            hit = np.nonzero(theta[k] >= j)[0]
+        if not hit.size:
+            return math.inf
+        out = max(out, float(t[hit[0]]))
+    return out
+
+
+#: A probe flight stops this long (simulated s) after the last nominal join.
+PROBE_MARGIN_S = 300.0
 
 
 def mission_of(spec: Spec) -> tuple[Mission, dict[str, Any], float]:
     """The mission a run flies, its document (what ``--graph`` writes) and where the formation
-    error starts to count, s."""
+    error starts to count, s. Different sources: the fault strikes ``join_lag`` after the last
+    follower has joined, found by a fault-free twin flight up to then (the flight with the
+    fault is the same up to its fault: the same seed, plan and channel draws)."""
     doc = base_document(spec.mission_file)
     doc.pop('faults', None)
     doc['comms'] = spec.channel.comms(doc.get('comms') or {})
     case = CASES[spec.case]
     if case.different_sources:
-        joined = last_join(parse_mission(doc, source=spec.mission_file),
-                           planned_paths(parse_mission(doc, source=spec.mission_file),
-                                         spec.seed))
-        if not math.isfinite(joined):
-            raise PlannerError(f'{spec.title}: a follower never joins its slot')
-        at, start = round(joined + spec.join_lag, 1), joined
+        from auv_bringup.twin import fly
+
+        clean = parse_mission(doc, source=spec.mission_file)
+        probe = fly(clean, GraphOptions(seed=spec.seed, until=min(
+            clean.timing.max_time, float(np.max(joins(clean, planned_paths(clean, spec.seed))))
+            + PROBE_MARGIN_S)))
+        start = joined_at(probe.t, probe.theta, joins(clean, probe.paths))
+        if not math.isfinite(start):
+            raise PlannerError(f'{spec.title}: a follower has not joined its slot by '
+                               f't = {probe.t[-1]:.0f} s')
+        at = round(start + spec.join_lag, 1)
     else:
         at = start = spec.fault_at
     if case.faults:
         doc['faults'] = [{**f, 'at': at} for f in case.faults]
     return parse_mission(doc, source=spec.mission_file), doc, start
+
+
+def planned_paths(mission: Mission, seed: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The fleet's paths as the twin and the planner node plan them for ``seed``."""
+    config = PlannerConfig(algorithm=GraphOptions(seed=seed).algorithm)
+    fleet = plan_fleet(mission, lambda sc, r: plan(sc, config, r), np.random.default_rng(seed))
+    return {p.name: (p.points, p.times) for p in fleet.paths}
 
 
 def measure(spec: Spec, mission: Mission, t: np.ndarray, positions: np.ndarray,
@@ -284,9 +316,12 @@ def fly_twin(spec: Spec) -> Run:
     wall0 = time.monotonic()
     mission, _, start = mission_of(spec)
     run = fly(mission, GraphOptions(seed=spec.seed))
-    if CASES[spec.case].different_sources and last_join(mission, run.paths) != start:
-        # the fault time came from a plan of our own: it must be the plan that flew
-        raise RuntimeError(f'{spec.title}: the twin planned other paths than the benchmark')
+    if CASES[spec.case].different_sources:
+        again = joined_at(run.t, run.theta, joins(mission, run.paths))
+        if again != start:
+            # the fault time came from a probe flight: this flight must have joined alike
+            raise RuntimeError(f'{spec.title}: joined at t = {again:g} s, the probe at '
+                               f't = {start:g} s')
     return measure(spec, mission, run.t, run.positions, metrics.sync_error_rms(run.theta),
                    start=start, completed=run.end == 'arrived', end_step=run.end_step,
                    wall_s=time.monotonic() - wall0, how='twin')
@@ -322,6 +357,10 @@ def fly_graph(spec: Spec) -> Run:
             steps = np.rint(v.odom_stamp_ns * 1e-9 / dt).astype(int)
             ok = (steps >= 0) & (steps <= end_step)
             positions[k, steps[ok]] = v.odom_p[ok]
+        if CASES[spec.case].different_sources:
+            # from the join as this flight saw it (the probe that placed the fault was a twin)
+            start = joined_at(t, recorded_theta(bag, mission.names, dt, end_step),
+                              joins(mission, planned_paths(mission, spec.seed)))
     finally:
         shutil.rmtree(bag, ignore_errors=True)
         shutil.rmtree(folder / f'.{bag.name}.logs', ignore_errors=True)
@@ -330,6 +369,25 @@ def fly_graph(spec: Spec) -> Run:
     return measure(spec, mission, t, positions, s.sync_error_rms_s, start=start,
                    completed=s.completed, end_step=end_step,
                    wall_s=time.monotonic() - wall0, how='graph')
+
+
+def recorded_theta(bag: Path, names: list[str], dt: float, end_step: int) -> np.ndarray:
+    """(V, T) theta of the recorded references (``time_from_start``), NaN where none."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    theta = np.full((len(names), end_step + 1), np.nan)
+    index = {f'/{n}/reference': k for k, n in enumerate(names)}
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic in index]
+        for conn, _, raw in reader.messages(connections=conns):
+            msg: Any = store.deserialize_cdr(raw, conn.msgtype)
+            step = round((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9) / dt)
+            if msg.points and 0 <= step <= end_step:
+                d = msg.points[0].time_from_start
+                theta[index[conn.topic], step] = d.sec + d.nanosec * 1e-9
+    return theta
 
 
 def fly_one(spec: Spec) -> Run:
@@ -450,8 +508,8 @@ def targets(table: dict[tuple[str, Channel], Cell], check: list[dict[str, Any]] 
             n = len(c0.runs)
             also = ''
             if CASES[case].different_sources:
-                # counted from the join, the max is the junction of approach leg and formation
-                # (the same at every dropout); say what it is once the fault strikes
+                # the window opens at the join, 30 s before the fault: say which part the
+                # fault (and the channel) is responsible for
                 also = (f'; counted from the fault instead: '
                         f'{c0.median("max_from_fault_m"):.2f} m')
             out += [
@@ -589,8 +647,9 @@ def markdown(result: dict[str, Any], table: dict[tuple[str, Channel], Cell],
                  f'; {len(result["runs"])} runs on {result["workers"]} workers in '
                  f'{result["wall_s"]:.0f} s wall.']
     rows += ['', 'Formation error counts from the first fault (nominal: from '
-             f'{result["fault_at_s"]:g} s; different sources: from the last follower\'s join, '
-             f'the fault {result["join_lag_s"]:g} s later) to the leader\'s arrival; dropout 1 '
+             f'{result["fault_at_s"]:g} s; different sources: from when the last follower has '
+             f'joined, its theta past its join time, the fault {result["join_lag_s"]:g} s later) '
+             'to the leader\'s arrival; dropout 1 '
              'is the ablation (no message delivered).', '']
     if result.get('graph_check'):
         rows += ['Twin against graph (the graph\'s figures are `auv-mission`\'s summary):', '',

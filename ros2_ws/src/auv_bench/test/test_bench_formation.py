@@ -6,10 +6,13 @@ nothing needs messages), and the two ways of flying a run agreeing with each oth
 The real sweep is a benchmark, not a test."""
 
 import json
+import math
 from pathlib import Path
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
+import yaml
 
 from auv_bench import formation
 
@@ -88,6 +91,39 @@ def test_tiny_sweep_json_files_and_the_ablation(tmp_path, capsys):
     md = (tmp_path / 'formation.md').read_text()
     assert '| slow-follower | bernoulli | 1 | 1/1 |' in md and 'PASS' in md
     assert (tmp_path / 'formation.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_a_follower_has_joined_when_its_theta_reaches_its_join():
+    """Joining is read on theta, the reference's nominal time, not on the clock: a fleet 12 s
+    behind its nominal times joins 12 s after the nominal join."""
+    t = np.arange(0.0, 300.0, 0.1)
+    theta = np.stack([t - 12.0, t - 12.0, t - 12.5])
+    assert formation.joined_at(t, theta, np.array([0.0, 100.0, 150.0])) == pytest.approx(162.5)
+    assert formation.joined_at(t, theta, np.array([0.0, 0.0, 0.0])) == 0.0  # formed at start
+    assert formation.joined_at(t, theta, np.array([0.0, 100.0, 295.0])) == math.inf
+
+
+def test_different_sources_fault_strikes_after_the_join(tmp_path):
+    """On a trio whose auv1 starts away from its slot: the error counts from the moment auv1's
+    reference enters its slot (after the nominal join, as theta runs behind), the fault 30 s
+    later, and the run is flown with the fault there."""
+    doc = yaml.safe_load(Path(TRIO).read_text())
+    doc['vehicles'][1]['start'] = [40, 10, 25]
+    apart = tmp_path / 'trio-apart.yaml'
+    apart.write_text(yaml.safe_dump(doc))
+    spec = formation.Spec('slow-follower-different-sources',
+                          formation.Channel('bernoulli', 0.0), 1, str(apart))
+    mission, flown, start = formation.mission_of(spec)
+    nominal = formation.joins(mission, formation.planned_paths(mission, 1))
+    assert nominal[0] == nominal[2] == 0.0 and nominal[1] > 0.0
+    assert start > nominal[1]
+    assert flown['faults'] == [{'vehicle': 'auv1', 'kind': 'thrust', 'scale': 0.25,
+                                'at': round(start + formation.JOIN_LAG_S, 1)}]
+    assert [(f.vehicle, f.at) for f in mission.faults] == [('auv1', flown['faults'][0]['at'])]
+    run = formation.fly_twin(spec)       # raises if this flight joined elsewhere than the probe
+    assert run.counted_from_s == start and run.completed
+    # once joined, auv1 is in its slot: the junction does not count as formation error
+    assert run.formation_error_max_m < 2.0
 
 
 def test_targets_fail_when_the_figure_misses():
