@@ -365,3 +365,22 @@ def test_composed_vehicles_fly_the_same_mission(tmp_path):
     code, _ = run_mission('tiny-mission.yaml', tmp_path / 'separate', '--seed', '7')
     assert code == 0
     assert lockstep_of(tmp_path / 'composed') == lockstep_of(tmp_path / 'separate')
+
+
+def test_vehicles_sharing_a_process_fly_the_same_mission_and_a_loss_spares_the_others(
+        tmp_path):
+    """Three vehicles in one auv-vehicle process give the messages of three processes each;
+    a planned loss there stops that vehicle's nodes only."""
+    code, summary = run_mission('trio-mission.yaml', tmp_path / 'shared', '--until', '15',
+                                '--vehicles-per-process', '3')
+    assert code == 0 and summary['outcome'] == 'partial', summary
+    code, _ = run_mission('trio-mission.yaml', tmp_path / 'apart', '--until', '15')
+    assert code == 0
+    assert lockstep_of(tmp_path / 'shared') == lockstep_of(tmp_path / 'apart')
+    data = yaml.safe_load((DATA / 'trio-mission.yaml').read_text())
+    data['faults'] = [{'vehicle': 'auv1', 'at': 10.0, 'kind': 'lost'}]
+    path = tmp_path / 'trio-lost.yaml'
+    path.write_text(yaml.safe_dump(data))
+    code, summary = run_mission(path, tmp_path / 'lost', '--vehicles-per-process', '3')
+    assert code == 3 and summary['lost_vehicles'][0]['name'] == 'auv1', summary
+    assert all(v['final_error_m'] <= 2.0 for v in summary['vehicles'] if v['name'] != 'auv1')

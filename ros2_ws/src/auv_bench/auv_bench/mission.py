@@ -4,23 +4,26 @@
    seconds per wall second, counted from the first clock step), worst RMS tracking error, and a
    check that the recorder lost nothing: every lockstep topic in the bag holds one message per
    step, stamps 0, dt, 2 dt, ... with no gap.
-2. Fleets of 1, 3, 6 and 10 vehicles (leader plus followers on a 13 m grid of slots, same
-   source) in the same box without obstacles, each flown for ``--until`` simulated seconds with
-   recording: the real-time factor against fleet size. The open field keeps every follower on
-   the translated leader path: among obstacles a wide grid cannot translate the leader's path,
-   followers get paths of their own that cross, and the formation layer (which can only slow
-   a vehicle along its path) lets them wait on each other. Above six vehicles each vehicle's three
-   nodes share one process (``auv-vehicle``), since discovery on localhost reaches about 32
-   processes.
+2. Fleets of 1, 3, 6, 10 and 25 vehicles (leader plus followers on a 13 m grid of slots,
+   same source) in the same box without obstacles, each flown for ``--until`` simulated seconds
+   with recording: the real-time factor against fleet size. The open field keeps every follower
+   on the translated leader path: among obstacles a wide grid cannot translate the leader's
+   path, followers get paths of their own that cross, and the formation layer (which can only
+   slow a vehicle along its path) lets them wait on each other. Above six vehicles each
+   vehicle's three nodes share one process (``auv-vehicle``), and as many vehicles share a
+   process as the discovery limit asks (32 participants per host and domain, measured; two
+   left spare): 25 vehicles fly two to a process.
+3. The control for the real-time factor: the rich mission without recording, so the
+   recorder's share of the cost is visible.
 
-Target (issue 5): the rich different-sources mission >= 10x real time with recording, worst
-RMS tracking error <= 1 m, no message lost by the recorder.
+Targets (issue 12): the rich mission >= 20x real time with recording, no message lost by the
+recorder, worst RMS tracking error <= 1 m; 10 vehicles >= 10x; 25 vehicles complete
+``--until`` (120 s) at >= 2x.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import tempfile
@@ -30,7 +33,9 @@ from typing import Any
 import numpy as np
 import yaml
 
+from auv_bench import report as bench_report
 from auv_bringup.catalog import find_mission
+from auv_bringup.graph import COMPOSE_ABOVE, vehicle_groups
 from auv_bringup.launcher import RunOptions, run_mission
 from auv_bringup.summary import Outcome
 from auv_planner.mission import load_mission
@@ -90,8 +95,8 @@ def lockstep_gaps(bag: Path, names: list[str]) -> dict[str, int]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog='auv-bench mission', description=__doc__.split('\n\n')[0])
-    ap.add_argument('--mission', default='paper-rich-different-sources')
-    ap.add_argument('--fleets', default='1,3,6,10', help='fleet sizes for the scaling runs')
+    ap.add_argument('--mission', default='paper-rich-same-source')
+    ap.add_argument('--fleets', default='1,3,6,10,25', help='fleet sizes for the scaling runs')
     ap.add_argument('--until', type=float, default=120.0,
                     help='simulated seconds each scaling run flies')
     ap.add_argument('--seed', type=int, default=1)
@@ -112,6 +117,9 @@ def main(argv: list[str] | None = None) -> int:
             'formation_error_rms_m': s.formation_error_rms_m,
             'recorder_missing_steps': sum(max(g, 0) for g in gaps.values()),
             'recorder_empty_topics': sorted(t for t, g in gaps.items() if g < 0)}
+    print(f'[control] {args.mission} without recording', file=sys.stderr)
+    bare = run_mission(args.mission, RunOptions(seed=args.seed))
+    full['real_time_factor_unrecorded'] = bare.real_time_factor
     scaling = []
     for n in fleets:
         print(f'[scaling] {n} vehicle(s), {args.until:g} s simulated', file=sys.stderr)
@@ -119,18 +127,39 @@ def main(argv: list[str] | None = None) -> int:
         r = run_mission(path, RunOptions(seed=args.seed, bag=work / f'scaling-{n}',
                                          until=args.until))
         ok = r.outcome in (Outcome.COMPLETED, Outcome.PARTIAL)
+        fleet_gaps = lockstep_gaps(work / f'scaling-{n}', [v.name for v in r.vehicles])
+        groups = vehicle_groups([v.name for v in r.vehicles], 7) if n > COMPOSE_ABOVE else []
         scaling.append({'vehicles': n, 'ok': ok, 'reason': r.reason,
-                        'composed': n > 6, 'real_time_factor': r.real_time_factor,
-                        'steps': r.steps, 'wall_time_s': r.wall_time_s})
+                        'composed': n > COMPOSE_ABOVE,
+                        'vehicles_per_process': max(map(len, groups)) if groups else 0,
+                        'real_time_factor': r.real_time_factor, 'steps': r.steps,
+                        'wall_time_s': r.wall_time_s,
+                        'recorder_missing_steps': sum(max(g, 0) for g in fleet_gaps.values())})
     result = {'full': full, 'scaling': scaling}
-    text = markdown(result)
-    (args.out / 'mission.json').write_text(json.dumps(result, indent=2) + '\n')
-    (args.out / 'mission.md').write_text(text + '\n')
-    print(json.dumps(result) if args.json else text)
-    good = (full['completed'] and full['real_time_factor'] >= 10
-            and full['worst_tracking_rms_m'] <= 1.0 and full['recorder_missing_steps'] == 0
-            and not full['recorder_empty_topics'])
-    return 0 if good and all(x['ok'] for x in scaling) else 1
+    result['targets'] = targets(full, scaling)
+    return bench_report.finish(result, markdown(result), name='mission', out=args.out,
+                               as_json=args.json)
+
+
+def targets(full: dict, scaling: list[dict]) -> list[dict]:
+    """Issue 12's targets (module doc), each with its value and whether it holds."""
+    by_n = {x['vehicles']: x for x in scaling}
+    out = [{'what': 'rich mission with recording: completed', 'ok': full['completed'],
+            'value': full['reason']},
+           {'what': 'rich mission with recording: >= 20x real time',
+            'ok': full['real_time_factor'] >= 20, 'value': full['real_time_factor']},
+           {'what': 'rich mission: no message lost by the recorder',
+            'ok': full['recorder_missing_steps'] == 0 and not full['recorder_empty_topics'],
+            'value': full['recorder_missing_steps']},
+           {'what': 'rich mission: worst tracking RMS <= 1 m',
+            'ok': full['worst_tracking_rms_m'] <= 1.0, 'value': full['worst_tracking_rms_m']}]
+    for n, floor in ((10, 10.0), (25, 2.0)):
+        if n in by_n:
+            x = by_n[n]
+            out.append({'what': f'{n} vehicles: flown, >= {floor:g}x, recorder lost nothing',
+                        'ok': x['ok'] and x['real_time_factor'] >= floor
+                        and x['recorder_missing_steps'] == 0, 'value': x['real_time_factor']})
+    return out
 
 
 def markdown(result: dict) -> str:
@@ -141,13 +170,20 @@ def markdown(result: dict) -> str:
             f'{f["wall_time_s"]:.0f} s wall), worst tracking RMS '
             f'{f["worst_tracking_rms_m"]:.2f} m, formation RMS '
             f'{f["formation_error_rms_m"]:.2f} m, '
-            f'recorder: {f["recorder_missing_steps"]} missing steps', '',
-            '| vehicles | processes per vehicle | real-time factor | steps | ok |',
-            '|---|---|---|---|---|']
+            f'recorder: {f["recorder_missing_steps"]} missing steps; without recording '
+            f'{f["real_time_factor_unrecorded"]:.1f}x', '',
+            '| vehicles | processes | real-time factor | steps | recorder missing steps | ok |',
+            '|---|---|---|---|---|---|']
     for x in result['scaling']:
-        rows.append(f'| {x["vehicles"]} | {1 if x["composed"] else 3} | '
-                    f'{x["real_time_factor"]:.1f} | {x["steps"]} | '
+        per = x.get('vehicles_per_process', 0)
+        procs = ('3 per vehicle' if not x['composed'] else
+                 '1 per vehicle' if per == 1 else f'1 per {per} vehicles')
+        rows.append(f'| {x["vehicles"]} | {procs} | {x["real_time_factor"]:.1f} | '
+                    f'{x["steps"]} | {x["recorder_missing_steps"]} | '
                     f'{"yes" if x["ok"] else x["reason"]} |')
+    rows.append('')
+    rows += [f'- [{"x" if t["ok"] else " "}] {t["what"]}: {t["value"]}'
+             for t in result['targets']]
     return '\n'.join(rows)
 
 

@@ -20,9 +20,13 @@ from auv_planner.mission import FaultKind, Mission
 from auv_planner.planner import Algorithm
 from auv_planner.scenario import find_data_file
 
-#: Vehicles composed into one process each above this fleet size (discovery reaches ~32
-#: participants per host with LOCALHOST; three processes per vehicle would exceed it).
+#: Vehicles composed into one process each above this fleet size: LOCALHOST discovery reaches
+#: 32 participants (processes) per host and domain (measured: of 34, the last two discover
+#: nobody), and three processes per vehicle would pass it.
 COMPOSE_ABOVE = 6
+PARTICIPANTS = 32
+#: Participants left for a user's own tools beside a mission (a probe, a second live view).
+SPARE_PARTICIPANTS = 2
 #: Topics of each vehicle the launcher's monitor and the recorder must hear before the clock
 #: starts (their history is 100 steps deep, but nothing should be missed on purpose).
 MONITORED = ('odom', 'reference')
@@ -44,6 +48,7 @@ class Process:
     executable: str
     args: tuple[str, ...]
     stop_order: int = 1     # lower stops first: the clock (0), nodes (1), the recorder (2)
+    vehicles: tuple[str, ...] = ()   # the vehicles whose nodes it runs
 
 
 @dataclass(frozen=True)
@@ -55,12 +60,22 @@ class GraphOptions:
     realtime: bool = False
     bag: Path | None = None
     compose: bool | None = None           # None: above COMPOSE_ABOVE vehicles
+    per_process: int | None = None        # composed vehicles per process (None: the fewest
+                                          # processes the discovery limit asks for)
     until: float | None = None            # simulated seconds, then the clock stops the run
     goal_tolerance: float = 2.0           # m: the clock ends the run when all are this close
     foxglove: int | None = None           # serve the live view on this loopback port
 
     def composed(self, mission: Mission) -> bool:
         return self.compose if self.compose is not None else len(mission.names) > COMPOSE_ABOVE
+
+
+def vehicle_groups(names: list[str], others: int) -> list[list[str]]:
+    """Composed vehicles split into as few per process as the discovery limit allows, given
+    ``others`` participants besides them (the monitor, clock, channel, planner, ...)."""
+    room = max(1, PARTICIPANTS - SPARE_PARTICIPANTS - others)
+    per = math.ceil(len(names) / room)
+    return [names[i:i + per] for i in range(0, len(names), per)]
 
 
 @dataclass(frozen=True)
@@ -78,6 +93,10 @@ class Graph:
 
     #: Processes a mission goes on without: what they give is for people to look at.
     VIEWERS = ('scene', 'foxglove')
+
+    def vehicles_of(self, label: str) -> tuple[str, ...]:
+        """The vehicles whose nodes the process ``label`` runs (none: not a vehicle's)."""
+        return next((p.vehicles for p in self.processes if p.label == label), ())
 
 
 def initial_yaw(mission: Mission, k: int) -> float:
@@ -203,14 +222,24 @@ def build_graph(mission: Mission, mission_file: Path, params_file: Path,
                              ('--use-sim-time', *frames, '--port', str(opts.foxglove),
                               '--exclude', LIVE_EXCLUDE), stop_order=2))
     procs.append(Process('comms', 'auv-comms', (*ros, '-r', '__node:=comms')))
-    for v in mission.vehicles:
-        ns = ('-r', f'__ns:=/{v.name}')
-        if opts.composed(mission):
-            procs.append(Process(f'{v.name}/vehicle', 'auv-vehicle', (*ros, *ns)))
-            continue
-        for node, exe in (('sim', 'auv-sim'), ('controller', 'auv-controller'),
-                          ('formation', 'auv-formation')):
-            procs.append(Process(f'{v.name}/{node}', exe, (*ros, *ns, '-r', f'__node:={node}')))
-    procs.append(Process('planner', 'auv-planner', (*ros, '-r', '__node:=planner')))
+    planner = Process('planner', 'auv-planner', (*ros, '-r', '__node:=planner'))
     clock = Process('clock', 'auv-clock', (*ros, '-r', '__node:=clock'), stop_order=0)
+    if opts.composed(mission):
+        others = len(procs) + 3                          # + planner, clock, the monitor
+        names = mission.names
+        groups = (vehicle_groups(names, others) if opts.per_process is None else
+                  [names[i:i + opts.per_process] for i in range(0, len(names), opts.per_process)])
+        for group in groups:
+            args = (*ros, '-r', f'__ns:=/{group[0]}') if len(group) == 1 else (
+                '--vehicles', *group, *ros)
+            procs.append(Process(f'{"+".join(group)}/vehicle', 'auv-vehicle', args,
+                                 vehicles=tuple(group)))
+    else:
+        for v in mission.vehicles:
+            ns = ('-r', f'__ns:=/{v.name}')
+            for node, exe in (('sim', 'auv-sim'), ('controller', 'auv-controller'),
+                              ('formation', 'auv-formation')):
+                procs.append(Process(f'{v.name}/{node}', exe,
+                                     (*ros, *ns, '-r', f'__node:={node}'), vehicles=(v.name,)))
+    procs.append(planner)
     return Graph(tuple(procs), clock, params)

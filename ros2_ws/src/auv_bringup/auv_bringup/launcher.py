@@ -67,13 +67,15 @@ class RunOptions:
     algorithm: Algorithm = Algorithm.GWO
     domain: int | None = None              # None: allocate a free one on this host
     compose: bool | None = None
+    per_process: int | None = None         # composed vehicles per process
     progress: bool = True
     until: float | None = None             # stop after this many simulated seconds
     foxglove: int | None = None            # live view on this loopback port (None: none)
 
     def graph_options(self) -> GraphOptions:
         return GraphOptions(seed=self.seed, algorithm=self.algorithm, realtime=self.realtime,
-                            bag=self.bag, compose=self.compose, until=self.until,
+                            bag=self.bag, compose=self.compose or bool(self.per_process),
+                            per_process=self.per_process, until=self.until,
                             goal_tolerance=self.goal_tolerance, foxglove=self.foxglove)
 
 
@@ -218,11 +220,12 @@ class MissionRun:
         planner after planning may go; anyone else dying fails the mission."""
         for c in self.sup.dead():
             c.expected_exit = True
-            owner = c.label.split('/')[0]
-            if owner in self.mission.names:
-                if owner in self.planned_lost and c.returncode == 0:
-                    continue                       # it ended at its planned loss, as told to
-                self.lose(owner, f'{c.label} died (exit code {c.returncode})')
+            owners = self.graph.vehicles_of(c.label)
+            if owners:
+                for owner in owners:
+                    if owner in self.planned_lost and c.returncode == 0:
+                        continue                   # it ended at its planned loss, as told to
+                    self.lose(owner, f'{c.label} died (exit code {c.returncode})')
             elif c.label == 'comms':
                 self.log(f'the channel died (exit code {c.returncode}); the vehicles go on')
                 self.monitor.declare(CHANNEL, f'comms died (exit code {c.returncode})')
@@ -251,7 +254,7 @@ class MissionRun:
         self.log(f'{name} lost: {why}; the others go on')
         self.monitor.declare(name, why)
         for c in self.sup.children:
-            if c.label.split('/')[0] == name and c.returncode is None:
+            if name in self.graph.vehicles_of(c.label) and c.returncode is None:
                 self.sup.stop_child(c)
 
     def summary(self, outcome: Outcome, reason: str) -> MissionSummary:

@@ -40,6 +40,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument('--domain', type=int, help='ROS domain id (default: a free one)')
     ap.add_argument('--compose', action=argparse.BooleanOptionalAction, default=None,
                     help=f'one process per vehicle (default: above {COMPOSE_ABOVE} vehicles)')
+    ap.add_argument('--vehicles-per-process', type=int, metavar='N',
+                    help='compose N vehicles into each process (default: as few per process '
+                         'as the 32-participant discovery limit allows)')
     ap.add_argument('--foxglove', nargs='?', type=int, const=8765, metavar='PORT',
                     help='serve a live view to the Foxglove app on ws://127.0.0.1:PORT '
                          '(default 8765; 0: any free port); watch it with --realtime')
@@ -51,6 +54,8 @@ def check_args(args: argparse.Namespace) -> str | None:
     """The first problem with the arguments, as one line, or None."""
     if args.dropout is not None and not 0.0 <= args.dropout <= 1.0:
         return f'--dropout must be in [0, 1] (got {args.dropout})'
+    if args.vehicles_per_process is not None and args.vehicles_per_process < 1:
+        return f'--vehicles-per-process must be at least 1 (got {args.vehicles_per_process})'
     if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
         return f'--foxglove port must be in 0-65535 (got {args.foxglove})'
     if args.domain is not None and not is_valid(args.domain):
@@ -70,6 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     opts = RunOptions(seed=args.seed, dropout=args.dropout, model=args.model, bag=args.bag,
                       realtime=args.realtime, timeout=args.timeout,
                       algorithm=Algorithm(args.algorithm), compose=args.compose,
+                      per_process=args.vehicles_per_process,
                       domain=args.domain, until=args.until, foxglove=args.foxglove)
     try:
         summary = run_mission(args.mission, opts)

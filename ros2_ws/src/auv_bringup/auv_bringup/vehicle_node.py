@@ -1,24 +1,45 @@
-"""``auv-vehicle``: one vehicle's simulator, controller and formation nodes in one process.
+"""``auv-vehicle``: vehicles' simulator, controller and formation nodes in one process.
 
-DDS discovery on localhost reaches about 32 participants per host, so a fleet of more than a
-handful of vehicles cannot give every node its own process. This entry point composes the three
-per-vehicle nodes on one executor, as composable nodes share a container; they keep their names
-(``sim``, ``controller``, ``formation``) and take the namespace and parameters given with
-``--ros-args`` exactly as the separate executables do.
+DDS discovery on localhost reaches 32 participants (processes) per host and domain (measured:
+with 34, the last two discover nobody), so a fleet of more than a handful of vehicles cannot
+give every node its own process. This entry point composes the three per-vehicle nodes on one
+executor, as composable nodes share a container; they keep their names (``sim``,
+``controller``, ``formation``) and take their parameters from ``--ros-args`` exactly as the
+separate executables do:
+
+    auv-vehicle --ros-args -r __ns:=/auv0 --params-file P       # one vehicle, in its namespace
+    auv-vehicle --vehicles auv3 auv4 --ros-args --params-file P  # several, one namespace each
+
+A vehicle lost as planned stops its own nodes; the others in the process fly on.
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
+from functools import partial
 
 from auv_common.node import run
 from auv_control.controller_node import ControllerNode
 from auv_formation.formation_node import FormationNode
 from auv_sim.sim_node import SimNode
 
+NODES = (SimNode, ControllerNode, FormationNode)
+
 
 def main(args=None) -> int:
-    return run(SimNode, ControllerNode, FormationNode, prog='auv-vehicle', args=args)
+    argv = list(sys.argv[1:] if args is None else args)
+    own = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
+    ap = argparse.ArgumentParser(prog='auv-vehicle', description=__doc__.split('\n')[0])
+    ap.add_argument('--vehicles', nargs='+', metavar='NAME',
+                    help='vehicles (namespaces) to host; none: the one of -r __ns:=/NAME')
+    opts, _ = ap.parse_known_args(own)
+    if not opts.vehicles:
+        return run(*NODES, prog='auv-vehicle', args=argv)
+    rest = argv[len(own):]
+    factories = [partial(node, namespace=f'/{name}') for name in opts.vehicles
+                 for node in NODES]
+    return run(*factories, prog='auv-vehicle', args=rest)
 
 
 if __name__ == '__main__':
