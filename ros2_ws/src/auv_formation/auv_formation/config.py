@@ -78,7 +78,8 @@ CHANNEL_PARAMETERS: dict[str, tuple[object, str]] = {
     'edges': ([], "undirected communication graph as 'a-b' strings; empty: complete "
                    'graph'),
     'range': (250.0, 'fixed-delay models: range beyond which nothing arrives (H), m'),
-    'model': ('bernoulli', 'bernoulli, gilbert-elliott (every step, fixed delay) or '
+    'model': ('bernoulli', 'bernoulli, gilbert-elliott (a packet every period, fixed '
+                   'delay) or '
                    'acoustic (TDMA)'),
     'dropout': (0.0, 'loss probability p in [0, 1] (stationary rate when bursty)'),
     'delay': (0.2, 'fixed-delay models: one-way delay, s (whole steps, at least one)'),
