@@ -171,8 +171,8 @@ def test_another_seed_gives_other_messages(tmp_path):
     """The determinism test above would pass for a graph ignoring its seed; this one would not."""
     bags = []
     for seed in (7, 8):
-        code, _ = run_mission('tiny-mission.yaml', tmp_path / f's{seed}', '--seed', str(seed))
-        assert code == 0
+        code, summary = run_mission('tiny-mission.yaml', tmp_path / f's{seed}', '--seed', str(seed))
+        assert code == 0, summary
         bags.append(mcap_messages(tmp_path / f's{seed}'))
     assert bags[0]['/auv0/comms/rx'] != bags[1]['/auv0/comms/rx']
 
@@ -180,7 +180,7 @@ def test_another_seed_gives_other_messages(tmp_path):
 def test_the_graph_ends_where_its_in_process_twin_ends(tmp_path):
     """The twin wires the same cores the same way: same end step, same final positions."""
     code, summary = run_mission('tiny-mission.yaml', tmp_path / 'graph', '--seed', '7')
-    assert code == 0
+    assert code == 0, summary
     twin = fly(load_mission(DATA / 'tiny-mission.yaml'), GraphOptions(seed=7))
     assert twin.end == 'arrived' and summary['steps'] - 1 == twin.end_step
     from rosbags.rosbag2 import Reader
@@ -362,8 +362,8 @@ def test_composed_vehicles_fly_the_same_mission(tmp_path):
     code, summary = run_mission('tiny-mission.yaml', tmp_path / 'composed', '--seed', '7',
                                 '--compose')
     assert code == 0 and summary['completed'], summary
-    code, _ = run_mission('tiny-mission.yaml', tmp_path / 'separate', '--seed', '7')
-    assert code == 0
+    code, summary = run_mission('tiny-mission.yaml', tmp_path / 'separate', '--seed', '7')
+    assert code == 0, summary
     assert lockstep_of(tmp_path / 'composed') == lockstep_of(tmp_path / 'separate')
 
 
@@ -374,8 +374,8 @@ def test_vehicles_sharing_a_process_fly_the_same_mission_and_a_loss_spares_the_o
     code, summary = run_mission('trio-mission.yaml', tmp_path / 'shared', '--until', '15',
                                 '--vehicles-per-process', '3')
     assert code == 0 and summary['outcome'] == 'partial', summary
-    code, _ = run_mission('trio-mission.yaml', tmp_path / 'apart', '--until', '15')
-    assert code == 0
+    code, summary = run_mission('trio-mission.yaml', tmp_path / 'apart', '--until', '15')
+    assert code == 0, summary
     assert lockstep_of(tmp_path / 'shared') == lockstep_of(tmp_path / 'apart')
     data = yaml.safe_load((DATA / 'trio-mission.yaml').read_text())
     data['faults'] = [{'vehicle': 'auv1', 'at': 10.0, 'kind': 'lost'}]

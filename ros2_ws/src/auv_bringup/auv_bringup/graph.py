@@ -139,6 +139,16 @@ def consensus_gains(mission: Mission) -> dict[str, float]:
             'age_limit': max(5.0, 6.0 * cycle)}
 
 
+# Wall-clock patience. The clock declares a vehicle lost when it takes longer than these for a
+# step; a controller waits for its reference longer still, so in a mission its wall-time
+# fallback never decides a step (a slow machine must not change the messages, and a vehicle
+# whose formation node hangs is lost, as one whose process dies). With the controller's own
+# 1 s default, a CI run of the full suite on two cores flew a mission 2 cm off its twin.
+STEP_TIMEOUT = 10.0
+START_TIMEOUT = 120.0
+CONTROLLER_PATIENCE = {'reference_grace': 2.0 * STEP_TIMEOUT, 'start_grace': 2.0 * START_TIMEOUT}
+
+
 def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) -> dict[str, dict]:
     """ROS parameters of every node, keyed by fully qualified node name."""
     m = mission
@@ -154,6 +164,7 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
         '/planner': {'mission': str(mission_file), 'seed': opts.seed,
                      'algorithm': opts.algorithm.value},
         '/clock': {'vehicles': m.names, 'dt': dt, 'realtime': opts.realtime, 'max_time': end,
+                   'timeout': STEP_TIMEOUT, 'start_timeout': START_TIMEOUT,
                    'goals': [float(x) for k in range(len(m.names)) for x in m.goal_of(k)],
                    'goal_tolerance': opts.goal_tolerance, 'lost_at': lost_at},
         '/comms': {**fleet, **schedule, 'dropout': c.dropout, 'burst_length': c.burst_length,
@@ -181,7 +192,7 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
             'thrust_fault_at': thrust[0].at if thrust else -1.0,
             'thrust_fault_scale': thrust[0].scale if thrust else 1.0,
             'lost_at': lost_at[k]}
-        params[f'{ns}/controller'] = {'lost_at': lost_at[k]}
+        params[f'{ns}/controller'] = {'lost_at': lost_at[k], **CONTROLLER_PATIENCE}
         params[f'{ns}/formation'] = {
             **fleet, **schedule, **consensus_gains(m),
             'safety_distance': m.scenario.safety_distance, 'lost_at': lost_at[k],
