@@ -18,7 +18,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
 from auv_bag import BagError, BagWriter, Compression, TopicInfo
-from auv_bringup import plot
+from auv_viz import plot
 
 BIN = Path(sys.executable).parent
 N, CHUNK = 60, 10  # messages, and messages per chunk

@@ -27,7 +27,7 @@ from auv_common.stamps import stamp_from_cdr
 
 pytestmark = pytest.mark.ros
 ROOT = Path(__file__).resolve().parents[1]
-FRAMES = ROOT / 'ros2_ws' / 'src' / 'auv_bringup' / 'foxglove' / 'frames.yaml'
+FRAMES = ROOT / 'ros2_ws' / 'src' / 'auv_viz' / 'foxglove' / 'frames.yaml'
 TS = get_typestore(Stores.ROS2_JAZZY)
 SUBPROTOCOL = 'foxglove.sdk.v1'
 ODOM = 'nav_msgs/msg/Odometry'

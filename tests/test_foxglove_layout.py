@@ -26,7 +26,7 @@ from auv_bringup.catalog import find_mission
 from auv_planner.mission import Mission, load_mission
 
 ROOT = Path(__file__).resolve().parents[1]
-FOXGLOVE = ROOT / 'ros2_ws' / 'src' / 'auv_bringup' / 'foxglove'
+FOXGLOVE = ROOT / 'ros2_ws' / 'src' / 'auv_viz' / 'foxglove'
 DATA = Path(__file__).parent / 'data'
 TS = get_typestore(Stores.ROS2_JAZZY)
 #: Layout file, the mission whose recording it is checked against, simulated seconds flown.

@@ -171,7 +171,8 @@ def test_another_seed_gives_other_messages(tmp_path):
     """The determinism test above would pass for a graph ignoring its seed; this one would not."""
     bags = []
     for seed in (7, 8):
-        code, summary = run_mission('tiny-mission.yaml', tmp_path / f's{seed}', '--seed', str(seed))
+        code, summary = run_mission('tiny-mission.yaml', tmp_path / f's{seed}', '--seed',
+                                    str(seed))
         assert code == 0, summary
         bags.append(mcap_messages(tmp_path / f's{seed}'))
     assert bags[0]['/auv0/comms/rx'] != bags[1]['/auv0/comms/rx']

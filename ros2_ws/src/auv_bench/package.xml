@@ -13,6 +13,7 @@
   <exec_depend>auv_control</exec_depend>
   <exec_depend>auv_formation</exec_depend>
   <exec_depend>auv_bringup</exec_depend>
+  <exec_depend>auv_viz</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

@@ -3,7 +3,7 @@
 <package format="3">
   <name>auv_bringup</name>
   <version>0.1.0</version>
-  <description>Missions, launcher, MCAP recorder, replay, figures and benchmarks.</description>
+  <description>Missions, the mission launcher with its monitor, the in-process twin and the demo.</description>
   <maintainer email="maintainers@auv-gwo.invalid">AUV GWO maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -14,6 +14,7 @@
   <exec_depend>auv_control</exec_depend>
   <exec_depend>auv_bag</exec_depend>
   <exec_depend>auv_formation</exec_depend>
+  <exec_depend>auv_viz</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

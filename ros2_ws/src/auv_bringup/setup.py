@@ -25,20 +25,17 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         *package_files('missions'),
-        *package_files('foxglove'),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='AUV GWO maintainers',
     maintainer_email='maintainers@auv-gwo.invalid',
-    description='Missions, the mission launcher with its monitor, the demo and the figures.',
+    description='Missions, the mission launcher with its monitor, its in-process twin, the demo.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'auv-mission = auv_bringup.mission:main',
-            'auv-plot = auv_bringup.plot:main',
             'auv-vehicle = auv_bringup.vehicle_node:main',
-            'auv-scene = auv_bringup.scene_node:main',
         ],
     },
 )

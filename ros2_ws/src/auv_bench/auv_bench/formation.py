@@ -25,7 +25,7 @@ slow follower at dropout 0 and 1, seed 1, flown both ways, end step and formatio
 side; the graph's figure is the one ``auv-mission`` prints, so the control says whether the
 twin measures what a user meets.
 
-Figures of merit per run (:mod:`auv_bringup.metrics`): formation error RMS and max over the
+Figures of merit per run (:mod:`auv_viz.metrics`): formation error RMS and max over the
 followers from the first fault (``nominal``: from the same 60 s; different sources: from when
 the last follower has joined) up to the leader's arrival at its goal (2 m); synchronisation
 error (RMS pairwise spread of theta, the whole run, as ``auv-mission`` reports it); arrival
@@ -64,7 +64,6 @@ from typing import Any
 
 import numpy as np
 
-from auv_bringup import metrics
 from auv_bringup.catalog import find_mission
 from auv_bringup.graph import GraphOptions
 from auv_bringup.launcher import HULL_LENGTH_M
@@ -74,6 +73,7 @@ from auv_planner.fleet import plan_fleet
 from auv_planner.mission import FIXED_KEYS, Mission, parse_mission
 from auv_planner.planner import PlannerConfig, plan
 from auv_planner.validate import read_yaml
+from auv_viz import metrics
 
 PROG = 'auv-bench formation'
 SAME_SOURCE = 'paper-rich-same-source'
@@ -332,7 +332,7 @@ def fly_graph(spec: Spec) -> Run:
     import yaml
 
     from auv_bringup.launcher import RunOptions, run_mission
-    from auv_bringup.plot import load_series
+    from auv_viz.plot import load_series
 
     wall0 = time.monotonic()
     mission, doc, start = mission_of(spec)

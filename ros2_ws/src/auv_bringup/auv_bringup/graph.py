@@ -37,7 +37,7 @@ LIVE_EXCLUDE = r'/(thrust|comms/tx|comms/rx)$|^/(rosout|parameter_events)$'
 
 def frames_file() -> Path:
     """The static frames of every recording and live view (map ENU -> map_ned)."""
-    return find_data_file('frames.yaml', 'foxglove', package='auv_bringup')
+    return find_data_file('frames.yaml', 'foxglove', package='auv_viz')
 
 
 @dataclass(frozen=True)

@@ -158,7 +158,7 @@ class MissionRun:
         if self.opts.foxglove is not None:
             port = self.opts.foxglove or '(a free port: see foxglove.log)'
             self.log(f'live view on ws://127.0.0.1:{port}: in the Foxglove app, Open '
-                     f'connection, Foxglove WebSocket; layouts in auv_bringup/foxglove/')
+                     f'connection, Foxglove WebSocket; layouts in auv_viz/foxglove/')
         self.wait_for_nodes(self.graph.expected_nodes, timeout=60.0)
         self.wait_for_listeners(timeout=30.0)
         clock = self.graph.clock

@@ -1,8 +1,8 @@
 """``auv-mission MISSION``: fly a mission through the whole node graph and summarise it.
 
 Exit status: 0 every vehicle at its goal slot (or a ``--until`` run that stopped as asked),
-1 a failure (the summary's reason says which), 2 bad input (one line on stderr), 130 an
-interrupt. The library entry is :func:`auv_bringup.launcher.run_mission`.
+3 degraded (vehicles were lost, the survivors are at their slots), 1 a failure (the summary's
+reason says which), 2 bad input (one line on stderr), 130 an interrupt. The library entry is :func:`auv_bringup.launcher.run_mission`.
 """
 
 from __future__ import annotations

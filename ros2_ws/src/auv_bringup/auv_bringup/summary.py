@@ -1,6 +1,6 @@
 """What a flown mission amounts to: the summary ``auv-mission`` prints (text or JSON).
 
-Built from the monitor's time series with :mod:`auv_bringup.metrics`, so the launcher, the
+Built from the monitor's time series with :mod:`auv_viz.metrics`, so the launcher, the
 benchmarks and the plots report the same numbers.
 """
 
@@ -12,9 +12,9 @@ from enum import Enum
 
 import numpy as np
 
-from auv_bringup import metrics
 from auv_common.lockstep import CHANNEL, Lost
 from auv_planner.mission import Mission
+from auv_viz import metrics
 
 #: How long after the last follower joins its formation slot the formation error starts to
 #: count: the SMC needs a few seconds to settle on the junction of approach leg and formation.

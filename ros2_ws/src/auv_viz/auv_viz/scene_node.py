@@ -10,7 +10,7 @@ timer) it publishes, stamped with the newest stamp every live vehicle has report
 - ``/scene`` (visualization_msgs/MarkerArray): a DELETEALL, then hulls and labels (in each
   body frame ``<ns>/base_link_frd``, frame-locked: they move with ``/tf`` from odometry at
   every step), goal slots, current slots, paths, obstacles and safety shells (in ``map_ned``;
-  auv_bringup.scene); also at once when a path or the obstacles arrive;
+  auv_viz.scene); also at once when a path or the obstacles arrive;
 - ``/scene/formation_error`` (std_msgs/Float64MultiArray): one value per follower, metres;
 - ``/scene/theta`` (Float64MultiArray): theta of each vehicle (``points[0].time_from_start``
   of its reference: nominal seconds along the path), from the newest common reference stamp;
@@ -42,7 +42,6 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
-from auv_bringup import scene
 from auv_common import convert, qos
 from auv_common.checks import finite, name_list, non_negative, positive
 from auv_common.errors import ParameterError
@@ -51,6 +50,7 @@ from auv_common.node import run
 from auv_common.params import Param, declare_parameters
 from auv_common.stamps import NS_PER_S, seconds_to_ns, stamp_from_cdr
 from auv_sim.params import load_vehicle_params
+from auv_viz import scene
 
 PROG = 'auv-scene'
 #: Sea water, as vehicle.yaml derives the hull's radius from its displaced volume.

@@ -1,4 +1,4 @@
-"""auv_bringup.scene without ROS: marker geometry from plain values, formation errors, link
+"""auv_viz.scene without ROS: marker geometry from plain values, formation errors, link
 statistics, and the stamp a scene is drawn at."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from auv_bringup import scene
 from auv_common.errors import ParameterError
+from auv_viz import scene
 
 NAMES = ('auv0', 'auv1', 'auv2')
 OFFSETS = np.array([[0.0, 0.0, 0.0], [9.0, -9.0, 0.0], [-9.0, 9.0, 2.0]])

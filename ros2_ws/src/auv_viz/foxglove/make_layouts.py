@@ -6,7 +6,7 @@
 A layout names topics, so it is made for a fleet: ``fleet-2.json`` for auv0, auv1 (the test
 missions), ``fleet-3.json`` for auv0..auv2 (the paper's missions). The file is the app's
 layout format (``configById`` + ``layout``, as "Export..." writes it and "Import from file..."
-reads it). Series of ``/scene/links`` follow ``auv_bringup.scene.links`` and ``LINK_FIELDS``.
+reads it). Series of ``/scene/links`` follow ``auv_viz.scene.links`` and ``LINK_FIELDS``.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import argparse
 import json
 from pathlib import Path
 
-from auv_bringup.scene import LINK_FIELDS, PALETTE, links
+from auv_viz.scene import LINK_FIELDS, PALETTE, links
 
 HERE = Path(__file__).resolve().parent
 FLEETS = {'fleet-2.json': ('auv0', 'auv1'), 'fleet-3.json': ('auv0', 'auv1', 'auv2')}

@@ -42,9 +42,9 @@ from pathlib import Path
 import numpy as np
 
 from auv_bag import BagError, BagMessage, bag_info, read_messages
-from auv_bringup import metrics
 from auv_common.cli import pipe_safe
 from auv_common.geometry import yaw_from_quaternion
+from auv_viz import metrics
 
 ODOM = re.compile(r'^/(?P<ns>[^/]+)/odom$')
 NS_TOPICS = ('odom', 'path', 'control/error', 'reference')

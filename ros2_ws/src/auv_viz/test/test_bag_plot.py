@@ -12,7 +12,7 @@ from rosbags.typesys import Stores, get_typestore
 
 import auv_bag as bag
 from auv_bag import QosDurability, make_qos
-from auv_bringup import plot
+from auv_viz import plot
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 T = TS.types

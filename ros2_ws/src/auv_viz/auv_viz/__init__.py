@@ -1,0 +1,1 @@
+"""What a person looks at: figures of merit, figures from recordings, the scene."""

@@ -1,0 +1,41 @@
+from pathlib import Path
+
+from setuptools import find_packages, setup
+
+package_name = 'auv_viz'
+here = Path(__file__).parent
+
+
+def package_files(folder):
+    """Install every file under `folder` to share/<package>/<folder>, keeping the tree."""
+    out = []
+    for path in sorted((here / folder).rglob('*')):
+        if path.is_file():
+            rel = path.relative_to(here)
+            out.append((f'share/{package_name}/{rel.parent}', [str(rel)]))
+    return out
+
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        *package_files('foxglove'),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='AUV GWO maintainers',
+    maintainer_email='maintainers@auv-gwo.invalid',
+    description='What a person looks at: the figures of merit, the paper figures from a '
+                'recording, the scene markers, the frames and the Foxglove layouts.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'auv-plot = auv_viz.plot:main',
+            'auv-scene = auv_viz.scene_node:main',
+        ],
+    },
+)
