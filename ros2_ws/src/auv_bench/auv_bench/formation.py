@@ -26,12 +26,13 @@ side; the graph's figure is the one ``auv-mission`` prints, so the control says 
 twin measures what a user meets.
 
 Figures of merit per run (:mod:`auv_viz.metrics`): formation error RMS and max over the
-followers from the first fault (``nominal``: from the same 60 s; different sources: from when
-the last follower has joined) up to the leader's arrival at its goal (2 m); synchronisation
-error (RMS pairwise spread of theta, the whole run, as ``auv-mission`` reports it); arrival
-spread; the smallest separation and obstacle clearance over the whole run; completed (every
-vehicle at its goal slot). Each cell (case x channel x dropout) is reduced to the median and
-inter-quartile range over the seeds.
+followers from the first fault (``nominal``: from the same 60 s; different sources: the fault,
+30 s after the last follower has joined, so the junction of approach leg and formation is not
+counted: the PASS line gives the max from the join too) up to the leader's arrival at its
+goal (2 m); synchronisation error (RMS pairwise spread of theta, the whole run, as
+``auv-mission`` reports it); arrival spread; the smallest separation and obstacle clearance
+over the whole run; completed (every vehicle at its goal slot). Each cell (case x channel x
+dropout) is reduced to the median and inter-quartile range over the seeds.
 
 Targets (the PASS/FAIL lines): for each faulted case, bernoulli at dropout 0: formation error
 RMS <= 2 m and max <= 5 m (medians), separation >= 2 l_min and every vehicle at its goal on
@@ -195,7 +196,7 @@ class Run:
     end_step: int
     wall_s: float
     how: str = 'twin'
-    max_from_fault_m: float = math.nan     # different sources: the max once the fault struck
+    max_from_join_m: float = math.nan      # different sources: the max from the join on
 
     @property
     def collided(self) -> bool:
@@ -251,11 +252,13 @@ def joined_at(t: np.ndarray, theta: np.ndarray, join: np.ndarray) -> float:
 PROBE_MARGIN_S = 300.0
 
 
-def mission_of(spec: Spec) -> tuple[Mission, dict[str, Any], float]:
-    """The mission a run flies, its document (what ``--graph`` writes) and where the formation
-    error starts to count, s. Different sources: the fault strikes ``join_lag`` after the last
-    follower has joined, found by a fault-free twin flight up to then (the flight with the
-    fault is the same up to its fault: the same seed, plan and channel draws)."""
+def mission_of(spec: Spec) -> tuple[Mission, dict[str, Any], float, float]:
+    """The mission a run flies, its document (what ``--graph`` writes), where the formation
+    error starts to count (the fault; nominal: the same time) and when the last follower
+    joined (NaN on the same-source mission), s. Different sources: the fault strikes
+    ``join_lag`` after the last follower has joined, found by a fault-free twin flight up to
+    then (the flight with the fault is the same up to its fault: the same seed, plan and
+    channel draws)."""
     doc = base_document(spec.mission_file)
     doc.pop('faults', None)
     doc['comms'] = spec.channel.comms(doc.get('comms') or {})
@@ -267,16 +270,16 @@ def mission_of(spec: Spec) -> tuple[Mission, dict[str, Any], float]:
         probe = fly(clean, GraphOptions(seed=spec.seed, until=min(
             clean.timing.max_time, float(np.max(joins(clean, planned_paths(clean, spec.seed))))
             + PROBE_MARGIN_S)))
-        start = joined_at(probe.t, probe.theta, joins(clean, probe.paths))
-        if not math.isfinite(start):
+        joined = joined_at(probe.t, probe.theta, joins(clean, probe.paths))
+        if not math.isfinite(joined):
             raise PlannerError(f'{spec.title}: a follower has not joined its slot by '
                                f't = {probe.t[-1]:.0f} s')
-        at = round(start + spec.join_lag, 1)
+        at = round(joined + spec.join_lag, 1)
     else:
-        at = start = spec.fault_at
+        at, joined = spec.fault_at, math.nan
     if case.faults:
         doc['faults'] = [{**f, 'at': at} for f in case.faults]
-    return parse_mission(doc, source=spec.mission_file), doc, start
+    return parse_mission(doc, source=spec.mission_file), doc, at, joined
 
 
 def planned_paths(mission: Mission, seed: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -287,15 +290,14 @@ def planned_paths(mission: Mission, seed: int) -> dict[str, tuple[np.ndarray, np
 
 
 def measure(spec: Spec, mission: Mission, t: np.ndarray, positions: np.ndarray,
-            theta_sync: float, *, start: float, completed: bool, end_step: int, wall_s: float,
-            how: str) -> Run:
+            theta_sync: float, *, start: float, joined: float, completed: bool, end_step: int,
+            wall_s: float, how: str) -> Run:
     """The figures of merit of one flight: (T,) times [s], (V, T, 3) positions [m]."""
     goals = np.array([mission.goal_of(k) for k in range(len(mission.names))])
     offsets = np.array([v.offset for v in mission.vehicles])
     arrivals = metrics.arrival_times(positions, goals, t, GOAL_TOLERANCE_M)
     end = float(arrivals[0]) if np.isfinite(arrivals[0]) else float(t[-1])
     sc = mission.scenario
-    fault = min((f.at for f in mission.faults), default=start)
     return Run(
         spec, completed,
         formation_error_rms_m=metrics.formation_error_rms(positions, offsets, t, start, end),
@@ -307,24 +309,25 @@ def measure(spec: Spec, mission: Mission, t: np.ndarray, positions: np.ndarray,
         min_clearance_m=metrics.min_clearance(positions, sc.centers, sc.radii),
         safety_distance_m=sc.safety_distance, counted_from_s=start, counted_to_s=end,
         end_step=end_step, wall_s=wall_s, how=how,
-        max_from_fault_m=metrics.formation_error_max(positions, offsets, t, fault, end))
+        max_from_join_m=(metrics.formation_error_max(positions, offsets, t, joined, end)
+                         if math.isfinite(joined) else math.nan))
 
 
 def fly_twin(spec: Spec) -> Run:
     from auv_bringup.twin import fly
 
     wall0 = time.monotonic()
-    mission, _, start = mission_of(spec)
+    mission, _, start, joined = mission_of(spec)
     run = fly(mission, GraphOptions(seed=spec.seed))
     if CASES[spec.case].different_sources:
         again = joined_at(run.t, run.theta, joins(mission, run.paths))
-        if again != start:
+        if again != joined:
             # the fault time came from a probe flight: this flight must have joined alike
             raise RuntimeError(f'{spec.title}: joined at t = {again:g} s, the probe at '
-                               f't = {start:g} s')
+                               f't = {joined:g} s')
     return measure(spec, mission, run.t, run.positions, metrics.sync_error_rms(run.theta),
-                   start=start, completed=run.end == 'arrived', end_step=run.end_step,
-                   wall_s=time.monotonic() - wall0, how='twin')
+                   start=start, joined=joined, completed=run.end == 'arrived',
+                   end_step=run.end_step, wall_s=time.monotonic() - wall0, how='twin')
 
 
 def fly_graph(spec: Spec) -> Run:
@@ -335,7 +338,7 @@ def fly_graph(spec: Spec) -> Run:
     from auv_viz.plot import load_series
 
     wall0 = time.monotonic()
-    mission, doc, start = mission_of(spec)
+    mission, doc, start, joined = mission_of(spec)
     own = not spec.workdir
     folder = Path(spec.workdir or tempfile.mkdtemp(prefix='auv-bench-formation-'))
     folder.mkdir(parents=True, exist_ok=True)
@@ -359,7 +362,7 @@ def fly_graph(spec: Spec) -> Run:
             positions[k, steps[ok]] = v.odom_p[ok]
         if CASES[spec.case].different_sources:
             # from the join as this flight saw it (the probe that placed the fault was a twin)
-            start = joined_at(t, recorded_theta(bag, mission.names, dt, end_step),
+            joined = joined_at(t, recorded_theta(bag, mission.names, dt, end_step),
                               joins(mission, planned_paths(mission, spec.seed)))
     finally:
         shutil.rmtree(bag, ignore_errors=True)
@@ -367,7 +370,7 @@ def fly_graph(spec: Spec) -> Run:
         if own:
             shutil.rmtree(folder, ignore_errors=True)
     return measure(spec, mission, t, positions, s.sync_error_rms_s, start=start,
-                   completed=s.completed, end_step=end_step,
+                   joined=joined, completed=s.completed, end_step=end_step,
                    wall_s=time.monotonic() - wall0, how='graph')
 
 
@@ -394,10 +397,6 @@ def fly_one(spec: Spec) -> Run:
     return fly_graph(spec) if spec.graph else fly_twin(spec)
 
 
-def _worker_init() -> None:
-    os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
-
-
 def sweep(specs: list[Spec], workers: int, *,
           log: Callable[[str], None] = lambda s: print(s, file=sys.stderr, flush=True)
           ) -> list[Run]:
@@ -414,13 +413,21 @@ def sweep(specs: list[Spec], workers: int, *,
         for i, s in enumerate(specs):
             done(i, fly_one(s))
     else:
-        # spawn: a worker starts clean (no inherited DDS or thread state), one BLAS thread
-        os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
-        with ProcessPoolExecutor(min(workers, n), mp_context=get_context('spawn'),
-                                 initializer=_worker_init) as pool:
-            futures = {pool.submit(fly_one, s): i for i, s in enumerate(specs)}
-            for f in as_completed(futures):
-                done(futures[f], f.result())
+        # spawn: a worker starts clean (no inherited DDS or thread state); one BLAS thread
+        # each, set in the environment it inherits (its numpy loads before any initializer),
+        # and given back afterwards: a plan is the same either way, only the speed differs
+        before = os.environ.get('OPENBLAS_NUM_THREADS')
+        os.environ['OPENBLAS_NUM_THREADS'] = '1'
+        try:
+            with ProcessPoolExecutor(min(workers, n), mp_context=get_context('spawn')) as pool:
+                futures = {pool.submit(fly_one, s): i for i, s in enumerate(specs)}
+                for f in as_completed(futures):
+                    done(futures[f], f.result())
+        finally:
+            if before is None:
+                os.environ.pop('OPENBLAS_NUM_THREADS', None)
+            else:
+                os.environ['OPENBLAS_NUM_THREADS'] = before
     return [out[i] for i in range(n)]
 
 
@@ -508,10 +515,10 @@ def targets(table: dict[tuple[str, Channel], Cell], check: list[dict[str, Any]] 
             n = len(c0.runs)
             also = ''
             if CASES[case].different_sources:
-                # the window opens at the join, 30 s before the fault: say which part the
-                # fault (and the channel) is responsible for
-                also = (f'; counted from the fault instead: '
-                        f'{c0.median("max_from_fault_m"):.2f} m')
+                # the window opens at the fault, 30 s after the join: say what the junction
+                # of approach leg and formation adds before it
+                also = (f'; counted from the join instead: '
+                        f'{c0.median("max_from_join_m"):.2f} m')
             out += [
                 Target(f'{case}, bernoulli p=0: formation error RMS {rms0:.2f} m <= '
                        f'{RMS_P0_M:g} m (median; worst seed '
@@ -582,7 +589,7 @@ def graph_check(specs: list[Spec], twins: dict[Spec, Run],
     rows = []
     for spec in specs:
         twin = twins.get(spec) or fly_twin(spec)
-        mission, doc, start = mission_of(spec)
+        mission, doc, start, _ = mission_of(spec)
         folder = Path(tempfile.mkdtemp(prefix='auv-bench-formation-check-'))
         try:
             path = folder / f'{spec.id}.yaml'
@@ -647,8 +654,9 @@ def markdown(result: dict[str, Any], table: dict[tuple[str, Channel], Cell],
                  f'; {len(result["runs"])} runs on {result["workers"]} workers in '
                  f'{result["wall_s"]:.0f} s wall.']
     rows += ['', 'Formation error counts from the first fault (nominal: from '
-             f'{result["fault_at_s"]:g} s; different sources: from when the last follower has '
-             f'joined, its theta past its join time, the fault {result["join_lag_s"]:g} s later) '
+             f'{result["fault_at_s"]:g} s; different sources: from the fault, '
+             f'{result["join_lag_s"]:g} s after the last follower has joined, its theta past '
+             'its join time) '
              'to the leader\'s arrival; dropout 1 '
              'is the ablation (no message delivered).', '']
     if result.get('graph_check'):

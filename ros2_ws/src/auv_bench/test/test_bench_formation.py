@@ -113,17 +113,19 @@ def test_different_sources_fault_strikes_after_the_join(tmp_path):
     apart.write_text(yaml.safe_dump(doc))
     spec = formation.Spec('slow-follower-different-sources',
                           formation.Channel('bernoulli', 0.0), 1, str(apart))
-    mission, flown, start = formation.mission_of(spec)
+    mission, flown, start, joined = formation.mission_of(spec)
     nominal = formation.joins(mission, formation.planned_paths(mission, 1))
     assert nominal[0] == nominal[2] == 0.0 and nominal[1] > 0.0
-    assert start > nominal[1]
+    assert joined > nominal[1]
+    assert start == round(joined + formation.JOIN_LAG_S, 1)
     assert flown['faults'] == [{'vehicle': 'auv1', 'kind': 'thrust', 'scale': 0.25,
-                                'at': round(start + formation.JOIN_LAG_S, 1)}]
-    assert [(f.vehicle, f.at) for f in mission.faults] == [('auv1', flown['faults'][0]['at'])]
+                                'at': start}]
+    assert [(f.vehicle, f.at) for f in mission.faults] == [('auv1', start)]
     run = formation.fly_twin(spec)       # raises if this flight joined elsewhere than the probe
     assert run.counted_from_s == start and run.completed
-    # once joined, auv1 is in its slot: the junction does not count as formation error
+    # from the fault on, auv1 is in its slot and slowed: the fleet waits for it
     assert run.formation_error_max_m < 2.0
+    assert run.max_from_join_m >= run.formation_error_max_m
 
 
 def test_targets_fail_when_the_figure_misses():

@@ -2,7 +2,8 @@
 
 Exit status: 0 every vehicle at its goal slot (or a ``--until`` run that stopped as asked),
 3 degraded (vehicles were lost, the survivors are at their slots), 1 a failure (the summary's
-reason says which), 2 bad input (one line on stderr), 130 an interrupt. The library entry is :func:`auv_bringup.launcher.run_mission`.
+reason says which), 2 bad input (one line on stderr), 130 an interrupt. The library entry is
+:func:`auv_bringup.launcher.run_mission`.
 """
 
 from __future__ import annotations

@@ -15,6 +15,7 @@ from enum import Enum
 from typing import NamedTuple
 
 import numpy as np
+from threadpoolctl import ThreadpoolController
 
 from auv_common.errors import ParameterError
 from auv_planner.cost import CostConfig, CostMode, PathCost
@@ -29,6 +30,14 @@ from auv_planner.roadmap import planned_checks, resample, roadmap_path
 # max_surface_nodes / K spheres), free nodes in the tube, neighbours per node, edges checked.
 SEED_ROADMAPS = 2                    # independent roadmaps, each polished and seeded
 ROADMAP = {'per_sphere': 8, 'max_surface_nodes': 240, 'n_free': 40, 'k': 10, 'max_edges': 1200}
+
+
+# A plan must not depend on how many threads OpenBLAS runs: a threaded matrix product sums in
+# another order, and with OPENBLAS_NUM_THREADS=1 instead of 2 the tiny test mission's path
+# changed in its last bits and its flight ended 2 cm apart, so the same seed gave another
+# recording on another machine (or beside a benchmark that had set the variable). Planning runs
+# BLAS on one thread; the controller is made after numpy's and scipy's BLAS are both loaded.
+_BLAS = ThreadpoolController()
 
 
 class PlannerConfigError(PlannerError, ParameterError):
@@ -232,8 +241,15 @@ def plan(scenario, config: PlannerConfig | None = None,
         seed: the seed ``rng`` was made from, if the caller wants it recorded; when ``rng`` is
             None, the generator is ``default_rng(seed)``.
 
-    The same seed (or a generator in the same state) gives the same path.
+    The same seed (or a generator in the same state) gives the same path, bit for bit,
+    whatever the machine's core count or ``OPENBLAS_NUM_THREADS``.
     """
+    with _BLAS.limit(limits=1, user_api='blas'):
+        return _plan(scenario, config, rng, seed)
+
+
+def _plan(scenario, config: PlannerConfig | None, rng: np.random.Generator | int | None,
+          seed: int | None) -> PlanResult:
     config = config or PlannerConfig()
     if rng is None or isinstance(rng, int | np.integer):
         if rng is not None:

@@ -93,3 +93,30 @@ def test_auv_plan_loads_no_plotting_ros_or_bag_library():
     roots = {m.split('.')[0] for m in result['modules']}
     assert not roots & {'matplotlib', 'rclpy', 'rosbags', 'mcap', 'dask', 'distributed',
                         'auv_bringup', 'auv_bag', 'PIL'}
+
+
+# A fleet's paths as exact bytes, planned in a fresh interpreter.
+FLEET_BYTES = """
+import sys
+import numpy as np
+from auv_planner.fleet import plan_fleet
+from auv_planner.mission import load_mission
+from auv_planner.planner import PlannerConfig, plan
+m = load_mission(sys.argv[1])
+fleet = plan_fleet(m, lambda sc, r: plan(sc, PlannerConfig(), r), np.random.default_rng(7))
+sys.stdout.write(b''.join(p.points.tobytes() + p.times.tobytes() for p in fleet.paths).hex())
+"""
+
+
+def test_a_plan_is_the_same_bit_for_bit_whatever_blas_threads_the_machine_runs():
+    """A threaded BLAS sums in another order: with OPENBLAS_NUM_THREADS 1 and 2 the tiny
+    mission's paths once differed in their last bits, and its flight by 2 cm."""
+    import os
+
+    out = {}
+    for threads in ('1', '2'):
+        env = {**os.environ, 'OPENBLAS_NUM_THREADS': threads}
+        run = subprocess.run([sys.executable, '-c', FLEET_BYTES, str(MISSION)], env=env,
+                             capture_output=True, text=True, timeout=120, check=True)
+        out[threads] = run.stdout
+    assert out['1'] and out['1'] == out['2']
