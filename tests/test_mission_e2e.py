@@ -153,41 +153,45 @@ def test_a_live_view_serves_the_mission_to_a_foxglove_client(tmp_path):
     assert_no_children_left(bag)
 
 
-def test_same_seed_gives_the_same_run_byte_for_byte(tmp_path):
-    runs = [run_mission('tiny-mission.yaml', tmp_path / f'run{i}', '--seed', '7')
-            for i in range(2)]
-    assert all(code == 0 for code, _ in runs), runs
-    (_, a), (_, b) = runs
+@pytest.fixture(scope='module')
+def seed7(tmp_path_factory) -> tuple[dict, Path]:
+    """The tiny mission, seed 7, flown once for every test below that compares against it."""
+    bag = tmp_path_factory.mktemp('seed7') / 'bag'
+    code, summary = run_mission('tiny-mission.yaml', bag, '--seed', '7')
+    assert code == 0, summary
+    return summary, bag
+
+
+def test_same_seed_gives_the_same_run_byte_for_byte(tmp_path, seed7):
+    a, first_bag = seed7
+    code, b = run_mission('tiny-mission.yaml', tmp_path / 'again', '--seed', '7')
+    assert code == 0, b
     assert {k: v for k, v in a.items() if k not in WALL_FIELDS} == \
         {k: v for k, v in b.items() if k not in WALL_FIELDS}
-    first, second = lockstep_of(tmp_path / 'run0'), lockstep_of(tmp_path / 'run1')
+    first, second = lockstep_of(first_bag), lockstep_of(tmp_path / 'again')
     assert len(first) == 12 and first.keys() == second.keys()
     for topic in first:
         assert len(first[topic]) == len(second[topic]), topic
         assert first[topic] == second[topic], f'{topic} differs between two runs'
 
 
-def test_another_seed_gives_other_messages(tmp_path):
+def test_another_seed_gives_other_messages(tmp_path, seed7):
     """The determinism test above would pass for a graph ignoring its seed; this one would not."""
-    bags = []
-    for seed in (7, 8):
-        code, summary = run_mission('tiny-mission.yaml', tmp_path / f's{seed}', '--seed',
-                                    str(seed))
-        assert code == 0, summary
-        bags.append(mcap_messages(tmp_path / f's{seed}'))
-    assert bags[0]['/auv0/comms/rx'] != bags[1]['/auv0/comms/rx']
-
-
-def test_the_graph_ends_where_its_in_process_twin_ends(tmp_path):
-    """The twin wires the same cores the same way: same end step, same final positions."""
-    code, summary = run_mission('tiny-mission.yaml', tmp_path / 'graph', '--seed', '7')
+    code, summary = run_mission('tiny-mission.yaml', tmp_path / 's8', '--seed', '8')
     assert code == 0, summary
+    assert mcap_messages(seed7[1])['/auv0/comms/rx'] != \
+        mcap_messages(tmp_path / 's8')['/auv0/comms/rx']
+
+
+def test_the_graph_ends_where_its_in_process_twin_ends(seed7):
+    """The twin wires the same cores the same way: same end step, same final positions."""
+    summary, bag = seed7
     twin = fly(load_mission(DATA / 'tiny-mission.yaml'), GraphOptions(seed=7))
     assert twin.end == 'arrived' and summary['steps'] - 1 == twin.end_step
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
     store = get_typestore(Stores.ROS2_JAZZY)
-    with Reader(tmp_path / 'graph') as reader:
+    with Reader(bag) as reader:
         conns = [c for c in reader.connections if c.topic == '/auv1/odom']
         last = [store.deserialize_cdr(raw, c.msgtype)
                 for c, _, raw in reader.messages(connections=conns)][-1]
@@ -358,14 +362,12 @@ def test_a_planned_loss_ends_the_vehicle_at_exactly_its_step(tmp_path):
     assert stamps(tmp_path / 'lost', '/auv1/odom')[-1] == round(20.0 / mission.timing.dt) * 10**8
 
 
-def test_composed_vehicles_fly_the_same_mission(tmp_path):
+def test_composed_vehicles_fly_the_same_mission(tmp_path, seed7):
     """--compose runs each vehicle's three nodes in one auv-vehicle process, same messages."""
     code, summary = run_mission('tiny-mission.yaml', tmp_path / 'composed', '--seed', '7',
                                 '--compose')
     assert code == 0 and summary['completed'], summary
-    code, summary = run_mission('tiny-mission.yaml', tmp_path / 'separate', '--seed', '7')
-    assert code == 0, summary
-    assert lockstep_of(tmp_path / 'composed') == lockstep_of(tmp_path / 'separate')
+    assert lockstep_of(tmp_path / 'composed') == lockstep_of(seed7[1])
 
 
 def test_vehicles_sharing_a_process_fly_the_same_mission_and_a_loss_spares_the_others(

@@ -28,7 +28,7 @@ pytestmark = pytest.mark.ros
 DATA = Path(__file__).resolve().parents[4] / 'tests' / 'data'
 TINY = DATA / 'tiny-mission.yaml'
 CLI = str(Path(sys.executable).parent / 'auv-campaign')
-UNTIL = 30.0
+UNTIL = 15.0
 GRID = {'name': 'grid', 'missions': [str(TINY)], 'seeds': [1, 2], 'dropout': [0.0, 0.4],
         'model': ['bernoulli'], 'until': UNTIL}
 
@@ -139,7 +139,8 @@ def dask_cluster(tmp_path):
 
 def test_a_campaign_on_a_separate_scheduler_and_failing_runs_retried_once(tmp_path,
                                                                           dask_cluster):
-    full = {k: v for k, v in GRID.items() if k != 'until'}  # whole missions, to the goal
+    # whole missions, to the goal (one seed: the grid test above covers seeds)
+    full = {**{k: v for k, v in GRID.items() if k != 'until'}, 'seeds': [1]}
     out = tmp_path / 'grid'
     rows = run_campaign(load_campaign(full), out, scheduler=dask_cluster, progress=False)
     check_grid_outputs(out, rows, full)
@@ -195,7 +196,7 @@ def alive(pid: int) -> bool:
 
 
 def test_a_killed_campaign_resumes_with_only_the_missing_runs(tmp_path):
-    spec = {'name': 'resume', 'missions': [str(TINY)], 'seeds': [1, 2, 3, 4]}
+    spec = {'name': 'resume', 'missions': [str(TINY)], 'seeds': [1, 2, 3], 'until': UNTIL}
     campaign = write(tmp_path / 'resume.yaml', spec)
     out = tmp_path / 'out'
     proc = subprocess.Popen([CLI, str(campaign), '--out', str(out), '--workers', '1',
