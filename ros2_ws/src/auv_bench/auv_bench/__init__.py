@@ -16,7 +16,7 @@ SUITES = {
     'tracking': 'one vehicle, clock + sim + controller over DDS: tracking error, steps/s, '
                 'and against plants +-0-30 % off the controller\'s model',
     'formation': 'faults x dropout x loss model sweep (twin, --graph): formation error, ablation',
-    'mission': 'full-graph real-time factor with recording, for 1, 3, 6, 10 vehicles',
+    'mission': 'full-graph real-time factor with recording, unrecorded, and for 1-25 vehicles',
     'peers': 'MEALPY, PyGAD and OMPL side by side, and how plan time grows',
     'startup': 'cold-process plan time, auv-plan wall time, planner node to first path',
     'soak': 'a mission three times the paper\'s length: RSS growth per process, messages lost',
