@@ -43,7 +43,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f'auv-bench: suite {suite!r} is not built yet', file=sys.stderr)
             return 2
         raise
-    return int(module.main(rest) or 0)
+    try:
+        return int(module.main(rest) or 0)
+    except KeyboardInterrupt:
+        print(f'auv-bench {suite}: interrupted', file=sys.stderr)
+        return 130
 
 
 if __name__ == '__main__':

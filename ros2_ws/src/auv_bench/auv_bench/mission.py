@@ -37,7 +37,7 @@ from auv_bench import report as bench_report
 from auv_bringup.catalog import find_mission
 from auv_bringup.graph import COMPOSE_ABOVE, vehicle_groups
 from auv_bringup.launcher import RunOptions, run_mission
-from auv_bringup.summary import Outcome
+from auv_bringup.summary import MissionSummary, Outcome
 from auv_planner.mission import load_mission
 from auv_planner.validate import read_yaml
 
@@ -107,8 +107,14 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix='bench-mission-', dir=args.out))
 
+    def fly(mission: str | Path, opts: RunOptions) -> MissionSummary:
+        summary = run_mission(mission, opts)
+        if summary.outcome is Outcome.INTERRUPTED:     # Ctrl-C stops the benchmark too
+            raise KeyboardInterrupt
+        return summary
+
     print(f'[full] {args.mission}', file=sys.stderr)
-    s = run_mission(args.mission, RunOptions(seed=args.seed, bag=work / 'full'))
+    s = fly(args.mission, RunOptions(seed=args.seed, bag=work / 'full'))
     gaps = lockstep_gaps(work / 'full', [v.name for v in s.vehicles])
     full: dict[str, Any] = {'mission': s.mission, 'completed': s.completed, 'reason': s.reason,
             'real_time_factor': s.real_time_factor, 'sim_time_s': s.sim_time_s,
@@ -118,14 +124,13 @@ def main(argv: list[str] | None = None) -> int:
             'recorder_missing_steps': sum(max(g, 0) for g in gaps.values()),
             'recorder_empty_topics': sorted(t for t, g in gaps.items() if g < 0)}
     print(f'[control] {args.mission} without recording', file=sys.stderr)
-    bare = run_mission(args.mission, RunOptions(seed=args.seed))
+    bare = fly(args.mission, RunOptions(seed=args.seed))
     full['real_time_factor_unrecorded'] = bare.real_time_factor
     scaling = []
     for n in fleets:
         print(f'[scaling] {n} vehicle(s), {args.until:g} s simulated', file=sys.stderr)
         path = fleet_mission(args.mission, n, work)
-        r = run_mission(path, RunOptions(seed=args.seed, bag=work / f'scaling-{n}',
-                                         until=args.until))
+        r = fly(path, RunOptions(seed=args.seed, bag=work / f'scaling-{n}', until=args.until))
         ok = r.outcome in (Outcome.COMPLETED, Outcome.PARTIAL)
         fleet_gaps = lockstep_gaps(work / f'scaling-{n}', [v.name for v in r.vehicles])
         groups = vehicle_groups([v.name for v in r.vehicles], 7) if n > COMPOSE_ABOVE else []

@@ -74,7 +74,7 @@ class RunOptions:
 
     def graph_options(self) -> GraphOptions:
         return GraphOptions(seed=self.seed, algorithm=self.algorithm, realtime=self.realtime,
-                            bag=self.bag, compose=self.compose or bool(self.per_process),
+                            bag=self.bag, compose=True if self.per_process else self.compose,
                             per_process=self.per_process, until=self.until,
                             goal_tolerance=self.goal_tolerance, foxglove=self.foxglove)
 

@@ -16,3 +16,45 @@ def test_vehicle_groups_keep_every_vehicle_once_within_the_limit(n):
     per = max(map(len, groups))
     if per > 1:
         assert -(-n // (per - 1)) + 7 > PARTICIPANTS - SPARE_PARTICIPANTS
+
+
+
+@pytest.mark.parametrize('n', [3, 10, 25])
+@pytest.mark.parametrize('compose, per_process', [(None, None), (False, None), (True, None),
+                                                  (None, 2)])
+def test_a_mission_run_composes_as_its_options_say_and_stays_within_the_limit(
+        tmp_path, n, compose, per_process):
+    """What auv-mission and the benchmarks start: above COMPOSE_ABOVE vehicles the vehicles
+    share processes unless told not to (a default once lost on the way from the run's options
+    to the graph, and 10 vehicles got 34 processes, beyond what discovery reaches)."""
+    import yaml
+
+    from auv_bringup.catalog import find_mission
+    from auv_bringup.graph import COMPOSE_ABOVE, build_graph
+    from auv_bringup.launcher import RunOptions
+    from auv_planner.mission import load_mission
+
+    doc = yaml.safe_load(find_mission('paper-rich-same-source').read_text())
+    grid = [(12.0 * (k % 5), 12.0 * (k // 5), 0.0) for k in range(n)]
+    doc['vehicles'] = [{'name': f'auv{k}', 'start': [10.0 + x, 10.0 + y, 10.0],
+                        'offset': [-x, -y, z]} for k, (x, y, z) in enumerate(grid)]
+    doc['formation'] = {'edges': [[f'auv{k}', f'auv{k + 1}'] for k in range(n - 1)],
+                        'range': 600.0}
+    path = tmp_path / 'fleet.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    mission = load_mission(path)
+    graph = build_graph(mission, path, tmp_path / 'params.yaml',
+                        RunOptions(compose=compose, per_process=per_process).graph_options())
+    hosts = [p for p in graph.processes if p.vehicles]
+    composed = per_process is not None or (n > COMPOSE_ABOVE if compose is None else compose)
+    if composed:
+        assert {p.executable for p in hosts} == {'auv-vehicle'}
+        assert [v for p in hosts for v in p.vehicles] == mission.names
+    else:
+        assert sorted(p.executable for p in hosts) == sorted(
+            ['auv-sim', 'auv-controller', 'auv-formation'] * n)
+    if per_process is not None:
+        assert max(len(p.vehicles) for p in hosts) == per_process
+    if compose is None and per_process is None:
+        # the default always fits the discovery limit (+ the monitor and the clock)
+        assert len(graph.processes) + 2 <= PARTICIPANTS - SPARE_PARTICIPANTS
