@@ -25,6 +25,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from auv_bringup.series import StepTable
 from auv_common import cdr, convert, qos
 from auv_common.lockstep import END_TOPIC, LOST_TOPIC, Lost
+from auv_common.stamps import stamp_from_cdr
 
 NAME = 'mission_monitor'
 
@@ -45,7 +46,7 @@ def _node_class():
             self.end: tuple[str, int] | None = None
             self.clock_ns = 0
             self.clock_seen: tuple[tuple[float, int], tuple[float, int]] | None = None
-            self.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
+            self.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK, raw=True)
             self.create_subscription(DiagnosticArray, LOST_TOPIC, self._on_lost, qos.HISTORY)
             self.create_subscription(DiagnosticArray, END_TOPIC, self._on_end, qos.HISTORY)
             self._pub_lost = self.create_publisher(DiagnosticArray, LOST_TOPIC, qos.HISTORY)
@@ -59,8 +60,8 @@ def _node_class():
                 self.create_subscription(MultiDOFJointTrajectory, f'/{n}/reference',
                                          partial(self._on_reference, n), qos.DEEP, raw=True)
 
-        def _on_clock(self, msg: Clock) -> None:
-            t = convert.ns_of(msg.clock)
+        def _on_clock(self, data: bytes) -> None:
+            t = stamp_from_cdr(data)                     # rosgraph_msgs/Clock: a bare Time
             if t <= self.clock_ns:
                 return
             self.clock_ns = t

@@ -10,6 +10,7 @@ the elements. Layouts checked against rclpy's serializer in the tests.
 
 from __future__ import annotations
 
+import math
 import struct
 
 from auv_common.geometry import yaw_from_quaternion
@@ -180,3 +181,169 @@ def reference_point(data: bytes) -> tuple[int, int, tuple[float, float, float]] 
 
 
 _D6 = {True: struct.Struct('<6d'), False: struct.Struct('>6d')}
+
+
+# ------------------------------------------------------------------------------ writers
+#
+# The messages a node publishes every step, written as CDR bytes (``Publisher.publish`` takes
+# bytes as they are). Filling a message object and letting rclpy serialise it took half of a
+# simulator's CPU (py-spy, on the rich mission); these write each from a template made once
+# (the constant frames and zero covariances) by packing the step's numbers into it. Little
+# endian, as rclpy writes on this machine; the tests check every writer against rclpy's
+# serialiser.
+
+_LE_TIME = struct.Struct('<iI')
+
+
+class _Template:
+    """Builds a message's bytes once, remembering where the variable parts go."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray(b'\x00\x01\x00\x00')       # CDR little endian, no options
+
+    def align(self, n: int) -> None:
+        self.buf += b'\x00' * (-(len(self.buf) - _HEADER) % n)
+
+    def u32(self, v: int) -> None:
+        self.align(4)
+        self.buf += struct.pack('<I', v)
+
+    def time(self) -> int:
+        self.align(4)
+        at = len(self.buf)
+        self.buf += bytes(8)
+        return at
+
+    def string(self, s: str) -> None:
+        b = s.encode() + b'\x00'
+        self.u32(len(b))
+        self.buf += b
+
+    def doubles(self, n: int) -> int:
+        self.align(8)
+        at = len(self.buf)
+        self.buf += bytes(8 * n)
+        return at
+
+
+def _stamp(buf: bytearray, at: int, t_ns: int) -> None:
+    _LE_TIME.pack_into(buf, at, *divmod(int(t_ns), 1_000_000_000))
+
+
+class OdometryWriter:
+    """nav_msgs/Odometry: pose eta = [x, y, z, psi] (yaw quaternion), twist nu = [u, v, w, r]
+    (angular x, y zero); both covariances zero."""
+
+    _POSE = struct.Struct('<7d')
+    _TWIST = struct.Struct('<6d')
+
+    def __init__(self, frame_id: str, child_frame_id: str) -> None:
+        t = _Template()
+        self._stamp = t.time()
+        t.string(frame_id)
+        t.string(child_frame_id)
+        self._pose = t.doubles(7)
+        t.doubles(36)
+        self._twist = t.doubles(6)
+        t.doubles(36)
+        self._template = bytes(t.buf)
+
+    def __call__(self, t_ns: int, eta, nu) -> bytes:
+        buf = bytearray(self._template)
+        _stamp(buf, self._stamp, t_ns)
+        half = 0.5 * float(eta[3])
+        self._POSE.pack_into(buf, self._pose, float(eta[0]), float(eta[1]), float(eta[2]),
+                             0.0, 0.0, math.sin(half), math.cos(half))
+        self._TWIST.pack_into(buf, self._twist, float(nu[0]), float(nu[1]), float(nu[2]),
+                              0.0, 0.0, float(nu[3]))
+        return bytes(buf)
+
+
+class WrenchWriter:
+    """geometry_msgs/WrenchStamped: tau = [X, Y, Z, N] (roll and pitch moments zero)."""
+
+    _WRENCH = struct.Struct('<6d')
+
+    def __init__(self, frame_id: str) -> None:
+        t = _Template()
+        self._stamp = t.time()
+        t.string(frame_id)
+        self._wrench = t.doubles(6)
+        self._template = bytes(t.buf)
+
+    def __call__(self, t_ns: int, tau) -> bytes:
+        buf = bytearray(self._template)
+        _stamp(buf, self._stamp, t_ns)
+        self._WRENCH.pack_into(buf, self._wrench, float(tau[0]), float(tau[1]), float(tau[2]),
+                               0.0, 0.0, float(tau[3]))
+        return bytes(buf)
+
+
+class JointStateWriter:
+    """sensor_msgs/JointState with fixed names and one position, velocity and effort each."""
+
+    def __init__(self, names, frame_id: str = '') -> None:
+        names = list(names)
+        n = len(names)
+        t = _Template()
+        self._stamp = t.time()
+        t.string(frame_id)
+        t.u32(n)
+        for name in names:
+            t.string(name)
+        self._rows = []
+        for _ in range(3):
+            t.u32(n)
+            self._rows.append(t.doubles(n))
+        self._n = n
+        self._row = struct.Struct(f'<{n}d')
+        self._template = bytes(t.buf)
+
+    def __call__(self, t_ns: int, position, velocity, effort) -> bytes:
+        buf = bytearray(self._template)
+        _stamp(buf, self._stamp, t_ns)
+        for at, values in zip(self._rows, (position, velocity, effort), strict=True):
+            self._row.pack_into(buf, at, *(float(v) for v in values))
+        return bytes(buf)
+
+
+class ReferenceWriter:
+    """trajectory_msgs/MultiDOFJointTrajectory with one joint and one point: ``transforms[0]``
+    the pose (yaw quaternion), ``velocities[0]`` and ``accelerations[0]`` linear rates with
+    ``angular.z`` the yaw rate, ``time_from_start`` theta (may be negative)."""
+
+    _TRANSFORM = struct.Struct('<7d')
+    _TWIST = struct.Struct('<6d')
+
+    def __init__(self, frame_id: str, joint: str) -> None:
+        t = _Template()
+        self._stamp = t.time()
+        t.string(frame_id)
+        t.u32(1)
+        t.string(joint)
+        t.u32(1)                                    # one point
+        t.u32(1)
+        self._transform = t.doubles(7)
+        t.u32(1)
+        self._velocity = t.doubles(6)
+        t.u32(1)
+        self._acceleration = t.doubles(6)
+        self._theta = t.time()
+        self._template = bytes(t.buf)
+
+    def __call__(self, t_ns: int, pose, velocity, acceleration, theta_ns: int) -> bytes:
+        buf = bytearray(self._template)
+        _stamp(buf, self._stamp, t_ns)
+        half = 0.5 * float(pose[3])
+        self._TRANSFORM.pack_into(buf, self._transform, float(pose[0]), float(pose[1]),
+                                  float(pose[2]), 0.0, 0.0, math.sin(half), math.cos(half))
+        for at, v in ((self._velocity, velocity), (self._acceleration, acceleration)):
+            self._TWIST.pack_into(buf, at, float(v[0]), float(v[1]), float(v[2]), 0.0, 0.0,
+                                  float(v[3]))
+        _stamp(buf, self._theta, theta_ns)
+        return bytes(buf)
+
+
+def clock_bytes(t_ns: int) -> bytes:
+    """rosgraph_msgs/Clock at ``t_ns``."""
+    return b'\x00\x01\x00\x00' + _LE_TIME.pack(*divmod(int(t_ns), 1_000_000_000))

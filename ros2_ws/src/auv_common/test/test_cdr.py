@@ -124,3 +124,83 @@ def test_a_reference_without_rates_reads_them_as_zero():
     m.points[0].transforms[0].rotation.w = 1.0
     _, _, pose, vel, acc = cdr.reference_full(rclpy_serialization.serialize_message(m))
     assert pose == (0.0, 0.0, 0.0, 0.0) and vel == acc == (0.0,) * 4
+
+
+# ---------------------------------------------------------------- writers against rclpy
+
+def same_message(data: bytes, msg) -> bool:
+    """rclpy reads ``data`` as ``msg``, at the length rclpy writes it (rclpy leaves whatever
+    was in memory in the padding bytes, so bytes are compared through the message; ours are
+    zero, so a step's bytes never depend on the heap)."""
+    expected = rclpy_serialization.serialize_message(msg)
+    return (len(data) == len(expected) and
+            rclpy_serialization.deserialize_message(data, type(msg)) == msg)
+
+
+FRAMES = [('', ''), ('map_ned', 'auv0/base_link_frd'), ('m', 'abc'), ('a' * 13, 'b' * 6)]
+
+
+def _stamps(rng):
+    return [0, 100_000_000, 2**31 * 10**9 - 1, int(rng.integers(0, 2**31 * 10**9))]
+
+
+@pytest.mark.parametrize('frame, child', FRAMES)
+def test_the_odometry_writer_writes_what_rclpy_serialises(frame, child):
+    from auv_common import convert
+
+    rng = np.random.default_rng(len(frame) * 7 + len(child))
+    write = cdr.OdometryWriter(frame, child)
+    for t_ns in _stamps(rng) + [int(rng.integers(0, 2**31 * 10**9)) for _ in range(20)]:
+        eta, nu = rng.normal(0, 100, 4), rng.normal(0, 2, 4)
+        msg = convert.new_odometry(child)
+        msg.header.frame_id = frame
+        msg = convert.fill_odometry(msg, t_ns, eta, nu)
+        assert same_message(write(t_ns, eta, nu), msg)
+
+
+@pytest.mark.parametrize('frame', [f for f, _ in FRAMES])
+def test_the_wrench_writer_writes_what_rclpy_serialises(frame):
+    from auv_common import convert
+
+    rng = np.random.default_rng(len(frame))
+    write = cdr.WrenchWriter(frame)
+    for t_ns in _stamps(rng):
+        tau = rng.normal(0, 300, 4)
+        msg = convert.fill_wrench(convert.new_wrench(frame), t_ns, tau)
+        assert same_message(write(t_ns, tau), msg)
+
+
+@pytest.mark.parametrize('names', [['x', 'y', 'z', 'yaw'], ['a'], ['joint_one', 'b', 'cc']])
+def test_the_joint_state_writer_writes_what_rclpy_serialises(names):
+    from auv_common import convert
+
+    rng = np.random.default_rng(len(names))
+    write = cdr.JointStateWriter(names)
+    for t_ns in _stamps(rng):
+        rows = rng.normal(0, 1, (3, len(names)))
+        msg = convert.fill_joint_state(convert.new_joint_state(names), t_ns, *rows)
+        assert same_message(write(t_ns, *rows), msg)
+
+
+def test_the_reference_writer_writes_what_rclpy_serialises_and_the_reader_reads_it():
+    from auv_common import convert
+    from auv_common.frames import BODY_FRAME, WORLD_FRAME
+    from auv_common.reference import Reference
+
+    rng = np.random.default_rng(3)
+    write = cdr.ReferenceWriter(WORLD_FRAME, BODY_FRAME)
+    for t_ns in _stamps(rng):
+        ref = Reference(tuple(rng.normal(0, 50, 4)), tuple(rng.normal(0, 2, 4)),
+                        tuple(rng.normal(0, 0.1, 4)))
+        theta_ns = int(rng.integers(-10**11, 10**12))
+        msg = convert.fill_reference(convert.new_reference(), t_ns, ref, theta_ns)
+        data = write(t_ns, ref.pose, ref.velocity, ref.acceleration, theta_ns)
+        assert same_message(data, msg)
+        assert cdr.reference_full(data)[0] == t_ns
+
+
+def test_clock_bytes_are_what_rclpy_serialises():
+    from auv_common import convert
+
+    for t_ns in (0, 100_000_000, 656_700_000_000, 2**31 * 10**9 - 1):
+        assert same_message(cdr.clock_bytes(t_ns), convert.clock_msg(t_ns))

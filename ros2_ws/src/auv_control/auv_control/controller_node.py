@@ -29,7 +29,7 @@ from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from auv_common import cdr, convert, qos
+from auv_common import cdr, qos
 from auv_common.badinput import BadInput
 from auv_common.frames import body_frame
 from auv_common.node import run
@@ -96,8 +96,8 @@ class ControllerNode(Node):
         self._last_odom_ns = -1
         self.bad = BadInput(self.get_logger().warning, self.get_logger().info)
 
-        self._thrust = convert.new_wrench(body_frame(self.get_namespace()))
-        self._error = convert.new_joint_state(AXES)
+        self._write_thrust = cdr.WrenchWriter(body_frame(self.get_namespace()))
+        self._write_error = cdr.JointStateWriter(AXES)
         self._thrust_pub = self.create_publisher(WrenchStamped, 'thrust', qos.LOCKSTEP)
         self._error_pub = self.create_publisher(JointState, 'control/error', qos.LOCKSTEP)
         # both read raw, straight from their bytes (auv_common.cdr: a tenth of the cost of
@@ -226,11 +226,10 @@ class ControllerNode(Node):
         self._publish_thrust(t_ns, out.tau)
         # one message for the record: error e (position), its rate (velocity), the sliding
         # surface s (effort), per axis x, y, z, yaw
-        self._error_pub.publish(convert.fill_joint_state(self._error, t_ns, out.error,
-                                                         out.error_rate, out.surface))
+        self._error_pub.publish(self._write_error(t_ns, out.error, out.error_rate, out.surface))
 
     def _publish_thrust(self, t_ns: int, tau) -> None:
-        self._thrust_pub.publish(convert.fill_wrench(self._thrust, t_ns, tau))
+        self._thrust_pub.publish(self._write_thrust(t_ns, tau))
 
 
 def main(args=None) -> int:

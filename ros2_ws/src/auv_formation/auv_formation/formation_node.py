@@ -35,6 +35,7 @@ from visualization_msgs.msg import MarkerArray
 from auv_common import cdr, convert, qos
 from auv_common.badinput import BadInput
 from auv_common.errors import InputError
+from auv_common.frames import BODY_FRAME
 from auv_common.lockstep import CHANNEL, LOST_TOPIC
 from auv_common.node import run
 from auv_common.params import Param, declare_parameters
@@ -88,8 +89,7 @@ class FormationNode(Node):
         self.done = Future()
         self.exit_code = 0
 
-        self._ref = convert.new_reference()
-        self._ref.header.frame_id = s.frame_id
+        self._write_ref = cdr.ReferenceWriter(s.frame_id, BODY_FRAME)
         self._pub_ref = self.create_publisher(MultiDOFJointTrajectory, 'reference',
                                               qos.LOCKSTEP)
         self._pub_tx = self.create_publisher(UInt8MultiArray, 'comms/tx', qos.LOCKSTEP)
@@ -291,8 +291,9 @@ class FormationNode(Node):
             holding = any(a <= k < b for a, b in self.holds)
             out = agent.step(k, pos, holding=holding)
             t_ns = k * self._dt_ns
-            self._pub_ref.publish(convert.fill_reference(self._ref, t_ns, out.reference,
-                                                         seconds_to_ns(out.theta)))
+            ref = out.reference
+            self._pub_ref.publish(self._write_ref(t_ns, ref.pose, ref.velocity,
+                                                  ref.acceleration, seconds_to_ns(out.theta)))
             if self.schedule.sends(self.settings.index, k):
                 self._pub_tx.publish(convert.bytes_msg(pk.encode(out.packet)))
             self._announced.discard(k)

@@ -249,7 +249,7 @@ class ClockNode(Node):
     def _tick(self, target: int) -> None:
         self._got.pop(target - 1, None)
         self.k = target
-        self._pub.publish(convert.clock_msg(self.t_ns))
+        self._pub.publish(cdr.clock_bytes(self.t_ns))
         self._step_wall = now = time.monotonic()
         wall0, k0, period = self._report
         if now - wall0 >= period:

@@ -28,10 +28,10 @@ from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
-from auv_common import cdr, convert, qos
+from auv_common import cdr, qos
 from auv_common.badinput import BadInput
 from auv_common.errors import ParameterError
-from auv_common.frames import body_frame
+from auv_common.frames import WORLD_FRAME, body_frame
 from auv_common.node import run
 from auv_common.params import (
     Param,
@@ -103,7 +103,7 @@ class SimNode(Node):
                                                                 strict=True))
         self.bad = BadInput(self.get_logger().warning, self.get_logger().info)
 
-        self._odom = convert.new_odometry(body_frame(self.get_namespace()))
+        self._write_odom = cdr.OdometryWriter(WORLD_FRAME, body_frame(self.get_namespace()))
         self._odom_pub = self.create_publisher(Odometry, 'odom', qos.LOCKSTEP)
         self.create_subscription(WrenchStamped, 'thrust', self._on_thrust, qos.LOCKSTEP,
                                  raw=True)                # read from its bytes
@@ -120,7 +120,7 @@ class SimNode(Node):
         return self.k * self.dt_ns
 
     def _publish_odom(self) -> None:
-        self._odom_pub.publish(convert.fill_odometry(self._odom, self.t_ns, self.eta, self.nu))
+        self._odom_pub.publish(self._write_odom(self.t_ns, self.eta, self.nu))
         if self.lost_step is not None and self.k >= self.lost_step:
             self.get_logger().info(f'lost as planned at t={self.t_ns / 1e9:.1f} s')
             self.done.set_result(0)
