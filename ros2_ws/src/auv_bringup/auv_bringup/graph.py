@@ -139,11 +139,14 @@ def consensus_gains(mission: Mission) -> dict[str, float]:
             'age_limit': max(5.0, 6.0 * cycle)}
 
 
+#: Simulated seconds between two scenes (auv-scene's own default is 0.5 s).
+SCENE_PERIOD_S = 1.0
+
 # Wall-clock patience. The clock declares a vehicle lost when it takes longer than these for a
 # step; a controller waits for its reference longer still, so in a mission its wall-time
-# fallback never decides a step (a slow machine must not change the messages, and a vehicle
-# whose formation node hangs is lost, as one whose process dies). With the controller's own
-# 1 s default, a CI run of the full suite on two cores flew a mission 2 cm off its twin.
+# fallback never decides a step: a slow machine must not change the messages (with the
+# controller's own 1 s default, a reference more than 1 s late on a loaded machine would), and
+# a vehicle whose formation node hangs is lost, as one whose process dies.
 STEP_TIMEOUT = 10.0
 START_TIMEOUT = 120.0
 CONTROLLER_PATIENCE = {'reference_grace': 2.0 * STEP_TIMEOUT, 'start_grace': 2.0 * START_TIMEOUT}
@@ -178,7 +181,11 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
                             'offsets': [float(x) for v in m.vehicles for x in v.offset],
                             'goal': [float(x) for x in m.goal_of(0)],
                             'safety_distance': m.scenario.safety_distance,
-                            'goal_tolerance': opts.goal_tolerance}
+                            'goal_tolerance': opts.goal_tolerance,
+                            # a scene a simulated second: the hulls move with /tf at every
+                            # step anyway; rebuilding every marker twice a second was 9 % of
+                            # the graph's CPU
+                            'period': SCENE_PERIOD_S}
     plants = plant_factors(m, opts.seed)
     for k, v in enumerate(m.vehicles):
         ns = f'/{v.name}'

@@ -328,7 +328,8 @@ class MissionRun:
 
     def show_progress(self, sim_t: float) -> None:
         mon = self.monitor
-        parts = [f't={sim_t:7.1f} s', f'{mon.real_time_factor():5.1f}x']
+        rtf = mon.real_time_factor()                # NaN until the clock has ticked twice
+        parts = [f't={sim_t:7.1f} s', f'{rtf:5.1f}x' if np.isfinite(rtf) else '    -x']
         for k, n in enumerate(self.mission.names):
             if n not in mon.last:
                 parts.append(f'{n}: waiting')
