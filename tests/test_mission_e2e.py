@@ -11,13 +11,13 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 import yaml
+from rostools import spin_until
 
-from auv_bringup.graph import GraphOptions
+from auv_bringup.graph import SCENE_PERIOD_S, GraphOptions
 from auv_bringup.twin import fly
 from auv_planner.mission import load_mission
 
@@ -103,6 +103,9 @@ def test_short_mission_completes_and_its_bag_reads_back(tmp_path):
                      f'/{v}/comms/rx': 'std_msgs/msg/UInt8MultiArray'}
     for topic, type_ in expected.items():
         assert types.get(topic) == type_, topic
+    # the scene (hosted by the launcher, fed by its monitor) once a simulated second, to the end
+    scenes = summary['sim_time_s'] / SCENE_PERIOD_S
+    assert scenes <= counts['/scene/formation_error'] <= scenes + 2
 
     # the mcap library, CRCs checked, agrees with metadata.yaml
     by_topic = mcap_messages(bag)
@@ -199,36 +202,47 @@ def test_the_graph_ends_where_its_in_process_twin_ends(seed7):
     assert (p.x, p.y, p.z) == pytest.approx(tuple(twin.positions[1, twin.end_step]), abs=1e-9)
 
 
+#: Runs that are stopped or hit mid-flight are paced (8 simulated seconds per wall second), so
+#: what the test does lands mid-mission: unpaced, the trio flies its 71 s in 4 s.
+PACED = ('--realtime', '8')
+
+
 def start(mission: str, bag: Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(mission_cmd(mission, bag, '--json', *extra), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 
 
-def recorded(bag: Path, topic: str) -> int:
-    """Messages on ``topic`` so far, from the metadata.yaml the recorder refreshes as it goes."""
-    try:
-        meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    except (OSError, TypeError, KeyError, yaml.YAMLError):
-        return 0
-    return sum(t['message_count'] for t in meta.get('topics_with_message_count') or []
-               if t['topic_metadata']['name'] == topic)
-
-
-def wait_for_progress(proc: subprocess.Popen, bag: Path, steps: int = 150,
+def wait_for_sim_time(ros_context, proc: subprocess.Popen, seconds: float = 15.0,
                       timeout: float = 90) -> None:
-    """Wait until the recording holds ``steps`` odometry messages of the leader."""
-    deadline = time.monotonic() + timeout
-    while recorded(bag, '/auv0/odom') < steps:
+    """Wait until the mission's /clock reads ``seconds`` (live: the recording's metadata.yaml
+    is refreshed every 2 s of wall time, 16 simulated seconds at the paced rate)."""
+    from rosgraph_msgs.msg import Clock
+
+    from auv_common import qos
+    from auv_common.stamps import stamp_from_cdr
+
+    rclpy, ctx = ros_context
+    node = rclpy.create_node('e2e_clock_watch', context=ctx)
+    now = [0]
+    node.create_subscription(Clock, '/clock', lambda data: now.__setitem__(0, stamp_from_cdr(
+        data)), qos.CLOCK, raw=True)
+    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    try:
+        reached = spin_until(executor, lambda: now[0] >= seconds * 1e9 or proc.poll() is not None,
+                             timeout)
         assert proc.poll() is None, proc.communicate()
-        assert time.monotonic() < deadline, 'the mission made no progress'
-        time.sleep(0.2)
+        assert reached, f'the mission made no progress: t = {now[0] * 1e-9:.1f} s'
+    finally:
+        executor.shutdown()
+        node.destroy_node()
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
-def test_a_signal_stops_everything_and_leaves_a_finalised_bag(tmp_path, sig):
+def test_a_signal_stops_everything_and_leaves_a_finalised_bag(tmp_path, ros_context, sig):
     bag = tmp_path / 'interrupted'
-    proc = start('short-mission.yaml', bag)
-    wait_for_progress(proc, bag)
+    proc = start('short-mission.yaml', bag, *PACED)
+    wait_for_sim_time(ros_context, proc)
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err[-2000:]
@@ -254,23 +268,25 @@ def kill(bag: Path, exe: str, ns: str | None) -> None:
     os.kill(int(ps[0]), signal.SIGKILL)
 
 
-def degraded_after_a_kill(bag: Path, exe: str, ns: str | None) -> dict:
-    """Fly the trio mission, SIGKILL one process mid-way; the summary of a degraded run."""
-    proc = start('trio-mission.yaml', bag)
-    wait_for_progress(proc, bag)
+def degraded_after_a_kill(ros_context, bag: Path, exe: str, ns: str | None) -> dict:
+    """Fly the trio mission, SIGKILL one process 15 s into it; the summary of a degraded run."""
+    proc = start('trio-mission.yaml', bag, *PACED)
+    wait_for_sim_time(ros_context, proc)
     kill(bag, exe, ns)
     out, err = proc.communicate(timeout=120)
     summary = json.loads(out)
-    assert proc.returncode == 3 and summary['outcome'] == 'degraded', (summary, err[-2000:])
+    assert proc.returncode == 3 and summary['outcome'] == 'degraded', (
+        summary['reason'], summary['lost_vehicles'], err[-2000:])
     return summary
 
 
 @pytest.mark.parametrize('victim', ['auv2', 'auv0'], ids=['a follower', 'the leader'])
-def test_a_killed_vehicle_is_lost_and_the_survivors_fly_on(tmp_path, victim):
+def test_a_killed_vehicle_is_lost_and_the_survivors_fly_on(tmp_path, ros_context, victim):
     bag = tmp_path / 'killed'
-    summary = degraded_after_a_kill(bag, 'auv-sim', victim)
+    summary = degraded_after_a_kill(ros_context, bag, 'auv-sim', victim)
     lost = summary['lost_vehicles']
-    assert [e['name'] for e in lost] == [victim] and lost[0]['at_s'] > 10.0
+    assert [e['name'] for e in lost] == [victim]
+    assert 15.0 <= lost[0]['at_s'] < 25.0, 'not lost when it was killed'
     assert 'died' in lost[0]['reason'] or 'no odometry' in lost[0]['reason']
     survivors = [v for v in summary['vehicles'] if v['name'] != victim]
     assert len(survivors) == 2 and all(v['final_error_m'] <= 2.0 for v in survivors)
@@ -283,10 +299,10 @@ def test_a_killed_vehicle_is_lost_and_the_survivors_fly_on(tmp_path, victim):
     assert_no_children_left(bag)
 
 
-def test_when_the_channel_dies_the_vehicles_fly_on_with_what_they_heard(tmp_path):
+def test_when_the_channel_dies_the_vehicles_fly_on_with_what_they_heard(tmp_path, ros_context):
     bag = tmp_path / 'mute'
-    summary = degraded_after_a_kill(bag, 'auv-comms', None)
-    assert summary['channel_lost_at_s'] > 10.0 and summary['lost_vehicles'] == []
+    summary = degraded_after_a_kill(ros_context, bag, 'auv-comms', None)
+    assert 15.0 <= summary['channel_lost_at_s'] < 25.0 and summary['lost_vehicles'] == []
     assert all(v['final_error_m'] <= 2.0 for v in summary['vehicles'])
     # nothing is said on the channel after it died; the lockstep went on to the end
     by_topic = mcap_messages(bag)

@@ -58,6 +58,7 @@ class GraphOptions:
     seed: int = 1
     algorithm: Algorithm = Algorithm.GWO
     realtime: bool = False
+    rate: float = 1.0                     # simulated seconds per wall second when realtime
     bag: Path | None = None
     compose: bool | None = None           # None: above COMPOSE_ABOVE vehicles
     per_process: int | None = None        # composed vehicles per process (None: the fewest
@@ -80,11 +81,14 @@ def vehicle_groups(names: list[str], others: int) -> list[list[str]]:
 
 @dataclass(frozen=True)
 class Graph:
-    """Processes in start order (the clock separately: it starts last) and the parameters."""
+    """Processes in start order (the clock separately: it starts last) and the parameters;
+    ``scene_args``: the ROS arguments of the scene node the launcher's monitor hosts (None:
+    no scene)."""
 
     processes: tuple[Process, ...]
     clock: Process
     parameters: dict[str, dict] = field(default_factory=dict)
+    scene_args: tuple[str, ...] | None = None
 
     @property
     def expected_nodes(self) -> set[str]:
@@ -92,7 +96,7 @@ class Graph:
         return {name for name in self.parameters if name != '/clock'}
 
     #: Processes a mission goes on without: what they give is for people to look at.
-    VIEWERS = ('scene', 'foxglove')
+    VIEWERS = ('foxglove',)
 
     def vehicles_of(self, label: str) -> tuple[str, ...]:
         """The vehicles whose nodes the process ``label`` runs (none: not a vehicle's)."""
@@ -166,7 +170,8 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
     params: dict[str, dict] = {
         '/planner': {'mission': str(mission_file), 'seed': opts.seed,
                      'algorithm': opts.algorithm.value},
-        '/clock': {'vehicles': m.names, 'dt': dt, 'realtime': opts.realtime, 'max_time': end,
+        '/clock': {'vehicles': m.names, 'dt': dt, 'realtime': opts.realtime, 'rate': opts.rate,
+                   'max_time': end,
                    'timeout': STEP_TIMEOUT, 'start_timeout': START_TIMEOUT,
                    'goals': [float(x) for k in range(len(m.names)) for x in m.goal_of(k)],
                    'goal_tolerance': opts.goal_tolerance, 'lost_at': lost_at},
@@ -233,8 +238,8 @@ def build_graph(mission: Mission, mission_file: Path, params_file: Path,
         procs.append(Process('recorder', 'auv-record',
                              ('--output', str(opts.bag), '--use-sim-time', *frames),
                              stop_order=2))
-    if '/scene' in params:
-        procs.append(Process('scene', 'auv-scene', (*ros, '-r', '__node:=scene')))
+    # the scene rides in the launcher's process, fed by the monitor (auv_bringup.monitor_node)
+    scene = (*ros, '-r', '__node:=scene') if '/scene' in params else None
     if opts.foxglove is not None:
         procs.append(Process('foxglove', 'auv-foxglove',
                              ('--use-sim-time', *frames, '--port', str(opts.foxglove),
@@ -260,4 +265,4 @@ def build_graph(mission: Mission, mission_file: Path, params_file: Path,
                 procs.append(Process(f'{v.name}/{node}', exe,
                                      (*ros, *ns, '-r', f'__node:={node}'), vehicles=(v.name,)))
     procs.append(planner)
-    return Graph(tuple(procs), clock, params)
+    return Graph(tuple(procs), clock, params, scene)

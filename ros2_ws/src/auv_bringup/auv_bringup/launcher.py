@@ -62,6 +62,7 @@ class RunOptions:
     model: str | None = None               # overrides the mission's comms.model
     bag: Path | None = None                # record to this folder (None: no recording)
     realtime: bool = False
+    rate: float = 1.0                      # simulated s per wall s when realtime
     timeout: float = 900.0                 # wall seconds
     goal_tolerance: float = 2.0            # m
     algorithm: Algorithm = Algorithm.GWO
@@ -74,6 +75,7 @@ class RunOptions:
 
     def graph_options(self) -> GraphOptions:
         return GraphOptions(seed=self.seed, algorithm=self.algorithm, realtime=self.realtime,
+                            rate=self.rate,
                             bag=self.bag, compose=True if self.per_process else self.compose,
                             per_process=self.per_process, until=self.until,
                             goal_tolerance=self.goal_tolerance, foxglove=self.foxglove)
@@ -127,7 +129,8 @@ class MissionRun:
         env = {'ROS_DOMAIN_ID': str(lease.id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
                'PYTHONUNBUFFERED': '1'}
         self.sup = Supervisor(self.run_dir, env)
-        self.monitor = Monitor(self.mission.names, lease.id, self.mission.timing.dt)
+        self.monitor = Monitor(self.mission.names, lease.id, self.mission.timing.dt,
+                               self.graph.scene_args)
         previous = self.stop.install()
         outcome, reason = Outcome.FAILED, ''
         try:

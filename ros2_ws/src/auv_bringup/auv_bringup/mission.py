@@ -33,7 +33,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument('--model', choices=ChannelModel.names(),
                     help='override comms.model (the channel)')
     ap.add_argument('--bag', type=Path, help='record to this rosbag2 directory (must not exist)')
-    ap.add_argument('--realtime', action='store_true', help='pace the clock with the wall clock')
+    ap.add_argument('--realtime', nargs='?', type=float, const=1.0, metavar='RATE',
+                    help='pace the clock with the wall clock, RATE simulated seconds per wall '
+                         'second (default 1)')
     ap.add_argument('--timeout', type=float, default=900.0, help='wall-clock limit, seconds')
     ap.add_argument('--until', type=float, help='stop after this many simulated seconds '
                     '(a partial run: exit 0 if nothing failed before)')
@@ -53,6 +55,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def check_args(args: argparse.Namespace) -> str | None:
     """The first problem with the arguments, as one line, or None."""
+    if args.realtime is not None and not args.realtime > 0.0:
+        return f'--realtime RATE must be above 0 (got {args.realtime:g})'
     if args.dropout is not None and not 0.0 <= args.dropout <= 1.0:
         return f'--dropout must be in [0, 1] (got {args.dropout})'
     if args.vehicles_per_process is not None and args.vehicles_per_process < 1:
@@ -74,7 +78,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f'auv-mission: {problem}', file=sys.stderr)
         return 2
     opts = RunOptions(seed=args.seed, dropout=args.dropout, model=args.model, bag=args.bag,
-                      realtime=args.realtime, timeout=args.timeout,
+                      realtime=args.realtime is not None, rate=args.realtime or 1.0,
+                      timeout=args.timeout,
                       algorithm=Algorithm(args.algorithm), compose=args.compose,
                       per_process=args.vehicles_per_process,
                       domain=args.domain, until=args.until, foxglove=args.foxglove)

@@ -5,6 +5,11 @@ the lockstep's verdicts (who is lost, how the run ended) and the clock.
 touches rclpy: it spins the monitor in slices, asks it questions, and through it declares a
 vehicle or the channel lost when a process dies (``/lockstep/lost``).
 
+It also hosts the mission's scene (auv_viz's ``SceneNode``, still a ROS node of its own, named
+``/scene``) when the launcher asks for one, and hands it the odometry and references it reads
+anyway: in a process of its own the scene was a fifth reader of every odometry and a third of
+every reference (the rich mission with recording: 10 % of the graph's wall time).
+
 What it keeps by design, per step and vehicle: the pose (4 floats) and the reference (theta and
 its position, 4 floats) in :class:`auv_bringup.series.StepTable` chunks: 64 B per vehicle and
 step, 192 B per step for three vehicles, allocated 4096 steps at a time (``auv-bench soak``
@@ -14,6 +19,7 @@ holds the process to it).
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from functools import partial
 
 import numpy as np
@@ -46,6 +52,8 @@ def _node_class():
             self.end: tuple[str, int] | None = None
             self.clock_ns = 0
             self.clock_seen: tuple[tuple[float, int], tuple[float, int]] | None = None
+            self.index = {n: k for k, n in enumerate(names)}
+            self.scene = None                   # a SceneNode fed what this node reads
             self.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK, raw=True)
             self.create_subscription(DiagnosticArray, LOST_TOPIC, self._on_lost, qos.HISTORY)
             self.create_subscription(DiagnosticArray, END_TOPIC, self._on_end, qos.HISTORY)
@@ -77,6 +85,8 @@ def _node_class():
             if t >= 0 and t % self.dt_ns == 0:
                 self.odom[name].put(t // self.dt_ns, eta)
             self.last[name] = (t, eta)
+            if self.scene is not None:
+                self.scene.on_odom(self.index[name], data)
 
         def _on_path(self, name: str, msg: Path) -> None:
             self.paths[name] = convert.path_of(msg)
@@ -91,6 +101,8 @@ def _node_class():
             t, theta_ns, p = point
             if t >= 0 and t % self.dt_ns == 0:
                 self.refs[name].put(t // self.dt_ns, (theta_ns * 1e-9, *p))
+            if self.scene is not None:
+                self.scene.on_reference(self.index[name], data)
 
         def _on_lost(self, msg: DiagnosticArray) -> None:
             for e in convert.lost_of(msg):
@@ -113,9 +125,13 @@ def _node_class():
 
 
 class Monitor:
-    """A MonitorNode in an rclpy context of its own, on ``domain``; call :meth:`close`."""
+    """A MonitorNode in an rclpy context of its own, on ``domain``; call :meth:`close`.
 
-    def __init__(self, names: list[str], domain: int, dt: float):
+    ``scene_args`` (ROS arguments: the params file that holds ``/scene``'s parameters) add the
+    scene node, fed by the monitor."""
+
+    def __init__(self, names: list[str], domain: int, dt: float,
+                 scene_args: Sequence[str] | None = None):
         import rclpy
         from rclpy.context import Context
         from rclpy.signals import SignalHandlerOptions
@@ -132,6 +148,17 @@ class Monitor:
         self.node = _node_class()(names, self.dt_ns, context=self.context)
         self.executor = make_executor(context=self.context)
         self.executor.add_node(self.node)
+        self.scene = None
+        if scene_args is not None:
+            from rclpy.logging import LoggingSeverity, set_logger_level
+
+            from auv_viz.scene_node import SceneNode
+
+            # its info lines are for a process of its own, not the launcher's terminal
+            set_logger_level('scene', LoggingSeverity.WARN)
+            self.scene = self.node.scene = SceneNode(listen=False, context=self.context,
+                                                     cli_args=list(scene_args))
+            self.executor.add_node(self.scene)
         self._never = Future()            # spun against for a slice of wall time
 
     def spin(self, seconds: float) -> None:
@@ -151,6 +178,8 @@ class Monitor:
 
     def close(self) -> None:
         self.executor.shutdown()
+        if self.scene is not None:
+            self.scene.destroy_node()
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self.context)
 

@@ -58,3 +58,29 @@ def test_a_mission_run_composes_as_its_options_say_and_stays_within_the_limit(
     if compose is None and per_process is None:
         # the default always fits the discovery limit (+ the monitor and the clock)
         assert len(graph.processes) + 2 <= PARTICIPANTS - SPARE_PARTICIPANTS
+
+
+def test_a_viewed_mission_hosts_its_scene_in_the_launcher_and_paces_its_clock_as_asked(tmp_path):
+    """With a bag (or a live view) the scene rides in the launcher's process, fed by the
+    monitor, not in a process of its own reading every odometry again; --realtime RATE reaches
+    the clock."""
+    from auv_bringup.catalog import find_mission
+    from auv_bringup.graph import SCENE_PERIOD_S, build_graph
+    from auv_bringup.launcher import RunOptions
+    from auv_planner.mission import load_mission
+
+    path = find_mission('paper-rich-same-source')
+    mission = load_mission(path)
+    params = tmp_path / 'params.yaml'
+    recorded = build_graph(mission, path, params, RunOptions(
+        bag=tmp_path / 'bag', realtime=True, rate=8.0).graph_options())
+    assert 'auv-scene' not in {p.executable for p in recorded.processes}
+    assert recorded.scene_args == ('--ros-args', '--params-file', str(params),
+                                   '-r', '__node:=scene')
+    assert recorded.parameters['/scene']['vehicles'] == mission.names
+    assert recorded.parameters['/scene']['period'] == SCENE_PERIOD_S
+    clock = recorded.parameters['/clock']
+    assert (clock['realtime'], clock['rate']) == (True, 8.0)
+    bare = build_graph(mission, path, params, RunOptions().graph_options())
+    assert bare.scene_args is None and '/scene' not in bare.parameters
+    assert bare.parameters['/clock']['realtime'] is False

@@ -130,9 +130,14 @@ def markers_msg(specs: list[scene.MarkerSpec], frame_id: str, t_ns: int) -> Mark
 
 
 class SceneNode(Node):
-    """The scene of one fleet (module docstring); composable: kwargs go to ``Node``."""
+    """The scene of one fleet (module docstring); composable: kwargs go to ``Node``.
 
-    def __init__(self, **kwargs):
+    ``listen=False`` leaves out its odometry and reference subscriptions: a host that already
+    reads those topics (the launcher's monitor) hands it their bytes through :meth:`on_odom`
+    and :meth:`on_reference`, so the graph's writers deliver each message to one reader less.
+    """
+
+    def __init__(self, listen: bool = True, **kwargs):
         # data, not time, paces it (stamps come from odometry): no /clock subscription
         super().__init__('scene', **kwargs)
         v = declare_parameters(self, PARAMETERS)
@@ -157,10 +162,11 @@ class SceneNode(Node):
         for k, name in enumerate(cfg.names):
             self.create_subscription(Path, f'/{name}/path', partial(self.on_path, k),
                                      qos.LATCHED)
-            self.create_subscription(Odometry, f'/{name}/odom', partial(self.on_odom, k),
-                                     SAMPLES, raw=True)
-            self.create_subscription(MultiDOFJointTrajectory, f'/{name}/reference',
-                                     partial(self.on_reference, k), SAMPLES, raw=True)
+            if listen:
+                self.create_subscription(Odometry, f'/{name}/odom', partial(self.on_odom, k),
+                                         SAMPLES, raw=True)
+                self.create_subscription(MultiDOFJointTrajectory, f'/{name}/reference',
+                                         partial(self.on_reference, k), SAMPLES, raw=True)
         self.create_subscription(MarkerArray, '/obstacles', self.on_obstacles, qos.LATCHED)
         self.create_subscription(DiagnosticArray, '/comms/stats', self.on_stats, qos.HISTORY)
         self.get_logger().info(f'scene of {list(cfg.names)} every {v["period"]:g} s of sim '
@@ -178,6 +184,7 @@ class SceneNode(Node):
         self.publish_scene(self.stamp_ns)
 
     def on_odom(self, k: int, data: bytes) -> None:
+        """Vehicle ``k``'s odometry, serialized."""
         t_ns = stamp_from_cdr(data)
         self.odom[k].add(t_ns, data)
         if t_ns >= self.next_ns:
@@ -185,6 +192,7 @@ class SceneNode(Node):
             self.publish_numbers()
 
     def on_reference(self, k: int, data: bytes) -> None:
+        """Vehicle ``k``'s reference, serialized."""
         self.refs[k].add(stamp_from_cdr(data), data)
 
     def pose(self, k: int, t_ns: int) -> scene.Pose:
