@@ -205,6 +205,9 @@ def test_the_graph_ends_where_its_in_process_twin_ends(seed7):
 #: Runs that are stopped or hit mid-flight are paced (8 simulated seconds per wall second), so
 #: what the test does lands mid-mission: unpaced, the trio flies its 71 s in 4 s.
 PACED = ('--realtime', '8')
+#: Killed at 15 s, a process is declared gone within a few wall seconds of it (a loaded machine
+#: has taken 1.3 s: 10 simulated seconds at the paced rate); the trio arrives at 71 s.
+KILL_NOTICED_BY_S = 40.0
 
 
 def start(mission: str, bag: Path, *extra: str) -> subprocess.Popen:
@@ -286,7 +289,7 @@ def test_a_killed_vehicle_is_lost_and_the_survivors_fly_on(tmp_path, ros_context
     summary = degraded_after_a_kill(ros_context, bag, 'auv-sim', victim)
     lost = summary['lost_vehicles']
     assert [e['name'] for e in lost] == [victim]
-    assert 15.0 <= lost[0]['at_s'] < 25.0, 'not lost when it was killed'
+    assert 15.0 <= lost[0]['at_s'] < KILL_NOTICED_BY_S, 'not lost when it was killed'
     assert 'died' in lost[0]['reason'] or 'no odometry' in lost[0]['reason']
     survivors = [v for v in summary['vehicles'] if v['name'] != victim]
     assert len(survivors) == 2 and all(v['final_error_m'] <= 2.0 for v in survivors)
@@ -302,7 +305,8 @@ def test_a_killed_vehicle_is_lost_and_the_survivors_fly_on(tmp_path, ros_context
 def test_when_the_channel_dies_the_vehicles_fly_on_with_what_they_heard(tmp_path, ros_context):
     bag = tmp_path / 'mute'
     summary = degraded_after_a_kill(ros_context, bag, 'auv-comms', None)
-    assert 15.0 <= summary['channel_lost_at_s'] < 25.0 and summary['lost_vehicles'] == []
+    assert 15.0 <= summary['channel_lost_at_s'] < KILL_NOTICED_BY_S
+    assert summary['lost_vehicles'] == []
     assert all(v['final_error_m'] <= 2.0 for v in summary['vehicles'])
     # nothing is said on the channel after it died; the lockstep went on to the end
     by_topic = mcap_messages(bag)
