@@ -166,7 +166,8 @@ class MissionRun:
         self.wait_for_listeners(timeout=30.0)
         clock = self.graph.clock
         self.sup.start(clock.label, clock.executable, clock.args, stop_order=clock.stop_order)
-        self.wait_for_nodes({'/clock'}, timeout=30.0)
+        # the clock steps at once: from here a death is a loss in flight, not a failed start
+        self.wait_for_nodes({'/clock'}, timeout=30.0, flying=True)
 
     def watch(self) -> tuple[Outcome, str]:
         opts = self.opts
@@ -288,11 +289,16 @@ class MissionRun:
             raise MissionFailed(f'{c.label} died{when} (exit code {c.returncode}): '
                                 f'{last_words(c)}')
 
-    def wait_for_nodes(self, expected: set[str], timeout: float) -> None:
+    def wait_for_nodes(self, expected: set[str], timeout: float, *, flying: bool = False) -> None:
+        """Until ``expected`` are in the graph; a death meanwhile fails the start, or once the
+        clock runs (``flying``) is handled as in flight (:meth:`handle_deaths`)."""
         deadline = time.monotonic() + timeout
         while True:
             self.spin(0.1)
-            self.raise_if_dead(' at start-up')
+            if flying:
+                self.handle_deaths()
+            else:
+                self.raise_if_dead(' at start-up')
             missing = expected - self.monitor.nodes_up()
             if not missing:
                 return
