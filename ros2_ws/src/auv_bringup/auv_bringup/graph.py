@@ -57,8 +57,7 @@ class GraphOptions:
 
     seed: int = 1
     algorithm: Algorithm = Algorithm.GWO
-    realtime: bool = False
-    rate: float = 1.0                     # simulated seconds per wall second when realtime
+    realtime: float | None = None         # simulated s per wall s (None: as fast as it runs)
     bag: Path | None = None
     compose: bool | None = None           # None: above COMPOSE_ABOVE vehicles
     per_process: int | None = None        # composed vehicles per process (None: the fewest
@@ -170,7 +169,8 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
     params: dict[str, dict] = {
         '/planner': {'mission': str(mission_file), 'seed': opts.seed,
                      'algorithm': opts.algorithm.value},
-        '/clock': {'vehicles': m.names, 'dt': dt, 'realtime': opts.realtime, 'rate': opts.rate,
+        '/clock': {'vehicles': m.names, 'dt': dt, 'realtime': opts.realtime is not None,
+                   'rate': opts.realtime or 1.0,
                    'max_time': end,
                    'timeout': STEP_TIMEOUT, 'start_timeout': START_TIMEOUT,
                    'goals': [float(x) for k in range(len(m.names)) for x in m.goal_of(k)],

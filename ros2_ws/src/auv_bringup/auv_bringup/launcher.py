@@ -61,8 +61,7 @@ class RunOptions:
     dropout: float | None = None           # overrides the mission's comms.dropout
     model: str | None = None               # overrides the mission's comms.model
     bag: Path | None = None                # record to this folder (None: no recording)
-    realtime: bool = False
-    rate: float = 1.0                      # simulated s per wall s when realtime
+    realtime: float | None = None          # simulated s per wall s (None: as fast as it runs)
     timeout: float = 900.0                 # wall seconds
     goal_tolerance: float = 2.0            # m
     algorithm: Algorithm = Algorithm.GWO
@@ -75,7 +74,6 @@ class RunOptions:
 
     def graph_options(self) -> GraphOptions:
         return GraphOptions(seed=self.seed, algorithm=self.algorithm, realtime=self.realtime,
-                            rate=self.rate,
                             bag=self.bag, compose=True if self.per_process else self.compose,
                             per_process=self.per_process, until=self.until,
                             goal_tolerance=self.goal_tolerance, foxglove=self.foxglove)

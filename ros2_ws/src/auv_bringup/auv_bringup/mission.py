@@ -78,8 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f'auv-mission: {problem}', file=sys.stderr)
         return 2
     opts = RunOptions(seed=args.seed, dropout=args.dropout, model=args.model, bag=args.bag,
-                      realtime=args.realtime is not None, rate=args.realtime or 1.0,
-                      timeout=args.timeout,
+                      realtime=args.realtime, timeout=args.timeout,
                       algorithm=Algorithm(args.algorithm), compose=args.compose,
                       per_process=args.vehicles_per_process,
                       domain=args.domain, until=args.until, foxglove=args.foxglove)

@@ -148,7 +148,6 @@ class Monitor:
         self.node = _node_class()(names, self.dt_ns, context=self.context)
         self.executor = make_executor(context=self.context)
         self.executor.add_node(self.node)
-        self.scene = None
         if scene_args is not None:
             from rclpy.logging import LoggingSeverity, set_logger_level
 
@@ -156,9 +155,9 @@ class Monitor:
 
             # its info lines are for a process of its own, not the launcher's terminal
             set_logger_level('scene', LoggingSeverity.WARN)
-            self.scene = self.node.scene = SceneNode(listen=False, context=self.context,
-                                                     cli_args=list(scene_args))
-            self.executor.add_node(self.scene)
+            self.node.scene = SceneNode(listen=False, context=self.context,
+                                        cli_args=list(scene_args))
+            self.executor.add_node(self.node.scene)
         self._never = Future()            # spun against for a slice of wall time
 
     def spin(self, seconds: float) -> None:
@@ -178,8 +177,8 @@ class Monitor:
 
     def close(self) -> None:
         self.executor.shutdown()
-        if self.scene is not None:
-            self.scene.destroy_node()
+        if self.node.scene is not None:
+            self.node.scene.destroy_node()
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self.context)
 

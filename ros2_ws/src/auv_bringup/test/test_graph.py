@@ -73,7 +73,7 @@ def test_a_viewed_mission_hosts_its_scene_in_the_launcher_and_paces_its_clock_as
     mission = load_mission(path)
     params = tmp_path / 'params.yaml'
     recorded = build_graph(mission, path, params, RunOptions(
-        bag=tmp_path / 'bag', realtime=True, rate=8.0).graph_options())
+        bag=tmp_path / 'bag', realtime=8.0).graph_options())
     assert 'auv-scene' not in {p.executable for p in recorded.processes}
     assert recorded.scene_args == ('--ros-args', '--params-file', str(params),
                                    '-r', '__node:=scene')
