@@ -13,8 +13,11 @@
    vehicle's three nodes share one process (``auv-vehicle``), and as many vehicles share a
    process as the discovery limit asks (32 participants per host and domain, measured; two
    left spare): 25 vehicles fly two to a process.
-3. The control for the real-time factor: the rich mission without recording, so the
-   recorder's share of the cost is visible.
+3. The controls for the real-time factor: the rich mission without recording, so the
+   recorder's share of the cost is visible, and with recording but a process per node
+   (``--no-compose``), so composition's share is. Each run also reports the CPU seconds of all
+   its processes (the launcher's own included, start-up and planning too): on a shared machine
+   the real-time factor swings with the neighbours, CPU seconds much less.
 
 Targets (issue 12): the rich mission >= 20x real time with recording, no message lost by the
 recorder, worst RMS tracking error <= 1 m; 10 vehicles >= 10x; 25 vehicles complete
@@ -25,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import resource
 import sys
 import tempfile
 from pathlib import Path
@@ -35,7 +39,7 @@ import yaml
 
 from auv_bench import report as bench_report
 from auv_bringup.catalog import find_mission
-from auv_bringup.graph import COMPOSE_ABOVE, vehicle_groups
+from auv_bringup.graph import vehicle_groups
 from auv_bringup.launcher import RunOptions, run_mission
 from auv_bringup.summary import MissionSummary, Outcome
 from auv_planner.mission import load_mission
@@ -107,8 +111,12 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix='bench-mission-', dir=args.out))
 
+    cpu: dict[int, float] = {}                         # id(summary) -> CPU seconds
+
     def fly(mission: str | Path, opts: RunOptions) -> MissionSummary:
+        before = cpu_seconds()
         summary = run_mission(mission, opts)
+        cpu[id(summary)] = cpu_seconds() - before
         if summary.outcome is Outcome.INTERRUPTED:     # Ctrl-C stops the benchmark too
             raise KeyboardInterrupt
         return summary
@@ -122,10 +130,17 @@ def main(argv: list[str] | None = None) -> int:
             'worst_tracking_rms_m': max(v.rms_tracking_error_m for v in s.vehicles),
             'formation_error_rms_m': s.formation_error_rms_m,
             'recorder_missing_steps': sum(max(g, 0) for g in gaps.values()),
-            'recorder_empty_topics': sorted(t for t, g in gaps.items() if g < 0)}
+            'recorder_empty_topics': sorted(t for t, g in gaps.items() if g < 0),
+            'cpu_s': cpu[id(s)]}
     print(f'[control] {args.mission} without recording', file=sys.stderr)
     bare = fly(args.mission, RunOptions(seed=args.seed))
     full['real_time_factor_unrecorded'] = bare.real_time_factor
+    full['cpu_s_unrecorded'] = cpu[id(bare)]
+    print(f'[control] {args.mission} with recording, a process per node', file=sys.stderr)
+    apart = fly(args.mission, RunOptions(seed=args.seed, bag=work / 'apart', compose=False))
+    full['real_time_factor_apart'] = apart.real_time_factor
+    full['cpu_s_apart'] = cpu[id(apart)]
+    full['apart_completed'] = apart.completed
     scaling = []
     for n in fleets:
         print(f'[scaling] {n} vehicle(s), {args.until:g} s simulated', file=sys.stderr)
@@ -133,12 +148,11 @@ def main(argv: list[str] | None = None) -> int:
         r = fly(path, RunOptions(seed=args.seed, bag=work / f'scaling-{n}', until=args.until))
         ok = r.outcome in (Outcome.COMPLETED, Outcome.PARTIAL)
         fleet_gaps = lockstep_gaps(work / f'scaling-{n}', [v.name for v in r.vehicles])
-        groups = vehicle_groups([v.name for v in r.vehicles], 7) if n > COMPOSE_ABOVE else []
+        groups = vehicle_groups([v.name for v in r.vehicles], 7)
         scaling.append({'vehicles': n, 'ok': ok, 'reason': r.reason,
-                        'composed': n > COMPOSE_ABOVE,
-                        'vehicles_per_process': max(map(len, groups)) if groups else 0,
+                        'vehicles_per_process': max(map(len, groups)),
                         'real_time_factor': r.real_time_factor, 'steps': r.steps,
-                        'wall_time_s': r.wall_time_s,
+                        'wall_time_s': r.wall_time_s, 'cpu_s': cpu[id(r)],
                         'recorder_missing_steps': sum(max(g, 0) for g in fleet_gaps.values())})
     result = {'full': full, 'scaling': scaling}
     result['targets'] = targets(full, scaling)
@@ -175,21 +189,32 @@ def markdown(result: dict) -> str:
             f'{f["wall_time_s"]:.0f} s wall), worst tracking RMS '
             f'{f["worst_tracking_rms_m"]:.2f} m, formation RMS '
             f'{f["formation_error_rms_m"]:.2f} m, '
-            f'recorder: {f["recorder_missing_steps"]} missing steps; without recording '
-            f'{f["real_time_factor_unrecorded"]:.1f}x', '',
-            '| vehicles | processes | real-time factor | steps | recorder missing steps | ok |',
-            '|---|---|---|---|---|---|']
+            f'recorder: {f["recorder_missing_steps"]} missing steps, {f["cpu_s"]:.1f} CPU s', '',
+            '| control | real-time factor | CPU s (all processes) |', '|---|---|---|',
+            f'| without recording | {f["real_time_factor_unrecorded"]:.1f} | '
+            f'{f["cpu_s_unrecorded"]:.1f} |',
+            f'| recorded, a process per node (`--no-compose`) | '
+            f'{f["real_time_factor_apart"]:.1f} | {f["cpu_s_apart"]:.1f} |', '',
+            '| vehicles | processes | real-time factor | CPU s | steps | recorder missing steps '
+            '| ok |',
+            '|---|---|---|---|---|---|---|']
     for x in result['scaling']:
-        per = x.get('vehicles_per_process', 0)
-        procs = ('3 per vehicle' if not x['composed'] else
-                 '1 per vehicle' if per == 1 else f'1 per {per} vehicles')
+        per = x['vehicles_per_process']
+        procs = '1 per vehicle' if per == 1 else f'1 per {per} vehicles'
         rows.append(f'| {x["vehicles"]} | {procs} | {x["real_time_factor"]:.1f} | '
-                    f'{x["steps"]} | {x["recorder_missing_steps"]} | '
+                    f'{x["cpu_s"]:.1f} | {x["steps"]} | {x["recorder_missing_steps"]} | '
                     f'{"yes" if x["ok"] else x["reason"]} |')
     rows.append('')
     rows += [f'- [{"x" if t["ok"] else " "}] {t["what"]}: {t["value"]}'
              for t in result['targets']]
     return '\n'.join(rows)
+
+
+def cpu_seconds() -> float:
+    """User + system CPU seconds of this process and of every child it has waited for."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(
+        resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 if __name__ == '__main__':

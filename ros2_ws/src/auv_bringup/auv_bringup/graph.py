@@ -20,10 +20,8 @@ from auv_planner.mission import FaultKind, Mission
 from auv_planner.planner import Algorithm
 from auv_planner.scenario import find_data_file
 
-#: Vehicles composed into one process each above this fleet size: LOCALHOST discovery reaches
-#: 32 participants (processes) per host and domain (measured: of 34, the last two discover
-#: nobody), and three processes per vehicle would pass it.
-COMPOSE_ABOVE = 6
+#: LOCALHOST discovery reaches 32 participants (processes) per host and domain (measured: of
+#: 34, the last two discover nobody): above six vehicles, three processes per vehicle pass it.
 PARTICIPANTS = 32
 #: Participants left for a user's own tools beside a mission (a probe, a second live view).
 SPARE_PARTICIPANTS = 2
@@ -38,6 +36,10 @@ LIVE_EXCLUDE = r'/(thrust|comms/tx|comms/rx)$|^/(rosout|parameter_events)$'
 def frames_file() -> Path:
     """The static frames of every recording and live view (map ENU -> map_ned)."""
     return find_data_file('frames.yaml', 'foxglove', package='auv_viz')
+
+
+class GraphError(ValueError):
+    """A run's options ask for a graph this host cannot run (one line, for the user)."""
 
 
 @dataclass(frozen=True)
@@ -59,15 +61,12 @@ class GraphOptions:
     algorithm: Algorithm = Algorithm.GWO
     realtime: float | None = None         # simulated s per wall s (None: as fast as it runs)
     bag: Path | None = None
-    compose: bool | None = None           # None: above COMPOSE_ABOVE vehicles
+    compose: bool = True                  # each vehicle's nodes in one process (False: three)
     per_process: int | None = None        # composed vehicles per process (None: the fewest
                                           # processes the discovery limit asks for)
     until: float | None = None            # simulated seconds, then the clock stops the run
     goal_tolerance: float = 2.0           # m: the clock ends the run when all are this close
     foxglove: int | None = None           # serve the live view on this loopback port
-
-    def composed(self, mission: Mission) -> bool:
-        return self.compose if self.compose is not None else len(mission.names) > COMPOSE_ABOVE
 
 
 def vehicle_groups(names: list[str], others: int) -> list[list[str]]:
@@ -247,7 +246,7 @@ def build_graph(mission: Mission, mission_file: Path, params_file: Path,
     procs.append(Process('comms', 'auv-comms', (*ros, '-r', '__node:=comms')))
     planner = Process('planner', 'auv-planner', (*ros, '-r', '__node:=planner'))
     clock = Process('clock', 'auv-clock', (*ros, '-r', '__node:=clock'), stop_order=0)
-    if opts.composed(mission):
+    if opts.compose:
         others = len(procs) + 3                          # + planner, clock, the monitor
         names = mission.names
         groups = (vehicle_groups(names, others) if opts.per_process is None else
@@ -258,6 +257,11 @@ def build_graph(mission: Mission, mission_file: Path, params_file: Path,
             procs.append(Process(f'{"+".join(group)}/vehicle', 'auv-vehicle', args,
                                  vehicles=tuple(group)))
     else:
+        needed = len(procs) + 3 + 3 * len(mission.names)
+        if needed > PARTICIPANTS - SPARE_PARTICIPANTS:
+            raise GraphError(f'--no-compose: {len(mission.names)} vehicles need {needed} '
+                             f'processes, beyond the {PARTICIPANTS - SPARE_PARTICIPANTS} '
+                             'that discovery on one host reaches; compose them (the default)')
         for v in mission.vehicles:
             ns = ('-r', f'__ns:=/{v.name}')
             for node, exe in (('sim', 'auv-sim'), ('controller', 'auv-controller'),

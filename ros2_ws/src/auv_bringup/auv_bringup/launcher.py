@@ -66,7 +66,7 @@ class RunOptions:
     goal_tolerance: float = 2.0            # m
     algorithm: Algorithm = Algorithm.GWO
     domain: int | None = None              # None: allocate a free one on this host
-    compose: bool | None = None
+    compose: bool = True                   # False: three processes per vehicle
     per_process: int | None = None         # composed vehicles per process
     progress: bool = True
     until: float | None = None             # stop after this many simulated seconds
@@ -74,7 +74,7 @@ class RunOptions:
 
     def graph_options(self) -> GraphOptions:
         return GraphOptions(seed=self.seed, algorithm=self.algorithm, realtime=self.realtime,
-                            bag=self.bag, compose=True if self.per_process else self.compose,
+                            bag=self.bag, compose=self.compose or self.per_process is not None,
                             per_process=self.per_process, until=self.until,
                             goal_tolerance=self.goal_tolerance, foxglove=self.foxglove)
 

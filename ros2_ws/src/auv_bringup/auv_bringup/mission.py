@@ -13,7 +13,7 @@ import json
 import sys
 from pathlib import Path
 
-from auv_bringup.graph import COMPOSE_ABOVE
+from auv_bringup.graph import GraphError
 from auv_bringup.launcher import RunOptions, run_mission
 from auv_bringup.summary import format_summary
 from auv_common.cli import emit, pipe_safe
@@ -41,8 +41,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                     '(a partial run: exit 0 if nothing failed before)')
     ap.add_argument('--algorithm', choices=[a.value for a in Algorithm], default='gwo')
     ap.add_argument('--domain', type=int, help='ROS domain id (default: a free one)')
-    ap.add_argument('--compose', action=argparse.BooleanOptionalAction, default=None,
-                    help=f'one process per vehicle (default: above {COMPOSE_ABOVE} vehicles)')
+    ap.add_argument('--compose', action=argparse.BooleanOptionalAction, default=True,
+                    help="each vehicle's three nodes in one process (the default; "
+                         '--no-compose: a process per node, up to six vehicles)')
     ap.add_argument('--vehicles-per-process', type=int, metavar='N',
                     help='compose N vehicles into each process (default: as few per process '
                          'as the 32-participant discovery limit allows)')
@@ -84,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
                       domain=args.domain, until=args.until, foxglove=args.foxglove)
     try:
         summary = run_mission(args.mission, opts)
-    except (PlannerError, SupervisorError) as exc:
+    except (PlannerError, SupervisorError, GraphError) as exc:
         print(f'auv-mission: {exc}', file=sys.stderr)
         return 2
     except OSError as exc:              # the bag's folder (or the run's logs) cannot be made

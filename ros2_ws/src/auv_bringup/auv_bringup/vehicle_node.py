@@ -1,9 +1,11 @@
 """``auv-vehicle``: vehicles' simulator, controller and formation nodes in one process.
 
-DDS discovery on localhost reaches 32 participants (processes) per host and domain (measured:
-with 34, the last two discover nobody), so a fleet of more than a handful of vehicles cannot
-give every node its own process. This entry point composes the three per-vehicle nodes on one
-executor, as composable nodes share a container; they keep their names (``sim``,
+How ``auv-mission`` runs a vehicle by default: what the three nodes say to each other then
+stays inside one DDS participant, and a step costs less than half the CPU of a process per
+node (measured). DDS discovery on localhost also reaches only 32 participants (processes) per
+host and domain (with 34, the last two discover nobody), which a process per node passes
+above six vehicles. This entry point composes the three per-vehicle nodes on one executor, as
+composable nodes share a container; they keep their names (``sim``,
 ``controller``, ``formation``) and take their parameters from ``--ros-args`` exactly as the
 separate executables do:
 

@@ -18,20 +18,11 @@ def test_vehicle_groups_keep_every_vehicle_once_within_the_limit(n):
         assert -(-n // (per - 1)) + 7 > PARTICIPANTS - SPARE_PARTICIPANTS
 
 
-
-@pytest.mark.parametrize('n', [3, 10, 25])
-@pytest.mark.parametrize('compose, per_process', [(None, None), (False, None), (True, None),
-                                                  (None, 2)])
-def test_a_mission_run_composes_as_its_options_say_and_stays_within_the_limit(
-        tmp_path, n, compose, per_process):
-    """What auv-mission and the benchmarks start: above COMPOSE_ABOVE vehicles the vehicles
-    share processes unless told not to (a default once lost on the way from the run's options
-    to the graph, and 10 vehicles got 34 processes, beyond what discovery reaches)."""
+def fleet_mission(tmp_path, n: int):
+    """The rich mission with a chain of n vehicles on a 12 m grid: (path, Mission)."""
     import yaml
 
     from auv_bringup.catalog import find_mission
-    from auv_bringup.graph import COMPOSE_ABOVE, build_graph
-    from auv_bringup.launcher import RunOptions
     from auv_planner.mission import load_mission
 
     doc = yaml.safe_load(find_mission('paper-rich-same-source').read_text())
@@ -42,12 +33,29 @@ def test_a_mission_run_composes_as_its_options_say_and_stays_within_the_limit(
                         'range': 600.0}
     path = tmp_path / 'fleet.yaml'
     path.write_text(yaml.safe_dump(doc))
-    mission = load_mission(path)
-    graph = build_graph(mission, path, tmp_path / 'params.yaml',
-                        RunOptions(compose=compose, per_process=per_process).graph_options())
+    return path, load_mission(path)
+
+
+@pytest.mark.parametrize('n', [3, 10, 25])
+@pytest.mark.parametrize('compose, per_process', [(True, None), (False, None), (True, 2)])
+def test_a_mission_run_composes_as_its_options_say_and_stays_within_the_limit(
+        tmp_path, n, compose, per_process):
+    """What auv-mission and the benchmarks start: by default each vehicle's three nodes share
+    one process (a default once lost on the way from the run's options to the graph, and 10
+    vehicles got 34 processes, beyond what discovery reaches); --no-compose gives a process
+    per node, and is refused with one line where that passes the limit."""
+    from auv_bringup.graph import GraphError, build_graph
+    from auv_bringup.launcher import RunOptions
+
+    path, mission = fleet_mission(tmp_path, n)
+    opts = RunOptions(compose=compose, per_process=per_process).graph_options()
+    if not compose and 3 * n + 3 > PARTICIPANTS - SPARE_PARTICIPANTS:
+        with pytest.raises(GraphError, match=f'--no-compose: {n} vehicles need'):
+            build_graph(mission, path, tmp_path / 'params.yaml', opts)
+        return
+    graph = build_graph(mission, path, tmp_path / 'params.yaml', opts)
     hosts = [p for p in graph.processes if p.vehicles]
-    composed = per_process is not None or (n > COMPOSE_ABOVE if compose is None else compose)
-    if composed:
+    if compose:
         assert {p.executable for p in hosts} == {'auv-vehicle'}
         assert [v for p in hosts for v in p.vehicles] == mission.names
     else:
@@ -55,9 +63,19 @@ def test_a_mission_run_composes_as_its_options_say_and_stays_within_the_limit(
             ['auv-sim', 'auv-controller', 'auv-formation'] * n)
     if per_process is not None:
         assert max(len(p.vehicles) for p in hosts) == per_process
-    if compose is None and per_process is None:
-        # the default always fits the discovery limit (+ the monitor and the clock)
+    elif compose:
+        # within the discovery limit (+ the monitor and the clock); a small fleet one apiece
         assert len(graph.processes) + 2 <= PARTICIPANTS - SPARE_PARTICIPANTS
+        assert n > 3 or [len(p.vehicles) for p in hosts] == [1, 1, 1]
+
+
+def test_the_default_run_composes_a_small_fleet_too():
+    """Composition is the default at every fleet size: RunOptions() and auv-mission agree."""
+    from auv_bringup.launcher import RunOptions
+    from auv_bringup.mission import parse_args
+
+    assert RunOptions().graph_options().compose
+    assert parse_args(['tiny']).compose and not parse_args(['tiny', '--no-compose']).compose
 
 
 def test_a_viewed_mission_hosts_its_scene_in_the_launcher_and_paces_its_clock_as_asked(tmp_path):
