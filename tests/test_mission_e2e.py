@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from rosbags.typesys import Stores, get_typestore
 from rostools import spin_until
 
 from auv_bringup.graph import SCENE_PERIOD_S, GraphOptions
@@ -110,6 +111,17 @@ def test_short_mission_completes_and_its_bag_reads_back(tmp_path):
     # the mcap library, CRCs checked, agrees with metadata.yaml
     by_topic = mcap_messages(bag)
     assert {t: len(m) for t, m in by_topic.items()} == {t: c for t, c in counts.items() if c}
+    # whole scenes (a DELETEALL first) when something joins and every 10 s; between them the
+    # current slots alone, which replace their namesakes
+    scene_ts = get_typestore(Stores.ROS2_JAZZY)
+    drawn = [scene_ts.deserialize_cdr(raw, 'visualization_msgs/msg/MarkerArray').markers
+             for raw in by_topic['/scene']]
+    whole = [i for i, ms in enumerate(drawn) if ms and ms[0].action == 3]   # DELETEALL
+    assert whole[0] == 0 and all(b - a <= 10 / SCENE_PERIOD_S + 1 for a, b in
+                                 zip(whole, [*whole[1:], len(drawn)], strict=True))
+    assert all({m.ns for m in drawn[i]} == {'slots'} for i in range(len(drawn))
+               if i not in whole and drawn[i])
+    assert len(whole) < len(drawn) / 5
     # the clock ended the run at step m = steps - 1: one odometry per vehicle per step 0..m
     m = summary['steps'] - 1
     for v in ('auv0', 'auv1'):
@@ -271,9 +283,10 @@ def kill(bag: Path, exe: str, ns: str | None) -> None:
     os.kill(int(ps[0]), signal.SIGKILL)
 
 
-def degraded_after_a_kill(ros_context, bag: Path, exe: str, ns: str | None) -> dict:
+def degraded_after_a_kill(ros_context, bag: Path, exe: str, ns: str | None,
+                          *args: str) -> dict:
     """Fly the trio mission, SIGKILL one process 15 s into it; the summary of a degraded run."""
-    proc = start('trio-mission.yaml', bag, *PACED)
+    proc = start('trio-mission.yaml', bag, *PACED, *args)
     wait_for_sim_time(ros_context, proc)
     kill(bag, exe, ns)
     out, err = proc.communicate(timeout=120)
@@ -283,10 +296,13 @@ def degraded_after_a_kill(ros_context, bag: Path, exe: str, ns: str | None) -> d
     return summary
 
 
-@pytest.mark.parametrize('victim', ['auv2', 'auv0'], ids=['a follower', 'the leader'])
-def test_a_killed_vehicle_is_lost_and_the_survivors_fly_on(tmp_path, ros_context, victim):
+@pytest.mark.parametrize('victim, exe, args', [
+    ('auv2', 'auv-vehicle', ()), ('auv0', 'auv-sim', ('--no-compose',))],
+    ids=['a follower, its composed process', 'the leader, its simulator alone'])
+def test_a_killed_vehicle_is_lost_and_the_survivors_fly_on(tmp_path, ros_context, victim,
+                                                          exe, args):
     bag = tmp_path / 'killed'
-    summary = degraded_after_a_kill(ros_context, bag, 'auv-sim', victim)
+    summary = degraded_after_a_kill(ros_context, bag, exe, victim, *args)
     lost = summary['lost_vehicles']
     assert [e['name'] for e in lost] == [victim]
     assert 15.0 <= lost[0]['at_s'] < KILL_NOTICED_BY_S, 'not lost when it was killed'
@@ -382,18 +398,19 @@ def test_a_planned_loss_ends_the_vehicle_at_exactly_its_step(tmp_path):
     assert stamps(tmp_path / 'lost', '/auv1/odom')[-1] == round(20.0 / mission.timing.dt) * 10**8
 
 
-def test_composed_vehicles_fly_the_same_mission(tmp_path, seed7):
-    """--compose runs each vehicle's three nodes in one auv-vehicle process, same messages."""
-    code, summary = run_mission('tiny-mission.yaml', tmp_path / 'composed', '--seed', '7',
-                                '--compose')
+def test_a_process_per_node_flies_the_same_mission_as_composed_vehicles(tmp_path, seed7):
+    """--no-compose runs each node in a process of its own (composed, the default, a vehicle's
+    three share one): the same messages."""
+    code, summary = run_mission('tiny-mission.yaml', tmp_path / 'apart', '--seed', '7',
+                                '--no-compose')
     assert code == 0 and summary['completed'], summary
-    assert lockstep_of(tmp_path / 'composed') == lockstep_of(seed7[1])
+    assert lockstep_of(tmp_path / 'apart') == lockstep_of(seed7[1])
 
 
 def test_vehicles_sharing_a_process_fly_the_same_mission_and_a_loss_spares_the_others(
         tmp_path):
-    """Three vehicles in one auv-vehicle process give the messages of three processes each;
-    a planned loss there stops that vehicle's nodes only."""
+    """Three vehicles in one auv-vehicle process give the messages of one process each (the
+    default); a planned loss there stops that vehicle's nodes only."""
     code, summary = run_mission('trio-mission.yaml', tmp_path / 'shared', '--until', '15',
                                 '--vehicles-per-process', '3')
     assert code == 0 and summary['outcome'] == 'partial', summary

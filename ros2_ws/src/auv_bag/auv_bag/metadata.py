@@ -103,8 +103,13 @@ def bag_metadata(topics: Sequence[TopicInfo], counts: Mapping[str, int],
     }
 
 
+#: libyaml's emitter when PyYAML has it: the same text, a third of the time (a live recorder
+#: rewrites metadata.yaml every 2 s, and the pure-Python dump was 145 ms of a trio's file).
+_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+
+
 def metadata_text(meta: Metadata) -> str:
-    return yaml.safe_dump({'rosbag2_bagfile_information': meta}, sort_keys=False)
+    return yaml.dump({'rosbag2_bagfile_information': meta}, Dumper=_DUMPER, sort_keys=False)
 
 
 def write_metadata(bag_dir: Path, meta: Metadata) -> Path:

@@ -7,10 +7,14 @@ deserialises only the ones it draws) and ``/comms/stats``. Every ``period`` of s
 (the odometry stamps, so the rate follows the lockstep at any speed and the node needs no
 timer) it publishes, stamped with the newest stamp every live vehicle has reported:
 
-- ``/scene`` (visualization_msgs/MarkerArray): a DELETEALL, then hulls and labels (in each
-  body frame ``<ns>/base_link_frd``, frame-locked: they move with ``/tf`` from odometry at
-  every step), goal slots, current slots, paths, obstacles and safety shells (in ``map_ned``;
-  auv_viz.scene); also at once when a path or the obstacles arrive;
+- ``/scene`` (visualization_msgs/MarkerArray): the whole scene, a DELETEALL, then hulls and
+  labels (in each body frame ``<ns>/base_link_frd``, frame-locked: they move with ``/tf``
+  from odometry at every step), goal slots, current slots, paths, obstacles and safety shells
+  (in ``map_ned``; auv_viz.scene), at once when a path or the obstacles arrive, when a vehicle
+  joins or drops out of it, and every ``refresh``; in between only the current slots (ADD:
+  they replace their namesakes), the one part that moves without ``/tf``. Redrawing every
+  path each time was most of the launcher's CPU; a viewer joining late still finds a whole
+  scene in the history (``refresh`` / ``period`` messages back, within its depth of 100);
 - ``/scene/formation_error`` (std_msgs/Float64MultiArray): one value per follower, metres;
 - ``/scene/theta`` (Float64MultiArray): theta of each vehicle (``points[0].time_from_start``
   of its reference: nominal seconds along the path), from the newest common reference stamp;
@@ -85,6 +89,8 @@ PARAMETERS = {
     'hull_length': Param(_LENGTH, 'hull length [m] (Table 2)', positive),
     'hull_diameter': Param(_DIAMETER, 'hull diameter [m]', positive),
     'period': Param(0.5, 'simulated seconds between scenes', positive),
+    'refresh': Param(10.0, 'simulated seconds between whole scenes (in between: the current '
+                     'slots only)', positive),
     'stale': Param(2.0, 'simulated seconds after which a silent vehicle is left out', positive),
     'frame_id': Param(WORLD_FRAME, 'frame of the markers (the graph world frame)'),
 }
@@ -153,6 +159,9 @@ class SceneNode(Node):
         self.next_ns = 0
         self.poses: dict[int, scene.Pose] = {}
         self.stamp_ns = 0                                      # of the last scene
+        self.refresh_ns = seconds_to_ns(v['refresh'])
+        self.whole_ns: int | None = None                       # of the last whole scene
+        self.drawn: frozenset[int] = frozenset()               # vehicles it drew
         self.pub_scene = self.create_publisher(MarkerArray, '/scene', qos.HISTORY)
         self.pub_error = self.create_publisher(Float64MultiArray, '/scene/formation_error',
                                                qos.HISTORY)
@@ -229,16 +238,28 @@ class SceneNode(Node):
             self.pub_theta.publish(convert.float_array_msg(
                 theta, [('vehicle', len(theta), len(theta))]))
         self.poses = poses
-        self.publish_scene(t_ns)
+        if (self.whole_ns is None or frozenset(poses) != self.drawn
+                or t_ns - self.whole_ns >= self.refresh_ns):
+            self.publish_scene(t_ns)
+        else:
+            self.publish_slots(t_ns)
 
     def publish_scene(self, t_ns: int) -> None:
-        """The scene at ``t_ns`` with the poses of the last scene (a path or the obstacles
-        arriving redraw it)."""
+        """The whole scene at ``t_ns`` with the poses of the last scene (a path or the
+        obstacles arriving redraw it)."""
+        self.stamp_ns = self.whole_ns = t_ns
+        self.drawn = frozenset(self.poses)
+        self.published += 1
+        specs = scene.scene_markers(self.cfg, self.poses, self.paths, self.spheres)
+        self.pub_scene.publish(markers_msg(specs, self.frame_id, t_ns))
+
+    def publish_slots(self, t_ns: int) -> None:
+        """The current slots only: everything else in the last whole scene still holds."""
         self.stamp_ns = t_ns
         self.published += 1
-        poses = self.poses
-        specs = scene.scene_markers(self.cfg, poses, self.paths, self.spheres)
-        self.pub_scene.publish(markers_msg(specs, self.frame_id, t_ns))
+        specs = scene.slots(self.cfg, self.poses.get(0))
+        self.pub_scene.publish(MarkerArray(
+            markers=[marker_msg(spec, self.frame_id, t_ns) for spec in specs]))
 
     def destroy_node(self) -> None:
         self.get_logger().info(f'{self.published} scenes published, the last at '
