@@ -17,7 +17,9 @@
    recorder's share of the cost is visible, and with recording but a process per node
    (``--no-compose``), so composition's share is. Each run also reports the CPU seconds of all
    its processes (the launcher's own included, start-up and planning too): on a shared machine
-   the real-time factor swings with the neighbours, CPU seconds much less.
+   the real-time factor swings with the neighbours, CPU seconds less. Beside each figure, the
+   share of the machine's CPU time the hypervisor gave to others while it ran (steal, from
+   ``/proc/stat``): this machine's speed swings with it.
 
 Targets (issue 12): the rich mission >= 20x real time with recording, no message lost by the
 recorder, worst RMS tracking error <= 1 m; 10 vehicles >= 10x; 25 vehicles complete
@@ -111,12 +113,12 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix='bench-mission-', dir=args.out))
 
-    cpu: dict[int, float] = {}                         # id(summary) -> CPU seconds
+    cpu: dict[int, tuple[float, float]] = {}      # id(summary) -> CPU seconds, steal share
 
     def fly(mission: str | Path, opts: RunOptions) -> MissionSummary:
-        before = cpu_seconds()
+        before, ticks = cpu_seconds(), cpu_ticks()
         summary = run_mission(mission, opts)
-        cpu[id(summary)] = cpu_seconds() - before
+        cpu[id(summary)] = cpu_seconds() - before, steal_share(ticks, cpu_ticks())
         if summary.outcome is Outcome.INTERRUPTED:     # Ctrl-C stops the benchmark too
             raise KeyboardInterrupt
         return summary
@@ -131,15 +133,15 @@ def main(argv: list[str] | None = None) -> int:
             'formation_error_rms_m': s.formation_error_rms_m,
             'recorder_missing_steps': sum(max(g, 0) for g in gaps.values()),
             'recorder_empty_topics': sorted(t for t, g in gaps.items() if g < 0),
-            'cpu_s': cpu[id(s)]}
+            'cpu_s': cpu[id(s)][0], 'steal': cpu[id(s)][1]}
     print(f'[control] {args.mission} without recording', file=sys.stderr)
     bare = fly(args.mission, RunOptions(seed=args.seed))
     full['real_time_factor_unrecorded'] = bare.real_time_factor
-    full['cpu_s_unrecorded'] = cpu[id(bare)]
+    full['cpu_s_unrecorded'], full['steal_unrecorded'] = cpu[id(bare)]
     print(f'[control] {args.mission} with recording, a process per node', file=sys.stderr)
     apart = fly(args.mission, RunOptions(seed=args.seed, bag=work / 'apart', compose=False))
     full['real_time_factor_apart'] = apart.real_time_factor
-    full['cpu_s_apart'] = cpu[id(apart)]
+    full['cpu_s_apart'], full['steal_apart'] = cpu[id(apart)]
     full['apart_completed'] = apart.completed
     scaling = []
     for n in fleets:
@@ -152,7 +154,8 @@ def main(argv: list[str] | None = None) -> int:
         scaling.append({'vehicles': n, 'ok': ok, 'reason': r.reason,
                         'vehicles_per_process': max(map(len, groups)),
                         'real_time_factor': r.real_time_factor, 'steps': r.steps,
-                        'wall_time_s': r.wall_time_s, 'cpu_s': cpu[id(r)],
+                        'wall_time_s': r.wall_time_s, 'cpu_s': cpu[id(r)][0],
+                        'steal': cpu[id(r)][1],
                         'recorder_missing_steps': sum(max(g, 0) for g in fleet_gaps.values())})
     result = {'full': full, 'scaling': scaling}
     result['targets'] = targets(full, scaling)
@@ -189,20 +192,23 @@ def markdown(result: dict) -> str:
             f'{f["wall_time_s"]:.0f} s wall), worst tracking RMS '
             f'{f["worst_tracking_rms_m"]:.2f} m, formation RMS '
             f'{f["formation_error_rms_m"]:.2f} m, '
-            f'recorder: {f["recorder_missing_steps"]} missing steps, {f["cpu_s"]:.1f} CPU s', '',
-            '| control | real-time factor | CPU s (all processes) |', '|---|---|---|',
+            f'recorder: {f["recorder_missing_steps"]} missing steps, {f["cpu_s"]:.1f} CPU s, '
+            f'steal {100 * f["steal"]:.0f} %', '',
+            '| control | real-time factor | CPU s (all processes) | steal |', '|---|---|---|---|',
             f'| without recording | {f["real_time_factor_unrecorded"]:.1f} | '
-            f'{f["cpu_s_unrecorded"]:.1f} |',
+            f'{f["cpu_s_unrecorded"]:.1f} | {100 * f["steal_unrecorded"]:.0f} % |',
             f'| recorded, a process per node (`--no-compose`) | '
-            f'{f["real_time_factor_apart"]:.1f} | {f["cpu_s_apart"]:.1f} |', '',
-            '| vehicles | processes | real-time factor | CPU s | steps | recorder missing steps '
-            '| ok |',
-            '|---|---|---|---|---|---|---|']
+            f'{f["real_time_factor_apart"]:.1f} | {f["cpu_s_apart"]:.1f} | '
+            f'{100 * f["steal_apart"]:.0f} % |', '',
+            '| vehicles | processes | real-time factor | CPU s | steal | steps | recorder missing '
+            'steps | ok |',
+            '|---|---|---|---|---|---|---|---|']
     for x in result['scaling']:
         per = x['vehicles_per_process']
         procs = '1 per vehicle' if per == 1 else f'1 per {per} vehicles'
         rows.append(f'| {x["vehicles"]} | {procs} | {x["real_time_factor"]:.1f} | '
-                    f'{x["cpu_s"]:.1f} | {x["steps"]} | {x["recorder_missing_steps"]} | '
+                    f'{x["cpu_s"]:.1f} | {100 * x["steal"]:.0f} % | {x["steps"]} | '
+                    f'{x["recorder_missing_steps"]} | '
                     f'{"yes" if x["ok"] else x["reason"]} |')
     rows.append('')
     rows += [f'- [{"x" if t["ok"] else " "}] {t["what"]}: {t["value"]}'
@@ -215,6 +221,22 @@ def cpu_seconds() -> float:
     own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(
         resource.RUSAGE_CHILDREN)
     return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def cpu_ticks() -> tuple[int, int] | None:
+    """(steal, total) ticks of the whole machine from /proc/stat (None where there is none)."""
+    try:
+        fields = [int(x) for x in Path('/proc/stat').read_text().split('\n', 1)[0].split()[1:]]
+    except (OSError, ValueError):
+        return None
+    return (fields[7] if len(fields) > 7 else 0), sum(fields[:8])
+
+
+def steal_share(before: tuple[int, int] | None, after: tuple[int, int] | None) -> float:
+    """The share of the machine's CPU time stolen by the hypervisor between two readings."""
+    if before is None or after is None or after[1] <= before[1]:
+        return math.nan
+    return (after[0] - before[0]) / (after[1] - before[1])
 
 
 if __name__ == '__main__':

@@ -1,0 +1,35 @@
+"""auv-bench mission's pieces that need no graph: the fleets it builds and the machine noise
+it reports beside each figure."""
+
+import math
+
+import pytest
+
+from auv_bench.mission import cpu_seconds, cpu_ticks, fleet_mission, grid_offsets, steal_share
+from auv_planner.mission import load_mission
+
+
+@pytest.mark.parametrize('n', [1, 3, 10, 25])
+def test_a_fleet_is_n_vehicles_on_distinct_slots_leader_first(tmp_path, n):
+    offsets = grid_offsets(n)
+    assert offsets[0] == [0.0, 0.0, 0.0] and len({tuple(o) for o in offsets}) == n
+    mission = load_mission(fleet_mission('paper-rich-same-source', n, tmp_path))
+    assert mission.names == [f'auv{k}' for k in range(n)]
+
+
+def test_steal_is_the_stolen_share_of_the_ticks_between_two_readings():
+    assert steal_share((10, 1000), (60, 2000)) == pytest.approx(0.05)
+    assert math.isnan(steal_share(None, (1, 2))) and math.isnan(steal_share((5, 9), (5, 9)))
+    before = cpu_ticks()
+    sum(i * i for i in range(200_000))                 # let a few ticks pass
+    share = steal_share(before, cpu_ticks())
+    assert math.isnan(share) or 0.0 <= share <= 1.0
+
+
+def test_cpu_seconds_count_this_process_and_its_reaped_children():
+    import subprocess
+    import sys
+
+    before = cpu_seconds()
+    subprocess.run([sys.executable, '-c', 'sum(i * i for i in range(3_000_000))'], check=True)
+    assert cpu_seconds() - before > 0.05
