@@ -173,7 +173,8 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
                    'max_time': end,
                    'timeout': STEP_TIMEOUT, 'start_timeout': START_TIMEOUT,
                    'goals': [float(x) for k in range(len(m.names)) for x in m.goal_of(k)],
-                   'goal_tolerance': opts.goal_tolerance, 'lost_at': lost_at},
+                   'goal_tolerance': opts.goal_tolerance, 'lost_at': lost_at,
+                   'listeners': 1},                # the launcher's monitor hears the verdict
         '/comms': {**fleet, **schedule, 'dropout': c.dropout, 'burst_length': c.burst_length,
                    'loss': c.loss.value, 'sound_speed': c.sound_speed,
                    'critical_range': c.critical_range, 'max_range': c.max_range,

@@ -49,6 +49,7 @@ from auv_common.params import (
     Param,
     declare_parameters,
     name_list,
+    natural,
     non_negative,
     positive,
     with_sim_time,
@@ -68,6 +69,9 @@ PARAMETERS = {
                             '[m]; 0: never', non_negative),
     'lost_at': Param([-1.0], 'planned loss per vehicle [s] (< 0: never; [-1.0]: none)'),
     'report_period': Param(10.0, 'wall seconds between steps/s log lines', positive),
+    'listeners': Param(0, 'readers of /lockstep/end to see before the first tick (a launcher: '
+                       'its own), so a short run cannot end before its verdict can reach them',
+                       natural),
 }
 
 
@@ -101,6 +105,7 @@ class ClockNode(Node):
         self.rate = v['rate']
         self.timeout = v['timeout']
         self.start_timeout = v['start_timeout']
+        self.listeners = v['listeners']
         self.realtime = v['realtime']
         self.max_ns = int(round(v['max_time'] * NS_PER_S))
         self.tolerance = v['goal_tolerance']
@@ -210,6 +215,8 @@ class ClockNode(Node):
             got = self._got.get(target, {})
             if any(i not in got for i in flying):
                 return
+            if target == 1 and self._pub_end.get_subscription_count() < self.listeners:
+                return                                   # the watchdog looks again
             for i, planned in self._planned.items():
                 if planned == target - 1:
                     self._declare(i, target, 'planned loss')
@@ -272,6 +279,10 @@ class ClockNode(Node):
     def _watchdog(self) -> None:
         if self.done.done():
             return
+        if self.k == 0:
+            self._try_advance()                          # waiting for the listeners, maybe
+            if self.done.done():
+                return
         limit = self.start_timeout if self.k == 0 else self.timeout
         if time.monotonic() - self._step_wall <= limit:
             return
