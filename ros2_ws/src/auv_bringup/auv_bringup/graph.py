@@ -174,7 +174,11 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
                    'timeout': STEP_TIMEOUT, 'start_timeout': START_TIMEOUT,
                    'goals': [float(x) for k in range(len(m.names)) for x in m.goal_of(k)],
                    'goal_tolerance': opts.goal_tolerance, 'lost_at': lost_at,
-                   'listeners': 1},                # the launcher's monitor hears the verdict
+                   # the verdict's readers to see first: the launcher's monitor and the
+                   # recorder (with one reader each side, the count alone could be met by the
+                   # recorder while the monitor was still unmatched; a 1-vehicle run once
+                   # ended before the monitor heard a tick)
+                   'listeners': 1 + (opts.bag is not None)},
         '/comms': {**fleet, **schedule, 'dropout': c.dropout, 'burst_length': c.burst_length,
                    'loss': c.loss.value, 'sound_speed': c.sound_speed,
                    'critical_range': c.critical_range, 'max_range': c.max_range,

@@ -81,7 +81,7 @@ def test_the_default_run_composes_a_small_fleet_too():
 def test_a_viewed_mission_hosts_its_scene_in_the_launcher_and_paces_its_clock_as_asked(tmp_path):
     """With a bag (or a live view) the scene rides in the launcher's process, fed by the
     monitor, not in a process of its own reading every odometry again; --realtime RATE reaches
-    the clock."""
+    the clock, and the clock waits for as many readers of its verdict as the run has."""
     from auv_bringup.catalog import find_mission
     from auv_bringup.graph import SCENE_PERIOD_S, build_graph
     from auv_bringup.launcher import RunOptions
@@ -102,3 +102,5 @@ def test_a_viewed_mission_hosts_its_scene_in_the_launcher_and_paces_its_clock_as
     bare = build_graph(mission, path, params, RunOptions().graph_options())
     assert bare.scene_args is None and '/scene' not in bare.parameters
     assert bare.parameters['/clock']['realtime'] is False
+    # the clock's first tick waits for the readers of its verdict: monitor (+ recorder)
+    assert (clock['listeners'], bare.parameters['/clock']['listeners']) == (2, 1)
