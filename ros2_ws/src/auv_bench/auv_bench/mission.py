@@ -9,9 +9,9 @@
    with recording: the real-time factor against fleet size. The open field keeps every follower
    on the translated leader path: among obstacles a wide grid cannot translate the leader's
    path, followers get paths of their own that cross, and the formation layer (which can only
-   slow a vehicle along its path) lets them wait on each other. Above six vehicles each
-   vehicle's three nodes share one process (``auv-vehicle``), and as many vehicles share a
-   process as the discovery limit asks (32 participants per host and domain, measured; two
+   slow a vehicle along its path) lets them wait on each other. Each vehicle's three nodes
+   share one process (``auv-vehicle``, the default), and as many vehicles share a process as
+   the discovery limit asks (32 participants per host and domain, measured; two
    left spare): 25 vehicles fly two to a process.
 3. The controls for the real-time factor: the rich mission without recording, so the
    recorder's share of the cost is visible, and with recording but a process per node
