@@ -116,8 +116,8 @@ def test_a_short_soak_prints_the_table_and_json(tmp_path, capsys):
     assert end == round(report['sim_time_s'] / load_mission(TINY).timing.dt)
     labels = set(report['processes'])
     assert {'auv-mission', 'auv-comms', 'auv-record', 'auv-clock'} <= labels
-    assert {f'{n}/auv-{k}' for n in ('auv0', 'auv1')
-            for k in ('sim', 'controller', 'formation')} <= labels
+    # each vehicle's three nodes in one process (the default), measured as one
+    assert {f'{n}/auv-vehicle' for n in ('auv0', 'auv1')} <= labels
     assert report['foreign_children'] == 0
     msgs = report['messages']
     for n in ('auv0', 'auv1'):
@@ -128,8 +128,8 @@ def test_a_short_soak_prints_the_table_and_json(tmp_path, capsys):
     assert 'monitor' in report and report['monitor']['bytes_per_step'] > 0
     what = {t['what'] for t in report['targets']}
     assert 'messages lost by the recorder' in what
-    assert any(w.startswith('auv0/auv-sim: RSS growth') for w in what)
+    assert any(w.startswith('auv0/auv-vehicle: RSS growth') for w in what)
     assert rc == (0 if all(t['ok'] for t in report['targets']) else 1)
     table = (out / 'soak.md').read_text()
-    assert '| auv0/auv-sim |' in table and 'Messages lost by the recorder: 0.' in table
+    assert '| auv0/auv-vehicle |' in table and 'Messages lost by the recorder: 0.' in table
     assert json.loads((out / 'soak.json').read_text())['last_step'] == end
