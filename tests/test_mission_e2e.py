@@ -312,7 +312,7 @@ def test_a_killed_vehicle_is_lost_and_the_survivors_fly_on(tmp_path, ros_context
     # the recording is one finalised bag with the survivors' tracks to the end
     by_topic = mcap_messages(bag)
     odom = {v['name']: len(by_topic[f'/{v["name"]}/odom']) for v in summary['vehicles']}
-    assert all(odom[v['name']] == summary['steps'] for v in survivors)
+    assert all(odom[v['name']] == summary['steps'] for v in survivors), (odom, summary['steps'])
     assert odom[victim] < summary['steps']
     assert stamps(bag, f'/{survivors[0]["name"]}/odom')[-1] == (summary['steps'] - 1) * 10**8
     assert_no_children_left(bag)
