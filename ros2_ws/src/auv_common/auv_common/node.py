@@ -19,7 +19,6 @@ nodes into one process, on one executor, as composable nodes share a container.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import sys
 from collections.abc import Callable, Sequence
@@ -31,8 +30,6 @@ from auv_common.stop import StopFlag
 SLICE_S = 0.2
 #: Wall seconds a finishing node waits for subscribers to acknowledge what it published.
 FLUSH_S = 2.0
-#: The same for a node stopped by a signal (SIGINT at a mission's end), shared by its writers.
-STOP_FLUSH_S = 1.0
 
 
 def localhost_only() -> None:
@@ -82,23 +79,15 @@ def spin_nodes(executor, nodes: Sequence, stop: StopFlag, *, context=None) -> in
 
 
 def flush(node, timeout_s: float = FLUSH_S) -> None:
-    """Wait (at most ``timeout_s`` in all) until every reliable subscriber acknowledged the
-    node's last messages.
+    """Wait (bounded) until every reliable subscriber acknowledged the node's last messages.
 
     A process that exits right after publishing otherwise takes its final messages with it:
-    a planned loss lost the last 0.4 s of odometry from the recording that way. A reader in a
-    process killed meanwhile never acknowledges: the shared deadline bounds the wait for it.
+    a planned loss lost the last 0.4 s of odometry from the recording that way.
     """
-    import time
-
     from rclpy.duration import Duration
 
-    deadline = time.monotonic() + timeout_s
     for pub in list(node.publishers):
-        left = deadline - time.monotonic()
-        if left <= 0:
-            break
-        pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+        pub.wait_for_all_acked(Duration(nanoseconds=int(timeout_s * 1e9)))
 
 
 def _done(node) -> bool:
@@ -162,10 +151,6 @@ def run(*factories: Callable[[], object], prog: str, args: Sequence[str] | None 
     finally:
         for n in nodes:
             if not getattr(n, 'destroyed', False):
-                # stopped by a signal: what it said last still reaches a recorder that stops
-                # after it (a sample waiting for a resend dies with the process otherwise)
-                with contextlib.suppress(Exception):     # a context already shut down
-                    flush(n, STOP_FLUSH_S)
                 n.destroy_node()
         rclpy.try_shutdown()
         StopFlag.restore(previous)
