@@ -28,6 +28,8 @@ DATA = Path(__file__).parent / 'data'
 BIN = Path(sys.executable).parent
 LOCKSTEP = ('odom', 'reference', 'thrust', 'control/error', 'comms/tx', 'comms/rx')
 WALL_FIELDS = {'wall_time_s', 'real_time_factor', 'bag'}
+#: Message types of the recordings, read back by rosbags.
+TYPES = get_typestore(Stores.ROS2_JAZZY)
 
 
 def mission_cmd(mission: str | Path, bag: Path, *extra: str) -> list[str]:
@@ -62,9 +64,8 @@ def mcap_messages(bag: Path) -> dict[str, list[bytes]]:
 def stamps(bag: Path, topic: str) -> list[int]:
     """Header stamps [ns] of every message on ``topic``, deserialised by rosbags."""
     from rosbags.rosbag2 import Reader
-    from rosbags.typesys import Stores, get_typestore
 
-    store = get_typestore(Stores.ROS2_JAZZY)
+    store = TYPES
     with Reader(bag) as reader:
         conns = [c for c in reader.connections if c.topic == topic]
         return [(m := store.deserialize_cdr(raw, c.msgtype)).header.stamp.sec * 10**9
@@ -113,8 +114,7 @@ def test_short_mission_completes_and_its_bag_reads_back(tmp_path):
     assert {t: len(m) for t, m in by_topic.items()} == {t: c for t, c in counts.items() if c}
     # whole scenes (a DELETEALL first) when something joins and every 10 s; between them the
     # current slots alone, which replace their namesakes
-    scene_ts = get_typestore(Stores.ROS2_JAZZY)
-    drawn = [scene_ts.deserialize_cdr(raw, 'visualization_msgs/msg/MarkerArray').markers
+    drawn = [TYPES.deserialize_cdr(raw, 'visualization_msgs/msg/MarkerArray').markers
              for raw in by_topic['/scene']]
     whole = [i for i, ms in enumerate(drawn) if ms and ms[0].action == 3]   # DELETEALL
     assert whole[0] == 0 and all(b - a <= 10 / SCENE_PERIOD_S + 1 for a, b in

@@ -113,18 +113,16 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix='bench-mission-', dir=args.out))
 
-    cpu: dict[int, tuple[float, float]] = {}      # id(summary) -> CPU seconds, steal share
-
-    def fly(mission: str | Path, opts: RunOptions) -> MissionSummary:
+    def fly(mission: str | Path, opts: RunOptions) -> tuple[MissionSummary, float, float]:
+        """The run's summary, the CPU seconds of all its processes and the steal share."""
         before, ticks = cpu_seconds(), cpu_ticks()
         summary = run_mission(mission, opts)
-        cpu[id(summary)] = cpu_seconds() - before, steal_share(ticks, cpu_ticks())
         if summary.outcome is Outcome.INTERRUPTED:     # Ctrl-C stops the benchmark too
             raise KeyboardInterrupt
-        return summary
+        return summary, cpu_seconds() - before, steal_share(ticks, cpu_ticks())
 
     print(f'[full] {args.mission}', file=sys.stderr)
-    s = fly(args.mission, RunOptions(seed=args.seed, bag=work / 'full'))
+    s, cpu_s, steal = fly(args.mission, RunOptions(seed=args.seed, bag=work / 'full'))
     gaps = lockstep_gaps(work / 'full', [v.name for v in s.vehicles])
     full: dict[str, Any] = {'mission': s.mission, 'completed': s.completed, 'reason': s.reason,
             'real_time_factor': s.real_time_factor, 'sim_time_s': s.sim_time_s,
@@ -133,29 +131,29 @@ def main(argv: list[str] | None = None) -> int:
             'formation_error_rms_m': s.formation_error_rms_m,
             'recorder_missing_steps': sum(max(g, 0) for g in gaps.values()),
             'recorder_empty_topics': sorted(t for t, g in gaps.items() if g < 0),
-            'cpu_s': cpu[id(s)][0], 'steal': cpu[id(s)][1]}
+            'cpu_s': cpu_s, 'steal': steal}
     print(f'[control] {args.mission} without recording', file=sys.stderr)
-    bare = fly(args.mission, RunOptions(seed=args.seed))
+    bare, full['cpu_s_unrecorded'], full['steal_unrecorded'] = fly(
+        args.mission, RunOptions(seed=args.seed))
     full['real_time_factor_unrecorded'] = bare.real_time_factor
-    full['cpu_s_unrecorded'], full['steal_unrecorded'] = cpu[id(bare)]
     print(f'[control] {args.mission} with recording, a process per node', file=sys.stderr)
-    apart = fly(args.mission, RunOptions(seed=args.seed, bag=work / 'apart', compose=False))
+    apart, full['cpu_s_apart'], full['steal_apart'] = fly(
+        args.mission, RunOptions(seed=args.seed, bag=work / 'apart', compose=False))
     full['real_time_factor_apart'] = apart.real_time_factor
-    full['cpu_s_apart'], full['steal_apart'] = cpu[id(apart)]
     full['apart_completed'] = apart.completed
     scaling = []
     for n in fleets:
         print(f'[scaling] {n} vehicle(s), {args.until:g} s simulated', file=sys.stderr)
         path = fleet_mission(args.mission, n, work)
-        r = fly(path, RunOptions(seed=args.seed, bag=work / f'scaling-{n}', until=args.until))
+        r, cpu_s, steal = fly(path, RunOptions(seed=args.seed, bag=work / f'scaling-{n}',
+                                               until=args.until))
         ok = r.outcome in (Outcome.COMPLETED, Outcome.PARTIAL)
         fleet_gaps = lockstep_gaps(work / f'scaling-{n}', [v.name for v in r.vehicles])
         groups = vehicle_groups([v.name for v in r.vehicles], 7)
         scaling.append({'vehicles': n, 'ok': ok, 'reason': r.reason,
                         'vehicles_per_process': max(map(len, groups)),
                         'real_time_factor': r.real_time_factor, 'steps': r.steps,
-                        'wall_time_s': r.wall_time_s, 'cpu_s': cpu[id(r)][0],
-                        'steal': cpu[id(r)][1],
+                        'wall_time_s': r.wall_time_s, 'cpu_s': cpu_s, 'steal': steal,
                         'recorder_missing_steps': sum(max(g, 0) for g in fleet_gaps.values())})
     result = {'full': full, 'scaling': scaling}
     result['targets'] = targets(full, scaling)
@@ -197,7 +195,8 @@ def markdown(result: dict) -> str:
             '| control | real-time factor | CPU s (all processes) | steal |', '|---|---|---|---|',
             f'| without recording | {f["real_time_factor_unrecorded"]:.1f} | '
             f'{f["cpu_s_unrecorded"]:.1f} | {100 * f["steal_unrecorded"]:.0f} % |',
-            f'| recorded, a process per node (`--no-compose`) | '
+            f'| recorded, a process per node (`--no-compose`)'
+            f'{"" if f["apart_completed"] else " (did not complete)"} | '
             f'{f["real_time_factor_apart"]:.1f} | {f["cpu_s_apart"]:.1f} | '
             f'{100 * f["steal_apart"]:.0f} % |', '',
             '| vehicles | processes | real-time factor | CPU s | steal | steps | recorder missing '

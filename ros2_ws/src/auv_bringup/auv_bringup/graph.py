@@ -251,8 +251,8 @@ def build_graph(mission: Mission, mission_file: Path, params_file: Path,
     procs.append(Process('comms', 'auv-comms', (*ros, '-r', '__node:=comms')))
     planner = Process('planner', 'auv-planner', (*ros, '-r', '__node:=planner'))
     clock = Process('clock', 'auv-clock', (*ros, '-r', '__node:=clock'), stop_order=0)
+    others = len(procs) + 3                              # + planner, clock, the monitor
     if opts.compose:
-        others = len(procs) + 3                          # + planner, clock, the monitor
         names = mission.names
         groups = (vehicle_groups(names, others) if opts.per_process is None else
                   [names[i:i + opts.per_process] for i in range(0, len(names), opts.per_process)])
@@ -262,7 +262,7 @@ def build_graph(mission: Mission, mission_file: Path, params_file: Path,
             procs.append(Process(f'{"+".join(group)}/vehicle', 'auv-vehicle', args,
                                  vehicles=tuple(group)))
     else:
-        needed = len(procs) + 3 + 3 * len(mission.names)
+        needed = others + 3 * len(mission.names)
         if needed > PARTICIPANTS - SPARE_PARTICIPANTS:
             raise GraphError(f'--no-compose: {len(mission.names)} vehicles need {needed} '
                              f'processes, beyond the {PARTICIPANTS - SPARE_PARTICIPANTS} '
