@@ -414,9 +414,13 @@ def test_vehicles_sharing_a_process_fly_the_same_mission_and_a_loss_spares_the_o
     code, summary = run_mission('trio-mission.yaml', tmp_path / 'shared', '--until', '15',
                                 '--vehicles-per-process', '3')
     assert code == 0 and summary['outcome'] == 'partial', summary
+    shared = summary
     code, summary = run_mission('trio-mission.yaml', tmp_path / 'apart', '--until', '15')
     assert code == 0, summary
     assert lockstep_of(tmp_path / 'shared') == lockstep_of(tmp_path / 'apart')
+    # the summary says the layout the launcher started: one process for three vehicles
+    assert (shared['vehicles_per_process'], summary['vehicles_per_process']) == (3, 1)
+    assert summary['processes'] - shared['processes'] == 2, (shared, summary)
     data = yaml.safe_load((DATA / 'trio-mission.yaml').read_text())
     data['faults'] = [{'vehicle': 'auv1', 'at': 10.0, 'kind': 'lost'}]
     path = tmp_path / 'trio-lost.yaml'

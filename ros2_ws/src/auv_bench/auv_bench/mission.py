@@ -20,10 +20,15 @@
    the real-time factor swings with the neighbours, CPU seconds less. Beside each figure, the
    share of the machine's CPU time the hypervisor gave to others while it ran (steal, from
    ``/proc/stat``): this machine's speed swings with it.
+4. ``--repeat N`` flies every run N times, in N interleaved rounds (each round flies the full
+   mission, its controls and the fleets once), so a slow stretch of the machine lands in one
+   round rather than on one configuration. Each figure is the median over the rounds with its
+   range; what must hold every time (the recorder lost nothing, a run completed) is the worst
+   round's.
 
 Targets (issue 12): the rich mission >= 20x real time with recording, no message lost by the
 recorder, worst RMS tracking error <= 1 m; 10 vehicles >= 10x; 25 vehicles complete
-``--until`` (120 s) at >= 2x.
+``--until`` (120 s) at >= 2x; with ``--repeat``, judged on the medians.
 """
 
 from __future__ import annotations
@@ -41,7 +46,6 @@ import yaml
 
 from auv_bench import report as bench_report
 from auv_bringup.catalog import find_mission
-from auv_bringup.graph import vehicle_groups
 from auv_bringup.launcher import RunOptions, run_mission
 from auv_bringup.summary import MissionSummary, Outcome
 from auv_planner.mission import load_mission
@@ -105,24 +109,51 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--fleets', default='1,3,6,10,25', help='fleet sizes for the scaling runs')
     ap.add_argument('--until', type=float, default=120.0,
                     help='simulated seconds each scaling run flies')
+    ap.add_argument('--repeat', type=int, default=1,
+                    help='rounds of every run, interleaved (a round flies each once); figures '
+                         'are medians with their range, targets judged on the medians')
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--json', action='store_true')
     ap.add_argument('--out', type=Path, default=Path('out/bench-mission'))
     args = ap.parse_args(argv)
-    fleets = [int(x) for x in args.fleets.split(',') if x.strip()]
+    try:
+        fleets = [int(x) for x in args.fleets.split(',') if x.strip()]
+    except ValueError:
+        ap.error(f'--fleets: not a list of whole numbers: {args.fleets!r}')
+    if args.repeat < 1:
+        ap.error(f'--repeat: must be at least 1 (got {args.repeat})')
     args.out.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix='bench-mission-', dir=args.out))
+    rounds = []
+    for r in range(args.repeat):
+        tag = f'round {r + 1}/{args.repeat}: ' if args.repeat > 1 else ''
+        rounds.append(one_round(args.mission, fleets, args.until, args.seed,
+                                work / f'round-{r + 1}', tag))
+    full = combine([x['full'] for x in rounds])
+    scaling = [combine([x['scaling'][i] for x in rounds]) for i in range(len(fleets))]
+    result = {'repeat': args.repeat, 'full': full, 'scaling': scaling,
+              'targets': targets(full, scaling)}
+    if args.repeat > 1:
+        result['rounds'] = rounds
+    return bench_report.finish(result, markdown(result), name='mission', out=args.out,
+                               as_json=args.json)
 
-    def fly(mission: str | Path, opts: RunOptions) -> tuple[MissionSummary, float, float]:
-        """The run's summary, the CPU seconds of all its processes and the steal share."""
-        before, ticks = cpu_seconds(), cpu_ticks()
-        summary = run_mission(mission, opts)
-        if summary.outcome is Outcome.INTERRUPTED:     # Ctrl-C stops the benchmark too
-            raise KeyboardInterrupt
-        return summary, cpu_seconds() - before, steal_share(ticks, cpu_ticks())
 
-    print(f'[full] {args.mission}', file=sys.stderr)
-    s, cpu_s, steal = fly(args.mission, RunOptions(seed=args.seed, bag=work / 'full'))
+def fly(mission: str | Path, opts: RunOptions) -> tuple[MissionSummary, float, float]:
+    """The run's summary, the CPU seconds of all its processes and the steal share."""
+    before, ticks = cpu_seconds(), cpu_ticks()
+    summary = run_mission(mission, opts)
+    if summary.outcome is Outcome.INTERRUPTED:     # Ctrl-C stops the benchmark too
+        raise KeyboardInterrupt
+    return summary, cpu_seconds() - before, steal_share(ticks, cpu_ticks())
+
+
+def one_round(mission: str, fleets: list[int], until: float, seed: int, work: Path,
+              tag: str = '') -> dict:
+    """Every run once: the full mission, its two controls, then each fleet."""
+    work.mkdir(parents=True)
+    print(f'[full] {tag}{mission}', file=sys.stderr)
+    s, cpu_s, steal = fly(mission, RunOptions(seed=seed, bag=work / 'full'))
     gaps = lockstep_gaps(work / 'full', [v.name for v in s.vehicles])
     full: dict[str, Any] = {'mission': s.mission, 'completed': s.completed, 'reason': s.reason,
             'real_time_factor': s.real_time_factor, 'sim_time_s': s.sim_time_s,
@@ -132,33 +163,60 @@ def main(argv: list[str] | None = None) -> int:
             'recorder_missing_steps': sum(max(g, 0) for g in gaps.values()),
             'recorder_empty_topics': sorted(t for t, g in gaps.items() if g < 0),
             'cpu_s': cpu_s, 'steal': steal}
-    print(f'[control] {args.mission} without recording', file=sys.stderr)
+    print(f'[control] {tag}{mission} without recording', file=sys.stderr)
     bare, full['cpu_s_unrecorded'], full['steal_unrecorded'] = fly(
-        args.mission, RunOptions(seed=args.seed))
+        mission, RunOptions(seed=seed))
     full['real_time_factor_unrecorded'] = bare.real_time_factor
-    print(f'[control] {args.mission} with recording, a process per node', file=sys.stderr)
+    print(f'[control] {tag}{mission} with recording, a process per node', file=sys.stderr)
     apart, full['cpu_s_apart'], full['steal_apart'] = fly(
-        args.mission, RunOptions(seed=args.seed, bag=work / 'apart', compose=False))
+        mission, RunOptions(seed=seed, bag=work / 'apart', compose=False))
     full['real_time_factor_apart'] = apart.real_time_factor
     full['apart_completed'] = apart.completed
     scaling = []
     for n in fleets:
-        print(f'[scaling] {n} vehicle(s), {args.until:g} s simulated', file=sys.stderr)
-        path = fleet_mission(args.mission, n, work)
-        r, cpu_s, steal = fly(path, RunOptions(seed=args.seed, bag=work / f'scaling-{n}',
-                                               until=args.until))
+        print(f'[scaling] {tag}{n} vehicle(s), {until:g} s simulated', file=sys.stderr)
+        path = fleet_mission(mission, n, work)
+        r, cpu_s, steal = fly(path, RunOptions(seed=seed, bag=work / f'scaling-{n}',
+                                               until=until))
         ok = r.outcome in (Outcome.COMPLETED, Outcome.PARTIAL)
         fleet_gaps = lockstep_gaps(work / f'scaling-{n}', [v.name for v in r.vehicles])
-        groups = vehicle_groups([v.name for v in r.vehicles], 7)
         scaling.append({'vehicles': n, 'ok': ok, 'reason': r.reason,
-                        'vehicles_per_process': max(map(len, groups)),
+                        'processes': r.processes,
+                        'vehicles_per_process': r.vehicles_per_process,
                         'real_time_factor': r.real_time_factor, 'steps': r.steps,
                         'wall_time_s': r.wall_time_s, 'cpu_s': cpu_s, 'steal': steal,
                         'recorder_missing_steps': sum(max(g, 0) for g in fleet_gaps.values())})
-    result = {'full': full, 'scaling': scaling}
-    result['targets'] = targets(full, scaling)
-    return bench_report.finish(result, markdown(result), name='mission', out=args.out,
-                               as_json=args.json)
+    return {'full': full, 'scaling': scaling}
+
+
+#: How rounds combine, per key: the worst for what must hold every time, else the median.
+WORST = {'recorder_missing_steps': max, 'completed': all, 'apart_completed': all, 'ok': all,
+         'worst_tracking_rms_m': max}
+
+
+def combine(records: list[dict]) -> dict:
+    """One record of several rounds' records of the same run: medians of the figures (with
+    ``KEY_range``, [min, max], when there are several), the worst of what must always hold
+    (:data:`WORST`), a failed round's reason, the union of empty topics."""
+    out: dict[str, Any] = {}
+    for key, first in records[0].items():
+        values = [r[key] for r in records]
+        if key in WORST:
+            out[key] = WORST[key](values)
+        elif key == 'reason':
+            bad = [r['reason'] for r in records if not r.get('ok', r.get('completed', True))]
+            out[key] = bad[0] if bad else first
+        elif isinstance(first, list):
+            out[key] = sorted({v for vs in values for v in vs})
+        elif (isinstance(first, bool) or not isinstance(first, (int, float))
+              or all(v == first for v in values)):
+            out[key] = first
+        else:
+            finite = [float(v) for v in values if v is not None and math.isfinite(v)]
+            out[key] = float(np.median(finite)) if finite else math.nan
+            if len(records) > 1 and finite:
+                out[f'{key}_range'] = [min(finite), max(finite)]
+    return out
 
 
 def targets(full: dict, scaling: list[dict]) -> list[dict]:
@@ -182,35 +240,49 @@ def targets(full: dict, scaling: list[dict]) -> list[dict]:
     return out
 
 
+def figure(record: dict, key: str, digits: int = 1, scale: float = 1.0) -> str:
+    """``record[key]``, with its range over the rounds when there were several."""
+    text = f'{scale * record[key]:.{digits}f}'
+    if f'{key}_range' in record:
+        low, high = record[f'{key}_range']
+        text += f' [{scale * low:.{digits}f}-{scale * high:.{digits}f}]'
+    return text
+
+
 def markdown(result: dict) -> str:
     f = result['full']
-    rows = [f'`auv-bench mission`: {f["mission"]} with recording: '
+    n = result.get('repeat', 1)
+    rows = [f'`auv-bench mission`: {f["mission"]} with recording'
+            + (f', {n} interleaved rounds (medians [min-max])' if n > 1 else '') + ': '
             f'{"completed" if f["completed"] else "FAILED (" + f["reason"] + ")"}, '
-            f'{f["real_time_factor"]:.1f}x real time ({f["sim_time_s"]:.0f} s simulated in '
-            f'{f["wall_time_s"]:.0f} s wall), worst tracking RMS '
+            f'{figure(f, "real_time_factor")}x real time ({f["sim_time_s"]:.0f} s simulated '
+            f'in {figure(f, "wall_time_s", 0)} s wall), worst tracking RMS '
             f'{f["worst_tracking_rms_m"]:.2f} m, formation RMS '
             f'{f["formation_error_rms_m"]:.2f} m, '
-            f'recorder: {f["recorder_missing_steps"]} missing steps, {f["cpu_s"]:.1f} CPU s, '
-            f'steal {100 * f["steal"]:.0f} %', '',
-            '| control | real-time factor | CPU s (all processes) | steal |', '|---|---|---|---|',
-            f'| without recording | {f["real_time_factor_unrecorded"]:.1f} | '
-            f'{f["cpu_s_unrecorded"]:.1f} | {100 * f["steal_unrecorded"]:.0f} % |',
+            f'recorder: {f["recorder_missing_steps"]} missing steps, '
+            f'{figure(f, "cpu_s")} CPU s, steal {figure(f, "steal", 0, 100)} %', '',
+            '| control | real-time factor | CPU s (all processes) | steal % |',
+            '|---|---|---|---|',
+            f'| without recording | {figure(f, "real_time_factor_unrecorded")} | '
+            f'{figure(f, "cpu_s_unrecorded")} | {figure(f, "steal_unrecorded", 0, 100)} |',
             f'| recorded, a process per node (`--no-compose`)'
             f'{"" if f["apart_completed"] else " (did not complete)"} | '
-            f'{f["real_time_factor_apart"]:.1f} | {f["cpu_s_apart"]:.1f} | '
-            f'{100 * f["steal_apart"]:.0f} % |', '',
-            '| vehicles | processes | real-time factor | CPU s | steal | steps | recorder missing '
-            'steps | ok |',
+            f'{figure(f, "real_time_factor_apart")} | {figure(f, "cpu_s_apart")} | '
+            f'{figure(f, "steal_apart", 0, 100)} |', '',
+            '| vehicles | processes | real-time factor | CPU s | steal % | steps | recorder '
+            'missing steps | ok |',
             '|---|---|---|---|---|---|---|---|']
     for x in result['scaling']:
         per = x['vehicles_per_process']
-        procs = '1 per vehicle' if per == 1 else f'1 per {per} vehicles'
-        rows.append(f'| {x["vehicles"]} | {procs} | {x["real_time_factor"]:.1f} | '
-                    f'{x["cpu_s"]:.1f} | {100 * x["steal"]:.0f} % | {x["steps"]} | '
+        layout = 'a vehicle each' if per == 1 else f'up to {per} vehicles each'
+        rows.append(f'| {x["vehicles"]} | {x["processes"]}, {layout} | '
+                    f'{figure(x, "real_time_factor")} | {figure(x, "cpu_s")} | '
+                    f'{figure(x, "steal", 0, 100)} | {x["steps"]:.0f} | '
                     f'{x["recorder_missing_steps"]} | '
                     f'{"yes" if x["ok"] else x["reason"]} |')
     rows.append('')
-    rows += [f'- [{"x" if t["ok"] else " "}] {t["what"]}: {t["value"]}'
+    rows += [f'- [{"x" if t["ok"] else " "}] {t["what"]}: '
+             + (f'{t["value"]:.3g}' if isinstance(t['value'], float) else f'{t["value"]}')
              for t in result['targets']]
     return '\n'.join(rows)
 

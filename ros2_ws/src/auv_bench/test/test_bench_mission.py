@@ -33,3 +33,31 @@ def test_cpu_seconds_count_this_process_and_its_reaped_children():
     before = cpu_seconds()
     subprocess.run([sys.executable, '-c', 'sum(i * i for i in range(3_000_000))'], check=True)
     assert cpu_seconds() - before > 0.05
+
+
+def test_rounds_combine_into_medians_with_ranges_and_the_worst_of_what_must_hold():
+    from auv_bench.mission import combine, figure
+
+    rounds = [{'vehicles': 10, 'ok': True, 'reason': 'partial', 'real_time_factor': 9.0,
+               'recorder_missing_steps': 0, 'recorder_empty_topics': []},
+              {'vehicles': 10, 'ok': False, 'reason': 'clock died', 'real_time_factor': 14.0,
+               'recorder_missing_steps': 3, 'recorder_empty_topics': ['/auv1/odom']},
+              {'vehicles': 10, 'ok': True, 'reason': 'partial', 'real_time_factor': 12.0,
+               'recorder_missing_steps': 0, 'recorder_empty_topics': []}]
+    x = combine(rounds)
+    assert x['vehicles'] == 10 and isinstance(x['vehicles'], int)   # the same in each round
+    assert x['real_time_factor'] == 12.0 and x['real_time_factor_range'] == [9.0, 14.0]
+    assert x['ok'] is False and x['reason'] == 'clock died'         # a failed round shows
+    assert x['recorder_missing_steps'] == 3 and x['recorder_empty_topics'] == ['/auv1/odom']
+    assert figure(x, 'real_time_factor') == '12.0 [9.0-14.0]'
+    one = combine(rounds[:1])
+    assert 'real_time_factor_range' not in one and figure(one, 'real_time_factor') == '9.0'
+
+
+def test_a_round_of_nan_figures_is_left_out_of_the_median():
+    from auv_bench.mission import combine
+
+    x = combine([{'real_time_factor': math.nan}, {'real_time_factor': 20.0},
+                 {'real_time_factor': 30.0}])
+    assert x['real_time_factor'] == 25.0 and x['real_time_factor_range'] == [20.0, 30.0]
+    assert math.isnan(combine([{'steal': math.nan}, {'steal': math.nan}])['steal'])

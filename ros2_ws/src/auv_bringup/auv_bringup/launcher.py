@@ -20,7 +20,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -267,10 +267,15 @@ class MissionRun:
         t, tracks = mon.tracks(last)
         series = Series(t, tracks, mon.tracking_errors(last), mon.theta_array(last),
                         dict(mon.paths), mon.real_time_factor(), tuple(mon.lost.values()))
-        return summarise(self.mission, series, seed=self.opts.seed, outcome=outcome,
-                         reason=reason, wall_s=time.monotonic() - self.wall0,
-                         goal_tolerance=self.opts.goal_tolerance,
-                         bag=str(self.opts.bag) if self.opts.bag else '')
+        summary = summarise(self.mission, series, seed=self.opts.seed, outcome=outcome,
+                            reason=reason, wall_s=time.monotonic() - self.wall0,
+                            goal_tolerance=self.opts.goal_tolerance,
+                            bag=str(self.opts.bag) if self.opts.bag else '')
+        procs = self.graph.processes
+        return replace(
+            summary, processes=len(procs) + 1,
+            vehicles_per_process=max((len(p.vehicles) for p in procs if p.vehicles
+                                      and p.executable == 'auv-vehicle'), default=1))
 
     # ------------------------------------------------------------------ helpers
 

@@ -68,6 +68,10 @@ class MissionSummary:
     vehicles: list[VehicleSummary] = field(default_factory=list)
     lost_vehicles: list[dict] = field(default_factory=list)   # {name, at_s, reason}
     channel_lost_at_s: float | None = None
+    # the graph the launcher started: its processes (the clock's included) and the most
+    # vehicles any one of them runs (a vehicle's three nodes count once)
+    processes: int = 0
+    vehicles_per_process: int = 0
 
     @property
     def completed(self) -> bool:
