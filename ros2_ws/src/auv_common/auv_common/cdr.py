@@ -39,7 +39,10 @@ class _Reader:
 
     def u32(self) -> int:
         self.align(4)
-        (v,) = _U32[self.le].unpack_from(self.data, self.at)
+        try:
+            (v,) = _U32[self.le].unpack_from(self.data, self.at)
+        except struct.error:
+            raise CdrError('the message ends inside a length') from None
         self.at += 4
         return v
 
@@ -54,6 +57,15 @@ class _Reader:
         self.at += n
         if self.at > len(self.data):
             raise CdrError('a string runs past the end')
+
+    def string(self) -> str:
+        n = self.u32()
+        end = self.at + n
+        if n == 0 or end > len(self.data):
+            raise CdrError('a string runs past the end')
+        text = self.data[self.at:end - 1].decode('utf-8', 'replace')   # without its NUL
+        self.at = end
+        return text
 
     def doubles(self, s: dict[bool, struct.Struct]) -> tuple[float, ...]:
         self.align(8)
@@ -76,6 +88,27 @@ def odometry_pose(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
 
 
 Vec4 = tuple[float, float, float, float]
+
+
+def diagnostics(data: bytes) -> tuple[int, dict[str, dict[str, str]]]:
+    """(stamp [ns], status name -> {key: value}) of a serialized diagnostic_msgs/
+    DiagnosticArray: what :func:`auv_common.convert.diagnostics_of` gives of the message,
+    without an object per key and value (a fleet's ``/comms/stats`` holds thousands)."""
+    r = _Reader(data)
+    t = r.time_ns()
+    r.skip_string()                      # header.frame_id
+    out: dict[str, dict[str, str]] = {}
+    for _ in range(r.u32()):
+        r.at += 1                        # level (a byte)
+        name = r.string()
+        r.skip_string()                  # message
+        r.skip_string()                  # hardware_id
+        values = {}
+        for _ in range(r.u32()):
+            key = r.string()
+            values[key] = r.string()
+        out[name] = values
+    return t, out
 
 
 def odometry_state(data: bytes) -> tuple[int, Vec4, Vec4]:

@@ -204,3 +204,24 @@ def test_clock_bytes_are_what_rclpy_serialises():
 
     for t_ns in (0, 100_000_000, 656_700_000_000, 2**31 * 10**9 - 1):
         assert same_message(cdr.clock_bytes(t_ns), convert.clock_msg(t_ns))
+
+
+@pytest.mark.parametrize('statuses', [
+    {},
+    {'end': {}},
+    {'link auv0->auv1': {'sent': '12', 'delivered': '9', 'é': 'ü'}, 'x': {'a': ''}},
+    {f'link auv{i}->auv{j}': {f'k{n}': str(n * 0.5) for n in range(8)}
+     for i in range(4) for j in range(4) if i != j},
+])
+def test_diagnostics_read_from_bytes_equal_the_converter(statuses):
+    from auv_common.convert import diagnostics_msg, diagnostics_of
+
+    for stamp in (0, 1_234_567_891):
+        m = diagnostics_msg(stamp, [(name, stamp % 4, 'it said ' * (stamp % 3), values)
+                                    for name, values in statuses.items()],
+                            hardware_id='comms')
+        m.header.frame_id = 'map_ned' * (stamp % 2)
+        data = rclpy_serialization.serialize_message(m)
+        assert cdr.diagnostics(data) == diagnostics_of(m)
+    with pytest.raises(cdr.CdrError):
+        cdr.diagnostics(data[:len(data) - 3] if statuses else data[:6])

@@ -41,12 +41,11 @@ from geometry_msgs.msg import Point
 from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
-from auv_common import convert, qos
+from auv_common import cdr, convert, qos
 from auv_common.checks import finite, name_list, non_negative, positive
 from auv_common.errors import ParameterError
 from auv_common.frames import WORLD_FRAME
@@ -177,7 +176,8 @@ class SceneNode(Node):
                 self.create_subscription(MultiDOFJointTrajectory, f'/{name}/reference',
                                          partial(self.on_reference, k), SAMPLES, raw=True)
         self.create_subscription(MarkerArray, '/obstacles', self.on_obstacles, qos.LATCHED)
-        self.create_subscription(DiagnosticArray, '/comms/stats', self.on_stats, qos.HISTORY)
+        self.create_subscription(DiagnosticArray, '/comms/stats', self.on_stats, qos.HISTORY,
+                                 raw=True)
         self.get_logger().info(f'scene of {list(cfg.names)} every {v["period"]:g} s of sim '
                                f'time on /scene (frame {self.frame_id})')
 
@@ -205,15 +205,20 @@ class SceneNode(Node):
         self.refs[k].add(stamp_from_cdr(data), data)
 
     def pose(self, k: int, t_ns: int) -> scene.Pose:
-        _, eta, _ = convert.odometry_of(deserialize_message(self.odom[k].values[t_ns], Odometry))
+        _, eta = cdr.odometry_pose(self.odom[k].values[t_ns])
         return scene.Pose((eta[0], eta[1], eta[2]), eta[3])
 
     def theta(self, k: int, t_ns: int) -> float:
-        msg = deserialize_message(self.refs[k].values[t_ns], MultiDOFJointTrajectory)
-        return convert.reference_theta_of(msg) / NS_PER_S
+        point = cdr.reference_point(self.refs[k].values[t_ns])
+        return point[1] / NS_PER_S if point is not None else math.nan
 
-    def on_stats(self, msg: DiagnosticArray) -> None:
-        _, statuses = convert.diagnostics_of(msg)
+    def on_stats(self, data: bytes) -> None:
+        """The channel's link statistics, serialized (read without a message object: a
+        fleet of ten has 90 links of eight values)."""
+        try:
+            _, statuses = cdr.diagnostics(data)
+        except cdr.CdrError:
+            return
         table = scene.link_table(self.cfg.names, statuses)
         n_links, width = len(scene.links(self.cfg.names)), len(scene.LINK_FIELDS)
         self.pub_links.publish(convert.float_array_msg(
