@@ -23,12 +23,15 @@ pre-serialized bytes and has a public ``flush()``.
 from __future__ import annotations
 
 import contextlib
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
 from typing import NoReturn
 
+from mcap.opcode import Opcode
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 from rosbags.rosbag2.metadata import Metadata
@@ -50,6 +53,55 @@ LIBRARY = 'auv_bag (mcap-python)'
 #: message-index entry [bytes], counted towards a split's size.
 MESSAGE_OVERHEAD = 31 + 16
 NEVER = float('inf')
+
+
+#: An MCAP message record's head: opcode, record length, channel, sequence, log and publish time.
+_MESSAGE = struct.Struct('<BQHIQQ')
+
+
+class _ChunkedWriter(McapWriter):
+    """mcap's writer with a message's record written in one ``struct.pack``.
+
+    mcap-python builds a ``Message`` object per message and writes its six fields one call each
+    (half of a recorder's CPU, profiled). This writes the same bytes, message index and
+    statistics (tested byte for byte against mcap's own path) into the chunk in progress. It
+    reaches mcap's private chunk builder and statistics, so ``mcap`` is pinned.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._chunk = self._Writer__chunk_builder          # type: ignore[attr-defined]
+        self._statistics = self._Writer__statistics        # type: ignore[attr-defined]
+        self._finalize_if_full = self._Writer__maybe_finalize_chunk  # type: ignore[attr-defined]
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
+                    sequence: int = 0) -> None:
+        chunk = self._chunk
+        if chunk is None:                                   # an unchunked file: mcap's way
+            return super().add_message(channel_id, log_time, data, publish_time, sequence)
+        st = self._statistics
+        if st.message_count == 0 or log_time < st.message_start_time:
+            st.message_start_time = log_time
+        if log_time > st.message_end_time:
+            st.message_end_time = log_time
+        st.channel_message_counts[channel_id] += 1
+        st.message_count += 1
+        if chunk.num_messages == 0 or log_time < chunk.message_start_time:
+            chunk.message_start_time = log_time
+        if log_time > chunk.message_end_time:
+            chunk.message_end_time = log_time
+        buf = chunk.record_writer._buffer                   # a new one after each chunk
+        index = chunk.message_indices.get(channel_id)
+        if index is None:
+            index = chunk.message_indices[channel_id] = MessageIndex(channel_id=channel_id,
+                                                                     records=[])
+        index.records.append((log_time, buf.tell()))
+        chunk.num_messages += 1
+        buf.write(_MESSAGE.pack(Opcode.MESSAGE, 22 + len(data), channel_id, sequence, log_time,
+                                publish_time))
+        buf.write(data)
+        self._finalize_if_full()
+        return None
 
 
 class Compression(Enum):
@@ -145,7 +197,7 @@ class BagWriter:
         self.mcap_path = self.path / name
         try:
             self._file = open(self.mcap_path, 'wb')  # noqa: SIM115 (closed in _finish_file)
-            self._mcap = McapWriter(self._file, chunk_size=self.chunk_size,
+            self._mcap = _ChunkedWriter(self._file, chunk_size=self.chunk_size,
                                     compression=self.compression.mcap, enable_data_crcs=True)
             self._mcap.start(profile='ros2', library=LIBRARY)
         except OSError as exc:
