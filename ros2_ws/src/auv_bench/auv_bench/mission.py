@@ -12,7 +12,9 @@
    slow a vehicle along its path) lets them wait on each other. Each vehicle's three nodes
    share one process (``auv-vehicle``, the default), and as many vehicles share a process as
    the discovery limit asks (32 participants per host and domain, measured; two
-   left spare): 25 vehicles fly two to a process.
+   left spare): 25 vehicles still fly one to a process (30 participants with the launcher,
+   recorder, channel, planner and clock). The table gives the layout the launcher started, from
+   the run's summary.
 3. The controls for the real-time factor: the rich mission without recording, so the
    recorder's share of the cost is visible, and with recording but a process per node
    (``--no-compose``), so composition's share is. Each run also reports the CPU seconds of all
@@ -38,6 +40,7 @@ import math
 import resource
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -190,8 +193,9 @@ def one_round(mission: str, fleets: list[int], until: float, seed: int, work: Pa
 
 
 #: How rounds combine, per key: the worst for what must hold every time, else the median.
-WORST = {'recorder_missing_steps': max, 'completed': all, 'apart_completed': all, 'ok': all,
-         'worst_tracking_rms_m': max}
+WORST: dict[str, Callable[[list], Any]] = {
+    'recorder_missing_steps': max, 'completed': all, 'apart_completed': all, 'ok': all,
+    'worst_tracking_rms_m': max}
 
 
 def combine(records: list[dict]) -> dict:
