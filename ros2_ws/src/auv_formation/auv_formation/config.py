@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 from auv_common import comms
@@ -111,8 +112,9 @@ class FormationSettings:
     consensus: ConsensusParams
     frame_id: str
 
-    @property
+    @cached_property
     def neighbours(self) -> tuple[int, ...]:
+        """Worked out once: a complete fleet of 25 has 300 edges, and packets ask often."""
         return neighbours_of(self.edges, self.index)
 
     @property
