@@ -25,8 +25,8 @@
 4. ``--repeat N`` flies every run N times, in N interleaved rounds (each round flies the full
    mission, its controls and the fleets once), so a slow stretch of the machine lands in one
    round rather than on one configuration. Each figure is the median over the rounds with its
-   range; what must hold every time (the recorder lost nothing, a run completed) is the worst
-   round's.
+   range; what must hold every time (the recorder lost nothing, a run completed, the worst
+   tracking RMS) is the worst round's.
 
 Targets (issue 12): the rich mission >= 20x real time with recording, no message lost by the
 recorder, worst RMS tracking error <= 1 m; 10 vehicles >= 10x; 25 vehicles complete
@@ -193,15 +193,24 @@ def one_round(mission: str, fleets: list[int], until: float, seed: int, work: Pa
 
 
 #: How rounds combine, per key: the worst for what must hold every time, else the median.
+def _highest(values: list) -> float:
+    """The largest value, NaN if any is NaN (``max`` would keep or drop it by position)."""
+    return math.nan if any(v is None or math.isnan(v) for v in values) else max(values)
+
+
 WORST: dict[str, Callable[[list], Any]] = {
     'recorder_missing_steps': max, 'completed': all, 'apart_completed': all, 'ok': all,
-    'worst_tracking_rms_m': max}
+    'worst_tracking_rms_m': _highest}
 
 
 def combine(records: list[dict]) -> dict:
     """One record of several rounds' records of the same run: medians of the figures (with
     ``KEY_range``, [min, max], when there are several), the worst of what must always hold
     (:data:`WORST`), a failed round's reason, the union of empty topics."""
+    keys = list(records[0])
+    for r in records[1:]:
+        if list(r) != keys:
+            raise ValueError(f'rounds disagree on their fields: {keys} against {list(r)}')
     out: dict[str, Any] = {}
     for key, first in records[0].items():
         values = [r[key] for r in records]
@@ -286,7 +295,7 @@ def markdown(result: dict) -> str:
                     f'{"yes" if x["ok"] else x["reason"]} |')
     rows.append('')
     rows += [f'- [{"x" if t["ok"] else " "}] {t["what"]}: '
-             + (f'{t["value"]:.3g}' if isinstance(t['value'], float) else f'{t["value"]}')
+             + (f'{t["value"]:.4g}' if isinstance(t['value'], float) else f'{t["value"]}')
              for t in result['targets']]
     return '\n'.join(rows)
 

@@ -61,3 +61,15 @@ def test_a_round_of_nan_figures_is_left_out_of_the_median():
                  {'real_time_factor': 30.0}])
     assert x['real_time_factor'] == 25.0 and x['real_time_factor_range'] == [20.0, 30.0]
     assert math.isnan(combine([{'steal': math.nan}, {'steal': math.nan}])['steal'])
+
+
+def test_the_worst_tracking_of_the_rounds_is_nan_if_any_round_has_none_and_fields_must_agree():
+    from auv_bench.mission import combine
+
+    for order in ([math.nan, 1.0], [1.0, math.nan]):
+        x = combine([{'worst_tracking_rms_m': v} for v in order])
+        assert math.isnan(x['worst_tracking_rms_m'])
+    assert combine([{'worst_tracking_rms_m': 0.5}, {'worst_tracking_rms_m': 2.0}])[
+        'worst_tracking_rms_m'] == 2.0
+    with pytest.raises(ValueError, match='disagree'):
+        combine([{'a': 1.0}, {'a': 1.0, 'b': 2.0}])

@@ -209,6 +209,8 @@ class SceneNode(Node):
         return scene.Pose((eta[0], eta[1], eta[2]), eta[3])
 
     def theta(self, k: int, t_ns: int) -> float:
+        """Vehicle ``k``'s theta [s] at ``t_ns``; NaN for a reference without a point or a
+        transform (no publisher of ours sends one; the launcher's monitor drops them)."""
         point = cdr.reference_point(self.refs[k].values[t_ns])
         return point[1] / NS_PER_S if point is not None else math.nan
 
