@@ -65,10 +65,9 @@ def stamps(bag: Path, topic: str) -> list[int]:
     """Header stamps [ns] of every message on ``topic``, deserialised by rosbags."""
     from rosbags.rosbag2 import Reader
 
-    store = TYPES
     with Reader(bag) as reader:
         conns = [c for c in reader.connections if c.topic == topic]
-        return [(m := store.deserialize_cdr(raw, c.msgtype)).header.stamp.sec * 10**9
+        return [(m := TYPES.deserialize_cdr(raw, c.msgtype)).header.stamp.sec * 10**9
                 + m.header.stamp.nanosec for c, _, raw in reader.messages(connections=conns)]
 
 
@@ -204,11 +203,9 @@ def test_the_graph_ends_where_its_in_process_twin_ends(seed7):
     twin = fly(load_mission(DATA / 'tiny-mission.yaml'), GraphOptions(seed=7))
     assert twin.end == 'arrived' and summary['steps'] - 1 == twin.end_step
     from rosbags.rosbag2 import Reader
-    from rosbags.typesys import Stores, get_typestore
-    store = get_typestore(Stores.ROS2_JAZZY)
     with Reader(bag) as reader:
         conns = [c for c in reader.connections if c.topic == '/auv1/odom']
-        last = [store.deserialize_cdr(raw, c.msgtype)
+        last = [TYPES.deserialize_cdr(raw, c.msgtype)
                 for c, _, raw in reader.messages(connections=conns)][-1]
     p = last.pose.pose.position
     assert (p.x, p.y, p.z) == pytest.approx(tuple(twin.positions[1, twin.end_step]), abs=1e-9)
@@ -338,12 +335,10 @@ def stamps_rx(bag: Path, topic: str) -> float:
     import struct
 
     from rosbags.rosbag2 import Reader
-    from rosbags.typesys import Stores, get_typestore
 
-    store = get_typestore(Stores.ROS2_JAZZY)
     with Reader(bag) as reader:
         conns = [c for c in reader.connections if c.topic == topic]
-        steps = [struct.unpack_from('<I', bytes(store.deserialize_cdr(raw, c.msgtype).data))[0]
+        steps = [struct.unpack_from('<I', bytes(TYPES.deserialize_cdr(raw, c.msgtype).data))[0]
                  for c, _, raw in reader.messages(connections=conns)]
     return max(steps) * 0.1
 

@@ -192,12 +192,12 @@ def one_round(mission: str, fleets: list[int], until: float, seed: int, work: Pa
     return {'full': full, 'scaling': scaling}
 
 
-#: How rounds combine, per key: the worst for what must hold every time, else the median.
 def _highest(values: list) -> float:
     """The largest value, NaN if any is NaN (``max`` would keep or drop it by position)."""
     return math.nan if any(v is None or math.isnan(v) for v in values) else max(values)
 
 
+#: How rounds combine, per key: the worst for what must hold every time, else the median.
 WORST: dict[str, Callable[[list], Any]] = {
     'recorder_missing_steps': max, 'completed': all, 'apart_completed': all, 'ok': all,
     'worst_tracking_rms_m': _highest}

@@ -96,6 +96,16 @@ class Graph:
     #: Processes a mission goes on without: what they give is for people to look at.
     VIEWERS = ('foxglove',)
 
+    @property
+    def process_count(self) -> int:
+        """The children a run starts: every process and the clock (not the launcher)."""
+        return len(self.processes) + 1
+
+    @property
+    def vehicles_per_process(self) -> int:
+        """The most vehicles one process runs (a vehicle's nodes apart still count one)."""
+        return max((len(p.vehicles) for p in self.processes), default=0)
+
     def vehicles_of(self, label: str) -> tuple[str, ...]:
         """The vehicles whose nodes the process ``label`` runs (none: not a vehicle's)."""
         return next((p.vehicles for p in self.processes if p.label == label), ())

@@ -271,11 +271,8 @@ class MissionRun:
                             reason=reason, wall_s=time.monotonic() - self.wall0,
                             goal_tolerance=self.opts.goal_tolerance,
                             bag=str(self.opts.bag) if self.opts.bag else '')
-        procs = self.graph.processes
-        return replace(
-            summary, processes=len(procs) + 1,
-            vehicles_per_process=max((len(p.vehicles) for p in procs if p.vehicles
-                                      and p.executable == 'auv-vehicle'), default=1))
+        return replace(summary, processes=self.graph.process_count,
+                       vehicles_per_process=self.graph.vehicles_per_process)
 
     # ------------------------------------------------------------------ helpers
 

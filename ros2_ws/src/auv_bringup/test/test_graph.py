@@ -61,6 +61,9 @@ def test_a_mission_run_composes_as_its_options_say_and_stays_within_the_limit(
     else:
         assert sorted(p.executable for p in hosts) == sorted(
             ['auv-sim', 'auv-controller', 'auv-formation'] * n)
+    # what the run's summary reports of its layout
+    assert graph.process_count == len(graph.processes) + 1                  # + the clock
+    assert graph.vehicles_per_process == max(len(p.vehicles) for p in hosts)
     if per_process is not None:
         assert max(len(p.vehicles) for p in hosts) == per_process
     elif compose:

@@ -223,5 +223,7 @@ def test_diagnostics_read_from_bytes_equal_the_converter(statuses):
         m.header.frame_id = 'map_ned' * (stamp % 2)
         data = rclpy_serialization.serialize_message(m)
         assert cdr.diagnostics(data) == diagnostics_of(m)
+    with pytest.raises(cdr.CdrError):          # cut inside its last string or count
+        cdr.diagnostics(data[:len(data) - 3])
     with pytest.raises(cdr.CdrError):
-        cdr.diagnostics(data[:len(data) - 3] if statuses else data[:6])
+        cdr.diagnostics(data[:6])
