@@ -1,4 +1,4 @@
-"""Session-wide test environment: DDS on localhost only, and a ROS domain of our own.
+"""Session-wide test environment: the project's DDS settings, and a ROS domain of our own.
 
 Every test process (and every process a test starts) inherits these, so concurrent test runs on
 this machine do not hear each other and nothing leaves loopback.
@@ -6,7 +6,9 @@ this machine do not hear each other and nothing leaves loopback.
 
 import os
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+from auv_common.dds import dds_defaults
+
+dds_defaults()  # DDS on localhost only, with the project's Fast DDS profile
 os.environ.setdefault('MPLBACKEND', 'Agg')
 if 'AUV_TEST_DOMAIN_ID' not in os.environ:
     # A domain of our own, held for the session (auv_common.domain: missions and campaigns on

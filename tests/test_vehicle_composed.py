@@ -122,3 +122,69 @@ def test_the_clock_ticks_first_once_its_verdict_has_a_reader(ros_context):
         for node in (clock, sim, controller, formation, listener):
             if node is not None:
                 node.destroy_node()
+
+
+def test_a_strangers_reader_does_not_stand_in_for_a_named_listener(ros_context):
+    """listener_nodes=[launcher]: a reader of /lockstep/end from another node (a second
+    recorder beside the graph) is matched first, yet nothing advances until the launcher's own
+    reader is (a short run beside a second recorder once ended, and its clock exited, before
+    the launcher had the verdict)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from nav_msgs.msg import Odometry
+    from rclpy.parameter import Parameter
+    from rclpy.task import Future
+    from rostools import reference_msg as reference_to_msg
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from auv_common.lockstep import END_TOPIC
+    from auv_common.node import make_executor
+    from auv_common.qos import HISTORY
+    from auv_common.qos import LOCKSTEP as LOCKSTEP_QOS
+    from auv_common.reference import Reference
+    from auv_control.controller_node import ControllerNode
+    from auv_sim.clock_node import ClockNode
+    from auv_sim.sim_node import SimNode
+
+    rclpy, ctx = ros_context
+    clock = ClockNode(context=ctx, parameter_overrides=[
+        Parameter('vehicles', value=['c2']), Parameter('max_time', value=1.0),
+        Parameter('listener_nodes', value=['launcher'])])
+    sim = SimNode(context=ctx, namespace='/c2')
+    controller = ControllerNode(context=ctx, namespace='/c2')
+    formation = rclpy.create_node('formation', namespace='/c2', context=ctx)
+    pub = formation.create_publisher(MultiDOFJointTrajectory, 'reference', LOCKSTEP_QOS)
+
+    def on_odom(msg):
+        t = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        pub.publish(reference_to_msg(t, Reference.hold((0.0, 0.0, 0.0, 0.0))))
+
+    formation.create_subscription(Odometry, 'odom', on_odom, LOCKSTEP_QOS)
+    executor = make_executor(context=ctx)
+    for node in (clock, sim, controller, formation):
+        executor.add_node(node)
+    listener = stranger = None
+    try:
+        stranger = rclpy.create_node('recorder', context=ctx)
+        stranger.create_subscription(DiagnosticArray, END_TOPIC, lambda m: None, HISTORY)
+        executor.add_node(stranger)
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline:
+            executor.spin_until_future_complete(clock.done, timeout_sec=0.1)
+        # the simulator integrated step 0 (/clock = t_0 comes at once) and waits for t_1
+        assert clock._pub_end.get_subscription_count() >= 1, 'the stranger was matched'
+        assert clock.k == 0 and sim.k == 1 and not clock.done.done(), 'it stepped unheard'
+        assert clock._got.get(1), "the vehicle's odometry for step 1 was there all along"
+        verdicts = []
+        listener = rclpy.create_node('launcher', context=ctx)
+        listener.create_subscription(DiagnosticArray, END_TOPIC, verdicts.append, HISTORY)
+        executor.add_node(listener)
+        deadline, idle = time.monotonic() + 30.0, Future()
+        while not (clock.done.done() and verdicts) and time.monotonic() < deadline:
+            executor.spin_until_future_complete(idle, timeout_sec=0.1)
+        assert clock.done.done() and clock.end_step == 10
+        assert verdicts and verdicts[0].status[0].message == 'max_time'
+    finally:
+        executor.shutdown()
+        for node in (clock, sim, controller, formation, listener, stranger):
+            if node is not None:
+                node.destroy_node()

@@ -26,10 +26,12 @@ class PathProbe:
         import rclpy
         from rclpy.context import Context
 
+        from auv_common.dds import dds_defaults
         from auv_common.node import make_executor
 
         self._rclpy = rclpy
         self.context = Context()
+        dds_defaults()
         rclpy.init(context=self.context, domain_id=domain)
         self.node = rclpy.create_node('startup_probe', context=self.context)
         self.arrivals: list[tuple[float, int]] = []     # (time.monotonic(), poses)

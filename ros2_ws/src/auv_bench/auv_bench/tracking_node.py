@@ -77,10 +77,12 @@ class Harness:
         import rclpy
         from rclpy.context import Context
 
+        from auv_common.dds import dds_defaults
         from auv_common.node import make_executor
 
         self._rclpy = rclpy
         self.context = Context()
+        dds_defaults()
         rclpy.init(context=self.context, domain_id=domain)
         self.node = make_node(self.context, namespace, ref, dt_ns)
         self.executor = make_executor(context=self.context)

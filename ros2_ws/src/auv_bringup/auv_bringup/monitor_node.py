@@ -28,12 +28,13 @@ from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
+from auv_bringup.graph import MONITOR_NAME
 from auv_bringup.series import StepTable
 from auv_common import cdr, convert, qos
 from auv_common.lockstep import END_TOPIC, LOST_TOPIC, Lost
 from auv_common.stamps import stamp_from_cdr
 
-NAME = 'mission_monitor'
+NAME = MONITOR_NAME
 
 
 def _node_class():
@@ -137,12 +138,14 @@ class Monitor:
         from rclpy.signals import SignalHandlerOptions
         from rclpy.task import Future
 
+        from auv_common.dds import dds_defaults
         from auv_common.node import make_executor
 
         self._rclpy = rclpy
         self.names = names
         self.dt_ns = round(dt * 1e9)
         self.context = Context()
+        dds_defaults()          # this process's participant too: loopback only, our profile
         rclpy.init(context=self.context, domain_id=domain,
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = _node_class()(names, self.dt_ns, context=self.context)

@@ -1,7 +1,8 @@
 """The one way to run nodes in this workspace: ``main = lambda args=None: run(MyNode, ...)``.
 
-:func:`run` keeps DDS on this machine (LOCALHOST discovery), initialises rclpy without its own
-signal handlers, builds the nodes, spins them and returns the exit status:
+:func:`run` applies the project's DDS settings (:func:`dds_defaults`: discovery on this
+machine only, the Fast DDS writer profile), initialises rclpy without its own signal handlers,
+builds the nodes, spins them and returns the exit status:
 
 * 0 when a signal (SIGINT, SIGTERM) asked it to stop, or every node finished with status 0;
 * the status a node finished with (``node.exit_code``, e.g. 1 for the clock's step timeout);
@@ -23,6 +24,7 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 
+from auv_common.dds import dds_defaults
 from auv_common.errors import ParameterError
 from auv_common.stop import StopFlag
 
@@ -30,11 +32,6 @@ from auv_common.stop import StopFlag
 SLICE_S = 0.2
 #: Wall seconds a finishing node waits for subscribers to acknowledge what it published.
 FLUSH_S = 2.0
-
-
-def localhost_only() -> None:
-    """The project's network rule: DDS discovery stays on loopback, before rclpy starts."""
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 
 def make_executor(context=None):
@@ -130,7 +127,7 @@ def run(*factories: Callable[[], object], prog: str, args: Sequence[str] | None 
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    localhost_only()
+    dds_defaults()
     stop = StopFlag()
     previous = stop.install()
     rclpy.init(args=None if args is None else list(args),

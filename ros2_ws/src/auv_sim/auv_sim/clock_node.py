@@ -52,6 +52,7 @@ from auv_common.params import (
     natural,
     non_negative,
     positive,
+    strings,
     with_sim_time,
 )
 from auv_common.stamps import NS_PER_S, stamp_from_cdr, step_ns
@@ -72,6 +73,9 @@ PARAMETERS = {
     'listeners': Param(0, 'readers of /lockstep/end to see before the first tick (a launcher: '
                        'its own), so a short run cannot end before its verdict can reach them',
                        natural),
+    'listener_nodes': Param([''], 'names of the nodes among those readers ([""]: any): a '
+                            'count alone can be met by a stranger (a second recorder) while '
+                            'the launcher is still unmatched', strings),
 }
 
 
@@ -105,7 +109,8 @@ class ClockNode(Node):
         self.rate = v['rate']
         self.timeout = v['timeout']
         self.start_timeout = v['start_timeout']
-        self.listeners = v['listeners']
+        self.listener_nodes = frozenset(n.strip('/') for n in v['listener_nodes'] if n)
+        self.listeners = max(v['listeners'], len(self.listener_nodes))
         self.realtime = v['realtime']
         self.max_ns = int(round(v['max_time'] * NS_PER_S))
         self.tolerance = v['goal_tolerance']
@@ -215,7 +220,7 @@ class ClockNode(Node):
             got = self._got.get(target, {})
             if any(i not in got for i in flying):
                 return
-            if target == 1 and self._pub_end.get_subscription_count() < self.listeners:
+            if target == 1 and not self._heard_by_listeners():
                 return                                   # the watchdog looks again
             for i, planned in self._planned.items():
                 if planned == target - 1:
@@ -229,6 +234,16 @@ class ClockNode(Node):
                 self._finish(End.MAX_TIME, target, 0)    # t_target is the last state, as
                 return                                   # for an arrival: nothing passes it
             self._tick(target)
+
+    def _heard_by_listeners(self) -> bool:
+        """Whether the verdict's readers are matched: at least ``listeners`` of them, the
+        named ones among them (as the graph knows them)."""
+        if self._pub_end.get_subscription_count() < self.listeners:
+            return False
+        if not self.listener_nodes:
+            return True
+        readers = {i.node_name for i in self.get_subscriptions_info_by_topic(END_TOPIC)}
+        return self.listener_nodes <= readers
 
     def _arrived(self, got: dict[int, tuple[float, float, float] | None],
                  flying: list[int]) -> bool:
