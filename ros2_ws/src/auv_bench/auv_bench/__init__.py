@@ -20,6 +20,7 @@ SUITES = {
     'peers': 'MEALPY, PyGAD and OMPL side by side, and how plan time grows',
     'startup': 'cold-process plan time, auv-plan wall time, planner node to first path',
     'soak': 'a mission three times the paper\'s length: RSS growth per process, messages lost',
+    'overhead': 'a short run\'s wall time besides the flight, against Fast DDS\'s heartbeat',
 }
 
 

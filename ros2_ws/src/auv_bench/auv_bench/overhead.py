@@ -1,0 +1,159 @@
+"""``auv-bench overhead``: what a short run costs besides flying, and the DDS profile's share.
+
+Campaigns and the topic-level tests fly many short runs, and in a short run start-up and shut-
+down weigh as much as the flight. Each run here is a whole ``auv-mission --json`` process, as a
+campaign starts it, recorded: its wall time from launch to exit, split into the flight
+(simulated time over the real-time factor, first to last clock step) and the rest (imports,
+discovery and planning before; the clock's verdict, the nodes' last flushes and the recorder's
+close after).
+
+The control is the same run with a Fast DDS profile that differs from ours
+(``auv_common/fastdds.xml``) only in the writers' heartbeat period, set back to Fast DDS's
+default of 3 s. A reliable writer learns that its readers hold a sample when they answer a
+heartbeat, and waiting for that is part of every run's end. Rounds interleave the two, in
+alternating order, and the saving is the median of the rounds' paired differences.
+
+``--fleet N`` flies a generated same-source fleet of N vehicles (``auv-bench mission``'s
+scaling mission) instead of a shipped mission.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+from auv_bench import report as bench_report
+from auv_common.dds import PROFILE_VARIABLES
+from auv_common.process import find_executable
+
+#: Fast DDS's own heartbeat period, in a profile that is otherwise ours: the control.
+CONTROL_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <data_writer profile_name="fastdds_default_heartbeat" is_default_profile="true">
+    <times><heartbeatPeriod><sec>3</sec><nanosec>0</nanosec></heartbeatPeriod></times>
+  </data_writer>
+</profiles>
+"""
+CONFIGS = ('ours', 'control')
+
+
+def fly(mission: str, until: float, seed: int, bag: Path, profile: Path | None) -> dict:
+    """One recorded ``auv-mission`` process; ``profile`` None: the one dds_defaults picks."""
+    env = {k: v for k, v in os.environ.items() if k not in PROFILE_VARIABLES}
+    if profile is not None:
+        env[PROFILE_VARIABLES[0]] = str(profile)
+    argv = [find_executable('auv-mission'), mission, '--until', f'{until:g}', '--seed',
+            str(seed), '--bag', str(bag), '--json']
+    t0 = time.monotonic()
+    proc = subprocess.run(argv, env=env, capture_output=True, text=True)
+    wall = time.monotonic() - t0
+    try:
+        summary = json.loads(proc.stdout)
+    except json.JSONDecodeError:
+        lines = proc.stderr.strip().splitlines()
+        return {'ok': False, 'wall_s': wall,
+                'reason': f'exit {proc.returncode}: {lines[-1] if lines else "no summary"}'}
+    rtf = float(summary['real_time_factor'])
+    flight = summary['sim_time_s'] / rtf if rtf > 0 else float('nan')
+    return {'ok': proc.returncode == 0 and summary['outcome'] in ('completed', 'partial'),
+            'reason': summary['reason'], 'wall_s': wall, 'flight_s': flight,
+            'rest_s': wall - flight, 'rtf': rtf, 'steps': summary['steps']}
+
+
+def combine(rounds: list[dict[str, dict]]) -> dict:
+    """Per configuration: the median and range of each figure; the paired saving."""
+    out: dict = {}
+    for config in CONFIGS:
+        runs = [r[config] for r in rounds]
+        good = [r for r in runs if r['ok']]
+        out[config] = {'runs': len(runs), 'failed': len(runs) - len(good),
+                       'reasons': sorted({r['reason'] for r in runs if not r['ok']})}
+        for key in ('wall_s', 'flight_s', 'rest_s', 'rtf'):
+            values = [r[key] for r in good]
+            out[config][key] = bench_report.stats(values) if values else None
+    pairs = [r['control']['wall_s'] - r['ours']['wall_s'] for r in rounds
+             if r['ours']['ok'] and r['control']['ok']]
+    out['saving_s'] = {'median': statistics.median(pairs), 'min': min(pairs),
+                       'max': max(pairs), 'pairs': len(pairs)} if pairs else None
+    return out
+
+
+def markdown(result: dict, mission: str, until: float) -> str:
+    def cell(s: dict | None, digits: int = 1) -> str:
+        if s is None:
+            return '-'
+        return f'{s["median"]:.{digits}f} [{s["min"]:.{digits}f}-{s["max"]:.{digits}f}]'
+
+    lines = [f'## auv-bench overhead: {mission}, --until {until:g}, recorded', '',
+             '| profile | runs | failed | wall s | flight s | rest s | real-time factor |',
+             '|---|---|---|---|---|---|---|']
+    names = {'ours': 'ours (heartbeat 0.1 s)', 'control': 'control (Fast DDS default, 3 s)'}
+    for config in CONFIGS:
+        r = result[config]
+        lines.append(f'| {names[config]} | {r["runs"]} | {r["failed"]} | {cell(r["wall_s"])} | '
+                     f'{cell(r["flight_s"])} | {cell(r["rest_s"])} | {cell(r["rtf"])} |')
+    s = result['saving_s']
+    lines += ['', 'medians [min-max] over the rounds; rest = wall - flight'
+              ' (start-up before the first step, the end after the last)']
+    if s is not None:
+        lines.append(f'the profile saves {s["median"]:.2f} s per run (median of {s["pairs"]} '
+                     f'paired rounds, {s["min"]:.2f} to {s["max"]:.2f} s)')
+    for config in CONFIGS:
+        for why in result[config]['reasons']:
+            lines.append(f'{config} failed: {why}')
+    return '\n'.join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog='auv-bench overhead',
+                                 description=__doc__.split('\n\n')[0])
+    ap.add_argument('--mission', default='paper-rich-different-sources',
+                    help='a shipped mission or a mission file')
+    ap.add_argument('--fleet', type=int, default=0,
+                    help='fly a generated same-source fleet of N vehicles instead (0: no)')
+    ap.add_argument('--until', type=float, default=30.0, help='simulated seconds per run')
+    ap.add_argument('--repeat', type=int, default=3, help='rounds (each flies both profiles)')
+    ap.add_argument('--seed', type=int, default=1)
+    ap.add_argument('--json', action='store_true')
+    ap.add_argument('--out', type=Path, default=Path('out/bench-overhead'))
+    args = ap.parse_args(argv)
+    if args.repeat < 1:
+        ap.error(f'--repeat must be at least 1 (got {args.repeat})')
+    if args.fleet < 0:
+        ap.error(f'--fleet must be 0 or more vehicles (got {args.fleet})')
+    if not args.until > 0:
+        ap.error(f'--until must be positive simulated seconds (got {args.until:g})')
+    with tempfile.TemporaryDirectory(prefix='auv-bench-overhead-') as tmp:
+        work = Path(tmp)
+        control = work / 'control.xml'
+        control.write_text(CONTROL_PROFILE)
+        mission = args.mission
+        if args.fleet:
+            from auv_bench.mission import fleet_mission
+
+            mission = str(fleet_mission(args.mission, args.fleet, work))
+        rounds: list[dict[str, dict]] = []
+        for k in range(args.repeat):
+            order = CONFIGS if k % 2 == 0 else CONFIGS[::-1]
+            done: dict[str, dict] = {}
+            for config in order:
+                bag = work / f'bag-{k}-{config}'
+                done[config] = fly(mission, args.until, args.seed, bag,
+                                   None if config == 'ours' else control)
+                r = done[config]
+                bench_report.progress('overhead', f'round {k + 1}/{args.repeat} {config}: '
+                                      + (f'{r["wall_s"]:.1f} s wall, flight {r["flight_s"]:.1f}'
+                                         f' s' if r['ok'] else f'failed: {r["reason"]}'))
+            rounds.append(done)
+    name = f'{Path(mission).stem}' if args.fleet else args.mission
+    result = combine(rounds)
+    report = {'suite': 'overhead', 'mission': name, 'until': args.until, 'seed': args.seed,
+              'rounds': rounds, **result}
+    return bench_report.finish(report, markdown(result, name, args.until), name='overhead',
+                               out=args.out, as_json=args.json)

@@ -1,0 +1,97 @@
+"""auv-bench overhead's pieces that need no graph: which profile each run gets, the paired
+saving, failures kept with their reason, and bad options."""
+
+import stat
+import sys
+
+import pytest
+
+from auv_bench import overhead
+from auv_common.dds import PROFILE_VARIABLES
+
+
+def run(wall, flight, ok=True, reason='stopped'):
+    return {'ok': ok, 'reason': reason, 'wall_s': wall, 'flight_s': flight,
+            'rest_s': wall - flight, 'rtf': 30.0 / flight, 'steps': 301}
+
+
+@pytest.fixture
+def fake_mission(tmp_path, monkeypatch):
+    """An auv-mission that says, as its summary's reason, which profiles file it was given."""
+    exe = tmp_path / 'auv-mission'
+    exe.write_text(f'#!{sys.executable}\n'
+                   'import json, os\n'
+                   f'names = {list(PROFILE_VARIABLES)!r}\n'
+                   "given = [os.environ[v] for v in names if v in os.environ]\n"
+                   "print(json.dumps({'outcome': 'partial', 'reason': repr(given), "
+                   "'sim_time_s': 30.0, 'real_time_factor': 20.0, 'steps': 301}))\n")
+    exe.chmod(exe.stat().st_mode | stat.S_IEXEC)
+    monkeypatch.setattr(overhead, 'find_executable', lambda name: str(exe))
+    for v in PROFILE_VARIABLES:
+        monkeypatch.setenv(v, '/somewhere/else.xml')   # a shell's own must not leak in
+    return exe
+
+
+def test_ours_leaves_the_profile_to_the_run_and_the_control_names_its_own(fake_mission,
+                                                                          tmp_path):
+    ours = overhead.fly('m', 30.0, 1, tmp_path / 'b1', None)
+    control_file = tmp_path / 'control.xml'
+    control = overhead.fly('m', 30.0, 1, tmp_path / 'b2', control_file)
+    assert ours['ok'] and ours['reason'] == '[]'
+    assert control['ok'] and control['reason'] == repr([str(control_file)])
+    assert ours['flight_s'] == pytest.approx(1.5)
+    assert ours['rest_s'] == pytest.approx(ours['wall_s'] - 1.5)
+
+
+def test_the_control_profile_is_ours_but_for_fast_dds_s_default_heartbeat():
+    from auv_common.dds import FASTDDS_PROFILE
+
+    assert '<sec>3</sec><nanosec>0</nanosec>' in overhead.CONTROL_PROFILE
+    ours = FASTDDS_PROFILE.read_text()
+    assert '<heartbeatPeriod>' in ours and '<nanosec>100000000</nanosec>' in ours
+
+
+def test_the_saving_is_the_median_of_paired_rounds_and_failures_keep_their_reason():
+    rounds = [{'ours': run(10.0, 1.0), 'control': run(13.0, 1.1)},
+              {'ours': run(11.0, 1.2), 'control': run(12.0, 1.0)},
+              {'ours': run(10.5, 1.0), 'control': run(99.0, 1.0, ok=False, reason='exit 1: x')},
+              {'ours': run(9.0, 0.9), 'control': run(14.0, 1.0)}]
+    result = overhead.combine(rounds)
+    assert result['saving_s'] == {'median': 3.0, 'min': 1.0, 'max': 5.0, 'pairs': 3}
+    assert result['control']['failed'] == 1 and result['control']['reasons'] == ['exit 1: x']
+    assert result['control']['wall_s']['max'] == 14.0           # the failed run is left out
+    assert result['ours']['wall_s']['n'] == 4
+    text = overhead.markdown(result, 'm', 30.0)
+    assert 'saves 3.00 s per run (median of 3 paired rounds, 1.00 to 5.00 s)' in text
+    assert 'control failed: exit 1: x' in text
+
+
+def test_a_run_without_a_summary_is_a_failure_with_its_last_words(tmp_path, monkeypatch):
+    exe = tmp_path / 'auv-mission'
+    exe.write_text(f'#!{sys.executable}\nimport sys\nprint("mission: bad key", '
+                   'file=sys.stderr)\nsys.exit(2)\n')
+    exe.chmod(exe.stat().st_mode | stat.S_IEXEC)
+    monkeypatch.setattr(overhead, 'find_executable', lambda name: str(exe))
+    r = overhead.fly('m', 30.0, 1, tmp_path / 'b', None)
+    assert not r['ok'] and r['reason'] == 'exit 2: mission: bad key'
+
+
+@pytest.mark.parametrize('argv, says', [(['--repeat', '0'], '--repeat must be at least 1 (got 0)'),
+                                        (['--fleet', '-2'], '--fleet must be 0 or more'),
+                                        (['--until', '0'], '--until must be positive')])
+def test_bad_options_get_the_usage_and_one_line(capsys, argv, says):
+    with pytest.raises(SystemExit) as exc:
+        overhead.main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert says in err and 'Traceback' not in err
+
+
+def test_the_suite_is_listed(capsys):
+    from auv_bench import SUITES, main
+
+    assert 'overhead' in SUITES
+    with pytest.raises(SystemExit) as exc:
+        main(['overhead', '--help'])
+    assert exc.value.code == 0
+    assert 'usage: auv-bench overhead' in capsys.readouterr().out
