@@ -188,3 +188,15 @@ def test_a_strangers_reader_does_not_stand_in_for_a_named_listener(ros_context):
         for node in (clock, sim, controller, formation, listener, stranger):
             if node is not None:
                 node.destroy_node()
+
+
+def test_listener_names_are_fully_qualified():
+    from auv_common.errors import ParameterError
+    from auv_sim.clock_node import full_name, node_names
+
+    assert node_names('listener_nodes', ['recorder', '/mission_monitor', '/ns/rec']) == (
+        '/recorder', '/mission_monitor', '/ns/rec')
+    assert full_name('/', 'recorder') == '/recorder' and full_name('/ns', 'rec') == '/ns/rec'
+    for bad in ('/', '', 'a b', '/ns//x'):
+        with pytest.raises(ParameterError):
+            node_names('listener_nodes', [bad])

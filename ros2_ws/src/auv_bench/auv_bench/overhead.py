@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import re
 import statistics
 import subprocess
 import tempfile
@@ -29,18 +31,22 @@ import time
 from pathlib import Path
 
 from auv_bench import report as bench_report
-from auv_common.dds import PROFILE_VARIABLES
+from auv_common.dds import FASTDDS_PROFILE, PROFILE_VARIABLES
 from auv_common.process import find_executable
 
-#: Fast DDS's own heartbeat period, in a profile that is otherwise ours: the control.
-CONTROL_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <data_writer profile_name="fastdds_default_heartbeat" is_default_profile="true">
-    <times><heartbeatPeriod><sec>3</sec><nanosec>0</nanosec></heartbeatPeriod></times>
-  </data_writer>
-</profiles>
-"""
+#: Fast DDS's own heartbeat period, for the control.
+DEFAULT_HEARTBEAT = '<heartbeatPeriod><sec>3</sec><nanosec>0</nanosec></heartbeatPeriod>'
 CONFIGS = ('ours', 'control')
+
+
+def control_profile() -> str:
+    """Our profile (``auv_common/fastdds.xml``) with Fast DDS's default heartbeat period."""
+    ours = FASTDDS_PROFILE.read_text()
+    control, n = re.subn(r'<heartbeatPeriod>.*?</heartbeatPeriod>', DEFAULT_HEARTBEAT, ours,
+                         flags=re.S)
+    if n != 1:
+        raise RuntimeError(f'{FASTDDS_PROFILE} sets {n} heartbeat periods, not one')
+    return control
 
 
 def fly(mission: str, until: float, seed: int, bag: Path, profile: Path | None) -> dict:
@@ -59,10 +65,12 @@ def fly(mission: str, until: float, seed: int, bag: Path, profile: Path | None) 
         lines = proc.stderr.strip().splitlines()
         return {'ok': False, 'wall_s': wall,
                 'reason': f'exit {proc.returncode}: {lines[-1] if lines else "no summary"}'}
-    rtf = float(summary['real_time_factor'])
-    flight = summary['sim_time_s'] / rtf if rtf > 0 else float('nan')
-    return {'ok': proc.returncode == 0 and summary['outcome'] in ('completed', 'partial'),
-            'reason': summary['reason'], 'wall_s': wall, 'flight_s': flight,
+    rtf = float(summary.get('real_time_factor') or math.nan)   # null: fewer than two ticks
+    flight = summary['sim_time_s'] / rtf if rtf > 0 else math.nan
+    ok = (proc.returncode == 0 and summary['outcome'] in ('completed', 'partial')
+          and math.isfinite(flight))
+    return {'ok': ok, 'reason': summary['reason'] or f'exit {proc.returncode}',
+            'wall_s': wall, 'flight_s': flight,
             'rest_s': wall - flight, 'rtf': rtf, 'steps': summary['steps']}
 
 
@@ -132,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix='auv-bench-overhead-') as tmp:
         work = Path(tmp)
         control = work / 'control.xml'
-        control.write_text(CONTROL_PROFILE)
+        control.write_text(control_profile())
         mission = args.mission
         if args.fleet:
             from auv_bench.mission import fleet_mission

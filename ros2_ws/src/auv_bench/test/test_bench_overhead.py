@@ -44,11 +44,27 @@ def test_ours_leaves_the_profile_to_the_run_and_the_control_names_its_own(fake_m
 
 
 def test_the_control_profile_is_ours_but_for_fast_dds_s_default_heartbeat():
+    import difflib
+    import re
+
     from auv_common.dds import FASTDDS_PROFILE
 
-    assert '<sec>3</sec><nanosec>0</nanosec>' in overhead.CONTROL_PROFILE
-    ours = FASTDDS_PROFILE.read_text()
-    assert '<heartbeatPeriod>' in ours and '<nanosec>100000000</nanosec>' in ours
+    ours, control = FASTDDS_PROFILE.read_text(), overhead.control_profile()
+    assert overhead.DEFAULT_HEARTBEAT in control and overhead.DEFAULT_HEARTBEAT not in ours
+    changed = [d for d in difflib.ndiff(ours.splitlines(), control.splitlines())
+               if d[:1] in '+-']
+    assert changed and all(re.search(r'heartbeatPeriod|<sec>|<nanosec>', d) for d in changed)
+
+
+def test_a_run_that_never_ticked_twice_is_a_failure_not_a_crash(tmp_path, monkeypatch):
+    exe = tmp_path / 'auv-mission'
+    exe.write_text(f'#!{sys.executable}\nimport json, sys\n'
+                   "print(json.dumps({'outcome': 'failed', 'reason': 'clock died', "
+                   "'sim_time_s': 0.0, 'real_time_factor': None, 'steps': 1}))\nsys.exit(1)\n")
+    exe.chmod(exe.stat().st_mode | stat.S_IEXEC)
+    monkeypatch.setattr(overhead, 'find_executable', lambda name: str(exe))
+    r = overhead.fly('m', 30.0, 1, tmp_path / 'b', None)
+    assert not r['ok'] and r['reason'] == 'clock died'
 
 
 def test_the_saving_is_the_median_of_paired_rounds_and_failures_keep_their_reason():

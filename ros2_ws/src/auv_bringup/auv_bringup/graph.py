@@ -194,8 +194,8 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
                    # a second recorder ended and its clock exited before the monitor had
                    # the verdict)
                    'listeners': 1 + (opts.bag is not None),
-                   'listener_nodes': [MONITOR_NAME, *(['recorder'] if opts.bag is not None
-                                                     else [])]},
+                   'listener_nodes': [f'/{MONITOR_NAME}',
+                                      *(['/recorder'] if opts.bag is not None else [])]},
         '/comms': {**fleet, **schedule, 'dropout': c.dropout, 'burst_length': c.burst_length,
                    'loss': c.loss.value, 'sound_speed': c.sound_speed,
                    'critical_range': c.critical_range, 'max_range': c.max_range,

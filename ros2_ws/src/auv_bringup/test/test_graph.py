@@ -108,5 +108,5 @@ def test_a_viewed_mission_hosts_its_scene_in_the_launcher_and_paces_its_clock_as
     # the clock's first tick waits for the readers of its verdict: monitor (+ recorder)
     assert (clock['listeners'], bare.parameters['/clock']['listeners']) == (2, 1)
     # by name: another recorder's reader must not stand in for the monitor's
-    assert clock['listener_nodes'] == ['mission_monitor', 'recorder']
-    assert bare.parameters['/clock']['listener_nodes'] == ['mission_monitor']
+    assert clock['listener_nodes'] == ['/mission_monitor', '/recorder']
+    assert bare.parameters['/clock']['listener_nodes'] == ['/mission_monitor']

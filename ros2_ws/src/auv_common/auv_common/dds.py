@@ -10,7 +10,8 @@ from pathlib import Path
 
 #: The Fast DDS profile every process of ours loads (see the file for why).
 FASTDDS_PROFILE = Path(__file__).with_name('fastdds.xml')
-#: The variables Fast DDS 2.x reads a profiles file from (the second is its newer name).
+#: The variable Fast DDS 2.x (Jazzy's 2.14) reads a profiles file from, and Fast DDS 3's name
+#: for it, which 2.14 ignores: a user's file named by the second is passed on in the first.
 PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
 
 
@@ -19,8 +20,10 @@ def dds_defaults() -> None:
     from it inherit them).
 
     Discovery stays on loopback, whatever the shell says (the network rule). Writers take
-    :data:`FASTDDS_PROFILE` unless the user named a profiles file of their own.
+    :data:`FASTDDS_PROFILE` unless the user named a profiles file of their own, by either
+    name of :data:`PROFILE_VARIABLES`.
     """
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    if not any(os.environ.get(v) for v in PROFILE_VARIABLES):
-        os.environ[PROFILE_VARIABLES[0]] = str(FASTDDS_PROFILE)
+    read, newer = PROFILE_VARIABLES
+    if not os.environ.get(read):
+        os.environ[read] = os.environ.get(newer) or str(FASTDDS_PROFILE)

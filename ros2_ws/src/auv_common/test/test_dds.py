@@ -68,14 +68,15 @@ def test_dds_defaults_keep_discovery_on_loopback_and_name_the_profile(monkeypatc
 
 
 @pytest.mark.parametrize('variable', PROFILE_VARIABLES)
-def test_dds_defaults_leave_a_users_own_profile_alone(monkeypatch, tmp_path, variable):
+def test_dds_defaults_pass_a_users_own_profile_on_by_either_name(monkeypatch, tmp_path,
+                                                                 variable):
     for v in PROFILE_VARIABLES:
         monkeypatch.delenv(v, raising=False)
     mine = tmp_path / 'mine.xml'
     monkeypatch.setenv(variable, str(mine))
     dds_defaults()
-    assert os.environ[variable] == str(mine)
-    assert all(os.environ.get(v) in (None, str(mine)) for v in PROFILE_VARIABLES)
+    # Fast DDS 2.14 reads the first name only: a file named by Fast DDS 3's is passed on
+    assert os.environ[PROFILE_VARIABLES[0]] == str(mine)
 
 
 def test_every_process_that_starts_rclpy_applies_the_defaults_first():
@@ -83,8 +84,8 @@ def test_every_process_that_starts_rclpy_applies_the_defaults_first():
     come after dds_defaults() in the same function, or that process's participant would use
     the shell's discovery range."""
     sites, offenders = [], []
-    for path in SRC.glob('*/*/*.py'):
-        if path.parent.name == 'test':
+    for path in SRC.rglob('*.py'):
+        if {'test', 'build', 'install'} & set(path.relative_to(SRC).parts):
             continue
         tree = ast.parse(path.read_text())
         for fn in ast.walk(tree):
@@ -92,11 +93,13 @@ def test_every_process_that_starts_rclpy_applies_the_defaults_first():
                 continue
             calls = [c for c in ast.walk(fn) if isinstance(c, ast.Call)]
             names = [ast.unparse(c.func) for c in calls]
-            if 'rclpy.init' not in names:
+            inits = [c.lineno for c, n in zip(calls, names, strict=True)
+                     if n.endswith('rclpy.init')]            # rclpy.init, self._rclpy.init
+            if not inits:
                 continue
             sites.append(f'{path.relative_to(SRC)}:{fn.name}')
             lines = list(zip(names, (c.lineno for c in calls), strict=True))
-            first_init = min(line for n, line in lines if n == 'rclpy.init')
+            first_init = min(inits)
             applied = [line for n, line in lines if n == 'dds_defaults']
             if not applied or min(applied) > first_init:
                 offenders.append(f'{path.relative_to(SRC)}:{fn.name}')
@@ -111,16 +114,17 @@ def test_the_profile_loads_cleanly_and_a_writer_hears_acks_within_a_tenth_of_a_s
     for v in PROFILE_VARIABLES:
         env.pop(v, None)                      # the probe's dds_defaults() names ours
     reader = subprocess.Popen([sys.executable, '-c', PROBE, 'reader', '25'], env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         writer = subprocess.run([sys.executable, '-c', PROBE, 'writer'], env=env,
                                 capture_output=True, text=True, timeout=60)
     finally:
         reader.kill()
-        _, reader_err = reader.communicate()
+        reader_out, reader_err = reader.communicate()
     assert writer.returncode == 0, writer.stderr
-    for err in (writer.stderr, reader_err):
-        assert 'XMLPARSER' not in err and 'Error' not in err, err
-    waits = json.loads(writer.stdout)
+    # Fast DDS 2.x logs its errors (a bad profile among them) to stdout
+    for said in (writer.stderr, reader_out, reader_err, *writer.stdout.splitlines()[:-1]):
+        assert 'XMLPARSER' not in said and 'Error' not in said, said
+    waits = json.loads(writer.stdout.splitlines()[-1])
     assert len(waits) == 5
     assert max(waits) < 0.5 and statistics.median(waits) < 0.3, waits

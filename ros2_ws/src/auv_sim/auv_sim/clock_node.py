@@ -47,6 +47,7 @@ from auv_common.lockstep import END_TOPIC, LOST_TOPIC, Lost
 from auv_common.node import run
 from auv_common.params import (
     Param,
+    all_of,
     declare_parameters,
     name_list,
     natural,
@@ -56,6 +57,25 @@ from auv_common.params import (
     with_sim_time,
 )
 from auv_common.stamps import NS_PER_S, stamp_from_cdr, step_ns
+
+#: Wall seconds the first tick may wait for its named readers before the clock says so.
+LISTENER_NOTICE_S = 5.0
+
+
+def node_names(name: str, value) -> tuple[str, ...]:
+    """Fully qualified ROS node names, ``/ns/name`` (a bare ``name`` means ``/name``)."""
+    out = []
+    for v in value:
+        tokens = v.strip('/').split('/')
+        if not all(t.isidentifier() for t in tokens):
+            raise ParameterError(name, 'node names must be /ns/name of letters, digits, _', v)
+        out.append('/' + '/'.join(tokens))
+    return tuple(out)
+
+
+def full_name(namespace: str, node: str) -> str:
+    return f'{namespace.rstrip("/")}/{node}'
+
 
 PARAMETERS = {
     'vehicles': Param(['auv0'], 'vehicle namespaces whose odom gates each step', name_list),
@@ -73,10 +93,12 @@ PARAMETERS = {
     'listeners': Param(0, 'readers of /lockstep/end to see before the first tick (a launcher: '
                        'its own), so a short run cannot end before its verdict can reach them',
                        natural),
-    'listener_nodes': Param([''], 'names of the nodes among those readers ([""]: any): a '
-                            'count alone can be met by a stranger (a second recorder) while '
-                            'the launcher is still unmatched', strings),
+    'listener_nodes': Param([], 'fully qualified names of nodes that must be among those '
+                            'readers (empty: any): a count alone can be met by a stranger (a '
+                            'second recorder) while the launcher is still unmatched',
+                            all_of(strings, node_names)),
 }
+
 
 
 class End:
@@ -109,8 +131,9 @@ class ClockNode(Node):
         self.rate = v['rate']
         self.timeout = v['timeout']
         self.start_timeout = v['start_timeout']
-        self.listener_nodes = frozenset(n.strip('/') for n in v['listener_nodes'] if n)
+        self.listener_nodes = frozenset(v['listener_nodes'])
         self.listeners = max(v['listeners'], len(self.listener_nodes))
+        self._waiting_noted = False
         self.realtime = v['realtime']
         self.max_ns = int(round(v['max_time'] * NS_PER_S))
         self.tolerance = v['goal_tolerance']
@@ -236,14 +259,26 @@ class ClockNode(Node):
             self._tick(target)
 
     def _heard_by_listeners(self) -> bool:
-        """Whether the verdict's readers are matched: at least ``listeners`` of them, the
-        named ones among them (as the graph knows them)."""
-        if self._pub_end.get_subscription_count() < self.listeners:
+        """Whether the verdict's readers are matched: at least ``listeners`` of them, and
+        the named ones among them. Names come from discovery, matching from the writer, so
+        every reader discovery knows of must be matched too (else a discovered, unmatched
+        monitor and two matched strangers would pass)."""
+        matched = self._pub_end.get_subscription_count()
+        if matched < self.listeners:
             return False
         if not self.listener_nodes:
             return True
-        readers = {i.node_name for i in self.get_subscriptions_info_by_topic(END_TOPIC)}
-        return self.listener_nodes <= readers
+        known = self.get_subscriptions_info_by_topic(END_TOPIC)
+        missing = self.listener_nodes - {full_name(i.node_namespace, i.node_name)
+                                         for i in known}
+        if missing or matched < len(known):
+            if not self._waiting_noted and time.monotonic() - self._wall0 > LISTENER_NOTICE_S:
+                self._waiting_noted = True
+                self.get_logger().info(
+                    'the first step waits for ' + ', '.join(sorted(missing) or ['matching'])
+                    + f' to read {END_TOPIC}')
+            return False
+        return True
 
     def _arrived(self, got: dict[int, tuple[float, float, float] | None],
                  flying: list[int]) -> bool:
