@@ -64,70 +64,15 @@ def test_composed_vehicle_runs_to_max_time(ros_context, realtime):
             node.destroy_node()
 
 
-def test_the_clock_ticks_first_once_its_verdict_has_a_reader(ros_context):
-    """listeners=1: the vehicle is ready at t_0, yet nothing advances until a reader of
-    /lockstep/end is matched (a short run once ended before the launcher could hear how)."""
-    from diagnostic_msgs.msg import DiagnosticArray
-    from nav_msgs.msg import Odometry
-    from rclpy.parameter import Parameter
-    from rclpy.task import Future
-    from rostools import reference_msg as reference_to_msg
-    from trajectory_msgs.msg import MultiDOFJointTrajectory
-
-    from auv_common.lockstep import END_TOPIC
-    from auv_common.node import make_executor
-    from auv_common.qos import HISTORY
-    from auv_common.qos import LOCKSTEP as LOCKSTEP_QOS
-    from auv_common.reference import Reference
-    from auv_control.controller_node import ControllerNode
-    from auv_sim.clock_node import ClockNode
-    from auv_sim.sim_node import SimNode
-
-    rclpy, ctx = ros_context
-    clock = ClockNode(context=ctx, parameter_overrides=[
-        Parameter('vehicles', value=['c2']), Parameter('max_time', value=1.0),
-        Parameter('listeners', value=1)])
-    sim = SimNode(context=ctx, namespace='/c2')
-    controller = ControllerNode(context=ctx, namespace='/c2')
-    formation = rclpy.create_node('formation', namespace='/c2', context=ctx)
-    pub = formation.create_publisher(MultiDOFJointTrajectory, 'reference', LOCKSTEP_QOS)
-
-    def on_odom(msg):
-        t = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        pub.publish(reference_to_msg(t, Reference.hold((0.0, 0.0, 0.0, 0.0))))
-
-    formation.create_subscription(Odometry, 'odom', on_odom, LOCKSTEP_QOS)
-    executor = make_executor(context=ctx)
-    for node in (clock, sim, controller, formation):
-        executor.add_node(node)
-    listener = None
-    try:
-        deadline = time.monotonic() + 3.0
-        while time.monotonic() < deadline:
-            executor.spin_until_future_complete(clock.done, timeout_sec=0.1)
-        # the simulator integrated step 0 (/clock = t_0 comes at once) and waits for t_1
-        assert clock.k == 0 and sim.k == 1 and not clock.done.done(), 'it stepped unheard'
-        assert clock._got.get(1), "the vehicle's odometry for step 1 was there all along"
-        verdicts = []
-        listener = rclpy.create_node('launcher', context=ctx)
-        listener.create_subscription(DiagnosticArray, END_TOPIC, verdicts.append, HISTORY)
-        executor.add_node(listener)
-        deadline, idle = time.monotonic() + 30.0, Future()
-        while not (clock.done.done() and verdicts) and time.monotonic() < deadline:
-            executor.spin_until_future_complete(idle, timeout_sec=0.1)
-        assert clock.done.done() and clock.end_step == 10
-        assert verdicts and verdicts[0].status[0].message == 'max_time'
-    finally:
-        executor.shutdown()
-        for node in (clock, sim, controller, formation, listener):
-            if node is not None:
-                node.destroy_node()
-
-
-def test_a_strangers_reader_does_not_stand_in_for_a_named_listener(ros_context):
-    """listener_nodes=[launcher]: a reader of /lockstep/end from another node (a second
-    recorder beside the graph) is matched first, yet nothing advances until the launcher's own
-    reader is (a short run beside a second recorder once ended, and its clock exited, before
+@pytest.mark.parametrize('gate, stranger', [
+    (('listeners', 1), False),
+    (('listener_nodes', ['launcher']), True),
+], ids=['a-count', 'by-name-beside-a-stranger'])
+def test_the_clock_ticks_first_once_its_verdict_has_its_reader(ros_context, gate, stranger):
+    """The vehicle is ready at t_0, yet nothing advances until the verdict's reader is matched
+    (a short run once ended before the launcher could hear how). By name, a reader of
+    /lockstep/end from another node (a second recorder beside the graph) is matched first and
+    does not stand in for the launcher's (such a run once ended, and its clock exited, before
     the launcher had the verdict)."""
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Odometry
@@ -148,7 +93,7 @@ def test_a_strangers_reader_does_not_stand_in_for_a_named_listener(ros_context):
     rclpy, ctx = ros_context
     clock = ClockNode(context=ctx, parameter_overrides=[
         Parameter('vehicles', value=['c2']), Parameter('max_time', value=1.0),
-        Parameter('listener_nodes', value=['launcher'])])
+        Parameter(gate[0], value=gate[1])])
     sim = SimNode(context=ctx, namespace='/c2')
     controller = ControllerNode(context=ctx, namespace='/c2')
     formation = rclpy.create_node('formation', namespace='/c2', context=ctx)
@@ -160,24 +105,26 @@ def test_a_strangers_reader_does_not_stand_in_for_a_named_listener(ros_context):
 
     formation.create_subscription(Odometry, 'odom', on_odom, LOCKSTEP_QOS)
     executor = make_executor(context=ctx)
+    extra = []                                        # nodes made in the test: the listeners
     for node in (clock, sim, controller, formation):
         executor.add_node(node)
-    listener = stranger = None
     try:
-        stranger = rclpy.create_node('recorder', context=ctx)
-        stranger.create_subscription(DiagnosticArray, END_TOPIC, lambda m: None, HISTORY)
-        executor.add_node(stranger)
+        if stranger:
+            extra.append(rclpy.create_node('recorder', context=ctx))
+            extra[-1].create_subscription(DiagnosticArray, END_TOPIC, lambda m: None, HISTORY)
+            executor.add_node(extra[-1])
         deadline = time.monotonic() + 3.0
         while time.monotonic() < deadline:
             executor.spin_until_future_complete(clock.done, timeout_sec=0.1)
+        if stranger:
+            assert clock._pub_end.get_subscription_count() >= 1, 'the stranger was matched'
         # the simulator integrated step 0 (/clock = t_0 comes at once) and waits for t_1
-        assert clock._pub_end.get_subscription_count() >= 1, 'the stranger was matched'
         assert clock.k == 0 and sim.k == 1 and not clock.done.done(), 'it stepped unheard'
         assert clock._got.get(1), "the vehicle's odometry for step 1 was there all along"
         verdicts = []
-        listener = rclpy.create_node('launcher', context=ctx)
-        listener.create_subscription(DiagnosticArray, END_TOPIC, verdicts.append, HISTORY)
-        executor.add_node(listener)
+        extra.append(rclpy.create_node('launcher', context=ctx))
+        extra[-1].create_subscription(DiagnosticArray, END_TOPIC, verdicts.append, HISTORY)
+        executor.add_node(extra[-1])
         deadline, idle = time.monotonic() + 30.0, Future()
         while not (clock.done.done() and verdicts) and time.monotonic() < deadline:
             executor.spin_until_future_complete(idle, timeout_sec=0.1)
@@ -185,9 +132,8 @@ def test_a_strangers_reader_does_not_stand_in_for_a_named_listener(ros_context):
         assert verdicts and verdicts[0].status[0].message == 'max_time'
     finally:
         executor.shutdown()
-        for node in (clock, sim, controller, formation, listener, stranger):
-            if node is not None:
-                node.destroy_node()
+        for node in (clock, sim, controller, formation, *extra):
+            node.destroy_node()
 
 
 def test_listener_names_are_fully_qualified():

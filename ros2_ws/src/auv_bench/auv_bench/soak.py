@@ -73,6 +73,7 @@ import yaml
 
 from auv_bench import report as bench_report
 from auv_bringup.catalog import find_mission
+from auv_common.dds import dds_environment
 from auv_common.lockstep import END_TOPIC
 from auv_common.process import find_executable
 from auv_planner.mission import Mission, load_mission
@@ -206,7 +207,7 @@ def fly(mission_file: Path, bag: Path, *, interval: float, timeout: float,
             '--timeout', str(timeout)]
     if until is not None:
         argv += ['--until', str(until)]
-    env = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'PYTHONUNBUFFERED': '1'}
+    env = {**os.environ, **dds_environment(os.environ), 'PYTHONUNBUFFERED': '1'}
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env)
     params = str(bag.parent / f'.{bag.name}.logs' / 'params.yaml')

@@ -162,8 +162,7 @@ def run_node(probe, scenario: str, seed: int, logdir: Path, domain: int, *,
              timeout: float = 30.0) -> dict:
     """One ``auv-planner`` process: wall seconds from spawn to the probe's first path."""
     probe.reset()
-    sup = Supervisor(logdir, {'ROS_DOMAIN_ID': str(domain),
-                              'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
+    sup = Supervisor(logdir, {'ROS_DOMAIN_ID': str(domain)})
     try:
         t0 = time.monotonic()
         child = sup.start('auv-planner', 'auv-planner', [

@@ -211,8 +211,7 @@ def dds_run(domain: int, ref, initial, logdir: Path, *, timeout: float = 120.0,
     times and CPU per step."""
     from auv_bench.tracking_node import Harness
 
-    sup = Supervisor(logdir, {'ROS_DOMAIN_ID': str(domain),
-                              'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
+    sup = Supervisor(logdir, {'ROS_DOMAIN_ID': str(domain)})
     bench = Harness(domain, '/auv1', ref, step_ns(DT))
     node = bench.node
     start_vehicle(sup, '/auv1', initial, plant)

@@ -124,8 +124,7 @@ class MissionRun:
 
         lease = (domains.allocate() if self.opts.domain is None
                  else domains.Domain(self.opts.domain))
-        env = {'ROS_DOMAIN_ID': str(lease.id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-               'PYTHONUNBUFFERED': '1'}
+        env = {'ROS_DOMAIN_ID': str(lease.id), 'PYTHONUNBUFFERED': '1'}
         self.sup = Supervisor(self.run_dir, env)
         self.monitor = Monitor(self.mission.names, lease.id, self.mission.timing.dt,
                                self.graph.scene_args)

@@ -73,8 +73,7 @@ def fly(spec: RunSpec, *, executable: str = 'auv-mission',
     host = socket.gethostname()
     sweep_scratch()
     work = Path(tempfile.mkdtemp(prefix=f'{SCRATCH_PREFIX}{os.getpid()}-'))
-    sup = Supervisor(work / 'logs', {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-                                     'PYTHONUNBUFFERED': '1'})
+    sup = Supervisor(work / 'logs', {'PYTHONUNBUFFERED': '1'})
     try:
         mission_file = work / 'mission.yaml'
         mission_file.write_text(spec.mission_yaml)

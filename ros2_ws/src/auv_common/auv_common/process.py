@@ -21,6 +21,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from auv_common.dds import dds_environment
+
 _PR_SET_PDEATHSIG = 1
 
 
@@ -89,10 +91,11 @@ class Supervisor:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         argv = [find_executable(executable), *args]
         log_path = self.log_dir / f'{label.strip("/").replace("/", "_")}.log'
+        environ = {**os.environ, **self.env, **(env or {})}
+        environ.update(dds_environment(environ))     # every child: loopback, our profile
         with open(log_path, 'wb') as log:
             proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log,
-                                    stderr=subprocess.STDOUT,
-                                    env={**os.environ, **self.env, **(env or {})},
+                                    stderr=subprocess.STDOUT, env=environ,
                                     preexec_fn=_die_with_parent)
         child = Child(label, argv, log_path, proc, stop_order)
         self.children.append(child)

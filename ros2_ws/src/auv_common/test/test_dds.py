@@ -128,3 +128,22 @@ def test_the_profile_loads_cleanly_and_a_writer_hears_acks_within_a_tenth_of_a_s
     waits = json.loads(writer.stdout.splitlines()[-1])
     assert len(waits) == 5
     assert max(waits) < 0.5 and statistics.median(waits) < 0.3, waits
+
+
+def test_every_child_of_a_supervisor_gets_the_settings(monkeypatch, tmp_path):
+    """Children get the DDS settings from the Supervisor itself, whatever the parent's
+    environment or the caller's env says about discovery."""
+    from auv_common.dds import dds_environment
+    from auv_common.process import Supervisor
+
+    for v in PROFILE_VARIABLES:
+        monkeypatch.delenv(v, raising=False)
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET')
+    sup = Supervisor(tmp_path / 'logs', {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SYSTEM_DEFAULT'})
+    script = ('import os; print(os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"], '
+              'os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"])')
+    child = sup.start('probe', sys.executable, ['-c', script])
+    assert child.proc.wait(30) == 0
+    assert child.log().split() == ['LOCALHOST', str(FASTDDS_PROFILE)]
+    mine = str(tmp_path / 'mine.xml')
+    assert dds_environment({PROFILE_VARIABLES[1]: mine})[PROFILE_VARIABLES[0]] == mine

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
 import struct
 import tempfile
@@ -26,6 +25,7 @@ from pathlib import Path
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
+from auv_common.dds import dds_defaults
 from auv_common.domain import allocate
 from auv_common.process import Supervisor
 from auv_planner.mission import load_mission
@@ -86,7 +86,7 @@ def measure(mission: str, *, realtime: bool, until: float | None, bridge: bool,
 
 def fly(path: Path, mission: str, domain: int, *, realtime: bool, until: float | None,
         bridge: bool, max_rate: float, exclude: str) -> dict:
-    env = {'ROS_DOMAIN_ID': str(domain), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+    env = {'ROS_DOMAIN_ID': str(domain)}          # the Supervisor adds the DDS settings
     with tempfile.TemporaryDirectory() as tmp:
         sup = Supervisor(Path(tmp) / 'logs', env=env)
         try:
@@ -158,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--max-rate', type=float, default=30.0)
     ap.add_argument('--exclude', default='', help="the bridge's --exclude")
     opts = ap.parse_args(argv)
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    dds_defaults()
     print(json.dumps(measure(opts.mission, realtime=opts.realtime, until=opts.until,
                              bridge=not opts.no_bridge, max_rate=opts.max_rate,
                              exclude=opts.exclude)))
