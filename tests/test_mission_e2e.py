@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -400,6 +401,54 @@ def test_a_process_per_node_flies_the_same_mission_as_composed_vehicles(tmp_path
                                 '--no-compose')
     assert code == 0 and summary['completed'], summary
     assert lockstep_of(tmp_path / 'apart') == lockstep_of(seed7[1])
+
+
+def descendants(pid: int) -> list[int]:
+    """Every live process below ``pid``, from /proc."""
+    parents: dict[int, list[int]] = {}
+    for d in os.listdir('/proc'):
+        if d.isdigit():
+            try:
+                stat = Path(f'/proc/{d}/stat').read_text()
+            except OSError:
+                continue
+            parents.setdefault(int(stat.rsplit(')', 1)[1].split()[1]), []).append(int(d))
+    out, todo = [], [pid]
+    while todo:
+        kids = parents.get(todo.pop(), [])
+        out += kids
+        todo += kids
+    return out
+
+
+@pytest.mark.parametrize('sched', ['batch', 'normal'])
+def test_the_graph_runs_under_the_policy_asked_for_and_flies_the_same_messages(
+        tmp_path, seed7, sched):
+    """The processes' scheduling policy (batch, the default, or normal: auv_common.process)
+    changes when a process runs, never what it says."""
+    from auv_common.process import policy_of
+
+    bag = tmp_path / sched
+    extra = ['--seed', '7'] + (['--sched', 'normal'] if sched == 'normal' else [])
+    proc = subprocess.Popen(mission_cmd('tiny-mission.yaml', bag, '--json', *extra),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    policies: dict[str, str | None] = {}     # entry point: policy, once it has exec'd
+    while proc.poll() is None and len(policies) < 5:   # planner, recorder, comms, vehicle,
+        for pid in descendants(proc.pid):              # clock
+            try:
+                argv = Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')
+            except OSError:
+                continue
+            name = next((Path(a.decode()).name for a in argv if b'/auv-' in a), 'auv-mission')
+            if name != 'auv-mission':                  # a fork that has not exec'd yet
+                policies.setdefault(name, policy_of(pid))
+        time.sleep(0.05)
+    out, err = proc.communicate(timeout=240)
+    assert proc.returncode == 0, err[-3000:]
+    assert len(policies) == 5 and set(policies.values()) == {sched}, policies
+    summary = json.loads(out)
+    assert summary['sched'] == sched and seed7[0]['sched'] == 'batch'
+    assert lockstep_of(bag) == lockstep_of(seed7[1])
 
 
 def test_vehicles_sharing_a_process_fly_the_same_mission_and_a_loss_spares_the_others(

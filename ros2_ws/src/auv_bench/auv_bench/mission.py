@@ -16,8 +16,11 @@
    recorder, channel, planner and clock). The table gives the layout the launcher started, from
    the run's summary.
 3. The controls for the real-time factor: the rich mission without recording, so the
-   recorder's share of the cost is visible, and with recording but a process per node
-   (``--no-compose``), so composition's share is. Each run also reports the CPU seconds of all
+   recorder's share of the cost is visible; with recording but a process per node
+   (``--no-compose``), so composition's share is; with recording under the normal scheduling
+   policy (``--sched normal``; batch is the default, :mod:`auv_common.process`), so the
+   policy's share is, for the rich mission and for the fleets of ``--normal-fleets`` (10
+   vehicles, the target's fleet, by default). Each run also reports the CPU seconds of all
    its processes (the launcher's own included, start-up and planning too): on a shared machine
    the real-time factor swings with the neighbours, CPU seconds less. Beside each figure, the
    share of the machine's CPU time the hypervisor gave to others while it ran (steal, from
@@ -40,7 +43,7 @@ import math
 import resource
 import sys
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from pathlib import Path
 from typing import Any
 
@@ -115,6 +118,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--repeat', type=int, default=1,
                     help='rounds of every run, interleaved (a round flies each once); figures '
                          'are medians with their range, targets judged on the medians')
+    ap.add_argument('--normal-fleets', default='10',
+                    help='fleet sizes also flown under the normal scheduling policy, the '
+                         "control for batch scheduling's share ('' for none)")
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--json', action='store_true')
     ap.add_argument('--out', type=Path, default=Path('out/bench-mission'))
@@ -123,6 +129,10 @@ def main(argv: list[str] | None = None) -> int:
         fleets = [int(x) for x in args.fleets.split(',') if x.strip()]
     except ValueError:
         ap.error(f'--fleets: not a list of whole numbers: {args.fleets!r}')
+    try:
+        normal = {int(x) for x in args.normal_fleets.split(',') if x.strip()}
+    except ValueError:
+        ap.error(f'--normal-fleets: not a list of whole numbers: {args.normal_fleets!r}')
     if args.repeat < 1:
         ap.error(f'--repeat: must be at least 1 (got {args.repeat})')
     args.out.mkdir(parents=True, exist_ok=True)
@@ -131,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     for r in range(args.repeat):
         tag = f'round {r + 1}/{args.repeat}: ' if args.repeat > 1 else ''
         rounds.append(one_round(args.mission, fleets, args.until, args.seed,
-                                work / f'round-{r + 1}', tag))
+                                work / f'round-{r + 1}', tag, normal=normal))
     full = combine([x['full'] for x in rounds])
     scaling = [combine([x['scaling'][i] for x in rounds]) for i in range(len(fleets))]
     result = {'repeat': args.repeat, 'full': full, 'scaling': scaling,
@@ -152,8 +162,9 @@ def fly(mission: str | Path, opts: RunOptions) -> tuple[MissionSummary, float, f
 
 
 def one_round(mission: str, fleets: list[int], until: float, seed: int, work: Path,
-              tag: str = '') -> dict:
-    """Every run once: the full mission, its two controls, then each fleet."""
+              tag: str = '', *, normal: Collection[int] = ()) -> dict:
+    """Every run once: the full mission, its three controls, then each fleet (and those in
+    ``normal`` again under the normal scheduling policy)."""
     work.mkdir(parents=True)
     print(f'[full] {tag}{mission}', file=sys.stderr)
     s, cpu_s, steal = fly(mission, RunOptions(seed=seed, bag=work / 'full'))
@@ -175,6 +186,11 @@ def one_round(mission: str, fleets: list[int], until: float, seed: int, work: Pa
         mission, RunOptions(seed=seed, bag=work / 'apart', compose=False))
     full['real_time_factor_apart'] = apart.real_time_factor
     full['apart_completed'] = apart.completed
+    print(f'[control] {tag}{mission} with recording, normal scheduling', file=sys.stderr)
+    plain, full['cpu_s_normal'], full['steal_normal'] = fly(
+        mission, RunOptions(seed=seed, bag=work / 'normal', sched='normal'))
+    full['real_time_factor_normal'] = plain.real_time_factor
+    full['normal_completed'] = plain.completed
     scaling = []
     for n in fleets:
         print(f'[scaling] {tag}{n} vehicle(s), {until:g} s simulated', file=sys.stderr)
@@ -183,12 +199,20 @@ def one_round(mission: str, fleets: list[int], until: float, seed: int, work: Pa
                                                until=until))
         ok = r.outcome in (Outcome.COMPLETED, Outcome.PARTIAL)
         fleet_gaps = lockstep_gaps(work / f'scaling-{n}', [v.name for v in r.vehicles])
-        scaling.append({'vehicles': n, 'ok': ok, 'reason': r.reason,
-                        'processes': r.processes,
-                        'vehicles_per_process': r.vehicles_per_process,
-                        'real_time_factor': r.real_time_factor, 'steps': r.steps,
-                        'wall_time_s': r.wall_time_s, 'cpu_s': cpu_s, 'steal': steal,
-                        'recorder_missing_steps': sum(max(g, 0) for g in fleet_gaps.values())})
+        row = {'vehicles': n, 'ok': ok, 'reason': r.reason, 'processes': r.processes,
+               'vehicles_per_process': r.vehicles_per_process,
+               'real_time_factor': r.real_time_factor, 'steps': r.steps,
+               'wall_time_s': r.wall_time_s, 'cpu_s': cpu_s, 'steal': steal,
+               'recorder_missing_steps': sum(max(g, 0) for g in fleet_gaps.values()),
+               'real_time_factor_normal': math.nan, 'cpu_s_normal': math.nan,
+               'normal_ok': True}
+        if n in normal:
+            print(f'[control] {tag}{n} vehicle(s), normal scheduling', file=sys.stderr)
+            c, row['cpu_s_normal'], _ = fly(path, RunOptions(
+                seed=seed, bag=work / f'scaling-{n}-normal', until=until, sched='normal'))
+            row['real_time_factor_normal'] = c.real_time_factor
+            row['normal_ok'] = c.outcome in (Outcome.COMPLETED, Outcome.PARTIAL)
+        scaling.append(row)
     return {'full': full, 'scaling': scaling}
 
 
@@ -200,7 +224,7 @@ def _highest(values: list) -> float:
 #: How rounds combine, per key: the worst for what must hold every time, else the median.
 WORST: dict[str, Callable[[list], Any]] = {
     'recorder_missing_steps': max, 'completed': all, 'apart_completed': all, 'ok': all,
-    'worst_tracking_rms_m': _highest}
+    'normal_completed': all, 'normal_ok': all, 'worst_tracking_rms_m': _highest}
 
 
 def combine(records: list[dict]) -> dict:
@@ -281,10 +305,14 @@ def markdown(result: dict) -> str:
             f'| recorded, a process per node (`--no-compose`)'
             f'{"" if f["apart_completed"] else " (did not complete)"} | '
             f'{figure(f, "real_time_factor_apart")} | {figure(f, "cpu_s_apart")} | '
-            f'{figure(f, "steal_apart", 0, 100)} |', '',
+            f'{figure(f, "steal_apart", 0, 100)} |',
+            f'| recorded, normal scheduling (`--sched normal`)'
+            f'{"" if f["normal_completed"] else " (did not complete)"} | '
+            f'{figure(f, "real_time_factor_normal")} | {figure(f, "cpu_s_normal")} | '
+            f'{figure(f, "steal_normal", 0, 100)} |', '',
             '| vehicles | processes | real-time factor | CPU s | steal % | steps | recorder '
-            'missing steps | ok |',
-            '|---|---|---|---|---|---|---|---|']
+            'missing steps | ok | control: normal scheduling, real-time factor / CPU s |',
+            '|---|---|---|---|---|---|---|---|---|']
     for x in result['scaling']:
         per = x['vehicles_per_process']
         layout = 'a vehicle each' if per == 1 else f'up to {per} vehicles each'
@@ -292,12 +320,20 @@ def markdown(result: dict) -> str:
                     f'{figure(x, "real_time_factor")} | {figure(x, "cpu_s")} | '
                     f'{figure(x, "steal", 0, 100)} | {x["steps"]:.0f} | '
                     f'{x["recorder_missing_steps"]} | '
-                    f'{"yes" if x["ok"] else x["reason"]} |')
+                    f'{"yes" if x["ok"] else x["reason"]} | {normal_cell(x)} |')
     rows.append('')
     rows += [f'- [{"x" if t["ok"] else " "}] {t["what"]}: '
              + (f'{t["value"]:.4g}' if isinstance(t['value'], float) else f'{t["value"]}')
              for t in result['targets']]
     return '\n'.join(rows)
+
+
+def normal_cell(row: dict) -> str:
+    """A fleet's normal-scheduling control, or '-' where it was not flown."""
+    if not math.isfinite(row['real_time_factor_normal']):
+        return '-'
+    cell = f'{figure(row, "real_time_factor_normal")} / {figure(row, "cpu_s_normal")}'
+    return cell if row['normal_ok'] else cell + ' (failed)'
 
 
 def cpu_seconds() -> float:

@@ -71,6 +71,7 @@ class RunOptions:
     progress: bool = True
     until: float | None = None             # stop after this many simulated seconds
     foxglove: int | None = None            # live view on this loopback port (None: none)
+    sched: str = 'batch'                   # the processes' scheduling policy (auv_common.process)
 
     def graph_options(self) -> GraphOptions:
         return GraphOptions(seed=self.seed, algorithm=self.algorithm, realtime=self.realtime,
@@ -125,7 +126,7 @@ class MissionRun:
         lease = (domains.allocate() if self.opts.domain is None
                  else domains.Domain(self.opts.domain))
         env = {'ROS_DOMAIN_ID': str(lease.id), 'PYTHONUNBUFFERED': '1'}
-        self.sup = Supervisor(self.run_dir, env)
+        self.sup = Supervisor(self.run_dir, env, sched=self.opts.sched)
         self.monitor = Monitor(self.mission.names, lease.id, self.mission.timing.dt,
                                self.graph.scene_args)
         previous = self.stop.install()
@@ -153,7 +154,8 @@ class MissionRun:
         for p in self.graph.processes:
             self.sup.start(p.label, p.executable, p.args, stop_order=p.stop_order)
         self.log(f'{self.mission.name}: {len(self.mission.names)} vehicles, '
-                 f'{len(self.sup.children)} processes, ROS domain {domain_id}, '
+                 f'{len(self.sup.children)} processes ({self.opts.sched} scheduling), '
+                 f'ROS domain {domain_id}, '
                  f'logs in {self.run_dir}')
         if self.opts.foxglove is not None:
             port = self.opts.foxglove or '(a free port: see foxglove.log)'
@@ -271,7 +273,8 @@ class MissionRun:
                             goal_tolerance=self.opts.goal_tolerance,
                             bag=str(self.opts.bag) if self.opts.bag else '')
         return replace(summary, processes=self.graph.process_count,
-                       vehicles_per_process=self.graph.vehicles_per_process)
+                       vehicles_per_process=self.graph.vehicles_per_process,
+                       sched=self.opts.sched)
 
     # ------------------------------------------------------------------ helpers
 

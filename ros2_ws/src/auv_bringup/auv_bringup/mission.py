@@ -19,7 +19,7 @@ from auv_bringup.summary import format_summary
 from auv_common.cli import emit, pipe_safe
 from auv_common.comms import ChannelModel
 from auv_common.domain import is_valid
-from auv_common.process import SupervisorError
+from auv_common.process import SCHED_POLICIES, SupervisorError
 from auv_planner.errors import PlannerError
 from auv_planner.planner import Algorithm
 
@@ -50,6 +50,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument('--foxglove', nargs='?', type=int, const=8765, metavar='PORT',
                     help='serve a live view to the Foxglove app on ws://127.0.0.1:PORT '
                          '(default 8765; 0: any free port); watch it with --realtime')
+    ap.add_argument('--sched', choices=SCHED_POLICIES, default='batch',
+                    help="the graph's processes' CPU scheduling policy: batch (the default: "
+                         'a woken process does not preempt a busy one, faster here) or normal')
     ap.add_argument('--json', action='store_true', help='print the summary as one JSON object')
     return ap.parse_args(argv)
 
@@ -82,7 +85,8 @@ def main(argv: list[str] | None = None) -> int:
                       realtime=args.realtime, timeout=args.timeout,
                       algorithm=Algorithm(args.algorithm), compose=args.compose,
                       per_process=args.vehicles_per_process,
-                      domain=args.domain, until=args.until, foxglove=args.foxglove)
+                      domain=args.domain, until=args.until, foxglove=args.foxglove,
+                      sched=args.sched)
     try:
         summary = run_mission(args.mission, opts)
     except (PlannerError, SupervisorError, GraphError) as exc:

@@ -72,6 +72,7 @@ class MissionSummary:
     # vehicles any one of them runs (a vehicle's three nodes count once)
     processes: int = 0
     vehicles_per_process: int = 0
+    sched: str = ''                  # their scheduling policy (auv_common.process)
 
     @property
     def completed(self) -> bool:

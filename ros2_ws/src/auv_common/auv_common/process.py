@@ -5,6 +5,15 @@ topic-level tests all start entry points through :class:`Supervisor`. Each child
 own process group (so a signal reaches everything it spawned) and asks the kernel to send it
 SIGTERM if the supervisor dies (``PR_SET_PDEATHSIG``), so no child outlives us, whether we
 exit, crash or are killed with SIGKILL. Output goes to one log file per child.
+
+Children run under the kernel's ``SCHED_BATCH`` policy unless asked otherwise
+(``sched='normal'``). A lockstep graph is throughput work: every node waits for data, never
+for the wall clock, so nothing gains from a woken process preempting the one on the core.
+Under the normal policy each delivery between processes can do that (in a step of 10
+vehicles, threads sleep and wake some 230 times), and a publisher fanning a message out to
+its readers can be interrupted by each reader it wakes. ``SCHED_BATCH`` keeps the same fair
+share of the CPU and the same nice levels, and needs no privilege; the README gives what it
+measured.
 """
 
 from __future__ import annotations
@@ -19,11 +28,15 @@ import sys
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 from auv_common.dds import dds_environment
 
 _PR_SET_PDEATHSIG = 1
+
+#: Scheduling policies a supervisor can give its children (``sched``), by name.
+SCHED_POLICIES = ('batch', 'normal')
 
 
 class SupervisorError(RuntimeError):
@@ -37,6 +50,41 @@ def _die_with_parent() -> None:
         libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
     except OSError:
         pass  # not Linux: the process group still lets stop() reach every child
+
+
+def _prepare_child(sched: str) -> None:
+    """In the child, before exec: its own group, death with the parent, the policy."""
+    _die_with_parent()
+    set_policy(sched)
+
+
+def _policy(sched: str) -> int | None:
+    """The kernel's number for policy ``sched``; None where the platform has none."""
+    name = {'batch': 'SCHED_BATCH', 'normal': 'SCHED_OTHER'}[sched]
+    return getattr(os, name, None)
+
+
+def set_policy(sched: str, pid: int = 0) -> bool:
+    """Put process ``pid`` (0: this one) under policy ``sched`` (:data:`SCHED_POLICIES`);
+    False where the platform cannot (not Linux), which changes nothing else."""
+    policy = _policy(sched)
+    if policy is None:
+        return False
+    try:
+        os.sched_setscheduler(pid, policy, os.sched_param(0))
+    except OSError:
+        return False
+    return True
+
+
+def policy_of(pid: int = 0) -> str | None:
+    """The name of process ``pid``'s policy in :data:`SCHED_POLICIES`, or None (another one,
+    or a platform without policies)."""
+    try:
+        current = os.sched_getscheduler(pid)
+    except (AttributeError, OSError):
+        return None
+    return next((s for s in SCHED_POLICIES if _policy(s) == current), None)
 
 
 def find_executable(name: str) -> str:
@@ -80,11 +128,18 @@ class Child:
 
 @dataclass
 class Supervisor:
-    """Children started from entry points, with logs in ``log_dir`` and ``env`` added to ours."""
+    """Children started from entry points, with logs in ``log_dir``, ``env`` added to ours,
+    under scheduling policy ``sched`` (module docstring)."""
 
     log_dir: Path
     env: Mapping[str, str] = field(default_factory=dict)
     children: list[Child] = field(default_factory=list)
+    sched: str = 'batch'
+
+    def __post_init__(self):
+        if self.sched not in SCHED_POLICIES:
+            raise SupervisorError(f'sched: {self.sched!r} is not one of '
+                                  f'{", ".join(SCHED_POLICIES)}')
 
     def start(self, label: str, executable: str, args: Sequence[str] = (), *,
               stop_order: int = 0, env: Mapping[str, str] | None = None) -> Child:
@@ -96,7 +151,7 @@ class Supervisor:
         with open(log_path, 'wb') as log:
             proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log,
                                     stderr=subprocess.STDOUT, env=environ,
-                                    preexec_fn=_die_with_parent)
+                                    preexec_fn=partial(_prepare_child, self.sched))
         child = Child(label, argv, log_path, proc, stop_order)
         self.children.append(child)
         return child

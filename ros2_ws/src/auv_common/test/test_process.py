@@ -7,7 +7,9 @@ import sys
 import textwrap
 import time
 
-from auv_common.process import Supervisor
+import pytest
+
+from auv_common.process import Supervisor, SupervisorError, policy_of, set_policy
 
 
 def alive(pid: int) -> bool:
@@ -19,7 +21,6 @@ def alive(pid: int) -> bool:
     with open(f'/proc/{pid}/stat') as f:
         return f.read().split()[2] != 'Z'
 
-
 def wait_for(predicate, timeout: float = 5.0) -> bool:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -27,7 +28,6 @@ def wait_for(predicate, timeout: float = 5.0) -> bool:
             return True
         time.sleep(0.02)
     return predicate()
-
 
 def test_a_child_that_exits_unasked_is_reported_with_its_output(tmp_path):
     sup = Supervisor(tmp_path)
@@ -38,7 +38,6 @@ def test_a_child_that_exits_unasked_is_reported_with_its_output(tmp_path):
     sup.stop(grace=2.0)
     assert a.returncode is not None and not alive(a.proc.pid)
     assert sup.dead() == [b]          # a was asked to stop: not a death
-
 
 def test_stop_signals_each_tier_only_after_the_previous_one_has_exited(tmp_path):
     """Each child appends its label to one file when SIGINT reaches it, lingers 0.3 s, exits:
@@ -54,7 +53,6 @@ def test_stop_signals_each_tier_only_after_the_previous_one_has_exited(tmp_path)
     sup.stop(grace=5.0)
     assert log.read_text().split() == ['first', 'middle', 'late']
     assert all(c.returncode == 0 for c in sup.children)
-
 
 def test_children_die_with_a_killed_supervisor(tmp_path):
     script = textwrap.dedent(f'''
@@ -72,3 +70,27 @@ def test_children_die_with_a_killed_supervisor(tmp_path):
     parent.send_signal(signal.SIGKILL)
     parent.wait(5)
     assert wait_for(lambda: not alive(child_pid)), 'the child outlived its supervisor'
+
+def test_children_run_under_the_policy_asked_for(tmp_path):
+    """Batch by default (module docstring), normal when asked, whatever the parent's own."""
+    own = policy_of() or 'normal'
+    assert set_policy('batch')                 # the parent's policy must not leak into them
+    try:
+        normal = Supervisor(tmp_path / 'n', sched='normal').start('n', 'sleep', ['30'])
+    finally:
+        set_policy(own)
+    assert set_policy('normal')
+    try:
+        batch = Supervisor(tmp_path / 'b').start('b', 'sleep', ['30'])
+    finally:
+        set_policy(own)
+    try:
+        assert policy_of(batch.pid) == 'batch' and policy_of(normal.pid) == 'normal'
+    finally:
+        for c in (batch, normal):
+            c.proc.kill()
+            c.proc.wait()
+
+def test_an_unknown_policy_is_refused_with_its_name(tmp_path):
+    with pytest.raises(SupervisorError, match="sched: 'fifo' is not one of batch, normal"):
+        Supervisor(tmp_path, sched='fifo')
