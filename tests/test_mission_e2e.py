@@ -421,34 +421,67 @@ def descendants(pid: int) -> list[int]:
     return out
 
 
+def fly_watched(mission: str, bag: Path, *extra: str, expect: int
+                ) -> tuple[dict, dict[str, tuple[str | None, set[int]]]]:
+    """Fly ``mission`` with ``--json``; while it flies, each child process's scheduling
+    policy and CPUs, by label (``auv-vehicle /auv0``, ``auv-clock``, ...), once it has exec'd.
+    Watches until ``expect`` labels are seen."""
+    from auv_common.process import policy_of
+
+    proc = subprocess.Popen(mission_cmd(mission, bag, '--json', *extra),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen: dict[str, tuple[str | None, set[int]]] = {}
+    while proc.poll() is None and len(seen) < expect:
+        for pid in descendants(proc.pid):
+            try:
+                argv = [a.decode() for a in
+                        Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')]
+                name = next(Path(a).name for a in argv if '/auv-' in a)
+                if name == 'auv-mission':              # a fork that has not exec'd yet
+                    continue
+                ns = next((a.split(':=')[1] for a in argv if a.startswith('__ns:=')), '')
+                seen.setdefault(f'{name} {ns}'.strip(),
+                                (policy_of(pid), os.sched_getaffinity(pid)))
+            except (OSError, StopIteration):
+                continue
+        time.sleep(0.05)
+    out, err = proc.communicate(timeout=240)
+    assert proc.returncode == 0, err[-3000:]
+    return json.loads(out), seen
+
+
 @pytest.mark.parametrize('sched', ['batch', 'normal'])
 def test_the_graph_runs_under_the_policy_asked_for_and_flies_the_same_messages(
         tmp_path, seed7, sched):
     """The processes' scheduling policy (batch, the default, or normal: auv_common.process)
     changes when a process runs, never what it says."""
-    from auv_common.process import policy_of
-
     bag = tmp_path / sched
     extra = ['--seed', '7'] + (['--sched', 'normal'] if sched == 'normal' else [])
-    proc = subprocess.Popen(mission_cmd('tiny-mission.yaml', bag, '--json', *extra),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    policies: dict[str, str | None] = {}     # entry point: policy, once it has exec'd
-    while proc.poll() is None and len(policies) < 5:   # planner, recorder, comms, vehicle,
-        for pid in descendants(proc.pid):              # clock
-            try:
-                argv = Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')
-            except OSError:
-                continue
-            name = next((Path(a.decode()).name for a in argv if b'/auv-' in a), 'auv-mission')
-            if name != 'auv-mission':                  # a fork that has not exec'd yet
-                policies.setdefault(name, policy_of(pid))
-        time.sleep(0.05)
-    out, err = proc.communicate(timeout=240)
-    assert proc.returncode == 0, err[-3000:]
-    assert len(policies) == 5 and set(policies.values()) == {sched}, policies
-    summary = json.loads(out)
+    summary, seen = fly_watched('tiny-mission.yaml', bag, *extra, expect=5)
+    # planner, recorder, comms, the vehicle, the clock
+    assert len(seen) == 5 and {policy for policy, _ in seen.values()} == {sched}, seen
     assert summary['sched'] == sched and seed7[0]['sched'] == 'batch'
     assert lockstep_of(bag) == lockstep_of(seed7[1])
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason='one CPU: nothing to pin')
+def test_each_vehicle_process_is_pinned_to_a_cpu_of_its_own_round_robin(tmp_path):
+    """--pin (the default): each vehicle's process on one CPU, consecutive vehicles on
+    different ones, every other process where the kernel puts it; --no-pin: none pinned.
+    Neither changes a message."""
+    ours = os.sched_getaffinity(0)
+    summary, seen = fly_watched('trio-mission.yaml', tmp_path / 'pin', '--until', '5',
+                                expect=7)
+    vehicles = [seen[f'auv-vehicle /auv{k}'][1] for k in range(3)]
+    assert all(len(c) == 1 and c <= ours for c in vehicles), seen
+    assert vehicles[0] != vehicles[1] and vehicles[1] != vehicles[2]
+    assert all(cpus == ours for label, (_, cpus) in seen.items()
+               if not label.startswith('auv-vehicle')), seen
+    assert summary['pinned'] is True
+    free, seen = fly_watched('trio-mission.yaml', tmp_path / 'free', '--until', '5',
+                             '--no-pin', expect=7)
+    assert all(cpus == ours for _, cpus in seen.values()) and free['pinned'] is False, seen
+    assert lockstep_of(tmp_path / 'pin') == lockstep_of(tmp_path / 'free')
 
 
 def test_vehicles_sharing_a_process_fly_the_same_mission_and_a_loss_spares_the_others(

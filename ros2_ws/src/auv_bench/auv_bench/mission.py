@@ -17,10 +17,12 @@
    the run's summary.
 3. The controls for the real-time factor: the rich mission without recording, so the
    recorder's share of the cost is visible; with recording but a process per node
-   (``--no-compose``), so composition's share is; with recording under the normal scheduling
-   policy (``--sched normal``; batch is the default, :mod:`auv_common.process`), so the
-   policy's share is, for the rich mission and for the fleets of ``--normal-fleets`` (10
-   vehicles, the target's fleet, by default). Each run also reports the CPU seconds of all
+   (``--no-compose``), so composition's share is; and the two process-placement controls
+   (:data:`CONTROLS`), each with recording, for the rich mission and for the fleets of
+   ``--control-fleets`` (10 vehicles, the target's fleet, by default): the normal scheduling
+   policy (``--sched normal``; batch is the default, :mod:`auv_common.process`) and vehicles
+   left where the kernel puts them (``--no-pin``; by default each vehicle's process is pinned
+   to a CPU), so each one's share is visible. Each run also reports the CPU seconds of all
    its processes (the launcher's own included, start-up and planning too): on a shared machine
    the real-time factor swings with the neighbours, CPU seconds less. Beside each figure, the
    share of the machine's CPU time the hypervisor gave to others while it ran (steal, from
@@ -118,9 +120,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--repeat', type=int, default=1,
                     help='rounds of every run, interleaved (a round flies each once); figures '
                          'are medians with their range, targets judged on the medians')
-    ap.add_argument('--normal-fleets', default='10',
-                    help='fleet sizes also flown under the normal scheduling policy, the '
-                         "control for batch scheduling's share ('' for none)")
+    ap.add_argument('--control-fleets', default='10',
+                    help='fleet sizes also flown under the normal scheduling policy and '
+                         "unpinned, the controls for batch scheduling's and pinning's share "
+                         "('' for none)")
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--json', action='store_true')
     ap.add_argument('--out', type=Path, default=Path('out/bench-mission'))
@@ -130,9 +133,9 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError:
         ap.error(f'--fleets: not a list of whole numbers: {args.fleets!r}')
     try:
-        normal = {int(x) for x in args.normal_fleets.split(',') if x.strip()}
+        controlled = {int(x) for x in args.control_fleets.split(',') if x.strip()}
     except ValueError:
-        ap.error(f'--normal-fleets: not a list of whole numbers: {args.normal_fleets!r}')
+        ap.error(f'--control-fleets: not a list of whole numbers: {args.control_fleets!r}')
     if args.repeat < 1:
         ap.error(f'--repeat: must be at least 1 (got {args.repeat})')
     args.out.mkdir(parents=True, exist_ok=True)
@@ -141,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     for r in range(args.repeat):
         tag = f'round {r + 1}/{args.repeat}: ' if args.repeat > 1 else ''
         rounds.append(one_round(args.mission, fleets, args.until, args.seed,
-                                work / f'round-{r + 1}', tag, normal=normal))
+                                work / f'round-{r + 1}', tag, controlled=controlled))
     full = combine([x['full'] for x in rounds])
     scaling = [combine([x['scaling'][i] for x in rounds]) for i in range(len(fleets))]
     result = {'repeat': args.repeat, 'full': full, 'scaling': scaling,
@@ -162,9 +165,9 @@ def fly(mission: str | Path, opts: RunOptions) -> tuple[MissionSummary, float, f
 
 
 def one_round(mission: str, fleets: list[int], until: float, seed: int, work: Path,
-              tag: str = '', *, normal: Collection[int] = ()) -> dict:
-    """Every run once: the full mission, its three controls, then each fleet (and those in
-    ``normal`` again under the normal scheduling policy)."""
+              tag: str = '', *, controlled: Collection[int] = ()) -> dict:
+    """Every run once: the full mission and its controls, then each fleet (those in
+    ``controlled`` also under each of :data:`CONTROLS`)."""
     work.mkdir(parents=True)
     print(f'[full] {tag}{mission}', file=sys.stderr)
     s, cpu_s, steal = fly(mission, RunOptions(seed=seed, bag=work / 'full'))
@@ -186,11 +189,12 @@ def one_round(mission: str, fleets: list[int], until: float, seed: int, work: Pa
         mission, RunOptions(seed=seed, bag=work / 'apart', compose=False))
     full['real_time_factor_apart'] = apart.real_time_factor
     full['apart_completed'] = apart.completed
-    print(f'[control] {tag}{mission} with recording, normal scheduling', file=sys.stderr)
-    plain, full['cpu_s_normal'], full['steal_normal'] = fly(
-        mission, RunOptions(seed=seed, bag=work / 'normal', sched='normal'))
-    full['real_time_factor_normal'] = plain.real_time_factor
-    full['normal_completed'] = plain.completed
+    for key, (what, change) in CONTROLS.items():
+        print(f'[control] {tag}{mission} with recording, {what}', file=sys.stderr)
+        c, full[f'cpu_s_{key}'], full[f'steal_{key}'] = fly(
+            mission, RunOptions(seed=seed, bag=work / key, **change))
+        full[f'real_time_factor_{key}'] = c.real_time_factor
+        full[f'{key}_completed'] = c.completed
     scaling = []
     for n in fleets:
         print(f'[scaling] {tag}{n} vehicle(s), {until:g} s simulated', file=sys.stderr)
@@ -203,15 +207,16 @@ def one_round(mission: str, fleets: list[int], until: float, seed: int, work: Pa
                'vehicles_per_process': r.vehicles_per_process,
                'real_time_factor': r.real_time_factor, 'steps': r.steps,
                'wall_time_s': r.wall_time_s, 'cpu_s': cpu_s, 'steal': steal,
-               'recorder_missing_steps': sum(max(g, 0) for g in fleet_gaps.values()),
-               'real_time_factor_normal': math.nan, 'cpu_s_normal': math.nan,
-               'normal_ok': True}
-        if n in normal:
-            print(f'[control] {tag}{n} vehicle(s), normal scheduling', file=sys.stderr)
-            c, row['cpu_s_normal'], _ = fly(path, RunOptions(
-                seed=seed, bag=work / f'scaling-{n}-normal', until=until, sched='normal'))
-            row['real_time_factor_normal'] = c.real_time_factor
-            row['normal_ok'] = c.outcome in (Outcome.COMPLETED, Outcome.PARTIAL)
+               'recorder_missing_steps': sum(max(g, 0) for g in fleet_gaps.values())}
+        for key, (what, change) in CONTROLS.items():
+            row.update({f'real_time_factor_{key}': math.nan, f'cpu_s_{key}': math.nan,
+                        f'{key}_ok': True})
+            if n in controlled:
+                print(f'[control] {tag}{n} vehicle(s), {what}', file=sys.stderr)
+                c, row[f'cpu_s_{key}'], _ = fly(path, RunOptions(
+                    seed=seed, bag=work / f'scaling-{n}-{key}', until=until, **change))
+                row[f'real_time_factor_{key}'] = c.real_time_factor
+                row[f'{key}_ok'] = c.outcome in (Outcome.COMPLETED, Outcome.PARTIAL)
         scaling.append(row)
     return {'full': full, 'scaling': scaling}
 
@@ -221,10 +226,16 @@ def _highest(values: list) -> float:
     return math.nan if any(v is None or math.isnan(v) for v in values) else max(values)
 
 
+#: The process-placement controls: key, what the run changes, and the RunOptions that do it.
+CONTROLS: dict[str, tuple[str, dict[str, Any]]] = {
+    'normal': ('normal scheduling (`--sched normal`)', {'sched': 'normal'}),
+    'unpinned': ('vehicles not pinned (`--no-pin`)', {'pin': False})}
+
 #: How rounds combine, per key: the worst for what must hold every time, else the median.
 WORST: dict[str, Callable[[list], Any]] = {
     'recorder_missing_steps': max, 'completed': all, 'apart_completed': all, 'ok': all,
-    'normal_completed': all, 'normal_ok': all, 'worst_tracking_rms_m': _highest}
+    'worst_tracking_rms_m': _highest,
+    **{f'{key}_{what}': all for key in CONTROLS for what in ('completed', 'ok')}}
 
 
 def combine(records: list[dict]) -> dict:
@@ -306,13 +317,16 @@ def markdown(result: dict) -> str:
             f'{"" if f["apart_completed"] else " (did not complete)"} | '
             f'{figure(f, "real_time_factor_apart")} | {figure(f, "cpu_s_apart")} | '
             f'{figure(f, "steal_apart", 0, 100)} |',
-            f'| recorded, normal scheduling (`--sched normal`)'
-            f'{"" if f["normal_completed"] else " (did not complete)"} | '
-            f'{figure(f, "real_time_factor_normal")} | {figure(f, "cpu_s_normal")} | '
-            f'{figure(f, "steal_normal", 0, 100)} |', '',
+            *[f'| recorded, {what}'
+              f'{"" if f[f"{key}_completed"] else " (did not complete)"} | '
+              f'{figure(f, f"real_time_factor_{key}")} | {figure(f, f"cpu_s_{key}")} | '
+              f'{figure(f, f"steal_{key}", 0, 100)} |' for key, (what, _) in CONTROLS.items()],
+            '',
             '| vehicles | processes | real-time factor | CPU s | steal % | steps | recorder '
-            'missing steps | ok | control: normal scheduling, real-time factor / CPU s |',
-            '|---|---|---|---|---|---|---|---|---|']
+            'missing steps | ok | '
+            + ' | '.join(f'control: {what}, real-time factor / CPU s'
+                         for what, _ in CONTROLS.values()) + ' |',
+            '|---|---|---|---|---|---|---|---|' + '---|' * len(CONTROLS)]
     for x in result['scaling']:
         per = x['vehicles_per_process']
         layout = 'a vehicle each' if per == 1 else f'up to {per} vehicles each'
@@ -320,7 +334,8 @@ def markdown(result: dict) -> str:
                     f'{figure(x, "real_time_factor")} | {figure(x, "cpu_s")} | '
                     f'{figure(x, "steal", 0, 100)} | {x["steps"]:.0f} | '
                     f'{x["recorder_missing_steps"]} | '
-                    f'{"yes" if x["ok"] else x["reason"]} | {normal_cell(x)} |')
+                    f'{"yes" if x["ok"] else x["reason"]} | '
+                    + ' | '.join(control_cell(x, key) for key in CONTROLS) + ' |')
     rows.append('')
     rows += [f'- [{"x" if t["ok"] else " "}] {t["what"]}: '
              + (f'{t["value"]:.4g}' if isinstance(t['value'], float) else f'{t["value"]}')
@@ -328,12 +343,12 @@ def markdown(result: dict) -> str:
     return '\n'.join(rows)
 
 
-def normal_cell(row: dict) -> str:
-    """A fleet's normal-scheduling control, or '-' where it was not flown."""
-    if not math.isfinite(row['real_time_factor_normal']):
+def control_cell(row: dict, key: str) -> str:
+    """A fleet's control ``key`` (:data:`CONTROLS`), or '-' where it was not flown."""
+    if not math.isfinite(row[f'real_time_factor_{key}']):
         return '-'
-    cell = f'{figure(row, "real_time_factor_normal")} / {figure(row, "cpu_s_normal")}'
-    return cell if row['normal_ok'] else cell + ' (failed)'
+    cell = f'{figure(row, f"real_time_factor_{key}")} / {figure(row, f"cpu_s_{key}")}'
+    return cell if row[f'{key}_ok'] else cell + ' (failed)'
 
 
 def cpu_seconds() -> float:

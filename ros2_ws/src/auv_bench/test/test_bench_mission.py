@@ -75,27 +75,34 @@ def test_the_worst_tracking_of_the_rounds_is_nan_if_any_round_has_none_and_field
         combine([{'a': 1.0}, {'a': 1.0, 'b': 2.0}])
 
 
-def test_the_report_shows_the_normal_scheduling_control_where_it_was_flown():
-    from auv_bench.mission import markdown, targets
+def test_the_report_shows_each_placement_control_where_it_was_flown():
+    from auv_bench.mission import CONTROLS, markdown, targets
 
+    assert set(CONTROLS) == {'normal', 'unpinned'}
     full = {'mission': 'rich', 'completed': True, 'reason': 'arrived', 'sim_time_s': 655.0,
             'real_time_factor': 30.0, 'wall_time_s': 21.8, 'worst_tracking_rms_m': 0.01,
             'formation_error_rms_m': 0.5, 'recorder_missing_steps': 0,
             'recorder_empty_topics': [], 'cpu_s': 20.0, 'steal': 0.0,
             'real_time_factor_unrecorded': 50.0, 'cpu_s_unrecorded': 12.0,
             'steal_unrecorded': 0.0, 'real_time_factor_apart': 20.0, 'cpu_s_apart': 40.0,
-            'steal_apart': 0.0, 'apart_completed': True, 'real_time_factor_normal': 24.0,
-            'cpu_s_normal': 23.0, 'steal_normal': 0.0, 'normal_completed': False}
+            'steal_apart': 0.0, 'apart_completed': True,
+            'real_time_factor_normal': 24.0, 'cpu_s_normal': 23.0, 'steal_normal': 0.0,
+            'normal_completed': False, 'real_time_factor_unpinned': 27.0,
+            'cpu_s_unpinned': 21.0, 'steal_unpinned': 0.02, 'unpinned_completed': True}
 
-    def fleet(n, rtf_normal):
+    def fleet(n, rtf_normal, ok_unpinned=True):
         return {'vehicles': n, 'ok': True, 'reason': 'partial', 'processes': n + 4,
                 'vehicles_per_process': 1, 'real_time_factor': 11.0, 'steps': 1201,
                 'wall_time_s': 11.0, 'cpu_s': 30.0, 'steal': 0.0, 'recorder_missing_steps': 0,
-                'real_time_factor_normal': rtf_normal, 'cpu_s_normal': 35.0, 'normal_ok': True}
+                'real_time_factor_normal': rtf_normal, 'cpu_s_normal': 35.0, 'normal_ok': True,
+                'real_time_factor_unpinned': rtf_normal + 1, 'cpu_s_unpinned': 33.0,
+                'unpinned_ok': ok_unpinned}
 
-    scaling = [fleet(3, math.nan), fleet(10, 8.5)]
+    scaling = [fleet(3, math.nan), fleet(10, 8.5, ok_unpinned=False)]
     text = markdown({'full': full, 'scaling': scaling, 'targets': targets(full, scaling)})
     assert ('| recorded, normal scheduling (`--sched normal`) (did not complete) | 24.0 | '
             '23.0 | 0 |') in text
+    assert '| recorded, vehicles not pinned (`--no-pin`) | 27.0 | 21.0 | 2 |' in text
     rows = [line for line in text.splitlines() if line.startswith(('| 3 |', '| 10 |'))]
-    assert rows[0].endswith('| yes | - |') and rows[1].endswith('| yes | 8.5 / 35.0 |')
+    assert rows[0].endswith('| yes | - | - |')
+    assert rows[1].endswith('| yes | 8.5 / 35.0 | 9.5 / 33.0 (failed) |')

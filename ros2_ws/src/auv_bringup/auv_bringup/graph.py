@@ -10,6 +10,7 @@ module (as a map server reads its map).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -108,6 +109,20 @@ class Graph:
     def vehicles_per_process(self) -> int:
         """The most vehicles one process runs (a vehicle's nodes apart still count one)."""
         return max((len(p.vehicles) for p in self.processes), default=0)
+
+    def vehicle_cpus(self, cpus: Sequence[int], offset: int = 0) -> dict[str, int]:
+        """The CPU of each vehicle's process, by label: vehicles (or groups of them sharing a
+        process) round-robin over ``cpus`` from ``offset``, a vehicle's nodes apart on one CPU.
+        The launcher passes its own CPUs and the run's ROS domain as the offset, so concurrent
+        runs start their rounds on different CPUs. One CPU or none: nothing to spread."""
+        if len(cpus) < 2:
+            return {}
+        order: dict[tuple[str, ...], int] = {}
+        for p in self.processes:
+            if p.vehicles:
+                order.setdefault(p.vehicles, len(order))
+        return {p.label: cpus[(offset + order[p.vehicles]) % len(cpus)]
+                for p in self.processes if p.vehicles}
 
     def vehicles_of(self, label: str) -> tuple[str, ...]:
         """The vehicles whose nodes the process ``label`` runs (none: not a vehicle's)."""

@@ -38,7 +38,7 @@ from auv_bringup.summary import MissionSummary, Outcome, Series, summarise
 from auv_common import domain as domains
 from auv_common.geometry import sphere_clearance
 from auv_common.lockstep import CHANNEL
-from auv_common.process import Supervisor
+from auv_common.process import Supervisor, usable_cpus
 from auv_common.stop import StopFlag
 from auv_planner.mission import Mission, load_mission
 from auv_planner.planner import Algorithm
@@ -72,6 +72,7 @@ class RunOptions:
     until: float | None = None             # stop after this many simulated seconds
     foxglove: int | None = None            # live view on this loopback port (None: none)
     sched: str = 'batch'                   # the processes' scheduling policy (auv_common.process)
+    pin: bool = True                       # each vehicle's process on one CPU, round-robin
 
     def graph_options(self) -> GraphOptions:
         return GraphOptions(seed=self.seed, algorithm=self.algorithm, realtime=self.realtime,
@@ -119,6 +120,7 @@ class MissionRun:
         self.end_step = 0            # the last step of the run, once known
         self.planned_lost = {n for n in mission.names if mission.lost_at(n) is not None}
         self.declared: set[str] = set()
+        self.pinned = False          # vehicles' processes pinned to CPUs (RunOptions.pin)
 
     def run(self) -> MissionSummary:
         from auv_bringup.monitor_node import Monitor
@@ -151,12 +153,15 @@ class MissionRun:
     # ------------------------------------------------------------------ steps
 
     def start(self, domain_id: int) -> None:
+        cpus = self.graph.vehicle_cpus(usable_cpus(), domain_id) if self.opts.pin else {}
         for p in self.graph.processes:
-            self.sup.start(p.label, p.executable, p.args, stop_order=p.stop_order)
+            self.sup.start(p.label, p.executable, p.args, stop_order=p.stop_order,
+                           cpu=cpus.get(p.label))
+        pinned = f', vehicles pinned over {len(set(cpus.values()))} CPUs' if cpus else ''
         self.log(f'{self.mission.name}: {len(self.mission.names)} vehicles, '
-                 f'{len(self.sup.children)} processes ({self.opts.sched} scheduling), '
-                 f'ROS domain {domain_id}, '
-                 f'logs in {self.run_dir}')
+                 f'{len(self.sup.children)} processes ({self.opts.sched} scheduling{pinned}), '
+                 f'ROS domain {domain_id}, logs in {self.run_dir}')
+        self.pinned = bool(cpus)
         if self.opts.foxglove is not None:
             port = self.opts.foxglove or '(a free port: see foxglove.log)'
             self.log(f'live view on ws://127.0.0.1:{port}: in the Foxglove app, Open '
@@ -274,7 +279,7 @@ class MissionRun:
                             bag=str(self.opts.bag) if self.opts.bag else '')
         return replace(summary, processes=self.graph.process_count,
                        vehicles_per_process=self.graph.vehicles_per_process,
-                       sched=self.opts.sched)
+                       sched=self.opts.sched, pinned=self.pinned)
 
     # ------------------------------------------------------------------ helpers
 

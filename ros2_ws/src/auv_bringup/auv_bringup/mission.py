@@ -53,6 +53,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument('--sched', choices=SCHED_POLICIES, default='batch',
                     help="the graph's processes' CPU scheduling policy: batch (the default: "
                          'a woken process does not preempt a busy one, faster here) or normal')
+    ap.add_argument('--pin', action=argparse.BooleanOptionalAction, default=True,
+                    help="pin each vehicle's process to one CPU, round-robin over the CPUs "
+                         'this process may use (the default; --no-pin: the kernel places them)')
     ap.add_argument('--json', action='store_true', help='print the summary as one JSON object')
     return ap.parse_args(argv)
 
@@ -86,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
                       algorithm=Algorithm(args.algorithm), compose=args.compose,
                       per_process=args.vehicles_per_process,
                       domain=args.domain, until=args.until, foxglove=args.foxglove,
-                      sched=args.sched)
+                      sched=args.sched, pin=args.pin)
     try:
         summary = run_mission(args.mission, opts)
     except (PlannerError, SupervisorError, GraphError) as exc:

@@ -73,6 +73,7 @@ class MissionSummary:
     processes: int = 0
     vehicles_per_process: int = 0
     sched: str = ''                  # their scheduling policy (auv_common.process)
+    pinned: bool = False             # each vehicle's process ran on one CPU
 
     @property
     def completed(self) -> bool:

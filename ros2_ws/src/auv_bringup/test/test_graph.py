@@ -110,3 +110,24 @@ def test_a_viewed_mission_hosts_its_scene_in_the_launcher_and_paces_its_clock_as
     # by name: another recorder's reader must not stand in for the monitor's
     assert clock['listener_nodes'] == ['/mission_monitor', '/recorder']
     assert bare.parameters['/clock']['listener_nodes'] == ['/mission_monitor']
+
+
+@pytest.mark.parametrize('compose, per_process', [(True, None), (False, None), (True, 2)])
+def test_vehicle_processes_take_the_cpus_in_turn_from_the_offset(tmp_path, compose, per_process):
+    """Round-robin by vehicle (or by group of vehicles sharing a process): a vehicle's nodes
+    apart share its CPU, the next vehicle takes the next CPU, the offset turns the wheel, and
+    nothing but a vehicle's process is pinned."""
+    from auv_bringup.graph import build_graph
+    from auv_bringup.launcher import RunOptions
+
+    path, mission = fleet_mission(tmp_path, 5)
+    opts = RunOptions(compose=compose, per_process=per_process).graph_options()
+    graph = build_graph(mission, path, tmp_path / 'params.yaml', opts)
+    hosts = [p for p in graph.processes if p.vehicles]
+    units = list(dict.fromkeys(p.vehicles for p in hosts))       # vehicles or groups, in order
+    cpus = graph.vehicle_cpus([4, 6, 9], offset=7)
+    assert set(cpus) == {p.label for p in hosts}
+    for p in hosts:
+        assert cpus[p.label] == [4, 6, 9][(7 + units.index(p.vehicles)) % 3]
+    assert len(units) == (5 if per_process is None else 3)
+    assert graph.vehicle_cpus([3]) == {} and graph.vehicle_cpus([]) == {}

@@ -13,7 +13,8 @@ Under the normal policy each delivery between processes can do that (in a step o
 vehicles, threads sleep and wake some 230 times), and a publisher fanning a message out to
 its readers can be interrupted by each reader it wakes. ``SCHED_BATCH`` keeps the same fair
 share of the CPU and the same nice levels, and needs no privilege; the README gives what it
-measured.
+measured. A child can also be pinned to one CPU (``start(..., cpu=N)``; the launcher pins each
+vehicle's process, :meth:`auv_bringup.graph.Graph.vehicle_cpus`).
 """
 
 from __future__ import annotations
@@ -52,10 +53,22 @@ def _die_with_parent() -> None:
         pass  # not Linux: the process group still lets stop() reach every child
 
 
-def _prepare_child(sched: str) -> None:
-    """In the child, before exec: its own group, death with the parent, the policy."""
+def _prepare_child(sched: str, cpu: int | None) -> None:
+    """In the child, before exec: its own group, death with the parent, the policy, the CPU."""
     _die_with_parent()
     set_policy(sched)
+    if cpu is not None:
+        with contextlib.suppress(AttributeError, OSError):   # not Linux, or not ours: float
+            os.sched_setaffinity(0, {cpu})
+
+
+def usable_cpus() -> list[int]:
+    """The CPUs this process may run on (its affinity, which cgroups and taskset narrow), in
+    order; on a platform that does not say, none."""
+    try:
+        return sorted(os.sched_getaffinity(0))
+    except AttributeError:
+        return []
 
 
 def _policy(sched: str) -> int | None:
@@ -142,7 +155,10 @@ class Supervisor:
                                   f'{", ".join(SCHED_POLICIES)}')
 
     def start(self, label: str, executable: str, args: Sequence[str] = (), *,
-              stop_order: int = 0, env: Mapping[str, str] | None = None) -> Child:
+              stop_order: int = 0, env: Mapping[str, str] | None = None,
+              cpu: int | None = None) -> Child:
+        """Start ``executable`` (an entry point) with ``args``; ``cpu``: pin it to that CPU
+        (one it may not use is ignored: it runs where the kernel puts it)."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
         argv = [find_executable(executable), *args]
         log_path = self.log_dir / f'{label.strip("/").replace("/", "_")}.log'
@@ -151,7 +167,7 @@ class Supervisor:
         with open(log_path, 'wb') as log:
             proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log,
                                     stderr=subprocess.STDOUT, env=environ,
-                                    preexec_fn=partial(_prepare_child, self.sched))
+                                    preexec_fn=partial(_prepare_child, self.sched, cpu))
         child = Child(label, argv, log_path, proc, stop_order)
         self.children.append(child)
         return child
