@@ -344,6 +344,23 @@ def stamps_rx(bag: Path, topic: str) -> float:
     return max(steps) * 0.1
 
 
+def test_fast_dds_errors_go_to_stderr_and_the_json_summary_stays_clean(tmp_path):
+    """A profiles file Fast DDS cannot read makes it print errors on the process's stdout;
+    auv-mission's stdout holds its summary alone."""
+    profile = tmp_path / 'broken.xml'
+    profile.write_text('<?xml version="1.0"?>\n<profiles xmlns="http://www.eprosima.com/'
+                       'XMLSchemas/fastRTPS_Profiles"><data_writer profile_name="w" '
+                       'is_default_profile="true"><qos><no_such_setting>1</no_such_setting>'
+                       '</qos></data_writer></profiles>\n')
+    env = {**os.environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(profile)}
+    out = subprocess.run(mission_cmd('tiny-mission.yaml', tmp_path / 'bag', '--json',
+                                     '--until', '1'),
+                         capture_output=True, text=True, timeout=240, env=env)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert json.loads(out.stdout)['outcome'] == 'partial'
+    assert 'no_such_setting' in out.stderr         # Fast DDS did say it, on stderr
+
+
 def test_a_bag_that_cannot_be_made_fails_in_one_line(tmp_path):
     (tmp_path / 'file').write_text('a regular file')
     out = subprocess.run(mission_cmd('trio-mission.yaml', tmp_path / 'file' / 'bag'),

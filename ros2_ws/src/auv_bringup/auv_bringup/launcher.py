@@ -157,7 +157,9 @@ class MissionRun:
         for p in self.graph.processes:
             self.sup.start(p.label, p.executable, p.args, stop_order=p.stop_order,
                            cpu=cpus.get(p.label))
-        pinned = f', vehicles pinned over {len(set(cpus.values()))} CPUs' if cpus else ''
+        used = sorted(set(cpus.values()))
+        pinned = (f', vehicles pinned to CPU{"s" if len(used) > 1 else ""} '
+                  f'{", ".join(map(str, used))}' if cpus else '')
         self.log(f'{self.mission.name}: {len(self.mission.names)} vehicles, '
                  f'{len(self.sup.children)} processes ({self.opts.sched} scheduling{pinned}), '
                  f'ROS domain {domain_id}, logs in {self.run_dir}')

@@ -16,7 +16,7 @@ from pathlib import Path
 from auv_bringup.graph import GraphError
 from auv_bringup.launcher import RunOptions, run_mission
 from auv_bringup.summary import format_summary
-from auv_common.cli import emit, pipe_safe
+from auv_common.cli import emit, native_output_to_stderr, pipe_safe
 from auv_common.comms import ChannelModel
 from auv_common.domain import is_valid
 from auv_common.process import SCHED_POLICIES, SupervisorError
@@ -91,7 +91,8 @@ def main(argv: list[str] | None = None) -> int:
                       domain=args.domain, until=args.until, foxglove=args.foxglove,
                       sched=args.sched, pin=args.pin)
     try:
-        summary = run_mission(args.mission, opts)
+        with native_output_to_stderr():  # Fast DDS's errors: stdout is for the summary
+            summary = run_mission(args.mission, opts)
     except (PlannerError, SupervisorError, GraphError) as exc:
         print(f'auv-mission: {exc}', file=sys.stderr)
         return 2

@@ -11,14 +11,19 @@ points file descriptor 1 at /dev/null, so nothing later (the exit-time flush inc
 again, and drops the rest of the output. ``main`` goes on with its work and the process exits
 with its usual status; nothing reaches stderr. ``emit(text)`` prints one result and tells a
 producer whether anyone still reads (False: stop producing); it is safe without the decorator.
+
+``native_output_to_stderr()`` keeps stdout for results while a library written in C or C++
+runs: Fast DDS prints its errors (a broken profiles file, say) on the process's stdout, where
+they would land in the middle of ``auv-mission --json``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import sys
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from typing import ParamSpec, TextIO, TypeVar, cast
 
 P = ParamSpec('P')
@@ -93,6 +98,27 @@ def pipe_safe(main: Callable[P, R]) -> Callable[P, R]:
             sys.stdout = outer
 
     return run
+
+
+@contextlib.contextmanager
+def native_output_to_stderr() -> Iterator[None]:
+    """While inside, file descriptor 1 is stderr's: what anything writes to stdout, native
+    libraries included, goes to stderr. Python's pending output is flushed first, and stdout
+    is itself again on the way out, whatever happened inside."""
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:              # no stdout at all: nothing to keep clean
+        yield
+        return
+    try:
+        os.dup2(2, 1)
+        yield
+    finally:
+        with contextlib.suppress(OSError, ValueError):
+            sys.stdout.flush()   # what was printed inside belongs with the rest of stderr
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def emit(text: str) -> bool:

@@ -1,0 +1,27 @@
+"""stdout is for results: what native code prints while a tool works goes to stderr."""
+
+import subprocess
+import sys
+import textwrap
+
+
+def test_native_output_inside_goes_to_stderr_and_stdout_is_itself_after():
+    script = textwrap.dedent('''
+        import os, sys
+        from auv_common.cli import native_output_to_stderr
+        print('before', flush=False)               # pending: must not be carried inside
+        with native_output_to_stderr():
+            os.write(1, b'native\\n')              # as Fast DDS's std::cout would
+            print('python inside')
+        print('result')
+        try:
+            with native_output_to_stderr():
+                raise RuntimeError('boom')
+        except RuntimeError:
+            pass
+        print('after a failure')
+    ''')
+    out = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                         timeout=30, check=True)
+    assert out.stdout.splitlines() == ['before', 'result', 'after a failure']
+    assert out.stderr.splitlines() == ['native', 'python inside']
