@@ -9,12 +9,13 @@ exit, crash or are killed with SIGKILL. Output goes to one log file per child.
 Children run under the kernel's ``SCHED_BATCH`` policy unless asked otherwise
 (``sched='normal'``). A lockstep graph is throughput work: every node waits for data, never
 for the wall clock, so nothing gains from a woken process preempting the one on the core.
-Under the normal policy each delivery between processes can do that (in a step of 10
-vehicles, threads sleep and wake some 230 times), and a publisher fanning a message out to
-its readers can be interrupted by each reader it wakes. ``SCHED_BATCH`` keeps the same fair
-share of the CPU and the same nice levels, and needs no privilege; the README gives what it
-measured. A child can also be pinned to one CPU (``start(..., cpu=N)``; the launcher pins each
-vehicle's process, :meth:`auv_bringup.graph.Graph.vehicle_cpus`).
+Under the normal policy each delivery between processes can do that (a step of 10 vehicles
+took 424 context switches, 161 of them preemptions), and a publisher fanning a message out
+to its readers can be interrupted by each reader it wakes; under batch, 82 and 11.
+``SCHED_BATCH`` keeps the same fair share of the CPU and the same nice levels, and needs no
+privilege; the README gives what it measured. A child can also be pinned to one CPU
+(``start(..., cpu=N)``; the launcher pins each vehicle's process,
+:meth:`auv_bringup.graph.Graph.vehicle_cpus`).
 """
 
 from __future__ import annotations
