@@ -27,7 +27,7 @@ def test_composed_vehicle_runs_to_max_time(ros_context, realtime):
     from auv_sim.sim_node import SimNode
 
     rclpy, ctx = ros_context
-    start = time.monotonic()          # the clock paces from its construction
+    start = time.monotonic()
     clock = ClockNode(context=ctx, parameter_overrides=[
         Parameter('vehicles', value=['c1']), Parameter('max_time', value=2.0),
         Parameter('realtime', value=realtime), Parameter('rate', value=4.0)])
@@ -38,14 +38,21 @@ def test_composed_vehicle_runs_to_max_time(ros_context, realtime):
     pub = formation.create_publisher(MultiDOFJointTrajectory, 'reference', LOCKSTEP_QOS)
     stamps = []
 
+    arrivals = []
+
     def on_odom(msg):
         t = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         stamps.append(t)
+        arrivals.append(time.monotonic())
         pub.publish(reference_to_msg(t, Reference.hold((0.5, 0.0, 3.0, 0.0))))
 
     formation.create_subscription(Odometry, 'odom', on_odom, LOCKSTEP_QOS)
     executor = make_executor(context=ctx)
-    for node in (clock, sim, controller, formation):
+    executor.add_node(clock)
+    # the clock alone first, as while a mission plans: a paced clock must not owe this second
+    # back at full speed once the vehicle comes
+    executor.spin_until_future_complete(clock.done, timeout_sec=1.0)
+    for node in (sim, controller, formation):
         executor.add_node(node)
     try:
         while not clock.done.done() and time.monotonic() - start < 30.0:
@@ -56,8 +63,10 @@ def test_composed_vehicle_runs_to_max_time(ros_context, realtime):
         assert clock.end_step == 20 and clock.k == 19 and sim.k == 20
         assert stamps[:20] == [k * DT_NS for k in range(20)]   # every step, in order
         assert sim.eta[0] > 0.0                          # the controller pushed it forward
-        # realtime: 2 s of sim time at 4x real time take at least half a second of wall time
-        assert wall >= (2.0 / 4.0 - 0.05 if realtime else 0.0)
+        # realtime: the 19 steps from the first tick, 1.9 s of sim time at 4x real time, take
+        # at least 0.475 s of wall time, however long the clock waited for the vehicle
+        flown = arrivals[-1] - arrivals[0]
+        assert wall >= 1.0 and flown >= (1.9 / 4.0 - 0.05 if realtime else 0.0), flown
     finally:
         executor.shutdown()
         for node in (clock, sim, controller, formation):

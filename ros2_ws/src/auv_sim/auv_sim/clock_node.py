@@ -162,6 +162,7 @@ class ClockNode(Node):
         self._step_wall = self._wall0
         self._report = (self._wall0, 0, v['report_period'])
         self._pace_timer = None
+        self._pace0: float | None = None   # wall time of the first tick: pacing counts from it
         self.create_timer(min(0.1, self.timeout / 4), self._watchdog, clock=self._steady)
         self._pub.publish(convert.clock_msg(0))
         self.get_logger().info(
@@ -290,7 +291,13 @@ class ClockNode(Node):
         return True
 
     def _wall_caught_up(self, target: int) -> bool:
-        ahead = self._wall0 + target * self.dt / self.rate - time.monotonic()
+        """Whether the wall clock allows tick ``target``. Paced from the first tick: counted
+        from the clock's start, the seconds it waited for the graph (planning, discovery)
+        were owed back at full speed, and a paced run began with a burst."""
+        now = time.monotonic()
+        if self._pace0 is None:
+            self._pace0 = now - (target - 1) * self.dt / self.rate
+        ahead = self._pace0 + (target - 1) * self.dt / self.rate - now
         if ahead <= 0:
             return True
         if self._pace_timer is None:
