@@ -445,15 +445,18 @@ def fly_watched(mission: str, bag: Path, *extra: str, expect: int
     Watches until ``expect`` labels are seen."""
     from auv_common.process import policy_of
 
-    proc = subprocess.Popen(mission_cmd(mission, bag, '--json', *extra),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    err_path = bag.parent / f'{bag.name}.stderr'
+    with open(err_path, 'w') as err_file:      # a file: a full pipe cannot stall the run
+        proc = subprocess.Popen(mission_cmd(mission, bag, '--json', *extra),
+                                stdout=subprocess.PIPE, stderr=err_file, text=True)
     seen: dict[str, tuple[str | None, set[int]]] = {}
-    while proc.poll() is None and len(seen) < expect:
+    deadline = time.monotonic() + 120
+    while proc.poll() is None and len(seen) < expect and time.monotonic() < deadline:
         for pid in descendants(proc.pid):
             try:
                 argv = [a.decode() for a in
                         Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')]
-                name = next(Path(a).name for a in argv if '/auv-' in a)
+                name = next(Path(a).name for a in argv if Path(a).name.startswith('auv-'))
                 if name == 'auv-mission':              # a fork that has not exec'd yet
                     continue
                 ns = next((a.split(':=')[1] for a in argv if a.startswith('__ns:=')), '')
@@ -462,8 +465,8 @@ def fly_watched(mission: str, bag: Path, *extra: str, expect: int
             except (OSError, StopIteration):
                 continue
         time.sleep(0.05)
-    out, err = proc.communicate(timeout=240)
-    assert proc.returncode == 0, err[-3000:]
+    out, _ = proc.communicate(timeout=240)
+    assert proc.returncode == 0, err_path.read_text()[-3000:]
     return json.loads(out), seen
 
 

@@ -136,6 +136,9 @@ def main(argv: list[str] | None = None) -> int:
         controlled = {int(x) for x in args.control_fleets.split(',') if x.strip()}
     except ValueError:
         ap.error(f'--control-fleets: not a list of whole numbers: {args.control_fleets!r}')
+    if not controlled <= set(fleets):
+        ap.error(f'--control-fleets: {sorted(controlled - set(fleets))} not among --fleets '
+                 f'{args.fleets!r}')
     if args.repeat < 1:
         ap.error(f'--repeat: must be at least 1 (got {args.repeat})')
     args.out.mkdir(parents=True, exist_ok=True)

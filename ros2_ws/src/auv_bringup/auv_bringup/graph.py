@@ -114,7 +114,8 @@ class Graph:
         """The CPU of each vehicle's process, by label: vehicles (or groups of them sharing a
         process) round-robin over ``cpus`` from ``offset``, a vehicle's nodes apart on one CPU.
         The launcher passes its own CPUs and the run's ROS domain as the offset, so concurrent
-        runs start their rounds on different CPUs. One CPU or none: nothing to spread."""
+        runs whose domains differ modulo the CPU count start their rounds on different CPUs.
+        One CPU or none: nothing to spread."""
         if len(cpus) < 2:
             return {}
         order: dict[tuple[str, ...], int] = {}

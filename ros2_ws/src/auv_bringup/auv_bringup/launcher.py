@@ -38,7 +38,7 @@ from auv_bringup.summary import MissionSummary, Outcome, Series, summarise
 from auv_common import domain as domains
 from auv_common.geometry import sphere_clearance
 from auv_common.lockstep import CHANNEL
-from auv_common.process import Supervisor, usable_cpus
+from auv_common.process import Supervisor, cpus_of, policy_of, usable_cpus
 from auv_common.stop import StopFlag
 from auv_planner.mission import Mission, load_mission
 from auv_planner.planner import Algorithm
@@ -121,6 +121,7 @@ class MissionRun:
         self.planned_lost = {n for n in mission.names if mission.lost_at(n) is not None}
         self.declared: set[str] = set()
         self.pinned = False          # vehicles' processes pinned to CPUs (RunOptions.pin)
+        self.sched = ''              # the policy the processes got, as the kernel says
 
     def run(self) -> MissionSummary:
         from auv_bringup.monitor_node import Monitor
@@ -157,13 +158,17 @@ class MissionRun:
         for p in self.graph.processes:
             self.sup.start(p.label, p.executable, p.args, stop_order=p.stop_order,
                            cpu=cpus.get(p.label))
+        # what the kernel did, not what was asked (a policy or a CPU can be refused)
+        children = self.sup.children
+        self.sched = ','.join(sorted({policy_of(c.pid) or 'other' for c in children}))
+        self.pinned = bool(cpus) and all(cpus_of(c.pid) == {cpus[c.label]}
+                                         for c in children if c.label in cpus)
         used = sorted(set(cpus.values()))
         pinned = (f', vehicles pinned to CPU{"s" if len(used) > 1 else ""} '
-                  f'{", ".join(map(str, used))}' if cpus else '')
+                  f'{", ".join(map(str, used))}' if self.pinned else '')
         self.log(f'{self.mission.name}: {len(self.mission.names)} vehicles, '
-                 f'{len(self.sup.children)} processes ({self.opts.sched} scheduling{pinned}), '
+                 f'{len(children)} processes ({self.sched} scheduling{pinned}), '
                  f'ROS domain {domain_id}, logs in {self.run_dir}')
-        self.pinned = bool(cpus)
         if self.opts.foxglove is not None:
             port = self.opts.foxglove or '(a free port: see foxglove.log)'
             self.log(f'live view on ws://127.0.0.1:{port}: in the Foxglove app, Open '
@@ -281,7 +286,7 @@ class MissionRun:
                             bag=str(self.opts.bag) if self.opts.bag else '')
         return replace(summary, processes=self.graph.process_count,
                        vehicles_per_process=self.graph.vehicles_per_process,
-                       sched=self.opts.sched, pinned=self.pinned)
+                       sched=self.sched, pinned=self.pinned)
 
     # ------------------------------------------------------------------ helpers
 

@@ -72,8 +72,9 @@ class MissionSummary:
     # vehicles any one of them runs (a vehicle's three nodes count once)
     processes: int = 0
     vehicles_per_process: int = 0
-    sched: str = ''                  # their scheduling policy (auv_common.process)
-    pinned: bool = False             # each vehicle's process ran on one CPU
+    sched: str = ''                  # their scheduling policy as the kernel reported it
+                                     # (auv_common.process; 'batch,normal' if mixed)
+    pinned: bool = False             # each vehicle's process ran on the CPU it was given
 
     @property
     def completed(self) -> bool:

@@ -73,7 +73,9 @@ def fly(spec: RunSpec, *, executable: str = 'auv-mission',
     host = socket.gethostname()
     sweep_scratch()
     work = Path(tempfile.mkdtemp(prefix=f'{SCRATCH_PREFIX}{os.getpid()}-'))
-    sup = Supervisor(work / 'logs', {'PYTHONUNBUFFERED': '1'})
+    # the launcher itself under the normal policy, as a user starts it: its children get
+    # batch scheduling and their CPUs from it (auv_common.process)
+    sup = Supervisor(work / 'logs', {'PYTHONUNBUFFERED': '1'}, sched='normal')
     try:
         mission_file = work / 'mission.yaml'
         mission_file.write_text(spec.mission_yaml)

@@ -105,7 +105,8 @@ def native_output_to_stderr() -> Iterator[None]:
     """While inside, file descriptor 1 is stderr's: what anything writes to stdout, native
     libraries included, goes to stderr. Python's pending output is flushed first, and stdout
     is itself again on the way out, whatever happened inside."""
-    sys.stdout.flush()
+    if sys.stdout is not None:
+        sys.stdout.flush()
     try:
         saved = os.dup(1)
     except OSError:              # no stdout at all: nothing to keep clean
@@ -113,9 +114,14 @@ def native_output_to_stderr() -> Iterator[None]:
         return
     try:
         os.dup2(2, 1)
+    except OSError:              # no stderr (2>&-): leave stdout as it is
+        os.close(saved)
+        yield
+        return
+    try:
         yield
     finally:
-        with contextlib.suppress(OSError, ValueError):
+        with contextlib.suppress(OSError, ValueError, AttributeError):
             sys.stdout.flush()   # what was printed inside belongs with the rest of stderr
         os.dup2(saved, 1)
         os.close(saved)

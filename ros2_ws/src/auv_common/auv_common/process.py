@@ -9,9 +9,10 @@ exit, crash or are killed with SIGKILL. Output goes to one log file per child.
 Children run under the kernel's ``SCHED_BATCH`` policy unless asked otherwise
 (``sched='normal'``). A lockstep graph is throughput work: every node waits for data, never
 for the wall clock, so nothing gains from a woken process preempting the one on the core.
-Under the normal policy each delivery between processes can do that (a step of 10 vehicles
-took 424 context switches, 161 of them preemptions), and a publisher fanning a message out
-to its readers can be interrupted by each reader it wakes; under batch, 82 and 11.
+Under the normal policy each delivery between processes can do that (a recorded 10-vehicle
+run took 562 context switches a step, 210 of them preemptions), and a publisher fanning a
+message out to its readers can be interrupted by each reader it wakes; under batch, 188 and
+23.
 ``SCHED_BATCH`` keeps the same fair share of the CPU and the same nice levels, and needs no
 privilege; the README gives what it measured. A child can also be pinned to one CPU
 (``start(..., cpu=N)``; the launcher pins each vehicle's process,
@@ -59,8 +60,17 @@ def _prepare_child(sched: str, cpu: int | None) -> None:
     _die_with_parent()
     set_policy(sched)
     if cpu is not None:
-        with contextlib.suppress(AttributeError, OSError):   # not Linux, or not ours: float
-            os.sched_setaffinity(0, {cpu})
+        with contextlib.suppress(AttributeError, OSError, ValueError, OverflowError):
+            os.sched_setaffinity(0, {cpu})      # not Linux, or not a CPU of ours: it floats
+
+
+def cpus_of(pid: int = 0) -> set[int]:
+    """The CPUs process ``pid`` may run on; empty where the platform does not say or the
+    process is gone."""
+    try:
+        return os.sched_getaffinity(pid)
+    except (AttributeError, OSError):
+        return set()
 
 
 def usable_cpus() -> list[int]:
@@ -160,6 +170,9 @@ class Supervisor:
               cpu: int | None = None) -> Child:
         """Start ``executable`` (an entry point) with ``args``; ``cpu``: pin it to that CPU
         (one it may not use is ignored: it runs where the kernel puts it)."""
+        if self.sched not in SCHED_POLICIES:       # changed since construction
+            raise SupervisorError(f'sched: {self.sched!r} is not one of '
+                                  f'{", ".join(SCHED_POLICIES)}')
         self.log_dir.mkdir(parents=True, exist_ok=True)
         argv = [find_executable(executable), *args]
         log_path = self.log_dir / f'{label.strip("/").replace("/", "_")}.log'
