@@ -6,6 +6,7 @@ node's own encoder.
 """
 
 import time
+from pathlib import Path
 
 
 def spin_until(executor, predicate, timeout: float) -> bool:
@@ -62,3 +63,20 @@ def odom_msg(t_ns, p):
     msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = map(float, p)
     msg.pose.pose.orientation.w = 1.0
     return msg
+
+
+def descendants(pid: int) -> set[int]:
+    """Every live process below ``pid`` (from /proc)."""
+    parent: dict[int, int] = {}
+    for entry in Path('/proc').iterdir():
+        if entry.name.isdigit():
+            try:
+                parent[int(entry.name)] = int((entry / 'stat').read_text().rsplit(')', 1)[1]
+                                              .split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+    out, frontier = set(), {pid}
+    while frontier:
+        frontier = {p for p, pp in parent.items() if pp in frontier} - out
+        out |= frontier
+    return out

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 import yaml
 from rosbags.typesys import Stores, get_typestore
-from rostools import spin_until
+from rostools import descendants, spin_until
 
 from auv_bringup.graph import SCENE_PERIOD_S, GraphOptions
 from auv_bringup.twin import fly
@@ -420,30 +420,13 @@ def test_a_process_per_node_flies_the_same_mission_as_composed_vehicles(tmp_path
     assert lockstep_of(tmp_path / 'apart') == lockstep_of(seed7[1])
 
 
-def descendants(pid: int) -> list[int]:
-    """Every live process below ``pid``, from /proc."""
-    parents: dict[int, list[int]] = {}
-    for d in os.listdir('/proc'):
-        if d.isdigit():
-            try:
-                stat = Path(f'/proc/{d}/stat').read_text()
-            except OSError:
-                continue
-            parents.setdefault(int(stat.rsplit(')', 1)[1].split()[1]), []).append(int(d))
-    out, todo = [], [pid]
-    while todo:
-        kids = parents.get(todo.pop(), [])
-        out += kids
-        todo += kids
-    return out
-
-
 def fly_watched(mission: str, bag: Path, *extra: str, expect: int
                 ) -> tuple[dict, dict[str, tuple[str | None, set[int]]]]:
     """Fly ``mission`` with ``--json``; while it flies, each child process's scheduling
-    policy and CPUs, by label (``auv-vehicle /auv0``, ``auv-clock``, ...), once it has exec'd.
-    Watches until ``expect`` labels are seen."""
-    from auv_common.process import policy_of
+    policy and CPUs, by label (``auv0/auv-vehicle``, ``auv-clock``, ...: the soak benchmark's
+    labels), once it has exec'd. Watches until ``expect`` labels are seen."""
+    from auv_bench.soak import label_of
+    from auv_common.process import cpus_of, policy_of
 
     err_path = bag.parent / f'{bag.name}.stderr'
     with open(err_path, 'w') as err_file:      # a file: a full pipe cannot stall the run
@@ -456,14 +439,11 @@ def fly_watched(mission: str, bag: Path, *extra: str, expect: int
             try:
                 argv = [a.decode() for a in
                         Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')]
-                name = next(Path(a).name for a in argv if Path(a).name.startswith('auv-'))
-                if name == 'auv-mission':              # a fork that has not exec'd yet
-                    continue
-                ns = next((a.split(':=')[1] for a in argv if a.startswith('__ns:=')), '')
-                seen.setdefault(f'{name} {ns}'.strip(),
-                                (policy_of(pid), os.sched_getaffinity(pid)))
-            except (OSError, StopIteration):
+            except OSError:
                 continue
+            label, exe = label_of(argv)
+            if exe != 'auv-mission':                   # else a fork that has not exec'd yet
+                seen.setdefault(label, (policy_of(pid), cpus_of(pid)))
         time.sleep(0.05)
     out, _ = proc.communicate(timeout=240)
     assert proc.returncode == 0, err_path.read_text()[-3000:]
@@ -492,11 +472,11 @@ def test_each_vehicle_process_is_pinned_to_a_cpu_of_its_own_round_robin(tmp_path
     ours = os.sched_getaffinity(0)
     summary, seen = fly_watched('trio-mission.yaml', tmp_path / 'pin', '--until', '5',
                                 expect=7)
-    vehicles = [seen[f'auv-vehicle /auv{k}'][1] for k in range(3)]
+    vehicles = [seen[f'auv{k}/auv-vehicle'][1] for k in range(3)]
     assert all(len(c) == 1 and c <= ours for c in vehicles), seen
     assert vehicles[0] != vehicles[1] and vehicles[1] != vehicles[2]
     assert all(cpus == ours for label, (_, cpus) in seen.items()
-               if not label.startswith('auv-vehicle')), seen
+               if not label.endswith('/auv-vehicle')), seen
     assert summary['pinned'] is True
     free, seen = fly_watched('trio-mission.yaml', tmp_path / 'free', '--until', '5',
                              '--no-pin', expect=7)

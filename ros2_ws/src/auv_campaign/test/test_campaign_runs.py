@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 import yaml
 from matplotlib.image import imread
+from rostools import descendants
 
 from auv_campaign import load_campaign, run_campaign
 from auv_campaign.journal import Journal, final_rows
@@ -168,23 +169,6 @@ def test_a_campaign_on_a_separate_scheduler_and_failing_runs_retried_once(tmp_pa
     again = run_campaign(load_campaign(failing), out, scheduler=dask_cluster, resume=True,
                          progress=False)
     assert again == rows == rows_of(out)
-
-
-def descendants(pid: int) -> set[int]:
-    """Every live process below ``pid`` (from /proc)."""
-    parent: dict[int, int] = {}
-    for entry in Path('/proc').iterdir():
-        if entry.name.isdigit():
-            try:
-                parent[int(entry.name)] = int((entry / 'stat').read_text().rsplit(')', 1)[1]
-                                              .split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-    out, frontier = set(), {pid}
-    while frontier:
-        frontier = {p for p, pp in parent.items() if pp in frontier} - out
-        out |= frontier
-    return out
 
 
 def alive(pid: int) -> bool:

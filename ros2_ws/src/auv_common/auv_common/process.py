@@ -76,10 +76,7 @@ def cpus_of(pid: int = 0) -> set[int]:
 def usable_cpus() -> list[int]:
     """The CPUs this process may run on (its affinity, which cgroups and taskset narrow), in
     order; on a platform that does not say, none."""
-    try:
-        return sorted(os.sched_getaffinity(0))
-    except AttributeError:
-        return []
+    return sorted(cpus_of(0))
 
 
 def _policy(sched: str) -> int | None:
@@ -161,6 +158,9 @@ class Supervisor:
     sched: str = 'batch'
 
     def __post_init__(self):
+        self._check_sched()
+
+    def _check_sched(self) -> None:
         if self.sched not in SCHED_POLICIES:
             raise SupervisorError(f'sched: {self.sched!r} is not one of '
                                   f'{", ".join(SCHED_POLICIES)}')
@@ -170,9 +170,7 @@ class Supervisor:
               cpu: int | None = None) -> Child:
         """Start ``executable`` (an entry point) with ``args``; ``cpu``: pin it to that CPU
         (one it may not use is ignored: it runs where the kernel puts it)."""
-        if self.sched not in SCHED_POLICIES:       # changed since construction
-            raise SupervisorError(f'sched: {self.sched!r} is not one of '
-                                  f'{", ".join(SCHED_POLICIES)}')
+        self._check_sched()                        # it may have changed since construction
         self.log_dir.mkdir(parents=True, exist_ok=True)
         argv = [find_executable(executable), *args]
         log_path = self.log_dir / f'{label.strip("/").replace("/", "_")}.log'

@@ -100,7 +100,6 @@ PARAMETERS = {
 }
 
 
-
 class End:
     ARRIVED = 'arrived'          # every survivor within goal_tolerance of its goal
     MAX_TIME = 'max_time'
