@@ -491,6 +491,10 @@ def analyse(run: dict, mission: Mission, bag: Path | None, *,
         'wall_s': run['wall_s'], 'real_time_factor': summary.get('real_time_factor'),
         'interval_s': run.get('interval_s'), 'samples': len(run['samples']),
         'processes': procs, 'foreign_children': run.get('foreign_children', 0)}
+    flight = flight_of(run['samples'])
+    report['flight_wall_s'] = flight[1] - flight[0] if flight else None
+    report['undersampled'] = sorted(label for label, p in procs.items()
+                                    if 'growth_pct' not in p)
     mon = procs.get('auv-mission', {})
     if 'rss_first' in mon:
         a, b = round(mon['t_first'] / dt), round(mon['t_last'] / dt)
@@ -536,6 +540,25 @@ def targets(report: dict) -> list[dict]:
     return out
 
 
+def sampling_hint(report: dict) -> str | None:
+    """Why some processes have no growth figure and what to change, or None when all have.
+
+    A window is a tenth of the flight; a flight shorter than ten sampling intervals leaves
+    windows without a sample (the tiny mission flies in about a second of wall time)."""
+    missing = report.get('undersampled') or []
+    if not missing:
+        return None
+    wall, every = report.get('flight_wall_s'), report.get('interval_s')
+    if wall is None:
+        return (f'no growth figure for {", ".join(missing)}: the clock process was sampled '
+                f'fewer than twice, so the flight has no bounds; fly longer (--slow) or '
+                f'sample faster (--interval)')
+    return (f'no growth figure for {", ".join(missing)}: the flight took {wall:.2f} s of wall '
+            f'time, so a tenth of it is {wall / 10:.3f} s against a sampling interval of '
+            f'{every:g} s; fly longer (--slow) or sample faster (--interval '
+            f'{max(0.001, wall / 50):.3g} gives about five samples a window)')
+
+
 def _mib(x: float | None) -> str:
     return '-' if x is None else f'{x / 2**20:.1f}'
 
@@ -573,6 +596,9 @@ def markdown(report: dict) -> str:
             rows.append(f'| {topic} | {c["expected"]}{unit} | {c["recorded"]} | {c["stamps"]} | '
                         f'{c["missing"]} | {c["duplicates"]} | {c["extra"]} |')
         rows.append(f'\nMessages lost by the recorder: {r["messages_lost"]}.')
+    hint = sampling_hint(r)
+    if hint:
+        rows += ['', f'Too few samples: {hint}.']
     rows.append('')
     for t in r['targets']:
         v = t['value']
@@ -617,6 +643,9 @@ def main(argv: list[str] | None = None) -> int:
             return 1
         print('[bench soak] reading the bag', file=sys.stderr, flush=True)
         report = analyse(run, mission, bag, until=args.until)
+        hint = sampling_hint(report)
+        if hint:
+            print(f'auv-bench soak: {hint}', file=sys.stderr, flush=True)
     finally:
         if not keep:
             shutil.rmtree(work, ignore_errors=True)

@@ -53,6 +53,25 @@ def test_growth_compares_the_first_and_last_tenth_of_the_flight():
     assert mon['growth_pct'] == pytest.approx(100 * (last - first) / first, rel=1e-3)
 
 
+def test_a_flight_too_short_for_the_interval_is_named_with_the_fix():
+    rows, progress = synthetic()
+    # every 2 s of wall over a 10 s flight: some tenths of it hold no sample
+    coarse = [r for r in rows if r[0] % 2.0 == 0.0]
+    run = {'summary': {'sim_time_s': 100.0, 'outcome': 'completed'}, 'samples': coarse,
+           'progress': progress, 'returncode': 0, 'wall_s': 14.0, 'interval_s': 2.0}
+    report = soak.analyse(run, load_mission(TINY), None)
+    assert report['flight_wall_s'] == pytest.approx(10.0)
+    assert report['undersampled'] == ['auv-clock', 'auv-mission', 'auv1/auv-sim']
+    hint = soak.sampling_hint(report)
+    assert 'auv-clock, auv-mission, auv1/auv-sim' in hint and '1.000 s' in hint
+    assert '--interval 0.2 ' in hint
+    assert f'Too few samples: {hint}.' in soak.markdown(report)
+    # the fine samples leave nothing to say
+    fine = soak.analyse({**run, 'samples': rows, 'interval_s': 0.25}, load_mission(TINY), None)
+    assert fine['undersampled'] == [] and soak.sampling_hint(fine) is None
+    assert 'Too few samples' not in soak.markdown(fine)
+
+
 def test_sim_time_is_nan_outside_the_flight_and_monotonic_inside():
     walls = np.array([5.0, 10.0, 12.5, 15.0, 20.0, 25.0])
     t = soak.sim_times(walls, (10.0, 20.0), [(12.0, 30.0), (16.0, 50.0), (18.0, 40.0)], 100.0)
@@ -106,9 +125,11 @@ def test_lost_messages_counts_every_kind_of_loss():
 @pytest.mark.ros
 def test_a_short_soak_prints_the_table_and_json(tmp_path, capsys):
     out = tmp_path / 'soak'
-    # the whole tiny mission (about 64 simulated s): a run cut short with --until can end
-    # before the launcher has seen the clock's node, which it takes for a death
-    rc = soak.main(['--mission', str(TINY), '--slow', '1', '--interval', '0.25', '--json',
+    # the whole tiny mission, flown at half its speed for twice its time (about 130 simulated
+    # s): a run cut short with --until can end before the launcher has seen the clock's node,
+    # which it takes for a death. It flies in about two wall seconds, so it is sampled every
+    # 20 ms for several samples in each tenth of the flight (0.25 s left windows empty).
+    rc = soak.main(['--mission', str(TINY), '--slow', '2', '--interval', '0.02', '--json',
                     '--out', str(out)])
     report = json.loads(capsys.readouterr().out)
     end = report['end_step']
@@ -125,6 +146,12 @@ def test_a_short_soak_prints_the_table_and_json(tmp_path, capsys):
             assert msgs[f'/{n}/{t}']['expected'] == msgs[f'/{n}/{t}']['recorded'] == end + 1
     assert msgs['/clock']['expected'] == msgs['/clock']['recorded'] == end
     assert report['messages_lost'] == 0
+    # every process has both windows sampled, so every growth figure is a measurement
+    assert report['undersampled'] == [] and report['flight_wall_s'] > 0
+    for label in labels - {'auv-mission'}:
+        p = report['processes'][label]
+        assert p['samples_first'] >= 1 and p['samples_last'] >= 1, label
+        assert p['rss_first'] > 0 and p['rss_last'] > 0 and 'growth_pct' in p, label
     assert 'monitor' in report and report['monitor']['bytes_per_step'] > 0
     what = {t['what'] for t in report['targets']}
     assert 'messages lost by the recorder' in what
