@@ -43,6 +43,7 @@ from auv_bag.writer import BagWriter, Compression, Split
 from auv_common.checks import choice, natural, non_negative, positive, strings
 from auv_common.cli import pipe_safe
 from auv_common.errors import ParameterError
+from auv_common.lockstep import RECORDER_NODE
 from auv_common.node import run
 from auv_common.params import Param, add_options, declare_parameters, option_overrides
 
@@ -117,7 +118,7 @@ class Recorder(Node):
     """
 
     def __init__(self, **kwargs):
-        super().__init__('recorder', **kwargs)
+        super().__init__(RECORDER_NODE, **kwargs)
         p = declare_parameters(self, PARAMETERS)
         topic_filter = TopicFilter(p['topics'], p['exclude'],
                                    include_hidden=p['include_hidden'])

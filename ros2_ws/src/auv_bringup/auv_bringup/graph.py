@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from auv_common.lockstep import RECORDER_NODE
 from auv_planner.mission import FaultKind, Mission
 from auv_planner.planner import Algorithm
 from auv_planner.scenario import find_data_file
@@ -203,15 +204,14 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
                    'timeout': STEP_TIMEOUT, 'start_timeout': START_TIMEOUT,
                    'goals': [float(x) for k in range(len(m.names)) for x in m.goal_of(k)],
                    'goal_tolerance': opts.goal_tolerance, 'lost_at': lost_at,
-                   # the verdict's readers to see first, by name: the launcher's monitor and
-                   # the recorder (a count alone could be met by a recorder, ours or one
-                   # beside the graph, while the monitor was still unmatched: a 1-vehicle
-                   # run once ended before the monitor heard a tick, and a short run beside
-                   # a second recorder ended and its clock exited before the monitor had
-                   # the verdict)
-                   'listeners': 1 + (opts.bag is not None),
-                   'listener_nodes': [f'/{MONITOR_NAME}',
-                                      *(['/recorder'] if opts.bag is not None else [])]},
+                   # the verdict's readers to see first, by name (the clock counts them
+                   # too): the launcher's monitor and the recorder. A count alone could be
+                   # met by a recorder, ours or one beside the graph, while the monitor was
+                   # still unmatched: a 1-vehicle run once ended before the monitor heard a
+                   # tick, and a short run beside a second recorder ended and its clock
+                   # exited before the monitor had the verdict.
+                   'listener_nodes': [f'/{MONITOR_NAME}', *([f'/{RECORDER_NODE}']
+                                                            if opts.bag is not None else [])]},
         '/comms': {**fleet, **schedule, 'dropout': c.dropout, 'burst_length': c.burst_length,
                    'loss': c.loss.value, 'sound_speed': c.sound_speed,
                    'critical_range': c.critical_range, 'max_range': c.max_range,

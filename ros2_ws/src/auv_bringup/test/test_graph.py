@@ -105,10 +105,11 @@ def test_a_viewed_mission_hosts_its_scene_in_the_launcher_and_paces_its_clock_as
     bare = build_graph(mission, path, params, RunOptions().graph_options())
     assert bare.scene_args is None and '/scene' not in bare.parameters
     assert bare.parameters['/clock']['realtime'] is False
-    # the clock's first tick waits for the readers of its verdict: monitor (+ recorder)
-    assert (clock['listeners'], bare.parameters['/clock']['listeners']) == (2, 1)
-    # by name: another recorder's reader must not stand in for the monitor's
+    # the clock's first tick waits for the readers of its verdict, by name: monitor (+
+    # recorder); another recorder's reader must not stand in for the monitor's
     assert clock['listener_nodes'] == ['/mission_monitor', '/recorder']
+    assert bare.parameters['/clock']['listener_nodes'] == ['/mission_monitor']
+    assert 'listeners' not in clock            # the names imply the count (clock_node)
     assert bare.parameters['/clock']['listener_nodes'] == ['/mission_monitor']
 
 

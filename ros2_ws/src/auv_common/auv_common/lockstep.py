@@ -15,6 +15,9 @@ LOST_TOPIC = '/lockstep/lost'
 #: The clock's last word (diagnostic_msgs/DiagnosticArray, one status ``end``): why the run is
 #: over and at which step.
 END_TOPIC = '/lockstep/end'
+#: The recorder's node name (auv_bag.record_node): a reader of the verdict the clock waits
+#: for by name when a run records.
+RECORDER_NODE = 'recorder'
 CHANNEL = 'comms'
 
 
