@@ -223,19 +223,30 @@ def fly(mission_file: Path, bag: Path, *, interval: float, timeout: float,
             if m:
                 progress.append((time.monotonic(), float(m.group(1))))
 
-    reader = threading.Thread(target=read_stderr, daemon=True)
-    reader.start()
+    stdout: list[str] = []
+
+    def read_stdout() -> None:
+        assert proc.stdout is not None
+        stdout.append(proc.stdout.read())
+
+    # each pipe has its own reader: communicate() would read stderr too, racing the progress
+    # reader for its lines and closing the pipe under it
+    readers = [threading.Thread(target=f, daemon=True) for f in (read_stderr, read_stdout)]
+    for r in readers:
+        r.start()
     thread = sampler.start()
     wall0 = time.monotonic()
     try:
-        out, _ = proc.communicate(timeout=timeout + 120)
+        proc.wait(timeout=timeout + 120)
     finally:
         sampler.stop()
         thread.join()
-        reader.join(timeout=5)
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+        for r in readers:
+            r.join(timeout=5)
+    out = ''.join(stdout)
     summary = json.loads(out.strip().splitlines()[-1]) if out.strip() else {}
     return {'samples': sampler.rows, 'progress': progress, 'summary': summary,
             'returncode': proc.returncode, 'wall_s': time.monotonic() - wall0,

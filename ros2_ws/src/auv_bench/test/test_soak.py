@@ -122,6 +122,21 @@ def test_lost_messages_counts_every_kind_of_loss():
     assert soak.lost_messages({'/rx': {**ok, 'recorded': 3, 'unit': 'verdicts'}}) == 0
 
 
+def test_fly_reads_every_progress_line_and_the_summary(tmp_path, monkeypatch):
+    """A stand-in auv-mission writing 2000 progress lines to stderr and its summary to stdout:
+    the progress reader sees every line (communicate() once read stderr too and took some)."""
+    fake = tmp_path / 'auv-mission'
+    fake.write_text('#!/usr/bin/env python3\nimport sys\n'
+                    'for k in range(2000):\n    print(f"t= {k}.5 s", file=sys.stderr)\n'
+                    'print(\'{"sim_time_s": 7.0}\')\n')
+    fake.chmod(0o755)
+    monkeypatch.setattr(soak, 'find_executable', lambda name: str(fake))
+    run = soak.fly(tmp_path / 'm.yaml', tmp_path / 'bag', interval=0.01, timeout=30)
+    assert run['returncode'] == 0 and run['summary'] == {'sim_time_s': 7.0}
+    assert [t for _, t in run['progress']] == [k + 0.5 for k in range(2000)]
+    assert run['stderr_tail'].splitlines()[-1] == 't= 1999.5 s'
+
+
 @pytest.mark.ros
 def test_a_short_soak_prints_the_table_and_json(tmp_path, capsys):
     out = tmp_path / 'soak'
