@@ -26,8 +26,13 @@ reference (theta and its position), 4 floats each, in numpy chunks of 4096 steps
 step is measured on a synthetic fill of the same structures (same fleet size, same step range
 as the two windows): the RSS it adds in a fresh
 interpreter (and, for the record, the Python objects alone, with tracemalloc). The auv-mission
-process's RSS growth between the windows, per simulated step, must not exceed it. Everything
-else must stay flat.
+process's RSS growth per simulated step must not exceed it from the middle tenth of the flight
+(simulated time in [0.45 T, 0.55 T]) to the last. Its growth from the first tenth is reported
+beside it. The first half holds a warm-up: in the first ~10000 steps, the process's native heap
+(glibc's bytes in use; tracemalloc sees no Python objects but the tables') gains 1-2 MiB
+besides the tables, with the monitor's reader history 5000 deep or 50, and from then on
+nothing but the tables' chunks (measured on 2000 and 4000 s soaks at 50x). A leak grows on
+through the second half. Everything else must stay flat from the first tenth to the last.
 
 Messages. Per vehicle, from the bag: odometry, reference, thrust and control error carry the
 step in their header stamp, one each per step 0..E (E: the end step, the run's simulated time
@@ -291,14 +296,18 @@ def growth(samples: list, progress: list[tuple[float, float]], total_s: float) -
         rss = np.array([samples[i][4] for i in rows], dtype=float)
         ts = t[rows]
         first = (ts > 0) & (ts <= total_s / 10)
+        mid = (ts >= total_s * 0.45) & (ts <= total_s * 0.55)
         last = ts >= total_s * 0.9
         entry: dict[str, Any] = {'entry_point': samples[rows[0]][2],
                                  'samples_first': int(first.sum()),
+                                 'samples_mid': int(mid.sum()),
                                  'samples_last': int(last.sum())}
         if first.any() and last.any():
             a, b = float(np.median(rss[first])), float(np.median(rss[last]))
             entry.update(rss_first=a, rss_last=b, growth_pct=100.0 * (b - a) / a,
                          t_first=float(np.median(ts[first])), t_last=float(np.median(ts[last])))
+        if mid.any():
+            entry.update(rss_mid=float(np.median(rss[mid])), t_mid=float(np.median(ts[mid])))
         out[label] = entry
     return out
 
@@ -505,14 +514,21 @@ def analyse(run: dict, mission: Mission, bag: Path | None, *,
     flight = flight_of(run['samples'])
     report['flight_wall_s'] = flight[1] - flight[0] if flight else None
     report['undersampled'] = sorted(label for label, p in procs.items()
-                                    if 'growth_pct' not in p)
+                                    if 'growth_pct' not in p
+                                    or (label == 'auv-mission' and 'rss_mid' not in p))
     mon = procs.get('auv-mission', {})
-    if 'rss_first' in mon:
-        a, b = round(mon['t_first'] / dt), round(mon['t_last'] / dt)
+    if 'rss_first' in mon and 'rss_mid' in mon:
+        # held from the middle tenth: the first half holds a bounded warm-up (module doc)
+        a, b = round(mon['t_mid'] / dt), round(mon['t_last'] / dt)
         budget = monitor_budget(len(mission.names), round(dt * 1e9), a, b)
-        report['monitor'] = {**budget, 'rss_growth_bytes': mon['rss_last'] - mon['rss_first'],
-                             'rss_bytes_per_step': (mon['rss_last'] - mon['rss_first'])
-                             / max(1, b - a)}
+        growth_mid = mon['rss_last'] - mon['rss_mid']
+        first = round(mon['t_first'] / dt)
+        report['monitor'] = {**budget, 'rss_growth_bytes': growth_mid,
+                             'rss_bytes_per_step': growth_mid / max(1, b - a),
+                             'step_first': first,
+                             'rss_growth_from_first_bytes': mon['rss_last'] - mon['rss_first'],
+                             'rss_bytes_per_step_from_first':
+                                 (mon['rss_last'] - mon['rss_first']) / max(1, b - first)}
     if bag is not None and (bag / 'metadata.yaml').exists():
         # the clock's own word on the last step; with --until it runs one step past the time
         # the summary reports
@@ -542,7 +558,8 @@ def targets(report: dict) -> list[dict]:
         if exe not in seen:                 # a process never sampled cannot pass
             out.append({'what': f'{exe}: sampled', 'ok': False, 'value': None})
     mon: dict = report.get('monitor') or {}
-    out.append({'what': 'auv-mission (monitor): RSS growth <= its stated per-step storage',
+    out.append({'what': 'auv-mission (monitor): RSS growth over the second half <= its '
+                        'stated per-step storage',
                 'ok': bool(mon) and mon['rss_growth_bytes'] <= mon['allowance_bytes'],
                 'value': mon['rss_growth_bytes'] if mon else None,
                 'limit': mon['allowance_bytes'] if mon else None})
@@ -597,8 +614,11 @@ def markdown(report: dict) -> str:
                  f'{mon["allowance_bytes"] / 1024:.0f} kB (one chunk per table of slack); '
                  f'the same fill in a fresh interpreter adds {mon["fill_rss_bytes"] / 1024:.0f}'
                  f' kB of RSS ({mon["python_bytes"] / 1024:.0f} kB traced). The auv-mission '
-                 f'process grew {mon["rss_growth_bytes"] / 1024:.0f} kB between the windows, '
-                 f'{mon["rss_bytes_per_step"]:.0f} B per step.']
+                 f'process grew {mon["rss_growth_bytes"] / 1024:.0f} kB between the middle and '
+                 f'the last tenth, {mon["rss_bytes_per_step"]:.0f} B per step; from the first '
+                 f'tenth (step {mon["step_first"]}, warm-up included), '
+                 f'{mon["rss_growth_from_first_bytes"] / 1024:.0f} kB, '
+                 f'{mon["rss_bytes_per_step_from_first"]:.0f} B per step.']
     if 'messages' in r:
         rows += ['', '| topic | expected | in the bag | stamps | missing | twice | extra |',
                  '|---|---:|---:|---:|---:|---:|---:|']
@@ -625,7 +645,9 @@ def main(argv: list[str] | None = None) -> int:
                     help='shipped mission name or mission file to derive the soak from')
     ap.add_argument('--slow', type=float, default=3.5,
                     help='speed divisor and max_time factor (default 3.5; 1: the mission as is)')
-    ap.add_argument('--interval', type=float, default=1.0, help='RSS sampling period, wall s')
+    ap.add_argument('--interval', type=float, default=0.25,
+                    help='RSS sampling period, wall s (default 0.25: the default soak flies in '
+                         'about 45 s, some 16 samples a tenth)')
     ap.add_argument('--until', type=float, help='stop after this many simulated seconds')
     ap.add_argument('--timeout', type=float, default=1800.0, help='wall-clock limit, s')
     ap.add_argument('--json', action='store_true', help='print one JSON object')

@@ -16,9 +16,11 @@ REPO = Path(__file__).resolve().parents[4]
 TINY = REPO / 'tests' / 'data' / 'tiny-mission.yaml'
 
 
-def synthetic(total_s: float = 100.0):
+def synthetic(total_s: float = 100.0, monitor=lambda t: t / 10 * (1 << 20)):
     """Samples of three processes over a flight from wall 10 s to 20 s (the clock's life),
-    simulated time running at 10x; a start-up sample before and a summary sample after."""
+    simulated time running at 10x; a start-up sample before and a summary sample after.
+    ``monitor(t)``: what auv-mission holds above 100 MiB at simulated time t (default: 1 MiB
+    more per 10 simulated seconds)."""
     rows, progress = [], []
     for w in np.arange(8.0, 22.01, 0.25):
         t = (w - 10.0) * 10.0
@@ -26,9 +28,8 @@ def synthetic(total_s: float = 100.0):
         if flying:
             rows.append((w, 'auv-clock', 'auv-clock', 1, 50 << 20))
         rows.append((w, 'auv1/auv-sim', 'auv-sim', 2, 80 << 20))          # flat
-        # grows 1 MiB per 10 simulated seconds during the flight; huge outside it
-        rss = (100 << 20) + int(max(0.0, min(t, total_s)) / 10 * (1 << 20)) if flying \
-            else 900 << 20
+        # during the flight, monitor(t) above 100 MiB; huge outside it
+        rss = (100 << 20) + int(monitor(max(0.0, min(t, total_s)))) if flying else 900 << 20
         rows.append((w, 'auv-mission', 'auv-mission', 3, rss))
         if flying and int(w * 4) % 20 == 0:
             progress.append((w, t))
@@ -46,6 +47,9 @@ def test_growth_compares_the_first_and_last_tenth_of_the_flight():
     # 92.5, ..., 100; RSS = 100 MiB + t / 10 MiB: medians at t = 6.25 and 95
     assert (mon['samples_first'], mon['samples_last']) == (4, 5)
     assert mon['t_first'] == pytest.approx(6.25) and mon['t_last'] == pytest.approx(95.0)
+    # the middle tenth, [45, 55]: t = 45, 47.5, ..., 55, median 50
+    assert mon['samples_mid'] == 5 and mon['t_mid'] == pytest.approx(50.0)
+    assert mon['rss_mid'] == pytest.approx((100 + 5.0) * 2**20, abs=1024)
     first, last = (100 + 0.625) * 2**20, (100 + 9.5) * 2**20
     assert mon['rss_first'] == pytest.approx(first, abs=1024)
     assert mon['rss_last'] == pytest.approx(last, abs=1024)
@@ -70,6 +74,30 @@ def test_a_flight_too_short_for_the_interval_is_named_with_the_fix():
     fine = soak.analyse({**run, 'samples': rows, 'interval_s': 0.25}, load_mission(TINY), None)
     assert fine['undersampled'] == [] and soak.sampling_hint(fine) is None
     assert 'Too few samples' not in soak.markdown(fine)
+
+
+def monitor_verdict(monitor) -> tuple[bool, dict]:
+    rows, progress = synthetic(monitor=monitor)
+    run = {'summary': {'sim_time_s': 100.0, 'outcome': 'completed'}, 'samples': rows,
+           'progress': progress, 'returncode': 0, 'wall_s': 14.0, 'interval_s': 0.25}
+    report = soak.analyse(run, load_mission(TINY), None)
+    target, = (t for t in report['targets'] if t['what'].startswith('auv-mission (monitor)'))
+    return target['ok'], report['monitor']
+
+
+def test_the_monitor_is_held_to_its_budget_over_the_second_half_of_the_flight():
+    # a warm-up of 2 MiB in the first half, then flat: within budget from the middle on,
+    # though the first-to-last figure (reported beside it) is far over it
+    ok, mon = monitor_verdict(lambda t: (2 << 20) * (t >= 20))
+    assert ok and mon['rss_growth_bytes'] == 0
+    assert mon['rss_growth_from_first_bytes'] == 2 << 20 > mon['allowance_bytes']
+    # what the tables cost, 2 x 4 float64 per vehicle and step (2 vehicles, dt 0.1 s): within
+    ok, mon = monitor_verdict(lambda t: 128 * t / 0.1)
+    assert ok and mon['step_a'] == 500 and mon['step_b'] == 950, mon
+    # a leak through the second half, 4 kB a step (more than the chunk of slack per table
+    # over these 450 steps): over
+    ok, mon = monitor_verdict(lambda t: 4096 * t / 0.1)
+    assert not ok and mon['rss_bytes_per_step'] == pytest.approx(4096, rel=0.01)
 
 
 def test_sim_time_is_nan_outside_the_flight_and_monotonic_inside():
