@@ -7,11 +7,17 @@ campaign starts it, recorded: its wall time from launch to exit, split into the 
 discovery and planning before; the clock's verdict, the nodes' last flushes and the recorder's
 close after).
 
-The control is the same run with a Fast DDS profile that differs from ours
-(``auv_common/fastdds.xml``) only in the writers' heartbeat period, set back to Fast DDS's
-default of 3 s. A reliable writer learns that its readers hold a sample when they answer a
-heartbeat, and waiting for that is part of every run's end. Rounds interleave the two, in
-alternating order, and the saving is the median of the rounds' paired differences.
+Each control is the same run with a Fast DDS profile that differs from ours
+(``auv_common/fastdds.xml``) in one element, set back to Fast DDS's default:
+
+* ``heartbeat``: the writers' heartbeat period, 3 s. A reliable writer learns that its readers
+  hold a sample when they answer a heartbeat, and waiting for that is part of every run's end.
+* ``announcement``: the participants' announcement period, 3 s. Two processes that miss each
+  other's first discovery messages match only at the next announcement, and a run's start
+  waits for its slowest pair.
+
+Rounds interleave the configurations, in rotating order, and each saving is the median of the
+rounds' paired differences (control minus ours).
 
 ``--fleet N`` flies a generated same-source fleet of N vehicles (``auv-bench mission``'s
 scaling mission) instead of a shipped mission.
@@ -34,19 +40,28 @@ from auv_bench import report as bench_report
 from auv_common.dds import FASTDDS_PROFILE, PROFILE_VARIABLES
 from auv_common.process import find_executable
 
-#: Fast DDS's own heartbeat period, for the control.
-DEFAULT_HEARTBEAT = '<heartbeatPeriod><sec>3</sec><nanosec>0</nanosec></heartbeatPeriod>'
-CONFIGS = ('ours', 'control')
+#: Each control's element of our profile, and Fast DDS's own default for it.
+CONTROLS = {
+    'heartbeat': ('heartbeatPeriod',
+                  '<heartbeatPeriod><sec>3</sec><nanosec>0</nanosec></heartbeatPeriod>'),
+    'announcement': ('leaseAnnouncement',
+                     '<leaseAnnouncement><sec>3</sec><nanosec>0</nanosec></leaseAnnouncement>'),
+}
+DEFAULT_HEARTBEAT = CONTROLS['heartbeat'][1]
+CONFIGS = ('ours', *CONTROLS)
+NAMES = {'ours': 'ours (heartbeat 0.1 s, announcement 0.5 s)',
+         'heartbeat': "control: writers' heartbeat at Fast DDS's 3 s",
+         'announcement': "control: participants' announcement at Fast DDS's 3 s"}
 
 
-def control_profile() -> str:
-    """Our profile (``auv_common/fastdds.xml``) with Fast DDS's default heartbeat period."""
+def control_profile(control: str = 'heartbeat') -> str:
+    """Our profile (``auv_common/fastdds.xml``) with one element at Fast DDS's default."""
+    element, default = CONTROLS[control]
     ours = FASTDDS_PROFILE.read_text()
-    control, n = re.subn(r'<heartbeatPeriod>.*?</heartbeatPeriod>', DEFAULT_HEARTBEAT, ours,
-                         flags=re.S)
+    text, n = re.subn(rf'<{element}>.*?</{element}>', default, ours, flags=re.S)
     if n != 1:
-        raise RuntimeError(f'{FASTDDS_PROFILE} sets {n} heartbeat periods, not one')
-    return control
+        raise RuntimeError(f'{FASTDDS_PROFILE} sets {element} {n} times, not once')
+    return text
 
 
 def fly(mission: str, until: float, seed: int, bag: Path, profile: Path | None) -> dict:
@@ -85,10 +100,12 @@ def combine(rounds: list[dict[str, dict]]) -> dict:
         for key in ('wall_s', 'flight_s', 'rest_s', 'rtf'):
             values = [r[key] for r in good]
             out[config][key] = bench_report.stats(values) if values else None
-    pairs = [r['control']['wall_s'] - r['ours']['wall_s'] for r in rounds
-             if r['ours']['ok'] and r['control']['ok']]
-    out['saving_s'] = {'median': statistics.median(pairs), 'min': min(pairs),
-                       'max': max(pairs), 'pairs': len(pairs)} if pairs else None
+    out['saving_s'] = {}
+    for control in CONFIGS[1:]:
+        pairs = [r[control]['wall_s'] - r['ours']['wall_s'] for r in rounds
+                 if r['ours']['ok'] and r[control]['ok']]
+        out['saving_s'][control] = {'median': statistics.median(pairs), 'min': min(pairs),
+                                    'max': max(pairs), 'pairs': len(pairs)} if pairs else None
     return out
 
 
@@ -101,17 +118,18 @@ def markdown(result: dict, mission: str, until: float) -> str:
     lines = [f'## auv-bench overhead: {mission}, --until {until:g}, recorded', '',
              '| profile | runs | failed | wall s | flight s | rest s | real-time factor |',
              '|---|---|---|---|---|---|---|']
-    names = {'ours': 'ours (heartbeat 0.1 s)', 'control': 'control (Fast DDS default, 3 s)'}
     for config in CONFIGS:
         r = result[config]
-        lines.append(f'| {names[config]} | {r["runs"]} | {r["failed"]} | {cell(r["wall_s"])} | '
+        lines.append(f'| {NAMES[config]} | {r["runs"]} | {r["failed"]} | {cell(r["wall_s"])} | '
                      f'{cell(r["flight_s"])} | {cell(r["rest_s"])} | {cell(r["rtf"])} |')
-    s = result['saving_s']
     lines += ['', 'medians [min-max] over the rounds; rest = wall - flight'
               ' (start-up before the first step, the end after the last)']
-    if s is not None:
-        lines.append(f'the profile saves {s["median"]:.2f} s per run (median of {s["pairs"]} '
-                     f'paired rounds, {s["min"]:.2f} to {s["max"]:.2f} s)')
+    for control in CONFIGS[1:]:
+        s = result['saving_s'][control]
+        if s is not None:
+            lines.append(f'our {CONTROLS[control][0]} saves {s["median"]:.2f} s per run '
+                         f'(median of {s["pairs"]} paired rounds, {s["min"]:.2f} to '
+                         f'{s["max"]:.2f} s)')
     for config in CONFIGS:
         for why in result[config]['reasons']:
             lines.append(f'{config} failed: {why}')
@@ -126,7 +144,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--fleet', type=int, default=0,
                     help='fly a generated same-source fleet of N vehicles instead (0: no)')
     ap.add_argument('--until', type=float, default=30.0, help='simulated seconds per run')
-    ap.add_argument('--repeat', type=int, default=3, help='rounds (each flies both profiles)')
+    ap.add_argument('--repeat', type=int, default=3,
+                    help='rounds (each flies ours and every control)')
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--json', action='store_true')
     ap.add_argument('--out', type=Path, default=Path('out/bench-overhead'))
@@ -139,8 +158,11 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f'--until must be positive simulated seconds (got {args.until:g})')
     with tempfile.TemporaryDirectory(prefix='auv-bench-overhead-') as tmp:
         work = Path(tmp)
-        control = work / 'control.xml'
-        control.write_text(control_profile())
+        profiles: dict[str, Path | None] = {'ours': None}
+        for control in CONFIGS[1:]:
+            path = work / f'control-{control}.xml'
+            path.write_text(control_profile(control))
+            profiles[control] = path
         mission = args.mission
         if args.fleet:
             from auv_bench.mission import fleet_mission
@@ -148,12 +170,12 @@ def main(argv: list[str] | None = None) -> int:
             mission = str(fleet_mission(args.mission, args.fleet, work))
         rounds: list[dict[str, dict]] = []
         for k in range(args.repeat):
-            order = CONFIGS if k % 2 == 0 else CONFIGS[::-1]
+            shift = k % len(CONFIGS)
+            order = CONFIGS[shift:] + CONFIGS[:shift]
             done: dict[str, dict] = {}
             for config in order:
                 bag = work / f'bag-{k}-{config}'
-                done[config] = fly(mission, args.until, args.seed, bag,
-                                   None if config == 'ours' else control)
+                done[config] = fly(mission, args.until, args.seed, bag, profiles[config])
                 r = done[config]
                 bench_report.progress('overhead', f'round {k + 1}/{args.repeat} {config}: '
                                       + (f'{r["wall_s"]:.1f} s wall, flight {r["flight_s"]:.1f}'

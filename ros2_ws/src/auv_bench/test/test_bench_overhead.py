@@ -43,17 +43,25 @@ def test_ours_leaves_the_profile_to_the_run_and_the_control_names_its_own(fake_m
     assert ours['rest_s'] == pytest.approx(ours['wall_s'] - 1.5)
 
 
-def test_the_control_profile_is_ours_but_for_fast_dds_s_default_heartbeat():
+@pytest.mark.parametrize('name', ['heartbeat', 'announcement'])
+def test_each_control_profile_is_ours_but_for_one_element_at_fast_dds_s_default(name):
     import difflib
     import re
+    import xml.dom.minidom
 
     from auv_common.dds import FASTDDS_PROFILE
 
-    ours, control = FASTDDS_PROFILE.read_text(), overhead.control_profile()
-    assert overhead.DEFAULT_HEARTBEAT in control and overhead.DEFAULT_HEARTBEAT not in ours
+    element, default = overhead.CONTROLS[name]
+    ours, control = FASTDDS_PROFILE.read_text(), overhead.control_profile(name)
+    assert default in control and default not in ours
     changed = [d for d in difflib.ndiff(ours.splitlines(), control.splitlines())
                if d[:1] in '+-']
-    assert changed and all(re.search(r'heartbeatPeriod|<sec>|<nanosec>', d) for d in changed)
+    assert changed and all(re.search(rf'{element}|<sec>|<nanosec>', d) for d in changed)
+    xml.dom.minidom.parseString(control)                 # still a profile Fast DDS can read
+    # the other control's element is ours, untouched
+    other = next(e for k, (e, _) in overhead.CONTROLS.items() if k != name)
+    assert re.findall(rf'<{other}>.*?</{other}>', control, re.S) == \
+        re.findall(rf'<{other}>.*?</{other}>', ours, re.S) != []
 
 
 def test_a_run_that_never_ticked_twice_is_a_failure_not_a_crash(tmp_path, monkeypatch):
@@ -68,18 +76,27 @@ def test_a_run_that_never_ticked_twice_is_a_failure_not_a_crash(tmp_path, monkey
 
 
 def test_the_saving_is_the_median_of_paired_rounds_and_failures_keep_their_reason():
-    rounds = [{'ours': run(10.0, 1.0), 'control': run(13.0, 1.1)},
-              {'ours': run(11.0, 1.2), 'control': run(12.0, 1.0)},
-              {'ours': run(10.5, 1.0), 'control': run(99.0, 1.0, ok=False, reason='exit 1: x')},
-              {'ours': run(9.0, 0.9), 'control': run(14.0, 1.0)}]
+    rounds = [{'ours': run(10.0, 1.0), 'heartbeat': run(13.0, 1.1),
+               'announcement': run(11.0, 1.0)},
+              {'ours': run(11.0, 1.2), 'heartbeat': run(12.0, 1.0),
+               'announcement': run(13.0, 1.0)},
+              {'ours': run(10.5, 1.0), 'heartbeat': run(99.0, 1.0, ok=False, reason='exit 1: x'),
+               'announcement': run(10.0, 1.0)},
+              {'ours': run(9.0, 0.9), 'heartbeat': run(14.0, 1.0),
+               'announcement': run(12.0, 1.0)}]
     result = overhead.combine(rounds)
-    assert result['saving_s'] == {'median': 3.0, 'min': 1.0, 'max': 5.0, 'pairs': 3}
-    assert result['control']['failed'] == 1 and result['control']['reasons'] == ['exit 1: x']
-    assert result['control']['wall_s']['max'] == 14.0           # the failed run is left out
+    assert result['saving_s']['heartbeat'] == {'median': 3.0, 'min': 1.0, 'max': 5.0, 'pairs': 3}
+    assert result['saving_s']['announcement'] == {'median': 1.5, 'min': -0.5, 'max': 3.0,
+                                                  'pairs': 4}
+    assert result['heartbeat']['failed'] == 1 and result['heartbeat']['reasons'] == ['exit 1: x']
+    assert result['heartbeat']['wall_s']['max'] == 14.0         # the failed run is left out
     assert result['ours']['wall_s']['n'] == 4
     text = overhead.markdown(result, 'm', 30.0)
-    assert 'saves 3.00 s per run (median of 3 paired rounds, 1.00 to 5.00 s)' in text
-    assert 'control failed: exit 1: x' in text
+    assert ('our heartbeatPeriod saves 3.00 s per run (median of 3 paired rounds, 1.00 to '
+            '5.00 s)') in text
+    assert ('our leaseAnnouncement saves 1.50 s per run (median of 4 paired rounds, -0.50 to '
+            '3.00 s)') in text
+    assert 'heartbeat failed: exit 1: x' in text
 
 
 def test_a_run_without_a_summary_is_a_failure_with_its_last_words(tmp_path, monkeypatch):
