@@ -47,11 +47,26 @@ CONTROLS = {
     'announcement': ('leaseAnnouncement',
                      '<leaseAnnouncement><sec>3</sec><nanosec>0</nanosec></leaseAnnouncement>'),
 }
-DEFAULT_HEARTBEAT = CONTROLS['heartbeat'][1]
 CONFIGS = ('ours', *CONTROLS)
-NAMES = {'ours': 'ours (heartbeat 0.1 s, announcement 0.5 s)',
-         'heartbeat': "control: writers' heartbeat at Fast DDS's 3 s",
-         'announcement': "control: participants' announcement at Fast DDS's 3 s"}
+
+
+def period_s(profile: str, element: str) -> float:
+    """The period ``element`` of a profile's text sets (``<sec>`` and ``<nanosec>``), in s."""
+    m = re.search(rf'<{element}>\s*<sec>(\d+)</sec>\s*<nanosec>(\d+)</nanosec>\s*</{element}>',
+                  profile)
+    if m is None:
+        raise RuntimeError(f'no {element} period in the profile')
+    return int(m.group(1)) + int(m.group(2)) * 1e-9
+
+
+def label(config: str) -> str:
+    """A configuration's row name, with the periods read from the profiles themselves."""
+    if config == 'ours':
+        ours = FASTDDS_PROFILE.read_text()
+        return 'ours (' + ', '.join(f'{e} {period_s(ours, e):g} s'
+                                    for e, _ in CONTROLS.values()) + ')'
+    element, default = CONTROLS[config]
+    return f"control: {element} at Fast DDS's {period_s(default, element):g} s"
 
 
 def control_profile(control: str = 'heartbeat') -> str:
@@ -120,7 +135,7 @@ def markdown(result: dict, mission: str, until: float) -> str:
              '|---|---|---|---|---|---|---|']
     for config in CONFIGS:
         r = result[config]
-        lines.append(f'| {NAMES[config]} | {r["runs"]} | {r["failed"]} | {cell(r["wall_s"])} | '
+        lines.append(f'| {label(config)} | {r["runs"]} | {r["failed"]} | {cell(r["wall_s"])} | '
                      f'{cell(r["flight_s"])} | {cell(r["rest_s"])} | {cell(r["rtf"])} |')
     lines += ['', 'medians [min-max] over the rounds; rest = wall - flight'
               ' (start-up before the first step, the end after the last)']

@@ -97,6 +97,9 @@ def test_the_saving_is_the_median_of_paired_rounds_and_failures_keep_their_reaso
     assert ('our leaseAnnouncement saves 1.50 s per run (median of 4 paired rounds, -0.50 to '
             '3.00 s)') in text
     assert 'heartbeat failed: exit 1: x' in text
+    # the rows name the periods each profile sets
+    assert '| ours (heartbeatPeriod 0.1 s, leaseAnnouncement 0.5 s) |' in text
+    assert "| control: leaseAnnouncement at Fast DDS's 3 s |" in text
 
 
 def test_a_run_without_a_summary_is_a_failure_with_its_last_words(tmp_path, monkeypatch):
