@@ -28,6 +28,11 @@ PROG = 'auv-bag'
 
 
 def format_info(info: BagInfo) -> str:
+    """The ``auv-bag info`` text: files, count and time span [s], then a line per topic.
+
+    Each topic line gives its message count, type and the distinct reliability/durability pairs
+    its publishers offered.
+    """
     lines = [f'bag:       {info.path}',
              f'files:     {", ".join(f.name for f in info.files)}',
              f'messages:  {info.message_count}',
@@ -43,6 +48,7 @@ def format_info(info: BagInfo) -> str:
 
 
 def info_dict(info: BagInfo) -> dict:
+    """The ``auv-bag info --json`` object: files, counts, times [ns], each topic's QoS."""
     return {'path': str(info.path), 'files': [f.name for f in info.files],
             'message_count': info.message_count, 'start_ns': info.start_ns,
             'end_ns': info.end_ns, 'duration_ns': info.duration_ns,
@@ -55,6 +61,7 @@ def info_dict(info: BagInfo) -> dict:
 
 
 def format_recovery(r: RecoveryResult) -> str:
+    """The one-line report of ``auv-bag recover``: messages kept, and what was dropped and why."""
     n = len(r.files)
     if r.sound:
         return (f'{r.path}: nothing to recover ({r.message_count} messages in {n} '
@@ -65,6 +72,7 @@ def format_recovery(r: RecoveryResult) -> str:
 
 
 def time_spec(text: str) -> TimeSpec:
+    """Parse a ``--start``/``--end`` value (``S`` or ``@S``); an argparse error if not."""
     try:
         return TimeSpec.parse(text)
     except ValueError as exc:
@@ -72,6 +80,7 @@ def time_spec(text: str) -> TimeSpec:
 
 
 def parser() -> argparse.ArgumentParser:
+    """The ``auv-bag`` command line, with its ``info``, ``recover`` and ``convert`` subcommands."""
     ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
     sub = ap.add_subparsers(dest='command', required=True)
     p = sub.add_parser('info', help='describe a bag')
@@ -109,6 +118,7 @@ def run(opts: argparse.Namespace) -> str:
 
 @pipe_safe  # a reader that goes away (``| head``) ends the output quietly
 def main(args=None) -> int:
+    """Run ``auv-bag`` on ``args`` (default ``sys.argv[1:]``); exit status 0, 2 on a BagError."""
     opts = parser().parse_args(args)
     try:
         print(run(opts))

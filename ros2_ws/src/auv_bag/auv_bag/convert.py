@@ -47,11 +47,16 @@ class TimeSpec:
         return cls(int(seconds * 10**9), absolute)
 
     def resolve(self, origin_ns: int) -> int:
+        """The bound as an absolute log time [ns], given the inputs' start ``origin_ns`` [ns]."""
         return self.ns if self.absolute else origin_ns + self.ns
 
 
 @dataclass(frozen=True)
 class ConvertResult:
+    """What ``convert`` wrote: the bag folder, messages per topic and the log-time range kept.
+
+    ``start_ns`` and ``end_ns`` are absolute log times [ns]; ``end_ns`` None means to the end.
+    """
     path: Path
     counts: dict[str, int]
     start_ns: int  # the range kept, resolved
@@ -59,6 +64,7 @@ class ConvertResult:
 
     @property
     def message_count(self) -> int:
+        """Messages written, over every topic."""
         return sum(self.counts.values())
 
 

@@ -49,6 +49,7 @@ def message_class(msgtype: str):
 
 
 def ros_qos(reliable: bool, latched: bool, depth: int) -> QoSProfile:
+    """An rclpy keep-last profile of ``depth`` messages: reliable or not, latched or not."""
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST, depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
@@ -76,6 +77,7 @@ class FoundTopic:
 
     @property
     def latched(self) -> bool:
+        """True if every publisher of the topic offers transient-local durability."""
         return all_latched(self.info.qos)
 
 
@@ -94,12 +96,18 @@ class TopicWatcher:
         node.create_timer(poll_period, self.poll, clock=steady)
 
     def poll(self) -> None:
+        """Look at the graph once and take every wanted topic not yet subscribed to nor skipped."""
         for topic, types in self.node.get_topic_names_and_types():
             if topic not in self.subscriptions and topic not in self.skipped \
                     and self.filter.wanted(topic):
                 self.take(topic, types)
 
     def take(self, topic: str, types: list[str]) -> None:
+        """Subscribe to ``topic`` raw, skip it for good, or leave it for a later poll.
+
+        A topic with several ``types``, a type that cannot be imported, or one ``found`` refuses
+        is skipped; one without a publisher yet is left as it is (its publishers' QoS decide ours).
+        """
         if len(types) != 1:
             return self.skip(topic, f'has {len(types)} types {types}')
         infos = [i for i in self.node.get_publishers_info_by_topic(topic)
@@ -123,5 +131,6 @@ class TopicWatcher:
         return None
 
     def skip(self, topic: str, why: str) -> None:
+        """Never take ``topic`` again; log a warning with ``why``."""
         self.skipped.add(topic)
         self.node.get_logger().warning(f'not {self.verb} {topic}: {why}')

@@ -63,18 +63,21 @@ SUBPROTOCOL = 'foxglove.sdk.v1'
 
 
 def port_number(name: str, value: int) -> int:
+    """Check the ``port`` parameter: an integer 0-65535 (0: any free port); returns it."""
     if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 65535:
         raise ParameterError(name, 'must be a TCP port, 0-65535 (0: any free port)', value)
     return value
 
 
 def at_least_one(name: str, value):
+    """Check a number parameter is >= 1 (a bool is refused); returns it."""
     if isinstance(value, bool) or not isinstance(value, int | float) or value < 1:
         raise ParameterError(name, 'must be a number >= 1', value)
     return value
 
 
 def address(name: str, value: str) -> str:
+    """Check the ``address`` parameter is not blank; returns it without surrounding spaces."""
     if not value.strip():
         raise ParameterError(name, 'must name an address to listen on', value)
     return value.strip()
@@ -110,6 +113,7 @@ class Listener(ServerListener):
         self.subscribed = on_subscribe
 
     def on_subscribe(self, client: Client, channel: ChannelView) -> None:
+        """A client subscribed to ``channel``: pass both to the ``on_subscribe`` callback."""
         self.subscribed(client, channel)
 
 
@@ -217,12 +221,14 @@ class Bridge(Node):
     # ----------------------------------------------------------------- reports
 
     def totals(self) -> Counts:
+        """The counts of every channel, summed."""
         out = Counts()
         for _, _, o in self.outlets.values():
             out = out.add(o.counts)
         return out
 
     def log_rates(self) -> None:
+        """Log rates since the last call [msg/s, wall time]: heard, relayed, thinned, unwatched."""
         t, before = time.monotonic(), self._last[1]
         now = self.totals()
         dt = max(t - self._last[0], 1e-9)
@@ -234,9 +240,11 @@ class Bridge(Node):
             f'{(now.unwatched - before.unwatched) / dt:.0f}')
 
     def broadcast_time(self) -> None:
+        """Send the clients the node's clock time [ns] (with ``use_sim_time``)."""
         self.server.broadcast_time(self._now().nanoseconds)
 
     def summary(self) -> str:
+        """The exit line: totals, the three most thinned topics, wall time and CPU time [s]."""
         c, wall = self.totals(), time.monotonic() - self._t0
         cpu = cpu_seconds() - self._cpu0
         thinned = sorted(((o.counts.thinned, t) for t, (_, _, o) in self.outlets.items()
@@ -249,6 +257,7 @@ class Bridge(Node):
                 f'CPU {cpu:.1f} s ({100 * cpu / max(wall, 1e-9):.0f} % of a core)')
 
     def destroy_node(self) -> None:
+        """Stop the server and print the summary to stderr (once), then destroy the node."""
         if getattr(self, 'server', None) is not None and not self.stopped:
             self.server.stop()
             self.stopped = True
@@ -257,6 +266,7 @@ class Bridge(Node):
 
 
 def cpu_seconds() -> float:
+    """User plus system CPU time this process has used [s]."""
     r = resource.getrusage(resource.RUSAGE_SELF)
     return r.ru_utime + r.ru_stime
 
@@ -267,6 +277,7 @@ OPTIONS = {'address': 'A', 'port': 'N', 'topics': 'T', 'exclude': 'REGEX', 'max_
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
+    """The ``auv-foxglove`` options in ``argv`` (program name first; ROS arguments are dropped)."""
     ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
     ap.add_argument('--use-sim-time', action='store_true', help='log times from /clock')
     add_options(ap, PARAMETERS, OPTIONS)
@@ -280,6 +291,7 @@ def overrides(opts: argparse.Namespace) -> list[Parameter]:
 
 @pipe_safe  # --help into a closed pipe ends quietly
 def main(args=None) -> int:
+    """Serve the graph until shutdown; exit status 0, 2 on a bad parameter, 1 if not bound."""
     argv = list(sys.argv if args is None else [PROG, *args])
     params = overrides(parse_args(argv))
     try:

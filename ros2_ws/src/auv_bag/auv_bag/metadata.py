@@ -41,6 +41,7 @@ class TopicInfo:
     @classmethod
     def from_channel(cls, topic: str, msgtype: str, encoding: str,
                      metadata: Mapping[str, str]) -> TopicInfo:
+        """The topic of an MCAP channel, its QoS and type hash read from the channel's metadata."""
         return cls(topic, msgtype, from_channel_text(metadata.get('offered_qos_profiles')),
                    metadata.get('topic_type_hash', ''), encoding)
 
@@ -55,6 +56,7 @@ class FileStats:
     end_ns: int = 0
 
     def add(self, log_time: int) -> None:
+        """Count one message logged at ``log_time`` [ns], widening the file's span to it."""
         self.message_count += 1
         if log_time < self.start_ns:
             self.start_ns = log_time
@@ -109,6 +111,7 @@ _DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 
 
 def metadata_text(meta: Metadata) -> str:
+    """The ``metadata.yaml`` text of ``meta`` (under ``rosbag2_bagfile_information``)."""
     return yaml.dump({'rosbag2_bagfile_information': meta}, Dumper=_DUMPER, sort_keys=False)
 
 

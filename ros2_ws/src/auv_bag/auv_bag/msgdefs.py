@@ -41,6 +41,7 @@ def type_hash(msgtype: str) -> str:
 
 
 def prefixes() -> list[Path]:
+    """Prefixes searched for ``.msg`` files: ``AMENT_PREFIX_PATH``, then ``sys.prefix``."""
     out = [Path(p) for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
     return [*out, Path(sys.prefix)]
 

@@ -27,6 +27,10 @@ class Window:
     @classmethod
     def of(cls, bag_start_ns: int, offset_s: float = 0.0,
            duration_s: float | None = None) -> Window:
+        """The window from ``offset_s`` [s] after ``bag_start_ns`` [ns], ``duration_s`` [s] long.
+
+        ``duration_s`` None plays to the end; times are rounded to the nanosecond.
+        """
         start = bag_start_ns + int(round(offset_s * 1e9))
         return cls(start, None if duration_s is None else start + int(round(duration_s * 1e9)))
 

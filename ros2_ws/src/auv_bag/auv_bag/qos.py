@@ -34,6 +34,7 @@ VOLATILE_DEPTH = 1000
 
 
 def qos_time(ns: int) -> QosTime:
+    """A duration of ``ns`` nanoseconds as a QosTime (seconds, nanoseconds)."""
     return QosTime(*divmod(int(ns), 1_000_000_000))
 
 
@@ -52,16 +53,19 @@ def to_channel_text(profiles: Sequence[Qos]) -> str:
 
 
 def from_channel_text(text: str | None) -> tuple[Qos, ...]:
+    """The profiles in an MCAP channel's ``offered_qos_profiles`` text (none for an empty text)."""
     return tuple(parse_qos(text or ''))
 
 
 def all_reliable(profiles: Sequence[Qos], *, default: bool) -> bool:
+    """True if every profile is reliable; ``default`` when there is none."""
     if not profiles:
         return default
     return all(p.reliability == QosReliability.RELIABLE for p in profiles)
 
 
 def all_latched(profiles: Sequence[Qos]) -> bool:
+    """True if there is a profile and every one is transient-local."""
     return bool(profiles) and all(p.durability == QosDurability.TRANSIENT_LOCAL for p in profiles)
 
 

@@ -37,6 +37,7 @@ READ_ERRORS = (ReaderError, McapError, OSError, EOFError, ValueError, TypeError,
 
 @dataclass(frozen=True)
 class BagMessage:
+    """One recorded message: topic, type, log time [ns] and serialized (CDR) bytes."""
     topic: str
     type: str
     log_time: int  # [ns]
@@ -57,13 +58,16 @@ class BagInfo:
 
     @property
     def message_count(self) -> int:
+        """Messages in the bag, over every topic."""
         return sum(self.counts.values())
 
     @property
     def duration_ns(self) -> int:
+        """Last minus first log time [ns]; 0 for a bag without messages."""
         return self.end_ns - self.start_ns
 
     def topic(self, name: str) -> TopicInfo | None:
+        """The topic named ``name``, or None if the bag has none."""
         return next((t for t in self.topics if t.name == name), None)
 
 

@@ -58,6 +58,7 @@ class Executor(Enum):
 
 
 def at_least(low: int):
+    """A parameter check: an integer >= ``low`` (a bool is refused)."""
     def check(name: str, value):
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise ParameterError(name, f'must be an integer >= {low}', value)
@@ -66,6 +67,7 @@ def at_least(low: int):
 
 
 def regex(name: str, value: str) -> str:
+    """Check a parameter is a valid regular expression; returns it."""
     try:
         re.compile(value)
     except re.error as exc:
@@ -74,6 +76,7 @@ def regex(name: str, value: str) -> str:
 
 
 def non_empty(name: str, value: str) -> str:
+    """Check the ``output`` parameter names a bag folder (is not empty); returns it."""
     if not value:
         raise ParameterError(name, 'must name the bag folder', value)
     return value
@@ -159,6 +162,11 @@ class Recorder(Node):
         return on_message
 
     def flush(self) -> None:
+        """Write the chunk in progress to the file and flush it.
+
+        ``metadata.yaml`` is rewritten too once ``metadata_period`` has passed since the last time;
+        a write error stops the recorder (``fail``).
+        """
         refresh = time.monotonic() - self._last_meta >= self.metadata_period
         try:
             self.recording.flush(metadata=refresh)
@@ -180,6 +188,7 @@ class Recorder(Node):
         self.done.set_result(1)
 
     def destroy_node(self) -> None:
+        """Finish the bag (once) and print what was written, then destroy the node."""
         writer = self.recording.writer
         if not writer.closed:
             try:
@@ -202,6 +211,7 @@ OPTIONS = {'topics': 'T', 'exclude': 'REGEX', 'overwrite': None, 'include_hidden
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
+    """The ``auv-record`` options in ``argv`` (program name first; ROS arguments are dropped)."""
     ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
     ap.add_argument('-o', '--output', help='bag folder (default bags/rec-<date>-<time>)')
     ap.add_argument('--use-sim-time', action='store_true', help='log times from /clock')
@@ -223,6 +233,7 @@ def overrides(opts: argparse.Namespace, argv: list[str]) -> list[Parameter]:
 
 @pipe_safe  # --help into a closed pipe ends quietly
 def main(args=None) -> int:
+    """Record until a signal or a write error; exit status 0, 1 if the bag cannot be written."""
     argv = list(sys.argv if args is None else [PROG, *args])
     opts = parse_args(argv)
     # a file-size limit (ulimit -f) must fail the write (EFBIG), not kill the recorder

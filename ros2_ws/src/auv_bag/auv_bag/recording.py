@@ -50,6 +50,7 @@ class TopicFilter:
         self.include_hidden = include_hidden or bool(self.topics)
 
     def wanted(self, topic: str) -> bool:
+        """True if ``topic`` is to be recorded (see the class docstring)."""
         if self.topics and topic not in self.topics:
             return False
         if self.exclude is not None and self.exclude.search(topic):
@@ -91,7 +92,9 @@ class Recording:
             self.writer.write(self._static_channel, log_time, tf_message(self._static, log_time))
 
     def flush(self, *, metadata: bool = True) -> None:
+        """Write the chunk in progress, flush the file; refresh metadata.yaml if ``metadata``."""
         self.writer.flush(metadata=metadata)
 
     def close(self) -> Metadata:
+        """Finish the bag; returns its final ``metadata.yaml`` mapping."""
         return self.writer.close()

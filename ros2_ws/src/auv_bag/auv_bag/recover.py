@@ -49,20 +49,24 @@ class FileRecovery:
 
 @dataclass(frozen=True)
 class RecoveryResult:
+    """What ``recover`` did to a bag: each file's findings, and messages per topic afterwards."""
     path: Path
     files: tuple[FileRecovery, ...]
     counts: dict[str, int]  # per topic, after recovery
 
     @property
     def sound(self) -> bool:
+        """True if no file had anything wrong."""
         return not any(f.problems for f in self.files)
 
     @property
     def message_count(self) -> int:
+        """Messages kept, over every topic."""
         return sum(self.counts.values())
 
     @property
     def dropped_bytes(self) -> int:
+        """Bytes dropped, over every file."""
         return sum(f.dropped_bytes for f in self.files)
 
 

@@ -60,6 +60,7 @@ class Counts:
     replayed: int = 0
 
     def add(self, other: Counts) -> Counts:
+        """The two counts summed, field by field."""
         return Counts(self.received + other.received, self.relayed + other.relayed,
                       self.thinned + other.thinned, self.unwatched + other.unwatched,
                       self.replayed + other.replayed)

@@ -48,6 +48,7 @@ CLOCK_TOPIC = '/clock'
 
 @dataclass(frozen=True)
 class PlayOptions:
+    """What to play and how, as the ``auv-replay`` command line gives it."""
     bag: str
     rate: float = 1.0
     topics: tuple[str, ...] = ()
@@ -102,6 +103,7 @@ class Player(Node):
         self._worker.start()
 
     def publish_clock(self, t_ns: int) -> None:
+        """Publish ``/clock`` at recording time ``t_ns`` [ns]."""
         assert self.clock_pub is not None
         self.clock_pub.publish(convert.clock_msg(t_ns))
 
@@ -139,12 +141,14 @@ class Player(Node):
             self.done.set_result(self.exit_code)
 
     def destroy_node(self) -> None:
+        """Stop the worker (waiting up to 10 s for it to end), then destroy the node."""
         self._stop.set()
         self._worker.join(10.0)
         super().destroy_node()
 
 
 def seconds(low: float, *, strict: bool):
+    """An argparse type: a float > ``low`` if ``strict``, else >= ``low``."""
     def parse(text: str) -> float:
         value = float(text)
         if not (value > low if strict else value >= low):
@@ -154,6 +158,7 @@ def seconds(low: float, *, strict: bool):
 
 
 def remap_rule(text: str) -> str:
+    """An argparse type: one remapping rule ``FROM:=TO``, neither side empty."""
     if text.count(':=') != 1 or text.startswith(':=') or text.endswith(':='):
         raise argparse.ArgumentTypeError(f'expected FROM:=TO, got {text!r}')
     return text
@@ -168,6 +173,7 @@ def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
 
 
 def parse_args(args: list[str]) -> PlayOptions:
+    """The PlayOptions of the player's own arguments (program name excluded)."""
     ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
     ap.add_argument('bag', help='rosbag2 folder (or one .mcap file)')
     ap.add_argument('--rate', type=seconds(0, strict=True), default=1.0,
@@ -196,6 +202,7 @@ def parse_args(args: list[str]) -> PlayOptions:
 
 @pipe_safe  # --help into a closed pipe ends quietly
 def main(args=None) -> int:
+    """Play the bag; exit status 0, or 2 if it is missing or damaged."""
     own, ros_args = split_ros_args(list(sys.argv if args is None else [PROG, *args]))
     options = parse_args(own)
     try:

@@ -39,6 +39,7 @@ TF_STATIC_TOPIC = '/tf_static'
 
 @dataclass(frozen=True)
 class Transform:
+    """A transform parent -> child: translation [m] and unit quaternion (x, y, z, w)."""
     parent: str
     child: str
     translation: tuple[float, float, float] = (0.0, 0.0, 0.0)

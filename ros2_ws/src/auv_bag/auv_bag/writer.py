@@ -113,6 +113,7 @@ class Compression(Enum):
 
     @property
     def mcap(self) -> CompressionType:
+        """The mcap library's name for this compression."""
         return CompressionType[self.name]
 
 
@@ -257,6 +258,7 @@ class BagWriter:
         return channel
 
     def channel(self, topic_name: str) -> int | None:
+        """The channel id of ``topic_name`` (None: no such topic added yet)."""
         return next((i + 1 for i, t in enumerate(self.topics) if t.name == topic_name), None)
 
     def write(self, channel: int, log_time: int, data: bytes,
@@ -282,14 +284,17 @@ class BagWriter:
 
     @property
     def message_count(self) -> int:
+        """Messages written so far, every topic."""
         return sum(self._counts)
 
     # ------------------------------------------------------------------ metadata, flush, close
 
     def metadata(self) -> Metadata:
+        """The rosbag2 metadata of what the bag holds so far (topics, counts, files)."""
         return bag_metadata(self.topics, self.counts, self.files, custom_data=self.custom_data)
 
     def write_metadata(self) -> None:
+        """Rewrite ``metadata.yaml`` from what the bag holds so far."""
         write_metadata(self.path, self.metadata())
 
     def flush(self, *, metadata: bool = True) -> None:

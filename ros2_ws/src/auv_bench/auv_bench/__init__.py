@@ -12,7 +12,7 @@ import sys
 from auv_common.cli import pipe_safe
 
 SUITES = {
-    'planners': 'Table 1 again: GWO vs GA on the paper environments (issue: planner)',
+    'planners': 'Table 1 again: GWO vs GA on the paper environments',
     'tracking': 'one vehicle, clock + sim + controller over DDS: tracking error, steps/s, '
                 'and against plants +-0-30 % off the controller\'s model',
     'formation': 'faults x dropout x loss model sweep (twin, --graph): formation error, ablation',
@@ -26,6 +26,10 @@ SUITES = {
 
 @pipe_safe  # every suite's output too: `auv-bench planners | head` ends quietly
 def main(argv: list[str] | None = None) -> int:
+    """Run the suite ``argv[0]`` on the rest of ``argv``; returns its exit status.
+
+    2 without a suite or for an unknown one, 0 for ``--help``, 130 when interrupted.
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in {'-h', '--help'}:
         print('usage: auv-bench SUITE [options]\n\nsuites:')

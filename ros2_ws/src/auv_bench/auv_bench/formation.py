@@ -1,4 +1,4 @@
-"""``auv-bench formation``: the formation under faults and message loss, a sweep (issue 10/4).
+"""``auv-bench formation``: the formation under faults and message loss, a sweep.
 
 Cases, each on a rich paper mission:
 
@@ -127,6 +127,7 @@ class Channel:
 
     @property
     def label(self) -> str:
+        """The channel in tables: the model, with its loss law for a bursty acoustic channel."""
         return (f'{self.model}/{self.loss}' if self.model == 'acoustic' and
                 self.loss != 'bernoulli' else self.model)
 
@@ -170,11 +171,13 @@ class Spec:
 
     @property
     def id(self) -> str:
+        """A file-safe id of the run, e.g. ``slow-follower_bernoulli_p0.2_s3``."""
         return (f'{self.case}_{self.channel.label.replace("/", "-")}_p{self.channel.dropout:g}'
                 f'_s{self.seed}')
 
     @property
     def title(self) -> str:
+        """The run in words, for logs and tables: ``slow-follower bernoulli p=0.2 seed 3``."""
         return f'{self.case} {self.channel.label} p={self.channel.dropout:g} seed {self.seed}'
 
 
@@ -200,9 +203,11 @@ class Run:
 
     @property
     def collided(self) -> bool:
+        """True if two vehicles came closer than a hull length or one entered an obstacle."""
         return not (self.min_separation_m >= HULL_LENGTH_M and self.min_clearance_m >= 0.0)
 
     def row(self) -> dict[str, Any]:
+        """The run's JSON record: case, channel, seed, completion and figures of merit [m, s]."""
         s = self.spec
         return {'case': s.case, 'model': s.channel.model, 'loss': s.channel.loss,
                 'dropout': s.channel.dropout, 'seed': s.seed, 'completed': self.completed,
@@ -218,6 +223,7 @@ class Run:
 
 
 def base_document(mission_file: str) -> dict[str, Any]:
+    """A deep copy of a mission file's YAML mapping; PlannerError if it is not a mapping."""
     data = read_yaml(mission_file)
     if not isinstance(data, dict):
         raise PlannerError(f'{mission_file}: not a mission mapping')
@@ -314,6 +320,10 @@ def measure(spec: Spec, mission: Mission, t: np.ndarray, positions: np.ndarray,
 
 
 def fly_twin(spec: Spec) -> Run:
+    """Fly one run on the in-process twin and measure it.
+
+    Raises RuntimeError if a different-sources flight joined at another time than its probe.
+    """
     from auv_bringup.twin import fly
 
     wall0 = time.monotonic()
@@ -394,6 +404,7 @@ def recorded_theta(bag: Path, names: list[str], dt: float, end_step: int) -> np.
 
 
 def fly_one(spec: Spec) -> Run:
+    """Fly one run: through the real graph if ``spec.graph``, else on the twin."""
     return fly_graph(spec) if spec.graph else fly_twin(spec)
 
 
@@ -447,6 +458,7 @@ class Cell:
     runs: list[Run] = field(default_factory=list)
 
     def stat(self, name: str) -> tuple[float, float, float]:
+        """(median, 25 %, 75 %) of metric ``name`` over the seeds' finite values; NaNs if none."""
         x = np.array([getattr(r, name) for r in self.runs], dtype=float)
         x = x[np.isfinite(x)]
         if not x.size:
@@ -455,6 +467,7 @@ class Cell:
         return float(q50), float(q25), float(q75)
 
     def median(self, name: str) -> float:
+        """Median of metric ``name`` over the seeds' finite values (NaN if none)."""
         return self.stat(name)[0]
 
     def worst(self, name: str, *, low: bool) -> float:
@@ -466,13 +479,16 @@ class Cell:
 
     @property
     def completed(self) -> int:
+        """Seeds on which every vehicle reached its goal slot."""
         return sum(r.completed for r in self.runs)
 
     @property
     def collisions(self) -> int:
+        """Seeds on which the fleet collided (``Run.collided``)."""
         return sum(r.collided for r in self.runs)
 
     def summary(self) -> dict[str, Any]:
+        """The cell's JSON record: case, channel, counts, each metric's median and quartiles."""
         d: dict[str, Any] = {'case': self.case, 'model': self.channel.model,
                              'loss': self.channel.loss, 'dropout': self.channel.dropout,
                              'seeds': len(self.runs), 'completed': self.completed,
@@ -484,6 +500,7 @@ class Cell:
 
 
 def cells(runs: list[Run]) -> dict[tuple[str, Channel], Cell]:
+    """The runs grouped by (case, channel), in the order first met."""
     out: dict[tuple[str, Channel], Cell] = {}
     for r in runs:
         key = (r.spec.case, r.spec.channel)
@@ -493,6 +510,7 @@ def cells(runs: list[Run]) -> dict[tuple[str, Channel], Cell]:
 
 @dataclass(frozen=True)
 class Target:
+    """A PASS/FAIL line: its text, whether it holds, and its kind ('target' or 'control')."""
     text: str
     ok: bool
     kind: str = 'target'            # or 'control'
@@ -634,6 +652,7 @@ def _stat(c: Cell, name: str, digits: int) -> str:
 
 def markdown(result: dict[str, Any], table: dict[tuple[str, Channel], Cell],
              checks: list[Target]) -> str:
+    """The report: cells (median [IQR]), the source, the twin-vs-graph table, PASS/FAIL lines."""
     rows = [f'`{PROG}` ({result["mode"]}): seeds {", ".join(map(str, result["seeds"]))}, '
             f'l_min = {result["safety_distance"]:g} m; median [inter-quartile range] over the '
             f'seeds', '',
@@ -826,6 +845,7 @@ def _mission_file(name: str, flag: str) -> str:
 
 
 def build_specs(args: argparse.Namespace) -> list[Spec]:
+    """Every run the command line asks for; BadArgument for a bad option or mission."""
     cases = _names(args.cases, CASES, 'cases')
     models = _names(args.models, MODELS, 'models')
     dropouts = _floats(args.dropouts, 'dropouts')
@@ -849,6 +869,7 @@ def build_specs(args: argparse.Namespace) -> list[Spec]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Fly the sweep and report; exit status 0 if every target holds, 1 if not, 2 bad options."""
     ap = _Parser(prog=PROG, description=__doc__.split('\n\n')[0])
     ap.add_argument('--cases', default=','.join(CASES),
                     help=f'comma-separated, of {", ".join(CASES)} (default all)')

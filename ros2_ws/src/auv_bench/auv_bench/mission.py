@@ -33,7 +33,7 @@
    range; what must hold every time (the recorder lost nothing, a run completed, the worst
    tracking RMS) is the worst round's.
 
-Targets (issue 12): the rich mission >= 20x real time with recording, no message lost by the
+Targets: the rich mission >= 20x real time with recording, no message lost by the
 recorder, worst RMS tracking error <= 1 m; 10 vehicles >= 10x; 25 vehicles complete
 ``--until`` (120 s) at >= 2x; with ``--repeat``, judged on the medians.
 """
@@ -112,6 +112,7 @@ def lockstep_gaps(bag: Path, names: list[str]) -> dict[str, int]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Fly ``--repeat`` rounds, combine and report them; exit status 0 if every target holds."""
     ap = argparse.ArgumentParser(prog='auv-bench mission', description=__doc__.split('\n\n')[0])
     ap.add_argument('--mission', default='paper-rich-same-source')
     ap.add_argument('--fleets', default='1,3,6,10,25', help='fleet sizes for the scaling runs')
@@ -271,7 +272,7 @@ def combine(records: list[dict]) -> dict:
 
 
 def targets(full: dict, scaling: list[dict]) -> list[dict]:
-    """Issue 12's targets (module doc), each with its value and whether it holds."""
+    """The targets (module doc), each with its value and whether it holds."""
     by_n = {x['vehicles']: x for x in scaling}
     out = [{'what': 'rich mission with recording: completed', 'ok': full['completed'],
             'value': full['reason']},
@@ -301,6 +302,7 @@ def figure(record: dict, key: str, digits: int = 1, scale: float = 1.0) -> str:
 
 
 def markdown(result: dict) -> str:
+    """The report: the full mission, its controls, the fleets' table and the targets."""
     f = result['full']
     n = result.get('repeat', 1)
     rows = [f'`auv-bench mission`: {f["mission"]} with recording'

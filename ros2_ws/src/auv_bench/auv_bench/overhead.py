@@ -125,6 +125,7 @@ def combine(rounds: list[dict[str, dict]]) -> dict:
 
 
 def markdown(result: dict, mission: str, until: float) -> str:
+    """The report: wall, flight and rest times [s] per profile, each control's saving, failures."""
     def cell(s: dict | None, digits: int = 1) -> str:
         if s is None:
             return '-'
@@ -152,6 +153,7 @@ def markdown(result: dict, mission: str, until: float) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Fly every profile's rounds and report them; returns 0 (the suite has no targets)."""
     ap = argparse.ArgumentParser(prog='auv-bench overhead',
                                  description=__doc__.split('\n\n')[0])
     ap.add_argument('--mission', default='paper-rich-different-sources',

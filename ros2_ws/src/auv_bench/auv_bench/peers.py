@@ -85,6 +85,7 @@ class Peer(Enum):
 
     @property
     def algorithm(self):
+        """Our algorithm the peer runs against: GWO for MEALPY, GA for PyGAD."""
         from auv_planner.planner import Algorithm
 
         return Algorithm.GWO if self is Peer.MEALPY else Algorithm.GA
@@ -284,6 +285,7 @@ def targets(report: dict) -> dict:
 
 
 def run(args) -> dict:
+    """Run the suites of ``args.only``; the report: settings, versions, figures, targets."""
     from auv_planner.planner import PlannerConfig
     from auv_planner.scenario import load_scenario
 
@@ -478,6 +480,7 @@ def _suites(text: str) -> tuple[str, ...]:
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
+    """The ``auv-bench peers`` options of ``argv``, defaults filled in (less with ``--quick``)."""
     p = argparse.ArgumentParser(prog='auv-bench peers', description=__doc__.split('\n')[0])
     p.add_argument('--json', action='store_true', help='print one JSON object')
     p.add_argument('--out', default='out/bench-peers', help='folder for plots')
@@ -513,6 +516,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the suites and print the table (or JSON); returns 0, or 2 if a library or plan fails."""
     args = parse_args(list(sys.argv[1:] if argv is None else argv))
     have = peers_libs.available()
     missing = [s for s in args.only if s in have and have[s] is None]

@@ -47,6 +47,7 @@ class AgentCost(_Counted):
     """One candidate at a time: ``cost(x)`` for an (N,) vector -> float, as MEALPY calls it."""
 
     def __call__(self, x) -> float:
+        """The cost of one candidate ``x`` (N,), counted."""
         self.nfev += 1
         return float(self.fun(np.asarray(x, dtype=float).reshape(1, -1))[0])
 
@@ -59,6 +60,7 @@ class BatchFitness(_Counted):
     """
 
     def __call__(self, _ga, solution, _index):
+        """The negated cost of ``solution``: a float for (N,), a (B,) array for (B, N); counted."""
         x = np.asarray(solution, dtype=float)
         if x.ndim == 1:
             self.nfev += 1
@@ -101,6 +103,7 @@ class Comparison:
     runs: int
 
     def to_json(self) -> dict:
+        """The comparison as a JSON-able dict, one key per field."""
         return {k: (float(v) if isinstance(v, float) else v) for k, v in self.__dict__.items()}
 
 

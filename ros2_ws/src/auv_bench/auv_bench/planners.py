@@ -122,6 +122,12 @@ def best_known(sc, runs: int, iterations: int = REF_ITERATIONS) -> dict:
 
 
 def run_env(sc, seeds: int, config) -> dict:
+    """Plan ``sc`` with GWO and with GA, seeds 0..``seeds``-1, at ``config``.
+
+    Returns per algorithm (``'gwo'``, ``'ga'``) the statistics of wall and CPU time [s], length
+    [m], cost and length over the straight line, the smallest clearance [m], the feasible count,
+    the convergence histories (seeds, iterations) and the median-length run's waypoints.
+    """
     from auv_planner.planner import Algorithm, plan
     out = {}
     for alg in (Algorithm.GWO, Algorithm.GA):
@@ -156,6 +162,7 @@ def _fmt(s: dict, digits: int = 1, scale: float = 1.0) -> str:
 
 
 def markdown(report: dict) -> str:
+    """The report: Table 1 beside the paper's, the paper formulation's table if run, targets."""
     cfg = report['config']
     lines = [
         '## Table 1 again: GA vs GWO at equal evaluations',
@@ -199,13 +206,14 @@ def markdown(report: dict) -> str:
                 lines.append(f'| {title} | {alg.upper()} | {_fmt(r["length"], 1)} | '
                              f'{_fmt(r["cost"], 2)} | {r["feasible"]}/{r["runs"]} |')
         lines.append('')
-    lines += ['### Targets (issue 2)', '']
+    lines += ['### Targets', '']
     for t in report['targets']:
         lines.append(f'- [{"x" if t["met"] else " "}] {t["target"]}: {t["measured"]}')
     return '\n'.join(lines) + '\n'
 
 
 def targets(report: dict) -> list[dict]:
+    """The targets (module docstring), each with whether it is met and the measured value."""
     envs = report['environments']
     out = []
     free = envs['paper-free']['gwo']['length']['median']
@@ -269,6 +277,7 @@ def _jsonable(obj):
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark, writing table.md, results.json and PNGs; 0, or 2 for bad options."""
     p = argparse.ArgumentParser(prog='auv-bench planners', description=__doc__.split('\n')[0])
     p.add_argument('--seeds', type=int, default=10, help='runs per cell (default 10)')
     p.add_argument('--json', action='store_true', help='print one JSON object instead')

@@ -1,7 +1,7 @@
 """``auv-bench soak``: a mission three times the paper's length; does anything grow or get lost?
 
-Issue 11 item 8. The mission is a shipped paper mission (``--mission``, default
-paper-rich-same-source) slowed to ``1 / --slow`` of its formation speed, ``timing.max_time``
+The mission is a shipped paper mission (``--mission``, default paper-rich-same-source)
+slowed to ``1 / --slow`` of its formation speed, ``timing.max_time``
 raised by the same factor and any planned faults removed (a lost vehicle would end its topics
 early), written to a temporary file and validated with
 :func:`auv_planner.mission.load_mission`. The default 3.5 (1.5 -> 0.43 m/s) flies about 2000
@@ -126,6 +126,7 @@ def rss_bytes(pid: int) -> int | None:
 
 
 def cmdline(pid: int) -> list[str]:
+    """A process's command line as a list of arguments (empty once it is gone)."""
     try:
         raw = Path(f'/proc/{pid}/cmdline').read_bytes()
     except OSError:
@@ -171,6 +172,7 @@ class Sampler:
     _labels: dict[int, tuple[str, str]] = field(default_factory=dict)
 
     def sample(self) -> None:
+        """Take one sample of the root and of every child of the run (foreign ones are skipped)."""
         now = time.monotonic()
         rss = rss_bytes(self.root)
         if rss is not None:
@@ -191,16 +193,19 @@ class Sampler:
                 self.rows.append((now, *self._labels[pid], pid, rss))
 
     def run(self) -> None:
+        """Sample every ``interval`` s until :meth:`stop`."""
         while not self._stop.is_set():
             self.sample()
             self._stop.wait(self.interval)
 
     def start(self) -> threading.Thread:
+        """Start sampling in a daemon thread; returns the thread."""
         t = threading.Thread(target=self.run, daemon=True)
         t.start()
         return t
 
     def stop(self) -> None:
+        """Stop the sampling thread (after the sample in progress)."""
         self._stop.set()
 
 
@@ -592,6 +597,7 @@ def _mib(x: float | None) -> str:
 
 
 def markdown(report: dict) -> str:
+    """The report: RSS per process [MiB], its growth, the monitor's budget, messages, targets."""
     r = report
     rows = [f'`auv-bench soak`: {r["mission"]}, {r["vehicles"]} vehicles, '
             f'{r["sim_time_s"]:.0f} s simulated ({r["end_step"]} steps) in {r["wall_s"]:.0f} s '
@@ -640,6 +646,7 @@ def markdown(report: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Fly the soak and report; exit status 0 if every target holds, else 1 (or a failed run)."""
     ap = argparse.ArgumentParser(prog='auv-bench soak', description=__doc__.split('\n\n')[0])
     ap.add_argument('--mission', default='paper-rich-same-source',
                     help='shipped mission name or mission file to derive the soak from')

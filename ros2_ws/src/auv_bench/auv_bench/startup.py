@@ -1,8 +1,9 @@
 """``auv-bench startup``: what a plan costs from a cold process, and that none of it is start-up.
 
-Issue 12 item 3: ``auv-plan --json`` reported ``time_s`` 0.22-0.24 s for a plan that takes
-0.02 s warm, because the first plan imported ``scipy.optimize`` inside its timer. Measured here,
-each figure over ``--runs`` fresh processes per scenario (median [inter-quartile range]):
+A first plan must not pay for start-up: one that imports ``scipy.optimize`` inside its timer
+makes ``auv-plan --json`` report ``time_s`` 0.22-0.24 s for a plan that takes 0.02 s warm.
+Measured here, each figure over ``--runs`` fresh processes per scenario (median
+[inter-quartile range]):
 
 1. ``auv-plan FILE --json`` as a subprocess: the ``time_s`` it reports (its first plan), the
    whole process's wall time (spawn to exit) and its CPU time (user + system, from the
@@ -19,7 +20,7 @@ Scenarios: the three shipped ones and ``--generated`` random obstacle fields (``
 spheres of 10-35 m radius in the 500 m cube, a third of them on the start-goal line so that no
 straight path is feasible; seeded, written to a temporary folder, validated like any file).
 
-Targets (issue 12): first-plan ``time_s`` <= 0.1 s and the whole ``auv-plan`` process <= 0.6 s
+Targets: first-plan ``time_s`` <= 0.1 s and the whole ``auv-plan`` process <= 0.6 s
 wall, on every scenario (medians); the node's first path within 1 s of its start. Wall times
 assume a machine that is not saturated: under load read the CPU columns.
 """
@@ -227,7 +228,7 @@ def measure(scenarios: dict[str, str], node_scenarios: dict[str, str], runs: int
 
 
 def targets(report: dict) -> list[dict]:
-    """The issue-12 targets, each with the measured value (medians) and whether it holds."""
+    """The targets (module docstring), each with its measured median and whether it holds."""
     out = []
     for label, c in report['cli'].items():
         plan_s, wall_s = c['time_s']['median'], c['wall_s']['median']
@@ -247,6 +248,7 @@ def _ms(s: dict) -> str:
 
 
 def markdown(report: dict) -> str:
+    """The report [ms]: auv-plan with its control, the planner node, then the targets."""
     rows = [f'`auv-bench startup`: {report["runs"]} fresh processes per row, seed '
             f'{report["seed"]}; milliseconds, median [inter-quartile range]', '',
             '| scenario | auv-plan time_s | auv-plan wall | auv-plan CPU | control: 1st plan '
@@ -269,6 +271,7 @@ def markdown(report: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Measure every scenario in fresh processes and report; 0 if every target holds, else 1."""
     ap = argparse.ArgumentParser(prog='auv-bench startup', description=__doc__.split('\n\n')[0])
     ap.add_argument('--runs', type=int, default=7, help='fresh processes per row (default 7)')
     ap.add_argument('--seed', type=int, default=0, help='plan seed (auv-plan default 0)')

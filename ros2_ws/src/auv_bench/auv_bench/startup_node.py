@@ -43,6 +43,7 @@ class PathProbe:
         self.arrivals.append((time.monotonic(), len(msg.poses)))
 
     def reset(self) -> None:
+        """Forget the paths that have arrived, ready for the next measurement."""
         self.arrivals.clear()
 
     def wait(self, timeout: float) -> float | None:
@@ -53,6 +54,7 @@ class PathProbe:
         return self.arrivals[0][0] if self.arrivals else None
 
     def close(self) -> None:
+        """Shut down the executor, the node and the probe's rclpy context."""
         self.executor.shutdown()
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self.context)

@@ -65,7 +65,7 @@ CURRENT: dict[str, Any] = {'mean': (0.1, 0.1, 0.0), 'sigma': (0.03, 0.03, 0.0),
 SEED = 7
 TRANSIENT_S = 30.0
 PERCENTS = (0, 10, 20, 30)                    # plant mismatch of the sweep [%]
-TARGET_PERCENT = 20                           # the issue's target row
+TARGET_PERCENT = 20                           # the mismatch row the targets judge
 ROW_KEYS = ('percent', 'law', 'rms_position_m', 'rms_yaw_rad', 'reaching_time_s',
             'reaching_bound_s', 'thrust_step_rms_n')
 NOMINAL = (1.0, 1.0, 1.0)
@@ -79,6 +79,7 @@ class Law(enum.Enum):
 
     @property
     def switching(self) -> str:
+        """The controller's ``switching`` setting for this law: ``sat`` or ``sgn``."""
         return 'sat' if self is Law.BOUNDARY_LAYER else 'sgn'
 
 
@@ -373,11 +374,17 @@ def design() -> dict[str, Any]:
 
 
 def row_of(rows: list[dict], percent: int, law: Law) -> dict:
+    """The mismatch sweep's row (a JSON dict) at ``percent`` and ``law``."""
     return next(r for r in rows if r['percent'] == percent and r['law'] == law.value)
 
 
 # ---- metrics ------------------------------------------------------------------------------
 def metrics(ref, run: dict, initial) -> dict:
+    """The nominal DDS flight's figures (module docstring) against the reference ``ref``.
+
+    Errors count after the transient; ``core_max_pose_diff_m`` compares the flight with the
+    in-process run from the same ``initial`` pose [x, y, z, psi].
+    """
     from auv_control.smc import SmcGains, reaching_time_bound
 
     t, pose, _, _ = ref
@@ -447,6 +454,7 @@ def dds_control(ref, initial, run: dict, row: MismatchRow) -> dict[str, Any]:
 
 
 def targets(m: dict) -> dict[str, bool]:
+    """Every target and control of the benchmark, by its text, and whether it holds."""
     row = row_of(m['mismatch'], TARGET_PERCENT, Law.BOUNDARY_LAYER)
     ablation, dds = m['mismatch_ablation'], m['mismatch_dds']
     reach, bound = row['reaching_time_s'], row['reaching_bound_s']
@@ -506,6 +514,10 @@ def _mismatch_lines(m: dict) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Fly the nominal and the mismatch runs over DDS and print the figures (or JSON).
+
+    Returns 0 if every target holds, else 1 (also when a run fails).
+    """
     ap = argparse.ArgumentParser(prog='auv-bench tracking', description=__doc__.split('\n')[0])
     ap.add_argument('--json', action='store_true', help='print one JSON object')
     ap.add_argument('--domain', type=int, default=None,

@@ -89,9 +89,11 @@ class Harness:
         self.executor.add_node(self.node)
 
     def spin(self, seconds: float) -> None:
+        """Spin once, waiting up to ``seconds`` [s] of wall time for work."""
         self.executor.spin_once(timeout_sec=seconds)
 
     def close(self) -> None:
+        """Shut down the executor, the node and the harness's rclpy context."""
         self.executor.shutdown()
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self.context)

@@ -25,6 +25,10 @@ from auv_common.process import find_executable
 
 @pipe_safe
 def main(argv: list[str] | None = None) -> int:
+    """Fly, plot and summarise the named missions (all of :data:`PAPER_MISSIONS` by default).
+
+    ``argv`` defaults to ``sys.argv[1:]``. Returns 0 when every mission completed, 1 otherwise.
+    """
     ap = argparse.ArgumentParser(prog='auv-demo', description=__doc__.split('\n\n')[0])
     ap.add_argument('--out', type=Path, default=Path('bags'), help='where bags and figures go')
     ap.add_argument('--seed', type=int, default=1)

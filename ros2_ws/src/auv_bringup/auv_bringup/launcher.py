@@ -52,11 +52,13 @@ class MissionFailed(Exception):
 
 
 class Interrupted(Exception):
-    pass
+    """SIGINT or SIGTERM asked the run to stop (the launcher then stops every child)."""
 
 
 @dataclass(frozen=True)
 class RunOptions:
+    """What ``auv-mission`` adds to a mission: its command-line options, with their defaults."""
+
     seed: int = 1
     dropout: float | None = None           # overrides the mission's comms.dropout
     model: str | None = None               # overrides the mission's comms.model
@@ -75,6 +77,7 @@ class RunOptions:
     pin: bool = True                       # each vehicle's process on one CPU, round-robin
 
     def graph_options(self) -> GraphOptions:
+        """The options that shape the graph (seed, planner, pacing, recording, layout)."""
         return GraphOptions(seed=self.seed, algorithm=self.algorithm, realtime=self.realtime,
                             bag=self.bag, compose=self.compose or self.per_process is not None,
                             per_process=self.per_process, until=self.until,
@@ -124,6 +127,7 @@ class MissionRun:
         self.sched = ''              # the policy the processes got, as the kernel says
 
     def run(self) -> MissionSummary:
+        """Lease a domain, start the graph, watch it to its end; the summary, also on failure."""
         from auv_bringup.monitor_node import Monitor
 
         lease = (domains.allocate() if self.opts.domain is None
@@ -154,6 +158,8 @@ class MissionRun:
     # ------------------------------------------------------------------ steps
 
     def start(self, domain_id: int) -> None:
+        """Start every process on ``domain_id``, wait until all nodes are up and heard, then
+        start the clock last."""
         cpus = self.graph.vehicle_cpus(usable_cpus(), domain_id) if self.opts.pin else {}
         for p in self.graph.processes:
             self.sup.start(p.label, p.executable, p.args, stop_order=p.stop_order,
@@ -181,6 +187,7 @@ class MissionRun:
         self.wait_for_nodes({'/clock'}, timeout=30.0, flying=True)
 
     def watch(self) -> tuple[Outcome, str]:
+        """Watch the flight until the clock's verdict; the outcome and its reason."""
         opts = self.opts
         last_progress = 0.0
         period = 0.5 if sys.stderr.isatty() else 5.0  # one updating line, or a line per 5 s
@@ -263,6 +270,7 @@ class MissionRun:
         return self.monitor.end is not None
 
     def lose(self, name: str, why: str) -> None:
+        """Declare vehicle ``name`` lost (once) and stop the processes that run its nodes."""
         if name in self.declared:
             return
         self.declared.add(name)
@@ -273,6 +281,7 @@ class MissionRun:
                 self.sup.stop_child(c)
 
     def summary(self, outcome: Outcome, reason: str) -> MissionSummary:
+        """The run's summary from what the monitor recorded up to the last step."""
         mon = self.monitor
         last = self.end_step or max((mon.newest_step(n) for n in self.mission.names),
                                     default=0)
@@ -291,6 +300,7 @@ class MissionRun:
     # ------------------------------------------------------------------ helpers
 
     def spin(self, seconds: float) -> None:
+        """Spin the monitor for ``seconds`` of wall time; Interrupted once a signal came."""
         self.monitor.spin(seconds)
         if self.stop.requested:
             raise Interrupted()
@@ -350,6 +360,8 @@ class MissionRun:
         self.checked = newest + 1
 
     def show_progress(self, sim_t: float) -> None:
+        """One progress line at simulated time ``sim_t`` [s]: speed, and per vehicle its
+        share of the planned path behind it and its distance to the goal slot [m]."""
         mon = self.monitor
         rtf = mon.real_time_factor()                # NaN until the clock has ticked twice
         parts = [f't={sim_t:7.1f} s', f'{rtf:5.1f}x' if np.isfinite(rtf) else '    -x']

@@ -25,6 +25,7 @@ from auv_planner.planner import Algorithm
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    """The command line of ``auv-mission`` (``sys.argv`` when ``argv`` is None)."""
     ap = argparse.ArgumentParser(prog='auv-mission', description=__doc__.split('\n\n')[0])
     ap.add_argument('mission', help='mission file, or the name of a shipped mission')
     ap.add_argument('--seed', type=int, default=1, help='seed of planner, channel and current')
@@ -79,6 +80,7 @@ def check_args(args: argparse.Namespace) -> str | None:
 
 @pipe_safe
 def main(argv: list[str] | None = None) -> int:
+    """Run ``auv-mission``; its exit status (module docstring)."""
     args = parse_args(argv)
     problem = check_args(args)
     if problem:

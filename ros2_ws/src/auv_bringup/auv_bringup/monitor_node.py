@@ -168,10 +168,12 @@ class Monitor:
         self.executor.spin_until_future_complete(self._never, timeout_sec=max(seconds, 0.0))
 
     def nodes_up(self) -> set[str]:
+        """Fully qualified names (``/ns/name``) of the nodes discovery knows of now."""
         return {('/' + n if ns == '/' else f'{ns}/{n}')
                 for n, ns in self.node.get_node_names_and_namespaces()}
 
     def subscribers(self, topic: str) -> set[str]:
+        """Names (without namespace) of the nodes subscribed to ``topic``."""
         return {i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)}
 
     def declare(self, name: str, reason: str) -> None:
@@ -179,6 +181,7 @@ class Monitor:
         self.node.declare(Lost(name, -1, reason))
 
     def close(self) -> None:
+        """Stop the executor, destroy the scene and monitor nodes and shut the context down."""
         self.executor.shutdown()
         if self.node.scene is not None:
             self.node.scene.destroy_node()
@@ -189,6 +192,7 @@ class Monitor:
 
     @property
     def clock_ns(self) -> int:
+        """Stamp of the newest ``/clock`` tick heard [ns] (0 before the first)."""
         return self.node.clock_ns
 
     @property
@@ -198,14 +202,20 @@ class Monitor:
 
     @property
     def lost(self) -> dict[str, Lost]:
+        """Participants declared gone on ``/lockstep/lost``, by name.
+
+        A launcher's declaration (step -1) is given the step after the clock's current one.
+        """
         return self.node.lost
 
     @property
     def paths(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Each vehicle's planned path: ((M, 3) waypoints [m], (M,) nominal times [s])."""
         return self.node.paths
 
     @property
     def last(self) -> dict[str, tuple]:
+        """Each vehicle's newest odometry: (stamp [ns], (x, y, z, yaw) in m and rad)."""
         return self.node.last
 
     def real_time_factor(self) -> float:

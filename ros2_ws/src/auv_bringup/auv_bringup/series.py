@@ -25,6 +25,10 @@ class StepTable:
         self.count = 0                          # 1 + the largest step stored (0: none)
 
     def put(self, step: int, row) -> None:
+        """Store ``row`` (``width`` floats) as the row of ``step``, adding chunks as needed.
+
+        Raises IndexError for a negative step.
+        """
         if step < 0:
             raise IndexError(f'step {step} < 0')
         c, i = divmod(step, self.chunk)
@@ -54,4 +58,5 @@ class StepTable:
 
     @property
     def nbytes(self) -> int:
+        """Bytes held by the allocated chunks (whole chunks, filled or not)."""
         return sum(c.nbytes for c in self._chunks)

@@ -22,6 +22,7 @@ SETTLE_S = 20.0
 
 
 class Outcome(Enum):
+    """How a mission run ended."""
     COMPLETED = 'completed'          # every vehicle at its goal slot
     DEGRADED = 'degraded'            # vehicles were lost; the survivors are at their slots
     PARTIAL = 'partial'              # stopped at --until, nothing failed before
@@ -30,12 +31,19 @@ class Outcome(Enum):
 
     @property
     def exit_code(self) -> int:
+        """``auv-mission``'s exit status for this outcome (0, 1, 3, or 130 for a signal)."""
         return {Outcome.COMPLETED: 0, Outcome.DEGRADED: 3, Outcome.PARTIAL: 0,
                 Outcome.FAILED: 1, Outcome.INTERRUPTED: 130}[self]
 
 
 @dataclass
 class VehicleSummary:
+    """One vehicle's figures in a :class:`MissionSummary`.
+
+    Lengths and errors in metres, times in seconds of simulated time; ``final_error_m`` is the
+    distance from its last known position to its goal slot, ``arrival_time_s`` the first time it
+    was within the goal tolerance of it (NaN if never).
+    """
     name: str
     path_length_planned_m: float
     path_length_flown_m: float
@@ -46,6 +54,12 @@ class VehicleSummary:
 
 @dataclass
 class MissionSummary:
+    """What a flown mission amounts to: what ``auv-mission`` prints and writes as JSON.
+
+    Fields ending in ``_m`` are metres, in ``_s`` seconds (simulated, except ``wall_time_s``).
+    Formation errors count from ``counted_from_s`` (the first fault, or the formation settled)
+    to the leader's arrival; ``sync_error_rms_s`` is the RMS spread of theta across vehicles.
+    """
     mission: str
     seed: int
     dropout: float
@@ -78,13 +92,16 @@ class MissionSummary:
 
     @property
     def completed(self) -> bool:
+        """True when every vehicle reached its goal slot."""
         return self.outcome is Outcome.COMPLETED
 
     @property
     def worst_tracking_rms_m(self) -> float:
+        """The largest of the vehicles' RMS tracking errors, m (NaN without vehicles)."""
         return max((v.rms_tracking_error_m for v in self.vehicles), default=math.nan)
 
     def as_dict(self) -> dict:
+        """The summary as JSON-ready values: the outcome by name, inf and NaN as None."""
         d = asdict(self)
         d['outcome'] = self.outcome.value
         d['completed'] = self.completed
@@ -135,6 +152,27 @@ def join_time(paths: dict, leader: str, name: str, offset: np.ndarray) -> float:
 
 def summarise(mission: Mission, series: Series, *, seed: int, outcome: Outcome, reason: str,
               wall_s: float, goal_tolerance: float, bag: str = '') -> MissionSummary:
+    """Build the :class:`MissionSummary` of a run from the monitor's record.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission flown.
+    series : Series
+        The monitor's time series of the run.
+    seed : int
+        The run's seed.
+    outcome : Outcome
+        How the run ended.
+    reason : str
+        Why, in words.
+    wall_s : float
+        Wall-clock duration of the run, s.
+    goal_tolerance : float
+        Distance to its goal slot at which a vehicle counts as arrived, m.
+    bag : str
+        Path of the recording ('' without one).
+    """
     names = mission.names
     t, pos = series.t, series.tracks[..., :3]
     goals = np.array([mission.goal_of(k) for k in range(len(names))])
@@ -185,6 +223,7 @@ def summarise(mission: Mission, series: Series, *, seed: int, outcome: Outcome, 
 
 
 def format_table(summaries: list[MissionSummary]) -> str:
+    """A Markdown table of the summaries, one row per mission."""
     head = ('| mission | done | sim s | wall s | RTF | formation RMS m | min sep m | '
             'min clear m | worst track RMS m | arrival spread s |')
     rows = [head, '|' + '---|' * 10]
@@ -198,6 +237,7 @@ def format_table(summaries: list[MissionSummary]) -> str:
 
 
 def format_summary(s: MissionSummary) -> str:
+    """The multi-line text summary of one mission, as ``auv-mission`` prints it."""
     lines = [f'{s.mission}: {s.outcome.value.upper()} ({s.reason})',
              f'  simulated {s.sim_time_s:.1f} s in {s.wall_time_s:.1f} s wall '
              f'({s.real_time_factor:.1f}x real time, {s.steps} steps)',

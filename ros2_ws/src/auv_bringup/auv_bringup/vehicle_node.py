@@ -30,6 +30,10 @@ NODES = (SimNode, ControllerNode, FormationNode)
 
 
 def main(args=None) -> int:
+    """Entry point of ``auv-vehicle``: one or more vehicles' sim, controller and formation nodes.
+
+    They run on one executor (module docstring); returns the exit status.
+    """
     argv = list(sys.argv[1:] if args is None else args)
     own = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
     ap = argparse.ArgumentParser(prog='auv-vehicle', description=__doc__.split('\n')[0])

@@ -21,6 +21,7 @@ from auv_planner.errors import ScenarioError
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    """The ``auv-campaign`` options of ``argv`` (None: ``sys.argv[1:]``)."""
     ap = argparse.ArgumentParser(prog='auv-campaign', description=__doc__.split('\n\n')[0])
     ap.add_argument('campaign', type=Path, help='campaign file (see the package README)')
     ap.add_argument('--out', type=Path,
@@ -41,6 +42,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 @pipe_safe  # --help and the summary into a closed pipe end quietly
 def main(argv: list[str] | None = None) -> int:
+    """Run ``auv-campaign``; exit status 0, 1 some runs failed, 2 bad input, 130 interrupted."""
     args = parse_args(argv)
     if args.out is None and not args.dry_run:
         print('auv-campaign: --out DIR is required (except with --dry-run)', file=sys.stderr)

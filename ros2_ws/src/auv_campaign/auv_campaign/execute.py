@@ -55,6 +55,11 @@ class Session:
     run_wall_s: float = 0.0    # their wall times added up
 
     def as_dict(self) -> dict:
+        """The session for summary.json: wall time [s] so far, runs per hour and mean concurrency.
+
+        Concurrency is the runs' wall times added up over the session's wall time (the mean number
+        of runs in flight).
+        """
         wall = time.monotonic() - self.started if self.started else 0.0
         return {'scheduler': self.scheduler, 'workers': self.workers, 'wall_s': wall,
                 'cluster_start_s': self.cluster_s, 'runs': self.runs,
@@ -209,6 +214,7 @@ def fly_all(client, todo: list[tuple[RunSpec, int]], journal: Journal, out: Path
 
 
 def make_row(spec: RunSpec, attempt: int, result: RunResult) -> dict:
+    """The runs.jsonl row of one attempt: parameters, result, times [Unix s], files, summary."""
     summary = result.summary
     return {'id': spec.id, 'attempt': attempt, 'ok': result.ok, 'reason': result.reason(),
             **spec.params, 'outcome': (summary or {}).get('outcome'),
@@ -231,6 +237,7 @@ def write_reports(campaign: Campaign, out: Path, rows: list[dict], session: dict
 
 
 def describe(c: Campaign) -> dict:
+    """The campaign as summary.json records it: source, mode, missions and the values swept."""
     dropout = (c.dropout if isinstance(c.dropout, tuple)
                else {'min': c.dropout.low, 'max': c.dropout.high})
     return {'source': c.source, 'mode': c.mode.value, 'draws': c.draws, 'seed': c.seed,
@@ -240,6 +247,7 @@ def describe(c: Campaign) -> dict:
 
 
 def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename (never half written)."""
     tmp = path.with_name(f'.{path.name}.tmp')
     tmp.write_text(text)
     os.replace(tmp, path)

@@ -24,6 +24,7 @@ def lines(summary: CampaignSummary, metric: str = METRIC) -> dict[str, list[Cell
 
 
 def plot(summary: CampaignSummary, path: Path, metric: str = METRIC) -> Path:
+    """Draw the campaign's figure of ``metric`` against dropout into ``path`` (PNG); returns it."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

@@ -44,6 +44,7 @@ class Journal:
         return rows
 
     def append(self, row: dict) -> None:
+        """Append ``row`` as one JSON line, flushed and fsync'ed before returning."""
         line = json.dumps(row, allow_nan=False, separators=(',', ':')) + '\n'
         with open(self.path, 'a', encoding='utf-8') as f:
             f.write(line)
@@ -60,6 +61,7 @@ def attempts(rows: Iterable[dict]) -> dict[str, list[dict]]:
 
 
 def is_settled(history: Sequence[dict]) -> bool:
+    """True if a run with these rows has an ok row or ``MAX_ATTEMPTS`` rows."""
     return any(r['ok'] for r in history) or len(history) >= MAX_ATTEMPTS
 
 

@@ -13,12 +13,18 @@ from typing import TextIO
 
 
 def clock(seconds: float) -> str:
+    """``seconds`` rounded to the second, as ``M:SS`` or, from an hour, ``H:MM:SS``."""
     s = int(round(seconds))
     h, rest = divmod(s, 3600)
     return f'{h}:{rest // 60:02d}:{rest % 60:02d}' if h else f'{rest // 60}:{rest % 60:02d}'
 
 
 class Progress:
+    """The campaign's progress on ``stream`` (default stderr); nothing if not ``enabled``.
+
+    ``settled``, ``ok`` and ``failed`` count the runs settled before this session; the rate
+    and ETA count only the runs settled in it.
+    """
     def __init__(self, total: int, *, settled: int = 0, ok: int = 0, failed: int = 0,
                  stream: TextIO | None = None, enabled: bool = True):
         self.total, self.settled, self.ok, self.failed = total, settled, ok, failed
@@ -30,6 +36,7 @@ class Progress:
         self.settled_here = 0
 
     def line(self, last: str = '') -> str:
+        """The progress text: counts, this session's rate [runs/min], the ETA, then ``last``."""
         width = len(str(self.total))
         parts = [f'[{self.settled:{width}d}/{self.total}] {self.ok} ok, {self.failed} failed'
                  + (f', {self.retrying} retrying' if self.retrying else '')]
@@ -68,6 +75,7 @@ class Progress:
         self.stream.flush()
 
     def close(self) -> None:
+        """End the updating line with a newline (on a terminal only)."""
         if self.tty:
             self.stream.write('\n')
             self.stream.flush()

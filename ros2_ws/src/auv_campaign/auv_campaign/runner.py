@@ -50,10 +50,12 @@ class RunResult:
 
     @property
     def ok(self) -> bool:
+        """True if auv-mission exited 0 or 3 and printed its summary: the run went as asked."""
         return self.exit_code in OK_EXIT_CODES and self.summary is not None
 
     @property
     def interrupted(self) -> bool:
+        """True if auv-mission exited 130: not an attempt, ``--resume`` flies it again."""
         return self.exit_code == INTERRUPTED_EXIT
 
     def reason(self) -> str:

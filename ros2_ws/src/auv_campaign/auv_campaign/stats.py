@@ -33,9 +33,11 @@ class Spread:
 
     @property
     def iqr(self) -> float | None:
+        """Inter-quartile range q75 - q25, or None without values."""
         return None if self.q25 is None or self.q75 is None else self.q75 - self.q25
 
     def as_dict(self) -> dict:
+        """The spread for summary.json, the bootstrap interval as ``ci95: [low, high]``."""
         return {'n': self.n, 'median': self.median, 'q25': self.q25, 'q75': self.q75,
                 'iqr': self.iqr, 'ci95': [self.ci_low, self.ci_high]}
 

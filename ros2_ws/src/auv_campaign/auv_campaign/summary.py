@@ -28,6 +28,11 @@ METRICS = {'formation_error_rms_m': 'formation error RMS m',
 
 @dataclass(frozen=True)
 class Cell:
+    """One cell: mission x comms model x dropout x fault set, over its seeds (module docstring).
+
+    ``metrics`` holds the spread of each of :data:`METRICS` over the ok runs; the minimum
+    separation and clearance [m] are over the ok runs that report them.
+    """
     mission: str
     model: str
     dropout: float
@@ -42,6 +47,7 @@ class Cell:
 
     @property
     def completion_rate(self) -> float:
+        """Completed runs over all runs of the cell (NaN for a cell without runs)."""
         return self.completed / self.runs if self.runs else math.nan
 
     @property
@@ -50,6 +56,7 @@ class Cell:
         return f'{self.mission} / {self.model} / {self.faults}'
 
     def as_dict(self) -> dict:
+        """The cell for summary.json, each metric's spread under its own key."""
         return {'mission': self.mission, 'model': self.model, 'dropout': self.dropout,
                 'faults': self.faults, 'runs': self.runs, 'ok': self.ok,
                 'completed': self.completed, 'completion_rate': self.completion_rate,
@@ -61,6 +68,7 @@ class Cell:
 
 @dataclass(frozen=True)
 class CampaignSummary:
+    """A campaign's result: run counts, the cells in order, failed runs, the bootstrap seed."""
     name: str
     planned: int                  # runs in the campaign
     settled: int                  # runs with a result (ok, or failed twice)
@@ -72,6 +80,7 @@ class CampaignSummary:
     resamples: int
 
     def as_dict(self) -> dict:
+        """The summary for summary.json."""
         return {'name': self.name, 'runs': self.planned, 'settled': self.settled, 'ok': self.ok,
                 'failed': len(self.failed), 'retried': self.retried,
                 'bootstrap': {'resamples': self.resamples, 'seed': self.seed, 'level': 0.95,
@@ -106,6 +115,7 @@ def summarise(rows: Iterable[dict], *, ids: Sequence[str] | None = None, name: s
 
 
 def cell(rows: Sequence[dict], *, seed: int, resamples: int) -> Cell:
+    """The Cell of one group's final rows; its bootstrap is seeded from ``seed`` and the cell."""
     r0 = rows[0]
     key = f'{r0["mission"]}|{r0["model"]}|{r0["faults"]}|{r0["dropout"]!r}'
     rng = np.random.default_rng([seed, zlib.crc32(key.encode())])
@@ -134,6 +144,7 @@ def _spread(s: stats.Spread) -> str:
 
 
 def markdown(summary: CampaignSummary, *, figure: str = '', session: dict | None = None) -> str:
+    """summary.md: the counts, this session's throughput, a table of the cells, the failed runs."""
     s = summary
     lines = [f'# Campaign {s.name}', '',
              f'{s.planned} runs: {s.ok} ok, {len(s.failed)} failed, '

@@ -282,6 +282,22 @@ class OdometryWriter:
         self._template = bytes(t.buf)
 
     def __call__(self, t_ns: int, eta, nu) -> bytes:
+        """Serialize one odometry message.
+
+        Parameters
+        ----------
+        t_ns : int
+            Header stamp [ns].
+        eta : sequence of 4 float
+            Pose [x, y, z, psi] in m and rad; written as position and a yaw-only quaternion.
+        nu : sequence of 4 float
+            Body velocities [u, v, w] in m/s and yaw rate r in rad/s.
+
+        Returns
+        -------
+        bytes
+            The CDR message, ready for ``Publisher.publish``.
+        """
         buf = bytearray(self._template)
         _stamp(buf, self._stamp, t_ns)
         half = 0.5 * float(eta[3])
@@ -305,6 +321,10 @@ class WrenchWriter:
         self._template = bytes(t.buf)
 
     def __call__(self, t_ns: int, tau) -> bytes:
+        """Serialize one wrench stamped at ``t_ns`` [ns]; returns the CDR message bytes.
+
+        ``tau`` = [X, Y, Z, N]: the forces X, Y, Z [N] and the yaw moment N [N m].
+        """
         buf = bytearray(self._template)
         _stamp(buf, self._stamp, t_ns)
         self._WRENCH.pack_into(buf, self._wrench, float(tau[0]), float(tau[1]), float(tau[2]),
@@ -333,6 +353,11 @@ class JointStateWriter:
         self._template = bytes(t.buf)
 
     def __call__(self, t_ns: int, position, velocity, effort) -> bytes:
+        """Serialize one joint state stamped at ``t_ns`` [ns].
+
+        ``position``, ``velocity`` and ``effort`` each hold one float per joint name, in the order
+        the names were given; returns the CDR message bytes.
+        """
         buf = bytearray(self._template)
         _stamp(buf, self._stamp, t_ns)
         for at, values in zip(self._rows, (position, velocity, effort), strict=True):
@@ -365,6 +390,24 @@ class ReferenceWriter:
         self._template = bytes(t.buf)
 
     def __call__(self, t_ns: int, pose, velocity, acceleration, theta_ns: int) -> bytes:
+        """Serialize one reference point.
+
+        Parameters
+        ----------
+        t_ns : int
+            Header stamp [ns].
+        pose : sequence of 4 float
+            [x, y, z, yaw] in m and rad (the yaw as a quaternion).
+        velocity, acceleration : sequence of 4 float
+            Linear rates [x, y, z] (m/s, m/s^2) and the yaw rate (rad/s, rad/s^2) as ``angular.z``.
+        theta_ns : int
+            Path parameter theta [ns], written as ``time_from_start``; may be negative.
+
+        Returns
+        -------
+        bytes
+            The CDR message bytes.
+        """
         buf = bytearray(self._template)
         _stamp(buf, self._stamp, t_ns)
         half = 0.5 * float(pose[3])

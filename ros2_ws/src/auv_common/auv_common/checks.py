@@ -22,18 +22,21 @@ def _number(value) -> bool:
 
 
 def positive(name: str, value, error: type[ParameterError] = ParameterError) -> float:
+    """A finite number > 0, returned as a float; raises ``error`` naming ``name`` otherwise."""
     if not (_number(value) and value > 0):
         raise error(name, 'must be a positive number', value)
     return float(value)
 
 
 def non_negative(name: str, value, error: type[ParameterError] = ParameterError) -> float:
+    """A finite number >= 0, returned as a float; raises ``error`` naming ``name`` otherwise."""
     if not (_number(value) and value >= 0):
         raise error(name, 'must be a number >= 0', value)
     return float(value)
 
 
 def finite(name: str, value, error: type[ParameterError] = ParameterError) -> float:
+    """A finite number (not a bool) as a float; raises ``error`` naming ``name`` otherwise."""
     if not _number(value):
         raise error(name, 'must be a finite number', value)
     return float(value)
@@ -96,12 +99,14 @@ def choice(enum: type[Enum]) -> Check:
 
 
 def strings(name: str, value) -> tuple[str, ...]:
+    """A sequence of strings, returned as a tuple; raises ParameterError otherwise."""
     if not all(isinstance(v, str) for v in value):
         raise ParameterError(name, 'must be a list of strings', value)
     return tuple(value)
 
 
 def all_of(*checks: Check) -> Check:
+    """A check that applies ``checks`` in order, each to the value the one before returned."""
     def check(name: str, value):
         for c in checks:
             value = c(name, value)

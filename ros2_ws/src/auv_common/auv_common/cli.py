@@ -59,6 +59,7 @@ class PipeSafeStdout:
         _point_at_devnull(self.stream)
 
     def write(self, text: str) -> int:
+        """Write ``text`` unless the reader is gone; returns its length in characters anyway."""
         if not self.reader_gone:
             try:
                 return self.stream.write(text)
@@ -67,10 +68,12 @@ class PipeSafeStdout:
         return len(text)
 
     def writelines(self, lines: Iterable[str]) -> None:
+        """Write each of ``lines`` as it is (no newlines are added)."""
         for line in lines:
             self.write(line)
 
     def flush(self) -> None:
+        """Flush the stream; a broken pipe here points it at /dev/null instead of raising."""
         try:
             self.stream.flush()  # after a broken pipe, what was left in the buffer: to devnull
         except BrokenPipeError:

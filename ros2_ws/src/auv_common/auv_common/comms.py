@@ -36,6 +36,7 @@ class LossModel(Enum):
 
     @classmethod
     def names(cls) -> list[str]:
+        """The values a mission may name, in declaration order."""
         return [m.value for m in cls]
 
 
@@ -48,6 +49,7 @@ class ChannelModel(Enum):
 
     @classmethod
     def names(cls) -> list[str]:
+        """The values a mission may name, in declaration order."""
         return [m.value for m in cls]
 
 
@@ -100,10 +102,12 @@ class Schedule:
 
     @property
     def tdma(self) -> bool:
+        """True for the acoustic model: one sender per slot instead of everyone at once."""
         return self.slot_steps > 0
 
     @property
     def cycle_steps(self) -> int:
+        """Steps between two transmissions of the same vehicle: N x slot (TDMA) or the period."""
         return self.n * self.slot_steps if self.tdma else self.period_steps
 
     def sends(self, k: int, j: int) -> bool:
@@ -113,6 +117,7 @@ class Schedule:
         return j % self.cycle_steps == k * self.slot_steps
 
     def senders(self, j: int) -> list[int]:
+        """The vehicles (indices 0..n-1) that transmit at step ``j``, in order; empty if none."""
         if not self.tdma:
             return list(range(self.n)) if j % self.period_steps == 0 else []
         offset = j % self.cycle_steps

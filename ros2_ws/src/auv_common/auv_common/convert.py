@@ -32,19 +32,23 @@ from auv_common.stamps import NS_PER_S, split_ns
 
 
 def set_time(stamp: Time | Duration, t_ns: int) -> None:
+    """Set a Time or Duration message in place to ``t_ns`` [ns]."""
     stamp.sec, stamp.nanosec = split_ns(t_ns)
 
 
 def time_msg(t_ns: int) -> Time:
+    """builtin_interfaces/Time of ``t_ns`` [ns]."""
     sec, nsec = split_ns(t_ns)
     return Time(sec=sec, nanosec=nsec)
 
 
 def ns_of(stamp: Time | Duration) -> int:
+    """A Time or Duration message as integer nanoseconds."""
     return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
 
 
 def clock_msg(t_ns: int) -> Clock:
+    """rosgraph_msgs/Clock at ``t_ns`` [ns]."""
     msg = Clock()
     set_time(msg.clock, t_ns)
     return msg
@@ -141,15 +145,11 @@ def reference_of(msg: MultiDOFJointTrajectory) -> tuple[int, Reference]:
     return ns_of(msg.header.stamp), ref
 
 
-def reference_theta_of(msg: MultiDOFJointTrajectory) -> int:
-    """The path parameter theta [ns of nominal time] a reference carries."""
-    return ns_of(msg.points[0].time_from_start) if msg.points else 0
-
-
 # --------------------------------------------------------------------------- wrench
 
 
 def new_wrench(frame_id: str) -> WrenchStamped:
+    """A WrenchStamped in ``frame_id`` (the body frame), to be refilled every step."""
     msg = WrenchStamped()
     msg.header.frame_id = frame_id
     return msg
@@ -174,6 +174,7 @@ def wrench_of(msg: WrenchStamped) -> tuple[int, tuple[float, float, float, float
 
 
 def new_joint_state(names: Sequence[str]) -> JointState:
+    """A JointState with the joint ``names``, to be refilled every step."""
     msg = JointState()
     msg.name = list(names)
     return msg
@@ -181,23 +182,15 @@ def new_joint_state(names: Sequence[str]) -> JointState:
 
 def fill_joint_state(msg: JointState, t_ns: int, position=(), velocity=(),
                      effort=()) -> JointState:
+    """Stamp ``msg`` with ``t_ns`` [ns] and replace its rows; returns ``msg``.
+
+    ``position``, ``velocity`` and ``effort`` hold one value per joint name (or nothing).
+    """
     set_time(msg.header.stamp, t_ns)
     msg.position = [float(v) for v in position]
     msg.velocity = [float(v) for v in velocity]
     msg.effort = [float(v) for v in effort]
     return msg
-
-
-def joint_state_of(msg: JointState, names: Sequence[str]) -> tuple[int, np.ndarray]:
-    """(stamp [ns], (3, len(names)) position, velocity, effort by name; NaN where absent)."""
-    out = np.full((3, len(names)), np.nan)
-    index = {n: i for i, n in enumerate(msg.name)}
-    for row, values in enumerate((msg.position, msg.velocity, msg.effort)):
-        for j, n in enumerate(names):
-            i = index.get(n)
-            if i is not None and i < len(values):
-                out[row, j] = values[i]
-    return ns_of(msg.header.stamp), out
 
 
 # --------------------------------------------------------------------------- path
@@ -288,11 +281,6 @@ def float_array_msg(data: Iterable[float], dims: Sequence[tuple[str, int, int]] 
     return msg
 
 
-def float_array_of(msg: Float64MultiArray) -> tuple[int, list[float]]:
-    """(layout.data_offset, data)."""
-    return int(msg.layout.data_offset), list(msg.data)
-
-
 # --------------------------------------------------------------------------- diagnostics
 
 
@@ -321,12 +309,14 @@ def diagnostics_of(msg: DiagnosticArray) -> tuple[int, dict[str, dict[str, str]]
 
 
 def bytes_msg(data: bytes) -> UInt8MultiArray:
+    """std_msgs/UInt8MultiArray carrying ``data`` (a packet) as it is."""
     msg = UInt8MultiArray()
     msg.data = bytes(data)
     return msg
 
 
 def bytes_of(msg: UInt8MultiArray) -> bytes:
+    """The payload of a UInt8MultiArray as bytes."""
     return bytes(msg.data)
 
 
@@ -340,6 +330,10 @@ def lost_msg(t_ns: int, entries: Iterable[Lost]) -> DiagnosticArray:
 
 
 def lost_of(msg: DiagnosticArray) -> list[Lost]:
+    """The participants a ``/lockstep/lost`` message declares gone, one :class:`Lost` per status.
+
+    A missing or unreadable ``step`` value reads as -1 (from whatever step its waiters are at).
+    """
     out = []
     for s in msg.status:
         values = {kv.key: kv.value for kv in s.values}

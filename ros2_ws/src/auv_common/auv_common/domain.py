@@ -24,6 +24,7 @@ class NoDomainError(RuntimeError):
 
 
 def is_valid(domain_id: int) -> bool:
+    """Whether ``domain_id`` is one of :data:`VALID_IDS` or 0 (the ROS default domain)."""
     return domain_id in VALID_IDS or domain_id == 0
 
 
@@ -35,6 +36,7 @@ class Domain:
     _fd: int | None = None
 
     def release(self) -> None:
+        """Close the lock file so another process may take the id; idempotent."""
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None

@@ -13,6 +13,7 @@ import numpy as np
 
 
 def quaternion_from_yaw(psi: float) -> tuple[float, float, float, float]:
+    """The unit quaternion (x, y, z, w) of a rotation by ``psi`` [rad] about z."""
     half = 0.5 * float(psi)
     return 0.0, 0.0, math.sin(half), math.cos(half)
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from enum import Enum
 from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor
@@ -84,11 +83,6 @@ def coerce(name: str, value: Any, default: object) -> Any:
     if not ok:
         raise ParameterError(name, f'must be of type {type(default).__name__}', value)
     return value
-
-
-def as_list(values: Sequence) -> list:
-    """Parameters as the plain list a params file holds (tuples and enums unwrapped)."""
-    return [v.value if isinstance(v, Enum) else v for v in values]
 
 
 def with_sim_time(kwargs: dict, *, value: bool = True, force: bool = False) -> dict:

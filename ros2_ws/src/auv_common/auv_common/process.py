@@ -121,6 +121,11 @@ def find_executable(name: str) -> str:
 
 @dataclass
 class Child:
+    """A child process a :class:`Supervisor` started: its label, command line, log file and handle.
+
+    ``stop_order`` ranks it for :meth:`Supervisor.stop` (lower stops first); ``expected_exit``
+    is set once someone asked it to stop, so its exit does not count as a death.
+    """
     label: str
     argv: list[str]
     log_path: Path
@@ -130,13 +135,16 @@ class Child:
 
     @property
     def pid(self) -> int:
+        """The process id (also the id of its process group)."""
         return self.proc.pid
 
     @property
     def returncode(self) -> int | None:
+        """The exit status, or None while it runs (negative: killed by that signal)."""
         return self.proc.poll()
 
     def tail(self, lines: int = 5) -> str:
+        """The last ``lines`` lines of its log, or an empty string if the log cannot be read."""
         try:
             text = self.log_path.read_text(errors='replace').strip().splitlines()
         except OSError:
@@ -144,6 +152,7 @@ class Child:
         return '\n'.join(text[-lines:])
 
     def log(self) -> str:
+        """Its whole log so far (undecodable bytes replaced)."""
         return self.log_path.read_text(errors='replace')
 
 
@@ -185,6 +194,7 @@ class Supervisor:
         return child
 
     def child(self, label: str) -> Child:
+        """The first child started with ``label``; StopIteration if there is none."""
         return next(c for c in self.children if c.label == label)
 
     def dead(self) -> list[Child]:

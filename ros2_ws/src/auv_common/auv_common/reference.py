@@ -21,6 +21,7 @@ class Reference:
     acceleration: Vector4 = _ZERO
 
     def is_finite(self) -> bool:
+        """True if no component of pose, velocity or acceleration is NaN or infinite."""
         return all(math.isfinite(v) for v in (*self.pose, *self.velocity, *self.acceleration))
 
     @classmethod

@@ -23,10 +23,6 @@ def seconds_to_ns(t: float) -> int:
     return int(round(t * NS_PER_S))
 
 
-def ns_to_seconds(t_ns: int) -> float:
-    return t_ns * 1e-9
-
-
 def split_ns(t_ns: int) -> tuple[int, int]:
     """(sec, nanosec) of builtin_interfaces/Time for ``t_ns`` (nanosec in [0, 1e9))."""
     sec, nsec = divmod(int(t_ns), NS_PER_S)

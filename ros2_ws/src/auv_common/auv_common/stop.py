@@ -27,5 +27,6 @@ class StopFlag:
 
     @staticmethod
     def restore(previous: dict) -> None:
+        """Put back the signal handlers :meth:`install` returned."""
         for s, h in previous.items():
             signal.signal(s, h)

@@ -233,6 +233,7 @@ class ControllerNode(Node):
 
 
 def main(args=None) -> int:
+    """Entry point of ``auv-controller``: run one vehicle's controller node, return its status."""
     return run(ControllerNode, prog='auv-controller', args=args)
 
 

@@ -64,6 +64,25 @@ class AgentConfig:
 
 @dataclass(frozen=True)
 class AgentOutput:
+    """What :meth:`FormationAgent.step` produces for step ``step``.
+
+    Attributes
+    ----------
+    step : int
+        The lockstep step k.
+    theta : float
+        The path parameter at this step (nominal time along the path), s.
+    reference : Reference
+        Pose, velocity and acceleration the controller is to track.
+    packet : Packet
+        The report to send the neighbours (theta corrected for the vehicle's lag).
+    consensus : StepResult
+        The consensus step that advanced theta.
+    lag : float
+        Distance from the vehicle to its reference when it is behind it, m (0 when ahead).
+    done : bool
+        The reference has reached the end of the path.
+    """
     step: int
     theta: float
     reference: Reference

@@ -45,12 +45,14 @@ from auv_formation.errors import ConfigError
 
 
 class Verdict(Enum):
+    """What the channel tells a receiver about one transmission at the step the verdict is due."""
     PACKET = 0      # the packet arrives at this step (payload attached)
     PENDING = 1     # it will arrive at a later step (``due_step``)
     LOST = 2        # it will not arrive (``reason``)
 
 
 class Reason(Enum):
+    """Why a transmission is lost (NONE unless the verdict is LOST)."""
     NONE = 0
     RANGE = 1       # beyond range (fixed: H; acoustic: the range-loss draw)
     LOSS = 2        # the Bernoulli draw
@@ -126,18 +128,22 @@ class ChannelConfig:
 
     @property
     def acoustic(self) -> bool:
+        """True for the acoustic TDMA model."""
         return self.model is ChannelModel.ACOUSTIC
 
     @property
     def loss_law(self) -> LossModel:
+        """The loss law in force: the model's own, or ``loss`` for the acoustic model."""
         return self.loss if self.acoustic else LossModel(self.model.value)
 
     @property
     def airtime(self) -> float:
+        """Seconds one packet occupies the medium at ``bitrate``."""
         return airtime_s(self.bitrate)
 
     @property
     def schedule(self) -> Schedule:
+        """When each vehicle transmits and when verdicts are due (:class:`Schedule`)."""
         return schedule_for(self.model, self.n_vehicles, self.dt, delay=self.delay,
                             bitrate=self.bitrate, slot=self.slot, period=self.period)
 
@@ -178,6 +184,7 @@ class LinkStats:
 
     @property
     def dropped(self) -> int:
+        """Packets lost to range, Bernoulli loss or a burst (silent senders not counted)."""
         return self.range + self.loss + self.burst
 
 
@@ -287,4 +294,5 @@ class Channel:
 
     @property
     def pending(self) -> int:
+        """Records owed to all receivers and not yet delivered."""
         return sum(len(v) for owed in self._owed for v in owed.by_step.values())

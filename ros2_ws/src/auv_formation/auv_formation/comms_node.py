@@ -176,6 +176,7 @@ class CommsNode(Node):
 
 
 def main(args=None) -> int:
+    """Entry point of ``auv-comms``: run the channel node and return its exit status."""
     return run(CommsNode, prog='auv-comms', args=args)
 
 

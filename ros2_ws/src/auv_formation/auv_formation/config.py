@@ -102,6 +102,27 @@ CHANNEL_PARAMETERS: dict[str, tuple[object, str]] = {
 
 @dataclass(frozen=True)
 class FormationSettings:
+    """The validated settings of one vehicle's formation node.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Fleet names (ROS namespaces), leader first.
+    index : int
+        This vehicle's index in ``names``.
+    edges : tuple of (int, int)
+        Undirected communication graph as index pairs.
+    safety_distance : float
+        l_min, m.
+    dt : float
+        Lockstep step, s.
+    blend_time, min_blend : float
+        Largest and smallest corner blend half-width, s (``blend_time`` also at start and end).
+    consensus : ConsensusParams
+        Parameters of the theta consensus.
+    frame_id : str
+        Frame of paths, odometry and the reference.
+    """
     names: tuple[str, ...]
     index: int
     edges: tuple[tuple[int, int], ...]

@@ -162,6 +162,7 @@ def extrapolate(report: Report, t: float, relax: float, brake: float | None = No
 
 
 def is_fresh(p: ConsensusParams, report: Report, t: float) -> bool:
+    """Whether ``report`` is at most ``age_limit`` seconds old at time ``t`` [s] (1e-9 s slack)."""
     return t - report.sent_time <= p.age_limit + 1e-9
 
 

@@ -313,6 +313,7 @@ def _point(p) -> tuple[float, float, float]:
 
 
 def main(args=None) -> int:
+    """Entry point of ``auv-formation``: run one vehicle's formation node, return its status."""
     return run(FormationNode, prog='auv-formation', args=args)
 
 

@@ -39,6 +39,10 @@ class Packet:
 
 
 def encode(p: Packet) -> bytes:
+    """The 24 bytes of :data:`auv_common.comms.PACKET` for ``p``.
+
+    theta_dot is sent as an int16 of theta_dot x 1e4, saturated to [-3.2768, 3.2767].
+    """
     rate = max(-32768, min(32767, round(p.theta_dot * THETA_DOT_SCALE)))
     return PACKET.pack(p.sender, p.flags, p.sent_step, p.theta, rate, *p.position)
 
@@ -54,6 +58,8 @@ def decode(data: bytes) -> Packet:
 
 
 def encode_rx(step: int, records: Iterable[Record]) -> bytes:
+    """The ``comms/rx`` bytes for one receiver at ``step``: the header, then each record and its
+    payload (the inverse of :func:`decode_rx`)."""
     out = [_HEADER.pack(step)]
     for r in records:
         out.append(_RECORD.pack(r.verdict.value, r.sender, r.sent_step, r.due_step,

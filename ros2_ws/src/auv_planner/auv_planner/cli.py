@@ -11,8 +11,8 @@ import json
 import os
 import sys
 
-# Before numpy and scipy load (issue 12): each brings its own OpenBLAS, which starts a thread
-# per core when it loads; on 2 cores those threads cost ~0.25 s of CPU and ~0.1 s of wall time
+# Before numpy and scipy load: each brings its own OpenBLAS, which starts a thread per core
+# when it loads; on 2 cores those threads cost ~0.25 s of CPU and ~0.1 s of wall time
 # at start-up, and a plan's small arrays never use them. A caller's own setting is kept.
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
@@ -52,6 +52,11 @@ def _fail(message: object, code: int) -> int:
 
 @pipe_safe  # `auv-plan ... --json | head -c 300` ends quietly, with the usual status
 def main(argv: list[str] | None = None) -> int:
+    """Run ``auv-plan`` on ``argv`` (``sys.argv[1:]`` when None) and return the exit code.
+
+    0: a feasible path was found and printed; 1: the best path found is infeasible (it is
+    still printed, and plotted with ``--plot``); 2: bad input, one line on stderr.
+    """
     args = _parser().parse_args(argv)
     try:
         scenario = load_scenario(args.scenario)

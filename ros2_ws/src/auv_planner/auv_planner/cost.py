@@ -46,6 +46,7 @@ EXP_CAP = 700.0  # exp() overflows float64 just above 709
 
 
 class CostMode(Enum):
+    """Which cost to minimise: eq. 38 as printed (``paper``) or the well-posed ``default``."""
     PAPER = 'paper'
     DEFAULT = 'default'
 
@@ -264,9 +265,27 @@ class PathCost:
         return (n_points - 1) * self.diagonal + self.config.dive_weight * math.pi / 2
 
     def __call__(self, w: np.ndarray) -> np.ndarray:
+        """(S,) total costs of (S, M, 3) waypoints [m]; see :meth:`terms`."""
         return self.terms(w).cost
 
     def terms(self, w: np.ndarray) -> CostTerms:
+        """Every term of the cost for a population of paths.
+
+        Parameters
+        ----------
+        w : array_like, shape (S, M, 3)
+            Waypoints in map_ned [m], start and goal included, M >= 2.
+
+        Returns
+        -------
+        CostTerms
+            Each term as an (S,) array.
+
+        Raises
+        ------
+        ValueError
+            If ``w`` is not of shape (S, M>=2, 3).
+        """
         w = np.asarray(w, dtype=float)
         if w.ndim != 3 or w.shape[-1] != 3 or w.shape[1] < 2:
             raise ValueError(f'waypoints must have shape (S, M>=2, 3), got {w.shape}')

@@ -29,6 +29,7 @@ import numpy as np
 
 
 class Encoding(Enum):
+    """How a decision vector places the interior waypoints (module docstring)."""
     FREE = 'free'
     LINE = 'line'
 
@@ -58,10 +59,12 @@ class Encoder:
 
     @property
     def dim(self) -> int:
+        """N = 3 I, the length of one decision vector."""
         return 3 * self.n_interior
 
     @property
     def n_points(self) -> int:
+        """M = I + 2, waypoints per decoded path (start and goal included)."""
         return self.n_interior + 2
 
     def decode(self, x: np.ndarray) -> np.ndarray:

@@ -70,6 +70,7 @@ class VehiclePath:
 
     @property
     def length(self) -> float:
+        """Total length of the polyline, metres."""
         return float(np.linalg.norm(np.diff(self.points, axis=0), axis=1).sum())
 
     @property
@@ -80,10 +81,20 @@ class VehiclePath:
 
 @dataclass(frozen=True, eq=False)
 class FleetPlan:
+    """Every vehicle's path, leader first, and the wall time the fleet planner took.
+
+    Attributes
+    ----------
+    paths : tuple of VehiclePath
+        One per vehicle, in the mission's vehicle order.
+    time_s : float
+        Wall-clock seconds spent planning all of them.
+    """
     paths: tuple[VehiclePath, ...]
     time_s: float
 
     def by_name(self, name: str) -> VehiclePath:
+        """The path of vehicle ``name``; StopIteration if the plan has none."""
         return next(p for p in self.paths if p.name == name)
 
 

@@ -82,6 +82,7 @@ ACOUSTIC_KEYS = {'loss', 'bitrate', 'sound_speed', 'slot', 'critical_range', 'ma
 
 
 class FaultKind(Enum):
+    """What a planned fault does to its vehicle (``faults[].kind`` of a mission)."""
     THRUST = 'thrust'       # the simulator applies scale x the commanded force and moment
     HOLD = 'hold'           # the vehicle's formation node stops its progress for duration
     LOST = 'lost'           # the vehicle ends at that step (its nodes stop, processes end)
@@ -98,6 +99,19 @@ class Plant:
 
 @dataclass(frozen=True)
 class Vehicle:
+    """One vehicle of the fleet as the mission file gives it.
+
+    Attributes
+    ----------
+    name : str
+        ROS namespace of the vehicle.
+    start : tuple of 3 float
+        Start position in map_ned [m].
+    offset : tuple of 3 float
+        Formation slot relative to the leader in map_ned axes [m]; (0, 0, 0) for the leader.
+    plant : Plant or None
+        Its own dynamics factors; None draws them from ``plant_mismatch``.
+    """
     name: str
     start: tuple[float, float, float]
     offset: tuple[float, float, float]
@@ -106,6 +120,11 @@ class Vehicle:
 
 @dataclass(frozen=True)
 class Fault:
+    """A planned fault: ``kind`` hits ``vehicle`` at simulated time ``at`` [s].
+
+    ``scale`` (thrust faults) is the share of the commanded thrust delivered from then on, in
+    (0, 1]; ``duration`` (hold faults) how long the vehicle holds, seconds.
+    """
     vehicle: str
     at: float                   # simulated time, s
     kind: FaultKind
@@ -115,6 +134,17 @@ class Fault:
 
 @dataclass(frozen=True)
 class FormationConfig:
+    """The formation section of a mission.
+
+    Attributes
+    ----------
+    edges : tuple of (str, str)
+        Undirected links of the communication graph, by vehicle name.
+    range : float
+        H, the communication range, metres.
+    speed : float
+        Nominal speed of the virtual leader, m/s.
+    """
     edges: tuple[tuple[str, str], ...]
     range: float = 250.0
     speed: float = 1.5
@@ -122,6 +152,13 @@ class FormationConfig:
 
 @dataclass(frozen=True)
 class CommsConfig:
+    """The communication section of a mission, its models in :mod:`auv_common.comms`.
+
+    Durations in seconds, ranges in metres, ``bitrate`` in bit/s; ``dropout`` is a loss
+    probability in [0, 1]. The fixed-delay settings (``delay``, ``period``) and the acoustic ones
+    (``loss``, ``bitrate``, ``sound_speed``, ``slot``, ``critical_range``, ``max_range``) apply
+    only to their models (module docstring).
+    """
     model: ChannelModel = ChannelModel.BERNOULLI
     dropout: float = 0.0
     delay: float = 0.2              # fixed-delay models, s
@@ -153,12 +190,16 @@ class CommsConfig:
 
 @dataclass(frozen=True)
 class TimingConfig:
+    """Control and integration step ``dt`` [s]; ``max_time``: simulated seconds before failure."""
     dt: float = 0.1
     max_time: float = 1500.0
 
 
 @dataclass(frozen=True)
 class CurrentConfig:
+    """The ocean current in map_ned: a constant ``mean`` [m/s] plus a first-order Gauss-Markov part
+    with stationary standard deviation ``sigma`` [m/s] per axis and ``time_constant`` [s].
+    """
     mean: tuple[float, float, float] = (0.0, 0.0, 0.0)
     sigma: tuple[float, float, float] = (0.0, 0.0, 0.0)
     time_constant: float = 60.0
@@ -180,6 +221,7 @@ class Mission:
     plant_mismatch: float = 0.0     # percent
 
     def faults_of(self, name: str, kind: FaultKind | None = None) -> list[Fault]:
+        """The faults of vehicle ``name``, only those of ``kind`` if given, in the file's order."""
         return [f for f in self.faults if f.vehicle == name and kind in (None, f.kind)]
 
     def lost_at(self, name: str) -> float | None:
@@ -189,6 +231,7 @@ class Mission:
 
     @property
     def names(self) -> list[str]:
+        """Vehicle names in fleet order, leader first."""
         return [v.name for v in self.vehicles]
 
     def goal_of(self, k: int) -> np.ndarray:

@@ -45,6 +45,7 @@ class PlannerConfigError(PlannerError, ParameterError):
 
 
 class Algorithm(Enum):
+    """The optimiser of a plan: Grey Wolf Optimizer or genetic algorithm."""
     GWO = 'gwo'
     GA = 'ga'
 
@@ -134,6 +135,7 @@ class PlannerConfig:
 
     @property
     def cost_config(self) -> CostConfig:
+        """The cost weights of this configuration as a :class:`CostConfig`."""
         return CostConfig(mode=self.cost_mode, rho=self.rho, dive_weight=self.dive_weight,
                           violation_weight=self.violation_weight)
 

@@ -102,6 +102,11 @@ class PlannerNode(Node):
     # ------------------------------------------------------------------ planning
 
     def plan_and_publish(self) -> FleetPlan:
+        """Plan with the current parameters; publish ``/obstacles`` and every ``/<vehicle>/path``.
+
+        Returns the :class:`FleetPlan`; raises :class:`PlannerError` when no collision-free path is
+        found (nothing is published then) and :class:`ParameterError` for bad parameters.
+        """
         config, seed = self._config()
         scenario, mission = self._problem()
         rng = np.random.default_rng(seed)
@@ -157,6 +162,7 @@ class PlannerNode(Node):
 
 
 def main(args=None) -> int:
+    """Entry point of ``auv-planner``: run the node and return its exit status."""
     return run(PlannerNode, prog='auv-planner', args=args)
 
 

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 # at module level, not in the call: importing scipy.optimize takes ~0.2 s, which the first plan
-# of a process would otherwise pay inside its timer (issue 12)
+# of a process would otherwise pay inside its timer
 from scipy.optimize import minimize
 
 from auv_planner.cost import segment_sphere_distances

@@ -52,6 +52,7 @@ class Scenario:
 
     @property
     def n_obstacles(self) -> int:
+        """K, the number of spherical obstacles."""
         return len(self.radii)
 
     def clearance(self, points: np.ndarray) -> np.ndarray:

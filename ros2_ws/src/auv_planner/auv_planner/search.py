@@ -34,6 +34,10 @@ class SearchResult:
 
 
 def check_problem(lower, upper) -> tuple[np.ndarray, np.ndarray]:
+    """The box bounds as two (N,) float arrays.
+
+    Raises ValueError unless they are finite, of the same shape and ``lower <= upper``.
+    """
     lower = np.asarray(lower, dtype=float).reshape(-1)
     upper = np.asarray(upper, dtype=float).reshape(-1)
     if lower.shape != upper.shape or not np.all(np.isfinite(lower)) \
@@ -43,6 +47,10 @@ def check_problem(lower, upper) -> tuple[np.ndarray, np.ndarray]:
 
 
 def evaluate(fun: Objective, X: np.ndarray) -> np.ndarray:
+    """The (S,) costs of population ``X`` (S, N) under ``fun``, NaN replaced by +inf.
+
+    Raises ValueError if ``fun`` does not return one cost per row.
+    """
     f = np.asarray(fun(X), dtype=float).reshape(-1)
     if f.shape != (len(X),):
         raise ValueError(f'objective returned shape {f.shape} for a population of {len(X)}')
@@ -51,5 +59,6 @@ def evaluate(fun: Objective, X: np.ndarray) -> np.ndarray:
 
 
 def positive_int(name: str, value, minimum: int = 1) -> None:
+    """Raise ValueError naming ``name`` unless ``value`` is an integer >= ``minimum``."""
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
         raise ValueError(f'{name}: must be an integer >= {minimum} (got {value!r})')

@@ -103,6 +103,11 @@ def flow_depth(text: str) -> int:
 
 def number(value: object, key: str, *, minimum: float | None = None,
             positive: bool = False) -> float:
+    """``value`` as a finite float, checked against ``minimum`` (inclusive) and ``positive`` (> 0).
+
+    Booleans and non-numbers are refused; every refusal is a :class:`ScenarioError` naming
+    ``key`` and the value.
+    """
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ScenarioError(key, 'must be a number', value)
     try:
@@ -119,6 +124,7 @@ def number(value: object, key: str, *, minimum: float | None = None,
 
 
 def vector(value: object, key: str, n: int) -> np.ndarray:
+    """A list of ``n`` finite numbers under ``key`` as an (n,) float array."""
     if isinstance(value, np.ndarray):
         value = value.tolist()
     if not isinstance(value, list | tuple) or len(value) != n:
@@ -127,6 +133,11 @@ def vector(value: object, key: str, n: int) -> np.ndarray:
 
 
 def mapping(value: object, key: str, allowed: set[str], required: set[str]) -> Mapping:
+    """``value``, checked to be a mapping with keys only from ``allowed`` and all of ``required``.
+
+    Returns ``value`` itself. Errors name the dotted key (``key.k``), or ``file`` when a
+    top-level ``value`` (``key`` empty) is not a mapping.
+    """
     if not isinstance(value, Mapping):
         raise ScenarioError(key or 'file', 'must be a mapping', value)
     prefix = f'{key}.' if key else ''
@@ -149,6 +160,7 @@ def key_name(key: object) -> str:
 
 
 def text(value: object, key: str) -> str:
+    """A non-empty, not all-blank string under ``key``, returned unchanged."""
     if not isinstance(value, str) or not value.strip():
         raise ScenarioError(key, 'must be a non-empty string', value)
     return value

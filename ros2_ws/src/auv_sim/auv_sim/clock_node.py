@@ -74,6 +74,7 @@ def node_names(name: str, value) -> tuple[str, ...]:
 
 
 def full_name(namespace: str, node: str) -> str:
+    """The fully qualified name ``/ns/node`` of ``node`` in ``namespace`` (no doubled slash)."""
     return f'{namespace.rstrip("/")}/{node}'
 
 
@@ -101,12 +102,17 @@ PARAMETERS = {
 
 
 class End:
+    """Why a run ended, as the clock announces it on ``/lockstep/end``."""
     ARRIVED = 'arrived'          # every survivor within goal_tolerance of its goal
     MAX_TIME = 'max_time'
     NO_VEHICLE = 'no vehicle left'
 
 
 def per_vehicle(name: str, values: list[float], n: int, width: int) -> list[list[float]]:
+    """Split a flat per-vehicle parameter into ``n`` lists of ``width`` numbers each.
+
+    Raises ParameterError naming ``name`` unless ``values`` holds exactly ``n * width`` numbers.
+    """
     if len(values) != n * width:
         raise ParameterError(name, f'must hold {width} number(s) per vehicle ({n * width})',
                              values)
@@ -358,6 +364,7 @@ class ClockNode(Node):
 
 
 def main(args=None) -> int:
+    """Entry point of ``auv-clock``: run the lockstep clock and return its exit status."""
     return run(ClockNode, prog='auv-clock', args=args)
 
 

@@ -8,7 +8,7 @@ model the simulator integrates unless a caller deliberately passes different fil
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -107,18 +107,22 @@ class VehicleParams:
     # Diagonal of M = M_RB + M_A (eq. 4); the body origin is the centre of gravity (r_g = 0).
     @property
     def m11(self) -> float:
+        """Surge entry of M = M_RB + M_A: mass - X_udot, kg."""
         return self.mass - self.X_udot
 
     @property
     def m22(self) -> float:
+        """Sway entry of M = M_RB + M_A: mass - Y_vdot, kg."""
         return self.mass - self.Y_vdot
 
     @property
     def m33(self) -> float:
+        """Heave entry of M = M_RB + M_A: mass - Z_wdot, kg."""
         return self.mass - self.Z_wdot
 
     @property
     def m44(self) -> float:
+        """Yaw entry of M = M_RB + M_A: I_z - N_rdot, kg m^2."""
         return self.I_z - self.N_rdot
 
     @property
@@ -165,11 +169,6 @@ def load_vehicle_params(path: str | Path | None = None) -> VehicleParams:
         return VehicleParams(**values)
     except ParameterError as exc:
         raise ParameterError(exc.key, exc.problem, exc.value, source=source) from None
-
-
-def params_as_dict(p: VehicleParams) -> dict[str, object]:
-    """The parameters as plain values (for logs and result files)."""
-    return {f.name: getattr(p, f.name) for f in fields(p)}
 
 
 #: The derivatives each factor of :func:`scaled` multiplies (the added-mass Coriolis term X_vr

@@ -52,6 +52,10 @@ def formation_error_rms(positions, offsets, t, start: float, end: float = np.inf
 
 
 def formation_error_max(positions, offsets, t, start: float, end: float = np.inf) -> float:
+    """Largest formation error [m] over vehicles and steps in [start, end] s.
+
+    0 for a fleet of one; NaN if the window holds no error.
+    """
     if positions.shape[0] < 2:
         return 0.0
     e = _window(formation_errors(positions, offsets), t, start, end)
@@ -89,6 +93,7 @@ def arrival_times(positions: np.ndarray, goals: np.ndarray, t: np.ndarray,
 
 
 def rms(x: np.ndarray) -> float:
+    """Root mean square of the finite values of ``x`` (any shape); NaN if there is none."""
     x = np.asarray(x, dtype=float)
     x = x[np.isfinite(x)]
     return float(np.sqrt(np.mean(x ** 2))) if x.size else float('nan')

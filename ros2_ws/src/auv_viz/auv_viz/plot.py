@@ -51,6 +51,7 @@ NS_TOPICS = ('odom', 'path', 'control/error', 'reference')
 
 
 def natural_key(name: str):
+    """Sort key that orders ``auv2`` before ``auv10`` (digit runs compare as integers)."""
     return [int(p) if p.isdigit() else p for p in re.split(r'(\d+)', name)]
 
 
@@ -80,6 +81,7 @@ class MissionSeries:
 
     @property
     def leader(self) -> str | None:
+        """The leader: the first vehicle in natural order (``auv0``); None without vehicles."""
         return min(self.vehicles, key=natural_key) if self.vehicles else None
 
 
@@ -205,6 +207,7 @@ def formation_error(series: MissionSeries) -> dict[str, tuple[np.ndarray, np.nda
 
 @dataclass
 class FigureReport:
+    """What ``make_figures`` did: the files written, and each figure skipped with the reason."""
     written: list[Path] = field(default_factory=list)
     skipped: dict[str, str] = field(default_factory=dict)
 
@@ -215,6 +218,7 @@ def _sphere_mesh(x, y, z, r, n=12):
 
 
 def fig_paths_3d(series: MissionSeries):
+    """Figure: planned paths (dashed), flown tracks (solid) and obstacles in 3D, depth downward."""
     import matplotlib.pyplot as plt
 
     fig = plt.figure(figsize=(8, 6.5))
@@ -240,6 +244,7 @@ def fig_paths_3d(series: MissionSeries):
 
 
 def fig_paths_top(series: MissionSeries):
+    """Figure: planned paths and flown tracks from above (x-y [m]), obstacles as circles."""
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle
 
@@ -264,6 +269,7 @@ def fig_paths_top(series: MissionSeries):
 
 
 def fig_tracking_error(series: MissionSeries):
+    """Figure: x, y, z tracking errors [m] against time [s], a panel each, a line per vehicle."""
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
@@ -282,6 +288,7 @@ def fig_tracking_error(series: MissionSeries):
 
 
 def fig_yaw(series: MissionSeries):
+    """Figure: yaw and reference yaw above, yaw error below, in degrees against time [s]."""
     import matplotlib.pyplot as plt
 
     fig, (a0, a1) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
@@ -307,6 +314,15 @@ def fig_yaw(series: MissionSeries):
 
 
 def fig_formation(errors: dict[str, tuple[np.ndarray, np.ndarray]], leader: str):
+    """Figure: each follower's formation error [m] against time [s].
+
+    Parameters
+    ----------
+    errors
+        Follower -> (t (N,) [s], error (N,) [m]), as :func:`formation_error` returns them.
+    leader
+        The leader's name, for the title.
+    """
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
@@ -321,6 +337,11 @@ def fig_formation(errors: dict[str, tuple[np.ndarray, np.ndarray]], leader: str)
 
 
 def fig_links(links: dict[str, dict[str, np.ndarray]], max_legend: int = 12):
+    """Figure: per directed link, delivery ratio per stats period and cumulative losses.
+
+    Losses are dropped plus out-of-range packets; the first ``max_legend`` links (in natural
+    order) are named in the legend.
+    """
     import matplotlib.pyplot as plt
 
     fig, (a0, a1) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
@@ -406,6 +427,10 @@ def default_out(bag: Path) -> Path:
 
 @pipe_safe  # `auv-plot BAG | head -1` ends quietly
 def main(args=None) -> int:
+    """Run ``auv-plot`` on ``args``: draw the figures and print their paths.
+
+    Returns 0, or 2 with one line on stderr if the bag cannot be read or a figure written.
+    """
     ap = argparse.ArgumentParser(prog='auv-plot', description=__doc__.split('\n')[0])
     ap.add_argument('bag', type=Path, help='rosbag2 folder (MCAP), or one .mcap file')
     ap.add_argument('--out', type=Path, help='figure folder (default <BAG>-figures)')

@@ -88,6 +88,7 @@ class MarkerSpec:
 
 
 def colour(k: int, alpha: float = 1.0) -> RGBA:
+    """Vehicle ``k``'s palette colour (ten, cycling) with opacity ``alpha``."""
     r, g, b, _ = PALETTE[k % len(PALETTE)]
     return r, g, b, alpha
 
@@ -161,11 +162,13 @@ def label(k: int, cfg: SceneConfig) -> MarkerSpec:
 
 
 def sphere(ns: str, k: int, center, diameter: float, rgba: RGBA) -> MarkerSpec:
+    """A sphere marker in the world frame: ``center`` (3,) [m], ``diameter`` [m]."""
     return MarkerSpec(ns, k, Shape.SPHERE, position=_v3(center),
                       scale=(diameter, diameter, diameter), rgba=rgba)
 
 
 def goal_slots(cfg: SceneConfig) -> list[MarkerSpec]:
+    """A sphere of radius ``goal_tolerance`` at each vehicle's goal slot; none without a goal."""
     if cfg.goal is None:
         return []
     d = 2.0 * cfg.goal_tolerance
@@ -182,6 +185,7 @@ def slots(cfg: SceneConfig, leader: Pose | None) -> list[MarkerSpec]:
 
 
 def path_line(k: int, points, cfg: SceneConfig) -> MarkerSpec:
+    """Vehicle ``k``'s planned path, ``points`` (M, 3) [m], as a line strip."""
     pts = tuple(_v3(p) for p in np.reshape(points, (-1, 3)))
     return MarkerSpec('paths', k, Shape.LINE_STRIP, scale=(cfg.line_width, 0.0, 0.0),
                       rgba=colour(k, 0.8), points=pts)
@@ -268,12 +272,14 @@ class History(Generic[T]):
         self.values: dict[int, T] = {}
 
     def add(self, stamp: int, value: T) -> None:
+        """Keep ``value`` at ``stamp`` [ns]; beyond ``keep`` values, the oldest is dropped."""
         self.values[stamp] = value
         if len(self.values) > self.keep:      # stamps come in order: the first is the oldest
             del self.values[next(iter(self.values))]
 
     @property
     def newest(self) -> int | None:
+        """The newest stamp held [ns], or None if there is none."""
         return max(self.values) if self.values else None
 
 

@@ -73,6 +73,7 @@ def hull_defaults() -> tuple[float, float]:
 
 
 def finite_list(name: str, value) -> list[float]:
+    """Check a parameter is a list of finite numbers; returns them as floats."""
     return [finite(name, v) for v in value]
 
 
@@ -96,6 +97,7 @@ PARAMETERS = {
 
 
 def settings(v: dict) -> scene.SceneConfig:
+    """The SceneConfig of the declared parameters ``v`` (``[0.0]``: no offsets, no goal)."""
     n = len(v['vehicles'])
     offsets = [] if v['offsets'] == [0.0] else v['offsets']
     if offsets and len(offsets) != 3 * n:
@@ -128,6 +130,7 @@ def marker_msg(spec: scene.MarkerSpec, frame_id: str, t_ns: int) -> Marker:
 
 
 def markers_msg(specs: list[scene.MarkerSpec], frame_id: str, t_ns: int) -> MarkerArray:
+    """A MarkerArray: a DELETEALL, then the markers of ``specs``, all stamped ``t_ns`` [ns]."""
     clear = Marker(action=Marker.DELETEALL)
     clear.header.frame_id = frame_id
     convert.set_time(clear.header.stamp, t_ns)
@@ -184,11 +187,13 @@ class SceneNode(Node):
     # ----------------------------------------------------------------- inputs
 
     def on_path(self, k: int, msg: Path) -> None:
+        """Vehicle ``k``'s planned path: keep its waypoints and redraw the whole scene."""
         points, _ = convert.path_of(msg)
         self.paths[k] = points
         self.publish_scene(self.stamp_ns)
 
     def on_obstacles(self, msg: MarkerArray) -> None:
+        """The obstacles: keep their spheres (centres, radii) and redraw the whole scene."""
         self.spheres = convert.spheres_of(msg)
         self.publish_scene(self.stamp_ns)
 
@@ -205,6 +210,7 @@ class SceneNode(Node):
         self.refs[k].add(stamp_from_cdr(data), data)
 
     def pose(self, k: int, t_ns: int) -> scene.Pose:
+        """Vehicle ``k``'s pose from its odometry stamped ``t_ns`` [ns], which it must hold."""
         _, eta = cdr.odometry_pose(self.odom[k].values[t_ns])
         return scene.Pose((eta[0], eta[1], eta[2]), eta[3])
 
@@ -269,12 +275,14 @@ class SceneNode(Node):
             markers=[marker_msg(spec, self.frame_id, t_ns) for spec in specs]))
 
     def destroy_node(self) -> None:
+        """Log how many scenes were published and the last one's stamp, then destroy the node."""
         self.get_logger().info(f'{self.published} scenes published, the last at '
                                f'{self.stamp_ns / NS_PER_S:.1f} s')
         super().destroy_node()
 
 
 def main(args=None) -> int:
+    """Run the ``auv-scene`` node until shutdown; returns the exit status."""
     return run(SceneNode, prog=PROG, args=args)
 
 
