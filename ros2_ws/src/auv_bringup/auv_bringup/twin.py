@@ -35,10 +35,8 @@ from auv_formation.smoothing import smooth_fleet
 from auv_planner.fleet import plan_fleet
 from auv_planner.mission import Mission
 from auv_planner.planner import PlannerConfig, plan
-from auv_sim.current import CurrentParams, OceanCurrent
-from auv_sim.dynamics import saturate
-from auv_sim.integrator import vehicle_step
-from auv_sim.params import load_vehicle_params, scaled
+from auv_sim.params import load_vehicle_params
+from auv_sim.vehicle import Vehicle, VehicleConfig
 
 
 @dataclass(frozen=True)
@@ -60,32 +58,21 @@ def _defaults(table: dict[str, tuple[object, str]]) -> dict[str, Any]:
 
 
 class _Vehicle:
-    """One vehicle's simulator and controller cores, configured as the nodes would be."""
+    """One vehicle's simulator and controller cores, configured as the nodes would be: the
+    simulator's :class:`auv_sim.vehicle.Vehicle` and the controller's nominal model."""
 
-    def __init__(self, sim: dict[str, Any], dt: float):
-        self.model = load_vehicle_params()
-        mass, added, damping = sim['plant']
-        self.plant = scaled(self.model, mass=mass, added_mass=added, damping=damping)
-        self.law = SlidingModeController(self.model, SmcGains())
-        self.current = OceanCurrent(CurrentParams(mean=tuple(sim['current_mean']),
-                                                  sigma=tuple(sim['current_sigma']),
-                                                  time_constant=sim['current_time_constant']),
-                                    np.random.default_rng(sim['seed']))
-        self.eta = np.array(sim['initial_pose'], dtype=float)
-        self.nu = np.zeros(4)
-        self.dt = dt
-        self.fault_step = (round(sim['thrust_fault_at'] / dt) if sim['thrust_fault_at'] >= 0
-                           else None)
-        self.fault_scale = sim['thrust_fault_scale']
-        self.lost_step = round(sim['lost_at'] / dt) if sim['lost_at'] >= 0 else None
+    def __init__(self, sim: dict[str, Any]):
+        self.sim = Vehicle(VehicleConfig.from_parameters(sim))
+        self.law = SlidingModeController(load_vehicle_params(), SmcGains())
 
-    def step(self, k: int, ref: Reference) -> None:
-        tau = saturate(self.plant, self.law.compute(self.eta, self.nu, ref).tau)
-        if self.fault_step is not None and k >= self.fault_step:
-            tau = tau * self.fault_scale
-        s = vehicle_step(self.plant, self.eta, self.nu, tau, self.dt, self.current.velocity)
-        self.current.step(self.dt)
-        self.eta, self.nu = s.eta, s.nu
+    @property
+    def eta(self) -> np.ndarray:
+        """The true pose [x, y, z, psi] held now [m, m, m, rad]."""
+        return self.sim.eta
+
+    def step(self, ref: Reference) -> None:
+        """The controller's thrust for ``ref`` on the state held, then one simulator step."""
+        self.sim.step(self.law.compute(self.sim.eta, self.sim.nu, ref).tau)
 
 
 def fly(mission: Mission, opts: GraphOptions, *, consensus: dict[str, Any] | None = None
@@ -113,7 +100,7 @@ def fly(mission: Mission, opts: GraphOptions, *, consensus: dict[str, Any] | Non
     _, ccfg = channel_settings({**_defaults(CHANNEL_PARAMETERS), **params['/comms']})
     channel = Channel(ccfg, np.random.default_rng(opts.seed),
                       np.array(params['/comms']['initial_positions']).reshape(-1, 3))
-    vehicles = [_Vehicle(params[f'/{n}/sim'], dt) for n in names]
+    vehicles = [_Vehicle(params[f'/{n}/sim']) for n in names]
     clock = params['/clock']
     goals = np.array(clock['goals']).reshape(-1, 3)
     end_step = round(clock['max_time'] / dt)
@@ -135,7 +122,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
         for i, (agent, vehicle) in enumerate(zip(agents, vehicles, strict=True)):
             if not alive[i]:
                 continue
-            if vehicle.lost_step is not None and k >= vehicle.lost_step:
+            if vehicle.sim.lost:
                 alive[i] = False           # odom(t_L) was its last: no step at or after L
                 continue
             for r in records[i]:
@@ -146,7 +133,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
             tr[i] = float(np.linalg.norm(vehicle.eta[:3] - np.array(out.reference.pose[:3])))
             if channel.schedule.sends(i, k):
                 packets[i] = encode(out.packet)
-            vehicle.step(k, out.reference)
+            vehicle.step(out.reference)
         theta.append(th)
         track.append(tr)
         silent = [i for i in range(V) if not alive[i]]
@@ -165,7 +152,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
             break
     pos.append([v.eta[:3].copy() for v in vehicles])
     P = np.array(pos).transpose(1, 0, 2)
-    dt = vehicles[0].dt
+    dt = vehicles[0].sim.dt
     pad = [[math.nan] * V]
     return TwinRun(np.arange(len(pos)) * dt, P, np.array(theta + pad).T,
                    np.array(track + pad).T, paths, end, k)

@@ -21,7 +21,6 @@ from __future__ import annotations
 import math
 import sys
 
-import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -30,7 +29,6 @@ from rosgraph_msgs.msg import Clock
 
 from auv_common import cdr, qos
 from auv_common.badinput import BadInput
-from auv_common.errors import ParameterError
 from auv_common.frames import WORLD_FRAME, body_frame
 from auv_common.node import run
 from auv_common.params import (
@@ -41,11 +39,7 @@ from auv_common.params import (
     vector,
 )
 from auv_common.stamps import stamp_from_cdr, step_ns
-from auv_sim.current import CurrentParams, OceanCurrent
-from auv_sim.dynamics import saturate
-from auv_sim.integrator import vehicle_step
-from auv_sim.kinematics import wrap_angle
-from auv_sim.params import load_vehicle_params, scaled
+from auv_sim.vehicle import Vehicle, VehicleConfig
 
 PARAMETERS = {
     'dt': Param(0.1, 'lockstep period [s]', positive),
@@ -76,31 +70,15 @@ class SimNode(Node):
         # one, on every step, for nothing (its stamps come from the step counter)
         super().__init__('sim', **kwargs)
         v = declare_parameters(self, PARAMETERS)
-        mass, added, damping = v['plant']
-        self.params = scaled(load_vehicle_params(v['params_file'] or None), mass=mass,
-                             added_mass=added, damping=damping)
-        self.current = OceanCurrent(CurrentParams(mean=v['current_mean'],
-                                                  sigma=v['current_sigma'],
-                                                  time_constant=v['current_time_constant']),
-                                    np.random.default_rng(v['seed']))
+        self.vehicle = Vehicle(VehicleConfig.from_parameters(v))
+        self.params = self.vehicle.params
         self.dt = v['dt']
         self.dt_ns = step_ns(self.dt)
-        self.k = 0
-        self.eta = np.array(v['initial_pose'])
-        self.eta[3] = wrap_angle(float(self.eta[3]))
-        self.nu = np.array(v['initial_velocity'])
-        self.fault_step = _step_or_none(v['thrust_fault_at'], self.dt)
-        self.fault_scale = v['thrust_fault_scale']
-        if self.fault_scale > 1.0:
-            raise ParameterError('thrust_fault_scale', 'must be in (0, 1]', self.fault_scale)
-        self.lost_step = _step_or_none(v['lost_at'], self.dt)
         self.done = Future()
         self.exit_code = 0
         self._clock_ns = -1
         self._tau: tuple[float, float, float, float] | None = None
-        self._limits = tuple(m if on else 0.0 for m, on in zip(self.params.max_thrust,
-                                                                self.params.actuated,
-                                                                strict=True))
+        self._limits = self.vehicle.limits
         self.bad = BadInput(self.get_logger().warning, self.get_logger().info)
 
         self._write_odom = cdr.OdometryWriter(WORLD_FRAME, body_frame(self.get_namespace()))
@@ -117,11 +95,12 @@ class SimNode(Node):
     @property
     def t_ns(self) -> int:
         """Simulated time of the state held now [ns]."""
-        return self.k * self.dt_ns
+        return self.vehicle.k * self.dt_ns
 
     def _publish_odom(self) -> None:
-        self._odom_pub.publish(self._write_odom(self.t_ns, self.eta, self.nu))
-        if self.lost_step is not None and self.k >= self.lost_step:
+        v = self.vehicle
+        self._odom_pub.publish(self._write_odom(self.t_ns, v.eta, v.nu))
+        if v.lost:
             self.get_logger().info(f'lost as planned at t={self.t_ns / 1e9:.1f} s')
             self.done.set_result(0)
 
@@ -163,23 +142,13 @@ class SimNode(Node):
     def _try_step(self) -> None:
         if self._tau is None or self._clock_ns < self.t_ns or self.done.done():
             return
-        tau = saturate(self.params, self._tau)
-        if self.fault_step is not None and self.k >= self.fault_step:
-            tau = tau * self.fault_scale
-        self._tau = None
-        state = vehicle_step(self.params, self.eta, self.nu, tau, self.dt, self.current.velocity)
-        self.current.step(self.dt)
-        self.eta, self.nu = state.eta, state.nu
-        self.k += 1
+        tau, self._tau = self._tau, None
+        self.vehicle.step(tau)
         self._publish_odom()
 
 
-def _step_or_none(t: float, dt: float) -> int | None:
-    """The step of a fault time (< 0: no fault)."""
-    return round(t / dt) if t >= 0 else None
-
-
 def main(args=None) -> int:
+    """Run ``auv-sim``; its exit status (:func:`auv_common.node.run`)."""
     return run(SimNode, prog='auv-sim', args=args)
 
 

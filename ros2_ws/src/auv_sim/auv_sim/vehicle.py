@@ -1,0 +1,125 @@
+"""One simulated vehicle, stepped once per lockstep step: the plant, its current, its faults.
+
+The simulator node (:mod:`auv_sim.sim_node`) and the in-process twin of the graph
+(:mod:`auv_bringup.twin`) both fly a vehicle through :class:`Vehicle`, so what a step does to the
+true state is written once: the commanded thrust saturated to the actuator limits, scaled by a
+thrust fault once it strikes, held over the step with the ocean current (zero-order hold) and
+integrated by RK4 (:func:`auv_sim.integrator.vehicle_step`); then the current advances.
+
+The vehicle simulated may differ from the model the controller inverts (``plant``: mass,
+added-mass and damping factors, :func:`auv_sim.params.scaled`). A planned loss ends the vehicle
+at a step: its state at that step is its last.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from auv_common.errors import ParameterError
+from auv_sim.current import CurrentParams, OceanCurrent
+from auv_sim.dynamics import saturate
+from auv_sim.integrator import vehicle_step
+from auv_sim.kinematics import wrap_angle
+from auv_sim.params import VehicleParams, load_vehicle_params, scaled
+
+Vector4 = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """Everything that fixes one simulated vehicle's run, as the simulator's parameters say it.
+
+    dt [s]; initial pose [x, y, z, psi] in map_ned [m, m, m, rad] and body velocity [u, v, w,
+    r] [m/s, m/s, m/s, rad/s]; the vehicle YAML (None: the shipped one); the current and the
+    seed of its random part; the plant's [mass, added mass, damping] factors; a thrust fault
+    (from ``thrust_fault_at`` s the actuators deliver ``thrust_fault_scale`` of the command;
+    < 0: never) and a planned loss at ``lost_at`` s (< 0: never).
+    """
+
+    dt: float
+    initial_pose: Vector4
+    initial_velocity: Vector4 = (0.0, 0.0, 0.0, 0.0)
+    params_file: str | None = None
+    current: CurrentParams = CurrentParams()
+    seed: int = 0
+    plant: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    thrust_fault_at: float = -1.0
+    thrust_fault_scale: float = 1.0
+    lost_at: float = -1.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.thrust_fault_scale <= 1.0:
+            raise ParameterError('thrust_fault_scale', 'must be in (0, 1]',
+                                 self.thrust_fault_scale)
+
+    @classmethod
+    def from_parameters(cls, v: Mapping[str, Any]) -> VehicleConfig:
+        """The configuration from the simulator node's checked parameter values (its
+        ``PARAMETERS`` table: the launcher writes the same dictionary for the twin)."""
+        return cls(dt=float(v['dt']), initial_pose=_vector4(v['initial_pose']),
+                   initial_velocity=_vector4(v.get('initial_velocity', (0.0,) * 4)),
+                   params_file=v.get('params_file') or None,
+                   current=CurrentParams(mean=tuple(v['current_mean']),
+                                         sigma=tuple(v['current_sigma']),
+                                         time_constant=v['current_time_constant']),
+                   seed=int(v['seed']), plant=tuple(float(f) for f in v['plant']),
+                   thrust_fault_at=float(v['thrust_fault_at']),
+                   thrust_fault_scale=float(v['thrust_fault_scale']),
+                   lost_at=float(v['lost_at']))
+
+
+def _vector4(values: Sequence[float]) -> Vector4:
+    a, b, c, d = (float(x) for x in values)
+    return a, b, c, d
+
+
+def step_of(t: float, dt: float) -> int | None:
+    """The step of an event time [s] on the grid of ``dt`` (< 0: no event, None)."""
+    return round(t / dt) if t >= 0 else None
+
+
+class Vehicle:
+    """A vehicle's true state and what acts on it; :meth:`step` advances it by one dt.
+
+    ``k`` is the step of the state held (eta, nu at t_k = k dt); ``params`` the plant
+    simulated (the model scaled by the plant factors); ``limits`` the actuator limits
+    [N, N, N, N m], 0 where the vehicle has no actuator.
+    """
+
+    def __init__(self, config: VehicleConfig, model: VehicleParams | None = None):
+        self.config = config
+        mass, added, damping = config.plant
+        base = model if model is not None else load_vehicle_params(config.params_file)
+        self.params = scaled(base, mass=mass, added_mass=added, damping=damping)
+        self.current = OceanCurrent(config.current, np.random.default_rng(config.seed))
+        self.dt = config.dt
+        self.k = 0
+        self.eta = np.array(config.initial_pose, dtype=float)
+        self.eta[3] = wrap_angle(float(self.eta[3]))
+        self.nu = np.array(config.initial_velocity, dtype=float)
+        self.fault_step = step_of(config.thrust_fault_at, config.dt)
+        self.lost_step = step_of(config.lost_at, config.dt)
+        self.limits = tuple(m if on else 0.0 for m, on in zip(self.params.max_thrust,
+                                                               self.params.actuated,
+                                                               strict=True))
+
+    @property
+    def lost(self) -> bool:
+        """Whether the state held is the vehicle's last (its planned loss has come)."""
+        return self.lost_step is not None and self.k >= self.lost_step
+
+    def step(self, tau: Sequence[float]) -> None:
+        """Integrate one dt from step k under the commanded ``tau`` [N, N, N, N m] (saturated
+        here, then scaled by a thrust fault in force at k) and the current; k becomes k + 1."""
+        force = saturate(self.params, tau)
+        if self.fault_step is not None and self.k >= self.fault_step:
+            force = force * self.config.thrust_fault_scale
+        state = vehicle_step(self.params, self.eta, self.nu, force, self.dt,
+                             self.current.velocity)
+        self.current.step(self.dt)
+        self.eta, self.nu = state.eta, state.nu
+        self.k += 1
