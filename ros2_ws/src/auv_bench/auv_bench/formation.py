@@ -69,6 +69,7 @@ from auv_bringup.catalog import find_mission
 from auv_bringup.graph import GraphOptions
 from auv_bringup.launcher import HULL_LENGTH_M
 from auv_bringup.summary import join_time
+from auv_common.stats import quartiles
 from auv_planner.errors import PlannerError
 from auv_planner.fleet import plan_fleet
 from auv_planner.mission import FIXED_KEYS, Mission, parse_mission
@@ -459,12 +460,7 @@ class Cell:
 
     def stat(self, name: str) -> tuple[float, float, float]:
         """(median, 25 %, 75 %) of metric ``name`` over the seeds' finite values; NaNs if none."""
-        x = np.array([getattr(r, name) for r in self.runs], dtype=float)
-        x = x[np.isfinite(x)]
-        if not x.size:
-            return math.nan, math.nan, math.nan
-        q25, q50, q75 = np.percentile(x, [25, 50, 75])
-        return float(q50), float(q25), float(q75)
+        return quartiles(getattr(r, name) for r in self.runs)
 
     def median(self, name: str) -> float:
         """Median of metric ``name`` over the seeds' finite values (NaN if none)."""

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from auv_common.stats import quartiles
+
 
 def progress(suite: str, msg: str) -> None:
     """One progress line on stderr: ``[bench SUITE] msg``."""
@@ -15,10 +17,10 @@ def progress(suite: str, msg: str) -> None:
 
 
 def stats(values) -> dict:
-    """Median, quartiles, min, max and size of a sample."""
+    """Median, quartiles, min, max and size of a sample (:mod:`auv_common.stats`)."""
     v = np.asarray(values, dtype=float)
-    q1, med, q3 = np.percentile(v, [25, 50, 75])
-    return {'median': float(med), 'q1': float(q1), 'q3': float(q3), 'min': float(v.min()),
+    med, q1, q3 = quartiles(v)
+    return {'median': med, 'q1': q1, 'q3': q3, 'min': float(v.min()),
             'max': float(v.max()), 'n': len(v)}
 
 

@@ -16,7 +16,8 @@ from auv_campaign import figure, summarise
 from auv_campaign.journal import Journal, final_rows, next_attempt
 from auv_campaign.progress import Progress
 from auv_campaign.runner import SCRATCH_PREFIX, RunResult, parse_summary, sweep_scratch
-from auv_campaign.stats import bootstrap_median_ci, spread
+from auv_campaign.stats import spread
+from auv_common.stats import bootstrap_median_ci
 from auv_campaign.summary import markdown
 
 
