@@ -33,6 +33,10 @@ OK_EXIT_CODES = (0, 3)
 INTERRUPTED_EXIT = 130
 #: Scratch folders are named after the worker's pid, so a later run can sweep a dead one's.
 SCRATCH_PREFIX = 'auv-campaign-'
+#: The environment variable that names the command each run starts instead of ``auv-mission``
+#: (a wrapper that adds ``nice`` or a container, say; the tests of the orchestration use a
+#: stand-in). It must take auv-mission's arguments and print its ``--json`` summary.
+MISSION_COMMAND_ENV = 'AUV_CAMPAIGN_MISSION'
 
 
 @dataclass(frozen=True)
@@ -68,9 +72,13 @@ class RunResult:
         return f'exit {self.exit_code}: {said}' if said else f'exit {self.exit_code}'
 
 
-def fly(spec: RunSpec, *, executable: str = 'auv-mission',
+def fly(spec: RunSpec, *, executable: str | None = None,
         kill_margin: float = KILL_MARGIN_S) -> RunResult:
-    """Fly one run to its end; never raises for a failed run (the result says why)."""
+    """Fly one run to its end; never raises for a failed run (the result says why).
+
+    ``executable`` is the command started (None: ``$AUV_CAMPAIGN_MISSION`` on the worker, else
+    ``auv-mission``)."""
+    executable = executable or os.environ.get(MISSION_COMMAND_ENV) or 'auv-mission'
     started = time.time()
     host = socket.gethostname()
     sweep_scratch()

@@ -1,7 +1,8 @@
-"""Campaigns that fly: real ``auv-mission`` subprocesses through the node graph, on a
-LocalCluster, on a scheduler and workers started as separate processes, killed and resumed, and
-with runs that fail. The tiny test mission: whole (about 60 simulated s, 8-12 s wall a run) or
-stopped at 30 simulated seconds."""
+"""Campaigns that fly: a grid of real ``auv-mission`` subprocesses through the node graph on the
+default LocalCluster (the tiny test mission, stopped at 15 simulated seconds); then, where the
+subject is the orchestration, a stand-in auv-mission (``stand_in_mission.py``, named by
+``AUV_CAMPAIGN_MISSION`` as a user names a wrapper) on a scheduler and workers started as
+separate processes, with runs that fail and are retried, killed and resumed."""
 
 from __future__ import annotations
 
@@ -112,9 +113,21 @@ def test_a_grid_campaign_on_the_default_local_cluster(tmp_path):
 
 
 @pytest.fixture
-def dask_cluster(tmp_path):
+def stand_in(tmp_path, monkeypatch) -> Path:
+    """``AUV_CAMPAIGN_MISSION`` names a stand-in auv-mission for everything this test starts."""
+    script = tmp_path / 'stand-in-auv-mission'
+    script.write_text(f'#!/bin/sh\nexec {sys.executable} '
+                      f'{Path(__file__).with_name("stand_in_mission.py")} "$@"\n')
+    script.chmod(0o755)
+    monkeypatch.setenv('AUV_CAMPAIGN_MISSION', str(script))
+    monkeypatch.setenv('AUV_STAND_IN_SECONDS', '1.5')  # a kill lands mid-campaign; 1 s times out
+    return script
+
+
+@pytest.fixture
+def dask_cluster(tmp_path, stand_in):
     """A scheduler and two one-thread workers as separate processes on 127.0.0.1, as a user
-    of a cluster starts them; yields the scheduler's address."""
+    of a cluster starts them (their runs: the stand-in); yields the scheduler's address."""
     sup = Supervisor(tmp_path / 'dask-logs')
     scheduler_file = tmp_path / 'scheduler.json'
     sup.start('scheduler', 'dask', ['scheduler', '--host', '127.0.0.1', '--port', '0',
@@ -152,7 +165,8 @@ def test_a_campaign_on_a_separate_scheduler_and_failing_runs_retried_once(tmp_pa
                and c['formation_error_rms_m']['ci95'][0] <= c['formation_error_rms_m']['median']
                <= c['formation_error_rms_m']['ci95'][1] for c in cells)
 
-    # one wall second per run: auv-mission gives up (exit 1, its summary says why)
+    # one wall second per run, less than the stand-in's 1.5 s: auv-mission gives up (exit 1,
+    # its summary says why)
     failing = {'name': 'failing', 'missions': [str(TINY)], 'seeds': [1], 'timeout': 1}
     out = tmp_path / 'failing'
     rows = run_campaign(load_campaign(failing), out, scheduler=dask_cluster, progress=False)
@@ -179,7 +193,7 @@ def alive(pid: int) -> bool:
     return state != 'Z'
 
 
-def test_a_killed_campaign_resumes_with_only_the_missing_runs(tmp_path):
+def test_a_killed_campaign_resumes_with_only_the_missing_runs(tmp_path, stand_in):
     spec = {'name': 'resume', 'missions': [str(TINY)], 'seeds': [1, 2, 3], 'until': UNTIL}
     campaign = write(tmp_path / 'resume.yaml', spec)
     out = tmp_path / 'out'
