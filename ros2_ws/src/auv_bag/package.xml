@@ -11,9 +11,16 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- rosbags, mcap and foxglove-sdk have no rosdep keys: requirements.txt pins them (PyPI) -->
+  <!-- PyPI only: rosdep pip-key spelling, python3-<pypi-name>-pip (no rosdep index is
+       reachable here to confirm them; requirements.txt pins them, setup.py requires them) -->
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-zstandard-pip</exec_depend>
+  <exec_depend>python3-backports-zstd-pip</exec_depend>
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-numpy</test_depend>
+  <test_depend>nav_msgs</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -10,7 +10,18 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['setuptools'],
+    # The PyPI distributions the code imports, as ranges that hold requirements.txt's pins.
+    # Not here: rclpy and the message packages (from the ros-jazzy-* wheels, which a user
+    # installs first: requirements.txt), the auv_* packages (this workspace: package.xml;
+    # pip -e or colcon installs each) and setuptools (build time only).
+    install_requires=[
+        'pyyaml>=6,<7',
+        'rosbags>=0.11,<0.12',
+        'mcap>=1.6,<1.7',  # writer.py reaches its internals: see test_architecture.py
+        'zstandard>=0.22,<1',
+        "backports.zstd>=1.0,<2; python_version < '3.14'",  # as rosbags requires it
+        'foxglove-sdk>=0.30,<0.31',
+    ],
     zip_safe=True,
     maintainer='AUV GWO maintainers',
     maintainer_email='maintainers@auv-gwo.invalid',

@@ -12,11 +12,26 @@
   <exec_depend>auv_sim</exec_depend>
   <exec_depend>auv_control</exec_depend>
   <exec_depend>auv_formation</exec_depend>
+  <exec_depend>auv_bag</exec_depend>
   <exec_depend>auv_bringup</exec_depend>
   <exec_depend>auv_viz</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- PyPI only: rosdep pip-key spelling, python3-<pypi-name>-pip (no rosdep index is
+       reachable here to confirm them; requirements.txt pins them, setup.py requires them) -->
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-websockets-pip</exec_depend>
+  <!-- `auv-bench peers` only (setup.py extra "peers", `make bench-peers`) -->
+  <exec_depend>python3-mealpy-pip</exec_depend>
+  <exec_depend>python3-pygad-pip</exec_depend>
+  <exec_depend>python3-ompl-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

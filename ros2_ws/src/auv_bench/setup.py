@@ -10,7 +10,18 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['setuptools'],
+    # The PyPI distributions the code imports, as ranges that hold requirements.txt's pins.
+    # Not here: rclpy and the message packages (from the ros-jazzy-* wheels, which a user
+    # installs first: requirements.txt), the auv_* packages (this workspace: package.xml;
+    # pip -e or colcon installs each) and setuptools (build time only).
+    install_requires=[
+        'numpy>=1.26,<3',  # 1.26: .venv-peers (mealpy pins numpy <= 1.26)
+        'matplotlib>=3.8,<4',
+        'pyyaml>=6,<7',
+        'rosbags>=0.11,<0.12',
+        'mcap>=1.6,<2',
+        'websockets>=13,<18',  # measure_live.py: a Foxglove WebSocket client
+    ],
     # `auv-bench peers` only; mealpy pins numpy <= 1.26, so `make bench-peers` installs these
     # into a venv of their own (.venv-peers) rather than the project's.
     extras_require={'peers': ['mealpy==3.0.3', 'pygad==3.9.2', 'ompl==2.0.1', 'numpy==1.26.0',

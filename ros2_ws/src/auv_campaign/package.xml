@@ -13,7 +13,9 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- dask.distributed: no rosdep key; installed from requirements.txt (dask[distributed]) -->
+  <!-- PyPI only: rosdep pip-key spelling, python3-<pypi-name>-pip (no rosdep index is
+       reachable here to confirm them; requirements.txt pins them, setup.py requires them) -->
+  <exec_depend>python3-distributed-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -10,7 +10,16 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml', 'README.md']),
     ],
-    install_requires=['setuptools'],
+    # The PyPI distributions the code imports, as ranges that hold requirements.txt's pins.
+    # Not here: rclpy and the message packages (from the ros-jazzy-* wheels, which a user
+    # installs first: requirements.txt), the auv_* packages (this workspace: package.xml;
+    # pip -e or colcon installs each) and setuptools (build time only).
+    install_requires=[
+        'numpy>=1.26,<3',  # 1.26: .venv-peers (mealpy pins numpy <= 1.26)
+        'matplotlib>=3.8,<4',
+        'pyyaml>=6,<7',
+        'distributed>=2024.8',  # requirements.txt: dask[distributed]
+    ],
     zip_safe=True,
     maintainer='AUV GWO maintainers',
     maintainer_email='maintainers@auv-gwo.invalid',

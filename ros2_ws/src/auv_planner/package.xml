@@ -12,12 +12,15 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-threadpoolctl</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- PyPI only: rosdep pip-key spelling, python3-<pypi-name>-pip (no rosdep index is
+       reachable here to confirm them; requirements.txt pins them, setup.py requires them) -->
+  <exec_depend>python3-threadpoolctl-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -26,7 +26,17 @@ setup(
         ('share/' + package_name, ['package.xml']),
         *package_files('scenarios'),
     ],
-    install_requires=['setuptools'],
+    # The PyPI distributions the code imports, as ranges that hold requirements.txt's pins.
+    # Not here: rclpy and the message packages (from the ros-jazzy-* wheels, which a user
+    # installs first: requirements.txt), the auv_* packages (this workspace: package.xml;
+    # pip -e or colcon installs each) and setuptools (build time only).
+    install_requires=[
+        'numpy>=1.26,<3',  # 1.26: .venv-peers (mealpy pins numpy <= 1.26)
+        'scipy>=1.11,<2',
+        'pyyaml>=6,<7',
+        'matplotlib>=3.8,<4',
+        'threadpoolctl>=3.1,<4',
+    ],
     zip_safe=True,
     maintainer='AUV GWO maintainers',
     maintainer_email='maintainers@auv-gwo.invalid',

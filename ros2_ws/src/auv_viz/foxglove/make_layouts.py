@@ -23,17 +23,20 @@ AXES = ('x', 'y', 'z')  # control/error names x, y, z, yaw: position[0..2] are t
 
 
 def hex_colour(k: int) -> str:
+    """Vehicle ``k``'s palette colour as ``#rrggbb``."""
     r, g, b, _ = PALETTE[k % len(PALETTE)]
     return '#{:02x}{:02x}{:02x}'.format(*(round(255 * c) for c in (r, g, b)))
 
 
 def series(value: str, label: str, k: int) -> dict:
+    """A Plot panel series: message path ``value``, legend ``label``, vehicle ``k``'s colour."""
     return {'value': value, 'label': label, 'enabled': True, 'color': hex_colour(k),
             'timestampMethod': 'receiveTime'}
 
 
 def plot(title: str, paths: list[dict], *, y_min: float | None = None,
          y_max: float | None = None) -> dict:
+    """A Plot panel's config: ``title``, its series ``paths`` and optional fixed y limits."""
     out = {'title': title, 'paths': paths, 'showXAxisLabels': True, 'showYAxisLabels': True,
            'showLegend': True, 'legendDisplay': 'floating', 'showPlotValuesInLegend': True,
            'isSynced': True, 'xAxisVal': 'timestamp', 'sidebarDimension': 240}
@@ -107,10 +110,16 @@ def layout(names: tuple[str, ...]) -> dict:
 
 
 def text(names: tuple[str, ...]) -> str:
+    """The layout file's JSON text for the fleet ``names`` (leader first)."""
     return json.dumps(layout(names), indent=2) + '\n'
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Write the layout of the fleet named on the command line, else both shipped layouts here.
+
+    The named fleet's goes to ``-o`` (default ``fleet-N.json``); the shipped ones to this
+    folder. Returns 0.
+    """
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('vehicles', nargs='*', help='fleet names, leader first')
     ap.add_argument('-o', '--output', type=Path, help='layout file to write')

@@ -27,6 +27,7 @@ NS = 1e-9
 
 
 def rotation(q) -> np.ndarray:
+    """The (3, 3) rotation matrix of a unit quaternion message (x, y, z, w)."""
     x, y, z, w = q.x, q.y, q.z, q.w
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
@@ -35,11 +36,13 @@ def rotation(q) -> np.ndarray:
 
 
 def transform(tf) -> tuple[np.ndarray, np.ndarray]:
+    """(R (3, 3), t (3,) [m]) of a TransformStamped: ``p_parent = R p_child + t``."""
     t = tf.transform.translation
     return rotation(tf.transform.rotation), np.array([t.x, t.y, t.z])
 
 
 def stamp(header) -> int:
+    """A header's stamp in integer nanoseconds."""
     return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
 
 
@@ -81,12 +84,14 @@ def to_map(marker, static, bodies) -> tuple[np.ndarray, np.ndarray]:
 
 
 def position(marker, frame) -> np.ndarray:
+    """A marker's position in map (3,) [m], ``frame`` being its (R, t) to map."""
     R, t = frame
     p = marker.pose.position
     return R @ np.array([p.x, p.y, p.z]) + t
 
 
 def sphere(ax, center, radius, colour, alpha, wire=False):
+    """Draw a sphere, ``center`` (3,) [m] and ``radius`` [m], as a surface or a wireframe."""
     u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 25), np.linspace(0, np.pi, 13))
     x = center[0] + radius * np.cos(u) * np.sin(v)
     y = center[1] + radius * np.sin(u) * np.sin(v)
@@ -116,11 +121,18 @@ def hull(ax, marker, frame, colour):
 
 
 def rgba(marker) -> tuple[float, float, float, float]:
+    """A marker's colour (r, g, b, a), each in 0-1."""
     c = marker.color
     return c.r, c.g, c.b, c.a
 
 
 def draw(ax, scene, static, bodies, *, close: np.ndarray | None, span: float) -> None:
+    """Draw the markers of a ``/scene`` message in map, the whole mission or a close-up.
+
+    ``close`` None draws the whole mission: paths, obstacles, safety shells, goal slots and a
+    dot per vehicle. Otherwise only what lies within ``span`` m of ``close`` (3,) [m] in map,
+    with hulls as cylinders, labels and current slots (paths are always drawn whole).
+    """
     for m in scene.markers:
         if not m.ns:
             continue
@@ -153,6 +165,7 @@ def draw(ax, scene, static, bodies, *, close: np.ndarray | None, span: float) ->
 
 
 def limits(ax, centre: np.ndarray, span: float) -> None:
+    """Make the axes a cube ``centre`` (3,) +- ``span`` [m] in map, labelled with map's axes."""
     for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre, strict=True):
         setter(c - span, c + span)
     ax.set_box_aspect((1, 1, 1))
@@ -162,6 +175,7 @@ def limits(ax, centre: np.ndarray, span: float) -> None:
 
 
 def render(bag: Path, out: Path, at: float | None = None) -> None:
+    """Draw ``bag``'s scene at ``at`` s into the recording (None: 45 %) and save it to ``out``."""
     static, bodies, scene, t = read(bag, at)
     fig = plt.figure(figsize=(11, 5.2), dpi=80)
     whole = fig.add_subplot(1, 2, 1, projection='3d')
@@ -184,6 +198,7 @@ def render(bag: Path, out: Path, at: float | None = None) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Render a bag's scene as the command line asks; returns 0."""
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('bag', type=Path)
     ap.add_argument('-o', '--output', type=Path, default=Path('scene.png'))

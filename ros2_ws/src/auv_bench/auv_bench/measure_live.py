@@ -1,14 +1,18 @@
 """Measures the live view beside a mission: what auv-foxglove relays and thins, what a client
 subscribed to every channel receives, the bridge's CPU, and the mission's real-time factor.
 
-    python measure_live.py MISSION [--realtime] [--until S] [--no-bridge] [--max-rate HZ]
-                           [--exclude REGEX]
+    python -m auv_bench.measure_live MISSION [--realtime] [--until S] [--no-bridge]
+                                     [--max-rate HZ] [--exclude REGEX]
 
 Starts ``auv-scene`` and ``auv-foxglove --use-sim-time --static-tf frames.yaml
---tf-from-odometry`` (port 0) in a free ROS domain, connects a Foxglove WebSocket client that
-subscribes to every channel it is offered, flies ``auv-mission MISSION --bag`` in that domain,
-and prints one JSON object. ``--no-bridge`` flies the same mission with the scene only, for the
-real-time factor without the live view.
+--tf-from-odometry`` (port 0; auv_viz's ``foxglove/frames.yaml``, as the launcher hands it) in
+a free ROS domain, connects a Foxglove WebSocket client that subscribes to every channel it is
+offered, flies ``auv-mission MISSION --bag`` in that domain, and prints one JSON object.
+``--no-bridge`` flies the same mission with the scene only, for the real-time factor without
+the live view.
+
+(It was ``auv_viz/foxglove/measure_live.py``: it reads missions and finds them by name, which
+auv_viz may not import, so it lives with the other benchmarks.)
 """
 
 from __future__ import annotations
@@ -24,13 +28,12 @@ from pathlib import Path
 
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
+from websockets.typing import Subprotocol
 
 from auv_common.dds import dds_defaults
 from auv_common.domain import allocate
 from auv_common.process import Supervisor
 from auv_planner.mission import load_mission
-
-HERE = Path(__file__).resolve().parent
 
 
 class Counter(threading.Thread):
@@ -38,11 +41,14 @@ class Counter(threading.Thread):
 
     def __init__(self, port: int):
         super().__init__(daemon=True)
-        self.port, self.frames, self.bytes = port, {}, 0
+        self.port, self.bytes = port, 0
+        self.frames: dict[str, int] = {}
         self.stop = threading.Event()
 
     def run(self) -> None:
-        with connect(f'ws://127.0.0.1:{self.port}', subprotocols=['foxglove.sdk.v1']) as ws:
+        """Subscribe to each channel as it is advertised; count frames until ``stop`` is set."""
+        protocols = [Subprotocol('foxglove.sdk.v1')]
+        with connect(f'ws://127.0.0.1:{self.port}', subprotocols=protocols) as ws:
             topics: dict[int, str] = {}
             while not self.stop.is_set():
                 try:
@@ -67,6 +73,7 @@ class Counter(threading.Thread):
 
 
 def scene_args(mission: Path) -> list[str]:
+    """The ``--ros-args`` that give ``auv-scene`` the mission's fleet, offsets (m) and goal."""
     m = load_mission(mission)
     offsets = [float(x) for v in m.vehicles for x in v.offset]
     return ['--ros-args', '-p', f'vehicles:={m.names}', '-p', f'offsets:={offsets}',
@@ -76,6 +83,11 @@ def scene_args(mission: Path) -> list[str]:
 
 def measure(mission: str, *, realtime: bool, until: float | None, bridge: bool,
             max_rate: float, exclude: str = '') -> dict:
+    """Fly the shipped mission named ``mission`` in a ROS domain of its own; the JSON record.
+
+    ``until`` is in sim seconds, ``max_rate`` in Hz (the bridge's per-channel cap); see
+    :func:`fly` for the fields.
+    """
     from auv_bringup.catalog import find_mission
 
     path = find_mission(mission)
@@ -86,6 +98,17 @@ def measure(mission: str, *, realtime: bool, until: float | None, bridge: bool,
 
 def fly(path: Path, mission: str, domain: int, *, realtime: bool, until: float | None,
         bridge: bool, max_rate: float, exclude: str) -> dict:
+    """Fly the mission file ``path`` in ``domain`` beside the scene (and the bridge).
+
+    Returns
+    -------
+    dict
+        The mission's sim and wall seconds and real-time factor, and with the bridge its
+        counts (heard, relayed, thinned, what the client received), rates per wall second of
+        the flight and CPU seconds.
+    """
+    from auv_bringup.graph import frames_file
+
     env = {'ROS_DOMAIN_ID': str(domain)}          # the Supervisor adds the DDS settings
     with tempfile.TemporaryDirectory() as tmp:
         sup = Supervisor(Path(tmp) / 'logs', env=env)
@@ -94,7 +117,7 @@ def fly(path: Path, mission: str, domain: int, *, realtime: bool, until: float |
             counter = None
             if bridge:
                 fox = sup.start('foxglove', 'auv-foxglove', [
-                    '--port', '0', '--use-sim-time', '--static-tf', str(HERE / 'frames.yaml'),
+                    '--port', '0', '--use-sim-time', '--static-tf', str(frames_file()),
                     '--tf-from-odometry', '--max-rate', str(max_rate),
                     *(['--exclude', exclude] if exclude else [])])
                 port = None
@@ -129,8 +152,8 @@ def fly(path: Path, mission: str, domain: int, *, realtime: bool, until: float |
             n = [int(x) for x in re.findall(r'(\d+) (?:messages heard|relayed|thinned|'
                                             r'unwatched|replayed)', line)]
             most = re.search(r'\(most: ([^)]*)\)', line)
-            cpu = float(re.search(r'CPU ([\d.]+) s', line).group(1))
-            bridge_wall = float(re.search(r'channels in ([\d.]+) s', line).group(1))
+            cpu = float(found_in(r'CPU ([\d.]+) s', line))
+            bridge_wall = float(found_in(r'channels in ([\d.]+) s', line))
             assert counter is not None
             counter.stop.set()
             got = sum(counter.frames.values())
@@ -149,7 +172,16 @@ def fly(path: Path, mission: str, domain: int, *, realtime: bool, until: float |
     return out
 
 
+def found_in(pattern: str, line: str) -> str:
+    """The first group of ``pattern`` in the bridge's summary line."""
+    found = re.search(pattern, line)
+    if found is None:
+        raise RuntimeError(f'no {pattern!r} in the bridge\'s summary: {line}')
+    return found.group(1)
+
+
 def main(argv: list[str] | None = None) -> int:
+    """``python -m auv_bench.measure_live MISSION ...``: print one JSON object; exit 0."""
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('mission')
     ap.add_argument('--realtime', action='store_true')
