@@ -21,6 +21,8 @@ SUITES = {
     'startup': 'cold-process plan time, auv-plan wall time, planner node to first path',
     'soak': 'a mission three times the paper\'s length: RSS growth per process, messages lost',
     'overhead': 'a short run\'s wall time besides the flight, against Fast DDS\'s heartbeat',
+    'digests': 'every shipped mission flown and recorded: its lockstep topics as digests '
+               '(--out FILE, --check FILE)',
 }
 
 

@@ -1,0 +1,123 @@
+"""``auv-bench digests``: what every shipped mission says on its lockstep topics, as digests.
+
+Each shipped mission (``auv_bringup/missions``) is flown whole through the graph with
+recording (``auv-mission NAME --bag DIR --json --seed 1``); the recording is read back with
+the mcap library and every topic is reduced to its message count and the SHA-256 of its
+messages' bytes, in the order the recorder wrote them. A change that must keep the shipped
+missions' behaviour (a refactoring, a new optional feature) keeps these digests:
+``auv-bench digests --check FILE`` flies them again and names every topic that differs.
+
+Topics compared are the lockstep ones (per vehicle: odometry, reference, thrust, control
+error, comms tx and rx; the clock and the lockstep verdicts) and the latched plan (paths,
+obstacles); the recorder's own frames and the scene, which are drawn from them, are left out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+#: Topic suffixes compared (a topic ending with one of them, after a slash).
+LOCKSTEP = ('odom', 'ground_truth/odom', 'reference', 'thrust', 'control/error', 'comms/tx',
+            'comms/rx', 'path')
+GLOBAL = ('/clock', '/lockstep/lost', '/lockstep/end', '/obstacles')
+
+
+def compared(topic: str) -> bool:
+    """Whether ``topic`` is one whose bytes a behaviour-keeping change must keep."""
+    return topic in GLOBAL or any(topic.endswith('/' + s) for s in LOCKSTEP)
+
+
+def digest_bag(bag: Path) -> dict[str, dict[str, object]]:
+    """{topic: {count, sha256}} of the compared topics of a recording (one .mcap file)."""
+    from mcap.reader import make_reader
+
+    hashes: dict[str, Any] = {}
+    counts: dict[str, int] = {}
+    for path in sorted(bag.glob('*.mcap')):
+        with open(path, 'rb') as f:
+            for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
+                if compared(channel.topic):
+                    hashes.setdefault(channel.topic, hashlib.sha256()).update(message.data)
+                    counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    return {t: {'count': counts[t], 'sha256': hashes[t].hexdigest()} for t in sorted(hashes)}
+
+
+def fly(name: str, bag: Path, seed: int) -> dict:
+    """Fly shipped mission ``name`` with recording; its summary (exit status must be 0)."""
+    exe = Path(sys.executable).parent / 'auv-mission'
+    out = subprocess.run([str(exe), name, '--bag', str(bag), '--json', '--seed', str(seed)],
+                         capture_output=True, text=True, timeout=1800)
+    if out.returncode != 0:
+        raise RuntimeError(f'{name}: auv-mission exited {out.returncode}: '
+                           f'{out.stderr.strip().splitlines()[-1:]}')
+    return json.loads(out.stdout)
+
+
+def shipped_names() -> list[str]:
+    """The shipped missions' names, sorted."""
+    from auv_bringup.catalog import shipped_missions
+
+    return [p.stem for p in shipped_missions()]
+
+
+def digests(names: list[str], seed: int, log=print) -> dict[str, dict]:
+    """{mission: {end step, topics}} for each of ``names`` flown once."""
+    result = {}
+    with tempfile.TemporaryDirectory(prefix='auv-digests-') as tmp:
+        for name in names:
+            summary = fly(name, Path(tmp) / name, seed)
+            result[name] = {'steps': summary['steps'],
+                            'topics': digest_bag(Path(tmp) / name)}
+            log(f'{name}: {summary["steps"]} steps, {len(result[name]["topics"])} topics')
+    return result
+
+
+def differences(before: dict[str, dict], after: dict[str, dict]) -> list[str]:
+    """One line per mission or topic whose digest or count differs (topics missing or new
+    included); empty when the two agree."""
+    out = []
+    for name in sorted(set(before) | set(after)):
+        a, b = before.get(name), after.get(name)
+        if a is None or b is None:
+            out.append(f'{name}: only in {"after" if a is None else "before"}')
+            continue
+        if a['steps'] != b['steps']:
+            out.append(f'{name}: ends at step {b["steps"]}, was {a["steps"]}')
+        for topic in sorted(set(a['topics']) | set(b['topics'])):
+            ta, tb = a['topics'].get(topic), b['topics'].get(topic)
+            if ta != tb:
+                out.append(f'{name} {topic}: {tb} was {ta}')
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``auv-bench digests [--out FILE | --check FILE]``; exit 1 if a check finds a change."""
+    ap = argparse.ArgumentParser(prog='auv-bench digests', description=__doc__.split('\n\n')[0])
+    ap.add_argument('--missions', nargs='+', help='shipped mission names (default: all)')
+    ap.add_argument('--seed', type=int, default=1)
+    group = ap.add_mutually_exclusive_group(required=True)
+    group.add_argument('--out', type=Path, help='write the digests to this JSON file')
+    group.add_argument('--check', type=Path, help='compare with the digests in this JSON file')
+    args = ap.parse_args(argv)
+    names = args.missions or shipped_names()
+    found = digests(names, args.seed, log=lambda text: print(text, file=sys.stderr))
+    if args.out is not None:
+        args.out.write_text(json.dumps({'seed': args.seed, 'missions': found}, indent=1) + '\n')
+        return 0
+    reference = json.loads(args.check.read_text())['missions']
+    changed = differences({n: reference[n] for n in names if n in reference}, found)
+    for line in changed:
+        print(line)
+    print(f'{len(names)} missions, {len(changed)} differences')
+    return 1 if changed else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
