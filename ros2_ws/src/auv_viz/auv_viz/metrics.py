@@ -108,3 +108,70 @@ def sync_error_rms(theta: np.ndarray) -> float:
     d = np.concatenate([(theta[i] - theta[j]) ** 2 for i in range(v) for j in range(i + 1, v)])
     d = d[np.isfinite(d)]
     return float(np.sqrt(np.mean(d))) if d.size else 0.0
+
+
+#: How long after the last follower joins its formation slot the formation error starts to
+#: count [s]: the SMC needs a few seconds to settle on the junction of approach leg and
+#: formation (the launcher's summary and the formation figure count from the same time).
+SETTLE_S = 20.0
+
+
+def join_time(paths: dict, leader: str, name: str, offset: np.ndarray) -> float:
+    """Nominal time [s] from which ``name``'s path is the leader's path translated by ``offset``.
+
+    Parameters
+    ----------
+    paths
+        Vehicle name -> ((M, 3) waypoints [m, map_ned], (M,) nominal times [s]: the pose
+        stamps of its ``nav_msgs/Path``).
+    leader
+        The leader's name.
+    name
+        The vehicle asked about.
+    offset
+        (3,) its desired offset from the leader [m].
+
+    Returns
+    -------
+    float
+        The stamp of the earliest waypoint from which every waypoint lies on the translate at
+        its own stamp (1e-6 m); 0 for the leader or a vehicle without a path, inf if the path
+        does not end on the translate (it never joins).
+    """
+    if name == leader or leader not in paths or name not in paths:
+        return 0.0
+    lp, lt = paths[leader]
+    fp, ft = paths[name]
+    on_leader = np.stack([np.interp(ft, lt, lp[:, d]) for d in range(3)], axis=1) + offset
+    ok = np.linalg.norm(fp - on_leader, axis=1) < 1e-6
+    if not ok[-1]:
+        return float('inf')
+    first = len(ok) - int(np.argmin(ok[::-1])) if not ok.all() else 0
+    return float(ft[first])
+
+
+def formed_at(paths: dict, names, offsets, settle: float = SETTLE_S) -> float:
+    """Time [s] from which the fleet counts as formed: the last :func:`join_time` + ``settle``.
+
+    Parameters
+    ----------
+    paths
+        Vehicle name -> (waypoints, nominal times), as for :func:`join_time`.
+    names
+        The vehicles in fleet order, the leader first.
+    offsets
+        (V, 3) their desired offsets from the leader [m].
+    settle
+        Seconds added for the controller to settle (:data:`SETTLE_S`).
+
+    Returns
+    -------
+    float
+        0 without vehicles; inf if one never joins.
+    """
+    names = list(names)
+    if not names:
+        return 0.0
+    joins = [join_time(paths, names[0], n, np.asarray(offsets[k], dtype=float))
+             for k, n in enumerate(names)]
+    return max(joins) + settle

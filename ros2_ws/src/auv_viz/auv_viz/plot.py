@@ -2,23 +2,38 @@
 
     auv-plot BAG [--out DIR] [--format png|pdf|svg] [--dpi N]
 
-Figures (file names in ``DIR``, default ``<BAG>-figures``):
+Figures (file names in ``DIR``, default ``<BAG>-figures``); every axis names its unit and,
+for positions, its frame (``map_ned``: x, y horizontal, z depth, positive down):
 
-- ``paths_3d.png``, ``paths_top.png`` (paper Figs 12-13): planned paths (``/<ns>/path``, dashed)
-  and flown tracks (``/<ns>/odom``, solid) with the obstacle spheres of ``/obstacles``; the z axis
-  (depth, positive down in ``map_ned``) is inverted so down is down.
-- ``tracking_error.png`` (Figs 14-15): x, y, z tracking errors against time per vehicle, from
-  ``/<ns>/control/error`` (JointState names x, y, z, yaw; position = error).
-- ``yaw.png`` (Fig 16): yaw from odometry with the reference yaw (``/<ns>/reference``), and the
-  yaw error from ``control/error``.
+- ``paths_3d.png``, ``paths_top.png`` (paper Figs 12-13): planned paths (``/<ns>/path``, thin,
+  dashed, drawn on top) and flown tracks (``/<ns>/odom``, wide and light underneath, so both
+  show where they coincide) among the obstacle spheres of ``/obstacles``; the z axis is
+  inverted so down is down. The top view draws each sphere as the disc it projects to
+  (radius r, labelled with its centre depth) inside its safety shell (r + l_min, dashed; l_min
+  read from the shells of ``/scene``, none without it), tracks above both, and gives the
+  smallest 3D clearance of the flown tracks: a track crossing a disc passes above or below.
+- ``tracking_error.png`` (Figs 14-15): x, y, z tracking errors (position minus reference
+  position, in ``map_ned``) against time per vehicle, from ``/<ns>/control/error`` (JointState
+  names x, y, z, yaw; position = error).
+- ``yaw.png`` (Fig 16): yaw from odometry (wide, light) with the reference yaw
+  (``/<ns>/reference``, dashed, on top), and the wrapped yaw error from ``control/error``.
 - ``formation_error.png``: for each follower i, ``|(p_i(t) - p_L(t)) - d_i|`` with ``d_i`` the
   desired offset to the leader, taken as the difference of the planned paths' final points
   (``path_i[-1] - path_L[-1]``: the goal slots). The leader is the first vehicle namespace in
   natural order (``auv0``), as in the mission contract (K = 0 leads). Positions are joined on
-  their header stamps (lockstep: the same step k for every vehicle).
-- ``link_stats.png``: per directed link of ``/comms/stats`` (one status ``comms: a -> b`` per
-  link, cumulative values delivered/dropped/out_of_range): delivery ratio over each stats period
-  and cumulative losses.
+  their header stamps (lockstep: the same step k for every vehicle). The formation phase is
+  shaded and a dashed line marks where the mission summary counts the error from
+  (``counted_from_s``, :func:`formation_start`: the last follower's join time on the paths
+  plus ``metrics.SETTLE_S``, or a planned loss of ``/lockstep/lost`` if earlier); losses are
+  dotted lines. When the approach's errors dwarf the counted ones, a second panel shows the
+  counted part at its own scale.
+- ``link_stats.png``: one panel per directed link of ``/comms/stats`` (one status
+  ``comms: a -> b`` per link, cumulative values delivered/dropped/out_of_range), a row per
+  sender, shared axes: the shares of the packets sent over a sliding window (about ten packets
+  of a link) that were delivered, dropped or out of range, and the link's totals in its title.
+
+Progress (``reading BAG (N messages)...``, ``drawing yaw.png (4/6)``) goes to stderr; stdout
+carries only the paths of the figures written.
 
 A figure whose topics are missing is skipped with a note. Messages are read with auv_bag (every
 chunk's CRC checked) and deserialised with rosbags' Jazzy typestore; times are header stamps
@@ -35,6 +50,7 @@ import argparse
 import re
 import struct
 import sys
+import time
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,11 +59,13 @@ import numpy as np
 
 from auv_bag import BagError, BagMessage, bag_info, read_messages
 from auv_common.cli import pipe_safe
+from auv_common.frames import WORLD_FRAME
 from auv_common.geometry import yaw_from_quaternion
 from auv_viz import metrics
 
 ODOM = re.compile(r'^/(?P<ns>[^/]+)/odom$')
 NS_TOPICS = ('odom', 'path', 'control/error', 'reference')
+LOST = '/lockstep/lost'
 
 
 def natural_key(name: str):
@@ -61,6 +79,7 @@ class Vehicle:
 
     name: str
     path: np.ndarray | None = None  # (P, 3)
+    path_t: np.ndarray | None = None  # (P,): the poses' stamps, the path's nominal times
     odom_t: np.ndarray | None = None  # (N,)
     odom_stamp_ns: np.ndarray | None = None  # (N,) int
     odom_p: np.ndarray | None = None  # (N, 3)
@@ -78,6 +97,10 @@ class MissionSeries:
     vehicles: dict[str, Vehicle]
     obstacles: np.ndarray | None = None  # (O, 4): x, y, z, radius
     links: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)  # name -> t, values
+    # /lockstep/lost: participant -> (time [s] from which it is gone, reason)
+    lost: dict[str, tuple[float, str]] = field(default_factory=dict)
+    # l_min [m], the safety shells' thickness (read from /scene's shells); None: not recorded
+    safety_distance: float | None = None
 
     @property
     def leader(self) -> str | None:
@@ -89,12 +112,27 @@ def _stamp(msg) -> int:
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
-def load_series(path: Path | str) -> MissionSeries:
-    """Deserialise the topics the figures use (rosbags typestore); BagError naming the file
-    and the problem if the bag is missing, damaged or not a bag."""
+def load_series(path: Path | str, progress=None) -> MissionSeries:
+    """Deserialise the topics the figures use (rosbags typestore).
+
+    Parameters
+    ----------
+    path
+        The bag: a rosbag2 folder or one ``.mcap`` file.
+    progress
+        Called with one line of progress (``reading BAG (N messages)...``); None: silent.
+
+    Returns
+    -------
+    MissionSeries
+        What the figures need; BagError naming the file and the problem if the bag is missing,
+        damaged or not a bag.
+    """
     from rosbags.typesys import Stores, get_typestore
 
     info = bag_info(path)  # a missing, cut or unlisted bag: BagError before anything is read
+    if progress is not None:
+        progress(f'reading {path} ({info.message_count} messages)...')
     names = sorted({m['ns'] for t in info.topics if (m := ODOM.match(t.name))} |
                    {t.name.split('/')[1] for t in info.topics
                     if t.name.endswith('/path') and t.name.count('/') == 2}, key=natural_key)
@@ -104,18 +142,29 @@ def load_series(path: Path | str) -> MissionSeries:
     raw: dict[tuple[str, str], list] = defaultdict(list)
     obstacles = None
     links: dict[str, dict[str, list]] = {}
+    lost_msgs: list = []
+    safety = None
     # Every message is read, not only the figures' topics: a chunk that fails its CRC refuses
     # the bag wherever it is (as in every bag tool), and a recording's chunks hold every topic
     # anyway. auv_bag's reader says which file and what, where rosbags' raises mid-iteration.
-    for record in read_messages(info.path, info=info):
+    total, marks = info.message_count, [75, 50, 25]
+    for n, record in enumerate(read_messages(info.path, info=info), start=1):
+        if progress is not None and marks and 100 * n >= marks[-1] * total:
+            progress(f'read {marks.pop()} % ({n} of {total} messages)')
         topic = record.topic
-        if topic not in wanted and topic not in ('/obstacles', '/comms/stats'):
+        if topic == '/scene':
+            if safety is None:  # the first whole scene says how thick the shells are
+                safety = _shell_thickness(_deserialize(store, record, info.path))
+            continue
+        if topic not in wanted and topic not in ('/obstacles', '/comms/stats', LOST):
             continue
         msg = _deserialize(store, record, info.path)
         if topic == '/obstacles':
             obstacles = _spheres(msg)  # latched: the last one holds
         elif topic == '/comms/stats':
             _add_stats(links, msg)
+        elif topic == LOST:
+            lost_msgs.append(msg)
         else:
             raw[wanted[topic]].append(msg)
     for (name, kind), msgs in raw.items():
@@ -124,6 +173,7 @@ def load_series(path: Path | str) -> MissionSeries:
             poses = msgs[-1].poses
             v.path = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
                                for p in poses]).reshape(-1, 3)
+            v.path_t = np.array([_stamp(p) for p in poses], dtype=float) * 1e-9
         elif kind == 'odom':
             v.odom_stamp_ns = np.array([_stamp(m) for m in msgs], dtype=np.int64)
             v.odom_t = v.odom_stamp_ns * 1e-9
@@ -141,7 +191,49 @@ def load_series(path: Path | str) -> MissionSeries:
             v.ref_yaw = np.array([yaw_from_quaternion(q.x, q.y, q.z, q.w) for _, q in pts])
     return MissionSeries(vehicles=vehicles, obstacles=obstacles,
                          links={k: {f: np.asarray(a) for f, a in d.items()}
-                                for k, d in links.items()})
+                                for k, d in links.items()},
+                         lost=_lost(lost_msgs, vehicles), safety_distance=safety)
+
+
+def _step_s(vehicles: dict[str, Vehicle]) -> float | None:
+    """The lockstep period [s]: the median spacing of the odometry stamps (None without)."""
+    for v in vehicles.values():
+        if v.odom_t is not None and len(v.odom_t) > 1:
+            return float(np.median(np.diff(v.odom_t)))
+    return None
+
+
+def _lost(msgs: list, vehicles: dict[str, Vehicle]) -> dict[str, tuple[float, str]]:
+    """``/lockstep/lost`` (auv_common.lockstep): participant -> (time gone [s], reason).
+
+    The time is ``step * dt``, the step from which it no longer delivers (a planned loss at
+    ``t`` is step ``round(t / dt)``); the message's stamp when the step is unknown (-1).
+    """
+    dt = _step_s(vehicles)
+    out: dict[str, tuple[float, str]] = {}
+    for msg in msgs:  # transient-local history: each message lists every loss so far
+        for st in msg.status:
+            if st.name in out:
+                continue
+            values = {kv.key: kv.value for kv in st.values}
+            try:
+                step = int(values.get('step', '-1'))
+            except ValueError:
+                step = -1
+            at = step * dt if step >= 0 and dt is not None else _stamp(msg) * 1e-9
+            out[st.name] = (at, st.message)
+    return out
+
+
+def _shell_thickness(msg) -> float | None:
+    """l_min from a scene (auv_viz.scene.obstacles): shell radius minus sphere radius, or 0 for
+    a whole scene with obstacles but no shells; None if ``msg`` holds no obstacles."""
+    spheres = {m.id: 0.5 * m.scale.x for m in msg.markers if m.ns == 'obstacles'}
+    shells = {m.id: 0.5 * m.scale.x for m in msg.markers if m.ns == 'safety'}
+    if not spheres:
+        return None
+    both = [shells[i] - r for i, r in spheres.items() if i in shells]
+    return float(np.median(both)) if both else 0.0
 
 
 def _deserialize(store, m: BagMessage, bag: Path):
@@ -205,11 +297,67 @@ def formation_error(series: MissionSeries) -> dict[str, tuple[np.ndarray, np.nda
     return out
 
 
+def formation_start(series: MissionSeries) -> tuple[float, float]:
+    """When the formation error starts to count, as the launcher's summary counts it.
+
+    Parameters
+    ----------
+    series
+        The recording's series.
+
+    Returns
+    -------
+    formed_at : float
+        The last follower's :func:`~auv_viz.metrics.join_time` (its path becomes the leader's
+        translated by its offset, ``path_i[-1] - path_L[-1]``) plus
+        :data:`~auv_viz.metrics.SETTLE_S` [s]; inf if one never joins.
+    counted_from : float
+        The earlier of ``formed_at`` and the first planned loss in ``/lockstep/lost``: the
+        summary's ``counted_from_s`` (its other faults, thrust and hold, are not recorded).
+    """
+    lead = series.vehicles.get(series.leader) if series.leader else None
+    names, paths, offsets = [], {}, []
+    if lead is not None and lead.path is not None and len(lead.path):
+        for name, v in series.vehicles.items():
+            if v.path is None or not len(v.path) or v.path_t is None:
+                continue
+            names.append(name)
+            paths[name] = (v.path, v.path_t)
+            offsets.append(v.path[-1] - lead.path[-1])
+        names.remove(lead.name)
+        names.insert(0, lead.name)
+        offsets.insert(0, offsets.pop(list(paths).index(lead.name)))
+    formed = metrics.formed_at(paths, names, np.array(offsets).reshape(-1, 3))
+    planned = [at for at, why in series.lost.values() if why == 'planned loss']
+    return formed, min(planned, default=formed)
+
+
 @dataclass
 class FigureReport:
     """What ``make_figures`` did: the files written, and each figure skipped with the reason."""
     written: list[Path] = field(default_factory=list)
     skipped: dict[str, str] = field(default_factory=dict)
+
+
+#: How the figures draw a planned (or reference) line and a flown one: the flown wide and
+#: light underneath, the planned thin, dashed and on top, so both show where they coincide.
+PLANNED = {'ls': '--', 'lw': 1.3, 'zorder': 4}
+FLOWN = {'ls': '-', 'lw': 3.5, 'alpha': 0.35, 'zorder': 3, 'solid_capstyle': 'round'}
+OBSTACLE_COLOR = '0.45'
+SHELL_COLOR = '#d9a441'
+W = WORLD_FRAME
+
+
+def _style_legend(ax, names: list[str], planned: str = 'planned path', **kw):
+    """A legend naming the vehicles by colour, then the two line styles."""
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color=f'C{k % 10}', lw=2, label=n) for k, n in enumerate(names)]
+    handles += [Line2D([], [], color='k', **{k: v for k, v in PLANNED.items() if k != 'zorder'},
+                       label=f'{planned} (dashed)'),
+                Line2D([], [], color='k', **{k: v for k, v in FLOWN.items() if k != 'zorder'},
+                       label='flown (wide, light)')]
+    return ax.legend(handles=handles, fontsize=7, **kw)
 
 
 def _sphere_mesh(x, y, z, r, n=12):
@@ -218,58 +366,92 @@ def _sphere_mesh(x, y, z, r, n=12):
 
 
 def fig_paths_3d(series: MissionSeries):
-    """Figure: planned paths (dashed), flown tracks (solid) and obstacles in 3D, depth downward."""
+    """Figure: planned paths (dashed, on top), flown tracks (wide, light) and obstacles in 3D,
+    map_ned metres with depth downward."""
     import matplotlib.pyplot as plt
 
     fig = plt.figure(figsize=(8, 6.5))
     ax = fig.add_subplot(projection='3d')
-    for k, (name, v) in enumerate(series.vehicles.items()):
-        color = f'C{k % 10}'
-        if v.path is not None and len(v.path):
-            ax.plot(*v.path.T, '--', color=color, lw=1, label=f'{name} path')
-            ax.scatter(*v.path[0], color=color, marker='o', s=20)
-            ax.scatter(*v.path[-1], color=color, marker='*', s=60)
-        if v.odom_p is not None and len(v.odom_p):
-            ax.plot(*v.odom_p.T, '-', color=color, lw=1.5, label=f'{name} flown')
+    ax.computed_zorder = False  # draw in zorder: spheres, then tracks, then the planned paths
     if series.obstacles is not None:
         for x, y, z, r in series.obstacles:
-            ax.plot_surface(*_sphere_mesh(x, y, z, r), color='0.5', alpha=0.25, linewidth=0)
-    ax.set_xlabel('x [m]')
-    ax.set_ylabel('y [m]')
-    ax.set_zlabel('z (depth) [m]')
+            ax.plot_surface(*_sphere_mesh(x, y, z, r), color=OBSTACLE_COLOR, alpha=0.25,
+                            linewidth=0, zorder=1)
+    for k, (_, v) in enumerate(series.vehicles.items()):
+        if v.odom_p is not None and len(v.odom_p):
+            ax.plot(*v.odom_p.T, color=f'C{k % 10}', **FLOWN)
+    for k, (_, v) in enumerate(series.vehicles.items()):
+        color = f'C{k % 10}'
+        if v.path is not None and len(v.path):
+            ax.plot(*v.path.T, color=color, **PLANNED)
+            ax.scatter(*v.path[0], color=color, marker='o', s=20, zorder=5)
+            ax.scatter(*v.path[-1], color=color, marker='*', s=60, zorder=5)
+    ax.set_xlabel(f'x [m] ({W})')
+    ax.set_ylabel(f'y [m] ({W})')
+    ax.set_zlabel(f'z, depth [m] ({W}, down)')
     ax.invert_zaxis()  # NED: depth grows downwards
-    ax.set_title('Planned paths (dashed) and flown tracks (solid)')
-    ax.legend(fontsize=7, loc='upper left', ncol=2)
+    ax.set_title('Planned paths and flown tracks (o start, * goal slot; grey: obstacles)')
+    _style_legend(ax, list(series.vehicles), loc='upper left', ncol=2)
     return fig
 
 
 def fig_paths_top(series: MissionSeries):
-    """Figure: planned paths and flown tracks from above (x-y [m]), obstacles as circles."""
+    """Figure: planned paths and flown tracks from above (x-y, map_ned metres), each obstacle
+    sphere as the disc it projects to, inside its safety shell (r + l_min, dashed)."""
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Circle
+    from matplotlib.colors import to_rgba
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle, Patch
 
-    fig, ax = plt.subplots(figsize=(7, 6))
-    for k, (name, v) in enumerate(series.vehicles.items()):
-        color = f'C{k % 10}'
-        if v.path is not None and len(v.path):
-            ax.plot(v.path[:, 0], v.path[:, 1], '--', color=color, lw=1, label=f'{name} path')
-        if v.odom_p is not None and len(v.odom_p):
-            ax.plot(v.odom_p[:, 0], v.odom_p[:, 1], '-', color=color, lw=1.5,
-                    label=f'{name} flown')
+    fig, ax = plt.subplots(figsize=(7.5, 7))
+    sd = series.safety_distance
     if series.obstacles is not None:
-        for x, y, _, r in series.obstacles:
-            ax.add_patch(Circle((x, y), r, color='0.5', alpha=0.3))
-    ax.set_xlabel('x [m]')
-    ax.set_ylabel('y [m]')
+        for x, y, z, r in series.obstacles:
+            if sd:
+                ax.add_patch(Circle((x, y), r + sd, facecolor=to_rgba(SHELL_COLOR, 0.2),
+                                    edgecolor=SHELL_COLOR, ls='--', lw=1, zorder=1))
+            ax.add_patch(Circle((x, y), r, facecolor=OBSTACLE_COLOR, alpha=0.55,
+                                edgecolor='0.25', lw=0.8, zorder=1.5))
+            ax.text(x, y, f'z {z:.0f}', ha='center', va='center', fontsize=7, color='0.1',
+                    zorder=1.6)
+    tracks = []
+    for k, (_, v) in enumerate(series.vehicles.items()):
+        if v.odom_p is not None and len(v.odom_p):
+            ax.plot(v.odom_p[:, 0], v.odom_p[:, 1], color=f'C{k % 10}', **FLOWN)
+            tracks.append(v.odom_p)
+    for k, (_, v) in enumerate(series.vehicles.items()):
+        if v.path is not None and len(v.path):
+            ax.plot(v.path[:, 0], v.path[:, 1], color=f'C{k % 10}', **PLANNED)
+            ax.scatter(*v.path[-1, :2], color=f'C{k % 10}', marker='*', s=60, zorder=5)
+    ax.set_xlabel(f'x [m] ({W})')
+    ax.set_ylabel(f'y [m] ({W})')
     ax.set_aspect('equal', adjustable='datalim')
-    ax.set_title('Top view (x-y)')
-    ax.legend(fontsize=7, ncol=2)
+    title = 'Top view (x-y); obstacles are spheres seen from above'
+    if series.obstacles is not None and len(series.obstacles):
+        title += ',\nlabelled with their centre depth z [m]: tracks pass above or below them'
+        if tracks:
+            clear = metrics.min_clearance(np.concatenate(tracks), series.obstacles[:, :3],
+                                          series.obstacles[:, 3])
+            title += f'\n(smallest 3D clearance of the flown tracks: {clear:.1f} m'
+            title += f', l_min {sd:g} m)' if sd else ')'
+    ax.set_title(title, fontsize=10)
+    leg = _style_legend(ax, list(series.vehicles), loc='upper left', ncol=2)
+    ax.add_artist(leg)
+    if series.obstacles is not None and len(series.obstacles):
+        extra = [Patch(facecolor=OBSTACLE_COLOR, alpha=0.55, edgecolor='0.25',
+                       label='obstacle (sphere radius r)')]
+        if sd:
+            extra.append(Patch(facecolor=to_rgba(SHELL_COLOR, 0.2), edgecolor=SHELL_COLOR,
+                               ls='--', label=f'safety shell (r + l_min, l_min = {sd:g} m)'))
+        extra.append(Line2D([], [], color='k', marker='*', ls='', label='goal slot'))
+        ax.legend(handles=extra, fontsize=7, loc='lower right')
     ax.grid(True, alpha=0.3)
     return fig
 
 
 def fig_tracking_error(series: MissionSeries):
-    """Figure: x, y, z tracking errors [m] against time [s], a panel each, a line per vehicle."""
+    """Figure: x, y, z tracking errors (position minus reference position, map_ned) [m] against
+    time [s], a panel each, a line per vehicle."""
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
@@ -279,11 +461,13 @@ def fig_tracking_error(series: MissionSeries):
         for row in range(3):
             axes[row].plot(v.err_t, v.err[:, row], color=f'C{k % 10}', lw=1, label=name)
     for row, axis in enumerate('xyz'):
-        axes[row].set_ylabel(f'e_{axis} [m]')
+        axes[row].set_ylabel(f'e_{axis} = {axis} - {axis}_ref\n[m] ({W})')
         axes[row].grid(True, alpha=0.3)
-    axes[-1].set_xlabel('time [s]')
+        axes[row].axhline(0.0, color='0.3', lw=0.6, zorder=0)
+    axes[-1].set_xlabel('time [s] (simulated)')
     axes[0].legend(fontsize=7, ncol=4)
-    axes[0].set_title('Tracking errors')
+    axes[0].set_title(f'Tracking errors: position minus reference position, world frame {W} '
+                      '(z: depth, down)', fontsize=10)
     return fig
 
 
@@ -292,29 +476,41 @@ def fig_yaw(series: MissionSeries):
     import matplotlib.pyplot as plt
 
     fig, (a0, a1) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
-    for k, (name, v) in enumerate(series.vehicles.items()):
-        color = f'C{k % 10}'
+    for k, (_, v) in enumerate(series.vehicles.items()):
         if v.odom_yaw is not None:
-            a0.plot(v.odom_t, np.degrees(np.unwrap(v.odom_yaw)), color=color, lw=1.2,
-                    label=f'{name} yaw')
+            a0.plot(v.odom_t, np.degrees(np.unwrap(v.odom_yaw)), color=f'C{k % 10}', **FLOWN)
+    for k, (_, v) in enumerate(series.vehicles.items()):
         if v.ref_yaw is not None and len(v.ref_yaw):
-            a0.plot(v.ref_t, np.degrees(np.unwrap(v.ref_yaw)), '--', color=color, lw=1,
-                    label=f'{name} reference')
+            a0.plot(v.ref_t, np.degrees(np.unwrap(v.ref_yaw)), color=f'C{k % 10}', **PLANNED)
+    for k, (name, v) in enumerate(series.vehicles.items()):
         if v.err is not None:
-            a1.plot(v.err_t, np.degrees(v.err[:, 3]), color=color, lw=1, label=name)
-    a0.set_ylabel('yaw psi [deg]')
-    a1.set_ylabel('yaw error e_psi [deg]')
-    a1.set_xlabel('time [s]')
+            a1.plot(v.err_t, np.degrees(v.err[:, 3]), color=f'C{k % 10}', lw=1, label=name)
+    a0.set_ylabel(f'yaw psi [deg]\n({W}: from x towards y)')
+    a1.set_ylabel('yaw error [deg]\ne_psi = psi - psi_ref, wrapped')
+    a1.set_xlabel('time [s] (simulated)')
     for a in (a0, a1):
         a.grid(True, alpha=0.3)
-        if a.get_legend_handles_labels()[0]:  # without control/error a1 has no lines
-            a.legend(fontsize=7, ncol=3)
-    a0.set_title('Yaw and yaw error')
+    if a0.lines:
+        _style_legend(a0, list(series.vehicles), planned='reference', ncol=3)
+    if a1.lines:  # without control/error a1 has no lines
+        a1.axhline(0.0, color='0.3', lw=0.6, zorder=0)
+        a1.legend(fontsize=7, ncol=3)
+    a0.set_title('Yaw (odometry) with its reference, and the yaw error')
     return fig
 
 
-def fig_formation(errors: dict[str, tuple[np.ndarray, np.ndarray]], leader: str):
+def _s(t: float) -> str:
+    """A time [s] as the mission summary prints it (whole seconds; 3 digits below 10 s)."""
+    return f'{t:.0f}' if abs(t) >= 10 else f'{t:.3g}'
+
+
+def fig_formation(errors: dict[str, tuple[np.ndarray, np.ndarray]], leader: str,
+                  counted_from: float | None = None, lost: dict | None = None):
     """Figure: each follower's formation error [m] against time [s].
+
+    With ``counted_from`` the time before it (the formation phase: followers flying to their
+    slots) is shaded and a line marks where the error counts from; when the formation phase's
+    errors dwarf the counted ones, a second panel shows the counted part at its own scale.
 
     Parameters
     ----------
@@ -322,56 +518,195 @@ def fig_formation(errors: dict[str, tuple[np.ndarray, np.ndarray]], leader: str)
         Follower -> (t (N,) [s], error (N,) [m]), as :func:`formation_error` returns them.
     leader
         The leader's name, for the title.
+    counted_from
+        The time [s] the formation error counts from (:func:`formation_start`); None: not
+        marked; inf: the fleet never formed.
+    lost
+        Participant -> (time [s], reason), marked as vertical lines (``MissionSeries.lost``).
     """
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for k, (name, (t, e)) in enumerate(errors.items()):
-        ax.plot(t, e, color=f'C{(k + 1) % 10}', lw=1.2, label=name)
-    ax.set_xlabel('time [s]')
-    ax.set_ylabel('formation error [m]')
-    ax.set_title(f'|(p_i - p_{leader}) - d_i|, d_i = final path points difference')
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=4)
+    t_all = np.concatenate([t for t, _ in errors.values()]) if errors else np.zeros(1)
+    t0, t1 = float(t_all.min()), float(t_all.max())
+    zoom = counted_from is not None and t0 < counted_from < t1
+    if zoom:  # a second panel only if the formation phase hides the counted part's scale
+        before = [e[t < counted_from] for t, e in errors.values()]
+        after = [e[t >= counted_from] for t, e in errors.values()]
+        peak = [float(np.nanmax(x, initial=0.0)) for x in (np.concatenate(before),
+                                                            np.concatenate(after))]
+        zoom = peak[0] > 5 * peak[1]
+    if zoom:
+        fig, (ax, az) = plt.subplots(2, 1, figsize=(8, 6.5), height_ratios=(1, 1))
+    else:
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        az = None
+    for a in (ax, az):
+        if a is None:
+            continue
+        for k, (name, (t, e)) in enumerate(errors.items()):
+            sel = slice(None) if a is ax else t >= counted_from
+            a.plot(t[sel], e[sel], color=f'C{(k + 1) % 10}', lw=1.2, label=name)
+        a.set_ylabel(f'formation error [m]\n({W} positions)')
+        a.set_xlabel('time [s] (simulated)')
+        a.grid(True, alpha=0.3)
+    if counted_from is not None and np.isfinite(counted_from):
+        ax.axvspan(t0, min(counted_from, t1), color='0.85', zorder=0,
+                   label='formation phase (not counted):\nfollowers join their slots, '
+                         f'+ {metrics.SETTLE_S:g} s settling')
+        ax.axvline(min(counted_from, t1), color='k', ls='--', lw=1,
+                   label=f'counted from t = {_s(counted_from)} s (as the mission summary)'
+                         + (': after the recording' if counted_from > t1 else ''))
+    elif counted_from is not None:
+        ax.text(0.5, 0.95, 'the fleet never formed: no formation error is counted',
+                transform=ax.transAxes, ha='center', va='top', fontsize=8)
+    for name, (at, why) in sorted((lost or {}).items()):
+        for a in (ax, az):
+            if a is not None and t0 <= at <= t1 and (a is ax or at >= counted_from):
+                a.axvline(at, color='C3', ls=':', lw=1.2,
+                          label=f'{name} lost at {_s(at)} s ({why})' if a is ax else None)
+    ax.set_title(f'Formation error of each follower i: |(p_i - p_{leader}) - d_i|, d_i = its '
+                 f'goal slot minus {leader}\'s', fontsize=10)
+    ax.legend(fontsize=7, loc='best')
+    if az is not None:
+        az.set_xlim(counted_from, t1)
+        az.set_title(f'From t = {_s(counted_from)} s on: the part the summary\'s RMS and max '
+                     'count (to the leader\'s arrival)', fontsize=9)
     return fig
 
 
-def fig_links(links: dict[str, dict[str, np.ndarray]], max_legend: int = 12):
-    """Figure: per directed link, delivery ratio per stats period and cumulative losses.
+def _window_shares(d: dict[str, np.ndarray], window: float):
+    """Delivered, dropped and out-of-range shares of the packets sent over the ``window`` s
+    before each stats time (from the cumulative counts); NaN where none was sent."""
+    t = d['t']
+    cum = {k: np.nan_to_num(d[k]) for k in ('delivered', 'dropped', 'out_of_range')}
+    sent = cum['delivered'] + cum['dropped'] + cum['out_of_range']
+    before = np.searchsorted(t, t - window, side='right') - 1  # last time <= t - window
+    def back(a):
+        return a - np.where(before >= 0, a[np.clip(before, 0, None)], 0.0)
+    n = back(sent)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        return {k: np.where(n > 0, back(a) / n, np.nan) for k, a in cum.items()}, n
 
-    Losses are dropped plus out-of-range packets; the first ``max_legend`` links (in natural
-    order) are named in the legend.
+
+def _link_window(links: dict[str, dict[str, np.ndarray]]) -> float:
+    """A sliding window [s] holding about ten packets of a typical link (at least one stats
+    period, at most a quarter of the recording)."""
+    rates, periods, spans = [], [], []
+    for d in links.values():
+        t = d['t']
+        if len(t) < 2:
+            continue
+        sent = (np.nan_to_num(d['delivered']) + np.nan_to_num(d['dropped'])
+                + np.nan_to_num(d['out_of_range']))
+        span = float(t[-1] - t[0])
+        periods.append(float(np.median(np.diff(t))))
+        spans.append(span)
+        if span > 0 and sent[-1] > 0:
+            rates.append(sent[-1] / (t[-1] if t[-1] > 0 else span))
+    if not periods:
+        return 1.0
+    period = min(periods)
+    w = 10.0 / float(np.median(rates)) if rates else period
+    return float(np.clip(w, period, max(period, 0.25 * max(spans))))
+
+
+def _link_grid(names: list[str]) -> tuple[list[str], int]:
+    """Rows of the link panels: one per sender (``a -> b``) when every sender has a few links,
+    else a near-square grid; returns the senders (or '' rows) and the column count."""
+    senders = sorted({n.split(' -> ')[0] for n in names}, key=natural_key)
+    cols = max(sum(1 for n in names if n.split(' -> ')[0] == s) for s in senders)
+    if len(senders) * cols <= 2 * len(names) and cols <= 6:
+        return senders, cols
+    cols = int(np.ceil(np.sqrt(len(names))))
+    return [''] * int(np.ceil(len(names) / cols)), cols
+
+
+def fig_links(links: dict[str, dict[str, np.ndarray]]):
+    """Figure: one panel per directed link of ``/comms/stats`` (shared axes): the share of the
+    packets sent over a sliding window that were delivered, dropped or out of range.
+
+    Each panel's title gives the link's totals over the recording; a row holds one sender's
+    links.
     """
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
 
-    fig, (a0, a1) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
-    for k, (name, d) in enumerate(sorted(links.items(), key=lambda kv: natural_key(kv[0]))):
-        t = d['t']
-        lost = d['dropped'] + np.nan_to_num(d['out_of_range'])
-        sent = d['delivered'] + lost
-        d_sent = np.diff(sent, prepend=0.0)
-        d_ok = np.diff(d['delivered'], prepend=0.0)
-        with np.errstate(invalid='ignore', divide='ignore'):
-            ratio = np.where(d_sent > 0, d_ok / d_sent, np.nan)
-        label = name if k < max_legend else None
-        a0.step(t, ratio, where='post', lw=1, label=label)
-        a1.plot(t, lost, lw=1, label=label)
-    a0.set_ylabel('delivery ratio per period [-]')
-    a0.set_ylim(-0.05, 1.05)
-    a1.set_ylabel('lost packets (cumulative) [-]')
-    a1.set_xlabel('time [s]')
-    for a in (a0, a1):
+    names = sorted(links, key=natural_key)
+    rows, cols = _link_grid(names)
+    fig, axes = plt.subplots(len(rows), cols, sharex=True, sharey=True, squeeze=False,
+                             figsize=(max(3.2 * cols + 1.2, 5.5), 1.9 * len(rows) + 1.5),
+                             layout='constrained')
+    window = _link_window(links)
+    cells = ([(r, c) for r, s in enumerate(rows) for c, n in enumerate(
+        [n for n in names if n.split(' -> ')[0] == s])] if rows[0] else
+        [divmod(i, cols) for i in range(len(names))])
+    used = set()
+    for (r, c), name in zip(cells, names, strict=True):
+        a = axes[r][c]
+        used.add((r, c))
+        d = links[name]
+        share, _ = _window_shares(d, window)
+        lo = np.zeros_like(d['t'], dtype=float)
+        for key, color in (('delivered', 'C2'), ('dropped', 'C3'), ('out_of_range', '0.6')):
+            hi = lo + np.nan_to_num(share[key])
+            a.fill_between(d['t'], lo, hi, where=np.isfinite(share[key]), step='post',
+                           color=color, alpha=0.45 if key != 'delivered' else 0.3, lw=0)
+            lo = hi
+        a.step(d['t'], share['delivered'], where='post', color='C2', lw=1.2)
+        ok, drop = np.nan_to_num(d['delivered'][-1]), np.nan_to_num(d['dropped'][-1])
+        oor = np.nan_to_num(d['out_of_range'][-1])
+        sent = ok + drop + oor
+        pct = f'{100 * ok / sent:.0f} %' if sent else '-'
+        a.set_title(f'{name}: {ok:.0f}/{sent:.0f} delivered ({pct})\n'
+                    f'{drop:.0f} dropped, {oor:.0f} out of range', fontsize=8)
+        a.set_ylim(-0.03, 1.03)
         a.grid(True, alpha=0.3)
-    a0.legend(fontsize=7, ncol=4)
-    a0.set_title('Communication links (/comms/stats)')
+    for r in range(len(rows)):
+        for c in range(cols):
+            if (r, c) not in used:
+                axes[r][c].set_visible(False)
+            elif c == 0:
+                axes[r][c].set_ylabel('share of sent [-]')
+    for c in range(cols):
+        bottom = max((r for r, cc in used if cc == c), default=None)
+        if bottom is not None:
+            axes[bottom][c].set_xlabel('time [s] (simulated)')
+            axes[bottom][c].tick_params(labelbottom=True)
+    fig.suptitle('Communication links (/comms/stats), one panel per directed link:\n'
+                 f'share of the packets sent in the last {window:.0f} s (sliding window)',
+                 fontsize=10)
+    fig.legend(handles=[Patch(color='C2', alpha=0.5, label='delivered'),
+                        Patch(color='C3', alpha=0.45, label='dropped'),
+                        Patch(color='0.6', alpha=0.45, label='out of range')],
+               loc='outside lower center', ncol=3, fontsize=8, frameon=False)
     return fig
 
 
 def make_figures(bag: Path | str, out: Path | str, *, fmt: str = 'png',
-                 dpi: int = 120) -> FigureReport:
+                 dpi: int = 120, progress=None) -> FigureReport:
     """Draw every figure the recording has data for into ``out``; see the module docstring.
-    BagError (and nothing written) if the bag cannot be read; OSError if ``out`` cannot be."""
-    series = load_series(bag)  # first: a bad bag is refused before matplotlib loads
+
+    Parameters
+    ----------
+    bag
+        The recording (rosbag2 folder or ``.mcap`` file).
+    out
+        The figure folder (made if missing).
+    fmt
+        ``png``, ``pdf`` or ``svg``.
+    dpi
+        Raster resolution.
+    progress
+        Called with a line per step (``reading BAG...``, ``drawing yaw.png (4/6)``); None:
+        silent.
+
+    Returns
+    -------
+    FigureReport
+        The figures written and those skipped. BagError (and nothing written) if the bag cannot
+        be read; OSError if ``out`` cannot be written.
+    """
+    series = load_series(bag, progress)  # first: a bad bag is refused before matplotlib loads
 
     import matplotlib
 
@@ -382,39 +717,43 @@ def make_figures(bag: Path | str, out: Path | str, *, fmt: str = 'png',
     out.mkdir(parents=True, exist_ok=True)
     report = FigureReport()
     vs = list(series.vehicles.values())
-
-    def save(name, fig):
-        path = out / f'{name}.{fmt}'
-        fig.tight_layout()
-        fig.savefig(path, dpi=dpi)
-        plt.close(fig)
-        report.written.append(path)
-
+    errors = formation_error(series)
+    todo = []
     if any(v.path is not None or v.odom_p is not None for v in vs):
-        save('paths_3d', fig_paths_3d(series))
-        save('paths_top', fig_paths_top(series))
+        todo += [('paths_3d', lambda: fig_paths_3d(series)),
+                 ('paths_top', lambda: fig_paths_top(series))]
         if series.obstacles is None:
             report.skipped['obstacles'] = 'no /obstacles topic: paths drawn without obstacles'
     else:
         report.skipped['paths_3d'] = 'no /<ns>/path or /<ns>/odom topics'
     if any(v.err is not None for v in vs):
-        save('tracking_error', fig_tracking_error(series))
+        todo.append(('tracking_error', lambda: fig_tracking_error(series)))
     else:
         report.skipped['tracking_error'] = 'no /<ns>/control/error topics'
     if any(v.odom_yaw is not None or v.err is not None for v in vs):
-        save('yaw', fig_yaw(series))
+        todo.append(('yaw', lambda: fig_yaw(series)))
     else:
         report.skipped['yaw'] = 'no /<ns>/odom or /<ns>/control/error topics'
-    errors = formation_error(series)
     if errors:
-        save('formation_error', fig_formation(errors, series.leader or ''))
+        todo.append(('formation_error', lambda: fig_formation(
+            errors, series.leader or '', formation_start(series)[1], series.lost)))
     else:
         report.skipped['formation_error'] = ('needs /<ns>/path and /<ns>/odom of the leader '
                                              'and at least one follower')
     if series.links:
-        save('link_stats', fig_links(series.links))
+        todo.append(('link_stats', lambda: fig_links(series.links)))
     else:
         report.skipped['link_stats'] = 'no /comms/stats topic (or no link statuses)'
+    for k, (name, draw) in enumerate(todo, start=1):
+        path = out / f'{name}.{fmt}'
+        if progress is not None:
+            progress(f'drawing {path.name} ({k}/{len(todo)})')
+        fig = draw()
+        if fig.get_layout_engine() is None:  # the link panels lay themselves out
+            fig.tight_layout()
+        fig.savefig(path, dpi=dpi)
+        plt.close(fig)
+        report.written.append(path)
     return report
 
 
@@ -423,6 +762,24 @@ def default_out(bag: Path) -> Path:
     if bag.name in ('', '.', '..'):
         bag = bag.resolve()
     return bag.with_name(bag.name + '-figures')
+
+
+class Progress:
+    """Progress lines on stderr (stdout carries only the figures' paths), from ``after`` wall
+    seconds into the work on: a bag refused at once (damaged, not a bag) gets its one error
+    line alone, a long read says how far it got."""
+
+    #: Wall seconds of work before the first progress line.
+    AFTER_S = 1.0
+
+    def __init__(self, after: float | None = None):
+        self.start = time.monotonic()
+        self.after = self.AFTER_S if after is None else after
+
+    def __call__(self, line: str) -> None:
+        """Print ``line`` once the work has taken ``after`` seconds."""
+        if time.monotonic() - self.start >= self.after:
+            print(f'auv-plot: {line}', file=sys.stderr, flush=True)
 
 
 @pipe_safe  # `auv-plot BAG | head -1` ends quietly
@@ -439,7 +796,8 @@ def main(args=None) -> int:
     opts = ap.parse_args(args)
     out = opts.out or default_out(opts.bag)
     try:
-        report = make_figures(opts.bag, out, fmt=opts.format, dpi=opts.dpi)
+        report = make_figures(opts.bag, out, fmt=opts.format, dpi=opts.dpi,
+                              progress=Progress())
     except BagError as exc:
         print(f'auv-plot: {exc}', file=sys.stderr)
         return 2

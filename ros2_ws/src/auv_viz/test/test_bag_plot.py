@@ -1,6 +1,8 @@
 """auv-plot on a synthetic two-vehicle recording written by this test (no ROS): the series it
-extracts are the ones written, the formation error is the one built in, the figures exist with
-units on their axes and depth pointing down, and missing topics skip figures with a note."""
+extracts are the ones written, the formation error is the one built in and its figure marks
+where the summary counts it from, the figures exist with frames and units on their axes, depth
+pointing down, planned lines above flown ones, obstacles as discs in their safety shells and a
+panel per link, missing topics skip figures with a note, and progress goes to stderr."""
 
 from __future__ import annotations
 
@@ -12,7 +14,7 @@ from rosbags.typesys import Stores, get_typestore
 
 import auv_bag as bag
 from auv_bag import QosDurability, make_qos
-from auv_viz import plot
+from auv_viz import metrics, plot
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 T = TS.types
@@ -51,36 +53,76 @@ def odom(t, p, yaw):
             covariance=z6))
 
 
-def write_mission(path, *, with_stats=True, with_obstacles=True, vehicles=('auv0', 'auv1')):
+def marker(ns, i, x, diameter):
+    """A SPHERE marker (ADD) at (x, 5, 3) of the given diameter."""
+    return T['visualization_msgs/msg/Marker'](
+        header=header(0), ns=ns, id=i, type=2, action=0,
+        pose=pose(x, 5.0, 3.0), scale=T['geometry_msgs/msg/Vector3'](x=diameter, y=diameter,
+                                                                      z=diameter),
+        color=T['std_msgs/msg/ColorRGBA'](r=0.5, g=0.5, b=0.5, a=1.0),
+        lifetime=T['builtin_interfaces/msg/Duration'](sec=0, nanosec=0),
+        frame_locked=False, points=[], colors=[], texture_resource='',
+        texture=T['sensor_msgs/msg/CompressedImage'](header=header(0), format='',
+                                                     data=np.zeros(0, np.uint8)),
+        uv_coordinates=[], text='', mesh_resource='',
+        mesh_file=T['visualization_msgs/msg/MeshFile'](filename='',
+                                                       data=np.zeros(0, np.uint8)),
+        mesh_use_embedded_materials=False)
+
+
+OBSTACLE_X = (10.0, 30.0)
+RADIUS, SAFETY = 2.0, 5.0
+APPROACH = np.array([0.0, -6.0, 0.0])  # the follower's first waypoint is off its slot
+
+
+MDOF = 'trajectory_msgs/msg/MultiDOFJointTrajectory'
+
+
+def reference(t, p, yaw):
+    """A one-point reference at pose (p, yaw), zero velocity and acceleration."""
+    V, Q = T['geometry_msgs/msg/Vector3'], T['geometry_msgs/msg/Quaternion']
+    zero = T['geometry_msgs/msg/Twist'](linear=V(x=0.0, y=0.0, z=0.0),
+                                         angular=V(x=0.0, y=0.0, z=0.0))
+    point = T['trajectory_msgs/msg/MultiDOFJointTrajectoryPoint'](
+        transforms=[T['geometry_msgs/msg/Transform'](
+            translation=V(x=p[0], y=p[1], z=p[2]),
+            rotation=Q(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)))],
+        velocities=[zero], accelerations=[zero],
+        time_from_start=T['builtin_interfaces/msg/Duration'](sec=0, nanosec=0))
+    return T[MDOF](header=header(t), joint_names=['base'], points=[point])
+
+
+def write_mission(path, *, with_stats=True, with_obstacles=True, vehicles=('auv0', 'auv1'),
+                  approach=False, lost_step=None):
+    """The synthetic recording; ``approach``: the followers' first waypoint lies off the
+    leader's translate (they join at the second, t = 1 s); ``lost_step``: a planned loss of
+    the last vehicle from that step, on /lockstep/lost."""
     with bag.BagWriter(path) as w:
         def topic(name, typ, qos=LOCKSTEP):
             return w.add_topic(bag.TopicInfo(name, typ, qos))
 
+        MA = 'visualization_msgs/msg/MarkerArray'
         if with_obstacles:
-            ch = topic('/obstacles', 'visualization_msgs/msg/MarkerArray')
-            markers = [T['visualization_msgs/msg/Marker'](
-                header=header(0), ns='obstacles', id=i, type=2, action=0,
-                pose=pose(x, 5.0, 3.0), scale=T['geometry_msgs/msg/Vector3'](x=4.0, y=4.0,
-                                                                              z=4.0),
-                color=T['std_msgs/msg/ColorRGBA'](r=0.5, g=0.5, b=0.5, a=1.0),
-                lifetime=T['builtin_interfaces/msg/Duration'](sec=0, nanosec=0),
-                frame_locked=False, points=[], colors=[], texture_resource='',
-                texture=T['sensor_msgs/msg/CompressedImage'](header=header(0), format='',
-                                                             data=np.zeros(0, np.uint8)),
-                uv_coordinates=[], text='', mesh_resource='',
-                mesh_file=T['visualization_msgs/msg/MeshFile'](filename='',
-                                                               data=np.zeros(0, np.uint8)),
-                mesh_use_embedded_materials=False) for i, x in enumerate((10.0, 30.0))]
-            w.write(ch, 0, ser(T['visualization_msgs/msg/MarkerArray'](markers=markers),
-                               'visualization_msgs/msg/MarkerArray'))
+            ch = topic('/obstacles', MA)
+            markers = [marker('obstacles', i, x, 2 * RADIUS) for i, x in enumerate(OBSTACLE_X)]
+            w.write(ch, 0, ser(T[MA](markers=markers), MA))
+            # the scene: an empty one first (as before /obstacles arrives), then with shells
+            ch = topic('/scene', MA)
+            w.write(ch, 0, ser(T[MA](markers=[]), MA))
+            markers += [marker('safety', i, x, 2 * (RADIUS + SAFETY))
+                        for i, x in enumerate(OBSTACLE_X)]
+            w.write(ch, 1, ser(T[MA](markers=markers), MA))
         for k_v, ns in enumerate(vehicles):
             base = OFFSET * k_v
             ch = topic(f'/{ns}/path', 'nav_msgs/msg/Path')
-            poses = [T['geometry_msgs/msg/PoseStamped'](header=header(i * 10**9),
-                                                        pose=pose(*(base + [i * 10.0, 0, 1])))
+            poses = [T['geometry_msgs/msg/PoseStamped'](
+                header=header(i * 10**9),
+                pose=pose(*(base + [i * 10.0, 0, 1] + (APPROACH if approach and k_v and not i
+                                                       else 0))))
                      for i in range(6)]
             w.write(ch, 0, ser(T['nav_msgs/msg/Path'](header=header(0), poses=poses),
                                'nav_msgs/msg/Path'))
+            ch_r = topic(f'/{ns}/reference', MDOF)
             ch_o = topic(f'/{ns}/odom', 'nav_msgs/msg/Odometry')
             ch_e = topic(f'/{ns}/control/error', 'sensor_msgs/msg/JointState')
             for k in range(N):
@@ -88,11 +130,20 @@ def write_mission(path, *, with_stats=True, with_obstacles=True, vehicles=('auv0
                 p = base + [k * 1.0, k_v * DRIFT * k, 1.0]
                 yaw = 0.01 * k
                 w.write(ch_o, t, ser(odom(t, p, yaw), 'nav_msgs/msg/Odometry'))
+                w.write(ch_r, t, ser(reference(t, p, yaw - 0.01), MDOF))
                 err = T['sensor_msgs/msg/JointState'](
                     header=header(t), name=['x', 'y', 'z', 'yaw'],
                     position=np.array([0.1 * k_v, -0.2, 0.3, 0.01 * k]),
                     velocity=np.zeros(4), effort=np.zeros(0))
                 w.write(ch_e, t, ser(err, 'sensor_msgs/msg/JointState'))
+        if lost_step is not None:
+            ch = topic('/lockstep/lost', 'diagnostic_msgs/msg/DiagnosticArray')
+            KV, St = T['diagnostic_msgs/msg/KeyValue'], T['diagnostic_msgs/msg/DiagnosticStatus']
+            st = St(level=2, name=vehicles[-1], message='planned loss', hardware_id='lockstep',
+                    values=[KV(key='step', value=str(lost_step))])
+            w.write(ch, lost_step * DT, ser(T['diagnostic_msgs/msg/DiagnosticArray'](
+                header=header(lost_step * DT), status=[st]),
+                'diagnostic_msgs/msg/DiagnosticArray'))
         if with_stats:
             ch = topic('/comms/stats', 'diagnostic_msgs/msg/DiagnosticArray',
                        (make_qos(depth=10),))
@@ -120,6 +171,8 @@ def test_series_are_what_was_written(tmp_path):
     np.testing.assert_allclose(v1.odom_t, np.arange(N) * 0.1)
     np.testing.assert_allclose(v1.odom_yaw, 0.01 * np.arange(N), atol=1e-12)
     np.testing.assert_allclose(v1.err[:, 1], -0.2)
+    np.testing.assert_allclose(v1.ref_yaw, 0.01 * np.arange(N) - 0.01, atol=1e-12)
+    np.testing.assert_allclose(v1.path_t, np.arange(6.0))
     np.testing.assert_allclose(s.obstacles, [[10, 5, 3, 2], [30, 5, 3, 2]])
     assert set(s.links) == {'auv0 -> auv1', 'auv1 -> auv0'}  # not 'unknown senders'
     np.testing.assert_allclose(s.links['auv0 -> auv1']['dropped'], [2, 4, 6, 8, 10])
@@ -151,10 +204,155 @@ def test_figures_written_with_units_and_depth_down(tmp_path):
     lo, hi = ax.get_zlim()
     assert lo > hi  # inverted: depth grows downwards
     assert '[m]' in ax.get_xlabel() and '[m]' in ax.get_zlabel()
-    for f in (plot.fig_tracking_error(s), plot.fig_yaw(s), plot.fig_links(s.links)):
-        for a in f.axes:
-            assert '[' in a.get_ylabel(), a.get_ylabel()
-        assert '[s]' in f.axes[-1].get_xlabel()
+    assert s.safety_distance == pytest.approx(SAFETY)  # read from /scene's shells
+
+
+def _labels(fig):
+    """Every non-empty axis label of the figure's visible axes."""
+    out = []
+    for a in fig.axes:
+        if not a.get_visible():
+            continue
+        out += [lbl for lbl in (a.get_xlabel(), a.get_ylabel(),
+                                getattr(a, 'get_zlabel', str)()) if lbl]
+    return out
+
+
+def test_every_axis_names_its_unit_and_position_axes_their_frame(tmp_path):
+    import matplotlib
+
+    matplotlib.use('Agg')
+    write_mission(tmp_path / 'm')
+    s = plot.load_series(tmp_path / 'm')
+    errors = plot.formation_error(s)
+    figs = {'paths_3d': plot.fig_paths_3d(s), 'paths_top': plot.fig_paths_top(s),
+            'tracking_error': plot.fig_tracking_error(s), 'yaw': plot.fig_yaw(s),
+            'formation_error': plot.fig_formation(errors, 'auv0', 2.0),
+            'links': plot.fig_links(s.links)}
+    for name, fig in figs.items():
+        labels = _labels(fig)
+        assert labels, name
+        for lbl in labels:
+            assert '[' in lbl and ']' in lbl, (name, lbl)  # a unit: [m], [s], [deg], [-]
+        bottom = [a for a in fig.axes if a.get_visible() and '[s]' in a.get_xlabel()]
+        assert bottom or name.startswith('paths'), name  # time axes say seconds
+    for name in ('paths_3d', 'paths_top', 'tracking_error', 'formation_error'):
+        for lbl in _labels(figs[name]):
+            if '[m]' in lbl:
+                assert 'map_ned' in lbl, (name, lbl)  # positions and errors name their frame
+    assert 'map_ned' in figs['yaw'].axes[0].get_ylabel()
+
+
+def test_formation_figure_marks_where_the_error_counts_from(tmp_path):
+    import matplotlib
+
+    matplotlib.use('Agg')
+    write_mission(tmp_path / 'm', approach=True)
+    s = plot.load_series(tmp_path / 'm')
+    formed, counted = plot.formation_start(s)
+    assert formed == pytest.approx(1.0 + metrics.SETTLE_S)  # joined at waypoint 1, then settle
+    assert counted == formed
+    write_mission(tmp_path / 'lost', approach=True, lost_step=30)
+    s = plot.load_series(tmp_path / 'lost')
+    assert s.lost == {'auv1': (pytest.approx(3.0), 'planned loss')}
+    assert plot.formation_start(s)[1] == pytest.approx(3.0)  # a fault counts from itself
+
+    fig = plot.fig_formation(plot.formation_error(s), 'auv0', 2.0, s.lost)
+    ax = fig.axes[0]
+    labels = ax.get_legend_handles_labels()[1]
+    assert any('counted from t = 2 s' in lbl for lbl in labels), labels
+    assert any('not counted' in lbl for lbl in labels), labels
+    marks = [ln for ln in ax.lines if 'counted from' in str(ln.get_label())]
+    assert marks and np.allclose(marks[0].get_xdata(), 2.0)
+    spans = [p for p in ax.patches if 'not counted' in str(p.get_label())]
+    x0, x1 = spans[0].get_x(), spans[0].get_x() + spans[0].get_width()
+    assert (x0, x1) == pytest.approx((0.0, 2.0))  # the formation phase is shaded
+    assert any('auv1 lost' in lbl for lbl in labels)
+
+
+def test_formation_figure_zooms_on_the_counted_part_when_the_approach_dwarfs_it():
+    import matplotlib
+
+    matplotlib.use('Agg')
+    t = np.linspace(0, 100, 101)
+    e = np.where(t < 40, 300 - 7 * t, 0.01)
+    fig = plot.fig_formation({'auv1': (t, e)}, 'auv0', 50.0)
+    assert len(fig.axes) == 2
+    assert fig.axes[1].get_xlim() == pytest.approx((50.0, 100.0))
+    assert fig.axes[1].get_ylim()[1] < 1.0  # at its own scale
+    assert len(plot.fig_formation({'auv1': (t, np.full_like(t, 0.01))}, 'auv0', 50.0).axes) == 1
+
+
+def test_one_panel_per_link_with_shared_axes(tmp_path):
+    import matplotlib
+
+    matplotlib.use('Agg')
+    write_mission(tmp_path / 'm')
+    s = plot.load_series(tmp_path / 'm')
+    fig = plot.fig_links(s.links)
+    axes = [a for a in fig.axes if a.get_visible()]
+    assert len(axes) == len(s.links) == 2
+    assert sorted(a.get_title().split(':')[0] for a in axes) == sorted(s.links)
+    assert all('40/50 delivered (80 %)' in a.get_title() for a in axes)
+    assert axes[0].get_shared_x_axes().joined(axes[0], axes[1])
+    assert axes[0].get_shared_y_axes().joined(axes[0], axes[1])
+    # the delivered share over the window: 8 of 10 in each period
+    delivered = [ln for ln in axes[0].lines if ln.get_color() == 'C2']
+    np.testing.assert_allclose(delivered[0].get_ydata()[1:], 0.8)
+    six = {f'auv{a} -> auv{b}': s.links['auv0 -> auv1'] for a in range(3) for b in range(3)
+           if a != b}
+    assert len([a for a in plot.fig_links(six).axes if a.get_visible()]) == 6
+
+
+def test_top_view_obstacles_are_discs_in_their_shells_below_the_tracks(tmp_path):
+    import matplotlib
+    from matplotlib.patches import Circle
+
+    matplotlib.use('Agg')
+    write_mission(tmp_path / 'm')
+    s = plot.load_series(tmp_path / 'm')
+    ax = plot.fig_paths_top(s).axes[0]
+    circles = [p for p in ax.patches if isinstance(p, Circle)]
+    discs = [c for c in circles if c.get_radius() == pytest.approx(RADIUS)]
+    shells = [c for c in circles if c.get_radius() == pytest.approx(RADIUS + SAFETY)]
+    assert len(discs) == len(shells) == len(OBSTACLE_X)
+    assert all(c.get_fill() and c.get_facecolor()[3] > 0.3 for c in discs)
+    assert all(c.get_linestyle() == '--' for c in shells)
+    assert all(c.get_facecolor()[3] < discs[0].get_facecolor()[3] for c in shells)  # lighter
+    tracks = [ln for ln in ax.lines if len(ln.get_xdata()) > 1]
+    assert min(ln.get_zorder() for ln in tracks) > max(c.get_zorder() for c in circles)
+
+
+def test_planned_and_reference_lines_are_drawn_above_the_flown_ones(tmp_path):
+    import matplotlib
+
+    matplotlib.use('Agg')
+    write_mission(tmp_path / 'm')
+    s = plot.load_series(tmp_path / 'm')
+    for fig in (plot.fig_paths_3d(s), plot.fig_paths_top(s), plot.fig_yaw(s)):
+        ax = fig.axes[0]
+        lines = [ln for ln in ax.lines if len(np.atleast_1d(ln.get_xdata())) > 1]
+        dashed = [ln for ln in lines if ln.get_linestyle() == '--']
+        solid = [ln for ln in lines if ln.get_linestyle() == '-']
+        assert len(dashed) == len(solid) == 2
+        assert min(ln.get_zorder() for ln in dashed) > max(ln.get_zorder() for ln in solid)
+        assert all((ln.get_alpha() or 1.0) < 1.0 for ln in solid)  # the flown ones let see
+        assert min(ln.get_linewidth() for ln in solid) > max(ln.get_linewidth() for ln in dashed)
+    assert not plot.fig_paths_3d(s).axes[0].computed_zorder  # 3D honours the zorder
+
+
+def test_join_time_and_formed_at():
+    lt = np.arange(5.0)
+    lp = np.stack([lt * 10, np.zeros(5), np.ones(5)], axis=1)
+    off = np.array([0.0, -10.0, 0.0])
+    fp = lp + off
+    fp[:2] += [0.0, -30.0, 0.0]  # approaching the slot until waypoint 2
+    paths = {'a': (lp, lt), 'b': (fp, lt)}
+    assert metrics.join_time(paths, 'a', 'a', off) == 0.0
+    assert metrics.join_time(paths, 'a', 'b', off) == 2.0
+    assert metrics.join_time({'a': (lp, lt), 'b': (lp + 2 * off, lt)}, 'a', 'b', off) == np.inf
+    assert metrics.formed_at(paths, ['a', 'b'], [np.zeros(3), off]) == 2.0 + metrics.SETTLE_S
+    assert metrics.formed_at({}, [], []) == 0.0
 
 
 def test_missing_topics_skip_figures_with_a_note(tmp_path):
@@ -164,12 +362,26 @@ def test_missing_topics_skip_figures_with_a_note(tmp_path):
     assert set(report.skipped) == {'obstacles', 'formation_error', 'link_stats'}
 
 
-def test_cli_exit_codes(tmp_path, capsys):
+def test_cli_exit_codes(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(plot.Progress, 'AFTER_S', 0.0)   # progress from the start
     write_mission(tmp_path / 'm', with_stats=False, with_obstacles=False, vehicles=('auv0',))
     assert plot.main([str(tmp_path / 'm'), '--out', str(tmp_path / 'f'), '--dpi', '30']) == 0
     assert (tmp_path / 'f' / 'yaw.png').exists()
+    out, err = capsys.readouterr()
+    assert out.splitlines() == [str(tmp_path / 'f' / f'{n}.png')
+                                for n in ('paths_3d', 'paths_top', 'tracking_error', 'yaw')]
+    progress = err.splitlines()
+    assert progress[0] == f'auv-plot: reading {tmp_path / "m"} (151 messages)...'
+    assert 'auv-plot: read 50 % (76 of 151 messages)' in progress
+    assert 'auv-plot: drawing tracking_error.png (3/4)' in progress
+    assert progress[-1].startswith('auv-plot: skipped')  # the notes come last, as before
     assert plot.main([str(tmp_path / 'nothing')]) == 2  # a bad bag: exit 2, as every bag tool
     assert 'auv-plot:' in capsys.readouterr().err
+    monkeypatch.setattr(plot.Progress, 'AFTER_S', 1.0)   # the default: quick work says nothing
+    assert plot.main([str(tmp_path / 'm'), '--out', str(tmp_path / 'g'), '--dpi', '30']) == 0
+    assert capsys.readouterr().err.splitlines()[-1].startswith('auv-plot: skipped')
+    assert plot.main([str(tmp_path / 'nothing')]) == 2
+    assert len(capsys.readouterr().err.splitlines()) == 1      # the error line alone
 
 
 def test_cut_bag_is_reported_not_plotted(tmp_path):
