@@ -1,7 +1,7 @@
 """auv-record as a real process: nothing lost under load, QoS and type hashes recorded, late and
 transient-local topics, sim-time log times, frames (/tf_static from a file, /tf from odometry),
-splits by log time, clean finish on SIGINT/SIGTERM, kill -9 + recovery, and a bag that cannot
-be written (exit 1, one line, what was flushed recoverable).
+splits by log time, clean finish on SIGINT/SIGTERM (exit 130/143), kill -9 + recovery, and a
+bag that cannot be written (exit 1, one line, what was flushed recoverable).
 
 Every bag is read back with rosbags (Reader + typestore) and with mcap's reader (CRCs on).
 Synchronisation waits on conditions (subscriptions matched, counts in metadata.yaml), never on
@@ -124,7 +124,7 @@ def test_nothing_lost_under_load(processes, ros_context, tmp_path):
         time.sleep(max(0.0, (k + 1) / rate - (time.perf_counter() - t0)))  # pacing, not sync
     for p in (p_odom, p_count, p_arr):
         assert p.wait_for_all_acked(Duration(seconds=10))
-    assert stop(rec) == 0
+    assert stop(rec) == 130
     expected = {'/load/odom': n, '/load/count': n, '/load/array': n}
     assert recorded(out) == mcap_counts(out) == expected
     assert [m.data for _, m in rosbags_messages(out, '/load/count')] == list(range(n))
@@ -157,7 +157,7 @@ def test_late_latched_and_best_effort_topics(processes, ros_context, tmp_path):
         late.publish(UInt32(data=k))
         time.sleep(0.01)  # pacing: best effort has no flow control
     wait_until(lambda: recorded(out).get('/late/best_effort', 0) >= 18, 10, 'the late topic')
-    assert stop(rec, signal.SIGTERM) == 0
+    assert stop(rec, signal.SIGTERM) == 143
     assert set(mcap_counts(out)) == {'/early/latched', '/late/best_effort'}  # --topics filters
     assert [m.data for _, m in rosbags_messages(out, '/early/latched')] == [
         'said before the recorder existed']
@@ -187,7 +187,7 @@ def test_sim_time_log_times_follow_clock(processes, ros_context, tmp_path):
         wait_until(lambda k=k: recorded(out).get('/clock') == k, 10, f'/clock tick {k}', rec)
         data.publish(UInt32(data=k))
     wait_until(lambda: recorded(out).get('/sim/data') == steps, 10, 'the data')
-    assert stop(rec) == 0
+    assert stop(rec) == 130
     stamps = [(m.data, t) for t, m in rosbags_messages(out, '/sim/data')]
     assert stamps == [(k, (t0 + k) * 10**9) for k in range(1, steps + 1)]
     node.destroy_node()
@@ -218,7 +218,7 @@ def test_static_tf_file_and_tf_from_odometry(processes, ros_context, tmp_path):
             k / 2)
         pub.publish(msg)
     wait_until(lambda: recorded(out).get('/tf') == n, 10, 'the /tf messages', rec)
-    assert stop(rec) == 0
+    assert stop(rec) == 130
     assert mcap_counts(out) == {'/tf_static': 1, '/auv0/odom': n, '/tf': n}
     odom = rosbags_messages(out, '/auv0/odom')
     (t_static, static), = rosbags_messages(out, '/tf_static')
@@ -261,7 +261,7 @@ def test_split_by_log_time_on_the_sim_clock(processes, ros_context, tmp_path):
             n += 1
         time.sleep(0.02)  # pacing
     wait_until(lambda: recorded(out).get('/split/data') == n, 10, 'the data', rec)
-    assert stop(rec) == 0
+    assert stop(rec) == 130
     meta = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     names = [f['path'] for f in meta['files']]
     assert names == meta['relative_file_paths'] == sorted(p.name for p in out.glob('*.mcap'))
@@ -294,7 +294,7 @@ def test_a_graph_type_missing_from_the_typestore_is_recorded(processes, ros_cont
     goal.pose.position.y = 7.5
     pub.publish(Goals(goals=[goal, goal]))
     wait_until(lambda: recorded(out).get('/goals') == 1, 10, 'the goals', rec)
-    assert stop(rec) == 0
+    assert stop(rec) == 130
     ((_, msg),) = rosbags_messages(out, '/goals')
     assert [g.pose.position.y for g in msg.goals] == [7.5, 7.5]
     (info,) = node.get_publishers_info_by_topic('/goals')

@@ -2,7 +2,7 @@
 topic; QoS (transient-local) is kept so late subscribers get latched messages; /clock follows the
 recording's timeline and a recorded /clock is not republished; a split bag plays file after
 file, from --start-offset for --playback-duration, with --remap renaming; SIGINT stops it with
-exit 0. What the recorder wrote is read with rosbags' and mcap's readers."""
+exit 130. What the recorder wrote is read with rosbags' and mcap's readers."""
 
 from __future__ import annotations
 
@@ -103,7 +103,7 @@ def replay_into_record(processes, src, dst, label, expected: dict[str, int], *pl
     wait_until(lambda: all(recorded(dst).get(t) == n for t, n in expected.items()), 10,
                f'{expected} in {dst}')
     rec.send_signal(signal.SIGINT)
-    assert rec.wait(10) == 0, processes.log(f'record-{label}')
+    assert rec.wait(10) == 130, processes.log(f'record-{label}')
     got, times = rosbags_read(dst)
     assert {t: got[t] for t in expected} == {t: v for t, v in mcap_read(dst).items()
                                              if t in expected}
@@ -200,6 +200,6 @@ def test_late_subscriber_gets_latched_and_clock_follows(processes, ros_context, 
     assert 0.7 < rate < 1.3, rate  # the timeline advances at about --rate 1
     assert clocks == sorted(clocks) and clocks[-1] <= T_START + STEPS * DT
     play.send_signal(signal.SIGINT)
-    assert play.wait(10) == 0
+    assert play.wait(10) == 130
     executor.shutdown()
     node.destroy_node()

@@ -6,21 +6,26 @@
 
 ``info`` reads every message (CRCs checked) unless ``--quick`` (the summaries only). Exit
 status 0, or 2 with one line naming the file and the problem (a bag that is missing,
-damaged or not a bag; a bad option). ``convert`` times are in seconds from the inputs' start,
-or absolute as ``@S`` (see ``auv_bag.convert``). Output cut short by a closed pipe
-(``auv-bag info BAG | head``) ends quietly.
+damaged or not a bag; a bad option; an output that holds a recording without ``--overwrite``;
+``--topics`` matching no topic, ``--start`` after the end: the option, its value and what the
+bag holds), 130 on SIGINT and 143 on SIGTERM (one line; ``convert`` leaves no output behind).
+``convert`` times are in seconds from the inputs' start, or absolute as ``@S``; latched topics
+keep their last message from before ``--start``, at the start (see ``auv_bag.convert``).
+Output cut short by a closed pipe (``auv-bag info BAG | head``) ends quietly.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 
 from auv_bag.convert import TimeSpec, convert
-from auv_bag.errors import BagError
+from auv_bag.errors import BagError, BagExistsError
 from auv_bag.reader import BagInfo, bag_info, checked_info
 from auv_bag.recover import RecoveryResult, recover
+from auv_bag.signals import Terminated, raise_on_sigterm, signal_status
 from auv_bag.writer import Compression
 from auv_common.cli import pipe_safe
 
@@ -113,18 +118,35 @@ def run(opts: argparse.Namespace) -> str:
     r = convert(opts.inputs, opts.output, topics=opts.topics, exclude=opts.exclude,
                 start=opts.start, end=opts.end, compression=Compression(opts.compression),
                 overwrite=opts.overwrite)
-    return f'{r.path}: {r.message_count} messages on {len(r.counts)} topics'
+    line = f'{r.path}: {r.message_count} messages on {len(r.counts)} topics'
+    if r.carried:
+        line += (f' ({len(r.carried)} latched from before the start, at the start: '
+                 f'{", ".join(r.carried)})')
+    return line
 
 
 @pipe_safe  # a reader that goes away (``| head``) ends the output quietly
 def main(args=None) -> int:
-    """Run ``auv-bag`` on ``args`` (default ``sys.argv[1:]``); exit status 0, 2 on a BagError."""
+    """Run ``auv-bag`` on ``args`` (default ``sys.argv[1:]``).
+
+    Exit status 0, 2 on a BagError (one line), 130 on SIGINT, 143 on SIGTERM.
+    """
     opts = parser().parse_args(args)
+    raise_on_sigterm()
     try:
         print(run(opts))
+    except BagExistsError as exc:
+        print(exc.for_option(PROG), file=sys.stderr)
+        return 2
     except BagError as exc:
         print(f'{PROG}: {exc}', file=sys.stderr)
         return 2
+    except (KeyboardInterrupt, Terminated) as exc:
+        signum = getattr(exc, 'signum', signal.SIGINT)
+        left = f'; {opts.output} not written' if opts.command == 'convert' else ''
+        print(f'{PROG} {opts.command}: interrupted ({signal.Signals(signum).name}){left}',
+              file=sys.stderr)
+        return signal_status(signum)
     return 0
 
 

@@ -18,6 +18,31 @@ class BagError(Exception):
 class BagExistsError(BagError):
     """The output folder already holds a recording and overwriting was not asked for."""
 
+    def for_option(self, prog: str, option: str = '--overwrite') -> str:
+        """The one line a tool prints: the folder, and the option that replaces it.
+
+        Parameters
+        ----------
+        prog : str
+            The tool's name (``auv-record``).
+        option : str
+            The option as the user types it.
+
+        Returns
+        -------
+        str
+            ``<prog>: <folder>: already holds a recording (pass <option> to replace it)``.
+        """
+        return f'{prog}: {self.where}: already holds a recording (pass {option} to replace it)'
+
+
+class UsageError(BagError):
+    """A request that does not fit the bag: a filter that matches nothing, a time beyond its end.
+
+    ``where`` is the option and its value as the command line spells them (``--topics /nope``),
+    the problem says what the bag holds instead; a tool prints it and exits 2.
+    """
+
 
 class BagWriteError(BagError):
     """The file system refused a write: a folder that cannot be made, a full disk, a size limit."""

@@ -43,6 +43,7 @@ from auv_bag.msgdefs import message_definition
 from auv_bag.record_node import regex
 from auv_bag.recording import TopicFilter
 from auv_bag.relay import Counts, Outlet
+from auv_bag.signals import SignalWatch
 from auv_bag.tf import (
     ODOMETRY_TYPE,
     TF_STATIC_TOPIC,
@@ -291,11 +292,18 @@ def overrides(opts: argparse.Namespace) -> list[Parameter]:
 
 @pipe_safe  # --help into a closed pipe ends quietly
 def main(args=None) -> int:
-    """Serve the graph until shutdown; exit status 0, 2 on a bad parameter, 1 if not bound."""
+    """Serve the graph until a signal: exit status 130 (SIGINT) or 143 (SIGTERM); 2 on a bad
+    parameter, 1 if the address cannot be bound."""
     argv = list(sys.argv if args is None else [PROG, *args])
     params = overrides(parse_args(argv))
+    watch = SignalWatch()
+
+    def bridge() -> Bridge:
+        watch.install()  # after run() routed the signals to its stop flag
+        return Bridge(parameter_overrides=params)
+
     try:
-        return run(lambda: Bridge(parameter_overrides=params), prog=PROG, args=argv)
+        return watch.status(run(bridge, prog=PROG, args=argv))
     except ServeError as exc:
         print(f'{PROG}: cannot listen on {exc}', file=sys.stderr)
         return 1

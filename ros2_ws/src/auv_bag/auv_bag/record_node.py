@@ -12,10 +12,11 @@ simulated time with ``use_sim_time`` (so the bag replays on the sim timeline).
 
 Every ``flush_period`` of wall time the chunk in progress is written and the file flushed, so a
 ``kill -9`` loses at most that much; ``metadata.yaml`` is refreshed every ``metadata_period``.
-SIGINT/SIGTERM finish the bag (summary, statistics, metadata.yaml) and exit 0. A bag that
+SIGINT/SIGTERM finish the bag (summary, statistics, metadata.yaml) and exit 130/143. A bag that
 cannot be written (a folder that cannot be made, a full disk, a file-size limit) stops the
 recorder with one line naming the file and the problem, and exit status 1; the bag up to the
-last flush stays readable (``auv-bag recover DIR``). A bad parameter exits with 2.
+last flush stays readable (``auv-bag recover DIR``). A bad parameter, or an output folder that
+holds a recording without ``--overwrite``, exits with 2 and one line.
 """
 
 from __future__ import annotations
@@ -36,8 +37,9 @@ from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
 from auv_bag.discovery_node import FoundTopic, TopicSkipped, TopicWatcher
-from auv_bag.errors import BagError, MsgDefError
+from auv_bag.errors import BagError, BagExistsError, MsgDefError
 from auv_bag.recording import Recording, TopicFilter
+from auv_bag.signals import SignalWatch
 from auv_bag.tf import load_static_transforms
 from auv_bag.writer import BagWriter, Compression, Split
 from auv_common.checks import choice, natural, non_negative, positive, strings
@@ -233,7 +235,11 @@ def overrides(opts: argparse.Namespace, argv: list[str]) -> list[Parameter]:
 
 @pipe_safe  # --help into a closed pipe ends quietly
 def main(args=None) -> int:
-    """Record until a signal or a write error; exit status 0, 1 if the bag cannot be written."""
+    """Record until a signal or a write error.
+
+    Exit status 130 (SIGINT) or 143 (SIGTERM) once the bag is finished, 1 if it cannot be
+    written, 2 for a bad parameter or an output folder in use without ``--overwrite``.
+    """
     argv = list(sys.argv if args is None else [PROG, *args])
     opts = parse_args(argv)
     # a file-size limit (ulimit -f) must fail the write (EFBIG), not kill the recorder
@@ -242,17 +248,22 @@ def main(args=None) -> int:
         os.environ['AUV_EXECUTOR'] = Executor(opts.executor).value
     params = overrides(opts, argv)
     nodes: list[Recorder] = []
+    watch = SignalWatch()
 
     def recorder() -> Recorder:
+        watch.install()  # after run() routed the signals to its stop flag
         nodes.append(Recorder(parameter_overrides=params))
         return nodes[-1]
 
     try:
         code = run(recorder, prog=PROG, args=argv)
+    except BagExistsError as exc:
+        print(exc.for_option(PROG), file=sys.stderr)
+        return 2
     except BagError as exc:
         print(f'{PROG}: {exc}', file=sys.stderr)
         return 1
-    return code or max((n.exit_code for n in nodes), default=0)
+    return watch.status(code or max((n.exit_code for n in nodes), default=0))
 
 
 if __name__ == '__main__':

@@ -14,9 +14,11 @@ remapping rules). A split bag plays file after file.
 
 ``/clock`` follows the recording's timeline (a recorded ``/clock`` is then not republished;
 with ``--no-clock`` it is, as recorded). The player runs on wall time; it plays in a worker
-thread, so the executor keeps serving the node, and exits 0 when it has played (or on a
-signal). A bag that is missing, damaged or not a bag: one line naming the file and the
-problem, exit status 2.
+thread, so the executor keeps serving the node, and exits 0 when it has played, 130 on
+SIGINT, 143 on SIGTERM. Exit status 2 with one line: a bag that is missing, damaged or not a
+bag (the file and the problem); ``--start-offset`` beyond the bag's last message, or
+``--topics`` matching none of its topics (the option, the value, and the bag's duration or
+topics).
 """
 
 from __future__ import annotations
@@ -34,10 +36,11 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from auv_bag.discovery_node import message_class, ros_qos
-from auv_bag.errors import BagError
+from auv_bag.errors import BagError, UsageError
 from auv_bag.playback import Playback, Window
 from auv_bag.qos import all_latched, all_reliable, replay_depth
-from auv_bag.reader import bag_info, read_messages
+from auv_bag.reader import BagInfo, bag_info, read_messages
+from auv_bag.signals import SignalWatch
 from auv_common import convert, qos
 from auv_common.cli import pipe_safe
 from auv_common.node import run
@@ -67,12 +70,12 @@ class Player(Node):
     """Publishers for a bag's topics, and a worker thread that plays it (``done`` when over;
     ``exit_code`` 2 if the bag turned out damaged while playing)."""
 
-    def __init__(self, options: PlayOptions, **kwargs):
+    def __init__(self, options: PlayOptions, info: BagInfo | None = None, **kwargs):
         remaps = [a for rule in options.remap for a in ('-r', rule)]
         super().__init__('player', cli_args=['--ros-args', *remaps] if remaps else None,
                          **kwargs)
         self.options = options
-        self.info = bag_info(options.bag)
+        self.info = info or bag_info(options.bag)
         self.window = Window.of(self.info.start_ns, options.start_offset, options.duration)
         self.pubs = {}
         for t in self.info.topics:
@@ -200,13 +203,50 @@ def parse_args(args: list[str]) -> PlayOptions:
                        o.wait_for_subscribers)
 
 
+def check_request(options: PlayOptions, info: BagInfo) -> None:
+    """UsageError when the options would play nothing of the bag ``info`` describes.
+
+    Parameters
+    ----------
+    options : PlayOptions
+        The command line.
+    info : BagInfo
+        The bag.
+
+    Raises
+    ------
+    UsageError
+        ``--topics`` names none of the bag's topics, or ``--start-offset`` lies beyond its
+        last message (an offset equal to the duration plays the last log time).
+    """
+    names = sorted(t.name for t in info.topics)
+    if options.topics and not set(options.topics) & set(names):
+        shown = ', '.join(names[:8]) + (f', ... ({len(names)} in all)' if len(names) > 8 else '')
+        raise UsageError(f'--topics {" ".join(options.topics)}',
+                         f'matches no topic of {info.path} (it holds {shown or "no topic"})')
+    if options.start_offset > 0 and \
+            Window.of(info.start_ns, options.start_offset).start_ns > info.end_ns:
+        raise UsageError(f'--start-offset {options.start_offset:g}',
+                         f'beyond the end of {info.path} (it lasts '
+                         f'{info.duration_ns / 1e9:.3f} s, {info.message_count} messages)')
+
+
 @pipe_safe  # --help into a closed pipe ends quietly
 def main(args=None) -> int:
-    """Play the bag; exit status 0, or 2 if it is missing or damaged."""
+    """Play the bag; exit status 0, 2 if it is missing or damaged or the options play nothing of
+    it, 130 on SIGINT, 143 on SIGTERM."""
     own, ros_args = split_ros_args(list(sys.argv if args is None else [PROG, *args]))
     options = parse_args(own)
+    watch = SignalWatch()
+
+    def player() -> Player:
+        watch.install()  # after run() routed the signals to its stop flag
+        return Player(options, info)
+
     try:
-        return run(lambda: Player(options), prog=PROG, args=ros_args)
+        info = bag_info(options.bag)
+        check_request(options, info)
+        return watch.status(run(player, prog=PROG, args=ros_args))
     except BagError as exc:
         print(f'{PROG}: {exc}', file=sys.stderr)
         return 2

@@ -141,7 +141,7 @@ def prepare_folder(path: Path, overwrite: bool) -> None:
     old = [p for p in (path / METADATA, *path.glob('*.mcap')) if p.exists()] if path.is_dir() \
         else []
     if old and not overwrite:
-        raise BagExistsError(path, 'already holds a recording (pass overwrite to replace it)')
+        raise BagExistsError(path, 'already holds a recording (overwrite=True replaces it)')
     try:
         for p in old:
             p.unlink()

@@ -1,6 +1,7 @@
 """auv-bag convert as a library: cuts, filters and merges checked message by message against
 rosbags' reader on the inputs, results read back by rosbags and mcap, and a 650 s mission bag
-cut to 60 s in well under 2 s."""
+cut to 60 s in well under 2 s. The mission's topics are all transient-local (the lockstep
+QoS), so a cut opens with each topic's last message from before it, at the cut."""
 
 from __future__ import annotations
 
@@ -33,6 +34,14 @@ def mcap_messages(path) -> list[tuple[str, int, bytes]]:
     return out
 
 
+def carried(path, cut_ns, keep=lambda topic: True) -> list[tuple[str, int, bytes]]:
+    """What a cut at ``cut_ns`` opens with: each kept topic's last message before it, at the
+    cut (every topic of the mission fixture is latched)."""
+    last = {topic: (topic, cut_ns, data) for topic, t, data in rosbags_messages(path)
+            if t < cut_ns and keep(topic)}
+    return [last[t] for t in sorted(last)]
+
+
 def by_topic(messages):
     out: dict[str, list] = {}
     for topic, t, data in messages:
@@ -44,10 +53,12 @@ def test_cut_keeps_the_half_open_range_relative_to_the_start(tmp_path, mission):
     src, out = tmp_path / 'm', tmp_path / 'cut'
     mission(src, 20, vehicles=('auv0',), t0_ns=1000 * S)
     r = convert([src], out, start=TimeSpec.parse('5'), end=TimeSpec.parse('8.5'))
-    expected = rosbags_messages(src, lambda _, t: 1005 * S <= t < 1008.5 * S)
-    assert len(expected) == 35 * 5  # 35 steps of /clock and four vehicle topics
+    expected = carried(src, 1005 * S) + rosbags_messages(
+        src, lambda _, t: 1005 * S <= t < 1008.5 * S)
+    assert len(expected) == 5 + 35 * 5  # 35 steps of /clock and four vehicle topics
     assert by_topic(rosbags_messages(out)) == by_topic(expected) == by_topic(mcap_messages(out))
     assert (r.start_ns, r.end_ns, r.message_count) == (1005 * S, 1008.5 * S, len(expected))
+    assert len(r.carried) == 5
     info = bag_info(out)
     assert (info.start_ns, info.end_ns) == (1005 * S, 1008.4 * S)
     assert info.topic('/auv0/odom').qos == bag_info(src).topic('/auv0/odom').qos
@@ -59,7 +70,8 @@ def test_absolute_times_and_topic_filters(tmp_path, mission):
     convert([src], out, topics=['/auv0/odom', '/auv1/odom', '/clock'], exclude='^/clock$',
             start=TimeSpec.parse('@52'), compression=Compression.LZ4)
     keep = {'/auv0/odom', '/auv1/odom'}
-    expected = rosbags_messages(src, lambda topic, t: topic in keep and t >= 52 * S)
+    expected = carried(src, 52 * S, keep.__contains__) + rosbags_messages(
+        src, lambda topic, t: topic in keep and t >= 52 * S)
     assert by_topic(mcap_messages(out)) == by_topic(expected)
     assert set(bag_info(out).counts) == keep
 
@@ -95,6 +107,7 @@ def test_bad_requests_are_typed_errors(tmp_path, mission, kwargs, match):
     mission(tmp_path / 'm', 1, vehicles=('auv0',))
     with pytest.raises(BagError, match=match):
         convert([tmp_path / 'm'], tmp_path / 'out', **kwargs)
+    assert not (tmp_path / 'out').exists()
     with pytest.raises(BagError, match='is one of the inputs'):
         convert([tmp_path / 'm'], tmp_path / 'm', overwrite=True)
 
@@ -113,6 +126,6 @@ def test_a_650_s_mission_cut_to_60_s_takes_well_under_2_s(tmp_path, mission):
     t = time.perf_counter()
     r = convert([src], out, start=TimeSpec.parse('300'), end=TimeSpec.parse('360'))
     elapsed = time.perf_counter() - t
-    assert r.message_count == 600 * 13
+    assert r.message_count == 600 * 13 + 13  # and each latched topic's last before the cut
     assert len(mcap_messages(out)) == len(rosbags_messages(out)) == r.message_count
     assert elapsed < 2.0, elapsed

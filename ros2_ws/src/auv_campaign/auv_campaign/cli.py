@@ -1,21 +1,25 @@
 """``auv-campaign CAMPAIGN.yaml --out DIR``: fly a Monte Carlo campaign of missions on Dask.
 
 Exit status: 0 every run went as asked, 1 some runs failed (after their one retry), 2 a bad
-campaign file or an output folder in use (one line on stderr), 130 interrupted (``--resume``
-flies what is missing). The library entry is :func:`auv_campaign.run_campaign`.
+campaign file or an output folder in use (one line on stderr), 130 interrupted by SIGINT, 143
+by SIGTERM: one line says how many runs finished and the command that flies the rest
+(``--resume``); the reports are written from what finished. The library entry is
+:func:`auv_campaign.run_campaign`.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shlex
+import signal
 import sys
 from pathlib import Path
 
-from auv_campaign.campaign import load_campaign
+from auv_campaign.campaign import Campaign, load_campaign
 from auv_campaign.errors import CampaignError
 from auv_campaign.execute import run_campaign
-from auv_campaign.journal import final_rows
+from auv_campaign.journal import Journal, attempts, final_rows, is_settled
 from auv_common.cli import emit, pipe_safe
 from auv_planner.errors import ScenarioError
 
@@ -40,9 +44,48 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return ap.parse_args(argv)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the campaign is so that it stops as on Ctrl-C (reports written,
+    tasks cancelled, the cluster closed)."""
+
+    signum = signal.SIGTERM
+
+
+def _terminated(signum, frame):
+    raise Terminated()
+
+
+def interrupted_line(campaign: Campaign, args: argparse.Namespace) -> str:
+    """The one line of an interrupted campaign: the runs finished so far and how to go on.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        The campaign flown.
+    args : argparse.Namespace
+        The command line (``campaign``, ``out``).
+
+    Returns
+    -------
+    str
+        ``auv-campaign: interrupted: 3 of 20 runs finished (3 ok, 0 failed); `...` flies the 17
+        still missing``.
+    """
+    ids = [s.id for s in campaign.run_specs]
+    history = attempts(Journal(args.out / 'runs.jsonl').read())
+    settled = [history[i] for i in ids if i in history and is_settled(history[i])]
+    ok = sum(1 for h in settled if h[-1]['ok'])
+    resume = shlex.join(['auv-campaign', str(args.campaign), '--out', str(args.out),
+                         '--resume'])
+    return (f'auv-campaign: interrupted: {len(settled)} of {len(ids)} runs finished ({ok} ok, '
+            f'{len(settled) - ok} failed; summary in {args.out / "summary.md"}); `{resume}` '
+            f'flies the {len(ids) - len(settled)} still missing')
+
+
 @pipe_safe  # --help and the summary into a closed pipe end quietly
 def main(argv: list[str] | None = None) -> int:
-    """Run ``auv-campaign``; exit status 0, 1 some runs failed, 2 bad input, 130 interrupted."""
+    """Run ``auv-campaign``; exit status 0, 1 some runs failed, 2 bad input, 130 interrupted
+    (SIGINT), 143 terminated (SIGTERM)."""
     args = parse_args(argv)
     if args.out is None and not args.dry_run:
         print('auv-campaign: --out DIR is required (except with --dry-run)', file=sys.stderr)
@@ -50,6 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.workers is not None and args.workers < 1:
         print(f'auv-campaign: --workers must be >= 1 (got {args.workers})', file=sys.stderr)
         return 2
+    campaign: Campaign | None = None
     try:
         campaign = load_campaign(args.campaign)
         if args.dry_run:
@@ -57,15 +101,22 @@ def main(argv: list[str] | None = None) -> int:
                 if not emit(json.dumps({'id': spec.id, **spec.params})):
                     break
             return 0
-        rows = run_campaign(campaign, args.out, scheduler=args.scheduler,
-                            workers=args.workers, resume=args.resume, progress=args.progress)
+        previous = signal.signal(signal.SIGTERM, _terminated)
+        try:
+            rows = run_campaign(campaign, args.out, scheduler=args.scheduler,
+                                workers=args.workers, resume=args.resume,
+                                progress=args.progress)
+        finally:
+            signal.signal(signal.SIGTERM, previous)
     except (ScenarioError, CampaignError) as exc:
         print(f'auv-campaign: {exc}', file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f'auv-campaign: interrupted; `auv-campaign {args.campaign} --out {args.out} '
-              '--resume` flies the runs still missing', file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        if campaign is None or args.out is None or not args.out.is_dir():
+            print('auv-campaign: interrupted before any run flew', file=sys.stderr)
+        else:
+            print(interrupted_line(campaign, args), file=sys.stderr)
+        return 128 + int(getattr(exc, 'signum', signal.SIGINT))
     report = args.out / ('summary.json' if args.json else 'summary.md')
     emit(report.read_text().rstrip('\n'))
     results = final_rows(rows, [s.id for s in campaign.run_specs])

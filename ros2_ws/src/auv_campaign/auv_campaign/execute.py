@@ -9,14 +9,22 @@ once, as a new task. At the end, and also when interrupted, it writes ``summary.
 
 The cluster is a ``LocalCluster`` by default: one worker process per core, one thread each (a
 run is a subprocess that keeps a core busy), scheduler, nannies and workers bound to 127.0.0.1
-and no dashboard. ``scheduler='tcp://HOST:PORT'`` sends the runs to an existing cluster
-instead; its workers need the workspace installed (they import this package and start
+and no dashboard, its logs at ERROR (Dask's warnings are not the campaign's: a worker lost
+under a run is that run's row). ``scheduler='tcp://HOST:PORT'`` sends the runs to an existing
+cluster instead; its workers need the workspace installed (they import this package and start
 ``auv-mission`` there), and one thread each.
+
+Interrupted (KeyboardInterrupt: SIGINT, or SIGTERM as the command line routes it), the client
+side of Dask is silenced before the queued tasks are cancelled and the cluster is closed
+quietly: what Dask says while tearing down (cancelled tasks, a worker killed because its run
+was still flying) is no news to the user, whom the command line tells in one line.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
 import os
 import sys
 import time
@@ -36,11 +44,27 @@ from auv_campaign.summary import markdown, summarise
 
 LOCALHOST = '127.0.0.1'
 CONNECT_TIMEOUT_S = 20.0
+#: Wall seconds an interrupted campaign gives the client and the local cluster to close.
+CLOSE_TIMEOUT_S = 10.0
+#: The loggers Dask tears down with (its own; tornado and asyncio for the event loops).
+DASK_LOGGERS = ('distributed', 'tornado', 'asyncio')
 FIGURE = 'formation-error.png'
 
 
 def _stderr(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
+
+
+def quiet_dask() -> None:
+    """Silence Dask's loggers in this process (the client, and a LocalCluster's scheduler and
+    nannies), for a shutdown after an interruption."""
+    for name in DASK_LOGGERS:
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+
+
+def _interrupted() -> bool:
+    """True inside an ``except``/``finally`` that a KeyboardInterrupt is passing through."""
+    return isinstance(sys.exc_info()[1], KeyboardInterrupt)
 
 
 @dataclass
@@ -146,22 +170,76 @@ def connect(scheduler: str | None, workers: int | None, session: Session) -> Ite
             session.cluster_s = time.monotonic() - t0
             yield client
         finally:
-            client.close()
+            close(client, quietly=_interrupted())
         return
     n = workers or len(os.sched_getaffinity(0))
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host=LOCALHOST,
                            scheduler_port=0, dashboard_address=None,
+                           silence_logs=logging.ERROR,  # here and in the worker processes
                            # no dashboard; its health and metrics routes on a free local port
                            scheduler_kwargs={'dashboard': False,
                                              'dashboard_address': f'{LOCALHOST}:0'})
     client = Client(cluster)
+    client.register_plugin(calm_on_ctrl_c(), name='auv-campaign-calm-on-ctrl-c')
     session.scheduler, session.workers = 'LocalCluster', n
     session.cluster_s = time.monotonic() - t0
     try:
         yield client
     finally:
-        client.close()
-        cluster.close()
+        quietly = _interrupted()
+        close(client, quietly=quietly)
+        close(cluster, quietly=quietly)
+
+
+def _ignore(signum, frame) -> None:
+    """A SIGINT handler that does nothing (unlike SIG_IGN, children do not inherit it)."""
+
+
+def calm_on_ctrl_c():
+    """A worker plugin for the local cluster: its workers let Ctrl-C pass.
+
+    Ctrl-C in a terminal signals the whole process group, the local workers included, whose
+    event loop would die with a KeyboardInterrupt traceback. The client stops the campaign
+    and closes the cluster; the run a worker flies gets the signal itself (``auv-mission``
+    exits 130: an interrupted run, flown again by ``--resume``). A Python-level handler, not
+    SIG_IGN, so the processes a run starts still take SIGINT. (Made here: distributed is
+    imported only when a campaign flies; cloudpickle sends the class by value.)
+
+    Returns
+    -------
+    distributed.WorkerPlugin
+        The plugin, for ``client.register_plugin``.
+    """
+    from distributed import WorkerPlugin
+
+    class CalmOnCtrlC(WorkerPlugin):
+        def setup(self, worker) -> None:
+            import signal
+            import threading
+
+            if threading.current_thread() is threading.main_thread():
+                signal.signal(signal.SIGINT, _ignore)
+
+    return CalmOnCtrlC()
+
+
+def close(thing, *, quietly: bool) -> None:
+    """Close a Dask client or cluster; ``quietly`` (interrupted): its loggers silenced, a
+    bounded wait, and whatever it raises while tearing down dropped.
+
+    Parameters
+    ----------
+    thing : distributed.Client or distributed.LocalCluster
+        What to close.
+    quietly : bool
+        The campaign was interrupted.
+    """
+    if not quietly:
+        thing.close()
+        return
+    quiet_dask()
+    with contextlib.suppress(Exception):
+        thing.close(timeout=CLOSE_TIMEOUT_S)
 
 
 def fly_all(client, todo: list[tuple[RunSpec, int]], journal: Journal, out: Path,
@@ -208,6 +286,8 @@ def fly_all(client, todo: list[tuple[RunSpec, int]], journal: Journal, out: Path
                             retrying=sum(1 for _, a in pending.values() if a > 1))
     finally:
         progress.close()
+        if _interrupted():
+            quiet_dask()  # the cancellations below are not news
         for future in pending:
             future.cancel()
     return written
