@@ -27,7 +27,7 @@ from auv_bag.reader import BagInfo, bag_info, checked_info
 from auv_bag.recover import RecoveryResult, recover
 from auv_bag.signals import Terminated, raise_on_sigterm, signal_status
 from auv_bag.writer import Compression
-from auv_common.cli import pipe_safe
+from auv_common.cli import ArgumentParser, pipe_safe
 
 PROG = 'auv-bag'
 
@@ -86,7 +86,7 @@ def time_spec(text: str) -> TimeSpec:
 
 def parser() -> argparse.ArgumentParser:
     """The ``auv-bag`` command line, with its ``info``, ``recover`` and ``convert`` subcommands."""
-    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
+    ap = ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
     sub = ap.add_subparsers(dest='command', required=True)
     p = sub.add_parser('info', help='describe a bag')
     p.add_argument('bag')

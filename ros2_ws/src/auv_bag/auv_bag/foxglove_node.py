@@ -54,9 +54,9 @@ from auv_bag.tf import (
     tf_message,
 )
 from auv_common.checks import natural, non_negative, positive, strings
-from auv_common.cli import pipe_safe
+from auv_common.cli import ArgumentParser, pipe_safe
 from auv_common.errors import ParameterError
-from auv_common.node import run
+from auv_common.node import check_ros_arguments, run
 from auv_common.params import Param, add_options, declare_parameters, option_overrides
 
 PROG = 'auv-foxglove'
@@ -279,7 +279,7 @@ OPTIONS = {'address': 'A', 'port': 'N', 'topics': 'T', 'exclude': 'REGEX', 'max_
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
     """The ``auv-foxglove`` options in ``argv`` (program name first; ROS arguments are dropped)."""
-    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
+    ap = ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
     ap.add_argument('--use-sim-time', action='store_true', help='log times from /clock')
     add_options(ap, PARAMETERS, OPTIONS)
     return ap.parse_args(remove_ros_args(argv)[1:])
@@ -295,6 +295,10 @@ def main(args=None) -> int:
     """Serve the graph until a signal: exit status 130 (SIGINT) or 143 (SIGTERM); 2 on a bad
     parameter, 1 if the address cannot be bound."""
     argv = list(sys.argv if args is None else [PROG, *args])
+    problem, _ = check_ros_arguments(argv)   # before rclpy reads them (a missing params file)
+    if problem:
+        print(f'{PROG}: {problem}', file=sys.stderr)
+        return 2
     params = overrides(parse_args(argv))
     watch = SignalWatch()
 

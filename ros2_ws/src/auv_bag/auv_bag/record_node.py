@@ -43,10 +43,10 @@ from auv_bag.signals import SignalWatch
 from auv_bag.tf import load_static_transforms
 from auv_bag.writer import BagWriter, Compression, Split
 from auv_common.checks import choice, natural, non_negative, positive, strings
-from auv_common.cli import pipe_safe
+from auv_common.cli import ArgumentParser, pipe_safe
 from auv_common.errors import ParameterError
 from auv_common.lockstep import RECORDER_NODE
-from auv_common.node import run
+from auv_common.node import check_ros_arguments, run
 from auv_common.params import Param, add_options, declare_parameters, option_overrides
 
 PROG = 'auv-record'
@@ -214,7 +214,7 @@ OPTIONS = {'topics': 'T', 'exclude': 'REGEX', 'overwrite': None, 'include_hidden
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
     """The ``auv-record`` options in ``argv`` (program name first; ROS arguments are dropped)."""
-    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
+    ap = ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
     ap.add_argument('-o', '--output', help='bag folder (default bags/rec-<date>-<time>)')
     ap.add_argument('--use-sim-time', action='store_true', help='log times from /clock')
     add_options(ap, PARAMETERS, OPTIONS,
@@ -241,6 +241,10 @@ def main(args=None) -> int:
     written, 2 for a bad parameter or an output folder in use without ``--overwrite``.
     """
     argv = list(sys.argv if args is None else [PROG, *args])
+    problem, _ = check_ros_arguments(argv)   # before rclpy reads them (a missing params file)
+    if problem:
+        print(f'{PROG}: {problem}', file=sys.stderr)
+        return 2
     opts = parse_args(argv)
     # a file-size limit (ulimit -f) must fail the write (EFBIG), not kill the recorder
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)

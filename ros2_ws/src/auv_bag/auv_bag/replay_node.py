@@ -42,7 +42,7 @@ from auv_bag.qos import all_latched, all_reliable, replay_depth
 from auv_bag.reader import BagInfo, bag_info, read_messages
 from auv_bag.signals import SignalWatch
 from auv_common import convert, qos
-from auv_common.cli import pipe_safe
+from auv_common.cli import ArgumentParser, pipe_safe
 from auv_common.node import run
 
 PROG = 'auv-replay'
@@ -177,7 +177,7 @@ def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
 
 def parse_args(args: list[str]) -> PlayOptions:
     """The PlayOptions of the player's own arguments (program name excluded)."""
-    ap = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
+    ap = ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
     ap.add_argument('bag', help='rosbag2 folder (or one .mcap file)')
     ap.add_argument('--rate', type=seconds(0, strict=True), default=1.0,
                     help='playback speed factor (default 1)')

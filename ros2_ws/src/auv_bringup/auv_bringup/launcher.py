@@ -11,11 +11,17 @@ A vehicle whose process dies is declared lost (``/lockstep/lost``) and its other
 are stopped; the survivors fly on and the mission ends degraded. A dead channel is declared
 too: the formation nodes go on with what they last heard. A collision, a dead clock or
 recorder, or the wall-clock timeout fail the mission. SIGINT or SIGTERM stop every child and
-leave a finalised recording.
+leave a finalised recording (the summary names the signal: ``auv-mission`` exits 130 or 143).
+
+At the end of every run, normal or not, :meth:`Supervisor.stop` sends SIGINT to the children
+still running, and they exit 130 (:func:`auv_common.node.run`): those exits are asked for
+(``expected_exit``) and nothing judges them; only deaths nobody asked for, while the run is
+watched (:meth:`MissionRun.handle_deaths`), count.
 """
 
 from __future__ import annotations
 
+import signal
 import sys
 import tempfile
 import time
@@ -131,7 +137,7 @@ class MissionRun:
         from auv_bringup.monitor_node import Monitor
 
         lease = (domains.allocate() if self.opts.domain is None
-                 else domains.Domain(self.opts.domain))
+                 else domains.hold(self.opts.domain))
         env = {'ROS_DOMAIN_ID': str(lease.id), 'PYTHONUNBUFFERED': '1'}
         self.sup = Supervisor(self.run_dir, env, sched=self.opts.sched)
         self.monitor = Monitor(self.mission.names, lease.id, self.mission.timing.dt,
@@ -172,9 +178,10 @@ class MissionRun:
         used = sorted(set(cpus.values()))
         pinned = (f', vehicles pinned to CPU{"s" if len(used) > 1 else ""} '
                   f'{", ".join(map(str, used))}' if self.pinned else '')
+        # the summary's count: these and the clock, which starts once they are all up
         self.log(f'{self.mission.name}: {len(self.mission.names)} vehicles, '
-                 f'{len(children)} processes ({self.sched} scheduling{pinned}), '
-                 f'ROS domain {domain_id}, logs in {self.run_dir}')
+                 f'{self.graph.process_count} processes with the clock ({self.sched} '
+                 f'scheduling{pinned}), ROS domain {domain_id}, logs in {self.run_dir}')
         if self.opts.foxglove is not None:
             port = self.opts.foxglove or '(a free port: see foxglove.log)'
             self.log(f'live view on ws://127.0.0.1:{port}: in the Foxglove app, Open '
@@ -293,9 +300,11 @@ class MissionRun:
                             reason=reason, wall_s=time.monotonic() - self.wall0,
                             goal_tolerance=self.opts.goal_tolerance,
                             bag=str(self.opts.bag) if self.opts.bag else '')
+        stopped_by = (signal.Signals(self.stop.signal).name
+                      if outcome is Outcome.INTERRUPTED and self.stop.signal else None)
         return replace(summary, processes=self.graph.process_count,
                        vehicles_per_process=self.graph.vehicles_per_process,
-                       sched=self.sched, pinned=self.pinned)
+                       sched=self.sched, pinned=self.pinned, stopped_by=stopped_by)
 
     # ------------------------------------------------------------------ helpers
 
@@ -360,8 +369,11 @@ class MissionRun:
         self.checked = newest + 1
 
     def show_progress(self, sim_t: float) -> None:
-        """One progress line at simulated time ``sim_t`` [s]: speed, and per vehicle its
-        share of the planned path behind it and its distance to the goal slot [m]."""
+        """One progress line at simulated time ``sim_t`` [s]: speed, and per vehicle, both
+        along its planned path (which ends at its goal slot), the share of the path's length
+        behind the point of it nearest the vehicle and the length ahead of that point [m]
+        ("m of path to go"); before its path arrived, the straight distance to the goal slot
+        ("m to goal, no path yet")."""
         mon = self.monitor
         rtf = mon.real_time_factor()                # NaN until the clock has ticked twice
         parts = [f't={sim_t:7.1f} s', f'{rtf:5.1f}x' if np.isfinite(rtf) else '    -x']
@@ -370,8 +382,13 @@ class MissionRun:
                 parts.append(f'{n}: waiting')
                 continue
             p = np.asarray(mon.last[n][1][:3])
-            togo = float(np.linalg.norm(p - self.goals[k]))
-            parts.append(f'{n} {progress_along(mon.paths.get(n), p):4.0%} {togo:6.1f} m to go')
+            path = mon.paths.get(n)
+            if path is None or len(path[0]) < 2:
+                togo = float(np.linalg.norm(p - self.goals[k]))
+                parts.append(f'{n} {togo:6.1f} m to goal, no path yet')
+                continue
+            done, ahead = path_progress(path, p)
+            parts.append(f'{n} {done:4.0%} {ahead:6.1f} m of path to go')
         line = '  '.join(parts)
         if sys.stderr.isatty():
             sys.stderr.write('\r' + line[:200].ljust(120))
@@ -407,14 +424,18 @@ def check_collisions(mission: Mission, batch: np.ndarray, first: int) -> None:
                                     f'at t = {(first + j) * dt:.1f} s')
 
 
-def progress_along(path, p) -> float:
-    """Fraction of a planned path's length behind the point of it nearest to ``p``."""
+def path_progress(path, p) -> tuple[float, float]:
+    """Along a planned path (``(points, stamps)``), from the point of it nearest to ``p``:
+    the fraction of its length behind, and the length ahead [m] (to its end, the goal slot);
+    (0, nan) without a path of two points or more."""
     if path is None or len(path[0]) < 2:
-        return 0.0
+        return 0.0, float('nan')
     pts = path[0]
     seg = np.diff(pts, axis=0)
     lengths = np.linalg.norm(seg, axis=1)
     t = np.clip(np.einsum('ij,ij->i', p - pts[:-1], seg) / np.maximum(lengths ** 2, 1e-12), 0, 1)
     d = np.linalg.norm(pts[:-1] + t[:, None] * seg - p, axis=1)
     i = int(np.argmin(d))
-    return float((lengths[:i].sum() + t[i] * lengths[i]) / max(lengths.sum(), 1e-9))
+    behind = float(lengths[:i].sum() + t[i] * lengths[i])
+    total = float(lengths.sum())
+    return behind / max(total, 1e-9), max(total - behind, 0.0)

@@ -2,33 +2,45 @@
 
 Exit status: 0 every vehicle at its goal slot (or a ``--until`` run that stopped as asked),
 3 degraded (vehicles were lost, the survivors are at their slots), 1 a failure (the summary's
-reason says which), 2 bad input (one line on stderr), 130 an interrupt. The library entry is
+reason says which), 2 bad input (one line on stderr naming the option and the value, before
+anything starts), 130 SIGINT, 143 SIGTERM. The library entry is
 :func:`auv_bringup.launcher.run_mission`.
+
+The ROS domain: ``--domain``, else ``ROS_DOMAIN_ID`` as every ROS 2 tool honours it (refused
+if another run of ours holds it: :func:`auv_common.domain.claim`), else a free one leased for
+the run.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
 from auv_bringup.graph import GraphError
 from auv_bringup.launcher import RunOptions, run_mission
 from auv_bringup.summary import format_summary
-from auv_common.cli import emit, native_output_to_stderr, pipe_safe
+from auv_common import domain as domains
+from auv_common.cli import ArgumentParser, emit, native_output_to_stderr, pipe_safe
 from auv_common.comms import ChannelModel
 from auv_common.domain import is_valid
 from auv_common.process import SCHED_POLICIES, SupervisorError
 from auv_planner.errors import PlannerError
 from auv_planner.planner import Algorithm
 
+#: The largest seed: numpy's legacy generators take 32 bits, and the nodes' seeds derived from
+#: it (``seed * 1000 + k``) must stay a ROS integer.
+MAX_SEED = 2**32 - 1
+
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     """The command line of ``auv-mission`` (``sys.argv`` when ``argv`` is None)."""
-    ap = argparse.ArgumentParser(prog='auv-mission', description=__doc__.split('\n\n')[0])
+    ap = ArgumentParser(prog='auv-mission', description=__doc__.split('\n\n')[0])
     ap.add_argument('mission', help='mission file, or the name of a shipped mission')
-    ap.add_argument('--seed', type=int, default=1, help='seed of planner, channel and current')
+    ap.add_argument('--seed', type=int, default=1,
+                    help=f'seed of planner, channel and current (0-{MAX_SEED}; default 1)')
     ap.add_argument('--dropout', type=float,
                     help='override comms.dropout (0 <= p <= 1; 1 delivers nothing, the ablation)')
     ap.add_argument('--model', choices=ChannelModel.names(),
@@ -37,11 +49,14 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument('--realtime', nargs='?', type=float, const=1.0, metavar='RATE',
                     help='pace the clock with the wall clock, RATE simulated seconds per wall '
                          'second (default 1)')
-    ap.add_argument('--timeout', type=float, default=900.0, help='wall-clock limit, seconds')
-    ap.add_argument('--until', type=float, help='stop after this many simulated seconds '
-                    '(a partial run: exit 0 if nothing failed before)')
+    ap.add_argument('--timeout', type=float, default=900.0,
+                    help='wall-clock limit, seconds (above 0; default 900)')
+    ap.add_argument('--until', type=float, help='stop after this many simulated seconds, '
+                    'above 0 (a partial run: exit 0 if nothing failed before)')
     ap.add_argument('--algorithm', choices=[a.value for a in Algorithm], default='gwo')
-    ap.add_argument('--domain', type=int, help='ROS domain id (default: a free one)')
+    ap.add_argument('--domain', type=int,
+                    help='ROS domain id, 0-101 or 215-232 (default: ROS_DOMAIN_ID if set, '
+                         'else a free one)')
     ap.add_argument('--compose', action=argparse.BooleanOptionalAction, default=True,
                     help="each vehicle's three nodes in one process (the default; "
                          '--no-compose: a process per node, up to six vehicles)')
@@ -63,8 +78,16 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def check_args(args: argparse.Namespace) -> str | None:
     """The first problem with the arguments, as one line, or None."""
+    if not 0 <= args.seed <= MAX_SEED:
+        return f'--seed must be in 0-{MAX_SEED} (got {args.seed})'
     if args.realtime is not None and not args.realtime > 0.0:
         return f'--realtime RATE must be above 0 (got {args.realtime:g})'
+    if args.realtime is not None and not math.isfinite(args.realtime):
+        return f'--realtime RATE must be finite (got {args.realtime:g})'
+    if not (math.isfinite(args.timeout) and args.timeout > 0.0):
+        return f'--timeout must be a finite number of seconds above 0 (got {args.timeout:g})'
+    if args.until is not None and not (math.isfinite(args.until) and args.until > 0.0):
+        return f'--until must be a finite number of seconds above 0 (got {args.until:g})'
     if args.dropout is not None and not 0.0 <= args.dropout <= 1.0:
         return f'--dropout must be in [0, 1] (got {args.dropout})'
     if args.vehicles_per_process is not None and args.vehicles_per_process < 1:
@@ -75,6 +98,11 @@ def check_args(args: argparse.Namespace) -> str | None:
         return f'--domain must be in 0-101 or 215-232 (got {args.domain})'
     if args.bag is not None and args.bag.exists():
         return f'--bag {args.bag} exists already; choose a new directory'
+    if args.domain is None:
+        try:
+            domains.from_environment()
+        except ValueError as exc:
+            return str(exc)
     return None
 
 
@@ -86,11 +114,29 @@ def main(argv: list[str] | None = None) -> int:
     if problem:
         print(f'auv-mission: {problem}', file=sys.stderr)
         return 2
+    # --domain wins; else ROS_DOMAIN_ID, held for the run (refused if another run holds it)
+    domain_id = args.domain if args.domain is not None else domains.from_environment()
+    try:
+        lease = (domains.claim(domain_id) if args.domain is None and domain_id is not None
+                 else None)
+    except domains.DomainInUseError as exc:
+        print(f'auv-mission: ROS_DOMAIN_ID={domain_id}: {exc}; unset ROS_DOMAIN_ID to lease '
+              f'a free domain, or choose another', file=sys.stderr)
+        return 2
+    try:
+        return fly(args, domain_id)
+    finally:
+        if lease is not None:
+            lease.release()
+
+
+def fly(args: argparse.Namespace, domain_id: int | None) -> int:
+    """Fly the checked ``args`` on ``domain_id`` (None: lease one); the exit status."""
     opts = RunOptions(seed=args.seed, dropout=args.dropout, model=args.model, bag=args.bag,
                       realtime=args.realtime, timeout=args.timeout,
                       algorithm=Algorithm(args.algorithm), compose=args.compose,
                       per_process=args.vehicles_per_process,
-                      domain=args.domain, until=args.until, foxglove=args.foxglove,
+                      domain=domain_id, until=args.until, foxglove=args.foxglove,
                       sched=args.sched, pin=args.pin)
     try:
         with native_output_to_stderr():  # Fast DDS's errors: stdout is for the summary
@@ -103,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 1
     emit(json.dumps(summary.as_dict()) if args.json else format_summary(summary))
-    return summary.outcome.exit_code
+    return summary.exit_code
 
 
 if __name__ == '__main__':

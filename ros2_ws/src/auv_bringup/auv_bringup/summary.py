@@ -7,6 +7,7 @@ benchmarks and the plots report the same numbers.
 from __future__ import annotations
 
 import math
+import signal
 from dataclasses import asdict, dataclass, field
 from enum import Enum
 
@@ -31,7 +32,8 @@ class Outcome(Enum):
 
     @property
     def exit_code(self) -> int:
-        """``auv-mission``'s exit status for this outcome (0, 1, 3, or 130 for a signal)."""
+        """``auv-mission``'s exit status for this outcome (0, 1, 3, or 130 for a signal:
+        :attr:`MissionSummary.exit_code` knows which signal, 143 for SIGTERM)."""
         return {Outcome.COMPLETED: 0, Outcome.DEGRADED: 3, Outcome.PARTIAL: 0,
                 Outcome.FAILED: 1, Outcome.INTERRUPTED: 130}[self]
 
@@ -89,11 +91,20 @@ class MissionSummary:
     sched: str = ''                  # their scheduling policy as the kernel reported it
                                      # (auv_common.process; 'batch,normal' if mixed)
     pinned: bool = False             # each vehicle's process ran on the CPU it was given
+    stopped_by: str | None = None    # the signal that interrupted the run (SIGINT, SIGTERM)
 
     @property
     def completed(self) -> bool:
         """True when every vehicle reached its goal slot."""
         return self.outcome is Outcome.COMPLETED
+
+    @property
+    def exit_code(self) -> int:
+        """``auv-mission``'s exit status: the outcome's, 128 + the signal's number for an
+        interrupted run (130 SIGINT, 143 SIGTERM)."""
+        if self.outcome is Outcome.INTERRUPTED and self.stopped_by:
+            return 128 + signal.Signals[self.stopped_by].value
+        return self.outcome.exit_code
 
     @property
     def worst_tracking_rms_m(self) -> float:
@@ -223,34 +234,60 @@ def summarise(mission: Mission, series: Series, *, seed: int, outcome: Outcome, 
 
 
 def format_table(summaries: list[MissionSummary]) -> str:
-    """A Markdown table of the summaries, one row per mission."""
+    """A Markdown table of the summaries, one row per mission ('-': no figure)."""
     head = ('| mission | done | sim s | wall s | RTF | formation RMS m | min sep m | '
             'min clear m | worst track RMS m | arrival spread s |')
     rows = [head, '|' + '---|' * 10]
     for s in summaries:
         rows.append(f'| {s.mission} | {"yes" if s.completed else "NO"} | {s.sim_time_s:.0f} | '
-                    f'{s.wall_time_s:.0f} | {s.real_time_factor:.1f} | '
-                    f'{s.formation_error_rms_m:.2f} | {s.min_separation_m:.1f} | '
-                    f'{s.min_clearance_m:.1f} | {s.worst_tracking_rms_m:.2f} | '
-                    f'{s.arrival_spread_s:.1f} |')
+                    f'{s.wall_time_s:.0f} | {figure(s.real_time_factor, ".1f")} | '
+                    f'{figure(s.formation_error_rms_m, ".2f")} | '
+                    f'{figure(s.min_separation_m, ".1f")} | '
+                    f'{figure(s.min_clearance_m, ".1f")} | '
+                    f'{figure(s.worst_tracking_rms_m, ".2f")} | '
+                    f'{figure(s.arrival_spread_s, ".1f")} |')
     return '\n'.join(rows)
 
 
+def figure(value: float | None, spec: str, unit: str = '') -> str:
+    """``value`` formatted with ``spec`` and ``unit``, or '-' when there is no figure (NaN,
+    infinite or None: e.g. a partial run that never formed)."""
+    if value is None or not math.isfinite(value):
+        return '-'
+    return f'{value:{spec}}{unit}'
+
+
+def _formation_text(s: MissionSummary) -> str:
+    """The formation error figures, or why there are none."""
+    if math.isfinite(s.formation_error_rms_m):
+        return (f'formation error RMS {s.formation_error_rms_m:.2f} m, max '
+                f'{figure(s.formation_error_max_m, ".2f", " m")} (from t = '
+                f'{s.counted_from_s:.0f} s)')
+    if not math.isfinite(s.counted_from_s):
+        return 'formation error - (the fleet never formed)'
+    if s.sim_time_s <= s.counted_from_s:
+        return (f'formation error - (it counts from t = {s.counted_from_s:.0f} s; the run '
+                f'ended at {s.sim_time_s:.1f} s)')
+    return f'formation error - (no data from t = {s.counted_from_s:.0f} s)'
+
+
 def format_summary(s: MissionSummary) -> str:
-    """The multi-line text summary of one mission, as ``auv-mission`` prints it."""
+    """The multi-line text summary of one mission, as ``auv-mission`` prints it; '-' stands
+    for a figure a run did not produce (JSON: null)."""
     lines = [f'{s.mission}: {s.outcome.value.upper()} ({s.reason})',
              f'  simulated {s.sim_time_s:.1f} s in {s.wall_time_s:.1f} s wall '
-             f'({s.real_time_factor:.1f}x real time, {s.steps} steps)',
-             f'  formation error RMS {s.formation_error_rms_m:.2f} m, max '
-             f'{s.formation_error_max_m:.2f} m (from t = {s.counted_from_s:.0f} s), sync error '
-             f'RMS {s.sync_error_rms_s:.2f} s, '
-             f'min separation {s.min_separation_m:.1f} m, '
-             f'min clearance {s.min_clearance_m:.1f} m (l_min {s.safety_distance_m:g} m)']
+             f'({figure(s.real_time_factor, ".1f", "x")} real time, {s.steps} steps)',
+             f'  {_formation_text(s)}, sync error RMS {figure(s.sync_error_rms_s, ".2f", " s")}, '
+             f'min separation {figure(s.min_separation_m, ".1f", " m")}, '
+             f'min clearance {figure(s.min_clearance_m, ".1f", " m")} '
+             f'(l_min {s.safety_distance_m:g} m)']
     for v in s.vehicles:
-        lines.append(f'  {v.name}: planned {v.path_length_planned_m:.1f} m, flown '
-                     f'{v.path_length_flown_m:.1f} m, tracking RMS {v.rms_tracking_error_m:.2f} '
-                     f'm, final error {v.final_error_m:.2f} m, arrived t = '
-                     f'{v.arrival_time_s:.1f} s')
+        arrived = (f'arrived t = {v.arrival_time_s:.1f} s' if math.isfinite(v.arrival_time_s)
+                   else 'not arrived')
+        lines.append(f'  {v.name}: planned {figure(v.path_length_planned_m, ".1f", " m")}, '
+                     f'flown {v.path_length_flown_m:.1f} m, tracking RMS '
+                     f'{figure(v.rms_tracking_error_m, ".2f", " m")}, final error '
+                     f'{figure(v.final_error_m, ".2f", " m")}, {arrived}')
     for e in s.lost_vehicles:
         lines.append(f'  {e["name"]}: LOST at t = {e["at_s"]:.1f} s ({e["reason"]})')
     if s.channel_lost_at_s is not None:

@@ -30,7 +30,8 @@ KILL_MARGIN_S = 120.0
 MAX_LOG_CHARS = 200_000
 #: Exit codes of auv-mission that mean "the run went as asked" (3: degraded, survivors home).
 OK_EXIT_CODES = (0, 3)
-INTERRUPTED_EXIT = 130
+#: Exit codes of auv-mission stopped by a signal (SIGINT, SIGTERM): not an attempt.
+INTERRUPTED_EXITS = (130, 143)
 #: Scratch folders are named after the worker's pid, so a later run can sweep a dead one's.
 SCRATCH_PREFIX = 'auv-campaign-'
 #: The environment variable that names the command each run starts instead of ``auv-mission``
@@ -59,8 +60,9 @@ class RunResult:
 
     @property
     def interrupted(self) -> bool:
-        """True if auv-mission exited 130: not an attempt, ``--resume`` flies it again."""
-        return self.exit_code == INTERRUPTED_EXIT
+        """True if auv-mission was stopped by a signal (130, 143): not an attempt; ``--resume``
+        flies it again."""
+        return self.exit_code in INTERRUPTED_EXITS
 
     def reason(self) -> str:
         """One line: the summary's reason, else the last line auv-mission printed."""
@@ -92,7 +94,10 @@ def fly(spec: RunSpec, *, executable: str | None = None,
         exe = find_executable(executable)
         # env -C: auv-mission's working directory is the scratch folder (the Supervisor starts
         # children in ours); exec keeps the process group and the parent-death signal.
-        child = sup.start('run', 'env', ['-C', str(work), exe, *spec.mission_args(mission_file)])
+        # -u ROS_DOMAIN_ID: each run leases a domain of its own; one inherited from the worker
+        # would be honoured by auv-mission and refused to every concurrent run
+        child = sup.start('run', 'env', ['-u', 'ROS_DOMAIN_ID', '-C', str(work), exe,
+                                         *spec.mission_args(mission_file)])
         error = ''
         try:
             code = child.proc.wait(spec.timeout + kill_margin)

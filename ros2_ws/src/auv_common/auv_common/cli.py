@@ -15,10 +15,15 @@ producer whether anyone still reads (False: stop producing); it is safe without 
 ``native_output_to_stderr()`` keeps stdout for results while a library written in C or C++
 runs: Fast DDS prints its errors (a broken profiles file, say) on the process's stdout, where
 they would land in the middle of ``auv-mission --json``.
+
+:class:`ArgumentParser` is argparse's with the workspace's bad-input convention: a value it
+refuses (``--seed abc``, an unknown choice or option) is one line on stderr, ``PROG: argument
+--seed: invalid int value: 'abc'``, and exit status 2, without the usage block.
 """
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import functools
 import os
@@ -138,3 +143,10 @@ def emit(text: str) -> bool:
         _point_at_devnull(sys.stdout)
         return False
     return not getattr(sys.stdout, 'reader_gone', False)
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse's parser whose errors are one line (``PROG: MESSAGE``) and exit status 2."""
+
+    def error(self, message: str):  # noqa: D102 - argparse's, documented there
+        self.exit(2, f'{self.prog}: {" ".join(message.split())}\n')

@@ -1,7 +1,8 @@
 """``auv-plan SCENARIO``: plan one path with GWO or GA and print it (or one JSON object).
 
 Exit codes: 0 a feasible path, 1 none found (message on stderr), 2 bad input (one line on
-stderr naming the key and the value; nothing on stdout).
+stderr naming the option or the scenario key and the value; nothing on stdout), checked
+before the planner starts.
 """
 
 from __future__ import annotations
@@ -10,39 +11,93 @@ import argparse
 import json
 import os
 import sys
+from pathlib import Path
 
 # Before numpy and scipy load: each brings its own OpenBLAS, which starts a thread per core
 # when it loads; on 2 cores those threads cost ~0.25 s of CPU and ~0.1 s of wall time
 # at start-up, and a plan's small arrays never use them. A caller's own setting is kept.
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
-from auv_common.cli import pipe_safe  # noqa: E402
+from auv_common.cli import ArgumentParser, pipe_safe  # noqa: E402
 from auv_planner.cost import CostMode  # noqa: E402
 from auv_planner.encoding import Encoding  # noqa: E402
 from auv_planner.errors import PlannerError  # noqa: E402
-from auv_planner.planner import Algorithm, PlannerConfig, plan  # noqa: E402
-from auv_planner.scenario import load_scenario  # noqa: E402
+from auv_planner.planner import (  # noqa: E402
+    Algorithm,
+    PlannerConfig,
+    PlannerConfigError,
+    plan,
+)
+from auv_planner.scenario import load_scenario, shipped_files  # noqa: E402
 
 DEFAULTS = PlannerConfig()
+#: The largest seed (as ``auv-mission --seed``): 32 bits.
+MAX_SEED = 2**32 - 1
+#: The option that sets each PlannerConfig field, as the user types it.
+OPTION_OF = {'algorithm': '--algorithm', 'population': '--population',
+             'iterations': '--iterations', 'n_waypoints': '--waypoints',
+             'cost_mode': '--cost-mode', 'encoding': '--encoding'}
+
+
+def _epilog() -> str:
+    names = [f.stem for f in shipped_files('scenarios', package='auv_planner')]
+    return ('shipped scenarios (give the name instead of a file):\n  '
+            + (', '.join(names) if names else 'none found (is the package installed?)')
+            + '\n\nexit status: 0 a feasible path, 1 none found (the best path is still '
+              'printed), 2 bad input')
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog='auv-plan', description='Plan a path through a scenario file (paper eqs. 33-52).')
-    p.add_argument('scenario', help='scenario file, or the name of a shipped one (paper-rich)')
-    p.add_argument('--algorithm', choices=[a.value for a in Algorithm], default='gwo')
-    p.add_argument('--seed', type=int, default=0, help='random seed (default 0)')
-    p.add_argument('--json', action='store_true', help='print one JSON object')
-    p.add_argument('--plot', metavar='FILE.png', help='draw the path and obstacles (PNG)')
-    p.add_argument('--population', type=int, default=DEFAULTS.population)
-    p.add_argument('--iterations', type=int, default=DEFAULTS.iterations)
+    p = ArgumentParser(
+        prog='auv-plan', description='Plan a path through a scenario file (paper eqs. 33-52).',
+        epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('scenario', help='scenario file, or the name of a shipped one (listed below)')
+    p.add_argument('--algorithm', choices=[a.value for a in Algorithm], default='gwo',
+                   help='the optimiser: Grey Wolf Optimizer or genetic algorithm '
+                        '(default %(default)s)')
+    p.add_argument('--seed', type=int, default=0,
+                   help=f'random seed, 0-{MAX_SEED} (default %(default)s)')
+    p.add_argument('--json', action='store_true',
+                   help='print one JSON object instead of text')
+    p.add_argument('--plot', metavar='FILE.png',
+                   help='also draw the path and obstacles into this image (PNG); its folder '
+                        'must exist')
+    p.add_argument('--population', type=int, default=DEFAULTS.population,
+                   help='wolves (or GA individuals, an even number) per iteration, 4-100000 '
+                        '(default %(default)s)')
+    p.add_argument('--iterations', type=int, default=DEFAULTS.iterations,
+                   help='iterations of the search, 2-1000000 (default %(default)s)')
     p.add_argument('--waypoints', type=int, default=DEFAULTS.n_waypoints,
-                   help='interior waypoints I (default %(default)s)')
+                   help='interior waypoints I of the path, 1-1000 (default %(default)s)')
     p.add_argument('--cost-mode', choices=[m.value for m in CostMode],
-                   default=DEFAULTS.cost_mode.value)
+                   default=DEFAULTS.cost_mode.value,
+                   help='the cost minimised: eq. 38 as printed (paper) or the well-posed '
+                        'default (default %(default)s)')
     p.add_argument('--encoding', choices=[e.value for e in Encoding],
-                   default=DEFAULTS.encoding.value)
+                   default=DEFAULTS.encoding.value,
+                   help="how a candidate places its waypoints: free (the paper's: the "
+                        'points themselves) or line (stations along the start-goal line, '
+                        'displaced across it) (default %(default)s)')
     return p
+
+
+def check_args(args: argparse.Namespace) -> str | None:
+    """The first problem with the options that are not planner settings (one line), or None.
+
+    The planner settings are :class:`PlannerConfig`'s to check (:func:`main` names the option).
+    """
+    if not 0 <= args.seed <= MAX_SEED:
+        return f'--seed must be in 0-{MAX_SEED} (got {args.seed})'
+    if args.plot:
+        out = Path(args.plot)
+        folder = out.parent
+        if out.is_dir():
+            return f'--plot {args.plot}: is a folder; give an image file'
+        if not folder.is_dir():
+            return f'--plot {args.plot}: no folder {str(folder)!r} to write it in'
+        if not os.access(folder, os.W_OK):
+            return f'--plot {args.plot}: cannot write in {str(folder)!r}'
+    return None
 
 
 def _fail(message: object, code: int) -> int:
@@ -58,11 +113,18 @@ def main(argv: list[str] | None = None) -> int:
     still printed, and plotted with ``--plot``); 2: bad input, one line on stderr.
     """
     args = _parser().parse_args(argv)
+    problem = check_args(args)
+    if problem:
+        return _fail(problem, 2)
     try:
-        scenario = load_scenario(args.scenario)
         config = PlannerConfig(algorithm=args.algorithm, population=args.population,
                                iterations=args.iterations, n_waypoints=args.waypoints,
                                cost_mode=args.cost_mode, encoding=args.encoding)
+    except PlannerConfigError as exc:
+        return _fail(f'{OPTION_OF.get(exc.key, exc.key)} {exc.problem} '
+                     f'(got {exc.value!r})', 2)
+    try:
+        scenario = load_scenario(args.scenario)
     except PlannerError as exc:
         return _fail(exc, 2)
     result = plan(scenario, config, seed=args.seed)
