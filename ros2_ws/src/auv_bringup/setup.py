@@ -25,6 +25,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         *package_files('missions'),
+        *package_files('config'),
     ],
     # The PyPI distributions the code imports, as ranges that hold requirements.txt's pins.
     # Not here: rclpy and the message packages (from the ros-jazzy-* wheels, which a user

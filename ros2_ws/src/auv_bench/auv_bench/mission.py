@@ -6,7 +6,11 @@
    step, stamps 0, dt, 2 dt, ... with no gap.
 2. Fleets of 1, 3, 6, 10 and 25 vehicles (leader plus followers on a 13 m grid of slots,
    same source) in the same box without obstacles, each flown for ``--until`` simulated seconds
-   with recording: the real-time factor against fleet size. The open field keeps every follower
+   with recording: the real-time factor against fleet size. The leader starts at
+   [40, 40, 30] and ends at [470, 470, 485] while every slot fits the bounds there; a wider
+   fleet moves both inward until its grid fits (a 50-vehicle grid spans 104 m), and a fleet
+   the box cannot hold is refused (exit 2) before anything flies: every configuration's
+   mission is built and validated first. The open field keeps every follower
    on the translated leader path: among obstacles a wide grid cannot translate the leader's
    path, followers get paths of their own that cross, and the formation layer (which can only
    slow a vehicle along its path) lets them wait on each other. Each vehicle's three nodes
@@ -43,6 +47,7 @@ from __future__ import annotations
 import argparse
 import math
 import resource
+import shutil
 import sys
 import tempfile
 from collections.abc import Callable, Collection
@@ -56,6 +61,7 @@ from auv_bench import report as bench_report
 from auv_bringup.catalog import find_mission
 from auv_bringup.launcher import RunOptions, run_mission
 from auv_bringup.summary import MissionSummary, Outcome
+from auv_planner.errors import PlannerError
 from auv_planner.mission import load_mission
 from auv_planner.validate import read_yaml
 
@@ -70,20 +76,121 @@ def grid_offsets(n: int, spacing: float = 13.0) -> list[list[float]]:
     return [[i * spacing, j * spacing, 0.0] for i, j in cells[:n]]
 
 
-def fleet_mission(base: str, n: int, folder: Path) -> Path:
-    """A copy of mission ``base`` with a same-source fleet of n vehicles on a slot grid."""
-    data: dict[str, Any] = read_yaml(find_mission(base))  # type: ignore[assignment]
-    start = np.array([40.0, 40.0, 30.0])
+#: The fleets' leader start and goal, where the whole grid fits the bounds there (m, map_ned).
+FLEET_START = (40.0, 40.0, 30.0)
+FLEET_GOAL = (470.0, 470.0, 485.0)
+
+
+class FleetError(ValueError):
+    """A fleet the mission's bounds cannot hold on the slot grid."""
+
+
+def fleet_endpoints(lower, upper, offsets, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """The leader's start and goal for a fleet with these slot offsets inside the bounds.
+
+    Parameters
+    ----------
+    lower, upper : array_like
+        The bounds' corners (m).
+    offsets : list of list of float
+        Every vehicle's slot offset from the leader (m), the leader's [0, 0, 0] first.
+    margin : float
+        Distance kept from the walls (m) when the leader has to move inward.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        :data:`FLEET_START` and :data:`FLEET_GOAL` where every start and goal slot is inside
+        the bounds; otherwise each moved inward, axis by axis, until the grid fits with
+        ``margin`` to spare.
+
+    Raises
+    ------
+    FleetError
+        When the grid, with the margin, is wider than the bounds on some axis.
+    """
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    off = np.asarray(offsets, float)
+    low, high = off.min(axis=0), off.max(axis=0)          # the grid's extent about the leader
+    start, goal = np.array(FLEET_START), np.array(FLEET_GOAL)
+
+    def inside(p: np.ndarray) -> bool:
+        return bool(np.all(p + low >= lower) and np.all(p + high <= upper))
+
+    if inside(start) and inside(goal):
+        return start, goal
+    lo, hi = lower - low + margin, upper - high - margin    # where the leader may be
+    if np.any(lo > hi):
+        axis = int(np.argmax(lo - hi))
+        raise FleetError(f"{len(off)} vehicles' slots span {high[axis] - low[axis]:g} m along "
+                         f"{'xyz'[axis]}: the bounds' {upper[axis] - lower[axis]:g} m, less "
+                         f'{margin:g} m from each wall, cannot hold them')
+    return np.clip(start, lo, hi), np.clip(goal, lo, hi)
+
+
+def fleet_mission(base: str | Path, n: int, folder: Path) -> Path:
+    """A copy of mission ``base`` with a same-source fleet of n vehicles on a slot grid.
+
+    The fleet flies an open field (no obstacles) from :data:`FLEET_START` to :data:`FLEET_GOAL`,
+    moved inward where a wide grid would put slots outside the bounds
+    (:func:`fleet_endpoints`). The file is validated as a shipped mission is: raises
+    :class:`FleetError` for a fleet the bounds cannot hold, or the reader's
+    :class:`~auv_planner.errors.ScenarioError`.
+    """
+    if n < 1:
+        raise FleetError(f'a fleet needs at least 1 vehicle (got {n})')
+    base_file = find_mission(base)
+    mission = load_mission(base_file)
+    data: dict[str, Any] = read_yaml(base_file)  # type: ignore[assignment]
+    offsets = grid_offsets(n)
+    start, goal = fleet_endpoints(mission.scenario.lower, mission.scenario.upper, offsets,
+                                  mission.scenario.safety_distance)
     data['name'] = f'scaling-{n}'
-    data['goal'] = [470.0, 470.0, 485.0]
+    data['goal'] = goal.tolist()
     data['vehicles'] = [{'name': f'auv{k}', 'start': (start + off).tolist(), 'offset': off}
-                        for k, off in enumerate(grid_offsets(n))]
+                        for k, off in enumerate(offsets)]
     data.setdefault('formation', {}).pop('edges', None)  # complete graph
     data['obstacles'] = []
     path = folder / f'scaling-{n}.yaml'
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     load_mission(path)  # the same validation as a shipped mission
     return path
+
+
+def prepare(mission: str, fleets: list[int], folder: Path) -> tuple[Path, dict[int, Path]]:
+    """Every configuration's mission, built and validated before anything flies.
+
+    Parameters
+    ----------
+    mission : str
+        The full mission (a shipped name or a path), also the base of the fleets.
+    fleets : list of int
+        Fleet sizes of the scaling runs.
+    folder : pathlib.Path
+        Where the fleets' mission files are written.
+
+    Returns
+    -------
+    tuple
+        The full mission's file and each fleet size's mission file.
+
+    Raises
+    ------
+    FleetError, auv_planner.errors.PlannerError
+        For the first configuration that cannot fly, naming it.
+    """
+    full = find_mission(mission)
+    try:
+        load_mission(full)
+    except PlannerError as exc:
+        raise FleetError(f'--mission {mission}: {exc}') from None
+    files = {}
+    for n in dict.fromkeys(fleets):
+        try:
+            files[n] = fleet_mission(full, n, folder)
+        except (FleetError, PlannerError) as exc:
+            raise FleetError(f'--fleets {n}: {exc}') from None
+    return full, files
 
 
 def lockstep_gaps(bag: Path, names: list[str]) -> dict[str, int]:
@@ -121,34 +228,34 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--repeat', type=int, default=1,
                     help='rounds of every run, interleaved (a round flies each once); figures '
                          'are medians with their range, targets judged on the medians')
-    ap.add_argument('--control-fleets', default='10',
+    ap.add_argument('--control-fleets', default=None,
                     help='fleet sizes also flown under the normal scheduling policy and '
                          "unpinned, the controls for batch scheduling's and pinning's share "
-                         "('' for none)")
+                         "(default: 10 if among --fleets; '' for none)")
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--json', action='store_true')
     ap.add_argument('--out', type=Path, default=Path('out/bench-mission'))
     args = ap.parse_args(argv)
-    try:
-        fleets = [int(x) for x in args.fleets.split(',') if x.strip()]
-    except ValueError:
-        ap.error(f'--fleets: not a list of whole numbers: {args.fleets!r}')
-    try:
-        controlled = {int(x) for x in args.control_fleets.split(',') if x.strip()}
-    except ValueError:
-        ap.error(f'--control-fleets: not a list of whole numbers: {args.control_fleets!r}')
-    if not controlled <= set(fleets):
-        ap.error(f'--control-fleets: {sorted(controlled - set(fleets))} not among --fleets '
-                 f'{args.fleets!r}')
-    if args.repeat < 1:
-        ap.error(f'--repeat: must be at least 1 (got {args.repeat})')
+    problem = bad_options(args)
+    if problem:
+        print(f'auv-bench mission: {problem}', file=sys.stderr)
+        return 2
+    fleets = [int(x) for x in args.fleets.split(',') if x.strip()]
+    controlled = control_fleets(args.control_fleets, fleets)
     args.out.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix='bench-mission-', dir=args.out))
+    try:                              # what every run will fly, checked before the first one
+        _, fleet_files = prepare(args.mission, fleets, work)
+    except FleetError as exc:
+        shutil.rmtree(work, ignore_errors=True)
+        print(f'auv-bench mission: {exc}', file=sys.stderr)
+        return 2
     rounds = []
     for r in range(args.repeat):
         tag = f'round {r + 1}/{args.repeat}: ' if args.repeat > 1 else ''
         rounds.append(one_round(args.mission, fleets, args.until, args.seed,
-                                work / f'round-{r + 1}', tag, controlled=controlled))
+                                work / f'round-{r + 1}', tag, controlled=controlled,
+                                fleet_files=fleet_files))
     full = combine([x['full'] for x in rounds])
     scaling = [combine([x['scaling'][i] for x in rounds]) for i in range(len(fleets))]
     result = {'repeat': args.repeat, 'full': full, 'scaling': scaling,
@@ -157,6 +264,41 @@ def main(argv: list[str] | None = None) -> int:
         result['rounds'] = rounds
     return bench_report.finish(result, markdown(result), name='mission', out=args.out,
                                as_json=args.json)
+
+
+def bad_options(args: argparse.Namespace) -> str:
+    """What is wrong with the options, in one line naming the option ('' when nothing is)."""
+    try:
+        fleets = [int(x) for x in args.fleets.split(',') if x.strip()]
+    except ValueError:
+        return f'--fleets: not a list of whole numbers: {args.fleets!r}'
+    try:
+        controlled = control_fleets(args.control_fleets, fleets)
+    except ValueError:
+        return f'--control-fleets: not a list of whole numbers: {args.control_fleets!r}'
+    if any(n < 1 for n in fleets):
+        return f'--fleets: every fleet needs at least 1 vehicle (got {args.fleets!r})'
+    if not controlled <= set(fleets):
+        return (f'--control-fleets: {sorted(controlled - set(fleets))} not among --fleets '
+                f'{args.fleets!r}')
+    if args.repeat < 1:
+        return f'--repeat: must be at least 1 (got {args.repeat})'
+    if not (args.until > 0 and math.isfinite(args.until)):
+        return f'--until: must be positive simulated seconds (got {args.until:g})'
+    return ''
+
+
+def control_fleets(option: str | None, fleets: list[int]) -> set[int]:
+    """The fleets flown under :data:`CONTROLS`: those of ``--control-fleets``, or by default
+    the target's 10 vehicles when they are among ``fleets``; raises ValueError for a list that
+    is not of whole numbers."""
+    if option is None:
+        return {DEFAULT_CONTROL_FLEET} & set(fleets)
+    return {int(x) for x in option.split(',') if x.strip()}
+
+
+#: The fleet flown under the controls by default (the target's 10 vehicles).
+DEFAULT_CONTROL_FLEET = 10
 
 
 def fly(mission: str | Path, opts: RunOptions) -> tuple[MissionSummary, float, float]:
@@ -168,11 +310,15 @@ def fly(mission: str | Path, opts: RunOptions) -> tuple[MissionSummary, float, f
     return summary, cpu_seconds() - before, steal_share(ticks, cpu_ticks())
 
 
-def one_round(mission: str, fleets: list[int], until: float, seed: int, work: Path,
-              tag: str = '', *, controlled: Collection[int] = ()) -> dict:
+def one_round(mission: str | Path, fleets: list[int], until: float, seed: int, work: Path,
+              tag: str = '', *, controlled: Collection[int] = (),
+              fleet_files: dict[int, Path] | None = None) -> dict:
     """Every run once: the full mission and its controls, then each fleet (those in
-    ``controlled`` also under each of :data:`CONTROLS`)."""
+    ``controlled`` also under each of :data:`CONTROLS`). ``fleet_files``: the fleets' missions
+    as :func:`prepare` built them (None: built here)."""
     work.mkdir(parents=True)
+    if fleet_files is None:
+        fleet_files = {n: fleet_mission(mission, n, work) for n in dict.fromkeys(fleets)}
     print(f'[full] {tag}{mission}', file=sys.stderr)
     s, cpu_s, steal = fly(mission, RunOptions(seed=seed, bag=work / 'full'))
     gaps = lockstep_gaps(work / 'full', [v.name for v in s.vehicles])
@@ -202,7 +348,7 @@ def one_round(mission: str, fleets: list[int], until: float, seed: int, work: Pa
     scaling = []
     for n in fleets:
         print(f'[scaling] {tag}{n} vehicle(s), {until:g} s simulated', file=sys.stderr)
-        path = fleet_mission(mission, n, work)
+        path = fleet_files[n]
         r, cpu_s, steal = fly(path, RunOptions(seed=seed, bag=work / f'scaling-{n}',
                                                until=until))
         ok = r.outcome in (Outcome.COMPLETED, Outcome.PARTIAL)

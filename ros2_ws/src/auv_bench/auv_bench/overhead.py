@@ -32,6 +32,7 @@ import os
 import re
 import statistics
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -182,9 +183,14 @@ def main(argv: list[str] | None = None) -> int:
             profiles[control] = path
         mission = args.mission
         if args.fleet:
-            from auv_bench.mission import fleet_mission
+            from auv_bench.mission import FleetError, fleet_mission
+            from auv_planner.errors import PlannerError
 
-            mission = str(fleet_mission(args.mission, args.fleet, work))
+            try:
+                mission = str(fleet_mission(args.mission, args.fleet, work))
+            except (FleetError, PlannerError) as exc:
+                print(f'auv-bench overhead: --fleet {args.fleet}: {exc}', file=sys.stderr)
+                return 2
         rounds: list[dict[str, dict]] = []
         for k in range(args.repeat):
             shift = k % len(CONFIGS)

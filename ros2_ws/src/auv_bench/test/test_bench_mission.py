@@ -1,12 +1,25 @@
-"""auv-bench mission's pieces that need no graph: the fleets it builds and the machine noise
-it reports beside each figure."""
+"""auv-bench mission's pieces that need no graph: the fleets it builds, what it refuses before
+flying anything, and the machine noise it reports beside each figure."""
 
 import math
+from pathlib import Path
 
+import numpy as np
 import pytest
 
-from auv_bench.mission import cpu_seconds, cpu_ticks, fleet_mission, grid_offsets, steal_share
+from auv_bench.mission import (
+    FLEET_GOAL,
+    FLEET_START,
+    FleetError,
+    cpu_seconds,
+    cpu_ticks,
+    fleet_mission,
+    grid_offsets,
+    steal_share,
+)
 from auv_planner.mission import load_mission
+
+TINY = Path(__file__).resolve().parents[4] / 'tests' / 'data' / 'tiny-mission.yaml'
 
 
 @pytest.mark.parametrize('n', [1, 3, 10, 25])
@@ -15,6 +28,54 @@ def test_a_fleet_is_n_vehicles_on_distinct_slots_leader_first(tmp_path, n):
     assert offsets[0] == [0.0, 0.0, 0.0] and len({tuple(o) for o in offsets}) == n
     mission = load_mission(fleet_mission('paper-rich-same-source', n, tmp_path))
     assert mission.names == [f'auv{k}' for k in range(n)]
+    # up to 25 vehicles the grid fits where the figures were measured: the same flight
+    np.testing.assert_array_equal(mission.vehicles[0].start, FLEET_START)
+    np.testing.assert_array_equal(mission.goal_of(0), FLEET_GOAL)
+
+
+@pytest.mark.parametrize('n', [50, 100])
+def test_a_wide_fleet_moves_inward_until_every_start_and_slot_is_inside_the_bounds(tmp_path, n):
+    mission = load_mission(fleet_mission('paper-rich-same-source', n, tmp_path))  # validates
+    sc = mission.scenario
+    points = np.array([p for k, v in enumerate(mission.vehicles)
+                       for p in (v.start, mission.goal_of(k))])
+    assert len(mission.vehicles) == n
+    assert (points >= sc.lower + sc.safety_distance - 1e-9).all()
+    assert (points <= sc.upper - sc.safety_distance + 1e-9).all()
+    # still a long flight, along the same diagonal
+    assert np.linalg.norm(mission.goal_of(0) - np.array(mission.vehicles[0].start)) > 500
+
+
+def test_a_fleet_the_box_cannot_hold_is_refused_naming_its_width(tmp_path):
+    load_mission(fleet_mission(TINY, 3, tmp_path))        # a 100 m box holds three
+    with pytest.raises(FleetError, match=r"50 vehicles' slots span 104 m along x"):
+        fleet_mission(TINY, 50, tmp_path)
+    with pytest.raises(FleetError, match='at least 1 vehicle'):
+        fleet_mission(TINY, 0, tmp_path)
+
+
+@pytest.mark.parametrize(('argv', 'says'), [
+    (['--fleets', '3,50', '--mission', str(TINY)], "--fleets 50: 50 vehicles' slots span"),
+    (['--fleets', '3', '--control-fleets', '10'], '--control-fleets: [10] not among'),
+    (['--fleets', '0'], '--fleets: every fleet needs at least 1 vehicle'),
+    (['--fleets', 'x'], '--fleets: not a list of whole numbers'),
+    (['--until', '0'], '--until: must be positive'),
+    (['--mission', 'no-such-mission'], '--mission no-such-mission:'),
+    (['--control-fleets', '7'], '--control-fleets: [7] not among --fleets'),
+])
+def test_what_cannot_fly_is_refused_in_one_line_before_anything_flies(tmp_path, capsys,
+                                                                       monkeypatch, argv, says):
+    from auv_bench import mission as bench
+
+    def no_flight(*args, **kwargs):
+        raise AssertionError('flew before refusing')
+
+    monkeypatch.setattr(bench, 'run_mission', no_flight)
+    out = tmp_path / 'out'
+    assert bench.main([*argv, '--out', str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f'auv-bench mission: {says}'), err
+    assert not out.exists() or not any(out.iterdir())     # no half-built round left behind
 
 
 def test_steal_is_the_stolen_share_of_the_ticks_between_two_readings():
@@ -106,3 +167,11 @@ def test_the_report_shows_each_placement_control_where_it_was_flown():
     rows = [line for line in text.splitlines() if line.startswith(('| 3 |', '| 10 |'))]
     assert rows[0].endswith('| yes | - | - |')
     assert rows[1].endswith('| yes | 8.5 / 35.0 | 9.5 / 33.0 (failed) |')
+
+
+def test_the_controls_fly_the_target_fleet_by_default_only_when_it_is_among_the_fleets():
+    from auv_bench.mission import control_fleets
+
+    assert control_fleets(None, [1, 3, 6, 10, 25]) == {10}
+    assert control_fleets(None, [50]) == set()          # `--fleets 50` alone: no control runs
+    assert control_fleets('3,6', [3, 6]) == {3, 6} and control_fleets('', [10]) == set()

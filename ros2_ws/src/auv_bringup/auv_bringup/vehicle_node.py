@@ -12,12 +12,15 @@ separate executables do:
     auv-vehicle --ros-args -r __ns:=/auv0 --params-file P       # one vehicle, in its namespace
     auv-vehicle --vehicles auv3 auv4 --ros-args --params-file P  # several, one namespace each
 
-A vehicle lost as planned stops its own nodes; the others in the process fly on.
+A vehicle lost as planned stops its own nodes; the others in the process fly on. Without
+``--vehicles`` and without a ``__ns`` remap there is no vehicle to host: one line says so and
+the process ends with exit 2 before any node starts.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from functools import partial
 
@@ -27,6 +30,31 @@ from auv_formation.formation_node import FormationNode
 from auv_sim.sim_node import SimNode
 
 NODES = (SimNode, ControllerNode, FormationNode)
+
+#: A namespace remap as ``-r``/``--remap`` takes it: ``__ns:=/auv0`` (optionally ``node:__ns``).
+_NS_REMAP = re.compile(r'^(?:[^:=]+:)?__ns:=(?P<ns>.*)$')
+
+
+def remapped_namespace(ros_args: list[str]) -> str:
+    """The namespace a ``__ns:=`` remap in the ROS arguments gives, or ``''`` if none does.
+
+    Parameters
+    ----------
+    ros_args : list of str
+        The command line from the first ``--ros-args`` on.
+
+    Returns
+    -------
+    str
+        The namespace without its slashes (``'auv0'`` for ``__ns:=/auv0``); ``''`` when no
+        remap names one (``__ns:=/`` is the root namespace, which hosts no vehicle).
+    """
+    found = ''
+    for arg in ros_args:
+        m = _NS_REMAP.match(arg)
+        if m:
+            found = m['ns'].strip('/')
+    return found
 
 
 def main(args=None) -> int:
@@ -40,9 +68,13 @@ def main(args=None) -> int:
     ap.add_argument('--vehicles', nargs='+', metavar='NAME',
                     help='vehicles (namespaces) to host; none: the one of -r __ns:=/NAME')
     opts, _ = ap.parse_known_args(own)
-    if not opts.vehicles:
-        return run(*NODES, prog='auv-vehicle', args=argv)
     rest = argv[len(own):]
+    if not opts.vehicles:
+        if not remapped_namespace(rest):
+            print('auv-vehicle: no vehicle to host: pass --vehicles NAME [NAME ...] '
+                  '(or --ros-args -r __ns:=/NAME for one)', file=sys.stderr)
+            return 2
+        return run(*NODES, prog='auv-vehicle', args=argv)
     factories = [partial(node, namespace=f'/{name}') for name in opts.vehicles
                  for node in NODES]
     return run(*factories, prog='auv-vehicle', args=rest)

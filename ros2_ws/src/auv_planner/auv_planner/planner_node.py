@@ -5,10 +5,12 @@ poses stamped with nominal times) for every vehicle, reliable + transient-local 
 start later still get them. ``~/replan`` (std_srvs/Trigger) plans again with the current
 parameters and republishes.
 
-Parameters: ``mission`` (a mission file's path) or ``scenario`` (single vehicle, published for
-``vehicle``), ``algorithm`` (gwo | ga), ``seed``, and budget overrides ``population``,
-``iterations``, ``waypoints`` (0 keeps the planner's default). With ``exit_on_failure`` (default
-true) a failed start-up plan ends the process with exit code 1, so a launcher sees it.
+Parameters: ``mission`` (a mission file's path, or the name of a mission shipped in
+auv_bringup's ``share/missions``, as ``auv-mission`` takes it) or ``scenario`` (single vehicle,
+published for ``vehicle``), ``algorithm`` (gwo | ga), ``seed``, and budget overrides
+``population``, ``iterations``, ``waypoints`` (0 keeps the planner's default). With
+``exit_on_failure`` (default true) a failed start-up plan ends the process with exit code 1,
+so a launcher sees it.
 """
 
 from __future__ import annotations
@@ -32,10 +34,10 @@ from auv_planner.errors import PlannerError
 from auv_planner.fleet import FleetPlan, VehiclePath, plan_fleet, timing
 from auv_planner.mission import Mission, load_mission
 from auv_planner.planner import Algorithm, PlannerConfig, PlannerConfigError, plan
-from auv_planner.scenario import Scenario, load_scenario
+from auv_planner.scenario import Scenario, find_data_file, load_scenario
 
 PARAMETERS = {
-    'mission': Param('', 'mission file (a path)'),
+    'mission': Param('', 'mission file or shipped mission name'),
     'scenario': Param('', 'scenario file or shipped scenario name (single vehicle)'),
     'vehicle': Param('auv0', "namespace for a scenario's path"),
     'algorithm': Param('gwo', 'gwo or ga', choice(Algorithm)),
@@ -93,7 +95,8 @@ class PlannerNode(Node):
                                  f'(scenario={scenario!r})', mission)
         try:
             if mission:
-                m = load_mission(mission)
+                # a shipped name is found in auv_bringup's share/missions without importing it
+                m = load_mission(find_data_file(mission, 'missions', package='auv_bringup'))
                 return m.scenario, m
             return load_scenario(scenario), None
         except PlannerError as exc:
