@@ -66,10 +66,15 @@ class VehicleConfig:
                    current=CurrentParams(mean=tuple(v['current_mean']),
                                          sigma=tuple(v['current_sigma']),
                                          time_constant=v['current_time_constant']),
-                   seed=int(v['seed']), plant=tuple(float(f) for f in v['plant']),
+                   seed=int(v['seed']), plant=_vector3(v['plant']),
                    thrust_fault_at=float(v['thrust_fault_at']),
                    thrust_fault_scale=float(v['thrust_fault_scale']),
                    lost_at=float(v['lost_at']))
+
+
+def _vector3(values: Sequence[float]) -> tuple[float, float, float]:
+    a, b, c = (float(x) for x in values)
+    return a, b, c
 
 
 def _vector4(values: Sequence[float]) -> Vector4:
@@ -112,7 +117,7 @@ class Vehicle:
         """Whether the state held is the vehicle's last (its planned loss has come)."""
         return self.lost_step is not None and self.k >= self.lost_step
 
-    def step(self, tau: Sequence[float]) -> None:
+    def step(self, tau: Sequence[float] | np.ndarray) -> None:
         """Integrate one dt from step k under the commanded ``tau`` [N, N, N, N m] (saturated
         here, then scaled by a thrust fault in force at k) and the current; k becomes k + 1."""
         force = saturate(self.params, tau)

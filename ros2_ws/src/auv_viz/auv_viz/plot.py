@@ -54,6 +54,7 @@ import time
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -341,8 +342,9 @@ class FigureReport:
 
 #: How the figures draw a planned (or reference) line and a flown one: the flown wide and
 #: light underneath, the planned thin, dashed and on top, so both show where they coincide.
-PLANNED = {'ls': '--', 'lw': 1.3, 'zorder': 4}
-FLOWN = {'ls': '-', 'lw': 3.5, 'alpha': 0.35, 'zorder': 3, 'solid_capstyle': 'round'}
+PLANNED: dict[str, Any] = {'ls': '--', 'lw': 1.3, 'zorder': 4}
+FLOWN: dict[str, Any] = {'ls': '-', 'lw': 3.5, 'alpha': 0.35, 'zorder': 3,
+                         'solid_capstyle': 'round'}
 OBSTACLE_COLOR = '0.45'
 SHELL_COLOR = '#d9a441'
 W = WORLD_FRAME
@@ -399,6 +401,7 @@ def fig_paths_top(series: MissionSeries):
     """Figure: planned paths and flown tracks from above (x-y, map_ned metres), each obstacle
     sphere as the disc it projects to, inside its safety shell (r + l_min, dashed)."""
     import matplotlib.pyplot as plt
+    from matplotlib.artist import Artist
     from matplotlib.colors import to_rgba
     from matplotlib.lines import Line2D
     from matplotlib.patches import Circle, Patch
@@ -422,7 +425,8 @@ def fig_paths_top(series: MissionSeries):
     for k, (_, v) in enumerate(series.vehicles.items()):
         if v.path is not None and len(v.path):
             ax.plot(v.path[:, 0], v.path[:, 1], color=f'C{k % 10}', **PLANNED)
-            ax.scatter(*v.path[-1, :2], color=f'C{k % 10}', marker='*', s=60, zorder=5)
+            gx, gy = v.path[-1, :2]
+            ax.scatter(gx, gy, color=f'C{k % 10}', marker='*', s=60, zorder=5)
     ax.set_xlabel(f'x [m] ({W})')
     ax.set_ylabel(f'y [m] ({W})')
     ax.set_aspect('equal', adjustable='datalim')
@@ -438,8 +442,8 @@ def fig_paths_top(series: MissionSeries):
     leg = _style_legend(ax, list(series.vehicles), loc='upper left', ncol=2)
     ax.add_artist(leg)
     if series.obstacles is not None and len(series.obstacles):
-        extra = [Patch(facecolor=OBSTACLE_COLOR, alpha=0.55, edgecolor='0.25',
-                       label='obstacle (sphere radius r)')]
+        extra: list[Artist] = [Patch(facecolor=OBSTACLE_COLOR, alpha=0.55, edgecolor='0.25',
+                                     label='obstacle (sphere radius r)')]
         if sd:
             extra.append(Patch(facecolor=to_rgba(SHELL_COLOR, 0.2), edgecolor=SHELL_COLOR,
                                ls='--', label=f'safety shell (r + l_min, l_min = {sd:g} m)'))
@@ -567,7 +571,7 @@ def fig_formation(errors: dict[str, tuple[np.ndarray, np.ndarray]], leader: str,
     ax.set_title(f'Formation error of each follower i: |(p_i - p_{leader}) - d_i|, d_i = its '
                  f'goal slot minus {leader}\'s', fontsize=10)
     ax.legend(fontsize=7, loc='best')
-    if az is not None:
+    if az is not None and counted_from is not None:
         az.set_xlim(counted_from, t1)
         az.set_title(f'From t = {_s(counted_from)} s on: the part the summary\'s RMS and max '
                      'count (to the leader\'s arrival)', fontsize=9)
