@@ -10,7 +10,7 @@ PACKAGES := $(wildcard ros2_ws/src/auv_*)
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export MPLBACKEND := Agg
 
-.PHONY: setup lint test demo bench bench-peers test-peers clean
+.PHONY: setup lint test test-fast coverage demo bench bench-peers test-peers clean
 
 setup: $(STAMP)
 
@@ -25,8 +25,26 @@ lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 
+# Two workers (pytest-xdist), a ROS domain each; tests that share a costly fixture stay on one
+# worker (conftest.py). `make test-fast` leaves out the slow tier (whole missions, campaigns).
+PYTEST := $(BIN)/python -m pytest -n 2 --dist loadgroup
+
 test: setup lint
-	$(BIN)/python -m pytest
+	$(PYTEST)
+
+test-fast: setup
+	$(PYTEST) -m 'not slow'
+
+# Line coverage of the whole suite, the processes it starts included: every interpreter of the
+# venv starts coverage when COVERAGE_PROCESS_START names the config (a .pth hook). Untimed.
+COVERAGE_PTH = import os; exec("import coverage; coverage.process_startup()") if os.environ.get("COVERAGE_PROCESS_START") else None
+
+coverage: setup
+	$(BIN)/python -c 'import sysconfig, pathlib, sys; pathlib.Path(sysconfig.get_paths()["purelib"], "auv_coverage.pth").write_text(sys.argv[1] + "\n")' '$(COVERAGE_PTH)'
+	rm -rf .coverage-data
+	-COVERAGE_PROCESS_START=$(CURDIR)/.coveragerc AUV_COVERAGE_DIR=$(CURDIR)/.coverage-data $(PYTEST) -q -p no:cacheprovider
+	AUV_COVERAGE_DIR=$(CURDIR)/.coverage-data $(BIN)/coverage combine -q
+	AUV_COVERAGE_DIR=$(CURDIR)/.coverage-data $(BIN)/coverage report | tail -n 1
 
 demo: setup
 	$(BIN)/python -m auv_bringup.demo
@@ -57,4 +75,4 @@ test-peers: $(PEERS_STAMP)
 		ros2_ws/src/auv_bench/test/peers_libs_check.py
 
 clean:
-	rm -rf $(VENV) $(PEERS_VENV) build install log .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(PEERS_VENV) build install log .pytest_cache .ruff_cache .coverage-data

@@ -169,16 +169,17 @@ def test_a_live_view_serves_the_mission_to_a_foxglove_client(tmp_path):
 
 
 @pytest.fixture(scope='module')
-def seed7(tmp_path_factory) -> tuple[dict, Path]:
-    """The tiny mission, seed 7, flown once for every test below that compares against it."""
+def seed7(tmp_path_factory) -> tuple[dict, Path, dict]:
+    """The tiny mission, seed 7, flown once with the defaults (batch scheduling, vehicles
+    pinned, composed) for every test below that compares against it; each child process's
+    policy and CPUs were read while it flew."""
     bag = tmp_path_factory.mktemp('seed7') / 'bag'
-    code, summary = run_mission('tiny-mission.yaml', bag, '--seed', '7')
-    assert code == 0, summary
-    return summary, bag
+    summary, seen = fly_watched('tiny-mission.yaml', bag, '--seed', '7', expect=6)
+    return summary, bag, seen
 
 
 def test_same_seed_gives_the_same_run_byte_for_byte(tmp_path, seed7):
-    a, first_bag = seed7
+    a, first_bag, _ = seed7
     code, b = run_mission('tiny-mission.yaml', tmp_path / 'again', '--seed', '7')
     assert code == 0, b
     assert {k: v for k, v in a.items() if k not in WALL_FIELDS} == \
@@ -190,17 +191,30 @@ def test_same_seed_gives_the_same_run_byte_for_byte(tmp_path, seed7):
         assert first[topic] == second[topic], f'{topic} differs between two runs'
 
 
-def test_another_seed_gives_other_messages(tmp_path, seed7):
-    """The determinism test above would pass for a graph ignoring its seed; this one would not."""
-    code, summary = run_mission('tiny-mission.yaml', tmp_path / 's8', '--seed', '8')
-    assert code == 0, summary
-    assert mcap_messages(seed7[1])['/auv0/comms/rx'] != \
-        mcap_messages(tmp_path / 's8')['/auv0/comms/rx']
+def test_another_seed_gives_other_messages_and_fast_dds_errors_go_to_stderr(tmp_path, seed7):
+    """The determinism test above would pass for a graph ignoring its seed; this one would not.
+    The same short flight runs under a profiles file Fast DDS cannot read, which makes it print
+    errors on the process's stdout: auv-mission's stdout holds its summary alone."""
+    profile = tmp_path / 'broken.xml'
+    profile.write_text('<?xml version="1.0"?>\n<profiles xmlns="http://www.eprosima.com/'
+                       'XMLSchemas/fastRTPS_Profiles"><data_writer profile_name="w" '
+                       'is_default_profile="true"><qos><no_such_setting>1</no_such_setting>'
+                       '</qos></data_writer></profiles>\n')
+    env = {**os.environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(profile)}
+    out = subprocess.run(mission_cmd('tiny-mission.yaml', tmp_path / 's8', '--json',
+                                     '--seed', '8', '--until', '10'),
+                         capture_output=True, text=True, timeout=240, env=env)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert json.loads(out.stdout)['outcome'] == 'partial'
+    assert 'no_such_setting' in out.stderr         # Fast DDS did say it, on stderr
+    other = mcap_messages(tmp_path / 's8')['/auv0/comms/rx']
+    ours = mcap_messages(seed7[1])['/auv0/comms/rx']
+    assert other != ours[:len(other)]
 
 
 def test_the_graph_ends_where_its_in_process_twin_ends(seed7):
     """The twin wires the same cores the same way: same end step, same final positions."""
-    summary, bag = seed7
+    summary, bag, _ = seed7
     twin = fly(load_mission(DATA / 'tiny-mission.yaml'), GraphOptions(seed=7))
     assert twin.end == 'arrived' and summary['steps'] - 1 == twin.end_step
     from rosbags.rosbag2 import Reader
@@ -258,7 +272,7 @@ def test_a_signal_stops_everything_and_leaves_a_finalised_bag(tmp_path, ros_cont
     wait_for_sim_time(ros_context, proc)
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err[-2000:]
+    assert proc.returncode == 128 + sig, err[-2000:]          # 130 SIGINT, 143 SIGTERM
     summary = json.loads(out)
     assert summary['outcome'] == 'interrupted' and not summary['completed']
     assert (bag / 'metadata.yaml').exists()
@@ -281,12 +295,14 @@ def kill(bag: Path, exe: str, ns: str | None) -> None:
     os.kill(int(ps[0]), signal.SIGKILL)
 
 
-def degraded_after_a_kill(ros_context, bag: Path, exe: str, ns: str | None,
-                          *args: str) -> dict:
-    """Fly the trio mission, SIGKILL one process 15 s into it; the summary of a degraded run."""
+def degraded_after_kills(ros_context, bag: Path, victims: list[tuple[str, str | None]],
+                         *args: str) -> dict:
+    """Fly the trio mission, SIGKILL the processes ``victims`` names ((executable, namespace))
+    15 s into it; the summary of a degraded run."""
     proc = start('trio-mission.yaml', bag, *PACED, *args)
     wait_for_sim_time(ros_context, proc)
-    kill(bag, exe, ns)
+    for exe, ns in victims:
+        kill(bag, exe, ns)
     out, err = proc.communicate(timeout=120)
     summary = json.loads(out)
     assert proc.returncode == 3 and summary['outcome'] == 'degraded', (
@@ -294,41 +310,43 @@ def degraded_after_a_kill(ros_context, bag: Path, exe: str, ns: str | None,
     return summary
 
 
-@pytest.mark.parametrize('victim, exe, args', [
-    ('auv2', 'auv-vehicle', ()), ('auv0', 'auv-sim', ('--no-compose',))],
-    ids=['a follower, its composed process', 'the leader, its simulator alone'])
-def test_a_killed_vehicle_is_lost_and_the_survivors_fly_on(tmp_path, ros_context, victim,
-                                                          exe, args):
-    bag = tmp_path / 'killed'
-    summary = degraded_after_a_kill(ros_context, bag, exe, victim, *args)
+def check_lost(summary: dict, bag: Path, victim: str) -> list[dict]:
+    """``victim`` alone lost when it was killed, the survivors at their slots with their
+    tracks to the end in one finalised bag; returns the survivors."""
     lost = summary['lost_vehicles']
     assert [e['name'] for e in lost] == [victim]
     assert 15.0 <= lost[0]['at_s'] < KILL_NOTICED_BY_S, 'not lost when it was killed'
     assert 'died' in lost[0]['reason'] or 'no odometry' in lost[0]['reason']
     survivors = [v for v in summary['vehicles'] if v['name'] != victim]
     assert len(survivors) == 2 and all(v['final_error_m'] <= 2.0 for v in survivors)
-    # the recording is one finalised bag with the survivors' tracks to the end
     by_topic = mcap_messages(bag)
     odom = {v['name']: len(by_topic[f'/{v["name"]}/odom']) for v in summary['vehicles']}
     assert all(odom[v['name']] == summary['steps'] for v in survivors), (odom, summary['steps'])
     assert odom[victim] < summary['steps']
     assert stamps(bag, f'/{survivors[0]["name"]}/odom')[-1] == (summary['steps'] - 1) * 10**8
     assert_no_children_left(bag)
+    return survivors
 
 
-def test_when_the_channel_dies_the_vehicles_fly_on_with_what_they_heard(tmp_path, ros_context):
-    bag = tmp_path / 'mute'
-    summary = degraded_after_a_kill(ros_context, bag, 'auv-comms', None)
+def test_a_killed_follower_and_a_dead_channel_degrade_the_run_and_the_rest_fly_on(
+        tmp_path, ros_context):
+    """A follower's composed process and the channel killed at the same step: the follower is
+    lost, the channel declared gone, the others fly to their slots on what they had heard."""
+    bag = tmp_path / 'killed'
+    summary = degraded_after_kills(ros_context, bag, [('auv-vehicle', 'auv2'),
+                                                      ('auv-comms', None)])
+    survivors = check_lost(summary, bag, 'auv2')
     assert 15.0 <= summary['channel_lost_at_s'] < KILL_NOTICED_BY_S
-    assert summary['lost_vehicles'] == []
-    assert all(v['final_error_m'] <= 2.0 for v in summary['vehicles'])
     # nothing is said on the channel after it died; the lockstep went on to the end
-    by_topic = mcap_messages(bag)
-    assert all(len(by_topic[f'/{v["name"]}/odom']) == summary['steps']
-               for v in summary['vehicles'])
-    last_rx = max(stamps_rx(bag, f'/{v["name"]}/comms/rx') for v in summary['vehicles'])
+    last_rx = max(stamps_rx(bag, f'/{v["name"]}/comms/rx') for v in survivors)
     assert last_rx <= summary['channel_lost_at_s'] + 1.0
-    assert_no_children_left(bag)
+
+
+def test_a_killed_leader_simulator_is_lost_and_the_followers_fly_on(tmp_path, ros_context):
+    bag = tmp_path / 'killed'
+    summary = degraded_after_kills(ros_context, bag, [('auv-sim', 'auv0')], '--no-compose')
+    check_lost(summary, bag, 'auv0')
+    assert summary['channel_lost_at_s'] is None
 
 
 def stamps_rx(bag: Path, topic: str) -> float:
@@ -342,23 +360,6 @@ def stamps_rx(bag: Path, topic: str) -> float:
         steps = [struct.unpack_from('<I', bytes(TYPES.deserialize_cdr(raw, c.msgtype).data))[0]
                  for c, _, raw in reader.messages(connections=conns)]
     return max(steps) * 0.1
-
-
-def test_fast_dds_errors_go_to_stderr_and_the_json_summary_stays_clean(tmp_path):
-    """A profiles file Fast DDS cannot read makes it print errors on the process's stdout;
-    auv-mission's stdout holds its summary alone."""
-    profile = tmp_path / 'broken.xml'
-    profile.write_text('<?xml version="1.0"?>\n<profiles xmlns="http://www.eprosima.com/'
-                       'XMLSchemas/fastRTPS_Profiles"><data_writer profile_name="w" '
-                       'is_default_profile="true"><qos><no_such_setting>1</no_such_setting>'
-                       '</qos></data_writer></profiles>\n')
-    env = {**os.environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(profile)}
-    out = subprocess.run(mission_cmd('tiny-mission.yaml', tmp_path / 'bag', '--json',
-                                     '--until', '1'),
-                         capture_output=True, text=True, timeout=240, env=env)
-    assert out.returncode == 0, out.stderr[-3000:]
-    assert json.loads(out.stdout)['outcome'] == 'partial'
-    assert 'no_such_setting' in out.stderr         # Fast DDS did say it, on stderr
 
 
 def test_a_bag_that_cannot_be_made_fails_in_one_line(tmp_path):
@@ -398,26 +399,22 @@ def test_a_full_disk_stops_the_mission_with_exit_1_and_a_recoverable_bag(tmp_pat
     assert odom == [k * 10**8 for k in range(len(odom))], 'what was saved has no holes'
 
 
-def test_a_planned_loss_ends_the_vehicle_at_exactly_its_step(tmp_path):
+def test_a_planned_loss_ends_the_vehicle_at_exactly_its_step_and_spares_its_process(
+        tmp_path):
+    """A planned loss in a process three vehicles share stops that vehicle's nodes alone, at
+    exactly its step; the others fly to their slots."""
     mission = load_mission(DATA / 'trio-mission.yaml')
     data = yaml.safe_load((DATA / 'trio-mission.yaml').read_text())
     data['faults'] = [{'vehicle': 'auv1', 'at': 20.0, 'kind': 'lost'}]
     path = tmp_path / 'trio-lost.yaml'
     path.write_text(yaml.safe_dump(data))
-    code, summary = run_mission(path, tmp_path / 'lost')
+    code, summary = run_mission(path, tmp_path / 'lost', '--vehicles-per-process', '3')
     assert code == 3 and summary['outcome'] == 'degraded', summary
     assert summary['lost_vehicles'] == [{'name': 'auv1', 'at_s': 20.0,
                                          'reason': 'planned loss'}]
+    assert summary['vehicles_per_process'] == 3
     assert stamps(tmp_path / 'lost', '/auv1/odom')[-1] == round(20.0 / mission.timing.dt) * 10**8
-
-
-def test_a_process_per_node_flies_the_same_mission_as_composed_vehicles(tmp_path, seed7):
-    """--no-compose runs each node in a process of its own (composed, the default, a vehicle's
-    three share one): the same messages."""
-    code, summary = run_mission('tiny-mission.yaml', tmp_path / 'apart', '--seed', '7',
-                                '--no-compose')
-    assert code == 0 and summary['completed'], summary
-    assert lockstep_of(tmp_path / 'apart') == lockstep_of(seed7[1])
+    assert all(v['final_error_m'] <= 2.0 for v in summary['vehicles'] if v['name'] != 'auv1')
 
 
 def fly_watched(mission: str, bag: Path, *extra: str, expect: int
@@ -450,58 +447,48 @@ def fly_watched(mission: str, bag: Path, *extra: str, expect: int
     return json.loads(out), seen
 
 
-@pytest.mark.parametrize('sched', ['batch', 'normal'])
-def test_the_graph_runs_under_the_policy_asked_for_and_flies_the_same_messages(
-        tmp_path, seed7, sched):
-    """The processes' scheduling policy (batch, the default, or normal: auv_common.process)
-    changes when a process runs, never what it says."""
-    bag = tmp_path / sched
-    extra = ['--seed', '7'] + (['--sched', 'normal'] if sched == 'normal' else [])
-    summary, seen = fly_watched('tiny-mission.yaml', bag, *extra, expect=5)
-    # planner, recorder, comms, the vehicle, the clock
-    assert len(seen) == 5 and {policy for policy, _ in seen.values()} == {sched}, seen
-    assert summary['sched'] == sched and seed7[0]['sched'] == 'batch'
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason='one CPU: nothing to pin')
+def test_the_default_graph_runs_batch_with_each_vehicle_pinned_round_robin(seed7):
+    """Batch scheduling and pinned vehicles (the defaults, auv_common.process): each vehicle's
+    process on one CPU, consecutive vehicles on different ones, every other process where the
+    kernel puts it."""
+    summary, _, seen = seed7
+    ours = os.sched_getaffinity(0)
+    assert {policy for policy, _ in seen.values()} == {'batch'}, seen
+    vehicles = [seen[f'auv{k}/auv-vehicle'][1] for k in range(2)]
+    assert all(len(c) == 1 and c <= ours for c in vehicles), seen
+    assert vehicles[0] != vehicles[1]
+    assert all(cpus == ours for label, (_, cpus) in seen.items()
+               if not label.endswith('/auv-vehicle')), seen
+    assert (summary['sched'], summary['pinned']) == ('batch', True)
+
+
+def test_a_process_per_node_under_normal_scheduling_unpinned_flies_the_same_messages(
+        tmp_path, seed7):
+    """The control of the defaults, all three taken back in one flight: each node in a
+    process of its own (--no-compose), the kernel's normal policy (--sched normal), nothing
+    pinned (--no-pin). Layout, policy and placement change when a process runs, never what it
+    says: the messages are the default flight's."""
+    ours = os.sched_getaffinity(0)
+    bag = tmp_path / 'apart'
+    summary, seen = fly_watched('tiny-mission.yaml', bag, '--seed', '7', '--no-compose',
+                                '--sched', 'normal', '--no-pin', expect=10)
+    nodes = {f'auv{k}/auv-{node}' for k in range(2) for node in ('sim', 'controller',
+                                                                 'formation')}
+    assert nodes <= set(seen), seen
+    assert {policy for policy, _ in seen.values()} == {'normal'}, seen
+    assert all(cpus == ours for _, cpus in seen.values()), seen
+    assert summary['completed'] and (summary['sched'], summary['pinned']) == ('normal', False)
+    assert summary['processes'] == seed7[0]['processes'] + 4       # 2 x 3 nodes, not 2
     assert lockstep_of(bag) == lockstep_of(seed7[1])
 
 
-@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason='one CPU: nothing to pin')
-def test_each_vehicle_process_is_pinned_to_a_cpu_of_its_own_round_robin(tmp_path):
-    """--pin (the default): each vehicle's process on one CPU, consecutive vehicles on
-    different ones, every other process where the kernel puts it; --no-pin: none pinned.
-    Neither changes a message."""
-    ours = os.sched_getaffinity(0)
-    summary, seen = fly_watched('trio-mission.yaml', tmp_path / 'pin', '--until', '5',
-                                expect=7)
-    vehicles = [seen[f'auv{k}/auv-vehicle'][1] for k in range(3)]
-    assert all(len(c) == 1 and c <= ours for c in vehicles), seen
-    assert vehicles[0] != vehicles[1] and vehicles[1] != vehicles[2]
-    assert all(cpus == ours for label, (_, cpus) in seen.items()
-               if not label.endswith('/auv-vehicle')), seen
-    assert summary['pinned'] is True
-    free, seen = fly_watched('trio-mission.yaml', tmp_path / 'free', '--until', '5',
-                             '--no-pin', expect=7)
-    assert all(cpus == ours for _, cpus in seen.values()) and free['pinned'] is False, seen
-    assert lockstep_of(tmp_path / 'pin') == lockstep_of(tmp_path / 'free')
-
-
-def test_vehicles_sharing_a_process_fly_the_same_mission_and_a_loss_spares_the_others(
-        tmp_path):
-    """Three vehicles in one auv-vehicle process give the messages of one process each (the
-    default); a planned loss there stops that vehicle's nodes only."""
-    code, summary = run_mission('trio-mission.yaml', tmp_path / 'shared', '--until', '15',
-                                '--vehicles-per-process', '3')
-    assert code == 0 and summary['outcome'] == 'partial', summary
-    shared = summary
-    code, summary = run_mission('trio-mission.yaml', tmp_path / 'apart', '--until', '15')
-    assert code == 0, summary
-    assert lockstep_of(tmp_path / 'shared') == lockstep_of(tmp_path / 'apart')
-    # the summary says the layout the launcher started: one process for three vehicles
-    assert (shared['vehicles_per_process'], summary['vehicles_per_process']) == (3, 1)
-    assert summary['processes'] - shared['processes'] == 2, (shared, summary)
-    data = yaml.safe_load((DATA / 'trio-mission.yaml').read_text())
-    data['faults'] = [{'vehicle': 'auv1', 'at': 10.0, 'kind': 'lost'}]
-    path = tmp_path / 'trio-lost.yaml'
-    path.write_text(yaml.safe_dump(data))
-    code, summary = run_mission(path, tmp_path / 'lost', '--vehicles-per-process', '3')
-    assert code == 3 and summary['lost_vehicles'][0]['name'] == 'auv1', summary
-    assert all(v['final_error_m'] <= 2.0 for v in summary['vehicles'] if v['name'] != 'auv1')
+def test_vehicles_sharing_a_process_fly_the_same_messages(tmp_path, seed7):
+    """Both vehicles in one auv-vehicle process give the messages of one process each (the
+    default); the summary says the layout the launcher started."""
+    code, summary = run_mission('tiny-mission.yaml', tmp_path / 'shared', '--seed', '7',
+                                '--vehicles-per-process', '2')
+    assert code == 0 and summary['completed'], summary
+    assert lockstep_of(tmp_path / 'shared') == lockstep_of(seed7[1])
+    assert (summary['vehicles_per_process'], seed7[0]['vehicles_per_process']) == (2, 1)
+    assert seed7[0]['processes'] - summary['processes'] == 1, (seed7[0], summary)
