@@ -17,8 +17,8 @@ from auv_campaign.journal import Journal, final_rows, next_attempt
 from auv_campaign.progress import Progress
 from auv_campaign.runner import SCRATCH_PREFIX, RunResult, parse_summary, sweep_scratch
 from auv_campaign.stats import spread
-from auv_common.stats import bootstrap_median_ci
 from auv_campaign.summary import markdown
+from auv_common.stats import bootstrap_median_ci
 
 
 def row(mission='m', model='bernoulli', dropout=0.0, faults='none', seed=1, attempt=1, ok=True,
