@@ -9,7 +9,7 @@ Cases, each on a rich paper mission:
 * ``slow-follower-different-sources``: the different-sources mission, auv1's thrust at 25 %
   from 30 s after the last follower has joined its slot. Joined means its reference (theta,
   nominal time along its own path) has reached the nominal time from which its path is the
-  leader's translated (``summary.join_time``); the fleet's theta runs behind the clock, so
+  leader's translated (``auv_viz.metrics.join_time``); the fleet's theta runs behind the clock, so
   that happens after the nominal join, at a time a fault-free probe flight of the same seed
   finds (the plan, and so the join, depends on the seed).
 
@@ -68,7 +68,6 @@ import numpy as np
 from auv_bringup.catalog import find_mission
 from auv_bringup.graph import GraphOptions
 from auv_bringup.launcher import HULL_LENGTH_M
-from auv_bringup.summary import join_time
 from auv_common.stats import quartiles
 from auv_planner.errors import PlannerError
 from auv_planner.fleet import plan_fleet
@@ -76,6 +75,7 @@ from auv_planner.mission import FIXED_KEYS, Mission, parse_mission
 from auv_planner.planner import PlannerConfig, plan
 from auv_planner.validate import read_yaml
 from auv_viz import metrics
+from auv_viz.metrics import join_time
 
 PROG = 'auv-bench formation'
 SAME_SOURCE = 'paper-rich-same-source'

@@ -17,10 +17,6 @@ from auv_common.lockstep import CHANNEL, Lost
 from auv_planner.mission import Mission
 from auv_viz import metrics
 
-#: How long after the last follower joins its formation slot the formation error starts to
-#: count: the SMC needs a few seconds to settle on the junction of approach leg and formation.
-SETTLE_S = 20.0
-
 
 class Outcome(Enum):
     """How a mission run ended."""
@@ -146,21 +142,6 @@ class Series:
     lost: tuple[Lost, ...] = ()
 
 
-def join_time(paths: dict, leader: str, name: str, offset: np.ndarray) -> float:
-    """Nominal time from which ``name``'s path is the leader's path translated by ``offset``:
-    the earliest waypoint from which every waypoint lies on the translate at its own stamp."""
-    if name == leader or leader not in paths or name not in paths:
-        return 0.0
-    lp, lt = paths[leader]
-    fp, ft = paths[name]
-    on_leader = np.stack([np.interp(ft, lt, lp[:, d]) for d in range(3)], axis=1) + offset
-    ok = np.linalg.norm(fp - on_leader, axis=1) < 1e-6
-    if not ok[-1]:
-        return float('inf')
-    first = len(ok) - int(np.argmin(ok[::-1])) if not ok.all() else 0
-    return float(ft[first])
-
-
 def summarise(mission: Mission, series: Series, *, seed: int, outcome: Outcome, reason: str,
               wall_s: float, goal_tolerance: float, bag: str = '') -> MissionSummary:
     """Build the :class:`MissionSummary` of a run from the monitor's record.
@@ -188,8 +169,7 @@ def summarise(mission: Mission, series: Series, *, seed: int, outcome: Outcome, 
     t, pos = series.t, series.tracks[..., :3]
     goals = np.array([mission.goal_of(k) for k in range(len(names))])
     offsets = np.array([v.offset for v in mission.vehicles])
-    joins = [join_time(series.paths, names[0], n, offsets[k]) for k, n in enumerate(names)]
-    formed_at = max(joins) + SETTLE_S if joins else 0.0  # inf: the fleet never formed
+    formed_at = metrics.formed_at(series.paths, names, offsets)  # inf: the fleet never formed
     has = len(t) > 0
     nan = float('nan')
     arrivals = (metrics.arrival_times(pos, goals, t, goal_tolerance) if has
