@@ -112,7 +112,7 @@ def record(processes, tmp_path: Path, mission: Path, until: float | None) -> Pat
                           '--json', *extra, label='mission')
     assert fly.wait(240) == 0, processes.log('mission')[-3000:]
     processes.supervisor.stop_child(processes.supervisor.child('recorder'))
-    assert rec.wait(30) == 0, processes.log('recorder')
+    assert rec.wait(30) == 130, processes.log('recorder')     # stopped by SIGINT, as asked
     return bag
 
 

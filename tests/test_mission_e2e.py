@@ -194,19 +194,22 @@ def test_same_seed_gives_the_same_run_byte_for_byte(tmp_path, seed7):
 def test_another_seed_gives_other_messages_and_fast_dds_errors_go_to_stderr(tmp_path, seed7):
     """The determinism test above would pass for a graph ignoring its seed; this one would not.
     The same short flight runs under a profiles file Fast DDS cannot read, which makes it print
-    errors on the process's stdout: auv-mission's stdout holds its summary alone."""
+    errors on the process's stdout: auv-mission's stdout holds its summary alone. It is given
+    its domain by ROS_DOMAIN_ID alone, and flies there."""
     profile = tmp_path / 'broken.xml'
     profile.write_text('<?xml version="1.0"?>\n<profiles xmlns="http://www.eprosima.com/'
                        'XMLSchemas/fastRTPS_Profiles"><data_writer profile_name="w" '
                        'is_default_profile="true"><qos><no_such_setting>1</no_such_setting>'
                        '</qos></data_writer></profiles>\n')
+    # no --domain: the run takes the session's ROS_DOMAIN_ID, as every ROS 2 tool does
     env = {**os.environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(profile)}
-    out = subprocess.run(mission_cmd('tiny-mission.yaml', tmp_path / 's8', '--json',
-                                     '--seed', '8', '--until', '10'),
+    out = subprocess.run([str(BIN / 'auv-mission'), str(DATA / 'tiny-mission.yaml'), '--bag',
+                          str(tmp_path / 's8'), '--json', '--seed', '8', '--until', '10'],
                          capture_output=True, text=True, timeout=240, env=env)
     assert out.returncode == 0, out.stderr[-3000:]
     assert json.loads(out.stdout)['outcome'] == 'partial'
     assert 'no_such_setting' in out.stderr         # Fast DDS did say it, on stderr
+    assert f'ROS domain {os.environ["ROS_DOMAIN_ID"]},' in out.stderr
     other = mcap_messages(tmp_path / 's8')['/auv0/comms/rx']
     ours = mcap_messages(seed7[1])['/auv0/comms/rx']
     assert other != ours[:len(other)]

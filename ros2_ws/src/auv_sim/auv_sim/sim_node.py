@@ -93,6 +93,16 @@ class SimNode(Node):
             f'limits {list(self.params.max_thrust)}')
 
     @property
+    def k(self) -> int:
+        """The step of the state held now."""
+        return self.vehicle.k
+
+    @property
+    def eta(self):
+        """The pose held now, [x, y, z, psi] in map_ned [m, m, m, rad] (a (4,) array)."""
+        return self.vehicle.eta
+
+    @property
     def t_ns(self) -> int:
         """Simulated time of the state held now [ns]."""
         return self.vehicle.k * self.dt_ns
