@@ -29,12 +29,14 @@ os.environ['ROS_DOMAIN_ID'] = os.environ['AUV_TEST_DOMAIN_ID']
 #: several tests. Under pytest-xdist (``make test``: ``--dist loadgroup``) each runs on one
 #: worker, so that is done once; every other test goes to whichever worker is free.
 ONE_WORKER = {'test_cli_pipes', 'test_shipped_missions', 'test_bench_tracking', 'test_peers',
-              'test_fuzz_parsers', 'test_polish_roadmap', 'test_planner'}
+              'test_fuzz_parsers', 'test_polish_roadmap', 'test_planner',
+              'test_readme_commands'}
 #: Fixtures of a wider scope inside modules whose other tests may spread.
 ONE_WORKER_FIXTURES = {'seed7'}
 #: Test modules that are slow as a whole (whole missions, campaigns, a colcon build): the
 #: ``slow`` tier, which ``make test-fast`` leaves out.
-SLOW_MODULES = {'test_mission_e2e', 'test_campaign_runs', 'test_colcon_build'}
+SLOW_MODULES = {'test_mission_e2e', 'test_campaign_runs', 'test_colcon_build',
+                'test_readme_commands'}
 
 
 def pytest_collection_modifyitems(config, items):
