@@ -33,10 +33,14 @@ ONE_WORKER = {'test_cli_pipes', 'test_shipped_missions', 'test_bench_tracking', 
               'test_readme_commands'}
 #: Fixtures of a wider scope inside modules whose other tests may spread.
 ONE_WORKER_FIXTURES = {'seed7'}
-#: Test modules that are slow as a whole (whole missions, campaigns, a colcon build): the
-#: ``slow`` tier, which ``make test-fast`` leaves out.
+#: Test modules that are slow as a whole (whole missions, campaigns, a colcon build, sweeps,
+#: a process per case): with every test that starts real ROS processes (the ``ros`` marker),
+#: the ``slow`` tier, which ``make test-fast`` leaves out.
 SLOW_MODULES = {'test_mission_e2e', 'test_campaign_runs', 'test_colcon_build',
-                'test_readme_commands'}
+                'test_readme_commands', 'test_bad_options', 'test_exit_codes',
+                'test_bench_tracking', 'test_fuzz_parsers', 'test_soak', 'test_bench_formation',
+                'test_peers', 'test_recover', 'test_convert', 'test_cli_pipes',
+                'test_bag_damage', 'test_architecture', 'test_bench_mission'}
 
 
 def pytest_collection_modifyitems(config, items):
@@ -50,5 +54,5 @@ def pytest_collection_modifyitems(config, items):
         shared = ONE_WORKER_FIXTURES & set(getattr(item, 'fixturenames', ()))
         if shared:
             item.add_marker(pytest.mark.xdist_group(min(shared)))
-        if module in SLOW_MODULES:
+        if module in SLOW_MODULES or item.get_closest_marker('ros') is not None:
             item.add_marker(pytest.mark.slow)
