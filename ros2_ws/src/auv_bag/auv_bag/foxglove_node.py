@@ -43,7 +43,6 @@ from auv_bag.msgdefs import message_definition
 from auv_bag.record_node import regex
 from auv_bag.recording import TopicFilter
 from auv_bag.relay import Counts, Outlet
-from auv_bag.signals import SignalWatch
 from auv_bag.tf import (
     ODOMETRY_TYPE,
     TF_STATIC_TOPIC,
@@ -300,14 +299,12 @@ def main(args=None) -> int:
         print(f'{PROG}: {problem}', file=sys.stderr)
         return 2
     params = overrides(parse_args(argv))
-    watch = SignalWatch()
 
     def bridge() -> Bridge:
-        watch.install()  # after run() routed the signals to its stop flag
         return Bridge(parameter_overrides=params)
 
     try:
-        return watch.status(run(bridge, prog=PROG, args=argv))
+        return run(bridge, prog=PROG, args=argv)
     except ServeError as exc:
         print(f'{PROG}: cannot listen on {exc}', file=sys.stderr)
         return 1

@@ -39,7 +39,6 @@ from rclpy.utilities import remove_ros_args
 from auv_bag.discovery_node import FoundTopic, TopicSkipped, TopicWatcher
 from auv_bag.errors import BagError, BagExistsError, MsgDefError
 from auv_bag.recording import Recording, TopicFilter
-from auv_bag.signals import SignalWatch
 from auv_bag.tf import load_static_transforms
 from auv_bag.writer import BagWriter, Compression, Split
 from auv_common.checks import choice, natural, non_negative, positive, strings
@@ -252,10 +251,8 @@ def main(args=None) -> int:
         os.environ['AUV_EXECUTOR'] = Executor(opts.executor).value
     params = overrides(opts, argv)
     nodes: list[Recorder] = []
-    watch = SignalWatch()
 
     def recorder() -> Recorder:
-        watch.install()  # after run() routed the signals to its stop flag
         nodes.append(Recorder(parameter_overrides=params))
         return nodes[-1]
 
@@ -267,7 +264,7 @@ def main(args=None) -> int:
     except BagError as exc:
         print(f'{PROG}: {exc}', file=sys.stderr)
         return 1
-    return watch.status(code or max((n.exit_code for n in nodes), default=0))
+    return code or max((n.exit_code for n in nodes), default=0)
 
 
 if __name__ == '__main__':

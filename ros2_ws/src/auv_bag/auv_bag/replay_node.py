@@ -40,7 +40,6 @@ from auv_bag.errors import BagError, UsageError
 from auv_bag.playback import Playback, Window
 from auv_bag.qos import all_latched, all_reliable, replay_depth
 from auv_bag.reader import BagInfo, bag_info, read_messages
-from auv_bag.signals import SignalWatch
 from auv_common import convert, qos
 from auv_common.cli import ArgumentParser, pipe_safe
 from auv_common.node import run
@@ -237,16 +236,14 @@ def main(args=None) -> int:
     it, 130 on SIGINT, 143 on SIGTERM."""
     own, ros_args = split_ros_args(list(sys.argv if args is None else [PROG, *args]))
     options = parse_args(own)
-    watch = SignalWatch()
 
     def player() -> Player:
-        watch.install()  # after run() routed the signals to its stop flag
         return Player(options, info)
 
     try:
         info = bag_info(options.bag)
         check_request(options, info)
-        return watch.status(run(player, prog=PROG, args=ros_args))
+        return run(player, prog=PROG, args=ros_args)
     except BagError as exc:
         print(f'{PROG}: {exc}', file=sys.stderr)
         return 2

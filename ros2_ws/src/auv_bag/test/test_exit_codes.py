@@ -2,8 +2,7 @@
 its value, no traceback), 130 SIGINT, 143 SIGTERM; and a cut that keeps the latched topics.
 
 The ``auv-bag`` cases run the real console script; the ``auv-replay`` and ``auv-record`` cases
-fail before ROS starts. ``SignalWatch`` is checked in-process against a stop flag like
-``auv_common.node.run``'s."""
+fail before ROS starts."""
 
 from __future__ import annotations
 
@@ -21,7 +20,7 @@ from rosbags.rosbag2 import Reader
 from auv_bag import BagWriter, QosDurability, TopicInfo, bag_info, make_qos
 from auv_bag.convert import TimeSpec, convert
 from auv_bag.errors import UsageError
-from auv_bag.signals import SignalWatch, signal_status
+from auv_bag.signals import signal_status
 
 BIN = Path(sys.executable).parent
 S = 1_000_000_000
@@ -173,22 +172,8 @@ def test_replay_plays_the_last_log_time_and_the_topics_it_has(tmp_path):
     assert 'auv-replay: 1 messages on 1 topics' in cp.stderr
 
 
-def test_signal_watch_reports_128_plus_the_signal_and_passes_it_on():
-    seen = []
-    previous = {s: signal.signal(s, lambda signum, frame: seen.append(signum))
-                for s in (signal.SIGINT, signal.SIGTERM)}  # as run()'s stop flag
-    try:
-        watch = SignalWatch()
-        watch.install()
-        assert watch.status(0) == 0
-        signal.raise_signal(signal.SIGTERM)
-        assert seen == [signal.SIGTERM] and watch.status(0) == 143
-        signal.raise_signal(signal.SIGINT)
-        assert watch.status(0) == 130 and watch.status(1) == 1  # a failure says more
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
-    assert signal_status(signal.SIGTERM) == 143
+def test_a_signal_status_is_128_plus_the_signal():
+    assert (signal_status(signal.SIGINT), signal_status(signal.SIGTERM)) == (130, 143)
 
 
 def big_bag(path) -> None:

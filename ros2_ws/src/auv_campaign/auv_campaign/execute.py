@@ -96,7 +96,7 @@ def run_campaign(campaign: Campaign, out_dir: str | Path, *, scheduler: str | No
                  workers: int | None = None, resume: bool = False, progress: bool = True,
                  log: Callable[[str], None] = _stderr) -> list[dict]:
     """Fly every run of ``campaign`` not settled yet in ``out_dir``; return the campaign's rows
-    (every attempt, in the order written, earlier sessions' included).
+    (every attempt, in the order written, earlier invocations' included).
 
     Raises CampaignError when ``out_dir`` holds rows and ``resume`` is false, or holds another
     campaign, or the scheduler cannot be reached; KeyboardInterrupt after writing the reports

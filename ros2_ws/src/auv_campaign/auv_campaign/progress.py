@@ -2,7 +2,7 @@
 
 ``[ 7/20] 6 ok, 1 failed, 1 retrying | 3.1 runs/min | ETA 4:10 | <id>: ok (8.2 s)``: runs
 settled of all runs, the runs ok and failed for good, attempts waiting for their retry, the
-rate of this session and the time left at that rate.
+rate of this invocation of auv-campaign and the time left at that rate.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ def clock(seconds: float) -> str:
 class Progress:
     """The campaign's progress on ``stream`` (default stderr); nothing if not ``enabled``.
 
-    ``settled``, ``ok`` and ``failed`` count the runs settled before this session; the rate
+    ``settled``, ``ok`` and ``failed`` count the runs settled before this invocation; the rate
     and ETA count only the runs settled in it.
     """
     def __init__(self, total: int, *, settled: int = 0, ok: int = 0, failed: int = 0,
@@ -36,7 +36,7 @@ class Progress:
         self.settled_here = 0
 
     def line(self, last: str = '') -> str:
-        """The progress text: counts, this session's rate [runs/min], the ETA, then ``last``."""
+        """The progress text: counts, this invocation's rate [runs/min], the ETA, then ``last``."""
         width = len(str(self.total))
         parts = [f'[{self.settled:{width}d}/{self.total}] {self.ok} ok, {self.failed} failed'
                  + (f', {self.retrying} retrying' if self.retrying else '')]

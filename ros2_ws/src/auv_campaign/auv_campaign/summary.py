@@ -144,13 +144,13 @@ def _spread(s: stats.Spread) -> str:
 
 
 def markdown(summary: CampaignSummary, *, figure: str = '', session: dict | None = None) -> str:
-    """summary.md: the counts, this session's throughput, a table of the cells, the failed runs."""
+    """summary.md: the counts, this invocation's throughput, the cells' table, the failed runs."""
     s = summary
     lines = [f'# Campaign {s.name}', '',
              f'{s.planned} runs: {s.ok} ok, {len(s.failed)} failed, '
              f'{s.planned - s.settled} not flown yet; {s.retried} needed a retry.', '']
     if session and session.get('runs'):
-        lines += [f'This session: {session["runs"]} attempts in {session["wall_s"]:.0f} s '
+        lines += [f'This invocation: {session["runs"]} attempts in {session["wall_s"]:.0f} s '
                   f'on {session["workers"]} workers ({session["runs_per_hour"]:.0f} runs/h; '
                   f'the runs took {session["run_wall_s"]:.0f} s of wall time together).', '']
     lines += ['Per cell over seeds: median [inter-quartile range] (bootstrap 95 % interval of '
