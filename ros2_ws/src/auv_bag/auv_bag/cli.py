@@ -22,7 +22,7 @@ import signal
 import sys
 
 from auv_bag.convert import TimeSpec, convert
-from auv_bag.errors import BagError, BagExistsError
+from auv_bag.errors import BagError, report
 from auv_bag.reader import BagInfo, bag_info, checked_info
 from auv_bag.recover import RecoveryResult, recover
 from auv_bag.signals import Terminated, raise_on_sigterm, signal_status
@@ -135,12 +135,8 @@ def main(args=None) -> int:
     raise_on_sigterm()
     try:
         print(run(opts))
-    except BagExistsError as exc:
-        print(exc.for_option(PROG), file=sys.stderr)
-        return 2
     except BagError as exc:
-        print(f'{PROG}: {exc}', file=sys.stderr)
-        return 2
+        return report(PROG, exc, 2)
     except (KeyboardInterrupt, Terminated) as exc:
         signum = getattr(exc, 'signum', signal.SIGINT)
         left = f'; {opts.output} not written' if opts.command == 'convert' else ''

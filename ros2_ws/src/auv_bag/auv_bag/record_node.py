@@ -37,7 +37,7 @@ from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
 from auv_bag.discovery_node import FoundTopic, TopicSkipped, TopicWatcher
-from auv_bag.errors import BagError, BagExistsError, MsgDefError
+from auv_bag.errors import BagError, BagExistsError, MsgDefError, report
 from auv_bag.recording import Recording, TopicFilter
 from auv_bag.tf import load_static_transforms
 from auv_bag.writer import BagWriter, Compression, Split
@@ -258,12 +258,8 @@ def main(args=None) -> int:
 
     try:
         code = run(recorder, prog=PROG, args=argv)
-    except BagExistsError as exc:
-        print(exc.for_option(PROG), file=sys.stderr)
-        return 2
-    except BagError as exc:
-        print(f'{PROG}: {exc}', file=sys.stderr)
-        return 1
+    except BagError as exc:       # an output in use is bad input; a failed write, a failure
+        return report(PROG, exc, 2 if isinstance(exc, BagExistsError) else 1)
     return code or max((n.exit_code for n in nodes), default=0)
 
 

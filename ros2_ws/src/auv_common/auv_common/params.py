@@ -1,5 +1,8 @@
 """Node parameters declared from one table, typed by their defaults and validated once.
 
+The table's type, :class:`~auv_common.paramspec.Param`, is pure (core modules build tables
+from it); this module declares and reads a table on a node.
+
     SPEC = {'dt': Param(0.1, 'lockstep period [s]', positive), ...}
     values = declare_parameters(node, SPEC)
 
@@ -12,7 +15,6 @@ Every parameter is declared with ``dynamic_typing`` so ``[0, 0, 5, 0]`` and ``[0
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor
@@ -29,19 +31,10 @@ from auv_common.checks import (  # noqa: F401 - the checks a parameter table nam
     strings,
     vector,
 )
-from auv_common.errors import ParameterError
+from auv_common.paramspec import Param, Spec, coerce, defaults  # noqa: F401 - the table type
 
 
-@dataclass(frozen=True)
-class Param:
-    """A parameter's default (which fixes its type), what it means, and an optional check."""
-
-    default: object
-    description: str
-    check: Check | None = None
-
-
-def declare_parameters(node, spec: Mapping[str, Param]) -> dict[str, Any]:
+def declare_parameters(node, spec: Spec) -> dict[str, Any]:
     """Declare every parameter of ``spec`` on ``node``; return the checked values by name."""
     out = {}
     for name, p in spec.items():
@@ -52,7 +45,7 @@ def declare_parameters(node, spec: Mapping[str, Param]) -> dict[str, Any]:
     return out
 
 
-def read_parameters(node, spec: Mapping[str, Param]) -> dict[str, Any]:
+def read_parameters(node, spec: Spec) -> dict[str, Any]:
     """The current values of parameters declared from ``spec`` (after a set_parameters),
     coerced and checked like :func:`declare_parameters` does."""
     out = {}
@@ -60,29 +53,6 @@ def read_parameters(node, spec: Mapping[str, Param]) -> dict[str, Any]:
         value = coerce(name, node.get_parameter(name).value, p.default)
         out[name] = p.check(name, value) if p.check else value
     return out
-
-
-def coerce(name: str, value: Any, default: object) -> Any:
-    """``value`` as the type of ``default`` (an int is a float; '-p x:=[]' arrives as None)."""
-    if value is None:
-        value = [] if isinstance(default, list | tuple) else default
-    number = isinstance(value, int | float) and not isinstance(value, bool)
-    if isinstance(default, bool):
-        ok = isinstance(value, bool)
-    elif isinstance(default, float):
-        ok = number
-        value = float(value) if ok else value
-    elif isinstance(default, int):
-        ok = number and isinstance(value, int)
-    elif isinstance(default, str):
-        ok = isinstance(value, str)
-    else:  # a list: of numbers or of strings, like the default's first item (if any)
-        ok = isinstance(value, list | tuple)
-        if ok:
-            value = list(value)
-    if not ok:
-        raise ParameterError(name, f'must be of type {type(default).__name__}', value)
-    return value
 
 
 def with_sim_time(kwargs: dict, *, value: bool = True, force: bool = False) -> dict:
@@ -99,7 +69,7 @@ def with_sim_time(kwargs: dict, *, value: bool = True, force: bool = False) -> d
     return {**kwargs, 'parameter_overrides': overrides}
 
 
-def add_options(parser, spec: Mapping[str, Param], options: Mapping[str, str | None],
+def add_options(parser, spec: Spec, options: Mapping[str, str | None],
                 choices: Mapping[str, Sequence[str]] | None = None) -> None:
     """Command-line options for some parameters of ``spec`` (``--max-rate`` sets
     ``max_rate``): ``options`` maps each name to its metavar (None for a flag); a bool is a
