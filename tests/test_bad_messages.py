@@ -24,7 +24,7 @@ DT = 0.1
 DT_NS = 100_000_000
 NAN = float('nan')
 PACKET = struct.Struct('<BBIfh3f')               # the documented 24-byte packet
-HEADER, RECORD = struct.Struct('<I'), struct.Struct('<BBIIBB')
+HEADER, RECORD = struct.Struct('<I'), struct.Struct('<BBIIQBB')
 PACKET_V = 0
 
 
@@ -280,7 +280,7 @@ def test_clock_takes_a_nan_odometry_as_delivered_never_as_arrived(processes, sta
     stand.sub(Clock, '/clock', lambda m: ticks.append(m.clock.sec * NS + m.clock.nanosec),
               stand.qos.CLOCK)
     stand.sub(DiagnosticArray, '/lockstep/end', ends.append, stand.qos.HISTORY)
-    odom = stand.pub(Odometry, 'odom')
+    odom = stand.pub(Odometry, 'ground_truth/odom')       # the clock reads the truth
     goal = (10.0, 0.0, 5.0)
     clock = processes.start('auv-clock', '--ros-args', '-p', "vehicles:=['v1']",
                             '-p', f'goals:={list(goal)}', '-p', 'goal_tolerance:=1.0',
@@ -304,10 +304,11 @@ def test_clock_takes_a_nan_odometry_as_delivered_never_as_arrived(processes, sta
     assert clock.wait(10) == 0
 
     log = processes.log('clock')
-    assert len(lines(log, '/v1/odom: non-finite position')) == 1, log
-    assert len(lines(log, '/v1/odom: stamp off the step grid')) == 1, log
-    assert len(lines(log, '/v1/odom valid again after 3 bad messages (non-finite')) == 1, log
-    assert len(lines(log, '/v1/odom valid again after 3 bad messages (stamp off')) == 1, log
+    assert len(lines(log, '/v1/ground_truth/odom: non-finite position')) == 1, log
+    assert len(lines(log, '/v1/ground_truth/odom: stamp off the step grid')) == 1, log
+    again = '/v1/ground_truth/odom valid again after 3 bad messages'
+    assert len(lines(log, f'{again} (non-finite')) == 1, log
+    assert len(lines(log, f'{again} (stamp off')) == 1, log
     assert 'Traceback' not in log
 
 
@@ -316,7 +317,7 @@ def packet(sender, step, theta, pos, rate=1.0):
 
 
 def record(sender, sent, payload):
-    return RECORD.pack(PACKET_V, sender, sent, sent + 1, 0, len(payload)) + payload
+    return RECORD.pack(PACKET_V, sender, sent, sent + 1, 0, 0, len(payload)) + payload
 
 
 def test_formation_keeps_its_path_and_answers_every_step(processes, ros_context):
@@ -454,8 +455,8 @@ def test_formation_keeps_its_path_and_answers_every_step(processes, ros_context)
                  '/obstacles: non-finite sphere'):
         assert len(lines(log, text)) == 1, (text, log)
     packet_line = lines(log, "comms/rx: not a neighbour's packet")[0]
-    for why in ('a packet is 24 bytes (got 10)', 'sender 7 is not a neighbour',
-                'packet from 1 is not finite'):
+    for why in ('a frame starts with a 24-byte state packet (got 10 bytes)',
+                'sender 7 is not a neighbour', 'packet from 1 is not finite'):
         assert why in packet_line, packet_line
     for text in ('/auv1/path valid again after 1 bad message',
                  '/auv0/path valid again after 3 bad messages',
@@ -469,6 +470,7 @@ def test_formation_keeps_its_path_and_answers_every_step(processes, ros_context)
 
 def test_channel_ignores_foreign_and_stray_tx_per_topic(processes, ros_context):
     from diagnostic_msgs.msg import DiagnosticArray
+    from nav_msgs.msg import Odometry
     from std_msgs.msg import UInt8MultiArray
 
     stand = Stand(ros_context, 'stand_in_formations', '/')
@@ -476,6 +478,7 @@ def test_channel_ignores_foreign_and_stray_tx_per_topic(processes, ros_context):
                     '-p', 'period:=0.1', '-p', 'delay:=0.1', '-p', 'dropout:=0.0',
                     label='comms')
     tx = {n: stand.pub(UInt8MultiArray, f'/{n}/comms/tx') for n in ('a0', 'a1')}
+    truth = {n: stand.pub(Odometry, f'/{n}/ground_truth/odom') for n in ('a0', 'a1')}
     rx: dict[str, set] = {'a0': set(), 'a1': set()}
     stats = []
     for n in rx:
@@ -491,6 +494,7 @@ def test_channel_ignores_foreign_and_stray_tx_per_topic(processes, ros_context):
         for n, data in bad:
             send(n, data)
         for i, n in enumerate(('a0', 'a1')):
+            truth[n].publish(odom_msg(j * DT_NS, (0.0, 10.0 * i, 5.0)))
             send(n, packet(i, j, DT * j, (0.0, 10.0 * i, 5.0)))
         assert stand.until(lambda: all(j + 1 in rx[n] for n in rx)), (
             j, processes.log('comms')[-1000:])
@@ -503,7 +507,7 @@ def test_channel_ignores_foreign_and_stray_tx_per_topic(processes, ros_context):
     run(4)
     run(5, [('a1', b'')])                    # a later burst on another topic
     run(6)
-    run(7, [('a0', b'\x00' * 30)])           # and on a0 again: logged again
+    run(7, [('a0', b'\x00' * 20)])           # and on a0 again (short of a state packet)
     for j in (8, 9):                         # /comms/stats at 1 s
         run(j)
     assert stand.until(lambda: stats and stats[-1].header.stamp.sec >= 1)

@@ -38,7 +38,7 @@ from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
 
 from auv_bag.discovery_node import FoundTopic, RawCallback, TopicSkipped, TopicWatcher
-from auv_bag.errors import MsgDefError, ServeError
+from auv_bag.errors import MsgDefError, ServeError, report
 from auv_bag.msgdefs import message_definition
 from auv_bag.record_node import regex
 from auv_bag.recording import TopicFilter
@@ -55,6 +55,7 @@ from auv_bag.tf import (
 from auv_common.checks import natural, non_negative, positive, strings
 from auv_common.cli import ArgumentParser, pipe_safe
 from auv_common.errors import ParameterError
+from auv_common.frames import is_truth_topic
 from auv_common.node import check_ros_arguments, run
 from auv_common.params import Param, add_options, declare_parameters, option_overrides
 
@@ -199,12 +200,12 @@ class Bridge(Node):
                 out.offer(clock().nanoseconds, data, now())
 
             return plain
-        tf = self.outlets[TF_TOPIC][2]
+        tf, truth = self.outlets[TF_TOPIC][2], is_truth_topic(info.name)
 
         def with_tf(data: bytes) -> None:
             t = clock().nanoseconds
             if out.offer(t, data, now()):
-                tf.send(t, odometry_tf(data))
+                tf.send(t, odometry_tf(data, truth=truth))
 
         return with_tf
 
@@ -299,15 +300,10 @@ def main(args=None) -> int:
         print(f'{PROG}: {problem}', file=sys.stderr)
         return 2
     params = overrides(parse_args(argv))
-
-    def bridge() -> Bridge:
-        return Bridge(parameter_overrides=params)
-
-    try:
-        return run(bridge, prog=PROG, args=argv)
+    try:   # a lambda, not a partial: --help finds PARAMETERS by the factory's module
+        return run(lambda: Bridge(parameter_overrides=params), prog=PROG, args=argv)
     except ServeError as exc:
-        print(f'{PROG}: cannot listen on {exc}', file=sys.stderr)
-        return 1
+        return report(PROG, exc, 1)
 
 
 if __name__ == '__main__':

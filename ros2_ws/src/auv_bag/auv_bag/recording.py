@@ -29,6 +29,7 @@ from auv_bag.tf import (
     tf_message,
 )
 from auv_bag.writer import BagWriter
+from auv_common.frames import is_truth_topic
 
 #: The QoS tf2's broadcasters offer (static: latched depth 1; dynamic: volatile depth 100).
 TF_STATIC = TopicInfo(TF_STATIC_TOPIC, TF_TYPE,
@@ -77,11 +78,11 @@ class Recording:
         channel = self._channel(topic, msgdef)
         if not (self.tf_from_odometry and topic.type == ODOMETRY_TYPE):
             return partial(self._write, channel)
-        tf = self._channel(TF)
+        tf, truth = self._channel(TF), is_truth_topic(topic.name)
 
         def write_with_tf(log_time: int, data: bytes) -> None:
             self._write(channel, log_time, data)
-            self.writer.write(tf, log_time, odometry_tf(data))
+            self.writer.write(tf, log_time, odometry_tf(data, truth=truth))
 
         return write_with_tf
 

@@ -36,7 +36,7 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from auv_bag.discovery_node import message_class, ros_qos
-from auv_bag.errors import BagError, UsageError
+from auv_bag.errors import BagError, UsageError, report
 from auv_bag.playback import Playback, Window
 from auv_bag.qos import all_latched, all_reliable, replay_depth
 from auv_bag.reader import BagInfo, bag_info, read_messages
@@ -90,6 +90,12 @@ class Player(Node):
                 all_reliable(t.qos, default=True), all_latched(t.qos), replay_depth(t.qos)))
         self.clock_pub = self.create_publisher(ClockMsg, CLOCK_TOPIC, qos.CLOCK) \
             if options.clock else None
+        w = self.window
+        end = self.info.end_ns if w.end_ns is None else min(w.end_ns, self.info.end_ns)
+        self.get_logger().info(
+            f'replaying {options.bag}: {len(self.pubs)} topic(s), '
+            f'{max(0, end - w.start_ns) / 1e9:.1f} s of recording at {options.rate:g}x'
+            f'{", looped" if options.loop else ""}')
         self.done, self.exit_code = Future(), 0
         self._stop, self._finished = threading.Event(), threading.Event()
         self.playback = Playback(
@@ -236,17 +242,12 @@ def main(args=None) -> int:
     it, 130 on SIGINT, 143 on SIGTERM."""
     own, ros_args = split_ros_args(list(sys.argv if args is None else [PROG, *args]))
     options = parse_args(own)
-
-    def player() -> Player:
-        return Player(options, info)
-
     try:
         info = bag_info(options.bag)
         check_request(options, info)
-        return run(player, prog=PROG, args=ros_args)
+        return run(lambda: Player(options, info), prog=PROG, args=ros_args)
     except BagError as exc:
-        print(f'{PROG}: {exc}', file=sys.stderr)
-        return 2
+        return report(PROG, exc, 2)
 
 
 if __name__ == '__main__':

@@ -30,6 +30,7 @@ import yaml
 from auv_bag.msgdefs import typestore
 from auv_common import cdr
 from auv_common.errors import ParameterError
+from auv_common.frames import truth_frame
 
 TF_TYPE = 'tf2_msgs/msg/TFMessage'
 ODOMETRY_TYPE = 'nav_msgs/msg/Odometry'
@@ -123,25 +124,34 @@ def tf_message(transforms: Sequence[Transform], stamp_ns: int) -> bytes:
                       for t in transforms])
 
 
-def odometry_tf(odometry: bytes) -> bytes:
+def odometry_tf(odometry: bytes, *, truth: bool = False) -> bytes:
     """A serialized TFMessage with the pose of a serialized nav_msgs/Odometry:
     header.frame_id -> child_frame_id, with the odometry's stamp. Read and written straight
     from and to CDR (auv_common.cdr): the recorder does it for every odometry it hears, and
-    through the typestore it cost more than the rest of recording that message."""
+    through the typestore it cost more than the rest of recording that message.
+
+    ``truth``: the odometry is a vehicle's truth (``/<ns>/ground_truth/odom``), whose body
+    frame is named :func:`auv_common.frames.truth_frame` of its child frame, so the truth and
+    what the vehicle believes stand side by side on /tf.
+    """
     if odometry[1] != 1:                     # big endian: rare enough for the typestore
-        return odometry_tf_typestore(odometry)
+        return odometry_tf_typestore(odometry, truth=truth)
     try:
-        return cdr.transform_stamped_message(*cdr.odometry_frames_pose(odometry))
+        sec, nsec, parent, child, pose = cdr.odometry_frames_pose(odometry)
     except (cdr.CdrError, struct.error):
-        return odometry_tf_typestore(odometry)
+        return odometry_tf_typestore(odometry, truth=truth)
+    if truth:
+        child = truth_frame(child.decode()).encode()
+    return cdr.transform_stamped_message(sec, nsec, parent, child, pose)
 
 
-def odometry_tf_typestore(odometry: bytes) -> bytes:
+def odometry_tf_typestore(odometry: bytes, *, truth: bool = False) -> bytes:
     """:func:`odometry_tf` through rosbags' typestore (the reference the fast path is tested
     against)."""
     odom = typestore().deserialize_cdr(odometry, ODOMETRY_TYPE)
     p, q = odom.pose.pose.position, odom.pose.pose.orientation  # type: ignore[attr-defined]
+    child = odom.child_frame_id  # type: ignore[attr-defined]
     return _tf_bytes([_stamped(odom.header.frame_id,  # type: ignore[attr-defined]
-                               odom.child_frame_id,  # type: ignore[attr-defined]
+                               truth_frame(child) if truth else child,
                                odom.header.stamp,  # type: ignore[attr-defined]
                                (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))])

@@ -7,9 +7,12 @@ messages' bytes, in the order the recorder wrote them. A change that must keep t
 missions' behaviour (a refactoring, a new optional feature) keeps these digests:
 ``auv-bench digests --check FILE`` flies them again and names every topic that differs.
 
-Topics compared are the lockstep ones (per vehicle: odometry, reference, thrust, control
-error, comms tx and rx; the clock and the lockstep verdicts) and the latched plan (paths,
-obstacles); the recorder's own frames and the scene, which are drawn from them, are left out.
+Topics compared are the lockstep ones (per vehicle: odometry, believed and true, reference,
+thrust, control error, comms tx and rx; the clock and the lockstep verdicts) and the latched
+plan (paths, obstacles); the recorder's own frames and the scene, which are drawn from them,
+are left out. ``comms/rx`` is digested in the record layout without travel times (what it was
+before its records carried them), and again whole under ``<topic>#travel``; a digest file
+without the truth topic stands for it with the odometry that carried the truth then.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import struct
 import subprocess
 import sys
 import tempfile
@@ -34,19 +38,60 @@ def compared(topic: str) -> bool:
     return topic in GLOBAL or any(topic.endswith('/' + s) for s in LOCKSTEP)
 
 
+#: std_msgs/UInt8MultiArray in CDR with an empty layout: the 4-byte encapsulation, the layout's
+#: dimension count and data offset (u32 each), then the data's length (u32) and its bytes.
+_RX_DATA = 16
+
+
+def without_travel(cdr: bytes) -> bytes:
+    """A ``comms/rx`` message (std_msgs/UInt8MultiArray CDR) with each record's travel time
+    taken out: the record layout ``<BBIIBB`` it had before records carried one."""
+    from auv_formation.packets import decode_rx
+
+    (length,) = struct.unpack_from('<I', cdr, _RX_DATA - 4)
+    step, records = decode_rx(cdr[_RX_DATA:_RX_DATA + length])
+    out = [struct.pack('<I', step)]
+    for r in records:
+        out += [struct.pack('<BBIIBB', r.verdict.value, r.sender, r.sent_step, r.due_step,
+                            r.reason.value, len(r.payload)), r.payload]
+    body = b''.join(out)
+    return (cdr[:_RX_DATA - 4] + struct.pack('<I', len(body)) + body
+            + cdr[_RX_DATA + length:])
+
+
 def digest_bag(bag: Path) -> dict[str, dict[str, object]]:
     """{topic: {count, sha256}} of the compared topics of a recording (one .mcap file)."""
     from mcap.reader import make_reader
 
     hashes: dict[str, Any] = {}
     counts: dict[str, int] = {}
+
+    def add(topic: str, data: bytes) -> None:
+        hashes.setdefault(topic, hashlib.sha256()).update(data)
+        counts[topic] = counts.get(topic, 0) + 1
+
     for path in sorted(bag.glob('*.mcap')):
         with open(path, 'rb') as f:
             for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
-                if compared(channel.topic):
-                    hashes.setdefault(channel.topic, hashlib.sha256()).update(message.data)
-                    counts[channel.topic] = counts.get(channel.topic, 0) + 1
+                if not compared(channel.topic):
+                    continue
+                if channel.topic.endswith('/comms/rx'):
+                    add(channel.topic, without_travel(message.data))
+                    add(channel.topic + '#travel', message.data)
+                else:
+                    add(channel.topic, message.data)
     return {t: {'count': counts[t], 'sha256': hashes[t].hexdigest()} for t in sorted(hashes)}
+
+
+def stand_ins(before: dict[str, dict], after: dict[str, dict]) -> dict[str, dict]:
+    """``before``'s topics, with ``/<ns>/ground_truth/odom`` of ``after`` standing for the
+    ``/<ns>/odom`` that carried the truth in a digest file older than the truth topic."""
+    out = dict(before)
+    for topic, digest in before.items():
+        truth = topic[:-len('odom')] + 'ground_truth/odom'
+        if topic.endswith('/odom') and truth in after and truth not in before:
+            out[truth] = digest
+    return out
 
 
 def fly(name: str, bag: Path, seed: int) -> dict:
@@ -90,8 +135,11 @@ def differences(before: dict[str, dict], after: dict[str, dict]) -> list[str]:
             continue
         if a['steps'] != b['steps']:
             out.append(f'{name}: ends at step {b["steps"]}, was {a["steps"]}')
-        for topic in sorted(set(a['topics']) | set(b['topics'])):
-            ta, tb = a['topics'].get(topic), b['topics'].get(topic)
+        ref = stand_ins(a['topics'], b['topics'])
+        for topic in sorted(set(ref) | set(b['topics'])):
+            ta, tb = ref.get(topic), b['topics'].get(topic)
+            if topic.endswith('#travel') and ta is None:
+                continue                       # the reference predates travel times
             if ta != tb:
                 out.append(f'{name} {topic}: {tb} was {ta}')
     return out

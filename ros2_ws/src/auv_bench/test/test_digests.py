@@ -22,7 +22,16 @@ def test_a_check_names_each_changed_topic_step_and_mission():
     found = differences(a, b)
     assert found[0] == 'm: ends at step 11, was 10'
     assert any(line.startswith('m /auv0/odom:') for line in found)
-    assert any(line.startswith('m /auv0/ground_truth/odom:') and line.endswith('was None')
-               for line in found)
+    # a reference older than the truth topic: the odometry it had stands for the truth
+    assert any(line.startswith('m /auv0/ground_truth/odom:') and line.endswith(
+        "was {'count': 10, 'sha256': 'x'}") for line in found)
     assert not any('/clock' in line for line in found)
     assert 'n: only in after' in found
+
+
+def test_the_truth_that_keeps_the_old_odometry_bytes_is_no_difference():
+    a = {'m': {'steps': 10, 'topics': {'/auv0/odom': {'count': 10, 'sha256': 'x'}}}}
+    b = {'m': {'steps': 10, 'topics': {'/auv0/odom': {'count': 10, 'sha256': 'x'},
+                                       '/auv0/ground_truth/odom': {'count': 10, 'sha256': 'x'},
+                                       '/auv0/comms/rx#travel': {'count': 3, 'sha256': 't'}}}}
+    assert differences(a, b) == []

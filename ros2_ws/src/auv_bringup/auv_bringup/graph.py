@@ -32,8 +32,9 @@ PARTICIPANTS = 32
 SPARE_PARTICIPANTS = 2
 #: Topics of each vehicle the launcher's monitor and the recorder must hear before the clock
 #: starts (their history is 100 steps deep, but nothing should be missed on purpose).
-MONITORED = ('odom', 'reference')
-RECORDED = ('odom', 'thrust', 'reference', 'control/error', 'comms/tx', 'comms/rx')
+MONITORED = ('ground_truth/odom', 'reference')
+RECORDED = ('ground_truth/odom', 'odom', 'thrust', 'reference', 'control/error', 'comms/tx',
+            'comms/rx')
 #: Topics the live view leaves out: the layout shows none of them, and they are half its load.
 LIVE_EXCLUDE = r'/(thrust|comms/tx|comms/rx)$|^/(rosout|parameter_events)$'
 
@@ -184,6 +185,17 @@ START_TIMEOUT = 120.0
 CONTROLLER_PATIENCE = {'reference_grace': 2.0 * STEP_TIMEOUT, 'start_grace': 2.0 * START_TIMEOUT}
 
 
+def comms_faults(mission: Mission) -> list[float]:
+    """The channel's ``comms_faults`` parameter: at, duration (-1: to the end), dropout and
+    vehicle index (-1: every link) of each comms fault; [-1.0] for none."""
+    out: list[float] = []
+    for f in mission.faults:
+        if f.kind is FaultKind.COMMS:
+            out += [f.at, -1.0 if math.isinf(f.duration) else f.duration, f.dropout,
+                    float(mission.names.index(f.vehicle)) if f.vehicle else -1.0]
+    return out or [-1.0]
+
+
 def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) -> dict[str, dict]:
     """ROS parameters of every node, keyed by fully qualified node name."""
     m = mission
@@ -216,7 +228,8 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
                    'loss': c.loss.value, 'sound_speed': c.sound_speed,
                    'critical_range': c.critical_range, 'max_range': c.max_range,
                    'initial_positions': [float(x) for v in m.vehicles for x in v.start],
-                   'lost_at': lost_at, 'seed': opts.seed},
+                   'lost_at': lost_at, 'seed': opts.seed, 'frame_bytes': c.frame_bytes,
+                   'comms_faults': comms_faults(m)},
     }
     if opts.bag is not None or opts.foxglove is not None:
         params['/scene'] = {'vehicles': m.names,

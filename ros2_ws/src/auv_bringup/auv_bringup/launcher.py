@@ -42,12 +42,13 @@ from auv_bringup.graph import (
 )
 from auv_bringup.summary import MissionSummary, Outcome, Series, summarise
 from auv_common import domain as domains
+from auv_common.frames import TRUTH_TOPIC
 from auv_common.geometry import sphere_clearance
 from auv_common.lockstep import CHANNEL
 from auv_common.process import Supervisor, cpus_of, policy_of, usable_cpus
 from auv_common.stop import StopFlag
 from auv_planner.mission import Mission, load_mission
-from auv_planner.planner import Algorithm
+from auv_planner.optimizers import Algorithm, describe
 
 #: Two vehicles closer than this have collided (the paper's AUV is 4.215 m long).
 HULL_LENGTH_M = 4.215
@@ -131,6 +132,7 @@ class MissionRun:
         self.declared: set[str] = set()
         self.pinned = False          # vehicles' processes pinned to CPUs (RunOptions.pin)
         self.sched = ''              # the policy the processes got, as the kernel says
+        self.truth_readers: list[str] = []   # who subscribes to the truth (ARCHITECTURE.md)
 
     def run(self) -> MissionSummary:
         """Lease a domain, start the graph, watch it to its end; the summary, also on failure."""
@@ -192,6 +194,7 @@ class MissionRun:
         self.sup.start(clock.label, clock.executable, clock.args, stop_order=clock.stop_order)
         # the clock steps at once: from here a death is a loss in flight, not a failed start
         self.wait_for_nodes({'/clock'}, timeout=30.0, flying=True)
+        self.note_truth_readers()
 
     def watch(self) -> tuple[Outcome, str]:
         """Watch the flight until the clock's verdict; the outcome and its reason."""
@@ -205,6 +208,7 @@ class MissionRun:
             self.handle_deaths()
             self.check_new_steps()
             if self.monitor.end is not None:
+                self.note_truth_readers()      # the clock waits for acknowledgements: up
                 return self.finish(*self.monitor.end)
             if time.monotonic() - self.wall0 > opts.timeout:
                 raise MissionFailed(f'timeout: {opts.timeout:g} s of wall time passed '
@@ -213,6 +217,12 @@ class MissionRun:
             if opts.progress and now - last_progress > period:
                 last_progress = now
                 self.show_progress(self.monitor.clock_ns * 1e-9)
+
+    def note_truth_readers(self) -> None:
+        """Add the nodes subscribed to any vehicle's truth now to :attr:`truth_readers`."""
+        seen = set(self.truth_readers).union(*(
+            self.monitor.readers(f'/{n}/{TRUTH_TOPIC}') for n in self.mission.names))
+        self.truth_readers = sorted(seen)
 
     def finish(self, why: str, step: int) -> tuple[Outcome, str]:
         """The clock said the run is over at ``step``: let the graph settle, then judge."""
@@ -304,7 +314,9 @@ class MissionRun:
                       if outcome is Outcome.INTERRUPTED and self.stop.signal else None)
         return replace(summary, processes=self.graph.process_count,
                        vehicles_per_process=self.graph.vehicles_per_process,
-                       sched=self.sched, pinned=self.pinned, stopped_by=stopped_by)
+                       sched=self.sched, pinned=self.pinned, stopped_by=stopped_by,
+                       truth_readers=self.truth_readers,
+                       optimizer=describe(self.opts.algorithm))
 
     # ------------------------------------------------------------------ helpers
 

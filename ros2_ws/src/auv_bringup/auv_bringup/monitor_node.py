@@ -31,6 +31,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from auv_bringup.graph import MONITOR_NAME
 from auv_bringup.series import StepTable
 from auv_common import cdr, convert, qos
+from auv_common.frames import TRUTH_TOPIC
 from auv_common.lockstep import END_TOPIC, LOST_TOPIC, Lost
 from auv_common.stamps import stamp_from_cdr
 
@@ -62,8 +63,8 @@ def _node_class():
             # odometry and references every step: read raw, only the fields it keeps (a
             # deserialised message costs 30x more, auv_common.cdr)
             for n in names:
-                self.create_subscription(Odometry, f'/{n}/odom', partial(self._on_odom, n),
-                                         qos.DEEP, raw=True)
+                self.create_subscription(Odometry, f'/{n}/{TRUTH_TOPIC}',
+                                         partial(self._on_odom, n), qos.DEEP, raw=True)
                 self.create_subscription(Path, f'/{n}/path', partial(self._on_path, n),
                                          qos.LATCHED)
                 self.create_subscription(MultiDOFJointTrajectory, f'/{n}/reference',
@@ -175,6 +176,11 @@ class Monitor:
     def subscribers(self, topic: str) -> set[str]:
         """Names (without namespace) of the nodes subscribed to ``topic``."""
         return {i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)}
+
+    def readers(self, topic: str) -> set[str]:
+        """Fully qualified names of the nodes subscribed to ``topic``."""
+        return {f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                for i in self.node.get_subscriptions_info_by_topic(topic)}
 
     def declare(self, name: str, reason: str) -> None:
         """Tell the graph that ``name`` (a vehicle, or the channel) is gone."""

@@ -88,6 +88,9 @@ class MissionSummary:
                                      # (auv_common.process; 'batch,normal' if mixed)
     pinned: bool = False             # each vehicle's process ran on the CPU it was given
     stopped_by: str | None = None    # the signal that interrupted the run (SIGINT, SIGTERM)
+    optimizer: str = ''              # the planner's optimiser: name (distribution version)
+    # the nodes (fully qualified) subscribed to a vehicle's truth when the clock started
+    truth_readers: list[str] = field(default_factory=list)
 
     @property
     def completed(self) -> bool:

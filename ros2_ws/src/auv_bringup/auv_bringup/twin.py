@@ -12,6 +12,7 @@ It leaves out what only a distributed graph has: wall-clock fallbacks and unplan
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -30,7 +31,7 @@ from auv_formation.config import (
     formation_settings,
     hold_windows,
 )
-from auv_formation.packets import decode, encode
+from auv_formation.packets import decode_frame, encode
 from auv_formation.smoothing import smooth_fleet
 from auv_planner.fleet import plan_fleet
 from auv_planner.mission import Mission
@@ -53,8 +54,9 @@ class TwinRun:
     end_step: int
 
 
-def _defaults(table: dict[str, tuple[object, str]]) -> dict[str, Any]:
-    return {k: d for k, (d, _) in table.items()}
+def _defaults(table: Mapping[str, Any]) -> dict[str, Any]:
+    # a table of auv_common.paramspec.Param, or of (default, description) pairs
+    return {k: p.default if hasattr(p, 'default') else p[0] for k, p in table.items()}
 
 
 class _Vehicle:
@@ -127,7 +129,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
                 continue
             for r in records[i]:
                 if r.verdict is Verdict.PACKET:
-                    agent.receive(decode(r.payload))
+                    agent.receive(decode_frame(r.payload).state)
             out = agent.step(k, vehicle.eta[:3], holding=any(a <= k < b for a, b in holds[i]))
             th[i] = out.theta
             tr[i] = float(np.linalg.norm(vehicle.eta[:3] - np.array(out.reference.pose[:3])))
@@ -137,8 +139,8 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
         theta.append(th)
         track.append(tr)
         silent = [i for i in range(V) if not alive[i]]
-        channel.transmit(k, packets, {i: decode(p).position for i, p in packets.items()},
-                         silent=silent)
+        # the channel's physics from the truth at k (pos[-1]: every vehicle's state at k)
+        channel.transmit(k, packets, dict(enumerate(pos[-1])), silent=silent)
         k += 1
         flying = [i for i in range(V) if alive[i]]
         if not flying:

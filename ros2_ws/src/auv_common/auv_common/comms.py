@@ -1,4 +1,4 @@
-"""The communication contract every party shares: models, the transmit schedule, the packet.
+"""The communication contract every party shares: models, the transmit schedule, frames.
 
 The mission schema validates against it, the channel node simulates it, and the formation nodes
 send and listen by it, so all three agree on which step a packet leaves and when its fate is
@@ -10,9 +10,14 @@ Models (``comms.model`` of a mission):
   all at the same step); a packet arrives a fixed ``delay`` later (whole steps, at least one);
   independent or bursty loss.
 * ``acoustic``: TDMA. Vehicle k sends once per cycle, at the start of its own ``slot`` (cycle =
-  N x slot); the packet arrives after its airtime (8 x bytes / bitrate) plus the propagation
+  N x slot); the frame arrives after its airtime (8 x bytes / bitrate) plus the propagation
   time (distance / sound speed); loss grows with range and ``dropout`` applies on top, with
   the loss law ``loss`` (independent or bursty).
+
+A transmission is a *frame*: the sender's state packet (:data:`PACKET`, no kind byte, so a
+frame of it alone is the 24 bytes of a bare state packet), then packets of the kinds in
+:data:`KINDS`, each a kind byte and a body of the kind's fixed length. A frame is at most
+:func:`frame_budget` bytes.
 
 The schedule gives, for every transmission at step j, the step ``j + latency`` at which the
 channel owes each receiver its *verdict* on it: the packet (if it arrives then), the step at
@@ -73,6 +78,78 @@ PACKET_BYTES = PACKET.size
 THETA_DOT_SCALE = 1e4
 #: Flag bits of a packet.
 HOLDING, ARRIVED = 1, 2
+
+
+#: Fixed-delay models: the largest frame, bytes (``comms.frame_bytes`` of a mission).
+FRAME_BYTES = 128
+
+
+@dataclass(frozen=True)
+class Kind:
+    """A packet kind: its kind byte, name, body layout (after the kind byte) and rank.
+
+    A sender fills a frame by rank (lower first) after its state packet; ``body`` is None for a
+    kind that is reserved and not yet defined (a reader treats it as unknown).
+    """
+
+    code: int
+    name: str
+    body: struct.Struct | None
+    rank: int
+
+    @property
+    def size(self) -> int:
+        """Bytes the packet takes in a frame, its kind byte included (0 if reserved)."""
+        return 1 + self.body.size if self.body is not None else 0
+
+
+#: Every packet kind a frame may carry after its state packet, by kind byte. A track is an
+#: obstacle a vehicle shares: track id (u16), centre x, y, z [m] (3 x f32), velocity [m/s]
+#: (3 x f32), radius [m] (f32), quality in [0, 255] (u8); 31 bytes after the kind byte.
+KINDS: dict[int, Kind] = {k.code: k for k in (
+    Kind(1, 'track', struct.Struct('<H3f3ffB'), 3),
+    Kind(2, 'path_change', None, 1),      # reserved: a leader's detour
+    Kind(3, 'position_fix', None, 0),     # reserved: an acoustic position fix
+    Kind(4, 'navigation', None, 2),       # reserved: a sender's estimate and its uncertainty
+)}
+#: Kind names as ``/comms/stats`` counts them: the state packet first.
+KIND_NAMES = ('state', *(k.name for k in sorted(KINDS.values(), key=lambda k: k.code)))
+
+
+def kind_named(name: str) -> Kind:
+    """The kind called ``name``; KeyError if there is none."""
+    for k in KINDS.values():
+        if k.name == name:
+            return k
+    raise KeyError(name)
+
+
+def frame_layout(data: bytes) -> tuple[list[tuple[str, int]], str]:
+    """The packets of a frame as ``(kind name, end offset)``, the state packet first, and why
+    reading stopped early ('' if the frame is whole): after an unknown or reserved kind byte,
+    or a packet cut short, nothing more can be measured. The frame is assumed to begin with a
+    whole state packet."""
+    parts, at = [('state', PACKET_BYTES)], PACKET_BYTES
+    while at < len(data):
+        kind = KINDS.get(data[at])
+        if kind is None or kind.body is None:
+            return parts, f'unknown packet kind {data[at]} at byte {at}'
+        if at + kind.size > len(data):
+            return parts, f'{kind.name} packet cut short at byte {at}'
+        at += kind.size
+        parts.append((kind.name, at))
+    return parts, ''
+
+
+def frame_budget(model: ChannelModel, *, frame_bytes: int = FRAME_BYTES,
+                 bitrate: float = BITRATE, slot: float = SLOT,
+                 max_range: float = MAX_RANGE, sound_speed: float = SOUND_SPEED) -> int:
+    """The largest frame in bytes: ``frame_bytes`` on the fixed-delay models; on the acoustic
+    model what fits in a slot less its guard time (the longest propagation, max_range /
+    sound_speed), floor((slot - guard) x bitrate / 8)."""
+    if model is not ChannelModel.ACOUSTIC:
+        return frame_bytes
+    return math.floor((slot - max_range / sound_speed) * bitrate / 8.0 + 1e-9)
 
 
 def airtime_s(bitrate: float, n_bytes: int = PACKET_BYTES) -> float:

@@ -1,10 +1,11 @@
 """The channel between vehicles: graph edges, schedule, propagation, range loss, seeded losses.
 
 At each step j the vehicles that the schedule (:class:`auv_common.comms.Schedule`) lets transmit
-hand the channel their packet and position. For every directed link s -> r of the undirected
-mission graph (a fixed order: edges as given, each as a -> b then b -> a) whose sender is
-scheduled at j, the channel draws two uniform numbers, always (so the random stream does not
-depend on the geometry), and decides:
+hand the channel their frame (:mod:`auv_common.comms`), and the lockstep gives it every
+vehicle's true position. For every directed link s -> r of the undirected mission graph (a
+fixed order: edges as given, each as a -> b then b -> a) whose sender is scheduled at j, the
+channel draws two uniform numbers, always (so the random stream does not depend on the
+geometry), and decides:
 
 Fixed-delay models hear from every vehicle every ``period``; acoustic ones in TDMA slots.
 
@@ -15,12 +16,18 @@ Fixed-delay models hear from every vehicle every ``period``; acoustic ones in TD
    Gilbert-Elliott, a Good/Bad chain per link, every packet lost in Bad, P(B -> G) = 1/L,
    P(G -> B) = p / (1 - p) / L (stationary loss p; needs p / (1 - p) <= L), started from its
    stationary law; p = 1 loses everything (the ablation) under either law;
-3. **arrival**: fixed-delay models at step j + D; acoustic at t_j + airtime + d / sound_speed,
-   rounded up to a step.
+3. **fault**: while a ``comms`` fault is in force on the link (from its ``at`` for its
+   ``duration``, on the links to and from its vehicle, or every link), a third number from a
+   stream of its own (spawned from the channel's generator, drawn only then) loses the frame
+   with the fault's probability, on top of 1 and 2;
+4. **arrival**: fixed-delay models at step j + D; acoustic at t_j + airtime + d / sound_speed,
+   rounded up to a step, where the airtime is the frame's own (8 x its bytes / bitrate) and d
+   the distance between the true positions at step j. The record carries the exact travel
+   time, airtime + d / sound_speed, in nanoseconds (0 on the fixed-delay models).
 
-Positions are the last ones each vehicle reported (its packet's own fix; before its first
-packet, its start): a receiver's may be one cycle old, a few metres, which moves an arrival by
-milliseconds.
+A frame longer than the budget (:func:`auv_common.comms.frame_budget`) is cut at the last whole
+packet that fits, the rest counted as overflow of its kinds. Each kind's packets are counted
+as sent, delivered and dropped with their frame.
 
 The channel owes every receiver a *verdict* on each transmission of each neighbour at step
 j + latency (the schedule's): :data:`PACKET` (it arrives now), :data:`PENDING` (it arrives at a
@@ -58,6 +65,7 @@ class Reason(Enum):
     LOSS = 2        # the Bernoulli draw
     BURST = 3       # the Gilbert-Elliott chain was in its Bad state
     SILENT = 4      # the sender did not transmit in its slot
+    FAULT = 5       # a comms fault in force on the link
 
 
 @dataclass(frozen=True)
@@ -70,6 +78,23 @@ class Record:
     due_step: int                    # PACKET: this step; PENDING: the arrival step
     reason: Reason = Reason.NONE
     payload: bytes = b''
+    travel_ns: int = 0               # PACKET: airtime + true distance / sound speed, ns
+
+
+@dataclass(frozen=True)
+class CommsFault:
+    """Extra loss ``dropout`` on the links to and from ``vehicle`` (-1: every link) for the
+    transmissions at steps ``start_step <= j < end_step`` (end_step -1: to the end)."""
+
+    start_step: int
+    end_step: int
+    dropout: float
+    vehicle: int = -1
+
+    def covers(self, step: int, link: tuple[int, int]) -> bool:
+        """Is ``link`` (sender, receiver) under this fault at ``step``?"""
+        return (self.start_step <= step and (self.end_step < 0 or step < self.end_step)
+                and (self.vehicle < 0 or self.vehicle in link))
 
 
 @dataclass(frozen=True)
@@ -92,6 +117,8 @@ class ChannelConfig:
     slot: float = comms.SLOT
     critical_range: float = comms.CRITICAL_RANGE
     max_range: float = comms.MAX_RANGE
+    frame_bytes: int = comms.FRAME_BYTES    # fixed-delay models: the largest frame
+    faults: tuple[CommsFault, ...] = ()
 
     def __post_init__(self):
         if self.n_vehicles < 1:
@@ -125,6 +152,13 @@ class ChannelConfig:
             if guard > self.slot + 1e-9:
                 raise ConfigError('slot', f'shorter than airtime + max_range / sound_speed = '
                                   f'{guard:.3f} s', self.slot)
+        elif not (isinstance(self.frame_bytes, int) and self.frame_bytes >= comms.PACKET_BYTES):
+            raise ConfigError('frame_bytes', f'must be a whole number >= {comms.PACKET_BYTES} '
+                              '(the state packet)', self.frame_bytes)
+        for f in self.faults:
+            if not (0.0 <= f.dropout <= 1.0) or f.vehicle >= self.n_vehicles:
+                raise ConfigError('faults', 'a comms fault needs dropout in [0, 1] and a fleet '
+                                  'member', f)
 
     @property
     def acoustic(self) -> bool:
@@ -138,8 +172,15 @@ class ChannelConfig:
 
     @property
     def airtime(self) -> float:
-        """Seconds one packet occupies the medium at ``bitrate``."""
+        """Seconds one state packet occupies the medium at ``bitrate``."""
         return airtime_s(self.bitrate)
+
+    @property
+    def budget(self) -> int:
+        """The largest frame, bytes (:func:`auv_common.comms.frame_budget`)."""
+        return comms.frame_budget(self.model, frame_bytes=self.frame_bytes,
+                                  bitrate=self.bitrate, slot=self.slot,
+                                  max_range=self.max_range, sound_speed=self.sound_speed)
 
     @property
     def schedule(self) -> Schedule:
@@ -181,11 +222,25 @@ class LinkStats:
     loss: int = 0
     burst: int = 0
     silent: int = 0
+    fault: int = 0
 
     @property
     def dropped(self) -> int:
-        """Packets lost to range, Bernoulli loss or a burst (silent senders not counted)."""
-        return self.range + self.loss + self.burst
+        """Frames lost to range, Bernoulli loss, a burst or a fault (silent senders not
+        counted)."""
+        return self.range + self.loss + self.burst + self.fault
+
+
+@dataclass
+class KindStats:
+    """Counts of one packet kind since start-up, over every link: packets in frames sent,
+    delivered and dropped with their frame, and cut for want of room (overflow, once per
+    transmission), or unreadable after an unknown kind (unknown, once per transmission)."""
+
+    sent: int = 0
+    delivered: int = 0
+    dropped: int = 0
+    overflow: int = 0
 
 
 @dataclass
@@ -210,8 +265,14 @@ class Channel:
         self.config = config
         self.schedule = config.schedule
         self.rng = rng
+        # the faults' own stream: spawning draws nothing from rng, so a run without faults
+        # keeps its draws
+        self._fault_rng = rng.spawn(1)[0] if config.faults else None
         self.links = config.links
         self.stats = {link: LinkStats() for link in self.links}
+        self.kinds = {name: KindStats() for name in comms.KIND_NAMES}
+        self.unknown_kinds = 0         # transmissions whose frame held an unknown kind
+        self.budget = config.budget
         self.positions = (np.zeros((config.n_vehicles, 3)) if positions is None
                           else np.array(positions, dtype=float).reshape(config.n_vehicles, 3))
         self._owed = [_Pending() for _ in range(config.n_vehicles)]
@@ -223,15 +284,17 @@ class Channel:
         if config.loss_law is LossModel.GILBERT_ELLIOTT and n:
             self._bad = rng.random(n) < p
 
-    def transmit(self, step: int, packets: Mapping[int, bytes],
+    def transmit(self, step: int, frames: Mapping[int, bytes],
                  positions: Mapping[int, Sequence[float]] | None = None,
                  silent: Sequence[int] = ()) -> None:
-        """The packets sent at ``step`` by the scheduled senders (index -> bytes) with their
-        positions [m]; ``silent`` scheduled senders sent nothing (lost, or gone)."""
+        """The frames sent at ``step`` by the scheduled senders (index -> bytes) and the true
+        positions [m] at ``step`` of the vehicles that have one (the others keep their last);
+        ``silent`` scheduled senders sent nothing (lost, or gone)."""
         cfg, sched = self.config, self.schedule
         for s, pos in (positions or {}).items():
             self.positions[s] = pos
         scheduled = set(sched.senders(step))
+        fitted = {s: self._fit(data) for s, data in frames.items() if s in scheduled}
         verdict_step = step + sched.latency_steps
         for j, (s, r) in enumerate(self.links):
             if s not in scheduled:
@@ -239,28 +302,59 @@ class Channel:
             u_range, u_loss = self.rng.random(2)
             bad = self._step_chain(j, u_loss)
             st = self.stats[(s, r)]
-            if s in silent or s not in packets:
+            if s in silent or s not in fitted:
                 st.silent += 1
                 self._owed[r].add(verdict_step, Record(Verdict.LOST, s, step, verdict_step,
                                                        Reason.SILENT))
                 continue
+            frame, kinds = fitted[s]
             st.sent += 1
+            self._count(kinds, 'sent')
             d = float(np.linalg.norm(self.positions[s] - self.positions[r]))
             reason = self._fate(u_range < cfg.range_loss(d), u_loss, bad)
+            if self._faulted(step, (s, r)) and reason is Reason.NONE:
+                reason = Reason.FAULT
             if reason is not Reason.NONE:
                 setattr(st, reason.name.lower(), getattr(st, reason.name.lower()) + 1)
+                self._count(kinds, 'dropped')
                 self._owed[r].add(verdict_step, Record(Verdict.LOST, s, step, verdict_step,
                                                        reason))
                 continue
-            arrival = self._arrival_step(step, d)
+            airtime = airtime_s(cfg.bitrate, len(frame))
+            arrival = self._arrival_step(step, airtime, d)
+            travel_ns = round((airtime + d / cfg.sound_speed) * 1e9) if cfg.acoustic else 0
             st.delivered += 1
-            if arrival == verdict_step:
-                self._owed[r].add(arrival, Record(Verdict.PACKET, s, step, arrival,
-                                                  payload=packets[s]))
-            else:
+            self._count(kinds, 'delivered')
+            packet = Record(Verdict.PACKET, s, step, arrival, payload=frame, travel_ns=travel_ns)
+            if arrival != verdict_step:
                 self._owed[r].add(verdict_step, Record(Verdict.PENDING, s, step, arrival))
-                self._owed[r].add(arrival, Record(Verdict.PACKET, s, step, arrival,
-                                                  payload=packets[s]))
+            self._owed[r].add(arrival, packet)
+
+    def _fit(self, data: bytes) -> tuple[bytes, list[str]]:
+        """A frame cut to the budget at a whole packet, and the kinds it carries; what is cut
+        counts as overflow of its kinds, an unknown kind once in :attr:`unknown_kinds`."""
+        parts, problem = comms.frame_layout(data)
+        if problem:
+            self.unknown_kinds += 1
+        kept = [(name, end) for name, end in parts if end <= self.budget]   # a prefix
+        for name, _ in parts[len(kept):]:
+            self.kinds[name].overflow += 1
+        # cut at the last whole packet that fits; else whole (an unknown tail goes as sent)
+        end = kept[-1][1] if len(kept) < len(parts) else min(len(data), self.budget)
+        return data[:end], [name for name, _ in kept]
+
+    def _count(self, kinds: list[str], field: str) -> None:
+        for name in kinds:
+            st = self.kinds[name]
+            setattr(st, field, getattr(st, field) + 1)
+
+    def _faulted(self, step: int, link: tuple[int, int]) -> bool:
+        """Does a comms fault in force on ``link`` lose this frame? Draws only while one is."""
+        faults = [f for f in self.config.faults if f.covers(step, link)]
+        if not faults or self._fault_rng is None:
+            return False
+        u = self._fault_rng.random(len(faults))
+        return bool(np.any(u < [f.dropout for f in faults]))
 
     def _step_chain(self, j: int, u: float) -> bool:
         """Advance link j's Gilbert-Elliott chain (if that is the law); True if Bad."""
@@ -276,11 +370,11 @@ class Channel:
             return Reason.BURST if (bad or self.config.dropout >= 1.0) else Reason.NONE
         return Reason.LOSS if u_loss < self.config.dropout else Reason.NONE
 
-    def _arrival_step(self, step: int, d: float) -> int:
+    def _arrival_step(self, step: int, airtime: float, d: float) -> int:
         cfg = self.config
         if not cfg.acoustic:
             return step + self.schedule.latency_steps
-        t = step * cfg.dt + cfg.airtime + d / cfg.sound_speed
+        t = step * cfg.dt + airtime + d / cfg.sound_speed
         return max(step + self.schedule.latency_steps, math.ceil(t / cfg.dt - 1e-9))
 
     def deliver(self, step: int) -> list[list[Record]]:

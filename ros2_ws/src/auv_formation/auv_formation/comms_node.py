@@ -1,18 +1,22 @@
 """``auv-comms``: the channel node (schedule, propagation, range loss, seeded losses; stats).
 
-For each step j in order it waits for the ``/<ns>/comms/tx`` packet of every vehicle the
-schedule lets transmit at j (none between TDMA slots: those steps pass at once), runs the
-channel (:mod:`auv_formation.channel`) and then publishes, to every receiver that is owed
-something at step j + 1, its ``comms/rx(t_{j+1})``: the verdicts and packets due then
-(ARCHITECTURE.md). A vehicle lost as planned (``lost_at``) or declared gone on
-``/lockstep/lost`` is not waited for; its slots count as silent. Counts per directed link go to
-``/comms/stats`` once per ``stats_period`` of simulated time.
+For each step j in order it waits for the ``/<ns>/comms/tx`` frame of every vehicle the
+schedule lets transmit at j and for every flying vehicle's truth at j
+(``/<ns>/ground_truth/odom``: the channel's physics is the world's, not what a frame says;
+steps between TDMA slots pass at once), runs the channel (:mod:`auv_formation.channel`) and
+then publishes, to every receiver that is owed something at step j + 1, its
+``comms/rx(t_{j+1})``: the verdicts and frames due then (ARCHITECTURE.md). A vehicle lost as
+planned (``lost_at``) or declared gone on ``/lockstep/lost`` is not waited for; its slots count
+as silent and its last true position stands. Counts per directed link and per packet kind go
+to ``/comms/stats`` once per ``stats_period`` of simulated time.
 
-Bad input (README "Bad input"): a tx packet that is not its topic's vehicle's (wrong length,
-not finite, another sender index) or is off that vehicle's schedule (not its slot, or a step
-already processed) is ignored and counted in ``/comms/stats``; the step waits for the
-vehicle's real packet. Logged once per (topic, reason) until that topic delivers a valid packet
-again (:mod:`auv_common.badinput`).
+Bad input (README "Bad input"): a tx frame that is not its topic's vehicle's (its state packet
+of the wrong length, not finite, another sender index) or is off that vehicle's schedule (not
+its slot, or a step already processed) is ignored and counted in ``/comms/stats``; the step
+waits for the vehicle's real frame. A frame with a packet of an unknown kind is sent as it is
+(the receivers drop what follows that kind) and counted; one over the budget is cut at a whole
+packet. Unreadable truth is ignored and the step waits for readable truth. Logged once per
+(topic, reason) until that topic delivers valid input again (:mod:`auv_common.badinput`).
 """
 
 from __future__ import annotations
@@ -22,40 +26,54 @@ from functools import partial
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from std_msgs.msg import UInt8MultiArray
 
-from auv_common import convert, qos
+from auv_common import cdr, convert, qos
 from auv_common.badinput import BadInput
 from auv_common.errors import InputError, ParameterError
+from auv_common.frames import TRUTH_TOPIC
 from auv_common.lockstep import LOST_TOPIC
 from auv_common.node import run
 from auv_common.params import Param, declare_parameters, natural, positive
 from auv_common.stamps import step_ns
 from auv_formation import packets as pk
-from auv_formation.channel import Channel, LinkStats
+from auv_formation.channel import Channel, KindStats, LinkStats
 from auv_formation.config import CHANNEL_PARAMETERS, channel_settings
 
 PARAMETERS = {
-    **{name: Param(default, text) for name, (default, text) in CHANNEL_PARAMETERS.items()},
+    **CHANNEL_PARAMETERS,
     'seed': Param(0, 'seed of the loss draws', natural),
     'stats_period': Param(1.0, 'simulated seconds between /comms/stats messages', positive),
 }
 
 
 def stats_msg(t_ns: int, names, stats: dict[tuple[int, int], LinkStats],
-              unknown: int) -> DiagnosticArray:
-    """One status per directed link ('comms: a -> b') with the counts since start-up, plus
-    'comms: unknown senders'."""
+              unknown: int, kinds: dict[str, KindStats] | None = None,
+              unknown_kinds: int = 0) -> DiagnosticArray:
+    """One status per directed link ('comms: a -> b') with the counts since start-up, one per
+    packet kind ('comms: kind state', ...), then 'comms: unknown senders' and 'comms: unknown
+    kinds' (frames that held a kind the table does not know)."""
     statuses = [(f'comms: {names[s]} -> {names[r]}', 0,
                  f'sent {st.sent}, delivered {st.delivered}, dropped {st.dropped} (range '
-                 f'{st.range}, loss {st.loss}, burst {st.burst}), silent {st.silent}',
+                 f'{st.range}, loss {st.loss}, burst {st.burst}, fault {st.fault}), silent '
+                 f'{st.silent}',
                  {'sent': st.sent, 'delivered': st.delivered, 'dropped': st.dropped,
-                  'range': st.range, 'loss': st.loss, 'burst': st.burst,
+                  'range': st.range, 'loss': st.loss, 'burst': st.burst, 'fault': st.fault,
                   'silent': st.silent}) for (s, r), st in stats.items()]
+    for name, ks in (kinds or {}).items():
+        statuses.append((f'comms: kind {name}', 0,
+                         f'sent {ks.sent}, delivered {ks.delivered}, dropped {ks.dropped}, '
+                         f'overflow {ks.overflow}',
+                         {'sent': ks.sent, 'delivered': ks.delivered, 'dropped': ks.dropped,
+                          'overflow': ks.overflow}))
     level = DiagnosticStatus.WARN if unknown else DiagnosticStatus.OK
     statuses.append(('comms: unknown senders', level[0], f'{unknown} ignored',
                      {'ignored': unknown}))
+    level = DiagnosticStatus.WARN if unknown_kinds else DiagnosticStatus.OK
+    statuses.append(('comms: unknown kinds', level[0], f'{unknown_kinds} frames',
+                     {'frames': unknown_kinds}))
     return convert.diagnostics_msg(t_ns, statuses, hardware_id='comms')
 
 
@@ -90,7 +108,8 @@ class CommsNode(Node):
         self._dt_ns = step_ns(self.config.dt)
         self._stats_steps = round(values['stats_period'] / self.config.dt)
         self._j = 0                                               # the next step to process
-        self._tx: dict[int, dict[int, bytes]] = {}                # step -> sender -> packet
+        self._tx: dict[int, dict[int, bytes]] = {}                # step -> sender -> frame
+        self._truth: dict[int, dict[int, tuple[float, float, float]]] = {}  # sending steps
         self.unknown = 0
         self.bad = BadInput(self.get_logger().warning, self.get_logger().info)
         self._pub_rx = [self.create_publisher(UInt8MultiArray, f'/{name}/comms/rx', qos.LOCKSTEP)
@@ -99,13 +118,16 @@ class CommsNode(Node):
         for i, name in enumerate(self.names):
             self.create_subscription(UInt8MultiArray, f'/{name}/comms/tx',
                                      partial(self._on_tx, i), qos.LOCKSTEP)
+            self.create_subscription(Odometry, f'/{name}/{TRUTH_TOPIC}',
+                                     partial(self._on_truth, i), qos.LOCKSTEP, raw=True)
         self.create_subscription(DiagnosticArray, LOST_TOPIC, self._on_lost, qos.HISTORY)
         cfg = self.config
         self.get_logger().info(
             f'channel for {list(self.names)}: {len(cfg.edges)} edges, {cfg.model.value}, '
             f'{cfg.loss_law.value} p={cfg.dropout:g}, a packet every '
             f'{self.schedule.cycle_steps} step(s), verdicts {self.schedule.latency_steps} '
-            f'step(s) later, seed {values["seed"]}')
+            f'step(s) later, frames up to {cfg.budget} bytes, {len(cfg.faults)} comms '
+            f'fault(s), seed {values["seed"]}')
         self._advance()
 
     # ------------------------------------------------------------------ inputs
@@ -114,10 +136,11 @@ class CommsNode(Node):
         source = f'/{self.names[i]}/comms/tx'
         data = convert.bytes_of(msg)
         try:
-            packet = pk.decode(data)
+            frame = pk.decode_frame(data)
         except InputError as exc:
             self._ignore(source, str(exc))
             return
+        packet = frame.state
         j = packet.sent_step
         if packet.sender != i:
             self._ignore(source, f'sender {packet.sender}, expected {i}')
@@ -126,9 +149,27 @@ class CommsNode(Node):
             self.bad.bad(source, 'off its schedule', 'ignored as a stray, counted in '
                          '/comms/stats', f'sent at step {j}, which is not its slot or is past')
         else:
-            self.bad.valid(source)
+            if frame.problem:
+                self.bad.bad(source, 'a packet of an unknown kind', 'the frame goes as sent; '
+                             'receivers drop the rest after that kind', frame.problem)
+            else:
+                self.bad.valid(source)
             self._tx.setdefault(j, {}).setdefault(i, data)
             self._advance()
+
+    def _on_truth(self, i: int, data: bytes) -> None:
+        source = f'/{self.names[i]}/{TRUTH_TOPIC}'
+        try:
+            t_ns, (x, y, z, _) = cdr.odometry_pose(data)
+        except cdr.CdrError as exc:
+            self.bad.bad(source, 'unreadable odometry', 'ignored (the step waits for readable '
+                         'truth)', str(exc))
+            return
+        j = t_ns // self._dt_ns
+        if j < self._j or t_ns != j * self._dt_ns or not self.schedule.senders(j):
+            return                       # a replay, off the grid, or no one sends at j
+        self._truth.setdefault(j, {})[i] = (x, y, z)
+        self._advance()
 
     def _ignore(self, source: str, why: str) -> None:
         self.unknown += 1
@@ -159,14 +200,18 @@ class CommsNode(Node):
             got = self._tx.get(j, {})
             if any(s not in got for s in live):
                 return
-            packets = {s: got[s] for s in live}
-            positions = {s: pk.decode(p).position for s, p in packets.items()}
-            self.channel.transmit(j, packets, positions, silent=silent)
+            truth = self._truth.get(j, {}) if live else {}
+            if live and any(i not in truth for i in range(len(self.names)) if i not in silent):
+                return
+            frames = {s: got[s] for s in live}
+            self.channel.transmit(j, frames, truth, silent=silent)
             self._tx.pop(j, None)
+            self._truth.pop(j, None)
             self._publish_due(j + 1)
             if (j + 1) % self._stats_steps == 0:
-                self._pub_stats.publish(stats_msg((j + 1) * self._dt_ns, self.names,
-                                                  self.channel.stats, self.unknown))
+                ch = self.channel
+                self._pub_stats.publish(stats_msg((j + 1) * self._dt_ns, self.names, ch.stats,
+                                                  self.unknown, ch.kinds, ch.unknown_kinds))
             self._j = j + 1
 
     def _publish_due(self, k: int) -> None:

@@ -16,87 +16,89 @@ from typing import Any
 from auv_common import comms
 from auv_common.checks import non_negative, positive
 from auv_common.comms import ChannelModel, LossModel, Schedule, schedule_for
-from auv_formation.channel import ChannelConfig
+from auv_common.paramspec import Param
+from auv_formation.channel import ChannelConfig, CommsFault
 from auv_formation.consensus import ConsensusParams
 from auv_formation.errors import ConfigError
 from auv_formation.graph import check_names, neighbours_of, parse_edges
 from auv_formation.potential import PotentialParams
 
-# The ROS parameters of the two nodes: name -> (default, description). The nodes declare them;
-# the launcher writes them from the mission; an in-process twin of the graph reads the same.
+# The ROS parameters of the two nodes. The nodes declare them; the launcher writes them from the
+# mission; an in-process twin of the graph reads the same.
 #: The channel's settings a formation node needs for its schedule (the comms node's names).
-SCHEDULE_PARAMETERS: dict[str, tuple[object, str]] = {
-    'model': ('bernoulli', 'comms model: bernoulli, gilbert-elliott or acoustic'),
-    'delay': (0.2, 'fixed-delay models: one-way delay, s'),
-    'period': (comms.PERIOD, 'fixed-delay models: a packet per vehicle every period, s'),
-    'bitrate': (comms.BITRATE, 'acoustic: bit/s (the airtime sets the verdict latency)'),
-    'slot': (comms.SLOT, 'acoustic: TDMA slot per vehicle, s'),
+SCHEDULE_PARAMETERS: dict[str, Param] = {
+    'model': Param('bernoulli', 'comms model: bernoulli, gilbert-elliott or acoustic'),
+    'delay': Param(0.2, 'fixed-delay models: one-way delay, s'),
+    'period': Param(comms.PERIOD, 'fixed-delay models: a packet per vehicle every period, s'),
+    'bitrate': Param(comms.BITRATE, 'acoustic: bit/s (the airtime sets the verdict latency)'),
+    'slot': Param(comms.SLOT, 'acoustic: TDMA slot per vehicle, s'),
 }
-FORMATION_PARAMETERS: dict[str, tuple[object, str]] = {
-    'vehicles': (['auv0'], 'fleet names (ROS namespaces), leader first'),
-    'name': ('', 'own vehicle name; empty: the last token of the node namespace'),
-    'edges': ([], "undirected communication graph as 'a-b' strings; empty: complete "
+#: The formation node's parameters.
+FORMATION_PARAMETERS: dict[str, Param] = {
+    'vehicles': Param(['auv0'], 'fleet names (ROS namespaces), leader first'),
+    'name': Param('', 'own vehicle name; empty: the last token of the node namespace'),
+    'edges': Param([], "undirected communication graph as 'a-b' strings; empty: complete "
                    'graph'),
-    'range': (250.0, 'communication range H, m (condition iii)'),
-    'safety_distance': (5.0, 'l_min: clearance kept from obstacles by the smoothed '
+    'range': Param(250.0, 'communication range H, m (condition iii)'),
+    'safety_distance': Param(5.0, 'l_min: clearance kept from obstacles by the smoothed '
                              'path, m'),
-    'dt': (0.1, 'lockstep step, s (must equal the simulator step)'),
-    'blend_time': (8.0, 'corner blend half-width (max; also start and end), s'),
-    'min_blend': (0.01, 'smallest corner blend half-width, s'),
-    'sync_weight': (1.0, 'w: weight of the synchronisation term of alpha_kl'),
-    'collision_distance': (-1.0, 'rho_c: repulsion singularity, m (negative: 2 l_min)'),
-    'separation_margin': (2.0, 'repulsion acts below rho_c + this, m'),
-    'separation_gain': (1.0, 'k_s: repulsion gain'),
-    'range_margin': (20.0, 'range term acts above H - this, m'),
-    'range_gain': (1.0, 'k_H: range-keeping gain'),
-    'beta': (1.0, 'beta of eq. 40: gain on the potential gradient, 1/s'),
-    'delta_c': (0.05, 'delta_c of eq. 40: gain of the sgn term'),
-    'epsilon': (0.5, 'boundary layer of the sgn term, s'),
-    'theta_dot_max': (1.3, 'upper bound of d theta / dt'),
-    'max_lead': (2.0, 'largest lead of theta over any neighbour estimate, s'),
-    'age_limit': (5.0, 'a neighbour report older than this stops steering, s'),
-    'tau': (0.5, 'time constant of the theta_dot lag, s (0: none)'),
-    'lag_tolerance': (1.0, 'along-path lag behind the reference before theta slows, m'),
-    'lag_stop': (4.0, 'along-path lag at which theta stops, m'),
-    'accel_max': (0.05, 'largest acceleration along the path the reference asks, m/s^2'),
-    'rate_gain': (0.8, 'kappa: weight of the neighbours\' mean rate in the pace (0: the plan\'s '
-                       'pace 1 alone)'),
-    'decel_max': (0.08, 'largest deceleration along the path the consensus asks, m/s^2'),
-    'lag_decel': (0.3, 'largest deceleration along the path while the vehicle lags its '
+    'dt': Param(0.1, 'lockstep step, s (must equal the simulator step)'),
+    'blend_time': Param(8.0, 'corner blend half-width (max; also start and end), s'),
+    'min_blend': Param(0.01, 'smallest corner blend half-width, s'),
+    'sync_weight': Param(1.0, 'w: weight of the synchronisation term of alpha_kl'),
+    'collision_distance': Param(-1.0, 'rho_c: repulsion singularity, m (negative: 2 l_min)'),
+    'separation_margin': Param(2.0, 'repulsion acts below rho_c + this, m'),
+    'separation_gain': Param(1.0, 'k_s: repulsion gain'),
+    'range_margin': Param(20.0, 'range term acts above H - this, m'),
+    'range_gain': Param(1.0, 'k_H: range-keeping gain'),
+    'beta': Param(1.0, 'beta of eq. 40: gain on the potential gradient, 1/s'),
+    'delta_c': Param(0.05, 'delta_c of eq. 40: gain of the sgn term'),
+    'epsilon': Param(0.5, 'boundary layer of the sgn term, s'),
+    'theta_dot_max': Param(1.3, 'upper bound of d theta / dt'),
+    'max_lead': Param(2.0, 'largest lead of theta over any neighbour estimate, s'),
+    'age_limit': Param(5.0, 'a neighbour report older than this stops steering, s'),
+    'tau': Param(0.5, 'time constant of the theta_dot lag, s (0: none)'),
+    'lag_tolerance': Param(1.0, 'along-path lag behind the reference before theta slows, m'),
+    'lag_stop': Param(4.0, 'along-path lag at which theta stops, m'),
+    'accel_max': Param(0.05, 'largest acceleration along the path the reference asks, m/s^2'),
+    'rate_gain': Param(0.8, "kappa: weight of the neighbours' mean rate in the pace (0: the "
+                       "plan's pace 1 alone)"),
+    'decel_max': Param(0.08, 'largest deceleration along the path the consensus asks, m/s^2'),
+    'lag_decel': Param(0.3, 'largest deceleration along the path while the vehicle lags its '
                        'reference, m/s^2'),
-    'frame_id': ('map_ned', 'frame of paths, odometry and the reference'),
-    'holds': ([0.0], 'hold faults as [at, duration, at, duration, ...] s; [] or [0.0]: '
+    'frame_id': Param('map_ned', 'frame of paths, odometry and the reference'),
+    'holds': Param([0.0], 'hold faults as [at, duration, at, duration, ...] s; [] or [0.0]: '
                    'none'),
-    'lost_at': (-1.0, 'planned loss: the node stops at this sim time, s (< 0: never)'),
+    'lost_at': Param(-1.0, 'planned loss: the node stops at this sim time, s (< 0: never)'),
     **SCHEDULE_PARAMETERS,
 }
-
-
-
-
-CHANNEL_PARAMETERS: dict[str, tuple[object, str]] = {
-    'vehicles': (['auv0'], 'fleet names (ROS namespaces), leader first'),
-    'edges': ([], "undirected communication graph as 'a-b' strings; empty: complete "
+#: The channel node's parameters (its seed and stats period are the node's own).
+CHANNEL_PARAMETERS: dict[str, Param] = {
+    'vehicles': Param(['auv0'], 'fleet names (ROS namespaces), leader first'),
+    'edges': Param([], "undirected communication graph as 'a-b' strings; empty: complete "
                    'graph'),
-    'range': (250.0, 'fixed-delay models: range beyond which nothing arrives (H), m'),
-    'model': ('bernoulli', 'bernoulli, gilbert-elliott (a packet every period, fixed '
-                   'delay) or '
-                   'acoustic (TDMA)'),
-    'dropout': (0.0, 'loss probability p in [0, 1] (stationary rate when bursty)'),
-    'delay': (0.2, 'fixed-delay models: one-way delay, s (whole steps, at least one)'),
-    'period': (comms.PERIOD, 'fixed-delay models: a packet per vehicle every period, s'),
-    'burst_length': (5.0, 'bursty loss: mean loss burst length, packets'),
-    'loss': ('bernoulli', 'acoustic: loss law on top of range loss, bernoulli or '
+    'range': Param(250.0, 'fixed-delay models: range beyond which nothing arrives (H), m'),
+    'model': Param('bernoulli', 'bernoulli, gilbert-elliott (a packet every period, fixed '
+                   'delay) or acoustic (TDMA)'),
+    'dropout': Param(0.0, 'loss probability p in [0, 1] (stationary rate when bursty)'),
+    'delay': Param(0.2, 'fixed-delay models: one-way delay, s (whole steps, at least one)'),
+    'period': Param(comms.PERIOD, 'fixed-delay models: a packet per vehicle every period, s'),
+    'burst_length': Param(5.0, 'bursty loss: mean loss burst length, packets'),
+    'loss': Param('bernoulli', 'acoustic: loss law on top of range loss, bernoulli or '
                   'gilbert-elliott'),
-    'bitrate': (comms.BITRATE, 'acoustic: modem bit rate, bit/s'),
-    'sound_speed': (comms.SOUND_SPEED, 'acoustic: m/s'),
-    'slot': (comms.SLOT, 'acoustic: TDMA slot per vehicle, s'),
-    'critical_range': (comms.CRITICAL_RANGE, 'acoustic: no range loss within, m'),
-    'max_range': (comms.MAX_RANGE, 'acoustic: nothing arrives beyond, m'),
-    'initial_positions': ([0.0], 'every vehicle\'s start, [x, y, z, x, y, z, ...] m '
-                               '(until its first packet says where it is)'),
-    'lost_at': ([-1.0], 'planned loss per vehicle, s (< 0: never)'),
-    'dt': (0.1, 'lockstep step, s'),
+    'bitrate': Param(comms.BITRATE, 'acoustic: modem bit rate, bit/s'),
+    'sound_speed': Param(comms.SOUND_SPEED, 'acoustic: m/s'),
+    'slot': Param(comms.SLOT, 'acoustic: TDMA slot per vehicle, s'),
+    'critical_range': Param(comms.CRITICAL_RANGE, 'acoustic: no range loss within, m'),
+    'max_range': Param(comms.MAX_RANGE, 'acoustic: nothing arrives beyond, m'),
+    'initial_positions': Param([0.0], "every vehicle's start, [x, y, z, x, y, z, ...] m "
+                               '(until its first truth says where it is)'),
+    'lost_at': Param([-1.0], 'planned loss per vehicle, s (< 0: never)'),
+    'dt': Param(0.1, 'lockstep step, s'),
+    'frame_bytes': Param(comms.FRAME_BYTES, 'fixed-delay models: the largest frame, bytes'),
+    'comms_faults': Param([-1.0], 'comms faults, 4 numbers each: at [s], duration [s] (< 0: '
+                          'to the end), dropout, vehicle index (< 0: every link); [-1.0]: '
+                          'none'),
 }
 
 
@@ -216,10 +218,31 @@ def channel_settings(values: Mapping[str, Any]) -> tuple[tuple[str, ...], Channe
                         comm_range=values['range'], bitrate=values['bitrate'],
                         sound_speed=values['sound_speed'], slot=values['slot'],
                         critical_range=values['critical_range'],
-                        max_range=values['max_range'])
+                        max_range=values['max_range'], frame_bytes=values['frame_bytes'],
+                        faults=comms_faults(values['comms_faults'], values['dt']))
     if cfg.dt > 1.0:
         raise ConfigError('dt', 'must be at most 1 s', cfg.dt)
     return names, cfg
+
+
+def comms_faults(values: list[float], dt: float) -> tuple[CommsFault, ...]:
+    """The ``comms_faults`` parameter (4 numbers per fault, [-1.0] for none) as faults on the
+    step grid of ``dt``."""
+    if list(values) in ([-1.0], []):
+        return ()
+    if len(values) % 4:
+        raise ConfigError('comms_faults', 'must hold 4 numbers per fault (at, duration, '
+                          'dropout, vehicle)', list(values))
+    out = []
+    for at, duration, dropout, vehicle in zip(*[iter(values)] * 4, strict=True):
+        if not (math.isfinite(at) and at >= 0 and 0.0 <= dropout <= 1.0
+                and vehicle == int(vehicle) and math.isfinite(duration)):
+            raise ConfigError('comms_faults', 'a fault needs at >= 0, a finite duration, '
+                              'dropout in [0, 1] and a whole vehicle index', list(values))
+        start = round(at / dt)
+        end = -1 if duration < 0 else start + round(duration / dt)
+        out.append(CommsFault(start, end, dropout, int(vehicle) if vehicle >= 0 else -1))
+    return tuple(out)
 
 
 def schedule_settings(values: Mapping[str, Any], n: int) -> Schedule:

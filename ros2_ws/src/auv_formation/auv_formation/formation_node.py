@@ -32,13 +32,13 @@ from std_msgs.msg import UInt8MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from auv_common import cdr, convert, qos
+from auv_common import cdr, convert, qos, unreadable
 from auv_common.badinput import BadInput
 from auv_common.errors import InputError
 from auv_common.frames import BODY_FRAME
 from auv_common.lockstep import CHANNEL, LOST_TOPIC
 from auv_common.node import run
-from auv_common.params import Param, declare_parameters
+from auv_common.params import declare_parameters
 from auv_common.stamps import seconds_to_ns, step_ns
 from auv_formation import packets as pk
 from auv_formation.agent import AgentConfig, FormationAgent
@@ -52,8 +52,7 @@ from auv_formation.config import (
 from auv_formation.errors import FormationError
 from auv_formation.smoothing import clean_polyline, smooth_fleet
 
-PARAMETERS = {name: Param(default, text)
-              for name, (default, text) in FORMATION_PARAMETERS.items()}
+PARAMETERS = FORMATION_PARAMETERS
 _KEEP_PATH = 'ignored, the last valid path kept (before the first: waiting for one)'
 _KEEP_OBSTACLES = 'ignored, the last valid obstacles kept (before the first: waiting for them)'
 _OFF_GRID = 'ignored (the step waits for odometry on the grid)'
@@ -195,12 +194,10 @@ class FormationNode(Node):
         return None
 
     def _on_odom(self, data: bytes) -> None:
-        try:
-            t_ns, eta = cdr.odometry_pose(data)
-        except cdr.CdrError as exc:
-            self.bad.bad('odom', 'unreadable odometry', 'ignored (the step waits for its '
-                         'odometry)', str(exc))
+        pose = unreadable.read(self.bad, 'odom', cdr.odometry_pose, data, 'odometry', 'odometry')
+        if pose is None:
             return
+        t_ns, eta = pose
         k = t_ns // self._dt_ns
         if t_ns != k * self._dt_ns:
             self.bad.bad('odom', 'stamp off the step grid', _OFF_GRID,
@@ -228,19 +225,25 @@ class FormationNode(Node):
             return
         if k < self.k:
             return                                          # a replay of a step done
-        kept, why = [], []
+        kept, why, unknown = [], [], []
         for r in records:
             problem = self._unusable(r)
             if problem:
                 why.append(problem)
             else:
                 kept.append(r)
+                if r.verdict is Verdict.PACKET and (tail := pk.decode_frame(r.payload).problem):
+                    unknown.append(f'from {self.settings.names[r.sender]}: {tail}')
+        at = f't={k * self.settings.dt:.3f} s: '
         if why:
             names = [self.settings.names[n] for n in self.settings.neighbours]
             self.bad.bad('comms/rx', "not a neighbour's packet", 'ignored a packet, the rest '
-                         f'of the batch used (neighbours are {names})',
-                         f't={k * self.settings.dt:.3f} s: ' + '; '.join(why))
-        else:
+                         f'of the batch used (neighbours are {names})', at + '; '.join(why))
+        if unknown:
+            self.bad.bad('comms/rx', 'a packet of an unknown kind', 'the rest of that frame '
+                         'dropped, its state packet and the packets before used',
+                         at + '; '.join(unknown))
+        if not why and not unknown:
             self.bad.valid('comms/rx')
         self._rx.setdefault(k, []).extend(kept)
         self._try_step()
@@ -250,7 +253,7 @@ class FormationNode(Node):
         if record.verdict is not Verdict.PACKET:
             return ''
         try:
-            packet = pk.decode(record.payload)
+            packet = pk.decode_frame(record.payload).state
         except InputError as exc:
             return str(exc)
         if packet.sender not in self.settings.neighbours:
@@ -305,7 +308,7 @@ class FormationNode(Node):
             if r.verdict is Verdict.PENDING:
                 self._announced.add(r.due_step)
             elif r.verdict is Verdict.PACKET:
-                agent.receive(pk.decode(r.payload))
+                agent.receive(pk.decode_frame(r.payload).state)
 
 
 def _point(p) -> tuple[float, float, float]:

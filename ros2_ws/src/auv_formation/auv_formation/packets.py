@@ -1,14 +1,16 @@
 """What travels on ``comms/tx`` and ``comms/rx`` (std_msgs/UInt8MultiArray, raw bytes).
 
-``comms/tx`` carries one packet exactly as a vehicle's modem would send it: the 24 bytes of
-:data:`auv_common.comms.PACKET` (sender index, flags, the step it was sent at, theta as float32,
-theta_dot as int16 x 1e-4, position as 3 x float32). That is all a vehicle tells the others:
-its progress (theta, its rate) and where it is; a receiver computes the sender's reference from
-theta on the sender's path, which every formation node has.
+``comms/tx`` carries one frame exactly as a vehicle's modem would send it: its state packet,
+the 24 bytes of :data:`auv_common.comms.PACKET` (sender index, flags, the step it was sent at,
+theta as float32, theta_dot as int16 x 1e-4, position as 3 x float32), then any packets of the
+kinds in :data:`auv_common.comms.KINDS` (a kind byte, then the kind's fixed body). The state
+packet is what the consensus needs: a sender's progress (theta, its rate) and where it
+believes it is; a receiver computes the sender's reference from theta on the sender's path,
+which every formation node has.
 
 ``comms/rx`` is the channel's word to one receiver at one step (ARCHITECTURE.md): a header
-(u32 step) and records, each ``<BBIIBB`` = verdict, sender, sent step, due step, reason,
-payload length, then the payload (a packet, for the verdict PACKET).
+(u32 step) and records, each ``<BBIIQBB`` = verdict, sender, sent step, due step, travel time
+[ns], reason, payload length, then the payload (the frame, for the verdict PACKET).
 """
 
 from __future__ import annotations
@@ -18,12 +20,12 @@ import struct
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from auv_common.comms import PACKET, PACKET_BYTES, THETA_DOT_SCALE
+from auv_common.comms import KINDS, PACKET, PACKET_BYTES, THETA_DOT_SCALE, frame_layout
 from auv_common.errors import InputError
 from auv_formation.channel import Reason, Record, Verdict
 
 _HEADER = struct.Struct('<I')
-_RECORD = struct.Struct('<BBIIBB')
+_RECORD = struct.Struct('<BBIIQBB')
 
 
 @dataclass(frozen=True)
@@ -57,13 +59,56 @@ def decode(data: bytes) -> Packet:
     return Packet(sender, step, theta, rate / THETA_DOT_SCALE, (x, y, z), flags)
 
 
+@dataclass(frozen=True)
+class Frame:
+    """A decoded frame: the state packet, then ``(kind code, body fields)`` per further packet.
+
+    ``problem`` says why the rest of the frame was dropped ('' when it was read whole): an
+    unknown kind byte, or a packet cut short.
+    """
+
+    state: Packet
+    packets: tuple[tuple[int, tuple], ...] = ()
+    problem: str = ''
+
+
+def encode_frame(state: Packet, packets: Iterable[tuple[int, tuple]] = ()) -> bytes:
+    """The bytes of a frame: ``state``'s 24 bytes, then each ``(kind code, body fields)``."""
+    out = [encode(state)]
+    for code, fields in packets:
+        body = KINDS[code].body
+        if body is None:
+            raise ValueError(f'packet kind {code} ({KINDS[code].name}) is reserved')
+        out += [bytes((code,)), body.pack(*fields)]
+    return b''.join(out)
+
+
+def decode_frame(data: bytes) -> Frame:
+    """A frame from its bytes; InputError if its state packet is not one (:func:`decode`).
+
+    What follows an unknown kind cannot be measured, so the rest of the frame is dropped and
+    named in :attr:`Frame.problem`; the state packet and the packets before stay.
+    """
+    if len(data) < PACKET_BYTES:
+        raise InputError(f'a frame starts with a {PACKET_BYTES}-byte state packet (got '
+                         f'{len(data)} bytes)')
+    state = decode(data[:PACKET_BYTES])
+    parts, problem = frame_layout(data)
+    packets, at = [], PACKET_BYTES
+    for _, end in parts[1:]:
+        code = data[at]
+        packets.append((code, KINDS[code].body.unpack_from(data, at + 1)))  # type: ignore[union-attr]
+        at = end
+    return Frame(state, tuple(packets), problem)
+
+
 def encode_rx(step: int, records: Iterable[Record]) -> bytes:
     """The ``comms/rx`` bytes for one receiver at ``step``: the header, then each record and its
     payload (the inverse of :func:`decode_rx`)."""
     out = [_HEADER.pack(step)]
     for r in records:
         out.append(_RECORD.pack(r.verdict.value, r.sender, r.sent_step, r.due_step,
-                                r.reason.value, len(r.payload)))
+                                r.travel_ns, r.reason.value, len(r.payload)))
         out.append(r.payload)
     return b''.join(out)
 
@@ -74,13 +119,14 @@ def decode_rx(data: bytes) -> tuple[int, list[Record]]:
         (step,) = _HEADER.unpack_from(data, 0)
         at, records = _HEADER.size, []
         while at < len(data):
-            verdict, sender, sent, due, reason, n = _RECORD.unpack_from(data, at)
+            verdict, sender, sent, due, travel, reason, n = _RECORD.unpack_from(data, at)
             at += _RECORD.size
             payload = bytes(data[at:at + n])
             if len(payload) != n:
                 raise InputError('rx record cut short')
             at += n
-            records.append(Record(Verdict(verdict), sender, sent, due, Reason(reason), payload))
+            records.append(Record(Verdict(verdict), sender, sent, due, Reason(reason), payload,
+                                  travel))
     except (struct.error, ValueError) as exc:
         raise InputError(f'rx message is not channel framing ({exc})') from None
     return step, records

@@ -25,7 +25,8 @@ def drive(cfg: ChannelConfig, steps: int, seed: int, positions=None, silent=()):
     for k in range(steps):
         for r, records in enumerate(ch.deliver(k)):
             got += [(k, r, rec) for rec in records]
-        sent = {s: bytes([s, k % 256]) for s in ch.schedule.senders(k) if s not in silent}
+        sent = {s: bytes([s, k % 256]) + bytes(PACKET_BYTES - 2)   # a state-packet-sized frame
+                for s in ch.schedule.senders(k) if s not in silent}
         ch.transmit(k, sent, {s: pos[s] for s in sent}, silent=silent)
     return ch, got
 

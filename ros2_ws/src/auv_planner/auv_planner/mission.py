@@ -19,6 +19,11 @@ Schema (every key below; unknown keys are errors, like scenario files)::
       - {vehicle: auv1, at: 60.0, kind: thrust, scale: 0.25}  # actuators give 25 % from then on
       - {vehicle: auv0, at: 200.0, kind: hold, duration: 40.0}  # stop and hold 40 s, go on
       - {vehicle: auv2, at: 300.0, kind: lost}                # the vehicle ends at that step
+      - {vehicle: auv1, at: 60.0, kind: comms, duration: 120.0, dropout: 1.0}
+                                     # the links to and from auv1 (every link without
+                                     # `vehicle`) lose frames with that probability from `at`
+                                     # for `duration` s (to the end without one), on top of
+                                     # the channel's own loss
     formation:                       # optional; every key has a default
       edges: [[auv0, auv1], ...]     # undirected communication graph; default: complete graph
       range: 250.0                   # H, communication range, metres
@@ -30,6 +35,8 @@ Schema (every key below; unknown keys are errors, like scenario files)::
       period: 0.5                    # bernoulli/gilbert-elliott: a packet per vehicle every
                                      # period, s (whole steps)
       delay: 0.2                     # bernoulli/gilbert-elliott: one-way delay, s (whole steps)
+      frame_bytes: 128               # bernoulli/gilbert-elliott: the largest frame, bytes (the
+                                     # acoustic model's is what fits in a slot less its guard)
       burst_length: 5.0              # bursty loss: mean length of a loss burst, packets
       loss: bernoulli                # acoustic: the loss law on top of range loss, bernoulli
                                      # (independent) or gilbert-elliott (bursty)
@@ -76,8 +83,8 @@ from auv_planner.validate import mapping, number, read_yaml, text, vector
 MISSION_KEYS = {'name', 'bounds', 'safety_distance', 'obstacles', 'goal', 'vehicles',
                 'formation', 'comms', 'timing', 'current', 'faults', 'plant_mismatch'}
 COMMS_KEYS = {'model', 'dropout', 'delay', 'period', 'burst_length', 'loss', 'bitrate',
-              'sound_speed', 'slot', 'critical_range', 'max_range'}
-FIXED_KEYS = {'delay', 'period'}
+              'sound_speed', 'slot', 'critical_range', 'max_range', 'frame_bytes'}
+FIXED_KEYS = {'delay', 'period', 'frame_bytes'}
 ACOUSTIC_KEYS = {'loss', 'bitrate', 'sound_speed', 'slot', 'critical_range', 'max_range'}
 
 
@@ -86,6 +93,7 @@ class FaultKind(Enum):
     THRUST = 'thrust'       # the simulator applies scale x the commanded force and moment
     HOLD = 'hold'           # the vehicle's formation node stops its progress for duration
     LOST = 'lost'           # the vehicle ends at that step (its nodes stop, processes end)
+    COMMS = 'comms'         # the channel loses frames on the vehicle's links (or every link)
 
 
 @dataclass(frozen=True)
@@ -123,13 +131,16 @@ class Fault:
     """A planned fault: ``kind`` hits ``vehicle`` at simulated time ``at`` [s].
 
     ``scale`` (thrust faults) is the share of the commanded thrust delivered from then on, in
-    (0, 1]; ``duration`` (hold faults) how long the vehicle holds, seconds.
+    (0, 1]; ``duration`` how long a hold lasts, or a comms fault (math.inf: to the end),
+    seconds; ``dropout`` (comms faults) the loss probability on the vehicle's links, on top of
+    the channel's own. A comms fault's ``vehicle`` is '' when it hits every link.
     """
     vehicle: str
     at: float                   # simulated time, s
     kind: FaultKind
     scale: float = 1.0          # thrust: the share of the commanded thrust delivered
-    duration: float = 0.0       # hold: s
+    duration: float = 0.0       # hold, comms: s
+    dropout: float = 0.0        # comms: loss probability in [0, 1]
 
 
 @dataclass(frozen=True)
@@ -170,6 +181,14 @@ class CommsConfig:
     slot: float = comms.SLOT                # acoustic, s
     critical_range: float = comms.CRITICAL_RANGE   # acoustic, m
     max_range: float = comms.MAX_RANGE      # acoustic, m
+    frame_bytes: int = comms.FRAME_BYTES    # fixed-delay models, bytes
+
+    @property
+    def budget(self) -> int:
+        """The largest frame in bytes (:func:`auv_common.comms.frame_budget`)."""
+        return comms.frame_budget(self.model, frame_bytes=self.frame_bytes,
+                                  bitrate=self.bitrate, slot=self.slot,
+                                  max_range=self.max_range, sound_speed=self.sound_speed)
 
     @property
     def loss_law(self) -> LossModel:
@@ -387,9 +406,17 @@ def _comms(raw: object, dt: float, n: int, comm_range: float) -> CommsConfig:
         slot=number(c.get('slot', d.slot), 'comms.slot', positive=True),
         critical_range=number(c.get('critical_range', d.critical_range),
                               'comms.critical_range', minimum=0.0),
-        max_range=number(c.get('max_range', d.max_range), 'comms.max_range', positive=True))
+        max_range=number(c.get('max_range', d.max_range), 'comms.max_range', positive=True),
+        frame_bytes=_frame_bytes(c.get('frame_bytes', d.frame_bytes)))
     _check_comms(comms, dt, n, comm_range)
     return comms
+
+
+def _frame_bytes(value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < comms.PACKET_BYTES:
+        raise ScenarioError('comms.frame_bytes', f'must be a whole number of bytes >= '
+                            f'{comms.PACKET_BYTES} (the state packet)', value)
+    return value
 
 
 def _check_comms(c: CommsConfig, dt: float, n: int, comm_range: float) -> None:
@@ -480,9 +507,12 @@ def _faults(raw: object, vehicles: tuple[Vehicle, ...], timing: TimingConfig
     out: list[Fault] = []
     for i, f in enumerate(raw):
         key = f'faults[{i}]'
-        f = mapping(f, key, {'vehicle', 'at', 'kind', 'scale', 'duration'},
-                    {'vehicle', 'at', 'kind'})
-        if f['vehicle'] not in names:
+        f = mapping(f, key, {'vehicle', 'at', 'kind', 'scale', 'duration', 'dropout'},
+                    {'at', 'kind'})
+        if 'vehicle' not in f and f.get('kind') != FaultKind.COMMS.value:
+            raise ScenarioError(f'{key}.vehicle', 'is required (only a comms fault may hit '
+                                'every link)')
+        if 'vehicle' in f and f['vehicle'] not in names:
             raise ScenarioError(f'{key}.vehicle', f'must be one of {names}', f['vehicle'])
         at = number(f['at'], f'{key}.at', minimum=0.0)
         if at >= timing.max_time:
@@ -493,10 +523,11 @@ def _faults(raw: object, vehicles: tuple[Vehicle, ...], timing: TimingConfig
         except ValueError:
             raise ScenarioError(f'{key}.kind', f'must be one of {[k.value for k in FaultKind]}',
                                 f['kind']) from None
-        extra = {'thrust': {'scale'}, 'hold': {'duration'}, 'lost': set()}[kind.value]
+        extra = {'thrust': {'scale'}, 'hold': {'duration'}, 'lost': set(),
+                 'comms': {'duration', 'dropout'}}[kind.value]
         for k in sorted(set(f) - {'vehicle', 'at', 'kind'} - extra):
             raise ScenarioError(f'{key}.{k}', f'does not apply to a {kind.value} fault')
-        fault = Fault(f['vehicle'], at, kind)
+        fault = Fault(f.get('vehicle', ''), at, kind)
         if kind is FaultKind.THRUST:
             scale = number(f.get('scale'), f'{key}.scale')
             if not 0.0 < scale <= 1.0:
@@ -505,6 +536,16 @@ def _faults(raw: object, vehicles: tuple[Vehicle, ...], timing: TimingConfig
         elif kind is FaultKind.HOLD:
             fault = replace(fault, duration=number(f.get('duration'), f'{key}.duration',
                                                    positive=True))
+        elif kind is FaultKind.COMMS:
+            if 'dropout' not in f:
+                raise ScenarioError(f'{key}.dropout', 'is required for a comms fault (the loss '
+                                    'probability on its links, in [0, 1])')
+            dropout = number(f['dropout'], f'{key}.dropout', minimum=0.0)
+            if dropout > 1.0:
+                raise ScenarioError(f'{key}.dropout', 'must be in [0, 1]', dropout)
+            duration = (number(f['duration'], f'{key}.duration', positive=True)
+                        if 'duration' in f else math.inf)
+            fault = replace(fault, duration=duration, dropout=dropout)
         _check_fault(fault, out, key)
         out.append(fault)
     if all(any(f.vehicle == n and f.kind is FaultKind.LOST for f in out) for n in names):
@@ -513,7 +554,10 @@ def _faults(raw: object, vehicles: tuple[Vehicle, ...], timing: TimingConfig
 
 
 def _check_fault(fault: Fault, earlier: list[Fault], key: str) -> None:
-    """One thrust fault and one loss per vehicle, holds apart, nothing after the loss."""
+    """One thrust fault and one loss per vehicle, holds apart, nothing after the loss; comms
+    faults may overlap (their losses add up)."""
+    if fault.kind is FaultKind.COMMS:
+        return
     mine = [f for f in earlier if f.vehicle == fault.vehicle]
     if any(f.kind is fault.kind for f in mine) and fault.kind is not FaultKind.HOLD:
         raise ScenarioError(f'{key}.kind', f'a second {fault.kind.value} fault for '

@@ -1,7 +1,7 @@
 """``auv-clock``: lockstep simulated time on ``/clock``, who is still flying, and the end.
 
 Publishes ``/clock = t_0`` at start, then ``t_{k+1}`` as soon as every vehicle still flying has
-delivered ``odom(t_{k+1})`` (and, with ``realtime``, the wall clock has caught up with
+delivered ``ground_truth/odom(t_{k+1})`` (and, with ``realtime``, the wall clock has caught up with
 ``t_{k+1} / rate``). ARCHITECTURE.md, "Lockstep protocol", has the whole protocol.
 
 A vehicle stops being waited for from the step at which it is lost: as planned (``lost_at``),
@@ -43,6 +43,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from auv_common import cdr, convert, qos
 from auv_common.badinput import BadInput
 from auv_common.errors import ParameterError
+from auv_common.frames import TRUTH_TOPIC
 from auv_common.lockstep import END_TOPIC, LOST_TOPIC, Lost
 from auv_common.node import run
 from auv_common.params import (
@@ -79,7 +80,8 @@ def full_name(namespace: str, node: str) -> str:
 
 
 PARAMETERS = {
-    'vehicles': Param(['auv0'], 'vehicle namespaces whose odom gates each step', name_list),
+    'vehicles': Param(['auv0'], 'vehicle namespaces whose true odometry gates each step',
+                      name_list),
     'dt': Param(0.1, 'lockstep period [s]', positive),
     'realtime': Param(False, 'pace sim time with the wall clock'),
     'rate': Param(1.0, 'sim seconds per wall second when realtime', positive),
@@ -159,8 +161,8 @@ class ClockNode(Node):
         self._pub_lost = self.create_publisher(DiagnosticArray, LOST_TOPIC, qos.HISTORY)
         self._pub_end = self.create_publisher(DiagnosticArray, END_TOPIC, qos.HISTORY)
         for i, name in enumerate(self.names):
-            self.create_subscription(Odometry, f'/{name}/odom', partial(self._on_odom, i),
-                                     qos.LOCKSTEP, raw=True)
+            self.create_subscription(Odometry, f'/{name}/{TRUTH_TOPIC}',
+                                     partial(self._on_odom, i), qos.LOCKSTEP, raw=True)
         self.create_subscription(DiagnosticArray, LOST_TOPIC, self._on_lost, qos.HISTORY)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._wall0 = time.monotonic()
@@ -213,7 +215,7 @@ class ClockNode(Node):
     def _on_odom(self, i: int, data: bytes) -> None:
         stamp = stamp_from_cdr(data)
         step = stamp // self.dt_ns
-        source = f'/{self.names[i]}/odom'
+        source = f'/{self.names[i]}/{TRUTH_TOPIC}'
         if stamp != step * self.dt_ns:
             self.bad.bad(source, 'stamp off the step grid', 'ignored (the step waits for '
                          'odometry on the grid)', f'{stamp} ns, dt {self.dt_ns} ns')

@@ -1,9 +1,11 @@
 """``auv-sim``: one vehicle's dynamics in lockstep (ARCHITECTURE.md "Lockstep protocol").
 
-Publishes ``odom(t_0)`` at start-up; then, for each step k, waits for ``thrust`` stamped t_k and
-for ``/clock >= t_k``, saturates the thrust, integrates one dt with RK4 (with the ocean current)
-and publishes ``odom(t_{k+1})``. A thrust whose stamp is not the awaited one is ignored (with a
-throttled warning). Stamps come from the step counter only.
+Publishes the state at t_0 at start-up; then, for each step k, waits for ``thrust`` stamped t_k
+and for ``/clock >= t_k``, saturates the thrust, integrates one dt with RK4 (with the ocean
+current) and publishes the state at t_{k+1}: the truth on ``ground_truth/odom``, then what the
+vehicle believes on ``odom`` (the same bytes while navigation is the truth). A thrust whose
+stamp is not the awaited one is ignored (with a throttled warning). Stamps come from the step
+counter only.
 
 Bad input (README "Bad input"; logged once per reason until valid input returns,
 :mod:`auv_common.badinput`): a non-finite thrust is replaced by zero for its step, one beyond
@@ -27,9 +29,9 @@ from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
-from auv_common import cdr, qos
+from auv_common import cdr, qos, unreadable
 from auv_common.badinput import BadInput
-from auv_common.frames import WORLD_FRAME, body_frame
+from auv_common.frames import TRUTH_TOPIC, WORLD_FRAME, body_frame
 from auv_common.node import run
 from auv_common.params import (
     Param,
@@ -82,6 +84,8 @@ class SimNode(Node):
         self.bad = BadInput(self.get_logger().warning, self.get_logger().info)
 
         self._write_odom = cdr.OdometryWriter(WORLD_FRAME, body_frame(self.get_namespace()))
+        # the truth, and what the vehicle believes: the same bytes while navigation is the truth
+        self._truth_pub = self.create_publisher(Odometry, TRUTH_TOPIC, qos.LOCKSTEP)
         self._odom_pub = self.create_publisher(Odometry, 'odom', qos.LOCKSTEP)
         self.create_subscription(WrenchStamped, 'thrust', self._on_thrust, qos.LOCKSTEP,
                                  raw=True)                # read from its bytes
@@ -109,7 +113,9 @@ class SimNode(Node):
 
     def _publish_odom(self) -> None:
         v = self.vehicle
-        self._odom_pub.publish(self._write_odom(self.t_ns, v.eta, v.nu))
+        data = self._write_odom(self.t_ns, v.eta, v.nu)
+        self._truth_pub.publish(data)
+        self._odom_pub.publish(data)
         if v.lost:
             self.get_logger().info(f'lost as planned at t={self.t_ns / 1e9:.1f} s')
             self.done.set_result(0)
@@ -126,12 +132,10 @@ class SimNode(Node):
         self._try_step()
 
     def _on_thrust(self, data: bytes) -> None:
-        try:
-            stamp, tau = cdr.wrench(data)
-        except cdr.CdrError as exc:
-            self.bad.bad('thrust', 'unreadable wrench', 'ignored (the step waits for its '
-                         'thrust)', str(exc))
+        wrench = unreadable.read(self.bad, 'thrust', cdr.wrench, data, 'wrench', 'thrust')
+        if wrench is None:
             return
+        stamp, tau = wrench
         if stamp != self.t_ns:
             self.get_logger().warn(f'ignoring thrust stamped {stamp / 1e9:.3f} s: '
                                    f'waiting for {self.t_ns / 1e9:.3f} s',

@@ -6,8 +6,9 @@ Figures (file names in ``DIR``, default ``<BAG>-figures``); every axis names its
 for positions, its frame (``map_ned``: x, y horizontal, z depth, positive down):
 
 - ``paths_3d.png``, ``paths_top.png`` (paper Figs 12-13): planned paths (``/<ns>/path``, thin,
-  dashed, drawn on top) and flown tracks (``/<ns>/odom``, wide and light underneath, so both
-  show where they coincide) among the obstacle spheres of ``/obstacles``; the z axis is
+  dashed, drawn on top) and flown tracks (the truth, ``/<ns>/ground_truth/odom``, or
+  ``/<ns>/odom`` in a bag without it; wide and light underneath, so both show where they
+  coincide) among the obstacle spheres of ``/obstacles``; the z axis is
   inverted so down is down. The top view draws each sphere as the disc it projects to
   (radius r, labelled with its centre depth) inside its safety shell (r + l_min, dashed; l_min
   read from the shells of ``/scene``, none without it), tracks above both, and gives the
@@ -60,11 +61,11 @@ import numpy as np
 
 from auv_bag import BagError, BagMessage, bag_info, read_messages
 from auv_common.cli import pipe_safe
-from auv_common.frames import WORLD_FRAME
+from auv_common.frames import TRUTH_TOPIC, WORLD_FRAME
 from auv_common.geometry import yaw_from_quaternion
 from auv_viz import metrics
 
-ODOM = re.compile(r'^/(?P<ns>[^/]+)/odom$')
+ODOM = re.compile(r'^/(?P<ns>[^/]+)/(ground_truth/)?odom$')
 NS_TOPICS = ('odom', 'path', 'control/error', 'reference')
 LOST = '/lockstep/lost'
 
@@ -139,6 +140,12 @@ def load_series(path: Path | str, progress=None) -> MissionSeries:
                     if t.name.endswith('/path') and t.name.count('/') == 2}, key=natural_key)
     vehicles = {n: Vehicle(n) for n in names}
     wanted = {f'/{n}/{s}': (n, s) for n in names for s in NS_TOPICS}
+    # the flown track is the truth where the bag has it (what the vehicle believed otherwise)
+    topics = {t.name for t in info.topics}
+    for n in names:
+        if f'/{n}/{TRUTH_TOPIC}' in topics:
+            del wanted[f'/{n}/odom']
+            wanted[f'/{n}/{TRUTH_TOPIC}'] = (n, 'odom')
     store = get_typestore(Stores.ROS2_JAZZY)
     raw: dict[tuple[str, str], list] = defaultdict(list)
     obstacles = None

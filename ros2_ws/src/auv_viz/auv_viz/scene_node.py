@@ -1,11 +1,12 @@
 """``auv-scene``: the mission as a viewer sees it, on one MarkerArray topic, plus the numbers a
 plot needs.
 
-Subscribes ``/obstacles``, every ``/<ns>/path``, ``/<ns>/odom`` and ``/<ns>/reference`` (raw,
-best effort, volatile: it never holds a lockstep writer back, needs only recent samples, and
-deserialises only the ones it draws) and ``/comms/stats``. Every ``period`` of simulated time
-(the odometry stamps, so the rate follows the lockstep at any speed and the node needs no
-timer) it publishes, stamped with the newest stamp every live vehicle has reported:
+Subscribes ``/obstacles``, every ``/<ns>/path``, ``/<ns>/ground_truth/odom`` (the truth) and
+``/<ns>/reference`` (raw, best effort, volatile: it never holds a lockstep writer back, needs
+only recent samples, and deserialises only the ones it draws) and ``/comms/stats``. Every
+``period`` of simulated time (the odometry stamps, so the rate follows the lockstep at any
+speed and the node needs no timer) it publishes, stamped with the newest stamp every live
+vehicle has reported:
 
 - ``/scene`` (visualization_msgs/MarkerArray): the whole scene, a DELETEALL, then hulls and
   labels (in each body frame ``<ns>/base_link_frd``, frame-locked: they move with ``/tf``
@@ -48,7 +49,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from auv_common import cdr, convert, qos
 from auv_common.checks import finite, name_list, non_negative, positive
 from auv_common.errors import ParameterError
-from auv_common.frames import WORLD_FRAME
+from auv_common.frames import TRUTH_TOPIC, WORLD_FRAME
 from auv_common.node import run
 from auv_common.params import Param, declare_parameters
 from auv_common.stamps import NS_PER_S, seconds_to_ns, stamp_from_cdr
@@ -174,8 +175,8 @@ class SceneNode(Node):
             self.create_subscription(Path, f'/{name}/path', partial(self.on_path, k),
                                      qos.LATCHED)
             if listen:
-                self.create_subscription(Odometry, f'/{name}/odom', partial(self.on_odom, k),
-                                         SAMPLES, raw=True)
+                self.create_subscription(Odometry, f'/{name}/{TRUTH_TOPIC}',
+                                         partial(self.on_odom, k), SAMPLES, raw=True)
                 self.create_subscription(MultiDOFJointTrajectory, f'/{name}/reference',
                                          partial(self.on_reference, k), SAMPLES, raw=True)
         self.create_subscription(MarkerArray, '/obstacles', self.on_obstacles, qos.LATCHED)
