@@ -10,7 +10,13 @@ import pytest
 import yaml
 from polylines import detour, mission_polylines, stamped
 
-from auv_bringup.catalog import ACOUSTIC_TWINS, PAPER_MISSIONS, find_mission, shipped_missions
+from auv_bringup.catalog import (
+    ACOUSTIC_TWINS,
+    PAPER_MISSIONS,
+    SHIPPED_MISSIONS,
+    find_mission,
+    shipped_missions,
+)
 from auv_common.comms import ChannelModel
 from auv_common.geometry import sphere_clearance as clearance
 from auv_formation.smoothing import SmoothPath, smooth_fleet
@@ -41,8 +47,10 @@ def fine(curve, step=0.02):
 
 def test_shipped_missions_load_with_the_papers_fleet():
     files = shipped_missions()
-    assert sorted(f.stem for f in files) == sorted(PAPER_MISSIONS + ACOUSTIC_TWINS)
+    assert sorted(f.stem for f in files) == sorted(SHIPPED_MISSIONS)
     for f in files:
+        if f.stem not in PAPER_MISSIONS + ACOUSTIC_TWINS:
+            continue                     # the wide-area mission has a fleet of its own
         m = load_mission(f)
         assert m.names == ['auv0', 'auv1', 'auv2']
         assert m.goal == (490.0, 490.0, 490.0)

@@ -12,18 +12,37 @@ Cases, each on a rich paper mission:
   leader's translated (``auv_viz.metrics.join_time``); the fleet's theta runs behind the clock, so
   that happens after the nominal join, at a time a fault-free probe flight of the same seed
   finds (the plan, and so the join, depends on the seed).
+* ``slow-follower-cut-off``: the slow follower whose links are cut from the fault on (a
+  ``comms`` fault on auv1, dropout 1, to the end), on the loss-free bernoulli channel only:
+  beside the slow follower at dropout 0 (everyone waits for it) and at dropout 1 (nobody hears
+  anybody), it shows that the consensus is what holds a follower in place, and that the others
+  keep theirs without it (per-follower figures, ``follower_rms_m``).
+* ``wide-area``: the shipped ``wide-area-acoustic`` mission, no fault: vehicles that start 600
+  to 850 m apart, beyond the acoustic critical range, so range loss drops packets until the
+  approach legs close in; on the acoustic channels only, formation error from the last join.
+* ``generated-SEED-INDEX``: fault missions drawn from a seed (:mod:`auv_bench.formation_missions`:
+  heading, obstacles, two faults of the schema's kinds at random times), ``--generated`` of
+  them; on bernoulli at dropout 0 and 1 and acoustic, formation error from the first fault.
 
 Channels: ``bernoulli`` (independent) and ``gilbert-elliott`` (bursty) loss at every dropout
 (default 0, 0.2, 0.4, 0.6, 0.8 and 1: the ablation, no message delivered), plus the acoustic
 model at its defaults (its own dropout, 0) and with 30 % bursty loss on top. Seeds 1..5.
 
-Every run flies the in-process twin of the node graph (:func:`auv_bringup.twin.fly`: the same
-cores, configured from the launcher's node parameters) in a process pool; ``--graph`` flies
-the same sweep through the real graph (``run_mission`` with a recording, read back for the
-positions). A small twin-vs-graph control runs by default (``--no-graph-check`` skips it): the
-slow follower at dropout 0 and 1, seed 1, flown both ways, end step and formation error side by
-side; the graph's figure is the one ``auv-mission`` prints, so the control says whether the
-twin measures what a user meets.
+Law controls (``--laws``), each case on bernoulli at dropout 0 and acoustic at its defaults,
+on the twin (``fly(..., consensus=...)``): ``no-eq40``, eq. 40's gain terms off (beta = delta_c
+= 0) with the pace term kappa and the run-ahead brake kept; ``eq40-only``, eq. 40 kept with the
+pace term (rate_gain = 0) and the brake (max_lead = 1e6 s) off. Beside the shipped law and the
+dropout-1 ablation they say which part of the law holds the fleet (:func:`law_controls`).
+
+Every run is a task of the sweep engine (:func:`auv_campaign.run_tasks`: a Dask LocalCluster,
+one row per flight in ``--out``'s runs.jsonl, a rerun into the same folder flying only what is
+missing): the in-process twin of the node graph (:func:`auv_bringup.twin.fly`: the same cores,
+configured from the launcher's node parameters) inside the worker; ``--graph`` flies the same
+sweep through the real graph (``auv-mission`` with a recording, a subprocess, read back for
+the positions), one flight at a time. A small twin-vs-graph control runs by default
+(``--no-graph-check`` skips it): the slow follower at dropout 0 and 1, seed 1, flown both ways,
+end step and formation error side by side; the graph's figure is the one ``auv-mission``
+prints, so the control says whether the twin measures what a user meets.
 
 Figures of merit per run (:mod:`auv_viz.metrics`): formation error RMS and max over the
 followers from the first fault (``nominal``: from the same 60 s; different sources: the fault,
@@ -48,6 +67,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import hashlib
 import json
 import math
 import os
@@ -57,17 +77,17 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from auv_bench.formation_missions import generated_document, generated_name
 from auv_bringup.catalog import find_mission
 from auv_bringup.graph import GraphOptions
 from auv_bringup.launcher import HULL_LENGTH_M
+from auv_campaign import CampaignError
 from auv_common.stats import quartiles
 from auv_planner.errors import PlannerError
 from auv_planner.fleet import plan_fleet
@@ -79,6 +99,7 @@ from auv_viz.metrics import join_time
 
 PROG = 'auv-bench formation'
 SAME_SOURCE = 'paper-rich-same-source'
+WIDE_AREA = 'wide-area-acoustic'
 DIFFERENT_SOURCES = 'paper-rich-different-sources'
 DROPOUTS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 SEEDS = (1, 2, 3, 4, 5)
@@ -97,12 +118,19 @@ ACOUSTIC_BURSTY_DROPOUT = 0.3
 
 @dataclass(frozen=True)
 class Case:
-    """A fault scenario: which base mission, which faults (``at`` filled in per run)."""
+    """A fault scenario: which base mission, which faults (``at`` filled in per run).
+
+    ``mission``: a shipped mission of its own (else the same-source or different-sources
+    base); ``generated``: the faults are the generated mission's own (``formation_missions``).
+    """
 
     name: str
     different_sources: bool
     faults: tuple[dict[str, Any], ...] = ()
     text: str = ''
+    mission: str = ''
+    generated: bool = False
+    clean_only: bool = False        # only on the loss-free bernoulli channel
 
 
 CASES = {c.name: c for c in (
@@ -111,11 +139,57 @@ CASES = {c.name: c for c in (
          'same source, auv1 thrust x 0.25 from 60 s'),
     Case('leader-hold', False, ({'vehicle': 'auv0', 'kind': 'hold', 'duration': 40.0},),
          'same source, auv0 holds 40 s from 60 s'),
+    Case('slow-follower-cut-off', False,
+         ({'vehicle': 'auv1', 'kind': 'thrust', 'scale': 0.25},
+          {'vehicle': 'auv1', 'kind': 'comms', 'dropout': 1.0}),
+         "same source, auv1 thrust x 0.25 and its links cut from 60 s", clean_only=True),
     Case('slow-follower-different-sources', True,
          ({'vehicle': 'auv1', 'kind': 'thrust', 'scale': 0.25},),
          'different sources, auv1 thrust x 0.25 from 30 s after the last join'),
+    Case('wide-area', True, (), 'wide-area-acoustic: starts 600-850 m apart, range loss '
+         'until the approach legs close in, no fault', mission=WIDE_AREA),
 )}
 FAULTED = [n for n, c in CASES.items() if c.faults]
+#: The paper cases: every channel of the sweep.
+PAPER_CASES = [n for n, c in CASES.items() if not c.mission]
+#: ``--cases`` also takes this word: the generated fault missions (``--generated``).
+GENERATED = 'generated'
+GENERATED_COUNT = 5
+GENERATED_SEED = 1
+
+
+def generated_case(seed: int, index: int) -> Case:
+    """The sweep case of generated mission ``index`` of ``seed`` (its faults its own)."""
+    return Case(generated_name(seed, index), False, (), f'generated from seed {seed}, '
+                f'mission {index}', generated=True)
+
+
+def case_of(name: str) -> Case:
+    """The case named ``name``: a fixed one, or ``generated-SEED-INDEX``; KeyError if none."""
+    if name in CASES:
+        return CASES[name]
+    head, _, rest = name.partition('-')
+    seed, _, index = rest.partition('-')
+    if head == GENERATED and seed.isdigit() and index.isdigit():
+        return generated_case(int(seed), int(index))
+    raise KeyError(name)
+
+
+#: The consensus law flown (formation parameters overriding the launcher's): ``full`` is
+#: the law as shipped; ``no-eq40`` turns eq. 40's gain terms off (beta = delta_c = 0: no
+#: potential gradient, no sgn term) and keeps the pace term kappa and the run-ahead brake;
+#: ``eq40-only`` keeps eq. 40 and turns the pace term (rate_gain = 0) and the brake (a
+#: max_lead of 1e6 s, never reached) off.
+LAWS: dict[str, dict[str, float]] = {
+    'full': {},
+    'no-eq40': {'beta': 0.0, 'delta_c': 0.0},
+    'eq40-only': {'rate_gain': 0.0, 'max_lead': 1e6},
+}
+CONTROL_LAWS = ('no-eq40', 'eq40-only')
+#: A part of the law holds the fleet when the fleet without it is this many times off ...
+HOLDS_RATIO = 2.0
+#: ... and this much more, m.
+HOLDS_MIN_M = 0.1
 
 
 @dataclass(frozen=True)
@@ -142,6 +216,24 @@ class Channel:
 
 
 MODELS = ('bernoulli', 'gilbert-elliott', 'acoustic')
+#: The channels the law controls fly on (each case's, where the sweep has them).
+CONTROL_CHANNELS = (Channel('bernoulli', 0.0), Channel('acoustic', 0.0))
+#: The channels a generated mission flies on: no loss, the ablation, the acoustic defaults.
+GENERATED_CHANNELS = (Channel('bernoulli', 0.0), Channel('bernoulli', 1.0),
+                      Channel('acoustic', 0.0))
+
+
+def case_channels(case: Case, all_channels: list[Channel]) -> list[Channel]:
+    """The channels of the sweep that ``case`` flies on: a paper case every one; the
+    wide-area mission its acoustic ones (its range loss is the acoustic channel's); a
+    generated mission :data:`GENERATED_CHANNELS`."""
+    if case.generated:
+        return [c for c in all_channels if c in GENERATED_CHANNELS]
+    if case.clean_only:
+        return [c for c in all_channels if c.model == 'bernoulli' and c.dropout == 0.0]
+    if case.mission:
+        return [c for c in all_channels if c.model == 'acoustic']
+    return list(all_channels)
 
 
 def channels(models: Iterable[str], dropouts: Iterable[float]) -> list[Channel]:
@@ -169,17 +261,34 @@ class Spec:
     join_lag: float = JOIN_LAG_S
     graph: bool = False
     workdir: str = ''                 # graph: mission files and recordings go here
+    law: str = 'full'                 # a key of LAWS
 
     @property
     def id(self) -> str:
-        """A file-safe id of the run, e.g. ``slow-follower_bernoulli_p0.2_s3``."""
+        """A file-safe id of the run, e.g. ``slow-follower_bernoulli_p0.2_s3`` (a control law
+        appended: ``..._s3_no-eq40``)."""
         return (f'{self.case}_{self.channel.label.replace("/", "-")}_p{self.channel.dropout:g}'
-                f'_s{self.seed}')
+                f'_s{self.seed}' + ('' if self.law == 'full' else f'_{self.law}'))
 
     @property
     def title(self) -> str:
         """The run in words, for logs and tables: ``slow-follower bernoulli p=0.2 seed 3``."""
-        return f'{self.case} {self.channel.label} p={self.channel.dropout:g} seed {self.seed}'
+        return (f'{self.case} {self.channel.label} p={self.channel.dropout:g} seed {self.seed}'
+                + ('' if self.law == 'full' else f' law {self.law}'))
+
+    def key(self) -> str:
+        """The run's id in the journal: :attr:`id` and a digest of everything else that
+        shapes the flight (the base mission's bytes, fault time, join lag, twin or graph), so
+        a rerun into the same folder reuses only a run flown alike."""
+        text = Path(self.mission_file).read_bytes() if self.mission_file else b''
+        h = hashlib.sha256(text)
+        h.update(repr((self.fault_at, self.join_lag, self.graph, self.law)).encode())
+        return f'{self.id}_{h.hexdigest()[:10]}'
+
+    @property
+    def consensus(self) -> dict[str, float] | None:
+        """The formation parameters the law overrides (None: the shipped law)."""
+        return LAWS[self.law] or None
 
 
 @dataclass
@@ -201,6 +310,7 @@ class Run:
     wall_s: float
     how: str = 'twin'
     max_from_join_m: float = math.nan      # different sources: the max from the join on
+    follower_rms_m: tuple[float, ...] = ()  # each follower's formation error RMS [m]
 
     @property
     def collided(self) -> bool:
@@ -217,7 +327,8 @@ class Run:
                 'sync_error_rms_s': self.sync_error_rms_s,
                 'arrival_spread_s': self.arrival_spread_s,
                 'min_separation_m': self.min_separation_m,
-                'min_clearance_m': self.min_clearance_m}
+                'min_clearance_m': self.min_clearance_m,
+                'follower_rms_m': list(self.follower_rms_m)}
 
 
 # ---------------------------------------------------------------------------------- one run
@@ -265,28 +376,41 @@ def mission_of(spec: Spec) -> tuple[Mission, dict[str, Any], float, float]:
     joined (NaN on the same-source mission), s. Different sources: the fault strikes
     ``join_lag`` after the last follower has joined, found by a fault-free twin flight up to
     then (the flight with the fault is the same up to its fault: the same seed, plan and
-    channel draws)."""
-    doc = base_document(spec.mission_file)
-    doc.pop('faults', None)
+    channel draws). A generated mission keeps its own faults and counts from the first; a
+    case without faults on different sources (the wide-area mission) counts from the last
+    join, which the flight itself finds (NaN here)."""
+    case = case_of(spec.case)
+    if case.generated:
+        doc = generated_document(*(int(x) for x in spec.case.split('-')[1:]))
+        source = spec.case
+    else:
+        doc = base_document(spec.mission_file)
+        doc.pop('faults', None)
+        source = spec.mission_file
     doc['comms'] = spec.channel.comms(doc.get('comms') or {})
-    case = CASES[spec.case]
-    if case.different_sources:
+    if case.generated:
+        mission = parse_mission(doc, source=source)
+        at = min((f.at for f in mission.faults), default=spec.fault_at)
+        return mission, doc, at, math.nan
+    if case.different_sources and case.faults:
         from auv_bringup.twin import fly
 
-        clean = parse_mission(doc, source=spec.mission_file)
+        clean = parse_mission(doc, source=source)
         probe = fly(clean, GraphOptions(seed=spec.seed, until=min(
             clean.timing.max_time, float(np.max(joins(clean, planned_paths(clean, spec.seed))))
-            + PROBE_MARGIN_S)))
+            + PROBE_MARGIN_S)), consensus=spec.consensus)
         joined = joined_at(probe.t, probe.theta, joins(clean, probe.paths))
         if not math.isfinite(joined):
             raise PlannerError(f'{spec.title}: a follower has not joined its slot by '
                                f't = {probe.t[-1]:.0f} s')
         at = round(joined + spec.join_lag, 1)
+    elif case.different_sources:
+        at, joined = math.nan, math.nan
     else:
         at, joined = spec.fault_at, math.nan
     if case.faults:
         doc['faults'] = [{**f, 'at': at} for f in case.faults]
-    return parse_mission(doc, source=spec.mission_file), doc, at, joined
+    return parse_mission(doc, source=source), doc, at, joined
 
 
 def planned_paths(mission: Mission, seed: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -317,7 +441,8 @@ def measure(spec: Spec, mission: Mission, t: np.ndarray, positions: np.ndarray,
         safety_distance_m=sc.safety_distance, counted_from_s=start, counted_to_s=end,
         end_step=end_step, wall_s=wall_s, how=how,
         max_from_join_m=(metrics.formation_error_max(positions, offsets, t, joined, end)
-                         if math.isfinite(joined) else math.nan))
+                         if math.isfinite(joined) else math.nan),
+        follower_rms_m=tuple(metrics.follower_error_rms(positions, offsets, t, start, end)))
 
 
 def fly_twin(spec: Spec) -> Run:
@@ -329,23 +454,62 @@ def fly_twin(spec: Spec) -> Run:
 
     wall0 = time.monotonic()
     mission, _, start, joined = mission_of(spec)
-    run = fly(mission, GraphOptions(seed=spec.seed))
-    if CASES[spec.case].different_sources:
+    run = fly(mission, GraphOptions(seed=spec.seed), consensus=spec.consensus)
+    case = case_of(spec.case)
+    if case.different_sources:
         again = joined_at(run.t, run.theta, joins(mission, run.paths))
-        if again != joined:
+        if not case.faults:
+            start = joined = again        # no fault: the formation counts from the join
+        elif again != joined:
             # the fault time came from a probe flight: this flight must have joined alike
             raise RuntimeError(f'{spec.title}: joined at t = {again:g} s, the probe at '
                                f't = {joined:g} s')
-    return measure(spec, mission, run.t, run.positions, metrics.sync_error_rms(run.theta),
+    positions = run.positions.copy()
+    for k, name in enumerate(mission.names):
+        lost = mission.lost_at(name)
+        if lost is not None:
+            # a lost vehicle has no state from its loss on (as in auv-mission's summary)
+            positions[k, run.t > lost] = np.nan
+    return measure(spec, mission, run.t, positions, metrics.sync_error_rms(run.theta),
                    start=start, joined=joined, completed=run.end == 'arrived',
                    end_step=run.end_step, wall_s=time.monotonic() - wall0, how='twin')
 
 
-def fly_graph(spec: Spec) -> Run:
-    """Through the real graph with a recording; positions from the recorded odometry."""
+def auv_mission(doc: dict[str, Any], spec: Spec, folder: Path, *,
+                bag: Path | None = None) -> dict[str, Any]:
+    """Fly mission document ``doc`` through the real graph as a user does: ``auv-mission FILE
+    --seed S --json [--bag BAG]``, a subprocess (a sweep's worker thread cannot take the
+    launcher's signal handlers), in a ROS domain it leases itself; its JSON summary.
+
+    Raises RuntimeError if auv-mission printed no summary.
+    """
     import yaml
 
-    from auv_bringup.launcher import RunOptions, run_mission
+    from auv_campaign.runner import parse_summary
+
+    path = folder / f'{spec.id}.yaml'
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    exe = Path(sys.executable).parent / 'auv-mission'
+    args = [str(exe), str(path), '--seed', str(spec.seed), '--json',
+            '--timeout', f'{GRAPH_TIMEOUT_S:g}']
+    if bag is not None:
+        args += ['--bag', str(bag)]
+    env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}  # lease its own
+    out = subprocess.run(args, capture_output=True, text=True, cwd=folder, env=env,
+                         timeout=GRAPH_TIMEOUT_S + 120.0)
+    summary = parse_summary(out.stdout)
+    if summary is None:
+        raise RuntimeError(f'{spec.title}: auv-mission exited {out.returncode} without a '
+                           f'summary: {(out.stderr.strip().splitlines() or [""])[-1]}')
+    return summary
+
+
+#: Wall seconds a graph flight may take before it is given up.
+GRAPH_TIMEOUT_S = 3600.0
+
+
+def fly_graph(spec: Spec) -> Run:
+    """Through the real graph with a recording; positions from the recorded odometry."""
     from auv_viz.plot import load_series
 
     wall0 = time.monotonic()
@@ -353,14 +517,11 @@ def fly_graph(spec: Spec) -> Run:
     own = not spec.workdir
     folder = Path(spec.workdir or tempfile.mkdtemp(prefix='auv-bench-formation-'))
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f'{spec.id}.yaml'
-    path.write_text(yaml.safe_dump(doc, sort_keys=False))
     bag = folder / f'{spec.id}.bag'
     try:
-        s = run_mission(path, RunOptions(seed=spec.seed, bag=bag, progress=False),
-                        log=lambda _text: None)
+        s = auv_mission(doc, spec, folder, bag=bag)
         dt = mission.timing.dt
-        end_step = max(s.steps - 1, 0)        # a run that failed at start-up: step 0 only
+        end_step = max(int(s['steps']) - 1, 0)   # a run that failed at start-up: step 0 only
         t = np.arange(end_step + 1) * dt
         positions = np.full((len(mission.names), end_step + 1, 3), np.nan)
         series = load_series(bag)
@@ -371,18 +532,21 @@ def fly_graph(spec: Spec) -> Run:
             steps = np.rint(v.odom_stamp_ns * 1e-9 / dt).astype(int)
             ok = (steps >= 0) & (steps <= end_step)
             positions[k, steps[ok]] = v.odom_p[ok]
-        if CASES[spec.case].different_sources:
+        if case_of(spec.case).different_sources:
             # from the join as this flight saw it (the probe that placed the fault was a twin)
             joined = joined_at(t, recorded_theta(bag, mission.names, dt, end_step),
-                              joins(mission, planned_paths(mission, spec.seed)))
+                               joins(mission, planned_paths(mission, spec.seed)))
+            if not case_of(spec.case).faults:
+                start = joined
     finally:
         shutil.rmtree(bag, ignore_errors=True)
         shutil.rmtree(folder / f'.{bag.name}.logs', ignore_errors=True)
         if own:
             shutil.rmtree(folder, ignore_errors=True)
-    return measure(spec, mission, t, positions, s.sync_error_rms_s, start=start,
-                   joined=joined, completed=s.completed, end_step=end_step,
-                   wall_s=time.monotonic() - wall0, how='graph')
+    sync = s.get('sync_error_rms_s')
+    return measure(spec, mission, t, positions, math.nan if sync is None else float(sync),
+                   start=start, joined=joined, completed=bool(s.get('completed')),
+                   end_step=end_step, wall_s=time.monotonic() - wall0, how='graph')
 
 
 def recorded_theta(bag: Path, names: list[str], dt: float, end_step: int) -> np.ndarray:
@@ -405,42 +569,84 @@ def recorded_theta(bag: Path, names: list[str], dt: float, end_step: int) -> np.
 
 
 def fly_one(spec: Spec) -> Run:
-    """Fly one run: through the real graph if ``spec.graph``, else on the twin."""
+    """Fly one run: through the real graph if ``spec.graph``, else on the twin (the sweep
+    engine's task)."""
     return fly_graph(spec) if spec.graph else fly_twin(spec)
 
 
-def sweep(specs: list[Spec], workers: int, *,
+#: Fields of :class:`Run` a journal row carries besides the spec (for a rerun's table).
+RUN_FIELDS = ('completed', 'formation_error_rms_m', 'formation_error_max_m', 'sync_error_rms_s',
+              'arrival_spread_s', 'min_separation_m', 'min_clearance_m', 'safety_distance_m',
+              'counted_from_s', 'counted_to_s', 'end_step', 'wall_s', 'how', 'max_from_join_m',
+              'follower_rms_m')
+
+
+def journal_row(run: Run | None, error: str) -> dict[str, Any]:
+    """The runs.jsonl row of one flight: ok, its title, every figure (NaN and inf as null);
+    a failed flight: ok false and why."""
+    if run is None:
+        return {'ok': False, 'reason': error, 'wall_s': 0.0}
+    return {'ok': True, 'title': run.spec.title,
+            **_clean({f: getattr(run, f) for f in RUN_FIELDS})}
+
+
+def run_of(spec: Spec, row: dict[str, Any]) -> Run:
+    """The :class:`Run` a journal row of ``spec`` records (null figures as NaN)."""
+    values: dict[str, Any] = {f: (math.nan if row.get(f) is None else row[f])
+                              for f in RUN_FIELDS}
+    values['completed'] = bool(row['completed'])
+    values['end_step'] = int(row['end_step'])
+    values['how'] = str(row['how'])
+    values['follower_rms_m'] = tuple(math.nan if x is None else x
+                                     for x in row.get('follower_rms_m') or ())
+    return Run(spec, **values)
+
+
+def sweep(specs: list[Spec], workers: int, *, journal: Path | None = None,
+          progress: bool = False,
           log: Callable[[str], None] = lambda s: print(s, file=sys.stderr, flush=True)
-          ) -> list[Run]:
-    """Fly every spec (a pool of ``workers`` processes; 1: in this process), in spec order."""
-    out: dict[int, Run] = {}
+          ) -> tuple[list[Run], list[tuple[Spec, str]]]:
+    """Fly every spec through the sweep engine (:func:`auv_campaign.run_tasks`: a Dask
+    LocalCluster of ``workers`` processes) and return the runs in spec order, and each spec
+    that failed twice with why.
+
+    ``journal`` is the runs.jsonl: a spec it holds settled is not flown again (None: a
+    scratch journal, removed after).
+    """
+    from auv_campaign import Journal, run_tasks
+
+    scratch = None
+    if journal is None:
+        scratch = Path(tempfile.mkdtemp(prefix='auv-bench-formation-journal-'))
+        journal = scratch / 'runs.jsonl'
     n = len(specs)
+    counted = [0]
 
-    def done(i: int, r: Run) -> None:
-        out[i] = r
-        log(f'[{len(out)}/{n}] {r.spec.title}: rms {r.formation_error_rms_m:.2f} m, '
-            f'{"completed" if r.completed else "NOT completed"}, {r.wall_s:.0f} s')
+    def record(spec: Spec, attempt: int, run: Run | None, error: str) -> dict[str, Any]:
+        counted[0] += 1
+        if run is None:
+            log(f'[{counted[0]}] {spec.title}: FAILED (attempt {attempt}): {error}')
+        else:
+            log(f'[{counted[0]}/{n}] {run.spec.title}: rms {run.formation_error_rms_m:.2f} m, '
+                f'{"completed" if run.completed else "NOT completed"}, {run.wall_s:.0f} s')
+        return journal_row(run, error)
 
-    if workers <= 1 or n <= 1:
-        for i, s in enumerate(specs):
-            done(i, fly_one(s))
-    else:
-        # spawn: a worker starts clean (no inherited DDS or thread state); one BLAS thread
-        # each, set in the environment it inherits (its numpy loads before any initializer),
-        # and given back afterwards: a plan is the same either way, only the speed differs
-        before = os.environ.get('OPENBLAS_NUM_THREADS')
-        os.environ['OPENBLAS_NUM_THREADS'] = '1'
-        try:
-            with ProcessPoolExecutor(min(workers, n), mp_context=get_context('spawn')) as pool:
-                futures = {pool.submit(fly_one, s): i for i, s in enumerate(specs)}
-                for f in as_completed(futures):
-                    done(futures[f], f.result())
-        finally:
-            if before is None:
-                os.environ.pop('OPENBLAS_NUM_THREADS', None)
-            else:
-                os.environ['OPENBLAS_NUM_THREADS'] = before
-    return [out[i] for i in range(n)]
+    try:
+        book = Journal(journal)
+        run_tasks(fly_one, specs, book, key=Spec.key, record=record, workers=workers,
+                  progress=progress, name=PROG, log=log)
+        last: dict[str, dict[str, Any]] = {r['id']: r for r in book.read()}
+    finally:
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
+    runs, failed = [], []
+    for spec in specs:
+        got = last.get(spec.key())
+        if got is not None and got['ok']:
+            runs.append(run_of(spec, got))
+        else:
+            failed.append((spec, got['reason'] if got else 'not flown'))
+    return runs, failed
 
 
 # ------------------------------------------------------------------------------ reduction
@@ -496,12 +702,71 @@ class Cell:
 
 
 def cells(runs: list[Run]) -> dict[tuple[str, Channel], Cell]:
-    """The runs grouped by (case, channel), in the order first met."""
+    """The runs of the shipped law grouped by (case, channel), in the order first met."""
     out: dict[tuple[str, Channel], Cell] = {}
     for r in runs:
+        if r.spec.law != 'full':
+            continue
         key = (r.spec.case, r.spec.channel)
         out.setdefault(key, Cell(*key)).runs.append(r)
     return out
+
+
+def law_controls(runs: list[Run]) -> list[dict[str, Any]]:
+    """Per case and control channel: the median formation error RMS and max [m] and the
+    seeds completed under each law (``full``, the controls) and with no message delivered
+    (bernoulli at dropout 1, where the sweep has it), and which part of the law
+    holds the fleet: the law whose removal raises the RMS the most (``eq40`` when turning
+    eq. 40's gain terms off does, ``pace+brake`` when turning the pace term and the brake off
+    does; ``neither`` when neither control is 2x the full law's figure and 0.1 m more)."""
+    groups: dict[tuple[str, Channel], dict[str, list[Run]]] = {}
+    for r in runs:
+        ch = r.spec.channel
+        if ch in CONTROL_CHANNELS:
+            groups.setdefault((r.spec.case, ch), {}).setdefault(r.spec.law, []).append(r)
+    cut_off = Channel('bernoulli', 1.0)     # nothing delivered: the channel model is moot
+    out = []
+    for (case, ch), by_law in groups.items():
+        if 'full' not in by_law or len(by_law) < 2:
+            continue
+        row: dict[str, Any] = {'case': case, 'model': ch.model, 'dropout': ch.dropout}
+        for law, rs in by_law.items():
+            c = Cell(case, ch, rs)
+            row[law] = {'formation_error_rms_m': c.median('formation_error_rms_m'),
+                        'formation_error_max_m': c.median('formation_error_max_m'),
+                        'completed': c.completed, 'seeds': len(rs)}
+        cut = [r for r in runs if r.spec.case == case and r.spec.law == 'full'
+               and r.spec.channel == cut_off]
+        if cut:
+            c = Cell(case, cut_off, cut)
+            row['no-messages'] = {'formation_error_rms_m': c.median('formation_error_rms_m'),
+                                  'formation_error_max_m': c.median('formation_error_max_m'),
+                                  'completed': c.completed, 'seeds': len(c.runs)}
+        full = row['full']['formation_error_rms_m']
+        rise = {'eq40': row.get('no-eq40', {}).get('formation_error_rms_m', math.nan),
+                'pace+brake': row.get('eq40-only', {}).get('formation_error_rms_m', math.nan)}
+        worst = max(rise, key=lambda k: rise[k] if math.isfinite(rise[k]) else -math.inf)
+        # a part holds the fleet if the fleet without it is 2x off and 0.1 m more at least
+        # (the nominal case's centimetres double without meaning anything)
+        row['holds'] = (worst if rise[worst] >= max(HOLDS_RATIO * full, full + HOLDS_MIN_M)
+                        else 'neither')
+        out.append(row)
+    return out
+
+
+def write_generated(specs: list[Spec], folder: Path) -> None:
+    """Each generated mission of ``specs`` as a mission file in ``folder`` (its own channel:
+    the sweep's channel replaces it), for a person to read or fly with ``auv-mission``."""
+    import yaml
+
+    names = sorted({s.case for s in specs if case_of(s.case).generated})
+    if not names:
+        return
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        seed, index = (int(x) for x in name.split('-')[1:])
+        (folder / f'{name}.yaml').write_text(
+            yaml.safe_dump(generated_document(seed, index), sort_keys=False))
 
 
 @dataclass(frozen=True)
@@ -590,46 +855,89 @@ def targets(table: dict[tuple[str, Channel], Cell], check: list[dict[str, Any]] 
 # ------------------------------------------------------------------------ twin vs graph
 
 
-def graph_check(specs: list[Spec], twins: dict[Spec, Run],
-                log: Callable[[str], None]) -> list[dict[str, Any]]:
-    """Fly each spec through the real graph as ``auv-mission`` does (no recording) and put its
-    summary beside the twin's figures: the same end step and formation error, or the twin does
-    not measure what a user meets. The formation error windows agree by construction (from the
-    first fault to the leader's arrival in both); that is checked too."""
-    import yaml
+def graph_summary(spec: Spec) -> dict[str, Any]:
+    """Fly ``spec`` through the real graph as ``auv-mission`` does (no recording): its summary,
+    with ``wall_s``, the wall seconds the flight took (the sweep engine's graph task)."""
+    _, doc, _, _ = mission_of(spec)
+    folder = Path(tempfile.mkdtemp(prefix='auv-bench-formation-check-'))
+    try:
+        wall0 = time.monotonic()
+        summary = auv_mission(doc, spec, folder)
+        return {**summary, 'wall_s': time.monotonic() - wall0}
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
-    from auv_bringup.launcher import RunOptions, run_mission
 
+def graph_row(spec: Spec, twin: Run, s: dict[str, Any]) -> dict[str, Any]:
+    """The twin's figures beside the graph's summary ``s`` (``auv-mission --json``): the same
+    end step and formation error, or the twin does not measure what a user meets. The formation
+    error windows agree by construction (from the first fault to the leader's arrival in
+    both); that is checked too."""
+    start = twin.counted_from_s
+    rms = math.nan if s.get('formation_error_rms_m') is None else s['formation_error_rms_m']
+    diff = rms - twin.formation_error_rms_m
+    counted = s.get('counted_from_s')
+    same_window = counted is not None and abs(counted - start) < 1e-9
+    row = {'title': spec.title, 'case': spec.case, 'model': spec.channel.model,
+           'dropout': spec.channel.dropout, 'seed': spec.seed,
+           'twin_end_step': twin.end_step, 'graph_end_step': int(s['steps']) - 1,
+           'twin_rms_m': twin.formation_error_rms_m, 'graph_rms_m': rms,
+           'rms_difference_m': diff, 'twin_completed': twin.completed,
+           'graph_completed': bool(s.get('completed')), 'graph_reason': s.get('reason', ''),
+           'graph_counted_from_s': counted, 'twin_counted_from_s': start,
+           'twin_wall_s': twin.wall_s, 'graph_wall_s': float(s.get('wall_s') or 0.0)}
+    row['agrees'] = bool(twin.end_step == row['graph_end_step'] and abs(diff) <= 1e-3 and
+                         twin.completed == row['graph_completed'] and same_window)
+    return row
+
+
+def graph_check(specs: list[Spec], twins: dict[Spec, Run], log: Callable[[str], None], *,
+                journal: Path | None = None) -> list[dict[str, Any]]:
+    """Fly each spec through the real graph (:func:`graph_summary`, one at a time through the
+    sweep engine: a graph keeps both cores busy) and put its summary beside the twin's figures
+    (:func:`graph_row`). ``journal`` as for :func:`sweep`; its graph rows are keyed
+    ``graph-check_<key>``."""
+    from auv_campaign import Journal, run_tasks
+
+    scratch = None
+    if journal is None:
+        scratch = Path(tempfile.mkdtemp(prefix='auv-bench-formation-journal-'))
+        journal = scratch / 'runs.jsonl'
+
+    def key(spec: Spec) -> str:
+        return f'graph-check_{spec.key()}'
+
+    def record(spec: Spec, attempt: int, summary: dict | None, error: str) -> dict[str, Any]:
+        if summary is None:
+            log(f'graph check {spec.title}: FAILED (attempt {attempt}): {error}')
+            return {'ok': False, 'reason': error, 'wall_s': 0.0}
+        return {'ok': True, 'wall_s': summary['wall_s'], 'summary': _clean(summary)}
+
+    try:
+        book = Journal(journal)
+        run_tasks(graph_summary, specs, book, key=key, record=record, workers=1,
+                  progress=False, name=f'{PROG} graph check', log=log)
+        last = {r['id']: r for r in book.read()}
+    finally:
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
     rows = []
     for spec in specs:
-        twin = twins.get(spec) or fly_twin(spec)
-        mission, doc, start, _ = mission_of(spec)
-        folder = Path(tempfile.mkdtemp(prefix='auv-bench-formation-check-'))
-        try:
-            path = folder / f'{spec.id}.yaml'
-            path.write_text(yaml.safe_dump(doc, sort_keys=False))
-            wall0 = time.monotonic()
-            s = run_mission(path, RunOptions(seed=spec.seed, progress=False),
-                            log=lambda _text: None)
-            wall = time.monotonic() - wall0
-        finally:
-            shutil.rmtree(folder, ignore_errors=True)
-        diff = s.formation_error_rms_m - twin.formation_error_rms_m
-        same_window = abs(s.counted_from_s - start) < 1e-9
-        row = {'title': spec.title, 'case': spec.case, 'model': spec.channel.model,
-               'dropout': spec.channel.dropout, 'seed': spec.seed,
-               'twin_end_step': twin.end_step, 'graph_end_step': s.steps - 1,
-               'twin_rms_m': twin.formation_error_rms_m, 'graph_rms_m': s.formation_error_rms_m,
-               'rms_difference_m': diff, 'twin_completed': twin.completed,
-               'graph_completed': s.completed, 'graph_reason': s.reason,
-               'graph_counted_from_s': s.counted_from_s, 'twin_counted_from_s': start,
-               'twin_wall_s': twin.wall_s, 'graph_wall_s': wall}
-        row['agrees'] = bool(twin.end_step == s.steps - 1 and abs(diff) <= 1e-3 and
-                             twin.completed == s.completed and same_window)
-        log(f'graph check {spec.title}: end step twin {twin.end_step} / graph {s.steps - 1}, '
-            f'formation RMS twin {twin.formation_error_rms_m:.3f} / graph '
-            f'{s.formation_error_rms_m:.3f} m (difference {diff:+.2e}), '
-            f'{twin.wall_s:.0f} s / {wall:.0f} s wall')
+        twin = twins[spec]
+        got = last.get(key(spec))
+        if got is None or not got['ok']:
+            rows.append({'title': spec.title, 'agrees': False, 'twin_end_step': twin.end_step,
+                         'graph_end_step': -1, 'twin_rms_m': twin.formation_error_rms_m,
+                         'graph_rms_m': math.nan, 'rms_difference_m': math.nan,
+                         'twin_completed': twin.completed, 'graph_completed': False,
+                         'graph_reason': got['reason'] if got else 'not flown',
+                         'twin_wall_s': twin.wall_s, 'graph_wall_s': 0.0})
+            continue
+        row = graph_row(spec, twin, got['summary'])
+        log(f'graph check {spec.title}: end step twin {twin.end_step} / graph '
+            f'{row["graph_end_step"]}, formation RMS twin {twin.formation_error_rms_m:.3f} / '
+            f'graph {row["graph_rms_m"]:.3f} m (difference {row["rms_difference_m"]:+.2e}), '
+            f'{twin.wall_s:.0f} s / {row["graph_wall_s"]:.0f} s wall')
         rows.append(row)
     return rows
 
@@ -646,10 +954,30 @@ def _stat(c: Cell, name: str, digits: int) -> str:
     return f'{_f(med, digits)} [{_f(q25, digits)}, {_f(q75, digits)}]'
 
 
+def cut_off_table(rows: list[dict[str, Any]]) -> list[tuple[str, tuple[float, float]]]:
+    """(label, (auv1, auv2) median RMS [m]) of the slow follower linked, cut off and with no
+    message delivered, from the bernoulli rows; empty without the cut-off case."""
+    def med(case: str, dropout: float) -> tuple[float, float] | None:
+        got = [r['follower_rms_m'] for r in rows if r['case'] == case and r['model'] ==
+               'bernoulli' and r['dropout'] == dropout and len(r.get('follower_rms_m') or ()) == 2]
+        if not got:
+            return None
+        a = np.array([[math.nan if x is None else x for x in g] for g in got], dtype=float)
+        return float(np.nanmedian(a[:, 0])), float(np.nanmedian(a[:, 1]))
+
+    picks = [('slow follower, linked (p=0)', med('slow-follower', 0.0)),
+             ('slow follower cut off (comms fault)', med('slow-follower-cut-off', 0.0)),
+             ('slow follower, no message at all (p=1)', med('slow-follower', 1.0))]
+    if picks[1][1] is None:
+        return []
+    return [(label, v) for label, v in picks if v is not None]
+
+
 def markdown(result: dict[str, Any], table: dict[tuple[str, Channel], Cell],
              checks: list[Target]) -> str:
     """The report: cells (median [IQR]), the source, the twin-vs-graph table, PASS/FAIL lines."""
-    rows = [f'`{PROG}` ({result["mode"]}): seeds {", ".join(map(str, result["seeds"]))}, '
+    rows = [f'`{PROG}` ({result["mode"]}; law controls on the twin): seeds '
+            f'{", ".join(map(str, result["seeds"]))}, '
             f'l_min = {result["safety_distance"]:g} m; median [inter-quartile range] over the '
             f'seeds', '',
             '| case | channel | dropout | completed | formation RMS m | formation max m | '
@@ -674,6 +1002,48 @@ def markdown(result: dict[str, Any], table: dict[tuple[str, Channel], Cell],
              'its join time) '
              'to the leader\'s arrival; dropout 1 '
              'is the ablation (no message delivered).', '']
+    gen = result.get('generated') or {}
+    if gen.get('missions'):
+        rows += [f'Generated fault missions ({", ".join(gen["missions"])}): drawn from seed '
+                 f'{gen["seed"]} (auv_bench.formation_missions: heading, obstacles, two faults '
+                 'and their times); formation error from the first fault, a lost vehicle '
+                 'counted up to its loss; completed: every vehicle still flying at its slot.',
+                 '']
+    if any(r['case'] == 'wide-area' for r in result['runs']):
+        rows += [f'wide-area: `{WIDE_AREA}`, starts 600-850 m apart (beyond the 500 m critical '
+                 'range: range loss until the approach legs close in); formation error from '
+                 'the last follower\'s join.', '']
+    cut = cut_off_table(result['runs'])
+    if cut:
+        rows += ['One follower cut off (auv1 at 25 % thrust from the fault; `comms` fault on its '
+                 'links from then on): each follower\'s formation error RMS, m, median over the '
+                 'seeds:', '', '| flight | auv1 | auv2 |', '|---|---:|---:|',
+                 *[f'| {label} | {_f(a, 2)} | {_f(b, 2)} |' for label, (a, b) in cut], '']
+    if result.get('law_controls'):
+        rows += ['Which part of the law holds the fleet: formation error RMS / max, m (median '
+                 'over the seeds; completed seeds in brackets) with the shipped law, with eq. '
+                 "40's gain terms off (no-eq40: beta = delta_c = 0), with the pace term and the "
+                 'brake off (eq40-only: rate_gain = 0, max_lead = 1e6 s), and with no message '
+                 'delivered (bernoulli p=1):', '',
+                 '| case | channel | full | no-eq40 | eq40-only | no messages | holds it |',
+                 '|---|---|---:|---:|---:|---:|---|']
+
+        def law(row: dict[str, Any], name: str) -> str:
+            v = row.get(name)
+            if not v:
+                return '-'
+            return (f'{_f(v["formation_error_rms_m"], 2)} / {_f(v["formation_error_max_m"], 2)}'
+                    f' ({v["completed"]}/{v["seeds"]})')
+
+        for row in result['law_controls']:
+            rows.append(f'| {row["case"]} | {row["model"]} p={row["dropout"]:g} | '
+                        f'{law(row, "full")} | {law(row, "no-eq40")} | {law(row, "eq40-only")} '
+                        f'| {law(row, "no-messages")} | {row["holds"]} |')
+        rows.append('')
+    if result.get('failed'):
+        rows += ['Runs that failed twice (left out of the tables):', '']
+        rows += [f'- {f["title"]}: {f["reason"]}' for f in result['failed']]
+        rows.append('')
     if result.get('graph_check'):
         rows += ['Twin against graph (the graph\'s figures are `auv-mission`\'s summary):', '',
                  '| run | end step twin | end step graph | formation RMS twin m | '
@@ -746,7 +1116,8 @@ def figure(table: dict[tuple[str, Channel], Cell], path: Path) -> None:
     ax.set_ylabel('formation error RMS, m (median over seeds, IQR band)')
     ax.set_title('Formation error against message dropout')
     ax.grid(True, which='both', alpha=0.3)
-    ax.legend(fontsize=7, loc='center left', bbox_to_anchor=(1.01, 0.5))
+    if ax.get_legend_handles_labels()[0]:   # a sweep of generated missions draws no line
+        ax.legend(fontsize=7, loc='center left', bbox_to_anchor=(1.01, 0.5))
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -841,10 +1212,15 @@ def _mission_file(name: str, flag: str) -> str:
 
 
 def build_specs(args: argparse.Namespace) -> list[Spec]:
-    """Every run the command line asks for; BadArgument for a bad option or mission."""
-    cases = _names(args.cases, CASES, 'cases')
+    """Every run the command line asks for; BadArgument for a bad option or mission.
+
+    Each case flies with the shipped law on the channels :func:`case_channels` gives it, and
+    with each control law of ``--laws`` on those of :data:`CONTROL_CHANNELS` among them.
+    """
+    cases = _names(args.cases, [*CASES, GENERATED], 'cases')
     models = _names(args.models, MODELS, 'models')
     dropouts = _floats(args.dropouts, 'dropouts')
+    laws = _names(args.laws, CONTROL_LAWS, 'laws') if args.laws else []
     seeds = [1] if args.quick else _seeds(args.seeds)
     files = {False: _mission_file(args.same_source, 'same-source'),
              True: _mission_file(args.different_sources, 'different-sources')}
@@ -852,13 +1228,38 @@ def build_specs(args: argparse.Namespace) -> list[Spec]:
         raise BadArgument(f'--fault-at: must be positive (got {args.fault_at:g})')
     if args.workers is not None and args.workers < 1:
         raise BadArgument(f'--workers: must be at least 1 (got {args.workers})')
-    specs = [Spec(case, ch, seed, files[CASES[case].different_sources], args.fault_at,
-                  JOIN_LAG_S, args.graph)
-             for case in cases for ch in channels(models, dropouts) for seed in seeds]
-    for f in {s.mission_file for s in specs}:   # every bad mission is one line before flying
+    if args.generated < 1:
+        raise BadArgument(f'--generated: must be at least 1 (got {args.generated})')
+    if args.generated_seed < 0:
+        raise BadArgument(f'--generated-seed: must be >= 0 (got {args.generated_seed})')
+    chosen: list[Case] = []
+    for name in cases:
+        if name == GENERATED:
+            chosen += [generated_case(args.generated_seed, i)
+                       for i in range(1, args.generated + 1)]
+        else:
+            chosen.append(CASES[name])
+    all_channels = channels(models, dropouts)
+    specs = []
+    for case in chosen:
+        file = ('' if case.generated else
+                _mission_file(case.mission, 'cases') if case.mission
+                else files[case.different_sources])
+        for ch in case_channels(case, all_channels):
+            for law in ['full', *(x for x in laws if ch in CONTROL_CHANNELS)]:
+                # a law control flies on the twin only: auv-mission takes no consensus
+                # override (the law is the launcher's, from the mission's channel)
+                specs += [Spec(case.name, ch, seed, file, args.fault_at, JOIN_LAG_S,
+                               args.graph and law == 'full', law=law) for seed in seeds]
+    checked: set[str] = set()
+    for spec in specs:            # every bad mission is one line before flying
+        if spec.mission_file in checked or (case_of(spec.case).generated
+                                            and spec.case in checked):
+            continue
+        checked.add(spec.mission_file or spec.case)
         try:
-            mission_of(replace(next(s for s in specs if s.mission_file == f),
-                               case='nominal'))
+            mission_of(replace(spec, case='nominal') if not (case_of(spec.case).generated
+                               or case_of(spec.case).mission) else spec)
         except PlannerError as exc:
             raise BadArgument(str(exc)) from None
     return specs
@@ -867,8 +1268,18 @@ def build_specs(args: argparse.Namespace) -> list[Spec]:
 def main(argv: list[str] | None = None) -> int:
     """Fly the sweep and report; exit status 0 if every target holds, 1 if not, 2 bad options."""
     ap = _Parser(prog=PROG, description=__doc__.split('\n\n')[0])
-    ap.add_argument('--cases', default=','.join(CASES),
-                    help=f'comma-separated, of {", ".join(CASES)} (default all)')
+    ap.add_argument('--cases', default=','.join([*CASES, GENERATED]),
+                    help=f'comma-separated, of {", ".join([*CASES, GENERATED])} (default all;'
+                         f' {GENERATED}: the --generated missions drawn from --generated-seed)')
+    ap.add_argument('--laws', default=','.join(CONTROL_LAWS),
+                    help='the consensus-law controls flown beside the shipped law, '
+                         f'comma-separated, of {", ".join(CONTROL_LAWS)} (default both; '
+                         'empty: none)')
+    ap.add_argument('--generated', type=int, default=GENERATED_COUNT, metavar='N',
+                    help=f'generated fault missions flown (default {GENERATED_COUNT})')
+    ap.add_argument('--generated-seed', type=int, default=GENERATED_SEED, metavar='SEED',
+                    help=f'seed the generated missions are drawn from (default '
+                         f'{GENERATED_SEED})')
     ap.add_argument('--models', default=','.join(MODELS),
                     help='comma-separated, of bernoulli, gilbert-elliott, acoustic (default all;'
                          ' acoustic: at its defaults and with 30 %% bursty loss)')
@@ -890,7 +1301,11 @@ def main(argv: list[str] | None = None) -> int:
                     help='when the same-source faults strike, simulated s (default 60)')
     ap.add_argument('--json', action='store_true', help='print the JSON instead of the table')
     ap.add_argument('--out', type=Path,
-                    help='write formation.json, formation.md and formation.png here')
+                    help='write formation.json, formation.md, formation.png, runs.jsonl and '
+                         'the generated missions here; a rerun into the same folder flies only '
+                         'the runs it does not hold yet')
+    ap.add_argument('--progress', action=argparse.BooleanOptionalAction, default=False,
+                    help="the sweep engine's progress line on stderr (default: a line per run)")
     try:
         args = ap.parse_args(argv)
         specs = build_specs(args)
@@ -900,29 +1315,59 @@ def main(argv: list[str] | None = None) -> int:
     workers = args.workers or (1 if args.graph else (os.cpu_count() or 1))
     log = lambda text: print(text, file=sys.stderr, flush=True)  # noqa: E731
     wall0 = time.monotonic()
-    runs = sweep(specs, workers, log=log)
-    check_rows: list[dict[str, Any]] = []
+    journal = None
+    if args.out:
+        args.out.mkdir(parents=True, exist_ok=True)
+        journal = args.out / 'runs.jsonl'
+        write_generated(specs, args.out / 'missions')
+    check_specs: list[Spec] = []
     if args.graph_check:
-        twins = {r.spec: r for r in runs if not args.graph}
         base = _mission_file(args.same_source, 'same-source')
         seed = 1 if args.quick else _seeds(args.seeds)[0]
         check_specs = [Spec('slow-follower', Channel('bernoulli', p), seed, base, args.fault_at)
                        for p in (0.0, 1.0)]
-        check_rows = graph_check(check_specs, twins, log)
+    graph_specs = [s for s in specs if s.graph]
+    twin_specs = [s for s in specs if not s.graph]
+    # the check's twins: flown with the sweep (kept out of its table if it has them not)
+    extra = [s for s in check_specs if s not in twin_specs]
+    try:
+        flown, failed = sweep(twin_specs + extra, workers, journal=journal,
+                              progress=args.progress, log=log)
+        if graph_specs:
+            on_graph, failed_graph = sweep(graph_specs, 1, journal=journal,
+                                           progress=args.progress, log=log)
+            flown, failed = flown + on_graph, failed + failed_graph
+    except CampaignError as exc:
+        print(f'{PROG}: {exc}', file=sys.stderr)
+        return 2
+    twins = {r.spec: r for r in flown}
+    order = {s: i for i, s in enumerate(specs)}
+    runs = sorted((r for r in flown if r.spec in order), key=lambda r: order[r.spec])
+    check_rows: list[dict[str, Any]] = []
+    if check_specs and all(s in twins for s in check_specs):
+        check_rows = graph_check(check_specs, twins, log, journal=journal)
     table = cells(runs)
     checks = targets(table, check_rows)
+    checks += [Target(f'{s.title}: flown ({why})', False) for s, why in failed]
     l_min = runs[0].safety_distance_m if runs else math.nan
     result = {'safety_distance': l_min, 'mode': 'graph' if args.graph else 'twin',
               'seeds': sorted({s.seed for s in specs}), 'fault_at_s': args.fault_at,
               'join_lag_s': JOIN_LAG_S, 'wall_s': round(time.monotonic() - wall0, 1),
               'workers': workers, 'source': source_state(),
-              'runs': [r.row() for r in runs],
+              'runs': [r.row() for r in runs if r.spec.law == 'full'],
+              'control_runs': [{**r.row(), 'law': r.spec.law} for r in runs
+                               if r.spec.law != 'full'],
               'cells': [c.summary() for c in table.values()],
+              'laws': {k: v for k, v in LAWS.items()},
+              'law_controls': law_controls(runs),
+              'generated': {'seed': args.generated_seed,
+                            'missions': sorted({s.case for s in specs
+                                                if case_of(s.case).generated})},
+              'failed': [{'title': s.title, 'reason': why} for s, why in failed],
               'graph_check': check_rows,
               'targets': [{'text': t.text, 'ok': t.ok, 'kind': t.kind} for t in checks]}
     text = markdown(result, table, checks)
     if args.out:
-        args.out.mkdir(parents=True, exist_ok=True)
         (args.out / 'formation.json').write_text(json.dumps(_clean(result), indent=2) + '\n')
         (args.out / 'formation.md').write_text(text + '\n')
         figure(table, args.out / 'formation.png')

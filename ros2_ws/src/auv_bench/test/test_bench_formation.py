@@ -8,7 +8,6 @@ The real sweep is a benchmark, not a test."""
 import json
 import math
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -57,7 +56,7 @@ def test_a_bad_mission_file_is_one_line_before_anything_flies(tmp_path, capsys):
 
 def test_tiny_sweep_json_files_and_the_ablation(tmp_path, capsys):
     code = formation.main([*SMALL, '--cases', 'nominal,slow-follower', '--models', 'bernoulli',
-                           '--dropouts', '1,0', '--json', '--workers', '2',
+                           '--dropouts', '1,0', '--json', '--workers', '2', '--laws', '',
                            '--out', str(tmp_path)])
     out, err = capsys.readouterr()
     result = json.loads(out)
@@ -142,32 +141,19 @@ def test_targets_fail_when_the_figure_misses():
     assert [t.ok for t in bad] == [False, False, True, False]
 
 
-def test_the_graph_check_fails_when_the_graph_differs(monkeypatch):
+def test_the_graph_check_fails_when_the_graph_differs():
     """The control can fail: a graph ending one step later, or measuring another formation
-    error, or counting it from elsewhere, disagrees with the twin (run_mission stubbed with the
-    twin's own figures, then spoilt)."""
-    import auv_bringup.launcher
-
+    error, or counting it from elsewhere, disagrees with the twin (auv-mission's summary
+    stood in by the twin's own figures, then spoilt)."""
     spec = formation.Spec('slow-follower', formation.Channel('bernoulli', 1.0), 1, TRIO,
                           fault_at=10.0)
     twin = formation.fly_twin(spec)
-    spoil: dict = {}
-
-    def fake_run_mission(path, opts):
-        assert opts.seed == 1 and 'auv1' in Path(path).read_text()   # the faulted mission
-        s = {'steps': twin.end_step + 1, 'formation_error_rms_m': twin.formation_error_rms_m,
-             'completed': twin.completed, 'reason': 'stub', 'counted_from_s': 10.0, **spoil}
-        return SimpleNamespace(**s)
-
-    monkeypatch.setattr(auv_bringup.launcher, 'run_mission',
-                        lambda path, opts, log=None: fake_run_mission(path, opts))
-    verdicts = []
-    for change in ({}, {'steps': twin.end_step + 2},
-                   {'formation_error_rms_m': twin.formation_error_rms_m + 0.01},
-                   {'counted_from_s': 0.0}, {'completed': False}):
-        spoil = change
-        [row] = formation.graph_check([spec], {spec: twin}, lambda _text: None)
-        verdicts.append(row['agrees'])
+    same = {'steps': twin.end_step + 1, 'formation_error_rms_m': twin.formation_error_rms_m,
+            'completed': twin.completed, 'reason': 'stub', 'counted_from_s': 10.0}
+    verdicts = [formation.graph_row(spec, twin, {**same, **change})['agrees']
+                for change in ({}, {'steps': twin.end_step + 2},
+                               {'formation_error_rms_m': twin.formation_error_rms_m + 0.01},
+                               {'counted_from_s': 0.0}, {'completed': False})]
     assert verdicts == [True, False, False, False, False]
 
 

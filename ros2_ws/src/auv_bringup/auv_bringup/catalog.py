@@ -19,6 +19,11 @@ PAPER_MISSIONS = (
 )
 #: Each paper mission over the acoustic TDMA channel, otherwise the same mission.
 ACOUSTIC_TWINS = tuple(f'{name}-acoustic' for name in PAPER_MISSIONS)
+#: Missions beyond the paper's cube: a fleet that starts farther apart than the acoustic
+#: modem's critical range (500 m), so range loss drops packets until the fleet closes in.
+WIDE_AREA_MISSIONS = ('wide-area-acoustic',)
+#: Every shipped mission by name, as :func:`shipped_missions` finds their files.
+SHIPPED_MISSIONS = PAPER_MISSIONS + ACOUSTIC_TWINS + WIDE_AREA_MISSIONS
 
 
 def find_mission(name: str | Path) -> Path:

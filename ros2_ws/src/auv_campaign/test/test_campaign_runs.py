@@ -1,6 +1,7 @@
 """Campaigns that fly: a grid of real ``auv-mission`` subprocesses through the node graph on the
-default LocalCluster (the tiny test mission, stopped at 15 simulated seconds); then, where the
-subject is the orchestration, a stand-in auv-mission (``stand_in_mission.py``, named by
+default LocalCluster (the tiny test mission at two dropouts, stopped at 15 simulated seconds);
+then, where the subject is the orchestration (cells over several seeds and dropouts, retries,
+resuming), a stand-in auv-mission (``stand_in_mission.py``, named by
 ``AUV_CAMPAIGN_MISSION`` as a user names a wrapper) on a scheduler and workers started as
 separate processes, with runs that fail and are retried, killed and resumed."""
 
@@ -31,7 +32,8 @@ DATA = Path(__file__).resolve().parents[4] / 'tests' / 'data'
 TINY = DATA / 'tiny-mission.yaml'
 CLI = str(Path(sys.executable).parent / 'auv-campaign')
 UNTIL = 15.0
-GRID = {'name': 'grid', 'missions': [str(TINY)], 'seeds': [1, 2], 'dropout': [0.0, 0.4],
+#: Flown for real: a cell per dropout (the stand-in's grid below has several seeds a cell).
+GRID = {'name': 'grid', 'missions': [str(TINY)], 'seeds': [1], 'dropout': [0.0, 0.4],
         'model': ['bernoulli'], 'until': UNTIL}
 
 
@@ -105,7 +107,7 @@ def test_a_grid_campaign_on_the_default_local_cluster(tmp_path):
     rows = rows_of(out)
     check_grid_outputs(out, rows, GRID)
     progress = [line for line in p.stderr.splitlines() if line.startswith('[')]
-    assert len(progress) == len(rows) and progress[-1].startswith('[4/4] 4 ok, 0 failed')
+    assert len(progress) == len(rows) and progress[-1].startswith('[2/2] 2 ok, 0 failed')
     assert '| tiny | bernoulli | mission |' in p.stdout      # the table, on stdout
     again = subprocess.run([CLI, str(campaign), '--out', str(out)], capture_output=True,
                            text=True, timeout=60)
@@ -153,8 +155,8 @@ def dask_cluster(tmp_path, stand_in):
 
 def test_a_campaign_on_a_separate_scheduler_and_failing_runs_retried_once(tmp_path,
                                                                           dask_cluster):
-    # whole missions, to the goal (one seed: the grid test above covers seeds)
-    full = {**{k: v for k, v in GRID.items() if k != 'until'}, 'seeds': [1]}
+    # whole missions, to the goal: two seeds in each dropout's cell
+    full = {**{k: v for k, v in GRID.items() if k != 'until'}, 'seeds': [1, 2]}
     out = tmp_path / 'grid'
     rows = run_campaign(load_campaign(full), out, scheduler=dask_cluster, progress=False)
     check_grid_outputs(out, rows, full)

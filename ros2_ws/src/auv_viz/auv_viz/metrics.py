@@ -51,6 +51,19 @@ def formation_error_rms(positions, offsets, t, start: float, end: float = np.inf
     return float(np.sqrt(np.mean(e ** 2))) if e.size else float('nan')
 
 
+def follower_error_rms(positions, offsets, t, start: float, end: float = np.inf
+                       ) -> list[float]:
+    """RMS formation error [m] of each vehicle but the first over steps in [start, end] s
+    (NaN for one with no finite error there): who of the fleet keeps its slot."""
+    e = formation_errors(positions, offsets)[1:]
+    sel = (t >= start) & (t <= end)
+    out = []
+    for row in e[:, sel]:
+        row = row[np.isfinite(row)]
+        out.append(float(np.sqrt(np.mean(row ** 2))) if row.size else float('nan'))
+    return out
+
+
 def formation_error_max(positions, offsets, t, start: float, end: float = np.inf) -> float:
     """Largest formation error [m] over vehicles and steps in [start, end] s.
 
