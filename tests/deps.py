@@ -54,13 +54,15 @@ KEYS: dict[str, Dep] = {
     'mealpy': Dep('python3-mealpy-pip', 'mealpy'),
     'pygad': Dep('python3-pygad-pip', 'pygad'),
     'ompl': Dep('python3-ompl-pip', 'ompl'),
+    'nevergrad': Dep('python3-nevergrad-pip', 'nevergrad'),
 }
 
 # Distributions a package requires only through an extra (setup.py extras_require), not in
 # install_requires: the peers libraries live in .venv-peers (`make bench-peers`), not in .venv,
 # since mealpy pins numpy <= 1.26. package.xml still declares them (auv_bench imports them,
 # lazily).
-EXTRAS: dict[str, str] = {'mealpy': 'peers', 'pygad': 'peers', 'ompl': 'peers'}
+EXTRAS: dict[str, str] = {'mealpy': 'peers', 'pygad': 'peers', 'ompl': 'peers',
+                          'nevergrad': 'optimizers'}
 
 
 def lookup(module: str) -> tuple[str, Dep] | None:

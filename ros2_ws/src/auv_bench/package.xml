@@ -14,6 +14,7 @@
   <exec_depend>auv_formation</exec_depend>
   <exec_depend>auv_bag</exec_depend>
   <exec_depend>auv_bringup</exec_depend>
+  <exec_depend>auv_campaign</exec_depend>
   <exec_depend>auv_viz</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -21,6 +22,7 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- PyPI only: rosdep pip-key spelling, python3-<pypi-name>-pip (no rosdep index is

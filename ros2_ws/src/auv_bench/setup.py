@@ -16,6 +16,7 @@ setup(
     # pip -e or colcon installs each) and setuptools (build time only).
     install_requires=[
         'numpy>=1.26,<3',  # 1.26: .venv-peers (mealpy pins numpy <= 1.26)
+        'scipy>=1.11,<2',  # league: Friedman, Wilcoxon
         'matplotlib>=3.8,<4',
         'pyyaml>=6,<7',
         'rosbags>=0.11,<0.12',

@@ -19,6 +19,8 @@
   <!-- PyPI only: rosdep pip-key spelling, python3-<pypi-name>-pip (no rosdep index is
        reachable here to confirm them; requirements.txt pins them, setup.py requires them) -->
   <exec_depend>python3-threadpoolctl-pip</exec_depend>
+  <!-- the optimizers extra (setup.py): nevergrad:NAME, imported only when named -->
+  <exec_depend>python3-nevergrad-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis-pip</test_depend>
 

@@ -37,6 +37,9 @@ setup(
         'matplotlib>=3.8,<4',
         'threadpoolctl>=3.1,<4',
     ],
+    # `make bench` installs it: Nevergrad's optimisers (auv_planner.nevergrad_adapter), for
+    # `auv-bench league`; it shares the main venv's numpy
+    extras_require={'optimizers': ['nevergrad==1.0.12']},
     zip_safe=True,
     maintainer='AUV GWO maintainers',
     maintainer_email='maintainers@auv-gwo.invalid',
@@ -46,6 +49,14 @@ setup(
         'console_scripts': [
             'auv-plan = auv_planner.cli:main',
             'auv-planner = auv_planner.planner_node:main',
+        ],
+        # the optimisers (auv_planner.optimizers): BUILTIN there lists the same entries
+        'auv_planner.optimizers': [
+            'gwo = auv_planner.optimizers:gwo_optimizer',
+            'ga = auv_planner.optimizers:ga_optimizer',
+            'pso-gwo = auv_planner.pso_gwo:pso_gwo_optimizer',
+            'i-gwo = auv_planner.igwo:igwo_optimizer',
+            'nevergrad = auv_planner.nevergrad_adapter:nevergrad_family',
         ],
     },
 )

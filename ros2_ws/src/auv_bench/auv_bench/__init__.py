@@ -23,6 +23,7 @@ SUITES = {
     'overhead': 'a short run\'s wall time besides the flight, against Fast DDS\'s heartbeat',
     'digests': 'every shipped mission flown and recorded: its lockstep topics as digests '
                '(--out FILE, --check FILE)',
+    'league': 'every registered optimiser at equal evaluations: ranks, Wilcoxon vs GWO',
 }
 
 

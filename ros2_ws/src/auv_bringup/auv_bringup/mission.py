@@ -28,7 +28,7 @@ from auv_common.comms import ChannelModel
 from auv_common.domain import is_valid
 from auv_common.process import SCHED_POLICIES, SupervisorError
 from auv_planner.errors import PlannerError
-from auv_planner.planner import Algorithm
+from auv_planner.optimizers import Algorithm, is_registered, registered_names
 
 #: The largest seed: numpy's legacy generators take 32 bits, and the nodes' seeds derived from
 #: it (``seed * 1000 + k``) must stay a ROS integer.
@@ -53,7 +53,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                     help='wall-clock limit, seconds (above 0; default 900)')
     ap.add_argument('--until', type=float, help='stop after this many simulated seconds, '
                     'above 0 (a partial run: exit 0 if nothing failed before)')
-    ap.add_argument('--algorithm', choices=[a.value for a in Algorithm], default='gwo')
+    ap.add_argument('--algorithm', default='gwo', metavar='NAME',
+                    help='the optimiser: any registered name (gwo, ga, pso-gwo, i-gwo, '
+                         'nevergrad:NAME, a plug-in; default gwo)')
     ap.add_argument('--domain', type=int,
                     help='ROS domain id, 0-101 or 215-232 (default: ROS_DOMAIN_ID if set, '
                          'else a free one)')
@@ -88,6 +90,9 @@ def check_args(args: argparse.Namespace) -> str | None:
         return f'--timeout must be a finite number of seconds above 0 (got {args.timeout:g})'
     if args.until is not None and not (math.isfinite(args.until) and args.until > 0.0):
         return f'--until must be a finite number of seconds above 0 (got {args.until:g})'
+    if not is_registered(args.algorithm):
+        return (f'--algorithm {args.algorithm!r} is not a registered optimizer (registered: '
+                f'{", ".join(registered_names())})')
     if args.dropout is not None and not 0.0 <= args.dropout <= 1.0:
         return f'--dropout must be in [0, 1] (got {args.dropout})'
     if args.vehicles_per_process is not None and args.vehicles_per_process < 1:

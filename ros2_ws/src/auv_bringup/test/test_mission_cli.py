@@ -28,8 +28,7 @@ from auv_bringup.mission import main, parse_args
     (['--foxglove', '70000'], '--foxglove port must be in 0-65535 (got 70000)'),
     (['--foxglove', '-1'], '--foxglove port must be in 0-65535 (got -1)'),
     (['--model', 'pigeon'], "argument --model: invalid choice: 'pigeon'"),
-    (['--algorithm', 'pso'], "argument --algorithm: invalid choice: 'pso' (choose from "
-                             "'gwo', 'ga')"),
+    (['--algorithm', 'pso'], "--algorithm 'pso' is not a registered optimizer (registered: "),
     (['--sched', 'fifo'], "argument --sched: invalid choice: 'fifo' (choose from 'batch', "
                           "'normal')"),
     (['--vehicles-per-process', 'x'], "argument --vehicles-per-process: invalid int value: "
@@ -42,7 +41,7 @@ def test_bad_arguments_exit_2_with_one_line_naming_them(argv, expected, capsys):
     except SystemExit as exc:                 # argparse's own refusals
         assert exc.code == 2
     err = capsys.readouterr().err
-    if expected.startswith(('argument', 'unrecognized')):
+    if expected.startswith(('argument', 'unrecognized', '--algorithm')):
         assert err.startswith(f'auv-mission: {expected}') and err.count('\n') == 1, err
     else:
         assert err == f'auv-mission: {expected}\n'

@@ -1,8 +1,8 @@
-"""``auv-plan SCENARIO``: plan one path with GWO or GA and print it (or one JSON object).
+"""``auv-plan SCENARIO``: plan one path with any registered optimiser and print it (or JSON).
 
-Exit codes: 0 a feasible path, 1 none found (message on stderr), 2 bad input (one line on
-stderr naming the option or the scenario key and the value; nothing on stdout), checked
-before the planner starts.
+Exit codes: 0 a feasible path, 1 none found or the optimiser broke its contract (message on
+stderr), 2 bad input (one line on stderr naming the option or the scenario key and the value;
+nothing on stdout), checked before the planner starts.
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ from auv_common.cli import ArgumentParser, pipe_safe  # noqa: E402
 from auv_planner.cost import CostMode  # noqa: E402
 from auv_planner.encoding import Encoding  # noqa: E402
 from auv_planner.errors import PlannerError  # noqa: E402
+from auv_planner.optimizers import OptimizerError  # noqa: E402
 from auv_planner.planner import (  # noqa: E402
-    Algorithm,
     PlannerConfig,
     PlannerConfigError,
     plan,
@@ -52,8 +52,9 @@ def _parser() -> argparse.ArgumentParser:
         prog='auv-plan', description='Plan a path through a scenario file (paper eqs. 33-52).',
         epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('scenario', help='scenario file, or the name of a shipped one (listed below)')
-    p.add_argument('--algorithm', choices=[a.value for a in Algorithm], default='gwo',
-                   help='the optimiser: Grey Wolf Optimizer or genetic algorithm '
+    p.add_argument('--algorithm', default='gwo', metavar='NAME',
+                   help='the optimiser, any registered name: gwo, ga, pso-gwo, i-gwo, '
+                        'nevergrad:NAME (with the optimizers extra) or a plug-in '
                         '(default %(default)s)')
     p.add_argument('--seed', type=int, default=0,
                    help=f'random seed, 0-{MAX_SEED} (default %(default)s)')
@@ -127,7 +128,10 @@ def main(argv: list[str] | None = None) -> int:
         scenario = load_scenario(args.scenario)
     except PlannerError as exc:
         return _fail(exc, 2)
-    result = plan(scenario, config, seed=args.seed)
+    try:
+        result = plan(scenario, config, seed=args.seed)
+    except OptimizerError as exc:
+        return _fail(exc, 1)
     if args.plot:
         from auv_planner.plot import plot_paths
         try:

@@ -1,8 +1,9 @@
 """One planning API for the node, the CLI and the benchmarks: ``plan(scenario, config, rng)``.
 
-The optimiser (GWO or GA) minimises the path cost (:mod:`auv_planner.cost`) of the decoded
-decision vector (:mod:`auv_planner.encoding`) within a budget of population x iterations cost
-evaluations. :func:`make_objective` exposes the same objective for other optimisers (MEALPY,
+The optimiser (GWO, GA or any other registered in :mod:`auv_planner.optimizers`) minimises
+the path cost (:mod:`auv_planner.cost`) of the decoded decision vector
+(:mod:`auv_planner.encoding`) within a budget of population x iterations cost evaluations.
+:func:`make_objective` exposes the same objective for other optimisers (MEALPY,
 PyGAD, scipy), so every comparison runs on the very same cost and encoding.
 """
 
@@ -11,7 +12,6 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, fields
-from enum import Enum
 from typing import NamedTuple
 
 import numpy as np
@@ -21,8 +21,7 @@ from auv_common.errors import ParameterError
 from auv_planner.cost import CostConfig, CostMode, PathCost
 from auv_planner.encoding import Encoder, Encoding, make_encoder
 from auv_planner.errors import PlannerError
-from auv_planner.ga import GAConfig, ga
-from auv_planner.gwo import GWOConfig, gwo
+from auv_planner.optimizers import Algorithm, call, is_registered, registered_names, resolve
 from auv_planner.polish import polish_path
 from auv_planner.roadmap import planned_checks, resample, roadmap_path
 
@@ -44,21 +43,17 @@ class PlannerConfigError(PlannerError, ParameterError):
     """A planner setting is out of range; the message names the setting and the value."""
 
 
-class Algorithm(Enum):
-    """The optimiser of a plan: Grey Wolf Optimizer or genetic algorithm."""
-    GWO = 'gwo'
-    GA = 'ga'
-
-
 @dataclass(frozen=True)
 class PlannerConfig:
     """Everything that decides a plan, validated at construction.
 
     Attributes:
-        algorithm: :class:`Algorithm`.
-        population: candidates per iteration (wolves / individuals).
+        algorithm: the registered name of the optimiser (:mod:`auv_planner.optimizers`),
+            as an :class:`~auv_planner.optimizers.Algorithm` (a ``str``).
+        population: candidates per iteration (wolves / individuals); the batch size handed
+            to any optimiser.
         iterations: iterations (generations), counting the initial population; the budget is
-            population x iterations cost evaluations for both algorithms.
+            population x iterations cost evaluations for every optimiser.
         n_waypoints: I, interior waypoints between start and goal (a path has I + 2 points).
         cost_mode: :class:`~auv_planner.cost.CostMode`.
         encoding: :class:`~auv_planner.encoding.Encoding`.
@@ -78,8 +73,9 @@ class PlannerConfig:
 
     The budget stays population x iterations evaluations *in all*: the roadmap's segment
     checks (divided by the M - 1 segments of a path), the seed's polish and the final polish
-    (its cap, reserved beforehand) are taken out of it, and the optimiser runs as many
-    iterations as the rest pays for (at least 2).
+    (its cap, reserved beforehand) are taken out of it, and the optimiser is handed the rest,
+    rounded down to whole iterations (at least 2): population x :func:`optimiser_iterations`
+    evaluations.
     """
 
     algorithm: Algorithm = Algorithm.GWO
@@ -99,8 +95,11 @@ class PlannerConfig:
     seed_polish_evaluations: int = 60
 
     def __post_init__(self):
-        for name, enum in (('algorithm', Algorithm), ('cost_mode', CostMode),
-                           ('encoding', Encoding)):
+        if not is_registered(self.algorithm):
+            raise PlannerConfigError('algorithm', 'is not a registered optimizer (registered: '
+                                     f'{", ".join(registered_names())})', self.algorithm)
+        object.__setattr__(self, 'algorithm', Algorithm(self.algorithm))
+        for name, enum in (('cost_mode', CostMode), ('encoding', Encoding)):
             value = getattr(self, name)
             if not isinstance(value, enum):
                 try:
@@ -115,7 +114,7 @@ class PlannerConfig:
             if isinstance(value, bool) or not isinstance(value, int | np.integer) \
                     or not lo <= value <= hi:
                 raise PlannerConfigError(name, f'must be an integer in [{lo}, {hi}]', value)
-        if self.algorithm is Algorithm.GA and self.population % 2:
+        if self.algorithm == 'ga' and self.population % 2:
             raise PlannerConfigError('population', 'must be even for the GA', self.population)
         for name, positive in (('spread', True), ('rho', False), ('dive_weight', False),
                                ('violation_weight', False)):
@@ -166,8 +165,9 @@ class PlanResult:
         iterations: iterations (generations) run.
         history: (iterations,) best cost found up to each iteration.
         time_s: wall time of the search, seconds.
-        algorithm: :class:`Algorithm`.
+        algorithm: the optimiser's registered name.
         seed: the integer seed, when the caller gave one.
+        optimizer: the optimiser's provenance, ``name (distribution version)``.
     """
 
     waypoints: np.ndarray
@@ -182,11 +182,13 @@ class PlanResult:
     time_s: float
     algorithm: Algorithm
     seed: int | None = None
+    optimizer: str = ''
 
     def to_json(self) -> dict:
         """Plain JSON-able values; an infinite clearance (no obstacles) becomes None."""
         return {
             'algorithm': self.algorithm.value,
+            'optimizer': self.optimizer,
             'seed': self.seed,
             'feasible': bool(self.feasible),
             'length': float(self.length),
@@ -286,12 +288,11 @@ def _plan(scenario, config: PlannerConfig | None, rng: np.random.Generator | int
                     seeds.append(encoder.encode(p.waypoints))
     iterations = optimiser_iterations(config, len(cost.radii))
     x0 = np.stack(seeds) if seeds else None
-    if config.algorithm is Algorithm.GWO:
-        res = gwo(fun, encoder.lower, encoder.upper,
-                  GWOConfig(config.population, iterations, config.gwo_greedy), rng=rng, x0=x0)
-    else:
-        res = ga(fun, encoder.lower, encoder.upper,
-                 GAConfig(config.population, iterations), rng=rng, x0=x0)
+    optimizer = resolve(config.algorithm)
+    options = {'greedy': True} if config.gwo_greedy and config.algorithm == 'gwo' else {}
+    res = call(optimizer, fun, encoder.lower, encoder.upper,
+               budget=config.population * iterations, population=config.population, rng=rng,
+               x0=x0, **options)
     spent += res.nfev
     w = encoder.decode(res.x)
     candidates.insert(0, w)
@@ -309,7 +310,8 @@ def _plan(scenario, config: PlannerConfig | None, rng: np.random.Generator | int
         waypoints=w, feasible=bool(terms.feasible[best]), length=float(terms.length[best]),
         cost=float(terms.cost[best]), clearance=float(terms.r_min[best]),
         dive=float(terms.dive[best]), evaluations=spent, iterations=res.nit,
-        history=res.history, time_s=elapsed, algorithm=config.algorithm, seed=seed)
+        history=res.history, time_s=elapsed, algorithm=config.algorithm, seed=seed,
+        optimizer=optimizer.provenance)
 
 
 def reserved_evaluations(config: PlannerConfig, n_obstacles: int) -> int:

@@ -7,10 +7,10 @@ parameters and republishes.
 
 Parameters: ``mission`` (a mission file's path, or the name of a mission shipped in
 auv_bringup's ``share/missions``, as ``auv-mission`` takes it) or ``scenario`` (single vehicle,
-published for ``vehicle``), ``algorithm`` (gwo | ga), ``seed``, and budget overrides
-``population``, ``iterations``, ``waypoints`` (0 keeps the planner's default). With
-``exit_on_failure`` (default true) a failed start-up plan ends the process with exit code 1,
-so a launcher sees it.
+published for ``vehicle``), ``algorithm`` (any registered optimiser name), ``seed``, and
+budget overrides ``population``, ``iterations``, ``waypoints`` (0 keeps the planner's
+default). With ``exit_on_failure`` (default true) a failed start-up plan ends the process with
+exit code 1, so a launcher sees it.
 """
 
 from __future__ import annotations
@@ -29,18 +29,35 @@ from visualization_msgs.msg import MarkerArray
 from auv_common import convert, qos
 from auv_common.errors import ParameterError
 from auv_common.node import run
-from auv_common.params import Param, choice, declare_parameters, natural, read_parameters
+from auv_common.params import Param, declare_parameters, natural, read_parameters
 from auv_planner.errors import PlannerError
 from auv_planner.fleet import FleetPlan, VehiclePath, plan_fleet, timing
 from auv_planner.mission import Mission, load_mission
-from auv_planner.planner import Algorithm, PlannerConfig, PlannerConfigError, plan
+from auv_planner.optimizers import is_registered, registered_names
+from auv_planner.planner import PlannerConfig, PlannerConfigError, plan
 from auv_planner.scenario import Scenario, find_data_file, load_scenario
+
+
+def registered(name: str, value: str) -> str:
+    """A parameter check: ``value`` must be a registered optimiser's name.
+
+    Returns
+    -------
+    str
+        ``value``; a :class:`ParameterError` listing the registered names otherwise.
+    """
+    if not is_registered(value):
+        raise ParameterError(name, 'is not a registered optimizer (registered: '
+                             f'{", ".join(registered_names())})', value)
+    return value
+
 
 PARAMETERS = {
     'mission': Param('', 'mission file or shipped mission name'),
     'scenario': Param('', 'scenario file or shipped scenario name (single vehicle)'),
     'vehicle': Param('auv0', "namespace for a scenario's path"),
-    'algorithm': Param('gwo', 'gwo or ga', choice(Algorithm)),
+    'algorithm': Param('gwo', 'the optimiser: any registered name (gwo, ga, pso-gwo, i-gwo, '
+                              'nevergrad:NAME, a plug-in)', registered),
     'seed': Param(1, 'random seed; the same seed gives the same paths', natural),
     'population': Param(0, 'population size (0: planner default)', natural),
     'iterations': Param(0, 'iterations (0: planner default)', natural),

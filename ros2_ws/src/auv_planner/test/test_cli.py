@@ -97,8 +97,9 @@ def test_json_schema_and_plot(tmp_path):
     r = run(f, '--json', '--seed', '3', '--algorithm', 'ga', '--plot', png)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)           # exactly one JSON document on stdout
-    assert set(out) == {'algorithm', 'seed', 'feasible', 'length', 'cost', 'clearance',
-                        'time_s', 'evaluations', 'waypoints'}
+    assert set(out) == {'algorithm', 'optimizer', 'seed', 'feasible', 'length', 'cost',
+                        'clearance', 'time_s', 'evaluations', 'waypoints'}
+    assert out['optimizer'] == 'ga (auv_planner 0.1.0)'
     assert out['algorithm'] == 'ga' and out['seed'] == 3 and out['feasible'] is True
     assert out['waypoints'][0] == [10, 10, 10] and out['waypoints'][-1] == [90, 90, 90]
     assert all(len(p) == 3 for p in out['waypoints'])

@@ -9,6 +9,7 @@ from auv_planner.cost import CostMode, PathCost
 from auv_planner.encoding import Encoding, make_encoder
 from auv_planner.ga import GAConfig, ga
 from auv_planner.gwo import GWOConfig, gwo
+from auv_planner.igwo import igwo_iterations
 from auv_planner.planner import (
     Algorithm,
     PlannerConfig,
@@ -108,7 +109,7 @@ def test_optimisers_count_every_evaluation():
 
 
 @pytest.mark.parametrize('name', ['paper-moderate', 'paper-rich'])
-@pytest.mark.parametrize('alg', list(Algorithm))
+@pytest.mark.parametrize('alg', ['gwo', 'ga', 'pso-gwo', 'i-gwo'])
 def test_plans_start_end_stay_in_bounds_and_clear(scenarios, name, alg):
     sc = scenarios[name]
     cfg = PlannerConfig(algorithm=alg, population=30, iterations=60)
@@ -125,10 +126,14 @@ def test_plans_start_end_stay_in_bounds_and_clear(scenarios, name, alg):
         assert r.length >= STRAIGHT
         # seeding and polishing are paid out of the budget: the optimiser runs fewer iterations
         its = optimiser_iterations(cfg, sc.n_obstacles)
-        assert its * cfg.population <= r.evaluations <= cfg.budget
+        if alg == 'i-gwo':      # two evaluations per wolf and iteration (auv_planner.igwo)
+            its = igwo_iterations(its * cfg.population, cfg.population)
+            assert r.evaluations <= cfg.budget
+        else:
+            assert its * cfg.population <= r.evaluations <= cfg.budget
         assert r.iterations == its and r.history.shape == (its,)
         assert r.cost <= r.history[-1] + 1e-9            # the polish never makes it worse
-        assert r.algorithm is alg and r.seed == seed
+        assert r.algorithm == alg and r.seed == seed
 
 
 def test_obstacle_free_default_plan_is_the_straight_line(scenarios):
@@ -138,7 +143,7 @@ def test_obstacle_free_default_plan_is_the_straight_line(scenarios):
         assert math.isinf(r.clearance) and r.to_json()['clearance'] is None
 
 
-@pytest.mark.parametrize('alg', list(Algorithm))
+@pytest.mark.parametrize('alg', ['gwo', 'ga', 'pso-gwo', 'i-gwo'])
 def test_a_seed_reproduces_the_path(scenarios, alg):
     cfg = PlannerConfig(algorithm=alg, population=20, iterations=30)
     sc = scenarios['paper-rich']
@@ -184,7 +189,7 @@ def test_config_refuses_bad_values_naming_them(key, value):
 
 def test_config_coerces_names_and_rejects_unknown_keys():
     cfg = PlannerConfig.from_mapping({'algorithm': 'ga', 'encoding': 'free', 'population': 10})
-    assert cfg.algorithm is Algorithm.GA and cfg.encoding is Encoding.FREE
+    assert cfg.algorithm == Algorithm.GA and cfg.encoding is Encoding.FREE
     assert cfg.budget == 10 * cfg.iterations
     with pytest.raises(PlannerConfigError, match='popsize'):
         PlannerConfig.from_mapping({'popsize': 3})

@@ -31,9 +31,9 @@ def make_node():
     rclpy.init(context=ctx, domain_id=int(os.environ.get('ROS_DOMAIN_ID', '0')))
     nodes = []
 
-    def factory(mission: str):
+    def factory(mission: str, algorithm: str = 'gwo'):
         overrides = [Parameter('mission', value=mission), Parameter('iterations', value=20),
-                     Parameter('population', value=20)]
+                     Parameter('population', value=20), Parameter('algorithm', value=algorithm)]
         node = PlannerNode(context=ctx, parameter_overrides=overrides)
         nodes.append(node)
         return node
@@ -59,6 +59,15 @@ def test_a_shipped_name_or_a_path_plans_the_mission(make_node, mission):
 def test_an_unknown_name_is_a_bad_parameter_naming_it(make_node):
     with pytest.raises(ParameterError, match='no-such-mission'):
         make_node('no-such-mission')
+
+
+def test_the_algorithm_parameter_takes_any_registered_name_and_refuses_others(make_node):
+    node = make_node('paper-moderate-same-source', 'i-gwo')
+    assert node.exit_code == 0
+    assert len(node.plan_and_publish().paths) == 3
+    with pytest.raises(ParameterError, match=r"algorithm: is not a registered optimizer "
+                                             r"\(registered: ga, gwo, i-gwo"):
+        make_node('paper-moderate-same-source', 'nope')
 
 
 def test_the_planner_node_does_not_import_auv_bringup():

@@ -1,0 +1,168 @@
+"""Hybrid PSO-GWO (Singh & Singh 2017, "Hybrid Algorithm of Particle Swarm Optimization and Grey
+Wolf Optimizer for Improving Convergence Performance", Journal of Applied Mathematics 2017,
+2030489): GWO's three leader-guided positions steer a particle swarm's velocity.
+
+Each iteration t of T, on the pack X (S, N) with velocities V (S, N, zero at the start) and the
+three best positions found so far (alpha, beta, delta: X_A, X_B, X_D):
+
+* a = 2 - 2 (t - 1) / (T - 1) as GWO's eq. 45; an inertia w = 0.5 + r / 2, r uniform in [0, 1]
+  once per iteration;
+* for each leader j, fresh uniform r1, r2 in [0, 1]^(S, N): K_j = 2 a r1 - a, J_j = 2 r2 (eqs.
+  43-44), and the distance with inertia L_j = |J_j X_j - w X| (eqs. 49-51 with w X for X),
+  X_j' = X_j - K_j L_j (eqs. 46-48);
+* V <- w (V + c1 q1 (X_A' - X) + c2 q2 (X_B' - X) + c3 q3 (X_D' - X)), q uniform in
+  [0, 1]^(S, N) each, c1 = c2 = c3 = 0.5;
+* X <- X + V, clipped to the box (the velocity of a clipped coordinate is kept).
+
+Evaluations = S x T, the initial pack counting as iteration 0, as :func:`auv_planner.gwo.gwo`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from auv_planner.search import Objective, SearchResult, check_problem, evaluate, positive_int
+
+
+@dataclass(frozen=True)
+class PSOGWOConfig:
+    """Settings of :func:`pso_gwo`.
+
+    Attributes
+    ----------
+    population : int
+        S, particles (>= 4).
+    iterations : int
+        T, including the evaluation of the initial pack (>= 2).
+    c : float
+        c1 = c2 = c3, the pull towards each leader-guided position (the paper's 0.5).
+    """
+
+    population: int = 40
+    iterations: int = 150
+    c: float = 0.5
+
+    def __post_init__(self):
+        positive_int('population', self.population, 4)
+        positive_int('iterations', self.iterations, 2)
+        if isinstance(self.c, bool) or not isinstance(self.c, int | float) or not self.c > 0:
+            raise ValueError(f'c: must be a number above 0 (got {self.c!r})')
+
+
+def guided_positions(leaders: np.ndarray, X: np.ndarray, a: float, w: float,
+                     r: np.ndarray) -> np.ndarray:
+    """The leader-guided positions X_j' = X_j - K_j |J_j X_j - w X| of every particle.
+
+    Parameters
+    ----------
+    leaders : ndarray
+        (3, N) alpha, beta, delta.
+    X : ndarray
+        (S, N) the pack.
+    a : float
+        GWO's control parameter (eq. 45), in [0, 2].
+    w : float
+        The inertia weight.
+    r : ndarray
+        (2, 3, S, N) uniform draws in [0, 1]: r[0] for K_j, r[1] for J_j.
+
+    Returns
+    -------
+    ndarray
+        (3, S, N): X_A', X_B', X_D' for every particle.
+    """
+    K = 2.0 * a * r[0] - a
+    J = 2.0 * r[1]
+    Lj = leaders[:, None, :]
+    return Lj - K * np.abs(J * Lj - w * X)
+
+
+def velocity(V: np.ndarray, X: np.ndarray, guided: np.ndarray, w: float, c: float,
+             q: np.ndarray) -> np.ndarray:
+    """The new velocity w (V + sum_j c q_j (X_j' - X)).
+
+    Parameters
+    ----------
+    V, X : ndarray
+        (S, N) velocities and positions.
+    guided : ndarray
+        (3, S, N) the leader-guided positions (:func:`guided_positions`).
+    w, c : float
+        Inertia and pull.
+    q : ndarray
+        (3, S, N) uniform draws in [0, 1].
+
+    Returns
+    -------
+    ndarray
+        (S, N) velocities, decision units per iteration.
+    """
+    return w * (V + (c * q * (guided - X)).sum(axis=0))
+
+
+def pso_gwo(fun: Objective, lower, upper, config: PSOGWOConfig | None = None, *,
+            rng: np.random.Generator, x0: np.ndarray | None = None) -> SearchResult:
+    """Minimise ``fun`` over the box with the hybrid PSO-GWO.
+
+    Parameters
+    ----------
+    fun : callable
+        (S, N) -> (S,) costs.
+    lower, upper : array_like
+        (N,) bounds.
+    config : PSOGWOConfig
+        S and T (defaults if None).
+    rng : numpy.random.Generator
+        The only source of randomness.
+    x0 : ndarray, optional
+        (k, N) candidates that replace the first k particles of the random initial pack.
+
+    Returns
+    -------
+    SearchResult
+        The best position found (alpha) and the best cost per iteration.
+    """
+    cfg = config or PSOGWOConfig()
+    lower, upper = check_problem(lower, upper)
+    S, T, N = cfg.population, cfg.iterations, len(lower)
+    X = lower + rng.random((S, N)) * (upper - lower)
+    if x0 is not None:
+        x0 = np.clip(np.atleast_2d(np.asarray(x0, dtype=float))[:S], lower, upper)
+        X[:len(x0)] = x0
+    V = np.zeros((S, N))
+    f = evaluate(fun, X)
+    history = np.empty(T)
+    order = np.argsort(f, kind='stable')[:3]
+    leaders, leader_f = X[order].copy(), f[order].copy()
+    history[0] = leader_f[0]
+    for t in range(1, T):
+        a = 2.0 - 2.0 * (t - 1) / (T - 1)
+        w = 0.5 + 0.5 * rng.random()
+        guided = guided_positions(leaders, X, a, w, rng.random((2, 3, S, N)))
+        V = velocity(V, X, guided, w, cfg.c, rng.random((3, S, N)))
+        X = np.clip(X + V, lower, upper)
+        f = evaluate(fun, X)
+        pool_x = np.concatenate([leaders, X])
+        pool_f = np.concatenate([leader_f, f])
+        order = np.argsort(pool_f, kind='stable')[:3]
+        leaders, leader_f = pool_x[order], pool_f[order]
+        history[t] = leader_f[0]
+    return SearchResult(x=leaders[0].copy(), fun=float(leader_f[0]), nfev=S * T, nit=T,
+                        history=history)
+
+
+def pso_gwo_optimizer(fun, lower, upper, *, budget: int, population: int,
+                      rng: np.random.Generator, x0: np.ndarray | None = None) -> SearchResult:
+    """:func:`pso_gwo` under the optimiser contract (:mod:`auv_planner.optimizers`).
+
+    S = ``population`` particles run T = ``budget // population`` iterations.
+
+    Returns
+    -------
+    SearchResult
+        As :func:`pso_gwo`.
+    """
+    T = max(2, budget // population)
+    return pso_gwo(fun, lower, upper, PSOGWOConfig(population, T), rng=rng, x0=x0)
