@@ -26,8 +26,9 @@ lint: setup
 	$(BIN)/mypy
 
 # Two workers (pytest-xdist), a ROS domain each; tests that share a costly fixture stay on one
-# worker (conftest.py). `make test-fast` leaves out the slow tier (whole missions, campaigns).
-PYTEST := $(BIN)/python -m pytest -n 2 --dist loadgroup
+# worker (conftest.py), handed out in conftest.py's order, the long modules first.
+# `make test-fast` leaves out the slow tier (whole missions, campaigns).
+PYTEST := $(BIN)/python -m pytest -n 2 --dist loadgroup --no-loadscope-reorder
 
 test: setup lint
 	$(PYTEST)
@@ -50,6 +51,7 @@ demo: setup
 	$(BIN)/python -m auv_bringup.demo
 
 bench: setup
+	$(BIN)/python -m pip install -q -e 'ros2_ws/src/auv_planner[optimizers]'
 	$(BIN)/auv-bench planners --out out/bench-planners
 	$(BIN)/auv-bench tracking
 	$(BIN)/auv-bench formation --out out/bench-formation

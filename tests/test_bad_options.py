@@ -3,7 +3,11 @@ one line on stderr, no traceback (README "Bad input").
 
 The table covers every console script of ``ros2_ws/src/*/setup.py``; node entry points get a bad
 ``-p`` value, an unknown ``-p`` name and a missing ``--params-file`` (auv_common.node.run).
-Each case must end within seconds: a value refused only after a graph started would time out.
+Every case runs in this process, the way the console script runs it (``sys.argv`` set, the
+entry point's ``main()`` called, its return or ``SystemExit`` taken as the exit status, both
+stderr file descriptors read); one case per entry point also runs as a real process, which
+proves the same end to end (interpreter start-up and exit included). Each case must end within
+seconds: a value refused only after a graph started would time out.
 Cases another change still has to fix are ``xfail(strict=True)``, naming what is missing.
 """
 
@@ -13,11 +17,12 @@ import os
 import re
 import subprocess
 import sys
+from importlib.metadata import entry_points
 from pathlib import Path
 
 import pytest
+from entrypoints import BIN, Outcome, run_here
 
-BIN = Path(sys.executable).parent
 DATA = Path(__file__).parent / 'data'
 TINY = str(DATA / 'tiny-mission.yaml')
 NOPE = 'no-such-params.yaml'
@@ -89,26 +94,66 @@ CASES = [
     pytest.param('auv-bench', ('planners', '--seeds', '-1'), id='bench-planners-seeds'),
 ]
 
+#: The case of each entry point that also runs as a real process: for a node, the bad value,
+#: which fails while its nodes are being built, the furthest a refusal gets.
+END_TO_END = {
+    'auv-mission': 'mission--seed-1', 'auv-plan': 'plan--waypoints0',
+    **{tool: f'{tool}-bad-p-value' for tool in (
+        'auv-planner', 'auv-sim', 'auv-clock', 'auv-controller', 'auv-formation', 'auv-comms',
+        'auv-vehicle', 'auv-scene', 'auv-foxglove', 'auv-record')},
+    'auv-replay': 'replay-missing-params-file', 'auv-bag': 'bag-info-missing',
+    'auv-plot': 'plot-dpi', 'auv-campaign': 'campaign-missing-file',
+    'auv-bench': 'bench-planners-seeds'}
 
-def refuse(tool: str, args, env: dict | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([str(BIN / tool), *args], capture_output=True, text=True,
-                          timeout=LIMIT_S, stdin=subprocess.DEVNULL,
-                          env={**os.environ, **(env or {})})
+
+def refuse(tool: str, args, env: dict | None = None) -> Outcome:
+    """``tool args`` as a real process (``env`` on top of ours)."""
+    r = subprocess.run([str(BIN / tool), *args], capture_output=True, text=True,
+                       timeout=LIMIT_S, stdin=subprocess.DEVNULL,
+                       env={**os.environ, **(env or {})})
+    return Outcome(r.returncode, r.stderr, r.stdout)
 
 
-def assert_refused(r: subprocess.CompletedProcess) -> str:
+@pytest.fixture
+def refuse_here(monkeypatch, capfd):
+    """``refuse_here(tool, args, env=None)``: ``tool args`` in this process, as its console
+    script runs it (:func:`entrypoints.run_here`)."""
+    def call(tool: str, args, env: dict | None = None) -> Outcome:
+        return run_here(tool, args, monkeypatch=monkeypatch, capfd=capfd, env=env)
+    return call
+
+
+def assert_refused(r: Outcome) -> str:
     lines = r.stderr.splitlines()
     assert 'Traceback' not in r.stderr, r.stderr[-2000:]
     assert (r.returncode, len(lines)) == (2, 1), (r.returncode, r.stderr[-2000:])
     return lines[0]
 
 
+def test_every_console_script_has_a_case_and_an_end_to_end_one():
+    scripts = {p.name for p in entry_points(group='console_scripts')
+               if p.value.startswith('auv_')}
+    tools = {case.values[0] for case in CASES}
+    ids = {case.id for case in CASES}
+    assert scripts == tools == set(END_TO_END), (scripts ^ tools, tools ^ set(END_TO_END))
+    assert set(END_TO_END.values()) <= ids, set(END_TO_END.values()) - ids
+
+
+@pytest.mark.timeout(LIMIT_S)
 @pytest.mark.parametrize(('tool', 'args'), CASES)
-def test_a_bad_option_is_one_line_and_exit_2(tool, args):
+def test_a_bad_option_is_one_line_and_exit_2(tool, args, refuse_here):
+    line = assert_refused(refuse_here(tool, args))
+    assert line.startswith(tool), line
+
+
+@pytest.mark.parametrize(('tool', 'args'), [case for case in CASES
+                                            if END_TO_END[case.values[0]] == case.id])
+def test_a_bad_option_is_one_line_and_exit_2_end_to_end(tool, args):
     line = assert_refused(refuse(tool, args))
     assert line.startswith(tool), line
 
 
+@pytest.mark.timeout(LIMIT_S)
 @pytest.mark.parametrize(('tool', 'args', 'named'), [
     ('auv-mission', (TINY, '--seed', '-1'), '--seed'),
     ('auv-mission', (TINY, '--until', 'nan'), '--until'),
@@ -116,19 +161,27 @@ def test_a_bad_option_is_one_line_and_exit_2(tool, args):
     ('auv-sim', ('--ros-args', '-p', 'no_such_parameter:=1'), 'no_such_parameter:=1'),
     ('auv-sim', ('--ros-args', '--params-file', NOPE), NOPE),
 ])
-def test_the_line_names_the_option_as_typed_and_the_value(tool, args, named):
-    line = assert_refused(refuse(tool, args))
+def test_the_line_names_the_option_as_typed_and_the_value(tool, args, named, refuse_here):
+    line = assert_refused(refuse_here(tool, args))
     assert named in line and re.search(re.escape(args[-1]), line), line
 
 
+@pytest.mark.timeout(LIMIT_S)
 @pytest.mark.parametrize('value', ['abc', '300', '-1'])
-def test_mission_refuses_a_bad_ros_domain_id(value):
-    line = assert_refused(refuse('auv-mission', (TINY,), env={'ROS_DOMAIN_ID': value}))
+def test_mission_refuses_a_bad_ros_domain_id(value, refuse_here):
+    line = assert_refused(refuse_here('auv-mission', (TINY,), env={'ROS_DOMAIN_ID': value}))
     assert 'ROS_DOMAIN_ID' in line and value in line
 
 
-def test_mission_refuses_a_ros_domain_id_another_run_holds(tmp_path):
-    """A sibling process (not our ancestor) holds the domain's lock: one line, exit 2."""
+def test_mission_refuses_a_bad_ros_domain_id_end_to_end():
+    line = assert_refused(refuse('auv-mission', (TINY,), env={'ROS_DOMAIN_ID': 'abc'}))
+    assert 'ROS_DOMAIN_ID' in line and 'abc' in line
+
+
+@pytest.mark.timeout(LIMIT_S)
+def test_mission_refuses_a_ros_domain_id_another_run_holds(refuse_here):
+    """A sibling process (neither this one nor its parent) holds the domain's lock: one line,
+    exit 2."""
     from auv_common.domain import VALID_IDS, allocate
 
     with allocate(start=VALID_IDS.index(101)) as free:      # a free id, then let it go
@@ -139,8 +192,8 @@ def test_mission_refuses_a_ros_domain_id_another_run_holds(tmp_path):
         stdout=subprocess.PIPE, text=True, env={**os.environ, 'ROS_DOMAIN_ID': ''})
     try:
         assert holder.stdout.readline().strip() == 'held'
-        line = assert_refused(refuse('auv-mission', (TINY,),
-                                     env={'ROS_DOMAIN_ID': str(domain_id)}))
+        line = assert_refused(refuse_here('auv-mission', (TINY,),
+                                          env={'ROS_DOMAIN_ID': str(domain_id)}))
         assert f'ROS_DOMAIN_ID={domain_id}' in line and 'in use' in line
     finally:
         holder.kill()

@@ -1,9 +1,12 @@
-"""Bad bags through every bag tool, as subprocesses: a truncated file, a corrupted chunk, a
-broken or missing metadata.yaml, a folder that is not a bag, a path that does not exist. Each
-tool (``auv-bag info`` and ``convert``, ``auv-replay``, ``auv-plot``) answers with exit status 2
-and one line naming the file and the problem (no traceback) and writes nothing, and
-``auv-bag recover`` saves what is sound and says how much; a closed stdout pipe ends
-``auv-bag info`` quietly."""
+"""Bad bags through every bag tool: a truncated file, a corrupted chunk, a broken or missing
+metadata.yaml, a folder that is not a bag, a path that does not exist. Each tool (``auv-bag
+info`` and ``convert``, ``auv-replay``, ``auv-plot``) answers with exit status 2 and one line
+naming the file and the problem (no traceback) and writes nothing, and ``auv-bag recover``
+saves what is sound and says how much; a closed stdout pipe ends ``auv-bag info`` quietly.
+
+The first damage of each tool (every one of ``auv-replay``, which meets some while playing)
+runs the real console script as a process; the others run the same entry point in this
+process, as the console script runs it (``entrypoints.run_here``)."""
 
 from __future__ import annotations
 
@@ -105,13 +108,29 @@ def run(*argv) -> subprocess.CompletedProcess:
                           text=True, timeout=60)
 
 
+@pytest.fixture
+def tool_run(monkeypatch, capfd):
+    """``tool_run(real, *argv)``: ``argv`` as a process (``real``) or in this process as its
+    console script runs it; its exit status, stdout and stderr."""
+    from entrypoints import run_here
+
+    def call(real: bool, *argv):
+        if real:
+            return run(*argv)
+        return run_here(argv[0], [str(a) for a in argv[1:]], monkeypatch=monkeypatch,
+                        capfd=capfd)
+    return call
+
+
 @pytest.mark.parametrize('tool', list(TOOLS))
 @pytest.mark.parametrize('kind', KINDS)
-def test_a_bad_bag_gets_exit_2_and_one_line_naming_the_file(tmp_path, kind, tool):
+def test_a_bad_bag_gets_exit_2_and_one_line_naming_the_file(tmp_path, tool_run, kind, tool):
     bag = tmp_path / 'bag'
     where, problem = damage(kind, bag)
     argv = TOOLS[tool](bag, tmp_path / 'out')
-    cp = run(*argv)
+    # auv-replay finds a damaged chunk while it plays, its nodes up: rcl's logging state is
+    # per process, so each of its cases is a process of its own
+    cp = tool_run(kind == KINDS[0] or tool == 'replay', *argv)
     lines = (cp.stdout + cp.stderr).strip().splitlines()
     prog = argv[0]
     assert (cp.returncode, len(lines)) == (2, 1), cp.stdout + cp.stderr
@@ -126,11 +145,12 @@ def test_a_bad_bag_gets_exit_2_and_one_line_naming_the_file(tmp_path, kind, tool
     ('metadata-broken', N),
     ('metadata-missing', N),
 ])
-def test_recover_saves_what_is_sound_and_says_how_much(tmp_path, kind, kept):
+def test_recover_saves_what_is_sound_and_says_how_much(tmp_path, tool_run, kind, kept):
     bag = tmp_path / 'bag'
     mcap, _ = damage(kind, bag)
     size = mcap.stat().st_size if mcap.exists() else 0
-    cp = run('auv-bag', 'recover', bag)
+    real = kind == 'truncated'
+    cp = tool_run(real, 'auv-bag', 'recover', bag)
     assert cp.returncode == 0, cp.stderr
     with Reader(bag) as reader:
         values = [int.from_bytes(raw[4:], 'little') for _, _, raw in reader.messages()]
@@ -146,15 +166,15 @@ def test_recover_saves_what_is_sound_and_says_how_much(tmp_path, kind, kept):
         assert line.startswith(f'{bag}: recovered: kept {len(values)} messages, dropped ')
         dropped = int(line.split('dropped ')[1].split()[0])
         assert 0 < dropped < size
-    assert run('auv-bag', 'info', bag).returncode == 0
+    assert tool_run(real, 'auv-bag', 'info', bag).returncode == 0
 
 
 @pytest.mark.parametrize('target', ['not-a-bag', 'missing'])
-def test_recover_refuses_what_is_not_a_bag(tmp_path, target):
+def test_recover_refuses_what_is_not_a_bag(tmp_path, tool_run, target):
     bag = tmp_path / 'bag'
     if target == 'not-a-bag':
         damage('not-a-bag', bag)
-    cp = run('auv-bag', 'recover', bag)
+    cp = tool_run(target == 'not-a-bag', 'auv-bag', 'recover', bag)
     (line,) = cp.stderr.strip().splitlines()
     assert cp.returncode == 2 and line.startswith(f'auv-bag: {bag}: ')
 

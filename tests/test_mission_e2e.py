@@ -178,19 +178,6 @@ def seed7(tmp_path_factory) -> tuple[dict, Path, dict]:
     return summary, bag, seen
 
 
-def test_same_seed_gives_the_same_run_byte_for_byte(tmp_path, seed7):
-    a, first_bag, _ = seed7
-    code, b = run_mission('tiny-mission.yaml', tmp_path / 'again', '--seed', '7')
-    assert code == 0, b
-    assert {k: v for k, v in a.items() if k not in WALL_FIELDS} == \
-        {k: v for k, v in b.items() if k not in WALL_FIELDS}
-    first, second = lockstep_of(first_bag), lockstep_of(tmp_path / 'again')
-    assert len(first) == 12 and first.keys() == second.keys()
-    for topic in first:
-        assert len(first[topic]) == len(second[topic]), topic
-        assert first[topic] == second[topic], f'{topic} differs between two runs'
-
-
 def test_another_seed_gives_other_messages_and_fast_dds_errors_go_to_stderr(tmp_path, seed7):
     """The determinism test above would pass for a graph ignoring its seed; this one would not.
     The same short flight runs under a profiles file Fast DDS cannot read, which makes it print
@@ -484,14 +471,34 @@ def test_a_process_per_node_under_normal_scheduling_unpinned_flies_the_same_mess
     assert summary['completed'] and (summary['sched'], summary['pinned']) == ('normal', False)
     assert summary['processes'] == seed7[0]['processes'] + 4       # 2 x 3 nodes, not 2
     assert lockstep_of(bag) == lockstep_of(seed7[1])
+    assert same_run(summary, seed7[0]), (summary, seed7[0])
 
 
-def test_vehicles_sharing_a_process_fly_the_same_messages(tmp_path, seed7):
-    """Both vehicles in one auv-vehicle process give the messages of one process each (the
-    default); the summary says the layout the launcher started."""
-    code, summary = run_mission('tiny-mission.yaml', tmp_path / 'shared', '--seed', '7',
-                                '--vehicles-per-process', '2')
-    assert code == 0 and summary['completed'], summary
-    assert lockstep_of(tmp_path / 'shared') == lockstep_of(seed7[1])
-    assert (summary['vehicles_per_process'], seed7[0]['vehicles_per_process']) == (2, 1)
-    assert seed7[0]['processes'] - summary['processes'] == 1, (seed7[0], summary)
+#: Summary fields that say how the graph was laid out, which the runs compared with the seed 7
+#: flight change on purpose (each is checked against the flag that set it).
+LAYOUT_FIELDS = {'processes', 'vehicles_per_process', 'sched', 'pinned'}
+
+
+def same_run(a: dict, b: dict) -> bool:
+    """Two summaries agree on everything but the wall clock and the layout."""
+    def keep(summary: dict) -> dict:
+        return {k: v for k, v in summary.items() if k not in WALL_FIELDS | LAYOUT_FIELDS}
+    return keep(a) == keep(b)
+
+
+def test_the_same_seed_in_a_shared_process_gives_the_same_run_byte_for_byte(tmp_path, seed7):
+    """The tiny mission, seed 7, flown a second time with both vehicles in one auv-vehicle
+    process: the same summary and the same lockstep messages, topic by topic, as the default
+    layout (one process each); the summary says the layout the launcher started."""
+    a, first_bag, _ = seed7
+    code, b = run_mission('tiny-mission.yaml', tmp_path / 'again', '--seed', '7',
+                          '--vehicles-per-process', '2')
+    assert code == 0 and b['completed'], b
+    assert same_run(a, b), (a, b)
+    first, second = lockstep_of(first_bag), lockstep_of(tmp_path / 'again')
+    assert len(first) == 12 and first.keys() == second.keys()
+    for topic in first:
+        assert len(first[topic]) == len(second[topic]), topic
+        assert first[topic] == second[topic], f'{topic} differs between two runs'
+    assert (b['vehicles_per_process'], a['vehicles_per_process']) == (2, 1)
+    assert a['processes'] - b['processes'] == 1, (a, b)

@@ -1,8 +1,9 @@
 """The bag tools' exit convention: 0 done, 1 failed, 2 bad input (one line naming the option and
 its value, no traceback), 130 SIGINT, 143 SIGTERM; and a cut that keeps the latched topics.
 
-The ``auv-bag`` cases run the real console script; the ``auv-replay`` and ``auv-record`` cases
-fail before ROS starts."""
+A refusal's first case runs the real console script as a process; its other cases run the
+same entry point in this process, as the console script runs it (``entrypoints.run_here``).
+The ``auv-replay`` and ``auv-record`` refusals come before ROS starts."""
 
 from __future__ import annotations
 
@@ -34,7 +35,21 @@ def tool(name: str, *args, timeout: float = 60) -> subprocess.CompletedProcess:
                           timeout=timeout, env=ENV)
 
 
-def one_line(cp: subprocess.CompletedProcess) -> str:
+@pytest.fixture
+def refusing(monkeypatch, capfd):
+    """``refusing(real, name, *args)``: ``name args`` as a process (``real``) or in this
+    process as its console script runs it; its exit status, stdout and stderr."""
+    from entrypoints import run_here
+
+    def call(real: bool, name: str, *args):
+        if real:
+            return tool(name, *args)
+        return run_here(name, [str(a) for a in args], monkeypatch=monkeypatch, capfd=capfd,
+                        env={'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
+    return call
+
+
+def one_line(cp) -> str:
     """The one stderr line of a refused command (nothing on stdout, no traceback)."""
     lines = cp.stderr.strip().splitlines()
     assert len(lines) == 1, cp.stderr
@@ -106,18 +121,20 @@ def test_a_cut_at_the_start_or_without_latched_topics_adds_nothing(tmp_path):
     assert read_back(tmp_path / 'late')[0][1] == 108 * S
 
 
-@pytest.mark.parametrize('args, option, holds', [
-    (['--topics', '/nope'], '--topics /nope', '/auv0/odom, /auv0/path, /obstacles, /tf_static'),
-    (['--topics', '/nope', '/nada'], '--topics /nope /nada', '/tf_static'),
-    (['--exclude', '.'], '--exclude .', '/tf_static'),
-    (['--start', '9999'], '--start 9999', 'span 9.900 s'),
-    (['--start', '@500.5'], '--start @500.5', 'span 9.900 s'),
-    (['--end', '@50'], '--end @50', 'span 9.900 s'),
+@pytest.mark.parametrize('real, args, option, holds', [
+    (True, ['--topics', '/nope'], '--topics /nope',
+     '/auv0/odom, /auv0/path, /obstacles, /tf_static'),
+    (False, ['--topics', '/nope', '/nada'], '--topics /nope /nada', '/tf_static'),
+    (False, ['--exclude', '.'], '--exclude .', '/tf_static'),
+    (False, ['--start', '9999'], '--start 9999', 'span 9.900 s'),
+    (False, ['--start', '@500.5'], '--start @500.5', 'span 9.900 s'),
+    (False, ['--end', '@50'], '--end @50', 'span 9.900 s'),
 ])
-def test_convert_that_would_keep_nothing_is_bad_input(tmp_path, args, option, holds):
+def test_convert_that_would_keep_nothing_is_bad_input(tmp_path, refusing, real, args, option,
+                                                      holds):
     src, out = tmp_path / 'scene', tmp_path / 'out'
     scene_bag(src)
-    cp = tool('auv-bag', 'convert', src, '-o', out, *args)
+    cp = refusing(real, 'auv-bag', 'convert', src, '-o', out, *args)
     line = one_line(cp)
     assert cp.returncode == 2
     assert line.startswith(f'auv-bag: {option}: ') and holds in line, line
@@ -131,15 +148,15 @@ def test_convert_library_raises_usage_errors(tmp_path):
         convert([src], tmp_path / 'o', topics=['/x'])
 
 
-@pytest.mark.parametrize('name, args', [
-    ('auv-bag', ['convert', '{src}', '-o', '{dst}']),
-    ('auv-record', ['-o', '{dst}']),
+@pytest.mark.parametrize('real, name, args', [
+    (True, 'auv-bag', ['convert', '{src}', '-o', '{dst}']),
+    (False, 'auv-record', ['-o', '{dst}']),
 ])
-def test_an_output_in_use_is_bad_input_naming_overwrite(tmp_path, name, args):
+def test_an_output_in_use_is_bad_input_naming_overwrite(tmp_path, refusing, real, name, args):
     src, dst = tmp_path / 'scene', tmp_path / 'used'
     scene_bag(src)
     scene_bag(dst)
-    cp = tool(name, *[a.format(src=src, dst=dst) for a in args])
+    cp = refusing(real, name, *[a.format(src=src, dst=dst) for a in args])
     assert cp.returncode == 2, cp.stderr
     assert one_line(cp) == (f'{name}: {dst}: already holds a recording '
                             '(pass --overwrite to replace it)')
@@ -147,15 +164,16 @@ def test_an_output_in_use_is_bad_input_naming_overwrite(tmp_path, name, args):
     assert '--overwrite' in tool(name, '--help').stdout if name == 'auv-record' else True
 
 
-@pytest.mark.parametrize('args, option, holds', [
-    (['--start-offset', '9999'], '--start-offset 9999', 'it lasts 9.900 s'),
-    (['--start-offset', '9.95'], '--start-offset 9.95', 'it lasts 9.900 s'),
-    (['--topics', '/nope'], '--topics /nope', '/auv0/odom, /auv0/path, /obstacles, /tf_static'),
+@pytest.mark.parametrize('real, args, option, holds', [
+    (True, ['--start-offset', '9999'], '--start-offset 9999', 'it lasts 9.900 s'),
+    (False, ['--start-offset', '9.95'], '--start-offset 9.95', 'it lasts 9.900 s'),
+    (False, ['--topics', '/nope'], '--topics /nope',
+     '/auv0/odom, /auv0/path, /obstacles, /tf_static'),
 ])
-def test_replay_of_nothing_is_bad_input(tmp_path, args, option, holds):
+def test_replay_of_nothing_is_bad_input(tmp_path, refusing, real, args, option, holds):
     src = tmp_path / 'scene'
     scene_bag(src)
-    cp = tool('auv-replay', src, *args)
+    cp = refusing(real, 'auv-replay', src, *args)
     line = one_line(cp)
     assert cp.returncode == 2
     assert line.startswith(f'auv-replay: {option}: ') and holds in line, line
@@ -183,11 +201,18 @@ def big_bag(path) -> None:
             w.write(ch, k * 1000, b'x' * 64)
 
 
-@pytest.mark.parametrize('sig, code', [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_an_interrupted_convert_exits_128_plus_the_signal_and_leaves_no_output(tmp_path, sig,
-                                                                               code):
-    src, out = tmp_path / 'big', tmp_path / 'out'
+@pytest.fixture(scope='module')
+def big_recording(tmp_path_factory) -> Path:
+    """A recording that takes convert a while to copy, written once (convert only reads it)."""
+    src = tmp_path_factory.mktemp('big') / 'big'
     big_bag(src)
+    return src
+
+
+@pytest.mark.parametrize('sig, code', [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_an_interrupted_convert_exits_128_plus_the_signal_and_leaves_no_output(
+        tmp_path, big_recording, sig, code):
+    src, out = big_recording, tmp_path / 'out'
     proc = subprocess.Popen([str(BIN / 'auv-bag'), 'convert', str(src), '-o', str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 30

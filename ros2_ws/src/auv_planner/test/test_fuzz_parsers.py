@@ -399,18 +399,43 @@ def test_cli_cases_are_refused_by_the_parsers(workdir):
         assert info.value.key == key, (name, str(info.value))
 
 
-@pytest.mark.parametrize('tool, case', [('auv-plan', c) for c in PLAN_CASES]
-                         + [('auv-mission', c) for c in MISSION_CASES])
-def test_cli_refuses_with_exit_2_and_one_line(tmp_path, tool, case):
-    text, key = CLI_CASES[case]
-    path = tmp_path / f'{case}.yaml'
-    path.write_text(text)
-    proc = _run(tool, path)
-    assert proc.returncode == 2, (proc.returncode, proc.stderr[-2000:])
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and 'Traceback' not in proc.stderr, proc.stderr[-2000:]
+#: The case of each tool that also runs as a real process (interpreter start-up and exit
+#: included); every case runs in this process, as the console script runs it.
+END_TO_END = {'auv-plan': 'huge-integer', 'auv-mission': 'mission-period-overflow'}
+TOOL_CASES = [('auv-plan', c) for c in PLAN_CASES] + [('auv-mission', c) for c in MISSION_CASES]
+
+
+def check_refused(tool: str, case: str, returncode: int, stderr: str, stdout: str) -> None:
+    """Exit 2, one line on stderr naming the tool and the case's key, no traceback, no
+    output."""
+    key = CLI_CASES[case][1]
+    assert returncode == 2, (returncode, stderr[-2000:])
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and 'Traceback' not in stderr, stderr[-2000:]
     assert lines[0].startswith(f'{tool}: ') and f'{key}: ' in lines[0], lines[0]
-    assert proc.stdout == ''
+    assert stdout == ''
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize('tool, case', TOOL_CASES)
+def test_cli_refuses_with_exit_2_and_one_line(tmp_path, tool, case, monkeypatch, capfd):
+    from entrypoints import run_here
+
+    path = tmp_path / f'{case}.yaml'
+    path.write_text(CLI_CASES[case][0])
+    # no ROS_DOMAIN_ID: this process holds the session's domain, which auv-mission would
+    # claim and be refused (its own process shares it with its parent, this one)
+    env = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_DOMAIN_ID': ''}
+    check_refused(tool, case, *run_here(tool, [str(path)], monkeypatch=monkeypatch,
+                                        capfd=capfd, env=env))
+
+
+@pytest.mark.parametrize('tool, case', [tc for tc in TOOL_CASES if END_TO_END[tc[0]] == tc[1]])
+def test_cli_refuses_with_exit_2_and_one_line_end_to_end(tmp_path, tool, case):
+    path = tmp_path / f'{case}.yaml'
+    path.write_text(CLI_CASES[case][0])
+    proc = _run(tool, path)
+    check_refused(tool, case, proc.returncode, proc.stderr, proc.stdout)
 
 
 if __name__ == '__main__':
