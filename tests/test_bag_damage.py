@@ -131,7 +131,9 @@ def test_a_bad_bag_gets_exit_2_and_one_line_naming_the_file(tmp_path, tool_run, 
     # auv-replay finds a damaged chunk while it plays, its nodes up: rcl's logging state is
     # per process, so each of its cases is a process of its own
     cp = tool_run(kind == KINDS[0] or tool == 'replay', *argv)
-    lines = (cp.stdout + cp.stderr).strip().splitlines()
+    # auv-replay says what it starts to replay (an INFO log line) before it meets the damage
+    lines = [line for line in (cp.stdout + cp.stderr).strip().splitlines()
+             if not (tool == 'replay' and line.startswith('[INFO]') and 'replaying' in line)]
     prog = argv[0]
     assert (cp.returncode, len(lines)) == (2, 1), cp.stdout + cp.stderr
     assert lines[0].startswith(f'{prog}: {where}: ')

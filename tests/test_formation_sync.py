@@ -75,6 +75,9 @@ def fly(processes, ros_context, steps, *, dropout=0.0, holds=None, stall=None):
                                  lambda m, n=n: on_ref(n, m), lockstep)
     keep[0].publish(obstacles_msg())
     odom = {n: node.create_publisher(Odometry, f'/{n}/odom', lockstep) for n in NAMES}
+    # the simulators' part: the truth, which the channel's physics reads (the same state)
+    truth = {n: node.create_publisher(Odometry, f'/{n}/ground_truth/odom', lockstep)
+             for n in NAMES}
 
     pos = {n: LEADER[0] + OFFSETS[i] for i, n in enumerate(NAMES)}
     theta = np.zeros((steps, len(NAMES)))
@@ -84,6 +87,7 @@ def fly(processes, ros_context, steps, *, dropout=0.0, holds=None, stall=None):
     for k in range(steps):
         t_ns = k * DT_NS
         for n in NAMES:
+            truth[n].publish(odom_msg(t_ns, pos[n]))
             odom[n].publish(odom_msg(t_ns, pos[n]))
         ok = spin_until(ex, lambda t_ns=t_ns: all(t_ns in refs[n] for n in NAMES), 20.0)
         assert ok, f'no reference at step {k}: ' + ' | '.join(

@@ -81,7 +81,8 @@ def test_a_layout_parses_and_is_what_the_generator_writes(name, mission, _):
         placed |= set(re.findall(r'"(\w+![\w-]+)"', json.dumps(tabs['tabs'])))
     assert placed == ids                                        # every panel shown, once
     (scene,) = panels(layout, '3D')
-    assert scene['fixedFrame'] == 'map' and scene['followTf'] == f'{names[0]}/base_link_frd'
+    assert scene['fixedFrame'] == 'map'
+    assert scene['followTf'] == f'{names[0]}/ground_truth/base_link_frd'
     assert scene['topics']['/scene']['visible']
     errors = [v for v in series(layout) if '/control/error' in v]
     assert len(errors) == 3 * len(names)                        # x, y, z of every vehicle
@@ -145,10 +146,13 @@ def test_a_recording_has_everything_the_layout_names(processes, tmp_path, name, 
               if t.header.frame_id == 'map_ned'}
     assert scene['followTf'] in bodies
 
-    # the hulls hang on the vehicles' frames, everything else on map_ned
+    # the hulls hang on the vehicles' true frames (the scene draws the truth), everything else
+    # on map_ned; what each vehicle believes has its own frame beside it
     markers = [mk for m in messages['/scene'] for mk in m.markers if mk.ns]
     hulls = {mk.header.frame_id for mk in markers if mk.ns == 'hulls'}
-    assert hulls == bodies and all(mk.frame_locked for mk in markers if mk.ns == 'hulls')
+    assert hulls == {b for b in bodies if '/ground_truth/' in b}
+    assert {b.replace('/ground_truth/', '/') for b in hulls} <= bodies
+    assert all(mk.frame_locked for mk in markers if mk.ns == 'hulls')
     assert {mk.header.frame_id for mk in markers if mk.ns not in ('hulls', 'labels')} == {
         'map_ned'}
 

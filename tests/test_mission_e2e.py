@@ -496,7 +496,7 @@ def test_the_same_seed_in_a_shared_process_gives_the_same_run_byte_for_byte(tmp_
     assert code == 0 and b['completed'], b
     assert same_run(a, b), (a, b)
     first, second = lockstep_of(first_bag), lockstep_of(tmp_path / 'again')
-    assert len(first) == 12 and first.keys() == second.keys()
+    assert len(first) == 14 and first.keys() == second.keys()   # 7 per vehicle, truth included
     for topic in first:
         assert len(first[topic]) == len(second[topic]), topic
         assert first[topic] == second[topic], f'{topic} differs between two runs'

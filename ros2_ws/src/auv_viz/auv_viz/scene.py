@@ -6,10 +6,10 @@ Positions are metres in the graph's world frame ``map_ned`` (x north, y east, z 
 the hulls:
 
 - **hull** of each vehicle: an arrow of the hull's length and diameter along the body x axis,
-  in the vehicle's body frame ``<ns>/base_link_frd`` (tail at x = -L/2, so it is centred on the
-  vehicle and its head is the bow), frame-locked: a viewer moves it with the frame tree
-  (``/tf`` from odometry) at every step, however seldom the scene is published; a **label**
-  with its name above it (z smaller: the body frame's z is down);
+  in the vehicle's true body frame ``<ns>/ground_truth/base_link_frd`` (tail at x = -L/2, so
+  it is centred on the vehicle and its head is the bow), frame-locked: a viewer moves it with
+  the frame tree (``/tf`` from odometry) at every step, however seldom the scene is published;
+  a **label** with its name above it (z smaller: the body frame's z is down);
 - **goal slots**: the leader's goal plus each vehicle's formation offset, a translucent sphere
   of radius ``goal_tolerance`` (where the clock counts the vehicle as arrived);
 - **slots**: where each follower should be now, the leader's position plus
@@ -36,7 +36,7 @@ import numpy as np
 
 from auv_common.checks import name_list, non_negative, positive
 from auv_common.errors import ParameterError
-from auv_common.frames import body_frame
+from auv_common.frames import body_frame, truth_frame
 
 Vec3 = tuple[float, float, float]
 T = TypeVar('T')
@@ -148,7 +148,8 @@ def _v3(p) -> Vec3:
 def hull(k: int, cfg: SceneConfig) -> MarkerSpec:
     """Vehicle k's hull in its body frame: x forward, centred on the origin."""
     d = cfg.hull_diameter
-    return MarkerSpec('hulls', k, Shape.ARROW, frame=body_frame(cfg.names[k]), frame_locked=True,
+    return MarkerSpec('hulls', k, Shape.ARROW, frame=truth_frame(body_frame(cfg.names[k])),
+                      frame_locked=True,
                       position=(-0.5 * cfg.hull_length, 0.0, 0.0),
                       scale=(cfg.hull_length, d, 1.5 * d), rgba=colour(k))
 
@@ -156,7 +157,8 @@ def hull(k: int, cfg: SceneConfig) -> MarkerSpec:
 def label(k: int, cfg: SceneConfig) -> MarkerSpec:
     """Vehicle k's name above it, in its body frame (z down: above is z < 0)."""
     h = cfg.label_height
-    return MarkerSpec('labels', k, Shape.TEXT, frame=body_frame(cfg.names[k]), frame_locked=True,
+    return MarkerSpec('labels', k, Shape.TEXT, frame=truth_frame(body_frame(cfg.names[k])),
+                      frame_locked=True,
                       position=(0.0, 0.0, -(cfg.hull_diameter + h)), scale=(h, h, h),
                       rgba=(1.0, 1.0, 1.0, 1.0), text=cfg.names[k])
 

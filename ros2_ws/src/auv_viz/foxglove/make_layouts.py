@@ -57,7 +57,7 @@ def three_d(names: tuple[str, ...]) -> dict:
                         'targetOrientation': [0, 0, 0, 1], 'fovy': 45.0, 'near': 0.5,
                         'far': 5000.0},
         'followMode': 'follow-position',
-        'followTf': f'{names[0]}/base_link_frd',
+        'followTf': f'{names[0]}/ground_truth/base_link_frd',
         'fixedFrame': 'map',
         'scene': {'transforms': {'showLabel': False, 'axisScale': 3.0},
                   'labelScaleFactor': 1.0},

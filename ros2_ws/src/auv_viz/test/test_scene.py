@@ -31,7 +31,8 @@ def test_shapes_are_numbered_as_visualization_msgs_numbers_them():
 
 def test_hull_is_the_vehicle_length_along_its_body_x_axis_centred_on_it(cfg):
     m = scene.hull(1, cfg)
-    assert m.shape is scene.Shape.ARROW and m.frame == 'auv1/base_link_frd' and m.frame_locked
+    assert m.shape is scene.Shape.ARROW and m.frame_locked
+    assert m.frame == 'auv1/ground_truth/base_link_frd'
     assert m.scale[0] == cfg.hull_length and m.scale[1] == cfg.hull_diameter
     assert m.orientation == (0.0, 0.0, 0.0, 1.0)            # along the body x axis
     tail = np.array(m.position)
@@ -42,7 +43,7 @@ def test_hull_is_the_vehicle_length_along_its_body_x_axis_centred_on_it(cfg):
 def test_label_names_the_vehicle_above_it(cfg):
     m = scene.label(2, cfg)
     assert m.shape is scene.Shape.TEXT and m.text == NAMES[2]
-    assert m.frame == 'auv2/base_link_frd' and m.frame_locked
+    assert m.frame == 'auv2/ground_truth/base_link_frd' and m.frame_locked
     assert m.position[:2] == (0.0, 0.0)
     assert m.position[2] < -cfg.hull_diameter / 2           # body z is down: above is z < 0
 
@@ -94,7 +95,7 @@ def test_scene_markers_are_unique_by_namespace_and_id(cfg):
     out = scene.scene_markers(cfg, poses, paths, spheres)
     keys = [(m.ns, m.id) for m in out]
     assert len(keys) == len(set(keys))
-    assert {m.frame for m in out} == {'', *(f'{n}/base_link_frd' for n in NAMES)}
+    assert {m.frame for m in out} == {'', *(f'{n}/ground_truth/base_link_frd' for n in NAMES)}
     counts = {ns: sum(1 for m in out if m.ns == ns) for ns in {m.ns for m in out}}
     assert counts == {'hulls': 3, 'labels': 3, 'goal_slots': 3, 'slots': 2, 'paths': 3,
                       'obstacles': 1, 'safety': 1}
