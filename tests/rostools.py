@@ -80,3 +80,25 @@ def descendants(pid: int) -> set[int]:
         frontier = {p for p, pp in parent.items() if pp in frontier} - out
         out |= frontier
     return out
+
+
+def start_until(argv: list[str], marker: str = '', timeout: float = 90.0, **popen):
+    """Start ``argv``; return it once a line of its stderr holds ``marker`` (any line if
+    empty: its signal handlers are in place by then), with the stderr lines read so far.
+    The process is killed if that takes longer than ``timeout`` seconds."""
+    import subprocess
+    import threading
+
+    proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=popen.pop(
+        'stdout', subprocess.PIPE), stderr=subprocess.PIPE, text=True, **popen)
+    watchdog = threading.Timer(timeout, proc.kill)
+    watchdog.start()
+    lines = []
+    try:
+        for line in proc.stderr:
+            lines.append(line)
+            if marker in line:
+                return proc, lines
+        raise AssertionError(f'{argv[0]} ended before {marker!r}: {"".join(lines)[-2000:]}')
+    finally:
+        watchdog.cancel()

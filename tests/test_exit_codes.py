@@ -10,12 +10,11 @@ from __future__ import annotations
 import json
 import os
 import signal
-import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import pytest
+from rostools import start_until
 
 BIN = Path(sys.executable).parent
 TINY = Path(__file__).parent / 'data' / 'tiny-mission.yaml'
@@ -27,19 +26,7 @@ SIGNALS = pytest.mark.parametrize(('sig', 'code'), [(signal.SIGINT, 130),
 def start_and_wait_for(argv: list[str], marker: str, timeout: float = 120.0):
     """Start ``argv``; return it once a line of its stderr holds ``marker`` (the signal
     handlers are in place by then), with the stderr lines read so far."""
-    proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    watchdog = threading.Timer(timeout, proc.kill)
-    watchdog.start()
-    lines = []
-    try:
-        for line in proc.stderr:
-            lines.append(line)
-            if marker in line:
-                return proc, lines
-        raise AssertionError(f'{argv[0]} ended before {marker!r}: {"".join(lines)[-2000:]}')
-    finally:
-        watchdog.cancel()
+    return start_until(argv, marker, timeout)
 
 
 @SIGNALS

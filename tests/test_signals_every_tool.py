@@ -12,10 +12,10 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import pytest
+from rostools import start_until
 
 pytestmark = pytest.mark.ros
 
@@ -26,20 +26,8 @@ CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
 def until_line(argv: list[str], marker: str = '', timeout: float = 90.0, **kw):
-    """Start ``argv``; return it once a stderr line holds ``marker`` (any line if empty)."""
-    proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, **kw)
-    watchdog = threading.Timer(timeout, proc.kill)
-    watchdog.start()
-    seen = []
-    try:
-        for line in proc.stderr:
-            seen.append(line)
-            if marker in line:
-                return proc, seen
-        raise AssertionError(f'{argv[0]} ended before {marker!r}: {"".join(seen)[-2000:]}')
-    finally:
-        watchdog.cancel()
+    """Start ``argv`` (stdout discarded) and return it once stderr says ``marker``."""
+    return start_until(argv, marker, timeout, stdout=subprocess.DEVNULL, **kw)
 
 
 def stop(proc: subprocess.Popen, sig: signal.Signals, seen: list[str]) -> str:

@@ -152,6 +152,15 @@ def frame_budget(model: ChannelModel, *, frame_bytes: int = FRAME_BYTES,
     return math.floor((slot - max_range / sound_speed) * bitrate / 8.0 + 1e-9)
 
 
+def budget_of(settings) -> int:
+    """:func:`frame_budget` of anything that carries a channel's settings as attributes
+    (``model``, ``frame_bytes``, ``bitrate``, ``slot``, ``max_range``, ``sound_speed``): the
+    mission's comms section and the channel's configuration alike."""
+    return frame_budget(settings.model, frame_bytes=settings.frame_bytes,
+                        bitrate=settings.bitrate, slot=settings.slot,
+                        max_range=settings.max_range, sound_speed=settings.sound_speed)
+
+
 def airtime_s(bitrate: float, n_bytes: int = PACKET_BYTES) -> float:
     """Seconds a packet of ``n_bytes`` occupies the medium at ``bitrate`` bit/s."""
     return 8.0 * n_bytes / bitrate

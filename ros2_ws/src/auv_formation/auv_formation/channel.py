@@ -178,9 +178,7 @@ class ChannelConfig:
     @property
     def budget(self) -> int:
         """The largest frame, bytes (:func:`auv_common.comms.frame_budget`)."""
-        return comms.frame_budget(self.model, frame_bytes=self.frame_bytes,
-                                  bitrate=self.bitrate, slot=self.slot,
-                                  max_range=self.max_range, sound_speed=self.sound_speed)
+        return comms.budget_of(self)
 
     @property
     def schedule(self) -> Schedule:
