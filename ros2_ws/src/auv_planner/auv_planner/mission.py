@@ -5,7 +5,15 @@ Schema (every key below; unknown keys are errors, like scenario files)::
     name: paper-rich-different-sources
     bounds: {min: [0, 0, 0], max: [500, 500, 500]}   # as in a scenario file
     safety_distance: 5.0
-    obstacles: [{center: [x, y, z], radius: r}, ...]
+    obstacles:                       # spheres (metres, map_ned); each entry is one of:
+      - {center: [x, y, z], radius: r}                # static, on the chart (planned around)
+      - {center: [x, y, z], radius: r, known: false}  # static, missing from the chart
+      - {center: [x, y, z], radius: r, appear_at: 200.0}   # absent before t = 200 s (pop-up)
+      - {center: [x, y, z], radius: r, velocity: [1.0, -1.0, 0.0]}   # m/s from t = 0
+      - {radius: r, track: [[0.0, [x, y, z]], [400.0, [x, y, z]]]}
+                                     # piecewise-linear track of [t (s), position]: at the
+                                     # first point before its time, at the last after; any
+                                     # entry may add appear_at and known
     goal: [490, 490, 490]            # the leader's goal; follower k's goal slot is goal + offset_k
     vehicles:                        # the leader first; names are ROS namespaces
       - {name: auv0, start: [10, 10, 10]}                       # offset defaults to [0, 0, 0]
@@ -58,6 +66,18 @@ Offsets are in ``map_ned`` (world) axes, so formation slots do not rotate with t
 heading; every start and every goal slot is checked like a scenario's start and goal. Every
 vehicle must reach the leader through the communication graph.
 
+Obstacles (:mod:`auv_common.world`): ``known`` defaults to true for a static obstacle without
+``appear_at`` and to false otherwise; ``known: true`` on a moving or pop-up obstacle tells the
+fleet its whole motion (or its appearance) before the start. Only the known static obstacles
+present from the start are the planner's (``Mission.scenario.centers`` and ``radii``);
+``Mission.world`` holds every obstacle, the truth. Besides a radius <= 0, ``center`` beside
+``track``, neither, fewer than two track points and track times that do not increase, a
+mission is refused when an obstacle that is not a static charted one moves faster than
+:data:`MAX_OBSTACLE_SPEED`, has its centre outside the bounds while present up to
+``timing.max_time``, comes within the safety distance of a vehicle's start at t = 0 or of a
+goal slot at any time up to ``timing.max_time`` (exact: the centre moves on straight
+segments), or appears only at or after ``timing.max_time``.
+
 A fault hits the fleet when it is formed, or on a different-sources mission possibly before:
 a thrust fault before a follower joins slows its approach leg, and the consensus on theta makes
 the others wait for it just the same (theta is nominal time on every leg); a hold before joining
@@ -68,7 +88,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from enum import Enum
 from pathlib import Path
 
@@ -76,6 +96,7 @@ import numpy as np
 
 from auv_common import comms
 from auv_common.comms import ChannelModel, LossModel, Schedule, airtime_s, schedule_for
+from auv_common.world import Obstacle, World
 from auv_planner.errors import ScenarioError
 from auv_planner.scenario import Scenario, check_point, parse_environment
 from auv_planner.validate import mapping, number, read_yaml, text, vector
@@ -86,6 +107,9 @@ COMMS_KEYS = {'model', 'dropout', 'delay', 'period', 'burst_length', 'loss', 'bi
               'sound_speed', 'slot', 'critical_range', 'max_range', 'frame_bytes'}
 FIXED_KEYS = {'delay', 'period', 'frame_bytes'}
 ACOUSTIC_KEYS = {'loss', 'bitrate', 'sound_speed', 'slot', 'critical_range', 'max_range'}
+#: The fastest an obstacle may move, m/s: above the vehicle's own top speed (2.38 m/s at full
+#: surge thrust, auv_sim's vehicle.yaml), so nothing faster could be dodged or tracked.
+MAX_OBSTACLE_SPEED = 3.0
 
 
 class FaultKind(Enum):
@@ -186,9 +210,7 @@ class CommsConfig:
     @property
     def budget(self) -> int:
         """The largest frame in bytes (:func:`auv_common.comms.frame_budget`)."""
-        return comms.frame_budget(self.model, frame_bytes=self.frame_bytes,
-                                  bitrate=self.bitrate, slot=self.slot,
-                                  max_range=self.max_range, sound_speed=self.sound_speed)
+        return comms.budget_of(self)
 
     @property
     def loss_law(self) -> LossModel:
@@ -226,7 +248,12 @@ class CurrentConfig:
 
 @dataclass(frozen=True, eq=False)
 class Mission:
-    """A validated mission. ``scenario`` holds the environment (start/goal are the leader's)."""
+    """A validated mission.
+
+    ``scenario`` holds the environment as the planner sees it (its obstacles: the known static
+    ones; start and goal are the leader's); ``world`` every obstacle of the file, in its order,
+    as it truly is (:meth:`World.chart` is what the fleet is told).
+    """
 
     name: str
     scenario: Scenario
@@ -238,6 +265,7 @@ class Mission:
     current: CurrentConfig = CurrentConfig()
     faults: tuple[Fault, ...] = ()
     plant_mismatch: float = 0.0     # percent
+    world: World = field(default_factory=World)
 
     def faults_of(self, name: str, kind: FaultKind | None = None) -> list[Fault]:
         """The faults of vehicle ``name``, only those of ``kind`` if given, in the file's order."""
@@ -277,18 +305,19 @@ class Mission:
 
 def parse_mission(data: object, *, source: str = '') -> Mission:
     """Validate a mission mapping (as read from YAML)."""
-    sc, data = parse_environment(data, allowed=MISSION_KEYS,
-                                 required={'bounds', 'safety_distance', 'goal', 'vehicles'},
-                                 source=source)
+    sc, data, world = parse_environment(
+        data, allowed=MISSION_KEYS, required={'bounds', 'safety_distance', 'goal', 'vehicles'},
+        source=source, moving=True)
     try:
-        return _parse_fleet(sc, data)
+        return _parse_fleet(sc, data, world)
     except ScenarioError as exc:
         raise ScenarioError(exc.key, exc.problem, exc.value, source=source) from None
 
 
-def _parse_fleet(sc: Scenario, data: Mapping) -> Mission:
+def _parse_fleet(sc: Scenario, data: Mapping, world: World) -> Mission:
     goal = vector(data['goal'], 'goal', 3)
-    vehicles = _vehicles(sc, goal, data['vehicles'])
+    chart = [i for i, o in enumerate(world.obstacles) if o.charted_static]
+    vehicles = _vehicles(sc, goal, data['vehicles'], chart)
     formation = _formation(vehicles, data.get('formation') or {})
     _check_connected(vehicles, formation.edges)
     timing = _timing(data.get('timing') or {})
@@ -297,13 +326,84 @@ def _parse_fleet(sc: Scenario, data: Mapping) -> Mission:
     if mismatch > 50:
         raise ScenarioError('plant_mismatch', 'must be a percentage in [0, 50]', mismatch)
     leader = sc.with_endpoints(vehicles[0].start, goal)
+    current = _current(data.get('current') or {})
+    faults = _faults(data.get('faults') or [], vehicles, timing)
+    _check_world(world, data.get('obstacles') or [], sc, vehicles, goal, timing)
     return Mission(leader.name, leader, tuple(goal.tolist()), vehicles, formation, comms,
-                   timing, _current(data.get('current') or {}),
-                   _faults(data.get('faults') or [], vehicles, timing), mismatch)
+                   timing, current, faults, mismatch, world)
 
 
-def _vehicles(sc: Scenario, goal: np.ndarray, raw: object) -> tuple[Vehicle, ...]:
-    """The fleet, leader first: names, starts and goal slots checked like a scenario's."""
+def _check_world(world: World, raw: list, sc: Scenario, vehicles: tuple[Vehicle, ...],
+                 goal: np.ndarray, timing: TimingConfig) -> None:
+    """What an obstacle that moves, pops up or is uncharted may not do (module docstring).
+
+    The static charted obstacles were checked against starts and slots with the scenario's
+    rules; the others are checked here over [0, max_time], vectorised over vehicles.
+    """
+    idx = [i for i, o in enumerate(world.obstacles) if not o.charted_static]
+    if not idx:
+        return
+    sub = World(tuple(world.obstacles[i] for i in idx))
+    l_min, t_end = sc.safety_distance, timing.max_time
+    starts = np.array([v.start for v in vehicles])                              # (V, 3)
+    slots = goal + np.array([v.offset for v in vehicles])                       # (V, 3)
+    at_start = sub.clearance(starts[:, None, :], [0.0])[:, 0, :]                # (V, M')
+    at_slot, when = sub.closest_approach(slots, 0.0, t_end)                     # (V, M')
+    for m, i in enumerate(idx):
+        o, entry, key = world.obstacles[i], raw[i], f'obstacles[{i}]'
+        motion = next(k for k in ('track', 'velocity', 'center') if k in entry)
+        mkey, value = f'{key}.{motion}', entry[motion]
+        if o.appear_at is not None and o.appear_at >= t_end:
+            raise ScenarioError(f'{key}.appear_at', f'must be before timing.max_time='
+                                f'{t_end:g} s (it would never appear)', o.appear_at)
+        if o.max_speed > MAX_OBSTACLE_SPEED:
+            raise ScenarioError(mkey, f'faster than {MAX_OBSTACLE_SPEED:g} m/s (its top speed '
+                                f'is {o.max_speed:.2f} m/s)', value)
+        left = _leaves(o, sc, t_end)
+        if left is not None:
+            verb = 'is outside' if left <= (o.appear_at or 0.0) else 'leaves'
+            raise ScenarioError(mkey, f'{verb} the bounds {sc.lower.tolist()}..'
+                                f'{sc.upper.tolist()} at t = {left:.1f} s (its centre, while '
+                                f'present up to timing.max_time={t_end:g} s)', value)
+        k = int(np.argmin(at_start[:, m]))
+        if at_start[k, m] < l_min:
+            where = 'center' if 'center' in entry else 'track'   # where it is at t = 0
+            raise ScenarioError(f'{key}.{where}', f'within the safety distance {l_min:g} m of '
+                                f'vehicles[{k}].start at t = 0 s (clearance '
+                                f'{at_start[k, m]:.2f} m)', entry[where])
+        k = int(np.argmin(at_slot[:, m]))
+        if at_slot[k, m] < l_min:
+            raise ScenarioError(mkey, f'comes within the safety distance {l_min:g} m of '
+                                f'vehicles[{k}]\'s goal slot {slots[k].tolist()} at t = '
+                                f'{when[k, m]:.1f} s (clearance {at_slot[k, m]:.2f} m)', value)
+
+
+def _leaves(o: Obstacle, sc: Scenario, t_end: float) -> float | None:
+    """When the obstacle's centre first leaves the bounds while present in [0, t_end], s.
+
+    None if it never does. Exact: the centre moves on straight segments between the vertices
+    of its motion, so the exit is where the first segment ending outside crosses the box.
+    """
+    ts, ps = o.motion(0.0, t_end)
+    out = np.nonzero(np.any((ps < sc.lower) | (ps > sc.upper), axis=1))[0]
+    if not out.size:
+        return None
+    j = int(out[0])
+    if j == 0:
+        return float(ts[0])                  # outside from the moment it is present
+    a, b = ps[j - 1], ps[j]
+    with np.errstate(divide='ignore', invalid='ignore'):
+        u = np.where(b > sc.upper, (sc.upper - a) / (b - a),
+                     np.where(b < sc.lower, (sc.lower - a) / (b - a), np.inf))
+    return float(ts[j - 1] + np.min(u) * (ts[j] - ts[j - 1]))
+
+
+def _vehicles(sc: Scenario, goal: np.ndarray, raw: object,
+              chart: list[int] | None = None) -> tuple[Vehicle, ...]:
+    """The fleet, leader first: names, starts and goal slots checked like a scenario's.
+
+    ``chart`` maps each of ``sc``'s obstacles to its entry in the file (None: the same order).
+    """
     if not isinstance(raw, list) or not raw:
         raise ScenarioError('vehicles', 'must be a non-empty list', raw)
     vehicles: list[Vehicle] = []
@@ -321,8 +421,9 @@ def _vehicles(sc: Scenario, goal: np.ndarray, raw: object) -> tuple[Vehicle, ...
         if i == 0 and np.any(offset != 0):
             raise ScenarioError(f'{key}.offset', 'the leader (first vehicle) has offset [0, 0, 0]',
                                 offset.tolist())
-        check_point(sc, start, f'{key}.start')
-        check_point(sc, goal + offset, f'{key}.offset (goal slot {(goal + offset).tolist()})')
+        check_point(sc, start, f'{key}.start', index=chart)
+        check_point(sc, goal + offset, f'{key}.offset (goal slot {(goal + offset).tolist()})',
+                    index=chart)
         plant = _plant(v['plant'], f'{key}.plant') if 'plant' in v else None
         vehicles.append(Vehicle(name, _v3(start), _v3(offset), plant))
     _check_spacing(vehicles, sc.safety_distance)

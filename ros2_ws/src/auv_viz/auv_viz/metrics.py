@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from auv_common.geometry import sphere_clearance
+from auv_common.world import World
 
 
 def path_length(p: np.ndarray) -> float:
@@ -90,6 +91,29 @@ def min_separation(positions: np.ndarray) -> float:
 def min_clearance(positions: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> float:
     """Smallest distance from any flown position to any obstacle surface, metres."""
     c = sphere_clearance(positions, centers, radii)
+    return float(np.nanmin(c, initial=np.inf))
+
+
+def world_min_clearance(positions: np.ndarray, t: np.ndarray, world: World) -> float:
+    """Smallest distance from any flown position to any obstacle surface of a world that moves.
+
+    Parameters
+    ----------
+    positions
+        (V, T, 3) positions [m, map_ned]; NaN where a vehicle has no state.
+    t
+        (T,) the time of each step [s].
+    world
+        The true world: each obstacle is taken where it is at each step's time, and only
+        from when it is present.
+
+    Returns
+    -------
+    float
+        Metres, negative inside an obstacle; +inf without obstacles or positions. For a world
+        of static obstacles present throughout it equals :func:`min_clearance`.
+    """
+    c = world.clearance(positions, t)
     return float(np.nanmin(c, initial=np.inf))
 
 
