@@ -131,8 +131,9 @@ def test_short_mission_completes_and_its_bag_reads_back(tmp_path):
         assert stamps(bag, f'/{v}/thrust') == [k * 100_000_000 for k in range(m + 1)]
         # a packet per vehicle every period (0.5 s = 5 steps)
         assert counts[f'/{v}/comms/tx'] == len(range(0, m + 1, 5))
-    # the frames Foxglove needs: map -> map_ned once, a body frame per odometry
-    assert counts['/tf_static'] == 1 and counts['/tf'] == 2 * (m + 1)
+    # the frames Foxglove needs: map -> map_ned once, a body frame per odometry: what each
+    # vehicle believes and its truth
+    assert counts['/tf_static'] == 1 and counts['/tf'] == 2 * 2 * (m + 1)
 
 
 def lockstep_of(bag: Path) -> dict[str, list[bytes]]:

@@ -20,7 +20,7 @@ TRIO = str(REPO / 'tests' / 'data' / 'trio-mission.yaml')
 SMALL = ['--same-source', TRIO, '--fault-at', '10', '--quick', '--no-graph-check']
 RUN_KEYS = {'case', 'model', 'loss', 'dropout', 'seed', 'completed', 'formation_error_rms_m',
             'formation_error_max_m', 'sync_error_rms_s', 'arrival_spread_s', 'min_separation_m',
-            'min_clearance_m'}
+            'min_clearance_m', 'follower_rms_m'}
 
 
 @pytest.mark.parametrize('argv, names', [

@@ -64,10 +64,12 @@ def test_a_small_league_rows_statistics_and_curves(tmp_path, capsys):
 
 @pytest.mark.parametrize(('args', 'says'), [
     (['--optimizers', 'gwo,nope'], "--optimizers 'nope' is not a registered optimizer"),
-    (['--budgets', '230'], "--budgets '230': each must be a multiple of 50"),
-    (['--modes', 'solo'], "--modes 'solo': choose from alone, full"),
-    (['--problems', 'paper-x'], "--problems 'paper-x': choose from"),
-    (['--seeds', '1'], '--seeds must be in 2-10000 (got 1)'),
+    # the built-in optimisers only: Nevergrad's come with the optimizers extra (make bench)
+    (['--optimizers', 'gwo', '--budgets', '230'],
+     "--budgets '230': each must be a multiple of 50"),
+    (['--optimizers', 'gwo', '--modes', 'solo'], "--modes 'solo': choose from alone, full"),
+    (['--optimizers', 'gwo', '--problems', 'paper-x'], "--problems 'paper-x': choose from"),
+    (['--optimizers', 'gwo', '--seeds', '1'], '--seeds must be in 2-10000 (got 1)'),
 ])
 def test_bad_options_are_one_line_exit_2(capsys, args, says):
     assert league.main(args) == 2

@@ -87,6 +87,9 @@
     - -1.0
     - -1.0
     seed: 1
+    frame_bytes: 128
+    comms_faults:
+    - -1.0
 /auv0/sim:
   ros__parameters:
     dt: 0.1
