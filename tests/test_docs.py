@@ -44,7 +44,7 @@ FIRST_PERSON_I = re.compile(
     r"(?:^|[.!?;:]\s+|\b(?:and|but|so|then|that|what|which|where|when|why|as|if)\s+)"
     r"I (?:[a-z]|'m|'ve|'d|'ll)|\bI'(?:m|ve|d|ll)\b", re.MULTILINE)
 NARRATION = re.compile(
-    r'this session|previous session|last session|earlier versions?|this round|'
+    r'\b(?:this|previous|last)\s+session\b|earlier\s+versions?|this\s+round|'
     r'\bI (?:measured|tested|found|did|have|had|ran|removed|tried|think)\b', re.IGNORECASE)
 TRACKER = re.compile(r'\bissues?[ -]?#?\d+|#\d{1,5}\b(?![\d.])', re.IGNORECASE)
 # BENCH files quote tool output whose columns say "our GWO" against a peer's; everywhere else

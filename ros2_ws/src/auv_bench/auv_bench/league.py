@@ -64,20 +64,9 @@ def random_scenario(n: int, seed: int):
     Scenario
         Start (20, 20, 20) m, goal (480, 480, 480) m, safety distance 5 m.
     """
-    from auv_planner.scenario import parse_scenario
-    rng = np.random.default_rng([n, seed])
-    start, goal = np.array([20.0, 20.0, 20.0]), np.array([480.0, 480.0, 480.0])
-    spheres: list[dict] = []
-    while len(spheres) < n:
-        r = float(rng.uniform(10, 35))
-        c = (start + rng.uniform(0.1, 0.9) * (goal - start) if len(spheres) < n // 3
-             else rng.uniform(0, 500, 3))
-        if min(np.linalg.norm(c - start), np.linalg.norm(c - goal)) > r + 15:
-            spheres.append({'center': c.round(2).tolist(), 'radius': round(r, 2)})
-    return parse_scenario({'name': f'random-{n}-{seed}',
-                           'bounds': {'min': [0, 0, 0], 'max': [500, 500, 500]},
-                           'safety_distance': 5.0, 'obstacles': spheres,
-                           'start': start.tolist(), 'goal': goal.tolist()})
+    from auv_planner.scenario import parse_scenario, random_field
+    return parse_scenario(random_field(n, np.random.default_rng([n, seed]),
+                                       f'random-{n}-{seed}'))
 
 
 def run_one(scenario, optimizer: str, budget: int, mode: str, seed: int) -> dict:

@@ -30,7 +30,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auv_planner.search import Objective, SearchResult, check_problem, evaluate, positive_int
+from auv_planner.search import (
+    Objective,
+    SearchResult,
+    best_three,
+    check_problem,
+    evaluate,
+    initial_pack,
+    positive_int,
+)
 
 
 @dataclass(frozen=True)
@@ -66,11 +74,7 @@ def gwo(fun: Objective, lower, upper, config: GWOConfig | None = None, *,
     cfg = config or GWOConfig()
     lower, upper = check_problem(lower, upper)
     S, T, N = cfg.population, cfg.iterations, len(lower)
-    span = upper - lower
-    X = lower + rng.random((S, N)) * span
-    if x0 is not None:
-        x0 = np.clip(np.atleast_2d(np.asarray(x0, dtype=float))[:S], lower, upper)
-        X[:len(x0)] = x0
+    X = initial_pack(lower, upper, S, rng, x0)
     f = evaluate(fun, X)
     history = np.empty(T)
     order = np.argsort(f, kind='stable')[:3]
@@ -93,10 +97,7 @@ def gwo(fun: Objective, lower, upper, config: GWOConfig | None = None, *,
         else:
             X, f = Xn, fn
         # leaders: the three best of the previous leaders and the new pack
-        pool_x = np.concatenate([leaders, Xn])
-        pool_f = np.concatenate([leader_f, fn])
-        order = np.argsort(pool_f, kind='stable')[:3]
-        leaders, leader_f = pool_x[order], pool_f[order]
+        leaders, leader_f = best_three(leaders, leader_f, Xn, fn)
         history[t] = leader_f[0]
     return SearchResult(x=leaders[0].copy(), fun=float(leader_f[0]), nfev=S * T, nit=T,
                         history=history)

@@ -24,7 +24,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auv_planner.search import Objective, SearchResult, check_problem, evaluate, positive_int
+from auv_planner.search import (
+    Objective,
+    SearchResult,
+    check_problem,
+    evaluate,
+    initial_pack,
+    positive_int,
+)
 
 
 @dataclass(frozen=True)
@@ -129,10 +136,7 @@ def igwo(fun: Objective, lower, upper, config: IGWOConfig | None = None, *,
     cfg = config or IGWOConfig()
     lower, upper = check_problem(lower, upper)
     S, T, N = cfg.population, cfg.iterations, len(lower)
-    X = lower + rng.random((S, N)) * (upper - lower)
-    if x0 is not None:
-        x0 = np.clip(np.atleast_2d(np.asarray(x0, dtype=float))[:S], lower, upper)
-        X[:len(x0)] = x0
+    X = initial_pack(lower, upper, S, rng, x0)
     f = evaluate(fun, X)
     history = np.empty(T)
     history[0] = f.min()

@@ -23,7 +23,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auv_planner.search import Objective, SearchResult, check_problem, evaluate, positive_int
+from auv_planner.search import (
+    Objective,
+    SearchResult,
+    best_three,
+    check_problem,
+    evaluate,
+    initial_pack,
+    positive_int,
+)
 
 
 @dataclass(frozen=True)
@@ -127,10 +135,7 @@ def pso_gwo(fun: Objective, lower, upper, config: PSOGWOConfig | None = None, *,
     cfg = config or PSOGWOConfig()
     lower, upper = check_problem(lower, upper)
     S, T, N = cfg.population, cfg.iterations, len(lower)
-    X = lower + rng.random((S, N)) * (upper - lower)
-    if x0 is not None:
-        x0 = np.clip(np.atleast_2d(np.asarray(x0, dtype=float))[:S], lower, upper)
-        X[:len(x0)] = x0
+    X = initial_pack(lower, upper, S, rng, x0)
     V = np.zeros((S, N))
     f = evaluate(fun, X)
     history = np.empty(T)
@@ -144,10 +149,7 @@ def pso_gwo(fun: Objective, lower, upper, config: PSOGWOConfig | None = None, *,
         V = velocity(V, X, guided, w, cfg.c, rng.random((3, S, N)))
         X = np.clip(X + V, lower, upper)
         f = evaluate(fun, X)
-        pool_x = np.concatenate([leaders, X])
-        pool_f = np.concatenate([leader_f, f])
-        order = np.argsort(pool_f, kind='stable')[:3]
-        leaders, leader_f = pool_x[order], pool_f[order]
+        leaders, leader_f = best_three(leaders, leader_f, X, f)
         history[t] = leader_f[0]
     return SearchResult(x=leaders[0].copy(), fun=float(leader_f[0]), nfev=S * T, nit=T,
                         history=history)

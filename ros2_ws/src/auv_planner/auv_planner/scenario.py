@@ -244,3 +244,26 @@ def shipped_files(folder: str, *, package: str) -> list[Path]:
         if files:
             return files
     return []
+
+
+#: Random fields (:func:`random_field`): the cube, the start and the goal, metres.
+FIELD_SIDE = 500.0
+FIELD_START = (20.0, 20.0, 20.0)
+FIELD_GOAL = (480.0, 480.0, 480.0)
+
+
+def random_field(n: int, rng: np.random.Generator, name: str) -> dict:
+    """A scenario document: ``n`` spheres (radius 10-35 m) in a 500 m cube, a third centred on
+    the start-goal line, none within 15 m of the start or goal; start (20, 20, 20) m, goal
+    (480, 480, 480) m, safety distance 5 m. ``rng`` draws every sphere, in order."""
+    start, goal = np.array(FIELD_START), np.array(FIELD_GOAL)
+    spheres: list[dict] = []
+    while len(spheres) < n:
+        r = float(rng.uniform(10, 35))
+        c = (start + rng.uniform(0.1, 0.9) * (goal - start) if len(spheres) < n // 3
+             else rng.uniform(0, FIELD_SIDE, 3))
+        if min(np.linalg.norm(c - start), np.linalg.norm(c - goal)) > r + 15:
+            spheres.append({'center': c.round(2).tolist(), 'radius': round(r, 2)})
+    return {'name': name, 'bounds': {'min': [0, 0, 0], 'max': [FIELD_SIDE] * 3},
+            'safety_distance': 5.0, 'obstacles': spheres, 'start': start.tolist(),
+            'goal': goal.tolist()}

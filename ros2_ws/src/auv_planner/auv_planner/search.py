@@ -62,3 +62,24 @@ def positive_int(name: str, value, minimum: int = 1) -> None:
     """Raise ValueError naming ``name`` unless ``value`` is an integer >= ``minimum``."""
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
         raise ValueError(f'{name}: must be an integer >= {minimum} (got {value!r})')
+
+
+def initial_pack(lower: np.ndarray, upper: np.ndarray, S: int, rng: np.random.Generator,
+                 x0: np.ndarray | None = None) -> np.ndarray:
+    """(S, N) candidates drawn uniformly in the box, the first k replaced by the (k, N) ``x0``
+    (clipped to the box; rows beyond S ignored): the start of every population method."""
+    X = lower + rng.random((S, len(lower))) * (upper - lower)
+    if x0 is not None:
+        x0 = np.clip(np.atleast_2d(np.asarray(x0, dtype=float))[:S], lower, upper)
+        X[:len(x0)] = x0
+    return X
+
+
+def best_three(leaders: np.ndarray, leader_f: np.ndarray, X: np.ndarray, f: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """The three best of the (3, N) ``leaders`` and the new pack ``X`` (costs ``leader_f``,
+    ``f``), leaders first on ties: GWO's alpha, beta and delta and their costs."""
+    pool_x = np.concatenate([leaders, X])
+    pool_f = np.concatenate([leader_f, f])
+    order = np.argsort(pool_f, kind='stable')[:3]
+    return pool_x[order], pool_f[order]

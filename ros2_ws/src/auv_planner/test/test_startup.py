@@ -43,19 +43,9 @@ print(json.dumps({'ok': ok, 'imported': sorted(set(sys.modules) - before)}))
 
 def random_field(path: Path, n: int, seed: int) -> Path:
     """A scenario file: n spheres in a 500 m cube, a third on the start-goal line."""
-    rng = np.random.default_rng(seed)
-    start, goal = np.array([20.0, 20.0, 20.0]), np.array([480.0, 480.0, 480.0])
-    spheres = []
-    while len(spheres) < n:
-        r = float(rng.uniform(10, 35))
-        c = (start + rng.uniform(0.1, 0.9) * (goal - start) if len(spheres) < n // 3
-             else rng.uniform(0, 500, 3))
-        if min(np.linalg.norm(c - start), np.linalg.norm(c - goal)) > r + 15:
-            spheres.append({'center': c.round(2).tolist(), 'radius': round(r, 2)})
-    path.write_text(yaml.safe_dump({
-        'name': path.stem, 'bounds': {'min': [0, 0, 0], 'max': [500, 500, 500]},
-        'safety_distance': 5.0, 'obstacles': spheres, 'start': start.tolist(),
-        'goal': goal.tolist()}))
+    from auv_planner.scenario import random_field as field
+
+    path.write_text(yaml.safe_dump(field(n, np.random.default_rng(seed), path.stem)))
     return path
 
 
