@@ -199,7 +199,7 @@ class MissionRun:
     def watch(self) -> tuple[Outcome, str]:
         """Watch the flight until the clock's verdict; the outcome and its reason."""
         opts = self.opts
-        last_progress = 0.0
+        last_progress = last_readers = 0.0
         period = 0.5 if sys.stderr.isatty() else 5.0  # one updating line, or a line per 5 s
         while True:
             # a tenth of a second between checks: the checks are vectorised over every step
@@ -214,6 +214,9 @@ class MissionRun:
                 raise MissionFailed(f'timeout: {opts.timeout:g} s of wall time passed '
                                     f'(simulated t = {self.monitor.clock_ns * 1e-9:.1f} s)')
             now = time.monotonic()
+            if now - last_readers > 1.0:       # the graph's view of who reads settles late
+                last_readers = now
+                self.note_truth_readers()
             if opts.progress and now - last_progress > period:
                 last_progress = now
                 self.show_progress(self.monitor.clock_ns * 1e-9)
