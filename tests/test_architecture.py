@@ -543,40 +543,37 @@ def test_every_installed_file_is_read():
     assert not [f for f in files if f.split('/')[1] == 'test' or f.count('/') == 1]
 
 
-def test_imports_between_packages_follow_the_allowed_edges():
-    bad = without_known('edges', edge_violations(SRC, allowed_edges()))
-    assert not bad, '\n'.join(map(str, bad))
+#: Each rule of the tree: its name in KNOWN_VIOLATIONS and the check that finds its violations.
+RULES = {
+    'edges': lambda: edge_violations(SRC, allowed_edges()),
+    'relative': lambda: relative_import_violations(SRC),
+    'declared-edges': lambda: undeclared_edges(SRC),
+    'ros': lambda: ros_outside_nodes(SRC),
+    'common-ros': lambda: common_pure_modules_importing_ros(SRC),
+    'private-import': lambda: private_name_imports(SRC),
+    'private-attribute': lambda: private_attribute_violations(
+        SRC, {MCAP_INTERNALS_FILE: set(MCAP_INTERNALS)}),
+    'dependencies': lambda: dependency_violations(SRC),
+    'setup': lambda: setup_violations(SRC),
+}
+#: What each rule holds, as the test's id says it.
+RULE_IDS = {
+    'edges': 'imports between packages follow the allowed edges',
+    'relative': 'relative imports stay inside their package',
+    'declared-edges': 'every package edge is declared in package.xml',
+    'ros': 'ROS is imported only by node modules and auv_common',
+    'common-ros': "auv_common's pure modules import no ROS",
+    'private-import': 'no private name is imported from another module',
+    'private-attribute': 'no private attribute of another module is reached',
+    'dependencies': 'package.xml declares what the code imports and nothing else',
+    'setup': 'setup.py requires the PyPI distributions of package.xml',
+}
 
 
-def test_relative_imports_stay_inside_their_package():
-    bad = without_known('relative', relative_import_violations(SRC))
-    assert not bad, '\n'.join(map(str, bad))
-
-
-def test_every_package_edge_is_declared_in_package_xml():
-    bad = without_known('declared-edges', undeclared_edges(SRC))
-    assert not bad, '\n'.join(map(str, bad))
-
-
-def test_ros_is_imported_only_by_node_modules_and_auv_common():
-    bad = without_known('ros', ros_outside_nodes(SRC))
-    assert not bad, 'ROS imports outside node modules:\n' + '\n'.join(map(str, bad))
-
-
-def test_auv_common_pure_modules_import_no_ros():
-    bad = without_known('common-ros', common_pure_modules_importing_ros(SRC))
-    assert not bad, '\n'.join(map(str, bad))
-
-
-def test_no_private_name_is_imported_from_another_module():
-    bad = without_known('private-import', private_name_imports(SRC))
-    assert not bad, '\n'.join(map(str, bad))
-
-
-def test_no_private_attribute_of_another_module_is_reached():
-    bad = private_attribute_violations(SRC, {MCAP_INTERNALS_FILE: set(MCAP_INTERNALS)})
-    bad = without_known('private-attribute', bad)
-    assert not bad, '\n'.join(map(str, bad))
+@pytest.mark.parametrize('rule', list(RULES), ids=[RULE_IDS[r] for r in RULES])
+def test_the_tree_keeps_the_rule(rule):
+    bad = without_known(rule, RULES[rule]())
+    assert not bad, f'{RULE_IDS[rule]}:\n' + '\n'.join(map(str, bad))
 
 
 def test_the_mcap_internals_allow_list_fits_the_installed_mcap():
@@ -604,30 +601,9 @@ def test_there_are_node_and_core_modules_to_check():
     assert kinds == {True, False}
 
 
-def test_package_xml_declares_what_the_code_imports_and_nothing_else():
-    bad = without_known('dependencies', dependency_violations(SRC))
-    assert not bad, '\n'.join(map(str, bad))
-
-
-def test_setup_py_requires_the_pypi_distributions_of_package_xml():
-    bad = without_known('setup', setup_violations(SRC))
-    assert not bad, '\n'.join(map(str, bad))
-
-
 def test_known_violations_are_still_there():
     """An entry of KNOWN_VIOLATIONS that is fixed must leave the list."""
-    found = {
-        'edges': edge_violations(SRC, allowed_edges()),
-        'relative': relative_import_violations(SRC),
-        'declared-edges': undeclared_edges(SRC),
-        'ros': ros_outside_nodes(SRC),
-        'common-ros': common_pure_modules_importing_ros(SRC),
-        'private-import': private_name_imports(SRC),
-        'private-attribute': private_attribute_violations(
-            SRC, {MCAP_INTERNALS_FILE: set(MCAP_INTERNALS)}),
-        'dependencies': dependency_violations(SRC),
-        'setup': setup_violations(SRC),
-    }
+    found = {rule: check() for rule, check in RULES.items()}
     keys = {(check, v.file, v.what) for check, vs in found.items() for v in vs}
     assert set(KNOWN_VIOLATIONS) <= keys, sorted(set(KNOWN_VIOLATIONS) - keys)
     assert all(reason.strip() for reason in KNOWN_VIOLATIONS.values())

@@ -34,10 +34,10 @@ from auv_planner.search import (
     Objective,
     SearchResult,
     best_three,
-    check_problem,
     evaluate,
-    initial_pack,
+    leaders_of,
     positive_int,
+    start,
 )
 
 
@@ -62,23 +62,16 @@ class GWOConfig:
 
 def gwo(fun: Objective, lower, upper, config: GWOConfig | None = None, *,
         rng: np.random.Generator, x0: np.ndarray | None = None) -> SearchResult:
-    """Minimise ``fun`` over the box with GWO.
+    """Minimise ``fun`` over the box with GWO, called as every population method is
+    (:mod:`auv_planner.search`; ``config`` a :class:`GWOConfig`).
 
-    Args:
-        fun: (S, N) -> (S,) costs.
-        lower, upper: (N,) bounds.
-        config: :class:`GWOConfig`.
-        rng: the only source of randomness.
-        x0: optional (k, N) candidates that replace the first k wolves of the random initial pack.
+    Returns the alpha found and the best cost per iteration; ``nfev`` = S T.
     """
     cfg = config or GWOConfig()
-    lower, upper = check_problem(lower, upper)
-    S, T, N = cfg.population, cfg.iterations, len(lower)
-    X = initial_pack(lower, upper, S, rng, x0)
-    f = evaluate(fun, X)
-    history = np.empty(T)
-    order = np.argsort(f, kind='stable')[:3]
-    leaders, leader_f = X[order].copy(), f[order].copy()
+    S, T = cfg.population, cfg.iterations
+    lower, upper, X, f, history = start(fun, lower, upper, S, T, rng, x0)
+    N = len(lower)
+    leaders, leader_f = leaders_of(X, f)
     history[0] = leader_f[0]
     for t in range(1, T):
         a = 2.0 - 2.0 * (t - 1) / (T - 1)                              # eq. 45

@@ -24,14 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auv_planner.search import (
-    Objective,
-    SearchResult,
-    check_problem,
-    evaluate,
-    initial_pack,
-    positive_int,
-)
+from auv_planner.search import Objective, SearchResult, evaluate, positive_int, start
 
 
 @dataclass(frozen=True)
@@ -113,32 +106,15 @@ def dlh_move(X: np.ndarray, X_gwo: np.ndarray, rng: np.random.Generator) -> np.n
 
 def igwo(fun: Objective, lower, upper, config: IGWOConfig | None = None, *,
          rng: np.random.Generator, x0: np.ndarray | None = None) -> SearchResult:
-    """Minimise ``fun`` over the box with I-GWO.
+    """Minimise ``fun`` over the box with I-GWO, called as every population method is
+    (:mod:`auv_planner.search`; ``config`` an :class:`IGWOConfig`).
 
-    Parameters
-    ----------
-    fun : callable
-        (S, N) -> (S,) costs.
-    lower, upper : array_like
-        (N,) bounds.
-    config : IGWOConfig
-        S and T (defaults if None).
-    rng : numpy.random.Generator
-        The only source of randomness.
-    x0 : ndarray, optional
-        (k, N) candidates that replace the first k wolves of the random initial pack.
-
-    Returns
-    -------
-    SearchResult
-        The best wolf and the best cost per iteration; ``nfev`` = S + 2 S (T - 1).
+    Returns the best wolf and the best cost per iteration; ``nfev`` = S + 2 S (T - 1).
     """
     cfg = config or IGWOConfig()
-    lower, upper = check_problem(lower, upper)
-    S, T, N = cfg.population, cfg.iterations, len(lower)
-    X = initial_pack(lower, upper, S, rng, x0)
-    f = evaluate(fun, X)
-    history = np.empty(T)
+    S, T = cfg.population, cfg.iterations
+    lower, upper, X, f, history = start(fun, lower, upper, S, T, rng, x0)
+    N = len(lower)
     history[0] = f.min()
     for t in range(1, T):
         a = 2.0 - 2.0 * (t - 1) / max(T - 1, 1)

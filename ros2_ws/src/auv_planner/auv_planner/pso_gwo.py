@@ -23,15 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auv_planner.search import (
-    Objective,
-    SearchResult,
-    best_three,
-    check_problem,
-    evaluate,
-    initial_pack,
-    positive_int,
-)
+from auv_planner import search
 
 
 @dataclass(frozen=True)
@@ -53,8 +45,8 @@ class PSOGWOConfig:
     c: float = 0.5
 
     def __post_init__(self):
-        positive_int('population', self.population, 4)
-        positive_int('iterations', self.iterations, 2)
+        search.positive_int('population', self.population, 4)
+        search.positive_int('iterations', self.iterations, 2)
         if isinstance(self.c, bool) or not isinstance(self.c, int | float) or not self.c > 0:
             raise ValueError(f'c: must be a number above 0 (got {self.c!r})')
 
@@ -110,37 +102,20 @@ def velocity(V: np.ndarray, X: np.ndarray, guided: np.ndarray, w: float, c: floa
     return w * (V + (c * q * (guided - X)).sum(axis=0))
 
 
-def pso_gwo(fun: Objective, lower, upper, config: PSOGWOConfig | None = None, *,
-            rng: np.random.Generator, x0: np.ndarray | None = None) -> SearchResult:
-    """Minimise ``fun`` over the box with the hybrid PSO-GWO.
+def pso_gwo(fun: search.Objective, lower, upper, config: PSOGWOConfig | None = None, *,
+            rng: np.random.Generator, x0: np.ndarray | None = None) -> search.SearchResult:
+    """Minimise ``fun`` over the box with the hybrid PSO-GWO, called as every population method
+    is (:mod:`auv_planner.search`; ``config`` a :class:`PSOGWOConfig`, ``x0`` replacing the
+    first particles).
 
-    Parameters
-    ----------
-    fun : callable
-        (S, N) -> (S,) costs.
-    lower, upper : array_like
-        (N,) bounds.
-    config : PSOGWOConfig
-        S and T (defaults if None).
-    rng : numpy.random.Generator
-        The only source of randomness.
-    x0 : ndarray, optional
-        (k, N) candidates that replace the first k particles of the random initial pack.
-
-    Returns
-    -------
-    SearchResult
-        The best position found (alpha) and the best cost per iteration.
+    Returns the best position found (alpha) and the best cost per iteration; ``nfev`` = S T.
     """
     cfg = config or PSOGWOConfig()
-    lower, upper = check_problem(lower, upper)
-    S, T, N = cfg.population, cfg.iterations, len(lower)
-    X = initial_pack(lower, upper, S, rng, x0)
+    S, T = cfg.population, cfg.iterations
+    lower, upper, X, f, history = search.start(fun, lower, upper, S, T, rng, x0)
+    N = len(lower)
     V = np.zeros((S, N))
-    f = evaluate(fun, X)
-    history = np.empty(T)
-    order = np.argsort(f, kind='stable')[:3]
-    leaders, leader_f = X[order].copy(), f[order].copy()
+    leaders, leader_f = search.leaders_of(X, f)
     history[0] = leader_f[0]
     for t in range(1, T):
         a = 2.0 - 2.0 * (t - 1) / (T - 1)
@@ -148,15 +123,16 @@ def pso_gwo(fun: Objective, lower, upper, config: PSOGWOConfig | None = None, *,
         guided = guided_positions(leaders, X, a, w, rng.random((2, 3, S, N)))
         V = velocity(V, X, guided, w, cfg.c, rng.random((3, S, N)))
         X = np.clip(X + V, lower, upper)
-        f = evaluate(fun, X)
-        leaders, leader_f = best_three(leaders, leader_f, X, f)
+        f = search.evaluate(fun, X)
+        leaders, leader_f = search.best_three(leaders, leader_f, X, f)
         history[t] = leader_f[0]
-    return SearchResult(x=leaders[0].copy(), fun=float(leader_f[0]), nfev=S * T, nit=T,
-                        history=history)
+    return search.SearchResult(x=leaders[0].copy(), fun=float(leader_f[0]), nfev=S * T,
+                               nit=T, history=history)
 
 
 def pso_gwo_optimizer(fun, lower, upper, *, budget: int, population: int,
-                      rng: np.random.Generator, x0: np.ndarray | None = None) -> SearchResult:
+                      rng: np.random.Generator, x0: np.ndarray | None = None
+                      ) -> search.SearchResult:
     """:func:`pso_gwo` under the optimiser contract (:mod:`auv_planner.optimizers`).
 
     S = ``population`` particles run T = ``budget // population`` iterations.

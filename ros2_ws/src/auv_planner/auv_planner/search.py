@@ -2,6 +2,17 @@
 
 An objective maps an (S, N) population to (S,) costs in one call; it is minimised over the box
 ``lower <= x <= upper`` (each (N,)).
+
+Every population method of this package (gwo, ga, pso_gwo, igwo) is called the same way,
+``method(fun, lower, upper, config=None, *, rng, x0=None) -> SearchResult``:
+
+- ``fun``: the objective, (S, N) -> (S,) costs;
+- ``lower``, ``upper``: (N,) bounds of the box, in decision units;
+- ``config``: the method's settings dataclass, with population S and iterations T (defaults if
+  None);
+- ``rng``: a ``numpy.random.Generator``, the only source of randomness;
+- ``x0``: optional (k, N) candidates that replace the first k members of the random initial
+  population (clipped to the box).
 """
 
 from __future__ import annotations
@@ -73,6 +84,29 @@ def initial_pack(lower: np.ndarray, upper: np.ndarray, S: int, rng: np.random.Ge
         x0 = np.clip(np.atleast_2d(np.asarray(x0, dtype=float))[:S], lower, upper)
         X[:len(x0)] = x0
     return X
+
+
+def start(fun: Objective, lower, upper, population: int, iterations: int,
+          rng: np.random.Generator, x0: np.ndarray | None = None
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The opening of a population method: the checked box, the (S, N) initial pack of
+    :func:`initial_pack` and its (S,) costs, and an empty (T,) history to fill.
+
+    Returns
+    -------
+    tuple
+        ``(lower, upper, X, f, history)``.
+    """
+    lower, upper = check_problem(lower, upper)
+    X = initial_pack(lower, upper, population, rng, x0)
+    return lower, upper, X, evaluate(fun, X), np.empty(iterations)
+
+
+def leaders_of(X: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The (3, N) three best rows of ``X`` (costs ``f``; the first on ties) and their costs, as
+    copies: GWO's first alpha, beta and delta."""
+    order = np.argsort(f, kind='stable')[:3]
+    return X[order].copy(), f[order].copy()
 
 
 def best_three(leaders: np.ndarray, leader_f: np.ndarray, X: np.ndarray, f: np.ndarray
