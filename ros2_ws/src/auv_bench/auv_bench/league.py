@@ -16,6 +16,13 @@ GWO on each problem, paired by seed, Holm-corrected over all (optimiser, problem
 budget and mode. Convergence: one PNG per problem and budget (mode ``alone``), the median best
 cost against evaluations. ``--json`` prints one object whose ``rows`` hold one row per
 (optimiser, budget, mode, problem, seed).
+
+Runs too long for one sitting are split: ``--first-seed`` starts the seeds elsewhere,
+``--rows FILE.jsonl`` appends each row as it is made (what a stopped run finished is kept), and
+``--merge A.json B.jsonl ...`` makes one report of the rows of earlier runs (a row of a later
+file replaces the same (optimiser, budget, mode, problem, seed) of an earlier one) without
+planning. Each optimiser's seeds are counted per budget and mode; the tests use the seeds an
+optimiser shares with GWO, and the Friedman ranks the blocks every optimiser has.
 """
 
 from __future__ import annotations
@@ -166,11 +173,14 @@ def summarise(rows: list[dict], optimizers: list[str], problems: list[str],
                         'time_s': float(np.median([r['time_s'] for r in rs])),
                         'evals_per_s': float(np.median([r['evals_per_s'] for r in rs])),
                         'evaluations': float(np.median([r['evaluations'] for r in rs]))}
+            counts = {o: len({s for (a, _, s) in by if a == o}) for o in optimizers}
+            # an optimiser with no row at this budget and mode is not ranked here
+            ranked = [o for o in optimizers if counts[o]]
             blocks = [(pr, s) for pr in problems for s in seeds
-                      if all((o, pr, s) in by for o in optimizers)]
-            table = np.array([[by[(o, pr, s)]['cost'] for o in optimizers] for pr, s in blocks])
-            ranks, p_f = friedman(table) if len(blocks) else (np.full(len(optimizers),
-                                                                      np.nan), math.nan)
+                      if all((o, pr, s) in by for o in ranked)]
+            table = np.array([[by[(o, pr, s)]['cost'] for o in ranked] for pr, s in blocks])
+            ranks, p_f = friedman(table) if len(blocks) else (np.full(len(ranked), np.nan),
+                                                              math.nan)
             tests: list[dict[str, Any]] = []
             if 'gwo' in optimizers:
                 for o in optimizers:
@@ -190,8 +200,9 @@ def summarise(rows: list[dict], optimizers: list[str], problems: list[str],
                     t['beats_gwo'] = bool(adj < ALPHA and t['median_diff'] < 0)
             out[f'{budget}/{mode}'] = {
                 'cells': cells, 'blocks': len(blocks),
-                'friedman': {'mean_rank': dict(zip(optimizers, map(float, ranks),
-                                                   strict=True)), 'p': p_f},
+                'seeds': {o: counts[o] for o in ranked},
+                'friedman': {'mean_rank': dict(zip(ranked, map(float, ranks), strict=True)),
+                             'p': p_f},
                 'wilcoxon': tests}
     return out
 
@@ -242,7 +253,8 @@ def format_report(summary: dict, optimizers: list[str], problems: list[str]) -> 
         lines += [f'## {budget} evaluations, {mode}', '',
                   '| optimiser | ' + ' | '.join(problems) + ' | Friedman mean rank |',
                   '| --- |' + ' ---: |' * (len(problems) + 1)]
-        for o in optimizers:
+        seeds = s.get('seeds', {o: 1 for o in optimizers})
+        for o in [o for o in optimizers if o in seeds]:
             cells = []
             for pr in problems:
                 c = s['cells'].get(f'{o}|{pr}')
@@ -256,8 +268,11 @@ def format_report(summary: dict, optimizers: list[str], problems: list[str]) -> 
                              f'{c["time_s"]:.3f} s, {c["evals_per_s"]:.0f}/s')
             rank = s['friedman']['mean_rank'].get(o, math.nan)
             lines.append(f'| {o} | ' + ' | '.join(cells) + f' | {rank:.2f} |')
-        lines += ['', f'Friedman over {s["blocks"]} (problem, seed) blocks: p = '
-                  f'{s["friedman"]["p"]:.3g}', '']
+        if len(set(seeds.values())) > 1:
+            lines += ['', 'Seeds per optimiser: ' + ', '.join(f'{o} {n}'
+                                                             for o, n in seeds.items()) + '.']
+        lines += ['', f'Friedman over {s["blocks"]} (problem, seed) blocks of '
+                  f'{", ".join(seeds)}: p = {s["friedman"]["p"]:.3g}', '']
         if s['wilcoxon']:
             lines += ['| optimiser | problem | median cost - GWO | p | p (Holm) | beats GWO |',
                       '| --- | --- | ---: | ---: | ---: | --- |']
@@ -275,15 +290,25 @@ def _csv(text: str) -> list[str]:
 def _parser() -> argparse.ArgumentParser:
     from auv_common.cli import ArgumentParser
     p = ArgumentParser(prog='auv-bench league', description=__doc__.split('\n\n')[0])
-    p.add_argument('--optimizers', default=','.join(OPTIMIZERS),
-                   help='comma-separated registered names (default %(default)s)')
+    p.add_argument('--optimizers',
+                   help=f'comma-separated registered names (default {",".join(OPTIMIZERS)}; '
+                        'with --merge, those in the rows)')
     p.add_argument('--budgets', default=','.join(map(str, BUDGETS)),
                    help=f'comma-separated evaluations per plan, multiples of {ITERATIONS} '
                         '(default %(default)s)')
     p.add_argument('--modes', default=','.join(MODES), help='alone, full (default both)')
-    p.add_argument('--problems', default=','.join(PROBLEMS),
-                   help='comma-separated (default %(default)s)')
-    p.add_argument('--seeds', type=int, default=20, help='seeds 0..N-1 (default 20)')
+    p.add_argument('--problems',
+                   help=f'comma-separated (default {",".join(PROBLEMS)}; with --merge, those '
+                        'in the rows)')
+    p.add_argument('--seeds', type=int, default=20,
+                   help='seeds FIRST..FIRST+N-1 (default 20)')
+    p.add_argument('--first-seed', type=int, default=0, metavar='FIRST',
+                   help='the first seed (default 0)')
+    p.add_argument('--rows', type=Path, metavar='FILE.jsonl',
+                   help='append each row to this file as soon as it is made')
+    p.add_argument('--merge', type=Path, nargs='+', metavar='FILE',
+                   help='report the rows of these runs (league.json or --rows files) instead '
+                        'of planning; --optimizers and --problems (if given) select and order')
     p.add_argument('--ompl', type=Path, metavar='FILE.json',
                    help='OMPL reference lengths {problem: m}, added to the Table 1 ones')
     p.add_argument('--out', type=Path, help='write league.json, league.md and the PNGs here')
@@ -294,8 +319,8 @@ def _parser() -> argparse.ArgumentParser:
 def check_args(args: argparse.Namespace) -> str | None:
     """The first problem with the options, as one line, or None."""
     from auv_planner.optimizers import is_registered, registered_names
-    for o in _csv(args.optimizers):
-        if not is_registered(o):
+    for o in _csv(args.optimizers or ''):
+        if not args.merge and not is_registered(o):
             return (f'--optimizers {o!r} is not a registered optimizer (registered: '
                     f'{", ".join(registered_names())})')
     for b in _csv(args.budgets):
@@ -305,25 +330,94 @@ def check_args(args: argparse.Namespace) -> str | None:
     for m in _csv(args.modes):
         if m not in MODES:
             return f'--modes {m!r}: choose from {", ".join(MODES)}'
-    for pr in _csv(args.problems):
+    for pr in _csv(args.problems or ''):
         if pr not in PROBLEMS:
             return f'--problems {pr!r}: choose from {", ".join(PROBLEMS)}'
     if not 2 <= args.seeds <= 10_000:
         return f'--seeds must be in 2-10000 (got {args.seeds})'
+    if not 0 <= args.first_seed <= 1_000_000:
+        return f'--first-seed must be in 0-1000000 (got {args.first_seed})'
+    for f in args.merge or []:
+        if not f.is_file():
+            return f'--merge {f}: no such file'
     if args.ompl is not None and not args.ompl.is_file():
         return f'--ompl {args.ompl}: no such file'
     return None
 
 
+def read_rows(files: list[Path]) -> list[dict]:
+    """The rows of earlier runs, later files replacing the same row of earlier ones.
+
+    Parameters
+    ----------
+    files : list of Path
+        ``league.json`` reports (their ``rows``) or ``--rows`` files (one row per line).
+
+    Returns
+    -------
+    list of dict
+        One row per (optimiser, budget, mode, problem, seed), in the order first met.
+
+    Raises
+    ------
+    ValueError
+        A file is neither, or a row lacks a key; the message names the file.
+    """
+    merged: dict[tuple, dict] = {}
+    for f in files:
+        text = f.read_text()
+        try:
+            rows = ([json.loads(line) for line in text.splitlines() if line.strip()]
+                    if f.suffix == '.jsonl' else json.loads(text)['rows'])
+            for r in rows:
+                merged[(r['algorithm'], r['budget'], r['mode'], r['problem'], r['seed'])] = r
+        except (ValueError, KeyError, TypeError) as exc:
+            raise ValueError(f'--merge {f}: not a league report or rows file ({exc})') from None
+    return list(merged.values())
+
+
+def _named(given: str | None, found: list[str], default: tuple[str, ...]) -> list[str]:
+    """The names asked for, else those found, in the default order first."""
+    if given:
+        return _csv(given)
+    return [n for n in default if n in found] + [n for n in found if n not in default]
+
+
+def _plan_rows(args: argparse.Namespace, optimizers: list[str], problems: list[str]
+               ) -> list[dict]:
+    from auv_planner.scenario import load_scenario
+    paper = {pr: load_scenario(pr) for pr in problems if pr in PAPER}
+    rows: list[dict] = []
+    t0 = time.perf_counter()
+    sink = args.rows.open('a') if args.rows is not None else None
+    try:
+        for seed in range(args.first_seed, args.first_seed + args.seeds):
+            for pr in problems:
+                sc = paper[pr] if pr in paper else random_scenario(RANDOM[pr], seed)
+                for budget in map(int, _csv(args.budgets)):
+                    for mode in _csv(args.modes):
+                        for o in optimizers:
+                            row = run_one(sc, o, budget, mode, seed)
+                            row['problem'] = pr
+                            rows.append(row)
+                            if sink is not None:
+                                sink.write(json.dumps(row) + '\n')
+                                sink.flush()
+            _progress(f'seed {seed} done ({seed - args.first_seed + 1}/{args.seeds}), '
+                      f'{time.perf_counter() - t0:.0f} s')
+    finally:
+        if sink is not None:
+            sink.close()
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the league; 0 when done, 2 on bad options (one line)."""
+    """Run (or merge) the league; 0 when done, 2 on bad options (one line)."""
     args = _parser().parse_args(argv)
     problem = check_args(args)
     if problem:
         print(f'auv-bench league: {problem}', file=sys.stderr)
         return 2
-    from auv_planner.scenario import load_scenario
-    optimizers, problems = _csv(args.optimizers), _csv(args.problems)
     ompl = dict(OMPL_REFERENCE)
     if args.ompl is not None:
         try:
@@ -331,24 +425,31 @@ def main(argv: list[str] | None = None) -> int:
         except (ValueError, AttributeError) as exc:
             print(f'auv-bench league: --ompl {args.ompl}: {exc}', file=sys.stderr)
             return 2
-    paper = {pr: load_scenario(pr) for pr in problems if pr in PAPER}
-    rows: list[dict] = []
     t0 = time.perf_counter()
-    for seed in range(args.seeds):
-        for pr in problems:
-            sc = paper[pr] if pr in paper else random_scenario(RANDOM[pr], seed)
-            for budget in map(int, _csv(args.budgets)):
-                for mode in _csv(args.modes):
-                    for o in optimizers:
-                        row = run_one(sc, o, budget, mode, seed)
-                        row['problem'] = pr
-                        rows.append(row)
-        _progress(f'seed {seed + 1}/{args.seeds} done, {time.perf_counter() - t0:.0f} s')
+    if args.merge:
+        try:
+            rows = read_rows(args.merge)
+        except ValueError as exc:
+            print(f'auv-bench league: {exc}', file=sys.stderr)
+            return 2
+        optimizers = _named(args.optimizers, list(dict.fromkeys(r['algorithm'] for r in rows)),
+                            OPTIMIZERS)
+        problems = _named(args.problems, list(dict.fromkeys(r['problem'] for r in rows)),
+                          PROBLEMS)
+        rows = [r for r in rows if r['algorithm'] in optimizers and r['problem'] in problems]
+        seeds = len({r['seed'] for r in rows})
+    else:
+        optimizers = _csv(args.optimizers or ','.join(OPTIMIZERS))
+        problems = _csv(args.problems or ','.join(PROBLEMS))
+        rows = _plan_rows(args, optimizers, problems)
+        seeds = args.seeds
     summary = summarise(rows, optimizers, problems, ompl)
     text = format_report(summary, optimizers, problems)
     report = {'suite': 'league', 'optimizers': optimizers, 'problems': problems,
-              'seeds': args.seeds, 'iterations': ITERATIONS, 'ompl_reference': ompl,
+              'seeds': seeds, 'iterations': ITERATIONS, 'ompl_reference': ompl,
               'wall_s': time.perf_counter() - t0, 'summary': summary, 'rows': rows}
+    if args.merge:
+        report['merged'] = [str(f) for f in args.merge]
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         report['pngs'] = convergence_pngs(rows, optimizers, problems, args.out)

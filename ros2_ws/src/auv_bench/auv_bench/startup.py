@@ -20,6 +20,16 @@ Scenarios: the three shipped ones and ``--generated`` random obstacle fields (``
 spheres of 10-35 m radius in the 500 m cube, a third of them on the start-goal line so that no
 straight path is feasible; seeded, written to a temporary folder, validated like any file).
 
+``--registry``: what the optimiser registry (:mod:`auv_planner.optimizers`) adds to a whole
+``auv-plan SCENARIO --json`` process, measured alone. ``--runs`` pairs of processes, each pair
+one process with the registry and one without it, in alternating order (ABBA) so that a drift
+of the host's load falls on both arms. Without it means a stand-in ``auv_planner.optimizers``
+module, put in ``sys.modules`` by the harness before the CLI loads, that calls GWO directly as
+the planner did before optimisers were plug-ins; both arms start the same way
+(``python -c`` calling ``auv_planner.cli.main``) and must print the same path. The figure is
+the median of the paired CPU-time differences (with - without), beside the wall-time one and
+the load averages before and after.
+
 Targets: first-plan ``time_s`` <= 0.1 s and the whole ``auv-plan`` process <= 0.6 s
 wall, on every scenario (medians); the node's first path within 1 s of its start. Wall times
 assume a machine that is not saturated: under load read the CPU columns.
@@ -62,6 +72,43 @@ first = plan(sc, PlannerConfig(), seed=seed)
 second = plan(sc, PlannerConfig(), seed=seed)
 print(json.dumps({'first': first.time_s, 'second': second.time_s,
                   'same_path': bool((first.waypoints == second.waypoints).all())}))
+"""
+
+
+# The registry's two arms: the CLI as auv-plan runs it, and the CLI with the registry replaced
+# by a stand-in that calls GWO directly (what the planner did before optimisers were plug-ins).
+WITH_REGISTRY = """
+import sys
+from auv_planner.cli import main
+sys.exit(main())
+"""
+WITHOUT_REGISTRY = """
+import sys, types
+from auv_planner.errors import PlannerError
+from auv_planner.gwo import GWOConfig, gwo
+from auv_planner.ga import GAConfig, ga
+m = types.ModuleType('auv_planner.optimizers')
+class Algorithm(str):
+    @property
+    def value(self):
+        return str(self)
+Algorithm.GWO, Algorithm.GA = Algorithm('gwo'), Algorithm('ga')
+class OptimizerError(PlannerError):
+    pass
+class Direct:
+    def __init__(self, name):
+        self.name, self.provenance = name, f'{name} (auv_planner 0.1.0)'
+def call(reg, fun, lower, upper, *, budget, population, rng, x0=None, greedy=False):
+    T = max(2, budget // population)
+    if reg.name == 'ga':
+        return ga(fun, lower, upper, GAConfig(population, T), rng=rng, x0=x0)
+    return gwo(fun, lower, upper, GWOConfig(population, T, greedy), rng=rng, x0=x0)
+m.Algorithm, m.OptimizerError, m.call, m.resolve = Algorithm, OptimizerError, call, Direct
+m.is_registered = lambda name: name in ('gwo', 'ga')
+m.registered_names = lambda: ['ga', 'gwo']
+sys.modules['auv_planner.optimizers'] = m
+from auv_planner.cli import main
+sys.exit(main())
 """
 
 
@@ -144,6 +191,81 @@ def run_control(scenario: str, seed: int) -> dict:
         raise RuntimeError(f'control on {scenario} exited {proc.returncode}: '
                            f'{proc.stderr.strip()[-500:]}')
     return json.loads(proc.stdout)
+
+
+def run_registry_arm(with_registry: bool, scenario: str, seed: int) -> dict:
+    """One ``auv-plan SCENARIO --json`` process with the registry or the stand-in without it.
+
+    Returns
+    -------
+    dict
+        wall_s and cpu_s (user + system of the child, s) and the plan's cost and waypoints.
+    """
+    code = WITH_REGISTRY if with_registry else WITHOUT_REGISTRY
+    cpu0 = _child_cpu_s()
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, '-c', code, scenario, '--json', '--seed', str(seed)],
+                          capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - t0
+    cpu = _child_cpu_s() - cpu0
+    if proc.returncode not in (0, 1):
+        arm = 'with' if with_registry else 'without'
+        raise RuntimeError(f'auv-plan {scenario} {arm} the registry exited {proc.returncode}: '
+                           f'{proc.stderr.strip()[-500:]}')
+    result = json.loads(proc.stdout)
+    return {'wall_s': wall, 'cpu_s': cpu, 'cost': result['cost'],
+            'waypoints': result['waypoints']}
+
+
+def measure_registry(scenario: str, pairs: int, seed: int) -> dict:
+    """``pairs`` interleaved (with, without) pairs of whole ``auv-plan`` processes.
+
+    Returns
+    -------
+    dict
+        ``pairs`` (each arm's wall_s and cpu_s), the medians of the paired differences
+        (with - without, s), whether every pair planned the same path, and the load averages
+        (1, 5, 15 min) before and after.
+    """
+    import os
+    load_before = os.getloadavg()
+    rows, same = [], True
+    for i in range(pairs):
+        order = (True, False) if i % 2 == 0 else (False, True)
+        arm = {w: run_registry_arm(w, scenario, seed) for w in order}
+        same &= (arm[True]['cost'] == arm[False]['cost']
+                 and arm[True]['waypoints'] == arm[False]['waypoints'])
+        rows.append({'first': 'with' if order[0] else 'without',
+                     **{f'{k}_{"with" if w else "without"}': arm[w][k]
+                        for w in (True, False) for k in ('wall_s', 'cpu_s')}})
+        _progress(f'registry pair {i + 1}/{pairs}: CPU with {rows[-1]["cpu_s_with"]:.3f} s, '
+                  f'without {rows[-1]["cpu_s_without"]:.3f} s')
+    d_cpu = [r['cpu_s_with'] - r['cpu_s_without'] for r in rows]
+    d_wall = [r['wall_s_with'] - r['wall_s_without'] for r in rows]
+    return {'scenario': scenario, 'pairs': rows, 'same_path': bool(same),
+            'cpu_diff_s': bench_report.stats(d_cpu), 'wall_diff_s': bench_report.stats(d_wall),
+            'cpu_with_s': bench_report.stats([r['cpu_s_with'] for r in rows]),
+            'cpu_without_s': bench_report.stats([r['cpu_s_without'] for r in rows]),
+            'load_before': list(load_before), 'load_after': list(os.getloadavg())}
+
+
+def registry_markdown(r: dict) -> str:
+    """The registry's pairs and its median paired difference [ms]."""
+    lines = [f'`auv-bench startup --registry`: {len(r["pairs"])} pairs of `auv-plan '
+             f'{r["scenario"]} --json` processes, with the registry and without it, ABBA order; '
+             'milliseconds', '', '| pair | first | CPU with | CPU without | CPU diff | wall with '
+             '| wall without |', '|---:|---|---:|---:|---:|---:|---:|']
+    for i, p in enumerate(r['pairs']):
+        lines.append(f'| {i + 1} | {p["first"]} | {1e3 * p["cpu_s_with"]:.0f} '
+                     f'| {1e3 * p["cpu_s_without"]:.0f} '
+                     f'| {1e3 * (p["cpu_s_with"] - p["cpu_s_without"]):+.0f} '
+                     f'| {1e3 * p["wall_s_with"]:.0f} | {1e3 * p["wall_s_without"]:.0f} |')
+    c, w = r['cpu_diff_s'], r['wall_diff_s']
+    lines += ['', f'Median paired difference (with - without): CPU {1e3 * c["median"]:+.0f} ms '
+              f'[{1e3 * c["q1"]:+.0f}, {1e3 * c["q3"]:+.0f}], wall {1e3 * w["median"]:+.0f} ms; '
+              f'same path in every pair: {"yes" if r["same_path"] else "NO"}; load average '
+              f'{r["load_before"][0]:.1f} before, {r["load_after"][0]:.1f} after.']
+    return '\n'.join(lines)
 
 
 def _proc_cpu_s(pid: int) -> float:
@@ -279,11 +401,26 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--obstacles', type=int, default=30, help='spheres per random field (30)')
     ap.add_argument('--field-seed', type=int, default=12, help='seed of the random fields')
     ap.add_argument('--no-node', action='store_true', help='skip the planner node')
+    ap.add_argument('--registry', action='store_true',
+                    help='only time auv-plan with the optimiser registry against without it '
+                         '(--runs pairs)')
+    ap.add_argument('--registry-scenario', default='paper-rich',
+                    help='the scenario of --registry (default paper-rich)')
     ap.add_argument('--json', action='store_true', help='print one JSON object')
     ap.add_argument('--out', type=Path, default=None, help='also write startup.{json,md} here')
     args = ap.parse_args(argv)
     if args.runs < 1 or args.generated < 0 or args.obstacles < 0:
         ap.error('--runs must be >= 1, --generated and --obstacles >= 0')
+    if args.registry:
+        try:
+            load_scenario(args.registry_scenario)
+        except Exception as exc:  # any bad scenario: one line naming it
+            print(f'auv-bench startup: --registry-scenario {args.registry_scenario!r}: '
+                  f'{" ".join(str(exc).split())}', file=sys.stderr)
+            return 2
+        reg = measure_registry(args.registry_scenario, args.runs, args.seed)
+        return bench_report.finish({'suite': 'startup-registry', **reg}, registry_markdown(reg),
+                                   name='startup-registry', out=args.out, as_json=args.json)
     with tempfile.TemporaryDirectory(prefix='bench-startup-') as tmp:
         work = Path(tmp)
         fields = generated_scenarios(work, args.generated, args.obstacles, args.field_seed)

@@ -18,6 +18,14 @@ How a run is made equal to the others:
 * **non-finite costs** are told as 1e300 (some of Nevergrad's optimisers refuse inf).
 * **the result**: the best candidate evaluated (not Nevergrad's recommendation, which may be
   a point never evaluated), so ``fun`` is a cost that was paid for.
+
+What a run costs: Nevergrad builds a ``Parameter`` object per candidate and tells one candidate
+at a time, so its optimisers run at hundreds of evaluations per second where GWO runs tens of
+thousands (``docs/bench-league.md``). Nevergrad 1.0.12's CMA (alone, and inside NGOpt, which
+picks ``MetaModel``, a quadratic surrogate over CMA, for this problem's 12 dimensions) also
+rebuilds a bounds ``Normalizer`` every time it reaches its CMA state, twice a candidate; the
+adapter keeps that state once it exists (:func:`reuse_cma_state`), which changes no candidate
+(a test compares runs with and without it, bit for bit).
 """
 
 from __future__ import annotations
@@ -62,6 +70,7 @@ def nevergrad_family(variant: str):
         param.random_state = np.random.RandomState(int(rng.integers(2**32)))
         opt = ng.optimizers.registry[variant](parametrization=param, budget=int(budget),
                                               num_workers=int(population))
+        reuse_cma_state(opt)
         if x0 is not None:
             for row in np.clip(np.atleast_2d(np.asarray(x0, dtype=float)), lower, upper):
                 opt.suggest(row)
@@ -73,6 +82,63 @@ def nevergrad_family(variant: str):
 
     optimize.library = f'nevergrad {ng.__version__}'  # type: ignore[attr-defined]
     return optimize
+
+
+def _cma_state(self):
+    """CMA's state, built by Nevergrad's own ``es`` on first use or when it has stopped."""
+    es = self._es
+    if es is not None and (self._config.fcmaes or not es.stop()):
+        return es
+    return self._nevergrad_es()
+
+
+#: The subclass that reuses the CMA state, per Nevergrad class wrapped.
+_REUSING: dict[type, type] = {}
+
+
+def reuse_cma_state(opt) -> int:
+    """Make every CMA inside Nevergrad optimiser ``opt`` reuse its state once it exists.
+
+    Nevergrad 1.0.12's ``_CMA.es`` builds a ``p.helpers.Normalizer`` of the parametrization on
+    every access (a ``spawn_child`` and a round trip through the bounds), twice a candidate,
+    though what it computes (whether the box is fully bounded, hence the initial step) only
+    matters when the state is first built or rebuilt after a stop. Each CMA found (``opt``
+    itself, or an optimiser it holds, as NGOpt's choice holds its CMA) becomes an instance of a
+    subclass whose ``es`` returns the existing state and calls Nevergrad's otherwise. An
+    optimiser without such a property is left as it is.
+
+    Parameters
+    ----------
+    opt : nevergrad.optimization.base.Optimizer
+        A freshly built optimiser (NGOpt makes its choice here, as it would at the first ask).
+
+    Returns
+    -------
+    int
+        How many CMA optimisers were wrapped.
+    """
+    import nevergrad as ng  # type: ignore[import-untyped, import-not-found, unused-ignore]
+    Optimizer = ng.optimization.base.Optimizer
+    wrapped, stack, seen = 0, [opt], set()
+    while stack:
+        o = stack.pop()
+        if id(o) in seen:
+            continue
+        seen.add(id(o))
+        cls = type(o)
+        if isinstance(getattr(cls, 'optim', None), property):
+            stack.append(o.optim)
+        stack += [v for v in vars(o).values() if isinstance(v, Optimizer)]
+        es = getattr(cls, 'es', None)
+        if not isinstance(es, property) or '_es' not in vars(o) or cls in _REUSING.values():
+            continue
+        if cls not in _REUSING:
+            _REUSING[cls] = type(cls.__name__, (cls,), {
+                'es': property(_cma_state), '_nevergrad_es': es.fget,
+                '__module__': cls.__module__, '__qualname__': cls.__qualname__})
+        o.__class__ = _REUSING[cls]
+        wrapped += 1
+    return wrapped
 
 
 def _run(opt, fun, budget: int, population: int, lower: np.ndarray,
