@@ -1,7 +1,9 @@
 """What a flown mission amounts to: the summary ``auv-mission`` prints (text or JSON).
 
 Built from the monitor's time series with :mod:`auv_viz.metrics`, so the launcher, the
-benchmarks and the plots report the same numbers.
+benchmarks and the plots report the same numbers. Clearance is measured against the true world
+(``Mission.world``) at each step's time, moving and pop-up obstacles included, and so are the
+encounters (:func:`encounters`, after MOOS-IvP's uFldCollisionDetect, scaled to the hull).
 """
 
 from __future__ import annotations
@@ -14,8 +16,18 @@ from enum import Enum
 import numpy as np
 
 from auv_common.lockstep import CHANNEL, Lost
+from auv_common.world import World
 from auv_planner.mission import Mission
 from auv_viz import metrics
+
+#: Hull length [m] (Table 2): closer than this to an obstacle's surface is a near miss.
+HULL_LENGTH_M = 4.215
+#: Closer than this to an obstacle's surface [m] is an encounter (uFldCollisionDetect's
+#: encounter range, for vehicles of a few metres).
+ENCOUNTER_RANGE_M = 20.0
+#: The bands of :func:`encounters`, widest first: name and the clearance below which it holds
+#: [m].
+BANDS = (('encounter', ENCOUNTER_RANGE_M), ('near_miss', HULL_LENGTH_M), ('collision', 0.0))
 
 
 class Outcome(Enum):
@@ -91,6 +103,9 @@ class MissionSummary:
     optimizer: str = ''              # the planner's optimiser: name (distribution version)
     # the nodes (fully qualified) subscribed to a vehicle's truth when the clock started
     truth_readers: list[str] = field(default_factory=list)
+    # per vehicle-obstacle pair with at least one encounter: {vehicle, obstacle (its index in
+    # the mission's obstacles), encounter, near_miss, collision} (:func:`encounters`)
+    encounters: list[dict] = field(default_factory=list)
 
     @property
     def completed(self) -> bool:
@@ -143,6 +158,64 @@ class Series:
     paths: dict[str, tuple[np.ndarray, np.ndarray]]
     real_time_factor: float
     lost: tuple[Lost, ...] = ()
+
+
+def entries(gaps: np.ndarray, below: float) -> np.ndarray:
+    """How many times each series enters the band ``gap < below``.
+
+    Parameters
+    ----------
+    gaps : (..., T) ndarray
+        Clearance over time [m]; NaN (no state) and +inf (no obstacle) count as outside.
+    below : float
+        The band's bound [m].
+
+    Returns
+    -------
+    (...) ndarray of int
+        Entries: steps inside the band whose previous step (or none, at the first) was not.
+    """
+    with np.errstate(invalid='ignore'):
+        inside = np.asarray(gaps) < below            # NaN compares False: outside
+    before = np.concatenate([np.zeros(inside.shape[:-1] + (1,), bool), inside[..., :-1]],
+                            axis=-1)
+    return np.sum(inside & ~before, axis=-1)
+
+
+def encounters(positions: np.ndarray, t: np.ndarray, world: World, names: list[str]
+               ) -> list[dict]:
+    """Encounters, near misses and collisions per vehicle-obstacle pair, against the truth.
+
+    After MOOS-IvP's uFldCollisionDetect, scaled to the hull: a collision is a clearance below
+    0, a near miss below one hull length (:data:`HULL_LENGTH_M`), an encounter below
+    :data:`ENCOUNTER_RANGE_M`. Each band counts its entries, not its steps, and the bands nest
+    (a near miss is inside an encounter).
+
+    Parameters
+    ----------
+    positions : (V, T, 3) ndarray
+        True positions [m, map_ned]; NaN where a vehicle has no state.
+    t : (T,) ndarray
+        Step times [s].
+    world : World
+        The true world, each obstacle where it is at each step, only while present.
+    names : list of str
+        The V vehicle names.
+
+    Returns
+    -------
+    list of dict
+        ``{vehicle, obstacle, encounter, near_miss, collision}`` (counts) for each pair with
+        at least one encounter, by vehicle then obstacle (its index in the world).
+    """
+    if not len(world) or not positions.size:
+        return []
+    gaps = np.moveaxis(world.clearance(positions, t), -1, 1)       # (V, M, T)
+    counts = {band: entries(gaps, below) for band, below in BANDS}  # each (V, M)
+    return [{'vehicle': names[v], 'obstacle': m,
+             **{band: int(counts[band][v, m]) for band, _ in BANDS}}
+            for v in range(len(names)) for m in range(len(world))
+            if counts['encounter'][v, m] > 0]
 
 
 def summarise(mission: Mission, series: Series, *, seed: int, outcome: Outcome, reason: str,
@@ -210,10 +283,11 @@ def summarise(mission: Mission, series: Series, *, seed: int, outcome: Outcome, 
         arrival_spread_s=(float(np.max(spread) - np.min(spread))
                           if spread.size and np.all(np.isfinite(spread)) else nan),
         min_separation_m=metrics.min_separation(pos) if has else nan,
-        min_clearance_m=metrics.min_clearance(pos, sc.centers, sc.radii) if has else nan,
+        min_clearance_m=metrics.world_min_clearance(pos, t, mission.world) if has else nan,
         safety_distance_m=sc.safety_distance, bag=bag, vehicles=vehicles, lost_vehicles=lost,
         channel_lost_at_s=(channel[0].step * mission.timing.dt if channel and channel[0].step
-                           >= 0 else None))
+                           >= 0 else None),
+        encounters=encounters(pos, t, mission.world, names) if has else [])
 
 
 def format_table(summaries: list[MissionSummary]) -> str:
@@ -271,6 +345,11 @@ def format_summary(s: MissionSummary) -> str:
                      f'flown {v.path_length_flown_m:.1f} m, tracking RMS '
                      f'{figure(v.rms_tracking_error_m, ".2f", " m")}, final error '
                      f'{figure(v.final_error_m, ".2f", " m")}, {arrived}')
+    for e in s.encounters:
+        if e['near_miss'] or e['collision']:
+            lines.append(f'  {e["vehicle"]}: obstacles[{e["obstacle"]}] {e["near_miss"]} near '
+                         f'miss(es), {e["collision"]} collision(s) in {e["encounter"]} '
+                         f'encounter(s)')
     for e in s.lost_vehicles:
         lines.append(f'  {e["name"]}: LOST at t = {e["at_s"]:.1f} s ({e["reason"]})')
     if s.channel_lost_at_s is not None:

@@ -7,13 +7,17 @@ transmissions of step k, each controller, each simulator to k + 1, the clock's e
 runs a paper mission in seconds, which is what tuning the consensus and sweeping faults on
 generated missions need; the topic-level tests check that the real graph does the same.
 It leaves out what only a distributed graph has: wall-clock fallbacks and unplanned deaths.
+
+With a sonar in the simulators' parameters each vehicle pings at its sonar's steps, from its
+true pose, seeing the other vehicles too (their true positions at that step); the pings are
+kept per vehicle in :attr:`TwinRun.pings`, a fleet vehicle j as ``source == -1 - j``.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -37,13 +41,15 @@ from auv_planner.fleet import plan_fleet
 from auv_planner.mission import Mission
 from auv_planner.planner import PlannerConfig, plan
 from auv_sim.params import load_vehicle_params
+from auv_sim.sonar import Ping
 from auv_sim.vehicle import Vehicle, VehicleConfig
 
 
 @dataclass(frozen=True)
 class TwinRun:
     """What a twin flight leaves: (T,) step times [s] and, per vehicle, (V, T, 3) positions,
-    (V, T) theta (NaN once a vehicle is lost), the planned paths, why and where it ended."""
+    (V, T) theta (NaN once a vehicle is lost), the planned paths, why and where it ended, and
+    each vehicle's sonar pings in time order (empty without a sonar)."""
 
     t: np.ndarray
     positions: np.ndarray
@@ -52,6 +58,7 @@ class TwinRun:
     paths: dict[str, tuple[np.ndarray, np.ndarray]]
     end: str
     end_step: int
+    pings: dict[str, list[Ping]] = field(default_factory=dict)
 
 
 def _defaults(table: Mapping[str, Any]) -> dict[str, Any]:
@@ -114,6 +121,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
           ) -> TwinRun:
     V = len(vehicles)
     pos, theta, track = [], [], []
+    pings: dict[str, list[Ping]] = {n: [] for n in names}
     alive = [True] * V
     end, k = 'max_time', 0
     while True:
@@ -127,6 +135,12 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
             if vehicle.sim.lost:
                 alive[i] = False           # odom(t_L) was its last: no step at or after L
                 continue
+            if vehicle.sim.pings_now:
+                fleet = np.array([p if alive[j] and j != i else np.full(3, np.nan)
+                                  for j, p in enumerate(pos[-1])])
+                ping = vehicle.sim.ping(others=fleet)
+                if ping is not None:
+                    pings[names[i]].append(ping)
             for r in records[i]:
                 if r.verdict is Verdict.PACKET:
                     agent.receive(decode_frame(r.payload).state)
@@ -157,7 +171,8 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
     dt = vehicles[0].sim.dt
     pad = [[math.nan] * V]
     return TwinRun(np.arange(len(pos)) * dt, P, np.array(theta + pad).T,
-                   np.array(track + pad).T, paths, end, k)
+                   np.array(track + pad).T, paths, end, k,
+                   {n: p for n, p in pings.items() if p})
 
 
 def with_faults(mission: Mission, faults) -> Mission:

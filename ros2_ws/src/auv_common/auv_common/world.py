@@ -298,3 +298,84 @@ class World:
             gaps[:, m] = d[rows, s] - o.radius
             when[:, m] = ts[s] + u[rows, s] * (ts[s + 1] - ts[s])
         return gaps, when
+
+    def nearest(self, positions: ArrayLike, t: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """The nearest obstacle surface to each position at its time, over the true world.
+
+        Parameters
+        ----------
+        positions : (..., T, 3) array_like
+            Positions [m, map_ned]; NaN where there is none.
+        t : (T,) array_like
+            The time of each column [s].
+
+        Returns
+        -------
+        gaps : (..., T) ndarray
+            Distance to the nearest surface present then [m] (negative inside); +inf without
+            one present, NaN where the position is.
+        index : (..., T) ndarray of int
+            Which obstacle (its place in the world) is nearest; -1 where ``gaps`` is not
+            finite.
+        """
+        c = self.clearance(positions, t)
+        if not len(self):
+            return np.full(c.shape[:-1], np.inf), np.full(c.shape[:-1], -1)
+        gaps = c.min(axis=-1)          # NaN positions give NaN, as they should
+        index = np.where(np.isfinite(gaps), np.argmin(np.where(np.isnan(c), np.inf, c),
+                                                      axis=-1), -1)
+        return gaps, index
+
+
+def world_parameters(world: World) -> list[float]:
+    """``world`` as one flat list of numbers, for a ROS parameter (:func:`world_from_parameters`).
+
+    The list is ``[M, record_0, ..., record_{M-1}]``, each record ``[radius, has_appear_at,
+    appear_at, known, drift_x, drift_y, drift_z, P, t_0, x_0, y_0, z_0, ..., t_{P-1}, ...]``
+    (m, s, m/s); ``[0.0]`` is the empty world (a ROS list parameter cannot be empty and typed).
+    Floats round-trip exactly through YAML, so the simulator holds the very world parsed.
+    """
+    out: list[float] = [float(len(world))]
+    for o in world.obstacles:
+        out += [o.radius, float(o.appear_at is not None),
+                0.0 if o.appear_at is None else o.appear_at, float(o.known),
+                *o.drift.tolist(), float(len(o.times))]
+        for t, p in zip(o.times.tolist(), o.points.tolist(), strict=True):
+            out += [t, *p]
+    return out
+
+
+def world_from_parameters(values: ArrayLike) -> World:
+    """The world a :func:`world_parameters` list encodes.
+
+    Raises
+    ------
+    ValueError
+        On a list that is cut short, too long, or holds a bad obstacle (its message).
+    """
+    v = [float(x) for x in np.asarray(values, dtype=float).reshape(-1)]
+    if not v:
+        return World()
+    at, obstacles = 1, []
+    try:
+        for _ in range(int(v[0])):
+            radius, has_at, appear, known = v[at:at + 4]
+            drift = v[at + 4:at + 7]
+            n = int(v[at + 7])
+            rows = np.array(v[at + 8:at + 8 + 4 * n]).reshape(n, 4)
+            at += 8 + 4 * n
+            when = appear if has_at else None
+            if n == 1:
+                o = Obstacle(radius, center=rows[0, 1:], velocity=drift if any(drift) else None,
+                             appear_at=when, known=bool(known))
+            else:
+                o = Obstacle(radius, track=[(r[0], r[1:]) for r in rows], appear_at=when,
+                             known=bool(known))
+            obstacles.append(o)
+    except ValueError as exc:
+        if 'unpack' in str(exc) or 'reshape' in str(exc):
+            raise ValueError(f'cut short after {len(obstacles)} obstacles') from None
+        raise
+    if at != len(v):
+        raise ValueError(f'{len(v) - at} numbers beyond its {len(obstacles)} obstacles')
+    return World(tuple(obstacles))

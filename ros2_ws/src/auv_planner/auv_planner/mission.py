@@ -56,6 +56,14 @@ Schema (every key below; unknown keys are errors, like scenario files)::
     timing:                          # optional
       dt: 0.1                        # control and integration step, seconds
       max_time: 1500.0               # simulated seconds before the mission is declared failed
+    sonar:                           # optional: a forward-looking sonar on every vehicle
+      range: 120.0                   # m (auv_common.sonarspec: every key, its default)
+      fov: [130.0, 20.0]             # deg, horizontal and vertical
+      rate: 2.0                      # pings per second (a whole number of steps apart)
+      range_noise: 0.5               # m, 1 sigma
+      bearing_noise: 0.5             # deg, 1 sigma
+      detection_probability: 0.9
+      false_alarm_rate: 0.05         # spurious detections per ping
     current:                         # optional ocean current, map_ned, m/s (default: none)
       mean: [0.1, -0.05, 0.0]        # constant part
       sigma: [0.03, 0.03, 0.01]      # stationary std of the first-order Gauss-Markov part
@@ -96,13 +104,15 @@ import numpy as np
 
 from auv_common import comms
 from auv_common.comms import ChannelModel, LossModel, Schedule, airtime_s, schedule_for
+from auv_common.errors import ParameterError
+from auv_common.sonarspec import SonarSpec
 from auv_common.world import Obstacle, World
 from auv_planner.errors import ScenarioError
 from auv_planner.scenario import Scenario, check_point, parse_environment
 from auv_planner.validate import mapping, number, read_yaml, text, vector
 
 MISSION_KEYS = {'name', 'bounds', 'safety_distance', 'obstacles', 'goal', 'vehicles',
-                'formation', 'comms', 'timing', 'current', 'faults', 'plant_mismatch'}
+                'formation', 'comms', 'timing', 'current', 'faults', 'plant_mismatch', 'sonar'}
 COMMS_KEYS = {'model', 'dropout', 'delay', 'period', 'burst_length', 'loss', 'bitrate',
               'sound_speed', 'slot', 'critical_range', 'max_range', 'frame_bytes'}
 FIXED_KEYS = {'delay', 'period', 'frame_bytes'}
@@ -252,7 +262,8 @@ class Mission:
 
     ``scenario`` holds the environment as the planner sees it (its obstacles: the known static
     ones; start and goal are the leader's); ``world`` every obstacle of the file, in its order,
-    as it truly is (:meth:`World.chart` is what the fleet is told).
+    as it truly is (:meth:`World.chart` is what the fleet is told); ``sonar`` the sonar every
+    vehicle carries (None: none).
     """
 
     name: str
@@ -266,6 +277,7 @@ class Mission:
     faults: tuple[Fault, ...] = ()
     plant_mismatch: float = 0.0     # percent
     world: World = field(default_factory=World)
+    sonar: SonarSpec | None = None
 
     def faults_of(self, name: str, kind: FaultKind | None = None) -> list[Fault]:
         """The faults of vehicle ``name``, only those of ``kind`` if given, in the file's order."""
@@ -329,8 +341,19 @@ def _parse_fleet(sc: Scenario, data: Mapping, world: World) -> Mission:
     current = _current(data.get('current') or {})
     faults = _faults(data.get('faults') or [], vehicles, timing)
     _check_world(world, data.get('obstacles') or [], sc, vehicles, goal, timing)
+    sonar = _sonar(data['sonar'], timing.dt) if 'sonar' in data else None
     return Mission(leader.name, leader, tuple(goal.tolist()), vehicles, formation, comms,
-                   timing, current, faults, mismatch, world)
+                   timing, current, faults, mismatch, world, sonar)
+
+
+def _sonar(raw: object, dt: float) -> SonarSpec:
+    """The ``sonar:`` block (an empty one: every default), its rate on the step grid."""
+    try:
+        spec = SonarSpec.from_mission({} if raw is None else raw)
+        spec.steps_between(dt)
+    except ParameterError as exc:
+        raise ScenarioError(exc.key, exc.problem, exc.value) from None
+    return spec
 
 
 def _check_world(world: World, raw: list, sc: Scenario, vehicles: tuple[Vehicle, ...],

@@ -16,6 +16,16 @@ The vehicle simulated may differ from the model the controller inverts (``plant`
 added-mass and damping factors), and faults strike at simulated times: from ``thrust_fault_at``
 the actuators deliver ``thrust_fault_scale`` of the (saturated) command; at ``lost_at`` the
 vehicle ends (its last odometry is stamped then, and the node finishes).
+
+The simulator holds the true world (``world``: :func:`auv_common.world.world_parameters`).
+With a sonar (``sonar_range`` > 0, :class:`auv_common.sonarspec.SonarSpec`) it pings every
+``round(1 / (sonar_rate dt))`` steps from step 0, from the true pose (:mod:`auv_sim.sonar`),
+and publishes, before the odometry of that step: the returns on ``sonar``
+(sensor_msgs/PointCloud2, fields x, y, z float32) and the detections on ``sonar/detections``
+(PointCloud2, fields x, y, z, radius, quality float32, one point per detection; an empty cloud
+when nothing is detected, so a listener knows the ping happened), both in the frame
+``<ns>/sonar`` and stamped with the ping's time. The other vehicles are not seen here (this
+node holds only its own vehicle's truth).
 """
 
 from __future__ import annotations
@@ -28,6 +38,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import PointCloud2, PointField
 
 from auv_common import cdr, qos, unreadable
 from auv_common.badinput import BadInput
@@ -37,10 +48,12 @@ from auv_common.params import (
     Param,
     declare_parameters,
     natural,
+    non_negative,
     positive,
     vector,
 )
 from auv_common.stamps import stamp_from_cdr, step_ns
+from auv_sim import sonar
 from auv_sim.vehicle import Vehicle, VehicleConfig
 
 PARAMETERS = {
@@ -61,7 +74,38 @@ PARAMETERS = {
     'thrust_fault_scale': Param(1.0, 'share of the commanded force and moment delivered then',
                                 positive),
     'lost_at': Param(-1.0, 'the vehicle ends at this sim time, s (< 0: never)'),
+    'world': Param([0.0], 'the true world as auv_common.world.world_parameters encodes it '
+                   '([0.0]: no obstacles)'),
+    'sonar_range': Param(0.0, 'sonar range [m] (0: no sonar)', non_negative),
+    'sonar_fov': Param([130.0, 20.0], 'sonar cone, horizontal and vertical [deg]', vector(2)),
+    'sonar_rate': Param(2.0, 'pings per second (a whole number of steps apart)', positive),
+    'sonar_range_noise': Param(0.5, 'range noise, 1 sigma [m]', non_negative),
+    'sonar_bearing_noise': Param(0.5, 'bearing noise, 1 sigma [deg]', non_negative),
+    'sonar_detection_probability': Param(0.9, 'chance a sphere in view is detected',
+                                         non_negative),
+    'sonar_false_alarm_rate': Param(0.05, 'spurious detections per ping (Poisson mean)',
+                                    non_negative),
 }
+
+
+def _fields(names: tuple[str, ...]) -> list[PointField]:
+    return [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
+            for i, n in enumerate(names)]
+
+
+def cloud(t_ns: int, frame: str, rows, names: tuple[str, ...]) -> PointCloud2:
+    """A PointCloud2 of (N, F) float32 ``rows`` with fields ``names``, one row a point."""
+    msg = PointCloud2()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+    msg.header.frame_id = frame
+    msg.height, msg.width = 1, len(rows)
+    msg.fields = _fields(names)
+    msg.is_bigendian = False
+    msg.point_step = 4 * len(names)
+    msg.row_step = msg.point_step * len(rows)
+    msg.data = rows.astype('<f4').tobytes()
+    msg.is_dense = True
+    return msg
 
 
 class SimNode(Node):
@@ -90,6 +134,11 @@ class SimNode(Node):
         self.create_subscription(WrenchStamped, 'thrust', self._on_thrust, qos.LOCKSTEP,
                                  raw=True)                # read from its bytes
         self.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK, raw=True)
+        self._sonar_frame = sonar.sonar_frame(self.get_namespace())
+        if self.vehicle.sonar is not None:
+            self._returns_pub = self.create_publisher(PointCloud2, 'sonar', qos.LOCKSTEP)
+            self._detections_pub = self.create_publisher(PointCloud2, 'sonar/detections',
+                                                         qos.LOCKSTEP)
         self._publish_odom()
         self.get_logger().info(
             f'vehicle {self.get_namespace()}: dt={self.dt} s, pose={list(v["initial_pose"])}, '
@@ -113,12 +162,24 @@ class SimNode(Node):
 
     def _publish_odom(self) -> None:
         v = self.vehicle
+        if not v.lost:
+            self._publish_ping()
         data = self._write_odom(self.t_ns, v.eta, v.nu)
         self._truth_pub.publish(data)
         self._odom_pub.publish(data)
         if v.lost:
             self.get_logger().info(f'lost as planned at t={self.t_ns / 1e9:.1f} s')
             self.done.set_result(0)
+
+    def _publish_ping(self) -> None:
+        result = self.vehicle.ping()
+        if result is None:
+            return
+        self._returns_pub.publish(cloud(self.t_ns, self._sonar_frame, result.returns,
+                                        sonar.RETURN_FIELDS))
+        self._detections_pub.publish(cloud(self.t_ns, self._sonar_frame,
+                                           sonar.detections_rows(result),
+                                           sonar.DETECTION_FIELDS))
 
     def _on_clock(self, data: bytes) -> None:
         stamp = stamp_from_cdr(data)  # rosgraph_msgs/Clock: a bare Time

@@ -9,6 +9,12 @@ integrated by RK4 (:func:`auv_sim.integrator.vehicle_step`); then the current ad
 The vehicle simulated may differ from the model the controller inverts (``plant``: mass,
 added-mass and damping factors, :func:`auv_sim.params.scaled`). A planned loss ends the vehicle
 at a step: its state at that step is its last.
+
+The vehicle flies in the true world (:class:`auv_common.world.World`, moving and pop-up
+obstacles included). With a sonar configured it pings every ``round(1 / (rate dt))`` steps,
+from step 0 on, from its true pose (:meth:`Vehicle.ping`, :mod:`auv_sim.sonar`); the sonar's
+draws come from a stream spawned off the vehicle's seed, made only when there is a sonar, so a
+vehicle without one keeps every draw of its current.
 """
 
 from __future__ import annotations
@@ -20,6 +26,9 @@ from typing import Any
 import numpy as np
 
 from auv_common.errors import ParameterError
+from auv_common.sonarspec import SonarSpec
+from auv_common.world import World, world_from_parameters
+from auv_sim import sonar
 from auv_sim.current import CurrentParams, OceanCurrent
 from auv_sim.dynamics import saturate
 from auv_sim.integrator import vehicle_step
@@ -37,7 +46,8 @@ class VehicleConfig:
     r] [m/s, m/s, m/s, rad/s]; the vehicle YAML (None: the shipped one); the current and the
     seed of its random part; the plant's [mass, added mass, damping] factors; a thrust fault
     (from ``thrust_fault_at`` s the actuators deliver ``thrust_fault_scale`` of the command;
-    < 0: never) and a planned loss at ``lost_at`` s (< 0: never).
+    < 0: never) and a planned loss at ``lost_at`` s (< 0: never); the true ``world`` and the
+    ``sonar`` (None: none).
     """
 
     dt: float
@@ -50,11 +60,15 @@ class VehicleConfig:
     thrust_fault_at: float = -1.0
     thrust_fault_scale: float = 1.0
     lost_at: float = -1.0
+    world: World = World()
+    sonar: SonarSpec | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 < self.thrust_fault_scale <= 1.0:
             raise ParameterError('thrust_fault_scale', 'must be in (0, 1]',
                                  self.thrust_fault_scale)
+        if self.sonar is not None:
+            self.sonar.steps_between(self.dt, 'sonar_rate')   # a rate off the step grid
 
     @classmethod
     def from_parameters(cls, v: Mapping[str, Any]) -> VehicleConfig:
@@ -69,7 +83,15 @@ class VehicleConfig:
                    seed=int(v['seed']), plant=_vector3(v['plant']),
                    thrust_fault_at=float(v['thrust_fault_at']),
                    thrust_fault_scale=float(v['thrust_fault_scale']),
-                   lost_at=float(v['lost_at']))
+                   lost_at=float(v['lost_at']), world=_world(v.get('world', [0.0])),
+                   sonar=SonarSpec.from_parameters(v))
+
+
+def _world(values: Sequence[float]) -> World:
+    try:
+        return world_from_parameters(values)
+    except ValueError as exc:
+        raise ParameterError('world', str(exc), list(values)[:8]) from None
 
 
 def _vector3(values: Sequence[float]) -> tuple[float, float, float]:
@@ -111,6 +133,12 @@ class Vehicle:
         self.limits = tuple(m if on else 0.0 for m, on in zip(self.params.max_thrust,
                                                                self.params.actuated,
                                                                strict=True))
+        self.world = config.world
+        self.sonar = config.sonar
+        self.ping_every = 0 if config.sonar is None else config.sonar.steps_between(config.dt)
+        # spawned only with a sonar: the current's generator above is left untouched
+        self.sonar_rng = (None if config.sonar is None else np.random.default_rng(
+            np.random.SeedSequence(config.seed).spawn(1)[0]))
 
     @property
     def lost(self) -> bool:
@@ -128,3 +156,20 @@ class Vehicle:
         self.current.step(self.dt)
         self.eta, self.nu = state.eta, state.nu
         self.k += 1
+
+    @property
+    def pings_now(self) -> bool:
+        """Whether the sonar pings at the state held (a sonar, k a multiple of its period)."""
+        return self.sonar is not None and self.k % self.ping_every == 0
+
+    def ping(self, others: np.ndarray | None = None) -> sonar.Ping | None:
+        """The sonar's ping at step k from the true pose, or None when it does not ping now.
+
+        ``others``: (M, 3) true positions of the other vehicles [m, map_ned] (None: unseen).
+        """
+        if not self.pings_now:
+            return None
+        assert self.sonar is not None and self.sonar_rng is not None
+        return sonar.ping(self.sonar, self.world, self.k * self.dt, self.eta[:3],
+                          sonar.rotation_from_yaw(float(self.eta[3])), self.sonar_rng,
+                          others=others)
