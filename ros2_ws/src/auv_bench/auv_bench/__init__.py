@@ -24,6 +24,7 @@ SUITES = {
     'digests': 'every shipped mission flown and recorded: its lockstep topics as digests '
                '(--out FILE, --check FILE)',
     'league': 'every registered optimiser at equal evaluations: ranks, Wilcoxon vs GWO',
+    'perception': 'sonar and world model in-process: confirmation, track errors, false tracks',
 }
 
 

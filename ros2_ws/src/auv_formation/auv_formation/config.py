@@ -22,6 +22,7 @@ from auv_formation.consensus import ConsensusParams
 from auv_formation.errors import ConfigError
 from auv_formation.graph import check_names, neighbours_of, parse_edges
 from auv_formation.potential import PotentialParams
+from auv_formation.world_model import TrackerParams
 
 # The ROS parameters of the two nodes. The nodes declare them; the launcher writes them from the
 # mission; an in-process twin of the graph reads the same.
@@ -71,7 +72,34 @@ FORMATION_PARAMETERS: dict[str, Param] = {
                    'none'),
     'lost_at': Param(-1.0, 'planned loss: the node stops at this sim time, s (< 0: never)'),
     **SCHEDULE_PARAMETERS,
+    # the frame budget (auv_common.comms.frame_budget): the channel's names and defaults
+    'frame_bytes': Param(comms.FRAME_BYTES, 'fixed-delay models: the largest frame, bytes'),
+    'max_range': Param(comms.MAX_RANGE, 'acoustic: nothing arrives beyond, m (the guard '
+                       'time of a slot)'),
+    'sound_speed': Param(comms.SOUND_SPEED, 'acoustic: m/s (the guard time of a slot)'),
 }
+#: The world model's parameters (part of the formation node's): the sonar it reads and the
+#: tracker's settings (auv_formation.world_model.TrackerParams).
+WORLD_PARAMETERS: dict[str, Param] = {
+    'sonar_range': Param(0.0, 'sonar range, m; 0: no sonar, no world model (the '
+                         "simulator's sonar_* parameters, auv_common.sonarspec)"),
+    'sonar_rate': Param(2.0, 'pings per second (a whole number of steps apart, from step 0)'),
+    'sonar_fov': Param([130.0, 20.0], 'sonar field of view, horizontal and vertical, deg'),
+    'sonar_range_noise': Param(0.5, 'range noise of a detection, 1 sigma, m'),
+    'sonar_bearing_noise': Param(0.5, 'bearing noise of a detection, 1 sigma, deg'),
+    'track_confirm_hits': Param(2, 'M: pings seen of the last N that confirm a track'),
+    'track_confirm_window': Param(3, 'N: the window of the M-of-N confirmation, pings'),
+    'track_delete_misses': Param(5, 'pings in a row unseen inside the cone that delete a '
+                                 'track'),
+    'track_delete_after': Param(8.0, 'time unseen that deletes a track anywhere, s'),
+    'track_gate': Param(16.0, 'association gate on the Mahalanobis distance squared'),
+    'track_accel_sigma': Param(0.05, 'white-noise acceleration of a track, m/s^2'),
+    'track_neighbour_gate': Param(6.0, "a detection this close to a neighbour's reported "
+                                  'position is that neighbour, m (plus 2.5 m/s of age)'),
+    'track_heard_timeout': Param(10.0, 'a heard track is dropped this long after its last '
+                                 'word, s'),
+}
+FORMATION_PARAMETERS.update(WORLD_PARAMETERS)
 #: The channel node's parameters (its seed and stats period are the node's own).
 CHANNEL_PARAMETERS: dict[str, Param] = {
     'vehicles': Param(['auv0'], 'fleet names (ROS namespaces), leader first'),
@@ -268,3 +296,74 @@ def hold_windows(name: str, values: list[float], dt: float) -> list[tuple[int, i
         raise ConfigError(name, 'must be [at, duration, ...] with times >= 0', values)
     return [(round(values[i] / dt), round((values[i] + values[i + 1]) / dt))
             for i in range(0, len(values), 2)]
+
+
+@dataclass(frozen=True)
+class WorldSettings:
+    """The world model of a formation node: how many steps apart the pings are, and the
+    tracker's parameters.
+
+    Attributes
+    ----------
+    ping_steps : int
+        Steps between two pings; pings are at the steps k with k % ping_steps == 0.
+    tracker : TrackerParams
+        The world model's parameters.
+    """
+
+    ping_steps: int
+    tracker: TrackerParams
+
+
+def world_settings(values: Mapping[str, Any], dt: float) -> WorldSettings | None:
+    """The world model from WORLD_PARAMETERS values; None when ``sonar_range`` is 0 (no
+    sonar).
+
+    Raises
+    ------
+    ConfigError
+        Naming the parameter and its value: a negative range, a rate that is not positive or
+        not a whole number of steps of ``dt`` [s] apart, a field of view that is not two
+        numbers, any tracker value :class:`~auv_formation.world_model.TrackerParams` refuses.
+    """
+    non_negative('sonar_range', values['sonar_range'], ConfigError)
+    if values['sonar_range'] == 0:
+        return None
+    rate = values['sonar_rate']
+    positive('sonar_rate', rate, ConfigError)
+    steps_f = 1.0 / (rate * dt)
+    ping_steps = round(steps_f)
+    if ping_steps < 1 or abs(steps_f - ping_steps) > 1e-6:
+        raise ConfigError('sonar_rate', f'must put a whole number of steps of dt={dt:g} s '
+                          'between pings', rate)
+    fov = values['sonar_fov']
+    if len(fov) != 2:
+        raise ConfigError('sonar_fov', 'must be [horizontal, vertical] degrees', list(fov))
+    keys = {'range_m': 'sonar_range', 'fov_deg': 'sonar_fov',
+            'range_noise_m': 'sonar_range_noise', 'bearing_noise_deg': 'sonar_bearing_noise',
+            'confirm_hits': 'track_confirm_hits', 'confirm_window': 'track_confirm_window',
+            'delete_misses': 'track_delete_misses', 'delete_after': 'track_delete_after',
+            'gate': 'track_gate', 'accel_sigma': 'track_accel_sigma',
+            'neighbour_gate': 'track_neighbour_gate', 'heard_timeout': 'track_heard_timeout'}
+    args = {field: values[key] for field, key in keys.items()}
+    args['fov_deg'] = (float(fov[0]), float(fov[1]))
+    try:
+        tracker = TrackerParams(**args)
+    except ConfigError as exc:
+        key = keys.get(exc.key, exc.key)
+        raise ConfigError(key, exc.problem, exc.value) from None
+    return WorldSettings(ping_steps, tracker)
+
+
+def budget_settings(values: Mapping[str, Any]) -> int:
+    """The largest frame a formation node sends, bytes (:func:`auv_common.comms.frame_budget`
+    of its schedule's model, ``frame_bytes``, ``bitrate``, ``slot``, ``max_range`` and
+    ``sound_speed``); ConfigError if it cannot hold a state packet."""
+    model = ChannelModel(values['model'])
+    for key in ('max_range', 'sound_speed', 'frame_bytes'):
+        positive(key, values[key], ConfigError)
+    budget = comms.frame_budget(model, frame_bytes=int(values['frame_bytes']),
+                                bitrate=values['bitrate'], slot=values['slot'],
+                                max_range=values['max_range'],
+                                sound_speed=values['sound_speed'])
+    return max(budget, comms.PACKET_BYTES)

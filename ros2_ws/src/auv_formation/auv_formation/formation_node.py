@@ -15,7 +15,20 @@ the node waits, as for a missing path); bad ``/obstacles`` likewise. Odometry st
 step grid is ignored; odometry with a non-finite position still runs its step (the lockstep
 owes its reference) on the last valid position. A ``comms/rx`` message with broken framing is
 ignored; a packet in it that is not a neighbour's (malformed, not finite, unknown sender) is
-dropped and the rest of the batch used.
+dropped and the rest of the batch used; a track packet in a neighbour's frame that is not
+finite (or has a radius <= 0) is dropped and the rest of the frame used.
+
+With ``sonar_range`` > 0 the node also holds the vehicle's world model
+(:mod:`auv_formation.world_model`): at every ping step (k % ping_steps == 0) it waits for
+``sonar/detections(t_k)`` (sensor_msgs/PointCloud2: x, y, z, radius, quality as float32 in
+``<ns>/sonar``), places them with the pose of ``odom(t_k)`` (what the vehicle believes), drops
+those at a neighbour's reported position, takes the tracks its neighbours' frames carry as
+heard, publishes ``world/tracks`` (MarkerArray) and puts its confirmed tracks in its frames
+after the state packet, within the frame budget. A detections message stamped off the ping
+grid is ignored (the step waits for the real one); one stamped at a step already run, or a
+second one for a step, is ignored; one with the wrong frame or field layout, or not finite
+in every field, still answers its step, with no detections taken from it (the tracks coast).
+Without a sonar nothing of this exists and every byte is as before.
 """
 
 from __future__ import annotations
@@ -24,16 +37,19 @@ import math
 import sys
 from functools import partial
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry, Path
 from rclpy.node import Node
 from rclpy.task import Future
+from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import UInt8MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
-from visualization_msgs.msg import MarkerArray
+from visualization_msgs.msg import Marker, MarkerArray
 
 from auv_common import cdr, convert, qos, unreadable
 from auv_common.badinput import BadInput
+from auv_common.comms import KINDS, PACKET_BYTES
 from auv_common.errors import InputError
 from auv_common.frames import BODY_FRAME
 from auv_common.lockstep import CHANNEL, LOST_TOPIC
@@ -45,17 +61,23 @@ from auv_formation.agent import AgentConfig, FormationAgent
 from auv_formation.channel import Verdict
 from auv_formation.config import (
     FORMATION_PARAMETERS,
+    budget_settings,
     formation_settings,
     hold_windows,
     schedule_settings,
+    world_settings,
 )
 from auv_formation.errors import FormationError
 from auv_formation.smoothing import clean_polyline, smooth_fleet
+from auv_formation.world_model import Track, WorldModel, track_body, yaw_rotation
 
 PARAMETERS = FORMATION_PARAMETERS
 _KEEP_PATH = 'ignored, the last valid path kept (before the first: waiting for one)'
 _KEEP_OBSTACLES = 'ignored, the last valid obstacles kept (before the first: waiting for them)'
 _OFF_GRID = 'ignored (the step waits for odometry on the grid)'
+_NO_DETECTIONS = 'the step runs with no detections from it (the tracks coast)'
+#: The fields of a detections cloud, in order: float32 each.
+DETECTION_FIELDS = ('x', 'y', 'z', 'radius', 'quality')
 
 
 class FormationNode(Node):
@@ -79,7 +101,9 @@ class FormationNode(Node):
         self._agent: FormationAgent | None = None
         # step -> position (None: not finite, the step runs on the last valid one)
         self._odom: dict[int, tuple[float, float, float] | None] = {}
+        self._yaw: dict[int, float] = {}                          # step -> believed yaw
         self._last_position: tuple[float, float, float] | None = None
+        self._last_yaw = 0.0                 # believed yaw of the last odometry with one, rad
         self._rx: dict[int, list] = {}                          # step -> records
         self._announced: set[int] = set()                       # steps a packet will arrive
         self._channel_gone = False
@@ -87,6 +111,13 @@ class FormationNode(Node):
         self.k = 0                                               # the next step to run
         self.done = Future()
         self.exit_code = 0
+        self.budget = budget_settings(values)
+        self.world = world_settings(values, s.dt)
+        self.model = WorldModel(self.world.tracker) if self.world is not None else None
+        # step -> (centres, radii, qualities) of its ping; None: a bad one, nothing taken
+        self._pings: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray] | None] = {}
+        self._reported: dict[int, tuple[tuple[float, float, float], float]] = {}
+        self.track_overflow = 0                  # own tracks that waited for a later frame
 
         self._write_ref = cdr.ReferenceWriter(s.frame_id, BODY_FRAME)
         self._pub_ref = self.create_publisher(MultiDOFJointTrajectory, 'reference',
@@ -100,6 +131,15 @@ class FormationNode(Node):
                                  raw=True)                # the position, read from its bytes
         self.create_subscription(UInt8MultiArray, 'comms/rx', self._on_rx, qos.LOCKSTEP)
         self.create_subscription(DiagnosticArray, LOST_TOPIC, self._on_lost, qos.HISTORY)
+        if self.world is not None:
+            self._sonar_frame = f'{name}/sonar'
+            self._pub_tracks = self.create_publisher(MarkerArray, 'world/tracks', qos.LOCKSTEP)
+            self.create_subscription(PointCloud2, 'sonar/detections', self._on_detections,
+                                     qos.LOCKSTEP)
+            room = (self.budget - PACKET_BYTES) // KINDS[pk.TRACK].size
+            self.get_logger().info(
+                f'world model: a ping every {self.world.ping_steps} steps, frames up to '
+                f'{self.budget} bytes ({room} track packets after the state packet)')
         self.get_logger().info(
             f'{name}: vehicle {s.index} of {list(s.names)}, neighbours '
             f'{[s.names[n] for n in s.neighbours]}; {values["model"]} schedule '
@@ -209,6 +249,8 @@ class FormationNode(Node):
         if all(map(math.isfinite, position)):
             self.bad.valid('odom')
             self._odom[k] = position
+            if math.isfinite(eta[3]):
+                self._yaw[k] = eta[3]
         else:
             self.bad.bad('odom', 'non-finite position', 'the step runs on the last valid '
                          'position (before any: its reference position)',
@@ -225,15 +267,20 @@ class FormationNode(Node):
             return
         if k < self.k:
             return                                          # a replay of a step done
-        kept, why, unknown = [], [], []
+        kept, why, unknown, tracks = [], [], [], []
         for r in records:
             problem = self._unusable(r)
             if problem:
                 why.append(problem)
             else:
                 kept.append(r)
-                if r.verdict is Verdict.PACKET and (tail := pk.decode_frame(r.payload).problem):
-                    unknown.append(f'from {self.settings.names[r.sender]}: {tail}')
+                if r.verdict is not Verdict.PACKET:
+                    continue
+                frame = pk.decode_frame(r.payload)
+                if frame.problem:
+                    unknown.append(f'from {self.settings.names[r.sender]}: {frame.problem}')
+                if any(not _usable_track(b) for b in pk.tracks_of(frame)):
+                    tracks.append(f'from {self.settings.names[r.sender]}')
         at = f't={k * self.settings.dt:.3f} s: '
         if why:
             names = [self.settings.names[n] for n in self.settings.neighbours]
@@ -243,7 +290,10 @@ class FormationNode(Node):
             self.bad.bad('comms/rx', 'a packet of an unknown kind', 'the rest of that frame '
                          'dropped, its state packet and the packets before used',
                          at + '; '.join(unknown))
-        if not why and not unknown:
+        if tracks:
+            self.bad.bad('comms/rx', 'a track packet not finite or of radius <= 0', 'that '
+                         'track dropped, the rest of the frame used', at + '; '.join(tracks))
+        if not why and not unknown and not tracks:
             self.bad.valid('comms/rx')
         self._rx.setdefault(k, []).extend(kept)
         self._try_step()
@@ -259,6 +309,40 @@ class FormationNode(Node):
         if packet.sender not in self.settings.neighbours:
             return f'sender {packet.sender} is not a neighbour'
         return ''
+
+    def _on_detections(self, msg: PointCloud2) -> None:
+        source = 'sonar/detections'
+        assert self.world is not None           # subscribed only with a sonar
+        t_ns = convert.ns_of(msg.header.stamp)
+        grid = self._dt_ns * self.world.ping_steps
+        k = t_ns // self._dt_ns
+        if t_ns % grid:
+            self.bad.bad(source, 'stamp off the ping grid', 'ignored (the step waits for the '
+                         'ping on the grid)', f'{t_ns} ns, pings every {grid} ns')
+            return
+        if k < self.k or k in self._pings:
+            self.bad.bad(source, 'stamp out of order', 'ignored (a step already answered '
+                         'or a second ping for one step)', f'{t_ns} ns, next step {self.k}')
+            return
+        problem: tuple[str, str] | None = None
+        if msg.header.frame_id != self._sonar_frame:
+            problem = ('wrong frame', f'{msg.header.frame_id!r}, expected '
+                       f'{self._sonar_frame!r}')
+        else:
+            try:
+                detections = detections_of(msg)
+            except InputError as exc:
+                problem = ('wrong field layout', str(exc))
+            else:
+                if not all(np.isfinite(a).all() for a in detections):
+                    problem = ('non-finite field', f't={t_ns / 1e9:.3f} s')
+        if problem is not None:
+            self.bad.bad(source, problem[0], _NO_DETECTIONS, problem[1])
+            self._pings[k] = None
+        else:
+            self.bad.valid(source)
+            self._pings[k] = detections
+        self._try_step()
 
     def _on_lost(self, msg: DiagnosticArray) -> None:
         if not self._channel_gone and any(e.name == CHANNEL for e in convert.lost_of(msg)):
@@ -286,11 +370,19 @@ class FormationNode(Node):
                 return
             if k not in self._odom or (self._rx_due(k) and k not in self._rx):
                 return
+            ping = self.world is not None and k % self.world.ping_steps == 0
+            if ping and k not in self._pings:
+                return
             pos = self._odom.pop(k)
             if pos is None:                    # not finite: where it was last seen
                 pos = self._last_position or _point(agent.path.evaluate(agent.theta).position)
             self._last_position = pos
+            yaw = self._yaw.pop(k, None)
+            if yaw is not None:
+                self._last_yaw = yaw
             self._take(agent, k, self._rx.pop(k, []))
+            if ping:
+                self._ping(k, pos, self._pings.pop(k))
             holding = any(a <= k < b for a, b in self.holds)
             out = agent.step(k, pos, holding=holding)
             t_ns = k * self._dt_ns
@@ -298,7 +390,7 @@ class FormationNode(Node):
             self._pub_ref.publish(self._write_ref(t_ns, ref.pose, ref.velocity,
                                                   ref.acceleration, seconds_to_ns(out.theta)))
             if self.schedule.sends(self.settings.index, k):
-                self._pub_tx.publish(convert.bytes_msg(pk.encode(out.packet)))
+                self._pub_tx.publish(convert.bytes_msg(self._frame(k, out.packet)))
             self._announced.discard(k)
             self.k = k + 1
 
@@ -308,7 +400,108 @@ class FormationNode(Node):
             if r.verdict is Verdict.PENDING:
                 self._announced.add(r.due_step)
             elif r.verdict is Verdict.PACKET:
-                agent.receive(pk.decode_frame(r.payload).state)
+                frame = pk.decode_frame(r.payload)
+                agent.receive(frame.state)
+                if self.model is not None:
+                    state = frame.state
+                    t_sent = state.sent_step * self.settings.dt
+                    old = self._reported.get(state.sender)
+                    if old is None or old[1] <= t_sent:
+                        self._reported[state.sender] = (state.position, t_sent)
+                    self.model.hear(state.sender, t_sent,
+                                    [b for b in pk.tracks_of(frame) if _usable_track(b)])
+
+    def _ping(self, k: int, pos: tuple[float, float, float], detections) -> None:
+        """The world model's ping at step k, on the believed pose; then ``world/tracks``."""
+        model = self.model
+        assert model is not None
+        t = k * self.settings.dt
+        if detections is not None:
+            reported = list(self._reported.values())
+            centers, radii, quality = detections
+            model.ping(t, centers, radii, quality, pos, yaw_rotation(self._last_yaw),
+                       neighbours=np.array([p for p, _ in reported]).reshape(-1, 3),
+                       neighbour_ages=np.array([t - ts for _, ts in reported]))
+        self._pub_tracks.publish(tracks_msg(model.tracks(t), k * self._dt_ns,
+                                            self.settings.frame_id, self.settings.names))
+
+    def _frame(self, k: int, state: pk.Packet) -> bytes:
+        """The frame of step k: the state packet, then the confirmed own tracks that fit."""
+        if self.model is None:
+            return pk.encode(state)
+        offered = self.model.shareable(k * self.settings.dt)
+        filled = pk.fill_frame(state, [(pk.TRACK, track_body(tr)) for tr in offered],
+                               self.budget)
+        self.model.mark_sent([offered[i].track_id for i in filled.sent], k)
+        self.track_overflow += filled.overflow
+        return filled.data
+
+
+def _usable_track(body: tuple) -> bool:
+    """A track packet body with every number finite and a positive radius."""
+    return all(math.isfinite(v) for v in body[1:8]) and body[7] > 0
+
+
+def detections_of(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The detections of a cloud: (K, 3) centres [m, sonar frame], (K,) radii [m] and (K,)
+    qualities; InputError unless its fields are x, y, z, radius and quality as little-endian
+    float32 and its data holds width x height points."""
+    fields = {f.name: f for f in msg.fields}
+    missing = [n for n in DETECTION_FIELDS if n not in fields]
+    if missing or msg.is_bigendian:
+        raise InputError(f'fields {[f.name for f in msg.fields]}, big endian '
+                         f'{msg.is_bigendian}: needs {list(DETECTION_FIELDS)} little endian')
+    bad = [n for n in DETECTION_FIELDS
+           if fields[n].datatype != PointField.FLOAT32 or fields[n].count != 1
+           or fields[n].offset + 4 > msg.point_step]
+    n = msg.width * msg.height
+    if bad:
+        raise InputError(f'fields {bad} are not one float32 within point_step '
+                         f'{msg.point_step}')
+    if msg.point_step * msg.width > msg.row_step or len(msg.data) != msg.row_step * msg.height:
+        raise InputError(f'{len(msg.data)} bytes for {msg.width} x {msg.height} points of '
+                         f'{msg.point_step} bytes (row_step {msg.row_step})')
+    data = bytes(msg.data)
+    dtype = np.dtype({'names': list(DETECTION_FIELDS), 'formats': ['<f4'] * 5,
+                      'offsets': [fields[n].offset for n in DETECTION_FIELDS],
+                      'itemsize': msg.point_step})
+    rows = [np.frombuffer(data, dtype, count=msg.width, offset=r * msg.row_step)
+            for r in range(msg.height)]
+    pts = np.concatenate(rows) if rows else np.zeros(0, dtype)
+    centers = np.stack([pts['x'], pts['y'], pts['z']], axis=1).astype(float).reshape(n, 3)
+    return centers, pts['radius'].astype(float), pts['quality'].astype(float)
+
+
+def tracks_msg(tracks: list[Track], t_ns: int, frame_id: str, names) -> MarkerArray:
+    """The tracks as markers: a DELETEALL, then a SPHERE per track (id = track id, scale =
+    diameter, pose in ``frame_id``); ``ns`` says own/confirmed, own/tentative or
+    heard/<sender>, ``text`` the velocity [m/s] and quality."""
+    out = MarkerArray()
+    clear = Marker()
+    clear.header.frame_id = frame_id
+    clear.header.stamp = convert.time_msg(t_ns)
+    clear.action = Marker.DELETEALL
+    out.markers.append(clear)
+    for tr in tracks:
+        m = Marker()
+        m.header.frame_id = frame_id
+        m.header.stamp = clear.header.stamp
+        if tr.heard:
+            m.ns = f'heard/{names[tr.sender]}'
+            rgba = (0.6, 0.4, 0.9, 0.5)
+        else:
+            m.ns = 'own/confirmed' if tr.confirmed else 'own/tentative'
+            rgba = (0.9, 0.6, 0.1, 0.6) if tr.confirmed else (0.9, 0.9, 0.2, 0.3)
+        m.id = tr.track_id
+        m.type, m.action = Marker.SPHERE, Marker.ADD
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in tr.center)
+        m.pose.orientation.w = 1.0
+        m.scale.x = m.scale.y = m.scale.z = 2.0 * tr.radius
+        m.color.r, m.color.g, m.color.b, m.color.a = rgba
+        v = tr.velocity
+        m.text = f'v=[{v[0]:.2f}, {v[1]:.2f}, {v[2]:.2f}] m/s q={tr.quality:.2f}'
+        out.markers.append(m)
+    return out
 
 
 def _point(p) -> tuple[float, float, float]:

@@ -20,7 +20,14 @@ import struct
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from auv_common.comms import KINDS, PACKET, PACKET_BYTES, THETA_DOT_SCALE, frame_layout
+from auv_common.comms import (
+    KINDS,
+    PACKET,
+    PACKET_BYTES,
+    THETA_DOT_SCALE,
+    frame_layout,
+    kind_named,
+)
 from auv_common.errors import InputError
 from auv_formation.channel import Reason, Record, Verdict
 
@@ -81,6 +88,53 @@ def encode_frame(state: Packet, packets: Iterable[tuple[int, tuple]] = ()) -> by
             raise ValueError(f'packet kind {code} ({KINDS[code].name}) is reserved')
         out += [bytes((code,)), body.pack(*fields)]
     return b''.join(out)
+
+
+#: The kind byte of a track packet.
+TRACK = kind_named('track').code
+
+
+@dataclass(frozen=True)
+class FilledFrame:
+    """A frame filled within a budget (:func:`fill_frame`).
+
+    Attributes
+    ----------
+    data : bytes
+        The frame: the state packet, then the packets that fit.
+    sent : tuple of int
+        Indices (into the offered packets) of those that went in.
+    overflow : int
+        Offered packets that did not fit and wait for a later frame.
+    """
+
+    data: bytes
+    sent: tuple[int, ...]
+    overflow: int
+
+
+def fill_frame(state: Packet, packets: Iterable[tuple[int, tuple]], budget: int) -> FilledFrame:
+    """A frame of at most ``budget`` bytes: ``state`` first, always, then the offered
+    ``(kind code, body fields)`` packets by kind rank (:data:`auv_common.comms.KINDS`), in the
+    offered order within a kind, each that still fits. With nothing offered the frame is the
+    24 bytes of :func:`encode`."""
+    offered = list(packets)
+    order = sorted(range(len(offered)), key=lambda i: KINDS[offered[i][0]].rank)  # stable
+    room = budget - PACKET_BYTES
+    chosen = []
+    for i in order:
+        size = KINDS[offered[i][0]].size
+        if size <= room:
+            chosen.append(i)
+            room -= size
+    data = encode_frame(state, [offered[i] for i in chosen])
+    return FilledFrame(data, tuple(chosen), len(offered) - len(chosen))
+
+
+def tracks_of(frame: Frame) -> list[tuple]:
+    """The track packet bodies of a frame ``(id, cx, cy, cz, vx, vy, vz, radius, quality)``,
+    in frame order."""
+    return [fields for code, fields in frame.packets if code == TRACK]
 
 
 def decode_frame(data: bytes) -> Frame:
