@@ -1,6 +1,7 @@
 """``auv-bag convert``: cut, filter and merge recordings into one rosbag2 (MCAP) bag.
 
-Messages are copied as recorded (raw bytes, log times, schemas, QoS and type hashes); rosbags'
+Messages are copied as recorded (raw bytes, log times, schemas, QoS and type hashes, the
+inputs' custom data, the first input's where two hold one key); rosbags'
 reader seeks to the start of the range with each file's chunk index, so a cut costs what it
 keeps, not the whole bag. Inputs are merged in log-time order; a topic present in several
 inputs must have one type there and becomes one channel.
@@ -202,6 +203,15 @@ def last_before(infos: Sequence[BagInfo], topics: Sequence[str], cut_ns: int,
     return found
 
 
+def merged_custom_data(infos: Sequence[BagInfo]) -> dict[str, str]:
+    """The inputs' custom data in one mapping (a key several inputs hold keeps the first's)."""
+    out: dict[str, str] = {}
+    for info in infos:
+        for key, value in info.custom_data.items():
+            out.setdefault(key, value)
+    return out
+
+
 def convert(inputs: Sequence[Path | str], output: Path | str, *, topics: Sequence[str] = (),
             exclude: str = '', start: TimeSpec | None = None, end: TimeSpec | None = None,
             compression: Compression = Compression.ZSTD, overwrite: bool = False,
@@ -230,7 +240,8 @@ def convert(inputs: Sequence[Path | str], output: Path | str, *, topics: Sequenc
     existed = output.exists()
     writer = None
     try:
-        writer = BagWriter(output, compression=compression, overwrite=overwrite, split=split)
+        writer = BagWriter(output, compression=compression, overwrite=overwrite, split=split,
+                           custom_data=merged_custom_data(infos))
         channels = {name: writer.add_topic(t, msgdef or None) for name, (t, msgdef)
                     in chosen.items()}
         for name in sorted(carried):  # what a late transient-local subscriber gets first

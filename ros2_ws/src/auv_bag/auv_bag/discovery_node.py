@@ -13,12 +13,14 @@ transient-local only if every one is, keep-last ``depth``.
 from __future__ import annotations
 
 import importlib
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 
 from auv_bag.metadata import TopicInfo
 from auv_bag.qos import (
@@ -34,6 +36,8 @@ from auv_bag.qos import (
 from auv_bag.recording import TopicFilter
 
 RawCallback = Callable[[bytes], None]
+#: Wall seconds of subscribing one poll may spend before it lets the executor run.
+POLL_SLICE_S = 0.2
 
 
 class TopicSkipped(Exception):
@@ -90,16 +94,31 @@ class TopicWatcher:
                  verb: str = 'subscribing'):
         self.node, self.filter, self.depth, self.found = node, topic_filter, depth, found
         self.verb = verb  # for the log: 'recording /x [pkg/msg/T]', 'not recording /y: why'
-        self.subscriptions: dict[str, object] = {}
+        self.subscriptions: dict[str, Subscription] = {}
         self.skipped: set[str] = set()
+        # made once: rclpy builds a logger object per get_logger() call, and on a loaded machine
+        # that was a third of what taking one topic cost (a 50-vehicle graph has ~450 topics)
+        self.logger = node.get_logger()
         steady = Clock(clock_type=ClockType.STEADY_TIME)  # polls run on wall time
         node.create_timer(poll_period, self.poll, clock=steady)
+        # a poll that ran out of its slice goes on at once, between the messages and signals
+        self._more = node.create_timer(0.0, self.poll, clock=steady, autostart=False)
 
     def poll(self) -> None:
-        """Look at the graph once and take every wanted topic not yet subscribed to nor skipped."""
+        """Look at the graph and take the wanted topics not yet subscribed to nor skipped.
+
+        One call takes topics for at most :data:`POLL_SLICE_S` of wall time and leaves the rest
+        to a call right after it, so a graph of hundreds of new topics never keeps the
+        executor from messages, nor a signal from ending the tool, for long.
+        """
+        self._more.cancel()
+        end = time.monotonic() + POLL_SLICE_S
         for topic, types in self.node.get_topic_names_and_types():
             if topic not in self.subscriptions and topic not in self.skipped \
                     and self.filter.wanted(topic):
+                if time.monotonic() >= end:
+                    self._more.reset()
+                    return
                 self.take(topic, types)
 
     def take(self, topic: str, types: list[str]) -> None:
@@ -127,10 +146,10 @@ class TopicWatcher:
         qos = ros_qos(all_reliable(profiles, default=False), all_latched(profiles), self.depth)
         self.subscriptions[topic] = self.node.create_subscription(cls, topic, callback, qos,
                                                                   raw=True)
-        self.node.get_logger().info(f'{self.verb} {topic} [{types[0]}]')
+        self.logger.info(f'{self.verb} {topic} [{types[0]}]')
         return None
 
     def skip(self, topic: str, why: str) -> None:
         """Never take ``topic`` again; log a warning with ``why``."""
         self.skipped.add(topic)
-        self.node.get_logger().warning(f'not {self.verb} {topic}: {why}')
+        self.logger.warning(f'not {self.verb} {topic}: {why}')

@@ -9,6 +9,7 @@ transient-local only if every publisher is) and the depth a player gives a repub
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import yaml
@@ -47,9 +48,20 @@ def make_qos(reliability: QosReliability = QosReliability.RELIABLE,
                QosLiveliness.AUTOMATIC, INFINITE, False)
 
 
+#: libyaml's emitter when PyYAML has it (the same text): a recorder of a 50-vehicle graph adds
+#: about 450 topics, and the pure-Python dump was half of what adding one cost.
+_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+
+
 def to_channel_text(profiles: Sequence[Qos]) -> str:
     """The string an MCAP channel's ``offered_qos_profiles`` metadata holds."""
-    return yaml.safe_dump(dump_qos_v9(list(profiles)), sort_keys=False).strip() if profiles else ''
+    return _channel_text(tuple(profiles)) if profiles else ''
+
+
+@functools.lru_cache(maxsize=256)
+def _channel_text(profiles: tuple[Qos, ...]) -> str:
+    # a graph's topics share a few profiles: each text is made once
+    return yaml.dump(dump_qos_v9(list(profiles)), Dumper=_DUMPER, sort_keys=False).strip()
 
 
 def from_channel_text(text: str | None) -> tuple[Qos, ...]:

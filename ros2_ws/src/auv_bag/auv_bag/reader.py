@@ -1,7 +1,9 @@
 """Reads rosbag2 recordings (a bag folder, or one ``.mcap`` file) with rosbags' reader.
 
 ``bag_info`` describes a bag from ``metadata.yaml`` and the MCAP summaries (rosbags'
-``Reader``: topics, QoS, type hashes, counts, time span; a split bag lists every file);
+``Reader``: topics, QoS, type hashes, counts, time span; a split bag lists every file) and its
+custom data (``metadata.yaml`` ``custom_data``, or a lone file's ``custom_data`` MCAP record;
+empty for a bag that has none);
 ``read_messages`` yields raw messages in log-time order, file by file, optionally only some
 topics or a log-time range (rosbags seeks there with the MCAP chunk index). Deserialising is
 the caller's (rosbags' typestore, or rclpy's ``deserialize_message``).
@@ -14,17 +16,19 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Iterable, Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import zstandard
 from backports import zstd
 from mcap.exceptions import McapError
+from mcap.reader import make_reader
 from rosbags.interfaces import ConnectionExtRosbag2
 from rosbags.rosbag2 import Reader, ReaderError
 
 from auv_bag.errors import BagError
 from auv_bag.metadata import METADATA, TopicInfo, listed_files, read_metadata
+from auv_bag.writer import CUSTOM_DATA_RECORD
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 # What damaged bytes raise inside rosbags' and mcap's parsers (a list checked by flipping bytes
@@ -55,6 +59,7 @@ class BagInfo:
     start_ns: int  # first message (0 if none)
     end_ns: int  # last message (0 if none)
     definitions: Mapping[str, str]  # type -> ros2msg schema text, from the MCAP files
+    custom_data: Mapping[str, str] = field(default_factory=dict)  # metadata.yaml custom_data
 
     @property
     def message_count(self) -> int:
@@ -140,7 +145,25 @@ def bag_info(path: Path | str) -> BagInfo:
             start, end = (reader.start_time, reader.end_time - 1) if n else (0, 0)
     except READ_ERRORS as exc:
         raise damaged(path, files, exc) from None
-    return BagInfo(path, files, tuple(topics), counts, start, end, definitions)
+    return BagInfo(path, files, tuple(topics), counts, start, end, definitions,
+                   custom_data(path))
+
+
+def custom_data(path: Path) -> dict[str, str]:
+    """A bag's custom data: ``metadata.yaml``'s ``custom_data`` for a folder, the ``custom_data``
+    MCAP record for a lone file; empty when there is none (or it is not string pairs)."""
+    if path.is_dir():
+        found = (read_metadata(path) or {}).get('custom_data')
+    else:
+        try:
+            with open(path, 'rb') as f:
+                found = next((m.metadata for m in make_reader(f).iter_metadata()
+                              if m.name == CUSTOM_DATA_RECORD), None)
+        except READ_ERRORS:
+            found = None        # rosbags read the file: only this record is unreadable
+    if not isinstance(found, Mapping):
+        return {}
+    return {str(k): str(v) for k, v in found.items()}
 
 
 def checked_info(path: Path | str) -> BagInfo:

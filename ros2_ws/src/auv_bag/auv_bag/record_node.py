@@ -1,7 +1,7 @@
 """``auv-record``: records every topic of a ROS 2 graph, as serialized bytes, to a rosbag2 bag.
 
     auv-record [-o DIR] [--topics T ...] [--exclude REGEX] [--use-sim-time] [--overwrite]
-               [--static-tf FILE.yaml] [--tf-from-odometry]
+               [--static-tf FILE.yaml] [--tf-from-odometry] [--custom-data KEY=VALUE ...]
                [--max-bag-duration S] [--max-bag-size BYTES] [--ros-args ...]
 
 The graph is polled (``poll_period``, wall time), so topics that appear later are recorded too.
@@ -9,6 +9,9 @@ A topic is subscribed once it has a publisher, raw (no deserialising), with QoS 
 publishers as rosbag2 does: reliable only if every publisher is, transient-local only if every
 one is, keep-last ``depth``. A message's log time is its receive time on the node's clock:
 simulated time with ``use_sim_time`` (so the bag replays on the sim timeline).
+``custom_data`` (``--custom-data KEY=VALUE ...``, as ``ros2 bag record`` takes it) is stored in
+the bag's ``metadata.yaml`` ``custom_data`` and its MCAP metadata (``auv-bag info`` prints it):
+``auv-mission`` names the planner's optimiser there (``optimizer=gwo (auv_planner 0.1.0)``).
 
 Every ``flush_period`` of wall time the chunk in progress is written and the file flushed, so a
 ``kill -9`` loses at most that much; ``metadata.yaml`` is refreshed every ``metadata_period``.
@@ -31,6 +34,7 @@ import time
 from enum import Enum
 
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -76,6 +80,19 @@ def regex(name: str, value: str) -> str:
     return value
 
 
+def key_values(name: str, value) -> dict[str, str]:
+    """Check a parameter is a list of distinct ``KEY=VALUE`` strings; returns them as a dict."""
+    out: dict[str, str] = {}
+    for item in strings(name, value):
+        key, eq, text = item.partition('=')
+        if not eq or not key.strip():
+            raise ParameterError(name, 'each entry must be KEY=VALUE', item)
+        if key in out:
+            raise ParameterError(name, f'key {key!r} given twice', item)
+        out[key] = text
+    return out
+
+
 def non_empty(name: str, value: str) -> str:
     """Check the ``output`` parameter names a bag folder (is not empty); returns it."""
     if not value:
@@ -101,6 +118,8 @@ PARAMETERS = {
     'max_bag_size': Param(0, 'split after this many bytes per file; 0: never', natural),
     'static_tf': Param('', 'YAML file of static transforms for /tf_static (see auv_bag.tf)'),
     'tf_from_odometry': Param(False, 'write /tf from every nav_msgs/Odometry topic'),
+    'custom_data': Param([], 'KEY=VALUE pairs stored in the bag\'s metadata (custom_data)',
+                         key_values),
 }
 
 
@@ -110,7 +129,7 @@ def open_recording(p: dict) -> Recording:
     transforms = load_static_transforms(p['static_tf']) if p['static_tf'] else []
     split = Split(int(round(p['max_bag_duration'] * 1e9)), p['max_bag_size'])
     writer = BagWriter(p['output'], compression=p['compression'], chunk_size=p['chunk_size'],
-                       overwrite=p['overwrite'], split=split)
+                       overwrite=p['overwrite'], split=split, custom_data=p['custom_data'])
     return Recording(writer, static_tf=transforms, tf_from_odometry=p['tf_from_odometry'])
 
 
@@ -188,9 +207,35 @@ class Recorder(Node):
         self.exit_code = 1
         self.done.set_result(1)
 
+    def drain(self) -> int:
+        """Write what the subscriptions hold that the executor has not taken yet; returns how
+        many messages that was.
+
+        A recorder that lags the graph holds its backlog in its readers' queues (``depth`` per
+        topic): stopped without this, it would leave that backlog out of the bag. Each topic
+        is taken in its order, at most ``depth`` messages (a graph still publishing cannot keep
+        it here), at the log time of now.
+        """
+        taken = 0
+        for sub in list(self.watcher.subscriptions.values()):
+            for _ in range(self.watcher.depth):
+                try:
+                    with sub.handle:
+                        got = sub.handle.take_message(sub.msg_type, sub.raw)
+                except InvalidHandle:   # destroyed already: nothing left to take
+                    break
+                if got is None:
+                    break
+                sub.callback(got[0])
+                taken += 1
+        return taken
+
     def destroy_node(self) -> None:
-        """Finish the bag (once) and print what was written, then destroy the node."""
+        """Write the backlog (``drain``), finish the bag (once) and print what was written,
+        then destroy the node."""
         writer = self.recording.writer
+        if not writer.closed and writer.error is None:
+            self.drain()
         if not writer.closed:
             try:
                 meta = self.recording.close()
@@ -208,7 +253,8 @@ class Recorder(Node):
 #: Parameters that are also options (``--flush-period`` sets ``flush_period``), with metavars.
 OPTIONS = {'topics': 'T', 'exclude': 'REGEX', 'overwrite': None, 'include_hidden': None,
            'compression': None, 'flush_period': 'S', 'static_tf': 'FILE',
-           'tf_from_odometry': None, 'max_bag_duration': 'S', 'max_bag_size': 'BYTES'}
+           'tf_from_odometry': None, 'max_bag_duration': 'S', 'max_bag_size': 'BYTES',
+           'custom_data': 'KEY=VALUE'}
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:

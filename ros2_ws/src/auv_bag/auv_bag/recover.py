@@ -164,7 +164,9 @@ def recover_file(mcap: Path, *, keep_original: bool = False) -> FileRecovery:
         return check
     with tempfile.TemporaryDirectory(dir=mcap.parent, prefix='.recover-') as tmp:
         staging = Path(tmp) / 'bag'
-        with BagWriter(staging, first_file=mcap.name) as out:
+        custom = (read_metadata(mcap.parent) or {}).get('custom_data')
+        with BagWriter(staging, first_file=mcap.name,
+                       custom_data=custom if isinstance(custom, dict) else None) as out:
             result = scan(mcap, out)
         if not result.problems:  # sound data, damaged index: the rewrite fixed the index
             result.problems.append('summary unreadable; rebuilt')

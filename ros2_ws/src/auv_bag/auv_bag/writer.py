@@ -4,6 +4,10 @@ Layout as Jazzy's rosbag2 writes it: ``<dir>/metadata.yaml`` and ``<dir>/<dir na
 MCAP profile ``ros2``; one ``ros2msg`` schema per type; one ``cdr`` channel per topic with
 ``offered_qos_profiles`` and ``topic_type_hash`` metadata; a ``rosbag2`` metadata record;
 summary with statistics, chunk and message indexes; CRCs on chunks and the data section.
+A recording's ``custom_data`` (string pairs, as ``ros2 bag record --custom-data`` takes them:
+the planner's optimiser of a mission, say) is in ``metadata.yaml``, inside each file's
+``rosbag2`` record, and in a ``custom_data`` metadata record of its own at the start of each
+file, which MCAP viewers list as key-value pairs.
 
 Crash safety: ``flush()`` closes the chunk in progress, writes it with its message indexes and
 flushes the file (no fsync: a killed process loses nothing the OS already has), then rewrites
@@ -54,6 +58,9 @@ LIBRARY = 'auv_bag (mcap-python)'
 MESSAGE_OVERHEAD = 31 + 16
 NEVER = float('inf')
 
+
+#: The name of the MCAP metadata record that holds a recording's custom data.
+CUSTOM_DATA_RECORD = 'custom_data'
 
 #: An MCAP message record's head: opcode, record length, channel, sequence, log and publish time.
 _MESSAGE = struct.Struct('<BQHIQQ')
@@ -201,6 +208,8 @@ class BagWriter:
             self._mcap = _ChunkedWriter(self._file, chunk_size=self.chunk_size,
                                     compression=self.compression.mcap, enable_data_crcs=True)
             self._mcap.start(profile='ros2', library=LIBRARY)
+            if self.custom_data:
+                self._mcap.add_metadata(CUSTOM_DATA_RECORD, self.custom_data)
         except OSError as exc:
             self._fail(exc)
         self._add: Callable[..., None] = self._mcap.add_message

@@ -193,8 +193,26 @@ def prepare(mission: str, fleets: list[int], folder: Path) -> tuple[Path, dict[i
     return full, files
 
 
-def lockstep_gaps(bag: Path, names: list[str]) -> dict[str, int]:
-    """Per lockstep topic: steps missing between the first and the last recorded stamp."""
+def lockstep_gaps(bag: Path, names: list[str], steps: int | None = None) -> dict[str, int]:
+    """Per lockstep topic: the steps the recording misses.
+
+    Parameters
+    ----------
+    bag : pathlib.Path
+        The run's recording.
+    names : list of str
+        The vehicles' names (their odometry, reference, thrust and control error are counted).
+    steps : int, optional
+        The run's steps (its summary's ``steps``: states 0 .. steps - 1). Given, every topic
+        must hold stamps 0, dt, ..., (steps - 2) dt, the steps before the last state, which
+        every one of them has, so a backlog lost at the end counts too; otherwise only the
+        gaps between a topic's first and last stamp count.
+
+    Returns
+    -------
+    dict of str to int
+        Missing steps per topic; -1 for a topic with fewer than two messages (as bad as a gap).
+    """
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
 
@@ -214,7 +232,11 @@ def lockstep_gaps(bag: Path, names: list[str]) -> dict[str, int]:
             gaps[t] = -1  # nothing recorded: as bad as a gap
             continue
         dt = min(b - a for a, b in zip(s, s[1:], strict=False))
-        gaps[t] = (s[-1] - s[0]) // dt + 1 - len(s)
+        held = {x // dt for x in s}
+        wanted = set(range(min(held), max(held) + 1))
+        if steps is not None:
+            wanted |= set(range(steps - 1))
+        gaps[t] = len(wanted - held)
     return gaps
 
 
@@ -321,7 +343,7 @@ def one_round(mission: str | Path, fleets: list[int], until: float, seed: int, w
         fleet_files = {n: fleet_mission(mission, n, work) for n in dict.fromkeys(fleets)}
     print(f'[full] {tag}{mission}', file=sys.stderr)
     s, cpu_s, steal = fly(mission, RunOptions(seed=seed, bag=work / 'full'))
-    gaps = lockstep_gaps(work / 'full', [v.name for v in s.vehicles])
+    gaps = lockstep_gaps(work / 'full', [v.name for v in s.vehicles], s.steps)
     full: dict[str, Any] = {'mission': s.mission, 'completed': s.completed, 'reason': s.reason,
             'real_time_factor': s.real_time_factor, 'sim_time_s': s.sim_time_s,
             'wall_time_s': s.wall_time_s,
@@ -352,7 +374,8 @@ def one_round(mission: str | Path, fleets: list[int], until: float, seed: int, w
         r, cpu_s, steal = fly(path, RunOptions(seed=seed, bag=work / f'scaling-{n}',
                                                until=until))
         ok = r.outcome in (Outcome.COMPLETED, Outcome.PARTIAL)
-        fleet_gaps = lockstep_gaps(work / f'scaling-{n}', [v.name for v in r.vehicles])
+        fleet_gaps = lockstep_gaps(work / f'scaling-{n}', [v.name for v in r.vehicles],
+                                   r.steps)
         row = {'vehicles': n, 'ok': ok, 'reason': r.reason, 'processes': r.processes,
                'vehicles_per_process': r.vehicles_per_process,
                'real_time_factor': r.real_time_factor, 'steps': r.steps,

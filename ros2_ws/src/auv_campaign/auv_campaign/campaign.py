@@ -10,6 +10,8 @@ files)::
                                      # (draws only: also {min: 0.0, max: 0.6})
     model: [bernoulli, gilbert-elliott]   # comms.model values; the mission schema decides
                                           # which names exist
+    algorithm: [gwo, i-gwo]          # the planner's optimiser (auv-mission --algorithm), any
+                                     # name registered in auv_planner.optimizers
     faults:                          # named fault sets, each the generated mission's faults:
       none: []
       slow-follower: [{vehicle: auv1, at: 60.0, kind: thrust, scale: 0.25}]
@@ -18,8 +20,11 @@ files)::
     draws: 20                        # optional: 20 random runs instead of the full grid
     seed: 1                          # seeds the draws and the bootstrap intervals
 
-``dropout``, ``model`` and ``faults`` are optional: left out, each mission keeps its own value
-(the faults set is then called ``mission``). Relative mission paths are read from the campaign
+``dropout``, ``model``, ``faults`` and ``algorithm`` are optional: left out, each mission keeps
+its own value (the faults set is then called ``mission``) and the planner its default optimiser
+(``gwo``), or the one the caller names for every run (``auv-campaign --algorithm NAME``, which a
+file with an ``algorithm`` axis refuses). An optimiser name that is not registered is refused
+before anything flies, with the registered names. Relative mission paths are read from the campaign
 file's folder first, then from the current directory, then as shipped mission names.
 
 Every run's mission is the base mission with ``comms.dropout``, ``comms.model`` and ``faults``
@@ -27,11 +32,14 @@ replaced (an empty fault set removes the key), validated by the mission schema
 (:func:`auv_planner.mission.parse_mission`) before anything flies: a comms model or a fault
 the schema does not know is refused here, naming the campaign key.
 
-Grid mode runs every combination of missions x seeds x dropout x model x faults. Draws mode
+Grid mode runs every combination of missions x algorithm x model x dropout x faults x seeds.
+Draws mode
 runs ``draws`` distinct combinations, each value drawn uniformly from its list (dropout from
 its range when one is given, rounded to 1e-4 so the file and the id say what flew), with
-``numpy.random.default_rng(seed)``. A run's id is made from its parameters
-(``tiny_bernoulli_p0.4_none_s3``), so a resumed campaign recognises what is done.
+``numpy.random.default_rng(seed)`` (the optimiser is drawn last, and only when the campaign
+names one, so a campaign without it keeps its draws). A run's id is made from its parameters
+(``tiny_bernoulli_p0.4_none_s3``; ``tiny_ga_bernoulli_p0.4_none_s3`` when the campaign names
+the optimiser), so a resumed campaign recognises what is done.
 """
 
 from __future__ import annotations
@@ -52,10 +60,13 @@ import yaml
 from auv_bringup.catalog import find_mission
 from auv_planner.errors import ScenarioError
 from auv_planner.mission import Mission, parse_mission
+from auv_planner.optimizers import Algorithm, is_registered, registered_names
 from auv_planner.validate import mapping, number, read_yaml, text
 
-CAMPAIGN_KEYS = {'name', 'missions', 'seeds', 'dropout', 'model', 'faults', 'until', 'timeout',
-                 'draws', 'seed'}
+CAMPAIGN_KEYS = {'name', 'missions', 'seeds', 'dropout', 'model', 'faults', 'algorithm',
+                'until', 'timeout', 'draws', 'seed'}
+#: The optimiser a run flies when the campaign names none (auv-mission's own default).
+DEFAULT_ALGORITHM = Algorithm.GWO.value
 #: Name of the fault set of a campaign without ``faults:`` (each mission's own faults).
 MISSION_FAULTS = 'mission'
 DEFAULT_TIMEOUT_S = 900.0
@@ -108,13 +119,20 @@ class RunSpec:
     until: float | None
     timeout: float
     mission_yaml: str = field(repr=False)
+    algorithm: str | None = None  # the optimiser the campaign names (None: auv-mission's own)
+
+    @property
+    def optimizer(self) -> str:
+        """The registered name of the optimiser the run's planner uses."""
+        return self.algorithm or DEFAULT_ALGORITHM
 
     @property
     def params(self) -> dict:
-        """The run's journalled parameters: mission, file, seed, dropout, model, faults, until."""
+        """The run's journalled parameters: mission, file, seed, dropout, model, faults, until
+        and the optimiser's registered name (``algorithm``)."""
         return {'mission': self.mission, 'mission_file': self.mission_file, 'seed': self.seed,
                 'dropout': self.dropout, 'model': self.model, 'faults': self.faults,
-                'until': self.until}
+                'until': self.until, 'algorithm': self.optimizer}
 
     @property
     def mission_sha256(self) -> str:
@@ -127,6 +145,8 @@ class RunSpec:
                 '--timeout', f'{self.timeout:g}']
         if self.until is not None:
             args += ['--until', f'{self.until:g}']
+        if self.algorithm is not None:
+            args += ['--algorithm', self.algorithm]
         return args
 
 
@@ -140,6 +160,7 @@ class Campaign:
     dropout: tuple[float | None, ...] | DropoutRange
     model: tuple[str | None, ...]
     faults: tuple[FaultSet, ...]
+    algorithm: tuple[str | None, ...] = (None,)
     until: float | None = None
     timeout: float = DEFAULT_TIMEOUT_S
     mode: Mode = Mode.GRID
@@ -156,9 +177,10 @@ class Campaign:
         """Every run in a stable order: the grid's combinations, or the draws (module doc)."""
         if self.mode is Mode.GRID:
             assert not isinstance(self.dropout, DropoutRange)  # refused by the parser
-            combos = itertools.product(self.missions, self.model, self.dropout, self.faults,
-                                       self.seeds)
-            return [self.make_run(*c) for c in combos]
+            combos = itertools.product(self.missions, self.algorithm, self.model, self.dropout,
+                                       self.faults, self.seeds)
+            return [self.make_run(m, mod, p, f, s, algorithm=a)
+                    for m, a, mod, p, f, s in combos]
         return self.draw_runs()
 
     def draw_runs(self) -> list[RunSpec]:
@@ -176,16 +198,21 @@ class Campaign:
                                         DRAW_DECIMALS)
             else:
                 p = self.dropout[int(rng.integers(len(self.dropout)))]
-            run = self.make_run(self.missions[int(rng.integers(len(self.missions)))],
-                                self.model[int(rng.integers(len(self.model)))], p,
-                                self.faults[int(rng.integers(len(self.faults)))],
-                                self.seeds[int(rng.integers(len(self.seeds)))])
+            base = self.missions[int(rng.integers(len(self.missions)))]
+            model = self.model[int(rng.integers(len(self.model)))]
+            faults = self.faults[int(rng.integers(len(self.faults)))]
+            seed = self.seeds[int(rng.integers(len(self.seeds)))]
+            # drawn last and only when named: a campaign without the axis keeps its draws
+            algorithm = (self.algorithm[int(rng.integers(len(self.algorithm)))]
+                         if self.algorithm != (None,) else None)
+            run = self.make_run(base, model, p, faults, seed, algorithm=algorithm)
             runs.setdefault(run.id, run)  # a repeated combination would fly the same bytes
         return list(runs.values())
 
     def make_run(self, base: BaseMission, model: str | None, dropout: float | None,
-                 faults: FaultSet, seed: int) -> RunSpec:
-        """The run of one combination (None: the mission's own value), its mission schema-checked.
+                 faults: FaultSet, seed: int, *, algorithm: str | None = None) -> RunSpec:
+        """The run of one combination (None: the mission's own value; for ``algorithm``, the
+        planner's default optimiser), its mission schema-checked.
 
         Raises ScenarioError naming the combination if the schema refuses the generated mission.
         """
@@ -196,19 +223,31 @@ class Campaign:
             raise ScenarioError(f'runs ({base.name}, model {model}, dropout {dropout}, faults '
                                 f'{faults.name})', str(exc)) from None
         p, name = m.comms.dropout, m.comms.model.value
-        return RunSpec(id=run_id(base.name, name, p, faults.name, seed), mission=base.name,
-                       mission_file=str(base.path), seed=seed, dropout=p, model=name,
-                       faults=faults.name, until=self.until, timeout=self.timeout,
-                       mission_yaml=mission_yaml(data, base.path))
+        return RunSpec(id=run_id(base.name, name, p, faults.name, seed, algorithm),
+                       mission=base.name, mission_file=str(base.path), seed=seed, dropout=p,
+                       model=name, faults=faults.name, until=self.until, timeout=self.timeout,
+                       mission_yaml=mission_yaml(data, base.path), algorithm=algorithm)
 
     def fingerprint(self) -> list[list]:
         """What identifies the campaign's runs: id, mission digest, until and timeout."""
         return [[r.id, r.mission_sha256, r.until, r.timeout] for r in self.run_specs]
 
 
-def run_id(mission: str, model: str, dropout: float, faults: str, seed: int) -> str:
-    """A run's id from its parameters, e.g. ``tiny_bernoulli_p0.4_none_s3``."""
-    return f'{mission}_{model}_p{dropout:g}_{faults}_s{seed}'
+def run_id(mission: str, model: str, dropout: float, faults: str, seed: int,
+           algorithm: str | None = None) -> str:
+    """A run's id from its parameters, e.g. ``tiny_bernoulli_p0.4_none_s3``.
+
+    With ``algorithm`` (a campaign that names the optimiser) its label follows the mission:
+    ``tiny_nevergrad-CMA_bernoulli_p0.4_none_s3`` (:func:`algorithm_label`).
+    """
+    head = mission if algorithm is None else f'{mission}_{algorithm_label(algorithm)}'
+    return f'{head}_{model}_p{dropout:g}_{faults}_s{seed}'
+
+
+def algorithm_label(name: str) -> str:
+    """An optimiser's name as it appears in run ids and file names (``nevergrad:CMA`` ->
+    ``nevergrad-CMA``): every character but letters, digits, ``_.+-`` becomes ``-``."""
+    return re.sub(r'[^A-Za-z0-9_.+-]', '-', name)
 
 
 def generated_mission(base: Mapping, *, dropout: float | None, model: str | None,
@@ -249,29 +288,35 @@ def mission_yaml(data: Mapping, base: Path) -> str:
 # ---------------------------------------------------------------------------------- parsing
 
 
-def load_campaign(source: str | Path | Mapping) -> Campaign:
+def load_campaign(source: str | Path | Mapping, *, algorithm: str | None = None) -> Campaign:
     """Read and validate a campaign file (or an already loaded mapping, whose relative
-    mission paths are then read from the current directory). Raises ScenarioError."""
+    mission paths are then read from the current directory). Raises ScenarioError.
+
+    ``algorithm``: the optimiser every run flies when the file names none (``auv-campaign
+    --algorithm``); a file with an ``algorithm`` axis refuses it.
+    """
     if isinstance(source, Mapping):
-        return parse_campaign(source, base_dir=Path.cwd(), name='campaign')
+        return parse_campaign(source, base_dir=Path.cwd(), name='campaign', algorithm=algorithm)
     path = Path(source)
     return parse_campaign(read_yaml(path), base_dir=path.resolve().parent, name=path.stem,
-                          source=str(path))
+                          source=str(path), algorithm=algorithm)
 
 
 def parse_campaign(data: object, *, base_dir: Path, name: str = 'campaign',
-                   source: str = '') -> Campaign:
+                   source: str = '', algorithm: str | None = None) -> Campaign:
     """Validate a campaign mapping (module docstring); ScenarioError naming the key and ``source``.
 
-    Relative mission paths are read from ``base_dir`` first; ``name`` is the default title.
+    Relative mission paths are read from ``base_dir`` first; ``name`` is the default title;
+    ``algorithm`` as in :func:`load_campaign`.
     """
     try:
-        return _parse(data, base_dir, name, source)
+        return _parse(data, base_dir, name, source, algorithm)
     except ScenarioError as exc:
         raise ScenarioError(exc.key, exc.problem, exc.value, source=source) from None
 
 
-def _parse(data: object, base_dir: Path, name: str, source: str) -> Campaign:
+def _parse(data: object, base_dir: Path, name: str, source: str,
+           default_algorithm: str | None) -> Campaign:
     c = mapping(data, '', CAMPAIGN_KEYS, {'missions'})
     mode = Mode.DRAWS if 'draws' in c else Mode.GRID
     draws = _integer(c['draws'], 'draws', minimum=1) if mode is Mode.DRAWS else 0
@@ -279,10 +324,11 @@ def _parse(data: object, base_dir: Path, name: str, source: str) -> Campaign:
     dropout = _dropout(c.get('dropout'), mode)
     model = _models(c.get('model'))
     faults = _faults(c.get('faults'))
+    algorithm = _algorithms(c.get('algorithm'), default_algorithm)
     campaign = Campaign(
         name=text(c['name'], 'name') if 'name' in c else name,
         missions=missions, seeds=_seeds(c.get('seeds', [1])), dropout=dropout, model=model,
-        faults=faults,
+        faults=faults, algorithm=algorithm,
         until=number(c['until'], 'until', positive=True) if 'until' in c else None,
         timeout=number(c.get('timeout', DEFAULT_TIMEOUT_S), 'timeout', positive=True),
         mode=mode, draws=draws, seed=_integer(c.get('seed', 1), 'seed', minimum=0),
@@ -290,7 +336,7 @@ def _parse(data: object, base_dir: Path, name: str, source: str) -> Campaign:
     _check_against_schema(campaign)
     if mode is Mode.DRAWS and not isinstance(dropout, DropoutRange):
         combos = (len(missions) * len(campaign.seeds) * len(dropout) * len(model)
-                  * len(faults))
+                  * len(faults) * len(algorithm))
         if draws > combos:
             raise ScenarioError('draws', f'more than the {combos} distinct combinations of '
                                 'the listed values (use the grid, or a dropout range)', draws)
@@ -379,6 +425,28 @@ def _models(raw: object) -> tuple[str | None, ...]:
     models = [text(m, f'model[{i}]') for i, m in enumerate(_list(raw, 'model'))]
     _unique(models, 'model')
     return tuple(models)
+
+
+def _algorithms(raw: object, default: str | None) -> tuple[str | None, ...]:
+    """The ``algorithm`` axis: registered optimiser names, or ``(default,)`` without one."""
+    if raw is None:
+        if default is not None and not is_registered(default):
+            raise ScenarioError('--algorithm', _unregistered(), default)
+        return (default,)
+    if default is not None:
+        raise ScenarioError('algorithm', f'the file names the optimisers, so --algorithm '
+                            f'{default} is refused (drop one of the two)', raw)
+    names = [text(a, f'algorithm[{i}]') for i, a in enumerate(_list(raw, 'algorithm'))]
+    _unique(names, 'algorithm')
+    for i, a in enumerate(names):
+        if not is_registered(a):
+            raise ScenarioError(f'algorithm[{i}]', _unregistered(), a)
+    _unique([algorithm_label(a) for a in names], 'algorithm (as run-id labels)')
+    return tuple(names)
+
+
+def _unregistered() -> str:
+    return f'not a registered optimizer (registered: {", ".join(registered_names())})'
 
 
 def _faults(raw: object) -> tuple[FaultSet, ...]:

@@ -38,6 +38,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     where.add_argument('--workers', type=int, help='LocalCluster workers (default: one per core)')
     ap.add_argument('--no-progress', dest='progress', action='store_false',
                     help='no progress line on stderr')
+    ap.add_argument('--algorithm', metavar='NAME',
+                    help='the optimiser every run plans with when the campaign file has no '
+                         '`algorithm` axis (any registered name; default: auv-mission\'s, gwo)')
     ap.add_argument('--dry-run', action='store_true',
                     help='list the runs (id and parameters) and fly nothing')
     ap.add_argument('--json', action='store_true', help='print summary.json instead of the table')
@@ -95,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     campaign: Campaign | None = None
     try:
-        campaign = load_campaign(args.campaign)
+        campaign = load_campaign(args.campaign, algorithm=args.algorithm)
         if args.dry_run:
             for spec in campaign.run_specs:
                 if not emit(json.dumps({'id': spec.id, **spec.params})):

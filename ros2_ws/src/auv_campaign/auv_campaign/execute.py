@@ -31,6 +31,7 @@ from auv_campaign.errors import CampaignError
 from auv_campaign.journal import Journal
 from auv_campaign.runner import RunResult, fly
 from auv_campaign.summary import markdown, summarise
+from auv_planner.optimizers import describe as describe_optimizer
 
 FIGURE = 'formation-error.png'
 
@@ -124,20 +125,30 @@ def write_reports(campaign: Campaign, out: Path, rows: list[dict], session: dict
     ids = [s.id for s in campaign.run_specs]
     summary = summarise(rows, ids=ids, name=campaign.name, seed=campaign.seed)
     figure.plot(summary, out / FIGURE)
-    data = {**summary.as_dict(), 'campaign': describe(campaign), 'session': session,
-            'figure': FIGURE}
+    about = describe(campaign)
+    data = {**summary.as_dict(), 'campaign': about, 'session': session, 'figure': FIGURE}
     write_atomic(out / 'summary.json', json.dumps(data, indent=1, allow_nan=False) + '\n')
-    write_atomic(out / 'summary.md', markdown(summary, figure=FIGURE, session=session))
+    write_atomic(out / 'summary.md', markdown(summary, figure=FIGURE, session=session,
+                                              optimizers=about['optimizers']))
 
 
 def describe(c: Campaign) -> dict:
-    """The campaign as summary.json records it: source, mode, missions and the values swept."""
+    """The campaign as summary.json records it: source, mode, missions and the values swept;
+    ``optimizers`` maps each optimiser the runs plan with to its distribution and version."""
     dropout = (c.dropout if isinstance(c.dropout, tuple)
                else {'min': c.dropout.low, 'max': c.dropout.high})
     return {'source': c.source, 'mode': c.mode.value, 'draws': c.draws, 'seed': c.seed,
             'missions': [{'name': m.name, 'file': str(m.path)} for m in c.missions],
             'seeds': list(c.seeds), 'dropout': dropout, 'model': list(c.model),
-            'faults': [f.name for f in c.faults], 'until': c.until, 'timeout': c.timeout}
+            'faults': [f.name for f in c.faults], 'algorithm': list(c.algorithm),
+            'optimizers': optimizers(c), 'until': c.until, 'timeout': c.timeout}
+
+
+def optimizers(c: Campaign) -> dict[str, str]:
+    """Each optimiser the campaign's runs plan with: its name -> ``name (distribution
+    version)`` (:func:`auv_planner.optimizers.describe`, which imports no plug-in)."""
+    return {name: describe_optimizer(name)
+            for name in dict.fromkeys(s.optimizer for s in c.run_specs)}
 
 
 def write_atomic(path: Path, text: str) -> None:

@@ -1,7 +1,7 @@
 """The campaign's figure: formation error RMS against dropout, one line per mission / comms
-model / fault set, the cells' medians with their bootstrap 95 % intervals as error bars and
-their inter-quartile ranges as a band. Drawn with matplotlib's Agg canvas (no display, no
-pyplot state)."""
+model / fault set (/ optimiser, when the campaign flies more than one), the cells' medians with
+their bootstrap 95 % intervals as error bars and their inter-quartile ranges as a band. Drawn
+with matplotlib's Agg canvas (no display, no pyplot state)."""
 
 from __future__ import annotations
 
@@ -17,9 +17,10 @@ METRIC = 'formation_error_rms_m'
 def lines(summary: CampaignSummary, metric: str = METRIC) -> dict[str, list[Cell]]:
     """The cells with a value of ``metric``, by line, each sorted by dropout."""
     out: dict[str, list[Cell]] = {}
+    several = len({c.algorithm for c in summary.cells}) > 1
     for c in summary.cells:
         if c.metrics[metric].n:
-            out.setdefault(c.line, []).append(c)
+            out.setdefault(c.label(optimizer=several), []).append(c)
     return {k: sorted(v, key=lambda c: c.dropout) for k, v in out.items()}
 
 

@@ -1,4 +1,5 @@
-"""A campaign's result per cell: mission x comms model x dropout x fault set, over seeds.
+"""A campaign's result per cell: mission x optimiser x comms model x dropout x fault set, over
+seeds.
 
 For each cell, from the result of each of its runs (the last row of each id in runs.jsonl):
 the number of runs, how many went as asked (``ok``: auv-mission exit 0 or 3) and how many
@@ -7,7 +8,8 @@ the completion rate (completed / runs), and for formation error RMS and arrival 
 median, the quartiles and a seeded bootstrap 95 % interval of the median (:mod:`stats`) over
 the ok runs that have the value (arrival spread needs every vehicle to arrive; formation error
 needs the fleet to have formed, 20 s after the last follower joined). The smallest separation
-and clearance over the cell's runs are kept as safety figures.
+and clearance over the cell's runs are kept as safety figures. A row without ``algorithm`` (a
+journal written before campaigns named the optimiser) flew the planner's default, ``gwo``.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from auv_campaign import stats
+from auv_campaign.campaign import DEFAULT_ALGORITHM
 from auv_campaign.journal import attempts, final_rows, is_settled
 
 METRICS = {'formation_error_rms_m': 'formation error RMS m',
@@ -28,7 +31,8 @@ METRICS = {'formation_error_rms_m': 'formation error RMS m',
 
 @dataclass(frozen=True)
 class Cell:
-    """One cell: mission x comms model x dropout x fault set, over its seeds (module docstring).
+    """One cell: mission x optimiser x comms model x dropout x fault set, over its seeds (module
+    docstring).
 
     ``metrics`` holds the spread of each of :data:`METRICS` over the ok runs; the minimum
     separation and clearance [m] are over the ok runs that report them.
@@ -44,6 +48,7 @@ class Cell:
     metrics: dict[str, stats.Spread] = field(default_factory=dict)
     min_separation_m: float | None = None
     min_clearance_m: float | None = None
+    algorithm: str = DEFAULT_ALGORITHM
 
     @property
     def completion_rate(self) -> float:
@@ -52,12 +57,18 @@ class Cell:
 
     @property
     def line(self) -> str:
-        """The cell's curve in the figure: everything but the dropout."""
+        """The cell's curve in the figure: everything but the dropout (and the optimiser,
+        :meth:`label` adds it)."""
         return f'{self.mission} / {self.model} / {self.faults}'
+
+    def label(self, *, optimizer: bool) -> str:
+        """The cell's curve, naming the optimiser too if ``optimizer`` (several are flown)."""
+        return f'{self.line} / {self.algorithm}' if optimizer else self.line
 
     def as_dict(self) -> dict:
         """The cell for summary.json, each metric's spread under its own key."""
-        return {'mission': self.mission, 'model': self.model, 'dropout': self.dropout,
+        return {'mission': self.mission, 'algorithm': self.algorithm, 'model': self.model,
+                'dropout': self.dropout,
                 'faults': self.faults, 'runs': self.runs, 'ok': self.ok,
                 'completed': self.completed, 'completion_rate': self.completion_rate,
                 'seeds': list(self.seeds),
@@ -98,11 +109,12 @@ def summarise(rows: Iterable[dict], *, ids: Sequence[str] | None = None, name: s
     results = final_rows(rows, ids)
     groups: dict[tuple, list[dict]] = {}
     for r in results:
-        groups.setdefault((r['mission'], r['model'], r['faults'], r['dropout']), []).append(r)
+        key = (r['mission'], algorithm_of(r), r['model'], r['faults'], r['dropout'])
+        groups.setdefault(key, []).append(r)
     first: dict[tuple, int] = {}
-    for mission, model, faults, _ in groups:
-        first.setdefault((mission, model, faults), len(first))
-    order = sorted(groups, key=lambda k: (first[k[:3]], k[3]))
+    for k in groups:
+        first.setdefault(k[:4], len(first))
+    order = sorted(groups, key=lambda k: (first[k[:4]], k[4]))
     cells = tuple(cell(groups[k], seed=seed, resamples=resamples) for k in order)
     failed = tuple({'id': r['id'], 'attempts': len(history[r['id']]), 'reason': r['reason']}
                    for r in results if not r['ok'])
@@ -114,10 +126,18 @@ def summarise(rows: Iterable[dict], *, ids: Sequence[str] | None = None, name: s
         cells=cells, failed=failed, seed=seed, resamples=resamples)
 
 
+def algorithm_of(row: dict) -> str:
+    """The optimiser a runs.jsonl row flew (module docstring)."""
+    return row.get('algorithm') or DEFAULT_ALGORITHM
+
+
 def cell(rows: Sequence[dict], *, seed: int, resamples: int) -> Cell:
     """The Cell of one group's final rows; its bootstrap is seeded from ``seed`` and the cell."""
     r0 = rows[0]
+    algorithm = algorithm_of(r0)
     key = f'{r0["mission"]}|{r0["model"]}|{r0["faults"]}|{r0["dropout"]!r}'
+    if algorithm != DEFAULT_ALGORITHM:  # the default's cells keep the intervals they had
+        key += f'|{algorithm}'
     rng = np.random.default_rng([seed, zlib.crc32(key.encode())])
     good = [r['summary'] for r in rows if r['ok'] and r.get('summary')]
     sep = [s['min_separation_m'] for s in good if s.get('min_separation_m') is not None]
@@ -129,7 +149,8 @@ def cell(rows: Sequence[dict], *, seed: int, resamples: int) -> Cell:
         seeds=tuple(sorted(r['seed'] for r in rows)),
         metrics={k: stats.spread([s.get(k) for s in good], rng, resamples=resamples)
                  for k in METRICS},
-        min_separation_m=min(sep, default=None), min_clearance_m=min(clear, default=None))
+        min_separation_m=min(sep, default=None), min_clearance_m=min(clear, default=None),
+        algorithm=algorithm)
 
 
 def _num(x: float | None) -> str:
@@ -143,8 +164,10 @@ def _spread(s: stats.Spread) -> str:
             f'({_num(s.ci_low)}-{_num(s.ci_high)})')
 
 
-def markdown(summary: CampaignSummary, *, figure: str = '', session: dict | None = None) -> str:
-    """summary.md: the counts, this invocation's throughput, the cells' table, the failed runs."""
+def markdown(summary: CampaignSummary, *, figure: str = '', session: dict | None = None,
+             optimizers: dict[str, str] | None = None) -> str:
+    """summary.md: the counts, this invocation's throughput, the optimisers (``optimizers``:
+    name -> name with distribution and version), the cells' table, the failed runs."""
     s = summary
     lines = [f'# Campaign {s.name}', '',
              f'{s.planned} runs: {s.ok} ok, {len(s.failed)} failed, '
@@ -153,15 +176,18 @@ def markdown(summary: CampaignSummary, *, figure: str = '', session: dict | None
         lines += [f'This invocation: {session["runs"]} attempts in {session["wall_s"]:.0f} s '
                   f'on {session["workers"]} workers ({session["runs_per_hour"]:.0f} runs/h; '
                   f'the runs took {session["run_wall_s"]:.0f} s of wall time together).', '']
+    if optimizers:
+        lines += [f'Optimizer{"s" * (len(optimizers) > 1)}: {", ".join(optimizers.values())}.',
+                  '']
     lines += ['Per cell over seeds: median [inter-quartile range] (bootstrap 95 % interval of '
               f'the median, {s.resamples} resamples, seed {s.seed}); "ok" = ran as asked, '
               '"done" = completed the mission.', '',
-              '| mission | model | faults | dropout | runs | ok | done | completion | '
-              + ' | '.join(METRICS.values()) + ' | min sep m | min clear m |',
-              '|' + '---|' * (10 + len(METRICS))]
+              '| mission | model | faults | algorithm | dropout | runs | ok | done | '
+              'completion | ' + ' | '.join(METRICS.values()) + ' | min sep m | min clear m |',
+              '|' + '---|' * (11 + len(METRICS))]
     for c in s.cells:
-        lines.append(f'| {c.mission} | {c.model} | {c.faults} | {c.dropout:g} | {c.runs} | '
-                     f'{c.ok} | {c.completed} | {c.completion_rate:.0%} | '
+        lines.append(f'| {c.mission} | {c.model} | {c.faults} | {c.algorithm} | {c.dropout:g} | '
+                     f'{c.runs} | {c.ok} | {c.completed} | {c.completion_rate:.0%} | '
                      + ' | '.join(_spread(c.metrics[k]) for k in METRICS)
                      + f' | {_num(c.min_separation_m)} | {_num(c.min_clearance_m)} |')
     if s.failed:

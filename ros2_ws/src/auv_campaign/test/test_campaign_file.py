@@ -12,9 +12,10 @@ import pytest
 import yaml
 
 from auv_campaign import Mode, load_campaign
-from auv_campaign.campaign import MISSION_FAULTS, generated_mission, run_id
+from auv_campaign.campaign import MISSION_FAULTS, algorithm_label, generated_mission, run_id
 from auv_planner.errors import ScenarioError
 from auv_planner.mission import load_mission, parse_mission
+from auv_planner.optimizers import registered_names
 from auv_planner.validate import read_yaml
 
 DATA = Path(__file__).resolve().parents[4] / 'tests' / 'data'
@@ -155,3 +156,76 @@ def test_dry_run_lists_every_run_and_survives_a_closed_pipe(tmp_path):
     cut = subprocess.run(f'{CLI} {path} --dry-run | head -c 100', shell=True,
                          capture_output=True, text=True, timeout=60)
     assert cut.returncode == 0 and cut.stderr == '' and len(cut.stdout) == 100
+
+
+def test_the_algorithm_axis_multiplies_the_grid_and_each_run_names_its_optimiser():
+    spec = {'missions': [str(TINY)], 'seeds': [1, 2], 'algorithm': ['gwo', 'i-gwo']}
+    runs = load_campaign(spec).runs()
+    assert [(r.algorithm, r.seed) for r in runs] == [('gwo', 1), ('gwo', 2), ('i-gwo', 1),
+                                                      ('i-gwo', 2)]
+    for r in runs:
+        assert r.params['algorithm'] == r.algorithm
+        args = r.mission_args('m.yaml')
+        assert args[args.index('--algorithm') + 1] == r.algorithm
+        assert r.id == run_id(r.mission, r.model, r.dropout, r.faults, r.seed, r.algorithm)
+        assert f'_{r.algorithm}_' in r.id
+    assert len({r.id for r in runs}) == 4
+    # the same missions whatever the optimiser: it is the planner's choice, not the mission's
+    assert len({r.mission_yaml for r in runs}) == 1
+
+
+def test_without_the_axis_runs_keep_their_ids_and_arguments_and_journal_the_default():
+    plain = load_campaign({'missions': [str(TINY)], 'seeds': [1]}).runs()[0]
+    assert plain.id == run_id(plain.mission, plain.model, plain.dropout, plain.faults, 1)
+    assert '--algorithm' not in plain.mission_args('m.yaml')
+    assert plain.params['algorithm'] == 'gwo'
+    # --algorithm names the optimiser of every run of a file without the axis
+    ga = load_campaign({'missions': [str(TINY)], 'seeds': [1, 2]}, algorithm='ga').runs()
+    assert {r.algorithm for r in ga} == {'ga'}
+    assert all(r.mission_args('m.yaml')[-2:] == ['--algorithm', 'ga'] for r in ga)
+    assert plain.id not in {r.id for r in ga}     # a resumed campaign never mixes the two
+
+
+def test_an_optimiser_in_a_file_label_is_safe_for_file_names():
+    assert algorithm_label('nevergrad:CMA') == 'nevergrad-CMA'
+    assert run_id('tiny', 'bernoulli', 0.4, 'none', 3, 'nevergrad:CMA') == \
+        'tiny_nevergrad-CMA_bernoulli_p0.4_none_s3'
+
+
+def test_draws_draw_the_optimiser_from_its_axis():
+    spec = {'missions': [str(TINY)], 'seeds': {'count': 20}, 'dropout': [0.0, 0.2],
+            'algorithm': ['gwo', 'ga', 'i-gwo'], 'draws': 15, 'seed': 4}
+    runs = load_campaign(spec).runs()
+    assert len({r.id for r in runs}) == 15
+    assert {r.algorithm for r in runs} == set(spec['algorithm'])
+
+
+#: A bad optimiser axis or option: the file, the command line's extra options, the key named,
+#: what the line shows, and whether it lists the registered names.
+BAD_OPTIMIZERS = [
+    ({'missions': [str(TINY)], 'algorithm': ['gwo', 'no-such-optimizer']}, [],
+     'algorithm[1]', "'no-such-optimizer'", True),
+    ({'missions': [str(TINY)], 'algorithm': ['ga', 'ga']}, [], 'algorithm[1]', 'duplicate',
+     False),
+    ({'missions': [str(TINY)], 'algorithm': []}, [], 'algorithm', 'non-empty', False),
+    ({'missions': [str(TINY)]}, ['--algorithm', 'no-such-optimizer'], '--algorithm',
+     "'no-such-optimizer'", True),
+    ({'missions': [str(TINY)], 'algorithm': ['gwo']}, ['--algorithm', 'ga'], 'algorithm',
+     '--algorithm ga', False),
+]
+
+
+@pytest.mark.parametrize(('spec', 'extra', 'key', 'shown', 'lists'), BAD_OPTIMIZERS,
+                         ids=['unknown', 'duplicate', 'empty', 'option-unknown',
+                              'option-and-axis'])
+def test_a_bad_optimiser_exits_2_in_one_line_before_anything_flies(tmp_path, spec, extra, key,
+                                                                     shown, lists):
+    path = write(tmp_path / 'bad.yaml', spec)
+    p = subprocess.run([CLI, str(path), '--out', str(tmp_path / 'out'), *extra],
+                       capture_output=True, text=True, timeout=60)
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2 and len(lines) == 1 and 'Traceback' not in p.stderr
+    assert lines[0].startswith(f'auv-campaign: {path}: {key}: ')
+    assert shown in lines[0]
+    assert (f'registered: {", ".join(registered_names())}' in lines[0]) is lists
+    assert not (tmp_path / 'out').exists()

@@ -231,3 +231,28 @@ def test_a_killed_campaign_resumes_with_only_the_missing_runs(tmp_path, stand_in
     assert len(list((out / 'logs').iterdir())) == len(rows)
     assert f'{len(spec["seeds"]) - len(done_before)} of {len(spec["seeds"])} runs to fly' in \
         p.stderr
+
+
+def test_an_optimiser_axis_reaches_every_run_and_the_reports(tmp_path, stand_in, monkeypatch):
+    monkeypatch.setenv('AUV_STAND_IN_SECONDS', '0.2')
+    spec = {'name': 'optimisers', 'missions': [str(TINY)], 'seeds': [1, 2],
+            'algorithm': ['gwo', 'i-gwo'], 'until': UNTIL}
+    campaign = write(tmp_path / 'optimisers.yaml', spec)
+    out = tmp_path / 'out'
+    p = subprocess.run([CLI, str(campaign), '--out', str(out), '--workers', '1',
+                        '--no-progress'], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    rows = final_rows(rows_of(out))
+    assert sorted((r['algorithm'], r['seed']) for r in rows) == [
+        ('gwo', 1), ('gwo', 2), ('i-gwo', 1), ('i-gwo', 2)]
+    # each run's auv-mission was asked for its row's optimiser (the stand-in names what it got)
+    assert all(r['summary']['optimizer'] == f'{r["algorithm"]} (stand-in)' for r in rows)
+    summary = json.loads((out / 'summary.json').read_text())
+    assert [(c['algorithm'], c['runs']) for c in summary['cells']] == [('gwo', 2), ('i-gwo', 2)]
+    assert summary['campaign']['algorithm'] == spec['algorithm']
+    assert set(summary['campaign']['optimizers']) == set(spec['algorithm'])
+    assert all(v.startswith(f'{k} (auv_planner ')
+               for k, v in summary['campaign']['optimizers'].items())
+    table = [line for line in p.stdout.splitlines() if line.startswith('| tiny |')]
+    assert [line.split(' | ')[3] for line in table] == spec['algorithm']
+    assert 'Optimizers: gwo (auv_planner ' in p.stdout

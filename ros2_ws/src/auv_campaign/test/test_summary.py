@@ -151,3 +151,22 @@ def test_scratch_folders_of_dead_workers_are_swept_and_live_ones_kept(tmp_path):
         (d / 'logs').mkdir(parents=True)
     sweep_scratch(tmp_path)
     assert not gone.exists() and mine.exists()
+
+
+def test_cells_split_by_optimiser_and_rows_without_one_are_the_default_gwo(tmp_path):
+    old = [row(seed=s, err=0.1 * s) for s in (1, 2, 3)]              # a journal of before
+    gwo = [{**r, 'algorithm': 'gwo'} for r in old]
+    ga = [{**row(seed=s, err=0.5 * s), 'id': f'm_ga_bernoulli_p0_none_s{s}', 'algorithm': 'ga'}
+          for s in (1, 2, 3)]
+    s = summarise(gwo + ga, seed=2)
+    assert [(c.algorithm, c.runs) for c in s.cells] == [('gwo', 3), ('ga', 3)]
+    assert s.cells[1].metrics['formation_error_rms_m'].median == pytest.approx(1.0)
+    assert [c['algorithm'] for c in s.as_dict()['cells']] == ['gwo', 'ga']
+    # the default's cell is the one a journal without the key gives, intervals and all
+    assert summarise(old, seed=2).cells[0] == s.cells[0]
+    md = markdown(s, optimizers={'gwo': 'gwo (auv_planner 0.1.0)', 'ga': 'ga (auv_planner 0.1.0)'})
+    assert 'Optimizers: gwo (auv_planner 0.1.0), ga (auv_planner 0.1.0).' in md
+    assert '| m | bernoulli | none | ga | 0 | 3 |' in md
+    # two optimisers: a curve each in the figure, named
+    assert sorted(figure.lines(s)) == ['m / bernoulli / none / ga', 'm / bernoulli / none / gwo']
+    assert imread(figure.plot(s, tmp_path / 'f.png')).shape[0] > 100

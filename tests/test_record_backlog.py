@@ -1,0 +1,125 @@
+"""auv-record as a real process under a burst and when it lags: a burst five times deeper than
+the publishers' keep-last history (the lockstep QoS, 100 messages) is recorded whole; a
+recorder that lags its publishers (the single-threaded executor, the slower one) writes its
+whole backlog when stopped the moment the publishers have their acknowledgements, as the
+launcher stops it last at the end of a mission; and ``--custom-data`` reaches the bag's
+metadata, a bad pair refused in one line.
+
+Counts are read back from the bag with the mcap library and rosbags (every message once, in
+order); nothing waits on a fixed time."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from mcap.reader import make_reader
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+
+from auv_common import qos
+
+pytestmark = pytest.mark.ros
+TS = get_typestore(Stores.ROS2_JAZZY)
+#: Topics and messages per topic of the burst: 5x the publishers' history of 100.
+TOPICS, BURST = 20, 500
+
+
+def wait_until(predicate, timeout: float, what: str, proc=None) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert proc is None or proc.poll() is None, f'the recorder exited with {proc.returncode}'
+        assert time.monotonic() < deadline, f'timed out waiting for {what}'
+        time.sleep(0.02)
+
+
+def burst(ros_context, rec, name: str) -> dict[str, int]:
+    """Publish BURST odometry messages on each of TOPICS lockstep topics as fast as rclpy
+    can, once the recorder has subscribed; returns after every message is acknowledged, with
+    the counts published."""
+    from nav_msgs.msg import Odometry
+    from rclpy.duration import Duration
+
+    rclpy, ctx = ros_context
+    node = rclpy.create_node(name, context=ctx)
+    pubs = [node.create_publisher(Odometry, f'/{name}/v{k}/odom', qos.LOCKSTEP)
+            for k in range(TOPICS)]
+    wait_until(lambda: all(p.get_subscription_count() > 0 for p in pubs), 60,
+               'the recorder to subscribe', rec)
+    msg = Odometry()
+    for i in range(BURST):
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(i * 10**8, 10**9)
+        msg.pose.pose.position.x = float(i)
+        for p in pubs:
+            p.publish(msg)
+    for p in pubs:
+        assert p.wait_for_all_acked(Duration(seconds=60))
+    node.destroy_node()
+    return {f'/{name}/v{k}/odom': BURST for k in range(TOPICS)}
+
+
+def recorded(bag: Path, topics) -> dict[str, list[float]]:
+    """Each topic's odometry x, in the order the bag holds them (rosbags' reader)."""
+    out: dict[str, list[float]] = {t: [] for t in topics}
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic in out]
+        for c, _, raw in reader.messages(connections=conns):
+            out[c.topic].append(TS.deserialize_cdr(raw, c.msgtype).pose.pose.position.x)
+    return out
+
+
+def mcap_counts(bag: Path) -> dict[str, int]:
+    counts: dict[str, int] = {}
+    for f in sorted(bag.glob('*.mcap')):
+        with open(f, 'rb') as fh:
+            summary = make_reader(fh).get_summary()
+        assert summary is not None and summary.statistics is not None
+        for cid, n in summary.statistics.channel_message_counts.items():
+            topic = summary.channels[cid].topic
+            counts[topic] = counts.get(topic, 0) + n
+    return counts
+
+
+@pytest.mark.parametrize('executor', ['events', 'single'])
+def test_a_burst_is_recorded_whole_even_by_a_recorder_stopped_while_it_lags(
+        processes, ros_context, tmp_path, executor):
+    bag = tmp_path / 'bag'
+    rec = processes.start('auv-record', '-o', str(bag), '--executor', executor, '--exclude',
+                          '^/(rosout|parameter_events)$')
+    sent = burst(ros_context, rec, f'burst_{executor}')
+    # stopped at once, as the launcher stops it: what it has not written yet is its backlog
+    rec.send_signal(signal.SIGINT)
+    assert rec.wait(120) == 130
+    assert mcap_counts(bag) == sent
+    xs = recorded(bag, sent)
+    assert all(x == [float(i) for i in range(BURST)] for x in xs.values())
+
+
+def test_custom_data_reaches_the_bags_metadata(processes, tmp_path):
+    bag = tmp_path / 'bag'
+    rec = processes.start('auv-record', '-o', str(bag), '--custom-data',
+                          'optimizer=i-gwo (auv_planner 0.1.0)', 'site=tank')
+    wait_until(lambda: (bag / 'metadata.yaml').is_file(), 60, 'the bag', rec)
+    rec.send_signal(signal.SIGTERM)
+    assert rec.wait(60) == 143
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['custom_data'] == {'optimizer': 'i-gwo (auv_planner 0.1.0)', 'site': 'tank'}
+    info = subprocess.run([str(Path(sys.executable).parent / 'auv-bag'), 'info', str(bag)],
+                          capture_output=True, text=True, timeout=60)
+    assert '  optimizer: i-gwo (auv_planner 0.1.0)' in info.stdout.splitlines()
+
+
+@pytest.mark.parametrize('pair', ['no-equals', '=value'])
+def test_a_custom_data_entry_that_is_not_key_value_exits_2_in_one_line(tmp_path, pair):
+    p = subprocess.run([str(Path(sys.executable).parent / 'auv-record'), '-o',
+                        str(tmp_path / 'bag'), '--custom-data', pair], capture_output=True,
+                       text=True, timeout=60)
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2 and len(lines) == 1 and 'Traceback' not in p.stderr, p.stderr
+    assert 'custom_data' in lines[0] and pair in lines[0]
+    assert not (tmp_path / 'bag').exists()
