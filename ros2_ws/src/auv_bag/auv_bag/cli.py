@@ -25,15 +25,16 @@ from auv_bag.convert import TimeSpec, convert
 from auv_bag.errors import BagError, report
 from auv_bag.reader import BagInfo, bag_info, checked_info
 from auv_bag.recover import RecoveryResult, recover
-from auv_bag.signals import Terminated, raise_on_sigterm, signal_status
 from auv_bag.writer import Compression
 from auv_common.cli import ArgumentParser, pipe_safe
+from auv_common.stop import Terminated, raise_on_sigterm, signal_status
 
 PROG = 'auv-bag'
 
 
 def format_info(info: BagInfo) -> str:
-    """The ``auv-bag info`` text: files, count and time span [s], then a line per topic.
+    """The ``auv-bag info`` text: files, count and time span [s], the custom data (a line per
+    key, when the bag has any), then a line per topic.
 
     Each topic line gives its message count, type and the distinct reliability/durability pairs
     its publishers offered.
@@ -42,8 +43,11 @@ def format_info(info: BagInfo) -> str:
              f'files:     {", ".join(f.name for f in info.files)}',
              f'messages:  {info.message_count}',
              f'start:     {info.start_ns / 1e9:.9f} s',
-             f'duration:  {info.duration_ns / 1e9:.3f} s',
-             'topics:']
+             f'duration:  {info.duration_ns / 1e9:.3f} s']
+    if info.custom_data:
+        lines.append('custom:')
+        lines += [f'  {k}: {v}' for k, v in info.custom_data.items()]
+    lines.append('topics:')
     width = max((len(t.name) for t in info.topics), default=0)
     for t in info.topics:
         q = ', '.join(sorted({f'{p.reliability.name.lower()}/{p.durability.name.lower()}'
@@ -53,10 +57,12 @@ def format_info(info: BagInfo) -> str:
 
 
 def info_dict(info: BagInfo) -> dict:
-    """The ``auv-bag info --json`` object: files, counts, times [ns], each topic's QoS."""
+    """The ``auv-bag info --json`` object: files, counts, times [ns], the custom data, each
+    topic's QoS."""
     return {'path': str(info.path), 'files': [f.name for f in info.files],
             'message_count': info.message_count, 'start_ns': info.start_ns,
             'end_ns': info.end_ns, 'duration_ns': info.duration_ns,
+            'custom_data': dict(info.custom_data),
             'topics': [{'name': t.name, 'type': t.type, 'count': info.counts.get(t.name, 0),
                         'type_hash': t.type_hash,
                         'qos': [{'reliability': p.reliability.name.lower(),

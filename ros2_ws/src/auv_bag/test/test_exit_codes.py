@@ -21,7 +21,7 @@ from rosbags.rosbag2 import Reader
 from auv_bag import BagWriter, QosDurability, TopicInfo, bag_info, make_qos
 from auv_bag.convert import TimeSpec, convert
 from auv_bag.errors import UsageError
-from auv_bag.signals import signal_status
+from auv_common.stop import signal_status
 
 BIN = Path(sys.executable).parent
 S = 1_000_000_000

@@ -5,11 +5,62 @@ middle of rclpy's C++ code, which mangles it; the loop that owns the work checks
 ends cleanly. :attr:`StopFlag.exit_code` is the shell's status for the signal that came
 (128 + its number: 130 for SIGINT, 143 for SIGTERM), the status every tool of the workspace
 exits with when a signal stopped it.
+
+A tool without ROS and without a loop of steps (``auv-bag``, ``auv-plan``, ``auv-plot``) takes
+the other way: :func:`raise_on_sigterm` makes SIGTERM raise :class:`Terminated` where the work
+is, as SIGINT raises KeyboardInterrupt, so ``finally`` blocks clean up; :func:`interruptible`
+wraps such a ``main`` so that either ends in one line and :func:`signal_status`.
 """
 
 from __future__ import annotations
 
+import functools
 import signal
+import sys
+from collections.abc import Callable
+
+
+def signal_status(signum: int) -> int:
+    """The exit status of a tool stopped by signal ``signum``: 128 + ``signum`` (130 for
+    SIGINT, 143 for SIGTERM)."""
+    return 128 + int(signum)
+
+
+class Terminated(BaseException):
+    """SIGTERM arrived (raised by :func:`raise_on_sigterm`'s handler); ``signum`` says which."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated(signum)
+
+
+def raise_on_sigterm():
+    """Make SIGTERM raise :class:`Terminated` in the main thread (SIGINT raises
+    KeyboardInterrupt already); returns the previous handler."""
+    return signal.signal(signal.SIGTERM, _raise_terminated)
+
+
+def interruptible(prog: str) -> Callable[[Callable[..., int]], Callable[..., int]]:
+    """Decorate a console script's ``main`` so that SIGINT or SIGTERM during it prints
+    ``PROG: interrupted (SIGNAME)`` on stderr and returns 130 or 143, with no traceback."""
+    def wrap(main: Callable[..., int]) -> Callable[..., int]:
+        @functools.wraps(main)
+        def run(*args, **kwargs) -> int:
+            previous = raise_on_sigterm()
+            try:
+                return main(*args, **kwargs)
+            except (KeyboardInterrupt, Terminated) as exc:
+                signum = getattr(exc, 'signum', signal.SIGINT)
+                print(f'{prog}: interrupted ({signal.Signals(signum).name})', file=sys.stderr)
+                return signal_status(signum)
+            finally:
+                signal.signal(signal.SIGTERM, previous)
+        return run
+    return wrap
 
 
 class StopFlag:

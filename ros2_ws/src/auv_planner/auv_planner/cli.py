@@ -19,6 +19,7 @@ from pathlib import Path
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
 from auv_common.cli import ArgumentParser, pipe_safe  # noqa: E402
+from auv_common.stop import interruptible  # noqa: E402
 from auv_planner.cost import CostMode  # noqa: E402
 from auv_planner.encoding import Encoding  # noqa: E402
 from auv_planner.errors import PlannerError  # noqa: E402
@@ -107,6 +108,7 @@ def _fail(message: object, code: int) -> int:
 
 
 @pipe_safe  # `auv-plan ... --json | head -c 300` ends quietly, with the usual status
+@interruptible('auv-plan')  # Ctrl-C or SIGTERM: one line, 130 or 143
 def main(argv: list[str] | None = None) -> int:
     """Run ``auv-plan`` on ``argv`` (``sys.argv[1:]`` when None) and return the exit code.
 

@@ -63,6 +63,7 @@ from auv_bag import BagError, BagMessage, bag_info, read_messages
 from auv_common.cli import pipe_safe
 from auv_common.frames import TRUTH_TOPIC, WORLD_FRAME
 from auv_common.geometry import yaw_from_quaternion
+from auv_common.stop import interruptible
 from auv_viz import metrics
 
 ODOM = re.compile(r'^/(?P<ns>[^/]+)/(ground_truth/)?odom$')
@@ -794,6 +795,7 @@ class Progress:
 
 
 @pipe_safe  # `auv-plot BAG | head -1` ends quietly
+@interruptible('auv-plot')  # Ctrl-C or SIGTERM: one line, 130 or 143
 def main(args=None) -> int:
     """Run ``auv-plot`` on ``args``: draw the figures and print their paths.
 
