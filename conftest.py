@@ -36,7 +36,7 @@ ONE_WORKER = {'test_cli_pipes', 'test_shipped_missions', 'test_bench_tracking', 
               'test_readme_commands', 'test_range_loss_e2e', 'test_truth_and_belief',
               'test_optimizer_plugin', 'test_comms_fault'}
 #: Fixtures of a wider scope inside modules whose other tests may spread.
-ONE_WORKER_FIXTURES = {'seed7', 'big_recording'}
+ONE_WORKER_FIXTURES = {'seed7', 'big_recording', 'cut_off_twin'}
 #: Modules handed out first, longest first (wall seconds on one worker of ``make test``: a
 #: module fixture's flights, a build), so that neither worker is left with a long one while
 #: the other has finished; the rest follow in collection order. ``make test`` keeps this order
@@ -55,7 +55,9 @@ SLOW_MODULES = {'test_mission_e2e', 'test_campaign_runs', 'test_colcon_build',
                 'test_peers', 'test_recover', 'test_convert', 'test_cli_pipes',
                 'test_bag_damage', 'test_architecture', 'test_bench_mission',
                 'test_bench_formation_controls', 'test_comms_fault',
-                'test_signals_every_tool', 'test_optimizer_plugin', 'test_league'}
+                'test_signals_every_tool', 'test_optimizer_plugin', 'test_league',
+                'test_sonar_topics', 'test_world_model_node', 'test_bench_perception',
+                'test_record_backlog', 'test_signals_short_tools', 'test_nevergrad_adapter'}
 
 
 def groups_file(controller_pid: int) -> Path:

@@ -141,13 +141,20 @@ def test_targets_fail_when_the_figure_misses():
     assert [t.ok for t in bad] == [False, False, True, False]
 
 
-def test_the_graph_check_fails_when_the_graph_differs():
+@pytest.fixture(scope='module')
+def cut_off_twin() -> tuple[formation.Spec, formation.Run]:
+    """The slow follower cut off from every message, fault at 10 s, flown once on the twin
+    for both graph checks below (conftest.py keeps them on one worker)."""
+    spec = formation.Spec('slow-follower', formation.Channel('bernoulli', 1.0), 1, TRIO,
+                          fault_at=10.0)
+    return spec, formation.fly_twin(spec)
+
+
+def test_the_graph_check_fails_when_the_graph_differs(cut_off_twin):
     """The control can fail: a graph ending one step later, or measuring another formation
     error, or counting it from elsewhere, disagrees with the twin (auv-mission's summary
     stood in by the twin's own figures, then spoilt)."""
-    spec = formation.Spec('slow-follower', formation.Channel('bernoulli', 1.0), 1, TRIO,
-                          fault_at=10.0)
-    twin = formation.fly_twin(spec)
+    spec, twin = cut_off_twin
     same = {'steps': twin.end_step + 1, 'formation_error_rms_m': twin.formation_error_rms_m,
             'completed': twin.completed, 'reason': 'stub', 'counted_from_s': 10.0}
     verdicts = [formation.graph_row(spec, twin, {**same, **change})['agrees']
@@ -158,12 +165,10 @@ def test_the_graph_check_fails_when_the_graph_differs():
 
 
 @pytest.mark.ros
-def test_the_graph_flies_what_the_twin_flies():
+def test_the_graph_flies_what_the_twin_flies(cut_off_twin):
     """--graph (positions read back from the recording, sync from auv-mission's summary) gives
     the twin's end step and figures, on the slow follower cut off from every message."""
-    spec = formation.Spec('slow-follower', formation.Channel('bernoulli', 1.0), 1, TRIO,
-                          fault_at=10.0)
-    twin = formation.fly_twin(spec)
+    spec, twin = cut_off_twin
     graph = formation.fly_graph(spec)
     assert graph.how == 'graph' and graph.completed and graph.end_step == twin.end_step
     assert twin.formation_error_rms_m > 5.0          # the ablation did break the formation

@@ -51,8 +51,9 @@ def test_the_controls_fly_beside_the_law_and_a_rerun_flies_nothing_again(tmp_pat
     assert again['runs'] == result['runs'] and again['control_runs'] == result['control_runs']
 
     # another fault time is another run: the journal's rows do not stand in for it
+    # one run: one worker (a second would only start and idle)
     assert formation.main([*CONTROLS, '--out', str(tmp_path), '--fault-at', '12',
-                           '--laws', '', '--dropouts', '0']) in (0, 1)
+                           '--laws', '', '--dropouts', '0', '--workers', '1']) in (0, 1)
     _, third_err = capsys.readouterr()
     assert '1 of 1 runs to fly' in third_err
     assert len((tmp_path / 'runs.jsonl').read_text().splitlines()) == 5

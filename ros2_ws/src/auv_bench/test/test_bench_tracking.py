@@ -76,7 +76,8 @@ def test_the_issue_targets_at_20_percent_and_the_nominal_bound(sweep):
     assert row['reaching_time_s'] <= row['reaching_bound_s']
     # the mismatch's bound is longer than the nominal one, which it reduces to at 0 %
     nominal = tr.row_of(sweep, 0, tr.Law.BOUNDARY_LAYER)
-    s0 = tr.core_run('sat', REF, INITIAL).surface[0]
+    # s(t_0) needs only the first step: the start and the reference's first sample
+    s0 = tr.core_run('sat', tuple(a[:2] for a in REF), INITIAL).surface[0]
     outside = np.abs(s0) > np.array(SmcGains().phi)
     assert nominal['reaching_bound_s'] == pytest.approx(
         float(np.max(reaching_time_bound(SmcGains(), s0)[outside])))
