@@ -19,8 +19,9 @@ import yaml
 
 from auv_common.lockstep import RECORDER_NODE
 from auv_planner.mission import FaultKind, Mission
-from auv_planner.planner import Algorithm
+from auv_planner.optimizers import Algorithm, describe  # not .planner: no scipy here
 from auv_planner.scenario import find_data_file
+from auv_sim import sonar
 
 #: The node name of the launcher's monitor (auv_bringup.monitor_node), a reader the clock waits
 #: for by name.
@@ -42,6 +43,24 @@ LIVE_EXCLUDE = r'/(thrust|comms/tx|comms/rx)$|^/(rosout|parameter_events)$'
 def frames_file() -> Path:
     """The static frames of every recording and live view (map ENU -> map_ned)."""
     return find_data_file('frames.yaml', 'foxglove', package='auv_viz')
+
+
+#: The sonar parameters the formation node's world model takes (auv_formation.config).
+FORMATION_SONAR = ('sonar_range', 'sonar_rate', 'sonar_fov', 'sonar_range_noise',
+                   'sonar_bearing_noise')
+
+
+def mission_frames_file(mission: Mission, beside: Path) -> Path:
+    """The static frames of a mission's recording and live view: :func:`frames_file`, and with
+    a sonar each vehicle's ``<ns>/base_link_frd -> <ns>/sonar``, written next to ``beside``
+    (the run's params file)."""
+    if mission.sonar is None:
+        return frames_file()
+    frames = yaml.safe_load(frames_file().read_text()) + sonar.static_transforms(mission.names)
+    path = beside.parent / 'frames.yaml'
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(frames, sort_keys=False))
+    return path
 
 
 class GraphError(ValueError):
@@ -259,6 +278,13 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
             **fleet, **schedule, **consensus_gains(m),
             'safety_distance': m.scenario.safety_distance, 'lost_at': lost_at[k],
             'holds': [x for h in holds for x in (h.at, h.duration)] or [0.0]}
+        if m.sonar is not None:
+            # the simulator pings the truth; the world model of the formation node waits
+            # for those pings and shares tracks in frames of the channel's budget
+            params[f'{ns}/sim'].update(sonar.sim_parameters(m.sonar, m.world))
+            params[f'{ns}/formation'].update(
+                {k: v for k, v in m.sonar.to_parameters().items() if k in FORMATION_SONAR},
+                frame_bytes=c.frame_bytes, max_range=c.max_range, sound_speed=c.sound_speed)
     return params
 
 
@@ -283,10 +309,12 @@ def build_graph(mission: Mission, mission_file: Path, params_file: Path,
     params = node_parameters(mission, mission_file, opts)
     ros = ('--ros-args', '--params-file', str(params_file))
     procs: list[Process] = []
-    frames = ('--static-tf', str(frames_file()), '--tf-from-odometry')
+    frames = ('--static-tf', str(mission_frames_file(mission, params_file)),
+              '--tf-from-odometry')
     if opts.bag is not None:
         procs.append(Process('recorder', 'auv-record',
-                             ('--output', str(opts.bag), '--use-sim-time', *frames),
+                             ('--output', str(opts.bag), '--use-sim-time', *frames,
+                              '--custom-data', f'optimizer={describe(opts.algorithm.value)}'),
                              stop_order=2))
     # the scene rides in the launcher's process, fed by the monitor (auv_bringup.monitor_node)
     scene = (*ros, '-r', '__node:=scene') if '/scene' in params else None

@@ -43,7 +43,6 @@ from auv_bringup.graph import (
 from auv_bringup.summary import MissionSummary, Outcome, Series, summarise
 from auv_common import domain as domains
 from auv_common.frames import TRUTH_TOPIC
-from auv_common.geometry import sphere_clearance
 from auv_common.lockstep import CHANNEL
 from auv_common.process import Supervisor, cpus_of, policy_of, usable_cpus
 from auv_common.stop import StopFlag
@@ -422,12 +421,13 @@ def last_words(child, lines: int = 3) -> str:
 def check_collisions(mission: Mission, batch: np.ndarray, first: int) -> None:
     """Raise MissionFailed at the first step of ``batch`` (V, n, 3; steps from ``first``) with
     a collision: a vehicle inside an obstacle, or two closer than a hull's length."""
-    names, sc, dt = mission.names, mission.scenario, mission.timing.dt
-    if sc.n_obstacles:
-        gaps = sphere_clearance(batch, sc.centers, sc.radii)  # (V, n)
+    names, dt = mission.names, mission.timing.dt
+    if len(mission.world):
+        # against the true world at each step's time: moving and pop-up obstacles too
+        gaps, which = mission.world.nearest(batch, (first + np.arange(batch.shape[1])) * dt)
         if np.nanmin(gaps, initial=np.inf) < 0:
             v, i = np.unravel_index(np.nanargmin(gaps), gaps.shape)
-            k = int(np.argmin(np.linalg.norm(sc.centers - batch[v, i], axis=1) - sc.radii))
+            k = int(which[v, i])
             raise MissionFailed(f'collision: {names[v]} inside obstacles[{k}] at t = '
                                 f'{(first + i) * dt:.1f} s, {batch[v, i].round(1).tolist()}')
     for a in range(len(names)):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from auv_bringup import twin
-from auv_bringup.graph import GraphOptions, node_parameters
+from auv_bringup.graph import GraphOptions
 from auv_planner.mission import parse_mission
 from auv_sim import sonar
 
@@ -24,22 +24,11 @@ MISSION = {
 
 @pytest.fixture(scope='module')
 def flights():
-    mission = parse_mission(MISSION)
+    """The mission flown without its sonar block, and with it (the launcher's parameters
+    give the simulators the sonar and the true world)."""
     opts = GraphOptions(seed=3)
-    plain = twin.fly(mission, opts)
-
-    def with_sonar(m, path, o):
-        params = node_parameters(m, path, o)
-        for n in m.names:
-            params[f'/{n}/sim'].update(sonar.sim_parameters(m.sonar, m.world))
-        return params
-
-    mp = pytest.MonkeyPatch()
-    mp.setattr(twin, 'node_parameters', with_sonar)
-    try:
-        seen = twin.fly(mission, opts)
-    finally:
-        mp.undo()
+    plain = twin.fly(parse_mission({k: v for k, v in MISSION.items() if k != 'sonar'}), opts)
+    seen = twin.fly(parse_mission(MISSION), opts)
     return plain, seen
 
 
