@@ -5,6 +5,7 @@ test that feeds them to a node checks the node against the documented layout, no
 node's own encoder.
 """
 
+import signal
 import time
 from pathlib import Path
 
@@ -102,3 +103,23 @@ def start_until(argv: list[str], marker: str = '', timeout: float = 90.0, **pope
         raise AssertionError(f'{argv[0]} ended before {marker!r}: {"".join(lines)[-2000:]}')
     finally:
         watchdog.cancel()
+
+
+#: The status of a tool stopped by each signal: 128 + its number.
+SIGNAL_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
+
+
+def stop_by_signal(proc, sig, seen: list[str], timeout: float = 120.0) -> str:
+    """Send ``sig`` to ``proc`` (started by :func:`start_until`, whose stderr lines so far
+    are ``seen``); assert it ends with :data:`SIGNAL_CODES` and no traceback; return its
+    whole stderr."""
+    proc.send_signal(sig)
+    try:
+        rest = proc.stderr.read()
+        proc.wait(timeout=timeout)
+    finally:
+        proc.kill()
+    err = ''.join(seen) + rest
+    assert proc.returncode == SIGNAL_CODES[sig], err[-2000:]
+    assert 'Traceback' not in err, err[-2000:]
+    return err

@@ -15,32 +15,18 @@ import sys
 from pathlib import Path
 
 import pytest
-from rostools import start_until
+from rostools import start_until, stop_by_signal
 
 pytestmark = pytest.mark.ros
 
 BIN = Path(sys.executable).parent
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS = ROOT / 'ros2_ws' / 'src' / 'auv_bringup' / 'config' / 'example-params.yaml'
-CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
 def until_line(argv: list[str], marker: str = '', timeout: float = 90.0, **kw):
     """Start ``argv`` (stdout discarded) and return it once stderr says ``marker``."""
     return start_until(argv, marker, timeout, stdout=subprocess.DEVNULL, **kw)
-
-
-def stop(proc: subprocess.Popen, sig: signal.Signals, seen: list[str]) -> str:
-    proc.send_signal(sig)
-    try:
-        rest = proc.stderr.read()
-        proc.wait(timeout=60)
-    finally:
-        proc.kill()
-    err = ''.join(seen) + rest
-    assert proc.returncode == CODES[sig], err[-2000:]
-    assert 'Traceback' not in err, err[-2000:]
-    return err
 
 
 NODES = [
@@ -60,7 +46,7 @@ NODES = [
 @pytest.mark.parametrize(('tool', 'args', 'sig'), NODES, ids=[t for t, _, _ in NODES])
 def test_a_node_tool_ends_on_a_signal_with_its_status(tool, args, sig):
     proc, seen = until_line([str(BIN / tool), *args])
-    stop(proc, sig, seen)
+    stop_by_signal(proc, sig, seen)
 
 
 def test_the_recorder_ends_on_sigterm_with_a_finalised_bag(tmp_path):
@@ -68,7 +54,7 @@ def test_the_recorder_ends_on_sigterm_with_a_finalised_bag(tmp_path):
 
     bag = tmp_path / 'bag'
     proc, seen = until_line([str(BIN / 'auv-record'), '-o', str(bag)], 'recording to')
-    stop(proc, signal.SIGTERM, seen)
+    stop_by_signal(proc, signal.SIGTERM, seen)
     assert (bag / 'metadata.yaml').is_file() and bag_info(bag).files
 
 
@@ -84,7 +70,7 @@ def test_the_replay_ends_on_sigint(tmp_path):
         for k in range(20):
             w.write(ch, k * 100_000_000, serialize_message(String(data=f'm{k}')))
     proc, seen = until_line([str(BIN / 'auv-replay'), str(bag), '--loop'], 'replaying')
-    stop(proc, signal.SIGINT, seen)
+    stop_by_signal(proc, signal.SIGINT, seen)
 
 
 def test_a_campaign_ends_on_sigterm(tmp_path):
@@ -96,5 +82,5 @@ def test_a_campaign_ends_on_sigterm(tmp_path):
            'AUV_STAND_IN_SECONDS': '30'}
     proc, seen = until_line([str(BIN / 'auv-campaign'), str(spec), '--out', str(tmp_path / 'o'),
                              '--workers', '1'], 'run', env=env)
-    err = stop(proc, signal.SIGTERM, seen)
+    err = stop_by_signal(proc, signal.SIGTERM, seen)
     assert err.count('\n') < 40

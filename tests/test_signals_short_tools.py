@@ -22,10 +22,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rostools import descendants, start_until
+from rostools import descendants, start_until, stop_by_signal
 
 BIN = Path(sys.executable).parent
-CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
 #: CPU seconds after which auv-plan is in its search (its imports take about 0.7 s here).
 PLANNING_CPU_S = 2.5
 #: CPU seconds after which a sweep's Dask worker is flying (its start-up takes about 2 s here).
@@ -37,20 +36,6 @@ PLOT_MESSAGES = 40_000
 def default_sigint() -> None:
     """In the child before exec: SIGINT at its default (see the module docstring)."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
-def stop(proc: subprocess.Popen, sig: signal.Signals, seen: list[str]) -> str:
-    """Send ``sig``; check the status and that no traceback was printed; returns stderr."""
-    proc.send_signal(sig)
-    try:
-        rest = proc.stderr.read()
-        proc.wait(timeout=120)
-    finally:
-        proc.kill()
-    err = ''.join(seen) + rest
-    assert proc.returncode == CODES[sig], err[-2000:]
-    assert 'Traceback' not in err, err[-2000:]
-    return err
 
 
 def cpu_seconds(pid: int) -> float:
@@ -74,7 +59,7 @@ def test_auv_plan_ends_on_a_signal_while_planning(sig):
     except BaseException:
         proc.kill()
         raise
-    err = stop(proc, sig, [])
+    err = stop_by_signal(proc, sig, [])
     assert len(err.strip().splitlines()) <= 1, err
 
 
@@ -116,7 +101,7 @@ def test_auv_plot_ends_on_a_signal_while_reading(long_recording, tmp_path, sig):
     proc, seen = start_until([str(BIN / 'auv-plot'), str(long_recording), '--out',
                               str(tmp_path / 'figures')], 'auv-plot: ', 120,
                              stdout=subprocess.DEVNULL, preexec_fn=default_sigint)
-    err = stop(proc, sig, seen)
+    err = stop_by_signal(proc, sig, seen)
     assert err.strip().splitlines()[-1].startswith('auv-plot: ')
 
 
@@ -135,7 +120,7 @@ def test_the_formation_sweep_ends_on_sigint_without_dask_warnings(tmp_path):
     except BaseException:
         proc.kill()
         raise
-    err = stop(proc, signal.SIGINT, seen)
+    err = stop_by_signal(proc, signal.SIGINT, seen)
     lines = err.strip().splitlines()
     assert lines[-1] == 'auv-bench formation: interrupted', err[-2000:]
     # what the sweep printed: its plan and a line per finished run, nothing from Dask
