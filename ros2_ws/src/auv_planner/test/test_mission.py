@@ -1,6 +1,5 @@
 """Mission files: a good one loads, and every broken variant is refused naming its key."""
 
-import copy
 import math
 import subprocess
 import sys
@@ -9,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from doctools import with_value
 
 from auv_common.comms import PACKET_BYTES, ChannelModel, LossModel, airtime_s
 from auv_planner.errors import ScenarioError
@@ -24,16 +24,8 @@ GOOD = {
 
 
 def variant(path: str, value):
-    data = copy.deepcopy(GOOD)
-    *head, last = path.split('.')
-    node = data
-    for k in head:
-        node = node[int(k)] if k.isdigit() else node.setdefault(k, {})
-    if value is KeyError:
-        del node[last]
-    else:
-        node[int(last) if last.isdigit() else last] = value
-    return data
+    """GOOD with the dotted ``path`` set to ``value`` (KeyError: the key removed)."""
+    return with_value(GOOD, path, value)
 
 
 def test_defaults_and_derived_values():

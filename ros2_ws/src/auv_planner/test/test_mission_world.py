@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from doctools import with_value
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -35,16 +36,7 @@ GOOD = {
 
 def variant(path: str, value):
     """GOOD with the dotted ``path`` set to ``value`` (KeyError: the key removed)."""
-    data = copy.deepcopy(GOOD)
-    *head, last = path.split('.')
-    node = data
-    for k in head:
-        node = node[int(k)] if k.isdigit() else node.setdefault(k, {})
-    if value is KeyError:
-        del node[last]
-    else:
-        node[int(last) if last.isdigit() else last] = value
-    return data
+    return with_value(GOOD, path, value)
 
 
 def with_obstacles(*entries):
