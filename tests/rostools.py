@@ -123,3 +123,13 @@ def stop_by_signal(proc, sig, seen: list[str], timeout: float = 120.0) -> str:
     assert proc.returncode == SIGNAL_CODES[sig], err[-2000:]
     assert 'Traceback' not in err, err[-2000:]
     return err
+
+
+def wait_until(predicate, timeout: float, what: str, proc=None) -> None:
+    """Poll ``predicate`` every 20 ms until it holds; fail naming ``what`` after ``timeout``
+    seconds, or at once if ``proc`` (a process the wait depends on) has exited."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert proc is None or proc.poll() is None, f'the recorder exited with {proc.returncode}'
+        assert time.monotonic() < deadline, f'timed out waiting for {what}'
+        time.sleep(0.02)

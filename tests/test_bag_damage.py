@@ -39,14 +39,15 @@ def write_bag(path: Path) -> Path:
     return path / f'{path.name}_0.mcap'
 
 
-def write_odom_bag(path: Path, compression: Compression = Compression.ZSTD) -> Path:
-    """N /auv0/odom messages (x = k m, stamps 0.1 s apart) in chunks of CHUNK: a recording
-    auv-plot draws (paths and yaw)."""
+def write_odom_bag(path: Path, compression: Compression = Compression.ZSTD, *, n: int = N,
+                   chunk: int = CHUNK, step_m: float = 1.0) -> Path:
+    """``n`` /auv0/odom messages (x = k ``step_m`` m, stamps 0.1 s apart) in chunks of
+    ``chunk``: a recording auv-plot draws (paths and yaw). Returns its MCAP file."""
     T = TS.types
     zero3 = T['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.0)
     with BagWriter(path, compression=compression) as w:
         ch = w.add_topic(TopicInfo('/auv0/odom', 'nav_msgs/msg/Odometry'))
-        for k in range(N):
+        for k in range(n):
             t = 10**9 + k * 10**8
             msg = T['nav_msgs/msg/Odometry'](
                 header=T['std_msgs/msg/Header'](
@@ -55,7 +56,7 @@ def write_odom_bag(path: Path, compression: Compression = Compression.ZSTD) -> P
                 child_frame_id='auv0/base_link_frd',
                 pose=T['geometry_msgs/msg/PoseWithCovariance'](
                     pose=T['geometry_msgs/msg/Pose'](
-                        position=T['geometry_msgs/msg/Point'](x=float(k), y=0.0, z=1.0),
+                        position=T['geometry_msgs/msg/Point'](x=step_m * k, y=0.0, z=1.0),
                         orientation=T['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0,
                                                                       w=1.0)),
                     covariance=np.zeros(36)),
@@ -63,7 +64,7 @@ def write_odom_bag(path: Path, compression: Compression = Compression.ZSTD) -> P
                     twist=T['geometry_msgs/msg/Twist'](linear=zero3, angular=zero3),
                     covariance=np.zeros(36)))
             w.write(ch, t, bytes(TS.serialize_cdr(msg, 'nav_msgs/msg/Odometry')))
-            if k % CHUNK == CHUNK - 1:
+            if k % chunk == chunk - 1:
                 w.flush()
     return path / f'{path.name}_0.mcap'
 

@@ -24,6 +24,7 @@ from mcap.records import Footer
 from mcap.stream_reader import StreamReader
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rostools import wait_until
 
 from auv_bag import QosDurability, QosReliability, type_hash
 from auv_bag.metadata import metadata_counts as recorded
@@ -40,14 +41,6 @@ def qos(reliable=True, latched=False, depth=1000):
         depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-
-
-def wait_until(predicate, timeout: float, what: str, proc=None) -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        assert proc is None or proc.poll() is None, f'the recorder exited with {proc.returncode}'
-        assert time.monotonic() < deadline, f'timed out waiting for {what}'
-        time.sleep(0.02)
 
 
 def wait_matched(proc, pubs, timeout=15.0) -> None:

@@ -13,7 +13,6 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -21,6 +20,7 @@ import yaml
 from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
+from rostools import wait_until
 
 from auv_common import qos
 
@@ -28,14 +28,6 @@ pytestmark = pytest.mark.ros
 TS = get_typestore(Stores.ROS2_JAZZY)
 #: Topics and messages per topic of the burst: 5x the publishers' history of 100.
 TOPICS, BURST = 20, 500
-
-
-def wait_until(predicate, timeout: float, what: str, proc=None) -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        assert proc is None or proc.poll() is None, f'the recorder exited with {proc.returncode}'
-        assert time.monotonic() < deadline, f'timed out waiting for {what}'
-        time.sleep(0.02)
 
 
 def burst(ros_context, rec, name: str) -> dict[str, int]:

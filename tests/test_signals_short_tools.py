@@ -20,9 +20,9 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 from rostools import descendants, start_until, stop_by_signal
+from test_bag_damage import write_odom_bag
 
 BIN = Path(sys.executable).parent
 #: CPU seconds after which auv-plan is in its search (its imports take about 0.7 s here).
@@ -66,33 +66,8 @@ def test_auv_plan_ends_on_a_signal_while_planning(sig):
 @pytest.fixture(scope='module')
 def long_recording(tmp_path_factory) -> Path:
     """A recording of one vehicle's odometry that auv-plot takes seconds to read."""
-    from rosbags.typesys import Stores, get_typestore
-
-    from auv_bag import BagWriter, TopicInfo
-
-    ts = get_typestore(Stores.ROS2_JAZZY)
-    T = ts.types
-    zero3 = T['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.0)
     bag = tmp_path_factory.mktemp('plot') / 'bag'
-    with BagWriter(bag) as w:
-        ch = w.add_topic(TopicInfo('/auv0/odom', 'nav_msgs/msg/Odometry'))
-        for k in range(PLOT_MESSAGES):
-            t = 10**9 + k * 10**8
-            msg = T['nav_msgs/msg/Odometry'](
-                header=T['std_msgs/msg/Header'](
-                    stamp=T['builtin_interfaces/msg/Time'](sec=t // 10**9, nanosec=t % 10**9),
-                    frame_id='map_ned'),
-                child_frame_id='auv0/base_link_frd',
-                pose=T['geometry_msgs/msg/PoseWithCovariance'](
-                    pose=T['geometry_msgs/msg/Pose'](
-                        position=T['geometry_msgs/msg/Point'](x=0.01 * k, y=0.0, z=1.0),
-                        orientation=T['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0,
-                                                                      w=1.0)),
-                    covariance=np.zeros(36)),
-                twist=T['geometry_msgs/msg/TwistWithCovariance'](
-                    twist=T['geometry_msgs/msg/Twist'](linear=zero3, angular=zero3),
-                    covariance=np.zeros(36)))
-            w.write(ch, t, bytes(ts.serialize_cdr(msg, 'nav_msgs/msg/Odometry')))
+    write_odom_bag(bag, n=PLOT_MESSAGES, chunk=PLOT_MESSAGES, step_m=0.01)
     return bag
 
 
