@@ -304,9 +304,7 @@ def run(seeds: int, duration: float, *, spec: SonarSpec | None = None,
 
 def tracker_for(spec: SonarSpec) -> TrackerParams:
     """The world model's default parameters on ``spec``'s geometry and noise."""
-    return TrackerParams(range_m=spec.range_m, fov_deg=spec.fov_deg,
-                         range_noise_m=spec.range_noise_m,
-                         bearing_noise_deg=spec.bearing_noise_deg)
+    return TrackerParams(sonar=spec)
 
 
 def targets(r: dict) -> list[dict]:

@@ -16,7 +16,9 @@ from typing import Any
 from auv_common import comms
 from auv_common.checks import non_negative, positive
 from auv_common.comms import ChannelModel, LossModel, Schedule, schedule_for
+from auv_common.errors import ParameterError
 from auv_common.paramspec import Param
+from auv_common.sonarspec import PREFIX, SonarSpec
 from auv_formation.channel import ChannelConfig, CommsFault
 from auv_formation.consensus import ConsensusParams
 from auv_formation.errors import ConfigError
@@ -327,31 +329,23 @@ def world_settings(values: Mapping[str, Any], dt: float) -> WorldSettings | None
         numbers, any tracker value :class:`~auv_formation.world_model.TrackerParams` refuses.
     """
     non_negative('sonar_range', values['sonar_range'], ConfigError)
-    if values['sonar_range'] == 0:
-        return None
-    rate = values['sonar_rate']
-    positive('sonar_rate', rate, ConfigError)
-    steps_f = 1.0 / (rate * dt)
-    ping_steps = round(steps_f)
-    if ping_steps < 1 or abs(steps_f - ping_steps) > 1e-6:
-        raise ConfigError('sonar_rate', f'must put a whole number of steps of dt={dt:g} s '
-                          'between pings', rate)
-    fov = values['sonar_fov']
-    if len(fov) != 2:
-        raise ConfigError('sonar_fov', 'must be [horizontal, vertical] degrees', list(fov))
-    keys = {'range_m': 'sonar_range', 'fov_deg': 'sonar_fov',
-            'range_noise_m': 'sonar_range_noise', 'bearing_noise_deg': 'sonar_bearing_noise',
-            'confirm_hits': 'track_confirm_hits', 'confirm_window': 'track_confirm_window',
+    sonar_keys = {k: v for k, v in values.items() if k.startswith(PREFIX)}
+    try:
+        # the simulator's own reading of these parameters, so both agree on the ping steps
+        spec = SonarSpec.from_parameters(sonar_keys)
+        if spec is None:
+            return None
+        ping_steps = spec.steps_between(dt, key='sonar_rate')
+    except ParameterError as exc:
+        raise ConfigError(exc.key, exc.problem, exc.value) from None
+    keys = {'confirm_hits': 'track_confirm_hits', 'confirm_window': 'track_confirm_window',
             'delete_misses': 'track_delete_misses', 'delete_after': 'track_delete_after',
             'gate': 'track_gate', 'accel_sigma': 'track_accel_sigma',
             'neighbour_gate': 'track_neighbour_gate', 'heard_timeout': 'track_heard_timeout'}
-    args = {field: values[key] for field, key in keys.items()}
-    args['fov_deg'] = (float(fov[0]), float(fov[1]))
     try:
-        tracker = TrackerParams(**args)
+        tracker = TrackerParams(sonar=spec, **{field: values[key] for field, key in keys.items()})
     except ConfigError as exc:
-        key = keys.get(exc.key, exc.key)
-        raise ConfigError(key, exc.problem, exc.value) from None
+        raise ConfigError(keys.get(exc.key, exc.key), exc.problem, exc.value) from None
     return WorldSettings(ping_steps, tracker)
 
 

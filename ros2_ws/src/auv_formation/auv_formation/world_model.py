@@ -45,6 +45,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from auv_common.checks import require
+from auv_common.sonarspec import SonarSpec
 from auv_formation.errors import ConfigError
 
 #: Track ids are u16 in a track packet: they wrap past this.
@@ -57,14 +59,9 @@ class TrackerParams:
 
     Attributes
     ----------
-    range_m : float
-        Sonar range [m]: a track beyond it is outside the cone.
-    fov_deg : tuple of float
-        Horizontal and vertical field of view [deg].
-    range_noise_m : float
-        Range noise of a detection, 1 sigma [m].
-    bearing_noise_deg : float
-        Bearing noise of a detection, 1 sigma [deg].
+    sonar : SonarSpec
+        The sonar whose detections come in: its range and field of view bound the cone a
+        track is expected in, its range and bearing noise give a detection's covariance.
     position_floor_m : float
         Noise floor of a fitted centre on every axis, 1 sigma [m].
     accel_sigma : float
@@ -96,10 +93,7 @@ class TrackerParams:
         that track [m].
     """
 
-    range_m: float = 120.0
-    fov_deg: tuple[float, float] = (130.0, 20.0)
-    range_noise_m: float = 0.5
-    bearing_noise_deg: float = 0.5
+    sonar: SonarSpec = SonarSpec()
     position_floor_m: float = 0.3
     accel_sigma: float = 0.05
     # 3 sigma = 3 m/s, the fastest obstacle a mission may hold; a wider prior widens the
@@ -119,26 +113,16 @@ class TrackerParams:
     merge_margin: float = 3.0
 
     def __post_init__(self):
-        positive = ('range_m', 'initial_speed_sigma', 'gate', 'delete_after', 'radius_gain',
-                    'heard_timeout', 'neighbour_max_age')
-        for key in positive:
-            v = getattr(self, key)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigError(key, 'must be a positive number', v)
-        if self.position_floor_m <= 0 and min(self.range_noise_m, self.bearing_noise_deg) <= 0:
+        require(self, positive=('initial_speed_sigma', 'gate', 'delete_after', 'radius_gain',
+                                'heard_timeout', 'neighbour_max_age'),
+                non_negative=('position_floor_m', 'accel_sigma', 'neighbour_gate',
+                              'neighbour_speed', 'merge_margin'), error=ConfigError)
+        if self.position_floor_m <= 0 and min(self.sonar.range_noise_m,
+                                              self.sonar.bearing_noise_deg) <= 0:
             raise ConfigError('position_floor_m', 'must be positive when a sonar noise is 0',
                               self.position_floor_m)
-        for key in ('range_noise_m', 'bearing_noise_deg', 'position_floor_m', 'accel_sigma',
-                    'neighbour_gate', 'neighbour_speed', 'merge_margin'):
-            v = getattr(self, key)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise ConfigError(key, 'must be a non-negative number', v)
         if self.radius_gain > 1:
             raise ConfigError('radius_gain', 'must be in (0, 1]', self.radius_gain)
-        h, v = self.fov_deg
-        if not (0 < h <= 360 and 0 < v <= 180):
-            raise ConfigError('fov_deg', 'must be (horizontal in (0, 360], vertical in '
-                              '(0, 180]) degrees', list(self.fov_deg))
         if not (1 <= self.confirm_hits <= self.confirm_window <= 32):
             raise ConfigError('confirm_hits', 'must satisfy 1 <= confirm_hits <= '
                               f'confirm_window={self.confirm_window} <= 32', self.confirm_hits)
@@ -246,8 +230,8 @@ def in_cone(params: TrackerParams, points: ArrayLike, position: ArrayLike,
     rng = np.linalg.norm(body, axis=1)
     az = np.degrees(np.arctan2(body[:, 1], body[:, 0]))
     el = np.degrees(np.arctan2(body[:, 2], np.hypot(body[:, 0], body[:, 1])))
-    h, v = params.fov_deg
-    return (rng <= params.range_m) & (np.abs(az) <= h / 2) & (np.abs(el) <= v / 2)
+    h, v = params.sonar.fov_deg
+    return (rng <= params.sonar.range_m) & (np.abs(az) <= h / 2) & (np.abs(el) <= v / 2)
 
 
 def measurement_covariance(params: TrackerParams, centers_s: np.ndarray,
@@ -271,9 +255,9 @@ def measurement_covariance(params: TrackerParams, centers_s: np.ndarray,
     r = np.linalg.norm(centers_s, axis=1)
     u = centers_s / np.where(r > 1e-9, r, 1.0)[:, None]
     uu = np.einsum('ki,kj->kij', u, u)
-    s_t = r * math.radians(params.bearing_noise_deg)
+    s_t = r * math.radians(params.sonar.bearing_noise_deg)
     eye = np.eye(3)
-    cov_s = (params.range_noise_m ** 2 * uu + (s_t ** 2)[:, None, None] * (eye - uu)
+    cov_s = (params.sonar.range_noise_m ** 2 * uu + (s_t ** 2)[:, None, None] * (eye - uu)
              + params.position_floor_m ** 2 * eye)
     R = np.asarray(rotation_nb, dtype=float)
     return np.einsum('ij,kjl,ml->kim', R, cov_s, R)

@@ -109,7 +109,7 @@ def test_clutter_at_the_default_rate_gives_few_confirmed_tracks():
     half_h, half_v = math.radians(65.0), math.radians(10.0)
     for i in range(pings):
         n = rng.poisson(0.05)
-        r = p.range_m * rng.random(n)
+        r = p.sonar.range_m * rng.random(n)
         az = half_h * (2 * rng.random(n) - 1)
         el = half_v * (2 * rng.random(n) - 1)
         c = np.stack([r * np.cos(el) * np.cos(az), r * np.cos(el) * np.sin(az),
@@ -211,7 +211,7 @@ def test_world_settings_follow_the_sonar_parameters():
     values = {k: p.default for k, p in FORMATION_PARAMETERS.items()}
     assert world_settings(values, 0.1) is None                 # sonar_range 0: no sonar
     w = world_settings({**values, 'sonar_range': 100.0}, 0.1)
-    assert w is not None and w.ping_steps == 5 and w.tracker.range_m == 100.0
+    assert w is not None and w.ping_steps == 5 and w.tracker.sonar.range_m == 100.0
     with pytest.raises(ConfigError, match='sonar_rate'):
         world_settings({**values, 'sonar_range': 100.0, 'sonar_rate': 3.0}, 0.1)
     with pytest.raises(ConfigError, match='track_confirm_hits'):
