@@ -472,19 +472,24 @@ def test_a_process_per_node_under_normal_scheduling_unpinned_flies_the_same_mess
     assert summary['completed'] and (summary['sched'], summary['pinned']) == ('normal', False)
     assert summary['processes'] == seed7[0]['processes'] + 4       # 2 x 3 nodes, not 2
     assert lockstep_of(bag) == lockstep_of(seed7[1])
-    assert same_run(summary, seed7[0]), (summary, seed7[0])
+    assert not differences(summary, seed7[0])
 
 
 #: Summary fields that say how the graph was laid out, which the runs compared with the seed 7
 #: flight change on purpose (each is checked against the flag that set it).
 LAYOUT_FIELDS = {'processes', 'vehicles_per_process', 'sched', 'pinned'}
+#: What the launcher saw of the DDS graph while it flew (sampled once a second, so a reader
+#: discovered between two samples of a short run may be missed on a loaded host); the flight
+#: in tests/test_truth_and_belief.py checks it against the list of allowed readers.
+OBSERVED_FIELDS = {'truth_readers'}
 
 
-def same_run(a: dict, b: dict) -> bool:
-    """Two summaries agree on everything but the wall clock and the layout."""
-    def keep(summary: dict) -> dict:
-        return {k: v for k, v in summary.items() if k not in WALL_FIELDS | LAYOUT_FIELDS}
-    return keep(a) == keep(b)
+def differences(a: dict, b: dict) -> dict:
+    """The fields two summaries disagree on, wall clock, layout and observed graph aside:
+    ``{field: (a's value, b's value)}`` (empty: the same run)."""
+    skip = WALL_FIELDS | LAYOUT_FIELDS | OBSERVED_FIELDS
+    return {k: (a.get(k), b.get(k)) for k in sorted(set(a) | set(b))
+            if k not in skip and a.get(k) != b.get(k)}
 
 
 def test_the_same_seed_in_a_shared_process_gives_the_same_run_byte_for_byte(tmp_path, seed7):
@@ -495,7 +500,7 @@ def test_the_same_seed_in_a_shared_process_gives_the_same_run_byte_for_byte(tmp_
     code, b = run_mission('tiny-mission.yaml', tmp_path / 'again', '--seed', '7',
                           '--vehicles-per-process', '2')
     assert code == 0 and b['completed'], b
-    assert same_run(a, b), (a, b)
+    assert not differences(a, b)
     first, second = lockstep_of(first_bag), lockstep_of(tmp_path / 'again')
     assert len(first) == 14 and first.keys() == second.keys()   # 7 per vehicle, truth included
     for topic in first:

@@ -124,11 +124,16 @@ def write_metadata(bag_dir: Path, meta: Metadata) -> Path:
     return path
 
 
+#: libyaml's safe loader where PyYAML has it: a long recording's metadata in a tenth of the time.
+_SAFE_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+
+
 def read_metadata(bag_dir: Path) -> dict | None:
     """The ``rosbag2_bagfile_information`` mapping, or None if missing or not a mapping (a
     damaged file is for rosbags' reader to explain; recovery only wants what it can keep)."""
     try:
-        info = yaml.safe_load((Path(bag_dir) / METADATA).read_text())
+        info = yaml.load((Path(bag_dir) / METADATA).read_text(),  # noqa: S506 (a safe loader)
+                         Loader=_SAFE_LOADER)
     except (OSError, UnicodeDecodeError, yaml.YAMLError):
         return None
     info = info.get('rosbag2_bagfile_information') if isinstance(info, dict) else None

@@ -19,17 +19,23 @@ from auv_common.errors import short_repr
 from auv_planner.errors import ScenarioError
 
 MAX_FILE_BYTES = 1 << 20
-#: Flow collections ([...], {...}) nested deeper than this are refused before PyYAML sees them:
+#: Flow collections ([...], {...}) nested deeper than this are refused before PyYAML sees them
+#: (block collections while it parses: libyaml takes any depth, the constructor does not):
 #: its scanner takes time superlinear in that depth (2 s at 2000 levels), and the files of the
 #: workspace nest four deep.
 MAX_FLOW_DEPTH = 64
 
 
-class _StrictLoader(yaml.SafeLoader):
-    """SafeLoader that refuses duplicate keys (PyYAML would silently keep the last one)."""
+#: libyaml's parser when PyYAML was built with it (ten times faster on a mission file), else
+#: PyYAML's own: the same documents, the same marks.
+_SafeLoader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
 
 
-def _unique_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False):
+class _StrictLoader(_SafeLoader):  # type: ignore[misc, valid-type]
+    """A safe loader that refuses duplicate keys (PyYAML would silently keep the last one)."""
+
+
+def _unique_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False):
     seen = set()
     for key_node, _ in node.value:
         key = loader.construct_object(key_node, deep=True)
@@ -67,10 +73,18 @@ def read_yaml(path: str | Path) -> object:
         raise ScenarioError('file', f'not valid YAML: nested too deeply (more than '
                             f'{MAX_FLOW_DEPTH} levels of [ and {{)', source=src)
     try:
-        for event in yaml.parse(text, Loader=yaml.SafeLoader):
+        depth = 0
+        for event in yaml.parse(text, Loader=_SafeLoader):
             if isinstance(event, yaml.AliasEvent):
                 raise ScenarioError('file', 'YAML aliases (*name) are not allowed',
                                     event.anchor, source=src)
+            if isinstance(event, yaml.CollectionStartEvent):
+                depth += 1
+                if depth > MAX_FLOW_DEPTH:      # block nesting: libyaml takes any depth
+                    raise ScenarioError('file', f'not valid YAML: nested too deeply (more '
+                                        f'than {MAX_FLOW_DEPTH} levels)', source=src)
+            elif isinstance(event, yaml.CollectionEndEvent):
+                depth -= 1
         data = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 (a SafeLoader subclass)
     except ScenarioError as exc:
         raise ScenarioError(exc.key, exc.problem, exc.value, source=src) from None
