@@ -32,6 +32,19 @@ for positions, its frame (``map_ned``: x, y horizontal, z depth, positive down):
   ``comms: a -> b`` per link, cumulative values delivered/dropped/out_of_range), a row per
   sender, shared axes: the shares of the packets sent over a sliding window (about ten packets
   of a link) that were delivered, dropped or out of range, and the link's totals in its title.
+- ``clearance.png``: each vehicle's distance from its flown track to the nearest surface of
+  the true world at each stamp (:meth:`auv_common.world.World.nearest`: a moving obstacle
+  where it is then, a pop-up only once present), with l_min (dashed) and contact (0 m); each
+  vehicle's smallest clearance is marked with the obstacle it was measured to. The true world
+  is the one the scene latched on ``/scene/world``; a bag without it (a scene given no world)
+  is measured against the static spheres of ``/obstacles``, which the title then says. When
+  the far clearances hide l_min, a second panel shows the band up to a few l_min.
+- ``world_tracks.png``: with ``/<ns>/world/tracks`` (a sonar mission), a top view of the true
+  obstacles' centre trajectories over the recording (``/scene/world``; a disc of the radius
+  where each ends, uncharted ones in magenta) against each vehicle's own track estimates
+  (confirmed: dots in the vehicle's colour; tentative: faint), and, in the title, the median
+  distance of the confirmed estimates to the nearest true centre at their stamp. Heard tracks
+  (``heard/<sender>``) are the sender's own estimates again and are not drawn.
 
 Progress (``reading BAG (N messages)...``, ``drawing yaw.png (4/6)``) goes to stderr; stdout
 carries only the paths of the figures written.
@@ -64,11 +77,15 @@ from auv_common.cli import pipe_safe
 from auv_common.frames import TRUTH_TOPIC, WORLD_FRAME
 from auv_common.geometry import yaw_from_quaternion
 from auv_common.stop import interruptible
+from auv_common.world import Obstacle, World, world_from_parameters
 from auv_viz import metrics
 
 ODOM = re.compile(r'^/(?P<ns>[^/]+)/(ground_truth/)?odom$')
 NS_TOPICS = ('odom', 'path', 'control/error', 'reference')
 LOST = '/lockstep/lost'
+#: The true world the scene latches (auv_viz.scene_node) and each world model's tracks.
+WORLD_TOPIC = '/scene/world'
+TRACKS = 'world/tracks'
 
 
 def natural_key(name: str):
@@ -94,6 +111,28 @@ class Vehicle:
 
 
 @dataclass
+class Tracks:
+    """One vehicle's ``world/tracks``, a row per track per message.
+
+    Attributes
+    ----------
+    t : (K,) ndarray
+        Stamp of the message [s].
+    center : (K, 3) ndarray
+        Estimated centre [m, map_ned].
+    radius : (K,) ndarray
+        Estimated radius [m].
+    kind : (K,) ndarray of str
+        ``confirmed``, ``tentative`` (own tracks) or ``heard`` (a neighbour's).
+    """
+
+    t: np.ndarray
+    center: np.ndarray
+    radius: np.ndarray
+    kind: np.ndarray
+
+
+@dataclass
 class MissionSeries:
     """Everything the figures need, from one bag."""
 
@@ -104,6 +143,8 @@ class MissionSeries:
     lost: dict[str, tuple[float, str]] = field(default_factory=dict)
     # l_min [m], the safety shells' thickness (read from /scene's shells); None: not recorded
     safety_distance: float | None = None
+    world: World | None = None  # the true world of /scene/world; None: not recorded
+    tracks: dict[str, Tracks] = field(default_factory=dict)  # vehicle -> its world/tracks
 
     @property
     def leader(self) -> str | None:
@@ -140,7 +181,7 @@ def load_series(path: Path | str, progress=None) -> MissionSeries:
                    {t.name.split('/')[1] for t in info.topics
                     if t.name.endswith('/path') and t.name.count('/') == 2}, key=natural_key)
     vehicles = {n: Vehicle(n) for n in names}
-    wanted = {f'/{n}/{s}': (n, s) for n in names for s in NS_TOPICS}
+    wanted = {f'/{n}/{s}': (n, s) for n in names for s in (*NS_TOPICS, TRACKS)}
     # the flown track is the truth where the bag has it (what the vehicle believed otherwise)
     topics = {t.name for t in info.topics}
     for n in names:
@@ -153,6 +194,7 @@ def load_series(path: Path | str, progress=None) -> MissionSeries:
     links: dict[str, dict[str, list]] = {}
     lost_msgs: list = []
     safety = None
+    world = None
     # Every message is read, not only the figures' topics: a chunk that fails its CRC refuses
     # the bag wherever it is (as in every bag tool), and a recording's chunks hold every topic
     # anyway. auv_bag's reader says which file and what, where rosbags' raises mid-iteration.
@@ -165,10 +207,13 @@ def load_series(path: Path | str, progress=None) -> MissionSeries:
             if safety is None:  # the first whole scene says how thick the shells are
                 safety = _shell_thickness(_deserialize(store, record, info.path))
             continue
-        if topic not in wanted and topic not in ('/obstacles', '/comms/stats', LOST):
+        if topic not in wanted and topic not in ('/obstacles', '/comms/stats', LOST,
+                                                 WORLD_TOPIC):
             continue
         msg = _deserialize(store, record, info.path)
-        if topic == '/obstacles':
+        if topic == WORLD_TOPIC:
+            world = _world(msg, record, info.path)  # latched: the last one holds
+        elif topic == '/obstacles':
             obstacles = _spheres(msg)  # latched: the last one holds
         elif topic == '/comms/stats':
             _add_stats(links, msg)
@@ -198,10 +243,37 @@ def load_series(path: Path | str, progress=None) -> MissionSeries:
                    if m.points and m.points[0].transforms]
             v.ref_t = np.array([_stamp(m) for m, _ in pts]) * 1e-9
             v.ref_yaw = np.array([yaw_from_quaternion(q.x, q.y, q.z, q.w) for _, q in pts])
+    tracks = {name: _tracks(msgs) for (name, kind), msgs in raw.items() if kind == TRACKS}
     return MissionSeries(vehicles=vehicles, obstacles=obstacles,
                          links={k: {f: np.asarray(a) for f, a in d.items()}
                                 for k, d in links.items()},
-                         lost=_lost(lost_msgs, vehicles), safety_distance=safety)
+                         lost=_lost(lost_msgs, vehicles), safety_distance=safety,
+                         world=world, tracks=tracks)
+
+
+def _world(msg, record: BagMessage, bag: Path) -> World:
+    """The world a ``/scene/world`` message encodes; BagError if it encodes none."""
+    try:
+        return world_from_parameters(np.asarray(msg.data, dtype=float))
+    except ValueError as exc:
+        raise BagError(bag, f'{record.topic} at {record.log_time / 1e9:.9f} s is not a world '
+                       f'({exc})') from None
+
+
+def _tracks(msgs: list) -> Tracks:
+    """A vehicle's ``world/tracks`` messages as rows (each message replaces the last's
+    tracks: a DELETEALL, then a sphere per track, every marker stamped with the ping); the
+    kind from the marker's ``ns``."""
+    SPHERE, ADD = 2, 0
+    rows = [(_stamp(m) * 1e-9, m) for msg in msgs for m in msg.markers
+            if m.type == SPHERE and m.action == ADD]
+    return Tracks(
+        t=np.array([t for t, _ in rows], dtype=float),
+        center=np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z]
+                         for _, m in rows], dtype=float).reshape(-1, 3),
+        radius=np.array([0.5 * m.scale.x for _, m in rows], dtype=float),
+        kind=np.array(['heard' if m.ns.startswith('heard/') else m.ns.rpartition('/')[2]
+                       for _, m in rows], dtype=str))
 
 
 def _step_s(vehicles: dict[str, Vehicle]) -> float | None:
@@ -237,8 +309,10 @@ def _lost(msgs: list, vehicles: dict[str, Vehicle]) -> dict[str, tuple[float, st
 def _shell_thickness(msg) -> float | None:
     """l_min from a scene (auv_viz.scene.obstacles): shell radius minus sphere radius, or 0 for
     a whole scene with obstacles but no shells; None if ``msg`` holds no obstacles."""
-    spheres = {m.id: 0.5 * m.scale.x for m in msg.markers if m.ns == 'obstacles'}
-    shells = {m.id: 0.5 * m.scale.x for m in msg.markers if m.ns == 'safety'}
+    spheres = {(m.ns, m.id): 0.5 * m.scale.x for m in msg.markers
+               if m.ns in ('obstacles', 'world')}
+    shells = {({'safety': 'obstacles'}.get(m.ns, 'world'), m.id): 0.5 * m.scale.x
+              for m in msg.markers if m.ns in ('safety', 'world_safety')}
     if not spheres:
         return None
     both = [shells[i] - r for i, r in spheres.items() if i in shells]
@@ -341,6 +415,62 @@ def formation_start(series: MissionSeries) -> tuple[float, float]:
     return formed, min(planned, default=formed)
 
 
+def true_world(series: MissionSeries) -> tuple[World | None, bool]:
+    """The world the clearance is measured against.
+
+    Returns
+    -------
+    world : World or None
+        The recorded truth (``/scene/world``); else the static spheres of ``/obstacles``; None
+        with neither.
+    recorded : bool
+        True when ``world`` is the recorded truth.
+    """
+    if series.world is not None:
+        return series.world, True
+    if series.obstacles is None:
+        return None, False
+    return World(tuple(Obstacle(r, center=(x, y, z)) for x, y, z, r in series.obstacles)), False
+
+
+def clearance_series(series: MissionSeries, world: World
+                     ) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Each vehicle's clearance to the nearest obstacle surface of ``world`` over time.
+
+    Parameters
+    ----------
+    series
+        The recording's series; vehicles without odometry are left out.
+    world
+        The world measured against: each obstacle where it is at each stamp, and only from
+        when it is present (:meth:`~auv_common.world.World.nearest`).
+
+    Returns
+    -------
+    dict
+        Vehicle -> (t (N,) [s], clearance (N,) [m], negative inside an obstacle, +inf with
+        none present; index (N,) of the nearest obstacle in ``world``, -1 where none).
+    """
+    out = {}
+    for name, v in series.vehicles.items():
+        if v.odom_p is None or v.odom_t is None or not len(v.odom_t):
+            continue
+        gap, index = world.nearest(v.odom_p, v.odom_t)
+        out[name] = (v.odom_t, gap, index)
+    return out
+
+
+def track_errors(tracks: Tracks, world: World, kind: str = 'confirmed') -> np.ndarray:
+    """Distance [m] from each estimate of ``kind`` to the nearest centre of ``world`` present
+    at its stamp, (K,); +inf where none is present."""
+    sel = tracks.kind == kind
+    t, c = tracks.t[sel], tracks.center[sel]
+    if not len(world) or not len(t):
+        return np.full(len(t), np.inf)
+    d = np.linalg.norm(world.centers_at(t) - c[:, None, :], axis=-1)     # (K, M)
+    return np.where(world.present(t), d, np.inf).min(axis=1)
+
+
 @dataclass
 class FigureReport:
     """What ``make_figures`` did: the files written, and each figure skipped with the reason."""
@@ -354,6 +484,7 @@ PLANNED: dict[str, Any] = {'ls': '--', 'lw': 1.3, 'zorder': 4}
 FLOWN: dict[str, Any] = {'ls': '-', 'lw': 3.5, 'alpha': 0.35, 'zorder': 3,
                          'solid_capstyle': 'round'}
 OBSTACLE_COLOR = '0.45'
+UNCHARTED_COLOR = 'm'
 SHELL_COLOR = '#d9a441'
 W = WORLD_FRAME
 
@@ -586,6 +717,124 @@ def fig_formation(errors: dict[str, tuple[np.ndarray, np.ndarray]], leader: str,
     return fig
 
 
+def fig_clearance(clear: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]],
+                  safety_distance: float | None, recorded: bool = True):
+    """Figure: each vehicle's clearance to the nearest true obstacle surface [m] against time
+    [s], with l_min and contact drawn; each vehicle's smallest is marked, and its legend entry
+    says how small, when and to which obstacle (its index in the world).
+
+    Parameters
+    ----------
+    clear
+        Vehicle -> (t, clearance, nearest index), as :func:`clearance_series` returns them.
+    safety_distance
+        l_min [m], drawn dashed; None: not known (not drawn).
+    recorded
+        Whether the world is the recorded truth (:func:`true_world`); False says in the title
+        that only the static spheres of ``/obstacles`` were measured.
+    """
+    import matplotlib.pyplot as plt
+
+    finite = np.concatenate([g[np.isfinite(g)] for _, g, _ in clear.values()] or [np.zeros(0)])
+    band = 4.0 * safety_distance if safety_distance else 20.0
+    zoom = finite.size > 0 and float(finite.max()) > 10.0 * band
+    if zoom:
+        fig, (ax, az) = plt.subplots(2, 1, sharex=True, figsize=(8, 6.5))
+    else:
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        az = None
+    for a in (ax, az):
+        if a is None:
+            continue
+        for k, (name, (t, g, index)) in enumerate(clear.items()):
+            shown = np.where(np.isfinite(g), g, np.nan)
+            label = name
+            if np.isfinite(g).any():
+                j = int(np.nanargmin(shown))
+                a.scatter(t[j], g[j], color=f'C{k % 10}', s=25, zorder=5)
+                label += (f': smallest {g[j]:.1f} m at t = {_s(t[j])} s '
+                          f'(obstacle {index[j]} of the world)')
+            a.plot(t, shown, color=f'C{k % 10}', lw=1.2, label=label if a is ax else None)
+        if safety_distance:
+            a.axhline(safety_distance, color=SHELL_COLOR, ls='--', lw=1.2,
+                      label=f'l_min = {safety_distance:g} m' if a is ax else None)
+        a.axhline(0.0, color='C3', ls=':', lw=1, label='contact (0 m)' if a is ax else None)
+        a.set_ylabel(f'clearance [m]\n(to the nearest surface, {W})')
+        a.grid(True, alpha=0.3)
+    (az or ax).set_xlabel('time [s] (simulated)')
+    if az is not None:
+        low = min(0.0, float(finite.min())) - 1.0
+        az.set_ylim(low, band)
+        az.set_title(f'Up to {band:g} m, where l_min shows', fontsize=9)
+    what = ('the true world (/scene/world): moving obstacles where they are at each time, '
+            'pop-ups once present' if recorded else
+            'the static spheres of /obstacles (the bag has no /scene/world: the true world '
+            'was not recorded)')
+    ax.set_title(f'Clearance of each vehicle to the nearest obstacle of\n{what}', fontsize=9)
+    ax.legend(fontsize=7, loc='best')
+    return fig
+
+
+def fig_world_tracks(series: MissionSeries, world: World | None):
+    """Figure: top view (x-y, map_ned metres) of the true obstacles' centre trajectories over
+    the recording against each vehicle's own track estimates (module docstring)."""
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle
+
+    fig, ax = plt.subplots(figsize=(7.5, 7))
+    times = [v.odom_t for v in series.vehicles.values() if v.odom_t is not None and len(v.odom_t)]
+    times += [tr.t for tr in series.tracks.values() if len(tr.t)]
+    t0 = min((float(t.min()) for t in times), default=0.0)
+    t1 = max((float(t.max()) for t in times), default=0.0)
+    for k, (_, v) in enumerate(series.vehicles.items()):
+        if v.odom_p is not None and len(v.odom_p):
+            ax.plot(v.odom_p[:, 0], v.odom_p[:, 1], color=f'C{k % 10}', lw=1, alpha=0.3,
+                    zorder=2)
+    for i, o in enumerate(world.obstacles if world is not None else ()):
+        ts, ps = o.motion(t0, t1)
+        if not len(ts):
+            continue
+        color = OBSTACLE_COLOR if o.known else UNCHARTED_COLOR
+        ax.plot(ps[:, 0], ps[:, 1], color=color, lw=2, zorder=3)
+        ax.add_patch(Circle((ps[-1, 0], ps[-1, 1]), o.radius, fill=False, edgecolor=color,
+                            lw=1, ls='-' if o.known else '--', zorder=3))
+        ax.scatter(ps[0, 0], ps[0, 1], color=color, marker='o', s=15, zorder=3)
+        note = f'{i}' + (f' (from t = {_s(o.appear_at)} s)' if o.appear_at is not None else '')
+        ax.text(ps[-1, 0], ps[-1, 1], note, fontsize=7, ha='center', va='center', zorder=6)
+    errors = []
+    for k, name in enumerate(series.vehicles):
+        tr = series.tracks.get(name)
+        if tr is None:
+            continue
+        for kind, size, alpha in (('tentative', 4, 0.15), ('confirmed', 6, 0.6)):
+            sel = tr.kind == kind
+            ax.scatter(tr.center[sel, 0], tr.center[sel, 1], color=f'C{k % 10}', s=size,
+                       alpha=alpha, lw=0, zorder=4)
+        if world is not None:
+            errors.append(track_errors(tr, world))
+    ax.set_xlabel(f'x [m] ({W})')
+    ax.set_ylabel(f'y [m] ({W})')
+    ax.set_aspect('equal', adjustable='datalim')
+    title = 'Top view: world model tracks (dots, own estimates) against the true obstacles'
+    err = np.concatenate(errors) if errors else np.zeros(0)
+    err = err[np.isfinite(err)]
+    if world is None:
+        title += '\n(no /scene/world in the bag: the true obstacles were not recorded)'
+    elif err.size:
+        title += (f'\nconfirmed estimates: median {np.median(err):.1f} m from the nearest true '
+                  f'centre at their time ({err.size} estimates)')
+    ax.set_title(title, fontsize=9)
+    handles = [Line2D([], [], color=f'C{k % 10}', marker='o', ls='', label=f'{n} tracks')
+               for k, n in enumerate(series.vehicles) if n in series.tracks]
+    handles += [Line2D([], [], color=OBSTACLE_COLOR, lw=2, label='true centre, charted (o start, '
+                       'circle: radius at the end)'),
+                Line2D([], [], color=UNCHARTED_COLOR, lw=2, label='true centre, uncharted')]
+    ax.legend(handles=handles, fontsize=7, loc='best')
+    ax.grid(True, alpha=0.3)
+    return fig
+
+
 def _window_shares(d: dict[str, np.ndarray], window: float):
     """Delivered, dropped and out-of-range shares of the packets sent over the ``window`` s
     before each stats time (from the cumulative counts); NaN where none was sent."""
@@ -756,6 +1005,18 @@ def make_figures(bag: Path | str, out: Path | str, *, fmt: str = 'png',
         todo.append(('link_stats', lambda: fig_links(series.links)))
     else:
         report.skipped['link_stats'] = 'no /comms/stats topic (or no link statuses)'
+    world, recorded = true_world(series)
+    clear = clearance_series(series, world) if world is not None and len(world) else {}
+    if clear:
+        todo.append(('clearance', lambda: fig_clearance(clear, series.safety_distance,
+                                                        recorded)))
+    else:
+        report.skipped['clearance'] = ('needs /<ns>/odom and obstacles (/scene/world or '
+                                       '/obstacles)')
+    if series.tracks:
+        todo.append(('world_tracks', lambda: fig_world_tracks(series, series.world)))
+    else:
+        report.skipped['world_tracks'] = 'no /<ns>/world/tracks topics (a mission without sonar)'
     for k, (name, draw) in enumerate(todo, start=1):
         path = out / f'{name}.{fmt}'
         if progress is not None:

@@ -16,7 +16,15 @@ the hulls:
   ``o_i - o_leader``;
 - **paths**: the planned waypoints of ``/<ns>/path`` as a line strip;
 - **obstacles**: spheres, each inside a translucent **safety shell** of radius
-  ``r + safety_distance`` (the clearance l_min the plan keeps).
+  ``r + safety_distance`` (the clearance l_min the plan keeps): the charted static ones of
+  ``/obstacles`` (what the planner plans around);
+- **world obstacles**: every other obstacle of the true world (``SceneConfig.world``: moving,
+  popping up, or missing from the chart), drawn where it is at the scene's time and only once
+  it is present, with its shell; a charted one in the obstacles' colour, an uncharted one in
+  a lighter magenta (the fleet learns of it by sonar alone);
+- **sonar cones**: each vehicle's sonar field of view (``SceneConfig.sonar``) in its sonar
+  frame, frame-locked as the hulls: a translucent fan in the sonar's horizontal plane and the
+  outline of the whole cone (range, horizontal and vertical opening).
 
 Formation error of follower i (leader first, index 0), as the launcher's summary defines it:
 ``|(p_i - p_0) - (o_i - o_0)|``, from positions of one stamp. Link statistics come from the
@@ -37,6 +45,8 @@ import numpy as np
 from auv_common.checks import name_list, non_negative, positive
 from auv_common.errors import ParameterError
 from auv_common.frames import body_frame, truth_frame
+from auv_common.sonarspec import SonarSpec
+from auv_common.world import World
 
 Vec3 = tuple[float, float, float]
 T = TypeVar('T')
@@ -56,6 +66,12 @@ PALETTE: tuple[RGBA, ...] = (
     (0.090, 0.745, 0.812, 1.0))
 OBSTACLE_RGBA: RGBA = (0.55, 0.45, 0.35, 0.9)
 SHELL_RGBA: RGBA = (0.9, 0.2, 0.2, 0.12)
+#: An obstacle missing from the chart: another hue and more translucent than a charted one.
+UNCHARTED_RGBA: RGBA = (0.8, 0.25, 0.8, 0.45)
+#: Opacity of a sonar cone's fan and of its outline.
+CONE_FAN_ALPHA, CONE_EDGE_ALPHA = 0.12, 0.6
+#: Largest arc of a sonar cone's drawing between two of its points [deg].
+CONE_STEP_DEG = 10.0
 
 
 class Shape(IntEnum):
@@ -64,15 +80,18 @@ class Shape(IntEnum):
     ARROW = 0
     SPHERE = 2
     LINE_STRIP = 4
+    LINE_LIST = 5
     TEXT = 9  # TEXT_VIEW_FACING
+    TRIANGLE_LIST = 11
 
 
 @dataclass(frozen=True)
 class MarkerSpec:
     """One marker: namespace and id (unique together), shape, pose in ``frame`` ('': the world
     frame), scale (m; an arrow's is length, shaft and head diameter; a sphere's its diameters;
-    a line strip's x its width; a text's z its height), colour, a line strip's points or a
-    text's text, and whether it moves with its frame (``frame_locked``)."""
+    a line's x its width; a text's z its height; a triangle list's 1), colour, the points of a
+    line strip, a line list (pairs) or a triangle list (triples) or a text's text, and whether
+    it moves with its frame (``frame_locked``)."""
 
     ns: str
     id: int
@@ -96,7 +115,9 @@ def colour(k: int, alpha: float = 1.0) -> RGBA:
 @dataclass(frozen=True)
 class SceneConfig:
     """The fleet (names, leader first; offsets (N, 3) m), the leader's goal (None: no goal
-    slots), and sizes in metres. Validated at construction: a bad value raises
+    slots), sizes in metres, the true world (its obstacles that are not charted static ones
+    are drawn from it; empty: none), and the sonar every vehicle carries with each vehicle's
+    sonar frame (None: no cones). Validated at construction: a bad value raises
     :class:`ParameterError` naming the parameter."""
 
     names: tuple[str, ...]
@@ -109,6 +130,17 @@ class SceneConfig:
     label_height: float = 2.0
     line_width: float = 0.4
     slot_diameter: float = 1.0
+    world: World = field(default_factory=World)
+    sonar: SonarSpec | None = None
+    sonar_frames: tuple[str, ...] = ()
+    #: Indices in ``world`` of the obstacles drawn from it (all but the charted static ones),
+    #: and of those among them that change between whole scenes (moving or popping up).
+    drawn: tuple[int, ...] = field(init=False, default=())
+    changing: tuple[int, ...] = field(init=False, default=())
+    #: The sonar cone's fan and outline points (:func:`cone_geometry`), built once: a whole
+    #: scene would otherwise spend most of its time on them.
+    cone_points: tuple[tuple[Vec3, ...], tuple[Vec3, ...]] = field(init=False,
+                                                                  default=((), ()))
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'names', name_list('vehicles', list(self.names)))
@@ -131,6 +163,21 @@ class SceneConfig:
         for key in ('goal_tolerance', 'hull_length', 'hull_diameter', 'label_height',
                     'line_width', 'slot_diameter'):
             positive(key, getattr(self, key))
+        if not isinstance(self.world, World):
+            raise ParameterError('world', 'must be an auv_common.world.World', self.world)
+        object.__setattr__(self, 'sonar_frames', tuple(self.sonar_frames))
+        if self.sonar is not None and len(self.sonar_frames) != n:
+            raise ParameterError('sonar_frames', f'must name one frame per vehicle ({n})',
+                                 list(self.sonar_frames))
+        obs = self.world.obstacles
+        drawn = tuple(i for i, o in enumerate(obs) if not o.charted_static)
+        object.__setattr__(self, 'drawn', drawn)
+        object.__setattr__(self, 'changing', tuple(
+            i for i in drawn if obs[i].moving or obs[i].appear_at is not None))
+        if self.sonar is not None:
+            fan, edges = cone_geometry(self.sonar)
+            object.__setattr__(self, 'cone_points', (tuple(_v3(q) for q in fan),
+                                                     tuple(_v3(q) for q in edges)))
 
 
 @dataclass(frozen=True)
@@ -204,11 +251,85 @@ def obstacles(centers, radii, cfg: SceneConfig) -> list[MarkerSpec]:
     return out
 
 
+def world_obstacles(cfg: SceneConfig, t: float, *, changing_only: bool = False
+                    ) -> list[MarkerSpec]:
+    """The world's obstacles that are not charted static ones, present at ``t`` [s], each
+    where it is then: a sphere (ns ``world``, id its index in the world; charted:
+    :data:`OBSTACLE_RGBA`, uncharted: :data:`UNCHARTED_RGBA`) and, with a safety distance,
+    its shell (ns ``world_safety``). ``changing_only``: only those that move or pop up (what
+    changes between whole scenes)."""
+    index = cfg.changing if changing_only else cfg.drawn
+    if not index:
+        return []
+    obs = cfg.world.obstacles
+    here = [i for i in index if (at := obs[i].appear_at) is None or t >= at]
+    # only a moving obstacle's centre needs working out (the one costly call here)
+    centers = {i: obs[i].center_at(t)[0] if obs[i].moving else obs[i].points[0] for i in here}
+    out = [sphere('world', i, centers[i], 2.0 * obs[i].radius,
+                  OBSTACLE_RGBA if obs[i].known else UNCHARTED_RGBA) for i in here]
+    if cfg.safety_distance > 0:
+        out += [sphere('world_safety', i, centers[i],
+                       2.0 * (obs[i].radius + cfg.safety_distance), SHELL_RGBA) for i in here]
+    return out
+
+
+def cone_geometry(spec: SonarSpec) -> tuple[np.ndarray, np.ndarray]:
+    """A sonar cone in its frame (x forward, y starboard, z down; auv_sim.sonar), in metres.
+
+    Returns
+    -------
+    fan : (3 S, 3) ndarray
+        Triangles (origin, two points at ``range``) of the cone's horizontal plane, S of them
+        across the horizontal opening, each at most :data:`CONE_STEP_DEG` wide.
+    edges : (2 E, 3) ndarray
+        Segments (pairs of points) of the cone's outline: the four corner rays from the
+        origin, the upper and lower arcs at ``range``, and the arcs that close the far face at
+        either side of the horizontal opening.
+    """
+    h, v = np.radians(spec.fov_deg[0]), np.radians(spec.fov_deg[1])
+    step = np.radians(CONE_STEP_DEG)
+    az = np.linspace(-h / 2, h / 2, max(2, math.ceil(h / step)) + 1)
+    el = np.linspace(-v / 2, v / 2, max(2, math.ceil(v / step)) + 1)
+
+    def at(a, e):
+        a, e = np.broadcast_arrays(np.asarray(a, float), np.asarray(e, float))
+        return spec.range_m * np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a),
+                                        np.sin(e)], axis=-1)
+
+    rim = at(az, 0.0)                                               # (S + 1, 3)
+    origin = np.zeros((len(az) - 1, 3))
+    fan = np.stack([origin, rim[:-1], rim[1:]], axis=1).reshape(-1, 3)
+    corners = at([-h / 2, h / 2, -h / 2, h / 2], [-v / 2, -v / 2, v / 2, v / 2])
+    rays = np.stack([np.zeros((4, 3)), corners], axis=1)
+    arcs = [at(az, -v / 2), at(az, v / 2), at(-h / 2, el), at(h / 2, el)]
+    segments = [np.stack([a[:-1], a[1:]], axis=1) for a in arcs]
+    edges = np.concatenate([rays, *segments]).reshape(-1, 3)
+    return fan, edges
+
+
+def sonar_cone(k: int, cfg: SceneConfig) -> list[MarkerSpec]:
+    """Vehicle ``k``'s sonar cone in its sonar frame, frame-locked: the fan (ns ``sonar``,
+    a triangle list) and the outline (ns ``sonar_edges``, a line list), in its colour; none
+    without a sonar."""
+    if cfg.sonar is None:
+        return []
+    fan, edges = cfg.cone_points
+    frame = cfg.sonar_frames[k]
+    return [MarkerSpec('sonar', k, Shape.TRIANGLE_LIST, frame=frame, frame_locked=True,
+                       rgba=colour(k, CONE_FAN_ALPHA), points=fan),
+            MarkerSpec('sonar_edges', k, Shape.LINE_LIST, frame=frame, frame_locked=True,
+                       scale=(0.5 * cfg.line_width, 0.0, 0.0), rgba=colour(k, CONE_EDGE_ALPHA),
+                       points=edges)]
+
+
 def scene_markers(cfg: SceneConfig, poses: Mapping[int, Pose], paths: Mapping[int, object],
-                  spheres: tuple[object, object] | None) -> list[MarkerSpec]:
-    """Every marker of the scene: ``poses`` and ``paths`` ((M, 3) waypoints) by vehicle
-    index (those known so far; a hull is drawn for each vehicle with a pose, whose body frame
-    is then in the frame tree), ``spheres`` the obstacles' (centres (K, 3), radii (K,))."""
+                  spheres: tuple[object, object] | None, t: float = 0.0) -> list[MarkerSpec]:
+    """Every marker of the scene at time ``t`` [s]: ``poses`` and ``paths`` ((M, 3)
+    waypoints) by vehicle index (those known so far; a hull, a label and a sonar cone are
+    drawn for each vehicle with a pose, whose body frame is then in the frame tree),
+    ``spheres`` the charted static obstacles' (centres (K, 3), radii (K,)), then the world's
+    other obstacles where they are at ``t``. Without a world or a sonar in ``cfg`` the
+    markers are those of a frozen world's scene, in the same order."""
     out: list[MarkerSpec] = []
     for k in sorted(poses):
         out += [hull(k, cfg), label(k, cfg)]
@@ -217,7 +338,17 @@ def scene_markers(cfg: SceneConfig, poses: Mapping[int, Pose], paths: Mapping[in
     out += [path_line(k, paths[k], cfg) for k in sorted(paths)]
     if spheres is not None:
         out += obstacles(*spheres, cfg)
+    out += world_obstacles(cfg, t)
+    for k in sorted(poses):
+        out += sonar_cone(k, cfg)
     return out
+
+
+def moving_markers(cfg: SceneConfig, leader: Pose | None, t: float) -> list[MarkerSpec]:
+    """What moves at time ``t`` [s] without ``/tf``, for the scenes between whole ones (ADD:
+    each replaces its namesake): the current slots, and the world's obstacles that move or
+    pop up, present at ``t`` (an obstacle never vanishes, so nothing is deleted)."""
+    return slots(cfg, leader) + world_obstacles(cfg, t, changing_only=True)
 
 
 # --------------------------------------------------------------------------- numbers

@@ -11,11 +11,13 @@ vehicle has reported:
 - ``/scene`` (visualization_msgs/MarkerArray): the whole scene, a DELETEALL, then hulls and
   labels (in each body frame ``<ns>/base_link_frd``, frame-locked: they move with ``/tf``
   from odometry at every step), goal slots, current slots, paths, obstacles and safety shells
-  (in ``map_ned``; auv_viz.scene), at once when a path or the obstacles arrive, when a vehicle
-  joins or drops out of it, and every ``refresh``; in between only the current slots (ADD:
-  they replace their namesakes), the one part that moves without ``/tf``. Redrawing every
-  path each time was most of the launcher's CPU; a viewer joining late still finds a whole
-  scene in the history (``refresh`` / ``period`` messages back, within its depth of 100);
+  (in ``map_ned``; auv_viz.scene), the true world's other obstacles where they are at the
+  scene's stamp and sonar cones (in each ``<ns>/sonar``, frame-locked), at once when a path
+  or the obstacles arrive, when a vehicle joins or drops out of it, and every ``refresh``; in
+  between only what moves without ``/tf`` (ADD: each replaces its namesake): the current
+  slots and the obstacles that move or pop up. Redrawing every path each time was most of
+  the launcher's CPU; a viewer joining late still finds a whole scene in the history
+  (``refresh`` / ``period`` messages back, within its depth of 100);
 - ``/scene/formation_error`` (std_msgs/Float64MultiArray): one value per follower, metres;
 - ``/scene/theta`` (Float64MultiArray): theta of each vehicle (``points[0].time_from_start``
   of its reference: nominal seconds along the path), from the newest common reference stamp;
@@ -23,6 +25,10 @@ vehicle has reported:
 and on every ``/comms/stats``, ``/scene/links`` (Float64MultiArray): ``scene.LINK_FIELDS``
 (8 values) per directed link, links sender-major in fleet order (``scene.links``); layout dims
 ``link`` (size L, stride 8 L) and ``field`` (size 8, stride 8).
+
+With a ``world`` parameter it also latches, once, ``/scene/world`` (Float64MultiArray): that
+world as :func:`auv_common.world.world_parameters` encodes it (layout dim ``world``), so a
+recording carries the truth its figures measure against (``auv-plot``'s clearance).
 
 All outputs are reliable, transient-local, depth 100 (a recorder or viewer that is slow to
 acknowledge loses nothing; one that joins late gets the history). A vehicle
@@ -52,8 +58,11 @@ from auv_common.errors import ParameterError
 from auv_common.frames import TRUTH_TOPIC, WORLD_FRAME
 from auv_common.node import run
 from auv_common.params import Param, declare_parameters
+from auv_common.sonarspec import SonarSpec
 from auv_common.stamps import NS_PER_S, seconds_to_ns, stamp_from_cdr
+from auv_common.world import World, world_from_parameters, world_parameters
 from auv_sim.params import load_vehicle_params
+from auv_sim.sonar import sonar_frame
 from auv_viz import scene
 
 PROG = 'auv-scene'
@@ -94,6 +103,13 @@ PARAMETERS = {
                      'slots only)', positive),
     'stale': Param(2.0, 'simulated seconds after which a silent vehicle is left out', positive),
     'frame_id': Param(WORLD_FRAME, 'frame of the markers (the graph world frame)'),
+    'world': Param([0.0], 'the true world as auv_common.world.world_parameters encodes it '
+                   '([0.0]: none; its charted static obstacles come from /obstacles)',
+                   finite_list),
+    'sonar_range': Param(0.0, 'sonar range [m] of the cone drawn on every vehicle (0: none)',
+                         non_negative),
+    'sonar_fov': Param([130.0, 20.0], 'sonar cone, horizontal and vertical opening [deg]',
+                       finite_list),
 }
 
 
@@ -106,11 +122,18 @@ def settings(v: dict) -> scene.SceneConfig:
     goal = None if v['goal'] == [0.0] else v['goal']
     if goal is not None and len(goal) != 3:
         raise ParameterError('goal', 'must be [x, y, z] (or [0.0]: none)', goal)
+    try:
+        world = World() if v['world'] == [0.0] else world_from_parameters(v['world'])
+    except ValueError as exc:
+        raise ParameterError('world', str(exc), v['world']) from None
+    sonar = SonarSpec.from_parameters({'sonar_range': v['sonar_range'],
+                                       'sonar_fov': v['sonar_fov']})
     return scene.SceneConfig(v['vehicles'], np.reshape(np.asarray(offsets, dtype=float), (-1, 3)),
                              goal if goal is None else (goal[0], goal[1], goal[2]),
                              safety_distance=v['safety_distance'],
                              goal_tolerance=v['goal_tolerance'], hull_length=v['hull_length'],
-                             hull_diameter=v['hull_diameter'])
+                             hull_diameter=v['hull_diameter'], world=world, sonar=sonar,
+                             sonar_frames=tuple(sonar_frame(n) for n in v['vehicles']))
 
 
 def marker_msg(spec: scene.MarkerSpec, frame_id: str, t_ns: int) -> Marker:
@@ -170,6 +193,12 @@ class SceneNode(Node):
                                                qos.HISTORY)
         self.pub_theta = self.create_publisher(Float64MultiArray, '/scene/theta', qos.HISTORY)
         self.pub_links = self.create_publisher(Float64MultiArray, '/scene/links', qos.HISTORY)
+        if len(cfg.world):
+            self.pub_world = self.create_publisher(Float64MultiArray, '/scene/world',
+                                                   qos.LATCHED)
+            encoded = world_parameters(cfg.world)
+            self.pub_world.publish(convert.float_array_msg(
+                encoded, [('world', len(encoded), len(encoded))]))
         self.published = 0
         for k, name in enumerate(cfg.names):
             self.create_subscription(Path, f'/{name}/path', partial(self.on_path, k),
@@ -264,14 +293,16 @@ class SceneNode(Node):
         self.stamp_ns = self.whole_ns = t_ns
         self.drawn = frozenset(self.poses)
         self.published += 1
-        specs = scene.scene_markers(self.cfg, self.poses, self.paths, self.spheres)
+        specs = scene.scene_markers(self.cfg, self.poses, self.paths, self.spheres,
+                                    t_ns / NS_PER_S)
         self.pub_scene.publish(markers_msg(specs, self.frame_id, t_ns))
 
     def publish_slots(self, t_ns: int) -> None:
-        """The current slots only: everything else in the last whole scene still holds."""
+        """What moves without ``/tf`` (the current slots, the obstacles that move or pop up):
+        everything else in the last whole scene still holds."""
         self.stamp_ns = t_ns
         self.published += 1
-        specs = scene.slots(self.cfg, self.poses.get(0))
+        specs = scene.moving_markers(self.cfg, self.poses.get(0), t_ns / NS_PER_S)
         self.pub_scene.publish(MarkerArray(
             markers=[marker_msg(spec, self.frame_id, t_ns) for spec in specs]))
 

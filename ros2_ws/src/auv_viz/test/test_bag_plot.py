@@ -14,9 +14,21 @@ from rosbags.typesys import Stores, get_typestore
 
 import auv_bag as bag
 from auv_bag import QosDurability, make_qos
+from auv_common.world import Obstacle, World, world_parameters
 from auv_viz import metrics, plot
 
 TS = get_typestore(Stores.ROS2_JAZZY)
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    """Close what a test drew: pyplot keeps every figure open otherwise."""
+    yield
+    import matplotlib.pyplot as plt
+
+    plt.close('all')
+
+
 T = TS.types
 LOCKSTEP = (make_qos(durability=QosDurability.TRANSIENT_LOCAL, depth=100),)
 DT = 100_000_000
@@ -53,11 +65,11 @@ def odom(t, p, yaw):
             covariance=z6))
 
 
-def marker(ns, i, x, diameter):
-    """A SPHERE marker (ADD) at (x, 5, 3) of the given diameter."""
+def marker(ns, i, x, diameter, y=5.0, z=3.0, t_ns=0):
+    """A SPHERE marker (ADD) at (x, y, z) of the given diameter."""
     return T['visualization_msgs/msg/Marker'](
-        header=header(0), ns=ns, id=i, type=2, action=0,
-        pose=pose(x, 5.0, 3.0), scale=T['geometry_msgs/msg/Vector3'](x=diameter, y=diameter,
+        header=header(t_ns), ns=ns, id=i, type=2, action=0,
+        pose=pose(x, y, z), scale=T['geometry_msgs/msg/Vector3'](x=diameter, y=diameter,
                                                                       z=diameter),
         color=T['std_msgs/msg/ColorRGBA'](r=0.5, g=0.5, b=0.5, a=1.0),
         lifetime=T['builtin_interfaces/msg/Duration'](sec=0, nanosec=0),
@@ -92,14 +104,47 @@ def reference(t, p, yaw):
     return T[MDOF](header=header(t), joint_names=['base'], points=[point])
 
 
+#: The true world of a moving-world recording: the two charted spheres of /obstacles, a sphere
+#: keeping pace with the leader 20 m to starboard, and a pop-up beside its track from t = 3 s.
+MOVING_WORLD = World((
+    *(Obstacle(RADIUS, center=[x, 5.0, 3.0]) for x in OBSTACLE_X),
+    Obstacle(2.0, center=[0.0, 20.0, 1.0], velocity=[10.0, 0.0, 0.0]),
+    Obstacle(1.0, center=[32.0, -2.0, 1.0], appear_at=3.0)))
+#: A world model's confirmed estimate of the pacing sphere is this far off its centre [m].
+TRACK_ERROR = np.array([0.3, 0.4, 0.0])
+
+
+def write_world(w, topic):
+    """/scene/world and auv0's /auv0/world/tracks every 0.5 s: the pacing sphere confirmed
+    (off by TRACK_ERROR), a tentative one, and a neighbour's heard one."""
+    F = 'std_msgs/msg/Float64MultiArray'
+    data = np.array(world_parameters(MOVING_WORLD))
+    dim = T['std_msgs/msg/MultiArrayDimension'](label='world', size=len(data), stride=len(data))
+    w.write(topic('/scene/world', F), 0, ser(T[F](
+        layout=T['std_msgs/msg/MultiArrayLayout'](dim=[dim], data_offset=0), data=data), F))
+    MA = 'visualization_msgs/msg/MarkerArray'
+    ch = topic('/auv0/world/tracks', MA)
+    for k in range(0, N, 5):
+        t = k * DT
+        c = MOVING_WORLD.obstacles[2].center_at(t * 1e-9)[0] + TRACK_ERROR
+        markers = [marker('own/confirmed', 1, c[0], 4.0, c[1], c[2], t),
+                   marker('own/tentative', 2, 40.0, 1.0, -30.0, 1.0, t),
+                   marker('heard/auv1', 7, 40.0, 1.0, -40.0, 1.0, t)]
+        w.write(ch, t, ser(T[MA](markers=markers), MA))
+
+
 def write_mission(path, *, with_stats=True, with_obstacles=True, vehicles=('auv0', 'auv1'),
-                  approach=False, lost_step=None):
+                  approach=False, lost_step=None, moving_world=False):
     """The synthetic recording; ``approach``: the followers' first waypoint lies off the
     leader's translate (they join at the second, t = 1 s); ``lost_step``: a planned loss of
-    the last vehicle from that step, on /lockstep/lost."""
+    the last vehicle from that step, on /lockstep/lost; ``moving_world``: the scene's
+    /scene/world (MOVING_WORLD) and auv0's world model tracks."""
     with bag.BagWriter(path) as w:
         def topic(name, typ, qos=LOCKSTEP):
             return w.add_topic(bag.TopicInfo(name, typ, qos))
+
+        if moving_world:
+            write_world(w, topic)
 
         MA = 'visualization_msgs/msg/MarkerArray'
         if with_obstacles:
@@ -194,8 +239,8 @@ def test_figures_written_with_units_and_depth_down(tmp_path):
     report = plot.make_figures(tmp_path / 'm', tmp_path / 'fig', dpi=50)
     names = {p.stem for p in report.written}
     assert names == {'paths_3d', 'paths_top', 'tracking_error', 'yaw', 'formation_error',
-                     'link_stats'}
-    assert not report.skipped
+                     'link_stats', 'clearance'}
+    assert set(report.skipped) == {'world_tracks'}        # no sonar, no world model
     for p in report.written:
         assert p.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and p.stat().st_size > 5_000
     s = plot.load_series(tmp_path / 'm')
@@ -228,7 +273,9 @@ def test_every_axis_names_its_unit_and_position_axes_their_frame(tmp_path):
     figs = {'paths_3d': plot.fig_paths_3d(s), 'paths_top': plot.fig_paths_top(s),
             'tracking_error': plot.fig_tracking_error(s), 'yaw': plot.fig_yaw(s),
             'formation_error': plot.fig_formation(errors, 'auv0', 2.0),
-            'links': plot.fig_links(s.links)}
+            'links': plot.fig_links(s.links),
+            'clearance': plot.fig_clearance(plot.clearance_series(s, plot.true_world(s)[0]),
+                                            s.safety_distance)}
     for name, fig in figs.items():
         labels = _labels(fig)
         assert labels, name
@@ -236,7 +283,7 @@ def test_every_axis_names_its_unit_and_position_axes_their_frame(tmp_path):
             assert '[' in lbl and ']' in lbl, (name, lbl)  # a unit: [m], [s], [deg], [-]
         bottom = [a for a in fig.axes if a.get_visible() and '[s]' in a.get_xlabel()]
         assert bottom or name.startswith('paths'), name  # time axes say seconds
-    for name in ('paths_3d', 'paths_top', 'tracking_error', 'formation_error'):
+    for name in ('paths_3d', 'paths_top', 'tracking_error', 'formation_error', 'clearance'):
         for lbl in _labels(figs[name]):
             if '[m]' in lbl:
                 assert 'map_ned' in lbl, (name, lbl)  # positions and errors name their frame
@@ -359,7 +406,8 @@ def test_missing_topics_skip_figures_with_a_note(tmp_path):
     write_mission(tmp_path / 'm', with_stats=False, with_obstacles=False, vehicles=('auv0',))
     report = plot.make_figures(tmp_path / 'm', tmp_path / 'fig', dpi=30)
     assert {p.stem for p in report.written} == {'paths_3d', 'paths_top', 'tracking_error', 'yaw'}
-    assert set(report.skipped) == {'obstacles', 'formation_error', 'link_stats'}
+    assert set(report.skipped) == {'obstacles', 'formation_error', 'link_stats', 'clearance',
+                                   'world_tracks'}
 
 
 def test_cli_exit_codes(tmp_path, capsys, monkeypatch):
@@ -390,3 +438,116 @@ def test_cut_bag_is_reported_not_plotted(tmp_path):
     w.abort()
     with pytest.raises(bag.BagError, match='recover'):
         plot.load_series(tmp_path / 'cut')
+
+
+def expected_clearance(p: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(N,) distance [m] from positions p (N, 3) at times t to the nearest MOVING_WORLD surface,
+    worked out by hand: the static spheres, the pacer at (10 t, 20, 1), the pop-up from 3 s."""
+    gaps = [np.linalg.norm(p - [x, 5.0, 3.0], axis=1) - RADIUS for x in OBSTACLE_X]
+    gaps.append(np.linalg.norm(p - np.stack([10 * t, np.full_like(t, 20.0), np.ones_like(t)], 1),
+                               axis=1) - 2.0)
+    gaps.append(np.where(t >= 3.0, np.linalg.norm(p - [32.0, -2.0, 1.0], axis=1) - 1.0, np.inf))
+    return np.min(gaps, axis=0)
+
+
+def test_clearance_is_to_the_true_world_at_each_stamp(tmp_path):
+    write_mission(tmp_path / 'm', moving_world=True)
+    s = plot.load_series(tmp_path / 'm')
+    world, recorded = plot.true_world(s)
+    assert recorded and len(world) == 4
+    np.testing.assert_array_equal(world.centers_at([0.0, 2.5]), MOVING_WORLD.centers_at([0, 2.5]))
+    clear = plot.clearance_series(s, world)
+    assert set(clear) == {'auv0', 'auv1'}
+    for name, (t, gap, index) in clear.items():
+        v = s.vehicles[name]
+        np.testing.assert_array_equal(t, v.odom_t)
+        np.testing.assert_allclose(gap, expected_clearance(v.odom_p, v.odom_t), atol=1e-9)
+        assert np.all((index >= 0) & (index < 4))
+    t, gap, index = clear['auv0']
+    # at 2.9 s the pop-up would be the leader's nearest obstacle (2.6 m), but it is not there
+    # yet; from 3 s it is
+    before, after = np.searchsorted(t, 2.9 - 1e-9), np.searchsorted(t, 3.0 - 1e-9)
+    assert index[before] == 1 and gap[before] == pytest.approx(math.sqrt(1 + 25 + 4) - RADIUS)
+    assert index[after] == 3 and gap[after] == pytest.approx(math.sqrt(8.0) - 1.0)
+
+
+def test_without_a_recorded_world_clearance_is_to_the_spheres_of_obstacles(tmp_path):
+    write_mission(tmp_path / 'm')
+    s = plot.load_series(tmp_path / 'm')
+    world, recorded = plot.true_world(s)
+    assert not recorded and len(world) == len(OBSTACLE_X)
+    t, gap, _ = plot.clearance_series(s, world)['auv0']
+    p = s.vehicles['auv0'].odom_p
+    by_hand = [np.linalg.norm(p - [x, 5.0, 3.0], axis=1) - RADIUS for x in OBSTACLE_X]
+    np.testing.assert_allclose(gap, np.min(by_hand, axis=0))
+    fig = plot.fig_clearance(plot.clearance_series(s, world), s.safety_distance, recorded)
+    assert '/obstacles' in fig.axes[0].get_title()
+
+
+def test_clearance_figure_draws_l_min_contact_and_each_vehicles_minimum(tmp_path):
+    import matplotlib
+
+    matplotlib.use('Agg')
+    write_mission(tmp_path / 'm', moving_world=True)
+    s = plot.load_series(tmp_path / 'm')
+    clear = plot.clearance_series(s, plot.true_world(s)[0])
+    fig = plot.fig_clearance(clear, s.safety_distance)
+    ax = fig.axes[0]
+    level = {str(ln.get_label()): ln.get_ydata()[0] for ln in ax.lines if len(ln.get_ydata()) == 2}
+    assert level[f'l_min = {SAFETY:g} m'] == SAFETY and level['contact (0 m)'] == 0.0
+    curves = [ln for ln in ax.lines if str(ln.get_label()).split(':')[0] in clear]
+    assert [str(ln.get_label()).split(':')[0] for ln in curves] == list(clear)
+    for ln in curves:
+        t, g, index = clear[str(ln.get_label()).split(':')[0]]
+        np.testing.assert_allclose(ln.get_ydata(), g)
+        j = int(np.argmin(g))
+        assert f'smallest {g[j]:.1f} m' in ln.get_label()
+        assert f'(obstacle {index[j]} of the world)' in ln.get_label()
+    lowest = [np.ravel(c.get_offsets())[1] for c in ax.collections]
+    assert sorted(lowest) == pytest.approx(sorted(float(g.min()) for _, g, _ in clear.values()))
+    assert 'true world' in ax.get_title()
+    # far clearances would hide l_min: a second panel shows the band near it
+    t = np.linspace(0.0, 10.0, 11)
+    far = {'auv0': (t, np.linspace(400.0, 3.0, 11), np.zeros(11, int))}
+    zoomed = plot.fig_clearance(far, SAFETY)
+    assert len(zoomed.axes) == 2 and zoomed.axes[1].get_ylim()[1] == pytest.approx(4 * SAFETY)
+
+
+def test_world_tracks_are_read_and_measured_against_the_truth(tmp_path):
+    write_mission(tmp_path / 'm', moving_world=True)
+    s = plot.load_series(tmp_path / 'm')
+    assert set(s.tracks) == {'auv0'}
+    tr = s.tracks['auv0']
+    assert len(tr.t) == 3 * len(range(0, N, 5))
+    assert sorted(set(tr.kind)) == ['confirmed', 'heard', 'tentative']
+    sel = tr.kind == 'confirmed'
+    np.testing.assert_allclose(tr.center[sel] - MOVING_WORLD.obstacles[2].center_at(tr.t[sel]),
+                               np.tile(TRACK_ERROR, (sel.sum(), 1)), atol=1e-9)
+    np.testing.assert_allclose(tr.radius[sel], 2.0)
+    np.testing.assert_allclose(plot.track_errors(tr, s.world), 0.5, atol=1e-9)
+
+
+def test_moving_world_recording_draws_clearance_and_the_tracks_top_view(tmp_path):
+    import matplotlib
+    from matplotlib.patches import Circle
+
+    matplotlib.use('Agg')
+    write_mission(tmp_path / 'm', moving_world=True)
+    report = plot.make_figures(tmp_path / 'm', tmp_path / 'fig', dpi=40)
+    assert {'clearance', 'world_tracks'} <= {p.stem for p in report.written}
+    assert not report.skipped
+    s = plot.load_series(tmp_path / 'm')
+    ax = plot.fig_world_tracks(s, s.world).axes[0]
+    assert 'median 0.5 m' in ax.get_title()
+    uncharted = [ln for ln in ax.lines if ln.get_color() == plot.UNCHARTED_COLOR]
+    assert len(uncharted) == 2                          # the pacer and the pop-up
+    # the pacer's true centre from the first stamp to the last: x = 10 t; the pop-up's from
+    # its appearance, where it stays
+    xs = sorted(tuple(ln.get_xdata()[[0, -1]]) for ln in uncharted)
+    np.testing.assert_allclose(xs, [[0.0, 10 * (N - 1) * 0.1], [32.0, 32.0]])
+    ends = [c for c in ax.patches if isinstance(c, Circle)]
+    assert sorted(c.get_radius() for c in ends) == [1.0, 2.0, 2.0, 2.0]
+    dots = np.concatenate([c.get_offsets() for c in ax.collections if len(c.get_offsets()) > 1])
+    sel = s.tracks['auv0'].kind != 'heard'
+    assert len(dots) == sel.sum()                       # heard tracks are not drawn
+    assert all('[m]' in lbl and 'map_ned' in lbl for lbl in (ax.get_xlabel(), ax.get_ylabel()))

@@ -10,6 +10,8 @@ import pytest
 from rosbags.typesys import Stores, get_typestore
 
 from auv_common.errors import ParameterError
+from auv_common.sonarspec import SonarSpec
+from auv_common.world import Obstacle, World
 from auv_viz import scene
 
 NAMES = ('auv0', 'auv1', 'auv2')
@@ -26,7 +28,8 @@ def cfg() -> scene.SceneConfig:
 def test_shapes_are_numbered_as_visualization_msgs_numbers_them():
     marker = get_typestore(Stores.ROS2_JAZZY).types['visualization_msgs/msg/Marker']
     assert [int(s) for s in scene.Shape] == [marker.ARROW, marker.SPHERE, marker.LINE_STRIP,
-                                              marker.TEXT_VIEW_FACING]
+                                              marker.LINE_LIST, marker.TEXT_VIEW_FACING,
+                                              marker.TRIANGLE_LIST]
 
 
 def test_hull_is_the_vehicle_length_along_its_body_x_axis_centred_on_it(cfg):
@@ -102,6 +105,119 @@ def test_scene_markers_are_unique_by_namespace_and_id(cfg):
     # before any odometry: no hulls, labels or current slots
     early = scene.scene_markers(cfg, {}, paths, None)
     assert {m.ns for m in early} == {'goal_slots', 'paths'}
+
+
+#: A world of every kind: charted static (index 0), a drifter, a tracked mover, a pop-up and an
+#: uncharted static sphere.
+WORLD = World((
+    Obstacle(40.0, center=[300.0, 300.0, 300.0]),
+    Obstacle(10.0, center=[200.0, 300.0, 200.0], velocity=[0.1, -0.1, 0.0]),
+    Obstacle(12.0, track=[(0.0, [400.0, 100.0, 300.0]), (1500.0, [100.0, 100.0, 300.0])]),
+    Obstacle(15.0, center=[300.0, 370.0, 330.0], appear_at=300.0),
+    Obstacle(25.0, center=[250.0, 240.0, 255.0], known=False)))
+
+
+def world_cfg(**kw) -> scene.SceneConfig:
+    return scene.SceneConfig(NAMES, OFFSETS, GOAL, safety_distance=5.0, world=WORLD, **kw)
+
+
+def by_key(specs, ns):
+    return {m.id: m for m in specs if m.ns == ns}
+
+
+def test_moving_obstacles_are_drawn_where_they_are_at_the_scenes_time():
+    cfg = world_cfg()
+    early, late = (by_key(scene.scene_markers(cfg, {}, {}, None, t), 'world') for t in (0., 100.))
+    # the charted static sphere comes from /obstacles, not from the world
+    assert 0 not in early and 0 not in late
+    np.testing.assert_allclose(early[1].position, (200.0, 300.0, 200.0))
+    np.testing.assert_allclose(late[1].position, (210.0, 290.0, 200.0))      # 0.1 m/s x 100 s
+    np.testing.assert_allclose(early[2].position, (400.0, 100.0, 300.0))
+    np.testing.assert_allclose(late[2].position, (380.0, 100.0, 300.0))      # 0.2 m/s west
+    assert late[4].position == early[4].position                            # static
+    assert early[1].scale == (20.0, 20.0, 20.0)
+    shells = by_key(scene.scene_markers(cfg, {}, {}, None, 100.0), 'world_safety')
+    assert set(shells) == set(late)
+    assert shells[2].position == late[2].position and shells[2].scale[0] == 2 * (12.0 + 5.0)
+
+
+def test_a_pop_up_is_drawn_from_its_appearance_time_on():
+    cfg = world_cfg()
+    for t, there in ((0.0, False), (299.9, False), (300.0, True), (400.0, True)):
+        whole = by_key(scene.scene_markers(cfg, {}, {}, None, t), 'world')
+        between = by_key(scene.moving_markers(cfg, None, t), 'world')
+        assert (3 in whole) is there and (3 in between) is there, t
+    np.testing.assert_allclose(by_key(scene.moving_markers(cfg, None, 300.0), 'world')[3].position,
+                               (300.0, 370.0, 330.0))
+
+
+def test_uncharted_obstacles_have_their_own_colour_and_are_lighter():
+    drawn = by_key(scene.scene_markers(world_cfg(), {}, {}, None, 400.0), 'world')
+    uncharted = [m for i, m in drawn.items() if not WORLD.obstacles[i].known]
+    charted = [m for i, m in drawn.items() if WORLD.obstacles[i].known]
+    assert uncharted and all(m.rgba == scene.UNCHARTED_RGBA for m in uncharted)
+    assert all(m.rgba[:3] != scene.UNCHARTED_RGBA[:3] for m in charted)
+    assert scene.UNCHARTED_RGBA[3] < scene.OBSTACLE_RGBA[3]
+
+
+def test_between_whole_scenes_only_what_moves_is_redrawn():
+    cfg = world_cfg()
+    leader = scene.Pose((50.0, 60.0, 70.0), 0.0)
+    between = scene.moving_markers(cfg, leader, 400.0)
+    assert {m.ns for m in between} == {'slots', 'world', 'world_safety'}
+    assert set(by_key(between, 'world')) == {1, 2, 3}         # not the static uncharted one
+    assert scene.moving_markers(scene.SceneConfig(NAMES, OFFSETS), leader, 400.0) == \
+        scene.slots(cfg, leader)
+
+
+def test_a_frozen_world_draws_as_without_a_world():
+    charted = World((Obstacle(40.0, center=[300.0, 300.0, 300.0]),
+                     Obstacle(6.0, center=[100.0, 50.0, 80.0])))
+    poses = {k: scene.Pose(tuple(np.add((10.0, 10.0, 10.0), OFFSETS[k])), 0.5) for k in range(3)}
+    spheres = charted.static_pair()
+    with_world = scene.SceneConfig(NAMES, OFFSETS, GOAL, world=charted)
+    without = scene.SceneConfig(NAMES, OFFSETS, GOAL)
+    assert (scene.scene_markers(with_world, poses, {}, spheres, 50.0)
+            == scene.scene_markers(without, poses, {}, spheres))
+    assert scene.moving_markers(with_world, poses[0], 50.0) == scene.slots(without, poses[0])
+
+
+def test_each_vehicle_with_a_pose_gets_its_sonar_cone_in_its_sonar_frame():
+    spec = SonarSpec(range_m=120.0, fov_deg=(130.0, 20.0))
+    frames = tuple(f'{n}/sonar' for n in NAMES)
+    cfg = world_cfg(sonar=spec, sonar_frames=frames)
+    poses = {0: scene.Pose((10.0, 10.0, 10.0), 0.0), 2: scene.Pose((1.0, 19.0, 10.0), 0.0)}
+    out = scene.scene_markers(cfg, poses, {}, None)
+    fans, edges = by_key(out, 'sonar'), by_key(out, 'sonar_edges')
+    assert set(fans) == set(edges) == {0, 2}
+    for k in (0, 2):
+        assert fans[k].frame == edges[k].frame == frames[k]
+        assert fans[k].frame_locked and edges[k].frame_locked
+        assert fans[k].shape is scene.Shape.TRIANGLE_LIST
+        assert edges[k].shape is scene.Shape.LINE_LIST
+        assert fans[k].rgba[:3] == scene.colour(k)[:3] and fans[k].rgba[3] < edges[k].rgba[3]
+    fan, edge = np.array(fans[0].points), np.array(edges[0].points)
+    assert len(fan) % 3 == 0 and len(edge) % 2 == 0
+    # the fan: triangles from the sonar to its range, across the horizontal opening, level
+    np.testing.assert_allclose(fan[0::3], 0.0)
+    rim = np.concatenate([fan[1::3], fan[2::3]])
+    np.testing.assert_allclose(np.linalg.norm(rim, axis=1), 120.0)
+    np.testing.assert_allclose(rim[:, 2], 0.0, atol=1e-9)
+    az = np.degrees(np.arctan2(rim[:, 1], rim[:, 0]))
+    assert az.min() == pytest.approx(-65.0) and az.max() == pytest.approx(65.0)
+    # the outline reaches every corner of the cone and stays within range and opening
+    far = edge[np.linalg.norm(edge, axis=1) > 1e-9]
+    np.testing.assert_allclose(np.linalg.norm(far, axis=1), 120.0)
+    el = np.degrees(np.arcsin(far[:, 2] / 120.0))
+    assert el.min() == pytest.approx(-10.0) and el.max() == pytest.approx(10.0)
+    assert np.all(np.abs(np.degrees(np.arctan2(far[:, 1], far[:, 0]))) <= 65.0 + 1e-9)
+    assert not [m for m in scene.scene_markers(world_cfg(), poses, {}, None)
+                if m.ns.startswith('sonar')]
+
+
+def test_a_sonar_needs_a_frame_per_vehicle():
+    with pytest.raises(ParameterError, match='sonar_frames'):
+        world_cfg(sonar=SonarSpec(), sonar_frames=('auv0/sonar',))
 
 
 def test_formation_error_is_zero_in_formation_and_the_slot_error_otherwise():
