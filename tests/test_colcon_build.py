@@ -18,7 +18,8 @@ def console_scripts(pkg: str) -> list[str]:
 
 def test_every_package_routes_scripts_to_lib():
     assert PACKAGES == ['auv_bag', 'auv_bench', 'auv_bringup', 'auv_campaign', 'auv_common',
-                        'auv_control', 'auv_formation', 'auv_planner', 'auv_sim', 'auv_viz']
+                        'auv_control', 'auv_formation', 'auv_nav', 'auv_planner', 'auv_sim',
+                        'auv_viz']
     for pkg in PACKAGES:
         cfg = configparser.ConfigParser()
         cfg.read(SRC / pkg / 'setup.cfg')

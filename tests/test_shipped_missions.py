@@ -12,6 +12,7 @@ from polylines import detour, mission_polylines, stamped
 
 from auv_bringup.catalog import (
     ACOUSTIC_TWINS,
+    NAVIGATION_TWINS,
     PAPER_MISSIONS,
     SHIPPED_MISSIONS,
     find_mission,
@@ -49,8 +50,8 @@ def test_shipped_missions_load_with_the_papers_fleet():
     files = shipped_missions()
     assert sorted(f.stem for f in files) == sorted(SHIPPED_MISSIONS)
     for f in files:
-        if f.stem not in PAPER_MISSIONS + ACOUSTIC_TWINS:
-            continue                     # the wide-area mission has a fleet of its own
+        if f.stem not in PAPER_MISSIONS + ACOUSTIC_TWINS + NAVIGATION_TWINS:
+            continue                 # the wide-area and survey missions have fleets of their own
         m = load_mission(f)
         assert m.names == ['auv0', 'auv1', 'auv2']
         assert m.goal == (490.0, 490.0, 490.0)
@@ -67,6 +68,17 @@ def test_the_acoustic_twin_differs_only_in_its_channel(name):
     assert {k: v for k, v in paper.items() if k not in ('name', 'comms')} == {
         k: v for k, v in twin.items() if k not in ('name', 'comms')}
     assert load_mission(find_mission(name)).plant_mismatch == 10.0
+
+
+@pytest.mark.parametrize('name', PAPER_MISSIONS)
+def test_the_navigation_twin_differs_from_the_acoustic_one_only_in_its_navigation(name):
+    acoustic = yaml.safe_load(find_mission(f'{name}-acoustic').read_text())
+    ins = yaml.safe_load(find_mission(f'{name}-ins').read_text())
+    assert {k: v for k, v in acoustic.items() if k != 'name'} == {
+        k: v for k, v in ins.items() if k not in ('name', 'navigation')}
+    nav = load_mission(find_mission(f'{name}-ins')).navigation
+    assert nav is not None and nav.active and nav.fixes == ('usbl',)
+    assert load_mission(find_mission(f'{name}-acoustic')).navigation is None
 
 
 @pytest.mark.parametrize('name', [n for n in PAPER_MISSIONS if 'different' in n])

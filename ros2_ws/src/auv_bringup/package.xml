@@ -12,6 +12,7 @@
   <exec_depend>auv_planner</exec_depend>
   <exec_depend>auv_sim</exec_depend>
   <exec_depend>auv_control</exec_depend>
+  <exec_depend>auv_nav</exec_depend>
   <exec_depend>auv_bag</exec_depend>
   <exec_depend>auv_formation</exec_depend>
   <exec_depend>auv_viz</exec_depend>

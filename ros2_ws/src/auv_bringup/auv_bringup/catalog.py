@@ -22,8 +22,14 @@ ACOUSTIC_TWINS = tuple(f'{name}-acoustic' for name in PAPER_MISSIONS)
 #: Missions beyond the paper's cube: a fleet that starts farther apart than the acoustic
 #: modem's critical range (500 m), so range loss drops packets until the fleet closes in.
 WIDE_AREA_MISSIONS = ('wide-area-acoustic',)
+#: Each acoustic twin with navigation on the vehicles' own sensors (an INS/DVL filter and
+#: USBL fixes) instead of the truth, otherwise the same mission.
+NAVIGATION_TWINS = tuple(f'{name}-ins' for name in PAPER_MISSIONS)
+#: A survey that leaves the USBL station's range for a stretch.
+SURVEY_MISSIONS = ('survey-ins',)
 #: Every shipped mission by name, as :func:`shipped_missions` finds their files.
-SHIPPED_MISSIONS = PAPER_MISSIONS + ACOUSTIC_TWINS + WIDE_AREA_MISSIONS
+SHIPPED_MISSIONS = (PAPER_MISSIONS + ACOUSTIC_TWINS + WIDE_AREA_MISSIONS + NAVIGATION_TWINS
+                    + SURVEY_MISSIONS)
 
 
 def find_mission(name: str | Path) -> Path:

@@ -17,11 +17,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from auv_common.frames import BELIEF_TOPIC, TRUTH_TOPIC
 from auv_common.lockstep import RECORDER_NODE
+from auv_common.world import world_parameters
 from auv_planner.mission import FaultKind, Mission
 from auv_planner.optimizers import Algorithm, describe  # not .planner: no scipy here
 from auv_planner.scenario import find_data_file
-from auv_sim import sonar
+from auv_sim import navsensors, sonar
 
 #: The node name of the launcher's monitor (auv_bringup.monitor_node), a reader the clock waits
 #: for by name.
@@ -215,6 +217,12 @@ def comms_faults(mission: Mission) -> list[float]:
     return out or [-1.0]
 
 
+def navigates(mission: Mission) -> bool:
+    """Whether the mission's vehicles navigate on their sensors (a filter aboard each, its
+    estimate on ``odom``) rather than knowing the truth."""
+    return mission.navigation is not None and mission.navigation.active
+
+
 def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) -> dict[str, dict]:
     """ROS parameters of every node, keyed by fully qualified node name."""
     m = mission
@@ -242,7 +250,10 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
                    # tick, and a short run beside a second recorder ended and its clock
                    # exited before the monitor had the verdict.
                    'listener_nodes': [f'/{MONITOR_NAME}', *([f'/{RECORDER_NODE}']
-                                                            if opts.bag is not None else [])]},
+                                                            if opts.bag is not None else [])],
+                   # with a navigation filter a step waits for what the vehicles believe,
+                   # and the run ends when they believe they are at their slots
+                   'odometry': BELIEF_TOPIC if navigates(m) else TRUTH_TOPIC},
         '/comms': {**fleet, **schedule, 'dropout': c.dropout, 'burst_length': c.burst_length,
                    'loss': c.loss.value, 'sound_speed': c.sound_speed,
                    'critical_range': c.critical_range, 'max_range': c.max_range,
@@ -259,7 +270,14 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
                             # a scene a simulated second: the hulls move with /tf at every
                             # step anyway; rebuilding every marker twice a second was 9 % of
                             # the graph's CPU
-                            'period': SCENE_PERIOD_S}
+                            'period': SCENE_PERIOD_S,
+                            # the true world: moving, pop-up and uncharted obstacles drawn
+                            # where they are, and latched on /scene/world for the plots
+                            'world': world_parameters(m.world)}
+        if m.sonar is not None:
+            cone = m.sonar.to_parameters()
+            params['/scene'].update(sonar_range=cone['sonar_range'],
+                                    sonar_fov=cone['sonar_fov'])
     plants = plant_factors(m, opts.seed)
     for k, v in enumerate(m.vehicles):
         ns = f'/{v.name}'
@@ -278,6 +296,16 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
             **fleet, **schedule, **consensus_gains(m),
             'safety_distance': m.scenario.safety_distance, 'lost_at': lost_at[k],
             'holds': [x for h in holds for x in (h.at, h.duration)] or [0.0]}
+        if navigates(m):
+            # the simulator measures the truth with the sensors; the filter aboard turns
+            # what they say into the odometry everything flying the vehicle reads
+            assert m.navigation is not None
+            params[f'{ns}/sim'].update(navsensors.sim_parameters(m.navigation, c.dropout,
+                                                                 c.sound_speed))
+            params[f'{ns}/nav'] = {
+                'dt': dt, 'initial_pose': params[f'{ns}/sim']['initial_pose'],
+                'lost_at': lost_at[k], **m.navigation.to_parameters(),
+                'nav_water_sound_speed': c.sound_speed}
         if m.sonar is not None:
             # the simulator pings the truth; the world model of the formation node waits
             # for those pings and shares tracks in frames of the channel's budget
@@ -330,21 +358,24 @@ def build_graph(mission: Mission, mission_file: Path, params_file: Path,
         names = mission.names
         groups = (vehicle_groups(names, others) if opts.per_process is None else
                   [names[i:i + opts.per_process] for i in range(0, len(names), opts.per_process)])
+        nav = ('--navigation',) if navigates(mission) else ()
         for group in groups:
-            args = (*ros, '-r', f'__ns:=/{group[0]}') if len(group) == 1 else (
-                '--vehicles', *group, *ros)
+            args = (*nav, *ros, '-r', f'__ns:=/{group[0]}') if len(group) == 1 else (
+                *nav, '--vehicles', *group, *ros)
             procs.append(Process(f'{"+".join(group)}/vehicle', 'auv-vehicle', args,
                                  vehicles=tuple(group)))
     else:
-        needed = others + 3 * len(mission.names)
+        nodes = (('sim', 'auv-sim'), ('controller', 'auv-controller'),
+                 ('formation', 'auv-formation'), *((('nav', 'auv-nav'),)
+                                                   if navigates(mission) else ()))
+        needed = others + len(nodes) * len(mission.names)
         if needed > PARTICIPANTS - SPARE_PARTICIPANTS:
             raise GraphError(f'--no-compose: {len(mission.names)} vehicles need {needed} '
                              f'processes, beyond the {PARTICIPANTS - SPARE_PARTICIPANTS} '
                              'that discovery on one host reaches; compose them (the default)')
         for v in mission.vehicles:
             ns = ('-r', f'__ns:=/{v.name}')
-            for node, exe in (('sim', 'auv-sim'), ('controller', 'auv-controller'),
-                              ('formation', 'auv-formation')):
+            for node, exe in nodes:
                 procs.append(Process(f'{v.name}/{node}', exe,
                                      (*ros, *ns, '-r', f'__node:={node}'), vehicles=(v.name,)))
     procs.append(planner)

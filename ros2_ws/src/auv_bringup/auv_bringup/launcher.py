@@ -38,11 +38,12 @@ from auv_bringup.graph import (
     Graph,
     GraphOptions,
     build_graph,
+    navigates,
     write_params_file,
 )
 from auv_bringup.summary import MissionSummary, Outcome, Series, summarise
 from auv_common import domain as domains
-from auv_common.frames import TRUTH_TOPIC
+from auv_common.frames import BELIEF_TOPIC, TRUTH_TOPIC
 from auv_common.lockstep import CHANNEL
 from auv_common.process import Supervisor, cpus_of, policy_of, usable_cpus
 from auv_common.stop import StopFlag
@@ -142,7 +143,7 @@ class MissionRun:
         env = {'ROS_DOMAIN_ID': str(lease.id), 'PYTHONUNBUFFERED': '1'}
         self.sup = Supervisor(self.run_dir, env, sched=self.opts.sched)
         self.monitor = Monitor(self.mission.names, lease.id, self.mission.timing.dt,
-                               self.graph.scene_args)
+                               self.graph.scene_args, navigation=navigates(self.mission))
         previous = self.stop.install()
         outcome, reason = Outcome.FAILED, ''
         try:
@@ -307,7 +308,8 @@ class MissionRun:
         last = max(last, 0)
         t, tracks = mon.tracks(last)
         series = Series(t, tracks, mon.tracking_errors(last), mon.theta_array(last),
-                        dict(mon.paths), mon.real_time_factor(), tuple(mon.lost.values()))
+                        dict(mon.paths), mon.real_time_factor(), tuple(mon.lost.values()),
+                        mon.beliefs(last))
         summary = summarise(self.mission, series, seed=self.opts.seed, outcome=outcome,
                             reason=reason, wall_s=time.monotonic() - self.wall0,
                             goal_tolerance=self.opts.goal_tolerance,
@@ -358,7 +360,8 @@ class MissionRun:
         from auv_bringup.monitor_node import NAME
 
         names = self.mission.names
-        wanted = [(f'/{n}/{t}', NAME) for n in names for t in MONITORED]
+        monitored = (*MONITORED, BELIEF_TOPIC) if navigates(self.mission) else MONITORED
+        wanted = [(f'/{n}/{t}', NAME) for n in names for t in monitored]
         if self.opts.bag is not None:
             wanted += [(f'/{n}/{t}', 'recorder') for n in names for t in RECORDED]
         deadline = time.monotonic() + timeout

@@ -31,7 +31,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from auv_bringup.graph import MONITOR_NAME
 from auv_bringup.series import StepTable
 from auv_common import cdr, convert, qos
-from auv_common.frames import TRUTH_TOPIC
+from auv_common.frames import BELIEF_TOPIC, TRUTH_TOPIC
 from auv_common.lockstep import END_TOPIC, LOST_TOPIC, Lost
 from auv_common.stamps import stamp_from_cdr
 
@@ -42,11 +42,15 @@ def _node_class():
     from rclpy.node import Node
 
     class MonitorNode(Node):
-        def __init__(self, names: list[str], dt_ns: int, **kwargs):
+        def __init__(self, names: list[str], dt_ns: int, navigation: bool = False,
+                     **kwargs):
             super().__init__(NAME, **kwargs)
             self.names = names
             self.dt_ns = dt_ns
             self.odom = {n: StepTable(4) for n in names}           # x, y, z, yaw
+            # with a navigation filter, what each vehicle believes: x, y, z, yaw and the
+            # upper triangle of its position covariance
+            self.belief = {n: StepTable(10) for n in names} if navigation else {}
             self.refs = {n: StepTable(4) for n in names}           # theta, x, y, z
             self.paths: dict[str, tuple[np.ndarray, np.ndarray]] = {}
             self.last: dict[str, tuple] = {}
@@ -69,6 +73,9 @@ def _node_class():
                                          qos.LATCHED)
                 self.create_subscription(MultiDOFJointTrajectory, f'/{n}/reference',
                                          partial(self._on_reference, n), qos.DEEP, raw=True)
+                if navigation:
+                    self.create_subscription(Odometry, f'/{n}/{BELIEF_TOPIC}',
+                                             partial(self._on_belief, n), qos.DEEP, raw=True)
 
         def _on_clock(self, data: bytes) -> None:
             t = stamp_from_cdr(data)                     # rosgraph_msgs/Clock: a bare Time
@@ -89,6 +96,14 @@ def _node_class():
             self.last[name] = (t, eta)
             if self.scene is not None:
                 self.scene.on_odom(self.index[name], data)
+
+        def _on_belief(self, name: str, data: bytes) -> None:
+            try:
+                t, eta, cov = cdr.odometry_belief(data)
+            except cdr.CdrError:
+                return
+            if t >= 0 and t % self.dt_ns == 0:
+                self.belief[name].put(t // self.dt_ns, (*eta, *cov))
 
         def _on_path(self, name: str, msg: Path) -> None:
             self.paths[name] = convert.path_of(msg)
@@ -133,7 +148,7 @@ class Monitor:
     scene node, fed by the monitor."""
 
     def __init__(self, names: list[str], domain: int, dt: float,
-                 scene_args: Sequence[str] | None = None):
+                 scene_args: Sequence[str] | None = None, navigation: bool = False):
         import rclpy
         from rclpy.context import Context
         from rclpy.signals import SignalHandlerOptions
@@ -149,7 +164,7 @@ class Monitor:
         dds_defaults()          # this process's participant too: loopback only, our profile
         rclpy.init(context=self.context, domain_id=domain,
                    signal_handler_options=SignalHandlerOptions.NO)
-        self.node = _node_class()(names, self.dt_ns, context=self.context)
+        self.node = _node_class()(names, self.dt_ns, navigation, context=self.context)
         self.executor = make_executor(context=self.context)
         self.executor.add_node(self.node)
         if scene_args is not None:
@@ -247,6 +262,14 @@ class Monitor:
         odom = self.node.odom
         arr = np.stack([odom[n].rows(0, last) for n in self.names])
         return np.arange(last + 1) * self.dt_ns * 1e-9, arr
+
+    def beliefs(self, last: int) -> np.ndarray | None:
+        """(V, T, 10) [x, y, z, yaw, position covariance xx, xy, xz, yy, yz, zz] of what each
+        vehicle believed at steps 0..last (NaN where missing); None without navigation."""
+        belief = self.node.belief
+        if not belief:
+            return None
+        return np.stack([belief[n].rows(0, last) for n in self.names])
 
     def _refs(self, last: int) -> np.ndarray:
         """(V, T, 4) [theta, x, y, z] of the references for steps 0..last (NaN: none)."""

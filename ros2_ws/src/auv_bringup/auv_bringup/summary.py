@@ -18,7 +18,7 @@ import numpy as np
 from auv_common.lockstep import CHANNEL, Lost
 from auv_common.world import World
 from auv_planner.mission import Mission
-from auv_viz import metrics
+from auv_viz import metrics, navmetrics
 
 #: Hull length [m] (Table 2): closer than this to an obstacle's surface is a near miss.
 HULL_LENGTH_M = 4.215
@@ -60,6 +60,11 @@ class VehicleSummary:
     rms_tracking_error_m: float
     final_error_m: float
     arrival_time_s: float
+    # with a navigation filter: what the vehicle believed against the truth
+    # (auv_viz.navmetrics: error_rms_m, error_max_m, final_error_m, distance_m,
+    # drift_percent, consistency) and its believed distance to its slot at the end; None
+    # while navigation is the truth
+    navigation: dict | None = None
 
 
 @dataclass
@@ -106,6 +111,9 @@ class MissionSummary:
     # per vehicle-obstacle pair with at least one encounter: {vehicle, obstacle (its index in
     # the mission's obstacles), encounter, near_miss, collision} (:func:`encounters`)
     encounters: list[dict] = field(default_factory=list)
+    # with a navigation filter: the formation error the vehicles believe, beside the one
+    # measured on the truth above (formation_error_rms_m)
+    formation_error_believed_rms_m: float | None = None
 
     @property
     def completed(self) -> bool:
@@ -158,6 +166,9 @@ class Series:
     paths: dict[str, tuple[np.ndarray, np.ndarray]]
     real_time_factor: float
     lost: tuple[Lost, ...] = ()
+    # (V, T, 10) what each vehicle believed (x, y, z, yaw, the position covariance's upper
+    # triangle), with a navigation filter; None while navigation is the truth
+    belief: np.ndarray | None = None
 
 
 def entries(gaps: np.ndarray, below: float) -> np.ndarray:
@@ -252,10 +263,18 @@ def summarise(mission: Mission, series: Series, *, seed: int, outcome: Outcome, 
                 else np.full(len(names), np.nan))
     start = min((f.at for f in mission.faults), default=formed_at)
     end = float(arrivals[0]) if np.isfinite(arrivals[0]) else float(t[-1]) if has else 0.0
+    believed = None if series.belief is None else series.belief[..., :3]
     vehicles = []
     for k, n in enumerate(names):
         planned = series.paths.get(n)
         finite = pos[k][np.all(np.isfinite(pos[k]), axis=1)]
+        nav = None
+        if believed is not None and series.belief is not None and has:
+            figures = navmetrics.figures(pos[k], believed[k], navmetrics.covariance_from_upper(
+                series.belief[k, :, 4:]))
+            last = believed[k][np.all(np.isfinite(believed[k]), axis=1)]
+            nav = {**asdict(figures), 'believed_final_error_m': (
+                float(np.linalg.norm(last[-1] - goals[k])) if len(last) else nan)}
         vehicles.append(VehicleSummary(
             name=n,
             path_length_planned_m=metrics.path_length(planned[0]) if planned else nan,
@@ -263,7 +282,7 @@ def summarise(mission: Mission, series: Series, *, seed: int, outcome: Outcome, 
             rms_tracking_error_m=metrics.rms(series.tracking[k]),
             final_error_m=(float(np.linalg.norm(finite[-1] - goals[k])) if len(finite)
                            else nan),
-            arrival_time_s=float(arrivals[k])))
+            arrival_time_s=float(arrivals[k]), navigation=nav))
     alive = [k for k, n in enumerate(names) if n not in {e.name for e in series.lost}]
     spread = arrivals[alive]
     sc = mission.scenario
@@ -287,7 +306,10 @@ def summarise(mission: Mission, series: Series, *, seed: int, outcome: Outcome, 
         safety_distance_m=sc.safety_distance, bag=bag, vehicles=vehicles, lost_vehicles=lost,
         channel_lost_at_s=(channel[0].step * mission.timing.dt if channel and channel[0].step
                            >= 0 else None),
-        encounters=encounters(pos, t, mission.world, names) if has else [])
+        encounters=encounters(pos, t, mission.world, names) if has else [],
+        formation_error_believed_rms_m=(
+            metrics.formation_error_rms(believed, offsets, t, start, end)
+            if believed is not None and has else None))
 
 
 def format_table(summaries: list[MissionSummary]) -> str:
@@ -345,6 +367,17 @@ def format_summary(s: MissionSummary) -> str:
                      f'flown {v.path_length_flown_m:.1f} m, tracking RMS '
                      f'{figure(v.rms_tracking_error_m, ".2f", " m")}, final error '
                      f'{figure(v.final_error_m, ".2f", " m")}, {arrived}')
+        if v.navigation is not None:
+            n = v.navigation
+            lines.append(f'    navigation error RMS {figure(n["error_rms_m"], ".2f", " m")}, '
+                         f'max {figure(n["error_max_m"], ".2f", " m")}, drift '
+                         f'{figure(n["drift_percent"], ".2f", " %")} of '
+                         f'{figure(n["distance_m"], ".0f", " m")}, consistency '
+                         f'{figure(100.0 * n["consistency"], ".0f", " %")}; believed final '
+                         f'error {figure(n["believed_final_error_m"], ".2f", " m")}')
+    if s.formation_error_believed_rms_m is not None:
+        lines.append(f'  formation error the vehicles believe: RMS '
+                     f'{figure(s.formation_error_believed_rms_m, ".2f", " m")}')
     for e in s.encounters:
         if e['near_miss'] or e['collision']:
             lines.append(f'  {e["vehicle"]}: obstacles[{e["obstacle"]}] {e["near_miss"]} near '

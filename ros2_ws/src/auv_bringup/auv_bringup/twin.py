@@ -37,6 +37,8 @@ from auv_formation.config import (
 )
 from auv_formation.packets import decode_frame, encode
 from auv_formation.smoothing import smooth_fleet
+from auv_nav import config as nav_config
+from auv_nav.ekf import Navigator
 from auv_planner.fleet import plan_fleet
 from auv_planner.mission import Mission
 from auv_planner.planner import PlannerConfig, plan
@@ -47,9 +49,10 @@ from auv_sim.vehicle import Vehicle, VehicleConfig
 
 @dataclass(frozen=True)
 class TwinRun:
-    """What a twin flight leaves: (T,) step times [s] and, per vehicle, (V, T, 3) positions,
-    (V, T) theta (NaN once a vehicle is lost), the planned paths, why and where it ended, and
-    each vehicle's sonar pings in time order (empty without a sonar)."""
+    """What a twin flight leaves: (T,) step times [s] and, per vehicle, (V, T, 3) true
+    positions, (V, T) theta (NaN once a vehicle is lost), the planned paths, why and where it
+    ended, each vehicle's sonar pings in time order (empty without a sonar) and, with
+    navigation, what each vehicle believed."""
 
     t: np.ndarray
     positions: np.ndarray
@@ -59,6 +62,10 @@ class TwinRun:
     end: str
     end_step: int
     pings: dict[str, list[Ping]] = field(default_factory=dict)
+    # with navigation: (V, T, 3) what each vehicle believed of its position and (V, T, 3, 3)
+    # its filter's covariance (None while navigation is the truth)
+    believed: np.ndarray | None = None
+    believed_cov: np.ndarray | None = None
 
 
 def _defaults(table: Mapping[str, Any]) -> dict[str, Any]:
@@ -67,21 +74,38 @@ def _defaults(table: Mapping[str, Any]) -> dict[str, Any]:
 
 
 class _Vehicle:
-    """One vehicle's simulator and controller cores, configured as the nodes would be: the
-    simulator's :class:`auv_sim.vehicle.Vehicle` and the controller's nominal model."""
+    """One vehicle's simulator, navigation and controller cores, configured as the nodes
+    would be: the simulator's :class:`auv_sim.vehicle.Vehicle`, the navigation filter
+    (:class:`auv_nav.ekf.Navigator`, with ``nav`` parameters) and the controller's nominal
+    model."""
 
-    def __init__(self, sim: dict[str, Any]):
+    def __init__(self, sim: dict[str, Any], nav: dict[str, Any] | None = None):
         self.sim = Vehicle(VehicleConfig.from_parameters(sim))
         self.law = SlidingModeController(load_vehicle_params(), SmcGains())
+        self.nav = None if nav is None else Navigator(nav_config.from_parameters(nav).config)
+        self.believed_eta, self.believed_nu = self.sim.eta, self.sim.nu
+        self.believed_cov: np.ndarray | None = None
 
     @property
     def eta(self) -> np.ndarray:
         """The true pose [x, y, z, psi] held now [m, m, m, rad]."""
         return self.sim.eta
 
+    def sense(self) -> None:
+        """What the vehicle believes of the state held: its filter's estimate from the
+        readings of this step (as ``auv-nav`` publishes it on ``odom``), or the truth."""
+        if self.nav is None:
+            self.believed_eta, self.believed_nu = self.sim.eta, self.sim.nu
+            return
+        e = self.nav.step(self.sim.k, self.sim.sensors())
+        self.believed_eta = np.array([*e.position, e.yaw])
+        self.believed_nu = np.asarray(e.velocity, float)
+        self.believed_cov = np.asarray(e.pose_cov, float)[:3, :3]
+
     def step(self, ref: Reference) -> None:
-        """The controller's thrust for ``ref`` on the state held, then one simulator step."""
-        self.sim.step(self.law.compute(self.sim.eta, self.sim.nu, ref).tau)
+        """The controller's thrust for ``ref`` on what the vehicle believes, then one
+        simulator step."""
+        self.sim.step(self.law.compute(self.believed_eta, self.believed_nu, ref).tau)
 
 
 def fly(mission: Mission, opts: GraphOptions, *, consensus: dict[str, Any] | None = None
@@ -109,7 +133,7 @@ def fly(mission: Mission, opts: GraphOptions, *, consensus: dict[str, Any] | Non
     _, ccfg = channel_settings({**_defaults(CHANNEL_PARAMETERS), **params['/comms']})
     channel = Channel(ccfg, np.random.default_rng(opts.seed),
                       np.array(params['/comms']['initial_positions']).reshape(-1, 3))
-    vehicles = [_Vehicle(params[f'/{n}/sim']) for n in names]
+    vehicles = [_Vehicle(params[f'/{n}/sim'], params.get(f'/{n}/nav')) for n in names]
     clock = params['/clock']
     goals = np.array(clock['goals']).reshape(-1, 3)
     end_step = round(clock['max_time'] / dt)
@@ -124,6 +148,20 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
     pings: dict[str, list[Ping]] = {n: [] for n in names}
     alive = [True] * V
     end, k = 'max_time', 0
+    navigating = any(v.nav is not None for v in vehicles)
+    belief: list[list[np.ndarray]] = []
+    cov: list[list[np.ndarray]] = []
+
+    def sense(which) -> None:
+        # the readings of the state each vehicle holds, through its filter, once a step
+        for i in which:
+            vehicles[i].sense()
+        if navigating:
+            belief.append([v.believed_eta[:3].copy() for v in vehicles])
+            cov.append([np.full((3, 3), np.nan) if v.believed_cov is None else v.believed_cov
+                        for v in vehicles])
+
+    sense(range(V))
     while True:
         pos.append([v.eta[:3].copy() for v in vehicles])
         records = channel.deliver(k)
@@ -144,7 +182,8 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
             for r in records[i]:
                 if r.verdict is Verdict.PACKET:
                     agent.receive(decode_frame(r.payload).state)
-            out = agent.step(k, vehicle.eta[:3], holding=any(a <= k < b for a, b in holds[i]))
+            out = agent.step(k, vehicle.believed_eta[:3],
+                             holding=any(a <= k < b for a, b in holds[i]))
             th[i] = out.theta
             tr[i] = float(np.linalg.norm(vehicle.eta[:3] - np.array(out.reference.pose[:3])))
             if channel.schedule.sends(i, k):
@@ -160,7 +199,9 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
         if not flying:
             end = 'no vehicle left'
             break
-        here = np.array([vehicles[i].eta[:3] for i in flying])
+        sense(flying)
+        # the clock's end rule, on what the vehicles believe (the truth without navigation)
+        here = np.array([vehicles[i].believed_eta[:3] for i in flying])
         if tolerance > 0 and np.all(np.linalg.norm(here - goals[flying], axis=1) <= tolerance):
             end = 'arrived'
             break
@@ -170,9 +211,16 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
     P = np.array(pos).transpose(1, 0, 2)
     dt = vehicles[0].sim.dt
     pad = [[math.nan] * V]
+    believed = believed_cov = None
+    if navigating:
+        while len(belief) < len(pos):          # no vehicle left: its last state not sensed
+            belief.append([np.full(3, np.nan)] * V)
+            cov.append([np.full((3, 3), np.nan)] * V)
+        believed = np.array(belief).transpose(1, 0, 2)
+        believed_cov = np.array(cov).transpose(1, 0, 2, 3)
     return TwinRun(np.arange(len(pos)) * dt, P, np.array(theta + pad).T,
                    np.array(track + pad).T, paths, end, k,
-                   {n: p for n, p in pings.items() if p})
+                   {n: p for n, p in pings.items() if p}, believed, believed_cov)
 
 
 def with_faults(mission: Mission, faults) -> Mission:

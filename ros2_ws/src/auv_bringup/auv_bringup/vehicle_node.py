@@ -11,6 +11,10 @@ separate executables do:
 
     auv-vehicle --ros-args -r __ns:=/auv0 --params-file P       # one vehicle, in its namespace
     auv-vehicle --vehicles auv3 auv4 --ros-args --params-file P  # several, one namespace each
+    auv-vehicle --navigation ...                                 # and a navigation filter each
+
+With ``--navigation`` each vehicle also runs its navigation filter (``auv-nav``, node ``nav``),
+whose estimate on ``odom`` is then what the controller and the formation node fly on.
 
 A vehicle lost as planned stops its own nodes; the others in the process fly on. Without
 ``--vehicles`` and without a ``__ns`` remap there is no vehicle to host: one line says so and
@@ -67,16 +71,22 @@ def main(args=None) -> int:
     ap = argparse.ArgumentParser(prog='auv-vehicle', description=__doc__.split('\n')[0])
     ap.add_argument('--vehicles', nargs='+', metavar='NAME',
                     help='vehicles (namespaces) to host; none: the one of -r __ns:=/NAME')
+    ap.add_argument('--navigation', action='store_true',
+                    help="run each vehicle's navigation filter (auv-nav) too")
     opts, _ = ap.parse_known_args(own)
     rest = argv[len(own):]
+    nodes: tuple = NODES
+    if opts.navigation:
+        from auv_nav.nav_node import NavNode
+        nodes = (*NODES, NavNode)
     if not opts.vehicles:
         if not remapped_namespace(rest):
             print('auv-vehicle: no vehicle to host: pass --vehicles NAME [NAME ...] '
                   '(or --ros-args -r __ns:=/NAME for one)', file=sys.stderr)
             return 2
-        return run(*NODES, prog='auv-vehicle', args=argv)
+        return run(*nodes, prog='auv-vehicle', args=rest)
     factories = [partial(node, namespace=f'/{name}') for name in opts.vehicles
-                 for node in NODES]
+                 for node in nodes]
     return run(*factories, prog='auv-vehicle', args=rest)
 
 

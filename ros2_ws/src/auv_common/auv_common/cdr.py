@@ -20,6 +20,7 @@ _U32 = {True: struct.Struct('<I'), False: struct.Struct('>I')}
 _TIME = {True: struct.Struct('<iI'), False: struct.Struct('>iI')}
 _D3 = {True: struct.Struct('<3d'), False: struct.Struct('>3d')}
 _D7 = {True: struct.Struct('<7d'), False: struct.Struct('>7d')}
+_D21 = {True: struct.Struct('<21d'), False: struct.Struct('>21d')}
 
 
 class CdrError(ValueError):
@@ -88,6 +89,19 @@ def odometry_pose(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
 
 
 Vec4 = tuple[float, float, float, float]
+
+
+def odometry_belief(data: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...]]:
+    """(stamp [ns], (x, y, z, yaw), the position covariance's upper triangle (xx, xy, xz, yy,
+    yz, zz) [m^2]) of a serialized nav_msgs/Odometry: what a navigation filter believes."""
+    r = _Reader(data)
+    t = r.time_ns()
+    r.skip_string()
+    r.skip_string()
+    x, y, z, qx, qy, qz, qw = r.doubles(_D7)
+    c = r.doubles(_D21)                  # the 6 x 6 pose covariance's first three rows
+    return t, (x, y, z, yaw_from_quaternion(qx, qy, qz, qw)), (c[0], c[1], c[2], c[7], c[8],
+                                                               c[14])
 
 
 def diagnostics(data: bytes) -> tuple[int, dict[str, dict[str, str]]]:

@@ -98,6 +98,15 @@ def choice(enum: type[Enum]) -> Check:
     return check
 
 
+def one_of(*allowed: str) -> Check:
+    """A check that accepts only the strings ``allowed``."""
+    def check(name: str, value) -> str:
+        if value not in allowed:
+            raise ParameterError(name, f'must be one of {list(allowed)}', value)
+        return value
+    return check
+
+
 def strings(name: str, value) -> tuple[str, ...]:
     """A sequence of strings, returned as a tuple; raises ParameterError otherwise."""
     if not all(isinstance(v, str) for v in value):

@@ -27,6 +27,7 @@ from auv_common.checks import (  # noqa: F401 - the checks a parameter table nam
     name_list,
     natural,
     non_negative,
+    one_of,
     positive,
     strings,
     vector,

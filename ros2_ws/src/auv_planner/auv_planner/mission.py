@@ -64,6 +64,20 @@ Schema (every key below; unknown keys are errors, like scenario files)::
       bearing_noise: 0.5             # deg, 1 sigma
       detection_probability: 0.9
       false_alarm_rate: 0.05         # spurious detections per ping
+    navigation:                      # optional: what each vehicle's odometry is
+      model: ins-dvl                 # truth (default: odom is the true state) | ins-dvl (a
+                                     # filter on an IMU, a DVL and a depth sensor)
+      fixes: [usbl]                  # any of usbl, ranging ([] = dead reckoning); ranging
+                                     # only with comms.model: acoustic
+      usbl: {position: [250, 250, 0], period: 10.0, noise: 0.005, max_range: 1000.0}
+                                     # m, s (whole steps), fraction of slant range, m;
+                                     # position defaults to the centre of the bounds' top face
+      sound_speed: 1500.0            # m/s the vehicles assume (comms.sound_speed: the water's)
+      seabed: null                   # seabed depth, m (null: the bounds' deepest face)
+      sensors:                       # every key optional (auv_common.navspec: every key, its
+        imu: {rate: 10.0, heading_noise: 0.5}   # default, unit and source); rates in Hz,
+        dvl: {rate: 5.0, bottom_range: 90.0}    # a whole number of steps apart
+        depth: {rate: 5.0, noise: 0.05}
     current:                         # optional ocean current, map_ned, m/s (default: none)
       mean: [0.1, -0.05, 0.0]        # constant part
       sigma: [0.03, 0.03, 0.01]      # stationary std of the first-order Gauss-Markov part
@@ -105,6 +119,7 @@ import numpy as np
 from auv_common import comms
 from auv_common.comms import ChannelModel, LossModel, Schedule, airtime_s, schedule_for
 from auv_common.errors import ParameterError
+from auv_common.navspec import NavigationSpec
 from auv_common.sonarspec import SonarSpec
 from auv_common.world import Obstacle, World
 from auv_planner.errors import ScenarioError
@@ -112,7 +127,8 @@ from auv_planner.scenario import Scenario, check_point, parse_environment
 from auv_planner.validate import mapping, number, read_yaml, text, vector
 
 MISSION_KEYS = {'name', 'bounds', 'safety_distance', 'obstacles', 'goal', 'vehicles',
-                'formation', 'comms', 'timing', 'current', 'faults', 'plant_mismatch', 'sonar'}
+                'formation', 'comms', 'timing', 'current', 'faults', 'plant_mismatch', 'sonar',
+                'navigation'}
 COMMS_KEYS = {'model', 'dropout', 'delay', 'period', 'burst_length', 'loss', 'bitrate',
               'sound_speed', 'slot', 'critical_range', 'max_range', 'frame_bytes'}
 FIXED_KEYS = {'delay', 'period', 'frame_bytes'}
@@ -263,7 +279,8 @@ class Mission:
     ``scenario`` holds the environment as the planner sees it (its obstacles: the known static
     ones; start and goal are the leader's); ``world`` every obstacle of the file, in its order,
     as it truly is (:meth:`World.chart` is what the fleet is told); ``sonar`` the sonar every
-    vehicle carries (None: none).
+    vehicle carries (None: none); ``navigation`` how every vehicle navigates (None: no block,
+    on the truth), its seabed and USBL station resolved against the bounds.
     """
 
     name: str
@@ -278,6 +295,7 @@ class Mission:
     plant_mismatch: float = 0.0     # percent
     world: World = field(default_factory=World)
     sonar: SonarSpec | None = None
+    navigation: NavigationSpec | None = None
 
     def faults_of(self, name: str, kind: FaultKind | None = None) -> list[Fault]:
         """The faults of vehicle ``name``, only those of ``kind`` if given, in the file's order."""
@@ -342,8 +360,10 @@ def _parse_fleet(sc: Scenario, data: Mapping, world: World) -> Mission:
     faults = _faults(data.get('faults') or [], vehicles, timing)
     _check_world(world, data.get('obstacles') or [], sc, vehicles, goal, timing)
     sonar = _sonar(data['sonar'], timing.dt) if 'sonar' in data else None
+    navigation = (_navigation(data['navigation'], sc, timing.dt, comms)
+                  if 'navigation' in data else None)
     return Mission(leader.name, leader, tuple(goal.tolist()), vehicles, formation, comms,
-                   timing, current, faults, mismatch, world, sonar)
+                   timing, current, faults, mismatch, world, sonar, navigation)
 
 
 def _sonar(raw: object, dt: float) -> SonarSpec:
@@ -353,6 +373,20 @@ def _sonar(raw: object, dt: float) -> SonarSpec:
         spec.steps_between(dt)
     except ParameterError as exc:
         raise ScenarioError(exc.key, exc.problem, exc.value) from None
+    return spec
+
+
+def _navigation(raw: object, sc: Scenario, dt: float, c: CommsConfig) -> NavigationSpec:
+    """The ``navigation:`` block (an empty one: every default), on the step grid, its seabed
+    and station from the bounds; ranging only over the acoustic channel."""
+    try:
+        spec = NavigationSpec.from_mission(raw, dt, bounds=(sc.lower.tolist(),
+                                                            sc.upper.tolist()))
+    except ParameterError as exc:
+        raise ScenarioError(exc.key, exc.problem, exc.value) from None
+    if 'ranging' in spec.fixes and c.model is not ChannelModel.ACOUSTIC:
+        raise ScenarioError('navigation.fixes', f'ranging needs comms.model: acoustic (the '
+                            f'model is {c.model.value})', list(spec.fixes))
     return spec
 
 

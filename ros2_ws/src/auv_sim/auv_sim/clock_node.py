@@ -1,8 +1,10 @@
 """``auv-clock``: lockstep simulated time on ``/clock``, who is still flying, and the end.
 
 Publishes ``/clock = t_0`` at start, then ``t_{k+1}`` as soon as every vehicle still flying has
-delivered ``ground_truth/odom(t_{k+1})`` (and, with ``realtime``, the wall clock has caught up with
-``t_{k+1} / rate``). ARCHITECTURE.md, "Lockstep protocol", has the whole protocol.
+delivered ``ground_truth/odom(t_{k+1})`` (and, with ``realtime``, the wall clock has caught up
+with ``t_{k+1} / rate``). With a navigation filter (``odometry: odom``) the clock waits for
+``odom``, what each vehicle believes, instead, and arrival is judged on it.
+ARCHITECTURE.md, "Lockstep protocol", has the whole protocol.
 
 A vehicle stops being waited for from the step at which it is lost: as planned (``lost_at``),
 when the launcher declares it on ``/lockstep/lost`` (its process died), or when it does not
@@ -43,7 +45,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from auv_common import cdr, convert, qos
 from auv_common.badinput import BadInput
 from auv_common.errors import ParameterError
-from auv_common.frames import TRUTH_TOPIC
+from auv_common.frames import BELIEF_TOPIC, TRUTH_TOPIC
 from auv_common.lockstep import END_TOPIC, LOST_TOPIC, Lost
 from auv_common.node import run
 from auv_common.params import (
@@ -53,6 +55,7 @@ from auv_common.params import (
     name_list,
     natural,
     non_negative,
+    one_of,
     positive,
     strings,
     with_sim_time,
@@ -96,6 +99,10 @@ PARAMETERS = {
     'listeners': Param(0, 'readers of /lockstep/end to see before the first tick (a launcher: '
                        'its own), so a short run cannot end before its verdict can reach them',
                        natural),
+    'odometry': Param(TRUTH_TOPIC, 'the odometry each step waits for and arrival is judged '
+                      f'on: {TRUTH_TOPIC} (the truth) or {BELIEF_TOPIC} (what a navigation '
+                      'filter believes: the run ends when the vehicles believe they arrived)',
+                      one_of(TRUTH_TOPIC, BELIEF_TOPIC)),
     'listener_nodes': Param([], 'fully qualified names of nodes that must be among those '
                             'readers (empty: any): a count alone can be met by a stranger (a '
                             'second recorder) while the launcher is still unmatched',
@@ -160,8 +167,9 @@ class ClockNode(Node):
         self._pub = self.create_publisher(ClockMsg, '/clock', qos.CLOCK_PUBLISHER)
         self._pub_lost = self.create_publisher(DiagnosticArray, LOST_TOPIC, qos.HISTORY)
         self._pub_end = self.create_publisher(DiagnosticArray, END_TOPIC, qos.HISTORY)
+        self.odometry = v['odometry']
         for i, name in enumerate(self.names):
-            self.create_subscription(Odometry, f'/{name}/{TRUTH_TOPIC}',
+            self.create_subscription(Odometry, f'/{name}/{self.odometry}',
                                      partial(self._on_odom, i), qos.LOCKSTEP, raw=True)
         self.create_subscription(DiagnosticArray, LOST_TOPIC, self._on_lost, qos.HISTORY)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -215,7 +223,7 @@ class ClockNode(Node):
     def _on_odom(self, i: int, data: bytes) -> None:
         stamp = stamp_from_cdr(data)
         step = stamp // self.dt_ns
-        source = f'/{self.names[i]}/{TRUTH_TOPIC}'
+        source = f'/{self.names[i]}/{self.odometry}'
         if stamp != step * self.dt_ns:
             self.bad.bad(source, 'stamp off the step grid', 'ignored (the step waits for '
                          'odometry on the grid)', f'{stamp} ns, dt {self.dt_ns} ns')

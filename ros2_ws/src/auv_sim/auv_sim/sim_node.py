@@ -2,8 +2,9 @@
 
 Publishes the state at t_0 at start-up; then, for each step k, waits for ``thrust`` stamped t_k
 and for ``/clock >= t_k``, saturates the thrust, integrates one dt with RK4 (with the ocean
-current) and publishes the state at t_{k+1}: the truth on ``ground_truth/odom``, then what the
-vehicle believes on ``odom`` (the same bytes while navigation is the truth). A thrust whose
+current) and publishes the state at t_{k+1}: the truth on ``ground_truth/odom``, then, while
+navigation is the truth (``nav_model: truth``, the default), what the vehicle believes on
+``odom`` (the same bytes; with another model the navigation node publishes it). A thrust whose
 stamp is not the awaited one is ignored (with a throttled warning). Stamps come from the step
 counter only.
 
@@ -26,6 +27,31 @@ and publishes, before the odometry of that step: the returns on ``sonar``
 when nothing is detected, so a listener knows the ping happened), both in the frame
 ``<ns>/sonar`` and stamped with the ping's time. The other vehicles are not seen here (this
 node holds only its own vehicle's truth).
+
+With ``nav_model: ins-dvl`` (the ``nav_*`` parameters of
+:meth:`auv_common.navspec.NavigationSpec.to_parameters`, plus ``nav_usbl_dropout`` and
+``nav_water_sound_speed``, :func:`auv_sim.navsensors.sim_parameters`) it publishes, at each
+step before ``ground_truth/odom`` (the step of a planned loss included), the readings due
+then (:meth:`auv_sim.vehicle.Vehicle.sensors`), drawn from the true state, stamped t_k,
+lockstep QoS:
+
+- ``imu`` (sensor_msgs/Imu, frame ``<ns>/base_link_frd``): orientation the yaw quaternion of
+  the AHRS heading (roll = pitch = 0), orientation covariance diag [1e-6, 1e-6, heading
+  variance]; angular velocity [0, 0, yaw rate], covariance diag [1e-6, 1e-6, rate variance];
+  linear acceleration the body-frame acceleration over the last step, covariance diag;
+- ``dvl`` (geometry_msgs/TwistWithCovarianceStamped, frame ``<ns>/base_link_frd``):
+  twist.linear the body velocity; twist.angular.x the status, 1.0 bottom lock (over the
+  ground), 0.0 water-track (through the water); covariance linear diag the noise variance,
+  angular diag -1 (not measured);
+- ``depth`` (geometry_msgs/PoseWithCovarianceStamped, frame ``map_ned``): position.z the
+  depth, covariance[14] its variance, covariance[0] = covariance[7] = -1 and the rotation
+  diagonal -1 (not measured), orientation identity;
+- ``usbl/fix`` (PoseWithCovarianceStamped, ``map_ned``, with ``usbl`` among ``nav_fixes``),
+  at the delivery step m + L of each measurement step m, stamped with the measurement time
+  t_m: the measured position, covariance diag its variance (rotation diagonal -1); no fix
+  (out of range, or lost): position 0 and covariance[0] = -1.
+
+It then does not publish ``odom``.
 """
 
 from __future__ import annotations
@@ -33,16 +59,19 @@ from __future__ import annotations
 import math
 import sys
 
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import PointCloud2, PointField
+from sensor_msgs.msg import Imu, PointCloud2, PointField
 
-from auv_common import cdr, qos, unreadable
+from auv_common import cdr, navspec, qos, unreadable
 from auv_common.badinput import BadInput
+from auv_common.convert import set_time
 from auv_common.frames import TRUTH_TOPIC, WORLD_FRAME, body_frame
+from auv_common.geometry import quaternion_from_yaw
+from auv_common.navreadings import DepthReading, DvlReading, ImuReading, UsblFix
 from auv_common.node import run
 from auv_common.params import (
     Param,
@@ -53,7 +82,7 @@ from auv_common.params import (
     vector,
 )
 from auv_common.stamps import stamp_from_cdr, step_ns
-from auv_sim import sonar
+from auv_sim import navsensors, sonar
 from auv_sim.vehicle import Vehicle, VehicleConfig
 
 PARAMETERS = {
@@ -85,7 +114,14 @@ PARAMETERS = {
                                          non_negative),
     'sonar_false_alarm_rate': Param(0.05, 'spurious detections per ping (Poisson mean)',
                                     non_negative),
+    # the navigation sensors; the defaults say nav_model truth (no sensor, odom the truth)
+    **navspec.parameter_table(),
+    **navsensors.SIM_PARAMETERS,
 }
+#: Variance of what a 4-DOF vehicle holds at zero (roll, pitch and their rates) [rad^2, ...].
+SMALL_VARIANCE = 1e-6
+#: A covariance entry that says "not measured" (the REP 145 convention).
+NOT_MEASURED = -1.0
 
 
 def _fields(names: tuple[str, ...]) -> list[PointField]:
@@ -105,6 +141,72 @@ def cloud(t_ns: int, frame: str, rows, names: tuple[str, ...]) -> PointCloud2:
     msg.row_step = msg.point_step * len(rows)
     msg.data = rows.astype('<f4').tobytes()
     msg.is_dense = True
+    return msg
+
+
+def imu_msg(frame: str, r: ImuReading) -> Imu:
+    """sensor_msgs/Imu of an IMU reading in the body ``frame`` (module docstring)."""
+    msg = Imu()
+    set_time(msg.header.stamp, r.t_ns)
+    msg.header.frame_id = frame
+    q = msg.orientation
+    q.x, q.y, q.z, q.w = quaternion_from_yaw(r.yaw)
+    msg.orientation_covariance[0] = msg.orientation_covariance[4] = SMALL_VARIANCE
+    msg.orientation_covariance[8] = r.yaw_var
+    msg.angular_velocity.z = r.rate
+    msg.angular_velocity_covariance[0] = msg.angular_velocity_covariance[4] = SMALL_VARIANCE
+    msg.angular_velocity_covariance[8] = r.rate_var
+    a = msg.linear_acceleration
+    a.x, a.y, a.z = (float(v) for v in r.accel)
+    for i in range(3):
+        msg.linear_acceleration_covariance[4 * i] = float(r.accel_var[i])
+    return msg
+
+
+def dvl_msg(frame: str, r: DvlReading) -> TwistWithCovarianceStamped:
+    """geometry_msgs/TwistWithCovarianceStamped of a DVL reading (module docstring)."""
+    msg = TwistWithCovarianceStamped()
+    set_time(msg.header.stamp, r.t_ns)
+    msg.header.frame_id = frame
+    v = msg.twist.twist.linear
+    v.x, v.y, v.z = (float(x) for x in r.velocity)
+    msg.twist.twist.angular.x = 1.0 if r.bottom_lock else 0.0      # the status field
+    for i in range(3):
+        msg.twist.covariance[7 * i] = float(r.variance[i])
+        msg.twist.covariance[7 * (i + 3)] = NOT_MEASURED
+    return msg
+
+
+def _pose_msg(t_ns: int) -> PoseWithCovarianceStamped:
+    msg = PoseWithCovarianceStamped()
+    set_time(msg.header.stamp, t_ns)
+    msg.header.frame_id = WORLD_FRAME
+    msg.pose.pose.orientation.w = 1.0
+    for i in range(3, 6):
+        msg.pose.covariance[7 * i] = NOT_MEASURED
+    return msg
+
+
+def depth_msg(r: DepthReading) -> PoseWithCovarianceStamped:
+    """geometry_msgs/PoseWithCovarianceStamped of a depth reading in map_ned."""
+    msg = _pose_msg(r.t_ns)
+    msg.pose.pose.position.z = r.z
+    msg.pose.covariance[0] = msg.pose.covariance[7] = NOT_MEASURED
+    msg.pose.covariance[14] = r.var
+    return msg
+
+
+def fix_msg(r: UsblFix) -> PoseWithCovarianceStamped:
+    """geometry_msgs/PoseWithCovarianceStamped of a USBL fix, stamped with its measurement
+    time; no fix: position 0 and covariance[0] = -1."""
+    msg = _pose_msg(r.t_measured_ns)
+    if r.position is None:
+        msg.pose.covariance[0] = NOT_MEASURED
+        return msg
+    p = msg.pose.pose.position
+    p.x, p.y, p.z = (float(v) for v in r.position)
+    for i in range(3):
+        msg.pose.covariance[7 * i] = float(r.variance[i])
     return msg
 
 
@@ -130,7 +232,19 @@ class SimNode(Node):
         self._write_odom = cdr.OdometryWriter(WORLD_FRAME, body_frame(self.get_namespace()))
         # the truth, and what the vehicle believes: the same bytes while navigation is the truth
         self._truth_pub = self.create_publisher(Odometry, TRUTH_TOPIC, qos.LOCKSTEP)
-        self._odom_pub = self.create_publisher(Odometry, 'odom', qos.LOCKSTEP)
+        # with a navigation model the vehicle believes its filter, whose node publishes odom
+        self._navigates = self.vehicle.navigation is not None
+        self._odom_pub = (None if self._navigates else
+                          self.create_publisher(Odometry, 'odom', qos.LOCKSTEP))
+        if self._navigates:
+            self._body = body_frame(self.get_namespace())
+            self._imu_pub = self.create_publisher(Imu, 'imu', qos.LOCKSTEP)
+            self._dvl_pub = self.create_publisher(TwistWithCovarianceStamped, 'dvl',
+                                                  qos.LOCKSTEP)
+            self._depth_pub = self.create_publisher(PoseWithCovarianceStamped, 'depth',
+                                                    qos.LOCKSTEP)
+            self._fix_pub = self.create_publisher(PoseWithCovarianceStamped, 'usbl/fix',
+                                                  qos.LOCKSTEP)
         self.create_subscription(WrenchStamped, 'thrust', self._on_thrust, qos.LOCKSTEP,
                                  raw=True)                # read from its bytes
         self.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK, raw=True)
@@ -164,9 +278,12 @@ class SimNode(Node):
         v = self.vehicle
         if not v.lost:
             self._publish_ping()
+        if self._navigates:         # the lost step too: the filter may publish its last odom
+            self._publish_sensors()
         data = self._write_odom(self.t_ns, v.eta, v.nu)
         self._truth_pub.publish(data)
-        self._odom_pub.publish(data)
+        if self._odom_pub is not None:
+            self._odom_pub.publish(data)
         if v.lost:
             self.get_logger().info(f'lost as planned at t={self.t_ns / 1e9:.1f} s')
             self.done.set_result(0)
@@ -180,6 +297,17 @@ class SimNode(Node):
         self._detections_pub.publish(cloud(self.t_ns, self._sonar_frame,
                                            sonar.detections_rows(result),
                                            sonar.DETECTION_FIELDS))
+
+    def _publish_sensors(self) -> None:
+        r = self.vehicle.sensors()
+        if r.imu is not None:
+            self._imu_pub.publish(imu_msg(self._body, r.imu))
+        if r.dvl is not None:
+            self._dvl_pub.publish(dvl_msg(self._body, r.dvl))
+        if r.depth is not None:
+            self._depth_pub.publish(depth_msg(r.depth))
+        if r.fix is not None:
+            self._fix_pub.publish(fix_msg(r.fix))
 
     def _on_clock(self, data: bytes) -> None:
         stamp = stamp_from_cdr(data)  # rosgraph_msgs/Clock: a bare Time

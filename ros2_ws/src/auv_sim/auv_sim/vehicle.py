@@ -15,6 +15,17 @@ obstacles included). With a sonar configured it pings every ``round(1 / (rate dt
 from step 0 on, from its true pose (:meth:`Vehicle.ping`, :mod:`auv_sim.sonar`); the sonar's
 draws come from a stream spawned off the vehicle's seed, made only when there is a sonar, so a
 vehicle without one keeps every draw of its current.
+
+With a navigation model other than the truth (``navigation``,
+:class:`auv_common.navspec.NavigationSpec`), :meth:`Vehicle.sensors` returns the readings due
+at the state held (:mod:`auv_sim.navsensors`): the IMU, DVL and depth sensor every
+``round(1 / (rate dt))`` steps from step 0, and, with ``usbl`` among the fixes, the USBL fix
+measured at each step m = j P (j >= 1, P the period in steps) delivered at step m + L (L the
+latency in steps, the travel time of ``max_range`` at the water's sound speed). Their draws
+come from two more streams spawned off the seed, children 2 (the sensors, the biases' start
+and the DVL's scale-factor error first) and 1 (the USBL's fixes and dropouts) of
+``SeedSequence(seed).spawn(3)``, distinct from the sonar's child 0; they are made only then,
+so a vehicle navigating on the truth draws exactly what it drew before.
 """
 
 from __future__ import annotations
@@ -25,10 +36,14 @@ from typing import Any
 
 import numpy as np
 
+from auv_common.comms import SOUND_SPEED
 from auv_common.errors import ParameterError
+from auv_common.navreadings import Readings, UsblFix
+from auv_common.navspec import NavigationSpec
 from auv_common.sonarspec import SonarSpec
+from auv_common.stamps import step_ns
 from auv_common.world import World, world_from_parameters
-from auv_sim import sonar
+from auv_sim import navsensors, sonar
 from auv_sim.current import CurrentParams, OceanCurrent
 from auv_sim.dynamics import saturate
 from auv_sim.integrator import vehicle_step
@@ -62,6 +77,9 @@ class VehicleConfig:
     lost_at: float = -1.0
     world: World = World()
     sonar: SonarSpec | None = None
+    navigation: NavigationSpec | None = None
+    usbl_dropout: float = 0.0
+    water_sound_speed: float = SOUND_SPEED
 
     def __post_init__(self) -> None:
         if not 0.0 < self.thrust_fault_scale <= 1.0:
@@ -69,6 +87,12 @@ class VehicleConfig:
                                  self.thrust_fault_scale)
         if self.sonar is not None:
             self.sonar.steps_between(self.dt, 'sonar_rate')   # a rate off the step grid
+        navsensors.check_dropout(self.usbl_dropout)
+        if self.navigation is not None and self.navigation.active:
+            for which in ('imu', 'dvl', 'depth'):
+                self.navigation.steps_between(self.dt, which, f'nav_{which}_rate')
+            self.navigation.usbl_period_steps(self.dt, 'nav_usbl_period')
+            self.navigation.usbl_latency_steps(self.dt, self.water_sound_speed)
 
     @classmethod
     def from_parameters(cls, v: Mapping[str, Any]) -> VehicleConfig:
@@ -84,7 +108,18 @@ class VehicleConfig:
                    thrust_fault_at=float(v['thrust_fault_at']),
                    thrust_fault_scale=float(v['thrust_fault_scale']),
                    lost_at=float(v['lost_at']), world=_world(v.get('world', [0.0])),
-                   sonar=SonarSpec.from_parameters(v))
+                   sonar=SonarSpec.from_parameters(v),
+                   navigation=(NavigationSpec.from_parameters(v) if 'nav_model' in v
+                               else None),
+                   usbl_dropout=v.get('nav_usbl_dropout', 0.0),
+                   water_sound_speed=_water(v.get('nav_water_sound_speed', SOUND_SPEED)))
+
+
+def _water(value: object) -> float:
+    if (isinstance(value, bool) or not isinstance(value, int | float)
+            or not 0 < value < float('inf')):
+        raise ParameterError('nav_water_sound_speed', 'must be a positive number', value)
+    return float(value)
 
 
 def _world(values: Sequence[float]) -> World:
@@ -139,6 +174,26 @@ class Vehicle:
         # spawned only with a sonar: the current's generator above is left untouched
         self.sonar_rng = (None if config.sonar is None else np.random.default_rng(
             np.random.SeedSequence(config.seed).spawn(1)[0]))
+        self.nu_prev: np.ndarray | None = None     # nu at k - 1 (None at step 0)
+        nav = config.navigation
+        self.navigation = nav if nav is not None and nav.active else None
+        self._readings: tuple[int, Readings] | None = None
+        self._pending: dict[int, UsblFix] = {}     # delivery step -> fix measured before
+        if self.navigation is not None:
+            self._start_sensors(self.navigation)
+
+    def _start_sensors(self, nav: NavigationSpec) -> None:
+        # children 1 and 2 of spawn(3): the sonar keeps child 0 (spawn(1)[0] == spawn(3)[0])
+        children = np.random.SeedSequence(self.config.seed).spawn(3)
+        self.nav_rng = np.random.default_rng(children[2])
+        self.usbl_rng = np.random.default_rng(children[1])
+        self.imu_every = nav.steps_between(self.dt, 'imu')
+        self.dvl_every = nav.steps_between(self.dt, 'dvl')
+        self.depth_every = nav.steps_between(self.dt, 'depth')
+        self.usbl_every = nav.usbl_period_steps(self.dt)
+        self.usbl_latency = nav.usbl_latency_steps(self.dt, self.config.water_sound_speed)
+        self.gyro_bias, self.accel_bias = navsensors.initial_biases(nav.imu, self.nav_rng)
+        self.dvl_scale = navsensors.scale_factor(nav.dvl, self.nav_rng)
 
     @property
     def lost(self) -> bool:
@@ -154,6 +209,7 @@ class Vehicle:
         state = vehicle_step(self.params, self.eta, self.nu, force, self.dt,
                              self.current.velocity)
         self.current.step(self.dt)
+        self.nu_prev = self.nu
         self.eta, self.nu = state.eta, state.nu
         self.k += 1
 
@@ -173,3 +229,44 @@ class Vehicle:
         return sonar.ping(self.sonar, self.world, self.k * self.dt, self.eta[:3],
                           sonar.rotation_from_yaw(float(self.eta[3])), self.sonar_rng,
                           others=others)
+
+    def sensors(self) -> Readings:
+        """The navigation readings due at the state held (module docstring).
+
+        Returns
+        -------
+        Readings
+            The IMU, DVL and depth readings of step k when due, and the USBL fix delivered at
+            k (measured L steps before); every field None when the vehicle navigates on the
+            truth. Drawn once per step: a second call at the same k returns the same readings.
+        """
+        nav = self.navigation
+        if nav is None:
+            return Readings()
+        if self._readings is not None and self._readings[0] == self.k:
+            return self._readings[1]
+        k, rng = self.k, self.nav_rng
+        t_ns = k * step_ns(self.dt)
+        psi, z = float(self.eta[3]), float(self.eta[2])
+        imu = dvl = depth = None
+        if k % self.imu_every == 0:
+            imu = navsensors.imu_reading(
+                nav.imu, t_ns, psi, float(self.nu[3]),
+                navsensors.body_acceleration(self.nu, self.nu_prev, self.dt),
+                self.gyro_bias, self.accel_bias, rng)
+            period = self.imu_every * self.dt
+            self.gyro_bias = float(navsensors.gauss_markov(
+                self.gyro_bias, nav.imu.gyro_bias, nav.imu.gyro_bias_tau, period, rng))
+            self.accel_bias = navsensors.gauss_markov(
+                self.accel_bias, nav.imu.accel_bias, nav.imu.accel_bias_tau, period, rng)
+        if k % self.dvl_every == 0:
+            dvl = navsensors.dvl_reading(nav.dvl, t_ns, self.nu, psi, self.current.velocity, z,
+                                         nav.seabed, self.dvl_scale, rng)
+        if k % self.depth_every == 0:
+            depth = navsensors.depth_reading(nav.depth, t_ns, z, rng)
+        if 'usbl' in nav.fixes and k >= self.usbl_every and k % self.usbl_every == 0:
+            self._pending[k + self.usbl_latency] = navsensors.usbl_fix(
+                nav.usbl, t_ns, self.eta[:3], self.config.usbl_dropout, self.usbl_rng)
+        readings = Readings(imu, dvl, depth, self._pending.pop(k, None))
+        self._readings = (k, readings)
+        return readings

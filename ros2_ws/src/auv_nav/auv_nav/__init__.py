@@ -1,0 +1,1 @@
+"""Navigation filter (extended Kalman filter on IMU, DVL, depth, USBL and ranges) and its node."""

@@ -1,0 +1,197 @@
+"""``auv-nav``: the navigation filter of one vehicle (node ``nav``, in the vehicle's namespace).
+
+Step k waits for the sensor messages due at k by the schedule of the navigation contract
+(:mod:`auv_nav.schedule`): ``imu``, ``dvl`` and ``depth`` stamped t_k at their sample steps,
+and at a USBL delivery step ``usbl/fix`` stamped with its measurement time t_k - L dt. It then
+converts them to readings (:mod:`auv_common.navreadings`), steps the filter
+(:class:`auv_nav.ekf.Navigator`) and publishes ``odom(t_k)`` (nav_msgs/Odometry, frame
+``map_ned``, child ``<ns>/base_link_frd``, pose and twist covariances from the filter), then
+waits for k + 1. Nothing is published before the readings of step 0 arrive. At ``lost_at`` it
+publishes that step's odometry and stops, as the simulator does.
+
+Bad input (logged once per reason until valid input returns, :mod:`auv_common.badinput`): a
+message with a non-finite value is ignored for its step (the filter goes on without that
+reading: the IMU's last input is held); a message stamped off its sensor's schedule is
+ignored and the step waits for the real one; an older stamp (a transient-local replay) or a
+second message for a step is ignored silently.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.task import Future
+from sensor_msgs.msg import Imu
+
+from auv_common import convert, qos
+from auv_common.badinput import BadInput
+from auv_common.errors import InputError
+from auv_common.frames import body_frame
+from auv_common.geometry import yaw_from_quaternion
+from auv_common.navreadings import DepthReading, DvlReading, ImuReading, Readings, UsblFix
+from auv_common.node import run
+from auv_common.params import declare_parameters
+from auv_common.stamps import NS_PER_S, step_ns
+from auv_nav import config
+from auv_nav.ekf import Navigator, reading_is_finite
+from auv_nav.schedule import SOURCES
+
+#: Variance written for roll and pitch, which a 4-DOF vehicle does not have [rad^2, rad^2/s^2].
+SMALL_VARIANCE = 1e-6
+_AXES6 = [0, 1, 2, 5]                    # x, y, z, yaw of a 6x6 ROS covariance
+
+
+PARAMETERS = config.PARAMETERS
+
+
+def imu_reading(msg: Imu) -> ImuReading:
+    """The reading of a sensor_msgs/Imu: AHRS yaw, yaw rate, body acceleration, variances."""
+    q, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+    ac = msg.linear_acceleration_covariance
+    return ImuReading(convert.ns_of(msg.header.stamp), yaw_from_quaternion(q.x, q.y, q.z, q.w),
+                      float(msg.orientation_covariance[8]), float(w.z),
+                      float(msg.angular_velocity_covariance[8]), np.array([a.x, a.y, a.z]),
+                      np.array([ac[0], ac[4], ac[8]], dtype=float))
+
+
+def dvl_reading(msg: TwistWithCovarianceStamped) -> DvlReading:
+    """The reading of a DVL twist: body velocity, its variance, bottom lock (angular.x = 1)."""
+    v, c = msg.twist.twist.linear, msg.twist.covariance
+    return DvlReading(convert.ns_of(msg.header.stamp), np.array([v.x, v.y, v.z]),
+                      np.array([c[0], c[7], c[14]], dtype=float),
+                      msg.twist.twist.angular.x == 1.0)
+
+
+def depth_reading(msg: PoseWithCovarianceStamped) -> DepthReading:
+    """The reading of a depth pose: z [m] and covariance[14]."""
+    return DepthReading(convert.ns_of(msg.header.stamp), float(msg.pose.pose.position.z),
+                        float(msg.pose.covariance[14]))
+
+
+def usbl_fix(msg: PoseWithCovarianceStamped) -> UsblFix:
+    """The fix of a ``usbl/fix`` pose, stamped at its measurement time; covariance[0] < 0 is
+    no fix (position None)."""
+    c = msg.pose.covariance
+    t = convert.ns_of(msg.header.stamp)
+    if c[0] < 0:
+        return UsblFix(t, None, np.zeros(3))
+    p = msg.pose.pose.position
+    return UsblFix(t, np.array([p.x, p.y, p.z]), np.array([c[0], c[7], c[14]], dtype=float))
+
+
+_READERS = {'imu': (Imu, 'imu', imu_reading),
+            'dvl': (TwistWithCovarianceStamped, 'dvl', dvl_reading),
+            'depth': (PoseWithCovarianceStamped, 'depth', depth_reading),
+            'fix': (PoseWithCovarianceStamped, 'usbl/fix', usbl_fix)}
+
+
+def covariance6(cov4: np.ndarray) -> np.ndarray:
+    """A 6x6 ROS covariance [x y z roll pitch yaw] (row-major, (36,)) of a 4x4 one of
+    [x y z yaw]; roll and pitch get :data:`SMALL_VARIANCE`."""
+    out = np.zeros((6, 6))
+    out[np.ix_(_AXES6, _AXES6)] = cov4
+    out[3, 3] = out[4, 4] = SMALL_VARIANCE
+    return out.ravel()
+
+
+class NavNode(Node):
+    """Navigation filter node (default name ``nav``; run it in the vehicle's namespace)."""
+
+    def __init__(self, **kwargs):
+        # paced by its sensors' stamps (from the step counter), like the controller: no /clock
+        super().__init__('nav', **kwargs)
+        v = declare_parameters(self, PARAMETERS)
+        self.dt_ns = step_ns(v['dt'])
+        setup = config.from_parameters(v, checked=True)
+        self.schedule = s = setup.schedule
+        self.nav = Navigator(setup.config)
+        self.lost_ns = (int(round(v['lost_at'] * NS_PER_S)) if v['lost_at'] >= 0 else None)
+        self.done = Future()
+        self.exit_code = 0
+        self.k = 0
+        self._pending: dict[str, dict[int, Any]] = {src: {} for src in SOURCES}
+        self._stale: tuple[str, ...] = ()
+        self.bad = BadInput(self.get_logger().warning, self.get_logger().info)
+        self._odom = convert.new_odometry(body_frame(self.get_namespace()))
+        self._odom_pub = self.create_publisher(Odometry, 'odom', qos.LOCKSTEP)
+        for src in SOURCES:
+            if src == 'fix' and not s.usbl:
+                continue
+            cls, topic, _ = _READERS[src]
+            self.create_subscription(cls, topic, functools.partial(self._on, src),
+                                     qos.LOCKSTEP)
+        usbl = f'every {s.period} steps, latency {s.latency}' if s.usbl else 'off'
+        self.get_logger().info(f'navigation filter: imu every {s.imu}, dvl every {s.dvl}, '
+                               f'depth every {s.depth} steps; usbl {usbl}; buffer '
+                               f'{setup.config.buffer_steps} steps')
+
+    def _on(self, source: str, msg) -> None:
+        if self.done.done():
+            return
+        t = convert.ns_of(msg.header.stamp)
+        step, off = divmod(t, self.dt_ns)
+        if off or t < 0 or not self.schedule.is_sample(source, step):
+            self.bad.bad(source, 'stamp off its schedule', 'ignored (the step waits for the '
+                         'real one)', f't={t / 1e9:.3f} s')
+            return
+        at = step + self.schedule.latency if source == 'fix' else step
+        if at < self.k or at in self._pending[source]:
+            return                                   # a transient-local replay, a duplicate
+        reading: Any = _READERS[source][2](msg)
+        if not reading_is_finite(reading):
+            self.bad.bad(source, 'non-finite value', 'ignored for the step (the filter goes '
+                         'on without it)', f't={t / 1e9:.3f} s: {reading}')
+            reading = None
+        else:
+            self.bad.valid(source)
+        self._pending[source][at] = reading
+        self._try_step()
+
+    def _try_step(self) -> None:
+        while not self.done.done():
+            k = self.k
+            due = self.schedule.due(k)
+            if any(k not in self._pending[src] for src in due):
+                return
+            got = {src: self._pending[src].pop(k) for src in due}
+            readings = Readings(imu=got.get('imu'), dvl=got.get('dvl'), depth=got.get('depth'),
+                                fix=got.get('fix'))
+            try:
+                est = self.nav.step(k, readings)
+            except InputError as exc:                # a fix off the grid cannot reach here
+                self.bad.bad('readings', 'refused by the filter', 'the step goes on without '
+                             'them', str(exc))
+                est = self.nav.step(k, Readings())
+            self._publish(est)
+            if est.stale != self._stale:
+                if est.stale:
+                    self.get_logger().warning(f't={est.t_ns / 1e9:.1f} s: stale sensors '
+                                              f'{list(est.stale)}')
+                self._stale = est.stale
+            if self.lost_ns is not None and k * self.dt_ns >= self.lost_ns:
+                self.get_logger().info(f'lost as planned at t={k * self.dt_ns / 1e9:.1f} s')
+                self.done.set_result(0)
+                return
+            self.k = k + 1
+
+    def _publish(self, est) -> None:
+        msg = convert.fill_odometry(self._odom, est.t_ns, (*est.position, est.yaw),
+                                    est.velocity)
+        msg.pose.covariance = covariance6(est.pose_cov)
+        msg.twist.covariance = covariance6(est.velocity_cov)
+        self._odom_pub.publish(msg)
+
+
+def main(args=None) -> int:
+    """Entry point of ``auv-nav``: run one vehicle's navigation filter node, return its status."""
+    return run(NavNode, prog='auv-nav', args=args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

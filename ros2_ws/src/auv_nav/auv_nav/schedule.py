@@ -1,0 +1,73 @@
+"""Which navigation messages a step waits for: the sensor schedule of the navigation contract.
+
+IMU, DVL and depth samples fall on the steps k with k % n == 0 (n = the sensor's steps between
+samples, from step 0). USBL measurements are taken at the steps m = j P (j >= 1, P the period
+in steps) and delivered L steps later (L: the travel time of ``max_range`` at the water's sound
+speed, in whole steps), as a fix or as "no fix", so a vehicle knows at which steps to wait.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from auv_common.navspec import NavigationSpec
+
+#: The inputs of a step, in the order a step reads them.
+SOURCES = ('imu', 'dvl', 'depth', 'fix')
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Steps between samples of each sensor and the USBL timing, in steps of ``dt``.
+
+    Attributes
+    ----------
+    imu, dvl, depth : int
+        Steps between two samples (>= 1).
+    usbl : bool
+        Whether USBL fixes are fused (``usbl`` in the spec's fixes).
+    period, latency : int
+        Steps between two USBL measurements, and from a measurement to its delivery (>= 1).
+    """
+
+    imu: int
+    dvl: int
+    depth: int
+    usbl: bool
+    period: int
+    latency: int
+
+    @classmethod
+    def from_spec(cls, spec: NavigationSpec, dt: float, water_sound_speed: float) -> Schedule:
+        """The schedule of ``spec`` at step ``dt`` [s] with the water's sound speed [m/s].
+
+        Raises
+        ------
+        ParameterError
+            Naming the ``nav_*`` parameter whose rate or period is not whole steps of ``dt``.
+        """
+        return cls(imu=spec.steps_between(dt, 'imu', 'nav_imu_rate'),
+                   dvl=spec.steps_between(dt, 'dvl', 'nav_dvl_rate'),
+                   depth=spec.steps_between(dt, 'depth', 'nav_depth_rate'),
+                   usbl='usbl' in spec.fixes,
+                   period=spec.usbl_period_steps(dt, 'nav_usbl_period'),
+                   latency=spec.usbl_latency_steps(dt, water_sound_speed))
+
+    def due(self, k: int) -> tuple[str, ...]:
+        """The inputs (of :data:`SOURCES`) due at step ``k``, in that order."""
+        out = [name for name, n in (('imu', self.imu), ('dvl', self.dvl),
+                                    ('depth', self.depth)) if k % n == 0]
+        if self.is_delivery(k):
+            out.append('fix')
+        return tuple(out)
+
+    def is_delivery(self, k: int) -> bool:
+        """Whether a USBL fix (or its absence) is delivered at step ``k``."""
+        m = k - self.latency
+        return self.usbl and m >= self.period and m % self.period == 0
+
+    def is_sample(self, source: str, k: int) -> bool:
+        """Whether step ``k`` is a sample step of ``source`` (for ``fix``: a measurement step)."""
+        if source == 'fix':
+            return k >= self.period and k % self.period == 0
+        return k % getattr(self, source) == 0

@@ -1,0 +1,92 @@
+"""The mission's ``navigation:`` block: absent is None, empty is every default with the seabed
+and the station from the bounds, every bad value is one line naming its path, and ranging
+needs the acoustic channel."""
+
+import copy
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from auv_common.navspec import NavigationSpec, NavModel
+from auv_planner.errors import ScenarioError
+from auv_planner.mission import parse_mission
+
+BASE = {
+    'name': 'navigation', 'bounds': {'min': [0, 0, 0], 'max': [500, 400, 300]},
+    'safety_distance': 5.0,
+    'goal': [490, 390, 290],
+    'vehicles': [{'name': 'auv0', 'start': [10, 10, 10]}],
+}
+
+
+def with_navigation(block, **extra):
+    data = copy.deepcopy(BASE)
+    data['navigation'] = block
+    data.update(extra)
+    return data
+
+
+def test_no_block_no_navigation_and_an_empty_block_every_default_on_the_bounds():
+    assert parse_mission(BASE).navigation is None
+    for empty in ({}, None):
+        nav = parse_mission(with_navigation(empty)).navigation
+        assert nav == NavigationSpec.from_mission({}, 0.1, bounds=([0, 0, 0], [500, 400, 300]))
+        assert nav.model is NavModel.TRUTH and nav.seabed == 300.0
+        assert nav.usbl.position == (250.0, 200.0, 0.0)
+
+
+def test_the_block_is_read_with_the_mission_s_step():
+    nav = parse_mission(with_navigation(
+        {'model': 'ins-dvl', 'seabed': 250, 'sensors': {'imu': {'rate': 20.0}}},
+        timing={'dt': 0.05})).navigation
+    assert nav.active and nav.seabed == 250.0 and nav.steps_between(0.05, 'imu') == 1
+
+
+BAD = [
+    ({'model': 'gps'}, 'navigation.model', "'gps'"),
+    ({'fixes': ['usbl', 'lbl']}, 'navigation.fixes', "'lbl'"),
+    ({'usbl': {'period': 0.15}}, 'navigation.usbl.period', '0.15'),
+    ({'usbl': {'position': [0, 0]}}, 'navigation.usbl.position', '[0, 0]'),
+    ({'seabed': -1}, 'navigation.seabed', '-1'),
+    ({'sensors': {'dvl': {'rate': 3.0}}}, 'navigation.sensors.dvl.rate', '3.0'),
+    ({'sensors': {'imu': {'gyro_bias_tau': 0}}}, 'navigation.sensors.imu.gyro_bias_tau', '0'),
+    ({'sensors': {'depth': {'noise': 'small'}}}, 'navigation.sensors.depth.noise', "'small'"),
+    ({'sensors': {'sonar': {}}}, 'navigation.sensors.sonar', None),
+    ({'filter': 'ekf'}, 'navigation.filter', None),
+    ('ins-dvl', 'navigation', "'ins-dvl'"),
+]
+
+
+@pytest.mark.parametrize(('block', 'key', 'shown'), BAD, ids=[str(b[0]) for b in BAD])
+def test_a_bad_value_is_one_line_naming_its_key_and_value(block, key, shown):
+    with pytest.raises(ScenarioError) as err:
+        parse_mission(with_navigation(block))
+    assert err.value.key == key, str(err.value)
+    msg = str(err.value)
+    assert '\n' not in msg and msg.startswith(f'{key}:'), msg
+    if shown is not None:
+        assert shown in msg, msg
+
+
+def test_ranging_needs_the_acoustic_channel():
+    block = {'model': 'ins-dvl', 'fixes': ['usbl', 'ranging']}
+    with pytest.raises(ScenarioError, match=r"^navigation\.fixes: ranging needs comms\.model: "
+                                            r"acoustic \(the model is bernoulli\)"):
+        parse_mission(with_navigation(block))
+    acoustic = parse_mission(with_navigation(block, comms={'model': 'acoustic'}))
+    assert acoustic.navigation.fixes == ('usbl', 'ranging')
+    assert parse_mission(with_navigation({'fixes': ['usbl']})).navigation.fixes == ('usbl',)
+
+
+def test_auv_mission_refuses_a_bad_navigation_with_one_line_and_exit_2(tmp_path):
+    f = tmp_path / 'bad.yaml'
+    f.write_text(yaml.safe_dump(with_navigation({'sensors': {'imu': {'rate': 7.0}}})))
+    exe = Path(sys.executable).parent / 'auv-mission'
+    r = subprocess.run([str(exe), str(f)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and r.stdout == ''
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'navigation.sensors.imu.rate' in lines[0] \
+        and '7.0' in lines[0], r.stderr

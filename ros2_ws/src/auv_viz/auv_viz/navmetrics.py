@@ -1,0 +1,119 @@
+"""How well each vehicle knows where it is: its navigation estimate against the truth.
+
+The figures the mission summary, ``auv-plot`` and ``auv-bench navigation`` report, written once:
+the error of the believed position, its RMS and maximum, the dead-reckoning drift as a share
+of the distance travelled, and the filter's consistency, the share of steps at which the true
+position lies inside the filter's 3-sigma ellipsoid (a chi-square test with three degrees of
+freedom at the 3-sigma probability, 99.73 %). A consistent filter scores near 99.7 %; an
+overconfident one, whose ellipsoid is too small, far below.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Squared Mahalanobis radius of the 3-sigma ellipsoid in three dimensions: the chi-square
+#: quantile with 3 degrees of freedom at 0.9973 (scipy.stats.chi2.ppf(0.9973, 3)).
+CHI2_3SIGMA_3D = 14.1563
+
+
+@dataclass(frozen=True)
+class NavigationFigures:
+    """One vehicle's navigation figures over a run (NaN where nothing was measured).
+
+    Attributes
+    ----------
+    error_rms_m, error_max_m : float
+        RMS and largest distance between the believed and the true position [m].
+    final_error_m : float
+        That distance at the vehicle's last step [m].
+    distance_m : float
+        Distance the vehicle truly travelled [m].
+    drift_percent : float
+        Final error over distance travelled, in percent (what dead reckoning drifts).
+    consistency : float
+        Share of steps at which the truth lies inside the 3-sigma ellipsoid, in [0, 1].
+    """
+
+    error_rms_m: float
+    error_max_m: float
+    final_error_m: float
+    distance_m: float
+    drift_percent: float
+    consistency: float
+
+
+def navigation_errors(truth: np.ndarray, belief: np.ndarray) -> np.ndarray:
+    """Distance between believed and true positions [m].
+
+    Parameters
+    ----------
+    truth, belief : numpy.ndarray
+        (..., T, 3) positions in map_ned [m] (NaN rows: a step not seen).
+
+    Returns
+    -------
+    numpy.ndarray
+        (..., T) errors [m], NaN where either is missing.
+    """
+    return np.linalg.norm(np.asarray(belief, float) - np.asarray(truth, float), axis=-1)
+
+
+def inside_3sigma(truth: np.ndarray, belief: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """Whether each true position lies inside the believed 3-sigma ellipsoid.
+
+    Parameters
+    ----------
+    truth, belief : numpy.ndarray
+        (T, 3) positions [m].
+    cov : numpy.ndarray
+        (T, 3, 3) covariance of the believed position [m^2].
+
+    Returns
+    -------
+    numpy.ndarray
+        (T,) float: 1.0 inside, 0.0 outside, NaN where a row is missing or the covariance is
+        singular.
+    """
+    e = np.asarray(truth, float) - np.asarray(belief, float)
+    cov = np.asarray(cov, float)
+    out = np.full(len(e), np.nan)
+    ok = np.isfinite(e).all(axis=1) & np.isfinite(cov).all(axis=(1, 2))
+    ok &= np.linalg.det(np.where(ok[:, None, None], cov, np.eye(3))) > 0
+    if ok.any():
+        d2 = np.einsum('ti,ti->t', e[ok], np.linalg.solve(cov[ok], e[ok][..., None])[..., 0])
+        out[ok] = (d2 <= CHI2_3SIGMA_3D).astype(float)
+    return out
+
+
+def figures(truth: np.ndarray, belief: np.ndarray, cov: np.ndarray) -> NavigationFigures:
+    """A vehicle's :class:`NavigationFigures` from its (T, 3) true and believed positions
+    and the (T, 3, 3) covariances of the belief (steps missing in either are left out)."""
+    truth = np.asarray(truth, float)
+    err = navigation_errors(truth, belief)
+    seen = np.isfinite(err)
+    if not seen.any():
+        nan = math.nan
+        return NavigationFigures(nan, nan, nan, nan, nan, nan)
+    e = err[seen]
+    path = truth[np.isfinite(truth).all(axis=1)]
+    distance = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(path) > 1 else 0.0
+    inside = inside_3sigma(truth, belief, cov)
+    final = float(e[-1])
+    return NavigationFigures(
+        error_rms_m=float(np.sqrt(np.mean(e ** 2))), error_max_m=float(e.max()),
+        final_error_m=final, distance_m=distance,
+        drift_percent=100.0 * final / distance if distance > 0 else math.nan,
+        consistency=float(np.nanmean(inside)) if np.isfinite(inside).any() else math.nan)
+
+
+def covariance_from_upper(upper: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) symmetric covariances from (..., 6) upper triangles [xx, xy, xz, yy, yz,
+    zz], as the monitor keeps them."""
+    u = np.asarray(upper, float)
+    xx, xy, xz, yy, yz, zz = (u[..., i] for i in range(6))
+    return np.stack([np.stack([xx, xy, xz], -1), np.stack([xy, yy, yz], -1),
+                     np.stack([xz, yz, zz], -1)], -2)

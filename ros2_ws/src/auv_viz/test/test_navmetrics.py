@@ -1,0 +1,49 @@
+"""The navigation figures: error, drift, and the consistency of a filter's covariance."""
+
+import math
+
+import numpy as np
+
+from auv_viz import navmetrics
+
+
+def test_a_consistent_estimate_keeps_the_truth_inside_its_3_sigma_ellipsoid():
+    rng = np.random.default_rng(3)
+    T = 4000
+    truth = np.cumsum(np.full((T, 3), [1.0, 0.5, 0.0]), axis=0)
+    sigma = np.array([2.0, 1.0, 0.3])
+    belief = truth + rng.normal(0.0, sigma, (T, 3))
+    cov = np.broadcast_to(np.diag(sigma ** 2), (T, 3, 3))
+    f = navmetrics.figures(truth, belief, cov)
+    assert 0.99 <= f.consistency <= 1.0
+    assert math.isclose(f.error_rms_m, math.sqrt((sigma ** 2).sum()), rel_tol=0.05)
+    overconfident = navmetrics.figures(truth, belief, cov / 25.0)
+    assert overconfident.consistency < 0.5
+
+
+def test_drift_is_the_final_error_over_the_distance_travelled():
+    truth = np.stack([np.linspace(0.0, 1000.0, 101), np.zeros(101), np.zeros(101)], axis=1)
+    belief = truth.copy()
+    belief[:, 1] = np.linspace(0.0, 10.0, 101)          # 10 m off after 1000 m: 1 %
+    f = navmetrics.figures(truth, belief, np.broadcast_to(np.eye(3), (101, 3, 3)))
+    assert math.isclose(f.distance_m, 1000.0)
+    assert math.isclose(f.drift_percent, 1.0)
+    assert math.isclose(f.final_error_m, f.error_max_m)
+
+
+def test_missing_steps_and_singular_covariances_are_left_out():
+    truth = np.zeros((4, 3))
+    belief = np.array([[0.0, 0, 0], [np.nan] * 3, [0.1, 0, 0], [5.0, 0, 0]])
+    cov = np.stack([np.eye(3), np.eye(3), np.zeros((3, 3)), np.eye(3)])
+    inside = navmetrics.inside_3sigma(truth, belief, cov)
+    assert inside[0] == 1.0 and math.isnan(inside[1]) and math.isnan(inside[2])
+    assert inside[3] == 0.0
+    assert navmetrics.figures(truth, belief, cov).consistency == 0.5
+    empty = navmetrics.figures(truth, np.full((4, 3), np.nan), cov)
+    assert math.isnan(empty.error_rms_m) and math.isnan(empty.consistency)
+
+
+def test_covariances_are_rebuilt_symmetric_from_their_upper_triangles():
+    c = navmetrics.covariance_from_upper(np.array([[1.0, 2, 3, 4, 5, 6]]))
+    assert c.shape == (1, 3, 3)
+    assert np.array_equal(c[0], c[0].T) and c[0, 0, 2] == 3 and c[0, 1, 2] == 5
