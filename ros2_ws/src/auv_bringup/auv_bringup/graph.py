@@ -274,6 +274,15 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
                             # the true world: moving, pop-up and uncharted obstacles drawn
                             # where they are, and latched on /scene/world for the plots
                             'world': world_parameters(m.world)}
+        if navigates(m):
+            # the believed hulls and their covariance beside the true ones, and the station
+            assert m.navigation is not None
+            params['/scene']['navigation'] = True
+            if any('usbl' in (m.navigation_of(k) or m.navigation).fixes
+                   for k in range(len(m.vehicles))):
+                params['/scene'].update(
+                    usbl_position=[float(x) for x in m.navigation.usbl.position],
+                    usbl_max_range=float(m.navigation.usbl.max_range))
         if m.sonar is not None:
             cone = m.sonar.to_parameters()
             params['/scene'].update(sonar_range=cone['sonar_range'],
@@ -296,15 +305,15 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
             **fleet, **schedule, **consensus_gains(m),
             'safety_distance': m.scenario.safety_distance, 'lost_at': lost_at[k],
             'holds': [x for h in holds for x in (h.at, h.duration)] or [0.0]}
-        if navigates(m):
+        nav = m.navigation_of(k)
+        if navigates(m) and nav is not None:
             # the simulator measures the truth with the sensors; the filter aboard turns
             # what they say into the odometry everything flying the vehicle reads
-            assert m.navigation is not None
-            params[f'{ns}/sim'].update(navsensors.sim_parameters(m.navigation, c.dropout,
+            params[f'{ns}/sim'].update(navsensors.sim_parameters(nav, c.dropout,
                                                                  c.sound_speed))
             params[f'{ns}/nav'] = {
                 'dt': dt, 'initial_pose': params[f'{ns}/sim']['initial_pose'],
-                'lost_at': lost_at[k], **m.navigation.to_parameters(),
+                'lost_at': lost_at[k], **nav.to_parameters(),
                 'nav_water_sound_speed': c.sound_speed}
         if m.sonar is not None:
             # the simulator pings the truth; the world model of the formation node waits

@@ -104,6 +104,8 @@ def _node_class():
                 return
             if t >= 0 and t % self.dt_ns == 0:
                 self.belief[name].put(t // self.dt_ns, (*eta, *cov))
+            if self.scene is not None:
+                self.scene.on_belief(self.index[name], data)
 
         def _on_path(self, name: str, msg: Path) -> None:
             self.paths[name] = convert.path_of(msg)

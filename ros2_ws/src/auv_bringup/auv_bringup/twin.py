@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 
 from auv_bringup.graph import GraphOptions, node_parameters
+from auv_common.comms import budget_of
+from auv_common.navreadings import RANGE_FIELDS
 from auv_common.reference import Reference
 from auv_control.smc import SlidingModeController, SmcGains
 from auv_formation.agent import AgentConfig, FormationAgent
@@ -35,7 +37,8 @@ from auv_formation.config import (
     formation_settings,
     hold_windows,
 )
-from auv_formation.packets import decode_frame, encode
+from auv_formation.packets import decode_frame, encode, fill_frame
+from auv_formation.ranging import NAVIGATION, navigation_body, ranges_of
 from auv_formation.smoothing import smooth_fleet
 from auv_nav import config as nav_config
 from auv_nav.ekf import Navigator
@@ -82,9 +85,12 @@ class _Vehicle:
     def __init__(self, sim: dict[str, Any], nav: dict[str, Any] | None = None):
         self.sim = Vehicle(VehicleConfig.from_parameters(sim))
         self.law = SlidingModeController(load_vehicle_params(), SmcGains())
-        self.nav = None if nav is None else Navigator(nav_config.from_parameters(nav).config)
+        self.setup = None if nav is None else nav_config.from_parameters(nav)
+        self.nav = None if self.setup is None else Navigator(self.setup.config)
+        self.ranging = self.setup is not None and self.setup.schedule.ranging
         self.believed_eta, self.believed_nu = self.sim.eta, self.sim.nu
         self.believed_cov: np.ndarray | None = None
+        self.ranges = np.zeros((0, len(RANGE_FIELDS)))   # heard at the step before
 
     @property
     def eta(self) -> np.ndarray:
@@ -97,6 +103,11 @@ class _Vehicle:
         if self.nav is None:
             self.believed_eta, self.believed_nu = self.sim.eta, self.sim.nu
             return
+        assert self.setup is not None
+        for sent, rho, bx, by, bz, sx, sy, sz in self.ranges.tolist():
+            self.nav.fuse_range((bx, by, bz), np.diag([sx * sx, sy * sy, sz * sz]), rho,
+                                self.setup.range_sigma(rho), at_step=int(sent))
+        self.ranges = np.zeros((0, len(RANGE_FIELDS)))
         e = self.nav.step(self.sim.k, self.sim.sensors())
         self.believed_eta = np.array([*e.position, e.yaw])
         self.believed_nu = np.asarray(e.velocity, float)
@@ -149,6 +160,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
     alive = [True] * V
     end, k = 'max_time', 0
     navigating = any(v.nav is not None for v in vehicles)
+    share = any(v.ranging for v in vehicles)
     belief: list[list[np.ndarray]] = []
     cov: list[list[np.ndarray]] = []
 
@@ -179,15 +191,23 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
                 ping = vehicle.sim.ping(others=fleet)
                 if ping is not None:
                     pings[names[i]].append(ping)
-            for r in records[i]:
-                if r.verdict is Verdict.PACKET:
-                    agent.receive(decode_frame(r.payload).state)
+            heard = [r for r in records[i] if r.verdict is Verdict.PACKET]
+            for r in heard:
+                agent.receive(decode_frame(r.payload).state)
+            if vehicle.ranging:
+                assert vehicle.setup is not None
+                vehicle.ranges = ranges_of([(r.sent_step, r.travel_ns, r.payload)
+                                            for r in heard], channel.config.bitrate,
+                                           vehicle.setup.spec.sound_speed, decode_frame)
             out = agent.step(k, vehicle.believed_eta[:3],
                              holding=any(a <= k < b for a, b in holds[i]))
             th[i] = out.theta
             tr[i] = float(np.linalg.norm(vehicle.eta[:3] - np.array(out.reference.pose[:3])))
             if channel.schedule.sends(i, k):
-                packets[i] = encode(out.packet)
+                # with ranging in the fleet, every navigating vehicle says how sure it is
+                packets[i] = (fill_frame(out.packet, [(NAVIGATION, navigation_body(
+                    vehicle.believed_cov))], budget_of(channel.config)).data
+                    if share and vehicle.believed_cov is not None else encode(out.packet))
             vehicle.step(out.reference)
         theta.append(th)
         track.append(tr)

@@ -1,16 +1,16 @@
 # A survey near the seabed, out of the USBL station's reach for a stretch. The fleet sets out
-# near the station, in formation, and crosses the field to its far corner 80 m above a flat
+# near the station, in formation, and crosses the field to its far corner 50 m above a flat
 # seabed (the DVL keeps bottom lock). The station, over the start, measures to 800 m of slant
 # range: beyond it the vehicles dead-reckon on their IMU, DVL and depth sensor alone, and their
 # navigation error grows with the distance flown until the run ends.
 name: survey-ins
 bounds: {min: [0, 0, 0], max: [1000, 1000, 200]}   # metres, map_ned (z = depth, down)
 safety_distance: 5.0                               # l_min, metres
-obstacles:
-  - {center: [300, 300, 120], radius: 40}
-  - {center: [600, 600, 120], radius: 40}
-  - {center: [450, 760, 120], radius: 35}
-  - {center: [760, 450, 120], radius: 35}
+obstacles:                       # boulders on the seabed, in the way of the survey
+  - {center: [300, 300, 150], radius: 40}
+  - {center: [600, 600, 150], radius: 40}
+  - {center: [450, 760, 150], radius: 35}
+  - {center: [760, 450, 150], radius: 35}
 goal: [950, 950, 120]            # leader's goal; follower slots are goal + offset
 vehicles:                        # leader first; the followers start in their slots
   - {name: auv0, start: [40, 40, 120]}
@@ -41,4 +41,4 @@ navigation:
   model: ins-dvl
   fixes: [usbl]
   usbl: {position: [50, 50, 0], period: 10.0, noise: 0.005, max_range: 800.0}
-  seabed: 200.0              # m: 80 m below the fleet, within the DVL's bottom lock
+  seabed: 170.0              # m: 50 m below the fleet, well within the DVL's bottom lock

@@ -89,6 +89,14 @@ class UsblFix:
     variance: np.ndarray
 
 
+#: The columns of an acoustic range row, as the formation node hands ranges to the filter on
+#: ``nav/ranges`` (sensor_msgs/PointCloud2, float64 fields, one point per range): the step the
+#: frame was sent at, the range [m], where the sender believed it was [m, map_ned] and the
+#: standard deviations of that belief [m].
+RANGE_FIELDS = ('sent_step', 'range', 'beacon_x', 'beacon_y', 'beacon_z', 'sigma_x', 'sigma_y',
+                'sigma_z')
+
+
 @dataclass(frozen=True)
 class Readings:
     """The sensor readings due at one step; a sensor not due then is None."""

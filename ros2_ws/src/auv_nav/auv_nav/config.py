@@ -47,6 +47,9 @@ FILTER_PARAMETERS: dict[str, Param] = {
                          'two USBL periods plus the latency)'),
     'buffer_steps': Param(0, 'steps kept to fuse a late fix at its measurement time (0: twice '
                           'the fix latency plus 10)', natural),
+    'range_noise': Param([0.5, 0.002], "an acoustic range's standard deviation: a floor [m] and "
+                         "a fraction of the range (the sound speed the vehicles assume is off "
+                         "the water's by about that much)", vector(2)),
 }
 
 #: Every parameter of the node ``nav``.
@@ -71,6 +74,12 @@ class NavSetup:
     config: NavigatorConfig
     schedule: Schedule
     spec: NavigationSpec
+    range_noise: tuple[float, float] = (0.5, 0.002)   # m, fraction of the range
+
+    def range_sigma(self, distance: float) -> float:
+        """The standard deviation of an acoustic range of ``distance`` [m]."""
+        floor, fraction = self.range_noise
+        return floor + fraction * abs(distance)
 
 
 def from_parameters(values: Mapping[str, Any], *, checked: bool = False) -> NavSetup:
@@ -118,4 +127,7 @@ def from_parameters(values: Mapping[str, Any], *, checked: bool = False) -> NavS
         depth_config=tuple(v['depth_config']), usbl_config=tuple(v['usbl_config']),
         sensor_timeout=float(v['sensor_timeout']), fix_timeout=fix_timeout,
         buffer_steps=buffer_steps)
-    return NavSetup(config, s, spec)
+    floor, fraction = (float(x) for x in v['range_noise'])
+    if not (floor >= 0 and fraction >= 0):
+        raise ParameterError('range_noise', 'must be two numbers >= 0', list(v['range_noise']))
+    return NavSetup(config, s, spec, (floor, fraction))

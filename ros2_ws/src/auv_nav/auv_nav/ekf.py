@@ -81,9 +81,13 @@ DEFAULT_CONFIGS = {'imu': config_vector('yaw', 'vyaw', 'ax', 'ay', 'az'),
                    'usbl': config_vector('x', 'y', 'z')}
 #: Process-noise spectral densities per state [unit^2 / s]. x, y: a DVL scale error of 0.003 at
 #: about 1.5 m/s, correlated over about a minute, is (0.0045 m/s)^2 x 60 s per s; u, v, w: the
-#: unestimated accelerometer bias (0.005 m/s^2)^2 over a 0.2 s DVL period, doubled; c_x, c_y:
-#: a current wandering by 0.03 m/s over a minute (2 sigma^2 / tau of a Gauss-Markov current).
-DEFAULT_PROCESS_NOISE = (1e-3, 1e-3, 1e-4, 1e-6, 1e-5, 1e-5, 1e-5, 1e-4, 0.0, 3e-5, 3e-5)
+#: unestimated accelerometer bias b = 0.005 m/s^2 integrated, which drifts the velocity by b t:
+#: a random walk that grows as much over a minute has the density b^2 x 60 s (in bottom lock
+#: the DVL corrects the velocity five times a second anyway; in water-track it must not look
+#: surer than the current, or the filter explains the accelerometers' drift as current);
+#: c_x, c_y: a current wandering by 0.03 m/s over a minute (2 sigma^2 / tau of a
+#: Gauss-Markov current).
+DEFAULT_PROCESS_NOISE = (1e-3, 1e-3, 1e-4, 1e-6, 1.5e-3, 1.5e-3, 1.5e-3, 1e-4, 0.0, 3e-5, 3e-5)
 #: Standard deviation of the current at launch [m/s]: nothing is known of it but its scale.
 CURRENT_SIGMA = 0.2
 # Where the step's terms go in the Jacobians F (state) and G (input [omega, a_x, a_y, a_z]).
@@ -316,6 +320,7 @@ class Navigator:
         self._heard: dict[str, int] = {}
         self.fixes_fused = 0
         self.fixes_dropped = 0
+        self.ranges_dropped = 0
 
     # ---- the step API ---------------------------------------------------------------------
     def step(self, k: int, readings: Readings | None = None, *, imu: ImuReading | None = None,
@@ -381,7 +386,8 @@ class Navigator:
                         fixes_dropped=self.fixes_dropped)
 
     def fuse_range(self, beacon_position, beacon_cov, measured_range: float,
-                   range_sigma: float, *, independent: bool = False) -> Estimate:
+                   range_sigma: float, *, independent: bool = False,
+                   at_step: int | None = None) -> Estimate:
         """Fuse a one-way-travel-time range to a beacon whose position is itself uncertain.
 
         The range is the travel time times the sound speed the vehicle assumes (the caller
@@ -409,6 +415,11 @@ class Navigator:
             Standard deviation of the range measurement [m], >= 0.
         independent : bool
             The beacon's error is independent of this vehicle's (plain update, no CI).
+        at_step : int or None
+            The step the range was measured at (an acoustic packet's send step: it arrives
+            later), fused there by rewinding and replaying the buffer as a late USBL fix is;
+            None: the current step. A range older than the buffer is dropped and counted in
+            ``ranges_dropped``.
 
         Returns
         -------
@@ -430,9 +441,11 @@ class Navigator:
             raise InputError(f'fuse_range: non-finite or negative input (beacon {b}, range '
                              f'{rho}, sigma {sigma})')
         update = ('range', b, Sb, rho, sigma * sigma, bool(independent))
-        self._apply(update)
-        self._buffer[-1].updates.append(update)
-        self._buffer[-1].x, self._buffer[-1].P = self.x.copy(), self.P.copy()
+        m = self._k if at_step is None else int(at_step)
+        if m > self._k:
+            raise InputError(f'fuse_range: measured at step {m}, after the current {self._k}')
+        if not self._fuse_at(m, update):
+            self.ranges_dropped += 1
         return self.estimate()
 
     # ---- internals ------------------------------------------------------------------------
@@ -474,13 +487,20 @@ class Navigator:
         if off or m > k:
             raise InputError(f'step {k}: a fix measured at t={fix.t_measured_ns} ns, off the '
                              f'step grid or in the future')
-        oldest = self._buffer[0].k
-        if m < oldest:
+        update = ('fix', np.asarray(fix.position, dtype=float),
+                  np.asarray(fix.variance, dtype=float))
+        if not self._fuse_at(m, update):
             self.fixes_dropped += 1
             return
         self._heard['usbl'] = k * self.dt_ns
-        update = ('fix', np.asarray(fix.position, dtype=float),
-                  np.asarray(fix.variance, dtype=float))
+        self.fixes_fused += 1
+
+    def _fuse_at(self, m: int, update: tuple) -> bool:
+        """Fuse ``update``, measured at step m, there: rewind to the posterior of m, update,
+        replay the stored steps after it. False when m is older than the buffer."""
+        oldest = self._buffer[0].k
+        if m < oldest:
+            return False
         i = m - oldest
         rec = self._buffer[i]
         assert rec.x is not None and rec.P is not None
@@ -494,7 +514,7 @@ class Navigator:
             for u in rec.updates:
                 self._apply(u)
             rec.x, rec.P = self.x.copy(), self.P.copy()
-        self.fixes_fused += 1
+        return True
 
     def _predict(self, inp: _Input, dt: float) -> None:
         # Python floats throughout: arithmetic on numpy scalars costs ten times as much here

@@ -27,14 +27,21 @@ from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStam
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.task import Future
-from sensor_msgs.msg import Imu
+from sensor_msgs.msg import Imu, PointCloud2, PointField
 
 from auv_common import convert, qos
 from auv_common.badinput import BadInput
 from auv_common.errors import InputError
 from auv_common.frames import body_frame
 from auv_common.geometry import yaw_from_quaternion
-from auv_common.navreadings import DepthReading, DvlReading, ImuReading, Readings, UsblFix
+from auv_common.navreadings import (
+    RANGE_FIELDS,
+    DepthReading,
+    DvlReading,
+    ImuReading,
+    Readings,
+    UsblFix,
+)
 from auv_common.node import run
 from auv_common.params import declare_parameters
 from auv_common.stamps import NS_PER_S, step_ns
@@ -85,10 +92,23 @@ def usbl_fix(msg: PoseWithCovarianceStamped) -> UsblFix:
     return UsblFix(t, np.array([p.x, p.y, p.z]), np.array([c[0], c[7], c[14]], dtype=float))
 
 
+def ranges_rows(msg: PointCloud2) -> np.ndarray:
+    """The (M, 8) range rows (:data:`auv_common.navreadings.RANGE_FIELDS`) of a
+    ``nav/ranges`` cloud; InputError when its fields are not those, as float64."""
+    names = tuple(f.name for f in msg.fields)
+    if (names != RANGE_FIELDS or any(f.datatype != PointField.FLOAT64 for f in msg.fields)
+            or msg.point_step != 8 * len(RANGE_FIELDS)
+            or len(msg.data) != msg.point_step * msg.width * max(msg.height, 1)):
+        raise InputError(f'nav/ranges: fields {list(names)}, expected {list(RANGE_FIELDS)} '
+                         f'as float64')
+    return np.frombuffer(bytes(msg.data), dtype='<f8').reshape(-1, len(RANGE_FIELDS))
+
+
 _READERS = {'imu': (Imu, 'imu', imu_reading),
             'dvl': (TwistWithCovarianceStamped, 'dvl', dvl_reading),
             'depth': (PoseWithCovarianceStamped, 'depth', depth_reading),
-            'fix': (PoseWithCovarianceStamped, 'usbl/fix', usbl_fix)}
+            'fix': (PoseWithCovarianceStamped, 'usbl/fix', usbl_fix),
+            'ranges': (PointCloud2, 'nav/ranges', ranges_rows)}
 
 
 def covariance6(cov4: np.ndarray) -> np.ndarray:
@@ -110,6 +130,7 @@ class NavNode(Node):
         self.dt_ns = step_ns(v['dt'])
         setup = config.from_parameters(v, checked=True)
         self.schedule = s = setup.schedule
+        self.setup = setup
         self.nav = Navigator(setup.config)
         self.lost_ns = (int(round(v['lost_at'] * NS_PER_S)) if v['lost_at'] >= 0 else None)
         self.done = Future()
@@ -121,7 +142,7 @@ class NavNode(Node):
         self._odom = convert.new_odometry(body_frame(self.get_namespace()))
         self._odom_pub = self.create_publisher(Odometry, 'odom', qos.LOCKSTEP)
         for src in SOURCES:
-            if src == 'fix' and not s.usbl:
+            if (src == 'fix' and not s.usbl) or (src == 'ranges' and not s.ranging):
                 continue
             cls, topic, _ = _READERS[src]
             self.create_subscription(cls, topic, functools.partial(self._on, src),
@@ -140,11 +161,25 @@ class NavNode(Node):
             self.bad.bad(source, 'stamp off its schedule', 'ignored (the step waits for the '
                          'real one)', f't={t / 1e9:.3f} s')
             return
-        at = step + self.schedule.latency if source == 'fix' else step
+        at = (step + self.schedule.latency if source == 'fix' else
+              step + 1 if source == 'ranges' else step)
         if at < self.k or at in self._pending[source]:
             return                                   # a transient-local replay, a duplicate
-        reading: Any = _READERS[source][2](msg)
-        if not reading_is_finite(reading):
+        try:
+            reading: Any = _READERS[source][2](msg)
+        except InputError as exc:
+            self.bad.bad(source, 'wrong layout', 'ignored for the step', str(exc))
+            reading = None
+        if reading is None:
+            pass
+        elif source == 'ranges':
+            if not np.isfinite(reading).all():
+                self.bad.bad(source, 'non-finite value', 'ignored for the step (the filter '
+                             'goes on without them)', f't={t / 1e9:.3f} s')
+                reading = None
+            else:
+                self.bad.valid(source)
+        elif not reading_is_finite(reading):
             self.bad.bad(source, 'non-finite value', 'ignored for the step (the filter goes '
                          'on without it)', f't={t / 1e9:.3f} s: {reading}')
             reading = None
@@ -160,6 +195,9 @@ class NavNode(Node):
             if any(k not in self._pending[src] for src in due):
                 return
             got = {src: self._pending[src].pop(k) for src in due}
+            rows = got.get('ranges')
+            if rows is not None:
+                self._fuse_ranges(rows)
             readings = Readings(imu=got.get('imu'), dvl=got.get('dvl'), depth=got.get('depth'),
                                 fix=got.get('fix'))
             try:
@@ -179,6 +217,16 @@ class NavNode(Node):
                 self.done.set_result(0)
                 return
             self.k = k + 1
+
+    def _fuse_ranges(self, rows: np.ndarray) -> None:
+        """Fuse the ranges heard at the step before, each at the step its frame was sent."""
+        for sent, rho, bx, by, bz, sx, sy, sz in rows.tolist():
+            try:
+                self.nav.fuse_range((bx, by, bz), np.diag([sx * sx, sy * sy, sz * sz]), rho,
+                                    self.setup.range_sigma(rho), at_step=int(sent))
+            except InputError as exc:
+                self.bad.bad('ranges', 'refused by the filter', 'that range left out',
+                             str(exc))
 
     def _publish(self, est) -> None:
         msg = convert.fill_odometry(self._odom, est.t_ns, (*est.position, est.yaw),

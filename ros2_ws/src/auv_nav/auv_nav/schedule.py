@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from auv_common.navspec import NavigationSpec
 
 #: The inputs of a step, in the order a step reads them.
-SOURCES = ('imu', 'dvl', 'depth', 'fix')
+SOURCES = ('imu', 'dvl', 'depth', 'fix', 'ranges')
 
 
 @dataclass(frozen=True)
@@ -28,6 +28,9 @@ class Schedule:
         Whether USBL fixes are fused (``usbl`` in the spec's fixes).
     period, latency : int
         Steps between two USBL measurements, and from a measurement to its delivery (>= 1).
+    ranging : bool
+        Whether acoustic ranges are fused: step k (>= 1) then waits for the ranges the
+        formation node took from the frames it heard at step k - 1 (``nav/ranges``).
     """
 
     imu: int
@@ -36,6 +39,7 @@ class Schedule:
     usbl: bool
     period: int
     latency: int
+    ranging: bool = False
 
     @classmethod
     def from_spec(cls, spec: NavigationSpec, dt: float, water_sound_speed: float) -> Schedule:
@@ -51,7 +55,8 @@ class Schedule:
                    depth=spec.steps_between(dt, 'depth', 'nav_depth_rate'),
                    usbl='usbl' in spec.fixes,
                    period=spec.usbl_period_steps(dt, 'nav_usbl_period'),
-                   latency=spec.usbl_latency_steps(dt, water_sound_speed))
+                   latency=spec.usbl_latency_steps(dt, water_sound_speed),
+                   ranging='ranging' in spec.fixes)
 
     def due(self, k: int) -> tuple[str, ...]:
         """The inputs (of :data:`SOURCES`) due at step ``k``, in that order."""
@@ -59,6 +64,8 @@ class Schedule:
                                     ('depth', self.depth)) if k % n == 0]
         if self.is_delivery(k):
             out.append('fix')
+        if self.ranging and k >= 1:
+            out.append('ranges')
         return tuple(out)
 
     def is_delivery(self, k: int) -> bool:
@@ -70,4 +77,6 @@ class Schedule:
         """Whether step ``k`` is a sample step of ``source`` (for ``fix``: a measurement step)."""
         if source == 'fix':
             return k >= self.period and k % self.period == 0
+        if source == 'ranges':
+            return self.ranging
         return k % getattr(self, source) == 0

@@ -18,7 +18,9 @@ Schema (every key below; unknown keys are errors, like scenario files)::
     vehicles:                        # the leader first; names are ROS namespaces
       - {name: auv0, start: [10, 10, 10]}                       # offset defaults to [0, 0, 0]
       - {name: auv1, start: [130, 260, 200], offset: [-20, 20, 0],
-         plant: {mass: 1.2, added_mass: 0.8, damping: 1.3}}     # optional: see plant below
+         plant: {mass: 1.2, added_mass: 0.8, damping: 1.3},     # optional: see plant below
+         fixes: [ranging]}                                      # optional: its own fixes
+                                                                # (navigation.fixes below)
     plant_mismatch: 10               # optional, percent: each vehicle without its own `plant`
                                      # draws mass, added-mass and damping factors uniformly in
                                      # [1 - p, 1 + p] from the run's seed (the controller keeps
@@ -119,7 +121,7 @@ import numpy as np
 from auv_common import comms
 from auv_common.comms import ChannelModel, LossModel, Schedule, airtime_s, schedule_for
 from auv_common.errors import ParameterError
-from auv_common.navspec import NavigationSpec
+from auv_common.navspec import FIXES, NavigationSpec
 from auv_common.sonarspec import SonarSpec
 from auv_common.world import Obstacle, World
 from auv_planner.errors import ScenarioError
@@ -169,11 +171,15 @@ class Vehicle:
         Formation slot relative to the leader in map_ned axes [m]; (0, 0, 0) for the leader.
     plant : Plant or None
         Its own dynamics factors; None draws them from ``plant_mismatch``.
+    fixes : tuple of str or None
+        Its own position fixes (``usbl``, ``ranging``) instead of the mission's
+        ``navigation.fixes``; None: the mission's.
     """
     name: str
     start: tuple[float, float, float]
     offset: tuple[float, float, float]
     plant: Plant | None = None  # None: drawn from plant_mismatch (nominal if that is 0)
+    fixes: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -311,6 +317,13 @@ class Mission:
         """Vehicle names in fleet order, leader first."""
         return [v.name for v in self.vehicles]
 
+    def navigation_of(self, k: int) -> NavigationSpec | None:
+        """How vehicle k navigates: the mission's navigation with the vehicle's own fixes."""
+        own = self.vehicles[k].fixes
+        if self.navigation is None or own is None:
+            return self.navigation
+        return replace(self.navigation, fixes=own)
+
     def goal_of(self, k: int) -> np.ndarray:
         """Goal slot of vehicle k: the leader's goal plus its formation offset, metres."""
         return np.add(self.goal, self.vehicles[k].offset)
@@ -362,6 +375,7 @@ def _parse_fleet(sc: Scenario, data: Mapping, world: World) -> Mission:
     sonar = _sonar(data['sonar'], timing.dt) if 'sonar' in data else None
     navigation = (_navigation(data['navigation'], sc, timing.dt, comms)
                   if 'navigation' in data else None)
+    _vehicle_fixes(vehicles, navigation, comms)
     return Mission(leader.name, leader, tuple(goal.tolist()), vehicles, formation, comms,
                    timing, current, faults, mismatch, world, sonar, navigation)
 
@@ -374,6 +388,29 @@ def _sonar(raw: object, dt: float) -> SonarSpec:
     except ParameterError as exc:
         raise ScenarioError(exc.key, exc.problem, exc.value) from None
     return spec
+
+
+def _fixes(raw: object, key: str) -> tuple[str, ...]:
+    """A vehicle's own ``fixes``: distinct names of :data:`auv_common.navspec.FIXES`."""
+    if (not isinstance(raw, list) or any(not isinstance(f, str) or f not in FIXES for f in raw)
+            or len(set(raw)) != len(raw)):
+        raise ScenarioError(key, f'must be a list of distinct fixes of {list(FIXES)}', raw)
+    return tuple(raw)
+
+
+def _vehicle_fixes(vehicles: tuple[Vehicle, ...], navigation: NavigationSpec | None,
+                   c: CommsConfig) -> None:
+    """A vehicle's own fixes need the navigation block; its ranging, the acoustic channel."""
+    for k, v in enumerate(vehicles):
+        if v.fixes is None:
+            continue
+        key = f'vehicles[{k}].fixes'
+        if navigation is None or not navigation.active:
+            raise ScenarioError(key, 'needs a navigation: block with model: ins-dvl',
+                                list(v.fixes))
+        if 'ranging' in v.fixes and c.model is not ChannelModel.ACOUSTIC:
+            raise ScenarioError(key, f'ranging needs comms.model: acoustic (the model is '
+                                f'{c.model.value})', list(v.fixes))
 
 
 def _navigation(raw: object, sc: Scenario, dt: float, c: CommsConfig) -> NavigationSpec:
@@ -466,7 +503,7 @@ def _vehicles(sc: Scenario, goal: np.ndarray, raw: object,
     vehicles: list[Vehicle] = []
     for i, v in enumerate(raw):
         key = f'vehicles[{i}]'
-        v = mapping(v, key, {'name', 'start', 'offset', 'plant'}, {'name', 'start'})
+        v = mapping(v, key, {'name', 'start', 'offset', 'plant', 'fixes'}, {'name', 'start'})
         name = text(v['name'], f'{key}.name')
         if not name.isidentifier():
             raise ScenarioError(f'{key}.name', 'must be a valid ROS name (letters, digits, _)',
@@ -482,7 +519,8 @@ def _vehicles(sc: Scenario, goal: np.ndarray, raw: object,
         check_point(sc, goal + offset, f'{key}.offset (goal slot {(goal + offset).tolist()})',
                     index=chart)
         plant = _plant(v['plant'], f'{key}.plant') if 'plant' in v else None
-        vehicles.append(Vehicle(name, _v3(start), _v3(offset), plant))
+        fixes = _fixes(v['fixes'], f'{key}.fixes') if 'fixes' in v else None
+        vehicles.append(Vehicle(name, _v3(start), _v3(offset), plant, fixes))
     _check_spacing(vehicles, sc.safety_distance)
     return tuple(vehicles)
 

@@ -90,3 +90,35 @@ def test_auv_mission_refuses_a_bad_navigation_with_one_line_and_exit_2(tmp_path)
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and 'navigation.sensors.imu.rate' in lines[0] \
         and '7.0' in lines[0], r.stderr
+
+
+def two_vehicles(fixes, navigation=None, model='acoustic'):
+    data = copy.deepcopy(BASE)
+    data['vehicles'] = [{'name': 'auv0', 'start': [10, 10, 10]},
+                        {'name': 'auv1', 'start': [30, 10, 10], 'offset': [-20, 0, 0],
+                         'fixes': fixes}]
+    data['comms'] = {'model': model}
+    if navigation is not None:
+        data['navigation'] = navigation
+    return data
+
+
+def test_a_vehicle_may_have_fixes_of_its_own():
+    m = parse_mission(two_vehicles(['ranging'], {'model': 'ins-dvl', 'fixes': ['usbl']}))
+    assert m.navigation_of(0).fixes == ('usbl',)
+    assert m.navigation_of(1).fixes == ('ranging',)
+    assert m.navigation_of(1).usbl == m.navigation.usbl
+
+
+@pytest.mark.parametrize(('fixes', 'navigation', 'model', 'problem'), [
+    (['ranging'], None, 'acoustic', 'needs a navigation: block'),
+    (['ranging'], {'model': 'truth'}, 'acoustic', 'needs a navigation: block'),
+    (['ranging'], {'model': 'ins-dvl', 'fixes': []}, 'bernoulli', 'ranging needs comms.model'),
+    (['gps'], {'model': 'ins-dvl'}, 'acoustic', 'distinct fixes'),
+    (['usbl', 'usbl'], {'model': 'ins-dvl'}, 'acoustic', 'distinct fixes'),
+    ('usbl', {'model': 'ins-dvl'}, 'acoustic', 'distinct fixes'),
+])
+def test_bad_vehicle_fixes_are_refused_naming_the_vehicle(fixes, navigation, model, problem):
+    with pytest.raises(ScenarioError) as err:
+        parse_mission(two_vehicles(fixes, navigation, model))
+    assert err.value.key == 'vehicles[1].fixes' and problem in str(err.value), str(err.value)

@@ -45,6 +45,17 @@ for positions, its frame (``map_ned``: x, y horizontal, z depth, positive down):
   (confirmed: dots in the vehicle's colour; tentative: faint), and, in the title, the median
   distance of the confirmed estimates to the nearest true centre at their stamp. Heard tracks
   (``heard/<sender>``) are the sender's own estimates again and are not drawn.
+- ``navigation.png``: with vehicles that navigate (a belief of their own: ``/<ns>/odom`` differs
+  from ``/<ns>/ground_truth/odom`` or carries a position covariance), the navigation error
+  ``|p_believed - p_true|`` against time per vehicle (a line each) under the filter's bound
+  ``3 sqrt(trace P)`` (shaded), P the position block of ``odom``'s pose covariance: trace P is
+  the squared error the filter expects, so the bound holds the norm whatever the ellipsoid's
+  shape, where the largest eigenvalue would bound only the worst axis. Each USBL fix of
+  ``/<ns>/usbl/fix`` is marked at its measurement time (its stamp; a triangle, or a grey cross
+  for one out of range or lost, covariance[0] = -1); the legend gives each vehicle's RMS and
+  largest error and its consistency (auv_viz.navmetrics). Below, a top view of each vehicle's
+  believed track (dashed) against its true one (wide, light), with the fixes and the USBL
+  station of ``/scene``. A bag whose vehicles believe the truth draws no such figure.
 
 Progress (``reading BAG (N messages)...``, ``drawing yaw.png (4/6)``) goes to stderr; stdout
 carries only the paths of the figures written.
@@ -78,10 +89,11 @@ from auv_common.frames import TRUTH_TOPIC, WORLD_FRAME
 from auv_common.geometry import yaw_from_quaternion
 from auv_common.stop import interruptible
 from auv_common.world import Obstacle, World, world_from_parameters
-from auv_viz import metrics
+from auv_viz import metrics, navmetrics
 
 ODOM = re.compile(r'^/(?P<ns>[^/]+)/(ground_truth/)?odom$')
 NS_TOPICS = ('odom', 'path', 'control/error', 'reference')
+BELIEF, FIX = 'belief', 'usbl/fix'
 LOST = '/lockstep/lost'
 #: The true world the scene latches (auv_viz.scene_node) and each world model's tracks.
 WORLD_TOPIC = '/scene/world'
@@ -108,6 +120,19 @@ class Vehicle:
     err: np.ndarray | None = None  # (M, 4): x, y, z, yaw
     ref_t: np.ndarray | None = None
     ref_yaw: np.ndarray | None = None
+    # what the vehicle believed, when it is not the truth (/<ns>/odom beside ground_truth)
+    belief_stamp_ns: np.ndarray | None = None  # (B,) int
+    belief_p: np.ndarray | None = None  # (B, 3)
+    belief_cov: np.ndarray | None = None  # (B, 3, 3) position covariance [m^2]
+    # /<ns>/usbl/fix: measurement times [s], positions (F, 3), and whether each holds a fix
+    fix_t: np.ndarray | None = None
+    fix_p: np.ndarray | None = None
+    fix_ok: np.ndarray | None = None
+
+    @property
+    def navigates(self) -> bool:
+        """Whether the vehicle had a belief of its own (read by :func:`load_series`)."""
+        return self.belief_p is not None
 
 
 @dataclass
@@ -145,6 +170,7 @@ class MissionSeries:
     safety_distance: float | None = None
     world: World | None = None  # the true world of /scene/world; None: not recorded
     tracks: dict[str, Tracks] = field(default_factory=dict)  # vehicle -> its world/tracks
+    usbl: np.ndarray | None = None  # (3,) the USBL station of /scene [m]; None: not drawn
 
     @property
     def leader(self) -> str | None:
@@ -181,13 +207,19 @@ def load_series(path: Path | str, progress=None) -> MissionSeries:
                    {t.name.split('/')[1] for t in info.topics
                     if t.name.endswith('/path') and t.name.count('/') == 2}, key=natural_key)
     vehicles = {n: Vehicle(n) for n in names}
-    wanted = {f'/{n}/{s}': (n, s) for n in names for s in (*NS_TOPICS, TRACKS)}
-    # the flown track is the truth where the bag has it (what the vehicle believed otherwise)
+    wanted = {f'/{n}/{s}': (n, s) for n in names for s in (*NS_TOPICS, TRACKS, FIX)}
+    # the flown track is the truth where the bag has it (what the vehicle believed otherwise);
+    # odom beside it is kept raw: only a belief that is not the truth's bytes is decoded
     topics = {t.name for t in info.topics}
+    beliefs, compared = set(), set()
     for n in names:
         if f'/{n}/{TRUTH_TOPIC}' in topics:
-            del wanted[f'/{n}/odom']
+            wanted[f'/{n}/odom'] = (n, BELIEF)
             wanted[f'/{n}/{TRUTH_TOPIC}'] = (n, 'odom')
+            beliefs.add(f'/{n}/odom')
+            compared |= {f'/{n}/odom', f'/{n}/{TRUTH_TOPIC}'}
+    kept: dict[tuple[str, str], list[BagMessage]] = defaultdict(list)
+    usbl = None
     store = get_typestore(Stores.ROS2_JAZZY)
     raw: dict[tuple[str, str], list] = defaultdict(list)
     obstacles = None
@@ -205,8 +237,14 @@ def load_series(path: Path | str, progress=None) -> MissionSeries:
         topic = record.topic
         if topic == '/scene':
             if safety is None:  # the first whole scene says how thick the shells are
-                safety = _shell_thickness(_deserialize(store, record, info.path))
+                msg = _deserialize(store, record, info.path)
+                safety = _shell_thickness(msg)
+                usbl = _station(msg) if usbl is None else usbl
             continue
+        if topic in compared:
+            kept[wanted[topic]].append(record)
+            if topic in beliefs:
+                continue
         if topic not in wanted and topic not in ('/obstacles', '/comms/stats', LOST,
                                                  WORLD_TOPIC):
             continue
@@ -244,11 +282,46 @@ def load_series(path: Path | str, progress=None) -> MissionSeries:
             v.ref_t = np.array([_stamp(m) for m, _ in pts]) * 1e-9
             v.ref_yaw = np.array([yaw_from_quaternion(q.x, q.y, q.z, q.w) for _, q in pts])
     tracks = {name: _tracks(msgs) for (name, kind), msgs in raw.items() if kind == TRACKS}
+    for name, v in vehicles.items():
+        believed, true = kept.get((name, BELIEF), []), kept.get((name, 'odom'), [])
+        # the same bytes: the belief is the truth
+        if believed and [r.data for r in believed] != [r.data for r in true]:
+            _add_belief(v, [_deserialize(store, r, info.path) for r in believed])
+        fixes = raw.get((name, FIX))
+        if fixes:
+            v.fix_t = np.array([_stamp(m) for m in fixes], dtype=float) * 1e-9
+            v.fix_p = np.array([[m.pose.pose.position.x, m.pose.pose.position.y,
+                                 m.pose.pose.position.z] for m in fixes]).reshape(-1, 3)
+            v.fix_ok = np.array([m.pose.covariance[0] >= 0 for m in fixes], dtype=bool)
     return MissionSeries(vehicles=vehicles, obstacles=obstacles,
                          links={k: {f: np.asarray(a) for f, a in d.items()}
                                 for k, d in links.items()},
                          lost=_lost(lost_msgs, vehicles), safety_distance=safety,
-                         world=world, tracks=tracks)
+                         world=world, tracks=tracks, usbl=usbl)
+
+
+def _add_belief(v: Vehicle, msgs: list) -> None:
+    """Keep ``msgs`` (``/<ns>/odom``) as ``v``'s belief if it is one of its own: a position
+    covariance somewhere, or a position other than the truth's at a stamp both have."""
+    stamps = np.array([_stamp(m) for m in msgs], dtype=np.int64)
+    p = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z]
+                  for m in msgs], dtype=float).reshape(-1, 3)
+    cov = np.array([np.asarray(m.pose.covariance, dtype=float).reshape(6, 6)[:3, :3]
+                    for m in msgs]).reshape(-1, 3, 3)
+    differs = bool(np.any(cov != 0))
+    if not differs and v.odom_stamp_ns is not None and v.odom_p is not None:
+        _, i, j = np.intersect1d(stamps, v.odom_stamp_ns, return_indices=True)
+        differs = bool(np.any(p[i] != v.odom_p[j]))
+    if differs:
+        v.belief_stamp_ns, v.belief_p, v.belief_cov = stamps, p, cov
+
+
+def _station(msg) -> np.ndarray | None:
+    """The USBL station's position of a scene (marker ``usbl`` 0, auv_viz.scene), or None."""
+    for m in msg.markers:
+        if m.ns == 'usbl' and m.id == 0 and m.action == 0:
+            return np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z])
+    return None
 
 
 def _world(msg, record: BagMessage, bag: Path) -> World:
@@ -469,6 +542,79 @@ def track_errors(tracks: Tracks, world: World, kind: str = 'confirmed') -> np.nd
         return np.full(len(t), np.inf)
     d = np.linalg.norm(world.centers_at(t) - c[:, None, :], axis=-1)     # (K, M)
     return np.where(world.present(t), d, np.inf).min(axis=1)
+
+
+#: The navigation figure's bound on the error, in multiples of sqrt(trace P).
+NAV_SIGMAS = 3.0
+
+
+def error_bound(cov, n_sigma: float = NAV_SIGMAS) -> np.ndarray:
+    """The filter's bound on the norm of its position error: ``n_sigma sqrt(trace P)``.
+
+    Parameters
+    ----------
+    cov : array_like
+        (..., 3, 3) position covariances P [m^2].
+    n_sigma : float
+        Multiple of sqrt(trace P): the RMS error the filter expects.
+
+    Returns
+    -------
+    numpy.ndarray
+        (...,) bounds [m]; NaN where the trace is negative or not finite.
+    """
+    tr = np.trace(np.asarray(cov, dtype=float), axis1=-2, axis2=-1)
+    with np.errstate(invalid='ignore'):
+        return np.where(tr >= 0, n_sigma * np.sqrt(np.abs(tr)), np.nan)
+
+
+@dataclass
+class NavigationSeries:
+    """One vehicle's belief against its truth, on the stamps both have.
+
+    Attributes
+    ----------
+    t : (N,) ndarray
+        Stamps [s].
+    truth, belief : (N, 3) ndarray
+        True and believed positions [m, map_ned].
+    cov : (N, 3, 3) ndarray
+        Covariance of the believed position [m^2].
+    error : (N,) ndarray
+        ``|belief - truth|`` [m].
+    bound : (N,) ndarray
+        :func:`error_bound` of ``cov`` [m].
+    figures : auv_viz.navmetrics.NavigationFigures
+        RMS, largest and final error, drift and consistency over the recording.
+    """
+
+    t: np.ndarray
+    truth: np.ndarray
+    belief: np.ndarray
+    cov: np.ndarray
+    error: np.ndarray
+    bound: np.ndarray
+    figures: navmetrics.NavigationFigures
+
+
+def navigation_series(series: MissionSeries) -> dict[str, NavigationSeries]:
+    """Vehicle -> its :class:`NavigationSeries`, for every vehicle with a belief of its own
+    and a truth (empty for a bag whose vehicles believe the truth)."""
+    out = {}
+    for name, v in series.vehicles.items():
+        if (v.belief_stamp_ns is None or v.belief_p is None or v.belief_cov is None
+                or v.odom_stamp_ns is None or v.odom_p is None):
+            continue
+        stamps, i, j = np.intersect1d(v.belief_stamp_ns, v.odom_stamp_ns,
+                                      return_indices=True)
+        if not len(stamps):
+            continue
+        truth, belief, cov = v.odom_p[j], v.belief_p[i], v.belief_cov[i]
+        out[name] = NavigationSeries(
+            t=stamps * 1e-9, truth=truth, belief=belief, cov=cov,
+            error=navmetrics.navigation_errors(truth, belief), bound=error_bound(cov),
+            figures=navmetrics.figures(truth, belief, cov))
+    return out
 
 
 @dataclass
@@ -835,6 +981,78 @@ def fig_world_tracks(series: MissionSeries, world: World | None):
     return fig
 
 
+def fig_navigation(series: MissionSeries, nav: dict[str, NavigationSeries]):
+    """Figure: above, each navigating vehicle's navigation error [m] against time [s] under
+    its bound ``3 sqrt(trace P)`` (shaded), with its USBL fixes marked at their measurement
+    times; below, the top view (x-y, map_ned metres) of its believed track (dashed) against
+    its true one (wide, light), with the fixes and the USBL station (module docstring)."""
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    fig, (ae, at) = plt.subplots(2, 1, figsize=(8, 10.5), height_ratios=(1, 1.5))
+    colours = {name: f'C{k % 10}' for k, name in enumerate(series.vehicles)}
+    lost_fix = False
+    for name, n in nav.items():
+        c, f = colours[name], n.figures
+        ae.fill_between(n.t, 0.0, n.bound, where=np.isfinite(n.bound), color=c, alpha=0.15,
+                        lw=0, zorder=1)
+        ae.plot(n.t, n.bound, color=c, lw=0.6, alpha=0.5, zorder=2)
+        consistency = (f'{100 * f.consistency:.0f} % of steps inside the 3-sigma ellipsoid'
+                       if np.isfinite(f.consistency) else 'consistency unknown')
+        ae.plot(n.t, n.error, color=c, lw=1.3, zorder=3,
+                label=f'{name}: RMS {f.error_rms_m:.2f} m, max {f.error_max_m:.2f} m; '
+                      f'{consistency}')
+        v = series.vehicles[name]
+        if v.fix_t is not None and v.fix_ok is not None and len(v.fix_t):
+            ok = v.fix_ok
+            ae.scatter(v.fix_t[ok], np.interp(v.fix_t[ok], n.t, n.error), marker='^', s=28,
+                       color=c, edgecolor='k', lw=0.4, zorder=4)
+            ae.scatter(v.fix_t[~ok], np.zeros(int((~ok).sum())), marker='x', s=22,
+                       color='0.5', zorder=4)
+            lost_fix |= bool((~ok).any())
+    ae.set_xlabel('time [s] (simulated)')
+    ae.set_ylabel(f'navigation error [m]\n|p_believed - p_true| ({W})')
+    ae.set_ylim(bottom=0.0)
+    ae.grid(True, alpha=0.3)
+    handles, _ = ae.get_legend_handles_labels()
+    handles += [Patch(color='0.5', alpha=0.3, label=f'bound {NAV_SIGMAS:g} sqrt(trace P), P: '
+                      'position covariance of odom'),
+                Line2D([], [], color='0.3', marker='^', ls='', label='USBL fix (at its '
+                       'measurement time)')]
+    if lost_fix:
+        handles.append(Line2D([], [], color='0.5', marker='x', ls='',
+                              label='USBL: no fix (out of range or lost)'))
+    ae.legend(handles=handles, fontsize=7, loc='upper left')
+    ae.set_title('Navigation error of each vehicle: what it believes (/<ns>/odom) against '
+                 'the truth', fontsize=10)
+    for name, n in nav.items():
+        c = colours[name]
+        at.plot(n.truth[:, 0], n.truth[:, 1], color=c, **FLOWN)
+        at.plot(n.belief[:, 0], n.belief[:, 1], color=c, **PLANNED)
+        v = series.vehicles[name]
+        if v.fix_p is not None and v.fix_ok is not None and v.fix_ok.any():
+            at.scatter(v.fix_p[v.fix_ok, 0], v.fix_p[v.fix_ok, 1], color=c, marker='^', s=22,
+                       edgecolor='k', lw=0.4, zorder=5)
+    title = 'Top view: believed track (dashed) against the true one (wide, light)'
+    if series.usbl is not None:
+        pts = np.concatenate([np.concatenate([n.truth, n.belief]) for n in nav.values()])
+        lo, hi = pts[:, :2].min(axis=0), pts[:, :2].max(axis=0)
+        margin = 0.5 * max(float(np.max(hi - lo)), 1.0)
+        x, y = series.usbl[:2]
+        if np.all(series.usbl[:2] >= lo - margin) and np.all(series.usbl[:2] <= hi + margin):
+            at.scatter(x, y, color='k', marker='*', s=90, zorder=6, label='USBL station')
+            at.legend(fontsize=7, loc='best')
+        else:  # a far station would shrink the tracks to a dot
+            title += f'\n(USBL station at x {x:.0f}, y {y:.0f} m, outside the view)'
+    at.set_title(title, fontsize=10)
+    at.set_xlabel(f'x [m] ({W})')
+    at.set_ylabel(f'y [m] ({W})')
+    at.set_aspect('equal', adjustable='datalim')
+    at.grid(True, alpha=0.3)
+    return fig
+
+
 def _window_shares(d: dict[str, np.ndarray], window: float):
     """Delivered, dropped and out-of-range shares of the packets sent over the ``window`` s
     before each stats time (from the cumulative counts); NaN where none was sent."""
@@ -1017,6 +1235,12 @@ def make_figures(bag: Path | str, out: Path | str, *, fmt: str = 'png',
         todo.append(('world_tracks', lambda: fig_world_tracks(series, series.world)))
     else:
         report.skipped['world_tracks'] = 'no /<ns>/world/tracks topics (a mission without sonar)'
+    nav = navigation_series(series)
+    if nav:
+        todo.append(('navigation', lambda: fig_navigation(series, nav)))
+    else:
+        report.skipped['navigation'] = ('no belief of its own: /<ns>/odom is the truth (a '
+                                        'mission without navigation)')
     for k, (name, draw) in enumerate(todo, start=1):
         path = out / f'{name}.{fmt}'
         if progress is not None:

@@ -26,6 +26,20 @@ the hulls:
   frame, frame-locked as the hulls: a translucent fan in the sonar's horizontal plane and the
   outline of the whole cone (range, horizontal and vertical opening).
 
+With navigation (``SceneConfig.navigation``: each vehicle's ``odom`` is a filter's estimate,
+not the truth) the hulls above stay on the truth and each vehicle with a belief also gets:
+
+- **believed hull**: a translucent ghost of the hull in the frame of what the vehicle believes,
+  ``<ns>/base_link_frd`` (``/tf`` from ``odom``), frame-locked as the true one;
+- **belief ellipsoid**: the 3-sigma ellipsoid of the believed position's covariance P (the
+  position block of ``odom``'s pose covariance), a sphere marker in ``map_ned`` at the believed
+  position, its axes along P's eigenvectors and its diameters 2 x 3 sqrt(eigenvalue)
+  (:func:`covariance_ellipsoids`), redrawn at every scene since it has no frame to move with;
+
+and, given a USBL station (``SceneConfig.usbl_position``), a marker and a label at the
+station, with its ``usbl_max_range`` (the largest slant range with a fix) as a translucent ring
+at the surface (z = 0) around it.
+
 Formation error of follower i (leader first, index 0), as the launcher's summary defines it:
 ``|(p_i - p_0) - (o_i - o_0)|``, from positions of one stamp. Link statistics come from the
 channel's ``/comms/stats`` statuses 'comms: a -> b' (values as strings); :func:`link_table`
@@ -72,6 +86,13 @@ UNCHARTED_RGBA: RGBA = (0.8, 0.25, 0.8, 0.45)
 CONE_FAN_ALPHA, CONE_EDGE_ALPHA = 0.12, 0.6
 #: Largest arc of a sonar cone's drawing between two of its points [deg].
 CONE_STEP_DEG = 10.0
+#: Opacity of a believed hull (a ghost beside the true one) and of a belief ellipsoid.
+GHOST_ALPHA, ELLIPSOID_ALPHA = 0.35, 0.2
+#: Standard deviations along each principal axis of a belief ellipsoid.
+N_SIGMA = 3.0
+#: The USBL station's colour, and its range ring's opacity and segment count.
+USBL_RGBA: RGBA = (1.0, 0.85, 0.1, 1.0)
+RING_ALPHA, RING_SEGMENTS = 0.35, 96
 
 
 class Shape(IntEnum):
@@ -116,8 +137,10 @@ def colour(k: int, alpha: float = 1.0) -> RGBA:
 class SceneConfig:
     """The fleet (names, leader first; offsets (N, 3) m), the leader's goal (None: no goal
     slots), sizes in metres, the true world (its obstacles that are not charted static ones
-    are drawn from it; empty: none), and the sonar every vehicle carries with each vehicle's
-    sonar frame (None: no cones). Validated at construction: a bad value raises
+    are drawn from it; empty: none), the sonar every vehicle carries with each vehicle's
+    sonar frame (None: no cones), whether the vehicles navigate (believed hulls and belief
+    ellipsoids) and the USBL station's position in map_ned [m] (None: none) and largest slant
+    range [m] (0: no ring). Validated at construction: a bad value raises
     :class:`ParameterError` naming the parameter."""
 
     names: tuple[str, ...]
@@ -133,6 +156,10 @@ class SceneConfig:
     world: World = field(default_factory=World)
     sonar: SonarSpec | None = None
     sonar_frames: tuple[str, ...] = ()
+    navigation: bool = False
+    usbl_position: Vec3 | None = None
+    usbl_max_range: float = 0.0
+    station_diameter: float = 3.0
     #: Indices in ``world`` of the obstacles drawn from it (all but the charted static ones),
     #: and of those among them that change between whole scenes (moving or popping up).
     drawn: tuple[int, ...] = field(init=False, default=())
@@ -141,6 +168,8 @@ class SceneConfig:
     #: scene would otherwise spend most of its time on them.
     cone_points: tuple[tuple[Vec3, ...], tuple[Vec3, ...]] = field(init=False,
                                                                   default=((), ()))
+    #: The USBL range ring's points (:func:`ring_points`), built once.
+    ring: tuple[Vec3, ...] = field(init=False, default=())
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'names', name_list('vehicles', list(self.names)))
@@ -178,6 +207,18 @@ class SceneConfig:
             fan, edges = cone_geometry(self.sonar)
             object.__setattr__(self, 'cone_points', (tuple(_v3(q) for q in fan),
                                                      tuple(_v3(q) for q in edges)))
+        object.__setattr__(self, 'navigation', bool(self.navigation))
+        if self.usbl_position is not None:
+            p = tuple(self.usbl_position)
+            if len(p) != 3 or not all(math.isfinite(v) for v in p):
+                raise ParameterError('usbl_position', 'must be 3 finite numbers (or none)',
+                                     list(p))
+            object.__setattr__(self, 'usbl_position', _v3(p))
+        non_negative('usbl_max_range', self.usbl_max_range)
+        positive('station_diameter', self.station_diameter)
+        if self.usbl_position is not None and self.usbl_max_range > 0:
+            object.__setattr__(self, 'ring', tuple(
+                _v3(q) for q in ring_points(self.usbl_position, self.usbl_max_range)))
 
 
 @dataclass(frozen=True)
@@ -188,17 +229,36 @@ class Pose:
     yaw: float
 
 
+@dataclass(frozen=True)
+class Belief:
+    """What a vehicle believes of its position: the estimate in map_ned [m] and the upper
+    triangle (xx, xy, xz, yy, yz, zz) of its covariance [m^2]."""
+
+    position: Vec3
+    covariance: tuple[float, float, float, float, float, float]
+
+
 def _v3(p) -> Vec3:
     return float(p[0]), float(p[1]), float(p[2])
 
 
 def hull(k: int, cfg: SceneConfig) -> MarkerSpec:
-    """Vehicle k's hull in its body frame: x forward, centred on the origin."""
+    """Vehicle k's hull in its true body frame: x forward, centred on the origin."""
     d = cfg.hull_diameter
     return MarkerSpec('hulls', k, Shape.ARROW, frame=truth_frame(body_frame(cfg.names[k])),
                       frame_locked=True,
                       position=(-0.5 * cfg.hull_length, 0.0, 0.0),
                       scale=(cfg.hull_length, d, 1.5 * d), rgba=colour(k))
+
+
+def belief_hull(k: int, cfg: SceneConfig) -> MarkerSpec:
+    """Vehicle k's hull where it believes it is: the hull's arrow, translucent (ns
+    ``belief_hulls``), in the believed body frame ``<ns>/base_link_frd``, frame-locked."""
+    d = cfg.hull_diameter
+    return MarkerSpec('belief_hulls', k, Shape.ARROW, frame=body_frame(cfg.names[k]),
+                      frame_locked=True,
+                      position=(-0.5 * cfg.hull_length, 0.0, 0.0),
+                      scale=(cfg.hull_length, d, 1.5 * d), rgba=colour(k, GHOST_ALPHA))
 
 
 def label(k: int, cfg: SceneConfig) -> MarkerSpec:
@@ -322,14 +382,133 @@ def sonar_cone(k: int, cfg: SceneConfig) -> list[MarkerSpec]:
                        points=edges)]
 
 
+def _quaternion_map() -> np.ndarray:
+    """(9, 16): a flattened rotation matrix times it is Bar-Itzhack's symmetric 4 x 4 matrix K
+    (flattened), whose eigenvector of the largest eigenvalue is the quaternion (x, y, z, w)."""
+    # K's entries as (sign, row, col) terms of R, divided by 3
+    terms = {(0, 0): '+00 -11 -22', (0, 1): '+10 +01', (0, 2): '+20 +02', (0, 3): '+21 -12',
+             (1, 1): '+11 -00 -22', (1, 2): '+21 +12', (1, 3): '+02 -20',
+             (2, 2): '+22 -00 -11', (2, 3): '+10 -01', (3, 3): '+00 +11 +22'}
+    w = np.zeros((9, 4, 4))
+    for (a, b), text in terms.items():
+        for term in text.split():
+            i, j = int(term[1]), int(term[2])
+            w[3 * i + j, a, b] = w[3 * i + j, b, a] = (1.0 if term[0] == '+' else -1.0) / 3.0
+    return w.reshape(9, 16)
+
+
+_K = _quaternion_map()
+#: Where each entry of a 3 x 3 symmetric matrix sits in its upper triangle (xx xy xz yy yz zz).
+_UPPER = [0, 1, 2, 1, 3, 4, 2, 4, 5]
+
+
+def quaternions_from_matrices(rotations) -> np.ndarray:
+    """Unit quaternions (x, y, z, w) of rotation matrices.
+
+    Parameters
+    ----------
+    rotations : array_like
+        (..., 3, 3) proper rotation matrices (orthonormal, determinant +1).
+
+    Returns
+    -------
+    numpy.ndarray
+        (..., 4) quaternions with w >= 0: the eigenvector of the largest eigenvalue of
+        Bar-Itzhack's matrix K (one small eigen-decomposition per matrix, and no branch on
+        which component is largest).
+    """
+    R = np.asarray(rotations, dtype=float)
+    k = (R.reshape(-1, 9) @ _K).reshape(-1, 4, 4)
+    q = np.linalg.eigh(k)[1][..., -1]
+    q = np.where(q[:, 3:] < 0, -q, q)
+    return q.reshape(*R.shape[:-2], 4)
+
+
+def covariance_ellipsoids(upper, n_sigma: float = N_SIGMA) -> tuple[np.ndarray, np.ndarray]:
+    """The n-sigma ellipsoids of position covariances, as a sphere marker draws them.
+
+    Parameters
+    ----------
+    upper : array_like
+        (V, 6) upper triangles (xx, xy, xz, yy, yz, zz) of covariances [m^2].
+    n_sigma : float
+        Standard deviations along each principal axis.
+
+    Returns
+    -------
+    diameters : (V, 3) ndarray
+        Full axis lengths 2 n_sigma sqrt(eigenvalue) [m], smallest first (a negative
+        eigenvalue of rounding counts as 0).
+    orientations : (V, 4) ndarray
+        Quaternions (x, y, z, w) turning the marker's x, y, z axes onto the eigenvectors.
+    """
+    cov = np.asarray(upper, dtype=float).reshape(-1, 6)[:, _UPPER].reshape(-1, 3, 3)
+    values, vectors = np.linalg.eigh(cov)
+    # eigh's vectors may form a left-handed frame: turn the last axis round
+    vectors[..., 2] *= np.sign(np.linalg.det(vectors))[..., None]
+    diameters = 2.0 * n_sigma * np.sqrt(np.clip(values, 0.0, None))
+    return diameters, quaternions_from_matrices(vectors)
+
+
+def belief_ellipsoids(cfg: SceneConfig, beliefs: Mapping[int, Belief]) -> list[MarkerSpec]:
+    """The 3-sigma ellipsoid of each belief's position (ns ``belief_ellipsoids``, id the
+    vehicle), a translucent sphere marker in the world frame at the believed position, in the
+    vehicle's colour; none without navigation, or for a covariance that is not finite or is
+    zero (a belief that claims to be exact)."""
+    if not cfg.navigation:
+        return []
+    keys = [k for k in sorted(beliefs)
+            if all(math.isfinite(c) for c in beliefs[k].covariance)
+            and any(beliefs[k].covariance)]
+    if not keys:
+        return []
+    diameters, quats = covariance_ellipsoids([beliefs[k].covariance for k in keys])
+    return [MarkerSpec('belief_ellipsoids', k, Shape.SPHERE, position=beliefs[k].position,
+                       orientation=(float(q[0]), float(q[1]), float(q[2]), float(q[3])),
+                       scale=_v3(d), rgba=colour(k, ELLIPSOID_ALPHA))
+            for k, d, q in zip(keys, diameters, quats, strict=True)]
+
+
+def ring_points(center, radius: float, n: int = RING_SEGMENTS) -> np.ndarray:
+    """(n + 1, 3) points [m] of a closed circle of ``radius`` [m] about ``center``'s x, y at
+    the surface (z = 0 of map_ned)."""
+    a = np.linspace(0.0, 2.0 * np.pi, n + 1)
+    return np.stack([center[0] + radius * np.cos(a), center[1] + radius * np.sin(a),
+                     np.zeros_like(a)], axis=-1)
+
+
+def usbl_station(cfg: SceneConfig) -> list[MarkerSpec]:
+    """The USBL station: a sphere at its position and a label above it (ns ``usbl``, ids 0,
+    1) and, with a range, the ring of ``usbl_max_range`` at the surface around it (ns
+    ``usbl_range``, a translucent line strip); none without a station."""
+    if cfg.usbl_position is None:
+        return []
+    x, y, z = cfg.usbl_position
+    d, h = cfg.station_diameter, cfg.label_height
+    out = [MarkerSpec('usbl', 0, Shape.SPHERE, position=(x, y, z), scale=(d, d, d),
+                      rgba=USBL_RGBA),
+           MarkerSpec('usbl', 1, Shape.TEXT, position=(x, y, z - d - h), scale=(h, h, h),
+                      rgba=(1.0, 1.0, 1.0, 1.0), text='USBL')]
+    if cfg.ring:
+        # a line of the scene's width would vanish on a ring a kilometre across
+        width = max(cfg.line_width, 0.002 * cfg.usbl_max_range)
+        r, g, b, _ = USBL_RGBA
+        out.append(MarkerSpec('usbl_range', 0, Shape.LINE_STRIP, scale=(width, 0.0, 0.0),
+                              rgba=(r, g, b, RING_ALPHA), points=cfg.ring))
+    return out
+
+
 def scene_markers(cfg: SceneConfig, poses: Mapping[int, Pose], paths: Mapping[int, object],
-                  spheres: tuple[object, object] | None, t: float = 0.0) -> list[MarkerSpec]:
+                  spheres: tuple[object, object] | None, t: float = 0.0,
+                  beliefs: Mapping[int, Belief] | None = None) -> list[MarkerSpec]:
     """Every marker of the scene at time ``t`` [s]: ``poses`` and ``paths`` ((M, 3)
     waypoints) by vehicle index (those known so far; a hull, a label and a sonar cone are
     drawn for each vehicle with a pose, whose body frame is then in the frame tree),
     ``spheres`` the charted static obstacles' (centres (K, 3), radii (K,)), then the world's
-    other obstacles where they are at ``t``. Without a world or a sonar in ``cfg`` the
-    markers are those of a frozen world's scene, in the same order."""
+    other obstacles where they are at ``t``; with navigation, each vehicle of ``beliefs``
+    (by index) its believed hull and belief ellipsoid, then the USBL station. Without a world,
+    a sonar, navigation or a station in ``cfg`` the markers are those of a frozen world's
+    scene, in the same order."""
     out: list[MarkerSpec] = []
     for k in sorted(poses):
         out += [hull(k, cfg), label(k, cfg)]
@@ -341,14 +520,23 @@ def scene_markers(cfg: SceneConfig, poses: Mapping[int, Pose], paths: Mapping[in
     out += world_obstacles(cfg, t)
     for k in sorted(poses):
         out += sonar_cone(k, cfg)
+    if cfg.navigation and beliefs:
+        out += [belief_hull(k, cfg) for k in sorted(beliefs)]
+        out += belief_ellipsoids(cfg, beliefs)
+    out += usbl_station(cfg)
     return out
 
 
-def moving_markers(cfg: SceneConfig, leader: Pose | None, t: float) -> list[MarkerSpec]:
+def moving_markers(cfg: SceneConfig, leader: Pose | None, t: float,
+                   beliefs: Mapping[int, Belief] | None = None) -> list[MarkerSpec]:
     """What moves at time ``t`` [s] without ``/tf``, for the scenes between whole ones (ADD:
-    each replaces its namesake): the current slots, and the world's obstacles that move or
-    pop up, present at ``t`` (an obstacle never vanishes, so nothing is deleted)."""
-    return slots(cfg, leader) + world_obstacles(cfg, t, changing_only=True)
+    each replaces its namesake): the current slots, the world's obstacles that move or pop
+    up, present at ``t`` (an obstacle never vanishes, so nothing is deleted), and with
+    navigation the belief ellipsoids of ``beliefs``."""
+    out = slots(cfg, leader) + world_obstacles(cfg, t, changing_only=True)
+    if beliefs:
+        out += belief_ellipsoids(cfg, beliefs)
+    return out
 
 
 # --------------------------------------------------------------------------- numbers

@@ -9,15 +9,16 @@ speed and the node needs no timer) it publishes, stamped with the newest stamp e
 vehicle has reported:
 
 - ``/scene`` (visualization_msgs/MarkerArray): the whole scene, a DELETEALL, then hulls and
-  labels (in each body frame ``<ns>/base_link_frd``, frame-locked: they move with ``/tf``
-  from odometry at every step), goal slots, current slots, paths, obstacles and safety shells
-  (in ``map_ned``; auv_viz.scene), the true world's other obstacles where they are at the
-  scene's stamp and sonar cones (in each ``<ns>/sonar``, frame-locked), at once when a path
-  or the obstacles arrive, when a vehicle joins or drops out of it, and every ``refresh``; in
-  between only what moves without ``/tf`` (ADD: each replaces its namesake): the current
-  slots and the obstacles that move or pop up. Redrawing every path each time was most of
-  the launcher's CPU; a viewer joining late still finds a whole scene in the history
-  (``refresh`` / ``period`` messages back, within its depth of 100);
+  labels (in each true body frame ``<ns>/ground_truth/base_link_frd``, frame-locked: they
+  move with ``/tf`` from odometry at every step), goal slots, current slots, paths,
+  obstacles and safety shells (in ``map_ned``; auv_viz.scene), the true world's other
+  obstacles where they are at the scene's stamp and sonar cones (in each ``<ns>/sonar``,
+  frame-locked), at once when a path or the obstacles arrive, when a vehicle joins or drops
+  out of it, and every ``refresh``; in between only what moves without ``/tf`` (ADD: each
+  replaces its namesake): the current slots and the obstacles that move or pop up.
+  Redrawing every path each time was most of the launcher's CPU; a viewer joining late
+  still finds a whole scene in the history (``refresh`` / ``period`` messages back, within
+  its depth of 100);
 - ``/scene/formation_error`` (std_msgs/Float64MultiArray): one value per follower, metres;
 - ``/scene/theta`` (Float64MultiArray): theta of each vehicle (``points[0].time_from_start``
   of its reference: nominal seconds along the path), from the newest common reference stamp;
@@ -25,6 +26,14 @@ vehicle has reported:
 and on every ``/comms/stats``, ``/scene/links`` (Float64MultiArray): ``scene.LINK_FIELDS``
 (8 values) per directed link, links sender-major in fleet order (``scene.links``); layout dims
 ``link`` (size L, stride 8 L) and ``field`` (size 8, stride 8).
+
+With ``navigation`` (the vehicles' ``odom`` is a navigation filter's estimate, not the truth)
+it also reads ``/<ns>/odom`` (raw, best effort, as the references; handed in by a host through
+:meth:`SceneNode.on_belief`) and adds to each whole scene the believed hulls (in
+``<ns>/base_link_frd``, frame-locked, translucent) and, in every scene, each vehicle's
+3-sigma belief ellipsoid from the position block of ``odom``'s pose covariance, at the
+belief of the scene's stamp (or the newest before it). With ``usbl_position`` the whole
+scenes carry the USBL station and, with ``usbl_max_range``, its range ring at the surface.
 
 With a ``world`` parameter it also latches, once, ``/scene/world`` (Float64MultiArray): that
 world as :func:`auv_common.world.world_parameters` encodes it (layout dim ``world``), so a
@@ -55,7 +64,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from auv_common import cdr, convert, qos
 from auv_common.checks import finite, name_list, non_negative, positive
 from auv_common.errors import ParameterError
-from auv_common.frames import TRUTH_TOPIC, WORLD_FRAME
+from auv_common.frames import BELIEF_TOPIC, TRUTH_TOPIC, WORLD_FRAME
 from auv_common.node import run
 from auv_common.params import Param, declare_parameters
 from auv_common.sonarspec import SonarSpec
@@ -110,6 +119,12 @@ PARAMETERS = {
                          non_negative),
     'sonar_fov': Param([130.0, 20.0], 'sonar cone, horizontal and vertical opening [deg]',
                        finite_list),
+    'navigation': Param(False, "the vehicles' odom is a navigation filter's estimate: draw "
+                        'the believed hulls and their 3-sigma ellipsoids'),
+    'usbl_position': Param([0.0], 'the USBL station [x, y, z] m in map_ned ([0.0]: none)',
+                           finite_list),
+    'usbl_max_range': Param(0.0, "the station's largest slant range [m], a ring at the "
+                            'surface (0: none)', non_negative),
 }
 
 
@@ -128,12 +143,18 @@ def settings(v: dict) -> scene.SceneConfig:
         raise ParameterError('world', str(exc), v['world']) from None
     sonar = SonarSpec.from_parameters({'sonar_range': v['sonar_range'],
                                        'sonar_fov': v['sonar_fov']})
+    usbl = None if v['usbl_position'] == [0.0] else v['usbl_position']
+    if usbl is not None and len(usbl) != 3:
+        raise ParameterError('usbl_position', 'must be [x, y, z] (or [0.0]: none)', usbl)
     return scene.SceneConfig(v['vehicles'], np.reshape(np.asarray(offsets, dtype=float), (-1, 3)),
                              goal if goal is None else (goal[0], goal[1], goal[2]),
                              safety_distance=v['safety_distance'],
                              goal_tolerance=v['goal_tolerance'], hull_length=v['hull_length'],
                              hull_diameter=v['hull_diameter'], world=world, sonar=sonar,
-                             sonar_frames=tuple(sonar_frame(n) for n in v['vehicles']))
+                             sonar_frames=tuple(sonar_frame(n) for n in v['vehicles']),
+                             navigation=v['navigation'],
+                             usbl_position=None if usbl is None else (usbl[0], usbl[1], usbl[2]),
+                             usbl_max_range=v['usbl_max_range'])
 
 
 def marker_msg(spec: scene.MarkerSpec, frame_id: str, t_ns: int) -> Marker:
@@ -165,8 +186,9 @@ class SceneNode(Node):
     """The scene of one fleet (module docstring); composable: kwargs go to ``Node``.
 
     ``listen=False`` leaves out its odometry and reference subscriptions: a host that already
-    reads those topics (the launcher's monitor) hands it their bytes through :meth:`on_odom`
-    and :meth:`on_reference`, so the graph's writers deliver each message to one reader less.
+    reads those topics (the launcher's monitor) hands it their bytes through :meth:`on_odom`,
+    :meth:`on_reference` and, with navigation, :meth:`on_belief`, so the graph's writers
+    deliver each message to one reader less.
     """
 
     def __init__(self, listen: bool = True, **kwargs):
@@ -180,14 +202,17 @@ class SceneNode(Node):
         # serialized odometry and references by stamp: only those drawn are deserialized
         self.odom = [scene.History[bytes]() for _ in range(n)]
         self.refs = [scene.History[bytes]() for _ in range(n)]
+        self.beliefs = [scene.History[bytes]() for _ in range(n)]   # odom, with navigation
         self.paths: dict[int, np.ndarray] = {}
         self.spheres: tuple[np.ndarray, np.ndarray] | None = None
         self.next_ns = 0
         self.poses: dict[int, scene.Pose] = {}
+        self.belief_of: dict[int, scene.Belief] = {}             # of the last scene
         self.stamp_ns = 0                                      # of the last scene
         self.refresh_ns = seconds_to_ns(v['refresh'])
         self.whole_ns: int | None = None                       # of the last whole scene
         self.drawn: frozenset[int] = frozenset()               # vehicles it drew
+        self.drawn_beliefs: frozenset[int] = frozenset()       # believed hulls it drew
         self.pub_scene = self.create_publisher(MarkerArray, '/scene', qos.HISTORY)
         self.pub_error = self.create_publisher(Float64MultiArray, '/scene/formation_error',
                                                qos.HISTORY)
@@ -208,6 +233,9 @@ class SceneNode(Node):
                                          partial(self.on_odom, k), SAMPLES, raw=True)
                 self.create_subscription(MultiDOFJointTrajectory, f'/{name}/reference',
                                          partial(self.on_reference, k), SAMPLES, raw=True)
+                if cfg.navigation:
+                    self.create_subscription(Odometry, f'/{name}/{BELIEF_TOPIC}',
+                                             partial(self.on_belief, k), SAMPLES, raw=True)
         self.create_subscription(MarkerArray, '/obstacles', self.on_obstacles, qos.LATCHED)
         self.create_subscription(DiagnosticArray, '/comms/stats', self.on_stats, qos.HISTORY,
                                  raw=True)
@@ -238,6 +266,26 @@ class SceneNode(Node):
     def on_reference(self, k: int, data: bytes) -> None:
         """Vehicle ``k``'s reference, serialized."""
         self.refs[k].add(stamp_from_cdr(data), data)
+
+    def on_belief(self, k: int, data: bytes) -> None:
+        """Vehicle ``k``'s believed odometry (``/<ns>/odom``), serialized; ignored without
+        navigation (it is then the truth's bytes again)."""
+        if self.cfg.navigation:
+            self.beliefs[k].add(stamp_from_cdr(data), data)
+
+    def belief(self, k: int, t_ns: int) -> scene.Belief | None:
+        """Vehicle ``k``'s belief at ``t_ns`` [ns], or its newest before (the filter's odom
+        may trail the truth by a step); None if it has none, or bytes that do not read."""
+        held = self.beliefs[k].values
+        if t_ns not in held:
+            t_ns = max((s for s in held if s <= t_ns), default=-1)
+            if t_ns < 0:
+                return None
+        try:
+            _, eta, u = cdr.odometry_belief(held[t_ns])
+        except cdr.CdrError:
+            return None
+        return scene.Belief((eta[0], eta[1], eta[2]), (u[0], u[1], u[2], u[3], u[4], u[5]))
 
     def pose(self, k: int, t_ns: int) -> scene.Pose:
         """Vehicle ``k``'s pose from its odometry stamped ``t_ns`` [ns], which it must hold."""
@@ -281,7 +329,11 @@ class SceneNode(Node):
             self.pub_theta.publish(convert.float_array_msg(
                 theta, [('vehicle', len(theta), len(theta))]))
         self.poses = poses
+        if self.cfg.navigation:
+            found = {k: self.belief(k, t_ns) for k in poses}
+            self.belief_of = {k: b for k, b in found.items() if b is not None}
         if (self.whole_ns is None or frozenset(poses) != self.drawn
+                or frozenset(self.belief_of) != self.drawn_beliefs
                 or t_ns - self.whole_ns >= self.refresh_ns):
             self.publish_scene(t_ns)
         else:
@@ -292,17 +344,19 @@ class SceneNode(Node):
         obstacles arriving redraw it)."""
         self.stamp_ns = self.whole_ns = t_ns
         self.drawn = frozenset(self.poses)
+        self.drawn_beliefs = frozenset(self.belief_of)
         self.published += 1
         specs = scene.scene_markers(self.cfg, self.poses, self.paths, self.spheres,
-                                    t_ns / NS_PER_S)
+                                    t_ns / NS_PER_S, self.belief_of)
         self.pub_scene.publish(markers_msg(specs, self.frame_id, t_ns))
 
     def publish_slots(self, t_ns: int) -> None:
-        """What moves without ``/tf`` (the current slots, the obstacles that move or pop up):
-        everything else in the last whole scene still holds."""
+        """What moves without ``/tf`` (the current slots, the obstacles that move or pop up,
+        the belief ellipsoids): everything else in the last whole scene still holds."""
         self.stamp_ns = t_ns
         self.published += 1
-        specs = scene.moving_markers(self.cfg, self.poses.get(0), t_ns / NS_PER_S)
+        specs = scene.moving_markers(self.cfg, self.poses.get(0), t_ns / NS_PER_S,
+                                     self.belief_of)
         self.pub_scene.publish(MarkerArray(
             markers=[marker_msg(spec, self.frame_id, t_ns) for spec in specs]))
 

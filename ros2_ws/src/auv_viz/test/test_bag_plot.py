@@ -2,7 +2,9 @@
 extracts are the ones written, the formation error is the one built in and its figure marks
 where the summary counts it from, the figures exist with frames and units on their axes, depth
 pointing down, planned lines above flown ones, obstacles as discs in their safety shells and a
-panel per link, missing topics skip figures with a note, and progress goes to stderr."""
+panel per link, missing topics skip figures with a note, and progress goes to stderr; a
+recording whose vehicles navigate gets the navigation figure (error under its bound, the USBL
+fixes, believed against true tracks) and one whose belief is the truth does not."""
 
 from __future__ import annotations
 
@@ -53,12 +55,15 @@ def ser(msg, typ):
     return bytes(TS.serialize_cdr(msg, typ))
 
 
-def odom(t, p, yaw):
+def odom(t, p, yaw, var=0.0):
+    """Odometry at position p, heading yaw, position variance ``var`` on each axis [m^2]."""
     z6 = np.zeros(36)
+    cov = np.zeros(36)
+    cov[[0, 7, 14]] = var
     V = T['geometry_msgs/msg/Vector3']
     return T['nav_msgs/msg/Odometry'](
         header=header(t), child_frame_id='base_link_frd',
-        pose=T['geometry_msgs/msg/PoseWithCovariance'](pose=pose(*p, yaw), covariance=z6),
+        pose=T['geometry_msgs/msg/PoseWithCovariance'](pose=pose(*p, yaw), covariance=cov),
         twist=T['geometry_msgs/msg/TwistWithCovariance'](
             twist=T['geometry_msgs/msg/Twist'](linear=V(x=1.0, y=0.0, z=0.0),
                                                angular=V(x=0.0, y=0.0, z=0.0)),
@@ -133,12 +138,41 @@ def write_world(w, topic):
         w.write(ch, t, ser(T[MA](markers=markers), MA))
 
 
+#: Vehicle k_v believes itself (1 + k_v) k NAV_STEP off its true position at step k, with a
+#: position variance of NAV_VAR (1 + k) on each axis; the USBL station of its scene; its fixes,
+#: measured at FIX_T (the last one empty: out of range).
+NAV_STEP = np.array([0.03, -0.04, 0.0])
+NAV_VAR = 0.01
+STATION = (20.0, -20.0, 0.0)
+FIX_T = (1.0, 2.0, 3.0)
+
+
+def nav_error(k_v: int, k) -> np.ndarray:
+    """|belief - truth| [m] of vehicle ``k_v`` at steps ``k``."""
+    return (1 + k_v) * np.asarray(k, float) * float(np.linalg.norm(NAV_STEP))
+
+
+def fix(t, p, ok=True):
+    """A USBL fix measured at t [s] of position p (covariance[0] = -1: no fix)."""
+    cov = np.zeros(36)
+    cov[[0, 7, 14]] = 2.0 if ok else 0.0
+    if not ok:
+        cov[0] = -1.0
+    return T['geometry_msgs/msg/PoseWithCovarianceStamped'](
+        header=header(int(round(t * 1e9))),
+        pose=T['geometry_msgs/msg/PoseWithCovariance'](pose=pose(*p), covariance=cov))
+
+
 def write_mission(path, *, with_stats=True, with_obstacles=True, vehicles=('auv0', 'auv1'),
-                  approach=False, lost_step=None, moving_world=False):
+                  approach=False, lost_step=None, moving_world=False, navigation=False,
+                  truth=False):
     """The synthetic recording; ``approach``: the followers' first waypoint lies off the
     leader's translate (they join at the second, t = 1 s); ``lost_step``: a planned loss of
     the last vehicle from that step, on /lockstep/lost; ``moving_world``: the scene's
-    /scene/world (MOVING_WORLD) and auv0's world model tracks."""
+    /scene/world (MOVING_WORLD) and auv0's world model tracks; ``navigation``: the truth on
+    /<ns>/ground_truth/odom, a belief of its own on /<ns>/odom (NAV_STEP, NAV_VAR), USBL
+    fixes and the station in the scene; ``truth``: the truth on both (the same bytes, as a
+    mission without navigation records them)."""
     with bag.BagWriter(path) as w:
         def topic(name, typ, qos=LOCKSTEP):
             return w.add_topic(bag.TopicInfo(name, typ, qos))
@@ -156,6 +190,8 @@ def write_mission(path, *, with_stats=True, with_obstacles=True, vehicles=('auv0
             w.write(ch, 0, ser(T[MA](markers=[]), MA))
             markers += [marker('safety', i, x, 2 * (RADIUS + SAFETY))
                         for i, x in enumerate(OBSTACLE_X)]
+            if navigation:
+                markers.append(marker('usbl', 0, STATION[0], 3.0, STATION[1], STATION[2]))
             w.write(ch, 1, ser(T[MA](markers=markers), MA))
         for k_v, ns in enumerate(vehicles):
             base = OFFSET * k_v
@@ -170,11 +206,27 @@ def write_mission(path, *, with_stats=True, with_obstacles=True, vehicles=('auv0
             ch_r = topic(f'/{ns}/reference', MDOF)
             ch_o = topic(f'/{ns}/odom', 'nav_msgs/msg/Odometry')
             ch_e = topic(f'/{ns}/control/error', 'sensor_msgs/msg/JointState')
+            if navigation or truth:
+                ch_t = topic(f'/{ns}/ground_truth/odom', 'nav_msgs/msg/Odometry')
+            if navigation:
+                ch_f = topic(f'/{ns}/usbl/fix', 'geometry_msgs/msg/PoseWithCovarianceStamped')
+                for i, at in enumerate(FIX_T):
+                    w.write(ch_f, int(round(at * 1e9)) + 7 * DT, ser(
+                        fix(at, base + [at * 10.0, 0.0, 1.0], ok=i < len(FIX_T) - 1),
+                        'geometry_msgs/msg/PoseWithCovarianceStamped'))
             for k in range(N):
                 t = k * DT
                 p = base + [k * 1.0, k_v * DRIFT * k, 1.0]
                 yaw = 0.01 * k
-                w.write(ch_o, t, ser(odom(t, p, yaw), 'nav_msgs/msg/Odometry'))
+                true = ser(odom(t, p, yaw), 'nav_msgs/msg/Odometry')
+                if navigation:
+                    w.write(ch_t, t, true)
+                    w.write(ch_o, t, ser(odom(t, p + (1 + k_v) * k * NAV_STEP, yaw,
+                                              NAV_VAR * (1 + k)), 'nav_msgs/msg/Odometry'))
+                else:
+                    if truth:
+                        w.write(ch_t, t, true)
+                    w.write(ch_o, t, true)
                 w.write(ch_r, t, ser(reference(t, p, yaw - 0.01), MDOF))
                 err = T['sensor_msgs/msg/JointState'](
                     header=header(t), name=['x', 'y', 'z', 'yaw'],
@@ -240,7 +292,8 @@ def test_figures_written_with_units_and_depth_down(tmp_path):
     names = {p.stem for p in report.written}
     assert names == {'paths_3d', 'paths_top', 'tracking_error', 'yaw', 'formation_error',
                      'link_stats', 'clearance'}
-    assert set(report.skipped) == {'world_tracks'}        # no sonar, no world model
+    # no sonar, no world model; no belief but the truth
+    assert set(report.skipped) == {'world_tracks', 'navigation'}
     for p in report.written:
         assert p.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and p.stat().st_size > 5_000
     s = plot.load_series(tmp_path / 'm')
@@ -407,7 +460,7 @@ def test_missing_topics_skip_figures_with_a_note(tmp_path):
     report = plot.make_figures(tmp_path / 'm', tmp_path / 'fig', dpi=30)
     assert {p.stem for p in report.written} == {'paths_3d', 'paths_top', 'tracking_error', 'yaw'}
     assert set(report.skipped) == {'obstacles', 'formation_error', 'link_stats', 'clearance',
-                                   'world_tracks'}
+                                   'world_tracks', 'navigation'}
 
 
 def test_cli_exit_codes(tmp_path, capsys, monkeypatch):
@@ -535,7 +588,7 @@ def test_moving_world_recording_draws_clearance_and_the_tracks_top_view(tmp_path
     write_mission(tmp_path / 'm', moving_world=True)
     report = plot.make_figures(tmp_path / 'm', tmp_path / 'fig', dpi=40)
     assert {'clearance', 'world_tracks'} <= {p.stem for p in report.written}
-    assert not report.skipped
+    assert set(report.skipped) == {'navigation'}          # the belief is the truth
     s = plot.load_series(tmp_path / 'm')
     ax = plot.fig_world_tracks(s, s.world).axes[0]
     assert 'median 0.5 m' in ax.get_title()
@@ -551,3 +604,101 @@ def test_moving_world_recording_draws_clearance_and_the_tracks_top_view(tmp_path
     sel = s.tracks['auv0'].kind != 'heard'
     assert len(dots) == sel.sum()                       # heard tracks are not drawn
     assert all('[m]' in lbl and 'map_ned' in lbl for lbl in (ax.get_xlabel(), ax.get_ylabel()))
+
+
+# --------------------------------------------------------------------------- navigation
+
+
+def test_a_belief_of_its_own_is_read_with_its_covariance_fixes_and_station(tmp_path):
+    write_mission(tmp_path / 'm', navigation=True)
+    s = plot.load_series(tmp_path / 'm')
+    nav = plot.navigation_series(s)
+    assert set(nav) == {'auv0', 'auv1'}
+    k = np.arange(N)
+    for k_v, name in enumerate(('auv0', 'auv1')):
+        v, n = s.vehicles[name], nav[name]
+        assert v.navigates
+        np.testing.assert_allclose(n.t, k * 0.1)
+        # the flown track is still the truth; the error is the one built in
+        np.testing.assert_allclose(v.odom_p[:, 0], OFFSET[0] * k_v + k)
+        np.testing.assert_allclose(n.error, nav_error(k_v, k), atol=1e-9)
+        np.testing.assert_allclose(n.cov, NAV_VAR * (1 + k)[:, None, None] * np.eye(3))
+        np.testing.assert_allclose(n.bound, 3.0 * np.sqrt(3 * NAV_VAR * (1 + k)))
+        assert n.figures.error_max_m == pytest.approx(nav_error(k_v, N - 1))
+        np.testing.assert_allclose(v.fix_t, FIX_T)
+        assert v.fix_ok.tolist() == [True, True, False]
+    np.testing.assert_allclose(s.usbl, STATION)
+
+
+def test_the_bound_is_three_sigma_of_the_covariances_trace():
+    P = np.array([[4.0, 1.0, 0.0], [1.0, 3.0, 0.0], [0.0, 0.0, 2.0]])
+    assert plot.error_bound(P) == pytest.approx(3.0 * 3.0)            # trace 9
+    assert plot.error_bound(np.stack([P, 4 * P])).tolist() == pytest.approx([9.0, 18.0])
+    assert np.isnan(plot.error_bound(-P))
+
+
+def test_a_belief_that_is_the_truth_draws_nothing_new(tmp_path):
+    import matplotlib
+
+    matplotlib.use('Agg')
+    write_mission(tmp_path / 'plain')
+    write_mission(tmp_path / 'truth', truth=True)
+    for name in ('plain', 'truth'):
+        s = plot.load_series(tmp_path / name)
+        assert not any(v.navigates for v in s.vehicles.values())
+        assert plot.navigation_series(s) == {} and s.usbl is None
+    plain = plot.make_figures(tmp_path / 'plain', tmp_path / 'f1', dpi=30)
+    truth = plot.make_figures(tmp_path / 'truth', tmp_path / 'f2', dpi=30)
+    assert [p.name for p in truth.written] == [p.name for p in plain.written]
+    assert 'navigation' not in {p.stem for p in truth.written}
+    assert 'belief' in truth.skipped['navigation']
+
+
+def test_the_navigation_figure_draws_errors_under_their_bounds_fixes_and_tracks(tmp_path):
+    import matplotlib
+    from matplotlib.collections import PolyCollection
+
+    matplotlib.use('Agg')
+    write_mission(tmp_path / 'm', navigation=True)
+    report = plot.make_figures(tmp_path / 'm', tmp_path / 'fig', dpi=30)
+    assert 'navigation' in {p.stem for p in report.written}
+    assert 'navigation' not in report.skipped
+    s = plot.load_series(tmp_path / 'm')
+    nav = plot.navigation_series(s)
+    fig = plot.fig_navigation(s, nav)
+    ae, at = fig.axes
+    for lbl in _labels(fig):
+        assert '[' in lbl and ']' in lbl, lbl
+        assert '[m]' not in lbl or 'map_ned' in lbl, lbl
+    assert '[s]' in ae.get_xlabel()
+    errors = [ln for ln in ae.lines if ln.get_label().startswith('auv')]
+    assert [ln.get_label().split(':')[0] for ln in errors] == ['auv0', 'auv1']
+    for ln, name in zip(errors, ('auv0', 'auv1'), strict=True):
+        np.testing.assert_allclose(ln.get_ydata(), nav[name].error)
+        assert 'RMS' in ln.get_label() and '%' in ln.get_label()
+    # a shaded bound per vehicle, from 0 up to 3 sqrt(trace P), in the vehicle's colour
+    shades = [c for c in ae.collections if isinstance(c, PolyCollection)]
+    assert len(shades) == 2
+    for shade, name in zip(shades, ('auv0', 'auv1'), strict=True):
+        y = shade.get_paths()[0].vertices[:, 1]
+        assert y.min() == pytest.approx(0.0)
+        assert y.max() == pytest.approx(nav[name].bound.max())
+    # the fixes at their measurement times, on the error curve; the empty one apart
+    marks = [c for c in ae.collections if not isinstance(c, PolyCollection)]
+    got = sorted(np.round(c.get_offsets()[:, 0], 6).tolist() for c in marks
+                 if len(c.get_offsets()))
+    assert got == [[1.0, 2.0], [1.0, 2.0], [3.0], [3.0]]
+    ok = [c for c in marks if len(c.get_offsets()) == 2][0]
+    np.testing.assert_allclose(ok.get_offsets()[:, 1], nav_error(0, [10, 20]), atol=1e-9)
+    assert any('no fix' in t.get_text() for t in ae.get_legend().get_texts())
+    # the top view: each believed track dashed on top of its true one
+    dashed = [ln for ln in at.lines if ln.get_linestyle() == '--']
+    solid = [ln for ln in at.lines if ln.get_linestyle() == '-']
+    assert len(dashed) == len(solid) == 2
+    for ln, name in zip(dashed, ('auv0', 'auv1'), strict=True):
+        np.testing.assert_allclose(ln.get_xdata(), nav[name].belief[:, 0])
+    for ln, name in zip(solid, ('auv0', 'auv1'), strict=True):
+        np.testing.assert_allclose(ln.get_ydata(), nav[name].truth[:, 1])
+    assert min(ln.get_zorder() for ln in dashed) > max(ln.get_zorder() for ln in solid)
+    stars = [c for c in at.collections if c.get_label() == 'USBL station']
+    np.testing.assert_allclose(stars[0].get_offsets()[0], STATION[:2])

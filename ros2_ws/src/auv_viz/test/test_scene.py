@@ -1,5 +1,6 @@
 """auv_viz.scene without ROS: marker geometry from plain values, formation errors, link
-statistics, and the stamp a scene is drawn at."""
+statistics, the stamp a scene is drawn at, and with navigation the believed hulls, the belief
+ellipsoids and the USBL station (a scene without them draws as it did)."""
 
 from __future__ import annotations
 
@@ -293,8 +294,139 @@ def test_newest_common_stamp_skips_a_silent_vehicle():
     ({'goal': (1.0, 2.0)}, 'goal'),
     ({'safety_distance': -1.0}, 'safety_distance'),
     ({'hull_length': 0.0}, 'hull_length'),
+    ({'usbl_position': (1.0, math.nan, 0.0)}, 'usbl_position'),
+    ({'usbl_position': (1.0, 2.0)}, 'usbl_position'),
+    ({'usbl_max_range': -1.0}, 'usbl_max_range'),
 ])
 def test_a_bad_setting_names_its_parameter(kwargs, key):
     with pytest.raises(ParameterError) as err:
         scene.SceneConfig(NAMES, **kwargs)
     assert err.value.key == key
+
+
+# --------------------------------------------------------------------------- navigation
+
+
+def rotation(q) -> np.ndarray:
+    """The rotation matrix of a unit quaternion (x, y, z, w)."""
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def random_rotations(n: int, rng: np.random.Generator) -> np.ndarray:
+    """(n, 3, 3) proper rotations, with half turns about each axis among them (each of the
+    four branches of the quaternion's extraction)."""
+    q, _ = np.linalg.qr(rng.normal(size=(n, 3, 3)))
+    q[np.linalg.det(q) < 0, :, 0] *= -1
+    half = [np.diag(d) for d in ((1.0, -1.0, -1.0), (-1.0, 1.0, -1.0), (-1.0, -1.0, 1.0))]
+    return np.concatenate([q, np.eye(3)[None], np.array(half)])
+
+
+def test_quaternions_turn_as_their_matrices():
+    R = random_rotations(500, np.random.default_rng(7))
+    q = scene.quaternions_from_matrices(R)
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0)
+    assert np.all(q[:, 3] >= 0)
+    np.testing.assert_allclose(np.array([rotation(x) for x in q]), R, atol=1e-12)
+
+
+def upper(P) -> tuple[float, ...]:
+    return P[0, 0], P[0, 1], P[0, 2], P[1, 1], P[1, 2], P[2, 2]
+
+
+def test_a_belief_ellipsoid_is_the_covariance_at_three_sigma():
+    rng = np.random.default_rng(3)
+    R = random_rotations(20, rng)
+    sigmas = rng.uniform(0.1, 8.0, size=(len(R), 3))
+    covs = np.einsum('nij,nj,nkj->nik', R, sigmas ** 2, R)             # R diag(s^2) R^T
+    diameters, quats = scene.covariance_ellipsoids([upper(P) for P in covs])
+    np.testing.assert_allclose(np.sort(diameters, axis=1), np.sort(6.0 * sigmas, axis=1))
+    for d, q, P in zip(diameters, quats, covs, strict=True):
+        # the marker's axes, turned by q and half its scale long, rebuild 9 P
+        Rq = rotation(q)
+        np.testing.assert_allclose(Rq @ np.diag((d / 2) ** 2) @ Rq.T, 9.0 * P, atol=1e-9)
+
+
+def test_beliefs_draw_a_ghost_hull_and_an_ellipsoid_in_their_frames():
+    cfg = scene.SceneConfig(NAMES, OFFSETS, GOAL, navigation=True)
+    P = np.diag([4.0, 1.0, 0.25])
+    beliefs = {0: scene.Belief((11.0, 9.0, 10.0), upper(P)),
+               2: scene.Belief((1.0, 20.0, 10.0), upper(2 * P))}
+    poses = {k: scene.Pose((10.0, 10.0, 10.0), 0.0) for k in range(3)}
+    out = scene.scene_markers(cfg, poses, {}, None, 0.0, beliefs)
+    ghosts, ellipsoids = by_key(out, 'belief_hulls'), by_key(out, 'belief_ellipsoids')
+    assert set(ghosts) == set(ellipsoids) == {0, 2}
+    for k in (0, 2):
+        true = scene.hull(k, cfg)
+        assert ghosts[k].frame == f'{NAMES[k]}/base_link_frd' != true.frame
+        assert ghosts[k].frame_locked and ghosts[k].shape is true.shape
+        assert (ghosts[k].position, ghosts[k].scale) == (true.position, true.scale)
+        assert ghosts[k].rgba[:3] == true.rgba[:3] and ghosts[k].rgba[3] < true.rgba[3]
+        e = ellipsoids[k]
+        assert e.shape is scene.Shape.SPHERE and e.frame == '' and not e.frame_locked
+        assert e.position == beliefs[k].position
+        assert e.rgba[3] < 0.5
+    assert sorted(ellipsoids[0].scale) == pytest.approx([3.0, 6.0, 12.0])   # 2 x 3 sigma
+    assert sorted(ellipsoids[2].scale) == pytest.approx(np.sqrt(2) * np.array([3., 6., 12.]))
+    # between whole scenes the ellipsoids move with the belief; the ghosts move with /tf
+    between = scene.moving_markers(cfg, poses[0], 0.0, beliefs)
+    assert set(by_key(between, 'belief_ellipsoids')) == {0, 2}
+    assert not by_key(between, 'belief_hulls')
+
+
+def test_a_covariance_that_is_zero_or_not_finite_draws_no_ellipsoid():
+    cfg = scene.SceneConfig(NAMES, OFFSETS, navigation=True)
+    beliefs = {0: scene.Belief((0.0, 0.0, 0.0), (0.0,) * 6),
+               1: scene.Belief((0.0, 0.0, 0.0), (math.nan, 0.0, 0.0, 1.0, 0.0, 1.0)),
+               2: scene.Belief((0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 1.0, 0.0, 1.0))}
+    assert set(by_key(scene.belief_ellipsoids(cfg, beliefs), 'belief_ellipsoids')) == {2}
+
+
+def test_the_usbl_station_and_its_range_ring_at_the_surface():
+    station = (250.0, 240.0, 2.0)
+    cfg = scene.SceneConfig(NAMES, OFFSETS, usbl_position=station, usbl_max_range=1000.0)
+    out = scene.scene_markers(cfg, {}, {}, None)
+    usbl, ring = by_key(out, 'usbl'), by_key(out, 'usbl_range')
+    assert usbl[0].shape is scene.Shape.SPHERE and usbl[0].position == station
+    assert usbl[1].shape is scene.Shape.TEXT and usbl[1].position[2] < station[2]   # above
+    r = ring[0]
+    assert r.shape is scene.Shape.LINE_STRIP and r.frame == '' and r.rgba[3] < 0.5
+    pts = np.array(r.points)
+    np.testing.assert_allclose(pts[:, 2], 0.0)                        # at the surface
+    np.testing.assert_allclose(np.hypot(pts[:, 0] - 250.0, pts[:, 1] - 240.0), 1000.0)
+    np.testing.assert_allclose(pts[0], pts[-1])                       # closed
+    assert len(pts) == scene.RING_SEGMENTS + 1
+    # a station without a range: no ring; no station: nothing
+    bare = scene.SceneConfig(NAMES, OFFSETS, usbl_position=station)
+    assert {m.ns for m in scene.usbl_station(bare)} == {'usbl'}
+    assert scene.usbl_station(scene.SceneConfig(NAMES, OFFSETS, usbl_max_range=500.0)) == []
+    assert not [m for m in scene.moving_markers(cfg, None, 0.0) if m.ns.startswith('usbl')]
+
+
+def test_without_navigation_the_scene_draws_as_before(cfg):
+    """Beliefs handed to a scene without navigation change nothing; with navigation and a
+    station every marker of before is there, in the same order, and only the new kinds are
+    added after them."""
+    poses = {k: scene.Pose(tuple(np.add((10.0, 10.0, 10.0), OFFSETS[k])), 0.5)
+             for k in range(3)}
+    paths = {k: np.array([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]]) + OFFSETS[k] for k in range(3)}
+    spheres = (np.array([[300.0, 300.0, 300.0]]), np.array([40.0]))
+    beliefs = {k: scene.Belief((1.0, 2.0, 3.0), (1.0, 0.0, 0.0, 1.0, 0.0, 1.0))
+               for k in range(3)}
+    before = scene.scene_markers(cfg, poses, paths, spheres, 5.0)
+    assert scene.scene_markers(cfg, poses, paths, spheres, 5.0, beliefs) == before
+    assert scene.moving_markers(cfg, poses[0], 5.0, beliefs) == scene.moving_markers(
+        cfg, poses[0], 5.0) == scene.slots(cfg, poses[0])
+    assert not {m.ns for m in before} & {'belief_hulls', 'belief_ellipsoids', 'usbl',
+                                         'usbl_range'}
+    nav = scene.SceneConfig(NAMES, OFFSETS, GOAL, safety_distance=5.0, goal_tolerance=2.0,
+                            hull_length=4.215, hull_diameter=0.81, navigation=True,
+                            usbl_position=(250.0, 250.0, 0.0), usbl_max_range=1000.0)
+    out = scene.scene_markers(nav, poses, paths, spheres, 5.0, beliefs)
+    assert out[:len(before)] == before
+    assert {m.ns for m in out[len(before):]} == {'belief_hulls', 'belief_ellipsoids', 'usbl',
+                                                 'usbl_range'}
+    keys = [(m.ns, m.id) for m in out]
+    assert len(keys) == len(set(keys))
