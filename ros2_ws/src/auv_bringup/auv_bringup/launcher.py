@@ -21,6 +21,7 @@ watched (:meth:`MissionRun.handle_deaths`), count.
 
 from __future__ import annotations
 
+import json
 import signal
 import sys
 import tempfile
@@ -39,6 +40,7 @@ from auv_bringup.graph import (
     GraphOptions,
     build_graph,
     navigates,
+    replan_report,
     write_params_file,
 )
 from auv_bringup.summary import MissionSummary, Outcome, Series, summarise
@@ -316,11 +318,26 @@ class MissionRun:
                             bag=str(self.opts.bag) if self.opts.bag else '')
         stopped_by = (signal.Signals(self.stop.signal).name
                       if outcome is Outcome.INTERRUPTED and self.stop.signal else None)
-        return replace(summary, processes=self.graph.process_count,
+        return replace(summary, replans=self.replans(), processes=self.graph.process_count,
                        vehicles_per_process=self.graph.vehicles_per_process,
                        sched=self.sched, pinned=self.pinned, stopped_by=stopped_by,
                        truth_readers=self.truth_readers,
                        optimizer=describe(self.opts.algorithm))
+
+    def replans(self) -> list[dict]:
+        """Every re-plan of the run, in time order, from the formation nodes' reports (the
+        only place their CPU and wall times are written: never a recorded topic)."""
+        out = []
+        for name in self.mission.names:
+            path = replan_report(self.run_dir / 'params.yaml', name)
+            if not path.exists():
+                continue
+            for line in path.read_text().splitlines():
+                try:
+                    out.append(json.loads(line))
+                except json.JSONDecodeError:
+                    continue                  # a line cut short by a crash: the rest stand
+        return sorted(out, key=lambda r: (r.get('at_s', 0.0), str(r.get('vehicle', ''))))
 
     # ------------------------------------------------------------------ helpers
 

@@ -114,6 +114,9 @@ class MissionSummary:
     # with a navigation filter: the formation error the vehicles believe, beside the one
     # measured on the truth above (formation_error_rms_m)
     formation_error_believed_rms_m: float | None = None
+    # every re-plan: {at_s, vehicle, reason, version, cpu_s, wall_s} (the CPU and wall times
+    # are the only ones of the run not on a topic: compare summaries without them)
+    replans: list[dict] = field(default_factory=list)
 
     @property
     def completed(self) -> bool:

@@ -80,14 +80,15 @@ DEFAULT_CONFIGS = {'imu': config_vector('yaw', 'vyaw', 'ax', 'ay', 'az'),
                    'depth': config_vector('z'),
                    'usbl': config_vector('x', 'y', 'z')}
 #: Process-noise spectral densities per state [unit^2 / s]. x, y: a DVL scale error of 0.003 at
-#: about 1.5 m/s, correlated over about a minute, is (0.0045 m/s)^2 x 60 s per s; u, v, w: the
+#: about 1.5 m/s is a 0.0045 m/s bias, constant for the vehicle; a random walk that keeps up
+#: with it over the few minutes out of a fix's reach has (0.0045 m/s)^2 x 200 s; u, v, w: the
 #: unestimated accelerometer bias b = 0.005 m/s^2 integrated, which drifts the velocity by b t:
 #: a random walk that grows as much over a minute has the density b^2 x 60 s (in bottom lock
 #: the DVL corrects the velocity five times a second anyway; in water-track it must not look
 #: surer than the current, or the filter explains the accelerometers' drift as current);
 #: c_x, c_y: a current wandering by 0.03 m/s over a minute (2 sigma^2 / tau of a
 #: Gauss-Markov current).
-DEFAULT_PROCESS_NOISE = (1e-3, 1e-3, 1e-4, 1e-6, 1.5e-3, 1.5e-3, 1.5e-3, 1e-4, 0.0, 3e-5, 3e-5)
+DEFAULT_PROCESS_NOISE = (4e-3, 4e-3, 1e-4, 1e-6, 1.5e-3, 1.5e-3, 1.5e-3, 1e-4, 0.0, 3e-5, 3e-5)
 #: Standard deviation of the current at launch [m/s]: nothing is known of it but its scale.
 CURRENT_SIGMA = 0.2
 # Where the step's terms go in the Jacobians F (state) and G (input [omega, a_x, a_y, a_z]).

@@ -80,6 +80,13 @@ Schema (every key below; unknown keys are errors, like scenario files)::
         imu: {rate: 10.0, heading_noise: 0.5}   # default, unit and source); rates in Hz,
         dvl: {rate: 5.0, bottom_range: 90.0}    # a whole number of steps apart
         depth: {rate: 5.0, noise: 0.05}
+    replan:                          # optional, needs a sonar: re-plan around what it sees
+      enabled: true                  # default: true with a sonar: block (false: fly the
+                                     # first plan whatever the sonar sees)
+      budget: 2.0                    # s from the decision to the new path being flown
+    reactive:                        # optional, needs a sonar: the local avoidance layer
+      enabled: true                  # default: true with a sonar: block
+                                     # (auv_common.replanspec: every key, its default)
     current:                         # optional ocean current, map_ned, m/s (default: none)
       mean: [0.1, -0.05, 0.0]        # constant part
       sigma: [0.03, 0.03, 0.01]      # stationary std of the first-order Gauss-Markov part
@@ -122,6 +129,7 @@ from auv_common import comms
 from auv_common.comms import ChannelModel, LossModel, Schedule, airtime_s, schedule_for
 from auv_common.errors import ParameterError
 from auv_common.navspec import FIXES, NavigationSpec
+from auv_common.replanspec import ReplanSpec
 from auv_common.sonarspec import SonarSpec
 from auv_common.world import Obstacle, World
 from auv_planner.errors import ScenarioError
@@ -130,7 +138,7 @@ from auv_planner.validate import mapping, number, read_yaml, text, vector
 
 MISSION_KEYS = {'name', 'bounds', 'safety_distance', 'obstacles', 'goal', 'vehicles',
                 'formation', 'comms', 'timing', 'current', 'faults', 'plant_mismatch', 'sonar',
-                'navigation'}
+                'navigation', 'replan', 'reactive'}
 COMMS_KEYS = {'model', 'dropout', 'delay', 'period', 'burst_length', 'loss', 'bitrate',
               'sound_speed', 'slot', 'critical_range', 'max_range', 'frame_bytes'}
 FIXED_KEYS = {'delay', 'period', 'frame_bytes'}
@@ -286,7 +294,8 @@ class Mission:
     ones; start and goal are the leader's); ``world`` every obstacle of the file, in its order,
     as it truly is (:meth:`World.chart` is what the fleet is told); ``sonar`` the sonar every
     vehicle carries (None: none); ``navigation`` how every vehicle navigates (None: no block,
-    on the truth), its seabed and USBL station resolved against the bounds.
+    on the truth), its seabed and USBL station resolved against the bounds; ``replan`` when
+    the fleet re-plans and reacts to what it sees (both off without a sonar).
     """
 
     name: str
@@ -302,6 +311,7 @@ class Mission:
     world: World = field(default_factory=World)
     sonar: SonarSpec | None = None
     navigation: NavigationSpec | None = None
+    replan: ReplanSpec = ReplanSpec()
 
     def faults_of(self, name: str, kind: FaultKind | None = None) -> list[Fault]:
         """The faults of vehicle ``name``, only those of ``kind`` if given, in the file's order."""
@@ -376,8 +386,25 @@ def _parse_fleet(sc: Scenario, data: Mapping, world: World) -> Mission:
     navigation = (_navigation(data['navigation'], sc, timing.dt, comms)
                   if 'navigation' in data else None)
     _vehicle_fixes(vehicles, navigation, comms)
+    replan = _replan(data.get('replan'), data.get('reactive'), timing.dt, sonar is not None)
     return Mission(leader.name, leader, tuple(goal.tolist()), vehicles, formation, comms,
-                   timing, current, faults, mismatch, world, sonar, navigation)
+                   timing, current, faults, mismatch, world, sonar, navigation, replan)
+
+
+def _replan(replan_raw: object, reactive_raw: object, dt: float, has_sonar: bool
+            ) -> ReplanSpec:
+    """The ``replan:`` and ``reactive:`` blocks (both on by default with a sonar, off
+    without); either layer needs a sonar: what a vehicle re-plans around is what it saw."""
+    try:
+        spec = ReplanSpec.from_mission(replan_raw, reactive_raw, dt, has_sonar)
+    except ParameterError as exc:
+        raise ScenarioError(exc.key, exc.problem, exc.value) from None
+    for key, on in (('replan.enabled', spec.replan_enabled),
+                    ('reactive.enabled', spec.reactive_enabled)):
+        if on and not has_sonar:
+            raise ScenarioError(key, 'needs a sonar: block (a vehicle avoids what it sees)',
+                                True)
+    return spec
 
 
 def _sonar(raw: object, dt: float) -> SonarSpec:

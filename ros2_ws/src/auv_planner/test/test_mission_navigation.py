@@ -122,3 +122,19 @@ def test_bad_vehicle_fixes_are_refused_naming_the_vehicle(fixes, navigation, mod
     with pytest.raises(ScenarioError) as err:
         parse_mission(two_vehicles(fixes, navigation, model))
     assert err.value.key == 'vehicles[1].fixes' and problem in str(err.value), str(err.value)
+
+
+def test_re_planning_is_on_by_default_with_a_sonar_and_needs_one():
+    assert not parse_mission(BASE).replan.replan_enabled
+    with_sonar = parse_mission({**copy.deepcopy(BASE), 'sonar': {}}).replan
+    assert with_sonar.replan_enabled and with_sonar.reactive_enabled
+    blind = parse_mission({**copy.deepcopy(BASE), 'sonar': {},
+                           'replan': {'enabled': False}, 'reactive': {'enabled': False}}).replan
+    assert not blind.replan_enabled and not blind.reactive_enabled
+    for block in ('replan', 'reactive'):
+        with pytest.raises(ScenarioError) as err:
+            parse_mission({**copy.deepcopy(BASE), block: {'enabled': True}})
+        assert err.value.key == f'{block}.enabled' and 'needs a sonar' in str(err.value)
+    with pytest.raises(ScenarioError) as err:
+        parse_mission({**copy.deepcopy(BASE), 'sonar': {}, 'replan': {'budget': 0.05}})
+    assert err.value.key == 'replan.budget', str(err.value)
