@@ -133,3 +133,17 @@ def wait_until(predicate, timeout: float, what: str, proc=None) -> None:
         assert proc is None or proc.poll() is None, f'the recorder exited with {proc.returncode}'
         assert time.monotonic() < deadline, f'timed out waiting for {what}'
         time.sleep(0.02)
+
+
+def bag_messages(bag: Path) -> dict[str, list[bytes]]:
+    """Every message of a recording's MCAP files, serialized, by topic, in file order."""
+    from collections import defaultdict
+
+    from mcap.reader import make_reader
+
+    got: dict[str, list[bytes]] = defaultdict(list)
+    for path in sorted(bag.glob('*.mcap')):
+        with open(path, 'rb') as f:
+            for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
+                got[channel.topic].append(message.data)
+    return got

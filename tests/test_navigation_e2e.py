@@ -13,10 +13,10 @@ import json
 import math
 import subprocess
 import sys
-from collections import defaultdict
 from pathlib import Path
 
 import pytest
+from rostools import bag_messages
 
 BIN = Path(sys.executable).parent
 MISSION = 'paper-moderate-same-source-ins'
@@ -35,22 +35,12 @@ def fly(bag: Path) -> dict:
     return json.loads(out.stdout)
 
 
-def messages(bag: Path) -> dict[str, list[bytes]]:
-    from mcap.reader import make_reader
-
-    got: dict[str, list[bytes]] = defaultdict(list)
-    for path in sorted(bag.glob('*.mcap')):
-        with open(path, 'rb') as f:
-            for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
-                got[channel.topic].append(message.data)
-    return got
-
 
 @pytest.fixture(scope='module')
 def flights(tmp_path_factory):
     root = tmp_path_factory.mktemp('navigation')
     first, second = fly(root / 'a'), fly(root / 'b')
-    return (first, messages(root / 'a')), (second, messages(root / 'b'))
+    return (first, bag_messages(root / 'a')), (second, bag_messages(root / 'b'))
 
 
 @pytest.mark.ros

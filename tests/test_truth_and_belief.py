@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rostools import bag_messages
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / 'ros2_ws' / 'src'
@@ -92,20 +93,10 @@ def flight(tmp_path_factory):
     return json.loads(out.stdout), bag
 
 
-def messages(bag: Path) -> dict[str, list[bytes]]:
-    from mcap.reader import make_reader
-
-    got: dict[str, list[bytes]] = defaultdict(list)
-    for path in sorted(bag.glob('*.mcap')):
-        with open(path, 'rb') as f:
-            for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
-                got[channel.topic].append(message.data)
-    return got
-
 
 @pytest.fixture(scope='module')
 def recorded(flight):
-    return messages(flight[1])
+    return bag_messages(flight[1])
 
 
 @pytest.mark.ros
