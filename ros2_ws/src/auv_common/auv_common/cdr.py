@@ -13,7 +13,10 @@ from __future__ import annotations
 import math
 import struct
 
+import numpy as np
+
 from auv_common.geometry import yaw_from_quaternion
+from auv_common.navreadings import DvlReading, ImuReading
 
 _HEADER = 4
 _U32 = {True: struct.Struct('<I'), False: struct.Struct('>I')}
@@ -279,10 +282,12 @@ def _stamp(buf: bytearray, at: int, t_ns: int) -> None:
 
 class OdometryWriter:
     """nav_msgs/Odometry: pose eta = [x, y, z, psi] (yaw quaternion), twist nu = [u, v, w, r]
-    (angular x, y zero); both covariances zero."""
+    (angular x, y zero); the covariances given, else zero."""
 
     _POSE = struct.Struct('<7d')
     _TWIST = struct.Struct('<6d')
+
+    _COV = struct.Struct('<36d')
 
     def __init__(self, frame_id: str, child_frame_id: str) -> None:
         t = _Template()
@@ -290,12 +295,12 @@ class OdometryWriter:
         t.string(frame_id)
         t.string(child_frame_id)
         self._pose = t.doubles(7)
-        t.doubles(36)
+        self._pose_cov = t.doubles(36)
         self._twist = t.doubles(6)
-        t.doubles(36)
+        self._twist_cov = t.doubles(36)
         self._template = bytes(t.buf)
 
-    def __call__(self, t_ns: int, eta, nu) -> bytes:
+    def __call__(self, t_ns: int, eta, nu, pose_cov=None, twist_cov=None) -> bytes:
         """Serialize one odometry message.
 
         Parameters
@@ -306,6 +311,9 @@ class OdometryWriter:
             Pose [x, y, z, psi] in m and rad; written as position and a yaw-only quaternion.
         nu : sequence of 4 float
             Body velocities [u, v, w] in m/s and yaw rate r in rad/s.
+        pose_cov, twist_cov : sequence of 36 float, optional
+            The 6 x 6 row-major covariances of the pose [x y z roll pitch yaw] and of the
+            twist (None: zero, as while the odometry is the truth).
 
         Returns
         -------
@@ -319,6 +327,10 @@ class OdometryWriter:
                              0.0, 0.0, math.sin(half), math.cos(half))
         self._TWIST.pack_into(buf, self._twist, float(nu[0]), float(nu[1]), float(nu[2]),
                               0.0, 0.0, float(nu[3]))
+        if pose_cov is not None:
+            self._COV.pack_into(buf, self._pose_cov, *map(float, pose_cov))
+        if twist_cov is not None:
+            self._COV.pack_into(buf, self._twist_cov, *map(float, twist_cov))
         return bytes(buf)
 
 
@@ -437,3 +449,114 @@ class ReferenceWriter:
 def clock_bytes(t_ns: int) -> bytes:
     """rosgraph_msgs/Clock at ``t_ns``."""
     return b'\x00\x01\x00\x00' + _LE_TIME.pack(*divmod(int(t_ns), 1_000_000_000))
+
+
+# ---------------------------------------------------------------- navigation sensors
+
+#: Doubles after the header of each navigation message: sensor_msgs/Imu (orientation 4,
+#: its covariance 9, angular velocity 3 and 9, linear acceleration 3 and 9),
+#: geometry_msgs/TwistWithCovarianceStamped (twist 6, covariance 36) and
+#: PoseWithCovarianceStamped (pose 7, covariance 36).
+IMU_DOUBLES, TWIST_COV_DOUBLES, POSE_COV_DOUBLES = 37, 42, 43
+#: A covariance entry's "not measured" (REP 145's convention for a quantity a sensor lacks).
+NOT_MEASURED = -1.0
+#: The variance written for what a 4-DOF vehicle holds at zero (roll, pitch, their rates).
+SMALL_VARIANCE = 1e-6
+
+
+class StampedDoublesWriter:
+    """A stamped message whose body is ``n`` float64 fields after its header (the layouts of
+    :data:`IMU_DOUBLES`, :data:`TWIST_COV_DOUBLES`, :data:`POSE_COV_DOUBLES`)."""
+
+    def __init__(self, frame_id: str, n: int) -> None:
+        t = _Template()
+        self._stamp = t.time()
+        t.string(frame_id)
+        self._body = t.doubles(n)
+        self._struct = struct.Struct(f'<{n}d')
+        self._template = bytes(t.buf)
+
+    def __call__(self, t_ns: int, values) -> bytes:
+        """The CDR bytes stamped ``t_ns`` [ns] with the ``n`` ``values`` as the body."""
+        buf = bytearray(self._template)
+        _stamp(buf, self._stamp, t_ns)
+        self._struct.pack_into(buf, self._body, *values)
+        return bytes(buf)
+
+
+_STAMPED = {n: {True: struct.Struct(f'<{n}d'), False: struct.Struct(f'>{n}d')}
+            for n in (IMU_DOUBLES, TWIST_COV_DOUBLES, POSE_COV_DOUBLES)}
+
+
+def stamped_doubles(data: bytes, n: int) -> tuple[int, str, tuple[float, ...]]:
+    """(stamp [ns], frame_id, the ``n`` doubles of the body) of a serialized stamped message
+    whose body is ``n`` float64 fields (see :class:`StampedDoublesWriter`)."""
+    r = _Reader(data)
+    t = r.time_ns()
+    frame = r.string()
+    return t, frame, r.doubles(_STAMPED[n])
+
+
+def imu_values(r) -> list[float]:
+    """The body of sensor_msgs/Imu for an :class:`auv_common.navreadings.ImuReading`: the
+    AHRS yaw as a quaternion (roll, pitch 0), yaw rate about z, body acceleration, and their
+    variances on the covariance diagonals (roll, pitch and their rates: SMALL_VARIANCE)."""
+    half = 0.5 * float(r.yaw)
+    s = SMALL_VARIANCE
+    ax, ay, az = (float(v) for v in r.accel)
+    vx, vy, vz = (float(v) for v in r.accel_var)
+    return [0.0, 0.0, math.sin(half), math.cos(half),
+            s, 0.0, 0.0, 0.0, s, 0.0, 0.0, 0.0, float(r.yaw_var),
+            0.0, 0.0, float(r.rate),
+            s, 0.0, 0.0, 0.0, s, 0.0, 0.0, 0.0, float(r.rate_var),
+            ax, ay, az,
+            vx, 0.0, 0.0, 0.0, vy, 0.0, 0.0, 0.0, vz]
+
+
+def _diagonal(n: int, values) -> list[float]:
+    out = [0.0] * (n * n)
+    for i, v in enumerate(values):
+        out[(n + 1) * i] = float(v)
+    return out
+
+
+def dvl_values(r) -> list[float]:
+    """The body of geometry_msgs/TwistWithCovarianceStamped for a
+    :class:`auv_common.navreadings.DvlReading`: body velocity; ``angular.x`` 1 for bottom
+    lock, 0 for water-track (the status field); variances on the linear diagonal, the angular
+    part not measured."""
+    vx, vy, vz = (float(v) for v in r.velocity)
+    return [vx, vy, vz, 1.0 if r.bottom_lock else 0.0, 0.0, 0.0,
+            *_diagonal(6, (*r.variance, NOT_MEASURED, NOT_MEASURED, NOT_MEASURED))]
+
+
+def pose_values(position, variance) -> list[float]:
+    """The body of geometry_msgs/PoseWithCovarianceStamped for a position [m] with per-axis
+    ``variance`` [m^2] (NOT_MEASURED where an axis is not measured); orientation identity,
+    not measured."""
+    x, y, z = (float(v) for v in position)
+    return [x, y, z, 0.0, 0.0, 0.0, 1.0,
+            *_diagonal(6, (*variance, NOT_MEASURED, NOT_MEASURED, NOT_MEASURED))]
+
+
+def imu_reading(data: bytes) -> ImuReading:
+    """The :class:`auv_common.navreadings.ImuReading` of a serialized sensor_msgs/Imu: AHRS
+    yaw, yaw rate, body acceleration and the variances on their covariance diagonals."""
+    t, _, v = stamped_doubles(data, IMU_DOUBLES)
+    return ImuReading(t, yaw_from_quaternion(*v[0:4]), v[12], v[15], v[24],
+                      np.array(v[25:28]), np.array((v[28], v[32], v[36])))
+
+
+def dvl_reading(data: bytes) -> DvlReading:
+    """The :class:`auv_common.navreadings.DvlReading` of a serialized DVL twist (angular.x
+    1: bottom lock)."""
+    t, _, v = stamped_doubles(data, TWIST_COV_DOUBLES)
+    return DvlReading(t, np.array(v[0:3]), np.array((v[6], v[13], v[20])), v[3] == 1.0)
+
+
+def pose_reading(data: bytes) -> tuple[int, tuple[float, float, float],
+                                       tuple[float, float, float]]:
+    """(stamp [ns], position [m], per-axis variance [m^2], NOT_MEASURED where an axis is not
+    measured) of a serialized geometry_msgs/PoseWithCovarianceStamped."""
+    t, _, v = stamped_doubles(data, POSE_COV_DOUBLES)
+    return t, (v[0], v[1], v[2]), (v[7], v[14], v[21])

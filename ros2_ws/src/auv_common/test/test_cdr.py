@@ -227,3 +227,54 @@ def test_diagnostics_read_from_bytes_equal_the_converter(statuses):
         cdr.diagnostics(data[:len(data) - 3])
     with pytest.raises(cdr.CdrError):
         cdr.diagnostics(data[:6])
+
+
+@pytest.mark.parametrize('frame', [f for f, _ in FRAMES])
+def test_the_navigation_writers_write_what_rclpy_reads_and_the_readers_read_it_back(frame):
+    from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStamped
+    from sensor_msgs.msg import Imu
+
+    from auv_common.navreadings import DvlReading, ImuReading
+
+    rng = np.random.default_rng(len(frame))
+    load = rclpy_serialization.deserialize_message
+    for t_ns in _stamps(rng):
+        imu = ImuReading(t_ns, float(rng.uniform(-3, 3)), 1e-4, float(rng.normal()), 4e-6,
+                         rng.normal(0, 0.1, 3), np.array([4e-4, 5e-4, 6e-4]))
+        data = cdr.StampedDoublesWriter(frame, cdr.IMU_DOUBLES)(t_ns, cdr.imu_values(imu))
+        msg = load(data, Imu)
+        assert msg.header.frame_id == frame and msg.angular_velocity.z == imu.rate
+        assert msg.orientation_covariance[8] == imu.yaw_var
+        assert list(msg.linear_acceleration_covariance[::4]) == list(imu.accel_var)
+        back = cdr.imu_reading(data)
+        assert back.t_ns == t_ns and math.isclose(back.yaw, imu.yaw, abs_tol=1e-12)
+        assert np.array_equal(back.accel, imu.accel) and back.rate_var == imu.rate_var
+        for lock in (True, False):
+            dvl = DvlReading(t_ns, rng.normal(0, 1, 3), np.array([1e-4, 2e-4, 3e-4]), lock)
+            data = cdr.StampedDoublesWriter(frame, cdr.TWIST_COV_DOUBLES)(t_ns,
+                                                                          cdr.dvl_values(dvl))
+            msg = load(data, TwistWithCovarianceStamped)
+            assert msg.twist.twist.angular.x == (1.0 if lock else 0.0)
+            assert msg.twist.covariance[35] == cdr.NOT_MEASURED
+            back = cdr.dvl_reading(data)
+            assert back.bottom_lock is lock and np.array_equal(back.velocity, dvl.velocity)
+            assert np.array_equal(back.variance, dvl.variance)
+        p, var = rng.normal(0, 100, 3), (1.0, 2.0, cdr.NOT_MEASURED)
+        data = cdr.StampedDoublesWriter(frame, cdr.POSE_COV_DOUBLES)(t_ns,
+                                                                    cdr.pose_values(p, var))
+        msg = load(data, PoseWithCovarianceStamped)
+        assert msg.pose.pose.orientation.w == 1.0 and msg.pose.covariance[14] == -1.0
+        assert cdr.pose_reading(data) == (t_ns, tuple(p), var)
+
+
+def test_the_odometry_writer_writes_covariances_when_given():
+    write = cdr.OdometryWriter('map_ned', 'auv0/base_link_frd')
+    pose_cov, twist_cov = np.arange(36.0), -np.arange(36.0)
+    data = write(5, (1.0, 2.0, 3.0, 0.5), (0.1, 0.0, 0.0, 0.01), pose_cov, twist_cov)
+    from nav_msgs.msg import Odometry
+
+    msg = rclpy_serialization.deserialize_message(data, Odometry)
+    assert list(msg.pose.covariance) == list(pose_cov)
+    assert list(msg.twist.covariance) == list(twist_cov)
+    assert cdr.odometry_belief(data)[2] == (0.0, 1.0, 2.0, 7.0, 8.0, 14.0)
+    assert write(5, (1.0, 2.0, 3.0, 0.5), (0.1, 0.0, 0.0, 0.01))[100:] != data[100:]

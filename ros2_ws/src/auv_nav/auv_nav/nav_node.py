@@ -29,22 +29,19 @@ from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import Imu, PointCloud2, PointField
 
-from auv_common import convert, qos
+from auv_common import cdr, convert, qos
 from auv_common.badinput import BadInput
 from auv_common.errors import InputError
-from auv_common.frames import body_frame
-from auv_common.geometry import yaw_from_quaternion
+from auv_common.frames import WORLD_FRAME, body_frame
 from auv_common.navreadings import (
     RANGE_FIELDS,
     DepthReading,
-    DvlReading,
-    ImuReading,
     Readings,
     UsblFix,
 )
 from auv_common.node import run
 from auv_common.params import declare_parameters
-from auv_common.stamps import NS_PER_S, step_ns
+from auv_common.stamps import NS_PER_S, stamp_from_cdr, step_ns
 from auv_nav import config
 from auv_nav.ekf import Navigator, reading_is_finite
 from auv_nav.schedule import SOURCES
@@ -57,39 +54,19 @@ _AXES6 = [0, 1, 2, 5]                    # x, y, z, yaw of a 6x6 ROS covariance
 PARAMETERS = config.PARAMETERS
 
 
-def imu_reading(msg: Imu) -> ImuReading:
-    """The reading of a sensor_msgs/Imu: AHRS yaw, yaw rate, body acceleration, variances."""
-    q, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
-    ac = msg.linear_acceleration_covariance
-    return ImuReading(convert.ns_of(msg.header.stamp), yaw_from_quaternion(q.x, q.y, q.z, q.w),
-                      float(msg.orientation_covariance[8]), float(w.z),
-                      float(msg.angular_velocity_covariance[8]), np.array([a.x, a.y, a.z]),
-                      np.array([ac[0], ac[4], ac[8]], dtype=float))
+def depth_reading(data: bytes) -> DepthReading:
+    """The reading of a serialized depth pose: z [m] and its variance (covariance[14])."""
+    t, (_, _, z), (_, _, var) = cdr.pose_reading(data)
+    return DepthReading(t, z, var)
 
 
-def dvl_reading(msg: TwistWithCovarianceStamped) -> DvlReading:
-    """The reading of a DVL twist: body velocity, its variance, bottom lock (angular.x = 1)."""
-    v, c = msg.twist.twist.linear, msg.twist.covariance
-    return DvlReading(convert.ns_of(msg.header.stamp), np.array([v.x, v.y, v.z]),
-                      np.array([c[0], c[7], c[14]], dtype=float),
-                      msg.twist.twist.angular.x == 1.0)
-
-
-def depth_reading(msg: PoseWithCovarianceStamped) -> DepthReading:
-    """The reading of a depth pose: z [m] and covariance[14]."""
-    return DepthReading(convert.ns_of(msg.header.stamp), float(msg.pose.pose.position.z),
-                        float(msg.pose.covariance[14]))
-
-
-def usbl_fix(msg: PoseWithCovarianceStamped) -> UsblFix:
-    """The fix of a ``usbl/fix`` pose, stamped at its measurement time; covariance[0] < 0 is
-    no fix (position None)."""
-    c = msg.pose.covariance
-    t = convert.ns_of(msg.header.stamp)
-    if c[0] < 0:
+def usbl_fix(data: bytes) -> UsblFix:
+    """The fix of a serialized ``usbl/fix`` pose, stamped at its measurement time;
+    covariance[0] < 0 is no fix (position None)."""
+    t, position, variance = cdr.pose_reading(data)
+    if variance[0] < 0:
         return UsblFix(t, None, np.zeros(3))
-    p = msg.pose.pose.position
-    return UsblFix(t, np.array([p.x, p.y, p.z]), np.array([c[0], c[7], c[14]], dtype=float))
+    return UsblFix(t, np.array(position), np.array(variance))
 
 
 def ranges_rows(msg: PointCloud2) -> np.ndarray:
@@ -104,11 +81,14 @@ def ranges_rows(msg: PointCloud2) -> np.ndarray:
     return np.frombuffer(bytes(msg.data), dtype='<f8').reshape(-1, len(RANGE_FIELDS))
 
 
-_READERS = {'imu': (Imu, 'imu', imu_reading),
-            'dvl': (TwistWithCovarianceStamped, 'dvl', dvl_reading),
+#: Per input: its message type, topic, reader, and whether the reader takes the serialized
+#: bytes (every step's sensors: a deserialised message costs far more, auv_common.cdr).
+_READERS = {'imu': (Imu, 'imu', cdr.imu_reading),
+            'dvl': (TwistWithCovarianceStamped, 'dvl', cdr.dvl_reading),
             'depth': (PoseWithCovarianceStamped, 'depth', depth_reading),
             'fix': (PoseWithCovarianceStamped, 'usbl/fix', usbl_fix),
             'ranges': (PointCloud2, 'nav/ranges', ranges_rows)}
+_RAW = frozenset({'imu', 'dvl', 'depth', 'fix'})
 
 
 def covariance6(cov4: np.ndarray) -> np.ndarray:
@@ -139,14 +119,14 @@ class NavNode(Node):
         self._pending: dict[str, dict[int, Any]] = {src: {} for src in SOURCES}
         self._stale: tuple[str, ...] = ()
         self.bad = BadInput(self.get_logger().warning, self.get_logger().info)
-        self._odom = convert.new_odometry(body_frame(self.get_namespace()))
+        self._write_odom = cdr.OdometryWriter(WORLD_FRAME, body_frame(self.get_namespace()))
         self._odom_pub = self.create_publisher(Odometry, 'odom', qos.LOCKSTEP)
         for src in SOURCES:
             if (src == 'fix' and not s.usbl) or (src == 'ranges' and not s.ranging):
                 continue
             cls, topic, _ = _READERS[src]
             self.create_subscription(cls, topic, functools.partial(self._on, src),
-                                     qos.LOCKSTEP)
+                                     qos.LOCKSTEP, raw=src in _RAW)
         usbl = f'every {s.period} steps, latency {s.latency}' if s.usbl else 'off'
         self.get_logger().info(f'navigation filter: imu every {s.imu}, dvl every {s.dvl}, '
                                f'depth every {s.depth} steps; usbl {usbl}; buffer '
@@ -155,7 +135,15 @@ class NavNode(Node):
     def _on(self, source: str, msg) -> None:
         if self.done.done():
             return
-        t = convert.ns_of(msg.header.stamp)
+        if source in _RAW:
+            try:
+                t = stamp_from_cdr(msg)
+            except cdr.CdrError as exc:
+                self.bad.bad(source, 'unreadable', 'ignored (the step waits for the real one)',
+                             str(exc))
+                return
+        else:
+            t = convert.ns_of(msg.header.stamp)
         step, off = divmod(t, self.dt_ns)
         if off or t < 0 or not self.schedule.is_sample(source, step):
             self.bad.bad(source, 'stamp off its schedule', 'ignored (the step waits for the '
@@ -167,7 +155,7 @@ class NavNode(Node):
             return                                   # a transient-local replay, a duplicate
         try:
             reading: Any = _READERS[source][2](msg)
-        except InputError as exc:
+        except (InputError, cdr.CdrError) as exc:
             self.bad.bad(source, 'wrong layout', 'ignored for the step', str(exc))
             reading = None
         if reading is None:
@@ -229,11 +217,9 @@ class NavNode(Node):
                              str(exc))
 
     def _publish(self, est) -> None:
-        msg = convert.fill_odometry(self._odom, est.t_ns, (*est.position, est.yaw),
-                                    est.velocity)
-        msg.pose.covariance = covariance6(est.pose_cov)
-        msg.twist.covariance = covariance6(est.velocity_cov)
-        self._odom_pub.publish(msg)
+        self._odom_pub.publish(self._write_odom(
+            est.t_ns, (*est.position, est.yaw), est.velocity, covariance6(est.pose_cov),
+            covariance6(est.velocity_cov)))
 
 
 def main(args=None) -> int:

@@ -68,9 +68,7 @@ from sensor_msgs.msg import Imu, PointCloud2, PointField
 
 from auv_common import cdr, navspec, qos, unreadable
 from auv_common.badinput import BadInput
-from auv_common.convert import set_time
 from auv_common.frames import TRUTH_TOPIC, WORLD_FRAME, body_frame
-from auv_common.geometry import quaternion_from_yaw
 from auv_common.navreadings import DepthReading, DvlReading, ImuReading, UsblFix
 from auv_common.node import run
 from auv_common.params import (
@@ -118,10 +116,8 @@ PARAMETERS = {
     **navspec.parameter_table(),
     **navsensors.SIM_PARAMETERS,
 }
-#: Variance of what a 4-DOF vehicle holds at zero (roll, pitch and their rates) [rad^2, ...].
-SMALL_VARIANCE = 1e-6
 #: A covariance entry that says "not measured" (the REP 145 convention).
-NOT_MEASURED = -1.0
+NOT_MEASURED = cdr.NOT_MEASURED
 
 
 def _fields(names: tuple[str, ...]) -> list[PointField]:
@@ -144,70 +140,30 @@ def cloud(t_ns: int, frame: str, rows, names: tuple[str, ...]) -> PointCloud2:
     return msg
 
 
-def imu_msg(frame: str, r: ImuReading) -> Imu:
-    """sensor_msgs/Imu of an IMU reading in the body ``frame`` (module docstring)."""
-    msg = Imu()
-    set_time(msg.header.stamp, r.t_ns)
-    msg.header.frame_id = frame
-    q = msg.orientation
-    q.x, q.y, q.z, q.w = quaternion_from_yaw(r.yaw)
-    msg.orientation_covariance[0] = msg.orientation_covariance[4] = SMALL_VARIANCE
-    msg.orientation_covariance[8] = r.yaw_var
-    msg.angular_velocity.z = r.rate
-    msg.angular_velocity_covariance[0] = msg.angular_velocity_covariance[4] = SMALL_VARIANCE
-    msg.angular_velocity_covariance[8] = r.rate_var
-    a = msg.linear_acceleration
-    a.x, a.y, a.z = (float(v) for v in r.accel)
-    for i in range(3):
-        msg.linear_acceleration_covariance[4 * i] = float(r.accel_var[i])
-    return msg
+def imu_bytes(write, r: ImuReading) -> bytes:
+    """sensor_msgs/Imu of an IMU reading, through ``write`` (a
+    :class:`auv_common.cdr.StampedDoublesWriter` of the body frame; module docstring)."""
+    return write(r.t_ns, cdr.imu_values(r))
 
 
-def dvl_msg(frame: str, r: DvlReading) -> TwistWithCovarianceStamped:
+def dvl_bytes(write, r: DvlReading) -> bytes:
     """geometry_msgs/TwistWithCovarianceStamped of a DVL reading (module docstring)."""
-    msg = TwistWithCovarianceStamped()
-    set_time(msg.header.stamp, r.t_ns)
-    msg.header.frame_id = frame
-    v = msg.twist.twist.linear
-    v.x, v.y, v.z = (float(x) for x in r.velocity)
-    msg.twist.twist.angular.x = 1.0 if r.bottom_lock else 0.0      # the status field
-    for i in range(3):
-        msg.twist.covariance[7 * i] = float(r.variance[i])
-        msg.twist.covariance[7 * (i + 3)] = NOT_MEASURED
-    return msg
+    return write(r.t_ns, cdr.dvl_values(r))
 
 
-def _pose_msg(t_ns: int) -> PoseWithCovarianceStamped:
-    msg = PoseWithCovarianceStamped()
-    set_time(msg.header.stamp, t_ns)
-    msg.header.frame_id = WORLD_FRAME
-    msg.pose.pose.orientation.w = 1.0
-    for i in range(3, 6):
-        msg.pose.covariance[7 * i] = NOT_MEASURED
-    return msg
+def depth_bytes(write, r: DepthReading) -> bytes:
+    """geometry_msgs/PoseWithCovarianceStamped of a depth reading in map_ned: z alone."""
+    return write(r.t_ns, cdr.pose_values((0.0, 0.0, r.z),
+                                         (NOT_MEASURED, NOT_MEASURED, r.var)))
 
 
-def depth_msg(r: DepthReading) -> PoseWithCovarianceStamped:
-    """geometry_msgs/PoseWithCovarianceStamped of a depth reading in map_ned."""
-    msg = _pose_msg(r.t_ns)
-    msg.pose.pose.position.z = r.z
-    msg.pose.covariance[0] = msg.pose.covariance[7] = NOT_MEASURED
-    msg.pose.covariance[14] = r.var
-    return msg
-
-
-def fix_msg(r: UsblFix) -> PoseWithCovarianceStamped:
+def fix_bytes(write, r: UsblFix) -> bytes:
     """geometry_msgs/PoseWithCovarianceStamped of a USBL fix, stamped with its measurement
     time; no fix: position 0 and covariance[0] = -1."""
-    msg = _pose_msg(r.t_measured_ns)
     if r.position is None:
-        msg.pose.covariance[0] = NOT_MEASURED
-        return msg
-    p = msg.pose.pose.position
-    p.x, p.y, p.z = (float(v) for v in r.position)
-    for i in range(3):
-        msg.pose.covariance[7 * i] = float(r.variance[i])
-    return msg
+        return write(r.t_measured_ns, cdr.pose_values((0.0, 0.0, 0.0),
+                                                      (NOT_MEASURED, 0.0, 0.0)))
+    return write(r.t_measured_ns, cdr.pose_values(r.position, r.variance))
 
 
 class SimNode(Node):
@@ -237,7 +193,10 @@ class SimNode(Node):
         self._odom_pub = (None if self._navigates else
                           self.create_publisher(Odometry, 'odom', qos.LOCKSTEP))
         if self._navigates:
-            self._body = body_frame(self.get_namespace())
+            body = body_frame(self.get_namespace())
+            self._write_body = {n: cdr.StampedDoublesWriter(body, n)
+                                for n in (cdr.IMU_DOUBLES, cdr.TWIST_COV_DOUBLES)}
+            self._write_pose = cdr.StampedDoublesWriter(WORLD_FRAME, cdr.POSE_COV_DOUBLES)
             self._imu_pub = self.create_publisher(Imu, 'imu', qos.LOCKSTEP)
             self._dvl_pub = self.create_publisher(TwistWithCovarianceStamped, 'dvl',
                                                   qos.LOCKSTEP)
@@ -301,13 +260,13 @@ class SimNode(Node):
     def _publish_sensors(self) -> None:
         r = self.vehicle.sensors()
         if r.imu is not None:
-            self._imu_pub.publish(imu_msg(self._body, r.imu))
+            self._imu_pub.publish(imu_bytes(self._write_body[cdr.IMU_DOUBLES], r.imu))
         if r.dvl is not None:
-            self._dvl_pub.publish(dvl_msg(self._body, r.dvl))
+            self._dvl_pub.publish(dvl_bytes(self._write_body[cdr.TWIST_COV_DOUBLES], r.dvl))
         if r.depth is not None:
-            self._depth_pub.publish(depth_msg(r.depth))
+            self._depth_pub.publish(depth_bytes(self._write_pose, r.depth))
         if r.fix is not None:
-            self._fix_pub.publish(fix_msg(r.fix))
+            self._fix_pub.publish(fix_bytes(self._write_pose, r.fix))
 
     def _on_clock(self, data: bytes) -> None:
         stamp = stamp_from_cdr(data)  # rosgraph_msgs/Clock: a bare Time
