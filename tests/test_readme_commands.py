@@ -67,7 +67,7 @@ UNTIL = '--until 20'
 
 #: Every README command (as written, without its comment) and how it runs here.
 TABLE: dict[str, Run] = {
-    'make demo': Run('make -n: the target and its recipe (the demo flies four whole missions)',
+    'make demo': Run('make -n: the target and its recipe (the demo flies five whole missions)',
                      replace='make -n demo'),
     'make test': Run('make -n: the target and its recipe (the suite this test belongs to)',
                      replace='make -n test'),

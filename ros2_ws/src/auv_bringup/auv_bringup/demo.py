@@ -1,4 +1,5 @@
-"""``make demo``: the paper's four formation missions, recorded, plotted and summarised.
+"""``make demo``: the paper's four formation missions, and the rich one again with no vehicle
+knowing where it is (navigation on its own sensors), recorded, plotted and summarised.
 
 Each mission flies through the full graph with the default seed, records to ``bags/<mission>/``
 (a previous recording of the same mission is replaced), draws its figures into
@@ -22,17 +23,20 @@ from auv_bringup.summary import format_summary, format_table
 from auv_common.cli import pipe_safe
 from auv_common.process import find_executable
 
+#: What ``make demo`` flies: the paper's missions, then a navigation twin of the rich one.
+DEMO_MISSIONS = (*PAPER_MISSIONS, 'paper-rich-same-source-ins')
+
 
 @pipe_safe
 def main(argv: list[str] | None = None) -> int:
-    """Fly, plot and summarise the named missions (all of :data:`PAPER_MISSIONS` by default).
+    """Fly, plot and summarise the named missions (:data:`DEMO_MISSIONS` by default).
 
     ``argv`` defaults to ``sys.argv[1:]``. Returns 0 when every mission completed, 1 otherwise.
     """
     ap = argparse.ArgumentParser(prog='auv-demo', description=__doc__.split('\n\n')[0])
     ap.add_argument('--out', type=Path, default=Path('bags'), help='where bags and figures go')
     ap.add_argument('--seed', type=int, default=1)
-    ap.add_argument('missions', nargs='*', default=list(PAPER_MISSIONS))
+    ap.add_argument('missions', nargs='*', default=list(DEMO_MISSIONS))
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     summaries = []
