@@ -315,6 +315,12 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
                 'dt': dt, 'initial_pose': params[f'{ns}/sim']['initial_pose'],
                 'lost_at': lost_at[k], **nav.to_parameters(),
                 'nav_water_sound_speed': c.sound_speed}
+        if m.replan.replan_enabled or m.replan.reactive_enabled:
+            # the onboard planner and the reactive layer, in the formation node's step; a
+            # re-plan draws from (seed, vehicle, step)
+            params[f'{ns}/formation'].update(
+                m.replan.to_parameters(), seed=opts.seed,
+                bounds=[float(x) for x in (*m.scenario.lower, *m.scenario.upper)])
         if m.sonar is not None:
             # the simulator pings the truth; the world model of the formation node waits
             # for those pings and shares tracks in frames of the channel's budget
@@ -323,6 +329,12 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
                 {k: v for k, v in m.sonar.to_parameters().items() if k in FORMATION_SONAR},
                 frame_bytes=c.frame_bytes, max_range=c.max_range, sound_speed=c.sound_speed)
     return params
+
+
+def replan_report(params_file: Path, name: str) -> Path:
+    """The file vehicle ``name``'s formation node appends a JSON line to per re-plan,
+    beside the run's params file."""
+    return params_file.parent / f'replans-{name}.jsonl'
 
 
 class _NoAliases(yaml.SafeDumper):
@@ -344,6 +356,10 @@ def build_graph(mission: Mission, mission_file: Path, params_file: Path,
                 opts: GraphOptions) -> Graph:
     """The processes of a mission: recorder, channel, the vehicles, the planner; the clock."""
     params = node_parameters(mission, mission_file, opts)
+    for name in mission.names:
+        if 'replan_enabled' in params[f'/{name}/formation']:
+            # each re-plan's CPU and wall time: for the summary, never on a topic
+            params[f'/{name}/formation']['replan_report'] = str(replan_report(params_file, name))
     ros = ('--ros-args', '--params-file', str(params_file))
     procs: list[Process] = []
     frames = ('--static-tf', str(mission_frames_file(mission, params_file)),
