@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>auv_common</exec_depend>
+  <exec_depend>auv_planner</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -223,6 +223,13 @@ def navigates(mission: Mission) -> bool:
     return mission.navigation is not None and mission.navigation.active
 
 
+def ranges(mission: Mission) -> bool:
+    """Whether any vehicle of the mission fuses acoustic ranges (``ranging`` in its fixes)."""
+    return navigates(mission) and any(
+        'ranging' in (mission.navigation_of(k) or ()).fixes  # type: ignore[union-attr]
+        for k in range(len(mission.vehicles)))
+
+
 def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) -> dict[str, dict]:
     """ROS parameters of every node, keyed by fully qualified node name."""
     m = mission
@@ -315,6 +322,12 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
                 'dt': dt, 'initial_pose': params[f'{ns}/sim']['initial_pose'],
                 'lost_at': lost_at[k], **nav.to_parameters(),
                 'nav_water_sound_speed': c.sound_speed}
+            if ranges(m):
+                # every navigating vehicle says how sure it is; a ranging one hands its
+                # filter the ranges of the frames it hears
+                params[f'{ns}/formation'].update(
+                    share_navigation=True, ranging='ranging' in nav.fixes,
+                    ranging_sound_speed=nav.sound_speed)
         if m.replan.replan_enabled or m.replan.reactive_enabled:
             # the onboard planner and the reactive layer, in the formation node's step; a
             # re-plan draws from (seed, vehicle, step)

@@ -32,6 +32,8 @@ import struct
 from dataclasses import dataclass
 from enum import Enum
 
+from auv_common.detour import DETOUR
+
 
 class LossModel(Enum):
     """The loss law: independent (Bernoulli) or bursty (a Gilbert-Elliott chain per link)."""
@@ -105,12 +107,13 @@ class Kind:
 
 #: Every packet kind a frame may carry after its state packet, by kind byte. A track is an
 #: obstacle a vehicle shares: track id (u16), centre x, y, z [m] (3 x f32), velocity [m/s]
-#: (3 x f32), radius [m] (f32), quality in [0, 255] (u8); 31 bytes after the kind byte.
+#: (3 x f32), radius [m] (f32), quality in [0, 255] (u8); 31 bytes after the kind byte. A path
+#: change is a leader's detour (:data:`auv_common.detour.DETOUR`, 25 bytes after the kind byte).
 KINDS: dict[int, Kind] = {k.code: k for k in (
     Kind(1, 'track', struct.Struct('<H3f3ffB'), 3),
-    Kind(2, 'path_change', None, 1),      # reserved: a leader's detour
+    Kind(2, 'path_change', DETOUR, 1),
     Kind(3, 'position_fix', None, 0),     # reserved: an acoustic position fix
-    Kind(4, 'navigation', None, 2),       # reserved: a sender's estimate and its uncertainty
+    Kind(4, 'navigation', struct.Struct('<3f'), 2),   # the sender's position sigma x, y, z
 )}
 #: Kind names as ``/comms/stats`` counts them: the state packet first.
 KIND_NAMES = ('state', *(k.name for k in sorted(KINDS.values(), key=lambda k: k.code)))

@@ -148,8 +148,11 @@ class FormationAgent:
             out.append(Estimate(th, extrapolate(rep, t + self.dt, relax, brake), pos))
         return out
 
-    def step(self, k: int, position: Sequence[float], *, holding: bool = False) -> AgentOutput:
-        """One lockstep step k with odometry ``position`` (m); ``holding``: an inspection."""
+    def step(self, k: int, position: Sequence[float], *, holding: bool = False,
+             flags: int = 0) -> AgentOutput:
+        """One lockstep step k with odometry ``position`` (m); ``holding``: an inspection or a
+        re-plan that found no path; ``flags``: further bits of the state packet (the path
+        version, :func:`auv_formation.replanner.version_flags`; 0 without re-planning)."""
         t = k * self.dt
         cfg = self.config
         s = self.path.evaluate(self.theta)
@@ -176,9 +179,9 @@ class FormationAgent:
         ref = Reference((r[0], r[1], r[2], yaw), (vel[0], vel[1], vel[2], yaw_rate),
                         (acc[0], acc[1], acc[2], yaw_acc))
         done = self.theta >= self.path.theta_end - 1e-9
-        flags = (HOLDING if holding else 0) | (ARRIVED if done else 0)
+        bits = (HOLDING if holding else 0) | (ARRIVED if done else 0) | flags
         packet = Packet(cfg.index, k, progress, w,
-                        (float(position[0]), float(position[1]), float(position[2])), flags)
+                        (float(position[0]), float(position[1]), float(position[2])), bits)
         out = AgentOutput(k, self.theta, ref, packet, res, lag, done)
         self.theta, self.theta_dot = res.theta_next, w
         return out

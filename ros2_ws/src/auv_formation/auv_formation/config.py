@@ -18,6 +18,7 @@ from auv_common.checks import non_negative, positive
 from auv_common.comms import ChannelModel, LossModel, Schedule, schedule_for
 from auv_common.errors import ParameterError
 from auv_common.paramspec import Param
+from auv_common.replanspec import ReplanSpec
 from auv_common.sonarspec import PREFIX, SonarSpec
 from auv_formation.channel import ChannelConfig, CommsFault
 from auv_formation.consensus import ConsensusParams
@@ -102,6 +103,41 @@ WORLD_PARAMETERS: dict[str, Param] = {
                                  'word, s'),
 }
 FORMATION_PARAMETERS.update(WORLD_PARAMETERS)
+#: Re-planning and the reactive layer (part of the formation node's):
+#: :meth:`auv_common.replanspec.ReplanSpec.to_parameters` names, with the spec's defaults
+#: except both layers off, so a node given none of them changes nothing; the mission seed and
+#: the bounds the onboard planner keeps to.
+REPLAN_PARAMETERS: dict[str, Param] = {
+    'replan_enabled': Param(False, 're-plan around the world model\'s tracks (needs a sonar)'),
+    'replan_budget': Param(2.0, 'simulated time from the decision to the new path, s (whole '
+                           'steps)'),
+    'replan_horizon': Param(60.0, 'how far ahead the remaining path is checked, s'),
+    'reactive_enabled': Param(False, 'steer clear of close encounters (needs a sonar)'),
+    'reactive_manoeuvre_time': Param(8.0, 'time to leave a collision course, s'),
+    'reactive_margin': Param(1.0, 'clearance kept beyond l_min and the radius, m'),
+    'reactive_max_speed': Param(2.0, 'fastest velocity the avoidance commands, m/s'),
+    'reactive_horizon': Param(30.0, 'a collision predicted later does not constrain, s'),
+    'reactive_headings': Param(36, 'candidate headings per turn'),
+    'reactive_speeds': Param(4, 'candidate speeds in (0, max_speed]'),
+    'seed': Param(0, 'mission seed, >= 0: a re-plan draws from (seed, vehicle, step)'),
+    'replan_report': Param('', 'file the node appends one JSON line per re-plan to (at_s, '
+                           'vehicle, reason, version, cpu_s, wall_s: never a topic); '
+                           "'': none"),
+    'bounds': Param([0.0], 'the onboard planner\'s box [x, y, z lower, x, y, z upper], m; '
+                    '[0.0]: the paths\' box grown by 200 m (z from 0)'),
+}
+FORMATION_PARAMETERS.update(REPLAN_PARAMETERS)
+#: Acoustic ranges for the navigation filter (auv_formation.ranging): off by default, so a
+#: node given none of them sends and publishes what it always did.
+RANGING_PARAMETERS: dict[str, Param] = {
+    'share_navigation': Param(False, 'append a navigation packet (the believed position\'s '
+                              'sigma, from odom\'s covariance) to every frame: some vehicle '
+                              'of the fleet ranges on this one'),
+    'ranging': Param(False, 'turn the frames heard at each step into ranges on nav/ranges '
+                     'for this vehicle\'s navigation filter'),
+    'ranging_sound_speed': Param(1500.0, 'the speed of sound the vehicle assumes, m/s'),
+}
+FORMATION_PARAMETERS.update(RANGING_PARAMETERS)
 #: The channel node's parameters (its seed and stats period are the node's own).
 CHANNEL_PARAMETERS: dict[str, Param] = {
     'vehicles': Param(['auv0'], 'fleet names (ROS namespaces), leader first'),
@@ -361,3 +397,60 @@ def budget_settings(values: Mapping[str, Any]) -> int:
                                 max_range=values['max_range'],
                                 sound_speed=values['sound_speed'])
     return max(budget, comms.PACKET_BYTES)
+
+
+@dataclass(frozen=True)
+class ReplanSettings:
+    """Re-planning and reactive settings of a formation node.
+
+    Attributes
+    ----------
+    spec : ReplanSpec
+        The layers, their budget and tuning.
+    seed : int
+        The mission seed, >= 0.
+    bounds : tuple of float or None
+        The onboard planner's box, lower then upper corner [m]; None: from the paths.
+    """
+
+    spec: ReplanSpec
+    seed: int
+    bounds: tuple[float, ...] | None
+
+    @property
+    def active(self) -> bool:
+        """Whether either layer runs."""
+        return self.spec.replan_enabled or self.spec.reactive_enabled
+
+
+def replan_settings(values: Mapping[str, Any], dt: float) -> ReplanSettings:
+    """The re-planning settings from REPLAN_PARAMETERS values.
+
+    Raises
+    ------
+    ConfigError
+        Naming the parameter and its value: any value
+        :meth:`~auv_common.replanspec.ReplanSpec.from_parameters` refuses, a budget that is
+        not a whole number of steps of ``dt`` [s], a negative seed, bounds that are not six
+        finite numbers with each lower below its upper.
+    """
+    try:
+        spec = ReplanSpec.from_parameters({k: v for k, v in values.items()
+                                           if k.startswith(('replan_', 'reactive_'))})
+        if spec.replan_enabled:
+            spec.budget_steps(dt, key='replan_budget')
+    except ParameterError as exc:
+        raise ConfigError(exc.key, exc.problem, exc.value) from None
+    seed = values['seed']
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError('seed', 'must be an integer >= 0', seed)
+    raw = list(values['bounds'])
+    bounds = None
+    if raw not in ([0.0], []):
+        if not (len(raw) == 6 and all(isinstance(v, int | float) and math.isfinite(v)
+                                      for v in raw)
+                and all(raw[i] < raw[i + 3] for i in range(3))):
+            raise ConfigError('bounds', 'must be six finite numbers, [x, y, z] lower then '
+                              'upper, each lower below its upper', raw)
+        bounds = tuple(float(v) for v in raw)
+    return ReplanSettings(spec, seed, bounds)

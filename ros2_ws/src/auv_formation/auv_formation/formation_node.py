@@ -29,12 +29,27 @@ grid is ignored (the step waits for the real one); one stamped at a step already
 second one for a step, is ignored; one with the wrong frame or field layout, or not finite
 in every field, still answers its step, with no detections taken from it (the tracks coast).
 Without a sonar nothing of this exists and every byte is as before.
+
+With a sonar and ``replan_enabled`` or ``reactive_enabled``, the node also runs the vehicle's
+re-planner and reactive layer (:mod:`auv_formation.replanner`, the onboard planner of
+:mod:`auv_planner.replan` inside the step): at each ping step it validates the rest of its
+path against the confirmed tracks, decides, plans and switches on the steps the module
+docstring gives, holds when no path is found, carries its path version in the high nibble of
+its state packet's flags, puts the last leader detour in its frames (a path-change packet,
+kind 2) until every neighbour reports that version, and applies the detours it hears; the
+reactive layer may replace the step's reference. Each decision, switch, hold, detour applied
+and reactive episode is a status on ``replan/events`` (DiagnosticArray, stamped t_k, no wall
+time) and one log line. A path-change packet that is not a detour of the fleet's path is
+dropped, logged once (``comms/rx``: a path-change packet that is not a detour); the rest of
+the frame is used. Without either layer every byte is as before.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import sys
+import time
 from functools import partial
 
 import numpy as np
@@ -49,12 +64,14 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from auv_common import cdr, convert, qos, unreadable
 from auv_common.badinput import BadInput
-from auv_common.comms import KINDS, PACKET_BYTES
+from auv_common.comms import KINDS, PACKET_BYTES, kind_named
+from auv_common.detour import DETOUR
 from auv_common.errors import InputError
-from auv_common.frames import BODY_FRAME
+from auv_common.frames import BODY_FRAME, WORLD_FRAME
 from auv_common.lockstep import CHANNEL, LOST_TOPIC
+from auv_common.navreadings import RANGE_FIELDS
 from auv_common.node import run
-from auv_common.params import declare_parameters
+from auv_common.params import declare_parameters, positive
 from auv_common.stamps import seconds_to_ns, step_ns
 from auv_formation import packets as pk
 from auv_formation.agent import AgentConfig, FormationAgent
@@ -64,10 +81,21 @@ from auv_formation.config import (
     budget_settings,
     formation_settings,
     hold_windows,
+    replan_settings,
     schedule_settings,
     world_settings,
 )
 from auv_formation.errors import FormationError
+from auv_formation.ranging import NAVIGATION, navigation_body, ranges_of
+from auv_formation.replanner import (
+    Event,
+    Replanner,
+    ReplannerConfig,
+    onboard_chart,
+    path_tracks,
+    react,
+    version_flags,
+)
 from auv_formation.smoothing import clean_polyline, smooth_fleet
 from auv_formation.world_model import Track, WorldModel, track_body, yaw_rotation
 
@@ -78,6 +106,10 @@ _OFF_GRID = 'ignored (the step waits for odometry on the grid)'
 _NO_DETECTIONS = 'the step runs with no detections from it (the tracks coast)'
 #: The fields of a detections cloud, in order: float32 each.
 DETECTION_FIELDS = ('x', 'y', 'z', 'radius', 'quality')
+#: The kind byte of a path-change packet.
+PATH_CHANGE = kind_named('path_change').code
+#: Room the onboard planner's default box leaves around the paths, m.
+BOUNDS_MARGIN = 200.0
 
 
 class FormationNode(Node):
@@ -118,6 +150,20 @@ class FormationNode(Node):
         self._pings: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray] | None] = {}
         self._reported: dict[int, tuple[tuple[float, float, float], float]] = {}
         self.track_overflow = 0                  # own tracks that waited for a later frame
+        self.replan = replan_settings(values, s.dt)
+        # both layers act on the world model's tracks: without a sonar they do not exist
+        self._replan_on = self.model is not None and self.replan.active
+        self.replanner: Replanner | None = None
+        self._reacting = False
+        self.replan_log: list[Event] = []        # every event, with its CPU time (summary)
+        self._report = values['replan_report']
+        self._share = bool(values['share_navigation'])
+        self._ranging = bool(values['ranging'])
+        self._sound_speed = positive('ranging_sound_speed', values['ranging_sound_speed'])
+        self._bitrate = float(values['bitrate'])
+        # step -> the believed position's covariance (3, 3), for the navigation packet
+        self._cov: dict[int, np.ndarray] = {}
+        self._last_cov: np.ndarray | None = None
 
         self._write_ref = cdr.ReferenceWriter(s.frame_id, BODY_FRAME)
         self._pub_ref = self.create_publisher(MultiDOFJointTrajectory, 'reference',
@@ -131,6 +177,8 @@ class FormationNode(Node):
                                  raw=True)                # the position, read from its bytes
         self.create_subscription(UInt8MultiArray, 'comms/rx', self._on_rx, qos.LOCKSTEP)
         self.create_subscription(DiagnosticArray, LOST_TOPIC, self._on_lost, qos.HISTORY)
+        if self._ranging:
+            self._pub_ranges = self.create_publisher(PointCloud2, 'nav/ranges', qos.LOCKSTEP)
         if self.world is not None:
             self._sonar_frame = f'{name}/sonar'
             self._pub_tracks = self.create_publisher(MarkerArray, 'world/tracks', qos.LOCKSTEP)
@@ -140,6 +188,14 @@ class FormationNode(Node):
             self.get_logger().info(
                 f'world model: a ping every {self.world.ping_steps} steps, frames up to '
                 f'{self.budget} bytes ({room} track packets after the state packet)')
+        if self._replan_on:
+            spec = self.replan.spec
+            self._pub_events = self.create_publisher(DiagnosticArray, 'replan/events',
+                                                     qos.LOCKSTEP)
+            self.get_logger().info(
+                f're-planning {"on" if spec.replan_enabled else "off"} (budget '
+                f'{spec.budget_s:g} s), reactive layer '
+                f'{"on" if spec.reactive_enabled else "off"}, seed {self.replan.seed}')
         self.get_logger().info(
             f'{name}: vehicle {s.index} of {list(s.names)}, neighbours '
             f'{[s.names[n] for n in s.neighbours]}; {values["model"]} schedule '
@@ -230,6 +286,8 @@ class FormationNode(Node):
                                                      s.theta_start), paths, s.dt)
         else:
             self._agent.set_paths(paths)
+        if self._replan_on:
+            self.replanner = Replanner(self._replanner_config(), paths)
         self._try_step()
         return None
 
@@ -246,6 +304,11 @@ class FormationNode(Node):
         if k < self.k:
             return                                          # a replay of a step done
         position = (eta[0], eta[1], eta[2])
+        if self._share:
+            xx, xy, xz, yy, yz, zz = cdr.odometry_belief(data)[2]
+            cov = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+            if np.isfinite(cov).all():
+                self._cov[k] = cov
         if all(map(math.isfinite, position)):
             self.bad.valid('odom')
             self._odom[k] = position
@@ -267,7 +330,7 @@ class FormationNode(Node):
             return
         if k < self.k:
             return                                          # a replay of a step done
-        kept, why, unknown, tracks = [], [], [], []
+        kept, why, unknown, tracks, changes = [], [], [], [], []
         for r in records:
             problem = self._unusable(r)
             if problem:
@@ -281,6 +344,8 @@ class FormationNode(Node):
                     unknown.append(f'from {self.settings.names[r.sender]}: {frame.problem}')
                 if any(not _usable_track(b) for b in pk.tracks_of(frame)):
                     tracks.append(f'from {self.settings.names[r.sender]}')
+                changes += [f'from {self.settings.names[r.sender]}: {p}'
+                            for p in self._change_problems(frame)]
         at = f't={k * self.settings.dt:.3f} s: '
         if why:
             names = [self.settings.names[n] for n in self.settings.neighbours]
@@ -293,7 +358,10 @@ class FormationNode(Node):
         if tracks:
             self.bad.bad('comms/rx', 'a track packet not finite or of radius <= 0', 'that '
                          'track dropped, the rest of the frame used', at + '; '.join(tracks))
-        if not why and not unknown and not tracks:
+        if changes:
+            self.bad.bad('comms/rx', 'a path-change packet that is not a detour', 'that '
+                         'packet dropped, the rest of the frame used', at + '; '.join(changes))
+        if not why and not unknown and not tracks and not changes:
             self.bad.valid('comms/rx')
         self._rx.setdefault(k, []).extend(kept)
         self._try_step()
@@ -380,13 +448,34 @@ class FormationNode(Node):
             yaw = self._yaw.pop(k, None)
             if yaw is not None:
                 self._last_yaw = yaw
-            self._take(agent, k, self._rx.pop(k, []))
+            records = self._rx.pop(k, [])
+            self._take(agent, k, records)
+            if self._ranging:
+                self._publish_ranges(k, records)
+            cov = self._cov.pop(k, None)
+            if cov is not None:
+                self._last_cov = cov
             if ping:
                 self._ping(k, pos, self._pings.pop(k))
             holding = any(a <= k < b for a, b in self.holds)
-            out = agent.step(k, pos, holding=holding)
+            flags = 0
+            tracks = None
+            if self.replanner is not None and self.model is not None:
+                t = k * self.settings.dt
+                tracks = path_tracks(t, self.model.tracks(t))
+                w0 = time.perf_counter()
+                decision = self.replanner.step(k, agent.theta, tracks if ping else None)
+                self._write_report(decision.events, time.perf_counter() - w0)
+                if decision.paths is not None:
+                    agent.set_paths(decision.paths)
+                holding = holding or decision.holding
+                flags = version_flags(self.replanner.version)
+                self._events(k, decision.events)
+            out = agent.step(k, pos, holding=holding, flags=flags)
             t_ns = k * self._dt_ns
             ref = out.reference
+            if tracks is not None and self.replan.spec.reactive_enabled:
+                ref = self._react(k, pos, ref, out.theta, tracks)
             self._pub_ref.publish(self._write_ref(t_ns, ref.pose, ref.velocity,
                                                   ref.acceleration, seconds_to_ns(out.theta)))
             if self.schedule.sends(self.settings.index, k):
@@ -402,6 +491,7 @@ class FormationNode(Node):
             elif r.verdict is Verdict.PACKET:
                 frame = pk.decode_frame(r.payload)
                 agent.receive(frame.state)
+                self._hear_detours(k, frame)
                 if self.model is not None:
                     state = frame.state
                     t_sent = state.sent_step * self.settings.dt
@@ -426,15 +516,129 @@ class FormationNode(Node):
                                             self.settings.frame_id, self.settings.names))
 
     def _frame(self, k: int, state: pk.Packet) -> bytes:
-        """The frame of step k: the state packet, then the confirmed own tracks that fit."""
+        """The frame of step k: the state packet, then the detour still to be confirmed, the
+        navigation packet (when the fleet ranges) and the confirmed own tracks that fit."""
+        navigation = ([(NAVIGATION, navigation_body(self._last_cov))]
+                      if self._share and self._last_cov is not None else [])
         if self.model is None:
-            return pk.encode(state)
+            if not navigation:
+                return pk.encode(state)
+            return pk.fill_frame(state, navigation, self.budget).data
         offered = self.model.shareable(k * self.settings.dt)
-        filled = pk.fill_frame(state, [(pk.TRACK, track_body(tr)) for tr in offered],
+        changes = ([(PATH_CHANGE, DETOUR.unpack(b)) for b in self.replanner.to_send()]
+                   if self.replanner is not None else [])
+        first = changes + navigation
+        filled = pk.fill_frame(state, first + [(pk.TRACK, track_body(tr)) for tr in offered],
                                self.budget)
-        self.model.mark_sent([offered[i].track_id for i in filled.sent], k)
+        n = len(first)
+        self.model.mark_sent([offered[i - n].track_id for i in filled.sent if i >= n], k)
         self.track_overflow += filled.overflow
         return filled.data
+
+    def _publish_ranges(self, k: int, records) -> None:
+        """``nav/ranges(t_k)``: the ranges of the frames heard at k (an empty cloud when
+        none, so the filter knows the step is done)."""
+        heard = [(r.sent_step, r.travel_ns, r.payload) for r in records
+                 if r.verdict is Verdict.PACKET]
+        rows = ranges_of(heard, self._bitrate, self._sound_speed, pk.decode_frame)
+        self._pub_ranges.publish(convert.cloud(k * self._dt_ns, WORLD_FRAME, rows, RANGE_FIELDS,
+                                               double=True))
+
+    # ----------------------------------------------------------------- re-planning
+
+    def _replanner_config(self) -> ReplannerConfig:
+        """The re-planner of this vehicle: the chart of ``/obstacles`` in the bounds."""
+        s = self.settings
+        assert self._obstacles is not None
+        centers, radii = self._obstacles
+        if self.replan.bounds is not None:
+            lower, upper = np.array(self.replan.bounds[:3]), np.array(self.replan.bounds[3:])
+        else:
+            pts = np.concatenate([p for p, _ in self._paths.values()])
+            lower = pts.min(axis=0) - BOUNDS_MARGIN
+            lower[2] = min(0.0, float(pts[:, 2].min()))          # no higher than the surface
+            upper = pts.max(axis=0) + BOUNDS_MARGIN
+        chart = onboard_chart(lower, upper, s.safety_distance, centers, radii)
+        latency = self.schedule.latency_steps * s.dt
+        return ReplannerConfig(s.index, s.neighbours, self.replan.spec, s.dt, self.replan.seed,
+                               chart, s.consensus.theta_dot_max, s.blend_time, s.min_blend,
+                               latency)
+
+    def _change_problems(self, frame: pk.Frame) -> list[str]:
+        """Why each path-change packet of a frame cannot be used (checked as it arrives)."""
+        bodies = [DETOUR.pack(*f) for c, f in frame.packets if c == PATH_CHANGE]
+        if self.replanner is None:
+            return ['re-planning is off'] * len(bodies)
+        return [p for p in map(self.replanner.problem, bodies) if p]
+
+    def _hear_detours(self, k: int, frame: pk.Frame) -> None:
+        """The path-change packets of a neighbour's frame (those :meth:`_change_problems`
+        refused are dropped again here), and its path version."""
+        if self.replanner is not None:
+            bodies = [DETOUR.pack(*f) for c, f in frame.packets if c == PATH_CHANGE]
+            self.replanner.hear(frame.state.sender, frame.state.flags, bodies)
+
+    def _react(self, k: int, pos, ref, theta: float, tracks):
+        """The reference of step k after the reactive layer; an event when it starts or ends."""
+        agent = self._agent
+        assert agent is not None
+        tangent = agent.path.evaluate(theta).d1
+        t = k * self.settings.dt
+        r = react(pos, ref, tangent, tracks.centers_at(t), tracks.velocities, tracks.radii,
+                  spec=self.replan.spec, l_min=self.settings.safety_distance,
+                  latency_s=self.schedule.latency_steps * self.settings.dt,
+                  dt=self.settings.dt)
+        if r.active != self._reacting:
+            self._reacting = r.active
+            version = self.replanner.version if self.replanner is not None else 0
+            what = 'react' if r.active else 'hand-back'
+            why = ('a track closes sooner than the reaction time' if r.active
+                   else 'no track closes sooner than the reaction time: back to the path')
+            if r.active and not r.free:
+                why += ' (no velocity outside every collision cone: the least violating)'
+            self._events(k, [Event(k, what, why, version)])
+        return r.reference
+
+    def _write_report(self, events: list[Event], wall_s: float) -> None:
+        """One JSON line per re-plan decided to ``replan_report`` (CPU and wall time: kept
+        out of every topic so that no recorded byte depends on the machine)."""
+        if not self._report:
+            return
+        rows = [{'at_s': round(e.step * self.settings.dt, 9), 'vehicle': self.name,
+                 'reason': e.reason, 'version': e.version, 'cpu_s': e.cpu_s, 'wall_s': wall_s}
+                for e in events if e.what == 'decided']
+        if rows:
+            with open(self._report, 'a', encoding='utf-8') as f:
+                f.writelines(json.dumps(r) + '\n' for r in rows)
+
+    def _events(self, k: int, events: list[Event]) -> None:
+        """Publish events on ``replan/events`` (stamped t_k) and log each once."""
+        if not events:
+            return
+        self.replan_log.extend(events)
+        statuses = []
+        for e in events:
+            level = 1 if e.what == 'no-path' else 0
+            values = {'step': e.step, 'time': f'{e.step * self.settings.dt:.3f}',
+                      'why': e.reason, 'version': e.version, 'detour': _detour_text(e.detour)}
+            statuses.append((self.name, level, e.what, values))
+            text = (f'{e.what} at t={e.step * self.settings.dt:.1f} s (path version '
+                    f'{e.version}): {e.reason}')
+            if level:          # rclpy ties one severity to each call site
+                self.get_logger().warning(text)
+            else:
+                self.get_logger().info(text)
+        self._pub_events.publish(convert.diagnostics_msg(k * self._dt_ns, statuses))
+
+
+def _detour_text(d) -> str:
+    """A detour in words for an event ('' for none): its stretch, rejoin and via points."""
+    if d is None:
+        return ''
+    vias = '; '.join(f'{t:.2f} s +[{o[0]:.1f}, {o[1]:.1f}, {o[2]:.1f}] m'
+                     for o, t in zip(d.offsets.tolist(), d.via_times.tolist(), strict=True))
+    return (f'seq {d.seq}: theta {d.theta_from:.2f}..{d.theta_to:.2f} s, rejoin '
+            f'{d.rejoin:.2f} s, via {vias}')
 
 
 def _usable_track(body: tuple) -> bool:

@@ -42,8 +42,8 @@ def test_an_unknown_kind_drops_the_rest_of_the_frame_and_keeps_what_came_before(
     got = pk.decode_frame(data)
     assert got.state == STATE and len(got.packets) == 1
     assert 'unknown packet kind 200' in got.problem
-    reserved = frame(0) + bytes([comms.kind_named('path_change').code]) + bytes(8)
-    assert 'unknown packet kind 2' in pk.decode_frame(reserved).problem
+    reserved = frame(0) + bytes([comms.kind_named('position_fix').code]) + bytes(8)
+    assert 'unknown packet kind 3' in pk.decode_frame(reserved).problem
     cut = frame(1)[:-3]
     assert 'track packet cut short' in pk.decode_frame(cut).problem
     with pytest.raises(InputError):

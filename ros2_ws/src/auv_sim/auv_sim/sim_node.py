@@ -64,9 +64,9 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu, PointCloud2, PointField
+from sensor_msgs.msg import Imu, PointCloud2
 
-from auv_common import cdr, navspec, qos, unreadable
+from auv_common import cdr, convert, navspec, qos, unreadable
 from auv_common.badinput import BadInput
 from auv_common.frames import TRUTH_TOPIC, WORLD_FRAME, body_frame
 from auv_common.navreadings import DepthReading, DvlReading, ImuReading, UsblFix
@@ -120,24 +120,10 @@ PARAMETERS = {
 NOT_MEASURED = cdr.NOT_MEASURED
 
 
-def _fields(names: tuple[str, ...]) -> list[PointField]:
-    return [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
-            for i, n in enumerate(names)]
-
-
 def cloud(t_ns: int, frame: str, rows, names: tuple[str, ...]) -> PointCloud2:
-    """A PointCloud2 of (N, F) float32 ``rows`` with fields ``names``, one row a point."""
-    msg = PointCloud2()
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
-    msg.header.frame_id = frame
-    msg.height, msg.width = 1, len(rows)
-    msg.fields = _fields(names)
-    msg.is_bigendian = False
-    msg.point_step = 4 * len(names)
-    msg.row_step = msg.point_step * len(rows)
-    msg.data = rows.astype('<f4').tobytes()
-    msg.is_dense = True
-    return msg
+    """A PointCloud2 of (N, F) float32 ``rows`` with fields ``names``, one row a point
+    (:func:`auv_common.convert.cloud`)."""
+    return convert.cloud(t_ns, frame, rows, names)
 
 
 def imu_bytes(write, r: ImuReading) -> bytes:
