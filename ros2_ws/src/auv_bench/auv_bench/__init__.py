@@ -25,6 +25,9 @@ SUITES = {
                '(--out FILE, --check FILE)',
     'league': 'every registered optimiser at equal evaluations: ranks, Wilcoxon vs GWO',
     'perception': 'sonar and world model in-process: confirmation, track errors, false tracks',
+    'dynamic': 'the fleet re-plans round uncharted, pop-up and moving obstacles (twin): controls',
+    'navigation': 'navigation filter on the twin against truth and dead reckoning: error, '
+                  'drift, consistency, formation (--graph: beside the real graph)',
 }
 
 

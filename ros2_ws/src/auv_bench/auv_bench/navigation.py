@@ -1,0 +1,668 @@
+"""``auv-bench navigation``: how well the vehicles know where they are, beside its controls.
+
+Each run flies a mission on the in-process twin (:func:`auv_bringup.twin.fly`, the filter the
+graph runs) under one navigation configuration at one acoustic dropout and one seed:
+
+- ``truth``: the navigation model ``truth`` (odometry is the true state): the control for
+  the best the controllers and the consensus do with perfect knowledge;
+- ``dead-reckoning``: ``ins-dvl`` without fixes (``fixes: []``): the control that shows what
+  bounds the error is the fixes;
+- ``usbl``: ``ins-dvl`` with USBL fixes, the shipped configuration;
+- ``followers-ranging``: the leader on USBL fixes, the followers on acoustic ranges alone
+  (``vehicles[].fixes: [ranging]``): what the ranges give a vehicle out of the station's
+  service;
+- ``usbl+ranging``: both kinds of fix on every vehicle.
+
+The dropout (``comms.dropout``) applies to the channel and to the USBL fixes alike. Per run and
+vehicle (:mod:`auv_viz.navmetrics`): navigation error RMS and maximum, drift (final error over
+distance travelled, in percent), consistency (share of steps with the truth inside the
+filter's 3-sigma ellipsoid); the true final error to the slot; per run: the formation error
+RMS on the true positions and on the believed ones (from the fleet's formation, or the first
+fault, to the leader's arrival, as the mission summary counts it), whether the run arrived,
+the CPU seconds, and the **control-input step**: the RMS over steps of |e(k+1) - e(k)|, e the
+error the controller acts on (believed position less reference position). The twin does not
+return thrust, so this stands in for the thrust step: a fix that jolts the belief jolts e by
+the same step, and the controller's thrust with it; the reference comes from the smoothed paths
+at each step's theta, checked against the twin's own tracking error.
+
+Figures are medians over seeds with their range; a per-run figure over vehicles is the worst
+vehicle's. ``--graph K`` flies K ``usbl`` runs through the real graph (``auv-mission NAME
+--seed S --dropout D --until U --json``) and sets the summary's navigation figures beside the
+twin's for the same seed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auv_bench.report import progress
+from auv_common.cli import ArgumentParser
+from auv_common.errors import ParameterError
+from auv_common.navspec import NavigationSpec, NavModel
+from auv_common.stop import Terminated, raise_on_sigterm, signal_status
+from auv_viz import metrics, navmetrics
+
+SUITE = 'navigation'
+DEFAULT_MISSIONS = ('paper-rich-same-source-ins', 'paper-rich-different-sources-ins')
+#: The configurations, in the order they fly and print.
+CONFIGS = ('truth', 'dead-reckoning', 'usbl', 'followers-ranging', 'usbl+ranging')
+DEFAULT_DROPOUTS = (0.0, 0.3)
+#: Distance between two samples of the error profile [m].
+PROFILE_STEP_M = 10.0
+#: The dropout and configuration the targets judge, and the bounds.
+TARGET_DROPOUT = 0.3
+TARGET_CONFIG = 'usbl+ranging'
+TARGETS = {'error_rms_m': 3.0, 'formation_truth_rms_m': 3.0, 'final_error_m': 3.0,
+           'consistency': 0.90}
+#: Dead-reckoning drift band of the sensor class the mission defaults describe [% of distance]:
+#: a magnetically aided MEMS heading and a 600 kHz DVL (navspec) make a compass/DVL system,
+#: which drifts 1-3 % of distance (a navigation-grade INS/DVL: 0.1-0.2 %).
+DRIFT_BAND_PERCENT = (1.0, 3.0)
+#: Wall seconds a graph flight may take.
+GRAPH_TIMEOUT_S = 3600.0
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One twin flight: a mission (shipped name or path), a configuration of :data:`CONFIGS`,
+    the acoustic dropout in [0, 1] and the seed."""
+
+    mission: str
+    config: str
+    dropout: float
+    seed: int
+
+    @property
+    def title(self) -> str:
+        """``MISSION CONFIG dropout D seed S``, for progress lines."""
+        return f'{self.mission} {self.config} dropout {self.dropout:g} seed {self.seed}'
+
+
+def configure(mission, config: str, dropout: float):
+    """``mission`` (an :class:`auv_planner.mission.Mission`) with navigation ``config`` of
+    :data:`CONFIGS` and ``comms.dropout`` = ``dropout``; returns the new mission.
+
+    Raises
+    ------
+    ValueError
+        For a configuration not in :data:`CONFIGS`.
+    """
+    nav = mission.navigation if mission.navigation is not None else NavigationSpec()
+    if config == 'truth':
+        nav = replace(nav, model=NavModel.TRUTH)
+    elif config == 'dead-reckoning':
+        nav = replace(nav, model=NavModel.INS_DVL, fixes=())
+    elif config == 'usbl':
+        nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl',))
+    elif config == 'usbl+ranging':
+        nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl', 'ranging'))
+    elif config == 'followers-ranging':
+        # the leader on USBL fixes, the followers on acoustic ranges alone
+        nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl',))
+        vehicles = (mission.vehicles[0],
+                    *(replace(v, fixes=('ranging',)) for v in mission.vehicles[1:]))
+        mission = replace(mission, vehicles=vehicles)
+    else:
+        raise ValueError(f'configuration: must be one of {list(CONFIGS)} (got {config!r})')
+    return replace(mission, navigation=nav, comms=replace(mission.comms, dropout=dropout))
+
+
+def reference_positions(mission, run, opts) -> np.ndarray:
+    """(V, T, 3) reference positions [m] of a twin run: each vehicle's smoothed path at the
+    theta of each step, smoothed as the twin and the formation nodes smooth it (NaN where a
+    vehicle has no theta)."""
+    from auv_bringup.graph import node_parameters
+    from auv_formation.config import FORMATION_PARAMETERS, formation_settings
+    from auv_formation.smoothing import smooth_fleet
+
+    names = mission.names
+    params = node_parameters(mission, Path('mission.yaml'), opts)
+    defaults = {k: p.default for k, p in FORMATION_PARAMETERS.items()}
+    s0 = formation_settings({**defaults, **params[f'/{names[0]}/formation']}, names[0])
+    sc = mission.scenario
+    curves, _ = smooth_fleet([run.paths[n] for n in names], sc.centers, sc.radii,
+                             safety_distance=s0.safety_distance, blend_time=s0.blend_time,
+                             min_blend=s0.min_blend)
+    ref = np.full(run.positions.shape, np.nan)
+    for v, curve in enumerate(curves):
+        for k, th in enumerate(run.theta[v]):
+            if math.isfinite(th):
+                ref[v, k] = curve.evaluate(float(th)).position
+    return ref
+
+
+def error_profile(truth: np.ndarray, error: np.ndarray, step: float = PROFILE_STEP_M
+                  ) -> list[float]:
+    """The navigation error [m] at every ``step`` m of distance truly travelled.
+
+    Parameters
+    ----------
+    truth : (T, 3) ndarray
+        True positions [m] (NaN rows left out).
+    error : (T,) ndarray
+        Navigation error at each step [m].
+    step : float
+        Sampling distance [m].
+
+    Returns
+    -------
+    list of float
+        The error at distances 0, step, 2 step, ... up to the distance travelled
+        (interpolated between steps; empty without two finite steps).
+    """
+    ok = np.isfinite(truth).all(axis=1) & np.isfinite(error)
+    p, e = truth[ok], error[ok]
+    if len(p) < 2:
+        return []
+    d = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    grid = np.arange(0.0, d[-1] + 1e-9, step)
+    return [round(float(x), 4) for x in np.interp(grid, d, e)]
+
+
+def control_step_rms(believed: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
+    """RMS and largest |e(k+1) - e(k)| [m] of e = believed - reference position, over the
+    steps where both are known; ``believed`` and ``ref`` (T, 3) [m]. NaN, NaN without two."""
+    e = np.asarray(believed, float) - np.asarray(ref, float)
+    d = np.linalg.norm(np.diff(e, axis=0), axis=1)
+    d = d[np.isfinite(d)]
+    if not d.size:
+        return math.nan, math.nan
+    return float(np.sqrt(np.mean(d ** 2))), float(d.max())
+
+
+def measure(mission, run, *, cpu_s: float, ref: np.ndarray | None,
+            goal_tolerance: float) -> dict[str, Any]:
+    """The figures of one twin run (module docstring) as a JSON-ready dict.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission as flown (its configuration applied).
+    run : TwinRun
+        The flight.
+    cpu_s : float
+        CPU seconds the flight took.
+    ref : (V, T, 3) ndarray or None
+        Reference positions [m] (:func:`reference_positions`); None: no control-input step.
+    goal_tolerance : float
+        Distance to the slot at which a vehicle counts as arrived [m].
+    """
+    names = mission.names
+    t, pos = run.t, run.positions
+    believed = run.believed if run.believed is not None else pos
+    cov = (run.believed_cov if run.believed_cov is not None
+           else np.full(pos.shape + (3,), np.nan))
+    goals = np.array([mission.goal_of(k) for k in range(len(names))])
+    offsets = np.array([v.offset for v in mission.vehicles])
+    arrivals = metrics.arrival_times(pos, goals, t, goal_tolerance)
+    formed = metrics.formed_at(run.paths, names, offsets)
+    start = min((f.at for f in mission.faults), default=formed)
+    end = float(arrivals[0]) if np.isfinite(arrivals[0]) else float(t[-1])
+    vehicles = []
+    for k, n in enumerate(names):
+        f = navmetrics.figures(pos[k], believed[k], cov[k])
+        err = navmetrics.navigation_errors(pos[k], believed[k])
+        last = pos[k][np.isfinite(pos[k]).all(axis=1)]
+        step_rms, step_max = (control_step_rms(believed[k], ref[k]) if ref is not None
+                              else (math.nan, math.nan))
+        vehicles.append({
+            'name': n, 'error_rms_m': f.error_rms_m, 'error_max_m': f.error_max_m,
+            'nav_final_error_m': f.final_error_m, 'distance_m': f.distance_m,
+            'drift_percent': f.drift_percent, 'consistency': f.consistency,
+            'final_error_m': (float(np.linalg.norm(last[-1] - goals[k])) if len(last)
+                              else math.nan),
+            'control_step_rms_m': step_rms, 'control_step_max_m': step_max,
+            'profile_m': error_profile(pos[k], err)})
+    check = math.nan
+    if ref is not None:
+        # the reference rebuilt here against the twin's own |truth - reference|
+        rebuilt = np.linalg.norm(pos - ref, axis=-1)
+        diff = np.abs(rebuilt - run.tracking)
+        check = float(np.nanmax(diff)) if np.isfinite(diff).any() else math.nan
+    return {
+        'end': run.end, 'arrived': run.end == 'arrived', 'end_step': int(run.end_step),
+        'sim_time_s': float(t[-1]), 'cpu_s': cpu_s,
+        'formation_truth_rms_m': metrics.formation_error_rms(pos, offsets, t, start, end),
+        'formation_believed_rms_m': metrics.formation_error_rms(believed, offsets, t, start,
+                                                                end),
+        'counted_from_s': start, 'reference_check_m': check, 'vehicles': vehicles}
+
+
+def fly_one(spec: RunSpec, until: float | None) -> dict[str, Any]:
+    """Fly ``spec`` on the twin (up to ``until`` simulated s; None: the whole mission) and
+    measure it; returns the spec's fields and :func:`measure`'s figures."""
+    from auv_bringup.catalog import find_mission
+    from auv_bringup.graph import GraphOptions
+    from auv_bringup.twin import fly
+    from auv_planner.mission import load_mission
+
+    mission = configure(load_mission(find_mission(spec.mission)), spec.config, spec.dropout)
+    opts = GraphOptions(seed=spec.seed, until=until)
+    cpu0 = time.process_time()
+    run = fly(mission, opts)
+    cpu_s = time.process_time() - cpu0
+    ref = reference_positions(mission, run, opts)
+    row = measure(mission, run, cpu_s=cpu_s, ref=ref, goal_tolerance=opts.goal_tolerance)
+    return {'mission': spec.mission, 'config': spec.config, 'dropout': spec.dropout,
+            'seed': spec.seed, **row}
+
+
+def specs(missions: Sequence[str], dropouts: Sequence[float], seeds: int) -> list[RunSpec]:
+    """Every run, seed by seed (so that a partial table covers every configuration)."""
+    return [RunSpec(m, c, d, s) for s in range(1, seeds + 1) for m in missions
+            for d in dropouts for c in CONFIGS]
+
+
+# ------------------------------------------------------------------------------ statistics
+
+def _worst(row: dict[str, Any], key: str, *, low: bool = False) -> float:
+    vals = [v[key] for v in row['vehicles'] if math.isfinite(v[key])]
+    if not vals:
+        return math.nan
+    return float(min(vals) if low else max(vals))
+
+
+def _spread(values: Sequence[float]) -> dict[str, float]:
+    v = np.asarray([x for x in values if math.isfinite(x)], float)
+    if not v.size:
+        return {'median': math.nan, 'min': math.nan, 'max': math.nan, 'n': 0}
+    return {'median': float(np.median(v)), 'min': float(v.min()), 'max': float(v.max()),
+            'n': int(v.size)}
+
+
+#: Per-run figures over vehicles: (key in the vehicle dict, the worst is the lowest).
+VEHICLE_FIGURES = {'error_rms_m': False, 'error_max_m': False, 'drift_percent': False,
+                   'consistency': True, 'final_error_m': False, 'control_step_rms_m': False,
+                   'control_step_max_m': False}
+RUN_FIGURES = ('formation_truth_rms_m', 'formation_believed_rms_m', 'cpu_s')
+
+
+def cells(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One cell per (mission, configuration, dropout) of ``rows`` that were flown: medians and
+    ranges over seeds of each figure (the worst vehicle's of a run), per-vehicle medians and
+    how many runs arrived."""
+    keys = list(dict.fromkeys((r['mission'], r['config'], r['dropout']) for r in rows))
+    out = []
+    for mission, config, dropout in keys:
+        rs = [r for r in rows if (r['mission'], r['config'], r['dropout'])
+              == (mission, config, dropout)]
+        cell: dict[str, Any] = {'mission': mission, 'config': config, 'dropout': dropout,
+                                'runs': len(rs), 'arrived': sum(r['arrived'] for r in rs),
+                                'seeds': sorted(r['seed'] for r in rs)}
+        for key, low in VEHICLE_FIGURES.items():
+            cell[key] = _spread([_worst(r, key, low=low) for r in rs])
+        for key in RUN_FIGURES:
+            cell[key] = _spread([r[key] for r in rs])
+        names = [v['name'] for v in rs[0]['vehicles']]
+        cell['per_vehicle'] = {
+            n: {key: _spread([r['vehicles'][i][key] for r in rs])['median']
+                for key in VEHICLE_FIGURES}
+            for i, n in enumerate(names)}
+        out.append(cell)
+    return out
+
+
+def targets(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Each target on the cells of :data:`TARGET_CONFIG` at :data:`TARGET_DROPOUT` and of
+    dead reckoning, per mission: the median over seeds of the worst vehicle, its worst seed,
+    and whether the median holds."""
+    out = []
+    lo, hi = DRIFT_BAND_PERCENT
+    for c in table:
+        if c['dropout'] != TARGET_DROPOUT:
+            continue
+        m = c['mission']
+        if c['config'] == TARGET_CONFIG:
+            for key, name, low in (
+                    ('error_rms_m', f'navigation error RMS <= {TARGETS["error_rms_m"]:g} m, '
+                                    'every vehicle', False),
+                    ('formation_truth_rms_m', 'formation error on the truth <= '
+                                              f'{TARGETS["formation_truth_rms_m"]:g} m', False),
+                    ('final_error_m', f'true final error <= {TARGETS["final_error_m"]:g} m, '
+                                      'every vehicle', False),
+                    ('consistency', f'consistency >= {100 * TARGETS["consistency"]:.0f} %, '
+                                    'every vehicle', True)):
+                s, bound = c[key], TARGETS[key]
+                ok = math.isfinite(s['median']) and (s['median'] >= bound if low
+                                                     else s['median'] <= bound)
+                out.append({'name': f'{m} {TARGET_CONFIG} dropout {TARGET_DROPOUT:g}: {name}',
+                            'ok': ok, 'value': s['median'],
+                            'worst_seed': s['min'] if low else s['max']})
+        elif c['config'] == 'dead-reckoning':
+            s = c['drift_percent']
+            ok = math.isfinite(s['median']) and lo <= s['median'] <= hi
+            out.append({'name': f'{m} dead-reckoning dropout {c["dropout"]:g}: drift within '
+                                f'{lo:g}-{hi:g} % of distance', 'ok': ok,
+                        'value': s['median'], 'worst_seed': s['max']})
+    return out
+
+
+# ---------------------------------------------------------------------------- the graph
+
+def graph_summary(spec: RunSpec, until: float | None,
+                  run: Callable[..., subprocess.CompletedProcess] = subprocess.run
+                  ) -> dict[str, Any]:
+    """``auv-mission MISSION --seed S --dropout D [--until U] --json`` as a user runs it (the
+    shipped mission's own ``usbl`` configuration), in a ROS domain it leases itself, DDS on
+    loopback; its JSON summary with ``wall_s``.
+
+    Raises
+    ------
+    RuntimeError
+        If auv-mission printed no summary.
+    """
+    from auv_campaign.runner import parse_summary
+
+    exe = Path(sys.executable).parent / 'auv-mission'
+    args = [str(exe), spec.mission, '--seed', str(spec.seed), '--dropout', f'{spec.dropout:g}',
+            '--json', '--timeout', f'{GRAPH_TIMEOUT_S:g}']
+    if until is not None:
+        args += ['--until', f'{until:g}']
+    env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}   # it leases its own
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    wall0 = time.monotonic()
+    out = run(args, capture_output=True, text=True, env=env, timeout=GRAPH_TIMEOUT_S + 120.0)
+    summary = parse_summary(out.stdout)
+    if summary is None:
+        raise RuntimeError(f'{spec.title}: auv-mission exited {out.returncode} without a '
+                           f'summary: {(out.stderr.strip().splitlines() or [""])[-1]}')
+    return {**summary, 'wall_s': time.monotonic() - wall0}
+
+
+#: The navigation figures the summary and the twin share.
+SHARED = ('error_rms_m', 'error_max_m', 'drift_percent', 'consistency')
+
+
+def graph_row(twin: dict[str, Any], summary: dict[str, Any]) -> dict[str, Any]:
+    """The graph's summary navigation figures (``vehicles[].navigation``) beside the twin's
+    row of the same spec: per vehicle both values and the largest absolute difference."""
+    vehicles = []
+    worst = 0.0
+    by_name = {v['name']: v for v in summary.get('vehicles', [])}
+    for tv in twin['vehicles']:
+        nav = (by_name.get(tv['name']) or {}).get('navigation') or {}
+        pair = {}
+        for key in SHARED:
+            g = nav.get(key)
+            g = math.nan if g is None else float(g)
+            pair[key] = {'twin': tv[key], 'graph': g}
+            d = abs(g - tv[key])
+            worst = max(worst, d) if math.isfinite(d) else math.inf
+        vehicles.append({'name': tv['name'], **pair})
+    return {'mission': twin['mission'], 'dropout': twin['dropout'], 'seed': twin['seed'],
+            'twin_end_step': twin['end_step'], 'graph_end_step': int(summary['steps']) - 1,
+            'graph_outcome': summary.get('outcome'), 'graph_wall_s': summary.get('wall_s'),
+            'max_difference': worst, 'vehicles': vehicles}
+
+
+# -------------------------------------------------------------------------------- reports
+
+def _f(x: float, fmt: str) -> str:
+    return format(x, fmt) if isinstance(x, int | float) and math.isfinite(x) else '-'
+
+
+def _s(s: dict[str, float], fmt: str, scale: float = 1.0) -> str:
+    if not s['n']:
+        return '-'
+    med, lo, hi = (scale * s[k] for k in ('median', 'min', 'max'))
+    if s['n'] == 1:
+        return _f(med, fmt)
+    return f'{_f(med, fmt)} [{_f(lo, fmt)}-{_f(hi, fmt)}]'
+
+
+def table(report: dict[str, Any]) -> str:
+    """The report as markdown: the cells, per-vehicle medians of the target configuration,
+    the graph rows and the targets."""
+    until = 'the end' if report['until'] is None else f'{report["until"]:g} s'
+    lines = [f'navigation benchmark: {report["seeds"]} seeds, until {until}, '
+             f'{len(report["rows"])}/{report["planned_runs"]} runs, commit {report["commit"]}, '
+             f'{report["date"]}' + (' (interrupted: partial)' if report['interrupted'] else ''),
+             '',
+             'median [min-max] over seeds; nav RMS, max, drift, final error, step: worst vehicle '
+             'of a run; consistency: lowest vehicle', '',
+             '| mission | config | dropout | nav RMS m | nav max m | drift % | consistency % '
+             '| formation truth m | formation believed m | final error m | arrived | '
+             'control step mm | CPU s |', '|' + ' --- |' * 13]
+    for c in report['cells']:
+        lines.append(
+            f'| {c["mission"]} | {c["config"]} | {c["dropout"]:g} | '
+            f'{_s(c["error_rms_m"], ".2f")} | {_s(c["error_max_m"], ".2f")} | '
+            f'{_s(c["drift_percent"], ".2f")} | {_s(c["consistency"], ".0f", 100.0)} | '
+            f'{_s(c["formation_truth_rms_m"], ".2f")} | '
+            f'{_s(c["formation_believed_rms_m"], ".2f")} | {_s(c["final_error_m"], ".2f")} | '
+            f'{c["arrived"]}/{c["runs"]} | {_s(c["control_step_rms_m"], ".1f", 1000.0)} | '
+            f'{_s(c["cpu_s"], ".1f")} |')
+    names = list(report['cells'][0]['per_vehicle']) if report['cells'] else []
+    lines += ['', 'per vehicle, median over seeds (nav RMS m / true final error m / '
+              'consistency %):', '',
+              '| mission | config | dropout | ' + ' | '.join(names) + ' |',
+              '|' + ' --- |' * (3 + len(names))]
+    for c in report['cells']:
+        per = ' | '.join(f'{_f(v["error_rms_m"], ".2f")} / {_f(v["final_error_m"], ".2f")} / '
+                         f'{_f(100 * v["consistency"], ".0f")}'
+                         for v in c['per_vehicle'].values())
+        lines.append(f'| {c["mission"]} | {c["config"]} | {c["dropout"]:g} | {per} |')
+    if report['graph']:
+        lines += ['', 'graph against twin (usbl; nav RMS m, consistency %, per vehicle '
+                  'twin/graph):', '']
+        for g in report['graph']:
+            if 'error' in g:
+                lines.append(f'- {g["mission"]} dropout {g["dropout"]:g} seed {g["seed"]}: '
+                             f'FAILED: {g["error"]}')
+                continue
+            per = '; '.join(f'{v["name"]} {_f(v["error_rms_m"]["twin"], ".3f")}/'
+                            f'{_f(v["error_rms_m"]["graph"], ".3f")} m, '
+                            f'{_f(100 * v["consistency"]["twin"], ".1f")}/'
+                            f'{_f(100 * v["consistency"]["graph"], ".1f")} %'
+                            for v in g['vehicles'])
+            lines.append(f'- {g["mission"]} dropout {g["dropout"]:g} seed {g["seed"]}: end '
+                         f'step {g["twin_end_step"]}/{g["graph_end_step"]}, largest difference '
+                         f'{g["max_difference"]:.2e}; {per}')
+    lines.append('')
+    for t in report['targets']:
+        lines.append(f'{"PASS" if t["ok"] else "FAIL"}  {t["name"]}: median '
+                     f'{_f(t["value"], ".3g")}, worst seed {_f(t["worst_seed"], ".3g")}')
+    return '\n'.join(lines)
+
+
+def plot(rows: list[dict[str, Any]], path: Path) -> None:
+    """``path``: navigation error against distance truly travelled, a panel per dropout, one
+    line per configuration (median over missions, seeds and vehicles, up to the shortest
+    run's distance)."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    dropouts = sorted({r['dropout'] for r in rows})
+    fig, axes = plt.subplots(1, max(1, len(dropouts)), figsize=(5.5 * max(1, len(dropouts)), 4),
+                             sharey=True, squeeze=False)
+    for ax, d in zip(axes[0], dropouts, strict=False):
+        for config in CONFIGS:
+            profiles = [v['profile_m'] for r in rows if r['dropout'] == d
+                        and r['config'] == config for v in r['vehicles'] if v['profile_m']]
+            if not profiles:
+                continue
+            n = min(len(p) for p in profiles)
+            med = np.median(np.array([p[:n] for p in profiles]), axis=0)
+            ax.plot(np.arange(n) * PROFILE_STEP_M, med, label=f'{config} ({len(profiles)})')
+        ax.set_title(f'acoustic dropout {d:g}')
+        ax.set_xlabel('distance travelled [m]')
+        ax.grid(alpha=0.3)
+        ax.legend(title='median over vehicle-runs')
+    axes[0][0].set_ylabel('navigation error [m]')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _commit() -> str:
+    try:
+        return subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True,
+                              text=True, check=True, cwd=Path(__file__).parent).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return 'unknown'
+
+
+def _clean(obj: Any) -> Any:
+    # JSON has no NaN or infinity: null
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+def write(report: dict[str, Any], out: Path) -> None:
+    """``out``/results.json, atomically (a partial report survives a kill between runs)."""
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / 'results.json.tmp'
+    tmp.write_text(json.dumps(_clean(report), indent=1) + '\n')
+    tmp.replace(out / 'results.json')
+
+
+def build(rows: list[dict[str, Any]], graph: list[dict[str, Any]], *, seeds: int,
+          until: float | None, planned: int, interrupted: bool, commit: str, date: str
+          ) -> dict[str, Any]:
+    """The report: its settings, every run's row, the cells, the graph rows, the targets."""
+    table_ = cells(rows)
+    return {'suite': SUITE, 'seeds': seeds, 'until': until, 'planned_runs': planned,
+            'interrupted': interrupted, 'commit': commit, 'date': date,
+            'drift_band_percent': list(DRIFT_BAND_PERCENT), 'cells': table_,
+            'targets': targets(table_), 'graph': graph, 'rows': rows}
+
+
+def run(missions: Sequence[str], dropouts: Sequence[float], seeds: int, until: float | None,
+        out: Path | None, graph: int = 0, *, log: Callable[[str], None] | None = None
+        ) -> tuple[dict[str, Any], int]:
+    """Fly every run (then ``graph`` graph flights), writing results.json after each into
+    ``out`` (None: nowhere); returns the report and 0, or the exit status of the signal
+    that cut it short (130 SIGINT, 143 SIGTERM)."""
+    log = log or (lambda msg: progress(SUITE, msg))
+    todo = specs(missions, dropouts, seeds)
+    rows: list[dict[str, Any]] = []
+    graph_rows: list[dict[str, Any]] = []
+    commit, date = _commit(), datetime.now(UTC).strftime('%Y-%m-%d')
+    interrupted = False
+    status = 0
+
+    def report() -> dict[str, Any]:
+        return build(rows, graph_rows, seeds=seeds, until=until, planned=len(todo),
+                     interrupted=interrupted, commit=commit, date=date)
+
+    previous = raise_on_sigterm()
+    try:
+        for i, spec in enumerate(todo, 1):
+            row = fly_one(spec, until)
+            rows.append(row)
+            log(f'{i}/{len(todo)} {spec.title}: nav RMS {_f(_worst(row, "error_rms_m"), ".2f")}'
+                f' m (worst vehicle), formation {_f(row["formation_truth_rms_m"], ".2f")} m, '
+                f'{row["end"]}, {row["cpu_s"]:.1f} CPU s')
+            if out is not None:
+                write(report(), out)
+        usbl = [r for r in rows if r['config'] == 'usbl'][:graph]
+        for i, twin in enumerate(usbl, 1):
+            spec = RunSpec(twin['mission'], 'usbl', twin['dropout'], twin['seed'])
+            try:
+                g = graph_row(twin, graph_summary(spec, until))
+            except (RuntimeError, subprocess.TimeoutExpired) as exc:
+                g = {'mission': spec.mission, 'dropout': spec.dropout, 'seed': spec.seed,
+                     'error': str(exc)}
+            graph_rows.append(g)
+            log(f'graph {i}/{len(usbl)} {spec.title}: largest difference to the twin '
+                f'{_f(g.get("max_difference", math.nan), ".2e")}')
+            if out is not None:
+                write(report(), out)
+    except (KeyboardInterrupt, Terminated) as exc:
+        interrupted = True
+        status = signal_status(getattr(exc, 'signum', signal.SIGINT))
+        log(f'interrupted: {len(rows)}/{len(todo)} runs kept')
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    r = report()
+    if out is not None:
+        write(r, out)
+        if rows:
+            plot(rows, out / 'navigation_error.png')
+    return r, status
+
+
+def _check(args) -> str:
+    """'' when the options are sound, else the one-line complaint."""
+    if args.seeds < 1:
+        return f'--seeds: must be at least 1 (got {args.seeds})'
+    if args.until is not None and not (math.isfinite(args.until) and args.until > 0):
+        return f'--until: must be positive simulated seconds (got {args.until:g})'
+    for d in args.dropouts:
+        if not (math.isfinite(d) and 0.0 <= d <= 1.0):
+            return f'--dropouts: each must be in [0, 1] (got {d:g})'
+    if args.graph < 0:
+        return f'--graph: must be 0 or more (got {args.graph})'
+    if args.out.exists() and not args.out.is_dir():
+        return f'--out: {args.out} is not a directory'
+    return ''
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Fly every run, print the table, write results.json and navigation_error.png; 0 if
+    every target holds, 1 if one is missed, 2 on a bad option or mission, 130/143 when a
+    signal stopped it (the partial results written)."""
+    from auv_bringup.catalog import find_mission
+    from auv_planner.mission import load_mission
+
+    ap = ArgumentParser(prog='auv-bench navigation', description=__doc__.split('\n')[0])
+    ap.add_argument('--missions', nargs='+', default=list(DEFAULT_MISSIONS),
+                    help='missions with a navigation: block, names or paths (default: '
+                         f'{" ".join(DEFAULT_MISSIONS)})')
+    ap.add_argument('--seeds', type=int, default=5, help='seeds 1..N (default 5)')
+    ap.add_argument('--until', type=float, default=None,
+                    help='simulated seconds per run (default: the whole mission)')
+    ap.add_argument('--dropouts', type=float, nargs='+', default=list(DEFAULT_DROPOUTS),
+                    help='acoustic dropouts, each in [0, 1] (default 0 0.3)')
+    ap.add_argument('--out', type=Path, default=Path('out/bench-navigation'),
+                    help='folder of results.json and navigation_error.png '
+                         '(default out/bench-navigation)')
+    ap.add_argument('--graph', type=int, default=0, metavar='K',
+                    help='also fly the first K usbl runs through the real graph (auv-mission) '
+                         'and set its navigation figures beside the twin\'s (default 0)')
+    args = ap.parse_args(argv)
+    problem = _check(args)
+    if problem:
+        print(f'auv-bench navigation: {problem}', file=sys.stderr)
+        return 2
+    for name in args.missions:
+        try:
+            mission = load_mission(find_mission(name))
+        except (ParameterError, OSError) as exc:
+            print(f'auv-bench navigation: --missions: {name}: {" ".join(str(exc).split())}',
+                  file=sys.stderr)
+            return 2
+        if mission.navigation is None or not mission.navigation.active:
+            print(f'auv-bench navigation: --missions: {name} has no navigation: block with '
+                  'model ins-dvl', file=sys.stderr)
+            return 2
+    report, status = run(args.missions, args.dropouts, args.seeds, args.until, args.out,
+                         args.graph)
+    print(table(report))
+    if status:
+        return status
+    return 0 if all(t['ok'] for t in report['targets']) else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,175 @@
+"""``auv-bench navigation`` in process: a short twin flight of each configuration reports every
+figure and its controls hold (the truth has no navigation error, a fix moves the belief more
+than a dead-reckoning step), an interrupt keeps what was flown, the graph's figures are set
+beside the twin's, and bad options are one line with exit 2."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+from auv_bench import navigation
+from auv_bringup.catalog import find_mission
+from auv_common.navspec import NavModel
+from auv_planner.mission import load_mission
+
+MISSION = 'paper-rich-same-source-ins'
+
+
+def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
+    code = navigation.main(['--missions', MISSION, '--seeds', '1', '--until', '40',
+                            '--dropouts', '0.3', '--out', str(tmp_path)])
+    out = capsys.readouterr()
+    r = json.loads((tmp_path / 'results.json').read_text())
+    assert code == (0 if all(t['ok'] for t in r['targets']) else 1)
+    assert not r['interrupted'] and r['planned_runs'] == 5 and r['until'] == 40.0
+    rows = {row['config']: row for row in r['rows']}
+    assert list(rows) == list(navigation.CONFIGS)
+    for row in rows.values():
+        assert row['end'] == 'max_time' and row['sim_time_s'] == pytest.approx(40.0)
+        assert row['reference_check_m'] < 1e-9       # the rebuilt reference is the twin's
+        assert len(row['vehicles']) == 3 and row['cpu_s'] > 0
+        for v in row['vehicles']:
+            assert 20.0 < v['distance_m'] < 60.0     # from rest, up to 1.5 m/s, for 40 s
+            assert len(v['profile_m']) == int(v['distance_m'] // navigation.PROFILE_STEP_M) + 1
+    for v in rows['truth']['vehicles']:
+        assert v['error_rms_m'] == 0.0 and v['error_max_m'] == 0.0
+        assert v['consistency'] is None               # no covariance: nothing to test
+    for config in navigation.CONFIGS[1:]:
+        for v in rows[config]['vehicles']:
+            assert 0.0 < v['error_rms_m'] <= v['error_max_m'] < 20.0
+            assert 0.0 <= v['consistency'] <= 1.0
+    # a fix moves the belief at once; dead reckoning only by its sensors' noise
+    assert (max(v['control_step_max_m'] for v in rows['usbl']['vehicles'])
+            > 5 * max(v['control_step_max_m'] for v in rows['dead-reckoning']['vehicles']))
+    assert (max(v['control_step_rms_m'] for v in rows['truth']['vehicles'])
+            < min(v['control_step_rms_m'] for v in rows['dead-reckoning']['vehicles']))
+    assert [c['config'] for c in r['cells']] == list(navigation.CONFIGS)
+    assert {t['name'].split(':')[0] for t in r['targets']} == {
+        f'{MISSION} usbl+ranging dropout 0.3', f'{MISSION} dead-reckoning dropout 0.3'}
+    assert (tmp_path / 'navigation_error.png').read_bytes()[:4] == b'\x89PNG'
+    assert '[bench navigation] 5/5 ' in out.err
+    assert f'| {MISSION} | usbl | 0.3 |' in out.out
+
+
+def test_an_interrupt_keeps_the_runs_flown(tmp_path):
+    said = []
+
+    def stop(msg):
+        said.append(msg)
+        if len(said) == 1:                           # Ctrl-C as the first run is reported
+            raise KeyboardInterrupt
+
+    report, status = navigation.run([MISSION], [0.0], 1, 5.0, tmp_path, log=stop)
+    assert status == 130
+    kept = json.loads((tmp_path / 'results.json').read_text())
+    assert kept['interrupted'] and kept['planned_runs'] == 5
+    assert [row['config'] for row in kept['rows']] == ['truth'] == [
+        row['config'] for row in report['rows']]
+    assert said[-1] == 'interrupted: 1/5 runs kept'
+
+
+def test_configure_sets_the_navigation_and_the_dropout():
+    m = load_mission(find_mission(MISSION))
+    truth = navigation.configure(m, 'truth', 0.3)
+    dr = navigation.configure(m, 'dead-reckoning', 0.0)
+    usbl = navigation.configure(m, 'usbl', 0.3)
+    assert truth.navigation.model is NavModel.TRUTH and truth.comms.dropout == 0.3
+    assert dr.navigation.model is NavModel.INS_DVL and dr.navigation.fixes == ()
+    assert usbl.navigation == m.navigation and usbl.comms.dropout == 0.3
+    ranging = navigation.configure(m, 'followers-ranging', 0.3)
+    assert [ranging.navigation_of(k).fixes for k in range(3)] == [('usbl',), ('ranging',),
+                                                                   ('ranging',)]
+    assert navigation.configure(m, 'usbl+ranging', 0.0).navigation.fixes == ('usbl', 'ranging')
+    with pytest.raises(ValueError, match='configuration'):
+        navigation.configure(m, 'gps', 0.0)
+
+
+def test_the_error_profile_samples_distance_not_time():
+    # 1 m per step for 10 steps, then 10 steps standing still: the profile ends at 10 m
+    x = np.concatenate([np.arange(11.0), np.full(10, 10.0)])
+    truth = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
+    error = 0.1 * x
+    assert navigation.error_profile(truth, error, step=2.0) == pytest.approx(
+        [0.0, 0.2, 0.4, 0.6, 0.8, 1.0])
+
+
+def twin_row() -> dict:
+    v = {'name': 'auv0', 'error_rms_m': 1.5, 'error_max_m': 3.0, 'drift_percent': 0.2,
+         'consistency': 0.95}
+    return {'mission': MISSION, 'dropout': 0.3, 'seed': 2, 'end_step': 100, 'vehicles': [v]}
+
+
+def test_the_graph_row_sets_each_figure_beside_the_twins():
+    nav = {'error_rms_m': 1.5, 'error_max_m': 3.0, 'drift_percent': 0.2, 'consistency': 0.95}
+    same = navigation.graph_row(twin_row(), {'steps': 101, 'outcome': 'partial',
+                                             'vehicles': [{'name': 'auv0', 'navigation': nav}]})
+    assert same['max_difference'] == 0.0 and same['graph_end_step'] == 100
+    off = navigation.graph_row(twin_row(), {'steps': 101, 'vehicles': [
+        {'name': 'auv0', 'navigation': {**nav, 'error_rms_m': 1.75}}]})
+    assert off['max_difference'] == pytest.approx(0.25)
+    assert off['vehicles'][0]['error_rms_m'] == {'twin': 1.5, 'graph': 1.75}
+    missing = navigation.graph_row(twin_row(), {'steps': 101, 'vehicles': []})
+    assert missing['max_difference'] == float('inf')
+
+
+def test_a_graph_run_is_auv_mission_on_loopback_in_its_own_domain(monkeypatch):
+    monkeypatch.setenv('ROS_DOMAIN_ID', '7')
+    seen = {}
+
+    def fake(args, **kw):
+        seen['args'], seen['env'] = args, kw['env']
+        return subprocess.CompletedProcess(args, 0, stdout='progress\n{"outcome": "partial", '
+                                                         '"steps": 3}\n', stderr='')
+
+    spec = navigation.RunSpec(MISSION, 'usbl', 0.3, 4)
+    s = navigation.graph_summary(spec, 60.0, run=fake)
+    assert s['outcome'] == 'partial' and s['wall_s'] >= 0
+    a = seen['args']
+    assert a[0].endswith('auv-mission') and a[1] == MISSION and '--json' in a
+    assert a[a.index('--seed') + 1] == '4' and a[a.index('--dropout') + 1] == '0.3'
+    assert a[a.index('--until') + 1] == '60'
+    assert 'ROS_DOMAIN_ID' not in seen['env']
+    assert seen['env']['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+
+    def silent(args, **kw):
+        return subprocess.CompletedProcess(args, 1, stdout='', stderr='boom\n')
+
+    with pytest.raises(RuntimeError, match='without a summary: boom'):
+        navigation.graph_summary(spec, None, run=silent)
+
+
+def exit_code(argv: list[str]) -> int:
+    """navigation.main's status, whether it returns it or argparse exits with it."""
+    try:
+        return navigation.main(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+
+
+@pytest.mark.parametrize('argv, key', [(['--seeds', '0'], '--seeds'),
+                                       (['--until', '-1'], '--until'),
+                                       (['--dropouts', '0', '1.5'], '--dropouts'),
+                                       (['--graph', '-1'], '--graph'),
+                                       (['--missions', 'no-such-mission'], 'no-such-mission'),
+                                       (['--missions', 'paper-rich-same-source-acoustic'],
+                                        'paper-rich-same-source-acoustic'),
+                                       (['--bogus'], '--bogus')])
+def test_bad_options_are_one_line_and_exit_2(capsys, tmp_path, argv, key):
+    assert exit_code([*argv, '--out', str(tmp_path / 'out')]) == 2
+    err = capsys.readouterr().err
+    assert key in err and len(err.strip().splitlines()) == 1 and 'Traceback' not in err
+    assert not (tmp_path / 'out').exists()
+
+
+def test_the_suite_is_listed_and_dispatched(capsys):
+    from auv_bench import SUITES, main
+
+    assert 'navigation' in SUITES
+    with pytest.raises(SystemExit) as exc:
+        main(['navigation', '--help'])
+    assert exc.value.code == 0
+    assert 'usage: auv-bench navigation' in capsys.readouterr().out
