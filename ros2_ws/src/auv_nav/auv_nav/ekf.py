@@ -101,6 +101,10 @@ _DIAG = np.diag_indices(N_STATE)
 _EYE = np.eye(N_STATE)
 #: The grid of covariance-intersection weights :meth:`Navigator.fuse_range` searches.
 CI_WEIGHTS = np.linspace(0.02, 0.98, 49)
+#: A range whose innovation is beyond this many standard deviations of its prediction is left
+#: out (a chi-square gate): a range says nothing of the bearing, and fused far from where the
+#: filter expects it, its linearisation pulls the estimate the wrong way.
+RANGE_GATE = 3.0
 
 
 def _bad(key: str, problem: str, value: object) -> ParameterError:
@@ -322,6 +326,7 @@ class Navigator:
         self.fixes_fused = 0
         self.fixes_dropped = 0
         self.ranges_dropped = 0
+        self.ranges_gated = 0
 
     # ---- the step API ---------------------------------------------------------------------
     def step(self, k: int, readings: Readings | None = None, *, imu: ImuReading | None = None,
@@ -397,12 +402,15 @@ class Navigator:
         that line (g^T Sigma_b g), adds to the range variance (the beacon is considered, not
         estimated). Overconfidence from reusing correlated information (a neighbour's position
         estimate already holds what this vehicle told it) is avoided by covariance
-        intersection: P^-1 <- w P^-1 + (1 - w) H^T R^-1 H, i.e. a Kalman update with P / w and
-        R / (1 - w), which stays consistent whatever the unknown cross-correlation; w is the
-        weight of :data:`CI_WEIGHTS` that minimises the trace of the posterior position
-        covariance (no update when none beats the prior). ``independent=True`` (a surveyed
-        beacon sharing nothing with this vehicle) makes it the plain EKF update. The range is
-        stored with the step, so a late USBL fix that rewinds past it fuses it again.
+        intersection: a Kalman update with P / w and R / (1 - w), consistent whatever the
+        unknown cross-correlation, w the weight of :data:`CI_WEIGHTS` that minimises the trace
+        of the whole posterior covariance (a weight chosen on the position alone inflated every
+        state the range does not see, velocity, heading and current, at each update, and made
+        the filter diverge on ranges from several directions); no update when no weight beats
+        the prior. A range whose innovation lies beyond :data:`RANGE_GATE` standard deviations
+        is left out and counted (``ranges_gated``). ``independent=True`` (a surveyed beacon
+        sharing nothing with this vehicle) makes it the plain EKF update. The range is stored
+        with the step, so a late USBL fix that rewinds past it fuses it again.
 
         Parameters
         ----------
@@ -621,17 +629,23 @@ class Navigator:
             return                                   # on the beacon: no direction to pull
         g = d / rho_hat
         Rr = var + float(g @ Sb @ g)
-        ph = self.P[:, :3] @ g                       # P H^T, (9,)
+        ph = self.P[:, :3] @ g                       # P H^T, (11,)
         s = float(g @ ph[:3])                        # H P H^T
         innovation = rho - rho_hat
+        if innovation * innovation > RANGE_GATE ** 2 * (s + Rr):
+            self.ranges_gated += 1                   # an outlier, or a linearisation gone
+            return                                   # wrong: left out, counted
         if independent:
             w = 1.0
         else:
+            # covariance intersection: the posterior P / w - (P h)(P h)^T / (w^2 S_w), S_w =
+            # s / w + R / (1 - w); w minimises its whole trace, so the inflation of every
+            # state the range does not see is paid for, not only the position's gain
             ws = CI_WEIGHTS
-            trace = (np.trace(self.P[:3, :3]) / ws
-                     - float(ph[:3] @ ph[:3]) / ws ** 2 / (s / ws + Rr / (1.0 - ws)))
+            total, pp = float(np.trace(self.P)), float(ph @ ph)
+            trace = total / ws - pp / ws ** 2 / (s / ws + Rr / (1.0 - ws))
             best = int(np.argmin(trace))
-            if trace[best] >= np.trace(self.P[:3, :3]):
+            if trace[best] >= total:
                 return
             w = float(ws[best])
         S = s / w + (Rr / (1.0 - w) if w < 1.0 else Rr)
