@@ -10,7 +10,14 @@ It leaves out what only a distributed graph has: wall-clock fallbacks and unplan
 
 With a sonar in the simulators' parameters each vehicle pings at its sonar's steps, from its
 true pose, seeing the other vehicles too (their true positions at that step); the pings are
-kept per vehicle in :attr:`TwinRun.pings`, a fleet vehicle j as ``source == -1 - j``.
+kept per vehicle in :attr:`TwinRun.pings`, a fleet vehicle j as ``source == -1 - j``. Each
+vehicle then runs what its formation node runs (:class:`_Onboard`, in the node's order at step
+k): the frames heard (state, path changes, tracks), the world model on the ping (float32
+detections, as the cloud carries them, placed on the pose the vehicle believes), the
+re-planner (:class:`auv_formation.replanner.Replanner`) when a layer is on, the consensus, the
+reactive layer on the reference, and a frame of the state packet, the detour to be confirmed
+and the confirmed tracks within the frame budget. The re-plan events are in
+:attr:`TwinRun.events`. Without a sonar none of this exists and every result is as before.
 """
 
 from __future__ import annotations
@@ -24,7 +31,8 @@ from typing import Any
 import numpy as np
 
 from auv_bringup.graph import GraphOptions, node_parameters
-from auv_common.comms import budget_of
+from auv_common.comms import budget_of, kind_named
+from auv_common.detour import DETOUR
 from auv_common.navreadings import RANGE_FIELDS
 from auv_common.reference import Reference
 from auv_control.smc import SlidingModeController, SmcGains
@@ -33,13 +41,27 @@ from auv_formation.channel import Channel, Verdict
 from auv_formation.config import (
     CHANNEL_PARAMETERS,
     FORMATION_PARAMETERS,
+    budget_settings,
     channel_settings,
     formation_settings,
     hold_windows,
+    replan_settings,
+    schedule_settings,
+    world_settings,
 )
-from auv_formation.packets import decode_frame, encode, fill_frame
+from auv_formation.packets import TRACK, Frame, Packet, decode_frame, encode, fill_frame, tracks_of
 from auv_formation.ranging import NAVIGATION, navigation_body, ranges_of
+from auv_formation.replanner import (
+    Event,
+    Replanner,
+    ReplannerConfig,
+    onboard_chart,
+    path_tracks,
+    react,
+    version_flags,
+)
 from auv_formation.smoothing import smooth_fleet
+from auv_formation.world_model import WorldModel, track_body, yaw_rotation
 from auv_nav import config as nav_config
 from auv_nav.ekf import Navigator
 from auv_planner.fleet import plan_fleet
@@ -69,6 +91,14 @@ class TwinRun:
     # its filter's covariance (None while navigation is the truth)
     believed: np.ndarray | None = None
     believed_cov: np.ndarray | None = None
+    # with a re-planning or reactive layer: (vehicle name, event) in step order, and (V, T)
+    # whether the reactive layer replaced the reference at each step
+    events: tuple[tuple[str, Event], ...] = ()
+    reacting: np.ndarray | None = None
+
+
+#: The kind byte of a path-change packet (as ``auv_formation.formation_node`` has it).
+PATH_CHANGE = kind_named('path_change').code
 
 
 def _defaults(table: Mapping[str, Any]) -> dict[str, Any]:
@@ -119,6 +149,110 @@ class _Vehicle:
         self.sim.step(self.law.compute(self.believed_eta, self.believed_nu, ref).tau)
 
 
+class _Onboard:
+    """What a formation node holds besides its agent with a sonar: the world model, the
+    neighbours' last reported positions and, with a layer on, the re-planner; each method is
+    the node's step of the same name (``auv_formation.formation_node``), in its order."""
+
+    def __init__(self, index: int, values: Mapping[str, Any], settings, paths: dict,
+                 chart: tuple[np.ndarray, np.ndarray]):
+        s = self.settings = settings
+        self.world = world_settings(values, s.dt)
+        assert self.world is not None
+        self.model = WorldModel(self.world.tracker)
+        self.budget = budget_settings(values)
+        self.replan = replan_settings(values, s.dt)
+        self.latency_s = schedule_settings(values, len(s.names)).latency_steps * s.dt
+        self.reported: dict[int, tuple[tuple[float, float, float], float]] = {}
+        self.replanner: Replanner | None = None
+        self.reacting = False
+        self.events: list[Event] = []
+        if self.replan.active:
+            self.replanner = Replanner(self._config(chart, paths), paths)
+
+    def _config(self, chart, paths) -> ReplannerConfig:
+        # FormationNode._replanner_config, on the twin's chart and paths
+        s = self.settings
+        if self.replan.bounds is not None:
+            lower, upper = np.array(self.replan.bounds[:3]), np.array(self.replan.bounds[3:])
+        else:
+            pts = np.concatenate([p.points for p in paths.values()])
+            lower = pts.min(axis=0) - 200.0
+            lower[2] = min(0.0, float(pts[:, 2].min()))
+            upper = pts.max(axis=0) + 200.0
+        return ReplannerConfig(s.index, s.neighbours, self.replan.spec, s.dt, self.replan.seed,
+                               onboard_chart(lower, upper, s.safety_distance, *chart),
+                               s.consensus.theta_dot_max, s.blend_time, s.min_blend,
+                               self.latency_s)
+
+    def take(self, frame: Frame) -> None:
+        """A neighbour's frame heard at this step: its path changes, position and tracks."""
+        if self.replanner is not None:
+            bodies = [DETOUR.pack(*f) for c, f in frame.packets if c == PATH_CHANGE]
+            self.replanner.hear(frame.state.sender, frame.state.flags, bodies)
+        state = frame.state
+        t_sent = state.sent_step * self.settings.dt
+        old = self.reported.get(state.sender)
+        if old is None or old[1] <= t_sent:
+            self.reported[state.sender] = (state.position, t_sent)
+        self.model.hear(state.sender, t_sent, [b for b in tracks_of(frame) if _usable(b)])
+
+    def ping(self, k: int, ping: Ping, eta: np.ndarray) -> None:
+        """The world model's ping at step k on the believed pose ``eta`` [m, m, m, rad]."""
+        t = k * self.settings.dt
+        reported = list(self.reported.values())
+        f32 = [np.asarray(a, np.float32).astype(float)      # as the detections cloud has them
+               for a in (ping.centers, ping.radii, ping.quality)]
+        self.model.ping(t, f32[0].reshape(-1, 3), f32[1], f32[2],
+                        tuple(float(v) for v in eta[:3]), yaw_rotation(float(eta[3])),
+                        neighbours=np.array([p for p, _ in reported]).reshape(-1, 3),
+                        neighbour_ages=np.array([t - ts for _, ts in reported]))
+
+    def decide(self, k: int, agent: FormationAgent, ping: bool):
+        """The re-planner's step k: (tracks or None, extra hold, state flags)."""
+        if self.replanner is None:
+            return None, False, 0
+        t = k * self.settings.dt
+        tracks = path_tracks(t, self.model.tracks(t))
+        decision = self.replanner.step(k, agent.theta, tracks if ping else None)
+        if decision.paths is not None:
+            agent.set_paths(decision.paths)
+        self.events.extend(decision.events)
+        return tracks, decision.holding, version_flags(self.replanner.version)
+
+    def react(self, k: int, agent: FormationAgent, pos, ref: Reference, theta: float,
+              tracks) -> Reference:
+        """The reference of step k after the reactive layer (FormationNode._react)."""
+        if tracks is None or not self.replan.spec.reactive_enabled:
+            return ref
+        s = self.settings
+        r = react(pos, ref, agent.path.evaluate(theta).d1, tracks.centers_at(k * s.dt),
+                  tracks.velocities, tracks.radii, spec=self.replan.spec,
+                  l_min=s.safety_distance, latency_s=self.latency_s, dt=s.dt)
+        if r.active != self.reacting:
+            self.reacting = r.active
+            version = self.replanner.version if self.replanner is not None else 0
+            self.events.append(Event(k, 'react' if r.active else 'hand-back',
+                                     'reactive layer', version))
+        return r.reference
+
+    def frame(self, k: int, state: Packet) -> bytes:
+        """The frame of step k (FormationNode._frame)."""
+        offered = self.model.shareable(k * self.settings.dt)
+        changes = ([(PATH_CHANGE, DETOUR.unpack(b)) for b in self.replanner.to_send()]
+                   if self.replanner is not None else [])
+        filled = fill_frame(state, changes + [(TRACK, track_body(tr)) for tr in offered],
+                            self.budget)
+        n = len(changes)
+        self.model.mark_sent([offered[i - n].track_id for i in filled.sent if i >= n], k)
+        return filled.data
+
+
+def _usable(body: tuple) -> bool:
+    # formation_node._usable_track: every number finite, a positive radius
+    return all(math.isfinite(v) for v in body[1:8]) and body[7] > 0
+
+
 def fly(mission: Mission, opts: GraphOptions, *, consensus: dict[str, Any] | None = None
         ) -> TwinRun:
     """Fly ``mission`` in-process with the launcher's parameters for ``opts``;
@@ -141,6 +275,12 @@ def fly(mission: Mission, opts: GraphOptions, *, consensus: dict[str, Any] | Non
                              {i: curves[i] for i in (k, *s.neighbours)}, dt)
               for k, s in enumerate(settings)]
     holds = [hold_windows('holds', params[f'/{n}/formation']['holds'], dt) for n in names]
+    values = [{**_defaults(FORMATION_PARAMETERS), **params[f'/{n}/formation'],
+               **(consensus or {})} for n in names]
+    onboard = [_Onboard(k, values[k], s, {i: curves[i] for i in (k, *s.neighbours)},
+                        (sc.centers, sc.radii))
+               if world_settings(values[k], dt) is not None else None
+               for k, s in enumerate(settings)]
     _, ccfg = channel_settings({**_defaults(CHANNEL_PARAMETERS), **params['/comms']})
     channel = Channel(ccfg, np.random.default_rng(opts.seed),
                       np.array(params['/comms']['initial_positions']).reshape(-1, 3))
@@ -149,13 +289,13 @@ def fly(mission: Mission, opts: GraphOptions, *, consensus: dict[str, Any] | Non
     goals = np.array(clock['goals']).reshape(-1, 3)
     end_step = round(clock['max_time'] / dt)
     return _loop(agents, holds, channel, vehicles, goals, clock['goal_tolerance'], end_step,
-                 paths, names)
+                 paths, names, onboard)
 
 
-def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, names
-          ) -> TwinRun:
+def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, names,
+          onboard) -> TwinRun:
     V = len(vehicles)
-    pos, theta, track = [], [], []
+    pos, theta, track, reacting = [], [], [], []
     pings: dict[str, list[Ping]] = {n: [] for n in names}
     alive = [True] * V
     end, k = 'max_time', 0
@@ -178,6 +318,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
         pos.append([v.eta[:3].copy() for v in vehicles])
         records = channel.deliver(k)
         th, tr = [math.nan] * V, [math.nan] * V
+        acting = [False] * V
         packets = {}
         for i, (agent, vehicle) in enumerate(zip(agents, vehicles, strict=True)):
             if not alive[i]:
@@ -185,6 +326,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
             if vehicle.sim.lost:
                 alive[i] = False           # odom(t_L) was its last: no step at or after L
                 continue
+            ping = None
             if vehicle.sim.pings_now:
                 fleet = np.array([p if alive[j] and j != i else np.full(3, np.nan)
                                   for j, p in enumerate(pos[-1])])
@@ -192,25 +334,42 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
                 if ping is not None:
                     pings[names[i]].append(ping)
             heard = [r for r in records[i] if r.verdict is Verdict.PACKET]
+            board = onboard[i]
             for r in heard:
-                agent.receive(decode_frame(r.payload).state)
+                frame = decode_frame(r.payload)
+                agent.receive(frame.state)
+                if board is not None:
+                    board.take(frame)
             if vehicle.ranging:
                 assert vehicle.setup is not None
                 vehicle.ranges = ranges_of([(r.sent_step, r.travel_ns, r.payload)
                                             for r in heard], channel.config.bitrate,
                                            vehicle.setup.spec.sound_speed, decode_frame)
-            out = agent.step(k, vehicle.believed_eta[:3],
-                             holding=any(a <= k < b for a, b in holds[i]))
+            holding, flags, tracks = any(a <= k < b for a, b in holds[i]), 0, None
+            if board is not None:
+                if ping is not None:
+                    board.ping(k, ping, vehicle.believed_eta)
+                tracks, hold, flags = board.decide(k, agent, ping is not None)
+                holding = holding or hold
+            out = agent.step(k, vehicle.believed_eta[:3], holding=holding, flags=flags)
             th[i] = out.theta
+            ref = out.reference
+            if board is not None:
+                ref = board.react(k, agent, vehicle.believed_eta[:3], ref, out.theta, tracks)
+                acting[i] = board.reacting
+            # the tracking error is to the consensus's reference: the path's slot at theta
             tr[i] = float(np.linalg.norm(vehicle.eta[:3] - np.array(out.reference.pose[:3])))
-            if channel.schedule.sends(i, k):
+            if channel.schedule.sends(i, k) and board is not None:
+                packets[i] = board.frame(k, out.packet)
+            elif channel.schedule.sends(i, k):
                 # with ranging in the fleet, every navigating vehicle says how sure it is
                 packets[i] = (fill_frame(out.packet, [(NAVIGATION, navigation_body(
                     vehicle.believed_cov))], budget_of(channel.config)).data
                     if share and vehicle.believed_cov is not None else encode(out.packet))
-            vehicle.step(out.reference)
+            vehicle.step(ref)
         theta.append(th)
         track.append(tr)
+        reacting.append(acting)
         silent = [i for i in range(V) if not alive[i]]
         # the channel's physics from the truth at k (pos[-1]: every vehicle's state at k)
         channel.transmit(k, packets, dict(enumerate(pos[-1])), silent=silent)
@@ -238,9 +397,13 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
             cov.append([np.full((3, 3), np.nan)] * V)
         believed = np.array(belief).transpose(1, 0, 2)
         believed_cov = np.array(cov).transpose(1, 0, 2, 3)
+    events = tuple(sorted(((names[i], e) for i, b in enumerate(onboard) if b is not None
+                           for e in b.events), key=lambda x: x[1].step))
+    layers = any(b is not None and b.replan.active for b in onboard)
     return TwinRun(np.arange(len(pos)) * dt, P, np.array(theta + pad).T,
                    np.array(track + pad).T, paths, end, k,
-                   {n: p for n, p in pings.items() if p}, believed, believed_cov)
+                   {n: p for n, p in pings.items() if p}, believed, believed_cov, events,
+                   np.array(reacting + [[False] * V]).T if layers else None)
 
 
 def with_faults(mission: Mission, faults) -> Mission:
