@@ -70,6 +70,7 @@ CASES = [
     *node_cases('auv-formation', ('-p', 'range:=-1.0')),
     *node_cases('auv-comms', ('-p', 'dropout:=2.0')),
     *node_cases('auv-vehicle', ('-r', '__ns:=/auv0', '-p', 'dt:=-1.0')),
+    *node_cases('auv-nav', ('-p', 'nav_imu_rate:=3.0')),
     *node_cases('auv-scene', ('-p', 'period:=-1.0')),
     *node_cases('auv-foxglove', ('-p', 'max_rate:=-1.0')),
     pytest.param('auv-foxglove', ('--port', '70000'), id='foxglove-port'),
@@ -100,7 +101,7 @@ END_TO_END = {
     'auv-mission': 'mission--seed-1', 'auv-plan': 'plan--waypoints0',
     **{tool: f'{tool}-bad-p-value' for tool in (
         'auv-planner', 'auv-sim', 'auv-clock', 'auv-controller', 'auv-formation', 'auv-comms',
-        'auv-vehicle', 'auv-scene', 'auv-foxglove', 'auv-record')},
+        'auv-vehicle', 'auv-nav', 'auv-scene', 'auv-foxglove', 'auv-record')},
     'auv-replay': 'replay-missing-params-file', 'auv-bag': 'bag-info-missing',
     'auv-plot': 'plot-dpi', 'auv-campaign': 'campaign-missing-file',
     'auv-bench': 'bench-planners-seeds'}

@@ -39,7 +39,7 @@ def imu(t_ns, accel_x=0.0):
     from sensor_msgs.msg import Imu
 
     m = Imu()
-    _header(m, t_ns, 'auv0/base_link_frd')
+    _header(m, t_ns, 'navtest/base_link_frd')
     m.orientation.w = 1.0                                   # yaw 0
     m.orientation_covariance[0] = m.orientation_covariance[4] = 1e-6
     m.orientation_covariance[8] = 1e-4
@@ -54,7 +54,7 @@ def dvl(t_ns, u=1.0):
     from geometry_msgs.msg import TwistWithCovarianceStamped
 
     m = TwistWithCovarianceStamped()
-    _header(m, t_ns, 'auv0/base_link_frd')
+    _header(m, t_ns, 'navtest/base_link_frd')
     m.twist.twist.linear.x = u
     m.twist.twist.angular.x = 1.0                           # bottom lock
     for i in range(3):
@@ -81,19 +81,21 @@ def test_nav_node_steps_on_its_sensors_and_fuses_a_late_fix(processes, ros_conte
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import Imu
 
+    # its own namespace, and its node destroyed at the end: a transient-local publisher left
+    # alive in this process would replay its messages to a later graph's /auv0 in the domain
     stand = Stand(ros_context, 'stand_in_sensors', '/')
-    nav = processes.start('auv-nav', '--ros-args', '-r', '__ns:=/auv0',
+    nav = processes.start('auv-nav', '--ros-args', '-r', '__ns:=/navtest',
                           '-p', 'dt:=0.1', '-p', 'initial_pose:=[0.0, 0.0, 10.0, 0.0]',
                           '-p', 'nav_model:=ins-dvl', '-p', 'nav_fixes:=[usbl]',
                           '-p', 'nav_usbl_period:=1.0', '-p', 'nav_usbl_max_range:=300.0',
                           '-p', 'nav_water_sound_speed:=1500.0',
                           '-p', f'lost_at:={LOST_STEP * 0.1}', label='nav')
-    pubs = {'imu': stand.pub(Imu, '/auv0/imu'),
-            'dvl': stand.pub(TwistWithCovarianceStamped, '/auv0/dvl'),
-            'depth': stand.pub(PoseWithCovarianceStamped, '/auv0/depth'),
-            'fix': stand.pub(PoseWithCovarianceStamped, '/auv0/usbl/fix')}
+    pubs = {'imu': stand.pub(Imu, '/navtest/imu'),
+            'dvl': stand.pub(TwistWithCovarianceStamped, '/navtest/dvl'),
+            'depth': stand.pub(PoseWithCovarianceStamped, '/navtest/depth'),
+            'fix': stand.pub(PoseWithCovarianceStamped, '/navtest/usbl/fix')}
     odom: dict[int, list] = {}
-    stand.sub(Odometry, '/auv0/odom', lambda m: odom.setdefault(stamp(m), []).append(m))
+    stand.sub(Odometry, '/navtest/odom', lambda m: odom.setdefault(stamp(m), []).append(m))
     assert all(stand.matched(p) for p in pubs.values()), processes.log('nav')
 
     def log():
@@ -144,7 +146,7 @@ def test_nav_node_steps_on_its_sensors_and_fuses_a_late_fix(processes, ros_conte
 
     for k in range(LOST_STEP + 1):
         pos, pcov, tcov, m = state(k)
-        assert m.header.frame_id == 'map_ned' and m.child_frame_id == 'auv0/base_link_frd'
+        assert m.header.frame_id == 'map_ned' and m.child_frame_id == 'navtest/base_link_frd'
         assert np.allclose(pcov, pcov.T) and np.all(np.diag(pcov)[[0, 1, 2, 5]] > 0)
         assert pcov[3, 3] == pcov[4, 4] == pytest.approx(1e-6)
         assert np.all(np.diag(tcov)[[0, 1, 2, 5]] > 0)
@@ -164,3 +166,4 @@ def test_nav_node_steps_on_its_sensors_and_fuses_a_late_fix(processes, ros_conte
     assert len(lines(log(), 'dvl: non-finite value')) == 1
     assert 'imu valid again after 1 bad message' in log()
     assert 'dvl valid again after 1 bad message' in log()
+    stand.node.destroy_node()

@@ -49,6 +49,7 @@
     - -1.0
     - -1.0
     listener_nodes: []
+    odometry: ground_truth/odom
 /comms:
   ros__parameters:
     vehicles:
