@@ -31,8 +31,7 @@ from typing import Any
 import numpy as np
 
 from auv_bringup.graph import GraphOptions, node_parameters
-from auv_common.comms import budget_of, kind_named
-from auv_common.detour import DETOUR
+from auv_common.comms import budget_of
 from auv_common.navreadings import RANGE_FIELDS
 from auv_common.reference import Reference
 from auv_control.smc import SlidingModeController, SmcGains
@@ -49,19 +48,27 @@ from auv_formation.config import (
     schedule_settings,
     world_settings,
 )
-from auv_formation.packets import TRACK, Frame, Packet, decode_frame, encode, fill_frame, tracks_of
-from auv_formation.ranging import NAVIGATION, navigation_body, ranges_of
+from auv_formation.packets import (
+    Frame,
+    Packet,
+    decode_frame,
+    path_changes_of,
+    tracks_of,
+    usable_track,
+)
+from auv_formation.ranging import navigation_body, ranges_of
 from auv_formation.replanner import (
     Event,
     Replanner,
     ReplannerConfig,
-    onboard_chart,
+    onboard_frame,
     path_tracks,
     react,
+    replanner_config,
     version_flags,
 )
 from auv_formation.smoothing import smooth_fleet
-from auv_formation.world_model import WorldModel, track_body, yaw_rotation
+from auv_formation.world_model import WorldModel, yaw_rotation
 from auv_nav import config as nav_config
 from auv_nav.ekf import Navigator
 from auv_planner.fleet import plan_fleet
@@ -98,7 +105,6 @@ class TwinRun:
 
 
 #: The kind byte of a path-change packet (as ``auv_formation.formation_node`` has it).
-PATH_CHANGE = kind_named('path_change').code
 
 
 def _defaults(table: Mapping[str, Any]) -> dict[str, Any]:
@@ -171,31 +177,21 @@ class _Onboard:
             self.replanner = Replanner(self._config(chart, paths), paths)
 
     def _config(self, chart, paths) -> ReplannerConfig:
-        # FormationNode._replanner_config, on the twin's chart and paths
-        s = self.settings
-        if self.replan.bounds is not None:
-            lower, upper = np.array(self.replan.bounds[:3]), np.array(self.replan.bounds[3:])
-        else:
-            pts = np.concatenate([p.points for p in paths.values()])
-            lower = pts.min(axis=0) - 200.0
-            lower[2] = min(0.0, float(pts[:, 2].min()))
-            upper = pts.max(axis=0) + 200.0
-        return ReplannerConfig(s.index, s.neighbours, self.replan.spec, s.dt, self.replan.seed,
-                               onboard_chart(lower, upper, s.safety_distance, *chart),
-                               s.consensus.theta_dot_max, s.blend_time, s.min_blend,
-                               self.latency_s)
+        centers, radii = chart
+        return replanner_config(self.settings, self.replan, centers, radii,
+                                [p.points for p in paths.values()], self.latency_s)
 
     def take(self, frame: Frame) -> None:
         """A neighbour's frame heard at this step: its path changes, position and tracks."""
         if self.replanner is not None:
-            bodies = [DETOUR.pack(*f) for c, f in frame.packets if c == PATH_CHANGE]
-            self.replanner.hear(frame.state.sender, frame.state.flags, bodies)
+            self.replanner.hear(frame.state.sender, frame.state.flags,
+                                path_changes_of(frame))
         state = frame.state
         t_sent = state.sent_step * self.settings.dt
         old = self.reported.get(state.sender)
         if old is None or old[1] <= t_sent:
             self.reported[state.sender] = (state.position, t_sent)
-        self.model.hear(state.sender, t_sent, [b for b in tracks_of(frame) if _usable(b)])
+        self.model.hear(state.sender, t_sent, [b for b in tracks_of(frame) if usable_track(b)])
 
     def ping(self, k: int, ping: Ping, eta: np.ndarray) -> None:
         """The world model's ping at step k on the believed pose ``eta`` [m, m, m, rad]."""
@@ -236,21 +232,11 @@ class _Onboard:
                                      'reactive layer', version))
         return r.reference
 
-    def frame(self, k: int, state: Packet) -> bytes:
-        """The frame of step k (FormationNode._frame)."""
-        offered = self.model.shareable(k * self.settings.dt)
-        changes = ([(PATH_CHANGE, DETOUR.unpack(b)) for b in self.replanner.to_send()]
-                   if self.replanner is not None else [])
-        filled = fill_frame(state, changes + [(TRACK, track_body(tr)) for tr in offered],
-                            self.budget)
-        n = len(changes)
-        self.model.mark_sent([offered[i - n].track_id for i in filled.sent if i >= n], k)
-        return filled.data
-
-
-def _usable(body: tuple) -> bool:
-    # formation_node._usable_track: every number finite, a positive radius
-    return all(math.isfinite(v) for v in body[1:8]) and body[7] > 0
+    def frame(self, k: int, state: Packet, navigation=None) -> bytes:
+        """The frame of step k, as the node composes it (with the navigation packet body
+        ``navigation``, or None)."""
+        return onboard_frame(k, k * self.settings.dt, state, self.budget, model=self.model,
+                             replanner=self.replanner, navigation=navigation)[0]
 
 
 def fly(mission: Mission, opts: GraphOptions, *, consensus: dict[str, Any] | None = None
@@ -301,6 +287,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
     end, k = 'max_time', 0
     navigating = any(v.nav is not None for v in vehicles)
     share = any(v.ranging for v in vehicles)
+    budget = budget_of(channel.config)
     belief: list[list[np.ndarray]] = []
     cov: list[list[np.ndarray]] = []
 
@@ -359,13 +346,13 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
                 acting[i] = board.reacting
             # the tracking error is to the consensus's reference: the path's slot at theta
             tr[i] = float(np.linalg.norm(vehicle.eta[:3] - np.array(out.reference.pose[:3])))
-            if channel.schedule.sends(i, k) and board is not None:
-                packets[i] = board.frame(k, out.packet)
-            elif channel.schedule.sends(i, k):
+            if channel.schedule.sends(i, k):
                 # with ranging in the fleet, every navigating vehicle says how sure it is
-                packets[i] = (fill_frame(out.packet, [(NAVIGATION, navigation_body(
-                    vehicle.believed_cov))], budget_of(channel.config)).data
-                    if share and vehicle.believed_cov is not None else encode(out.packet))
+                navigation = (navigation_body(vehicle.believed_cov)
+                              if share and vehicle.believed_cov is not None else None)
+                packets[i] = (board.frame(k, out.packet, navigation) if board is not None else
+                              onboard_frame(k, k * vehicle.sim.dt, out.packet, budget,
+                                            navigation=navigation)[0])
             vehicle.step(ref)
         theta.append(th)
         track.append(tr)

@@ -22,7 +22,9 @@ from numpy.typing import ArrayLike
 from auv_common.errors import InputError
 
 
-def _path(points: ArrayLike, times: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+def path_arrays(points: ArrayLike, times: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """A path's (N, 3) points [m] and (N,) nominal times [s] as float arrays; ValueError
+    unless N >= 2, every number is finite and the times strictly increase."""
     p = np.asarray(points, dtype=float).reshape(-1, 3)
     t = np.asarray(times, dtype=float).reshape(-1)
     if len(p) < 2 or t.shape != (len(p),):
@@ -198,7 +200,7 @@ def apply_detour(points: ArrayLike, times: ArrayLike, detour: Detour
         When the stretch is not within the path's times.
     """
     try:
-        p, t = _path(points, times)
+        p, t = path_arrays(points, times)
     except ValueError as exc:
         raise InputError(str(exc)) from None
     if not (t[0] <= detour.theta_from and detour.theta_to <= t[-1]):

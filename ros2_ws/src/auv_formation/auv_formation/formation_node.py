@@ -64,8 +64,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from auv_common import cdr, convert, qos, unreadable
 from auv_common.badinput import BadInput
-from auv_common.comms import KINDS, PACKET_BYTES, kind_named
-from auv_common.detour import DETOUR
+from auv_common.comms import KINDS, PACKET_BYTES
 from auv_common.errors import InputError
 from auv_common.frames import BODY_FRAME, WORLD_FRAME
 from auv_common.lockstep import CHANNEL, LOST_TOPIC
@@ -86,18 +85,19 @@ from auv_formation.config import (
     world_settings,
 )
 from auv_formation.errors import FormationError
-from auv_formation.ranging import NAVIGATION, navigation_body, ranges_of
+from auv_formation.ranging import navigation_body, ranges_of
 from auv_formation.replanner import (
     Event,
     Replanner,
     ReplannerConfig,
-    onboard_chart,
+    onboard_frame,
     path_tracks,
     react,
+    replanner_config,
     version_flags,
 )
 from auv_formation.smoothing import clean_polyline, smooth_fleet
-from auv_formation.world_model import Track, WorldModel, track_body, yaw_rotation
+from auv_formation.world_model import Track, WorldModel, yaw_rotation
 
 PARAMETERS = FORMATION_PARAMETERS
 _KEEP_PATH = 'ignored, the last valid path kept (before the first: waiting for one)'
@@ -106,10 +106,6 @@ _OFF_GRID = 'ignored (the step waits for odometry on the grid)'
 _NO_DETECTIONS = 'the step runs with no detections from it (the tracks coast)'
 #: The fields of a detections cloud, in order: float32 each.
 DETECTION_FIELDS = ('x', 'y', 'z', 'radius', 'quality')
-#: The kind byte of a path-change packet.
-PATH_CHANGE = kind_named('path_change').code
-#: Room the onboard planner's default box leaves around the paths, m.
-BOUNDS_MARGIN = 200.0
 
 
 class FormationNode(Node):
@@ -342,7 +338,7 @@ class FormationNode(Node):
                 frame = pk.decode_frame(r.payload)
                 if frame.problem:
                     unknown.append(f'from {self.settings.names[r.sender]}: {frame.problem}')
-                if any(not _usable_track(b) for b in pk.tracks_of(frame)):
+                if any(not pk.usable_track(b) for b in pk.tracks_of(frame)):
                     tracks.append(f'from {self.settings.names[r.sender]}')
                 changes += [f'from {self.settings.names[r.sender]}: {p}'
                             for p in self._change_problems(frame)]
@@ -499,7 +495,7 @@ class FormationNode(Node):
                     if old is None or old[1] <= t_sent:
                         self._reported[state.sender] = (state.position, t_sent)
                     self.model.hear(state.sender, t_sent,
-                                    [b for b in pk.tracks_of(frame) if _usable_track(b)])
+                                    [b for b in pk.tracks_of(frame) if pk.usable_track(b)])
 
     def _ping(self, k: int, pos: tuple[float, float, float], detections) -> None:
         """The world model's ping at step k, on the believed pose; then ``world/tracks``."""
@@ -516,24 +512,14 @@ class FormationNode(Node):
                                             self.settings.frame_id, self.settings.names))
 
     def _frame(self, k: int, state: pk.Packet) -> bytes:
-        """The frame of step k: the state packet, then the detour still to be confirmed, the
-        navigation packet (when the fleet ranges) and the confirmed own tracks that fit."""
-        navigation = ([(NAVIGATION, navigation_body(self._last_cov))]
-                      if self._share and self._last_cov is not None else [])
-        if self.model is None:
-            if not navigation:
-                return pk.encode(state)
-            return pk.fill_frame(state, navigation, self.budget).data
-        offered = self.model.shareable(k * self.settings.dt)
-        changes = ([(PATH_CHANGE, DETOUR.unpack(b)) for b in self.replanner.to_send()]
-                   if self.replanner is not None else [])
-        first = changes + navigation
-        filled = pk.fill_frame(state, first + [(pk.TRACK, track_body(tr)) for tr in offered],
-                               self.budget)
-        n = len(first)
-        self.model.mark_sent([offered[i - n].track_id for i in filled.sent if i >= n], k)
-        self.track_overflow += filled.overflow
-        return filled.data
+        """The frame of step k (:func:`auv_formation.replanner.onboard_frame`)."""
+        navigation = (navigation_body(self._last_cov)
+                      if self._share and self._last_cov is not None else None)
+        data, overflow = onboard_frame(k, k * self.settings.dt, state, self.budget,
+                                       model=self.model, replanner=self.replanner,
+                                       navigation=navigation)
+        self.track_overflow += overflow
+        return data
 
     def _publish_ranges(self, k: int, records) -> None:
         """``nav/ranges(t_k)``: the ranges of the frames heard at k (an empty cloud when
@@ -548,25 +534,15 @@ class FormationNode(Node):
 
     def _replanner_config(self) -> ReplannerConfig:
         """The re-planner of this vehicle: the chart of ``/obstacles`` in the bounds."""
-        s = self.settings
         assert self._obstacles is not None
         centers, radii = self._obstacles
-        if self.replan.bounds is not None:
-            lower, upper = np.array(self.replan.bounds[:3]), np.array(self.replan.bounds[3:])
-        else:
-            pts = np.concatenate([p for p, _ in self._paths.values()])
-            lower = pts.min(axis=0) - BOUNDS_MARGIN
-            lower[2] = min(0.0, float(pts[:, 2].min()))          # no higher than the surface
-            upper = pts.max(axis=0) + BOUNDS_MARGIN
-        chart = onboard_chart(lower, upper, s.safety_distance, centers, radii)
-        latency = self.schedule.latency_steps * s.dt
-        return ReplannerConfig(s.index, s.neighbours, self.replan.spec, s.dt, self.replan.seed,
-                               chart, s.consensus.theta_dot_max, s.blend_time, s.min_blend,
-                               latency)
+        return replanner_config(self.settings, self.replan, centers, radii,
+                                [p for p, _ in self._paths.values()],
+                                self.schedule.latency_steps * self.settings.dt)
 
     def _change_problems(self, frame: pk.Frame) -> list[str]:
         """Why each path-change packet of a frame cannot be used (checked as it arrives)."""
-        bodies = [DETOUR.pack(*f) for c, f in frame.packets if c == PATH_CHANGE]
+        bodies = pk.path_changes_of(frame)
         if self.replanner is None:
             return ['re-planning is off'] * len(bodies)
         return [p for p in map(self.replanner.problem, bodies) if p]
@@ -575,7 +551,7 @@ class FormationNode(Node):
         """The path-change packets of a neighbour's frame (those :meth:`_change_problems`
         refused are dropped again here), and its path version."""
         if self.replanner is not None:
-            bodies = [DETOUR.pack(*f) for c, f in frame.packets if c == PATH_CHANGE]
+            bodies = pk.path_changes_of(frame)
             self.replanner.hear(frame.state.sender, frame.state.flags, bodies)
 
     def _react(self, k: int, pos, ref, theta: float, tracks):
@@ -639,11 +615,6 @@ def _detour_text(d) -> str:
                      for o, t in zip(d.offsets.tolist(), d.via_times.tolist(), strict=True))
     return (f'seq {d.seq}: theta {d.theta_from:.2f}..{d.theta_to:.2f} s, rejoin '
             f'{d.rejoin:.2f} s, via {vias}')
-
-
-def _usable_track(body: tuple) -> bool:
-    """A track packet body with every number finite and a positive radius."""
-    return all(math.isfinite(v) for v in body[1:8]) and body[7] > 0
 
 
 def detections_of(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

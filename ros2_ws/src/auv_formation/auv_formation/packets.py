@@ -28,6 +28,7 @@ from auv_common.comms import (
     frame_layout,
     kind_named,
 )
+from auv_common.detour import DETOUR
 from auv_common.errors import InputError
 from auv_formation.channel import Reason, Record, Verdict
 
@@ -92,6 +93,8 @@ def encode_frame(state: Packet, packets: Iterable[tuple[int, tuple]] = ()) -> by
 
 #: The kind byte of a track packet.
 TRACK = kind_named('track').code
+#: The kind byte of a path-change packet (a leader's detour, :data:`auv_common.detour.DETOUR`).
+PATH_CHANGE = kind_named('path_change').code
 
 
 @dataclass(frozen=True)
@@ -135,6 +138,16 @@ def tracks_of(frame: Frame) -> list[tuple]:
     """The track packet bodies of a frame ``(id, cx, cy, cz, vx, vy, vz, radius, quality)``,
     in frame order."""
     return [fields for code, fields in frame.packets if code == TRACK]
+
+
+def path_changes_of(frame: Frame) -> list[bytes]:
+    """The path-change packet bodies of a frame, as bytes, in frame order."""
+    return [DETOUR.pack(*fields) for code, fields in frame.packets if code == PATH_CHANGE]
+
+
+def usable_track(body: tuple) -> bool:
+    """A track packet body with every number finite and a positive radius."""
+    return all(math.isfinite(v) for v in body[1:8]) and body[7] > 0
 
 
 def decode_frame(data: bytes) -> Frame:

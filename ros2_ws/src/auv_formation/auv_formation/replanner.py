@@ -41,12 +41,16 @@ from typing import Any
 
 import numpy as np
 
-from auv_common.detour import Detour, apply_detour, decode_detour, encode_detour
+from auv_common.detour import DETOUR, Detour, apply_detour, decode_detour, encode_detour
 from auv_common.errors import InputError
 from auv_common.reference import Reference
 from auv_common.replanspec import ReplanSpec
+from auv_formation import packets as pk
+from auv_formation.packets import PATH_CHANGE
+from auv_formation.ranging import NAVIGATION
 from auv_formation.reactive import AvoidParams, avoid, needs_reaction
 from auv_formation.smoothing import SmoothPath
+from auv_formation.world_model import track_body
 from auv_planner.replan import ReplanConfig, Tracks, remaining_path_blocked, replan_path
 from auv_planner.scenario import Scenario
 
@@ -223,6 +227,69 @@ def onboard_chart(lower, upper, l_min: float, centers, radii) -> Scenario:
                     np.asarray(upper, dtype=float).reshape(3), float(l_min),
                     np.asarray(centers, dtype=float).reshape(-1, 3),
                     np.asarray(radii, dtype=float).reshape(-1))
+
+
+#: How far the onboard planner's box reaches past the paths without the mission's bounds [m].
+BOUNDS_MARGIN = 200.0
+
+
+def replanner_config(settings, replan, centers, radii, path_points,
+                     latency_s: float) -> ReplannerConfig:
+    """The re-planner of a formation node or of its twin.
+
+    Parameters
+    ----------
+    settings : auv_formation.config.FormationSettings
+        The node's formation settings.
+    replan : auv_formation.config.ReplanSettings
+        Its re-planning settings (bounds None: the paths' box grown by
+        :data:`BOUNDS_MARGIN`, no higher than the surface).
+    centers, radii : array_like
+        The chart's static spheres, (K, 3) and (K,) [m].
+    path_points : sequence of numpy.ndarray
+        Every path's (N, 3) points [m], for the box without bounds.
+    latency_s : float
+        The channel's latency [s].
+
+    Returns
+    -------
+    ReplannerConfig
+    """
+    s = settings
+    if replan.bounds is not None:
+        lower, upper = np.array(replan.bounds[:3]), np.array(replan.bounds[3:])
+    else:
+        pts = np.concatenate(list(path_points))
+        lower = pts.min(axis=0) - BOUNDS_MARGIN
+        lower[2] = min(0.0, float(pts[:, 2].min()))
+        upper = pts.max(axis=0) + BOUNDS_MARGIN
+    return ReplannerConfig(s.index, s.neighbours, replan.spec, s.dt, replan.seed,
+                           onboard_chart(lower, upper, s.safety_distance, centers, radii),
+                           s.consensus.theta_dot_max, s.blend_time, s.min_blend, latency_s)
+
+
+def onboard_frame(k: int, t: float, state: pk.Packet, budget: int, *, model=None,
+                  replanner: Replanner | None = None, navigation=None) -> tuple[bytes, int]:
+    """The frame a formation node (or its twin) sends at step k, time ``t`` [s].
+
+    The state packet, then the detour still to be confirmed, the navigation packet body
+    ``navigation`` (sigma x, y, z [m]; None: none) and the world model's confirmed own tracks
+    that fit within ``budget`` bytes (those sent are marked so on ``model``). Returns the
+    frame and how many offered packets wait for a later one.
+    """
+    first = ([(PATH_CHANGE, DETOUR.unpack(b)) for b in replanner.to_send()]
+             if replanner is not None else [])
+    if navigation is not None:
+        first.append((NAVIGATION, tuple(navigation)))
+    offered = model.shareable(t) if model is not None else []
+    if not first and not offered:
+        return pk.encode(state), 0
+    filled = pk.fill_frame(state, first + [(pk.TRACK, track_body(tr)) for tr in offered],
+                           budget)
+    n = len(first)
+    if model is not None:
+        model.mark_sent([offered[i - n].track_id for i in filled.sent if i >= n], k)
+    return filled.data, filled.overflow
 
 
 def path_tracks(t: float, tracks: Iterable) -> Tracks:

@@ -48,6 +48,7 @@ from auv_common.detour import (  # noqa: F401  (re-exported: the planner's detou
     apply_detour,
     decode_detour,
     encode_detour,
+    path_arrays,
 )
 from auv_planner.cost import CostConfig, PathCost
 from auv_planner.encoding import Encoding, make_encoder
@@ -168,16 +169,6 @@ class Blocked(NamedTuple):
     track: int
 
 
-def _path(points: ArrayLike, times: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    p = np.asarray(points, dtype=float).reshape(-1, 3)
-    t = np.asarray(times, dtype=float).reshape(-1)
-    if len(p) < 2 or t.shape != (len(p),):
-        raise ValueError(f'path: points (N>=2, 3) and times (N,) (got {p.shape}, {t.shape})')
-    if not (np.isfinite(p).all() and np.isfinite(t).all()) or np.any(np.diff(t) <= 0):
-        raise ValueError('path: points and times must be finite, times strictly increasing')
-    return p, t
-
-
 def remaining_path_blocked(points: ArrayLike, times: ArrayLike, t_now: float, tracks: Tracks,
                            l_min: float, horizon: float | None = None) -> Blocked | None:
     """The first moment the rest of a path comes within ``l_min`` of a track's surface.
@@ -205,7 +196,7 @@ def remaining_path_blocked(points: ArrayLike, times: ArrayLike, t_now: float, tr
         (exact: see the module docstring); ties go to the lower segment, then track. None
         when the rest of the path is clear, or nothing of it is left.
     """
-    p, t = _path(points, times)
+    p, t = path_arrays(points, times)
     end = math.inf if horizon is None else t_now + horizon
     keep = np.flatnonzero((t[1:] > t_now) & (t[:-1] < end))
     if not len(tracks) or not len(keep):
