@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
@@ -48,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from auv_bench.report import progress
+from auv_bench.report import commit, progress
 from auv_common.cli import ArgumentParser
 from auv_planner.mission import Mission, parse_mission
 
@@ -481,14 +480,6 @@ def plot(outcomes: list[Outcome], path: Path, dt: float) -> None:
     plt.close(fig)
 
 
-def _commit() -> str:
-    try:
-        return subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True,
-                              text=True, check=True, cwd=Path(__file__).parent).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return 'unknown'
-
-
 def main(argv: list[str] | None = None) -> int:
     """Fly every seed, kind and configuration, print the table; write results.json and the
     PNG in ``--out``. 0 if every target holds, 1 if one is missed, 2 on a bad option, 130
@@ -539,7 +530,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130 if interrupted else 1
     table = summarise(outcomes)
     report: dict[str, Any] = {
-        'suite': SUITE, 'commit': _commit(), 'date': datetime.now(UTC).strftime('%Y-%m-%d'),
+        'suite': SUITE, 'commit': commit(), 'date': datetime.now(UTC).strftime('%Y-%m-%d'),
         'seeds': sorted({o.seed for o in outcomes}), 'kinds': kinds,
         'cpu_s': time.process_time() - cpu0, 'interrupted': interrupted,
         'table': table, 'targets': targets(table),

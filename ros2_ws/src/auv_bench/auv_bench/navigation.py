@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from auv_bench.report import commit as head_commit
 from auv_bench.report import progress
 from auv_common.cli import ArgumentParser
 from auv_common.errors import ParameterError
@@ -509,14 +510,6 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
-def _commit() -> str:
-    try:
-        return subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True,
-                              text=True, check=True, cwd=Path(__file__).parent).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return 'unknown'
-
-
 def _clean(obj: Any) -> Any:
     # JSON has no NaN or infinity: null
     if isinstance(obj, float):
@@ -557,7 +550,7 @@ def run(missions: Sequence[str], dropouts: Sequence[float], seeds: int, until: f
     todo = specs(missions, dropouts, seeds)
     rows: list[dict[str, Any]] = []
     graph_rows: list[dict[str, Any]] = []
-    commit, date = _commit(), datetime.now(UTC).strftime('%Y-%m-%d')
+    commit, date = head_commit(), datetime.now(UTC).strftime('%Y-%m-%d')
     interrupted = False
     status = 0
 

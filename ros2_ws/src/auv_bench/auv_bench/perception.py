@@ -31,7 +31,6 @@ Figures (a track belongs to the obstacle most of its detections came from; ``Pin
 from __future__ import annotations
 
 import math
-import subprocess
 import sys
 from collections import Counter
 from dataclasses import dataclass, field, replace
@@ -41,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from auv_bench.report import finish, progress
+from auv_bench.report import commit, finish, progress
 from auv_common.cli import ArgumentParser
 from auv_common.world import Obstacle, World
 from auv_formation.world_model import TrackerParams, WorldModel
@@ -364,14 +363,6 @@ def table(r: dict, commit: str, date: str) -> str:
     return '\n'.join(lines)
 
 
-def _commit() -> str:
-    try:
-        return subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True,
-                              text=True, check=True, cwd=Path(__file__).parent).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return 'unknown'
-
-
 def main(argv: list[str] | None = None) -> int:
     """Fly every seed and the control, print the table (or JSON); 0 if every target holds,
     1 if one is missed, 2 on a bad option."""
@@ -395,7 +386,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f'auv-bench perception: --out: {args.out} is not a directory', file=sys.stderr)
         return 2
     r = run(args.seeds, args.duration)
-    r['commit'] = _commit()
+    r['commit'] = commit()
     r['date'] = datetime.now(UTC).strftime('%Y-%m-%d')
     return finish(r, table(r, r['commit'], r['date']), name=SUITE, out=args.out,
                   as_json=args.json)

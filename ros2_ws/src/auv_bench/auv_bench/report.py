@@ -3,12 +3,22 @@
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from auv_common.stats import quartiles
+
+
+def commit() -> str:
+    """The short hash of the checkout the benchmarks run from ('unknown' outside git)."""
+    try:
+        return subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True,
+                              text=True, check=True, cwd=Path(__file__).parent).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return 'unknown'
 
 
 def progress(suite: str, msg: str) -> None:
