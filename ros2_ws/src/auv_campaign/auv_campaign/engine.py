@@ -220,8 +220,25 @@ def connect(scheduler: str | None, workers: int | None, session: Session) -> Ite
         yield client
     finally:
         quietly = interrupted()
+        if quietly:
+            quiet_workers(client)
         close(client, quietly=quietly)
         close(cluster, quietly=quietly)
+
+
+def quiet_workers(client) -> None:
+    """Silence Dask's loggers in every worker process too, before an interrupted sweep
+    closes the cluster: a worker whose scheduler closes first logs its failed heartbeat.
+
+    Parameters
+    ----------
+    client : distributed.Client
+        The local cluster's client; a worker that does not answer within
+        :data:`CLOSE_TIMEOUT_S` is left as it is.
+    """
+    quiet_dask()
+    with contextlib.suppress(Exception):
+        client.run(quiet_dask, callback_timeout=CLOSE_TIMEOUT_S)
 
 
 def _ignore(signum, frame) -> None:
