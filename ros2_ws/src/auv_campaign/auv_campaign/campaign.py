@@ -15,31 +15,39 @@ files)::
     faults:                          # named fault sets, each the generated mission's faults:
       none: []
       slow-follower: [{vehicle: auv1, at: 60.0, kind: thrust, scale: 0.25}]
+    navigation:                      # named navigation blocks, each the generated mission's
+      truth: {model: truth}          # navigation: (the mission schema's keys and defaults)
+      usbl+ranging: {model: ins-dvl, fixes: [usbl, ranging]}
+      dead-reckoning: {model: ins-dvl, fixes: []}
     until: 60                        # optional: simulated seconds per run (auv-mission --until)
     timeout: 900                     # wall seconds per run (auv-mission --timeout)
     draws: 20                        # optional: 20 random runs instead of the full grid
     seed: 1                          # seeds the draws and the bootstrap intervals
 
-``dropout``, ``model``, ``faults`` and ``algorithm`` are optional: left out, each mission keeps
-its own value (the faults set is then called ``mission``) and the planner its default optimiser
+``dropout``, ``model``, ``faults``, ``navigation`` and ``algorithm`` are optional: left out, each
+mission keeps its own value (the fault set and the navigation are then called ``mission``) and
+the planner its default optimiser
 (``gwo``), or the one the caller names for every run (``auv-campaign --algorithm NAME``, which a
 file with an ``algorithm`` axis refuses). An optimiser name that is not registered is refused
 before anything flies, with the registered names. Relative mission paths are read from the campaign
 file's folder first, then from the current directory, then as shipped mission names.
 
-Every run's mission is the base mission with ``comms.dropout``, ``comms.model`` and ``faults``
-replaced (an empty fault set removes the key), validated by the mission schema
+Every run's mission is the base mission with ``comms.dropout``, ``comms.model``, ``faults`` and
+``navigation`` replaced (an empty fault set removes the key), validated by the mission schema
 (:func:`auv_planner.mission.parse_mission`) before anything flies: a comms model or a fault
 the schema does not know is refused here, naming the campaign key.
 
-Grid mode runs every combination of missions x algorithm x model x dropout x faults x seeds.
+Grid mode runs every combination of missions x algorithm x model x dropout x faults x
+navigation x seeds.
 Draws mode
 runs ``draws`` distinct combinations, each value drawn uniformly from its list (dropout from
 its range when one is given, rounded to 1e-4 so the file and the id say what flew), with
-``numpy.random.default_rng(seed)`` (the optimiser is drawn last, and only when the campaign
-names one, so a campaign without it keeps its draws). A run's id is made from its parameters
-(``tiny_bernoulli_p0.4_none_s3``; ``tiny_ga_bernoulli_p0.4_none_s3`` when the campaign names
-the optimiser), so a resumed campaign recognises what is done.
+``numpy.random.default_rng(seed)`` (the optimiser, then the navigation, are drawn last, and
+only when the campaign names them, so a campaign without them keeps its draws). A run's id is
+made from its parameters (``tiny_bernoulli_p0.4_none_s3``; ``tiny_ga_bernoulli_p0.4_none_s3``
+when the campaign names the optimiser, ``tiny_bernoulli_p0.4_none_nav-truth_s3`` when it names
+the navigation), so a resumed campaign recognises what is done; two combinations that would
+share an id are refused.
 """
 
 from __future__ import annotations
@@ -63,12 +71,14 @@ from auv_planner.mission import Mission, parse_mission
 from auv_planner.optimizers import Algorithm, is_registered, registered_names
 from auv_planner.validate import mapping, number, read_yaml, text
 
-CAMPAIGN_KEYS = {'name', 'missions', 'seeds', 'dropout', 'model', 'faults', 'algorithm',
-                'until', 'timeout', 'draws', 'seed'}
+CAMPAIGN_KEYS = {'name', 'missions', 'seeds', 'dropout', 'model', 'faults', 'navigation',
+                 'algorithm', 'until', 'timeout', 'draws', 'seed'}
 #: The optimiser a run flies when the campaign names none (auv-mission's own default).
 DEFAULT_ALGORITHM = Algorithm.GWO.value
 #: Name of the fault set of a campaign without ``faults:`` (each mission's own faults).
 MISSION_FAULTS = 'mission'
+#: Name of the navigation of a campaign without ``navigation:`` (each mission's own).
+MISSION_NAVIGATION = 'mission'
 DEFAULT_TIMEOUT_S = 900.0
 DRAW_DECIMALS = 4
 _LABEL = re.compile(r'[A-Za-z0-9][A-Za-z0-9_.+-]*')
@@ -106,6 +116,14 @@ class FaultSet:
 
 
 @dataclass(frozen=True)
+class NavigationSet:
+    """A named navigation block: the ``navigation:`` every run of it flies (None: each
+    mission's own)."""
+    name: str
+    block: Mapping | None = field(default=None, compare=False)  # None: the mission's own
+
+
+@dataclass(frozen=True)
 class RunSpec:
     """One run: its parameters, the generated mission's YAML and the auv-mission arguments."""
 
@@ -120,6 +138,7 @@ class RunSpec:
     timeout: float
     mission_yaml: str = field(repr=False)
     algorithm: str | None = None  # the optimiser the campaign names (None: auv-mission's own)
+    navigation: str = MISSION_NAVIGATION  # the navigation block's name
 
     @property
     def optimizer(self) -> str:
@@ -128,11 +147,12 @@ class RunSpec:
 
     @property
     def params(self) -> dict:
-        """The run's journalled parameters: mission, file, seed, dropout, model, faults, until
-        and the optimiser's registered name (``algorithm``)."""
+        """The run's journalled parameters: mission, file, seed, dropout, model, faults,
+        navigation, until and the optimiser's registered name (``algorithm``)."""
         return {'mission': self.mission, 'mission_file': self.mission_file, 'seed': self.seed,
                 'dropout': self.dropout, 'model': self.model, 'faults': self.faults,
-                'until': self.until, 'algorithm': self.optimizer}
+                'navigation': self.navigation, 'until': self.until,
+                'algorithm': self.optimizer}
 
     @property
     def mission_sha256(self) -> str:
@@ -161,6 +181,7 @@ class Campaign:
     model: tuple[str | None, ...]
     faults: tuple[FaultSet, ...]
     algorithm: tuple[str | None, ...] = (None,)
+    navigation: tuple[NavigationSet, ...] = (NavigationSet(MISSION_NAVIGATION),)
     until: float | None = None
     timeout: float = DEFAULT_TIMEOUT_S
     mode: Mode = Mode.GRID
@@ -178,9 +199,9 @@ class Campaign:
         if self.mode is Mode.GRID:
             assert not isinstance(self.dropout, DropoutRange)  # refused by the parser
             combos = itertools.product(self.missions, self.algorithm, self.model, self.dropout,
-                                       self.faults, self.seeds)
-            return [self.make_run(m, mod, p, f, s, algorithm=a)
-                    for m, a, mod, p, f, s in combos]
+                                       self.faults, self.navigation, self.seeds)
+            return unique_ids([self.make_run(m, mod, p, f, s, algorithm=a, navigation=n)
+                               for m, a, mod, p, f, n, s in combos])
         return self.draw_runs()
 
     def draw_runs(self) -> list[RunSpec]:
@@ -205,28 +226,37 @@ class Campaign:
             # drawn last and only when named: a campaign without the axis keeps its draws
             algorithm = (self.algorithm[int(rng.integers(len(self.algorithm)))]
                          if self.algorithm != (None,) else None)
-            run = self.make_run(base, model, p, faults, seed, algorithm=algorithm)
+            navigation = (self.navigation[int(rng.integers(len(self.navigation)))]
+                          if len(self.navigation) > 1 else self.navigation[0])
+            run = self.make_run(base, model, p, faults, seed, algorithm=algorithm,
+                                navigation=navigation)
             runs.setdefault(run.id, run)  # a repeated combination would fly the same bytes
         return list(runs.values())
 
     def make_run(self, base: BaseMission, model: str | None, dropout: float | None,
-                 faults: FaultSet, seed: int, *, algorithm: str | None = None) -> RunSpec:
+                 faults: FaultSet, seed: int, *, algorithm: str | None = None,
+                 navigation: NavigationSet | None = None) -> RunSpec:
         """The run of one combination (None: the mission's own value; for ``algorithm``, the
         planner's default optimiser), its mission schema-checked.
 
         Raises ScenarioError naming the combination if the schema refuses the generated mission.
         """
-        data = generated_mission(base.data, dropout=dropout, model=model, faults=faults.faults)
+        nav = navigation or NavigationSet(MISSION_NAVIGATION)
+        data = generated_mission(base.data, dropout=dropout, model=model, faults=faults.faults,
+                                 navigation=nav.block)
         try:
             m = parse_mission(data, source=str(base.path))
         except ScenarioError as exc:
+            named = '' if nav.block is None else f', navigation {nav.name}'
             raise ScenarioError(f'runs ({base.name}, model {model}, dropout {dropout}, faults '
-                                f'{faults.name})', str(exc)) from None
+                                f'{faults.name}{named})', str(exc)) from None
         p, name = m.comms.dropout, m.comms.model.value
-        return RunSpec(id=run_id(base.name, name, p, faults.name, seed, algorithm),
+        label = None if nav.block is None else nav.name
+        return RunSpec(id=run_id(base.name, name, p, faults.name, seed, algorithm, label),
                        mission=base.name, mission_file=str(base.path), seed=seed, dropout=p,
                        model=name, faults=faults.name, until=self.until, timeout=self.timeout,
-                       mission_yaml=mission_yaml(data, base.path), algorithm=algorithm)
+                       mission_yaml=mission_yaml(data, base.path), algorithm=algorithm,
+                       navigation=nav.name)
 
     def fingerprint(self) -> list[list]:
         """What identifies the campaign's runs: id, mission digest, until and timeout."""
@@ -234,14 +264,29 @@ class Campaign:
 
 
 def run_id(mission: str, model: str, dropout: float, faults: str, seed: int,
-           algorithm: str | None = None) -> str:
+           algorithm: str | None = None, navigation: str | None = None) -> str:
     """A run's id from its parameters, e.g. ``tiny_bernoulli_p0.4_none_s3``.
 
     With ``algorithm`` (a campaign that names the optimiser) its label follows the mission:
-    ``tiny_nevergrad-CMA_bernoulli_p0.4_none_s3`` (:func:`algorithm_label`).
+    ``tiny_nevergrad-CMA_bernoulli_p0.4_none_s3`` (:func:`algorithm_label`); with
+    ``navigation`` (a campaign that names navigation blocks) the block's name follows the
+    faults: ``tiny_bernoulli_p0.4_none_nav-truth_s3``.
     """
     head = mission if algorithm is None else f'{mission}_{algorithm_label(algorithm)}'
-    return f'{head}_{model}_p{dropout:g}_{faults}_s{seed}'
+    tail = faults if navigation is None else f'{faults}_nav-{navigation}'
+    return f'{head}_{model}_p{dropout:g}_{tail}_s{seed}'
+
+
+def unique_ids(runs: list[RunSpec]) -> list[RunSpec]:
+    """``runs`` unchanged; ScenarioError if two of them share an id (two labels that join
+    into the same text), since the journal tells runs apart by id."""
+    seen: dict[str, RunSpec] = {}
+    for run in runs:
+        other = seen.setdefault(run.id, run)
+        if other is not run:
+            raise ScenarioError('runs', 'two combinations share the run id (rename a fault set '
+                                'or a navigation block)', run.id)
+    return runs
 
 
 def algorithm_label(name: str) -> str:
@@ -251,10 +296,14 @@ def algorithm_label(name: str) -> str:
 
 
 def generated_mission(base: Mapping, *, dropout: float | None, model: str | None,
-                      faults: Sequence[Mapping] | None) -> dict:
-    """A deep copy of ``base`` with comms.dropout, comms.model and faults replaced (None keeps
-    the mission's own; an empty fault list removes the key, which means no faults)."""
+                      faults: Sequence[Mapping] | None,
+                      navigation: Mapping | None = None) -> dict:
+    """A deep copy of ``base`` with comms.dropout, comms.model, faults and navigation replaced
+    (None keeps the mission's own; an empty fault list removes the key, which means no
+    faults)."""
     data = copy.deepcopy(dict(base))
+    if navigation is not None:
+        data['navigation'] = copy.deepcopy(dict(navigation))
     comms = dict(data.get('comms') or {})
     if dropout is not None:
         comms['dropout'] = float(dropout)
@@ -280,7 +329,7 @@ class _NoAliasDumper(yaml.SafeDumper):
 def mission_yaml(data: Mapping, base: Path) -> str:
     """The generated mission file: a comment naming ``base``, then ``data`` without aliases."""
     head = (f'# Generated by auv-campaign from {base}\n'
-            '# (comms.dropout, comms.model and faults set by the campaign).\n')
+            '# (comms.dropout, comms.model, faults and navigation set by the campaign).\n')
     return head + yaml.dump(dict(data), Dumper=_NoAliasDumper, sort_keys=False,
                             default_flow_style=None, width=99)
 
@@ -324,11 +373,12 @@ def _parse(data: object, base_dir: Path, name: str, source: str,
     dropout = _dropout(c.get('dropout'), mode)
     model = _models(c.get('model'))
     faults = _faults(c.get('faults'))
+    navigation = _navigation(c.get('navigation'))
     algorithm = _algorithms(c.get('algorithm'), default_algorithm)
     campaign = Campaign(
         name=text(c['name'], 'name') if 'name' in c else name,
         missions=missions, seeds=_seeds(c.get('seeds', [1])), dropout=dropout, model=model,
-        faults=faults, algorithm=algorithm,
+        faults=faults, algorithm=algorithm, navigation=navigation,
         until=number(c['until'], 'until', positive=True) if 'until' in c else None,
         timeout=number(c.get('timeout', DEFAULT_TIMEOUT_S), 'timeout', positive=True),
         mode=mode, draws=draws, seed=_integer(c.get('seed', 1), 'seed', minimum=0),
@@ -336,7 +386,7 @@ def _parse(data: object, base_dir: Path, name: str, source: str,
     _check_against_schema(campaign)
     if mode is Mode.DRAWS and not isinstance(dropout, DropoutRange):
         combos = (len(missions) * len(campaign.seeds) * len(dropout) * len(model)
-                  * len(faults) * len(algorithm))
+                  * len(faults) * len(algorithm) * len(navigation))
         if draws > combos:
             raise ScenarioError('draws', f'more than the {combos} distinct combinations of '
                                 'the listed values (use the grid, or a dropout range)', draws)
@@ -470,6 +520,24 @@ def _faults(raw: object) -> tuple[FaultSet, ...]:
     return tuple(sets)
 
 
+def _navigation(raw: object) -> tuple[NavigationSet, ...]:
+    if raw is None:
+        return (NavigationSet(MISSION_NAVIGATION),)
+    if not isinstance(raw, Mapping) or not raw:
+        raise ScenarioError('navigation', 'must be a mapping of named navigation blocks '
+                            '(name: {model: ..., fixes: [...]})', raw)
+    blocks = []
+    for name, block in raw.items():
+        if not isinstance(name, str) or not _LABEL.fullmatch(name):
+            raise ScenarioError(f'navigation.{name}', 'a navigation block name is letters, '
+                                "digits, '_', '.', '+', '-'", name)
+        if not isinstance(block, Mapping):
+            raise ScenarioError(f'navigation.{name}', 'must be a navigation block (a mapping, '
+                                'as under a mission\'s navigation:)', block)
+        blocks.append(NavigationSet(name, dict(block)))
+    return tuple(blocks)
+
+
 def _check_against_schema(c: Campaign) -> None:
     """Each listed value, on each mission, through the mission schema: a model, dropout or
     fault the schema refuses is reported under the campaign key that asked for it."""
@@ -487,10 +555,14 @@ def _check_against_schema(c: Campaign) -> None:
     for f in c.faults:
         if f.faults is not None:
             checks.append((f'faults.{f.name}', {'faults': f.faults}))
+    for n in c.navigation:
+        if n.block is not None:
+            checks.append((f'navigation.{n.name}', {'navigation': n.block}))
     for base in c.missions:
         for key, change in checks:
             data = generated_mission(base.data, dropout=change.get('dropout'),
-                                     model=change.get('model'), faults=change.get('faults'))
+                                     model=change.get('model'), faults=change.get('faults'),
+                                     navigation=change.get('navigation'))
             try:
                 parse_mission(data)
             except ScenarioError as exc:

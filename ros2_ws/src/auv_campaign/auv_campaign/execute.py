@@ -140,7 +140,9 @@ def describe(c: Campaign) -> dict:
     return {'source': c.source, 'mode': c.mode.value, 'draws': c.draws, 'seed': c.seed,
             'missions': [{'name': m.name, 'file': str(m.path)} for m in c.missions],
             'seeds': list(c.seeds), 'dropout': dropout, 'model': list(c.model),
-            'faults': [f.name for f in c.faults], 'algorithm': list(c.algorithm),
+            'faults': [f.name for f in c.faults],
+            'navigation': {n.name: n.block for n in c.navigation},
+            'algorithm': list(c.algorithm),
             'optimizers': optimizers(c), 'until': c.until, 'timeout': c.timeout}
 
 
