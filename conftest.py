@@ -33,7 +33,7 @@ os.environ['ROS_DOMAIN_ID'] = os.environ['AUV_TEST_DOMAIN_ID']
 #: worker, so that is done once; every other test goes to whichever worker is free.
 ONE_WORKER = {'test_cli_pipes', 'test_shipped_missions', 'test_bench_tracking', 'test_peers',
               'test_fuzz_parsers', 'test_polish_roadmap', 'test_planner',
-              'test_readme_commands', 'test_range_loss_e2e', 'test_truth_and_belief',
+              'test_readme_commands', 'test_truth_and_belief', 'test_navigation_e2e',
               'test_optimizer_plugin', 'test_comms_fault'}
 #: Fixtures of a wider scope inside modules whose other tests may spread.
 ONE_WORKER_FIXTURES = {'seed7', 'big_recording', 'cut_off_twin'}
@@ -42,7 +42,7 @@ ONE_WORKER_FIXTURES = {'seed7', 'big_recording', 'cut_off_twin'}
 #: the other has finished; the rest follow in collection order. ``make test`` keeps this order
 #: (``--no-loadscope-reorder``) instead of xdist's largest-group-first.
 FIRST = ('test_readme_commands', 'test_bench_tracking', 'test_mission_e2e', 'test_colcon_build',
-         'test_range_loss_e2e', 'test_truth_and_belief', 'test_campaign_runs',
+         'test_navigation_e2e', 'test_truth_and_belief', 'test_campaign_runs',
          'test_bench_formation', 'test_soak', 'test_foxglove_bridge', 'test_record',
          'test_replay', 'test_formation_comms', 'test_cli_pipes', 'test_bad_messages',
          'test_vehicle_topics', 'test_bag_damage', 'test_recover', 'test_fuzz_parsers')

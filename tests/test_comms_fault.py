@@ -3,7 +3,8 @@
 validated like every fault's.
 
 The flights are the in-process twin's (the graph flies the same cores; an e2e test checks that
-the two end at the same step): the slow-follower case, auv1's thrust at 25 % from 60 s.
+the two end at the same step): the slow-follower case, auv1's thrust at 25 % from 30 s (the
+fleet formed and cruising), flown 110 s on.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from auv_planner.mission import Fault, FaultKind, load_mission, parse_mission
 from auv_planner.validate import read_yaml
 from auv_viz import metrics
 
-FAULT_AT, UNTIL = 60.0, 220.0
+FAULT_AT, UNTIL = 30.0, 140.0
 SLOW = Fault('auv1', FAULT_AT, FaultKind.THRUST, scale=0.25)
 CUT = Fault('auv1', FAULT_AT, FaultKind.COMMS, duration=math.inf, dropout=1.0)
 
@@ -57,7 +58,7 @@ def test_the_others_keep_their_formation(errors):
 def test_a_comms_fault_reaches_the_channel_as_its_parameter():
     m = load_mission(find_mission('paper-moderate-same-source'))
     m = with_faults(m, [CUT, Fault('', 10.0, FaultKind.COMMS, duration=5.0, dropout=0.5)])
-    assert comms_faults(m) == [60.0, -1.0, 1.0, 1.0, 10.0, 5.0, 0.5, -1.0]
+    assert comms_faults(m) == [FAULT_AT, -1.0, 1.0, 1.0, 10.0, 5.0, 0.5, -1.0]
     assert comms_faults(with_faults(m, [])) == [-1.0]
 
 

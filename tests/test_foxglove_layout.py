@@ -3,9 +3,9 @@ writes, and names only topics a recording of its fleet contains; every plotted s
 to a number there, the 3D panel's frames are in the recorded frame tree, and through that tree
 depth is drawn downward.
 
-The recording is a mission (``auv-mission``) with ``auv-scene`` and ``auv-record --static-tf
-frames.yaml --tf-from-odometry`` beside it in the test's ROS domain, as the launcher will start
-them; read back with rosbags."""
+The recording is the first seconds of a mission (``auv-mission --until``) of the layout's fleet
+with ``auv-scene`` and ``auv-record --static-tf frames.yaml --tf-from-odometry`` beside it in
+the test's ROS domain, as the launcher will start them; read back with rosbags."""
 
 from __future__ import annotations
 
@@ -22,16 +22,19 @@ import pytest
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
-from auv_bringup.catalog import find_mission
 from auv_planner.mission import Mission, load_mission
 
 ROOT = Path(__file__).resolve().parents[1]
 FOXGLOVE = ROOT / 'ros2_ws' / 'src' / 'auv_viz' / 'foxglove'
 DATA = Path(__file__).parent / 'data'
 TS = get_typestore(Stores.ROS2_JAZZY)
-#: Layout file, the mission whose recording it is checked against, simulated seconds flown.
-CASES = [('fleet-2.json', DATA / 'tiny-mission.yaml', None),
-         ('fleet-3.json', find_mission('paper-rich-same-source'), 12.0)]
+#: Simulated seconds flown: past the first ``/comms/stats`` (1 s), so ``/scene/links`` is there,
+#: and the scene's first periods.
+UNTIL = 3.0
+#: Layout file, the mission whose recording it is checked against (a small fleet of the
+#: layout's size: the layout depends on the vehicles' names alone).
+CASES = [('fleet-2.json', DATA / 'layout-fleet-2.yaml'),
+         ('fleet-3.json', DATA / 'layout-fleet-3.yaml')]
 
 
 def load_generator():
@@ -70,8 +73,8 @@ def resolve(message, path: str) -> float:
     return float(value)
 
 
-@pytest.mark.parametrize('name, mission, _', CASES)
-def test_a_layout_parses_and_is_what_the_generator_writes(name, mission, _):
+@pytest.mark.parametrize('name, mission', CASES)
+def test_a_layout_parses_and_is_what_the_generator_writes(name, mission):
     layout = json.loads((FOXGLOVE / name).read_text())
     names = tuple(load_mission(mission).names)
     assert (FOXGLOVE / name).read_text() == load_generator().text(names)
@@ -96,9 +99,9 @@ def scene_parameters(m: Mission) -> list[str]:
             '-p', f'safety_distance:={float(m.scenario.safety_distance)}']
 
 
-def record(processes, tmp_path: Path, mission: Path, until: float | None) -> Path:
-    """A recording of ``mission`` with the scene and the frames, flown to the end or ``until``
-    simulated seconds."""
+def record(processes, tmp_path: Path, mission: Path, until: float) -> Path:
+    """A recording of ``mission`` with the scene and the frames, flown ``until`` simulated
+    seconds."""
     bag = tmp_path / 'bag'
     rec = processes.start('auv-record', '--output', str(bag), '--use-sim-time',
                           '--static-tf', str(FOXGLOVE / 'frames.yaml'), '--tf-from-odometry',
@@ -108,9 +111,10 @@ def record(processes, tmp_path: Path, mission: Path, until: float | None) -> Pat
     while 'recording /scene ' not in processes.log('recorder'):  # it hears the scene node
         assert rec.poll() is None and time.monotonic() < deadline, processes.log('recorder')
         time.sleep(0.05)
-    extra = ['--until', str(until)] if until else []
+    # every vehicle in one process: the subject is what is recorded, not the process layout
     fly = processes.start('auv-mission', str(mission), '--domain', os.environ['ROS_DOMAIN_ID'],
-                          '--json', *extra, label='mission')
+                          '--json', '--until', str(until), '--vehicles-per-process',
+                          str(len(load_mission(mission).names)), label='mission')
     assert fly.wait(240) == 0, processes.log('mission')[-3000:]
     processes.supervisor.stop_child(processes.supervisor.child('recorder'))
     assert rec.wait(30) == 130, processes.log('recorder')     # stopped by SIGINT, as asked
@@ -126,11 +130,10 @@ def read(bag: Path) -> dict[str, list]:
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize('name, mission, until', CASES)
-def test_a_recording_has_everything_the_layout_names(processes, tmp_path, name, mission,
-                                                     until):
+@pytest.mark.parametrize('name, mission', CASES)
+def test_a_recording_has_everything_the_layout_names(processes, tmp_path, name, mission):
     layout = json.loads((FOXGLOVE / name).read_text())
-    messages = read(record(processes, tmp_path, mission, until))
+    messages = read(record(processes, tmp_path, mission, UNTIL))
 
     missing = named_topics(layout) - set(messages)
     assert not missing, f'{name} names topics the recording lacks: {sorted(missing)}'

@@ -1,10 +1,12 @@
-"""Navigation without GPS through the real graph: one short flight of a paper mission's
-navigation twin, recorded, flown twice with the same seed.
+"""Navigation without GPS through the real graph: one short flight of a small navigation
+mission (``tests/data/nav-short.yaml``: two vehicles, USBL fixes and acoustic ranging),
+recorded, flown twice with the same seed.
 
 The vehicles fly on their filters' estimates: the belief and the truth differ, the flying
 nodes still read only the belief (the running graph is asked who reads the truth), the
 sensors speak on their schedules, a USBL fix arrives late by the longest travel time and is
-stamped with its measurement time, and the same seed gives the same bytes.
+stamped with its measurement time, every vehicle ranges on the frames it hears, and the same
+seed gives the same bytes.
 """
 
 from __future__ import annotations
@@ -19,21 +21,26 @@ import pytest
 from rostools import bag_messages
 
 BIN = Path(sys.executable).parent
-MISSION = 'paper-moderate-same-source-ins'
-UNTIL = 21.0                  # the fix measured at 20 s arrives at 20.7 s
+MISSION = Path(__file__).parent / 'data' / 'nav-short.yaml'
+#: Past 20 s, where the formation error counts from; the fix measured at 20 s is delivered at
+#: 20.3 s, after the run.
+UNTIL = 20.2
 DT = 0.1
 STEPS = round(UNTIL / DT) + 1
+FIX_PERIOD_S = 2.0            # navigation.usbl.period
 #: Topics of each vehicle that the lockstep decides, compared between two flights.
-LOCKSTEP = ('ground_truth/odom', 'odom', 'imu', 'dvl', 'depth', 'usbl/fix', 'reference',
-            'thrust', 'comms/tx', 'comms/rx')
+LOCKSTEP = ('ground_truth/odom', 'odom', 'imu', 'dvl', 'depth', 'usbl/fix', 'nav/ranges',
+            'reference', 'thrust', 'comms/tx', 'comms/rx')
 
 
 def fly(bag: Path) -> dict:
-    out = subprocess.run([str(BIN / 'auv-mission'), MISSION, '--until', str(UNTIL), '--bag',
-                          str(bag), '--json'], capture_output=True, text=True, timeout=300)
+    """The summary of one recorded flight, both vehicles in one process (the subject is what
+    they say, not the process layout)."""
+    out = subprocess.run([str(BIN / 'auv-mission'), str(MISSION), '--until', str(UNTIL),
+                          '--bag', str(bag), '--json', '--vehicles-per-process', '2'],
+                         capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     return json.loads(out.stdout)
-
 
 
 @pytest.fixture(scope='module')
@@ -81,13 +88,48 @@ def test_the_sensors_speak_on_their_schedules_and_a_fix_arrives_late(flights):
         n = v['name']
         assert len(recorded[f'/{n}/imu']) == STEPS                  # 10 Hz: every step
         assert len(recorded[f'/{n}/dvl']) == len(recorded[f'/{n}/depth']) == STEPS // 2 + 1
+        dvl = [store.deserialize_cdr(d, 'geometry_msgs/msg/TwistWithCovarianceStamped')
+               for d in recorded[f'/{n}/dvl']]
+        assert all(d.twist.twist.angular.x == 1.0 for d in dvl)   # 70 m up: bottom lock
         fixes = [store.deserialize_cdr(d, 'geometry_msgs/msg/PoseWithCovarianceStamped')
                  for d in recorded[f'/{n}/usbl/fix']]
-        # measured every 10 s from t = 10 s, delivered ceil(1000 m / 1500 m/s / dt) steps later
-        assert [f.header.stamp.sec for f in fixes] == [10, 20]
+        # measured every 2 s from t = 2 s, delivered ceil(400 m / 1500 m/s / dt) = 3 steps
+        # later: the one measured at 20 s is not yet there at 20.2 s
+        stamps = [f.header.stamp.sec * 10**9 + f.header.stamp.nanosec for f in fixes]
+        assert stamps == [round(FIX_PERIOD_S * i * 1e9) for i in range(1, 10)], stamps
         for f in fixes:
             assert f.pose.covariance[0] > 0                         # in range: a fix
             assert math.isclose(f.pose.covariance[0], f.pose.covariance[7])
+
+
+@pytest.mark.ros
+def test_every_vehicle_ranges_on_the_frames_it_hears(flights):
+    import numpy as np
+    from rosbags.typesys import Stores, get_typestore
+
+    from auv_common import cdr
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    (summary, recorded), _ = flights
+    names = [v['name'] for v in summary['vehicles']]
+    truth = {n: {round(t_ns / 1e8): np.array(p[:3]) for t_ns, p in
+                 map(cdr.odometry_pose, recorded[f'/{n}/ground_truth/odom'])} for n in names}
+    for i, n in enumerate(names):
+        other = names[1 - i]
+        clouds = [store.deserialize_cdr(d, 'sensor_msgs/msg/PointCloud2')
+                  for d in recorded[f'/{n}/nav/ranges']]
+        assert len(clouds) == STEPS                                  # one a step, maybe empty
+        # float64 sent_step, range, beacon x, y, z, sigma x, y, z per frame heard
+        rows = [np.frombuffer(bytes(c.data), dtype='<f8').reshape(c.width, 8)
+                for c in clouds if c.width > 0]
+        # the other vehicle's frame once per TDMA cycle (2 x 1 s slots), from the first on
+        assert len(rows) >= int(UNTIL / 2.0) - 1 and all(len(r) == 1 for r in rows), n
+        for (sent, rng, *_, sx, sy, sz), in rows:
+            # the channel's travel time, less the airtime, at the sound speed the vehicle
+            # assumes (the water's): the true distance at the sending step
+            d = float(np.linalg.norm(truth[other][round(sent)] - truth[n][round(sent)]))
+            assert abs(rng - d) < 1e-5, (n, sent, rng, d)
+            assert min(sx, sy, sz) > 0, (n, sent)
 
 
 @pytest.mark.ros

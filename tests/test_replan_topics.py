@@ -29,7 +29,10 @@ BUDGET_STEPS = 20                                # replan_budget 2.0 s
 PACKET = struct.Struct('<BBIfh3f')               # the documented 24-byte state packet
 TRACK_SIZE, DETOUR_SIZE = 32, 26                 # kind 1 and kind 2, kind byte included
 L_MIN, RADIUS = 5.0, 4.0
-TARGET = np.array([60.0, 0.0, 10.0])             # uncharted, on auv0's path [m, map_ned]
+TARGET = np.array([40.0, 0.0, 10.0])             # uncharted, on auv0's path [m, map_ned]
+#: Steps flown: enough for the reference (2 m/s along the line from theta = -2 s) to go
+#: around the sphere and 10 m past it.
+STEPS = 320
 LINE, TIMES = [[0.0, 0.0, 10.0], [200.0, 0.0, 10.0]], [0.0, 100.0]
 AUV1 = np.array([0.0, 20.0, 0.0])                # auv1's slot from auv0's
 ROGUE = bytes((2, 0xF1)) + bytes(24)             # a path-change packet of an unknown layout
@@ -137,7 +140,7 @@ def test_an_uncharted_sphere_is_seen_replanned_around_told_and_flown_the_same_tw
     leaders = [Leader(stand, processes, '/auv0', extra=(f'replan_report:={report}',)),
                Leader(stand, processes, '/b/auv0')]
     confirm_at = 60
-    fly(stand, processes, leaders, 420, confirm_at=confirm_at, rogue_at=(80, 81))
+    fly(stand, processes, leaders, STEPS, confirm_at=confirm_at, rogue_at=(80, 81))
     a, b = leaders
     assert stand.until(lambda: len(a.events_named('switched')) == 1, 5.0), a.log()
     decided, switched = a.events_named('decided'), a.events_named('switched')
@@ -170,7 +173,7 @@ def test_an_uncharted_sphere_is_seen_replanned_around_told_and_flown_the_same_tw
     # the same inputs, the same bytes
     from rclpy.serialization import serialize_message
 
-    assert sorted(a.refs) == sorted(b.refs) == [k * DT_NS for k in range(420)]
+    assert sorted(a.refs) == sorted(b.refs) == [k * DT_NS for k in range(STEPS)]
     assert all(serialize_message(a.refs[s]) == serialize_message(b.refs[s]) for s in a.refs)
     assert a.tx == b.tx
     assert [(k, s.message) for k, s in a.events_named('switched')] == \

@@ -2,10 +2,16 @@
 
 1. In the sources: only the modules ARCHITECTURE.md's truth-readers list names mention the
    truth topic (a planted reader elsewhere is caught).
-2. In a running graph (one short acoustic flight, recorded): the nodes subscribed to the
-   truth are the listed ones; the truth and the belief carry the same bytes while navigation
-   is the truth; both are on /tf under names nobody mistakes; every delivered record's travel
-   time is airtime + true distance / sound speed, to the nanosecond.
+2. In a running graph (one short acoustic flight, recorded: the shipped wide-area mission,
+   whose vehicles start 600 m and more apart, the followers 850 m, beyond the modem's
+   ``critical_range`` of 500 m): the nodes subscribed to the truth are the listed ones; the
+   truth and the belief carry the same bytes while navigation is the truth; both are on /tf
+   under names nobody mistakes; every delivered record's travel time is airtime + true
+   distance / sound speed, to the nanosecond; and the channel's range loss, from the true
+   distances, fires from the first TDMA cycle on: a packet is lost with a probability growing
+   from 0 at 500 m to 1 at ``max_range`` (1000 m), so ``/comms/stats`` (the channel node's
+   counts per directed link since start-up) shows range drops, more on the far links, and the
+   run ends as ``--until`` documents it: outcome ``partial``, exit 0.
 """
 
 from __future__ import annotations
@@ -21,7 +27,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
 from rostools import bag_messages
+
+from auv_bringup.catalog import find_mission
+from auv_planner.mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / 'ros2_ws' / 'src'
@@ -79,19 +90,23 @@ def test_a_planted_reader_of_the_truth_is_caught():
 
 # ---------------------------------------------------------------------------- one flight
 
-MISSION = 'paper-moderate-same-source-acoustic'
-UNTIL = 25.0
+MISSION = 'wide-area-acoustic'
+UNTIL = 30.0
 STATE_BYTES, BITRATE, SOUND_SPEED = 24, 1200.0, 1500.0
+TYPES = get_typestore(Stores.ROS2_JAZZY)
 
 
 @pytest.fixture(scope='module')
 def flight(tmp_path_factory):
+    """``auv-mission wide-area-acoustic --until 30 --bag DIR --json``, once, the three vehicles
+    in one process (the subject is the channel and who reads the truth, not the process
+    layout): the summary, the recording and the exit code."""
     bag = tmp_path_factory.mktemp('truth') / 'bag'
-    out = subprocess.run([str(BIN / 'auv-mission'), MISSION, '--until', str(UNTIL), '--bag',
-                          str(bag), '--json'], capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stderr[-2000:]
-    return json.loads(out.stdout), bag
-
+    out = subprocess.run([str(BIN / 'auv-mission'), MISSION, '--until', f'{UNTIL:g}', '--bag',
+                          str(bag), '--json', '--vehicles-per-process', '3'],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip(), out.stderr[-3000:]
+    return json.loads(out.stdout), bag, out.returncode
 
 
 @pytest.fixture(scope='module')
@@ -103,7 +118,7 @@ def recorded(flight):
 def test_the_running_graph_reads_the_truth_only_where_listed(flight):
     from auv_bringup.monitor_node import NAME
 
-    summary, _ = flight
+    summary = flight[0]
     readers = set(summary['truth_readers'])
     assert {'/clock', '/comms', '/recorder', f'/{NAME}'} == readers, readers
     assert not any(r.endswith(('/controller', '/formation')) for r in readers)
@@ -120,11 +135,8 @@ def test_truth_and_belief_carry_the_same_bytes_while_navigation_is_the_truth(fli
 
 @pytest.mark.ros
 def test_both_frames_are_on_tf_under_names_nobody_mistakes(flight, recorded):
-    from rosbags.typesys import Stores, get_typestore
-
-    store = get_typestore(Stores.ROS2_JAZZY)
     children = {t.child_frame_id for data in recorded['/tf'][:200]
-                for t in store.deserialize_cdr(data, 'tf2_msgs/msg/TFMessage').transforms}
+                for t in TYPES.deserialize_cdr(data, 'tf2_msgs/msg/TFMessage').transforms}
     for v in flight[0]['vehicles']:
         n = v['name']
         assert {f'{n}/base_link_frd', f'{n}/ground_truth/base_link_frd'} <= children, children
@@ -165,4 +177,45 @@ def test_every_delivered_record_carries_the_exact_travel_time_of_the_truth(fligh
                 assert due == math.ceil((sent * 0.1 + airtime + d / SOUND_SPEED) / 0.1 - 1e-9) \
                     or due == sent + 2
                 checked += 1
-    assert checked >= 3 * 2 * int(UNTIL / 3.0) - 6
+    # every frame sent (each vehicle once a 3 s cycle, to two neighbours) and not lost to
+    # range, bar the last cycle's, still on its way
+    lost = sum(int(v['range']) for v in last_stats(flight[1]).values())
+    assert checked >= 3 * 2 * int(UNTIL / 3.0) - 6 - lost
+
+
+def last_stats(bag) -> dict[str, dict[str, str]]:
+    """The recording's last ``/comms/stats``, per directed link: {link name: {key: value}}."""
+    last = None
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == '/comms/stats']
+        for conn, _, raw in reader.messages(connections=conns):
+            last = TYPES.deserialize_cdr(raw, conn.msgtype)
+    assert last is not None, 'no /comms/stats in the recording'
+    return {s.name: {kv.key: kv.value for kv in s.values} for s in last.status
+            if '->' in s.name}
+
+
+def test_the_wide_area_mission_starts_beyond_the_critical_range():
+    m = load_mission(find_mission(MISSION))
+    starts = np.array([v.start for v in m.vehicles])
+    gaps = np.linalg.norm(starts[:, None] - starts[None], axis=-1)[np.triu_indices(3, 1)]
+    assert m.comms.model.value == 'acoustic'
+    assert m.comms.critical_range < gaps.min() and gaps.max() < m.comms.max_range
+
+
+@pytest.mark.ros
+def test_range_loss_fires_and_the_run_ends_as_until_says(flight):
+    summary, bag, code = flight
+    assert code == 0 and summary['outcome'] == 'partial', summary.get('reason')
+    assert summary['sim_time_s'] == pytest.approx(UNTIL, abs=0.2)
+    links = last_stats(bag)
+    assert len(links) == 6                                      # three vehicles, both ways
+    dropped = {name: int(v['range']) for name, v in links.items()}
+    assert sum(dropped.values()) > 0, dropped
+    # the followers, 850 m apart, lose more to range than the leader-follower links at 600 m
+    far = dropped['comms: auv1 -> auv2'] + dropped['comms: auv2 -> auv1']
+    near = dropped['comms: auv0 -> auv1'] + dropped['comms: auv1 -> auv0']
+    assert far > near
+    # every range drop is a packet that was sent and not delivered
+    for name, v in links.items():
+        assert int(v['sent']) >= int(v['delivered']) + int(v['range']), name
