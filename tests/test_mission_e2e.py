@@ -1,18 +1,24 @@
 """Whole missions through the real graph: entry points as processes, DDS on localhost.
 
-Each test runs ``auv-mission`` as a user would and checks what it leaves behind: its exit code
-and summary, and the recording, read back with two independent readers (mcap, rosbags).
+Each flight runs ``auv-mission`` as a user would, and the tests check what it leaves behind:
+its exit code and summary, and the recording, read back with two independent readers (mcap,
+rosbags). Tests of one flight share it (module fixtures: ``seed7``, ``seed7_shared``,
+``seed8_live``); flights whose checks do not need the mission's end stop early.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
@@ -72,10 +78,26 @@ def stamps(bag: Path, topic: str) -> list[int]:
                 + m.header.stamp.nanosec for c, _, raw in reader.messages(connections=conns)]
 
 
-def test_short_mission_completes_and_its_bag_reads_back(tmp_path):
-    bag = tmp_path / 'short'
-    code, summary = run_mission('short-mission.yaml', bag)
-    assert code == 0 and summary['completed'] and summary['outcome'] == 'completed', summary
+def lockstep_of(bag: Path) -> dict[str, list[bytes]]:
+    msgs = mcap_messages(bag)
+    return {t: b for t, b in msgs.items() if any(t.endswith('/' + s) for s in LOCKSTEP)}
+
+
+@pytest.fixture(scope='module')
+def seed7(tmp_path_factory) -> tuple[dict, Path, dict]:
+    """The tiny mission, seed 7, flown once with the defaults (batch scheduling, vehicles
+    pinned, composed) for every test below that compares against it; each child process's
+    policy and CPUs were read while it flew."""
+    bag = tmp_path_factory.mktemp('seed7') / 'bag'
+    summary, seen = fly_watched('tiny-mission.yaml', bag, '--seed', '7', expect=6)
+    return summary, bag, seen
+
+
+def test_a_whole_mission_completes_and_its_bag_reads_back(seed7):
+    """The seed 7 flight, flown to its end: every vehicle at its slot, and a recording whose
+    metadata, mcap file and rosbags reading agree, a message per step."""
+    summary, bag, _ = seed7
+    assert summary['completed'] and summary['outcome'] == 'completed', summary
     assert [v['name'] for v in summary['vehicles']] == ['auv0', 'auv1']
     for v in summary['vehicles']:
         assert v['final_error_m'] <= 2.0
@@ -136,73 +158,6 @@ def test_short_mission_completes_and_its_bag_reads_back(tmp_path):
     assert counts['/tf_static'] == 1 and counts['/tf'] == 2 * 2 * (m + 1)
 
 
-def lockstep_of(bag: Path) -> dict[str, list[bytes]]:
-    msgs = mcap_messages(bag)
-    return {t: b for t, b in msgs.items() if any(t.endswith('/' + s) for s in LOCKSTEP)}
-
-
-def test_a_live_view_serves_the_mission_to_a_foxglove_client(tmp_path):
-    """auv-mission --foxglove: a client speaking the Foxglove protocol subscribes to the
-    leader's odometry while the mission flies (--realtime, so a person could watch) and gets
-    the bytes the simulator published, which the recording holds too."""
-    import re
-
-    from test_foxglove_bridge import SUBPROTOCOL, Client, wait_for
-    from websockets.sync.client import connect
-
-    bag = tmp_path / 'live'
-    proc = start('trio-mission.yaml', bag, '--foxglove', '0', '--realtime', '--until', '12')
-    log = bag.parent / f'.{bag.name}.logs' / 'foxglove.log'
-    found = wait_for(lambda: log.exists() and re.search(r'serving ws://127\.0\.0\.1:(\d+)',
-                                                        log.read_text()), 60.0, 'the live view')
-    with connect(f'ws://127.0.0.1:{found.group(1)}', subprotocols=[SUBPROTOCOL],
-                 open_timeout=10) as ws:
-        client = Client(ws)
-        client.advertised('/auv0/odom', '/tf_static', '/scene')
-        assert '/auv0/thrust' not in client.channels          # what the layout does not show
-        client.subscribe(1, '/auv0/odom')
-        frames = client.received(1, count=10, timeout=30.0)
-    out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 0 and json.loads(out)['outcome'] == 'partial', err[-2000:]
-    recorded_odom = set(mcap_messages(bag)['/auv0/odom'])
-    assert all(payload in recorded_odom for _, payload in frames)
-    assert_no_children_left(bag)
-
-
-@pytest.fixture(scope='module')
-def seed7(tmp_path_factory) -> tuple[dict, Path, dict]:
-    """The tiny mission, seed 7, flown once with the defaults (batch scheduling, vehicles
-    pinned, composed) for every test below that compares against it; each child process's
-    policy and CPUs were read while it flew."""
-    bag = tmp_path_factory.mktemp('seed7') / 'bag'
-    summary, seen = fly_watched('tiny-mission.yaml', bag, '--seed', '7', expect=6)
-    return summary, bag, seen
-
-
-def test_another_seed_gives_other_messages_and_fast_dds_errors_go_to_stderr(tmp_path, seed7):
-    """The determinism test above would pass for a graph ignoring its seed; this one would not.
-    The same short flight runs under a profiles file Fast DDS cannot read, which makes it print
-    errors on the process's stdout: auv-mission's stdout holds its summary alone. It is given
-    its domain by ROS_DOMAIN_ID alone, and flies there."""
-    profile = tmp_path / 'broken.xml'
-    profile.write_text('<?xml version="1.0"?>\n<profiles xmlns="http://www.eprosima.com/'
-                       'XMLSchemas/fastRTPS_Profiles"><data_writer profile_name="w" '
-                       'is_default_profile="true"><qos><no_such_setting>1</no_such_setting>'
-                       '</qos></data_writer></profiles>\n')
-    # no --domain: the run takes the session's ROS_DOMAIN_ID, as every ROS 2 tool does
-    env = {**os.environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(profile)}
-    out = subprocess.run([str(BIN / 'auv-mission'), str(DATA / 'tiny-mission.yaml'), '--bag',
-                          str(tmp_path / 's8'), '--json', '--seed', '8', '--until', '10'],
-                         capture_output=True, text=True, timeout=240, env=env)
-    assert out.returncode == 0, out.stderr[-3000:]
-    assert json.loads(out.stdout)['outcome'] == 'partial'
-    assert 'no_such_setting' in out.stderr         # Fast DDS did say it, on stderr
-    assert f'ROS domain {os.environ["ROS_DOMAIN_ID"]},' in out.stderr
-    other = mcap_messages(tmp_path / 's8')['/auv0/comms/rx']
-    ours = mcap_messages(seed7[1])['/auv0/comms/rx']
-    assert other != ours[:len(other)]
-
-
 def test_the_graph_ends_where_its_in_process_twin_ends(seed7):
     """The twin wires the same cores the same way: same end step, same final positions."""
     summary, bag, _ = seed7
@@ -218,10 +173,11 @@ def test_the_graph_ends_where_its_in_process_twin_ends(seed7):
 
 
 #: Runs that are stopped or hit mid-flight are paced (8 simulated seconds per wall second), so
-#: what the test does lands mid-mission: unpaced, the trio flies its 71 s in 4 s.
+#: what the test does lands mid-mission: unpaced, three vehicles fly a simulated minute in a
+#: few wall seconds.
 PACED = ('--realtime', '8')
 #: Killed at 15 s, a process is declared gone within a few wall seconds of it (a loaded machine
-#: has taken 1.3 s: 10 simulated seconds at the paced rate); the trio arrives at 71 s.
+#: has taken 1.3 s: 10 simulated seconds at the paced rate); e2e-trio arrives at 49 s.
 KILL_NOTICED_BY_S = 40.0
 
 
@@ -256,20 +212,145 @@ def wait_for_sim_time(ros_context, proc: subprocess.Popen, seconds: float = 15.0
         node.destroy_node()
 
 
-@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
-def test_a_signal_stops_everything_and_leaves_a_finalised_bag(tmp_path, ros_context, sig):
-    bag = tmp_path / 'interrupted'
-    proc = start('short-mission.yaml', bag, *PACED)
-    wait_for_sim_time(ros_context, proc)
-    proc.send_signal(sig)
-    out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 128 + sig, err[-2000:]          # 130 SIGINT, 143 SIGTERM
-    summary = json.loads(out)
+@contextlib.contextmanager
+def ros_session() -> Iterator[tuple[Any, Any]]:
+    """An isolated rclpy context on the test domain, for a module fixture (conftest's
+    ``ros_context`` is per test); yields (rclpy, context)."""
+    import rclpy
+    from rclpy.context import Context
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(os.environ['ROS_DOMAIN_ID']))
+    try:
+        yield rclpy, ctx
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+@dataclass(frozen=True)
+class Stopped:
+    """A flight stopped by a signal: its exit code, stdout, stderr and recording; with what a
+    Foxglove client saw of it, if one watched."""
+
+    code: int
+    out: str
+    err: str
+    bag: Path
+    channels: frozenset[str] = frozenset()    # the topics the live view advertised
+    frames: tuple[tuple[int, bytes], ...] = ()  # (log time [ns], payload) of /auv0/odom
+
+
+def stop_at_sim_time(ros_context, bag: Path, sig: int, *extra: str, env: dict | None = None,
+                     rate: str = PACED[1],
+                     watch: Callable[[Path], tuple[frozenset[str], tuple]] | None = None
+                     ) -> Stopped:
+    """Fly the tiny mission with ``extra``, paced at ``rate`` simulated seconds per wall
+    second (and without ``--domain``: the run takes the session's ROS_DOMAIN_ID), let
+    ``watch(bag)`` look at it first, send ``sig`` once the clock reads 15 s; what it left."""
+    cmd = [str(BIN / 'auv-mission'), str(DATA / 'tiny-mission.yaml'), '--bag', str(bag),
+           '--json', '--realtime', rate, *extra]
+    out_path, err_path = bag.parent / f'{bag.name}.stdout', bag.parent / f'{bag.name}.stderr'
+    # files: a full pipe cannot stall the run while the test watches it
+    with open(out_path, 'w') as out_file, open(err_path, 'w') as err_file:
+        proc = subprocess.Popen(cmd, stdout=out_file, stderr=err_file, text=True, env=env)
+    seen: tuple[frozenset[str], tuple] = (frozenset(), ())
+    try:
+        if watch is not None:
+            seen = watch(bag)
+        wait_for_sim_time(ros_context, proc)
+        proc.send_signal(sig)
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:                   # the test failed mid-flight: stop the run
+            proc.terminate()
+            proc.wait(timeout=60)
+    return Stopped(proc.returncode, out_path.read_text(), err_path.read_text(), bag, *seen)
+
+
+def watch_live_view(bag: Path) -> tuple[frozenset[str], tuple]:
+    """Connect to the run's live view as a Foxglove client, subscribe to the leader's
+    odometry; the topics advertised and the first 10 frames received."""
+    import re
+
+    from test_foxglove_bridge import SUBPROTOCOL, Client, wait_for
+    from websockets.sync.client import connect
+
+    log = bag.parent / f'.{bag.name}.logs' / 'foxglove.log'
+    found = wait_for(lambda: log.exists() and re.search(r'serving ws://127\.0\.0\.1:(\d+)',
+                                                        log.read_text()), 60.0, 'the live view')
+    with connect(f'ws://127.0.0.1:{found.group(1)}', subprotocols=[SUBPROTOCOL],
+                 open_timeout=10) as ws:
+        client = Client(ws)
+        client.advertised('/auv0/odom', '/tf_static', '/scene')
+        client.subscribe(1, '/auv0/odom')
+        frames = client.received(1, count=10, timeout=30.0)
+        return frozenset(client.channels), tuple(frames[:10])
+
+
+@pytest.fixture(scope='module')
+def seed8_live(tmp_path_factory, seed7) -> Stopped:
+    """The tiny mission, seed 8, watched live by a Foxglove client (--foxglove, paced, so a
+    person could watch) under a Fast DDS profiles file Fast DDS cannot read (which makes it
+    print errors on the process's stdout), given its domain by ROS_DOMAIN_ID alone, and
+    stopped by SIGINT at 15 s. Flown after ``seed7``, the flight it must differ from."""
+    root = tmp_path_factory.mktemp('seed8')
+    profile = root / 'broken.xml'
+    profile.write_text('<?xml version="1.0"?>\n<profiles xmlns="http://www.eprosima.com/'
+                       'XMLSchemas/fastRTPS_Profiles"><data_writer profile_name="w" '
+                       'is_default_profile="true"><qos><no_such_setting>1</no_such_setting>'
+                       '</qos></data_writer></profiles>\n')
+    env = {**os.environ, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(profile)}
+    with ros_session() as ros:
+        # half the paced rate: the client's connection on a loaded host lands well before the
+        # signal, and the mission's end (64 s) well after it
+        return stop_at_sim_time(ros, root / 's8', signal.SIGINT, '--seed', '8', '--foxglove',
+                                '0', env=env, rate='4', watch=watch_live_view)
+
+
+def check_interrupted(run: Stopped, sig: int) -> None:
+    """``run`` exited 128 + ``sig``, said so in its summary, and left a finalised bag and no
+    process behind."""
+    assert run.code == 128 + sig, run.err[-2000:]          # 130 SIGINT, 143 SIGTERM
+    summary = json.loads(run.out)
     assert summary['outcome'] == 'interrupted' and not summary['completed']
-    assert (bag / 'metadata.yaml').exists()
-    by_topic = mcap_messages(bag)  # finished file: summary section, CRCs good
+    assert (run.bag / 'metadata.yaml').exists()
+    by_topic = mcap_messages(run.bag)  # finished file: summary section, CRCs good
     assert len(by_topic['/auv0/odom']) > 50
-    assert_no_children_left(bag)
+    assert_no_children_left(run.bag)
+
+
+def test_sigint_stops_everything_and_leaves_a_finalised_bag(seed8_live):
+    check_interrupted(seed8_live, signal.SIGINT)
+
+
+def test_sigterm_stops_everything_and_leaves_a_finalised_bag(tmp_path, ros_context):
+    check_interrupted(stop_at_sim_time(ros_context, tmp_path / 'interrupted', signal.SIGTERM),
+                      signal.SIGTERM)
+
+
+def test_a_live_view_serves_the_mission_to_a_foxglove_client(seed8_live):
+    """auv-mission --foxglove: a client speaking the Foxglove protocol subscribes to the
+    leader's odometry while the mission flies and gets the bytes the simulator published,
+    which the recording holds too."""
+    assert {'/auv0/odom', '/tf_static', '/scene'} <= seed8_live.channels
+    assert '/auv0/thrust' not in seed8_live.channels       # what the layout does not show
+    assert len(seed8_live.frames) == 10
+    recorded_odom = set(mcap_messages(seed8_live.bag)['/auv0/odom'])
+    assert all(payload in recorded_odom for _, payload in seed8_live.frames)
+    assert_no_children_left(seed8_live.bag)
+
+
+def test_another_seed_gives_other_messages_and_fast_dds_errors_go_to_stderr(seed7, seed8_live):
+    """The determinism tests below would pass for a graph ignoring its seed; this one would
+    not. Fast DDS printed its errors about the profiles file: auv-mission's stdout holds its
+    summary alone, and the run flew in the session's ROS_DOMAIN_ID."""
+    run = seed8_live
+    assert json.loads(run.out)['outcome'] == 'interrupted', run.err[-3000:]
+    assert 'no_such_setting' in run.err         # Fast DDS did say it, on stderr
+    assert f'ROS domain {os.environ["ROS_DOMAIN_ID"]},' in run.err
+    other = mcap_messages(run.bag)['/auv0/comms/rx']
+    ours = mcap_messages(seed7[1])['/auv0/comms/rx']
+    assert other != ours[:len(other)]
 
 
 def assert_no_children_left(bag: Path) -> None:
@@ -288,9 +369,9 @@ def kill(bag: Path, exe: str, ns: str | None) -> None:
 
 def degraded_after_kills(ros_context, bag: Path, victims: list[tuple[str, str | None]],
                          *args: str) -> dict:
-    """Fly the trio mission, SIGKILL the processes ``victims`` names ((executable, namespace))
-    15 s into it; the summary of a degraded run."""
-    proc = start('trio-mission.yaml', bag, *PACED, *args)
+    """Fly the e2e-trio mission, SIGKILL the processes ``victims`` names ((executable,
+    namespace)) 15 s into it; the summary of a degraded run."""
+    proc = start('e2e-trio.yaml', bag, *PACED, *args)
     wait_for_sim_time(ros_context, proc)
     for exe, ns in victims:
         kill(bag, exe, ns)
@@ -372,7 +453,7 @@ def test_a_full_disk_stops_the_mission_with_exit_1_and_a_recoverable_bag(tmp_pat
         resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
     bag = tmp_path / 'full'
-    out = subprocess.run(mission_cmd('trio-mission.yaml', bag, '--json'), capture_output=True,
+    out = subprocess.run(mission_cmd('tiny-mission.yaml', bag, '--json'), capture_output=True,
                          text=True, timeout=120, preexec_fn=small_files)
     assert out.returncode == 1, out.stderr[-2000:]
     # the limit also refuses Fast DDS its shared-memory segments, which it says on stdout
@@ -392,20 +473,24 @@ def test_a_full_disk_stops_the_mission_with_exit_1_and_a_recoverable_bag(tmp_pat
 
 def test_a_planned_loss_ends_the_vehicle_at_exactly_its_step_and_spares_its_process(
         tmp_path):
-    """A planned loss in a process three vehicles share stops that vehicle's nodes alone, at
-    exactly its step; the others fly to their slots."""
-    mission = load_mission(DATA / 'trio-mission.yaml')
-    data = yaml.safe_load((DATA / 'trio-mission.yaml').read_text())
+    """A planned loss in a process the two vehicles of the tiny mission share stops that
+    vehicle's nodes alone, at exactly its step; the other flies to its slot."""
+    mission = load_mission(DATA / 'tiny-mission.yaml')
+    data = yaml.safe_load((DATA / 'tiny-mission.yaml').read_text())
     data['faults'] = [{'vehicle': 'auv1', 'at': 20.0, 'kind': 'lost'}]
-    path = tmp_path / 'trio-lost.yaml'
+    path = tmp_path / 'tiny-lost.yaml'
     path.write_text(yaml.safe_dump(data))
-    code, summary = run_mission(path, tmp_path / 'lost', '--vehicles-per-process', '3')
+    code, summary = run_mission(path, tmp_path / 'lost', '--vehicles-per-process', '2')
     assert code == 3 and summary['outcome'] == 'degraded', summary
     assert summary['lost_vehicles'] == [{'name': 'auv1', 'at_s': 20.0,
                                          'reason': 'planned loss'}]
-    assert summary['vehicles_per_process'] == 3
+    assert summary['vehicles_per_process'] == 2
+    # one process for both vehicles, then planner, channel, recorder and clock
+    assert summary['processes'] == 5, summary
     assert stamps(tmp_path / 'lost', '/auv1/odom')[-1] == round(20.0 / mission.timing.dt) * 10**8
-    assert all(v['final_error_m'] <= 2.0 for v in summary['vehicles'] if v['name'] != 'auv1')
+    survivors = [v for v in summary['vehicles'] if v['name'] != 'auv1']
+    assert [v['name'] for v in survivors] == ['auv0']
+    assert all(v['final_error_m'] <= 2.0 for v in survivors)
 
 
 def fly_watched(mission: str, bag: Path, *extra: str, expect: int
@@ -455,24 +540,30 @@ def test_the_default_graph_runs_batch_with_each_vehicle_pinned_round_robin(seed7
 
 
 def test_a_process_per_node_under_normal_scheduling_unpinned_flies_the_same_messages(
-        tmp_path, seed7):
-    """The control of the defaults, all three taken back in one flight: each node in a
-    process of its own (--no-compose), the kernel's normal policy (--sched normal), nothing
-    pinned (--no-pin). Layout, policy and placement change when a process runs, never what it
-    says: the messages are the default flight's."""
+        tmp_path, seed7, seed7_shared):
+    """The control of the defaults, all three taken back in one flight to :data:`SHORT_S`:
+    each node in a process of its own (--no-compose), the kernel's normal policy (--sched
+    normal), nothing pinned (--no-pin). Layout, policy and placement change when a process
+    runs, never what it says: the messages are the default flight's, and messages and summary
+    those of the shared-process flight stopped at the same time."""
     ours = os.sched_getaffinity(0)
     bag = tmp_path / 'apart'
     summary, seen = fly_watched('tiny-mission.yaml', bag, '--seed', '7', '--no-compose',
-                                '--sched', 'normal', '--no-pin', expect=10)
+                                '--sched', 'normal', '--no-pin', '--until', f'{SHORT_S:g}',
+                                expect=10)
     nodes = {f'auv{k}/auv-{node}' for k in range(2) for node in ('sim', 'controller',
                                                                  'formation')}
     assert nodes <= set(seen), seen
     assert {policy for policy, _ in seen.values()} == {'normal'}, seen
     assert all(cpus == ours for _, cpus in seen.values()), seen
-    assert summary['completed'] and (summary['sched'], summary['pinned']) == ('normal', False)
+    assert summary['outcome'] == 'partial', summary
+    assert (summary['sched'], summary['pinned']) == ('normal', False)
     assert summary['processes'] == seed7[0]['processes'] + 4       # 2 x 3 nodes, not 2
-    assert lockstep_of(bag) == lockstep_of(seed7[1])
-    assert not differences(summary, seed7[0])
+    apart = lockstep_of(bag)
+    assert_prefix_of(apart, lockstep_of(seed7[1]))
+    _, shared, shared_bag = seed7_shared
+    assert apart == lockstep_of(shared_bag)
+    assert not differences(summary, shared)
 
 
 #: Summary fields that say how the graph was laid out, which the runs compared with the seed 7
@@ -492,19 +583,43 @@ def differences(a: dict, b: dict) -> dict:
             if k not in skip and a.get(k) != b.get(k)}
 
 
-def test_the_same_seed_in_a_shared_process_gives_the_same_run_byte_for_byte(tmp_path, seed7):
-    """The tiny mission, seed 7, flown a second time with both vehicles in one auv-vehicle
-    process: the same summary and the same lockstep messages, topic by topic, as the default
-    layout (one process each); the summary says the layout the launcher started."""
+#: Where the seed 7 flights in other layouts stop [s, simulated]: past the forming of the
+#: formation (20 s) and through many of the channel's bursts, a prefix of the default flight
+#: whose every lockstep message they must repeat.
+SHORT_S = 25.0
+
+
+@pytest.fixture(scope='module')
+def seed7_shared(tmp_path_factory, seed7) -> tuple[int, dict, Path]:
+    """The tiny mission, seed 7, flown again to :data:`SHORT_S` with both vehicles in one
+    auv-vehicle process: exit code, summary, recording. Flown after ``seed7``, its model."""
+    bag = tmp_path_factory.mktemp('seed7-shared') / 'bag'
+    code, summary = run_mission('tiny-mission.yaml', bag, '--seed', '7',
+                                '--vehicles-per-process', '2', '--until', f'{SHORT_S:g}')
+    return code, summary, bag
+
+
+def assert_prefix_of(short: dict[str, list[bytes]], whole: dict[str, list[bytes]]) -> None:
+    """Each topic of ``short`` holds the first messages of the same topic of ``whole``, byte
+    for byte, and as many as :data:`SHORT_S` makes (one odometry per 0.1 s step, 0 included)."""
+    assert short.keys() == whole.keys()
+    for topic, messages in short.items():
+        assert 0 < len(messages) < len(whole[topic]), topic
+        assert messages == whole[topic][:len(messages)], f'{topic} differs between two runs'
+    assert len(short['/auv0/odom']) == round(SHORT_S / 0.1) + 1
+
+
+def test_the_same_seed_in_a_shared_process_gives_the_same_run_byte_for_byte(seed7,
+                                                                             seed7_shared):
+    """The tiny mission, seed 7, flown a second time, to :data:`SHORT_S`, with both vehicles in
+    one auv-vehicle process: the same lockstep messages, topic by topic, as the default layout
+    (one process each) up to then; the summary says the layout the launcher started (the
+    process-per-node test compares it with another layout's, stopped at the same time)."""
     a, first_bag, _ = seed7
-    code, b = run_mission('tiny-mission.yaml', tmp_path / 'again', '--seed', '7',
-                          '--vehicles-per-process', '2')
-    assert code == 0 and b['completed'], b
-    assert not differences(a, b)
-    first, second = lockstep_of(first_bag), lockstep_of(tmp_path / 'again')
-    assert len(first) == 14 and first.keys() == second.keys()   # 7 per vehicle, truth included
-    for topic in first:
-        assert len(first[topic]) == len(second[topic]), topic
-        assert first[topic] == second[topic], f'{topic} differs between two runs'
+    code, b, bag = seed7_shared
+    assert code == 0 and b['outcome'] == 'partial' and not b['completed'], b
+    first, second = lockstep_of(first_bag), lockstep_of(bag)
+    assert len(first) == 14                                   # 7 per vehicle, truth included
+    assert_prefix_of(second, first)
     assert (b['vehicles_per_process'], a['vehicles_per_process']) == (2, 1)
     assert a['processes'] - b['processes'] == 1, (a, b)
