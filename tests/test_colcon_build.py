@@ -1,6 +1,7 @@
 """The workspace builds with colcon (from PyPI) into a fresh folder, entry points and all."""
 
 import configparser
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -30,10 +31,14 @@ def test_every_package_routes_scripts_to_lib():
 
 def test_colcon_build_into_a_temporary_folder(tmp_path):
     colcon = Path(sys.executable).parent / 'colcon'
+    # No byte-compiling of the installed modules (setuptools' install_lib skips it when Python
+    # writes no bytecode): an interpreter compiles them on first import anyway, and nothing
+    # below reads a .pyc, so the build does less work and installs the same files otherwise.
+    env = {**os.environ, 'PYTHONDONTWRITEBYTECODE': '1'}
     result = subprocess.run(
         [str(colcon), '--log-base', str(tmp_path / 'log'), 'build', '--base-paths', str(SRC),
          '--build-base', str(tmp_path / 'build'), '--install-base', str(tmp_path / 'install')],
-        cwd=tmp_path, capture_output=True, text=True, timeout=240)
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     for pkg in PACKAGES:
         base = tmp_path / 'install' / pkg

@@ -112,7 +112,8 @@ def formation_error(where):
 
 
 def test_the_others_wait_for_a_slow_vehicle_within_a_few_cycles(processes, ros_context):
-    steps = 1700
+    # 75 s after the stall: auv2 is back in its slot for good from about 142 s (within 0.5 m)
+    steps = 1550
     theta, where, _, vehicle = fly(processes, ros_context, steps, stall=STALL)
     rate = np.diff(theta, axis=0) / DT
     # theta never runs backwards, never faster than theta_dot_max (1.3)

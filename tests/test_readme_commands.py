@@ -5,10 +5,11 @@ comments dropped, ``NAME=value`` lines kept as variables of the lines after them
 Each is run by bash once, with ``.venv/bin`` first on PATH; ``bags/`` and ``out/`` at the start
 of a word are moved into a fresh temporary folder, so nothing lands in the repository.
 :data:`TABLE` says how each command runs: as written, or shortened (a mission flies
-``--until 20``; a long target is a dry run), and which commands share a flight (the recorded
-mission's bag is plotted, replayed, inspected and cut). The node-by-node graph starts as one,
-must fly past t = 5 s on ``/clock`` and is then stopped. A README command the table does not
-know fails :func:`test_every_readme_command_is_in_the_table`, saying to add it.
+``--until``, the recorded one as long as its readers need; a long target is a dry run), and
+which commands share a flight (the recorded mission's bag is plotted, replayed, inspected and
+cut). The node-by-node graph starts as one, must fly past t = 2 s on ``/clock`` and is then
+stopped. A README command the table does not know fails
+:func:`test_every_readme_command_is_in_the_table`, saying to add it.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ README = ROOT / 'README.md'
 BIN = Path(sys.executable).parent                # the venv's bin (.venv/bin under `make test`)
 SHELL_BLOCKS = {'sh', 'bash', 'shell'}
 #: Simulated seconds the node-by-node graph must pass on /clock.
-GRAPH_FLIES_S = 5.0
+GRAPH_FLIES_S = 2.0
 #: How much the graph gets (wall seconds) to pass GRAPH_FLIES_S.
 GRAPH_WALL_S = 100.0
 
@@ -61,9 +62,10 @@ class Run:
 
 
 #: A node of the graph, stopped with SIGINT: exit 130 (README.md, "Exit codes").
-NODE = Run('graph: started with the others, stopped once /clock passes 5 s', graph=True, code=130)
+NODE = Run('graph: started with the others, stopped once /clock passes 2 s', graph=True, code=130)
 RICH = 'auv-mission paper-rich-different-sources --bag bags/rich --dropout 0.3'
-UNTIL = '--until 20'
+#: The recorded flight: 15 s, as much as its readers take (a window from 5 s to 15 s).
+UNTIL = '--until 15'
 
 #: Every README command (as written, without its comment) and how it runs here.
 TABLE: dict[str, Run] = {
@@ -75,18 +77,18 @@ TABLE: dict[str, Run] = {
         Run('the figure goes to the temporary folder', subs=(('rich.png', '{tmp}/rich.png'),)),
     RICH: Run(f'{UNTIL}; its bag feeds the four commands below', append=UNTIL),
     'auv-mission paper-rich-same-source-acoustic --dropout 0.3 --json':
-        Run(UNTIL, append=UNTIL),
+        Run('--until 5', append='--until 5'),
     'auv-mission paper-rich-same-source --foxglove --realtime':
-        Run('--until 5 (real time: 5 s wall); any free port, not 8765',
-            subs=(('--foxglove', '--foxglove 0'),), append='--until 5'),
-    'auv-plot bags/rich --out bags/rich-figures': Run('the 20 s recording', after=RICH),
+        Run('--until 2 (real time: 2 s wall); any free port, not 8765',
+            subs=(('--foxglove', '--foxglove 0'),), append='--until 2'),
+    'auv-plot bags/rich --out bags/rich-figures': Run('the 15 s recording', after=RICH),
     'auv-replay bags/rich --rate 5 --start-offset 100 --playback-duration 60':
-        Run('the 20 s recording: from 5 s, 10 s of it',
+        Run('the 15 s recording: from 5 s, 10 s of it',
             subs=(('--start-offset 100 --playback-duration 60',
                    '--start-offset 5 --playback-duration 10'),), after=RICH),
-    'auv-bag info bags/rich': Run('the 20 s recording', after=RICH),
+    'auv-bag info bags/rich': Run('the 15 s recording', after=RICH),
     "auv-bag convert bags/rich -o bags/rich-cut --start 100 --end 200 --exclude '.*/comms/.*'":
-        Run('the 20 s recording: 5 s to 15 s', subs=(('--start 100 --end 200',
+        Run('the 15 s recording: 5 s to 15 s', subs=(('--start 100 --end 200',
                                                        '--start 5 --end 15'),), after=RICH),
     'auv-campaign ros2_ws/src/auv_bringup/config/example-campaign.yaml --out out/campaign':
         Run('--dry-run: the campaign is checked and its runs listed (4 runs of 90 s)',

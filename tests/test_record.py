@@ -9,11 +9,12 @@ a fixed sleep."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import resource
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -77,8 +78,19 @@ def mcap_counts(path) -> dict[str, int]:
 
 
 def auv_bag(*args) -> subprocess.CompletedProcess:
-    return subprocess.run([str(Path(sys.executable).parent / 'auv-bag'), *map(str, args)],
-                          capture_output=True, text=True, timeout=60)
+    """``auv-bag ARGS`` in this process (its process-level behaviour has tests of its own):
+    the exit status and what it printed on stdout and stderr."""
+    from auv_bag.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    previous = signal.getsignal(signal.SIGTERM)   # main() turns SIGTERM into an exception
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = main([str(a) for a in args])
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    return subprocess.CompletedProcess(['auv-bag', *map(str, args)], code, out.getvalue(),
+                                       err.getvalue())
 
 
 def clock_and_data(ros_context, name: str, topic: str):

@@ -92,7 +92,7 @@ def test_a_burst_is_recorded_whole_even_by_a_recorder_stopped_while_it_lags(
     assert all(x == [float(i) for i in range(BURST)] for x in xs.values())
 
 
-def test_custom_data_reaches_the_bags_metadata(processes, tmp_path):
+def test_custom_data_reaches_the_bags_metadata(processes, tmp_path, capsys):
     bag = tmp_path / 'bag'
     rec = processes.start('auv-record', '-o', str(bag), '--custom-data',
                           'optimizer=i-gwo (auv_planner 0.1.0)', 'site=tank')
@@ -101,9 +101,16 @@ def test_custom_data_reaches_the_bags_metadata(processes, tmp_path):
     assert rec.wait(60) == 143
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert meta['custom_data'] == {'optimizer': 'i-gwo (auv_planner 0.1.0)', 'site': 'tank'}
-    info = subprocess.run([str(Path(sys.executable).parent / 'auv-bag'), 'info', str(bag)],
-                          capture_output=True, text=True, timeout=60)
-    assert '  optimizer: i-gwo (auv_planner 0.1.0)' in info.stdout.splitlines()
+    # auv-bag info in this process (its process-level behaviour has tests of its own)
+    from auv_bag.cli import main
+
+    capsys.readouterr()
+    previous = signal.getsignal(signal.SIGTERM)   # main() turns SIGTERM into an exception
+    try:
+        assert main(['info', str(bag)]) == 0
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert '  optimizer: i-gwo (auv_planner 0.1.0)' in capsys.readouterr().out.splitlines()
 
 
 @pytest.mark.parametrize('pair', ['no-equals', '=value'])

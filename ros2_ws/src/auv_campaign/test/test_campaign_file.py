@@ -1,5 +1,6 @@
 """Campaign files: the grid and the draws they expand to, the missions they generate, and the
-one-line refusals of bad files (through the real ``auv-campaign`` entry point)."""
+one-line refusals of bad files (through ``auv-campaign``'s ``main`` in this process; one case,
+and the closed pipe, through the real entry point as a process)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import yaml
 
 from auv_campaign import Mode, load_campaign
 from auv_campaign.campaign import MISSION_FAULTS, algorithm_label, generated_mission, run_id
+from auv_campaign.cli import main as cli_main
 from auv_planner.errors import ScenarioError
 from auv_planner.mission import load_mission, parse_mission
 from auv_planner.optimizers import registered_names
@@ -135,24 +137,45 @@ BAD = [
 ]
 
 
+def run_cli(argv: list[str], capsys) -> tuple[int, str, str]:
+    """``auv-campaign ARGV`` in this process: its exit status, stdout and stderr."""
+    capsys.readouterr()
+    code = cli_main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
 @pytest.mark.parametrize(('spec', 'key', 'shown'), BAD, ids=[b[1] for b in BAD])
-def test_a_bad_campaign_file_exits_2_with_one_line_naming_the_key(tmp_path, spec, key, shown):
+def test_a_bad_campaign_file_exits_2_with_one_line_naming_the_key(tmp_path, capsys, spec, key,
+                                                                  shown):
     path = write(tmp_path / 'bad.yaml', spec)
-    p = subprocess.run([CLI, str(path), '--out', str(tmp_path / 'out')], capture_output=True,
-                       text=True, timeout=60)
-    lines = p.stderr.strip().splitlines()
-    assert p.returncode == 2
-    assert len(lines) == 1 and 'Traceback' not in p.stderr
+    code, _, err = run_cli([str(path), '--out', str(tmp_path / 'out')], capsys)
+    lines = err.strip().splitlines()
+    assert code == 2
+    assert len(lines) == 1 and 'Traceback' not in err
     assert lines[0].startswith(f'auv-campaign: {path}: {key}')
     assert shown in lines[0]
     assert not (tmp_path / 'out').exists()  # refused before anything was written
 
 
-def test_dry_run_lists_every_run_and_survives_a_closed_pipe(tmp_path):
+def test_the_process_refuses_a_bad_campaign_file_in_one_line(tmp_path):
+    """The process boundary once: exit status 2, one line on stderr, no traceback."""
+    spec, key, shown = BAD[0]
+    path = write(tmp_path / 'bad.yaml', spec)
+    p = subprocess.run([CLI, str(path), '--out', str(tmp_path / 'out')], capture_output=True,
+                       text=True, timeout=60)
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2 and p.stdout == ''
+    assert len(lines) == 1 and 'Traceback' not in p.stderr
+    assert lines[0].startswith(f'auv-campaign: {path}: {key}') and shown in lines[0]
+    assert not (tmp_path / 'out').exists()
+
+
+def test_dry_run_lists_every_run_and_survives_a_closed_pipe(tmp_path, capsys):
     path = write(tmp_path / 'c.yaml', {'missions': [str(TINY)], 'seeds': {'count': 200}})
-    listed = subprocess.run([CLI, str(path), '--dry-run'], capture_output=True, text=True,
-                            timeout=60)
-    assert listed.returncode == 0 and len(listed.stdout.splitlines()) == 200
+    code, out, _ = run_cli([str(path), '--dry-run'], capsys)
+    assert code == 0 and len(out.splitlines()) == 200
+    # the closed pipe is the process's own: the real entry point
     cut = subprocess.run(f'{CLI} {path} --dry-run | head -c 100', shell=True,
                          capture_output=True, text=True, timeout=60)
     assert cut.returncode == 0 and cut.stderr == '' and len(cut.stdout) == 100
@@ -218,13 +241,12 @@ BAD_OPTIMIZERS = [
 @pytest.mark.parametrize(('spec', 'extra', 'key', 'shown', 'lists'), BAD_OPTIMIZERS,
                          ids=['unknown', 'duplicate', 'empty', 'option-unknown',
                               'option-and-axis'])
-def test_a_bad_optimiser_exits_2_in_one_line_before_anything_flies(tmp_path, spec, extra, key,
-                                                                     shown, lists):
+def test_a_bad_optimiser_exits_2_in_one_line_before_anything_flies(tmp_path, capsys, spec, extra,
+                                                                     key, shown, lists):
     path = write(tmp_path / 'bad.yaml', spec)
-    p = subprocess.run([CLI, str(path), '--out', str(tmp_path / 'out'), *extra],
-                       capture_output=True, text=True, timeout=60)
-    lines = p.stderr.strip().splitlines()
-    assert p.returncode == 2 and len(lines) == 1 and 'Traceback' not in p.stderr
+    code, _, err = run_cli([str(path), '--out', str(tmp_path / 'out'), *extra], capsys)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and 'Traceback' not in err
     assert lines[0].startswith(f'auv-campaign: {path}: {key}: ')
     assert shown in lines[0]
     assert (f'registered: {", ".join(registered_names())}' in lines[0]) is lists

@@ -1,7 +1,7 @@
 """Campaigns that fly: a grid of real ``auv-mission`` subprocesses through the node graph on the
-default LocalCluster (the tiny test mission at two dropouts, stopped at 15 simulated seconds);
+default LocalCluster (the tiny test mission at two dropouts, stopped at 5 simulated seconds);
 then, where the subject is the orchestration (cells over several seeds and dropouts, retries,
-resuming), a stand-in auv-mission (``stand_in_mission.py``, named by
+resuming, an optimiser axis), a stand-in auv-mission (``stand_in_mission.py``, named by
 ``AUV_CAMPAIGN_MISSION`` as a user names a wrapper) on a scheduler and workers started as
 separate processes, with runs that fail and are retried, killed and resumed."""
 
@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,7 @@ from matplotlib.image import imread
 from rostools import descendants
 
 from auv_campaign import load_campaign, run_campaign
+from auv_campaign.cli import main as cli_main
 from auv_campaign.journal import Journal, final_rows
 from auv_common.process import Supervisor
 
@@ -31,7 +33,8 @@ pytestmark = pytest.mark.ros
 DATA = Path(__file__).resolve().parents[4] / 'tests' / 'data'
 TINY = DATA / 'tiny-mission.yaml'
 CLI = str(Path(sys.executable).parent / 'auv-campaign')
-UNTIL = 15.0
+#: Simulated seconds a real run flies: the grid's checks hold for any partial flight.
+UNTIL = 5.0
 #: Flown for real: a cell per dropout (the stand-in's grid below has several seeds a cell).
 GRID = {'name': 'grid', 'missions': [str(TINY)], 'seeds': [1], 'dropout': [0.0, 0.4],
         'model': ['bernoulli'], 'until': UNTIL}
@@ -98,7 +101,7 @@ def check_grid_outputs(out: Path, all_rows: list[dict], spec: dict) -> list[dict
     return rows
 
 
-def test_a_grid_campaign_on_the_default_local_cluster(tmp_path):
+def test_a_grid_campaign_on_the_default_local_cluster(tmp_path, capsys):
     campaign = write(tmp_path / 'grid.yaml', GRID)
     out = tmp_path / 'out'
     p = subprocess.run([CLI, str(campaign), '--out', str(out)], capture_output=True, text=True,
@@ -109,21 +112,28 @@ def test_a_grid_campaign_on_the_default_local_cluster(tmp_path):
     progress = [line for line in p.stderr.splitlines() if line.startswith('[')]
     assert len(progress) == len(rows) and progress[-1].startswith('[2/2] 2 ok, 0 failed')
     assert '| tiny | bernoulli | mission |' in p.stdout      # the table, on stdout
-    again = subprocess.run([CLI, str(campaign), '--out', str(out)], capture_output=True,
-                           text=True, timeout=60)
-    assert again.returncode == 2 and '--resume' in again.stderr   # never overwrites a journal
+    # never overwrites a journal (in process: the exit status and the line are main()'s)
+    capsys.readouterr()
+    assert cli_main([str(campaign), '--out', str(out)]) == 2
+    assert '--resume' in capsys.readouterr().err
+
+
+def stand_in_script(folder: Path, mp: pytest.MonkeyPatch, seconds: float) -> Path:
+    """Name a stand-in auv-mission in ``folder`` by ``AUV_CAMPAIGN_MISSION`` (through ``mp``)
+    for everything started after, each run lasting ``seconds`` of wall time."""
+    script = folder / 'stand-in-auv-mission'
+    script.write_text(f'#!/bin/sh\nexec {sys.executable} '
+                      f'{Path(__file__).with_name("stand_in_mission.py")} "$@"\n')
+    script.chmod(0o755)
+    mp.setenv('AUV_CAMPAIGN_MISSION', str(script))
+    mp.setenv('AUV_STAND_IN_SECONDS', str(seconds))
+    return script
 
 
 @pytest.fixture
 def stand_in(tmp_path, monkeypatch) -> Path:
     """``AUV_CAMPAIGN_MISSION`` names a stand-in auv-mission for everything this test starts."""
-    script = tmp_path / 'stand-in-auv-mission'
-    script.write_text(f'#!/bin/sh\nexec {sys.executable} '
-                      f'{Path(__file__).with_name("stand_in_mission.py")} "$@"\n')
-    script.chmod(0o755)
-    monkeypatch.setenv('AUV_CAMPAIGN_MISSION', str(script))
-    monkeypatch.setenv('AUV_STAND_IN_SECONDS', '1.5')  # a kill lands mid-campaign; 1 s times out
-    return script
+    return stand_in_script(tmp_path, monkeypatch, 1.5)  # a kill lands mid-campaign; 1 s times out
 
 
 @pytest.fixture
@@ -195,54 +205,78 @@ def alive(pid: int) -> bool:
     return state != 'Z'
 
 
-def test_a_killed_campaign_resumes_with_only_the_missing_runs(tmp_path, stand_in):
-    spec = {'name': 'resume', 'missions': [str(TINY)], 'seeds': [1, 2, 3], 'until': UNTIL}
-    campaign = write(tmp_path / 'resume.yaml', spec)
-    out = tmp_path / 'out'
-    proc = subprocess.Popen([CLI, str(campaign), '--out', str(out), '--workers', '1',
-                             '--no-progress'], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
-    try:
-        assert wait_for(lambda: rows_of(out), 120, period=0.05)
-        below = descendants(proc.pid)  # the worker and the next run's auv-mission
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    # nothing the campaign started outlives it (workers watch their parent, runs their worker)
-    assert wait_for(lambda: not [p for p in below if alive(p)], 60), [
-        Path(f'/proc/{p}/cmdline').read_text().replace('\0', ' ') for p in below if alive(p)]
-    before = rows_of(out)
-    done_before = {r['id'] for r in before if r['ok']}
-    assert len(before) >= 1 and len(done_before) < len(spec['seeds'])
+#: Killed after its first run and resumed: two seeds of each of two optimisers.
+RESUMED = {'name': 'optimisers', 'missions': [str(TINY)], 'seeds': [1, 2],
+           'algorithm': ['gwo', 'i-gwo'], 'until': UNTIL}
 
-    resumed_at = time.time()
-    p = subprocess.run([CLI, str(campaign), '--out', str(out), '--resume', '--no-progress'],
-                       capture_output=True, text=True, timeout=300)
+
+@dataclass
+class Resumed:
+    """A campaign killed (SIGKILL) after its first row, then resumed to its end: the journal
+    before and after, what the kill left alive, and the resumed ``auv-campaign``'s output."""
+
+    out: Path
+    before: list[dict]
+    below_alive: list[str]
+    resumed_at: float
+    resume: subprocess.CompletedProcess
+    rows: list[dict] = field(default_factory=list)
+
+
+@pytest.fixture(scope='module')
+def resumed(tmp_path_factory) -> Resumed:
+    """:data:`RESUMED` on a one-worker LocalCluster of stand-in runs (1.5 s each, so that the
+    kill lands mid-campaign), killed once a row is in the journal and resumed."""
+    tmp = tmp_path_factory.mktemp('resumed')
+    with pytest.MonkeyPatch.context() as mp:
+        stand_in_script(tmp, mp, 1.5)
+        campaign = write(tmp / 'optimisers.yaml', RESUMED)
+        out = tmp / 'out'
+        proc = subprocess.Popen([CLI, str(campaign), '--out', str(out), '--workers', '1',
+                                 '--no-progress'], stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, start_new_session=True)
+        try:
+            assert wait_for(lambda: rows_of(out), 120, period=0.05)
+            below = descendants(proc.pid)  # the worker and the next run's auv-mission
+            os.kill(proc.pid, signal.SIGKILL)
+            proc.wait(10)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        # nothing the campaign started outlives it (workers watch their parent, runs their
+        # worker)
+        wait_for(lambda: not [p for p in below if alive(p)], 60)
+        left = [Path(f'/proc/{p}/cmdline').read_text().replace('\0', ' ')
+                for p in below if alive(p)]
+        before = rows_of(out)
+        resumed_at = time.time()
+        p = subprocess.run([CLI, str(campaign), '--out', str(out), '--resume', '--no-progress'],
+                           capture_output=True, text=True, timeout=300)
+    return Resumed(out, before, left, resumed_at, p, rows_of(out))
+
+
+def test_a_killed_campaign_resumes_with_only_the_missing_runs(resumed):
+    assert not resumed.below_alive, resumed.below_alive
+    before, rows, p = resumed.before, resumed.rows, resumed.resume
+    runs = len(RESUMED['seeds']) * len(RESUMED['algorithm'])
+    done_before = {r['id'] for r in before if r['ok']}
+    assert len(before) >= 1 and len(done_before) < runs
     assert p.returncode == 0, p.stderr[-2000:]
-    rows = rows_of(out)
     new = rows[len(before):]
     assert rows[:len(before)] == before
-    assert sorted(r['seed'] for r in final_rows(rows) if r['ok']) == spec['seeds']
+    assert sorted((r['algorithm'], r['seed']) for r in final_rows(rows) if r['ok']) == sorted(
+        itertools.product(RESUMED['algorithm'], RESUMED['seeds']))
     assert new and not {r['id'] for r in new} & done_before   # nothing flown twice
-    assert all(r['started_at'] >= resumed_at for r in new)
+    assert all(r['started_at'] >= resumed.resumed_at for r in new)
     # one auv-mission invocation per row: a log each, none for the run the kill cut short
-    assert len(list((out / 'logs').iterdir())) == len(rows)
-    assert f'{len(spec["seeds"]) - len(done_before)} of {len(spec["seeds"])} runs to fly' in \
-        p.stderr
+    assert len(list((resumed.out / 'logs').iterdir())) == len(rows)
+    assert f'{runs - len(done_before)} of {runs} runs to fly' in p.stderr
 
 
-def test_an_optimiser_axis_reaches_every_run_and_the_reports(tmp_path, stand_in, monkeypatch):
-    monkeypatch.setenv('AUV_STAND_IN_SECONDS', '0.2')
-    spec = {'name': 'optimisers', 'missions': [str(TINY)], 'seeds': [1, 2],
-            'algorithm': ['gwo', 'i-gwo'], 'until': UNTIL}
-    campaign = write(tmp_path / 'optimisers.yaml', spec)
-    out = tmp_path / 'out'
-    p = subprocess.run([CLI, str(campaign), '--out', str(out), '--workers', '1',
-                        '--no-progress'], capture_output=True, text=True, timeout=300)
+def test_an_optimiser_axis_reaches_every_run_and_the_reports(resumed):
+    out, p, spec = resumed.out, resumed.resume, RESUMED
     assert p.returncode == 0, p.stderr[-2000:]
-    rows = final_rows(rows_of(out))
+    rows = final_rows(resumed.rows)
     assert sorted((r['algorithm'], r['seed']) for r in rows) == [
         ('gwo', 1), ('gwo', 2), ('i-gwo', 1), ('i-gwo', 2)]
     # each run's auv-mission was asked for its row's optimiser (the stand-in names what it got)
@@ -253,6 +287,7 @@ def test_an_optimiser_axis_reaches_every_run_and_the_reports(tmp_path, stand_in,
     assert set(summary['campaign']['optimizers']) == set(spec['algorithm'])
     assert all(v.startswith(f'{k} (auv_planner ')
                for k, v in summary['campaign']['optimizers'].items())
+    # the resumed run's table holds every run, those flown before the kill included
     table = [line for line in p.stdout.splitlines() if line.startswith('| tiny |')]
     assert [line.split(' | ')[3] for line in table] == spec['algorithm']
     assert 'Optimizers: gwo (auv_planner ' in p.stdout
