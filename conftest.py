@@ -34,7 +34,7 @@ os.environ['ROS_DOMAIN_ID'] = os.environ['AUV_TEST_DOMAIN_ID']
 ONE_WORKER = {'test_cli_pipes', 'test_shipped_missions', 'test_bench_tracking', 'test_peers',
               'test_fuzz_parsers', 'test_polish_roadmap', 'test_planner',
               'test_readme_commands', 'test_truth_and_belief', 'test_navigation_e2e',
-              'test_optimizer_plugin', 'test_comms_fault'}
+              'test_optimizer_plugin', 'test_comms_fault', 'test_architecture', 'test_bag_plot'}
 #: Fixtures of a wider scope inside modules whose other tests may spread.
 ONE_WORKER_FIXTURES = {'seed7', 'seed7_shared', 'seed8_live', 'big_recording', 'cut_off_twin',
                        'resumed'}

@@ -128,14 +128,39 @@ def package_of(src: Path, path: Path) -> str:
     return '.'.join(rel.parent.parts[1:])
 
 
-def _type_checking_nodes(tree: ast.AST) -> set[int]:
-    out: set[int] = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.If) and (
+class Nodes(NamedTuple):
+    """The nodes of a file the checks look at, each kind in ``ast.walk`` order."""
+
+    imports: tuple[ast.Import | ast.ImportFrom, ...]
+    guarded: frozenset[int]           # ids of the nodes under `if TYPE_CHECKING:`
+    attributes: tuple[ast.Attribute, ...]   # the private ones (see _is_private)
+    classes: frozenset[str]           # every class name, leading underscores stripped
+    strings: frozenset[str]           # every string constant
+
+
+@cache
+def _nodes(text: str, filename: str) -> Nodes:
+    """One walk of a file's tree for every check (keyed by the text, so a planted file that is
+    rewritten is walked again): the walks are what this module spends its time on."""
+    imports_, attributes, guarded = [], [], set()
+    classes, strings = set(), set()
+    for node in ast.walk(_parse_text(text, filename)):
+        if isinstance(node, ast.Import | ast.ImportFrom):
+            imports_.append(node)
+        elif isinstance(node, ast.Attribute):
+            if _is_private(node.attr):
+                attributes.append(node)
+        elif isinstance(node, ast.Constant):
+            if isinstance(node.value, str):
+                strings.add(node.value)
+        elif isinstance(node, ast.ClassDef):
+            classes.add(node.name.lstrip('_'))
+        elif isinstance(node, ast.If) and (
                 (isinstance(node.test, ast.Name) and node.test.id == 'TYPE_CHECKING')
                 or (isinstance(node.test, ast.Attribute) and node.test.attr == 'TYPE_CHECKING')):
-            out |= {id(n) for stmt in node.body for n in ast.walk(stmt)}
-    return out
+            guarded |= {id(n) for stmt in node.body for n in ast.walk(stmt)}
+    return Nodes(tuple(imports_), frozenset(guarded), tuple(attributes), frozenset(classes),
+                 frozenset(strings))
 
 
 def _parse(path: Path) -> ast.Module:
@@ -147,13 +172,17 @@ def _parse_text(text: str, filename: str) -> ast.Module:
     return ast.parse(text, filename=filename)
 
 
-def imports(path: Path, package: str = '') -> list[Import]:
+def imports(path: Path, package: str = '') -> tuple[Import, ...]:
     """Every import of a file, nested ones included; relative ones resolved from ``package``."""
-    tree = _parse(path)
-    guarded = _type_checking_nodes(tree)
+    return _imports_of_text(path.read_text(), str(path), package)
+
+
+@cache
+def _imports_of_text(text: str, filename: str, package: str) -> tuple[Import, ...]:
+    nodes = _nodes(text, filename)
     out = []
-    for node in ast.walk(tree):
-        tc = id(node) in guarded
+    for node in nodes.imports:
+        tc = id(node) in nodes.guarded
         if isinstance(node, ast.Import):
             out += [Import(a.name, (), node.lineno, type_checking=tc) for a in node.names]
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
@@ -170,10 +199,10 @@ def imports(path: Path, package: str = '') -> list[Import]:
                 out.append(Import(module, names, node.lineno, True, beyond, tc))
             else:  # `from .. import x` above the top: x is what is imported
                 out += [Import(n, (), node.lineno, True, beyond, tc) for n in names]
-    return out
+    return tuple(out)
 
 
-def file_imports(src: Path, path: Path) -> list[Import]:
+def file_imports(src: Path, path: Path) -> tuple[Import, ...]:
     return imports(path, package_of(src, path))
 
 
@@ -310,13 +339,16 @@ def private_accesses(path: Path) -> list[tuple[int, str, str]]:
     and for the namedtuple API; a name mangled for a class the module does not define
     (``self._Writer__x``) is reaching into that class, whatever the base.
     """
-    tree = _parse(path)
-    own = _top_level_names(tree)
-    classes = {s.name.lstrip('_') for s in ast.walk(tree) if isinstance(s, ast.ClassDef)}
+    return list(_private_accesses_of_text(path.read_text(), str(path)))
+
+
+@cache
+def _private_accesses_of_text(text: str, filename: str) -> tuple[tuple[int, str, str], ...]:
+    nodes = _nodes(text, filename)
+    own = _top_level_names(_parse_text(text, filename))
+    classes = nodes.classes
     out = []
-    for node in ast.walk(tree):
-        if not (isinstance(node, ast.Attribute) and _is_private(node.attr)):
-            continue
+    for node in nodes.attributes:
         base = node.value
         mangled = _mangled_class(node.attr)
         foreign_class = mangled is not None and mangled not in classes
@@ -325,7 +357,7 @@ def private_accesses(path: Path) -> list[tuple[int, str, str]]:
         if isinstance(base, ast.Name) and (base.id, node.attr) in DOCUMENTED_UNDERSCORED:
             continue
         out.append((node.lineno, f'{ast.unparse(base)}.{node.attr}', node.attr))
-    return out
+    return tuple(out)
 
 
 def private_attribute_violations(src: Path, allowed: dict[str, set[str]] | None = None
@@ -394,8 +426,8 @@ def console_scripts(src: Path) -> dict[str, str]:
 
 def _started_scripts(path: Path, scripts: dict[str, str]) -> set[str]:
     """Workspace packages whose console scripts the file names (a process it starts)."""
-    return {scripts[n.value] for n in ast.walk(_parse(path))
-            if isinstance(n, ast.Constant) and isinstance(n.value, str) and n.value in scripts}
+    strings = _nodes(path.read_text(), str(path)).strings
+    return {scripts[name] for name in strings if name in scripts}
 
 
 def dependency_violations(src: Path, helper_dirs: tuple[Path, ...] = TEST_HELPER_DIRS
@@ -570,9 +602,15 @@ RULE_IDS = {
 }
 
 
+@cache
+def found_in_tree(rule: str) -> tuple[Violation, ...]:
+    """What a rule of :data:`RULES` finds in ``ros2_ws/src``, computed once per session."""
+    return tuple(RULES[rule]())
+
+
 @pytest.mark.parametrize('rule', list(RULES), ids=[RULE_IDS[r] for r in RULES])
 def test_the_tree_keeps_the_rule(rule):
-    bad = without_known(rule, RULES[rule]())
+    bad = without_known(rule, list(found_in_tree(rule)))
     assert not bad, f'{RULE_IDS[rule]}:\n' + '\n'.join(map(str, bad))
 
 
@@ -603,7 +641,7 @@ def test_there_are_node_and_core_modules_to_check():
 
 def test_known_violations_are_still_there():
     """An entry of KNOWN_VIOLATIONS that is fixed must leave the list."""
-    found = {rule: check() for rule, check in RULES.items()}
+    found = {rule: found_in_tree(rule) for rule in RULES}
     keys = {(check, v.file, v.what) for check, vs in found.items() for v in vs}
     assert set(KNOWN_VIOLATIONS) <= keys, sorted(set(KNOWN_VIOLATIONS) - keys)
     assert all(reason.strip() for reason in KNOWN_VIOLATIONS.values())

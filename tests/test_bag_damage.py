@@ -4,9 +4,9 @@ info`` and ``convert``, ``auv-replay``, ``auv-plot``) answers with exit status 2
 naming the file and the problem (no traceback) and writes nothing, and ``auv-bag recover``
 saves what is sound and says how much; a closed stdout pipe ends ``auv-bag info`` quietly.
 
-The first damage of each tool (every one of ``auv-replay``, which meets some while playing)
-runs the real console script as a process; the others run the same entry point in this
-process, as the console script runs it (``entrypoints.run_here``)."""
+The first damage of each tool (and the damaged chunk of ``auv-replay``, which it meets while
+playing) runs the real console script as a process; the others run the same entry point in
+this process, as the console script runs it (``entrypoints.run_here``)."""
 
 from __future__ import annotations
 
@@ -130,8 +130,9 @@ def test_a_bad_bag_gets_exit_2_and_one_line_naming_the_file(tmp_path, tool_run, 
     where, problem = damage(kind, bag)
     argv = TOOLS[tool](bag, tmp_path / 'out')
     # auv-replay finds a damaged chunk while it plays, its nodes up: rcl's logging state is
-    # per process, so each of its cases is a process of its own
-    cp = tool_run(kind == KINDS[0] or tool == 'replay', *argv)
+    # per process, so that case is a process of its own (the others it meets reading the
+    # bag's summary, before ROS starts)
+    cp = tool_run(kind == KINDS[0] or (tool == 'replay' and kind == 'chunk'), *argv)
     # auv-replay says what it starts to replay (an INFO log line) before it meets the damage
     lines = [line for line in (cp.stdout + cp.stderr).strip().splitlines()
              if not (tool == 'replay' and line.startswith('[INFO]') and 'replaying' in line)]

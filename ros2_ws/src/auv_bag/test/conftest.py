@@ -87,21 +87,31 @@ MISSION_TYPES = {'odom': ODOM, 'reference': 'trajectory_msgs/msg/MultiDOFJointTr
 
 
 def write_mission(path, seconds: float, *, vehicles=('auv0', 'auv1', 'auv2'), t0_ns=0,
-                  **kw) -> BagWriter:
+                  repeat: bool = False, **kw) -> BagWriter:
     """A lockstep mission's recording: per vehicle odom, reference, thrust and control/error at
-    10 Hz, plus /clock, with the graph's message sizes; flushed every 5 s of log time."""
+    10 Hz, plus /clock, with the graph's message sizes; flushed every 5 s of log time.
+
+    ``repeat``: each topic's first message is written at every step (the sizes still the
+    graph's), for a long recording whose tests count messages, not read them: serialising
+    each message is most of what writing one costs.
+    """
     w = BagWriter(path, **kw)
     ch = {(v, s): w.add_topic(TopicInfo(f'/{v}/{s}', typ, (LOCKSTEP,)))
           for v in vehicles for s, typ in MISSION_TYPES.items()}
     clock = w.add_topic(TopicInfo('/clock', 'rosgraph_msgs/msg/Clock', (LOCKSTEP,)))
     make = {'odom': lambda k, v, t: odom_bytes(k, v, t), 'reference': reference_bytes,
             'thrust': wrench_bytes, 'control/error': lambda k, v, t: error_bytes(k, t)}
+    first: dict[tuple[str, str], bytes] = {}
     for k in range(int(round(seconds * 1e9 / DT))):
         t = t0_ns + k * DT
-        w.write(clock, t, clock_bytes(t))
-        for v in vehicles:
-            for s in MISSION_TYPES:
-                w.write(ch[(v, s)], t, make[s](k, v, t))
+        msgs = [(clock, ('', '/clock'), None)] + [(ch[(v, s)], (v, s), v) for v in vehicles
+                                                   for s in MISSION_TYPES]
+        for channel, key, v in msgs:
+            data = first.get(key) if repeat else None
+            if data is None:
+                data = clock_bytes(t) if v is None else make[key[1]](k, v, t)
+                first[key] = data
+            w.write(channel, t, data)
         if k % 50 == 49:
             w.flush()
     w.close()

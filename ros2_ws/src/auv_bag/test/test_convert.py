@@ -121,7 +121,8 @@ def test_time_spec_parses_relative_and_absolute_seconds():
 def test_a_650_s_mission_cut_to_60_s_holds_that_minute_and_the_latched_topics(tmp_path,
                                                                                mission):
     src, out = tmp_path / 'mission', tmp_path / 'cut'
-    mission(src, 650)  # 3 vehicles x 4 topics + /clock at 10 Hz: 84,500 messages
+    # 3 vehicles x 4 topics + /clock at 10 Hz: 84,500 messages, counted (not read) below
+    mission(src, 650, repeat=True)
     r = convert([src], out, start=TimeSpec.parse('300'), end=TimeSpec.parse('360'))
     assert r.message_count == 600 * 13 + 13  # and each latched topic's last before the cut
     assert len(mcap_messages(out)) == len(rosbags_messages(out)) == r.message_count

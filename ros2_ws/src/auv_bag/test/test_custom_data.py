@@ -5,8 +5,6 @@ info``, carried by ``convert`` and ``recover``; a bag without it reads as before
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -19,7 +17,6 @@ from auv_bag.convert import convert
 from auv_bag.recover import recover
 from auv_bag.writer import CUSTOM_DATA_RECORD, Split
 
-AUV_BAG = str(Path(sys.executable).parent / 'auv-bag')
 OPTIMIZER = {'optimizer': 'i-gwo (auv_planner 0.1.0)'}
 ODOM = 'nav_msgs/msg/Odometry'
 DT = 100_000_000  # 0.1 s steps [ns]
@@ -36,6 +33,17 @@ def write_bag(odom):
                 w.write(ch, k * DT, odom(k))
         return path
     return write
+
+
+@pytest.fixture
+def auv_bag(monkeypatch, capfd):
+    """``auv_bag(*args)``: ``auv-bag args`` in this process, as its console script runs it
+    (``entrypoints.run_here``; test_bag_damage runs it as a process)."""
+    from entrypoints import run_here
+
+    def call(*args):
+        return run_here('auv-bag', [str(a) for a in args], monkeypatch=monkeypatch, capfd=capfd)
+    return call
 
 
 def records(mcap: Path) -> dict[str, dict]:
@@ -60,29 +68,27 @@ def test_custom_data_is_in_metadata_yaml_and_every_files_records(tmp_path, write
     assert bag_info(files[0]).custom_data == OPTIMIZER   # a lone file, from its record
 
 
-def test_auv_bag_info_prints_the_custom_data(tmp_path, write_bag):
+def test_auv_bag_info_prints_the_custom_data(tmp_path, write_bag, auv_bag):
     bag = write_bag(tmp_path / 'run')
-    text = subprocess.run([AUV_BAG, 'info', str(bag)], capture_output=True, text=True,
-                          timeout=60)
+    text = auv_bag('info', bag)
     assert text.returncode == 0, text.stderr
     lines = text.stdout.splitlines()
     at = lines.index('custom:')
     assert lines[at + 1] == '  optimizer: i-gwo (auv_planner 0.1.0)'
     assert lines[at + 2] == 'topics:'
-    js = subprocess.run([AUV_BAG, 'info', str(bag), '--json'], capture_output=True, text=True,
-                        timeout=60)
+    js = auv_bag('info', bag, '--json')
+    assert js.returncode == 0, js.stderr
     assert json.loads(js.stdout)['custom_data'] == OPTIMIZER
 
 
-def test_a_bag_without_custom_data_reads_as_before(tmp_path, write_bag):
+def test_a_bag_without_custom_data_reads_as_before(tmp_path, write_bag, auv_bag):
     bag = write_bag(tmp_path / 'plain', custom=None)
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert meta['custom_data'] is None
     assert CUSTOM_DATA_RECORD not in records(next(bag.glob('*.mcap')))
     info = bag_info(bag)
     assert info.custom_data == {} and info.message_count == 20
-    text = subprocess.run([AUV_BAG, 'info', str(bag)], capture_output=True, text=True,
-                          timeout=60)
+    text = auv_bag('info', bag)
     assert text.returncode == 0 and 'custom:' not in text.stdout
 
 

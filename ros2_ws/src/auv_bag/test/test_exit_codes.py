@@ -161,7 +161,8 @@ def test_an_output_in_use_is_bad_input_naming_overwrite(tmp_path, refusing, real
     assert one_line(cp) == (f'{name}: {dst}: already holds a recording '
                             '(pass --overwrite to replace it)')
     assert bag_info(dst).message_count == 105  # untouched
-    assert '--overwrite' in tool(name, '--help').stdout if name == 'auv-record' else True
+    if name == 'auv-record':
+        assert '--overwrite' in refusing(False, name, '--help').stdout
 
 
 @pytest.mark.parametrize('real, args, option, holds', [

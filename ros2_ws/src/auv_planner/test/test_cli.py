@@ -1,4 +1,9 @@
-"""auv-plan as a real process: exit codes, the JSON schema, and every bad scenario file case."""
+"""auv-plan: exit codes, the JSON schema, and every bad scenario file case.
+
+The JSON run is the real console script as a process (one JSON document on stdout, nothing
+else); the others run its entry point in this process, as the console script runs it
+(``entrypoints.run_here``; test_bad_options and test_cli_pipes run auv-plan's refusals and
+output as processes too)."""
 
 import json
 import subprocess
@@ -22,6 +27,18 @@ goal: [90, 90, 90]
 def run(*args, timeout=60):
     return subprocess.run([str(AUV_PLAN), *map(str, args)], capture_output=True, text=True,
                           timeout=timeout)
+
+
+@pytest.fixture
+def run_in_process(monkeypatch, capfd):
+    """``run_in_process(*args)``: ``auv-plan args`` in this process; exit status, stderr and
+    stdout (``entrypoints.Outcome``)."""
+    from entrypoints import run_here
+
+    def call(*args):
+        return run_here('auv-plan', [str(a) for a in args], monkeypatch=monkeypatch,
+                        capfd=capfd)
+    return call
 
 
 def variant(old: str, new: str) -> str:
@@ -61,10 +78,11 @@ BAD = [
 
 
 @pytest.mark.parametrize(('case', 'text', 'key', 'value'), BAD, ids=[b[0] for b in BAD])
-def test_bad_scenario_exits_2_with_one_line_naming_the_key(tmp_path, case, text, key, value):
+def test_bad_scenario_exits_2_with_one_line_naming_the_key(tmp_path, run_in_process, case, text,
+                                                           key, value):
     f = tmp_path / 'bad.yaml'
     f.write_text(text)
-    r = run(f, '--json')
+    r = run_in_process(f, '--json')
     assert r.returncode == 2, (case, r.stderr)
     assert r.stdout == ''
     lines = r.stderr.strip().splitlines()
@@ -75,16 +93,16 @@ def test_bad_scenario_exits_2_with_one_line_naming_the_key(tmp_path, case, text,
         assert value in lines[0]
 
 
-def test_missing_file_exits_2(tmp_path):
-    r = run(tmp_path / 'nope.yaml')
+def test_missing_file_exits_2(tmp_path, run_in_process):
+    r = run_in_process(tmp_path / 'nope.yaml')
     assert (r.returncode, r.stdout) == (2, '')
     assert len(r.stderr.strip().splitlines()) == 1 and 'nope.yaml' in r.stderr
 
 
-def test_bad_budget_exits_2_naming_the_setting(tmp_path):
+def test_bad_budget_exits_2_naming_the_setting(tmp_path, run_in_process):
     f = tmp_path / 'good.yaml'
     f.write_text(GOOD)
-    r = run(f, '--population', '1')
+    r = run_in_process(f, '--population', '1')
     assert (r.returncode, r.stdout) == (2, '')
     assert 'population' in r.stderr and '1' in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
@@ -108,14 +126,14 @@ def test_json_schema_and_plot(tmp_path):
     assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
 
-def test_no_feasible_path_exits_1(tmp_path):
+def test_no_feasible_path_exits_1(tmp_path, run_in_process):
     # a wall of spheres across the whole box between start and goal: no way through
     balls = ''.join(f'  - {{center: [{x}, {y}, 50], radius: 9}}\n'
                     for x in range(0, 101, 10) for y in range(0, 101, 10))
     f = tmp_path / 'wall.yaml'
     f.write_text('bounds: {min: [0, 0, 0], max: [100, 100, 100]}\nsafety_distance: 2\n'
                  f'obstacles:\n{balls}start: [50, 50, 10]\ngoal: [50, 50, 90]\n')
-    r = run(f, '--json', '--iterations', '20')
+    r = run_in_process(f, '--json', '--iterations', '20')
     assert r.returncode == 1
     assert json.loads(r.stdout)['feasible'] is False
     assert 'no feasible path' in r.stderr

@@ -1,6 +1,6 @@
 """Property-based tests of the scenario and mission parsers (Hypothesis).
 
-The property (issue 11 item 7): any file either loads, as the right type with a valid content,
+The property: any file either loads, as the right type with a valid content,
 or is refused with :class:`~auv_planner.errors.ScenarioError` (a ``PlannerError`` and a
 ``ParameterError``) whose message is one line naming a key; no other exception escapes. Inputs:
 arbitrary YAML-ish documents (mappings, lists, scalars, None, NaN, infinities, integers beyond

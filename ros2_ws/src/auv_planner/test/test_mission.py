@@ -1,9 +1,7 @@
 """Mission files: a good one loads, and every broken variant is refused naming its key."""
 
 import math
-import subprocess
-import sys
-from pathlib import Path
+import os
 
 import numpy as np
 import pytest
@@ -134,11 +132,15 @@ def test_bad_mission_names_the_key(case, data, key):
     assert err.value.key.startswith(key), (case, str(err.value))
 
 
-def test_auv_mission_refuses_a_bad_file_with_one_line(tmp_path):
+def test_auv_mission_refuses_a_bad_file_with_one_line(tmp_path, monkeypatch, capfd):
     f = tmp_path / 'bad.yaml'
     f.write_text(yaml.safe_dump(variant('comms.dropout', 1.5)))
-    exe = Path(sys.executable).parent / 'auv-mission'
-    r = subprocess.run([str(exe), str(f)], capture_output=True, text=True, timeout=60)
+    from entrypoints import run_here
+
+    # --domain: the test's own, which this process holds (a process of its own, a child of
+    # this one, would share it through ROS_DOMAIN_ID)
+    r = run_here('auv-mission', [str(f), '--domain', os.environ['ROS_DOMAIN_ID']],
+                 monkeypatch=monkeypatch, capfd=capfd)
     assert r.returncode == 2 and r.stdout == ''
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and 'comms.dropout' in lines[0] and '1.5' in lines[0], r.stderr

@@ -3,9 +3,7 @@ and the station from the bounds, every bad value is one line naming its path, an
 needs the acoustic channel."""
 
 import copy
-import subprocess
-import sys
-from pathlib import Path
+import os
 
 import pytest
 import yaml
@@ -81,11 +79,16 @@ def test_ranging_needs_the_acoustic_channel():
     assert parse_mission(with_navigation({'fixes': ['usbl']})).navigation.fixes == ('usbl',)
 
 
-def test_auv_mission_refuses_a_bad_navigation_with_one_line_and_exit_2(tmp_path):
+def test_auv_mission_refuses_a_bad_navigation_with_one_line_and_exit_2(tmp_path, monkeypatch,
+                                                                       capfd):
     f = tmp_path / 'bad.yaml'
     f.write_text(yaml.safe_dump(with_navigation({'sensors': {'imu': {'rate': 7.0}}})))
-    exe = Path(sys.executable).parent / 'auv-mission'
-    r = subprocess.run([str(exe), str(f)], capture_output=True, text=True, timeout=60)
+    from entrypoints import run_here
+
+    # --domain: the test's own, which this process holds (a process of its own, a child of
+    # this one, would share it through ROS_DOMAIN_ID)
+    r = run_here('auv-mission', [str(f), '--domain', os.environ['ROS_DOMAIN_ID']],
+                 monkeypatch=monkeypatch, capfd=capfd)
     assert r.returncode == 2 and r.stdout == ''
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and 'navigation.sensors.imu.rate' in lines[0] \

@@ -2,8 +2,7 @@
 line naming its key and the value, and a rate off the step grid refused."""
 
 import copy
-import subprocess
-import sys
+import os
 from pathlib import Path
 
 import pytest
@@ -85,11 +84,15 @@ def test_the_rate_must_fit_the_step_of_the_mission():
     assert parse_mission(data).sonar.steps_between(0.05) == 5
 
 
-def test_auv_mission_refuses_a_bad_sonar_with_one_line_and_exit_2(tmp_path):
+def test_auv_mission_refuses_a_bad_sonar_with_one_line_and_exit_2(tmp_path, monkeypatch, capfd):
     f = tmp_path / 'bad.yaml'
     f.write_text(yaml.safe_dump(with_sonar({'detection_probability': 2.0})))
-    exe = Path(sys.executable).parent / 'auv-mission'
-    r = subprocess.run([str(exe), str(f)], capture_output=True, text=True, timeout=60)
+    from entrypoints import run_here
+
+    # --domain: the test's own, which this process holds (a process of its own, a child of
+    # this one, would share it through ROS_DOMAIN_ID)
+    r = run_here('auv-mission', [str(f), '--domain', os.environ['ROS_DOMAIN_ID']],
+                 monkeypatch=monkeypatch, capfd=capfd)
     assert r.returncode == 2 and r.stdout == ''
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and 'sonar.detection_probability' in lines[0] and '2.0' in lines[0], \

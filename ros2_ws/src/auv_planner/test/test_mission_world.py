@@ -2,8 +2,7 @@
 planner keeps the static chart, and every bad value is refused naming its key."""
 
 import copy
-import subprocess
-import sys
+import os
 from pathlib import Path
 
 import numpy as np
@@ -197,11 +196,15 @@ def test_scenario_files_keep_static_obstacles_only():
     assert err.value.key == 'obstacles[0].known'
 
 
-def test_auv_mission_refuses_a_bad_obstacle_with_one_line(tmp_path):
+def test_auv_mission_refuses_a_bad_obstacle_with_one_line(tmp_path, monkeypatch, capfd):
     f = tmp_path / 'bad.yaml'
     f.write_text(yaml.safe_dump(variant('obstacles.3.velocity', [4.0, 0.0, 0.0])))
-    exe = Path(sys.executable).parent / 'auv-mission'
-    r = subprocess.run([str(exe), str(f)], capture_output=True, text=True, timeout=60)
+    from entrypoints import run_here
+
+    # --domain: the test's own, which this process holds (a process of its own, a child of
+    # this one, would share it through ROS_DOMAIN_ID)
+    r = run_here('auv-mission', [str(f), '--domain', os.environ['ROS_DOMAIN_ID']],
+                 monkeypatch=monkeypatch, capfd=capfd)
     assert r.returncode == 2 and r.stdout == ''
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and 'obstacles[3].velocity' in lines[0] and '4.0' in lines[0], \

@@ -16,11 +16,17 @@ def _bowl(X):
     return np.sum((X - 0.3) ** 2, axis=1) + 50.0 * (X[:, 0] > 0.8)
 
 
+#: Evaluations per run. NGOpt (MetaModel over CMA for 6 dimensions) fits its quadratic
+#: surrogate for a candidate once 28 points are told, every 25th ask: 100 evaluations mix such
+#: candidates into CMA's at less than half the CPU of 200 (the fits are what a run costs).
+BUDGET = {'CMA': 200, 'NGOpt': 100}
+
+
 def _run(variant):
     lower, upper = np.zeros(6), np.ones(6)
     opt = nevergrad_adapter.nevergrad_family(variant)
-    return opt(_bowl, lower, upper, budget=200, population=10, rng=np.random.default_rng(5),
-               x0=np.full((1, 6), 0.5))
+    return opt(_bowl, lower, upper, budget=BUDGET[variant], population=10,
+               rng=np.random.default_rng(5), x0=np.full((1, 6), 0.5))
 
 
 # NGOpt's surrogate (MetaModel) warns through numpy on every prediction
@@ -31,7 +37,7 @@ def test_reusing_the_cma_state_changes_no_candidate(variant, monkeypatch):
     reused = _run(variant)
     monkeypatch.setattr(nevergrad_adapter, 'reuse_cma_state', lambda opt: 0)
     plain = _run(variant)
-    assert reused.nfev == plain.nfev == 200
+    assert reused.nfev == plain.nfev == BUDGET[variant]
     assert np.array_equal(reused.x, plain.x)
     assert np.array_equal(reused.history, plain.history)
     assert reused.fun < _bowl(np.full((1, 6), 0.5))[0]       # it searched, from the start point

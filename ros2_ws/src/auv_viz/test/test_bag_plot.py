@@ -258,9 +258,33 @@ def write_mission(path, *, with_stats=True, with_obstacles=True, vehicles=('auv0
                     header=header(t), status=status), 'diagnostic_msgs/msg/DiagnosticArray'))
 
 
-def test_series_are_what_was_written(tmp_path):
-    write_mission(tmp_path / 'm')
-    s = plot.load_series(tmp_path / 'm')
+SPARSE = {'with_stats': False, 'with_obstacles': False, 'vehicles': ('auv0',)}
+
+
+@pytest.fixture(scope='module')
+def recording(tmp_path_factory):
+    """``recording(**options)``: the folder of :func:`write_mission`'s recording with those
+    options, written once for the module (every test only reads it)."""
+    made: dict[tuple, object] = {}
+
+    def get(**options):
+        key = tuple(sorted(options.items()))
+        if key not in made:
+            path = tmp_path_factory.mktemp('recording') / 'm'
+            write_mission(path, **options)
+            made[key] = path
+        return made[key]
+    return get
+
+
+@pytest.fixture(scope='module')
+def plain_figures(recording, tmp_path_factory):
+    """What :func:`auv_viz.plot.make_figures` writes of the plain recording (dpi 50)."""
+    return plot.make_figures(recording(), tmp_path_factory.mktemp('fig') / 'fig', dpi=50)
+
+
+def test_series_are_what_was_written(recording):
+    s = plot.load_series(recording())
     assert list(s.vehicles) == ['auv0', 'auv1'] and s.leader == 'auv0'
     v1 = s.vehicles['auv1']
     assert v1.path.shape == (6, 3)
@@ -275,20 +299,18 @@ def test_series_are_what_was_written(tmp_path):
     np.testing.assert_allclose(s.links['auv0 -> auv1']['dropped'], [2, 4, 6, 8, 10])
 
 
-def test_formation_error_uses_final_path_points_as_offsets(tmp_path):
-    write_mission(tmp_path / 'm')
-    errors = plot.formation_error(plot.load_series(tmp_path / 'm'))
+def test_formation_error_uses_final_path_points_as_offsets(recording):
+    errors = plot.formation_error(plot.load_series(recording()))
     t, e = errors['auv1']
     np.testing.assert_allclose(t, np.arange(N) * 0.1)
     np.testing.assert_allclose(e, DRIFT * np.arange(N), atol=1e-9)  # the built-in drift
 
 
-def test_figures_written_with_units_and_depth_down(tmp_path):
+def test_figures_written_with_units_and_depth_down(recording, plain_figures):
     import matplotlib
 
     matplotlib.use('Agg')
-    write_mission(tmp_path / 'm')
-    report = plot.make_figures(tmp_path / 'm', tmp_path / 'fig', dpi=50)
+    report = plain_figures
     names = {p.stem for p in report.written}
     assert names == {'paths_3d', 'paths_top', 'tracking_error', 'yaw', 'formation_error',
                      'link_stats', 'clearance'}
@@ -296,7 +318,7 @@ def test_figures_written_with_units_and_depth_down(tmp_path):
     assert set(report.skipped) == {'world_tracks', 'navigation'}
     for p in report.written:
         assert p.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and p.stat().st_size > 5_000
-    s = plot.load_series(tmp_path / 'm')
+    s = plot.load_series(recording())
     fig = plot.fig_paths_3d(s)
     ax = fig.axes[0]
     lo, hi = ax.get_zlim()
@@ -316,12 +338,11 @@ def _labels(fig):
     return out
 
 
-def test_every_axis_names_its_unit_and_position_axes_their_frame(tmp_path):
+def test_every_axis_names_its_unit_and_position_axes_their_frame(recording):
     import matplotlib
 
     matplotlib.use('Agg')
-    write_mission(tmp_path / 'm')
-    s = plot.load_series(tmp_path / 'm')
+    s = plot.load_series(recording())
     errors = plot.formation_error(s)
     figs = {'paths_3d': plot.fig_paths_3d(s), 'paths_top': plot.fig_paths_top(s),
             'tracking_error': plot.fig_tracking_error(s), 'yaw': plot.fig_yaw(s),
@@ -343,17 +364,15 @@ def test_every_axis_names_its_unit_and_position_axes_their_frame(tmp_path):
     assert 'map_ned' in figs['yaw'].axes[0].get_ylabel()
 
 
-def test_formation_figure_marks_where_the_error_counts_from(tmp_path):
+def test_formation_figure_marks_where_the_error_counts_from(recording):
     import matplotlib
 
     matplotlib.use('Agg')
-    write_mission(tmp_path / 'm', approach=True)
-    s = plot.load_series(tmp_path / 'm')
+    s = plot.load_series(recording(approach=True))
     formed, counted = plot.formation_start(s)
     assert formed == pytest.approx(1.0 + metrics.SETTLE_S)  # joined at waypoint 1, then settle
     assert counted == formed
-    write_mission(tmp_path / 'lost', approach=True, lost_step=30)
-    s = plot.load_series(tmp_path / 'lost')
+    s = plot.load_series(recording(approach=True, lost_step=30))
     assert s.lost == {'auv1': (pytest.approx(3.0), 'planned loss')}
     assert plot.formation_start(s)[1] == pytest.approx(3.0)  # a fault counts from itself
 
@@ -383,12 +402,11 @@ def test_formation_figure_zooms_on_the_counted_part_when_the_approach_dwarfs_it(
     assert len(plot.fig_formation({'auv1': (t, np.full_like(t, 0.01))}, 'auv0', 50.0).axes) == 1
 
 
-def test_one_panel_per_link_with_shared_axes(tmp_path):
+def test_one_panel_per_link_with_shared_axes(recording):
     import matplotlib
 
     matplotlib.use('Agg')
-    write_mission(tmp_path / 'm')
-    s = plot.load_series(tmp_path / 'm')
+    s = plot.load_series(recording())
     fig = plot.fig_links(s.links)
     axes = [a for a in fig.axes if a.get_visible()]
     assert len(axes) == len(s.links) == 2
@@ -404,13 +422,12 @@ def test_one_panel_per_link_with_shared_axes(tmp_path):
     assert len([a for a in plot.fig_links(six).axes if a.get_visible()]) == 6
 
 
-def test_top_view_obstacles_are_discs_in_their_shells_below_the_tracks(tmp_path):
+def test_top_view_obstacles_are_discs_in_their_shells_below_the_tracks(recording):
     import matplotlib
     from matplotlib.patches import Circle
 
     matplotlib.use('Agg')
-    write_mission(tmp_path / 'm')
-    s = plot.load_series(tmp_path / 'm')
+    s = plot.load_series(recording())
     ax = plot.fig_paths_top(s).axes[0]
     circles = [p for p in ax.patches if isinstance(p, Circle)]
     discs = [c for c in circles if c.get_radius() == pytest.approx(RADIUS)]
@@ -423,12 +440,11 @@ def test_top_view_obstacles_are_discs_in_their_shells_below_the_tracks(tmp_path)
     assert min(ln.get_zorder() for ln in tracks) > max(c.get_zorder() for c in circles)
 
 
-def test_planned_and_reference_lines_are_drawn_above_the_flown_ones(tmp_path):
+def test_planned_and_reference_lines_are_drawn_above_the_flown_ones(recording):
     import matplotlib
 
     matplotlib.use('Agg')
-    write_mission(tmp_path / 'm')
-    s = plot.load_series(tmp_path / 'm')
+    s = plot.load_series(recording())
     for fig in (plot.fig_paths_3d(s), plot.fig_paths_top(s), plot.fig_yaw(s)):
         ax = fig.axes[0]
         lines = [ln for ln in ax.lines if len(np.atleast_1d(ln.get_xdata())) > 1]
@@ -455,31 +471,30 @@ def test_join_time_and_formed_at():
     assert metrics.formed_at({}, [], []) == 0.0
 
 
-def test_missing_topics_skip_figures_with_a_note(tmp_path):
-    write_mission(tmp_path / 'm', with_stats=False, with_obstacles=False, vehicles=('auv0',))
-    report = plot.make_figures(tmp_path / 'm', tmp_path / 'fig', dpi=30)
+def test_missing_topics_skip_figures_with_a_note(tmp_path, recording):
+    report = plot.make_figures(recording(**SPARSE), tmp_path / 'fig', dpi=30)
     assert {p.stem for p in report.written} == {'paths_3d', 'paths_top', 'tracking_error', 'yaw'}
     assert set(report.skipped) == {'obstacles', 'formation_error', 'link_stats', 'clearance',
                                    'world_tracks', 'navigation'}
 
 
-def test_cli_exit_codes(tmp_path, capsys, monkeypatch):
+def test_cli_exit_codes(tmp_path, recording, capsys, monkeypatch):
     monkeypatch.setattr(plot.Progress, 'AFTER_S', 0.0)   # progress from the start
-    write_mission(tmp_path / 'm', with_stats=False, with_obstacles=False, vehicles=('auv0',))
-    assert plot.main([str(tmp_path / 'm'), '--out', str(tmp_path / 'f'), '--dpi', '30']) == 0
+    sparse = recording(**SPARSE)
+    assert plot.main([str(sparse), '--out', str(tmp_path / 'f'), '--dpi', '30']) == 0
     assert (tmp_path / 'f' / 'yaw.png').exists()
     out, err = capsys.readouterr()
     assert out.splitlines() == [str(tmp_path / 'f' / f'{n}.png')
                                 for n in ('paths_3d', 'paths_top', 'tracking_error', 'yaw')]
     progress = err.splitlines()
-    assert progress[0] == f'auv-plot: reading {tmp_path / "m"} (151 messages)...'
+    assert progress[0] == f'auv-plot: reading {sparse} (151 messages)...'
     assert 'auv-plot: read 50 % (76 of 151 messages)' in progress
     assert 'auv-plot: drawing tracking_error.png (3/4)' in progress
     assert progress[-1].startswith('auv-plot: skipped')  # the notes come last, as before
     assert plot.main([str(tmp_path / 'nothing')]) == 2  # a bad bag: exit 2, as every bag tool
     assert 'auv-plot:' in capsys.readouterr().err
     monkeypatch.setattr(plot.Progress, 'AFTER_S', 1.0)   # the default: quick work says nothing
-    assert plot.main([str(tmp_path / 'm'), '--out', str(tmp_path / 'g'), '--dpi', '30']) == 0
+    assert plot.main([str(sparse), '--out', str(tmp_path / 'g'), '--dpi', '30']) == 0
     assert capsys.readouterr().err.splitlines()[-1].startswith('auv-plot: skipped')
     assert plot.main([str(tmp_path / 'nothing')]) == 2
     assert len(capsys.readouterr().err.splitlines()) == 1      # the error line alone
@@ -503,9 +518,8 @@ def expected_clearance(p: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.min(gaps, axis=0)
 
 
-def test_clearance_is_to_the_true_world_at_each_stamp(tmp_path):
-    write_mission(tmp_path / 'm', moving_world=True)
-    s = plot.load_series(tmp_path / 'm')
+def test_clearance_is_to_the_true_world_at_each_stamp(recording):
+    s = plot.load_series(recording(moving_world=True))
     world, recorded = plot.true_world(s)
     assert recorded and len(world) == 4
     np.testing.assert_array_equal(world.centers_at([0.0, 2.5]), MOVING_WORLD.centers_at([0, 2.5]))
@@ -524,9 +538,8 @@ def test_clearance_is_to_the_true_world_at_each_stamp(tmp_path):
     assert index[after] == 3 and gap[after] == pytest.approx(math.sqrt(8.0) - 1.0)
 
 
-def test_without_a_recorded_world_clearance_is_to_the_spheres_of_obstacles(tmp_path):
-    write_mission(tmp_path / 'm')
-    s = plot.load_series(tmp_path / 'm')
+def test_without_a_recorded_world_clearance_is_to_the_spheres_of_obstacles(recording):
+    s = plot.load_series(recording())
     world, recorded = plot.true_world(s)
     assert not recorded and len(world) == len(OBSTACLE_X)
     t, gap, _ = plot.clearance_series(s, world)['auv0']
@@ -537,12 +550,11 @@ def test_without_a_recorded_world_clearance_is_to_the_spheres_of_obstacles(tmp_p
     assert '/obstacles' in fig.axes[0].get_title()
 
 
-def test_clearance_figure_draws_l_min_contact_and_each_vehicles_minimum(tmp_path):
+def test_clearance_figure_draws_l_min_contact_and_each_vehicles_minimum(recording):
     import matplotlib
 
     matplotlib.use('Agg')
-    write_mission(tmp_path / 'm', moving_world=True)
-    s = plot.load_series(tmp_path / 'm')
+    s = plot.load_series(recording(moving_world=True))
     clear = plot.clearance_series(s, plot.true_world(s)[0])
     fig = plot.fig_clearance(clear, s.safety_distance)
     ax = fig.axes[0]
@@ -566,9 +578,8 @@ def test_clearance_figure_draws_l_min_contact_and_each_vehicles_minimum(tmp_path
     assert len(zoomed.axes) == 2 and zoomed.axes[1].get_ylim()[1] == pytest.approx(4 * SAFETY)
 
 
-def test_world_tracks_are_read_and_measured_against_the_truth(tmp_path):
-    write_mission(tmp_path / 'm', moving_world=True)
-    s = plot.load_series(tmp_path / 'm')
+def test_world_tracks_are_read_and_measured_against_the_truth(recording):
+    s = plot.load_series(recording(moving_world=True))
     assert set(s.tracks) == {'auv0'}
     tr = s.tracks['auv0']
     assert len(tr.t) == 3 * len(range(0, N, 5))
@@ -580,16 +591,16 @@ def test_world_tracks_are_read_and_measured_against_the_truth(tmp_path):
     np.testing.assert_allclose(plot.track_errors(tr, s.world), 0.5, atol=1e-9)
 
 
-def test_moving_world_recording_draws_clearance_and_the_tracks_top_view(tmp_path):
+def test_moving_world_recording_draws_clearance_and_the_tracks_top_view(tmp_path, recording):
     import matplotlib
     from matplotlib.patches import Circle
 
     matplotlib.use('Agg')
-    write_mission(tmp_path / 'm', moving_world=True)
-    report = plot.make_figures(tmp_path / 'm', tmp_path / 'fig', dpi=40)
+    moving = recording(moving_world=True)
+    report = plot.make_figures(moving, tmp_path / 'fig', dpi=40)
     assert {'clearance', 'world_tracks'} <= {p.stem for p in report.written}
     assert set(report.skipped) == {'navigation'}          # the belief is the truth
-    s = plot.load_series(tmp_path / 'm')
+    s = plot.load_series(moving)
     ax = plot.fig_world_tracks(s, s.world).axes[0]
     assert 'median 0.5 m' in ax.get_title()
     uncharted = [ln for ln in ax.lines if ln.get_color() == plot.UNCHARTED_COLOR]
@@ -609,9 +620,8 @@ def test_moving_world_recording_draws_clearance_and_the_tracks_top_view(tmp_path
 # --------------------------------------------------------------------------- navigation
 
 
-def test_a_belief_of_its_own_is_read_with_its_covariance_fixes_and_station(tmp_path):
-    write_mission(tmp_path / 'm', navigation=True)
-    s = plot.load_series(tmp_path / 'm')
+def test_a_belief_of_its_own_is_read_with_its_covariance_fixes_and_station(recording):
+    s = plot.load_series(recording(navigation=True))
     nav = plot.navigation_series(s)
     assert set(nav) == {'auv0', 'auv1'}
     k = np.arange(N)
@@ -637,33 +647,32 @@ def test_the_bound_is_three_sigma_of_the_covariances_trace():
     assert np.isnan(plot.error_bound(-P))
 
 
-def test_a_belief_that_is_the_truth_draws_nothing_new(tmp_path):
+def test_a_belief_that_is_the_truth_draws_nothing_new(tmp_path, recording, plain_figures):
     import matplotlib
 
     matplotlib.use('Agg')
-    write_mission(tmp_path / 'plain')
-    write_mission(tmp_path / 'truth', truth=True)
-    for name in ('plain', 'truth'):
-        s = plot.load_series(tmp_path / name)
+    for path in (recording(), recording(truth=True)):
+        s = plot.load_series(path)
         assert not any(v.navigates for v in s.vehicles.values())
         assert plot.navigation_series(s) == {} and s.usbl is None
-    plain = plot.make_figures(tmp_path / 'plain', tmp_path / 'f1', dpi=30)
-    truth = plot.make_figures(tmp_path / 'truth', tmp_path / 'f2', dpi=30)
+    plain = plain_figures
+    truth = plot.make_figures(recording(truth=True), tmp_path / 'f2', dpi=30)
     assert [p.name for p in truth.written] == [p.name for p in plain.written]
     assert 'navigation' not in {p.stem for p in truth.written}
     assert 'belief' in truth.skipped['navigation']
 
 
-def test_the_navigation_figure_draws_errors_under_their_bounds_fixes_and_tracks(tmp_path):
+def test_the_navigation_figure_draws_errors_under_their_bounds_fixes_and_tracks(tmp_path,
+                                                                                recording):
     import matplotlib
     from matplotlib.collections import PolyCollection
 
     matplotlib.use('Agg')
-    write_mission(tmp_path / 'm', navigation=True)
-    report = plot.make_figures(tmp_path / 'm', tmp_path / 'fig', dpi=30)
+    navigating = recording(navigation=True)
+    report = plot.make_figures(navigating, tmp_path / 'fig', dpi=30)
     assert 'navigation' in {p.stem for p in report.written}
     assert 'navigation' not in report.skipped
-    s = plot.load_series(tmp_path / 'm')
+    s = plot.load_series(navigating)
     nav = plot.navigation_series(s)
     fig = plot.fig_navigation(s, nav)
     ae, at = fig.axes
