@@ -37,7 +37,7 @@ ONE_WORKER = {'test_cli_pipes', 'test_shipped_missions', 'test_bench_tracking', 
               'test_optimizer_plugin', 'test_comms_fault', 'test_architecture', 'test_bag_plot'}
 #: Fixtures of a wider scope inside modules whose other tests may spread.
 ONE_WORKER_FIXTURES = {'seed7', 'seed7_shared', 'seed8_live', 'big_recording', 'cut_off_twin',
-                       'resumed'}
+                       'resumed', 'controls_sweep'}
 #: Modules handed out first, longest first (wall seconds on one worker of ``make test``: a
 #: module fixture's flights, a build), so that neither worker is left with a long one while
 #: the other has finished; the rest follow in collection order. ``make test`` keeps this order

@@ -5,6 +5,8 @@ slow follower breaks the formation, with messages the fleet waits for it, and wi
 nothing needs messages), and the two ways of flying a run agreeing with each other.
 The real sweep is a benchmark, not a test."""
 
+import contextlib
+import io
 import json
 import math
 from pathlib import Path
@@ -54,11 +56,34 @@ def test_a_bad_mission_file_is_one_line_before_anything_flies(tmp_path, capsys):
     assert out == '' and len(err.strip().splitlines()) == 1 and 'safety_distance' in err
 
 
-def test_tiny_sweep_json_files_and_the_ablation(tmp_path, capsys):
-    code = formation.main([*SMALL, '--cases', 'nominal,slow-follower', '--models', 'bernoulli',
-                           '--dropouts', '1,0', '--json', '--workers', '2', '--laws', '',
-                           '--out', str(tmp_path)])
-    out, err = capsys.readouterr()
+@pytest.fixture(scope='module')
+def tiny_sweep(tmp_path_factory):
+    """Nominal and slow follower at dropout 1 and 0 on the twin, flown once into a folder:
+    exit code, stdout, stderr and the folder. One Dask worker: a second adds its start-up
+    CPU and saves only wall time."""
+    out = tmp_path_factory.mktemp('tiny')
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        code = formation.main([*SMALL, '--cases', 'nominal,slow-follower', '--models',
+                               'bernoulli', '--dropouts', '1,0', '--json', '--workers', '1',
+                               '--laws', '', '--out', str(out)])
+    return code, stdout.getvalue(), stderr.getvalue(), out
+
+
+@pytest.fixture(scope='module')
+def cut_off_twin(tiny_sweep) -> tuple[formation.Spec, formation.Run]:
+    """The slow follower cut off from every message, fault at 10 s, on the twin: the tiny
+    sweep's flight, read back from its runs.jsonl as the sweep itself reads it (conftest.py
+    keeps the tests of this fixture on one worker)."""
+    spec = formation.Spec('slow-follower', formation.Channel('bernoulli', 1.0), 1, TRIO,
+                          fault_at=10.0)
+    journal = (tiny_sweep[3] / 'runs.jsonl').read_text().splitlines()
+    [row] = [r for r in map(json.loads, journal) if r['id'] == spec.key()]
+    return spec, formation.run_of(spec, row)
+
+
+def test_tiny_sweep_json_files_and_the_ablation(tiny_sweep, cut_off_twin):
+    code, out, err, tmp_path = tiny_sweep
     result = json.loads(out)
     assert result['safety_distance'] == 5.0       # trio's l_min
     runs = result['runs']
@@ -69,6 +94,10 @@ def test_tiny_sweep_json_files_and_the_ablation(tmp_path, capsys):
         assert r['model'] == 'bernoulli' and r['seed'] == 1 and r['completed'] is True
         assert r['min_separation_m'] > 2 * 5.0 and r['min_clearance_m'] > 0
         assert r['formation_error_max_m'] >= r['formation_error_rms_m'] >= 0
+    # the run the graph checks below compare with is this table's
+    twin = cut_off_twin[1]
+    assert (twin.completed, twin.formation_error_rms_m) == (
+        runs[3]['completed'], runs[3]['formation_error_rms_m'])
     rms = {(r['case'], r['dropout']): r['formation_error_rms_m'] for r in runs}
     # the mechanism: with no message the slow follower falls out of its slot; with every
     # message the fleet waits for it
@@ -139,15 +168,6 @@ def test_targets_fail_when_the_figure_misses():
     bad = formation.targets(formation.cells([run(2.5), run(2.6, completed=False)]), None)
     assert [t.ok for t in ok] == [True] * 4
     assert [t.ok for t in bad] == [False, False, True, False]
-
-
-@pytest.fixture(scope='module')
-def cut_off_twin() -> tuple[formation.Spec, formation.Run]:
-    """The slow follower cut off from every message, fault at 10 s, flown once on the twin
-    for both graph checks below (conftest.py keeps them on one worker)."""
-    spec = formation.Spec('slow-follower', formation.Channel('bernoulli', 1.0), 1, TRIO,
-                          fault_at=10.0)
-    return spec, formation.fly_twin(spec)
 
 
 def test_the_graph_check_fails_when_the_graph_differs(cut_off_twin):

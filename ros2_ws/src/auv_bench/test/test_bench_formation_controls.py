@@ -1,6 +1,8 @@
 """The formation sweep on the sweep engine: resume, the consensus-law controls, the generated
 fault missions and the wide-area case (on the twin; the trio mission keeps each flight short)."""
 
+import contextlib
+import io
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -17,13 +19,23 @@ REPO = Path(__file__).resolve().parents[4]
 TRIO = str(REPO / 'tests' / 'data' / 'trio-mission.yaml')
 CONTROLS = ['--same-source', TRIO, '--fault-at', '10', '--quick', '--no-graph-check',
             '--cases', 'slow-follower', '--models', 'bernoulli', '--dropouts', '0,1',
-            '--workers', '2', '--json']
+            '--workers', '1', '--json']   # a second Dask worker adds its start-up CPU
 
 
-def test_the_controls_fly_beside_the_law_and_a_rerun_flies_nothing_again(tmp_path, capsys):
-    assert formation.main([*CONTROLS, '--out', str(tmp_path)]) in (0, 1)
-    out, err = capsys.readouterr()
-    result = json.loads(out)
+@pytest.fixture(scope='module')
+def controls_sweep(tmp_path_factory):
+    """The slow follower at dropout 0 and 1 with both law controls at 0, flown once into a
+    folder (conftest.py keeps this module on one worker): the JSON, stderr and the folder."""
+    out = tmp_path_factory.mktemp('controls')
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        code = formation.main([*CONTROLS, '--out', str(out)])
+    return code, json.loads(stdout.getvalue()), stderr.getvalue(), out
+
+
+def test_the_controls_fly_beside_the_law_and_a_rerun_flies_nothing_again(controls_sweep, capsys):
+    code, result, err, tmp_path = controls_sweep
+    assert code in (0, 1)
     # the shipped law at dropout 0 and 1, each control at dropout 0 only
     assert [(r['case'], r['dropout']) for r in result['runs']] == [
         ('slow-follower', 0.0), ('slow-follower', 1.0)]
@@ -59,15 +71,18 @@ def test_the_controls_fly_beside_the_law_and_a_rerun_flies_nothing_again(tmp_pat
     assert len((tmp_path / 'runs.jsonl').read_text().splitlines()) == 5
 
 
-def test_a_law_override_reaches_the_consensus_and_the_shipped_law_is_the_default():
+def test_a_law_override_reaches_the_consensus_and_the_shipped_law_is_the_default(controls_sweep):
     spec = formation.Spec('slow-follower', formation.Channel('bernoulli', 0.0), 1, TRIO,
                           fault_at=10.0)
     assert spec.consensus is None and spec.id == 'slow-follower_bernoulli_p0_s1'
     off = replace(spec, law='no-eq40')
     assert off.consensus == {'beta': 0.0, 'delta_c': 0.0} and off.id.endswith('_no-eq40')
     assert off.key() != spec.key()
-    full, cut = formation.fly_twin(spec), formation.fly_twin(off)
-    assert cut.formation_error_rms_m != full.formation_error_rms_m
+    # both flown on the twin by the sweep (fly_one: these very specs) in the fixture
+    _, result, _, _ = controls_sweep
+    full = next(r for r in result['runs'] if r['dropout'] == 0.0)
+    cut = next(r for r in result['control_runs'] if r['law'] == 'no-eq40')
+    assert cut['formation_error_rms_m'] != full['formation_error_rms_m']
 
 
 def test_generated_missions_are_seeded_valid_and_faulted():

@@ -1,6 +1,12 @@
 """auv-bench tracking's plant-mismatch sweep: the JSON rows, what they must show (sgn chatters,
 mismatch costs accuracy, the switching term buys the robustness, the 20 % targets), and one short
-flight through the real nodes with a mismatched plant that must match the in-process run."""
+flight through the real nodes with a mismatched plant that must match the in-process run.
+
+The benchmark flies the whole 260 s manoeuvre; the tests fly its first part. The sweep's
+properties (the rows' keys and bounds, sgn's chattering, the error growing with the mismatch)
+show from the first seconds after the transient: 40 s of the speed-up. The targets and the
+ablation need a flight well past 100 s: 150 s take the speed-up, the cruise and the whole 90
+degree turn."""
 
 import json
 import math
@@ -15,17 +21,31 @@ from auv_control.smc import SmcGains, reaching_time_bound
 
 REF = tr.manoeuvre()
 INITIAL = np.array(tr.START) + np.array(tr.OFFSET)
+SHORT_STEPS = 400                                   # 40 s: 10 s after the transient
+LONG_STEPS = 1500                                   # 150 s: through the turn
+SHORT = tuple(a[: SHORT_STEPS + 1] for a in REF)
+LONG = tuple(a[: LONG_STEPS + 1] for a in REF)
 
 
 @pytest.fixture(scope='module')
-def sweep():
-    rows = tr.mismatch_sweep(REF, INITIAL)
-    return json.loads(json.dumps([r.as_json() for r in rows]))      # as --json prints them
+def sweep_rows():
+    """Every percent and law of the sweep, on the short flight."""
+    return tr.mismatch_sweep(SHORT, INITIAL)
 
 
 @pytest.fixture(scope='module')
-def ablation():
-    return tr.mismatch_ablation(REF, INITIAL).as_json()
+def sweep(sweep_rows):
+    return json.loads(json.dumps([r.as_json() for r in sweep_rows]))   # as --json prints them
+
+
+@pytest.fixture(scope='module')
+def long_rows():
+    """The rows the targets and the ablation judge (nominal, 20 % with and without K), on
+    the long flight, as --json prints them."""
+    rows = {'nominal': tr.mismatch_row(LONG, INITIAL, 0, tr.Law.BOUNDARY_LAYER),
+            'target': tr.mismatch_row(LONG, INITIAL, tr.TARGET_PERCENT, tr.Law.BOUNDARY_LAYER),
+            'ablation': tr.mismatch_ablation(LONG, INITIAL)}
+    return json.loads(json.dumps({k: r.as_json() for k, r in rows.items()}))
 
 
 def rows_of(sweep, law):
@@ -60,22 +80,23 @@ def test_tracking_error_grows_with_the_mismatch(sweep):
     assert sgn[-1] > sgn[0], sgn
 
 
-def test_the_switching_term_is_what_holds_the_vehicle_at_20_percent(sweep, ablation):
-    with_k = tr.row_of(sweep, 20, tr.Law.BOUNDARY_LAYER)
+def test_the_switching_term_is_what_holds_the_vehicle_at_20_percent(long_rows):
+    with_k, ablation = long_rows['target'], long_rows['ablation']
     assert list(ablation) == list(with_k)
     assert ablation['rms_position_m'] > 5 * with_k['rms_position_m'], (ablation, with_k)
     assert ablation['rms_yaw_rad'] > 2 * with_k['rms_yaw_rad']
-    # without K the surface keeps leaving its layer long after the start
+    # without K the surface keeps leaving its layer long after the start (null: still
+    # outside at the end of the 150 s flight)
     assert ablation['reaching_time_s'] is None or ablation['reaching_time_s'] > 100.0
     assert ablation['reaching_bound_s'] is None          # eq. 32 needs K > 0
 
 
-def test_the_issue_targets_at_20_percent_and_the_nominal_bound(sweep):
-    row = tr.row_of(sweep, 20, tr.Law.BOUNDARY_LAYER)
+def test_the_issue_targets_at_20_percent_and_the_nominal_bound(long_rows):
+    row = long_rows['target']
     assert row['rms_position_m'] <= 0.5
     assert row['reaching_time_s'] <= row['reaching_bound_s']
     # the mismatch's bound is longer than the nominal one, which it reduces to at 0 %
-    nominal = tr.row_of(sweep, 0, tr.Law.BOUNDARY_LAYER)
+    nominal = long_rows['nominal']
     # s(t_0) needs only the first step: the start and the reference's first sample
     s0 = tr.core_run('sat', tuple(a[:2] for a in REF), INITIAL).surface[0]
     outside = np.abs(s0) > np.array(SmcGains().phi)
@@ -97,12 +118,12 @@ def test_reaching_time_is_when_the_surface_enters_its_layer_for_good():
 
 
 @pytest.mark.ros
-def test_a_mismatched_plant_flown_through_the_nodes_matches_the_core_run(tmp_path: Path):
+def test_a_mismatched_plant_flown_through_the_nodes_matches_the_core_run(sweep_rows,
+                                                                          tmp_path: Path):
     """40 s of the manoeuvre through auv-clock, auv-sim (plant factors as a parameter) and
     auv-controller over DDS: equal to the in-process run of that plant, unlike the nominal."""
-    steps = 400
-    ref = tuple(a[: steps + 1] for a in REF)
-    row = tr.mismatch_row(ref, INITIAL, 20, tr.Law.BOUNDARY_LAYER)
+    ref = SHORT
+    row = next(r for r in sweep_rows if r.percent == 20 and r.law is tr.Law.BOUNDARY_LAYER)
     assert row.worst_corner != tr.NOMINAL
     run = tr.dds_run(int(os.environ['AUV_TEST_DOMAIN_ID']), ref, INITIAL, tmp_path,
                     timeout=60.0, plant=row.worst_corner)

@@ -267,6 +267,9 @@ def test_main_with_every_suite_on_stand_in_peers(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(peers_libs, 'ompl_reference', fake_ompl)
     argv = ['--quick', '--seeds', '2', '--out', str(tmp_path), '--population', '8',
             '--iterations', '4']
+    reports = []
+    real_run = peers.run
+    monkeypatch.setattr(peers, 'run', lambda args: reports.append(real_run(args)) or reports[-1])
     assert peers.main(argv + ['--json']) == 0
     report = json.loads(capsys.readouterr().out)
     for key in ('mealpy_speedup', 'mealpy_cost_ratio', 'pygad_speedup', 'pygad_cost_ratio',
@@ -284,6 +287,8 @@ def test_main_with_every_suite_on_stand_in_peers(tmp_path, monkeypatch, capsys):
     assert e['greedy_speedup'] == pytest.approx(2.0 / e['greedy_time'])
     assert report['pygad']['paper-free']['peer_time_one_per_call'] == 3.0
     assert set(report['targets']) == set(peers.TARGETS)
+    # the table of that same report through main's text path (the suites are not run again)
+    monkeypatch.setattr(peers, 'run', lambda args: reports[0])
     assert peers.main(argv) == 0
     text = capsys.readouterr().out
     assert 'Like for like' in text and '| random-40 | 40 |' in text

@@ -109,7 +109,8 @@ def test_sim_time_is_nan_outside_the_flight_and_monotonic_inside():
 
 
 def test_monitor_budget_is_its_stated_storage_and_the_fill_agrees():
-    one = soak.monitor_budget(1, 100_000_000, 100, 9000)
+    # the stated cost is per step whatever the window: one vehicle's needs no long fill
+    one = soak.monitor_budget(1, 100_000_000, 0, 1)
     three = soak.monitor_budget(3, 100_000_000, 100, 9000)
     assert one['bytes_per_step'] == 64 and three['bytes_per_step'] == 192
     # the fill allocates two 4096-step chunks per table in the window: the statement holds
