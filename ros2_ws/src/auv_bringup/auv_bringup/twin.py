@@ -166,6 +166,7 @@ class _Onboard:
         self.world = world_settings(values, s.dt)
         assert self.world is not None
         self.model = WorldModel(self.world.tracker)
+        self.model.set_chart(*chart)
         self.budget = budget_settings(values)
         self.replan = replan_settings(values, s.dt)
         self.latency_s = schedule_settings(values, len(s.names)).latency_steps * s.dt

@@ -252,6 +252,8 @@ class FormationNode(Node):
             self._obstacles = previous
             self.bad.bad('/obstacles', 'refused by the smoother', _KEEP_OBSTACLES, error)
             return
+        if self.model is not None:      # the sonar's returns of a charted sphere are the chart
+            self.model.set_chart(centers, radii)
         self.bad.valid('/obstacles')
 
     def _rebuild(self) -> str | None:

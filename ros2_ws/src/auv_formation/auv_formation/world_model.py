@@ -11,7 +11,9 @@ map_ned) of the hull:
    (s_r the range noise [m], s_b the bearing noise [rad], s_0 a floor for the sphere fit);
 2. a detection within ``neighbour_gate + neighbour_speed x age`` of a position a neighbour
    reported (what the channel delivered, ``age`` s old, at most ``neighbour_max_age``) is
-   that neighbour, and dropped;
+   that neighbour, and dropped; so is a detection whose centre lies inside a charted sphere
+   (:meth:`WorldModel.set_chart`): the vehicle knows that obstacle already, and a track of it
+   would carry a velocity fitted to noise that moves a static sphere into the path;
 3. each track is predicted to t by a constant-velocity Kalman filter (state: centre and
    velocity, 6 x 6 covariance; white-noise acceleration of density ``accel_sigma``^2);
 4. detections and tracks are paired by gated global nearest neighbour: every pair whose
@@ -180,7 +182,7 @@ class PingResult:
     ----------
     assigned : (K,) ndarray of int
         Per detection: the own track id it updated, started or was absorbed by; -1 if it was
-        dropped as a neighbour, -2 if it was not finite.
+        dropped as a neighbour, -2 if it was not finite, -3 if it is a charted obstacle.
     born : tuple of int
         Ids of the tracks it started.
     confirmed : tuple of int
@@ -284,6 +286,25 @@ class WorldModel:
         self._next_id = 0
         self._heard: dict[tuple[int, int], _Heard] = {}
         self.last_sent: dict[int, int] = {}           # own track id -> step last shared
+        self._chart_centers = np.zeros((0, 3))
+        self._chart_radii = np.zeros(0)
+
+    def set_chart(self, centers: ArrayLike, radii: ArrayLike) -> None:
+        """The charted spheres: a detection whose centre lies inside one is that obstacle,
+        known already, and starts no track.
+
+        Parameters
+        ----------
+        centers : (M, 3) array_like
+            Sphere centres [m, map_ned].
+        radii : (M,) array_like
+            Their radii [m].
+        """
+        self._chart_centers = np.asarray(centers, dtype=float).reshape(-1, 3)
+        self._chart_radii = np.asarray(radii, dtype=float).reshape(-1)
+        if len(self._chart_radii) != len(self._chart_centers):
+            raise ValueError(f'{len(self._chart_centers)} chart centres but '
+                             f'{len(self._chart_radii)} radii')
 
     # ------------------------------------------------------------------ own tracks
 
@@ -362,6 +383,11 @@ class WorldModel:
                 gate = p.neighbour_gate + p.neighbour_speed * np.maximum(ages, 0.0)
                 d = np.linalg.norm(Z[:, None, :] - N[None], axis=2)       # (K, N)
                 keep &= ~(d < gate[None]).any(axis=1)
+        if len(self._chart_radii) and K:
+            d = np.linalg.norm(Z[:, None, :] - self._chart_centers[None], axis=2)   # (K, M)
+            charted = keep & (d < self._chart_radii[None]).any(axis=1)
+            assigned[charted] = -3
+            keep &= ~charted
         self._predict(t)
         self.t = t
         idx = np.flatnonzero(keep)
