@@ -12,3 +12,7 @@ class ScenarioError(PlannerError, ParameterError):
 
     The message names the file, the key (dotted path) and the offending value.
     """
+
+
+class PlannerConfigError(PlannerError, ParameterError):
+    """A planner setting is out of range; the message names the setting and the value."""

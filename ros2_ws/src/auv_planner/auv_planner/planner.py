@@ -17,10 +17,9 @@ from typing import NamedTuple
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-from auv_common.errors import ParameterError
 from auv_planner.cost import CostConfig, CostMode, PathCost
 from auv_planner.encoding import Encoder, Encoding, make_encoder
-from auv_planner.errors import PlannerError
+from auv_planner.errors import PlannerConfigError, PlannerError  # noqa: F401  (re-exported)
 from auv_planner.optimizers import Algorithm, call, is_registered, registered_names, resolve
 from auv_planner.polish import polish_path
 from auv_planner.roadmap import planned_checks, resample, roadmap_path
@@ -37,10 +36,6 @@ ROADMAP = {'per_sphere': 8, 'max_surface_nodes': 240, 'n_free': 40, 'k': 10, 'ma
 # recording on another machine (or beside a benchmark that had set the variable). Planning runs
 # BLAS on one thread; the controller is made after numpy's and scipy's BLAS are both loaded.
 _BLAS = ThreadpoolController()
-
-
-class PlannerConfigError(PlannerError, ParameterError):
-    """A planner setting is out of range; the message names the setting and the value."""
 
 
 @dataclass(frozen=True)

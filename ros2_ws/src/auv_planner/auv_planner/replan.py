@@ -52,9 +52,9 @@ from auv_common.detour import (  # noqa: F401  (re-exported: the planner's detou
 )
 from auv_planner.cost import CostConfig, PathCost
 from auv_planner.encoding import Encoding, make_encoder
+from auv_planner.errors import PlannerConfigError
 from auv_planner.optimizers import Algorithm, call, is_registered, registered_names, resolve
-from auv_planner.planner import PlannerConfigError
-from auv_planner.roadmap import resample
+from auv_planner.polyline import resample
 
 # A re-plan's bytes must not depend on the BLAS thread count (the cost's matrix products sum
 # in another order on more threads), for the reason auv_planner.planner gives.

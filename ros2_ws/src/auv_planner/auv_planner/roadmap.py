@@ -30,6 +30,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from auv_planner.cost import CHUNK_ELEMENTS, SphereGeometry
+from auv_planner.polyline import resample  # noqa: F401  (re-exported: the seeding API)
 
 SHORTCUT_CHECKS = 128
 
@@ -159,11 +160,3 @@ def roadmap_path(scenario, frame: np.ndarray, half_width: float, rng: np.random.
         out.append(pts[nxt])
         cur = nxt
     return RoadmapResult(np.stack(out), checks)
-
-
-def resample(path: np.ndarray, n_interior: int) -> np.ndarray:
-    """(P, 3) polyline -> (n_interior + 2, 3) points equally spaced along its arc length."""
-    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    q = np.linspace(0.0, s[-1], n_interior + 2)
-    return np.stack([np.interp(q, s, path[:, c]) for c in range(3)], axis=1)
