@@ -9,6 +9,10 @@ PACKAGES := $(wildcard ros2_ws/src/auv_*)
 # DDS stays on this machine, whatever the caller's environment says.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export MPLBACKEND := Agg
+# Python writes its bytecode caches (git-ignored) whatever the caller's environment says: with
+# PYTHONDONTWRITEBYTECODE set, each of the suite's several hundred processes compiles every
+# workspace module it imports from source again.
+unexport PYTHONDONTWRITEBYTECODE
 
 .PHONY: setup lint test test-fast coverage demo bench bench-peers test-peers clean
 
