@@ -69,7 +69,7 @@ UNTIL = '--until 15'
 
 #: Every README command (as written, without its comment) and how it runs here.
 TABLE: dict[str, Run] = {
-    'make demo': Run('make -n: the target and its recipe (the demo flies five whole missions)',
+    'make demo': Run('make -n: the target and its recipe (the demo flies six whole missions)',
                      replace='make -n demo'),
     'make test': Run('make -n: the target and its recipe (the suite this test belongs to)',
                      replace='make -n test'),

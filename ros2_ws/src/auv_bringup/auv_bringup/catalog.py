@@ -27,9 +27,12 @@ WIDE_AREA_MISSIONS = ('wide-area-acoustic',)
 NAVIGATION_TWINS = tuple(f'{name}-ins' for name in PAPER_MISSIONS)
 #: A survey that leaves the USBL station's range for a stretch.
 SURVEY_MISSIONS = ('survey-ins',)
+#: Paper missions in a world that moves: obstacles off the chart (submersibles crossing the
+#: path, a pop-up), seen through each vehicle's sonar and re-planned around in the lockstep.
+DYNAMIC_MISSIONS = ('paper-moderate-same-source-uncharted', 'paper-rich-same-source-traffic')
 #: Every shipped mission by name, as :func:`shipped_missions` finds their files.
 SHIPPED_MISSIONS = (PAPER_MISSIONS + ACOUSTIC_TWINS + WIDE_AREA_MISSIONS + NAVIGATION_TWINS
-                    + SURVEY_MISSIONS)
+                    + SURVEY_MISSIONS + DYNAMIC_MISSIONS)
 
 
 def find_mission(name: str | Path) -> Path:

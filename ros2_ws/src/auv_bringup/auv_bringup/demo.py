@@ -1,5 +1,6 @@
-"""``make demo``: the paper's four formation missions, and the rich one again with no vehicle
-knowing where it is (navigation on its own sensors), recorded, plotted and summarised.
+"""``make demo``: the paper's four formation missions, the rich one again with no vehicle
+knowing where it is (navigation on its own sensors), and again in traffic (obstacles off the
+chart, seen by sonar and re-planned around), recorded, plotted and summarised.
 
 Each mission flies through the full graph with the default seed, records to ``bags/<mission>/``
 (a previous recording of the same mission is replaced), draws its figures into
@@ -23,8 +24,9 @@ from auv_bringup.summary import format_summary, format_table
 from auv_common.cli import pipe_safe
 from auv_common.process import find_executable
 
-#: What ``make demo`` flies: the paper's missions, then a navigation twin of the rich one.
-DEMO_MISSIONS = (*PAPER_MISSIONS, 'paper-rich-same-source-ins')
+#: What ``make demo`` flies: the paper's missions, then a navigation twin of the rich one and
+#: the rich one in traffic.
+DEMO_MISSIONS = (*PAPER_MISSIONS, 'paper-rich-same-source-ins', 'paper-rich-same-source-traffic')
 
 
 @pipe_safe
