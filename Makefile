@@ -34,8 +34,9 @@ lint: setup
 # `make test-fast` leaves out the slow tier (whole missions, campaigns).
 PYTEST := $(BIN)/python -m pytest -n 2 --dist loadgroup --no-loadscope-reorder
 
+# The fifteen slowest tests at the end of every run: where a contributor's wait goes.
 test: setup lint
-	$(PYTEST)
+	$(PYTEST) --durations=15
 
 test-fast: setup
 	$(PYTEST) -m 'not slow'
