@@ -499,17 +499,23 @@ def _unregistered() -> str:
     return f'not a registered optimizer (registered: {", ".join(registered_names())})'
 
 
+def _named(raw: object, key: str, what: str, shape: str) -> list[tuple[str, object]]:
+    """The (name, value) pairs of a campaign axis of named entries (``faults``,
+    ``navigation``): a non-empty mapping whose names are labels fit for a run id."""
+    if not isinstance(raw, Mapping) or not raw:
+        raise ScenarioError(key, f'must be a mapping of named {what}s ({shape})', raw)
+    for name in raw:
+        if not isinstance(name, str) or not _LABEL.fullmatch(name):
+            raise ScenarioError(f'{key}.{name}', f"a {what} name is letters, digits, '_', '.', "
+                                "'+', '-'", name)
+    return list(raw.items())
+
+
 def _faults(raw: object) -> tuple[FaultSet, ...]:
     if raw is None:
         return (FaultSet(MISSION_FAULTS, None),)
-    if not isinstance(raw, Mapping) or not raw:
-        raise ScenarioError('faults', 'must be a mapping of named fault sets '
-                            '(name: [fault, ...])', raw)
     sets = []
-    for name, entries in raw.items():
-        if not isinstance(name, str) or not _LABEL.fullmatch(name):
-            raise ScenarioError(f'faults.{name}', 'a fault set name is letters, digits, '
-                                "'_', '.', '+', '-'", name)
+    for name, entries in _named(raw, 'faults', 'fault set', 'name: [fault, ...]'):
         key = f'faults.{name}'
         if not isinstance(entries, list):
             raise ScenarioError(key, 'must be a list of faults (may be empty)', entries)
@@ -523,17 +529,12 @@ def _faults(raw: object) -> tuple[FaultSet, ...]:
 def _navigation(raw: object) -> tuple[NavigationSet, ...]:
     if raw is None:
         return (NavigationSet(MISSION_NAVIGATION),)
-    if not isinstance(raw, Mapping) or not raw:
-        raise ScenarioError('navigation', 'must be a mapping of named navigation blocks '
-                            '(name: {model: ..., fixes: [...]})', raw)
     blocks = []
-    for name, block in raw.items():
-        if not isinstance(name, str) or not _LABEL.fullmatch(name):
-            raise ScenarioError(f'navigation.{name}', 'a navigation block name is letters, '
-                                "digits, '_', '.', '+', '-'", name)
+    for name, block in _named(raw, 'navigation', 'navigation block',
+                              'name: {model: ..., fixes: [...]}'):
         if not isinstance(block, Mapping):
             raise ScenarioError(f'navigation.{name}', 'must be a navigation block (a mapping, '
-                                'as under a mission\'s navigation:)', block)
+                                "as under a mission's navigation:)", block)
         blocks.append(NavigationSet(name, dict(block)))
     return tuple(blocks)
 
