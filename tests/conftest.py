@@ -5,11 +5,11 @@ Processes inherit the root conftest's environment (LOCALHOST discovery, a test R
 
 from __future__ import annotations
 
-import os
 import subprocess
 from pathlib import Path
 
 import pytest
+from rostools import ros_session
 
 from auv_common.process import Supervisor
 
@@ -43,12 +43,5 @@ def processes(tmp_path):
 @pytest.fixture
 def ros_context():
     """An isolated rclpy context on the test domain; yields (rclpy, context)."""
-    import rclpy
-    from rclpy.context import Context
-
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=int(os.environ['ROS_DOMAIN_ID']))
-    try:
-        yield rclpy, ctx
-    finally:
-        rclpy.try_shutdown(context=ctx)
+    with ros_session() as ros:
+        yield ros

@@ -5,9 +5,26 @@ test that feeds them to a node checks the node against the documented layout, no
 node's own encoder.
 """
 
+import contextlib
+import os
 import signal
 import time
 from pathlib import Path
+
+
+@contextlib.contextmanager
+def ros_session():
+    """An isolated rclpy context on the test domain, for a fixture of any scope; yields
+    (rclpy, context) and shuts the context down on leaving."""
+    import rclpy
+    from rclpy.context import Context
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(os.environ['ROS_DOMAIN_ID']))
+    try:
+        yield rclpy, ctx
+    finally:
+        rclpy.try_shutdown(context=ctx)
 
 
 def spin_until(executor, predicate, timeout: float) -> bool:

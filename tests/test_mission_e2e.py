@@ -8,22 +8,20 @@ rosbags). Tests of one flight share it (module fixtures: ``seed7``, ``seed7_shar
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import pytest
 import yaml
 from rosbags.typesys import Stores, get_typestore
-from rostools import descendants, spin_until
+from rostools import descendants, ros_session, spin_until
 
 from auv_bringup.graph import SCENE_PERIOD_S, GraphOptions
 from auv_bringup.twin import fly
@@ -210,21 +208,6 @@ def wait_for_sim_time(ros_context, proc: subprocess.Popen, seconds: float = 15.0
     finally:
         executor.shutdown()
         node.destroy_node()
-
-
-@contextlib.contextmanager
-def ros_session() -> Iterator[tuple[Any, Any]]:
-    """An isolated rclpy context on the test domain, for a module fixture (conftest's
-    ``ros_context`` is per test); yields (rclpy, context)."""
-    import rclpy
-    from rclpy.context import Context
-
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=int(os.environ['ROS_DOMAIN_ID']))
-    try:
-        yield rclpy, ctx
-    finally:
-        rclpy.try_shutdown(context=ctx)
 
 
 @dataclass(frozen=True)

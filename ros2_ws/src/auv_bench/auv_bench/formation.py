@@ -84,6 +84,7 @@ from typing import Any
 import numpy as np
 
 from auv_bench.formation_missions import generated_document, generated_name
+from auv_bench.report import json_safe
 from auv_bringup.catalog import find_mission
 from auv_bringup.graph import GraphOptions
 from auv_bringup.launcher import HULL_LENGTH_M
@@ -587,7 +588,7 @@ def journal_row(run: Run | None, error: str) -> dict[str, Any]:
     if run is None:
         return {'ok': False, 'reason': error, 'wall_s': 0.0}
     return {'ok': True, 'title': run.spec.title,
-            **_clean({f: getattr(run, f) for f in RUN_FIELDS})}
+            **json_safe({f: getattr(run, f) for f in RUN_FIELDS})}
 
 
 def run_of(spec: Spec, row: dict[str, Any]) -> Run:
@@ -911,7 +912,7 @@ def graph_check(specs: list[Spec], twins: dict[Spec, Run], log: Callable[[str], 
         if summary is None:
             log(f'graph check {spec.title}: FAILED (attempt {attempt}): {error}')
             return {'ok': False, 'reason': error, 'wall_s': 0.0}
-        return {'ok': True, 'wall_s': summary['wall_s'], 'summary': _clean(summary)}
+        return {'ok': True, 'wall_s': summary['wall_s'], 'summary': json_safe(summary)}
 
     try:
         book = Journal(journal)
@@ -1141,18 +1142,6 @@ def source_state() -> dict[str, Any]:
     return {'commit': commit, 'modified': dirty}
 
 
-def _clean(obj):
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.bool_ | np.floating | np.integer):
-        return _clean(obj.item())
-    return obj
-
-
 # ---------------------------------------------------------------------------------- CLI
 
 
@@ -1368,10 +1357,10 @@ def main(argv: list[str] | None = None) -> int:
               'targets': [{'text': t.text, 'ok': t.ok, 'kind': t.kind} for t in checks]}
     text = markdown(result, table, checks)
     if args.out:
-        (args.out / 'formation.json').write_text(json.dumps(_clean(result), indent=2) + '\n')
+        (args.out / 'formation.json').write_text(json.dumps(json_safe(result), indent=2) + '\n')
         (args.out / 'formation.md').write_text(text + '\n')
         figure(table, args.out / 'formation.png')
-    print(json.dumps(_clean(result)) if args.json else text)
+    print(json.dumps(json_safe(result)) if args.json else text)
     return 0 if all(t.ok for t in checks) else 1
 
 

@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from auv_bench.report import commit as head_commit
-from auv_bench.report import progress
+from auv_bench.report import json_safe, progress
 from auv_common.cli import ArgumentParser
 from auv_common.errors import ParameterError
 from auv_common.navspec import NavigationSpec, NavModel
@@ -510,22 +510,11 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
-def _clean(obj: Any) -> Any:
-    # JSON has no NaN or infinity: null
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    return obj
-
-
 def write(report: dict[str, Any], out: Path) -> None:
     """``out``/results.json, atomically (a partial report survives a kill between runs)."""
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / 'results.json.tmp'
-    tmp.write_text(json.dumps(_clean(report), indent=1) + '\n')
+    tmp.write_text(json.dumps(json_safe(report), indent=1) + '\n')
     tmp.replace(out / 'results.json')
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -19,6 +20,26 @@ def commit() -> str:
                               text=True, check=True, cwd=Path(__file__).parent).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return 'unknown'
+
+
+def json_safe(obj):
+    """``obj`` with every non-finite float as None (JSON has no NaN or infinity) and numpy
+    scalars as Python ones, through dicts, lists and tuples (tuples become lists).
+
+    Returns
+    -------
+    object
+        What ``json.dumps(..., allow_nan=False)`` takes.
+    """
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.bool_ | np.floating | np.integer):
+        return json_safe(obj.item())
+    return obj
 
 
 def progress(suite: str, msg: str) -> None:
