@@ -1,13 +1,15 @@
-"""``auv-bench overhead``: what a short run costs besides flying, and the DDS profile's share.
+"""``auv-bench overhead``: what a short run costs besides flying, and the share of the DDS
+profile and of the zygote.
 
 Campaigns and the topic-level tests fly many short runs, and in a short run start-up and shut-
 down weigh as much as the flight. Each run here is a whole ``auv-mission --json`` process, as a
 campaign starts it, recorded: its wall time from launch to exit, split into the flight
 (simulated time over the real-time factor, first to last clock step) and the rest (imports,
 discovery and planning before; the clock's verdict, the nodes' last flushes and the recorder's
-close after).
+close after), and the CPU time of every process it started (user + system, the kernel's
+accounting of the children: the steadier figure when other work shares the host).
 
-Each control is the same run with a Fast DDS profile that differs from ours
+Two controls are the same run with a Fast DDS profile that differs from ours
 (``auv_common/fastdds.xml``) in one element, set back to Fast DDS's default:
 
 * ``heartbeat``: the writers' heartbeat period, 3 s. A reliable writer learns that its readers
@@ -15,6 +17,10 @@ Each control is the same run with a Fast DDS profile that differs from ours
 * ``announcement``: the participants' announcement period, 3 s. Two processes that miss each
   other's first discovery messages match only at the next announcement, and a run's start
   waits for its slowest pair.
+
+The third, ``zygote``, execs every child (``AUV_ZYGOTE=0``) where the launcher forks them from
+its zygote (:mod:`auv_common.zygote`): each then imports its modules and builds its first
+rclpy node from nothing.
 
 Rounds interleave the configurations, in rotating order, and each saving is the median of the
 rounds' paired differences (control minus ours).
@@ -30,6 +36,7 @@ import json
 import math
 import os
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -48,7 +55,9 @@ CONTROLS = {
     'announcement': ('leaseAnnouncement',
                      '<leaseAnnouncement><sec>3</sec><nanosec>0</nanosec></leaseAnnouncement>'),
 }
-CONFIGS = ('ours', *CONTROLS)
+#: Controls that change the environment instead: the variables each sets.
+ENV_CONTROLS = {'zygote': {'AUV_ZYGOTE': '0'}}
+CONFIGS = ('ours', *CONTROLS, *ENV_CONTROLS)
 
 
 def period_s(profile: str, element: str) -> float:
@@ -65,7 +74,10 @@ def label(config: str) -> str:
     if config == 'ours':
         ours = FASTDDS_PROFILE.read_text()
         return 'ours (' + ', '.join(f'{e} {period_s(ours, e):g} s'
-                                    for e, _ in CONTROLS.values()) + ')'
+                                    for e, _ in CONTROLS.values()) + ', zygote)'
+    if config in ENV_CONTROLS:
+        return 'control: every child exec\'d (' + ' '.join(
+            f'{k}={v}' for k, v in ENV_CONTROLS[config].items()) + ')'
     element, default = CONTROLS[config]
     return f"control: {element} at Fast DDS's {period_s(default, element):g} s"
 
@@ -80,28 +92,37 @@ def control_profile(control: str = 'heartbeat') -> str:
     return text
 
 
-def fly(mission: str, until: float, seed: int, bag: Path, profile: Path | None) -> dict:
-    """One recorded ``auv-mission`` process; ``profile`` None: the one dds_defaults picks."""
+def children_cpu_s() -> float:
+    """User + system CPU seconds of every child of this process that has been waited for."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def fly(mission: str, until: float, seed: int, bag: Path, profile: Path | None,
+        env_extra: dict[str, str] | None = None) -> dict:
+    """One recorded ``auv-mission`` process; ``profile`` None: the one dds_defaults picks;
+    ``env_extra``: variables set for it (an environment control)."""
     env = {k: v for k, v in os.environ.items() if k not in PROFILE_VARIABLES}
     if profile is not None:
         env[PROFILE_VARIABLES[0]] = str(profile)
+    env.update(env_extra or {})
     argv = [find_executable('auv-mission'), mission, '--until', f'{until:g}', '--seed',
             str(seed), '--bag', str(bag), '--json']
-    t0 = time.monotonic()
+    t0, cpu0 = time.monotonic(), children_cpu_s()
     proc = subprocess.run(argv, env=env, capture_output=True, text=True)
-    wall = time.monotonic() - t0
+    wall, cpu = time.monotonic() - t0, children_cpu_s() - cpu0
     try:
         summary = json.loads(proc.stdout)
     except json.JSONDecodeError:
         lines = proc.stderr.strip().splitlines()
-        return {'ok': False, 'wall_s': wall,
+        return {'ok': False, 'wall_s': wall, 'cpu_s': cpu,
                 'reason': f'exit {proc.returncode}: {lines[-1] if lines else "no summary"}'}
     rtf = float(summary.get('real_time_factor') or math.nan)   # null: fewer than two ticks
     flight = summary['sim_time_s'] / rtf if rtf > 0 else math.nan
     ok = (proc.returncode == 0 and summary['outcome'] in ('completed', 'partial')
           and math.isfinite(flight))
     return {'ok': ok, 'reason': summary['reason'] or f'exit {proc.returncode}',
-            'wall_s': wall, 'flight_s': flight,
+            'wall_s': wall, 'cpu_s': cpu, 'flight_s': flight,
             'rest_s': wall - flight, 'rtf': rtf, 'steps': summary['steps']}
 
 
@@ -113,40 +134,48 @@ def combine(rounds: list[dict[str, dict]]) -> dict:
         good = [r for r in runs if r['ok']]
         out[config] = {'runs': len(runs), 'failed': len(runs) - len(good),
                        'reasons': sorted({r['reason'] for r in runs if not r['ok']})}
-        for key in ('wall_s', 'flight_s', 'rest_s', 'rtf'):
+        for key in ('wall_s', 'cpu_s', 'flight_s', 'rest_s', 'rtf'):
             values = [r[key] for r in good]
             out[config][key] = bench_report.stats(values) if values else None
-    out['saving_s'] = {}
-    for control in CONFIGS[1:]:
-        pairs = [r[control]['wall_s'] - r['ours']['wall_s'] for r in rounds
-                 if r['ours']['ok'] and r[control]['ok']]
-        out['saving_s'][control] = {'median': statistics.median(pairs), 'min': min(pairs),
-                                    'max': max(pairs), 'pairs': len(pairs)} if pairs else None
+    for key, figure in (('saving_s', 'wall_s'), ('saving_cpu_s', 'cpu_s')):
+        out[key] = {}
+        for control in CONFIGS[1:]:
+            pairs = [r[control][figure] - r['ours'][figure] for r in rounds
+                     if r['ours']['ok'] and r[control]['ok']]
+            out[key][control] = {'median': statistics.median(pairs), 'min': min(pairs),
+                                 'max': max(pairs), 'pairs': len(pairs)} if pairs else None
     return out
 
 
 def markdown(result: dict, mission: str, until: float) -> str:
-    """The report: wall, flight and rest times [s] per profile, each control's saving, failures."""
+    """The report: wall, CPU, flight and rest times [s] per configuration, each control's
+    saving (wall and CPU), failures."""
     def cell(s: dict | None, digits: int = 1) -> str:
         if s is None:
             return '-'
         return f'{s["median"]:.{digits}f} [{s["min"]:.{digits}f}-{s["max"]:.{digits}f}]'
 
     lines = [f'## auv-bench overhead: {mission}, --until {until:g}, recorded', '',
-             '| profile | runs | failed | wall s | flight s | rest s | real-time factor |',
-             '|---|---|---|---|---|---|---|']
+             '| configuration | runs | failed | wall s | CPU s | flight s | rest s | '
+             'real-time factor |',
+             '|---|---|---|---|---|---|---|---|']
     for config in CONFIGS:
         r = result[config]
         lines.append(f'| {label(config)} | {r["runs"]} | {r["failed"]} | {cell(r["wall_s"])} | '
-                     f'{cell(r["flight_s"])} | {cell(r["rest_s"])} | {cell(r["rtf"])} |')
+                     f'{cell(r.get("cpu_s"))} | {cell(r["flight_s"])} | {cell(r["rest_s"])} | '
+                     f'{cell(r["rtf"])} |')
     lines += ['', 'medians [min-max] over the rounds; rest = wall - flight'
               ' (start-up before the first step, the end after the last)']
     for control in CONFIGS[1:]:
         s = result['saving_s'][control]
+        c = result.get('saving_cpu_s', {}).get(control)
         if s is not None:
-            lines.append(f'our {CONTROLS[control][0]} saves {s["median"]:.2f} s per run '
+            what = CONTROLS[control][0] if control in CONTROLS else 'zygote'
+            cpu = (f'; CPU {c["median"]:.2f} s ({c["min"]:.2f} to {c["max"]:.2f} s)'
+                   if c is not None else '')
+            lines.append(f'our {what} saves {s["median"]:.2f} s per run '
                          f'(median of {s["pairs"]} paired rounds, {s["min"]:.2f} to '
-                         f'{s["max"]:.2f} s)')
+                         f'{s["max"]:.2f} s){cpu}')
     for config in CONFIGS:
         for why in result[config]['reasons']:
             lines.append(f'{config} failed: {why}')
@@ -177,10 +206,12 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix='auv-bench-overhead-') as tmp:
         work = Path(tmp)
         profiles: dict[str, Path | None] = {'ours': None}
-        for control in CONFIGS[1:]:
+        for control in CONTROLS:
             path = work / f'control-{control}.xml'
             path.write_text(control_profile(control))
             profiles[control] = path
+        for control in ENV_CONTROLS:
+            profiles[control] = None
         mission = args.mission
         if args.fleet:
             from auv_bench.mission import FleetError, fleet_mission
@@ -198,11 +229,13 @@ def main(argv: list[str] | None = None) -> int:
             done: dict[str, dict] = {}
             for config in order:
                 bag = work / f'bag-{k}-{config}'
-                done[config] = fly(mission, args.until, args.seed, bag, profiles[config])
+                done[config] = fly(mission, args.until, args.seed, bag, profiles[config],
+                                   ENV_CONTROLS.get(config))
                 r = done[config]
                 bench_report.progress('overhead', f'round {k + 1}/{args.repeat} {config}: '
-                                      + (f'{r["wall_s"]:.1f} s wall, flight {r["flight_s"]:.1f}'
-                                         f' s' if r['ok'] else f'failed: {r["reason"]}'))
+                                      + (f'{r["wall_s"]:.1f} s wall, {r["cpu_s"]:.1f} s CPU, '
+                                         f'flight {r["flight_s"]:.1f} s' if r['ok']
+                                         else f'failed: {r["reason"]}'))
             rounds.append(done)
     name = f'{Path(mission).stem}' if args.fleet else args.mission
     result = combine(rounds)

@@ -144,6 +144,8 @@ class MissionRun:
                  else domains.hold(self.opts.domain))
         env = {'ROS_DOMAIN_ID': str(lease.id), 'PYTHONUNBUFFERED': '1'}
         self.sup = Supervisor(self.run_dir, env, sched=self.opts.sched)
+        # the zygote imports every node's modules once, while the monitor starts
+        self.sup.warm([p.executable for p in (*self.graph.processes, self.graph.clock)])
         self.monitor = Monitor(self.mission.names, lease.id, self.mission.timing.dt,
                                self.graph.scene_args, navigation=navigates(self.mission))
         previous = self.stop.install()

@@ -42,6 +42,37 @@ SLICE_S = 0.2
 FLUSH_S = 2.0
 
 
+#: Modules rclpy imports only when it builds its first node (parameter and type-description
+#: services, the type-support loader and the IDL parser it pulls in).
+FIRST_NODE_MODULES = ('rosidl_generator_py.import_type_support_impl', 'rosidl_parser.parser',
+                      'rcl_interfaces.msg', 'rcl_interfaces.srv', 'service_msgs.msg',
+                      'type_description_interfaces.msg', 'type_description_interfaces.srv',
+                      'rclpy.parameter_service', 'rclpy.type_description_service')
+
+
+def warm_up() -> None:
+    """Do in this process, before any rclpy context exists, the work every process otherwise
+    does for its first node and first log line (about 0.4 CPU s): import what rclpy imports
+    then, load the type support of a node's own services and topics, and fill the module
+    table :mod:`inspect` builds to name a log line's caller. A zygote
+    (:mod:`auv_common.zygote`) calls it once, so that each child it forks starts warm."""
+    import importlib
+    import inspect
+
+    for name in FIRST_NODE_MODULES:
+        with contextlib.suppress(ImportError):
+            importlib.import_module(name)
+    from rcl_interfaces import msg, srv
+
+    for cls in (srv.DescribeParameters, srv.GetParameters, srv.GetParameterTypes,
+                srv.ListParameters, srv.SetParameters, srv.SetParametersAtomically,
+                msg.Log, msg.ParameterEvent):
+        type(cls).__import_type_support__()
+    frame = inspect.currentframe()
+    if frame is not None:
+        inspect.getframeinfo(frame)
+
+
 def make_executor(context=None):
     """rclpy's EventsExecutor (twice the message rate of the single-threaded one here).
 

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
 
+from auv_common import zygote
 from auv_common.dds import dds_environment
 
 _PR_SET_PDEATHSIG = 1
@@ -55,8 +56,9 @@ def _die_with_parent() -> None:
         pass  # not Linux: the process group still lets stop() reach every child
 
 
-def _prepare_child(sched: str, cpu: int | None) -> None:
-    """In the child, before exec: its own group, death with the parent, the policy, the CPU."""
+def prepare_child(sched: str, cpu: int | None) -> None:
+    """In a new child, before it runs anything: its own session and process group, SIGTERM at
+    its parent's death, scheduling policy ``sched`` and CPU ``cpu`` (None: any)."""
     _die_with_parent()
     set_policy(sched)
     if cpu is not None:
@@ -129,7 +131,7 @@ class Child:
     label: str
     argv: list[str]
     log_path: Path
-    proc: subprocess.Popen
+    proc: subprocess.Popen | zygote.ForkedProcess
     stop_order: int = 0  # lower stops first; a recorder stops last, so it hears everything
     expected_exit: bool = False
 
@@ -165,6 +167,7 @@ class Supervisor:
     env: Mapping[str, str] = field(default_factory=dict)
     children: list[Child] = field(default_factory=list)
     sched: str = 'batch'
+    _zygote: zygote.Zygote | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self):
         self._check_sched()
@@ -174,21 +177,47 @@ class Supervisor:
             raise SupervisorError(f'sched: {self.sched!r} is not one of '
                                   f'{", ".join(SCHED_POLICIES)}')
 
+    def warm(self, executables: Sequence[str]) -> None:
+        """Start a zygote (:mod:`auv_common.zygote`) that imports the modules of the entry
+        points ``executables`` once; the children started after it are forked from it where
+        it can stand for a fresh interpreter. Returns at once (it imports while the caller
+        goes on); does nothing when ``AUV_ZYGOTE=0`` or a zygote already runs."""
+        environ = self._environment()
+        if self._zygote is not None or not zygote.enabled(environ):
+            return
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self._zygote = zygote.Zygote(executables, environ, self.log_dir / 'zygote.log',
+                                     self.sched)
+
+    @property
+    def zygote_pid(self) -> int | None:
+        """The process id of the zygote :meth:`warm` started, or None when there is none."""
+        return None if self._zygote is None else self._zygote.proc.pid
+
+    def _environment(self, env: Mapping[str, str] | None = None) -> dict[str, str]:
+        environ = {**os.environ, **self.env, **(env or {})}
+        environ.update(dds_environment(environ))     # every child: loopback, our profile
+        return environ
+
     def start(self, label: str, executable: str, args: Sequence[str] = (), *,
               stop_order: int = 0, env: Mapping[str, str] | None = None,
               cpu: int | None = None) -> Child:
         """Start ``executable`` (an entry point) with ``args``; ``cpu``: pin it to that CPU
-        (one it may not use is ignored: it runs where the kernel puts it)."""
+        (one it may not use is ignored: it runs where the kernel puts it). Forked from the
+        zygote when :meth:`warm` started one that serves it, else exec'd."""
         self._check_sched()                        # it may have changed since construction
         self.log_dir.mkdir(parents=True, exist_ok=True)
         argv = [find_executable(executable), *args]
         log_path = self.log_dir / f'{label.strip("/").replace("/", "_")}.log'
-        environ = {**os.environ, **self.env, **(env or {})}
-        environ.update(dds_environment(environ))     # every child: loopback, our profile
-        with open(log_path, 'wb') as log:
-            proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log,
-                                    stderr=subprocess.STDOUT, env=environ,
-                                    preexec_fn=partial(_prepare_child, self.sched, cpu))
+        environ = self._environment(env)
+        proc: subprocess.Popen | zygote.ForkedProcess
+        if self._zygote is not None and self._zygote.serves(argv[0], environ):
+            proc = self._zygote.start(argv, environ, log_path, self.sched, cpu)
+        else:
+            with open(log_path, 'wb') as log:
+                proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log,
+                                        stderr=subprocess.STDOUT, env=environ,
+                                        preexec_fn=partial(prepare_child, self.sched, cpu))
         child = Child(label, argv, log_path, proc, stop_order)
         self.children.append(child)
         return child
@@ -224,6 +253,9 @@ class Supervisor:
                     c.proc.wait()
         for c in self.children:  # anything the children left behind in their groups
             _signal(c, signal.SIGKILL)
+        if self._zygote is not None:
+            self._zygote.close()
+            self._zygote = None
 
 
 def _signal(child: Child, sig: int) -> None:
