@@ -134,9 +134,21 @@ def cmdline(pid: int) -> list[str]:
     return [a.decode(errors='replace') for a in raw.split(b'\0') if a]
 
 
-def children(pid: int) -> list[int]:
-    """Live processes whose parent is ``pid``."""
-    out = []
+def descendants(pid: int) -> list[int]:
+    """Live processes below ``pid`` (children, theirs, ...), parents before children: the
+    launcher's nodes are children of its zygote (:mod:`auv_common.zygote`)."""
+    parents = _parents()
+    out, frontier = [], [pid]
+    while frontier:
+        below = sorted(c for c, p in parents.items() if p in frontier)
+        out += below
+        frontier = below
+    return out
+
+
+def _parents() -> dict[int, int]:
+    """Every live process's parent, by pid (from ``/proc/<pid>/stat``)."""
+    out = {}
     for entry in os.scandir('/proc'):
         if not entry.name.isdigit():
             continue
@@ -144,8 +156,7 @@ def children(pid: int) -> list[int]:
             stat = Path(entry.path, 'stat').read_text()
         except OSError:
             continue
-        if int(stat.rsplit(')', 1)[1].split()[1]) == pid:
-            out.append(int(entry.name))
+        out[int(entry.name)] = int(stat.rsplit(')', 1)[1].split()[1])
     return out
 
 
@@ -157,9 +168,15 @@ def label_of(argv: list[str]) -> tuple[str, str]:
     return (f'{ns}/{exe}' if ns else exe), exe
 
 
+#: The zygote's command line holds this word (``python -m auv_common.zygote``): it forks the
+#: nodes and is not one.
+ZYGOTE_MODULE = 'auv_common.zygote'
+
+
 @dataclass
 class Sampler:
-    """Samples the RSS of ``root`` and its children every ``interval`` s in a thread; keeps
+    """Samples the RSS of ``root`` and the processes below it every ``interval`` s in a thread;
+    keeps
     (wall, label, entry point, pid, rss) rows. ``marks``: strings one of which every child's
     command line must hold (the run's params file, its bag) to count as the run's."""
 
@@ -178,11 +195,11 @@ class Sampler:
         if rss is not None:
             self.rows.append((now, 'auv-mission', 'auv-mission', self.root, rss))
         root_argv = cmdline(self.root)
-        for pid in children(self.root):
+        for pid in descendants(self.root):
             if pid not in self._labels:
                 argv = cmdline(pid)
-                if not argv or argv == root_argv:
-                    continue            # forked, not yet exec'd: still the launcher's image
+                if not argv or argv == root_argv or ZYGOTE_MODULE in argv:
+                    continue            # not yet exec'd (the launcher's image), or the zygote
                 if not any(m in a for a in argv for m in self.marks):
                     self.foreign.add(pid)
                 self._labels[pid] = label_of(argv)
