@@ -60,7 +60,7 @@ SLOW_MODULES = {'test_mission_e2e', 'test_campaign_runs', 'test_colcon_build',
                 'test_sonar_topics', 'test_world_model_node', 'test_bench_perception',
                 'test_record_backlog', 'test_signals_short_tools', 'test_nevergrad_adapter',
                 'test_nav_node', 'test_nav_topics', 'test_navigation_e2e', 'test_replan_topics',
-                'test_bench_navigation'}
+                'test_bench_navigation', 'test_twin_graph_replan'}
 
 
 def groups_file(controller_pid: int) -> Path:

@@ -9,8 +9,9 @@ generated missions need; the topic-level tests check that the real graph does th
 It leaves out what only a distributed graph has: wall-clock fallbacks and unplanned deaths.
 
 With a sonar in the simulators' parameters each vehicle pings at its sonar's steps, from its
-true pose, seeing the other vehicles too (their true positions at that step); the pings are
-kept per vehicle in :attr:`TwinRun.pings`, a fleet vehicle j as ``source == -1 - j``. Each
+true pose, the true world alone, as its simulator node does (a node holds only its own
+vehicle's truth, so the other vehicles are not seen, and every ping draws what the node's
+ping draws from the same stream); the pings are kept per vehicle in :attr:`TwinRun.pings`. Each
 vehicle then runs what its formation node runs (:class:`_Onboard`, in the node's order at step
 k): the frames heard (state, path changes, tracks), the world model on the ping (float32
 detections, as the cloud carries them, placed on the pose the vehicle believes), the
@@ -316,9 +317,9 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
                 continue
             ping = None
             if vehicle.sim.pings_now:
-                fleet = np.array([p if alive[j] and j != i else np.full(3, np.nan)
-                                  for j, p in enumerate(pos[-1])])
-                ping = vehicle.sim.ping(others=fleet)
+                # no others: the simulator node cannot see the fleet, and a sphere more
+                # changes the shape of every draw of the sonar's stream from the first ping
+                ping = vehicle.sim.ping()
                 if ping is not None:
                     pings[names[i]].append(ping)
             heard = [r for r in records[i] if r.verdict is Verdict.PACKET]

@@ -1,7 +1,9 @@
 """The in-process twin with the re-planning and reactive layers: an uncharted sphere on the
 leader's straight path is seen, a re-plan is decided, switched to after the budget and told to
 the follower, and the fleet passes it clear on the truth; the blind control runs into it; the
-same seed gives the same re-plans. Flights end at 70 s, after the sphere is passed."""
+same seed gives the same re-plans. Flights end at 70 s, after the sphere is passed. Each
+vehicle's sonar sees the true world alone, as its simulator node does, even with the other
+vehicle in its cone."""
 
 import numpy as np
 import pytest
@@ -9,6 +11,7 @@ import pytest
 from auv_bringup import twin
 from auv_bringup.graph import GraphOptions
 from auv_planner.mission import parse_mission
+from auv_sim import sonar
 
 L_MIN = 5.0
 MISSION = {
@@ -81,3 +84,32 @@ def test_the_same_seed_gives_the_same_replans(full):
         return [(n, e.step, e.what, e.reason, e.version) for n, e in events]
 
     assert key(run.events) == key(again.events) and run.events
+
+
+#: The follower trails the leader by 20 m on its line: the leader is in the follower's cone.
+TRAILING = {**MISSION, 'vehicles': [
+    {'name': 'auv0', 'start': [30.0, 40.0, 20.0]},
+    {'name': 'auv1', 'start': [10.0, 40.0, 20.0], 'offset': [-20.0, 0.0, 0.0]}]}
+
+
+def test_the_sonar_sees_the_world_alone_as_the_simulator_node_does():
+    """The simulator node holds only its own vehicle's truth, so its pings never hold another
+    vehicle; a sphere more in the twin's ping would also change the shape of every draw of
+    the sonar's stream from the first ping, and the twin's tracks and re-plans with it."""
+    mission = parse_mission(TRAILING)
+    run = twin.fly(mission, GraphOptions(seed=1, until=10.0))
+    assert run.end_step == 100
+    P = run.positions
+    pings = run.pings['auv1']
+    assert len(pings) == 20
+    # the leader is ahead of the follower, well inside its 130-degree cone and 120 m range,
+    # at every ping after the first seconds (heading: the follower's own motion)
+    ahead = 0
+    for p in pings[10:]:
+        k = round(p.t / mission.timing.dt)
+        heading, to_leader = P[1, k + 1] - P[1, k - 1], P[0, k] - P[1, k]
+        cos = heading @ to_leader / np.linalg.norm(heading) / np.linalg.norm(to_leader)
+        ahead += bool(cos > np.cos(np.radians(30.0)) and np.linalg.norm(to_leader) < 60.0)
+    assert ahead == 10
+    sources = {int(s) for ps in run.pings.values() for p in ps for s in p.source}
+    assert sources and all(s >= 0 or s == sonar.FALSE_ALARM for s in sources), sources

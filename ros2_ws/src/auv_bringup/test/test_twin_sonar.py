@@ -1,6 +1,7 @@
-"""The in-process twin with a sonar: each vehicle pings at its sonar's steps from its true pose,
-sees an uncharted obstacle and the other vehicle, and a mission without a sonar flies as
-before (no pings, the same positions)."""
+"""The in-process twin with a sonar: each vehicle pings at its sonar's steps from its true pose
+and sees an uncharted obstacle (the world alone, as the simulator node does); the sonar core
+sees another vehicle when it is handed one; a mission without a sonar flies as before (no
+pings, the same positions)."""
 
 import numpy as np
 import pytest

@@ -507,7 +507,7 @@ class Replanner:
     def _splice(self, path: SmoothPath, detour: Detour) -> SmoothPath:
         cfg = self.config
         return spliced(path, detour, blend_time=cfg.blend_time, min_blend=cfg.min_blend,
-                       margin=cfg.search.margin)
+                       margin=cfg.search.blend_margin)
 
 
 # --------------------------------------------------------------------------- reactive layer

@@ -242,8 +242,15 @@ class ReplanConfig:
     violation_weight : float
         kappa, metres of cost per metre of violation (static and tracks).
     margin : float
-        Clearance planned beyond l_min from every sphere [m], >= 0: room for the detour
-        packet's 0.1 m rounding, the reference's smoothing and the tracks' prediction error.
+        Clearance planned beyond l_min from every sphere [m], >= 0. A detour is validated
+        again at l_min, so this is the hysteresis between the two: room for the detour
+        packet's 0.1 m rounding, the new corners' blends (``blend_margin`` / 2) and the
+        tracks' prediction error (the constant-velocity fit of a still obstacle moves its
+        predicted centre by metres a minute ahead), so that a detour is not declared blocked
+        again at the next ping.
+    blend_margin : float
+        Twice the most a new corner's blend departs from the planned corner [m], >= 0
+        (:func:`auv_formation.replanner.spliced`).
     """
 
     algorithm: str = 'gwo'
@@ -253,7 +260,8 @@ class ReplanConfig:
     spread: float = 0.75
     dive_weight: float = 1.0
     violation_weight: float = 10.0
-    margin: float = 1.0
+    margin: float = 3.0
+    blend_margin: float = 1.0
 
     def __post_init__(self) -> None:
         if not is_registered(self.algorithm):
@@ -267,7 +275,8 @@ class ReplanConfig:
         if self.algorithm == 'ga' and self.population % 2:
             raise PlannerConfigError('population', 'must be even for the GA', self.population)
         for name, positive in (('spread', True), ('dive_weight', False),
-                               ('violation_weight', False), ('margin', False)):
+                               ('violation_weight', False), ('margin', False),
+                               ('blend_margin', False)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) \
                     or not math.isfinite(value) or value < 0 or (positive and value == 0):

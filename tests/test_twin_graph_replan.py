@@ -1,0 +1,83 @@
+"""The in-process twin flies what the graph flies with a sonar and both re-planning layers on.
+
+One short flight through the real graph (``auv-mission``, DDS on localhost) of a two-vehicle
+mission with an uncharted sphere on the leader's line and the follower trailing in the
+leader's wake (the leader in its sonar's cone), and the twin's flight of the same mission and
+seed: the same re-plans (step, vehicle, reason with its track times and clearance, version),
+the same end step and the same lengths flown (the end step itself, which only the graph's
+formation nodes run, left out). The re-plan reasons carry the tracks' numbers,
+so a different sonar draw, world-model update or re-plan seed in either shows here.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from auv_bringup.graph import GraphOptions
+from auv_bringup.twin import fly
+from auv_planner.mission import load_mission
+from auv_viz import metrics
+
+pytestmark = pytest.mark.ros
+
+BIN = Path(sys.executable).parent
+#: Simulated seconds flown: two decisions, two switches and the follower's two applications.
+UNTIL = 12.0
+MISSION = {
+    'name': 'twin-graph-replan', 'bounds': {'min': [0, 0, 0], 'max': [200, 120, 60]},
+    'safety_distance': 5.0,
+    'obstacles': [{'center': [80.0, 40.0, 20.0], 'radius': 6.0, 'known': False}],
+    'goal': [150.0, 40.0, 20.0],
+    'vehicles': [{'name': 'auv0', 'start': [30.0, 40.0, 20.0]},
+                 {'name': 'auv1', 'start': [10.0, 40.0, 20.0], 'offset': [-20.0, 0.0, 0.0]}],
+    'formation': {'range': 200.0, 'speed': 1.5},
+    'comms': {'model': 'bernoulli', 'dropout': 0.0, 'delay': 0.2, 'period': 0.5},
+    'timing': {'dt': 0.1, 'max_time': 70.0},
+    'sonar': {'range': 120.0, 'fov': [130.0, 20.0], 'rate': 2.0},
+    'replan': {'enabled': True, 'budget': 2.0},
+    'reactive': {'enabled': True},
+}
+
+
+@pytest.fixture(scope='module')
+def flights(tmp_path_factory):
+    """(graph summary, twin run, mission) of the mission flown to :data:`UNTIL`, seed 1."""
+    path = tmp_path_factory.mktemp('twin-graph') / 'mission.yaml'
+    path.write_text(yaml.safe_dump(MISSION))
+    out = subprocess.run([str(BIN / 'auv-mission'), str(path), '--until', str(UNTIL),
+                          '--seed', '1', '--domain', os.environ['ROS_DOMAIN_ID'], '--json'],
+                         capture_output=True, text=True, timeout=240)
+    assert out.returncode == 0 and out.stdout.strip(), out.stderr[-3000:]
+    mission = load_mission(path)
+    return json.loads(out.stdout), fly(mission, GraphOptions(seed=1, until=UNTIL)), mission
+
+
+def test_the_twin_re_plans_as_the_graph_does(flights):
+    summary, run, mission = flights
+    dt = mission.timing.dt
+    # the graph's formation nodes also run the end step (on its odometry, the last state);
+    # the twin stops before it: what is decided there is never flown
+    graph = [(r['at_s'], r['vehicle'], r['reason'], r['version']) for r in summary['replans']
+             if round(r['at_s'] / dt) < run.end_step]
+    mine = [(round(e.step * dt, 9), n, e.reason, e.version) for n, e in run.events
+            if e.what == 'decided']
+    assert len(mine) >= 2 and 'track 0 blocks the path' in mine[0][2]
+    assert graph == mine
+
+
+def test_the_twin_ends_where_the_graph_ends_having_flown_as_far(flights):
+    summary, run, mission = flights
+    assert summary['outcome'] == 'partial' and summary['steps'] - 1 == run.end_step
+    assert any(n == 'auv1' and e.what == 'applied' for n, e in run.events)
+    for k, v in enumerate(summary['vehicles']):
+        flown = metrics.path_length(run.positions[k])
+        assert v['path_length_flown_m'] == pytest.approx(flown, abs=1e-6), v['name']
+    assert np.isfinite(run.positions[:, -1]).all()
