@@ -2,13 +2,14 @@
 the verdict protocol (every scheduled transmission gets exactly one verdict per neighbour, at
 the step both sides know)."""
 
+import hashlib
 import math
 
 import numpy as np
 import pytest
 
-from auv_common.comms import PACKET_BYTES, ChannelModel, LossModel, airtime_s
-from auv_formation.channel import Channel, ChannelConfig, Reason, Verdict
+from auv_common.comms import KINDS, PACKET_BYTES, ChannelModel, LossModel, airtime_s
+from auv_formation.channel import Channel, ChannelConfig, CommsFault, Reason, Verdict
 from auv_formation.errors import ConfigError
 
 N = 4
@@ -29,6 +30,72 @@ def drive(cfg: ChannelConfig, steps: int, seed: int, positions=None, silent=()):
                 for s in ch.schedule.senders(k) if s not in silent}
         ch.transmit(k, sent, {s: pos[s] for s in sent}, silent=silent)
     return ch, got
+
+
+def fly(seed: int) -> tuple[bytes, set]:
+    """A random fleet, graph, model, loss, faults, moving truth, silent and missing senders and
+    frames of every kind (oversized, unknown kinds, cut short) for 200 steps; returns
+    every record, due flag and counter as bytes, and the (verdict, reason) pairs seen."""
+    g = np.random.default_rng(1000 + seed)
+    n = 2 + int(g.integers(0, 4))
+    pairs = [(a, b) if g.random() < 0.7 else (b, a) for a in range(n) for b in range(a + 1, n)
+             if g.random() < 0.7] or [(0, 1)]
+    model = list(ChannelModel)[seed % 3]
+    faults = tuple(CommsFault(int(g.integers(0, 50)), int(g.integers(60, 200)) if g.random() < 0.5
+                              else -1, float(g.random()), int(g.integers(-1, n)))
+                   for _ in range(int(g.integers(0, 3))))
+    cfg = ChannelConfig(n, tuple(pairs), model=model, loss=list(LossModel)[(seed // 3) % 2],
+                        dropout=(0.0, 0.1, 0.3, 0.6, 1.0)[int(g.integers(0, 5))], delay=0.25,
+                        period=(0.1, 0.5)[seed % 2],
+                        comm_range=(250.0, 1e4)[int(g.integers(0, 2))],
+                        critical_range=(300.0, 500.0)[int(g.integers(0, 2))], max_range=1000.0,
+                        frame_bytes=(24, 60, 128)[int(g.integers(0, 3))], faults=faults)
+    pos = g.random((n, 3)) * 400 - 200
+    ch = Channel(cfg, np.random.default_rng(seed), pos)
+    silent = [s for s in range(n) if g.random() < 0.15]
+    missing = [s for s in range(n) if g.random() < 0.1]
+    out, seen = [], set()
+    for k in range(200):
+        for r, records in enumerate(ch.deliver(k)):
+            for x in records:
+                seen.add((x.verdict.name, x.reason.name))
+                out.append(repr((k, r, x.verdict.name, x.sender, x.sent_step, x.due_step,
+                                 x.reason.name, x.payload, x.travel_ns)))
+        if seed % 5:                                  # some fleets move, some hold still
+            pos = pos + (g.random((n, 3)) - 0.5) * 4.0 * (g.random((n, 1)) < 0.7)
+        frames = {}
+        for s in ch.schedule.senders(k) + [0]:       # and a sender out of its slot
+            data = bytes([s, k % 256]) + bytes(PACKET_BYTES - 2)
+            for _ in range(int(g.integers(0, 5)) if g.random() < 0.5 else 0):
+                code = (1, 2, 4, 3, 9)[int(g.integers(0, 5))]
+                kind = KINDS.get(code)
+                size = kind.size if kind is not None and kind.body else int(g.integers(1, 8))
+                data += bytes([code]) + g.bytes(size - 1)
+            frames[s] = data[:-3] if g.random() < 0.05 else data
+        told = {s: pos[s] for s in range(n) if g.random() < 0.9 and s not in missing}
+        quiet = silent + [s for s in range(n) if k % 7 == 0 and g.random() < 0.3]
+        ch.transmit(k, {s: f for s, f in frames.items() if s not in missing}, told, quiet)
+        out.append(repr(([ch.due(k + 1, r) for r in range(n)], ch.pending)))
+    out.append(repr(sorted((link, vars(st)) for link, st in ch.stats.items())))
+    out.append(repr([(name, vars(st)) for name, st in ch.kinds.items()] + [ch.unknown_kinds]))
+    out.append(repr(ch.rng.bit_generator.state))
+    return '\n'.join(out).encode(), seen
+
+
+# sha256 of fly(0..11): every record, due flag and counter, and where the generator's stream
+# ends. The flights' bytes follow from these: a channel that changes them changes the digests.
+FLIGHTS = '1151d2d8bfa9f68b55837a36e423792c344d7281dbed9c995a51861e1f9c9dcd'
+
+
+def test_the_channel_decides_every_seed_as_it_always_has():
+    digest, seen = hashlib.sha256(), set()
+    for seed in range(12):
+        flown, kinds = fly(seed)
+        digest.update(flown)
+        seen |= kinds
+    assert seen == {('PACKET', 'NONE'), ('PENDING', 'NONE')} | {
+        ('LOST', r.name) for r in Reason if r is not Reason.NONE}      # every path was taken
+    assert digest.hexdigest() == FLIGHTS
 
 
 def packets(got):

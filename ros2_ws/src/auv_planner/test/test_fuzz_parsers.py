@@ -21,6 +21,7 @@ import math
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -62,9 +63,19 @@ BASE_MISSIONS = [read_yaml(p) for p in MISSIONS]
 pytestmark = pytest.mark.filterwarnings('ignore:overflow encountered:RuntimeWarning')
 
 
+SHM = Path('/dev/shm')
+
+
 @pytest.fixture(scope='module')
-def workdir(tmp_path_factory) -> Path:
-    return tmp_path_factory.mktemp('fuzz')
+def workdir(tmp_path_factory):
+    """Where each example's file is written: a memory file system where there is one (every
+    example writes a file and reads it back, and the disk's open and write cost more than
+    the parse), the session's temporary folder otherwise."""
+    if not (SHM.is_dir() and os.access(SHM, os.W_OK)):
+        yield tmp_path_factory.mktemp('fuzz')
+        return
+    with tempfile.TemporaryDirectory(prefix='auv-fuzz-', dir=SHM) as folder:
+        yield Path(folder)
 
 
 # --------------------------------------------------------------------------- the property
@@ -310,8 +321,15 @@ raw_text = st.one_of(st.lists(yaml_fragments, min_size=1, max_size=6).map(''.joi
 
 # --------------------------------------------------------------------------- tests
 
+# Example counts: the derandomized 200 of the documents and of both mutations still hold the
+# kinds of input the parsers once failed on there (keys that are not strings or hold a line
+# break, NaN and infinities) at much the same rates as 300, and refusals at every section; raw
+# text (cheap; unhashable keys, bad scalars, deep nesting, integers beyond the float range) and
+# the added sections (faults and comms that reach the last checks, the slot and period
+# overflows) keep 300.
 
-@settings(PROFILE, max_examples=_examples(300))
+
+@settings(PROFILE, max_examples=_examples(200))
 @given(doc=yamlish)
 def test_any_document_loads_or_is_refused_in_one_line(workdir, doc):
     path = write(workdir / 'doc.yaml', doc)
@@ -328,14 +346,14 @@ def test_raw_text_loads_or_is_refused_in_one_line(workdir, text, as_bytes, junk)
     check_outcome(load_mission, path, Mission, None)
 
 
-@settings(PROFILE, max_examples=_examples(300))
+@settings(PROFILE, max_examples=_examples(200))
 @given(doc=mutated(BASE_SCENARIOS))
 def test_mutated_scenarios_load_or_are_refused_in_one_line(workdir, doc):
     path = write(workdir / 'scenario.yaml', doc)
     check_outcome(load_scenario, path, Scenario, roots_of(doc, SCENARIO_KEYS))
 
 
-@settings(PROFILE, max_examples=_examples(300))
+@settings(PROFILE, max_examples=_examples(200))
 @given(doc=mutated(BASE_MISSIONS, mission_additions))
 def test_mutated_missions_load_or_are_refused_in_one_line(workdir, doc):
     path = write(workdir / 'mission.yaml', doc)

@@ -72,11 +72,13 @@ and the problem. ``auv-bag recover BAG`` keeps what is sound of a damaged bag.
 from __future__ import annotations
 
 import argparse
+import functools
 import re
 import struct
 import sys
 import time
 from collections import defaultdict
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -182,6 +184,15 @@ def _stamp(msg) -> int:
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
+@functools.cache
+def _typestore():
+    """rosbags' Jazzy typestore, made once: a store compiles each type's deserialiser on first
+    use and keeps it, a new store compiles them all again."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
 def load_series(path: Path | str, progress=None) -> MissionSeries:
     """Deserialise the topics the figures use (rosbags typestore).
 
@@ -198,8 +209,6 @@ def load_series(path: Path | str, progress=None) -> MissionSeries:
         What the figures need; BagError naming the file and the problem if the bag is missing,
         damaged or not a bag.
     """
-    from rosbags.typesys import Stores, get_typestore
-
     info = bag_info(path)  # a missing, cut or unlisted bag: BagError before anything is read
     if progress is not None:
         progress(f'reading {path} ({info.message_count} messages)...')
@@ -220,7 +229,7 @@ def load_series(path: Path | str, progress=None) -> MissionSeries:
             compared |= {f'/{n}/odom', f'/{n}/{TRUTH_TOPIC}'}
     kept: dict[tuple[str, str], list[BagMessage]] = defaultdict(list)
     usbl = None
-    store = get_typestore(Stores.ROS2_JAZZY)
+    store = _typestore()
     raw: dict[tuple[str, str], list] = defaultdict(list)
     obstacles = None
     links: dict[str, dict[str, list]] = {}
@@ -1161,6 +1170,101 @@ def fig_links(links: dict[str, dict[str, np.ndarray]]):
     return fig
 
 
+@dataclass
+class FigurePlan:
+    """The figures a recording has data for, in drawing order, and those it has not.
+
+    ``todo`` holds ``(name, draw)`` pairs, ``draw()`` returning the matplotlib figure;
+    ``skipped`` maps a figure's name to the reason it is not drawn.
+    """
+    todo: list[tuple[str, Callable[[], Any]]] = field(default_factory=list)
+    skipped: dict[str, str] = field(default_factory=dict)
+
+
+def figure_plan(series: MissionSeries) -> FigurePlan:
+    """Decide which figures ``series`` can draw, without drawing them.
+
+    Parameters
+    ----------
+    series
+        The recording's series (:func:`load_series`).
+
+    Returns
+    -------
+    FigurePlan
+        The figures to draw, each with the callable that draws it, and each figure skipped
+        with the reason; :func:`make_figures` draws and writes the first in order.
+    """
+    plan = FigurePlan()
+    todo, skipped = plan.todo, plan.skipped
+    vs = list(series.vehicles.values())
+    errors = formation_error(series)
+    if any(v.path is not None or v.odom_p is not None for v in vs):
+        todo += [('paths_3d', lambda: fig_paths_3d(series)),
+                 ('paths_top', lambda: fig_paths_top(series))]
+        if series.obstacles is None:
+            skipped['obstacles'] = 'no /obstacles topic: paths drawn without obstacles'
+    else:
+        skipped['paths_3d'] = 'no /<ns>/path or /<ns>/odom topics'
+    if any(v.err is not None for v in vs):
+        todo.append(('tracking_error', lambda: fig_tracking_error(series)))
+    else:
+        skipped['tracking_error'] = 'no /<ns>/control/error topics'
+    if any(v.odom_yaw is not None or v.err is not None for v in vs):
+        todo.append(('yaw', lambda: fig_yaw(series)))
+    else:
+        skipped['yaw'] = 'no /<ns>/odom or /<ns>/control/error topics'
+    if errors:
+        todo.append(('formation_error', lambda: fig_formation(
+            errors, series.leader or '', formation_start(series)[1], series.lost)))
+    else:
+        skipped['formation_error'] = ('needs /<ns>/path and /<ns>/odom of the leader '
+                                      'and at least one follower')
+    if series.links:
+        todo.append(('link_stats', lambda: fig_links(series.links)))
+    else:
+        skipped['link_stats'] = 'no /comms/stats topic (or no link statuses)'
+    world, recorded = true_world(series)
+    clear = clearance_series(series, world) if world is not None and len(world) else {}
+    if clear:
+        todo.append(('clearance', lambda: fig_clearance(clear, series.safety_distance,
+                                                        recorded)))
+    else:
+        skipped['clearance'] = ('needs /<ns>/odom and obstacles (/scene/world or '
+                                '/obstacles)')
+    if series.tracks:
+        todo.append(('world_tracks', lambda: fig_world_tracks(series, series.world)))
+    else:
+        skipped['world_tracks'] = 'no /<ns>/world/tracks topics (a mission without sonar)'
+    nav = navigation_series(series)
+    if nav:
+        todo.append(('navigation', lambda: fig_navigation(series, nav)))
+    else:
+        skipped['navigation'] = ('no belief of its own: /<ns>/odom is the truth (a '
+                                 'mission without navigation)')
+    return plan
+
+
+def save_figure(fig, path: Path, dpi: int) -> None:
+    """Lay ``fig`` out, write it to ``path`` at ``dpi`` and close it.
+
+    Parameters
+    ----------
+    fig
+        A matplotlib figure; one without a layout engine of its own is laid out tight.
+    path
+        The file; its suffix gives the format.
+    dpi
+        Raster resolution [dots per inch].
+    """
+    import matplotlib.pyplot as plt
+
+    if fig.get_layout_engine() is None:  # the link panels lay themselves out
+        fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+
+
 def make_figures(bag: Path | str, out: Path | str, *, fmt: str = 'png',
                  dpi: int = 120, progress=None) -> FigureReport:
     """Draw every figure the recording has data for into ``out``; see the module docstring.
@@ -1190,66 +1294,16 @@ def make_figures(bag: Path | str, out: Path | str, *, fmt: str = 'png',
     import matplotlib
 
     matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    report = FigureReport()
-    vs = list(series.vehicles.values())
-    errors = formation_error(series)
-    todo = []
-    if any(v.path is not None or v.odom_p is not None for v in vs):
-        todo += [('paths_3d', lambda: fig_paths_3d(series)),
-                 ('paths_top', lambda: fig_paths_top(series))]
-        if series.obstacles is None:
-            report.skipped['obstacles'] = 'no /obstacles topic: paths drawn without obstacles'
-    else:
-        report.skipped['paths_3d'] = 'no /<ns>/path or /<ns>/odom topics'
-    if any(v.err is not None for v in vs):
-        todo.append(('tracking_error', lambda: fig_tracking_error(series)))
-    else:
-        report.skipped['tracking_error'] = 'no /<ns>/control/error topics'
-    if any(v.odom_yaw is not None or v.err is not None for v in vs):
-        todo.append(('yaw', lambda: fig_yaw(series)))
-    else:
-        report.skipped['yaw'] = 'no /<ns>/odom or /<ns>/control/error topics'
-    if errors:
-        todo.append(('formation_error', lambda: fig_formation(
-            errors, series.leader or '', formation_start(series)[1], series.lost)))
-    else:
-        report.skipped['formation_error'] = ('needs /<ns>/path and /<ns>/odom of the leader '
-                                             'and at least one follower')
-    if series.links:
-        todo.append(('link_stats', lambda: fig_links(series.links)))
-    else:
-        report.skipped['link_stats'] = 'no /comms/stats topic (or no link statuses)'
-    world, recorded = true_world(series)
-    clear = clearance_series(series, world) if world is not None and len(world) else {}
-    if clear:
-        todo.append(('clearance', lambda: fig_clearance(clear, series.safety_distance,
-                                                        recorded)))
-    else:
-        report.skipped['clearance'] = ('needs /<ns>/odom and obstacles (/scene/world or '
-                                       '/obstacles)')
-    if series.tracks:
-        todo.append(('world_tracks', lambda: fig_world_tracks(series, series.world)))
-    else:
-        report.skipped['world_tracks'] = 'no /<ns>/world/tracks topics (a mission without sonar)'
-    nav = navigation_series(series)
-    if nav:
-        todo.append(('navigation', lambda: fig_navigation(series, nav)))
-    else:
-        report.skipped['navigation'] = ('no belief of its own: /<ns>/odom is the truth (a '
-                                        'mission without navigation)')
-    for k, (name, draw) in enumerate(todo, start=1):
+    plan = figure_plan(series)
+    report = FigureReport(skipped=plan.skipped)
+    for k, (name, draw) in enumerate(plan.todo, start=1):
         path = out / f'{name}.{fmt}'
         if progress is not None:
-            progress(f'drawing {path.name} ({k}/{len(todo)})')
-        fig = draw()
-        if fig.get_layout_engine() is None:  # the link panels lay themselves out
-            fig.tight_layout()
-        fig.savefig(path, dpi=dpi)
-        plt.close(fig)
+            progress(f'drawing {path.name} ({k}/{len(plan.todo)})')
+        save_figure(draw(), path, dpi)
         report.written.append(path)
     return report
 

@@ -278,13 +278,35 @@ def recording(tmp_path_factory):
 
 
 @pytest.fixture(scope='module')
+def series(recording):
+    """``series(**options)``: :func:`auv_viz.plot.load_series` of ``recording(**options)``,
+    read once for the module (nothing mutates a series)."""
+    made: dict[tuple, plot.MissionSeries] = {}
+
+    def get(**options):
+        key = tuple(sorted(options.items()))
+        if key not in made:
+            made[key] = plot.load_series(recording(**options))
+        return made[key]
+    return get
+
+
+def drawn(plan: plot.FigurePlan) -> list[str]:
+    """The names of the figures a plan draws, in order."""
+    return [name for name, _ in plan.todo]
+
+
+PNG = b'\x89PNG\r\n\x1a\n'
+
+
+@pytest.fixture(scope='module')
 def plain_figures(recording, tmp_path_factory):
     """What :func:`auv_viz.plot.make_figures` writes of the plain recording (dpi 50)."""
     return plot.make_figures(recording(), tmp_path_factory.mktemp('fig') / 'fig', dpi=50)
 
 
-def test_series_are_what_was_written(recording):
-    s = plot.load_series(recording())
+def test_series_are_what_was_written(series):
+    s = series()
     assert list(s.vehicles) == ['auv0', 'auv1'] and s.leader == 'auv0'
     v1 = s.vehicles['auv1']
     assert v1.path.shape == (6, 3)
@@ -299,14 +321,14 @@ def test_series_are_what_was_written(recording):
     np.testing.assert_allclose(s.links['auv0 -> auv1']['dropped'], [2, 4, 6, 8, 10])
 
 
-def test_formation_error_uses_final_path_points_as_offsets(recording):
-    errors = plot.formation_error(plot.load_series(recording()))
+def test_formation_error_uses_final_path_points_as_offsets(series):
+    errors = plot.formation_error(series())
     t, e = errors['auv1']
     np.testing.assert_allclose(t, np.arange(N) * 0.1)
     np.testing.assert_allclose(e, DRIFT * np.arange(N), atol=1e-9)  # the built-in drift
 
 
-def test_figures_written_with_units_and_depth_down(recording, plain_figures):
+def test_figures_written_with_units_and_depth_down(series, plain_figures):
     import matplotlib
 
     matplotlib.use('Agg')
@@ -318,7 +340,7 @@ def test_figures_written_with_units_and_depth_down(recording, plain_figures):
     assert set(report.skipped) == {'world_tracks', 'navigation'}
     for p in report.written:
         assert p.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and p.stat().st_size > 5_000
-    s = plot.load_series(recording())
+    s = series()
     fig = plot.fig_paths_3d(s)
     ax = fig.axes[0]
     lo, hi = ax.get_zlim()
@@ -338,11 +360,11 @@ def _labels(fig):
     return out
 
 
-def test_every_axis_names_its_unit_and_position_axes_their_frame(recording):
+def test_every_axis_names_its_unit_and_position_axes_their_frame(series):
     import matplotlib
 
     matplotlib.use('Agg')
-    s = plot.load_series(recording())
+    s = series()
     errors = plot.formation_error(s)
     figs = {'paths_3d': plot.fig_paths_3d(s), 'paths_top': plot.fig_paths_top(s),
             'tracking_error': plot.fig_tracking_error(s), 'yaw': plot.fig_yaw(s),
@@ -364,15 +386,15 @@ def test_every_axis_names_its_unit_and_position_axes_their_frame(recording):
     assert 'map_ned' in figs['yaw'].axes[0].get_ylabel()
 
 
-def test_formation_figure_marks_where_the_error_counts_from(recording):
+def test_formation_figure_marks_where_the_error_counts_from(series):
     import matplotlib
 
     matplotlib.use('Agg')
-    s = plot.load_series(recording(approach=True))
+    s = series(approach=True)
     formed, counted = plot.formation_start(s)
     assert formed == pytest.approx(1.0 + metrics.SETTLE_S)  # joined at waypoint 1, then settle
     assert counted == formed
-    s = plot.load_series(recording(approach=True, lost_step=30))
+    s = series(approach=True, lost_step=30)
     assert s.lost == {'auv1': (pytest.approx(3.0), 'planned loss')}
     assert plot.formation_start(s)[1] == pytest.approx(3.0)  # a fault counts from itself
 
@@ -402,11 +424,11 @@ def test_formation_figure_zooms_on_the_counted_part_when_the_approach_dwarfs_it(
     assert len(plot.fig_formation({'auv1': (t, np.full_like(t, 0.01))}, 'auv0', 50.0).axes) == 1
 
 
-def test_one_panel_per_link_with_shared_axes(recording):
+def test_one_panel_per_link_with_shared_axes(series):
     import matplotlib
 
     matplotlib.use('Agg')
-    s = plot.load_series(recording())
+    s = series()
     fig = plot.fig_links(s.links)
     axes = [a for a in fig.axes if a.get_visible()]
     assert len(axes) == len(s.links) == 2
@@ -422,12 +444,12 @@ def test_one_panel_per_link_with_shared_axes(recording):
     assert len([a for a in plot.fig_links(six).axes if a.get_visible()]) == 6
 
 
-def test_top_view_obstacles_are_discs_in_their_shells_below_the_tracks(recording):
+def test_top_view_obstacles_are_discs_in_their_shells_below_the_tracks(series):
     import matplotlib
     from matplotlib.patches import Circle
 
     matplotlib.use('Agg')
-    s = plot.load_series(recording())
+    s = series()
     ax = plot.fig_paths_top(s).axes[0]
     circles = [p for p in ax.patches if isinstance(p, Circle)]
     discs = [c for c in circles if c.get_radius() == pytest.approx(RADIUS)]
@@ -440,11 +462,11 @@ def test_top_view_obstacles_are_discs_in_their_shells_below_the_tracks(recording
     assert min(ln.get_zorder() for ln in tracks) > max(c.get_zorder() for c in circles)
 
 
-def test_planned_and_reference_lines_are_drawn_above_the_flown_ones(recording):
+def test_planned_and_reference_lines_are_drawn_above_the_flown_ones(series):
     import matplotlib
 
     matplotlib.use('Agg')
-    s = plot.load_series(recording())
+    s = series()
     for fig in (plot.fig_paths_3d(s), plot.fig_paths_top(s), plot.fig_yaw(s)):
         ax = fig.axes[0]
         lines = [ln for ln in ax.lines if len(np.atleast_1d(ln.get_xdata())) > 1]
@@ -471,11 +493,16 @@ def test_join_time_and_formed_at():
     assert metrics.formed_at({}, [], []) == 0.0
 
 
-def test_missing_topics_skip_figures_with_a_note(tmp_path, recording):
-    report = plot.make_figures(recording(**SPARSE), tmp_path / 'fig', dpi=30)
-    assert {p.stem for p in report.written} == {'paths_3d', 'paths_top', 'tracking_error', 'yaw'}
-    assert set(report.skipped) == {'obstacles', 'formation_error', 'link_stats', 'clearance',
-                                   'world_tracks', 'navigation'}
+SPARSE_DRAWN = ['paths_3d', 'paths_top', 'tracking_error', 'yaw']
+SPARSE_SKIPPED = {'obstacles', 'formation_error', 'link_stats', 'clearance', 'world_tracks',
+                  'navigation'}
+
+
+def test_missing_topics_skip_figures_with_a_note(series):
+    # what make_figures writes of this plan: test_cli_exit_codes reads it back from auv-plot
+    plan = plot.figure_plan(series(**SPARSE))
+    assert drawn(plan) == SPARSE_DRAWN
+    assert set(plan.skipped) == SPARSE_SKIPPED and all(plan.skipped.values())
 
 
 def test_cli_exit_codes(tmp_path, recording, capsys, monkeypatch):
@@ -484,9 +511,11 @@ def test_cli_exit_codes(tmp_path, recording, capsys, monkeypatch):
     assert plot.main([str(sparse), '--out', str(tmp_path / 'f'), '--dpi', '30']) == 0
     assert (tmp_path / 'f' / 'yaw.png').exists()
     out, err = capsys.readouterr()
-    assert out.splitlines() == [str(tmp_path / 'f' / f'{n}.png')
-                                for n in ('paths_3d', 'paths_top', 'tracking_error', 'yaw')]
+    assert out.splitlines() == [str(tmp_path / 'f' / f'{n}.png') for n in SPARSE_DRAWN]
+    assert all((tmp_path / 'f' / f'{n}.png').read_bytes()[:8] == PNG for n in SPARSE_DRAWN)
     progress = err.splitlines()
+    notes = [ln.split(':')[1].split()[-1] for ln in progress if ln.startswith('auv-plot: skip')]
+    assert set(notes) == SPARSE_SKIPPED                   # a note per figure it could not draw
     assert progress[0] == f'auv-plot: reading {sparse} (151 messages)...'
     assert 'auv-plot: read 50 % (76 of 151 messages)' in progress
     assert 'auv-plot: drawing tracking_error.png (3/4)' in progress
@@ -494,8 +523,11 @@ def test_cli_exit_codes(tmp_path, recording, capsys, monkeypatch):
     assert plot.main([str(tmp_path / 'nothing')]) == 2  # a bad bag: exit 2, as every bag tool
     assert 'auv-plot:' in capsys.readouterr().err
     monkeypatch.setattr(plot.Progress, 'AFTER_S', 1.0)   # the default: quick work says nothing
-    assert plot.main([str(sparse), '--out', str(tmp_path / 'g'), '--dpi', '30']) == 0
-    assert capsys.readouterr().err.splitlines()[-1].startswith('auv-plot: skipped')
+    # (a recording with nothing to draw: the figures' writing is checked above)
+    bare = recording(with_stats=False, vehicles=())
+    assert plot.main([str(bare), '--out', str(tmp_path / 'g'), '--dpi', '30']) == 0
+    out, err = capsys.readouterr()
+    assert out == '' and err.splitlines()[-1].startswith('auv-plot: skipped')
     assert plot.main([str(tmp_path / 'nothing')]) == 2
     assert len(capsys.readouterr().err.splitlines()) == 1      # the error line alone
 
@@ -518,8 +550,8 @@ def expected_clearance(p: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.min(gaps, axis=0)
 
 
-def test_clearance_is_to_the_true_world_at_each_stamp(recording):
-    s = plot.load_series(recording(moving_world=True))
+def test_clearance_is_to_the_true_world_at_each_stamp(series):
+    s = series(moving_world=True)
     world, recorded = plot.true_world(s)
     assert recorded and len(world) == 4
     np.testing.assert_array_equal(world.centers_at([0.0, 2.5]), MOVING_WORLD.centers_at([0, 2.5]))
@@ -538,8 +570,8 @@ def test_clearance_is_to_the_true_world_at_each_stamp(recording):
     assert index[after] == 3 and gap[after] == pytest.approx(math.sqrt(8.0) - 1.0)
 
 
-def test_without_a_recorded_world_clearance_is_to_the_spheres_of_obstacles(recording):
-    s = plot.load_series(recording())
+def test_without_a_recorded_world_clearance_is_to_the_spheres_of_obstacles(series):
+    s = series()
     world, recorded = plot.true_world(s)
     assert not recorded and len(world) == len(OBSTACLE_X)
     t, gap, _ = plot.clearance_series(s, world)['auv0']
@@ -550,11 +582,11 @@ def test_without_a_recorded_world_clearance_is_to_the_spheres_of_obstacles(recor
     assert '/obstacles' in fig.axes[0].get_title()
 
 
-def test_clearance_figure_draws_l_min_contact_and_each_vehicles_minimum(recording):
+def test_clearance_figure_draws_l_min_contact_and_each_vehicles_minimum(series):
     import matplotlib
 
     matplotlib.use('Agg')
-    s = plot.load_series(recording(moving_world=True))
+    s = series(moving_world=True)
     clear = plot.clearance_series(s, plot.true_world(s)[0])
     fig = plot.fig_clearance(clear, s.safety_distance)
     ax = fig.axes[0]
@@ -578,8 +610,8 @@ def test_clearance_figure_draws_l_min_contact_and_each_vehicles_minimum(recordin
     assert len(zoomed.axes) == 2 and zoomed.axes[1].get_ylim()[1] == pytest.approx(4 * SAFETY)
 
 
-def test_world_tracks_are_read_and_measured_against_the_truth(recording):
-    s = plot.load_series(recording(moving_world=True))
+def test_world_tracks_are_read_and_measured_against_the_truth(series):
+    s = series(moving_world=True)
     assert set(s.tracks) == {'auv0'}
     tr = s.tracks['auv0']
     assert len(tr.t) == 3 * len(range(0, N, 5))
@@ -591,17 +623,30 @@ def test_world_tracks_are_read_and_measured_against_the_truth(recording):
     np.testing.assert_allclose(plot.track_errors(tr, s.world), 0.5, atol=1e-9)
 
 
-def test_moving_world_recording_draws_clearance_and_the_tracks_top_view(tmp_path, recording):
+def write(plan: plot.FigurePlan, name: str, folder, dpi: int = 40):
+    """Draw the plan's figure ``name``, check it, write it as make_figures does; returns the
+    figure's first axes, read before the figure is closed."""
+    fig = dict(plan.todo)[name]()
+    ax = fig.axes[0]
+    path = folder / f'{name}.png'
+    plot.save_figure(fig, path, dpi)
+    assert path.read_bytes()[:8] == PNG and path.stat().st_size > 2_000
+    return ax
+
+
+def test_moving_world_recording_draws_clearance_and_the_tracks_top_view(tmp_path, series):
     import matplotlib
     from matplotlib.patches import Circle
 
     matplotlib.use('Agg')
-    moving = recording(moving_world=True)
-    report = plot.make_figures(moving, tmp_path / 'fig', dpi=40)
-    assert {'clearance', 'world_tracks'} <= {p.stem for p in report.written}
-    assert set(report.skipped) == {'navigation'}          # the belief is the truth
-    s = plot.load_series(moving)
-    ax = plot.fig_world_tracks(s, s.world).axes[0]
+    s = series(moving_world=True)
+    # make_figures draws what the plan holds (its writing: plain_figures, test_cli_exit_codes);
+    # the two figures only this recording has are drawn and written here
+    plan = plot.figure_plan(s)
+    assert {'clearance', 'world_tracks'} <= set(drawn(plan))
+    assert set(plan.skipped) == {'navigation'}            # the belief is the truth
+    write(plan, 'clearance', tmp_path)
+    ax = write(plan, 'world_tracks', tmp_path)
     assert 'median 0.5 m' in ax.get_title()
     uncharted = [ln for ln in ax.lines if ln.get_color() == plot.UNCHARTED_COLOR]
     assert len(uncharted) == 2                          # the pacer and the pop-up
@@ -620,8 +665,8 @@ def test_moving_world_recording_draws_clearance_and_the_tracks_top_view(tmp_path
 # --------------------------------------------------------------------------- navigation
 
 
-def test_a_belief_of_its_own_is_read_with_its_covariance_fixes_and_station(recording):
-    s = plot.load_series(recording(navigation=True))
+def test_a_belief_of_its_own_is_read_with_its_covariance_fixes_and_station(series):
+    s = series(navigation=True)
     nav = plot.navigation_series(s)
     assert set(nav) == {'auv0', 'auv1'}
     k = np.arange(N)
@@ -647,32 +692,31 @@ def test_the_bound_is_three_sigma_of_the_covariances_trace():
     assert np.isnan(plot.error_bound(-P))
 
 
-def test_a_belief_that_is_the_truth_draws_nothing_new(tmp_path, recording, plain_figures):
-    import matplotlib
-
-    matplotlib.use('Agg')
-    for path in (recording(), recording(truth=True)):
-        s = plot.load_series(path)
+def test_a_belief_that_is_the_truth_draws_nothing_new(series, plain_figures):
+    for s in (series(), series(truth=True)):
         assert not any(v.navigates for v in s.vehicles.values())
         assert plot.navigation_series(s) == {} and s.usbl is None
-    plain = plain_figures
-    truth = plot.make_figures(recording(truth=True), tmp_path / 'f2', dpi=30)
-    assert [p.name for p in truth.written] == [p.name for p in plain.written]
-    assert 'navigation' not in {p.stem for p in truth.written}
+    truth = plot.figure_plan(series(truth=True))
+    assert drawn(truth) == [p.stem for p in plain_figures.written]
+    assert 'navigation' not in drawn(truth)
     assert 'belief' in truth.skipped['navigation']
+    # and from the same series: the truth's figures are the plain recording's
+    for name, v in series(truth=True).vehicles.items():
+        w = series().vehicles[name]
+        for key in ('odom_t', 'odom_p', 'odom_yaw', 'path', 'path_t', 'err', 'ref_yaw'):
+            np.testing.assert_array_equal(getattr(v, key), getattr(w, key), err_msg=key)
 
 
 def test_the_navigation_figure_draws_errors_under_their_bounds_fixes_and_tracks(tmp_path,
-                                                                                recording):
+                                                                                series):
     import matplotlib
     from matplotlib.collections import PolyCollection
 
     matplotlib.use('Agg')
-    navigating = recording(navigation=True)
-    report = plot.make_figures(navigating, tmp_path / 'fig', dpi=30)
-    assert 'navigation' in {p.stem for p in report.written}
-    assert 'navigation' not in report.skipped
-    s = plot.load_series(navigating)
+    s = series(navigation=True)
+    plan = plot.figure_plan(s)
+    assert 'navigation' in drawn(plan) and 'navigation' not in plan.skipped
+    write(plan, 'navigation', tmp_path, dpi=30)          # the one figure only it has
     nav = plot.navigation_series(s)
     fig = plot.fig_navigation(s, nav)
     ae, at = fig.axes
