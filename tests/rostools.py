@@ -83,23 +83,6 @@ def odom_msg(t_ns, p):
     return msg
 
 
-def descendants(pid: int) -> set[int]:
-    """Every live process below ``pid`` (from /proc)."""
-    parent: dict[int, int] = {}
-    for entry in Path('/proc').iterdir():
-        if entry.name.isdigit():
-            try:
-                parent[int(entry.name)] = int((entry / 'stat').read_text().rsplit(')', 1)[1]
-                                              .split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-    out, frontier = set(), {pid}
-    while frontier:
-        frontier = {p for p, pp in parent.items() if pp in frontier} - out
-        out |= frontier
-    return out
-
-
 def start_until(argv: list[str], marker: str = '', timeout: float = 90.0, **popen):
     """Start ``argv``; return it once a line of its stderr holds ``marker`` (any line if
     empty: its signal handlers are in place by then), with the stderr lines read so far.

@@ -21,10 +21,11 @@ from pathlib import Path
 import pytest
 import yaml
 from rosbags.typesys import Stores, get_typestore
-from rostools import descendants, ros_session, spin_until
+from rostools import ros_session, spin_until
 
 from auv_bringup.graph import SCENE_PERIOD_S, GraphOptions
 from auv_bringup.twin import fly
+from auv_common.process import descendants
 from auv_planner.mission import load_mission
 
 pytestmark = pytest.mark.ros

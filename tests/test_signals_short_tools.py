@@ -21,8 +21,10 @@ import time
 from pathlib import Path
 
 import pytest
-from rostools import descendants, start_until, stop_by_signal
+from rostools import start_until, stop_by_signal
 from test_bag_damage import write_odom_bag
+
+from auv_common.process import descendants
 
 BIN = Path(sys.executable).parent
 #: CPU seconds after which auv-plan is in its search (its imports take about 0.7 s here).

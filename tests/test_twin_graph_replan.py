@@ -31,20 +31,14 @@ pytestmark = pytest.mark.ros
 BIN = Path(sys.executable).parent
 #: Simulated seconds flown: two decisions, two switches and the follower's two applications.
 UNTIL = 12.0
-MISSION = {
-    'name': 'twin-graph-replan', 'bounds': {'min': [0, 0, 0], 'max': [200, 120, 60]},
-    'safety_distance': 5.0,
-    'obstacles': [{'center': [80.0, 40.0, 20.0], 'radius': 6.0, 'known': False}],
-    'goal': [150.0, 40.0, 20.0],
-    'vehicles': [{'name': 'auv0', 'start': [30.0, 40.0, 20.0]},
-                 {'name': 'auv1', 'start': [10.0, 40.0, 20.0], 'offset': [-20.0, 0.0, 0.0]}],
-    'formation': {'range': 200.0, 'speed': 1.5},
-    'comms': {'model': 'bernoulli', 'dropout': 0.0, 'delay': 0.2, 'period': 0.5},
-    'timing': {'dt': 0.1, 'max_time': 70.0},
-    'sonar': {'range': 120.0, 'fov': [130.0, 20.0], 'rate': 2.0},
-    'replan': {'enabled': True, 'budget': 2.0},
-    'reactive': {'enabled': True},
-}
+#: The re-planning test mission (tests/data/replan-mission.yaml) with the follower trailing in
+#: the leader's wake (the leader in its sonar's cone) instead of abeam.
+MISSION = {**yaml.safe_load((Path(__file__).parent / 'data' / 'replan-mission.yaml').read_text()),
+           'name': 'twin-graph-replan',
+           'vehicles': [{'name': 'auv0', 'start': [30.0, 40.0, 20.0]},
+                        {'name': 'auv1', 'start': [10.0, 40.0, 20.0],
+                         'offset': [-20.0, 0.0, 0.0]}],
+           'timing': {'dt': 0.1, 'max_time': 70.0}}
 
 
 @pytest.fixture(scope='module')

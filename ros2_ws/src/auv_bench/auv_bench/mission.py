@@ -527,9 +527,8 @@ def control_cell(row: dict, key: str) -> str:
 
 def cpu_seconds() -> float:
     """User + system CPU seconds of this process and of every child it has waited for."""
-    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(
-        resource.RUSAGE_CHILDREN)
-    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    return own.ru_utime + own.ru_stime + bench_report.children_cpu_s()
 
 
 def cpu_ticks() -> tuple[int, int] | None:

@@ -36,7 +36,6 @@ import json
 import math
 import os
 import re
-import resource
 import statistics
 import subprocess
 import sys
@@ -92,12 +91,6 @@ def control_profile(control: str = 'heartbeat') -> str:
     return text
 
 
-def children_cpu_s() -> float:
-    """User + system CPU seconds of every child of this process that has been waited for."""
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime
-
-
 def fly(mission: str, until: float, seed: int, bag: Path, profile: Path | None,
         env_extra: dict[str, str] | None = None) -> dict:
     """One recorded ``auv-mission`` process; ``profile`` None: the one dds_defaults picks;
@@ -108,9 +101,9 @@ def fly(mission: str, until: float, seed: int, bag: Path, profile: Path | None,
     env.update(env_extra or {})
     argv = [find_executable('auv-mission'), mission, '--until', f'{until:g}', '--seed',
             str(seed), '--bag', str(bag), '--json']
-    t0, cpu0 = time.monotonic(), children_cpu_s()
+    t0, cpu0 = time.monotonic(), bench_report.children_cpu_s()
     proc = subprocess.run(argv, env=env, capture_output=True, text=True)
-    wall, cpu = time.monotonic() - t0, children_cpu_s() - cpu0
+    wall, cpu = time.monotonic() - t0, bench_report.children_cpu_s() - cpu0
     try:
         summary = json.loads(proc.stdout)
     except json.JSONDecodeError:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import resource
 import subprocess
 import sys
 from pathlib import Path
@@ -20,6 +21,14 @@ def commit() -> str:
                               text=True, check=True, cwd=Path(__file__).parent).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return 'unknown'
+
+
+def children_cpu_s() -> float:
+    """User + system CPU seconds of every child of this process that has been waited for
+    (the kernel's accounting; a run's share is the difference around it when runs are
+    sequential)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def json_safe(obj):

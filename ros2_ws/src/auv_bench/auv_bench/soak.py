@@ -80,7 +80,7 @@ from auv_bench import report as bench_report
 from auv_bringup.catalog import find_mission
 from auv_common.dds import dds_environment
 from auv_common.lockstep import END_TOPIC
-from auv_common.process import find_executable
+from auv_common.process import descendants, find_executable
 from auv_planner.mission import Mission, load_mission
 from auv_planner.validate import read_yaml
 
@@ -132,32 +132,6 @@ def cmdline(pid: int) -> list[str]:
     except OSError:
         return []
     return [a.decode(errors='replace') for a in raw.split(b'\0') if a]
-
-
-def descendants(pid: int) -> list[int]:
-    """Live processes below ``pid`` (children, theirs, ...), parents before children: the
-    launcher's nodes are children of its zygote (:mod:`auv_common.zygote`)."""
-    parents = _parents()
-    out, frontier = [], [pid]
-    while frontier:
-        below = sorted(c for c, p in parents.items() if p in frontier)
-        out += below
-        frontier = below
-    return out
-
-
-def _parents() -> dict[int, int]:
-    """Every live process's parent, by pid (from ``/proc/<pid>/stat``)."""
-    out = {}
-    for entry in os.scandir('/proc'):
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = Path(entry.path, 'stat').read_text()
-        except OSError:
-            continue
-        out[int(entry.name)] = int(stat.rsplit(')', 1)[1].split()[1])
-    return out
 
 
 def label_of(argv: list[str]) -> tuple[str, str]:

@@ -40,7 +40,6 @@ from __future__ import annotations
 import argparse
 import json
 import re
-import resource
 import subprocess
 import sys
 import tempfile
@@ -161,20 +160,15 @@ def generated_scenarios(folder: Path, count: int, n_obstacles: int, seed: int) -
 # --------------------------------------------------------------------------- measurements
 
 
-def _child_cpu_s() -> float:
-    r = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return r.ru_utime + r.ru_stime
-
-
 def run_cli(scenario: str, seed: int) -> dict:
     """One ``auv-plan SCENARIO --json`` process: its time_s, wall and CPU seconds."""
     exe = find_executable('auv-plan')
-    cpu0 = _child_cpu_s()
+    cpu0 = bench_report.children_cpu_s()
     t0 = time.perf_counter()
     proc = subprocess.run([exe, scenario, '--json', '--seed', str(seed)], capture_output=True,
                           text=True, check=False)
     wall = time.perf_counter() - t0
-    cpu = _child_cpu_s() - cpu0                 # runs are sequential: the delta is this one
+    cpu = bench_report.children_cpu_s() - cpu0      # runs are sequential: the delta is this one
     if proc.returncode not in (0, 1):             # 1: no feasible path, still timed
         raise RuntimeError(f'auv-plan {scenario} exited {proc.returncode}: '
                            f'{proc.stderr.strip()}')
@@ -202,12 +196,12 @@ def run_registry_arm(with_registry: bool, scenario: str, seed: int) -> dict:
         wall_s and cpu_s (user + system of the child, s) and the plan's cost and waypoints.
     """
     code = WITH_REGISTRY if with_registry else WITHOUT_REGISTRY
-    cpu0 = _child_cpu_s()
+    cpu0 = bench_report.children_cpu_s()
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, '-c', code, scenario, '--json', '--seed', str(seed)],
                           capture_output=True, text=True, check=False)
     wall = time.perf_counter() - t0
-    cpu = _child_cpu_s() - cpu0
+    cpu = bench_report.children_cpu_s() - cpu0
     if proc.returncode not in (0, 1):
         arm = 'with' if with_registry else 'without'
         raise RuntimeError(f'auv-plan {scenario} {arm} the registry exited {proc.returncode}: '

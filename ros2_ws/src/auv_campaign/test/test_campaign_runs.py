@@ -21,12 +21,11 @@ import numpy as np
 import pytest
 import yaml
 from matplotlib.image import imread
-from rostools import descendants
 
 from auv_campaign import load_campaign, run_campaign
 from auv_campaign.cli import main as cli_main
 from auv_campaign.journal import Journal, final_rows
-from auv_common.process import Supervisor
+from auv_common.process import Supervisor, descendants
 
 pytestmark = pytest.mark.ros
 

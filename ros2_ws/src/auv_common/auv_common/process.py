@@ -110,6 +110,25 @@ def policy_of(pid: int = 0) -> str | None:
     return next((s for s in SCHED_POLICIES if _policy(s) == current), None)
 
 
+def descendants(pid: int) -> list[int]:
+    """Live processes below ``pid`` (children, theirs, ...), parents before children, from
+    ``/proc``: a launcher's nodes are children of its zygote (:mod:`auv_common.zygote`)."""
+    parents = {}
+    for entry in os.scandir('/proc'):
+        if entry.name.isdigit():
+            try:
+                stat = Path(entry.path, 'stat').read_text()
+                parents[int(entry.name)] = int(stat.rsplit(')', 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+    out, frontier = [], {pid}
+    while frontier:
+        below = sorted(c for c, p in parents.items() if p in frontier)
+        out += below
+        frontier = set(below)
+    return out
+
+
 def find_executable(name: str) -> str:
     """An entry point next to this interpreter (the venv) first, then on PATH."""
     here = Path(sys.executable).parent / name

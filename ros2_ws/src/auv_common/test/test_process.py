@@ -1,4 +1,5 @@
-"""The supervisor stops children tier by tier and leaves no orphans, not even when killed."""
+"""The supervisor stops children tier by tier and leaves no orphans, not even when killed; its
+zygote forks children that look and end as exec'd ones would."""
 
 import os
 import signal
@@ -6,9 +7,11 @@ import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import pytest
 
+from auv_common import zygote
 from auv_common.process import Supervisor, SupervisorError, cpus_of, policy_of, set_policy
 
 
@@ -114,3 +117,165 @@ def test_a_child_is_pinned_to_the_cpu_asked_for_and_floats_when_it_is_not_ours(t
         assert cpus_of(stranger.pid) == cpus_of(loose.pid) == set(ours)
     finally:
         sup.stop(grace=2.0)
+
+
+# --------------------------------------------------------------------------- the zygote
+
+
+def script(bin_dir: Path, name: str, body: str) -> str:
+    """A console script of this interpreter named ``name`` in ``bin_dir``; its path."""
+    path = bin_dir / name
+    path.write_text(f'#!{sys.executable}\n' + textwrap.dedent(body))
+    path.chmod(0o755)
+    return str(path)
+
+
+@pytest.fixture
+def bin_dir(tmp_path):
+    d = tmp_path / 'bin'
+    d.mkdir()
+    return d
+
+
+@pytest.fixture
+def sup(tmp_path):
+    s = Supervisor(tmp_path / 'logs')
+    s.warm([])
+    assert s.zygote_pid is not None
+    yield s
+    s.stop(grace=2.0)
+
+
+REPORT = '''
+import os, sys, time
+print('argv', sys.argv[1:], flush=True)
+print('cwd', os.getcwd(), flush=True)
+print('ours', os.environ.get('ZYGOTE_TEST'), flush=True)
+print('stdin', repr(sys.stdin.read()), flush=True)
+print('warn', file=sys.stderr, flush=True)
+sys.exit(int(sys.argv[1]))
+'''
+
+
+def test_a_forked_child_gets_its_arguments_environment_folder_and_log_and_its_exit_code(
+        sup, bin_dir, tmp_path, monkeypatch):
+    exe = script(bin_dir, 'report', REPORT)
+    monkeypatch.chdir(tmp_path)
+    child = sup.start('r', exe, ['3', 'x y'], env={'ZYGOTE_TEST': 'yes'})
+    assert isinstance(child.proc, zygote.ForkedProcess)
+    assert child.proc.wait(20) == 3 and child.returncode == 3
+    log = child.log()
+    assert "argv ['3', 'x y']" in log and f'cwd {tmp_path}' in log
+    assert 'ours yes' in log and "stdin ''" in log and 'warn' in log
+    assert sup.dead() == [child]
+
+
+def test_a_child_shows_its_own_command_line_and_name(sup, bin_dir):
+    exe = script(bin_dir, 'sleeper', 'import time\ntime.sleep(60)\n')
+    child = sup.start('s', exe, ['--ros-args', '-r', '__ns:=/auv0'])
+    cmdline = Path(f'/proc/{child.pid}/cmdline').read_bytes().rstrip(b'\0').split(b'\0')
+    assert cmdline == [os.fsencode(a) for a in (sys.executable, exe, '--ros-args', '-r',
+                                                 '__ns:=/auv0')]
+    assert Path(f'/proc/{child.pid}/comm').read_text().strip() == 'sleeper'
+    found = subprocess.run(['pgrep', '-f', f'{exe} --ros-args.*__ns:=/auv0'],
+                           capture_output=True, text=True).stdout.split()
+    assert found == [str(child.pid)]
+
+
+def test_signals_reach_a_forked_child_and_its_death_is_reported_as_popen_would(
+        sup, bin_dir):
+    exe = script(bin_dir, 'sleeper', 'import time\ntime.sleep(60)\n')
+    a, b = sup.start('a', exe), sup.start('b', exe)
+    assert a.proc.poll() is None and a.returncode is None
+    with pytest.raises(subprocess.TimeoutExpired):
+        a.proc.wait(0.1)
+    os.kill(b.pid, signal.SIGKILL)
+    assert b.proc.wait(10) == -signal.SIGKILL
+    sup.stop(grace=5.0)                     # SIGINT: KeyboardInterrupt, as in any interpreter
+    assert a.returncode == -signal.SIGINT and not alive(a.pid)
+    assert sup.dead() == [b]
+
+
+def test_a_child_runs_under_the_policy_and_cpu_asked_for(tmp_path, bin_dir):
+    exe = script(bin_dir, 'sleeper', 'import time\ntime.sleep(60)\n')
+    ours = sorted(os.sched_getaffinity(0))
+    sup = Supervisor(tmp_path / 'n', sched='normal')
+    sup.warm([])
+    try:
+        loose = sup.start('loose', exe)
+        pinned = sup.start('pinned', exe, cpu=ours[-1])
+        assert isinstance(pinned.proc, zygote.ForkedProcess)
+        assert policy_of(loose.pid) == 'normal' and cpus_of(loose.pid) == set(ours)
+        assert cpus_of(pinned.pid) == {ours[-1]}
+    finally:
+        sup.stop(grace=2.0)
+
+
+def test_what_the_zygote_cannot_stand_for_is_execd(sup, bin_dir):
+    other = sup.start('sh', 'sh', ['-c', 'exit 4'])           # not a script of ours
+    own = script(bin_dir, 'own', 'import sys\nsys.exit(5)\n')
+    changed = sup.start('own', own, env={'PYTHONHASHSEED': '7'})   # another interpreter env
+    assert isinstance(other.proc, subprocess.Popen) and other.proc.wait(10) == 4
+    assert isinstance(changed.proc, subprocess.Popen) and changed.proc.wait(20) == 5
+
+
+def test_the_switch_turns_the_zygote_off(tmp_path, monkeypatch, bin_dir):
+    monkeypatch.setenv(zygote.SWITCH, '0')
+    sup = Supervisor(tmp_path / 'off')
+    sup.warm(['auv-clock'])
+    assert sup.zygote_pid is None
+    own = script(bin_dir, 'own', 'import sys\nsys.exit(6)\n')
+    child = sup.start('own', own)
+    assert isinstance(child.proc, subprocess.Popen) and child.proc.wait(20) == 6
+
+
+def test_the_zygote_imports_the_entry_points_modules_and_warms_rclpy_before_any_fork(
+        tmp_path, bin_dir):
+    sup = Supervisor(tmp_path / 'logs')
+    sup.warm(['auv-clock'])
+    exe = script(bin_dir, 'modules', '''
+        import sys
+        print(sorted(m for m in ('auv_sim.clock_node', 'rosidl_parser.parser',
+                                 'rclpy.parameter_service') if m in sys.modules))
+        import rclpy
+        print('ok' if not rclpy.ok() else 'a context was copied')
+    ''')
+    child = sup.start('m', exe)
+    try:
+        assert child.proc.wait(20) == 0, child.log()
+    finally:
+        sup.stop(grace=2.0)
+    assert "['auv_sim.clock_node', 'rclpy.parameter_service', 'rosidl_parser.parser']" \
+        in child.log()
+    assert 'ok' in child.log().splitlines()[-1]
+
+
+def test_children_die_with_a_killed_supervisor_through_the_zygote(tmp_path, bin_dir):
+    exe = script(bin_dir, 'sleeper', 'import time\ntime.sleep(300)\n')
+    code = textwrap.dedent(f'''
+        import sys, time
+        from pathlib import Path
+        from auv_common.process import Supervisor
+        sup = Supervisor(Path({str(tmp_path / 'logs')!r}))
+        sup.warm([])
+        c = sup.start('sleeper', {exe!r})
+        print(c.pid, sup.zygote_pid, type(c.proc).__name__, flush=True)
+        time.sleep(300)
+    ''')
+    parent = subprocess.Popen([sys.executable, '-c', code], stdout=subprocess.PIPE, text=True)
+    child_pid, zygote_pid, kind = parent.stdout.readline().split()
+    assert kind == 'ForkedProcess' and alive(int(child_pid))
+    parent.send_signal(signal.SIGKILL)
+    parent.wait(5)
+    assert wait_for(lambda: not alive(int(zygote_pid)), 10.0), 'the zygote outlived its supervisor'
+    assert wait_for(lambda: not alive(int(child_pid)), 10.0), 'the child outlived its supervisor'
+
+
+def test_the_interpreter_environment_is_what_an_interpreter_reads_as_it_starts():
+    env = {'PYTHONPATH': 'a', 'LD_LIBRARY_PATH': 'b', 'COVERAGE_PROCESS_START': 'c',
+           'ROS_DOMAIN_ID': '3', 'HOME': '/root'}
+    assert zygote.interpreter_environment(env) == {
+        'PYTHONPATH': 'a', 'LD_LIBRARY_PATH': 'b', 'COVERAGE_PROCESS_START': 'c'}
+    assert zygote.enabled({}) and not zygote.enabled({zygote.SWITCH: '0'})
+    assert zygote.entry_modules(['auv-clock', 'no-such-tool', 'auv-clock']) == [
+        'auv_sim.clock_node']
