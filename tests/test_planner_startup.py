@@ -40,7 +40,9 @@ def test_first_path_arrives_soon_after_the_planner_starts(processes, ros_context
                              lambda m: arrivals.append((time.monotonic(), len(m.poses))), latched)
     ex.spin_once(timeout_sec=0.1)
     t0 = time.monotonic()
-    planner = processes.start('auv-planner', '--ros-args', '-p', 'scenario:=paper-rich')
+    # a process of its own, as a user starts it (not forked from the session's warm zygote)
+    planner = processes.start('auv-planner', '--ros-args', '-p', 'scenario:=paper-rich',
+                              env={'AUV_ZYGOTE': '0'})
     deadline = t0 + WALL_BOUND_S
     while not arrivals and time.monotonic() < deadline:
         assert planner.poll() is None, processes.log('auv-planner')

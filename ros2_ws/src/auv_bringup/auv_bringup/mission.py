@@ -16,19 +16,24 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
-from auv_bringup.graph import GraphError
-from auv_bringup.launcher import RunOptions, run_mission
-from auv_bringup.summary import format_summary
-from auv_common import domain as domains
-from auv_common.cli import ArgumentParser, emit, native_output_to_stderr, pipe_safe
-from auv_common.comms import ChannelModel
-from auv_common.domain import is_valid
-from auv_common.process import SCHED_POLICIES, SupervisorError
-from auv_planner.errors import PlannerError
-from auv_planner.optimizers import Algorithm, is_registered, registered_names
+# Before numpy and scipy load, as in every child the launcher starts
+# (:data:`auv_common.process.BLAS_THREADS`); a caller's own setting is kept.
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+
+from auv_bringup.graph import GraphError  # noqa: E402
+from auv_bringup.launcher import RunOptions, run_mission  # noqa: E402
+from auv_bringup.summary import format_summary  # noqa: E402
+from auv_common import domain as domains  # noqa: E402
+from auv_common.cli import ArgumentParser, emit, native_output_to_stderr, pipe_safe  # noqa: E402
+from auv_common.comms import ChannelModel  # noqa: E402
+from auv_common.domain import is_valid  # noqa: E402
+from auv_common.process import SCHED_POLICIES, SupervisorError  # noqa: E402
+from auv_planner.errors import PlannerError  # noqa: E402
+from auv_planner.optimizers import Algorithm, is_registered, registered_names  # noqa: E402
 
 #: The largest seed: numpy's legacy generators take 32 bits, and the nodes' seeds derived from
 #: it (``seed * 1000 + k``) must stay a ROS integer.

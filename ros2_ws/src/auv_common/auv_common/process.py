@@ -39,6 +39,12 @@ from auv_common.dds import dds_environment
 
 _PR_SET_PDEATHSIG = 1
 
+#: BLAS threads of a child unless the caller's environment says otherwise: numpy and scipy each
+#: bring an OpenBLAS that starts a thread per core as it loads, and those threads spin for
+#: their first work; the nodes' matrices (6x6 dynamics, a 15-state filter) are far below the
+#: size OpenBLAS would split. One thread saves every child that spin.
+BLAS_THREADS = '1'
+
 #: Scheduling policies a supervisor can give its children (``sched``), by name.
 SCHED_POLICIES = ('batch', 'normal')
 
@@ -180,12 +186,15 @@ class Child:
 @dataclass
 class Supervisor:
     """Children started from entry points, with logs in ``log_dir``, ``env`` added to ours,
-    under scheduling policy ``sched`` (module docstring)."""
+    under scheduling policy ``sched`` (module docstring). ``shared_zygote``: a zygote the caller
+    keeps for several supervisors (a test session's); children are forked from it where it
+    serves them, and :meth:`stop` leaves it running."""
 
     log_dir: Path
     env: Mapping[str, str] = field(default_factory=dict)
     children: list[Child] = field(default_factory=list)
     sched: str = 'batch'
+    shared_zygote: zygote.Zygote | None = None
     _zygote: zygote.Zygote | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self):
@@ -201,7 +210,7 @@ class Supervisor:
         points ``executables`` once; the children started after it are forked from it where
         it can stand for a fresh interpreter. Returns at once (it imports while the caller
         goes on); does nothing when ``AUV_ZYGOTE=0`` or a zygote already runs."""
-        environ = self._environment()
+        environ = self.environment()
         if self._zygote is not None or not zygote.enabled(environ):
             return
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -213,9 +222,12 @@ class Supervisor:
         """The process id of the zygote :meth:`warm` started, or None when there is none."""
         return None if self._zygote is None else self._zygote.proc.pid
 
-    def _environment(self, env: Mapping[str, str] | None = None) -> dict[str, str]:
+    def environment(self, env: Mapping[str, str] | None = None) -> dict[str, str]:
+        """The environment a child started with ``env`` gets: ours, then :attr:`env`, then
+        ``env``, with the project's DDS settings and, unless set, :data:`BLAS_THREADS`."""
         environ = {**os.environ, **self.env, **(env or {})}
         environ.update(dds_environment(environ))     # every child: loopback, our profile
+        environ.setdefault('OPENBLAS_NUM_THREADS', BLAS_THREADS)
         return environ
 
     def start(self, label: str, executable: str, args: Sequence[str] = (), *,
@@ -223,15 +235,17 @@ class Supervisor:
               cpu: int | None = None) -> Child:
         """Start ``executable`` (an entry point) with ``args``; ``cpu``: pin it to that CPU
         (one it may not use is ignored: it runs where the kernel puts it). Forked from the
-        zygote when :meth:`warm` started one that serves it, else exec'd."""
+        zygote when :meth:`warm` started one (or :attr:`shared_zygote` is one) that serves it,
+        unless the child's environment says ``AUV_ZYGOTE=0``; else exec'd."""
         self._check_sched()                        # it may have changed since construction
         self.log_dir.mkdir(parents=True, exist_ok=True)
         argv = [find_executable(executable), *args]
         log_path = self.log_dir / f'{label.strip("/").replace("/", "_")}.log'
-        environ = self._environment(env)
+        environ = self.environment(env)
         proc: subprocess.Popen | zygote.ForkedProcess
-        if self._zygote is not None and self._zygote.serves(argv[0], environ):
-            proc = self._zygote.start(argv, environ, log_path, self.sched, cpu)
+        warm = self._zygote or self.shared_zygote
+        if warm is not None and zygote.enabled(environ) and warm.serves(argv[0], environ):
+            proc = warm.start(argv, environ, log_path, self.sched, cpu)
         else:
             with open(log_path, 'wb') as log:
                 proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log,

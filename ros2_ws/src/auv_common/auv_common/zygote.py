@@ -28,6 +28,7 @@ zygote's. Anything else is exec'd as before, and ``AUV_ZYGOTE=0`` turns the zygo
 from __future__ import annotations
 
 import contextlib
+import gc
 import importlib
 import json
 import os
@@ -64,9 +65,9 @@ def enabled(environ: Mapping[str, str]) -> bool:
 
 def interpreter_environment(environ: Mapping[str, str]) -> dict[str, str]:
     """The variables of ``environ`` an interpreter reads once, as it starts: a forked child
-    must have the zygote's."""
+    must have the zygote's (BLAS reads its thread count as it loads, too)."""
     return {k: v for k, v in environ.items()
-            if k.startswith(('PYTHON', 'LD_', 'COVERAGE_'))}
+            if k.startswith(('PYTHON', 'LD_', 'COVERAGE_', 'OPENBLAS_', 'OMP_'))}
 
 
 def is_own_script(path: str | os.PathLike) -> bool:
@@ -300,6 +301,7 @@ def _fork(request: dict, sock: socket.socket, wake: tuple[int, int]) -> dict | N
     sys.stdout.flush()
     sys.stderr.flush()
     zygote = os.getpid()
+    gc.freeze()                         # all the zygote holds: the child's collector skips it
     pid = os.fork()
     if pid == 0:
         os.close(ready_r)
@@ -367,6 +369,11 @@ def serve(fd: int, executables: Sequence[str]) -> dict | None:
     Returns the request a child must run (in that child), or None when the zygote is done.
     """
     sock = socket.socket(fileno=fd)
+    # No collection while the preloads come in (an import makes objects by the hundred
+    # thousand, and each full collection walks them all), and none of them in a child: they
+    # are frozen before each fork, so a child's collector never touches, and so never copies,
+    # the pages it shares with the zygote.
+    gc.disable()
     for module in entry_modules(executables):
         try:
             importlib.import_module(module)
@@ -377,6 +384,9 @@ def serve(fd: int, executables: Sequence[str]) -> dict | None:
         getattr(importlib.import_module(module), function)()
     except Exception as exc:
         print(f'zygote: {WARM_UP} failed: {exc!r}', file=sys.stderr, flush=True)
+    gc.collect()
+    gc.freeze()
+    gc.enable()
     wake = os.pipe()
     for end in wake:
         os.set_blocking(end, False)

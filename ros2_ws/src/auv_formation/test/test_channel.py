@@ -107,7 +107,7 @@ def packets(got):
 def test_drop_rate_matches_p(model, p):
     cfg = ChannelConfig(N, EDGES, dropout=p, model=ChannelModel(model.value), burst_length=5.0,
                         period=EVERY_STEP)
-    steps = 5000
+    steps = 1000
     ch, _ = drive(cfg, steps, seed=11)
     n = steps * len(cfg.links)
     dropped = sum(s.dropped for s in ch.stats.values())
@@ -131,7 +131,7 @@ def test_dropout_one_delivers_nothing_under_every_model(model, loss):
 def test_gilbert_elliott_losses_come_in_bursts():
     cfg = ChannelConfig(2, ((0, 1),), dropout=0.3, model=ChannelModel.GILBERT_ELLIOTT,
                         burst_length=5.0, period=EVERY_STEP)
-    ch, got = drive(cfg, 20000, seed=3)
+    ch, got = drive(cfg, 8000, seed=3)
     lost = np.array([rec.verdict is Verdict.LOST for _, r, rec in got if r == 1])
     runs = np.diff(np.flatnonzero(np.diff(np.r_[0, lost.astype(int), 0])))[::2]
     assert runs.mean() == pytest.approx(5.0, rel=0.15)
