@@ -29,17 +29,21 @@ lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 
-# Two workers (pytest-xdist), a ROS domain each; tests that share a costly fixture stay on one
-# worker (conftest.py), handed out in conftest.py's order, the long modules first.
-# `make test-fast` leaves out the slow tier (whole missions, campaigns).
-PYTEST := $(BIN)/python -m pytest -n 2 --dist loadgroup --no-loadscope-reorder
+# pytest-xdist workers, a ROS domain each. Tests that share a costly fixture stay on one worker
+# (conftest.py), handed out in conftest.py's order, the long modules first. The whole suite runs
+# four workers on two cores: much of a topic-level test waits (for discovery, a paced flight, a
+# process's exit), and another worker's test fills the wait; six overload the host.
+# `make test-fast` leaves out the slow tier (whole missions, campaigns): in-process work, where
+# two workers are as many as the cores and each more worker only collects the suite again.
+PYTEST := $(BIN)/python -m pytest --dist loadgroup --no-loadscope-reorder
+WORKERS := 4
 
 # The fifteen slowest tests at the end of every run: where a contributor's wait goes.
 test: setup lint
-	$(PYTEST) --durations=15
+	$(PYTEST) -n $(WORKERS) --durations=15
 
 test-fast: setup
-	$(PYTEST) -m 'not slow'
+	$(PYTEST) -n 2 -m 'not slow'
 
 # Line coverage of the whole suite, the processes it starts included: every interpreter of the
 # venv starts coverage when COVERAGE_PROCESS_START names the config (a .pth hook). Untimed.
@@ -48,7 +52,7 @@ COVERAGE_PTH = import os; exec("import coverage; coverage.process_startup()") if
 coverage: setup
 	$(BIN)/python -c 'import sysconfig, pathlib, sys; pathlib.Path(sysconfig.get_paths()["purelib"], "auv_coverage.pth").write_text(sys.argv[1] + "\n")' '$(COVERAGE_PTH)'
 	rm -rf .coverage-data
-	-COVERAGE_PROCESS_START=$(CURDIR)/.coveragerc AUV_COVERAGE_DIR=$(CURDIR)/.coverage-data $(PYTEST) -q -p no:cacheprovider
+	-COVERAGE_PROCESS_START=$(CURDIR)/.coveragerc AUV_COVERAGE_DIR=$(CURDIR)/.coverage-data $(PYTEST) -n $(WORKERS) -q -p no:cacheprovider
 	AUV_COVERAGE_DIR=$(CURDIR)/.coverage-data $(BIN)/coverage combine -q
 	AUV_COVERAGE_DIR=$(CURDIR)/.coverage-data $(BIN)/coverage report | tail -n 1
 

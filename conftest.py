@@ -39,8 +39,8 @@ ONE_WORKER = {'test_cli_pipes', 'test_shipped_missions', 'test_bench_tracking', 
 ONE_WORKER_FIXTURES = {'seed7', 'seed7_shared', 'seed8_live', 'big_recording', 'cut_off_twin',
                        'resumed', 'controls_sweep'}
 #: Modules handed out first, longest first (wall seconds on one worker of ``make test``: a
-#: module fixture's flights, a build), so that neither worker is left with a long one while
-#: the other has finished; the rest follow in collection order. ``make test`` keeps this order
+#: module fixture's flights, a build), so that no worker is left with a long one while
+#: the others have finished; the rest follow in collection order. ``make test`` keeps this order
 #: (``--no-loadscope-reorder``) instead of xdist's largest-group-first.
 FIRST = ('test_readme_commands', 'test_bench_tracking', 'test_mission_e2e', 'test_colcon_build',
          'test_navigation_e2e', 'test_truth_and_belief', 'test_campaign_runs',
