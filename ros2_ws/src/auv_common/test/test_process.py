@@ -229,6 +229,45 @@ def test_the_switch_turns_the_zygote_off(tmp_path, monkeypatch, bin_dir):
     assert isinstance(child.proc, subprocess.Popen) and child.proc.wait(20) == 6
 
 
+HEAP = '''
+import gc, os
+print('frozen', gc.get_freeze_count(), 'blas', os.environ.get('OPENBLAS_NUM_THREADS'),
+      'parent', os.getppid(), flush=True)
+'''
+
+
+def test_a_shared_zygote_serves_several_supervisors_and_outlives_their_stop(tmp_path, bin_dir):
+    """A zygote the caller keeps (a test session's): each supervisor forks from it, leaves it
+    running at stop; a child whose own environment says AUV_ZYGOTE=0 is exec'd. A forked child
+    starts with the zygote's objects frozen and BLAS on one thread."""
+    exe = script(bin_dir, 'heap', HEAP)
+    environ = Supervisor(tmp_path / 'z').environment()
+    shared = zygote.Zygote([], environ, tmp_path / 'zygote.log')
+    try:
+        for k in range(2):
+            sup = Supervisor(tmp_path / f'logs{k}', shared_zygote=shared)
+            forked = sup.start('forked', exe)
+            execd = sup.start('execd', exe, env={zygote.SWITCH: '0'})
+            assert isinstance(forked.proc, zygote.ForkedProcess) and forked.proc.wait(20) == 0
+            assert isinstance(execd.proc, subprocess.Popen) and execd.proc.wait(20) == 0
+            sup.stop(grace=2.0)
+            assert shared.alive and sup.zygote_pid is None
+            frozen, blas, parent = forked.log().split()[1::2]
+            assert int(frozen) > 1000 and blas == '1' and int(parent) == shared.proc.pid
+            frozen, blas, parent = execd.log().split()[1::2]
+            assert int(frozen) == 0 and blas == '1' and int(parent) == os.getpid()
+    finally:
+        shared.close()
+    assert not shared.alive
+
+
+def test_a_callers_blas_setting_is_kept(tmp_path, monkeypatch):
+    monkeypatch.setenv('OPENBLAS_NUM_THREADS', '3')
+    assert Supervisor(tmp_path).environment()['OPENBLAS_NUM_THREADS'] == '3'
+    assert Supervisor(tmp_path, {'OPENBLAS_NUM_THREADS': '2'}).environment()[
+        'OPENBLAS_NUM_THREADS'] == '2'
+
+
 def test_the_zygote_imports_the_entry_points_modules_and_warms_rclpy_before_any_fork(
         tmp_path, bin_dir):
     sup = Supervisor(tmp_path / 'logs')
@@ -273,9 +312,11 @@ def test_children_die_with_a_killed_supervisor_through_the_zygote(tmp_path, bin_
 
 def test_the_interpreter_environment_is_what_an_interpreter_reads_as_it_starts():
     env = {'PYTHONPATH': 'a', 'LD_LIBRARY_PATH': 'b', 'COVERAGE_PROCESS_START': 'c',
-           'ROS_DOMAIN_ID': '3', 'HOME': '/root'}
+           'OPENBLAS_NUM_THREADS': '1', 'OMP_NUM_THREADS': '2', 'ROS_DOMAIN_ID': '3',
+           'HOME': '/root'}
     assert zygote.interpreter_environment(env) == {
-        'PYTHONPATH': 'a', 'LD_LIBRARY_PATH': 'b', 'COVERAGE_PROCESS_START': 'c'}
+        'PYTHONPATH': 'a', 'LD_LIBRARY_PATH': 'b', 'COVERAGE_PROCESS_START': 'c',
+        'OPENBLAS_NUM_THREADS': '1', 'OMP_NUM_THREADS': '2'}
     assert zygote.enabled({}) and not zygote.enabled({zygote.SWITCH: '0'})
     assert zygote.entry_modules(['auv-clock', 'no-such-tool', 'auv-clock']) == [
         'auv_sim.clock_node']
