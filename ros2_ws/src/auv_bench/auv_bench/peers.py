@@ -30,10 +30,11 @@ import time
 from enum import Enum
 from pathlib import Path
 
-# Every matrix here is small (a population of paths against tens of spheres): a multi-threaded
-# BLAS only adds thread hand-offs, and on a loaded 2-core machine they made plan times jump 2x
-# at random (measured). One thread, unless the caller says otherwise; numpy reads this at import.
-os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+from auv_common.process import blas_default
+
+# A multi-threaded BLAS only adds thread hand-offs to these small matrices, and on a loaded
+# 2-core machine they made plan times jump 2x at random; numpy reads the setting as it loads.
+blas_default()
 
 import numpy as np  # noqa: E402
 

@@ -16,13 +16,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 from pathlib import Path
 
-# Before numpy and scipy load, as in every child the launcher starts
-# (:data:`auv_common.process.BLAS_THREADS`); a caller's own setting is kept.
-os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+from auv_common.process import blas_default
+
+blas_default()  # before numpy and scipy load, as in every child the launcher starts
 
 from auv_bringup.graph import GraphError  # noqa: E402
 from auv_bringup.launcher import RunOptions, run_mission  # noqa: E402

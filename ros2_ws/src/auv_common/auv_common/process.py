@@ -29,7 +29,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping, MutableMapping, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -39,11 +39,18 @@ from auv_common.dds import dds_environment
 
 _PR_SET_PDEATHSIG = 1
 
-#: BLAS threads of a child unless the caller's environment says otherwise: numpy and scipy each
-#: bring an OpenBLAS that starts a thread per core as it loads, and those threads spin for
-#: their first work; the nodes' matrices (6x6 dynamics, a 15-state filter) are far below the
-#: size OpenBLAS would split. One thread saves every child that spin.
+#: BLAS threads of our processes unless the caller's environment says otherwise: numpy and
+#: scipy each bring an OpenBLAS that starts a thread per core as it loads, and those threads
+#: spin for their first work; our matrices (6x6 dynamics, a 15-state filter, a population of
+#: paths against tens of spheres) are far below the size OpenBLAS would split.
 BLAS_THREADS = '1'
+
+
+def blas_default(environ: MutableMapping[str, str] | None = None) -> None:
+    """Set ``OPENBLAS_NUM_THREADS`` to :data:`BLAS_THREADS` in ``environ`` (this process's
+    when None) unless it is set. For this process: call before numpy or scipy loads (an entry
+    point's first statement); this module imports neither."""
+    (os.environ if environ is None else environ).setdefault('OPENBLAS_NUM_THREADS', BLAS_THREADS)
 
 #: Scheduling policies a supervisor can give its children (``sched``), by name.
 SCHED_POLICIES = ('batch', 'normal')
@@ -227,7 +234,7 @@ class Supervisor:
         ``env``, with the project's DDS settings and, unless set, :data:`BLAS_THREADS`."""
         environ = {**os.environ, **self.env, **(env or {})}
         environ.update(dds_environment(environ))     # every child: loopback, our profile
-        environ.setdefault('OPENBLAS_NUM_THREADS', BLAS_THREADS)
+        blas_default(environ)
         return environ
 
     def start(self, label: str, executable: str, args: Sequence[str] = (), *,

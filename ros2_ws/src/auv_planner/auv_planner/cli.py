@@ -13,10 +13,9 @@ import os
 import sys
 from pathlib import Path
 
-# Before numpy and scipy load: each brings its own OpenBLAS, which starts a thread per core
-# when it loads; on 2 cores those threads cost ~0.25 s of CPU and ~0.1 s of wall time
-# at start-up, and a plan's small arrays never use them. A caller's own setting is kept.
-os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+from auv_common.process import blas_default
+
+blas_default()  # before numpy and scipy load (auv_common.process.BLAS_THREADS)
 
 from auv_common.cli import ArgumentParser, pipe_safe  # noqa: E402
 from auv_common.stop import interruptible  # noqa: E402
