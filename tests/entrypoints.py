@@ -64,3 +64,23 @@ def run_here(tool: str, args, *, monkeypatch, capfd, env: dict | None = None) ->
         sys.stdout, sys.stderr = saved
     seen = capfd.readouterr()
     return Outcome(code, seen.err + said, seen.out)
+
+
+def mission_refusal(mission: dict, tmp_path: Path, *, monkeypatch, capfd) -> str:
+    """Run ``auv-mission`` here on ``mission`` (written as YAML to ``tmp_path``), assert it
+    refuses: exit status 2, nothing on stdout, one line on stderr. Returns that line.
+
+    The run takes ``--domain`` from this test's ROS_DOMAIN_ID, which this process holds (a
+    process of its own, a child of this one, would share it through the environment)."""
+    import os
+
+    import yaml
+
+    f = tmp_path / 'bad.yaml'
+    f.write_text(yaml.safe_dump(mission))
+    r = run_here('auv-mission', [str(f), '--domain', os.environ['ROS_DOMAIN_ID']],
+                 monkeypatch=monkeypatch, capfd=capfd)
+    assert r.returncode == 2 and r.stdout == '', r
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    return lines[0]

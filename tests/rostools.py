@@ -147,3 +147,61 @@ def bag_messages(bag: Path) -> dict[str, list[bytes]]:
             for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
                 got[channel.topic].append(message.data)
     return got
+
+
+def step_sim(processes, ros_context, tmp_path, ns: str, params: dict, topics: dict, *,
+             steps: int, force: float, until, dt_ns: int = 100_000_000,
+             count: tuple[str, ...] = ()) -> dict:
+    """Drive one ``auv-sim`` in ``ns`` as the lockstep would: each ground-truth pose it
+    publishes (stamp below ``steps * dt_ns``) is answered with a surge ``force`` in N and the
+    next clock tick.
+
+    ``params`` are the sim's ROS parameters; ``topics`` maps each relative topic to collect
+    to ``(message type, raw)`` (raw: keep the serialized bytes). Spins until ``until(got)``
+    holds and the last step's pose has arrived (60 s at most). Returns ``got``: a list per
+    topic, ``truth`` as {stamp in ns: Odometry} (first of each stamp), and ``publishers``: for
+    each name in ``count``, the number of publishers on ``/{ns}/{name}``.
+    """
+    import yaml
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+
+    from auv_common.convert import clock_msg, set_time
+    from auv_common.qos import CLOCK, LOCKSTEP
+
+    pfile = tmp_path / f'{ns}.yaml'
+    pfile.write_text(yaml.safe_dump({f'/{ns}/sim': {'ros__parameters': params}}))
+    rclpy, ctx = ros_context
+    node = rclpy.create_node(f'sim_test_{ns}', namespace=f'/{ns}', context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    got: dict = {topic: [] for topic in topics}
+    got['truth'] = {}
+    for topic, (kind, raw) in topics.items():
+        node.create_subscription(kind, topic, got[topic].append, LOCKSTEP, raw=raw)
+    thrust = node.create_publisher(WrenchStamped, 'thrust', LOCKSTEP)
+    clock = node.create_publisher(Clock, '/clock', CLOCK)
+
+    def on_truth(msg: Odometry) -> None:
+        t = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        if t in got['truth']:
+            return
+        got['truth'][t] = msg
+        if t < steps * dt_ns:
+            w = WrenchStamped()
+            set_time(w.header.stamp, t)
+            w.wrench.force.x = force
+            thrust.publish(w)
+            clock.publish(clock_msg(t))
+
+    node.create_subscription(Odometry, 'ground_truth/odom', on_truth, LOCKSTEP)
+    processes.start('auv-sim', '--ros-args', '-r', f'__ns:=/{ns}', '--params-file', str(pfile),
+                    label=ns)
+    done = spin_until(executor, lambda: until(got) and steps * dt_ns in got['truth'], 60.0)
+    got['publishers'] = {name: node.count_publishers(f'/{ns}/{name}') for name in count}
+    executor.shutdown()
+    node.destroy_node()
+    assert done, processes.log(ns)[-2000:]
+    return got

@@ -9,8 +9,7 @@ import math
 
 import numpy as np
 import pytest
-import yaml
-from rostools import spin_until
+from rostools import step_sim
 
 from auv_planner.mission import parse_mission
 from auv_sim import navsensors
@@ -36,65 +35,30 @@ TOPICS = ('imu', 'dvl', 'depth', 'usbl/fix')
 
 
 def fly(processes, ros_context, tmp_path, ns: str) -> dict:
-    """Step one auv-sim in ``ns`` through STEPS steps; what it said on its sensor topics."""
-    from geometry_msgs.msg import (
-        PoseWithCovarianceStamped,
-        TwistWithCovarianceStamped,
-        WrenchStamped,
-    )
+    """Step one auv-sim in ``ns`` through STEPS steps; what it said on its sensor topics, and
+    the true position, heading and velocity of each step."""
+    from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStamped
     from nav_msgs.msg import Odometry
-    from rclpy.executors import SingleThreadedExecutor
-    from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import Imu
-
-    from auv_common.convert import clock_msg, set_time
-    from auv_common.qos import CLOCK, LOCKSTEP
 
     mission = parse_mission(MISSION)
     v = mission.vehicles[0]
     params = {'dt': 0.1, 'seed': 7, 'initial_pose': [*v.start, 0.0],
               **navsensors.sim_parameters(mission.navigation, 0.0, mission.comms.sound_speed)}
-    pfile = tmp_path / f'{ns}.yaml'
-    pfile.write_text(yaml.safe_dump({f'/{ns}/sim': {'ros__parameters': params}}))
-
-    rclpy, ctx = ros_context
-    node = rclpy.create_node(f'nav_test_{ns}', namespace=f'/{ns}', context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
-    got: dict = {t: [] for t in (*TOPICS, 'odom')}
-    got['truth'] = {}
     types = {'imu': Imu, 'dvl': TwistWithCovarianceStamped, 'depth': PoseWithCovarianceStamped,
              'usbl/fix': PoseWithCovarianceStamped, 'odom': Odometry}
-    for topic, kind in types.items():
-        node.create_subscription(kind, topic, lambda msg, t=topic: got[t].append(msg),
-                                 LOCKSTEP)
-    thrust = node.create_publisher(WrenchStamped, 'thrust', LOCKSTEP)
-    clock = node.create_publisher(Clock, '/clock', CLOCK)
-
-    def on_truth(msg: Odometry) -> None:
-        t = msg.header.stamp.sec * NS + msg.header.stamp.nanosec
-        if t in got['truth']:
-            return
-        p, o, tw = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
-        got['truth'][t] = (np.array([p.x, p.y, p.z]), 2.0 * math.atan2(o.z, o.w),
-                           np.array([tw.linear.x, tw.linear.y, tw.linear.z]))
-        if t < STEPS * DT_NS:
-            w = WrenchStamped()
-            set_time(w.header.stamp, t)
-            w.wrench.force.x = 300.0
-            thrust.publish(w)
-            clock.publish(clock_msg(t))
-
-    node.create_subscription(Odometry, 'ground_truth/odom', on_truth, LOCKSTEP)
-    processes.start('auv-sim', '--ros-args', '-r', f'__ns:=/{ns}', '--params-file', str(pfile),
-                    label=ns)
-    done = spin_until(executor, lambda: len(got['imu']) > STEPS and len(got['usbl/fix']) >= 2
-                      and STEPS * DT_NS in got['truth'], 60.0)
-    got['odom_publishers'] = node.count_publishers(f'/{ns}/odom')
-    got['truth_publishers'] = node.count_publishers(f'/{ns}/ground_truth/odom')
-    executor.shutdown()
-    node.destroy_node()
-    assert done, processes.log(ns)[-2000:]
+    got = step_sim(processes, ros_context, tmp_path, ns, params,
+                   {topic: (kind, False) for topic, kind in types.items()},
+                   steps=STEPS, force=300.0, count=('odom', 'ground_truth/odom'),
+                   until=lambda got: len(got['imu']) > STEPS and len(got['usbl/fix']) >= 2)
+    got['odom_publishers'] = got['publishers']['odom']
+    got['truth_publishers'] = got['publishers']['ground_truth/odom']
+    got['truth'] = {t: (np.array([m.pose.pose.position.x, m.pose.pose.position.y,
+                                  m.pose.pose.position.z]),
+                        2.0 * math.atan2(m.pose.pose.orientation.z, m.pose.pose.orientation.w),
+                        np.array([m.twist.twist.linear.x, m.twist.twist.linear.y,
+                                  m.twist.twist.linear.z]))
+                    for t, m in got['truth'].items()}
     return got
 
 

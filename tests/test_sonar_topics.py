@@ -7,8 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import yaml
-from rostools import spin_until
+from rostools import step_sim
 
 from auv_planner.mission import parse_mission
 from auv_sim import sonar
@@ -34,57 +33,21 @@ MISSION = {
 
 
 def fly(processes, ros_context, tmp_path, ns: str) -> dict:
-    """Step one auv-sim in ``ns`` through STEPS steps; what it said on its sonar topics."""
-    from geometry_msgs.msg import WrenchStamped
-    from nav_msgs.msg import Odometry
-    from rclpy.executors import SingleThreadedExecutor
-    from rosgraph_msgs.msg import Clock
+    """Step one auv-sim in ``ns`` through STEPS steps; what it said on its sonar topics, and
+    the true position of each step."""
     from sensor_msgs.msg import PointCloud2
-
-    from auv_common.convert import clock_msg, set_time
-    from auv_common.qos import CLOCK, LOCKSTEP
 
     mission = parse_mission(MISSION)
     v = mission.vehicles[0]
     params = {'dt': 0.1, 'seed': 7, 'initial_pose': [*v.start, 0.0],
               **sonar.sim_parameters(mission.sonar, mission.world)}
-    pfile = tmp_path / f'{ns}.yaml'
-    pfile.write_text(yaml.safe_dump({f'/{ns}/sim': {'ros__parameters': params}}))
-
-    rclpy, ctx = ros_context
-    node = rclpy.create_node(f'sonar_test_{ns}', namespace=f'/{ns}', context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
-    got: dict = {'sonar': {}, 'sonar/detections': {}, 'truth': {}}
-    for topic in ('sonar', 'sonar/detections'):
-        node.create_subscription(PointCloud2, topic,
-                                 lambda data, t=topic: got[t].setdefault(len(got[t]), data),
-                                 LOCKSTEP, raw=True)
-    thrust = node.create_publisher(WrenchStamped, 'thrust', LOCKSTEP)
-    clock = node.create_publisher(Clock, '/clock', CLOCK)
-
-    def on_truth(msg: Odometry) -> None:
-        t = msg.header.stamp.sec * NS + msg.header.stamp.nanosec
-        if t in got['truth']:
-            return
-        p = msg.pose.pose.position
-        got['truth'][t] = (p.x, p.y, p.z)
-        if t < STEPS * DT_NS:
-            w = WrenchStamped()
-            set_time(w.header.stamp, t)
-            w.wrench.force.x = 200.0
-            thrust.publish(w)
-            clock.publish(clock_msg(t))
-
-    node.create_subscription(Odometry, 'ground_truth/odom', on_truth, LOCKSTEP)
-    processes.start('auv-sim', '--ros-args', '-r', f'__ns:=/{ns}', '--params-file', str(pfile),
-                    label=ns)
     pings = STEPS // 5 + 1
-    done = spin_until(executor, lambda: len(got['sonar/detections']) >= pings
-                      and len(got['sonar']) >= pings and STEPS * DT_NS in got['truth'], 60.0)
-    executor.shutdown()
-    node.destroy_node()
-    assert done, processes.log(ns)[-2000:]
+    got = step_sim(processes, ros_context, tmp_path, ns, params,
+                   {'sonar': (PointCloud2, True), 'sonar/detections': (PointCloud2, True)},
+                   steps=STEPS, force=200.0, until=lambda got: len(got['sonar']) >= pings
+                   and len(got['sonar/detections']) >= pings)
+    got['truth'] = {t: (m.pose.pose.position.x, m.pose.pose.position.y,
+                        m.pose.pose.position.z) for t, m in got['truth'].items()}
     return got
 
 
@@ -104,7 +67,7 @@ def test_detections_arrive_in_the_sonar_frame_near_the_true_centre_and_repeat_by
     second = fly(processes, ros_context, tmp_path, 's2')
 
     stamps = []
-    for data in first['sonar/detections'].values():
+    for data in first['sonar/detections']:
         msg, names, rows = cloud(data)
         t = msg.header.stamp.sec * NS + msg.header.stamp.nanosec
         stamps.append(t)
@@ -127,5 +90,5 @@ def test_detections_arrive_in_the_sonar_frame_near_the_true_centre_and_repeat_by
     assert np.all(np.abs(np.linalg.norm(rows - [70.0, 0.0, 0.0], axis=1) - 10.0) < 3.0)
 
     for topic in ('sonar', 'sonar/detections'):
-        a = [d.replace(b's1/sonar', b's2/sonar') for d in first[topic].values()]
-        assert a == list(second[topic].values()), topic
+        a = [d.replace(b's1/sonar', b's2/sonar') for d in first[topic]]
+        assert a == second[topic], topic

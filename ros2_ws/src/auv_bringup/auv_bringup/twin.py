@@ -36,6 +36,7 @@ from auv_common.comms import budget_of
 from auv_common.navreadings import RANGE_FIELDS
 from auv_common.reference import Reference
 from auv_control.smc import SlidingModeController, SmcGains
+from auv_formation import replanner as rp
 from auv_formation.agent import AgentConfig, FormationAgent
 from auv_formation.channel import Channel, Verdict
 from auv_formation.config import (
@@ -58,16 +59,6 @@ from auv_formation.packets import (
     usable_track,
 )
 from auv_formation.ranging import navigation_body, ranges_of
-from auv_formation.replanner import (
-    Event,
-    Replanner,
-    ReplannerConfig,
-    onboard_frame,
-    path_tracks,
-    react,
-    replanner_config,
-    version_flags,
-)
 from auv_formation.smoothing import smooth_fleet
 from auv_formation.world_model import WorldModel, yaw_rotation
 from auv_nav import config as nav_config
@@ -101,7 +92,7 @@ class TwinRun:
     believed_cov: np.ndarray | None = None
     # with a re-planning or reactive layer: (vehicle name, event) in step order, and (V, T)
     # whether the reactive layer replaced the reference at each step
-    events: tuple[tuple[str, Event], ...] = ()
+    events: tuple[tuple[str, rp.Event], ...] = ()
     reacting: np.ndarray | None = None
 
 
@@ -172,16 +163,16 @@ class _Onboard:
         self.replan = replan_settings(values, s.dt)
         self.latency_s = schedule_settings(values, len(s.names)).latency_steps * s.dt
         self.reported: dict[int, tuple[tuple[float, float, float], float]] = {}
-        self.replanner: Replanner | None = None
+        self.replanner: rp.Replanner | None = None
         self.reacting = False
-        self.events: list[Event] = []
+        self.events: list[rp.Event] = []
         if self.replan.active:
-            self.replanner = Replanner(self._config(chart, paths), paths)
+            self.replanner = rp.Replanner(self._config(chart, paths), paths)
 
-    def _config(self, chart, paths) -> ReplannerConfig:
+    def _config(self, chart, paths) -> rp.ReplannerConfig:
         centers, radii = chart
-        return replanner_config(self.settings, self.replan, centers, radii,
-                                [p.points for p in paths.values()], self.latency_s)
+        return rp.replanner_config(self.settings, self.replan, centers, radii,
+                                   [p.points for p in paths.values()], self.latency_s)
 
     def take(self, frame: Frame) -> None:
         """A neighbour's frame heard at this step: its path changes, position and tracks."""
@@ -211,12 +202,12 @@ class _Onboard:
         if self.replanner is None:
             return None, False, 0
         t = k * self.settings.dt
-        tracks = path_tracks(t, self.model.tracks(t))
+        tracks = rp.path_tracks(t, self.model.tracks(t))
         decision = self.replanner.step(k, agent.theta, tracks if ping else None)
         if decision.paths is not None:
             agent.set_paths(decision.paths)
         self.events.extend(decision.events)
-        return tracks, decision.holding, version_flags(self.replanner.version)
+        return tracks, decision.holding, rp.version_flags(self.replanner.version)
 
     def react(self, k: int, agent: FormationAgent, pos, ref: Reference, theta: float,
               tracks) -> Reference:
@@ -224,21 +215,21 @@ class _Onboard:
         if tracks is None or not self.replan.spec.reactive_enabled:
             return ref
         s = self.settings
-        r = react(pos, ref, agent.path.evaluate(theta).d1, tracks.centers_at(k * s.dt),
-                  tracks.velocities, tracks.radii, spec=self.replan.spec,
-                  l_min=s.safety_distance, latency_s=self.latency_s, dt=s.dt)
+        r = rp.react(pos, ref, agent.path.evaluate(theta).d1, tracks.centers_at(k * s.dt),
+                     tracks.velocities, tracks.radii, spec=self.replan.spec,
+                     l_min=s.safety_distance, latency_s=self.latency_s, dt=s.dt)
         if r.active != self.reacting:
             self.reacting = r.active
             version = self.replanner.version if self.replanner is not None else 0
-            self.events.append(Event(k, 'react' if r.active else 'hand-back',
-                                     'reactive layer', version))
+            self.events.append(rp.Event(k, 'react' if r.active else 'hand-back',
+                                        'reactive layer', version))
         return r.reference
 
     def frame(self, k: int, state: Packet, navigation=None) -> bytes:
         """The frame of step k, as the node composes it (with the navigation packet body
         ``navigation``, or None)."""
-        return onboard_frame(k, k * self.settings.dt, state, self.budget, model=self.model,
-                             replanner=self.replanner, navigation=navigation)[0]
+        return rp.onboard_frame(k, k * self.settings.dt, state, self.budget, model=self.model,
+                                replanner=self.replanner, navigation=navigation)[0]
 
 
 def fly(mission: Mission, opts: GraphOptions, *, consensus: dict[str, Any] | None = None
@@ -353,8 +344,8 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
                 navigation = (navigation_body(vehicle.believed_cov)
                               if share and vehicle.believed_cov is not None else None)
                 packets[i] = (board.frame(k, out.packet, navigation) if board is not None else
-                              onboard_frame(k, k * vehicle.sim.dt, out.packet, budget,
-                                            navigation=navigation)[0])
+                              rp.onboard_frame(k, k * vehicle.sim.dt, out.packet, budget,
+                                               navigation=navigation)[0])
             vehicle.step(ref)
         theta.append(th)
         track.append(tr)

@@ -97,10 +97,8 @@ def time_to_contact(position: ArrayLike, velocity: ArrayLike, centers: ArrayLike
 
     Parameters
     ----------
-    position, velocity : (3,) array_like
-        The vehicle's position [m, map_ned] and the velocity it keeps [m/s].
-    centers, velocities : (M, 3) array_like
-        Each track's centre now [m] and constant velocity [m/s].
+    position, velocity, centers, velocities
+        As :func:`closest_approach`.
     reach : (M,) array_like
         The centre distance that counts as contact [m].
 

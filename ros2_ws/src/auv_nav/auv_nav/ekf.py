@@ -53,6 +53,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from auv_common.checks import vector
 from auv_common.errors import InputError, ParameterError
 from auv_common.navreadings import DepthReading, DvlReading, ImuReading, Readings, UsblFix
 
@@ -107,20 +108,12 @@ CI_WEIGHTS = np.linspace(0.02, 0.98, 49)
 RANGE_GATE = 3.0
 
 
-def _bad(key: str, problem: str, value: object) -> ParameterError:
-    return ParameterError(key, problem, value)
-
-
 def _floats(key: str, value, n: int, *, minimum: float | None = None,
             strict: bool = False) -> tuple[float, ...]:
-    try:
-        out = tuple(float(v) for v in value)
-    except (TypeError, ValueError):
-        raise _bad(key, f'must be {n} numbers', value) from None
-    if len(out) != n or not all(math.isfinite(v) for v in out):
-        raise _bad(key, f'must be {n} finite numbers', list(value))
+    out = vector(n)(key, value)
     if minimum is not None and any(v < minimum or (strict and v <= minimum) for v in out):
-        raise _bad(key, f'must be {n} numbers {">" if strict else ">="} {minimum:g}', list(out))
+        raise ParameterError(key, f'must be {n} numbers {">" if strict else ">="} {minimum:g}',
+                             list(out))
     return out
 
 
@@ -176,14 +169,14 @@ class NavigatorConfig:
         for key in ('dt', 'gyro_bias_tau', 'initial_velocity_sigma', 'sensor_timeout'):
             v = getattr(self, key)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise _bad(key, 'must be a positive number', v)
+                raise ParameterError(key, 'must be a positive number', v)
         if not (isinstance(self.fix_timeout, int | float) and self.fix_timeout > 0):
-            raise _bad('fix_timeout', 'must be a positive number (inf: never stale)',
-                       self.fix_timeout)
+            raise ParameterError('fix_timeout', 'must be a positive number (inf: never stale)',
+                                 self.fix_timeout)
         for key in ('gyro_bias_sigma', 'dvl_scale_error'):
             v = getattr(self, key)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise _bad(key, 'must be a number >= 0', v)
+                raise ParameterError(key, 'must be a number >= 0', v)
         set_ = object.__setattr__          # frozen: store the checked, normalised values
         set_(self, 'initial_pose', _floats('initial_pose', self.initial_pose, 4))
         set_(self, 'initial_sigma', _floats('initial_sigma', self.initial_sigma, 4,
@@ -195,16 +188,17 @@ class NavigatorConfig:
             value = getattr(self, key)
             if (not isinstance(value, list | tuple) or len(value) != len(AXES)
                     or not all(isinstance(b, bool | np.bool_) for b in value)):
-                raise _bad(key, f'must be {len(AXES)} booleans {list(AXES)}', value)
+                raise ParameterError(key, f'must be {len(AXES)} booleans {list(AXES)}', value)
             extra = [a for a, b in zip(AXES, value, strict=True)
                      if b and a not in MEASURABLE[sensor]]
             if extra:
-                raise _bad(key, f'selects {extra}, which the {sensor} does not measure (it '
-                           f'may select {sorted(MEASURABLE[sensor])})', list(value))
+                raise ParameterError(key, f'selects {extra}, which the {sensor} does not '
+                                     f'measure (it may select {sorted(MEASURABLE[sensor])})',
+                                     list(value))
             set_(self, key, tuple(bool(b) for b in value))
         if isinstance(self.buffer_steps, bool) or not isinstance(self.buffer_steps, int) \
                 or self.buffer_steps < 1:
-            raise _bad('buffer_steps', 'must be an integer >= 1', self.buffer_steps)
+            raise ParameterError('buffer_steps', 'must be an integer >= 1', self.buffer_steps)
 
     def selects(self, sensor: str, axis: str) -> bool:
         """Whether ``sensor``'s configuration vector selects ``axis`` (a name of :data:`AXES`)."""

@@ -24,52 +24,25 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auv_planner.search import Objective, SearchResult, evaluate, positive_int, start
+from auv_planner.search import Objective, PackConfig, SearchResult, evaluate, leader_pulls, start
 
 
 @dataclass(frozen=True)
-class IGWOConfig:
-    """Settings of :func:`igwo`.
-
-    Attributes
-    ----------
-    population : int
-        S, wolves (>= 4).
-    iterations : int
-        T, including the evaluation of the initial pack (>= 1).
-    """
-
-    population: int = 40
-    iterations: int = 75
-
-    def __post_init__(self):
-        positive_int('population', self.population, 4)
-        positive_int('iterations', self.iterations, 1)
+class IGWOConfig(PackConfig):
+    """Settings of :func:`igwo`: S wolves (``population``, >= 4) and T iterations
+    (``iterations``, >= 1, the initial pack's evaluation included)."""
 
 
 def gwo_move(leaders: np.ndarray, X: np.ndarray, a: float, r: np.ndarray) -> np.ndarray:
-    """GWO's candidate of every wolf, eqs. 43-52 (unclipped).
-
-    Parameters
-    ----------
-    leaders : ndarray
-        (3, N) alpha, beta, delta.
-    X : ndarray
-        (S, N) the pack.
-    a : float
-        The control parameter of eq. 45, in [0, 2].
-    r : ndarray
-        (2, 3, S, N) uniform draws in [0, 1]: r[0] for K_j, r[1] for J_j.
+    """GWO's candidate of every wolf, eqs. 43-52 (unclipped): the mean of the three leaders'
+    pulls (:func:`auv_planner.search.leader_pulls`, whose arguments these are, with w = 1).
 
     Returns
     -------
     ndarray
         (S, N) X_GWO.
     """
-    K = 2.0 * a * r[0] - a
-    J = 2.0 * r[1]
-    Lj = leaders[:, None, :]
-    return (Lj - K * np.abs(J * Lj - X)).mean(axis=0)
+    return leader_pulls(leaders, X, a, r).mean(axis=0)
 
 
 def dlh_move(X: np.ndarray, X_gwo: np.ndarray, rng: np.random.Generator) -> np.ndarray:

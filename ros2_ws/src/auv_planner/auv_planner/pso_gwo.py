@@ -20,6 +20,7 @@ Evaluations = S x T, the initial pack counting as iteration 0, as :func:`auv_pla
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -27,56 +28,39 @@ from auv_planner import search
 
 
 @dataclass(frozen=True)
-class PSOGWOConfig:
+class PSOGWOConfig(search.PackConfig):
     """Settings of :func:`pso_gwo`.
 
     Attributes
     ----------
-    population : int
-        S, particles (>= 4).
-    iterations : int
-        T, including the evaluation of the initial pack (>= 2).
+    population, iterations : int
+        S particles (>= 4) and T iterations (>= 2), the initial pack's evaluation included.
     c : float
         c1 = c2 = c3, the pull towards each leader-guided position (the paper's 0.5).
     """
 
-    population: int = 40
     iterations: int = 150
     c: float = 0.5
+    MIN_ITERATIONS: ClassVar[int] = 2
 
     def __post_init__(self):
-        search.positive_int('population', self.population, 4)
-        search.positive_int('iterations', self.iterations, 2)
+        super().__post_init__()
         if isinstance(self.c, bool) or not isinstance(self.c, int | float) or not self.c > 0:
             raise ValueError(f'c: must be a number above 0 (got {self.c!r})')
 
 
 def guided_positions(leaders: np.ndarray, X: np.ndarray, a: float, w: float,
                      r: np.ndarray) -> np.ndarray:
-    """The leader-guided positions X_j' = X_j - K_j |J_j X_j - w X| of every particle.
-
-    Parameters
-    ----------
-    leaders : ndarray
-        (3, N) alpha, beta, delta.
-    X : ndarray
-        (S, N) the pack.
-    a : float
-        GWO's control parameter (eq. 45), in [0, 2].
-    w : float
-        The inertia weight.
-    r : ndarray
-        (2, 3, S, N) uniform draws in [0, 1]: r[0] for K_j, r[1] for J_j.
+    """The leader-guided positions X_j' = X_j - K_j |J_j X_j - w X| of every particle: the
+    leaders' pulls of :func:`auv_planner.search.leader_pulls` (the same arguments), with w the
+    inertia weight.
 
     Returns
     -------
     ndarray
         (3, S, N): X_A', X_B', X_D' for every particle.
     """
-    K = 2.0 * a * r[0] - a
-    J = 2.0 * r[1]
-    Lj = leaders[:, None, :]
-    return Lj - K * np.abs(J * Lj - w * X)
+    return search.leader_pulls(leaders, X, a, r, w)
 
 
 def velocity(V: np.ndarray, X: np.ndarray, guided: np.ndarray, w: float, c: float,

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -73,6 +74,55 @@ def positive_int(name: str, value, minimum: int = 1) -> None:
     """Raise ValueError naming ``name`` unless ``value`` is an integer >= ``minimum``."""
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
         raise ValueError(f'{name}: must be an integer >= {minimum} (got {value!r})')
+
+
+@dataclass(frozen=True)
+class PackConfig:
+    """The settings every population method has (a method's config adds its own).
+
+    Attributes
+    ----------
+    population : int
+        S, members of the pack (>= 4).
+    iterations : int
+        T, including the evaluation of the initial pack (>= ``MIN_ITERATIONS``).
+    """
+
+    population: int = 40
+    iterations: int = 75
+    MIN_ITERATIONS: ClassVar[int] = 1
+
+    def __post_init__(self):
+        positive_int('population', self.population, 4)
+        positive_int('iterations', self.iterations, self.MIN_ITERATIONS)
+
+
+def leader_pulls(leaders: np.ndarray, X: np.ndarray, a: float, r: np.ndarray,
+                 w: float = 1.0) -> np.ndarray:
+    """Each leader's pull on every member, X_j - K_j |J_j X_j - w X| (eqs. 43-48).
+
+    Parameters
+    ----------
+    leaders : ndarray
+        (3, N) alpha, beta, delta.
+    X : ndarray
+        (S, N) the pack.
+    a : float
+        GWO's control parameter (eq. 45), in [0, 2].
+    r : ndarray
+        (2, 3, S, N) uniform draws in [0, 1]: r[0] for K_j = 2 a r - a, r[1] for J_j = 2 r.
+    w : float
+        The weight on the member's own position (1 in GWO; the inertia weight in PSO-GWO).
+
+    Returns
+    -------
+    ndarray
+        (3, S, N), one candidate per leader and member.
+    """
+    K = 2.0 * a * r[0] - a
+    J = 2.0 * r[1]
+    Lj = leaders[:, None, :]
+    return Lj - K * np.abs(J * Lj - w * X)
 
 
 def initial_pack(lower: np.ndarray, upper: np.ndarray, S: int, rng: np.random.Generator,

@@ -1,11 +1,9 @@
 """Mission files: a good one loads, and every broken variant is refused naming its key."""
 
 import math
-import os
 
 import numpy as np
 import pytest
-import yaml
 from doctools import with_value
 
 from auv_common.comms import PACKET_BYTES, ChannelModel, LossModel, airtime_s
@@ -133,14 +131,8 @@ def test_bad_mission_names_the_key(case, data, key):
 
 
 def test_auv_mission_refuses_a_bad_file_with_one_line(tmp_path, monkeypatch, capfd):
-    f = tmp_path / 'bad.yaml'
-    f.write_text(yaml.safe_dump(variant('comms.dropout', 1.5)))
-    from entrypoints import run_here
+    from entrypoints import mission_refusal
 
-    # --domain: the test's own, which this process holds (a process of its own, a child of
-    # this one, would share it through ROS_DOMAIN_ID)
-    r = run_here('auv-mission', [str(f), '--domain', os.environ['ROS_DOMAIN_ID']],
-                 monkeypatch=monkeypatch, capfd=capfd)
-    assert r.returncode == 2 and r.stdout == ''
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and 'comms.dropout' in lines[0] and '1.5' in lines[0], r.stderr
+    bad = variant('comms.dropout', 1.5)
+    line = mission_refusal(bad, tmp_path, monkeypatch=monkeypatch, capfd=capfd)
+    assert 'comms.dropout' in line and '1.5' in line, line

@@ -3,10 +3,8 @@ and the station from the bounds, every bad value is one line naming its path, an
 needs the acoustic channel."""
 
 import copy
-import os
 
 import pytest
-import yaml
 
 from auv_common.navspec import NavigationSpec, NavModel
 from auv_planner.errors import ScenarioError
@@ -81,18 +79,11 @@ def test_ranging_needs_the_acoustic_channel():
 
 def test_auv_mission_refuses_a_bad_navigation_with_one_line_and_exit_2(tmp_path, monkeypatch,
                                                                        capfd):
-    f = tmp_path / 'bad.yaml'
-    f.write_text(yaml.safe_dump(with_navigation({'sensors': {'imu': {'rate': 7.0}}})))
-    from entrypoints import run_here
+    from entrypoints import mission_refusal
 
-    # --domain: the test's own, which this process holds (a process of its own, a child of
-    # this one, would share it through ROS_DOMAIN_ID)
-    r = run_here('auv-mission', [str(f), '--domain', os.environ['ROS_DOMAIN_ID']],
-                 monkeypatch=monkeypatch, capfd=capfd)
-    assert r.returncode == 2 and r.stdout == ''
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and 'navigation.sensors.imu.rate' in lines[0] \
-        and '7.0' in lines[0], r.stderr
+    bad = with_navigation({'sensors': {'imu': {'rate': 7.0}}})
+    line = mission_refusal(bad, tmp_path, monkeypatch=monkeypatch, capfd=capfd)
+    assert 'navigation.sensors.imu.rate' in line and '7.0' in line, line
 
 
 def two_vehicles(fixes, navigation=None, model='acoustic'):

@@ -2,11 +2,9 @@
 line naming its key and the value, and a rate off the step grid refused."""
 
 import copy
-import os
 from pathlib import Path
 
 import pytest
-import yaml
 
 from auv_common.sonarspec import SonarSpec
 from auv_planner.errors import ScenarioError
@@ -85,18 +83,11 @@ def test_the_rate_must_fit_the_step_of_the_mission():
 
 
 def test_auv_mission_refuses_a_bad_sonar_with_one_line_and_exit_2(tmp_path, monkeypatch, capfd):
-    f = tmp_path / 'bad.yaml'
-    f.write_text(yaml.safe_dump(with_sonar({'detection_probability': 2.0})))
-    from entrypoints import run_here
+    from entrypoints import mission_refusal
 
-    # --domain: the test's own, which this process holds (a process of its own, a child of
-    # this one, would share it through ROS_DOMAIN_ID)
-    r = run_here('auv-mission', [str(f), '--domain', os.environ['ROS_DOMAIN_ID']],
-                 monkeypatch=monkeypatch, capfd=capfd)
-    assert r.returncode == 2 and r.stdout == ''
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and 'sonar.detection_probability' in lines[0] and '2.0' in lines[0], \
-        r.stderr
+    bad = with_sonar({'detection_probability': 2.0})
+    line = mission_refusal(bad, tmp_path, monkeypatch=monkeypatch, capfd=capfd)
+    assert 'sonar.detection_probability' in line and '2.0' in line, line
 
 
 def test_the_example_moving_world_passes_the_validators():

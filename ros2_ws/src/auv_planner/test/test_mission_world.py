@@ -2,12 +2,10 @@
 planner keeps the static chart, and every bad value is refused naming its key."""
 
 import copy
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from doctools import with_value
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -197,18 +195,11 @@ def test_scenario_files_keep_static_obstacles_only():
 
 
 def test_auv_mission_refuses_a_bad_obstacle_with_one_line(tmp_path, monkeypatch, capfd):
-    f = tmp_path / 'bad.yaml'
-    f.write_text(yaml.safe_dump(variant('obstacles.3.velocity', [4.0, 0.0, 0.0])))
-    from entrypoints import run_here
+    from entrypoints import mission_refusal
 
-    # --domain: the test's own, which this process holds (a process of its own, a child of
-    # this one, would share it through ROS_DOMAIN_ID)
-    r = run_here('auv-mission', [str(f), '--domain', os.environ['ROS_DOMAIN_ID']],
-                 monkeypatch=monkeypatch, capfd=capfd)
-    assert r.returncode == 2 and r.stdout == ''
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and 'obstacles[3].velocity' in lines[0] and '4.0' in lines[0], \
-        r.stderr
+    bad = variant('obstacles.3.velocity', [4.0, 0.0, 0.0])
+    line = mission_refusal(bad, tmp_path, monkeypatch=monkeypatch, capfd=capfd)
+    assert 'obstacles[3].velocity' in line and '4.0' in line, line
 
 
 @settings(max_examples=40, deadline=None)

@@ -44,22 +44,12 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from auv_common import cdr, convert, qos
 from auv_common.badinput import BadInput
+from auv_common.checks import all_of, name_list, natural, non_negative, one_of, positive, strings
 from auv_common.errors import ParameterError
 from auv_common.frames import BELIEF_TOPIC, TRUTH_TOPIC
 from auv_common.lockstep import END_TOPIC, LOST_TOPIC, Lost
 from auv_common.node import run
-from auv_common.params import (
-    Param,
-    all_of,
-    declare_parameters,
-    name_list,
-    natural,
-    non_negative,
-    one_of,
-    positive,
-    strings,
-    with_sim_time,
-)
+from auv_common.params import Param, declare_parameters, with_sim_time
 from auv_common.stamps import NS_PER_S, stamp_from_cdr, step_ns
 
 #: Wall seconds the first tick may wait for its named readers before the clock says so.

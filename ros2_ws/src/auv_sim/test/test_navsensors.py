@@ -8,14 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from auv_common.navspec import (
-    DepthSpec,
-    DvlSpec,
-    ImuSpec,
-    NavigationSpec,
-    NavModel,
-    UsblSpec,
-)
+from auv_common.navspec import DepthSpec, DvlSpec, ImuSpec, NavigationSpec, NavModel, UsblSpec
 from auv_common.sonarspec import SonarSpec
 from auv_common.world import Obstacle, World
 from auv_sim import navsensors

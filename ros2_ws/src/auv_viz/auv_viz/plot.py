@@ -802,6 +802,23 @@ def _s(t: float) -> str:
     return f'{t:.0f}' if abs(t) >= 10 else f'{t:.3g}'
 
 
+def _panels(zoom: bool, **two):
+    """A figure of one 8 x 4.5 in panel, or with ``zoom`` of two stacked (8 x 6.5 in; ``two``
+    goes to ``plt.subplots``), the second for a zoomed view. Returns (fig, ax, az or None)."""
+    import matplotlib.pyplot as plt
+
+    if zoom:
+        fig, (ax, az) = plt.subplots(2, 1, figsize=(8, 6.5), **two)
+        return fig, ax, az
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    return fig, ax, None
+
+
+def _present(*axes):
+    """The axes of ``axes`` that are not None."""
+    return [a for a in axes if a is not None]
+
+
 def fig_formation(errors: dict[str, tuple[np.ndarray, np.ndarray]], leader: str,
                   counted_from: float | None = None, lost: dict | None = None):
     """Figure: each follower's formation error [m] against time [s].
@@ -822,8 +839,6 @@ def fig_formation(errors: dict[str, tuple[np.ndarray, np.ndarray]], leader: str,
     lost
         Participant -> (time [s], reason), marked as vertical lines (``MissionSeries.lost``).
     """
-    import matplotlib.pyplot as plt
-
     t_all = np.concatenate([t for t, _ in errors.values()]) if errors else np.zeros(1)
     t0, t1 = float(t_all.min()), float(t_all.max())
     zoom = counted_from is not None and t0 < counted_from < t1
@@ -833,14 +848,8 @@ def fig_formation(errors: dict[str, tuple[np.ndarray, np.ndarray]], leader: str,
         peak = [float(np.nanmax(x, initial=0.0)) for x in (np.concatenate(before),
                                                             np.concatenate(after))]
         zoom = peak[0] > 5 * peak[1]
-    if zoom:
-        fig, (ax, az) = plt.subplots(2, 1, figsize=(8, 6.5), height_ratios=(1, 1))
-    else:
-        fig, ax = plt.subplots(figsize=(8, 4.5))
-        az = None
-    for a in (ax, az):
-        if a is None:
-            continue
+    fig, ax, az = _panels(zoom, height_ratios=(1, 1))
+    for a in _present(ax, az):
         for k, (name, (t, e)) in enumerate(errors.items()):
             sel = slice(None) if a is ax else t >= counted_from
             a.plot(t[sel], e[sel], color=f'C{(k + 1) % 10}', lw=1.2, label=name)
@@ -888,19 +897,11 @@ def fig_clearance(clear: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]],
         Whether the world is the recorded truth (:func:`true_world`); False says in the title
         that only the static spheres of ``/obstacles`` were measured.
     """
-    import matplotlib.pyplot as plt
-
     finite = np.concatenate([g[np.isfinite(g)] for _, g, _ in clear.values()] or [np.zeros(0)])
     band = 4.0 * safety_distance if safety_distance else 20.0
     zoom = finite.size > 0 and float(finite.max()) > 10.0 * band
-    if zoom:
-        fig, (ax, az) = plt.subplots(2, 1, sharex=True, figsize=(8, 6.5))
-    else:
-        fig, ax = plt.subplots(figsize=(8, 4.5))
-        az = None
-    for a in (ax, az):
-        if a is None:
-            continue
+    fig, ax, az = _panels(zoom, sharex=True)
+    for a in _present(ax, az):
         for k, (name, (t, g, index)) in enumerate(clear.items()):
             shown = np.where(np.isfinite(g), g, np.nan)
             label = name
