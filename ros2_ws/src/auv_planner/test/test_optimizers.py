@@ -157,3 +157,45 @@ def test_the_nevergrad_adapter_batches_meets_the_budget_and_is_seeded():
     assert runs[0].nfev == 250 and len(runs[0].history) == 7
     assert np.array_equal(runs[0].x, runs[1].x)
     assert runs[0].fun == 0.0                              # the suggested x0 was evaluated
+
+
+def _fake_family(variant):
+    """A family's resolver: 'ok' is an optimiser, 'inert' a non-callable, others unknown."""
+    if variant == 'ok':
+        return optimizers.gwo_optimizer
+    if variant == 'inert':
+        return 42
+    raise KeyError(variant)
+
+
+def test_a_family_resolves_its_variants_and_refuses_what_it_does_not_know(monkeypatch):
+    monkeypatch.setitem(optimizers.BUILTIN, 'fake', f'{__name__}:_fake_family')
+    monkeypatch.setattr(optimizers, 'FAMILIES', optimizers.FAMILIES | {'fake'})
+    assert 'fake:VARIANT' in registered_names()
+    assert is_registered('fake:ok') and not is_registered('fake')
+    assert not is_registered('fake:unknown')         # the resolver's own error: not registered
+    assert resolve('fake:ok').optimize is optimizers.gwo_optimizer
+    with pytest.raises(OptimizerNameError, match='fake:unknown'):
+        resolve('fake:unknown')
+    with pytest.raises(OptimizerError, match="'fake:inert'.*not callable"):
+        resolve('fake:inert')
+    # a family's library is named from installed metadata, or said to be missing
+    assert describe('fake:ok') == (f'fake:ok (auv_planner {auv_planner.VERSION}; '
+                                   'fake not installed)')
+
+
+def test_a_family_whose_resolver_breaks_at_load_is_named_in_one_line(monkeypatch):
+    monkeypatch.setitem(optimizers.BUILTIN, 'fake', f'{__name__}:_fake_family')
+    monkeypatch.setattr(optimizers, 'FAMILIES', optimizers.FAMILIES | {'fake'})
+    calls = iter([optimizers.gwo_optimizer])       # is_registered succeeds, the load fails
+
+    def flaky(variant):
+        try:
+            return next(calls)
+        except StopIteration:
+            raise ImportError('its library went away') from None
+
+    monkeypatch.setattr(sys.modules[__name__], '_fake_family', flaky)
+    with pytest.raises(OptimizerError, match="'fake:ok' failed to load: ImportError: its "
+                                             'library went away'):
+        resolve('fake:ok')
