@@ -151,16 +151,19 @@ def bag_messages(bag: Path) -> dict[str, list[bytes]]:
 
 def step_sim(processes, ros_context, tmp_path, ns: str, params: dict, topics: dict, *,
              steps: int, force: float, until, dt_ns: int = 100_000_000,
-             count: tuple[str, ...] = ()) -> dict:
+             count: tuple[str, ...] = (), on_step=None) -> dict:
     """Drive one ``auv-sim`` in ``ns`` as the lockstep would: each ground-truth pose it
     publishes (stamp below ``steps * dt_ns``) is answered with a surge ``force`` in N and the
     next clock tick.
 
     ``params`` are the sim's ROS parameters; ``topics`` maps each relative topic to collect
-    to ``(message type, raw)`` (raw: keep the serialized bytes). Spins until ``until(got)``
-    holds and the last step's pose has arrived (60 s at most). Returns ``got``: a list per
-    topic, ``truth`` as {stamp in ns: Odometry} (first of each stamp), and ``publishers``: for
-    each name in ``count``, the number of publishers on ``/{ns}/{name}``.
+    to ``(message type, raw)`` (raw: keep the serialized bytes); ``on_step(node, t_ns, truth)``,
+    if given, runs on each new pose before the answer (to play other participants). Spins
+    until ``until(got)`` holds and the last step's pose has arrived (60 s at most).
+
+    Returns ``got``: a list per topic, ``truth`` as {stamp in ns: Odometry} (first of each
+    stamp), and ``publishers``: for each name in ``count``, the number of publishers on
+    ``/{ns}/{name}``.
     """
     import yaml
     from geometry_msgs.msg import WrenchStamped
@@ -189,6 +192,8 @@ def step_sim(processes, ros_context, tmp_path, ns: str, params: dict, topics: di
         if t in got['truth']:
             return
         got['truth'][t] = msg
+        if on_step is not None:
+            on_step(node, t, msg)
         if t < steps * dt_ns:
             w = WrenchStamped()
             set_time(w.header.stamp, t)

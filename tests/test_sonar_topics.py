@@ -32,19 +32,22 @@ MISSION = {
 }
 
 
-def fly(processes, ros_context, tmp_path, ns: str) -> dict:
-    """Step one auv-sim in ``ns`` through STEPS steps; what it said on its sonar topics, and
-    the true position of each step."""
+def fly(processes, ros_context, tmp_path, ns: str, fleet: dict | None = None,
+        on_step=None) -> dict:
+    """Step one auv-sim in ``ns`` through STEPS steps (``fleet``: more of its parameters,
+    ``on_step``: :func:`rostools.step_sim`'s); what it said on its sonar topics, and the true
+    position of each step."""
     from sensor_msgs.msg import PointCloud2
 
     mission = parse_mission(MISSION)
     v = mission.vehicles[0]
     params = {'dt': 0.1, 'seed': 7, 'initial_pose': [*v.start, 0.0],
-              **sonar.sim_parameters(mission.sonar, mission.world)}
+              **sonar.sim_parameters(mission.sonar, mission.world), **(fleet or {})}
     pings = STEPS // 5 + 1
     got = step_sim(processes, ros_context, tmp_path, ns, params,
                    {'sonar': (PointCloud2, True), 'sonar/detections': (PointCloud2, True)},
-                   steps=STEPS, force=200.0, until=lambda got: len(got['sonar']) >= pings
+                   steps=STEPS, force=200.0, on_step=on_step,
+                   until=lambda got: len(got['sonar']) >= pings
                    and len(got['sonar/detections']) >= pings)
     got['truth'] = {t: (m.pose.pose.position.x, m.pose.pose.position.y,
                         m.pose.pose.position.z) for t, m in got['truth'].items()}
@@ -92,3 +95,52 @@ def test_detections_arrive_in_the_sonar_frame_near_the_true_centre_and_repeat_by
     for topic in ('sonar', 'sonar/detections'):
         a = [d.replace(b's1/sonar', b's2/sonar') for d in first[topic]]
         assert a == second[topic], topic
+
+
+#: The step from which the other vehicle of the fleet test is gone (its last truth: step 14).
+GONE = 15
+
+
+def test_the_sonar_sees_another_vehicle_where_its_truth_said_it_was_a_step_before(
+        processes, ros_context, tmp_path):
+    """A vehicle of ``sonar_fleet`` 30 m ahead and 15 m to port is seen as a hull at its
+    truth of the step before each ping, none at the first ping, and no more once
+    /lockstep/lost says it is gone (its truth stops then too: the ping does not wait)."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from nav_msgs.msg import Odometry
+    from rostools import odom_msg
+
+    from auv_common.lockstep import LOST_TOPIC
+    from auv_common.qos import HISTORY, LOCKSTEP
+
+    pubs: dict = {}
+    beside: dict = {}
+
+    def play_the_other(node, t, truth):
+        if not pubs:
+            pubs['truth'] = node.create_publisher(Odometry, '/f3/ground_truth/odom', LOCKSTEP)
+            pubs['lost'] = node.create_publisher(DiagnosticArray, LOST_TOPIC, HISTORY)
+        k = t // DT_NS
+        if k == GONE:
+            pubs['lost'].publish(DiagnosticArray(status=[DiagnosticStatus(
+                name='f3', message='test', values=[KeyValue(key='step', value=str(GONE))])]))
+        if k < GONE:
+            x = truth.pose.pose.position.x
+            beside[t] = np.array([x + 30.0, 235.0, 50.0])
+            pubs['truth'].publish(odom_msg(t, beside[t]))
+
+    got = fly(processes, ros_context, tmp_path, 's3', on_step=play_the_other,
+              fleet={'sonar_fleet': ['f3'], 'sonar_fleet_lost_at': [-1.0]})
+    hulls = {}
+    for data in got['sonar/detections']:
+        msg, _, rows = cloud(data)
+        t = msg.header.stamp.sec * NS + msg.header.stamp.nanosec
+        x, y, z = got['truth'][t]
+        obstacles = 1 + (t >= 1.5 * NS)                   # the pop-up appears at 1.5 s
+        seen = t > 0 and t // DT_NS <= GONE
+        hulls[t // DT_NS] = seen
+        assert len(rows) == obstacles + seen, (t, rows)
+        if seen:
+            was = beside[t - DT_NS] - [x, y, z]          # heading north: NED = FRD
+            assert min(np.linalg.norm(rows[:, :3] - was, axis=1)) < 2.0, (t, rows, was)
+    assert hulls == {0: False, 5: True, 10: True, 15: True, 20: False, 25: False}

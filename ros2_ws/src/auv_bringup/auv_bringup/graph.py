@@ -338,6 +338,11 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
             # the simulator pings the truth; the world model of the formation node waits
             # for those pings and shares tracks in frames of the channel's budget
             params[f'{ns}/sim'].update(sonar.sim_parameters(m.sonar, m.world))
+            # the sonar sees the rest of the fleet too, from their truth
+            params[f'{ns}/sim'].update(
+                sonar_fleet=[n for n in m.names if n != v.name],
+                sonar_fleet_lost_at=[t for n, t in zip(m.names, lost_at, strict=True)
+                                     if n != v.name])
             params[f'{ns}/formation'].update(
                 {k: v for k, v in m.sonar.to_parameters().items() if k in FORMATION_SONAR},
                 frame_bytes=c.frame_bytes, max_range=c.max_range, sound_speed=c.sound_speed)

@@ -293,6 +293,14 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
             cov.append([np.full((3, 3), np.nan) if v.believed_cov is None else v.believed_cov
                         for v in vehicles])
 
+    def fleet_seen(i: int, k: int) -> np.ndarray | None:
+        # the others' true positions at k - 1 (none at the first ping), unless gone by then
+        if k < 1:
+            return None
+        rows = [pos[-2][j] for j in range(V) if j != i
+                and (vehicles[j].sim.lost_step is None or k - 1 < vehicles[j].sim.lost_step)]
+        return np.array(rows) if rows else None
+
     sense(range(V))
     while True:
         pos.append([v.eta[:3].copy() for v in vehicles])
@@ -308,9 +316,8 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
                 continue
             ping = None
             if vehicle.sim.pings_now:
-                # no others: the simulator node cannot see the fleet, and a sphere more
-                # changes the shape of every draw of the sonar's stream from the first ping
-                ping = vehicle.sim.ping()
+                # the fleet where it was at k - 1, as the simulator node sees it
+                ping = vehicle.sim.ping(fleet_seen(i, k))
                 if ping is not None:
                     pings[names[i]].append(ping)
             heard = [r for r in records[i] if r.verdict is Verdict.PACKET]

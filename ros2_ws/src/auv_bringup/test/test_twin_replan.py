@@ -92,10 +92,10 @@ TRAILING = {**MISSION, 'vehicles': [
     {'name': 'auv1', 'start': [10.0, 40.0, 20.0], 'offset': [-20.0, 0.0, 0.0]}]}
 
 
-def test_the_sonar_sees_the_world_alone_as_the_simulator_node_does():
-    """The simulator node holds only its own vehicle's truth, so its pings never hold another
-    vehicle; a sphere more in the twin's ping would also change the shape of every draw of
-    the sonar's stream from the first ping, and the twin's tracks and re-plans with it."""
+def test_the_sonar_sees_the_fleet_where_it_was_a_step_before_as_the_simulator_node_does():
+    """The simulator node sees another vehicle from that vehicle's truth of the step before
+    the ping (the truth of the ping's own step is published after it), and none at the first
+    ping; the twin sees the fleet the same way."""
     mission = parse_mission(TRAILING)
     run = twin.fly(mission, GraphOptions(seed=1, until=10.0))
     assert run.end_step == 100
@@ -111,5 +111,13 @@ def test_the_sonar_sees_the_world_alone_as_the_simulator_node_does():
         cos = heading @ to_leader / np.linalg.norm(heading) / np.linalg.norm(to_leader)
         ahead += bool(cos > np.cos(np.radians(30.0)) and np.linalg.norm(to_leader) < 60.0)
     assert ahead == 10
+    assert -1 not in pings[0].source                     # step 0: no truth of the fleet yet
+    seen = [p for p in pings[10:] if -1 in p.source]     # -1: fleet vehicle 0, the leader
+    assert len(seen) >= 6                                 # detection probability 0.9
+    for p in seen:
+        k = round(p.t / mission.timing.dt)
+        centre = p.centers[list(p.source).index(-1)]
+        # the fitted hull is where the leader was at k - 1, to the sonar's noise
+        assert abs(np.linalg.norm(centre) - np.linalg.norm(P[0, k - 1] - P[1, k])) < 2.0
     sources = {int(s) for ps in run.pings.values() for p in ps for s in p.source}
-    assert sources and all(s >= 0 or s == sonar.FALSE_ALARM for s in sources), sources
+    assert sources <= {-1, -2, sonar.FALSE_ALARM} | set(range(len(mission.world)))

@@ -25,8 +25,12 @@ and publishes, before the odometry of that step: the returns on ``sonar``
 (sensor_msgs/PointCloud2, fields x, y, z float32) and the detections on ``sonar/detections``
 (PointCloud2, fields x, y, z, radius, quality float32, one point per detection; an empty cloud
 when nothing is detected, so a listener knows the ping happened), both in the frame
-``<ns>/sonar`` and stamped with the ping's time. The other vehicles are not seen here (this
-node holds only its own vehicle's truth).
+``<ns>/sonar`` and stamped with the ping's time. The vehicles named in ``sonar_fleet`` are
+seen too, each as a sphere of the hull's size at its true position of the step before the ping
+(``/<name>/ground_truth/odom``; a ping step waits for it): the step of the ping itself would
+deadlock, as each simulator publishes a step's truth after its ping. A vehicle is not seen from
+the step it is gone (its planned loss, ``sonar_fleet_lost_at``, or ``/lockstep/lost``); the
+first ping, at step 0, sees no vehicle.
 
 With ``nav_model: ins-dvl`` (the ``nav_*`` parameters of
 :meth:`auv_common.navspec.NavigationSpec.to_parameters`, plus ``nav_usbl_dropout`` and
@@ -58,7 +62,10 @@ from __future__ import annotations
 
 import math
 import sys
+from functools import partial
 
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -68,7 +75,9 @@ from sensor_msgs.msg import Imu, PointCloud2
 
 from auv_common import cdr, convert, navspec, qos, unreadable
 from auv_common.badinput import BadInput
+from auv_common.errors import ParameterError
 from auv_common.frames import TRUTH_TOPIC, WORLD_FRAME, body_frame
+from auv_common.lockstep import LOST_TOPIC
 from auv_common.navreadings import DepthReading, DvlReading, ImuReading, UsblFix
 from auv_common.node import run
 from auv_common.params import (
@@ -77,6 +86,7 @@ from auv_common.params import (
     natural,
     non_negative,
     positive,
+    strings,
     vector,
 )
 from auv_common.stamps import stamp_from_cdr, step_ns
@@ -112,6 +122,10 @@ PARAMETERS = {
                                          non_negative),
     'sonar_false_alarm_rate': Param(0.05, 'spurious detections per ping (Poisson mean)',
                                     non_negative),
+    'sonar_fleet': Param([], 'the other vehicles the sonar sees, by name (from their ground '
+                         'truth; empty: none)', strings),
+    'sonar_fleet_lost_at': Param([], 'the planned loss of each sonar_fleet vehicle, sim s (< 0: '
+                                 'none; empty: none planned)'),
     # the navigation sensors; the defaults say nav_model truth (no sensor, odom the truth)
     **navspec.parameter_table(),
     **navsensors.SIM_PARAMETERS,
@@ -198,6 +212,7 @@ class SimNode(Node):
             self._returns_pub = self.create_publisher(PointCloud2, 'sonar', qos.LOCKSTEP)
             self._detections_pub = self.create_publisher(PointCloud2, 'sonar/detections',
                                                          qos.LOCKSTEP)
+        self._see_fleet(v['sonar_fleet'], v['sonar_fleet_lost_at'])
         self._publish_odom()
         self.get_logger().info(
             f'vehicle {self.get_namespace()}: dt={self.dt} s, pose={list(v["initial_pose"])}, '
@@ -233,8 +248,70 @@ class SimNode(Node):
             self.get_logger().info(f'lost as planned at t={self.t_ns / 1e9:.1f} s')
             self.done.set_result(0)
 
+    def _see_fleet(self, names, lost_at) -> None:
+        """Watch the true poses of the vehicles the sonar sees (none without a sonar)."""
+        names = tuple(n.strip('/') for n in names if n.strip('/'))
+        lost_at = list(lost_at)
+        if lost_at and len(lost_at) != len(names):
+            raise ParameterError('sonar_fleet_lost_at', f'must hold one time per sonar_fleet '
+                                 f'name ({len(names)}) or none', lost_at)
+        self._fleet = names if self.vehicle.sonar is not None else ()
+        self._fleet_gone = {n: round(t / self.dt) for n, t in zip(names, lost_at, strict=False)
+                            if t >= 0}
+        self._fleet_at: dict[int, dict[str, tuple[float, float, float]]] = {}
+        for name in self._fleet:
+            self.create_subscription(Odometry, f'/{name}/{TRUTH_TOPIC}',
+                                     partial(self._on_fleet, name), qos.LOCKSTEP, raw=True)
+        if self._fleet:
+            self.create_subscription(DiagnosticArray, LOST_TOPIC, self._on_lost, qos.HISTORY)
+
+    def _gone(self, name: str, k: int) -> bool:
+        return k >= self._fleet_gone.get(name, k + 1)
+
+    def _on_fleet(self, name: str, data: bytes) -> None:
+        # only the step before a ping is read: the ping sees the fleet where it was then
+        if len(data) >= 12:
+            t_ns = stamp_from_cdr(data)
+            k = t_ns // self.dt_ns
+            if (k < self.k - 1 or t_ns != k * self.dt_ns
+                    or (k + 1) % self.vehicle.ping_every):
+                return
+        try:
+            t_ns, (x, y, z, _) = cdr.odometry_pose(data)
+        except cdr.CdrError as exc:
+            self.bad.bad(f'/{name}/{TRUTH_TOPIC}', 'unreadable odometry', 'ignored (the ping '
+                         'waits for readable truth)', str(exc))
+            return
+        self._fleet_at.setdefault(t_ns // self.dt_ns, {})[name] = (x, y, z)
+        self._try_step()
+
+    def _on_lost(self, msg: DiagnosticArray) -> None:
+        for e in convert.lost_of(msg):
+            if e.name in self._fleet:
+                step = e.step if e.step >= 0 else self.k
+                self._fleet_gone[e.name] = min(self._fleet_gone.get(e.name, step), step)
+        self._try_step()
+
+    def _fleet_ready(self) -> bool:
+        """Whether the step from k may be taken: a ping at k + 1 needs the fleet at k."""
+        if not self._fleet or (self.k + 1) % self.vehicle.ping_every:
+            return True
+        seen = self._fleet_at.get(self.k, {})
+        return all(n in seen or self._gone(n, self.k) for n in self._fleet)
+
+    def _fleet_seen(self) -> np.ndarray | None:
+        """(M, 3) true positions at k - 1 of the vehicles the ping at k sees, or None."""
+        k = self.k - 1
+        seen = self._fleet_at.pop(k, {})
+        for old in [j for j in self._fleet_at if j < k]:
+            del self._fleet_at[old]
+        rows = [seen[n] for n in self._fleet if n in seen and not self._gone(n, k)]
+        return np.array(rows) if rows else None
+
     def _publish_ping(self) -> None:
-        result = self.vehicle.ping()
+        if not self.vehicle.pings_now:
+            return
+        result = self.vehicle.ping(self._fleet_seen() if self._fleet else None)
         if result is None:
             return
         self._returns_pub.publish(cloud(self.t_ns, self._sonar_frame, result.returns,
@@ -288,7 +365,8 @@ class SimNode(Node):
         self._try_step()
 
     def _try_step(self) -> None:
-        if self._tau is None or self._clock_ns < self.t_ns or self.done.done():
+        if (self._tau is None or self._clock_ns < self.t_ns or self.done.done()
+                or not self._fleet_ready()):
             return
         tau, self._tau = self._tau, None
         self.vehicle.step(tau)
