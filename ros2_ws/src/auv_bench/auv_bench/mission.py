@@ -37,9 +37,18 @@
    range; what must hold every time (the recorder lost nothing, a run completed, the worst
    tracking RMS) is the worst round's.
 
+5. The sonar's cost: the rich mission with uncharted obstacles and traffic
+   (``paper-rich-same-source-traffic``: a sonar on every hull, the world model, both
+   re-planning layers), recorded, for ``SONAR_UNTIL`` simulated seconds, against the same file
+   without its ``sonar``, ``replan`` and ``reactive`` blocks (the control: nothing sees or
+   steers round what is off the chart), flown one after the other in each round; the figure
+   is the median over the rounds of the paired ratio of their real-time factors
+   (``--no-sonar``: not flown).
+
 Targets: the rich mission >= 20x real time with recording, no message lost by the
 recorder, worst RMS tracking error <= 1 m; 10 vehicles >= 10x; 25 vehicles complete
-``--until`` (120 s) at >= 2x; with ``--repeat``, judged on the medians.
+``--until`` (120 s) at >= 2x; with the sonar, at least 0.8x its sonar-off control's real-time
+factor; with ``--repeat``, judged on the medians.
 """
 
 from __future__ import annotations
@@ -254,6 +263,9 @@ def main(argv: list[str] | None = None) -> int:
                     help='fleet sizes also flown under the normal scheduling policy and '
                          "unpinned, the controls for batch scheduling's and pinning's share "
                          "(default: 10 if among --fleets; '' for none)")
+    ap.add_argument('--no-sonar', dest='sonar', action='store_false',
+                    help="leave out the sonar's cost (the sonar mission against its "
+                         'sonar-off control)')
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--json', action='store_true')
     ap.add_argument('--out', type=Path, default=Path('out/bench-mission'))
@@ -268,6 +280,7 @@ def main(argv: list[str] | None = None) -> int:
     work = Path(tempfile.mkdtemp(prefix='bench-mission-', dir=args.out))
     try:                              # what every run will fly, checked before the first one
         _, fleet_files = prepare(args.mission, fleets, work)
+        pair = sonar_pair(work) if args.sonar else None
     except FleetError as exc:
         shutil.rmtree(work, ignore_errors=True)
         print(f'auv-bench mission: {exc}', file=sys.stderr)
@@ -278,10 +291,13 @@ def main(argv: list[str] | None = None) -> int:
         rounds.append(one_round(args.mission, fleets, args.until, args.seed,
                                 work / f'round-{r + 1}', tag, controlled=controlled,
                                 fleet_files=fleet_files))
+        if pair is not None:
+            rounds[-1]['sonar'] = sonar_round(pair, args.seed, work / f'round-{r + 1}', tag)
     full = combine([x['full'] for x in rounds])
     scaling = [combine([x['scaling'][i] for x in rounds]) for i in range(len(fleets))]
-    result = {'repeat': args.repeat, 'full': full, 'scaling': scaling,
-              'targets': targets(full, scaling)}
+    sonar = combine([x['sonar'] for x in rounds]) if pair is not None else None
+    result = {'repeat': args.repeat, 'full': full, 'scaling': scaling, 'sonar': sonar,
+              'targets': targets(full, scaling, sonar)}
     if args.repeat > 1:
         result['rounds'] = rounds
     return bench_report.finish(result, markdown(result), name='mission', out=args.out,
@@ -321,6 +337,40 @@ def control_fleets(option: str | None, fleets: list[int]) -> set[int]:
 
 #: The fleet flown under the controls by default (the target's 10 vehicles).
 DEFAULT_CONTROL_FLEET = 10
+
+
+#: The mission of the sonar's cost and how long each of its pair flies [s simulated].
+SONAR_MISSION, SONAR_UNTIL = 'paper-rich-same-source-traffic', 120.0
+#: The blocks the sonar-off control leaves out.
+SONAR_BLOCKS = ('sonar', 'replan', 'reactive')
+
+
+def sonar_pair(folder: Path) -> tuple[Path, Path]:
+    """:data:`SONAR_MISSION`'s file and its sonar-off control, written to ``folder``."""
+    on = find_mission(SONAR_MISSION)
+    raw = read_yaml(on)
+    assert isinstance(raw, dict), on
+    doc = {k: v for k, v in raw.items() if k not in SONAR_BLOCKS}
+    doc['name'] = f'{doc["name"]}-sonar-off'
+    off = folder / f'{SONAR_MISSION}-sonar-off.yaml'
+    off.write_text(yaml.safe_dump(doc, sort_keys=False))
+    load_mission(off)
+    return on, off
+
+
+def sonar_round(pair: tuple[Path, Path], seed: int, work: Path, tag: str = '') -> dict:
+    """The sonar's cost once: the mission with its sonar, then its control, both recorded."""
+    rec: dict[str, Any] = {}
+    for key, path in zip(('on', 'off'), pair, strict=True):
+        print(f'[sonar] {tag}{path.stem}, {SONAR_UNTIL:g} s simulated', file=sys.stderr)
+        r, cpu_s, _ = fly(path, RunOptions(seed=seed, bag=work / f'sonar-{key}',
+                                           until=SONAR_UNTIL))
+        rec[f'real_time_factor_{key}'] = r.real_time_factor
+        rec[f'cpu_s_{key}'] = cpu_s
+        rec[f'{key}_ok'] = r.outcome in (Outcome.COMPLETED, Outcome.PARTIAL)
+        rec[f'reason_{key}'] = r.reason
+    rec['ratio'] = rec['real_time_factor_on'] / rec['real_time_factor_off']
+    return rec
 
 
 def fly(mission: str | Path, opts: RunOptions) -> tuple[MissionSummary, float, float]:
@@ -407,6 +457,7 @@ CONTROLS: dict[str, tuple[str, dict[str, Any]]] = {
 #: How rounds combine, per key: the worst for what must hold every time, else the median.
 WORST: dict[str, Callable[[list], Any]] = {
     'recorder_missing_steps': max, 'completed': all, 'apart_completed': all, 'ok': all,
+    'on_ok': all, 'off_ok': all,
     'worst_tracking_rms_m': _highest,
     **{f'{key}_{what}': all for key in CONTROLS for what in ('completed', 'ok')}}
 
@@ -440,8 +491,9 @@ def combine(records: list[dict]) -> dict:
     return out
 
 
-def targets(full: dict, scaling: list[dict]) -> list[dict]:
-    """The targets (module doc), each with its value and whether it holds."""
+def targets(full: dict, scaling: list[dict], sonar: dict | None = None) -> list[dict]:
+    """The targets (module doc), each with its value and whether it holds (``sonar``: the
+    sonar's cost, :func:`sonar_round` combined; None: not flown)."""
     by_n = {x['vehicles']: x for x in scaling}
     out = [{'what': 'rich mission with recording: completed', 'ok': full['completed'],
             'value': full['reason']},
@@ -458,6 +510,10 @@ def targets(full: dict, scaling: list[dict]) -> list[dict]:
             out.append({'what': f'{n} vehicles: flown, >= {floor:g}x, recorder lost nothing',
                         'ok': x['ok'] and x['real_time_factor'] >= floor
                         and x['recorder_missing_steps'] == 0, 'value': x['real_time_factor']})
+    if sonar is not None:
+        out.append({'what': 'sonar on: flown, >= 0.8x the real-time factor of its sonar-off '
+                            'control (paired)',
+                    'ok': sonar['on_ok'] and sonar['ratio'] >= 0.8, 'value': sonar['ratio']})
     return out
 
 
@@ -510,6 +566,15 @@ def markdown(result: dict) -> str:
                     f'{x["recorder_missing_steps"]} | '
                     f'{"yes" if x["ok"] else x["reason"]} | '
                     + ' | '.join(control_cell(x, key) for key in CONTROLS) + ' |')
+    so = result.get('sonar')
+    if so is not None:
+        rows += ['', f'Sonar: {SONAR_MISSION}, {SONAR_UNTIL:g} s simulated, recorded: '
+                 f'{figure(so, "real_time_factor_on")}x real time with the sonar, world model '
+                 f'and re-planning ({figure(so, "cpu_s_on")} CPU s'
+                 f'{"" if so["on_ok"] else ", " + so["reason_on"]}); control without them '
+                 f'{figure(so, "real_time_factor_off")}x ({figure(so, "cpu_s_off")} CPU s'
+                 f'{"" if so["off_ok"] else ", " + so["reason_off"]}); paired ratio '
+                 f'{figure(so, "ratio", 2)}']
     rows.append('')
     rows += [f'- [{"x" if t["ok"] else " "}] {t["what"]}: '
              + (f'{t["value"]:.4g}' if isinstance(t['value'], float) else f'{t["value"]}')

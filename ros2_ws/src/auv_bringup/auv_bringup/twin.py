@@ -274,7 +274,10 @@ def fly(mission: Mission, opts: GraphOptions, *, consensus: dict[str, Any] | Non
 def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, names,
           onboard) -> TwinRun:
     V = len(vehicles)
-    pos, theta, track, reacting = [], [], [], []
+    pos: list[list[np.ndarray]] = []
+    theta: list[list[float]] = []
+    track: list[list[float]] = []
+    reacting: list[list[bool]] = []
     pings: dict[str, list[Ping]] = {n: [] for n in names}
     alive = [True] * V
     end, k = 'max_time', 0
