@@ -1,4 +1,4 @@
-"""Topic level: bad messages published into running nodes (issue 11, item 3).
+"""Topic level: bad messages published into running nodes.
 
 For every kind of bad run-time input a node can receive, the test plays the rest of the graph
 and checks four things: the node stays alive and keeps answering the lockstep; a burst of

@@ -52,6 +52,13 @@ TRACKER = re.compile(r'\bissues?[ -]?#?\d+|#\d{1,5}\b(?![\d.])', re.IGNORECASE)
 WE = re.compile(r'\b(?:we|our|ours)\b', re.IGNORECASE)
 
 
+def offending_lines_at(path: Path) -> list[str]:
+    """The tracker numbers in ``path``, a file anywhere (:func:`offending_lines`)."""
+    text = path.read_text()
+    return [f'{path.name}:{text.count(chr(10), 0, m.start()) + 1}: {m.group(0).strip()!r}'
+            for m in TRACKER.finditer(text)]
+
+
 def offending_lines(path: Path, pattern: re.Pattern) -> list[str]:
     text = path.read_text()
     bad = []
@@ -103,6 +110,24 @@ def test_no_first_person_or_session_narration(doc):
 def test_no_tracker_numbers(doc):
     bad = offending_lines(doc, TRACKER)
     assert not bad, '\n'.join(bad)
+
+
+def sources() -> list[Path]:
+    """Every Python file of the packages and the suite (build output left out)."""
+    files = sorted(SRC.glob('*/**/*.py')) + sorted((ROOT / 'tests').glob('*.py'))
+    return [f for f in files if not {'build', 'install', '__pycache__'} & set(f.parts)]
+
+
+def test_no_tracker_numbers_in_the_code():
+    bad = [line for path in sources() for line in offending_lines(path, TRACKER)]
+    assert not bad, '\n'.join(bad)
+
+
+def test_a_planted_tracker_number_is_caught(tmp_path):
+    planted = tmp_path / 'planted.py'
+    number = 'issue ' + '12'                  # spelt apart: this file is scanned too
+    planted.write_text(f'x = 1  # as {number} asks\ncolour = "#00ff00"  # not a tracker\n')
+    assert [line.split(': ', 1)[1] for line in offending_lines_at(planted)] == [repr(number)]
 
 
 LINK = re.compile(r'!?\[[^\]]*\]\(([^)\s]+)(?:\s+"[^"]*")?\)')

@@ -1,4 +1,4 @@
-"""auv-planner from process start to its first path (issue 12 item 3).
+"""auv-planner from process start to its first path.
 
 A latched subscriber listens before the planner starts; the wall time from spawn to the first
 ``/auv0/path`` is printed (the target is 1 s: ``auv-bench startup`` measures it properly, with

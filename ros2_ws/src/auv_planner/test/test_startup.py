@@ -1,4 +1,4 @@
-"""Issue 12 item 3: no start-up cost inside a plan's timer.
+"""No start-up cost inside a plan's timer.
 
 The first plan of a fresh process must not import anything (every module the planner needs is
 imported when its module loads), so its ``time_s`` measures planning only; ``auv-plan`` loads no
