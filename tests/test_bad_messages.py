@@ -172,6 +172,43 @@ def test_sim_zeroes_nan_thrust_saturates_and_ignores_a_clock_going_back(processe
     assert 'Traceback' not in log
 
 
+def test_sim_with_a_sonar_waits_for_the_readable_truth_of_the_vehicle_it_sees(processes,
+                                                                               stand):
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from rosgraph_msgs.msg import Clock
+
+    from auv_common.convert import clock_msg
+
+    odom = {}
+    stand.sub(Odometry, 'odom', lambda m: odom.setdefault(stamp(m), m))
+    thrust = stand.pub(WrenchStamped, 'thrust')
+    clock = stand.pub(Clock, '/clock', stand.qos.CLOCK_PUBLISHER)
+    other = stand.pub(Odometry, '/f1/ground_truth/odom')
+    processes.start('auv-sim', '--ros-args', '-r', '__ns:=/v1', '-p', 'sonar_range:=120.0',
+                    '-p', 'sonar_rate:=2.0', '-p', 'sonar_fleet:=[f1]',
+                    '-p', 'initial_pose:=[0.0, 0.0, 5.0, 0.0]', label='sim')
+    assert stand.until(lambda: 0 in odom, 20.0) and stand.matched(other), processes.log('sim')
+
+    def step(k):
+        clock.publish(clock_msg(k * DT_NS))
+        thrust.publish(wrench(k * DT_NS, (100.0, 0.0, 0.0, 0.0)))
+
+    for k in range(4):                     # no ping at steps 1-4: nothing to wait for
+        step(k)
+        assert stand.until(lambda k=k: (k + 1) * DT_NS in odom, 5.0), processes.log('sim')
+    step(4)                                # the ping at step 5 needs f1's truth of step 4
+    for _ in range(3):
+        other.publish(b'\x00\x01\x00\x00\x07\x07')     # unreadable: too short
+    assert not stand.until(lambda: 5 * DT_NS in odom, 1.0)
+    other.publish(odom_msg(4 * DT_NS, (30.0, 0.0, 5.0)))
+    assert stand.until(lambda: 5 * DT_NS in odom, 5.0), processes.log('sim')
+    log = processes.log('sim')
+    assert len(lines(log, '/f1/ground_truth/odom: unreadable odometry')) == 1, log
+    assert len(lines(log, '/f1/ground_truth/odom valid again after')) == 1, log
+    assert 'Traceback' not in log
+
+
 def test_controller_answers_every_step_of_bad_odometry_and_references(processes, stand):
     from geometry_msgs.msg import WrenchStamped
     from nav_msgs.msg import Odometry

@@ -276,12 +276,14 @@ class SimNode(Node):
             if (k < self.k - 1 or t_ns != k * self.dt_ns
                     or (k + 1) % self.vehicle.ping_every):
                 return
+        source = f'/{name}/{TRUTH_TOPIC}'
         try:
             t_ns, (x, y, z, _) = cdr.odometry_pose(data)
         except cdr.CdrError as exc:
-            self.bad.bad(f'/{name}/{TRUTH_TOPIC}', 'unreadable odometry', 'ignored (the ping '
-                         'waits for readable truth)', str(exc))
+            self.bad.bad(source, 'unreadable odometry', 'ignored (the ping waits for readable '
+                         'truth)', str(exc))
             return
+        self.bad.valid(source)
         self._fleet_at.setdefault(t_ns // self.dt_ns, {})[name] = (x, y, z)
         self._try_step()
 
