@@ -24,6 +24,7 @@ static part of the chart a planner of frozen worlds takes, and the queries on a
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -136,8 +137,12 @@ class Obstacle:
     def center_at(self, t: ArrayLike) -> np.ndarray:
         """Centre at each of (T,) times ``t`` [s] (a scalar counts as (1,)), as (T, 3) [m]."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        out = np.stack([np.interp(t, self.times, self.points[:, d]) for d in range(3)], axis=-1)
-        if np.any(self.drift != 0):
+        if len(self.times) == 1:           # a centre, not a track: what interp would give
+            out = np.repeat(self.points, len(t), axis=0)
+        else:
+            out = np.stack([np.interp(t, self.times, self.points[:, d]) for d in range(3)],
+                           axis=-1)
+        if self.drift.any():
             out += np.maximum(t - self.times[-1], 0.0)[:, None] * self.drift
         return out
 
@@ -186,13 +191,28 @@ class World:
         """(M,) radii [m]."""
         return np.array([o.radius for o in self.obstacles], dtype=float)
 
+    @cached_property
+    def _still(self) -> tuple[np.ndarray, np.ndarray, list[int]]:
+        """The obstacles whose centre never moves (a mask, their (S, 3) centres) and the
+        indices of the others: a sonar asks for every centre at every ping."""
+        still = np.array([len(o.times) == 1 and not o.drift.any() for o in self.obstacles],
+                         dtype=bool)
+        centres = np.array([o.points[0] for o, s in zip(self.obstacles, still, strict=True)
+                            if s], dtype=float).reshape(-1, 3)
+        return still, centres, [i for i, s in enumerate(still) if not s]
+
     def centers_at(self, t: ArrayLike) -> np.ndarray:
         """(T, M, 3) centre [m] of every obstacle at each of (T,) times ``t`` [s], present or
         not (a scalar ``t`` counts as (1,))."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         if not self.obstacles:
             return np.empty((len(t), 0, 3))
-        return np.stack([o.center_at(t) for o in self.obstacles], axis=1)
+        still, centres, moving = self._still
+        out = np.empty((len(t), len(self.obstacles), 3))
+        out[:, still] = centres
+        for i in moving:
+            out[:, i] = self.obstacles[i].center_at(t)
+        return out
 
     def present(self, t: ArrayLike) -> np.ndarray:
         """(T, M) bool: which obstacles exist at each of (T,) times ``t`` [s]."""
