@@ -151,6 +151,8 @@ CASES = {c.name: c for c in (
          'until the approach legs close in, no fault', mission=WIDE_AREA),
 )}
 FAULTED = [n for n, c in CASES.items() if c.faults]
+#: The control case whose slow follower's links are cut from the fault on.
+CUT_OFF = 'slow-follower-cut-off'
 #: The paper cases: every channel of the sweep.
 PAPER_CASES = [n for n, c in CASES.items() if not c.mission]
 #: ``--cases`` also takes this word: the generated fault missions (``--generated``).
@@ -788,6 +790,8 @@ def targets(table: dict[tuple[str, Channel], Cell], check: list[dict[str, Any]] 
 
     for case in FAULTED:
         c0 = cell(case, Channel('bernoulli', 0.0))
+        if case == CUT_OFF:
+            continue          # a control, judged below: cut off, it must not hold its slot
         if c0 is not None:
             l_min = c0.runs[0].safety_distance_m
             rms0, mx0 = c0.median('formation_error_rms_m'), c0.median('formation_error_max_m')
@@ -838,6 +842,18 @@ def targets(table: dict[tuple[str, Channel], Cell], check: list[dict[str, Any]] 
                 out.append(Target(f'{case}, {model} p={ROBUST_DROPOUT:g}: completed '
                                   f'{c.completed}/{n}, collisions {c.collisions}/{n}',
                                   c.completed == n and c.collisions == 0))
+    cut, linked = cell(CUT_OFF, Channel('bernoulli', 0.0)), cell('slow-follower',
+                                                                 Channel('bernoulli', 0.0))
+    if cut is not None and linked is not None:
+        slow, other = (float(np.nanmedian([r.follower_rms_m[i] for r in cut.runs
+                                            if len(r.follower_rms_m) == 2]))
+                       for i in (0, 1))
+        ratio = slow / linked.median('formation_error_rms_m')
+        out.append(Target(f'control: the slow follower cut off (comms fault, p=0): its '
+                          f'formation error RMS {slow:.2f} m = {ratio:.1f}x the linked figure '
+                          f'>= {ABLATION_RATIO:g}x, the other follower {other:.2f} m <= '
+                          f'{RMS_P0_M:g} m', ratio >= ABLATION_RATIO and other <= RMS_P0_M,
+                          'control'))
     nominal1 = cell('nominal', Channel('bernoulli', 1.0))
     if nominal1 is not None:
         rms = nominal1.median('formation_error_rms_m')
