@@ -354,7 +354,7 @@ def table(r: dict, commit: str, date: str) -> str:
         f'percentile {_f(r["velocity_p95_m_s"], ".3f")}, {r["velocity_samples"]} samples) '
         '| <= 0.2 m/s |',
         f'| false tracks per vehicle-hour | {r["false_tracks_per_vehicle_hour"]:.2f} '
-        f'({r["false_tracks"]} tracks) | <= 1 |',
+        f'({r["false_tracks"]} track{"" if r["false_tracks"] == 1 else "s"}) | <= 1 |',
         f'| confirmed obstacle tracks | {r["obstacle_tracks"]} | |',
         f'| control (detection probability 0): obstacle tracks, all tracks | '
         f'{r["control_obstacle_tracks"]}, {r["control_tracks"]} | 0 obstacle tracks |', '']
