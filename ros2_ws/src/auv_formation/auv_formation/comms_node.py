@@ -30,7 +30,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from std_msgs.msg import UInt8MultiArray
 
-from auv_common import cdr, convert, qos
+from auv_common import cdr, convert, qos, unreadable
 from auv_common.badinput import BadInput
 from auv_common.errors import InputError, ParameterError
 from auv_common.frames import TRUTH_TOPIC
@@ -164,13 +164,11 @@ class CommsNode(Node):
             j = t_ns // self._dt_ns
             if j < self._j or t_ns != j * self._dt_ns or not self.schedule.senders(j):
                 return                   # a replay, off the grid, or no one sends at j
-        source = f'/{self.names[i]}/{TRUTH_TOPIC}'
-        try:
-            t_ns, (x, y, z, _) = cdr.odometry_pose(data)
-        except cdr.CdrError as exc:
-            self.bad.bad(source, 'unreadable odometry', 'ignored (the step waits for readable '
-                         'truth)', str(exc))
+        pose = unreadable.read(self.bad, f'/{self.names[i]}/{TRUTH_TOPIC}', cdr.odometry_pose,
+                               data, 'odometry', 'readable truth')
+        if pose is None:
             return
+        t_ns, (x, y, z, _) = pose
         j = t_ns // self._dt_ns
         self._truth.setdefault(j, {})[i] = (x, y, z)
         self._advance()

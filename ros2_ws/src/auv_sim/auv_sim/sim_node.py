@@ -277,13 +277,12 @@ class SimNode(Node):
                     or (k + 1) % self.vehicle.ping_every):
                 return
         source = f'/{name}/{TRUTH_TOPIC}'
-        try:
-            t_ns, (x, y, z, _) = cdr.odometry_pose(data)
-        except cdr.CdrError as exc:
-            self.bad.bad(source, 'unreadable odometry', 'ignored (the ping waits for readable '
-                         'truth)', str(exc))
+        pose = unreadable.read(self.bad, source, cdr.odometry_pose, data, 'odometry',
+                               'readable truth')
+        if pose is None:
             return
         self.bad.valid(source)
+        t_ns, (x, y, z, _) = pose
         self._fleet_at.setdefault(t_ns // self.dt_ns, {})[name] = (x, y, z)
         self._try_step()
 
