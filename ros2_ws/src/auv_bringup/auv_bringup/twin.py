@@ -341,7 +341,8 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
                     board.ping(k, ping, vehicle.believed_eta)
                 tracks, hold, flags = board.decide(k, agent, ping is not None)
                 holding = holding or hold
-            out = agent.step(k, vehicle.believed_eta[:3], holding=holding, flags=flags)
+            out = agent.step(k, vehicle.believed_eta[:3], holding=holding, flags=flags,
+                             covariance=vehicle.believed_cov)
             th[i] = out.theta
             ref = out.reference
             if board is not None:

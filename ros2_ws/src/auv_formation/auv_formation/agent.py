@@ -42,6 +42,11 @@ from auv_formation.smoothing import SmoothPath
 
 MIN_HEADING_SPEED = 1e-3   # m/s of horizontal tangent below which the yaw is held
 MAX_LAG_S = 10.0           # largest correction of the reported theta for the vehicle's lag, s
+#: A lag counts only beyond this many standard deviations of the position belief: a vehicle
+#: on an uncertain estimate cannot tell a lag within them from its own noise, and counting a
+#: noisy lag (clipped at 0, so always >= 0) biases its reports behind; with the consensus's
+#: rate gain kappa that bias slows the whole fleet by 1 / (1 - kappa) times as much.
+LAG_SIGMAS = 2.0
 
 
 @dataclass(frozen=True)
@@ -149,10 +154,12 @@ class FormationAgent:
         return out
 
     def step(self, k: int, position: Sequence[float], *, holding: bool = False,
-             flags: int = 0) -> AgentOutput:
+             flags: int = 0, covariance=None) -> AgentOutput:
         """One lockstep step k with odometry ``position`` (m); ``holding``: an inspection or a
         re-plan that found no path; ``flags``: further bits of the state packet (the path
-        version, :func:`auv_formation.replanner.version_flags`; 0 without re-planning)."""
+        version, :func:`auv_formation.replanner.version_flags`; 0 without re-planning);
+        ``covariance``: the position belief's (3, 3) covariance [m^2] (None: the truth), whose
+        :data:`LAG_SIGMAS` standard deviations are taken off the lag."""
         t = k * self.dt
         cfg = self.config
         s = self.path.evaluate(self.theta)
@@ -164,6 +171,12 @@ class FormationAgent:
         # how far the vehicle is from its reference when behind it: along-track lag, and the
         # cross-track shortfall of a vehicle that cannot follow (weak heave on a dive)
         lag = math.dist(position, r) if along > 0 else 0.0
+        if covariance is not None and speed > 1e-9:
+            c = covariance
+            var_along = sum(d1[a] * c[a][b] * d1[b] for a in range(3) for b in range(3))
+            along -= LAG_SIGMAS * math.sqrt(max(var_along, 0.0)) / speed
+            spread = LAG_SIGMAS * math.sqrt(max(c[0][0] + c[1][1] + c[2][2], 0.0))
+            lag = max(lag - spread, 0.0) if along > 0 else 0.0
         # where it is, in theta: what it tells the others, so they wait for the vehicle, not
         # for its reference
         progress = (self.theta - min(max(along, 0.0) / speed, MAX_LAG_S) if speed > 0.1

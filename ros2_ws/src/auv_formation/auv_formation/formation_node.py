@@ -302,11 +302,12 @@ class FormationNode(Node):
         if k < self.k:
             return                                          # a replay of a step done
         position = (eta[0], eta[1], eta[2])
-        if self._share:
-            xx, xy, xz, yy, yz, zz = cdr.odometry_belief(data)[2]
-            cov = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
-            if np.isfinite(cov).all():
-                self._cov[k] = cov
+        # the belief's spread (zero on the truth): the lag it cannot tell from its noise, and
+        # the navigation packet's sigmas
+        xx, xy, xz, yy, yz, zz = cdr.odometry_belief(data)[2]
+        cov = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+        if np.isfinite(cov).all():
+            self._cov[k] = cov
         if all(map(math.isfinite, position)):
             self.bad.valid('odom')
             self._odom[k] = position
@@ -469,7 +470,7 @@ class FormationNode(Node):
                 holding = holding or decision.holding
                 flags = version_flags(self.replanner.version)
                 self._events(k, decision.events)
-            out = agent.step(k, pos, holding=holding, flags=flags)
+            out = agent.step(k, pos, holding=holding, flags=flags, covariance=self._last_cov)
             t_ns = k * self._dt_ns
             ref = out.reference
             if tracks is not None and self.replan.spec.reactive_enabled:

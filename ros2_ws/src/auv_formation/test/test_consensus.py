@@ -34,11 +34,12 @@ def lines(n: int) -> dict[int, SmoothPath]:
 
 
 def run(theta0, *, p=0.0, model=ChannelModel.BERNOULLI, edges=LINE, T=60.0, seed=1,
-        cut=None, params=PARAMS, slow=None, hold=None):
+        cut=None, params=PARAMS, slow=None, hold=None, noise=None):
     """Returns theta (steps, n) and theta_dot (steps, n). ``cut``: a vehicle that neither
     sends nor hears; ``slow``: (vehicle, speed ratio) that vehicle's position lags its
     reference as a vehicle that can fly only that fraction of the nominal speed;
-    ``hold``: (vehicle, first step, last step) of a hold."""
+    ``hold``: (vehicle, first step, last step) of a hold; ``noise``: (sigma [m], told) every
+    vehicle believes its position with that white noise, and is told its covariance or not."""
     n = len(theta0)
     paths = lines(n)
     agents = []
@@ -52,6 +53,7 @@ def run(theta0, *, p=0.0, model=ChannelModel.BERNOULLI, edges=LINE, T=60.0, seed
                                period=DT),
                  np.random.default_rng(seed))
     pos = [np.array(a.path.evaluate(a.theta).position) for a in agents]
+    belief = np.random.default_rng(seed + 1)
     th, rates = [], []
     for k in range(int(T / DT)):
         rx = ch.deliver(k)
@@ -61,7 +63,11 @@ def run(theta0, *, p=0.0, model=ChannelModel.BERNOULLI, edges=LINE, T=60.0, seed
                 if rec.verdict is Verdict.PACKET:
                     a.receive(decode(rec.payload))
             holding = hold is not None and i == hold[0] and hold[1] <= k <= hold[2]
-            outs.append(a.step(k, pos[i], holding=holding))
+            seen, cov = pos[i], None
+            if noise is not None:
+                seen = pos[i] + belief.normal(0.0, noise[0], 3)
+                cov = np.eye(3) * noise[0] ** 2 if noise[1] else None
+            outs.append(a.step(k, seen, holding=holding, covariance=cov))
         sent = {i: encode(o.packet) for i, o in enumerate(outs) if i != cut}
         ch.transmit(k, sent, {i: o.packet.position for i, o in enumerate(outs) if i != cut})
         for i, o in enumerate(outs):
@@ -116,6 +122,18 @@ def test_without_the_channel_a_slow_vehicle_is_left_behind():
     th, rate = run((0.0,) * 4, slow=(2, 0.6), p=1.0, T=120.0)
     assert np.allclose(rate[-1, [0, 1, 3]], 1.0, atol=1e-6)
     assert th[-1, 0] - th[-1, 2] > 30.0
+
+
+def test_a_noisy_belief_slows_the_fleet_only_when_its_spread_is_not_known():
+    # the control: a belief noisy by 1.5 m and counted at face value reads as a lag (a lag
+    # is clipped at 0), every report is biased behind, and the rate gain carries the bias
+    # to the whole fleet; told its covariance, a vehicle takes its spread off the lag
+    late = slice(int(40 / DT), None)
+    _, blind = run((0.0,) * 4, noise=(1.5, False), T=100.0)
+    th, told = run((0.0,) * 4, noise=(1.5, True), T=100.0)
+    assert blind[late].mean() < 0.9
+    assert told[late].mean() == pytest.approx(1.0, abs=0.01)
+    assert np.ptp(th[-1]) < 1.0                           # and still together
 
 
 COMPLETE = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
