@@ -83,6 +83,8 @@ class Leader:
                   lambda m: self.tx.setdefault(PACKET.unpack_from(bytes(m.data))[2],
                                                bytes(m.data)))
         stand.sub(DiagnosticArray, f'{ns}/replan/events', self.events.append)
+        self.flown = []
+        stand.sub(Path, f'{ns}/path/flown', self.flown.append, stand.qos.LATCHED)
         self.publishers = (self.path, self.odom, self.rx, self.sonar)
 
     def log(self):
@@ -160,6 +162,17 @@ def test_an_uncharted_sphere_is_seen_replanned_around_told_and_flown_the_same_tw
     clearance = min(np.linalg.norm(p - TARGET) - RADIUS for p in ref.values())
     assert clearance >= L_MIN, clearance
     assert max(p[0] for p in ref.values()) > TARGET[0] + 10.0          # and went past it
+    # the path as flown from the switch on, whole: the line's start and end, the detour
+    # between, its nominal times increasing
+    assert len(a.flown) == 1, len(a.flown)
+    flown = a.flown[0]
+    assert stamp(flown) == k_switch * DT_NS and flown.header.frame_id == 'map_ned'
+    pts = np.array([(q.pose.position.x, q.pose.position.y, q.pose.position.z)
+                    for q in flown.poses])
+    nominal = [q.header.stamp.sec + q.header.stamp.nanosec * 1e-9 for q in flown.poses]
+    assert np.allclose(pts[0], LINE[0]) and np.allclose(pts[-1], LINE[1])
+    assert len(pts) > 2 and np.max(np.hypot(pts[:, 1], pts[:, 2] - 10.0)) > 2.0
+    assert np.all(np.diff(nominal) > 0)
     # the frames: version 1 in the flags from the switch; the detour until auv1 confirms
     for k, data in a.tx.items():
         assert PACKET.unpack_from(data)[1] >> 4 == (1 if k >= k_switch else 0), k
@@ -176,6 +189,7 @@ def test_an_uncharted_sphere_is_seen_replanned_around_told_and_flown_the_same_tw
     assert sorted(a.refs) == sorted(b.refs) == [k * DT_NS for k in range(STEPS)]
     assert all(serialize_message(a.refs[s]) == serialize_message(b.refs[s]) for s in a.refs)
     assert a.tx == b.tx
+    assert [serialize_message(m) for m in a.flown] == [serialize_message(m) for m in b.flown]
     assert [(k, s.message) for k, s in a.events_named('switched')] == \
         [(k, s.message) for k, s in b.events_named('switched')]
     rows = [json.loads(line) for line in report.read_text().splitlines()]

@@ -39,7 +39,8 @@ its state packet's flags, puts the last leader detour in its frames (a path-chan
 kind 2) until every neighbour reports that version, and applies the detours it hears; the
 reactive layer may replace the step's reference. Each decision, switch, hold, detour applied
 and reactive episode is a status on ``replan/events`` (DiagnosticArray, stamped t_k, no wall
-time) and one log line. A path-change packet that is not a detour of the fleet's path is
+time) and one log line; each change of its own path is published whole on ``path/flown``
+(nav_msgs/Path, latched, stamped at the step it is flown from). A path-change packet that is not a detour of the fleet's path is
 dropped, logged once (``comms/rx``: a path-change packet that is not a detour); the rest of
 the frame is used. Without either layer every byte is as before.
 """
@@ -96,7 +97,7 @@ from auv_formation.replanner import (
     replanner_config,
     version_flags,
 )
-from auv_formation.smoothing import clean_polyline, smooth_fleet
+from auv_formation.smoothing import SmoothPath, clean_polyline, smooth_fleet
 from auv_formation.world_model import Track, WorldModel, yaw_rotation
 
 PARAMETERS = FORMATION_PARAMETERS
@@ -188,6 +189,9 @@ class FormationNode(Node):
             spec = self.replan.spec
             self._pub_events = self.create_publisher(DiagnosticArray, 'replan/events',
                                                      qos.LOCKSTEP)
+            # the path flown since the last change (stamped at the step it was taken up):
+            # what the scene and a live view draw in place of the start-up plan
+            self._pub_flown = self.create_publisher(Path, 'path/flown', qos.LATCHED)
             self.get_logger().info(
                 f're-planning {"on" if spec.replan_enabled else "off"} (budget '
                 f'{spec.budget_s:g} s), reactive layer '
@@ -467,6 +471,7 @@ class FormationNode(Node):
                 self._write_report(decision.events, time.perf_counter() - w0)
                 if decision.paths is not None:
                     agent.set_paths(decision.paths)
+                    self._publish_flown(k, decision.paths[self.settings.index])
                 holding = holding or decision.holding
                 flags = version_flags(self.replanner.version)
                 self._events(k, decision.events)
@@ -589,6 +594,12 @@ class FormationNode(Node):
         if rows:
             with open(self._report, 'a', encoding='utf-8') as f:
                 f.writelines(json.dumps(r) + '\n' for r in rows)
+
+    def _publish_flown(self, k: int, path: SmoothPath) -> None:
+        """The own path as flown from step k on ``path/flown`` (pose stamps: nominal times)."""
+        msg = convert.path_msg(path.points, path.times, frame_id=self.settings.frame_id)
+        msg.header.stamp = convert.time_msg(k * self._dt_ns)
+        self._pub_flown.publish(msg)
 
     def _events(self, k: int, events: list[Event]) -> None:
         """Publish events on ``replan/events`` (stamped t_k) and log each once."""

@@ -261,13 +261,15 @@ def belief_hull(k: int, cfg: SceneConfig) -> MarkerSpec:
                       scale=(cfg.hull_length, d, 1.5 * d), rgba=colour(k, GHOST_ALPHA))
 
 
-def label(k: int, cfg: SceneConfig) -> MarkerSpec:
-    """Vehicle k's name above it, in its body frame (z down: above is z < 0)."""
+def label(k: int, cfg: SceneConfig, version: int = 0) -> MarkerSpec:
+    """Vehicle k's name above it, in its body frame (z down: above is z < 0), with the
+    version of the path it flies once it has re-planned (``version`` > 0)."""
     h = cfg.label_height
+    text = cfg.names[k] + (f' (path v{version})' if version else '')
     return MarkerSpec('labels', k, Shape.TEXT, frame=truth_frame(body_frame(cfg.names[k])),
                       frame_locked=True,
                       position=(0.0, 0.0, -(cfg.hull_diameter + h)), scale=(h, h, h),
-                      rgba=(1.0, 1.0, 1.0, 1.0), text=cfg.names[k])
+                      rgba=(1.0, 1.0, 1.0, 1.0), text=text)
 
 
 def sphere(ns: str, k: int, center, diameter: float, rgba: RGBA) -> MarkerSpec:
@@ -500,18 +502,20 @@ def usbl_station(cfg: SceneConfig) -> list[MarkerSpec]:
 
 def scene_markers(cfg: SceneConfig, poses: Mapping[int, Pose], paths: Mapping[int, object],
                   spheres: tuple[object, object] | None, t: float = 0.0,
-                  beliefs: Mapping[int, Belief] | None = None) -> list[MarkerSpec]:
+                  beliefs: Mapping[int, Belief] | None = None,
+                  versions: Mapping[int, int] | None = None) -> list[MarkerSpec]:
     """Every marker of the scene at time ``t`` [s]: ``poses`` and ``paths`` ((M, 3)
     waypoints) by vehicle index (those known so far; a hull, a label and a sonar cone are
     drawn for each vehicle with a pose, whose body frame is then in the frame tree),
     ``spheres`` the charted static obstacles' (centres (K, 3), radii (K,)), then the world's
     other obstacles where they are at ``t``; with navigation, each vehicle of ``beliefs``
-    (by index) its believed hull and belief ellipsoid, then the USBL station. Without a world,
+    (by index) its believed hull and belief ellipsoid, then the USBL station; ``versions``:
+    the path version each vehicle flies (its label names one > 0). Without a world,
     a sonar, navigation or a station in ``cfg`` the markers are those of a frozen world's
     scene, in the same order."""
     out: list[MarkerSpec] = []
     for k in sorted(poses):
-        out += [hull(k, cfg), label(k, cfg)]
+        out += [hull(k, cfg), label(k, cfg, (versions or {}).get(k, 0))]
     out += goal_slots(cfg)
     out += slots(cfg, poses.get(0))
     out += [path_line(k, paths[k], cfg) for k in sorted(paths)]

@@ -1,7 +1,9 @@
 """``auv-scene``: the mission as a viewer sees it, on one MarkerArray topic, plus the numbers a
 plot needs.
 
-Subscribes ``/obstacles``, every ``/<ns>/path``, ``/<ns>/ground_truth/odom`` (the truth) and
+Subscribes ``/obstacles``, every ``/<ns>/path`` (with a sonar also ``/<ns>/path/flown``, the
+path as re-planned, and ``/<ns>/replan/events``, whose path version the vehicle's label
+names), ``/<ns>/ground_truth/odom`` (the truth) and
 ``/<ns>/reference`` (raw, best effort, volatile: it never holds a lockstep writer back, needs
 only recent samples, and deserialises only the ones it draws) and ``/comms/stats``. Every
 ``period`` of simulated time (the odometry stamps, so the rate follows the lockstep at any
@@ -204,6 +206,7 @@ class SceneNode(Node):
         self.refs = [scene.History[bytes]() for _ in range(n)]
         self.beliefs = [scene.History[bytes]() for _ in range(n)]   # odom, with navigation
         self.paths: dict[int, np.ndarray] = {}
+        self.versions: dict[int, int] = {}                     # path versions, re-planned
         self.spheres: tuple[np.ndarray, np.ndarray] | None = None
         self.next_ns = 0
         self.poses: dict[int, scene.Pose] = {}
@@ -228,6 +231,11 @@ class SceneNode(Node):
         for k, name in enumerate(cfg.names):
             self.create_subscription(Path, f'/{name}/path', partial(self.on_path, k),
                                      qos.LATCHED)
+            if cfg.sonar is not None:         # a fleet that sees can re-plan
+                self.create_subscription(Path, f'/{name}/path/flown', partial(self.on_path, k),
+                                         qos.LATCHED)
+                self.create_subscription(DiagnosticArray, f'/{name}/replan/events',
+                                         partial(self.on_events, k), qos.LOCKSTEP, raw=True)
             if listen:
                 self.create_subscription(Odometry, f'/{name}/{TRUTH_TOPIC}',
                                          partial(self.on_odom, k), SAMPLES, raw=True)
@@ -245,10 +253,24 @@ class SceneNode(Node):
     # ----------------------------------------------------------------- inputs
 
     def on_path(self, k: int, msg: Path) -> None:
-        """Vehicle ``k``'s planned path: keep its waypoints and redraw the whole scene."""
+        """Vehicle ``k``'s planned path, or the one it flies since its last re-plan: keep its
+        waypoints and redraw the whole scene."""
         points, _ = convert.path_of(msg)
         self.paths[k] = points
         self.publish_scene(self.stamp_ns)
+
+    def on_events(self, k: int, data: bytes) -> None:
+        """Vehicle ``k``'s re-planning events, serialized: a new path version in the last one
+        redraws the whole scene (its label names the version); unreadable bytes are
+        ignored (the formation node is their only writer)."""
+        try:
+            _, statuses = cdr.diagnostics(data)
+            versions = [int(v['version']) for v in statuses.values() if 'version' in v]
+        except (cdr.CdrError, ValueError):
+            return
+        if versions and versions[-1] != self.versions.get(k, 0):
+            self.versions[k] = versions[-1]
+            self.publish_scene(self.stamp_ns)
 
     def on_obstacles(self, msg: MarkerArray) -> None:
         """The obstacles: keep their spheres (centres, radii) and redraw the whole scene."""
@@ -347,7 +369,7 @@ class SceneNode(Node):
         self.drawn_beliefs = frozenset(self.belief_of)
         self.published += 1
         specs = scene.scene_markers(self.cfg, self.poses, self.paths, self.spheres,
-                                    t_ns / NS_PER_S, self.belief_of)
+                                    t_ns / NS_PER_S, self.belief_of, self.versions)
         self.pub_scene.publish(markers_msg(specs, self.frame_id, t_ns))
 
     def publish_slots(self, t_ns: int) -> None:

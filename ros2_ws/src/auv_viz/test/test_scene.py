@@ -52,6 +52,15 @@ def test_label_names_the_vehicle_above_it(cfg):
     assert m.position[2] < -cfg.hull_diameter / 2           # body z is down: above is z < 0
 
 
+def test_a_label_names_the_path_version_once_the_vehicle_has_re_planned(cfg):
+    assert scene.label(1, cfg, 0).text == NAMES[1]
+    assert scene.label(1, cfg, 3).text == f'{NAMES[1]} (path v3)'
+    poses = {k: scene.Pose((0.0, 10.0 * k, 5.0), 0.0) for k in range(len(NAMES))}
+    labels = [m.text for m in scene.scene_markers(cfg, poses, {}, None, versions={2: 1})
+              if m.ns == 'labels']
+    assert labels == [*NAMES[:2], f'{NAMES[2]} (path v1)', *NAMES[3:]]
+
+
 def test_goal_slots_are_the_leaders_goal_plus_each_offset(cfg):
     slots = scene.goal_slots(cfg)
     assert [m.id for m in slots] == [0, 1, 2]
