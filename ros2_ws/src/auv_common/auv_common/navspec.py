@@ -10,14 +10,15 @@ true state as before)::
       sound_speed: 1500.0     # m/s the vehicles assume (comms.sound_speed is the water's)
       seabed: null            # depth of the seabed [m]; null = the bounds' deepest face
       sensors:
-        imu:   {rate: 10.0, heading_noise: 0.5, heading_drift: 0.0, gyro_noise: 0.002,
-                gyro_bias: 0.0005, gyro_bias_tau: 300.0, accel_noise: 0.02,
-                accel_bias: 0.005, accel_bias_tau: 300.0}
+        imu:   {rate: 10.0, heading_noise: 0.5, heading_bias: 1.0, heading_drift: 0.0,
+                gyro_noise: 0.002, gyro_bias: 0.0005, gyro_bias_tau: 300.0,
+                accel_noise: 0.02, accel_bias: 0.005, accel_bias_tau: 300.0}
         dvl:   {rate: 5.0, noise: 0.01, scale_error: 0.003, bottom_range: 90.0,
                 water_noise: 0.05}
         depth: {rate: 5.0, noise: 0.05}
 
-Units: rates Hz, ``heading_noise`` deg (1 sigma), ``heading_drift`` deg/h, gyro noise and bias
+Units: rates Hz, ``heading_noise`` and ``heading_bias`` deg (1 sigma), ``heading_drift`` deg/h,
+gyro noise and bias
 rad/s, accelerometer noise and bias m/s^2, time constants s, DVL noise m/s, ``scale_error`` a
 fraction, ``bottom_range`` m of altitude, depth noise m, USBL ``period`` s, ``noise`` a
 fraction of the slant range (1 sigma per axis), ``max_range`` m. Every rate and the USBL
@@ -28,8 +29,14 @@ Paull et al. (2014, "AUV navigation and localization: a review", IEEE J. Oceanic
 for survey-class AUVs; each figure sits within what the datasheet class named quotes:
 
 - IMU (a MEMS attitude and heading reference system, the Xsens MTi / LORD 3DM-GX5 class):
-  heading 0.5 deg, the dynamic heading accuracy of such units with magnetic aiding; no
-  heading drift (magnetic aiding bounds it; a set value models a gyro-only heading, which
+  heading noise 0.5 deg, the dynamic heading accuracy of such units with magnetic aiding,
+  on top of a constant heading bias drawn once per vehicle with a 1 deg standard deviation
+  (what is left of the hull's magnetic deviation after a hard- and soft-iron calibration,
+  and of the unit's mounting misalignment: such units quote about 1 deg of heading accuracy
+  in a magnetically clean setting; a bias b shifts every dead-reckoned step sideways by
+  tan b, 1.7 % of the distance for 1 deg, which is why a compass/DVL system drifts 1-3 % of
+  distance travelled and a navigation-grade INS/DVL, whose heading comes from gyrocompassing,
+  0.1-0.2 %); no heading drift (magnetic aiding bounds it; a set value models a gyro-only heading, which
   drifts by degrees per hour on MEMS gyros and far less on fibre-optic ones); yaw-rate noise
   0.002 rad/s per sample (a noise density near 0.01 deg/s/sqrt(Hz) over the sensor's
   bandwidth); gyro bias 0.0005 rad/s (about 100 deg/h, a low-cost MEMS bias) and
@@ -123,6 +130,8 @@ class ImuSpec:
         Samples per second [Hz], > 0.
     heading_noise : float
         White heading noise, 1 sigma [deg], >= 0.
+    heading_bias : float
+        Standard deviation of the constant heading bias drawn once per vehicle [deg], >= 0.
     heading_drift : float
         Heading drift rate [deg/h] (the heading error grows by it; any sign).
     gyro_noise : float
@@ -137,6 +146,7 @@ class ImuSpec:
 
     rate: float = 10.0
     heading_noise: float = 0.5
+    heading_bias: float = 1.0
     heading_drift: float = 0.0
     gyro_noise: float = 0.002
     gyro_bias: float = 0.0005
@@ -148,7 +158,7 @@ class ImuSpec:
     def __post_init__(self) -> None:
         _check('navigation.sensors.imu', self,
                positive=('rate', 'gyro_bias_tau', 'accel_bias_tau'),
-               non_negative=('heading_noise', 'gyro_noise', 'gyro_bias', 'accel_noise',
+               non_negative=('heading_noise', 'heading_bias', 'gyro_noise', 'gyro_bias', 'accel_noise',
                              'accel_bias'),
                finite=('heading_drift',))
 
@@ -487,7 +497,8 @@ def _mapping(block: object, key: str, known: Sequence[str]) -> Mapping[str, Any]
     return block
 
 
-_UNITS = {'rate': 'Hz', 'heading_noise': 'deg, 1 sigma', 'heading_drift': 'deg/h',
+_UNITS = {'rate': 'Hz', 'heading_noise': 'deg, 1 sigma',
+          'heading_bias': 'deg, 1 sigma of the per-vehicle draw', 'heading_drift': 'deg/h',
           'gyro_noise': 'rad/s, 1 sigma', 'gyro_bias': 'rad/s, Gauss-Markov sigma',
           'gyro_bias_tau': 's', 'accel_noise': 'm/s^2, 1 sigma',
           'accel_bias': 'm/s^2, Gauss-Markov sigma', 'accel_bias_tau': 's',

@@ -26,7 +26,7 @@ def test_an_empty_block_is_the_documented_low_cost_ins_and_truth_navigation():
     assert spec == NavigationSpec()
     assert spec.model is NavModel.TRUTH and not spec.active
     assert spec.fixes == ('usbl',) and spec.seabed is None
-    assert spec.imu == ImuSpec(10.0, 0.5, 0.0, 0.002, 0.0005, 300.0, 0.02, 0.005, 300.0)
+    assert spec.imu == ImuSpec(10.0, 0.5, 1.0, 0.0, 0.002, 0.0005, 300.0, 0.02, 0.005, 300.0)
     assert spec.dvl == DvlSpec(5.0, 0.01, 0.003, 90.0, 0.05)
     assert spec.depth == DepthSpec(5.0, 0.05)
     assert spec.usbl == UsblSpec((0.0, 0.0, 0.0), 10.0, 0.005, 1000.0)
@@ -48,7 +48,8 @@ def test_every_key_is_read_as_a_float():
     block = {'model': 'ins-dvl', 'fixes': ['ranging', 'usbl'], 'sound_speed': 1490,
              'seabed': 200, 'usbl': {'position': [10, 20, 0], 'period': 5, 'noise': 0.01,
                                      'max_range': 800},
-             'sensors': {'imu': {'rate': 5, 'heading_noise': 1, 'heading_drift': -2,
+             'sensors': {'imu': {'rate': 5, 'heading_noise': 1, 'heading_bias': 2,
+                                 'heading_drift': -2,
                                  'gyro_noise': 0.01, 'gyro_bias': 0.001, 'gyro_bias_tau': 100,
                                  'accel_noise': 0.1, 'accel_bias': 0.01,
                                  'accel_bias_tau': 50},
@@ -58,7 +59,7 @@ def test_every_key_is_read_as_a_float():
     spec = NavigationSpec.from_mission(block, DT)
     assert spec == NavigationSpec(NavModel.INS_DVL, ('ranging', 'usbl'),
                                   UsblSpec((10.0, 20.0, 0.0), 5.0, 0.01, 800.0), 1490.0, 200.0,
-                                  ImuSpec(5.0, 1.0, -2.0, 0.01, 0.001, 100.0, 0.1, 0.01, 50.0),
+                                  ImuSpec(5.0, 1.0, 2.0, -2.0, 0.01, 0.001, 100.0, 0.1, 0.01, 50.0),
                                   DvlSpec(2.0, 0.02, 0.01, 50.0, 0.1), DepthSpec(10.0, 0.1))
     assert isinstance(spec.imu.rate, float) and isinstance(spec.seabed, float)
     assert NavigationSpec.from_mission({'fixes': []}, DT).fixes == ()

@@ -122,7 +122,9 @@ def from_parameters(values: Mapping[str, Any], *, checked: bool = False) -> NavS
     config = NavigatorConfig(
         dt=dt, initial_pose=tuple(v['initial_pose']), initial_sigma=tuple(v['initial_sigma']),
         gyro_bias_sigma=spec.imu.gyro_bias, gyro_bias_tau=spec.imu.gyro_bias_tau,
-        dvl_scale_error=spec.dvl.scale_error, process_noise=tuple(v['process_noise']),
+        dvl_scale_error=spec.dvl.scale_error,
+        heading_bias_sigma=math.radians(spec.imu.heading_bias),
+        process_noise=tuple(v['process_noise']),
         imu_config=tuple(v['imu_config']), dvl_config=tuple(v['dvl_config']),
         depth_config=tuple(v['depth_config']), usbl_config=tuple(v['usbl_config']),
         sensor_timeout=float(v['sensor_timeout']), fix_timeout=fix_timeout,

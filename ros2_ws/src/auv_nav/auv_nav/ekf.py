@@ -1,13 +1,16 @@
 """Extended Kalman filter of a vehicle's navigation: IMU-driven prediction, DVL, depth, AHRS
 heading, USBL fixes fused at their measurement time, and ranges to uncertain beacons.
 
-State (11,), map_ned and body FRD, SI units::
+State (12,), map_ned and body FRD, SI units::
 
-    s = [x, y, z, psi, u, v, w, r, b_g, c_x, c_y]
+    s = [x, y, z, psi, u, v, w, r, b_g, c_x, c_y, b_psi]
 
 position eta = [x, y, z, psi], body velocity over the ground nu = [u, v, w, r], the gyro's
-yaw-rate bias b_g [rad/s] and the horizontal water current [c_x, c_y] in map_ned [m/s] (a
-random walk, seen only through water-track DVL readings and position fixes). Kinematics
+yaw-rate bias b_g [rad/s], the horizontal water current [c_x, c_y] in map_ned [m/s] (a
+random walk, seen only through water-track DVL readings and position fixes) and the AHRS's
+heading bias b_psi [rad] (a constant: the heading measures psi + b_psi, so dead reckoning
+cannot tell the two apart and the position's covariance grows sideways by the bias's
+uncertainty; fixes along a leg show which way the track bends and estimate it). Kinematics
 eta_dot = J(psi) nu (the 4-DOF model: x_dot = u cos psi - v sin psi,
 y_dot = u sin psi + v cos psi, z_dot = w, psi_dot = r).
 
@@ -19,6 +22,7 @@ Prediction over one step dt, the IMU as the input (held from its last sample bet
     p'   = p + dt (J(psi) nu + J(psi') nu') / 2  (trapezoid)
     b_g' = exp(-dt / tau) b_g                    (first-order Gauss-Markov bias)
     c'   = c                                      (the current: a random walk)
+    b_psi' = b_psi
 
 P' = F P F^T + G Q_u G^T + Q dt, with F and G the Jacobians in the state and in the input
 [omega, a_x, a_y, a_z], Q_u the reading's own noise variances, Q the configured
@@ -28,7 +32,7 @@ sample (5 Hz), so a bias of 0.005 m/s^2 moves the velocity by 0.001 m/s between 
 tenth of the DVL noise; ``process_noise`` on u, v, w covers it.
 
 Updates, each a sequence of scalar Kalman updates (the readings' covariances are diagonal):
-AHRS heading (innovation wrapped to [-pi, pi)), DVL body velocity with the reading's variance
+AHRS heading psi + b_psi (innovation wrapped to [-pi, pi)), DVL body velocity with the reading's variance
 (plus (scale_error v)^2), depth, USBL position. A bottom-lock DVL reading measures nu over
 the ground; a water-track one measures it through the water, nu - R(psi)^T [c_x, c_y, 0],
 with the larger water-track variance: the current is then estimated from what the fixes say
@@ -57,9 +61,9 @@ from auv_common.checks import vector
 from auv_common.errors import InputError, ParameterError
 from auv_common.navreadings import DepthReading, DvlReading, ImuReading, Readings, UsblFix
 
-N_STATE = 11
-X, Y, Z, PSI, U, V, W, R, BG, CX, CY = range(N_STATE)
-STATE_NAMES = ('x', 'y', 'z', 'psi', 'u', 'v', 'w', 'r', 'b_g', 'c_x', 'c_y')
+N_STATE = 12
+X, Y, Z, PSI, U, V, W, R, BG, CX, CY, BPSI = range(N_STATE)
+STATE_NAMES = ('x', 'y', 'z', 'psi', 'u', 'v', 'w', 'r', 'b_g', 'c_x', 'c_y', 'b_psi')
 #: robot_localization's order of the entries of a sensor's configuration vector.
 AXES = ('x', 'y', 'z', 'roll', 'pitch', 'yaw', 'vx', 'vy', 'vz', 'vroll', 'vpitch', 'vyaw',
         'ax', 'ay', 'az')
@@ -88,8 +92,9 @@ DEFAULT_CONFIGS = {'imu': config_vector('yaw', 'vyaw', 'ax', 'ay', 'az'),
 #: the DVL corrects the velocity five times a second anyway; in water-track it must not look
 #: surer than the current, or the filter explains the accelerometers' drift as current);
 #: c_x, c_y: a current wandering by 0.03 m/s over a minute (2 sigma^2 / tau of a
-#: Gauss-Markov current).
-DEFAULT_PROCESS_NOISE = (4e-3, 4e-3, 1e-4, 1e-6, 1.5e-3, 1.5e-3, 1.5e-3, 1e-4, 0.0, 3e-5, 3e-5)
+#: Gauss-Markov current); b_psi: none (a constant).
+DEFAULT_PROCESS_NOISE = (4e-3, 4e-3, 1e-4, 1e-6, 1.5e-3, 1.5e-3, 1.5e-3, 1e-4, 0.0, 3e-5, 3e-5,
+                         0.0)
 #: Standard deviation of the current at launch [m/s]: nothing is known of it but its scale.
 CURRENT_SIGMA = 0.2
 # Where the step's terms go in the Jacobians F (state) and G (input [omega, a_x, a_y, a_z]).
@@ -100,6 +105,9 @@ _G_ROWS, _G_COLS = np.array([(X, 0), (Y, 0), (PSI, 0), (R, 0), (X, 1), (Y, 1), (
                              (X, 2), (Y, 2), (V, 2), (Z, 3), (W, 3)]).T
 _DIAG = np.diag_indices(N_STATE)
 _EYE = np.eye(N_STATE)
+#: What the AHRS heading measures: psi + b_psi.
+_HEADING_ROW = np.zeros(N_STATE)
+_HEADING_ROW[[PSI, BPSI]] = 1.0
 #: The grid of covariance-intersection weights :meth:`Navigator.fuse_range` searches.
 CI_WEIGHTS = np.linspace(0.02, 0.98, 49)
 #: A range whose innovation is beyond this many standard deviations of its prediction is left
@@ -135,7 +143,9 @@ class NavigatorConfig:
         Gyro bias standard deviation [rad/s] (>= 0) and correlation time [s] (> 0).
     dvl_scale_error : float
         DVL scale-factor error (fraction, >= 0): adds (scale_error v)^2 to each axis' variance.
-    process_noise : tuple of 11 float
+    heading_bias_sigma : float
+        Standard deviation of the AHRS's constant heading bias [rad], >= 0 (its prior).
+    process_noise : tuple of 12 float
         Spectral densities per state [unit^2/s], >= 0, added as diag(process_noise) dt.
     imu_config, dvl_config, depth_config, usbl_config : tuple of 15 bool
         robot_localization configuration vectors (:data:`AXES`); a sensor may select only what
@@ -155,6 +165,7 @@ class NavigatorConfig:
     gyro_bias_sigma: float = 0.0005
     gyro_bias_tau: float = 300.0
     dvl_scale_error: float = 0.0
+    heading_bias_sigma: float = 0.0
     process_noise: tuple[float, ...] = DEFAULT_PROCESS_NOISE
     imu_config: tuple[bool, ...] = DEFAULT_CONFIGS['imu']
     dvl_config: tuple[bool, ...] = DEFAULT_CONFIGS['dvl']
@@ -173,7 +184,7 @@ class NavigatorConfig:
         if not (isinstance(self.fix_timeout, int | float) and self.fix_timeout > 0):
             raise ParameterError('fix_timeout', 'must be a positive number (inf: never stale)',
                                  self.fix_timeout)
-        for key in ('gyro_bias_sigma', 'dvl_scale_error'):
+        for key in ('gyro_bias_sigma', 'dvl_scale_error', 'heading_bias_sigma'):
             v = getattr(self, key)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 raise ParameterError(key, 'must be a number >= 0', v)
@@ -312,7 +323,7 @@ class Navigator:
         self.x[:4] = c.initial_pose
         sig = np.array([*c.initial_sigma, *(3 * [c.initial_velocity_sigma]),
                         c.initial_velocity_sigma, c.gyro_bias_sigma, CURRENT_SIGMA,
-                        CURRENT_SIGMA])
+                        CURRENT_SIGMA, c.heading_bias_sigma])
         self.P = np.diag(sig ** 2)
         self._input = _Input()
         self._buffer: deque[_Step] = deque(maxlen=c.buffer_steps + 1)
@@ -521,7 +532,7 @@ class Navigator:
 
     def _predict(self, inp: _Input, dt: float) -> None:
         # Python floats throughout: arithmetic on numpy scalars costs ten times as much here
-        x, y, z, psi, u, v, w, r, bg, cx, cy = self.x.tolist()
+        x, y, z, psi, u, v, w, r, bg, cx, cy, bpsi = self.x.tolist()
         mx, my, mz = self._accel_mask
         ax, ay, az = inp.accel
         if self._gyro:
@@ -537,7 +548,8 @@ class Navigator:
         hp1x, hp1y = -u1 * s1 - v1 * c1, u1 * c1 - v1 * s1
         self.x = np.array([x + h * (u * c0 - v * s0 + u1 * c1 - v1 * s1),
                            y + h * (u * s0 + v * c0 + u1 * s1 + v1 * c1),
-                           z + h * (w + w1), psi1, u1, v1, w1, r1, self._phi * bg, cx, cy])
+                           z + h * (w + w1), psi1, u1, v1, w1, r1, self._phi * bg, cx, cy,
+                           bpsi])
         dpsi_dr, dpsi_db, dpsi_dom = h * (1.0 + dr_dr), h * dr_db, h * dr_dom
         F = _EYE.copy()
         F[_F_ROWS, _F_COLS] = (
@@ -592,7 +604,7 @@ class Navigator:
         x = self.x
         if kind == 'yaw':
             _, yaw, var = update
-            self._scalar(PSI, wrap_angle(yaw - x[PSI]), var)
+            self._row(_HEADING_ROW, wrap_angle(yaw - x[PSI] - x[BPSI]), var)
         elif kind == 'dvl':
             _, vel, var, bottom = update
             scale = self.config.dvl_scale_error
@@ -623,7 +635,7 @@ class Navigator:
             return                                   # on the beacon: no direction to pull
         g = d / rho_hat
         Rr = var + float(g @ Sb @ g)
-        ph = self.P[:, :3] @ g                       # P H^T, (11,)
+        ph = self.P[:, :3] @ g                       # P H^T, (12,)
         s = float(g @ ph[:3])                        # H P H^T
         innovation = rho - rho_hat
         if innovation * innovation > RANGE_GATE ** 2 * (s + Rr):

@@ -10,7 +10,7 @@ import pytest
 
 from auv_common.errors import InputError, ParameterError
 from auv_common.navreadings import DepthReading, DvlReading, ImuReading, Readings, UsblFix
-from auv_nav.ekf import Navigator, NavigatorConfig, config_vector, wrap_angle
+from auv_nav.ekf import BPSI, Navigator, NavigatorConfig, config_vector, wrap_angle
 
 DT, DT_NS = 0.1, 100_000_000
 
@@ -42,7 +42,8 @@ def track():
 
 
 def make_readings(eta, nu, rng=None, *, heading=0.0, gyro=0.0, gyro_bias=0.0, accel=0.0,
-                  accel_bias=0.0, dvl=0.0, water=0.05, depth=0.0, lock=None, floor=1e-12):
+                  accel_bias=0.0, dvl=0.0, water=0.05, depth=0.0, lock=None, floor=1e-12,
+                  heading_bias=0.0):
     """Readings per step as the contract draws them (noises as standard deviations); a
     variance of at least `floor` so the perfect sensors still count as measurements."""
     rng = rng or np.random.default_rng(0)
@@ -53,7 +54,8 @@ def make_readings(eta, nu, rng=None, *, heading=0.0, gyro=0.0, gyro_bias=0.0, ac
     for k in range(n):
         bottom = True if lock is None else bool(lock[k])
         sd = dvl if bottom else water
-        imu = ImuReading(k * DT_NS, wrap_angle(eta[k, 3] + heading * rng.standard_normal()),
+        imu = ImuReading(k * DT_NS, wrap_angle(eta[k, 3] + heading_bias
+                                               + heading * rng.standard_normal()),
                          max(heading ** 2, floor), nu[k, 3] + gyro_bias
                          + gyro * rng.standard_normal(), max(gyro ** 2, floor),
                          acc[k] + ab + accel * rng.standard_normal(3),
@@ -105,6 +107,35 @@ def test_noisy_dead_reckoning_drifts_inside_its_three_sigma(track, seed):
     assert sig[-1, 0] > 5 * sig[100, 0]                                # and knows it
     inside = np.abs(err) <= 3 * sig
     assert np.all(inside.mean(axis=0) >= 0.9), inside.mean(axis=0)
+
+
+def test_a_heading_bias_is_dead_reckoned_inside_three_sigma_and_estimated_from_fixes(track):
+    eta, nu = track
+    bias = math.radians(2.0)
+    readings = make_readings(eta, nu, np.random.default_rng(4), heading=math.radians(0.5),
+                             dvl=0.01, depth=0.05, heading_bias=bias)
+
+    def inside(told):
+        nav = Navigator(NavigatorConfig(dt=DT, initial_pose=tuple(eta[0]),
+                                        initial_sigma=(0.01, 0.01, 0.01, 0.01),
+                                        heading_bias_sigma=told))
+        est = fly(nav, readings)
+        err = np.array([e.position for e in est])[:, :2] - eta[:, :2]
+        sig = np.sqrt(np.array([np.diag(e.pose_cov)[:2] for e in est]))
+        return (np.abs(err) <= 3 * sig).mean()
+
+    # told the bias's law, dead reckoning knows how far sideways it may have gone; the
+    # control, told nothing of it, is sure of a track the bias bent away from the truth
+    assert inside(math.radians(2.0)) >= 0.95
+    assert inside(0.0) < 0.5
+    fixed = list(readings)
+    for k in range(100, len(fixed), 100):                    # a fix every 10 s
+        fixed = _with_fix(fixed, k, _fix(eta, k))
+    nav = Navigator(NavigatorConfig(dt=DT, initial_pose=tuple(eta[0]),
+                                    initial_sigma=(0.01, 0.01, 0.01, 0.01),
+                                    heading_bias_sigma=math.radians(2.0)))
+    fly(nav, fixed)
+    assert abs(nav.x[BPSI] - bias) < math.radians(0.5), math.degrees(nav.x[BPSI])
 
 
 def _fix(eta, k, sd=0.5, rng=None):
@@ -216,8 +247,8 @@ def test_a_silent_sensor_is_stale_after_the_timeout(track):
     ('dvl_config', config_vector('x', 'vx'), "['x']"),
     ('imu_config', (True,) * 3, '15 booleans'),
     ('usbl_config', config_vector('roll'), "['roll']"),
-    ('process_noise', (1e-3,) * 8, '11 finite numbers'),
-    ('process_noise', (-1.0,) * 11, '>= 0'),
+    ('process_noise', (1e-3,) * 8, '12 finite numbers'),
+    ('process_noise', (-1.0,) * 12, '>= 0'),
     ('initial_sigma', (1.0, 1.0, 0.0, 0.1), '> 0'),
     ('buffer_steps', 0, 'integer >= 1'),
     ('sensor_timeout', math.nan, 'positive'),

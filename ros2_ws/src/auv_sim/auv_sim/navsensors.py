@@ -6,15 +6,16 @@ generator, and returns the reading (:mod:`auv_common.navreadings`); the caller
 the body FRD frame, which differ by the yaw psi alone (the 4-DOF model), so a map_ned vector v
 is ``R(psi)^T v`` in the body frame.
 
-- **IMU** (an AHRS-aided MEMS unit). Heading = psi + ``heading_drift`` t + N(0,
-  ``heading_noise``^2), wrapped to (-pi, pi]; yaw rate = r + b_g + N(0, ``gyro_noise``^2);
+- **IMU** (an AHRS-aided MEMS unit). Heading = psi + b_psi + ``heading_drift`` t + N(0,
+  ``heading_noise``^2), wrapped to (-pi, pi], b_psi the vehicle's heading bias, drawn once
+  from N(0, ``heading_bias``^2); yaw rate = r + b_g + N(0, ``gyro_noise``^2);
   acceleration = the body-frame finite difference (nu_k - nu_{k-1}) / dt of [u, v, w] over
   the last step (zero at step 0) + b_a + N(0, ``accel_noise``^2) per axis. The biases b_g,
   b_a are first-order Gauss-Markov processes (Fossen 2011, ch. 14) started from their
   stationary law N(0, sigma^2) and advanced once per sample of period T by
   ``b <- exp(-T / tau) b + sigma sqrt(1 - exp(-2 T / tau)) w``, w ~ N(0, 1), so their
   standard deviation stays sigma. The variances reported are the white noises' (the filter
-  estimates the biases).
+  estimates the biases, the heading's among them).
 - **DVL**. Bottom lock when the seabed is within ``bottom_range`` below the vehicle
   (``seabed - z <= bottom_range``): the velocity over the ground [u, v, w]; otherwise
   water-track, the velocity through the water ``[u, v, w] - R^T current``, with
@@ -116,11 +117,14 @@ def gauss_markov(bias: ArrayLike, sigma: float, tau: float, period: float,
     return a * b + sigma * math.sqrt(1.0 - a * a) * rng.standard_normal(b.shape)
 
 
-def initial_biases(spec: ImuSpec, rng: np.random.Generator) -> tuple[float, np.ndarray]:
-    """The IMU's biases at t = 0, drawn from their stationary laws: the gyro's [rad/s] and
-    the accelerometers' (3,) [m/s^2]. Draws 4 normals."""
-    z = rng.standard_normal(4)
-    return float(spec.gyro_bias * z[0]), spec.accel_bias * z[1:]
+def initial_biases(spec: ImuSpec, rng: np.random.Generator
+                   ) -> tuple[float, np.ndarray, float]:
+    """The IMU's biases at t = 0, drawn from their laws: the gyro's [rad/s] and the
+    accelerometers' (3,) [m/s^2] from their stationary ones, then the heading's [rad], held
+    for the run. Draws 5 normals."""
+    z = rng.standard_normal(5)
+    return (float(spec.gyro_bias * z[0]), spec.accel_bias * z[1:4],
+            float(math.radians(spec.heading_bias) * z[4]))
 
 
 def scale_factor(spec: DvlSpec, rng: np.random.Generator) -> float:
@@ -129,8 +133,8 @@ def scale_factor(spec: DvlSpec, rng: np.random.Generator) -> float:
 
 
 def imu_reading(spec: ImuSpec, t_ns: int, psi: float, r: float, accel: ArrayLike,
-                gyro_bias: float, accel_bias: ArrayLike, rng: np.random.Generator
-                ) -> ImuReading:
+                gyro_bias: float, accel_bias: ArrayLike, rng: np.random.Generator,
+                heading_bias: float = 0.0) -> ImuReading:
     """The IMU sample at ``t_ns`` [ns] of the true yaw ``psi`` [rad], yaw rate ``r`` [rad/s]
     and body acceleration ``accel`` (3,) [m/s^2], with the biases held (module docstring).
 
@@ -142,7 +146,7 @@ def imu_reading(spec: ImuSpec, t_ns: int, psi: float, r: float, accel: ArrayLike
     z = rng.standard_normal(5)
     sigma_psi = math.radians(spec.heading_noise)
     drift = math.radians(spec.heading_drift) / 3600.0 * (t_ns * 1e-9)
-    yaw = wrap_angle(psi + drift + sigma_psi * z[0])
+    yaw = wrap_angle(psi + heading_bias + drift + sigma_psi * z[0])
     rate = r + gyro_bias + spec.gyro_noise * z[1]
     acc = np.asarray(accel, dtype=float) + np.asarray(accel_bias, dtype=float) \
         + spec.accel_noise * z[2:]

@@ -192,7 +192,8 @@ class Vehicle:
         self.depth_every = nav.steps_between(self.dt, 'depth')
         self.usbl_every = nav.usbl_period_steps(self.dt)
         self.usbl_latency = nav.usbl_latency_steps(self.dt, self.config.water_sound_speed)
-        self.gyro_bias, self.accel_bias = navsensors.initial_biases(nav.imu, self.nav_rng)
+        self.gyro_bias, self.accel_bias, self.heading_bias = navsensors.initial_biases(
+            nav.imu, self.nav_rng)
         self.dvl_scale = navsensors.scale_factor(nav.dvl, self.nav_rng)
 
     @property
@@ -253,7 +254,7 @@ class Vehicle:
             imu = navsensors.imu_reading(
                 nav.imu, t_ns, psi, float(self.nu[3]),
                 navsensors.body_acceleration(self.nu, self.nu_prev, self.dt),
-                self.gyro_bias, self.accel_bias, rng)
+                self.gyro_bias, self.accel_bias, rng, self.heading_bias)
             period = self.imu_every * self.dt
             self.gyro_bias = float(navsensors.gauss_markov(
                 self.gyro_bias, nav.imu.gyro_bias, nav.imu.gyro_bias_tau, period, rng))

@@ -236,8 +236,8 @@ def test_a_fix_is_measured_where_the_vehicle_was_at_the_measurement_step():
 
 
 def test_the_imu_sees_the_vehicle_s_acceleration_and_the_dvl_its_velocity():
-    quiet = replace(NAV, imu=ImuSpec(heading_noise=0.0, gyro_noise=0.0, gyro_bias=0.0,
-                                     accel_noise=0.0, accel_bias=0.0),
+    quiet = replace(NAV, imu=ImuSpec(heading_noise=0.0, heading_bias=0.0, gyro_noise=0.0,
+                                     gyro_bias=0.0, accel_noise=0.0, accel_bias=0.0),
                     dvl=DvlSpec(noise=0.0, scale_error=0.0, bottom_range=90.0))
     v = Vehicle(config(navigation=quiet))
     first = v.sensors()
