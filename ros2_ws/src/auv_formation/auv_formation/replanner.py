@@ -11,7 +11,11 @@ time, so the same seed gives the same bytes. Per vehicle, with ``B = budget / dt
 2. **Re-plan** (at k, aboard): from the path's point at ``theta_from = theta_k + B dt
    theta_dot_max + blend_time`` (rounded to the packet's 0.01 s), which the reference cannot
    reach, corner blend included, before step k + B; to the path's point at ``theta_to`` (past
-   the blocking track by its reach, or the goal); seeded ``(seed, vehicle, k)``.
+   the blocking track by its reach, or the goal); seeded ``(seed, vehicle, k)``. The
+   leader plans for the fleet: a candidate counts as clear only when its translates by the
+   other paths' offsets at ``theta_from`` (where the followers will fly its detour) clear
+   too, so a follower does not find its translate blocked and leave its slot; only when no
+   such detour is found does it plan for itself alone.
 3. **Switch** (at k + B): the leader numbers its detour ``seq = version + 1`` (mod 16),
    encodes it, and it and every node apply the *decoded* detour to every path they hold (own
    and neighbours'): before ``theta_from`` nothing changes, after ``theta_to`` every time is
@@ -458,10 +462,16 @@ class Replanner:
             offset = k * cfg.dt - theta                 # path time -> clock
             warm_t = np.linspace(theta_from, theta_to, 8)
             warm = np.array([own.evaluate(x).position for x in warm_t])
+            seed = (cfg.seed, cfg.index, k)
+            shifts = self._translates(theta_from) if self.leader else None
             plan = replan_path(cfg.scenario, start, theta_from + offset, goal, tracks,
-                               seed=(cfg.seed, cfg.index, k), speed=speed, warm=warm,
-                               config=cfg.search)
+                               seed=seed, speed=speed, warm=warm, config=cfg.search,
+                               translates=shifts)
             cpu = plan.cpu_s
+            if not plan.found and shifts is not None:   # none the fleet can fly: the leader's
+                plan = replan_path(cfg.scenario, start, theta_from + offset, goal, tracks,
+                                   seed=seed, speed=speed, warm=warm, config=cfg.search)
+                cpu += plan.cpu_s                        # own (a blocked follower re-plans)
             times = plan.times - offset
             if plan.found:
                 if not self.leader:                     # rejoin on time: theta stays the fleet's
@@ -479,6 +489,14 @@ class Replanner:
                 reason = why + f'; no path found (clearance {plan.clearance:.2f} m)'
         self.pending = Pending(k, k + B, found, detour, reason, cpu)
         return Event(k, 'decided', reason, self.version, detour, cpu)
+
+    def _translates(self, theta: float) -> np.ndarray | None:
+        """(F, 3) offsets [m] at ``theta`` of the other paths held from the own: where the
+        vehicles that fly a leader's detour translated fly it (None: no other path)."""
+        here = np.asarray(self.own.evaluate(theta).position)
+        out = [np.asarray(p.evaluate(theta).position) - here
+               for i, p in sorted(self.fleet.items()) if i != self.config.index]
+        return np.array(out) if out else None
 
     def _switch(self, detour: Detour) -> bool:
         if self.leader:

@@ -300,16 +300,22 @@ class SpaceTimeCost:
         Nominal speed [m/s]: a candidate's nominal times are its arc length over it.
     config : ReplanConfig
         The weights.
+    translates : (F, 3) array_like, optional
+        Offsets [m] of other vehicles that fly each candidate translated by them (a leader's
+        followers): a candidate is feasible only when every translate is too, and their
+        violations add to its cost.
     """
 
     def __init__(self, scenario, tracks: Tracks, start_time: float, speed: float,
-                 config: ReplanConfig):
+                 config: ReplanConfig, translates: ArrayLike | None = None):
         self.static = PathCost(scenario, CostConfig(dive_weight=config.dive_weight,
                                                     violation_weight=config.violation_weight))
         self.tracks = tracks
         self.start_time = float(start_time)
         self.speed = float(speed)
         self.reach = tracks.radii + self.static.l_min
+        self.shifts = np.zeros((1, 3)) if translates is None else np.vstack(
+            [np.zeros((1, 3)), np.asarray(translates, dtype=float).reshape(-1, 3)])
 
     def times(self, w: np.ndarray) -> np.ndarray:
         """(S, M) nominal times [s] of (S, M, 3) waypoints [m]."""
@@ -337,16 +343,22 @@ class SpaceTimeCost:
 
     def evaluate(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(S,) costs, (S,) feasibility and (S,) smallest clearance [m] to any surface, static
-        or track, of (S, M, 3) waypoints."""
+        or track, of (S, M, 3) waypoints (and of their translates: the smallest of all)."""
         terms = self.static.terms(w)
         clear_d, v_d = self.track_terms(w)
         feasible = terms.feasible & (v_d == 0.0)
+        violation, r_min = terms.violation + v_d, np.minimum(terms.r_min, clear_d)
+        for shift in self.shifts[1:]:           # translation keeps lengths, so nominal times
+            moved = w + shift
+            t_o = self.static.terms(moved)
+            c_o, v_o = self.track_terms(moved)
+            feasible &= t_o.feasible & (v_o == 0.0)
+            violation = violation + t_o.violation + v_o
+            r_min = np.minimum(r_min, np.minimum(t_o.r_min, c_o))
         cfg = self.static.config
         base = terms.length + cfg.dive_weight * terms.dive
-        penalty = (self.static.feasible_bound(w.shape[1])
-                   + cfg.violation_weight * (terms.violation + v_d))
-        return (np.where(feasible, base, base + penalty), feasible,
-                np.minimum(terms.r_min, clear_d))
+        penalty = self.static.feasible_bound(w.shape[1]) + cfg.violation_weight * violation
+        return np.where(feasible, base, base + penalty), feasible, r_min
 
 
 class ReplanStatus(Enum):
@@ -411,7 +423,8 @@ def replan_rng(seed: tuple[int, int, int]) -> np.random.Generator:
 
 def replan_path(scenario, start: ArrayLike, start_time: float, goal: ArrayLike,
                 tracks: Tracks, *, seed: tuple[int, int, int], speed: float,
-                warm: ArrayLike | None = None, config: ReplanConfig | None = None) -> Replan:
+                warm: ArrayLike | None = None, config: ReplanConfig | None = None,
+                translates: ArrayLike | None = None) -> Replan:
     """Plan from ``start`` at ``start_time`` to ``goal`` around the chart and the tracks.
 
     Parameters
@@ -436,6 +449,10 @@ def replan_path(scenario, start: ArrayLike, start_time: float, goal: ArrayLike,
         The old path from ``start`` to ``goal``, resampled into the first population.
     config : ReplanConfig, optional
         The search (defaults if None).
+    translates : (F, 3) array_like, optional
+        Offsets [m] of vehicles that will fly the new path translated by them (a leader's
+        followers, :class:`SpaceTimeCost`): FOUND then means every translate clears too, and
+        :attr:`Replan.clearance` is the smallest over them all.
 
     Returns
     -------
@@ -453,7 +470,7 @@ def replan_path(scenario, start: ArrayLike, start_time: float, goal: ArrayLike,
                      goal=np.asarray(goal, dtype=float).reshape(3),
                      safety_distance=scenario.safety_distance + config.margin)
         encoder = make_encoder(sc, config.n_waypoints, Encoding.LINE, spread=config.spread)
-        cost = SpaceTimeCost(sc, tracks, start_time, speed, config)
+        cost = SpaceTimeCost(sc, tracks, start_time, speed, config, translates)
 
         def fun(x: np.ndarray) -> np.ndarray:
             return cost(encoder.decode(x))

@@ -175,6 +175,31 @@ def test_the_same_seed_gives_the_same_bytes_and_another_step_another_path():
     assert a.times[0] == 12.5
 
 
+def test_a_leaders_detour_clears_for_the_follower_that_flies_its_translate():
+    # a sphere just beside the leader's line in a 10 m thick layer (no room above or
+    # below): the short way round is away from the follower, 16 m abeam, and takes the
+    # follower's translate through the sphere (the control); planned with the translate,
+    # the detour goes the other way, clear for both
+    layer = Scenario('layer', np.array([0.0, 0.0, 10.0]), np.array([500.0, 500.0, 20.0]),
+                     L_MIN, np.zeros((0, 3)), np.zeros(0))
+    start, goal = np.array([100.0, 150, 15]), np.array([220.0, 150, 15])
+    still, shift = one([160.0, 152.0, 15], [0, 0, 0], 6.0), np.array([0.0, 16.0, 0.0])
+    assert remaining_path_blocked(np.array([start, goal]) + shift, np.array([0.0, 80.0]), 0.0,
+                                  still, L_MIN) is None          # its own line was clear
+    margin, blocked = ReplanConfig().margin, 0
+    for i in range(6):
+        fleet = replan_path(layer, start, 0.0, goal, still, seed=(3, 0, i), speed=SPEED,
+                            translates=[shift])
+        assert fleet.found and fleet.clearance >= L_MIN + margin, i
+        assert remaining_path_blocked(fleet.points + shift, fleet.times, 0.0, still,
+                                      L_MIN + margin) is None, i
+        alone = replan_path(layer, start, 0.0, goal, still, seed=(3, 0, i), speed=SPEED)
+        assert alone.found, i
+        blocked += remaining_path_blocked(alone.points + shift, alone.times, 0.0, still,
+                                          L_MIN) is not None
+    assert blocked >= 4, blocked
+
+
 def test_a_goal_inside_a_track_is_not_found_and_says_so():
     start, goal = np.array([100.0, 100, 100]), np.array([250.0, 100, 100])
     parked = one(goal + [3, 0, 0], [0, 0, 0], 8.0)
