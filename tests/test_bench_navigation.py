@@ -35,6 +35,8 @@ def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
         for v in row['vehicles']:
             assert 20.0 < v['distance_m'] < 60.0     # from rest, up to 1.5 m/s, for 40 s
             assert len(v['profile_m']) == int(v['distance_m'] // navigation.PROFILE_STEP_M) + 1
+            assert v['water_track_share'] == 1.0      # 10 m down over a 500 m seabed
+        assert row['drift_band_percent'][1] > navigation.DRIFT_BAND_PERCENT[1]
     for v in rows['truth']['vehicles']:
         assert v['error_rms_m'] == 0.0 and v['error_max_m'] == 0.0
         assert v['consistency'] is None               # no covariance: nothing to test
@@ -95,6 +97,17 @@ def test_the_error_profile_samples_distance_not_time():
     error = 0.1 * x
     assert navigation.error_profile(truth, error, step=2.0) == pytest.approx(
         [0.0, 0.2, 0.4, 0.6, 0.8, 1.0])
+
+
+def test_the_drift_band_widens_by_the_unseen_current_out_of_bottom_lock():
+    m = load_mission(find_mission(MISSION))             # seabed 500 m, bottom lock 90 m
+    ratio = 100.0 * float(np.linalg.norm(m.current.mean)) / m.formation.speed
+    assert navigation.drift_band(m, 0.0) == navigation.DRIFT_BAND_PERCENT
+    assert navigation.drift_band(m, 0.5) == pytest.approx((1.0, 3.0 + 0.5 * ratio))
+    dive = np.stack([np.zeros(11), np.zeros(11), np.linspace(300.0, 500.0, 11)], axis=1)
+    assert navigation.water_track_share(m, dive) == pytest.approx(6 / 11)  # z < 410: 6 of 11
+    assert navigation.grows([0.0, 1.0, 2.0, 3.0, 4.0, 5.0]) and not navigation.grows([2.0] * 6)
+    assert not navigation.grows([1.0, 2.0])             # too short to say
 
 
 def twin_row() -> dict:

@@ -69,8 +69,11 @@ TARGET_CONFIG = 'usbl+ranging'
 TARGETS = {'error_rms_m': 3.0, 'formation_truth_rms_m': 3.0, 'final_error_m': 3.0,
            'consistency': 0.90}
 #: Dead-reckoning drift band of the sensor class the mission defaults describe [% of distance]:
-#: a magnetically aided MEMS heading and a 600 kHz DVL (navspec) make a compass/DVL system,
-#: which drifts 1-3 % of distance (a navigation-grade INS/DVL: 0.1-0.2 %).
+#: a magnetically aided MEMS heading with its constant bias and a 600 kHz DVL (navspec) make a
+#: compass/DVL system, which drifts 1-3 % of distance in bottom lock (a navigation-grade
+#: INS/DVL: 0.1-0.2 %). Through the water the DVL does not see the current, which adds up to
+#: |mean current| / speed on the share of the way flown out of bottom lock
+#: (:func:`drift_band`).
 DRIFT_BAND_PERCENT = (1.0, 3.0)
 #: Wall seconds a graph flight may take.
 GRAPH_TIMEOUT_S = 3600.0
@@ -173,6 +176,32 @@ def error_profile(truth: np.ndarray, error: np.ndarray, step: float = PROFILE_ST
     return [round(float(x), 4) for x in np.interp(grid, d, e)]
 
 
+def water_track_share(mission, truth: np.ndarray) -> float:
+    """The share of a vehicle's steps (``truth`` (T, 3), NaN rows left out) flown out of its
+    DVL's bottom lock: the seabed more than ``bottom_range`` below (1 without a seabed)."""
+    nav = mission.navigation if mission.navigation is not None else NavigationSpec()
+    z = truth[np.isfinite(truth).all(axis=1), 2]
+    if nav.seabed is None or not len(z):
+        return 1.0
+    return float(np.mean(nav.seabed - z > nav.dvl.bottom_range))
+
+
+def drift_band(mission, share: float) -> tuple[float, float]:
+    """The dead-reckoning drift band [% of distance] of ``mission``'s sensors for a run
+    ``share`` of which is out of bottom lock: :data:`DRIFT_BAND_PERCENT`, its top raised by
+    ``share`` x 100 |mean current| / speed."""
+    lo, hi = DRIFT_BAND_PERCENT
+    ratio = float(np.linalg.norm(mission.current.mean)) / mission.formation.speed
+    return lo, hi + 100.0 * share * ratio
+
+
+def grows(profile: Sequence[float]) -> bool:
+    """Whether an error profile (:func:`error_profile`) grows with distance: its mean over
+    the last third above that over the first."""
+    n = len(profile) // 3
+    return n > 0 and float(np.mean(profile[-n:])) > float(np.mean(profile[:n]))
+
+
 def control_step_rms(believed: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
     """RMS and largest |e(k+1) - e(k)| [m] of e = believed - reference position, over the
     steps where both are known; ``believed`` and ``ref`` (T, 3) [m]. NaN, NaN without two."""
@@ -226,6 +255,7 @@ def measure(mission, run, *, cpu_s: float, ref: np.ndarray | None,
             'final_error_m': (float(np.linalg.norm(last[-1] - goals[k])) if len(last)
                               else math.nan),
             'control_step_rms_m': step_rms, 'control_step_max_m': step_max,
+            'water_track_share': water_track_share(mission, pos[k]),
             'profile_m': error_profile(pos[k], err)})
     check = math.nan
     if ref is not None:
@@ -239,7 +269,10 @@ def measure(mission, run, *, cpu_s: float, ref: np.ndarray | None,
         'formation_truth_rms_m': metrics.formation_error_rms(pos, offsets, t, start, end),
         'formation_believed_rms_m': metrics.formation_error_rms(believed, offsets, t, start,
                                                                 end),
-        'counted_from_s': start, 'reference_check_m': check, 'vehicles': vehicles}
+        'counted_from_s': start, 'reference_check_m': check,
+        'drift_band_percent': list(drift_band(mission, max(
+            (v['water_track_share'] for v in vehicles), default=1.0))),
+        'vehicles': vehicles}
 
 
 def fly_one(spec: RunSpec, until: float | None) -> dict[str, Any]:
@@ -307,6 +340,11 @@ def cells(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             cell[key] = _spread([_worst(r, key, low=low) for r in rs])
         for key in RUN_FIGURES:
             cell[key] = _spread([r[key] for r in rs])
+        bands = [r['drift_band_percent'] for r in rs if 'drift_band_percent' in r]
+        cell['drift_band_percent'] = ([bands[0][0], float(np.median([b[1] for b in bands]))]
+                                      if bands else list(DRIFT_BAND_PERCENT))
+        profiles = [v['profile_m'] for r in rs for v in r['vehicles']]
+        cell['grows'] = [sum(map(grows, profiles)), len(profiles)]
         names = [v['name'] for v in rs[0]['vehicles']]
         cell['per_vehicle'] = {
             n: {key: _spread([r['vehicles'][i][key] for r in rs])['median']
@@ -321,7 +359,6 @@ def targets(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
     dead reckoning, per mission: the median over seeds of the worst vehicle, its worst seed,
     and whether the median holds."""
     out = []
-    lo, hi = DRIFT_BAND_PERCENT
     for c in table:
         if c['dropout'] != TARGET_DROPOUT:
             continue
@@ -344,10 +381,15 @@ def targets(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
                             'worst_seed': s['min'] if low else s['max']})
         elif c['config'] == 'dead-reckoning':
             s = c['drift_percent']
+            lo, hi = c.get('drift_band_percent', DRIFT_BAND_PERCENT)
             ok = math.isfinite(s['median']) and lo <= s['median'] <= hi
             out.append({'name': f'{m} dead-reckoning dropout {c["dropout"]:g}: drift within '
-                                f'{lo:g}-{hi:g} % of distance', 'ok': ok,
+                                f'the sensors\' {lo:g}-{hi:.2g} % of distance', 'ok': ok,
                         'value': s['median'], 'worst_seed': s['max']})
+            n, total = c.get('grows', (0, 0))
+            out.append({'name': f'{m} dead-reckoning dropout {c["dropout"]:g}: error grows '
+                                'with distance, every vehicle of every run', 'ok': n == total,
+                        'value': n, 'worst_seed': total})
     return out
 
 
