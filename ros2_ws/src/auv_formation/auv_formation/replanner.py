@@ -21,7 +21,9 @@ time, so the same seed gives the same bytes. Per vehicle, with ``B = budget / dt
    and neighbours'): before ``theta_from`` nothing changes, after ``theta_to`` every time is
    shifted by the detour's ``extra``, so one theta still means one formation slot on every
    path. A follower's own re-plan changes its own path only, with its via times rescaled so
-   that it rejoins at ``theta_to`` (``extra`` 0): its theta stays the fleet's.
+   that it rejoins at ``theta_to`` (``extra`` 0): its theta stays the fleet's; it is planned
+   to stay near the follower's slot on the fleet's path (``keep_weight`` of
+   :class:`auv_planner.replan.ReplanConfig`), so the formation bends rather than breaks.
 4. **No path** (the planner found none): the vehicle holds from k + B (station keeping,
    reported in its state packet), says so, and validates again at the next update: the path
    clear, it goes on; still blocked, it re-plans.
@@ -58,6 +60,8 @@ from auv_formation.world_model import track_body
 from auv_planner.replan import ReplanConfig, Tracks, remaining_path_blocked, replan_path
 from auv_planner.scenario import Scenario
 
+#: Samples of a follower's slot over a re-plan's stretch that its own detour keeps near.
+KEEP_SAMPLES = 12
 #: Flags of the state packet: the high nibble carries the path version (0: never re-planned).
 VERSION_SHIFT = 4
 VERSION_MASK = 0x0F
@@ -464,9 +468,13 @@ class Replanner:
             warm = np.array([own.evaluate(x).position for x in warm_t])
             seed = (cfg.seed, cfg.index, k)
             shifts = self._translates(theta_from) if self.leader else None
+            # a follower's own detour stays near its slot on the fleet's path
+            slot = None if self.leader else np.array(
+                [self.fleet[cfg.index].evaluate(x).position
+                 for x in np.linspace(theta_from, theta_to, KEEP_SAMPLES)])
             plan = replan_path(cfg.scenario, start, theta_from + offset, goal, tracks,
                                seed=seed, speed=speed, warm=warm, config=cfg.search,
-                               translates=shifts)
+                               translates=shifts, anchor=slot)
             cpu = plan.cpu_s
             if not plan.found and shifts is not None:   # none the fleet can fly: the leader's
                 plan = replan_path(cfg.scenario, start, theta_from + offset, goal, tracks,

@@ -251,6 +251,9 @@ class ReplanConfig:
     blend_margin : float
         Twice the most a new corner's blend departs from the planned corner [m], >= 0
         (:func:`auv_formation.replanner.spliced`).
+    keep_weight : float
+        Metres of cost per metre of a candidate's mean distance from the path it should stay
+        near (``anchor`` of :func:`replan_path`: a follower's slot on the fleet's path), >= 0.
     """
 
     algorithm: str = 'gwo'
@@ -262,6 +265,7 @@ class ReplanConfig:
     violation_weight: float = 10.0
     margin: float = 3.0
     blend_margin: float = 1.0
+    keep_weight: float = 5.0
 
     def __post_init__(self) -> None:
         if not is_registered(self.algorithm):
@@ -276,7 +280,7 @@ class ReplanConfig:
             raise PlannerConfigError('population', 'must be even for the GA', self.population)
         for name, positive in (('spread', True), ('dive_weight', False),
                                ('violation_weight', False), ('margin', False),
-                               ('blend_margin', False)):
+                               ('blend_margin', False), ('keep_weight', False)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) \
                     or not math.isfinite(value) or value < 0 or (positive and value == 0):
@@ -304,10 +308,15 @@ class SpaceTimeCost:
         Offsets [m] of other vehicles that fly each candidate translated by them (a leader's
         followers): a candidate is feasible only when every translate is too, and their
         violations add to its cost.
+    anchor : (Q, 3) array_like, optional
+        Where the vehicle should be at Q equal fractions of the re-plan's time (its slot):
+        ``config.keep_weight`` times a candidate's mean distance from it, the candidate flown
+        at a constant speed, adds to the cost.
     """
 
     def __init__(self, scenario, tracks: Tracks, start_time: float, speed: float,
-                 config: ReplanConfig, translates: ArrayLike | None = None):
+                 config: ReplanConfig, translates: ArrayLike | None = None,
+                 anchor: ArrayLike | None = None):
         self.static = PathCost(scenario, CostConfig(dive_weight=config.dive_weight,
                                                     violation_weight=config.violation_weight))
         self.tracks = tracks
@@ -316,6 +325,25 @@ class SpaceTimeCost:
         self.reach = tracks.radii + self.static.l_min
         self.shifts = np.zeros((1, 3)) if translates is None else np.vstack(
             [np.zeros((1, 3)), np.asarray(translates, dtype=float).reshape(-1, 3)])
+        self.anchor = None if anchor is None else np.asarray(anchor, dtype=float).reshape(-1, 3)
+        self.keep_weight = config.keep_weight
+
+    def deviation(self, w: np.ndarray) -> np.ndarray:
+        """(S,) mean distance [m] of (S, M, 3) waypoints, sampled at the anchor's equal
+        fractions of their arc length, from the anchor (0 without one)."""
+        if self.anchor is None:
+            return np.zeros(len(w))
+        seg = np.linalg.norm(np.diff(w, axis=1), axis=-1)                 # (S, M-1)
+        cum = np.concatenate([np.zeros((len(w), 1)), np.cumsum(seg, axis=1)], axis=1)
+        q = np.linspace(0.0, 1.0, len(self.anchor))
+        arc = q[None, :] * cum[:, -1:]                                     # (S, Q)
+        idx = np.clip((cum[:, None, 1:-1] <= arc[:, :, None]).sum(axis=2), 0, w.shape[1] - 2)
+        rows = np.arange(len(w))[:, None]
+        a, b = w[rows, idx], w[rows, idx + 1]                              # (S, Q, 3)
+        length = seg[rows, idx]
+        f = np.divide(arc - cum[rows, idx], length, out=np.zeros_like(arc), where=length > 0)
+        at = a + f[..., None] * (b - a)
+        return np.linalg.norm(at - self.anchor, axis=-1).mean(axis=1)
 
     def times(self, w: np.ndarray) -> np.ndarray:
         """(S, M) nominal times [s] of (S, M, 3) waypoints [m]."""
@@ -357,6 +385,8 @@ class SpaceTimeCost:
             r_min = np.minimum(r_min, np.minimum(t_o.r_min, c_o))
         cfg = self.static.config
         base = terms.length + cfg.dive_weight * terms.dive
+        if self.anchor is not None:
+            base = base + self.keep_weight * self.deviation(w)
         penalty = self.static.feasible_bound(w.shape[1]) + cfg.violation_weight * violation
         return np.where(feasible, base, base + penalty), feasible, r_min
 
@@ -424,7 +454,8 @@ def replan_rng(seed: tuple[int, int, int]) -> np.random.Generator:
 def replan_path(scenario, start: ArrayLike, start_time: float, goal: ArrayLike,
                 tracks: Tracks, *, seed: tuple[int, int, int], speed: float,
                 warm: ArrayLike | None = None, config: ReplanConfig | None = None,
-                translates: ArrayLike | None = None) -> Replan:
+                translates: ArrayLike | None = None, anchor: ArrayLike | None = None
+                ) -> Replan:
     """Plan from ``start`` at ``start_time`` to ``goal`` around the chart and the tracks.
 
     Parameters
@@ -453,6 +484,11 @@ def replan_path(scenario, start: ArrayLike, start_time: float, goal: ArrayLike,
         Offsets [m] of vehicles that will fly the new path translated by them (a leader's
         followers, :class:`SpaceTimeCost`): FOUND then means every translate clears too, and
         :attr:`Replan.clearance` is the smallest over them all.
+    anchor : (Q, 3) array_like, optional
+        Where the vehicle should be at Q equal fractions of the new path's time, start to
+        goal (a follower's slot on the fleet's path): the cost adds
+        ``config.keep_weight`` times a candidate's mean distance from it
+        (:class:`SpaceTimeCost`).
 
     Returns
     -------
@@ -470,7 +506,7 @@ def replan_path(scenario, start: ArrayLike, start_time: float, goal: ArrayLike,
                      goal=np.asarray(goal, dtype=float).reshape(3),
                      safety_distance=scenario.safety_distance + config.margin)
         encoder = make_encoder(sc, config.n_waypoints, Encoding.LINE, spread=config.spread)
-        cost = SpaceTimeCost(sc, tracks, start_time, speed, config, translates)
+        cost = SpaceTimeCost(sc, tracks, start_time, speed, config, translates, anchor)
 
         def fun(x: np.ndarray) -> np.ndarray:
             return cost(encoder.decode(x))

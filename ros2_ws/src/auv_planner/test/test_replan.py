@@ -14,6 +14,7 @@ from auv_planner.replan import (
     Detour,
     ReplanConfig,
     ReplanStatus,
+    SpaceTimeCost,
     Tracks,
     apply_detour,
     decode_detour,
@@ -198,6 +199,33 @@ def test_a_leaders_detour_clears_for_the_follower_that_flies_its_translate():
         blocked += remaining_path_blocked(alone.points + shift, alone.times, 0.0, still,
                                           L_MIN) is not None
     assert blocked >= 4, blocked
+
+
+def test_a_followers_own_detour_keeps_near_its_slot_when_told_it():
+    # the slot dives 12 m over the stretch (the leader's detour, translated); a sphere sits
+    # beside it: planned with the slot as anchor, the detour stays nearer it than one
+    # planned without, and is as clear
+    start, goal = np.array([100.0, 150, 30]), np.array([220.0, 150, 30])
+    q = np.linspace(0.0, 1.0, 12)
+    slot = start + q[:, None] * (goal - start) + np.outer(np.sin(np.pi * q), [0.0, 0.0, 12.0])
+    still = one([160.0, 156.0, 42.0], [0, 0, 0], 4.0)
+    margin = ReplanConfig().margin
+    cost_of = SpaceTimeCost(scenario(), still, 0.0, SPEED, ReplanConfig(), anchor=slot)
+    straight = SpaceTimeCost(scenario(), still, 0.0, SPEED, ReplanConfig(),
+                             anchor=start + q[:, None] * (goal - start))
+    line_w = np.array([[start, start + 0.25 * (goal - start), goal]])
+    assert straight.deviation(line_w)[0] == pytest.approx(0.0, abs=1e-9)
+    assert straight.deviation(line_w + [0.0, 3.0, 0.0])[0] == pytest.approx(3.0)
+    near, far = [], []
+    for i in range(6):
+        kept = replan_path(scenario(), start, 0.0, goal, still, seed=(5, 1, i), speed=SPEED,
+                           warm=slot, anchor=slot)
+        free = replan_path(scenario(), start, 0.0, goal, still, seed=(5, 1, i), speed=SPEED,
+                           warm=slot)
+        assert kept.found and kept.clearance >= L_MIN + margin and free.found
+        near.append(cost_of.deviation(kept.points[None])[0])
+        far.append(cost_of.deviation(free.points[None])[0])
+    assert max(near) < min(far) and np.median(near) < 0.8 * np.median(far), (near, far)
 
 
 def test_a_goal_inside_a_track_is_not_found_and_says_so():
