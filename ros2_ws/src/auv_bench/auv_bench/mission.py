@@ -37,18 +37,23 @@
    range; what must hold every time (the recorder lost nothing, a run completed, the worst
    tracking RMS) is the worst round's.
 
-5. The sonar's cost: the rich mission with uncharted obstacles and traffic
-   (``paper-rich-same-source-traffic``: a sonar on every hull, the world model, both
-   re-planning layers), recorded, for ``SONAR_UNTIL`` simulated seconds, against the same file
-   without its ``sonar``, ``replan`` and ``reactive`` blocks (the control: nothing sees or
-   steers round what is off the chart), flown one after the other in each round; the figure
-   is the median over the rounds of the paired ratio of their real-time factors
-   (``--no-sonar``: not flown).
+5. What a feature costs (:data:`PAIRS`), each a shipped mission against the same file
+   without the feature's blocks, both recorded for ``PAIR_UNTIL`` simulated seconds and flown
+   one after the other in each round; the figure is the median over the rounds of the paired
+   ratio of their real-time factors:
+
+   - ``sonar``: the rich mission with uncharted obstacles and traffic
+     (``paper-rich-same-source-traffic``: a sonar on every hull, the world model, both
+     re-planning layers) against it without its ``sonar``, ``replan`` and ``reactive`` blocks
+     (nothing sees or steers round what is off the chart); ``--no-sonar``: not flown;
+   - ``navigation``: the rich mission's navigation twin (``paper-rich-same-source-ins``: an
+     IMU, a DVL and a depth sensor per hull, the navigation filters, USBL fixes) against it
+     without its ``navigation`` block (its truth twin); ``--no-navigation``: not flown.
 
 Targets: the rich mission >= 20x real time with recording, no message lost by the
 recorder, worst RMS tracking error <= 1 m; 10 vehicles >= 10x; 25 vehicles complete
-``--until`` (120 s) at >= 2x; with the sonar, at least 0.8x its sonar-off control's real-time
-factor; with ``--repeat``, judged on the medians.
+``--until`` (120 s) at >= 2x; with the sonar, at least 0.8x its control's real-time factor,
+with navigation 0.7x; with ``--repeat``, judged on the medians.
 """
 
 from __future__ import annotations
@@ -60,6 +65,7 @@ import shutil
 import sys
 import tempfile
 from collections.abc import Callable, Collection
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -266,6 +272,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--no-sonar', dest='sonar', action='store_false',
                     help="leave out the sonar's cost (the sonar mission against its "
                          'sonar-off control)')
+    ap.add_argument('--no-navigation', dest='navigation', action='store_false',
+                    help="leave out navigation's cost (the rich mission's navigation twin "
+                         'against its truth twin)')
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--json', action='store_true')
     ap.add_argument('--out', type=Path, default=Path('out/bench-mission'))
@@ -280,7 +289,8 @@ def main(argv: list[str] | None = None) -> int:
     work = Path(tempfile.mkdtemp(prefix='bench-mission-', dir=args.out))
     try:                              # what every run will fly, checked before the first one
         _, fleet_files = prepare(args.mission, fleets, work)
-        pair = sonar_pair(work) if args.sonar else None
+        wanted = {'sonar': args.sonar, 'navigation': args.navigation}
+        pairs = {p.key: control_pair(work, p) for p in PAIRS if wanted[p.key]}
     except FleetError as exc:
         shutil.rmtree(work, ignore_errors=True)
         print(f'auv-bench mission: {exc}', file=sys.stderr)
@@ -291,13 +301,14 @@ def main(argv: list[str] | None = None) -> int:
         rounds.append(one_round(args.mission, fleets, args.until, args.seed,
                                 work / f'round-{r + 1}', tag, controlled=controlled,
                                 fleet_files=fleet_files))
-        if pair is not None:
-            rounds[-1]['sonar'] = sonar_round(pair, args.seed, work / f'round-{r + 1}', tag)
+        for key, files in pairs.items():
+            rounds[-1][key] = pair_round(key, files, args.seed, work / f'round-{r + 1}', tag)
     full = combine([x['full'] for x in rounds])
     scaling = [combine([x['scaling'][i] for x in rounds]) for i in range(len(fleets))]
-    sonar = combine([x['sonar'] for x in rounds]) if pair is not None else None
-    result = {'repeat': args.repeat, 'full': full, 'scaling': scaling, 'sonar': sonar,
-              'targets': targets(full, scaling, sonar)}
+    costs = {key: combine([x[key] for x in rounds]) for key in pairs}
+    result = {'repeat': args.repeat, 'full': full, 'scaling': scaling,
+              'sonar': costs.get('sonar'), 'navigation': costs.get('navigation'),
+              'targets': targets(full, scaling, costs)}
     if args.repeat > 1:
         result['rounds'] = rounds
     return bench_report.finish(result, markdown(result), name='mission', out=args.out,
@@ -339,32 +350,51 @@ def control_fleets(option: str | None, fleets: list[int]) -> set[int]:
 DEFAULT_CONTROL_FLEET = 10
 
 
-#: The mission of the sonar's cost and how long each of its pair flies [s simulated].
-SONAR_MISSION, SONAR_UNTIL = 'paper-rich-same-source-traffic', 120.0
-#: The blocks the sonar-off control leaves out.
-SONAR_BLOCKS = ('sonar', 'replan', 'reactive')
+@dataclass(frozen=True)
+class CostPair:
+    """What a feature costs (module docstring, 5): the shipped ``mission`` against itself
+    without ``blocks``, judged at ``floor`` x the control's real-time factor; ``what`` names
+    the feature in the report."""
+
+    key: str
+    mission: str
+    blocks: tuple[str, ...]
+    floor: float
+    what: str
 
 
-def sonar_pair(folder: Path) -> tuple[Path, Path]:
-    """:data:`SONAR_MISSION`'s file and its sonar-off control, written to ``folder``."""
-    on = find_mission(SONAR_MISSION)
+#: The features whose cost is flown, in the order they fly.
+PAIRS = (CostPair('sonar', 'paper-rich-same-source-traffic', ('sonar', 'replan', 'reactive'),
+                  0.8, 'the sonar, world model and re-planning'),
+         CostPair('navigation', 'paper-rich-same-source-ins', ('navigation',), 0.7,
+                  'navigation on its own sensors and USBL fixes'))
+#: How long each mission of a pair flies [s simulated].
+PAIR_UNTIL = 120.0
+
+
+def control_pair(folder: Path, pair: CostPair) -> tuple[Path, Path]:
+    """``pair``'s mission file and its control (the file less ``pair.blocks``), written to
+    ``folder``; both are loaded once, so a bad one is refused before anything flies."""
+    on = find_mission(pair.mission)
     raw = read_yaml(on)
     assert isinstance(raw, dict), on
-    doc = {k: v for k, v in raw.items() if k not in SONAR_BLOCKS}
-    doc['name'] = f'{doc["name"]}-sonar-off'
-    off = folder / f'{SONAR_MISSION}-sonar-off.yaml'
+    doc = {k: v for k, v in raw.items() if k not in pair.blocks}
+    doc['name'] = f'{doc["name"]}-{pair.key}-off'
+    off = folder / f'{pair.mission}-{pair.key}-off.yaml'
     off.write_text(yaml.safe_dump(doc, sort_keys=False))
+    load_mission(on)
     load_mission(off)
     return on, off
 
 
-def sonar_round(pair: tuple[Path, Path], seed: int, work: Path, tag: str = '') -> dict:
-    """The sonar's cost once: the mission with its sonar, then its control, both recorded."""
+def pair_round(name: str, pair: tuple[Path, Path], seed: int, work: Path, tag: str = ''
+               ) -> dict:
+    """A feature's cost once: the mission with it, then its control, both recorded."""
     rec: dict[str, Any] = {}
     for key, path in zip(('on', 'off'), pair, strict=True):
-        print(f'[sonar] {tag}{path.stem}, {SONAR_UNTIL:g} s simulated', file=sys.stderr)
-        r, cpu_s, _ = fly(path, RunOptions(seed=seed, bag=work / f'sonar-{key}',
-                                           until=SONAR_UNTIL))
+        print(f'[{name}] {tag}{path.stem}, {PAIR_UNTIL:g} s simulated', file=sys.stderr)
+        r, cpu_s, _ = fly(path, RunOptions(seed=seed, bag=work / f'{name}-{key}',
+                                           until=PAIR_UNTIL))
         rec[f'real_time_factor_{key}'] = r.real_time_factor
         rec[f'cpu_s_{key}'] = cpu_s
         rec[f'{key}_ok'] = r.outcome in (Outcome.COMPLETED, Outcome.PARTIAL)
@@ -491,9 +521,10 @@ def combine(records: list[dict]) -> dict:
     return out
 
 
-def targets(full: dict, scaling: list[dict], sonar: dict | None = None) -> list[dict]:
-    """The targets (module doc), each with its value and whether it holds (``sonar``: the
-    sonar's cost, :func:`sonar_round` combined; None: not flown)."""
+def targets(full: dict, scaling: list[dict], costs: dict[str, dict] | None = None
+            ) -> list[dict]:
+    """The targets (module doc), each with its value and whether it holds (``costs``: each
+    flown feature's cost by its :class:`CostPair` key, :func:`pair_round` combined)."""
     by_n = {x['vehicles']: x for x in scaling}
     out = [{'what': 'rich mission with recording: completed', 'ok': full['completed'],
             'value': full['reason']},
@@ -510,10 +541,12 @@ def targets(full: dict, scaling: list[dict], sonar: dict | None = None) -> list[
             out.append({'what': f'{n} vehicles: flown, >= {floor:g}x, recorder lost nothing',
                         'ok': x['ok'] and x['real_time_factor'] >= floor
                         and x['recorder_missing_steps'] == 0, 'value': x['real_time_factor']})
-    if sonar is not None:
-        out.append({'what': 'sonar on: flown, >= 0.8x the real-time factor of its sonar-off '
-                            'control (paired)',
-                    'ok': sonar['on_ok'] and sonar['ratio'] >= 0.8, 'value': sonar['ratio']})
+    for p in PAIRS:
+        c = (costs or {}).get(p.key)
+        if c is not None:
+            out.append({'what': f'{p.key} on: flown, >= {p.floor:g}x the real-time factor of '
+                                f'its {p.key}-off control (paired)',
+                        'ok': c['on_ok'] and c['ratio'] >= p.floor, 'value': c['ratio']})
     return out
 
 
@@ -566,11 +599,13 @@ def markdown(result: dict) -> str:
                     f'{x["recorder_missing_steps"]} | '
                     f'{"yes" if x["ok"] else x["reason"]} | '
                     + ' | '.join(control_cell(x, key) for key in CONTROLS) + ' |')
-    so = result.get('sonar')
-    if so is not None:
-        rows += ['', f'Sonar: {SONAR_MISSION}, {SONAR_UNTIL:g} s simulated, recorded: '
-                 f'{figure(so, "real_time_factor_on")}x real time with the sonar, world model '
-                 f'and re-planning ({figure(so, "cpu_s_on")} CPU s'
+    for p in PAIRS:
+        so = result.get(p.key)
+        if so is None:
+            continue
+        rows += ['', f'{p.key.capitalize()}: {p.mission}, {PAIR_UNTIL:g} s simulated, '
+                 f'recorded: {figure(so, "real_time_factor_on")}x real time with {p.what} '
+                 f'({figure(so, "cpu_s_on")} CPU s'
                  f'{"" if so["on_ok"] else ", " + so["reason_on"]}); control without them '
                  f'{figure(so, "real_time_factor_off")}x ({figure(so, "cpu_s_off")} CPU s'
                  f'{"" if so["off_ok"] else ", " + so["reason_off"]}); paired ratio '

@@ -177,34 +177,42 @@ def test_the_controls_fly_the_target_fleet_by_default_only_when_it_is_among_the_
     assert control_fleets('3,6', [3, 6]) == {3, 6} and control_fleets('', [10]) == set()
 
 
-def test_the_sonar_control_is_the_sonar_mission_without_its_sonar_and_re_planning(tmp_path):
-    from auv_bench.mission import SONAR_BLOCKS, sonar_pair
+def test_each_control_is_its_mission_without_the_features_blocks(tmp_path):
+    from auv_bench.mission import PAIRS, control_pair
     from auv_planner.validate import read_yaml
 
-    on, off = sonar_pair(tmp_path)
-    full, bare = read_yaml(on), read_yaml(off)
-    assert set(SONAR_BLOCKS) <= set(full) and not set(SONAR_BLOCKS) & set(bare)
-    assert {k: v for k, v in full.items() if k not in (*SONAR_BLOCKS, 'name')} == \
-        {k: v for k, v in bare.items() if k != 'name'}
-    on_m, off_m = load_mission(on), load_mission(off)
-    assert on_m.sonar is not None and off_m.sonar is None and not off_m.replan.replan_enabled
-    assert len(off_m.world) == len(on_m.world)        # the same world, unseen
+    assert [p.key for p in PAIRS] == ['sonar', 'navigation']
+    for pair in PAIRS:
+        on, off = control_pair(tmp_path, pair)
+        full, bare = read_yaml(on), read_yaml(off)
+        assert set(pair.blocks) <= set(full) and not set(pair.blocks) & set(bare)
+        assert {k: v for k, v in full.items() if k not in (*pair.blocks, 'name')} == \
+            {k: v for k, v in bare.items() if k != 'name'}
+        on_m, off_m = load_mission(on), load_mission(off)
+        assert len(off_m.world) == len(on_m.world)        # the same world
+        if pair.key == 'sonar':                           # ... unseen
+            assert on_m.sonar is not None and off_m.sonar is None
+            assert not off_m.replan.replan_enabled
+        else:                                             # ... flown on the truth
+            assert on_m.navigation.active and off_m.navigation is None
+            assert off_m.comms == on_m.comms
 
 
-def test_the_report_gives_the_sonar_cost_as_a_paired_ratio_and_judges_it():
+def test_the_report_gives_each_cost_as_a_paired_ratio_and_judges_it():
     from auv_bench.mission import combine, targets
 
     rounds = [{'real_time_factor_on': on, 'cpu_s_on': 30.0, 'on_ok': True, 'reason_on': 'x',
                'real_time_factor_off': off, 'cpu_s_off': 20.0, 'off_ok': True,
                'reason_off': 'x', 'ratio': on / off} for on, off in ((9.0, 10.0), (5.0, 10.0),
-                                                                    (8.5, 10.0))]
-    sonar = combine(rounds)
-    assert sonar['ratio'] == pytest.approx(0.85) and sonar['ratio_range'] == [0.5, 0.9]
+                                                                    (7.5, 10.0))]
+    cost = combine(rounds)
+    assert cost['ratio'] == pytest.approx(0.75) and cost['ratio_range'] == [0.5, 0.9]
     full = {'completed': True, 'reason': 'arrived', 'real_time_factor': 30.0,
             'recorder_missing_steps': 0, 'recorder_empty_topics': [],
             'worst_tracking_rms_m': 0.1}
-    (judged,) = [t for t in targets(full, [], sonar) if t['what'].startswith('sonar')]
-    assert judged['ok'] and judged['value'] == pytest.approx(0.85)
-    sonar['ratio'] = 0.7
-    (judged,) = [t for t in targets(full, [], sonar) if t['what'].startswith('sonar')]
-    assert not judged['ok']
+    judged = {t['what'].split()[0]: t for t in targets(full, [], {'sonar': cost,
+                                                                   'navigation': cost})
+              if t['what'].startswith(('sonar', 'navigation'))}
+    assert not judged['sonar']['ok'] and judged['navigation']['ok']     # 0.8x and 0.7x
+    assert judged['sonar']['value'] == pytest.approx(0.75)
+    assert [t for t in targets(full, [], {}) if 'paired' in t['what']] == []
