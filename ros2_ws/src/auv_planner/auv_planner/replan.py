@@ -23,6 +23,11 @@ length over the nominal speed, V_d = sum over segments and tracks of max(0, R - 
 grades how deep the candidate cuts into a track's predicted sphere, and the cost is
 ``L + w_G G`` when both V (the static spheres) and V_d are 0, ``B + L + w_G G +
 kappa (V + V_d)`` otherwise (B bounds every feasible cost, so any feasible candidate wins).
+Two optional terms serve a formation: ``translates`` (a leader's followers fly its detour
+translated by their offsets) add each translate's V and V_d, and a candidate is feasible only
+when every translate is; an ``anchor`` (a follower's slot on the fleet's path, sampled at
+equal fractions of the re-plan's time) adds ``keep_weight`` times the candidate's mean
+distance from it, the candidate flown at a constant speed.
 """
 
 from __future__ import annotations
