@@ -78,6 +78,10 @@ def nevergrad_family(variant: str):
             # NGOpt's line searches (scipy's Brent) overflow on the penalty's steep walls and
             # warn per step; the costs told and the point returned are checked here anyway
             warnings.simplefilter('ignore', RuntimeWarning)
+            # pycma's box transformation says so each time a sample lies far outside the
+            # box, which it folds back in: hundreds of lines a plan, nothing to act on
+            warnings.filterwarnings('ignore', message='elements of z2', category=UserWarning,
+                                    module='cma')
             return _run(opt, fun, budget, population, lower, upper)
 
     optimize.library = f'nevergrad {ng.__version__}'  # type: ignore[attr-defined]
