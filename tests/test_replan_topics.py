@@ -7,7 +7,9 @@ and the channel (auv1's frames every step). The leader confirms the sphere, deci
 re-plan at that world-model update, flies the new path exactly a budget later clear of the
 sphere by l_min, tells it in a path-change packet until auv1 reports the version, drops a
 rogue path-change packet with one log line; both processes publish the same bytes on
-``reference`` and ``comms/tx``. A box too narrow to pass makes the leader hold and say so.
+``reference`` and ``comms/tx``. A submersible crossing the path is tracked, re-planned around
+in space and time and passed beyond l_min. A box too narrow to pass makes the leader hold and
+say so.
 """
 
 from __future__ import annotations
@@ -38,10 +40,10 @@ AUV1 = np.array([0.0, 20.0, 0.0])                # auv1's slot from auv0's
 ROGUE = bytes((2, 0xF1)) + bytes(24)             # a path-change packet of an unknown layout
 
 
-def seen(pos):
-    """The sphere as the sonar sees it from ``pos`` (yaw 0: sonar axes = map axes), if in its
-    130 x 20 deg cone within 120 m."""
-    d = TARGET - pos
+def seen(pos, target=TARGET):
+    """The sphere at ``target`` as the sonar sees it from ``pos`` (yaw 0: sonar axes = map
+    axes), if in its 130 x 20 deg cone within 120 m."""
+    d = np.asarray(target) - pos
     rng = float(np.linalg.norm(d))
     inside = (rng < 120.0 and abs(np.degrees(np.arctan2(d[1], d[0]))) < 65.0
               and abs(np.degrees(np.arcsin(d[2] / rng))) < 10.0)
@@ -95,9 +97,10 @@ class Leader:
                 if s.message == what]
 
 
-def fly(stand, processes, leaders, steps, *, confirm_at=None, rogue_at=()):
+def fly(stand, processes, leaders, steps, *, confirm_at=None, rogue_at=(), target_at=None):
     """Drive every leader through ``steps`` steps with the same inputs (odometry at leader 0's
-    reference); auv1 reports path version 1 from ``confirm_at`` on."""
+    reference); auv1 reports path version 1 from ``confirm_at`` on; ``target_at``: where the
+    sphere is at time t [s] (None: still at TARGET)."""
     from nav_msgs.msg import Path
     from std_msgs.msg import UInt8MultiArray
     from visualization_msgs.msg import MarkerArray
@@ -124,7 +127,8 @@ def fly(stand, processes, leaders, steps, *, confirm_at=None, rogue_at=()):
                 lead.rx.publish(UInt8MultiArray(data=data))
         for lead in leaders:
             if k % PING_STEPS == 0:
-                lead.sonar.publish(cloud(k * DT_NS, seen(pos)))
+                where = TARGET if target_at is None else target_at(k * DT)
+                lead.sonar.publish(cloud(k * DT_NS, seen(pos, where)))
             lead.odom.publish(odom_msg(k * DT_NS, pos))
         assert stand.until(lambda k=k: all(k * DT_NS in lead.refs and k in lead.tx
                                            for lead in leaders), 10.0), (
@@ -197,6 +201,36 @@ def test_an_uncharted_sphere_is_seen_replanned_around_told_and_flown_the_same_tw
     assert rows[0]['cpu_s'] > 0 and rows[0]['wall_s'] > 0
     for lead in leaders:
         assert lead.proc.poll() is None and 'Traceback' not in lead.log()
+    stand.close()
+
+
+def crossing(t):
+    """A submersible crossing the leader's line at x = 40 m, 1 m/s towards +y, on the line
+    at t = 22 s, when the leader's nominal reference (2 m/s from theta = -2 s) is there."""
+    return np.array([40.0, t - 22.0, 10.0])
+
+
+def test_a_crossing_submersible_is_tracked_replanned_around_and_passed_clear(processes,
+                                                                             ros_context):
+    stand = Stand(ros_context, 'stand_in_crossing', '/')
+    lead = Leader(stand, processes, '/auv0', extra=('reactive_enabled:=false',))
+    steps = 360
+    fly(stand, processes, [lead], steps, target_at=crossing)
+    # the control: flown as planned, the reference would meet it (2 m/s on the line)
+    nominal = min(np.linalg.norm(np.array([2.0 * (k * DT - 2.0), 0.0, 10.0]) - crossing(k * DT))
+                  for k in range(40, steps)) - RADIUS
+    assert nominal < 0.0
+    assert stand.until(lambda: lead.events_named('switched'), 5.0), lead.log()
+    decided = lead.events_named('decided')
+    assert decided and all('blocks the path' in {kv.key: kv.value for kv in s.values}['why']
+                           for _, s in decided)
+    # re-planned in space and time, the reference passes the moving sphere beyond l_min
+    ref = {s // DT_NS: np.array([(t := m.points[0].transforms[0].translation).x, t.y, t.z])
+           for s, m in lead.refs.items()}
+    clearance = min(np.linalg.norm(p - crossing(k * DT)) - RADIUS for k, p in ref.items())
+    assert clearance >= L_MIN, clearance
+    assert max(p[0] for p in ref.values()) > 50.0                    # and it went past
+    assert lead.proc.poll() is None and 'Traceback' not in lead.log()
     stand.close()
 
 
