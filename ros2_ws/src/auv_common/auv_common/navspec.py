@@ -36,8 +36,9 @@ for survey-class AUVs; each figure sits within what the datasheet class named qu
   in a magnetically clean setting; a bias b shifts every dead-reckoned step sideways by
   tan b, 1.7 % of the distance for 1 deg, which is why a compass/DVL system drifts 1-3 % of
   distance travelled and a navigation-grade INS/DVL, whose heading comes from gyrocompassing,
-  0.1-0.2 %); no heading drift (magnetic aiding bounds it; a set value models a gyro-only heading, which
-  drifts by degrees per hour on MEMS gyros and far less on fibre-optic ones); yaw-rate noise
+  0.1-0.2 %); no heading drift (magnetic aiding bounds it; a set value models a gyro-only
+  heading, which drifts by degrees per hour on MEMS gyros and far less on fibre-optic ones);
+  yaw-rate noise
   0.002 rad/s per sample (a noise density near 0.01 deg/s/sqrt(Hz) over the sensor's
   bandwidth); gyro bias 0.0005 rad/s (about 100 deg/h, a low-cost MEMS bias) and
   accelerometer noise 0.02 m/s^2 with a 0.005 m/s^2 (half a milli-g) bias, both biases
@@ -158,8 +159,8 @@ class ImuSpec:
     def __post_init__(self) -> None:
         _check('navigation.sensors.imu', self,
                positive=('rate', 'gyro_bias_tau', 'accel_bias_tau'),
-               non_negative=('heading_noise', 'heading_bias', 'gyro_noise', 'gyro_bias', 'accel_noise',
-                             'accel_bias'),
+               non_negative=('heading_noise', 'heading_bias', 'gyro_noise', 'gyro_bias',
+                             'accel_noise', 'accel_bias'),
                finite=('heading_drift',))
 
 

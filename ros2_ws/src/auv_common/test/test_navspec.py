@@ -59,7 +59,8 @@ def test_every_key_is_read_as_a_float():
     spec = NavigationSpec.from_mission(block, DT)
     assert spec == NavigationSpec(NavModel.INS_DVL, ('ranging', 'usbl'),
                                   UsblSpec((10.0, 20.0, 0.0), 5.0, 0.01, 800.0), 1490.0, 200.0,
-                                  ImuSpec(5.0, 1.0, 2.0, -2.0, 0.01, 0.001, 100.0, 0.1, 0.01, 50.0),
+                                  ImuSpec(5.0, 1.0, 2.0, -2.0, 0.01, 0.001, 100.0, 0.1, 0.01,
+                                          50.0),
                                   DvlSpec(2.0, 0.02, 0.01, 50.0, 0.1), DepthSpec(10.0, 0.1))
     assert isinstance(spec.imu.rate, float) and isinstance(spec.seabed, float)
     assert NavigationSpec.from_mission({'fixes': []}, DT).fixes == ()

@@ -40,9 +40,9 @@ kind 2) until every neighbour reports that version, and applies the detours it h
 reactive layer may replace the step's reference. Each decision, switch, hold, detour applied
 and reactive episode is a status on ``replan/events`` (DiagnosticArray, stamped t_k, no wall
 time) and one log line; each change of its own path is published whole on ``path/flown``
-(nav_msgs/Path, latched, stamped at the step it is flown from). A path-change packet that is not a detour of the fleet's path is
-dropped, logged once (``comms/rx``: a path-change packet that is not a detour); the rest of
-the frame is used. Without either layer every byte is as before.
+(nav_msgs/Path, latched, stamped at the step it is flown from). A path-change packet that is
+not a detour of the fleet's path is dropped, logged once (``comms/rx``: a path-change packet
+that is not a detour); the rest of the frame is used. Without either layer every byte is as before.
 """
 
 from __future__ import annotations

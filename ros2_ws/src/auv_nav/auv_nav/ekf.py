@@ -32,9 +32,10 @@ sample (5 Hz), so a bias of 0.005 m/s^2 moves the velocity by 0.001 m/s between 
 tenth of the DVL noise; ``process_noise`` on u, v, w covers it.
 
 Updates, each a sequence of scalar Kalman updates (the readings' covariances are diagonal):
-AHRS heading psi + b_psi (innovation wrapped to [-pi, pi)), DVL body velocity with the reading's variance
-(plus (scale_error v)^2), depth, USBL position. A bottom-lock DVL reading measures nu over
-the ground; a water-track one measures it through the water, nu - R(psi)^T [c_x, c_y, 0],
+AHRS heading psi + b_psi (innovation wrapped to [-pi, pi)), DVL body velocity with the
+reading's variance (plus (scale_error v)^2), depth, USBL position. A bottom-lock DVL reading
+measures nu over the ground; a water-track one measures it through the water,
+nu - R(psi)^T [c_x, c_y, 0],
 with the larger water-track variance: the current is then estimated from what the fixes say
 the water-track readings missed, and the position covariance grows while out of bottom lock
 and shrinks when it returns. Which quantities a sensor updates is
