@@ -456,6 +456,16 @@ def test_formation_keeps_its_path_and_answers_every_step(processes, ros_context)
     assert logged('odom: stamp off the step grid')
     assert 24 * DT_NS not in refs
     run(24)
+    # Odometry cut short after its pose, inside the covariance the step reads beside it:
+    # unreadable, ignored (one line for two), the step waits for the real one.
+    from rclpy.serialization import serialize_message
+
+    cut = serialize_message(odom_msg(25 * DT_NS, pos))[:-600]
+    for _ in range(2):
+        odom.publish(cut)
+    assert logged('odom: unreadable odometry')
+    assert not stand.until(lambda: 25 * DT_NS in refs, 1.0)
+    assert len(lines(processes.log('formation'), 'odom: unreadable odometry')) == 1
 
     # rx batches with packets that are not a neighbour's (too short, unknown sender, not
     # finite) next to auv1's report: dropped, the report used; then a broken rx message.

@@ -159,8 +159,8 @@ class FormationNode(Node):
         self._sound_speed = positive('ranging_sound_speed', values['ranging_sound_speed'])
         self._bitrate = float(values['bitrate'])
         # step -> the believed position's covariance (3, 3), for the navigation packet
-        self._cov: dict[int, np.ndarray] = {}
-        self._last_cov: np.ndarray | None = None
+        self._cov: dict[int, tuple[tuple[float, ...], ...]] = {}
+        self._last_cov: tuple[tuple[float, ...], ...] | None = None
 
         self._write_ref = cdr.ReferenceWriter(s.frame_id, BODY_FRAME)
         self._pub_ref = self.create_publisher(MultiDOFJointTrajectory, 'reference',
@@ -294,10 +294,11 @@ class FormationNode(Node):
         return None
 
     def _on_odom(self, data: bytes) -> None:
-        pose = unreadable.read(self.bad, 'odom', cdr.odometry_pose, data, 'odometry', 'odometry')
-        if pose is None:
+        belief = unreadable.read(self.bad, 'odom', cdr.odometry_belief, data, 'odometry',
+                                 'odometry')
+        if belief is None:
             return
-        t_ns, eta = pose
+        t_ns, eta, (xx, xy, xz, yy, yz, zz) = belief
         k = t_ns // self._dt_ns
         if t_ns != k * self._dt_ns:
             self.bad.bad('odom', 'stamp off the step grid', _OFF_GRID,
@@ -308,10 +309,8 @@ class FormationNode(Node):
         position = (eta[0], eta[1], eta[2])
         # the belief's spread (zero on the truth): the lag it cannot tell from its noise, and
         # the navigation packet's sigmas
-        xx, xy, xz, yy, yz, zz = cdr.odometry_belief(data)[2]
-        cov = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
-        if np.isfinite(cov).all():
-            self._cov[k] = cov
+        if all(map(math.isfinite, (xx, xy, xz, yy, yz, zz))):
+            self._cov[k] = ((xx, xy, xz), (xy, yy, yz), (xz, yz, zz))
         if all(map(math.isfinite, position)):
             self.bad.valid('odom')
             self._odom[k] = position
