@@ -25,7 +25,7 @@ def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
     out = capsys.readouterr()
     r = json.loads((tmp_path / 'results.json').read_text())
     assert code == (0 if all(t['ok'] for t in r['targets']) else 1)
-    assert not r['interrupted'] and r['planned_runs'] == 5 and r['until'] == 40.0
+    assert not r['interrupted'] and r['planned_runs'] == 6 and r['until'] == 40.0
     rows = {row['config']: row for row in r['rows']}
     assert list(rows) == list(navigation.CONFIGS)
     for row in rows.values():
@@ -44,16 +44,20 @@ def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
         for v in rows[config]['vehicles']:
             assert 0.0 < v['error_rms_m'] <= v['error_max_m'] < 20.0
             assert 0.0 <= v['consistency'] <= 1.0
-    # a fix moves the belief at once; dead reckoning only by its sensors' noise
-    assert (max(v['control_step_max_m'] for v in rows['usbl']['vehicles'])
-            > 5 * max(v['control_step_max_m'] for v in rows['dead-reckoning']['vehicles']))
+    # published at once, a fix moves the belief by its whole correction; handed over, by
+    # a fraction of it a step
+    assert (min(v['control_step_max_m'] for v in rows['at-once']['vehicles'])
+            > 4 * max(v['control_step_max_m'] for v in rows['usbl+ranging']['vehicles']))
     assert (max(v['control_step_rms_m'] for v in rows['truth']['vehicles'])
             < min(v['control_step_rms_m'] for v in rows['dead-reckoning']['vehicles']))
+    for config in navigation.CONFIGS:
+        assert all(v['thrust_step_rms_n'] > 0 for v in rows[config]['vehicles'])
     assert [c['config'] for c in r['cells']] == list(navigation.CONFIGS)
     assert {t['name'].split(':')[0] for t in r['targets']} == {
         f'{MISSION} usbl+ranging dropout 0.3', f'{MISSION} dead-reckoning dropout 0.3'}
+    assert any('thrust step' in t['name'] for t in r['targets'])
     assert (tmp_path / 'navigation_error.png').read_bytes()[:4] == b'\x89PNG'
-    assert '[bench navigation] 5/5 ' in out.err
+    assert '[bench navigation] 6/6 ' in out.err
     assert f'| {MISSION} | usbl | 0.3 |' in out.out
 
 
@@ -68,10 +72,10 @@ def test_an_interrupt_keeps_the_runs_flown(tmp_path):
     report, status = navigation.run([MISSION], [0.0], 1, 5.0, tmp_path, log=stop)
     assert status == 130
     kept = json.loads((tmp_path / 'results.json').read_text())
-    assert kept['interrupted'] and kept['planned_runs'] == 5
+    assert kept['interrupted'] and kept['planned_runs'] == 6
     assert [row['config'] for row in kept['rows']] == ['truth'] == [
         row['config'] for row in report['rows']]
-    assert said[-1] == 'interrupted: 1/5 runs kept'
+    assert said[-1] == 'interrupted: 1/6 runs kept'
 
 
 def test_configure_sets_the_navigation_and_the_dropout():

@@ -11,7 +11,10 @@ graph runs) under one navigation configuration at one acoustic dropout and one s
 - ``followers-ranging``: the leader on USBL fixes, the followers on acoustic ranges alone
   (``vehicles[].fixes: [ranging]``): what the ranges give a vehicle out of the station's
   service;
-- ``usbl+ranging``: both kinds of fix on every vehicle.
+- ``usbl+ranging``: both kinds of fix on every vehicle;
+- ``at-once``: ``usbl+ranging`` with ``handover: 0``, each correction published the step it
+  is made: the control for the hand-over (:mod:`auv_nav.handover`), which shows that it is
+  what keeps a fix from jolting the controller.
 
 The dropout (``comms.dropout``) applies to the channel and to the USBL fixes alike. Per run and
 vehicle (:mod:`auv_viz.navmetrics`): navigation error RMS and maximum, drift (final error over
@@ -19,11 +22,13 @@ distance travelled, in percent), consistency (share of steps with the truth insi
 filter's 3-sigma ellipsoid); the true final error to the slot; per run: the formation error
 RMS on the true positions and on the believed ones (from the fleet's formation, or the first
 fault, to the leader's arrival, as the mission summary counts it), whether the run arrived,
-the CPU seconds, and the **control-input step**: the RMS over steps of |e(k+1) - e(k)|, e the
-error the controller acts on (believed position less reference position). The twin does not
-return thrust, so this stands in for the thrust step: a fix that jolts the belief jolts e by
-the same step, and the controller's thrust with it; the reference comes from the smoothed paths
-at each step's theta, checked against the twin's own tracking error.
+the CPU seconds, the **control-input step**: the RMS over steps of |e(k+1) - e(k)|, e the
+position error the controller acts on (believed position less reference position; the
+reference comes from the smoothed paths at each step's theta, checked against the twin's own
+tracking error), which a fix published at once jolts by the whole correction; and the
+**thrust step**: the RMS over steps of the change of the force command |(dX, dY, dZ)|, which
+answers to every part of the belief the controller reads, its velocity included. Its target
+is the truth's of the same mission and dropout times ``TARGETS['thrust_step_ratio']``.
 
 Figures are medians over seeds with their range; a per-run figure over vehicles is the worst
 vehicle's. ``--graph K`` flies K ``usbl`` runs through the real graph (``auv-mission NAME
@@ -59,7 +64,7 @@ from auv_viz import metrics, navmetrics
 SUITE = 'navigation'
 DEFAULT_MISSIONS = ('paper-rich-same-source-ins', 'paper-rich-different-sources-ins')
 #: The configurations, in the order they fly and print.
-CONFIGS = ('truth', 'dead-reckoning', 'usbl', 'followers-ranging', 'usbl+ranging')
+CONFIGS = ('truth', 'dead-reckoning', 'usbl', 'followers-ranging', 'usbl+ranging', 'at-once')
 DEFAULT_DROPOUTS = (0.0, 0.3)
 #: Distance between two samples of the error profile [m].
 PROFILE_STEP_M = 10.0
@@ -67,7 +72,7 @@ PROFILE_STEP_M = 10.0
 TARGET_DROPOUT = 0.3
 TARGET_CONFIG = 'usbl+ranging'
 TARGETS = {'error_rms_m': 3.0, 'formation_truth_rms_m': 3.0, 'final_error_m': 3.0,
-           'consistency': 0.90}
+           'consistency': 0.90, 'thrust_step_ratio': 2.0}
 #: Dead-reckoning drift band of the sensor class the mission defaults describe [% of distance]:
 #: a magnetically aided MEMS heading with its constant bias and a 600 kHz DVL (navspec) make a
 #: compass/DVL system, which drifts 1-3 % of distance in bottom lock (a navigation-grade
@@ -113,6 +118,8 @@ def configure(mission, config: str, dropout: float):
         nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl',))
     elif config == 'usbl+ranging':
         nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl', 'ranging'))
+    elif config == 'at-once':
+        nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl', 'ranging'), handover=0.0)
     elif config == 'followers-ranging':
         # the leader on USBL fixes, the followers on acoustic ranges alone
         nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl',))
@@ -213,6 +220,16 @@ def control_step_rms(believed: np.ndarray, ref: np.ndarray) -> tuple[float, floa
     return float(np.sqrt(np.mean(d ** 2))), float(d.max())
 
 
+def thrust_step_rms(thrust: np.ndarray | None) -> float:
+    """RMS over steps of |(dX, dY, dZ)| [N], the step-to-step change of a vehicle's force
+    command (``thrust`` (T, 4) [N, N, N, N m], NaN where it did not fly); NaN without two."""
+    if thrust is None:
+        return math.nan
+    d = np.linalg.norm(np.diff(np.asarray(thrust, float)[:, :3], axis=0), axis=1)
+    d = d[np.isfinite(d)]
+    return float(np.sqrt(np.mean(d ** 2))) if d.size else math.nan
+
+
 def measure(mission, run, *, cpu_s: float, ref: np.ndarray | None,
             goal_tolerance: float) -> dict[str, Any]:
     """The figures of one twin run (module docstring) as a JSON-ready dict.
@@ -255,6 +272,8 @@ def measure(mission, run, *, cpu_s: float, ref: np.ndarray | None,
             'final_error_m': (float(np.linalg.norm(last[-1] - goals[k])) if len(last)
                               else math.nan),
             'control_step_rms_m': step_rms, 'control_step_max_m': step_max,
+            'thrust_step_rms_n': thrust_step_rms(None if run.thrust is None
+                                                 else run.thrust[k]),
             'water_track_share': water_track_share(mission, pos[k]),
             'profile_m': error_profile(pos[k], err)})
     check = math.nan
@@ -320,7 +339,7 @@ def _spread(values: Sequence[float]) -> dict[str, float]:
 #: Per-run figures over vehicles: (key in the vehicle dict, the worst is the lowest).
 VEHICLE_FIGURES = {'error_rms_m': False, 'error_max_m': False, 'drift_percent': False,
                    'consistency': True, 'final_error_m': False, 'control_step_rms_m': False,
-                   'control_step_max_m': False}
+                   'control_step_max_m': False, 'thrust_step_rms_n': False}
 RUN_FIGURES = ('formation_truth_rms_m', 'formation_believed_rms_m', 'cpu_s')
 
 
@@ -359,10 +378,20 @@ def targets(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
     dead reckoning, per mission: the median over seeds of the worst vehicle, its worst seed,
     and whether the median holds."""
     out = []
+    truth = {(c['mission'], c['dropout']): c for c in table if c['config'] == 'truth'}
     for c in table:
         if c['dropout'] != TARGET_DROPOUT:
             continue
         m = c['mission']
+        if c['config'] == TARGET_CONFIG and (m, c['dropout']) in truth:
+            ratio = (c['thrust_step_rms_n']['median']
+                     / truth[m, c['dropout']]['thrust_step_rms_n']['median'])
+            bound = TARGETS['thrust_step_ratio']
+            out.append({'name': f'{m} {TARGET_CONFIG} dropout {TARGET_DROPOUT:g}: thrust step '
+                                f'RMS <= {bound:g}x the truth\'s, worst vehicle',
+                        'ok': math.isfinite(ratio) and ratio <= bound, 'value': ratio,
+                        'worst_seed': (c['thrust_step_rms_n']['max']
+                                       / truth[m, c['dropout']]['thrust_step_rms_n']['median'])})
         if c['config'] == TARGET_CONFIG:
             for key, name, low in (
                     ('error_rms_m', f'navigation error RMS <= {TARGETS["error_rms_m"]:g} m, '
@@ -478,7 +507,7 @@ def table(report: dict[str, Any]) -> str:
              'of a run; consistency: lowest vehicle', '',
              '| mission | config | dropout | nav RMS m | nav max m | drift % | consistency % '
              '| formation truth m | formation believed m | final error m | arrived | '
-             'control step mm | CPU s |', '|' + ' --- |' * 13]
+             'control step mm | thrust step N | CPU s |', '|' + ' --- |' * 14]
     for c in report['cells']:
         lines.append(
             f'| {c["mission"]} | {c["config"]} | {c["dropout"]:g} | '
@@ -487,7 +516,7 @@ def table(report: dict[str, Any]) -> str:
             f'{_s(c["formation_truth_rms_m"], ".2f")} | '
             f'{_s(c["formation_believed_rms_m"], ".2f")} | {_s(c["final_error_m"], ".2f")} | '
             f'{c["arrived"]}/{c["runs"]} | {_s(c["control_step_rms_m"], ".1f", 1000.0)} | '
-            f'{_s(c["cpu_s"], ".1f")} |')
+            f'{_s(c["thrust_step_rms_n"], ".1f")} | {_s(c["cpu_s"], ".1f")} |')
     names = list(report['cells'][0]['per_vehicle']) if report['cells'] else []
     lines += ['', 'per vehicle, median over seeds (nav RMS m / true final error m / '
               'consistency %):', '',

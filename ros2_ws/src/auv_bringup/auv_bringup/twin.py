@@ -63,6 +63,7 @@ from auv_formation.smoothing import smooth_fleet
 from auv_formation.world_model import WorldModel, yaw_rotation
 from auv_nav import config as nav_config
 from auv_nav.ekf import Navigator
+from auv_nav.handover import Handover
 from auv_planner.fleet import plan_fleet
 from auv_planner.mission import Mission
 from auv_planner.planner import PlannerConfig, plan
@@ -94,6 +95,9 @@ class TwinRun:
     # whether the reactive layer replaced the reference at each step
     events: tuple[tuple[str, rp.Event], ...] = ()
     reacting: np.ndarray | None = None
+    # (V, T, 4) the controller's command [X, Y, Z, N] at each step [N, N, N, N m] (NaN where
+    # a vehicle did not fly the step)
+    thrust: np.ndarray | None = None
 
 
 #: The kind byte of a path-change packet (as ``auv_formation.formation_node`` has it).
@@ -115,10 +119,13 @@ class _Vehicle:
         self.law = SlidingModeController(load_vehicle_params(), SmcGains())
         self.setup = None if nav is None else nav_config.from_parameters(nav)
         self.nav = None if self.setup is None else Navigator(self.setup.config)
+        self.handover = (None if self.setup is None
+                         else Handover(self.setup.handover, self.setup.config.dt))
         self.ranging = self.setup is not None and self.setup.schedule.ranging
         self.believed_eta, self.believed_nu = self.sim.eta, self.sim.nu
         self.believed_cov: np.ndarray | None = None
         self.ranges = np.zeros((0, len(RANGE_FIELDS)))   # heard at the step before
+        self.thrust = np.full(4, np.nan)                  # the last command [N, N, N, N m]
 
     @property
     def eta(self) -> np.ndarray:
@@ -131,12 +138,12 @@ class _Vehicle:
         if self.nav is None:
             self.believed_eta, self.believed_nu = self.sim.eta, self.sim.nu
             return
-        assert self.setup is not None
+        assert self.setup is not None and self.handover is not None
         for sent, rho, bx, by, bz, sx, sy, sz in self.ranges.tolist():
             self.nav.fuse_range((bx, by, bz), np.diag([sx * sx, sy * sy, sz * sz]), rho,
                                 self.setup.range_sigma(rho), at_step=int(sent))
         self.ranges = np.zeros((0, len(RANGE_FIELDS)))
-        e = self.nav.step(self.sim.k, self.sim.sensors())
+        e = self.handover(self.nav.step(self.sim.k, self.sim.sensors()))
         self.believed_eta = np.array([*e.position, e.yaw])
         self.believed_nu = np.asarray(e.velocity, float)
         self.believed_cov = np.asarray(e.pose_cov, float)[:3, :3]
@@ -144,7 +151,8 @@ class _Vehicle:
     def step(self, ref: Reference) -> None:
         """The controller's thrust for ``ref`` on what the vehicle believes, then one
         simulator step."""
-        self.sim.step(self.law.compute(self.believed_eta, self.believed_nu, ref).tau)
+        self.thrust = self.law.compute(self.believed_eta, self.believed_nu, ref).tau
+        self.sim.step(self.thrust)
 
 
 class _Onboard:
@@ -278,6 +286,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
     theta: list[list[float]] = []
     track: list[list[float]] = []
     reacting: list[list[bool]] = []
+    thrust: list[list[np.ndarray]] = []
     pings: dict[str, list[Ping]] = {n: [] for n in names}
     alive = [True] * V
     end, k = 'max_time', 0
@@ -310,6 +319,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
         records = channel.deliver(k)
         th, tr = [math.nan] * V, [math.nan] * V
         acting = [False] * V
+        command = [np.full(4, np.nan)] * V
         packets = {}
         for i, (agent, vehicle) in enumerate(zip(agents, vehicles, strict=True)):
             if not alive[i]:
@@ -358,7 +368,9 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
                               rp.onboard_frame(k, k * vehicle.sim.dt, out.packet, budget,
                                                navigation=navigation)[0])
             vehicle.step(ref)
+            command[i] = vehicle.thrust
         theta.append(th)
+        thrust.append(command)
         track.append(tr)
         reacting.append(acting)
         silent = [i for i in range(V) if not alive[i]]
@@ -394,7 +406,8 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
     return TwinRun(np.arange(len(pos)) * dt, P, np.array(theta + pad).T,
                    np.array(track + pad).T, paths, end, k,
                    {n: p for n, p in pings.items() if p}, believed, believed_cov, events,
-                   np.array(reacting + [[False] * V]).T if layers else None)
+                   np.array(reacting + [[False] * V]).T if layers else None,
+                   np.array(thrust + [[np.full(4, np.nan)] * V]).transpose(1, 0, 2))
 
 
 def with_faults(mission: Mission, faults) -> Mission:

@@ -9,6 +9,7 @@ true state as before)::
       usbl: {position: [250, 250, 0], period: 10.0, noise: 0.005, max_range: 1000.0}
       sound_speed: 1500.0     # m/s the vehicles assume (comms.sound_speed is the water's)
       seabed: null            # depth of the seabed [m]; null = the bounds' deepest face
+      handover: 20.0          # s for a position correction to reach the odometry (0: at once)
       sensors:
         imu:   {rate: 10.0, heading_noise: 0.5, heading_bias: 1.0, heading_drift: 0.0,
                 gyro_noise: 0.002, gyro_bias: 0.0005, gyro_bias_tau: 300.0,
@@ -57,6 +58,10 @@ for survey-class AUVs; each figure sits within what the datasheet class named qu
   10 s, 0.5 % of the slant range per axis (such systems quote a few tenths of a percent to
   about 1 % of slant range), no fix beyond 1000 m.
 - ``sound_speed`` 1500 m/s, the nominal speed of sound in sea water.
+- ``handover`` 20 s: the filter hands each position correction (a fix, a range) to the
+  odometry the flying nodes read over this time constant instead of at once, so a 1 m
+  correction moves the controller's error by at most 5 mm a 0.1 s step
+  (:mod:`auv_nav.handover`).
 - ``fixes`` defaults to ``[usbl]`` (``ranging`` needs the acoustic channel); without the
   mission's bounds ``seabed`` stays None (no seabed within reach: the DVL water-tracks) and
   ``usbl.position`` defaults to the origin; with them (:meth:`NavigationSpec.from_mission`)
@@ -84,7 +89,7 @@ PREFIX = 'nav_'
 #: The position fixes a vehicle may fuse.
 FIXES = ('usbl', 'ranging')
 #: The block's top-level keys.
-KEYS = ('model', 'fixes', 'usbl', 'sound_speed', 'seabed', 'sensors')
+KEYS = ('model', 'fixes', 'usbl', 'sound_speed', 'seabed', 'handover', 'sensors')
 #: The sensors under ``sensors:``.
 SENSORS = ('imu', 'dvl', 'depth')
 
@@ -261,6 +266,9 @@ class NavigationSpec:
         Depth of the seabed [m], >= 0; None: no seabed within the DVL's reach.
     imu, dvl, depth : ImuSpec, DvlSpec, DepthSpec
         The sensors.
+    handover : float
+        Time constant over which a position correction of the filter reaches the published
+        odometry [s], >= 0 (0: at once).
 
     Raises
     ------
@@ -276,6 +284,7 @@ class NavigationSpec:
     imu: ImuSpec = field(default_factory=ImuSpec)
     dvl: DvlSpec = field(default_factory=DvlSpec)
     depth: DepthSpec = field(default_factory=DepthSpec)
+    handover: float = 20.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.model, NavModel):
@@ -295,7 +304,7 @@ class NavigationSpec:
             if not isinstance(getattr(self, name), kind):
                 raise ParameterError(f'navigation.{name}', f'must be a {kind.__name__}',
                                      getattr(self, name))
-        _check('navigation', self, positive=('sound_speed',))
+        _check('navigation', self, positive=('sound_speed',), non_negative=('handover',))
         if self.seabed is not None:
             _check('navigation', self, non_negative=('seabed',))
 
@@ -340,7 +349,7 @@ class NavigationSpec:
                 raise ParameterError('navigation.fixes', f'must be a list of fixes of '
                                      f'{list(FIXES)}', fixes)
             given['fixes'] = tuple(fixes)
-        for key in ('sound_speed', 'seabed'):
+        for key in ('sound_speed', 'seabed', 'handover'):
             if key in block:
                 given[key] = block[key]
         usbl = dict(_mapping(_block(block, 'usbl'), 'navigation.usbl',
@@ -424,13 +433,15 @@ class NavigationSpec:
         -------
         dict
             ``nav_model`` (str), ``nav_fixes`` (list of str), ``nav_sound_speed``,
-            ``nav_seabed`` (-1.0: None), ``nav_usbl_position`` (list of 3), ``nav_usbl_period``,
+            ``nav_seabed`` (-1.0: None), ``nav_handover``, ``nav_usbl_position`` (list of 3),
+            ``nav_usbl_period``,
             ... ``nav_imu_rate``, ... ``nav_dvl_rate``, ... ``nav_depth_noise`` (floats).
         """
         out: dict[str, Any] = {PREFIX + 'model': self.model.value,
                                PREFIX + 'fixes': list(self.fixes),
                                PREFIX + 'sound_speed': self.sound_speed,
-                               PREFIX + 'seabed': -1.0 if self.seabed is None else self.seabed}
+                               PREFIX + 'seabed': -1.0 if self.seabed is None else self.seabed,
+                               PREFIX + 'handover': self.handover}
         for name in ('usbl', *SENSORS):
             sub = getattr(self, name)
             for f in fields(sub):
@@ -458,8 +469,9 @@ class NavigationSpec:
             fixes = get('fixes')
             given['fixes'] = () if fixes is None else (
                 tuple(fixes) if isinstance(fixes, list | tuple) else fixes)
-        if PREFIX + 'sound_speed' in values:
-            given['sound_speed'] = get('sound_speed')
+        for key in ('sound_speed', 'handover'):
+            if PREFIX + key in values:
+                given[key] = get(key)
         if PREFIX + 'seabed' in values:
             seabed = get('seabed')
             given['seabed'] = None if _number(seabed) and seabed < 0 else seabed
@@ -521,7 +533,9 @@ def parameter_table() -> dict[str, Param]:
     described = {PREFIX + 'model': 'navigation model: truth (odom is the truth) or ins-dvl',
                  PREFIX + 'fixes': 'position fixes fused: any of usbl, ranging',
                  PREFIX + 'sound_speed': 'speed of sound the vehicles assume [m/s]',
-                 PREFIX + 'seabed': 'seabed depth [m] (< 0: out of the DVL\'s reach)'}
+                 PREFIX + 'seabed': 'seabed depth [m] (< 0: out of the DVL\'s reach)',
+                 PREFIX + 'handover': 'time constant over which a position correction reaches '
+                                      'the odometry [s] (0: at once)'}
     out = {}
     for name, default in defaults.items():
         if name not in described:

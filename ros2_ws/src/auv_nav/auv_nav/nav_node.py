@@ -5,8 +5,9 @@ Step k waits for the sensor messages due at k by the schedule of the navigation 
 and at a USBL delivery step ``usbl/fix`` stamped with its measurement time t_k - L dt. It then
 converts them to readings (:mod:`auv_common.navreadings`), steps the filter
 (:class:`auv_nav.ekf.Navigator`) and publishes ``odom(t_k)`` (nav_msgs/Odometry, frame
-``map_ned``, child ``<ns>/base_link_frd``, pose and twist covariances from the filter), then
-waits for k + 1. Nothing is published before the readings of step 0 arrive. At ``lost_at`` it
+``map_ned``, child ``<ns>/base_link_frd``, pose and twist covariances from the filter; each
+position correction handed over in ``handover`` s, :mod:`auv_nav.handover`), then waits for
+k + 1. Nothing is published before the readings of step 0 arrive. At ``lost_at`` it
 publishes that step's odometry and stops, as the simulator does.
 
 Bad input (logged once per reason until valid input returns, :mod:`auv_common.badinput`): a
@@ -44,6 +45,7 @@ from auv_common.params import declare_parameters
 from auv_common.stamps import NS_PER_S, stamp_from_cdr, step_ns
 from auv_nav import config
 from auv_nav.ekf import Navigator, reading_is_finite
+from auv_nav.handover import Handover
 from auv_nav.schedule import SOURCES
 
 #: Variance written for roll and pitch, which a 4-DOF vehicle does not have [rad^2, rad^2/s^2].
@@ -112,6 +114,7 @@ class NavNode(Node):
         self.schedule = s = setup.schedule
         self.setup = setup
         self.nav = Navigator(setup.config)
+        self.handover = Handover(setup.handover, v['dt'])
         self.lost_ns = (int(round(v['lost_at'] * NS_PER_S)) if v['lost_at'] >= 0 else None)
         self.done = Future()
         self.exit_code = 0
@@ -194,7 +197,7 @@ class NavNode(Node):
                 self.bad.bad('readings', 'refused by the filter', 'the step goes on without '
                              'them', str(exc))
                 est = self.nav.step(k, Readings())
-            self._publish(est)
+            self._publish(self.handover(est))
             if est.stale != self._stale:
                 if est.stale:
                     self.get_logger().warning(f't={est.t_ns / 1e9:.1f} s: stale sensors '

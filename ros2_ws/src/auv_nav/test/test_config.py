@@ -23,16 +23,18 @@ def test_the_defaults_make_the_contracts_filter():
 
 
 def test_given_values_reach_the_filter():
-    c = from_parameters({'dt': 0.2, 'initial_pose': [1, 2, 3, 0.5], 'buffer_steps': 40,
-                         'fix_timeout': 5.0, 'nav_imu_rate': 5.0}).config
+    setup = from_parameters({'dt': 0.2, 'initial_pose': [1, 2, 3, 0.5], 'buffer_steps': 40,
+                             'fix_timeout': 5.0, 'nav_imu_rate': 5.0, 'nav_handover': 0.0})
+    c = setup.config
     assert c.dt == 0.2 and c.initial_pose == (1.0, 2.0, 3.0, 0.5)
     assert c.buffer_steps == 40 and c.fix_timeout == 5.0
+    assert setup.handover == 0.0 and from_parameters({}).handover == 20.0
 
 
 @pytest.mark.parametrize('key, value', [
     ('buffer_steps', 3), ('buffer_steps', -1), ('fix_timeout', math.inf),
     ('imu_config', [1] * 15), ('initial_sigma', [1.0, 1.0, -0.1, 0.02]),
-    ('nav_depth_rate', 4.0), ('nav_usbl_noise', -1.0), ('dt', 'fast'),
+    ('nav_depth_rate', 4.0), ('nav_usbl_noise', -1.0), ('dt', 'fast'), ('nav_handover', -2.0),
 ])
 def test_a_bad_value_is_refused_naming_its_parameter(key, value):
     with pytest.raises(ParameterError) as err:
