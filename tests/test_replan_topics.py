@@ -9,7 +9,8 @@ sphere by l_min, tells it in a path-change packet until auv1 reports the version
 rogue path-change packet with one log line; both processes publish the same bytes on
 ``reference`` and ``comms/tx``. A submersible crossing the path is tracked, re-planned around
 in space and time and passed beyond l_min. A box too narrow to pass makes the leader hold and
-say so.
+say so. A follower cut off by a comms fault before any path change reaches it clears
+the sphere on its own path with its own sonar, world model and re-planner.
 """
 
 from __future__ import annotations
@@ -254,4 +255,56 @@ def test_no_feasible_path_makes_the_leader_hold_and_say_so(processes, ros_contex
     # and it tries again at the next world-model update
     assert [k for k, _ in lead.events_named('decided')] == [PING_STEPS, k_hold]
     assert lead.proc.poll() is None and 'Traceback' not in lead.log()
+    stand.close()
+
+
+def test_a_follower_cut_off_before_any_path_change_clears_the_sphere_on_its_own(processes,
+                                                                            ros_context):
+    """auv1 alone: the test plays the leader's frames for three steps, then the channel's
+    verdicts of a comms fault (lost, reason 5) for every one after; the sphere sits on auv1's
+    own path. It never hears of a path change, so only its sonar, world model and layers
+    can keep it clear."""
+    from nav_msgs.msg import Path
+    from std_msgs.msg import UInt8MultiArray
+    from visualization_msgs.msg import MarkerArray
+
+    stand = Stand(ros_context, 'stand_in_cut', '/')
+    me = Leader(stand, processes, '/auv1')
+    obstacles = stand.pub(MarkerArray, '/obstacles', stand.qos.LATCHED)
+    auv0_path = stand.pub(Path, '/auv0/path', stand.qos.LATCHED)
+    assert all(stand.matched(p) for p in (*me.publishers, obstacles, auv0_path)), me.log()
+    obstacles.publish(obstacles_msg())
+    auv0_path.publish(path_msg(LINE, TIMES))
+    mine = [list(np.add(p, AUV1)) for p in LINE]
+    me.path.publish(path_msg(mine, TIMES))
+    target = TARGET + AUV1
+    cut_at, steps = 3, STEPS
+    pos, theta = np.array(mine[0]), -2.0
+    for k in range(steps):
+        if 0 < k <= cut_at:
+            payload = PACKET.pack(0, 0, k - 1, theta, 10000, *(pos - AUV1))
+            data = HEADER.pack(k) + RECORD.pack(PACKET_V, 0, k - 1, k, 0, 0,
+                                                len(payload)) + payload
+            me.rx.publish(UInt8MultiArray(data=data))
+        elif k > cut_at:                         # lost: a comms fault on the link
+            me.rx.publish(UInt8MultiArray(data=HEADER.pack(k) + RECORD.pack(
+                2, 0, k - 1, k, 0, 5, 0)))
+        if k % PING_STEPS == 0:
+            me.sonar.publish(cloud(k * DT_NS, seen(pos, target), frame='auv1/sonar'))
+        me.odom.publish(odom_msg(k * DT_NS, pos))
+        assert stand.until(lambda k=k: k * DT_NS in me.refs, 10.0), (k, me.log()[-3000:])
+        point = me.refs[k * DT_NS].points[0]
+        p = point.transforms[0].translation
+        pos = np.array([p.x, p.y, p.z])
+        theta = point.time_from_start.sec + point.time_from_start.nanosec * 1e-9
+    ref = {s // DT_NS: np.array([(t := m.points[0].transforms[0].translation).x, t.y, t.z])
+           for s, m in me.refs.items()}
+    # the control: its path as planned runs through the sphere
+    assert np.hypot(*(target - mine[0])[1:]) < RADIUS
+    clearance = min(np.linalg.norm(p - target) - RADIUS for p in ref.values())
+    assert clearance >= L_MIN, (clearance, me.events_named('decided'))
+    assert max(p[0] for p in ref.values()) > target[0] + 10.0          # and went past it
+    decided = me.events_named('decided')
+    assert decided and all(k > cut_at for k, _ in decided), decided
+    assert me.proc.poll() is None and 'Traceback' not in me.log()
     stand.close()
