@@ -1,12 +1,14 @@
 """Navigation without GPS through the real graph: one short flight of a small navigation
 mission (``tests/data/nav-short.yaml``: two vehicles, USBL fixes and acoustic ranging),
-recorded, flown twice with the same seed.
+recorded, flown twice with the same seed, the second time beside a rogue publisher of auv0's
+sensor topics.
 
 The vehicles fly on their filters' estimates: the belief and the truth differ, the flying
 nodes still read only the belief (the running graph is asked who reads the truth), the
 sensors speak on their schedules, a USBL fix arrives late by the longest travel time and is
 stamped with its measurement time, every vehicle ranges on the frames it hears, and the same
-seed gives the same bytes.
+seed gives the same bytes beside rogue sensor messages (stamped off the schedule, absurd,
+cut short), which are ignored and logged a few times for hundreds.
 """
 
 from __future__ import annotations
@@ -43,18 +45,72 @@ def fly(bag: Path) -> dict:
     return json.loads(out.stdout)
 
 
+def fly_beside_rogues(bag: Path) -> tuple[dict, str, set[bytes]]:
+    """:func:`fly` with a rogue publisher on auv0's sensor topics the whole time: every 20 ms
+    of wall time an absurd IMU reading, a DVL reading and a depth message cut short, each
+    stamped between two steps. Returns the summary, the run's stderr and the rogue messages'
+    bytes."""
+    import time
+
+    from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStamped
+    from rclpy.serialization import serialize_message
+    from rostools import ros_session
+    from sensor_msgs.msg import Imu
+
+    from auv_common import qos
+
+    sent: set[bytes] = set()
+    with ros_session() as (rclpy, ctx):
+        node = rclpy.create_node('rogue_sensors', context=ctx)
+        imu = node.create_publisher(Imu, '/auv0/imu', qos.LOCKSTEP)
+        dvl = node.create_publisher(TwistWithCovarianceStamped, '/auv0/dvl', qos.LOCKSTEP)
+        depth = node.create_publisher(PoseWithCovarianceStamped, '/auv0/depth', qos.LOCKSTEP)
+        proc = subprocess.Popen(
+            [str(BIN / 'auv-mission'), str(MISSION), '--until', str(UNTIL), '--bag', str(bag),
+             '--json', '--vehicles-per-process', '2'],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        j = 0
+        try:
+            while proc.poll() is None and j < 5000:
+                t = divmod(j * 100_000_000 + 50_000_000, 1_000_000_000)  # between two steps
+                a, v, d = Imu(), TwistWithCovarianceStamped(), PoseWithCovarianceStamped()
+                a.header.stamp.sec, a.header.stamp.nanosec = t
+                v.header.stamp.sec, v.header.stamp.nanosec = t
+                d.header.stamp.sec, d.header.stamp.nanosec = t
+                a.linear_acceleration.x = 1e6
+                v.twist.twist.linear.x = 1e6
+                cut = serialize_message(d)[:28]     # whole words: the middleware pads
+                for pub, msg in ((imu, a), (dvl, v)):
+                    pub.publish(msg)
+                    sent.add(serialize_message(msg))
+                depth.publish(cut)
+                sent.add(cut)
+                j += 1
+                time.sleep(0.02)
+            out, err = proc.communicate(timeout=300)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate()
+            node.destroy_node()
+    assert proc.returncode == 0, err[-2000:]
+    return json.loads(out), err, sent
+
+
 @pytest.fixture(scope='module')
 def flights(tmp_path_factory):
     root = tmp_path_factory.mktemp('navigation')
-    first, second = fly(root / 'a'), fly(root / 'b')
-    return (first, bag_messages(root / 'a')), (second, bag_messages(root / 'b'))
+    first = fly(root / 'a')
+    second, err, rogues = fly_beside_rogues(root / 'b')
+    return ((first, bag_messages(root / 'a')), (second, bag_messages(root / 'b')),
+            (root / 'b', err, rogues))
 
 
 @pytest.mark.ros
 def test_the_vehicles_fly_on_an_estimate_that_is_not_the_truth(flights):
     from auv_common import cdr
 
-    (summary, recorded), _ = flights
+    (summary, recorded), _, _ = flights
     assert summary['outcome'] == 'partial' and summary['steps'] == STEPS
     for v in summary['vehicles']:
         n, nav = v['name'], v['navigation']
@@ -70,7 +126,7 @@ def test_the_vehicles_fly_on_an_estimate_that_is_not_the_truth(flights):
 
 @pytest.mark.ros
 def test_nothing_that_flies_a_vehicle_reads_its_truth(flights):
-    (summary, _), _ = flights
+    (summary, _), _, _ = flights
     readers = set(summary['truth_readers'])
     assert readers <= {'/comms', '/recorder', '/mission_monitor'}, readers
     assert '/comms' in readers                       # the channel's physics
@@ -83,7 +139,7 @@ def test_the_sensors_speak_on_their_schedules_and_a_fix_arrives_late(flights):
     from rosbags.typesys import Stores, get_typestore
 
     store = get_typestore(Stores.ROS2_JAZZY)
-    (summary, recorded), _ = flights
+    (summary, recorded), _, _ = flights
     for v in summary['vehicles']:
         n = v['name']
         assert len(recorded[f'/{n}/imu']) == STEPS                  # 10 Hz: every step
@@ -110,7 +166,7 @@ def test_every_vehicle_ranges_on_the_frames_it_hears(flights):
     from auv_common import cdr
 
     store = get_typestore(Stores.ROS2_JAZZY)
-    (summary, recorded), _ = flights
+    (summary, recorded), _, _ = flights
     names = [v['name'] for v in summary['vehicles']]
     truth = {n: {round(t_ns / 1e8): np.array(p[:3]) for t_ns, p in
                  map(cdr.odometry_pose, recorded[f'/{n}/ground_truth/odom'])} for n in names}
@@ -133,10 +189,24 @@ def test_every_vehicle_ranges_on_the_frames_it_hears(flights):
 
 
 @pytest.mark.ros
-def test_the_same_seed_gives_the_same_bytes_with_navigation(flights):
-    (a, first), (b, second) = flights
+def test_the_same_seed_gives_the_same_bytes_beside_rogue_sensor_messages(flights):
+    (a, first), (b, second), (bag, err, rogues) = flights
     names = [v['name'] for v in a['vehicles']]
+    # the control: the rogue messages reached the graph (the recorder has them)
+    recorded = [m for t in ('imu', 'dvl', 'depth') for m in second[f'/auv0/{t}'] if m in rogues]
+    assert len(recorded) > 30, len(recorded)
     for n in names:
         for topic in LOCKSTEP:
-            assert first[f'/{n}/{topic}'] == second[f'/{n}/{topic}'], (n, topic)
+            kept = [m for m in second[f'/{n}/{topic}'] if m not in rogues]
+            assert first[f'/{n}/{topic}'] == kept, (n, topic)
     assert [v['navigation'] for v in a['vehicles']] == [v['navigation'] for v in b['vehicles']]
+    assert b['steps'] == a['steps'] == STEPS
+    # answered as auv-nav's "Bad input" table says (ignored, the step waits for the real
+    # one), and logged with the back-off of a reason that keeps coming back: a few lines for
+    # hundreds of rogue messages
+    log = (bag.parent / f'.{bag.name}.logs' / 'auv0+auv1_vehicle.log').read_text()
+    assert len(rogues) > 100
+    for sensor in ('imu', 'dvl', 'depth'):
+        warned = log.count(f'[auv0.nav]: {sensor}: stamp off its schedule')
+        assert 1 <= warned <= 6, (sensor, warned)
+    assert 'Traceback' not in err and 'Traceback' not in log

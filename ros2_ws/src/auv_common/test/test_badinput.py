@@ -64,3 +64,23 @@ def test_a_long_detail_is_cut():
     log.bad('path', 'not finite', 'ignored', 'x' * 1000)
     assert f'({"x" * (DETAIL_LIMIT - 3)}...); ignored' in warn[0]
     assert len(warn[0]) < DETAIL_LIMIT + 100
+
+
+def test_a_reason_that_keeps_coming_back_backs_off_to_powers_of_ten():
+    log, warn, info = make()
+    for _ in range(250):                          # a rogue message between every two real ones
+        log.bad('imu', 'stamp off its schedule', 'ignored')
+        log.valid('imu')
+    bursts = [1, 2, 3, 10, 100]
+    assert len(warn) == len(info) == len(bursts)
+    assert warn[:3] == ['imu: stamp off its schedule; ignored (logged once until imu is valid '
+                        'again)'] * 3
+    assert warn[3].endswith('(logged once until imu is valid again; burst 10 of it, the next '
+                            'logged is the 100th)')
+    assert 'burst 100 of it, the next logged is the 1000th' in warn[4]
+    assert all(line == 'imu valid again after 1 bad message (stamp off its schedule: 1)'
+               for line in info)
+    assert log.total == {'imu': 250}
+    # another reason on the same input starts its own count
+    log.bad('imu', 'non-finite value', 'ignored')
+    assert len(warn) == 6 and warn[-1].startswith('imu: non-finite value; ignored')
