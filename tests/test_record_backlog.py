@@ -122,3 +122,44 @@ def test_a_custom_data_entry_that_is_not_key_value_exits_2_in_one_line(tmp_path,
     assert p.returncode == 2 and len(lines) == 1 and 'Traceback' not in p.stderr, p.stderr
     assert 'custom_data' in lines[0] and pair in lines[0]
     assert not (tmp_path / 'bag').exists()
+
+
+def test_messages_a_stopped_recorder_never_gets_are_reported_lost(processes, ros_context,
+                                                                  tmp_path):
+    """A publisher keeping only its last message (keep-last 1) sends 5000 while the recorder
+    is stopped (SIGSTOP): far more than the transport holds for a stopped reader, so the
+    middleware cannot give it the overwritten ones, and the recorder says how many were lost,
+    once in its log, and exactly in its closing lines."""
+    from nav_msgs.msg import Odometry
+    from rclpy.duration import Duration
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    bag = tmp_path / 'bag'
+    rec = processes.start('auv-record', '-o', str(bag), '--exclude',
+                          '^/(rosout|parameter_events)$')
+    rclpy, ctx = ros_context
+    node = rclpy.create_node('lossy', context=ctx)
+    pub = node.create_publisher(Odometry, '/lossy/odom',
+                                QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+    wait_until(lambda: pub.get_subscription_count() > 0, 60, 'the recorder to subscribe', rec)
+    msg = Odometry()
+    pub.publish(msg)
+    assert pub.wait_for_all_acked(Duration(seconds=30))
+    rec.send_signal(signal.SIGSTOP)
+    try:
+        for i in range(1, 5001):
+            msg.header.stamp.sec = i
+            pub.publish(msg)
+    finally:
+        rec.send_signal(signal.SIGCONT)
+    assert pub.wait_for_all_acked(Duration(seconds=30))
+    wait_until(lambda: 'message(s) lost' in processes.log('auv-record'), 30,
+               'the loss to be reported', rec)
+    rec.send_signal(signal.SIGINT)
+    assert rec.wait(60) == 130
+    node.destroy_node()
+    log = processes.log('auv-record')
+    assert log.count('/lossy/odom: ') == 1 and 'message(s) lost before they reached us' in log
+    kept = mcap_counts(bag)['/lossy/odom']
+    assert kept < 5001                              # the control: some were lost indeed
+    assert f'{5001 - kept} messages lost before they reached the recorder, on 1 topics' in log, log

@@ -7,17 +7,21 @@ later are found too. A topic is taken once it has a publisher (its QoS decides o
 watcher hands a :class:`FoundTopic` to the tool's ``found`` callback, which returns the
 function the raw bytes go to (or raises :class:`TopicSkipped` to leave the topic alone), and
 subscribes to it raw with QoS adapted to the publishers: reliable only if every publisher is,
-transient-local only if every one is, keep-last ``depth``.
+transient-local only if every one is, keep-last ``depth``. Messages the middleware reports
+lost on the way (the publisher's history overwritten before this reader had them) are
+counted per topic in :attr:`TopicWatcher.lost` and logged once per topic.
 """
 
 from __future__ import annotations
 
+import functools
 import importlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
@@ -96,6 +100,8 @@ class TopicWatcher:
         self.verb = verb  # for the log: 'recording /x [pkg/msg/T]', 'not recording /y: why'
         self.subscriptions: dict[str, Subscription] = {}
         self.skipped: set[str] = set()
+        #: Messages the middleware reported lost before they reached us, per topic.
+        self.lost: dict[str, int] = {}
         # made once: rclpy builds a logger object per get_logger() call, and on a loaded machine
         # that was a third of what taking one topic cost (a 50-vehicle graph has ~450 topics)
         self.logger = node.get_logger()
@@ -144,10 +150,20 @@ class TopicWatcher:
         except TopicSkipped as exc:
             return self.skip(topic, str(exc))
         qos = ros_qos(all_reliable(profiles, default=False), all_latched(profiles), self.depth)
-        self.subscriptions[topic] = self.node.create_subscription(cls, topic, callback, qos,
-                                                                  raw=True)
+        events = SubscriptionEventCallbacks(message_lost=functools.partial(self._lost, topic))
+        self.subscriptions[topic] = self.node.create_subscription(
+            cls, topic, callback, qos, raw=True, event_callbacks=events)
         self.logger.info(f'{self.verb} {topic} [{types[0]}]')
         return None
+
+    def _lost(self, topic: str, status) -> None:
+        # rmw's message-lost status: total_count since the subscription was made
+        first = topic not in self.lost
+        self.lost[topic] = int(status.total_count)
+        if first:
+            self.logger.warning(f'{topic}: {status.total_count} message(s) lost before they '
+                                f'reached us (the publisher\'s history was overwritten); '
+                                f'counted, logged once per topic')
 
     def skip(self, topic: str, why: str) -> None:
         """Never take ``topic`` again; log a warning with ``why``."""

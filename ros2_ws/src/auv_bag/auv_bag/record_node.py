@@ -247,6 +247,11 @@ class Recorder(Node):
                     print(f'{PROG}: {meta["message_count"]} messages on {len(writer.topics)} '
                           f'topics written to {writer.path}'
                           + (f' ({files} files)' if files > 1 else ''), file=sys.stderr)
+                lost = self.watcher.lost
+                if lost:
+                    print(f'{PROG}: {sum(lost.values())} messages lost before they reached '
+                          f'the recorder, on {len(lost)} topics (most: '
+                          f'{max(lost, key=lambda t: lost[t])})', file=sys.stderr)
         super().destroy_node()
 
 
