@@ -46,8 +46,8 @@ def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
             assert 0.0 <= v['consistency'] <= 1.0
     # published at once, a fix moves the belief by its whole correction; handed over, by
     # a fraction of it a step
-    assert (min(v['control_step_max_m'] for v in rows['at-once']['vehicles'])
-            > 4 * max(v['control_step_max_m'] for v in rows['usbl+ranging']['vehicles']))
+    assert (min(v['control_step_max_m'] for v in rows['usbl+ranging']['vehicles'])
+            > 4 * max(v['control_step_max_m'] for v in rows['handover']['vehicles']))
     assert (max(v['control_step_rms_m'] for v in rows['truth']['vehicles'])
             < min(v['control_step_rms_m'] for v in rows['dead-reckoning']['vehicles']))
     for config in navigation.CONFIGS:

@@ -6,7 +6,7 @@ out (built field by field here), for a vehicle running at 1 m/s along x from 1 m
 where the node believes it was launched, and checks that nothing is published before the
 readings of step 0, that every step is answered once with ``odom(t_k)`` in the documented
 frames with filled covariances, that a late fix pulls the estimate onto the truth at its
-delivery step (``nav_handover`` 0: the filter's estimate as it is, auv_nav.handover), that a
+delivery step (``nav_handover`` 0, the default: the filter's estimate as it is), that a
 message stamped off the schedule is ignored (the step waits for the real one), that a
 non-finite reading is ignored for its step with one log line, and that the node stops after
 the step of ``lost_at``.

@@ -12,9 +12,10 @@ graph runs) under one navigation configuration at one acoustic dropout and one s
   (``vehicles[].fixes: [ranging]``): what the ranges give a vehicle out of the station's
   service;
 - ``usbl+ranging``: both kinds of fix on every vehicle;
-- ``at-once``: ``usbl+ranging`` with ``handover: 0``, each correction published the step it
-  is made: the control for the hand-over (:mod:`auv_nav.handover`), which shows that it is
-  what keeps a fix from jolting the controller.
+- ``handover``: ``usbl+ranging`` with ``handover: 20`` (:mod:`auv_nav.handover`), each
+  position correction handed to the odometry over 20 s instead of at once: beside
+  ``usbl+ranging`` it shows what the hand-over does to the control-input step, the thrust step
+  and the navigation error.
 
 The dropout (``comms.dropout``) applies to the channel and to the USBL fixes alike. Per run and
 vehicle (:mod:`auv_viz.navmetrics`): navigation error RMS and maximum, drift (final error over
@@ -64,7 +65,7 @@ from auv_viz import metrics, navmetrics
 SUITE = 'navigation'
 DEFAULT_MISSIONS = ('paper-rich-same-source-ins', 'paper-rich-different-sources-ins')
 #: The configurations, in the order they fly and print.
-CONFIGS = ('truth', 'dead-reckoning', 'usbl', 'followers-ranging', 'usbl+ranging', 'at-once')
+CONFIGS = ('truth', 'dead-reckoning', 'usbl', 'followers-ranging', 'usbl+ranging', 'handover')
 DEFAULT_DROPOUTS = (0.0, 0.3)
 #: Distance between two samples of the error profile [m].
 PROFILE_STEP_M = 10.0
@@ -118,8 +119,8 @@ def configure(mission, config: str, dropout: float):
         nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl',))
     elif config == 'usbl+ranging':
         nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl', 'ranging'))
-    elif config == 'at-once':
-        nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl', 'ranging'), handover=0.0)
+    elif config == 'handover':
+        nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl', 'ranging'), handover=20.0)
     elif config == 'followers-ranging':
         # the leader on USBL fixes, the followers on acoustic ranges alone
         nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl',))

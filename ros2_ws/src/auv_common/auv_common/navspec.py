@@ -9,7 +9,7 @@ true state as before)::
       usbl: {position: [250, 250, 0], period: 10.0, noise: 0.005, max_range: 1000.0}
       sound_speed: 1500.0     # m/s the vehicles assume (comms.sound_speed is the water's)
       seabed: null            # depth of the seabed [m]; null = the bounds' deepest face
-      handover: 20.0          # s for a position correction to reach the odometry (0: at once)
+      handover: 0.0           # s for a position correction to reach the odometry (0: at once)
       sensors:
         imu:   {rate: 10.0, heading_noise: 0.5, heading_bias: 1.0, heading_drift: 0.0,
                 gyro_noise: 0.002, gyro_bias: 0.0005, gyro_bias_tau: 300.0,
@@ -58,10 +58,12 @@ for survey-class AUVs; each figure sits within what the datasheet class named qu
   10 s, 0.5 % of the slant range per axis (such systems quote a few tenths of a percent to
   about 1 % of slant range), no fix beyond 1000 m.
 - ``sound_speed`` 1500 m/s, the nominal speed of sound in sea water.
-- ``handover`` 20 s: the filter hands each position correction (a fix, a range) to the
-  odometry the flying nodes read over this time constant instead of at once, so a 1 m
-  correction moves the controller's error by at most 5 mm a 0.1 s step
-  (:mod:`auv_nav.handover`).
+- ``handover`` 0 s: each position correction (a fix, a range) reaches the odometry the
+  flying nodes read the step it is made. A time constant > 0 hands it over gradually
+  (:mod:`auv_nav.handover`): a 1 m correction then moves the controller's position error by
+  at most 1 m x dt / handover a step. It is off by default because on the rich missions it
+  leaves the thrust's step-to-step change as it was (that is the velocity estimate's noise,
+  not the fixes) and makes followers on ranges alone drift (docs/bench-navigation.md).
 - ``fixes`` defaults to ``[usbl]`` (``ranging`` needs the acoustic channel); without the
   mission's bounds ``seabed`` stays None (no seabed within reach: the DVL water-tracks) and
   ``usbl.position`` defaults to the origin; with them (:meth:`NavigationSpec.from_mission`)
@@ -284,7 +286,7 @@ class NavigationSpec:
     imu: ImuSpec = field(default_factory=ImuSpec)
     dvl: DvlSpec = field(default_factory=DvlSpec)
     depth: DepthSpec = field(default_factory=DepthSpec)
-    handover: float = 20.0
+    handover: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.model, NavModel):

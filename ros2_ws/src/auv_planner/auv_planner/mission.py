@@ -76,7 +76,7 @@ Schema (every key below; unknown keys are errors, like scenario files)::
                                      # position defaults to the centre of the bounds' top face
       sound_speed: 1500.0            # m/s the vehicles assume (comms.sound_speed: the water's)
       seabed: null                   # seabed depth, m (null: the bounds' deepest face)
-      handover: 20.0                 # s over which a fix's correction reaches odom (0: at once)
+      handover: 0.0                  # s over which a fix's correction reaches odom (0: at once)
       sensors:                       # every key optional (auv_common.navspec: every key, its
         imu: {rate: 10.0, heading_noise: 0.5}   # default, unit and source); rates in Hz,
         dvl: {rate: 5.0, bottom_range: 90.0}    # a whole number of steps apart
