@@ -6,7 +6,7 @@ and at a USBL delivery step ``usbl/fix`` stamped with its measurement time t_k -
 converts them to readings (:mod:`auv_common.navreadings`), steps the filter
 (:class:`auv_nav.ekf.Navigator`) and publishes ``odom(t_k)`` (nav_msgs/Odometry, frame
 ``map_ned``, child ``<ns>/base_link_frd``, pose and twist covariances from the filter; each
-position correction handed over in ``handover`` s, :mod:`auv_nav.handover`), then waits for
+position correction handed over in ``nav_handover`` s, :mod:`auv_nav.handover`), then waits for
 k + 1. Nothing is published before the readings of step 0 arrive. At ``lost_at`` it
 publishes that step's odometry and stops, as the simulator does.
 
