@@ -3,9 +3,8 @@
 ``LOCKSTEP``: reliable, transient-local, keep-last 1000: a node that joins late still
 receives what was said before it came, so start-up order never loses a step; and a reader
 that falls behind (the recorder, on a loaded host) is sent again what the transport dropped
-for as long as the writer still holds it. At 100 a 10-vehicle recording beside four busy
-loops lost 187 and 241 steps in two of four flights; at 1000, none in four. The cost is
-memory: about 1 MB per writer at full history (a 10-vehicle graph, 100 writers: ~94 MB).
+for as long as the writer still holds it, 100 s of simulated time at 10 Hz. The cost is
+memory: about 1 MB per writer at full history.
 ``LATCHED``: the same with
 depth 1, for what is said once (paths, obstacles). The clock's publisher keeps a long history so
 a recorder that subscribes a moment after the clock started still gets every tick.
