@@ -4,10 +4,9 @@
 receives what was said before it came, so start-up order never loses a step; and a reader
 that falls behind (the recorder, on a loaded host) is sent again what the transport dropped
 for as long as the writer still holds it, 100 s of simulated time at 10 Hz. The cost is
-memory: about 1 MB per writer at full history.
-``LATCHED``: the same with
-depth 1, for what is said once (paths, obstacles). The clock's publisher keeps a long history so
-a recorder that subscribes a moment after the clock started still gets every tick.
+memory: about 1 MB per writer at full history. ``LATCHED``: the same with depth 1, for what
+is said once (paths, obstacles). The clock's publisher keeps a long history so a recorder that
+subscribes a moment after the clock started still gets every tick.
 """
 
 from __future__ import annotations
