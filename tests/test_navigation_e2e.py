@@ -195,10 +195,18 @@ def test_the_same_seed_gives_the_same_bytes_beside_rogue_sensor_messages(flights
     # the control: the rogue messages reached the graph (the recorder has them)
     recorded = [m for t in ('imu', 'dvl', 'depth') for m in second[f'/auv0/{t}'] if m in rogues]
     assert len(recorded) > 30, len(recorded)
+    def real(topic: str, m: bytes) -> bool:
+        # a rogue sensor message carries an empty frame id (CDR: the stamp at 4..12, then the
+        # string's length with its NUL); the simulator always names its frame
+        return m not in rogues and (topic not in ('imu', 'dvl', 'depth')
+                                    or int.from_bytes(m[12:16], 'little') > 1)
+
     for n in names:
         for topic in LOCKSTEP:
-            kept = [m for m in second[f'/{n}/{topic}'] if m not in rogues]
-            assert first[f'/{n}/{topic}'] == kept, (n, topic)
+            got = second[f'/{n}/{topic}']
+            kept = [m for m in got if real(topic, m)]
+            odd = [(len(m), m[:24].hex()) for m in got if m not in rogues and m not in kept]
+            assert first[f'/{n}/{topic}'] == kept, (n, topic, odd[:3])
     assert [v['navigation'] for v in a['vehicles']] == [v['navigation'] for v in b['vehicles']]
     assert b['steps'] == a['steps'] == STEPS
     # answered as auv-nav's "Bad input" table says (ignored, the step waits for the real

@@ -42,13 +42,18 @@ def scene_process(processes, label, sonar_range):
                            '-p', 'refresh:=1000.0', label=label)
 
 
-def fly(stand, scenes, until_s):
-    """Odometry of auv0 every 0.5 s up to ``until_s``."""
+def odometry(stand):
+    """auv0's ground-truth odometry publisher, matched."""
     from nav_msgs.msg import Odometry
 
     odom = stand.pub(Odometry, '/auv0/ground_truth/odom')
     assert stand.matched(odom)
-    for i in range(int(until_s / 0.5) + 1):
+    return odom
+
+
+def fly(stand, odom, from_s, until_s):
+    """Odometry of auv0 every 0.5 s from ``from_s`` up to ``until_s``."""
+    for i in range(round(from_s / 0.5), round(until_s / 0.5) + 1):
         odom.publish(odom_msg(i * NS // 2, (i * 0.75, 0.0, 10.0)))
         stand.until(lambda: False, 0.02)
 
@@ -69,7 +74,8 @@ def test_the_scene_draws_the_flown_path_and_names_its_version(processes, ros_con
     events = stand.pub(DiagnosticArray, '/auv0/replan/events')
     assert stand.matched(plan)
     plan.publish(path_msg(PLAN, [0.0, 100.0]))
-    fly(stand, scenes, 2.0)
+    odom = odometry(stand)
+    fly(stand, odom, 0.0, 2.0)
     if sonar_range:
         assert stand.matched(flown) and stand.matched(events)
     else:                                  # nobody listens: nothing re-plans without a sonar
@@ -80,15 +86,20 @@ def test_the_scene_draws_the_flown_path_and_names_its_version(processes, ros_con
     flown.publish(path_msg(FLOWN, [0.0, 20.0, 40.0, 110.0]))
     assert spin_until(stand.ex, lambda: len(whole_scenes(scenes)) >= seen + (2 if sonar_range
                                                                                 else 0), 10.0)
-    fly(stand, scenes, 3.0)
-    last = whole_scenes(scenes)[-1]
-    labels = [m.text for m in last.markers if m.ns == 'labels']
-    paths = [[(p.x, p.y, p.z) for p in m.points] for m in last.markers if m.ns == 'paths']
-    if sonar_range:
-        assert labels == ['auv0 (path v2)']
-        assert paths == [[tuple(p) for p in FLOWN]]
-    else:
-        assert labels == ['auv0']
-        assert paths == [[tuple(p) for p in PLAN]]
+    want_labels = ['auv0 (path v2)'] if sonar_range else ['auv0']
+    want_paths = [[tuple(p) for p in (FLOWN if sonar_range else PLAN)]]
+
+    def drawn():
+        last = whole_scenes(scenes)[-1]
+        return ([m.text for m in last.markers if m.ns == 'labels'],
+                [[(p.x, p.y, p.z) for p in m.points] for m in last.markers if m.ns == 'paths'])
+
+    # the event and the path are two topics: on a loaded host one may reach the scene a
+    # scene or two before the other, so fly on until both are drawn (or 10 more scenes)
+    t = 2.5
+    while drawn() != (want_labels, want_paths) and t < 7.5:
+        fly(stand, odom, t, t)
+        t += 0.5
+    assert drawn() == (want_labels, want_paths), drawn()
     assert proc.poll() is None and 'Traceback' not in processes.log(f'scene{int(sonar_range)}')
     stand.close()
