@@ -59,7 +59,7 @@ from auv_planner.cost import CostConfig, PathCost
 from auv_planner.encoding import Encoding, make_encoder
 from auv_planner.errors import PlannerConfigError
 from auv_planner.optimizers import Algorithm, call, is_registered, registered_names, resolve
-from auv_planner.polyline import resample
+from auv_planner.polyline import resample, resample_batch
 
 # A re-plan's bytes must not depend on the BLAS thread count (the cost's matrix products sum
 # in another order on more threads), for the reason auv_planner.planner gives.
@@ -338,16 +338,7 @@ class SpaceTimeCost:
         fractions of their arc length, from the anchor (0 without one)."""
         if self.anchor is None:
             return np.zeros(len(w))
-        seg = np.linalg.norm(np.diff(w, axis=1), axis=-1)                 # (S, M-1)
-        cum = np.concatenate([np.zeros((len(w), 1)), np.cumsum(seg, axis=1)], axis=1)
-        q = np.linspace(0.0, 1.0, len(self.anchor))
-        arc = q[None, :] * cum[:, -1:]                                     # (S, Q)
-        idx = np.clip((cum[:, None, 1:-1] <= arc[:, :, None]).sum(axis=2), 0, w.shape[1] - 2)
-        rows = np.arange(len(w))[:, None]
-        a, b = w[rows, idx], w[rows, idx + 1]                              # (S, Q, 3)
-        length = seg[rows, idx]
-        f = np.divide(arc - cum[rows, idx], length, out=np.zeros_like(arc), where=length > 0)
-        at = a + f[..., None] * (b - a)
+        at = resample_batch(w, len(self.anchor))
         return np.linalg.norm(at - self.anchor, axis=-1).mean(axis=1)
 
     def times(self, w: np.ndarray) -> np.ndarray:
