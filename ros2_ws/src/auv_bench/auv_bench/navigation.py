@@ -27,8 +27,10 @@ the CPU seconds, the **control-input step**: the RMS over steps of |e(k+1) - e(k
 position error the controller acts on (believed position less reference position; the
 reference comes from the smoothed paths at each step's theta, checked against the twin's own
 tracking error), which a fix published at once jolts by the whole correction; and the
-**thrust step**: the RMS over steps of the change of the force command |(dX, dY, dZ)|, which
-answers to every part of the belief the controller reads, its velocity included. Its target
+**thrust step**: the RMS over steps of the change of the force command |(dX, dY, dZ)|
+(:func:`auv_viz.metrics.thrust_step_rms`) over the formation figures' window (the start-up
+transient left out), which answers to every part of the belief the controller reads, its
+velocity included. Its target
 is the truth's of the same mission and dropout times ``TARGETS['thrust_step_ratio']``.
 
 Figures are medians over seeds with their range; a per-run figure over vehicles is the worst
@@ -221,16 +223,6 @@ def control_step_rms(believed: np.ndarray, ref: np.ndarray) -> tuple[float, floa
     return float(np.sqrt(np.mean(d ** 2))), float(d.max())
 
 
-def thrust_step_rms(thrust: np.ndarray | None) -> float:
-    """RMS over steps of |(dX, dY, dZ)| [N], the step-to-step change of a vehicle's force
-    command (``thrust`` (T, 4) [N, N, N, N m], NaN where it did not fly); NaN without two."""
-    if thrust is None:
-        return math.nan
-    d = np.linalg.norm(np.diff(np.asarray(thrust, float)[:, :3], axis=0), axis=1)
-    d = d[np.isfinite(d)]
-    return float(np.sqrt(np.mean(d ** 2))) if d.size else math.nan
-
-
 def measure(mission, run, *, cpu_s: float, ref: np.ndarray | None,
             goal_tolerance: float) -> dict[str, Any]:
     """The figures of one twin run (module docstring) as a JSON-ready dict.
@@ -259,6 +251,7 @@ def measure(mission, run, *, cpu_s: float, ref: np.ndarray | None,
     formed = metrics.formed_at(run.paths, names, offsets)
     start = min((f.at for f in mission.faults), default=formed)
     end = float(arrivals[0]) if np.isfinite(arrivals[0]) else float(t[-1])
+    counted = (t >= start) & (t <= end)           # the formation figures' window
     vehicles = []
     for k, n in enumerate(names):
         f = navmetrics.figures(pos[k], believed[k], cov[k])
@@ -273,8 +266,8 @@ def measure(mission, run, *, cpu_s: float, ref: np.ndarray | None,
             'final_error_m': (float(np.linalg.norm(last[-1] - goals[k])) if len(last)
                               else math.nan),
             'control_step_rms_m': step_rms, 'control_step_max_m': step_max,
-            'thrust_step_rms_n': thrust_step_rms(None if run.thrust is None
-                                                 else run.thrust[k]),
+            'thrust_step_rms_n': (metrics.thrust_step_rms(run.thrust[k][counted])
+                                  if run.thrust is not None else math.nan),
             'water_track_share': water_track_share(mission, pos[k]),
             'profile_m': error_profile(pos[k], err)})
     check = math.nan

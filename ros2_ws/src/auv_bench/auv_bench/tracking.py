@@ -263,17 +263,17 @@ def flight_figures(ref, flight: Flight, gains) -> dict[str, float]:
     """rms_position_m and rms_yaw_rad after the transient, reaching_time_s (with ``gains``'
     layer), thrust_step_rms_n: RMS of |(dX, dY, dZ)| from step to step after the transient."""
     from auv_sim.kinematics import wrap_angle
+    from auv_viz.metrics import thrust_step_rms
 
     t, pose, _, _ = ref
     after = t >= TRANSIENT_S
     err = flight.pose - pose
     err[:, 3] = wrap_angle(err[:, 3])
-    dtau = np.diff(flight.thrust[after[:-1], :3], axis=0)
     return {
         'rms_position_m': float(np.sqrt(np.mean(np.sum(err[after, :3] ** 2, axis=1)))),
         'rms_yaw_rad': float(np.sqrt(np.mean(err[after, 3] ** 2))),
         'reaching_time_s': reaching_time(t[:-1], flight.surface, gains.phi),
-        'thrust_step_rms_n': float(np.sqrt(np.mean(np.sum(dtau ** 2, axis=1)))),
+        'thrust_step_rms_n': thrust_step_rms(flight.thrust[after[:-1]]),
     }
 
 

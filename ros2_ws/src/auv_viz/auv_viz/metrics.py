@@ -136,6 +136,15 @@ def rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(x ** 2))) if x.size else float('nan')
 
 
+def thrust_step_rms(thrust: np.ndarray) -> float:
+    """RMS over steps of |(dX, dY, dZ)| [N], the step-to-step change of a force command
+    (``thrust`` (T, >= 3) [N, N, N, ...], its rows in step order; a step touching a NaN row,
+    a step the vehicle did not fly, is left out); NaN without two rows."""
+    d = np.diff(np.asarray(thrust, dtype=float)[:, :3], axis=0)
+    d = d[np.isfinite(d).all(axis=1)]
+    return float(np.sqrt(np.mean(np.sum(d ** 2, axis=1)))) if len(d) else float('nan')
+
+
 def sync_error_rms(theta: np.ndarray) -> float:
     """RMS over steps of the pairwise spread of the path parameters theta (V, T), seconds;
     pairs where one of the two has no theta (lost) are left out."""
