@@ -120,7 +120,7 @@ class _Vehicle:
         self.setup = None if nav is None else nav_config.from_parameters(nav)
         self.nav = None if self.setup is None else Navigator(self.setup.config)
         self.handover = (None if self.setup is None
-                         else Handover(self.setup.handover, self.setup.config.dt))
+                         else Handover(self.setup.spec.handover, self.setup.config.dt))
         self.ranging = self.setup is not None and self.setup.schedule.ranging
         self.believed_eta, self.believed_nu = self.sim.eta, self.sim.nu
         self.believed_cov: np.ndarray | None = None

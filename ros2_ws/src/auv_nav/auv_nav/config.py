@@ -76,11 +76,6 @@ class NavSetup:
     spec: NavigationSpec
     range_noise: tuple[float, float] = (0.5, 0.002)   # m, fraction of the range
 
-    @property
-    def handover(self) -> float:
-        """Time constant of the hand-over of position corrections [s] (auv_nav.handover)."""
-        return self.spec.handover
-
     def range_sigma(self, distance: float) -> float:
         """The standard deviation of an acoustic range of ``distance`` [m]."""
         floor, fraction = self.range_noise

@@ -114,7 +114,7 @@ class NavNode(Node):
         self.schedule = s = setup.schedule
         self.setup = setup
         self.nav = Navigator(setup.config)
-        self.handover = Handover(setup.handover, v['dt'])
+        self.handover = Handover(setup.spec.handover, v['dt'])
         self.lost_ns = (int(round(v['lost_at'] * NS_PER_S)) if v['lost_at'] >= 0 else None)
         self.done = Future()
         self.exit_code = 0

@@ -28,7 +28,8 @@ def test_given_values_reach_the_filter():
     c = setup.config
     assert c.dt == 0.2 and c.initial_pose == (1.0, 2.0, 3.0, 0.5)
     assert c.buffer_steps == 40 and c.fix_timeout == 5.0
-    assert setup.handover == 0.0 and from_parameters({'nav_handover': 20.0}).handover == 20.0
+    assert setup.spec.handover == 0.0
+    assert from_parameters({'nav_handover': 20.0}).spec.handover == 20.0
 
 
 @pytest.mark.parametrize('key, value', [
