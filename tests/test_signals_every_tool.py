@@ -74,7 +74,11 @@ def test_the_replay_ends_on_sigint(tmp_path):
 
 
 def test_a_campaign_ends_on_sigterm(tmp_path):
-    stand_in = ROOT / 'ros2_ws' / 'src' / 'auv_campaign' / 'test' / 'stand_in_mission.py'
+    # the stand-in through an executable wrapper: git keeps the script itself without the bit
+    script = ROOT / 'ros2_ws' / 'src' / 'auv_campaign' / 'test' / 'stand_in_mission.py'
+    stand_in = tmp_path / 'stand-in-auv-mission'
+    stand_in.write_text(f'#!/bin/sh\nexec {sys.executable} {script} "$@"\n')
+    stand_in.chmod(0o755)
     spec = tmp_path / 'c.yaml'
     spec.write_text('name: signals\nmissions: [paper-moderate-same-source]\n'
                     f'seeds: {list(range(1, 41))}\nuntil: 60\n')
@@ -84,3 +88,4 @@ def test_a_campaign_ends_on_sigterm(tmp_path):
                              '--workers', '1'], 'run', env=env)
     err = stop_by_signal(proc, signal.SIGTERM, seen)
     assert err.count('\n') < 40
+    assert 'FAILED' not in err and '0 of 40 runs finished' in err   # stopped in its first run
