@@ -54,8 +54,15 @@ def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
         assert all(v['thrust_step_rms_n'] > 0 for v in rows[config]['vehicles'])
     assert [c['config'] for c in r['cells']] == list(navigation.CONFIGS)
     assert {t['name'].split(':')[0] for t in r['targets']} == {
-        f'{MISSION} usbl+ranging dropout 0.3', f'{MISSION} dead-reckoning dropout 0.3'}
-    assert any('thrust step' in t['name'] for t in r['targets'])
+        f'{MISSION} usbl+ranging dropout 0.3', f'{MISSION} dead-reckoning dropout 0.3',
+        f'{MISSION} followers-ranging dropout 0.3'}
+    thrust = [t for t in r['targets'] if 'thrust step' in t['name']]
+    assert [t['name'].split('x ')[1].split(',')[0] for t in thrust] == [
+        "the truth's", "dead reckoning's (no fixes)"]   # the ideal, and the fixes' own share
+    cells = {c['config']: c for c in r['cells']}
+    assert thrust[1]['value'] == pytest.approx(
+        cells['usbl+ranging']['thrust_step_rms_n']['median']
+        / cells['dead-reckoning']['thrust_step_rms_n']['median'])
     assert (tmp_path / 'navigation_error.png').read_bytes()[:4] == b'\x89PNG'
     assert '[bench navigation] 6/6 ' in out.err
     assert f'| {MISSION} | usbl | 0.3 |' in out.out

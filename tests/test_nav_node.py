@@ -9,7 +9,9 @@ frames with filled covariances, that a late fix pulls the estimate onto the trut
 delivery step (``nav_handover`` 0, the default: the filter's estimate as it is), that a
 message stamped off the schedule is ignored (the step waits for the real one), that a
 non-finite reading is ignored for its step with one log line, and that the node stops after
-the step of ``lost_at``.
+the step of ``lost_at``. A second process, with ``ranging`` alone, takes ``usbl/range`` at the
+fix's delivery steps: a range pulls the estimate along the line of sight to the station, and
+a NaN one is ignored for its step with one log line.
 """
 
 from __future__ import annotations
@@ -167,4 +169,72 @@ def test_nav_node_steps_on_its_sensors_and_fuses_a_late_fix(processes, ros_conte
     assert len(lines(log(), 'dvl: non-finite value')) == 1
     assert 'imu valid again after 1 bad message' in log()
     assert 'dvl valid again after 1 bad message' in log()
+    stand.node.destroy_node()
+
+
+def test_nav_node_ranges_to_the_station_at_the_broadcasts_sending_time(processes,
+                                                                       ros_context):
+    from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStamped
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import Imu, PointCloud2, Range
+
+    from auv_common import convert
+    from auv_common.navreadings import RANGE_FIELDS
+
+    station = np.array([100.0, 0.0, 10.0])                    # straight ahead along x
+    lost_step = 25
+    stand = Stand(ros_context, 'stand_in_station', '/')
+    nav = processes.start('auv-nav', '--ros-args', '-r', '__ns:=/navrange',
+                          '-p', 'dt:=0.1', '-p', 'initial_pose:=[0.0, 0.0, 10.0, 0.0]',
+                          '-p', 'nav_model:=ins-dvl', '-p', 'nav_fixes:=[ranging]',
+                          '-p', 'nav_usbl_period:=1.0', '-p', 'nav_usbl_max_range:=300.0',
+                          '-p', 'nav_usbl_position:=[100.0, 0.0, 10.0]',
+                          '-p', 'nav_water_sound_speed:=1500.0',
+                          '-p', f'lost_at:={lost_step * 0.1}', label='nav')
+    pubs = {'imu': stand.pub(Imu, '/navrange/imu'),
+            'dvl': stand.pub(TwistWithCovarianceStamped, '/navrange/dvl'),
+            'depth': stand.pub(PoseWithCovarianceStamped, '/navrange/depth'),
+            'ranges': stand.pub(PointCloud2, '/navrange/nav/ranges'),
+            'station': stand.pub(Range, '/navrange/usbl/range')}
+    odom: dict[int, list] = {}
+    stand.sub(Odometry, '/navrange/odom', lambda m: odom.setdefault(stamp(m), []).append(m))
+    assert all(stand.matched(p) for p in pubs.values()), processes.log('nav')
+
+    def station_range(m, rho):
+        r = Range()
+        _header(r, m * DT_NS, 'navrange/base_link_frd')
+        r.max_range, r.range = 300.0, rho
+        return r
+
+    for k in range(lost_step + 1):
+        t = k * DT_NS
+        pubs['imu'].publish(imu(t))
+        if k % 2 == 0:
+            pubs['dvl'].publish(dvl(t))
+            pubs['depth'].publish(pose(t, [0.0, 0.0, 10.0], [-1.0, -1.0, 0.0025]))
+        if k >= 1:                                       # nothing heard from other vehicles
+            pubs['ranges'].publish(convert.cloud(t - DT_NS, 'map_ned', np.zeros((0, 8)),
+                                                 RANGE_FIELDS, double=True))
+        if k in FIX_AT:                                  # delivered 2 steps after sending
+            m = FIX_AT[k]
+            rho = float(np.linalg.norm(truth(m) - station)) if k == 12 else math.nan
+            pubs['station'].publish(station_range(m, rho))
+        assert stand.until(lambda t=t: t in odom, 10.0), (k, processes.log('nav')[-2000:])
+    nav.wait(timeout=20)
+    assert nav.returncode == 0, processes.log('nav')[-2000:]
+
+    def x_and_var(k):
+        m = odom[k * DT_NS][0]
+        return m.pose.pose.position.x, m.pose.covariance[0], m.pose.covariance[7]
+
+    # launched 1 m ahead of the belief; the range sent at step 10 and heard by step 12 (its
+    # sigma 0.5 m + 0.2 %) pulls the estimate towards the station's sphere along the line of
+    # sight (x), and leaves the across-track variance (y) as it was
+    (x11, xx11, yy11), (x12, xx12, yy12) = x_and_var(11), x_and_var(12)
+    e11, e12 = abs(x11 - truth(11)[0]), abs(x12 - truth(12)[0])
+    assert e11 > 0.9 and e12 < 0.5 * e11, (e11, e12)
+    assert xx12 < 0.5 * xx11 and yy12 == pytest.approx(yy11, rel=0.05)
+    # the NaN range of step 22 is logged once and that step still answered
+    assert len(lines(processes.log('nav'), 'station: not a distance')) == 1
+    assert sorted(odom) == [k * DT_NS for k in range(lost_step + 1)]
     stand.node.destroy_node()

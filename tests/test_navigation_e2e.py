@@ -6,7 +6,8 @@ sensor topics.
 The vehicles fly on their filters' estimates: the belief and the truth differ, the flying
 nodes still read only the belief (the running graph is asked who reads the truth), the
 sensors speak on their schedules, a USBL fix arrives late by the longest travel time and is
-stamped with its measurement time, every vehicle ranges on the frames it hears, and the same
+stamped with its measurement time, every vehicle ranges on the frames it hears and on the
+station's broadcasts, and the same
 seed gives the same bytes beside rogue sensor messages (stamped off the schedule, absurd,
 cut short), which are ignored and logged a few times for hundreds.
 """
@@ -31,8 +32,10 @@ DT = 0.1
 STEPS = round(UNTIL / DT) + 1
 FIX_PERIOD_S = 2.0            # navigation.usbl.period
 #: Topics of each vehicle that the lockstep decides, compared between two flights.
-LOCKSTEP = ('ground_truth/odom', 'odom', 'imu', 'dvl', 'depth', 'usbl/fix', 'nav/ranges',
-            'reference', 'thrust', 'comms/tx', 'comms/rx')
+LOCKSTEP = ('ground_truth/odom', 'odom', 'imu', 'dvl', 'depth', 'usbl/fix', 'usbl/range',
+            'nav/ranges', 'reference', 'thrust', 'comms/tx', 'comms/rx')
+#: The USBL station: the centre of the bounds' top face (navigation.usbl.position's default).
+STATION = (60.0, 60.0, 0.0)
 
 
 def fly(bag: Path) -> dict:
@@ -186,6 +189,32 @@ def test_every_vehicle_ranges_on_the_frames_it_hears(flights):
             d = float(np.linalg.norm(truth[other][round(sent)] - truth[n][round(sent)]))
             assert abs(rng - d) < 1e-5, (n, sent, rng, d)
             assert min(sx, sy, sz) > 0, (n, sent)
+
+
+@pytest.mark.ros
+def test_every_vehicle_ranges_on_the_stations_broadcasts(flights):
+    import numpy as np
+    from rosbags.typesys import Stores, get_typestore
+
+    from auv_common import cdr
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    (summary, recorded), _, _ = flights
+    for v in summary['vehicles']:
+        n = v['name']
+        truth = {round(t_ns / 1e8): np.array(p[:3]) for t_ns, p in
+                 map(cdr.odometry_pose, recorded[f'/{n}/ground_truth/odom'])}
+        ranges = [store.deserialize_cdr(d, 'sensor_msgs/msg/Range')
+                  for d in recorded[f'/{n}/usbl/range']]
+        # one per broadcast, delivered with the fix and stamped, as it is, at the sending time
+        stamps = [r.header.stamp.sec * 10**9 + r.header.stamp.nanosec for r in ranges]
+        assert stamps == [round(FIX_PERIOD_S * i * 1e9) for i in range(1, 10)], stamps
+        for r, t in zip(ranges, stamps, strict=True):
+            # the travel time at the sound speed the vehicle assumes (the water's): the true
+            # distance to the station at the sending step, as float32 carries it
+            d = float(np.linalg.norm(truth[round(t / 1e8)] - np.array(STATION)))
+            assert abs(r.range - d) < 1e-4 * d and r.max_range == 400.0, (n, t, r.range, d)
+            assert r.header.frame_id == f'{n}/base_link_frd'
 
 
 @pytest.mark.ros

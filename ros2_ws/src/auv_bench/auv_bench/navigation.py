@@ -30,8 +30,9 @@ tracking error), which a fix published at once jolts by the whole correction; an
 **thrust step**: the RMS over steps of the change of the force command |(dX, dY, dZ)|
 (:func:`auv_viz.metrics.thrust_step_rms`) over the formation figures' window (the start-up
 transient left out), which answers to every part of the belief the controller reads, its
-velocity included. Its target
-is the truth's of the same mission and dropout times ``TARGETS['thrust_step_ratio']``.
+velocity included. Its target is ``TARGETS['thrust_step_ratio']`` times the truth's of the
+same mission and dropout; beside it, the same bound on dead reckoning's, the control with the
+same sensors and no fixes, says what the fixes add to it.
 
 Figures are medians over seeds with their range; a per-run figure over vehicles is the worst
 vehicle's. ``--graph K`` flies K ``usbl`` runs through the real graph (``auv-mission NAME
@@ -372,20 +373,29 @@ def targets(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
     dead reckoning, per mission: the median over seeds of the worst vehicle, its worst seed,
     and whether the median holds."""
     out = []
-    truth = {(c['mission'], c['dropout']): c for c in table if c['config'] == 'truth'}
+    by = {(c['mission'], c['config'], c['dropout']): c for c in table}
     for c in table:
         if c['dropout'] != TARGET_DROPOUT:
             continue
         m = c['mission']
-        if c['config'] == TARGET_CONFIG and (m, c['dropout']) in truth:
-            ratio = (c['thrust_step_rms_n']['median']
-                     / truth[m, c['dropout']]['thrust_step_rms_n']['median'])
+        for control, what in (('truth', "the truth's"),
+                              ('dead-reckoning', "dead reckoning's (no fixes)")):
+            base = by.get((m, control, c['dropout']))
+            if c['config'] != TARGET_CONFIG or base is None:
+                continue
+            ratio = c['thrust_step_rms_n']['median'] / base['thrust_step_rms_n']['median']
             bound = TARGETS['thrust_step_ratio']
             out.append({'name': f'{m} {TARGET_CONFIG} dropout {TARGET_DROPOUT:g}: thrust step '
-                                f'RMS <= {bound:g}x the truth\'s, worst vehicle',
+                                f'RMS <= {bound:g}x {what}, worst vehicle',
                         'ok': math.isfinite(ratio) and ratio <= bound, 'value': ratio,
                         'worst_seed': (c['thrust_step_rms_n']['max']
-                                       / truth[m, c['dropout']]['thrust_step_rms_n']['median'])})
+                                       / base['thrust_step_rms_n']['median'])})
+        if c['config'] == 'followers-ranging':
+            s, bound = c['error_rms_m'], TARGETS['error_rms_m']
+            out.append({'name': f'{m} followers-ranging dropout {TARGET_DROPOUT:g}: navigation '
+                                f'error RMS <= {bound:g} m, every vehicle',
+                        'ok': math.isfinite(s['median']) and s['median'] <= bound,
+                        'value': s['median'], 'worst_seed': s['max']})
         if c['config'] == TARGET_CONFIG:
             for key, name, low in (
                     ('error_rms_m', f'navigation error RMS <= {TARGETS["error_rms_m"]:g} m, '

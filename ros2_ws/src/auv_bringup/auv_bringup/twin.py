@@ -143,7 +143,9 @@ class _Vehicle:
             self.nav.fuse_range((bx, by, bz), np.diag([sx * sx, sy * sy, sz * sz]), rho,
                                 self.setup.range_sigma(rho), at_step=int(sent))
         self.ranges = np.zeros((0, len(RANGE_FIELDS)))
-        e = self.handover(self.nav.step(self.sim.k, self.sim.sensors()))
+        readings = self.sim.sensors()
+        self.setup.fuse_station(self.nav, readings.station)
+        e = self.handover(self.nav.step(self.sim.k, readings))
         self.believed_eta = np.array([*e.position, e.yaw])
         self.believed_nu = np.asarray(e.velocity, float)
         self.believed_cov = np.asarray(e.pose_cov, float)[:3, :3]

@@ -16,7 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Transform, Twist, WrenchStamped
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState, PointCloud2, PointField
+from sensor_msgs.msg import JointState, PointCloud2, PointField, Range
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, UInt8MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
@@ -25,6 +25,7 @@ from auv_common.errors import InputError
 from auv_common.frames import BODY_FRAME, WORLD_FRAME
 from auv_common.geometry import quaternion_from_yaw, yaw_from_quaternion
 from auv_common.lockstep import Lost
+from auv_common.navreadings import StationRange
 from auv_common.reference import Reference
 from auv_common.stamps import NS_PER_S, split_ns
 
@@ -364,3 +365,27 @@ def cloud(t_ns: int, frame: str, rows, names: Sequence[str], *,
     msg.data = rows.astype(dtype).tobytes()
     msg.is_dense = True
     return msg
+
+
+# --------------------------------------------------------------------------- station range
+
+
+def station_range_msg(t_sent_ns: int, frame: str, reading: StationRange,
+                      max_range: float) -> Range:
+    """The sensor_msgs/Range of a range to the USBL station, stamped with the broadcast's
+    sending time in the vehicle's ``frame``: ``range`` the range [m] (float32), +inf when
+    nothing was heard (REP 117's "nothing within max_range"); ``max_range`` the station's."""
+    msg = Range()
+    set_time(msg.header.stamp, t_sent_ns)
+    msg.header.frame_id = frame
+    msg.radiation_type = Range.ULTRASOUND
+    msg.min_range, msg.max_range = 0.0, float(max_range)
+    msg.range = float('inf') if reading.range is None else float(reading.range)
+    return msg
+
+
+def station_range_of(msg: Range) -> StationRange:
+    """The station range of a ``usbl/range`` message, as it says it (+inf: nothing heard, so
+    None; a NaN or a negative range is left for the reader to refuse)."""
+    rho = float(msg.range)
+    return StationRange(ns_of(msg.header.stamp), None if rho == float('inf') else rho)

@@ -1,7 +1,7 @@
 """What a vehicle's navigation sensors say at a step, as plain values (no rclpy).
 
 The simulator draws these from the true state (:mod:`auv_sim.navsensors`), turns them into
-messages on ``imu``, ``dvl``, ``depth`` and ``usbl/fix``, and the navigation filter
+messages on ``imu``, ``dvl``, ``depth``, ``usbl/fix`` and ``usbl/range``, and the navigation filter
 (:mod:`auv_nav.ekf`) takes them back from those messages; the in-process twin hands them from
 one core to the other directly. The types sit in the shared layer because the simulator and
 the filter may not import one another. Angles in radians, map_ned and body FRD frames, SI
@@ -89,6 +89,25 @@ class UsblFix:
     variance: np.ndarray
 
 
+@dataclass(frozen=True)
+class StationRange:
+    """The range to the USBL station that a vehicle takes from the station's fix broadcast,
+    delivered after it was sent (as a fix is).
+
+    Attributes
+    ----------
+    t_sent_ns : int
+        When the station sent the broadcast [ns]: the range is the vehicle's distance to the
+        station then.
+    range : float or None
+        The one-way travel time times the sound speed the vehicle assumes [m]; None when
+        nothing was heard (out of range, or lost on the way).
+    """
+
+    t_sent_ns: int
+    range: float | None
+
+
 #: The columns of an acoustic range row, as the formation node hands ranges to the filter on
 #: ``nav/ranges`` (sensor_msgs/PointCloud2, float64 fields, one point per range): the step the
 #: frame was sent at, the range [m], where the sender believed it was [m, map_ned] and the
@@ -105,3 +124,4 @@ class Readings:
     dvl: DvlReading | None = None
     depth: DepthReading | None = None
     fix: UsblFix | None = None
+    station: StationRange | None = None

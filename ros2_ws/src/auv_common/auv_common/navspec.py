@@ -64,7 +64,9 @@ for survey-class AUVs; each figure sits within what the datasheet class named qu
   at most 1 m x dt / handover a step. It is off by default because on the rich missions it
   leaves the thrust's step-to-step change as it was (that is the velocity estimate's noise,
   not the fixes) and makes followers on ranges alone drift (docs/bench-navigation.md).
-- ``fixes`` defaults to ``[usbl]`` (``ranging`` needs the acoustic channel); without the
+- ``fixes`` defaults to ``[usbl]``. ``usbl``: the station's fixes of this vehicle;
+  ``ranging`` (needs the acoustic channel): a range to the sender of every frame heard and to
+  the station from each of its broadcasts, the travel time at ``sound_speed``. Without the
   mission's bounds ``seabed`` stays None (no seabed within reach: the DVL water-tracks) and
   ``usbl.position`` defaults to the origin; with them (:meth:`NavigationSpec.from_mission`)
   the seabed is the bounds' deepest face and the station sits at the centre of their top face.

@@ -12,12 +12,22 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from auv_common import navspec
 from auv_common.checks import natural, positive, vector
 from auv_common.errors import ParameterError
+from auv_common.navreadings import StationRange
 from auv_common.navspec import NavigationSpec
 from auv_common.paramspec import Param, coerce, defaults
-from auv_nav.ekf import AXES, DEFAULT_CONFIGS, DEFAULT_PROCESS_NOISE, N_STATE, NavigatorConfig
+from auv_nav.ekf import (
+    AXES,
+    DEFAULT_CONFIGS,
+    DEFAULT_PROCESS_NOISE,
+    N_STATE,
+    Navigator,
+    NavigatorConfig,
+)
 from auv_nav.schedule import Schedule
 
 
@@ -80,6 +90,16 @@ class NavSetup:
         """The standard deviation of an acoustic range of ``distance`` [m]."""
         floor, fraction = self.range_noise
         return floor + fraction * abs(distance)
+
+    def fuse_station(self, nav: Navigator, reading: StationRange | None) -> None:
+        """Fuse the range to the USBL station that ``reading`` carries at its sending step, as
+        a range to a surveyed beacon (the plain update: the station's position is known and
+        shares nothing with the vehicle's estimate); nothing when no range was heard."""
+        if reading is None or reading.range is None:
+            return
+        nav.fuse_range(self.spec.usbl.position, np.zeros((3, 3)), reading.range,
+                       self.range_sigma(reading.range), independent=True,
+                       at_step=reading.t_sent_ns // nav.dt_ns)
 
 
 def from_parameters(values: Mapping[str, Any], *, checked: bool = False) -> NavSetup:

@@ -2,7 +2,9 @@
 
 Step k waits for the sensor messages due at k by the schedule of the navigation contract
 (:mod:`auv_nav.schedule`): ``imu``, ``dvl`` and ``depth`` stamped t_k at their sample steps,
-and at a USBL delivery step ``usbl/fix`` stamped with its measurement time t_k - L dt. It then
+and at a USBL delivery step ``usbl/fix`` stamped with its measurement time t_k - L dt (with
+ranging, ``usbl/range`` too, the range to the station that step's broadcast gave, fused at its
+sending time; and every step the ranges of the frames heard, ``nav/ranges``). It then
 converts them to readings (:mod:`auv_common.navreadings`), steps the filter
 (:class:`auv_nav.ekf.Navigator`) and publishes ``odom(t_k)`` (nav_msgs/Odometry, frame
 ``map_ned``, child ``<ns>/base_link_frd``, pose and twist covariances from the filter; each
@@ -11,8 +13,9 @@ k + 1. Nothing is published before the readings of step 0 arrive. At ``lost_at``
 publishes that step's odometry and stops, as the simulator does.
 
 Bad input (logged once per reason until valid input returns, :mod:`auv_common.badinput`): a
-message with a non-finite value is ignored for its step (the filter goes on without that
-reading: the IMU's last input is held); a message stamped off its sensor's schedule is
+message with a non-finite value, or a station range that is no distance (NaN, negative), is
+ignored for its step (the filter goes on without that reading: the IMU's last input is
+held); a message stamped off its sensor's schedule is
 ignored and the step waits for the real one; an older stamp (a transient-local replay) or a
 second message for a step is ignored silently.
 """
@@ -20,6 +23,7 @@ second message for a step is ignored silently.
 from __future__ import annotations
 
 import functools
+import math
 import sys
 from typing import Any
 
@@ -28,7 +32,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStam
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.task import Future
-from sensor_msgs.msg import Imu, PointCloud2, PointField
+from sensor_msgs.msg import Imu, PointCloud2, PointField, Range
 
 from auv_common import cdr, convert, qos
 from auv_common.badinput import BadInput
@@ -89,6 +93,7 @@ _READERS = {'imu': (Imu, 'imu', cdr.imu_reading),
             'dvl': (TwistWithCovarianceStamped, 'dvl', cdr.dvl_reading),
             'depth': (PoseWithCovarianceStamped, 'depth', depth_reading),
             'fix': (PoseWithCovarianceStamped, 'usbl/fix', usbl_fix),
+            'station': (Range, 'usbl/range', convert.station_range_of),
             'ranges': (PointCloud2, 'nav/ranges', ranges_rows)}
 _RAW = frozenset({'imu', 'dvl', 'depth', 'fix'})
 
@@ -125,7 +130,8 @@ class NavNode(Node):
         self._write_odom = cdr.OdometryWriter(WORLD_FRAME, body_frame(self.get_namespace()))
         self._odom_pub = self.create_publisher(Odometry, 'odom', qos.LOCKSTEP)
         for src in SOURCES:
-            if (src == 'fix' and not s.usbl) or (src == 'ranges' and not s.ranging):
+            if (src == 'fix' and not s.usbl) or (src in ('station', 'ranges')
+                                                 and not s.ranging):
                 continue
             cls, topic, _ = _READERS[src]
             self.create_subscription(cls, topic, functools.partial(self._on, src),
@@ -152,7 +158,7 @@ class NavNode(Node):
             self.bad.bad(source, 'stamp off its schedule', 'ignored (the step waits for the '
                          'real one)', f't={t / 1e9:.3f} s')
             return
-        at = (step + self.schedule.latency if source == 'fix' else
+        at = (step + self.schedule.latency if source in ('fix', 'station') else
               step + 1 if source == 'ranges' else step)
         if at < self.k or at in self._pending[source]:
             return                                   # a transient-local replay, a duplicate
@@ -163,6 +169,14 @@ class NavNode(Node):
             reading = None
         if reading is None:
             pass
+        elif source == 'station':
+            if reading.range is not None and not (math.isfinite(reading.range)
+                                                  and reading.range >= 0):
+                self.bad.bad(source, 'not a distance', 'ignored for the step (the filter goes '
+                             'on without it)', f't={t / 1e9:.3f} s: range {reading.range}')
+                reading = None
+            else:
+                self.bad.valid(source)
         elif source == 'ranges':
             if not np.isfinite(reading).all():
                 self.bad.bad(source, 'non-finite value', 'ignored for the step (the filter '
@@ -189,6 +203,11 @@ class NavNode(Node):
             rows = got.get('ranges')
             if rows is not None:
                 self._fuse_ranges(rows)
+            try:
+                self.setup.fuse_station(self.nav, got.get('station'))
+            except InputError as exc:
+                self.bad.bad('station', 'refused by the filter', 'that range left out',
+                             str(exc))
             readings = Readings(imu=got.get('imu'), dvl=got.get('dvl'), depth=got.get('depth'),
                                 fix=got.get('fix'))
             try:

@@ -4,6 +4,8 @@ IMU, DVL and depth samples fall on the steps k with k % n == 0 (n = the sensor's
 samples, from step 0). USBL measurements are taken at the steps m = j P (j >= 1, P the period
 in steps) and delivered L steps later (L: the travel time of ``max_range`` at the water's sound
 speed, in whole steps), as a fix or as "no fix", so a vehicle knows at which steps to wait.
+With ranging, the range to the station that each measurement step's broadcast gives is
+delivered at the same steps (``station``), a range or "nothing heard".
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from dataclasses import dataclass
 from auv_common.navspec import NavigationSpec
 
 #: The inputs of a step, in the order a step reads them.
-SOURCES = ('imu', 'dvl', 'depth', 'fix', 'ranges')
+SOURCES = ('imu', 'dvl', 'depth', 'fix', 'station', 'ranges')
 
 
 @dataclass(frozen=True)
@@ -30,7 +32,8 @@ class Schedule:
         Steps between two USBL measurements, and from a measurement to its delivery (>= 1).
     ranging : bool
         Whether acoustic ranges are fused: step k (>= 1) then waits for the ranges the
-        formation node took from the frames it heard at step k - 1 (``nav/ranges``).
+        formation node took from the frames it heard at step k - 1 (``nav/ranges``), and each
+        USBL delivery step for the range to the station (``usbl/range``).
     """
 
     imu: int
@@ -64,18 +67,28 @@ class Schedule:
                                     ('depth', self.depth)) if k % n == 0]
         if self.is_delivery(k):
             out.append('fix')
+        if self.is_station_delivery(k):
+            out.append('station')
         if self.ranging and k >= 1:
             out.append('ranges')
         return tuple(out)
 
     def is_delivery(self, k: int) -> bool:
         """Whether a USBL fix (or its absence) is delivered at step ``k``."""
+        return self.usbl and self._measured_before(k)
+
+    def is_station_delivery(self, k: int) -> bool:
+        """Whether a range to the station (or its absence) is delivered at step ``k``."""
+        return self.ranging and self._measured_before(k)
+
+    def _measured_before(self, k: int) -> bool:
         m = k - self.latency
-        return self.usbl and m >= self.period and m % self.period == 0
+        return m >= self.period and m % self.period == 0
 
     def is_sample(self, source: str, k: int) -> bool:
-        """Whether step ``k`` is a sample step of ``source`` (for ``fix``: a measurement step)."""
-        if source == 'fix':
+        """Whether step ``k`` is a sample step of ``source`` (for ``fix`` and ``station``: a
+        measurement step)."""
+        if source in ('fix', 'station'):
             return k >= self.period and k % self.period == 0
         if source == 'ranges':
             return self.ranging

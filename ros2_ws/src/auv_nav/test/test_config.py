@@ -41,3 +41,27 @@ def test_a_bad_value_is_refused_naming_its_parameter(key, value):
     with pytest.raises(ParameterError) as err:
         from_parameters({key: value})
     assert err.value.key == key, str(err.value)
+
+
+def test_a_station_range_is_fused_at_its_sending_step_as_a_surveyed_beacon():
+    import numpy as np
+
+    from auv_common.navreadings import ImuReading, Readings, StationRange
+    from auv_nav.ekf import Navigator
+
+    setup = from_parameters({'nav_model': 'ins-dvl', 'nav_fixes': ['ranging'],
+                             'nav_usbl_position': [100.0, 0.0, 0.0],
+                             'initial_sigma': [5.0, 5.0, 0.1, 0.01]})
+    nav = Navigator(setup.config)
+    imu = ImuReading(0, 0.0, 1e-4, 0.0, 1e-6, np.zeros(3), np.full(3, 1e-4))
+    for k in range(4):
+        nav.step(k, Readings(imu=imu))
+    setup.fuse_station(nav, None)                        # nothing delivered
+    setup.fuse_station(nav, StationRange(200_000_000, None))     # nothing heard
+    assert nav.estimate().pose_cov[0, 0] == pytest.approx(25.0, rel=0.01)
+    # the station 100 m ahead; the vehicle believes it is at the origin, the range says 97 m
+    setup.fuse_station(nav, StationRange(200_000_000, 97.0))
+    est = nav.estimate()
+    assert est.position[0] > 2.0 and est.pose_cov[0, 0] < 25.0 / 4   # pulled along the line
+    assert est.pose_cov[1, 1] == pytest.approx(25.0, rel=0.05)        # across it: unknown
+    assert nav.ranges_gated == nav.ranges_dropped == 0

@@ -22,7 +22,16 @@ def test_samples_fall_on_their_steps_and_fixes_arrive_after_their_latency():
 
 def test_without_usbl_no_step_waits_for_a_fix():
     s = Schedule.from_spec(spec(nav_fixes=[]), 0.1, 1500.0)
-    assert not any('fix' in s.due(k) for k in range(500))
+    assert not any('fix' in s.due(k) or 'station' in s.due(k) for k in range(500))
+
+
+def test_with_ranging_the_station_range_is_due_with_each_fix_and_ranges_every_step():
+    s = Schedule.from_spec(spec(nav_fixes=['ranging'], nav_usbl_period=1.0,
+                                nav_usbl_max_range=300.0), 0.1, 1500.0)
+    assert [k for k in range(40) if 'station' in s.due(k)] == [12, 22, 32]
+    assert not any('fix' in s.due(k) for k in range(40))
+    assert s.due(12) == ('imu', 'dvl', 'depth', 'station', 'ranges')
+    assert s.is_sample('station', 10) and not s.is_sample('station', 12)
 
 
 def test_the_latency_follows_the_waters_sound_speed():

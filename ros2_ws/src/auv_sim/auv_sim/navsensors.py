@@ -26,11 +26,17 @@ is ``R(psi)^T v`` in the body frame.
 - **USBL**: the slant range rho from the station to the true position; beyond ``max_range``
   no fix; otherwise the fix is lost with probability ``dropout`` (the mission's comms
   dropout), and else it is the true position + N(0, (``noise`` rho)^2) per axis.
+- **Station range** (``ranging`` among the fixes): each fix the station sends is a broadcast
+  every vehicle in range hears, and its one-way travel time is a range to the station's
+  surveyed position, as every frame on the acoustic channel is a range to its sender
+  (:mod:`auv_formation.ranging`): the distance rho at the sending step times the sound speed
+  the vehicle assumes over the water's; nothing beyond ``max_range``, lost with probability
+  ``dropout`` on its own draw.
 
 Every sample draws a fixed number of standard normals (or uniforms) whatever the state, in a
 fixed order (IMU: 5 normals, then the 4 of its biases' advance; DVL: 3; depth: 1; USBL: one
-uniform and 3 normals, drawn even when there is no fix), so a run is a pure function of its
-seeds. Pure numpy: no rclpy.
+uniform and 3 normals, drawn even when there is no fix; station range: one uniform), so a run
+is a pure function of its seeds. Pure numpy: no rclpy.
 """
 
 from __future__ import annotations
@@ -42,14 +48,14 @@ from numpy.typing import ArrayLike
 
 from auv_common.comms import SOUND_SPEED
 from auv_common.errors import ParameterError
-from auv_common.navreadings import DepthReading, DvlReading, ImuReading, UsblFix
+from auv_common.navreadings import DepthReading, DvlReading, ImuReading, StationRange, UsblFix
 from auv_common.navspec import DepthSpec, DvlSpec, ImuSpec, NavigationSpec, UsblSpec
 from auv_common.paramspec import Param
 from auv_sim.kinematics import wrap_angle
 
 __all__ = ['SIM_PARAMETERS', 'body_acceleration', 'bottom_lock', 'check_dropout', 'depth_reading',
            'dvl_reading', 'gauss_markov', 'imu_reading', 'initial_biases', 'scale_factor',
-           'sim_parameters', 'to_body', 'usbl_fix']
+           'sim_parameters', 'station_range', 'to_body', 'usbl_fix']
 
 #: The simulator's navigation parameters beyond :meth:`NavigationSpec.to_parameters`.
 SIM_PARAMETERS = {
@@ -216,3 +222,26 @@ def usbl_fix(spec: UsblSpec, t_ns: int, position: ArrayLike, dropout: float,
         return UsblFix(t_ns, None, np.zeros(3))
     sigma = spec.noise * rho
     return UsblFix(t_ns, p + sigma * noise, np.full(3, sigma ** 2))
+
+
+def station_range(spec: UsblSpec, t_ns: int, position: ArrayLike, speed_ratio: float,
+                  dropout: float, rng: np.random.Generator) -> StationRange:
+    """The range a vehicle at the true ``position`` (3,) [m, map_ned] takes from the station's
+    broadcast sent at ``t_ns`` [ns].
+
+    ``speed_ratio`` is the sound speed the vehicle assumes over the water's, so the range is
+    the slant range rho times it (the one-way travel time rho / c_water, times c_assumed).
+
+    Returns
+    -------
+    StationRange
+        Sent at ``t_ns``, the range rounded to float32; no range (None) beyond ``max_range``
+        or when lost with probability ``dropout``; one uniform either way.
+    """
+    lost = rng.random() < dropout
+    rho = float(np.linalg.norm(np.asarray(position, dtype=float) - np.asarray(spec.position)))
+    if rho > spec.max_range or lost:
+        return StationRange(t_ns, None)
+    # rounded to what the message carries (sensor_msgs/Range: float32), so the in-process twin
+    # and the graph fuse the same number
+    return StationRange(t_ns, float(np.float32(rho * speed_ratio)))

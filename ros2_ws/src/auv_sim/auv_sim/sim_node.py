@@ -53,7 +53,11 @@ lockstep QoS:
 - ``usbl/fix`` (PoseWithCovarianceStamped, ``map_ned``, with ``usbl`` among ``nav_fixes``),
   at the delivery step m + L of each measurement step m, stamped with the measurement time
   t_m: the measured position, covariance diag its variance (rotation diagonal -1); no fix
-  (out of range, or lost): position 0 and covariance[0] = -1.
+  (out of range, or lost): position 0 and covariance[0] = -1;
+- ``usbl/range`` (sensor_msgs/Range, frame ``<ns>/base_link_frd``, with ``ranging`` among
+  ``nav_fixes``), at the same delivery steps, stamped with the station's sending time t_m:
+  the range to the station its broadcast gave (:func:`auv_sim.navsensors.station_range`),
+  +inf when nothing was heard.
 
 It then does not publish ``odom``.
 """
@@ -71,7 +75,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu, PointCloud2
+from sensor_msgs.msg import Imu, PointCloud2, Range
 
 from auv_common import cdr, convert, navspec, qos, unreadable
 from auv_common.badinput import BadInput
@@ -204,6 +208,8 @@ class SimNode(Node):
                                                     qos.LOCKSTEP)
             self._fix_pub = self.create_publisher(PoseWithCovarianceStamped, 'usbl/fix',
                                                   qos.LOCKSTEP)
+            self._range_pub = self.create_publisher(Range, 'usbl/range', qos.LOCKSTEP)
+            self._range_frame = body
         self.create_subscription(WrenchStamped, 'thrust', self._on_thrust, qos.LOCKSTEP,
                                  raw=True)                # read from its bytes
         self.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK, raw=True)
@@ -331,6 +337,11 @@ class SimNode(Node):
             self._depth_pub.publish(depth_bytes(self._write_pose, r.depth))
         if r.fix is not None:
             self._fix_pub.publish(fix_bytes(self._write_pose, r.fix))
+        if r.station is not None:
+            assert self.vehicle.navigation is not None
+            self._range_pub.publish(convert.station_range_msg(
+                r.station.t_sent_ns, self._range_frame, r.station,
+                self.vehicle.navigation.usbl.max_range))
 
     def _on_clock(self, data: bytes) -> None:
         stamp = stamp_from_cdr(data)  # rosgraph_msgs/Clock: a bare Time

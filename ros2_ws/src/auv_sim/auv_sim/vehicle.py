@@ -21,10 +21,12 @@ With a navigation model other than the truth (``navigation``,
 at the state held (:mod:`auv_sim.navsensors`): the IMU, DVL and depth sensor every
 ``round(1 / (rate dt))`` steps from step 0, and, with ``usbl`` among the fixes, the USBL fix
 measured at each step m = j P (j >= 1, P the period in steps) delivered at step m + L (L the
-latency in steps, the travel time of ``max_range`` at the water's sound speed). Their draws
-come from two more streams spawned off the seed, children 2 (the sensors, the biases' start
-and the DVL's scale-factor error first) and 1 (the USBL's fixes and dropouts) of
-``SeedSequence(seed).spawn(3)``, distinct from the sonar's child 0; they are made only then,
+latency in steps, the travel time of ``max_range`` at the water's sound speed); with
+``ranging`` among them, the range to the station that the broadcast of each such step gives,
+delivered at the same step m + L. Their draws come from three more streams spawned off the
+seed, children 2 (the sensors, the biases' start and the DVL's scale-factor error first), 1
+(the USBL's fixes and dropouts) and 3 (the station ranges' dropouts) of
+``SeedSequence(seed).spawn(4)``, distinct from the sonar's child 0; they are made only then,
 so a vehicle navigating on the truth draws exactly what it drew before.
 """
 
@@ -38,7 +40,7 @@ import numpy as np
 
 from auv_common.comms import SOUND_SPEED
 from auv_common.errors import ParameterError
-from auv_common.navreadings import Readings, UsblFix
+from auv_common.navreadings import Readings, StationRange, UsblFix
 from auv_common.navspec import NavigationSpec
 from auv_common.sonarspec import SonarSpec
 from auv_common.stamps import step_ns
@@ -179,14 +181,17 @@ class Vehicle:
         self.navigation = nav if nav is not None and nav.active else None
         self._readings: tuple[int, Readings] | None = None
         self._pending: dict[int, UsblFix] = {}     # delivery step -> fix measured before
+        self._heard: dict[int, StationRange] = {}  # delivery step -> station range sent before
         if self.navigation is not None:
             self._start_sensors(self.navigation)
 
     def _start_sensors(self, nav: NavigationSpec) -> None:
-        # children 1 and 2 of spawn(3): the sonar keeps child 0 (spawn(1)[0] == spawn(3)[0])
-        children = np.random.SeedSequence(self.config.seed).spawn(3)
+        # children 1-3 of spawn(4): the sonar keeps child 0 (spawn(1)[0] == spawn(4)[0])
+        children = np.random.SeedSequence(self.config.seed).spawn(4)
         self.nav_rng = np.random.default_rng(children[2])
         self.usbl_rng = np.random.default_rng(children[1])
+        self.station_rng = np.random.default_rng(children[3])
+        self.speed_ratio = nav.sound_speed / self.config.water_sound_speed
         self.imu_every = nav.steps_between(self.dt, 'imu')
         self.dvl_every = nav.steps_between(self.dt, 'dvl')
         self.depth_every = nav.steps_between(self.dt, 'depth')
@@ -237,9 +242,10 @@ class Vehicle:
         Returns
         -------
         Readings
-            The IMU, DVL and depth readings of step k when due, and the USBL fix delivered at
-            k (measured L steps before); every field None when the vehicle navigates on the
-            truth. Drawn once per step: a second call at the same k returns the same readings.
+            The IMU, DVL and depth readings of step k when due, and the USBL fix and the
+            station range delivered at k (measured L steps before); every field None when the
+            vehicle navigates on the truth. Drawn once per step: a second call at the same k
+            returns the same readings.
         """
         nav = self.navigation
         if nav is None:
@@ -265,9 +271,15 @@ class Vehicle:
                                          nav.seabed, self.dvl_scale, rng)
         if k % self.depth_every == 0:
             depth = navsensors.depth_reading(nav.depth, t_ns, z, rng)
-        if 'usbl' in nav.fixes and k >= self.usbl_every and k % self.usbl_every == 0:
-            self._pending[k + self.usbl_latency] = navsensors.usbl_fix(
-                nav.usbl, t_ns, self.eta[:3], self.config.usbl_dropout, self.usbl_rng)
-        readings = Readings(imu, dvl, depth, self._pending.pop(k, None))
+        if k >= self.usbl_every and k % self.usbl_every == 0:
+            if 'usbl' in nav.fixes:
+                self._pending[k + self.usbl_latency] = navsensors.usbl_fix(
+                    nav.usbl, t_ns, self.eta[:3], self.config.usbl_dropout, self.usbl_rng)
+            if 'ranging' in nav.fixes:
+                self._heard[k + self.usbl_latency] = navsensors.station_range(
+                    nav.usbl, t_ns, self.eta[:3], self.speed_ratio, self.config.usbl_dropout,
+                    self.station_rng)
+        readings = Readings(imu, dvl, depth, self._pending.pop(k, None),
+                            self._heard.pop(k, None))
         self._readings = (k, readings)
         return readings

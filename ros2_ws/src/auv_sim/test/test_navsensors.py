@@ -147,6 +147,24 @@ def test_the_body_acceleration_is_the_last_step_s_finite_difference():
 # --------------------------------------------------------------------------- the vehicle
 
 CURRENT = CurrentParams(mean=(0.1, 0.0, 0.0), sigma=(0.05, 0.05, 0.01))
+def test_a_station_range_is_the_slant_range_at_the_assumed_sound_speed():
+    spec = UsblSpec(position=(100.0, 0.0, 0.0), max_range=500.0)
+    g = rng(14)
+    p = np.array([100.0, 300.0, 400.0])                            # 500 m below and across
+    r = navsensors.station_range(spec, 7, p, 1.0, 0.0, g)
+    assert r.t_sent_ns == 7 and r.range == pytest.approx(500.0, abs=1e-4)
+    assert r.range == float(np.float32(r.range))                   # as sensor_msgs/Range has it
+    slow = navsensors.station_range(spec, 7, p, 1480.0 / 1500.0, 0.0, g)
+    assert slow.range == pytest.approx(500.0 * 1480.0 / 1500.0, abs=1e-4)   # the speed error
+    assert navsensors.station_range(spec, 7, p * 1.01, 1.0, 0.0, g).range is None  # too far
+    lost = [navsensors.station_range(spec, 0, p, 1.0, 0.3, g).range is None for _ in range(N)]
+    assert np.mean(lost) == pytest.approx(0.3, abs=4 * math.sqrt(0.3 * 0.7 / N))
+    a, b = rng(15), rng(15)
+    navsensors.station_range(spec, 0, p * 2, 1.0, 0.0, a)           # nothing heard
+    navsensors.station_range(spec, 0, p, 1.0, 0.0, b)
+    assert a.random() == b.random()                                # one uniform either way
+
+
 NAV = NavigationSpec(model=NavModel.INS_DVL, seabed=100.0,
                      usbl=UsblSpec(position=(0.0, 0.0, 0.0), period=1.0, max_range=300.0),
                      dvl=DvlSpec(rate=5.0, bottom_range=90.0), depth=DepthSpec(rate=2.0))
@@ -215,7 +233,30 @@ def test_readings_come_on_their_schedules_and_fixes_late_by_the_latency():
             assert reading is None or reading.t_ns == k * 100_000_000
     assert v.sensors() is v.sensors()                 # one draw per step
     no_usbl = fly(Vehicle(config(navigation=replace(NAV, fixes=()))), 25)
-    assert all(r.fix is None for _, r in no_usbl)
+    assert all(r.fix is None and r.station is None for _, r in no_usbl)
+    assert all(r.station is None for _, r in got)                  # no ranging: no range
+
+
+def test_with_ranging_the_station_range_comes_with_each_fix_from_its_own_stream():
+    both = Vehicle(config(navigation=replace(NAV, fixes=('usbl', 'ranging'))))
+    usbl = Vehicle(config(navigation=NAV))
+    ranging = Vehicle(config(navigation=replace(NAV, fixes=('ranging',))))
+    positions = {}
+    for _ in range(45):
+        positions[both.k] = both.eta[:3].copy()
+        a, b, c = both.sensors(), usbl.sensors(), ranging.sensors()
+        assert (a.fix is None) == (b.fix is None) and c.fix is None
+        if a.fix is not None:                       # the USBL's draws are untouched by ranging
+            np.testing.assert_array_equal(a.fix.position, b.fix.position)
+        if a.station is not None:
+            assert both.k in (12, 22, 32, 42) and c.station == a.station
+            m = a.station.t_sent_ns // 100_000_000
+            d = float(np.linalg.norm(positions[m] - np.array(NAV.usbl.position)))
+            assert a.station.range == pytest.approx(d, abs=1e-4)     # where it was when sent
+        else:
+            assert both.k not in (12, 22, 32, 42)
+        for v in (both, usbl, ranging):
+            v.step(TAU)
 
 
 def test_a_fix_is_measured_where_the_vehicle_was_at_the_measurement_step():
