@@ -218,6 +218,44 @@ def test_every_vehicle_ranges_on_the_stations_broadcasts(flights):
 
 
 @pytest.mark.ros
+def test_the_recording_has_the_belief_through_its_odom_frame_and_the_truth_beside_it(flights):
+    from rosbags.typesys import Stores, get_typestore
+
+    from auv_common import cdr
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    (summary, recorded), _, _ = flights
+    names = [v['name'] for v in summary['vehicles']]
+    chains: dict[str, list] = {n: [] for n in names}
+    truth_frames = set()
+    for data in recorded['/tf']:
+        ts = store.deserialize_cdr(data, 'tf2_msgs/msg/TFMessage').transforms
+        pairs = [(t.header.frame_id, t.child_frame_id) for t in ts]
+        if len(ts) == 1:                        # the truth's: map_ned -> its own body frame
+            truth_frames.add(pairs[0])
+            continue
+        n = ts[1].child_frame_id.split('/')[0]
+        assert pairs == [('map_ned', f'{n}/odom'), (f'{n}/odom', f'{n}/base_link_frd')]
+        chains[n].append(ts)
+    assert truth_frames == {('map_ned', f'{n}/ground_truth/base_link_frd') for n in names}
+    for n in names:
+        belief = {t_ns: p for t_ns, p in map(cdr.odometry_pose, recorded[f'/{n}/odom'])}
+        assert len(chains[n]) == len(belief) == STEPS
+        steps = []
+        for a, b in chains[n]:
+            t_ns = a.header.stamp.sec * 10**9 + a.header.stamp.nanosec
+            ta, tb = a.transform.translation, b.transform.translation
+            # composed, the two hops are the estimate the vehicle published
+            assert (ta.x + tb.x, ta.y + tb.y, ta.z + tb.z) == pytest.approx(belief[t_ns][:3])
+            steps.append(((ta.x, ta.y), (tb.x, tb.y)))
+        # the fixes move map_ned -> odom; odom -> body moves only by the estimate's velocity
+        # (1.5 m/s at most: 0.15 m a step), never by a correction's jump
+        jumps = [math.dist(c1, c0) for (c0, _), (c1, _) in zip(steps, steps[1:])]
+        moves = [math.dist(o1, o0) for (_, o0), (_, o1) in zip(steps, steps[1:])]
+        assert max(jumps) > 0.01 and max(moves) < 0.2, (n, max(jumps), max(moves))
+
+
+@pytest.mark.ros
 def test_the_same_seed_gives_the_same_bytes_beside_rogue_sensor_messages(flights):
     (a, first), (b, second), (bag, err, rogues) = flights
     names = [v['name'] for v in a['vehicles']]

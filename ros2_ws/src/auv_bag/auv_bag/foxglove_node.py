@@ -28,6 +28,7 @@ import resource
 import sys
 import time
 from collections.abc import Callable
+from functools import partial
 
 import foxglove
 from foxglove import Capability, Channel, Schema
@@ -48,6 +49,7 @@ from auv_bag.tf import (
     TF_STATIC_TOPIC,
     TF_TOPIC,
     TF_TYPE,
+    BeliefFrames,
     load_static_transforms,
     odometry_tf,
     tf_message,
@@ -200,12 +202,14 @@ class Bridge(Node):
                 out.offer(clock().nanoseconds, data, now())
 
             return plain
-        tf, truth = self.outlets[TF_TOPIC][2], is_truth_topic(info.name)
+        tf = self.outlets[TF_TOPIC][2]
+        frames = (partial(odometry_tf, truth=True) if is_truth_topic(info.name)
+                  else BeliefFrames())
 
         def with_tf(data: bytes) -> None:
             t = clock().nanoseconds
             if out.offer(t, data, now()):
-                tf.send(t, odometry_tf(data, truth=truth))
+                tf.send(t, frames(data))
 
         return with_tf
 

@@ -5,7 +5,8 @@ the bag it writes them to, frames included (``/tf_static`` from a file, ``/tf`` 
 time [ns] and the serialized bytes. The static transforms are written at the start of every
 file (so each file of a split bag opens on its own in a viewer), right after its first message
 and with that message's log time as stamp and log time; with ``tf_from_odometry`` every
-nav_msgs/Odometry message is followed by a ``/tf`` TFMessage of its pose, at the same log time.
+nav_msgs/Odometry message is followed by a ``/tf`` TFMessage of its pose, at the same log time
+(a navigating vehicle's through its odom frame, :class:`auv_bag.tf.BeliefFrames`).
 A graph that publishes ``/tf`` or ``/tf_static`` itself shares the channel.
 """
 
@@ -24,6 +25,7 @@ from auv_bag.tf import (
     TF_STATIC_TOPIC,
     TF_TOPIC,
     TF_TYPE,
+    BeliefFrames,
     Transform,
     odometry_tf,
     tf_message,
@@ -78,11 +80,13 @@ class Recording:
         channel = self._channel(topic, msgdef)
         if not (self.tf_from_odometry and topic.type == ODOMETRY_TYPE):
             return partial(self._write, channel)
-        tf, truth = self._channel(TF), is_truth_topic(topic.name)
+        tf = self._channel(TF)
+        frames = (partial(odometry_tf, truth=True) if is_truth_topic(topic.name)
+                  else BeliefFrames())
 
         def write_with_tf(log_time: int, data: bytes) -> None:
             self._write(channel, log_time, data)
-            self.writer.write(tf, log_time, odometry_tf(data, truth=truth))
+            self.writer.write(tf, log_time, frames(data))
 
         return write_with_tf
 

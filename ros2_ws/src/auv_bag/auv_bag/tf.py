@@ -30,7 +30,7 @@ import yaml
 from auv_bag.msgdefs import typestore
 from auv_common import cdr
 from auv_common.errors import ParameterError
-from auv_common.frames import truth_frame
+from auv_common.frames import odom_frame, truth_frame
 
 TF_TYPE = 'tf2_msgs/msg/TFMessage'
 ODOMETRY_TYPE = 'nav_msgs/msg/Odometry'
@@ -143,6 +143,51 @@ def odometry_tf(odometry: bytes, *, truth: bool = False) -> bytes:
     if truth:
         child = truth_frame(child.decode()).encode()
     return cdr.transform_stamped_message(sec, nsec, parent, child, pose)
+
+
+class BeliefFrames:
+    """The frames of one vehicle's believed odometry (``/<ns>/odom``), after REP 105.
+
+    While the odometry carries no position covariance (the vehicle believes the truth) each
+    message is :func:`odometry_tf` of it: ``map_ned -> <ns>/base_link_frd``. Once it carries one
+    (a navigation filter's estimate), each message gives ``map_ned -> <ns>/odom`` and
+    ``<ns>/odom -> <ns>/base_link_frd`` (:func:`auv_common.frames.odom_frame`): the odom frame's
+    body pose starts at the first estimate and then follows the estimate's own velocity
+    (its body velocity turned by its heading, integrated over the stamps), so it is continuous
+    and drifts as dead reckoning does; ``map_ned -> <ns>/odom`` is the estimate less that, the
+    corrections the fixes and ranges made, a translation (the odom pose takes the estimate's
+    heading). Stateful: one instance per topic, fed in order.
+    """
+
+    def __init__(self) -> None:
+        # stamp [ns], the odom frame's body position [m], (u, v, w [m/s], psi [rad]) of then
+        self._last: tuple[int, tuple[float, ...], tuple[float, ...]] | None = None
+
+    def __call__(self, odometry: bytes) -> bytes:
+        """The serialized TFMessage that follows ``odometry`` (a serialized nav_msgs/Odometry)."""
+        try:
+            t, _, cov = cdr.odometry_belief(odometry)
+            _, eta, nu = cdr.odometry_state(odometry)
+            sec, nsec, parent, child, pose = cdr.odometry_frames_pose(odometry)
+        except (cdr.CdrError, struct.error):
+            return odometry_tf(odometry)
+        if odometry[1] != 1 or not cov[0] > 0:      # the truth believed (or big endian)
+            self._last = None
+            return odometry_tf(odometry)
+        p_est = tuple(eta[:3])
+        if self._last is None or t <= self._last[0]:
+            p_odom = p_est
+        else:
+            t0, (x, y, z), (u, v, w, psi) = self._last
+            dt = (t - t0) * 1e-9
+            c, s = math.cos(psi), math.sin(psi)
+            p_odom = (x + dt * (c * u - s * v), y + dt * (s * u + c * v), z + dt * w)
+        self._last = (t, p_odom, (nu[0], nu[1], nu[2], eta[3]))
+        odom = odom_frame(child.decode()).encode()
+        correction = tuple(a - b for a, b in zip(p_est, p_odom, strict=True))
+        return cdr.transforms_message(sec, nsec, [
+            (parent, odom, (*correction, 0.0, 0.0, 0.0, 1.0)),
+            (odom, child, (*p_odom, *pose[3:]))])
 
 
 def odometry_tf_typestore(odometry: bytes, *, truth: bool = False) -> bytes:

@@ -156,3 +156,64 @@ def test_every_file_of_a_split_recording_opens_with_the_static_transforms(tmp_pa
         assert statics == [(msgs[0][1], tf_message(
             [Transform('map', 'map_ned', rotation=ENU_TO_NED)], msgs[0][1]))]
         assert msgs[1][0] == '/tf_static'  # right after the file's first message
+
+
+def believed(t_ns, position, yaw, velocity, variance):
+    """A serialized believed odometry of ``auv1`` (pose covariance diagonal ``variance``)."""
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+
+    odom = Odometry()
+    odom.header.frame_id, odom.child_frame_id = 'map_ned', 'auv1/base_link_frd'
+    odom.header.stamp.sec, odom.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+    p, q = odom.pose.pose.position, odom.pose.pose.orientation
+    p.x, p.y, p.z = position
+    q.z, q.w = math.sin(yaw / 2), math.cos(yaw / 2)
+    odom.twist.twist.linear.x, odom.twist.twist.linear.y, odom.twist.twist.linear.z = velocity
+    for i in range(3):
+        odom.pose.covariance[7 * i] = variance
+    return serialize_message(odom)
+
+
+def test_two_transforms_in_one_message_are_the_typestore_s_byte_for_byte():
+    from auv_bag.tf import _stamped, _tf_bytes
+    from auv_common import cdr
+
+    poses = [(1.0, -2.0, 3.5, 0.0, 0.0, S, S), (0.25, 0.5, -7.0, 0.1, 0.2, 0.3, 0.9)]
+    fast = cdr.transforms_message(7, 99, [(b'map_ned', b'auv1/odom', poses[0]),
+                                          (b'auv1/odom', b'auv1/base_link_frd', poses[1])])
+    store = get_typestore(Stores.ROS2_JAZZY)
+    stamp = store.types['builtin_interfaces/msg/Time'](sec=7, nanosec=99)
+    slow = _tf_bytes([_stamped('map_ned', 'auv1/odom', stamp, poses[0][:3], poses[0][3:]),
+                      _stamped('auv1/odom', 'auv1/base_link_frd', stamp, poses[1][:3],
+                               poses[1][3:])])
+    assert fast == slow
+
+
+def test_a_believed_estimate_goes_through_its_odom_frame_which_is_continuous():
+    from auv_bag.tf import BeliefFrames
+
+    frames, yaw = BeliefFrames(), math.pi / 2                   # heading east (y)
+    # the truth believed (no covariance): the plain transform, as before
+    plain = believed(0, (1.0, 2.0, 3.0), yaw, (1.0, 0.0, 0.0), 0.0)
+    assert frames(plain) == odometry_tf(plain)
+    # an estimate at 1 m/s east: the odom frame's pose follows it, then a 2 m fix north
+    estimates = [(0, (1.0, 2.0, 3.0)), (10**8, (1.0, 2.1, 3.0)), (2 * 10**8, (3.0, 2.2, 3.0))]
+    decoded = []
+    for t, p in estimates:
+        (a, b) = decoder().deserialize_cdr(frames(believed(t, p, yaw, (1.0, 0.0, 0.0), 0.5)),
+                                           TF_TYPE).transforms
+        assert (a.header.frame_id, a.child_frame_id) == ('map_ned', 'auv1/odom')
+        assert (b.header.frame_id, b.child_frame_id) == ('auv1/odom', 'auv1/base_link_frd')
+        assert a.header.stamp.nanosec == b.header.stamp.nanosec == t % 10**9
+        ta, tb = a.transform.translation, b.transform.translation
+        assert (a.transform.rotation.x, a.transform.rotation.w) == (0.0, 1.0)
+        assert b.transform.rotation.z == pytest.approx(math.sin(yaw / 2))
+        # composed, the two are the estimate
+        assert (ta.x + tb.x, ta.y + tb.y, ta.z + tb.z) == pytest.approx(p)
+        decoded.append(((ta.x, ta.y, ta.z), (tb.x, tb.y, tb.z)))
+    (c0, o0), (c1, o1), (c2, o2) = decoded
+    assert c0 == (0.0, 0.0, 0.0) and o0 == (1.0, 2.0, 3.0)      # starts on the estimate
+    assert o1 == pytest.approx((1.0, 2.1, 3.0)) and o2 == pytest.approx((1.0, 2.2, 3.0))
+    assert c1 == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+    assert c2 == pytest.approx((2.0, 0.0, 0.0))                # the fix is map -> odom's

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -198,13 +199,23 @@ def odometry_frames_pose(data: bytes) -> tuple[int, int, bytes, bytes, tuple[flo
 def transform_stamped_message(sec: int, nsec: int, parent: bytes, child: bytes,
                               pose: tuple[float, ...]) -> bytes:
     """A serialized tf2_msgs/TFMessage holding one TransformStamped (little endian)."""
+    return transforms_message(sec, nsec, [(parent, child, pose)])
+
+
+def transforms_message(sec: int, nsec: int,
+                       transforms: Sequence[tuple[bytes, bytes, Sequence[float]]]) -> bytes:
+    """A serialized tf2_msgs/TFMessage (little endian) of ``transforms``, each (parent, child,
+    (x, y, z, qx, qy, qz, qw)), all stamped (sec, nsec)."""
     out = bytearray(b'\x00\x01\x00\x00')
-    out += struct.pack('<IiI', 1, sec, nsec)
-    for name in (parent, child):
+    out += struct.pack('<I', len(transforms))
+    for parent, child, pose in transforms:
         out += b'\x00' * (-(len(out) - _HEADER) % 4)
-        out += struct.pack('<I', len(name) + 1) + name + b'\x00'
-    out += b'\x00' * (-(len(out) - _HEADER) % 8)
-    out += struct.pack('<7d', *pose)
+        out += struct.pack('<iI', sec, nsec)
+        for name in (parent, child):
+            out += b'\x00' * (-(len(out) - _HEADER) % 4)
+            out += struct.pack('<I', len(name) + 1) + name + b'\x00'
+        out += b'\x00' * (-(len(out) - _HEADER) % 8)
+        out += struct.pack('<7d', *pose)
     return bytes(out)
 
 

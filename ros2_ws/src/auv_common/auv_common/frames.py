@@ -7,7 +7,9 @@ frame is forward-right-down, ``<ns>/base_link_frd``.
 What is true and what a vehicle believes are told apart by name (ARCHITECTURE.md "Truth and
 belief"): the simulator's truth is ``/<ns>/ground_truth/odom``, what the vehicle believes
 ``/<ns>/odom``; in recordings and the live view the truth's body frame is
-``<ns>/ground_truth/base_link_frd``.
+``<ns>/ground_truth/base_link_frd``. A vehicle that navigates on a filter's estimate has, after
+REP 105, ``map_ned -> <ns>/odom -> <ns>/base_link_frd``: the odom frame follows the estimate's
+own velocity without the fixes' jumps, and ``map_ned -> <ns>/odom`` carries the corrections.
 """
 
 from __future__ import annotations
@@ -21,6 +23,16 @@ def body_frame(namespace: str) -> str:
     """``auv1/base_link_frd`` for the namespace ``/auv1`` (no leading slash, as tf2 wants)."""
     ns = namespace.strip('/')
     return f'{ns}/{BODY_FRAME}' if ns else BODY_FRAME
+
+
+#: The last element of a vehicle's odometry frame (REP 105's continuous frame).
+ODOM_FRAME = 'odom'
+
+
+def odom_frame(child: str) -> str:
+    """The odometry frame of a body frame: ``auv1/odom`` for ``auv1/base_link_frd``."""
+    head, _, _ = child.rpartition('/')
+    return f'{head}/{ODOM_FRAME}' if head else ODOM_FRAME
 
 
 #: The simulator's truth, relative to a vehicle's namespace (after Gazebo's and UUV
