@@ -250,8 +250,8 @@ def test_the_recording_has_the_belief_through_its_odom_frame_and_the_truth_besid
             steps.append(((ta.x, ta.y), (tb.x, tb.y)))
         # the fixes move map_ned -> odom; odom -> body moves only by the estimate's velocity
         # (1.5 m/s at most: 0.15 m a step), never by a correction's jump
-        jumps = [math.dist(c1, c0) for (c0, _), (c1, _) in zip(steps, steps[1:])]
-        moves = [math.dist(o1, o0) for (_, o0), (_, o1) in zip(steps, steps[1:])]
+        jumps = [math.dist(c1, c0) for (c0, _), (c1, _) in zip(steps, steps[1:], strict=False)]
+        moves = [math.dist(o1, o0) for (_, o0), (_, o1) in zip(steps, steps[1:], strict=False)]
         assert max(jumps) > 0.01 and max(moves) < 0.2, (n, max(jumps), max(moves))
 
 
