@@ -15,9 +15,9 @@ publishes that step's odometry and stops, as the simulator does.
 Bad input (logged once per reason until valid input returns, :mod:`auv_common.badinput`): a
 message with a non-finite value, or a station range that is no distance (NaN, negative), is
 ignored for its step (the filter goes on without that reading: the IMU's last input is
-held); a message stamped off its sensor's schedule is
-ignored and the step waits for the real one; an older stamp (a transient-local replay) or a
-second message for a step is ignored silently.
+held); a message stamped off its sensor's schedule is ignored and the step waits for the real
+one; an older stamp (a transient-local replay) or a second message for a step is ignored
+silently.
 """
 
 from __future__ import annotations
