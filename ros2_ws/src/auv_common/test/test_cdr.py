@@ -278,3 +278,24 @@ def test_the_odometry_writer_writes_covariances_when_given():
     assert list(msg.twist.covariance) == list(twist_cov)
     assert cdr.odometry_belief(data)[2] == (0.0, 1.0, 2.0, 7.0, 8.0, 14.0)
     assert write(5, (1.0, 2.0, 3.0, 0.5), (0.1, 0.0, 0.0, 0.01))[100:] != data[100:]
+
+
+def test_a_station_range_round_trips_and_nothing_heard_is_infinity():
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import Range
+
+    from auv_common import convert
+    from auv_common.navreadings import StationRange
+
+    heard = convert.station_range_msg(2_000_000_000, 'auv1/base_link_frd',
+                                      StationRange(2_000_000_000, 412.5), 1000.0)
+    silent = convert.station_range_msg(3_000_000_000, 'auv1/base_link_frd',
+                                       StationRange(3_000_000_000, None), 1000.0)
+    assert (heard.radiation_type, heard.max_range) == (Range.ULTRASOUND, 1000.0)
+    assert silent.range == math.inf                    # REP 117: nothing within max_range
+    for msg, want in ((heard, StationRange(2_000_000_000, 412.5)),
+                      (silent, StationRange(3_000_000_000, None))):
+        back = deserialize_message(serialize_message(msg), Range)
+        assert convert.station_range_of(back) == want
+    heard.range = math.nan                            # left for the reader to refuse
+    assert math.isnan(convert.station_range_of(heard).range)
