@@ -62,8 +62,34 @@ def test_the_oracle_charts_a_static_obstacle_and_drops_a_submersible():
 
 @pytest.mark.parametrize('argv, key', [(['--kinds', 'sideways'], '--kinds'),
                                        (['--seeds', '0'], '--seeds'),
-                                       (['--first-seed', '-1'], '--first-seed')])
+                                       (['--first-seed', '-1'], '--first-seed'),
+                                       (['--graph', '-1'], '--graph')])
 def test_bad_options_are_one_line_and_exit_2(argv, key, capsys):
     assert dynamic.main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and key in err[0]
+
+
+def test_a_graph_flight_is_set_beside_the_twins_and_judged():
+    twin = dynamic.Outcome('crossing', 'full', 0, True, 176.5, 10.361, 19.8, True, 2, 2,
+                           end_step=1765, decided=[('auv0', 40.2), ('auv0', 61.0)])
+    replans = [{'vehicle': 'auv0', 'at_s': 40.2, 'cpu_s': 0.012, 'wall_s': 0.020},
+               {'vehicle': 'auv0', 'at_s': 61.0, 'cpu_s': 0.150, 'wall_s': 0.160}]
+    same = dynamic.graph_row(twin, {'steps': 1766, 'outcome': 'completed', 'replans': replans,
+                                    'min_clearance_m': 10.3610004})
+    assert same['same'] and same['graph_end_step'] == 1765
+    assert same['graph_cpu_s'] == [0.012, 0.150]
+    late = dynamic.graph_row(twin, {'steps': 1767, 'replans': replans,
+                                    'min_clearance_m': 10.361})
+    other = dynamic.graph_row(twin, {'steps': 1766, 'replans': replans[:1],
+                                     'min_clearance_m': 10.361})
+    closer = dynamic.graph_row(twin, {'steps': 1766, 'replans': replans,
+                                      'min_clearance_m': 10.2})
+    assert not (late['same'] or other['same'] or closer['same'])
+    judged = {t['target']: t for t in dynamic.targets({}, [same, late])}
+    cpu = judged['graph: planner CPU per re-plan <= 0.1 s at p95']
+    assert not cpu['ok'] and cpu['value'] > 0.1                   # one re-plan of two at 0.15
+    agree = judged['graph: flies what the twin flies (end step, decisions, clearance)']
+    assert (agree['value'], agree['of'], agree['ok']) == (1, 2, False)
+    assert '| crossing | 0 | 1765 / 1765 | 2 | 10.361 / 10.361 | 150 | 160 | yes |' in \
+        dynamic.graph_table([same])

@@ -32,14 +32,23 @@ time over the oracle's, the formation error (|p_j - p_0 - (o_j - o_0)| of the fo
 RMS during avoidance (from the first step the obstacle is within sonar range of a vehicle to
 the last vehicle's closest approach to it) and the time to re-form (from then to the first
 step of 10 s with the error <= 1 m).
+
+``--graph K`` flies the ``full`` configuration of every kind for the first K seeds again
+through the real graph (``auv-mission FILE --seed S --json``) and sets the summary beside the
+twin's flight: the end step, the re-plan decisions (vehicle and time), the smallest clearance,
+and the planner's CPU and wall time per re-plan in the graph's processes.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import shutil
+import subprocess
 import sys
+import tempfile
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -47,7 +56,7 @@ from typing import Any
 
 import numpy as np
 
-from auv_bench.report import commit, progress
+from auv_bench.report import commit, fly_document, progress
 from auv_common.cli import ArgumentParser
 from auv_planner.mission import Mission, parse_mission
 
@@ -69,7 +78,7 @@ HEAD_ON_ANGLE = math.radians(20.0)
 #: How far inside the bounds a submersible stays [m].
 BOUNDS_MARGIN = 10.0
 TARGETS = {'success_full': 0.95, 'blind_at_most': 0.5, 'arrival_ratio': 1.10,
-           'formation_rms_m': 5.0, 'reform_s': 60.0}
+           'formation_rms_m': 5.0, 'reform_s': 60.0, 'graph_cpu_p95_s': 0.1}
 
 
 def base_mission() -> dict[str, Any]:
@@ -228,6 +237,10 @@ class Outcome:
         Time from the obstacle passed to re-formed [s] (NaN: never).
     wall_s : float
         Wall time of the flight [s].
+    end_step : int
+        The last step flown.
+    decided : list of (str, float)
+        Each re-plan decision: the vehicle and the simulated time [s].
     """
 
     kind: str
@@ -247,6 +260,8 @@ class Outcome:
     reform_s: float = math.nan
     wall_s: float = 0.0
     clearance: list[float] = field(default_factory=list, repr=False)   # per step, for plots
+    end_step: int = 0
+    decided: list[tuple[str, float]] = field(default_factory=list)     # (vehicle, at s)
 
 
 def measure(kind: str, config: str, seed: int, mission: Mission, truth: Mission, run,
@@ -295,10 +310,11 @@ def measure(kind: str, config: str, seed: int, mission: Mission, truth: Mission,
     return Outcome(kind, config, seed, arrived, float(t[-1]) if arrived else math.nan, min_c,
                    min_sep, ok, len(switched), len(decided), latency,
                    [e.cpu_s for _, e in decided], reacting, rms, reform, wall_s,
-                   np.nan_to_num(np.nanmin(c, axis=0), posinf=1e9).round(3).tolist())
+                   np.nan_to_num(np.nanmin(c, axis=0), posinf=1e9).round(3).tolist(),
+                   int(run.end_step), [(n, round(e.step * dt, 6)) for n, e in decided])
 
 
-def fly_seed(seed: int, kinds, *, report=None) -> list[Outcome]:
+def fly_seed(seed: int, kinds, *, report=None, graph=None) -> list[Outcome]:
     """Every configuration of every kind for one seed.
 
     Parameters
@@ -309,6 +325,9 @@ def fly_seed(seed: int, kinds, *, report=None) -> list[Outcome]:
         Kinds to fly.
     report : callable, optional
         Called with each :class:`Outcome` as it is measured.
+    graph : callable, optional
+        Called as ``graph(outcome, document)`` after each ``full`` flight, with the mission
+        document it flew (to fly it through the graph as well).
 
     Returns
     -------
@@ -343,7 +362,8 @@ def fly_seed(seed: int, kinds, *, report=None) -> list[Outcome]:
                     run = twin.fly(mission, opts)
                     wall = time.perf_counter() - w0
             else:
-                mission = parse_mission(with_layers(truth_data, *LAYERS[config]))
+                doc = with_layers(truth_data, *LAYERS[config])
+                mission = parse_mission(doc)
                 w0 = time.perf_counter()
                 run = twin.fly(mission, opts)
                 wall = time.perf_counter() - w0
@@ -351,7 +371,31 @@ def fly_seed(seed: int, kinds, *, report=None) -> list[Outcome]:
             out.append(o)
             if report is not None:
                 report(o)
+            if graph is not None and config == 'full':
+                graph(o, doc)
     return out
+
+
+def graph_row(twin: Outcome, summary: dict[str, Any]) -> dict[str, Any]:
+    """A graph flight's summary beside the twin's ``full`` flight of the same kind and seed:
+    end steps, re-plan decisions, smallest clearance, and the planner's CPU and wall time per
+    re-plan in the graph (summary ``replans``); ``same`` when the steps, the decisions and the
+    clearance (to 1e-6 m) agree."""
+    replans = summary.get('replans') or []
+    decided = [(r['vehicle'], round(float(r['at_s']), 6)) for r in replans]
+    graph_c = summary.get('min_clearance_m')
+    end = int(summary.get('steps', 0)) - 1
+    clearance_ok = (graph_c is not None and math.isfinite(twin.min_clearance)
+                    and abs(float(graph_c) - twin.min_clearance) <= 1e-6)
+    return {'kind': twin.kind, 'seed': twin.seed, 'outcome': summary.get('outcome'),
+            'twin_end_step': twin.end_step, 'graph_end_step': end,
+            'twin_decided': [list(d) for d in twin.decided],
+            'graph_decided': [list(d) for d in decided],
+            'twin_min_clearance_m': twin.min_clearance, 'graph_min_clearance_m': graph_c,
+            'graph_cpu_s': [float(r['cpu_s']) for r in replans],
+            'graph_wall_s': [float(r['wall_s']) for r in replans],
+            'same': (end == twin.end_step and decided == [tuple(d) for d in twin.decided]
+                     and clearance_ok)}
 
 
 def _pct(values, q: float) -> float:
@@ -401,9 +445,21 @@ def summarise(outcomes: list[Outcome]) -> dict[str, Any]:
     return table
 
 
-def targets(table: dict[str, Any]) -> list[dict[str, Any]]:
-    """The issue's targets against the table: one entry per (target, kind) with ``ok``."""
+def targets(table: dict[str, Any], graph: Sequence[dict[str, Any]] = ()) -> list[dict[str, Any]]:
+    """The targets against the table (one entry per (target, kind) with ``ok``) and, with
+    graph flights, the planner's CPU per re-plan in the graph and the twin's agreement."""
     out = []
+    if graph:
+        cpu = [c for g in graph for c in g.get('graph_cpu_s', [])]
+        p95 = _pct(cpu, 95)
+        out.append({'target': 'graph: planner CPU per re-plan <= 0.1 s at p95', 'value': p95,
+                    'wall_s_p95': _pct([w for g in graph for w in g.get('graph_wall_s', [])],
+                                       95),
+                    'ok': math.isfinite(p95) and p95 <= TARGETS['graph_cpu_p95_s']})
+        same = sum(bool(g.get('same')) for g in graph)
+        out.append({'target': 'graph: flies what the twin flies (end step, decisions, '
+                              'clearance)', 'value': same, 'of': len(graph),
+                    'ok': same == len(graph)})
     for kind, row in table.items():
         full = row.get('full')
         if full is not None:
@@ -451,6 +507,25 @@ def text_table(table: dict[str, Any]) -> str:
     return '\n'.join(lines)
 
 
+def graph_table(rows: list[dict[str, Any]]) -> str:
+    """The graph flights beside the twin's as Markdown: a row per (kind, seed)."""
+    lines = ['| kind | seed | end step graph / twin | re-plans | smallest clearance graph / '
+             'twin m | planner CPU per re-plan ms (max) | wall ms (max) | the same |',
+             '|' + ' --- |' * 8]
+    for r in rows:
+        if 'error' in r:
+            lines.append(f"| {r['kind']} | {r['seed']} | {r['error']} | | | | | no |")
+            continue
+        lines.append(
+            f"| {r['kind']} | {r['seed']} | {r['graph_end_step']} / {r['twin_end_step']} | "
+            f"{len(r['graph_decided'])} | {_f(r['graph_min_clearance_m'], '.3f')} / "
+            f"{_f(r['twin_min_clearance_m'], '.3f')} | "
+            f"{_f(1e3 * max(r['graph_cpu_s'], default=math.nan), '.0f')} | "
+            f"{_f(1e3 * max(r['graph_wall_s'], default=math.nan), '.0f')} | "
+            f"{'yes' if r['same'] else 'no'} |")
+    return '\n'.join(lines)
+
+
 def plot(outcomes: list[Outcome], path: Path, dt: float) -> None:
     """Clearance over time of the first seed's flights of each kind, every configuration
     but the oracle, with l_min, to the PNG ``path``."""
@@ -492,6 +567,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--out', type=Path, default=Path('dynamic-results'),
                     help='directory of results.json, dynamic.md and clearance.png '
                          '(default dynamic-results)')
+    ap.add_argument('--graph', type=int, default=0, metavar='K',
+                    help='fly the full configuration of every kind for the first K seeds '
+                         'through the real graph as well (default 0)')
     args = ap.parse_args(argv)
     bad = [k for k in args.kinds if k not in KINDS]
     if bad:
@@ -505,6 +583,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.first_seed < 0:
         print(f'auv-bench dynamic: --first-seed: must be >= 0 (got {args.first_seed})',
               file=sys.stderr)
+        return 2
+    if args.graph < 0:
+        print(f'auv-bench dynamic: --graph: must be >= 0 (got {args.graph})', file=sys.stderr)
         return 2
     if args.out.exists() and not args.out.is_dir():
         print(f'auv-bench dynamic: --out: {args.out} is not a directory', file=sys.stderr)
@@ -520,12 +601,31 @@ def main(argv: list[str] | None = None) -> int:
                         f're-plans {o.replans}, {o.wall_s:.1f} s wall')
         outcomes.append(o)
 
+    graph_rows: list[dict[str, Any]] = []
+    workdir = Path(tempfile.mkdtemp(prefix='auv-bench-dynamic-'))
+
+    def through_graph(o: Outcome, doc: dict[str, Any]) -> None:
+        name = f'{o.kind}-s{o.seed}'
+        try:
+            row = graph_row(o, fly_document({**doc, 'name': name}, o.seed, workdir, name))
+        except (RuntimeError, subprocess.TimeoutExpired) as exc:
+            row = {'kind': o.kind, 'seed': o.seed, 'same': False, 'error': str(exc)}
+        graph_rows.append(row)
+        progress(SUITE, f'graph seed {o.seed} {o.kind}: '
+                        + (f"end step {row['graph_end_step']} (twin {row['twin_end_step']}), "
+                           f"{len(row['graph_decided'])} re-plans, "
+                           f"{'the same' if row['same'] else 'NOT the same'}"
+                           if 'error' not in row else row['error']))
+
     try:
         for seed in range(args.first_seed, args.first_seed + args.seeds):
-            fly_seed(seed, kinds, report=said)
+            graph = through_graph if seed < args.first_seed + args.graph else None
+            fly_seed(seed, kinds, report=said, graph=graph)
     except KeyboardInterrupt:
         interrupted = True
         progress(SUITE, f'interrupted: keeping the {len(outcomes)} flights that finished')
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
     if not outcomes:
         return 130 if interrupted else 1
     table = summarise(outcomes)
@@ -533,11 +633,11 @@ def main(argv: list[str] | None = None) -> int:
         'suite': SUITE, 'commit': commit(), 'date': datetime.now(UTC).strftime('%Y-%m-%d'),
         'seeds': sorted({o.seed for o in outcomes}), 'kinds': kinds,
         'cpu_s': time.process_time() - cpu0, 'interrupted': interrupted,
-        'table': table, 'targets': targets(table),
+        'table': table, 'targets': targets(table, graph_rows), 'graph': graph_rows,
         'runs': [{k: v for k, v in o.__dict__.items() if k != 'clearance'} for o in outcomes]}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / 'results.json').write_text(json.dumps(report, indent=1) + '\n')
-    text = text_table(table)
+    text = text_table(table) + (('\n\n' + graph_table(graph_rows)) if graph_rows else '')
     (args.out / 'dynamic.md').write_text(text + '\n')
     plot(outcomes, args.out / 'clearance.png', base_mission()['timing']['dt'])
     print(text)

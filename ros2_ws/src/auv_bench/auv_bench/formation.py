@@ -84,7 +84,7 @@ from typing import Any
 import numpy as np
 
 from auv_bench.formation_missions import generated_document, generated_name
-from auv_bench.report import json_safe
+from auv_bench.report import fly_document, json_safe
 from auv_bringup.catalog import find_mission
 from auv_bringup.graph import GraphOptions
 from auv_bringup.launcher import HULL_LENGTH_M
@@ -480,35 +480,13 @@ def fly_twin(spec: Spec) -> Run:
 
 def auv_mission(doc: dict[str, Any], spec: Spec, folder: Path, *,
                 bag: Path | None = None) -> dict[str, Any]:
-    """Fly mission document ``doc`` through the real graph as a user does: ``auv-mission FILE
-    --seed S --json [--bag BAG]``, a subprocess (a sweep's worker thread cannot take the
-    launcher's signal handlers), in a ROS domain it leases itself; its JSON summary.
-
-    Raises RuntimeError if auv-mission printed no summary.
-    """
-    import yaml
-
-    from auv_campaign.runner import parse_summary
-
-    path = folder / f'{spec.id}.yaml'
-    path.write_text(yaml.safe_dump(doc, sort_keys=False))
-    exe = Path(sys.executable).parent / 'auv-mission'
-    args = [str(exe), str(path), '--seed', str(spec.seed), '--json',
-            '--timeout', f'{GRAPH_TIMEOUT_S:g}']
-    if bag is not None:
-        args += ['--bag', str(bag)]
-    env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}  # lease its own
-    out = subprocess.run(args, capture_output=True, text=True, cwd=folder, env=env,
-                         timeout=GRAPH_TIMEOUT_S + 120.0)
-    summary = parse_summary(out.stdout)
-    if summary is None:
-        raise RuntimeError(f'{spec.title}: auv-mission exited {out.returncode} without a '
-                           f'summary: {(out.stderr.strip().splitlines() or [""])[-1]}')
-    return summary
-
-
-#: Wall seconds a graph flight may take before it is given up.
-GRAPH_TIMEOUT_S = 3600.0
+    """Fly mission document ``doc`` through the real graph (:func:`auv_bench.report.
+    fly_document`, named after the spec); its JSON summary. Raises RuntimeError if
+    auv-mission printed no summary."""
+    try:
+        return fly_document(doc, spec.seed, folder, spec.id, bag=bag)
+    except RuntimeError as exc:
+        raise RuntimeError(f'{spec.title}: {exc}') from None
 
 
 def fly_graph(spec: Spec) -> Run:

@@ -57,8 +57,8 @@ from typing import Any
 
 import numpy as np
 
+from auv_bench.report import GRAPH_TIMEOUT_S, json_safe, progress
 from auv_bench.report import commit as head_commit
-from auv_bench.report import json_safe, progress
 from auv_common.cli import ArgumentParser
 from auv_common.errors import ParameterError
 from auv_common.navspec import NavigationSpec, NavModel
@@ -84,8 +84,6 @@ TARGETS = {'error_rms_m': 3.0, 'formation_truth_rms_m': 3.0, 'final_error_m': 3.
 #: |mean current| / speed on the share of the way flown out of bottom lock
 #: (:func:`drift_band`).
 DRIFT_BAND_PERCENT = (1.0, 3.0)
-#: Wall seconds a graph flight may take.
-GRAPH_TIMEOUT_S = 3600.0
 
 
 @dataclass(frozen=True)

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import resource
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -21,6 +23,44 @@ def commit() -> str:
                               text=True, check=True, cwd=Path(__file__).parent).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return 'unknown'
+
+
+#: Wall seconds a graph flight may take before it is given up.
+GRAPH_TIMEOUT_S = 3600.0
+
+
+def fly_document(doc: dict[str, Any], seed: int, folder: Path, name: str, *,
+                 bag: Path | None = None) -> dict[str, Any]:
+    """Fly mission document ``doc`` through the real graph as a user does: written to
+    ``folder/name.yaml``, then ``auv-mission FILE --seed S --json [--bag BAG]`` as a
+    subprocess (a sweep's worker thread cannot take the launcher's signal handlers), in a ROS
+    domain it leases itself, DDS on loopback; its JSON summary.
+
+    Raises
+    ------
+    RuntimeError
+        If auv-mission printed no summary.
+    """
+    import yaml
+
+    from auv_campaign.runner import parse_summary
+
+    path = folder / f'{name}.yaml'
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    exe = Path(sys.executable).parent / 'auv-mission'
+    args = [str(exe), str(path), '--seed', str(seed), '--json',
+            '--timeout', f'{GRAPH_TIMEOUT_S:g}']
+    if bag is not None:
+        args += ['--bag', str(bag)]
+    env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}  # lease its own
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    out = subprocess.run(args, capture_output=True, text=True, cwd=folder, env=env,
+                         timeout=GRAPH_TIMEOUT_S + 120.0)
+    summary = parse_summary(out.stdout)
+    if summary is None:
+        raise RuntimeError(f'auv-mission exited {out.returncode} without a summary: '
+                           f'{(out.stderr.strip().splitlines() or [""])[-1]}')
+    return summary
 
 
 def children_cpu_s() -> float:
