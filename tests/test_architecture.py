@@ -37,7 +37,7 @@ SRC = ROOT / 'ros2_ws' / 'src'
 # pytest.ini's pythonpath: a package's tests may import these helpers (tests/rostools.py, ...)
 TEST_HELPER_DIRS = (ROOT / 'tests',)
 ROS_ROOTS = ('rclpy', 'rcl_interfaces', 'builtin_interfaces', 'rosidl', 'rosgraph_msgs')
-COMMON_ROS_MODULES = {'qos', 'convert', 'params', 'node'}
+COMMON_ROS_MODULES = {'qos', 'convert', 'params', 'node', 'handoff'}
 NAMEDTUPLE_API = {'_replace', '_asdict', '_fields', '_make'}
 # Underscored but public, documented standard-library API (base name, attribute).
 DOCUMENTED_UNDERSCORED = {('os', '_exit')}

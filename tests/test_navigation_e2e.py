@@ -1,15 +1,16 @@
 """Navigation without GPS through the real graph: one short flight of a small navigation
 mission (``tests/data/nav-short.yaml``: two vehicles, USBL fixes and acoustic ranging),
-recorded, flown twice with the same seed, the second time beside a rogue publisher of auv0's
-sensor topics.
+recorded, flown twice with the same seed: composed (both vehicles in one process, where each
+simulator hands its readings to its filter), then a process per node (``--no-compose``: the
+filters read their sensors from DDS) beside a rogue publisher of auv0's sensor topics.
 
 The vehicles fly on their filters' estimates: the belief and the truth differ, the flying
 nodes still read only the belief (the running graph is asked who reads the truth), the
 sensors speak on their schedules, a USBL fix arrives late by the longest travel time and is
 stamped with its measurement time, every vehicle ranges on the frames it hears and on the
-station's broadcasts, and the same
-seed gives the same bytes beside rogue sensor messages (stamped off the schedule, absurd,
-cut short), which are ignored and logged a few times for hundreds.
+station's broadcasts, and the same seed gives the same bytes in both layouts, beside rogue
+sensor messages (stamped off the schedule, absurd, cut short), which are ignored and logged a
+few times for hundreds.
 """
 
 from __future__ import annotations
@@ -49,10 +50,11 @@ def fly(bag: Path) -> dict:
 
 
 def fly_beside_rogues(bag: Path) -> tuple[dict, str, set[bytes]]:
-    """:func:`fly` with a rogue publisher on auv0's sensor topics the whole time: every 20 ms
-    of wall time an absurd IMU reading, a DVL reading and a depth message cut short, each
-    stamped between two steps. Returns the summary, the run's stderr and the rogue messages'
-    bytes."""
+    """:func:`fly` with a process per node (a composed filter is handed its simulator's
+    readings and hears no other publisher) and a rogue publisher on auv0's sensor topics the
+    whole time: every 20 ms of wall time an absurd IMU reading, a DVL reading and a depth
+    message cut short, each stamped between two steps. Returns the summary, the run's stderr
+    and the rogue messages' bytes."""
     import time
 
     from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStamped
@@ -70,7 +72,7 @@ def fly_beside_rogues(bag: Path) -> tuple[dict, str, set[bytes]]:
         depth = node.create_publisher(PoseWithCovarianceStamped, '/auv0/depth', qos.LOCKSTEP)
         proc = subprocess.Popen(
             [str(BIN / 'auv-mission'), str(MISSION), '--until', str(UNTIL), '--bag', str(bag),
-             '--json', '--vehicles-per-process', '2'],
+             '--json', '--no-compose'],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         j = 0
         try:
@@ -256,7 +258,7 @@ def test_the_recording_has_the_belief_through_its_odom_frame_and_the_truth_besid
 
 
 @pytest.mark.ros
-def test_the_same_seed_gives_the_same_bytes_beside_rogue_sensor_messages(flights):
+def test_the_same_seed_gives_the_same_bytes_composed_and_not_beside_rogue_messages(flights):
     (a, first), (b, second), (bag, err, rogues) = flights
     names = [v['name'] for v in a['vehicles']]
     # the control: the rogue messages reached the graph (the recorder has them)
@@ -279,7 +281,7 @@ def test_the_same_seed_gives_the_same_bytes_beside_rogue_sensor_messages(flights
     # answered as auv-nav's "Bad input" table says (ignored, the step waits for the real
     # one), and logged with the back-off of a reason that keeps coming back: a few lines for
     # hundreds of rogue messages
-    log = (bag.parent / f'.{bag.name}.logs' / 'auv0+auv1_vehicle.log').read_text()
+    log = (bag.parent / f'.{bag.name}.logs' / 'auv0_nav.log').read_text()
     assert len(rogues) > 100
     for sensor in ('imu', 'dvl', 'depth'):
         warned = log.count(f'[auv0.nav]: {sensor}: stamp off its schedule')

@@ -263,18 +263,20 @@ def wrap_angle(a: float) -> float:
 def reading_is_finite(reading: ImuReading | DvlReading | DepthReading | UsblFix) -> bool:
     """True when every number of ``reading`` is finite (a fix without a position counts as
     finite): what :meth:`Navigator.step` accepts."""
+    scalars: tuple = ()
+    arrays: tuple = ()
     if isinstance(reading, ImuReading):
-        values = [reading.yaw, reading.yaw_var, reading.rate, reading.rate_var,
-                  *np.ravel(reading.accel), *np.ravel(reading.accel_var)]
+        scalars = (reading.yaw, reading.yaw_var, reading.rate, reading.rate_var)
+        arrays = (reading.accel, reading.accel_var)
     elif isinstance(reading, DvlReading):
-        values = [*np.ravel(reading.velocity), *np.ravel(reading.variance)]
+        arrays = (reading.velocity, reading.variance)
     elif isinstance(reading, DepthReading):
-        values = [reading.z, reading.var]
+        scalars = (reading.z, reading.var)
     else:
-        values = list(np.ravel(reading.variance))
-        if reading.position is not None:
-            values += list(np.ravel(reading.position))
-    return bool(np.isfinite(np.asarray(values, dtype=float)).all())
+        arrays = ((reading.variance,) if reading.position is None else
+                  (reading.variance, reading.position))
+    return (all(map(math.isfinite, scalars))
+            and all(bool(np.isfinite(np.asarray(a, dtype=float)).all()) for a in arrays))
 
 
 @dataclass

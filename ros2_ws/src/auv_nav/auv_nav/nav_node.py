@@ -9,8 +9,11 @@ converts them to readings (:mod:`auv_common.navreadings`), steps the filter
 (:class:`auv_nav.ekf.Navigator`) and publishes ``odom(t_k)`` (nav_msgs/Odometry, frame
 ``map_ned``, child ``<ns>/base_link_frd``, pose and twist covariances from the filter; each
 position correction handed over in ``nav_handover`` s, :mod:`auv_nav.handover`), then waits for
-k + 1. Nothing is published before the readings of step 0 arrive. At ``lost_at`` it
-publishes that step's odometry and stops, as the simulator does.
+k + 1. Composed beside its simulator (``auv-vehicle --navigation``), the node is handed the
+simulator's ``imu``, ``dvl``, ``depth`` and ``usbl/fix`` bytes in process instead of
+subscribing to them (:mod:`auv_common.handoff`). Nothing is published before the readings of
+step 0 arrive. At ``lost_at`` it publishes that step's odometry and stops, as the simulator
+does.
 
 Bad input (logged once per reason until valid input returns, :mod:`auv_common.badinput`): a
 message with a non-finite value, or a station range that is no distance (NaN, negative), is
@@ -34,7 +37,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import Imu, PointCloud2, PointField, Range
 
-from auv_common import cdr, convert, qos
+from auv_common import cdr, convert, handoff, qos
 from auv_common.badinput import BadInput
 from auv_common.errors import InputError
 from auv_common.frames import WORLD_FRAME, body_frame
@@ -55,6 +58,10 @@ from auv_nav.schedule import SOURCES
 #: Variance written for roll and pitch, which a 4-DOF vehicle does not have [rad^2, rad^2/s^2].
 SMALL_VARIANCE = 1e-6
 _AXES6 = [0, 1, 2, 5]                    # x, y, z, yaw of a 6x6 ROS covariance
+#: Where the 16 entries of a 4x4 [x y z yaw] covariance go in a row-major 6x6 one, and roll's
+#: and pitch's variances.
+_FLAT6 = np.array([6 * i + j for i in _AXES6 for j in _AXES6])
+_ROLL_PITCH6 = np.array([6 * 3 + 3, 6 * 4 + 4])
 
 
 PARAMETERS = config.PARAMETERS
@@ -101,10 +108,10 @@ _RAW = frozenset({'imu', 'dvl', 'depth', 'fix'})
 def covariance6(cov4: np.ndarray) -> np.ndarray:
     """A 6x6 ROS covariance [x y z roll pitch yaw] (row-major, (36,)) of a 4x4 one of
     [x y z yaw]; roll and pitch get :data:`SMALL_VARIANCE`."""
-    out = np.zeros((6, 6))
-    out[np.ix_(_AXES6, _AXES6)] = cov4
-    out[3, 3] = out[4, 4] = SMALL_VARIANCE
-    return out.ravel()
+    out = np.zeros(36)
+    out[_FLAT6] = np.ravel(cov4)
+    out[_ROLL_PITCH6] = SMALL_VARIANCE
+    return out
 
 
 class NavNode(Node):
@@ -134,8 +141,12 @@ class NavNode(Node):
                                                  and not s.ranging):
                 continue
             cls, topic, _ = _READERS[src]
-            self.create_subscription(cls, topic, functools.partial(self._on, src),
-                                     qos.LOCKSTEP, raw=src in _RAW)
+            if src in _RAW:       # handed over by a simulator composed in this process
+                handoff.subscribe(self, cls, topic, functools.partial(self._on, src),
+                                  qos.LOCKSTEP)
+            else:
+                self.create_subscription(cls, topic, functools.partial(self._on, src),
+                                         qos.LOCKSTEP)
         usbl = f'every {s.period} steps, latency {s.latency}' if s.usbl else 'off'
         self.get_logger().info(f'navigation filter: imu every {s.imu}, dvl every {s.dvl}, '
                                f'depth every {s.depth} steps; usbl {usbl}; buffer '

@@ -77,7 +77,7 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, PointCloud2, Range
 
-from auv_common import cdr, convert, navspec, qos, unreadable
+from auv_common import cdr, convert, handoff, navspec, qos, unreadable
 from auv_common.badinput import BadInput
 from auv_common.errors import ParameterError
 from auv_common.frames import TRUTH_TOPIC, WORLD_FRAME, body_frame
@@ -201,13 +201,14 @@ class SimNode(Node):
             self._write_body = {n: cdr.StampedDoublesWriter(body, n)
                                 for n in (cdr.IMU_DOUBLES, cdr.TWIST_COV_DOUBLES)}
             self._write_pose = cdr.StampedDoublesWriter(WORLD_FRAME, cdr.POSE_COV_DOUBLES)
-            self._imu_pub = self.create_publisher(Imu, 'imu', qos.LOCKSTEP)
-            self._dvl_pub = self.create_publisher(TwistWithCovarianceStamped, 'dvl',
-                                                  qos.LOCKSTEP)
-            self._depth_pub = self.create_publisher(PoseWithCovarianceStamped, 'depth',
-                                                    qos.LOCKSTEP)
-            self._fix_pub = self.create_publisher(PoseWithCovarianceStamped, 'usbl/fix',
-                                                  qos.LOCKSTEP)
+            # handed to a navigation filter composed in this process as well (auv_common.handoff)
+            self._imu_pub = handoff.publisher(self, Imu, 'imu', qos.LOCKSTEP)
+            self._dvl_pub = handoff.publisher(self, TwistWithCovarianceStamped, 'dvl',
+                                              qos.LOCKSTEP)
+            self._depth_pub = handoff.publisher(self, PoseWithCovarianceStamped, 'depth',
+                                                qos.LOCKSTEP)
+            self._fix_pub = handoff.publisher(self, PoseWithCovarianceStamped, 'usbl/fix',
+                                              qos.LOCKSTEP)
             self._range_pub = self.create_publisher(Range, 'usbl/range', qos.LOCKSTEP)
             self._range_frame = body
         self.create_subscription(WrenchStamped, 'thrust', self._on_thrust, qos.LOCKSTEP,
