@@ -13,6 +13,9 @@ plan (paths, obstacles); the recorder's own frames and the scene, which are draw
 are left out. ``comms/rx`` is digested in the record layout without travel times (what it was
 before its records carried them), and again whole under ``<topic>#travel``; a digest file
 without the truth topic stands for it with the odometry that carried the truth then.
+
+Every mission flies with numpy's AVX-512 loops off (:mod:`auv_common.portable`), so a digest
+file recorded on one x86-64 host holds on any other with AVX2.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import struct
 import subprocess
 import sys
@@ -96,9 +100,12 @@ def stand_ins(before: dict[str, dict], after: dict[str, dict]) -> dict[str, dict
 
 def fly(name: str, bag: Path, seed: int) -> dict:
     """Fly shipped mission ``name`` with recording; its summary (exit status must be 0)."""
+    from auv_common.portable import portable_environment
+
     exe = Path(sys.executable).parent / 'auv-mission'
     out = subprocess.run([str(exe), name, '--bag', str(bag), '--json', '--seed', str(seed)],
-                         capture_output=True, text=True, timeout=1800)
+                         capture_output=True, text=True, timeout=1800,
+                         env={**os.environ, **portable_environment(os.environ)})
     if out.returncode != 0:
         raise RuntimeError(f'{name}: auv-mission exited {out.returncode}: '
                            f'{out.stderr.strip().splitlines()[-1:]}')

@@ -1,6 +1,5 @@
 """The optimiser registry and its contract (auv_planner.optimizers)."""
 
-import hashlib
 import json
 import subprocess
 import sys
@@ -21,12 +20,12 @@ from auv_planner.optimizers import (
     registered_names,
     resolve,
 )
-from auv_planner.planner import PlannerConfig, PlannerConfigError, plan
-from auv_planner.scenario import load_scenario
+from auv_planner.planner import PlannerConfig, PlannerConfigError
 from auv_planner.search import SearchResult
 
 # sha256(waypoints + history)[:16] and evaluations of plans made before the registry existed
-# (the two-member Enum's planner), for the same seeds: the registry changes no path.
+# (the two-member Enum's planner), for the same seeds: the registry changes no path. The plans
+# are made with numpy's AVX-512 loops off (auv_common.portable), as they were made then.
 BEFORE = {
     'paper-moderate/gwo/0/full': '4dd35eb8c2fc975e 4821',
     'paper-moderate/gwo/3/alone': '3c5cedefd1981da1 5000',
@@ -40,14 +39,36 @@ BEFORE = {
     'paper-free/ga/0/alone': '3bcefaad2486061a 5000',
 }
 
-
-@pytest.mark.parametrize('key', sorted(BEFORE))
-def test_gwo_and_ga_give_the_paths_they_gave_before_the_registry(key):
+_DIGESTS = """
+import hashlib, json, sys
+from auv_planner.planner import PlannerConfig, plan
+from auv_planner.scenario import load_scenario
+out = {}
+for key in sys.argv[1:]:
     name, alg, seed, mode = key.split('/')
     extra = {'seeding': False, 'polish': False} if mode == 'alone' else {}
     r = plan(load_scenario(name), PlannerConfig(algorithm=alg, **extra), seed=int(seed))
-    digest = hashlib.sha256(r.waypoints.tobytes() + r.history.tobytes()).hexdigest()[:16]
-    assert f'{digest} {r.evaluations}' == BEFORE[key]
+    out[key] = (hashlib.sha256(r.waypoints.tobytes() + r.history.tobytes()).hexdigest()[:16]
+                + f' {r.evaluations}')
+print(json.dumps(out))
+"""
+
+
+@pytest.fixture(scope='module')
+def digests_now():
+    import os
+
+    from auv_common.portable import portable_environment
+
+    out = subprocess.run([sys.executable, '-c', _DIGESTS, *sorted(BEFORE)], check=True,
+                         capture_output=True, text=True,
+                         env={**os.environ, **portable_environment(os.environ)})
+    return json.loads(out.stdout)
+
+
+@pytest.mark.parametrize('key', sorted(BEFORE))
+def test_gwo_and_ga_give_the_paths_they_gave_before_the_registry(key, digests_now):
+    assert digests_now[key] == BEFORE[key]
 
 
 def test_the_builtin_table_is_what_setup_py_registers():
