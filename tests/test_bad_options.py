@@ -67,6 +67,8 @@ CASES = [
     *node_cases('auv-sim', ('-p', 'dt:=-1')),
     *node_cases('auv-clock', ('-p', 'dt:=0.0')),
     *node_cases('auv-controller', ('-p', 'switching:=maybe')),
+    pytest.param('auv-controller', ('--ros-args', '-p', 'velocity_filter:=-1.0'),
+                 id='auv-controller-bad-velocity-filter'),
     *node_cases('auv-formation', ('-p', 'range:=-1.0')),
     *node_cases('auv-comms', ('-p', 'dropout:=2.0')),
     *node_cases('auv-vehicle', ('-r', '__ns:=/auv0', '-p', 'dt:=-1.0')),

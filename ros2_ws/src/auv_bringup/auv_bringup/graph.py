@@ -20,6 +20,7 @@ import yaml
 from auv_common.frames import BELIEF_TOPIC, TRUTH_TOPIC
 from auv_common.lockstep import RECORDER_NODE
 from auv_common.world import world_parameters
+from auv_control.smc import SmcGains, estimate_gains
 from auv_planner.mission import FaultKind, Mission
 from auv_planner.optimizers import Algorithm, describe  # not .planner: no scipy here
 from auv_planner.scenario import find_data_file
@@ -322,6 +323,11 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
                 'dt': dt, 'initial_pose': params[f'{ns}/sim']['initial_pose'],
                 'lost_at': lost_at[k], **nav.to_parameters(),
                 'nav_water_sound_speed': c.sound_speed}
+            # the controller reads an estimate: its velocity smoothed, its boundary layer as
+            # wide as that velocity's noise (auv_common.navspec: velocity_filter)
+            params[f'{ns}/controller'].update(
+                velocity_filter=nav.velocity_filter,
+                phi=list(estimate_gains(SmcGains(), nav.boundary_layer).phi))
             if ranges(m):
                 # every navigating vehicle says how sure it is; a ranging one hands its
                 # filter the ranges of the frames it hears

@@ -35,7 +35,8 @@ from auv_bringup.graph import GraphOptions, node_parameters
 from auv_common.comms import budget_of
 from auv_common.navreadings import RANGE_FIELDS
 from auv_common.reference import Reference
-from auv_control.smc import SlidingModeController, SmcGains
+from auv_common.stamps import step_ns
+from auv_control.smc import SlidingModeController, SmcGains, VelocityFilter, estimate_gains
 from auv_formation import replanner as rp
 from auv_formation.agent import AgentConfig, FormationAgent
 from auv_formation.channel import Channel, Verdict
@@ -116,8 +117,11 @@ class _Vehicle:
 
     def __init__(self, sim: dict[str, Any], nav: dict[str, Any] | None = None):
         self.sim = Vehicle(VehicleConfig.from_parameters(sim))
-        self.law = SlidingModeController(load_vehicle_params(), SmcGains())
         self.setup = None if nav is None else nav_config.from_parameters(nav)
+        spec = None if self.setup is None else self.setup.spec
+        self.law = SlidingModeController(load_vehicle_params(), SmcGains() if spec is None
+                                         else estimate_gains(SmcGains(), spec.boundary_layer))
+        self.velocity = VelocityFilter(0.0 if spec is None else spec.velocity_filter)
         self.nav = None if self.setup is None else Navigator(self.setup.config)
         self.handover = (None if self.setup is None
                          else Handover(self.setup.spec.handover, self.setup.config.dt))
@@ -153,7 +157,8 @@ class _Vehicle:
     def step(self, ref: Reference) -> None:
         """The controller's thrust for ``ref`` on what the vehicle believes, then one
         simulator step."""
-        self.thrust = self.law.compute(self.believed_eta, self.believed_nu, ref).tau
+        nu = self.velocity(self.sim.k * step_ns(self.sim.config.dt), self.believed_nu)
+        self.thrust = self.law.compute(self.believed_eta, nu, ref).tau
         self.sim.step(self.thrust)
 
 

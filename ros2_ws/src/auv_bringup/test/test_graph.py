@@ -132,3 +132,21 @@ def test_vehicle_processes_take_the_cpus_in_turn_from_the_offset(tmp_path, compo
         assert cpus[p.label] == [4, 6, 9][(7 + units.index(p.vehicles)) % 3]
     assert len(units) == (5 if per_process is None else 3)
     assert graph.vehicle_cpus([3]) == {} and graph.vehicle_cpus([]) == {}
+
+
+def test_a_navigating_vehicles_controller_smooths_the_estimate_and_a_truth_one_does_not():
+    from auv_bringup.catalog import find_mission
+    from auv_bringup.graph import GraphOptions, node_parameters
+    from auv_planner.mission import load_mission
+
+    for name, on_estimate in (('paper-rich-same-source-ins', True),
+                              ('paper-rich-same-source', False)):
+        path = find_mission(name)
+        params = node_parameters(load_mission(path), path, GraphOptions())
+        for ns in ('auv0', 'auv1', 'auv2'):
+            ctl = params[f'/{ns}/controller']
+            if on_estimate:                 # auv_common.navspec: velocity_filter, boundary_layer
+                assert ctl['velocity_filter'] == 3.0
+                assert ctl['phi'] == [0.3, 0.3, 0.3, 0.02]
+            else:                           # the paper's law on the truth, as before
+                assert 'velocity_filter' not in ctl and 'phi' not in ctl

@@ -10,6 +10,8 @@ true state as before)::
       sound_speed: 1500.0     # m/s the vehicles assume (comms.sound_speed is the water's)
       seabed: null            # depth of the seabed [m]; null = the bounds' deepest face
       handover: 0.0           # s for a position correction to reach the odometry (0: at once)
+      velocity_filter: 3.0    # s: the controller's low-pass of the estimate's velocity (0: off)
+      boundary_layer: 0.3     # m/s: the controller's boundary layer on x, y, z on an estimate
       sensors:
         imu:   {rate: 10.0, heading_noise: 0.5, heading_bias: 1.0, heading_drift: 0.0,
                 gyro_noise: 0.002, gyro_bias: 0.0005, gyro_bias_tau: 300.0,
@@ -64,6 +66,15 @@ for survey-class AUVs; each figure sits within what the datasheet class named qu
   at most 1 m x dt / handover a step. It is off by default because on the rich missions it
   leaves the thrust's step-to-step change as it was (that is the velocity estimate's noise,
   not the fixes) and makes followers on ranges alone drift (docs/bench-navigation.md).
+- ``velocity_filter`` 3 s and ``boundary_layer`` 0.3 m/s: how the sliding-mode controller
+  reads an estimate (``auv_control.smc.VelocityFilter``; on the truth it keeps the paper's
+  law). The filter's velocity moves about 0.015 m/s from one step to the next (the
+  accelerometers' noise integrated, each DVL reading's pull); inside the paper-tuned layer
+  of 0.02 m/s the switching gain turns that into a force command that changes by about 200 N
+  a step. A first-order low-pass of 3 s on the velocity the law reads, and a layer as wide as
+  that noise's excursions (0.3 m/s, on x, y and z; yaw keeps its own), cut the step about
+  sixfold and leave navigation error, formation error and arrival as they were
+  (docs/bench-navigation.md).
 - ``fixes`` defaults to ``[usbl]``. ``usbl``: the station's fixes of this vehicle;
   ``ranging`` (needs the acoustic channel): a range to the sender of every frame heard and to
   the station from each of its broadcasts, the travel time at ``sound_speed``. Without the
@@ -93,7 +104,8 @@ PREFIX = 'nav_'
 #: The position fixes a vehicle may fuse.
 FIXES = ('usbl', 'ranging')
 #: The block's top-level keys.
-KEYS = ('model', 'fixes', 'usbl', 'sound_speed', 'seabed', 'handover', 'sensors')
+KEYS = ('model', 'fixes', 'usbl', 'sound_speed', 'seabed', 'handover', 'velocity_filter',
+        'boundary_layer', 'sensors')
 #: The sensors under ``sensors:``.
 SENSORS = ('imu', 'dvl', 'depth')
 
@@ -273,6 +285,11 @@ class NavigationSpec:
     handover : float
         Time constant over which a position correction of the filter reaches the published
         odometry [s], >= 0 (0: at once).
+    velocity_filter : float
+        Time constant of the controller's low-pass of the estimate's velocity [s], >= 0 (0:
+        the velocity as published); used only on an estimate.
+    boundary_layer : float
+        The controller's boundary-layer half width on x, y and z on an estimate [m/s], > 0.
 
     Raises
     ------
@@ -289,6 +306,8 @@ class NavigationSpec:
     dvl: DvlSpec = field(default_factory=DvlSpec)
     depth: DepthSpec = field(default_factory=DepthSpec)
     handover: float = 0.0
+    velocity_filter: float = 3.0
+    boundary_layer: float = 0.3
 
     def __post_init__(self) -> None:
         if not isinstance(self.model, NavModel):
@@ -308,7 +327,8 @@ class NavigationSpec:
             if not isinstance(getattr(self, name), kind):
                 raise ParameterError(f'navigation.{name}', f'must be a {kind.__name__}',
                                      getattr(self, name))
-        _check('navigation', self, positive=('sound_speed',), non_negative=('handover',))
+        _check('navigation', self, positive=('sound_speed', 'boundary_layer'),
+               non_negative=('handover', 'velocity_filter'))
         if self.seabed is not None:
             _check('navigation', self, non_negative=('seabed',))
 
@@ -353,7 +373,7 @@ class NavigationSpec:
                 raise ParameterError('navigation.fixes', f'must be a list of fixes of '
                                      f'{list(FIXES)}', fixes)
             given['fixes'] = tuple(fixes)
-        for key in ('sound_speed', 'seabed', 'handover'):
+        for key in ('sound_speed', 'seabed', 'handover', 'velocity_filter', 'boundary_layer'):
             if key in block:
                 given[key] = block[key]
         usbl = dict(_mapping(_block(block, 'usbl'), 'navigation.usbl',
@@ -437,7 +457,8 @@ class NavigationSpec:
         -------
         dict
             ``nav_model`` (str), ``nav_fixes`` (list of str), ``nav_sound_speed``,
-            ``nav_seabed`` (-1.0: None), ``nav_handover``, ``nav_usbl_position`` (list of 3),
+            ``nav_seabed`` (-1.0: None), ``nav_handover``, ``nav_velocity_filter``,
+            ``nav_boundary_layer``, ``nav_usbl_position`` (list of 3),
             ``nav_usbl_period``,
             ... ``nav_imu_rate``, ... ``nav_dvl_rate``, ... ``nav_depth_noise`` (floats).
         """
@@ -445,7 +466,9 @@ class NavigationSpec:
                                PREFIX + 'fixes': list(self.fixes),
                                PREFIX + 'sound_speed': self.sound_speed,
                                PREFIX + 'seabed': -1.0 if self.seabed is None else self.seabed,
-                               PREFIX + 'handover': self.handover}
+                               PREFIX + 'handover': self.handover,
+                               PREFIX + 'velocity_filter': self.velocity_filter,
+                               PREFIX + 'boundary_layer': self.boundary_layer}
         for name in ('usbl', *SENSORS):
             sub = getattr(self, name)
             for f in fields(sub):
@@ -473,7 +496,7 @@ class NavigationSpec:
             fixes = get('fixes')
             given['fixes'] = () if fixes is None else (
                 tuple(fixes) if isinstance(fixes, list | tuple) else fixes)
-        for key in ('sound_speed', 'handover'):
+        for key in ('sound_speed', 'handover', 'velocity_filter', 'boundary_layer'):
             if PREFIX + key in values:
                 given[key] = get(key)
         if PREFIX + 'seabed' in values:
@@ -539,7 +562,11 @@ def parameter_table() -> dict[str, Param]:
                  PREFIX + 'sound_speed': 'speed of sound the vehicles assume [m/s]',
                  PREFIX + 'seabed': 'seabed depth [m] (< 0: out of the DVL\'s reach)',
                  PREFIX + 'handover': 'time constant over which a position correction reaches '
-                                      'the odometry [s] (0: at once)'}
+                                      'the odometry [s] (0: at once)',
+                 PREFIX + 'velocity_filter': "time constant of the controller's low-pass of "
+                                             "the estimate's velocity [s] (0: off)",
+                 PREFIX + 'boundary_layer': "the controller's boundary layer on x, y, z on an "
+                                            'estimate [m/s]'}
     out = {}
     for name, default in defaults.items():
         if name not in described:

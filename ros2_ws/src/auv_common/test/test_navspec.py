@@ -31,6 +31,7 @@ def test_an_empty_block_is_the_documented_low_cost_ins_and_truth_navigation():
     assert spec.depth == DepthSpec(5.0, 0.05)
     assert spec.usbl == UsblSpec((0.0, 0.0, 0.0), 10.0, 0.005, 1000.0)
     assert spec.sound_speed == 1500.0 and spec.handover == 0.0
+    assert spec.velocity_filter == 3.0 and spec.boundary_layer == 0.3
     assert NavigationSpec.from_mission(None, DT) == spec
 
 
@@ -46,7 +47,7 @@ def test_the_bounds_give_the_seabed_and_the_station_unless_the_block_does():
 
 def test_every_key_is_read_as_a_float():
     block = {'model': 'ins-dvl', 'fixes': ['ranging', 'usbl'], 'sound_speed': 1490,
-             'seabed': 200, 'handover': 5,
+             'seabed': 200, 'handover': 5, 'velocity_filter': 0, 'boundary_layer': 1,
              'usbl': {'position': [10, 20, 0], 'period': 5, 'noise': 0.01, 'max_range': 800},
              'sensors': {'imu': {'rate': 5, 'heading_noise': 1, 'heading_bias': 2,
                                  'heading_drift': -2,
@@ -61,9 +62,11 @@ def test_every_key_is_read_as_a_float():
                                   UsblSpec((10.0, 20.0, 0.0), 5.0, 0.01, 800.0), 1490.0, 200.0,
                                   ImuSpec(5.0, 1.0, 2.0, -2.0, 0.01, 0.001, 100.0, 0.1, 0.01,
                                           50.0),
-                                  DvlSpec(2.0, 0.02, 0.01, 50.0, 0.1), DepthSpec(10.0, 0.1), 5.0)
+                                  DvlSpec(2.0, 0.02, 0.01, 50.0, 0.1), DepthSpec(10.0, 0.1), 5.0,
+                                  0.0, 1.0)
     assert isinstance(spec.imu.rate, float) and isinstance(spec.seabed, float)
-    assert isinstance(spec.handover, float)
+    assert isinstance(spec.handover, float) and isinstance(spec.velocity_filter, float)
+    assert isinstance(spec.boundary_layer, float)
     assert NavigationSpec.from_mission({'fixes': []}, DT).fixes == ()
 
 
@@ -74,6 +77,10 @@ BAD = [
     ({'fixes': 'usbl'}, 'navigation.fixes', "'usbl'"),
     ({'sound_speed': 0}, 'navigation.sound_speed', '0'),
     ({'handover': -1}, 'navigation.handover', '-1'),
+    ({'velocity_filter': -3}, 'navigation.velocity_filter', '-3'),
+    ({'velocity_filter': 'slow'}, 'navigation.velocity_filter', "'slow'"),
+    ({'boundary_layer': 0}, 'navigation.boundary_layer', '0'),
+    ({'boundary_layer': float('inf')}, 'navigation.boundary_layer', 'inf'),
     ({'sound_speed': 'fast'}, 'navigation.sound_speed', "'fast'"),
     ({'seabed': -5.0}, 'navigation.seabed', '-5.0'),
     ({'seabed': float('inf')}, 'navigation.seabed', 'inf'),

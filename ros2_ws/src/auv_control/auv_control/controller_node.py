@@ -37,12 +37,13 @@ from auv_common.params import (
     Param,
     choice,
     declare_parameters,
+    non_negative,
     positive,
     vector,
 )
 from auv_common.reference import Reference
 from auv_common.stamps import NS_PER_S, stamp_from_cdr
-from auv_control.smc import AXES, SlidingModeController, SmcGains, Switching
+from auv_control.smc import AXES, SlidingModeController, SmcGains, Switching, VelocityFilter
 from auv_sim.params import load_vehicle_params
 
 _GAINS = SmcGains()
@@ -55,6 +56,9 @@ PARAMETERS = {
     'phi': Param(list(_GAINS.phi), 'boundary layer per axis [m/s | rad/s], > 0', vector(4)),
     'switching': Param('sat', "'sat' (boundary layer, default) or 'sgn' (the paper's sign)",
                        choice(Switching)),
+    'velocity_filter': Param(0.0, "time constant of a first-order low-pass of the odometry's "
+                             'velocity before the law reads it [s], >= 0 (0: as received; '
+                             'the launcher sets it on a navigation estimate)', non_negative),
     'reference_grace': Param(1.0, 'wall seconds to wait for reference(t_k) after odom(t_k) '
                              'before falling back', positive),
     'start_grace': Param(10.0, 'wall seconds to wait for the very first reference '
@@ -85,6 +89,7 @@ class ControllerNode(Node):
                               switching=v['switching'])
         self.params = load_vehicle_params(v['params_file'] or None)
         self.law = SlidingModeController(self.params, self.gains)
+        self.velocity = VelocityFilter(v['velocity_filter'])
         self.lost_ns = (int(round(v['lost_at'] * NS_PER_S)) if v['lost_at'] >= 0 else None)
         self.done = Future()
         self.exit_code = 0
@@ -107,7 +112,8 @@ class ControllerNode(Node):
         self.create_subscription(Odometry, 'odom', self._on_odom, qos.LOCKSTEP, raw=True)
         self.create_timer(min(0.05, self.grace / 4), self._check_grace,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.get_logger().info(f'SMC gains {self.gains}; reference grace {self.grace} s, '
+        self.get_logger().info(f'SMC gains {self.gains}; velocity filter '
+                               f'{self.velocity.tau:g} s; reference grace {self.grace} s, '
                                f'timeout {self.timeout_ns / 1e9} s')
 
     # ---- inputs -------------------------------------------------------------------------
@@ -173,6 +179,7 @@ class ControllerNode(Node):
             self._publish_thrust(t_ns, _ZERO)
             return
         self.bad.valid('odom')
+        nu = self.velocity(t_ns, nu)
         if t_ns not in self._refs:
             self._pending = (t_ns, eta, nu, time.monotonic())
             return

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -166,6 +166,42 @@ class SlidingModeController:
         return SmcOutput(tau=tau, tau_unclipped=raw, error=np.array(e),
                          error_rate=np.array(e_dot), surface=np.array(s),
                          saturated=bool(np.any(tau != raw)))
+
+
+def estimate_gains(gains: SmcGains, boundary_layer: float) -> SmcGains:
+    """``gains`` for a vehicle flying on a navigation estimate: the boundary layer on x, y and
+    z set to ``boundary_layer`` [m/s] (:class:`VelocityFilter` says why); yaw keeps its own."""
+    return replace(gains, phi=(boundary_layer, boundary_layer, boundary_layer, gains.phi[3]))
+
+
+class VelocityFilter:
+    """First-order low-pass of the body velocity [u, v, w, r] the law reads from an estimate.
+
+    nu_f(k) = nu_f(k-1) + a (nu(k) - nu_f(k-1)) with a = 1 - exp(-dt / tau), dt the time
+    since the last sample, the first sample taken as it is. A navigation filter's velocity
+    carries step-to-step noise the truth has not; inside the boundary layer the switching
+    term multiplies it by K / phi. ``tau`` = 0 passes the velocity through unchanged.
+    """
+
+    def __init__(self, tau: float):
+        if isinstance(tau, bool) or not isinstance(tau, int | float) or not (
+                math.isfinite(tau) and tau >= 0):
+            raise GainError('velocity_filter', 'must be a finite number >= 0 [s]', tau)
+        self.tau = float(tau)
+        self._t_ns: int | None = None
+        self._nu: list[float] = []
+
+    def __call__(self, t_ns: int, nu) -> tuple[float, float, float, float]:
+        """The filtered velocity for the sample ``nu`` (4 finite numbers) stamped ``t_ns``
+        [ns], which must increase from call to call."""
+        u = [float(v) for v in nu]
+        if self.tau == 0.0 or self._t_ns is None:
+            self._nu = u
+        else:
+            a = -math.expm1(-(t_ns - self._t_ns) / 1e9 / self.tau)
+            self._nu = [f + a * (x - f) for f, x in zip(self._nu, u, strict=True)]
+        self._t_ns = t_ns
+        return (self._nu[0], self._nu[1], self._nu[2], self._nu[3])
 
 
 def reaching_time_bound(gains: SmcGains, s0) -> np.ndarray:

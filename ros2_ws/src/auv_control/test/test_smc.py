@@ -11,6 +11,8 @@ from auv_control.smc import (
     SlidingModeController,
     SmcGains,
     Switching,
+    VelocityFilter,
+    estimate_gains,
     layer_entry_time,
     reaching_time_bound,
 )
@@ -139,3 +141,39 @@ def test_holds_against_a_current_with_bounded_error():
                                200.0, current=(0.1, -0.1, 0.0))
     e = np.array([o.error for o in outs])[-500:]
     assert np.all(np.abs(e[:, :3]) < 0.3) and np.all(np.abs(e[:, 3]) < 0.05)
+
+
+def test_the_velocity_filter_is_a_first_order_low_pass_from_its_first_sample():
+    f = VelocityFilter(3.0)
+    assert f(0, (1.0, 2.0, 0.0, 0.1)) == (1.0, 2.0, 0.0, 0.1)    # the first sample as it is
+    out = [f(k * 100_000_000, (0.0, 0.0, 1.0, 0.1)) for k in range(1, 31)]
+    # a step: after one time constant 1 - 1/e of the way, whatever the step count
+    assert out[-1][2] == pytest.approx(1 - math.exp(-1.0), rel=1e-12)
+    assert out[-1][0] == pytest.approx(math.exp(-1.0), rel=1e-12)
+    assert out[-1][3] == pytest.approx(0.1, rel=1e-12)               # a constant stays
+    assert all(a[2] < b[2] for a, b in zip(out, out[1:], strict=False))
+    # noise: white step-to-step changes shrink by about sqrt(a / (2 - a)), a = 1 - e^(-dt/tau)
+    rng = np.random.default_rng(0)
+    noisy = rng.normal(0.0, 0.01, (4000, 4))
+    g = VelocityFilter(3.0)
+    smooth = np.array([g(k * 100_000_000, row) for k, row in enumerate(noisy)])[200:]
+    a = -math.expm1(-0.1 / 3.0)
+    assert np.std(np.diff(smooth, axis=0)) < 0.1 * np.std(np.diff(noisy, axis=0))
+    assert np.std(smooth) == pytest.approx(0.01 * math.sqrt(a / (2 - a)), rel=0.15)
+
+
+def test_a_zero_time_constant_passes_the_velocity_through_and_bad_ones_are_refused():
+    f = VelocityFilter(0)
+    assert [f(k, (k, 0, 0, 0))[0] for k in range(5)] == [0.0, 1.0, 2.0, 3.0, 4.0]
+    for bad in (-1.0, math.nan, math.inf, True, '3'):
+        with pytest.raises(GainError, match='velocity_filter'):
+            VelocityFilter(bad)
+
+
+def test_gains_on_an_estimate_widen_the_layer_on_x_y_z_only():
+    g = estimate_gains(SmcGains(), 0.3)
+    assert g.phi == (0.3, 0.3, 0.3, SmcGains().phi[3])
+    assert (g.lam, g.c, g.k, g.switching) == (SmcGains().lam, SmcGains().c, SmcGains().k,
+                                              SmcGains().switching)
+    with pytest.raises(GainError, match='phi'):
+        estimate_gains(SmcGains(), 0.0)

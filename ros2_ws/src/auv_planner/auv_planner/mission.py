@@ -77,6 +77,8 @@ Schema (every key below; unknown keys are errors, like scenario files)::
       sound_speed: 1500.0            # m/s the vehicles assume (comms.sound_speed: the water's)
       seabed: null                   # seabed depth, m (null: the bounds' deepest face)
       handover: 0.0                  # s over which a fix's correction reaches odom (0: at once)
+      velocity_filter: 3.0           # s: the controller's low-pass of the estimate's velocity
+      boundary_layer: 0.3            # m/s: the controller's boundary layer (x, y, z) on it
       sensors:                       # every key optional (auv_common.navspec: every key, its
         imu: {rate: 10.0, heading_noise: 0.5}   # default, unit and source); rates in Hz,
         dvl: {rate: 5.0, bottom_range: 90.0}    # a whole number of steps apart
