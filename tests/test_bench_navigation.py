@@ -25,7 +25,7 @@ def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
     out = capsys.readouterr()
     r = json.loads((tmp_path / 'results.json').read_text())
     assert code == (0 if all(t['ok'] for t in r['targets']) else 1)
-    assert not r['interrupted'] and r['planned_runs'] == 6 and r['until'] == 40.0
+    assert not r['interrupted'] and r['planned_runs'] == 7 and r['until'] == 40.0
     rows = {row['config']: row for row in r['rows']}
     assert list(rows) == list(navigation.CONFIGS)
     for row in rows.values():
@@ -52,6 +52,10 @@ def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
             < min(v['control_step_rms_m'] for v in rows['dead-reckoning']['vehicles']))
     for config in navigation.CONFIGS:
         assert all(v['thrust_step_rms_n'] > 0 for v in rows[config]['vehicles'])
+    # the paper's law on the estimate (its velocity as published, the 0.02 m/s layer) steps
+    # the thrust far more than the smoothed reading of the same estimate
+    assert (min(v['thrust_step_rms_n'] for v in rows['paper-law']['vehicles'])
+            > 3 * max(v['thrust_step_rms_n'] for v in rows['usbl+ranging']['vehicles']))
     assert [c['config'] for c in r['cells']] == list(navigation.CONFIGS)
     assert {t['name'].split(':')[0] for t in r['targets']} == {
         f'{MISSION} usbl+ranging dropout 0.3', f'{MISSION} dead-reckoning dropout 0.3',
@@ -64,7 +68,7 @@ def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
         cells['usbl+ranging']['thrust_step_rms_n']['median']
         / cells['dead-reckoning']['thrust_step_rms_n']['median'])
     assert (tmp_path / 'navigation_error.png').read_bytes()[:4] == b'\x89PNG'
-    assert '[bench navigation] 6/6 ' in out.err
+    assert '[bench navigation] 7/7 ' in out.err
     assert f'| {MISSION} | usbl | 0.3 |' in out.out
 
 
@@ -79,10 +83,10 @@ def test_an_interrupt_keeps_the_runs_flown(tmp_path):
     report, status = navigation.run([MISSION], [0.0], 1, 5.0, tmp_path, log=stop)
     assert status == 130
     kept = json.loads((tmp_path / 'results.json').read_text())
-    assert kept['interrupted'] and kept['planned_runs'] == 6
+    assert kept['interrupted'] and kept['planned_runs'] == 7
     assert [row['config'] for row in kept['rows']] == ['truth'] == [
         row['config'] for row in report['rows']]
-    assert said[-1] == 'interrupted: 1/6 runs kept'
+    assert said[-1] == 'interrupted: 1/7 runs kept'
 
 
 def test_configure_sets_the_navigation_and_the_dropout():
@@ -97,6 +101,9 @@ def test_configure_sets_the_navigation_and_the_dropout():
     assert [ranging.navigation_of(k).fixes for k in range(3)] == [('usbl',), ('ranging',),
                                                                    ('ranging',)]
     assert navigation.configure(m, 'usbl+ranging', 0.0).navigation.fixes == ('usbl', 'ranging')
+    paper = navigation.configure(m, 'paper-law', 0.0).navigation
+    assert paper.fixes == ('usbl', 'ranging') and paper.velocity_filter == 0.0
+    assert paper.boundary_layer == 0.02 and m.navigation.velocity_filter == 3.0
     with pytest.raises(ValueError, match='configuration'):
         navigation.configure(m, 'gps', 0.0)
 

@@ -12,6 +12,9 @@ graph runs) under one navigation configuration at one acoustic dropout and one s
   (``vehicles[].fixes: [ranging]``): what the ranges give a vehicle out of the station's
   service;
 - ``usbl+ranging``: both kinds of fix on every vehicle;
+- ``paper-law``: ``usbl+ranging`` with the controller reading the estimate as it reads the
+  truth (``velocity_filter: 0``, ``boundary_layer`` the paper-tuned 0.02 m/s): the control
+  that shows what the controller's smoothing of an estimate does to the thrust step;
 - ``handover``: ``usbl+ranging`` with ``handover: 20`` (:mod:`auv_nav.handover`), each
   position correction handed to the odometry over 20 s instead of at once: beside
   ``usbl+ranging`` it shows what the hand-over does to the control-input step, the thrust step
@@ -63,12 +66,14 @@ from auv_common.cli import ArgumentParser
 from auv_common.errors import ParameterError
 from auv_common.navspec import NavigationSpec, NavModel
 from auv_common.stop import Terminated, raise_on_sigterm, signal_status
+from auv_control.smc import SmcGains
 from auv_viz import metrics, navmetrics
 
 SUITE = 'navigation'
 DEFAULT_MISSIONS = ('paper-rich-same-source-ins', 'paper-rich-different-sources-ins')
 #: The configurations, in the order they fly and print.
-CONFIGS = ('truth', 'dead-reckoning', 'usbl', 'followers-ranging', 'usbl+ranging', 'handover')
+CONFIGS = ('truth', 'dead-reckoning', 'usbl', 'followers-ranging', 'usbl+ranging', 'paper-law',
+           'handover')
 DEFAULT_DROPOUTS = (0.0, 0.3)
 #: Distance between two samples of the error profile [m].
 PROFILE_STEP_M = 10.0
@@ -120,6 +125,9 @@ def configure(mission, config: str, dropout: float):
         nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl',))
     elif config == 'usbl+ranging':
         nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl', 'ranging'))
+    elif config == 'paper-law':
+        nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl', 'ranging'), velocity_filter=0.0,
+                      boundary_layer=SmcGains().phi[0])
     elif config == 'handover':
         nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl', 'ranging'), handover=20.0)
     elif config == 'followers-ranging':

@@ -68,13 +68,14 @@ for survey-class AUVs; each figure sits within what the datasheet class named qu
   not the fixes) and makes followers on ranges alone drift (docs/bench-navigation.md).
 - ``velocity_filter`` 3 s and ``boundary_layer`` 0.3 m/s: how the sliding-mode controller
   reads an estimate (``auv_control.smc.VelocityFilter``; on the truth it keeps the paper's
-  law). The filter's velocity moves about 0.015 m/s from one step to the next (the
-  accelerometers' noise integrated, each DVL reading's pull); inside the paper-tuned layer
-  of 0.02 m/s the switching gain turns that into a force command that changes by about 200 N
-  a step. A first-order low-pass of 3 s on the velocity the law reads, and a layer as wide as
-  that noise's excursions (0.3 m/s, on x, y and z; yaw keeps its own), cut the step about
-  sixfold and leave navigation error, formation error and arrival as they were
-  (docs/bench-navigation.md).
+  law). On the rich missions the filter's velocity moves 0.02 m/s RMS from one step to the
+  next (the truth's 0.006: the accelerometers' noise integrated, each DVL reading's pull)
+  and lies 0.05 m/s RMS, 0.1 m/s at the 99th percentile, off the truth. Inside the paper's
+  layer of 0.02 m/s the switching gain turns that into a force command that changes by about
+  200 N a step, where the truth's changes by 3. A first-order low-pass of 3 s on the velocity
+  the law reads, and a layer three times that 99th percentile on x, y and z (yaw keeps its
+  own), bring the step down about sixfold and leave navigation error, formation error and
+  arrival as they were (docs/bench-navigation.md).
 - ``fixes`` defaults to ``[usbl]``. ``usbl``: the station's fixes of this vehicle;
   ``ranging`` (needs the acoustic channel): a range to the sender of every frame heard and to
   the station from each of its broadcasts, the travel time at ``sound_speed``. Without the
