@@ -63,9 +63,9 @@ for survey-class AUVs; each figure sits within what the datasheet class named qu
 - ``handover`` 0 s: each position correction (a fix, a range) reaches the odometry the
   flying nodes read the step it is made. A time constant > 0 hands it over gradually
   (:mod:`auv_nav.handover`): a 1 m correction then moves the controller's position error by
-  at most 1 m x dt / handover a step. It is off by default because on the rich missions it
-  leaves the thrust's step-to-step change as it was (that is the velocity estimate's noise,
-  not the fixes) and makes followers on ranges alone drift (docs/bench-navigation.md).
+  at most 1 m x dt / handover a step. At 20 s on the rich missions it takes the thrust's
+  step-to-step change from 32-40 N to 7-12 N (docs/bench-navigation.md); it is off by
+  default because it makes followers on ranges alone drift.
 - ``velocity_filter`` 3 s and ``boundary_layer`` 0.3 m/s: how the sliding-mode controller
   reads an estimate (``auv_control.smc.VelocityFilter``; on the truth it keeps the paper's
   law). On the rich missions the filter's velocity moves 0.02 m/s RMS from one step to the
