@@ -167,12 +167,15 @@ class BeliefFrames:
         """The serialized TFMessage that follows ``odometry`` (a serialized nav_msgs/Odometry)."""
         try:
             t, _, cov = cdr.odometry_belief(odometry)
-            _, eta, nu = cdr.odometry_state(odometry)
-            sec, nsec, parent, child, pose = cdr.odometry_frames_pose(odometry)
         except (cdr.CdrError, struct.error):
             return odometry_tf(odometry)
         if odometry[1] != 1 or not cov[0] > 0:      # the truth believed (or big endian)
             self._last = None
+            return odometry_tf(odometry)
+        try:
+            _, eta, nu = cdr.odometry_state(odometry)
+            sec, nsec, parent, child, pose = cdr.odometry_frames_pose(odometry)
+        except (cdr.CdrError, struct.error):
             return odometry_tf(odometry)
         p_est = tuple(eta[:3])
         if self._last is None or t <= self._last[0]:

@@ -47,7 +47,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -60,7 +59,7 @@ from typing import Any
 
 import numpy as np
 
-from auv_bench.report import GRAPH_TIMEOUT_S, json_safe, progress
+from auv_bench.report import auv_mission, json_safe, progress
 from auv_bench.report import commit as head_commit
 from auv_common.cli import ArgumentParser
 from auv_common.errors import ParameterError
@@ -446,21 +445,14 @@ def graph_summary(spec: RunSpec, until: float | None,
     RuntimeError
         If auv-mission printed no summary.
     """
-    from auv_campaign.runner import parse_summary
-
-    exe = Path(sys.executable).parent / 'auv-mission'
-    args = [str(exe), spec.mission, '--seed', str(spec.seed), '--dropout', f'{spec.dropout:g}',
-            '--json', '--timeout', f'{GRAPH_TIMEOUT_S:g}']
+    options = ['--dropout', f'{spec.dropout:g}']
     if until is not None:
-        args += ['--until', f'{until:g}']
-    env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}   # it leases its own
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        options += ['--until', f'{until:g}']
     wall0 = time.monotonic()
-    out = run(args, capture_output=True, text=True, env=env, timeout=GRAPH_TIMEOUT_S + 120.0)
-    summary = parse_summary(out.stdout)
-    if summary is None:
-        raise RuntimeError(f'{spec.title}: auv-mission exited {out.returncode} without a '
-                           f'summary: {(out.stderr.strip().splitlines() or [""])[-1]}')
+    try:
+        summary = auv_mission(spec.mission, spec.seed, options, run=run)
+    except RuntimeError as exc:
+        raise RuntimeError(f'{spec.title}: {exc}') from None
     return {**summary, 'wall_s': time.monotonic() - wall0}
 
 

@@ -8,6 +8,7 @@ import os
 import resource
 import subprocess
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -29,38 +30,46 @@ def commit() -> str:
 GRAPH_TIMEOUT_S = 3600.0
 
 
-def fly_document(doc: dict[str, Any], seed: int, folder: Path, name: str, *,
-                 bag: Path | None = None) -> dict[str, Any]:
-    """Fly mission document ``doc`` through the real graph as a user does: written to
-    ``folder/name.yaml``, then ``auv-mission FILE --seed S --json [--bag BAG]`` as a
+def auv_mission(mission: str, seed: int, options: Sequence[str] = (), *,
+                cwd: Path | None = None,
+                run: Callable[..., subprocess.CompletedProcess] = subprocess.run
+                ) -> dict[str, Any]:
+    """``auv-mission MISSION --seed S --json --timeout T [OPTIONS]`` as a user runs it, a
     subprocess (a sweep's worker thread cannot take the launcher's signal handlers), in a ROS
-    domain it leases itself, DDS on loopback; its JSON summary.
+    domain it leases itself, DDS on loopback; its JSON summary. ``run`` stands in for
+    :func:`subprocess.run` in tests.
 
     Raises
     ------
     RuntimeError
         If auv-mission printed no summary.
     """
-    import yaml
-
     from auv_campaign.runner import parse_summary
 
-    path = folder / f'{name}.yaml'
-    path.write_text(yaml.safe_dump(doc, sort_keys=False))
     exe = Path(sys.executable).parent / 'auv-mission'
-    args = [str(exe), str(path), '--seed', str(seed), '--json',
-            '--timeout', f'{GRAPH_TIMEOUT_S:g}']
-    if bag is not None:
-        args += ['--bag', str(bag)]
+    args = [str(exe), mission, '--seed', str(seed), '--json', '--timeout',
+            f'{GRAPH_TIMEOUT_S:g}', *options]
     env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}  # lease its own
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    out = subprocess.run(args, capture_output=True, text=True, cwd=folder, env=env,
-                         timeout=GRAPH_TIMEOUT_S + 120.0)
+    out = run(args, capture_output=True, text=True, cwd=cwd, env=env,
+              timeout=GRAPH_TIMEOUT_S + 120.0)
     summary = parse_summary(out.stdout)
     if summary is None:
         raise RuntimeError(f'auv-mission exited {out.returncode} without a summary: '
                            f'{(out.stderr.strip().splitlines() or [""])[-1]}')
     return summary
+
+
+def fly_document(doc: dict[str, Any], seed: int, folder: Path, name: str, *,
+                 bag: Path | None = None) -> dict[str, Any]:
+    """Fly mission document ``doc`` through the real graph: written to ``folder/name.yaml``,
+    then :func:`auv_mission` on it (``--bag BAG`` with ``bag``) from ``folder``; its JSON
+    summary. Raises RuntimeError if auv-mission printed no summary."""
+    import yaml
+
+    path = folder / f'{name}.yaml'
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return auv_mission(str(path), seed, () if bag is None else ('--bag', str(bag)), cwd=folder)
 
 
 def children_cpu_s() -> float:

@@ -36,7 +36,7 @@ from auv_common.comms import budget_of
 from auv_common.navreadings import RANGE_FIELDS
 from auv_common.reference import Reference
 from auv_common.stamps import step_ns
-from auv_control.smc import SlidingModeController, SmcGains, VelocityFilter, estimate_gains
+from auv_control.smc import GAIN_PARAMETERS, SlidingModeController, SmcGains, VelocityFilter
 from auv_formation import replanner as rp
 from auv_formation.agent import AgentConfig, FormationAgent
 from auv_formation.channel import Channel, Verdict
@@ -112,16 +112,18 @@ def _defaults(table: Mapping[str, Any]) -> dict[str, Any]:
 class _Vehicle:
     """One vehicle's simulator, navigation and controller cores, configured as the nodes
     would be: the simulator's :class:`auv_sim.vehicle.Vehicle`, the navigation filter
-    (:class:`auv_nav.ekf.Navigator`, with ``nav`` parameters) and the controller's nominal
-    model."""
+    (:class:`auv_nav.ekf.Navigator`, with ``nav`` parameters) and the controller's law on the
+    nominal model, with the gains and velocity filter its ``controller`` parameters give."""
 
-    def __init__(self, sim: dict[str, Any], nav: dict[str, Any] | None = None):
+    def __init__(self, sim: dict[str, Any], nav: dict[str, Any] | None = None,
+                 controller: Mapping[str, Any] | None = None):
+        ctl = controller or {}
         self.sim = Vehicle(VehicleConfig.from_parameters(sim))
+        self._dt_ns = step_ns(self.sim.config.dt)
         self.setup = None if nav is None else nav_config.from_parameters(nav)
-        spec = None if self.setup is None else self.setup.spec
-        self.law = SlidingModeController(load_vehicle_params(), SmcGains() if spec is None
-                                         else estimate_gains(SmcGains(), spec.boundary_layer))
-        self.velocity = VelocityFilter(0.0 if spec is None else spec.velocity_filter)
+        gains = SmcGains(**{k: ctl[k] for k in GAIN_PARAMETERS if k in ctl})
+        self.law = SlidingModeController(load_vehicle_params(), gains)
+        self.velocity = VelocityFilter(ctl.get('velocity_filter', 0.0))
         self.nav = None if self.setup is None else Navigator(self.setup.config)
         self.handover = (None if self.setup is None
                          else Handover(self.setup.spec.handover, self.setup.config.dt))
@@ -157,7 +159,7 @@ class _Vehicle:
     def step(self, ref: Reference) -> None:
         """The controller's thrust for ``ref`` on what the vehicle believes, then one
         simulator step."""
-        nu = self.velocity(self.sim.k * step_ns(self.sim.config.dt), self.believed_nu)
+        nu = self.velocity(self.sim.k * self._dt_ns, self.believed_nu)
         self.thrust = self.law.compute(self.believed_eta, nu, ref).tau
         self.sim.step(self.thrust)
 
@@ -278,7 +280,8 @@ def fly(mission: Mission, opts: GraphOptions, *, consensus: dict[str, Any] | Non
     _, ccfg = channel_settings({**_defaults(CHANNEL_PARAMETERS), **params['/comms']})
     channel = Channel(ccfg, np.random.default_rng(opts.seed),
                       np.array(params['/comms']['initial_positions']).reshape(-1, 3))
-    vehicles = [_Vehicle(params[f'/{n}/sim'], params.get(f'/{n}/nav')) for n in names]
+    vehicles = [_Vehicle(params[f'/{n}/sim'], params.get(f'/{n}/nav'),
+                         params[f'/{n}/controller']) for n in names]
     clock = params['/clock']
     goals = np.array(clock['goals']).reshape(-1, 3)
     end_step = round(clock['max_time'] / dt)

@@ -43,7 +43,14 @@ from auv_common.params import (
 )
 from auv_common.reference import Reference
 from auv_common.stamps import NS_PER_S, stamp_from_cdr
-from auv_control.smc import AXES, SlidingModeController, SmcGains, Switching, VelocityFilter
+from auv_control.smc import (
+    AXES,
+    GAIN_PARAMETERS,
+    SlidingModeController,
+    SmcGains,
+    Switching,
+    VelocityFilter,
+)
 from auv_sim.params import load_vehicle_params
 
 _GAINS = SmcGains()
@@ -85,8 +92,7 @@ class ControllerNode(Node):
         self.grace = v['reference_grace']
         self.start_grace = v['start_grace']
         self.timeout_ns = int(round(v['reference_timeout'] * NS_PER_S))
-        self.gains = SmcGains(lam=v['lam'], c=v['c'], k=v['k'], phi=v['phi'],
-                              switching=v['switching'])
+        self.gains = SmcGains(**{k: v[k] for k in GAIN_PARAMETERS})
         self.params = load_vehicle_params(v['params_file'] or None)
         self.law = SlidingModeController(self.params, self.gains)
         self.velocity = VelocityFilter(v['velocity_filter'])

@@ -45,6 +45,8 @@ from auv_sim.kinematics import wrap_angle
 from auv_sim.params import VehicleParams
 
 AXES = ('x', 'y', 'z', 'yaw')
+#: The controller's parameters that are fields of :class:`SmcGains` (the node's, the twin's).
+GAIN_PARAMETERS = ('lam', 'c', 'k', 'phi', 'switching')
 
 
 class Switching(enum.Enum):
@@ -180,7 +182,8 @@ class VelocityFilter:
     nu_f(k) = nu_f(k-1) + a (nu(k) - nu_f(k-1)) with a = 1 - exp(-dt / tau), dt the time
     since the last sample, the first sample taken as it is. A navigation filter's velocity
     carries step-to-step noise the truth has not; inside the boundary layer the switching
-    term multiplies it by K / phi. ``tau`` = 0 passes the velocity through unchanged.
+    term multiplies it by K / phi. ``tau`` = 0 passes the velocity through unchanged (the
+    same object).
     """
 
     def __init__(self, tau: float):
@@ -191,11 +194,13 @@ class VelocityFilter:
         self._t_ns: int | None = None
         self._nu: list[float] = []
 
-    def __call__(self, t_ns: int, nu) -> tuple[float, float, float, float]:
-        """The filtered velocity for the sample ``nu`` (4 finite numbers) stamped ``t_ns``
-        [ns], which must increase from call to call."""
+    def __call__(self, t_ns: int, nu):
+        """The filtered velocity (4 floats) for the sample ``nu`` (4 finite numbers) stamped
+        ``t_ns`` [ns], which must increase from call to call; ``nu`` itself when off."""
+        if self.tau == 0.0:
+            return nu
         u = [float(v) for v in nu]
-        if self.tau == 0.0 or self._t_ns is None:
+        if self._t_ns is None:
             self._nu = u
         else:
             a = -math.expm1(-(t_ns - self._t_ns) / 1e9 / self.tau)

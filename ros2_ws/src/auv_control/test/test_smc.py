@@ -165,6 +165,8 @@ def test_the_velocity_filter_is_a_first_order_low_pass_from_its_first_sample():
 def test_a_zero_time_constant_passes_the_velocity_through_and_bad_ones_are_refused():
     f = VelocityFilter(0)
     assert [f(k, (k, 0, 0, 0))[0] for k in range(5)] == [0.0, 1.0, 2.0, 3.0, 4.0]
+    nu = np.array([0.5, 0.0, 0.1, 0.0])
+    assert f(9, nu) is nu                                 # nothing made on the hot path
     for bad in (-1.0, math.nan, math.inf, True, '3'):
         with pytest.raises(GainError, match='velocity_filter'):
             VelocityFilter(bad)
