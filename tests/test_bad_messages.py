@@ -179,12 +179,13 @@ def test_sim_with_a_sonar_waits_for_the_readable_truth_of_the_vehicle_it_sees(pr
     from rosgraph_msgs.msg import Clock
 
     from auv_common.convert import clock_msg
+    from auv_common.frames import FLEET_TRUTH_TOPIC
 
     odom = {}
     stand.sub(Odometry, 'odom', lambda m: odom.setdefault(stamp(m), m))
     thrust = stand.pub(WrenchStamped, 'thrust')
     clock = stand.pub(Clock, '/clock', stand.qos.CLOCK_PUBLISHER)
-    other = stand.pub(Odometry, '/f1/ground_truth/odom')
+    other = stand.pub(Odometry, FLEET_TRUTH_TOPIC)
     processes.start('auv-sim', '--ros-args', '-r', '__ns:=/v1', '-p', 'sonar_range:=120.0',
                     '-p', 'sonar_rate:=2.0', '-p', 'sonar_fleet:=[f1]',
                     '-p', 'initial_pose:=[0.0, 0.0, 5.0, 0.0]', label='sim')
@@ -201,11 +202,13 @@ def test_sim_with_a_sonar_waits_for_the_readable_truth_of_the_vehicle_it_sees(pr
     for _ in range(3):
         other.publish(b'\x00\x01\x00\x00\x07\x07')     # unreadable: too short
     assert not stand.until(lambda: 5 * DT_NS in odom, 1.0)
-    other.publish(odom_msg(4 * DT_NS, (30.0, 0.0, 5.0)))
+    truth = odom_msg(4 * DT_NS, (30.0, 0.0, 5.0))
+    truth.child_frame_id = 'f1/base_link_frd'
+    other.publish(truth)
     assert stand.until(lambda: 5 * DT_NS in odom, 5.0), processes.log('sim')
     log = processes.log('sim')
-    assert len(lines(log, '/f1/ground_truth/odom: unreadable odometry')) == 1, log
-    assert len(lines(log, '/f1/ground_truth/odom valid again after')) == 1, log
+    assert len(lines(log, '/_ground_truth/fleet: unreadable odometry')) == 1, log
+    assert len(lines(log, '/_ground_truth/fleet valid again after')) == 1, log
     assert 'Traceback' not in log
 
 

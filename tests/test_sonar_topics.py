@@ -105,11 +105,14 @@ def test_the_sonar_sees_another_vehicle_where_its_truth_said_it_was_a_step_befor
         processes, ros_context, tmp_path):
     """A vehicle of ``sonar_fleet`` 30 m ahead and 15 m to port is seen as a hull at its
     truth of the step before each ping, none at the first ping, and no more once
-    /lockstep/lost says it is gone (its truth stops then too: the ping does not wait)."""
+    /lockstep/lost says it is gone (its truth stops then too: the ping does not wait). Its
+    truth comes on /_ground_truth/fleet every step, where a simulator sends it only before a
+    ping: the steps between are ignored, and so is a stranger's hull."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from nav_msgs.msg import Odometry
     from rostools import odom_msg
 
+    from auv_common.frames import FLEET_TRUTH_TOPIC
     from auv_common.lockstep import LOST_TOPIC
     from auv_common.qos import HISTORY, LOCKSTEP
 
@@ -118,7 +121,7 @@ def test_the_sonar_sees_another_vehicle_where_its_truth_said_it_was_a_step_befor
 
     def play_the_other(node, t, truth):
         if not pubs:
-            pubs['truth'] = node.create_publisher(Odometry, '/f3/ground_truth/odom', LOCKSTEP)
+            pubs['truth'] = node.create_publisher(Odometry, FLEET_TRUTH_TOPIC, LOCKSTEP)
             pubs['lost'] = node.create_publisher(DiagnosticArray, LOST_TOPIC, HISTORY)
         k = t // DT_NS
         if k == GONE:
@@ -127,7 +130,10 @@ def test_the_sonar_sees_another_vehicle_where_its_truth_said_it_was_a_step_befor
         if k < GONE:
             x = truth.pose.pose.position.x
             beside[t] = np.array([x + 30.0, 235.0, 50.0])
-            pubs['truth'].publish(odom_msg(t, beside[t]))
+            for name, shift in (('f3', 0.0), ('f9', -10.0)):    # f9 is not in the fleet
+                msg = odom_msg(t, beside[t] + [0.0, shift, 0.0])
+                msg.child_frame_id = f'{name}/base_link_frd'
+                pubs['truth'].publish(msg)
 
     got = fly(processes, ros_context, tmp_path, 's3', on_step=play_the_other,
               fleet={'sonar_fleet': ['f3'], 'sonar_fleet_lost_at': [-1.0]})

@@ -45,7 +45,7 @@ from auv_bringup.graph import (
 )
 from auv_bringup.summary import MissionSummary, Outcome, Series, summarise
 from auv_common import domain as domains
-from auv_common.frames import BELIEF_TOPIC, TRUTH_TOPIC
+from auv_common.frames import BELIEF_TOPIC, FLEET_TRUTH_TOPIC, TRUTH_TOPIC
 from auv_common.lockstep import CHANNEL
 from auv_common.process import Supervisor, cpus_of, policy_of, usable_cpus
 from auv_common.stop import StopFlag
@@ -227,8 +227,8 @@ class MissionRun:
 
     def note_truth_readers(self) -> None:
         """Add the nodes subscribed to any vehicle's truth now to :attr:`truth_readers`."""
-        seen = set(self.truth_readers).union(*(
-            self.monitor.readers(f'/{n}/{TRUTH_TOPIC}') for n in self.mission.names))
+        topics = [f'/{n}/{TRUTH_TOPIC}' for n in self.mission.names] + [FLEET_TRUTH_TOPIC]
+        seen = set(self.truth_readers).union(*map(self.monitor.readers, topics))
         self.truth_readers = sorted(seen)
 
     def finish(self, why: str, step: int) -> tuple[Outcome, str]:

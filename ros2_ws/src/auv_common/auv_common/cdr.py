@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import struct
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -254,6 +255,8 @@ _D6 = {True: struct.Struct('<6d'), False: struct.Struct('>6d')}
 # serialiser.
 
 _LE_TIME = struct.Struct('<iI')
+#: Alignment of a struct format's first field.
+_SIZES = {'d': 8, 'f': 4, 'i': 4, 'I': 4}
 
 
 class _Template:
@@ -285,6 +288,25 @@ class _Template:
         at = len(self.buf)
         self.buf += bytes(8 * n)
         return at
+
+    # written as they come, for messages built whole each time
+
+    def u8(self, v: int) -> None:
+        self.buf.append(v)
+
+    def pack(self, s: struct.Struct, *values) -> None:
+        """``values`` by ``s`` (little endian, one kind of field), aligned to its first."""
+        self.align(_SIZES[s.format[-1]])
+        self.buf += s.pack(*values)
+
+    def stamp(self, t_ns: int) -> None:
+        self.align(4)
+        self.buf += _LE_TIME.pack(*divmod(int(t_ns), 1_000_000_000))
+
+    def octets(self, data: bytes) -> None:
+        """A sequence<uint8>: its length, then its bytes."""
+        self.u32(len(data))
+        self.buf += data
 
 
 def _stamp(buf: bytearray, at: int, t_ns: int) -> None:
@@ -455,6 +477,87 @@ class ReferenceWriter:
                                   float(v[3]))
         _stamp(buf, self._theta, theta_ns)
         return bytes(buf)
+
+
+# ---------------------------------------------------------------- clouds and markers
+
+#: sensor_msgs/PointField datatypes.
+_FLOAT32, _FLOAT64 = 7, 8
+_I32x3 = struct.Struct('<3i')
+_D7_LE, _D3_LE = struct.Struct('<7d'), struct.Struct('<3d')
+_F4 = struct.Struct('<4f')
+
+
+def cloud_bytes(t_ns: int, frame: str, rows, names: Sequence[str], *,
+                double: bool = False) -> bytes:
+    """sensor_msgs/PointCloud2 of (N, F) ``rows`` with fields ``names``, one row a point:
+    float32 fields (``double``: float64), little endian, dense, stamped ``t_ns`` [ns] in
+    ``frame``; the bytes :func:`auv_common.convert.cloud` serializes to."""
+    size, kind, dtype = (8, _FLOAT64, '<f8') if double else (4, _FLOAT32, '<f4')
+    rows = np.asarray(rows).reshape(-1, len(names))
+    w = _Template()
+    w.stamp(t_ns)
+    w.string(frame)
+    w.u32(1)                                    # height
+    w.u32(len(rows))                            # width
+    w.u32(len(names))
+    for i, name in enumerate(names):
+        w.string(name)
+        w.u32(size * i)                         # offset
+        w.u8(kind)
+        w.u32(1)                                # count
+    w.u8(0)                                     # is_bigendian
+    w.u32(size * len(names))                    # point_step
+    w.u32(size * len(names) * len(rows))        # row_step
+    w.octets(rows.astype(dtype).tobytes())
+    w.u8(1)                                     # is_dense
+    return bytes(w.buf)
+
+
+class PlainMarker(NamedTuple):
+    """A visualization_msgs/Marker without points, colours, texture or mesh: what a sphere,
+    a cube or a DELETEALL needs. Lengths in metres, colour components in [0, 1]."""
+
+    ns: str = ''
+    id: int = 0
+    type: int = 0
+    action: int = 0
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)   # x, y, z, w
+    scale: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rgba: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    text: str = ''
+
+
+def marker_array_bytes(t_ns: int, frame: str, markers: Sequence[PlainMarker]) -> bytes:
+    """visualization_msgs/MarkerArray of ``markers``, each stamped ``t_ns`` [ns] in ``frame``,
+    lifetime 0 (forever), not frame-locked: the bytes rclpy serializes the same markers to."""
+    w = _Template()
+    w.u32(len(markers))
+    for m in markers:
+        w.stamp(t_ns)
+        w.string(frame)
+        w.string(m.ns)
+        w.pack(_I32x3, m.id, m.type, m.action)
+        w.pack(_D7_LE, *m.position, *m.orientation)
+        w.pack(_D3_LE, *m.scale)
+        w.pack(_F4, *m.rgba)
+        w.stamp(0)                              # lifetime
+        w.u8(0)                                 # frame_locked
+        w.u32(0)                                # points
+        w.u32(0)                                # colors
+        w.string('')                            # texture_resource
+        w.stamp(0)                              # texture: header, format, data
+        w.string('')
+        w.string('')
+        w.u32(0)
+        w.u32(0)                                # uv_coordinates
+        w.string(m.text)
+        w.string('')                            # mesh_resource
+        w.string('')                            # mesh_file: filename, data
+        w.u32(0)
+        w.u8(0)                                 # mesh_use_embedded_materials
+    return bytes(w.buf)
 
 
 def clock_bytes(t_ns: int) -> bytes:

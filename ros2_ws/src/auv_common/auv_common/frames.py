@@ -39,6 +39,12 @@ def odom_frame(child: str) -> str:
 #: Simulator's ground-truth topics); ``odom`` is what the vehicle believes.
 TRUTH_TOPIC = 'ground_truth/odom'
 BELIEF_TOPIC = 'odom'
+#: The truths the sonars see the fleet by: each simulator with a sonar publishes its truth
+#: here too (the same bytes, its body frame naming the vehicle), on the steps before a ping
+#: only, so a simulator hears the fleet once a ping, on one topic, not every step on N - 1.
+#: Hidden (ROS 2's leading underscore): plumbing between simulators, a copy of recorded
+#: messages, so neither the recorder nor the live view takes it.
+FLEET_TRUTH_TOPIC = '/_ground_truth/fleet'
 #: The part a truth topic's body frame gains before its last element.
 TRUTH_PREFIX = 'ground_truth'
 

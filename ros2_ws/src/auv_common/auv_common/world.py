@@ -186,10 +186,16 @@ class World:
         """M, the number of obstacles."""
         return len(self.obstacles)
 
-    @property
+    @cached_property
     def radii(self) -> np.ndarray:
-        """(M,) radii [m]."""
-        return np.array([o.radius for o in self.obstacles], dtype=float)
+        """(M,) radii [m] (read-only)."""
+        return _frozen([o.radius for o in self.obstacles], (len(self.obstacles),))
+
+    @cached_property
+    def _appear(self) -> np.ndarray:
+        """(M,) appearance times [s], -inf for an obstacle there from the start."""
+        return np.array([-np.inf if o.appear_at is None else o.appear_at
+                         for o in self.obstacles], dtype=float)
 
     @cached_property
     def _still(self) -> tuple[np.ndarray, np.ndarray, list[int]]:
@@ -217,9 +223,7 @@ class World:
     def present(self, t: ArrayLike) -> np.ndarray:
         """(T, M) bool: which obstacles exist at each of (T,) times ``t`` [s]."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        if not self.obstacles:
-            return np.empty((len(t), 0), bool)
-        return np.stack([o.present(t) for o in self.obstacles], axis=1)
+        return t[:, None] >= self._appear[None, :]
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """The obstacles present at time ``t`` [s] as a frozen world's pair.

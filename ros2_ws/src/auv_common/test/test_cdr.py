@@ -299,3 +299,45 @@ def test_a_station_range_round_trips_and_nothing_heard_is_infinity():
         assert convert.station_range_of(back) == want
     heard.range = math.nan                            # left for the reader to refuse
     assert math.isnan(convert.station_range_of(heard).range)
+
+
+@pytest.mark.parametrize('names, double', [(('x', 'y', 'z'), False),
+                                           (('x', 'y', 'z', 'radius', 'quality'), False),
+                                           (('range', 'sigma'), True)])
+@pytest.mark.parametrize('frame', ['auv1/sonar', 'map_ned', ''])
+def test_cloud_bytes_are_what_rclpy_serialises_the_cloud_to(names, double, frame):
+    from auv_common import convert
+
+    rng = np.random.default_rng(len(names) + len(frame))
+    for t_ns, n in zip(_stamps(rng), (0, 1, 7, 40), strict=True):
+        rows = rng.normal(0, 100, (n, len(names)))
+        data = cdr.cloud_bytes(t_ns, frame, rows, names, double=double)
+        assert same_message(data, convert.cloud(t_ns, frame, rows, names, double=double))
+
+
+def test_marker_array_bytes_are_what_rclpy_serialises_the_markers_to():
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from auv_common import convert
+
+    rng = np.random.default_rng(5)
+    for t_ns, n in zip(_stamps(rng), (0, 1, 3, 9), strict=True):
+        plain = [cdr.PlainMarker(action=Marker.DELETEALL)] + [
+            cdr.PlainMarker(f'own/{"é" * i}', i, Marker.SPHERE, Marker.ADD,
+                            tuple(rng.normal(0, 100, 3)), tuple(rng.normal(0, 1, 4)),
+                            tuple(rng.uniform(0, 60, 3)),
+                            tuple(float(c) for c in rng.uniform(0, 1, 4).astype(np.float32)),
+                            'v=[0.10, 0.20, 0.30] m/s' * (i % 2))
+            for i in range(n)]
+        msg = MarkerArray()
+        for p in plain:
+            m = Marker(ns=p.ns, id=p.id, type=p.type, action=p.action, text=p.text)
+            m.header.frame_id = 'map_ned'
+            m.header.stamp = convert.time_msg(t_ns)
+            m.pose.position.x, m.pose.position.y, m.pose.position.z = p.position
+            (m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
+             m.pose.orientation.w) = p.orientation
+            m.scale.x, m.scale.y, m.scale.z = p.scale
+            m.color.r, m.color.g, m.color.b, m.color.a = p.rgba
+            msg.markers.append(m)
+        assert same_message(cdr.marker_array_bytes(t_ns, 'map_ned', plain), msg)

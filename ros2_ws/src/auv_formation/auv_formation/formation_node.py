@@ -534,8 +534,8 @@ class FormationNode(Node):
         heard = [(r.sent_step, r.travel_ns, r.payload) for r in records
                  if r.verdict is Verdict.PACKET]
         rows = ranges_of(heard, self._bitrate, self._sound_speed, pk.decode_frame)
-        self._pub_ranges.publish(convert.cloud(k * self._dt_ns, WORLD_FRAME, rows, RANGE_FIELDS,
-                                               double=True))
+        self._pub_ranges.publish(cdr.cloud_bytes(k * self._dt_ns, WORLD_FRAME, rows,
+                                                 RANGE_FIELDS, double=True))
 
     # ----------------------------------------------------------------- re-planning
 
@@ -660,36 +660,24 @@ def detections_of(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return centers, pts['radius'].astype(float), pts['quality'].astype(float)
 
 
-def tracks_msg(tracks: list[Track], t_ns: int, frame_id: str, names) -> MarkerArray:
-    """The tracks as markers: a DELETEALL, then a SPHERE per track (id = track id, scale =
-    diameter, pose in ``frame_id``); ``ns`` says own/confirmed, own/tentative or
-    heard/<sender>, ``text`` the velocity [m/s] and quality."""
-    out = MarkerArray()
-    clear = Marker()
-    clear.header.frame_id = frame_id
-    clear.header.stamp = convert.time_msg(t_ns)
-    clear.action = Marker.DELETEALL
-    out.markers.append(clear)
+def tracks_msg(tracks: list[Track], t_ns: int, frame_id: str, names) -> bytes:
+    """The tracks as a serialized visualization_msgs/MarkerArray: a DELETEALL, then a SPHERE
+    per track (id = track id, scale = diameter, pose in ``frame_id``); ``ns`` says
+    own/confirmed, own/tentative or heard/<sender>, ``text`` the velocity [m/s] and quality.
+    Written straight to CDR (:func:`auv_common.cdr.marker_array_bytes`): one every ping."""
+    markers = [cdr.PlainMarker(action=Marker.DELETEALL)]
     for tr in tracks:
-        m = Marker()
-        m.header.frame_id = frame_id
-        m.header.stamp = clear.header.stamp
         if tr.heard:
-            m.ns = f'heard/{names[tr.sender]}'
-            rgba = (0.6, 0.4, 0.9, 0.5)
+            ns, rgba = f'heard/{names[tr.sender]}', (0.6, 0.4, 0.9, 0.5)
+        elif tr.confirmed:
+            ns, rgba = 'own/confirmed', (0.9, 0.6, 0.1, 0.6)
         else:
-            m.ns = 'own/confirmed' if tr.confirmed else 'own/tentative'
-            rgba = (0.9, 0.6, 0.1, 0.6) if tr.confirmed else (0.9, 0.9, 0.2, 0.3)
-        m.id = tr.track_id
-        m.type, m.action = Marker.SPHERE, Marker.ADD
-        m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in tr.center)
-        m.pose.orientation.w = 1.0
-        m.scale.x = m.scale.y = m.scale.z = 2.0 * tr.radius
-        m.color.r, m.color.g, m.color.b, m.color.a = rgba
-        v = tr.velocity
-        m.text = f'v=[{v[0]:.2f}, {v[1]:.2f}, {v[2]:.2f}] m/s q={tr.quality:.2f}'
-        out.markers.append(m)
-    return out
+            ns, rgba = 'own/tentative', (0.9, 0.9, 0.2, 0.3)
+        v, d = tr.velocity, 2.0 * tr.radius
+        markers.append(cdr.PlainMarker(
+            ns, tr.track_id, Marker.SPHERE, Marker.ADD, _point(tr.center), scale=(d, d, d),
+            rgba=rgba, text=f'v=[{v[0]:.2f}, {v[1]:.2f}, {v[2]:.2f}] m/s q={tr.quality:.2f}'))
+    return cdr.marker_array_bytes(t_ns, frame_id, markers)
 
 
 def _point(p) -> tuple[float, float, float]:

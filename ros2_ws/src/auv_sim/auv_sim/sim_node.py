@@ -27,8 +27,10 @@ and publishes, before the odometry of that step: the returns on ``sonar``
 when nothing is detected, so a listener knows the ping happened), both in the frame
 ``<ns>/sonar`` and stamped with the ping's time. The vehicles named in ``sonar_fleet`` are
 seen too, each as a sphere of the hull's size at its true position of the step before the ping
-(``/<name>/ground_truth/odom``; a ping step waits for it): the step of the ping itself would
-deadlock, as each simulator publishes a step's truth after its ping. A vehicle is not seen from
+(a ping step waits for it): the step of the ping itself would deadlock, as each simulator
+publishes a step's truth after its ping. A simulator that sees the fleet publishes, on the
+step before each ping, its truth again on the hidden ``/_ground_truth/fleet`` (the same bytes;
+the body frame names the vehicle), and reads the others' from there. A vehicle is not seen from
 the step it is gone (its planned loss, ``sonar_fleet_lost_at``, or ``/lockstep/lost``); the
 first ping, at step 0, sees no vehicle.
 
@@ -66,7 +68,6 @@ from __future__ import annotations
 
 import math
 import sys
-from functools import partial
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -80,7 +81,7 @@ from sensor_msgs.msg import Imu, PointCloud2, Range
 from auv_common import cdr, convert, handoff, navspec, qos, unreadable
 from auv_common.badinput import BadInput
 from auv_common.errors import ParameterError
-from auv_common.frames import TRUTH_TOPIC, WORLD_FRAME, body_frame
+from auv_common.frames import FLEET_TRUTH_TOPIC, TRUTH_TOPIC, WORLD_FRAME, body_frame
 from auv_common.lockstep import LOST_TOPIC
 from auv_common.navreadings import DepthReading, DvlReading, ImuReading, UsblFix
 from auv_common.node import run
@@ -126,8 +127,8 @@ PARAMETERS = {
                                          non_negative),
     'sonar_false_alarm_rate': Param(0.05, 'spurious detections per ping (Poisson mean)',
                                     non_negative),
-    'sonar_fleet': Param([], 'the other vehicles the sonar sees, by name (from their ground '
-                         'truth; empty: none)', strings),
+    'sonar_fleet': Param([], 'the other vehicles the sonar sees, by name (from their truths '
+                         'on /_ground_truth/fleet; empty: none)', strings),
     'sonar_fleet_lost_at': Param([], 'the planned loss of each sonar_fleet vehicle, sim s (< 0: '
                                  'none; empty: none planned)'),
     # the navigation sensors; the defaults say nav_model truth (no sensor, odom the truth)
@@ -136,12 +137,6 @@ PARAMETERS = {
 }
 #: A covariance entry that says "not measured" (the REP 145 convention).
 NOT_MEASURED = cdr.NOT_MEASURED
-
-
-def cloud(t_ns: int, frame: str, rows, names: tuple[str, ...]) -> PointCloud2:
-    """A PointCloud2 of (N, F) float32 ``rows`` with fields ``names``, one row a point
-    (:func:`auv_common.convert.cloud`)."""
-    return convert.cloud(t_ns, frame, rows, names)
 
 
 def imu_bytes(write, r: ImuReading) -> bytes:
@@ -249,6 +244,8 @@ class SimNode(Node):
             self._publish_sensors()
         data = self._write_odom(self.t_ns, v.eta, v.nu)
         self._truth_pub.publish(data)
+        if self._fleet and (v.k + 1) % v.ping_every == 0:
+            self._fleet_pub.publish(data)
         if self._odom_pub is not None:
             self._odom_pub.publish(data)
         if v.lost:
@@ -266,31 +263,31 @@ class SimNode(Node):
         self._fleet_gone = {n: round(t / self.dt) for n, t in zip(names, lost_at, strict=False)
                             if t >= 0}
         self._fleet_at: dict[int, dict[str, tuple[float, float, float]]] = {}
-        for name in self._fleet:
-            self.create_subscription(Odometry, f'/{name}/{TRUTH_TOPIC}',
-                                     partial(self._on_fleet, name), qos.LOCKSTEP, raw=True)
+        self._fleet_frames = {body_frame(n).encode(): n for n in self._fleet}
         if self._fleet:
+            self._fleet_pub = self.create_publisher(Odometry, FLEET_TRUTH_TOPIC, qos.LOCKSTEP)
+            self.create_subscription(Odometry, FLEET_TRUTH_TOPIC, self._on_fleet, qos.LOCKSTEP,
+                                     raw=True)
             self.create_subscription(DiagnosticArray, LOST_TOPIC, self._on_lost, qos.HISTORY)
 
     def _gone(self, name: str, k: int) -> bool:
         return k >= self._fleet_gone.get(name, k + 1)
 
-    def _on_fleet(self, name: str, data: bytes) -> None:
-        # only the step before a ping is read: the ping sees the fleet where it was then
-        if len(data) >= 12:
-            t_ns = stamp_from_cdr(data)
-            k = t_ns // self.dt_ns
-            if (k < self.k - 1 or t_ns != k * self.dt_ns
-                    or (k + 1) % self.vehicle.ping_every):
-                return
-        source = f'/{name}/{TRUTH_TOPIC}'
-        pose = unreadable.read(self.bad, source, cdr.odometry_pose, data, 'odometry',
-                               'readable truth')
-        if pose is None:
+    def _on_fleet(self, data: bytes) -> None:
+        # only the step before a ping counts: the ping sees the fleet where it was then
+        read = unreadable.read(self.bad, FLEET_TRUTH_TOPIC, cdr.odometry_frames_pose, data,
+                               'odometry', 'readable truth')
+        if read is None:
             return
-        self.bad.valid(source)
-        t_ns, (x, y, z, _) = pose
-        self._fleet_at.setdefault(t_ns // self.dt_ns, {})[name] = (x, y, z)
+        self.bad.valid(FLEET_TRUTH_TOPIC)
+        sec, nsec, _, child, (x, y, z, *_) = read
+        name = self._fleet_frames.get(child)       # None: this vehicle's own, or a stranger
+        t_ns = sec * 1_000_000_000 + nsec
+        k = t_ns // self.dt_ns
+        if (name is None or k < self.k - 1 or t_ns != k * self.dt_ns
+                or (k + 1) % self.vehicle.ping_every):
+            return
+        self._fleet_at.setdefault(k, {})[name] = (x, y, z)
         self._try_step()
 
     def _on_lost(self, msg: DiagnosticArray) -> None:
@@ -322,11 +319,11 @@ class SimNode(Node):
         result = self.vehicle.ping(self._fleet_seen() if self._fleet else None)
         if result is None:
             return
-        self._returns_pub.publish(cloud(self.t_ns, self._sonar_frame, result.returns,
-                                        sonar.RETURN_FIELDS))
-        self._detections_pub.publish(cloud(self.t_ns, self._sonar_frame,
-                                           sonar.detections_rows(result),
-                                           sonar.DETECTION_FIELDS))
+        self._returns_pub.publish(cdr.cloud_bytes(self.t_ns, self._sonar_frame, result.returns,
+                                                  sonar.RETURN_FIELDS))
+        self._detections_pub.publish(cdr.cloud_bytes(self.t_ns, self._sonar_frame,
+                                                     sonar.detections_rows(result),
+                                                     sonar.DETECTION_FIELDS))
 
     def _publish_sensors(self) -> None:
         r = self.vehicle.sensors()

@@ -139,6 +139,14 @@ def _cartesian(rho: np.ndarray, az: np.ndarray, el: np.ndarray) -> np.ndarray:
     return np.stack([rho * ce * np.cos(az), rho * ce * np.sin(az), rho * np.sin(el)], axis=-1)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a x b of (K, 3) arrays: numpy.cross's products and differences in its order
+    (the same bits), without its axis handling, which costs more than the sums here."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def _in_cone(spec: SonarSpec, az: np.ndarray, el: np.ndarray) -> np.ndarray:
     half_h, half_v = np.radians(spec.fov_deg[0]) / 2, np.radians(spec.fov_deg[1]) / 2
     return (np.abs(az) <= half_h) & (np.abs(el) <= half_v)
@@ -154,9 +162,9 @@ def _cap_points(centers: np.ndarray, radii: np.ndarray, n: int) -> np.ndarray:
     phi = (_GOLDEN * np.arange(n))[None]
     # an orthonormal pair perpendicular to each axis
     helper = np.where(np.abs(axis[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    e1 = np.cross(axis, helper)
+    e1 = _cross(axis, helper)
     e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
-    e2 = np.cross(axis, e1)
+    e2 = _cross(axis, e1)
     normal = (np.cos(theta)[..., None] * axis[:, None]
               + np.sin(theta)[..., None] * (np.cos(phi)[..., None] * e1[:, None]
                                             + np.sin(phi)[..., None] * e2[:, None]))
