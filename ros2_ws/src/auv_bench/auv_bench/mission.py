@@ -43,9 +43,12 @@
    ratio of their real-time factors:
 
    - ``sonar``: the rich mission with uncharted obstacles and traffic
-     (``paper-rich-same-source-traffic``: a sonar on every hull, the world model, both
-     re-planning layers) against it without its ``sonar``, ``replan`` and ``reactive`` blocks
-     (nothing sees or steers round what is off the chart); ``--no-sonar``: not flown;
+     (``paper-rich-same-source-traffic``) with its sonars and world models and both
+     re-planning layers off, against it without its ``sonar``, ``replan`` and ``reactive``
+     blocks (nothing sees what is off the chart): what perception costs;
+   - ``traffic``: the same mission whole (its sonars, world models and both re-planning
+     layers) against the same control: what the moving world costs;
+     ``--no-sonar``: neither is flown;
    - ``navigation``: the rich mission's navigation twin (``paper-rich-same-source-ins``: an
      IMU, a DVL and a depth sensor per hull, the navigation filters, USBL fixes) against it
      without its ``navigation`` block (its truth twin); ``--no-navigation``: not flown.
@@ -53,7 +56,8 @@
 Targets: the rich mission >= 20x real time with recording, no message lost by the
 recorder, worst RMS tracking error <= 1 m; 10 vehicles >= 10x; 25 vehicles complete
 ``--until`` (120 s) at >= 2x; with the sonar, at least 0.8x its control's real-time factor,
-with navigation 0.7x; with ``--repeat``, judged on the medians.
+in traffic (re-planning too) 0.6x, with navigation 0.7x; with ``--repeat``, judged on the
+medians.
 """
 
 from __future__ import annotations
@@ -64,8 +68,8 @@ import resource
 import shutil
 import sys
 import tempfile
-from collections.abc import Callable, Collection
-from dataclasses import dataclass
+from collections.abc import Callable, Collection, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -270,8 +274,8 @@ def main(argv: list[str] | None = None) -> int:
                          "unpinned, the controls for batch scheduling's and pinning's share "
                          "(default: 10 if among --fleets; '' for none)")
     ap.add_argument('--no-sonar', dest='sonar', action='store_false',
-                    help="leave out the sonar's cost (the sonar mission against its "
-                         'sonar-off control)')
+                    help="leave out the costs of the sonar and of traffic (the traffic "
+                         'mission with and without re-planning against its sonar-off control)')
     ap.add_argument('--no-navigation', dest='navigation', action='store_false',
                     help="leave out navigation's cost (the rich mission's navigation twin "
                          'against its truth twin)')
@@ -289,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
     work = Path(tempfile.mkdtemp(prefix='bench-mission-', dir=args.out))
     try:                              # what every run will fly, checked before the first one
         _, fleet_files = prepare(args.mission, fleets, work)
-        wanted = {'sonar': args.sonar, 'navigation': args.navigation}
+        wanted = {'sonar': args.sonar, 'traffic': args.sonar, 'navigation': args.navigation}
         pairs = {p.key: control_pair(work, p) for p in PAIRS if wanted[p.key]}
     except FleetError as exc:
         shutil.rmtree(work, ignore_errors=True)
@@ -307,7 +311,7 @@ def main(argv: list[str] | None = None) -> int:
     scaling = [combine([x['scaling'][i] for x in rounds]) for i in range(len(fleets))]
     costs = {key: combine([x[key] for x in rounds]) for key in pairs}
     result = {'repeat': args.repeat, 'full': full, 'scaling': scaling,
-              'sonar': costs.get('sonar'), 'navigation': costs.get('navigation'),
+              **{p.key: costs.get(p.key) for p in PAIRS},
               'targets': targets(full, scaling, costs)}
     if args.repeat > 1:
         result['rounds'] = rounds
@@ -361,11 +365,18 @@ class CostPair:
     blocks: tuple[str, ...]
     floor: float
     what: str
+    on: Mapping[str, Any] = field(default_factory=dict)   # blocks the flight with it sets
+
+
+#: Re-planning off, both layers: the sonar and world models alone.
+_REPLAN_OFF = {'replan': {'enabled': False}, 'reactive': {'enabled': False}}
 
 
 #: The features whose cost is flown, in the order they fly.
 PAIRS = (CostPair('sonar', 'paper-rich-same-source-traffic', ('sonar', 'replan', 'reactive'),
-                  0.8, 'the sonar, world model and re-planning'),
+                  0.8, 'the sonar and world model', _REPLAN_OFF),
+         CostPair('traffic', 'paper-rich-same-source-traffic', ('sonar', 'replan', 'reactive'),
+                  0.6, 'the sonar, world model and re-planning'),
          CostPair('navigation', 'paper-rich-same-source-ins', ('navigation',), 0.7,
                   'navigation on its own sensors and USBL fixes'))
 #: How long each mission of a pair flies [s simulated].
@@ -373,8 +384,9 @@ PAIR_UNTIL = 120.0
 
 
 def control_pair(folder: Path, pair: CostPair) -> tuple[Path, Path]:
-    """``pair``'s mission file and its control (the file less ``pair.blocks``), written to
-    ``folder``; both are loaded once, so a bad one is refused before anything flies."""
+    """``pair``'s mission file (the shipped one, with ``pair.on`` set) and its control (the
+    file less ``pair.blocks``), written to ``folder`` where they differ from the shipped file;
+    both are loaded once, so a bad one is refused before anything flies."""
     on = find_mission(pair.mission)
     raw = read_yaml(on)
     assert isinstance(raw, dict), on
@@ -382,6 +394,10 @@ def control_pair(folder: Path, pair: CostPair) -> tuple[Path, Path]:
     doc['name'] = f'{doc["name"]}-{pair.key}-off'
     off = folder / f'{pair.mission}-{pair.key}-off.yaml'
     off.write_text(yaml.safe_dump(doc, sort_keys=False))
+    if pair.on:
+        on = folder / f'{pair.mission}-{pair.key}-on.yaml'
+        on.write_text(yaml.safe_dump({**raw, 'name': f'{raw["name"]}-{pair.key}-on',
+                                      **pair.on}, sort_keys=False))
     load_mission(on)
     load_mission(off)
     return on, off

@@ -181,7 +181,7 @@ def test_each_control_is_its_mission_without_the_features_blocks(tmp_path):
     from auv_bench.mission import PAIRS, control_pair
     from auv_planner.validate import read_yaml
 
-    assert [p.key for p in PAIRS] == ['sonar', 'navigation']
+    assert [p.key for p in PAIRS] == ['sonar', 'traffic', 'navigation']
     for pair in PAIRS:
         on, off = control_pair(tmp_path, pair)
         full, bare = read_yaml(on), read_yaml(off)
@@ -190,9 +190,12 @@ def test_each_control_is_its_mission_without_the_features_blocks(tmp_path):
             {k: v for k, v in bare.items() if k != 'name'}
         on_m, off_m = load_mission(on), load_mission(off)
         assert len(off_m.world) == len(on_m.world)        # the same world
-        if pair.key == 'sonar':                           # ... unseen
+        if pair.key in ('sonar', 'traffic'):              # ... unseen
             assert on_m.sonar is not None and off_m.sonar is None
             assert not off_m.replan.replan_enabled
+            # perception alone, or with both re-planning layers
+            assert on_m.replan.replan_enabled == on_m.replan.reactive_enabled \
+                == (pair.key == 'traffic')
         else:                                             # ... flown on the truth
             assert on_m.navigation.active and off_m.navigation is None
             assert off_m.comms == on_m.comms
@@ -210,9 +213,10 @@ def test_the_report_gives_each_cost_as_a_paired_ratio_and_judges_it():
     full = {'completed': True, 'reason': 'arrived', 'real_time_factor': 30.0,
             'recorder_missing_steps': 0, 'recorder_empty_topics': [],
             'worst_tracking_rms_m': 0.1}
-    judged = {t['what'].split()[0]: t for t in targets(full, [], {'sonar': cost,
-                                                                   'navigation': cost})
-              if t['what'].startswith(('sonar', 'navigation'))}
+    judged = {t['what'].split()[0]: t for t in targets(
+                  full, [], {'sonar': cost, 'traffic': cost, 'navigation': cost})
+              if t['what'].startswith(('sonar', 'traffic', 'navigation'))}
     assert not judged['sonar']['ok'] and judged['navigation']['ok']     # 0.8x and 0.7x
+    assert judged['traffic']['ok']                                      # 0.6x
     assert judged['sonar']['value'] == pytest.approx(0.75)
     assert [t for t in targets(full, [], {}) if 'paired' in t['what']] == []
