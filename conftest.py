@@ -9,6 +9,8 @@ import os
 import tempfile
 from pathlib import Path
 
+import pytest
+
 from auv_common.dds import dds_defaults
 
 dds_defaults()  # DDS on localhost only, with the project's Fast DDS profile
@@ -71,8 +73,6 @@ def groups_file(controller_pid: int) -> Path:
 def pytest_collection_modifyitems(config, items):
     """Group the tests that share a costly fixture on one xdist worker; mark the slow tier;
     put the long modules first (:data:`FIRST`), each module's tests together and in order."""
-    import pytest
-
     rank = {module: k for k, module in enumerate(FIRST)}
     items.sort(key=lambda item: rank.get(item.path.stem, len(FIRST)))   # stable
     groups = {}
@@ -96,6 +96,7 @@ def pytest_collection_modifyitems(config, items):
         groups_file(os.getppid()).write_text(json.dumps(groups))
 
 
+@pytest.hookimpl(optionalhook=True)      # the peers venv runs its checks without xdist
 def pytest_xdist_make_scheduler(config, log):
     """``--dist loadgroup``: xdist's scope scheduling, a scope being a test's group (the
     workers' :func:`pytest_collection_modifyitems`) or else the test alone."""
