@@ -14,9 +14,19 @@ export MPLBACKEND := Agg
 # workspace module it imports from source again.
 unexport PYTHONDONTWRITEBYTECODE
 
-.PHONY: setup lint test test-fast coverage demo bench bench-peers test-peers clean
+.PHONY: setup optimizers lint test test-fast coverage demo bench bench-peers test-peers clean
 
 setup: $(STAMP)
+
+# The planner's optimizers extra (Nevergrad): the suite checks the plug-in adapter against it,
+# and the benchmarks fly it. `make demo` does without.
+OPTIMIZERS_STAMP := $(VENV)/.optimizers
+
+optimizers: $(OPTIMIZERS_STAMP)
+
+$(OPTIMIZERS_STAMP): $(STAMP)
+	$(BIN)/python -m pip install -q -e 'ros2_ws/src/auv_planner[optimizers]'
+	touch $@
 
 $(STAMP): requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/package.xml)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -39,17 +49,17 @@ PYTEST := $(BIN)/python -m pytest --dist loadgroup --no-loadscope-reorder
 WORKERS := 4
 
 # The fifteen slowest tests at the end of every run: where a contributor's wait goes.
-test: setup lint
+test: setup optimizers lint
 	$(PYTEST) -n $(WORKERS) --durations=15
 
-test-fast: setup
+test-fast: setup optimizers
 	$(PYTEST) -n 2 -m 'not slow'
 
 # Line coverage of the whole suite, the processes it starts included: every interpreter of the
 # venv starts coverage when COVERAGE_PROCESS_START names the config (a .pth hook). Untimed.
 COVERAGE_PTH = import os; exec("import coverage; coverage.process_startup()") if os.environ.get("COVERAGE_PROCESS_START") else None
 
-coverage: setup
+coverage: setup optimizers
 	$(BIN)/python -c 'import sysconfig, pathlib, sys; pathlib.Path(sysconfig.get_paths()["purelib"], "auv_coverage.pth").write_text(sys.argv[1] + "\n")' '$(COVERAGE_PTH)'
 	rm -rf .coverage-data
 	-COVERAGE_PROCESS_START=$(CURDIR)/.coveragerc AUV_COVERAGE_DIR=$(CURDIR)/.coverage-data $(PYTEST) -n $(WORKERS) -q -p no:cacheprovider
@@ -59,8 +69,7 @@ coverage: setup
 demo: setup
 	$(BIN)/python -m auv_bringup.demo
 
-bench: setup
-	$(BIN)/python -m pip install -q -e 'ros2_ws/src/auv_planner[optimizers]'
+bench: setup optimizers
 	$(BIN)/auv-bench planners --out out/bench-planners
 	$(BIN)/auv-bench tracking
 	$(BIN)/auv-bench formation --out out/bench-formation

@@ -37,8 +37,9 @@ setup(
         'matplotlib>=3.8,<4',
         'threadpoolctl>=3.1,<4',
     ],
-    # `make bench` installs it: Nevergrad's optimisers (auv_planner.nevergrad_adapter), for
-    # `auv-bench league`; it shares the main venv's numpy
+    # `make test` and `make bench` install it: Nevergrad's optimisers
+    # (auv_planner.nevergrad_adapter), for its tests and `auv-bench league`; it shares the main
+    # venv's numpy
     extras_require={'optimizers': ['nevergrad==1.0.12']},
     zip_safe=True,
     maintainer='AUV GWO maintainers',
