@@ -10,6 +10,8 @@ listen for either.
 
 from __future__ import annotations
 
+import time
+
 import pytest
 from rostools import odom_msg, path_msg, spin_until
 from test_bad_messages import Stand
@@ -94,11 +96,12 @@ def test_the_scene_draws_the_flown_path_and_names_its_version(processes, ros_con
         return ([m.text for m in last.markers if m.ns == 'labels'],
                 [[(p.x, p.y, p.z) for p in m.points] for m in last.markers if m.ns == 'paths'])
 
-    # the event and the path are two topics: on a loaded host one may reach the scene a
-    # scene or two before the other, so fly on until both are drawn (or 10 more scenes)
-    t = 2.5
-    while drawn() != (want_labels, want_paths) and t < 7.5:
+    # the event and the path are two topics: on a loaded host one may reach the scene well
+    # before the other, so fly on, a scene at a time, until both are drawn (or 10 wall s)
+    t, deadline = 2.5, time.monotonic() + 10.0
+    while drawn() != (want_labels, want_paths) and time.monotonic() < deadline:
         fly(stand, odom, t, t)
+        stand.until(lambda: False, 0.1)
         t += 0.5
     assert drawn() == (want_labels, want_paths), drawn()
     assert proc.poll() is None and 'Traceback' not in processes.log(f'scene{int(sonar_range)}')
