@@ -178,7 +178,7 @@ def test_nav_node_ranges_to_the_station_at_the_broadcasts_sending_time(processes
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import Imu, PointCloud2, Range
 
-    from auv_common import convert
+    from auv_common import cdr
     from auv_common.navreadings import RANGE_FIELDS
 
     station = np.array([100.0, 0.0, 10.0])                    # straight ahead along x
@@ -213,8 +213,8 @@ def test_nav_node_ranges_to_the_station_at_the_broadcasts_sending_time(processes
             pubs['dvl'].publish(dvl(t))
             pubs['depth'].publish(pose(t, [0.0, 0.0, 10.0], [-1.0, -1.0, 0.0025]))
         if k >= 1:                                       # nothing heard from other vehicles
-            pubs['ranges'].publish(convert.cloud(t - DT_NS, 'map_ned', np.zeros((0, 8)),
-                                                 RANGE_FIELDS, double=True))
+            pubs['ranges'].publish(cdr.cloud_bytes(t - DT_NS, 'map_ned', np.zeros((0, 8)),
+                                                   RANGE_FIELDS, double=True))
         if k in FIX_AT:                                  # delivered 2 steps after sending
             m = FIX_AT[k]
             rho = float(np.linalg.norm(truth(m) - station)) if k == 12 else math.nan

@@ -484,7 +484,6 @@ class ReferenceWriter:
 #: sensor_msgs/PointField datatypes.
 _FLOAT32, _FLOAT64 = 7, 8
 _I32x3 = struct.Struct('<3i')
-_D7_LE, _D3_LE = struct.Struct('<7d'), struct.Struct('<3d')
 _F4 = struct.Struct('<4f')
 
 
@@ -492,7 +491,7 @@ def cloud_bytes(t_ns: int, frame: str, rows, names: Sequence[str], *,
                 double: bool = False) -> bytes:
     """sensor_msgs/PointCloud2 of (N, F) ``rows`` with fields ``names``, one row a point:
     float32 fields (``double``: float64), little endian, dense, stamped ``t_ns`` [ns] in
-    ``frame``; the bytes :func:`auv_common.convert.cloud` serializes to."""
+    ``frame``; the bytes rclpy serializes such a cloud to (padding zero)."""
     size, kind, dtype = (8, _FLOAT64, '<f8') if double else (4, _FLOAT32, '<f4')
     rows = np.asarray(rows).reshape(-1, len(names))
     w = _Template()
@@ -539,8 +538,8 @@ def marker_array_bytes(t_ns: int, frame: str, markers: Sequence[PlainMarker]) ->
         w.string(frame)
         w.string(m.ns)
         w.pack(_I32x3, m.id, m.type, m.action)
-        w.pack(_D7_LE, *m.position, *m.orientation)
-        w.pack(_D3_LE, *m.scale)
+        w.pack(_D7[True], *m.position, *m.orientation)
+        w.pack(_D3[True], *m.scale)
         w.pack(_F4, *m.rgba)
         w.stamp(0)                              # lifetime
         w.u8(0)                                 # frame_locked

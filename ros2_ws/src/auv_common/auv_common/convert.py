@@ -16,7 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, Transform, Twist, WrenchStamped
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState, PointCloud2, PointField, Range
+from sensor_msgs.msg import JointState, Range
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, UInt8MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
@@ -344,27 +344,6 @@ def lost_of(msg: DiagnosticArray) -> list[Lost]:
             step = -1
         out.append(Lost(s.name, step, s.message))
     return out
-
-
-def cloud(t_ns: int, frame: str, rows, names: Sequence[str], *,
-          double: bool = False) -> PointCloud2:
-    """A sensor_msgs/PointCloud2 of (N, F) ``rows`` with fields ``names``, one row a point:
-    float32 fields (``double``: float64), little endian, stamped ``t_ns`` in ``frame``."""
-    size, kind, dtype = (8, PointField.FLOAT64, '<f8') if double else (4, PointField.FLOAT32,
-                                                                       '<f4')
-    rows = np.asarray(rows).reshape(-1, len(names))
-    msg = PointCloud2()
-    set_time(msg.header.stamp, t_ns)
-    msg.header.frame_id = frame
-    msg.height, msg.width = 1, len(rows)
-    msg.fields = [PointField(name=n, offset=size * i, datatype=kind, count=1)
-                  for i, n in enumerate(names)]
-    msg.is_bigendian = False
-    msg.point_step = size * len(names)
-    msg.row_step = msg.point_step * len(rows)
-    msg.data = rows.astype(dtype).tobytes()
-    msg.is_dense = True
-    return msg
 
 
 # --------------------------------------------------------------------------- station range

@@ -306,13 +306,23 @@ def test_a_station_range_round_trips_and_nothing_heard_is_infinity():
                                            (('range', 'sigma'), True)])
 @pytest.mark.parametrize('frame', ['auv1/sonar', 'map_ned', ''])
 def test_cloud_bytes_are_what_rclpy_serialises_the_cloud_to(names, double, frame):
+    from sensor_msgs.msg import PointCloud2, PointField
+
     from auv_common import convert
 
+    size, kind, dtype = (8, PointField.FLOAT64, '<f8') if double else (4, PointField.FLOAT32,
+                                                                       '<f4')
     rng = np.random.default_rng(len(names) + len(frame))
     for t_ns, n in zip(_stamps(rng), (0, 1, 7, 40), strict=True):
         rows = rng.normal(0, 100, (n, len(names)))
-        data = cdr.cloud_bytes(t_ns, frame, rows, names, double=double)
-        assert same_message(data, convert.cloud(t_ns, frame, rows, names, double=double))
+        msg = PointCloud2(height=1, width=n, is_bigendian=False, point_step=size * len(names),
+                          row_step=size * len(names) * n, is_dense=True,
+                          data=rows.astype(dtype).tobytes(),
+                          fields=[PointField(name=f, offset=size * i, datatype=kind, count=1)
+                                  for i, f in enumerate(names)])
+        msg.header.frame_id = frame
+        msg.header.stamp = convert.time_msg(t_ns)
+        assert same_message(cdr.cloud_bytes(t_ns, frame, rows, names, double=double), msg)
 
 
 def test_marker_array_bytes_are_what_rclpy_serialises_the_markers_to():

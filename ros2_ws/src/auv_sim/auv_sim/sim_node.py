@@ -264,6 +264,9 @@ class SimNode(Node):
                             if t >= 0}
         self._fleet_at: dict[int, dict[str, tuple[float, float, float]]] = {}
         self._fleet_frames = {body_frame(n).encode(): n for n in self._fleet}
+        # seeing is mutual: the launcher gives the mission's sonar to every hull and the
+        # others as its fleet, so a simulator that sees the fleet is seen by it and sends it
+        # its truth (a hull in another's sonar_fleet that sent nothing would stall its pings)
         if self._fleet:
             self._fleet_pub = self.create_publisher(Odometry, FLEET_TRUTH_TOPIC, qos.LOCKSTEP)
             self.create_subscription(Odometry, FLEET_TRUTH_TOPIC, self._on_fleet, qos.LOCKSTEP,
