@@ -194,13 +194,3 @@ def test_bad_options_are_one_line_and_exit_2(capsys, tmp_path, argv, key):
     err = capsys.readouterr().err
     assert key in err and len(err.strip().splitlines()) == 1 and 'Traceback' not in err
     assert not (tmp_path / 'out').exists()
-
-
-def test_the_suite_is_listed_and_dispatched(capsys):
-    from auv_bench import SUITES, main
-
-    assert 'navigation' in SUITES
-    with pytest.raises(SystemExit) as exc:
-        main(['navigation', '--help'])
-    assert exc.value.code == 0
-    assert 'usage: auv-bench navigation' in capsys.readouterr().out

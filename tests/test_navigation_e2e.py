@@ -111,11 +111,25 @@ def flights(tmp_path_factory):
             (root / 'b', err, rogues))
 
 
+@pytest.fixture(scope='module')
+def first(flights):
+    """The composed flight: its summary and its recorded messages by topic."""
+    return flights[0]
+
+
+@pytest.fixture(scope='module')
+def store():
+    """rosbags' Jazzy typestore, to read the recorded messages."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
 @pytest.mark.ros
-def test_the_vehicles_fly_on_an_estimate_that_is_not_the_truth(flights):
+def test_the_vehicles_fly_on_an_estimate_that_is_not_the_truth(first):
     from auv_common import cdr
 
-    (summary, recorded), _, _ = flights
+    summary, recorded = first
     assert summary['outcome'] == 'partial' and summary['steps'] == STEPS
     for v in summary['vehicles']:
         n, nav = v['name'], v['navigation']
@@ -130,8 +144,8 @@ def test_the_vehicles_fly_on_an_estimate_that_is_not_the_truth(flights):
 
 
 @pytest.mark.ros
-def test_nothing_that_flies_a_vehicle_reads_its_truth(flights):
-    (summary, _), _, _ = flights
+def test_nothing_that_flies_a_vehicle_reads_its_truth(first):
+    summary, _ = first
     readers = set(summary['truth_readers'])
     assert readers <= {'/comms', '/recorder', '/mission_monitor'}, readers
     assert '/comms' in readers                       # the channel's physics
@@ -140,11 +154,8 @@ def test_nothing_that_flies_a_vehicle_reads_its_truth(flights):
 
 
 @pytest.mark.ros
-def test_the_sensors_speak_on_their_schedules_and_a_fix_arrives_late(flights):
-    from rosbags.typesys import Stores, get_typestore
-
-    store = get_typestore(Stores.ROS2_JAZZY)
-    (summary, recorded), _, _ = flights
+def test_the_sensors_speak_on_their_schedules_and_a_fix_arrives_late(first, store):
+    summary, recorded = first
     for v in summary['vehicles']:
         n = v['name']
         assert len(recorded[f'/{n}/imu']) == STEPS                  # 10 Hz: every step
@@ -164,14 +175,12 @@ def test_the_sensors_speak_on_their_schedules_and_a_fix_arrives_late(flights):
 
 
 @pytest.mark.ros
-def test_every_vehicle_ranges_on_the_frames_it_hears(flights):
+def test_every_vehicle_ranges_on_the_frames_it_hears(first, store):
     import numpy as np
-    from rosbags.typesys import Stores, get_typestore
 
     from auv_common import cdr
 
-    store = get_typestore(Stores.ROS2_JAZZY)
-    (summary, recorded), _, _ = flights
+    summary, recorded = first
     names = [v['name'] for v in summary['vehicles']]
     truth = {n: {round(t_ns / 1e8): np.array(p[:3]) for t_ns, p in
                  map(cdr.odometry_pose, recorded[f'/{n}/ground_truth/odom'])} for n in names}
@@ -194,14 +203,12 @@ def test_every_vehicle_ranges_on_the_frames_it_hears(flights):
 
 
 @pytest.mark.ros
-def test_every_vehicle_ranges_on_the_stations_broadcasts(flights):
+def test_every_vehicle_ranges_on_the_stations_broadcasts(first, store):
     import numpy as np
-    from rosbags.typesys import Stores, get_typestore
 
     from auv_common import cdr
 
-    store = get_typestore(Stores.ROS2_JAZZY)
-    (summary, recorded), _, _ = flights
+    summary, recorded = first
     for v in summary['vehicles']:
         n = v['name']
         truth = {round(t_ns / 1e8): np.array(p[:3]) for t_ns, p in
@@ -220,13 +227,10 @@ def test_every_vehicle_ranges_on_the_stations_broadcasts(flights):
 
 
 @pytest.mark.ros
-def test_the_recording_has_the_belief_through_its_odom_frame_and_the_truth_beside_it(flights):
-    from rosbags.typesys import Stores, get_typestore
-
+def test_the_recording_has_the_belief_through_its_odom_frame_and_the_truth_beside_it(first, store):
     from auv_common import cdr
 
-    store = get_typestore(Stores.ROS2_JAZZY)
-    (summary, recorded), _, _ = flights
+    summary, recorded = first
     names = [v['name'] for v in summary['vehicles']]
     chains: dict[str, list] = {n: [] for n in names}
     truth_frames = set()

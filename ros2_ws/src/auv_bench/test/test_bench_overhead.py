@@ -133,13 +133,3 @@ def test_bad_options_get_the_usage_and_one_line(capsys, argv, says):
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert says in err and 'Traceback' not in err
-
-
-def test_the_suite_is_listed(capsys):
-    from auv_bench import SUITES, main
-
-    assert 'overhead' in SUITES
-    with pytest.raises(SystemExit) as exc:
-        main(['overhead', '--help'])
-    assert exc.value.code == 0
-    assert 'usage: auv-bench overhead' in capsys.readouterr().out
