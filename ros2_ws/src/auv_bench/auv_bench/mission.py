@@ -38,7 +38,9 @@
    tracking RMS) is the worst round's.
 
 5. What a feature costs (:data:`PAIRS`), each a shipped mission against the same file
-   without the feature's blocks, both recorded for ``PAIR_UNTIL`` simulated seconds and flown
+   without the feature's blocks, both recorded for ``--pair-until`` simulated seconds (default
+   :data:`PAIR_UNTIL`: a few wall seconds of flight, so one busy moment of the host moves the
+   ratio little) and flown
    one after the other in each round; the figure is the median over the rounds of the paired
    ratio of their real-time factors:
 
@@ -266,6 +268,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--fleets', default='1,3,6,10,25', help='fleet sizes for the scaling runs')
     ap.add_argument('--until', type=float, default=120.0,
                     help='simulated seconds each scaling run flies')
+    ap.add_argument('--pair-until', type=float, default=PAIR_UNTIL, metavar='S',
+                    help='simulated seconds each flight of a cost pair flies (default '
+                         f'{PAIR_UNTIL:g})')
     ap.add_argument('--repeat', type=int, default=1,
                     help='rounds of every run, interleaved (a round flies each once); figures '
                          'are medians with their range, targets judged on the medians')
@@ -306,11 +311,13 @@ def main(argv: list[str] | None = None) -> int:
                                 work / f'round-{r + 1}', tag, controlled=controlled,
                                 fleet_files=fleet_files))
         for key, files in pairs.items():
-            rounds[-1][key] = pair_round(key, files, args.seed, work / f'round-{r + 1}', tag)
+            rounds[-1][key] = pair_round(key, files, args.seed, work / f'round-{r + 1}', tag,
+                                         until=args.pair_until)
     full = combine([x['full'] for x in rounds])
     scaling = [combine([x['scaling'][i] for x in rounds]) for i in range(len(fleets))]
     costs = {key: combine([x[key] for x in rounds]) for key in pairs}
-    result = {'repeat': args.repeat, 'full': full, 'scaling': scaling,
+    result = {'repeat': args.repeat, 'pair_until_s': args.pair_until, 'full': full,
+              'scaling': scaling,
               **{p.key: costs.get(p.key) for p in PAIRS},
               'targets': targets(full, scaling, costs)}
     if args.repeat > 1:
@@ -338,6 +345,8 @@ def bad_options(args: argparse.Namespace) -> str:
         return f'--repeat: must be at least 1 (got {args.repeat})'
     if not (args.until > 0 and math.isfinite(args.until)):
         return f'--until: must be positive simulated seconds (got {args.until:g})'
+    if not (args.pair_until > 0 and math.isfinite(args.pair_until)):
+        return f'--pair-until: must be positive simulated seconds (got {args.pair_until:g})'
     return ''
 
 
@@ -379,8 +388,9 @@ PAIRS = (CostPair('sonar', 'paper-rich-same-source-traffic', ('sonar', 'replan',
                   0.6, 'the sonar, world model and re-planning'),
          CostPair('navigation', 'paper-rich-same-source-ins', ('navigation',), 0.7,
                   'navigation on its own sensors and USBL fixes'))
-#: How long each mission of a pair flies [s simulated].
-PAIR_UNTIL = 120.0
+#: How long each mission of a pair flies by default [s simulated]: at the pairs' 25-60x real
+#: time, 5-12 wall seconds of flight.
+PAIR_UNTIL = 300.0
 
 
 def control_pair(folder: Path, pair: CostPair) -> tuple[Path, Path]:
@@ -403,14 +413,15 @@ def control_pair(folder: Path, pair: CostPair) -> tuple[Path, Path]:
     return on, off
 
 
-def pair_round(name: str, pair: tuple[Path, Path], seed: int, work: Path, tag: str = ''
-               ) -> dict:
-    """A feature's cost once: the mission with it, then its control, both recorded."""
+def pair_round(name: str, pair: tuple[Path, Path], seed: int, work: Path, tag: str = '', *,
+               until: float = PAIR_UNTIL) -> dict:
+    """A feature's cost once: the mission with it, then its control, both recorded for
+    ``until`` simulated seconds."""
     rec: dict[str, Any] = {}
     for key, path in zip(('on', 'off'), pair, strict=True):
-        print(f'[{name}] {tag}{path.stem}, {PAIR_UNTIL:g} s simulated', file=sys.stderr)
+        print(f'[{name}] {tag}{path.stem}, {until:g} s simulated', file=sys.stderr)
         r, cpu_s, _ = fly(path, RunOptions(seed=seed, bag=work / f'{name}-{key}',
-                                           until=PAIR_UNTIL))
+                                           until=until))
         rec[f'real_time_factor_{key}'] = r.real_time_factor
         rec[f'cpu_s_{key}'] = cpu_s
         rec[f'{key}_ok'] = r.outcome in (Outcome.COMPLETED, Outcome.PARTIAL)
@@ -619,7 +630,8 @@ def markdown(result: dict) -> str:
         so = result.get(p.key)
         if so is None:
             continue
-        rows += ['', f'{p.key.capitalize()}: {p.mission}, {PAIR_UNTIL:g} s simulated, '
+        until = result.get('pair_until_s', PAIR_UNTIL)
+        rows += ['', f'{p.key.capitalize()}: {p.mission}, {until:g} s simulated, '
                  f'recorded: {figure(so, "real_time_factor_on")}x real time with {p.what} '
                  f'({figure(so, "cpu_s_on")} CPU s'
                  f'{"" if so["on_ok"] else ", " + so["reason_on"]}); control without them '

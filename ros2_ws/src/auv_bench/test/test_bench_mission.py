@@ -60,6 +60,7 @@ def test_a_fleet_the_box_cannot_hold_is_refused_naming_its_width(tmp_path):
     (['--fleets', '0'], '--fleets: every fleet needs at least 1 vehicle'),
     (['--fleets', 'x'], '--fleets: not a list of whole numbers'),
     (['--until', '0'], '--until: must be positive'),
+    (['--pair-until', 'nan'], '--pair-until: must be positive'),
     (['--mission', 'no-such-mission'], '--mission no-such-mission:'),
     (['--control-fleets', '7'], '--control-fleets: [7] not among --fleets'),
 ])

@@ -263,20 +263,24 @@ def wrap_angle(a: float) -> float:
 def reading_is_finite(reading: ImuReading | DvlReading | DepthReading | UsblFix) -> bool:
     """True when every number of ``reading`` is finite (a fix without a position counts as
     finite): what :meth:`Navigator.step` accepts."""
-    scalars: tuple = ()
-    arrays: tuple = ()
     if isinstance(reading, ImuReading):
-        scalars = (reading.yaw, reading.yaw_var, reading.rate, reading.rate_var)
-        arrays = (reading.accel, reading.accel_var)
+        values = [reading.yaw, reading.yaw_var, reading.rate, reading.rate_var,
+                  *_numbers(reading.accel), *_numbers(reading.accel_var)]
     elif isinstance(reading, DvlReading):
-        arrays = (reading.velocity, reading.variance)
+        values = [*_numbers(reading.velocity), *_numbers(reading.variance)]
     elif isinstance(reading, DepthReading):
-        scalars = (reading.z, reading.var)
+        values = [reading.z, reading.var]
     else:
-        arrays = ((reading.variance,) if reading.position is None else
-                  (reading.variance, reading.position))
-    return (all(map(math.isfinite, scalars))
-            and all(bool(np.isfinite(np.asarray(a, dtype=float)).all()) for a in arrays))
+        values = _numbers(reading.variance)
+        if reading.position is not None:
+            values += _numbers(reading.position)
+    return all(map(math.isfinite, values))
+
+
+def _numbers(a) -> list[float]:
+    """The numbers of an array-like as Python floats, flattened (math.isfinite on floats
+    costs a tenth of numpy's isfinite on a (3,) array)."""
+    return np.asarray(a, dtype=float).ravel().tolist()
 
 
 @dataclass
