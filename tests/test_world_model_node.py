@@ -167,9 +167,10 @@ def test_world_model_tracks_shares_and_survives_rogue_detections(processes, ros_
     run(26)
     run(27, before=[cloud(27 * DT_NS, detections(27))])        # off the ping grid
     run(28, before=[cloud(5 * DT_NS, detections(5))])          # a step already answered
-    run(29)
+    run(29, before=[b'\x00\x01\x00\x00' + b'\xff' * 16])     # not a cloud at all
     run(30)                                                    # valid again
-    for text in ('sonar/detections: wrong frame', 'sonar/detections: non-finite field',
+    for text in ('sonar/detections: unreadable', 'sonar/detections: wrong frame',
+                 'sonar/detections: non-finite field',
                  'sonar/detections: wrong field layout',
                  'sonar/detections: stamp off the ping grid',
                  'sonar/detections: stamp out of order'):

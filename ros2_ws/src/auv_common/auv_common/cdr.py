@@ -10,6 +10,7 @@ the elements. Layouts checked against rclpy's serializer in the tests.
 
 from __future__ import annotations
 
+import functools
 import math
 import struct
 from collections.abc import Sequence
@@ -73,6 +74,21 @@ class _Reader:
         self.at = end
         return text
 
+    def u8(self) -> int:
+        if self.at >= len(self.data):
+            raise CdrError('the message ends inside its fields')
+        self.at += 1
+        return self.data[self.at - 1]
+
+    def octets(self) -> bytes:
+        n = self.u32()
+        end = self.at + n
+        if end > len(self.data):
+            raise CdrError('a sequence of bytes runs past the end')
+        out = self.data[self.at:end]
+        self.at = end
+        return out
+
     def doubles(self, s: dict[bool, struct.Struct]) -> tuple[float, ...]:
         self.align(8)
         try:
@@ -81,6 +97,42 @@ class _Reader:
             raise CdrError('the message ends inside its numbers') from None
         self.at += s[self.le].size
         return v
+
+
+class Cloud(NamedTuple):
+    """A sensor_msgs/PointCloud2 read from its CDR bytes (:func:`cloud`)."""
+
+    t_ns: int
+    frame_id: str
+    height: int
+    width: int
+    fields: tuple[tuple[str, int, int, int], ...]     # name, offset, datatype, count
+    is_bigendian: bool
+    point_step: int
+    row_step: int
+    data: bytes
+    is_dense: bool
+
+
+def cloud(data: bytes) -> Cloud:
+    """Every field of a serialized sensor_msgs/PointCloud2 (either byte order); CdrError when
+    the bytes end early or a length runs past them."""
+    r = _Reader(data)
+    t_ns = r.time_ns()
+    frame = r.string()
+    height, width, n = r.u32(), r.u32(), r.u32()
+    if n > len(data):
+        raise CdrError(f'{n} fields in {len(data)} bytes')
+    fields = []
+    for _ in range(n):
+        name = r.string()
+        offset = r.u32()
+        fields.append((name, offset, r.u8(), r.u32()))
+    big = bool(r.u8())
+    point_step, row_step = r.u32(), r.u32()
+    payload = r.octets()
+    return Cloud(t_ns, frame, height, width, tuple(fields), big, point_step, row_step, payload,
+                 bool(r.u8()))
 
 
 def odometry_pose(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
@@ -499,6 +551,19 @@ def cloud_bytes(t_ns: int, frame: str, rows, names: Sequence[str], *,
     w.string(frame)
     w.u32(1)                                    # height
     w.u32(len(rows))                            # width
+    w.buf += _cloud_fields(tuple(names), size, kind)
+    w.u32(size * len(names))                    # point_step
+    w.u32(size * len(names) * len(rows))        # row_step
+    w.octets(rows.astype(dtype).tobytes())
+    w.u8(1)                                     # is_dense
+    return bytes(w.buf)
+
+
+@functools.lru_cache(maxsize=32)
+def _cloud_fields(names: tuple[str, ...], size: int, kind: int) -> bytes:
+    """A cloud's fields and is_bigendian (false). The block starts 4-aligned (after the
+    width), so its padding, and so its bytes, are the same in every cloud of these fields."""
+    w = _Template()
     w.u32(len(names))
     for i, name in enumerate(names):
         w.string(name)
@@ -506,11 +571,7 @@ def cloud_bytes(t_ns: int, frame: str, rows, names: Sequence[str], *,
         w.u8(kind)
         w.u32(1)                                # count
     w.u8(0)                                     # is_bigendian
-    w.u32(size * len(names))                    # point_step
-    w.u32(size * len(names) * len(rows))        # row_step
-    w.octets(rows.astype(dtype).tobytes())
-    w.u8(1)                                     # is_dense
-    return bytes(w.buf)
+    return bytes(w.buf[_HEADER:])
 
 
 class PlainMarker(NamedTuple):
@@ -528,6 +589,26 @@ class PlainMarker(NamedTuple):
     text: str = ''
 
 
+def _marker_empty_middle() -> bytes:
+    """A plain marker's fields from its lifetime (0) to its uv_coordinates (none), every one
+    empty. The block starts 4-aligned (after the colour), so its bytes never change."""
+    w = _Template()
+    w.stamp(0)                                  # lifetime
+    w.u8(0)                                     # frame_locked
+    w.u32(0)                                    # points
+    w.u32(0)                                    # colors
+    w.string('')                                # texture_resource
+    w.stamp(0)                                  # texture: header, format, data
+    w.string('')
+    w.string('')
+    w.u32(0)
+    w.u32(0)                                    # uv_coordinates
+    return bytes(w.buf[_HEADER:])
+
+
+_MARKER_EMPTY_MIDDLE = _marker_empty_middle()
+
+
 def marker_array_bytes(t_ns: int, frame: str, markers: Sequence[PlainMarker]) -> bytes:
     """visualization_msgs/MarkerArray of ``markers``, each stamped ``t_ns`` [ns] in ``frame``,
     lifetime 0 (forever), not frame-locked: the bytes rclpy serializes the same markers to."""
@@ -541,16 +622,7 @@ def marker_array_bytes(t_ns: int, frame: str, markers: Sequence[PlainMarker]) ->
         w.pack(_D7[True], *m.position, *m.orientation)
         w.pack(_D3[True], *m.scale)
         w.pack(_F4, *m.rgba)
-        w.stamp(0)                              # lifetime
-        w.u8(0)                                 # frame_locked
-        w.u32(0)                                # points
-        w.u32(0)                                # colors
-        w.string('')                            # texture_resource
-        w.stamp(0)                              # texture: header, format, data
-        w.string('')
-        w.string('')
-        w.u32(0)
-        w.u32(0)                                # uv_coordinates
+        w.buf += _MARKER_EMPTY_MIDDLE
         w.string(m.text)
         w.string('')                            # mesh_resource
         w.string('')                            # mesh_file: filename, data

@@ -13,7 +13,7 @@ before its publisher keeps its DDS subscription, and gets each message once.
 
 The reader's callback runs inside the publisher's ``publish``; it must not publish on a topic
 whose hand-off leads back to the caller (none does: the hand-off carries sensor readings to a
-navigation filter, which publishes on DDS only).
+navigation filter and sonar detections to a world model, which publish on DDS only).
 """
 
 from __future__ import annotations

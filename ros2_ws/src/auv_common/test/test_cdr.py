@@ -325,6 +325,32 @@ def test_cloud_bytes_are_what_rclpy_serialises_the_cloud_to(names, double, frame
         assert same_message(cdr.cloud_bytes(t_ns, frame, rows, names, double=double), msg)
 
 
+@pytest.mark.parametrize('height, width, dense', [(1, 0, True), (1, 5, True), (3, 4, False)])
+def test_a_cloud_read_from_bytes_has_every_field_rclpy_wrote(height, width, dense):
+    from sensor_msgs.msg import PointCloud2, PointField
+
+    from auv_common import convert
+
+    rng = np.random.default_rng(height * 10 + width)
+    fields = [PointField(name='x', offset=0, datatype=PointField.FLOAT32, count=1),
+              PointField(name='radius', offset=8, datatype=PointField.FLOAT64, count=2),
+              PointField(name='q', offset=24, datatype=PointField.UINT8, count=1)]
+    data = rng.integers(0, 256, 28 * width * height, dtype=np.uint8).tobytes()
+    msg = PointCloud2(height=height, width=width, fields=fields, is_bigendian=False,
+                      point_step=28, row_step=28 * width, data=data, is_dense=dense)
+    msg.header.frame_id = 'auv2/sonar'
+    msg.header.stamp = convert.time_msg(3_500_000_000)
+    raw = rclpy_serialization.serialize_message(msg)
+    c = cdr.cloud(raw)
+    assert (c.t_ns, c.frame_id, c.height, c.width, c.is_bigendian, c.point_step, c.row_step,
+            c.data, c.is_dense) == (3_500_000_000, 'auv2/sonar', height, width, False, 28,
+                                    28 * width, data, dense)
+    assert c.fields == (('x', 0, 7, 1), ('radius', 8, 8, 2), ('q', 24, 2, 1))
+    for cut in (3, 30, len(raw) - 2):
+        with pytest.raises(cdr.CdrError):
+            cdr.cloud(raw[:cut])
+
+
 def test_marker_array_bytes_are_what_rclpy_serialises_the_markers_to():
     from visualization_msgs.msg import Marker, MarkerArray
 

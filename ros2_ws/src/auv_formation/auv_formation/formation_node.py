@@ -63,7 +63,7 @@ from std_msgs.msg import UInt8MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import Marker, MarkerArray
 
-from auv_common import cdr, convert, qos, unreadable
+from auv_common import cdr, convert, handoff, qos, unreadable
 from auv_common.badinput import BadInput
 from auv_common.comms import KINDS, PACKET_BYTES
 from auv_common.errors import InputError
@@ -179,8 +179,9 @@ class FormationNode(Node):
         if self.world is not None:
             self._sonar_frame = f'{name}/sonar'
             self._pub_tracks = self.create_publisher(MarkerArray, 'world/tracks', qos.LOCKSTEP)
-            self.create_subscription(PointCloud2, 'sonar/detections', self._on_detections,
-                                     qos.LOCKSTEP)
+            # handed over by a simulator composed in this process (auv_common.handoff)
+            handoff.subscribe(self, PointCloud2, 'sonar/detections', self._on_detections,
+                              qos.LOCKSTEP)
             room = (self.budget - PACKET_BYTES) // KINDS[pk.TRACK].size
             self.get_logger().info(
                 f'world model: a ping every {self.world.ping_steps} steps, frames up to '
@@ -380,10 +381,16 @@ class FormationNode(Node):
             return f'sender {packet.sender} is not a neighbour'
         return ''
 
-    def _on_detections(self, msg: PointCloud2) -> None:
+    def _on_detections(self, data: bytes) -> None:
         source = 'sonar/detections'
         assert self.world is not None           # subscribed only with a sonar
-        t_ns = convert.ns_of(msg.header.stamp)
+        try:
+            msg = cdr.cloud(data)
+        except cdr.CdrError as exc:
+            self.bad.bad(source, 'unreadable', 'ignored (the step waits for the real ping)',
+                         str(exc))
+            return
+        t_ns = msg.t_ns
         grid = self._dt_ns * self.world.ping_steps
         k = t_ns // self._dt_ns
         if t_ns % grid:
@@ -395,8 +402,8 @@ class FormationNode(Node):
                          'or a second ping for one step)', f'{t_ns} ns, next step {self.k}')
             return
         problem: tuple[str, str] | None = None
-        if msg.header.frame_id != self._sonar_frame:
-            problem = ('wrong frame', f'{msg.header.frame_id!r}, expected '
+        if msg.frame_id != self._sonar_frame:
+            problem = ('wrong frame', f'{msg.frame_id!r}, expected '
                        f'{self._sonar_frame!r}')
         else:
             try:
@@ -630,18 +637,18 @@ def _detour_text(d) -> str:
             f'{d.rejoin:.2f} s, via {vias}')
 
 
-def detections_of(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def detections_of(msg: cdr.Cloud) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The detections of a cloud: (K, 3) centres [m, sonar frame], (K,) radii [m] and (K,)
     qualities; InputError unless its fields are x, y, z, radius and quality as little-endian
     float32 and its data holds width x height points."""
-    fields = {f.name: f for f in msg.fields}
+    fields = {name: (offset, datatype, count) for name, offset, datatype, count in msg.fields}
     missing = [n for n in DETECTION_FIELDS if n not in fields]
     if missing or msg.is_bigendian:
-        raise InputError(f'fields {[f.name for f in msg.fields]}, big endian '
+        raise InputError(f'fields {[f[0] for f in msg.fields]}, big endian '
                          f'{msg.is_bigendian}: needs {list(DETECTION_FIELDS)} little endian')
     bad = [n for n in DETECTION_FIELDS
-           if fields[n].datatype != PointField.FLOAT32 or fields[n].count != 1
-           or fields[n].offset + 4 > msg.point_step]
+           if fields[n][1] != PointField.FLOAT32 or fields[n][2] != 1
+           or fields[n][0] + 4 > msg.point_step]
     n = msg.width * msg.height
     if bad:
         raise InputError(f'fields {bad} are not one float32 within point_step '
@@ -649,11 +656,10 @@ def detections_of(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     if msg.point_step * msg.width > msg.row_step or len(msg.data) != msg.row_step * msg.height:
         raise InputError(f'{len(msg.data)} bytes for {msg.width} x {msg.height} points of '
                          f'{msg.point_step} bytes (row_step {msg.row_step})')
-    data = bytes(msg.data)
     dtype = np.dtype({'names': list(DETECTION_FIELDS), 'formats': ['<f4'] * 5,
-                      'offsets': [fields[n].offset for n in DETECTION_FIELDS],
+                      'offsets': [fields[n][0] for n in DETECTION_FIELDS],
                       'itemsize': msg.point_step})
-    rows = [np.frombuffer(data, dtype, count=msg.width, offset=r * msg.row_step)
+    rows = [np.frombuffer(msg.data, dtype, count=msg.width, offset=r * msg.row_step)
             for r in range(msg.height)]
     pts = np.concatenate(rows) if rows else np.zeros(0, dtype)
     centers = np.stack([pts['x'], pts['y'], pts['z']], axis=1).astype(float).reshape(n, 3)

@@ -212,8 +212,9 @@ class SimNode(Node):
         self._sonar_frame = sonar.sonar_frame(self.get_namespace())
         if self.vehicle.sonar is not None:
             self._returns_pub = self.create_publisher(PointCloud2, 'sonar', qos.LOCKSTEP)
-            self._detections_pub = self.create_publisher(PointCloud2, 'sonar/detections',
-                                                         qos.LOCKSTEP)
+            # handed to the world model of a formation node composed in this process too
+            self._detections_pub = handoff.publisher(self, PointCloud2, 'sonar/detections',
+                                                     qos.LOCKSTEP)
         self._see_fleet(v['sonar_fleet'], v['sonar_fleet_lost_at'])
         self._publish_odom()
         self.get_logger().info(
