@@ -38,9 +38,8 @@
    tracking RMS) is the worst round's.
 
 5. What a feature costs (:data:`PAIRS`), each a shipped mission against the same file
-   without the feature's blocks, both recorded for ``--pair-until`` simulated seconds (default
-   :data:`PAIR_UNTIL`: a few wall seconds of flight, so one busy moment of the host moves the
-   ratio little) and flown
+   without the feature's blocks, both recorded for the pair's ``until`` simulated seconds
+   (``--pair-until`` sets every pair's) and flown
    one after the other in each round; the figure is the median over the rounds of the paired
    ratio of their real-time factors:
 
@@ -268,9 +267,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--fleets', default='1,3,6,10,25', help='fleet sizes for the scaling runs')
     ap.add_argument('--until', type=float, default=120.0,
                     help='simulated seconds each scaling run flies')
-    ap.add_argument('--pair-until', type=float, default=PAIR_UNTIL, metavar='S',
-                    help='simulated seconds each flight of a cost pair flies (default '
-                         f'{PAIR_UNTIL:g})')
+    ap.add_argument('--pair-until', type=float, default=None, metavar='S',
+                    help='simulated seconds every flight of a cost pair flies (default: each '
+                         "pair's own, " + ', '.join(f'{p.key} {p.until:g}' for p in PAIRS)
+                         + ')')
     ap.add_argument('--repeat', type=int, default=1,
                     help='rounds of every run, interleaved (a round flies each once); figures '
                          'are medians with their range, targets judged on the medians')
@@ -312,12 +312,12 @@ def main(argv: list[str] | None = None) -> int:
                                 fleet_files=fleet_files))
         for key, files in pairs.items():
             rounds[-1][key] = pair_round(key, files, args.seed, work / f'round-{r + 1}', tag,
-                                         until=args.pair_until)
+                                         until=args.pair_until or UNTIL[key])
     full = combine([x['full'] for x in rounds])
     scaling = [combine([x['scaling'][i] for x in rounds]) for i in range(len(fleets))]
     costs = {key: combine([x[key] for x in rounds]) for key in pairs}
-    result = {'repeat': args.repeat, 'pair_until_s': args.pair_until, 'full': full,
-              'scaling': scaling,
+    result = {'repeat': args.repeat, 'full': full, 'scaling': scaling,
+              'pair_until_s': {key: args.pair_until or UNTIL[key] for key in pairs},
               **{p.key: costs.get(p.key) for p in PAIRS},
               'targets': targets(full, scaling, costs)}
     if args.repeat > 1:
@@ -345,7 +345,8 @@ def bad_options(args: argparse.Namespace) -> str:
         return f'--repeat: must be at least 1 (got {args.repeat})'
     if not (args.until > 0 and math.isfinite(args.until)):
         return f'--until: must be positive simulated seconds (got {args.until:g})'
-    if not (args.pair_until > 0 and math.isfinite(args.pair_until)):
+    if args.pair_until is not None and not (args.pair_until > 0
+                                            and math.isfinite(args.pair_until)):
         return f'--pair-until: must be positive simulated seconds (got {args.pair_until:g})'
     return ''
 
@@ -375,6 +376,7 @@ class CostPair:
     floor: float
     what: str
     on: Mapping[str, Any] = field(default_factory=dict)   # blocks the flight with it sets
+    until: float = 300.0          # simulated s each flight flies: a few wall seconds
 
 
 #: Re-planning off, both layers: the sonar and world models alone.
@@ -382,15 +384,16 @@ _REPLAN_OFF = {'replan': {'enabled': False}, 'reactive': {'enabled': False}}
 
 
 #: The features whose cost is flown, in the order they fly.
+#: The traffic mission's pairs end before 189 s, where a fleet that does not re-plan (the
+#: controls, and the sonar alone) meets its first uncharted obstacle and the run stops.
 PAIRS = (CostPair('sonar', 'paper-rich-same-source-traffic', ('sonar', 'replan', 'reactive'),
-                  0.8, 'the sonar and world model', _REPLAN_OFF),
+                  0.8, 'the sonar and world model', _REPLAN_OFF, until=180.0),
          CostPair('traffic', 'paper-rich-same-source-traffic', ('sonar', 'replan', 'reactive'),
-                  0.6, 'the sonar, world model and re-planning'),
+                  0.6, 'the sonar, world model and re-planning', until=180.0),
          CostPair('navigation', 'paper-rich-same-source-ins', ('navigation',), 0.7,
                   'navigation on its own sensors and USBL fixes'))
-#: How long each mission of a pair flies by default [s simulated]: at the pairs' 25-60x real
-#: time, 5-12 wall seconds of flight.
-PAIR_UNTIL = 300.0
+#: How long each pair's flights fly [s simulated], unless --pair-until says.
+UNTIL = {p.key: p.until for p in PAIRS}
 
 
 def control_pair(folder: Path, pair: CostPair) -> tuple[Path, Path]:
@@ -414,7 +417,7 @@ def control_pair(folder: Path, pair: CostPair) -> tuple[Path, Path]:
 
 
 def pair_round(name: str, pair: tuple[Path, Path], seed: int, work: Path, tag: str = '', *,
-               until: float = PAIR_UNTIL) -> dict:
+               until: float) -> dict:
     """A feature's cost once: the mission with it, then its control, both recorded for
     ``until`` simulated seconds."""
     rec: dict[str, Any] = {}
@@ -630,7 +633,7 @@ def markdown(result: dict) -> str:
         so = result.get(p.key)
         if so is None:
             continue
-        until = result.get('pair_until_s', PAIR_UNTIL)
+        until = result.get('pair_until_s', {}).get(p.key, UNTIL[p.key])
         rows += ['', f'{p.key.capitalize()}: {p.mission}, {until:g} s simulated, '
                  f'recorded: {figure(so, "real_time_factor_on")}x real time with {p.what} '
                  f'({figure(so, "cpu_s_on")} CPU s'
