@@ -304,7 +304,7 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(work, ignore_errors=True)
         print(f'auv-bench mission: {exc}', file=sys.stderr)
         return 2
-    rounds = []
+    rounds: list[dict] = []
     for r in range(args.repeat):
         tag = f'round {r + 1}/{args.repeat}: ' if args.repeat > 1 else ''
         rounds.append(one_round(args.mission, fleets, args.until, args.seed,
@@ -313,17 +313,29 @@ def main(argv: list[str] | None = None) -> int:
         for key, files in pairs.items():
             rounds[-1][key] = pair_round(key, files, args.seed, work / f'round-{r + 1}', tag,
                                          until=args.pair_until or UNTIL[key])
-    full = combine([x['full'] for x in rounds])
-    scaling = [combine([x['scaling'][i] for x in rounds]) for i in range(len(fleets))]
-    costs = {key: combine([x[key] for x in rounds]) for key in pairs}
-    result = {'repeat': args.repeat, 'full': full, 'scaling': scaling,
-              'pair_until_s': {key: args.pair_until or UNTIL[key] for key in pairs},
-              **{p.key: costs.get(p.key) for p in PAIRS},
-              'targets': targets(full, scaling, costs)}
-    if args.repeat > 1:
-        result['rounds'] = rounds
+        result = report(rounds, args.repeat, list(pairs), args.pair_until)
+        if r + 1 < args.repeat:               # the rounds so far survive a kill of the rest
+            bench_report.write(result, markdown(result), name='mission', out=args.out)
+            bench_report.progress('mission', f'{r + 1} of {args.repeat} rounds: '
+                                  f'{args.out / "mission.md"}')
     return bench_report.finish(result, markdown(result), name='mission', out=args.out,
                                as_json=args.json)
+
+
+def report(rounds: list[dict], repeat: int, pairs: list[str], pair_until: float | None
+           ) -> dict:
+    """The report of the rounds flown so far (of ``repeat``): medians, costs and targets."""
+    full = combine([x['full'] for x in rounds])
+    scaling = [combine([x['scaling'][i] for x in rounds])
+               for i in range(len(rounds[0]['scaling']))]
+    costs = {key: combine([x[key] for x in rounds]) for key in pairs}
+    result = {'repeat': len(rounds), 'planned_rounds': repeat, 'full': full, 'scaling': scaling,
+              'pair_until_s': {key: pair_until or UNTIL[key] for key in pairs},
+              **{p.key: costs.get(p.key) for p in PAIRS},
+              'targets': targets(full, scaling, costs)}
+    if len(rounds) > 1:
+        result['rounds'] = rounds
+    return result
 
 
 def bad_options(args: argparse.Namespace) -> str:
@@ -594,7 +606,9 @@ def markdown(result: dict) -> str:
     f = result['full']
     n = result.get('repeat', 1)
     rows = [f'`auv-bench mission`: {f["mission"]} with recording'
-            + (f', {n} interleaved rounds (medians [min-max])' if n > 1 else '') + ': '
+            + (f', {n} interleaved rounds (medians [min-max])' if n > 1 else '')
+            + (f' (partial: {n} of {result["planned_rounds"]} rounds flown)'
+               if result.get('planned_rounds', n) > n else '') + ': '
             f'{"completed" if f["completed"] else "FAILED (" + f["reason"] + ")"}, '
             f'{figure(f, "real_time_factor")}x real time ({f["sim_time_s"]:.0f} s simulated '
             f'in {figure(f, "wall_time_s", 0)} s wall), worst tracking RMS '

@@ -117,8 +117,15 @@ def finish(report: dict, text: str, *, name: str, out: Path | None, as_json: boo
     """Write ``<out>/<name>.json`` and ``.md`` (if ``out``), print the text or the JSON, and
     return the exit status: 0 when every target of ``report['targets']`` holds."""
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / f'{name}.json').write_text(json.dumps(report, indent=2) + '\n')
-        (out / f'{name}.md').write_text(text + '\n')
+        write(report, text, name=name, out=out)
     print(json.dumps(report) if as_json else text)
     return 0 if all(t['ok'] for t in report.get('targets', [])) else 1
+
+
+def write(report: dict, text: str, *, name: str, out: Path) -> None:
+    """``<out>/<name>.json`` and ``.md``, each replaced whole (a kill leaves the last pair)."""
+    out.mkdir(parents=True, exist_ok=True)
+    for suffix, body in (('json', json.dumps(report, indent=2)), ('md', text)):
+        tmp = out / f'{name}.{suffix}.tmp'
+        tmp.write_text(body + '\n')
+        tmp.replace(out / f'{name}.{suffix}')

@@ -1,6 +1,7 @@
 """auv-bench mission's pieces that need no graph: the fleets it builds, what it refuses before
 flying anything, and the machine noise it reports beside each figure."""
 
+import json
 import math
 from pathlib import Path
 
@@ -20,6 +21,28 @@ from auv_bench.mission import (
 from auv_planner.mission import load_mission
 
 TINY = Path(__file__).resolve().parents[4] / 'tests' / 'data' / 'tiny-mission.yaml'
+
+
+# a full mission's record and a fleet's, as one round of the bench gives them
+FULL = {'mission': 'rich', 'completed': True, 'reason': 'arrived', 'sim_time_s': 655.0,
+        'real_time_factor': 30.0, 'wall_time_s': 21.8, 'worst_tracking_rms_m': 0.01,
+        'formation_error_rms_m': 0.5, 'recorder_missing_steps': 0,
+        'recorder_empty_topics': [], 'cpu_s': 20.0, 'steal': 0.0,
+        'real_time_factor_unrecorded': 50.0, 'cpu_s_unrecorded': 12.0,
+        'steal_unrecorded': 0.0, 'real_time_factor_apart': 20.0, 'cpu_s_apart': 40.0,
+        'steal_apart': 0.0, 'apart_completed': True,
+        'real_time_factor_normal': 24.0, 'cpu_s_normal': 23.0, 'steal_normal': 0.0,
+        'normal_completed': False, 'real_time_factor_unpinned': 27.0,
+        'cpu_s_unpinned': 21.0, 'steal_unpinned': 0.02, 'unpinned_completed': True}
+
+
+def fleet(n, rtf_normal, ok_unpinned=True):
+    return {'vehicles': n, 'ok': True, 'reason': 'partial', 'processes': n + 4,
+            'vehicles_per_process': 1, 'real_time_factor': 11.0, 'steps': 1201,
+            'wall_time_s': 11.0, 'cpu_s': 30.0, 'steal': 0.0, 'recorder_missing_steps': 0,
+            'real_time_factor_normal': rtf_normal, 'cpu_s_normal': 35.0, 'normal_ok': True,
+            'real_time_factor_unpinned': rtf_normal + 1, 'cpu_s_unpinned': 33.0,
+            'unpinned_ok': ok_unpinned}
 
 
 @pytest.mark.parametrize('n', [1, 3, 10, 25])
@@ -141,24 +164,7 @@ def test_the_report_shows_each_placement_control_where_it_was_flown():
     from auv_bench.mission import CONTROLS, markdown, targets
 
     assert set(CONTROLS) == {'normal', 'unpinned'}
-    full = {'mission': 'rich', 'completed': True, 'reason': 'arrived', 'sim_time_s': 655.0,
-            'real_time_factor': 30.0, 'wall_time_s': 21.8, 'worst_tracking_rms_m': 0.01,
-            'formation_error_rms_m': 0.5, 'recorder_missing_steps': 0,
-            'recorder_empty_topics': [], 'cpu_s': 20.0, 'steal': 0.0,
-            'real_time_factor_unrecorded': 50.0, 'cpu_s_unrecorded': 12.0,
-            'steal_unrecorded': 0.0, 'real_time_factor_apart': 20.0, 'cpu_s_apart': 40.0,
-            'steal_apart': 0.0, 'apart_completed': True,
-            'real_time_factor_normal': 24.0, 'cpu_s_normal': 23.0, 'steal_normal': 0.0,
-            'normal_completed': False, 'real_time_factor_unpinned': 27.0,
-            'cpu_s_unpinned': 21.0, 'steal_unpinned': 0.02, 'unpinned_completed': True}
-
-    def fleet(n, rtf_normal, ok_unpinned=True):
-        return {'vehicles': n, 'ok': True, 'reason': 'partial', 'processes': n + 4,
-                'vehicles_per_process': 1, 'real_time_factor': 11.0, 'steps': 1201,
-                'wall_time_s': 11.0, 'cpu_s': 30.0, 'steal': 0.0, 'recorder_missing_steps': 0,
-                'real_time_factor_normal': rtf_normal, 'cpu_s_normal': 35.0, 'normal_ok': True,
-                'real_time_factor_unpinned': rtf_normal + 1, 'cpu_s_unpinned': 33.0,
-                'unpinned_ok': ok_unpinned}
+    full = dict(FULL)
 
     scaling = [fleet(3, math.nan), fleet(10, 8.5, ok_unpinned=False)]
     text = markdown({'full': full, 'scaling': scaling, 'targets': targets(full, scaling)})
@@ -221,3 +227,34 @@ def test_the_report_gives_each_cost_as_a_paired_ratio_and_judges_it():
     assert judged['traffic']['ok']                                      # 0.6x
     assert judged['sonar']['value'] == pytest.approx(0.75)
     assert [t for t in targets(full, [], {}) if 'paired' in t['what']] == []
+
+
+def test_each_round_flown_leaves_a_report_of_the_rounds_so_far(tmp_path, monkeypatch):
+    import auv_bench.mission as bench
+
+    def cost(on, off):
+        return {'real_time_factor_on': on, 'cpu_s_on': 9.0, 'on_ok': True, 'reason_on': 'x',
+                'real_time_factor_off': off, 'cpu_s_off': 7.0, 'off_ok': True,
+                'reason_off': 'x', 'ratio': on / off}
+
+    flown = []
+
+    def one_round(mission, fleets, until, seed, work, tag, **_):
+        if flown:                                        # the machine goes down in round 2
+            raise KeyboardInterrupt
+        flown.append(tag)
+        return {'full': dict(FULL), 'scaling': [fleet(3, math.nan)]}
+
+    monkeypatch.setattr(bench, 'one_round', one_round)
+    monkeypatch.setattr(bench, 'pair_round', lambda key, *a, **k: cost(45.0, 50.0))
+    out = tmp_path / 'bench'
+    with pytest.raises(KeyboardInterrupt):
+        bench.main(['--repeat', '2', '--fleets', '3', '--out', str(out)])
+    assert flown == ['round 1/2: ']
+    saved = json.loads((out / 'mission.json').read_text())
+    assert saved['repeat'] == 1 and saved['planned_rounds'] == 2
+    assert saved['sonar']['ratio'] == pytest.approx(0.9)
+    assert [t['ok'] for t in saved['targets'] if t['what'].startswith('sonar')] == [True]
+    text = (out / 'mission.md').read_text()
+    assert '(partial: 1 of 2 rounds flown)' in text and '| 3 | 7, a vehicle each |' in text
+    assert not list(out.glob('*.tmp'))
