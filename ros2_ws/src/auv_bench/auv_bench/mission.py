@@ -304,6 +304,8 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(work, ignore_errors=True)
         print(f'auv-bench mission: {exc}', file=sys.stderr)
         return 2
+    for stale in (args.out / 'mission.json', args.out / 'mission.md'):
+        stale.unlink(missing_ok=True)   # an earlier run's report is not this one's
     rounds: list[dict] = []
     for r in range(args.repeat):
         tag = f'round {r + 1}/{args.repeat}: ' if args.repeat > 1 else ''

@@ -123,9 +123,16 @@ def finish(report: dict, text: str, *, name: str, out: Path | None, as_json: boo
 
 
 def write(report: dict, text: str, *, name: str, out: Path) -> None:
-    """``<out>/<name>.json`` and ``.md``, each replaced whole (a kill leaves the last pair)."""
+    """``<out>/<name>.json`` and ``.md``: both written aside and synced first, then renamed
+    into place, so a kill leaves whole files (the previous pair, the new one, or between the
+    two renames the new JSON beside the previous text), never a torn one."""
     out.mkdir(parents=True, exist_ok=True)
-    for suffix, body in (('json', json.dumps(report, indent=2)), ('md', text)):
-        tmp = out / f'{name}.{suffix}.tmp'
-        tmp.write_text(body + '\n')
-        tmp.replace(out / f'{name}.{suffix}')
+    files = [(out / f'{name}.{suffix}', body)
+             for suffix, body in (('json', json.dumps(report, indent=2)), ('md', text))]
+    for path, body in files:
+        with open(path.with_name(path.name + '.tmp'), 'w') as f:
+            f.write(body + '\n')
+            f.flush()
+            os.fsync(f.fileno())
+    for path, _ in files:
+        path.with_name(path.name + '.tmp').replace(path)

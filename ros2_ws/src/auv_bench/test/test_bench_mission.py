@@ -258,3 +258,21 @@ def test_each_round_flown_leaves_a_report_of_the_rounds_so_far(tmp_path, monkeyp
     text = (out / 'mission.md').read_text()
     assert '(partial: 1 of 2 rounds flown)' in text and '| 3 | 7, a vehicle each |' in text
     assert not list(out.glob('*.tmp'))
+
+
+def test_a_run_that_dies_in_its_first_round_leaves_no_earlier_report_in_its_place(
+        tmp_path, monkeypatch):
+    import auv_bench.mission as bench
+
+    out = tmp_path / 'bench'
+    out.mkdir()
+    for old in ('mission.md', 'mission.json'):
+        (out / old).write_text('an earlier run\n')
+
+    def one_round(*_, **__):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(bench, 'one_round', one_round)
+    with pytest.raises(KeyboardInterrupt):
+        bench.main(['--repeat', '3', '--fleets', '3', '--out', str(out)])
+    assert not (out / 'mission.md').exists() and not (out / 'mission.json').exists()

@@ -656,12 +656,14 @@ def detections_of(msg: cdr.Cloud) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if msg.point_step * msg.width > msg.row_step or len(msg.data) != msg.row_step * msg.height:
         raise InputError(f'{len(msg.data)} bytes for {msg.width} x {msg.height} points of '
                          f'{msg.point_step} bytes (row_step {msg.row_step})')
+    if n == 0:                    # no points, whatever the other side says (no row loop)
+        return np.zeros((0, 3)), np.zeros(0), np.zeros(0)
     dtype = np.dtype({'names': list(DETECTION_FIELDS), 'formats': ['<f4'] * 5,
                       'offsets': [fields[n][0] for n in DETECTION_FIELDS],
                       'itemsize': msg.point_step})
     rows = [np.frombuffer(msg.data, dtype, count=msg.width, offset=r * msg.row_step)
             for r in range(msg.height)]
-    pts = np.concatenate(rows) if rows else np.zeros(0, dtype)
+    pts = np.concatenate(rows)
     centers = np.stack([pts['x'], pts['y'], pts['z']], axis=1).astype(float).reshape(n, 3)
     return centers, pts['radius'].astype(float), pts['quality'].astype(float)
 
