@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -43,7 +44,8 @@ MISSION = {**yaml.safe_load((Path(__file__).parent / 'data' / 'replan-mission.ya
 
 @pytest.fixture(scope='module')
 def flights(tmp_path_factory):
-    """(graph summary, twin run, mission) of the mission flown to :data:`UNTIL`, seed 1."""
+    """(graph summary, twin run, mission, the graph's log folder) of the mission flown to
+    :data:`UNTIL`, seed 1."""
     path = tmp_path_factory.mktemp('twin-graph') / 'mission.yaml'
     path.write_text(yaml.safe_dump(MISSION))
     out = subprocess.run([str(BIN / 'auv-mission'), str(path), '--until', str(UNTIL),
@@ -51,11 +53,13 @@ def flights(tmp_path_factory):
                          capture_output=True, text=True, timeout=240)
     assert out.returncode == 0 and out.stdout.strip(), out.stderr[-3000:]
     mission = load_mission(path)
-    return json.loads(out.stdout), fly(mission, GraphOptions(seed=1, until=UNTIL)), mission
+    logs = Path(re.search(r'logs in (\S+)', out.stderr)[1])
+    return (json.loads(out.stdout), fly(mission, GraphOptions(seed=1, until=UNTIL)), mission,
+            logs)
 
 
 def test_the_twin_re_plans_as_the_graph_does(flights):
-    summary, run, mission = flights
+    summary, run, mission, _ = flights
     dt = mission.timing.dt
     # the graph's formation nodes also run the end step (on its odometry, the last state);
     # the twin stops before it: what is decided there is never flown
@@ -68,10 +72,18 @@ def test_the_twin_re_plans_as_the_graph_does(flights):
 
 
 def test_the_twin_ends_where_the_graph_ends_having_flown_as_far(flights):
-    summary, run, mission = flights
+    summary, run, mission, _ = flights
     assert summary['outcome'] == 'partial' and summary['steps'] - 1 == run.end_step
     assert any(n == 'auv1' and e.what == 'applied' for n, e in run.events)
     for k, v in enumerate(summary['vehicles']):
         flown = metrics.path_length(run.positions[k])
         assert v['path_length_flown_m'] == pytest.approx(flown, abs=1e-6), v['name']
     assert np.isfinite(run.positions[:, -1]).all()
+
+
+def test_each_composed_world_model_takes_its_simulators_detections_in_process(flights):
+    *_, mission, logs = flights
+    said = '\n'.join(f.read_text(errors='replace') for f in sorted(logs.glob('*.log')))
+    handed = said.count('detections handed over by the simulator in this process')
+    assert handed == len(mission.vehicles), said[-3000:]
+    assert 'detections from DDS' not in said

@@ -180,12 +180,14 @@ class FormationNode(Node):
             self._sonar_frame = f'{name}/sonar'
             self._pub_tracks = self.create_publisher(MarkerArray, 'world/tracks', qos.LOCKSTEP)
             # handed over by a simulator composed in this process (auv_common.handoff)
-            handoff.subscribe(self, PointCloud2, 'sonar/detections', self._on_detections,
-                              qos.LOCKSTEP)
+            handed = handoff.subscribe(self, PointCloud2, 'sonar/detections',
+                                       self._on_detections, qos.LOCKSTEP)
             room = (self.budget - PACKET_BYTES) // KINDS[pk.TRACK].size
             self.get_logger().info(
                 f'world model: a ping every {self.world.ping_steps} steps, frames up to '
-                f'{self.budget} bytes ({room} track packets after the state packet)')
+                f'{self.budget} bytes ({room} track packets after the state packet), '
+                + ('detections handed over by the simulator in this process' if handed
+                   else 'detections from DDS'))
         if self._replan_on:
             spec = self.replan.spec
             self._pub_events = self.create_publisher(DiagnosticArray, 'replan/events',
