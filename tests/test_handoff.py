@@ -66,6 +66,11 @@ def test_a_composed_reader_is_handed_the_bytes_and_dds_readers_still_get_them(ro
         assert handoff.subscribe(other, Imu, 'imu', take, qos.LOCKSTEP) is False
         assert handoff.subscribe(nav, Imu, 'dvl', take, qos.LOCKSTEP) is False
         assert handed == said
+
+        # a reader whose node the runner has destroyed is handed nothing more
+        nav.destroyed = True
+        pub.publish(_imu_bytes(600_000_000))
+        assert handed == said and pub._topic.readers == []
     finally:
         executor.shutdown()
         for n in (sim, nav, other, listener):

@@ -9,7 +9,9 @@ this process. :func:`subscribe` takes the hand-off when a hand-off publisher of 
 exists in the node's context when it is called, and a raw DDS subscription otherwise, so a
 node run alone (``auv-nav`` in its own process, ``--no-compose``) reads its topics from DDS
 exactly as before. Create the publishing node first to get the hand-off: a reader made
-before its publisher keeps its DDS subscription, and gets each message once.
+before its publisher keeps its DDS subscription, and gets each message once. A reader whose
+node the runner has destroyed (``auv_common.node.spin_nodes`` marks it ``destroyed``) is
+handed nothing more.
 
 The reader's callback runs inside the publisher's ``publish``; it must not publish on a topic
 whose hand-off leads back to the caller (none does: the hand-off carries sensor readings to a
@@ -31,8 +33,25 @@ class _Topic:
     """The hand-off readers of one topic and, for a transient-local profile, its history."""
 
     def __init__(self, depth: int) -> None:
-        self.readers: list[Callable[[bytes], None]] = []
+        # each reader with its node: a node the runner has destroyed is handed nothing more
+        self.readers: list[tuple[weakref.ref[Node], Callable[[bytes], None]]] = []
         self.history: deque[bytes] = deque(maxlen=depth)
+
+    def deliver(self, data: bytes) -> None:
+        """Hand ``data`` to each reader whose node is alive; forget the others."""
+        gone = False
+        for node, callback in self.readers:
+            if _alive(node):
+                callback(data)
+            else:
+                gone = True
+        if gone:
+            self.readers = [(node, cb) for node, cb in self.readers if _alive(node)]
+
+
+def _alive(ref: weakref.ref[Node]) -> bool:
+    node = ref()
+    return node is not None and not getattr(node, 'destroyed', False)
 
 
 #: Per rclpy context: topic (fully qualified) -> its hand-off.
@@ -54,8 +73,7 @@ class Publisher:
         self._pub.publish(data)
         topic = self._topic
         topic.history.append(data)
-        for deliver in topic.readers:
-            deliver(data)
+        topic.deliver(data)
 
 
 def publisher(node: Node, msg_type: type, topic: str, qos_profile) -> Publisher:
@@ -82,5 +100,5 @@ def subscribe(node: Node, msg_type: type, topic: str, callback: Callable[[bytes]
         return False
     for data in tuple(found.history):
         callback(data)
-    found.readers.append(callback)
+    found.readers.append((weakref.ref(node), callback))
     return True
