@@ -205,7 +205,9 @@ class SceneNode(Node):
         self.odom = [scene.History[bytes]() for _ in range(n)]
         self.refs = [scene.History[bytes]() for _ in range(n)]
         self.beliefs = [scene.History[bytes]() for _ in range(n)]   # odom, with navigation
-        self.paths: dict[int, np.ndarray] = {}
+        self.paths: dict[int, np.ndarray] = {}         # what each vehicle flies: ...
+        self.flown: dict[int, np.ndarray] = {}         # ... its path since a re-plan, or
+        self.planned: dict[int, np.ndarray] = {}       # ... its start-up plan
         self.versions: dict[int, int] = {}                     # path versions, re-planned
         self.spheres: tuple[np.ndarray, np.ndarray] | None = None
         self.next_ns = 0
@@ -232,7 +234,7 @@ class SceneNode(Node):
             self.create_subscription(Path, f'/{name}/path', partial(self.on_path, k),
                                      qos.LATCHED)
             if cfg.sonar is not None:         # a fleet that sees can re-plan
-                self.create_subscription(Path, f'/{name}/path/flown', partial(self.on_path, k),
+                self.create_subscription(Path, f'/{name}/path/flown', partial(self.on_flown, k),
                                          qos.LATCHED)
                 self.create_subscription(DiagnosticArray, f'/{name}/replan/events',
                                          partial(self.on_events, k), qos.LOCKSTEP, raw=True)
@@ -253,10 +255,16 @@ class SceneNode(Node):
     # ----------------------------------------------------------------- inputs
 
     def on_path(self, k: int, msg: Path) -> None:
-        """Vehicle ``k``'s planned path, or the one it flies since its last re-plan: keep its
-        waypoints and redraw the whole scene."""
-        points, _ = convert.path_of(msg)
-        self.paths[k] = points
+        """Vehicle ``k``'s start-up plan: drawn until a re-planned path comes, whatever the
+        order the two latched topics reach a scene started late."""
+        self.planned[k], _ = convert.path_of(msg)
+        self.paths[k] = self.flown.get(k, self.planned[k])
+        self.publish_scene(self.stamp_ns)
+
+    def on_flown(self, k: int, msg: Path) -> None:
+        """The path vehicle ``k`` flies since its last re-plan: drawn in place of the plan."""
+        self.flown[k], _ = convert.path_of(msg)
+        self.paths[k] = self.flown[k]
         self.publish_scene(self.stamp_ns)
 
     def on_events(self, k: int, data: bytes) -> None:

@@ -123,3 +123,30 @@ def test_without_navigation_odometry_handed_in_as_a_belief_is_dropped():
     node = host()
     scene_node.SceneNode.on_belief(node, 0, odometry(0, 1.0, 1.0))
     assert node.beliefs[0].values == {}
+
+
+def path(points):
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path
+
+    msg = Path()
+    for p in points:
+        ps = PoseStamped()
+        ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = map(float, p)
+        msg.poses.append(ps)
+    return msg
+
+
+@pytest.mark.parametrize('order', ['plan first', 'flown first'])
+def test_the_path_drawn_is_the_re_planned_one_whatever_order_the_two_latched_topics_come(
+        order):
+    plan, flown = [[0, 0, 10], [200, 0, 10]], [[0, 0, 10], [30, 12, 10], [200, 0, 10]]
+    node = SimpleNamespace(paths={}, flown={}, planned={}, stamp_ns=0, drawn=[])
+    node.publish_scene = lambda t_ns: node.drawn.append({k: v.tolist()
+                                                         for k, v in node.paths.items()})
+    calls = [(scene_node.SceneNode.on_path, plan), (scene_node.SceneNode.on_flown, flown)]
+    for on, points in (calls if order == 'plan first' else calls[::-1]):
+        on(node, 1, path(points))
+    assert node.drawn[-1] == {1: flown} and len(node.drawn) == 2    # a late scene's view too
+    scene_node.SceneNode.on_path(node, 0, path(plan))                # another vehicle: its plan
+    assert node.drawn[-1] == {1: flown, 0: plan}
