@@ -370,10 +370,22 @@ def read_rows(files: list[Path]) -> list[dict]:
             rows = ([json.loads(line) for line in text.splitlines() if line.strip()]
                     if f.suffix == '.jsonl' else json.loads(text)['rows'])
             for r in rows:
-                merged[(r['algorithm'], r['budget'], r['mode'], r['problem'], r['seed'])] = r
+                merged[(r['algorithm'], r['budget'], r['mode'], r['problem'], r['seed'])] = \
+                    _finite_again(r)
         except (ValueError, KeyError, TypeError) as exc:
             raise ValueError(f'--merge {f}: not a league report or rows file ({exc})') from None
     return list(merged.values())
+
+
+def _finite_again(row: dict) -> dict:
+    """A row as a report's strict JSON gives it back: its figures null where they were not
+    finite (:func:`auv_bench.report.json_safe`), read as NaN again."""
+    for key in ('cost', 'length', 'time_s', 'evals_per_s'):
+        if key in row and row[key] is None:
+            row[key] = math.nan
+    if 'history' in row:
+        row['history'] = [math.nan if v is None else v for v in row['history']]
+    return row
 
 
 def _named(given: str | None, found: list[str], default: tuple[str, ...]) -> list[str]:

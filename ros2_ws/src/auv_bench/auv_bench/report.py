@@ -114,11 +114,12 @@ def stats(values) -> dict:
 
 
 def finish(report: dict, text: str, *, name: str, out: Path | None, as_json: bool) -> int:
-    """Write ``<out>/<name>.json`` and ``.md`` (if ``out``), print the text or the JSON, and
-    return the exit status: 0 when every target of ``report['targets']`` holds."""
+    """Write ``<out>/<name>.json`` and ``.md`` (if ``out``), print the text or the JSON (strict
+    JSON: a non-finite figure is null, :func:`json_safe`), and return the exit status: 0 when
+    every target of ``report['targets']`` holds."""
     if out is not None:
         write(report, text, name=name, out=out)
-    print(json.dumps(report) if as_json else text)
+    print(json.dumps(json_safe(report), allow_nan=False) if as_json else text)
     return 0 if all(t['ok'] for t in report.get('targets', [])) else 1
 
 
@@ -127,8 +128,8 @@ def write(report: dict, text: str, *, name: str, out: Path) -> None:
     into place, so a kill leaves whole files (the previous pair, the new one, or between the
     two renames the new JSON beside the previous text), never a torn one."""
     out.mkdir(parents=True, exist_ok=True)
-    files = [(out / f'{name}.{suffix}', body)
-             for suffix, body in (('json', json.dumps(report, indent=2)), ('md', text))]
+    files = [(out / f'{name}.json', json.dumps(json_safe(report), indent=2, allow_nan=False)),
+             (out / f'{name}.md', text)]
     for path, body in files:
         with open(path.with_name(path.name + '.tmp'), 'w') as f:
             f.write(body + '\n')

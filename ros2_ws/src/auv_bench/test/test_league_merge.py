@@ -80,3 +80,22 @@ def test_an_optimiser_without_rows_at_a_budget_is_neither_ranked_nor_listed_ther
     assert s['1000/alone']['blocks'] == 3
     text = league.format_report(s, ['gwo', 'a', 'b'], ['paper-free'])
     assert '| b |' not in text.split('## 500')[0] and '| b |' in text.split('## 500')[1]
+
+
+def test_a_report_with_a_non_finite_figure_is_strict_json_and_merges_back(tmp_path, capsys):
+    import math
+
+    def strict(text):
+        return json.loads(text, parse_constant=lambda c: pytest.fail(f'{c} in the JSON'))
+
+    assert league.main(['--optimizers', 'gwo', *SMALL, '--seeds', '2',
+                        '--out', str(tmp_path / 'a'), '--json']) == 0
+    capsys.readouterr()
+    report = strict((tmp_path / 'a' / 'league.json').read_text())
+    report['rows'][0]['cost'] = report['rows'][0]['history'][0] = None   # as NaN is written
+    (tmp_path / 'a' / 'league.json').write_text(json.dumps(report))
+    assert league.main(['--merge', str(tmp_path / 'a' / 'league.json'), '--json']) == 0
+    m = strict(capsys.readouterr().out)                      # NaN figures go out as null
+    assert m['rows'][0]['cost'] is None and m['rows'][1]['cost'] == report['rows'][1]['cost']
+    rows = league.read_rows([tmp_path / 'a' / 'league.json'])
+    assert math.isnan(rows[0]['cost']) and math.isnan(rows[0]['history'][0])
