@@ -306,6 +306,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     for stale in (args.out / 'mission.json', args.out / 'mission.md'):
         stale.unlink(missing_ok=True)   # an earlier run's report is not this one's
+    until = {key: args.pair_until or UNTIL[key] for key in pairs}
     rounds: list[dict] = []
     for r in range(args.repeat):
         tag = f'round {r + 1}/{args.repeat}: ' if args.repeat > 1 else ''
@@ -314,8 +315,8 @@ def main(argv: list[str] | None = None) -> int:
                                 fleet_files=fleet_files))
         for key, files in pairs.items():
             rounds[-1][key] = pair_round(key, files, args.seed, work / f'round-{r + 1}', tag,
-                                         until=args.pair_until or UNTIL[key])
-        result = report(rounds, args.repeat, list(pairs), args.pair_until)
+                                         until=until[key])
+        result = report(rounds, args.repeat, until)
         if r + 1 < args.repeat:               # the rounds so far survive a kill of the rest
             bench_report.write(result, markdown(result), name='mission', out=args.out)
             bench_report.progress('mission', f'{r + 1} of {args.repeat} rounds: '
@@ -324,15 +325,15 @@ def main(argv: list[str] | None = None) -> int:
                                as_json=args.json)
 
 
-def report(rounds: list[dict], repeat: int, pairs: list[str], pair_until: float | None
-           ) -> dict:
-    """The report of the rounds flown so far (of ``repeat``): medians, costs and targets."""
+def report(rounds: list[dict], repeat: int, until: dict[str, float]) -> dict:
+    """The report of the rounds flown so far (of ``repeat``): medians, costs and targets;
+    ``until`` gives the simulated seconds of each cost pair flown."""
     full = combine([x['full'] for x in rounds])
     scaling = [combine([x['scaling'][i] for x in rounds])
                for i in range(len(rounds[0]['scaling']))]
-    costs = {key: combine([x[key] for x in rounds]) for key in pairs}
+    costs = {key: combine([x[key] for x in rounds]) for key in until}
     result = {'repeat': len(rounds), 'planned_rounds': repeat, 'full': full, 'scaling': scaling,
-              'pair_until_s': {key: pair_until or UNTIL[key] for key in pairs},
+              'pair_until_s': until,
               **{p.key: costs.get(p.key) for p in PAIRS},
               'targets': targets(full, scaling, costs)}
     if len(rounds) > 1:

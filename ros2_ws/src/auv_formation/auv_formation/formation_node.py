@@ -386,11 +386,8 @@ class FormationNode(Node):
     def _on_detections(self, data: bytes) -> None:
         source = 'sonar/detections'
         assert self.world is not None           # subscribed only with a sonar
-        try:
-            msg = cdr.cloud(data)
-        except cdr.CdrError as exc:
-            self.bad.bad(source, 'unreadable', 'ignored (the step waits for the real ping)',
-                         str(exc))
+        msg = unreadable.read(self.bad, source, cdr.cloud, data, 'cloud', 'real ping')
+        if msg is None:
             return
         t_ns = msg.t_ns
         grid = self._dt_ns * self.world.ping_steps

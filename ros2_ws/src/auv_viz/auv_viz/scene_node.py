@@ -205,9 +205,8 @@ class SceneNode(Node):
         self.odom = [scene.History[bytes]() for _ in range(n)]
         self.refs = [scene.History[bytes]() for _ in range(n)]
         self.beliefs = [scene.History[bytes]() for _ in range(n)]   # odom, with navigation
-        self.paths: dict[int, np.ndarray] = {}         # what each vehicle flies: ...
-        self.flown: dict[int, np.ndarray] = {}         # ... its path since a re-plan, or
-        self.planned: dict[int, np.ndarray] = {}       # ... its start-up plan
+        self.planned: dict[int, np.ndarray] = {}       # start-up plans, and the paths
+        self.flown: dict[int, np.ndarray] = {}         # flown since a re-plan (drawn first)
         self.versions: dict[int, int] = {}                     # path versions, re-planned
         self.spheres: tuple[np.ndarray, np.ndarray] | None = None
         self.next_ns = 0
@@ -258,14 +257,17 @@ class SceneNode(Node):
         """Vehicle ``k``'s start-up plan: drawn until a re-planned path comes, whatever the
         order the two latched topics reach a scene started late."""
         self.planned[k], _ = convert.path_of(msg)
-        self.paths[k] = self.flown.get(k, self.planned[k])
         self.publish_scene(self.stamp_ns)
 
     def on_flown(self, k: int, msg: Path) -> None:
         """The path vehicle ``k`` flies since its last re-plan: drawn in place of the plan."""
         self.flown[k], _ = convert.path_of(msg)
-        self.paths[k] = self.flown[k]
         self.publish_scene(self.stamp_ns)
+
+    def paths(self) -> dict[int, np.ndarray]:
+        """The path drawn for each vehicle: the one flown since its last re-plan, else its
+        plan."""
+        return {**self.planned, **self.flown}
 
     def on_events(self, k: int, data: bytes) -> None:
         """Vehicle ``k``'s re-planning events, serialized: a new path version in the last one
@@ -376,7 +378,7 @@ class SceneNode(Node):
         self.drawn = frozenset(self.poses)
         self.drawn_beliefs = frozenset(self.belief_of)
         self.published += 1
-        specs = scene.scene_markers(self.cfg, self.poses, self.paths, self.spheres,
+        specs = scene.scene_markers(self.cfg, self.poses, self.paths(), self.spheres,
                                     t_ns / NS_PER_S, self.belief_of, self.versions)
         self.pub_scene.publish(markers_msg(specs, self.frame_id, t_ns))
 

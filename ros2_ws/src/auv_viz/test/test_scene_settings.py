@@ -141,9 +141,9 @@ def path(points):
 def test_the_path_drawn_is_the_re_planned_one_whatever_order_the_two_latched_topics_come(
         order):
     plan, flown = [[0, 0, 10], [200, 0, 10]], [[0, 0, 10], [30, 12, 10], [200, 0, 10]]
-    node = SimpleNamespace(paths={}, flown={}, planned={}, stamp_ns=0, drawn=[])
-    node.publish_scene = lambda t_ns: node.drawn.append({k: v.tolist()
-                                                         for k, v in node.paths.items()})
+    node = SimpleNamespace(flown={}, planned={}, stamp_ns=0, drawn=[])
+    node.publish_scene = lambda t_ns: node.drawn.append(
+        {k: v.tolist() for k, v in scene_node.SceneNode.paths(node).items()})
     calls = [(scene_node.SceneNode.on_path, plan), (scene_node.SceneNode.on_flown, flown)]
     for on, points in (calls if order == 'plan first' else calls[::-1]):
         on(node, 1, path(points))
