@@ -123,7 +123,7 @@ class _Vehicle:
         self.setup = None if nav is None else nav_config.from_parameters(nav)
         gains = SmcGains(**{k: ctl[k] for k in GAIN_PARAMETERS if k in ctl})
         self.law = SlidingModeController(load_vehicle_params(), gains)
-        self.velocity = VelocityFilter(ctl.get('velocity_filter', 0.0))
+        self.velocity = VelocityFilter(ctl.get('velocity_filter', 0.0), self.law.params)
         self.nav = None if self.setup is None else Navigator(self.setup.config)
         self.handover = (None if self.setup is None
                          else Handover(self.setup.spec.handover, self.setup.config.dt))
@@ -161,6 +161,7 @@ class _Vehicle:
         simulator step."""
         nu = self.velocity(self.sim.k * self._dt_ns, self.believed_nu)
         self.thrust = self.law.compute(self.believed_eta, nu, ref).tau
+        self.velocity.commanded(self.thrust)
         self.sim.step(self.thrust)
 
 

@@ -63,7 +63,7 @@ PARAMETERS = {
     'phi': Param(list(_GAINS.phi), 'boundary layer per axis [m/s | rad/s], > 0', vector(4)),
     'switching': Param('sat', "'sat' (boundary layer, default) or 'sgn' (the paper's sign)",
                        choice(Switching)),
-    'velocity_filter': Param(0.0, "time constant of a first-order low-pass of the odometry's "
+    'velocity_filter': Param(0.0, "time constant of the model-aided low-pass of the odometry's "
                              'velocity before the law reads it [s], >= 0 (0: as received; '
                              'the launcher sets it on a navigation estimate)', non_negative),
     'reference_grace': Param(1.0, 'wall seconds to wait for reference(t_k) after odom(t_k) '
@@ -95,7 +95,7 @@ class ControllerNode(Node):
         self.gains = SmcGains(**{k: v[k] for k in GAIN_PARAMETERS})
         self.params = load_vehicle_params(v['params_file'] or None)
         self.law = SlidingModeController(self.params, self.gains)
-        self.velocity = VelocityFilter(v['velocity_filter'])
+        self.velocity = VelocityFilter(v['velocity_filter'], self.params)
         self.lost_ns = (int(round(v['lost_at'] * NS_PER_S)) if v['lost_at'] >= 0 else None)
         self.done = Future()
         self.exit_code = 0
@@ -243,6 +243,7 @@ class ControllerNode(Node):
 
     def _publish_thrust(self, t_ns: int, tau) -> None:
         self._thrust_pub.publish(self._write_thrust(t_ns, tau))
+        self.velocity.commanded(tau)
 
 
 def main(args=None) -> int:

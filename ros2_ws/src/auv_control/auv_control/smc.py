@@ -40,11 +40,13 @@ import numpy as np
 
 from auv_common.reference import Reference
 from auv_control.errors import GainError, InputError
-from auv_sim.dynamics import hydro_forces
+from auv_sim.dynamics import hydro_forces, nu_dot
 from auv_sim.kinematics import wrap_angle
 from auv_sim.params import VehicleParams
 
 AXES = ('x', 'y', 'z', 'yaw')
+#: A pose for the model's acceleration in still water, where the pose does not enter it.
+_LEVEL = (0.0, 0.0, 0.0, 0.0)
 #: The controller's parameters that are fields of :class:`SmcGains` (the node's, the twin's).
 GAIN_PARAMETERS = ('lam', 'c', 'k', 'phi', 'switching')
 
@@ -177,22 +179,48 @@ def estimate_gains(gains: SmcGains, boundary_layer: float) -> SmcGains:
 
 
 class VelocityFilter:
-    """First-order low-pass of the body velocity [u, v, w, r] the law reads from an estimate.
+    """Model-aided low-pass of the body velocity [u, v, w, r] the law reads from an estimate.
 
-    nu_f(k) = nu_f(k-1) + a (nu(k) - nu_f(k-1)) with a = 1 - exp(-dt / tau), dt the time
-    since the last sample, the first sample taken as it is. A navigation filter's velocity
-    carries step-to-step noise the truth has not; inside the boundary layer the switching
-    term multiplies it by K / phi. ``tau`` = 0 passes the velocity through unchanged (the
+    A navigation filter's velocity carries step-to-step noise the truth has not; inside the
+    boundary layer the switching term multiplies it by K / phi. A plain first-order low-pass
+    removes the noise but lags the velocity by ``tau``, and a lagged velocity in the feedback
+    loop makes the closed loop ring: on a perfect estimate a 3 s lag alone steps the force
+    command about four times as much as the truth does. So the filter predicts each sample
+    with the vehicle model and the command the law sent (:meth:`commanded`), and low-passes
+    only what the model does not explain::
+
+        nu_p = nu_f(k-1) + dt nu_dot(nu_f(k-1), tau(k-1))        (the model, no current)
+        nu_f(k) = nu_p + a (nu(k) - nu_p),  a = 1 - exp(-dt / tau)
+
+    dt the time since the last sample, the first sample taken as it is. The motion the model
+    explains passes without lag; the noise, the current and the plant's mismatch are
+    smoothed over ``tau``. Without a model, or before the first command, the prediction is
+    nu_f(k-1) (the plain low-pass). ``tau`` = 0 passes the velocity through unchanged (the
     same object).
+
+    Parameters
+    ----------
+    tau : float
+        Time constant [s], >= 0 (key ``velocity_filter``).
+    params : VehicleParams, optional
+        The model the prediction integrates (None: no prediction).
     """
 
-    def __init__(self, tau: float):
+    def __init__(self, tau: float, params: VehicleParams | None = None):
         if isinstance(tau, bool) or not isinstance(tau, int | float) or not (
                 math.isfinite(tau) and tau >= 0):
             raise GainError('velocity_filter', 'must be a finite number >= 0 [s]', tau)
         self.tau = float(tau)
+        self.params = params
         self._t_ns: int | None = None
         self._nu: list[float] = []
+        self._command: tuple[float, float, float, float] | None = None
+
+    def commanded(self, tau) -> None:
+        """The command [X, Y, Z, N] the law sent for the velocity returned last: the next
+        sample is predicted with it."""
+        if self.tau > 0.0 and self.params is not None:
+            self._command = (float(tau[0]), float(tau[1]), float(tau[2]), float(tau[3]))
 
     def __call__(self, t_ns: int, nu):
         """The filtered velocity (4 floats) for the sample ``nu`` (4 finite numbers) stamped
@@ -203,9 +231,15 @@ class VelocityFilter:
         if self._t_ns is None:
             self._nu = u
         else:
-            a = -math.expm1(-(t_ns - self._t_ns) / 1e9 / self.tau)
-            self._nu = [f + a * (x - f) for f, x in zip(self._nu, u, strict=True)]
+            dt = (t_ns - self._t_ns) / 1e9
+            f = self._nu
+            if self._command is not None and self.params is not None:
+                acc = nu_dot(self.params, _LEVEL, f, self._command)   # still water
+                f = [f[i] + dt * float(acc[i]) for i in range(4)]
+            a = -math.expm1(-dt / self.tau)
+            self._nu = [p + a * (x - p) for p, x in zip(f, u, strict=True)]
         self._t_ns = t_ns
+        self._command = None
         return (self._nu[0], self._nu[1], self._nu[2], self._nu[3])
 
 

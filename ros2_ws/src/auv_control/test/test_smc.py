@@ -162,6 +162,68 @@ def test_the_velocity_filter_is_a_first_order_low_pass_from_its_first_sample():
     assert np.std(smooth) == pytest.approx(0.01 * math.sqrt(a / (2 - a)), rel=0.15)
 
 
+def _circle(t):
+    """A horizontal circle of radius 60 m at 1 m/s and depth 5, heading along it."""
+    w = 1.0 / 60.0
+    a = w * t
+    return Reference(pose=(60 * math.sin(a), 60 * (1 - math.cos(a)), 5.0, a),
+                     velocity=(math.cos(a), math.sin(a), 0.0, w),
+                     acceleration=(-w * math.sin(a), w * math.cos(a), 0.0, 0.0))
+
+
+def _thrust_step_converging(filt):
+    """RMS step-to-step change of the force command [N] while the law, reading the true
+    velocity through ``filt`` (None: as it is), brings the vehicle from 3 m off the circle."""
+    law = SlidingModeController(P, estimate_gains(SmcGains(), 0.3))
+    eta, nu = np.array([0.0, 3.0, 6.0, 0.1]), np.array([0.5, 0.0, 0.0, 0.0])
+    taus, errors = [], []
+    for k in range(2000):
+        v = nu if filt is None else filt(k * 100_000_000, nu)
+        out = law.compute(eta, v, _circle(k * DT))
+        if filt is not None:
+            filt.commanded(out.tau)
+        taus.append(out.tau[:3])
+        errors.append(np.linalg.norm(out.error[:3]))
+        s = vehicle_step(P, eta, nu, saturate(P, out.tau), DT, (0.0, 0.0, 0.0))
+        eta, nu = s.eta, s.nu
+    d = np.diff(np.array(taus), axis=0)
+    return float(np.sqrt(np.mean(np.sum(d ** 2, axis=1)))), errors[-1]
+
+
+def test_the_model_aided_filter_adds_no_lag_to_what_the_model_explains():
+    # a lagged velocity in the loop makes the law ring: the plain low-pass (no model) steps
+    # the command about twice as much as the unfiltered law; predicting with the model and
+    # the command sent removes that
+    bare, bare_end = _thrust_step_converging(None)
+    plain, _ = _thrust_step_converging(VelocityFilter(3.0))
+    aided, aided_end = _thrust_step_converging(VelocityFilter(3.0, P))
+    assert plain > 1.8 * bare
+    assert aided == pytest.approx(bare, rel=0.05)
+    assert bare_end < 0.01 and aided_end < 0.01          # both converge onto the circle
+    # an accelerating hull under a constant command: the prediction follows it, the plain
+    # low-pass trails by about tau times the acceleration
+    tau = (150.0, 0.0, 0.0, 0.0)
+    eta, nu = np.array([0.0, 0.0, 5.0, 0.0]), np.zeros(4)
+    f, g = VelocityFilter(3.0, P), VelocityFilter(3.0)
+    for k in range(100):
+        fu, gu = f(k * 100_000_000, nu)[0], g(k * 100_000_000, nu)[0]
+        f.commanded(tau)
+        s = vehicle_step(P, eta, nu, tau, DT, (0.0, 0.0, 0.0))
+        eta, nu = s.eta, s.nu
+    assert abs(fu - nu[0]) < 0.2 * abs(gu - nu[0])
+    # noise the model does not explain is smoothed as by the plain low-pass (the command
+    # holds the hull at rest)
+    rng = np.random.default_rng(0)
+    h = VelocityFilter(3.0, P)
+    rows = []
+    for k, row in enumerate(rng.normal(0.0, 0.01, (4000, 4))):
+        rows.append(h(k * 100_000_000, row))
+        h.commanded((0.0, 0.0, -P.net_weight, 0.0))
+    smooth = np.array(rows)[200:]
+    a = -math.expm1(-0.1 / 3.0)
+    assert np.std(smooth[:, 0]) == pytest.approx(0.01 * math.sqrt(a / (2 - a)), rel=0.2)
+
+
 def test_a_zero_time_constant_passes_the_velocity_through_and_bad_ones_are_refused():
     f = VelocityFilter(0)
     assert [f(k, (k, 0, 0, 0))[0] for k in range(5)] == [0.0, 1.0, 2.0, 3.0, 4.0]
