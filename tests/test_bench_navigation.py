@@ -44,10 +44,10 @@ def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
         for v in rows[config]['vehicles']:
             assert 0.0 < v['error_rms_m'] <= v['error_max_m'] < 20.0
             assert 0.0 <= v['consistency'] <= 1.0
-    # published at once, a fix moves the belief by its whole correction; handed over, by
-    # a fraction of it a step
-    assert (min(v['control_step_max_m'] for v in rows['usbl+ranging']['vehicles'])
-            > 4 * max(v['control_step_max_m'] for v in rows['handover']['vehicles']))
+    # steered by at once, a fix moves the controller's error by its whole correction;
+    # handed over (the default), by a fraction of it a step
+    assert (min(v['control_step_max_m'] for v in rows['at-once']['vehicles'])
+            > 4 * max(v['control_step_max_m'] for v in rows['usbl+ranging']['vehicles']))
     assert (max(v['control_step_rms_m'] for v in rows['truth']['vehicles'])
             < min(v['control_step_rms_m'] for v in rows['dead-reckoning']['vehicles']))
     for config in navigation.CONFIGS:

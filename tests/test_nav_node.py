@@ -6,7 +6,8 @@ out (built field by field here), for a vehicle running at 1 m/s along x from 1 m
 where the node believes it was launched, and checks that nothing is published before the
 readings of step 0, that every step is answered once with ``odom(t_k)`` in the documented
 frames with filled covariances, that a late fix pulls the estimate onto the truth at its
-delivery step (``nav_handover`` 0, the default: the filter's estimate as it is), that a
+delivery step (the odometry is the filter's estimate as it is, ``nav_handover`` 20 s or not:
+the hand-over is the controller's and the formation node's), that a
 message stamped off the schedule is ignored (the step waits for the real one), that a
 non-finite reading is ignored for its step with one log line, and that the node stops after
 the step of ``lost_at``. A second process, with ``ranging`` alone, takes ``usbl/range`` at the
@@ -91,7 +92,7 @@ def test_nav_node_steps_on_its_sensors_and_fuses_a_late_fix(processes, ros_conte
                           '-p', 'dt:=0.1', '-p', 'initial_pose:=[0.0, 0.0, 10.0, 0.0]',
                           '-p', 'nav_model:=ins-dvl', '-p', 'nav_fixes:=[usbl]',
                           '-p', 'nav_usbl_period:=1.0', '-p', 'nav_usbl_max_range:=300.0',
-                          '-p', 'nav_water_sound_speed:=1500.0', '-p', 'nav_handover:=0.0',
+                          '-p', 'nav_water_sound_speed:=1500.0', '-p', 'nav_handover:=20.0',
                           '-p', f'lost_at:={LOST_STEP * 0.1}', label='nav')
     pubs = {'imu': stand.pub(Imu, '/navtest/imu'),
             'dvl': stand.pub(TwistWithCovarianceStamped, '/navtest/dvl'),

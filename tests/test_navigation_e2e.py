@@ -8,7 +8,8 @@ The vehicles fly on their filters' estimates: the belief and the truth differ, t
 nodes still read only the belief (the running graph is asked who reads the truth), the
 sensors speak on their schedules, a USBL fix arrives late by the longest travel time and is
 stamped with its measurement time, every vehicle ranges on the frames it hears and on the
-station's broadcasts, and the same seed gives the same bytes in both layouts, beside rogue
+station's broadcasts, a fix moves the odometry at once and the controller's error by a
+fraction of it, and the same seed gives the same bytes in both layouts, beside rogue
 sensor messages (stamped off the schedule, absurd, cut short), which are ignored and logged a
 few times for hundreds.
 """
@@ -259,6 +260,37 @@ def test_the_recording_has_the_belief_through_its_odom_frame_and_the_truth_besid
         jumps = [math.dist(c1, c0) for (c0, _), (c1, _) in zip(steps, steps[1:], strict=False)]
         moves = [math.dist(o1, o0) for (_, o0), (_, o1) in zip(steps, steps[1:], strict=False)]
         assert max(jumps) > 0.01 and max(moves) < 0.2, (n, max(jumps), max(moves))
+
+
+@pytest.mark.ros
+def test_a_fix_moves_the_odometry_at_once_and_the_controllers_error_by_a_fraction(first, store):
+    # odom carries the filter's estimate, each correction the step it is made; the controller
+    # steers by it with the correction handed over (navigation.handover, 20 s by default), so
+    # at a fix its error changes no more than at the steps around it (steered by at once,
+    # this mission's largest fixes move it by 0.2-0.35 m in a step, ten times the others)
+    from auv_common import cdr
+
+    summary, recorded = first
+    for v in summary['vehicles']:
+        n = v['name']
+        odom = [cdr.odometry_state(d) for d in recorded[f'/{n}/odom']]
+        errors = [store.deserialize_cdr(d, 'sensor_msgs/msg/JointState').position[:3]
+                  for d in recorded[f'/{n}/control/error']]
+        assert len(errors) == len(odom) == STEPS
+        jumps = []                                 # |odom's change less its own motion|
+        for (t0, a, u0), (t1, b, u1) in zip(odom, odom[1:], strict=False):
+            h = 0.5 * (t1 - t0) * 1e-9
+            moved = [h * (u0[0] * math.cos(a[3]) - u0[1] * math.sin(a[3])
+                          + u1[0] * math.cos(b[3]) - u1[1] * math.sin(b[3])),
+                     h * (u0[0] * math.sin(a[3]) + u0[1] * math.cos(a[3])
+                          + u1[0] * math.sin(b[3]) + u1[1] * math.cos(b[3])),
+                     h * (u0[2] + u1[2])]
+            jumps.append(math.dist(b[:3], [a[i] + moved[i] for i in range(3)]))
+        de = [math.dist(e1, e0) for e0, e1 in zip(errors, errors[1:], strict=False)]
+        fixes = sorted(range(1, len(jumps) - 1), key=jumps.__getitem__)[-3:]
+        assert min(jumps[k] for k in fixes) > 0.1, (n, [jumps[k] for k in fixes])
+        for k in fixes:
+            assert de[k] <= 1.5 * max(de[k - 1], de[k + 1]) + 0.005, (n, k, de[k - 1:k + 2])
 
 
 @pytest.mark.ros

@@ -15,10 +15,10 @@ graph runs) under one navigation configuration at one acoustic dropout and one s
 - ``paper-law``: ``usbl+ranging`` with the controller reading the estimate as it reads the
   truth (``velocity_filter: 0``, ``boundary_layer`` the paper-tuned 0.02 m/s): the control
   that shows what the controller's smoothing of an estimate does to the thrust step;
-- ``handover``: ``usbl+ranging`` with ``handover: 20`` (:mod:`auv_nav.handover`), each
-  position correction handed to the odometry over 20 s instead of at once: beside
-  ``usbl+ranging`` it shows what the hand-over does to the control-input step, the thrust step
-  and the navigation error.
+- ``at-once``: ``usbl+ranging`` with ``handover: 0``, the controller and the consensus
+  steering by the estimate as it is, each correction the step it is made: the control that
+  shows what handing the corrections over (:mod:`auv_common.handover`, 20 s by default) does to
+  the control-input step, the thrust step and the formation.
 
 The dropout (``comms.dropout``) applies to the channel and to the USBL fixes alike. Per run and
 vehicle (:mod:`auv_viz.navmetrics`): navigation error RMS and maximum, drift (final error over
@@ -27,9 +27,10 @@ filter's 3-sigma ellipsoid); the true final error to the slot; per run: the form
 RMS on the true positions and on the believed ones (from the fleet's formation, or the first
 fault, to the leader's arrival, as the mission summary counts it), whether the run arrived,
 the CPU seconds, the **control-input step**: the RMS over steps of |e(k+1) - e(k)|, e the
-position error the controller acts on (believed position less reference position; the
-reference comes from the smoothed paths at each step's theta, checked against the twin's own
-tracking error), which a fix published at once jolts by the whole correction; and the
+position error the controller acts on (the position it steers by, the belief with its
+corrections handed over, less the reference position; the reference comes from the smoothed
+paths at each step's theta, checked against the twin's own tracking error), which a fix
+steered by at once jolts by the whole correction; and the
 **thrust step**: the RMS over steps of the change of the force command |(dX, dY, dZ)|
 (:func:`auv_viz.metrics.thrust_step_rms`) over the formation figures' window (the start-up
 transient left out), which answers to every part of the belief the controller reads, its
@@ -72,7 +73,7 @@ SUITE = 'navigation'
 DEFAULT_MISSIONS = ('paper-rich-same-source-ins', 'paper-rich-different-sources-ins')
 #: The configurations, in the order they fly and print.
 CONFIGS = ('truth', 'dead-reckoning', 'usbl', 'followers-ranging', 'usbl+ranging', 'paper-law',
-           'handover')
+           'at-once')
 DEFAULT_DROPOUTS = (0.0, 0.3)
 #: Distance between two samples of the error profile [m].
 PROFILE_STEP_M = 10.0
@@ -127,8 +128,8 @@ def configure(mission, config: str, dropout: float):
     elif config == 'paper-law':
         nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl', 'ranging'), velocity_filter=0.0,
                       boundary_layer=SmcGains().phi[0])
-    elif config == 'handover':
-        nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl', 'ranging'), handover=20.0)
+    elif config == 'at-once':
+        nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl', 'ranging'), handover=0.0)
     elif config == 'followers-ranging':
         # the leader on USBL fixes, the followers on acoustic ranges alone
         nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl',))
@@ -218,10 +219,11 @@ def grows(profile: Sequence[float]) -> bool:
     return n > 0 and float(np.mean(profile[-n:])) > float(np.mean(profile[:n]))
 
 
-def control_step_rms(believed: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
-    """RMS and largest |e(k+1) - e(k)| [m] of e = believed - reference position, over the
-    steps where both are known; ``believed`` and ``ref`` (T, 3) [m]. NaN, NaN without two."""
-    e = np.asarray(believed, float) - np.asarray(ref, float)
+def control_step_rms(steered: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
+    """RMS and largest |e(k+1) - e(k)| [m] of e = steered - reference position, over the
+    steps where both are known; ``steered`` (the position the controller steers by) and
+    ``ref`` (T, 3) [m]. NaN, NaN without two."""
+    e = np.asarray(steered, float) - np.asarray(ref, float)
     d = np.linalg.norm(np.diff(e, axis=0), axis=1)
     d = d[np.isfinite(d)]
     if not d.size:
@@ -249,6 +251,7 @@ def measure(mission, run, *, cpu_s: float, ref: np.ndarray | None,
     names = mission.names
     t, pos = run.t, run.positions
     believed = run.believed if run.believed is not None else pos
+    steered = run.steered if run.steered is not None else believed
     cov = (run.believed_cov if run.believed_cov is not None
            else np.full(pos.shape + (3,), np.nan))
     goals = np.array([mission.goal_of(k) for k in range(len(names))])
@@ -263,7 +266,7 @@ def measure(mission, run, *, cpu_s: float, ref: np.ndarray | None,
         f = navmetrics.figures(pos[k], believed[k], cov[k])
         err = navmetrics.navigation_errors(pos[k], believed[k])
         last = pos[k][np.isfinite(pos[k]).all(axis=1)]
-        step_rms, step_max = (control_step_rms(believed[k], ref[k]) if ref is not None
+        step_rms, step_max = (control_step_rms(steered[k], ref[k]) if ref is not None
                               else (math.nan, math.nan))
         vehicles.append({
             'name': n, 'error_rms_m': f.error_rms_m, 'error_max_m': f.error_max_m,

@@ -324,10 +324,12 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
                 'lost_at': lost_at[k], **nav.to_parameters(),
                 'nav_water_sound_speed': c.sound_speed}
             # the controller reads an estimate: its velocity smoothed, its boundary layer as
-            # wide as that velocity's noise (auv_common.navspec: velocity_filter)
+            # wide as that velocity's noise (auv_common.navspec: velocity_filter); it and the
+            # consensus steer by the estimate's position with each correction handed over
             params[f'{ns}/controller'].update(
-                velocity_filter=nav.velocity_filter,
+                velocity_filter=nav.velocity_filter, handover=nav.handover,
                 phi=list(estimate_gains(SmcGains(), nav.boundary_layer).phi))
+            params[f'{ns}/formation']['handover'] = nav.handover
             if ranges(m):
                 # every navigating vehicle says how sure it is; a ranging one hands its
                 # filter the ranges of the frames it hears

@@ -33,6 +33,7 @@ import numpy as np
 
 from auv_bringup.graph import GraphOptions, node_parameters
 from auv_common.comms import budget_of
+from auv_common.handover import Handover
 from auv_common.navreadings import RANGE_FIELDS
 from auv_common.reference import Reference
 from auv_common.stamps import step_ns
@@ -64,7 +65,6 @@ from auv_formation.smoothing import smooth_fleet
 from auv_formation.world_model import WorldModel, yaw_rotation
 from auv_nav import config as nav_config
 from auv_nav.ekf import Navigator
-from auv_nav.handover import Handover
 from auv_planner.fleet import plan_fleet
 from auv_planner.mission import Mission
 from auv_planner.planner import PlannerConfig, plan
@@ -99,6 +99,9 @@ class TwinRun:
     # (V, T, 4) the controller's command [X, Y, Z, N] at each step [N, N, N, N m] (NaN where
     # a vehicle did not fly the step)
     thrust: np.ndarray | None = None
+    # with navigation: (V, T, 3) the position the controller and the consensus steered by
+    # (the belief with its corrections handed over, auv_common.handover)
+    steered: np.ndarray | None = None
 
 
 #: The kind byte of a path-change packet (as ``auv_formation.formation_node`` has it).
@@ -125,10 +128,12 @@ class _Vehicle:
         self.law = SlidingModeController(load_vehicle_params(), gains)
         self.velocity = VelocityFilter(ctl.get('velocity_filter', 0.0), self.law.params)
         self.nav = None if self.setup is None else Navigator(self.setup.config)
-        self.handover = (None if self.setup is None
-                         else Handover(self.setup.spec.handover, self.setup.config.dt))
+        # the controller and the consensus steer by the estimate's position with each
+        # correction handed over (auv_common.handover), both the same way
+        self.handover = Handover(0.0 if self.setup is None else self.setup.spec.handover)
         self.ranging = self.setup is not None and self.setup.schedule.ranging
         self.believed_eta, self.believed_nu = self.sim.eta, self.sim.nu
+        self.steer = self.sim.eta[:3]                     # the position steered by [m]
         self.believed_cov: np.ndarray | None = None
         self.ranges = np.zeros((0, len(RANGE_FIELDS)))   # heard at the step before
         self.thrust = np.full(4, np.nan)                  # the last command [N, N, N, N m]
@@ -143,24 +148,27 @@ class _Vehicle:
         readings of this step (as ``auv-nav`` publishes it on ``odom``), or the truth."""
         if self.nav is None:
             self.believed_eta, self.believed_nu = self.sim.eta, self.sim.nu
+            self.steer = self.sim.eta[:3]
             return
-        assert self.setup is not None and self.handover is not None
+        assert self.setup is not None
         for sent, rho, bx, by, bz, sx, sy, sz in self.ranges.tolist():
             self.nav.fuse_range((bx, by, bz), np.diag([sx * sx, sy * sy, sz * sz]), rho,
                                 self.setup.range_sigma(rho), at_step=int(sent))
         self.ranges = np.zeros((0, len(RANGE_FIELDS)))
         readings = self.sim.sensors()
         self.setup.fuse_station(self.nav, readings.station)
-        e = self.handover(self.nav.step(self.sim.k, readings))
+        e = self.nav.step(self.sim.k, readings)
         self.believed_eta = np.array([*e.position, e.yaw])
         self.believed_nu = np.asarray(e.velocity, float)
         self.believed_cov = np.asarray(e.pose_cov, float)[:3, :3]
+        self.steer = (np.array(self.handover(e.t_ns, e.position, e.yaw, e.velocity))
+                      if self.handover.tau > 0.0 else self.believed_eta[:3])
 
     def step(self, ref: Reference) -> None:
         """The controller's thrust for ``ref`` on what the vehicle believes, then one
         simulator step."""
         nu = self.velocity(self.sim.k * self._dt_ns, self.believed_nu)
-        self.thrust = self.law.compute(self.believed_eta, nu, ref).tau
+        self.thrust = self.law.compute((*self.steer, self.believed_eta[3]), nu, ref).tau
         self.velocity.commanded(self.thrust)
         self.sim.step(self.thrust)
 
@@ -305,6 +313,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
     share = any(v.ranging for v in vehicles)
     budget = budget_of(channel.config)
     belief: list[list[np.ndarray]] = []
+    steer: list[list[np.ndarray]] = []
     cov: list[list[np.ndarray]] = []
 
     def sense(which) -> None:
@@ -313,6 +322,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
             vehicles[i].sense()
         if navigating:
             belief.append([v.believed_eta[:3].copy() for v in vehicles])
+            steer.append([np.array(v.steer, float) for v in vehicles])
             cov.append([np.full((3, 3), np.nan) if v.believed_cov is None else v.believed_cov
                         for v in vehicles])
 
@@ -362,12 +372,12 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
                     board.ping(k, ping, vehicle.believed_eta)
                 tracks, hold, flags = board.decide(k, agent, ping is not None)
                 holding = holding or hold
-            out = agent.step(k, vehicle.believed_eta[:3], holding=holding, flags=flags,
-                             covariance=vehicle.believed_cov)
+            out = agent.step(k, vehicle.steer, holding=holding, flags=flags,
+                             covariance=vehicle.believed_cov, report=vehicle.believed_eta[:3])
             th[i] = out.theta
             ref = out.reference
             if board is not None:
-                ref = board.react(k, agent, vehicle.believed_eta[:3], ref, out.theta, tracks)
+                ref = board.react(k, agent, vehicle.steer, ref, out.theta, tracks)
                 acting[i] = board.reacting
             # the tracking error is to the consensus's reference: the path's slot at theta
             tr[i] = float(np.linalg.norm(vehicle.eta[:3] - np.array(out.reference.pose[:3])))
@@ -404,12 +414,14 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
     P = np.array(pos).transpose(1, 0, 2)
     dt = vehicles[0].sim.dt
     pad = [[math.nan] * V]
-    believed = believed_cov = None
+    believed = believed_cov = steered = None
     if navigating:
         while len(belief) < len(pos):          # no vehicle left: its last state not sensed
             belief.append([np.full(3, np.nan)] * V)
+            steer.append([np.full(3, np.nan)] * V)
             cov.append([np.full((3, 3), np.nan)] * V)
         believed = np.array(belief).transpose(1, 0, 2)
+        steered = np.array(steer).transpose(1, 0, 2)
         believed_cov = np.array(cov).transpose(1, 0, 2, 3)
     events = tuple(sorted(((names[i], e) for i, b in enumerate(onboard) if b is not None
                            for e in b.events), key=lambda x: x[1].step))
@@ -418,7 +430,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
                    np.array(track + pad).T, paths, end, k,
                    {n: p for n, p in pings.items() if p}, believed, believed_cov, events,
                    np.array(reacting + [[False] * V]).T if layers else None,
-                   np.array(thrust + [[np.full(4, np.nan)] * V]).transpose(1, 0, 2))
+                   np.array(thrust + [[np.full(4, np.nan)] * V]).transpose(1, 0, 2), steered)
 
 
 def with_faults(mission: Mission, faults) -> Mission:

@@ -9,7 +9,7 @@ true state as before)::
       usbl: {position: [250, 250, 0], period: 10.0, noise: 0.005, max_range: 1000.0}
       sound_speed: 1500.0     # m/s the vehicles assume (comms.sound_speed is the water's)
       seabed: null            # depth of the seabed [m]; null = the bounds' deepest face
-      handover: 0.0           # s for a position correction to reach the odometry (0: at once)
+      handover: 20.0          # s for a correction to reach what the vehicle steers by (0: at once)
       velocity_filter: 3.0    # s: the controller's low-pass of the estimate's velocity (0: off)
       boundary_layer: 0.3     # m/s: the controller's boundary layer on x, y, z on an estimate
       sensors:
@@ -60,12 +60,14 @@ for survey-class AUVs; each figure sits within what the datasheet class named qu
   10 s, 0.5 % of the slant range per axis (such systems quote a few tenths of a percent to
   about 1 % of slant range), no fix beyond 1000 m.
 - ``sound_speed`` 1500 m/s, the nominal speed of sound in sea water.
-- ``handover`` 0 s: each position correction (a fix, a range) reaches the odometry the
-  flying nodes read the step it is made. A time constant > 0 hands it over gradually
-  (:mod:`auv_nav.handover`): a 1 m correction then moves the controller's position error by
-  at most 1 m x dt / handover a step. At 20 s on the rich missions it takes the thrust's
-  step-to-step change from 32-40 N to 7-12 N (docs/bench-navigation.md); it is off by
-  default because it makes followers on ranges alone drift.
+- ``handover`` 20 s: the odometry carries the filter's estimate as it is, each correction (a
+  fix, a range) included the step it is made; the controller and the consensus steer by its
+  position with each correction handed over with this time constant
+  (:mod:`auv_common.handover`), so a 1 m correction moves the controller's position error by
+  at most 1 m x dt / handover a step. What the fleet hears (the state packet's position, the
+  beacon a range is fused to) stays the estimate itself: handed over there too, the lag
+  would reach every filter that ranges on the vehicle. 0 steers by the estimate as it is
+  (docs/bench-navigation.md sets the two side by side).
 - ``velocity_filter`` 3 s and ``boundary_layer`` 0.3 m/s: how the sliding-mode controller
   reads an estimate (``auv_control.smc.VelocityFilter``; on the truth it keeps the paper's
   law). On the rich missions the filter's velocity moves 0.02 m/s RMS from one step to the
@@ -288,8 +290,8 @@ class NavigationSpec:
     imu, dvl, depth : ImuSpec, DvlSpec, DepthSpec
         The sensors.
     handover : float
-        Time constant over which a position correction of the filter reaches the published
-        odometry [s], >= 0 (0: at once).
+        Time constant over which a position correction of the filter reaches the position
+        the controller and the consensus steer by [s], >= 0 (0: at once).
     velocity_filter : float
         Time constant of the controller's low-pass of the estimate's velocity [s], >= 0 (0:
         the velocity as published); used only on an estimate.
@@ -310,7 +312,7 @@ class NavigationSpec:
     imu: ImuSpec = field(default_factory=ImuSpec)
     dvl: DvlSpec = field(default_factory=DvlSpec)
     depth: DepthSpec = field(default_factory=DepthSpec)
-    handover: float = 0.0
+    handover: float = 20.0
     velocity_filter: float = 3.0
     boundary_layer: float = 0.3
 
@@ -566,8 +568,8 @@ def parameter_table() -> dict[str, Param]:
                  PREFIX + 'fixes': 'position fixes fused: any of usbl, ranging',
                  PREFIX + 'sound_speed': 'speed of sound the vehicles assume [m/s]',
                  PREFIX + 'seabed': 'seabed depth [m] (< 0: out of the DVL\'s reach)',
-                 PREFIX + 'handover': 'time constant over which a position correction reaches '
-                                      'the odometry [s] (0: at once)',
+                 PREFIX + 'handover': 'time constant over which a correction reaches the '
+                                      'position the vehicle steers by [s] (0: at once)',
                  PREFIX + 'velocity_filter': "time constant of the controller's low-pass of "
                                              "the estimate's velocity [s] (0: off)",
                  PREFIX + 'boundary_layer': "the controller's boundary layer on x, y, z on an "

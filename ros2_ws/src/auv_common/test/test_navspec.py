@@ -30,7 +30,7 @@ def test_an_empty_block_is_the_documented_low_cost_ins_and_truth_navigation():
     assert spec.dvl == DvlSpec(5.0, 0.01, 0.003, 90.0, 0.05)
     assert spec.depth == DepthSpec(5.0, 0.05)
     assert spec.usbl == UsblSpec((0.0, 0.0, 0.0), 10.0, 0.005, 1000.0)
-    assert spec.sound_speed == 1500.0 and spec.handover == 0.0
+    assert spec.sound_speed == 1500.0 and spec.handover == 20.0
     assert spec.velocity_filter == 3.0 and spec.boundary_layer == 0.3
     assert NavigationSpec.from_mission(None, DT) == spec
 

@@ -7,7 +7,9 @@ cover discovery and planning). If it has not come by then it falls back, and say
 else to station-keeping at the pose the vehicle had when the reference went stale; or to zero
 thrust when there never was a reference. A valid ``reference(t_k)`` resumes tracking. Every
 ``odom(t_k)`` is answered by exactly one ``thrust(t_k)`` (stamp = odom stamp), so the simulator
-never stalls because of the controller.
+never stalls because of the controller. On an estimate (``handover`` > 0) the law steers by
+the odometry's position with each correction of the filter handed over in ``handover`` s
+(:mod:`auv_common.handover`), as the formation node does, so a fix does not jolt the thrust.
 
 Bad input (logged once per reason until valid input returns, :mod:`auv_common.badinput`):
 non-finite odometry is answered with zero thrust for its step (there is no state to control);
@@ -32,6 +34,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from auv_common import cdr, qos
 from auv_common.badinput import BadInput
 from auv_common.frames import body_frame
+from auv_common.handover import Handover
 from auv_common.node import run
 from auv_common.params import (
     Param,
@@ -66,6 +69,9 @@ PARAMETERS = {
     'velocity_filter': Param(0.0, "time constant of the model-aided low-pass of the odometry's "
                              'velocity before the law reads it [s], >= 0 (0: as received; '
                              'the launcher sets it on a navigation estimate)', non_negative),
+    'handover': Param(0.0, 'time constant over which a correction of the odometry\'s position '
+                      'reaches the position the law steers by [s], >= 0 (0: at once; the '
+                      'launcher sets it on a navigation estimate)', non_negative),
     'reference_grace': Param(1.0, 'wall seconds to wait for reference(t_k) after odom(t_k) '
                              'before falling back', positive),
     'start_grace': Param(10.0, 'wall seconds to wait for the very first reference '
@@ -96,6 +102,7 @@ class ControllerNode(Node):
         self.params = load_vehicle_params(v['params_file'] or None)
         self.law = SlidingModeController(self.params, self.gains)
         self.velocity = VelocityFilter(v['velocity_filter'], self.params)
+        self.handover = Handover(v['handover'])
         self.lost_ns = (int(round(v['lost_at'] * NS_PER_S)) if v['lost_at'] >= 0 else None)
         self.done = Future()
         self.exit_code = 0
@@ -185,6 +192,8 @@ class ControllerNode(Node):
             self._publish_thrust(t_ns, _ZERO)
             return
         self.bad.valid('odom')
+        if self.handover.tau > 0.0:
+            eta = (*self.handover(t_ns, eta, eta[3], nu), eta[3])
         nu = self.velocity(t_ns, nu)
         if t_ns not in self._refs:
             self._pending = (t_ns, eta, nu, time.monotonic())

@@ -154,12 +154,15 @@ class FormationAgent:
         return out
 
     def step(self, k: int, position: Sequence[float], *, holding: bool = False,
-             flags: int = 0, covariance=None) -> AgentOutput:
+             flags: int = 0, covariance=None,
+             report: Sequence[float] | None = None) -> AgentOutput:
         """One lockstep step k with odometry ``position`` (m); ``holding``: an inspection or a
         re-plan that found no path; ``flags``: further bits of the state packet (the path
         version, :func:`auv_formation.replanner.version_flags`; 0 without re-planning);
         ``covariance``: the position belief's (3, 3) covariance [m^2] (None: the truth), whose
-        :data:`LAG_SIGMAS` standard deviations are taken off the lag."""
+        :data:`LAG_SIGMAS` standard deviations are taken off the lag; ``report``: the position
+        the state packet reports (None: ``position``), the filter's estimate as it is where
+        ``position`` has its corrections handed over (:mod:`auv_common.handover`)."""
         t = k * self.dt
         cfg = self.config
         s = self.path.evaluate(self.theta)
@@ -193,8 +196,9 @@ class FormationAgent:
                         (acc[0], acc[1], acc[2], yaw_acc))
         done = self.theta >= self.path.theta_end - 1e-9
         bits = (HOLDING if holding else 0) | (ARRIVED if done else 0) | flags
+        said = position if report is None else report
         packet = Packet(cfg.index, k, progress, w,
-                        (float(position[0]), float(position[1]), float(position[2])), bits)
+                        (float(said[0]), float(said[1]), float(said[2])), bits)
         out = AgentOutput(k, self.theta, ref, packet, res, lag, done)
         self.theta, self.theta_dot = res.theta_next, w
         return out

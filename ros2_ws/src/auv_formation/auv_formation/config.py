@@ -136,6 +136,9 @@ RANGING_PARAMETERS: dict[str, Param] = {
     'ranging': Param(False, 'turn the frames heard at each step into ranges on nav/ranges '
                      'for this vehicle\'s navigation filter'),
     'ranging_sound_speed': Param(1500.0, 'the speed of sound the vehicle assumes, m/s'),
+    'handover': Param(0.0, "time constant over which a correction of odom's position reaches "
+                      'the position the consensus steers by, s (0: at once; the launcher '
+                      'sets the controller\'s on a navigation estimate)'),
 }
 FORMATION_PARAMETERS.update(RANGING_PARAMETERS)
 #: The channel node's parameters (its seed and stats period are the node's own).

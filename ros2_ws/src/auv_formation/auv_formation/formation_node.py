@@ -68,6 +68,7 @@ from auv_common.badinput import BadInput
 from auv_common.comms import KINDS, PACKET_BYTES
 from auv_common.errors import InputError
 from auv_common.frames import BODY_FRAME, WORLD_FRAME
+from auv_common.handover import Handover
 from auv_common.lockstep import CHANNEL, LOST_TOPIC
 from auv_common.navreadings import RANGE_FIELDS
 from auv_common.node import run
@@ -131,6 +132,7 @@ class FormationNode(Node):
         # step -> position (None: not finite, the step runs on the last valid one)
         self._odom: dict[int, tuple[float, float, float] | None] = {}
         self._yaw: dict[int, float] = {}                          # step -> believed yaw
+        self._nu: dict[int, tuple[float, ...]] = {}        # step -> believed body velocity
         self._last_position: tuple[float, float, float] | None = None
         self._last_yaw = 0.0                 # believed yaw of the last odometry with one, rad
         self._rx: dict[int, list] = {}                          # step -> records
@@ -161,6 +163,9 @@ class FormationNode(Node):
         # step -> the believed position's covariance (3, 3), for the navigation packet
         self._cov: dict[int, tuple[tuple[float, ...], ...]] = {}
         self._last_cov: tuple[tuple[float, ...], ...] | None = None
+        # what the consensus steers by: odom's position with each correction handed over
+        # as the controller hands it over (the packets report odom's own)
+        self.handover = Handover(values['handover'])
 
         self._write_ref = cdr.ReferenceWriter(s.frame_id, BODY_FRAME)
         self._pub_ref = self.create_publisher(MultiDOFJointTrajectory, 'reference',
@@ -297,11 +302,11 @@ class FormationNode(Node):
         return None
 
     def _on_odom(self, data: bytes) -> None:
-        belief = unreadable.read(self.bad, 'odom', cdr.odometry_belief, data, 'odometry',
+        belief = unreadable.read(self.bad, 'odom', cdr.odometry_estimate, data, 'odometry',
                                  'odometry')
         if belief is None:
             return
-        t_ns, eta, (xx, xy, xz, yy, yz, zz) = belief
+        t_ns, eta, (xx, xy, xz, yy, yz, zz), nu = belief
         k = t_ns // self._dt_ns
         if t_ns != k * self._dt_ns:
             self.bad.bad('odom', 'stamp off the step grid', _OFF_GRID,
@@ -319,6 +324,8 @@ class FormationNode(Node):
             self._odom[k] = position
             if math.isfinite(eta[3]):
                 self._yaw[k] = eta[3]
+                if all(map(math.isfinite, nu)):
+                    self._nu[k] = nu
         else:
             self.bad.bad('odom', 'non-finite position', 'the step runs on the last valid '
                          'position (before any: its reference position)',
@@ -456,6 +463,10 @@ class FormationNode(Node):
             yaw = self._yaw.pop(k, None)
             if yaw is not None:
                 self._last_yaw = yaw
+            nu = self._nu.pop(k, None)
+            steer = pos
+            if self.handover.tau > 0.0 and nu is not None:
+                steer = self.handover(k * self._dt_ns, pos, self._last_yaw, nu)
             records = self._rx.pop(k, [])
             self._take(agent, k, records)
             if self._ranging:
@@ -480,11 +491,12 @@ class FormationNode(Node):
                 holding = holding or decision.holding
                 flags = version_flags(self.replanner.version)
                 self._events(k, decision.events)
-            out = agent.step(k, pos, holding=holding, flags=flags, covariance=self._last_cov)
+            out = agent.step(k, steer, holding=holding, flags=flags, covariance=self._last_cov,
+                             report=pos)
             t_ns = k * self._dt_ns
             ref = out.reference
             if tracks is not None and self.replan.spec.reactive_enabled:
-                ref = self._react(k, pos, ref, out.theta, tracks)
+                ref = self._react(k, steer, ref, out.theta, tracks)
             self._pub_ref.publish(self._write_ref(t_ns, ref.pose, ref.velocity,
                                                   ref.acceleration, seconds_to_ns(out.theta)))
             if self.schedule.sends(self.settings.index, k):

@@ -7,8 +7,9 @@ ranging, ``usbl/range`` too, the range to the station that step's broadcast gave
 sending time; and every step the ranges of the frames heard, ``nav/ranges``). It then
 converts them to readings (:mod:`auv_common.navreadings`), steps the filter
 (:class:`auv_nav.ekf.Navigator`) and publishes ``odom(t_k)`` (nav_msgs/Odometry, frame
-``map_ned``, child ``<ns>/base_link_frd``, pose and twist covariances from the filter; each
-position correction handed over in ``nav_handover`` s, :mod:`auv_nav.handover`), then waits for
+``map_ned``, child ``<ns>/base_link_frd``, pose and twist covariances from the filter: the
+filter's estimate as it is, corrections included; the controller and the formation node hand
+each correction over to what they steer by, :mod:`auv_common.handover`), then waits for
 k + 1. Composed beside its simulator (``auv-vehicle --navigation``), the node is handed the
 simulator's ``imu``, ``dvl``, ``depth`` and ``usbl/fix`` bytes in process instead of
 subscribing to them (:mod:`auv_common.handoff`). Nothing is published before the readings of
@@ -52,7 +53,6 @@ from auv_common.params import declare_parameters
 from auv_common.stamps import NS_PER_S, stamp_from_cdr, step_ns
 from auv_nav import config
 from auv_nav.ekf import Navigator, reading_is_finite
-from auv_nav.handover import Handover
 from auv_nav.schedule import SOURCES
 
 #: Variance written for roll and pitch, which a 4-DOF vehicle does not have [rad^2, rad^2/s^2].
@@ -126,7 +126,6 @@ class NavNode(Node):
         self.schedule = s = setup.schedule
         self.setup = setup
         self.nav = Navigator(setup.config)
-        self.handover = Handover(setup.spec.handover, v['dt'])
         self.lost_ns = (int(round(v['lost_at'] * NS_PER_S)) if v['lost_at'] >= 0 else None)
         self.done = Future()
         self.exit_code = 0
@@ -227,7 +226,7 @@ class NavNode(Node):
                 self.bad.bad('readings', 'refused by the filter', 'the step goes on without '
                              'them', str(exc))
                 est = self.nav.step(k, Readings())
-            self._publish(self.handover(est))
+            self._publish(est)
             if est.stale != self._stale:
                 if est.stale:
                     self.get_logger().warning(f't={est.t_ns / 1e9:.1f} s: stale sensors '

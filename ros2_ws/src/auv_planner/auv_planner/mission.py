@@ -76,7 +76,7 @@ Schema (every key below; unknown keys are errors, like scenario files)::
                                      # position defaults to the centre of the bounds' top face
       sound_speed: 1500.0            # m/s the vehicles assume (comms.sound_speed: the water's)
       seabed: null                   # seabed depth, m (null: the bounds' deepest face)
-      handover: 0.0                  # s over which a fix's correction reaches odom (0: at once)
+      handover: 20.0                 # s over which a correction reaches what it steers by
       velocity_filter: 3.0           # s: the controller's low-pass of the estimate's velocity
       boundary_layer: 0.3            # m/s: the controller's boundary layer (x, y, z) on it
       sensors:                       # every key optional (auv_common.navspec: every key, its
