@@ -148,10 +148,9 @@ def odometry_pose(data: bytes) -> tuple[int, tuple[float, float, float, float]]:
 Vec4 = tuple[float, float, float, float]
 
 
-def odometry_belief(data: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...]]:
-    """(stamp [ns], (x, y, z, yaw), the position covariance's upper triangle (xx, xy, xz, yy,
-    yz, zz) [m^2]) of a serialized nav_msgs/Odometry: what a navigation filter believes."""
-    r = _Reader(data)
+def _belief(r: _Reader) -> tuple[int, Vec4, tuple[float, ...]]:
+    # an Odometry's stamp, pose and position covariance, the reader left at the rest of the
+    # pose covariance
     t = r.time_ns()
     r.skip_string()
     r.skip_string()
@@ -161,19 +160,20 @@ def odometry_belief(data: bytes) -> tuple[int, tuple[float, ...], tuple[float, .
                                                                c[14])
 
 
+def odometry_belief(data: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...]]:
+    """(stamp [ns], (x, y, z, yaw), the position covariance's upper triangle (xx, xy, xz, yy,
+    yz, zz) [m^2]) of a serialized nav_msgs/Odometry: what a navigation filter believes."""
+    return _belief(_Reader(data))
+
+
 def odometry_estimate(data: bytes) -> tuple[int, Vec4, tuple[float, ...], Vec4]:
     """(stamp [ns], (x, y, z, yaw), the position covariance's upper triangle as
     :func:`odometry_belief` gives it, nu = [u, v, w, r]) of a serialized nav_msgs/Odometry."""
     r = _Reader(data)
-    t = r.time_ns()
-    r.skip_string()
-    r.skip_string()
-    x, y, z, qx, qy, qz, qw = r.doubles(_D7)
-    c = r.doubles(_D21)                  # the 6 x 6 pose covariance's first three rows
-    r.at += 15 * 8                       # and the rest of it
+    t, eta, cov = _belief(r)
+    r.at += 15 * 8                       # the rest of the pose covariance
     u, v, w, _, _, yaw_rate = r.doubles(_D6)
-    return (t, (x, y, z, yaw_from_quaternion(qx, qy, qz, qw)),
-            (c[0], c[1], c[2], c[7], c[8], c[14]), (u, v, w, yaw_rate))
+    return t, eta, cov, (u, v, w, yaw_rate)
 
 
 def diagnostics(data: bytes) -> tuple[int, dict[str, dict[str, str]]]:

@@ -277,6 +277,14 @@ def test_the_odometry_writer_writes_covariances_when_given():
     assert list(msg.pose.covariance) == list(pose_cov)
     assert list(msg.twist.covariance) == list(twist_cov)
     assert cdr.odometry_belief(data)[2] == (0.0, 1.0, 2.0, 7.0, 8.0, 14.0)
+    # the estimate: the belief with the body velocity, as odometry_state reads it
+    t, eta, cov, nu = cdr.odometry_estimate(data)
+    assert (t, eta, cov) == cdr.odometry_belief(data)
+    assert nu == cdr.odometry_state(data)[2] == (0.1, 0.0, 0.0, 0.01)
+    assert nu == (msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.linear.z,
+                  msg.twist.twist.angular.z)
+    with pytest.raises(cdr.CdrError):
+        cdr.odometry_estimate(data[:-36 * 8 - 8])          # its twist cut short
     assert write(5, (1.0, 2.0, 3.0, 0.5), (0.1, 0.0, 0.0, 0.01))[100:] != data[100:]
 
 
