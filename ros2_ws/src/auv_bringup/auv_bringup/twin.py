@@ -377,7 +377,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
             th[i] = out.theta
             ref = out.reference
             if board is not None:
-                ref = board.react(k, agent, vehicle.steer, ref, out.theta, tracks)
+                ref = board.react(k, agent, vehicle.believed_eta[:3], ref, out.theta, tracks)
                 acting[i] = board.reacting
             # the tracking error is to the consensus's reference: the path's slot at theta
             tr[i] = float(np.linalg.norm(vehicle.eta[:3] - np.array(out.reference.pose[:3])))

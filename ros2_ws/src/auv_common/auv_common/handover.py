@@ -69,3 +69,11 @@ class Handover:
             moved = x[i] - x0[i] - 0.5 * dt * (g0[i] + ground[i])
             off[i] = decay * (off[i] + moved)
         return (x[0] - off[0], x[1] - off[1], x[2] - off[2])
+
+    def held(self, position) -> tuple[float, float, float]:
+        """The position to steer by for ``position`` [m] without a sample of its own (an
+        estimate whose heading or velocity is unusable): ``position`` less the offset held
+        now, which neither decays nor takes anything in."""
+        off = self.offset
+        return (float(position[0]) - off[0], float(position[1]) - off[1],
+                float(position[2]) - off[2])

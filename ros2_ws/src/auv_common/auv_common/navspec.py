@@ -81,7 +81,9 @@ for survey-class AUVs; each figure sits within what the datasheet class named qu
   model and the command sent and smooths only the rest, so it adds no lag to the motion the
   model explains: a plain low-pass of 3 s, on a perfect estimate (every sensor error and the
   current set to 0), steps the command 3.4-3.7 times as much as the truth does, from the
-  ringing its lag causes; the model-aided one, as much as the truth.
+  ringing its lag causes; the model-aided one, as much as the truth. What the model gets
+  wrong (the plant's mismatch, the current) biases the filtered velocity by about 3 s times
+  the acceleration error (auv_control.smc.VelocityFilter).
 - ``fixes`` defaults to ``[usbl]``. ``usbl``: the station's fixes of this vehicle;
   ``ranging`` (needs the acoustic channel): a range to the sender of every frame heard and to
   the station from each of its broadcasts, the travel time at ``sound_speed``. Without the

@@ -43,13 +43,15 @@ def test_a_correction_is_handed_over_gradually_and_fully():
     assert np.linalg.norm(steer[-1] - filt[-1]) < np.linalg.norm(jump) * math.exp(-7.9)
 
 
-def test_two_hand_overs_of_the_same_odometry_steer_alike():
-    # the controller and the formation node each run one: they must agree to the bit
-    a, b = Handover(20.0), Handover(20.0)
-    rng = np.random.default_rng(3)
-    for k in range(300):
-        p, nu = rng.normal(size=3), rng.normal(size=4)
-        assert a(k * 100_000_000, p, 0.3, nu) == b(k * 100_000_000, p, 0.3, nu)
+def test_a_sample_without_a_usable_velocity_keeps_the_offset_held():
+    h = Handover(20.0)
+    h(0, (0.0, 0.0, 0.0), 0.0, (1.0, 0.0, 0.0, 0.0))
+    h(100_000_000, (2.1, 0.0, 0.0), 0.0, (1.0, 0.0, 0.0, 0.0))    # a 2 m correction
+    held = list(h.offset)
+    assert held[0] == pytest.approx(2.0 * math.exp(-0.1 / 20.0))
+    # steered by: the position less the offset, which neither decays nor grows
+    assert h.held((5.0, 1.0, 0.0)) == pytest.approx((5.0 - held[0], 1.0, 0.0))
+    assert h.offset == held
 
 
 def test_tau_zero_is_the_filter_itself():

@@ -252,7 +252,7 @@ class ControllerNode(Node):
 
     def _publish_thrust(self, t_ns: int, tau) -> None:
         self._thrust_pub.publish(self._write_thrust(t_ns, tau))
-        self.velocity.commanded(tau)
+        self.velocity.commanded(tau, t_ns)
 
 
 def main(args=None) -> int:

@@ -185,18 +185,20 @@ class VelocityFilter:
     boundary layer the switching term multiplies it by K / phi. A plain first-order low-pass
     removes the noise but lags the velocity by ``tau``, and a lagged velocity in the feedback
     loop makes the closed loop ring: on a perfect estimate a 3 s lag alone steps the force
-    command about four times as much as the truth does. So the filter predicts each sample
-    with the vehicle model and the command the law sent (:meth:`commanded`), and low-passes
-    only what the model does not explain::
+    command 3.4-3.7 times as much as the truth does. So the filter predicts each sample with
+    the vehicle model and the commands the law sent since the last one (:meth:`commanded`),
+    each over the time it acted, and low-passes only what the model does not explain::
 
         nu_p = nu_f(k-1) + dt nu_dot(nu_f(k-1), tau(k-1))        (the model, no current)
         nu_f(k) = nu_p + a (nu(k) - nu_p),  a = 1 - exp(-dt / tau)
 
     dt the time since the last sample, the first sample taken as it is. The motion the model
-    explains passes without lag; the noise, the current and the plant's mismatch are
-    smoothed over ``tau``. Without a model, or before the first command, the prediction is
-    nu_f(k-1) (the plain low-pass). ``tau`` = 0 passes the velocity through unchanged (the
-    same object).
+    explains passes without lag and the noise is smoothed over ``tau``. What the model gets
+    wrong, an acceleration error da from the plant's mismatch, the current or a thrust fault,
+    biases the filtered velocity by about ``tau`` da where the plain low-pass settles on the
+    sample at constant speed: with 30 % more damping than the model at 1.5 m/s it reads
+    1.526 m/s. Without a model, or before the first command, the prediction is nu_f(k-1) (the
+    plain low-pass). ``tau`` = 0 passes the velocity through unchanged (the same object).
 
     Parameters
     ----------
@@ -214,13 +216,16 @@ class VelocityFilter:
         self.params = params
         self._t_ns: int | None = None
         self._nu: list[float] = []
-        self._command: tuple[float, float, float, float] | None = None
+        self._commands: list[tuple[int, tuple[float, float, float, float]]] = []
 
-    def commanded(self, tau) -> None:
-        """The command [X, Y, Z, N] the law sent for the velocity returned last: the next
-        sample is predicted with it."""
-        if self.tau > 0.0 and self.params is not None:
-            self._command = (float(tau[0]), float(tau[1]), float(tau[2]), float(tau[3]))
+    def commanded(self, tau, t_ns: int | None = None) -> None:
+        """The command [X, Y, Z, N] the law sent at ``t_ns`` [ns] (None: the stamp of the
+        velocity returned last); the next sample is predicted with every command since the
+        last sample, each from its stamp to the next."""
+        if self.tau > 0.0 and self.params is not None and self._t_ns is not None:
+            at = self._t_ns if t_ns is None else max(int(t_ns), self._t_ns)
+            self._commands.append((at, (float(tau[0]), float(tau[1]), float(tau[2]),
+                                        float(tau[3]))))
 
     def __call__(self, t_ns: int, nu):
         """The filtered velocity (4 floats) for the sample ``nu`` (4 finite numbers) stamped
@@ -233,13 +238,17 @@ class VelocityFilter:
         else:
             dt = (t_ns - self._t_ns) / 1e9
             f = self._nu
-            if self._command is not None and self.params is not None:
-                acc = nu_dot(self.params, _LEVEL, f, self._command)   # still water
-                f = [f[i] + dt * float(acc[i]) for i in range(4)]
+            if self.params is not None:
+                ends = [at for at, _ in self._commands[1:]] + [t_ns]
+                for (at, command), end in zip(self._commands, ends, strict=True):
+                    h = (min(end, t_ns) - at) / 1e9
+                    if h > 0.0:
+                        acc = nu_dot(self.params, _LEVEL, f, command)   # still water
+                        f = [f[i] + h * float(acc[i]) for i in range(4)]
             a = -math.expm1(-dt / self.tau)
             self._nu = [p + a * (x - p) for p, x in zip(f, u, strict=True)]
         self._t_ns = t_ns
-        self._command = None
+        self._commands = []
         return (self._nu[0], self._nu[1], self._nu[2], self._nu[3])
 
 

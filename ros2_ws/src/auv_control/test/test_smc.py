@@ -224,6 +224,34 @@ def test_the_model_aided_filter_adds_no_lag_to_what_the_model_explains():
     assert np.std(smooth[:, 0]) == pytest.approx(0.01 * math.sqrt(a / (2 - a)), rel=0.2)
 
 
+def test_the_model_aided_filter_predicts_with_each_command_over_the_time_it_acted():
+    # a step without a sample (odometry that could not be used, answered with zero thrust)
+    # leaves two commands for the next prediction: each acts from its stamp to the next
+    from auv_sim.dynamics import nu_dot
+
+    f = VelocityFilter(3.0, P)
+    nu0, lift = (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, -P.net_weight, 0.0)
+    f(0, nu0)
+    f.commanded((150.0, 0.0, -P.net_weight, 5.0), 0)
+    f.commanded(lift, 100_000_000)
+    out = f(200_000_000, (1.2, 0.0, 0.0, 0.0))
+    p = list(nu0)
+    for command in ((150.0, 0.0, -P.net_weight, 5.0), lift):
+        acc = nu_dot(P, (0.0, 0.0, 0.0, 0.0), p, command)
+        p = [p[i] + 0.1 * float(acc[i]) for i in range(4)]
+    a = -math.expm1(-0.2 / 3.0)
+    assert out == pytest.approx([q + a * (x - q) for q, x in zip(p, (1.2, 0.0, 0.0, 0.0),
+                                                                  strict=True)], rel=1e-12)
+    # a command before any sample, and one without a model, change nothing
+    g = VelocityFilter(3.0, P)
+    g.commanded((150.0, 0.0, 0.0, 0.0))
+    assert g(0, nu0) == nu0
+    h = VelocityFilter(3.0)
+    h(0, nu0)
+    h.commanded((150.0, 0.0, 0.0, 0.0))
+    assert h(100_000_000, nu0) == pytest.approx(nu0)
+
+
 def test_a_zero_time_constant_passes_the_velocity_through_and_bad_ones_are_refused():
     f = VelocityFilter(0)
     assert [f(k, (k, 0, 0, 0))[0] for k in range(5)] == [0.0, 1.0, 2.0, 3.0, 4.0]

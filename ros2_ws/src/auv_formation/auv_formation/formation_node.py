@@ -465,8 +465,9 @@ class FormationNode(Node):
                 self._last_yaw = yaw
             nu = self._nu.pop(k, None)
             steer = pos
-            if self.handover.tau > 0.0 and nu is not None:
-                steer = self.handover(k * self._dt_ns, pos, self._last_yaw, nu)
+            if self.handover.tau > 0.0:      # a step without a usable velocity holds the offset
+                steer = (self.handover(k * self._dt_ns, pos, self._last_yaw, nu)
+                         if nu is not None else self.handover.held(pos))
             records = self._rx.pop(k, [])
             self._take(agent, k, records)
             if self._ranging:
@@ -496,7 +497,7 @@ class FormationNode(Node):
             t_ns = k * self._dt_ns
             ref = out.reference
             if tracks is not None and self.replan.spec.reactive_enabled:
-                ref = self._react(k, steer, ref, out.theta, tracks)
+                ref = self._react(k, pos, ref, out.theta, tracks)
             self._pub_ref.publish(self._write_ref(t_ns, ref.pose, ref.velocity,
                                                   ref.acceleration, seconds_to_ns(out.theta)))
             if self.schedule.sends(self.settings.index, k):
