@@ -267,7 +267,8 @@ def test_a_fix_moves_the_odometry_at_once_and_the_controllers_error_by_a_fractio
     # odom carries the filter's estimate, each correction the step it is made; the controller
     # steers by it with the correction handed over (navigation.handover, 20 s by default), so
     # at a fix its error changes no more than at the steps around it (steered by at once,
-    # this mission's largest fixes move it by 0.2-0.35 m in a step, ten times the others)
+    # this mission's largest fixes move it by 0.15-0.35 m in a step, several times the steps
+    # around them)
     from auv_common import cdr
 
     summary, recorded = first
