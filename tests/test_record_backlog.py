@@ -24,6 +24,7 @@ from rosbags.typesys import Stores, get_typestore
 from rostools import wait_until
 
 pytestmark = pytest.mark.ros
+BIN = Path(sys.executable).parent
 TS = get_typestore(Stores.ROS2_JAZZY)
 #: Topics and messages per topic of the burst: 5x the publishers' history.
 TOPICS, BURST = 20, 500
@@ -33,8 +34,8 @@ PUBLISHERS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-def burst(ros_context, rec, name: str) -> dict[str, int]:
-    """Publish BURST odometry messages on each of TOPICS lockstep topics as fast as rclpy
+def burst(ros_context, rec, name: str, count: int = BURST) -> dict[str, int]:
+    """Publish ``count`` odometry messages on each of TOPICS lockstep topics as fast as rclpy
     can, once the recorder has subscribed; returns after every message is acknowledged, with
     the counts published."""
     from nav_msgs.msg import Odometry
@@ -47,7 +48,7 @@ def burst(ros_context, rec, name: str) -> dict[str, int]:
     wait_until(lambda: all(p.get_subscription_count() > 0 for p in pubs), 60,
                'the recorder to subscribe', rec)
     msg = Odometry()
-    for i in range(BURST):
+    for i in range(count):
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(i * 10**8, 10**9)
         msg.pose.pose.position.x = float(i)
         for p in pubs:
@@ -55,7 +56,7 @@ def burst(ros_context, rec, name: str) -> dict[str, int]:
     for p in pubs:
         assert p.wait_for_all_acked(Duration(seconds=60))
     node.destroy_node()
-    return {f'/{name}/v{k}/odom': BURST for k in range(TOPICS)}
+    return {f'/{name}/v{k}/odom': count for k in range(TOPICS)}
 
 
 def recorded(bag: Path, topics) -> dict[str, list[float]]:
@@ -166,3 +167,33 @@ def test_messages_a_stopped_recorder_never_gets_are_reported_lost(processes, ros
     kept = mcap_counts(bag)['/lossy/odom']
     assert kept < 5001                              # the control: some were lost indeed
     assert f'{5001 - kept} messages lost before they reached the recorder, on 1 topics' in log, log
+
+
+def test_a_recorder_that_cannot_finish_its_bag_exits_1_whatever_stopped_it(ros_context, tmp_path):
+    # it holds everything until it is stopped (no flush before: --flush-period 1000), and a
+    # file-size limit below what it then writes refuses the end of the bag: stopped by SIGINT,
+    # it must still say the bag is not whole (exit 1, not the 130 of a finished bag)
+    import resource
+
+    limit = 5_000
+
+    def small_files():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    bag = tmp_path / 'bag'
+    rec = subprocess.Popen([str(BIN / 'auv-record'), '-o', str(bag), '--flush-period', '1000',
+                            '--exclude', '^/(rosout|parameter_events)$'],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                           preexec_fn=small_files)
+    try:
+        burst(ros_context, rec, 'burst_limit', count=30)      # 600 messages: no chunk full
+        assert rec.poll() is None                    # nothing written yet: still recording
+        rec.send_signal(signal.SIGINT)
+        _, err = rec.communicate(timeout=120)
+    finally:
+        if rec.poll() is None:
+            rec.kill()
+            rec.communicate()
+    assert rec.returncode == 1, err[-2000:]
+    assert 'File too large' in err and 'Traceback' not in err, err[-2000:]
+    assert sum(f.stat().st_size for f in bag.glob('*.mcap')) <= limit

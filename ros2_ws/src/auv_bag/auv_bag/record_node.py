@@ -311,7 +311,8 @@ def main(args=None) -> int:
         code = run(recorder, prog=PROG, args=argv)
     except BagError as exc:       # an output in use is bad input; a failed write, a failure
         return report(PROG, exc, 2 if isinstance(exc, BagExistsError) else 1)
-    return code or max((n.exit_code for n in nodes), default=0)
+    # a bag that could not be written or finished is a failure, whatever ended the recording
+    return 1 if any(n.exit_code for n in nodes) else code
 
 
 if __name__ == '__main__':

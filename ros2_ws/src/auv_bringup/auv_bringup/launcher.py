@@ -16,7 +16,10 @@ leave a finalised recording (the summary names the signal: ``auv-mission`` exits
 At the end of every run, normal or not, :meth:`Supervisor.stop` sends SIGINT to the children
 still running, and they exit 130 (:func:`auv_common.node.run`): those exits are asked for
 (``expected_exit``) and nothing judges them; only deaths nobody asked for, while the run is
-watched (:meth:`MissionRun.handle_deaths`), count.
+watched (:meth:`MissionRun.handle_deaths`), count. The one exception is the recorder, stopped
+last, which writes what it still holds: if it cannot (it exits 1, or is killed), a run that
+had not failed fails (:meth:`MissionRun.judge_recorder`), so a bag cut short never passes
+for a whole one.
 """
 
 from __future__ import annotations
@@ -162,6 +165,7 @@ class MissionRun:
             if self.opts.progress:
                 self.log('')
             self.sup.stop()
+            outcome, reason = self.judge_recorder(outcome, reason)
             summary = self.summary(outcome, reason)
             self.monitor.close()
             lease.release()
@@ -260,6 +264,24 @@ class MissionRun:
             raise MissionFailed(f'timeout: simulated time reached timing.max_time = '
                                 f'{self.mission.timing.max_time:g} s')
         raise MissionFailed(f'{why} (t = {t:.1f} s)')
+
+    def judge_recorder(self, outcome: Outcome, reason: str) -> tuple[Outcome, str]:
+        """The outcome once every child has stopped: a recorder that failed while it finished
+        the bag (it writes what it still holds when stopped, last) fails a run that had not
+        failed already, so a bag cut short never passes for a whole one."""
+        if outcome in (Outcome.FAILED, Outcome.INTERRUPTED):
+            return outcome, reason
+        try:
+            rec = self.sup.child('recorder')
+        except StopIteration:
+            return outcome, reason                     # no bag asked for
+        code = rec.returncode
+        if code in (0, 130, 143):                      # finished: by itself, SIGINT, SIGTERM
+            return outcome, reason
+        how = (f'killed by signal {-code}' if code is not None and code < 0
+               else f'exit code {code}')
+        return Outcome.FAILED, (f'recorder died while finishing the bag ({how}): '
+                                f'{last_words(rec)}; the run itself: {reason}')
 
     def handle_deaths(self) -> None:
         """A vehicle's or the channel's process died: declare it lost and go on; the
