@@ -161,8 +161,7 @@ class _Vehicle:
         self.believed_eta = np.array([*e.position, e.yaw])
         self.believed_nu = np.asarray(e.velocity, float)
         self.believed_cov = np.asarray(e.pose_cov, float)[:3, :3]
-        self.steer = (np.array(self.handover(e.t_ns, e.position, e.yaw, e.velocity))
-                      if self.handover.tau > 0.0 else self.believed_eta[:3])
+        self.steer = np.array(self.handover(e.t_ns, e.position, e.yaw, e.velocity))
 
     def step(self, ref: Reference) -> None:
         """The controller's thrust for ``ref`` on what the vehicle believes, then one

@@ -76,14 +76,15 @@ for survey-class AUVs; each figure sits within what the datasheet class named qu
   layer of 0.02 m/s the switching gain turns that into a force command that changes by about
   200 N a step, where the truth's changes by 3. A low-pass of 3 s on the velocity the law
   reads, and a layer three times that 99th percentile on x, y and z (yaw keeps its own),
-  bring the step down about sixfold and leave navigation error, formation error and arrival
-  as they were (docs/bench-navigation.md). The low-pass predicts each sample with the vehicle
-  model and the command sent and smooths only the rest, so it adds no lag to the motion the
-  model explains: a plain low-pass of 3 s, on a perfect estimate (every sensor error and the
-  current set to 0), steps the command 3.4-3.7 times as much as the truth does, from the
-  ringing its lag causes; the model-aided one, as much as the truth. What the model gets
-  wrong (the plant's mismatch, the current) biases the filtered velocity by about 3 s times
-  the acceleration error (auv_control.smc.VelocityFilter).
+  bring the step down 34-44-fold and leave navigation error, formation error and arrival as
+  they were (``paper-law`` against ``usbl+ranging``, docs/bench-navigation.md). The low-pass
+  predicts each sample with the vehicle model and the command sent and smooths only the rest,
+  so it adds no lag to the motion the model explains: converging onto a circle on the true
+  velocity, a plain low-pass of 3 s steps the command 2.2 times as much as the law reading
+  the velocity as it is, from the ringing its lag causes; the model-aided one, as much
+  (auv_control's test_smc). What the model gets wrong (the plant's mismatch, the current)
+  biases the filtered velocity by about 3 s times the acceleration error
+  (auv_control.smc.VelocityFilter).
 - ``fixes`` defaults to ``[usbl]``. ``usbl``: the station's fixes of this vehicle;
   ``ranging`` (needs the acoustic channel): a range to the sender of every frame heard and to
   the station from each of its broadcasts, the travel time at ``sound_speed``. Without the

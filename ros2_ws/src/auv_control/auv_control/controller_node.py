@@ -192,8 +192,7 @@ class ControllerNode(Node):
             self._publish_thrust(t_ns, _ZERO)
             return
         self.bad.valid('odom')
-        if self.handover.tau > 0.0:
-            eta = (*self.handover(t_ns, eta, eta[3], nu), eta[3])
+        eta = (*self.handover(t_ns, eta, eta[3], nu), eta[3])      # as it is with tau 0
         nu = self.velocity(t_ns, nu)
         if t_ns not in self._refs:
             self._pending = (t_ns, eta, nu, time.monotonic())

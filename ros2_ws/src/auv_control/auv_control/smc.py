@@ -184,8 +184,9 @@ class VelocityFilter:
     A navigation filter's velocity carries step-to-step noise the truth has not; inside the
     boundary layer the switching term multiplies it by K / phi. A plain first-order low-pass
     removes the noise but lags the velocity by ``tau``, and a lagged velocity in the feedback
-    loop makes the closed loop ring: on a perfect estimate a 3 s lag alone steps the force
-    command 3.4-3.7 times as much as the truth does. So the filter predicts each sample with
+    loop makes the closed loop ring: converging onto a circle from 3 m off on the true
+    velocity, a 3 s lag alone steps the force command 2.2 times as much as the law reading the
+    velocity as it is (``test_smc``). So the filter predicts each sample with
     the vehicle model and the commands the law sent since the last one (:meth:`commanded`),
     each over the time it acted, and low-passes only what the model does not explain::
 
@@ -196,9 +197,10 @@ class VelocityFilter:
     explains passes without lag and the noise is smoothed over ``tau``. What the model gets
     wrong, an acceleration error da from the plant's mismatch, the current or a thrust fault,
     biases the filtered velocity by about ``tau`` da where the plain low-pass settles on the
-    sample at constant speed: with 30 % more damping than the model at 1.5 m/s it reads
-    1.526 m/s. Without a model, or before the first command, the prediction is nu_f(k-1) (the
-    plain low-pass). ``tau`` = 0 passes the velocity through unchanged (the same object).
+    sample at constant speed: with 30 % more surge damping than the model at 1.5 m/s it reads
+    1.526 m/s (``test_smc``). Without a model, or before the first command, the prediction is
+    nu_f(k-1) (the plain low-pass). ``tau`` = 0 passes the velocity through unchanged (the
+    same object).
 
     Parameters
     ----------
@@ -238,13 +240,15 @@ class VelocityFilter:
         else:
             dt = (t_ns - self._t_ns) / 1e9
             f = self._nu
-            if self.params is not None:
-                ends = [at for at, _ in self._commands[1:]] + [t_ns]
-                for (at, command), end in zip(self._commands, ends, strict=True):
-                    h = (min(end, t_ns) - at) / 1e9
-                    if h > 0.0:
-                        acc = nu_dot(self.params, _LEVEL, f, command)   # still water
-                        f = [f[i] + h * float(acc[i]) for i in range(4)]
+            # each command from its stamp to the next one's, the last to this sample (no
+            # commands without a model, or when none was sent since the last sample)
+            ends = [at for at, _ in self._commands[1:]] + [t_ns]
+            for (at, command), end in zip(self._commands, ends, strict=False):
+                h = (min(end, t_ns) - at) / 1e9
+                if h > 0.0:
+                    assert self.params is not None     # commands are kept only with a model
+                    acc = nu_dot(self.params, _LEVEL, f, command)       # still water
+                    f = [f[i] + h * float(acc[i]) for i in range(4)]
             a = -math.expm1(-dt / self.tau)
             self._nu = [p + a * (x - p) for p, x in zip(f, u, strict=True)]
         self._t_ns = t_ns

@@ -197,7 +197,7 @@ def test_the_model_aided_filter_adds_no_lag_to_what_the_model_explains():
     bare, bare_end = _thrust_step_converging(None)
     plain, _ = _thrust_step_converging(VelocityFilter(3.0))
     aided, aided_end = _thrust_step_converging(VelocityFilter(3.0, P))
-    assert plain > 1.8 * bare
+    assert plain == pytest.approx(2.2 * bare, rel=0.05)            # the figure the docs give
     assert aided == pytest.approx(bare, rel=0.05)
     assert bare_end < 0.01 and aided_end < 0.01          # both converge onto the circle
     # an accelerating hull under a constant command: the prediction follows it, the plain
@@ -222,6 +222,24 @@ def test_the_model_aided_filter_adds_no_lag_to_what_the_model_explains():
     smooth = np.array(rows)[200:]
     a = -math.expm1(-0.1 / 3.0)
     assert np.std(smooth[:, 0]) == pytest.approx(0.01 * math.sqrt(a / (2 - a)), rel=0.2)
+
+
+def test_a_model_error_biases_the_model_aided_filter_by_about_tau_times_its_acceleration():
+    # a plant with 30 % more surge damping than the model, held at 1.5 m/s by its command:
+    # the model predicts it slowing down, the samples say it does not, and the filter settles
+    # above them; a plain low-pass settles on them
+    from auv_sim.dynamics import hydro_forces
+
+    drag = hydro_forces(P, 1.5, 0.0, 0.0, 0.0)[0]
+    hold = (1.3 * drag, 0.0, -P.net_weight, 0.0)
+    aided, plain = VelocityFilter(3.0, P), VelocityFilter(3.0)
+    for k in range(3000):
+        u, w = aided(k * 100_000_000, (1.5, 0.0, 0.0, 0.0)), plain(k * 100_000_000,
+                                                                  (1.5, 0.0, 0.0, 0.0))
+        aided.commanded(hold)
+    assert w[0] == pytest.approx(1.5, abs=1e-12)
+    assert u[0] == pytest.approx(1.526, abs=5e-4)                   # the figure the docs give
+    assert u[0] - 1.5 == pytest.approx(3.0 * 0.3 * drag / P.m11, rel=0.2)   # ~ tau da
 
 
 def test_the_model_aided_filter_predicts_with_each_command_over_the_time_it_acted():

@@ -464,10 +464,9 @@ class FormationNode(Node):
             if yaw is not None:
                 self._last_yaw = yaw
             nu = self._nu.pop(k, None)
-            steer = pos
-            if self.handover.tau > 0.0:      # a step without a usable velocity holds the offset
-                steer = (self.handover(k * self._dt_ns, pos, self._last_yaw, nu)
-                         if nu is not None else self.handover.held(pos))
+            # a step without a usable velocity holds the offset (none with tau 0)
+            steer = (self.handover(k * self._dt_ns, pos, self._last_yaw, nu)
+                     if nu is not None else self.handover.held(pos))
             records = self._rx.pop(k, [])
             self._take(agent, k, records)
             if self._ranging:
