@@ -297,6 +297,16 @@ def test_controller_answers_every_step_of_bad_odometry_and_references(processes,
     odom(9)                                    # a valid reference again: tracked
     answered(9)
     assert thrust[9 * DT_NS] == pytest.approx(expected(refs[9]))
+    # odometry stamped between steps 9 and 10, twice: ignored, so the real odom(t_10) after
+    # it is a new step, not a replay (answering it would stall the simulator at t_10)
+    ref_pub.publish(reference_msg(10 * DT_NS, refs[10]))
+    for off_grid in (9 * DT_NS + DT_NS // 2, 9 * DT_NS + DT_NS // 4):
+        msg = odom_msg(off_grid, ETA[:3])
+        odom_pub.publish(msg)
+    assert not stand.until(lambda: any(t % DT_NS for t in thrust), 0.5)
+    odom(10)
+    answered(10)
+    assert thrust[10 * DT_NS] == pytest.approx(expected(refs[10]))
     assert controller.poll() is None
 
     log = processes.log('controller')
@@ -307,6 +317,9 @@ def test_controller_answers_every_step_of_bad_odometry_and_references(processes,
     assert len(lines(log, 'reference: no point with a transform')) == 1, log
     assert len(lines(log, 'reference valid again after 3 bad messages (non-finite '
                           'reference: 2, no point with a transform: 1)')) == 1, log
+    assert len(lines(log, 'odom: stamp off the step grid')) == 1, log
+    assert 'ignored (the step waits for the real one)' in lines(log, 'odom: stamp off')[0]
+    assert len(lines(log, 'odom valid again after 2 bad messages')) == 1, log
     assert 'using the reference of' not in log            # no per-step fallback lines
     assert 'Traceback' not in log
 

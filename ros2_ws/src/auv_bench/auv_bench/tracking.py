@@ -203,7 +203,8 @@ def start_vehicle(sup: Supervisor, ns: str, initial, plant=NOMINAL) -> None:
         '-p', f'current_mean:={list(c["mean"])}', '-p', f'current_sigma:={list(c["sigma"])}',
         '-p', f'current_time_constant:={c["time_constant"]}', '-p', f'seed:={SEED}',
         '-p', f'plant:={[float(f) for f in plant]}'])
-    sup.start('auv-controller', 'auv-controller', ['--ros-args', '-r', f'__ns:={ns}'])
+    sup.start('auv-controller', 'auv-controller', ['--ros-args', '-r', f'__ns:={ns}',
+                                                   '-p', f'dt:={DT}'])
 
 
 def dds_run(domain: int, ref, initial, logdir: Path, *, timeout: float = 120.0,

@@ -308,7 +308,7 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
             'thrust_fault_at': thrust[0].at if thrust else -1.0,
             'thrust_fault_scale': thrust[0].scale if thrust else 1.0,
             'lost_at': lost_at[k]}
-        params[f'{ns}/controller'] = {'lost_at': lost_at[k], **CONTROLLER_PATIENCE}
+        params[f'{ns}/controller'] = {'dt': dt, 'lost_at': lost_at[k], **CONTROLLER_PATIENCE}
         params[f'{ns}/formation'] = {
             **fleet, **schedule, **consensus_gains(m),
             'safety_distance': m.scenario.safety_distance, 'lost_at': lost_at[k],

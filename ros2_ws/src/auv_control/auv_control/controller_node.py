@@ -13,6 +13,7 @@ the odometry's position with each correction of the filter handed over in ``hand
 
 Bad input (logged once per reason until valid input returns, :mod:`auv_common.badinput`):
 non-finite odometry is answered with zero thrust for its step (there is no state to control);
+odometry stamped off the ``dt`` grid is ignored (the step waits for the real one);
 a reference without a point or not finite is the step's reference gone bad: the step falls
 back at once, as for a missing one, without waiting for the grace.
 """
@@ -45,7 +46,7 @@ from auv_common.params import (
     vector,
 )
 from auv_common.reference import Reference
-from auv_common.stamps import NS_PER_S, stamp_from_cdr
+from auv_common.stamps import NS_PER_S, stamp_from_cdr, step_ns
 from auv_control.smc import (
     AXES,
     GAIN_PARAMETERS,
@@ -58,6 +59,8 @@ from auv_sim.params import load_vehicle_params
 
 _GAINS = SmcGains()
 PARAMETERS = {
+    'dt': Param(0.1, 'lockstep step [s] (must equal the simulator\'s): odometry stamped off '
+                'its grid is ignored', positive),
     'params_file': Param('', "vehicle YAML of the model (empty: auv_sim's shipped file)"),
     'lam': Param(list(_GAINS.lam), 'SMC Lambda per axis [x, y, z, yaw] [1/s], > 0', vector(4)),
     'c': Param(list(_GAINS.c), 'SMC reaching rate c per axis [1/s], > 0', vector(4)),
@@ -95,6 +98,7 @@ class ControllerNode(Node):
         # subscription, which every use_sim_time node would add on every step
         super().__init__('controller', **kwargs)
         v = declare_parameters(self, PARAMETERS)
+        self.dt_ns = step_ns(v['dt'])
         self.grace = v['reference_grace']
         self.start_grace = v['start_grace']
         self.timeout_ns = int(round(v['reference_timeout'] * NS_PER_S))
@@ -176,6 +180,12 @@ class ControllerNode(Node):
             return
         if t_ns <= self._last_odom_ns or self.done.done():
             return                                          # duplicate (transient-local replay)
+        if t_ns % self.dt_ns:
+            # answered, it would stand for a step: the real odom(t_k) after it would then look
+            # like a replay, and the simulator would wait for thrust(t_k) forever
+            self.bad.bad('odom', 'stamp off the step grid', 'ignored (the step waits for the '
+                         'real one)', f't={t_ns} ns, steps of {self.dt_ns} ns')
+            return
         if self.lost_ns is not None and t_ns >= self.lost_ns:
             self.get_logger().info(f'lost as planned at t={t_ns / 1e9:.1f} s')
             self.done.set_result(0)
