@@ -154,6 +154,10 @@ def test_sim_zeroes_nan_thrust_saturates_and_ignores_a_clock_going_back(processe
     assert not stand.until(lambda: 11 * DT_NS in odom, 0.5)    # and never twice
     step(10, push)                             # /clock = t_10: valid again
     check(10, push)
+    clock.publish(b'\x00\x01\x00\x00\x07')   # bytes too short for a tick: ignored
+    stand.until(lambda: False, 0.3)
+    step(11, push)                             # /clock = t_11: stepped as ever
+    check(11, push)
     assert sim.poll() is None
 
     log = processes.log('sim')
@@ -168,7 +172,9 @@ def test_sim_zeroes_nan_thrust_saturates_and_ignores_a_clock_going_back(processe
     assert len(lines(log, '/clock: went backwards')) == 1, log
     # the /clock reader keeps only the newest tick, so a burst may reach it shortened
     back = lines(log, '/clock valid again after')
-    assert len(back) == 1 and any(f'after {n} bad' in back[0] for n in (1, 2, 3)), log
+    assert len(back) == 2 and any(f'after {n} bad' in back[0] for n in (1, 2, 3)), log
+    assert len(lines(log, '/clock: unreadable clock')) == 1, log
+    assert back[1].endswith('after 1 bad message (unreadable clock: 1)'), log
     assert 'Traceback' not in log
 
 
@@ -351,6 +357,8 @@ def test_clock_takes_a_nan_odometry_as_delivered_never_as_arrived(processes, sta
     assert clock.poll() is None
     odom.publish(odom_msg(5 * DT_NS, (0.0, 0.0, 5.0)))
     assert stand.until(lambda: 5 * DT_NS in ticks, 5.0)
+    odom.publish(b'\x00\x01\x00\x00\x07\x07')   # no stamp in it: ignored, no tick
+    assert not stand.until(lambda: 6 * DT_NS in ticks or ends, 0.5)
     odom.publish(odom_msg(6 * DT_NS, goal))    # at the goal: the run ends, arrived
     assert stand.until(lambda: ends, 5.0)
     assert ends[-1].status[0].message == 'arrived'
@@ -362,6 +370,7 @@ def test_clock_takes_a_nan_odometry_as_delivered_never_as_arrived(processes, sta
     again = '/v1/ground_truth/odom valid again after 3 bad messages'
     assert len(lines(log, f'{again} (non-finite')) == 1, log
     assert len(lines(log, f'{again} (stamp off')) == 1, log
+    assert len(lines(log, '/v1/ground_truth/odom: unreadable odometry')) == 1, log
     assert 'Traceback' not in log
 
 

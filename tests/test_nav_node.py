@@ -129,6 +129,9 @@ def test_nav_node_steps_on_its_sensors_and_fuses_a_late_fix(processes, ros_conte
         if k == 5:       # off the grid, absurd: ignored, the step waits for the real one
             pubs['imu'].publish(imu(k * DT_NS + DT_NS // 2, accel_x=100.0))
             assert not answered(k, 1.0), 'stepped on an off-grid stamp'
+        if k == 6:       # bytes that hold no stamp: ignored, the step waits for the real one
+            pubs['imu'].publish(b'\x00\x01\x00\x00\x07')
+            assert not answered(k, 1.0), 'stepped on an unreadable IMU'
         if k == 8:       # a non-finite DVL: ignored for its step, the step still answered
             pubs['dvl'].publish(dvl(k * DT_NS, u=math.nan))
             sensors(k, skip=('dvl',))
@@ -168,6 +171,8 @@ def test_nav_node_steps_on_its_sensors_and_fuses_a_late_fix(processes, ros_conte
     # an off-grid absurd IMU never reached the filter; the NaN DVL was logged once
     assert len(lines(log(), 'imu: stamp off its schedule')) == 1
     assert len(lines(log(), 'dvl: non-finite value')) == 1
+    assert len(lines(log(), 'imu: unreadable message')) == 1, log()
+    assert 'the step waits for its real one' in lines(log(), 'imu: unreadable message')[0]
     assert 'imu valid again after 1 bad message' in log()
     assert 'dvl valid again after 1 bad message' in log()
     stand.node.destroy_node()

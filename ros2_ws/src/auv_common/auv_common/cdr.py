@@ -20,6 +20,7 @@ import numpy as np
 
 from auv_common.geometry import yaw_from_quaternion
 from auv_common.navreadings import DvlReading, ImuReading
+from auv_common.stamps import CdrError as CdrError  # the readers raise it, as the stamp's does
 
 _HEADER = 4
 _U32 = {True: struct.Struct('<I'), False: struct.Struct('>I')}
@@ -27,10 +28,6 @@ _TIME = {True: struct.Struct('<iI'), False: struct.Struct('>iI')}
 _D3 = {True: struct.Struct('<3d'), False: struct.Struct('>3d')}
 _D7 = {True: struct.Struct('<7d'), False: struct.Struct('>7d')}
 _D21 = {True: struct.Struct('<21d'), False: struct.Struct('>21d')}
-
-
-class CdrError(ValueError):
-    """The bytes are not the message the reader expected (too short, a length past the end)."""
 
 
 class _Reader:

@@ -29,12 +29,24 @@ def split_ns(t_ns: int) -> tuple[int, int]:
     return sec, nsec
 
 
+class CdrError(ValueError):
+    """The bytes are not the message the reader expected (too short, a length past the end);
+    :mod:`auv_common.cdr`'s readers raise it too."""
+
+
 def stamp_from_cdr(data: bytes) -> int:
     """The header stamp [ns] of a serialized message whose first field is a Time.
 
     CDR is a 4-byte encapsulation header (byte 1: 1 = little endian) then int32 sec and uint32
     nanosec; rosgraph_msgs/Clock and every message that starts with a std_msgs/Header share the
     layout, so a node that only needs the stamp skips deserialising the whole message.
+
+    Raises
+    ------
+    CdrError
+        On fewer than the 12 bytes that hold the stamp.
     """
+    if len(data) < 12:
+        raise CdrError(f'{len(data)} bytes: too short to hold a stamp (12)')
     sec, nsec = (_STAMP_LE if data[1] == 1 else _STAMP_BE).unpack_from(data, 4)
     return sec * NS_PER_S + nsec

@@ -38,7 +38,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import Imu, PointCloud2, PointField, Range
 
-from auv_common import cdr, convert, handoff, qos
+from auv_common import cdr, convert, handoff, qos, unreadable
 from auv_common.badinput import BadInput
 from auv_common.errors import InputError
 from auv_common.frames import WORLD_FRAME, body_frame
@@ -155,12 +155,11 @@ class NavNode(Node):
         if self.done.done():
             return
         if source in _RAW:
-            try:
-                t = stamp_from_cdr(msg)
-            except cdr.CdrError as exc:
-                self.bad.bad(source, 'unreadable', 'ignored (the step waits for the real one)',
-                             str(exc))
+            stamped = unreadable.read(self.bad, source, stamp_from_cdr, msg, 'message',
+                                      'real one')
+            if stamped is None:
                 return
+            t = stamped
         else:
             t = convert.ns_of(msg.header.stamp)
         step, off = divmod(t, self.dt_ns)

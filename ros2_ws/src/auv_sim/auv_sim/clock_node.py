@@ -42,7 +42,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from auv_common import cdr, convert, qos
+from auv_common import cdr, convert, qos, unreadable
 from auv_common.badinput import BadInput
 from auv_common.checks import all_of, name_list, natural, non_negative, one_of, positive, strings
 from auv_common.errors import ParameterError
@@ -211,9 +211,12 @@ class ClockNode(Node):
         self._try_advance()
 
     def _on_odom(self, i: int, data: bytes) -> None:
-        stamp = stamp_from_cdr(data)
-        step = stamp // self.dt_ns
         source = f'/{self.names[i]}/{self.odometry}'
+        stamp = unreadable.read(self.bad, source, stamp_from_cdr, data, 'odometry',
+                                'odometry on the grid')
+        if stamp is None:
+            return
+        step = stamp // self.dt_ns
         if stamp != step * self.dt_ns:
             self.bad.bad(source, 'stamp off the step grid', 'ignored (the step waits for '
                          'odometry on the grid)', f'{stamp} ns, dt {self.dt_ns} ns')

@@ -346,7 +346,10 @@ class SimNode(Node):
                 self.vehicle.navigation.usbl.max_range))
 
     def _on_clock(self, data: bytes) -> None:
-        stamp = stamp_from_cdr(data)  # rosgraph_msgs/Clock: a bare Time
+        stamp = unreadable.read(self.bad, '/clock', stamp_from_cdr, data, 'clock',
+                                'next tick')          # rosgraph_msgs/Clock: a bare Time
+        if stamp is None:
+            return
         if stamp < self._clock_ns:
             self.bad.bad('/clock', 'went backwards', 'ignored, the newest time kept (the '
                          'simulator never steps back or twice)',

@@ -70,7 +70,7 @@ from auv_common.frames import BELIEF_TOPIC, TRUTH_TOPIC, WORLD_FRAME
 from auv_common.node import run
 from auv_common.params import Param, declare_parameters
 from auv_common.sonarspec import SonarSpec
-from auv_common.stamps import NS_PER_S, seconds_to_ns, stamp_from_cdr
+from auv_common.stamps import NS_PER_S, CdrError, seconds_to_ns, stamp_from_cdr
 from auv_common.world import World, world_from_parameters, world_parameters
 from auv_sim.params import load_vehicle_params
 from auv_sim.sonar import sonar_frame
@@ -288,8 +288,10 @@ class SceneNode(Node):
         self.publish_scene(self.stamp_ns)
 
     def on_odom(self, k: int, data: bytes) -> None:
-        """Vehicle ``k``'s odometry, serialized."""
-        t_ns = stamp_from_cdr(data)
+        """Vehicle ``k``'s odometry, serialized (bytes without a stamp: nothing to draw)."""
+        t_ns = _stamp(data)
+        if t_ns is None:
+            return
         self.odom[k].add(t_ns, data)
         if t_ns >= self.next_ns:
             self.next_ns = (t_ns // self.period_ns + 1) * self.period_ns
@@ -297,13 +299,16 @@ class SceneNode(Node):
 
     def on_reference(self, k: int, data: bytes) -> None:
         """Vehicle ``k``'s reference, serialized."""
-        self.refs[k].add(stamp_from_cdr(data), data)
+        t_ns = _stamp(data)
+        if t_ns is not None:
+            self.refs[k].add(t_ns, data)
 
     def on_belief(self, k: int, data: bytes) -> None:
         """Vehicle ``k``'s believed odometry (``/<ns>/odom``), serialized; ignored without
         navigation (it is then the truth's bytes again)."""
-        if self.cfg.navigation:
-            self.beliefs[k].add(stamp_from_cdr(data), data)
+        t_ns = _stamp(data) if self.cfg.navigation else None
+        if t_ns is not None:
+            self.beliefs[k].add(t_ns, data)
 
     def belief(self, k: int, t_ns: int) -> scene.Belief | None:
         """Vehicle ``k``'s belief at ``t_ns`` [ns], or its newest before (the filter's odom
@@ -397,6 +402,14 @@ class SceneNode(Node):
         self.get_logger().info(f'{self.published} scenes published, the last at '
                                f'{self.stamp_ns / NS_PER_S:.1f} s')
         super().destroy_node()
+
+
+def _stamp(data: bytes) -> int | None:
+    """The stamp of a serialized message, or None for bytes too short to hold one."""
+    try:
+        return stamp_from_cdr(data)
+    except CdrError:
+        return None
 
 
 def main(args=None) -> int:
