@@ -52,7 +52,10 @@ class _Reader:
 
     def time_ns(self) -> int:
         self.align(4)
-        sec, nsec = _TIME[self.le].unpack_from(self.data, self.at)
+        try:
+            sec, nsec = _TIME[self.le].unpack_from(self.data, self.at)
+        except struct.error:
+            raise CdrError('the message ends inside a time') from None
         self.at += 8
         return sec * 1_000_000_000 + nsec
 

@@ -1,5 +1,6 @@
 """The CDR field readers against rclpy's own serializer, on messages of every shape."""
 
+import contextlib
 import math
 
 import numpy as np
@@ -385,3 +386,51 @@ def test_marker_array_bytes_are_what_rclpy_serialises_the_markers_to():
             m.color.r, m.color.g, m.color.b, m.color.a = p.rgba
             msg.markers.append(m)
         assert same_message(cdr.marker_array_bytes(t_ns, 'map_ned', plain), msg)
+
+
+def test_every_reader_raises_only_cdr_error_on_cut_or_corrupted_bytes():
+    """A node answers CdrError as bad input; any other exception from a reader would kill it.
+    Each reader gets every truncation of a valid message of its type and 400 corruptions (a
+    byte, or four bytes, overwritten past the encapsulation header)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import (
+        PoseWithCovarianceStamped,
+        TwistWithCovarianceStamped,
+        WrenchStamped,
+    )
+    from sensor_msgs.msg import Imu
+
+    from auv_common.convert import diagnostics_msg
+    from auv_common.stamps import stamp_from_cdr
+
+    serialize = rclpy_serialization.serialize_message
+    odom, _ = odometry(np.random.default_rng(1), 'map_ned', 'auv0/base_link_frd')
+    diag = diagnostics_msg(5, [('end', 0, 'arrived', {'step': 3}), ('b', 1, '', {})])
+    assert isinstance(diag, DiagnosticArray)
+    cases = [
+        (serialize(odom), (cdr.odometry_pose, cdr.odometry_belief, cdr.odometry_estimate,
+                           cdr.odometry_state, cdr.odometry_frames_pose, stamp_from_cdr)),
+        (serialize(WrenchStamped()), (cdr.wrench,)),
+        (serialize(Imu()), (cdr.imu_reading,)),
+        (serialize(TwistWithCovarianceStamped()), (cdr.dvl_reading,)),
+        (serialize(PoseWithCovarianceStamped()), (cdr.pose_reading,)),
+        (cdr.cloud_bytes(100, 'auv0/sonar', np.ones((3, 5), np.float32),
+                         ('x', 'y', 'z', 'radius', 'quality')), (cdr.cloud,)),
+        (serialize(diag), (cdr.diagnostics,)),
+        (cdr.ReferenceWriter('map_ned', 'auv0')(100, (1.0, 2.0, 3.0, 0.1), (0.5, 0, 0, 0),
+                                                (0, 0, 0, 0), 7), (cdr.reference_full,
+                                                                   cdr.reference_point)),
+    ]
+    rng = np.random.default_rng(0)
+    for data, readers in cases:
+        variants = [data[:n] for n in range(len(data))]
+        for width in (1, 4):
+            for _ in range(200):
+                b = bytearray(data)
+                at = int(rng.integers(4, len(b) - width + 1))
+                b[at:at + width] = rng.integers(0, 256, width).astype(np.uint8).tobytes()
+                variants.append(bytes(b))
+        for read in readers:
+            for v in variants:
+                with contextlib.suppress(cdr.CdrError):
+                    read(v)
