@@ -25,7 +25,7 @@ def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
     out = capsys.readouterr()
     r = json.loads((tmp_path / 'results.json').read_text())
     assert code == (0 if all(t['ok'] for t in r['targets']) else 1)
-    assert not r['interrupted'] and r['planned_runs'] == 7 and r['until'] == 40.0
+    assert not r['interrupted'] and r['planned_runs'] == 8 and r['until'] == 40.0
     rows = {row['config']: row for row in r['rows']}
     assert list(rows) == list(navigation.CONFIGS)
     for row in rows.values():
@@ -56,6 +56,10 @@ def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
     # the thrust far more than the smoothed reading of the same estimate
     assert (min(v['thrust_step_rms_n'] for v in rows['paper-law']['vehicles'])
             > 3 * max(v['thrust_step_rms_n'] for v in rows['usbl+ranging']['vehicles']))
+    # the same 3 s low-pass without the model's prediction lags the velocity and the loop
+    # rings: the prediction is what keeps the thrust step down (about twice, here)
+    assert (min(v['thrust_step_rms_n'] for v in rows['plain-filter']['vehicles'])
+            > 1.5 * max(v['thrust_step_rms_n'] for v in rows['usbl+ranging']['vehicles']))
     assert [c['config'] for c in r['cells']] == list(navigation.CONFIGS)
     assert {t['name'].split(':')[0] for t in r['targets']} == {
         f'{MISSION} usbl+ranging dropout 0.3', f'{MISSION} dead-reckoning dropout 0.3',
@@ -68,7 +72,7 @@ def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
         cells['usbl+ranging']['thrust_step_rms_n']['median']
         / cells['dead-reckoning']['thrust_step_rms_n']['median'])
     assert (tmp_path / 'navigation_error.png').read_bytes()[:4] == b'\x89PNG'
-    assert '[bench navigation] 7/7 ' in out.err
+    assert '[bench navigation] 8/8 ' in out.err
     assert f'| {MISSION} | usbl | 0.3 |' in out.out
 
 
@@ -83,10 +87,10 @@ def test_an_interrupt_keeps_the_runs_flown(tmp_path):
     report, status = navigation.run([MISSION], [0.0], 1, 5.0, tmp_path, log=stop)
     assert status == 130
     kept = json.loads((tmp_path / 'results.json').read_text())
-    assert kept['interrupted'] and kept['planned_runs'] == 7
+    assert kept['interrupted'] and kept['planned_runs'] == 8
     assert [row['config'] for row in kept['rows']] == ['truth'] == [
         row['config'] for row in report['rows']]
-    assert said[-1] == 'interrupted: 1/7 runs kept'
+    assert said[-1] == 'interrupted: 1/8 runs kept'
 
 
 def test_configure_sets_the_navigation_and_the_dropout():

@@ -15,6 +15,9 @@ graph runs) under one navigation configuration at one acoustic dropout and one s
 - ``paper-law``: ``usbl+ranging`` with the controller reading the estimate as it reads the
   truth (``velocity_filter: 0``, ``boundary_layer`` the paper-tuned 0.02 m/s): the control
   that shows what the controller's smoothing of an estimate does to the thrust step;
+- ``plain-filter``: ``usbl+ranging`` with the controller's velocity filter a plain low-pass
+  of the same 3 s (``velocity_model: false``: no prediction with the vehicle model): the
+  control that shows what the prediction does to the thrust step;
 - ``at-once``: ``usbl+ranging`` with ``handover: 0``, the controller and the consensus
   steering by the estimate as it is, each correction the step it is made: the control that
   shows what handing the corrections over (:mod:`auv_common.handover`, 20 s by default) does to
@@ -73,7 +76,9 @@ SUITE = 'navigation'
 DEFAULT_MISSIONS = ('paper-rich-same-source-ins', 'paper-rich-different-sources-ins')
 #: The configurations, in the order they fly and print.
 CONFIGS = ('truth', 'dead-reckoning', 'usbl', 'followers-ranging', 'usbl+ranging', 'paper-law',
-           'at-once')
+           'plain-filter', 'at-once')
+#: Controller parameters a configuration sets beside its mission (every vehicle's).
+CONTROLLER = {'plain-filter': {'velocity_model': False}}
 DEFAULT_DROPOUTS = (0.0, 0.3)
 #: Distance between two samples of the error profile [m].
 PROFILE_STEP_M = 10.0
@@ -123,7 +128,7 @@ def configure(mission, config: str, dropout: float):
         nav = replace(nav, model=NavModel.INS_DVL, fixes=())
     elif config == 'usbl':
         nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl',))
-    elif config == 'usbl+ranging':
+    elif config in ('usbl+ranging', 'plain-filter'):      # plain-filter: CONTROLLER too
         nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl', 'ranging'))
     elif config == 'paper-law':
         nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl', 'ranging'), velocity_filter=0.0,
@@ -308,7 +313,7 @@ def fly_one(spec: RunSpec, until: float | None) -> dict[str, Any]:
     mission = configure(load_mission(find_mission(spec.mission)), spec.config, spec.dropout)
     opts = GraphOptions(seed=spec.seed, until=until)
     cpu0 = time.process_time()
-    run = fly(mission, opts)
+    run = fly(mission, opts, controller=CONTROLLER.get(spec.config))
     cpu_s = time.process_time() - cpu0
     ref = reference_positions(mission, run, opts)
     row = measure(mission, run, cpu_s=cpu_s, ref=ref, goal_tolerance=opts.goal_tolerance)

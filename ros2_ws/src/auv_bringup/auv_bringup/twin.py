@@ -126,7 +126,9 @@ class _Vehicle:
         self.setup = None if nav is None else nav_config.from_parameters(nav)
         gains = SmcGains(**{k: ctl[k] for k in GAIN_PARAMETERS if k in ctl})
         self.law = SlidingModeController(load_vehicle_params(), gains)
-        self.velocity = VelocityFilter(ctl.get('velocity_filter', 0.0), self.law.params)
+        self.velocity = VelocityFilter(ctl.get('velocity_filter', 0.0),
+                                       self.law.params if ctl.get('velocity_model', True)
+                                       else None)
         self.nav = None if self.setup is None else Navigator(self.setup.config)
         # the controller and the consensus steer by the estimate's position with each
         # correction handed over (auv_common.handover), both the same way
@@ -257,10 +259,11 @@ class _Onboard:
                                 replanner=self.replanner, navigation=navigation)[0]
 
 
-def fly(mission: Mission, opts: GraphOptions, *, consensus: dict[str, Any] | None = None
-        ) -> TwinRun:
+def fly(mission: Mission, opts: GraphOptions, *, consensus: dict[str, Any] | None = None,
+        controller: dict[str, Any] | None = None) -> TwinRun:
     """Fly ``mission`` in-process with the launcher's parameters for ``opts``;
-    ``consensus`` overrides formation parameters (e.g. ``{'beta': 0.5}``) for tuning."""
+    ``consensus`` overrides formation parameters (e.g. ``{'beta': 0.5}``) for tuning, and
+    ``controller`` every controller's (e.g. ``{'velocity_model': False}``) for a control."""
     params = node_parameters(mission, Path('mission.yaml'), opts)
     names, dt = mission.names, mission.timing.dt
     rng = np.random.default_rng(opts.seed)
@@ -289,7 +292,7 @@ def fly(mission: Mission, opts: GraphOptions, *, consensus: dict[str, Any] | Non
     channel = Channel(ccfg, np.random.default_rng(opts.seed),
                       np.array(params['/comms']['initial_positions']).reshape(-1, 3))
     vehicles = [_Vehicle(params[f'/{n}/sim'], params.get(f'/{n}/nav'),
-                         params[f'/{n}/controller']) for n in names]
+                         {**params[f'/{n}/controller'], **(controller or {})}) for n in names]
     clock = params['/clock']
     goals = np.array(clock['goals']).reshape(-1, 3)
     end_step = round(clock['max_time'] / dt)

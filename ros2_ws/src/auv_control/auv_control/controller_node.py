@@ -72,6 +72,9 @@ PARAMETERS = {
     'velocity_filter': Param(0.0, "time constant of the model-aided low-pass of the odometry's "
                              'velocity before the law reads it [s], >= 0 (0: as received; '
                              'the launcher sets it on a navigation estimate)', non_negative),
+    'velocity_model': Param(True, 'predict the filtered velocity with the vehicle model and the '
+                            'commands sent (false: a plain low-pass, the control for what '
+                            'the prediction does)'),
     'handover': Param(0.0, 'time constant over which a correction of the odometry\'s position '
                       'reaches the position the law steers by [s], >= 0 (0: at once; the '
                       'launcher sets it on a navigation estimate)', non_negative),
@@ -105,7 +108,8 @@ class ControllerNode(Node):
         self.gains = SmcGains(**{k: v[k] for k in GAIN_PARAMETERS})
         self.params = load_vehicle_params(v['params_file'] or None)
         self.law = SlidingModeController(self.params, self.gains)
-        self.velocity = VelocityFilter(v['velocity_filter'], self.params)
+        self.velocity = VelocityFilter(v['velocity_filter'],
+                                       self.params if v['velocity_model'] else None)
         self.handover = Handover(v['handover'])
         self.lost_ns = (int(round(v['lost_at'] * NS_PER_S)) if v['lost_at'] >= 0 else None)
         self.done = Future()
