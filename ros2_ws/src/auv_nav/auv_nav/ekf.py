@@ -414,15 +414,18 @@ class Navigator:
         that line (g^T Sigma_b g), adds to the range variance (the beacon is considered, not
         estimated). Overconfidence from reusing correlated information (a neighbour's position
         estimate already holds what this vehicle told it) is avoided by covariance
-        intersection: a Kalman update with P / w and R / (1 - w), consistent whatever the
-        unknown cross-correlation, w the weight of :data:`CI_WEIGHTS` that minimises the trace
-        of the whole posterior covariance (a weight chosen on the position alone inflated every
-        state the range does not see, velocity, heading and current, at each update, and made
-        the filter diverge on ranges from several directions); no update when no weight beats
-        the prior. A range whose innovation lies beyond :data:`RANGE_GATE` standard deviations
-        is left out and counted (``ranges_gated``). ``independent=True`` (a surveyed beacon
-        sharing nothing with this vehicle) makes it the plain EKF update. The range is stored
-        with the step, so a late USBL fix that rewinds past it fuses it again.
+        intersection on the position, where the two estimates share information: a Kalman
+        update with R / (1 - w) and the prior with its position block inflated by 1/w (its
+        cross terms by 1/sqrt(w), so every correlation stays), w the weight of
+        :data:`CI_WEIGHTS` that minimises the trace of the whole posterior covariance; no
+        update when no weight beats the prior. Inflating the whole prior (P / w) grew, range
+        after range, the states no range sees: a follower on ranges alone split its heading
+        between psi and the AHRS bias until it believed itself 30-53 deg off its true
+        heading, and left its formation by 56 m. A range whose innovation lies beyond
+        :data:`RANGE_GATE` standard deviations is left out and counted (``ranges_gated``).
+        ``independent=True`` (a surveyed beacon sharing nothing with this vehicle) makes it
+        the plain EKF update. The range is stored with the step, so a late USBL fix that
+        rewinds past it fuses it again.
 
         Parameters
         ----------
@@ -649,21 +652,33 @@ class Navigator:
             self.ranges_gated += 1                   # an outlier, or a linearisation gone
             return                                   # wrong: left out, counted
         if independent:
-            w = 1.0
-        else:
-            # covariance intersection: the posterior P / w - (P h)(P h)^T / (w^2 S_w), S_w =
-            # s / w + R / (1 - w); w minimises its whole trace, so the inflation of every
-            # state the range does not see is paid for, not only the position's gain
-            ws = CI_WEIGHTS
-            total, pp = float(np.trace(self.P)), float(ph @ ph)
-            trace = total / ws - pp / ws ** 2 / (s / ws + Rr / (1.0 - ws))
-            best = int(np.argmin(trace))
-            if trace[best] >= total:
-                return
-            w = float(ws[best])
-        S = s / w + (Rr / (1.0 - w) if w < 1.0 else Rr)
+            self._kalman(self.P, ph, s + Rr, innovation)
+            return
+        # covariance intersection on the position, where this vehicle's estimate and the
+        # beacon's share what they told each other: the prior D P D, D = diag(1/sqrt(w) on
+        # x, y, z, 1 elsewhere), keeps every correlation and inflates the position by 1/w, the
+        # cross terms by 1/sqrt(w). Then P_w h = (ph_pos / w, ph_rest / sqrt(w)), h' P_w h
+        # = s / w, and w minimises the trace of the posterior P_w - (P_w h)(P_w h)' / S_w,
+        # S_w = s / w + R / (1 - w). Inflating the whole state instead (P / w) grows, range
+        # after range, what no range sees: the heading's split between psi and the AHRS
+        # bias, which drifted 53 deg off on a follower ranging alone.
+        ws = CI_WEIGHTS
+        pos, rest = float(np.trace(self.P[:3, :3])), float(np.trace(self.P[3:, 3:]))
+        pp_pos, pp_rest = float(ph[:3] @ ph[:3]), float(ph[3:] @ ph[3:])
+        trace = (pos / ws + rest - (pp_pos / ws ** 2 + pp_rest / ws)
+                 / (s / ws + Rr / (1.0 - ws)))
+        best = int(np.argmin(trace))
+        if trace[best] >= pos + rest:
+            return
+        w = float(ws[best])
+        scale = np.ones(N_STATE)
+        scale[:3] = 1.0 / math.sqrt(w)
+        self._kalman(self.P * np.outer(scale, scale), ph * scale / math.sqrt(w),
+                     s / w + Rr / (1.0 - w), innovation)
+
+    def _kalman(self, prior: np.ndarray, ph: np.ndarray, S: float, innovation: float) -> None:
+        """The update x += ph innovation / S, P = prior - ph ph' / S (ph = prior h')."""
         if S <= 0.0:
             return
-        phw = ph / w
-        self.x += phw * (innovation / S)
-        self.P = self.P / w - np.outer(phw, phw / S)
+        self.x += ph * (innovation / S)
+        self.P = prior - np.outer(ph, ph / S)

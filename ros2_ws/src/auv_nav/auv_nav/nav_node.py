@@ -154,14 +154,10 @@ class NavNode(Node):
     def _on(self, source: str, msg) -> None:
         if self.done.done():
             return
-        if source in _RAW:
-            stamped = unreadable.read(self.bad, source, stamp_from_cdr, msg, 'message',
-                                      'real one')
-            if stamped is None:
-                return
-            t = stamped
-        else:
-            t = convert.ns_of(msg.header.stamp)
+        t = (unreadable.read(self.bad, source, stamp_from_cdr, msg, 'message', 'real one')
+             if source in _RAW else convert.ns_of(msg.header.stamp))
+        if t is None:
+            return
         step, off = divmod(t, self.dt_ns)
         if off or t < 0 or not self.schedule.is_sample(source, step):
             self.bad.bad(source, 'stamp off its schedule', 'ignored (the step waits for the '

@@ -226,6 +226,32 @@ def test_covariance_intersection_is_more_cautious_than_the_plain_update():
     assert np.trace(ci.pose_cov[:3, :3]) < 3.0 ** 2 * 2 + 0.1 ** 2
 
 
+def test_ranges_to_uncertain_beacons_never_inflate_what_no_range_sees(track):
+    """Covariance intersection inflates the position it shares with the beacons, not the
+    heading's split between psi and the AHRS bias: ranges every second to two neighbours
+    abreast, on water-track for 300 s, leave that split within its prior and the heading
+    within a degree (inflating the whole state, the split grew range after range to 11 deg
+    and the believed heading went 10-13 deg off; a follower on ranges alone went 53 deg)."""
+    eta, nu = track
+    n, bias = len(eta) - 1, math.radians(1.0)
+    readings = make_readings(eta[:n], nu[:n], heading=math.radians(0.5), dvl=0.01, water=0.01,
+                             depth=0.01, heading_bias=bias, lock=np.zeros(n))
+    nav = Navigator(NavigatorConfig(dt=DT, initial_pose=tuple(eta[0]), heading_bias_sigma=bias))
+    rng = np.random.default_rng(3)
+    split, heading = [], []
+    for k, r in enumerate(readings):
+        nav.step(k, r)
+        if k % 10 == 0:
+            for side in (-40.0, 40.0):           # the neighbours' own estimates, 2 m off
+                beacon = eta[k, :3] + np.array([0.0, side, 0.0]) + rng.normal(0.0, 2.0, 3)
+                rho = float(np.linalg.norm(eta[k, :3] - beacon))
+                nav.fuse_range(beacon, np.eye(3) * 4.0, rho + rng.normal(0.0, 0.5), 0.5)
+        split.append(math.sqrt(nav.P[BPSI, BPSI]))
+        heading.append(abs(wrap_angle(nav.estimate().yaw - eta[k, 3])))
+    assert max(split) <= bias * (1 + 1e-9)
+    assert max(heading) < math.radians(1.5)
+
+
 def test_a_silent_sensor_is_stale_after_the_timeout(track):
     eta, nu = track
     readings = make_readings(eta, nu)[:40]
