@@ -435,7 +435,8 @@ def targets(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
             n, total = c.get('grows', (0, 0))
             out.append({'name': f'{m} dead-reckoning dropout {c["dropout"]:g}: error grows '
                                 'with distance, every vehicle of every run', 'ok': n == total,
-                        'value': n, 'worst_seed': total})
+                        'value': n, 'worst_seed': total,
+                        'said': f'{n} of {total} vehicle runs'})
     return out
 
 
@@ -555,8 +556,9 @@ def table(report: dict[str, Any]) -> str:
                          f'{g["max_difference"]:.2e}; {per}')
     lines.append('')
     for t in report['targets']:
-        lines.append(f'{"PASS" if t["ok"] else "FAIL"}  {t["name"]}: median '
-                     f'{_f(t["value"], ".3g")}, worst seed {_f(t["worst_seed"], ".3g")}')
+        said = t.get('said') or (f'median {_f(t["value"], ".3g")}, worst seed '
+                                 f'{_f(t["worst_seed"], ".3g")}')
+        lines.append(f'{"PASS" if t["ok"] else "FAIL"}  {t["name"]}: {said}')
     return '\n'.join(lines)
 
 
