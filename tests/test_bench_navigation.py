@@ -130,6 +130,12 @@ def test_the_drift_band_widens_by_the_unseen_current_out_of_bottom_lock():
     assert navigation.water_track_share(m, dive) == pytest.approx(6 / 11)  # z < 410: 6 of 11
     assert navigation.grows([0.0, 1.0, 2.0, 3.0, 4.0, 5.0]) and not navigation.grows([2.0] * 6)
     assert not navigation.grows([1.0, 2.0])             # too short to say
+    # the median of runs, one of which peaks and closes again, up to the shortest run
+    runs = [[0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 9.0], [0.0, 3.0, 6.0, 9.0, 1.0, 0.5],
+            [0.0, 1.0, 1.5, 2.0, 2.5, 3.0]]
+    assert navigation.median_profile(runs) == [0.0, 1.0, 2.0, 3.0, 2.5, 3.0]
+    assert navigation.grows(navigation.median_profile(runs)) and not navigation.grows(runs[1])
+    assert navigation.median_profile([]) == [] and not navigation.grows([])
 
 
 def twin_row() -> dict:
