@@ -118,6 +118,7 @@
     lost_at: -1.0
 /auv0/controller:
   ros__parameters:
+    dt: 0.1
     lost_at: -1.0
     reference_grace: 20.0
     start_grace: 240.0
@@ -172,6 +173,7 @@
     lost_at: -1.0
 /auv1/controller:
   ros__parameters:
+    dt: 0.1
     lost_at: -1.0
     reference_grace: 20.0
     start_grace: 240.0
@@ -226,6 +228,7 @@
     lost_at: -1.0
 /auv2/controller:
   ros__parameters:
+    dt: 0.1
     lost_at: -1.0
     reference_grace: 20.0
     start_grace: 240.0
