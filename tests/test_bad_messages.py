@@ -303,16 +303,17 @@ def test_controller_answers_every_step_of_bad_odometry_and_references(processes,
     odom(9)                                    # a valid reference again: tracked
     answered(9)
     assert thrust[9 * DT_NS] == pytest.approx(expected(refs[9]))
-    # odometry stamped between steps 9 and 10, twice: ignored, so the real odom(t_10) after
-    # it is a new step, not a replay (answering it would stall the simulator at t_10)
+    # odometry stamped off the grid, twice, the second after t_10: ignored, so the real
+    # odom(t_10) after them is a new step (taken for a step, the one after t_10 made the real
+    # odom(t_10) look like a replay, and thrust(t_10) never came: the simulator stalled)
     ref_pub.publish(reference_msg(10 * DT_NS, refs[10]))
-    for off_grid in (9 * DT_NS + DT_NS // 2, 9 * DT_NS + DT_NS // 4):
-        msg = odom_msg(off_grid, ETA[:3])
-        odom_pub.publish(msg)
+    for off_grid in (9 * DT_NS + DT_NS // 2, 10 * DT_NS + DT_NS // 2):
+        odom_pub.publish(odom_msg(off_grid, ETA[:3]))
     assert not stand.until(lambda: any(t % DT_NS for t in thrust), 0.5)
     odom(10)
     answered(10)
     assert thrust[10 * DT_NS] == pytest.approx(expected(refs[10]))
+    assert not any(t % DT_NS for t in thrust)           # no thrust for an off-grid stamp
     assert controller.poll() is None
 
     log = processes.log('controller')

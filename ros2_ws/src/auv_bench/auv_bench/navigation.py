@@ -226,7 +226,8 @@ def grows(profile: Sequence[float]) -> bool:
 
 def median_profile(profiles: Sequence[Sequence[float]]) -> list[float]:
     """The median over vehicle runs of their error profiles, up to the shortest one's length
-    (what the figure draws); empty without a profile."""
+    (so a run much shorter than the others, a vehicle lost early, shortens the comparison);
+    empty without a profile."""
     profiles = [p for p in profiles if len(p)]
     if not profiles:
         return []
@@ -449,7 +450,8 @@ def targets(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
             ok = bool(c.get('median_grows'))
             out.append({'name': f'{m} dead-reckoning dropout {c["dropout"]:g}: error grows '
                                 'with distance, median over vehicle runs', 'ok': ok,
-                        'value': n, 'worst_seed': total,
+                        'value': math.nan, 'worst_seed': math.nan,
+                        'runs_growing': n, 'runs': total,
                         'said': f'{"yes" if ok else "no"}, {n} of {total} vehicle runs '
                                 'on their own'})
     return out

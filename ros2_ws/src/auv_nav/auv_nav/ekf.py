@@ -413,8 +413,10 @@ class Navigator:
         along the line of sight g = (p - b) / |p - b|; the beacon's covariance, projected on
         that line (g^T Sigma_b g), adds to the range variance (the beacon is considered, not
         estimated). Overconfidence from reusing correlated information (a neighbour's position
-        estimate already holds what this vehicle told it) is avoided by covariance
-        intersection on the position, where the two estimates share information: a Kalman
+        estimate already holds what this vehicle told it) is guarded against by covariance
+        intersection on the position, on the assumption that the two estimates share
+        information through the positions alone (a heuristic: whole-state intersection is
+        the strict bound; ``auv-bench navigation`` measures the result consistent): a Kalman
         update with R / (1 - w) and the prior with its position block inflated by 1/w (its
         cross terms by 1/sqrt(w), so every correlation stays), w the weight of
         :data:`CI_WEIGHTS` that minimises the trace of the whole posterior covariance; no
