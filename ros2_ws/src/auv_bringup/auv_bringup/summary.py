@@ -62,8 +62,9 @@ class VehicleSummary:
     arrival_time_s: float
     # with a navigation filter: what the vehicle believed against the truth
     # (auv_viz.navmetrics: error_rms_m, error_max_m, final_error_m, distance_m,
-    # drift_percent, consistency) and its believed distance to its slot at the end; None
-    # while navigation is the truth
+    # drift_percent, consistency), its believed distance to its slot at the end and its
+    # heading error (heading_error_rms_deg, heading_error_max_deg); None while navigation is
+    # the truth
     navigation: dict | None = None
 
 
@@ -276,8 +277,11 @@ def summarise(mission: Mission, series: Series, *, seed: int, outcome: Outcome, 
             figures = navmetrics.figures(pos[k], believed[k], navmetrics.covariance_from_upper(
                 series.belief[k, :, 4:]))
             last = believed[k][np.all(np.isfinite(believed[k]), axis=1)]
+            heading_rms, heading_max = navmetrics.heading_errors(series.tracks[k, :, 3],
+                                                                 series.belief[k, :, 3])
             nav = {**asdict(figures), 'believed_final_error_m': (
-                float(np.linalg.norm(last[-1] - goals[k])) if len(last) else nan)}
+                float(np.linalg.norm(last[-1] - goals[k])) if len(last) else nan),
+                   'heading_error_rms_deg': heading_rms, 'heading_error_max_deg': heading_max}
         vehicles.append(VehicleSummary(
             name=n,
             path_length_planned_m=metrics.path_length(planned[0]) if planned else nan,
@@ -376,8 +380,9 @@ def format_summary(s: MissionSummary) -> str:
                          f'max {figure(n["error_max_m"], ".2f", " m")}, drift '
                          f'{figure(n["drift_percent"], ".2f", " %")} of '
                          f'{figure(n["distance_m"], ".0f", " m")}, consistency '
-                         f'{figure(100.0 * n["consistency"], ".0f", " %")}; believed final '
-                         f'error {figure(n["believed_final_error_m"], ".2f", " m")}')
+                         f'{figure(100.0 * n["consistency"], ".0f", " %")}, heading error '
+                         f'max {figure(n["heading_error_max_deg"], ".1f", " deg")}; believed '
+                         f'final error {figure(n["believed_final_error_m"], ".2f", " m")}')
     if s.formation_error_believed_rms_m is not None:
         lines.append(f'  formation error the vehicles believe: RMS '
                      f'{figure(s.formation_error_believed_rms_m, ".2f", " m")}')

@@ -89,6 +89,18 @@ def inside_3sigma(truth: np.ndarray, belief: np.ndarray, cov: np.ndarray) -> np.
     return out
 
 
+def heading_errors(true_yaw: np.ndarray, believed_yaw: np.ndarray) -> tuple[float, float]:
+    """RMS and largest |believed - true heading| [deg] over the steps known in both, each
+    difference wrapped to [-180, 180) deg; NaN, NaN without one. The position figures cannot
+    see a heading the filter has wrong while its fixes hold the position."""
+    d = np.asarray(believed_yaw, float) - np.asarray(true_yaw, float)
+    d = np.degrees(np.abs((d + np.pi) % (2.0 * np.pi) - np.pi))
+    d = d[np.isfinite(d)]
+    if not d.size:
+        return math.nan, math.nan
+    return float(np.sqrt(np.mean(d ** 2))), float(d.max())
+
+
 def figures(truth: np.ndarray, belief: np.ndarray, cov: np.ndarray) -> NavigationFigures:
     """A vehicle's :class:`NavigationFigures` from its (T, 3) true and believed positions
     and the (T, 3, 3) covariances of the belief (steps missing in either are left out)."""

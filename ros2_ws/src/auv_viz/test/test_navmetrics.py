@@ -47,3 +47,12 @@ def test_covariances_are_rebuilt_symmetric_from_their_upper_triangles():
     c = navmetrics.covariance_from_upper(np.array([[1.0, 2, 3, 4, 5, 6]]))
     assert c.shape == (1, 3, 3)
     assert np.array_equal(c[0], c[0].T) and c[0, 0, 2] == 3 and c[0, 1, 2] == 5
+
+
+def test_heading_errors_wrap_and_leave_out_missing_steps():
+    true = np.radians([179.0, -179.0, 10.0, 0.0])
+    believed = np.radians([-179.0, 179.0, 13.0, np.nan])   # 2, 2 and 3 deg off, one unknown
+    rms, worst = navmetrics.heading_errors(true, believed)
+    assert math.isclose(worst, 3.0, rel_tol=1e-9)
+    assert math.isclose(rms, math.sqrt((4.0 + 4.0 + 9.0) / 3.0), rel_tol=1e-9)
+    assert all(math.isnan(x) for x in navmetrics.heading_errors([np.nan], [0.0]))
