@@ -33,7 +33,7 @@ from auv_bringup.series import StepTable
 from auv_common import cdr, convert, qos
 from auv_common.frames import BELIEF_TOPIC, TRUTH_TOPIC
 from auv_common.lockstep import END_TOPIC, LOST_TOPIC, Lost
-from auv_common.stamps import CdrError, stamp_from_cdr
+from auv_common.stamps import stamp_or_none
 
 NAME = MONITOR_NAME
 
@@ -78,11 +78,8 @@ def _node_class():
                                              partial(self._on_belief, n), qos.DEEP, raw=True)
 
         def _on_clock(self, data: bytes) -> None:
-            try:
-                t = stamp_from_cdr(data)                 # rosgraph_msgs/Clock: a bare Time
-            except CdrError:
-                return
-            if t <= self.clock_ns:
+            t = stamp_or_none(data)                      # rosgraph_msgs/Clock: a bare Time
+            if t is None or t <= self.clock_ns:
                 return
             self.clock_ns = t
             now = (time.monotonic(), t)

@@ -76,8 +76,8 @@ for survey-class AUVs; each figure sits within what the datasheet class named qu
   layer of 0.02 m/s the switching gain turns that into a force command that changes by about
   200 N a step, where the truth's changes by 3. A low-pass of 3 s on the velocity the law
   reads, and a layer three times that 99th percentile on x, y and z (yaw keeps its own),
-  bring the step down 34-44-fold and leave navigation error, formation error and arrival as
-  they were (``paper-law`` against ``usbl+ranging``, docs/bench-navigation.md). The low-pass
+  bring the step down some fortyfold and leave navigation error, formation error and arrival
+  as they were (``paper-law`` against ``usbl+ranging``, docs/bench-navigation.md). The low-pass
   predicts each sample with the vehicle model and the command sent and smooths only the rest,
   so it adds no lag to the motion the model explains: converging onto a circle on the true
   velocity, a plain low-pass of 3 s steps the command 2.2 times as much as the law reading

@@ -50,3 +50,12 @@ def stamp_from_cdr(data: bytes) -> int:
         raise CdrError(f'{len(data)} bytes: too short to hold a stamp (12)')
     sec, nsec = (_STAMP_LE if data[1] == 1 else _STAMP_BE).unpack_from(data, 4)
     return sec * NS_PER_S + nsec
+
+
+def stamp_or_none(data: bytes) -> int | None:
+    """:func:`stamp_from_cdr`, or None for bytes too short to hold a stamp (a reader with no
+    bad-input log of its own, or one that reports the message's other faults first)."""
+    try:
+        return stamp_from_cdr(data)
+    except CdrError:
+        return None

@@ -3,7 +3,7 @@
 import pytest
 
 from auv_common import cdr
-from auv_common.stamps import CdrError, stamp_from_cdr
+from auv_common.stamps import CdrError, stamp_from_cdr, stamp_or_none
 
 
 def test_stamp_from_cdr_reads_either_byte_order():
@@ -18,3 +18,8 @@ def test_stamp_from_cdr_refuses_bytes_too_short_for_a_stamp(data):
     with pytest.raises(cdr.CdrError, match='too short to hold a stamp'):
         stamp_from_cdr(data)
     assert CdrError is cdr.CdrError
+    assert stamp_or_none(data) is None
+
+
+def test_stamp_or_none_keeps_the_stamp_zero():
+    assert stamp_or_none(b'\x00\x01\x00\x00' + bytes(8)) == 0

@@ -46,7 +46,7 @@ from auv_common.params import (
     vector,
 )
 from auv_common.reference import Reference
-from auv_common.stamps import NS_PER_S, stamp_from_cdr, step_ns
+from auv_common.stamps import NS_PER_S, stamp_or_none, step_ns
 from auv_control.smc import (
     AXES,
     GAIN_PARAMETERS,
@@ -168,7 +168,9 @@ class ControllerNode(Node):
             self._control(t_ns, eta, nu, ref)
 
     def _bad_reference(self, data: bytes, reason: str, detail: str) -> None:
-        stamp = stamp_from_cdr(data) if len(data) >= 12 else -1
+        stamp = stamp_or_none(data)
+        if stamp is None:
+            stamp = -1                                      # bytes without a step
         self.bad.bad('reference', reason, _REFERENCE_RESPONSE, f't={stamp / 1e9:.3f} s: {detail}')
         if self._pending is not None and self._pending[0] == stamp:
             self._fallback('reference(t_k) is bad', quiet=True)

@@ -37,7 +37,7 @@ from auv_common.frames import TRUTH_TOPIC
 from auv_common.lockstep import LOST_TOPIC
 from auv_common.node import run
 from auv_common.params import Param, declare_parameters, natural, positive
-from auv_common.stamps import stamp_from_cdr, step_ns
+from auv_common.stamps import stamp_or_none, step_ns
 from auv_formation import packets as pk
 from auv_formation.channel import Channel, KindStats, LinkStats
 from auv_formation.config import CHANNEL_PARAMETERS, channel_settings
@@ -159,8 +159,8 @@ class CommsNode(Node):
 
     def _on_truth(self, i: int, data: bytes) -> None:
         # every step's truth arrives; only a sending step's is read past its stamp
-        if len(data) >= 12:
-            t_ns = stamp_from_cdr(data)
+        t_ns = stamp_or_none(data)
+        if t_ns is not None:
             j = t_ns // self._dt_ns
             if j < self._j or t_ns != j * self._dt_ns or not self.schedule.senders(j):
                 return                   # a replay, off the grid, or no one sends at j

@@ -420,10 +420,9 @@ class Navigator:
         update with R / (1 - w) and the prior with its position block inflated by 1/w (its
         cross terms by 1/sqrt(w), so every correlation stays), w the weight of
         :data:`CI_WEIGHTS` that minimises the trace of the whole posterior covariance; no
-        update when no weight beats the prior. Inflating the whole prior (P / w) grew, range
-        after range, the states no range sees: a follower on ranges alone split its heading
-        between psi and the AHRS bias until it believed itself 30-53 deg off its true
-        heading, and left its formation by 56 m. A range whose innovation lies beyond
+        update when no weight beats the prior. Inflating the whole prior (P / w) instead would
+        grow, range after range, the states no range sees, such as the heading's split
+        between psi and the AHRS bias (``test_ekf``). A range whose innovation lies beyond
         :data:`RANGE_GATE` standard deviations is left out and counted (``ranges_gated``).
         ``independent=True`` (a surveyed beacon sharing nothing with this vehicle) makes it
         the plain EKF update. The range is stored with the step, so a late USBL fix that
@@ -656,14 +655,9 @@ class Navigator:
         if independent:
             self._kalman(self.P, ph, s + Rr, innovation)
             return
-        # covariance intersection on the position, where this vehicle's estimate and the
-        # beacon's share what they told each other: the prior D P D, D = diag(1/sqrt(w) on
-        # x, y, z, 1 elsewhere), keeps every correlation and inflates the position by 1/w, the
-        # cross terms by 1/sqrt(w). Then P_w h = (ph_pos / w, ph_rest / sqrt(w)), h' P_w h
-        # = s / w, and w minimises the trace of the posterior P_w - (P_w h)(P_w h)' / S_w,
-        # S_w = s / w + R / (1 - w). Inflating the whole state instead (P / w) grows, range
-        # after range, what no range sees: the heading's split between psi and the AHRS
-        # bias, which drifted 53 deg off on a follower ranging alone.
+        # the prior P_w = D P D, D = diag(1/sqrt(w) on x, y, z, 1 elsewhere): then
+        # P_w h = (ph_pos / w, ph_rest / sqrt(w)), h' P_w h = s / w, and w minimises the trace
+        # of the posterior P_w - (P_w h)(P_w h)' / S_w, S_w = s / w + R / (1 - w)
         ws = CI_WEIGHTS
         pos, rest = float(np.trace(self.P[:3, :3])), float(np.trace(self.P[3:, 3:]))
         pp_pos, pp_rest = float(ph[:3] @ ph[:3]), float(ph[3:] @ ph[3:])

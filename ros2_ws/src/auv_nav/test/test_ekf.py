@@ -230,8 +230,8 @@ def test_ranges_to_uncertain_beacons_never_inflate_what_no_range_sees(track):
     """Covariance intersection inflates the position it shares with the beacons, not the
     heading's split between psi and the AHRS bias: ranges every second to two neighbours
     abreast, on water-track for 300 s, leave that split within its prior and the heading
-    within 1.5 deg (inflating the whole state, the split grew range after range to 11 deg
-    and the believed heading went 10-13 deg off; a follower on ranges alone went 53 deg)."""
+    within 1.5 deg (inflating the whole state, the split grows range after range, to 11 deg
+    here, and the believed heading goes 10-13 deg off)."""
     eta, nu = track
     n, bias = len(eta) - 1, math.radians(1.0)
     readings = make_readings(eta[:n], nu[:n], heading=math.radians(0.5), dvl=0.01, water=0.01,

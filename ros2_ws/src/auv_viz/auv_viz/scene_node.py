@@ -70,7 +70,7 @@ from auv_common.frames import BELIEF_TOPIC, TRUTH_TOPIC, WORLD_FRAME
 from auv_common.node import run
 from auv_common.params import Param, declare_parameters
 from auv_common.sonarspec import SonarSpec
-from auv_common.stamps import NS_PER_S, CdrError, seconds_to_ns, stamp_from_cdr
+from auv_common.stamps import NS_PER_S, seconds_to_ns, stamp_or_none
 from auv_common.world import World, world_from_parameters, world_parameters
 from auv_sim.params import load_vehicle_params
 from auv_sim.sonar import sonar_frame
@@ -289,7 +289,7 @@ class SceneNode(Node):
 
     def on_odom(self, k: int, data: bytes) -> None:
         """Vehicle ``k``'s odometry, serialized (bytes without a stamp: nothing to draw)."""
-        t_ns = _stamp(data)
+        t_ns = stamp_or_none(data)
         if t_ns is None:
             return
         self.odom[k].add(t_ns, data)
@@ -299,14 +299,14 @@ class SceneNode(Node):
 
     def on_reference(self, k: int, data: bytes) -> None:
         """Vehicle ``k``'s reference, serialized."""
-        t_ns = _stamp(data)
+        t_ns = stamp_or_none(data)
         if t_ns is not None:
             self.refs[k].add(t_ns, data)
 
     def on_belief(self, k: int, data: bytes) -> None:
         """Vehicle ``k``'s believed odometry (``/<ns>/odom``), serialized; ignored without
         navigation (it is then the truth's bytes again)."""
-        t_ns = _stamp(data) if self.cfg.navigation else None
+        t_ns = stamp_or_none(data) if self.cfg.navigation else None
         if t_ns is not None:
             self.beliefs[k].add(t_ns, data)
 
@@ -402,14 +402,6 @@ class SceneNode(Node):
         self.get_logger().info(f'{self.published} scenes published, the last at '
                                f'{self.stamp_ns / NS_PER_S:.1f} s')
         super().destroy_node()
-
-
-def _stamp(data: bytes) -> int | None:
-    """The stamp of a serialized message, or None for bytes too short to hold one."""
-    try:
-        return stamp_from_cdr(data)
-    except CdrError:
-        return None
 
 
 def main(args=None) -> int:
