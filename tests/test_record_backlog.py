@@ -1,6 +1,6 @@
-"""auv-record as a real process under a burst and when it lags: a burst five times deeper than
-the publishers' keep-last history (100 messages) is recorded whole; a
-recorder that lags its publishers (the single-threaded executor, the slower one) writes its
+"""auv-record as a real process under a burst and when it lags: a burst of 10 000 messages
+from publishers with the graph's lockstep QoS is recorded whole; a recorder that lags its
+publishers (the single-threaded executor, the slower one) writes its
 whole backlog when stopped the moment the publishers have their acknowledgements, as the
 launcher stops it last at the end of a mission; and ``--custom-data`` reaches the bag's
 metadata, a bad pair refused in one line.
@@ -18,20 +18,17 @@ from pathlib import Path
 import pytest
 import yaml
 from mcap.reader import make_reader
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 from rostools import wait_until
 
+from auv_common.qos import LOCKSTEP
+
 pytestmark = pytest.mark.ros
 BIN = Path(sys.executable).parent
 TS = get_typestore(Stores.ROS2_JAZZY)
-#: Topics and messages per topic of the burst: 5x the publishers' history.
+#: Topics and messages per topic of the burst.
 TOPICS, BURST = 20, 500
-#: The publishers' QoS: the lockstep profile with a history of 100.
-PUBLISHERS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def burst(ros_context, rec, name: str, count: int = BURST) -> dict[str, int]:
@@ -43,7 +40,7 @@ def burst(ros_context, rec, name: str, count: int = BURST) -> dict[str, int]:
 
     rclpy, ctx = ros_context
     node = rclpy.create_node(name, context=ctx)
-    pubs = [node.create_publisher(Odometry, f'/{name}/v{k}/odom', PUBLISHERS)
+    pubs = [node.create_publisher(Odometry, f'/{name}/v{k}/odom', LOCKSTEP)
             for k in range(TOPICS)]
     wait_until(lambda: all(p.get_subscription_count() > 0 for p in pubs), 60,
                'the recorder to subscribe', rec)
