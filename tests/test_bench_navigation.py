@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -100,11 +101,13 @@ def test_configure_sets_the_navigation_and_the_dropout():
     usbl = navigation.configure(m, 'usbl', 0.3)
     assert truth.navigation.model is NavModel.TRUTH and truth.comms.dropout == 0.3
     assert dr.navigation.model is NavModel.INS_DVL and dr.navigation.fixes == ()
-    assert usbl.navigation == m.navigation and usbl.comms.dropout == 0.3
+    assert usbl.navigation.fixes == ('usbl',) and usbl.comms.dropout == 0.3
+    assert usbl.navigation == replace(m.navigation, fixes=('usbl',))
     ranging = navigation.configure(m, 'followers-ranging', 0.3)
     assert [ranging.navigation_of(k).fixes for k in range(3)] == [('usbl',), ('ranging',),
                                                                    ('ranging',)]
-    assert navigation.configure(m, 'usbl+ranging', 0.0).navigation.fixes == ('usbl', 'ranging')
+    # the shipped twin flies both kinds of fix: usbl+ranging is the mission as it ships
+    assert navigation.configure(m, 'usbl+ranging', 0.0).navigation == m.navigation
     paper = navigation.configure(m, 'paper-law', 0.0).navigation
     assert paper.fixes == ('usbl', 'ranging') and paper.velocity_filter == 0.0
     assert paper.boundary_layer == 0.02 and m.navigation.velocity_filter == 3.0

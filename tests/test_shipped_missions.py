@@ -77,7 +77,7 @@ def test_the_navigation_twin_differs_from_the_acoustic_one_only_in_its_navigatio
     assert {k: v for k, v in acoustic.items() if k != 'name'} == {
         k: v for k, v in ins.items() if k not in ('name', 'navigation')}
     nav = load_mission(find_mission(f'{name}-ins')).navigation
-    assert nav is not None and nav.active and nav.fixes == ('usbl',)
+    assert nav is not None and nav.active and nav.fixes == ('usbl', 'ranging')
     assert load_mission(find_mission(f'{name}-acoustic')).navigation is None
 
 

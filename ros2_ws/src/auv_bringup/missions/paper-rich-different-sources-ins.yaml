@@ -1,7 +1,8 @@
 # The navigation twin of paper-rich-different-sources-acoustic: the same fleet, field and
 # channel, but no vehicle knows where it is. Each one dead-reckons on its IMU, DVL and depth
 # sensor and corrects with fixes from a USBL station at the centre of the surface, sent late by
-# their travel time (auv_common.navspec has every sensor default and its source).
+# their travel time, and with the range each acoustic packet it hears gives to its sender
+# (auv_common.navspec has every sensor default and its source).
 name: paper-rich-different-sources-ins
 bounds: {min: [0, 0, 0], max: [500, 500, 500]}   # metres, map_ned (z = depth, down)
 safety_distance: 5.0                             # l_min, metres
@@ -46,5 +47,5 @@ current:                     # map_ned, m/s: a steady set plus a Gauss-Markov wa
   time_constant: 60.0        # seconds
 navigation:                  # what each vehicle's odometry is: a filter on its own sensors
   model: ins-dvl             # truth (the paper's assumption) | ins-dvl
-  fixes: [usbl]              # USBL fixes from the station; [] = dead reckoning alone
+  fixes: [usbl, ranging]     # USBL fixes from the station, and a range in every packet heard
   usbl: {position: [250, 250, 0], period: 10.0, noise: 0.005, max_range: 1000.0}
