@@ -244,3 +244,24 @@ def test_nav_node_ranges_to_the_station_at_the_broadcasts_sending_time(processes
     assert len(lines(processes.log('nav'), 'station: not a distance')) == 1
     assert sorted(odom) == [k * DT_NS for k in range(lost_step + 1)]
     stand.node.destroy_node()
+
+
+def test_the_ranges_cloud_is_read_from_its_bytes_and_a_wrong_one_refused():
+    from auv_common import cdr
+    from auv_common.errors import InputError
+    from auv_common.navreadings import RANGE_FIELDS
+    from auv_nav.nav_node import ranges_rows
+
+    rows = np.arange(16.0).reshape(2, 8)
+    data = cdr.cloud_bytes(DT_NS, 'map_ned', rows, RANGE_FIELDS, double=True)
+    assert ranges_rows(data).tolist() == rows.tolist()
+    assert ranges_rows(cdr.cloud_bytes(0, 'map_ned', np.zeros((0, 8)), RANGE_FIELDS,
+                                       double=True)).shape == (0, 8)
+    with pytest.raises(InputError, match='expected'):            # float32 fields
+        ranges_rows(cdr.cloud_bytes(0, 'map_ned', rows, RANGE_FIELDS))
+    with pytest.raises(InputError, match='expected'):            # other names
+        ranges_rows(cdr.cloud_bytes(0, 'map_ned', rows, [f'f{i}' for i in range(8)],
+                                    double=True))
+    for cut in (5, len(data) // 2, len(data) - 3):
+        with pytest.raises((cdr.CdrError, InputError)):
+            ranges_rows(data[:cut])

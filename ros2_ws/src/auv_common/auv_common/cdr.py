@@ -574,6 +574,32 @@ def cloud_bytes(t_ns: int, frame: str, rows, names: Sequence[str], *,
     return bytes(w.buf)
 
 
+def cloud_points(data: bytes, names: Sequence[str], *, double: bool = False
+                 ) -> tuple[int, str, int, bytes] | None:
+    """The stamp [ns], frame, width and point bytes of a serialized PointCloud2 laid out as
+    :func:`cloud_bytes` writes ``names`` (little endian, float32 or ``double`` float64
+    fields in order, one row of points); None for any other layout, which :func:`cloud`
+    reads field by field. Comparing the fields' bytes whole costs a tenth of reading them.
+    CdrError when the bytes end early or a length runs past them."""
+    r = _Reader(data)
+    if not r.le:
+        return None
+    t_ns = r.time_ns()
+    frame = r.string()
+    height, width = r.u32(), r.u32()
+    size, kind = (8, _FLOAT64) if double else (4, _FLOAT32)
+    block = _cloud_fields(tuple(names), size, kind)
+    if height != 1 or data[r.at:r.at + len(block)] != block:
+        return None
+    r.at += len(block)
+    point_step, row_step = r.u32(), r.u32()
+    points = r.octets()
+    if point_step != size * len(names) or row_step != point_step * width \
+            or len(points) != row_step:
+        return None
+    return t_ns, frame, width, points
+
+
 @functools.lru_cache(maxsize=32)
 def _cloud_fields(names: tuple[str, ...], size: int, kind: int) -> bytes:
     """A cloud's fields and is_bigendian (false). The block starts 4-aligned (after the

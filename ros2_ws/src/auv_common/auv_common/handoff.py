@@ -14,8 +14,9 @@ node the runner has destroyed (``auv_common.node.spin_nodes`` marks it ``destroy
 handed nothing more.
 
 The reader's callback runs inside the publisher's ``publish``; it must not publish on a topic
-whose hand-off leads back to the caller (none does: the hand-off carries sensor readings to a
-navigation filter and sonar detections to a world model, which publish on DDS only).
+whose hand-off leads back to the caller (none does: the hand-off carries sensor readings and
+acoustic ranges to a navigation filter and sonar detections to a world model, which publish
+on DDS only).
 """
 
 from __future__ import annotations

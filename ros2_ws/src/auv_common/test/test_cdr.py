@@ -1,6 +1,7 @@
 """The CDR field readers against rclpy's own serializer, on messages of every shape."""
 
 import contextlib
+import functools
 import math
 
 import numpy as np
@@ -360,6 +361,23 @@ def test_a_cloud_read_from_bytes_has_every_field_rclpy_wrote(height, width, dens
             cdr.cloud(raw[:cut])
 
 
+@pytest.mark.parametrize('double', [False, True])
+def test_the_points_of_a_cloud_in_its_own_layout_are_read_whole_and_any_other_declined(double):
+    names = ('sent_step', 'range', 'x')
+    rows = np.arange(12.0).reshape(4, 3)
+    raw = cdr.cloud_bytes(2_500_000_000, 'map_ned', rows, names, double=double)
+    c = cdr.cloud(raw)
+    assert cdr.cloud_points(raw, names, double=double) == (c.t_ns, c.frame_id, c.width, c.data)
+    assert cdr.cloud_points(cdr.cloud_bytes(0, 'f', rows[:0], names, double=double), names,
+                            double=double) == (0, 'f', 0, b'')
+    # another layout is left to cdr.cloud: other names, the other float size, big endian
+    assert cdr.cloud_points(raw, ('sent_step', 'range', 'y'), double=double) is None
+    assert cdr.cloud_points(raw, names, double=not double) is None
+    assert cdr.cloud_points(b'\x00\x00' + raw[2:], names, double=double) is None
+    with pytest.raises(cdr.CdrError):
+        cdr.cloud_points(raw[:-3], names, double=double)
+
+
 def test_marker_array_bytes_are_what_rclpy_serialises_the_markers_to():
     from visualization_msgs.msg import Marker, MarkerArray
 
@@ -415,7 +433,9 @@ def test_every_reader_raises_only_cdr_error_on_cut_or_corrupted_bytes():
         (serialize(TwistWithCovarianceStamped()), (cdr.dvl_reading,)),
         (serialize(PoseWithCovarianceStamped()), (cdr.pose_reading,)),
         (cdr.cloud_bytes(100, 'auv0/sonar', np.ones((3, 5), np.float32),
-                         ('x', 'y', 'z', 'radius', 'quality')), (cdr.cloud,)),
+                         ('x', 'y', 'z', 'radius', 'quality')),
+         (cdr.cloud, functools.partial(cdr.cloud_points,
+                                       names=('x', 'y', 'z', 'radius', 'quality')))),
         (serialize(diag), (cdr.diagnostics,)),
         (cdr.ReferenceWriter('map_ned', 'auv0')(100, (1.0, 2.0, 3.0, 0.1), (0.5, 0, 0, 0),
                                                 (0, 0, 0, 0), 7), (cdr.reference_full,

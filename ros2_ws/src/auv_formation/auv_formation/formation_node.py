@@ -180,7 +180,8 @@ class FormationNode(Node):
         self.create_subscription(UInt8MultiArray, 'comms/rx', self._on_rx, qos.LOCKSTEP)
         self.create_subscription(DiagnosticArray, LOST_TOPIC, self._on_lost, qos.HISTORY)
         if self._ranging:
-            self._pub_ranges = self.create_publisher(PointCloud2, 'nav/ranges', qos.LOCKSTEP)
+            # handed to a navigation filter composed in this process too (auv_common.handoff)
+            self._pub_ranges = handoff.publisher(self, PointCloud2, 'nav/ranges', qos.LOCKSTEP)
         if self.world is not None:
             self._sonar_frame = f'{name}/sonar'
             self._pub_tracks = self.create_publisher(MarkerArray, 'world/tracks', qos.LOCKSTEP)

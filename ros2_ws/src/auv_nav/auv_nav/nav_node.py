@@ -10,9 +10,10 @@ converts them to readings (:mod:`auv_common.navreadings`), steps the filter
 ``map_ned``, child ``<ns>/base_link_frd``, pose and twist covariances from the filter: the
 filter's estimate as it is, corrections included; the controller and the formation node hand
 each correction over to what they steer by, :mod:`auv_common.handover`), then waits for
-k + 1. Composed beside its simulator (``auv-vehicle --navigation``), the node is handed the
-simulator's ``imu``, ``dvl``, ``depth`` and ``usbl/fix`` bytes in process instead of
-subscribing to them (:mod:`auv_common.handoff`). Nothing is published before the readings of
+k + 1. Composed beside its simulator and formation node (``auv-vehicle --navigation``), the
+node is handed the simulator's ``imu``, ``dvl``, ``depth`` and ``usbl/fix`` bytes and the
+formation node's ``nav/ranges`` in process instead of subscribing to them
+(:mod:`auv_common.handoff`). Nothing is published before the readings of
 step 0 arrive. At ``lost_at`` it publishes that step's odometry and stops, as the simulator
 does.
 
@@ -82,27 +83,34 @@ def usbl_fix(data: bytes) -> UsblFix:
     return UsblFix(t, np.array(position), np.array(variance))
 
 
-def ranges_rows(msg: PointCloud2) -> np.ndarray:
-    """The (M, 8) range rows (:data:`auv_common.navreadings.RANGE_FIELDS`) of a
-    ``nav/ranges`` cloud; InputError when its fields are not those, as float64."""
-    names = tuple(f.name for f in msg.fields)
-    if (names != RANGE_FIELDS or any(f.datatype != PointField.FLOAT64 for f in msg.fields)
-            or msg.point_step != 8 * len(RANGE_FIELDS)
-            or len(msg.data) != msg.point_step * msg.width * max(msg.height, 1)):
-        raise InputError(f'nav/ranges: fields {list(names)}, expected {list(RANGE_FIELDS)} '
-                         f'as float64')
-    return np.frombuffer(bytes(msg.data), dtype='<f8').reshape(-1, len(RANGE_FIELDS))
+def ranges_rows(data: bytes) -> np.ndarray:
+    """The (M, 8) range rows (:data:`auv_common.navreadings.RANGE_FIELDS`) of a serialized
+    ``nav/ranges`` cloud; InputError when its fields are not those, as float64, and
+    :class:`auv_common.cdr.CdrError` when the bytes are no cloud."""
+    points = cdr.cloud_points(data, RANGE_FIELDS, double=True)
+    if points is None:                  # not as the formation node writes it: say how
+        c = cdr.cloud(data)
+        names = tuple(f[0] for f in c.fields)
+        if (names != RANGE_FIELDS or any(f[2] != PointField.FLOAT64 for f in c.fields)
+                or c.is_bigendian or c.point_step != 8 * len(RANGE_FIELDS)
+                or len(c.data) != c.point_step * c.width * max(c.height, 1)):
+            raise InputError(f'nav/ranges: fields {list(names)}, expected '
+                             f'{list(RANGE_FIELDS)} as little-endian float64')
+        payload = c.data
+    else:
+        payload = points[3]
+    return np.frombuffer(payload, dtype='<f8').reshape(-1, len(RANGE_FIELDS))
 
 
 #: Per input: its message type, topic, reader, and whether the reader takes the serialized
-#: bytes (every step's sensors: a deserialised message costs far more, auv_common.cdr).
+#: bytes (every step's inputs: a deserialised message costs far more, auv_common.cdr).
 _READERS = {'imu': (Imu, 'imu', cdr.imu_reading),
             'dvl': (TwistWithCovarianceStamped, 'dvl', cdr.dvl_reading),
             'depth': (PoseWithCovarianceStamped, 'depth', depth_reading),
             'fix': (PoseWithCovarianceStamped, 'usbl/fix', usbl_fix),
             'station': (Range, 'usbl/range', convert.station_range_of),
             'ranges': (PointCloud2, 'nav/ranges', ranges_rows)}
-_RAW = frozenset({'imu', 'dvl', 'depth', 'fix'})
+_RAW = frozenset({'imu', 'dvl', 'depth', 'fix', 'ranges'})
 
 
 def covariance6(cov4: np.ndarray) -> np.ndarray:
@@ -140,7 +148,7 @@ class NavNode(Node):
                                                  and not s.ranging):
                 continue
             cls, topic, _ = _READERS[src]
-            if src in _RAW:       # handed over by a simulator composed in this process
+            if src in _RAW:       # handed over by the simulator or the formation node here
                 handoff.subscribe(self, cls, topic, functools.partial(self._on, src),
                                   qos.LOCKSTEP)
             else:
