@@ -139,6 +139,7 @@ class NavNode(Node):
         self.exit_code = 0
         self.k = 0
         self._pending: dict[str, dict[int, Any]] = {src: {} for src in SOURCES}
+        self._due: tuple[int, tuple[str, ...]] = (-1, ())
         self._stale: tuple[str, ...] = ()
         self.bad = BadInput(self.get_logger().warning, self.get_logger().info)
         self._write_odom = cdr.OdometryWriter(WORLD_FRAME, body_frame(self.get_namespace()))
@@ -209,7 +210,9 @@ class NavNode(Node):
     def _try_step(self) -> None:
         while not self.done.done():
             k = self.k
-            due = self.schedule.due(k)
+            if self._due[0] != k:                    # asked once per step, not per input
+                self._due = (k, self.schedule.due(k))
+            due = self._due[1]
             if any(k not in self._pending[src] for src in due):
                 return
             got = {src: self._pending[src].pop(k) for src in due}
