@@ -104,6 +104,11 @@ def test_a_whole_mission_completes_and_its_bag_reads_back(seed7):
     assert summary['min_clearance_m'] >= summary['safety_distance_m']
     assert summary['min_separation_m'] >= 2 * summary['safety_distance_m']
     assert summary['lost_vehicles'] == []
+    # what each process cost, from the zygote's wait4 of each child and the launcher's own
+    cpu = summary['process_cpu_s']
+    assert {'auv0/vehicle', 'auv1/vehicle', 'recorder', 'comms', 'planner', 'clock',
+            'launcher'} <= set(cpu), cpu
+    assert all(0.0 < s < 300.0 for s in cpu.values()), cpu
 
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'

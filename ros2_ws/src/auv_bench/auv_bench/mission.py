@@ -80,7 +80,7 @@ import yaml
 from auv_bench import report as bench_report
 from auv_bringup.catalog import find_mission
 from auv_bringup.launcher import RunOptions, run_mission
-from auv_bringup.summary import MissionSummary, Outcome
+from auv_bringup.summary import MissionSummary, Outcome, cpu_groups
 from auv_planner.errors import PlannerError
 from auv_planner.mission import load_mission
 from auv_planner.validate import read_yaml
@@ -436,6 +436,7 @@ def pair_round(name: str, pair: tuple[Path, Path], seed: int, work: Path, tag: s
     """A feature's cost once: the mission with it, then its control, both recorded for
     ``until`` simulated seconds."""
     rec: dict[str, Any] = {}
+    groups = {}
     for key, path in zip(('on', 'off'), pair, strict=True):
         print(f'[{name}] {tag}{path.stem}, {until:g} s simulated', file=sys.stderr)
         r, cpu_s, _ = fly(path, RunOptions(seed=seed, bag=work / f'{name}-{key}',
@@ -444,8 +445,23 @@ def pair_round(name: str, pair: tuple[Path, Path], seed: int, work: Path, tag: s
         rec[f'cpu_s_{key}'] = cpu_s
         rec[f'{key}_ok'] = r.outcome in (Outcome.COMPLETED, Outcome.PARTIAL)
         rec[f'reason_{key}'] = r.reason
+        groups[key] = cpu_groups(r.process_cpu_s)
     rec['ratio'] = rec['real_time_factor_on'] / rec['real_time_factor_off']
+    for g in CPU_GROUPS:            # where the feature's CPU goes, process by process
+        rec[f'cpu_added_{g}'] = groups['on'].get(g, math.nan) - groups['off'].get(g, math.nan)
     return rec
+
+
+#: The kinds of process a cost pair's added CPU is split over (auv_bringup.summary.cpu_groups).
+CPU_GROUPS = ('vehicles', 'recorder', 'launcher', 'comms', 'clock', 'planner')
+
+
+def added_cpu_text(record: dict) -> str:
+    """'vehicles +11.9 s, recorder +2.6 s, ...': a pair's added CPU by kind of process,
+    largest first (medians over the rounds; '-' where a kind was not measured)."""
+    keyed = [(g, record.get(f'cpu_added_{g}', math.nan)) for g in CPU_GROUPS]
+    keyed.sort(key=lambda kv: -kv[1] if math.isfinite(kv[1]) else math.inf)
+    return ', '.join(f'{g} {v:+.1f} s' if math.isfinite(v) else f'{g} -' for g, v in keyed)
 
 
 def fly(mission: str | Path, opts: RunOptions) -> tuple[MissionSummary, float, float]:
@@ -657,7 +673,8 @@ def markdown(result: dict) -> str:
                  f'{"" if so["on_ok"] else ", " + so["reason_on"]}); control without them '
                  f'{figure(so, "real_time_factor_off")}x ({figure(so, "cpu_s_off")} CPU s'
                  f'{"" if so["off_ok"] else ", " + so["reason_off"]}); paired ratio '
-                 f'{figure(so, "ratio", 2)}']
+                 f'{figure(so, "ratio", 2)}; the CPU it adds, by process: '
+                 f'{added_cpu_text(so)}']
     rows.append('')
     rows += [f'- [{"x" if t["ok"] else " "}] {t["what"]}: '
              + (f'{t["value"]:.4g}' if isinstance(t['value'], float) else f'{t["value"]}')

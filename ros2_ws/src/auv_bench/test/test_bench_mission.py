@@ -276,3 +276,19 @@ def test_a_run_that_dies_in_its_first_round_leaves_no_earlier_report_in_its_plac
     with pytest.raises(KeyboardInterrupt):
         bench.main(['--repeat', '3', '--fleets', '3', '--out', str(out)])
     assert not (out / 'mission.md').exists() and not (out / 'mission.json').exists()
+
+
+def test_a_pairs_added_cpu_is_split_by_kind_of_process_largest_first():
+    from auv_bench.mission import added_cpu_text
+    from auv_bringup.summary import cpu_groups, cpu_text
+
+    on = {'auv0/vehicle': 6.0, 'auv1+auv2/vehicle': 9.0, 'recorder': 5.5, 'launcher': 4.0,
+          'comms': 1.0}
+    assert cpu_groups(on) == {'vehicles': 15.0, 'recorder': 5.5, 'launcher': 4.0, 'comms': 1.0}
+    assert cpu_text(on) == ('vehicles 15.0 s (2 processes), recorder 5.5 s, launcher 4.0 s, '
+                            'comms 1.0 s (25.5 s)')
+    record = {'cpu_added_vehicles': 11.9, 'cpu_added_recorder': 2.6,
+              'cpu_added_launcher': 1.8, 'cpu_added_comms': 0.6, 'cpu_added_clock': -0.1,
+              'cpu_added_planner': math.nan}
+    assert added_cpu_text(record) == ('vehicles +11.9 s, recorder +2.6 s, launcher +1.8 s, '
+                                      'comms +0.6 s, clock -0.1 s, planner -')

@@ -25,6 +25,7 @@ for a whole one.
 from __future__ import annotations
 
 import json
+import resource
 import signal
 import sys
 import tempfile
@@ -131,6 +132,7 @@ class MissionRun:
         self.goals = np.array([mission.goal_of(k) for k in range(len(mission.names))])
         self.stop = StopFlag()
         self.wall0 = time.monotonic()
+        self.cpu0 = _own_cpu_s()     # the launcher's CPU before this run (run() resets it)
         self.checked = 0             # steps before this one have been checked for collisions
         self.end_step = 0            # the last step of the run, once known
         self.planned_lost = {n for n in mission.names if mission.lost_at(n) is not None}
@@ -143,6 +145,7 @@ class MissionRun:
         """Lease a domain, start the graph, watch it to its end; the summary, also on failure."""
         from auv_bringup.monitor_node import Monitor
 
+        self.cpu0 = _own_cpu_s()
         lease = (domains.allocate() if self.opts.domain is None
                  else domains.hold(self.opts.domain))
         env = {'ROS_DOMAIN_ID': str(lease.id), 'PYTHONUNBUFFERED': '1'}
@@ -346,7 +349,15 @@ class MissionRun:
                        vehicles_per_process=self.graph.vehicles_per_process,
                        sched=self.sched, pinned=self.pinned, stopped_by=stopped_by,
                        truth_readers=self.truth_readers,
-                       optimizer=describe(self.opts.algorithm))
+                       optimizer=describe(self.opts.algorithm),
+                       process_cpu_s=self.process_cpu())
+
+    def process_cpu(self) -> dict[str, float]:
+        """CPU seconds of each child that has exited and was measured (forked by the zygote),
+        by label, and the launcher's own since :meth:`run` began as ``launcher``."""
+        out = {c.label: round(c.cpu_s, 3) for c in self.sup.children if c.cpu_s is not None}
+        out['launcher'] = round(_own_cpu_s() - self.cpu0, 3)
+        return out
 
     def replans(self) -> list[dict]:
         """Every re-plan of the run, in time order, from the formation nodes' reports (the
@@ -498,3 +509,9 @@ def path_progress(path, p) -> tuple[float, float]:
     behind = float(lengths[:i].sum() + t[i] * lengths[i])
     total = float(lengths.sum())
     return behind / max(total, 1e-9), max(total - behind, 0.0)
+
+
+def _own_cpu_s() -> float:
+    """This process's CPU seconds so far, user and system, every thread."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    return own.ru_utime + own.ru_stime

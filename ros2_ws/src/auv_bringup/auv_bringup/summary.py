@@ -118,6 +118,10 @@ class MissionSummary:
     # every re-plan: {at_s, vehicle, reason, version, cpu_s, wall_s} (the CPU and wall times
     # are the only ones of the run not on a topic: compare summaries without them)
     replans: list[dict] = field(default_factory=list)
+    # CPU seconds (user and system) of each process of the graph by its label, the launcher's
+    # own (its monitor and scene included) as 'launcher', start-up and planning counted: what
+    # a run costs, and where (a process the zygote did not fork is not measured)
+    process_cpu_s: dict[str, float] = field(default_factory=dict)
 
     @property
     def completed(self) -> bool:
@@ -395,6 +399,28 @@ def format_summary(s: MissionSummary) -> str:
         lines.append(f'  {e["name"]}: LOST at t = {e["at_s"]:.1f} s ({e["reason"]})')
     if s.channel_lost_at_s is not None:
         lines.append(f'  the channel was lost at t = {s.channel_lost_at_s:.1f} s')
+    if s.process_cpu_s:
+        lines.append(f'  CPU: {cpu_text(s.process_cpu_s)}')
     if s.bag:
         lines.append(f'  recording: {s.bag}')
     return '\n'.join(lines)
+
+
+def cpu_groups(process_cpu_s: dict[str, float]) -> dict[str, float]:
+    """CPU seconds by kind of process: the vehicles' processes (``<names>/vehicle``, or a
+    node's own with ``--no-compose``: ``auv0/sim``) summed as ``vehicles``, every other
+    process under its label."""
+    out: dict[str, float] = {}
+    for label, cpu in process_cpu_s.items():
+        key = 'vehicles' if '/' in label else label
+        out[key] = out.get(key, 0.0) + cpu
+    return out
+
+
+def cpu_text(process_cpu_s: dict[str, float]) -> str:
+    """'vehicles 19.7 s (3 processes), recorder 5.6 s, ... (41.2 s)', largest first."""
+    groups = cpu_groups(process_cpu_s)
+    n = sum('/' in label for label in process_cpu_s)
+    parts = [f'{k} {v:.1f} s' + (f' ({n} processes)' if k == 'vehicles' and n > 1 else '')
+             for k, v in sorted(groups.items(), key=lambda kv: -kv[1])]
+    return ', '.join(parts) + f' ({sum(groups.values()):.1f} s)'

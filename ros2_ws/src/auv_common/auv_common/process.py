@@ -177,6 +177,12 @@ class Child:
         """The exit status, or None while it runs (negative: killed by that signal)."""
         return self.proc.poll()
 
+    @property
+    def cpu_s(self) -> float | None:
+        """The CPU seconds (user and system) it used, once it has exited, when the zygote
+        forked it (its ``wait4``); None while it runs, and for an exec'd child."""
+        return getattr(self.proc, 'cpu_s', None)
+
     def tail(self, lines: int = 5) -> str:
         """The last ``lines`` lines of its log, or an empty string if the log cannot be read."""
         try:

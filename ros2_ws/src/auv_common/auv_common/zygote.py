@@ -13,8 +13,9 @@ thread is copied.
 
 The supervisor talks to its zygote over a socket pair, one JSON object a line. It sends
 ``{"argv", "env", "cwd", "log", "sched", "cpu"}`` for each child; the zygote answers
-``{"pid": n}`` once the child has set itself up, and ``{"exit": n, "code": c}`` when a child
-ends (``c`` as :attr:`subprocess.Popen.returncode`: negative for a signal). The zygote exits
+``{"pid": n}`` once the child has set itself up, and ``{"exit": n, "code": c, "cpu_s": s}``
+when a child ends (``c`` as :attr:`subprocess.Popen.returncode`: negative for a signal; ``s``
+the CPU seconds it used, user and system, from ``wait4``). The zygote exits
 when the supervisor closes its end or dies (it gets SIGTERM then, and its children, each
 asking for SIGTERM at their parent's death, follow it: the chain of
 :mod:`auv_common.process` holds).
@@ -111,6 +112,11 @@ class ForkedProcess:
             self.returncode = self._zygote.exit_code(self.pid, timeout=0.0)
         return self.returncode
 
+    @property
+    def cpu_s(self) -> float | None:
+        """The CPU seconds it used (user and system), once it has exited; None before."""
+        return self._zygote.cpu_seconds(self.pid)
+
     def wait(self, timeout: float | None = None) -> int:
         """Wait for the exit status; :class:`subprocess.TimeoutExpired` after ``timeout`` s."""
         if self.returncode is None:
@@ -158,6 +164,7 @@ class Zygote:
         self._lock = threading.RLock()
         self._buf = b''
         self._codes: dict[int, int] = {}
+        self._cpu: dict[int, float] = {}
         self._replies: list[dict] = []
         self._closed = False
         from auv_common.process import prepare_child
@@ -221,6 +228,14 @@ class Zygote:
                 if not self._pump(max(left, 0.0)) and left <= 0:
                     return self._codes.get(pid)
 
+    def cpu_seconds(self, pid: int) -> float | None:
+        """The CPU time (user and system, every thread) child ``pid`` used, once the zygote
+        reaped it and said so; None before, or for a child it did not reap."""
+        with self._lock:
+            if pid not in self._cpu:
+                self._pump(0.0)
+            return self._cpu.get(pid)
+
     def close(self, timeout: float = 5.0) -> None:
         """Let the zygote go (it exits when its end of the socket closes)."""
         if self._closed:
@@ -254,6 +269,8 @@ class Zygote:
             message = json.loads(line)
             if 'exit' in message:
                 self._codes[int(message['exit'])] = int(message['code'])
+                if 'cpu_s' in message:
+                    self._cpu[int(message['exit'])] = float(message['cpu_s'])
             else:
                 self._replies.append(message)
         return True
@@ -281,15 +298,17 @@ class Zygote:
 
 
 def _reap(sock: socket.socket) -> None:
-    """Tell the supervisor of every child that has ended."""
+    """Tell the supervisor of every child that has ended: its exit status and the CPU time
+    it used."""
     while True:
         try:
-            pid, status = os.waitpid(-1, os.WNOHANG)
+            pid, status, usage = os.wait4(-1, os.WNOHANG)
         except ChildProcessError:
             return
         if pid == 0:
             return
-        message = {'exit': pid, 'code': os.waitstatus_to_exitcode(status)}
+        message = {'exit': pid, 'code': os.waitstatus_to_exitcode(status),
+                   'cpu_s': usage.ru_utime + usage.ru_stime}
         with contextlib.suppress(OSError):
             sock.sendall(json.dumps(message).encode() + b'\n')
 

@@ -196,6 +196,18 @@ def test_signals_reach_a_forked_child_and_its_death_is_reported_as_popen_would(
     assert sup.dead() == [b]
 
 
+def test_a_forked_childs_cpu_time_is_known_once_it_has_exited(sup, bin_dir):
+    # a busy loop of 0.4 s of CPU, then an idle second: the figure is CPU, not wall time
+    busy = script(bin_dir, 'busy', 'import time\nt = time.process_time()\n'
+                  'while time.process_time() - t < 0.4:\n    pass\ntime.sleep(1.0)\n')
+    child = sup.start('busy', busy)
+    assert isinstance(child.proc, zygote.ForkedProcess) and child.cpu_s is None
+    assert child.proc.wait(20) == 0
+    assert 0.4 <= child.cpu_s < 1.2
+    other = sup.start('sh', 'sh', ['-c', 'exit 0'])           # exec'd: not measured
+    assert other.proc.wait(10) == 0 and other.cpu_s is None
+
+
 def test_a_child_runs_under_the_policy_and_cpu_asked_for(tmp_path, bin_dir):
     exe = script(bin_dir, 'sleeper', 'import time\ntime.sleep(60)\n')
     ours = sorted(os.sched_getaffinity(0))
