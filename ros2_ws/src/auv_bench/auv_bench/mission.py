@@ -51,8 +51,12 @@
      layers) against the same control: what the moving world costs;
      ``--no-sonar``: neither is flown;
    - ``navigation``: the rich mission's navigation twin (``paper-rich-same-source-ins``: an
-     IMU, a DVL and a depth sensor per hull, the navigation filters, USBL fixes) against it
-     without its ``navigation`` block (its truth twin); ``--no-navigation``: not flown.
+     IMU, a DVL and a depth sensor per hull, the navigation filters, USBL fixes and acoustic
+     ranges) against it without its ``navigation`` block (its truth twin);
+     ``--no-navigation``: not flown.
+
+   Each pair's added CPU is split by kind of process (the summaries' ``process_cpu_s``:
+   vehicles, recorder, launcher, channel, clock, planner).
 
 Targets: the rich mission >= 20x real time with recording, no message lost by the
 recorder, worst RMS tracking error <= 1 m; 10 vehicles >= 10x; 25 vehicles complete
@@ -406,7 +410,7 @@ PAIRS = (CostPair('sonar', 'paper-rich-same-source-traffic', ('sonar', 'replan',
          CostPair('traffic', 'paper-rich-same-source-traffic', ('sonar', 'replan', 'reactive'),
                   0.6, 'the sonar, world model and re-planning', until=180.0),
          CostPair('navigation', 'paper-rich-same-source-ins', ('navigation',), 0.7,
-                  'navigation on its own sensors and USBL fixes'))
+                  'navigation on its own sensors, USBL fixes and acoustic ranges'))
 #: How long each pair's flights fly [s simulated], unless --pair-until says.
 UNTIL = {p.key: p.until for p in PAIRS}
 
