@@ -33,7 +33,8 @@ pytestmark = pytest.mark.ros
 DATA = Path(__file__).parent / 'data'
 BIN = Path(sys.executable).parent
 LOCKSTEP = ('odom', 'reference', 'thrust', 'control/error', 'comms/tx', 'comms/rx')
-WALL_FIELDS = {'wall_time_s', 'real_time_factor', 'bag'}
+#: What the machine, not the run, decides: wall time, the bag's place, each process's CPU.
+WALL_FIELDS = {'wall_time_s', 'real_time_factor', 'bag', 'process_cpu_s'}
 #: Message types of the recordings, read back by rosbags.
 TYPES = get_typestore(Stores.ROS2_JAZZY)
 
