@@ -140,6 +140,8 @@ def test_the_vehicles_fly_on_an_estimate_that_is_not_the_truth(first):
         assert 0.0 < nav['error_rms_m'] < 10.0 and 0.0 <= nav['consistency'] <= 1.0, nav
         # the AHRS holds the heading: a 1 deg bias, 0.5 deg noise
         assert 0.0 < nav['heading_error_rms_deg'] <= nav['heading_error_max_deg'] < 5.0, nav
+        # and the filter knows it: the truth within 3 sigma of its yaw nearly every step
+        assert nav['heading_consistency'] >= 0.9, nav
         for data in belief[1:]:
             _, _, (xx, _, _, yy, _, zz) = cdr.odometry_belief(data)
             assert xx > 0 and yy > 0 and zz > 0

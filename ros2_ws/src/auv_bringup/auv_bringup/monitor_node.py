@@ -50,7 +50,7 @@ def _node_class():
             self.odom = {n: StepTable(4) for n in names}           # x, y, z, yaw
             # with a navigation filter, what each vehicle believes: x, y, z, yaw and the
             # upper triangle of its position covariance
-            self.belief = {n: StepTable(10) for n in names} if navigation else {}
+            self.belief = {n: StepTable(11) for n in names} if navigation else {}
             self.refs = {n: StepTable(4) for n in names}           # theta, x, y, z
             self.paths: dict[str, tuple[np.ndarray, np.ndarray]] = {}
             self.last: dict[str, tuple] = {}
@@ -99,11 +99,11 @@ def _node_class():
 
         def _on_belief(self, name: str, data: bytes) -> None:
             try:
-                t, eta, cov = cdr.odometry_belief(data)
+                t, eta, cov, yaw_var = cdr.odometry_belief_yaw(data)
             except cdr.CdrError:
                 return
             if t >= 0 and t % self.dt_ns == 0:
-                self.belief[name].put(t // self.dt_ns, (*eta, *cov))
+                self.belief[name].put(t // self.dt_ns, (*eta, *cov, yaw_var))
             if self.scene is not None:
                 self.scene.on_belief(self.index[name], data)
 

@@ -63,8 +63,9 @@ class VehicleSummary:
     # with a navigation filter: what the vehicle believed against the truth
     # (auv_viz.navmetrics: error_rms_m, error_max_m, final_error_m, distance_m,
     # drift_percent, consistency), its believed distance to its slot at the end and its
-    # heading error (heading_error_rms_deg, heading_error_max_deg); None while navigation is
-    # the truth
+    # heading error (heading_error_rms_deg, heading_error_max_deg) and the share of steps the
+    # true heading lies within 3 sigma of the believed one (heading_consistency); None while
+    # navigation is the truth
     navigation: dict | None = None
 
 
@@ -174,8 +175,9 @@ class Series:
     paths: dict[str, tuple[np.ndarray, np.ndarray]]
     real_time_factor: float
     lost: tuple[Lost, ...] = ()
-    # (V, T, 10) what each vehicle believed (x, y, z, yaw, the position covariance's upper
-    # triangle), with a navigation filter; None while navigation is the truth
+    # (V, T, 11) what each vehicle believed (x, y, z, yaw, the position covariance's upper
+    # triangle, the yaw's variance), with a navigation filter; None while navigation is the
+    # truth
     belief: np.ndarray | None = None
 
 
@@ -279,13 +281,17 @@ def summarise(mission: Mission, series: Series, *, seed: int, outcome: Outcome, 
         nav = None
         if believed is not None and series.belief is not None and has:
             figures = navmetrics.figures(pos[k], believed[k], navmetrics.covariance_from_upper(
-                series.belief[k, :, 4:]))
+                series.belief[k, :, 4:10]))
             last = believed[k][np.all(np.isfinite(believed[k]), axis=1)]
             heading_rms, heading_max = navmetrics.heading_errors(series.tracks[k, :, 3],
                                                                  series.belief[k, :, 3])
+            heading_in = navmetrics.heading_consistency(series.tracks[k, :, 3],
+                                                        series.belief[k, :, 3],
+                                                        series.belief[k, :, 10])
             nav = {**asdict(figures), 'believed_final_error_m': (
                 float(np.linalg.norm(last[-1] - goals[k])) if len(last) else nan),
-                   'heading_error_rms_deg': heading_rms, 'heading_error_max_deg': heading_max}
+                   'heading_error_rms_deg': heading_rms, 'heading_error_max_deg': heading_max,
+                   'heading_consistency': heading_in}
         vehicles.append(VehicleSummary(
             name=n,
             path_length_planned_m=metrics.path_length(planned[0]) if planned else nan,
@@ -385,7 +391,9 @@ def format_summary(s: MissionSummary) -> str:
                          f'{figure(n["drift_percent"], ".2f", " %")} of '
                          f'{figure(n["distance_m"], ".0f", " m")}, consistency '
                          f'{figure(100.0 * n["consistency"], ".0f", " %")}, heading error '
-                         f'max {figure(n["heading_error_max_deg"], ".1f", " deg")}; believed '
+                         f'max {figure(n["heading_error_max_deg"], ".1f", " deg")}, heading '
+                         f'consistency {figure(100.0 * n["heading_consistency"], ".0f", " %")}; '
+                         f'believed '
                          f'final error {figure(n["believed_final_error_m"], ".2f", " m")}')
     if s.formation_error_believed_rms_m is not None:
         lines.append(f'  formation error the vehicles believe: RMS '

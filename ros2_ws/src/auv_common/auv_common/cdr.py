@@ -25,6 +25,7 @@ from auv_common.stamps import CdrError as CdrError  # the readers raise it, as t
 _HEADER = 4
 _U32 = {True: struct.Struct('<I'), False: struct.Struct('>I')}
 _TIME = {True: struct.Struct('<iI'), False: struct.Struct('>iI')}
+_D1 = {True: struct.Struct('<d'), False: struct.Struct('>d')}
 _D3 = {True: struct.Struct('<3d'), False: struct.Struct('>3d')}
 _D7 = {True: struct.Struct('<7d'), False: struct.Struct('>7d')}
 _D21 = {True: struct.Struct('<21d'), False: struct.Struct('>21d')}
@@ -164,6 +165,17 @@ def odometry_belief(data: bytes) -> tuple[int, tuple[float, ...], tuple[float, .
     """(stamp [ns], (x, y, z, yaw), the position covariance's upper triangle (xx, xy, xz, yy,
     yz, zz) [m^2]) of a serialized nav_msgs/Odometry: what a navigation filter believes."""
     return _belief(_Reader(data))
+
+
+def odometry_belief_yaw(data: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...],
+                                               float]:
+    """:func:`odometry_belief`'s stamp, pose and position covariance, and the yaw's variance
+    (the pose covariance's last entry) [rad^2]."""
+    r = _Reader(data)
+    t, eta, cov = _belief(r)
+    r.at += 14 * 8                       # the pose covariance up to its last entry
+    (yaw_var,) = r.doubles(_D1)
+    return t, eta, cov, yaw_var
 
 
 def odometry_estimate(data: bytes) -> tuple[int, Vec4, tuple[float, ...], Vec4]:

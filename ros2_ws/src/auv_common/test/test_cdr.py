@@ -279,6 +279,7 @@ def test_the_odometry_writer_writes_covariances_when_given():
     assert list(msg.pose.covariance) == list(pose_cov)
     assert list(msg.twist.covariance) == list(twist_cov)
     assert cdr.odometry_belief(data)[2] == (0.0, 1.0, 2.0, 7.0, 8.0, 14.0)
+    assert cdr.odometry_belief_yaw(data) == (*cdr.odometry_belief(data), 35.0)   # [yaw, yaw]
     # the estimate: the belief with the body velocity, as odometry_state reads it
     t, eta, cov, nu = cdr.odometry_estimate(data)
     assert (t, eta, cov) == cdr.odometry_belief(data)
@@ -426,7 +427,8 @@ def test_every_reader_raises_only_cdr_error_on_cut_or_corrupted_bytes():
     diag = diagnostics_msg(5, [('end', 0, 'arrived', {'step': 3}), ('b', 1, '', {})])
     assert isinstance(diag, DiagnosticArray)
     cases = [
-        (serialize(odom), (cdr.odometry_pose, cdr.odometry_belief, cdr.odometry_estimate,
+        (serialize(odom), (cdr.odometry_pose, cdr.odometry_belief, cdr.odometry_belief_yaw,
+                           cdr.odometry_estimate,
                            cdr.odometry_state, cdr.odometry_frames_pose, stamp_from_cdr)),
         (serialize(WrenchStamped()), (cdr.wrench,)),
         (serialize(Imu()), (cdr.imu_reading,)),

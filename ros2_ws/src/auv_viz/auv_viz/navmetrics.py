@@ -101,6 +101,21 @@ def heading_errors(true_yaw: np.ndarray, believed_yaw: np.ndarray) -> tuple[floa
     return float(np.sqrt(np.mean(d ** 2))), float(d.max())
 
 
+def heading_consistency(true_yaw: np.ndarray, believed_yaw: np.ndarray,
+                        yaw_var: np.ndarray) -> float:
+    """Share of the steps known in all three where the true heading lies within 3 sigma of
+    the believed one, sigma^2 the filter's yaw variance [rad^2] (the difference wrapped to
+    [-pi, pi)); NaN without such a step. A filter sure of a heading it has wrong scores low
+    here while its fixes keep the position consistent."""
+    d = np.asarray(believed_yaw, float) - np.asarray(true_yaw, float)
+    d = np.abs((d + np.pi) % (2.0 * np.pi) - np.pi)
+    var = np.asarray(yaw_var, float)
+    ok = np.isfinite(d) & np.isfinite(var) & (var >= 0)
+    if not ok.any():
+        return math.nan
+    return float(np.mean(d[ok] <= 3.0 * np.sqrt(var[ok])))
+
+
 def figures(truth: np.ndarray, belief: np.ndarray, cov: np.ndarray) -> NavigationFigures:
     """A vehicle's :class:`NavigationFigures` from its (T, 3) true and believed positions
     and the (T, 3, 3) covariances of the belief (steps missing in either are left out)."""

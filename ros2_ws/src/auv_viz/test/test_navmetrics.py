@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from auv_viz import navmetrics
 
@@ -56,3 +57,12 @@ def test_heading_errors_wrap_and_leave_out_missing_steps():
     assert math.isclose(worst, 3.0, rel_tol=1e-9)
     assert math.isclose(rms, math.sqrt((4.0 + 4.0 + 9.0) / 3.0), rel_tol=1e-9)
     assert all(math.isnan(x) for x in navmetrics.heading_errors([np.nan], [0.0]))
+
+
+def test_heading_consistency_is_the_share_within_three_sigma_of_the_filters_yaw():
+    true = np.radians([179.0, 0.0, 0.0, 0.0, 0.0])
+    believed = np.radians([-179.0, 2.0, 4.0, np.nan, 1.0])    # 2, 2, 4 deg off, one unknown
+    var = np.radians([1.0, 1.0, 1.0, 1.0, np.nan]) ** 2       # sigma 1 deg; one variance unknown
+    # within 3 sigma: 2 and 2 deg (across the wrap), not 4 deg; the unknown steps left out
+    assert navmetrics.heading_consistency(true, believed, var) == pytest.approx(2.0 / 3.0)
+    assert math.isnan(navmetrics.heading_consistency([0.0], [0.0], [np.nan]))
