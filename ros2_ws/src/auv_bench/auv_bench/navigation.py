@@ -42,9 +42,9 @@ same mission and dropout; beside it, the same bound on dead reckoning's, the con
 same sensors and no fixes, says what the fixes add to it.
 
 Figures are medians over seeds with their range; a per-run figure over vehicles is the worst
-vehicle's. ``--graph K`` flies K ``usbl`` runs through the real graph (``auv-mission NAME
---seed S --dropout D --until U --json``) and sets the summary's navigation figures beside the
-twin's for the same seed.
+vehicle's. ``--graph K`` flies K runs of the missions as they ship (``usbl+ranging``) through
+the real graph (``auv-mission NAME --seed S --dropout D --until U --json``) and sets the
+summary's navigation figures beside the twin's for the same seed.
 """
 
 from __future__ import annotations
@@ -85,6 +85,9 @@ PROFILE_STEP_M = 10.0
 #: The dropout and configuration the targets judge, and the bounds.
 TARGET_DROPOUT = 0.3
 TARGET_CONFIG = 'usbl+ranging'
+#: The configuration the shipped ``*-ins`` missions fly as they are, so the one ``--graph``
+#: flies through ``auv-mission`` beside the twin.
+GRAPH_CONFIG = 'usbl+ranging'
 TARGETS = {'error_rms_m': 3.0, 'formation_truth_rms_m': 3.0, 'final_error_m': 3.0,
            'consistency': 0.90, 'thrust_step_ratio': 2.0}
 #: Dead-reckoning drift band of the sensor class the mission defaults describe [% of distance]:
@@ -463,7 +466,8 @@ def graph_summary(spec: RunSpec, until: float | None,
                   run: Callable[..., subprocess.CompletedProcess] = subprocess.run
                   ) -> dict[str, Any]:
     """``auv-mission MISSION --seed S --dropout D [--until U] --json`` as a user runs it (the
-    shipped mission's own ``usbl`` configuration), in a ROS domain it leases itself, DDS on
+    shipped mission's own configuration, :data:`GRAPH_CONFIG`), in a ROS domain it leases
+    itself, DDS on
     loopback; its JSON summary with ``wall_s``.
 
     Raises
@@ -556,8 +560,8 @@ def table(report: dict[str, Any]) -> str:
                          for v in c['per_vehicle'].values())
         lines.append(f'| {c["mission"]} | {c["config"]} | {c["dropout"]:g} | {per} |')
     if report['graph']:
-        lines += ['', 'graph against twin (usbl; nav RMS m, consistency %, per vehicle '
-                  'twin/graph):', '']
+        lines += ['', f'graph against twin ({GRAPH_CONFIG}; nav RMS m, consistency %, per '
+                  'vehicle twin/graph):', '']
         for g in report['graph']:
             if 'error' in g:
                 lines.append(f'- {g["mission"]} dropout {g["dropout"]:g} seed {g["seed"]}: '
@@ -657,16 +661,16 @@ def run(missions: Sequence[str], dropouts: Sequence[float], seeds: int, until: f
                 f'{row["end"]}, {row["cpu_s"]:.1f} CPU s')
             if out is not None:
                 write(report(), out)
-        usbl = [r for r in rows if r['config'] == 'usbl'][:graph]
-        for i, twin in enumerate(usbl, 1):
-            spec = RunSpec(twin['mission'], 'usbl', twin['dropout'], twin['seed'])
+        shipped = [r for r in rows if r['config'] == GRAPH_CONFIG][:graph]
+        for i, twin in enumerate(shipped, 1):
+            spec = RunSpec(twin['mission'], GRAPH_CONFIG, twin['dropout'], twin['seed'])
             try:
                 g = graph_row(twin, graph_summary(spec, until))
             except (RuntimeError, subprocess.TimeoutExpired) as exc:
                 g = {'mission': spec.mission, 'dropout': spec.dropout, 'seed': spec.seed,
                      'error': str(exc)}
             graph_rows.append(g)
-            log(f'graph {i}/{len(usbl)} {spec.title}: largest difference to the twin '
+            log(f'graph {i}/{len(shipped)} {spec.title}: largest difference to the twin '
                 f'{_f(g.get("max_difference", math.nan), ".2e")}')
             if out is not None:
                 write(report(), out)
@@ -720,7 +724,8 @@ def main(argv: list[str] | None = None) -> int:
                     help='folder of results.json and navigation_error.png '
                          '(default out/bench-navigation)')
     ap.add_argument('--graph', type=int, default=0, metavar='K',
-                    help='also fly the first K usbl runs through the real graph (auv-mission) '
+                    help='also fly the first K usbl+ranging runs (the missions as they ship) '
+                         'through the real graph (auv-mission) '
                          'and set its navigation figures beside the twin\'s (default 0)')
     args = ap.parse_args(argv)
     problem = _check(args)
