@@ -143,12 +143,13 @@ def test_the_drift_band_widens_by_the_unseen_current_out_of_bottom_lock():
 
 def twin_row() -> dict:
     v = {'name': 'auv0', 'error_rms_m': 1.5, 'error_max_m': 3.0, 'drift_percent': 0.2,
-         'consistency': 0.95}
+         'consistency': 0.95, 'heading_error_max_deg': 0.8, 'heading_consistency': 1.0}
     return {'mission': MISSION, 'dropout': 0.3, 'seed': 2, 'end_step': 100, 'vehicles': [v]}
 
 
 def test_the_graph_row_sets_each_figure_beside_the_twins():
-    nav = {'error_rms_m': 1.5, 'error_max_m': 3.0, 'drift_percent': 0.2, 'consistency': 0.95}
+    nav = {'error_rms_m': 1.5, 'error_max_m': 3.0, 'drift_percent': 0.2, 'consistency': 0.95,
+           'heading_error_max_deg': 0.8, 'heading_consistency': 1.0}
     same = navigation.graph_row(twin_row(), {'steps': 101, 'outcome': 'partial',
                                              'vehicles': [{'name': 'auv0', 'navigation': nav}]})
     assert same['max_difference'] == 0.0 and same['graph_end_step'] == 100

@@ -287,10 +287,16 @@ def measure(mission, run, *, cpu_s: float, ref: np.ndarray | None,
         last = pos[k][np.isfinite(pos[k]).all(axis=1)]
         step_rms, step_max = (control_step_rms(steered[k], ref[k]) if ref is not None
                               else (math.nan, math.nan))
+        heading_max, heading_in = math.nan, math.nan
+        if run.yaw is not None and run.believed_yaw is not None:
+            _, heading_max = navmetrics.heading_errors(run.yaw[k], run.believed_yaw[k, :, 0])
+            heading_in = navmetrics.heading_consistency(run.yaw[k], run.believed_yaw[k, :, 0],
+                                                        run.believed_yaw[k, :, 1])
         vehicles.append({
             'name': n, 'error_rms_m': f.error_rms_m, 'error_max_m': f.error_max_m,
             'nav_final_error_m': f.final_error_m, 'distance_m': f.distance_m,
             'drift_percent': f.drift_percent, 'consistency': f.consistency,
+            'heading_error_max_deg': heading_max, 'heading_consistency': heading_in,
             'final_error_m': (float(np.linalg.norm(last[-1] - goals[k])) if len(last)
                               else math.nan),
             'control_step_rms_m': step_rms, 'control_step_max_m': step_max,
@@ -360,8 +366,10 @@ def _spread(values: Sequence[float]) -> dict[str, float]:
 
 #: Per-run figures over vehicles: (key in the vehicle dict, the worst is the lowest).
 VEHICLE_FIGURES = {'error_rms_m': False, 'error_max_m': False, 'drift_percent': False,
-                   'consistency': True, 'final_error_m': False, 'control_step_rms_m': False,
-                   'control_step_max_m': False, 'thrust_step_rms_n': False}
+                   'consistency': True, 'heading_error_max_deg': False,
+                   'heading_consistency': True, 'final_error_m': False,
+                   'control_step_rms_m': False, 'control_step_max_m': False,
+                   'thrust_step_rms_n': False}
 RUN_FIGURES = ('formation_truth_rms_m', 'formation_believed_rms_m', 'cpu_s')
 
 
@@ -487,7 +495,8 @@ def graph_summary(spec: RunSpec, until: float | None,
 
 
 #: The navigation figures the summary and the twin share.
-SHARED = ('error_rms_m', 'error_max_m', 'drift_percent', 'consistency')
+SHARED = ('error_rms_m', 'error_max_m', 'drift_percent', 'consistency', 'heading_error_max_deg',
+          'heading_consistency')
 
 
 def graph_row(twin: dict[str, Any], summary: dict[str, Any]) -> dict[str, Any]:
@@ -535,16 +544,19 @@ def table(report: dict[str, Any]) -> str:
              f'{len(report["rows"])}/{report["planned_runs"]} runs, commit {report["commit"]}, '
              f'{report["date"]}' + (' (interrupted: partial)' if report['interrupted'] else ''),
              '',
-             'median [min-max] over seeds; nav RMS, max, drift, final error, step: worst vehicle '
-             'of a run; consistency: lowest vehicle', '',
+             'median [min-max] over seeds; nav RMS, max, drift, heading max, final error, step: '
+             'worst vehicle of a run; consistency (position, heading): lowest vehicle', '',
              '| mission | config | dropout | nav RMS m | nav max m | drift % | consistency % '
+             '| heading max deg | heading consistency % '
              '| formation truth m | formation believed m | final error m | arrived | '
-             'control step mm | thrust step N | CPU s |', '|' + ' --- |' * 14]
+             'control step mm | thrust step N | CPU s |', '|' + ' --- |' * 16]
     for c in report['cells']:
         lines.append(
             f'| {c["mission"]} | {c["config"]} | {c["dropout"]:g} | '
             f'{_s(c["error_rms_m"], ".2f")} | {_s(c["error_max_m"], ".2f")} | '
             f'{_s(c["drift_percent"], ".2f")} | {_s(c["consistency"], ".0f", 100.0)} | '
+            f'{_s(c["heading_error_max_deg"], ".1f")} | '
+            f'{_s(c["heading_consistency"], ".0f", 100.0)} | '
             f'{_s(c["formation_truth_rms_m"], ".2f")} | '
             f'{_s(c["formation_believed_rms_m"], ".2f")} | {_s(c["final_error_m"], ".2f")} | '
             f'{c["arrived"]}/{c["runs"]} | {_s(c["control_step_rms_m"], ".1f", 1000.0)} | '

@@ -102,6 +102,10 @@ class TwinRun:
     # with navigation: (V, T, 3) the position the controller and the consensus steered by
     # (the belief with its corrections handed over, auv_common.handover)
     steered: np.ndarray | None = None
+    # (V, T) the true heading [rad], and with navigation (V, T, 2) the believed heading [rad]
+    # and its filter's variance [rad^2]
+    yaw: np.ndarray | None = None
+    believed_yaw: np.ndarray | None = None
 
 
 #: The kind byte of a path-change packet (as ``auv_formation.formation_node`` has it).
@@ -137,6 +141,7 @@ class _Vehicle:
         self.believed_eta, self.believed_nu = self.sim.eta, self.sim.nu
         self.steer = self.sim.eta[:3]                     # the position steered by [m]
         self.believed_cov: np.ndarray | None = None
+        self.believed_yaw_var = math.nan                  # the filter's [rad^2]
         self.ranges = np.zeros((0, len(RANGE_FIELDS)))   # heard at the step before
         self.thrust = np.full(4, np.nan)                  # the last command [N, N, N, N m]
 
@@ -163,6 +168,7 @@ class _Vehicle:
         self.believed_eta = np.array([*e.position, e.yaw])
         self.believed_nu = np.asarray(e.velocity, float)
         self.believed_cov = np.asarray(e.pose_cov, float)[:3, :3]
+        self.believed_yaw_var = float(e.pose_cov[3, 3])
         self.steer = np.array(self.handover(e.t_ns, e.position, e.yaw, e.velocity))
 
     def step(self, ref: Reference) -> None:
@@ -304,6 +310,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
           onboard) -> TwinRun:
     V = len(vehicles)
     pos: list[list[np.ndarray]] = []
+    yaw: list[list[float]] = []
     theta: list[list[float]] = []
     track: list[list[float]] = []
     reacting: list[list[bool]] = []
@@ -317,6 +324,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
     belief: list[list[np.ndarray]] = []
     steer: list[list[np.ndarray]] = []
     cov: list[list[np.ndarray]] = []
+    heading: list[list[tuple[float, float]]] = []
 
     def sense(which) -> None:
         # the readings of the state each vehicle holds, through its filter, once a step
@@ -327,6 +335,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
             steer.append([np.array(v.steer, float) for v in vehicles])
             cov.append([np.full((3, 3), np.nan) if v.believed_cov is None else v.believed_cov
                         for v in vehicles])
+            heading.append([(float(v.believed_eta[3]), v.believed_yaw_var) for v in vehicles])
 
     def fleet_seen(i: int, k: int) -> np.ndarray | None:
         # the others' true positions at k - 1 (none at the first ping), unless gone by then
@@ -339,6 +348,7 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
     sense(range(V))
     while True:
         pos.append([v.eta[:3].copy() for v in vehicles])
+        yaw.append([float(v.eta[3]) for v in vehicles])
         records = channel.deliver(k)
         th, tr = [math.nan] * V, [math.nan] * V
         acting = [False] * V
@@ -413,18 +423,21 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
         if end_step and k >= end_step:
             break
     pos.append([v.eta[:3].copy() for v in vehicles])
+    yaw.append([float(v.eta[3]) for v in vehicles])
     P = np.array(pos).transpose(1, 0, 2)
     dt = vehicles[0].sim.dt
     pad = [[math.nan] * V]
-    believed = believed_cov = steered = None
+    believed = believed_cov = steered = believed_yaw = None
     if navigating:
         while len(belief) < len(pos):          # no vehicle left: its last state not sensed
             belief.append([np.full(3, np.nan)] * V)
             steer.append([np.full(3, np.nan)] * V)
             cov.append([np.full((3, 3), np.nan)] * V)
+            heading.append([(math.nan, math.nan)] * V)
         believed = np.array(belief).transpose(1, 0, 2)
         steered = np.array(steer).transpose(1, 0, 2)
         believed_cov = np.array(cov).transpose(1, 0, 2, 3)
+        believed_yaw = np.array(heading).transpose(1, 0, 2)
     events = tuple(sorted(((names[i], e) for i, b in enumerate(onboard) if b is not None
                            for e in b.events), key=lambda x: x[1].step))
     layers = any(b is not None and b.replan.active for b in onboard)
@@ -432,7 +445,8 @@ def _loop(agents, holds, channel, vehicles, goals, tolerance, end_step, paths, n
                    np.array(track + pad).T, paths, end, k,
                    {n: p for n, p in pings.items() if p}, believed, believed_cov, events,
                    np.array(reacting + [[False] * V]).T if layers else None,
-                   np.array(thrust + [[np.full(4, np.nan)] * V]).transpose(1, 0, 2), steered)
+                   np.array(thrust + [[np.full(4, np.nan)] * V]).transpose(1, 0, 2), steered,
+                   yaw=np.array(yaw).T, believed_yaw=believed_yaw)
 
 
 def with_faults(mission: Mission, faults) -> Mission:
