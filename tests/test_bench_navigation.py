@@ -106,8 +106,10 @@ def test_configure_sets_the_navigation_and_the_dropout():
     ranging = navigation.configure(m, 'followers-ranging', 0.3)
     assert [ranging.navigation_of(k).fixes for k in range(3)] == [('usbl',), ('ranging',),
                                                                    ('ranging',)]
-    # the shipped twin flies both kinds of fix: usbl+ranging is the mission as it ships
-    assert navigation.configure(m, 'usbl+ranging', 0.0).navigation == m.navigation
+    # the shipped twin flies both kinds of fix: the graph check's configuration is the
+    # mission as it ships
+    assert navigation.GRAPH_CONFIG == 'usbl+ranging'
+    assert navigation.configure(m, navigation.GRAPH_CONFIG, 0.0).navigation == m.navigation
     paper = navigation.configure(m, 'paper-law', 0.0).navigation
     assert paper.fixes == ('usbl', 'ranging') and paper.velocity_filter == 0.0
     assert paper.boundary_layer == 0.02 and m.navigation.velocity_filter == 3.0

@@ -287,16 +287,16 @@ def measure(mission, run, *, cpu_s: float, ref: np.ndarray | None,
         last = pos[k][np.isfinite(pos[k]).all(axis=1)]
         step_rms, step_max = (control_step_rms(steered[k], ref[k]) if ref is not None
                               else (math.nan, math.nan))
-        heading_max, heading_in = math.nan, math.nan
-        if run.yaw is not None and run.believed_yaw is not None:
-            _, heading_max = navmetrics.heading_errors(run.yaw[k], run.believed_yaw[k, :, 0])
-            heading_in = navmetrics.heading_consistency(run.yaw[k], run.believed_yaw[k, :, 0],
-                                                        run.believed_yaw[k, :, 1])
+        heading = ({'heading_error_max_deg': math.nan, 'heading_consistency': math.nan}
+                   if run.yaw is None or run.believed_yaw is None
+                   else navmetrics.heading_figures(run.yaw[k], run.believed_yaw[k, :, 0],
+                                                   run.believed_yaw[k, :, 1]))
         vehicles.append({
             'name': n, 'error_rms_m': f.error_rms_m, 'error_max_m': f.error_max_m,
             'nav_final_error_m': f.final_error_m, 'distance_m': f.distance_m,
             'drift_percent': f.drift_percent, 'consistency': f.consistency,
-            'heading_error_max_deg': heading_max, 'heading_consistency': heading_in,
+            'heading_error_max_deg': heading['heading_error_max_deg'],
+            'heading_consistency': heading['heading_consistency'],
             'final_error_m': (float(np.linalg.norm(last[-1] - goals[k])) if len(last)
                               else math.nan),
             'control_step_rms_m': step_rms, 'control_step_max_m': step_max,

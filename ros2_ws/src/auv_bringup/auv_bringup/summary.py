@@ -283,15 +283,10 @@ def summarise(mission: Mission, series: Series, *, seed: int, outcome: Outcome, 
             figures = navmetrics.figures(pos[k], believed[k], navmetrics.covariance_from_upper(
                 series.belief[k, :, 4:10]))
             last = believed[k][np.all(np.isfinite(believed[k]), axis=1)]
-            heading_rms, heading_max = navmetrics.heading_errors(series.tracks[k, :, 3],
-                                                                 series.belief[k, :, 3])
-            heading_in = navmetrics.heading_consistency(series.tracks[k, :, 3],
-                                                        series.belief[k, :, 3],
-                                                        series.belief[k, :, 10])
             nav = {**asdict(figures), 'believed_final_error_m': (
                 float(np.linalg.norm(last[-1] - goals[k])) if len(last) else nan),
-                   'heading_error_rms_deg': heading_rms, 'heading_error_max_deg': heading_max,
-                   'heading_consistency': heading_in}
+                   **navmetrics.heading_figures(series.tracks[k, :, 3], series.belief[k, :, 3],
+                                                series.belief[k, :, 10])}
         vehicles.append(VehicleSummary(
             name=n,
             path_length_planned_m=metrics.path_length(planned[0]) if planned else nan,
@@ -420,15 +415,20 @@ def cpu_groups(process_cpu_s: dict[str, float]) -> dict[str, float]:
     process under its label."""
     out: dict[str, float] = {}
     for label, cpu in process_cpu_s.items():
-        key = 'vehicles' if '/' in label else label
+        key = 'vehicles' if _runs_vehicles(label) else label
         out[key] = out.get(key, 0.0) + cpu
     return out
+
+
+def _runs_vehicles(label: str) -> bool:
+    """Whether a process label is a vehicle's (``auv0+auv1/vehicle``, ``auv0/sim``)."""
+    return '/' in label
 
 
 def cpu_text(process_cpu_s: dict[str, float]) -> str:
     """'vehicles 19.7 s (3 processes), recorder 5.6 s, ... (41.2 s)', largest first."""
     groups = cpu_groups(process_cpu_s)
-    n = sum('/' in label for label in process_cpu_s)
+    n = sum(map(_runs_vehicles, process_cpu_s))
     parts = [f'{k} {v:.1f} s' + (f' ({n} processes)' if k == 'vehicles' and n > 1 else '')
              for k, v in sorted(groups.items(), key=lambda kv: -kv[1])]
     return ', '.join(parts) + f' ({sum(groups.values()):.1f} s)'

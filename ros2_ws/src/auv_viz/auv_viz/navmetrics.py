@@ -89,12 +89,17 @@ def inside_3sigma(truth: np.ndarray, belief: np.ndarray, cov: np.ndarray) -> np.
     return out
 
 
+def _heading_offsets(true_yaw: np.ndarray, believed_yaw: np.ndarray) -> np.ndarray:
+    """|believed - true heading| [rad] per step, wrapped to [0, pi] (NaN where unknown)."""
+    d = np.asarray(believed_yaw, float) - np.asarray(true_yaw, float)
+    return np.abs((d + np.pi) % (2.0 * np.pi) - np.pi)
+
+
 def heading_errors(true_yaw: np.ndarray, believed_yaw: np.ndarray) -> tuple[float, float]:
     """RMS and largest |believed - true heading| [deg] over the steps known in both, each
     difference wrapped to [-180, 180) deg; NaN, NaN without one. The position figures cannot
     see a heading the filter has wrong while its fixes hold the position."""
-    d = np.asarray(believed_yaw, float) - np.asarray(true_yaw, float)
-    d = np.degrees(np.abs((d + np.pi) % (2.0 * np.pi) - np.pi))
+    d = np.degrees(_heading_offsets(true_yaw, believed_yaw))
     d = d[np.isfinite(d)]
     if not d.size:
         return math.nan, math.nan
@@ -107,13 +112,22 @@ def heading_consistency(true_yaw: np.ndarray, believed_yaw: np.ndarray,
     the believed one, sigma^2 the filter's yaw variance [rad^2] (the difference wrapped to
     [-pi, pi)); NaN without such a step. A filter sure of a heading it has wrong scores low
     here while its fixes keep the position consistent."""
-    d = np.asarray(believed_yaw, float) - np.asarray(true_yaw, float)
-    d = np.abs((d + np.pi) % (2.0 * np.pi) - np.pi)
+    d = _heading_offsets(true_yaw, believed_yaw)
     var = np.asarray(yaw_var, float)
     ok = np.isfinite(d) & np.isfinite(var) & (var >= 0)
     if not ok.any():
         return math.nan
     return float(np.mean(d[ok] <= 3.0 * np.sqrt(var[ok])))
+
+
+def heading_figures(true_yaw: np.ndarray, believed_yaw: np.ndarray, yaw_var: np.ndarray
+                    ) -> dict[str, float]:
+    """A vehicle's heading figures as the mission summary and ``auv-bench navigation`` report
+    them: ``heading_error_rms_deg``, ``heading_error_max_deg`` (:func:`heading_errors`) and
+    ``heading_consistency`` (:func:`heading_consistency`)."""
+    rms, worst = heading_errors(true_yaw, believed_yaw)
+    return {'heading_error_rms_deg': rms, 'heading_error_max_deg': worst,
+            'heading_consistency': heading_consistency(true_yaw, believed_yaw, yaw_var)}
 
 
 def figures(truth: np.ndarray, belief: np.ndarray, cov: np.ndarray) -> NavigationFigures:
