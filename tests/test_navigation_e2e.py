@@ -138,6 +138,7 @@ def test_the_vehicles_fly_on_an_estimate_that_is_not_the_truth(first):
         assert len(truth) == len(belief) == STEPS
         assert sum(a != b for a, b in zip(truth, belief, strict=True)) >= STEPS - 1, n
         assert 0.0 < nav['error_rms_m'] < 10.0 and 0.0 <= nav['consistency'] <= 1.0, nav
+        assert 0.0 < nav['nees'] < 30.0, nav             # finite: every covariance was usable
         # the AHRS holds the heading: a 1 deg bias, 0.5 deg noise
         assert 0.0 < nav['heading_error_rms_deg'] <= nav['heading_error_max_deg'] < 5.0, nav
         # and the filter knows it: the truth within 3 sigma of its yaw nearly every step

@@ -62,7 +62,7 @@ class VehicleSummary:
     arrival_time_s: float
     # with a navigation filter: what the vehicle believed against the truth
     # (auv_viz.navmetrics: error_rms_m, error_max_m, final_error_m, distance_m,
-    # drift_percent, consistency), its believed distance to its slot at the end and its
+    # drift_percent, consistency, nees), its believed distance to its slot at the end and its
     # heading error (heading_error_rms_deg, heading_error_max_deg) and the share of steps the
     # true heading lies within 3 sigma of the believed one (heading_consistency); None while
     # navigation is the truth
@@ -385,7 +385,8 @@ def format_summary(s: MissionSummary) -> str:
                          f'max {figure(n["error_max_m"], ".2f", " m")}, drift '
                          f'{figure(n["drift_percent"], ".2f", " %")} of '
                          f'{figure(n["distance_m"], ".0f", " m")}, consistency '
-                         f'{figure(100.0 * n["consistency"], ".0f", " %")}, heading error '
+                         f'{figure(100.0 * n["consistency"], ".0f", " %")}, NEES '
+                         f'{figure(n["nees"], ".2f", " (3 consistent)")}, heading error '
                          f'max {figure(n["heading_error_max_deg"], ".1f", " deg")}, heading '
                          f'consistency {figure(100.0 * n["heading_consistency"], ".0f", " %")}; '
                          f'believed '

@@ -5,7 +5,12 @@ the error of the believed position, its RMS and maximum, the dead-reckoning drif
 of the distance travelled, and the filter's consistency, the share of steps at which the true
 position lies inside the filter's 3-sigma ellipsoid (a chi-square test with three degrees of
 freedom at the 3-sigma probability, 99.73 %). A consistent filter scores near 99.7 %; an
-overconfident one, whose ellipsoid is too small, far below.
+overconfident one, whose ellipsoid is too small, far below. That share cannot see a filter
+that is too unsure: an ellipsoid ten times too large holds the truth as surely. The average
+normalised estimation error squared (NEES, the mean over steps of e' P^-1 e, e the position
+error and P its covariance) sees both: 3 (the degrees of freedom) for a consistent filter,
+above for an overconfident one, below for an underconfident one (3 / c^2 for a filter whose
+sigma is c times what its errors are).
 """
 
 from __future__ import annotations
@@ -36,6 +41,8 @@ class NavigationFigures:
         Final error over distance travelled, in percent (what dead reckoning drifts).
     consistency : float
         Share of steps at which the truth lies inside the 3-sigma ellipsoid, in [0, 1].
+    nees : float
+        Average normalised estimation error squared of the position (3 when consistent).
     """
 
     error_rms_m: float
@@ -44,6 +51,7 @@ class NavigationFigures:
     distance_m: float
     drift_percent: float
     consistency: float
+    nees: float = math.nan
 
 
 def navigation_errors(truth: np.ndarray, belief: np.ndarray) -> np.ndarray:
@@ -62,8 +70,8 @@ def navigation_errors(truth: np.ndarray, belief: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.asarray(belief, float) - np.asarray(truth, float), axis=-1)
 
 
-def inside_3sigma(truth: np.ndarray, belief: np.ndarray, cov: np.ndarray) -> np.ndarray:
-    """Whether each true position lies inside the believed 3-sigma ellipsoid.
+def normalised_errors(truth: np.ndarray, belief: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """The normalised estimation error squared e' P^-1 e of each step (e = truth - belief).
 
     Parameters
     ----------
@@ -75,8 +83,8 @@ def inside_3sigma(truth: np.ndarray, belief: np.ndarray, cov: np.ndarray) -> np.
     Returns
     -------
     numpy.ndarray
-        (T,) float: 1.0 inside, 0.0 outside, NaN where a row is missing or the covariance is
-        singular.
+        (T,) squared Mahalanobis distances, NaN where a row is missing or the covariance is
+        not positive definite.
     """
     e = np.asarray(truth, float) - np.asarray(belief, float)
     cov = np.asarray(cov, float)
@@ -84,9 +92,16 @@ def inside_3sigma(truth: np.ndarray, belief: np.ndarray, cov: np.ndarray) -> np.
     ok = np.isfinite(e).all(axis=1) & np.isfinite(cov).all(axis=(1, 2))
     ok &= np.linalg.det(np.where(ok[:, None, None], cov, np.eye(3))) > 0
     if ok.any():
-        d2 = np.einsum('ti,ti->t', e[ok], np.linalg.solve(cov[ok], e[ok][..., None])[..., 0])
-        out[ok] = (d2 <= CHI2_3SIGMA_3D).astype(float)
+        out[ok] = np.einsum('ti,ti->t', e[ok],
+                            np.linalg.solve(cov[ok], e[ok][..., None])[..., 0])
     return out
+
+
+def inside_3sigma(truth: np.ndarray, belief: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """Whether each true position lies inside the believed 3-sigma ellipsoid: (T,) float, 1.0
+    inside, 0.0 outside, NaN where :func:`normalised_errors` is (arguments as there)."""
+    d2 = normalised_errors(truth, belief, cov)
+    return np.where(np.isfinite(d2), (d2 <= CHI2_3SIGMA_3D).astype(float), np.nan)
 
 
 def _heading_offsets(true_yaw: np.ndarray, believed_yaw: np.ndarray) -> np.ndarray:
@@ -138,17 +153,19 @@ def figures(truth: np.ndarray, belief: np.ndarray, cov: np.ndarray) -> Navigatio
     seen = np.isfinite(err)
     if not seen.any():
         nan = math.nan
-        return NavigationFigures(nan, nan, nan, nan, nan, nan)
+        return NavigationFigures(nan, nan, nan, nan, nan, nan, nan)
     e = err[seen]
     path = truth[np.isfinite(truth).all(axis=1)]
     distance = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(path) > 1 else 0.0
-    inside = inside_3sigma(truth, belief, cov)
+    d2 = normalised_errors(truth, belief, cov)
+    known = np.isfinite(d2)
     final = float(e[-1])
     return NavigationFigures(
         error_rms_m=float(np.sqrt(np.mean(e ** 2))), error_max_m=float(e.max()),
         final_error_m=final, distance_m=distance,
         drift_percent=100.0 * final / distance if distance > 0 else math.nan,
-        consistency=float(np.nanmean(inside)) if np.isfinite(inside).any() else math.nan)
+        consistency=float(np.mean(d2[known] <= CHI2_3SIGMA_3D)) if known.any() else math.nan,
+        nees=float(np.mean(d2[known])) if known.any() else math.nan)
 
 
 def covariance_from_upper(upper: np.ndarray) -> np.ndarray:

@@ -18,8 +18,20 @@ def test_a_consistent_estimate_keeps_the_truth_inside_its_3_sigma_ellipsoid():
     f = navmetrics.figures(truth, belief, cov)
     assert 0.99 <= f.consistency <= 1.0
     assert math.isclose(f.error_rms_m, math.sqrt((sigma ** 2).sum()), rel_tol=0.05)
+    assert math.isclose(f.nees, 3.0, rel_tol=0.1)        # the degrees of freedom
     overconfident = navmetrics.figures(truth, belief, cov / 25.0)
     assert overconfident.consistency < 0.5
+    assert math.isclose(overconfident.nees, 75.0, rel_tol=0.1)
+
+
+def test_only_the_nees_sees_a_filter_too_unsure_of_itself():
+    rng = np.random.default_rng(4)
+    T = 4000
+    truth = np.zeros((T, 3))
+    belief = rng.normal(0.0, 1.0, (T, 3))
+    unsure = navmetrics.figures(truth, belief, np.broadcast_to(np.eye(3) * 9.0, (T, 3, 3)))
+    assert unsure.consistency == 1.0                     # the share cannot tell
+    assert math.isclose(unsure.nees, 3.0 / 9.0, rel_tol=0.1)   # sigma 3x its error: 3 / 9
 
 
 def test_drift_is_the_final_error_over_the_distance_travelled():
@@ -39,9 +51,14 @@ def test_missing_steps_and_singular_covariances_are_left_out():
     inside = navmetrics.inside_3sigma(truth, belief, cov)
     assert inside[0] == 1.0 and math.isnan(inside[1]) and math.isnan(inside[2])
     assert inside[3] == 0.0
-    assert navmetrics.figures(truth, belief, cov).consistency == 0.5
+    f = navmetrics.figures(truth, belief, cov)
+    assert f.consistency == 0.5
+    assert math.isclose(f.nees, (0.0 + 25.0) / 2)        # the two known steps
+    d2 = navmetrics.normalised_errors(truth, belief, cov)
+    assert d2[3] == 25.0 and math.isnan(d2[1]) and math.isnan(d2[2])
     empty = navmetrics.figures(truth, np.full((4, 3), np.nan), cov)
     assert math.isnan(empty.error_rms_m) and math.isnan(empty.consistency)
+    assert math.isnan(empty.nees)
 
 
 def test_covariances_are_rebuilt_symmetric_from_their_upper_triangles():
