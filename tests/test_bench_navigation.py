@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import subprocess
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,7 +23,8 @@ MISSION = 'paper-rich-same-source-ins'
 
 def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
     code = navigation.main(['--missions', MISSION, '--seeds', '1', '--until', '40',
-                            '--dropouts', '0.3', '--out', str(tmp_path)])
+                            '--dropouts', '0.3', '--out', str(tmp_path), '--generated', '2',
+                            '--generated-seed', '5'])
     out = capsys.readouterr()
     r = json.loads((tmp_path / 'results.json').read_text())
     assert code == (0 if all(t['ok'] for t in r['targets']) else 1)
@@ -44,7 +46,7 @@ def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
     for config in navigation.CONFIGS[1:]:
         for v in rows[config]['vehicles']:
             assert 0.0 < v['error_rms_m'] <= v['error_max_m'] < 20.0
-            assert 0.0 <= v['consistency'] <= 1.0
+            assert 0.0 <= v['consistency'] <= 1.0 and 0.0 < v['nees'] < 30.0
     # steered by at once, a fix moves the controller's error by its whole correction;
     # handed over (the default), by a fraction of it a step
     assert (min(v['control_step_max_m'] for v in rows['at-once']['vehicles'])
@@ -75,6 +77,26 @@ def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
     assert (tmp_path / 'navigation_error.png').read_bytes()[:4] == b'\x89PNG'
     assert '[bench navigation] 8/8 ' in out.err
     assert f'| {MISSION} | usbl | 0.3 |' in out.out
+    # the hidden missions: written where a user can fly them again, each flown in the
+    # shipped configuration beside its truth control, every target counted over them
+    hidden = r['hidden']
+    names = ['generated-nav-5-0', 'generated-nav-5-1']
+    assert [Path(m).stem for m in hidden['missions']] == names and hidden['seed'] == 5
+    for m in hidden['missions']:
+        assert load_mission(m).navigation.usbl.position != (250.0, 250.0, 0.0)
+    assert [(row['mission'], row['config']) for row in hidden['rows']] == [
+        (n, c) for n in names for c in navigation.HIDDEN_CONFIGS]
+    assert all(row['sim_time_s'] == pytest.approx(40.0) for row in hidden['rows'])
+    assert {t['mission'] for t in hidden['targets']} == set(names)
+    tallied = {e['what']: e for e in hidden['tally']}
+    assert len(tallied) == 6 and all(e['missions'] == 2 for e in tallied.values())
+    for e in tallied.values():
+        judged = [t for t in hidden['targets'] if t['what'] == e['what']]
+        assert e['held'] == sum(t['ok'] for t in judged)
+        assert e['failed'] == [t['mission'] for t in judged if not t['ok']]
+    assert 'hidden missions: 2 generated from seed 5' in out.out
+    assert '| generated-nav-5-1 |' in out.out and 'held on ' in out.out
+    assert '[bench navigation] hidden 4/4 generated-nav-5-1 usbl+ranging' in out.err
 
 
 def test_an_interrupt_keeps_the_runs_flown(tmp_path):
@@ -91,7 +113,38 @@ def test_an_interrupt_keeps_the_runs_flown(tmp_path):
     assert kept['interrupted'] and kept['planned_runs'] == 8
     assert [row['config'] for row in kept['rows']] == ['truth'] == [
         row['config'] for row in report['rows']]
-    assert said[-1] == 'interrupted: 1/8 runs kept'
+    assert said[-1] == 'interrupted: 1/8 runs and 0/0 hidden ones kept'
+
+
+def test_generated_missions_are_valid_reproducible_and_unlike_the_shipped_ones():
+    from auv_bench.navigation_missions import CURRENT_MAX_MS, generated_document
+    from auv_planner.mission import parse_mission
+
+    docs = [generated_document(3, i) for i in range(6)]
+    assert docs[0] == generated_document(3, 0) != generated_document(4, 0)
+    stations, seabeds = [], []
+    for doc in docs:
+        m = parse_mission(doc)
+        nav = m.navigation
+        assert nav.active and nav.fixes == ('usbl', 'ranging') and not m.faults
+        assert m.comms.model.value == 'acoustic'
+        x, y, z = nav.usbl.position
+        assert 50.0 <= x <= 450.0 and 50.0 <= y <= 450.0 and z == 0.0
+        deepest = max(m.vehicles[0].start[2], m.goal[2])
+        assert deepest + 30.0 <= nav.seabed <= 500.0
+        assert float(np.linalg.norm(m.current.mean)) <= CURRENT_MAX_MS + 1e-3
+        stations.append((x, y))
+        seabeds.append(nav.seabed)
+    assert len(set(stations)) == 6 and len(set(seabeds)) == 6   # drawn, not fixed
+
+
+def test_the_tally_counts_each_target_over_the_missions():
+    entries = [{'mission': m, 'what': w, 'ok': ok, 'value': v}
+               for m, w, ok, v in (('a', 'rms', True, 1.0), ('b', 'rms', False, 4.0),
+                                   ('a', 'final', True, float('nan')))]
+    assert navigation.tally(entries) == [
+        {'what': 'rms', 'held': 1, 'missions': 2, 'failed': ['b'], 'values': [1.0, 4.0]},
+        {'what': 'final', 'held': 1, 'missions': 1, 'failed': [], 'values': []}]
 
 
 def test_configure_sets_the_navigation_and_the_dropout():
@@ -145,13 +198,14 @@ def test_the_drift_band_widens_by_the_unseen_current_out_of_bottom_lock():
 
 def twin_row() -> dict:
     v = {'name': 'auv0', 'error_rms_m': 1.5, 'error_max_m': 3.0, 'drift_percent': 0.2,
-         'consistency': 0.95, 'heading_error_max_deg': 0.8, 'heading_consistency': 1.0}
+         'consistency': 0.95, 'nees': 2.5, 'heading_error_max_deg': 0.8,
+         'heading_consistency': 1.0}
     return {'mission': MISSION, 'dropout': 0.3, 'seed': 2, 'end_step': 100, 'vehicles': [v]}
 
 
 def test_the_graph_row_sets_each_figure_beside_the_twins():
     nav = {'error_rms_m': 1.5, 'error_max_m': 3.0, 'drift_percent': 0.2, 'consistency': 0.95,
-           'heading_error_max_deg': 0.8, 'heading_consistency': 1.0}
+           'nees': 2.5, 'heading_error_max_deg': 0.8, 'heading_consistency': 1.0}
     same = navigation.graph_row(twin_row(), {'steps': 101, 'outcome': 'partial',
                                              'vehicles': [{'name': 'auv0', 'navigation': nav}]})
     assert same['max_difference'] == 0.0 and same['graph_end_step'] == 100
@@ -201,6 +255,9 @@ def exit_code(argv: list[str]) -> int:
                                        (['--until', '-1'], '--until'),
                                        (['--dropouts', '0', '1.5'], '--dropouts'),
                                        (['--graph', '-1'], '--graph'),
+                                       (['--generated', '-2'], '--generated'),
+                                       (['--generated', '1', '--generated-seed', '-1'],
+                                        '--generated-seed'),
                                        (['--missions', 'no-such-mission'], 'no-such-mission'),
                                        (['--missions', 'paper-rich-same-source-acoustic'],
                                         'paper-rich-same-source-acoustic'),

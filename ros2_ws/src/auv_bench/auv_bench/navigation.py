@@ -26,7 +26,9 @@ graph runs) under one navigation configuration at one acoustic dropout and one s
 The dropout (``comms.dropout``) applies to the channel and to the USBL fixes alike. Per run and
 vehicle (:mod:`auv_viz.navmetrics`): navigation error RMS and maximum, drift (final error over
 distance travelled, in percent), consistency (share of steps with the truth inside the
-filter's 3-sigma ellipsoid); the true final error to the slot; per run: the formation error
+filter's 3-sigma ellipsoid: a filter too sure of itself scores low) and the NEES (the mean
+normalised error squared of the position, 3 for a consistent filter: one too unsure of itself
+scores low here and not there); the true final error to the slot; per run: the formation error
 RMS on the true positions and on the believed ones (from the fleet's formation, or the first
 fault, to the leader's arrival, as the mission summary counts it), whether the run arrived,
 the CPU seconds, the **control-input step**: the RMS over steps of |e(k+1) - e(k)|, e the
@@ -42,7 +44,12 @@ same mission and dropout; beside it, the same bound on dead reckoning's, the con
 same sensors and no fixes, says what the fixes add to it.
 
 Figures are medians over seeds with their range; a per-run figure over vehicles is the worst
-vehicle's. ``--graph K`` flies K runs of the missions as they ship (``usbl+ranging``) through
+vehicle's. ``--generated N`` also flies N missions the filter was not tuned on
+(:mod:`auv_bench.navigation_missions`: the station anywhere on the surface, the seabed, the
+current and the route drawn from ``--generated-seed``), each in ``usbl+ranging`` at the target
+dropout beside its truth control, and counts the missions each target holds on; the exit
+status stays that of the shipped missions' targets, the ones the issue sets.
+``--graph K`` flies K runs of the missions as they ship (``usbl+ranging``) through
 the real graph (``auv-mission NAME --seed S --dropout D --until U --json``) and sets the
 summary's navigation figures beside the twin's for the same seed.
 """
@@ -89,7 +96,7 @@ TARGET_CONFIG = 'usbl+ranging'
 #: flies through ``auv-mission`` beside the twin.
 GRAPH_CONFIG = 'usbl+ranging'
 TARGETS = {'error_rms_m': 3.0, 'formation_truth_rms_m': 3.0, 'final_error_m': 3.0,
-           'consistency': 0.90, 'thrust_step_ratio': 2.0}
+           'consistency': 0.90, 'nees': 0.75, 'thrust_step_ratio': 2.0}
 #: Dead-reckoning drift band of the sensor class the mission defaults describe [% of distance]:
 #: a magnetically aided MEMS heading with its constant bias and a 600 kHz DVL (navspec) make a
 #: compass/DVL system, which drifts 1-3 % of distance in bottom lock (a navigation-grade
@@ -294,7 +301,7 @@ def measure(mission, run, *, cpu_s: float, ref: np.ndarray | None,
         vehicles.append({
             'name': n, 'error_rms_m': f.error_rms_m, 'error_max_m': f.error_max_m,
             'nav_final_error_m': f.final_error_m, 'distance_m': f.distance_m,
-            'drift_percent': f.drift_percent, 'consistency': f.consistency,
+            'drift_percent': f.drift_percent, 'consistency': f.consistency, 'nees': f.nees,
             'heading_error_max_deg': heading['heading_error_max_deg'],
             'heading_consistency': heading['heading_consistency'],
             'final_error_m': (float(np.linalg.norm(last[-1] - goals[k])) if len(last)
@@ -366,7 +373,7 @@ def _spread(values: Sequence[float]) -> dict[str, float]:
 
 #: Per-run figures over vehicles: (key in the vehicle dict, the worst is the lowest).
 VEHICLE_FIGURES = {'error_rms_m': False, 'error_max_m': False, 'drift_percent': False,
-                   'consistency': True, 'heading_error_max_deg': False,
+                   'consistency': True, 'nees': True, 'heading_error_max_deg': False,
                    'heading_consistency': True, 'final_error_m': False,
                    'control_step_rms_m': False, 'control_step_max_m': False,
                    'thrust_step_rms_n': False}
@@ -407,8 +414,16 @@ def cells(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 def targets(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Each target on the cells of :data:`TARGET_CONFIG` at :data:`TARGET_DROPOUT` and of
     dead reckoning, per mission: the median over seeds of the worst vehicle, its worst seed,
-    and whether the median holds."""
-    out = []
+    and whether the median holds. Each entry names its ``mission`` and, in ``what``, the
+    target apart from the mission (the same for every mission: :func:`tally` counts by it)."""
+    out: list[dict[str, Any]] = []
+
+    def add(mission: str, config: str, dropout: float, what: str, ok: bool, value: float,
+            worst: float, **extra: Any) -> None:
+        what = f'{config} dropout {dropout:g}: {what}'
+        out.append({'name': f'{mission} {what}', 'mission': mission, 'what': what, 'ok': ok,
+                    'value': value, 'worst_seed': worst, **extra})
+
     by = {(c['mission'], c['config'], c['dropout']): c for c in table}
     for c in table:
         if c['dropout'] != TARGET_DROPOUT:
@@ -421,17 +436,15 @@ def targets(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 continue
             ratio = c['thrust_step_rms_n']['median'] / base['thrust_step_rms_n']['median']
             bound = TARGETS['thrust_step_ratio']
-            out.append({'name': f'{m} {TARGET_CONFIG} dropout {TARGET_DROPOUT:g}: thrust step '
-                                f'RMS <= {bound:g}x {what}, worst vehicle',
-                        'ok': math.isfinite(ratio) and ratio <= bound, 'value': ratio,
-                        'worst_seed': (c['thrust_step_rms_n']['max']
-                                       / base['thrust_step_rms_n']['median'])})
+            add(m, TARGET_CONFIG, TARGET_DROPOUT,
+                f'thrust step RMS <= {bound:g}x {what}, worst vehicle',
+                math.isfinite(ratio) and ratio <= bound, ratio,
+                c['thrust_step_rms_n']['max'] / base['thrust_step_rms_n']['median'])
         if c['config'] == 'followers-ranging':
             s, bound = c['error_rms_m'], TARGETS['error_rms_m']
-            out.append({'name': f'{m} followers-ranging dropout {TARGET_DROPOUT:g}: navigation '
-                                f'error RMS <= {bound:g} m, every vehicle',
-                        'ok': math.isfinite(s['median']) and s['median'] <= bound,
-                        'value': s['median'], 'worst_seed': s['max']})
+            add(m, 'followers-ranging', TARGET_DROPOUT,
+                f'navigation error RMS <= {bound:g} m, every vehicle',
+                math.isfinite(s['median']) and s['median'] <= bound, s['median'], s['max'])
         if c['config'] == TARGET_CONFIG:
             for key, name, low in (
                     ('error_rms_m', f'navigation error RMS <= {TARGETS["error_rms_m"]:g} m, '
@@ -441,31 +454,78 @@ def targets(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
                     ('final_error_m', f'true final error <= {TARGETS["final_error_m"]:g} m, '
                                       'every vehicle', False),
                     ('consistency', f'consistency >= {100 * TARGETS["consistency"]:.0f} %, '
-                                    'every vehicle', True)):
+                                    'every vehicle', True),
+                    ('nees', f'NEES >= {TARGETS["nees"]:g} (not too unsure: sigma at most '
+                             "twice the error's), every vehicle", True)):
                 s, bound = c[key], TARGETS[key]
                 ok = math.isfinite(s['median']) and (s['median'] >= bound if low
                                                      else s['median'] <= bound)
-                out.append({'name': f'{m} {TARGET_CONFIG} dropout {TARGET_DROPOUT:g}: {name}',
-                            'ok': ok, 'value': s['median'],
-                            'worst_seed': s['min'] if low else s['max']})
+                add(m, TARGET_CONFIG, TARGET_DROPOUT, name, ok, s['median'],
+                    s['min'] if low else s['max'])
         elif c['config'] == 'dead-reckoning':
             s = c['drift_percent']
             lo, hi = c.get('drift_band_percent', DRIFT_BAND_PERCENT)
-            ok = math.isfinite(s['median']) and lo <= s['median'] <= hi
-            out.append({'name': f'{m} dead-reckoning dropout {c["dropout"]:g}: drift within '
-                                f'the sensors\' {lo:g}-{hi:.2g} % of distance', 'ok': ok,
-                        'value': s['median'], 'worst_seed': s['max']})
+            add(m, 'dead-reckoning', c['dropout'],
+                f"drift within the sensors' {lo:g}-{hi:.2g} % of distance",
+                math.isfinite(s['median']) and lo <= s['median'] <= hi, s['median'], s['max'])
             # the median over vehicle runs: a single run's error may peak and close again
             # (its track turns, and the heading bias and the misread current partly cancel)
             n, total = c.get('grows', (0, 0))
             ok = bool(c.get('median_grows'))
-            out.append({'name': f'{m} dead-reckoning dropout {c["dropout"]:g}: error grows '
-                                'with distance, median over vehicle runs', 'ok': ok,
-                        'value': math.nan, 'worst_seed': math.nan,
-                        'runs_growing': n, 'runs': total,
-                        'said': f'{"yes" if ok else "no"}, {n} of {total} vehicle runs '
-                                'on their own'})
+            add(m, 'dead-reckoning', c['dropout'],
+                'error grows with distance, median over vehicle runs', ok, math.nan, math.nan,
+                runs_growing=n, runs=total,
+                said=f'{"yes" if ok else "no"}, {n} of {total} vehicle runs on their own')
     return out
+
+
+# ------------------------------------------------------------------------- hidden missions
+
+#: The configurations a generated mission flies: the shipped one and its truth control.
+HIDDEN_CONFIGS = ('truth', TARGET_CONFIG)
+
+
+def write_generated(folder: Path, count: int, seed: int) -> list[Path]:
+    """``count`` navigation missions drawn from ``seed``
+    (:func:`auv_bench.navigation_missions.generated_document`, indices 0 .. count - 1),
+    written to ``folder`` as mission files a user can fly again (``auv-mission FILE``);
+    each is validated as the launcher would."""
+    import yaml
+
+    from auv_bench.navigation_missions import generated_document
+    from auv_planner.mission import load_mission
+
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for index in range(count):
+        doc = generated_document(seed, index)
+        path = folder / f'{doc["name"]}.yaml'
+        path.write_text(yaml.safe_dump(doc, sort_keys=False))
+        load_mission(path)
+        paths.append(path)
+    return paths
+
+
+def hidden_specs(missions: Sequence[str]) -> list[RunSpec]:
+    """The flights of generated missions: each in :data:`HIDDEN_CONFIGS` at
+    :data:`TARGET_DROPOUT`, seed 1 (the mission is the draw)."""
+    return [RunSpec(m, c, TARGET_DROPOUT, 1) for m in missions for c in HIDDEN_CONFIGS]
+
+
+def tally(entries: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per target (``what`` of :func:`targets`), over the missions it was judged on: how many
+    held, out of how many, and the worst value."""
+    out: dict[str, dict[str, Any]] = {}
+    for t in entries:
+        e = out.setdefault(t['what'], {'what': t['what'], 'held': 0, 'missions': 0,
+                                       'failed': [], 'values': []})
+        e['missions'] += 1
+        e['held'] += bool(t['ok'])
+        if not t['ok']:
+            e['failed'].append(Path(t['mission']).stem)
+        if math.isfinite(t['value']):
+            e['values'].append(t['value'])
+    return list(out.values())
 
 
 # ---------------------------------------------------------------------------- the graph
@@ -495,8 +555,8 @@ def graph_summary(spec: RunSpec, until: float | None,
 
 
 #: The navigation figures the summary and the twin share.
-SHARED = ('error_rms_m', 'error_max_m', 'drift_percent', 'consistency', 'heading_error_max_deg',
-          'heading_consistency')
+SHARED = ('error_rms_m', 'error_max_m', 'drift_percent', 'consistency', 'nees',
+          'heading_error_max_deg', 'heading_consistency')
 
 
 def graph_row(twin: dict[str, Any], summary: dict[str, Any]) -> dict[str, Any]:
@@ -545,17 +605,18 @@ def table(report: dict[str, Any]) -> str:
              f'{report["date"]}' + (' (interrupted: partial)' if report['interrupted'] else ''),
              '',
              'median [min-max] over seeds; nav RMS, max, drift, heading max, final error, step: '
-             'worst vehicle of a run; consistency (position, heading): lowest vehicle', '',
+             'worst vehicle of a run; consistency (position, heading), NEES: lowest vehicle',
+             '',
              '| mission | config | dropout | nav RMS m | nav max m | drift % | consistency % '
-             '| heading max deg | heading consistency % '
+             '| NEES | heading max deg | heading consistency % '
              '| formation truth m | formation believed m | final error m | arrived | '
-             'control step mm | thrust step N | CPU s |', '|' + ' --- |' * 16]
+             'control step mm | thrust step N | CPU s |', '|' + ' --- |' * 17]
     for c in report['cells']:
         lines.append(
             f'| {c["mission"]} | {c["config"]} | {c["dropout"]:g} | '
             f'{_s(c["error_rms_m"], ".2f")} | {_s(c["error_max_m"], ".2f")} | '
             f'{_s(c["drift_percent"], ".2f")} | {_s(c["consistency"], ".0f", 100.0)} | '
-            f'{_s(c["heading_error_max_deg"], ".1f")} | '
+            f'{_s(c["nees"], ".2f")} | {_s(c["heading_error_max_deg"], ".1f")} | '
             f'{_s(c["heading_consistency"], ".0f", 100.0)} | '
             f'{_s(c["formation_truth_rms_m"], ".2f")} | '
             f'{_s(c["formation_believed_rms_m"], ".2f")} | {_s(c["final_error_m"], ".2f")} | '
@@ -592,7 +653,35 @@ def table(report: dict[str, Any]) -> str:
         said = t.get('said') or (f'median {_f(t["value"], ".3g")}, worst seed '
                                  f'{_f(t["worst_seed"], ".3g")}')
         lines.append(f'{"PASS" if t["ok"] else "FAIL"}  {t["name"]}: {said}')
+    if report.get('hidden'):
+        lines += ['', *hidden_table(report['hidden'])]
     return '\n'.join(lines)
+
+
+def hidden_table(hidden: dict[str, Any]) -> list[str]:
+    """The generated missions' lines of :func:`table`: a row per mission (its
+    :data:`TARGET_CONFIG` flight, worst or lowest vehicle) and how many held each target."""
+    lines = [f'hidden missions: {len(hidden["missions"])} generated from seed {hidden["seed"]} '
+             f'(auv_bench.navigation_missions), {TARGET_CONFIG} at dropout '
+             f'{TARGET_DROPOUT:g} beside its truth control, seed 1; '
+             f'{len(hidden["rows"])}/{hidden["planned_runs"]} runs', '',
+             '| mission | nav RMS m | consistency % | NEES | formation truth m | final error m '
+             '| arrived | thrust step / truth |', '|' + ' --- |' * 8]
+    ratios = {t['mission']: t['value'] for t in hidden['targets']
+              if t['what'].startswith(f'{TARGET_CONFIG} dropout {TARGET_DROPOUT:g}: thrust')}
+    for c in hidden['cells']:
+        if c['config'] != TARGET_CONFIG:
+            continue
+        ratio = _f(ratios.get(c['mission'], math.nan), '.2f')
+        lines.append(f'| {c["mission"]} | {_s(c["error_rms_m"], ".2f")} | '
+                     f'{_s(c["consistency"], ".0f", 100.0)} | {_s(c["nees"], ".2f")} | '
+                     f'{_s(c["formation_truth_rms_m"], ".2f")} | '
+                     f'{_s(c["final_error_m"], ".2f")} | {c["arrived"]}/{c["runs"]} | {ratio} |')
+    lines.append('')
+    for e in hidden['tally']:
+        failed = f'; failed on {", ".join(e["failed"])}' if e['failed'] else ''
+        lines.append(f'held on {e["held"]}/{e["missions"]}: {e["what"]}{failed}')
+    return lines
 
 
 def plot(rows: list[dict[str, Any]], path: Path) -> None:
@@ -635,33 +724,45 @@ def write(report: dict[str, Any], out: Path) -> None:
 
 
 def build(rows: list[dict[str, Any]], graph: list[dict[str, Any]], *, seeds: int,
-          until: float | None, planned: int, interrupted: bool, commit: str, date: str
-          ) -> dict[str, Any]:
-    """The report: its settings, every run's row, the cells, the graph rows, the targets."""
+          until: float | None, planned: int, interrupted: bool, commit: str, date: str,
+          hidden: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The report: its settings, every run's row, the cells, the graph rows, the targets;
+    with ``hidden`` (``seed``, ``missions``, ``rows`` of generated missions), their cells,
+    targets and :func:`tally`."""
     table_ = cells(rows)
-    return {'suite': SUITE, 'seeds': seeds, 'until': until, 'planned_runs': planned,
-            'interrupted': interrupted, 'commit': commit, 'date': date,
-            'drift_band_percent': list(DRIFT_BAND_PERCENT), 'cells': table_,
-            'targets': targets(table_), 'graph': graph, 'rows': rows}
+    report = {'suite': SUITE, 'seeds': seeds, 'until': until, 'planned_runs': planned,
+              'interrupted': interrupted, 'commit': commit, 'date': date,
+              'drift_band_percent': list(DRIFT_BAND_PERCENT), 'cells': table_,
+              'targets': targets(table_), 'graph': graph, 'rows': rows, 'hidden': None}
+    if hidden is not None:
+        judged = targets(cells(hidden['rows']))
+        report['hidden'] = {**hidden, 'cells': cells(hidden['rows']), 'targets': judged,
+                            'tally': tally(judged)}
+    return report
 
 
 def run(missions: Sequence[str], dropouts: Sequence[float], seeds: int, until: float | None,
-        out: Path | None, graph: int = 0, *, log: Callable[[str], None] | None = None
-        ) -> tuple[dict[str, Any], int]:
-    """Fly every run (then ``graph`` graph flights), writing results.json after each into
-    ``out`` (None: nowhere); returns the report and 0, or the exit status of the signal
-    that cut it short (130 SIGINT, 143 SIGTERM)."""
+        out: Path | None, graph: int = 0, *, hidden: Sequence[str] = (), hidden_seed: int = 1,
+        log: Callable[[str], None] | None = None) -> tuple[dict[str, Any], int]:
+    """Fly every run, then the ``hidden`` (generated) missions' (:func:`hidden_specs`, drawn
+    from ``hidden_seed``), then ``graph`` graph flights, writing results.json after each
+    into ``out`` (None: nowhere); returns the report and 0, or the exit status of the
+    signal that cut it short (130 SIGINT, 143 SIGTERM)."""
     log = log or (lambda msg: progress(SUITE, msg))
     todo = specs(missions, dropouts, seeds)
+    hidden_todo = hidden_specs(hidden)
     rows: list[dict[str, Any]] = []
+    hidden_rows: list[dict[str, Any]] = []
     graph_rows: list[dict[str, Any]] = []
     commit, date = head_commit(), datetime.now(UTC).strftime('%Y-%m-%d')
     interrupted = False
     status = 0
 
     def report() -> dict[str, Any]:
+        extra = ({'seed': hidden_seed, 'missions': [str(m) for m in hidden],
+                  'planned_runs': len(hidden_todo), 'rows': hidden_rows} if hidden else None)
         return build(rows, graph_rows, seeds=seeds, until=until, planned=len(todo),
-                     interrupted=interrupted, commit=commit, date=date)
+                     interrupted=interrupted, commit=commit, date=date, hidden=extra)
 
     previous = raise_on_sigterm()
     try:
@@ -671,6 +772,14 @@ def run(missions: Sequence[str], dropouts: Sequence[float], seeds: int, until: f
             log(f'{i}/{len(todo)} {spec.title}: nav RMS {_f(_worst(row, "error_rms_m"), ".2f")}'
                 f' m (worst vehicle), formation {_f(row["formation_truth_rms_m"], ".2f")} m, '
                 f'{row["end"]}, {row["cpu_s"]:.1f} CPU s')
+            if out is not None:
+                write(report(), out)
+        for i, spec in enumerate(hidden_todo, 1):
+            row = fly_one(spec, until)
+            hidden_rows.append({**row, 'mission': Path(spec.mission).stem})
+            log(f'hidden {i}/{len(hidden_todo)} {Path(spec.mission).stem} {spec.config}: nav '
+                f'RMS {_f(_worst(row, "error_rms_m"), ".2f")} m (worst vehicle), final error '
+                f'{_f(_worst(row, "final_error_m"), ".2f")} m, {row["end"]}')
             if out is not None:
                 write(report(), out)
         shipped = [r for r in rows if r['config'] == GRAPH_CONFIG][:graph]
@@ -689,7 +798,8 @@ def run(missions: Sequence[str], dropouts: Sequence[float], seeds: int, until: f
     except (KeyboardInterrupt, Terminated) as exc:
         interrupted = True
         status = signal_status(getattr(exc, 'signum', signal.SIGINT))
-        log(f'interrupted: {len(rows)}/{len(todo)} runs kept')
+        log(f'interrupted: {len(rows)}/{len(todo)} runs and {len(hidden_rows)}/'
+            f'{len(hidden_todo)} hidden ones kept')
     finally:
         signal.signal(signal.SIGTERM, previous)
     r = report()
@@ -711,6 +821,10 @@ def _check(args) -> str:
             return f'--dropouts: each must be in [0, 1] (got {d:g})'
     if args.graph < 0:
         return f'--graph: must be 0 or more (got {args.graph})'
+    if args.generated < 0:
+        return f'--generated: must be 0 or more (got {args.generated})'
+    if args.generated_seed < 0:
+        return f'--generated-seed: must be 0 or more (got {args.generated_seed})'
     if args.out.exists() and not args.out.is_dir():
         return f'--out: {args.out} is not a directory'
     return ''
@@ -739,6 +853,13 @@ def main(argv: list[str] | None = None) -> int:
                     help='also fly the first K usbl+ranging runs (the missions as they ship) '
                          'through the real graph (auv-mission) '
                          'and set its navigation figures beside the twin\'s (default 0)')
+    ap.add_argument('--generated', type=int, default=0, metavar='N',
+                    help='also fly N navigation missions drawn from --generated-seed, missions '
+                         'the filter was not tuned on (written to OUT/missions), in '
+                         f'{" and ".join(HIDDEN_CONFIGS)} at dropout {TARGET_DROPOUT:g}, and '
+                         'count the missions each target holds on (default 0)')
+    ap.add_argument('--generated-seed', type=int, default=1, metavar='S',
+                    help='seed the generated missions are drawn from (default 1)')
     args = ap.parse_args(argv)
     problem = _check(args)
     if problem:
@@ -755,8 +876,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f'auv-bench navigation: --missions: {name} has no navigation: block with '
                   'model ins-dvl', file=sys.stderr)
             return 2
+    hidden = (write_generated(args.out / 'missions', args.generated, args.generated_seed)
+              if args.generated else [])
     report, status = run(args.missions, args.dropouts, args.seeds, args.until, args.out,
-                         args.graph)
+                         args.graph, hidden=[str(p) for p in hidden],
+                         hidden_seed=args.generated_seed)
     print(table(report))
     if status:
         return status
