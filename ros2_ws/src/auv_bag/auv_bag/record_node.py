@@ -308,7 +308,7 @@ def main(args=None) -> int:
         return nodes[-1]
 
     try:
-        code = run(recorder, prog=PROG, args=argv)
+        code = run(recorder, prog=PROG, args=argv, process=args is None)
     except BagError as exc:       # an output in use is bad input; a failed write, a failure
         return report(PROG, exc, 2 if isinstance(exc, BagExistsError) else 1)
     # a bag that could not be written or finished is a failure, whatever ended the recording

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 from auv_common.dds import dds_defaults
 from auv_common.errors import ParameterError
-from auv_common.stop import StopFlag
+from auv_common.stop import StopFlag, ignore_stops
 
 #: Wall seconds the executor spins between looks at the stop flag and the nodes' ``done``.
 SLICE_S = 0.2
@@ -327,10 +327,16 @@ def _destroy(nodes: Sequence) -> None:
             n.destroyed = True
 
 
-def run(*factories: Callable[[], object], prog: str, args: Sequence[str] | None = None) -> int:
+def run(*factories: Callable[[], object], prog: str, args: Sequence[str] | None = None,
+        process: bool | None = None) -> int:
     """Build one node per factory (kwargs-free, e.g. the Node subclass), spin, return the status.
 
     ``args`` are the command line (``sys.argv`` when None), ``--ros-args`` included.
+    ``process`` (default: ``args is None``, a console script's own call) says the caller is the
+    process's entry point, about to exit with the status: the stop handlers then give way to
+    :func:`auv_common.stop.ignore_stops` rather than to the handlers before, so a stop request
+    during the interpreter's exit leaves the status as it is; a caller that embeds the runner
+    (a test) gets its own handlers back.
     """
     argv = list(sys.argv if args is None else ['', *args])
     if _wants_help(argv):
@@ -394,3 +400,5 @@ def run(*factories: Callable[[], object], prog: str, args: Sequence[str] | None 
         _destroy(nodes)
         rclpy.try_shutdown()
         StopFlag.restore(previous)
+        if (args is None) if process is None else process:
+            ignore_stops()

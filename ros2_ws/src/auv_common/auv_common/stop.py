@@ -89,3 +89,12 @@ class StopFlag:
         """Put back the signal handlers :meth:`install` returned."""
         for s, h in previous.items():
             signal.signal(s, h)
+
+
+def ignore_stops() -> None:
+    """Ignore SIGINT and SIGTERM from here on, in a process whose work is done and whose exit
+    status is decided: a stop request that arrives while the interpreter winds down (DDS
+    participants take a while to go) would only turn that status into a death by the signal
+    (-2 for the parent, and no more "130 once the bag is finished")."""
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, signal.SIG_IGN)
