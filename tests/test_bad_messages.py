@@ -597,3 +597,98 @@ def test_channel_ignores_foreign_and_stray_tx_per_topic(processes, ros_context):
     assert len(lines(log, '/a1/comms/tx valid again after 1 bad message')) == 1, log
     assert len(lines(log, '/a0/comms/tx valid again after 1 bad message')) == 1, log
     assert 'Traceback' not in log
+
+
+def test_a_controller_learning_from_the_imu_waits_for_its_sample_and_survives_bad_ones(
+        processes, stand):
+    """On an estimate the controller's velocity filter learns its model's error from the IMU:
+    a step whose sample is due waits for it; one stamped off its schedule is ignored (the step
+    still waits); one not finite lets the step go on without learning; every thrust is the
+    law's on the filter fed those same samples, computed here."""
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import Imu
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from auv_common.reference import Reference
+    from auv_control.smc import SlidingModeController, SmcGains, VelocityFilter
+    from auv_sim.params import load_vehicle_params
+
+    params = load_vehicle_params()
+    law = SlidingModeController(params, SmcGains())
+    model = VelocityFilter(3.0, params, 5.0)
+    thrust = {}
+    stand.sub(WrenchStamped, 'thrust', lambda m: thrust.setdefault(stamp(m), (
+        m.wrench.force.x, m.wrench.force.y, m.wrench.force.z, m.wrench.torque.z)))
+    odom_pub = stand.pub(Odometry, 'odom')
+    ref_pub = stand.pub(MultiDOFJointTrajectory, 'reference')
+    imu_pub = stand.pub(Imu, 'imu')
+    controller = processes.start('auv-controller', '--ros-args', '-r', '__ns:=/v1',
+                                 '-p', 'velocity_filter:=3.0', '-p', 'velocity_disturbance:=5.0',
+                                 '-p', 'start_grace:=20.0', label='controller')
+    assert stand.matched(odom_pub) and stand.matched(imu_pub), processes.log('controller')
+    assert stand.matched(ref_pub)
+    ETA = (0.5, 0.2, 5.0, 0.1)
+
+    def nu_of(k):
+        return (0.3 + 0.01 * k, 0.02, 0.05, 0.01)
+
+    def odom(k):
+        msg = odom_msg(k * DT_NS, ETA[:3])
+        msg.pose.pose.orientation.z = math.sin(ETA[3] / 2)
+        msg.pose.pose.orientation.w = math.cos(ETA[3] / 2)
+        lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
+        lin.x, lin.y, lin.z, ang.z = nu_of(k)
+        odom_pub.publish(msg)
+
+    def imu(t_ns, accel):
+        msg = Imu()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t_ns, NS)
+        a = msg.linear_acceleration
+        a.x, a.y, a.z = accel
+        imu_pub.publish(msg)
+
+    def expected(k, accel, ref):
+        if accel is not None:
+            model.measured(accel)
+        nu = model(k * DT_NS, nu_of(k))
+        tau = tuple(law.compute(ETA, nu, ref).tau)
+        model.commanded(tau, k * DT_NS)
+        return tau
+
+    refs = {k: Reference((2.0 + k, -1.0, 6.0, 0.5), (0.5, 0.0, 0.1, 0.0)) for k in range(8)}
+    samples = {k: (0.05 * k, -0.02, 0.01) for k in range(8)}
+    for k in (0, 1):                            # the sample first, as composed beside the sim
+        ref_pub.publish(reference_msg(k * DT_NS, refs[k]))
+        imu(k * DT_NS, samples[k])
+        odom(k)
+        assert stand.until(lambda k=k: k * DT_NS in thrust, 20.0), processes.log('controller')
+        assert thrust[k * DT_NS] == pytest.approx(expected(k, samples[k], refs[k]))
+    # the odometry first: the step waits, through a sample stamped off its schedule, for
+    # its own
+    ref_pub.publish(reference_msg(2 * DT_NS, refs[2]))
+    odom(2)
+    imu(2 * DT_NS + DT_NS // 2, (9.0, 9.0, 9.0))
+    assert not stand.until(lambda: 2 * DT_NS in thrust, 1.0)
+    imu(2 * DT_NS, samples[2])
+    assert stand.until(lambda: 2 * DT_NS in thrust, 5.0), processes.log('controller')
+    assert thrust[2 * DT_NS] == pytest.approx(expected(2, samples[2], refs[2]))
+    for k in (3, 4):                            # not finite: the step goes on, nothing learnt
+        ref_pub.publish(reference_msg(k * DT_NS, refs[k]))
+        imu(k * DT_NS, (NAN, 0.0, math.inf))
+        odom(k)
+        assert stand.until(lambda k=k: k * DT_NS in thrust, 5.0), processes.log('controller')
+        assert thrust[k * DT_NS] == pytest.approx(expected(k, None, refs[k]))
+    ref_pub.publish(reference_msg(5 * DT_NS, refs[5]))
+    imu(5 * DT_NS, samples[5])                  # valid again: learnt from
+    odom(5)
+    assert stand.until(lambda: 5 * DT_NS in thrust, 5.0), processes.log('controller')
+    assert thrust[5 * DT_NS] == pytest.approx(expected(5, samples[5], refs[5]))
+    assert controller.poll() is None
+    log = processes.log('controller')
+    assert 'learning from the IMU over 5 s' in log
+    assert len(lines(log, 'imu: stamp off its schedule')) == 1, log
+    assert len(lines(log, 'imu: non-finite acceleration')) == 1, log
+    assert 'the step goes on without learning' in lines(log, 'imu: non-finite')[0]
+    assert len(lines(log, 'imu valid again')) == 2, log     # after each reason's burst
+    assert 'Traceback' not in log

@@ -69,6 +69,8 @@ CASES = [
     *node_cases('auv-controller', ('-p', 'switching:=maybe')),
     pytest.param('auv-controller', ('--ros-args', '-p', 'velocity_filter:=-1.0'),
                  id='auv-controller-bad-velocity-filter'),
+    pytest.param('auv-controller', ('--ros-args', '-p', 'imu_steps:=0'),
+                 id='auv-controller-bad-imu-steps'),
     *node_cases('auv-formation', ('-p', 'range:=-1.0')),
     *node_cases('auv-comms', ('-p', 'dropout:=2.0')),
     *node_cases('auv-vehicle', ('-r', '__ns:=/auv0', '-p', 'dt:=-1.0')),

@@ -28,7 +28,7 @@ def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
     out = capsys.readouterr()
     r = json.loads((tmp_path / 'results.json').read_text())
     assert code == (0 if all(t['ok'] for t in r['targets']) else 1)
-    assert not r['interrupted'] and r['planned_runs'] == 8 and r['until'] == 40.0
+    assert not r['interrupted'] and r['planned_runs'] == 9 and r['until'] == 40.0
     rows = {row['config']: row for row in r['rows']}
     assert list(rows) == list(navigation.CONFIGS)
     for row in rows.values():
@@ -75,7 +75,7 @@ def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
         cells['usbl+ranging']['thrust_step_rms_n']['median']
         / cells['dead-reckoning']['thrust_step_rms_n']['median'])
     assert (tmp_path / 'navigation_error.png').read_bytes()[:4] == b'\x89PNG'
-    assert '[bench navigation] 8/8 ' in out.err
+    assert '[bench navigation] 9/9 ' in out.err
     assert f'| {MISSION} | usbl | 0.3 |' in out.out
     # the hidden missions: written where a user can fly them again, each flown in the
     # shipped configuration beside its truth control, every target counted over them
@@ -96,7 +96,7 @@ def test_each_configuration_flies_and_the_controls_hold(capsys, tmp_path):
         assert e['failed'] == [t['mission'] for t in judged if not t['ok']]
     assert 'hidden missions: 2 generated from seed 5' in out.out
     assert '| generated-nav-5-1 |' in out.out and 'held on ' in out.out
-    assert '[bench navigation] hidden 4/4 generated-nav-5-1 usbl+ranging' in out.err
+    assert '[bench navigation] hidden 6/6 generated-nav-5-1 usbl+ranging' in out.err
 
 
 def test_an_interrupt_keeps_the_runs_flown(tmp_path):
@@ -110,10 +110,10 @@ def test_an_interrupt_keeps_the_runs_flown(tmp_path):
     report, status = navigation.run([MISSION], [0.0], 1, 5.0, tmp_path, log=stop)
     assert status == 130
     kept = json.loads((tmp_path / 'results.json').read_text())
-    assert kept['interrupted'] and kept['planned_runs'] == 8
+    assert kept['interrupted'] and kept['planned_runs'] == 9
     assert [row['config'] for row in kept['rows']] == ['truth'] == [
         row['config'] for row in report['rows']]
-    assert said[-1] == 'interrupted: 1/8 runs and 0/0 hidden ones kept'
+    assert said[-1] == 'interrupted: 1/9 runs and 0/0 hidden ones kept'
 
 
 def test_generated_missions_are_valid_reproducible_and_unlike_the_shipped_ones():
@@ -163,6 +163,9 @@ def test_configure_sets_the_navigation_and_the_dropout():
     # mission as it ships
     assert navigation.GRAPH_CONFIG == 'usbl+ranging'
     assert navigation.configure(m, navigation.GRAPH_CONFIG, 0.0).navigation == m.navigation
+    alone = navigation.configure(m, 'model-only', 0.0).navigation
+    assert alone == replace(m.navigation, velocity_disturbance=0.0)
+    assert m.navigation.velocity_disturbance == 5.0
     paper = navigation.configure(m, 'paper-law', 0.0).navigation
     assert paper.fixes == ('usbl', 'ranging') and paper.velocity_filter == 0.0
     assert paper.boundary_layer == 0.02 and m.navigation.velocity_filter == 3.0

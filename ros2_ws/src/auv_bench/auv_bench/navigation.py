@@ -18,6 +18,9 @@ graph runs) under one navigation configuration at one acoustic dropout and one s
 - ``plain-filter``: ``usbl+ranging`` with the controller's velocity filter a plain low-pass
   of the same 3 s (``velocity_model: false``: no prediction with the vehicle model): the
   control that shows what the prediction does to the thrust step;
+- ``model-only``: ``usbl+ranging`` with the prediction left to the model
+  (``velocity_disturbance: 0``: nothing learnt from the IMU): the control that shows what
+  learning the model's error does, where the model misjudges the vehicle;
 - ``at-once``: ``usbl+ranging`` with ``handover: 0``, the controller and the consensus
   steering by the estimate as it is, each correction the step it is made: the control that
   shows what handing the corrections over (:mod:`auv_common.handover`, 20 s by default) does to
@@ -47,7 +50,8 @@ Figures are medians over seeds with their range; a per-run figure over vehicles 
 vehicle's. ``--generated N`` also flies N missions the filter was not tuned on
 (:mod:`auv_bench.navigation_missions`: the station anywhere on the surface, the seabed, the
 current and the route drawn from ``--generated-seed``), each in ``usbl+ranging`` at the target
-dropout beside its truth control, and counts the missions each target holds on; the exit
+dropout beside its truth and ``model-only`` controls, and counts the missions each target
+holds on; the exit
 status stays that of the shipped missions' targets, the ones the issue sets.
 ``--graph K`` flies K runs of the missions as they ship (``usbl+ranging``) through
 the real graph (``auv-mission NAME --seed S --dropout D --until U --json``) and sets the
@@ -83,7 +87,7 @@ SUITE = 'navigation'
 DEFAULT_MISSIONS = ('paper-rich-same-source-ins', 'paper-rich-different-sources-ins')
 #: The configurations, in the order they fly and print.
 CONFIGS = ('truth', 'dead-reckoning', 'usbl', 'followers-ranging', 'usbl+ranging', 'paper-law',
-           'plain-filter', 'at-once')
+           'plain-filter', 'model-only', 'at-once')
 #: Controller parameters a configuration sets beside its mission (every vehicle's).
 CONTROLLER = {'plain-filter': {'velocity_model': False}}
 DEFAULT_DROPOUTS = (0.0, 0.3)
@@ -145,6 +149,9 @@ def configure(mission, config: str, dropout: float):
                       boundary_layer=SmcGains().phi[0])
     elif config == 'at-once':
         nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl', 'ranging'), handover=0.0)
+    elif config == 'model-only':
+        nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl', 'ranging'),
+                      velocity_disturbance=0.0)
     elif config == 'followers-ranging':
         # the leader on USBL fixes, the followers on acoustic ranges alone
         nav = replace(nav, model=NavModel.INS_DVL, fixes=('usbl',))
@@ -481,8 +488,9 @@ def targets(table: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 # ------------------------------------------------------------------------- hidden missions
 
-#: The configurations a generated mission flies: the shipped one and its truth control.
-HIDDEN_CONFIGS = ('truth', TARGET_CONFIG)
+#: The configurations a generated mission flies: the shipped one, its truth control and the
+#: control for learning the model's error.
+HIDDEN_CONFIGS = ('truth', 'model-only', TARGET_CONFIG)
 
 
 def write_generated(folder: Path, count: int, seed: int) -> list[Path]:
@@ -663,20 +671,25 @@ def hidden_table(hidden: dict[str, Any]) -> list[str]:
     :data:`TARGET_CONFIG` flight, worst or lowest vehicle) and how many held each target."""
     lines = [f'hidden missions: {len(hidden["missions"])} generated from seed {hidden["seed"]} '
              f'(auv_bench.navigation_missions), {TARGET_CONFIG} at dropout '
-             f'{TARGET_DROPOUT:g} beside its truth control, seed 1; '
+             f'{TARGET_DROPOUT:g} beside its truth and model-only controls, seed 1; '
              f'{len(hidden["rows"])}/{hidden["planned_runs"]} runs', '',
              '| mission | nav RMS m | consistency % | NEES | formation truth m | final error m '
-             '| arrived | thrust step / truth |', '|' + ' --- |' * 8]
+             '| arrived | thrust step / truth | thrust step N: truth, model only, shipped |',
+             '|' + ' --- |' * 9]
     ratios = {t['mission']: t['value'] for t in hidden['targets']
               if t['what'].startswith(f'{TARGET_CONFIG} dropout {TARGET_DROPOUT:g}: thrust')}
+    by = {(c['mission'], c['config']): c for c in hidden['cells']}
     for c in hidden['cells']:
         if c['config'] != TARGET_CONFIG:
             continue
         ratio = _f(ratios.get(c['mission'], math.nan), '.2f')
+        steps = ', '.join(_s(by[(c['mission'], k)]['thrust_step_rms_n'], '.1f')
+                          if (c['mission'], k) in by else '-' for k in HIDDEN_CONFIGS)
         lines.append(f'| {c["mission"]} | {_s(c["error_rms_m"], ".2f")} | '
                      f'{_s(c["consistency"], ".0f", 100.0)} | {_s(c["nees"], ".2f")} | '
                      f'{_s(c["formation_truth_rms_m"], ".2f")} | '
-                     f'{_s(c["final_error_m"], ".2f")} | {c["arrived"]}/{c["runs"]} | {ratio} |')
+                     f'{_s(c["final_error_m"], ".2f")} | {c["arrived"]}/{c["runs"]} | {ratio} | '
+                     f'{steps} |')
     lines.append('')
     for e in hidden['tally']:
         failed = f'; failed on {", ".join(e["failed"])}' if e['failed'] else ''
@@ -856,7 +869,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--generated', type=int, default=0, metavar='N',
                     help='also fly N navigation missions drawn from --generated-seed, missions '
                          'the filter was not tuned on (written to OUT/missions), in '
-                         f'{" and ".join(HIDDEN_CONFIGS)} at dropout {TARGET_DROPOUT:g}, and '
+                         f'{", ".join(HIDDEN_CONFIGS)} at dropout {TARGET_DROPOUT:g}, and '
                          'count the missions each target holds on (default 0)')
     ap.add_argument('--generated-seed', type=int, default=1, metavar='S',
                     help='seed the generated missions are drawn from (default 1)')

@@ -326,8 +326,11 @@ def node_parameters(mission: Mission, mission_file: Path, opts: GraphOptions) ->
             # the controller reads an estimate: its velocity smoothed, its boundary layer as
             # wide as that velocity's noise (auv_common.navspec: velocity_filter); it and the
             # consensus steer by the estimate's position with each correction handed over
+            # and learns what the velocity filter's model misses from the vehicle's own IMU
             params[f'{ns}/controller'].update(
                 velocity_filter=nav.velocity_filter, handover=nav.handover,
+                velocity_disturbance=nav.velocity_disturbance,
+                imu_steps=nav.steps_between(dt, 'imu'),
                 phi=list(estimate_gains(SmcGains(), nav.boundary_layer).phi))
             params[f'{ns}/formation']['handover'] = nav.handover
             if ranges(m):

@@ -132,7 +132,7 @@ class _Vehicle:
         self.law = SlidingModeController(load_vehicle_params(), gains)
         self.velocity = VelocityFilter(ctl.get('velocity_filter', 0.0),
                                        self.law.params if ctl.get('velocity_model', True)
-                                       else None)
+                                       else None, ctl.get('velocity_disturbance', 0.0))
         self.nav = None if self.setup is None else Navigator(self.setup.config)
         # the controller and the consensus steer by the estimate's position with each
         # correction handed over (auv_common.handover), both the same way
@@ -163,6 +163,8 @@ class _Vehicle:
                                 self.setup.range_sigma(rho), at_step=int(sent))
         self.ranges = np.zeros((0, len(RANGE_FIELDS)))
         readings = self.sim.sensors()
+        if readings.imu is not None:     # what the controller learns its model's error from
+            self.velocity.measured(readings.imu.accel)
         self.setup.fuse_station(self.nav, readings.station)
         e = self.nav.step(self.sim.k, readings)
         self.believed_eta = np.array([*e.position, e.yaw])

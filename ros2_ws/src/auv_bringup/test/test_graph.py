@@ -148,5 +148,8 @@ def test_a_navigating_vehicles_controller_smooths_the_estimate_and_a_truth_one_d
             if on_estimate:                 # auv_common.navspec: velocity_filter, boundary_layer
                 assert ctl['velocity_filter'] == 3.0
                 assert ctl['phi'] == [0.3, 0.3, 0.3, 0.02]
+                # and learns its model's error from the IMU, sampled every step
+                assert ctl['velocity_disturbance'] == 5.0 and ctl['imu_steps'] == 1
             else:                           # the paper's law on the truth, as before
                 assert 'velocity_filter' not in ctl and 'phi' not in ctl
+                assert 'velocity_disturbance' not in ctl

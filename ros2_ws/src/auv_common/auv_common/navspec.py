@@ -11,6 +11,7 @@ true state as before)::
       seabed: null            # depth of the seabed [m]; null = the bounds' deepest face
       handover: 20.0          # s for a correction to reach what the vehicle steers by (0: at once)
       velocity_filter: 3.0    # s: the controller's low-pass of the estimate's velocity (0: off)
+      velocity_disturbance: 5.0   # s: the low-pass learns its model's error from the IMU (0: off)
       boundary_layer: 0.3     # m/s: the controller's boundary layer on x, y, z on an estimate
       sensors:
         imu:   {rate: 10.0, heading_noise: 0.5, heading_bias: 1.0, heading_drift: 0.0,
@@ -85,6 +86,13 @@ for survey-class AUVs; each figure sits within what the datasheet class named qu
   (auv_control's test_smc). What the model gets wrong (the plant's mismatch, the current)
   biases the filtered velocity by about 3 s times the acceleration error
   (auv_control.smc.VelocityFilter).
+- ``velocity_disturbance`` 5 s: that bias feeds back through the law and, on a vehicle the
+  model misjudges, can hold an axis at its force limit (a generated mission held its
+  leader's sway at 400 N for 100 s, docs/bench-navigation.md). The low-pass therefore learns
+  the model's acceleration error from the vehicle's own accelerometers, averaged over 5 s
+  (50 samples at the IMU's 10 Hz: its 0.02 m/s^2 noise falls to about 0.003 m/s^2, which
+  over the 3 s low-pass moves the velocity by 0.01 m/s). 0 leaves the model alone (the
+  ``model-only`` control of ``auv-bench navigation``).
 - ``fixes`` defaults to ``[usbl]``. ``usbl``: the station's fixes of this vehicle;
   ``ranging`` (needs the acoustic channel): a range to the sender of every frame heard and to
   the station from each of its broadcasts, the travel time at ``sound_speed``. Without the
@@ -115,7 +123,7 @@ PREFIX = 'nav_'
 FIXES = ('usbl', 'ranging')
 #: The block's top-level keys.
 KEYS = ('model', 'fixes', 'usbl', 'sound_speed', 'seabed', 'handover', 'velocity_filter',
-        'boundary_layer', 'sensors')
+        'velocity_disturbance', 'boundary_layer', 'sensors')
 #: The sensors under ``sensors:``.
 SENSORS = ('imu', 'dvl', 'depth')
 
@@ -298,6 +306,9 @@ class NavigationSpec:
     velocity_filter : float
         Time constant of the controller's low-pass of the estimate's velocity [s], >= 0 (0:
         the velocity as published); used only on an estimate.
+    velocity_disturbance : float
+        Time constant [s], >= 0, over which the low-pass learns from the IMU's measured
+        acceleration what its model's prediction misses (0: the model alone).
     boundary_layer : float
         The controller's boundary-layer half width on x, y and z on an estimate [m/s], > 0.
 
@@ -318,6 +329,7 @@ class NavigationSpec:
     handover: float = 20.0
     velocity_filter: float = 3.0
     boundary_layer: float = 0.3
+    velocity_disturbance: float = 5.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.model, NavModel):
@@ -338,7 +350,7 @@ class NavigationSpec:
                 raise ParameterError(f'navigation.{name}', f'must be a {kind.__name__}',
                                      getattr(self, name))
         _check('navigation', self, positive=('sound_speed', 'boundary_layer'),
-               non_negative=('handover', 'velocity_filter'))
+               non_negative=('handover', 'velocity_filter', 'velocity_disturbance'))
         if self.seabed is not None:
             _check('navigation', self, non_negative=('seabed',))
 
@@ -383,7 +395,8 @@ class NavigationSpec:
                 raise ParameterError('navigation.fixes', f'must be a list of fixes of '
                                      f'{list(FIXES)}', fixes)
             given['fixes'] = tuple(fixes)
-        for key in ('sound_speed', 'seabed', 'handover', 'velocity_filter', 'boundary_layer'):
+        for key in ('sound_speed', 'seabed', 'handover', 'velocity_filter',
+                    'velocity_disturbance', 'boundary_layer'):
             if key in block:
                 given[key] = block[key]
         usbl = dict(_mapping(_block(block, 'usbl'), 'navigation.usbl',
@@ -478,6 +491,7 @@ class NavigationSpec:
                                PREFIX + 'seabed': -1.0 if self.seabed is None else self.seabed,
                                PREFIX + 'handover': self.handover,
                                PREFIX + 'velocity_filter': self.velocity_filter,
+                               PREFIX + 'velocity_disturbance': self.velocity_disturbance,
                                PREFIX + 'boundary_layer': self.boundary_layer}
         for name in ('usbl', *SENSORS):
             sub = getattr(self, name)
@@ -506,7 +520,8 @@ class NavigationSpec:
             fixes = get('fixes')
             given['fixes'] = () if fixes is None else (
                 tuple(fixes) if isinstance(fixes, list | tuple) else fixes)
-        for key in ('sound_speed', 'handover', 'velocity_filter', 'boundary_layer'):
+        for key in ('sound_speed', 'handover', 'velocity_filter', 'velocity_disturbance',
+                    'boundary_layer'):
             if PREFIX + key in values:
                 given[key] = get(key)
         if PREFIX + 'seabed' in values:
@@ -575,6 +590,9 @@ def parameter_table() -> dict[str, Param]:
                                       'position the vehicle steers by [s] (0: at once)',
                  PREFIX + 'velocity_filter': "time constant of the controller's low-pass of "
                                              "the estimate's velocity [s] (0: off)",
+                 PREFIX + 'velocity_disturbance': 'time constant over which that low-pass '
+                                                  "learns from the IMU what its model's "
+                                                  'prediction misses [s] (0: the model alone)',
                  PREFIX + 'boundary_layer': "the controller's boundary layer on x, y, z on an "
                                             'estimate [m/s]'}
     out = {}

@@ -32,6 +32,7 @@ def test_an_empty_block_is_the_documented_low_cost_ins_and_truth_navigation():
     assert spec.usbl == UsblSpec((0.0, 0.0, 0.0), 10.0, 0.005, 1000.0)
     assert spec.sound_speed == 1500.0 and spec.handover == 20.0
     assert spec.velocity_filter == 3.0 and spec.boundary_layer == 0.3
+    assert spec.velocity_disturbance == 5.0
     assert NavigationSpec.from_mission(None, DT) == spec
 
 
@@ -48,6 +49,7 @@ def test_the_bounds_give_the_seabed_and_the_station_unless_the_block_does():
 def test_every_key_is_read_as_a_float():
     block = {'model': 'ins-dvl', 'fixes': ['ranging', 'usbl'], 'sound_speed': 1490,
              'seabed': 200, 'handover': 5, 'velocity_filter': 0, 'boundary_layer': 1,
+             'velocity_disturbance': 2,
              'usbl': {'position': [10, 20, 0], 'period': 5, 'noise': 0.01, 'max_range': 800},
              'sensors': {'imu': {'rate': 5, 'heading_noise': 1, 'heading_bias': 2,
                                  'heading_drift': -2,
@@ -63,10 +65,11 @@ def test_every_key_is_read_as_a_float():
                                   ImuSpec(5.0, 1.0, 2.0, -2.0, 0.01, 0.001, 100.0, 0.1, 0.01,
                                           50.0),
                                   DvlSpec(2.0, 0.02, 0.01, 50.0, 0.1), DepthSpec(10.0, 0.1), 5.0,
-                                  0.0, 1.0)
+                                  0.0, 1.0, 2.0)
     assert isinstance(spec.imu.rate, float) and isinstance(spec.seabed, float)
     assert isinstance(spec.handover, float) and isinstance(spec.velocity_filter, float)
     assert isinstance(spec.boundary_layer, float)
+    assert isinstance(spec.velocity_disturbance, float)
     assert NavigationSpec.from_mission({'fixes': []}, DT).fixes == ()
 
 
@@ -79,6 +82,8 @@ BAD = [
     ({'handover': -1}, 'navigation.handover', '-1'),
     ({'velocity_filter': -3}, 'navigation.velocity_filter', '-3'),
     ({'velocity_filter': 'slow'}, 'navigation.velocity_filter', "'slow'"),
+    ({'velocity_disturbance': -5}, 'navigation.velocity_disturbance', '-5'),
+    ({'velocity_disturbance': float('nan')}, 'navigation.velocity_disturbance', 'nan'),
     ({'boundary_layer': 0}, 'navigation.boundary_layer', '0'),
     ({'boundary_layer': float('inf')}, 'navigation.boundary_layer', 'inf'),
     ({'sound_speed': 'fast'}, 'navigation.sound_speed', "'fast'"),

@@ -9,13 +9,21 @@ thrust when there never was a reference. A valid ``reference(t_k)`` resumes trac
 ``odom(t_k)`` is answered by exactly one ``thrust(t_k)`` (stamp = odom stamp), so the simulator
 never stalls because of the controller. On an estimate (``handover`` > 0) the law steers by
 the odometry's position with each correction of the filter handed over in ``handover`` s
-(:mod:`auv_common.handover`), as the formation node does, so a fix does not jolt the thrust.
+(:mod:`auv_common.handover`), as the formation node does, so a fix does not jolt the thrust,
+and reads its velocity through the model-aided low-pass ``velocity_filter``; with
+``velocity_disturbance`` > 0 that low-pass learns what its model misses from the vehicle's own
+IMU (``imu``, handed over in process by a simulator composed beside it,
+:mod:`auv_common.handoff`), and a step whose IMU sample is due (every ``imu_steps`` steps)
+waits for it as it waits for nothing else but its odometry.
 
 Bad input (logged once per reason until valid input returns, :mod:`auv_common.badinput`):
 non-finite odometry is answered with zero thrust for its step (there is no state to control);
 odometry stamped off the ``dt`` grid is ignored (the step waits for the real one);
 a reference without a point or not finite is the step's reference gone bad: the step falls
-back at once, as for a missing one, without waiting for the grace.
+back at once, as for a missing one, without waiting for the grace. An IMU message that cannot
+be read, or stamped off its schedule, is ignored (the step waits for the real one); one whose
+acceleration is not finite is the step's sample gone bad: the step goes on without learning
+from it.
 """
 
 from __future__ import annotations
@@ -29,11 +37,12 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from auv_common import cdr, qos
+from auv_common import cdr, handoff, qos
 from auv_common.badinput import BadInput
+from auv_common.errors import ParameterError
 from auv_common.frames import body_frame
 from auv_common.handover import Handover
 from auv_common.node import run
@@ -58,6 +67,15 @@ from auv_control.smc import (
 from auv_sim.params import load_vehicle_params
 
 _GAINS = SmcGains()
+
+
+def _steps(name: str, value) -> int:
+    """An integer >= 1 (steps between samples)."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ParameterError(name, 'must be an integer >= 1', value)
+    return value
+
+
 PARAMETERS = {
     'dt': Param(0.1, 'lockstep step [s] (must equal the simulator\'s): odometry stamped off '
                 'its grid is ignored', positive),
@@ -75,6 +93,12 @@ PARAMETERS = {
     'velocity_model': Param(True, 'predict the filtered velocity with the vehicle model and the '
                             'commands sent (false: a plain low-pass, the control for what '
                             'the prediction does)'),
+    'velocity_disturbance': Param(0.0, 'time constant over which the velocity filter learns '
+                                  "from the IMU's acceleration (imu) what its model misses "
+                                  '[s], >= 0 (0: the model alone; the launcher sets it on a '
+                                  'navigation estimate)', non_negative),
+    'imu_steps': Param(1, 'steps between two IMU samples, >= 1 (read only while the filter '
+                       'learns from them)', _steps),
     'handover': Param(0.0, 'time constant over which a correction of the odometry\'s position '
                       'reaches the position the law steers by [s], >= 0 (0: at once; the '
                       'launcher sets it on a navigation estimate)', non_negative),
@@ -87,6 +111,7 @@ PARAMETERS = {
     'lost_at': Param(-1.0, 'the vehicle ends at this sim time, s (< 0: never)'),
 }
 _ZERO = (0.0, 0.0, 0.0, 0.0)
+
 _KEEP_REFERENCES = 200          # exact-stamp references kept for odometry still to come
 _REFERENCE_RESPONSE = ('the step falls back at once as for a missing reference (the last valid '
                        'one while at most reference_timeout old, then station keeping; zero '
@@ -109,7 +134,9 @@ class ControllerNode(Node):
         self.params = load_vehicle_params(v['params_file'] or None)
         self.law = SlidingModeController(self.params, self.gains)
         self.velocity = VelocityFilter(v['velocity_filter'],
-                                       self.params if v['velocity_model'] else None)
+                                       self.params if v['velocity_model'] else None,
+                                       v['velocity_disturbance'])
+        self.imu_steps = v['imu_steps']
         self.handover = Handover(v['handover'])
         self.lost_ns = (int(round(v['lost_at'] * NS_PER_S)) if v['lost_at'] >= 0 else None)
         self.done = Future()
@@ -120,6 +147,10 @@ class ControllerNode(Node):
         self._hold: Reference | None = None
         self._pending: tuple[int, tuple, tuple, float] | None = None
         self._last_odom_ns = -1
+        # with a filter that learns from the IMU: each sample by its stamp (None: a bad one),
+        # and the odometry of a step whose sample has not come yet
+        self._accel: dict[int, tuple[float, float, float] | None] = {}
+        self._waiting: tuple[int, tuple, tuple] | None = None
         self.bad = BadInput(self.get_logger().warning, self.get_logger().info)
 
         self._write_thrust = cdr.WrenchWriter(body_frame(self.get_namespace()))
@@ -131,10 +162,14 @@ class ControllerNode(Node):
         self.create_subscription(MultiDOFJointTrajectory, 'reference', self._on_reference,
                                  qos.LOCKSTEP, raw=True)
         self.create_subscription(Odometry, 'odom', self._on_odom, qos.LOCKSTEP, raw=True)
+        if self.velocity.learns:           # the simulator's bytes, handed over when composed
+            handoff.subscribe(self, Imu, 'imu', self._on_imu, qos.LOCKSTEP)
         self.create_timer(min(0.05, self.grace / 4), self._check_grace,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+        learns = (f', learning from the IMU over {self.velocity.disturbance:g} s'
+                  if self.velocity.learns else '')
         self.get_logger().info(f'SMC gains {self.gains}; velocity filter '
-                               f'{self.velocity.tau:g} s; reference grace {self.grace} s, '
+                               f'{self.velocity.tau:g} s{learns}; reference grace {self.grace} s, '
                                f'timeout {self.timeout_ns / 1e9} s')
 
     # ---- inputs -------------------------------------------------------------------------
@@ -208,6 +243,48 @@ class ControllerNode(Node):
             self._publish_thrust(t_ns, _ZERO)
             return
         self.bad.valid('odom')
+        if self.velocity.learns and (t_ns // self.dt_ns) % self.imu_steps == 0 \
+                and t_ns not in self._accel:
+            self._waiting = (t_ns, eta, nu)                 # its IMU sample is still to come
+            return
+        self._take_odom(t_ns, eta, nu)
+
+    def _on_imu(self, data: bytes) -> None:
+        try:
+            reading = cdr.imu_reading(data)
+        except cdr.CdrError as exc:
+            self.bad.bad('imu', 'unreadable IMU message', 'ignored (the step waits for the real '
+                         'one)', str(exc))
+            return
+        t_ns = reading.t_ns
+        if t_ns <= self._last_odom_ns and (self._waiting is None or self._waiting[0] != t_ns):
+            return                                          # that step is done (a replay)
+        step, off = divmod(t_ns, self.dt_ns)
+        if off or step % self.imu_steps:
+            self.bad.bad('imu', 'stamp off its schedule', 'ignored (the step waits for the '
+                         'real one)', f't={t_ns} ns, a sample every {self.imu_steps} steps of '
+                         f'{self.dt_ns} ns')
+            return
+        accel = tuple(float(a) for a in reading.accel)
+        if all(map(math.isfinite, accel)):
+            self.bad.valid('imu')
+            self._accel[t_ns] = (accel[0], accel[1], accel[2])
+        else:
+            self.bad.bad('imu', 'non-finite acceleration', 'the step goes on without learning '
+                         'from it', f't={t_ns / 1e9:.3f} s: {list(accel)}')
+            self._accel[t_ns] = None
+        if self._waiting is not None and self._waiting[0] == t_ns:
+            waiting, self._waiting = self._waiting, None
+            self._take_odom(*waiting)
+
+    def _take_odom(self, t_ns: int, eta, nu) -> None:
+        """Odometry of step t_ns, checked, with its IMU sample here if one is due."""
+        if self.velocity.learns:
+            accel = self._accel.pop(t_ns, None)
+            for old in [s for s in self._accel if s < t_ns]:
+                del self._accel[old]
+            if accel is not None:
+                self.velocity.measured(accel)
         eta = (*self.handover(t_ns, eta, eta[3], nu), eta[3])      # as it is with tau 0
         nu = self.velocity(t_ns, nu)
         if t_ns not in self._refs:

@@ -198,9 +198,23 @@ class VelocityFilter:
     wrong, an acceleration error da from the plant's mismatch, the current or a thrust fault,
     biases the filtered velocity by about ``tau`` da where the plain low-pass settles on the
     sample at constant speed: with 30 % more surge damping than the model at 1.5 m/s it reads
-    1.526 m/s (``test_smc``). Without a model, or before the first command, the prediction is
-    nu_f(k-1) (the plain low-pass). ``tau`` = 0 passes the velocity through unchanged (the
-    same object).
+    1.526 m/s (``test_smc``). That bias feeds back: the law's gain on the velocity times
+    ``tau`` da can exceed the command that caused it, and a vehicle lighter or less damped
+    than the model then drives an axis to its limit and holds it there (a generated mission
+    in docs/bench-navigation.md held its leader's sway force at 400 N for 100 s). With
+    ``disturbance`` > 0 the filter learns da from the IMU's measured acceleration
+    (:meth:`measured`), a first-order estimate over that time constant of the measured
+    acceleration less the model's, and adds it to the prediction::
+
+        da(k) = da(k-1) + (dt / disturbance) (a_imu(k) - nu_dot(nu_f(k-1), tau(k-1)) - da(k-1))
+
+    so the model's error no longer biases the velocity, and the accelerometers' noise is
+    averaged over ``disturbance`` before it reaches it. Their bias stays in da: 0.005 m/s^2
+    biases the velocity by ``tau`` x that (1.516 m/s for the example above, ``test_smc``),
+    which, unlike the model's error, does not grow with the command and so does not feed
+    back. Without a model, or before the first command, the
+    prediction is nu_f(k-1) (the plain low-pass). ``tau`` = 0 passes the velocity through
+    unchanged (the same object).
 
     Parameters
     ----------
@@ -208,17 +222,33 @@ class VelocityFilter:
         Time constant [s], >= 0 (key ``velocity_filter``).
     params : VehicleParams, optional
         The model the prediction integrates (None: no prediction).
+    disturbance : float
+        Time constant [s], >= 0, of the model error learnt from the IMU (key
+        ``velocity_disturbance``; 0, or no model: not learnt).
     """
 
-    def __init__(self, tau: float, params: VehicleParams | None = None):
-        if isinstance(tau, bool) or not isinstance(tau, int | float) or not (
-                math.isfinite(tau) and tau >= 0):
-            raise GainError('velocity_filter', 'must be a finite number >= 0 [s]', tau)
+    def __init__(self, tau: float, params: VehicleParams | None = None,
+                 disturbance: float = 0.0):
+        for key, value in (('velocity_filter', tau), ('velocity_disturbance', disturbance)):
+            if isinstance(value, bool) or not isinstance(value, int | float) or not (
+                    math.isfinite(value) and value >= 0):
+                raise GainError(key, 'must be a finite number >= 0 [s]', value)
         self.tau = float(tau)
         self.params = params
+        self.disturbance = float(disturbance)
+        #: Whether :meth:`measured` is used: a model to correct and a time to learn over.
+        self.learns = self.tau > 0.0 and params is not None and self.disturbance > 0.0
         self._t_ns: int | None = None
         self._nu: list[float] = []
         self._commands: list[tuple[int, tuple[float, float, float, float]]] = []
+        self._da = [0.0, 0.0, 0.0]          # the model's acceleration error [m/s^2], body
+        self._measured: tuple[float, float, float] | None = None
+
+    def measured(self, accel) -> None:
+        """The IMU's body acceleration [du/dt, dv/dt, dw/dt] [m/s^2] at the stamp of the next
+        sample (three finite numbers): the next call learns the model's error from it."""
+        if self.learns:
+            self._measured = (float(accel[0]), float(accel[1]), float(accel[2]))
 
     def commanded(self, tau, t_ns: int | None = None) -> None:
         """The command [X, Y, Z, N] the law sent at ``t_ns`` [ns] (None: the stamp of the
@@ -243,16 +273,25 @@ class VelocityFilter:
             # each command from its stamp to the next one's, the last to this sample (no
             # commands without a model, or when none was sent since the last sample)
             ends = [at for at, _ in self._commands[1:]] + [t_ns]
+            da = self._da
+            model = None
             for (at, command), end in zip(self._commands, ends, strict=False):
                 h = (min(end, t_ns) - at) / 1e9
                 if h > 0.0:
                     assert self.params is not None     # commands are kept only with a model
                     acc = nu_dot(self.params, _LEVEL, f, command)       # still water
-                    f = [f[i] + h * float(acc[i]) for i in range(4)]
+                    model = acc
+                    f = [f[0] + h * (float(acc[0]) + da[0]), f[1] + h * (float(acc[1]) + da[1]),
+                         f[2] + h * (float(acc[2]) + da[2]), f[3] + h * float(acc[3])]
+            if self._measured is not None and model is not None:
+                b = dt / self.disturbance
+                self._da = [d + b * (m - float(model[i]) - d)
+                            for i, (d, m) in enumerate(zip(da, self._measured, strict=True))]
             a = -math.expm1(-dt / self.tau)
             self._nu = [p + a * (x - p) for p, x in zip(f, u, strict=True)]
         self._t_ns = t_ns
         self._commands = []
+        self._measured = None
         return (self._nu[0], self._nu[1], self._nu[2], self._nu[3])
 
 

@@ -242,6 +242,47 @@ def test_a_model_error_biases_the_model_aided_filter_by_about_tau_times_its_acce
     assert u[0] - 1.5 == pytest.approx(3.0 * 0.3 * drag / P.m11, rel=0.2)   # ~ tau da
 
 
+def test_learning_the_model_error_from_the_imu_removes_the_bias():
+    # the same plant, with the filter told what the accelerometers measure: at a constant
+    # 1.5 m/s, nothing but their noise (0.02 m/s^2), then their bias (0.005 m/s^2) too; the
+    # filter learns that the model's deceleration is not there and reads the samples again,
+    # off by tau times the accelerometers' bias, which does not grow with the command
+    from auv_sim.dynamics import hydro_forces
+
+    drag = hydro_forces(P, 1.5, 0.0, 0.0, 0.0)[0]
+    hold = (1.3 * drag, 0.0, -P.net_weight, 0.0)
+    settled = {}
+    for bias in (0.0, 0.005):
+        rng = np.random.default_rng(5)
+        learnt = VelocityFilter(3.0, P, disturbance=5.0)
+        assert learnt.learns
+        rows = []
+        for k in range(3000):
+            learnt.measured(bias + 0.02 * rng.standard_normal(3))
+            rows.append(learnt(k * 100_000_000, (1.5, 0.0, 0.0, 0.0))[0])
+            learnt.commanded(hold)
+        settled[bias] = np.array(rows[1000:])
+        assert settled[bias].std() < 0.005                  # the noise, averaged away
+    assert settled[0.0].mean() == pytest.approx(1.502, abs=5e-4)    # the figure the docs give
+    assert settled[0.005].mean() == pytest.approx(1.516, abs=5e-4)
+    assert settled[0.005].mean() - 1.5 == pytest.approx(3.0 * 0.005, rel=0.2)   # tau b_a
+    # without a model, or with no time to learn over, there is nothing to learn
+    assert not VelocityFilter(3.0, P).learns and not VelocityFilter(3.0, None, 5.0).learns
+    assert not VelocityFilter(0.0, P, 5.0).learns
+    with pytest.raises(GainError, match='velocity_disturbance'):
+        VelocityFilter(3.0, P, disturbance=-1.0)
+
+
+def test_a_filter_not_learning_is_the_model_aided_one_bit_for_bit():
+    a, b = VelocityFilter(3.0, P), VelocityFilter(3.0, P, disturbance=0.0)
+    for k in range(50):
+        nu = (1.0 + 0.01 * k, 0.1, 0.0, 0.01)
+        b.measured((5.0, 5.0, 5.0))                            # ignored: it does not learn
+        assert a(k * 100_000_000, nu) == b(k * 100_000_000, nu)
+        a.commanded((100.0, 5.0, -P.net_weight, 1.0))
+        b.commanded((100.0, 5.0, -P.net_weight, 1.0))
+
+
 def test_the_model_aided_filter_predicts_with_each_command_over_the_time_it_acted():
     # a step without a sample (odometry that could not be used, answered with zero thrust)
     # leaves two commands for the next prediction: each acts from its stamp to the next

@@ -78,6 +78,7 @@ Schema (every key below; unknown keys are errors, like scenario files)::
       seabed: null                   # seabed depth, m (null: the bounds' deepest face)
       handover: 20.0                 # s over which a correction reaches what it steers by
       velocity_filter: 3.0           # s: the controller's low-pass of the estimate's velocity
+      velocity_disturbance: 5.0      # s: that low-pass learns its model's error from the IMU
       boundary_layer: 0.3            # m/s: the controller's boundary layer (x, y, z) on it
       sensors:                       # every key optional (auv_common.navspec: every key, its
         imu: {rate: 10.0, heading_noise: 0.5}   # default, unit and source); rates in Hz,
