@@ -8,6 +8,7 @@ nodes' logging) is read with what Python writes to ``sys.stderr``.
 
 from __future__ import annotations
 
+import signal
 import sys
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -50,6 +51,9 @@ def run_here(tool: str, args, *, monkeypatch, capfd, env: dict | None = None) ->
         monkeypatch.setenv(key, value)
     monkeypatch.setattr(sys, 'argv', [str(BIN / tool), *args])
     saved = sys.stdout, sys.stderr
+    # a console script's runner ignores stop requests once its work is done (it is about to
+    # exit): this process is not, so it gets its handlers back
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     sys.stdout, sys.stderr = (open(fd, 'w', encoding='utf-8', closefd=False,  # noqa: SIM115
                                    buffering=1) for fd in (1, 2))
     capfd.readouterr()
@@ -62,6 +66,8 @@ def run_here(tool: str, args, *, monkeypatch, capfd, env: dict | None = None) ->
         for stream in (sys.stdout, sys.stderr):
             stream.close()
         sys.stdout, sys.stderr = saved
+        for s, handler in handlers.items():
+            signal.signal(s, handler)
     seen = capfd.readouterr()
     return Outcome(code, seen.err + said, seen.out)
 

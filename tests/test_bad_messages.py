@@ -684,6 +684,17 @@ def test_a_controller_learning_from_the_imu_waits_for_its_sample_and_survives_ba
     odom(5)
     assert stand.until(lambda: 5 * DT_NS in thrust, 5.0), processes.log('controller')
     assert thrust[5 * DT_NS] == pytest.approx(expected(5, samples[5], refs[5]))
+    # a step whose sample never comes is answered, without learning, when the next step's
+    # odometry overtakes it
+    for k in (6, 7):
+        ref_pub.publish(reference_msg(k * DT_NS, refs[k]))
+    odom(6)
+    assert not stand.until(lambda: 6 * DT_NS in thrust, 0.5)
+    imu(7 * DT_NS, samples[7])
+    odom(7)
+    assert stand.until(lambda: 7 * DT_NS in thrust, 5.0), processes.log('controller')
+    assert thrust[6 * DT_NS] == pytest.approx(expected(6, None, refs[6]))
+    assert thrust[7 * DT_NS] == pytest.approx(expected(7, samples[7], refs[7]))
     assert controller.poll() is None
     log = processes.log('controller')
     assert 'learning from the IMU over 5 s' in log
@@ -691,4 +702,6 @@ def test_a_controller_learning_from_the_imu_waits_for_its_sample_and_survives_ba
     assert len(lines(log, 'imu: non-finite acceleration')) == 1, log
     assert 'the step goes on without learning' in lines(log, 'imu: non-finite')[0]
     assert len(lines(log, 'imu valid again')) == 2, log     # after each reason's burst
+    assert len(lines(log, 'odometry of the next step arrived first; the step goes on without '
+                          'learning from the IMU')) == 1, log
     assert 'Traceback' not in log

@@ -305,7 +305,8 @@ def main(args=None) -> int:
         return 2
     params = overrides(parse_args(argv))
     try:   # a lambda, not a partial: --help finds PARAMETERS by the factory's module
-        return run(lambda: Bridge(parameter_overrides=params), prog=PROG, args=argv)
+        return run(lambda: Bridge(parameter_overrides=params), prog=PROG, args=argv,
+                   process=args is None)
     except ServeError as exc:
         return report(PROG, exc, 1)
 

@@ -245,7 +245,8 @@ def main(args=None) -> int:
     try:
         info = bag_info(options.bag)
         check_request(options, info)
-        return run(lambda: Player(options, info), prog=PROG, args=ros_args)
+        return run(lambda: Player(options, info), prog=PROG, args=ros_args,
+                   process=args is None)
     except BagError as exc:
         return report(PROG, exc, 2)
 

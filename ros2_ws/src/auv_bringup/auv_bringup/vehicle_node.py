@@ -84,10 +84,10 @@ def main(args=None) -> int:
             print('auv-vehicle: no vehicle to host: pass --vehicles NAME [NAME ...] '
                   '(or --ros-args -r __ns:=/NAME for one)', file=sys.stderr)
             return 2
-        return run(*nodes, prog='auv-vehicle', args=rest)
+        return run(*nodes, prog='auv-vehicle', args=rest, process=args is None)
     factories = [partial(node, namespace=f'/{name}') for name in opts.vehicles
                  for node in nodes]
-    return run(*factories, prog='auv-vehicle', args=rest)
+    return run(*factories, prog='auv-vehicle', args=rest, process=args is None)
 
 
 if __name__ == '__main__':

@@ -150,7 +150,7 @@ class ControllerNode(Node):
         # with a filter that learns from the IMU: each sample by its stamp (None: a bad one),
         # and the odometry of a step whose sample has not come yet
         self._accel: dict[int, tuple[float, float, float] | None] = {}
-        self._waiting: tuple[int, tuple, tuple] | None = None
+        self._waiting: tuple[int, tuple, tuple, float] | None = None
         self.bad = BadInput(self.get_logger().warning, self.get_logger().info)
 
         self._write_thrust = cdr.WrenchWriter(body_frame(self.get_namespace()))
@@ -231,11 +231,15 @@ class ControllerNode(Node):
             self.get_logger().info(f'lost as planned at t={t_ns / 1e9:.1f} s')
             self.done.set_result(0)
             return
+        if self._waiting is not None:                       # a newer step overtakes the one
+            self._settle_waiting('odometry of the next step arrived first')   # its IMU owes
         if self._pending is not None:                       # a newer step overtakes: settle it
             self._fallback('odometry of the next step arrived first')
         self._last_odom_ns = t_ns
         for old in [s for s in self._refs if s < t_ns]:
             del self._refs[old]
+        for old in [s for s in self._accel if s < t_ns]:
+            del self._accel[old]
         if not all(map(math.isfinite, (*eta, *nu))):
             self.bad.bad('odom', 'non-finite odometry', 'zero thrust for the step (no state to '
                          'control from)', f't={t_ns / 1e9:.3f} s: eta={list(eta)}, '
@@ -245,7 +249,7 @@ class ControllerNode(Node):
         self.bad.valid('odom')
         if self.velocity.learns and (t_ns // self.dt_ns) % self.imu_steps == 0 \
                 and t_ns not in self._accel:
-            self._waiting = (t_ns, eta, nu)                 # its IMU sample is still to come
+            self._waiting = (t_ns, eta, nu, time.monotonic())   # its IMU sample is to come
             return
         self._take_odom(t_ns, eta, nu)
 
@@ -275,7 +279,16 @@ class ControllerNode(Node):
             self._accel[t_ns] = None
         if self._waiting is not None and self._waiting[0] == t_ns:
             waiting, self._waiting = self._waiting, None
-            self._take_odom(*waiting)
+            self._take_odom(*waiting[:3])
+
+    def _settle_waiting(self, why: str) -> None:
+        """Answer the step waiting for its IMU sample without learning from it."""
+        assert self._waiting is not None
+        t_ns, eta, nu, _ = self._waiting
+        self._waiting = None
+        self.get_logger().warn(f't={t_ns / 1e9:.3f} s: {why}; the step goes on without '
+                               'learning from the IMU', throttle_duration_sec=2.0)
+        self._take_odom(t_ns, eta, nu)
 
     def _take_odom(self, t_ns: int, eta, nu) -> None:
         """Odometry of step t_ns, checked, with its IMU sample here if one is due."""
@@ -298,6 +311,11 @@ class ControllerNode(Node):
             self._fallback('reference(t_k) was bad', quiet=True)
 
     def _check_grace(self) -> None:
+        # a sample that never comes (its publisher gone): the safety net, with the grace of
+        # discovery, as the sample's stamp decides the flight and its arrival time must not
+        if (self._waiting is not None
+                and time.monotonic() - self._waiting[3] > self.start_grace):
+            self._settle_waiting(f'no IMU sample within {self.start_grace:g} s')
         if self._pending is None:
             return
         grace = self.grace if self._newest is not None else self.start_grace

@@ -206,15 +206,18 @@ class VelocityFilter:
     (:meth:`measured`), a first-order estimate over that time constant of the measured
     acceleration less the model's, and adds it to the prediction::
 
-        da(k) = da(k-1) + (dt / disturbance) (a_imu(k) - nu_dot(nu_f(k-1), tau(k-1)) - da(k-1))
+        da(k) = da(k-1) + min(1, h / disturbance) (a_imu(k) - nu_dot(nu_s, tau_s) - da(k-1))
 
-    so the model's error no longer biases the velocity, and the accelerometers' noise is
-    averaged over ``disturbance`` before it reaches it. Their bias stays in da: 0.005 m/s^2
-    biases the velocity by ``tau`` x that (1.516 m/s for the example above, ``test_smc``),
-    which, unlike the model's error, does not grow with the command and so does not feed
-    back. Without a model, or before the first command, the
-    prediction is nu_f(k-1) (the plain low-pass). ``tau`` = 0 passes the velocity through
-    unchanged (the same object).
+    h the time since the last sample learnt from (its rate at most 1: a time constant shorter
+    than the samples' spacing takes each sample as it is), tau_s the last command before the
+    sample and nu_s the predicted velocity it started acting on (what the IMU measured was
+    its effect). The model's error then no longer biases the velocity, and the accelerometers'
+    noise is averaged over ``disturbance`` before it reaches it. Their bias stays in da:
+    0.005 m/s^2 biases the velocity by ``tau`` x that (1.516 m/s for the example above,
+    ``test_smc``), which, unlike the model's error, does not grow with the command and so does
+    not feed back. Without a model, or before the first command, the prediction is nu_f(k-1)
+    (the plain low-pass). ``tau`` = 0 passes the velocity through unchanged (the same
+    object).
 
     Parameters
     ----------
@@ -243,6 +246,7 @@ class VelocityFilter:
         self._commands: list[tuple[int, tuple[float, float, float, float]]] = []
         self._da = [0.0, 0.0, 0.0]          # the model's acceleration error [m/s^2], body
         self._measured: tuple[float, float, float] | None = None
+        self._learnt_ns: int | None = None   # the stamp of the last sample learnt from
 
     def measured(self, accel) -> None:
         """The IMU's body acceleration [du/dt, dv/dt, dw/dt] [m/s^2] at the stamp of the next
@@ -281,12 +285,18 @@ class VelocityFilter:
                     assert self.params is not None     # commands are kept only with a model
                     acc = nu_dot(self.params, _LEVEL, f, command)       # still water
                     model = acc
-                    f = [f[0] + h * (float(acc[0]) + da[0]), f[1] + h * (float(acc[1]) + da[1]),
-                         f[2] + h * (float(acc[2]) + da[2]), f[3] + h * float(acc[3])]
+                    if self.learns:
+                        f = [f[0] + h * (float(acc[0]) + da[0]),
+                             f[1] + h * (float(acc[1]) + da[1]),
+                             f[2] + h * (float(acc[2]) + da[2]), f[3] + h * float(acc[3])]
+                    else:
+                        f = [f[i] + h * float(acc[i]) for i in range(4)]
             if self._measured is not None and model is not None:
-                b = dt / self.disturbance
+                since = self._t_ns if self._learnt_ns is None else self._learnt_ns
+                b = min(1.0, (t_ns - since) / 1e9 / self.disturbance)
                 self._da = [d + b * (m - float(model[i]) - d)
                             for i, (d, m) in enumerate(zip(da, self._measured, strict=True))]
+                self._learnt_ns = t_ns
             a = -math.expm1(-dt / self.tau)
             self._nu = [p + a * (x - p) for p, x in zip(f, u, strict=True)]
         self._t_ns = t_ns

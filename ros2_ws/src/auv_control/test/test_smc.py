@@ -273,6 +273,31 @@ def test_learning_the_model_error_from_the_imu_removes_the_bias():
         VelocityFilter(3.0, P, disturbance=-1.0)
 
 
+def test_the_model_error_is_learnt_over_its_time_constant_whatever_the_samples_spacing():
+    # a constant model error of 0.1 m/s^2 (the IMU says the vehicle does not slow down, the
+    # model that it does), sampled every step or every fifth: after 5 s both have learnt the
+    # same share of it, 1 - (1 - dt / 5)^50 against 1 - (1 - 5 dt / 5)^10; a time constant
+    # shorter than the spacing takes each sample as it is and stays bounded
+    from auv_sim.dynamics import nu_dot
+
+    command = (0.0, 0.0, -P.net_weight, 0.0)
+    nu0 = (1.0, 0.0, 0.0, 0.0)
+    model = float(nu_dot(P, (0.0, 0.0, 0.0, 0.0), nu0, command)[0])
+    learnt = {}
+    for every, tau_d in ((1, 5.0), (5, 5.0), (1, 0.01)):
+        f = VelocityFilter(3.0, P, disturbance=tau_d)
+        for k in range(51):
+            if k % every == 0:
+                f.measured((model + 0.1, 0.0, 0.0))
+            f(k * 100_000_000, nu0)
+            f.commanded(command)
+        learnt[(every, tau_d)] = f._da[0]
+    assert learnt[(1, 5.0)] == pytest.approx(0.1 * (1 - 0.98 ** 50), rel=0.05)
+    assert learnt[(5, 5.0)] == pytest.approx(0.1 * (1 - 0.9 ** 10), rel=0.05)
+    assert abs(learnt[(1, 5.0)] - learnt[(5, 5.0)]) < 0.01
+    assert abs(learnt[(1, 0.01)]) < 1.0                   # bounded, not diverging
+
+
 def test_a_filter_not_learning_is_the_model_aided_one_bit_for_bit():
     a, b = VelocityFilter(3.0, P), VelocityFilter(3.0, P, disturbance=0.0)
     for k in range(50):

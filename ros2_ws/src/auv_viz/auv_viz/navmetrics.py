@@ -90,7 +90,8 @@ def normalised_errors(truth: np.ndarray, belief: np.ndarray, cov: np.ndarray) ->
     cov = np.asarray(cov, float)
     out = np.full(len(e), np.nan)
     ok = np.isfinite(e).all(axis=1) & np.isfinite(cov).all(axis=(1, 2))
-    ok &= np.linalg.det(np.where(ok[:, None, None], cov, np.eye(3))) > 0
+    sym = np.where(ok[:, None, None], cov, np.eye(3))
+    ok &= np.linalg.eigvalsh(0.5 * (sym + np.swapaxes(sym, 1, 2))).min(axis=1) > 0
     if ok.any():
         out[ok] = np.einsum('ti,ti->t', e[ok],
                             np.linalg.solve(cov[ok], e[ok][..., None])[..., 0])

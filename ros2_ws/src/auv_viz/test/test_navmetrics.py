@@ -56,6 +56,9 @@ def test_missing_steps_and_singular_covariances_are_left_out():
     assert math.isclose(f.nees, (0.0 + 25.0) / 2)        # the two known steps
     d2 = navmetrics.normalised_errors(truth, belief, cov)
     assert d2[3] == 25.0 and math.isnan(d2[1]) and math.isnan(d2[2])
+    # a positive determinant is not enough: two negative variances are no covariance
+    bent = np.stack([np.diag([-1.0, -1.0, 1.0])] * 4)
+    assert np.isnan(navmetrics.normalised_errors(truth, np.ones((4, 3)), bent)).all()
     empty = navmetrics.figures(truth, np.full((4, 3), np.nan), cov)
     assert math.isnan(empty.error_rms_m) and math.isnan(empty.consistency)
     assert math.isnan(empty.nees)
