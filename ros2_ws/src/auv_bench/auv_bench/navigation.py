@@ -748,8 +748,9 @@ def build(rows: list[dict[str, Any]], graph: list[dict[str, Any]], *, seeds: int
               'drift_band_percent': list(DRIFT_BAND_PERCENT), 'cells': table_,
               'targets': targets(table_), 'graph': graph, 'rows': rows, 'hidden': None}
     if hidden is not None:
-        judged = targets(cells(hidden['rows']))
-        report['hidden'] = {**hidden, 'cells': cells(hidden['rows']), 'targets': judged,
+        hidden_cells = cells(hidden['rows'])
+        judged = targets(hidden_cells)
+        report['hidden'] = {**hidden, 'cells': hidden_cells, 'targets': judged,
                             'tally': tally(judged)}
     return report
 

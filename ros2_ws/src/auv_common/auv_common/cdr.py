@@ -785,6 +785,13 @@ def imu_reading(data: bytes) -> ImuReading:
                       np.array(v[25:28]), np.array((v[28], v[32], v[36])))
 
 
+def imu_acceleration(data: bytes) -> tuple[int, tuple[float, float, float]]:
+    """(stamp [ns], body acceleration [m/s^2]) of a serialized sensor_msgs/Imu: the part of
+    :func:`imu_reading` a controller learning its model's error reads every step."""
+    t, _, v = stamped_doubles(data, IMU_DOUBLES)
+    return t, (v[25], v[26], v[27])
+
+
 def dvl_reading(data: bytes) -> DvlReading:
     """The :class:`auv_common.navreadings.DvlReading` of a serialized DVL twist (angular.x
     1: bottom lock)."""

@@ -251,6 +251,7 @@ def test_the_navigation_writers_write_what_rclpy_reads_and_the_readers_read_it_b
         back = cdr.imu_reading(data)
         assert back.t_ns == t_ns and math.isclose(back.yaw, imu.yaw, abs_tol=1e-12)
         assert np.array_equal(back.accel, imu.accel) and back.rate_var == imu.rate_var
+        assert cdr.imu_acceleration(data) == (t_ns, tuple(imu.accel))
         for lock in (True, False):
             dvl = DvlReading(t_ns, rng.normal(0, 1, 3), np.array([1e-4, 2e-4, 3e-4]), lock)
             data = cdr.StampedDoublesWriter(frame, cdr.TWIST_COV_DOUBLES)(t_ns,
@@ -431,7 +432,7 @@ def test_every_reader_raises_only_cdr_error_on_cut_or_corrupted_bytes():
                            cdr.odometry_estimate,
                            cdr.odometry_state, cdr.odometry_frames_pose, stamp_from_cdr)),
         (serialize(WrenchStamped()), (cdr.wrench,)),
-        (serialize(Imu()), (cdr.imu_reading,)),
+        (serialize(Imu()), (cdr.imu_reading, cdr.imu_acceleration)),
         (serialize(TwistWithCovarianceStamped()), (cdr.dvl_reading,)),
         (serialize(PoseWithCovarianceStamped()), (cdr.pose_reading,)),
         (cdr.cloud_bytes(100, 'auv0/sonar', np.ones((3, 5), np.float32),

@@ -255,12 +255,11 @@ class ControllerNode(Node):
 
     def _on_imu(self, data: bytes) -> None:
         try:
-            reading = cdr.imu_reading(data)
+            t_ns, accel = cdr.imu_acceleration(data)
         except cdr.CdrError as exc:
             self.bad.bad('imu', 'unreadable IMU message', 'ignored (the step waits for the real '
                          'one)', str(exc))
             return
-        t_ns = reading.t_ns
         if t_ns <= self._last_odom_ns and (self._waiting is None or self._waiting[0] != t_ns):
             return                                          # that step is done (a replay)
         step, off = divmod(t_ns, self.dt_ns)
@@ -269,10 +268,9 @@ class ControllerNode(Node):
                          'real one)', f't={t_ns} ns, a sample every {self.imu_steps} steps of '
                          f'{self.dt_ns} ns')
             return
-        accel = tuple(float(a) for a in reading.accel)
         if all(map(math.isfinite, accel)):
             self.bad.valid('imu')
-            self._accel[t_ns] = (accel[0], accel[1], accel[2])
+            self._accel[t_ns] = accel
         else:
             self.bad.bad('imu', 'non-finite acceleration', 'the step goes on without learning '
                          'from it', f't={t_ns / 1e9:.3f} s: {list(accel)}')
@@ -292,12 +290,9 @@ class ControllerNode(Node):
 
     def _take_odom(self, t_ns: int, eta, nu) -> None:
         """Odometry of step t_ns, checked, with its IMU sample here if one is due."""
-        if self.velocity.learns:
-            accel = self._accel.pop(t_ns, None)
-            for old in [s for s in self._accel if s < t_ns]:
-                del self._accel[old]
-            if accel is not None:
-                self.velocity.measured(accel)
+        accel = self._accel.pop(t_ns, None)          # older samples went in _on_odom
+        if accel is not None:
+            self.velocity.measured(accel)
         eta = (*self.handover(t_ns, eta, eta[3], nu), eta[3])      # as it is with tau 0
         nu = self.velocity(t_ns, nu)
         if t_ns not in self._refs:
